@@ -1,0 +1,3 @@
+"""Co-simulation orchestration: FMU blocks, master loop, scenarios, logging, command line."""
+
+__all__ = []

@@ -1,0 +1,3 @@
+"""Physics models, generated code, FMI boilerplate and the FMU build."""
+
+__all__ = []
