@@ -1,0 +1,753 @@
+/* FMI 2.0 Co-Simulation API shared by every slungload FMU.
+ *
+ * This file owns: instantiation, the legal call order (one mask per function, checked in one
+ * place), logging, getting/setting values through the generated variable table, communication
+ * time (t = t_base + n * h, never accumulated), and FMU state save/restore/serialization
+ * (the model's state is the plain struct ModelData, so a state is one copy). The physics is in
+ * the model's file, behind fmu_model.h. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "fmu_model.h"
+
+/* ------------------------------------------------------------------ states and call order */
+typedef enum {
+    ST_INSTANTIATED = 1 << 0,
+    ST_INIT = 1 << 1,
+    ST_STEP = 1 << 2,
+    ST_STEP_FAILED = 1 << 3,
+    ST_TERMINATED = 1 << 4,
+    ST_ERROR = 1 << 5
+} InstanceState;
+
+#define ANY_STATE (ST_INSTANTIATED | ST_INIT | ST_STEP | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)
+#define MASK_SETUP_EXPERIMENT (ST_INSTANTIATED)
+#define MASK_ENTER_INIT (ST_INSTANTIATED)
+#define MASK_EXIT_INIT (ST_INIT)
+#define MASK_TERMINATE (ST_STEP | ST_STEP_FAILED)
+#define MASK_RESET (ANY_STATE)
+#define MASK_GET (ST_INSTANTIATED | ST_INIT | ST_STEP | ST_STEP_FAILED | ST_TERMINATED | ST_ERROR)
+#define MASK_SET (ST_INSTANTIATED | ST_INIT | ST_STEP)
+#define MASK_DO_STEP (ST_STEP)
+#define MASK_FMU_STATE (ST_INSTANTIATED | ST_INIT | ST_STEP | ST_STEP_FAILED | ST_TERMINATED)
+#define MASK_STATUS (ST_STEP | ST_STEP_FAILED)
+#define MASK_DEBUG_LOGGING (ANY_STATE)
+
+#define STATE_MAGIC 0x534c4731u /* "SLG1" */
+
+typedef struct {
+    unsigned int magic;
+    char token[64];
+    InstanceState state;
+    double time;        /* current communication point */
+    double t_base;      /* time = t_base + n_steps * h_step */
+    double h_step;
+    unsigned long n_steps;
+    int dirty;          /* outputs must be refreshed before a get in initialization mode */
+    ModelData data;
+} Snapshot;
+
+typedef struct {
+    fmi2CallbackFunctions cb;
+    char *name;
+    int log_on;
+    int log_events, log_warning, log_error, log_all;
+    Snapshot s;
+    ModelLogger logger;
+} Instance;
+
+static const char *state_name(InstanceState st)
+{
+    switch (st) {
+    case ST_INSTANTIATED: return "instantiated";
+    case ST_INIT: return "initialization mode";
+    case ST_STEP: return "step mode";
+    case ST_STEP_FAILED: return "step failed";
+    case ST_TERMINATED: return "terminated";
+    default: return "error";
+    }
+}
+
+/* ------------------------------------------------------------------ logging */
+static int category_on(const Instance *c, fmi2Status status, const char *category)
+{
+    if (!c->log_on) return 0;
+    if (c->log_all) return 1;
+    if (status == fmi2Error || status == fmi2Fatal) return c->log_error;
+    if (status == fmi2Warning) return c->log_warning;
+    (void)category;
+    return c->log_events;
+}
+
+static void logf_(Instance *c, fmi2Status status, const char *category, const char *fmt, ...)
+#ifdef __GNUC__
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+
+static void logf_(Instance *c, fmi2Status status, const char *category, const char *fmt, ...)
+{
+    char buf[1024];
+    va_list ap;
+    /* Errors are always reported: an importer must be able to tell why a call failed. */
+    if (!category_on(c, status, category) && status != fmi2Error && status != fmi2Fatal) return;
+    if (c->cb.logger == NULL) return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", buf);
+}
+
+static void model_logger_cb(void *ctx, ModelStatus status, const char *category, const char *msg)
+{
+    fmi2Status st = status == MODEL_ERROR ? fmi2Error
+                  : status == MODEL_WARNING ? fmi2Warning : fmi2OK;
+    logf_((Instance *)ctx, st, category, "%s", msg);
+}
+
+void model_log(const ModelLogger *logger, ModelStatus status, const char *category,
+               const char *fmt, ...)
+{
+    char buf[1024];
+    va_list ap;
+    if (logger == NULL || logger->log == NULL) return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    logger->log(logger->ctx, status, category, buf);
+}
+
+static fmi2Status to_fmi(ModelStatus st)
+{
+    return st == MODEL_OK ? fmi2OK : st == MODEL_WARNING ? fmi2Warning : fmi2Error;
+}
+
+/* The single call-order check. */
+static int allowed(Instance *c, const char *fn, int mask)
+{
+    if (c == NULL) return 0;
+    if (c->s.state & mask) return 1;
+    logf_(c, fmi2Error, "logStatusError", "%s must not be called in state '%s'", fn,
+          state_name(c->s.state));
+    c->s.state = ST_ERROR;
+    return 0;
+}
+
+static fmi2Status fail(Instance *c, const char *fn, const char *why)
+{
+    logf_(c, fmi2Error, "logStatusError", "%s: %s", fn, why);
+    c->s.state = ST_ERROR;
+    return fmi2Error;
+}
+
+/* ------------------------------------------------------------------ variable access */
+static void *value_ptr(Instance *c, const VariableInfo *v)
+{
+    return (char *)&c->s.data + v->offset;
+}
+
+static const VariableInfo *lookup(Instance *c, const char *fn, fmi2ValueReference vr,
+                                  VariableType type)
+{
+    static const char *tn[] = {"Real", "Integer", "Boolean"};
+    if (vr >= (fmi2ValueReference)MODEL_N_VARIABLES) {
+        logf_(c, fmi2Error, "logStatusError", "%s: unknown value reference %u (the FMU has %d)",
+              fn, (unsigned)vr, (int)MODEL_N_VARIABLES);
+        return NULL;
+    }
+    if (MODEL_VARIABLES[vr].type != type) {
+        logf_(c, fmi2Error, "logStatusError", "%s: variable %s (vr %u) is %s, not %s", fn,
+              MODEL_VARIABLES[vr].name, (unsigned)vr, tn[MODEL_VARIABLES[vr].type], tn[type]);
+        return NULL;
+    }
+    return &MODEL_VARIABLES[vr];
+}
+
+/* May this variable be set in the current state? */
+static int settable(Instance *c, const char *fn, const VariableInfo *v)
+{
+    if (v->causality == CAUS_OUTPUT || v->causality == CAUS_LOCAL) {
+        logf_(c, fmi2Error, "logStatusError", "%s: %s is an %s and cannot be set", fn, v->name,
+              v->causality == CAUS_OUTPUT ? "output" : "internal variable");
+        return 0;
+    }
+    if (c->s.state == ST_STEP && v->causality == CAUS_PARAMETER && !v->tunable) {
+        logf_(c, fmi2Error, "logStatusError",
+              "%s: %s is a fixed parameter and cannot be set after initialization", fn, v->name);
+        return 0;
+    }
+    return 1;
+}
+
+static int check_real(Instance *c, const char *fn, const VariableInfo *v, double x)
+{
+    if (!isfinite(x)) {
+        logf_(c, fmi2Error, "logStatusError", "%s: %s = %g is not a finite number", fn, v->name, x);
+        return 0;
+    }
+    if (v->causality == CAUS_PARAMETER) {
+        if (v->positive && !(x > 0.0)) {
+            logf_(c, fmi2Error, "logStatusError", "%s: %s = %.17g must be greater than 0", fn,
+                  v->name, x);
+            return 0;
+        }
+        if (x < v->min || x > v->max) {
+            logf_(c, fmi2Error, "logStatusError", "%s: %s = %.17g is outside [%g, %g]", fn,
+                  v->name, x, v->min, v->max);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Every parameter against its declared range, then the model's own rules. */
+static ModelStatus check_all(Instance *c, const char *fn)
+{
+    int i, bad = 0;
+    for (i = 0; i < MODEL_N_VARIABLES; i++) {
+        const VariableInfo *v = &MODEL_VARIABLES[i];
+        if (v->causality != CAUS_PARAMETER) continue;
+        if (v->type == VAR_REAL) {
+            bad |= !check_real(c, fn, v, *(double *)value_ptr(c, v));
+        } else if (v->type == VAR_INTEGER) {
+            int x = *(int *)value_ptr(c, v);
+            if (x < v->min || x > v->max) {
+                logf_(c, fmi2Error, "logStatusError", "%s: %s = %d is outside [%g, %g]", fn,
+                      v->name, x, v->min, v->max);
+                bad = 1;
+            }
+        }
+    }
+    if (bad) return MODEL_ERROR;
+    return model_check(&c->s.data, &c->logger);
+}
+
+/* ------------------------------------------------------------------ FMI functions */
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    Instance *c;
+    size_t len;
+    (void)fmuResourceLocation;
+    (void)visible;
+    if (functions == NULL) return NULL;
+    if (fmuType != fmi2CoSimulation) {
+        if (functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                              "logStatusError", "%s", "this FMU supports Co-Simulation only");
+        return NULL;
+    }
+    if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_TOKEN) != 0) {
+        if (functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                              "logStatusError",
+                              "fmi2Instantiate: GUID %s does not match this binary's %s",
+                              fmuGUID ? fmuGUID : "(null)", MODEL_TOKEN);
+        return NULL;
+    }
+    c = functions->allocateMemory ? functions->allocateMemory(1, sizeof *c)
+                                  : calloc(1, sizeof *c);
+    if (c == NULL) return NULL;
+    memset(c, 0, sizeof *c);
+    c->cb = *functions;
+    len = strlen(instanceName ? instanceName : "") + 1;
+    c->name = c->cb.allocateMemory ? c->cb.allocateMemory(len, 1) : calloc(len, 1);
+    if (c->name == NULL) {
+        if (c->cb.freeMemory) c->cb.freeMemory(c); else free(c);
+        return NULL;
+    }
+    memcpy(c->name, instanceName ? instanceName : "", len);
+    c->log_on = loggingOn ? 1 : 0;
+    c->log_events = c->log_warning = c->log_error = 1;
+    c->logger.log = model_logger_cb;
+    c->logger.ctx = c;
+    c->s.magic = STATE_MAGIC;
+    strncpy(c->s.token, MODEL_TOKEN, sizeof c->s.token - 1);
+    c->s.state = ST_INSTANTIATED;
+    c->s.dirty = 1;
+    model_variables_defaults(&c->s.data);
+    logf_(c, fmi2OK, "logEvents", "fmi2Instantiate: %s instantiated", MODEL_IDENTIFIER);
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    fmi2CallbackFreeMemory fr;
+    if (c == NULL) return;
+    fr = c->cb.freeMemory;
+    if (fr) { fr(c->name); fr(c); } else { free(c->name); free(c); }
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t n,
+                               const fmi2String categories[])
+{
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (!allowed(c, "fmi2SetDebugLogging", MASK_DEBUG_LOGGING)) return fmi2Error;
+    c->log_on = loggingOn ? 1 : 0;
+    if (n == 0) {
+        c->log_events = c->log_warning = c->log_error = 1;
+        return fmi2OK;
+    }
+    c->log_events = c->log_warning = c->log_error = c->log_all = 0;
+    for (i = 0; i < n; i++) {
+        if (strcmp(categories[i], "logEvents") == 0) c->log_events = 1;
+        else if (strcmp(categories[i], "logStatusWarning") == 0) c->log_warning = 1;
+        else if (strcmp(categories[i], "logStatusError") == 0) c->log_error = 1;
+        else if (strcmp(categories[i], "logAll") == 0) c->log_all = 1;
+        else {
+            logf_(c, fmi2Warning, "logStatusWarning",
+                  "fmi2SetDebugLogging: unknown log category '%s'", categories[i]);
+            return fmi2Warning;
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
+                               fmi2Real tolerance, fmi2Real startTime,
+                               fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    Instance *c = (Instance *)comp;
+    (void)toleranceDefined;
+    (void)tolerance;
+    (void)stopTimeDefined;
+    (void)stopTime;
+    if (!allowed(c, "fmi2SetupExperiment", MASK_SETUP_EXPERIMENT)) return fmi2Error;
+    c->s.time = c->s.t_base = startTime;
+    c->s.n_steps = 0;
+    c->s.h_step = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!allowed(c, "fmi2EnterInitializationMode", MASK_ENTER_INIT)) return fmi2Error;
+    c->s.state = ST_INIT;
+    c->s.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    ModelStatus st;
+    if (!allowed(c, "fmi2ExitInitializationMode", MASK_EXIT_INIT)) return fmi2Error;
+    st = check_all(c, "fmi2ExitInitializationMode");
+    if (st == MODEL_ERROR) {
+        c->s.state = ST_ERROR;
+        return fmi2Error;
+    }
+    st = model_initialize(&c->s.data, &c->logger);
+    if (st == MODEL_ERROR) {
+        c->s.state = ST_ERROR;
+        return fmi2Error;
+    }
+    c->s.dirty = 0;
+    c->s.state = ST_STEP;
+    logf_(c, fmi2OK, "logEvents", "fmi2ExitInitializationMode: initialized at t = %.16g",
+          c->s.time);
+    return to_fmi(st);
+}
+
+fmi2Status fmi2Terminate(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!allowed(c, "fmi2Terminate", MASK_TERMINATE)) return fmi2Error;
+    c->s.state = ST_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!allowed(c, "fmi2Reset", MASK_RESET)) return fmi2Error;
+    memset(&c->s.data, 0, sizeof c->s.data);
+    model_variables_defaults(&c->s.data);
+    c->s.state = ST_INSTANTIATED;
+    c->s.time = c->s.t_base = c->s.h_step = 0.0;
+    c->s.n_steps = 0;
+    c->s.dirty = 1;
+    return fmi2OK;
+}
+
+static void refresh(Instance *c)
+{
+    if (c->s.dirty && (c->s.state & (ST_INSTANTIATED | ST_INIT))) {
+        model_outputs(&c->s.data);
+        c->s.dirty = 0;
+    }
+}
+
+fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[])
+{
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (!allowed(c, "fmi2GetReal", MASK_GET)) return fmi2Error;
+    refresh(c);
+    for (i = 0; i < nvr; i++) {
+        const VariableInfo *v = lookup(c, "fmi2GetReal", vr[i], VAR_REAL);
+        if (v == NULL) return fmi2Error;
+        value[i] = *(const double *)value_ptr(c, v);
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (!allowed(c, "fmi2GetInteger", MASK_GET)) return fmi2Error;
+    refresh(c);
+    for (i = 0; i < nvr; i++) {
+        const VariableInfo *v = lookup(c, "fmi2GetInteger", vr[i], VAR_INTEGER);
+        if (v == NULL) return fmi2Error;
+        value[i] = *(const int *)value_ptr(c, v);
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[])
+{
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (!allowed(c, "fmi2GetBoolean", MASK_GET)) return fmi2Error;
+    refresh(c);
+    for (i = 0; i < nvr; i++) {
+        const VariableInfo *v = lookup(c, "fmi2GetBoolean", vr[i], VAR_BOOLEAN);
+        if (v == NULL) return fmi2Error;
+        value[i] = *(const int *)value_ptr(c, v) ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[])
+{
+    Instance *c = (Instance *)comp;
+    (void)vr;
+    (void)value;
+    if (!allowed(c, "fmi2GetString", MASK_GET)) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    logf_(c, fmi2Error, "logStatusError", "fmi2GetString: this FMU has no String variables");
+    return fmi2Error;
+}
+
+/* After a tunable parameter changed in step mode, re-check; on failure restore it. */
+static int commit_tunable(Instance *c, const char *fn, const VariableInfo *v, const void *old,
+                          size_t size)
+{
+    if (c->s.state != ST_STEP || v->causality != CAUS_PARAMETER) {
+        c->s.dirty = 1;
+        return 1;
+    }
+    if (check_all(c, fn) == MODEL_ERROR) {
+        memcpy(value_ptr(c, v), old, size);
+        return 0;
+    }
+    logf_(c, fmi2OK, "logEvents", "%s: tunable parameter %s changed at t = %.16g", fn, v->name,
+          c->s.time);
+    return 1;
+}
+
+fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (!allowed(c, "fmi2SetReal", MASK_SET)) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        const VariableInfo *v = lookup(c, "fmi2SetReal", vr[i], VAR_REAL);
+        double old;
+        if (v == NULL || !settable(c, "fmi2SetReal", v) || !check_real(c, "fmi2SetReal", v, value[i]))
+            return fmi2Error;
+        old = *(double *)value_ptr(c, v);
+        *(double *)value_ptr(c, v) = value[i];
+        if (!commit_tunable(c, "fmi2SetReal", v, &old, sizeof old)) return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (!allowed(c, "fmi2SetInteger", MASK_SET)) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        const VariableInfo *v = lookup(c, "fmi2SetInteger", vr[i], VAR_INTEGER);
+        int old;
+        if (v == NULL || !settable(c, "fmi2SetInteger", v)) return fmi2Error;
+        if (value[i] < v->min || value[i] > v->max) {
+            logf_(c, fmi2Error, "logStatusError", "fmi2SetInteger: %s = %d is outside [%g, %g]",
+                  v->name, (int)value[i], v->min, v->max);
+            return fmi2Error;
+        }
+        old = *(int *)value_ptr(c, v);
+        *(int *)value_ptr(c, v) = value[i];
+        if (!commit_tunable(c, "fmi2SetInteger", v, &old, sizeof old)) return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[])
+{
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (!allowed(c, "fmi2SetBoolean", MASK_SET)) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        const VariableInfo *v = lookup(c, "fmi2SetBoolean", vr[i], VAR_BOOLEAN);
+        int old;
+        if (v == NULL || !settable(c, "fmi2SetBoolean", v)) return fmi2Error;
+        old = *(int *)value_ptr(c, v);
+        *(int *)value_ptr(c, v) = value[i] ? 1 : 0;
+        if (!commit_tunable(c, "fmi2SetBoolean", v, &old, sizeof old)) return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[])
+{
+    Instance *c = (Instance *)comp;
+    (void)vr;
+    (void)value;
+    if (!allowed(c, "fmi2SetString", MASK_SET)) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    logf_(c, fmi2Error, "logStatusError", "fmi2SetString: this FMU has no String variables");
+    return fmi2Error;
+}
+
+/* ------------------------------------------------------------------ FMU state */
+fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state)
+{
+    Instance *c = (Instance *)comp;
+    Snapshot *snap;
+    if (!allowed(c, "fmi2GetFMUstate", MASK_FMU_STATE)) return fmi2Error;
+    snap = (Snapshot *)*state;
+    if (snap == NULL) {
+        snap = c->cb.allocateMemory ? c->cb.allocateMemory(1, sizeof *snap)
+                                    : calloc(1, sizeof *snap);
+        if (snap == NULL) return fail(c, "fmi2GetFMUstate", "out of memory");
+    }
+    *snap = c->s;
+    *state = snap;
+    return fmi2OK;
+}
+
+static fmi2Status restore(Instance *c, const char *fn, const Snapshot *snap)
+{
+    if (snap->magic != STATE_MAGIC || strcmp(snap->token, MODEL_TOKEN) != 0) {
+        logf_(c, fmi2Error, "logStatusError",
+              "%s: the state was not saved by this FMU (token %.40s, expected %s)", fn,
+              snap->token, MODEL_TOKEN);
+        return fmi2Error;
+    }
+    c->s = *snap;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state)
+{
+    Instance *c = (Instance *)comp;
+    if (!allowed(c, "fmi2SetFMUstate", MASK_FMU_STATE)) return fmi2Error;
+    if (state == NULL) return fail(c, "fmi2SetFMUstate", "state is NULL");
+    return restore(c, "fmi2SetFMUstate", (const Snapshot *)state);
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state)
+{
+    Instance *c = (Instance *)comp;
+    if (c == NULL || state == NULL || *state == NULL) return fmi2OK;
+    if (c->cb.freeMemory) c->cb.freeMemory(*state); else free(*state);
+    *state = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size)
+{
+    Instance *c = (Instance *)comp;
+    (void)state;
+    if (!allowed(c, "fmi2SerializedFMUstateSize", MASK_FMU_STATE)) return fmi2Error;
+    *size = sizeof(Snapshot);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte bytes[],
+                                 size_t size)
+{
+    Instance *c = (Instance *)comp;
+    if (!allowed(c, "fmi2SerializeFMUstate", MASK_FMU_STATE)) return fmi2Error;
+    if (state == NULL || size < sizeof(Snapshot))
+        return fail(c, "fmi2SerializeFMUstate", "state is NULL or the buffer is too small");
+    memcpy(bytes, state, sizeof(Snapshot));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], size_t size,
+                                   fmi2FMUstate *state)
+{
+    Instance *c = (Instance *)comp;
+    Snapshot *snap;
+    if (!allowed(c, "fmi2DeSerializeFMUstate", MASK_FMU_STATE)) return fmi2Error;
+    if (size != sizeof(Snapshot)) {
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2DeSerializeFMUstate: expected %lu bytes but got %lu",
+              (unsigned long)sizeof(Snapshot), (unsigned long)size);
+        return fmi2Error;
+    }
+    snap = (Snapshot *)*state;
+    if (snap == NULL) {
+        snap = c->cb.allocateMemory ? c->cb.allocateMemory(1, sizeof *snap)
+                                    : calloc(1, sizeof *snap);
+        if (snap == NULL) return fail(c, "fmi2DeSerializeFMUstate", "out of memory");
+    }
+    memcpy(snap, bytes, sizeof *snap);
+    if (snap->magic != STATE_MAGIC || strcmp(snap->token, MODEL_TOKEN) != 0) {
+        if (*state == NULL) { if (c->cb.freeMemory) c->cb.freeMemory(snap); else free(snap); }
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2DeSerializeFMUstate: the bytes are not a state of this FMU");
+        return fmi2Error;
+    }
+    *state = snap;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference vU[],
+                                        size_t nU, const fmi2ValueReference vK[], size_t nK,
+                                        const fmi2Real dvK[], fmi2Real dvU[])
+{
+    Instance *c = (Instance *)comp;
+    (void)vU; (void)nU; (void)vK; (void)nK; (void)dvK; (void)dvU;
+    if (c == NULL) return fmi2Error;
+    logf_(c, fmi2Error, "logStatusError",
+          "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=false)");
+    return fmi2Error;
+}
+
+/* ------------------------------------------------------------------ Co-Simulation */
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference vr[],
+                                       size_t nvr, const fmi2Integer order[],
+                                       const fmi2Real value[])
+{
+    Instance *c = (Instance *)comp;
+    (void)vr; (void)order; (void)value;
+    if (c == NULL) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    logf_(c, fmi2Error, "logStatusError",
+          "fmi2SetRealInputDerivatives: inputs are held constant over a step (canInterpolateInputs=false)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[], fmi2Real value[])
+{
+    Instance *c = (Instance *)comp;
+    (void)vr; (void)order; (void)value;
+    if (c == NULL) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    logf_(c, fmi2Error, "logStatusError",
+          "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder=0)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    Instance *c = (Instance *)comp;
+    ModelStatus st;
+    const double tol = 1e-9 * (1.0 > fabs(c ? c->s.time : 0.0) ? 1.0 : fabs(c->s.time));
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!allowed(c, "fmi2DoStep", MASK_DO_STEP)) return fmi2Error;
+    if (!(communicationStepSize > 0.0)) {
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2DoStep: communication step size must be > 0 but was %.16g",
+              communicationStepSize);
+        return fmi2Error;
+    }
+    if (fabs(currentCommunicationPoint - c->s.time) > tol) {
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2DoStep: expected communication point %.16f but was %.16f", c->s.time,
+              currentCommunicationPoint);
+        return fmi2Error;
+    }
+    st = model_step(&c->s.data, currentCommunicationPoint, communicationStepSize, &c->logger);
+    if (st == MODEL_ERROR) {
+        c->s.state = ST_ERROR;
+        return fmi2Error;
+    }
+    if (communicationStepSize != c->s.h_step) {   /* new step size: restart the count here */
+        c->s.t_base = currentCommunicationPoint;
+        c->s.h_step = communicationStepSize;
+        c->s.n_steps = 0;
+    }
+    c->s.n_steps++;
+    c->s.time = c->s.t_base + (double)c->s.n_steps * c->s.h_step;
+    return to_fmi(st);
+}
+
+fmi2Status fmi2CancelStep(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (c == NULL) return fmi2Error;
+    logf_(c, fmi2Error, "logStatusError", "fmi2CancelStep: steps are synchronous");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value)
+{
+    Instance *c = (Instance *)comp;
+    (void)s;
+    if (!allowed(c, "fmi2GetStatus", MASK_STATUS)) return fmi2Error;
+    *value = fmi2OK;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value)
+{
+    Instance *c = (Instance *)comp;
+    if (!allowed(c, "fmi2GetRealStatus", MASK_STATUS)) return fmi2Error;
+    if (s == fmi2LastSuccessfulTime) {
+        *value = c->s.time;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)comp; (void)s; (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    Instance *c = (Instance *)comp;
+    if (!allowed(c, "fmi2GetBooleanStatus", MASK_STATUS)) return fmi2Error;
+    if (s == fmi2Terminated) {
+        *value = fmi2False;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)comp; (void)s; (void)value;
+    return fmi2Discard;
+}

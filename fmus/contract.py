@@ -1,0 +1,289 @@
+"""FMU contracts: one variable table per FMU, from which modelDescription.xml and the C headers come.
+
+A contract lists the FMU's variables once (name, type, causality, variability, start, unit,
+range).  From it we render the ``modelDescription.xml``, the C ``ModelData`` struct with the
+value-reference enum and the variable table that the shared FMI code uses to get and set
+values, and the instantiation token (a hash of the table: reproducible builds).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from xml.sax.saxutils import quoteattr
+
+__all__ = ["Var", "Internal", "Contract", "UNITS"]
+
+#: SI unit definitions used by our contracts: name -> base-unit exponents.
+UNITS = {
+    "m": {"m": 1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "s": {"s": 1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "J": {"kg": 1, "m": 2, "s": -2},
+    "1/s": {"s": -1},
+}
+
+_TYPES = {"Real": ("double", 0), "Integer": ("int", 1), "Boolean": ("int", 2)}
+_CAUSALITY = ("parameter", "input", "output", "local")
+
+
+@dataclass(frozen=True)
+class Var:
+    """One scalar or array variable of an FMU contract (arrays become ``name[i]``, 1-based)."""
+
+    name: str
+    type: str          # "Real", "Integer" or "Boolean"
+    causality: str     # "parameter", "input", "output", "local"
+    description: str
+    start: object = None           # scalar, or a sequence for arrays
+    unit: str | None = None
+    size: int = 0                  # 0: scalar
+    min: float | None = None
+    max: float | None = None
+    positive: bool = False         # strictly greater than 0 (checked by the FMU)
+    variability: str | None = None  # default from causality
+
+    def __post_init__(self):
+        if self.type not in _TYPES:
+            raise ValueError(f"{self.name}: type must be one of {list(_TYPES)}")
+        if self.causality not in _CAUSALITY:
+            raise ValueError(f"{self.name}: causality must be one of {_CAUSALITY}")
+        if self.unit is not None and self.unit not in UNITS:
+            raise ValueError(f"{self.name}: unit {self.unit!r} not in UNITS")
+
+    @property
+    def var_variability(self) -> str:
+        if self.variability:
+            return self.variability
+        if self.causality == "parameter":
+            return "fixed"
+        return "continuous" if self.type == "Real" else "discrete"
+
+    def starts(self):
+        """Start value of each scalar element (None for calculated outputs)."""
+        n = max(self.size, 1)
+        if self.start is None:
+            return [None] * n
+        if isinstance(self.start, (list, tuple)):
+            if len(self.start) != n:
+                raise ValueError(f"{self.name}: {n} start values expected, got {len(self.start)}")
+            return list(self.start)
+        return [self.start] * n
+
+    def scalar_names(self):
+        if self.size == 0:
+            return [self.name]
+        return [f"{self.name}[{i + 1}]" for i in range(self.size)]
+
+
+@dataclass(frozen=True)
+class Internal:
+    """A field of the model's state struct that is not an FMI variable."""
+
+    name: str
+    ctype: str = "double"
+    size: int = 0
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Contract:
+    """Everything an FMU exposes, in one table."""
+
+    model_identifier: str
+    model_name: str
+    description: str
+    variables: tuple
+    internals: tuple = ()
+    step_size: float = 1e-3
+    stop_time: float = 10.0
+    log_categories: tuple = (("logEvents", "Events and mode changes"),
+                             ("logStatusWarning", "Warnings"),
+                             ("logStatusError", "Errors"),
+                             ("logAll", "Everything"))
+    extra: dict = field(default_factory=dict)
+
+    def scalars(self):
+        """(value reference, Var, element index, scalar name) for every scalar, in VR order."""
+        out, vr = [], 0
+        for var in self.variables:
+            for i, name in enumerate(var.scalar_names()):
+                out.append((vr, var, i, name))
+                vr += 1
+        return out
+
+    def token(self) -> str:
+        """Instantiation token: a hash of the table (stable across builds)."""
+        rows = [
+            [v.name, v.type, v.causality, v.var_variability, v.size, v.unit,
+             json.dumps(v.start), v.min, v.max, v.positive]
+            for v in self.variables
+        ] + [[i.name, i.ctype, i.size] for i in self.internals]
+        digest = hashlib.sha256(json.dumps([self.model_identifier, rows]).encode()).hexdigest()
+        return "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
+
+    # ------------------------------------------------------------------ XML
+    def model_description(self, source_files=()) -> str:
+        """The FMI 2.0 Co-Simulation ``modelDescription.xml``."""
+        units = sorted({v.unit for v in self.variables if v.unit})
+        lines = [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            "<fmiModelDescription",
+            '  fmiVersion="2.0"',
+            f"  modelName={quoteattr(self.model_name)}",
+            f'  guid="{self.token()}"',
+            f"  description={quoteattr(self.description)}",
+            '  generationTool="slungload fmus.contract"',
+            '  variableNamingConvention="structured"',
+            f'  numberOfEventIndicators="0">',
+            "  <CoSimulation",
+            f'    modelIdentifier="{self.model_identifier}"',
+            '    canHandleVariableCommunicationStepSize="true"',
+            '    canGetAndSetFMUstate="true"',
+            '    canSerializeFMUstate="true"',
+            '    providesDirectionalDerivative="false">',
+        ]
+        if source_files:
+            lines.append("    <SourceFiles>")
+            lines += [f'      <File name="{f}"/>' for f in source_files]
+            lines.append("    </SourceFiles>")
+        lines.append("  </CoSimulation>")
+        if units:
+            lines.append("  <UnitDefinitions>")
+            for u in units:
+                exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
+                lines.append(f'    <Unit name="{u}"><BaseUnit {exps}/></Unit>')
+            lines.append("  </UnitDefinitions>")
+        lines.append("  <LogCategories>")
+        lines += [f'    <Category name="{n}" description={quoteattr(d)}/>'
+                  for n, d in self.log_categories]
+        lines.append("  </LogCategories>")
+        lines.append(f'  <DefaultExperiment startTime="0.0" stopTime="{self.stop_time!r}" '
+                     f'stepSize="{self.step_size!r}"/>')
+        lines.append("  <ModelVariables>")
+        index = {}
+        for vr, var, i, name in self.scalars():
+            index[name] = len(index) + 1
+            start = var.starts()[i]
+            attrs = [f"name={quoteattr(name)}", f'valueReference="{vr}"',
+                     f'causality="{var.causality}"', f'variability="{var.var_variability}"']
+            if var.causality == "output" or (var.causality == "local" and start is None):
+                attrs.append('initial="calculated"')
+            elif var.causality == "local":
+                attrs.append('initial="exact"')
+            desc = var.description + (f" (element {i + 1})" if var.size else "")
+            attrs.append(f"description={quoteattr(desc)}")
+            type_attrs = []
+            if start is not None and var.causality != "output":
+                type_attrs.append(f'start="{_fmt(start, var.type)}"')
+            if var.type == "Real" and var.unit:
+                type_attrs.append(f'unit="{var.unit}"')
+            if var.min is not None:
+                type_attrs.append(f'min="{_fmt(var.min, var.type)}"')
+            if var.max is not None:
+                type_attrs.append(f'max="{_fmt(var.max, var.type)}"')
+            lines.append(f"    <ScalarVariable {' '.join(attrs)}>")
+            lines.append(f"      <{var.type} {' '.join(type_attrs)}/>".replace("  />", " />"))
+            lines.append("    </ScalarVariable>")
+        lines.append("  </ModelVariables>")
+        lines.append("  <ModelStructure>")
+        outputs = [name for _, var, _, name in self.scalars() if var.causality == "output"]
+        if outputs:
+            # Co-Simulation outputs are values at the end of the last step: they do not
+            # depend directly on the inputs set since (no direct feedthrough).
+            lines.append("    <Outputs>")
+            lines += [f'      <Unknown index="{index[n]}" dependencies=""/>' for n in outputs]
+            lines.append("    </Outputs>")
+            lines.append("    <InitialUnknowns>")
+            lines += [f'      <Unknown index="{index[n]}"/>' for n in outputs]
+            lines.append("    </InitialUnknowns>")
+        lines.append("  </ModelStructure>")
+        lines.append("</fmiModelDescription>")
+        return "\n".join(lines) + "\n"
+
+    # ------------------------------------------------------------------ C
+    def c_header(self) -> str:
+        """``model_variables.h``: ModelData struct, VR enum, variable table, token."""
+        guard = f"{self.model_identifier.upper()}_VARIABLES_H"
+        out = [
+            f"/* Generated by fmus.contract from the {self.model_identifier} contract. */",
+            "/* DO NOT EDIT: it is rendered at build time from the contract table. */",
+            f"#ifndef {guard}", f"#define {guard}", "", "#include <math.h>", "#include <stddef.h>",
+            '#include "fmu_variables.h"', "",
+            f'#define MODEL_IDENTIFIER "{self.model_identifier}"',
+            f'#define MODEL_TOKEN "{self.token()}"', "",
+            "typedef struct {",
+        ]
+        for var in self.variables:
+            ctype = _TYPES[var.type][0]
+            dim = f"[{var.size}]" if var.size else ""
+            out.append(f"    {ctype} {var.name}{dim}; /* {var.causality}: {var.description} */")
+        for it in self.internals:
+            dim = f"[{it.size}]" if it.size else ""
+            out.append(f"    {it.ctype} {it.name}{dim}; /* internal: {it.description} */")
+        out += ["} ModelData;", "", "enum {"]
+        scal = self.scalars()
+        for vr, _, _, name in scal:
+            out.append(f"    VR_{_cname(name)} = {vr},")
+        out += [f"    MODEL_N_VARIABLES = {len(scal)}", "};", "",
+                "extern const VariableInfo MODEL_VARIABLES[MODEL_N_VARIABLES];",
+                "void model_variables_defaults(ModelData *m);", "", f"#endif /* {guard} */", ""]
+        return "\n".join(out)
+
+    def c_source(self) -> str:
+        """``model_variables.c``: the variable table and the start values."""
+        out = [
+            f"/* Generated by fmus.contract from the {self.model_identifier} contract. */",
+            "/* DO NOT EDIT: it is rendered at build time from the contract table. */",
+            '#include "model_variables.h"', "",
+            "const VariableInfo MODEL_VARIABLES[MODEL_N_VARIABLES] = {",
+        ]
+        for vr, var, i, name in self.scalars():
+            kind = ["VAR_REAL", "VAR_INTEGER", "VAR_BOOLEAN"][_TYPES[var.type][1]]
+            elem = f"sizeof({_TYPES[var.type][0]}) * {i}"
+            lo = _cnum(var.min, -math.inf)
+            hi = _cnum(var.max, math.inf)
+            caus = "CAUS_" + var.causality.upper()
+            tunable = 1 if var.var_variability == "tunable" else 0
+            out.append(f'    {{"{name}", {vr}, {kind}, {caus}, {tunable}, '
+                       f"offsetof(ModelData, {var.name}) + {elem}, {lo}, {hi}, "
+                       f"{1 if var.positive else 0}}},")
+        out += ["};", "", "void model_variables_defaults(ModelData *m)", "{"]
+        for var in self.variables:
+            for i, start in enumerate(var.starts()):
+                if start is None:
+                    continue
+                target = f"m->{var.name}[{i}]" if var.size else f"m->{var.name}"
+                value = str(int(bool(start))) if var.type == "Boolean" else _fmt(start, var.type)
+                out.append(f"    {target} = {value};")
+        out += ["}", ""]
+        return "\n".join(out)
+
+
+def _cname(name: str) -> str:
+    return name.replace("[", "_").replace("]", "")
+
+
+def _cnum(value, default):
+    v = default if value is None else float(value)
+    if math.isinf(v):
+        return "-HUGE_VAL" if v < 0 else "HUGE_VAL"
+    return repr(v)
+
+
+def _fmt(value, typ: str) -> str:
+    if typ == "Boolean":
+        return "true" if value else "false"
+    if typ == "Integer":
+        return str(int(value))
+    return repr(float(value))

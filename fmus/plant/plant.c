@@ -1,0 +1,130 @@
+/* Plant model glue: the generated equations of motion integrated by the shared RK4.
+ * Physics only; the FMI side is fmus/common/fmi2_cs.c. */
+#include <math.h>
+#include <string.h>
+
+#include "fmu_model.h"
+#include "linalg.h"
+#include "plant_model.h"
+#include "solver.h"
+
+#define NQ 7
+
+static void pack_parameters(ModelData *m)
+{
+    double *p = m->pvec;
+    p[0] = m->L1; p[1] = m->L2; p[2] = m->L3;
+    p[3] = m->m_cable1; p[4] = m->m_cable2; p[5] = m->m_cable3;
+    p[6] = m->m_hook; p[7] = m->m_platform;
+    p[8] = m->I_platform[0]; p[9] = m->I_platform[1]; p[10] = m->I_platform[2];
+    p[11] = m->m_load;
+}
+
+static void effective_gravity(const ModelData *m, double g_eff[3])
+{
+    g_eff[0] = -m->a_suspension[0];
+    g_eff[1] = -m->a_suspension[1];
+    g_eff[2] = -m->g - m->a_suspension[2];
+}
+
+/* qdd = M^-1 (J^T u + Jp^T F_wind_platform + Jl^T F_wind_load - D qd - h); 0 or error code. */
+static int accelerations(const ModelData *m, const double *q, const double *qd, double *qdd)
+{
+    double M[NQ * NQ], h[NQ], J[3 * NQ], Jp[3 * NQ], Jl[3 * NQ], g_eff[3];
+    const double u[3] = {m->F_x, m->F_y, m->tau_z};
+    int i, k;
+    effective_gravity(m, g_eff);
+    plant_model_dynamics(q, qd, m->pvec, g_eff, M, h, J, Jp, Jl);
+    for (i = 0; i < NQ; i++) {
+        double tau = -m->d_joint[i] * qd[i] - h[i];
+        for (k = 0; k < 3; k++) {
+            tau += J[k * NQ + i] * u[k] + Jp[k * NQ + i] * m->F_wind_platform[k]
+                 + Jl[k * NQ + i] * m->F_wind_load[k];
+        }
+        qdd[i] = tau;
+    }
+    return linalg_cholesky_solve(NQ, M, qdd);
+}
+
+static int rhs(void *ctx, double t, const double *x, double *dxdt)
+{
+    (void)t;
+    memcpy(dxdt, x + NQ, NQ * sizeof(double));
+    return accelerations((const ModelData *)ctx, x, x + NQ, dxdt + NQ);
+}
+
+static void compute_outputs(ModelData *m)
+{
+    double p_j2[3], p_ld[3], w2[3], R2[9], R3[9], g_eff[3], E[3], acc[3];
+    const double *q = m->x, *qd = m->x + NQ;
+    pack_parameters(m);
+    memcpy(m->q, q, sizeof m->q);
+    memcpy(m->qd, qd, sizeof m->qd);
+    plant_model_kinematics(q, qd, m->pvec, p_j2, m->p_platform, p_ld, m->euler_platform,
+                           m->v_platform_body, w2, m->imu_load_gyro, R2, R3);
+    effective_gravity(m, g_eff);
+    plant_model_load_imu_acc(q, qd, m->qdd, m->pvec, g_eff, acc);
+    memcpy(m->imu_load_acc, acc, sizeof acc);
+    plant_model_energy(q, qd, m->pvec, &m->g, E);
+    m->E_total = E[2];
+}
+
+void model_outputs(ModelData *m)
+{
+    /* Initialization mode: the outputs are those of the start state. */
+    pack_parameters(m);
+    memcpy(m->x, m->q_start, NQ * sizeof(double));
+    memcpy(m->x + NQ, m->qd_start, NQ * sizeof(double));
+    if (accelerations(m, m->x, m->x + NQ, m->qdd) != 0) {
+        memset(m->qdd, 0, sizeof m->qdd);
+    }
+    compute_outputs(m);
+}
+
+ModelStatus model_check(const ModelData *m, const ModelLogger *logger)
+{
+    (void)m;
+    (void)logger;
+    /* Every rule of this model is a range in the contract (lengths, masses and inertias
+     * positive, cable masses and damping non-negative); the shared layer checks those. */
+    return MODEL_OK;
+}
+
+ModelStatus model_initialize(ModelData *m, const ModelLogger *logger)
+{
+    pack_parameters(m);
+    memcpy(m->x, m->q_start, NQ * sizeof(double));
+    memcpy(m->x + NQ, m->qd_start, NQ * sizeof(double));
+    if (accelerations(m, m->x, m->x + NQ, m->qdd) != 0) {
+        model_log(logger, MODEL_ERROR, "logStatusError",
+                  "model_initialize: the mass matrix is not positive definite at q_start");
+        return MODEL_ERROR;
+    }
+    compute_outputs(m);
+    return MODEL_OK;
+}
+
+ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logger)
+{
+    static const char *names[2] = {"q", "qd"};
+    int i, rc;
+    pack_parameters(m);
+    rc = solver_rk4(rhs, m, 2 * NQ, m->x, t, h, m->n_substeps);
+    if (rc == 0) rc = accelerations(m, m->x, m->x + NQ, m->qdd);
+    if (rc != 0) {
+        model_log(logger, MODEL_ERROR, "logStatusError",
+                  "model_step: the mass matrix lost positive definiteness in [%.16g, %.16g]",
+                  t, t + h);
+        return MODEL_ERROR;
+    }
+    for (i = 0; i < 2 * NQ; i++) {
+        if (!isfinite(m->x[i])) {
+            model_log(logger, MODEL_ERROR, "logStatusError",
+                      "model_step: %s[%d] became %g in the step from t = %.16g to %.16g",
+                      names[i / NQ], i % NQ + 1, m->x[i], t, t + h);
+            return MODEL_ERROR;
+        }
+    }
+    compute_outputs(m);
+    return MODEL_OK;
+}

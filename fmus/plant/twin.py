@@ -1,0 +1,249 @@
+"""The plant's Python twin: the generated model evaluated from Python (compiled C or pure Python).
+
+Controllers and the linear analysis call this, never the FMU.  Two backends evaluate the very
+same generated expressions: ``"c"`` (the generated C compiled into a shared library, called
+through ctypes with preallocated buffers; microseconds per call) and ``"python"`` (the
+generated pure-Python module; slow, but needs no compiler and serves as a cross-check).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from fmus.plant.model import N_Q
+
+__all__ = ["PlantParams", "PlantTwin", "mode_frequencies"]
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physical parameters of the plant (defaults: Section V.A of the paper).
+
+    The names are the plant FMU's parameter names.
+    """
+
+    L1: float = 0.75
+    L2: float = 0.75
+    L3: float = 0.75
+    m_cable1: float = 0.15
+    m_cable2: float = 0.32
+    m_cable3: float = 0.1
+    m_hook: float = 0.0
+    m_platform: float = 4.06
+    I_platform: tuple = (0.0646, 0.0646, 0.0682)
+    m_load: float = 1.4
+    g: float = 9.81
+    d_joint: tuple = field(default=(0.0,) * N_Q)
+
+    @classmethod
+    def from_mapping(cls, values=None) -> "PlantParams":
+        """Build from a mapping of FMU parameter names (``I_platform[2]`` style accepted)."""
+        values = dict(values or {})
+        known = {f.name: f for f in fields(cls)}
+        kwargs, arrays = {}, {}
+        for key, val in values.items():
+            base, _, idx = key.partition("[")
+            if base not in known:
+                raise KeyError(f"unknown plant parameter {key!r}; expected one of {sorted(known)}")
+            if idx:
+                arrays.setdefault(base, {})[int(idx.rstrip("]")) - 1] = float(val)
+            elif isinstance(getattr(cls, base, None), tuple) or base in ("I_platform", "d_joint"):
+                kwargs[base] = tuple(float(v) for v in val)
+            else:
+                kwargs[base] = float(val)
+        for base, items in arrays.items():
+            cur = list(kwargs.get(base, getattr(cls(), base)))
+            for i, v in items.items():
+                cur[i] = v
+            kwargs[base] = tuple(cur)
+        return cls(**kwargs)
+
+    def vector(self) -> np.ndarray:
+        """The generated functions' parameter vector ``p`` (order: ``model.PARAMETER_NAMES``)."""
+        return np.array([self.L1, self.L2, self.L3, self.m_cable1, self.m_cable2,
+                         self.m_cable3, self.m_hook, self.m_platform, *self.I_platform,
+                         self.m_load], dtype=float)
+
+
+class _PyBackend:
+    def __init__(self):
+        from fmus.plant.generated import plant_model as gen
+
+        self.gen = gen
+
+    def dynamics(self, q, qd, p, ge):
+        return [np.asarray(a) for a in self.gen.dynamics(q, qd, p, ge)]
+
+    def call(self, name, *args):
+        return [np.asarray(a) for a in getattr(self.gen, name)(*args)]
+
+
+_SIZES = {
+    "dynamics": (49, 7, 21, 21, 21),
+    "mass_matrix": (49,),
+    "bias": (7,),
+    "jacobian": (21,),
+    "point_jacobians": (21, 21),
+    "kinematics": (3, 3, 3, 3, 3, 3, 3, 9, 9),
+    "load_imu_acc": (3,),
+    "energy": (3,),
+}
+
+
+class _CBackend:
+    def __init__(self):
+        from fmus.build import twin_library
+
+        self.lib = ctypes.CDLL(str(twin_library("plant_model")))
+        self.out = {}
+        for name, sizes in _SIZES.items():
+            bufs = [np.zeros(n) for n in sizes]
+            fn = getattr(self.lib, f"plant_model_{name}")
+            fn.restype = None
+            self.out[name] = (fn, bufs, [b.ctypes.data_as(ctypes.c_void_p) for b in bufs])
+
+    def call(self, name, *args):
+        fn, bufs, ptrs = self.out[name]
+        ins = [np.ascontiguousarray(a, dtype=float) for a in args]
+        fn(*[a.ctypes.data_as(ctypes.c_void_p) for a in ins], *ptrs)
+        return [b.copy() for b in bufs]
+
+    def dynamics(self, q, qd, p, ge):
+        return self.call("dynamics", q, qd, p, ge)
+
+
+class PlantTwin:
+    """The plant model evaluated from Python.
+
+    Parameters
+    ----------
+    params : PlantParams or mapping, optional
+        Physical parameters (FMU parameter names); defaults from the paper.
+    backend : {"c", "python"}
+        ``"c"`` compiles the generated C on first use (gcc) and calls it via ctypes.
+
+    Examples
+    --------
+    >>> tw = PlantTwin(backend="python")
+    >>> tw.mass_matrix([0.0] * 7).shape
+    (7, 7)
+    >>> float(abs(tw.forward_dynamics([0.0] * 7, [0.0] * 7)).max())
+    0.0
+    """
+
+    def __init__(self, params=None, backend: str = "c"):
+        if isinstance(params, PlantParams):
+            self.params = params
+        else:
+            self.params = PlantParams.from_mapping(params)
+        if backend not in ("c", "python"):
+            raise ValueError(f"backend must be 'c' or 'python', got {backend!r}")
+        self.backend = backend
+        self._b = _CBackend() if backend == "c" else _PyBackend()
+        self.p = self.params.vector()
+        self.damping = np.asarray(self.params.d_joint, dtype=float)
+        self.g = float(self.params.g)
+
+    def g_eff(self, a_suspension=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """Effective gravity (0, 0, -g) - a_suspension, world axes."""
+        a = np.asarray(a_suspension, dtype=float)
+        return np.array([-a[0], -a[1], -self.g - a[2]])
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q), 7x7."""
+        return self._b.call("mass_matrix", q, self.p)[0].reshape(N_Q, N_Q)
+
+    def bias(self, q, qd, a_suspension=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """h = C(q, qd) qd + g(q) (gravity g_eff; joint damping not included)."""
+        return self._b.call("bias", q, qd, self.p, self.g_eff(a_suspension))[0]
+
+    def gravity(self, q, a_suspension=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """g(q): the bias at zero velocity."""
+        return self.bias(q, np.zeros(N_Q), a_suspension)
+
+    def jacobian(self, q) -> np.ndarray:
+        """J(q), 3x7: qd -> platform body-frame [v_x, v_y, omega_z]."""
+        return self._b.call("jacobian", q, self.p)[0].reshape(3, N_Q)
+
+    def point_jacobians(self, q):
+        """(Jp, Jl): world-axes translational Jacobians of the platform COM and the load."""
+        jp, jl = self._b.call("point_jacobians", q, self.p)
+        return jp.reshape(3, N_Q), jl.reshape(3, N_Q)
+
+    def dynamics_terms(self, q, qd, a_suspension=(0.0, 0.0, 0.0)):
+        """(M, h, J, Jp, Jl) in one evaluation (what the integrator uses)."""
+        M, h, J, Jp, Jl = self._b.dynamics(q, qd, self.p, self.g_eff(a_suspension))
+        return (M.reshape(N_Q, N_Q), h, J.reshape(3, N_Q), Jp.reshape(3, N_Q),
+                Jl.reshape(3, N_Q))
+
+    def generalized_force(self, q, qd, u=(0.0, 0.0, 0.0), F_wind_platform=(0.0, 0.0, 0.0),
+                          F_wind_load=(0.0, 0.0, 0.0), terms=None) -> np.ndarray:
+        """tau = J^T u + Jp^T F_wind_platform + Jl^T F_wind_load - D qd."""
+        _, _, J, Jp, Jl = terms if terms is not None else self.dynamics_terms(q, qd)
+        return (J.T @ np.asarray(u, float) + Jp.T @ np.asarray(F_wind_platform, float)
+                + Jl.T @ np.asarray(F_wind_load, float) - self.damping * np.asarray(qd, float))
+
+    def forward_dynamics(self, q, qd, u=(0.0, 0.0, 0.0), F_wind_platform=(0.0, 0.0, 0.0),
+                         F_wind_load=(0.0, 0.0, 0.0), a_suspension=(0.0, 0.0, 0.0)):
+        """qdd = M^-1 (tau - h)."""
+        terms = self.dynamics_terms(q, qd, a_suspension)
+        tau = self.generalized_force(q, qd, u, F_wind_platform, F_wind_load, terms)
+        return np.linalg.solve(terms[0], tau - terms[1])
+
+    def kinematics(self, q, qd) -> dict:
+        """Positions, platform Euler angles and velocities, load gyro, R2 and R3."""
+        names = ("p_joint2", "p_platform", "p_load", "euler_platform", "v_platform_body",
+                 "omega_platform_body", "imu_load_gyro", "R_platform", "R_load")
+        vals = self._b.call("kinematics", q, qd, self.p)
+        out = dict(zip(names, vals))
+        out["R_platform"] = out["R_platform"].reshape(3, 3)
+        out["R_load"] = out["R_load"].reshape(3, 3)
+        return out
+
+    def load_imu_acc(self, q, qd, qdd, a_suspension=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """Specific force of the load in load axes (what an accelerometer on it reads)."""
+        return self._b.call("load_imu_acc", q, qd, qdd, self.p, self.g_eff(a_suspension))[0]
+
+    def energy(self, q, qd) -> float:
+        """Total mechanical energy (kinetic + potential with gravity (0, 0, -g))."""
+        return float(self._b.call("energy", q, qd, self.p, [self.g])[0][2])
+
+    def linearize(self, q0=None, eps: float = 1e-6):
+        """Linearize the unforced dynamics at rest at ``q0``: x = [q, qd], dx = A x + B u.
+
+        Uses central differences of the exact forward dynamics.  Returns (A, B) with B
+        for u = [F_x, F_y, tau_z].
+        """
+        q0 = np.zeros(N_Q) if q0 is None else np.asarray(q0, float)
+        z = np.zeros(N_Q)
+        A = np.zeros((2 * N_Q, 2 * N_Q))
+        A[:N_Q, N_Q:] = np.eye(N_Q)
+        for j in range(N_Q):
+            dq = np.zeros(N_Q)
+            dq[j] = eps
+            A[N_Q:, j] = (self.forward_dynamics(q0 + dq, z) - self.forward_dynamics(q0 - dq, z)) / (2 * eps)
+            A[N_Q:, N_Q + j] = (self.forward_dynamics(q0, dq) - self.forward_dynamics(q0, -dq)) / (2 * eps)
+        M, _, J, _, _ = self.dynamics_terms(q0, z)
+        B = np.zeros((2 * N_Q, 3))
+        B[N_Q:] = np.linalg.solve(M, J.T)
+        return A, B
+
+    def stiffness(self, q0=None, eps: float = 1e-6) -> np.ndarray:
+        """K = dg/dq at ``q0`` by central differences of the gravity vector."""
+        q0 = np.zeros(N_Q) if q0 is None else np.asarray(q0, float)
+        K = np.zeros((N_Q, N_Q))
+        for j in range(N_Q):
+            dq = np.zeros(N_Q)
+            dq[j] = eps
+            K[:, j] = (self.gravity(q0 + dq) - self.gravity(q0 - dq)) / (2 * eps)
+        return K
+
+
+def mode_frequencies(M: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Undamped natural frequencies (rad/s) of M x'' + K x = 0, ascending."""
+    lam = np.linalg.eigvals(np.linalg.solve(M, K))
+    return np.sort(np.sqrt(np.abs(lam.real)))
+
