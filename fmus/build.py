@@ -30,6 +30,7 @@ __all__ = [
     "default_build_dir",
     "fmu_path",
     "twin_library",
+    "TWIN_LIBRARIES",
 ]
 
 HERE = Path(__file__).resolve().parent
@@ -60,7 +61,8 @@ class FmuSpec:
 
 FMUS = (
     FmuSpec("plant", "fmus.plant.contract",
-            ("plant/plant.c", "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
+            ("plant/plant.c", "plant/plant_dynamics.c", "plant/plant_dynamics.h",
+             "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
 )
 
 
@@ -162,20 +164,27 @@ def build_all(build_dir: Path | None = None, force: bool = False) -> list[Path]:
     return [build_fmu(spec, build_dir, force) for spec in FMUS]
 
 
-def twin_library(stem: str, build_dir: Path | None = None) -> Path:
-    """Compile ``<model>/generated/<stem>.c`` into a shared library for the twin; return its path.
+def twin_library(name: str, build_dir: Path | None = None) -> Path:
+    """Compile a twin's C sources into a shared library; return its path.
 
-    The file name carries a hash of the source, so a changed model never loads a stale library.
+    ``name`` is a key of :data:`TWIN_LIBRARIES`.  The file name carries a hash of the
+    sources, so a changed model never loads a stale library.
     """
-    matches = sorted(HERE.glob(f"*/generated/{stem}.c"))
-    if len(matches) != 1:
-        raise BuildError(f"expected exactly one generated source {stem}.c, found {matches}")
-    source = matches[0]
-    digest = _stamp([*CFLAGS, source.read_bytes()])[:16]
-    out = (build_dir or default_build_dir()) / "lib" / f"{stem}-{digest}.so"
+    sources = [HERE / s for s in TWIN_LIBRARIES[name]]
+    digest = _stamp([*CFLAGS, *(s.read_bytes() for s in sources)])[:16]
+    out = (build_dir or default_build_dir()) / "lib" / f"{name}-{digest}.so"
     if not out.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
         partial = out.with_name(out.name + f".{os.getpid()}.part")
-        _compile([source], [source.parent], partial, f"{stem} (twin library)")
+        includes = sorted({s.parent for s in sources})
+        _compile(sources, includes, partial, f"{name} (twin library)")
         partial.replace(out)
     return out
+
+
+#: The twins' shared libraries: name -> sources (relative to fmus/).
+TWIN_LIBRARIES = {
+    "plant_model": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
+                    "plant/plant_dynamics.c", "plant/plant_dynamics.h",
+                    "common/linalg.c", "common/linalg.h"),
+}

@@ -89,8 +89,12 @@ def generate_module(prefix: str, functions, banner: str) -> GeneratedModule:
     h = head + ["", f"#ifndef {guard}", f"#define {guard}", ""]
     c = head + ["", "#include <math.h>", f'#include "{prefix}.h"', ""]
     py = [f"# {line}".rstrip() for line in banner.splitlines()]
+    sigs = {name: (tuple(len(x) for _, x in ins), tuple(len(x) for _, x in outs))
+            for name, _, ins, outs in functions}
     py += ['"""Generated model functions (pure Python backend of the twin)."""', "",
-           "import math", "", f"__all__ = {[f[0] for f in functions]!r}", ""]
+           "import math", "", f"__all__ = {[f[0] for f in functions] + ['SIGNATURES']!r}", "",
+           "#: name -> (input array sizes, output array sizes), in argument order",
+           f"SIGNATURES = {sigs!r}", ""]
 
     for name, doc, inputs, outputs in functions:
         exprs = [e for _, es in outputs for e in es]

@@ -96,10 +96,19 @@ static void logf_(Instance *c, fmi2Status status, const char *category, const ch
     /* Errors are always reported: an importer must be able to tell why a call failed. */
     if (!category_on(c, status, category) && status != fmi2Error && status != fmi2Fatal) return;
     if (c->cb.logger == NULL) return;
+    char esc[2 * sizeof buf];
+    size_t i, j;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", buf);
+    /* The message is passed as the format itself ('%' doubled), so importers that do not
+     * expand variadic arguments still show it verbatim. */
+    for (i = j = 0; buf[i] != '\0' && j + 2 < sizeof esc; i++) {
+        if (buf[i] == '%') esc[j++] = '%';
+        esc[j++] = buf[i];
+    }
+    esc[j] = '\0';
+    c->cb.logger(c->cb.componentEnvironment, c->name, status, category, esc);
 }
 
 static void model_logger_cb(void *ctx, ModelStatus status, const char *category, const char *msg)

@@ -4,11 +4,11 @@
 #include <string.h>
 
 #include "fmu_model.h"
-#include "linalg.h"
+#include "plant_dynamics.h"
 #include "plant_model.h"
 #include "solver.h"
 
-#define NQ 7
+#define NQ PLANT_NQ
 
 static void pack_parameters(ModelData *m)
 {
@@ -27,23 +27,13 @@ static void effective_gravity(const ModelData *m, double g_eff[3])
     g_eff[2] = -m->g - m->a_suspension[2];
 }
 
-/* qdd = M^-1 (J^T u + Jp^T F_wind_platform + Jl^T F_wind_load - D qd - h); 0 or error code. */
 static int accelerations(const ModelData *m, const double *q, const double *qd, double *qdd)
 {
-    double M[NQ * NQ], h[NQ], J[3 * NQ], Jp[3 * NQ], Jl[3 * NQ], g_eff[3];
+    double g_eff[3];
     const double u[3] = {m->F_x, m->F_y, m->tau_z};
-    int i, k;
     effective_gravity(m, g_eff);
-    plant_model_dynamics(q, qd, m->pvec, g_eff, M, h, J, Jp, Jl);
-    for (i = 0; i < NQ; i++) {
-        double tau = -m->d_joint[i] * qd[i] - h[i];
-        for (k = 0; k < 3; k++) {
-            tau += J[k * NQ + i] * u[k] + Jp[k * NQ + i] * m->F_wind_platform[k]
-                 + Jl[k * NQ + i] * m->F_wind_load[k];
-        }
-        qdd[i] = tau;
-    }
-    return linalg_cholesky_solve(NQ, M, qdd);
+    return plant_forward_dynamics(q, qd, m->pvec, g_eff, u, m->F_wind_platform, m->F_wind_load,
+                                  m->d_joint, qdd);
 }
 
 static int rhs(void *ctx, double t, const double *x, double *dxdt)

@@ -68,6 +68,9 @@ class PlantParams:
                          self.m_load], dtype=float)
 
 
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
 class _PyBackend:
     def __init__(self):
         from fmus.plant.generated import plant_model as gen
@@ -77,42 +80,68 @@ class _PyBackend:
     def dynamics(self, q, qd, p, ge):
         return [np.asarray(a) for a in self.gen.dynamics(q, qd, p, ge)]
 
+    def forward(self, *args):
+        return _PyForward.forward(self, *args)
+
     def call(self, name, *args):
         return [np.asarray(a) for a in getattr(self.gen, name)(*args)]
 
 
-_SIZES = {
-    "dynamics": (49, 7, 21, 21, 21),
-    "mass_matrix": (49,),
-    "bias": (7,),
-    "jacobian": (21,),
-    "point_jacobians": (21, 21),
-    "kinematics": (3, 3, 3, 3, 3, 3, 3, 9, 9),
-    "load_imu_acc": (3,),
-    "energy": (3,),
-}
-
-
 class _CBackend:
+    """Calls the compiled generated functions with preallocated input and output buffers."""
+
     def __init__(self):
         from fmus.build import twin_library
+        from fmus.plant.generated.plant_model import SIGNATURES
 
         self.lib = ctypes.CDLL(str(twin_library("plant_model")))
-        self.out = {}
-        for name, sizes in _SIZES.items():
-            bufs = [np.zeros(n) for n in sizes]
+        self.fns = {}
+        for name, (in_sizes, out_sizes) in SIGNATURES.items():
+            ins = [np.zeros(n) for n in in_sizes]
+            outs = [np.zeros(n) for n in out_sizes]
             fn = getattr(self.lib, f"plant_model_{name}")
             fn.restype = None
-            self.out[name] = (fn, bufs, [b.ctypes.data_as(ctypes.c_void_p) for b in bufs])
+            ptrs = [ctypes.c_void_p(b.ctypes.data) for b in ins + outs]
+            self.fns[name] = (fn, ins, outs, ptrs)
+        self._fd = None
 
     def call(self, name, *args):
-        fn, bufs, ptrs = self.out[name]
-        ins = [np.ascontiguousarray(a, dtype=float) for a in args]
-        fn(*[a.ctypes.data_as(ctypes.c_void_p) for a in ins], *ptrs)
-        return [b.copy() for b in bufs]
+        fn, ins, outs, ptrs = self.fns[name]
+        for buf, arg in zip(ins, args):
+            buf[:] = arg
+        fn(*ptrs)
+        return [b.copy() for b in outs]
 
     def dynamics(self, q, qd, p, ge):
         return self.call("dynamics", q, qd, p, ge)
+
+    def forward(self, q, qd, p, ge, u, fwp, fwl, damping):
+        """qdd from the compiled ``plant_forward_dynamics`` (Cholesky in C)."""
+        if self._fd is None:
+            fn = self.lib.plant_forward_dynamics
+            fn.restype = ctypes.c_int
+            ins = [np.zeros(n) for n in (N_Q, N_Q, len(p), 3, 3, 3, 3, N_Q, N_Q)]
+            self._fd = (fn, ins, [ctypes.c_void_p(b.ctypes.data) for b in ins])
+        fn, bufs, ptrs = self._fd
+        for buf, arg in zip(bufs, (q, qd, p, ge, u, fwp, fwl, damping)):
+            buf[:] = arg
+        rc = fn(*ptrs)
+        if rc != 0:
+            raise np.linalg.LinAlgError(f"mass matrix not positive definite (pivot {rc}) at q={q}")
+        return bufs[-1].copy()
+
+
+class _PyForward:
+    """Forward dynamics for the pure-Python backend (numpy solve)."""
+
+    @staticmethod
+    def forward(backend, q, qd, p, ge, u, fwp, fwl, damping):
+        M, h, J, Jp, Jl = backend.dynamics(q, qd, p, ge)
+        M = M.reshape(N_Q, N_Q)
+        tau = (J.reshape(3, N_Q).T @ np.asarray(u, float)
+               + Jp.reshape(3, N_Q).T @ np.asarray(fwp, float)
+               + Jl.reshape(3, N_Q).T @ np.asarray(fwl, float) - damping * np.asarray(qd, float))
+        return np.linalg.solve(M, tau - h)
 
 
 class PlantTwin:
@@ -146,9 +175,12 @@ class PlantTwin:
         self.p = self.params.vector()
         self.damping = np.asarray(self.params.d_joint, dtype=float)
         self.g = float(self.params.g)
+        self._g0 = np.array([0.0, 0.0, -self.g])
 
-    def g_eff(self, a_suspension=(0.0, 0.0, 0.0)) -> np.ndarray:
+    def g_eff(self, a_suspension=_ZERO3) -> np.ndarray:
         """Effective gravity (0, 0, -g) - a_suspension, world axes."""
+        if a_suspension is _ZERO3:
+            return self._g0
         a = np.asarray(a_suspension, dtype=float)
         return np.array([-a[0], -a[1], -self.g - a[2]])
 
@@ -156,11 +188,11 @@ class PlantTwin:
         """M(q), 7x7."""
         return self._b.call("mass_matrix", q, self.p)[0].reshape(N_Q, N_Q)
 
-    def bias(self, q, qd, a_suspension=(0.0, 0.0, 0.0)) -> np.ndarray:
+    def bias(self, q, qd, a_suspension=_ZERO3) -> np.ndarray:
         """h = C(q, qd) qd + g(q) (gravity g_eff; joint damping not included)."""
         return self._b.call("bias", q, qd, self.p, self.g_eff(a_suspension))[0]
 
-    def gravity(self, q, a_suspension=(0.0, 0.0, 0.0)) -> np.ndarray:
+    def gravity(self, q, a_suspension=_ZERO3) -> np.ndarray:
         """g(q): the bias at zero velocity."""
         return self.bias(q, np.zeros(N_Q), a_suspension)
 
@@ -173,25 +205,24 @@ class PlantTwin:
         jp, jl = self._b.call("point_jacobians", q, self.p)
         return jp.reshape(3, N_Q), jl.reshape(3, N_Q)
 
-    def dynamics_terms(self, q, qd, a_suspension=(0.0, 0.0, 0.0)):
+    def dynamics_terms(self, q, qd, a_suspension=_ZERO3):
         """(M, h, J, Jp, Jl) in one evaluation (what the integrator uses)."""
         M, h, J, Jp, Jl = self._b.dynamics(q, qd, self.p, self.g_eff(a_suspension))
         return (M.reshape(N_Q, N_Q), h, J.reshape(3, N_Q), Jp.reshape(3, N_Q),
                 Jl.reshape(3, N_Q))
 
-    def generalized_force(self, q, qd, u=(0.0, 0.0, 0.0), F_wind_platform=(0.0, 0.0, 0.0),
-                          F_wind_load=(0.0, 0.0, 0.0), terms=None) -> np.ndarray:
+    def generalized_force(self, q, qd, u=_ZERO3, F_wind_platform=_ZERO3,
+                          F_wind_load=_ZERO3, terms=None) -> np.ndarray:
         """tau = J^T u + Jp^T F_wind_platform + Jl^T F_wind_load - D qd."""
         _, _, J, Jp, Jl = terms if terms is not None else self.dynamics_terms(q, qd)
         return (J.T @ np.asarray(u, float) + Jp.T @ np.asarray(F_wind_platform, float)
                 + Jl.T @ np.asarray(F_wind_load, float) - self.damping * np.asarray(qd, float))
 
-    def forward_dynamics(self, q, qd, u=(0.0, 0.0, 0.0), F_wind_platform=(0.0, 0.0, 0.0),
-                         F_wind_load=(0.0, 0.0, 0.0), a_suspension=(0.0, 0.0, 0.0)):
-        """qdd = M^-1 (tau - h)."""
-        terms = self.dynamics_terms(q, qd, a_suspension)
-        tau = self.generalized_force(q, qd, u, F_wind_platform, F_wind_load, terms)
-        return np.linalg.solve(terms[0], tau - terms[1])
+    def forward_dynamics(self, q, qd, u=_ZERO3, F_wind_platform=_ZERO3,
+                         F_wind_load=_ZERO3, a_suspension=_ZERO3):
+        """qdd = M^-1 (tau - h), tau = J^T u + Jp^T F_wind_platform + Jl^T F_wind_load - D qd."""
+        return self._b.forward(q, qd, self.p, self.g_eff(a_suspension), u, F_wind_platform,
+                               F_wind_load, self.damping)
 
     def kinematics(self, q, qd) -> dict:
         """Positions, platform Euler angles and velocities, load gyro, R2 and R3."""
@@ -203,7 +234,7 @@ class PlantTwin:
         out["R_load"] = out["R_load"].reshape(3, 3)
         return out
 
-    def load_imu_acc(self, q, qd, qdd, a_suspension=(0.0, 0.0, 0.0)) -> np.ndarray:
+    def load_imu_acc(self, q, qd, qdd, a_suspension=_ZERO3) -> np.ndarray:
         """Specific force of the load in load axes (what an accelerometer on it reads)."""
         return self._b.call("load_imu_acc", q, qd, qdd, self.p, self.g_eff(a_suspension))[0]
 
