@@ -1,0 +1,1228 @@
+/*
+ * allocation.c -- exact two-stage thrust allocation (see allocation.h).
+ *
+ * Strict C99.  No heap, no globals, no I/O.  All work arrays are fixed-size
+ * automatic arrays bounded by ALLOC_MAX_WRENCH / ALLOC_MAX_MOTOR.
+ */
+#include "allocation.h"
+
+#include <float.h>
+#include <math.h>
+#include <string.h>
+
+#define MW ALLOC_MAX_WRENCH
+#define MM ALLOC_MAX_MOTOR
+#define MV (MM + 1 + MW) /* simplex variables: F, sigma, artificials */
+
+/* ------------------------------------------------------------------ */
+/* tolerances (dimensionless; scaled where used)                       */
+/* ------------------------------------------------------------------ */
+#define TOL_RANK 1e-10   /* relative rank threshold (row/column selection) */
+#define TOL_QR 1e-11     /* |R_jj| threshold of a sub-problem QR           */
+#define TOL_GRAD 1e-12   /* BVLS gradient optimality, relative            */
+#define TOL_STEP 1e-13   /* QP: step considered zero, relative to F scale */
+#define TOL_MULT 1e-11   /* QP: multiplier sign test, relative to F scale */
+#define TOL_PCOMP 1e-12  /* QP: step component ignored, relative to |p|   */
+#define TOL_DCOST 1e-12  /* simplex reduced-cost tolerance                */
+#define TOL_PIVOT 1e-11  /* simplex pivot tolerance                       */
+#define TOL_CONE 1e-9    /* span test: residual of the cone membership    */
+
+/* ------------------------------------------------------------------ */
+/* Householder QR of a rows x cols column-major matrix (rows >= cols). */
+/* On exit the strict upper triangle of M holds R (off-diagonal),      */
+/* rdiag the diagonal of R, and column j of M (rows j..rows-1) the     */
+/* Householder vector v_j, H_j = I - beta_j v_j v_j^T.                 */
+/* ------------------------------------------------------------------ */
+static void house_qr(int rows, int cols, double *M, double *beta,
+                     double *rdiag)
+{
+    int i, j, c;
+    for (j = 0; j < cols; ++j) {
+        double *v = M + (size_t)j * rows;
+        double nrm = 0.0, x0, alpha, s;
+        for (i = j; i < rows; ++i)
+            nrm += v[i] * v[i];
+        nrm = sqrt(nrm);
+        if (nrm == 0.0) {
+            beta[j] = 0.0;
+            rdiag[j] = 0.0;
+            continue;
+        }
+        x0 = v[j];
+        alpha = (x0 >= 0.0) ? -nrm : nrm;
+        v[j] = x0 - alpha;
+        beta[j] = 1.0 / (nrm * (nrm + fabs(x0)));
+        rdiag[j] = alpha;
+        for (c = j + 1; c < cols; ++c) {
+            double *w = M + (size_t)c * rows;
+            s = 0.0;
+            for (i = j; i < rows; ++i)
+                s += v[i] * w[i];
+            s *= beta[j];
+            for (i = j; i < rows; ++i)
+                w[i] -= s * v[i];
+        }
+    }
+}
+
+/* b <- H_j b for j = j0, j0+step, ... (Q^T b: forward, Q b: backward) */
+static void house_apply(int rows, int cols, const double *M,
+                        const double *beta, double *b, int transpose)
+{
+    int i, k;
+    for (k = 0; k < cols; ++k) {
+        int j = transpose ? k : cols - 1 - k;
+        const double *v = M + (size_t)j * rows;
+        double s = 0.0;
+        if (beta[j] == 0.0)
+            continue;
+        for (i = j; i < rows; ++i)
+            s += v[i] * b[i];
+        s *= beta[j];
+        for (i = j; i < rows; ++i)
+            b[i] -= s * v[i];
+    }
+}
+
+static double clampd(double x, double lo, double hi)
+{
+    return x < lo ? lo : (x > hi ? hi : x);
+}
+
+/* ------------------------------------------------------------------ */
+/* Stage 1, mode 0 (and the span test): bounded-variable least squares  */
+/*   min ||C x - d||^2   s.t.  0 <= x_j <= ub_j  (ub_j may be +inf)     */
+/* Lawson-Hanson active-set scheme extended to two bounds (BVLS).       */
+/* C is m x n stored C[k][j].  state: 0 free, -1 at 0, +1 at ub.        */
+/* ------------------------------------------------------------------ */
+static int bvls(int m, int n, double C[MW][MM], const double *d,
+                const double *ub, double *x, signed char *state, int *iters)
+{
+    double cn[MM], r[MW], w[MM], z[MW], b[MW];
+    double M[MW * MW], beta[MW], rdiag[MW];
+    int P[MW];
+    signed char blocked[MM];
+    double cmax = 0.0, dnorm = 0.0;
+    int i, j, k, it = 0;
+    const int maxit = 20 * n + 50;
+
+    for (j = 0; j < n; ++j) {
+        double s = 0.0;
+        for (k = 0; k < m; ++k)
+            s += C[k][j] * C[k][j];
+        cn[j] = sqrt(s);
+        if (cn[j] > cmax)
+            cmax = cn[j];
+        x[j] = 0.0;
+        state[j] = -1;
+        blocked[j] = 0;
+    }
+    for (k = 0; k < m; ++k)
+        dnorm += d[k] * d[k];
+    dnorm = sqrt(dnorm);
+    *iters = 0;
+    if (cmax == 0.0 || dnorm == 0.0)
+        return ALLOC_OK;
+
+    for (;;) {
+        double best, xs = 0.0;
+        int t = -1, np, first;
+        signed char t_from;
+
+        /* negative gradient w = C^T (d - C x) */
+        for (k = 0; k < m; ++k) {
+            double s = d[k];
+            for (j = 0; j < n; ++j)
+                s -= C[k][j] * x[j];
+            r[k] = s;
+        }
+        for (j = 0; j < n; ++j) {
+            double s = 0.0;
+            for (k = 0; k < m; ++k)
+                s += C[k][j] * r[k];
+            w[j] = s;
+            xs += cn[j] * fabs(x[j]);
+        }
+        best = TOL_GRAD * cmax * (dnorm + xs);
+        np = 0;
+        for (j = 0; j < n; ++j) {
+            double v;
+            if (state[j] == 0) {
+                ++np;
+                continue;
+            }
+            if (blocked[j])
+                continue;
+            v = (state[j] < 0) ? w[j] : -w[j];
+            if (v > best) {
+                best = v;
+                t = j;
+            }
+        }
+        if (t < 0 || np >= m)
+            break; /* KKT satisfied (or free set already spans R^m) */
+
+        t_from = state[t];
+        state[t] = 0;
+        first = 1;
+
+        for (;;) { /* inner loop */
+            int feasible = 1, rankdef = 0, hit = -1;
+            double alpha = 1.0;
+
+            if (++it > maxit) {
+                *iters = it;
+                return ALLOC_ERR_MAXITER;
+            }
+            np = 0;
+            for (j = 0; j < n; ++j)
+                if (state[j] == 0)
+                    P[np++] = j;
+            for (k = 0; k < m; ++k) {
+                double s = d[k];
+                for (j = 0; j < n; ++j)
+                    if (state[j] != 0)
+                        s -= C[k][j] * x[j];
+                b[k] = s;
+            }
+            for (i = 0; i < np; ++i)
+                for (k = 0; k < m; ++k)
+                    M[(size_t)i * m + k] = C[k][P[i]];
+            house_qr(m, np, M, beta, rdiag);
+            for (i = 0; i < np; ++i)
+                if (fabs(rdiag[i]) <= TOL_QR * cmax)
+                    rankdef = 1;
+            if (!rankdef) {
+                house_apply(m, np, M, beta, b, 1);
+                for (i = np - 1; i >= 0; --i) {
+                    double s = b[i];
+                    for (k = i + 1; k < np; ++k)
+                        s -= M[(size_t)k * m + i] * z[k];
+                    z[i] = s / rdiag[i];
+                }
+            }
+            if (first) {
+                /* Lawson-Hanson safeguard: the new variable must be
+                 * independent and must move into the box. */
+                int pos = -1;
+                for (i = 0; i < np; ++i)
+                    if (P[i] == t)
+                        pos = i;
+                if (rankdef ||
+                    (t_from < 0 && !(z[pos] > 0.0)) ||
+                    (t_from > 0 && !(z[pos] < ub[t]))) {
+                    state[t] = t_from;
+                    blocked[t] = 1;
+                    break;
+                }
+                first = 0;
+            } else if (rankdef) {
+                *iters = it;
+                return ALLOC_ERR_NUMERIC;
+            }
+            for (i = 0; i < np; ++i)
+                if (!(z[i] > 0.0 && z[i] < ub[P[i]]))
+                    feasible = 0;
+            if (feasible) {
+                for (i = 0; i < np; ++i)
+                    x[P[i]] = z[i];
+                for (j = 0; j < n; ++j)
+                    blocked[j] = 0;
+                break;
+            }
+            /* step towards z until the first free variable hits a bound */
+            for (i = 0; i < np; ++i) {
+                int jj = P[i];
+                double a;
+                if (z[i] <= 0.0)
+                    a = x[jj] / (x[jj] - z[i]);
+                else if (z[i] >= ub[jj])
+                    a = (ub[jj] - x[jj]) / (z[i] - x[jj]);
+                else
+                    continue;
+                if (!(a >= 0.0))
+                    a = 0.0;
+                if (a < alpha) {
+                    alpha = a;
+                    hit = i;
+                }
+            }
+            for (i = 0; i < np; ++i) {
+                int jj = P[i];
+                double xn = x[jj] + alpha * (z[i] - x[jj]);
+                if (i == hit || xn <= 0.0 || xn >= ub[jj]) {
+                    if (i == hit)
+                        xn = (z[i] <= 0.0) ? 0.0 : ub[jj];
+                    if (xn <= 0.0) {
+                        x[jj] = 0.0;
+                        state[jj] = -1;
+                    } else {
+                        x[jj] = ub[jj];
+                        state[jj] = 1;
+                    }
+                } else {
+                    x[jj] = xn;
+                }
+            }
+            for (j = 0; j < n; ++j)
+                blocked[j] = 0;
+        }
+    }
+    for (j = 0; j < n; ++j) {
+        if (state[j] < 0)
+            x[j] = 0.0;
+        else if (state[j] > 0)
+            x[j] = ub[j];
+        else
+            x[j] = clampd(x[j], 0.0, ub[j]);
+    }
+    *iters = it;
+    return ALLOC_OK;
+}
+
+/* ------------------------------------------------------------------ */
+/* Orthonormal basis E (r x n) of the row space of A (m x n), greedy    */
+/* pivoted Gram-Schmidt (twice) -- removes rows made redundant by motor */
+/* failures.  Returns r.                                                */
+/* ------------------------------------------------------------------ */
+static int row_basis(int m, int n, double A[MW][MM], double E[MW][MM])
+{
+    double R[MW][MM];
+    int used[MW], r = 0, k, j, q, pass;
+    double amax = 0.0;
+
+    for (k = 0; k < m; ++k) {
+        double s = 0.0;
+        for (j = 0; j < n; ++j)
+            s += A[k][j] * A[k][j];
+        if (s > amax)
+            amax = s;
+        used[k] = 0;
+    }
+    amax = sqrt(amax);
+    if (amax == 0.0)
+        return 0;
+    while (r < m) {
+        int bk = -1;
+        double bn = TOL_RANK * amax;
+        for (k = 0; k < m; ++k) {
+            double s = 0.0;
+            if (used[k])
+                continue;
+            for (j = 0; j < n; ++j)
+                R[k][j] = A[k][j];
+            for (pass = 0; pass < 2; ++pass)
+                for (q = 0; q < r; ++q) {
+                    double c = 0.0;
+                    for (j = 0; j < n; ++j)
+                        c += E[q][j] * R[k][j];
+                    for (j = 0; j < n; ++j)
+                        R[k][j] -= c * E[q][j];
+                }
+            for (j = 0; j < n; ++j)
+                s += R[k][j] * R[k][j];
+            s = sqrt(s);
+            if (s > bn) {
+                bn = s;
+                bk = k;
+            }
+        }
+        if (bk < 0)
+            break;
+        for (j = 0; j < n; ++j)
+            E[r][j] = R[bk][j] / bn;
+        used[bk] = 1;
+        ++r;
+    }
+    return r;
+}
+
+/* ------------------------------------------------------------------ */
+/* Stage 2: primal active-set QP                                        */
+/*   min ||F||^2  s.t.  A F = A F0,  0 <= F <= ub                       */
+/* warm-started at the feasible F0 (passed in F).  Working set: the     */
+/* independent equality rows E plus bounds of the variables not in S;  */
+/* kept linearly independent (E_S of full row rank).                   */
+/* ------------------------------------------------------------------ */
+static int minnorm_qp(int m, int n, double A[MW][MM], const double *ub,
+                      double *F, int *iters, int *rank_out)
+{
+    double E[MW][MM], t[MW], basis[MW][MW];
+    double M[MM * MW], beta[MW], rdiag[MW], y[MW], nu[MW], z[MM];
+    signed char state[MM];
+    int S[MM];
+    double fscale = 0.0;
+    int r, j, k, i, q, dim = 0, it = 0;
+    const int maxit = 10 * n + 50;
+
+    *iters = 0;
+    r = row_basis(m, n, A, E);
+    *rank_out = r;
+    for (j = 0; j < n; ++j)
+        if (ub[j] > fscale)
+            fscale = ub[j];
+    fscale = 1.0 + fscale;
+    if (r == 0) {
+        for (j = 0; j < n; ++j)
+            F[j] = 0.0;
+        return ALLOC_OK;
+    }
+    for (k = 0; k < r; ++k) {
+        double s = 0.0;
+        for (j = 0; j < n; ++j)
+            s += E[k][j] * F[j];
+        t[k] = s;
+    }
+    /* classify; interior variables are necessarily free */
+    for (j = 0; j < n; ++j) {
+        if (F[j] <= 0.0) {
+            F[j] = 0.0;
+            state[j] = -1;
+        } else if (F[j] >= ub[j]) {
+            F[j] = ub[j];
+            state[j] = 1;
+        } else {
+            state[j] = 0;
+        }
+    }
+    /* dimension of span{E_j : j free}, then complete it to R^r with
+     * at-bound columns (they stay at their bound but become free) */
+    for (;;) {
+        int bj = -1;
+        double bn = TOL_RANK, res[MW];
+        dim = 0;
+        for (j = 0; j < n; ++j) {
+            double s = 0.0;
+            if (state[j] != 0)
+                continue;
+            for (k = 0; k < r; ++k)
+                res[k] = E[k][j];
+            for (q = 0; q < 2 * dim; ++q) {
+                double c = 0.0;
+                for (k = 0; k < r; ++k)
+                    c += basis[q % dim][k] * res[k];
+                for (k = 0; k < r; ++k)
+                    res[k] -= c * basis[q % dim][k];
+            }
+            for (k = 0; k < r; ++k)
+                s += res[k] * res[k];
+            s = sqrt(s);
+            if (s > TOL_RANK && dim < r) {
+                for (k = 0; k < r; ++k)
+                    basis[dim][k] = res[k] / s;
+                ++dim;
+            }
+        }
+        if (dim >= r)
+            break;
+        for (j = 0; j < n; ++j) {
+            double s = 0.0;
+            if (state[j] == 0)
+                continue;
+            for (k = 0; k < r; ++k)
+                res[k] = E[k][j];
+            for (q = 0; q < 2 * dim; ++q) {
+                double c = 0.0;
+                for (k = 0; k < r; ++k)
+                    c += basis[q % dim][k] * res[k];
+                for (k = 0; k < r; ++k)
+                    res[k] -= c * basis[q % dim][k];
+            }
+            for (k = 0; k < r; ++k)
+                s += res[k] * res[k];
+            s = sqrt(s);
+            if (s > bn) {
+                bn = s;
+                bj = j;
+            }
+        }
+        if (bj < 0)
+            return ALLOC_ERR_NUMERIC;
+        state[bj] = 0;
+    }
+
+    for (;;) {
+        int ns = 0;
+        double b[MW], pmax = 0.0;
+
+        if (++it > maxit) {
+            *iters = it;
+            return ALLOC_ERR_MAXITER;
+        }
+        for (j = 0; j < n; ++j)
+            if (state[j] == 0)
+                S[ns++] = j;
+        /* min-norm solution z of E_S z = t - E_B F_B via QR of E_S^T */
+        for (k = 0; k < r; ++k) {
+            double s = t[k];
+            for (j = 0; j < n; ++j)
+                if (state[j] != 0)
+                    s -= E[k][j] * F[j];
+            b[k] = s;
+        }
+        if (ns < r)
+            return ALLOC_ERR_NUMERIC;
+        for (k = 0; k < r; ++k)
+            for (i = 0; i < ns; ++i)
+                M[(size_t)k * ns + i] = E[k][S[i]];
+        house_qr(ns, r, M, beta, rdiag);
+        for (k = 0; k < r; ++k)
+            if (fabs(rdiag[k]) <= TOL_QR)
+                return ALLOC_ERR_NUMERIC;
+        for (k = 0; k < r; ++k) { /* R^T y = b */
+            double s = b[k];
+            for (q = 0; q < k; ++q)
+                s -= M[(size_t)k * ns + q] * y[q];
+            y[k] = s / rdiag[k];
+        }
+        for (k = r - 1; k >= 0; --k) { /* R nu = y */
+            double s = y[k];
+            for (q = k + 1; q < r; ++q)
+                s -= M[(size_t)q * ns + k] * nu[q];
+            nu[k] = s / rdiag[k];
+        }
+        for (i = 0; i < ns; ++i)
+            z[i] = (i < r) ? y[i] : 0.0;
+        house_apply(ns, r, M, beta, z, 0);
+        for (i = 0; i < ns; ++i) {
+            double p = fabs(z[i] - F[S[i]]);
+            if (p > pmax)
+                pmax = p;
+        }
+
+        if (pmax <= TOL_STEP * fscale) {
+            /* stationary on the working set: check bound multipliers */
+            int rel = -1;
+            double worst = TOL_MULT * fscale;
+            for (i = 0; i < ns; ++i)
+                F[S[i]] = clampd(z[i], 0.0, ub[S[i]]);
+            for (j = 0; j < n; ++j) {
+                double lam, v;
+                if (state[j] == 0)
+                    continue;
+                lam = F[j];
+                for (k = 0; k < r; ++k)
+                    lam -= E[k][j] * nu[k];
+                v = (state[j] < 0) ? -lam : lam;
+                if (v > worst) {
+                    /* Bland-type smallest index once many iterations ran */
+                    if (it > 4 * n + 10) {
+                        if (rel < 0)
+                            rel = j;
+                    } else {
+                        worst = v;
+                        rel = j;
+                    }
+                }
+            }
+            if (rel < 0)
+                break; /* KKT: optimal */
+            state[rel] = 0;
+        } else {
+            double alpha = 1.0;
+            int blk = -1;
+            signed char bside = 0;
+            for (i = 0; i < ns; ++i) {
+                int jj = S[i];
+                double p = z[i] - F[jj], a;
+                if (fabs(p) <= TOL_PCOMP * pmax)
+                    continue;
+                if (p < 0.0 && z[i] < 0.0) {
+                    a = F[jj] / (-p);
+                    if (a < alpha) {
+                        alpha = a;
+                        blk = jj;
+                        bside = -1;
+                    }
+                } else if (p > 0.0 && z[i] > ub[jj]) {
+                    a = (ub[jj] - F[jj]) / p;
+                    if (a < alpha) {
+                        alpha = a;
+                        blk = jj;
+                        bside = 1;
+                    }
+                }
+            }
+            if (alpha < 0.0)
+                alpha = 0.0;
+            for (i = 0; i < ns; ++i) {
+                int jj = S[i];
+                F[jj] = clampd(F[jj] + alpha * (z[i] - F[jj]), 0.0, ub[jj]);
+            }
+            if (blk >= 0) {
+                F[blk] = (bside < 0) ? 0.0 : ub[blk];
+                state[blk] = bside;
+            }
+        }
+    }
+    /* snap values within a few ulps of a bound onto it (A F moves by
+     * O(eps); makes saturated / idle motors exactly F_max / 0) */
+    for (j = 0; j < n; ++j) {
+        double snap = 8.0 * DBL_EPSILON * fscale;
+        F[j] = clampd(F[j], 0.0, ub[j]);
+        if (F[j] <= snap)
+            F[j] = 0.0;
+        else if (ub[j] - F[j] <= snap)
+            F[j] = ub[j];
+    }
+    *iters = it;
+    return ALLOC_OK;
+}
+
+/* ------------------------------------------------------------------ */
+/* LU factorisation with partial pivoting of an m x m matrix (row-major */
+/* B[i][j]), in place; returns 0, or -1 if numerically singular.       */
+/* ------------------------------------------------------------------ */
+static int lu_factor(int m, double B[MW][MW], int *piv, double tol)
+{
+    int i, j, k;
+    for (k = 0; k < m; ++k) {
+        int p = k;
+        double big = fabs(B[k][k]);
+        for (i = k + 1; i < m; ++i)
+            if (fabs(B[i][k]) > big) {
+                big = fabs(B[i][k]);
+                p = i;
+            }
+        if (!(big > tol))
+            return -1;
+        piv[k] = p;
+        if (p != k)
+            for (j = 0; j < m; ++j) {
+                double t = B[k][j];
+                B[k][j] = B[p][j];
+                B[p][j] = t;
+            }
+        for (i = k + 1; i < m; ++i) {
+            double f = B[i][k] / B[k][k];
+            B[i][k] = f;
+            for (j = k + 1; j < m; ++j)
+                B[i][j] -= f * B[k][j];
+        }
+    }
+    return 0;
+}
+
+/* solve B x = b (trans = 0) or B^T x = b (trans = 1) with the LU above */
+static void lu_solve(int m, double B[MW][MW], const int *piv, double *b,
+                     int trans)
+{
+    int i, j, k;
+    if (!trans) {
+        for (k = 0; k < m; ++k)
+            if (piv[k] != k) {
+                double t = b[k];
+                b[k] = b[piv[k]];
+                b[piv[k]] = t;
+            }
+        for (i = 1; i < m; ++i)
+            for (j = 0; j < i; ++j)
+                b[i] -= B[i][j] * b[j];
+        for (i = m - 1; i >= 0; --i) {
+            for (j = i + 1; j < m; ++j)
+                b[i] -= B[i][j] * b[j];
+            b[i] /= B[i][i];
+        }
+    } else {
+        for (i = 0; i < m; ++i) {
+            for (j = 0; j < i; ++j)
+                b[i] -= B[j][i] * b[j];
+            b[i] /= B[i][i];
+        }
+        for (i = m - 1; i >= 0; --i)
+            for (j = i + 1; j < m; ++j)
+                b[i] -= B[j][i] * b[j];
+        for (k = m - 1; k >= 0; --k)
+            if (piv[k] != k) {
+                double t = b[k];
+                b[k] = b[piv[k]];
+                b[piv[k]] = t;
+            }
+    }
+}
+
+/* ------------------------------------------------------------------ */
+/* Stage 1, mode 1: bounded-variable revised primal simplex.            */
+/*   max sigma  s.t.  A F - sigma v = 0,  0 <= F <= ub,  0 <= sigma <= un */
+/* with v = u / un, un = max|u_k|, so s* = sigma / un.  Artificial      */
+/* variables with bounds [0, 0] form the initial (feasible) basis.      */
+/* The basis is refactorised (LU, partial pivoting) every iteration, so */
+/* values and prices never drift.  Ratio ties are broken by the largest */
+/* pivot; after a streak of degenerate pivots the rule switches to      */
+/* Bland's (smallest index for entering and leaving), which guarantees */
+/* termination.                                                          */
+/* ------------------------------------------------------------------ */
+static double lp_col(int n, double A[MW][MM], const double *v,
+                     int j, int k)
+{
+    if (j < n)
+        return A[k][j];
+    if (j == n)
+        return -v[k];
+    return (j - n - 1 == k) ? 1.0 : 0.0;
+}
+
+static int lp_scale(int m, int n, double A[MW][MM], const double *u,
+                    const double *ub, double *F, double *s_out, int *iters)
+{
+    double x[MV], lo[MV], hi[MV], v[MW], B[MW][MW], xb[MW], y[MW], al[MW];
+    int basisv[MW], isbasic[MV], piv[MW];
+    double un = 0.0;
+    int nv = n + 1 + m, i, j, k, it = 0, streak = 0, bland = 0;
+    const int maxit = 50 * nv + 100;
+
+    for (k = 0; k < m; ++k)
+        if (fabs(u[k]) > un)
+            un = fabs(u[k]);
+    *iters = 0;
+    if (un == 0.0) {
+        for (j = 0; j < n; ++j)
+            F[j] = 0.0;
+        *s_out = 1.0;
+        return ALLOC_OK;
+    }
+    for (k = 0; k < m; ++k)
+        v[k] = u[k] / un;
+    for (j = 0; j < nv; ++j) {
+        x[j] = 0.0;
+        lo[j] = 0.0;
+        hi[j] = (j < n) ? ub[j] : (j == n ? un : 0.0);
+        isbasic[j] = -1;
+    }
+    for (k = 0; k < m; ++k) {
+        basisv[k] = n + 1 + k;
+        isbasic[n + 1 + k] = k;
+    }
+
+    for (;;) {
+        int e = -1, leave = -1;
+        double dir = 0.0, theta, best = 0.0, ysum = 0.0, amax = 0.0;
+        double gleave = 0.0;
+
+        /* factorise the basis, basic values x_B = -B^{-1} N x_N */
+        for (k = 0; k < m; ++k)
+            for (i = 0; i < m; ++i)
+                B[k][i] = lp_col(n, A, v, basisv[i], k);
+        if (lu_factor(m, B, piv, 1e-13) != 0) {
+            *iters = it;
+            return ALLOC_ERR_NUMERIC;
+        }
+        for (k = 0; k < m; ++k) {
+            double sacc = 0.0;
+            for (j = 0; j < nv; ++j)
+                if (isbasic[j] < 0 && x[j] != 0.0)
+                    sacc -= lp_col(n, A, v, j, k) * x[j];
+            xb[k] = sacc;
+        }
+        lu_solve(m, B, piv, xb, 0);
+        for (i = 0; i < m; ++i)
+            x[basisv[i]] = xb[i];
+        if (++it > maxit) {
+            *iters = it;
+            return ALLOC_ERR_MAXITER;
+        }
+        /* prices y = B^{-T} c_B for  min -sigma */
+        for (i = 0; i < m; ++i)
+            y[i] = (basisv[i] == n) ? -1.0 : 0.0;
+        lu_solve(m, B, piv, y, 1);
+        for (k = 0; k < m; ++k)
+            ysum += fabs(y[k]);
+        for (j = 0; j < nv; ++j) {
+            double dj, gain;
+            int dj_dir = 0;
+            if (isbasic[j] >= 0 || !(hi[j] > lo[j]))
+                continue;
+            dj = (j == n) ? -1.0 : 0.0;
+            for (k = 0; k < m; ++k)
+                dj -= y[k] * lp_col(n, A, v, j, k);
+            if (x[j] == lo[j] && dj < -TOL_DCOST * (1.0 + ysum))
+                dj_dir = 1;
+            else if (x[j] == hi[j] && dj > TOL_DCOST * (1.0 + ysum))
+                dj_dir = -1;
+            if (!dj_dir)
+                continue;
+            gain = fabs(dj);
+            if (bland) {
+                e = j;
+                dir = dj_dir;
+                break;
+            }
+            if (gain > best) { /* Dantzig */
+                best = gain;
+                e = j;
+                dir = dj_dir;
+            }
+        }
+        if (e < 0)
+            break; /* optimal */
+        /* direction: basic values change by -dir * B^{-1} M_e per unit */
+        for (k = 0; k < m; ++k)
+            al[k] = lp_col(n, A, v, e, k);
+        lu_solve(m, B, piv, al, 0);
+        for (k = 0; k < m; ++k)
+            if (fabs(al[k]) > amax)
+                amax = fabs(al[k]);
+        theta = hi[e] - lo[e];
+        for (k = 0; k < m; ++k) {
+            double g = -dir * al[k], lim;
+            int bv = basisv[k];
+            if (g > TOL_PIVOT * (amax > 1.0 ? amax : 1.0))
+                lim = (hi[bv] - x[bv]) / g;
+            else if (g < -TOL_PIVOT * (amax > 1.0 ? amax : 1.0))
+                lim = (lo[bv] - x[bv]) / g;
+            else
+                continue;
+            if (lim < 0.0)
+                lim = 0.0;
+            if (leave < 0 ? lim <= theta : lim < theta - 1e-12 * (1.0 + theta)) {
+                theta = lim;
+                leave = k;
+                gleave = g;
+            } else if (leave >= 0 && lim <= theta + 1e-12 * (1.0 + theta)) {
+                /* tie */
+                if (bland ? (bv < basisv[leave]) : (fabs(g) > fabs(gleave))) {
+                    if (lim < theta)
+                        theta = lim;
+                    leave = k;
+                    gleave = g;
+                }
+            }
+        }
+        if (theta == 0.0) {
+            if (++streak > 2 * nv)
+                bland = 1;
+        } else {
+            streak = 0;
+        }
+        if (leave < 0) { /* bound flip of the entering variable */
+            x[e] = (dir > 0.0) ? hi[e] : lo[e];
+            continue;
+        }
+        {
+            int bv = basisv[leave];
+            x[e] += dir * theta;
+            x[bv] = (gleave > 0.0) ? hi[bv] : lo[bv];
+            isbasic[bv] = -1;
+            basisv[leave] = e;
+            isbasic[e] = leave;
+        }
+    }
+    for (j = 0; j < n; ++j)
+        F[j] = clampd(x[j], 0.0, ub[j]);
+    *s_out = clampd(x[n] / un, 0.0, 1.0);
+    *iters = it;
+    return ALLOC_OK;
+}
+
+/* ------------------------------------------------------------------ */
+/* configuration                                                       */
+/* ------------------------------------------------------------------ */
+static const double A_PLANAR6[3][6] = {
+    {1.0, 1.0, -0.5, -0.5, -0.5, -0.5},
+    {0.0, 0.0, 0.86, 0.86, -0.86, -0.86},
+    {0.4, -0.4, 0.4, -0.4, -0.4, 0.4}};
+
+/* eq. (35) as printed (8 x 6, one row per motor); A_o is its transpose */
+static const double A_OMNI8_T[8][6] = {
+    {0.56, -0.56, 0.60, 0.17, -0.17, -0.3},
+    {-0.81, 0.0, 0.59, 0.23, 0.0, 0.3},
+    {-0.56, -0.56, -0.60, -0.17, -0.17, 0.3},
+    {0.0, 0.81, -0.59, 0.0, -0.23, -0.3},
+    {-0.56, 0.56, 0.60, -0.17, 0.17, -0.3},
+    {0.81, 0.0, 0.59, -0.23, 0.0, 0.3},
+    {0.56, 0.56, -0.60, 0.17, 0.17, 0.3},
+    {0.0, -0.81, -0.59, 0.0, 0.23, -0.3}};
+
+void alloc_config_planar6(AllocConfig *cfg, double F_max)
+{
+    int k, i;
+    if (!cfg)
+        return;
+    memset(cfg, 0, sizeof *cfg);
+    cfg->n_wrench = 3;
+    cfg->n_motor = 6;
+    for (k = 0; k < 3; ++k)
+        for (i = 0; i < 6; ++i)
+            cfg->A[k * 6 + i] = A_PLANAR6[k][i];
+    cfg->F_max = (F_max > 0.0) ? F_max : 20.0;
+    cfg->weight[0] = 1.0;
+    cfg->weight[1] = 1.0;
+    cfg->weight[2] = 2.5;
+    cfg->mode = ALLOC_MODE_WEIGHTED;
+    cfg->held_mask = 0u;
+}
+
+void alloc_config_omni8(AllocConfig *cfg, double F_max)
+{
+    int k, i;
+    if (!cfg)
+        return;
+    memset(cfg, 0, sizeof *cfg);
+    cfg->n_wrench = 6;
+    cfg->n_motor = 8;
+    for (k = 0; k < 6; ++k)
+        for (i = 0; i < 8; ++i)
+            cfg->A[k * 8 + i] = A_OMNI8_T[i][k];
+    cfg->F_max = (F_max > 0.0) ? F_max : 20.0;
+    cfg->weight[0] = 1.0;   /* Fx              */
+    cfg->weight[1] = 1.0;   /* Fy              */
+    cfg->weight[2] = 100.0; /* Fz    (held 0)  */
+    cfg->weight[3] = 250.0; /* tau_x (held 0)  */
+    cfg->weight[4] = 250.0; /* tau_y (held 0)  */
+    cfg->weight[5] = 2.5;   /* tau_z           */
+    cfg->mode = ALLOC_MODE_WEIGHTED;
+    cfg->held_mask = (1u << 2) | (1u << 3) | (1u << 4);
+}
+
+int alloc_config_check(const AllocConfig *cfg)
+{
+    int k, i;
+    if (!cfg)
+        return ALLOC_ERR_ARG;
+    if (cfg->n_wrench < 1 || cfg->n_wrench > MW || cfg->n_motor < 1 ||
+        cfg->n_motor > MM)
+        return ALLOC_ERR_ARG;
+    if (!(cfg->F_max > 0.0) || !isfinite(cfg->F_max))
+        return ALLOC_ERR_ARG;
+    if (cfg->mode != ALLOC_MODE_WEIGHTED && cfg->mode != ALLOC_MODE_DIRECTION)
+        return ALLOC_ERR_ARG;
+    for (k = 0; k < cfg->n_wrench; ++k) {
+        if (cfg->mode == ALLOC_MODE_WEIGHTED &&
+            (!(cfg->weight[k] > 0.0) || !isfinite(cfg->weight[k])))
+            return ALLOC_ERR_ARG;
+        for (i = 0; i < cfg->n_motor; ++i)
+            if (!isfinite(cfg->A[k * cfg->n_motor + i]))
+                return ALLOC_ERR_ARG;
+    }
+    return ALLOC_OK;
+}
+
+/* ------------------------------------------------------------------ */
+/* public solver                                                       */
+/* ------------------------------------------------------------------ */
+static void fail_output(int m, int nm, double *F, double *u_real,
+                        int *saturated)
+{
+    int i;
+    for (i = 0; i < nm; ++i)
+        F[i] = 0.0;
+    if (u_real)
+        for (i = 0; i < m; ++i)
+            u_real[i] = 0.0;
+    if (saturated)
+        *saturated = 1;
+}
+
+int alloc_solve_ex(const AllocConfig *cfg, const double *u_cmd,
+                   const int *motor_ok, double *F, double *u_real,
+                   int *saturated, AllocInfo *info)
+{
+    double Aw[MW][MM], Fw[MM], ub[MM], target[MW];
+    int idx[MM];
+    int m, nm, nw = 0, k, i, rc, sat, it1 = 0, it2 = 0, rank = 0;
+    double umax = 0.0, scale = 1.0, obj1 = 0.0, tol;
+
+    if (info)
+        memset(info, 0, sizeof *info);
+    if (!cfg || !u_cmd || !F)
+        return ALLOC_ERR_ARG;
+    if (alloc_config_check(cfg) != ALLOC_OK) {
+        if (cfg->n_motor >= 1 && cfg->n_motor <= MM && cfg->n_wrench >= 1 &&
+            cfg->n_wrench <= MW)
+            fail_output(cfg->n_wrench, cfg->n_motor, F, u_real, saturated);
+        return ALLOC_ERR_ARG;
+    }
+    m = cfg->n_wrench;
+    nm = cfg->n_motor;
+    for (k = 0; k < m; ++k) {
+        if (!isfinite(u_cmd[k])) {
+            fail_output(m, nm, F, u_real, saturated);
+            return ALLOC_ERR_INPUT;
+        }
+        if (fabs(u_cmd[k]) > umax)
+            umax = fabs(u_cmd[k]);
+    }
+    tol = ALLOC_SAT_TOL * (umax > 1.0 ? umax : 1.0);
+    for (i = 0; i < nm; ++i) {
+        if (motor_ok && !motor_ok[i])
+            continue;
+        idx[nw] = i;
+        ub[nw] = cfg->F_max;
+        for (k = 0; k < m; ++k)
+            Aw[k][nw] = cfg->A[k * nm + i];
+        Fw[nw] = 0.0;
+        ++nw;
+    }
+
+    if (nw == 0 || umax == 0.0) {
+        /* F = 0 is the only (nw = 0) or the min-norm (u = 0) solution */
+        for (k = 0; k < m; ++k)
+            target[k] = 0.0;
+        scale = (umax == 0.0) ? 1.0 : 0.0;
+        if (cfg->mode == ALLOC_MODE_WEIGHTED) {
+            for (k = 0; k < m; ++k)
+                obj1 += cfg->weight[k] * cfg->weight[k] * u_cmd[k] * u_cmd[k];
+        } else {
+            obj1 = 1.0 - scale;
+        }
+    } else if (cfg->mode == ALLOC_MODE_WEIGHTED) {
+        double C[MW][MM], d[MW] = {0.0};
+        signed char st[MM];
+        for (k = 0; k < m; ++k) {
+            d[k] = cfg->weight[k] * u_cmd[k];
+            for (i = 0; i < nw; ++i)
+                C[k][i] = cfg->weight[k] * Aw[k][i];
+        }
+        rc = bvls(m, nw, C, d, ub, Fw, st, &it1);
+        if (rc != ALLOC_OK) {
+            fail_output(m, nm, F, u_real, saturated);
+            return rc;
+        }
+        for (k = 0; k < m; ++k) {
+            double s = 0.0, e;
+            for (i = 0; i < nw; ++i)
+                s += Aw[k][i] * Fw[i];
+            target[k] = s;
+            e = cfg->weight[k] * (s - u_cmd[k]);
+            obj1 += e * e;
+        }
+    } else {
+        rc = lp_scale(m, nw, Aw, u_cmd, ub, Fw, &scale, &it1);
+        if (rc != ALLOC_OK) {
+            fail_output(m, nm, F, u_real, saturated);
+            return rc;
+        }
+        for (k = 0; k < m; ++k)
+            target[k] = scale * u_cmd[k];
+        obj1 = 1.0 - scale;
+    }
+
+    sat = 0;
+    for (k = 0; k < m; ++k)
+        if (fabs(target[k] - u_cmd[k]) > tol)
+            sat = 1;
+    if (cfg->mode == ALLOC_MODE_WEIGHTED && nw > 0 && umax > 0.0)
+        scale = sat ? 0.0 : 1.0;
+
+    if (nw > 0 && umax > 0.0) {
+        rc = minnorm_qp(m, nw, Aw, ub, Fw, &it2, &rank);
+        if (rc != ALLOC_OK) {
+            fail_output(m, nm, F, u_real, saturated);
+            return rc;
+        }
+    }
+
+    for (i = 0; i < nm; ++i)
+        F[i] = 0.0;
+    for (i = 0; i < nw; ++i)
+        F[idx[i]] = Fw[i];
+    if (u_real) {
+        for (k = 0; k < m; ++k) {
+            double s = 0.0;
+            for (i = 0; i < nm; ++i)
+                s += cfg->A[k * nm + i] * F[i];
+            u_real[k] = s;
+        }
+    }
+    if (saturated)
+        *saturated = sat;
+    if (info) {
+        info->iter_stage1 = it1;
+        info->iter_stage2 = it2;
+        info->scale = scale;
+        info->obj_stage1 = obj1;
+        info->n_working = nw;
+        info->rank = rank;
+    }
+    return ALLOC_OK;
+}
+
+int alloc_solve(const AllocConfig *cfg, const double *u_cmd,
+                const int *motor_ok, double *F, double *u_real,
+                int *saturated)
+{
+    return alloc_solve_ex(cfg, u_cmd, motor_ok, F, u_real, saturated, NULL);
+}
+
+/* ------------------------------------------------------------------ */
+/* positive spanning of the commanded wrench space                      */
+/* ------------------------------------------------------------------ */
+int alloc_span_ok(const AllocConfig *cfg, const int *motor_ok)
+{
+    double Aw[MW][MM], ub[MM], x[MM], d[MW];
+    signed char st[MM];
+    int m, nm, nw = 0, k, i, sgn, it;
+
+    if (alloc_config_check(cfg) != ALLOC_OK)
+        return ALLOC_ERR_ARG;
+    m = cfg->n_wrench;
+    nm = cfg->n_motor;
+    for (i = 0; i < nm; ++i) {
+        if (motor_ok && !motor_ok[i])
+            continue;
+        for (k = 0; k < m; ++k)
+            Aw[k][nw] = cfg->A[k * nm + i];
+        ub[nw] = INFINITY;
+        ++nw;
+    }
+    for (k = 0; k < m; ++k) {
+        if (cfg->held_mask & (1u << k))
+            continue;
+        for (sgn = -1; sgn <= 1; sgn += 2) {
+            double res = 0.0;
+            int q, rc;
+            if (nw == 0)
+                return 0;
+            for (q = 0; q < m; ++q)
+                d[q] = (q == k) ? (double)sgn : 0.0;
+            rc = bvls(m, nw, Aw, d, ub, x, st, &it);
+            if (rc != ALLOC_OK)
+                return rc;
+            for (q = 0; q < m; ++q) {
+                double s = -d[q];
+                for (i = 0; i < nw; ++i)
+                    s += Aw[q][i] * x[i];
+                res += s * s;
+            }
+            if (sqrt(res) > TOL_CONE)
+                return 0;
+        }
+    }
+    return 1;
+}
+
+/* ------------------------------------------------------------------ */
+/* motor command polynomial, eq. (9)                                    */
+/* ------------------------------------------------------------------ */
+static double horner(const double *c, int deg, double x)
+{
+    double s = c[0];
+    int i;
+    for (i = 1; i <= deg; ++i)
+        s = s * x + c[i];
+    return s;
+}
+
+/* derivative coefficients (cubic, highest first) */
+static void poly_deriv(const double p[5], double q[4])
+{
+    q[0] = 4.0 * p[0];
+    q[1] = 3.0 * p[1];
+    q[2] = 2.0 * p[2];
+    q[3] = p[3];
+}
+
+/* sorted positive stationary points of the cubic q: roots of q' */
+static int cubic_crit(const double q[4], double c[2])
+{
+    double a = 3.0 * q[0], b = 2.0 * q[1], cc = q[2];
+    double r[2];
+    int n = 0, i, k = 0;
+    if (a == 0.0) {
+        if (b != 0.0)
+            r[n++] = -cc / b;
+    } else {
+        double disc = b * b - 4.0 * a * cc;
+        if (disc >= 0.0) {
+            double sq = sqrt(disc);
+            double qq = -0.5 * (b + (b >= 0.0 ? sq : -sq));
+            r[n++] = qq / a;
+            if (qq != 0.0)
+                r[n++] = cc / qq;
+        }
+    }
+    for (i = 0; i < n; ++i)
+        if (r[i] > 0.0 && isfinite(r[i]))
+            c[k++] = r[i];
+    if (k == 2 && c[0] > c[1]) {
+        double tmp = c[0];
+        c[0] = c[1];
+        c[1] = tmp;
+    }
+    return k;
+}
+
+double motor_poly_peak(const double poly[5])
+{
+    double q[4], c[2], lo = 0.0, hi;
+    int nc, seg, i, lead = -1;
+
+    if (!poly)
+        return 0.0;
+    poly_deriv(poly, q);
+    if (!(horner(q, 3, 0.0) > 0.0))
+        return 0.0;
+    nc = cubic_crit(q, c);
+    for (seg = 0; seg <= nc; ++seg) {
+        if (seg < nc) {
+            hi = c[seg];
+        } else {
+            /* unbounded last segment: q -> -inf only if leading coef < 0 */
+            double bound = 0.0;
+            for (i = 0; i < 4; ++i)
+                if (q[i] != 0.0) {
+                    lead = i;
+                    break;
+                }
+            if (lead < 0 || lead == 3 || q[lead] > 0.0)
+                return INFINITY;
+            for (i = lead + 1; i < 4; ++i)
+                if (fabs(q[i] / q[lead]) > bound)
+                    bound = fabs(q[i] / q[lead]);
+            hi = 1.0 + bound; /* Cauchy bound: all roots are below */
+            if (hi < lo)
+                hi = lo + 1.0;
+        }
+        if (!(horner(q, 3, hi) > 0.0)) {
+            /* q(lo) > 0 >= q(hi), q monotone on [lo, hi]: bisect */
+            for (i = 0; i < 200; ++i) {
+                double mid = 0.5 * (lo + hi);
+                if (mid <= lo || mid >= hi)
+                    break;
+                if (horner(q, 3, mid) > 0.0)
+                    lo = mid;
+                else
+                    hi = mid;
+            }
+            return lo;
+        }
+        lo = hi;
+    }
+    return INFINITY;
+}
+
+double motor_omega(const double poly[5], double F, int *clamped)
+{
+    int cl = 0;
+    double Fc = F;
+    if (!poly) {
+        if (clamped)
+            *clamped = 1;
+        return 0.0;
+    }
+    if (!(F >= 0.0)) { /* negative or NaN */
+        Fc = 0.0;
+        cl = 1;
+    } else {
+        /* fast path: slope positive on [0, F]?  The cubic slope q can only
+         * change sign at F or at a local minimum of q inside (0, F). */
+        double q[4], c[2];
+        int nc, i, mono;
+        poly_deriv(poly, q);
+        mono = horner(q, 3, 0.0) > 0.0 && horner(q, 3, F) > 0.0;
+        nc = cubic_crit(q, c);
+        for (i = 0; i < nc && mono; ++i)
+            if (c[i] < F && !(horner(q, 3, c[i]) > 0.0))
+                mono = 0;
+        if (!mono) {
+            double pk = motor_poly_peak(poly);
+            if (F > pk) {
+                Fc = pk;
+                cl = 1;
+            }
+        }
+    }
+    if (clamped)
+        *clamped = cl;
+    return horner(poly, 4, Fc);
+}
