@@ -452,7 +452,7 @@ static int minnorm_qp(int m, int n, double A[MW][MM], const double *ub,
         for (j = 0; j < n; ++j)
             if (state[j] == 0)
                 S[ns++] = j;
-        /* min-norm solution z of E_S z = t - E_B F_B via QR of E_S^T */
+        /* right-hand side of the free variables: E_S F_S = t - E_B F_B */
         for (k = 0; k < r; ++k) {
             double s = t[k];
             for (j = 0; j < n; ++j)
@@ -469,33 +469,53 @@ static int minnorm_qp(int m, int n, double A[MW][MM], const double *ub,
         for (k = 0; k < r; ++k)
             if (fabs(rdiag[k]) <= TOL_QR)
                 return ALLOC_ERR_NUMERIC;
-        for (k = 0; k < r; ++k) { /* R^T y = b */
-            double s = b[k];
-            for (q = 0; q < k; ++q)
-                s -= M[(size_t)k * ns + q] * y[q];
-            y[k] = s / rdiag[k];
-        }
-        for (k = r - 1; k >= 0; --k) { /* R nu = y */
-            double s = y[k];
-            for (q = k + 1; q < r; ++q)
-                s -= M[(size_t)q * ns + k] * nu[q];
-            nu[k] = s / rdiag[k];
-        }
+        /* descent direction restricted to the working set:
+         * p = -(I - Q1 Q1^T) F_S = -Q [0; Q2^T F_S]  (exactly in null(E_S)
+         * up to O(eps |F|), independent of the conditioning of E_S) */
         for (i = 0; i < ns; ++i)
-            z[i] = (i < r) ? y[i] : 0.0;
+            z[i] = F[S[i]];
+        house_apply(ns, r, M, beta, z, 1);
+        for (i = 0; i < r; ++i)
+            z[i] = 0.0;
         house_apply(ns, r, M, beta, z, 0);
         for (i = 0; i < ns; ++i) {
-            double p = fabs(z[i] - F[S[i]]);
-            if (p > pmax)
-                pmax = p;
+            z[i] = -z[i];
+            if (fabs(z[i]) > pmax)
+                pmax = fabs(z[i]);
         }
 
         if (pmax <= TOL_STEP * fscale) {
-            /* stationary on the working set: check bound multipliers */
+            /* stationary on the working set.  First remove the O(eps)
+             * equality residual (min-norm correction), then test the
+             * bound multipliers nu = R^{-1} Q1^T F_S. */
             int rel = -1;
             double worst = TOL_MULT * fscale;
+            for (k = 0; k < r; ++k) {
+                double sacc = b[k];
+                for (i = 0; i < ns; ++i)
+                    sacc -= E[k][S[i]] * F[S[i]];
+                y[k] = sacc;
+            }
+            for (k = 0; k < r; ++k) { /* R^T y = residual */
+                double sacc = y[k];
+                for (q = 0; q < k; ++q)
+                    sacc -= M[(size_t)k * ns + q] * y[q];
+                y[k] = sacc / rdiag[k];
+            }
             for (i = 0; i < ns; ++i)
-                F[S[i]] = clampd(z[i], 0.0, ub[S[i]]);
+                z[i] = (i < r) ? y[i] : 0.0;
+            house_apply(ns, r, M, beta, z, 0);
+            for (i = 0; i < ns; ++i)
+                F[S[i]] = clampd(F[S[i]] + z[i], 0.0, ub[S[i]]);
+            for (i = 0; i < ns; ++i)
+                z[i] = F[S[i]];
+            house_apply(ns, r, M, beta, z, 1);
+            for (k = r - 1; k >= 0; --k) { /* R nu = Q1^T F_S */
+                double sacc = z[k];
+                for (q = k + 1; q < r; ++q)
+                    sacc -= M[(size_t)q * ns + k] * nu[q];
+                nu[k] = sacc / rdiag[k];
+            }
             for (j = 0; j < n; ++j) {
                 double lam, v;
                 if (state[j] == 0)
@@ -524,17 +544,17 @@ static int minnorm_qp(int m, int n, double A[MW][MM], const double *ub,
             signed char bside = 0;
             for (i = 0; i < ns; ++i) {
                 int jj = S[i];
-                double p = z[i] - F[jj], a;
+                double p = z[i], a;
                 if (fabs(p) <= TOL_PCOMP * pmax)
                     continue;
-                if (p < 0.0 && z[i] < 0.0) {
+                if (p < 0.0 && F[jj] + p < 0.0) {
                     a = F[jj] / (-p);
                     if (a < alpha) {
                         alpha = a;
                         blk = jj;
                         bside = -1;
                     }
-                } else if (p > 0.0 && z[i] > ub[jj]) {
+                } else if (p > 0.0 && F[jj] + p > ub[jj]) {
                     a = (ub[jj] - F[jj]) / p;
                     if (a < alpha) {
                         alpha = a;
@@ -547,7 +567,7 @@ static int minnorm_qp(int m, int n, double A[MW][MM], const double *ub,
                 alpha = 0.0;
             for (i = 0; i < ns; ++i) {
                 int jj = S[i];
-                F[jj] = clampd(F[jj] + alpha * (z[i] - F[jj]), 0.0, ub[jj]);
+                F[jj] = clampd(F[jj] + alpha * z[i], 0.0, ub[jj]);
             }
             if (blk >= 0) {
                 F[blk] = (bside < 0) ? 0.0 : ub[blk];
