@@ -224,94 +224,140 @@ def test_omni8_row_ordering_is_force_then_torque():
 
 
 # ---------------------------------------------------- random cases vs scipy
+def new_stats():
+    return dict(cases=0, saturated=0, attainable_by_construction=0,
+                worst_gap1=0.0, worst_gap2_slsqp=0.0, worst_gap2_penalty=0.0,
+                worst_eq_resid=0.0, worst_s_gap=0.0, max_iter1=0, max_iter2=0,
+                slsqp_not_converged=0)
+
+
+def check_against_scipy(lib, cfg, u, ok, attainable, st_):
+    """Solve one case with the C code and verify it against the scipy
+    references (see module docstring); accumulates statistics in st_."""
+    mode, Fmax = cfg.mode, cfg.F_max
+    F, ur, sat, info = solve_ok(lib, cfg, u, ok)
+    check_hard_constraints(cfg, F, ur, ok, Fmax)
+    A, w = cfg.matrix, cfg.weights
+    work = np.asarray(ok) == 1
+    Aw, Fw = A[:, work], F[work]
+    umax = max(1.0, np.abs(u).max())
+    st_["cases"] += 1
+    st_["saturated"] += sat
+    st_["attainable_by_construction"] += attainable
+    st_["max_iter1"] = max(st_["max_iter1"], info["iter_stage1"])
+    st_["max_iter2"] = max(st_["max_iter2"], info["iter_stage2"])
+    if attainable:
+        assert sat == 0, (u, ok, ur)
+    if sat == 0:
+        res = np.abs(ur - u).max() / umax
+        assert res <= EQ_TOL, (res, u, ok)
+        st_["worst_eq_resid"] = max(st_["worst_eq_resid"], res)
+
+    # ---- stage 1 and the optimal face
+    if Aw.shape[1] == 0:
+        assert np.all(F == 0) and sat == int(np.any(u != 0))
+        return
+    if mode == ac.MODE_WEIGHTED:
+        C, d = w[:, None] * Aw, w * u
+        ref = quiet(lsq_linear, C, d, bounds=(0, Fmax), method="bvls",
+                    tol=1e-14, max_iter=2000)
+        f1_ref = float(np.sum((C @ ref.x - d) ** 2))
+        f1 = float(np.sum((w * (ur - u)) ** 2))
+        gap1 = abs(f1 - f1_ref) / max(1.0, f1_ref)
+        assert gap1 <= OBJ_RTOL, (f1, f1_ref, u, ok)
+        assert f1 <= f1_ref + 1e-9 * max(1.0, f1_ref)   # never worse
+        st_["worst_gap1"] = max(st_["worst_gap1"], gap1)
+        if f1_ref > 1e-6:
+            assert sat == 1
+        # exact KKT of stage 1 at the returned F (it is stage-1 optimal)
+        g = C.T @ (C @ Fw - d)
+        gtol = 1e-9 * np.abs(C).max() * (np.linalg.norm(d) +
+                                           np.abs(C).max() * Fw.sum() + 1)
+        near = 1e-12 * Fmax
+        lo, up = Fw <= near, Fw >= Fmax - near
+        free = ~(lo | up)
+        assert np.all(np.abs(g[free]) <= gtol)
+        assert np.all(g[lo] >= -gtol) and np.all(g[up] <= gtol)
+        # optimal face from the *reference* gradient
+        g_ref = C.T @ (C @ ref.x - d)
+        at_lo, at_up = g_ref > gtol * 10, g_ref < -gtol * 10
+        t_ref = Aw @ ref.x
+    else:
+        lp = lp_scale_ref(Aw, u, Fmax)
+        s_ref = lp.x[-1]
+        s = info["scale"]
+        assert 0.0 <= s <= 1.0
+        assert abs(s - s_ref) <= OBJ_RTOL, (s, s_ref, u, ok)
+        st_["worst_s_gap"] = max(st_["worst_s_gap"], abs(s - s_ref))
+        np.testing.assert_allclose(ur, s * u, rtol=0, atol=EQ_TOL * umax)
+        assert sat == int(np.abs(u - s * u).max() > ac.SAT_TOL * umax)
+        if s_ref < 1 - 1e-6:
+            assert sat == 1
+        mt = 1e-9 * (1 + np.abs(u).max())
+        at_lo = lp.lower.marginals[:-1] > mt
+        at_up = lp.upper.marginals[:-1] < -mt
+        t_ref = s_ref * u
+
+    # ---- stage 2
+    f2 = float(Fw @ Fw)
+    x_s, conv = ref_stage2_face(Aw, t_ref, Fmax, at_lo, at_up)
+    x_p = ref_stage2_penalty(Aw, Aw @ Fw, Fmax)
+    st_["slsqp_not_converged"] += int(not conv)
+    refs = [("penalty", x_p)] + ([("slsqp", x_s)] if conv else [])
+    for name, x in refs:
+        f2_ref = float(x @ x)
+        gap2 = abs(f2 - f2_ref) / max(1.0, f2)
+        assert gap2 <= OBJ_RTOL, (name, f2, f2_ref, u, ok, Fmax)
+        key = "worst_gap2_" + name
+        st_[key] = max(st_[key], gap2)
+    assert stage2_certificate(Aw, Fw, Fmax, 1e-9 * (1 + Fmax)), (u, ok)
+
+
 @pytest.mark.parametrize("mode", [ac.MODE_WEIGHTED, ac.MODE_DIRECTION],
                          ids=["weighted", "direction"])
 @pytest.mark.parametrize("kind", ["planar6", "omni8"])
 def test_random_against_scipy(alloc_lib, alloc_stats, kind, mode):
     seed = {"planar6": 11, "omni8": 23}[kind] + 100 * mode
-    st_ = dict(cases=0, saturated=0, attainable_by_construction=0,
-               worst_gap1=0.0, worst_gap2_slsqp=0.0, worst_gap2_penalty=0.0,
-               worst_eq_resid=0.0, worst_s_gap=0.0, max_iter1=0, max_iter2=0,
-               slsqp_not_converged=0)
+    st_ = new_stats()
     for Fmax, ok, u, attainable in make_cases(kind, N_RANDOM, seed):
         cfg = cfg_for(alloc_lib, kind, Fmax, mode)
-        F, ur, sat, info = solve_ok(alloc_lib, cfg, u, ok)
-        check_hard_constraints(cfg, F, ur, ok, Fmax)
-        A, w = cfg.matrix, cfg.weights
-        work = ok == 1
-        Aw, Fw = A[:, work], F[work]
-        umax = max(1.0, np.abs(u).max())
-        st_["cases"] += 1
-        st_["saturated"] += sat
-        st_["attainable_by_construction"] += attainable
-        st_["max_iter1"] = max(st_["max_iter1"], info["iter_stage1"])
-        st_["max_iter2"] = max(st_["max_iter2"], info["iter_stage2"])
-        if attainable:
-            assert sat == 0, (u, ok, ur)
-        if sat == 0:
-            res = np.abs(ur - u).max() / umax
-            assert res <= EQ_TOL, (res, u, ok)
-            st_["worst_eq_resid"] = max(st_["worst_eq_resid"], res)
-
-        # ---- stage 1 and the optimal face
-        if Aw.shape[1] == 0:
-            assert np.all(F == 0) and sat == int(np.any(u != 0))
-            continue
-        if mode == ac.MODE_WEIGHTED:
-            C, d = w[:, None] * Aw, w * u
-            ref = quiet(lsq_linear, C, d, bounds=(0, Fmax), method="bvls",
-                        tol=1e-14, max_iter=2000)
-            f1_ref = float(np.sum((C @ ref.x - d) ** 2))
-            f1 = float(np.sum((w * (ur - u)) ** 2))
-            gap1 = abs(f1 - f1_ref) / max(1.0, f1_ref)
-            assert gap1 <= OBJ_RTOL, (f1, f1_ref, u, ok)
-            assert f1 <= f1_ref + 1e-9 * max(1.0, f1_ref)   # never worse
-            st_["worst_gap1"] = max(st_["worst_gap1"], gap1)
-            if f1_ref > 1e-6:
-                assert sat == 1
-            # exact KKT of stage 1 at the returned F (it is stage-1 optimal)
-            g = C.T @ (C @ Fw - d)
-            gtol = 1e-9 * np.abs(C).max() * (np.linalg.norm(d) +
-                                               np.abs(C).max() * Fw.sum() + 1)
-            near = 1e-12 * Fmax
-            lo, up = Fw <= near, Fw >= Fmax - near
-            free = ~(lo | up)
-            assert np.all(np.abs(g[free]) <= gtol)
-            assert np.all(g[lo] >= -gtol) and np.all(g[up] <= gtol)
-            # optimal face from the *reference* gradient
-            g_ref = C.T @ (C @ ref.x - d)
-            at_lo, at_up = g_ref > gtol * 10, g_ref < -gtol * 10
-            t_ref = Aw @ ref.x
-        else:
-            lp = lp_scale_ref(Aw, u, Fmax)
-            s_ref = lp.x[-1]
-            s = info["scale"]
-            assert 0.0 <= s <= 1.0
-            assert abs(s - s_ref) <= OBJ_RTOL, (s, s_ref, u, ok)
-            st_["worst_s_gap"] = max(st_["worst_s_gap"], abs(s - s_ref))
-            np.testing.assert_allclose(ur, s * u, rtol=0, atol=EQ_TOL * umax)
-            assert sat == int(np.abs(u - s * u).max() > ac.SAT_TOL * umax)
-            if s_ref < 1 - 1e-6:
-                assert sat == 1
-            mt = 1e-9 * (1 + np.abs(u).max())
-            at_lo = lp.lower.marginals[:-1] > mt
-            at_up = lp.upper.marginals[:-1] < -mt
-            t_ref = s_ref * u
-
-        # ---- stage 2
-        f2 = float(Fw @ Fw)
-        x_s, conv = ref_stage2_face(Aw, t_ref, Fmax, at_lo, at_up)
-        x_p = ref_stage2_penalty(Aw, Aw @ Fw, Fmax)
-        st_["slsqp_not_converged"] += int(not conv)
-        refs = [("penalty", x_p)] + ([("slsqp", x_s)] if conv else [])
-        for name, x in refs:
-            f2_ref = float(x @ x)
-            gap2 = abs(f2 - f2_ref) / max(1.0, f2)
-            assert gap2 <= OBJ_RTOL, (name, f2, f2_ref, u, ok, Fmax)
-            key = "worst_gap2_" + name
-            st_[key] = max(st_[key], gap2)
-        assert stage2_certificate(Aw, Fw, Fmax, 1e-9 * (1 + Fmax)), (u, ok)
+        check_against_scipy(alloc_lib, cfg, u, ok, attainable, st_)
     alloc_stats[f"{kind}/{'weighted' if mode == 0 else 'direction'}"] = st_
+
+
+def test_random_general_matrices_against_scipy(alloc_lib, alloc_stats):
+    """Any A up to the fixed maximum size (6 x 16), random weights, with
+    duplicated, opposite and zero columns and integer (degenerate) entries."""
+    rng = np.random.default_rng(77)
+    st_ = new_stats()
+    for _ in range(200):
+        m, n = int(rng.integers(1, 7)), int(rng.integers(1, 17))
+        A = rng.normal(size=(m, n))
+        r = rng.random()
+        if r < 0.15 and n > 1:
+            A[:, rng.integers(n)] = A[:, rng.integers(n)]
+        elif r < 0.25:
+            A[:, rng.integers(n)] = 0.0
+        elif r < 0.35 and n > 1:
+            A[:, rng.integers(n)] = -A[:, rng.integers(n)]
+        elif r < 0.5:
+            A = np.round(A)
+        cfg = alloc_lib.planar6()
+        cfg.matrix = A
+        cfg.F_max = float(rng.choice(FMAX_CHOICES))
+        cfg.mode = int(rng.integers(0, 2))
+        for k in range(m):
+            cfg.weight[k] = float(10 ** rng.uniform(-1.5, 1.5))
+        ok = (rng.random(n) > 0.25).astype(int)
+        attainable = rng.random() < 0.35
+        if attainable:
+            F0 = rng.uniform(0, cfg.F_max, n)
+            F0[rng.random(n) < 0.3] = rng.choice([0.0, cfg.F_max])
+            u = A @ (F0 * ok)
+        else:
+            u = rng.normal(size=m) * cfg.F_max * rng.uniform(0.05, 8)
+        check_against_scipy(alloc_lib, cfg, u, ok, attainable, st_)
+    alloc_stats["general m<=6 x n<=16"] = st_
 
 
 # ------------------------------------------------------------ rotor failures
@@ -486,7 +532,7 @@ def test_omni8_held_rows_stay_small(alloc_lib):
         short = np.linalg.norm((u - ur)[[0, 1, 5]])
         if sat:
             worst = max(worst, np.abs(ur[2:5]).max() / short)
-    assert worst < 1e-3
+    assert worst < 5e-4
     cfg.mode = ac.MODE_DIRECTION        # mode 1: exactly parallel, held = 0
     F, ur, sat, _ = solve_ok(alloc_lib, cfg, [200.0, 50.0, 0, 0, 0, 10.0], None)
     assert sat == 1 and np.abs(ur[2:5]).max() < 1e-12

@@ -34,26 +34,38 @@
  * ----------------------------------------------------------------------
  * METHOD  (all exact, finite active-set / pivoting methods, deterministic)
  * ----------------------------------------------------------------------
- *   stage 1, mode 0: bounded-variable least squares, Lawson-Hanson NNLS
- *     active-set scheme extended to two-sided bounds (the Stark-Parker
- *     BVLS structure, cold-started with every variable at its lower
- *     bound).  The free-set columns stay linearly independent, each
- *     sub-problem is a dense Householder-QR least-squares solve.
- *   stage 1, mode 1: bounded-variable primal simplex (dense tableau,
- *     Bland's rule, so it cannot cycle), started from the feasible
- *     point F = 0, s = 0 with [0,0]-bounded artificial variables as the
- *     initial basis (no phase 1 needed because the right-hand side is 0).
- *   stage 2: primal active-set QP (Nocedal & Wright, Alg. 16.3)
- *     warm-started from the feasible stage-1 point.  Each iteration is a
- *     minimum-norm solve of the free-variable equality system through a
- *     Householder QR of A_S^T; bound multipliers decide releases.  The
- *     equality rows are first reduced to a linearly independent subset,
- *     so failures that make A rank-deficient are handled.
+ *   stage 1, mode 0: bounded-variable least squares -- the Lawson-Hanson
+ *     NNLS active-set scheme extended to two-sided bounds (the structure
+ *     of Stark-Parker BVLS), cold-started with every variable at 0.  The
+ *     free-set columns stay linearly independent; each sub-problem is a
+ *     dense Householder-QR least-squares solve (at most 6 columns).
+ *   stage 1, mode 1: bounded-variable revised primal simplex on
+ *     max sigma s.t. A F = sigma u/|u|_inf, started from the feasible
+ *     point F = 0, sigma = 0 with [0,0]-bounded artificial variables as
+ *     basis (no phase 1: the right-hand side is 0).  The basis is
+ *     refactorised (LU, partial pivoting) every iteration, so values and
+ *     prices never drift; Dantzig pricing, ratio ties broken by the
+ *     largest pivot, switching to Bland's rule after 2(n+m+1) consecutive
+ *     degenerate pivots (guaranteed termination).
+ *   stage 2: primal active-set QP (Nocedal & Wright, Alg. 16.3),
+ *     warm-started at the feasible stage-1 point.  The equality rows are
+ *     first replaced by an orthonormal basis E of the row space of the
+ *     working columns (failures can make A rank-deficient).  Each
+ *     iteration projects -F_S onto null(E_S) through a Householder QR of
+ *     E_S^T (so every step keeps A F fixed to O(eps)); at a stationary
+ *     point the bound multipliers F_j - E_j^T nu decide which bound to
+ *     release.  The working set is kept linearly independent.
  *   This is the "sequential least squares" allocation of Harkegard
- *   (2002) with both stages solved exactly.
+ *   (2002) with both stages solved exactly.  The output F satisfies the
+ *   bounds exactly (values within 8 ulp * F_max of a bound are snapped
+ *   onto it, so idle / saturated motors read exactly 0 / F_max).
  *
- * Cost: fixed-size stack arrays only (ALLOC_MAX_*), a bounded number of
- * iterations (ALLOC_ERR_MAXITER otherwise); a few microseconds per call.
+ * Cost: fixed-size stack arrays only (no malloc, no globals: reentrant
+ * and thread-safe), bounded iterations -- BVLS 20 n + 50 sub-problems,
+ * simplex 50 (n + m + 1) + 100 pivots, QP 10 n + 50 iterations, else
+ * ALLOC_ERR_MAXITER.  Measured (benchmarks/bench_allocation.py, -O2):
+ * planar6 1.7 / 2.4 us median, 3.1 / 3.6 us worst input (mode 0 / 1);
+ * omni8 5.8 / 8.8 us median, 10.6 / 11.6 us worst input.
  *
  * ----------------------------------------------------------------------
  * WEIGHTS (mode 0) -- defaults set by alloc_config_planar6/omni8
@@ -71,8 +83,11 @@
  * zero (caller passes u_cmd[2..4] = 0).  Held rows get 100x the neutral
  * weight: when saturated the solver prefers losing commanded wrench over
  * creating a parasitic wrench that the 3-DoF controller of the paper
- * neither models nor rejects (the parasitic part is ~1e-4 of the shortfall;
- * exact zero is obtained with mode 1).  All weights must be > 0 (finite).
+ * neither models nor rejects.  Over random saturated commands the
+ * parasitic |Fz, tau_x, tau_y| is <= 2e-4 of the commanded shortfall
+ * (median 4e-5); with neutral (x1) held weights it reaches 0.77, with x10
+ * 1e-2.  Exactly zero parasitic wrench: use mode 1.  All weights must be
+ * finite and > 0.
  *
  * ----------------------------------------------------------------------
  * SATURATED FLAG
@@ -133,12 +148,13 @@ typedef struct {
 
 /* Optional diagnostics of alloc_solve_ex (pass NULL if not needed). */
 typedef struct {
-    int iter_stage1;    /* BVLS inner iterations or simplex pivots       */
+    int iter_stage1;    /* BVLS sub-problems (mode 0) / simplex iterations */
     int iter_stage2;    /* active-set QP iterations                      */
     double scale;       /* mode 1: s*; mode 0: 1 if attainable, else 0   */
     double obj_stage1;  /* mode 0: ||W (A F - u_cmd)||^2; mode 1: 1 - s* */
     int n_working;      /* number of motors with motor_ok != 0           */
-    int rank;           /* rank of the working columns of A              */
+    int rank;           /* rank of the working columns of A (0 when     
+                         * stage 2 is skipped: u_cmd = 0 or no motor)  */
 } AllocInfo;
 
 /* Fill cfg with planar6 (eq. 8: A_p, 3x6) or omni8 (eq. 35: A_o, 6x8)
@@ -159,7 +175,8 @@ int alloc_config_check(const AllocConfig *cfg);
  *   u_real    [n_wrench]  out: realized wrench A F (may be NULL)
  *   saturated             out: see SATURATED FLAG (may be NULL)
  * Returns ALLOC_OK or a negative ALLOC_ERR_*.  On error F = 0,
- * u_real = 0, *saturated = 1 (a safe, defined output).
+ * u_real = 0, *saturated = 1 (a safe, defined output; for ALLOC_ERR_ARG
+ * only if cfg, F are non-NULL and n_wrench, n_motor are in range).
  * F, u_real must not alias u_cmd or cfg.
  */
 int alloc_solve(const AllocConfig *cfg, const double *u_cmd,
@@ -178,6 +195,12 @@ int alloc_solve_ex(const AllocConfig *cfg, const double *u_cmd,
  * +e_k and -e_k for every commanded row k; each membership is an exact
  * NNLS problem (residual <= 1e-9).  With held_mask = 0 this is the classic
  * "columns positively span R^n_wrench" property.  Independent of F_max.
+ * planar6: every single failure keeps span; of the 15 failure pairs only
+ * {1,4} {1,5} {2,3} {2,6} {3,5} {4,6} keep it ({1,2}: no +Fx; note that
+ * {1,3}, which the paper's Section V.E says keeps span, does NOT with A_p
+ * as printed in eq. 8).  omni8 (commanded [Fx Fy tau_z], held rows 0):
+ * only the all-working set spans -- any single failure loses some
+ * direction.
  */
 int alloc_span_ok(const AllocConfig *cfg, const int *motor_ok);
 
@@ -185,7 +208,8 @@ int alloc_span_ok(const AllocConfig *cfg, const int *motor_ok);
  * Motor command of eq. (9): omega = a F^4 + b F^3 + c F^2 + d F + e,
  * poly = {a, b, c, d, e} (highest power first).  The fitted polynomial is
  * only invertible (monotone increasing) on [0, F_peak], F_peak = smallest
- * F >= 0 where d omega/dF changes sign from + to -.  For the paper
+ * F >= 0 at which d omega/dF reaches 0 (bisection on the monotone pieces
+ * of the cubic derivative, to full double precision).  For the paper
  * coefficients (-0.05252, 1.399, -13.69, 107.2, 979.5): F_peak = 12.9597 N,
  * omega(F_peak) = 1633.09, and omega falls above it (omega(20 N) = 436.3,
  * below omega(0) = 979.5).  motor_omega() clamps F to [0, F_peak]
