@@ -1,0 +1,1 @@
+"""Independent reference implementations of the plant used as physics checks by the tests."""
