@@ -377,8 +377,8 @@ class PinocchioPlant:
     # ------------------------------------------------------------ simulation
     def simulate(self, q0: Any, qd0: Any, t_end: float, dt: float, u: Input = _ZERO3,
                  F_wind_platform: Input = _ZERO3, F_wind_load: Input = _ZERO3,
-                 a_suspension: Input = _ZERO3, rtol: float = 1e-12,
-                 atol: float = 1e-12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 a_suspension: Input = _ZERO3, rtol: float = 1e-12, atol: float = 1e-12,
+                 max_rhs_evals: int = 200_000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Integrate the dynamics with an adaptive high-order integrator (DOP853).
 
         Parameters
@@ -394,6 +394,9 @@ class PinocchioPlant:
             callable ``f(t) -> (3,)``.
         rtol, atol : float, optional
             Integrator tolerances (default 1e-12).
+        max_rhs_evals : int, optional
+            Abort after this many right-hand-side evaluations (guards against a stiff or
+            singular model stalling a test run; 5 s of the default plant needs ~7000).
 
         Returns
         -------
@@ -405,12 +408,18 @@ class PinocchioPlant:
         Raises
         ------
         RuntimeError
-            If the integrator fails.
+            If the integrator fails or exceeds ``max_rhs_evals``.
         """
         n = int(np.floor(t_end / dt + 1e-9)) + 1
         t_eval = np.arange(n) * dt
 
+        evals = 0
+
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
+            nonlocal evals
+            evals += 1
+            if evals > max_rhs_evals:
+                raise RuntimeError(f"more than {max_rhs_evals} RHS evaluations before t_end")
             qdd = self.forward_dynamics(x[:NQ], x[NQ:], _vec(u, t), _vec(F_wind_platform, t),
                                         _vec(F_wind_load, t), _vec(a_suspension, t))
             return np.concatenate((x[NQ:], qdd))
