@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from tests.reference.pinocchio_plant import DEFAULT_PARAMS, PinocchioPlant  # noqa: E402
+from tests.reference.pinocchio_plant import DEFAULT_PARAMS, PinocchioPlant
 
 SEED = 20250214
 
@@ -254,7 +254,7 @@ def test_power_balance(any_plant):
         u, fwp, fwl = (rng.normal(size=3) for _ in range(3))
         qdd = any_plant.forward_dynamics(q, qd, u, fwp, fwl)
         de_dq = np.array([c[0] for c in fd_columns(
-            lambda x: [np.array(any_plant.energy(x, qd))], q)])
+            lambda x, v=qd: [np.array(any_plant.energy(x, v))], q)])
         e_dot = de_dq @ qd + (any_plant.mass_matrix(q) @ qd) @ qdd
         power = qd @ any_plant.generalized_force(q, qd, u, fwp, fwl)
         assert e_dot == pytest.approx(power, rel=1e-7, abs=1e-7)
@@ -316,30 +316,32 @@ def test_textbook_triple_pendulum():
     np.testing.assert_allclose(got[1:], expected[1:], rtol=1e-8)
 
 
-def test_textbook_compound_pendulum_locked_chain():
-    """Joints q2..q7 locked at 0: the whole system is one rigid compound pendulum about x.
+@pytest.mark.parametrize("which", ["default", "odd"])
+def test_textbook_compound_pendulum_locked_chain(which):
+    """All joints but one swing joint locked at 0: one rigid compound pendulum.
 
     Its small-oscillation frequency is w^2 = m g d / I_pivot, with m d = sum m_i d_i the
     first moment of mass below the pivot and I_pivot the moment of inertia about the
-    pivot x axis (parallel-axis theorem for the rods and the platform). Locking the other
-    joints keeps only the (1, 1) entries of M and K.
+    pivot axis (parallel-axis theorem for the rods; the platform adds I_xx for the q1
+    swing about x, I_yy for the q2 swing about y). Locking the other joints keeps only
+    the diagonal entries of M and K of the free joint, exactly (1e-8 relative).
     """
-    p = DEFAULT_PARAMS
-    plant = PinocchioPlant()
+    p = dict(DEFAULT_PARAMS) if which == "default" else dict(ODD_PARAMS)
+    plant = PinocchioPlant(p)
     k = np.column_stack([c[0] for c in fd_columns(
         lambda x: [plant.bias(x, np.zeros(7))], np.zeros(7), 1e-5)])
     m = plant.mass_matrix(np.zeros(7))
-    # Locking every joint except q1 makes the whole system one rigid compound pendulum.
     ls = [p["L1"], p["L1"] + p["L2"], p["L1"] + p["L2"] + p["L3"]]
     masses_d = [(p["m_cable1"], ls[0] / 2), (p["m_hook"], ls[0]),
                 (p["m_cable2"], ls[0] + p["L2"] / 2), (p["m_platform"], ls[1]),
                 (p["m_cable3"], ls[1] + p["L3"] / 2), (p["m_load"], ls[2])]
     m_gd = p["g"] * sum(mi * di for mi, di in masses_d)
-    i_pivot = (sum(mi * di**2 for mi, di in masses_d) + p["I_platform"][0]
-               + sum(mc * lc**2 / 12 for mc, lc in ((p["m_cable1"], p["L1"]),
-                                                     (p["m_cable2"], p["L2"]),
-                                                     (p["m_cable3"], p["L3"]))))
-    assert k[0, 0] / m[0, 0] == pytest.approx(m_gd / i_pivot, rel=1e-8)
+    rods = sum(p[f"m_cable{n}"] * p[f"L{n}"] ** 2 / 12 for n in (1, 2, 3))
+    i_points = sum(mi * di**2 for mi, di in masses_d) + rods
+    for joint, i_plat in ((0, p["I_platform"][0]), (1, p["I_platform"][1])):
+        assert m[joint, joint] == pytest.approx(i_points + i_plat, rel=1e-13)
+        assert k[joint, joint] / m[joint, joint] == pytest.approx(
+            m_gd / (i_points + i_plat), rel=1e-8)
 
 
 @pytest.mark.parametrize("which", ["default", "odd"])

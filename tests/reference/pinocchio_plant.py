@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -31,6 +31,8 @@ DEFAULT_PARAMS: dict[str, Any] = {
 }
 
 _ZERO3 = (0.0, 0.0, 0.0)
+_UPPER = np.triu_indices(NQ, 1)
+_LOWER = (_UPPER[1], _UPPER[0])
 
 Input = Any  # a constant array_like, or a callable ``f(t) -> array_like``
 
@@ -156,7 +158,9 @@ class PinocchioPlant:
         model = pin.Model()
         model.name = "slungload_reference"
         eye = pin.SE3.Identity()
-        down = lambda length: pin.SE3(np.eye(3), np.array([0.0, 0.0, -length]))  # noqa: E731
+
+        def down(length: float) -> pin.SE3:
+            return pin.SE3(np.eye(3), np.array([0.0, 0.0, -length]))
 
         # Spherical joint 1: RX -> RY -> RZ at the suspension point.
         j1 = model.addJoint(0, pin.JointModelRX(), eye, "q1")
@@ -220,8 +224,9 @@ class PinocchioPlant:
         numpy.ndarray, shape (7, 7)
             Symmetric ``M(q)`` (from CRBA, upper triangle mirrored).
         """
-        m = pin.crba(self.model, self.data, self._q(q))
-        return np.triu(m) + np.triu(m, 1).T
+        m = pin.crba(self.model, self.data, self._q(q)).copy()
+        m[_LOWER] = m[_UPPER]  # CRBA fills the upper triangle only
+        return m
 
     def bias(self, q: Any, qd: Any, a_suspension: Any = _ZERO3) -> np.ndarray:
         """Coriolis/centrifugal plus gravity generalized forces, ``C(q, qd) qd + g(q)``.
