@@ -45,24 +45,35 @@ class BuildError(RuntimeError):
 
 @dataclass(frozen=True)
 class FmuSpec:
-    """One FMU: a name, the module holding its ``CONTRACT`` and its C sources (under fmus/)."""
+    """One FMU: a name, where its contract is, and its C sources (under fmus/).
+
+    Several FMUs may share one C source with different contracts (``contract_attr`` names the
+    contract object in ``contract_module``); what differs between them in C, such as array
+    sizes, comes from the contract's ``constants`` in the generated ``model_variables.h``.
+    """
 
     name: str
     contract_module: str
     sources: tuple          # paths relative to fmus/ (.c and .h)
+    contract_attr: str = "CONTRACT"
 
     def contract(self):
-        return importlib.import_module(self.contract_module).CONTRACT
+        return getattr(importlib.import_module(self.contract_module), self.contract_attr)
 
     def source_paths(self):
         common = sorted(COMMON.glob("*.[ch]"))
         return common + [HERE / s for s in self.sources]
 
 
+_ACTUATOR_SOURCES = ("actuator/actuator.c", "actuator/allocation.c", "actuator/allocation.h")
+
 FMUS = (
     FmuSpec("plant", "fmus.plant.contract",
             ("plant/plant.c", "plant/plant_dynamics.c", "plant/plant_dynamics.h",
              "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
+    # one C source, two contracts (6 planar motors / 8 omnidirectional motors)
+    FmuSpec("actuator_planar6", "fmus.actuator.contract", _ACTUATOR_SOURCES, "PLANAR6"),
+    FmuSpec("actuator_omni8", "fmus.actuator.contract", _ACTUATOR_SOURCES, "OMNI8"),
 )
 
 

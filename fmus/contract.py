@@ -9,12 +9,13 @@ values, and the instantiation token (a hash of the table: reproducible builds).
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 from dataclasses import dataclass, field
 from xml.sax.saxutils import quoteattr
 
-__all__ = ["Var", "Internal", "Contract", "UNITS"]
+__all__ = ["Var", "Internal", "Contract", "UNITS", "c_identifier"]
 
 #: SI unit definitions used by our contracts: name -> base-unit exponents.
 UNITS = {
@@ -39,7 +40,15 @@ _CAUSALITY = ("parameter", "input", "output", "local")
 
 @dataclass(frozen=True)
 class Var:
-    """One scalar or array variable of an FMU contract (arrays become ``name[i]``, 1-based)."""
+    """One scalar or array variable of an FMU contract.
+
+    ``size`` is 0 for a scalar, ``n`` for a vector (scalars ``name[1]`` .. ``name[n]``) or a
+    tuple of dimensions for a matrix or higher array, stored row-major (C order):
+    ``size=(3, 6)`` gives ``name[1,1]``, ``name[1,2]`` .. ``name[3,6]`` (FMI 2.0 structured
+    naming, 1-based) and the C field ``double name[3][6]``.  Start values of an array are one
+    value for every element, a flat sequence in row-major order, or a nested sequence of the
+    array's shape.
+    """
 
     name: str
     type: str          # "Real", "Integer" or "Boolean"
@@ -47,7 +56,7 @@ class Var:
     description: str
     start: object = None           # scalar, or a sequence for arrays
     unit: str | None = None
-    size: int = 0                  # 0: scalar
+    size: int | tuple = 0          # 0: scalar; n: vector; (rows, cols, ...): row-major array
     min: float | None = None
     max: float | None = None
     positive: bool = False         # strictly greater than 0 (checked by the FMU)
@@ -60,6 +69,26 @@ class Var:
             raise ValueError(f"{self.name}: causality must be one of {_CAUSALITY}")
         if self.unit is not None and self.unit not in UNITS:
             raise ValueError(f"{self.name}: unit {self.unit!r} not in UNITS")
+        dims = self.size if isinstance(self.size, tuple) else ((self.size,) if self.size else ())
+        if any(not isinstance(d, int) or d < 1 for d in dims) or self.size == ():
+            raise ValueError(f"{self.name}: size must be 0, a positive int or a tuple of them, "
+                             f"not {self.size!r}")
+
+    @property
+    def shape(self) -> tuple:
+        """Dimensions: () for a scalar, (n,) for a vector, (rows, cols) for a matrix."""
+        if isinstance(self.size, tuple):
+            return self.size
+        return (self.size,) if self.size else ()
+
+    @property
+    def count(self) -> int:
+        """Number of scalar elements."""
+        return math.prod(self.shape)
+
+    def indices(self):
+        """The 1-based index tuple of every element, in row-major (value-reference) order."""
+        return list(itertools.product(*(range(1, d + 1) for d in self.shape)))
 
     @property
     def var_variability(self) -> str:
@@ -70,20 +99,38 @@ class Var:
         return "continuous" if self.type == "Real" else "discrete"
 
     def starts(self):
-        """Start value of each scalar element (None for calculated outputs)."""
-        n = max(self.size, 1)
+        """Start value of each scalar element, row-major (None for calculated outputs)."""
+        n = self.count
         if self.start is None:
             return [None] * n
         if isinstance(self.start, (list, tuple)):
-            if len(self.start) != n:
-                raise ValueError(f"{self.name}: {n} start values expected, got {len(self.start)}")
-            return list(self.start)
+            values = _flatten(self.start, self.shape, self.name)
+            if len(values) != n:
+                raise ValueError(f"{self.name}: {n} start values expected, got {len(values)}")
+            return values
         return [self.start] * n
 
     def scalar_names(self):
-        if self.size == 0:
+        """FMI names of the elements: ``x``, ``x[2]`` or ``A[1,2]`` (1-based, row-major)."""
+        if not self.shape:
             return [self.name]
-        return [f"{self.name}[{i + 1}]" for i in range(self.size)]
+        return [f"{self.name}[{','.join(map(str, idx))}]" for idx in self.indices()]
+
+    def c_element(self, i: int) -> str:
+        """The C lvalue of element ``i`` (flat row-major index) of this field of ModelData."""
+        if not self.shape:
+            return self.name
+        return self.name + "".join(f"[{k - 1}]" for k in self.indices()[i])
+
+    def element_description(self, i: int) -> str:
+        if not self.shape:
+            return self.description
+        idx = self.indices()[i]
+        if len(idx) == 1:
+            return f"{self.description} (element {idx[0]})"
+        if len(idx) == 2:
+            return f"{self.description} (row {idx[0]}, column {idx[1]})"
+        return f"{self.description} (element [{','.join(map(str, idx))}])"
 
 
 @dataclass(frozen=True)
@@ -105,6 +152,10 @@ class Contract:
     description: str
     variables: tuple
     internals: tuple = ()
+    #: preprocessor constants written into ``model_variables.h`` (``#define NAME value``): an
+    #: int or float, or a tuple of them (a brace initializer).  They let one C source serve
+    #: several contracts (array sizes, row maps) without per-FMU compile flags.
+    constants: tuple = ()          # ((name, value), ...)
     step_size: float = 1e-3
     stop_time: float = 10.0
     log_categories: tuple = (("logEvents", "Events and mode changes"),
@@ -128,7 +179,8 @@ class Contract:
             [v.name, v.type, v.causality, v.var_variability, v.size, v.unit,
              json.dumps(v.start), v.min, v.max, v.positive]
             for v in self.variables
-        ] + [[i.name, i.ctype, i.size] for i in self.internals]
+        ] + [[i.name, i.ctype, i.size] for i in self.internals] + [
+            [name, json.dumps(value)] for name, value in self.constants]
         digest = hashlib.sha256(json.dumps([self.model_identifier, rows]).encode()).hexdigest()
         return "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
 
@@ -181,8 +233,7 @@ class Contract:
                 attrs.append('initial="calculated"')
             elif var.causality == "local":
                 attrs.append('initial="exact"')
-            desc = var.description + (f" (element {i + 1})" if var.size else "")
-            attrs.append(f"description={quoteattr(desc)}")
+            attrs.append(f"description={quoteattr(var.element_description(i))}")
             type_attrs = []
             if start is not None and var.causality != "output":
                 type_attrs.append(f'start="{_fmt(start, var.type)}"')
@@ -222,11 +273,15 @@ class Contract:
             '#include "fmu_variables.h"', "",
             f'#define MODEL_IDENTIFIER "{self.model_identifier}"',
             f'#define MODEL_TOKEN "{self.token()}"', "",
-            "typedef struct {",
         ]
+        for name, value in self.constants:
+            out.append(f"#define {name} {_cconst(value)}")
+        if self.constants:
+            out.append("")
+        out.append("typedef struct {")
         for var in self.variables:
             ctype = _TYPES[var.type][0]
-            dim = f"[{var.size}]" if var.size else ""
+            dim = "".join(f"[{d}]" for d in var.shape)
             out.append(f"    {ctype} {var.name}{dim}; /* {var.causality}: {var.description} */")
         for it in self.internals:
             dim = f"[{it.size}]" if it.size else ""
@@ -234,7 +289,7 @@ class Contract:
         out += ["} ModelData;", "", "enum {"]
         scal = self.scalars()
         for vr, _, _, name in scal:
-            out.append(f"    VR_{_cname(name)} = {vr},")
+            out.append(f"    VR_{c_identifier(name)} = {vr},")
         out += [f"    MODEL_N_VARIABLES = {len(scal)}", "};", "",
                 "extern const VariableInfo MODEL_VARIABLES[MODEL_N_VARIABLES];",
                 "void model_variables_defaults(ModelData *m);", "", f"#endif /* {guard} */", ""]
@@ -263,15 +318,40 @@ class Contract:
             for i, start in enumerate(var.starts()):
                 if start is None:
                     continue
-                target = f"m->{var.name}[{i}]" if var.size else f"m->{var.name}"
+                target = f"m->{var.c_element(i)}"
                 value = str(int(bool(start))) if var.type == "Boolean" else _fmt(start, var.type)
                 out.append(f"    {target} = {value};")
         out += ["}", ""]
         return "\n".join(out)
 
 
-def _cname(name: str) -> str:
-    return name.replace("[", "_").replace("]", "")
+def c_identifier(name: str) -> str:
+    """The C identifier of a scalar name in the value-reference enum: ``A[2,3]`` -> ``A_2_3``."""
+    return name.replace("[", "_").replace(",", "_").replace("]", "")
+
+
+def _flatten(values, shape, name):
+    """Row-major flat list of a flat or nested start sequence (nesting must match ``shape``)."""
+    if not any(isinstance(v, (list, tuple)) for v in values):
+        return list(values)
+    if len(values) != shape[0]:
+        raise ValueError(f"{name}: {shape[0]} rows of start values expected, got {len(values)}")
+    out = []
+    for row in values:
+        if not isinstance(row, (list, tuple)):
+            raise ValueError(f"{name}: start values mix rows and scalars")
+        out += _flatten(row, shape[1:], name) if len(shape) > 2 else list(row)
+        if len(shape) == 2 and len(row) != shape[1]:
+            raise ValueError(f"{name}: rows of {shape[1]} start values expected, got {len(row)}")
+    return out
+
+
+def _cconst(value) -> str:
+    if isinstance(value, (list, tuple)):
+        return "{" + ", ".join(_cconst(v) for v in value) + "}"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"contract constant {value!r}: int, float or a tuple of them expected")
+    return str(value) if isinstance(value, int) else repr(float(value))
 
 
 def _cnum(value, default):
