@@ -53,6 +53,10 @@ class Slave:
     def get(self, *names):
         return np.array(self.fmu.getReal([self.vr[n] for n in names]))
 
+    def flags(self, *names):
+        """Boolean variables, as a numpy bool array."""
+        return np.array(self.fmu.getBoolean([self.vr[n] for n in names]), dtype=bool)
+
     def array(self, base, n):
         return self.get(*[f"{base}[{i + 1}]" for i in range(n)])
 
