@@ -42,8 +42,8 @@ def test_matrix_is_row_major_in_names_struct_and_defaults():
     assert "double A[2][3];" in header and "VR_A_2_1 = 3," in header
     assert "#define MX_ROWS 2" in header and "#define MX_MAP {0, 2}" in header
     assert "m->A[1][0] = 4.0;" in source
-    assert '{"A[2,1]", 3, VAR_REAL, CAUS_PARAMETER, 0, offsetof(ModelData, A) + sizeof(double) * 3' \
-        in source
+    assert ('{"A[2,1]", 3, VAR_REAL, CAUS_PARAMETER, 0, '
+            'offsetof(ModelData, A) + sizeof(double) * 3') in source
     assert 'name="A[1,3]" valueReference="2"' in c.model_description()
 
 
