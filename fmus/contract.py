@@ -326,7 +326,13 @@ class Contract:
 
 
 def c_identifier(name: str) -> str:
-    """The C identifier of a scalar name in the value-reference enum: ``A[2,3]`` -> ``A_2_3``."""
+    """The C identifier of a scalar name in the value-reference enum (``VR_`` + this).
+
+    Examples
+    --------
+    >>> c_identifier("A[2,3]"), c_identifier("q[1]"), c_identifier("F_max")
+    ('A_2_3', 'q_1', 'F_max')
+    """
     return name.replace("[", "_").replace(",", "_").replace("]", "")
 
 

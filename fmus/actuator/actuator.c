@@ -137,7 +137,7 @@ static ModelStatus update_span(ModelData *m, const AllocConfig *cfg, const char 
         lost_directions(m, cfg, lost, sizeof lost);
         model_log(logger, MODEL_WARNING, "logStatusWarning",
                   "%s: span lost: with motor(s) %s failed, the working motors no longer span "
-                  "the commanded wrench space (unattainable: %s); span_lost = true", when,
+                  "the commanded wrench space (unattainable alone: %s); span_lost = true", when,
                   failed, lost);
     } else if (span && m->span_lost) {
         model_log(logger, MODEL_OK, "logEvents",

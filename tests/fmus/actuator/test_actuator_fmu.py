@@ -194,7 +194,7 @@ def test_motors_1_and_2_lose_the_span_and_log_it_once(fmus):
     lost = messages(s, "span lost")
     assert len(lost) == 1 and len(messages(s, "span_lost")) == 1
     assert lost[0].startswith("t = 2: span lost: with motor(s) 1, 2 failed")
-    assert "(unattainable: +F_x, +F_y, -F_y, +tau_z, -tau_z)" in lost[0]
+    assert "(unattainable alone: +F_x, +F_y, -F_y, +tau_z, -tau_z)" in lost[0]
     # a positive F_x command cannot be met: saturated, and the realized F_x is <= 0
     pos = after & (np.array([fig12_command(t - H)[0] for t in run["t"]]) > 0.1)
     assert run["saturated"][pos].all() and (run["u"][pos, 0] <= 1e-12).all()
