@@ -1,0 +1,334 @@
+"""Blocks and their ports: the interface every participant in a co-simulation offers the master."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from . import errors
+
+__all__ = [
+    "Block",
+    "PythonBlock",
+    "FunctionBlock",
+    "expand_ports",
+    "parse_port_ref",
+    "split_index",
+]
+
+_INDEXED = re.compile(r"^(?P<base>[^\[\]]+)\[(?P<index>\d+)\]$")
+
+
+def split_index(name: str) -> tuple[str, int | None]:
+    """Split a scalar port name into its base name and its 1-based index.
+
+    Examples
+    --------
+    >>> split_index("q[3]")
+    ('q', 3)
+    >>> split_index("F_x")
+    ('F_x', None)
+    """
+    m = _INDEXED.match(name)
+    if m is None:
+        return name, None
+    return m.group("base"), int(m.group("index"))
+
+
+def expand_ports(spec: Mapping[str, int] | Sequence[str]) -> list[str]:
+    """Expand a port declaration into scalar port names, in order.
+
+    Parameters
+    ----------
+    spec : mapping of str to int, or sequence of str
+        ``{"q": 7, "F_x": 1}`` gives ``q[1]..q[7], F_x``; a size of 1 gives a scalar port without
+        an index. A sequence is taken as scalar names as they are.
+
+    Examples
+    --------
+    >>> expand_ports({"q": 2, "F_x": 1})
+    ['q[1]', 'q[2]', 'F_x']
+    """
+    if not isinstance(spec, Mapping):
+        return [str(s) for s in spec]
+    names: list[str] = []
+    for base, size in spec.items():
+        size = int(size)
+        if size < 1:
+            raise errors.ConnectionError(f"port '{base}': size must be >= 1, got {size}")
+        names.extend([base] if size == 1 else [f"{base}[{i}]" for i in range(1, size + 1)])
+    return names
+
+
+def parse_port_ref(ref: str) -> tuple[str, str]:
+    """Split ``"block.port"`` into ``("block", "port")``; the port may be indexed or whole.
+
+    Examples
+    --------
+    >>> parse_port_ref("plant.q[6]")
+    ('plant', 'q[6]')
+    """
+    block, sep, port = ref.partition(".")
+    if not sep or not block or not port:
+        raise errors.ConnectionError(f"'{ref}': expected 'block.port' (for example 'plant.q[1]')")
+    return block, port
+
+
+class Block:
+    """Base class of everything the master steps.
+
+    A block has scalar input and output ports (array ports are scalars ``name[i]`` that a
+    connection may address whole as ``name``), a communication step, and a direct-feedthrough
+    relation telling which outputs depend on the current value of which inputs. The master calls,
+    at each of the block's communication points ``t``:
+
+    1. :meth:`read_state_outputs` (outputs that depend on no input at ``t``),
+    2. :meth:`exchange` in signal-flow order (inputs that feed through are set, feedthrough
+       outputs read),
+    3. :meth:`advance` from ``t`` to ``t + step_size`` (the remaining inputs are set first).
+
+    Subclasses fill :attr:`inputs`, :attr:`outputs`, :attr:`step_size` and :attr:`feedthrough`.
+    Buffers ``u`` (inputs, in :attr:`inputs` order) and ``y`` (outputs, in :attr:`outputs` order)
+    are preallocated views bound once by :meth:`bind`.
+    """
+
+    #: Scalar input port names.
+    inputs: list[str]
+    #: Scalar output port names.
+    outputs: list[str]
+    #: Communication step in seconds.
+    step_size: float
+    #: For each output, the set of inputs it depends on directly.
+    feedthrough: dict[str, frozenset[str]]
+
+    def __init__(self, name: str, step_size: float) -> None:
+        if not name or "." in name:
+            raise errors.ConnectionError(f"block name '{name}': must be non-empty and without '.'")
+        if not (step_size > 0.0 and np.isfinite(step_size)):
+            raise errors.ConnectionError(f"block '{name}': step size must be > 0, got {step_size}")
+        self.name = name
+        self.step_size = float(step_size)
+        self.inputs = []
+        self.outputs = []
+        self.feedthrough = {}
+        self.u = np.zeros(0)
+        self.y = np.zeros(0)
+
+    # -- set-up -----------------------------------------------------------------------------
+    def start_values(self) -> dict[str, float]:
+        """Return the value each unconnected input holds until an event changes it."""
+        return {}
+
+    def bind(self, u: np.ndarray, y: np.ndarray) -> None:
+        """Bind the preallocated input and output buffers (views owned by the master)."""
+        self.u = u
+        self.y = y
+
+    def setup(self, t0: float) -> None:
+        """Instantiate and initialize at start time ``t0``; outputs at ``t0`` are then readable."""
+
+    def close(self) -> None:
+        """Release resources; safe to call twice and after a failed :meth:`setup`."""
+
+    # -- stepping ---------------------------------------------------------------------------
+    def read_state_outputs(self, t: float) -> None:
+        """Write the outputs that depend on no current input into ``y``."""
+
+    def exchange(self, t: float) -> None:
+        """Consume the feedthrough inputs in ``u`` and write the feedthrough outputs into ``y``."""
+
+    def advance(self, t: float, h: float) -> None:
+        """Step from ``t`` to ``t + h`` with the inputs in ``u``."""
+
+    # -- changes during a run ---------------------------------------------------------------
+    def set_parameter(self, name: str, value: float) -> None:
+        """Change a parameter during the run (events); the default refuses."""
+        raise errors.ConnectionError(f"block '{self.name}': has no tunable parameter '{name}'")
+
+    def parameter_names(self) -> list[str]:
+        """Return the names :meth:`set_parameter` accepts."""
+        return []
+
+    # -- helpers ----------------------------------------------------------------------------
+    def needs_exchange(self) -> bool:
+        """Whether :meth:`exchange` does anything (the master skips it otherwise)."""
+        return bool(self.feedthrough_outputs())
+
+    def exchange_outputs(self) -> list[str]:
+        """Outputs that :meth:`exchange` writes (blocks reading them must come later)."""
+        return self.feedthrough_outputs()
+
+    def exchange_inputs(self) -> list[str]:
+        """Inputs that :meth:`exchange` reads (their producers must come earlier)."""
+        return self.feedthrough_inputs()
+
+    def reads_inputs_early(self) -> bool:
+        """Whether :meth:`read_state_outputs` reads ``u`` (the master then gathers it first)."""
+        return False
+
+    def feedthrough_inputs(self) -> list[str]:
+        """Inputs on which some output depends directly, in :attr:`inputs` order."""
+        used = set().union(*self.feedthrough.values()) if self.feedthrough else set()
+        return [i for i in self.inputs if i in used]
+
+    def feedthrough_outputs(self) -> list[str]:
+        """Outputs that depend directly on some input, in :attr:`outputs` order."""
+        return [o for o in self.outputs if self.feedthrough.get(o)]
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}({self.name!r}, step_size={self.step_size}, "
+            f"inputs={len(self.inputs)}, outputs={len(self.outputs)})"
+        )
+
+
+class PythonBlock(Block):
+    """A block written in Python: declared ports and ``step(t, inputs) -> outputs``.
+
+    Subclasses declare ``input_ports`` and ``output_ports`` as ``{base_name: size}`` and implement
+    :meth:`step`. State lives in the object. Every output depends directly on every input (the
+    controller sees this step's measurements) unless ``direct_feedthrough = False`` is declared:
+    then the block's outputs at ``t`` must not depend on its inputs at ``t``, and the master may
+    call it before the blocks that feed it (it then sees their previous values).
+
+    Examples
+    --------
+    >>> class Gain(PythonBlock):
+    ...     input_ports = {"x": 2}
+    ...     output_ports = {"y": 2}
+    ...     def step(self, t, inputs):
+    ...         return {"y": 3.0 * inputs["x"]}
+    >>> g = Gain("gain", step_size=0.01)
+    >>> g.inputs, g.outputs
+    (['x[1]', 'x[2]'], ['y[1]', 'y[2]'])
+    """
+
+    input_ports: Mapping[str, int] = {}
+    output_ports: Mapping[str, int] = {}
+    direct_feedthrough: bool = True
+
+    def __init__(self, name: str, step_size: float, start: Mapping[str, Any] | None = None) -> None:
+        super().__init__(name, step_size)
+        self.inputs = expand_ports(self.input_ports)
+        self.outputs = expand_ports(self.output_ports)
+        deps = frozenset(self.inputs) if self.direct_feedthrough else frozenset()
+        self.feedthrough = {o: deps for o in self.outputs}
+        self._start = dict(start) if start is not None else {}
+        self._in_slices = _slices(self.input_ports)
+        self._out_slices = _slices(self.output_ports)
+        self._in_view: dict[str, Any] = {}
+
+    def start_values(self) -> dict[str, float]:
+        values: dict[str, float] = {}
+        for base, (sl, size) in self._in_slices.items():
+            v = np.broadcast_to(np.asarray(self._start.get(base, 0.0), dtype=float), (size,))
+            names = self.inputs[sl]
+            values.update(zip(names, (float(x) for x in v)))
+        return values
+
+    def bind(self, u: np.ndarray, y: np.ndarray) -> None:
+        super().bind(u, y)
+        self._in_view = {
+            base: u[sl] for base, (sl, size) in self._in_slices.items() if size > 1
+        }
+
+    def step(self, t: float, inputs: Mapping[str, Any]) -> Mapping[str, Any]:
+        """Compute the outputs at ``t`` from the inputs at ``t`` and update the internal state.
+
+        Parameters
+        ----------
+        t : float
+            Simulated time of this communication point.
+        inputs : mapping
+            Array ports as read-only numpy views, scalar ports as floats.
+
+        Returns
+        -------
+        mapping
+            Values for the output ports (scalars or sequences); omitted outputs keep their value.
+        """
+        raise NotImplementedError
+
+    def _call(self, t: float) -> None:
+        inputs = dict(self._in_view)
+        for base, (sl, size) in self._in_slices.items():
+            if base not in inputs:
+                inputs[base] = float(self.u[sl.start])
+        try:
+            out = self.step(t, inputs)
+        except errors.CosimError:
+            raise
+        except Exception as exc:  # a user's block may raise anything: name it and the time
+            raise errors.StepError(t, self.name, f"{type(exc).__name__}: {exc}") from exc
+        if out is None:
+            return
+        for key, value in out.items():
+            try:
+                sl, _ = self._out_slices[key]
+            except KeyError:
+                raise errors.StepError(
+                    t, self.name, f"returned unknown output '{key}' (declared: {sorted(self._out_slices)})"
+                ) from None
+            self.y[sl] = value
+
+    def needs_exchange(self) -> bool:
+        return self.direct_feedthrough
+
+    def reads_inputs_early(self) -> bool:
+        return not self.direct_feedthrough
+
+    def exchange_outputs(self) -> list[str]:
+        return list(self.outputs) if self.direct_feedthrough else []
+
+    def exchange_inputs(self) -> list[str]:
+        return list(self.inputs) if self.direct_feedthrough else []
+
+    def exchange(self, t: float) -> None:
+        if self.direct_feedthrough:
+            self._call(t)
+
+    def read_state_outputs(self, t: float) -> None:
+        if not self.direct_feedthrough:
+            self._call(t)
+
+
+class FunctionBlock(PythonBlock):
+    """A :class:`PythonBlock` around a plain callable ``fn(t, inputs) -> outputs``.
+
+    Examples
+    --------
+    >>> b = FunctionBlock("src", 0.01, {}, {"w": 1}, lambda t, u: {"w": 2.0 * t})
+    >>> b.outputs
+    ['w']
+    """
+
+    def __init__(
+        self,
+        name: str,
+        step_size: float,
+        input_ports: Mapping[str, int],
+        output_ports: Mapping[str, int],
+        fn: Callable[[float, Mapping[str, Any]], Mapping[str, Any]],
+        start: Mapping[str, Any] | None = None,
+        direct_feedthrough: bool = True,
+    ) -> None:
+        self.input_ports = dict(input_ports)
+        self.output_ports = dict(output_ports)
+        self.direct_feedthrough = direct_feedthrough
+        self._fn = fn
+        super().__init__(name, step_size, start)
+
+    def step(self, t: float, inputs: Mapping[str, Any]) -> Mapping[str, Any]:
+        return self._fn(t, inputs)
+
+
+def _slices(spec: Mapping[str, int]) -> dict[str, tuple[slice, int]]:
+    out: dict[str, tuple[slice, int]] = {}
+    i = 0
+    for base, size in spec.items():
+        out[base] = (slice(i, i + int(size)), int(size))
+        i += int(size)
+    return out

@@ -1,0 +1,105 @@
+"""The co-simulation exception family: one base class, one subclass per kind of failure."""
+
+from __future__ import annotations
+
+import builtins
+from collections.abc import Iterable
+
+__all__ = [
+    "CosimError",
+    "FmuError",
+    "ScenarioError",
+    "ConnectionError",
+    "AlgebraicLoopError",
+    "NumericalError",
+    "StepError",
+]
+
+
+class CosimError(Exception):
+    """Base of every error raised by :mod:`cosim`.
+
+    Parameters
+    ----------
+    message : str
+        One-line summary.
+    problems : iterable of str, optional
+        Every problem found, when validation collected several. The string form of the error
+        lists them all, one per line, so a user sees everything at once.
+
+    Examples
+    --------
+    >>> e = CosimError("bad scenario", ["a.yaml:3: key 'x': unknown key"])
+    >>> print(e)
+    bad scenario
+      - a.yaml:3: key 'x': unknown key
+    """
+
+    def __init__(self, message: str, problems: Iterable[str] | None = None) -> None:
+        self.message = message
+        self.problems = list(problems) if problems is not None else []
+        super().__init__(message)
+
+    def __str__(self) -> str:
+        if not self.problems:
+            return self.message
+        return "\n".join([self.message, *("  - " + p for p in self.problems)])
+
+
+class FmuError(CosimError, builtins.RuntimeError):
+    """An FMU file is unusable (not an FMU, wrong interface, no binary) or an FMI call failed."""
+
+
+class ScenarioError(CosimError, builtins.ValueError):
+    """A scenario file is malformed or refers to something that does not exist."""
+
+
+class ConnectionError(CosimError, builtins.ValueError):  # noqa: A001 - cosim's, not the OS one
+    """A connection refers to a missing port, mismatched sizes, or an input driven twice.
+
+    Not to be confused with the built-in :class:`ConnectionError` (an :class:`OSError`); refer to
+    it as ``cosim.errors.ConnectionError``.
+    """
+
+
+class AlgebraicLoopError(ConnectionError):
+    """The direct-feedthrough graph has a cycle; the message names the ports on it."""
+
+
+class NumericalError(CosimError, builtins.ArithmeticError):
+    """A block produced NaN or infinity; the message names the time, the block and the variable.
+
+    Attributes
+    ----------
+    time : float
+        Simulated time of the communication point where the value was read.
+    block : str
+        Name of the block that produced it.
+    variable : str
+        Name of the output port.
+    """
+
+    def __init__(self, time: float, block: str, variable: str, value: float) -> None:
+        self.time = time
+        self.block = block
+        self.variable = variable
+        self.value = value
+        super().__init__(f"t = {time:.9g} s: block '{block}' output '{variable}' is {value!r}")
+
+
+class StepError(CosimError, builtins.RuntimeError):
+    """A block failed during the run (an FMI call returned an error, a Python block raised).
+
+    Attributes
+    ----------
+    time : float
+        Simulated time of the failing communication point.
+    block : str
+        Name of the failing block.
+    """
+
+    def __init__(self, time: float, block: str, detail: str) -> None:
+        self.time = time
+        self.block = block
+        self.detail = detail
+        super().__init__(f"t = {time:.9g} s: block '{block}' failed: {detail}")

@@ -1,0 +1,287 @@
+"""FMU files: safe opening and extraction, description, interface checks and port mappings."""
+
+from __future__ import annotations
+
+import stat
+import zipfile
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path, PurePosixPath
+from typing import Any
+
+import fmpy
+from fmpy.model_description import ModelDescription
+
+from . import errors
+
+__all__ = [
+    "FmuInfo",
+    "PortMap",
+    "Requirement",
+    "inspect_fmu",
+    "check_fmu",
+    "extract_fmu",
+    "parse_mapping",
+    "host_platforms",
+    "format_info",
+]
+
+_LIB_SUFFIXES = (".so", ".dll", ".dylib")
+_NUMERIC = {"Real", "Float64", "Float32", "Integer", "Int32", "Int64", "Boolean"}
+
+
+@dataclass(frozen=True)
+class PortMap:
+    """How one of our port names maps onto a vendor FMU's variable.
+
+    Our value = ``scale * vendor value + offset`` in both directions (for an input, the FMU
+    receives ``(ours - offset) / scale``), so ``scale`` and ``offset`` always convert the vendor's
+    unit into ours (for example ``scale: 0.017453292519943295`` for a vendor output in degrees).
+    """
+
+    variable: str
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """What the system needs of one port: its causality (``input``, ``output``, ``parameter``)."""
+
+    causality: str
+    type: str = "numeric"
+
+
+@dataclass
+class FmuInfo:
+    """What an FMU file offers, read without loading its binary."""
+
+    path: Path
+    description: ModelDescription
+    platforms: list[str]
+    has_sources: bool
+    names: list[str] = field(repr=False, default_factory=list)
+
+    @property
+    def fmi_version(self) -> str:
+        return str(self.description.fmiVersion)
+
+    @property
+    def cosimulation(self) -> Any:
+        return self.description.coSimulation
+
+    @property
+    def variables(self) -> dict[str, Any]:
+        return {v.name: v for v in self.description.modelVariables}
+
+
+def host_platforms(fmi_version: str) -> tuple[str, ...]:
+    """Binary folder names this process can load, for an FMU of ``fmi_version``.
+
+    Examples
+    --------
+    >>> "x86_64-linux" in host_platforms("3.0") or "x86_64-linux" not in host_platforms("2.0")
+    True
+    """
+    return (fmpy.platform_tuple,) if fmi_version.startswith("3") else (fmpy.platform, fmpy.platform_tuple)
+
+
+def _zip_problems(names_infos: Iterable[zipfile.ZipInfo]) -> list[str]:
+    problems = []
+    for zi in names_infos:
+        name = zi.filename
+        p = PurePosixPath(name.replace("\\", "/"))
+        if p.is_absolute() or ".." in p.parts or (len(name) > 1 and name[1] == ":"):
+            problems.append(f"archive entry '{name}' would be written outside the FMU's folder (zip-slip)")
+        elif stat.S_ISLNK(zi.external_attr >> 16):
+            problems.append(f"archive entry '{name}' is a symbolic link; FMUs may not contain links")
+    return problems
+
+
+def inspect_fmu(path: str | Path) -> FmuInfo:
+    """Open an FMU file and read its description without extracting or loading it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.fmu`` file.
+
+    Returns
+    -------
+    FmuInfo
+
+    Raises
+    ------
+    FmuError
+        The file is missing, not a zip archive, unsafe (entries outside its folder) or without a
+        readable ``modelDescription.xml``; every problem found is listed.
+
+    Examples
+    --------
+    >>> inspect_fmu("no/such.fmu")
+    Traceback (most recent call last):
+    ...
+    cosim.errors.FmuError: no/such.fmu: no such file
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise errors.FmuError(f"{path}: no such file")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise errors.FmuError(f"{path}: not an FMU (not a zip archive: {exc})") from exc
+    problems = _zip_problems(infos)
+    names = [zi.filename for zi in infos]
+    if "modelDescription.xml" not in names:
+        problems.append("no modelDescription.xml at the top of the archive")
+    if problems:
+        raise errors.FmuError(f"{path}: not a usable FMU", problems)
+    try:
+        md = fmpy.read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises plain Exception and lxml errors for bad XML
+        raise errors.FmuError(f"{path}: modelDescription.xml unreadable: {exc}") from exc
+    platforms = sorted(
+        {
+            n.split("/")[1]
+            for n in names
+            if n.startswith("binaries/") and n.count("/") >= 2 and n.endswith(_LIB_SUFFIXES)
+        }
+    )
+    has_sources = any(n.startswith("sources/") and n.endswith(".c") for n in names)
+    return FmuInfo(path=path, description=md, platforms=platforms, has_sources=has_sources, names=names)
+
+
+def parse_mapping(raw: Mapping[str, Any] | None, where: str = "mapping") -> dict[str, PortMap]:
+    """Turn ``{our: vendor}`` or ``{our: {variable, scale, offset}}`` into :class:`PortMap` s.
+
+    Examples
+    --------
+    >>> parse_mapping({"q[1]": {"variable": "theta_deg", "scale": 2.0}})["q[1]"]
+    PortMap(variable='theta_deg', scale=2.0, offset=0.0)
+    """
+    out: dict[str, PortMap] = {}
+    problems = []
+    for ours, spec in (raw or {}).items():
+        if isinstance(spec, str):
+            out[ours] = PortMap(spec)
+        elif isinstance(spec, Mapping) and isinstance(spec.get("variable"), str):
+            scale = float(spec.get("scale", 1.0))
+            if scale == 0.0:
+                problems.append(f"{where}: '{ours}': scale must not be 0")
+            out[ours] = PortMap(spec["variable"], scale, float(spec.get("offset", 0.0)))
+        else:
+            problems.append(f"{where}: '{ours}': expected a variable name or {{variable, scale, offset}}")
+    if problems:
+        raise errors.ScenarioError("invalid port mapping", problems)
+    return out
+
+
+def check_fmu(
+    info: FmuInfo,
+    requirements: Mapping[str, Requirement] | None = None,
+    mapping: Mapping[str, PortMap] | None = None,
+    allow_execution_tool: bool = False,
+) -> list[str]:
+    """List every reason why ``info`` cannot serve as a block with the required ports.
+
+    Parameters
+    ----------
+    info : FmuInfo
+        From :func:`inspect_fmu`.
+    requirements : mapping of str to Requirement, optional
+        Our port names and what the system needs of each.
+    mapping : mapping of str to PortMap, optional
+        Our port names to the vendor's variables; unmapped ports keep their own name.
+    allow_execution_tool : bool
+        Accept FMUs that declare ``needsExecutionTool`` (the tool must then be running).
+
+    Returns
+    -------
+    list of str
+        Empty when the FMU fits.
+    """
+    problems: list[str] = []
+    md = info.description
+    if info.fmi_version not in ("2.0", "3.0"):
+        problems.append(f"FMI version {info.fmi_version} is not supported (2.0 and 3.0 are)")
+    cs = md.coSimulation
+    if cs is None:
+        kinds = [k for k in ("modelExchange", "scheduledExecution") if getattr(md, k, None) is not None]
+        problems.append(f"no Co-Simulation interface (it offers: {', '.join(kinds) or 'none'}); only Co-Simulation FMUs are supported")
+    else:
+        here = host_platforms(info.fmi_version)
+        if not any(p in info.platforms for p in here):
+            has = ", ".join(info.platforms) or "none"
+            extra = " (C sources only: compile them first)" if info.has_sources else ""
+            problems.append(f"no binary for this platform ({' or '.join(here)}); it has: {has}{extra}")
+        if getattr(cs, "needsExecutionTool", False) and not allow_execution_tool:
+            problems.append("needsExecutionTool is true: the FMU needs an external tool running")
+    variables = info.variables
+    mapping = mapping or {}
+    for ours, pm in mapping.items():
+        if pm.variable not in variables:
+            problems.append(f"mapping '{ours}' -> '{pm.variable}': the FMU has no variable '{pm.variable}'")
+    for ours, req in (requirements or {}).items():
+        vendor = mapping[ours].variable if ours in mapping else ours
+        label = f"'{ours}'" if vendor == ours else f"'{ours}' (mapped to '{vendor}')"
+        var = variables.get(vendor)
+        if var is None:
+            if ours not in mapping:
+                problems.append(f"port {label}: the FMU has no such variable{_suggest(vendor, variables)}")
+            continue
+        if var.causality != req.causality:
+            problems.append(f"port {label}: causality is '{var.causality}', expected '{req.causality}'")
+        if var.type not in _NUMERIC:
+            problems.append(f"port {label}: type is {var.type}, expected a numeric type")
+    return problems
+
+
+def _suggest(name: str, variables: Mapping[str, Any]) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(variables), n=3)
+    return f" (close: {', '.join(close)})" if close else ""
+
+
+def extract_fmu(info: FmuInfo, dest: str | Path) -> Path:
+    """Extract the checked archive into ``dest`` (entries were checked by :func:`inspect_fmu`)."""
+    dest = Path(dest)
+    with zipfile.ZipFile(info.path) as zf:
+        problems = _zip_problems(zf.infolist())
+        if problems:
+            raise errors.FmuError(f"{info.path}: not a usable FMU", problems)
+        root = dest.resolve()
+        for zi in zf.infolist():
+            target = (root / zi.filename).resolve()
+            if root != target and root not in target.parents:
+                raise errors.FmuError(f"{info.path}: archive entry '{zi.filename}' leaves the folder")
+        zf.extractall(root)
+    return dest
+
+
+def format_info(info: FmuInfo) -> str:
+    """Render an FMU's variables, causalities, units, platforms and capabilities as text."""
+    md = info.description
+    cs = md.coSimulation
+    lines = [
+        f"{info.path}",
+        f"  model        {md.modelName}  (FMI {info.fmi_version}, generated by {md.generationTool})",
+        f"  platforms    {', '.join(info.platforms) or 'none'}{' + C sources' if info.has_sources else ''}",
+        f"  interfaces   {', '.join(k for k in ('coSimulation', 'modelExchange') if getattr(md, k, None))}",
+    ]
+    if cs is not None:
+        caps = [
+            f"{k}={getattr(cs, k, None)}"
+            for k in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate",
+                      "needsExecutionTool", "canBeInstantiatedOnlyOncePerProcess")
+        ]
+        lines.append(f"  capabilities {' '.join(caps)}")
+    if md.defaultExperiment is not None:
+        de = md.defaultExperiment
+        lines.append(f"  experiment   start={de.startTime} stop={de.stopTime} step={de.stepSize}")
+    lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} start")
+    for v in md.modelVariables:
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
+        lines.append(f"  {v.name:<28} {v.causality:<18} {v.type:<8} {unit:<10} {v.start if v.start is not None else ''}")
+    return "\n".join(lines)

@@ -1,0 +1,378 @@
+"""The multi-rate master: fixed base step, Gauss-Seidel along the signal flow, zero-order hold, events."""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import errors
+from .blocks import Block, parse_port_ref
+from .system import System, Wire, resolve_ports
+
+__all__ = ["Master", "Event", "Result", "Timing"]
+
+
+@dataclass(frozen=True)
+class Event:
+    """At ``time``, set ``target`` (``"block.port"``: an unconnected input, or a tunable parameter).
+
+    The change takes effect at the first communication point at or after ``time``.
+    """
+
+    time: float
+    target: str
+    value: float | Sequence[float]
+
+
+@dataclass
+class Timing:
+    """Wall-clock figures of one run."""
+
+    wall_s: float = 0.0
+    setup_s: float = 0.0
+    simulated_s: float = 0.0
+    macro_steps: int = 0
+    fmu_steps: int = 0
+
+    @property
+    def us_per_macro_step(self) -> float:
+        return 1e6 * self.wall_s / self.macro_steps if self.macro_steps else float("nan")
+
+    def as_dict(self) -> dict[str, float]:
+        return {
+            "wall_s": self.wall_s,
+            "setup_s": self.setup_s,
+            "simulated_s": self.simulated_s,
+            "macro_steps": self.macro_steps,
+            "fmu_steps": self.fmu_steps,
+            "us_per_macro_step": self.us_per_macro_step,
+            "realtime_factor": self.simulated_s / self.wall_s if self.wall_s > 0 else float("nan"),
+        }
+
+
+@dataclass
+class Result:
+    """Recorded signals of a run (at the logging rate) and how the run ended.
+
+    Index with a signal name: ``result["plant.q[6]"]`` is its time series, ``result["plant.q"]``
+    the ``(n, 7)`` array of a whole array port.
+    """
+
+    names: list[str]
+    time: np.ndarray
+    values: np.ndarray
+    status: str = "ok"
+    error: str | None = None
+    timing: Timing = field(default_factory=Timing)
+
+    def __post_init__(self) -> None:
+        self._index = {n: i for i, n in enumerate(self.names)}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self._index:
+            return self.values[:, self._index[name]]
+        block, port = parse_port_ref(name)
+        scalars = resolve_ports([n.partition(".")[2] for n in self.names if n.partition(".")[0] == block], port)
+        if scalars is None:
+            raise KeyError(f"no recorded signal '{name}'")
+        return self.values[:, [self._index[f"{block}.{s}"] for s in scalars]]
+
+    def __contains__(self, name: object) -> bool:
+        try:
+            self[str(name)]
+        except (KeyError, errors.ConnectionError):
+            return False
+        return True
+
+
+class Master:
+    """Steps a :class:`~cosim.system.System` on a fixed base grid ``t = t0 + k*h``.
+
+    Each block's communication step is an integer multiple ``r*h`` of the base step; a block is
+    due at macro step ``k`` when ``k % r == 0`` and holds its outputs (zero-order hold) between.
+    At every macro step, for the due blocks:
+
+    1. events due at ``t`` are applied;
+    2. outputs that depend on no current input are read from every due block;
+    3. in signal-flow order, each due block gathers its inputs and computes its feedthrough
+       outputs (Gauss-Seidel: the controller sees this step's measurements);
+    4. the signals are checked for NaN/inf and recorded at the logging rate;
+    5. each due block gathers its inputs again (all now final) and steps ``t -> t + r*h``.
+
+    Parameters
+    ----------
+    system : System
+    step : float
+        Base step ``h`` in seconds.
+    t0 : float
+        Start time.
+    events : iterable of Event, optional
+    log_every : int
+        Record every ``log_every``-th macro step (the last point is always recorded).
+    check_finite : bool
+        Stop with :class:`~cosim.errors.NumericalError` on NaN or infinity.
+
+    Examples
+    --------
+    >>> from cosim.blocks import FunctionBlock
+    >>> s = System([FunctionBlock("clock", 0.1, {}, {"t": 1}, lambda t, u: {"t": t})])
+    >>> r = Master(s, step=0.1).run(n_steps=3)
+    >>> r["clock.t"].round(12).tolist()
+    [0.0, 0.1, 0.2, 0.3]
+    """
+
+    def __init__(
+        self,
+        system: System,
+        step: float,
+        t0: float = 0.0,
+        events: Iterable[Event] | None = None,
+        log_every: int = 1,
+        check_finite: bool = True,
+    ) -> None:
+        if not (step > 0 and math.isfinite(step)):
+            raise errors.ConnectionError(f"base step must be > 0, got {step}")
+        self.system = system
+        self.h = float(step)
+        self.t0 = float(t0)
+        self.log_every = max(1, int(log_every))
+        self.check_finite = check_finite
+        self.events = sorted(events or (), key=lambda e: e.time)
+        self.listeners: list[Callable[[float, np.ndarray], None]] = []
+        self._layout()
+
+    # -- set-up -----------------------------------------------------------------------------
+    def _layout(self) -> None:
+        sysm = self.system
+        wires: list[Wire] = sysm.wires()
+        self.order = sysm.order(wires)
+        problems: list[str] = []
+        self.ratio: dict[str, int] = {}
+        for name, b in sysm.blocks.items():
+            r = round(b.step_size / self.h)
+            if r < 1 or abs(r * self.h - b.step_size) > 1e-9 * max(b.step_size, self.h):
+                problems.append(
+                    f"block '{name}': step {b.step_size!r} s is not an integer multiple of the base step {self.h!r} s"
+                )
+            self.ratio[name] = max(r, 1)
+        names: list[str] = []
+        out_range: dict[str, tuple[int, int]] = {}
+        for name in self.order:
+            b = sysm.blocks[name]
+            out_range[name] = (len(names), len(names) + len(b.outputs))
+            names.extend(f"{name}.{o}" for o in b.outputs)
+        src_slot = {(w.dst_block, w.dst_port): names.index(f"{w.src_block}.{w.src_port}") for w in wires}
+        self.const_slot: dict[str, int] = {}
+        starts: dict[int, float] = {}
+        self.in_slots: dict[str, np.ndarray] = {}
+        for name in self.order:
+            b = sysm.blocks[name]
+            sv = b.start_values()
+            slots = []
+            for port in b.inputs:
+                if (name, port) in src_slot:
+                    slots.append(src_slot[(name, port)])
+                else:
+                    self.const_slot[f"{name}.{port}"] = len(names)
+                    starts[len(names)] = float(sv.get(port, 0.0))
+                    slots.append(len(names))
+                    names.append(f"{name}.{port}")
+            self.in_slots[name] = np.asarray(slots, dtype=np.intp)
+        self.names = names
+        self.signals = np.zeros(len(names))
+        for slot, v in starts.items():
+            self.signals[slot] = v
+        self.out_range = out_range
+        self._ubuf: dict[str, np.ndarray] = {}
+        for name in self.order:
+            b = sysm.blocks[name]
+            sv = b.start_values()
+            u = np.array([float(sv.get(p, 0.0)) for p in b.inputs])
+            lo, hi = out_range[name]
+            self._ubuf[name] = u
+            b.bind(u, self.signals[lo:hi])
+        self._event_plan = self._plan_events(problems)
+        if problems:
+            raise errors.ConnectionError("invalid system set-up", problems)
+
+    def _plan_events(self, problems: list[str]) -> list[tuple[int, Callable[[], None], Event]]:
+        plan = []
+        for ev in self.events:
+            k = max(0, math.ceil((ev.time - self.t0) / self.h - 1e-9))
+            try:
+                bname, port = parse_port_ref(ev.target)
+            except errors.ConnectionError as exc:
+                problems.append(f"event at t={ev.time}: {exc}")
+                continue
+            block = self.system.blocks.get(bname)
+            if block is None:
+                problems.append(f"event at t={ev.time}: no block '{bname}'")
+                continue
+            values = np.atleast_1d(np.asarray(ev.value, dtype=float))
+            scalars = resolve_ports(block.inputs, port)
+            if scalars is not None:
+                slots = [self.const_slot.get(f"{bname}.{s}") for s in scalars]
+                if any(s is None for s in slots):
+                    problems.append(f"event at t={ev.time}: input '{ev.target}' is driven by a connection; events set only unconnected inputs")
+                    continue
+                if values.size not in (1, len(slots)):
+                    problems.append(f"event at t={ev.time}: '{ev.target}' has {len(slots)} elements, value has {values.size}")
+                    continue
+                idx = np.asarray(slots)
+                vals = np.broadcast_to(values, idx.shape).copy()
+                plan.append((k, _setter(self.signals, idx, vals), ev))
+            elif port in block.parameter_names():
+                plan.append((k, _param_setter(block, port, float(values[0])), ev))
+            else:
+                problems.append(
+                    f"event at t={ev.time}: block '{bname}' has no unconnected input or tunable parameter '{port}'"
+                )
+        plan.sort(key=lambda p: p[0])
+        return plan
+
+    # -- run --------------------------------------------------------------------------------
+    def run(
+        self,
+        duration: float | None = None,
+        n_steps: int | None = None,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Result:
+        """Run for ``n_steps`` macro steps (or ``round(duration / h)``) and return the record.
+
+        A failure (FMU error, NaN, a Python block raising, Ctrl-C) closes every block, calls the
+        listeners' ``close(status, error)`` if they have one, and re-raises; the partial record is
+        then on the exception as ``exc.result``.
+        """
+        if n_steps is None:
+            if duration is None:
+                raise errors.ConnectionError("give duration or n_steps")
+            n_steps = round(duration / self.h)
+            if abs(n_steps * self.h - duration) > 1e-9 * max(duration, self.h):
+                raise errors.ConnectionError(f"duration {duration!r} s is not a multiple of the step {self.h!r} s")
+        n_rec = n_steps // self.log_every + 1 + (1 if n_steps % self.log_every else 0)
+        rec_t = np.empty(n_rec)
+        rec_v = np.empty((n_rec, len(self.names)))
+        timing = Timing()
+        result = Result(self.names, rec_t[:0], rec_v[:0], timing=timing)
+        blocks = [self.system.blocks[n] for n in self.order]
+        t_setup = _time.perf_counter()
+        n_rec_done = 0
+        self._n_rec = 0
+        try:
+            for b in blocks:
+                b.setup(self.t0)
+            timing.setup_s = _time.perf_counter() - t_setup
+            n_rec_done = self._loop(blocks, n_steps, rec_t, rec_v, timing, progress)
+        except BaseException as exc:
+            result.time, result.values = rec_t[: self._n_rec], rec_v[: self._n_rec]
+            result.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
+            result.error = f"{type(exc).__name__}: {exc}" if isinstance(exc, KeyboardInterrupt) else str(exc)
+            self._finish(blocks, result)
+            try:
+                exc.result = result  # type: ignore[attr-defined]
+            except AttributeError:
+                pass
+            raise
+        result.time, result.values = rec_t[:n_rec_done], rec_v[:n_rec_done]
+        self._finish(blocks, result)
+        return result
+
+    def _finish(self, blocks: list[Block], result: Result) -> None:
+        for b in blocks:
+            b.close()
+        for listener in self.listeners:
+            close = getattr(listener, "close", None)
+            if close is not None:
+                close(result.status, result.error)
+
+    def _loop(
+        self,
+        blocks: list[Block],
+        n_steps: int,
+        rec_t: np.ndarray,
+        rec_v: np.ndarray,
+        timing: Timing,
+        progress: Callable[[int, int], None] | None,
+    ) -> int:
+        sig = self.signals
+        h, t0, log_every = self.h, self.t0, self.log_every
+        ratios = [self.ratio[b.name] for b in blocks]
+        gathers = [(self.in_slots[b.name], self._ubuf[b.name]) for b in blocks]
+        has_ft = [b.needs_exchange() for b in blocks]
+        early = [b.reads_inputs_early() for b in blocks]
+        steps_h = [r * h for r in ratios]
+        plan = self._event_plan
+        ip = 0
+        take = np.take
+        isfinite = math.isfinite
+        listeners = self.listeners
+        n_fmu_steps = 0
+        self._n_rec = 0
+        every_progress = max(1, n_steps // 100)
+        nb = len(blocks)
+        wall0 = _time.perf_counter()
+        for k in range(n_steps + 1):
+            t = t0 + k * h
+            while ip < len(plan) and plan[ip][0] <= k:
+                plan[ip][1]()
+                ip += 1
+            due = [i for i in range(nb) if k % ratios[i] == 0]
+            for i in due:
+                if early[i]:
+                    idx, u = gathers[i]
+                    take(sig, idx, out=u)
+                blocks[i].read_state_outputs(t)
+            for i in due:
+                if has_ft[i]:
+                    idx, u = gathers[i]
+                    take(sig, idx, out=u)
+                    blocks[i].exchange(t)
+            if self.check_finite and not isfinite(sig.sum()):
+                self._raise_nonfinite(t)
+            if k % log_every == 0 or k == n_steps:
+                rec_t[self._n_rec] = t
+                rec_v[self._n_rec] = sig
+                self._n_rec += 1
+                for listener in listeners:
+                    listener(t, sig)
+            if k == n_steps:
+                break
+            for i in due:
+                idx, u = gathers[i]
+                take(sig, idx, out=u)
+                blocks[i].advance(t, steps_h[i])
+                n_fmu_steps += 1
+            if progress is not None and k % every_progress == 0:
+                progress(k, n_steps)
+        timing.wall_s = _time.perf_counter() - wall0
+        timing.macro_steps = n_steps
+        timing.fmu_steps = n_fmu_steps
+        timing.simulated_s = n_steps * h
+        return self._n_rec
+
+    def _raise_nonfinite(self, t: float) -> None:
+        bad = np.flatnonzero(~np.isfinite(self.signals))
+        if bad.size == 0:  # finite values whose sum overflowed
+            return
+        slot = int(bad[0])
+        block, _, port = self.names[slot].partition(".")
+        raise errors.NumericalError(t, block, port, float(self.signals[slot]))
+
+
+def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> Callable[[], None]:
+    def apply() -> None:
+        sig[idx] = vals
+
+    return apply
+
+
+def _param_setter(block: Block, name: str, value: float) -> Callable[[], None]:
+    def apply() -> None:
+        block.set_parameter(name, value)
+
+    return apply

@@ -1,0 +1,143 @@
+"""Fixtures for the cosim tests: the tiny test FMU compiled once, and a factory of FMU variants."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import zipfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import fmpy
+import pytest
+
+HERE = Path(__file__).parent
+
+# name, valueReference, causality, variability, start
+TINY_VARIABLES = [
+    ("k", 0, "parameter", "tunable", "1"),
+    ("nan_at", 1, "parameter", "fixed", "1e300"),
+    ("fail_at", 2, "parameter", "fixed", "1e300"),
+    ("u[1]", 3, "input", "continuous", "0"),
+    ("u[2]", 4, "input", "continuous", "0"),
+    ("v", 5, "input", "continuous", "0"),
+    ("x[1]", 6, "output", "continuous", None),
+    ("x[2]", 7, "output", "continuous", None),
+    ("y", 8, "output", "continuous", None),
+    ("x0", 9, "parameter", "fixed", "0"),
+]
+
+
+def tiny_model_description(
+    *,
+    fmi_version: str = "2.0",
+    feedthrough: str = "declared",
+    causality: Mapping[str, str] | None = None,
+    types: Mapping[str, str] | None = None,
+    drop: tuple[str, ...] = (),
+    cosim: bool = True,
+    only_once: bool = False,
+    needs_tool: bool = False,
+    guid: str = "{tiny-0001}",
+) -> str:
+    """The modelDescription.xml of the tiny FMU, with the requested defects."""
+    causality = dict(causality or {})
+    types = dict(types or {})
+    rows = []
+    index = {}
+    for name, vr, caus, var, start in TINY_VARIABLES:
+        if name in drop:
+            continue
+        caus = causality.get(name, caus)
+        typ = types.get(name, "Real")
+        if caus in ("output", "input") and var not in ("continuous", "discrete"):
+            var = "continuous"
+        if caus == "parameter" and var == "continuous":
+            var = "fixed"
+        attrs = ' start="%s"' % start if start is not None and caus != "output" else ""
+        if typ != "Real" and start is not None and caus != "output":
+            attrs = ' start="0"' if typ != "Boolean" else ' start="false"'
+        if typ != "Real" and var == "continuous":
+            var = "discrete"
+        initial = ' initial="calculated"' if caus == "output" else ""
+        rows.append(
+            f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" '
+            f'variability="{var}"{initial}><{typ}{attrs}/></ScalarVariable>'
+        )
+        index[name] = len(rows)
+    outs = []
+    for name, _, caus, _, _ in TINY_VARIABLES:
+        if name in index and causality.get(name, caus) == "output":
+            if feedthrough == "absent":
+                dep = ""
+            elif name == "y" and "v" in index:
+                dep = f' dependencies="{index["v"]}"'
+            else:
+                dep = ' dependencies=""'
+            outs.append(f'      <Unknown index="{index[name]}"{dep}/>')
+    iface = (
+        f'  <CoSimulation modelIdentifier="tiny" canHandleVariableCommunicationStepSize="true" '
+        f'needsExecutionTool="{str(needs_tool).lower()}" '
+        f'canBeInstantiatedOnlyOncePerProcess="{str(only_once).lower()}"/>'
+        if cosim
+        else '  <ModelExchange modelIdentifier="tiny"/>'
+    )
+    return "\n".join(
+        [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            f'<fmiModelDescription fmiVersion="{fmi_version}" modelName="tiny" guid="{guid}" '
+            'variableNamingConvention="structured" numberOfEventIndicators="0" generationTool="cosim tests">',
+            iface,
+            "  <ModelVariables>",
+            *rows,
+            "  </ModelVariables>",
+            "  <ModelStructure>",
+            "    <Outputs>",
+            *outs,
+            "    </Outputs>",
+            "  </ModelStructure>",
+            "</fmiModelDescription>",
+            "",
+        ]
+    )
+
+
+@pytest.fixture(scope="session")
+def tiny_lib(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny model compiled once for this platform."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is needed to build the tiny test FMU")
+    out = tmp_path_factory.mktemp("tinylib") / "tiny.so"
+    inc = Path(fmpy.__file__).parent / "c-code"
+    cmd = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC", "-shared",
+           f"-I{inc}", str(HERE / "tinyfmu" / "tiny.c"), "-o", str(out), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"compiling the tiny FMU failed:\n{proc.stderr}")
+    return out
+
+
+@pytest.fixture
+def make_fmu(tiny_lib: Path, tmp_path: Path) -> Callable[..., Path]:
+    """Factory: ``make_fmu(name, platform=..., entries=..., **description_options)`` -> .fmu path."""
+    counter = iter(range(10**6))
+
+    def factory(name: str = "tiny", platform: str | None = None, entries: Mapping[str, bytes] | None = None,
+                **options: object) -> Path:
+        path = tmp_path / f"{name}-{next(counter)}.fmu"
+        plat = platform or fmpy.platform
+        ext = {"win64": ".dll", "win32": ".dll", "darwin64": ".dylib"}.get(plat, ".so")
+        with zipfile.ZipFile(path, "w") as zf:
+            zf.writestr("modelDescription.xml", tiny_model_description(**options))  # type: ignore[arg-type]
+            zf.write(tiny_lib, f"binaries/{plat}/tiny{ext}")
+            for arc, data in (entries or {}).items():
+                zf.writestr(arc, data)
+        return path
+
+    return factory
+
+
+@pytest.fixture
+def tiny_fmu(make_fmu: Callable[..., Path]) -> Path:
+    """The tiny FMU as it should be."""
+    return make_fmu()
