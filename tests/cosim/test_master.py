@@ -1,0 +1,119 @@
+"""Tests of cosim.master: time grid, Gauss-Seidel order, zero-order hold, events, failures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim import errors
+from cosim.blocks import FunctionBlock, PythonBlock
+from cosim.master import Event, Master
+from cosim.system import System
+
+
+class Plant(PythonBlock):
+    """x' = u, integrated explicitly: output is state (non-feedthrough)."""
+
+    input_ports = {"u": 1}
+    output_ports = {"x": 1}
+    direct_feedthrough = False
+
+    def __init__(self, name, step_size, x0=1.0):
+        super().__init__(name, step_size)
+        self.x = x0
+        self.last_t = None
+
+    def step(self, t, inputs):
+        if self.last_t is not None:
+            self.x += inputs["u"] * (t - self.last_t)
+        self.last_t = t
+        return {"x": self.x}
+
+
+def test_time_never_drifts():
+    s = System([FunctionBlock("clock", 0.1, {}, {"t": 1}, lambda t, u: {"t": t})])
+    r = Master(s, 0.1, t0=0.3).run(n_steps=10_000)
+    np.testing.assert_array_equal(r["clock.t"], 0.3 + np.arange(10_001) * 0.1)
+
+
+def test_controller_sees_this_steps_measurement():
+    seen = []
+    meas = FunctionBlock("meas", 0.01, {}, {"m": 1}, lambda t, u: {"m": t})
+    ctrl = FunctionBlock("ctrl", 0.01, {"m": 1}, {"c": 1}, lambda t, u: seen.append((t, u["m"])) or {"c": u["m"]})
+    s = System([ctrl, meas], [("meas.m", "ctrl.m")])
+    Master(s, 0.01).run(n_steps=5)
+    assert all(t == m for t, m in seen)
+
+
+@pytest.mark.parametrize("ratio", [1, 2, 5])
+def test_zero_order_hold_between_a_blocks_steps(ratio):
+    h = 0.01
+    slow = FunctionBlock("slow", ratio * h, {}, {"s": 1}, lambda t, u: {"s": t})
+    r = Master(System([slow]), h).run(n_steps=20)
+    k = np.arange(21)
+    np.testing.assert_allclose(r["slow.s"], (k // ratio) * ratio * h, atol=1e-15)
+
+
+def test_step_not_a_multiple_is_refused():
+    s = System([FunctionBlock("b", 0.015, {}, {"s": 1}, lambda t, u: {"s": 0.0})])
+    with pytest.raises(errors.ConnectionError, match="not an integer multiple"):
+        Master(s, 0.01)
+
+
+def test_feedback_loop_through_state_block():
+    plant = Plant("plant", 0.001)
+    ctrl = FunctionBlock("ctrl", 0.002, {"x": 1}, {"u": 1}, lambda t, u: {"u": -2.0 * u["x"]})
+    s = System([ctrl, plant], [("plant.x", "ctrl.x"), ("ctrl.u", "plant.u")])
+    r = Master(s, 0.001).run(duration=1.0)
+    assert r["plant.x"][-1] == pytest.approx(np.exp(-2.0), rel=5e-3)
+
+
+def test_events_set_unconnected_inputs_and_validate():
+    sink = FunctionBlock("sink", 0.01, {"a": 2}, {"b": 2}, lambda t, u: {"b": u["a"]})
+    r = Master(System([sink]), 0.01, events=[Event(0.05, "sink.a[2]", 4.0)]).run(n_steps=10)
+    np.testing.assert_array_equal(r["sink.b[2]"], [0, 0, 0, 0, 0, 4, 4, 4, 4, 4, 4])
+    with pytest.raises(errors.ConnectionError) as info:
+        Master(System([FunctionBlock("sink", 0.01, {"a": 2}, {"b": 2}, lambda t, u: {})]), 0.01,
+               events=[Event(1.0, "sink.zz", 1.0), Event(2.0, "nob.a", 1.0), Event(3.0, "sink.a", [1, 2, 3])])
+    assert len(info.value.problems) == 3
+
+
+def test_nan_from_python_block_is_named():
+    bad = FunctionBlock("ctrl", 0.01, {}, {"u": 2}, lambda t, u: {"u": [0.0, np.nan if t >= 0.05 else 0.0]})
+    with pytest.raises(errors.NumericalError, match=r"t = 0.05 s: block 'ctrl' output 'u\[2\]'"):
+        Master(System([bad]), 0.01).run(n_steps=10)
+
+
+def test_python_block_exception_becomes_step_error_with_partial_result():
+    def boom(t, u):
+        if t > 0.025:
+            raise ValueError("gain matrix singular")
+        return {"u": 1.0}
+
+    with pytest.raises(errors.StepError, match="gain matrix singular") as info:
+        Master(System([FunctionBlock("ctrl", 0.01, {}, {"u": 1}, boom)]), 0.01).run(n_steps=10)
+    assert info.value.result.status == "error" and len(info.value.result.time) == 3
+
+
+def test_keyboard_interrupt_closes_and_reraises():
+    closed = []
+
+    class Listener:
+        def __call__(self, t, sig):
+            if t >= 0.03:
+                raise KeyboardInterrupt
+
+        def close(self, status, error):
+            closed.append(status)
+
+    m = Master(System([FunctionBlock("b", 0.01, {}, {"u": 1}, lambda t, u: {"u": t})]), 0.01)
+    m.listeners.append(Listener())
+    with pytest.raises(KeyboardInterrupt):
+        m.run(n_steps=10)
+    assert closed == ["interrupted"]
+
+
+def test_log_every_keeps_last_point():
+    r = Master(System([FunctionBlock("b", 0.01, {}, {"u": 1}, lambda t, u: {"u": t})]), 0.01, log_every=3).run(n_steps=10)
+    np.testing.assert_allclose(r.time, [0.0, 0.03, 0.06, 0.09, 0.1])
+    assert r.timing.macro_steps == 10
