@@ -141,3 +141,13 @@ def make_fmu(tiny_lib: Path, tmp_path: Path) -> Callable[..., Path]:
 def tiny_fmu(make_fmu: Callable[..., Path]) -> Path:
     """The tiny FMU as it should be."""
     return make_fmu()
+
+
+REPO = HERE.parent.parent
+
+
+@pytest.fixture(scope="session")
+def plant_fmu() -> Path:
+    """The project's plant FMU, built once (skipped when its sources are unchanged)."""
+    build = pytest.importorskip("fmus.build")
+    return Path(build.build_all(build_dir=REPO / "build")[0])

@@ -1,0 +1,131 @@
+"""Tests of cosim.fmu_file: the catalogue of broken FMUs and the interface checks on load."""
+
+from __future__ import annotations
+
+import stat
+import zipfile
+
+import fmpy
+import pytest
+
+from cosim import errors
+from cosim.fmu_block import FmuBlock
+from cosim.fmu_file import Requirement, check_fmu, extract_fmu, format_info, inspect_fmu, parse_mapping
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(errors.FmuError, match="no such file"):
+        inspect_fmu(tmp_path / "nothing.fmu")
+
+
+def test_not_a_zip(tmp_path):
+    p = tmp_path / "fake.fmu"
+    p.write_text("this is not an archive")
+    with pytest.raises(errors.FmuError, match="not an FMU \\(not a zip archive"):
+        inspect_fmu(p)
+
+
+def test_zip_without_model_description(tmp_path):
+    p = tmp_path / "empty.fmu"
+    with zipfile.ZipFile(p, "w") as zf:
+        zf.writestr("readme.txt", "hello")
+    with pytest.raises(errors.FmuError) as info:
+        inspect_fmu(p)
+    assert any("no modelDescription.xml" in x for x in info.value.problems)
+
+
+@pytest.mark.parametrize("entry", ["../evil.txt", "resources/../../evil.txt", "/etc/evil.txt", "C:/evil.txt"])
+def test_zip_slip_is_refused(make_fmu, tmp_path, entry):
+    p = make_fmu(entries={entry: b"pwned"})
+    with pytest.raises(errors.FmuError) as info:
+        inspect_fmu(p)
+    assert any("zip-slip" in x and entry in x for x in info.value.problems)
+    assert not (tmp_path.parent / "evil.txt").exists()
+
+
+def test_symlink_entry_is_refused(make_fmu):
+    p = make_fmu()
+    with zipfile.ZipFile(p, "a") as zf:
+        zi = zipfile.ZipInfo("resources/link")
+        zi.external_attr = (stat.S_IFLNK | 0o777) << 16
+        zf.writestr(zi, "/etc/passwd")
+    with pytest.raises(errors.FmuError, match="symbolic link"):
+        inspect_fmu(p)
+
+
+def test_unreadable_model_description(tmp_path):
+    p = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(p, "w") as zf:
+        zf.writestr("modelDescription.xml", "<fmiModelDescription <<<")
+    with pytest.raises(errors.FmuError, match="modelDescription.xml unreadable"):
+        inspect_fmu(p)
+
+
+@pytest.mark.parametrize(
+    "options, fragment",
+    [
+        ({"platform": "win64"}, "no binary for this platform"),
+        ({"needs_tool": True}, "needsExecutionTool"),
+        ({"cosim": False}, "no Co-Simulation interface (it offers: modelExchange)"),
+    ],
+)
+def test_interface_problems(make_fmu, options, fragment):
+    info = inspect_fmu(make_fmu(**options))
+    problems = check_fmu(info)
+    assert any(fragment in p for p in problems), problems
+
+
+def test_platform_message_names_the_platforms_it_has(make_fmu):
+    problems = check_fmu(inspect_fmu(make_fmu(platform="win64")))
+    assert any(f"({fmpy.platform}" in p and "it has: win64" in p for p in problems)
+
+
+def test_fmi1_is_unsupported(make_fmu):
+    with pytest.raises(errors.FmuError):
+        # fmpy reads FMI 1.0 descriptions differently; either inspect or check must refuse it
+        info = inspect_fmu(make_fmu(fmi_version="1.0"))
+        problems = check_fmu(info)
+        if problems:
+            raise errors.FmuError("refused", problems)
+
+
+@pytest.mark.parametrize(
+    "requirement, causality_override, fragment",
+    [
+        ("v", {"v": "output"}, "causality is 'output', expected 'input'"),
+        ("x[1]", {"x[1]": "local"}, "causality is 'local', expected 'output'"),
+        ("missing", {}, "no such variable"),
+    ],
+)
+def test_wrong_causality_and_missing_variable(make_fmu, requirement, causality_override, fragment):
+    info = inspect_fmu(make_fmu(causality=causality_override))
+    kind = "output" if requirement.startswith("x") else "input"
+    problems = check_fmu(info, {requirement: Requirement(kind)})
+    assert any(fragment in p for p in problems), problems
+
+
+def test_string_port_is_wrong_type(make_fmu):
+    info = inspect_fmu(make_fmu(types={"v": "String"}))
+    problems = check_fmu(info, {"v": Requirement("input")})
+    assert any("type is String" in p for p in problems)
+
+
+def test_mapping_to_missing_vendor_variable(tiny_fmu):
+    with pytest.raises(errors.FmuError) as info:
+        FmuBlock("crane", tiny_fmu, 0.01, mapping={"q[1]": "theta"}, requirements={"q[1]": Requirement("output")})
+    assert info.value.problems == ["mapping 'q[1]' -> 'theta': the FMU has no variable 'theta'"]
+
+
+@pytest.mark.parametrize("raw", [{"a": {"scale": 2}}, {"a": 3}, {"a": {"variable": "b", "scale": 0}}])
+def test_bad_mapping_spec(raw):
+    with pytest.raises(errors.ScenarioError):
+        parse_mapping(raw)
+
+
+def test_extract_and_format(tiny_fmu, tmp_path):
+    info = inspect_fmu(tiny_fmu)
+    extract_fmu(info, tmp_path / "x")
+    assert (tmp_path / "x" / "modelDescription.xml").is_file()
+    text = format_info(info)
+    for fragment in ("tiny", "u[1]", "input", "canBeInstantiatedOnlyOncePerProcess=False", fmpy.platform):
+        assert fragment in text
