@@ -1,0 +1,251 @@
+"""From a validated scenario to a ready master: blocks, swaps, parameters, wiring, sources, events."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import defaults, errors
+from .blocks import Block, FunctionBlock, parse_port_ref
+from .fmu_block import FmuBlock
+from .fmu_file import Requirement
+from .master import Event, Master
+from .registry import make_controller
+from .scenario import Scenario
+from .system import System, resolve_ports
+
+__all__ = ["Assembly", "assemble", "profile_function"]
+
+
+@dataclass
+class Assembly:
+    """A scenario turned into a master, with what the run needs besides."""
+
+    scenario: Scenario
+    system: System
+    master: Master
+    n_steps: int
+    step: float
+
+
+def profile_function(profile: str, value: np.ndarray, start: float, duration: float | None) -> Callable[[float], np.ndarray]:
+    """A disturbance profile as a function of time.
+
+    ``constant``: ``value`` from ``t = 0``; ``step``: 0 before ``start``, ``value`` from it on;
+    ``ramp``: 0 before ``start``, rising linearly to ``value`` over ``duration``, then held.
+
+    Examples
+    --------
+    >>> f = profile_function("ramp", np.array([5.0]), 5.0, 2.5)
+    >>> [float(f(t)[0]) for t in (0.0, 5.0, 6.25, 7.5, 9.0)]
+    [0.0, 0.0, 2.5, 5.0, 5.0]
+    """
+    zero = np.zeros_like(value)
+    if profile == "constant":
+        return lambda t: value
+    if profile == "step":
+        return lambda t: value if t >= start else zero
+    if profile == "ramp":
+        d = float(duration or 0.0)
+        if d <= 0.0:
+            return lambda t: value if t >= start else zero
+        return lambda t: value * min(max((t - start) / d, 0.0), 1.0)
+    raise errors.ScenarioError(f"unknown profile '{profile}'")
+
+
+def _vector(v: Any) -> np.ndarray:
+    return np.atleast_1d(np.asarray(v, dtype=float))
+
+
+def _expand_values(block: Block | None, port: str, value: Any, names: list[str]) -> dict[str, float] | str:
+    """``{scalar name: value}`` for a (possibly whole-array) parameter; a message when it fails."""
+    vals = _vector(value)
+    scalars = resolve_ports(names, port)
+    if scalars is None:
+        return f"no such parameter '{port}'"
+    if vals.size != len(scalars):
+        return f"'{port}' has {len(scalars)} elements, got {vals.size} values"
+    return dict(zip(scalars, map(float, vals)))
+
+
+def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
+    """Build the system and master of ``scenario``; every problem found is listed at once.
+
+    Raises
+    ------
+    ScenarioError
+        Missing files, unknown blocks, ports, parameters or controllers, bad FMUs, bad wiring.
+    """
+    sc = scenario
+    problems: list[str] = []
+    sim = sc.data["simulation"]
+    h = float(sim.get("step", 1e-3))
+    t0 = float(sim.get("t0", 0.0))
+    duration = float(sim["duration"])
+    sys_cfg = sc.data.get("system", {}) or {}
+    remove = set(sys_cfg.get("remove", []))
+    custom = sys_cfg.get("blocks", {}) or {}
+
+    # parameters, grouped per block (initial_state goes to the plant's q_start / qd_start)
+    params: dict[str, dict[str, Any]] = {}
+    for ref, value in (sc.data.get("parameters") or {}).items():
+        b, p = parse_port_ref(ref)
+        params.setdefault(b, {})[p] = (value, ("parameters", ref))
+    for key, target in (("q", "q_start"), ("qd", "qd_start")):
+        if key in (sc.data.get("initial_state") or {}):
+            params.setdefault("plant", {})[target] = (sc.data["initial_state"][key], ("initial_state", key))
+
+    system = System()
+    defaults_present: dict[str, FmuBlock] = {}
+    for name in defaults.default_block_names():
+        if name in remove:
+            continue
+        try:
+            path = defaults.project_fmu(name, build_dir)
+            block = FmuBlock(name, path, defaults.DEFAULT_STEPS[name])
+        except errors.CosimError as exc:
+            problems.append(f"{sc.where('system')}: default block '{name}': {exc}")
+            continue
+        defaults_present[name] = block
+        system.add(block)
+    for name in remove:
+        if name not in system.blocks and name not in custom:
+            problems.append(f"{sc.where('system', 'remove')}: no default block '{name}' to remove")
+
+    ctrl_cfg = sc.data.get("controller")
+    if ctrl_cfg is not None:
+        try:
+            system.add(
+                make_controller(ctrl_cfg["name"], float(ctrl_cfg.get("step", h)), ctrl_cfg.get("gains"), ctrl_cfg.get("nominal"))
+            )
+        except errors.CosimError as exc:
+            problems.append(f"{sc.where('controller', 'name')}: {exc}")
+
+    # provisional wiring of the default blocks tells which ports a swapped FMU must offer
+    try:
+        defaults.wire_default(system, sys_cfg.get("feedback", "true_state"))
+    except errors.CosimError as exc:
+        problems.append(f"{sc.where('system', 'feedback')}: {exc}")
+    try:
+        used = system.wires()
+    except errors.ConnectionError as exc:
+        used = []
+        problems.extend(f"{sc.where('system')}: {p}" for p in exc.problems)
+
+    for name, cfg in custom.items():
+        fmu = Path(cfg["fmu"])
+        fmu = fmu if fmu.is_absolute() else sc.folder / fmu
+        reqs: dict[str, Requirement] = {}
+        for w in used:
+            if w.src_block == name:
+                reqs[w.src_port] = Requirement("output")
+            if w.dst_block == name:
+                reqs[w.dst_port] = Requirement("input")
+        block_params, bad = _block_parameters(sc, name, cfg, params.pop(name, {}), fmu)
+        problems.extend(bad)
+        step = float(cfg.get("step", defaults.DEFAULT_STEPS.get(name, h)))
+        try:
+            block = FmuBlock(name, fmu, step, mapping=cfg.get("mapping"), parameters=block_params,
+                             requirements=reqs, feedthrough=cfg.get("feedthrough"),
+                             allow_execution_tool=bool(cfg.get("allow_execution_tool", False)))
+        except errors.CosimError as exc:
+            where = sc.where("system", "blocks", name, "fmu")
+            problems.append(f"{where}: {exc.message}")
+            problems.extend(f"{where}: {p}" for p in exc.problems)
+            continue
+        if name in system.blocks:
+            system.replace(block)
+        else:
+            system.add(block)
+
+    # parameters of the default blocks: rebuild them with their parameters set before init
+    for name, pset in params.items():
+        old = defaults_present.get(name)
+        if old is None or system.blocks.get(name) is not old:
+            kind = "not an FMU block (controller settings go under controller.gains)" if name in system.blocks else "no such block"
+            for p, (_, where) in pset.items():
+                problems.append(f"{sc.where(*where)}: block '{name}': {kind}")
+            continue
+        values: dict[str, float] = {}
+        names = [v.name for v in old.info.description.modelVariables if v.causality == "parameter"]
+        for p, (value, where) in pset.items():
+            got = _expand_values(old, p, value, names)
+            if isinstance(got, str):
+                problems.append(f"{sc.where(*where)}: block '{name}': {got}")
+            else:
+                values.update(got)
+        system.replace(FmuBlock(name, old.info.path, old.step_size, parameters=values))
+
+    for i, c in enumerate(sys_cfg.get("connections", []) or []):
+        system.disconnect_input(c["to"])
+        system.connect(c["from"], c["to"])
+    _add_disturbances(sc, system, h, problems)
+    events = _events(sc, problems)
+    log_rate = float((sc.data.get("logging") or {}).get("rate", 100.0))
+    log_every = max(1, round(1.0 / (log_rate * h)))
+    n_steps = round(duration / h)
+    if abs(n_steps * h - duration) > 1e-9 * duration:
+        problems.append(f"{sc.where('simulation', 'duration')}: {duration} s is not a multiple of the step {h} s")
+    if problems:
+        raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
+    try:
+        master = Master(system, h, t0=t0, events=events, log_every=log_every)
+    except errors.CosimError as exc:
+        raise errors.ScenarioError(f"{sc.where('system')}: {exc.message}", exc.problems) from exc
+    return Assembly(sc, system, master, n_steps, h)
+
+
+def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Mapping[str, Any], fmu: Path) -> tuple[dict[str, float], list[str]]:
+    values: dict[str, float] = {}
+    bad: list[str] = []
+    raw = {p: (v, ("system", "blocks", name, "parameters", p)) for p, v in (cfg.get("parameters") or {}).items()}
+    raw.update(extra)
+    for p, (v, where) in raw.items():
+        vec = _vector(v)
+        if vec.size == 1:
+            values[p] = float(vec[0])
+        else:
+            values.update({f"{p}[{i}]": float(x) for i, x in enumerate(vec, start=1)})
+    return values, bad
+
+
+def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str]) -> None:
+    per_port: dict[str, list[Callable[[float], np.ndarray]]] = {}
+    sizes: dict[str, int] = {}
+    for i, d in enumerate(sc.data.get("disturbances", []) or []):
+        where = sc.where("disturbances", i)
+        port = d.get("port") or defaults.DISTURBANCE_PORTS[d["on"]]
+        bname, pname = parse_port_ref(port)
+        block = system.blocks.get(bname)
+        scalars = resolve_ports(block.inputs, pname) if block is not None else None
+        if scalars is None:
+            problems.append(f"{where}: no input '{port}' to disturb")
+            continue
+        value = _vector(d["value"])
+        if value.size != len(scalars):
+            problems.append(f"{where}: '{port}' has {len(scalars)} elements, value has {value.size}")
+            continue
+        per_port.setdefault(port, []).append(profile_function(d["profile"], value, float(d.get("start", 0.0)), d.get("duration")))
+        sizes[port] = len(scalars)
+    for port, fns in per_port.items():
+        bname, pname = parse_port_ref(port)
+        src = f"disturbance_{bname}_{pname}"
+
+        def total(t: float, u: Any, fns: list[Callable[[float], np.ndarray]] = fns) -> dict[str, Any]:
+            return {"value": sum(f(t) for f in fns)}
+
+        system.add(FunctionBlock(src, h, {}, {"value": sizes[port]}, total))
+        system.disconnect_input(port)
+        system.connect(f"{src}.value", port)
+
+
+def _events(sc: Scenario, problems: list[str]) -> list[Event]:
+    events = []
+    for i, ev in enumerate(sc.data.get("events", []) or []):
+        for target, value in ev["set"].items():
+            events.append(Event(float(ev["at"]), target, value))
+    return events

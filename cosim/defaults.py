@@ -1,0 +1,176 @@
+"""The built-in default system: our FMUs (built on demand) wired by the names of the FMU contract.
+
+This is the one module of :mod:`cosim` that knows the project's signal names; everything else
+treats every FMU as a block with ports.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from . import errors
+from .blocks import Block, FunctionBlock
+from .registry import register_controller
+from .system import System, resolve_ports
+
+__all__ = [
+    "DEFAULT_STEPS",
+    "DISTURBANCE_PORTS",
+    "WRENCH",
+    "project_fmu",
+    "default_block_names",
+    "wire_default",
+    "register_builtin_controllers",
+    "register_builtin_kpis",
+    "plant_kpis",
+]
+
+#: Communication step of each of our FMUs in the default system (seconds).
+DEFAULT_STEPS = {"plant": 1e-3, "actuator": 1e-3, "estimator": 1e-3}
+#: ``disturbances[].on`` aliases.
+DISTURBANCE_PORTS = {"platform": "plant.F_wind_platform", "load": "plant.F_wind_load"}
+#: The wrench a controller commands, in the platform body frame.
+WRENCH = ("F_x", "F_y", "tau_z")
+_MEASUREMENTS = ("v_platform_body", "euler_platform", "imu_load_acc", "imu_load_gyro")
+_FEEDBACK = {"true_state": {"q": "plant.q", "qd": "plant.qd"},
+             "estimator": {"q": "estimator.q_hat", "qd": "estimator.qd_hat"}}
+
+
+def project_fmu(name: str, build_dir: Path | None = None) -> Path:
+    """Path of our FMU ``name``, built first when missing or stale (as ``slungload build`` does).
+
+    Raises
+    ------
+    FmuError
+        The project has no FMU of that name, or the build failed (with the compiler's log).
+    """
+    try:
+        from fmus import build
+    except ImportError as exc:
+        raise errors.FmuError(f"cannot build our FMU '{name}': the fmus package is missing ({exc})") from exc
+    specs = {s.name: s for s in build.FMUS}
+    if name not in specs:
+        raise errors.FmuError(f"the project has no FMU '{name}' (it has: {', '.join(specs)})")
+    try:
+        return Path(build.build_fmu(specs[name], build_dir))
+    except build.BuildError as exc:
+        raise errors.FmuError(f"building our FMU '{name}' failed:\n{exc}") from exc
+
+
+def default_block_names() -> list[str]:
+    """Which of our FMUs (plant, actuator, estimator) this checkout can build."""
+    try:
+        from fmus import build
+    except ImportError:
+        return []
+    have = {s.name for s in build.FMUS}
+    return [n for n in DEFAULT_STEPS if n in have]
+
+
+def _has(system: System, ref: str, kind: str) -> list[str] | None:
+    block, _, port = ref.partition(".")
+    b = system.blocks.get(block)
+    if b is None:
+        return None
+    return resolve_ports(b.outputs if kind == "out" else b.inputs, port)
+
+
+def _link(system: System, src: str, dst: str) -> None:
+    s, d = _has(system, src, "out"), _has(system, dst, "in")
+    if s is not None and d is not None and len(s) == len(d):
+        system.connect(src, dst)
+
+
+def wire_default(system: System, feedback: str = "true_state") -> None:
+    """Connect plant, actuator, estimator and controller by the names of the contract.
+
+    Only connections whose two ends exist are made, so any subset of the default blocks works.
+    The controller's ``q``/``qd`` come from the plant (``true_state``) or the estimator; its other
+    inputs come from a same-named output of the plant, actuator or estimator.
+    """
+    if feedback not in _FEEDBACK:
+        raise errors.ScenarioError(f"feedback must be one of {', '.join(_FEEDBACK)}, got '{feedback}'")
+    has_act = "actuator" in system.blocks
+    for i, w in enumerate(WRENCH, start=1):
+        if has_act:
+            _link(system, f"controller.{w}", f"actuator.u_cmd[{i}]")
+            _link(system, f"actuator.u[{i}]", f"plant.{w}")
+            _link(system, f"actuator.u[{i}]", f"estimator.{w}")
+        else:
+            _link(system, f"controller.{w}", f"plant.{w}")
+            _link(system, f"controller.{w}", f"estimator.{w}")
+    for m in _MEASUREMENTS:
+        _link(system, f"plant.{m}", f"estimator.{m}")
+    ctrl = system.blocks.get("controller")
+    if ctrl is None:
+        return
+    fb = _FEEDBACK[feedback]
+    if feedback == "estimator" and "estimator" not in system.blocks:
+        raise errors.ScenarioError("feedback 'estimator' needs an estimator block, and the system has none")
+    for base, src in fb.items():
+        _link(system, src, f"controller.{base}")
+    bases = sorted({p.partition("[")[0] for p in ctrl.inputs} - set(fb))
+    for base in bases:
+        for producer in ("plant", "actuator", "estimator"):
+            if _has(system, f"{producer}.{base}", "out") is not None:
+                _link(system, f"{producer}.{base}", f"controller.{base}")
+                break
+
+
+def _zero_controller(name: str, step: float, gains: Mapping[str, Any], nominal: Mapping[str, Any]) -> Block:
+    """No control: the wrench is zero (the uncontrolled swing)."""
+    if gains:
+        raise ValueError(f"controller 'none' takes no gains, got {sorted(gains)}")
+    return FunctionBlock(name, step, {}, {w: 1 for w in WRENCH}, lambda t, u: {})
+
+
+def register_builtin_controllers() -> None:
+    """Register the controllers cosim ships itself (``none``); control laws live in ``controllers``."""
+    register_controller("none", _zero_controller)
+
+
+def plant_kpis(result: Any) -> dict[str, Any]:
+    """Provisional KPIs of the slung-load system (the controllers issue finalizes the definitions).
+
+    - ``response_time_s.qi``: earliest time after which ``|q_i|`` stays within 1 % of its peak
+      ``|q_i|`` over the run (the band is about the zero equilibrium); ``null`` when not settled.
+    - ``peak_rad.qi``: peak ``|q_i|``.
+    - ``stable``: the run completed and every ``|q_i|`` over the last 10 % of the record is at most
+      half its peak (or below 1e-3 rad).
+    - ``energy_metric``: final ``actuator.E_metric``; ``max_motor_force_N``: peak
+      ``|actuator.F_motor|``; ``saturated_fraction``: share of records with ``actuator.saturated``
+      set. ``null`` when the system has no actuator.
+    """
+    import numpy as np
+
+    from .kpi import peak_abs, response_time
+
+    out: dict[str, Any] = {"response_time_s": {}, "peak_rad": {}}
+    stable = result.status == "ok"
+    if "plant.q" not in result or result.time.size == 0:
+        return {"stable": False, **out}
+    q = result["plant.q"]
+    t = result.time
+    tail = max(1, q.shape[0] // 10)
+    for i in range(q.shape[1]):
+        x = q[:, i]
+        peak = peak_abs(x)
+        out["peak_rad"][f"q{i + 1}"] = peak
+        out["response_time_s"][f"q{i + 1}"] = response_time(t, x, 0.01 * peak) if peak > 0 else 0.0
+        stable &= bool(np.all(np.isfinite(x))) and (peak_abs(x[-tail:]) <= max(0.5 * peak, 1e-3))
+    out["stable"] = bool(stable)
+    out["energy_metric"] = float(np.ravel(result["actuator.E_metric"])[-1]) if "actuator.E_metric" in result else None
+    out["max_motor_force_N"] = peak_abs(result["actuator.F_motor"]) if "actuator.F_motor" in result else None
+    out["saturated_fraction"] = (
+        float(np.mean(result["actuator.saturated"] > 0.5)) if "actuator.saturated" in result else None
+    )
+    return out
+
+
+def register_builtin_kpis() -> None:
+    """Register :func:`plant_kpis` as the KPI set ``slungload``."""
+    from .kpi import register_kpis
+
+    register_kpis("slungload", plant_kpis)

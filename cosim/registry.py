@@ -1,0 +1,116 @@
+"""The controller registry: scenario names to factories of controller blocks (laws plug in here)."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from importlib import metadata
+from typing import Any, Protocol
+
+from . import errors
+from .blocks import Block
+
+__all__ = ["ControllerFactory", "register_controller", "make_controller", "controller_names", "ENTRY_POINT_GROUP"]
+
+#: Installed packages may declare controllers under this entry-point group (``name = "pkg.mod:factory"``).
+ENTRY_POINT_GROUP = "slungload.controllers"
+
+
+class ControllerFactory(Protocol):
+    """Builds the controller block of a scenario.
+
+    Parameters
+    ----------
+    name : str
+        Block name to give it (``"controller"``).
+    step : float
+        Its communication step in seconds.
+    gains : mapping
+        The scenario's ``controller.gains`` as written (opaque to cosim).
+    nominal : mapping
+        The scenario's ``controller.nominal`` (nominal model parameters; opaque to cosim).
+
+    Returns
+    -------
+    Block
+        Usually a :class:`~cosim.blocks.PythonBlock`; its port names are wired by name.
+    """
+
+    def __call__(self, name: str, step: float, gains: Mapping[str, Any], nominal: Mapping[str, Any]) -> Block: ...
+
+
+_REGISTRY: dict[str, ControllerFactory] = {}
+
+
+def register_controller(name: str, factory: ControllerFactory | None = None) -> Any:
+    """Register ``factory`` under ``name``; usable as a decorator.
+
+    Examples
+    --------
+    >>> from cosim.blocks import FunctionBlock
+    >>> @register_controller("doc-zero")
+    ... def zero(name, step, gains, nominal):
+    ...     return FunctionBlock(name, step, {}, {"u": 1}, lambda t, u: {"u": 0.0})
+    >>> make_controller("doc-zero", step=0.01).outputs
+    ['u']
+    """
+
+    def deco(f: ControllerFactory) -> ControllerFactory:
+        _REGISTRY[name] = f
+        return f
+
+    return deco(factory) if factory is not None else deco
+
+
+def _lookup(name: str) -> ControllerFactory | None:
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == name:
+            return ep.load()  # type: ignore[no-any-return]
+    if ":" in name:
+        module, _, attr = name.partition(":")
+        try:
+            obj: Callable[..., Block] = getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError):
+            return None
+        return obj  # type: ignore[return-value]
+    return None
+
+
+def controller_names() -> list[str]:
+    """Names registered here or declared by installed packages."""
+    names = set(_REGISTRY)
+    names.update(ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP))
+    return sorted(names)
+
+
+def make_controller(
+    name: str,
+    step: float,
+    gains: Mapping[str, Any] | None = None,
+    nominal: Mapping[str, Any] | None = None,
+    block_name: str = "controller",
+) -> Block:
+    """Build the controller block ``name`` (registered, an entry point, or ``"module:factory"``).
+
+    Raises
+    ------
+    ScenarioError
+        No such controller, or its factory refused the gains.
+    """
+    factory = _lookup(name)
+    if factory is None:
+        raise errors.ScenarioError(
+            f"unknown controller '{name}' (known: {', '.join(controller_names()) or 'none'}; "
+            "or give 'package.module:factory')"
+        )
+    try:
+        block = factory(block_name, step, dict(gains or {}), dict(nominal or {}))
+    except errors.CosimError:
+        raise
+    except (TypeError, ValueError, KeyError) as exc:
+        raise errors.ScenarioError(f"controller '{name}': {type(exc).__name__}: {exc}") from exc
+    if not isinstance(block, Block):
+        raise errors.ScenarioError(f"controller '{name}': factory returned {type(block).__name__}, not a Block")
+    return block

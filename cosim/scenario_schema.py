@@ -1,0 +1,121 @@
+"""The JSON schema of scenario files (draft 2020-12); every object rejects unknown keys."""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["SCENARIO_SCHEMA"]
+
+_NUM = {"type": "number"}
+_POS = {"type": "number", "exclusiveMinimum": 0}
+_VEC = {"oneOf": [_NUM, {"type": "array", "items": _NUM, "minItems": 1}]}
+_PORT = {"type": "string", "pattern": r"^[^.\s]+\.[^.\s]+$"}
+
+
+def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
+    return {"type": "object", "properties": properties, "required": list(required), "additionalProperties": False, **extra}
+
+
+_MAPPING_ENTRY = {
+    "oneOf": [
+        {"type": "string"},
+        _obj({"variable": {"type": "string"}, "scale": {"type": "number", "not": {"const": 0}}, "offset": _NUM},
+             ("variable",)),
+    ]
+}
+
+_BLOCK = _obj(
+    {
+        "fmu": {"type": "string", "description": "FMU file, relative to the scenario file"},
+        "step": _POS,
+        "mapping": {"type": "object", "additionalProperties": _MAPPING_ENTRY},
+        "parameters": {"type": "object", "additionalProperties": _VEC},
+        "feedthrough": {"type": "boolean"},
+        "allow_execution_tool": {"type": "boolean"},
+    },
+    ("fmu",),
+)
+
+_EXPECT = _obj(
+    {
+        "signal": _PORT,
+        "kpi": {"type": "string"},
+        "stat": {"enum": ["abs_max", "max", "min", "final", "abs_final", "mean", "rms"]},
+        "after": _NUM,
+        "before": _NUM,
+        "lt": _NUM,
+        "le": _NUM,
+        "gt": _NUM,
+        "ge": _NUM,
+        "eq": {"type": ["number", "boolean"]},
+        "tol": {"type": "number", "minimum": 0},
+        "note": {"type": "string"},
+    },
+    (),
+    oneOf=[{"required": ["signal"]}, {"required": ["kpi"]}],
+    anyOf=[{"required": [k]} for k in ("lt", "le", "gt", "ge", "eq")],
+)
+
+SCENARIO_SCHEMA: dict[str, Any] = _obj(
+    {
+        "name": {"type": "string", "minLength": 1},
+        "description": {"type": "string"},
+        "seed": {"type": "integer", "minimum": 0},
+        "simulation": _obj({"duration": _POS, "step": _POS, "t0": _NUM}, ("duration",)),
+        "system": _obj(
+            {
+                "feedback": {"enum": ["true_state", "estimator"]},
+                "blocks": {"type": "object", "additionalProperties": _BLOCK},
+                "remove": {"type": "array", "items": {"type": "string"}},
+                "connections": {
+                    "type": "array",
+                    "items": _obj({"from": _PORT, "to": _PORT}, ("from", "to")),
+                },
+            }
+        ),
+        "parameters": {"type": "object", "propertyNames": _PORT, "additionalProperties": _VEC},
+        "initial_state": _obj(
+            {
+                "q": {"type": "array", "items": _NUM, "minItems": 1},
+                "qd": {"type": "array", "items": _NUM, "minItems": 1},
+            }
+        ),
+        "controller": _obj(
+            {
+                "name": {"type": "string", "minLength": 1},
+                "gains": {"type": "object"},
+                "nominal": {"type": "object"},
+                "step": _POS,
+            },
+            ("name",),
+        ),
+        "disturbances": {
+            "type": "array",
+            "items": _obj(
+                {
+                    "kind": {"enum": ["wind", "signal"]},
+                    "on": {"enum": ["platform", "load"]},
+                    "port": _PORT,
+                    "profile": {"enum": ["constant", "step", "ramp"]},
+                    "value": _VEC,
+                    "start": {"type": "number", "minimum": 0},
+                    "duration": _POS,
+                },
+                ("profile", "value"),
+                oneOf=[{"required": ["on"]}, {"required": ["port"]}],
+            ),
+        },
+        "events": {
+            "type": "array",
+            "items": _obj(
+                {"at": {"type": "number", "minimum": 0}, "set": {"type": "object", "minProperties": 1,
+                                                                 "propertyNames": _PORT,
+                                                                 "additionalProperties": _VEC}},
+                ("at", "set"),
+            ),
+        },
+        "logging": _obj({"rate": _POS, "blocks": {"type": "array", "items": {"type": "string"}}}),
+        "expect": {"type": "array", "items": _EXPECT},
+    },
+    ("name", "simulation"),
+)
