@@ -218,7 +218,7 @@ def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str
     sizes: dict[str, int] = {}
     for i, d in enumerate(sc.data.get("disturbances", []) or []):
         where = sc.where("disturbances", i)
-        port = d.get("port") or defaults.DISTURBANCE_PORTS[d["on"]]
+        port = d.get("port") or defaults.DISTURBANCE_PORTS[d["body"]]
         bname, pname = parse_port_ref(port)
         block = system.blocks.get(bname)
         scalars = resolve_ports(block.inputs, pname) if block is not None else None

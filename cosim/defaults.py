@@ -29,7 +29,7 @@ __all__ = [
 
 #: Communication step of each of our FMUs in the default system (seconds).
 DEFAULT_STEPS = {"plant": 1e-3, "actuator": 1e-3, "estimator": 1e-3}
-#: ``disturbances[].on`` aliases.
+#: ``disturbances[].body`` aliases (``on`` would read as a YAML 1.1 boolean).
 DISTURBANCE_PORTS = {"platform": "plant.F_wind_platform", "load": "plant.F_wind_load"}
 #: The wrench a controller commands, in the platform body frame.
 WRENCH = ("F_x", "F_y", "tau_z")

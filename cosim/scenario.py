@@ -109,6 +109,11 @@ def validate_document(data: Any, lines: dict[tuple[Any, ...], int], fname: str) 
                     hint = f" (expected one of: {', '.join(allowed)})" if allowed else ""
                     problems.append((line_of(kp), f"{fname}:{line_of(kp)}: key '{_dotted(kp)}': unknown key{hint}"))
             continue
+        if "propertyNames" in err.schema_path:
+            kp = path + (err.instance,)
+            problems.append((line_of(kp), f"{fname}:{line_of(kp)}: key '{_dotted(kp)}': expected 'block.port' "
+                                          f"(for example 'plant.m_load')"))
+            continue
         problems.append((line_of(path), f"{fname}:{line_of(path)}: key '{_dotted(path)}': {_explain(err)}"))
     return [p for _, p in sorted(problems)]
 

@@ -94,7 +94,7 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
             "items": _obj(
                 {
                     "kind": {"enum": ["wind", "signal"]},
-                    "on": {"enum": ["platform", "load"]},
+                    "body": {"enum": ["platform", "load"]},
                     "port": _PORT,
                     "profile": {"enum": ["constant", "step", "ramp"]},
                     "value": _VEC,
@@ -102,7 +102,7 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
                     "duration": _POS,
                 },
                 ("profile", "value"),
-                oneOf=[{"required": ["on"]}, {"required": ["port"]}],
+                oneOf=[{"required": ["body"]}, {"required": ["port"]}],
             ),
         },
         "events": {

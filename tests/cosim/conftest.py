@@ -143,11 +143,8 @@ def tiny_fmu(make_fmu: Callable[..., Path]) -> Path:
     return make_fmu()
 
 
-REPO = HERE.parent.parent
-
 
 @pytest.fixture(scope="session")
-def plant_fmu() -> Path:
-    """The project's plant FMU, built once (skipped when its sources are unchanged)."""
-    build = pytest.importorskip("fmus.build")
-    return Path(build.build_all(build_dir=REPO / "build")[0])
+def plant_fmu(fmus: dict[str, Path]) -> Path:
+    """The project's plant FMU, built once per session by the top-level ``fmus`` fixture."""
+    return Path(fmus["plant"])
