@@ -1,0 +1,145 @@
+"""Tests of cosim.run and the command line: scenario runs, files, failures, determinism."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import cli, errors
+from cosim.blocks import FunctionBlock
+from cosim.mcaplog import STATUS_TOPIC, read_mcap
+from cosim.registry import register_controller
+from cosim.run import run_scenario, validate_scenarios
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def _write(tmp_path, text, name="s.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.fixture(autouse=True)
+def _plant(plant_fmu):
+    """Every test here needs the plant built (the session fixture builds it once)."""
+    return plant_fmu
+
+
+@pytest.mark.parametrize("scenario", sorted(p.name for p in SCENARIOS.glob("*.yaml")))
+def test_shipped_scenarios_pass_their_expectations(scenario, tmp_path):
+    outcome = run_scenario(SCENARIOS / scenario, tmp_path / "out")
+    assert outcome.ok, [o.text for o in outcome.expectations if not o.passed]
+
+
+def test_run_writes_files_and_a_readable_log(tmp_path):
+    outcome = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path)
+    assert {p.name for p in tmp_path.iterdir()} >= {"run.mcap", "kpis.json", "timing.json"}
+    log = read_mcap(tmp_path / "run.mcap")
+    assert {"/plant", "/controller", STATUS_TOPIC} <= set(log)
+    assert len(log["/plant"]) == 201 and len(log["/plant"][0]["q"]) == 7
+    assert log[STATUS_TOPIC] == [{"status": "ok", "error": None, "t": 2.0}]
+    np.testing.assert_allclose([m["q"][5] for m in log["/plant"]], outcome.result["plant.q[6]"])
+    timing = json.loads((tmp_path / "timing.json").read_text())
+    assert timing["macro_steps"] == 2000 and timing["us_per_macro_step"] > 0
+    kpis = json.loads((tmp_path / "kpis.json").read_text())
+    assert set(kpis["response_time_s"]) == {f"q{i}" for i in range(1, 8)}
+
+
+def test_same_scenario_gives_identical_kpis_and_values(tmp_path):
+    a = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "a")
+    b = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "b")
+    assert (tmp_path / "a" / "kpis.json").read_bytes() == (tmp_path / "b" / "kpis.json").read_bytes()
+    np.testing.assert_array_equal(a.result.values, b.result.values)
+
+
+BASE = "name: t\nsimulation: {duration: 0.2, step: 0.001}\ncontroller: {name: none}\n"
+
+
+def test_nan_mid_run_is_named_and_the_log_is_finalized(tmp_path, tiny_fmu):
+    sc = _write(tmp_path, BASE + f"system:\n  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{nan_at: 0.05}}}}\n")
+    with pytest.raises(errors.NumericalError, match=r"t = 0.05 s: block 'tiny' output 'x\[1\]'") as info:
+        run_scenario(sc, tmp_path / "out")
+    assert info.value.outcome.kpis["status"] == "error"
+    log = read_mcap(tmp_path / "out" / "run.mcap")
+    assert log[STATUS_TOPIC][0]["status"] == "error" and "x[1]" in log[STATUS_TOPIC][0]["error"]
+    assert len(log["/plant"]) == 5  # t = 0, 0.01 ... 0.04 logged before the failure
+    assert json.loads((tmp_path / "out" / "kpis.json").read_text())["status"] == "error"
+
+
+def test_fmu_error_status_mid_run(tmp_path, tiny_fmu):
+    sc = _write(tmp_path, BASE + f"system:\n  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{fail_at: 0.1}}}}\n")
+    with pytest.raises(errors.StepError, match="failing on purpose"):
+        run_scenario(sc, tmp_path / "out")
+    assert read_mcap(tmp_path / "out" / "run.mcap")[STATUS_TOPIC][0]["status"] == "error"
+
+
+def test_ctrl_c_leaves_a_readable_partial_log(tmp_path):
+    @register_controller("test-interrupt")
+    def _interrupting(name, step, gains, nominal):
+        def law(t, u):
+            if t >= 0.05:
+                raise KeyboardInterrupt
+            return {"F_x": 0.0}
+
+        return FunctionBlock(name, step, {"q": 7}, {"F_x": 1, "F_y": 1, "tau_z": 1}, law)
+
+    sc = _write(tmp_path, BASE.replace("name: none", "name: test-interrupt"))
+    with pytest.raises(KeyboardInterrupt):
+        run_scenario(sc, tmp_path / "out")
+    log = read_mcap(tmp_path / "out" / "run.mcap")
+    assert log[STATUS_TOPIC][0]["status"] == "interrupted"
+    assert json.loads((tmp_path / "out" / "kpis.json").read_text())["status"] == "interrupted"
+
+
+def test_vendor_swap_lists_every_missing_port(tmp_path, tiny_fmu):
+    sc = _write(tmp_path, BASE + f"system:\n  blocks:\n    plant: {{fmu: {tiny_fmu}, mapping: {{F_x: v}}}}\n")
+    with pytest.raises(errors.ScenarioError) as info:
+        run_scenario(sc, tmp_path / "out")
+    text = str(info.value)
+    assert "'F_y': the FMU has no such variable" in text and "'tau_z'" in text
+    assert "causality" not in text.split("F_x")[0]  # F_x maps onto the input v: fine
+    assert not (tmp_path / "out").exists()
+
+
+def test_vendor_swap_with_mapping_runs(tmp_path, tiny_fmu):
+    # a vendor "integrator" stands in for an extra block fed by the plant through a mapping with a scale
+    sc = _write(tmp_path, BASE + "system:\n  blocks:\n"
+                f"    vendor: {{fmu: {tiny_fmu}, step: 0.01, mapping: {{'q6': {{variable: 'u[1]', scale: 2.0}}}}}}\n"
+                "  connections:\n    - {from: 'plant.q[6]', to: vendor.q6}\n")
+    out = run_scenario(sc, tmp_path / "out")
+    assert out.result.status == "ok" and "vendor.x[1]" in out.result
+
+
+def test_missing_fmu_file_and_unknown_controller_together(tmp_path):
+    sc = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\ncontroller: {name: nobody}\n"
+                "system:\n  blocks:\n    crane: {fmu: nowhere/crane.fmu}\n")
+    problems = validate_scenarios([sc])[str(sc)]
+    assert any("unknown controller 'nobody'" in p for p in problems)
+    assert any("crane.fmu: no such file" in p and "key 'system.blocks.crane.fmu'" in p for p in problems)
+
+
+def test_cli_validate_lists_all_and_exits_nonzero(tmp_path, capsys):
+    good = SCENARIOS / "uncontrolled_wind.yaml"
+    bad = _write(tmp_path, "name: x\nsimulation: {duration: -1, speed: 2}\n")
+    assert cli.main(["validate", str(good), str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert f"{good}: ok" in out and "2 problems" in out and "unknown key" in out
+
+
+def test_cli_run_and_inspect(tmp_path, capsys, tiny_fmu):
+    assert cli.main(["run", str(SCENARIOS / "uncontrolled_wind.yaml"), "--out", str(tmp_path)]) == 0
+    assert "us per macro step" in capsys.readouterr().out
+    assert cli.main(["inspect", str(tiny_fmu)]) == 0
+    assert "u[1]" in capsys.readouterr().out
+
+
+def test_cli_user_error_has_no_traceback(tmp_path, capsys):
+    bad = _write(tmp_path, "name: x\nsimulation: {duration: 1}\ncontroller: {name: nobody}\n")
+    assert cli.main(["run", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown controller 'nobody'" in err and "Traceback" not in err
