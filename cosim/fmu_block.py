@@ -176,6 +176,7 @@ class FmuBlock(Block):
             return (c_uint * len(vs))(*[v.valueReference for v in vs])
 
         self._vr_in_ft, self._vr_in_nft = vr_array(in_ft), vr_array(in_nft)
+        self._vr_in_all = vr_array(in_ft + in_nft)
         self._vr_out_st, self._vr_out_ft = vr_array(out_st), vr_array(out_ft)
         self._other_in = [(v.type, v.valueReference) for v in in_other]
         self._other_out = [(v.type, v.valueReference) for v in out_other]
@@ -206,6 +207,12 @@ class FmuBlock(Block):
         self._p_in_nft = self._u_vendor[nif : nif + nin].ctypes.data_as(pd)
         self._p_out_st = y[:nos].ctypes.data_as(pd)
         self._p_out_ft = y[nos : nos + nof].ctypes.data_as(pd)
+        # what advance() sets in one batched call: all real inputs, or only the non-feedthrough
+        # ones when exchange() already set the feedthrough ones
+        if nof:
+            self._adv = (self._vr_in_nft, nin, self._p_in_nft, nif)
+        else:
+            self._adv = (self._vr_in_all, nif + nin, self._u_vendor[: nif + nin].ctypes.data_as(pd), 0)
 
     # -- life cycle -------------------------------------------------------------------------
     def setup(self, t0: float) -> None:
@@ -333,20 +340,27 @@ class FmuBlock(Block):
             self._to_ours(nos, nos + nof)
 
     def advance(self, t: float, h: float) -> None:
-        nif, nin, _, _, nof, _ = self._n
-        lo = nif if nof else 0
-        self._to_vendor(lo, nif + nin)
-        if lo == 0:
-            self._set_real(self._vr_in_ft, nif, self._p_in_ft, t)
-        self._set_real(self._vr_in_nft, nin, self._p_in_nft, t)
-        if self._other_in:
-            self._set_other(t)
+        vr, n, ptr, lo = self._adv
+        if self._convert_in:
+            self._to_vendor(lo, lo + n)
+        comp = self._comp
         if self.fmi3:
+            if n:
+                self._check(self._c_set(comp, vr, n, ptr, n), "set", t)
+            if self._other_in:
+                self._set_other(t)
             f = self._flags
-            st = self._c_step(self._comp, t, h, True, byref(f[0]), byref(f[1]), byref(f[2]), byref(self._last_t))
+            st = self._c_step(comp, t, h, True, byref(f[0]), byref(f[1]), byref(f[2]), byref(self._last_t))
         else:
-            st = self._c_step(self._comp, t, h, 1)
-        self._check(st, f"doStep(t={t!r}, h={h!r})", t)
+            if n:
+                st = self._c_set(comp, vr, n, ptr)
+                if st > _OK_STATUS:
+                    self._check(st, "set", t)
+            if self._other_in:
+                self._set_other(t)
+            st = self._c_step(comp, t, h, 1)
+        if st > _OK_STATUS:
+            self._check(st, f"doStep(t={t!r}, h={h!r})", t)
 
     # -- Integer / Boolean ports and parameters (slow path) ---------------------------------
     def _set_other(self, t: float) -> None:

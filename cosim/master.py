@@ -308,31 +308,34 @@ class Master:
         steps_h = [r * h for r in ratios]
         plan = self._event_plan
         ip = 0
-        take = np.take
+        take = sig.take  # the bound method: np.take's wrapper costs ~3 us more per call
+        dot = np.dot
         isfinite = math.isfinite
         listeners = self.listeners
         n_fmu_steps = 0
         self._n_rec = 0
         every_progress = max(1, n_steps // 100)
         nb = len(blocks)
+        every = list(range(nb))
+        single_rate = all(r == 1 for r in ratios)
         wall0 = _time.perf_counter()
         for k in range(n_steps + 1):
             t = t0 + k * h
             while ip < len(plan) and plan[ip][0] <= k:
                 plan[ip][1]()
                 ip += 1
-            due = [i for i in range(nb) if k % ratios[i] == 0]
+            due = every if single_rate else [i for i in range(nb) if k % ratios[i] == 0]
             for i in due:
                 if early[i]:
                     idx, u = gathers[i]
-                    take(sig, idx, out=u)
+                    take(idx, out=u)
                 blocks[i].read_state_outputs(t)
             for i in due:
                 if has_ft[i]:
                     idx, u = gathers[i]
-                    take(sig, idx, out=u)
+                    take(idx, out=u)
                     blocks[i].exchange(t)
-            if self.check_finite and not isfinite(sig.sum()):
+            if self.check_finite and not isfinite(dot(sig, sig)):  # NaN/inf propagate; cheaper than sum
                 self._raise_nonfinite(t)
             if k % log_every == 0 or k == n_steps:
                 rec_t[self._n_rec] = t
@@ -344,7 +347,7 @@ class Master:
                 break
             for i in due:
                 idx, u = gathers[i]
-                take(sig, idx, out=u)
+                take(idx, out=u)
                 blocks[i].advance(t, steps_h[i])
                 n_fmu_steps += 1
             if progress is not None and k % every_progress == 0:

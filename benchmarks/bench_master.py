@@ -1,0 +1,162 @@
+"""Master benchmark: fmpy.simulate_fmu on the plant alone vs our master, microseconds per step.
+
+Run: ``python benchmarks/bench_master.py [--duration 20] [--repeat 3]``. All figures come from
+one process on this machine (best of ``--repeat`` runs); compare them as differences:
+
+- (a) ``fmpy.simulate_fmu`` on the plant, 20 s at 1 ms (fmpy's own loop, recording every step);
+- (b) a bare loop over fmpy's high-level API (``setReal`` + ``doStep`` + ``getReal`` per step);
+- (c) a bare ctypes loop with preallocated arrays (the FMU's own cost with batched I/O);
+- (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop.
+
+The master's overhead per FMU step is (d) - (c): what the orchestration adds to the FMU's own
+batched set + doStep + get.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import tempfile
+import time
+from pathlib import Path
+
+import fmpy
+import numpy as np
+from fmpy.fmi2 import FMU2Slave
+
+from cosim.blocks import PythonBlock
+from cosim.fmu_block import FmuBlock
+from cosim.fmu_file import extract_fmu, inspect_fmu
+from cosim.master import Master
+from cosim.system import System
+from fmus.build import FMUS, build_fmu
+
+H = 1e-3
+Q0 = {f"q_start[{i + 1}]": v for i, v in enumerate((0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15))}
+
+
+class PD(PythonBlock):
+    """A small numpy PD law on (q, qd) -> wrench, standing in for a controller."""
+
+    input_ports = {"q": 7, "qd": 7}
+    output_ports = {"F_x": 1, "F_y": 1, "tau_z": 1}
+
+    def __init__(self, name: str, step_size: float) -> None:
+        super().__init__(name, step_size)
+        rng = np.random.default_rng(0)
+        self.K = 1e-3 * rng.standard_normal((3, 14))
+        self.x = np.zeros(14)
+
+    def step(self, t, inputs):
+        self.x[:7] = inputs["q"]
+        self.x[7:] = inputs["qd"]
+        u = -self.K @ self.x
+        return {"F_x": u[0], "F_y": u[1], "tau_z": u[2]}
+
+
+def bench_simulate_fmu(fmu: Path, n: int) -> float:
+    t = time.perf_counter()
+    fmpy.simulate_fmu(str(fmu), stop_time=n * H, step_size=H, output_interval=H, start_values=Q0,
+                      output=[f"q[{i}]" for i in range(1, 8)])
+    return (time.perf_counter() - t) / n * 1e6
+
+
+def _open(fmu: Path, tmp: str) -> tuple[FMU2Slave, object]:
+    info = inspect_fmu(fmu)
+    extract_fmu(info, tmp)
+    md = info.description
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=tmp, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="b")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    vrs = {v.name: v.valueReference for v in md.modelVariables}
+    slave.setReal([vrs[k] for k in Q0], list(Q0.values()))
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    return slave, vrs
+
+
+def bench_fmpy_api(fmu: Path, n: int) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        slave, vrs = _open(fmu, tmp)
+        vin = [vrs[k] for k in ("F_x", "F_y", "tau_z")]
+        vout = [vrs[f"q[{i}]"] for i in range(1, 8)] + [vrs[f"qd[{i}]"] for i in range(1, 8)]
+        u = [0.0, 0.0, 0.0]
+        t = time.perf_counter()
+        for k in range(n):
+            slave.setReal(vin, u)
+            slave.doStep(k * H, H)
+            slave.getReal(vout)
+        dt = time.perf_counter() - t
+        slave.terminate()
+        slave.freeInstance()
+    return dt / n * 1e6
+
+
+def bench_ctypes(fmu: Path, n: int, n_in: int, n_out: int) -> float:
+    """Raw batched calls: ``n_in`` inputs set, ``n_out`` outputs read per step, as the master does."""
+    with tempfile.TemporaryDirectory() as tmp:
+        slave, vrs = _open(fmu, tmp)
+        md_in = [v for k, v in vrs.items() if k.startswith(("F_", "tau_z", "a_susp"))][:n_in]
+        md_out = [v for k, v in vrs.items() if k.split("[")[0] in (
+            "q", "qd", "p_platform", "euler_platform", "v_platform_body", "imu_load_acc", "imu_load_gyro", "E_total")][:n_out]
+        vin = (ctypes.c_uint * len(md_in))(*md_in)
+        vout = (ctypes.c_uint * len(md_out))(*md_out)
+        uin = np.zeros(len(md_in))
+        yout = np.zeros(len(md_out))
+        pin = uin.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        pout = yout.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        dll, comp = slave.dll, slave.component
+        set_, step, get = dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal
+        t = time.perf_counter()
+        for k in range(n):
+            set_(comp, vin, len(md_in), pin)
+            step(comp, k * H, H, 1)
+            get(comp, vout, len(md_out), pout)
+        dt = time.perf_counter() - t
+        slave.terminate()
+        slave.freeInstance()
+    return dt / n * 1e6
+
+
+def bench_master(fmu: Path, n: int, with_controller: bool) -> tuple[float, int, int]:
+    plant = FmuBlock("plant", fmu, H, parameters=Q0)
+    blocks = [plant]
+    conns = []
+    if with_controller:
+        blocks.append(PD("controller", H))
+        conns = [("plant.q", "controller.q"), ("plant.qd", "controller.qd"),
+                 ("controller.F_x", "plant.F_x"), ("controller.F_y", "plant.F_y"), ("controller.tau_z", "plant.tau_z")]
+    r = Master(System(blocks, conns), H, log_every=10).run(n_steps=n)
+    return r.timing.us_per_macro_step, len(plant.inputs), len(plant.outputs)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    fmu = build_fmu(FMUS[0])
+    n = round(args.duration / H)
+
+    def best(f, *a):
+        vals = [f(*a) for _ in range(args.repeat)]
+        return min(v if not isinstance(v, tuple) else v[0] for v in vals), vals[0]
+
+    a, _ = best(bench_simulate_fmu, fmu, n)
+    b, _ = best(bench_fmpy_api, fmu, n)
+    d, (_, n_in, n_out) = best(bench_master, fmu, n, False)
+    c, _ = best(bench_ctypes, fmu, n, n_in, n_out)
+    e, _ = best(bench_master, fmu, n, True)
+    print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat}, us per step:")
+    print(f"  (a) fmpy.simulate_fmu                              {a:8.2f}")
+    print(f"  (b) fmpy API loop: setReal(3)+doStep+getReal(14)   {b:8.2f}")
+    print(f"  (c) raw ctypes: set({n_in})+doStep+get({n_out}) batched {c:8.2f}")
+    print(f"  (d) cosim master, plant alone                      {d:8.2f}")
+    print(f"  (e) cosim master, plant + Python PD block at 1 kHz {e:8.2f}")
+    print(f"  master overhead per FMU step (d - c)               {d - c:8.2f}")
+    print(f"  Python controller block cost (e - d)               {e - d:8.2f}")
+    print(f"  master vs simulate_fmu (a - d)                     {a - d:8.2f}")
+
+
+if __name__ == "__main__":
+    main()
