@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -16,9 +17,10 @@ from .fmu_file import Requirement
 from .master import Event, Master
 from .registry import make_controller
 from .scenario import Scenario
+from .signals import make_block
 from .system import System, resolve_ports
 
-__all__ = ["Assembly", "assemble", "profile_function"]
+__all__ = ["Assembly", "assemble", "profile_function", "resolve_fmu_path", "missing_requirements"]
 
 
 @dataclass
@@ -82,6 +84,12 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
     """
     sc = scenario
     problems: list[str] = []
+    missing = missing_requirements(sc.data.get("requires", []))
+    if missing:
+        raise errors.ScenarioError(
+            f"{sc.where('requires')}: scenario '{sc.name}' needs packages that are not installed: "
+            f"{', '.join(missing)} (pip install {' '.join(missing)})"
+        )
     sim = sc.data["simulation"]
     h = float(sim.get("step", 1e-3))
     t0 = float(sim.get("t0", 0.0))
@@ -137,8 +145,19 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
         problems.extend(f"{sc.where('system')}: {p}" for p in exc.problems)
 
     for name, cfg in custom.items():
-        fmu = Path(cfg["fmu"])
-        fmu = fmu if fmu.is_absolute() else sc.folder / fmu
+        if "python" in cfg:
+            try:
+                pblock = make_block(cfg["python"], name, float(cfg.get("step", h)), cfg.get("options"))
+            except errors.CosimError as exc:
+                problems.append(f"{sc.where('system', 'blocks', name, 'python')}: {exc}")
+                continue
+            (system.replace if name in system.blocks else system.add)(pblock)
+            continue
+        try:
+            fmu = resolve_fmu_path(cfg["fmu"], sc.folder)
+        except errors.CosimError as exc:
+            problems.append(f"{sc.where('system', 'blocks', name, 'fmu')}: {exc}")
+            continue
         reqs: dict[str, Requirement] = {}
         for w in used:
             if w.src_block == name:
@@ -197,6 +216,39 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
     except errors.CosimError as exc:
         raise errors.ScenarioError(f"{sc.where('system')}: {exc.message}", exc.problems) from exc
     return Assembly(sc, system, master, n_steps, h)
+
+
+def missing_requirements(names: list[str]) -> list[str]:
+    """The distributions among ``names`` that are not installed."""
+    out = []
+    for n in names:
+        try:
+            metadata.distribution(n)
+        except metadata.PackageNotFoundError:
+            out.append(n)
+    return out
+
+
+def resolve_fmu_path(spec: str, folder: Path) -> Path:
+    """``dist:PACKAGE/PATH`` (a file a Python distribution installs) or a path relative to ``folder``.
+
+    Examples
+    --------
+    >>> resolve_fmu_path("plant.fmu", Path("/s")).as_posix()
+    '/s/plant.fmu'
+    """
+    if spec.startswith("dist:"):
+        dist, _, rel = spec[5:].partition("/")
+        try:
+            d = metadata.distribution(dist)
+        except metadata.PackageNotFoundError:
+            raise errors.ScenarioError(f"'{spec}': package '{dist}' is not installed (pip install {dist})") from None
+        path = Path(str(d.locate_file(rel)))
+        if not path.is_file():
+            raise errors.ScenarioError(f"'{spec}': package '{dist}' has no file '{rel}'")
+        return path
+    p = Path(spec)
+    return p if p.is_absolute() else folder / p
 
 
 def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Mapping[str, Any], fmu: Path) -> tuple[dict[str, float], list[str]]:

@@ -127,6 +127,9 @@ class Block:
         self.u = u
         self.y = y
 
+    def select_inputs(self, driven: set[str]) -> None:
+        """Told once, before :meth:`bind`, which inputs the system drives (connections, events)."""
+
     def setup(self, t0: float) -> None:
         """Instantiate and initialize at start time ``t0``; outputs at ``t0`` are then readable."""
 

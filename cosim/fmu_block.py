@@ -62,6 +62,10 @@ def _fmi2_callbacks() -> Any:
     return _FMI2_CALLBACKS
 
 
+def _vr_array(vs: list[Any]) -> Any:
+    return (c_uint * len(vs))(*[v.valueReference for v in vs])
+
+
 class FmuBlock(Block):
     """A Co-Simulation FMU as a block.
 
@@ -165,29 +169,45 @@ class FmuBlock(Block):
         out_st = [v for v in r_out if not deps.get(ours(v))]
         out_ft = [v for v in r_out if deps.get(ours(v))]
         out_other = [v for v in outs if v.type not in _REAL]
-        self._in_vars = in_ft + in_nft + in_other
+        self._in_groups = (in_ft, in_nft, in_other)
+        self._ours = ours
         self._out_vars = out_st + out_ft + out_other
-        self.inputs = [ours(v) for v in self._in_vars]
         self.outputs = [ours(v) for v in self._out_vars]
         self.feedthrough = {o: deps.get(o, frozenset()) for o in self.outputs}
-        self._n = (len(in_ft), len(in_nft), len(in_other), len(out_st), len(out_ft), len(out_other))
-
-        def vr_array(vs: list[Any]) -> Any:
-            return (c_uint * len(vs))(*[v.valueReference for v in vs])
-
-        self._vr_in_ft, self._vr_in_nft = vr_array(in_ft), vr_array(in_nft)
-        self._vr_in_all = vr_array(in_ft + in_nft)
-        self._vr_out_st, self._vr_out_ft = vr_array(out_st), vr_array(out_ft)
-        self._other_in = [(v.type, v.valueReference) for v in in_other]
+        self._n_out = (len(out_st), len(out_ft), len(out_other))
+        self._vr_out_st, self._vr_out_ft = _vr_array(out_st), _vr_array(out_ft)
         self._other_out = [(v.type, v.valueReference) for v in out_other]
-        pm_in = [self.mapping.get(n) for n in self.inputs]
         pm_out = [self.mapping.get(n) for n in self.outputs]
-        self._in_scale = np.array([p.scale if p else 1.0 for p in pm_in])
-        self._in_offset = np.array([p.offset if p else 0.0 for p in pm_in])
         self._out_scale = np.array([p.scale if p else 1.0 for p in pm_out])
         self._out_offset = np.array([p.offset if p else 0.0 for p in pm_out])
-        self._convert_in = bool(np.any(self._in_scale != 1.0) or np.any(self._in_offset != 0.0))
         self._convert_out = bool(np.any(self._out_scale != 1.0) or np.any(self._out_offset != 0.0))
+        self._layout_inputs(None)
+
+    def _layout_inputs(self, driven: set[str] | None) -> None:
+        ours = self._ours
+        groups = [[v for v in g if driven is None or ours(v) in driven] for g in self._in_groups]
+        idle = [v for g in self._in_groups for v in g if driven is not None and ours(v) not in driven]
+        in_ft, in_nft, in_other = groups
+        self._in_vars = in_ft + in_nft + in_other + idle
+        self.inputs = [ours(v) for v in self._in_vars]
+        self._n = (len(in_ft), len(in_nft), len(in_other), *self._n_out)
+        self._vr_in_ft, self._vr_in_nft = _vr_array(in_ft), _vr_array(in_nft)
+        self._vr_in_all = _vr_array(in_ft + in_nft)
+        self._other_in = [(v.type, v.valueReference) for v in in_other]
+        pm_in = [self.mapping.get(n) for n in self.inputs]
+        self._in_scale = np.array([p.scale if p else 1.0 for p in pm_in])
+        self._in_offset = np.array([p.offset if p else 0.0 for p in pm_in])
+        self._convert_in = bool(np.any(self._in_scale != 1.0) or np.any(self._in_offset != 0.0))
+
+    def select_inputs(self, driven: set[str]) -> None:
+        """Set only the ``driven`` inputs (connected or changed by events) during the run.
+
+        The others keep the value the FMU gives them; some FMUs refuse to have an input written
+        at all once initialized (a pythonfmu crane asserts when its wire angle is set).
+        """
+        self._layout_inputs(set(driven))
+        sv = self.start_values()
+        self.bind(np.array([sv[n] for n in self.inputs]), np.zeros(len(self.outputs)))
 
     def start_values(self) -> dict[str, float]:
         values = {}
@@ -397,7 +417,8 @@ class FmuBlock(Block):
             self._set_value(v.type, v.valueReference, (float(value) - pm.offset) / pm.scale if pm else float(value))
 
     def _push_inputs_all(self) -> None:
-        for k, v in enumerate(self._in_vars):
+        n_driven = self._n[0] + self._n[1] + self._n[2]
+        for k, v in enumerate(self._in_vars[:n_driven]):
             pm = self.mapping.get(self.inputs[k])
             value = float(self.u[k])
             self._set_value(v.type, v.valueReference, (value - pm.offset) / pm.scale if pm else value)

@@ -160,6 +160,15 @@ class Master:
                     f"block '{name}': step {b.step_size!r} s is not an integer multiple of the base step {self.h!r} s"
                 )
             self.ratio[name] = max(r, 1)
+        driven: dict[str, set[str]] = {n: set() for n in sysm.blocks}
+        for w in wires:
+            driven[w.dst_block].add(w.dst_port)
+        for ev in self.events:
+            bname, _, port = ev.target.partition(".")
+            if bname in sysm.blocks:
+                driven[bname].update(resolve_ports(sysm.blocks[bname].inputs, port) or ())
+        for name, b in sysm.blocks.items():
+            b.select_inputs(driven[name])
         names: list[str] = []
         out_range: dict[str, tuple[int, int]] = {}
         for name in self.order:

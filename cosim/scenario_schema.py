@@ -9,7 +9,7 @@ __all__ = ["SCENARIO_SCHEMA"]
 _NUM = {"type": "number"}
 _POS = {"type": "number", "exclusiveMinimum": 0}
 _VEC = {"oneOf": [_NUM, {"type": "array", "items": _NUM, "minItems": 1}]}
-_PORT = {"type": "string", "pattern": r"^[^.\s]+\.[^.\s]+$"}
+_PORT = {"type": "string", "pattern": r"^[^.\s]+\.\S+$"}
 
 
 def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
@@ -26,14 +26,17 @@ _MAPPING_ENTRY = {
 
 _BLOCK = _obj(
     {
-        "fmu": {"type": "string", "description": "FMU file, relative to the scenario file"},
+        "fmu": {"type": "string", "description": "FMU file, relative to the scenario file, or dist:PACKAGE/PATH"},
+        "python": {"type": "string", "description": "a signal block type (cosim.signals)"},
+        "options": {"type": "object"},
         "step": _POS,
         "mapping": {"type": "object", "additionalProperties": _MAPPING_ENTRY},
         "parameters": {"type": "object", "additionalProperties": _VEC},
         "feedthrough": {"type": "boolean"},
         "allow_execution_tool": {"type": "boolean"},
     },
-    ("fmu",),
+    (),
+    oneOf=[{"required": ["fmu"]}, {"required": ["python"]}],
 )
 
 _EXPECT = _obj(
@@ -61,6 +64,8 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
         "name": {"type": "string", "minLength": 1},
         "description": {"type": "string"},
         "seed": {"type": "integer", "minimum": 0},
+        "requires": {"type": "array", "items": {"type": "string"},
+                     "description": "Python distributions the scenario needs (an optional extra)"},
         "simulation": _obj({"duration": _POS, "step": _POS, "t0": _NUM}, ("duration",)),
         "system": _obj(
             {

@@ -12,7 +12,9 @@ import pytest
 from cosim import cli, errors
 from cosim.blocks import FunctionBlock
 from cosim.mcaplog import STATUS_TOPIC, read_mcap
+from cosim.assemble import missing_requirements
 from cosim.registry import register_controller
+from cosim.scenario import load_scenario
 from cosim.run import run_scenario, validate_scenarios
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -32,6 +34,9 @@ def _plant(plant_fmu):
 
 @pytest.mark.parametrize("scenario", sorted(p.name for p in SCENARIOS.glob("*.yaml")))
 def test_shipped_scenarios_pass_their_expectations(scenario, tmp_path):
+    missing = missing_requirements(load_scenario(SCENARIOS / scenario).data.get("requires", []))
+    if missing:
+        pytest.skip(f"optional extra not installed: {', '.join(missing)}")
     outcome = run_scenario(SCENARIOS / scenario, tmp_path / "out")
     assert outcome.ok, [o.text for o in outcome.expectations if not o.passed]
 
@@ -143,3 +148,36 @@ def test_cli_user_error_has_no_traceback(tmp_path, capsys):
     assert cli.main(["run", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "unknown controller 'nobody'" in err and "Traceback" not in err
+
+
+def _have(*dists):
+    from importlib import metadata
+
+    for d in dists:
+        try:
+            metadata.distribution(d)
+        except metadata.PackageNotFoundError:
+            return False
+    return True
+
+
+@pytest.mark.skipif(not _have("py-crane", "pythonfmu", "component-model", "pint"),
+                    reason="optional extra: pip install py-crane (with pythonfmu, component-model, pint)")
+def test_vendor_crane_fmu_moves_the_suspension_point(tmp_path):
+    outcome = run_scenario(SCENARIOS / "crane_slew.yaml", tmp_path)
+    assert outcome.ok, [o.text for o in outcome.expectations]
+    assert outcome.result.timing.fmu_steps > 1500
+
+
+@pytest.mark.skipif(not _have("py-crane"), reason="optional extra: pip install py-crane")
+def test_vendor_crane_needs_execution_tool_is_reported(tmp_path):
+    sc = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\nsystem:\n  blocks:\n"
+                "    crane: {fmu: 'dist:py-crane/examples/MobileCrane.fmu', step: 0.01}\n")
+    problems = validate_scenarios([sc])[str(sc)]
+    assert any("needsExecutionTool" in p for p in problems)
+
+
+def test_missing_optional_package_is_named(tmp_path):
+    sc = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\nrequires: [no-such-dist-xyz]\n")
+    problems = validate_scenarios([sc])[str(sc)]
+    assert any("pip install no-such-dist-xyz" in p for p in problems)
