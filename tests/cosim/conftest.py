@@ -102,19 +102,56 @@ def tiny_model_description(
     )
 
 
-@pytest.fixture(scope="session")
-def tiny_lib(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The tiny model compiled once for this platform."""
+def _compile(source: str, out: Path) -> Path:
     if shutil.which("gcc") is None:
         pytest.skip("gcc is needed to build the tiny test FMU")
-    out = tmp_path_factory.mktemp("tinylib") / "tiny.so"
     inc = Path(fmpy.__file__).parent / "c-code"
     cmd = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC", "-shared",
-           f"-I{inc}", str(HERE / "tinyfmu" / "tiny.c"), "-o", str(out), "-lm"]
+           f"-I{inc}", str(HERE / "tinyfmu" / source), "-o", str(out), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling the tiny FMU failed:\n{proc.stderr}")
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_lib(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny model (FMI 2.0) compiled once for this platform."""
+    return _compile("tiny.c", tmp_path_factory.mktemp("tinylib") / "tiny.so")
+
+
+@pytest.fixture(scope="session")
+def tiny3_lib(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny model (FMI 3.0) compiled once for this platform."""
+    return _compile("tiny3.c", tmp_path_factory.mktemp("tiny3lib") / "tiny3.so")
+
+
+def tiny3_model_description(feedthrough: bool = True) -> str:
+    """The FMI 3.0 modelDescription.xml of the tiny model."""
+    rows = []
+    for name, vr, caus, var, start in TINY_VARIABLES:
+        st = f' start="{start}"' if start is not None and caus != "output" else ""
+        rows.append(f'    <Float64 name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"{st}/>')
+    outs = [f'    <Output valueReference="{vr}" dependencies="{5 if name == "y" and feedthrough else ""}"/>'
+            for name, vr, caus, _, _ in TINY_VARIABLES if caus == "output"]
+    return "\n".join([
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<fmiModelDescription fmiVersion="3.0" modelName="tiny3" instantiationToken="{tiny3-0001}" '
+        'variableNamingConvention="structured" generationTool="cosim tests">',
+        '  <CoSimulation modelIdentifier="tiny3" canHandleVariableCommunicationStepSize="true"/>',
+        "  <ModelVariables>", *rows, "  </ModelVariables>",
+        "  <ModelStructure>", *outs, "  </ModelStructure>",
+        "</fmiModelDescription>", ""])
+
+
+@pytest.fixture
+def tiny3_fmu(tiny3_lib: Path, tmp_path: Path) -> Path:
+    """The tiny model as an FMI 3.0 Co-Simulation FMU."""
+    path = tmp_path / "tiny3.fmu"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", tiny3_model_description())
+        zf.write(tiny3_lib, f"binaries/{fmpy.platform_tuple}/tiny3.so")
+    return path
 
 
 @pytest.fixture
