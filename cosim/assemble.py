@@ -186,7 +186,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
         old = defaults_present.get(name)
         if old is None or system.blocks.get(name) is not old:
             kind = "not an FMU block (controller settings go under controller.gains)" if name in system.blocks else "no such block"
-            for p, (_, where) in pset.items():
+            for _, where in pset.values():
                 problems.append(f"{sc.where(*where)}: block '{name}': {kind}")
             continue
         values: dict[str, float] = {}
@@ -199,7 +199,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
                 values.update(got)
         system.replace(FmuBlock(name, old.info.path, old.step_size, parameters=values))
 
-    for i, c in enumerate(sys_cfg.get("connections", []) or []):
+    for c in sys_cfg.get("connections", []) or []:
         system.disconnect_input(c["to"])
         system.connect(c["from"], c["to"])
     _add_disturbances(sc, system, h, problems)
@@ -256,7 +256,7 @@ def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Ma
     bad: list[str] = []
     raw = {p: (v, ("system", "blocks", name, "parameters", p)) for p, v in (cfg.get("parameters") or {}).items()}
     raw.update(extra)
-    for p, (v, where) in raw.items():
+    for p, (v, _) in raw.items():
         vec = _vector(v)
         if vec.size == 1:
             values[p] = float(vec[0])
@@ -297,7 +297,7 @@ def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str
 
 def _events(sc: Scenario, problems: list[str]) -> list[Event]:
     events = []
-    for i, ev in enumerate(sc.data.get("events", []) or []):
+    for ev in sc.data.get("events", []) or []:
         for target, value in ev["set"].items():
             events.append(Event(float(ev["at"]), target, value))
     return events

@@ -257,7 +257,7 @@ class PythonBlock(Block):
 
     def _call(self, t: float) -> None:
         inputs = dict(self._in_view)
-        for base, (sl, size) in self._in_slices.items():
+        for base, (sl, _) in self._in_slices.items():
             if base not in inputs:
                 inputs[base] = float(self.u[sl.start])
         try:

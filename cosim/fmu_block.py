@@ -8,7 +8,7 @@ import shutil
 import tempfile
 import threading
 from collections.abc import Mapping
-from ctypes import POINTER, byref, c_double, c_int, c_uint, c_void_p
+from ctypes import POINTER, byref, c_double, c_int, c_uint
 from pathlib import Path
 from typing import Any
 
