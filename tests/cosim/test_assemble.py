@@ -1,0 +1,100 @@
+"""Tests of cosim.assemble: scenario sections turned into blocks, sources, events, and their errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import errors
+from cosim.assemble import assemble, profile_function, resolve_fmu_path
+from cosim.defaults import register_builtin_controllers
+from cosim.master import Master
+from cosim.scenario import parse_scenario
+
+BASE = "name: t\nsimulation: {duration: 0.1, step: 0.001}\n"
+
+
+@pytest.fixture(autouse=True)
+def _plant(plant_fmu):
+    register_builtin_controllers()
+    return plant_fmu
+
+
+def _asm(text, tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text(BASE + text)
+    return assemble(parse_scenario(p.read_text(), p))
+
+
+@pytest.mark.parametrize(
+    "profile, start, duration, t, expected",
+    [("constant", 1.0, None, 0.0, 2.0), ("step", 1.0, None, 0.99, 0.0), ("step", 1.0, None, 1.0, 2.0),
+     ("ramp", 1.0, 2.0, 2.0, 1.0), ("ramp", 1.0, 2.0, 5.0, 2.0), ("ramp", 1.0, None, 1.0, 2.0)],
+)
+def test_profiles(profile, start, duration, t, expected):
+    assert profile_function(profile, np.array([2.0]), start, duration)(t)[0] == pytest.approx(expected)
+
+
+def test_parameters_and_initial_state_reach_the_plant(tmp_path):
+    asm = _asm("parameters: {plant.m_load: 5.0, plant.I_platform: [0.1, 0.2, 0.3]}\n"
+               "initial_state: {q: [0.1, 0, 0, 0, 0, 0, 0]}\n", tmp_path)
+    plant = asm.system.blocks["plant"]
+    assert plant.parameters["m_load"] == 5.0 and plant.parameters["I_platform[2]"] == 0.2
+    r = asm.master.run(n_steps=1)
+    assert r["plant.q[1]"][0] == pytest.approx(0.1)
+
+
+def test_two_disturbances_on_one_port_add_up(tmp_path):
+    asm = _asm("disturbances:\n"
+               "  - {body: load, profile: constant, value: [1, 0, 0]}\n"
+               "  - {port: plant.F_wind_load, profile: step, value: [0, 2, 0], start: 0.05}\n", tmp_path)
+    r = asm.master.run(n_steps=asm.n_steps)
+    f = r["plant.F_wind_load"] if "plant.F_wind_load" in r else r["disturbance_plant_F_wind_load.value"]
+    np.testing.assert_allclose(f[0], [1, 0, 0])
+    np.testing.assert_allclose(f[-1], [1, 2, 0])
+
+
+def test_logging_rate_sets_the_record_interval(tmp_path):
+    asm = _asm("logging: {rate: 50}\n", tmp_path)
+    r = asm.master.run(n_steps=asm.n_steps)
+    np.testing.assert_allclose(r.time, np.arange(6) * 0.02, atol=1e-12)
+
+
+def test_every_setup_problem_is_listed(tmp_path):
+    with pytest.raises(errors.ScenarioError) as info:
+        _asm("parameters: {plant.nope: 1, plant.I_platform: [1, 2], crane.mass: 3}\n"
+             "initial_state: {q: [0.1, 0.2]}\n"
+             "system: {remove: [ghost], feedback: estimator}\n"
+             "controller: {name: none, gains: {kp: 1}}\n"
+             "disturbances:\n  - {port: plant.F_nowhere, profile: step, value: 1}\n", tmp_path)
+    text = "\n".join(info.value.problems)
+    for fragment in ("no such parameter 'nope'", "'I_platform' has 3 elements, got 2 values",
+                     "block 'crane': no such block", "'q_start' has 7 elements, got 2 values",
+                     "no default block 'ghost'", "takes no gains", "no input 'plant.F_nowhere'"):
+        assert fragment in text, (fragment, text)
+    assert all(p.startswith(str(tmp_path / "s.yaml") + ":") for p in info.value.problems)
+
+
+def test_event_on_an_output_is_refused(tmp_path):
+    with pytest.raises(errors.ScenarioError, match=r"no unconnected input or tunable parameter 'q\[1\]'"):
+        _asm("events:\n  - at: 0.05\n    set: {'plant.q[1]': 1.0}\n", tmp_path)
+
+
+def test_event_on_tunable_plant_parameter(tmp_path):
+    asm = _asm("events:\n  - at: 0.05\n    set: {plant.m_load: 2.0}\n", tmp_path)
+    assert asm.master.run(n_steps=asm.n_steps).status == "ok"
+
+
+def test_explicit_connection_replaces_the_default_one(tmp_path):
+    asm = _asm("controller: {name: none}\nsystem:\n  blocks:\n    gain: {python: gain, options: {size: 1, gain: 2.0}}\n"
+               "  connections:\n    - {from: controller.F_x, to: gain.u}\n    - {from: gain.y, to: plant.F_x}\n", tmp_path)
+    drivers = [s for s, d in asm.system.connections if d == "plant.F_x"]
+    assert drivers == ["gain.y"]
+    assert isinstance(asm.master, Master)
+
+
+def test_dist_path_for_missing_package():
+    with pytest.raises(errors.ScenarioError, match="pip install no-such-dist-abc"):
+        resolve_fmu_path("dist:no-such-dist-abc/x.fmu", Path("."))
