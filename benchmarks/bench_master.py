@@ -27,7 +27,7 @@ from fmpy.fmi2 import FMU2Slave
 from cosim.blocks import PythonBlock
 from cosim.fmu_block import FmuBlock
 from cosim.fmu_file import extract_fmu, inspect_fmu
-from cosim.master import Master
+from cosim.master import Event, Master
 from cosim.system import System
 from fmus.build import FMUS, build_fmu
 
@@ -96,7 +96,7 @@ def bench_ctypes(fmu: Path, n: int, n_in: int, n_out: int) -> float:
     """Raw batched calls: ``n_in`` inputs set, ``n_out`` outputs read per step, as the master does."""
     with tempfile.TemporaryDirectory() as tmp:
         slave, vrs = _open(fmu, tmp)
-        md_in = [v for k, v in vrs.items() if k.startswith(("F_", "tau_z", "a_susp"))][:n_in]
+        md_in = [vrs[k] for k in ("F_x", "F_y", "tau_z")][:n_in]
         md_out = [v for k, v in vrs.items() if k.split("[")[0] in (
             "q", "qd", "p_platform", "euler_platform", "v_platform_body", "imu_load_acc", "imu_load_gyro", "E_total")][:n_out]
         vin = (ctypes.c_uint * len(md_in))(*md_in)
@@ -126,8 +126,12 @@ def bench_master(fmu: Path, n: int, with_controller: bool) -> tuple[float, int, 
         blocks.append(PD("controller", H))
         conns = [("plant.q", "controller.q"), ("plant.qd", "controller.qd"),
                  ("controller.F_x", "plant.F_x"), ("controller.F_y", "plant.F_y"), ("controller.tau_z", "plant.tau_z")]
-    r = Master(System(blocks, conns), H, log_every=10).run(n_steps=n)
-    return r.timing.us_per_macro_step, len(plant.inputs), len(plant.outputs)
+    # alone, the wrench inputs are driven by events (zero), so the master sets them every step
+    events = [] if with_controller else [Event(0.0, f"plant.{w}", 0.0) for w in ("F_x", "F_y", "tau_z")]
+    m = Master(System(blocks, conns), H, log_every=10, events=events)
+    n_in = plant._n[0] + plant._n[1]  # real inputs it writes per step (known once the master set up)
+    r = m.run(n_steps=n)
+    return r.timing.us_per_macro_step, n_in, len(plant.outputs)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -150,8 +154,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat}, us per step:")
     print(f"  (a) fmpy.simulate_fmu                              {a:8.2f}")
     print(f"  (b) fmpy API loop: setReal(3)+doStep+getReal(14)   {b:8.2f}")
-    print(f"  (c) raw ctypes: set({n_in})+doStep+get({n_out}) batched {c:8.2f}")
-    print(f"  (d) cosim master, plant alone                      {d:8.2f}")
+    print(f"  (c) raw ctypes: set({n_in})+doStep+get({n_out}) batched      {c:8.2f}")
+    print(f"  (d) cosim master, plant alone (3 inputs driven)    {d:8.2f}")
     print(f"  (e) cosim master, plant + Python PD block at 1 kHz {e:8.2f}")
     print(f"  master overhead per FMU step (d - c)               {d - c:8.2f}")
     print(f"  Python controller block cost (e - d)               {e - d:8.2f}")

@@ -223,6 +223,8 @@ class PythonBlock(Block):
         self._in_slices = _slices(self.input_ports)
         self._out_slices = _slices(self.output_ports)
         self._in_view: dict[str, Any] = {}
+        self._scalar_in = [(b, sl.start) for b, (sl, size) in self._in_slices.items() if size == 1]
+        self._out_index = {b: sl for b, (sl, _) in self._out_slices.items()}
 
     def start_values(self) -> dict[str, float]:
         values: dict[str, float] = {}
@@ -257,9 +259,9 @@ class PythonBlock(Block):
 
     def _call(self, t: float) -> None:
         inputs = dict(self._in_view)
-        for base, (sl, _) in self._in_slices.items():
-            if base not in inputs:
-                inputs[base] = float(self.u[sl.start])
+        u = self.u
+        for base, i in self._scalar_in:
+            inputs[base] = float(u[i])
         try:
             out = self.step(t, inputs)
         except errors.CosimError:
@@ -268,14 +270,14 @@ class PythonBlock(Block):
             raise errors.StepError(t, self.name, f"{type(exc).__name__}: {exc}") from exc
         if out is None:
             return
+        y, index = self.y, self._out_index
         for key, value in out.items():
             try:
-                sl, _ = self._out_slices[key]
+                y[index[key]] = value
             except KeyError:
                 raise errors.StepError(
-                    t, self.name, f"returned unknown output '{key}' (declared: {sorted(self._out_slices)})"
+                    t, self.name, f"returned unknown output '{key}' (declared: {sorted(index)})"
                 ) from None
-            self.y[sl] = value
 
     def needs_exchange(self) -> bool:
         return self.direct_feedthrough

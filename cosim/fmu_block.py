@@ -345,11 +345,18 @@ class FmuBlock(Block):
             np.add(y, self._out_offset[lo:hi], out=y)
 
     def read_state_outputs(self, t: float) -> None:
-        nos = self._n[3]
-        self._get_real(self._vr_out_st, nos, self._p_out_st, t)
+        n = self._n[3]
+        if n:
+            if self.fmi3:
+                st = self._c_get(self._comp, self._vr_out_st, n, self._p_out_st, n)
+            else:
+                st = self._c_get(self._comp, self._vr_out_st, n, self._p_out_st)
+            if st > _OK_STATUS:
+                self._check(st, "get", t)
         if self._other_out:
             self._get_other(t)
-        self._to_ours(0, nos)
+        if self._convert_out:
+            self._to_ours(0, n)
 
     def exchange(self, t: float) -> None:
         nif, _, _, nos, nof, _ = self._n
