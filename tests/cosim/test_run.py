@@ -57,7 +57,8 @@ def test_run_writes_files_and_a_readable_log(tmp_path):
 def test_same_scenario_gives_identical_kpis_and_values(tmp_path):
     a = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "a")
     b = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "b")
-    assert (tmp_path / "a" / "kpis.json").read_bytes() == (tmp_path / "b" / "kpis.json").read_bytes()
+    for name in ("kpis.json", "run.mcap"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     np.testing.assert_array_equal(a.result.values, b.result.values)
 
 
