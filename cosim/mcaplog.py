@@ -38,10 +38,13 @@ class McapLogger:
         Only these blocks get a channel; all by default.
     metadata : mapping of str to str, optional
         Stored as an MCAP metadata record ``scenario``.
+    extra : iterable, optional
+        Derived channels (such as :class:`~cosim.scene.SceneChannel`): objects with ``topic``,
+        ``schema_name``, ``schema`` (a JSON schema dict) and ``message(t, signals) -> bytes``.
     """
 
     def __init__(self, path: str | Path, names: list[str], blocks: Iterable[str] | None = None,
-                 metadata: Mapping[str, str] | None = None) -> None:
+                 metadata: Mapping[str, str] | None = None, extra: Iterable[Any] | None = None) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fh: IO[bytes] | None = self.path.open("wb")
@@ -73,6 +76,10 @@ class McapLogger:
             sid = self._w.register_schema(f"cosim.{block}", "jsonschema", json.dumps(schema).encode())
             cid = self._w.register_channel(f"/{block}", "json", sid)
             self._channels.append((cid, layout))
+        self._extra = []
+        for ch in extra or ():
+            sid = self._w.register_schema(ch.schema_name, "jsonschema", json.dumps(ch.schema).encode())
+            self._extra.append((self._w.register_channel(ch.topic, "json", sid), ch))
         ssid = self._w.register_schema("cosim.status", "jsonschema", json.dumps(
             {"type": "object", "properties": {"status": {"type": "string"}, "error": {"type": ["string", "null"]},
                                               "t": {"type": "number"}}}).encode())
@@ -89,6 +96,8 @@ class McapLogger:
                 msg[base] = float(signals[where]) if isinstance(where, int) else signals[where].tolist()
             self._w.add_message(cid, ns, json.dumps(msg, allow_nan=True).encode(), ns)
             self.messages += 1
+        for cid, ch in self._extra:
+            self._w.add_message(cid, ns, ch.message(t, signals), ns)
 
     def close(self, status: str = "ok", error: str | None = None) -> None:
         """Write the status message and finalize the file; later calls do nothing."""

@@ -19,6 +19,7 @@ from .kpi import compute_kpis
 from .master import Result
 from .mcaplog import McapLogger
 from .scenario import Scenario, load_scenario
+from .scene import SceneChannel
 
 __all__ = ["RunOutcome", "run_scenario", "validate_scenarios", "write_json"]
 
@@ -60,6 +61,19 @@ def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None) -
     return found
 
 
+def _scene(asm: Assembly) -> list[Any]:
+    """The 3-D scene channel when the system has our plant (lengths from its parameters)."""
+    plant = asm.system.blocks.get("plant")
+    info = getattr(plant, "info", None)
+    if info is None:
+        return []
+    params = {v.name: float(v.start) for v in info.description.modelVariables
+              if v.causality == "parameter" and v.type in ("Real", "Float64") and v.start is not None}
+    params.update(getattr(plant, "parameters", {}))
+    ch = SceneChannel.for_names(asm.master.names, params)
+    return [ch] if ch is not None else []
+
+
 def run_scenario(
     scenario: str | Path | Scenario,
     out_dir: str | Path,
@@ -86,7 +100,7 @@ def run_scenario(
     out.mkdir(parents=True, exist_ok=True)
     files = {"mcap": out / "run.mcap", "kpis": out / "kpis.json", "timing": out / "timing.json"}
     log_cfg = sc.data.get("logging") or {}
-    logger = McapLogger(files["mcap"], asm.master.names, log_cfg.get("blocks"),
+    logger = McapLogger(files["mcap"], asm.master.names, log_cfg.get("blocks"), extra=_scene(asm),
                         metadata={"name": sc.name, "file": str(sc.path or ""), "step": repr(asm.step),
                                   "duration": repr(sc.data["simulation"]["duration"])})
     asm.master.listeners.append(logger)
