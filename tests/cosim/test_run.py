@@ -181,3 +181,10 @@ def test_missing_optional_package_is_named(tmp_path):
     sc = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\nrequires: [no-such-dist-xyz]\n")
     problems = validate_scenarios([sc])[str(sc)]
     assert any("pip install no-such-dist-xyz" in p for p in problems)
+
+
+def test_logging_blocks_selects_channels(tmp_path):
+    sc = _write(tmp_path, BASE + "logging: {rate: 50, blocks: [controller]}\n")
+    run_scenario(sc, tmp_path / "out")
+    log = read_mcap(tmp_path / "out" / "run.mcap")
+    assert "/controller" in log and "/plant" not in log and len(log["/controller"]) == 11
