@@ -169,3 +169,39 @@ def test_tunable_parameter_change_is_checked(fmus):
     with pytest.raises(FMICallException):
         s.set({"L2": -1.0})
     s.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("case", ["scenario2", "driven"])
+def test_trajectory_matches_pinocchio_over_5s(fmus, case):
+    """The FMU (generated sympy model, RK4 at 1 ms) against Pinocchio's independent rigid-body
+    algorithms integrated by DOP853 at rtol = atol = 1e-12: max |q_fmu - q_ref| < 1e-6 rad
+    over 5 s.  "driven" adds constant thrust, wind on platform and load, a suspension
+    acceleration, a hook mass and joint damping."""
+    from tests.reference.pinocchio_plant import PinocchioPlant
+
+    params, inputs = {}, {}
+    if case == "driven":
+        params = {"m_hook": 0.8, "d_joint": (0.05,) * 7, "L1": 1.4}
+        inputs = {"u": (3.0, -2.0, 0.4), "F_wind_platform": (1.5, 0.5, 0.0),
+                  "F_wind_load": (0.0, 0.8, 0.0), "a_suspension": (0.3, 0.0, 0.0)}
+    ref = PinocchioPlant(params)
+    t, q_ref, _ = ref.simulate(np.array(SCENARIO2), np.zeros(7), 5.0, 1e-3, **inputs)
+    start = {**q_start(SCENARIO2), "n_substeps": 2}
+    for key, val in params.items():
+        if isinstance(val, tuple):
+            start.update({f"{key}[{i + 1}]": v for i, v in enumerate(val)})
+        else:
+            start[key] = val
+    s = Slave(fmus["plant"], start)
+    s.initialize()
+    u = inputs.get("u", (0.0, 0.0, 0.0))
+    s.set({"F_x": u[0], "F_y": u[1], "tau_z": u[2]})
+    for name in ("F_wind_platform", "F_wind_load", "a_suspension"):
+        for i, v in enumerate(inputs.get(name, (0.0, 0.0, 0.0))):
+            s.set({f"{name}[{i + 1}]": v})
+    worst = 0.0
+    for k in range(1, len(t)):
+        s.step(1, t0=(k - 1) * 1e-3)
+        worst = max(worst, float(np.abs(s.array("q", 7) - q_ref[k]).max()))
+    s.close()
+    assert worst < 1e-6, worst

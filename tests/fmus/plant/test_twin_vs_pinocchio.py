@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 
-pytest.importorskip("pinocchio")
-twin_module = pytest.importorskip("fmus.plant.twin")
-
+import fmus.plant.twin as twin_module
 from tests.reference.pinocchio_plant import DEFAULT_PARAMS, PinocchioPlant
 
 SEED = 7_302_025
@@ -58,17 +54,6 @@ def assert_close(name: str, got, ref) -> None:
     bad = err > tol
     assert not bad.any(), (f"{name}: max error {err.max():.3e} (max |ref| {np.abs(ref).max():.3e})"
                            f" at {np.argwhere(bad)[:5].tolist()}")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _private_build_dir(tmp_path_factory):
-    """Compile the C twin into a private folder when no session fixture set one."""
-    if "SLUNGLOAD_BUILD_DIR" in os.environ:
-        yield
-        return
-    os.environ["SLUNGLOAD_BUILD_DIR"] = str(tmp_path_factory.mktemp("twin_build"))
-    yield
-    os.environ.pop("SLUNGLOAD_BUILD_DIR", None)
 
 
 @pytest.fixture(scope="module", params=["python", "c"])

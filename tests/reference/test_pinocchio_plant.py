@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("pinocchio")
 
 from tests.reference.pinocchio_plant import DEFAULT_PARAMS, PinocchioPlant
 
