@@ -103,6 +103,8 @@ class Block:
     step_size: float
     #: For each output, the set of inputs it depends on directly.
     feedthrough: dict[str, frozenset[str]]
+    #: Whether the block is an FMU (for the step counts in timing.json).
+    is_fmu: bool = False
 
     def __init__(self, name: str, step_size: float) -> None:
         if not name or "." in name:

@@ -106,6 +106,8 @@ class FmuBlock(Block):
         The FMU cannot be used; the message lists every problem.
     """
 
+    is_fmu = True
+
     def __init__(
         self,
         name: str,

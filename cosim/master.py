@@ -36,6 +36,7 @@ class Timing:
     setup_s: float = 0.0
     simulated_s: float = 0.0
     macro_steps: int = 0
+    block_steps: int = 0
     fmu_steps: int = 0
 
     @property
@@ -48,6 +49,7 @@ class Timing:
             "setup_s": self.setup_s,
             "simulated_s": self.simulated_s,
             "macro_steps": self.macro_steps,
+            "block_steps": self.block_steps,
             "fmu_steps": self.fmu_steps,
             "us_per_macro_step": self.us_per_macro_step,
             "realtime_factor": self.simulated_s / self.wall_s if self.wall_s > 0 else float("nan"),
@@ -362,7 +364,8 @@ class Master:
                 progress(k, n_steps)
         timing.wall_s = _time.perf_counter() - wall0
         timing.macro_steps = n_steps
-        timing.fmu_steps = n_fmu_steps
+        timing.block_steps = n_fmu_steps
+        timing.fmu_steps = sum(-(-n_steps // r) for b, r in zip(blocks, ratios) if b.is_fmu)
         timing.simulated_s = n_steps * h
         return self._n_rec
 
