@@ -189,3 +189,29 @@ def test_logging_blocks_selects_channels(tmp_path):
     run_scenario(sc, tmp_path / "out")
     log = read_mcap(tmp_path / "out" / "run.mcap")
     assert "/controller" in log and "/plant" not in log and len(log["/controller"]) == 11
+
+
+@pytest.mark.slow
+def test_sigint_during_a_cli_run_leaves_readable_files(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    sc = _write(tmp_path, "name: long\nsimulation: {duration: 600.0, step: 0.001}\ncontroller: {name: none}\n")
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 60
+    while not (out / "run.mcap").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    log = read_mcap(out / "run.mcap")
+    assert log[STATUS_TOPIC][0]["status"] == "interrupted" and len(log["/plant"]) > 10
+    assert json.loads((out / "kpis.json").read_text())["status"] == "interrupted"
