@@ -113,7 +113,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
         if name in remove:
             continue
         try:
-            path = defaults.project_fmu(name, build_dir)
+            path = defaults.project_fmu(defaults.DEFAULT_FMUS[name], build_dir)
             block = FmuBlock(name, path, defaults.DEFAULT_STEPS[name])
         except errors.CosimError as exc:
             problems.append(f"{sc.where('system')}: default block '{name}': {exc}")

@@ -17,6 +17,7 @@ from .system import System, resolve_ports
 
 __all__ = [
     "DEFAULT_STEPS",
+    "DEFAULT_FMUS",
     "DISTURBANCE_PORTS",
     "WRENCH",
     "project_fmu",
@@ -29,6 +30,9 @@ __all__ = [
 
 #: Communication step of each of our FMUs in the default system (seconds).
 DEFAULT_STEPS = {"plant": 1e-3, "actuator": 1e-3, "estimator": 1e-3}
+#: Which of our FMUs each default block is (a scenario swaps a block's FMU to change it,
+#: e.g. ``actuator`` to the omnidirectional ``actuator_omni8``).
+DEFAULT_FMUS = {"plant": "plant", "actuator": "actuator_planar6", "estimator": "estimator"}
 #: ``disturbances[].body`` aliases (``on`` would read as a YAML 1.1 boolean).
 DISTURBANCE_PORTS = {"platform": "plant.F_wind_platform", "load": "plant.F_wind_load"}
 #: The wrench a controller commands, in the platform body frame.
@@ -66,7 +70,7 @@ def default_block_names() -> list[str]:
     except ImportError:
         return []
     have = {s.name for s in build.FMUS}
-    return [n for n in DEFAULT_STEPS if n in have]
+    return [n for n in DEFAULT_STEPS if DEFAULT_FMUS[n] in have]
 
 
 def _has(system: System, ref: str, kind: str) -> list[str] | None:

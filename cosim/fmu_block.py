@@ -66,6 +66,15 @@ def _vr_array(vs: list[Any]) -> Any:
     return (c_uint * len(vs))(*[v.valueReference for v in vs])
 
 
+def _start_as_float(start) -> float:
+    """A modelDescription start value (Real, Integer or Boolean text) as a float."""
+    if start in (None, ""):
+        return 0.0
+    if isinstance(start, str) and start.strip().lower() in ("true", "false"):
+        return 1.0 if start.strip().lower() == "true" else 0.0
+    return float(start)
+
+
 class FmuBlock(Block):
     """A Co-Simulation FMU as a block.
 
@@ -214,7 +223,7 @@ class FmuBlock(Block):
     def start_values(self) -> dict[str, float]:
         values = {}
         for name, v in zip(self.inputs, self._in_vars):
-            start = float(v.start) if v.start not in (None, "") else 0.0
+            start = _start_as_float(v.start)
             pm = self.mapping.get(name)
             values[name] = start * pm.scale + pm.offset if pm else start
         return values

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import cli, errors
+from cosim import cli, defaults, errors
 from cosim.blocks import FunctionBlock
 from cosim.mcaplog import STATUS_TOPIC, read_mcap
 from cosim.assemble import missing_requirements
@@ -50,7 +50,10 @@ def test_run_writes_files_and_a_readable_log(tmp_path):
     np.testing.assert_allclose([m["q"][5] for m in log["/plant"]], outcome.result["plant.q[6]"])
     timing = json.loads((tmp_path / "timing.json").read_text())
     assert timing["macro_steps"] == 2000 and timing["us_per_macro_step"] > 0
-    assert timing["fmu_steps"] == 2000 and timing["block_steps"] == 2000 + 1000 + 2000
+    n_fmus = len(defaults.default_block_names())   # our FMUs in the default system
+    assert timing["fmu_steps"] == 2000 * n_fmus
+    # + the controller at 2 ms and the wind disturbance source at 1 ms
+    assert timing["block_steps"] == 2000 * n_fmus + 1000 + 2000
     kpis = json.loads((tmp_path / "kpis.json").read_text())
     assert set(kpis["response_time_s"]) == {f"q{i}" for i in range(1, 8)}
 
@@ -167,7 +170,8 @@ def _have(*dists):
 def test_vendor_crane_fmu_moves_the_suspension_point(tmp_path):
     outcome = run_scenario(SCENARIOS / "crane_slew.yaml", tmp_path)
     assert outcome.ok, [o.text for o in outcome.expectations]
-    assert outcome.result.timing.fmu_steps == 1500 + 150  # plant at 1 kHz, crane at 100 Hz
+    # our FMUs at 1 kHz, the crane at 100 Hz
+    assert outcome.result.timing.fmu_steps == 1500 * len(defaults.default_block_names()) + 150
 
 
 @pytest.mark.skipif(not _have("py-crane"), reason="optional extra: pip install py-crane")
