@@ -18,6 +18,9 @@ from fmus.plant.model import N_Q
 __all__ = ["PlantParams", "PlantTwin", "mode_frequencies"]
 
 
+_ARRAY_PARAMETERS = ("I_platform", "d_joint")
+
+
 @dataclass(frozen=True)
 class PlantParams:
     """Physical parameters of the plant (defaults: Section V.A of the paper).
@@ -50,7 +53,7 @@ class PlantParams:
                 raise KeyError(f"unknown plant parameter {key!r}; expected one of {sorted(known)}")
             if idx:
                 arrays.setdefault(base, {})[int(idx.rstrip("]")) - 1] = float(val)
-            elif isinstance(getattr(cls, base, None), tuple) or base in ("I_platform", "d_joint"):
+            elif base in _ARRAY_PARAMETERS:
                 kwargs[base] = tuple(float(v) for v in val)
             else:
                 kwargs[base] = float(val)
@@ -80,8 +83,13 @@ class _PyBackend:
     def dynamics(self, q, qd, p, ge):
         return [np.asarray(a) for a in self.gen.dynamics(q, qd, p, ge)]
 
-    def forward(self, *args):
-        return _PyForward.forward(self, *args)
+    def forward(self, q, qd, p, ge, u, fwp, fwl, damping):
+        """qdd by numpy's solve of the generated M (a second route to the C Cholesky)."""
+        M, h, J, Jp, Jl = self.dynamics(q, qd, p, ge)
+        tau = (J.reshape(3, N_Q).T @ np.asarray(u, float)
+               + Jp.reshape(3, N_Q).T @ np.asarray(fwp, float)
+               + Jl.reshape(3, N_Q).T @ np.asarray(fwl, float) - damping * np.asarray(qd, float))
+        return np.linalg.solve(M.reshape(N_Q, N_Q), tau - h)
 
     def call(self, name, *args):
         return [np.asarray(a) for a in getattr(self.gen, name)(*args)]
@@ -129,19 +137,6 @@ class _CBackend:
         if rc != 0:
             raise np.linalg.LinAlgError(f"mass matrix not positive definite (pivot {rc}) at q={q}")
         return bufs[-1].copy()
-
-
-class _PyForward:
-    """Forward dynamics for the pure-Python backend (numpy solve)."""
-
-    @staticmethod
-    def forward(backend, q, qd, p, ge, u, fwp, fwl, damping):
-        M, h, J, Jp, Jl = backend.dynamics(q, qd, p, ge)
-        M = M.reshape(N_Q, N_Q)
-        tau = (J.reshape(3, N_Q).T @ np.asarray(u, float)
-               + Jp.reshape(3, N_Q).T @ np.asarray(fwp, float)
-               + Jl.reshape(3, N_Q).T @ np.asarray(fwl, float) - damping * np.asarray(qd, float))
-        return np.linalg.solve(M, tau - h)
 
 
 class PlantTwin:
