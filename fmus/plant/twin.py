@@ -13,9 +13,11 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from fmus.plant.model import N_Q
 
-__all__ = ["PlantParams", "PlantTwin", "mode_frequencies"]
+__all__ = ["N_Q", "PlantParams", "PlantTwin", "mode_frequencies"]
+
+#: Number of joints (the twin must not import the sympy model: that costs a second at start-up).
+N_Q = 7
 
 
 _ARRAY_PARAMETERS = ("I_platform", "d_joint")

@@ -89,3 +89,13 @@ def test_params_from_mapping_names():
     assert p.I_platform == (0.0646, 0.5, 0.0682) and p.m_load == 3.0 and p.d_joint == (1.0,) * 7
     with pytest.raises(KeyError, match="unknown plant parameter 'mass'"):
         PlantParams.from_mapping({"mass": 1.0})
+
+
+def test_twin_does_not_import_sympy():
+    """The twin is on the controllers' start-up path: it must not pull in sympy."""
+    import subprocess
+    import sys
+
+    code = "import sys, fmus.plant.twin; print('sympy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
