@@ -407,6 +407,9 @@ class FmuBlock(Block):
             self._set_value(typ, vr, float(self.u[base + k]))
 
     def _get_other(self, t: float) -> None:
+        if not self.fmi3:
+            self._get_other_fmi2(t)
+            return
         base = self._n[3] + self._n[4]
         for k, (typ, vr) in enumerate(self._other_out):
             f = self._fmu
@@ -416,6 +419,26 @@ class FmuBlock(Block):
                 self.y[base + k] = float((f.getInt64 if typ == "Int64" else f.getInt32)([vr])[0])
             else:
                 self.y[base + k] = float(f.getInteger([vr])[0])
+
+    def _get_other_fmi2(self, t: float) -> None:
+        """FMI 2.0 Integer and Boolean outputs: one batched call per type (both are C ints)."""
+        groups = getattr(self, "_other_groups", None)
+        if groups is None:
+            base = self._n[3] + self._n[4]
+            groups = []
+            for typ, fn in (("Boolean", self._fmu.dll.fmi2GetBoolean),
+                            ("Integer", self._fmu.dll.fmi2GetInteger)):
+                idx = [base + k for k, (ty, _) in enumerate(self._other_out) if ty == typ]
+                if idx:
+                    vrs = [vr for ty, vr in self._other_out if ty == typ]
+                    fn.restype = c_int
+                    vr_arr = (ctypes.c_uint * len(vrs))(*vrs)
+                    buf = (ctypes.c_int * len(vrs))()
+                    groups.append((fn, vr_arr, len(vrs), buf, np.array(idx)))
+            self._other_groups = groups
+        for fn, vr_arr, n, buf, idx in groups:
+            self._check(fn(self._comp, vr_arr, n, buf), "get", t)
+            self.y[idx] = np.frombuffer(buf, dtype=np.intc)
 
     def _set_value(self, typ: str, vr: int, value: float) -> None:
         f = self._fmu

@@ -219,3 +219,20 @@ def test_sigint_during_a_cli_run_leaves_readable_files(tmp_path):
     log = read_mcap(out / "run.mcap")
     assert log[STATUS_TOPIC][0]["status"] == "interrupted" and len(log["/plant"]) > 10
     assert json.loads((out / "kpis.json").read_text())["status"] == "interrupted"
+
+
+def test_boolean_ports_are_written_and_read(tmp_path, fmus):
+    """motor_ok (Boolean input, set by events) and span_lost (Boolean output) cross the master:
+    losing motors 1 and 2 at 0.05 s sets the actuator's span_lost from then on."""
+    sc = tmp_path / "bool.yaml"
+    sc.write_text(
+        "name: bool\n"
+        "simulation: {duration: 0.1, step: 0.001}\n"
+        "controller: {name: none}\n"
+        "events:\n"
+        "  - {at: 0.05, set: {'actuator.motor_ok[1]': 0, 'actuator.motor_ok[2]': 0}}\n"
+        "logging: {rate: 1000}\n")
+    outcome = run_scenario(sc, tmp_path / "out")
+    lost = outcome.result["actuator.span_lost"]
+    t = outcome.result.time
+    assert np.all(lost[t < 0.05] == 0.0) and np.all(lost[t > 0.0505] == 1.0)
