@@ -138,9 +138,11 @@ def register_builtin_controllers() -> None:
 def plant_kpis(result: Any) -> dict[str, Any]:
     """Provisional KPIs of the slung-load system (the controllers issue finalizes the definitions).
 
-    - ``response_time_s.qi``: earliest time after which ``|q_i|`` stays within 1 % of its peak
+    - ``response_time_s.qi``: earliest time after which ``|q_i|`` stays within 1 % of its largest
       ``|q_i|`` over the run (the band is about the zero equilibrium); ``null`` when not settled.
-    - ``peak_rad.qi``: peak ``|q_i|``.
+    - ``peak_rad.qi``: the paper's "absolute maximum overshoot during the transient": the largest
+      ``|q_i|`` after ``q_i`` first crosses zero (the largest ``|q_i|`` when it starts at zero).
+    - ``max_abs_rad.qi``: the largest ``|q_i|`` over the run, initial value included.
     - ``stable``: the run completed and every ``|q_i|`` over the last 10 % of the record is at most
       half its peak (or below 1e-3 rad).
     - ``energy_metric``: final ``actuator.E_metric``; ``max_motor_force_N``: peak
@@ -149,9 +151,9 @@ def plant_kpis(result: Any) -> dict[str, Any]:
     """
     import numpy as np
 
-    from .kpi import peak_abs, response_time
+    from .kpi import overshoot, peak_abs, response_time
 
-    out: dict[str, Any] = {"response_time_s": {}, "peak_rad": {}}
+    out: dict[str, Any] = {"response_time_s": {}, "peak_rad": {}, "max_abs_rad": {}}
     stable = result.status == "ok"
     if "plant.q" not in result or result.time.size == 0:
         return {"stable": False, **out}
@@ -161,7 +163,8 @@ def plant_kpis(result: Any) -> dict[str, Any]:
     for i in range(q.shape[1]):
         x = q[:, i]
         peak = peak_abs(x)
-        out["peak_rad"][f"q{i + 1}"] = peak
+        out["max_abs_rad"][f"q{i + 1}"] = peak
+        out["peak_rad"][f"q{i + 1}"] = overshoot(x)
         out["response_time_s"][f"q{i + 1}"] = response_time(t, x, 0.01 * peak) if peak > 0 else 0.0
         stable &= bool(np.all(np.isfinite(x))) and (peak_abs(x[-tail:]) <= max(0.5 * peak, 1e-3))
     out["stable"] = bool(stable)

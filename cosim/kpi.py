@@ -10,7 +10,7 @@ import numpy as np
 
 from .master import Result
 
-__all__ = ["KpiFunction", "register_kpis", "compute_kpis", "response_time", "peak_abs", "kpi_names"]
+__all__ = ["overshoot", "KpiFunction", "register_kpis", "compute_kpis", "response_time", "peak_abs", "kpi_names"]
 
 #: ``fn(result) -> {key: value}``; the fragments of all registered sets are merged into kpis.json.
 KpiFunction = Callable[[Result], Mapping[str, Any]]
@@ -30,6 +30,29 @@ def kpi_names() -> list[str]:
 def peak_abs(x: np.ndarray) -> float:
     """Largest absolute value (``nan`` for an empty series)."""
     return float(np.max(np.abs(x))) if x.size else float("nan")
+
+
+def overshoot(x: np.ndarray) -> float:
+    """Largest ``|x|`` after ``x`` first crosses zero (its overshoot past the equilibrium).
+
+    A series that starts at zero has no initial excursion to overshoot from: its largest ``|x|``
+    is returned.  A series that never crosses zero has no overshoot (0).
+
+    Examples
+    --------
+    >>> overshoot(np.array([0.1, 0.05, -0.04, 0.01]))
+    0.04
+    >>> overshoot(np.array([0.1, 0.05, 0.01]))
+    0.0
+    >>> overshoot(np.array([0.0, 0.02, -0.03]))
+    0.03
+    """
+    if x.size == 0:
+        return float("nan")
+    if x[0] == 0.0:
+        return peak_abs(x)
+    crossed = np.flatnonzero(np.sign(x) != np.sign(x[0]))
+    return peak_abs(x[crossed[0]:]) if crossed.size else 0.0
 
 
 def response_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
