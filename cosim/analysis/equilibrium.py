@@ -4,7 +4,7 @@ An equilibrium is a configuration ``q`` at rest (``qd = 0``) where the generaliz
 ``r(q) = J^T u + Jp^T F_wind_platform + Jl^T F_wind_load - g(q) = 0`` (gravity with the constant
 suspension acceleration).  :func:`find_equilibrium` solves ``r(q) = 0`` for given inputs by
 Newton's method with a minimum-norm step, so a neutral direction (the yaw ``q3`` without a yaw
-torque: no restoring moment) stays at its guess instead of wandering; :func:`holding_inputs`
+torque: no restoring moment) does not move once the other joints have settled; :func:`holding_inputs`
 solves the converse, linear, problem: which constant inputs make a given ``q`` an equilibrium.
 """
 
@@ -92,9 +92,9 @@ def find_equilibrium(twin, u=_Z3, F_wind_platform=_Z3, F_wind_load=_Z3, a_suspen
     """The equilibrium of ``twin`` under constant inputs, by Newton's method from ``q_guess``.
 
     The step is the minimum-norm least-squares solution of ``K dq = -r`` (``K = dr/dq`` by
-    central differences), with singular values below ``1e-9 max`` dropped: a direction without
-    restoring force (the yaw ``q3`` under zero yaw torque) keeps its guessed value, and a note
-    says so.
+    central differences), with singular values below ``1e-9 max`` dropped: along a direction
+    without restoring force (the yaw ``q3`` under zero yaw torque) every value is an equilibrium;
+    the one returned stays near the guess, and a note says so.
 
     Raises
     ------
@@ -137,8 +137,8 @@ def find_equilibrium(twin, u=_Z3, F_wind_platform=_Z3, F_wind_load=_Z3, a_suspen
                            f"(max |r| = {np.max(np.abs(r)):.3g} N m after {max_iter} steps)")
     for v in null:
         j = int(np.argmax(np.abs(v)))
-        notes.append(f"neutral direction (no restoring force) along q[{j + 1}]: held at its "
-                     f"guess {q[j]:.6g} rad")
+        notes.append(f"neutral direction (no restoring force) along q[{j + 1}]: any value is an "
+                     f"equilibrium; this one has {q[j]:.6g} rad (from the guess)")
     qdd = twin.forward_dynamics(q, np.zeros(N_Q), ins["u"], ins["F_wind_platform"],
                                 ins["F_wind_load"], ins["a_suspension"])
     return OperatingPoint(q, residual=float(np.max(np.abs(qdd))), notes=tuple(notes), **ins)

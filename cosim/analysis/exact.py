@@ -154,7 +154,7 @@ def exact_linearization(twin, op: OperatingPoint | None = None, *, inputs=WRENCH
     Examples
     --------
     >>> from fmus.plant.twin import PlantTwin
-    >>> sys = exact_linearization(PlantTwin())          # doctest: +SKIP
+    >>> sys = exact_linearization(PlantTwin())
     >>> sys.input_labels
     ['F_x', 'F_y', 'tau_z']
     """

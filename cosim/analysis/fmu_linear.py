@@ -232,9 +232,10 @@ def fmu_linearization(path, op: OperatingPoint | None = None, *, inputs=WRENCH,
 
     Examples
     --------
-    >>> lin = fmu_linearization("build/fmus/plant.fmu", parameters={"n_substeps": 10})  # doctest: +SKIP
-    >>> lin.sys.state_labels[:2]
-    ['q[1]', 'q[2]']
+    >>> from cosim.defaults import project_fmu
+    >>> lin = fmu_linearization(project_fmu("plant"), parameters={"n_substeps": 10})
+    >>> lin.sys.state_labels[:2], lin.state_io
+    (['q[1]', 'q[2]'], 'get/set FMU state')
     """
     from scipy.linalg import logm
 
