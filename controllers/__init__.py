@@ -1,3 +1,25 @@
-"""Control laws for the suspended platform; they know nothing of FMUs."""
+"""Control laws for the suspended platform (composite, superposition, operational-space, LQR); they know nothing of FMUs."""
 
-__all__ = []
+from .base import Controller, GainError
+from .lqr import LqrController, design_lqr
+from .model import NominalModel
+from .osc import OperationalSpaceController
+from .presets import LAWS, PRESETS, TABLE_I, build_controller, make_law, preset_gains
+from .timescale import CompositeController, SuperpositionController
+
+__all__ = [
+    "Controller",
+    "GainError",
+    "NominalModel",
+    "CompositeController",
+    "SuperpositionController",
+    "OperationalSpaceController",
+    "LqrController",
+    "design_lqr",
+    "LAWS",
+    "PRESETS",
+    "TABLE_I",
+    "build_controller",
+    "make_law",
+    "preset_gains",
+]

@@ -187,4 +187,7 @@ TWIN_LIBRARIES = {
     "plant_model": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
                     "plant/plant_dynamics.c", "plant/plant_dynamics.h",
                     "common/linalg.c", "common/linalg.h"),
+    "plant_control": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
+                      "plant/plant_dynamics.h", "plant/plant_control.c", "plant/plant_control.h",
+                      "common/linalg.c", "common/linalg.h"),
 }

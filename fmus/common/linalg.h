@@ -1,6 +1,14 @@
-/* Small dense linear algebra shared by the FMUs (row-major, no allocation). */
+/* Small dense linear algebra shared by the FMUs and the twins (row-major, no allocation). */
 #ifndef FMU_LINALG_H
 #define FMU_LINALG_H
+
+/* Cholesky factor A = L L^T of a symmetric positive definite n x n matrix (row-major), in place:
+ * the lower triangle of A becomes L (the strict upper triangle is left as it was).
+ * Returns 0, or the 1-based index of the first non-positive pivot. */
+int linalg_cholesky_factor(int n, double *A);
+
+/* Solve L L^T x = b with the factor of linalg_cholesky_factor; b is overwritten by x. */
+void linalg_cholesky_subst(int n, const double *L, double *b);
 
 /* Solve A x = b for a symmetric positive definite n x n matrix A (row-major) by Cholesky.
  * A is overwritten by its factor, b by the solution. Returns 0, or the 1-based index of the
