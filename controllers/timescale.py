@@ -28,11 +28,13 @@ with ``[gamma, rho, lam] = M^-1 [C qd, g, J^T]`` (eq 3) and ``q~ = q_d - q``.  C
   FL set times the slow inertia (3500 vs 300 x 17.1 kg m^2).
 * Integral action (eq 36) integrates ``q~_s`` and adds ``K_is int q~_s`` inside the slow term
   (for the FL slow law as a desired acceleration, for the PD law as a torque).  Anti-windup
-  uses the wrench the actuators realized (:meth:`Controller.applied`): ``"back-calculation"``
-  (default) adds ``dt / T_t K_is^-1 B_s (u_applied - u_cmd)`` to the integrator, with ``B_s``
-  the matrix the slow term inverts (``lam_s`` or ``J_s^T``) and ``T_t`` the tracking time;
-  ``"conditional"`` undoes the step's integration whenever the wrench was not realized;
-  ``"none"`` integrates regardless.
+  uses the wrench the actuators realized (:meth:`Controller.applied`):
+  ``"conditional"`` (default, clamping) undoes a step's integration of every component it
+  moved away from zero whenever the wrench was not realized; ``"back-calculation"`` adds
+  ``dt / T_t K_is^-1 B_s (u_applied - u_cmd)`` to the integrator, ``B_s`` the matrix the slow
+  term inverts (``lam_s`` or ``J_s^T``) and ``T_t`` the tracking time (it attributes the whole
+  unrealized wrench to the integrator, also the share of the medium-fast and fast terms, so a
+  short ``T_t`` over-corrects); ``"none"`` integrates regardless.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ __all__ = ["CompositeController", "SuperpositionController", "TIMESCALE_GAINS", 
 #: Gains of the three-time-scale laws (name -> size); ``K_is`` (slow integral) is optional.
 TIMESCALE_GAINS = {"K_ps": 3, "K_ds": 3, "K_pm": 2, "K_dm": 2, "K_pf": 2, "K_df": 2}
 #: Anti-windup modes of the integral action.
-ANTI_WINDUP = ("back-calculation", "conditional", "none")
+ANTI_WINDUP = ("conditional", "back-calculation", "none")
 
 # Joints frozen (set to the reference, zero rate) in each state the composite law evaluates:
 # row 0 the slow "hat" state (m and f frozen), row 1 the medium-fast one (f frozen), row 2 full.
@@ -67,8 +69,8 @@ class _TimeScaleController(Controller):
     approach = ""
 
     def __init__(self, params=None, gains: Mapping | None = None, *, slow: str = "fl",
-                 reference=None, anti_windup: str = "back-calculation",
-                 tracking_time: float = 0.1, saturation_tol: float = 1e-6,
+                 reference=None, anti_windup: str = "conditional",
+                 tracking_time: float = 1.0, saturation_tol: float = 1e-6,
                  model: NominalModel | None = None):
         problems = []
         if slow not in ("fl", "pd"):
@@ -180,7 +182,8 @@ class _TimeScaleController(Controller):
         if self.anti_windup == "back-calculation":
             self._z += dt / self.tracking_time * (self._K_is_inv @ (Bs @ du))
         elif np.abs(du).max() > self.saturation_tol * max(1.0, np.abs(u_cmd).max()):
-            self._z -= inc
+            grew = np.abs(self._z) > np.abs(self._z - inc)   # this step moved z_i from zero
+            self._z[grew] -= inc[grew]
         self._last = None
 
     @property
@@ -207,7 +210,7 @@ class CompositeController(_TimeScaleController):
         Slow term: feedback linearization (eq 13) or PD through ``J_s^-T`` (eq 14).
     reference : 7 floats, optional
         ``q_d`` (default zero).
-    anti_windup : {"back-calculation", "conditional", "none"}
+    anti_windup : {"conditional", "back-calculation", "none"}
         How the integral action reacts to unrealized wrench (see the module docstring).
     tracking_time : float
         ``T_t`` of back-calculation, seconds.

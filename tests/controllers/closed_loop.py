@@ -31,6 +31,8 @@ class MinNormAllocator:
     bounded-variable least squares (scipy ``lsq_linear``); failed motors have ``f_max = 0``.
     """
 
+    motors = True
+
     def __init__(self, A=PLANAR_ALLOCATION, f_max=MOTOR_FORCE_MAX, w=1e4):
         self.A = np.asarray(A, dtype=float)
         n = self.A.shape[1]
@@ -47,6 +49,18 @@ class MinNormAllocator:
         return lsq_linear(self._W, self._b, bounds=(lo, hi), method="bvls").x
 
 
+class WrenchBox:
+    """A crude actuator: each wrench component clipped to ``[-limit, limit]`` (no motors)."""
+
+    A = np.eye(3)
+
+    def __init__(self, limit):
+        self.limit = np.asarray(limit, dtype=float)
+
+    def __call__(self, u):
+        return np.clip(u, -self.limit, self.limit)
+
+
 @dataclass
 class Run:
     t: np.ndarray        # (n+1,)
@@ -58,16 +72,23 @@ class Run:
 
 
 def simulate(plant, ctrl, q0, T, dt=1e-3, allocator=None, F_wind_platform=(0.0, 0.0, 0.0),
-             F_wind_load=(0.0, 0.0, 0.0), wind_from=0.0, stop_if_diverged=True) -> Run:
-    """RK4 at ``dt`` with the controller's wrench held over each step (``ctrl.step``)."""
+             F_wind_load=(0.0, 0.0, 0.0), wind_from=0.0, wind_until=np.inf,
+             stop_if_diverged=True) -> Run:
+    """RK4 at ``dt`` with the controller's wrench held over each step (``ctrl.step``).
+
+    ``allocator`` (optional) maps the commanded wrench to actuator values ``F`` with
+    ``u = allocator.A @ F`` applied; the controller is told the applied wrench.  The eq 34
+    energy metric is summed when the allocator has motors (``allocator.motors``).
+    """
     n = int(round(T / dt))
     x = np.zeros(14)
     x[:7] = q0
     X = np.zeros((n + 1, 14))
     X[0] = x
     Uc, U = np.zeros((n, 3)), np.zeros((n, 3))
-    Fm = np.zeros((n, 6)) if allocator is not None else None
-    energy = 0.0 if allocator is not None else None
+    Fm = np.zeros((n, allocator.A.shape[1])) if allocator is not None else None
+    motors = allocator is not None and getattr(allocator, "motors", False)
+    energy = 0.0 if motors else None
     wp0, wl0 = np.asarray(F_wind_platform, float), np.asarray(F_wind_load, float)
     zero = np.zeros(3)
     fd = plant.forward_dynamics
@@ -77,13 +98,14 @@ def simulate(plant, ctrl, q0, T, dt=1e-3, allocator=None, F_wind_platform=(0.0, 
 
     for k in range(n):
         t = k * dt
-        wp, wl = (wp0, wl0) if t >= wind_from else (zero, zero)
+        wp, wl = (wp0, wl0) if wind_from <= t < wind_until else (zero, zero)
         uc = ctrl.step(t, x[:7], x[7:], dt)
         if allocator is not None:
             F = allocator(uc)
             Fm[k] = F
             u = allocator.A @ F
-            energy += float(np.sum(F * motor_command(F))) * dt
+            if motors:
+                energy += float(np.sum(F * motor_command(F))) * dt
         else:
             u = uc
         ctrl.applied(u)
