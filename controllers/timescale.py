@@ -124,7 +124,7 @@ class _TimeScaleController(Controller):
         if self.stateful:
             self._K_is_inv = np.linalg.inv(self._K_is)
         self._z = np.zeros(3)
-        self._last = None                              # (u_cmd, B_s, dt, increment)
+        self._last = None                  # (u_cmd, B_s entries row-major, dt, increment)
 
     # -- the law -------------------------------------------------------------------------------
     def _law(self, q, qd, z):
@@ -170,7 +170,7 @@ class _TimeScaleController(Controller):
         u, Bs = self._law(q, qd, self._z)
         inc = dt * (self.reference[S] - self._eval.x[S])
         self._z += inc
-        self._last = (u, np.array(Bs).reshape(3, 3), dt, inc)
+        self._last = (u, Bs, dt, inc)
         return u
 
     def applied(self, u_applied) -> None:
@@ -180,6 +180,7 @@ class _TimeScaleController(Controller):
         u_cmd, Bs, dt, inc = self._last
         du = np.asarray(u_applied, dtype=float) - u_cmd
         if self.anti_windup == "back-calculation":
+            Bs = np.reshape(Bs, (3, 3))
             self._z += dt / self.tracking_time * (self._K_is_inv @ (Bs @ du))
         elif np.abs(du).max() > self.saturation_tol * max(1.0, np.abs(u_cmd).max()):
             grew = np.abs(self._z) > np.abs(self._z - inc)   # this step moved z_i from zero
