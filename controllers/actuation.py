@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from fmus.actuator.contract import A_PLANAR6
+
 __all__ = ["PLANAR_ALLOCATION", "MOTOR_FORCE_MAX", "wrench_polytope", "wrench_margin",
            "max_wrench_box"]
 
-#: A_p of eq 8 (rows F_x, F_y, tau_z; columns motors 1..6), as printed in the paper.
-PLANAR_ALLOCATION = np.array([[1.0, 1.0, -0.5, -0.5, -0.5, -0.5],
-                              [0.0, 0.0, 0.86, 0.86, -0.86, -0.86],
-                              [0.4, -0.4, 0.4, -0.4, -0.4, 0.4]])
+#: A_p of eq 8 (rows F_x, F_y, tau_z; columns motors 1..6), the actuator FMU's default.
+PLANAR_ALLOCATION = np.array(A_PLANAR6)
 #: Thrust of one motor at full throttle, N (VI: 20 N per unit).
 MOTOR_FORCE_MAX = 20.0
 

@@ -10,43 +10,39 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import lsq_linear
+from controllers.actuation import MOTOR_FORCE_MAX
+from fmus.actuator.contract import POLY_PAPER
 
-from controllers.actuation import MOTOR_FORCE_MAX, PLANAR_ALLOCATION
-
-#: Motor polynomial of eq 9 (normalized speed command from thrust), a .. e.
-MOTOR_POLY = (-0.05252, 1.399, -13.69, 107.2, 979.5)
-
-
-def motor_command(F):
-    """omega_i = a F^4 + b F^3 + c F^2 + d F + e (eq 9)."""
-    a, b, c, d, e = MOTOR_POLY
+def _poly(F):
+    a, b, c, d, e = POLY_PAPER
     return (((a * F + b) * F + c) * F + d) * F + e
 
 
-class MinNormAllocator:
-    """Min-norm bounded allocation (eq 10): ``min ||A F - u||`` first, then ``||F||``.
+class Allocator:
+    """Eq 10 solved exactly (the actuator FMU's solver, ``fmus/actuator/allocation.c``).
 
-    The two objectives are stacked with weight ``w`` on the wrench residual and solved by
-    bounded-variable least squares (scipy ``lsq_linear``); failed motors have ``f_max = 0``.
+    ``F = allocator(u)``: least-norm motor forces in ``[0, f_max]`` realizing ``u``, or, when
+    ``u`` is not attainable, the weighted least-squares closest wrench.  ``A`` is eq 8.
+    :meth:`omega` is eq 9 clamped at its peak (12.96 N), as the actuator FMU computes it.
     """
 
     motors = True
 
-    def __init__(self, A=PLANAR_ALLOCATION, f_max=MOTOR_FORCE_MAX, w=1e4):
-        self.A = np.asarray(A, dtype=float)
-        n = self.A.shape[1]
-        self.hi = np.broadcast_to(np.asarray(f_max, dtype=float), (n,)).copy()
-        self.w = w
-        self._W = np.vstack([w * self.A, np.eye(n)])
-        self._b = np.zeros(3 + n)
+    def __init__(self, lib, f_max=MOTOR_FORCE_MAX):
+        self.lib = lib
+        self.cfg = lib.planar6(float(f_max))
+        self.A = np.array(self.cfg.matrix)
+        self.F_peak = lib.poly_peak(POLY_PAPER)
 
     def __call__(self, u):
-        self._b[:3] = self.w * np.asarray(u, dtype=float)
-        fixed = self.hi <= 0
-        lo = np.zeros_like(self.hi)
-        hi = np.where(fixed, 1e-12, self.hi)
-        return lsq_linear(self._W, self._b, bounds=(lo, hi), method="bvls").x
+        rc, F, _, _, _ = self.lib.solve(self.cfg, np.asarray(u, dtype=float))
+        if rc != 0:
+            raise RuntimeError(f"allocation failed (rc={rc}) for u={u}")
+        return F
+
+    def omega(self, F):
+        """Motor commands of eq 9, the thrust clamped to [0, F_peak]."""
+        return _poly(np.clip(F, 0.0, self.F_peak))
 
 
 class WrenchBox:
@@ -78,7 +74,8 @@ def simulate(plant, ctrl, q0, T, dt=1e-3, allocator=None, F_wind_platform=(0.0, 
 
     ``allocator`` (optional) maps the commanded wrench to actuator values ``F`` with
     ``u = allocator.A @ F`` applied; the controller is told the applied wrench.  The eq 34
-    energy metric is summed when the allocator has motors (``allocator.motors``).
+    energy metric ``sum_k dt sum_i F_i omega_i`` is summed when the allocator has motors
+    (``allocator.motors``, ``allocator.omega``).
     """
     n = int(round(T / dt))
     x = np.zeros(14)
@@ -105,7 +102,7 @@ def simulate(plant, ctrl, q0, T, dt=1e-3, allocator=None, F_wind_platform=(0.0, 
             Fm[k] = F
             u = allocator.A @ F
             if motors:
-                energy += float(np.sum(F * motor_command(F))) * dt
+                energy += float(np.sum(F * allocator.omega(F))) * dt
         else:
             u = uc
         ctrl.applied(u)

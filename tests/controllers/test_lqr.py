@@ -2,7 +2,8 @@
 
 Goal: scenario 2 settles (q6, q7 within 1 % of their peak) in <= 5 s, every motor force
 <= 20 N with the commanded wrench always realizable (no saturation), and no more eq 34 energy
-than the paper's composite controller in the same set-up (20 s, min-norm allocation).
+than the paper's composite controller in the same set-up (20 s, the actuator FMU's exact
+allocation, eq 9 clamped at 12.96 N as that FMU does).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from controllers.model import NominalModel
 from controllers.presets import TABLE_I
 from fmus.plant.twin import PlantTwin
 
-from .closed_loop import MinNormAllocator, closed_loop_matrix, response_time, simulate
+from .closed_loop import Allocator, closed_loop_matrix, response_time, simulate
 
 ENVELOPE = [np.r_[q, np.zeros(7)] for q in TABLE_I.values()]
 
@@ -78,11 +79,11 @@ def test_scenario_1_settles_within_5s_with_realizable_wrench(plant):
 
 
 @pytest.fixture(scope="module")
-def scenario_2_runs(plant):
+def scenario_2_runs(plant, alloc_lib):
     """LQR and the paper's CA (FL, V.B gains) on scenario 2, 20 s, motors in the loop."""
     q0 = TABLE_I["scenario-2"]
-    lqr = simulate(plant, build_controller("lqr"), q0, T=20.0, allocator=MinNormAllocator())
-    ca = simulate(plant, build_controller("sim-fl"), q0, T=20.0, allocator=MinNormAllocator())
+    lqr = simulate(plant, build_controller("lqr"), q0, T=20.0, allocator=Allocator(alloc_lib))
+    ca = simulate(plant, build_controller("sim-fl"), q0, T=20.0, allocator=Allocator(alloc_lib))
     return lqr, ca
 
 
@@ -103,5 +104,5 @@ def test_lqr_uses_less_energy_than_the_composite_controller(scenario_2_runs):
     lqr, ca = scenario_2_runs
     assert lqr.energy < ca.energy
     assert lqr.energy == pytest.approx(19580, rel=0.01)                    # measured
-    assert ca.energy == pytest.approx(27705, rel=0.01)                     # paper: 31560
+    assert ca.energy == pytest.approx(30552, rel=0.01)                     # paper: 31560
     assert ca.F.max() == pytest.approx(20.0)                               # CA saturates
