@@ -60,13 +60,26 @@ def wrench_polytope(A=PLANAR_ALLOCATION, f_max=MOTOR_FORCE_MAX, f_min=0.0):
 
 
 def wrench_margin(u, H, h) -> float:
-    """``min_j (h_j - H_j u)``: positive inside the realizable set, negative outside (N)."""
+    """``min_j (h_j - H_j u)``: positive inside the realizable set, negative outside (N).
+
+    Examples
+    --------
+    >>> H, h = wrench_polytope()
+    >>> wrench_margin([0.0, 0.0, 0.0], H, h) > 0, wrench_margin([50.0, 0.0, 0.0], H, h) < 0
+    (True, True)
+    """
     return float(np.min(h - H @ np.asarray(u, dtype=float)))
 
 
 def max_wrench_box(H, h) -> np.ndarray:
     """Half-widths of the largest origin-centred box, same aspect per axis as the extremes
-    ``max |u_k|`` alone, that fits in the polytope: a scale for input weights."""
+    ``max |u_k|`` alone, that fits in the polytope: a scale for input weights.
+
+    Examples
+    --------
+    >>> max_wrench_box(*wrench_polytope()).round(2).tolist()
+    [20.0, 17.2, 12.0]
+    """
     # extreme of each component alone: max u_k s.t. H u <= h (both signs), by a tiny LP
     from scipy.optimize import linprog
 

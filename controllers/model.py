@@ -92,6 +92,7 @@ class Eq3Evaluator:
         self.lam = self.buf[:21 * n].reshape(n, N_Q, 3)
         self.gr = self.buf[21 * n:28 * n].reshape(n, N_Q)
         self.J = self.buf[28 * n:].reshape(n, 3, N_Q)
+        self.model = model                 # keeps the parameter buffers alive
         self._fn = model._eq3_fn
         self._args = (ctypes.c_int(n), *(_ptr(a) for a in (self._q, self._qd, self.keep, self.fill, model._p,
                                              model._g_eff, self.lam, self.gr, self.J)))
@@ -160,7 +161,15 @@ class NominalModel:
         self._task_fn = fn
 
     def evaluator(self, keep, fill=None) -> Eq3Evaluator:
-        """An :class:`Eq3Evaluator` for the frozen-joint pattern ``keep`` (n x 7)."""
+        """An :class:`Eq3Evaluator` for the frozen-joint pattern ``keep`` (n x 7).
+
+        Examples
+        --------
+        >>> ev = NominalModel().evaluator([[1, 1, 1, 0, 0, 0, 0]])   # q4..q7 frozen at 0
+        >>> lam, gr, J = ev([0.1] * 7, [0.0] * 7)
+        >>> lam.shape
+        (1, 7, 3)
+        """
         return Eq3Evaluator(self, keep, fill)
 
     # -- fast path -----------------------------------------------------------------------------

@@ -42,7 +42,13 @@ OSC_GAINS = {"K_po": 3, "K_do": 3, "K_pl": 2, "K_dl": 2}
 
 
 def task_jacobian(J_o: np.ndarray) -> np.ndarray:
-    """``J_t = [J_o; e6^T; e7^T]`` (5x7), the Jacobian of ``x_t = [x, y, psi, q6, q7]``."""
+    """``J_t = [J_o; e6^T; e7^T]`` (5x7), the Jacobian of ``x_t = [x, y, psi, q6, q7]``.
+
+    Examples
+    --------
+    >>> task_jacobian(np.zeros((3, 7)))[3:].tolist()
+    [[0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]]
+    """
     J_t = np.zeros((5, 7))
     J_t[:3] = J_o
     J_t[3, 5] = J_t[4, 6] = 1.0
@@ -54,6 +60,14 @@ def nullspace_jacobian(Mq: np.ndarray, J_t: np.ndarray) -> np.ndarray:
 
     ``Z`` is the orthonormal basis of the nullspace of ``J_t`` from its SVD (any basis gives
     the same decoupling; ``N`` changes by an invertible 2x2 factor).
+
+    Examples
+    --------
+    >>> m = NominalModel()
+    >>> Mq = m.twin.mass_matrix(np.zeros(7))
+    >>> N = nullspace_jacobian(Mq, task_jacobian(m.task_at(np.zeros(7))[1]))
+    >>> N.shape
+    (2, 7)
     """
     _, _, Vt = np.linalg.svd(J_t)
     Z = Vt[J_t.shape[0]:]
@@ -66,6 +80,12 @@ def transformed_dynamics(model: NominalModel, q, qd=None) -> dict[str, np.ndarra
     For analysis and tests (numpy; not the controller's fast path).  Returns a dict with
     ``J_t, N, T, Mbar = T^-T M T^-1, Jbar = J T^-1`` and its blocks ``Jbar_o`` (3x3),
     ``Jbar_l`` (3x2), ``Jbar_n`` (3x2).
+
+    Examples
+    --------
+    >>> td = transformed_dynamics(NominalModel(), np.full(7, 0.1))
+    >>> bool(abs(td["Mbar"][:5, 5:]).max() < 1e-9)          # task and nullspace decoupled
+    True
     """
     q = np.asarray(q, dtype=float)
     qd = np.zeros(7) if qd is None else np.asarray(qd, dtype=float)

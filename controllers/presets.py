@@ -121,7 +121,13 @@ def preset_gains(name: str) -> dict:
 
 
 def make_law(law: str, params=None, gains: Mapping | None = None, **options) -> Controller:
-    """The controller of law ``law`` (a key of :data:`LAWS`) from (params, gains, options)."""
+    """The controller of law ``law`` (a key of :data:`LAWS`) from (params, gains, options).
+
+    Examples
+    --------
+    >>> make_law("superposition", gains=preset_gains("sim-fl")).approach
+    'superposition'
+    """
     if law not in LAWS:
         raise GainError([f"unknown control law {law!r} (known: {', '.join(LAWS)})"])
     return LAWS[law](params, gains, **options)
