@@ -1,15 +1,14 @@
 """Controller benchmark: microseconds per call of every law, and of its model evaluation alone.
 
-Run: ``python benchmarks/bench_controllers.py``.  Medians of repeated runs in one process, at
-a generic state (all joints 0.1 rad, 0.1 rad/s); the machine's other load shows in them, so
-compare them as ratios.  "model" is the one C call a step makes (eq 3 at the composite's three
-states or the superposition's one, or the operational-space terms); the rest of a call is
-Python.
+Run: ``python benchmarks/bench_controllers.py``.  Best of 51 short runs (2000 calls each) in one
+process, at a generic state (all joints 0.1 rad, 0.1 rad/s): on a shared machine other load
+only adds time, and the best run is the one it disturbed least.  "model" is the one C call a
+step makes (eq 3 at the composite's three states or the superposition's one, or the
+operational-space terms); the rest of a call is Python.
 """
 
 from __future__ import annotations
 
-import statistics
 import timeit
 
 import numpy as np
@@ -17,8 +16,23 @@ import numpy as np
 from controllers import OperationalSpaceController, build_controller
 
 
-def median_us(fn, number=20000, repeat=9):
-    return statistics.median(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+def best_us(fn, number=2000, repeat=51):
+    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+
+
+def time_controller(ctrl, q, qd):
+    """(us per call, us of its model evaluation; nan when it has none)."""
+    if ctrl.stateful:
+        total = best_us(lambda: ctrl.step(0.0, q, qd, 1e-3))
+    else:
+        total = best_us(lambda: ctrl(0.0, q, qd))
+    if isinstance(ctrl, OperationalSpaceController):
+        model = best_us(lambda: ctrl.model.osc(q, qd))
+    elif hasattr(ctrl, "_eval"):                     # the three-time-scale laws
+        model = best_us(lambda: ctrl._eval(q, qd))
+    else:
+        model = float("nan")
+    return total, model
 
 
 def main():
@@ -32,19 +46,7 @@ def main():
         ("OSC (eqs 21-25)", build_controller("crane-osc")),
         ("LQR (u = -K x)", build_controller("lqr")),
     ]
-    rows = []
-    for name, ctrl in cases:
-        if ctrl.stateful:
-            total = median_us(lambda: ctrl.step(0.0, q, qd, 1e-3))
-        else:
-            total = median_us(lambda: ctrl(0.0, q, qd))
-        if isinstance(ctrl, OperationalSpaceController):
-            model = median_us(lambda: ctrl.model.osc(q, qd))
-        elif hasattr(ctrl, "_eval"):                     # the three-time-scale laws
-            model = median_us(lambda: ctrl._eval(q, qd))
-        else:
-            model = float("nan")
-        rows.append((name, total, model))
+    rows = [(name, *time_controller(ctrl, q, qd)) for name, ctrl in cases]
     width = max(len(r[0]) for r in rows)
     print(f"{'controller':<{width}}  {'us/call':>8}  {'model':>8}")
     for name, total, model in rows:

@@ -1,4 +1,4 @@
-"""Control laws for the suspended platform (composite, superposition, operational-space, LQR); they know nothing of FMUs."""
+"""Control laws for the suspended platform: composite, superposition, OSC, LQR (no FMUs here)."""
 
 from .base import Controller, GainError
 from .lqr import LqrController, design_lqr

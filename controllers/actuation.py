@@ -1,4 +1,4 @@
-"""The platform's actuation as a design input: allocation matrix (eq 8), motor limits, feasible wrenches.
+"""The platform's actuation as a design input: allocation (eq 8), motor limits, feasible wrenches.
 
 The wrench ``u = A_p F`` of six unidirectional motors ``0 <= F_i <= F_max`` (eq 7) fills a
 zonotope; :func:`wrench_polytope` gives it as half-spaces ``H u <= h`` so that a design can keep

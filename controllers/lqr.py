@@ -146,11 +146,11 @@ def design_lqr(model: NominalModel, *, alpha: float = 0.8, Q_extra=None, R=None,
 
     K, P, usage = solve(rho)
     if usage > margin:
-        K_hi, P_hi, u_hi = solve(_RHO_MAX)
+        u_hi = solve(_RHO_MAX)[2]
         if u_hi > margin:
-            raise GainError([f"LQR: no input weight keeps the envelope's wrench realizable with "
-                             f"alpha={alpha}: usage {u_hi:.2f} > margin {margin} even at "
-                             f"rho={_RHO_MAX:g}; lower alpha or shrink the envelope"])
+            raise GainError([(f"LQR: no input weight keeps the envelope's wrench realizable "
+                              f"with alpha={alpha}: usage {u_hi:.2f} > margin {margin} even at "
+                              f"rho={_RHO_MAX:g}; lower alpha or shrink the envelope")])
         lo, hi = np.log10(rho), np.log10(_RHO_MAX)
         for _ in range(30):
             mid = 0.5 * (lo + hi)

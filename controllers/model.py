@@ -1,4 +1,4 @@
-"""The nominal model as the control laws evaluate it: eq 3 and operational-space terms in compiled C.
+"""The nominal model as the control laws evaluate it: eq 3 and operational-space terms, in C.
 
 A controller owns one :class:`NominalModel`, built from the *nominal* plant parameters (they may
 differ from the simulated plant's: the robustness studies keep the nominal 1.4 kg load).  Every
@@ -74,7 +74,7 @@ class Eq3Evaluator:
     overwritten by the next call.
     """
 
-    def __init__(self, model: "NominalModel", keep, fill=None):
+    def __init__(self, model: NominalModel, keep, fill=None):
         keep = np.atleast_2d(np.asarray(keep, dtype=float))
         n = keep.shape[0]
         if keep.shape != (n, N_Q):
@@ -94,8 +94,9 @@ class Eq3Evaluator:
         self.J = self.buf[28 * n:].reshape(n, 3, N_Q)
         self.model = model                 # keeps the parameter buffers alive
         self._fn = model._eq3_fn
-        self._args = (ctypes.c_int(n), *(_ptr(a) for a in (self._q, self._qd, self.keep, self.fill, model._p,
-                                             model._g_eff, self.lam, self.gr, self.J)))
+        bufs = (self._q, self._qd, self.keep, self.fill, model._p, model._g_eff, self.lam,
+                self.gr, self.J)
+        self._args = (ctypes.c_int(n), *(_ptr(a) for a in bufs))
         self._out = (self.lam, self.gr, self.J)
 
     def position(self, name: str, *index: int) -> int:
@@ -174,7 +175,7 @@ class NominalModel:
 
     # -- fast path -----------------------------------------------------------------------------
     def osc(self, q, qd) -> OscTerms:
-        """Operational-space terms at (q, qd), as views of internal buffers (see :class:`OscTerms`)."""
+        """Operational-space terms at (q, qd), as views of internal buffers (:class:`OscTerms`)."""
         self._osc_q[:] = q
         self._osc_qd[:] = qd
         rc = self._osc_fn(*self._osc_args)

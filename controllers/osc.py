@@ -147,11 +147,13 @@ class OperationalSpaceController(Controller):
         self._wd = np.concatenate([ref, np.zeros(7)])
         L = OSC_LAYOUT
         pos = {name: a for name, (a, _) in L.items()}
-        self._w_idx = np.array([pos["x_o"] + i for i in range(3)] + [pos["xd_o"] + i for i in range(3)]
+        self._w_idx = np.array([pos["x_o"] + i for i in range(3)]
+                               + [pos["xd_o"] + i for i in range(3)]
                                + [pos["q"] + 5, pos["q"] + 6, pos["qd"] + 5, pos["qd"] + 6])
-        self._m_idx = np.array([pos["Jbar_o"] + 3 * j + i for i in range(3) for j in range(3)]  # Jbar_o^T
-                               + [pos["lam"] + 3 * i + j for i in (5, 6) for j in (0, 1)]     # lam_l
-                               + [pos["gr"] + 5, pos["gr"] + 6])                              # gr_l
+        self._m_idx = np.array(
+            [pos["Jbar_o"] + 3 * j + i for i in range(3) for j in range(3)]   # Jbar_o^T
+            + [pos["lam"] + 3 * i + j for i in (5, 6) for j in (0, 1)]      # lam_l (2x2)
+            + [pos["gr"] + 5, pos["gr"] + 6])                               # gamma_l + rho_l
 
     def __call__(self, t: float, q, qd) -> np.ndarray:
         model = self.model

@@ -2,9 +2,9 @@
 
 Each :class:`Preset` records the law it was published with, its gains as printed, the
 controller's nominal model parameters (where they differ from the paper's defaults), the plant
-the paper applied it to, and where it comes from.  ``build_controller("sim-fl")`` gives the composite controller with the V.B gains;
-``build_controller("sim-fl", law="superposition")`` the superposition one (the paper uses
-the same gains for both).
+the paper applied it to, and where it comes from.  ``build_controller("sim-fl")`` gives the
+composite controller with the V.B gains; ``build_controller("sim-fl", law="superposition")``
+the superposition one (the paper uses the same gains for both).
 """
 
 from __future__ import annotations
@@ -94,8 +94,9 @@ PRESETS: dict[str, Preset] = {
     "lqr": Preset(
         "lqr", options={"envelope": tuple(TABLE_I.values())},
         gains={"alpha": 0.8, "rho": 1e4, "margin": 0.9},
-        source="beyond the paper: LQR with prescribed degree of stability 0.8/s, near-least-effort "
-               "input weight; Table I's initial states keep the wrench within 90 % of the 20 N motors"),
+        source="beyond the paper: LQR with prescribed degree of stability 0.8/s, near-least-"
+               "effort input weight; from Table I's initial states the wrench stays within 90 % "
+               "of what the 20 N motors realize"),
 }
 
 # Options of each law a preset may carry over (the rest apply to its main law only).
@@ -151,8 +152,8 @@ def build_controller(name: str, params=None, *, law: str | None = None,
     pre = PRESETS[name]
     law = law or pre.law
     if law != pre.law and law not in pre.laws:
-        raise GainError([f"preset {name!r} is for {', '.join((pre.law, *pre.laws))}, "
-                         f"not {law!r}"])
+        known = ", ".join((pre.law, *pre.laws))
+        raise GainError([f"preset {name!r} is for {known}, not {law!r}"])
     g = preset_gains(name)
     g.update(gains or {})
     if params is None and pre.nominal:

@@ -1,4 +1,4 @@
-"""The three-time-scale laws: composite (eqs 13-17) and superposition (eqs 18-20), with integral action.
+"""The three-time-scale laws: composite (eqs 13-17), superposition (eqs 18-20), integral action.
 
 Both laws sum a slow, a medium-fast and a fast term (joint blocks by joint, see
 :mod:`controllers.base`)::
@@ -43,7 +43,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .base import F, M, S, Controller, GainError, parse_gains, solve2, solve3
+from .base import Controller, F, GainError, M, S, parse_gains, solve2, solve3
 from .model import NominalModel
 
 __all__ = ["CompositeController", "SuperpositionController", "TIMESCALE_GAINS", "ANTI_WINDUP"]
@@ -150,7 +150,7 @@ class _TimeScaleController(Controller):
         return self._law(q, qd, self._z if self.stateful else None)[0]
 
     def terms(self, t: float, q, qd) -> dict[str, np.ndarray]:
-        """The three terms of eq 17/20 separately (``u_s`` 3, ``u_m`` 2, ``u_f`` 2), for analysis."""
+        """The terms of eq 17/20 apart (``u_s`` 3, ``u_m`` 2, ``u_f`` 2), for analysis."""
         lam, gr, J = self._eval(q, qd)
         v = self._G @ (self._xd - self._eval.x)
         s, m, f = self._rows

@@ -10,8 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from controllers.actuation import MOTOR_FORCE_MAX
 from fmus.actuator.contract import POLY_PAPER
+
 
 def _poly(F):
     a, b, c, d, e = POLY_PAPER
@@ -77,7 +79,7 @@ def simulate(plant, ctrl, q0, T, dt=1e-3, allocator=None, F_wind_platform=(0.0, 
     energy metric ``sum_k dt sum_i F_i omega_i`` is summed when the allocator has motors
     (``allocator.motors``, ``allocator.omega``).
     """
-    n = int(round(T / dt))
+    n = round(T / dt)
     x = np.zeros(14)
     x[:7] = q0
     X = np.zeros((n + 1, 14))

@@ -77,10 +77,10 @@ def task(tw, q, eps=1e-6):
 
 
 def osc_law(tw, q, qd, gains):
-    """Eqs 21-25: u_o = Jbar_o^-T (K_do xd~_o + K_po x~_o), u_l = lam_l^-1 (...), u = u_o + [u_l 0]."""
+    """Eqs 21-25: u_o = Jbar_o^-T (K_do xd~_o + K_po x~_o), u_l = lam_l^-1 (...), sum."""
     K = {k: np.diag(v) for k, v in gains.items()}
     q, qd = np.asarray(q, float), np.asarray(qd, float)
-    Mq, h, J, _, _ = tw.dynamics_terms(q, qd)
+    Mq, _, J, _, _ = tw.dynamics_terms(q, qd)
     x_o, J_o = task(tw, q)
     J_t = np.vstack([J_o, np.eye(7)[5:7]])
     Z = np.linalg.svd(J_t)[2][5:]

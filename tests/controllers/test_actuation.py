@@ -6,8 +6,13 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-from controllers.actuation import (MOTOR_FORCE_MAX, PLANAR_ALLOCATION, max_wrench_box,
-                                   wrench_margin, wrench_polytope)
+from controllers.actuation import (
+    MOTOR_FORCE_MAX,
+    PLANAR_ALLOCATION,
+    max_wrench_box,
+    wrench_margin,
+    wrench_polytope,
+)
 
 SEED = 20261218
 
@@ -19,7 +24,8 @@ def _realizable(u, A=PLANAR_ALLOCATION, f_max=MOTOR_FORCE_MAX):
     return np.abs(A @ res.x - u).max() < 1e-7
 
 
-@pytest.mark.parametrize("f_max", [MOTOR_FORCE_MAX, 9.0, (20, 0, 20, 20, 20, 0), (0, 20, 0, 20, 20, 20)],
+@pytest.mark.parametrize("f_max", [MOTOR_FORCE_MAX, 9.0, (20, 0, 20, 20, 20, 0),
+                                   (0, 20, 0, 20, 20, 20)],
                          ids=["20N", "9N", "motors-2-6-failed", "motors-1-3-failed"])
 def test_polytope_membership_matches_allocation(f_max):
     H, h = wrench_polytope(f_max=f_max)

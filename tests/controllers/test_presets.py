@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import pytest
 
-from controllers import (CompositeController, GainError, OperationalSpaceController,
-                         SuperpositionController, build_controller, make_law, preset_gains)
+from controllers import (
+    CompositeController,
+    GainError,
+    OperationalSpaceController,
+    SuperpositionController,
+    build_controller,
+    make_law,
+    preset_gains,
+)
 from controllers.presets import PRESETS
 
 

@@ -1,4 +1,4 @@
-"""Composite and superposition laws: equations, closed-loop eigenvalues, stabilization, integral action.
+"""Composite and superposition laws: equations, eigenvalues, stabilization, integral action.
 
 Measured figures are asserted with tolerances so that they are documented here (and a change in
 them is noticed): closed-loop eigenvalues at the origin, response times (1 % of peak |q|),
