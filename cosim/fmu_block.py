@@ -433,12 +433,17 @@ class FmuBlock(Block):
                     vrs = [vr for ty, vr in self._other_out if ty == typ]
                     fn.restype = c_int
                     vr_arr = (ctypes.c_uint * len(vrs))(*vrs)
-                    buf = (ctypes.c_int * len(vrs))()
-                    groups.append((fn, vr_arr, len(vrs), buf, np.array(idx)))
+                    view = np.zeros(len(vrs), dtype=np.intc)
+                    buf = view.ctypes.data_as(POINTER(c_int))
+                    groups.append((fn, vr_arr, len(vrs), buf, view, slice(idx[0], idx[-1] + 1)
+                                   if idx == list(range(idx[0], idx[-1] + 1)) else np.array(idx)))
             self._other_groups = groups
-        for fn, vr_arr, n, buf, idx in groups:
-            self._check(fn(self._comp, vr_arr, n, buf), "get", t)
-            self.y[idx] = np.frombuffer(buf, dtype=np.intc)
+        comp, y = self._comp, self.y
+        for fn, vr_arr, n, buf, view, where in groups:
+            st = fn(comp, vr_arr, n, buf)
+            if st > _OK_STATUS:
+                self._check(st, "get", t)
+            y[where] = view
 
     def _set_value(self, typ: str, vr: int, value: float) -> None:
         f = self._fmu
