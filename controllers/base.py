@@ -11,12 +11,13 @@ Conventions (the paper leaves them open; the README's "Controllers" section repe
 A controller is built from (nominal model parameters, gains, options).  Stateless laws are
 called as ``u = ctrl(t, q, qd)``; every controller also has ``u = ctrl.step(t, q, qd, dt)``
 (``u`` is held over ``[t, t + dt)``; stateful laws advance their state there),
-``ctrl.applied(u_applied)`` (the wrench the actuators realized for the last step, for
-anti-windup; a no-op for stateless laws) and ``ctrl.reset()``.  The loop is::
+``ctrl.applied(u_applied, saturated=None)`` (the wrench the actuators realized for the last
+step and, if they report it, whether the command was attainable: for anti-windup; a no-op for
+stateless laws) and ``ctrl.reset()``.  The loop is::
 
     u_cmd = ctrl.step(t, q, qd, dt)
-    u_real = actuators(u_cmd)          # allocation, saturation, failed motors
-    ctrl.applied(u_real)
+    u_real, sat = actuators(u_cmd)     # allocation, saturation, failed motors, motor lag
+    ctrl.applied(u_real, sat)
 """
 
 from __future__ import annotations
@@ -56,8 +57,13 @@ class Controller:
         """The wrench to hold over ``[t, t + dt)``; stateful laws advance their state."""
         return self(t, q, qd)
 
-    def applied(self, u_applied) -> None:
-        """The wrench the actuators realized for the last :meth:`step` (anti-windup)."""
+    def applied(self, u_applied, saturated: bool | None = None) -> None:
+        """The wrench the actuators realized for the last :meth:`step` (anti-windup).
+
+        ``saturated`` is the actuators' own flag (the actuator FMU's ``saturated``: the command
+        was not attainable); when omitted it is inferred from ``u_applied != u_cmd``, which a
+        motor lag also causes.
+        """
 
     def reset(self) -> None:
         """Forget all state (integrators)."""

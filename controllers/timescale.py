@@ -28,7 +28,7 @@ with ``[gamma, rho, lam] = M^-1 [C qd, g, J^T]`` (eq 3) and ``q~ = q_d - q``.  C
   FL set times the slow inertia (3500 vs 300 x 17.1 kg m^2).
 * Integral action (eq 36) integrates ``q~_s`` and adds ``K_is int q~_s`` inside the slow term
   (for the FL slow law as a desired acceleration, for the PD law as a torque).  Anti-windup
-  uses the wrench the actuators realized (:meth:`Controller.applied`):
+  uses the wrench the actuators realized and their saturation flag (:meth:`Controller.applied`):
   ``"conditional"`` (default, clamping) undoes a step's integration of every component it
   moved away from zero whenever the wrench was not realized; ``"back-calculation"`` adds
   ``dt / T_t K_is^-1 B_s (u_applied - u_cmd)`` to the integrator, ``B_s`` the matrix the slow
@@ -173,19 +173,28 @@ class _TimeScaleController(Controller):
         self._last = (u, Bs, dt, inc)
         return u
 
-    def applied(self, u_applied) -> None:
-        """Anti-windup from the wrench the actuators realized for the last step."""
+    def applied(self, u_applied, saturated: bool | None = None) -> None:
+        """Anti-windup from the wrench the actuators realized for the last step.
+
+        ``saturated`` (the actuators' flag) decides whether the command was attainable; when
+        omitted, any difference between ``u_applied`` and the command above ``saturation_tol``
+        (relative) counts.  Back-calculation acts only on a saturated step.
+        """
         if not self.stateful or self._last is None or self.anti_windup == "none":
             return
         u_cmd, Bs, dt, inc = self._last
+        self._last = None
         du = np.asarray(u_applied, dtype=float) - u_cmd
+        if saturated is None:
+            saturated = np.abs(du).max() > self.saturation_tol * max(1.0, np.abs(u_cmd).max())
+        if not saturated:
+            return
         if self.anti_windup == "back-calculation":
             Bs = np.reshape(Bs, (3, 3))
             self._z += dt / self.tracking_time * (self._K_is_inv @ (Bs @ du))
-        elif np.abs(du).max() > self.saturation_tol * max(1.0, np.abs(u_cmd).max()):
+        else:
             grew = np.abs(self._z) > np.abs(self._z - inc)   # this step moved z_i from zero
             self._z[grew] -= inc[grew]
-        self._last = None
 
     @property
     def integral(self) -> np.ndarray:

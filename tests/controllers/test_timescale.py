@@ -174,6 +174,20 @@ def test_anti_windup_with_a_fully_saturated_actuator(mode):
         assert z.max() < 0.05 * 5.0 * 0.05
 
 
+@pytest.mark.parametrize("mode", ["conditional", "back-calculation"])
+def test_the_actuators_saturation_flag_decides(mode):
+    """A wrench that differs from the command (a motor lag) but is flagged attainable does not
+    stop the integration; the same difference flagged saturated does."""
+    ctrl = build_controller("sim-pd-integral", anti_windup=mode)
+    q = np.array([0.05, -0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
+    ctrl.step(0.0, q, np.zeros(7), 1e-3)
+    ctrl.applied(np.zeros(3), saturated=False)
+    np.testing.assert_allclose(ctrl.integral[:2], [-5e-5, 5e-5], rtol=1e-12)
+    ctrl.step(1e-3, q, np.zeros(7), 1e-3)
+    ctrl.applied(np.zeros(3), saturated=True)
+    assert np.all(np.abs(ctrl.integral[:2]) < 1e-4)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["none", "conditional", "back-calculation"])
 def test_anti_windup_in_the_loop(plant, mode):
