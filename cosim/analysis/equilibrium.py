@@ -17,7 +17,8 @@ import numpy as np
 
 from .names import ALL_INPUTS, N_Q, WRENCH
 
-__all__ = ["OperatingPoint", "find_equilibrium", "holding_inputs", "static_residual"]
+__all__ = ["OperatingPoint", "find_equilibrium", "closed_loop_equilibrium", "holding_inputs",
+           "static_residual"]
 
 _Z3 = (0.0, 0.0, 0.0)
 
@@ -78,13 +79,38 @@ def static_residual(twin, q, u=_Z3, F_wind_platform=_Z3, F_wind_load=_Z3, a_susp
     return twin.generalized_force(q, z, u, F_wind_platform, F_wind_load, terms=terms) - terms[1]
 
 
-def _jacobian(fun, q, eps=1e-6):
+def _jacobian(fun, x, eps=1e-6):
     cols = []
-    for j in range(N_Q):
-        dq = np.zeros(N_Q)
-        dq[j] = eps
-        cols.append((fun(q + dq) - fun(q - dq)) / (2 * eps))
+    for j in range(x.size):
+        dx = np.zeros(x.size)
+        dx[j] = eps
+        cols.append((fun(x + dx) - fun(x - dx)) / (2 * eps))
     return np.column_stack(cols)
+
+
+def _newton(res, x0, tol: float, max_iter: int, what: str):
+    """Damped Newton with minimum-norm steps; returns (x, r, null-space rows of the Jacobian)."""
+    x = np.array(x0, dtype=float)
+    r = res(x)
+    null = np.zeros((0, x.size))
+    for _ in range(max_iter):
+        K = _jacobian(res, x)
+        U, s, Vt = np.linalg.svd(K)
+        keep = s > 1e-9 * s[0]
+        null = Vt[~keep]
+        dx = -(Vt[keep].T @ ((U[:, keep].T @ r) / s[keep]))
+        step = 1.0
+        while True:                 # damped step: never increase the residual
+            r_new = res(x + step * dx)
+            if (np.linalg.norm(r_new) <= np.linalg.norm(r) or np.linalg.norm(r) < tol
+                    or step < 1e-4):
+                break
+            step /= 2
+        x, r = x + step * dx, r_new
+        if np.max(np.abs(dx)) * step < 1e-13 or np.max(np.abs(r)) < tol:
+            return x, r, null
+    raise RuntimeError(f"no equilibrium found for {what} (max |r| = {np.max(np.abs(r)):.3g} N m "
+                       f"after {max_iter} steps)")
 
 
 def find_equilibrium(twin, u=_Z3, F_wind_platform=_Z3, F_wind_load=_Z3, a_suspension=_Z3, *,
@@ -110,31 +136,10 @@ def find_equilibrium(twin, u=_Z3, F_wind_platform=_Z3, F_wind_load=_Z3, a_suspen
     """
     ins = dict(u=_v3(u), F_wind_platform=_v3(F_wind_platform), F_wind_load=_v3(F_wind_load),
                a_suspension=_v3(a_suspension))
-    q = np.zeros(N_Q) if q_guess is None else np.array(q_guess, dtype=float)
-
-    def res(x):
-        return static_residual(twin, x, **ins)
-
-    r = res(q)
-    notes: list[str] = []
-    for _ in range(max_iter):
-        K = _jacobian(res, q)
-        U, s, Vt = np.linalg.svd(K)
-        keep = s > 1e-9 * s[0]
-        null = Vt[~keep]
-        dq = -(Vt[keep].T @ ((U[:, keep].T @ r) / s[keep]))
-        step = 1.0
-        while step > 1e-4:          # damped step: never increase the residual
-            r_new = res(q + step * dq)
-            if np.linalg.norm(r_new) <= np.linalg.norm(r) or np.linalg.norm(r) < tol:
-                break
-            step /= 2
-        q, r = q + step * dq, r_new
-        if np.max(np.abs(dq)) * step < 1e-13 or np.max(np.abs(r)) < tol:
-            break
-    else:
-        raise RuntimeError(f"no equilibrium found from q = {q_guess} for inputs {ins} "
-                           f"(max |r| = {np.max(np.abs(r)):.3g} N m after {max_iter} steps)")
+    q0 = np.zeros(N_Q) if q_guess is None else np.array(q_guess, dtype=float)
+    q, _, null = _newton(lambda x: static_residual(twin, x, **ins), q0, tol, max_iter,
+                         f"inputs {ins} from q = {q0.tolist()}")
+    notes = []
     for v in null:
         j = int(np.argmax(np.abs(v)))
         notes.append(f"neutral direction (no restoring force) along q[{j + 1}]: any value is an "
@@ -142,6 +147,59 @@ def find_equilibrium(twin, u=_Z3, F_wind_platform=_Z3, F_wind_load=_Z3, a_suspen
     qdd = twin.forward_dynamics(q, np.zeros(N_Q), ins["u"], ins["F_wind_platform"],
                                 ins["F_wind_load"], ins["a_suspension"])
     return OperatingPoint(q, residual=float(np.max(np.abs(qdd))), notes=tuple(notes), **ins)
+
+
+def closed_loop_equilibrium(twin, ctrl, F_wind_platform=_Z3, F_wind_load=_Z3,
+                            a_suspension=_Z3, *, q_guess=None, tol: float = 1e-11,
+                            max_iter: int = 50):
+    """The rest point of plant + control law under constant disturbances.
+
+    A stateless law: ``q`` with ``r(q, u = ctrl(q, 0)) = 0``.  A law with slow integral action
+    (eq 36): the integrator forces ``q_s = q_d,s``, and the unknowns are ``q4..q7`` and the
+    integrator value ``z``.
+
+    Returns
+    -------
+    (OperatingPoint, numpy.ndarray or None)
+        The plant's operating point (``u`` the law's wrench there) and ``z`` (None if stateless).
+    """
+    from .closed_loop import set_integral
+
+    ins = dict(F_wind_platform=_v3(F_wind_platform), F_wind_load=_v3(F_wind_load),
+               a_suspension=_v3(a_suspension))
+    z0 = np.zeros(N_Q)
+    stateful = bool(getattr(ctrl, "stateful", False))
+    q_guess = np.zeros(N_Q) if q_guess is None else np.asarray(q_guess, dtype=float)
+    if not stateful:
+        def split(x):
+            return x, None
+
+        x0 = q_guess
+    else:
+        ref = np.asarray(ctrl.reference, dtype=float)
+
+        def split(x):
+            return np.concatenate([ref[:3], x[:4]]), x[4:]
+
+        x0 = np.concatenate([q_guess[3:], np.zeros(3)])
+
+    def wrench(q, z):
+        if z is not None:
+            set_integral(ctrl, z)
+        return np.asarray(ctrl(0.0, q, z0), dtype=float)
+
+    def res(x):
+        q, z = split(x)
+        return static_residual(twin, q, wrench(q, z), **ins)
+
+    x, _, _ = _newton(res, x0, tol, max_iter, f"the closed loop under {ins}")
+    q, z = split(x)
+    u = wrench(q, z)
+    if stateful:
+        ctrl.reset()
+    qdd = twin.forward_dynamics(q, z0, u, ins["F_wind_platform"], ins["F_wind_load"],
+                                ins["a_suspension"])
+    return OperatingPoint(q, u=u, residual=float(np.max(np.abs(qdd))), **ins), z
 
 
 def holding_inputs(twin, q, free: Sequence[str] = WRENCH, fixed: dict | None = None):

@@ -1,0 +1,257 @@
+"""The whole linear analysis of a scenario as one JSON-ready report (``slungload analyze``).
+
+:func:`analyze` takes a scenario (file, :class:`~cosim.scenario.Scenario`, or ``None`` for the
+built-in default: scenario 2 of the paper with the composite controller and the V.B gains) and
+returns a dict with
+
+* ``operating_point``: the open-loop equilibrium under the scenario's constant disturbances
+  (the final value of each disturbance profile) and the closed-loop one;
+* ``linearization``: how the plant was linearized, and the plant FMU's finite-difference
+  linearization compared with the exact one (relative differences on A and B);
+* ``open_loop``: modes, time-scale separation, PBH controllability (all inputs and each subset);
+* ``closed_loop``: eigenvalues, the dominant pair and its settling time (continuous, and the loop
+  sampled at the controller step);
+* ``margins``: loop-at-a-time and MIMO margins, without and with the controller's ZOH delay;
+* ``sweeps``: open-loop modes against L1, L3, hook mass; closed-loop eigenvalues against the
+  plant's load (Fig 15, nominal model kept), hook mass and wind, with the largest stable values;
+* ``warnings``: everything that deserves a look (time scales too close, instability...).
+
+The controller of the scenario is a preset of :data:`controllers.PRESETS` (``sim-fl``, ...), a
+preset with another law (``sim-fl/superposition``), or a law of :data:`controllers.LAWS` with its
+``gains``; ``nominal`` gives its model parameters.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import errors
+from .closed_loop import close_loop, closed_loop_eigenvalues, dominant, linearize_controller
+from .controllability import pbh
+from .equilibrium import OperatingPoint, closed_loop_equilibrium, find_equilibrium
+from .exact import exact_linearization, exact_matrices
+from .margins import loop_margins
+from .modes import modes, separation
+from .names import WRENCH
+from .sweeps import closed_loop_sweep, open_loop_sweep, wind_sweep
+
+__all__ = ["DEFAULT_SCENARIO", "analyze", "controller_from_config", "plant_params"]
+
+#: The built-in default: scenario 2 of Table I, composite controller with the V.B gains.
+DEFAULT_SCENARIO = {
+    "name": "scenario-2-ca-fl",
+    "description": "Scenario 2 of Table I, composite controller (eqs 13-17), V.B gains",
+    "simulation": {"duration": 20.0, "step": 0.001},
+    "initial_state": {"q": [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]},
+    "controller": {"name": "sim-fl", "step": 0.001},
+}
+
+#: Sweep grids (Fig 15 goes from 0.14 to 100 kg; the extension finds a limit beyond 100 kg).
+GRIDS = {
+    "L1": [0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0],
+    "L3": [0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0],
+    "m_hook_open": [0.0, 0.25, 0.5, 1.0, 2.0, 3.0, 5.0, 7.5, 10.0, 15.0, 20.0],
+    "m_load": list(np.geomspace(0.14, 100.0, 31)),
+    "m_load_ext": [125.0, 150.0, 200.0, 300.0, 500.0, 1000.0],
+    "m_hook": [0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0],
+    "wind": [0.0, 1.0, 2.0, 3.8, 5.0, 7.9, 10.0, 15.0, 20.0, 30.0, 50.0, 100.0],
+}
+
+
+def plant_params(scenario_data: Mapping) -> dict[str, float]:
+    """The plant's parameters a scenario sets (``parameters: {plant.m_load: 14}``), FMU names."""
+    out = {}
+    for key, val in (scenario_data.get("parameters") or {}).items():
+        block, _, name = key.partition(".")
+        if block == "plant":
+            out[name] = val
+    return out
+
+
+def constant_disturbances(scenario_data: Mapping) -> dict[str, np.ndarray]:
+    """The disturbances' final values (constant, step, ramp), summed per plant input."""
+    out = {"F_wind_platform": np.zeros(3), "F_wind_load": np.zeros(3), "a_suspension": np.zeros(3)}
+    for d in scenario_data.get("disturbances") or []:
+        port = d.get("port") or {"platform": "plant.F_wind_platform",
+                                 "load": "plant.F_wind_load"}[d["body"]]
+        block, _, name = port.partition(".")
+        if block != "plant" or name not in out:
+            continue
+        out[name] = out[name] + np.broadcast_to(np.asarray(d["value"], dtype=float), (3,))
+    return out
+
+
+def controller_from_config(cfg: Mapping | None):
+    """The control law a scenario's ``controller`` section names (None for ``none``).
+
+    Raises
+    ------
+    ScenarioError
+        Unknown name, or gains the law refuses.
+    """
+    from controllers import LAWS, PRESETS, build_controller, make_law
+    from controllers.base import GainError
+
+    cfg = dict(cfg or {})
+    name = cfg.get("name", "none")
+    if name == "none":
+        return None
+    preset, _, law = name.partition("/")
+    nominal = dict(cfg.get("nominal") or {}) or None
+    try:
+        if preset in PRESETS:
+            return build_controller(preset, nominal, law=law or None, gains=cfg.get("gains"))
+        if name in LAWS:
+            return make_law(name, nominal, cfg.get("gains"))
+    except (GainError, KeyError, ValueError) as exc:
+        raise errors.ScenarioError(f"controller '{name}': {exc}") from exc
+    raise errors.ScenarioError(f"controller '{name}' is neither a preset ({', '.join(PRESETS)}; "
+                               f"'preset/law' for another law) nor a law ({', '.join(LAWS)})")
+
+
+def _subsets(sys, mode_list) -> list[dict]:
+    """PBH with each non-empty proper subset of the wrench channels."""
+    rows = []
+    for k in (1, 2):
+        for cols in itertools.combinations(range(3), k):
+            r = pbh(sys.A, sys.B[:, list(cols)], inputs=[WRENCH[c] for c in cols])
+            lost = []
+            for c, d in r.uncontrollable():
+                if c.imag < -1e-9:
+                    continue
+                near = min(mode_list, key=lambda m: abs(m.eigenvalue - complex(c.real, abs(c.imag))))
+                lost.append({"re": float(c.real), "im": float(c.imag), "deficiency": d,
+                             "class": near.cls, "neutral": near.neutral})
+            rows.append({"inputs": [WRENCH[c] for c in cols], "controllable": r.controllable,
+                         "stabilizable": r.stabilizable, "n_uncontrollable": r.n_uncontrollable,
+                         "uncontrollable": lost})
+    return rows
+
+
+def _fmu_check(params: Mapping, op: OperatingPoint, A, B) -> dict:
+    from ..defaults import project_fmu
+    from .fmu_linear import fmu_linearization
+
+    fmu_params = {k: v for k, v in params.items() if not isinstance(v, (list, tuple))}
+    for k, v in params.items():
+        if isinstance(v, (list, tuple)):
+            fmu_params.update({f"{k}[{i + 1}]": x for i, x in enumerate(v)})
+    fmu_params["n_substeps"] = 10
+    lin = fmu_linearization(project_fmu("plant"), op, parameters=fmu_params)
+
+    def rel(X, Y):
+        return float(np.max(np.abs(X - Y)) / np.max(np.abs(Y)))
+
+    return {"fmu": "plant", "method": lin.method, "state_io": lin.state_io,
+            "communication_step_s": 0.01, "n_substeps": 10,
+            "rel_diff_A": rel(lin.A, A), "rel_diff_B": rel(lin.B, B), "doSteps": lin.n_steps,
+            "equilibrium_residual": float(np.abs(lin.f0).max())}
+
+
+def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
+            grids: Mapping | None = None) -> dict[str, Any]:
+    """The linear analysis of ``scenario`` (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : str, Path, Scenario, mapping or None
+        ``None``: :data:`DEFAULT_SCENARIO`.
+    sweeps, fmu_check : bool
+        Skip the sweeps / the FMU cross-check (faster).
+    grids : mapping, optional
+        Override entries of :data:`GRIDS`.
+    """
+    from fmus.plant.twin import PlantTwin
+
+    from ..scenario import Scenario, load_scenario
+
+    if scenario is None:
+        data = DEFAULT_SCENARIO
+    elif isinstance(scenario, Scenario):
+        data = scenario.data
+    elif isinstance(scenario, Mapping):
+        data = dict(scenario)
+    else:
+        data = load_scenario(Path(scenario)).data
+    grid = {**GRIDS, **dict(grids or {})}
+    params = plant_params(data)
+    twin = PlantTwin(params)
+    dist = constant_disturbances(data)
+    notes: list[str] = []
+    report: dict[str, Any] = {"scenario": data.get("name"), "plant_parameters": params}
+
+    # -- open loop ------------------------------------------------------------------------------
+    op = find_equilibrium(twin, **dist)
+    report["operating_point"] = {"open_loop": op.as_dict()}
+    P = exact_linearization(twin, op)
+    lin = {"method": "exact: sympy Jacobians of the symbolic model at the equilibrium"}
+    if fmu_check:
+        A, B_all = exact_matrices(twin, op)
+        lin["fmu_check"] = _fmu_check(params, op, A, B_all[:, :3])
+    report["linearization"] = lin
+    ml = modes(P)
+    sep = separation(ml, warn=False)
+    notes += sep["warnings"]
+    ctl = pbh(P)
+    report["open_loop"] = {"modes": [m.as_dict() for m in ml], "separation": sep,
+                           "controllability": ctl.as_dict(),
+                           "controllability_by_inputs": _subsets(P, ml)}
+
+    # -- closed loop ----------------------------------------------------------------------------
+    ctrl = controller_from_config(data.get("controller"))
+    if ctrl is None:
+        report["closed_loop"] = None
+        report["margins"] = None
+        notes.append("no controller: closed loop, margins and closed-loop sweeps skipped")
+    else:
+        cfg = data.get("controller") or {}
+        step = float(cfg.get("step") or (data.get("simulation") or {}).get("step") or 1e-3)
+        cop, z = closed_loop_equilibrium(twin, ctrl, **dist)
+        report["operating_point"]["closed_loop"] = {**cop.as_dict(),
+                                                    "z": None if z is None else z.tolist()}
+        Pc = exact_linearization(twin, cop)
+        K = linearize_controller(ctrl, cop.q, z)
+        cl = close_loop(Pc, K)
+        lam = closed_loop_eigenvalues(cl)
+        dom = dominant(cl)
+        dom_s = dominant(cl, sample_time=step)
+        if lam.real.max() >= 0:
+            notes.append(f"closed loop unstable: max Re = {lam.real.max():.4g} 1/s")
+        report["closed_loop"] = {
+            "controller": {"name": cfg.get("name"), "law": type(ctrl).__name__,
+                           "states": list(K.state_labels), "step_s": step},
+            "eigenvalues": [{"re": float(l.real), "im": float(l.imag)} for l in lam],
+            "dominant": dom.as_dict(),
+            "dominant_sampled": {**dom_s.as_dict(), "sample_time_s": step},
+            "modes": [m.as_dict() for m in modes(cl)],
+        }
+        report["margins"] = {"continuous": loop_margins(Pc, K),
+                             "with_zoh_delay": loop_margins(Pc, K, delay=step / 2)}
+    # -- sweeps ---------------------------------------------------------------------------------
+    if sweeps:
+        sw: dict[str, Any] = {"open_loop": {
+            "L1": open_loop_sweep("L1", grid["L1"], params),
+            "L3": open_loop_sweep("L3", grid["L3"], params),
+            "m_hook": open_loop_sweep("m_hook", grid["m_hook_open"], params)}}
+        if ctrl is not None:
+            load = closed_loop_sweep(ctrl, "m_load", grid["m_load"], params, n_eig=12)
+            if load["largest_stable"]["stable_to_end"]:
+                ext = closed_loop_sweep(ctrl, "m_load", [grid["m_load"][-1], *grid["m_load_ext"]],
+                                        params, n_eig=12)
+                load["largest_stable"] = {**ext["largest_stable"], "note": "found beyond the "
+                                          "figure's range, on the grid " + str(ext["values"])}
+            sw["m_load"] = load
+            sw["m_hook"] = closed_loop_sweep(ctrl, "m_hook", grid["m_hook"], params, n_eig=12)
+            sw["wind_platform"] = wind_sweep(ctrl, grid["wind"], params=params, n_eig=12)
+            lim = load["largest_stable"]
+            notes.append(f"largest stable plant load (nominal model kept): "
+                         f"{lim['limit']:.4g} kg" if lim["limit"] is not None else
+                         "unstable at the lightest load of the sweep")
+        report["sweeps"] = sw
+    report["warnings"] = notes
+    return report
