@@ -97,6 +97,33 @@ def _cmd_inspect(args) -> int:
     return 1 if problems else 0
 
 
+def _cmd_analyze(args) -> int:
+    import warnings
+
+    from cosim import errors
+    from cosim.analysis.report import analyze, write_analysis
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")     # they are collected in the report's "warnings"
+            analysis = analyze(args.scenario, sweeps=not args.no_sweeps,
+                               fmu_check=not args.no_fmu_check)
+            files = write_analysis(analysis, args.out, plots=not args.no_plots)
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    rep = analysis.report
+    cl = rep.get("closed_loop")
+    if cl:
+        d = cl["dominant"]
+        print(f"{rep['scenario']}: dominant closed-loop pair {d['re']:.4g} +- {d['im']:.4g}j "
+              f"(zeta {d['zeta']:.3g}, settling 1 % in {d['settling_time_1pct_s']:.3g} s)")
+    for w in rep.get("warnings", []):
+        print(f"  warning: {w}")
+    print("files: " + ", ".join(str(f) for f in files))
+    return 0
+
+
 def _run_plant_only(args) -> int:
     """Plant-only run (until the default system is complete): scenario 2's initial state, no control."""
     import numpy as np
@@ -142,6 +169,15 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="check scenario files; list every problem, exit 1 on any")
     v.add_argument("scenarios", nargs="+", help="scenario YAML files")
     v.set_defaults(func=_cmd_validate)
+    a = sub.add_parser("analyze", help="linear analysis: modes, eigenvalues, margins, sweeps "
+                       "(without a scenario: scenario 2 with the composite controller)")
+    a.add_argument("scenario", nargs="?", help="scenario YAML file")
+    a.add_argument("--out", default="out", help="output folder (default: out)")
+    a.add_argument("--no-sweeps", action="store_true", help="skip the parameter sweeps")
+    a.add_argument("--no-plots", action="store_true", help="write analysis.json only")
+    a.add_argument("--no-fmu-check", action="store_true",
+                   help="skip the plant FMU's finite-difference linearization cross-check")
+    a.set_defaults(func=_cmd_analyze)
     i = sub.add_parser("inspect", help="show an FMU's variables, causalities, units, platforms, capabilities")
     i.add_argument("fmu", help="FMU file")
     i.set_defaults(func=_cmd_inspect)

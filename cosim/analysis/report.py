@@ -12,6 +12,8 @@ returns a dict with
 * ``closed_loop``: eigenvalues, the dominant pair and its settling time (continuous, and the loop
   sampled at the controller step);
 * ``margins``: loop-at-a-time and MIMO margins, without and with the controller's ZOH delay;
+* ``prediction``: the dominant decay rate, predicted and measured in a nonlinear run from the
+  scenario's initial state scaled to 1 %;
 * ``sweeps``: open-loop modes against L1, L3, hook mass; closed-loop eigenvalues against the
   plant's load (Fig 15, nominal model kept), hook mass and wind, with the largest stable values;
 * ``warnings``: everything that deserves a look (time scales too close, instability...).
@@ -25,22 +27,26 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .. import errors
-from .closed_loop import close_loop, closed_loop_eigenvalues, dominant, linearize_controller
+from .closed_loop import (close_loop, closed_loop_eigenvalues, dominant, linearize_controller,
+                          loop_transfer)
 from .controllability import pbh
 from .equilibrium import OperatingPoint, closed_loop_equilibrium, find_equilibrium
 from .exact import exact_linearization, exact_matrices
 from .margins import loop_margins
 from .modes import modes, separation
-from .names import WRENCH
+from .names import N_Q, WRENCH
+from .prediction import predict_and_measure
 from .sweeps import closed_loop_sweep, open_loop_sweep, wind_sweep
 
-__all__ = ["DEFAULT_SCENARIO", "analyze", "controller_from_config", "plant_params"]
+__all__ = ["DEFAULT_SCENARIO", "GRIDS", "Analysis", "analyze", "write_analysis",
+           "controller_from_config", "plant_params", "constant_disturbances"]
 
 #: The built-in default: scenario 2 of Table I, composite controller with the V.B gains.
 DEFAULT_SCENARIO = {
@@ -153,16 +159,40 @@ def _fmu_check(params: Mapping, op: OperatingPoint, A, B) -> dict:
             "equilibrium_residual": float(np.abs(lin.f0).max())}
 
 
+@dataclass
+class Analysis:
+    """The report (JSON-ready) and the linear systems behind it (for plots)."""
+
+    report: dict[str, Any]
+    systems: dict[str, Any] = field(default_factory=dict)
+
+
+def _other_law(name: str) -> dict[str, str]:
+    """``{law: controller name}`` for CA and SA when the preset is a time-scale one."""
+    from controllers import PRESETS
+
+    preset = name.partition("/")[0]
+    pre = PRESETS.get(preset)
+    if pre is None:
+        return {}
+    laws = {pre.law, *pre.laws}
+    if not laws >= {"composite", "superposition"}:
+        return {}
+    return {law: f"{preset}/{law}" for law in ("composite", "superposition")}
+
+
 def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
-            grids: Mapping | None = None) -> dict[str, Any]:
+            prediction: bool = True, grids: Mapping | None = None) -> Analysis:
     """The linear analysis of ``scenario`` (see the module docstring).
 
     Parameters
     ----------
     scenario : str, Path, Scenario, mapping or None
         ``None``: :data:`DEFAULT_SCENARIO`.
-    sweeps, fmu_check : bool
-        Skip the sweeps / the FMU cross-check (faster).
+    sweeps, fmu_check, prediction : bool
+        Skip the sweeps / the FMU cross-check / the nonlinear run from the scenario's initial
+        state scaled to 1 % (:func:`~cosim.analysis.prediction.predict_and_measure`; only at
+        rest, without disturbances).
     grids : mapping, optional
         Override entries of :data:`GRIDS`.
     """
@@ -184,11 +214,13 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
     dist = constant_disturbances(data)
     notes: list[str] = []
     report: dict[str, Any] = {"scenario": data.get("name"), "plant_parameters": params}
+    systems: dict[str, Any] = {}
 
     # -- open loop ------------------------------------------------------------------------------
     op = find_equilibrium(twin, **dist)
     report["operating_point"] = {"open_loop": op.as_dict()}
     P = exact_linearization(twin, op)
+    systems["plant"] = P
     lin = {"method": "exact: sympy Jacobians of the symbolic model at the equilibrium"}
     if fmu_check:
         A, B_all = exact_matrices(twin, op)
@@ -217,6 +249,9 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
         Pc = exact_linearization(twin, cop)
         K = linearize_controller(ctrl, cop.q, z)
         cl = close_loop(Pc, K)
+        systems.update({"plant_closed_loop_point": Pc, "controller": K, "closed_loop": cl,
+                        "loops": {ch: loop_transfer(Pc, K, ch) for ch in WRENCH},
+                        "step_s": step})
         lam = closed_loop_eigenvalues(cl)
         dom = dominant(cl)
         dom_s = dominant(cl, sample_time=step)
@@ -232,6 +267,10 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
         }
         report["margins"] = {"continuous": loop_margins(Pc, K),
                              "with_zoh_delay": loop_margins(Pc, K, delay=step / 2)}
+        q0 = (data.get("initial_state") or {}).get("q")
+        if prediction and q0 is not None and not any(np.abs(v).max() > 0 for v in dist.values()):
+            q0 = np.concatenate([np.asarray(q0, dtype=float), np.zeros(N_Q)])[:N_Q]
+            report["prediction"] = predict_and_measure(twin, ctrl, q0, dt=step)
     # -- sweeps ---------------------------------------------------------------------------------
     if sweeps:
         sw: dict[str, Any] = {"open_loop": {
@@ -246,6 +285,15 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
                 load["largest_stable"] = {**ext["largest_stable"], "note": "found beyond the "
                                           "figure's range, on the grid " + str(ext["values"])}
             sw["m_load"] = load
+            by_law = {}
+            for law, name in _other_law(str(cfg.get("name", ""))).items():
+                alt = controller_from_config({**cfg, "name": name})
+                s_law = closed_loop_sweep(alt, "m_load", [*grid["m_load"], *grid["m_load_ext"]],
+                                          params, n_eig=12)
+                by_law[law] = {"controller": name, "largest_stable": s_law["largest_stable"],
+                               "max_re": [[p["value"], p["max_re"]] for p in s_law["points"]]}
+            if by_law:
+                sw["m_load_by_law"] = by_law
             sw["m_hook"] = closed_loop_sweep(ctrl, "m_hook", grid["m_hook"], params, n_eig=12)
             sw["wind_platform"] = wind_sweep(ctrl, grid["wind"], params=params, n_eig=12)
             lim = load["largest_stable"]
@@ -254,4 +302,37 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
                          "unstable at the lightest load of the sweep")
         report["sweeps"] = sw
     report["warnings"] = notes
-    return report
+    return Analysis(report, systems)
+
+
+def _clean(x):
+    """JSON-safe: numpy scalars to floats, non-finite floats to strings ("inf", "nan")."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        f = float(x)
+        return f if np.isfinite(f) else ("inf" if f > 0 else "-inf" if f < 0 else "nan")
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def write_analysis(analysis: Analysis, out_dir, *, plots: bool = True) -> list[Path]:
+    """Write ``analysis.json`` (canonical JSON; infinities as the strings ``"inf"``) and the
+    figures into ``out_dir``; returns the files written."""
+    from ..run import write_json
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "analysis.json"
+    write_json(path, _clean(analysis.report))
+    files = [path]
+    if plots:
+        from .plots import write_plots
+
+        files += write_plots(analysis, out)
+    return files

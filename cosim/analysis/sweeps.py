@@ -117,8 +117,15 @@ def closed_loop_sweep(ctrl, name: str, values: Sequence[float], params: Mapping 
     def max_re(v):
         return float(np.linalg.eigvals(loop(v).A).real.max())
 
+    lim = largest_stable(max_re, values)
+    if lim["bracket"] is not None:
+        # the mode that crosses, just past the limit
+        crossing = max(modes(loop(lim["limit"] * (1 + 1e-3))),
+                       key=lambda m: m.eigenvalue.real)
+        lim["crossing_mode"] = {k: crossing.as_dict()[k] for k in
+                                ("re", "im", "omega_rad_s", "class", "dominant_joints", "plane")}
     return {"parameter": name, "values": [float(v) for v in values], "points": points,
-            "largest_stable": largest_stable(max_re, values)}
+            "largest_stable": lim}
 
 
 def wind_sweep(ctrl, values: Sequence[float], direction=(1.0, 1.0, 0.0), *, body: str = "platform",
