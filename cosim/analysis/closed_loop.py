@@ -158,7 +158,7 @@ def close_loop(plant, controller, *, tau_motor: float = 0.0, name: str = "closed
         systems = [plant, _renamed_outputs(controller, {w: f"{w}_cmd" for w in WRENCH},
                                            controller.name), _actuator(tau_motor)]
     return control.interconnect(systems, inplist=[], outlist=list(plant.output_labels),
-                                name=name)
+                                outputs=list(plant.output_labels), name=name)
 
 
 def loop_transfer(plant, controller, channel: str | None = None, *, tau_motor: float = 0.0):

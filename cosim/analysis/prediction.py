@@ -73,8 +73,9 @@ def modal_decay_rate(t, X, A_cl, *, t_from: float = 0.0) -> float:
     return float(-slope)
 
 
-def envelope_decay_rate(t, X, period: float, *, t_from: float | None = None) -> float:
-    """``-slope`` of the log of the per-period peaks of ``|q(t)|`` after ``t_from``."""
+def envelope_decay_rate(t, X, period: float, *, t_from: float | None = None) -> float | None:
+    """``-slope`` of the log of the per-period peaks of ``|q(t)|`` after ``t_from`` (default
+    half the run); ``None`` with fewer than three periods there."""
     q = np.linalg.norm(X[:, :N_Q], axis=1)
     t_from = t[-1] / 2 if t_from is None else t_from
     edges = np.arange(t_from, t[-1] - period + 1e-12, period)
@@ -84,6 +85,8 @@ def envelope_decay_rate(t, X, period: float, *, t_from: float | None = None) -> 
         k = np.argmax(q[m])
         tp.append(t[m][k])
         vp.append(q[m][k])
+    if len(tp) < 3:
+        return None
     slope = np.polyfit(np.array(tp), np.log(np.array(vp)), 1)[0]
     return float(-slope)
 
@@ -113,5 +116,6 @@ def predict_and_measure(twin, ctrl, q0, *, scale: float = 0.01, T: float = 20.0,
            "modal_decay_rate_1_s": modal, "modal_rel_error": modal / rate_lin - 1.0}
     if dom.omega_d > 0:
         env = envelope_decay_rate(t, X, 2 * np.pi / dom.omega_d)
-        out.update({"envelope_decay_rate_1_s": env, "envelope_rel_error": env / rate_lin - 1.0})
+        if env is not None:
+            out.update({"envelope_decay_rate_1_s": env, "envelope_rel_error": env / rate_lin - 1.0})
     return out
