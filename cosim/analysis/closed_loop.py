@@ -147,7 +147,8 @@ def close_loop(plant, controller, *, tau_motor: float = 0.0, name: str = "closed
     >>> from fmus.plant.twin import PlantTwin
     >>> from controllers import build_controller
     >>> from cosim.analysis import exact_linearization
-    >>> cl = close_loop(exact_linearization(PlantTwin()), linearize_controller(build_controller("sim-fl")))
+    >>> K = linearize_controller(build_controller("sim-fl"))
+    >>> cl = close_loop(exact_linearization(PlantTwin()), K)
     >>> round(float(np.linalg.eigvals(cl.A).real.max()), 4)
     -0.3367
     """

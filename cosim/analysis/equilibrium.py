@@ -4,8 +4,9 @@ An equilibrium is a configuration ``q`` at rest (``qd = 0``) where the generaliz
 ``r(q) = J^T u + Jp^T F_wind_platform + Jl^T F_wind_load - g(q) = 0`` (gravity with the constant
 suspension acceleration).  :func:`find_equilibrium` solves ``r(q) = 0`` for given inputs by
 Newton's method with a minimum-norm step, so a neutral direction (the yaw ``q3`` without a yaw
-torque: no restoring moment) does not move once the other joints have settled; :func:`holding_inputs`
-solves the converse, linear, problem: which constant inputs make a given ``q`` an equilibrium.
+torque: no restoring moment) does not move once the other joints have settled;
+:func:`holding_inputs` solves the converse, linear, problem: which constant inputs make a given
+``q`` an equilibrium.
 """
 
 from __future__ import annotations

@@ -134,8 +134,8 @@ def loop_margins(plant, controller, *, omega=None, delay: float = 0.0,
     """
     out = {"channels": {}, "delay_s": float(delay), "tau_motor_s": float(tau_motor)}
     for ch in WRENCH:
-        out["channels"][ch] = siso_margins(loop_transfer(plant, controller, ch, tau_motor=tau_motor),
-                                           omega, delay=delay)
+        L = loop_transfer(plant, controller, ch, tau_motor=tau_motor)
+        out["channels"][ch] = siso_margins(L, omega, delay=delay)
     out["mimo"] = mimo_margins(loop_transfer(plant, controller, tau_motor=tau_motor), omega,
                                delay=delay)
     return out

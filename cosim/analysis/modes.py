@@ -90,7 +90,8 @@ class Mode:
             "class": self.cls, "dominant_joints": list(self.dominant_joints),
             "plane": self.plane, "neutral": self.neutral, "multiplicity": self.multiplicity,
             "participation": {f"q{i + 1}": float(p) for i, p in enumerate(self.participation)},
-            "shape": {f"q{i + 1}": [float(v.real), float(v.imag)] for i, v in enumerate(self.shape)},
+            "shape": {f"q{i + 1}": [float(v.real), float(v.imag)]
+                      for i, v in enumerate(self.shape)},
         }
 
 

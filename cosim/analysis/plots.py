@@ -75,7 +75,8 @@ def pole_map(report: dict, path: Path, *, re_min: float = -3.0) -> Path | None:
     if lim.get("limit") is not None:
         title += f"\nlargest stable load {lim['limit']:.4g} kg"
     ax.set(xlabel="Re (1/s)", ylabel="Im (rad/s)", title=title)
-    fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=ax, label="plant load m_load (kg)")
+    fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=ax,
+                 label="plant load m_load (kg)")
     ax.legend(loc="upper left")
     ax.grid(alpha=0.3)
     fig.tight_layout()

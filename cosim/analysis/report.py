@@ -34,8 +34,13 @@ from typing import Any
 import numpy as np
 
 from .. import errors
-from .closed_loop import (close_loop, closed_loop_eigenvalues, dominant, linearize_controller,
-                          loop_transfer)
+from .closed_loop import (
+    close_loop,
+    closed_loop_eigenvalues,
+    dominant,
+    linearize_controller,
+    loop_transfer,
+)
 from .controllability import pbh
 from .equilibrium import OperatingPoint, closed_loop_equilibrium, find_equilibrium
 from .exact import exact_linearization, exact_matrices
@@ -130,7 +135,8 @@ def _subsets(sys, mode_list) -> list[dict]:
             for c, d in r.uncontrollable():
                 if c.imag < -1e-9:
                     continue
-                near = min(mode_list, key=lambda m: abs(m.eigenvalue - complex(c.real, abs(c.imag))))
+                up = complex(c.real, abs(c.imag))
+                near = min(mode_list, key=lambda m, up=up: abs(m.eigenvalue - up))
                 lost.append({"re": float(c.real), "im": float(c.imag), "deficiency": d,
                              "class": near.cls, "neutral": near.neutral})
             rows.append({"inputs": [WRENCH[c] for c in cols], "controllable": r.controllable,
@@ -260,7 +266,7 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
         report["closed_loop"] = {
             "controller": {"name": cfg.get("name"), "law": type(ctrl).__name__,
                            "states": list(K.state_labels), "step_s": step},
-            "eigenvalues": [{"re": float(l.real), "im": float(l.imag)} for l in lam],
+            "eigenvalues": [{"re": float(e.real), "im": float(e.imag)} for e in lam],
             "dominant": dom.as_dict(),
             "dominant_sampled": {**dom_s.as_dict(), "sample_time_s": step},
             "modes": [m.as_dict() for m in modes(cl)],

@@ -80,7 +80,7 @@ def largest_stable(max_re: Callable[[float], float], values: Sequence[float], *,
 
 
 def _eig_rows(lam, limit: int | None = None):
-    rows = [{"re": float(l.real), "im": float(l.imag)} for l in lam if l.imag >= 0]
+    rows = [{"re": float(e.real), "im": float(e.imag)} for e in lam if e.imag >= 0]
     return rows if limit is None else rows[:limit]
 
 
@@ -157,7 +157,8 @@ def wind_sweep(ctrl, values: Sequence[float], direction=(1.0, 1.0, 0.0), *, body
         op, z, cl = point(v)
         lam = closed_loop_eigenvalues(cl)
         points.append({"value": float(v), "q_rad": [float(x) for x in op.q],
-                       "u": [float(x) for x in op.u], "z": None if z is None else [float(x) for x in z],
+                       "u": [float(x) for x in op.u],
+                       "z": None if z is None else [float(x) for x in z],
                        "wrench_margin_N": wrench_margin(op.u, H, h),
                        "max_re": float(lam.real.max()), "eigenvalues": _eig_rows(lam, n_eig)})
 
@@ -167,6 +168,7 @@ def wind_sweep(ctrl, values: Sequence[float], direction=(1.0, 1.0, 0.0), *, body
     def realizable(v):
         return -wrench_margin(closed_loop_equilibrium(tw, ctrl, **{key: v * d})[0].u, H, h)
 
-    return {"parameter": f"{key} magnitude", "direction": d.tolist(), "values": [float(v) for v in values],
+    return {"parameter": f"{key} magnitude", "direction": d.tolist(),
+            "values": [float(v) for v in values],
             "points": points, "largest_stable": largest_stable(max_re, values),
             "largest_realizable": largest_stable(realizable, values)}

@@ -7,8 +7,14 @@ import pytest
 
 from controllers import build_controller
 from cosim.analysis import exact_linearization
-from cosim.analysis.closed_loop import (Z_NAMES, close_loop, closed_loop_eigenvalues, dominant,
-                                        linearize_controller, set_integral)
+from cosim.analysis.closed_loop import (
+    Z_NAMES,
+    close_loop,
+    closed_loop_eigenvalues,
+    dominant,
+    linearize_controller,
+    set_integral,
+)
 
 LAWS = [("sim-fl", "composite"), ("sim-fl", "superposition"), ("sim-pd", "composite"),
         ("sim-pd", "superposition"), ("sim-pd-integral", "composite"), ("lqr", None)]
@@ -101,6 +107,7 @@ def test_motor_lag_is_a_first_order_lag_per_channel(twin):
     K = linearize_controller(build_controller("sim-fl"))
     fast = close_loop(P, K, tau_motor=1e-5)
     assert fast.nstates == 17
-    assert dominant(fast).eigenvalue == pytest.approx(dominant(close_loop(P, K)).eigenvalue, abs=1e-5)
+    nominal = dominant(close_loop(P, K)).eigenvalue
+    assert dominant(fast).eigenvalue == pytest.approx(nominal, abs=1e-5)
     slow = closed_loop_eigenvalues(close_loop(P, K, tau_motor=0.05))
     assert slow.real.max() > dominant(close_loop(P, K)).sigma   # a lag costs damping somewhere

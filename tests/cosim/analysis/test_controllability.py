@@ -29,7 +29,8 @@ def test_each_channel_alone_leaves_modes_uncontrollable(twin):
     # independent eigenvectors lost: the yaw counts 1 (a Jordan block: q3 and qd3 both lost),
     # each of the 6 eigenvalues of a plane's swings 1
     expected_lost = {(0,): 7, (1,): 7, (2,): 12, (0, 1): 1, (0, 2): 6, (1, 2): 6}
-    for cols in itertools.chain(itertools.combinations(range(3), 1), itertools.combinations(range(3), 2)):
+    subsets = [c for k in (1, 2) for c in itertools.combinations(range(3), k)]
+    for cols in subsets:
         r = pbh(A, B[:, list(cols)])
         assert r.n_uncontrollable == expected_lost[cols], cols
         assert not r.stabilizable               # the lost modes are undamped

@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 from scipy.linalg import eigh
 
-from cosim.analysis import ALL_INPUTS, STATE_NAMES, WRENCH, exact_linearization, exact_matrices
-from cosim.analysis import OperatingPoint
+from cosim.analysis import (
+    ALL_INPUTS,
+    STATE_NAMES,
+    WRENCH,
+    OperatingPoint,
+    exact_linearization,
+    exact_matrices,
+)
 from fmus.plant.generated.plant_model import rest_modes
 from fmus.plant.twin import PlantTwin
 
@@ -68,8 +74,8 @@ def test_exact_agrees_with_central_differences_of_the_twin(points, twin, name):
 def test_joint_damping_enters_the_velocity_block():
     tw = PlantTwin({"d_joint": (0.5,) * 7})
     A, _ = exact_matrices(tw, OperatingPoint.rest())
-    np.testing.assert_allclose(A[7:, 7:], -np.linalg.solve(tw.mass_matrix(np.zeros(7)), 0.5 * np.eye(7)),
-                               rtol=1e-12)
+    expected = -np.linalg.solve(tw.mass_matrix(np.zeros(7)), 0.5 * np.eye(7))
+    np.testing.assert_allclose(A[7:, 7:], expected, rtol=1e-12)
 
 
 def test_refuses_a_point_that_is_not_an_equilibrium(twin):

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from cosim import errors
 from cosim.analysis.report import analyze, controller_from_config, write_analysis
 from cosim.cli import main
-from cosim import errors
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -75,7 +75,8 @@ def test_scenario_with_plant_changes_wind_and_another_law(tmp_path):
     sc.write_text("name: heavy\nsimulation: {duration: 1.0, step: 0.002}\n"
                   "parameters: {plant.m_load: 14.0}\n"
                   "controller: {name: sim-fl/superposition}\n"
-                  "disturbances:\n  - {body: platform, profile: step, value: [3.8, 3.8, 0.0], start: 1.0}\n")
+                  "disturbances:\n"
+                  "  - {body: platform, profile: step, value: [3.8, 3.8, 0.0], start: 1.0}\n")
     assert main(["analyze", str(sc), "--out", str(tmp_path / "o"), "--no-sweeps",
                  "--no-fmu-check", "--no-plots"]) == 0
     r = json.loads((tmp_path / "o" / "analysis.json").read_text())
