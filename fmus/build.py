@@ -63,6 +63,12 @@ FMUS = (
     FmuSpec("plant", "fmus.plant.contract",
             ("plant/plant.c", "plant/plant_dynamics.c", "plant/plant_dynamics.h",
              "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
+    FmuSpec("estimator", "fmus.estimator.contract",
+            ("estimator/estimator.c", "estimator/ekf.c", "estimator/ekf.h",
+             "estimator/est_models.c", "estimator/est_models.h", "estimator/load_cf.c",
+             "estimator/load_cf.h", "estimator/sensors.c", "estimator/sensors.h",
+             "estimator/generated/estimator_model.c", "estimator/generated/estimator_model.h",
+             "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
 )
 
 

@@ -1,0 +1,33 @@
+/* Continuous-discrete extended Kalman filter, model-agnostic (physics side, no FMI types).
+ *
+ * Between measurements the estimate and its covariance follow (eq 28)
+ *     dx/dt = f(x),   dP/dt = F P + P F^T + Q,   F = df/dx,   Q diagonal,
+ * integrated together by the shared RK4 (F is re-evaluated at every stage). At a measurement
+ * (eqs 31a-c) the correction uses the Joseph form
+ *     P+ = (I - K H) P (I - K H)^T + K V K^T,
+ * which keeps P symmetric positive semi-definite for any gain; P is re-symmetrized after each
+ * operation so that rounding cannot make it drift. Matrices are dense and row-major. */
+#ifndef ESTIMATOR_EKF_H
+#define ESTIMATOR_EKF_H
+
+#define EKF_MAX_N 15
+#define EKF_MAX_M 12
+
+/* f(x) (n values) and F = df/dx (n x n); returns 0, non-zero to abort. */
+typedef int (*EkfProcess)(void *ctx, const double *x, double *f, double *F);
+
+/* Propagate x (n) and P (n x n) over [t, t + h] in n_sub RK4 substeps. Returns 0, or the
+ * process model's (or the solver's) non-zero code. */
+int ekf_propagate(int n, EkfProcess process, void *ctx, const double *Q_diag, double *x,
+                  double *P, double t, double h, int n_sub);
+
+/* Correct x, P with m measurements z, their predictions hx, H = dh/dx (m x n) and the noise
+ * variances V_diag; components flagged in wrap (may be NULL) are angles whose innovation is
+ * wrapped to (-pi, pi]. Returns 0, or the failed pivot of H P H^T + V. */
+int ekf_correct(int n, int m, double *x, double *P, const double *z, const double *hx,
+                const double *H, const double *V_diag, const int *wrap);
+
+/* Wrap an angle to (-pi, pi]. */
+double ekf_wrap_angle(double a);
+
+#endif /* ESTIMATOR_EKF_H */

@@ -1,0 +1,97 @@
+/* Process and measurement models of the estimator's EKFs (see est_models.h). */
+#include <string.h>
+
+#include "est_models.h"
+#include "estimator_model.h"
+#include "linalg.h"
+#include "plant_model.h"
+
+#define NQ_MAX 7
+#define NX_MAX 15
+
+int est_nq(const EstModel *em) { return em->full ? 7 : 5; }
+int est_nx(const EstModel *em) { return em->full ? 15 : 11; }
+
+/* M, the generalized force J^T u - h, and (when wanted) dr/dx at qdd. */
+int est_accelerations(const EstModel *em, const double *x, double *qdd, double *dqdd_dx)
+{
+    const int nq = est_nq(em), nx = est_nx(em);
+    double M[NQ_MAX * NQ_MAX], h[NQ_MAX], J[3 * NQ_MAX], dr[NQ_MAX * NX_MAX], col[NQ_MAX];
+    int i, j, k, rc;
+    if (em->full) {
+        double p[12], Jp[3 * NQ_MAX], Jl[3 * NQ_MAX];
+        const double g_eff[3] = {0.0, 0.0, -em->g};
+        memcpy(p, em->p12, sizeof p);
+        p[0] = x[2 * nq];
+        plant_model_dynamics(x, x + nq, p, g_eff, M, h, J, Jp, Jl);
+    } else {
+        estimator_model_platform_dynamics(x, em->p5, &em->g, M, h, J);
+    }
+    for (i = 0; i < nq; i++) {
+        double tau = -h[i];
+        for (k = 0; k < 3; k++) tau += J[k * nq + i] * em->u[k];
+        qdd[i] = tau;
+    }
+    if ((rc = linalg_cholesky_factor(nq, M)) != 0) return rc;
+    linalg_cholesky_backsolve(nq, M, qdd);
+    if (dqdd_dx == NULL) return 0;
+    if (em->full) {
+        estimator_model_full_residual_jacobian(x, qdd, em->u, em->p12 + 1, &em->g, dr);
+    } else {
+        estimator_model_platform_residual_jacobian(x, qdd, em->u, em->p5, &em->g, dr);
+    }
+    for (j = 0; j < nx; j++) {           /* dqdd/dx = -M^-1 dr/dx, column by column */
+        for (i = 0; i < nq; i++) col[i] = -dr[i * nx + j];
+        linalg_cholesky_backsolve(nq, M, col);
+        for (i = 0; i < nq; i++) dqdd_dx[i * nx + j] = col[i];
+    }
+    return 0;
+}
+
+int est_process(void *ctx, const double *x, double *f, double *F)
+{
+    const EstModel *em = (const EstModel *)ctx;
+    const int nq = est_nq(em), nx = est_nx(em);
+    int i, rc;
+    memset(F, 0, (size_t)(nx * nx) * sizeof(double));
+    if ((rc = est_accelerations(em, x, f + nq, F + nq * nx)) != 0) return rc;
+    memcpy(f, x + nq, (size_t)nq * sizeof(double));
+    f[2 * nq] = 0.0;                      /* dL1/dt = 0 (eq 27) */
+    for (i = 0; i < nq; i++) F[i * nx + nq + i] = 1.0;
+    return 0;
+}
+
+int est_measure(const EstModel *em, const double *x, double *z, double *H)
+{
+    const int nx = est_nx(em);
+    if (em->full) {
+        double qdd[NQ_MAX], A[NQ_MAX * NX_MAX], Hacc[3 * NQ_MAX];
+        int i, j, k, rc;
+        if ((rc = est_accelerations(em, x, qdd, A)) != 0) return rc;
+        estimator_model_full_measurement(x, qdd, em->p12 + 1, &em->g, z, H, Hacc);
+        for (i = 0; i < 3; i++) {         /* the specific force depends on qdd(x) */
+            for (j = 0; j < nx; j++) {
+                double s = 0.0;
+                for (k = 0; k < NQ_MAX; k++) s += Hacc[i * NQ_MAX + k] * A[k * nx + j];
+                H[(6 + i) * nx + j] += s;
+            }
+        }
+    } else {
+        double w2[3], R2[9];
+        estimator_model_platform_measurement(x, em->p5, z, H, w2, R2);
+    }
+    return 0;
+}
+
+void est_platform_frame(const EstModel *em, const double *x, double R2[9], double w2[3])
+{
+    const int nq = est_nq(em);
+    double x5[11], z[6], H[66];
+    int i;
+    for (i = 0; i < 5; i++) {
+        x5[i] = x[i];
+        x5[5 + i] = x[nq + i];
+    }
+    x5[10] = x[2 * nq];
+    estimator_model_platform_measurement(x5, em->p5, z, H, w2, R2);
+}

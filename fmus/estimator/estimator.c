@@ -1,0 +1,273 @@
+/* Estimator model glue: sensor stage, EKF correction and propagation, the load's filter.
+ * Physics only; the FMI side is fmus/common/fmi2_cs.c.
+ *
+ * One communication step [t, t + h] with inputs u(t):
+ *   1. sensors: each stream (fc: velocity + roll/pitch, mag: yaw, imu: load acc + gyro)
+ *      whose next sample instant k / rate lies in [t, t + h) samples its inputs, adds noise
+ *      and holds the result (sample-and-hold; at most one sample per step);
+ *   2. EKF correction (eqs 31a-c, Joseph form) with the rows of the streams just sampled
+ *      (lambda_k = 1), at time t;
+ *   3. the load's complementary filter (eq 33) on the low-passed IMU sample;
+ *   4. propagation of x and P to t + h (eq 28) with u = [F_x, F_y, tau_z];
+ *   5. outputs: the estimate at t + h. */
+#include <math.h>
+#include <string.h>
+
+#include "ekf.h"
+#include "est_models.h"
+#include "fmu_model.h"
+#include "load_cf.h"
+#include "sensors.h"
+
+enum { STREAM_FC = 0, STREAM_MAG = 1, STREAM_IMU = 2, N_STREAMS = 3 };
+
+static const char *STREAM_NAMES[N_STREAMS] = {"rate_fc", "rate_mag", "rate_imu"};
+
+/* Full-order index of each platform-only state (for P0_diag). */
+static const int PLATFORM_STATES[11] = {0, 1, 2, 3, 4, 7, 8, 9, 10, 11, 14};
+
+/* Angles among the measurements: roll, pitch, yaw. */
+static const int Z_IS_ANGLE[EST_NZ] = {0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0};
+
+static double stream_rate(const ModelData *m, int s)
+{
+    return s == STREAM_FC ? m->rate_fc : s == STREAM_MAG ? m->rate_mag : m->rate_imu;
+}
+
+static void setup_model(const ModelData *m, EstModel *em)
+{
+    const double lumped = m->lump_load ? m->m_load + m->m_cable3 : 0.0;
+    em->full = m->load_estimator == 1;
+    em->p5[0] = m->L2;
+    em->p5[1] = m->m_cable1;
+    em->p5[2] = m->m_cable2;
+    em->p5[3] = m->m_hook;
+    em->p5[4] = m->m_platform + lumped;
+    em->p5[5] = m->I_platform[0];
+    em->p5[6] = m->I_platform[1];
+    em->p5[7] = m->I_platform[2];
+    em->p12[0] = m->L1_guess;
+    em->p12[1] = m->L2;
+    em->p12[2] = m->L3;
+    em->p12[3] = m->m_cable1;
+    em->p12[4] = m->m_cable2;
+    em->p12[5] = m->m_cable3;
+    em->p12[6] = m->m_hook;
+    em->p12[7] = m->m_platform;
+    em->p12[8] = m->I_platform[0];
+    em->p12[9] = m->I_platform[1];
+    em->p12[10] = m->I_platform[2];
+    em->p12[11] = m->m_load;
+    em->g = m->g;
+    em->u[0] = m->F_x;
+    em->u[1] = m->F_y;
+    em->u[2] = m->tau_z;
+}
+
+/* Full-order index of state i of the current EKF. */
+static int full_index(const EstModel *em, int i)
+{
+    return em->full ? i : PLATFORM_STATES[i];
+}
+
+static void write_outputs(ModelData *m, const EstModel *em)
+{
+    const int nq = est_nq(em);
+    double R2[9], w2[3];
+    int i;
+    est_platform_frame(em, m->x, R2, w2);
+    if (m->imu_seen) {
+        cf_relative(m->cf_tilt, m->imu_filtered + 3, R2, w2, m->q_load_cf, m->qd_load_cf);
+    } else {
+        m->q_load_cf[0] = m->q_hat_start[5];
+        m->q_load_cf[1] = m->q_hat_start[6];
+        m->qd_load_cf[0] = m->qd_hat_start[5];
+        m->qd_load_cf[1] = m->qd_hat_start[6];
+    }
+    for (i = 0; i < nq; i++) {
+        m->q_hat[i] = m->x[i];
+        m->qd_hat[i] = m->x[nq + i];
+    }
+    if (!em->full) {
+        m->q_hat[5] = m->q_load_cf[0];
+        m->q_hat[6] = m->q_load_cf[1];
+        m->qd_hat[5] = m->qd_load_cf[0];
+        m->qd_hat[6] = m->qd_load_cf[1];
+    }
+    m->L1_hat = m->x[2 * nq];
+}
+
+static void start_state(ModelData *m)
+{
+    EstModel em;
+    int n, nq, i;
+    setup_model(m, &em);
+    n = est_nx(&em);
+    nq = est_nq(&em);
+    m->n_x = n;
+    memset(m->x, 0, sizeof m->x);
+    memset(m->P, 0, sizeof m->P);
+    for (i = 0; i < nq; i++) {
+        m->x[i] = m->q_hat_start[i];
+        m->x[nq + i] = m->qd_hat_start[i];
+    }
+    m->x[2 * nq] = m->L1_guess;
+    for (i = 0; i < n; i++) {
+        m->P[i * n + i] = m->P0_diag[full_index(&em, i)];
+    }
+    for (i = 0; i < N_STREAMS; i++) {
+        rng_seed(m->rng + 4 * i, (unsigned long long)m->seed, (unsigned long long)i);
+        m->next_sample[i] = 0.0;
+        m->warned[i] = 0;
+    }
+    m->started = 0;
+    m->imu_seen = 0;
+    memset(m->z_held, 0, sizeof m->z_held);
+    memset(m->cf_tilt, 0, sizeof m->cf_tilt);
+    memset(m->lpf_state, 0, sizeof m->lpf_state);
+    memset(m->imu_filtered, 0, sizeof m->imu_filtered);
+    lpf_design(m->f_lpf, m->rate_imu, m->lpf_coef);
+    write_outputs(m, &em);
+}
+
+void model_outputs(ModelData *m)
+{
+    /* Initialization mode: the outputs are those of the start estimate. */
+    start_state(m);
+}
+
+ModelStatus model_check(const ModelData *m, const ModelLogger *logger)
+{
+    if (!(m->f_lpf < 0.5 * m->rate_imu)) {
+        model_log(logger, MODEL_ERROR, "logStatusError",
+                  "f_lpf = %.17g must be below half the IMU sample rate rate_imu = %.17g",
+                  m->f_lpf, m->rate_imu);
+        return MODEL_ERROR;
+    }
+    return MODEL_OK;
+}
+
+ModelStatus model_initialize(ModelData *m, const ModelLogger *logger)
+{
+    (void)logger;
+    start_state(m);
+    return MODEL_OK;
+}
+
+/* Is a sample of stream s due in [t, t + h)? Advances the stream's schedule. */
+static int sample_due(ModelData *m, int s, double t, double h, const ModelLogger *logger)
+{
+    const double rate = stream_rate(m, s), tol = 1e-6 * h;
+    double k = m->next_sample[s], k_next;
+    if (!(k / rate < t + h - tol)) return 0;
+    k_next = ceil((t + h - tol) * rate);
+    if (k_next - k > 1.0 && !m->warned[s]) {
+        m->warned[s] = 1;
+        model_log(logger, MODEL_WARNING, "logStatusWarning",
+                  "%s = %g is above the communication rate 1/%g: one sample per step is taken",
+                  STREAM_NAMES[s], rate, h);
+    }
+    m->next_sample[s] = k_next > k + 1.0 ? k_next : k + 1.0;
+    return 1;
+}
+
+static double noisy(ModelData *m, int s, double value, double sigma)
+{
+    return m->noise_on ? value + sigma * rng_normal(m->rng + 4 * s) : value;
+}
+
+static void sample(ModelData *m, const int due[N_STREAMS])
+{
+    int i;
+    if (due[STREAM_FC]) {
+        for (i = 0; i < 3; i++) m->z_held[i] = noisy(m, STREAM_FC, m->v_platform_body[i], m->sigma_v);
+        for (i = 0; i < 2; i++) {
+            m->z_held[3 + i] = noisy(m, STREAM_FC, m->euler_platform[i], m->sigma_att);
+        }
+    }
+    if (due[STREAM_MAG]) {
+        m->z_held[5] = ekf_wrap_angle(noisy(m, STREAM_MAG, m->euler_platform[2], m->sigma_yaw));
+    }
+    if (due[STREAM_IMU]) {
+        for (i = 0; i < 3; i++) {
+            m->z_held[6 + i] = noisy(m, STREAM_IMU, m->imu_load_acc[i], m->sigma_acc);
+            m->z_held[9 + i] = noisy(m, STREAM_IMU, m->imu_load_gyro[i], m->sigma_gyro);
+        }
+    }
+}
+
+static int correct(ModelData *m, const EstModel *em, const int due[N_STREAMS])
+{
+    const int n = est_nx(em);
+    double z_pred[EST_NZ], H_all[EST_NZ * 15], z[EST_NZ], hx[EST_NZ], H[EST_NZ * 15];
+    double V[EST_NZ];
+    int rows[EST_NZ], wrap[EST_NZ], nr = 0, i, rc;
+    if (due[STREAM_FC]) for (i = 0; i < 5; i++) rows[nr++] = i;
+    if (due[STREAM_MAG]) rows[nr++] = 5;
+    if (due[STREAM_IMU] && em->full) for (i = 6; i < EST_NZ; i++) rows[nr++] = i;
+    if (nr == 0) return 0;
+    if ((rc = est_measure(em, m->x, z_pred, H_all)) != 0) return rc;
+    for (i = 0; i < nr; i++) {
+        const int r = rows[i];
+        z[i] = m->z_held[r];
+        hx[i] = z_pred[r];
+        V[i] = m->V_diag[r];
+        wrap[i] = Z_IS_ANGLE[r];
+        memcpy(H + i * n, H_all + r * n, (size_t)n * sizeof(double));
+    }
+    return ekf_correct(n, nr, m->x, m->P, z, hx, H, V, wrap);
+}
+
+static void load_filter(ModelData *m)
+{
+    int i;
+    if (!m->imu_seen) {
+        for (i = 0; i < 6; i++) lpf_reset(m->lpf_coef, m->lpf_state + 2 * i, m->z_held[6 + i]);
+    }
+    for (i = 0; i < 6; i++) {
+        m->imu_filtered[i] = lpf_step(m->lpf_coef, m->lpf_state + 2 * i, m->z_held[6 + i]);
+    }
+    cf_step(m->cf_tilt, m->imu_filtered, m->imu_filtered + 3, m->alpha_cf, 1.0 / m->rate_imu,
+            !m->imu_seen);
+    m->imu_seen = 1;
+}
+
+ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logger)
+{
+    EstModel em;
+    int due[N_STREAMS], s, i, rc;
+    setup_model(m, &em);
+    if (!m->started) {               /* anchor each schedule at the first step's time */
+        for (s = 0; s < N_STREAMS; s++) {
+            m->next_sample[s] = ceil(t * stream_rate(m, s) - 1e-6 * h * stream_rate(m, s));
+        }
+        m->started = 1;
+    }
+    for (s = 0; s < N_STREAMS; s++) due[s] = sample_due(m, s, t, h, logger);
+    sample(m, due);
+    if ((rc = correct(m, &em, due)) != 0) {
+        model_log(logger, MODEL_ERROR, "logStatusError",
+                  "model_step: the innovation covariance is not positive definite at t = %.16g "
+                  "(pivot %d)", t, rc);
+        return MODEL_ERROR;
+    }
+    if (due[STREAM_IMU]) load_filter(m);
+    rc = ekf_propagate(m->n_x, est_process, &em, em.full ? m->Q_full : m->Q_platform, m->x,
+                       m->P, t, h, m->n_substeps);
+    if (rc != 0) {
+        model_log(logger, MODEL_ERROR, "logStatusError",
+                  "model_step: the EKF's mass matrix lost positive definiteness in "
+                  "[%.16g, %.16g] (L1_hat = %g)", t, t + h, m->x[2 * est_nq(&em)]);
+        return MODEL_ERROR;
+    }
+    for (i = 0; i < m->n_x; i++) {
+        if (!isfinite(m->x[i])) {
+            model_log(logger, MODEL_ERROR, "logStatusError",
+                      "model_step: EKF state %d became %g in the step from t = %.16g to %.16g",
+                      i + 1, m->x[i], t, t + h);
+            return MODEL_ERROR;
+        }
+    }
+    write_outputs(m, &em);
+    return MODEL_OK;
+}
