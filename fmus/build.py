@@ -193,4 +193,6 @@ TWIN_LIBRARIES = {
     "plant_model": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
                     "plant/plant_dynamics.c", "plant/plant_dynamics.h",
                     "common/linalg.c", "common/linalg.h"),
+    "estimator_model": ("estimator/generated/estimator_model.c",
+                        "estimator/generated/estimator_model.h"),
 }

@@ -1,0 +1,62 @@
+"""Estimation quality with the plant FMU in the loop (uncontrolled swing from scenario 2,
+noise on): Fig 13's cable length, P stays symmetric positive definite, RMS errors of both load
+estimators.  The figures themselves are printed by ``python benchmarks/bench_estimator.py``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.fmus.estimator.loop import run, time_to_converge
+
+L1_TRUE = 0.75
+#: Run length per variant: the full EKF's L1 converges in about 10 s, the platform EKF's in 1 s.
+STOP = {0: 10.0, 1: 25.0}
+LONG = 60.0
+VARIANTS = pytest.mark.parametrize("variant", [0, 1], ids=["cf", "full"])
+
+_runs: dict = {}
+
+
+def _run(fmus, variant, guess, stop, with_P=False):
+    key = (variant, guess, stop, with_P)
+    if key not in _runs:
+        _runs[key] = run(fmus, stop, {"load_estimator": variant, "L1_guess": guess},
+                         every=100 if with_P else 10, with_P=with_P)
+    return _runs[key]
+
+
+@VARIANTS
+@pytest.mark.parametrize("guess", [0.65, 0.75, 0.85])
+def test_fig13_cable_length_converges(fmus, variant, guess):
+    r = _run(fmus, variant, guess, STOP[variant])
+    t_conv = time_to_converge(r.t, r.L1_hat, L1_TRUE, 0.01)
+    assert t_conv < STOP[variant] - 2.0, f"L1_hat did not settle within 1 cm: {r.L1_hat[-1]}"
+    assert abs(r.L1_hat[-1] - L1_TRUE) < 0.01
+
+
+@VARIANTS
+def test_covariance_stays_symmetric_positive_definite(fmus, variant):
+    r = _run(fmus, variant, L1_TRUE, LONG, with_P=True)
+    assert len(r.P) == int(LONG * 10)
+    for P in r.P:
+        np.testing.assert_array_equal(P, P.T)
+        assert np.linalg.eigvalsh(P).min() > 0.0
+
+
+def test_rms_errors_of_both_load_estimators(fmus):
+    """After 10 s, both EKFs track the platform; for the load, eq 33 fails where the full EKF
+    succeeds. An ideal pendulum's accelerometer reads the specific force along its cable, so
+    the accelerometer tilt of eq 33 stays near zero whatever the swing (and alpha = 0.4 at
+    1 kHz leaves the gyro a 1.5 ms memory): eq 33's q6, q7 error is as large as the swing."""
+    rms = {}
+    for variant in (0, 1):
+        r = _run(fmus, variant, L1_TRUE, LONG, with_P=True)
+        rms[variant] = r.rms(10.0)
+    swing = np.sqrt(np.mean(r.q[r.t >= 10.0] ** 2, axis=0))
+    (eq_cf, eqd_cf), (eq_full, eqd_full) = rms[0], rms[1]
+    assert eq_cf[:5].max() < 0.02 and eq_full.max() < 0.005
+    assert eqd_cf[:5].max() < 0.05 and eqd_full.max() < 0.03
+    assert np.all(eq_cf[5:] > 0.5 * swing[5:])          # eq 33 does not see the swing
+    assert np.all(eq_full[5:] < 0.05 * swing[5:])       # the full EKF does
+    assert np.all(eqd_cf[5:] < 0.1)                      # the gyro gives the rates
