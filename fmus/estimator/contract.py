@@ -11,7 +11,9 @@ State orders (also the order of ``Q_diag``, ``P0_diag`` and of the local ``P``):
 
 The two EKFs have their own process noise because the platform-only one must absorb the
 swinging load's unmodelled forces in its rates (paper, Section IV): with the full EKF's small
-``Q`` on ``qd`` it attributes them to ``L1`` instead (about +3 cm of bias in scenario 2).
+``Q`` on ``qd`` it attributes them to ``L1`` instead (about +3 cm of bias in scenario 2).  The
+load hangs at the platform's centre of mass, so the yaw rate ``qd3`` is barely disturbed and
+keeps a small ``Q``.
 
 Measurement vector order (``V_diag``, ``z_held``): ``[v_x, v_y, v_z, roll, pitch, yaw,
 acc_x, acc_y, acc_z, gyro_x, gyro_y, gyro_z]``.
@@ -30,7 +32,7 @@ _SIGMA = {"v": 0.02, "att": 0.005, "yaw": 0.02, "acc": 0.05, "gyro": 0.005}
 _V_DIAG = ((_SIGMA["v"] ** 2,) * 3 + (_SIGMA["att"] ** 2,) * 2 + (_SIGMA["yaw"] ** 2,)
            + (_SIGMA["acc"] ** 2,) * 3 + (_SIGMA["gyro"] ** 2,) * 3)
 # Process noise spectral densities [q (rad^2/s), qd (rad^2/s^3), L1 (m^2/s)].
-_Q_PLATFORM = (1e-8,) * 5 + (1e-2,) * 5 + (1e-6,)
+_Q_PLATFORM = (1e-8,) * 5 + (1e-2, 1e-2, 1e-4, 1e-2, 1e-2) + (1e-6,)
 _Q_FULL = (1e-8,) * 7 + (1e-4,) * 7 + (1e-6,)
 # Initial covariance [q (rad^2), qd (rad^2/s^2), L1 (m^2)].
 _P0_DIAG = (0.04,) * 7 + (0.04,) * 7 + (0.01,)
