@@ -48,7 +48,7 @@ def test_rms_errors_of_both_load_estimators(fmus):
     """After 10 s, both EKFs track the platform; for the load, eq 33 fails where the full EKF
     succeeds. An ideal pendulum's accelerometer reads the specific force along its cable, so
     the accelerometer tilt of eq 33 stays near zero whatever the swing (and alpha = 0.4 at
-    1 kHz leaves the gyro a 1.5 ms memory): eq 33's q6, q7 error is as large as the swing."""
+    1 kHz leaves the gyro a 2 ms memory): eq 33's q6, q7 error is as large as the swing."""
     rms = {}
     for variant in (0, 1):
         r = _run(fmus, variant, L1_TRUE, LONG, with_P=True)
