@@ -175,7 +175,7 @@ def derive() -> EstimatorExpressions:
     Examples
     --------
     >>> ex = derive()            # doctest: +SKIP
-    >>> ex.dr_platform.shape
+    >>> ex.dr_platform.shape     # doctest: +SKIP
     (5, 11)
     """
     ex = plant.derive()
@@ -195,13 +195,13 @@ def derive() -> EstimatorExpressions:
     load_coords = set(s.q[n:]) | set(s.qd[n:]) | {L3}
     leaked = [e for e in list(M5) + list(h5) + list(J5) if e.free_symbols & load_coords]
     if leaked:
-        raise AssertionError("the platform-only model still depends on the load's coordinates")
+        raise RuntimeError("the platform-only model still depends on the load's coordinates")
     x5 = tuple(s.q[:n]) + tuple(s.qd[:n]) + (L1,)
     r5 = M5 * sp.Matrix(s.qdd[:n]) + h5 - J5.T * uv
     euler = ex.euler_platform
     z5 = sp.Matrix(list(ex.v_platform_body) + list(euler))
     if any(e.free_symbols & load_coords for e in z5):
-        raise AssertionError("the platform measurement depends on the load's coordinates")
+        raise RuntimeError("the platform measurement depends on the load's coordinates")
 
     # Full: the plant's complete model, L1 a state.
     x7 = tuple(s.q) + tuple(s.qd) + (L1,)
