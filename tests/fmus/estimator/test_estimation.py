@@ -60,3 +60,13 @@ def test_rms_errors_of_both_load_estimators(fmus):
     assert np.all(eq_cf[5:] > 0.5 * swing[5:])          # eq 33 does not see the swing
     assert np.all(eq_full[5:] < 0.05 * swing[5:])       # the full EKF does
     assert np.all(eqd_cf[5:] < 0.1)                      # the gyro gives the rates
+
+
+def test_slow_magnetometer_slows_q3(fmus):
+    """Paper VI.A: yaw is corrected only at the magnetometer's rate, so q3 converges slowest."""
+    def rms_q3(rate):
+        r = run(fmus, 10.0, {"rate_mag": rate})
+        e = (r.q_hat[:, 2] - r.q[:, 2])[r.t >= 5.0]
+        return np.sqrt(np.mean(e**2))
+
+    assert rms_q3(2.0) > 1.5 * rms_q3(100.0)
