@@ -130,3 +130,28 @@ def test_undersampled_stream_is_reported_once(fmus):
     warnings = [m for _, _, m in s.messages if "rate_imu = 2000" in m]
     assert len(warnings) == 1 and "one sample per step" in warnings[0]
     s.close()
+
+
+def test_tilt_conversion_inverts_the_load_frame(fmus):
+    """An IMU reading gravity in a tilted load frame R3 = R2 Rx(q6) Ry(q7), with the platform
+    estimate at the true R2 and the gyro consistent with qd, gives back q6, q7, qd6, qd7."""
+    from fmus.plant.twin import PlantTwin
+
+    q = np.array([0.1, -0.15, 0.3, 0.05, -0.04, 0.2, -0.25])
+    qd = np.array([0.2, -0.1, 0.05, 0.3, -0.2, 0.4, -0.3])
+    kin = PlantTwin().kinematics(q, qd)
+    start = {"noise_on": False,
+             **{f"q_hat_start[{i + 1}]": v for i, v in enumerate(q)},
+             **{f"qd_hat_start[{i + 1}]": v for i, v in enumerate(qd)}}
+    for i in range(3):
+        start[f"imu_load_acc[{i + 1}]"] = kin["R_load"][2, i] * 9.81   # R3^T (0, 0, g)
+        start[f"imu_load_gyro[{i + 1}]"] = kin["imu_load_gyro"][i]
+        start[f"euler_platform[{i + 1}]"] = kin["euler_platform"][i]
+        start[f"v_platform_body[{i + 1}]"] = kin["v_platform_body"][i]
+    s = Slave(fmus["estimator"], start)
+    s.initialize()
+    s.step(1, h=1e-6)
+    np.testing.assert_allclose(s.array("q_load_cf", 2), q[5:], atol=1e-5)
+    np.testing.assert_allclose(s.array("qd_load_cf", 2), qd[5:], atol=1e-4)
+    np.testing.assert_allclose(s.array("q_hat", 7)[5:], q[5:], atol=1e-5)
+    s.close()
