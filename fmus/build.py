@@ -74,6 +74,12 @@ FMUS = (
     # one C source, two contracts (6 planar motors / 8 omnidirectional motors)
     FmuSpec("actuator_planar6", "fmus.actuator.contract", _ACTUATOR_SOURCES, "PLANAR6"),
     FmuSpec("actuator_omni8", "fmus.actuator.contract", _ACTUATOR_SOURCES, "OMNI8"),
+    FmuSpec("estimator", "fmus.estimator.contract",
+            ("estimator/estimator.c", "estimator/ekf.c", "estimator/ekf.h",
+             "estimator/est_models.c", "estimator/est_models.h", "estimator/load_cf.c",
+             "estimator/load_cf.h", "estimator/sensors.c", "estimator/sensors.h",
+             "estimator/generated/estimator_model.c", "estimator/generated/estimator_model.h",
+             "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
 )
 
 
@@ -198,4 +204,6 @@ TWIN_LIBRARIES = {
     "plant_model": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
                     "plant/plant_dynamics.c", "plant/plant_dynamics.h",
                     "common/linalg.c", "common/linalg.h"),
+    "estimator_model": ("estimator/generated/estimator_model.c",
+                        "estimator/generated/estimator_model.h"),
 }
