@@ -120,8 +120,9 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
             continue
         defaults_present[name] = block
         system.add(block)
+    known = set(defaults.default_block_names())
     for name in remove:
-        if name not in system.blocks and name not in custom:
+        if name not in known and name not in custom:
             problems.append(f"{sc.where('system', 'remove')}: no default block '{name}' to remove")
 
     ctrl_cfg = sc.data.get("controller")

@@ -98,3 +98,13 @@ def test_explicit_connection_replaces_the_default_one(tmp_path):
 def test_dist_path_for_missing_package():
     with pytest.raises(errors.ScenarioError, match="pip install no-such-dist-abc"):
         resolve_fmu_path("dist:no-such-dist-abc/x.fmu", Path("."))
+
+
+def test_removing_a_default_block_leaves_it_out(tmp_path, fmus):
+    sc = tmp_path / "rm.yaml"
+    sc.write_text("name: rm\nsimulation: {duration: 0.01}\nsystem: {remove: [estimator, actuator]}\n"
+                  "controller: {name: none}\n")
+    register_builtin_controllers()
+    asm = assemble(parse_scenario(sc.read_text(), sc))
+    assert "estimator" not in asm.system.blocks and "actuator" not in asm.system.blocks
+    assert "plant" in asm.system.blocks
