@@ -20,11 +20,11 @@ static int eq3_one(const double *q, const double *qd, const double *p, const dou
     if (linalg_cholesky_factor(NQ, M) != 0) return 1;
     for (c = 0; c < 3; c++) {
         for (i = 0; i < NQ; i++) col[i] = J[c * NQ + i];
-        linalg_cholesky_subst(NQ, M, col);
+        linalg_cholesky_backsolve(NQ, M, col);
         for (i = 0; i < NQ; i++) lam[i * 3 + c] = col[i];
     }
     memcpy(gr, h, sizeof h);
-    linalg_cholesky_subst(NQ, M, gr);
+    linalg_cholesky_backsolve(NQ, M, gr);
     return 0;
 }
 
@@ -93,7 +93,7 @@ int plant_control_osc(const double *q, const double *qd, const double *p, const 
     Jt[4 * NQ + 6] = 1.0;
     for (c = 0; c < NT; c++) {
         for (i = 0; i < NQ; i++) col[i] = Jt[c * NQ + i];
-        linalg_cholesky_subst(NQ, M, col);
+        linalg_cholesky_backsolve(NQ, M, col);
         for (i = 0; i < NQ; i++) Y[i * NT + c] = col[i];
     }
     for (r = 0; r < NT; r++) {
@@ -111,7 +111,7 @@ int plant_control_osc(const double *q, const double *qd, const double *p, const 
             for (i = 0; i < NQ; i++) s += J[r * NQ + i] * Y[i * NT + j];
             w[j] = s;
         }
-        linalg_cholesky_subst(NT, X, w);
+        linalg_cholesky_backsolve(NT, X, w);
         for (c = 0; c < 3; c++) Jbar_o[r * 3 + c] = w[c];
     }
     return 0;
