@@ -154,7 +154,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
             (system.replace if name in system.blocks else system.add)(pblock)
             continue
         try:
-            fmu = resolve_fmu_path(cfg["fmu"], sc.folder)
+            fmu = resolve_fmu_path(cfg["fmu"], sc.folder, build_dir)
         except errors.CosimError as exc:
             problems.append(f"{sc.where('system', 'blocks', name, 'fmu')}: {exc}")
             continue
@@ -229,14 +229,17 @@ def missing_requirements(names: list[str]) -> list[str]:
     return out
 
 
-def resolve_fmu_path(spec: str, folder: Path) -> Path:
-    """``dist:PACKAGE/PATH`` (a file a Python distribution installs) or a path relative to ``folder``.
+def resolve_fmu_path(spec: str, folder: Path, build_dir: Path | None = None) -> Path:
+    """``project:NAME`` (one of our FMUs, built on demand), ``dist:PACKAGE/PATH`` (a file a
+    Python distribution installs) or a path relative to ``folder``.
 
     Examples
     --------
     >>> resolve_fmu_path("plant.fmu", Path("/s")).as_posix()
     '/s/plant.fmu'
     """
+    if spec.startswith("project:"):
+        return defaults.project_fmu(spec[len("project:"):], build_dir)
     if spec.startswith("dist:"):
         dist, _, rel = spec[5:].partition("/")
         try:

@@ -12,7 +12,7 @@ from typing import Any
 import fmpy
 import numpy as np
 
-from . import defaults, errors
+from . import control, defaults, errors
 from .assemble import Assembly, assemble
 from .expect import Outcome, evaluate
 from .kpi import compute_kpis
@@ -45,6 +45,7 @@ def write_json(path: Path, data: Any) -> None:
 
 def _setup() -> None:
     defaults.register_builtin_controllers()
+    control.register_laws()
     defaults.register_builtin_kpis()
 
 

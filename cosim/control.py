@@ -1,0 +1,79 @@
+"""Controller blocks: the laws of :mod:`controllers` as cosim Python blocks, by scenario name.
+
+This is project glue (like :mod:`cosim.defaults`): the master and the blocks know nothing of
+it, and :mod:`controllers` knows nothing of cosim.  A scenario names a law and, in ``gains``,
+a gain preset plus overrides and options::
+
+    controller:
+      name: composite            # composite | superposition | osc | lqr
+      step: 0.001
+      gains: {preset: sim-pd, K_pm: [3000, 3000], slow: pd}
+      nominal: {m_load: 1.4}     # the controller's nominal model (FMU parameter names)
+
+Keys of ``gains`` that start with ``K_`` or name a gain of the preset are gains; ``preset`` picks
+the preset (default per law in :data:`DEFAULT_PRESETS`); every other key is an option of the law.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .blocks import Block, PythonBlock
+from .registry import register_controller
+
+__all__ = ["DEFAULT_PRESETS", "LawBlock", "make_law_block", "register_laws"]
+
+#: The preset a law uses when the scenario names none.
+DEFAULT_PRESETS = {"composite": "sim-fl", "superposition": "sim-fl", "osc": "crane-osc",
+                   "lqr": "lqr"}
+
+
+class LawBlock(PythonBlock):
+    """A control law in the loop: ``q``, ``qd`` (and the realized wrench ``u``) in, wrench out.
+
+    ``u`` is the wrench the actuators realized over the last step (the actuator's ``u``): it
+    reaches the law through ``applied`` for anti-windup.  When nothing is connected to it, it
+    keeps its start value NaN and the law is told nothing.
+    """
+
+    input_ports = {"q": 7, "qd": 7, "u": 3}
+    output_ports = {"F_x": 1, "F_y": 1, "tau_z": 1}
+
+    def __init__(self, name: str, step_size: float, law: Any) -> None:
+        super().__init__(name, step_size, start={"u": math.nan})
+        self.law = law
+        self._started = False
+
+    def step(self, t: float, inputs: Mapping[str, Any]) -> Mapping[str, Any]:
+        u_real = inputs["u"]
+        if self._started and not np.isnan(u_real).any():
+            self.law.applied(u_real)
+        self._started = True
+        u = self.law.step(t, inputs["q"], inputs["qd"], self.step_size)
+        return {"F_x": float(u[0]), "F_y": float(u[1]), "tau_z": float(u[2])}
+
+
+def make_law_block(law: str, name: str, step: float, gains: Mapping[str, Any],
+                   nominal: Mapping[str, Any]) -> Block:
+    """Build the block of control law ``law`` (see the module docstring for ``gains``)."""
+    from controllers import build_controller, preset_gains
+
+    spec = dict(gains or {})
+    preset = spec.pop("preset", DEFAULT_PRESETS[law])
+    known = set(preset_gains(preset))
+    gain_over = {k: v for k, v in spec.items() if k.startswith("K_") or k in known}
+    options = {k: v for k, v in spec.items() if k not in gain_over}
+    ctrl = build_controller(preset, dict(nominal) if nominal else None, law=law,
+                            gains=gain_over, **options)
+    return LawBlock(name, step, ctrl)
+
+
+def register_laws() -> None:
+    """Register every law of :mod:`controllers` under its name."""
+    for law in DEFAULT_PRESETS:
+        register_controller(law, lambda name, step, gains, nominal, _law=law:
+                            make_law_block(_law, name, step, gains, nominal))
