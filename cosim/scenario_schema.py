@@ -121,6 +121,15 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
         },
         "logging": _obj({"rate": _POS, "blocks": {"type": "array", "items": {"type": "string"}}}),
         "expect": {"type": "array", "items": _EXPECT},
+        "paper": _obj(
+            {
+                "source": {"type": "string", "minLength": 1},
+                "kpis": {"type": "object", "description": "the published KPIs, keyed like kpis.json"},
+                "note": {"type": "string"},
+            },
+            ("source",),
+            description="what the study reproduces: the published figures for the report",
+        ),
     },
     ("name", "simulation"),
 )

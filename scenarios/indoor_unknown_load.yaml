@@ -1,0 +1,16 @@
+# Section VI.A: the indoor experiment set-up: motors limited to 9 N (half their capacity),
+# the experiment's gains, composite approach with PD slow; load 1.85 kg (1.4 kg known + 0.45 kg unknown).
+name: indoor_unknown_load
+description: "Indoor experiment: 9 N motors, experiment gains, load 1.85 kg (1.4 kg known + 0.45 kg unknown)"
+simulation: {duration: 30.0, step: 0.001}
+parameters:
+  plant.m_load: 1.85
+  actuator.F_max: 9.0
+initial_state:
+  q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+controller: {name: composite, step: 0.002, gains: {preset: indoor}, nominal: {m_load: 1.4}}
+logging: {rate: 50}
+expect:
+  - {kpi: stable, eq: true}
+  - {kpi: max_motor_force_N, le: 9.0}
+paper: {source: "Section VI.A, Fig 20b"}

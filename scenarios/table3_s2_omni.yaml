@@ -1,0 +1,20 @@
+# Table III S2: omnidirectional 8-rotor platform, composite approach, scenario 2
+# The omnidirectional 8-rotor platform (A_o of eq 35) realizing the same 3-D wrench with
+# F_z, tau_x, tau_y held at zero; composite approach with the V.B gains (fair comparison).
+name: table3_s2_omni
+description: "Table III S2: omnidirectional 8-rotor platform, composite approach, scenario 2"
+simulation: {duration: 20.0, step: 0.001}
+initial_state:
+  q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+system:
+  blocks:
+    actuator: {fmu: "project:actuator_omni8"}
+controller: {name: composite, step: 0.001, gains: {preset: sim-fl}}
+logging: {rate: 50}
+expect:
+  - {kpi: stable, eq: true}
+  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005}
+paper:
+  source: "Table III, S2 (CA)"
+  kpis: {response_time_s: {q6: 8.83, q7: 11.38}, peak_rad: {q6: 0.109, q7: 0.082}, energy_metric: 79470}
+  note: "the paper reports the omnidirectional platform consuming 17.19 % (S1) and 151.8 % (S2) more than the planar one"
