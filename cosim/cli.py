@@ -9,8 +9,6 @@ from pathlib import Path
 
 __all__ = ["main"]
 
-#: Scenario 2 of the paper (Table I): initial perturbation of platform and load, rad.
-DEFAULT_Q0 = (0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15)
 
 
 def _cmd_build(args) -> int:
@@ -22,9 +20,11 @@ def _cmd_build(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    if args.scenario is not None:
-        return _run_scenario(args)
-    return _run_plant_only(args)
+    if args.scenario is None:
+        from importlib import resources
+
+        args.scenario = str(resources.files("cosim") / "default_scenario.yaml")
+    return _run_scenario(args)
 
 
 def _progress_bar(stream):
@@ -45,7 +45,8 @@ def _run_scenario(args) -> int:
     from cosim.run import run_scenario
 
     try:
-        outcome = run_scenario(args.scenario, args.out, progress=_progress_bar(sys.stderr))
+        outcome = run_scenario(args.scenario, args.out, progress=_progress_bar(sys.stderr),
+                               plots=not args.no_plots)
     except errors.CosimError as exc:
         if sys.stderr.isatty():
             sys.stderr.write("\n")
@@ -97,35 +98,6 @@ def _cmd_inspect(args) -> int:
     return 1 if problems else 0
 
 
-def _run_plant_only(args) -> int:
-    """Plant-only run (until the default system is complete): scenario 2's initial state, no control."""
-    import numpy as np
-    from fmpy import simulate_fmu
-
-    from fmus.build import build_fmu, FMUS
-
-    fmu = build_fmu(FMUS[0])
-    start = {f"q_start[{i + 1}]": v for i, v in enumerate(DEFAULT_Q0)}
-    start["n_substeps"] = 2
-    names = [f"q[{i}]" for i in range(1, 8)] + ["E_total"]
-    res = simulate_fmu(str(fmu), stop_time=args.stop_time, step_size=1e-3,
-                       output_interval=1e-3, start_values=start, output=names)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    np.savetxt(out / "plant.csv", np.column_stack([res[n] for n in ["time", *names]]),
-               delimiter=",", header=",".join(["time", *names]), comments="")
-    e = res["E_total"]
-    summary = {
-        "fmu": str(fmu),
-        "stop_time_s": float(res["time"][-1]),
-        "energy_relative_drift": float(abs(e[-1] - e[0]) / abs(e[0])),
-        "q_final_rad": {n: float(res[n][-1]) for n in names[:7]},
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(json.dumps(summary, indent=2))
-    return 0
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="slungload", description=(
         "Co-simulation of a cable-suspended multirotor platform carrying a slung load."))
@@ -134,10 +106,11 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--build-dir", help="build folder (default: $SLUNGLOAD_BUILD_DIR or ./build)")
     b.add_argument("--force", action="store_true", help="rebuild even when unchanged")
     b.set_defaults(func=_cmd_build)
-    r = sub.add_parser("run", help="run a scenario (without one: the default, plant only for now)")
+    r = sub.add_parser("run", help="run a scenario (without one: the built-in default, scenario 2 "
+                                   "of the paper with the composite controller)")
     r.add_argument("scenario", nargs="?", help="scenario YAML file")
     r.add_argument("--out", default="out", help="output folder (default: out)")
-    r.add_argument("--stop-time", type=float, default=20.0, help="simulated seconds (default run only)")
+    r.add_argument("--no-plots", action="store_true", help="do not write plots.png")
     r.set_defaults(func=_cmd_run)
     v = sub.add_parser("validate", help="check scenario files; list every problem, exit 1 on any")
     v.add_argument("scenarios", nargs="+", help="scenario YAML files")

@@ -80,8 +80,10 @@ def run_scenario(
     out_dir: str | Path,
     progress: Callable[[int, int], None] | None = None,
     build_dir: Path | None = None,
+    plots: bool = False,
 ) -> RunOutcome:
-    """Run ``scenario`` and write ``run.mcap``, ``kpis.json`` and ``timing.json`` into ``out_dir``.
+    """Run ``scenario`` and write ``run.mcap``, ``kpis.json`` and ``timing.json`` into ``out_dir``
+    (and ``plots.png`` when ``plots``).
 
     The MCAP file is finalized whatever ends the run; on a failure during the run (FMU error, NaN,
     Ctrl-C) ``kpis.json`` and ``timing.json`` are written too, with the status and the error, and
@@ -122,6 +124,12 @@ def run_scenario(
                    "blocks": {n: {"step_s": b.step_size, "ratio": asm.master.ratio[n]} for n, b in asm.system.blocks.items()},
                    "host": {"python": platform.python_version(), "fmpy": fmpy.__version__, "machine": platform.machine()}})
     write_json(files["timing"], {k: (None if isinstance(v, float) and v != v else v) for k, v in timing.items()})
+    if plots:
+        from .plots import plot_run
+
+        png = plot_run(result, out / "plots.png", f"{sc.name}: {sc.data.get('description', '')}")
+        if png is not None:
+            files["plots"] = png
     outcome = RunOutcome(result, kpis, outcomes, files)
     if failure is not None:
         try:

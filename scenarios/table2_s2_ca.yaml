@@ -1,16 +1,16 @@
-# [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+# Table II S2 (CA): composite approach, FL slow, scenario 2.
 # Table I initial state, the paper's V.B gains, planar 6-rotor actuator with 20 N motors.
 name: table2_s2_ca
-description: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+description: "Table II S2 (CA): composite approach, FL slow, scenario 2"
 simulation: {duration: 20.0, step: 0.001}
 initial_state:
-  q: composite
-controller: {name: sim-fl, step: 0.001, gains: {preset: Table II, S2 (CA)}}
+  q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+controller: {name: composite, step: 0.001, gains: {preset: sim-fl}}
 logging: {rate: 50}
 expect:
   - {kpi: stable, eq: true}
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "the load has settled"}
   - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005}
 paper:
-  source: "8.84"
-  kpis: {response_time_s: {q6: 11.39, q7: 0.107}, peak_rad: {q6: 0.086, q7: 31560}, energy_metric: }
+  source: "Table II, S2 (CA)"
+  kpis: {response_time_s: {q6: 8.84, q7: 11.39}, peak_rad: {q6: 0.107, q7: 0.086}, energy_metric: 31560}

@@ -1,16 +1,16 @@
-# [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+# Table II S2 (CA, PD): composite approach, PD slow, scenario 2.
 # Table I initial state, the paper's V.B gains, planar 6-rotor actuator with 20 N motors.
 name: table2_s2_ca_pd
-description: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+description: "Table II S2 (CA, PD): composite approach, PD slow, scenario 2"
 simulation: {duration: 20.0, step: 0.001}
 initial_state:
-  q: composite
-controller: {name: sim-pd, step: 0.001, gains: {preset: Table II, S2 (CA, PD)}}
+  q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+controller: {name: composite, step: 0.001, gains: {preset: sim-pd}}
 logging: {rate: 50}
 expect:
   - {kpi: stable, eq: true}
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "the load has settled"}
   - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005}
 paper:
-  source: "11.43"
-  kpis: {response_time_s: {q6: 12.98, q7: 0.069}, peak_rad: {q6: 0.076, q7: 29060}, energy_metric: }
+  source: "Table II, S2 (CA, PD)"
+  kpis: {response_time_s: {q6: 11.43, q7: 12.98}, peak_rad: {q6: 0.069, q7: 0.076}, energy_metric: 29060}

@@ -36,7 +36,7 @@ def test_shipped_scenarios_pass_their_expectations(scenario, tmp_path):
     missing = missing_requirements(load_scenario(SCENARIOS / scenario).data.get("requires", []))
     if missing:
         pytest.skip(f"optional extra not installed: {', '.join(missing)}")
-    outcome = run_scenario(SCENARIOS / scenario, tmp_path / "out")
+    outcome = run_scenario(SCENARIOS / scenario, tmp_path / "out", plots=False)
     assert outcome.ok, [o.text for o in outcome.expectations if not o.passed]
 
 
