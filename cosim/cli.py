@@ -98,6 +98,15 @@ def _cmd_inspect(args) -> int:
     return 1 if problems else 0
 
 
+def _cmd_report(args) -> int:
+    from cosim.report import write_report
+
+    path = write_report(args.scenarios, args.out, args.only,
+                        progress=lambda name: print(f"running {name}", file=sys.stderr))
+    print(path)
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="slungload", description=(
         "Co-simulation of a cable-suspended multirotor platform carrying a slung load."))
@@ -112,6 +121,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="out", help="output folder (default: out)")
     r.add_argument("--no-plots", action="store_true", help="do not write plots.png")
     r.set_defaults(func=_cmd_run)
+    rep = sub.add_parser("report", help="run every study scenario and write report.md beside the paper")
+    rep.add_argument("--out", default="report", help="output folder (default: report)")
+    rep.add_argument("--scenarios", default="scenarios", help="folder of study scenarios (default: scenarios)")
+    rep.add_argument("--only", help="run only the scenarios whose name contains this")
+    rep.set_defaults(func=_cmd_report)
     v = sub.add_parser("validate", help="check scenario files; list every problem, exit 1 on any")
     v.add_argument("scenarios", nargs="+", help="scenario YAML files")
     v.set_defaults(func=_cmd_validate)

@@ -236,3 +236,19 @@ def test_boolean_ports_are_written_and_read(tmp_path, fmus):
     lost = outcome.result["actuator.span_lost"]
     t = outcome.result.time
     assert np.all(lost[t < 0.05] == 0.0) and np.all(lost[t > 0.0505] == 1.0)
+
+
+@pytest.mark.slow
+def test_default_run_is_scenario_2_with_the_composite_controller(tmp_path):
+    """`slungload run` without a scenario: the README's main job."""
+    assert cli.main(["run", "--out", str(tmp_path), "--no-plots"]) == 0
+    kpis = json.loads((tmp_path / "kpis.json").read_text())
+    assert kpis["stable"] is True and kpis["max_motor_force_N"] <= 20.0
+    log = read_mcap(tmp_path / "run.mcap")
+    np.testing.assert_allclose(log["/plant"][0]["q"], [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15])
+
+
+def test_run_writes_plots(tmp_path):
+    outcome = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path, plots=True)
+    png = outcome.files["plots"]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
