@@ -74,6 +74,12 @@ FMUS = (
     # one C source, two contracts (6 planar motors / 8 omnidirectional motors)
     FmuSpec("actuator_planar6", "fmus.actuator.contract", _ACTUATOR_SOURCES, "PLANAR6"),
     FmuSpec("actuator_omni8", "fmus.actuator.contract", _ACTUATOR_SOURCES, "OMNI8"),
+    FmuSpec("estimator", "fmus.estimator.contract",
+            ("estimator/estimator.c", "estimator/ekf.c", "estimator/ekf.h",
+             "estimator/est_models.c", "estimator/est_models.h", "estimator/load_cf.c",
+             "estimator/load_cf.h", "estimator/sensors.c", "estimator/sensors.h",
+             "estimator/generated/estimator_model.c", "estimator/generated/estimator_model.h",
+             "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
 )
 
 
@@ -201,4 +207,6 @@ TWIN_LIBRARIES = {
     "plant_control": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
                       "plant/plant_dynamics.h", "plant/plant_control.c", "plant/plant_control.h",
                       "common/linalg.c", "common/linalg.h"),
+    "estimator_model": ("estimator/generated/estimator_model.c",
+                        "estimator/generated/estimator_model.h"),
 }
