@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from . import errors
 from .blocks import Block, PythonBlock
 from .registry import register_controller
 
@@ -55,6 +56,17 @@ class LawBlock(PythonBlock):
         self._started = True
         u = self.law.step(t, inputs["q"], inputs["qd"], self.step_size)
         return {"F_x": float(u[0]), "F_y": float(u[1]), "tau_z": float(u[2])}
+
+    def _call(self, t: float) -> None:
+        # The hot path of :meth:`step` without the per-call dictionaries (ports are fixed).
+        try:
+            q, qd, u_real = self._in_view["q"], self._in_view["qd"], self._in_view["u"]
+            if self._started and u_real[0] == u_real[0]:      # NaN: nothing connected
+                self.law.applied(u_real)
+            self._started = True
+            self.y[:] = self.law.step(t, q, qd, self.step_size)
+        except Exception as exc:  # name the block and the time, as every Python block does
+            raise errors.StepError(t, self.name, f"{type(exc).__name__}: {exc}") from exc
 
 
 def make_law_block(law: str, name: str, step: float, gains: Mapping[str, Any],
