@@ -36,23 +36,25 @@ DEFAULT_PRESETS = {"composite": "sim-fl", "superposition": "sim-fl", "osc": "cra
 class LawBlock(PythonBlock):
     """A control law in the loop: ``q``, ``qd`` (and the realized wrench ``u``) in, wrench out.
 
-    ``u`` is the wrench the actuators realized over the last step (the actuator's ``u``): it
-    reaches the law through ``applied`` for anti-windup.  When nothing is connected to it, it
-    keeps its start value NaN and the law is told nothing.
+    ``u`` is the wrench the actuators realized over the last step and ``saturated`` their flag
+    (the actuator's outputs of the same names): they reach the law through ``applied`` for
+    anti-windup.  When nothing is connected to them they keep their start value NaN and the law
+    is told nothing.
     """
 
-    input_ports = {"q": 7, "qd": 7, "u": 3}
+    input_ports = {"q": 7, "qd": 7, "u": 3, "saturated": 1}
     output_ports = {"F_x": 1, "F_y": 1, "tau_z": 1}
 
     def __init__(self, name: str, step_size: float, law: Any) -> None:
-        super().__init__(name, step_size, start={"u": math.nan})
+        super().__init__(name, step_size, start={"u": math.nan, "saturated": math.nan})
         self.law = law
         self._started = False
+        self._sat_slot = self.inputs.index("saturated")
 
     def step(self, t: float, inputs: Mapping[str, Any]) -> Mapping[str, Any]:
-        u_real = inputs["u"]
+        u_real, sat = inputs["u"], inputs["saturated"]
         if self._started and not np.isnan(u_real).any():
-            self.law.applied(u_real)
+            self.law.applied(u_real, None if sat != sat else bool(sat > 0.5))
         self._started = True
         u = self.law.step(t, inputs["q"], inputs["qd"], self.step_size)
         return {"F_x": float(u[0]), "F_y": float(u[1]), "tau_z": float(u[2])}
@@ -62,7 +64,8 @@ class LawBlock(PythonBlock):
         try:
             q, qd, u_real = self._in_view["q"], self._in_view["qd"], self._in_view["u"]
             if self._started and u_real[0] == u_real[0]:      # NaN: nothing connected
-                self.law.applied(u_real)
+                sat = self.u[self._sat_slot]
+                self.law.applied(u_real, None if sat != sat else bool(sat > 0.5))
             self._started = True
             self.y[:] = self.law.step(t, q, qd, self.step_size)
         except Exception as exc:  # name the block and the time, as every Python block does
