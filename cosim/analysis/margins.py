@@ -24,13 +24,44 @@ __all__ = ["default_omega", "siso_margins", "mimo_margins", "loop_margins"]
 
 
 def default_omega(sys=None, n: int = 4000) -> np.ndarray:
-    """``logspace(-3, 4, n)`` plus the imaginary parts of the poles of ``sys`` (and +-0.1 %)."""
+    """``logspace(-3, 4, n)`` plus points 0.1 % either side of each pole's modulus (never on an
+    imaginary-axis pole itself)."""
     w = np.logspace(-3, 4, n)
     if sys is not None:
         im = np.abs(np.linalg.eigvals(np.asarray(sys.A))).astype(float) if sys.nstates else []
-        extra = [x * f for x in im if 1e-3 < x < 1e4 for f in (0.999, 1.0, 1.001)]
+        extra = [x * f for x in im if 1e-3 < x < 1e4 for f in (0.999, 1.001)]
         w = np.unique(np.concatenate([w, extra]))
+        axis = _axis_poles(sys)
+        w = w[[not np.any(np.abs(axis - x) <= 1e-9 * max(1.0, x)) for x in w]]
     return w
+
+
+def _evaluator(L):
+    """``H(omega)`` of a SISO state-space loop, by a linear solve (no polynomials)."""
+    A, B = np.asarray(L.A, dtype=float), np.asarray(L.B, dtype=float).reshape(-1)
+    C, D = np.asarray(L.C, dtype=float).reshape(-1), float(np.asarray(L.D).reshape(-1)[0])
+    eye = np.eye(A.shape[0])
+
+    def H(w):
+        if A.shape[0] == 0:
+            return complex(D)
+        return complex(C @ np.linalg.solve(1j * w * eye - A, B) + D)
+
+    return H
+
+
+def _crossings(f, w, vals, blocked):
+    """Roots of the real function ``f`` between grid points where ``vals`` changes sign, except
+    across ``blocked`` frequencies (poles on the axis), refined by Brent's method."""
+    from scipy.optimize import brentq
+
+    out = []
+    for a, b, fa, fb in zip(w[:-1], w[1:], vals[:-1], vals[1:]):
+        if fa == 0.0:
+            out.append(float(a))
+        elif fa * fb < 0 and not np.any((blocked > a) & (blocked < b)):
+            out.append(float(brentq(f, a, b, xtol=1e-12 * b, rtol=1e-13)))
+    return out
 
 
 def _with_delay(L, delay: float):
@@ -66,24 +97,26 @@ def siso_margins(L, omega=None, *, delay: float = 0.0) -> dict:
 
     L = _with_delay(L, delay)
     w = default_omega(L) if omega is None else np.asarray(omega, dtype=float)
-    gms, pms, _, wpcs, wgcs, _ = control.stability_margins(L, returnall=True)
     axis = _axis_poles(L)
-    keep = [i for i, wp in enumerate(np.atleast_1d(wpcs))
-            if wp > 1e-6 and not np.any(np.abs(axis - wp) <= 1e-6 * max(1.0, wp))]
-    gms = np.atleast_1d(gms)[keep]
-    wpcs = np.atleast_1d(wpcs)[keep]
-    up = [(g, wp) for g, wp in zip(gms, wpcs) if g > 1]
-    lo = [(g, wp) for g, wp in zip(gms, wpcs) if g < 1]
-    gm_up = min(up) if up else (float("inf"), None)
-    gm_lo = max(lo) if lo else (0.0, None)
-    pms, wgcs = np.atleast_1d(pms), np.atleast_1d(wgcs)
-    if pms.size:
-        k = int(np.argmin(np.abs(pms)))
-        pm, wgc = float(pms[k]), float(wgcs[k])
-    else:
-        pm, wgc = float("inf"), None
-    H = np.asarray(control.frequency_response(L, w).complex).reshape(-1)
-    dist = np.abs(1.0 + H)
+    H = _evaluator(L)
+    Hw = np.array([H(x) for x in w])
+    gm_up, gm_lo = (float("inf"), None), (0.0, None)
+    for wp in _crossings(lambda x: H(x).imag, w, Hw.imag, axis):
+        h = H(wp)
+        if h.real >= 0 or wp <= 1e-6:
+            continue
+        k = -1.0 / h.real                     # the gain factor that puts L(j wp) on -1
+        if k > 1 and k < gm_up[0]:
+            gm_up = (k, wp)
+        elif k < 1 and k > gm_lo[0]:
+            gm_lo = (k, wp)
+    pm, wgc = float("inf"), None
+    for wc in _crossings(lambda x: abs(H(x)) - 1.0, w, np.abs(Hw) - 1.0, axis):
+        phase = float(np.degrees(np.angle(H(wc))))          # (-180, 180]
+        margin = phase + 180.0 if phase <= 0 else phase - 180.0
+        if abs(margin) < abs(pm):
+            pm, wgc = margin, wc
+    dist = np.abs(1.0 + Hw)
     k = int(np.argmin(dist))
     dm, dgm, dpm = control.disk_margins(L, w)
 

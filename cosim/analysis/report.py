@@ -1,8 +1,8 @@
 """The whole linear analysis of a scenario as one JSON-ready report (``slungload analyze``).
 
 :func:`analyze` takes a scenario (file, :class:`~cosim.scenario.Scenario`, or ``None`` for the
-built-in default: scenario 2 of the paper with the composite controller and the V.B gains) and
-returns a dict with
+built-in default of ``slungload run``: scenario 2 of the paper with the composite controller and
+the V.B gains) and returns the report, a dict with
 
 * ``operating_point``: the open-loop equilibrium under the scenario's constant disturbances
   (the final value of each disturbance profile) and the closed-loop one;
@@ -18,9 +18,10 @@ returns a dict with
   plant's load (Fig 15, nominal model kept), hook mass and wind, with the largest stable values;
 * ``warnings``: everything that deserves a look (time scales too close, instability...).
 
-The controller of the scenario is a preset of :data:`controllers.PRESETS` (``sim-fl``, ...), a
-preset with another law (``sim-fl/superposition``), or a law of :data:`controllers.LAWS` with its
-``gains``; ``nominal`` gives its model parameters.
+The controller is built from the scenario's ``controller`` section by the controller registry,
+as a run builds it (:mod:`cosim.control`), and its law linearized; for the composite and the
+superposition laws the load sweep is done for both.  Constant disturbances are the final values
+of the disturbance profiles.
 """
 
 from __future__ import annotations
@@ -50,17 +51,8 @@ from .names import N_Q, WRENCH
 from .prediction import predict_and_measure
 from .sweeps import closed_loop_sweep, open_loop_sweep, wind_sweep
 
-__all__ = ["DEFAULT_SCENARIO", "GRIDS", "Analysis", "analyze", "write_analysis",
+__all__ = ["GRIDS", "Analysis", "analyze", "write_analysis", "default_scenario_path",
            "controller_from_config", "plant_params", "constant_disturbances"]
-
-#: The built-in default: scenario 2 of Table I, composite controller with the V.B gains.
-DEFAULT_SCENARIO = {
-    "name": "scenario-2-ca-fl",
-    "description": "Scenario 2 of Table I, composite controller (eqs 13-17), V.B gains",
-    "simulation": {"duration": 20.0, "step": 0.001},
-    "initial_state": {"q": [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]},
-    "controller": {"name": "sim-fl", "step": 0.001},
-}
 
 #: Sweep grids (Fig 15 goes from 0.14 to 100 kg; the extension finds a limit beyond 100 kg).
 GRIDS = {
@@ -97,32 +89,41 @@ def constant_disturbances(scenario_data: Mapping) -> dict[str, np.ndarray]:
     return out
 
 
-def controller_from_config(cfg: Mapping | None):
-    """The control law a scenario's ``controller`` section names (None for ``none``).
+def default_scenario_path() -> Path:
+    """The built-in default scenario of ``slungload run`` (scenario 2, composite, V.B gains)."""
+    from importlib import resources
+
+    return Path(str(resources.files("cosim") / "default_scenario.yaml"))
+
+
+def controller_from_config(cfg: Mapping | None, step: float = 1e-3):
+    """The control law a scenario's ``controller`` section builds (None for ``none``).
+
+    The block comes from the controller registry, exactly as a run builds it
+    (:mod:`cosim.control`: ``name`` a law, ``gains`` a preset, overrides and options); the law
+    is the block's ``law``.
 
     Raises
     ------
     ScenarioError
-        Unknown name, or gains the law refuses.
+        Unknown controller, refused gains, or a block without a law to linearize.
     """
-    from controllers import LAWS, PRESETS, build_controller, make_law
-    from controllers.base import GainError
+    from ..control import register_laws
+    from ..defaults import register_builtin_controllers
+    from ..registry import make_controller
 
     cfg = dict(cfg or {})
     name = cfg.get("name", "none")
     if name == "none":
         return None
-    preset, _, law = name.partition("/")
-    nominal = dict(cfg.get("nominal") or {}) or None
-    try:
-        if preset in PRESETS:
-            return build_controller(preset, nominal, law=law or None, gains=cfg.get("gains"))
-        if name in LAWS:
-            return make_law(name, nominal, cfg.get("gains"))
-    except (GainError, KeyError, ValueError) as exc:
-        raise errors.ScenarioError(f"controller '{name}': {exc}") from exc
-    raise errors.ScenarioError(f"controller '{name}' is neither a preset ({', '.join(PRESETS)}; "
-                               f"'preset/law' for another law) nor a law ({', '.join(LAWS)})")
+    register_builtin_controllers()
+    register_laws()
+    block = make_controller(name, step, cfg.get("gains"), cfg.get("nominal"))
+    law = getattr(block, "law", None)
+    if law is None:
+        raise errors.ScenarioError(f"controller '{name}': its block ({type(block).__name__}) "
+                                   "exposes no control law (attribute 'law') to linearize")
+    return law
 
 
 def _subsets(sys, mode_list) -> list[dict]:
@@ -173,18 +174,11 @@ class Analysis:
     systems: dict[str, Any] = field(default_factory=dict)
 
 
-def _other_law(name: str) -> dict[str, str]:
-    """``{law: controller name}`` for CA and SA when the preset is a time-scale one."""
-    from controllers import PRESETS
-
-    preset = name.partition("/")[0]
-    pre = PRESETS.get(preset)
-    if pre is None:
+def _both_laws(cfg: Mapping) -> dict[str, dict]:
+    """``{law: controller section}`` for CA and SA when the scenario's law is one of them."""
+    if cfg.get("name") not in ("composite", "superposition"):
         return {}
-    laws = {pre.law, *pre.laws}
-    if not laws >= {"composite", "superposition"}:
-        return {}
-    return {law: f"{preset}/{law}" for law in ("composite", "superposition")}
+    return {law: {**cfg, "name": law} for law in ("composite", "superposition")}
 
 
 def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
@@ -194,7 +188,7 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
     Parameters
     ----------
     scenario : str, Path, Scenario, mapping or None
-        ``None``: :data:`DEFAULT_SCENARIO`.
+        ``None``: the built-in default (:func:`default_scenario_path`).
     sweeps, fmu_check, prediction : bool
         Skip the sweeps / the FMU cross-check / the nonlinear run from the scenario's initial
         state scaled to 1 % (:func:`~cosim.analysis.prediction.predict_and_measure`; only at
@@ -207,7 +201,7 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
     from ..scenario import Scenario, load_scenario
 
     if scenario is None:
-        data = DEFAULT_SCENARIO
+        data = load_scenario(default_scenario_path()).data
     elif isinstance(scenario, Scenario):
         data = scenario.data
     elif isinstance(scenario, Mapping):
@@ -241,15 +235,16 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
                            "controllability_by_inputs": _subsets(P, ml)}
 
     # -- closed loop ----------------------------------------------------------------------------
-    ctrl = controller_from_config(data.get("controller"))
+    cfg = data.get("controller") or {}
+    step = float(cfg.get("step") or (data.get("simulation") or {}).get("step") or 1e-3)
+    ctrl = controller_from_config(cfg, step)
     if ctrl is None:
         report["closed_loop"] = None
         report["margins"] = None
         notes.append("no controller: closed loop, margins and closed-loop sweeps skipped")
     else:
-        cfg = data.get("controller") or {}
-        step = float(cfg.get("step") or (data.get("simulation") or {}).get("step") or 1e-3)
-        cop, z = closed_loop_equilibrium(twin, ctrl, **dist)
+        ref = np.asarray(getattr(ctrl, "reference", np.zeros(N_Q)), dtype=float)
+        cop, z = closed_loop_equilibrium(twin, ctrl, **dist, q_guess=ref)
         report["operating_point"]["closed_loop"] = {**cop.as_dict(),
                                                     "z": None if z is None else z.tolist()}
         Pc = exact_linearization(twin, cop)
@@ -274,7 +269,8 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
         report["margins"] = {"continuous": loop_margins(Pc, K),
                              "with_zoh_delay": loop_margins(Pc, K, delay=step / 2)}
         q0 = (data.get("initial_state") or {}).get("q")
-        if prediction and q0 is not None and not any(np.abs(v).max() > 0 for v in dist.values()):
+        at_rest = not any(np.abs(v).max() > 0 for v in dist.values()) and not ref.any()
+        if prediction and q0 is not None and at_rest:
             q0 = np.concatenate([np.asarray(q0, dtype=float), np.zeros(N_Q)])[:N_Q]
             report["prediction"] = predict_and_measure(twin, ctrl, q0, dt=step)
     # -- sweeps ---------------------------------------------------------------------------------
@@ -292,11 +288,11 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
                                           "figure's range, on the grid " + str(ext["values"])}
             sw["m_load"] = load
             by_law = {}
-            for law, name in _other_law(str(cfg.get("name", ""))).items():
-                alt = controller_from_config({**cfg, "name": name})
+            for law, c_law in _both_laws(cfg).items():
+                alt = controller_from_config(c_law, step)
                 s_law = closed_loop_sweep(alt, "m_load", [*grid["m_load"], *grid["m_load_ext"]],
                                           params, n_eig=12)
-                by_law[law] = {"controller": name, "largest_stable": s_law["largest_stable"],
+                by_law[law] = {"controller": c_law, "largest_stable": s_law["largest_stable"],
                                "max_re": [[p["value"], p["max_re"]] for p in s_law["points"]]}
             if by_law:
                 sw["m_load_by_law"] = by_law

@@ -1,4 +1,4 @@
-/* Cholesky factor and solve (see linalg.h). */
+/* Cholesky factorization and solves (see linalg.h). */
 #include <math.h>
 
 #include "linalg.h"
@@ -21,7 +21,7 @@ int linalg_cholesky_factor(int n, double *A)
     return 0;
 }
 
-void linalg_cholesky_subst(int n, const double *L, double *b)
+void linalg_cholesky_backsolve(int n, const double *L, double *b)
 {
     int i, k;
     for (i = 0; i < n; i++) {           /* L y = b */
@@ -40,6 +40,6 @@ int linalg_cholesky_solve(int n, double *A, double *b)
 {
     int rc = linalg_cholesky_factor(n, A);
     if (rc != 0) return rc;
-    linalg_cholesky_subst(n, A, b);
+    linalg_cholesky_backsolve(n, A, b);
     return 0;
 }

@@ -74,7 +74,7 @@ def test_scenario_with_plant_changes_wind_and_another_law(tmp_path):
     sc = tmp_path / "heavy.yaml"
     sc.write_text("name: heavy\nsimulation: {duration: 1.0, step: 0.002}\n"
                   "parameters: {plant.m_load: 14.0}\n"
-                  "controller: {name: sim-fl/superposition}\n"
+                  "controller: {name: superposition, gains: {preset: sim-fl}}\n"
                   "disturbances:\n"
                   "  - {body: platform, profile: step, value: [3.8, 3.8, 0.0], start: 1.0}\n")
     assert main(["analyze", str(sc), "--out", str(tmp_path / "o"), "--no-sweeps",
@@ -88,7 +88,25 @@ def test_scenario_with_plant_changes_wind_and_another_law(tmp_path):
     assert "prediction" not in r            # not at rest: no 1 % run
 
 
-def test_unknown_controller_is_a_scenario_error():
-    with pytest.raises(errors.ScenarioError, match="neither a preset"):
+def test_controller_section_as_a_run_reads_it():
+    from controllers import SuperpositionController
+
+    with pytest.raises(errors.ScenarioError, match="unknown controller 'pid'"):
         controller_from_config({"name": "pid"})
     assert controller_from_config({"name": "none"}) is None
+    law = controller_from_config({"name": "superposition", "gains": {"preset": "sim-pd"}})
+    assert isinstance(law, SuperpositionController) and law.slow == "pd"
+
+
+def test_paper_scenarios_analyze(tmp_path):
+    """The study scenarios of the paper that the analysis reads: a heavy load (Fig 14), the
+    non-zero equilibrium as a reference (Fig 7), wind with integral action (Fig 11b)."""
+    for name in ("fig14_load_14kg", "fig07_nonzero_equilibrium", "fig11b_wind_integral"):
+        r = analyze(ROOT / "scenarios" / f"{name}.yaml", sweeps=False, fmu_check=False,
+                    prediction=False).report
+        assert r["closed_loop"]["dominant"]["re"] < 0, name
+    r7 = analyze(ROOT / "scenarios" / "fig07_nonzero_equilibrium.yaml", sweeps=False,
+                 fmu_check=False).report
+    q = r7["operating_point"]["closed_loop"]["q_rad"]
+    assert q[1] == pytest.approx(0.19, abs=0.01) and q[6] == pytest.approx(-0.20, abs=0.01)
+    assert "prediction" not in r7
