@@ -243,8 +243,9 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
         report["margins"] = None
         notes.append("no controller: closed loop, margins and closed-loop sweeps skipped")
     else:
-        ref = np.asarray(getattr(ctrl, "reference", np.zeros(N_Q)), dtype=float)
-        cop, z = closed_loop_equilibrium(twin, ctrl, **dist, q_guess=ref)
+        ref = np.asarray(getattr(ctrl, "reference", np.zeros(N_Q)), dtype=float).reshape(-1)
+        guess = ref if ref.shape == (N_Q,) else None     # a joint-space reference (not OSC's)
+        cop, z = closed_loop_equilibrium(twin, ctrl, **dist, q_guess=guess)
         report["operating_point"]["closed_loop"] = {**cop.as_dict(),
                                                     "z": None if z is None else z.tolist()}
         Pc = exact_linearization(twin, cop)

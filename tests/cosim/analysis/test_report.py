@@ -110,3 +110,15 @@ def test_paper_scenarios_analyze(tmp_path):
     q = r7["operating_point"]["closed_loop"]["q_rad"]
     assert q[1] == pytest.approx(0.19, abs=0.01) and q[6] == pytest.approx(-0.20, abs=0.01)
     assert "prediction" not in r7
+
+
+def test_crane_scenario_with_the_osc_is_found_unstable():
+    """VI.B's crane gains on our crane model (hook 15 kg, L3 = 1 m): the linear loop is unstable
+    (max Re +1.11 1/s at 5.5 rad/s), as the controllers' own check says (xfail there), and the
+    open-loop time scales are out of order (the heavy hook's swing below the load's)."""
+    r = analyze(ROOT / "scenarios" / "crane_osc_controlled.yaml", sweeps=False,
+                fmu_check=False).report
+    assert r["closed_loop"]["controller"]["law"] == "OperationalSpaceController"
+    assert r["closed_loop"]["dominant"]["re"] == pytest.approx(1.111, abs=1e-3)
+    assert any("out of order" in w for w in r["warnings"])
+    assert any("unstable" in w for w in r["warnings"])
