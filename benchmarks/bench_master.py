@@ -6,7 +6,9 @@ one process on this machine (best of ``--repeat`` runs); compare them as differe
 - (a) ``fmpy.simulate_fmu`` on the plant, 20 s at 1 ms (fmpy's own loop, recording every step);
 - (b) a bare loop over fmpy's high-level API (``setReal`` + ``doStep`` + ``getReal`` per step);
 - (c) a bare ctypes loop with preallocated arrays (the FMU's own cost with batched I/O);
-- (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop.
+- (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop;
+- (f) the full default system of ``slungload run`` (plant, actuator map and estimator FMUs, the
+  composite controller, all at 1 kHz; no log file), (g) the same without the estimator.
 
 The master's overhead per FMU step is (d) - (c): what the orchestration adds to the FMU's own
 batched set + doStep + get.
@@ -134,6 +136,24 @@ def bench_master(fmu: Path, n: int, with_controller: bool) -> tuple[float, int, 
     return r.timing.us_per_macro_step, n_in, len(plant.outputs)
 
 
+def bench_default_system(n: int, remove: tuple[str, ...] = ()) -> float:
+    """us per macro step of the built-in default scenario's system (without the MCAP log)."""
+    from importlib import resources
+
+    from cosim import control, defaults
+    from cosim.assemble import assemble
+    from cosim.scenario import parse_scenario
+
+    defaults.register_builtin_controllers()
+    control.register_laws()
+    text = (resources.files("cosim") / "default_scenario.yaml").read_text()
+    if remove:
+        text += f"system: {{remove: [{', '.join(remove)}]}}\n"
+    asm = assemble(parse_scenario(text, "default_scenario.yaml"))
+    r = asm.master.run(n_steps=n)
+    return r.timing.us_per_macro_step
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=20.0)
@@ -151,6 +171,8 @@ def main(argv: list[str] | None = None) -> None:
     d, (_, n_in, n_out) = best(bench_master, fmu, n, False)
     c, _ = best(bench_ctypes, fmu, n, n_in, n_out)
     e, _ = best(bench_master, fmu, n, True)
+    f, _ = best(bench_default_system, n)
+    g, _ = best(bench_default_system, n, ("estimator",))
     print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat}, us per step:")
     print(f"  (a) fmpy.simulate_fmu                              {a:8.2f}")
     print(f"  (b) fmpy API loop: setReal(3)+doStep+getReal(14)   {b:8.2f}")
@@ -160,6 +182,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  master overhead per FMU step (d - c)               {d - c:8.2f}")
     print(f"  Python controller block cost (e - d)               {e - d:8.2f}")
     print(f"  master vs simulate_fmu (a - d)                     {a - d:8.2f}")
+    print(f"  (f) full default system: 3 FMUs + composite, 1 kHz {f:8.2f}   "
+          f"({1e3 / f:5.1f} x real time)")
+    print(f"  (g) the same without the estimator                 {g:8.2f}   "
+          f"({1e3 / g:5.1f} x real time)")
 
 
 if __name__ == "__main__":
