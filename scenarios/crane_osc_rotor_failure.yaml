@@ -3,6 +3,16 @@
 # crane_sensitivity_* scenarios): hook mass 15.0 kg, L3 = 1.0 m, and the operator's motion: the
 # trolley shuttles 2 m along x and back at up to 0.5 m/s, 0.5 m/s2, dwelling 2 s, 3 cycles.
 # Overhead crane, operational-space controller, rotor 6 failed
+# Not reproduced: the paper's load stays bounded under control and swings more without it.  In
+# our model the VI.B gains are linearly unstable at rest (max Re +1.11 1/s at 5.5 rad/s for this hook
+# mass, L3 = 1 m): K_pl = 2, K_dl = 0.002 after the load term cancels the load's gravity leave the
+# load almost free, and the coupling through the platform drives it.  The oscillation grows until
+# the 15 N motors saturate and then stays bounded, larger than the crane motion alone causes
+# (crane_uncontrolled).  The loop is stable with the whole wrench scaled by 0.5, or with stiffer
+# load gains K_pl = 200, K_dl = 20 (ours: crane_osc_stiff_load).  The EKF is removed: it is not in
+# the loop (true-state feedback) and fails when the state leaves its model's range.
+# With motor 6 failed the yaw q3 spins within 5 s (2.8 rad at 5 s) and the load swing grows
+# past 0.5 rad: the unstable loop with one motor less is not held by saturation.
 name: crane_osc_rotor_failure
 description: "Overhead crane, operational-space controller, rotor 6 failed"
 simulation: {duration: 30.0, step: 0.001}
@@ -14,6 +24,7 @@ parameters:
   plant.m_load: 22.0
   actuator.F_max: 15.0
 system:
+  remove: [estimator]
   blocks:
     trolley:
       python: shuttle
@@ -26,5 +37,6 @@ events:
   - {at: 0.0, set: {'actuator.motor_ok[6]': 0}}
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[7]', stat: abs_max, lt: 0.1}
+  - {signal: 'plant.q[3]', stat: abs_max, gt: 10.0, note: "the yaw spins"}
+  - {signal: 'plant.q[7]', stat: abs_max, gt: 0.3}
 paper: {source: "Section VI.B, Fig 23"}

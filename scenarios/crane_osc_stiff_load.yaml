@@ -2,7 +2,8 @@
 # motors limited to 75 % of 20 N. Choices the paper does not give (varied in the
 # crane_sensitivity_* scenarios): hook mass 15.0 kg, L3 = 1.0 m, and the operator's motion: the
 # trolley shuttles 2 m along x and back at up to 0.5 m/s, 0.5 m/s2, dwelling 2 s, 3 cycles.
-# Overhead crane moved back and forth, operational-space controller
+# Ours, not the paper's: K_pl = 200, K_dl = 20 instead of VI.B's 2 and 0.002 (linearized at rest:
+# max Re -0.08 1/s; the VI.B set: +1.11).  Everything else as crane_osc_controlled.
 name: crane_osc_stiff_load
 description: "Overhead crane moved back and forth, OSC with stiffer load gains K_pl = 200, K_dl = 20 (ours)"
 simulation: {duration: 30.0, step: 0.001}

@@ -3,6 +3,14 @@
 # crane_sensitivity_* scenarios): hook mass 30.0 kg, L3 = 1.0 m, and the operator's motion: the
 # trolley shuttles 2 m along x and back at up to 0.5 m/s, 0.5 m/s2, dwelling 2 s, 3 cycles.
 # Overhead crane, OSC, sensitivity: hook mass 30 kg
+# Not reproduced: the paper's load stays bounded under control and swings more without it.  In
+# our model the VI.B gains are linearly unstable at rest (max Re +0.78 1/s at 4.2 rad/s for this hook
+# mass, L3 = 1 m): K_pl = 2, K_dl = 0.002 after the load term cancels the load's gravity leave the
+# load almost free, and the coupling through the platform drives it.  The oscillation grows until
+# the 15 N motors saturate and then stays bounded, larger than the crane motion alone causes
+# (crane_uncontrolled).  The loop is stable with the whole wrench scaled by 0.5, or with stiffer
+# load gains K_pl = 200, K_dl = 20 (ours: crane_osc_stiff_load).  The EKF is removed: it is not in
+# the loop (true-state feedback) and fails when the state leaves its model's range.
 name: crane_sensitivity_hook_30kg
 description: "Overhead crane, OSC, sensitivity: hook mass 30 kg"
 simulation: {duration: 30.0, step: 0.001}
@@ -14,6 +22,7 @@ parameters:
   plant.m_load: 22.0
   actuator.F_max: 15.0
 system:
+  remove: [estimator]
   blocks:
     trolley:
       python: shuttle
@@ -25,5 +34,6 @@ controller: {name: osc, step: 0.002, gains: {preset: crane-osc}, nominal: {L1: 3
 
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[7]', stat: abs_max, lt: 0.1}
+  - {signal: 'plant.q[7]', stat: abs_max, gt: 0.15, lt: 0.3, note: "bounded by saturation, larger than uncontrolled: the VI.B gains are unstable in our model"}
+  - {kpi: saturated_fraction, ge: 0.2}
 paper: {source: "Section VI.B, sensitivity of Figs 21-22 to the hook mass"}

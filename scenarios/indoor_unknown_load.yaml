@@ -1,5 +1,9 @@
 # Section VI.A: the indoor experiment set-up: motors limited to 9 N (half their capacity),
 # the experiment's gains, composite approach with PD slow; load 1.85 kg (1.4 kg known + 0.45 kg unknown).
+# Not reproduced: stable in the paper's experiment (Fig 20b).  In our model the VI.A gains are
+# unstable at rest with the 1.85 kg load too (max Re +2.08 1/s at 10.6 rad/s, CA PD, nominal
+# 1.4 kg); the 9 N motors saturate almost all the time and hold the swing to a bounded,
+# unsettled oscillation (the load near 0.2 rad after 25 s).  See indoor_known_load.
 name: indoor_unknown_load
 description: "Indoor experiment: 9 N motors, experiment gains, load 1.85 kg (1.4 kg known + 0.45 kg unknown)"
 simulation: {duration: 30.0, step: 0.001}
@@ -11,6 +15,8 @@ initial_state:
 controller: {name: composite, step: 0.002, gains: {preset: indoor}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
+  - {kpi: stable, eq: false, note: "the VI.A gains are unstable in our model"}
+  - {kpi: saturated_fraction, ge: 0.9}
+  - {signal: 'plant.q[7]', stat: abs_max, after: 25.0, gt: 0.1, note: "not settled"}
   - {kpi: max_motor_force_N, le: 9.0}
 paper: {source: "Section VI.A, Fig 20b"}
