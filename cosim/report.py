@@ -183,6 +183,134 @@ def _hook_modes() -> list[str]:
     return out
 
 
+
+def _rest_loop(st: Study):
+    """The study's law linearized at rest on the study's plant (see :mod:`controllers.analysis`)."""
+    from controllers.analysis import rest_loop
+
+    from .control import make_law_block
+
+    data = st.scenario.data
+    c = data.get("controller") or {}
+    plant = {k.split(".", 1)[1]: v for k, v in (data.get("parameters") or {}).items()
+             if k.startswith("plant.")}
+    block = make_law_block(c["name"], "controller", c.get("step", 1e-3), c.get("gains") or {},
+                           c.get("nominal") or {})
+    return rest_loop(plant, block.law, c.get("step", 1e-3))
+
+
+def _series(st: Study | None, name: str, after: float = -np.inf, before: float = np.inf):
+    r = st.outcome.result if st is not None and st.outcome is not None else None
+    if r is None or name not in r or r.time.size == 0:
+        return None
+    m = (r.time >= after) & (r.time <= before)
+    return r[name][m] if m.any() else None
+
+
+def _absmax(st, name, after=-np.inf, before=np.inf) -> float | None:
+    x = _series(st, name, after, before)
+    return float(np.max(np.abs(x))) if x is not None else None
+
+
+def _sat(st, after=-np.inf, before=np.inf) -> float | None:
+    x = _series(st, "actuator.saturated", after, before)
+    return float(np.mean(x > 0.5)) if x is not None else None
+
+
+def _omni_sentence(by: dict) -> str:
+    parts = []
+    for k, paper in (("1", "+17.19 %"), ("2", "+151.8 %")):
+        omni, planar = by.get(f"table3_s{k}_omni"), by.get(f"table2_s{k}_ca")
+        if omni is None or planar is None:
+            continue
+        eo, ep = omni.kpis.get("energy_metric"), planar.kpis.get("energy_metric")
+        if eo and ep:
+            parts.append(f"S{k}: ours {eo / ep - 1:+.1%} against the paper's {paper}")
+    if not parts:
+        return ""
+    return ("Energy of the omnidirectional platform relative to the planar one: "
+            + "; ".join(parts) + ". The difference is not explained by our runs; the paper does "
+            "not give the omni platform's allocation or rotor tilt.")
+
+
+def _study_differences(by: dict) -> list[str]:
+    """One bullet per study the model does not reproduce, with the numbers of its run."""
+    out = ["### Studies the model does not reproduce", ""]
+
+    def loop(name):
+        try:
+            return _rest_loop(by[name])
+        except Exception:  # noqa: BLE001 - an analysis that cannot run leaves the bullet out
+            return None
+
+    st = by.get("fig16_50kg_20N")
+    if st is not None and (lp := loop(st.name)) is not None:
+        out.append(
+            f"- **Fig 16 (50 kg, 20 N).** Paper: saturates, marginally slower. Ours: stable = "
+            f"{_f(st.kpis.get('stable'))}, saturated {_f(st.kpis.get('saturated_fraction'), '.0%')} of "
+            f"the time. At rest the loop's least damped mode ({lp.frequency:.0f} rad/s, the platform "
+            f"swing against the load) has Re {lp.max_real:+.2f} 1/s, and the loop stays stable only "
+            f"down to a factor {_f(lp.min_stable_gain)} on the wrench; saturation is such a gain "
+            f"reduction, and the platform swing q5 grows from {_f(_absmax(st, 'plant.q[5]', 0, 5), '.3f')} "
+            f"rad (first 5 s) to {_f(_absmax(st, 'plant.q[5]', 10), '.3f')} rad (after 10 s), a limit "
+            "cycle. With 60 N motors (fig17_50kg_60N) the same set is stable.")
+    st = by.get("fig17_100kg_120N")
+    if st is not None and (lp := loop(st.name)) is not None:
+        out.append(
+            f"- **Fig 17 (100 kg, 120 N).** Paper: like the nominal response. Ours: linearly unstable "
+            f"at rest, Re {lp.max_real:+.2f} 1/s at {lp.frequency:.0f} rad/s (sampled at 1 kHz: "
+            f"|z| = {lp.max_z:.4f}); the motors are saturated {_f(_sat(st, 5, 10), '.0%')} of 5-10 s "
+            f"while the oscillation grows, and then the yaw spins (|q3| up to "
+            f"{_f(_absmax(st, 'plant.q[3]'), '.0f')} rad). Not a saturation effect.")
+    st = by.get("fig18_50kg_tuned")
+    if st is not None and (lp := loop(st.name)) is not None:
+        v = by.get("fig18_50kg_tuned_kds65")
+        v100 = by.get("fig18_100kg_tuned_kds65")
+        out.append(
+            f"- **Fig 18 (50 kg, V.G tuned set).** The printed yaw D gain 651 puts a pole at "
+            f"{-lp.fastest:.0f} rad/s (651 over the platform's yaw inertia): the continuous loop is "
+            f"stable (Re {lp.max_real:+.2f} 1/s) but at the 1 kHz controller rate the sampled loop has "
+            f"|z| = {lp.max_z:.2f}; the yaw spins (|q3| up to {_f(_absmax(st, 'plant.q[3]'), '.0f')} "
+            f"rad), saturated {_f(st.kpis.get('saturated_fraction'), '.1%')}. Read as 65.1 (the "
+            "pattern of the other gains; ours): stable = "
+            f"{_f(v.kpis.get('stable') if v else None)} at 50 kg, "
+            f"{_f(v100.kpis.get('stable') if v100 else None)} at 100 kg with 120 N.")
+    for name, label in (("indoor_known_load", "1.4 kg"), ("indoor_unknown_load", "1.85 kg")):
+        st = by.get(name)
+        if st is not None and (lp := loop(name)) is not None:
+            out.append(
+                f"- **Indoor experiment, {label} (VI.A gains).** Paper: stable in the experiment. "
+                f"Ours: unstable at rest, Re {lp.max_real:+.2f} 1/s "
+                f"(at {lp.frequency:.1f} rad/s), mostly the load's swing q6 with q1; the 9 N motors "
+                f"saturate {_f(st.kpis.get('saturated_fraction'), '.0%')} of the time and |q6| reaches "
+                f"{_f(_absmax(st, 'plant.q[6]'), '.2f')} rad. The experiment's gains do not fit our "
+                "model (whose parameters the paper says are the indoor system's); unexplained.")
+    v = by.get("indoor_known_load_sim_pd")
+    if v is not None:
+        out.append(f"  The same set-up with the V.B PD gains (ours, indoor_known_load_sim_pd): stable = "
+                   f"{_f(v.kpis.get('stable'))}, q6 / q7 settle in {_f(_get(v.kpis, 'response_time_s.q6'))} / "
+                   f"{_f(_get(v.kpis, 'response_time_s.q7'))} s, motors at most "
+                   f"{_f(v.kpis.get('max_motor_force_N'), '.1f')} N.")
+    unc = _absmax(by.get("crane_uncontrolled"), "plant.q[7]")
+    for name in ("crane_osc_controlled", "crane_sensitivity_hook_5kg", "crane_sensitivity_hook_30kg",
+                 "crane_osc_rotor_failure"):
+        st = by.get(name)
+        if st is not None and (lp := loop(name)) is not None:
+            hook = (st.scenario.data.get("parameters") or {}).get("plant.m_hook")
+            out.append(
+                f"- **`{name}` (VI.B gains, hook {_f(hook)} kg).** Ours: unstable at rest, Re "
+                f"{lp.max_real:+.2f} 1/s at {lp.frequency:.1f} rad/s (stable with the wrench scaled "
+                f"down to {_f(lp.min_stable_gain)}); |q7| up to {_f(_absmax(st, 'plant.q[7]'), '.3f')} rad "
+                f"against {_f(unc, '.3f')} rad uncontrolled, |q3| up to "
+                f"{_f(_absmax(st, 'plant.q[3]'), '.2f')} rad, saturated "
+                f"{_f(st.kpis.get('saturated_fraction'), '.0%')}.")
+    v = by.get("crane_osc_stiff_load")
+    if v is not None and (lp := loop(v.name)) is not None:
+        out.append(f"  With K_pl = 200, K_dl = 20 (ours, crane_osc_stiff_load): Re {lp.max_real:+.3f} "
+                   f"1/s at rest, |q7| up to {_f(_absmax(v, 'plant.q[7]'), '.3f')} rad, saturated "
+                   f"{_f(v.kpis.get('saturated_fraction'), '.0%')}.")
+    return out + [""] if len(out) > 2 else []
+
 def render_report(studies: list[Study]) -> str:
     """The markdown of the report (figures are referenced as ``figures/<name>.png``)."""
     by = {s.name: s for s in studies}
@@ -225,13 +353,8 @@ def render_report(studies: list[Study]) -> str:
               "- **Model.** Cables are uniform slender rods; the paper's Simulink model is not "
               "published (rod inertia, hook, damping unknown). We use no joint damping.",
               "- **Omnidirectional platform.** The held F_z, tau_x, tau_y are weighted (x100) rather "
-              "than hard constraints; the 8 motors share the same 20 N limit. The paper's +151.8 % "
-              "in S2 is not reproduced: with the same wrench command both platforms saturate the "
-              "same way at the start, and the omni platform's extra energy comes from its tilted "
-              "rotors' internal forces only.",
-              "- **Heavy loads, indoor gains, crane.** Where a study fails its expectation the "
-              "table above says so and its figure shows how; we keep the paper's claim as the "
-              "expectation rather than weakening it.", ""]
+              "than hard constraints; the 8 motors share the same 20 N limit. " + _omni_sentence(by), ""]
+    lines += _study_differences(by)
     if "table2_s2_ca" in by and "beyond_lqr_s2" in by:
         a, b = by["table2_s2_ca"].kpis, by["beyond_lqr_s2"].kpis
         lines += ["## Beyond the paper", "",
