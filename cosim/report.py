@@ -311,7 +311,57 @@ def _study_differences(by: dict) -> list[str]:
                    f"{_f(v.kpis.get('saturated_fraction'), '.0%')}.")
     return out + [""] if len(out) > 2 else []
 
-def render_report(studies: list[Study]) -> str:
+def _analysis_section(a: dict[str, Any] | None) -> list[str]:
+    """The linear analysis of the default scenario (``slungload analyze``), summarized."""
+    if not a:
+        return []
+    out = ["## Linear analysis of the default system (`analysis/analysis.json`)", "",
+           "Open-loop modes at rest (exact linearization; each swing frequency is an x/y pair):", "",
+           "| omega (rad/s) | zeta | class | dominant joints |", "|---|---|---|---|"]
+    seen = set()
+    for m in a["open_loop"]["modes"]:
+        key = (round(m["omega_rad_s"], 6), m["class"])
+        if key in seen:
+            continue
+        seen.add(key)
+        out.append(f"| {m['omega_rad_s']:.4g} | {_f(m.get('zeta'))} | {m['class']} | "
+                   f"{', '.join(m['dominant_joints'])} |")
+    sep = a["open_loop"]["separation"]["ratios"]
+    out += ["", "Time-scale separation: " + ", ".join(f"{k} {v:.2f}" for k, v in sep.items())
+            + " (the composite design assumes well separated scales; medium-fast/slow below 3 is "
+              "flagged).", ""]
+    ctrl = a["open_loop"]["controllability"]
+    out.append(f"- **Controllability (PBH):** {'controllable' if ctrl['controllable'] else 'not controllable'}"
+               f" with the three wrench channels (smallest PBH margin {ctrl['min_margin']:.2g}); "
+               "Section V.C says the rank condition fails. What holds is weaker: no single "
+               "channel reaches every mode, and without tau_z the yaw is not stabilizable.")
+    d = a["closed_loop"]["dominant"]
+    out.append(f"- **Closed loop ({(a['closed_loop'].get('controller') or {}).get('name', 'default')}):** dominant pair "
+               f"{d['re']:.4f} ± {d['im']:.3f}j (zeta {d['zeta']:.3f}), predicted 1 % settling "
+               f"{d['settling_time_1pct_s']:.1f} s.")
+    pr = a.get("prediction") or {}
+    if pr:
+        out.append(f"- **Prediction vs nonlinear run** (1 % of scenario 2): decay rate predicted "
+                   f"{pr['predicted_decay_rate_1_s']:.4f} 1/s, measured {pr['modal_decay_rate_1_s']:.4f} "
+                   f"(modal) / {pr['envelope_decay_rate_1_s']:.4f} (envelope).")
+    mz = a["margins"]["with_zoh_delay"]["channels"]
+    out.append("- **Margins with the 1 kHz hold as a 0.5 ms delay:** " + "; ".join(
+        f"{ch}: PM {m['pm_deg']:.1f} deg, GM x{m['gm_upper']:.2f}, disk margin {m['disk_margin']:.2f}, "
+        f"Ms {m['Ms']:.2f}" for ch, m in mz.items()) + ".")
+    by_law = {law: v["largest_stable"] for law, v in (a["sweeps"].get("m_load_by_law") or {}).items()}
+    if by_law:
+        out.append("- **Fig 15 sweep** (plant load raised, the controller's model kept at 1.4 kg): "
+                   "largest stable load " + ", ".join(
+                       f"{law} {v['limit']:.1f} kg (the {v['crossing_mode']['class']} mode crosses at "
+                       f"{v['crossing_mode']['omega_rad_s']:.0f} rad/s)" if v.get("crossing_mode") else
+                       f"{law} > {v['limit']:.0f} kg" for law, v in by_law.items())
+                   + "; the paper sees comparable responses up to 40 kg and high-frequency "
+                     "oscillations beyond.")
+    return out + ["", "Figures: `analysis/pole_map_load.png`, `analysis/open_loop_sweeps.png`, "
+                  "`analysis/loops_bode.png`, `analysis/loops_nyquist.png`.", ""]
+
+
+def render_report(studies: list[Study], analysis: dict[str, Any] | None = None) -> str:
     """The markdown of the report (figures are referenced as ``figures/<name>.png``)."""
     by = {s.name: s for s in studies}
     cmds = [c for c in (_initial_command(s) for s in studies if s.name.startswith("table2_")) if c]
@@ -321,7 +371,7 @@ def render_report(studies: list[Study]) -> str:
              "(plant, actuator map and controller FMUs/blocks at 1 kHz unless the scenario says "
              "otherwise); each figure is `figures/<scenario>.png`, each run's log, KPIs and timing "
              "are under `runs/<scenario>/`. KPIs are defined in the README.", ""]
-    lines += _table2(studies) + _table3(studies) + _all_studies(studies)
+    lines += _table2(studies) + _table3(studies) + _all_studies(studies) + _analysis_section(analysis)
     lines += ["## Known facts, checked", ""]
     if cmds:
         lines.append(f"- **The command at t = 0 is far beyond the motors.** With the paper's gains the "
@@ -366,8 +416,9 @@ def render_report(studies: list[Study]) -> str:
 
 
 def write_report(folder: str | Path, out: str | Path, only: str | None = None,
-                 progress: Callable[[str], None] | None = None) -> Path:
-    """Run the studies of ``folder`` and write ``out/report.md`` with ``out/figures/*.png``."""
+                 progress: Callable[[str], None] | None = None, analysis: bool = True) -> Path:
+    """Run the studies of ``folder`` and write ``out/report.md`` with ``out/figures/*.png``
+    (and, with ``analysis``, the linear analysis of the default system in ``out/analysis``)."""
     out = Path(out)
     studies = run_studies(folder, out, only, progress)
     figs = out / "figures"
@@ -376,8 +427,14 @@ def write_report(folder: str | Path, out: str | Path, only: str | None = None,
         png = s.outcome.files.get("plots") if s.outcome is not None else None
         if png is not None:
             shutil.copyfile(png, figs / f"{s.name}.png")
+    linear = None
+    if analysis:
+        from .analysis import analyze, write_analysis
+
+        write_analysis(analyze(None), out / "analysis")
+        linear = json.loads((out / "analysis" / "analysis.json").read_text())
     report = out / "report.md"
-    report.write_text(render_report(studies) + "\n")
+    report.write_text(render_report(studies, linear) + "\n")
     summary = {s.name: {"passed": s.passed, "error": s.error, "kpis": s.kpis} for s in studies}
     (out / "report.json").write_text(json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
     return report
