@@ -1,4 +1,4 @@
-"""The runnable examples in the docstrings of every cosim module."""
+"""The runnable examples in the docstrings of every cosim module, subpackages included."""
 
 from __future__ import annotations
 
@@ -10,13 +10,13 @@ import pytest
 
 import cosim
 
-MODULES = sorted(m.name for m in pkgutil.iter_modules(cosim.__path__, "cosim."))
+MODULES = sorted(m.name for m in pkgutil.walk_packages(cosim.__path__, "cosim."))
 
 
 @pytest.mark.parametrize("name", MODULES)
 def test_docstring_examples(name):
     module = importlib.import_module(name)
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.IGNORE_EXCEPTION_DETAIL)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.IGNORE_EXCEPTION_DETAIL | doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0
 
 
