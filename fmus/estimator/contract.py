@@ -34,8 +34,13 @@ _V_DIAG = ((_SIGMA["v"] ** 2,) * 3 + (_SIGMA["att"] ** 2,) * 2 + (_SIGMA["yaw"] 
 # Process noise spectral densities [q (rad^2/s), qd (rad^2/s^3), L1 (m^2/s)].
 _Q_PLATFORM = (1e-8,) * 5 + (1e-2, 1e-2, 1e-4, 1e-2, 1e-2) + (1e-6,)
 _Q_FULL = (1e-8,) * 7 + (1e-4,) * 7 + (1e-6,)
-# Initial covariance [q (rad^2), qd (rad^2/s^2), L1 (m^2)].
-_P0_DIAG = (0.04,) * 7 + (0.04,) * 7 + (0.01,)
+# Initial covariance [q (rad^2), qd (rad^2/s^2), L1 (m^2)]. The fast subsystem's angles q4, q5
+# (cable 2 relative to cable 1) get (0.02 rad)^2: with the light hook, cable 2 hangs in line
+# with cable 1 unless a force kinks them, and every initial state of the paper has q4 = q5 = 0.
+# A 0.2 rad prior there lets the first attitude samples split the platform's tilt evenly
+# between cable 1 and the stiff fast mode, whose oscillation then leaves the EKF inconsistent
+# (errors of 10 sigma and more) for seconds.
+_P0_DIAG = (0.04,) * 3 + (4e-4,) * 2 + (0.04,) * 2 + (0.04,) * 7 + (0.01,)
 
 
 def _p(name, desc, start, unit=None, **kw):
@@ -87,6 +92,9 @@ CONTRACT = Contract(
         _p("V_diag", "Measurement noise variance diagonal, order [v_x v_y v_z roll pitch yaw "
            "acc_x acc_y acc_z gyro_x gyro_y gyro_z] (SI units squared)", _V_DIAG, size=N_Z,
            positive=True),
+        _p("L1_hold", "Time after the start during which L1 is a Schmidt consider state: its "
+           "uncertainty enters the gains of the other states, but it is not corrected",
+           0.5, "s", min=0.0),
         Var("n_substeps", "Integer", "parameter",
             "RK4 substeps per communication step for the propagation of x and P (eq 28)", 1,
             min=1, max=1000),
@@ -148,11 +156,15 @@ CONTRACT = Contract(
                  "xoshiro256** states of the fc, mag and imu noise streams"),
         Internal("next_sample", size=3, description="index of each stream's next sample"),
         Internal("started", "int", description="the sample schedule is anchored"),
+        Internal("t_start", description="time of the first step (start of the L1 hold)"),
         Internal("warned", "int", 3, "undersampling warning issued per stream"),
         Internal("lpf_coef", size=5, description="IMU low-pass b0 b1 b2 a1 a2"),
         Internal("lpf_state", size=12, description="IMU low-pass states, 2 per channel"),
         Internal("imu_filtered", size=6, description="low-passed load acc and gyro"),
         Internal("cf_tilt", size=2, description="load roll and pitch (world), eq 33"),
         Internal("imu_seen", "int", description="an IMU sample has arrived"),
+        Internal("u_last", size=3,
+                 description="wrench [F_x, F_y, tau_z] held over the step that ended at the "
+                             "current time (the plant's IMU output at t reflects it)"),
     ),
 )

@@ -79,10 +79,11 @@ double ekf_wrap_angle(double a)
 }
 
 int ekf_correct(int n, int m, double *x, double *P, const double *z, const double *hx,
-                const double *H, const double *V_diag, const int *wrap)
+                const double *H, const double *V, const int *wrap, const int *consider)
 {
     double PHt[EKF_MAX_N * EKF_MAX_M], S[EKF_MAX_M * EKF_MAX_M], K[EKF_MAX_N * EKF_MAX_M];
     double A[EKF_MAX_N * EKF_MAX_N], AP[EKF_MAX_N * EKF_MAX_N], nu[EKF_MAX_M];
+    double KV[EKF_MAX_N * EKF_MAX_M];
     int i, j, k, rc;
     if (n > EKF_MAX_N || m > EKF_MAX_M) return -1;
     for (i = 0; i < n; i++) {                      /* P H^T (n x m) */
@@ -98,7 +99,7 @@ int ekf_correct(int n, int m, double *x, double *P, const double *z, const doubl
             for (k = 0; k < n; k++) s += H[i * n + k] * PHt[k * m + j];
             S[i * m + j] = s;
         }
-        S[i * m + i] += V_diag[i];
+        for (j = 0; j < m; j++) S[i * m + j] += V[i * m + j];
     }
     for (i = 0; i < m; i++) {
         for (j = i + 1; j < m; j++) S[i * m + j] = S[j * m + i] = 0.5 * (S[i * m + j] + S[j * m + i]);
@@ -106,7 +107,8 @@ int ekf_correct(int n, int m, double *x, double *P, const double *z, const doubl
     if ((rc = linalg_cholesky_factor(m, S)) != 0) return rc;
     for (i = 0; i < n; i++) {                      /* K = P H^T S^-1, row by row */
         memcpy(K + i * m, PHt + i * m, (size_t)m * sizeof(double));
-        linalg_cholesky_backsolve(m, S, K + i * m);
+        if (consider != NULL && consider[i]) memset(K + i * m, 0, (size_t)m * sizeof(double));
+        else linalg_cholesky_backsolve(m, S, K + i * m);
     }
     for (j = 0; j < m; j++) {
         nu[j] = z[j] - hx[j];
@@ -131,11 +133,18 @@ int ekf_correct(int n, int m, double *x, double *P, const double *z, const doubl
             AP[i * n + j] = s;
         }
     }
+    for (i = 0; i < n; i++) {                      /* K V (n x m; V symmetric) */
+        for (j = 0; j < m; j++) {
+            double s = 0.0;
+            for (k = 0; k < m; k++) s += K[i * m + k] * V[k * m + j];
+            KV[i * m + j] = s;
+        }
+    }
     for (i = 0; i < n; i++) {                      /* P = A P A^T + K V K^T (Joseph) */
         for (j = i; j < n; j++) {
             double s = 0.0;
             for (k = 0; k < n; k++) s += AP[i * n + k] * A[j * n + k];
-            for (k = 0; k < m; k++) s += K[i * m + k] * V_diag[k] * K[j * m + k];
+            for (k = 0; k < m; k++) s += K[i * m + k] * KV[j * m + k];
             P[i * n + j] = P[j * n + i] = s;
         }
     }

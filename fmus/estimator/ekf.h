@@ -22,10 +22,13 @@ int ekf_propagate(int n, EkfProcess process, void *ctx, const double *Q_diag, do
                   double *P, double t, double h, int n_sub);
 
 /* Correct x, P with m measurements z, their predictions hx, H = dh/dx (m x n) and the noise
- * variances V_diag; components flagged in wrap (may be NULL) are angles whose innovation is
- * wrapped to (-pi, pi]. Returns 0, or the failed pivot of H P H^T + V. */
+ * covariance V (m x m, symmetric); components flagged in wrap (may be NULL) are angles whose innovation is
+ * wrapped to (-pi, pi]. States flagged in consider (may be NULL) are Schmidt "consider"
+ * states: their rows of the gain are zero, so they are not corrected, while the Joseph form
+ * (valid for any gain) keeps every covariance consistent with that choice (their own
+ * variances are unchanged). Returns 0, or the failed pivot of H P H^T + V. */
 int ekf_correct(int n, int m, double *x, double *P, const double *z, const double *hx,
-                const double *H, const double *V_diag, const int *wrap);
+                const double *H, const double *V, const int *wrap, const int *consider);
 
 /* Wrap an angle to (-pi, pi]. */
 double ekf_wrap_angle(double a);

@@ -61,7 +61,7 @@ int est_process(void *ctx, const double *x, double *f, double *F)
     return 0;
 }
 
-int est_measure(const EstModel *em, const double *x, double *z, double *H)
+int est_measure(const EstModel *em, const double *x, double *z, double *H, double *Hacc_out)
 {
     const int nx = est_nx(em);
     if (em->full) {
@@ -76,6 +76,7 @@ int est_measure(const EstModel *em, const double *x, double *z, double *H)
                 H[(6 + i) * nx + j] += s;
             }
         }
+        if (Hacc_out != NULL) memcpy(Hacc_out, Hacc, sizeof Hacc);
     } else {
         double w2[3], R2[9];
         estimator_model_platform_measurement(x, em->p5, z, H, w2, R2);

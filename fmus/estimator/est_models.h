@@ -30,8 +30,9 @@ int est_accelerations(const EstModel *em, const double *x, double *qdd, double *
 int est_process(void *ctx, const double *x, double *f, double *F);
 
 /* Predicted measurements z (EST_NZ; the platform-only model fills the first 6) and their
- * Jacobian H (EST_NZ x nx, rows beyond the model's left untouched). Returns 0 or a pivot. */
-int est_measure(const EstModel *em, const double *x, double *z, double *H);
+ * Jacobian H (EST_NZ x nx, rows beyond the model's left untouched). For the full model,
+ * Hacc (3 x 7, may be NULL) receives d(load specific force)/dqdd. Returns 0 or a pivot. */
+int est_measure(const EstModel *em, const double *x, double *z, double *H, double *Hacc);
 
 /* Platform attitude R2 (row-major) and body angular velocity from the platform part
  * [q1..q5, qd1..qd5] of either state. */

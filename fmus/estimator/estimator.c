@@ -6,9 +6,12 @@
  *      whose next sample instant k / rate lies in [t, t + h) samples its inputs, adds noise
  *      and holds the result (sample-and-hold; at most one sample per step);
  *   2. EKF correction (eqs 31a-c, Joseph form) with the rows of the streams just sampled
- *      (lambda_k = 1), at time t;
+ *      (lambda_k = 1), at time t.  The load IMU's specific force depends on qdd, hence on
+ *      the wrench: it is predicted with u_last, the wrench held over [t - h, t] whose
+ *      accelerations the plant's outputs at t report, not with the new input u(t);
  *   3. the load's complementary filter (eq 33) on the low-passed IMU sample;
- *   4. propagation of x and P to t + h (eq 28) with u = [F_x, F_y, tau_z];
+ *   4. propagation of x and P to t + h (eq 28) with u(t) = [F_x, F_y, tau_z] (zero-order
+ *      hold, as the plant applies it), then u_last = u(t);
  *   5. outputs: the estimate at t + h. */
 #include <math.h>
 #include <string.h>
@@ -34,6 +37,7 @@ static double stream_rate(const ModelData *m, int s)
     return s == STREAM_FC ? m->rate_fc : s == STREAM_MAG ? m->rate_mag : m->rate_imu;
 }
 
+/* em->u: the wrench of the propagation over the coming step (the current inputs). */
 static void setup_model(const ModelData *m, EstModel *em)
 {
     const double lumped = m->lump_load ? m->m_load + m->m_cable3 : 0.0;
@@ -122,6 +126,9 @@ static void start_state(ModelData *m)
     }
     m->started = 0;
     m->imu_seen = 0;
+    m->u_last[0] = m->F_x;            /* the plant's initial outputs use its initial inputs */
+    m->u_last[1] = m->F_y;
+    m->u_last[2] = m->tau_z;
     memset(m->z_held, 0, sizeof m->z_held);
     memset(m->cf_tilt, 0, sizeof m->cf_tilt);
     memset(m->lpf_state, 0, sizeof m->lpf_state);
@@ -196,26 +203,52 @@ static void sample(ModelData *m, const int due[N_STREAMS])
     }
 }
 
-static int correct(ModelData *m, const EstModel *em, const int due[N_STREAMS])
+/* The measurement model at t.
+ * The specific force is predicted with the wrench u_last that produced the plant's
+ * accelerations at t. It measures qdd, and the process model's qdd carries the white process
+ * noise w of the rates (spectral density Q_qd): over one step h its mean has the covariance
+ * diag(Q_qd) / h, which enters the specific force through Hacc = d(acc)/dqdd. Its noise
+ * covariance is therefore V_acc + Hacc diag(Q_qd / h) Hacc^T, a full 3 x 3 block; with the
+ * sensor's variance alone, the EKF would trust the accelerometer as an exact measurement of
+ * its own model's accelerations, contradict its own process noise, and let P collapse
+ * (errors of 10 to 100 sigma in the transient from rest). */
+static int correct(ModelData *m, const EstModel *em_step, const int due[N_STREAMS], double t,
+                   double h)
 {
-    const int n = est_nx(em);
+    EstModel em_meas = *em_step;
+    const EstModel *em = &em_meas;
+    const int n = est_nx(em), nq = est_nq(em);
     double z_pred[EST_NZ], H_all[EST_NZ * 15], z[EST_NZ], hx[EST_NZ], H[EST_NZ * 15];
-    double V[EST_NZ];
-    int rows[EST_NZ], wrap[EST_NZ], nr = 0, i, rc;
+    double V[EST_NZ * EST_NZ], Hacc[3 * 7];
+    int rows[EST_NZ], wrap[EST_NZ], consider[EKF_MAX_N] = {0}, nr = 0, i, j, k, rc;
     if (due[STREAM_FC]) for (i = 0; i < 5; i++) rows[nr++] = i;
     if (due[STREAM_MAG]) rows[nr++] = 5;
     if (due[STREAM_IMU] && em->full) for (i = 6; i < EST_NZ; i++) rows[nr++] = i;
     if (nr == 0) return 0;
-    if ((rc = est_measure(em, m->x, z_pred, H_all)) != 0) return rc;
+    memcpy(em_meas.u, m->u_last, sizeof em_meas.u);
+    if ((rc = est_measure(em, m->x, z_pred, H_all, Hacc)) != 0) return rc;
+    memset(V, 0, (size_t)(nr * nr) * sizeof(double));
     for (i = 0; i < nr; i++) {
         const int r = rows[i];
         z[i] = m->z_held[r];
         hx[i] = z_pred[r];
-        V[i] = m->V_diag[r];
+        V[i * nr + i] = m->V_diag[r];
         wrap[i] = Z_IS_ANGLE[r];
         memcpy(H + i * n, H_all + r * n, (size_t)n * sizeof(double));
     }
-    return ekf_correct(n, nr, m->x, m->P, z, hx, H, V, wrap);
+    for (i = 0; i < nr; i++) {               /* + Hacc diag(Q_qd / h) Hacc^T on the acc rows */
+        const int ri = rows[i] - 6;
+        if (ri < 0 || ri > 2) continue;
+        for (j = 0; j < nr; j++) {
+            const int rj = rows[j] - 6;
+            double s = 0.0;
+            if (rj < 0 || rj > 2) continue;
+            for (k = 0; k < nq; k++) s += Hacc[ri * 7 + k] * m->Q_full[nq + k] / h * Hacc[rj * 7 + k];
+            V[i * nr + j] += s;
+        }
+    }
+    consider[n - 1] = t < m->t_start + m->L1_hold - 1e-6 * h;   /* L1 is the last state */
+    return ekf_correct(n, nr, m->x, m->P, z, hx, H, V, wrap, consider);
 }
 
 static void load_filter(ModelData *m)
@@ -241,11 +274,12 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
         for (s = 0; s < N_STREAMS; s++) {
             m->next_sample[s] = ceil(t * stream_rate(m, s) - 1e-6 * h * stream_rate(m, s));
         }
+        m->t_start = t;
         m->started = 1;
     }
     for (s = 0; s < N_STREAMS; s++) due[s] = sample_due(m, s, t, h, logger);
     sample(m, due);
-    if ((rc = correct(m, &em, due)) != 0) {
+    if ((rc = correct(m, &em, due, t, h)) != 0) {
         model_log(logger, MODEL_ERROR, "logStatusError",
                   "model_step: the innovation covariance is not positive definite at t = %.16g "
                   "(pivot %d)", t, rc);
@@ -268,6 +302,7 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
             return MODEL_ERROR;
         }
     }
+    memcpy(m->u_last, em.u, sizeof m->u_last);
     write_outputs(m, &em);
     return MODEL_OK;
 }
