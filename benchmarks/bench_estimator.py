@@ -1,9 +1,10 @@
 """Estimator figures: Fig 13 (time for L1_hat to settle within 1 cm from three guesses), RMS
-errors of both load estimators in scenario 2's uncontrolled swing with noise on, and
+errors of both load estimators in scenario 2's uncontrolled swing with noise on, the same under
+a saturated PD on the true platform position (the closed loop's large, fast wrench), and
 microseconds per estimator doStep through fmpy.
 
 Run: ``python benchmarks/bench_estimator.py [--stop 60]``.  The plant FMU drives the
-estimator at 1 ms (tests/fmus/estimator/loop.py); wrench inputs are zero.
+estimator at 1 ms (tests/fmus/estimator/loop.py); wrench inputs are zero except in the PD runs.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout, tests included
 
 from fmus.build import FMUS, build_all  # noqa: E402
-from tests.fmus.estimator.loop import run, time_to_converge  # noqa: E402
+from tests.fmus.estimator.loop import SaturatedPlatformPD, run, time_to_converge  # noqa: E402
 
 NAMES = {0: "platform EKF + eq 33 (load_estimator=0)", 1: "full EKF (load_estimator=1)"}
 
@@ -40,6 +41,18 @@ def main(argv=None) -> int:
                 tc = time_to_converge(r.t, r.L1_hat, 0.75, 0.01)
                 cells.append(f"{tc:6.2f} ({r.L1_hat[-1]:.4f})")
             print(f"{NAMES[variant]:42s} " + " ".join(f"{c:>16}" for c in cells))
+        print("\nUnder a saturated PD on the true platform position (8 s): time until "
+              "|L1_hat - 0.75| < 1 cm for good (s); last value (m); RMS q error over t >= 1 s")
+        for variant in (0, 1):
+            cells = []
+            for guess in (0.65, 0.75, 0.85):
+                r = run(fmus, 8.0, {"load_estimator": variant, "L1_guess": guess},
+                        wrench=SaturatedPlatformPD())
+                tc = time_to_converge(r.t, r.L1_hat, 0.75, 0.01)
+                cells.append(f"{tc:6.2f} ({r.L1_hat[-1]:.4f})")
+            eq, _ = r.rms(1.0)
+            print(f"{NAMES[variant]:42s} " + " ".join(f"{c:>16}" for c in cells)
+                  + "  q: " + " ".join(f"{v:.4f}" for v in eq))
         print(f"\nRMS errors over t in [{args.t_from:g}, {args.stop:g}] s (rad, rad/s)")
         header = " ".join(f"{f'q{i + 1}':>7}" for i in range(7))
         for variant in (0, 1):
