@@ -90,7 +90,8 @@ CONTRACT = Contract(
         _p("Q_full", "Full EKF: process noise spectral density diagonal, order [q1..q7, "
            "qd1..qd7, L1] (SI units squared per second)", _Q_FULL, size=N_X_MAX, min=0.0),
         _p("V_diag", "Measurement noise variance diagonal, order [v_x v_y v_z roll pitch yaw "
-           "acc_x acc_y acc_z gyro_x gyro_y gyro_z] (SI units squared)", _V_DIAG, size=N_Z,
+           "acc_x acc_y acc_z gyro_x gyro_y gyro_z] (SI units squared); the full EKF adds the "
+           "process noise's accelerations to the acc block", _V_DIAG, size=N_Z,
            positive=True),
         _p("L1_hold", "Time after the start during which L1 is a Schmidt consider state: its "
            "uncertainty enters the gains of the other states, but it is not corrected",

@@ -208,10 +208,11 @@ static void sample(ModelData *m, const int due[N_STREAMS])
  * accelerations at t. It measures qdd, and the process model's qdd carries the white process
  * noise w of the rates (spectral density Q_qd): over one step h its mean has the covariance
  * diag(Q_qd) / h, which enters the specific force through Hacc = d(acc)/dqdd. Its noise
- * covariance is therefore V_acc + Hacc diag(Q_qd / h) Hacc^T, a full 3 x 3 block; with the
- * sensor's variance alone, the EKF would trust the accelerometer as an exact measurement of
- * its own model's accelerations, contradict its own process noise, and let P collapse
- * (errors of 10 to 100 sigma in the transient from rest). */
+ * covariance is therefore V_acc + Hacc diag(Q_qd / h) Hacc^T, a full 3 x 3 block (its
+ * correlation with the propagation's noise is neglected). With the sensor's variance alone
+ * the EKF trusts the accelerometer as an exact reading of its own model's accelerations,
+ * against its own process noise. L1 is held (Schmidt consider state) for L1_hold after the
+ * start. */
 static int correct(ModelData *m, const EstModel *em_step, const int due[N_STREAMS], double t,
                    double h)
 {
