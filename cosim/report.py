@@ -361,6 +361,45 @@ def _analysis_section(a: dict[str, Any] | None) -> list[str]:
                   "`analysis/loops_bode.png`, `analysis/loops_nyquist.png`.", ""]
 
 
+def _table2_rows(by: dict[str, Study]) -> list[Study]:
+    return [st for name, st in sorted(by.items()) if name.startswith("table2_") and st.paper.get("kpis")]
+
+
+def _response_sentence(by: dict[str, Study]) -> str:
+    diffs = {st.name: [(_get(st.kpis, f"response_time_s.{j}") or np.nan)
+                       - _get(st.paper["kpis"], f"response_time_s.{j}") for j in ("q6", "q7")]
+             for st in _table2_rows(by)}
+    if not diffs:
+        return ""
+    return ("Ours minus the paper's, q6 / q7: " + "; ".join(
+        f"`{n}` {d[0]:+.2f} / {d[1]:+.2f} s" for n, d in diffs.items()) + ".")
+
+
+def _peak_sentence(by: dict[str, Study]) -> str:
+    rows = _table2_rows(by)
+    if not rows:
+        return ""
+    return ("Ours / the paper's for q6: " + "; ".join(
+        f"`{st.name}` {_f(_get(st.kpis, 'peak_rad.q6'), '.3f')} / "
+        f"{_f(_get(st.paper['kpis'], 'peak_rad.q6'), '.3f')}" for st in rows)
+        + " (the paper's S2 CA value, 0.107 rad, exceeds the initial 0.1 rad).")
+
+
+def _energy_sentence(by: dict[str, Study]) -> str:
+    parts = []
+    for st in _table2_rows(by):
+        r = st.outcome.result if st.outcome is not None else None
+        if r is None or "actuator.E_metric" not in r or r.time.size == 0:
+            continue
+        e = np.ravel(r["actuator.E_metric"])
+        first = float(np.interp(1.0, r.time, e)) / e[-1] if e[-1] else np.nan
+        parts.append(f"`{st.name}` {first:.0%} in the first second")
+    if not parts:
+        return ""
+    return ("How much of the total the first second holds (the saturated start): "
+            + "; ".join(parts) + ": how the paper limited the start changes the metric directly.")
+
+
 def render_report(studies: list[Study], analysis: dict[str, Any] | None = None) -> str:
     """The markdown of the report (figures are referenced as ``figures/<name>.png``)."""
     by = {s.name: s for s in studies}
@@ -391,15 +430,12 @@ def render_report(studies: list[Study], analysis: dict[str, Any] | None = None) 
     lines += ["## Where we differ from the paper, and why", "",
               "- **Response time.** The paper's \"within 1 % of its final equilibrium state\" is "
               "empty for an equilibrium at zero. We use a band of 1 % of the joint's largest "
-              "excursion over the run, logged at 50 Hz; a tighter band than the paper's figures "
-              "suggest, so our response times are longer. We keep one definition for every run "
-              "and do not tune it to match.",
+              "excursion over the run, logged at 50 Hz, the same for every run, not tuned to match. "
+              + _response_sentence(by),
               "- **Peak.** The largest |q| after the joint first crosses zero (the overshoot), as "
-              "the paper defines it; for S2's q6 the paper's 0.107 rad exceeds the initial 0.1 rad, "
-              "which our overshoot never does with these gains.",
-              "- **Energy metric.** Eq 34 summed at the 1 ms communication step with the clamped "
-              "eq 9; the saturated start dominates it (the first second holds most of it), so "
-              "how the paper limited the start changes it directly.",
+              "the paper defines it. " + _peak_sentence(by),
+              "- **Energy metric.** Eq 34 summed at the 1 ms communication step with eq 9 clamped "
+              "at its peak. " + _energy_sentence(by),
               "- **Model.** Cables are uniform slender rods; the paper's Simulink model is not "
               "published (rod inertia, hook, damping unknown). We use no joint damping.",
               "- **Omnidirectional platform.** The held F_z, tau_x, tau_y are weighted (x100) rather "
