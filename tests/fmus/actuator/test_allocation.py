@@ -4,9 +4,10 @@ References (all independent of the C code):
   * stage 1, mode 0: scipy.optimize.lsq_linear (method="bvls") on W A F ~ W u;
     exact gradient (KKT) conditions checked on the C result.
   * stage 1, mode 1: scipy.optimize.linprog (HiGHS) for s* = max s.
-  * stage 2: scipy.optimize.minimize(SLSQP) on the optimal face (variables
-    whose stage-1 reduced gradient / LP reduced cost is nonzero are fixed
-    at their bound -- they are at that bound in *every* stage-1 optimum),
+  * stage 2: quadprog (Goldfarb-Idnani dual active set, exact for a strictly
+    convex QP) on the optimal face (variables whose stage-1 reduced gradient /
+    LP reduced cost is nonzero are fixed at their bound -- they are at that
+    bound in *every* stage-1 optimum),
     and a second formulation: scipy's BVLS on the penalized system
     [I; rho E] F ~ [0; rho e] (rho = 1e6).  Plus an LP certificate of the
     stage-2 KKT conditions of the C solution.
@@ -20,7 +21,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from scipy.optimize import linprog, lsq_linear, minimize
+import quadprog
+from scipy.optimize import linprog, lsq_linear
 
 from fmus.actuator import alloc_ctypes as ac
 
@@ -60,10 +62,13 @@ def row_basis(Aw):
 
 
 def ref_stage2_face(Aw, t, ub, at_lower, at_upper):
-    """SLSQP on min ||F||^2, A F = t, box, with the optimal-face variables
-    fixed (at_lower / at_upper masks from the stage-1 reference).
-    Returns (x, converged): converged is False when SLSQP stopped without
-    success or returned a point violating A x = t (then x is no reference)."""
+    """min ||F||^2, A F = t, 0 <= F <= ub, with the optimal-face variables fixed
+    (at_lower / at_upper masks from the stage-1 reference), solved by quadprog's
+    dual active-set method, which terminates at the exact optimum of a strictly
+    convex QP (an iterative NLP solver such as SLSQP may stop early: scipy
+    1.17's SLSQP reports success 9 % above the optimum on one omni8 case).
+    Returns (x, converged): converged is False when quadprog finds the face
+    inconsistent or returns a point violating A x = t (then x is no reference)."""
     n = Aw.shape[1]
     x = np.zeros(n)
     x[at_upper] = ub
@@ -77,18 +82,20 @@ def ref_stage2_face(Aw, t, ub, at_lower, at_upper):
     if E.shape[0] == 0:
         return x, bool(np.abs(Aw @ x - t).max() <= tol)
     e = emap(tt)
-    if E.shape[0] == Af.shape[1]:        # unique point: solve directly
-        z = np.linalg.lstsq(Af, tt, rcond=None)[0]
-        x[fr] = np.clip(z, 0, ub)
-        return x, bool(np.abs(z - x[fr]).max() <= 1e-9 * (1 + ub))
-    x0 = np.clip(np.linalg.lstsq(Af, tt, rcond=None)[0], 0, ub)
-    res = quiet(minimize, lambda z: (z @ z, 2 * z), x0, jac=True,
-                method="SLSQP", bounds=[(0, ub)] * int(fr.sum()),
-                constraints=[{"type": "eq", "fun": lambda z: E @ z - e,
-                              "jac": lambda z: E}],
-                options={"ftol": 1e-12, "maxiter": 500})
-    x[fr] = np.clip(res.x, 0, ub)
-    return x, bool(res.success and np.abs(Aw @ x - t).max() <= tol)
+    nf = int(fr.sum())
+    # quadprog: min 1/2 z'Gz - a'z  s.t.  C'z >= b, the first meq rows equalities
+    # (the box widened by 1e-12 ub: t_ref lies on the attainable set's boundary
+    # when saturated, and its rounding must not make the face empty)
+    slack = 1e-12 * ub
+    C = np.hstack([E.T, np.eye(nf), -np.eye(nf)])
+    b = np.r_[e, -slack * np.ones(nf), -(ub + slack) * np.ones(nf)]
+    try:
+        z = quadprog.solve_qp(np.eye(nf), np.zeros(nf), C, b, E.shape[0])[0]
+    except ValueError:                   # "constraints are inconsistent"
+        return x, False
+    x[fr] = np.clip(z, 0, ub)
+    return x, bool(np.abs(z - x[fr]).max() <= 1e-9 * (1 + ub)
+                   and np.abs(Aw @ x - t).max() <= tol)
 
 
 def ref_stage2_penalty(Aw, t, ub, rho=1e6):
@@ -226,9 +233,9 @@ def test_omni8_row_ordering_is_force_then_torque():
 # ---------------------------------------------------- random cases vs scipy
 def new_stats():
     return dict(cases=0, saturated=0, attainable_by_construction=0,
-                worst_gap1=0.0, worst_gap2_slsqp=0.0, worst_gap2_penalty=0.0,
+                worst_gap1=0.0, worst_gap2_qp=0.0, worst_gap2_penalty=0.0,
                 worst_eq_resid=0.0, worst_s_gap=0.0, max_iter1=0, max_iter2=0,
-                slsqp_not_converged=0)
+                qp_not_converged=0)
 
 
 def check_against_scipy(lib, cfg, u, ok, attainable, st_):
@@ -302,8 +309,8 @@ def check_against_scipy(lib, cfg, u, ok, attainable, st_):
     f2 = float(Fw @ Fw)
     x_s, conv = ref_stage2_face(Aw, t_ref, Fmax, at_lo, at_up)
     x_p = ref_stage2_penalty(Aw, Aw @ Fw, Fmax)
-    st_["slsqp_not_converged"] += int(not conv)
-    refs = [("penalty", x_p)] + ([("slsqp", x_s)] if conv else [])
+    st_["qp_not_converged"] += int(not conv)
+    refs = [("penalty", x_p)] + ([("qp", x_s)] if conv else [])
     for name, x in refs:
         f2_ref = float(x @ x)
         gap2 = abs(f2 - f2_ref) / max(1.0, f2)
