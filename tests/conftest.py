@@ -3,14 +3,24 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
 
 @pytest.fixture(scope="session", autouse=True)
 def build_dir(tmp_path_factory):
-    """A private build folder for FMUs and twin libraries (nothing outside the test run)."""
-    path = tmp_path_factory.mktemp("build")
+    """A private build folder for FMUs and twin libraries (nothing outside the test run).
+
+    ``$SLUNGLOAD_TEST_BUILD_DIR`` names a persistent one instead, for a developer who reruns
+    tests often: the build skips what is unchanged (one test session at a time per folder).
+    """
+    keep = os.environ.get("SLUNGLOAD_TEST_BUILD_DIR")
+    if keep:
+        path = Path(keep).resolve()
+        path.mkdir(parents=True, exist_ok=True)
+    else:
+        path = tmp_path_factory.mktemp("build")
     old = os.environ.get("SLUNGLOAD_BUILD_DIR")
     os.environ["SLUNGLOAD_BUILD_DIR"] = str(path)
     yield path
