@@ -14,6 +14,7 @@ from . import defaults, errors
 from .blocks import Block, FunctionBlock, parse_port_ref
 from .fmu_block import FmuBlock
 from .fmu_file import Requirement
+from .fmu_me import open_fmu_block
 from .master import Event, Master
 from .registry import make_controller
 from .scenario import Scenario
@@ -169,9 +170,10 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
         problems.extend(bad)
         step = float(cfg.get("step", defaults.DEFAULT_STEPS.get(name, h)))
         try:
-            block = FmuBlock(name, fmu, step, mapping=cfg.get("mapping"), parameters=block_params,
-                             requirements=reqs, feedthrough=cfg.get("feedthrough"),
-                             allow_execution_tool=bool(cfg.get("allow_execution_tool", False)))
+            block = open_fmu_block(name, fmu, step, interface=cfg.get("interface"), solver=cfg.get("solver"),
+                                   mapping=cfg.get("mapping"), parameters=block_params,
+                                   requirements=reqs, feedthrough=cfg.get("feedthrough"),
+                                   allow_execution_tool=bool(cfg.get("allow_execution_tool", False)))
         except errors.CosimError as exc:
             where = sc.where("system", "blocks", name, "fmu")
             problems.append(f"{where}: {exc.message}")

@@ -116,6 +116,10 @@ class FmuBlock(Block):
     """
 
     is_fmu = True
+    #: The modelDescription element of the interface this block uses (``modelExchange``: fmu_me).
+    interface = "coSimulation"
+    #: Whether an output without a ``dependencies`` attribute depends on every input.
+    absent_dependencies_feed_through = False
 
     def __init__(
         self,
@@ -135,12 +139,12 @@ class FmuBlock(Block):
         reqs = dict(requirements or {})
         for p in self.parameters:
             reqs.setdefault(p, Requirement("parameter"))
-        problems = check_fmu(self.info, reqs, self.mapping, allow_execution_tool)
+        problems = check_fmu(self.info, reqs, self.mapping, allow_execution_tool, self.interface)
         if problems:
             raise errors.FmuError(f"{self.info.path}: cannot serve as block '{name}'", problems)
         md = self.info.description
         self.fmi3 = self.info.fmi_version.startswith("3")
-        self.only_once = bool(getattr(md.coSimulation, "canBeInstantiatedOnlyOncePerProcess", False))
+        self.only_once = bool(getattr(getattr(md, self.interface), "canBeInstantiatedOnlyOncePerProcess", False))
         self._vendor_of = {ours: pm.variable for ours, pm in self.mapping.items()}
         ours_of = {pm.variable: ours for ours, pm in self.mapping.items()}
         self._vars = {ours_of.get(v.name, v.name): v for v in md.modelVariables}
@@ -164,7 +168,11 @@ class FmuBlock(Block):
         real_in = {ours(v) for v in ins if v.type in _REAL}
         for unknown in md.outputs:
             v = unknown.variable
-            if v.type not in _REAL or unknown.dependencies is None:
+            if v.type not in _REAL:
+                continue
+            if unknown.dependencies is None:
+                if self.absent_dependencies_feed_through:
+                    deps[ours(v)] = frozenset(real_in)
                 continue
             deps[ours(v)] = frozenset(ours(d) for d in unknown.dependencies if ours(d) in real_in)
         if override is True:
@@ -248,7 +256,7 @@ class FmuBlock(Block):
     # -- life cycle -------------------------------------------------------------------------
     def setup(self, t0: float) -> None:
         md = self.info.description
-        token = f"{md.guid}:{md.coSimulation.modelIdentifier}"
+        token = f"{md.guid}:{getattr(md, self.interface).modelIdentifier}"
         if self.only_once:
             with _LIVE_LOCK:
                 holder = _LIVE_ONCE.get(token)

@@ -182,6 +182,7 @@ def check_fmu(
     requirements: Mapping[str, Requirement] | None = None,
     mapping: Mapping[str, PortMap] | None = None,
     allow_execution_tool: bool = False,
+    interface: str = "coSimulation",
 ) -> list[str]:
     """List every reason why ``info`` cannot serve as a block with the required ports.
 
@@ -195,6 +196,8 @@ def check_fmu(
         Our port names to the vendor's variables; unmapped ports keep their own name.
     allow_execution_tool : bool
         Accept FMUs that declare ``needsExecutionTool`` (the tool must then be running).
+    interface : str
+        ``coSimulation`` or ``modelExchange``: the interface the block will use.
 
     Returns
     -------
@@ -205,10 +208,11 @@ def check_fmu(
     md = info.description
     if info.fmi_version not in ("2.0", "3.0"):
         problems.append(f"FMI version {info.fmi_version} is not supported (2.0 and 3.0 are)")
-    cs = md.coSimulation
+    cs = getattr(md, interface, None)
     if cs is None:
-        kinds = [k for k in ("modelExchange", "scheduledExecution") if getattr(md, k, None) is not None]
-        problems.append(f"no Co-Simulation interface (it offers: {', '.join(kinds) or 'none'}); only Co-Simulation FMUs are supported")
+        kinds = [k for k in ("coSimulation", "modelExchange", "scheduledExecution") if getattr(md, k, None) is not None]
+        wanted = "Model Exchange" if interface == "modelExchange" else "Co-Simulation"
+        problems.append(f"no {wanted} interface (it offers: {', '.join(kinds) or 'none'}); Co-Simulation and Model Exchange FMUs are supported")
     else:
         here = host_platforms(info.fmi_version)
         if not any(p in info.platforms for p in here):
