@@ -77,6 +77,18 @@ MODELS: dict[str, tuple[tuple[Var, ...], int | None]] = {
         Var("level", 6, "parameter", "fixed", "0.5"),
         Var("crossings", INT + 1, "output", "discrete", type="Integer", depends=()),
     ), 7),
+    "Trolley": ((
+        _TIME,
+        Var("v_cmd", 1, "input", start="0"),
+        Var("p", 2, "output", start="0", depends=("p",)),
+        Var("der(p)", 3, derivative="p"),
+        Var("v", 4, "output", start="0", depends=("v",)),
+        Var("der(v)", 5, derivative="v"),
+        Var("a[1]", 6, "output", depends=("v_cmd", "v")),
+        Var("a[2]", 7, "output", depends=()),
+        Var("a[3]", 8, "output", depends=()),
+        Var("tau", 9, "parameter", "fixed", "0.5"),
+    ), None),
 }
 
 

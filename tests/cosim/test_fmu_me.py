@@ -283,3 +283,55 @@ def test_tighter_tolerance_converges(me_fmu) -> None:
         block.close()
         errs[rtol] = float(np.max(np.abs(y[:, 0] - np.exp(-t))))
     assert errs[1e-9] < 1e-7 < errs[1e-5]
+
+
+def _trolley_scenario(folder: Path, fmu: Path, gain: float) -> Path:
+    (folder / "Trolley.fmu").write_bytes(fmu.read_bytes())
+    path = folder / "me_trolley.yaml"
+    path.write_text(f"""name: me_trolley
+description: "A vendor's ME-only trolley carries our plant's suspension point; anti-sway feedback"
+simulation: {{duration: 10.0, step: 0.001}}
+initial_state:
+  q: [0.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0]
+system:
+  remove: [estimator, actuator]
+  blocks:
+    trolley:
+      fmu: Trolley.fmu
+      step: 0.01
+      solver: {{method: cvode_bdf, rtol: 1.0e-6}}
+    sway: {{python: gain, step: 0.01, options: {{gain: {gain}}}}}
+  connections:
+    - {{from: 'plant.qd[2]', to: sway.u}}
+    - {{from: sway.y, to: trolley.v_cmd}}
+    - {{from: trolley.a, to: plant.a_suspension}}
+controller: {{name: none}}
+logging: {{rate: 100}}
+""")
+    return path
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_vendor_me_trolley_closes_an_anti_sway_loop(me_fmu, tmp_path: Path, plant_fmu: Path, version: str) -> None:
+    """A scenario: an ME-only trolley FMU (v_cmd -> a, direct feedthrough) moves the plant's
+    suspension point; the trolley's velocity command is -2 s * the swing rate qd[2]. Closed, the
+    loop damps the 0.2 rad swing to below 0.02 rad within 8 s; open (gain 0) it keeps swinging."""
+    from cosim.defaults import register_builtin_controllers
+    from cosim.run import run_scenario
+
+    register_builtin_controllers()
+    fmu = me_fmu("Trolley", version)
+    swing = {}
+    for gain in (0.0, -2.0):
+        folder = tmp_path / f"g{gain}"
+        folder.mkdir()
+        outcome = run_scenario(_trolley_scenario(folder, fmu, gain), folder / "out")
+        r = outcome.result
+        assert r.status == "ok"
+        late = r.time > 8.0
+        swing[gain] = float(np.max(np.abs(r["plant.q[2]"][late])))
+        # a[1] = (v_cmd - v) / tau at the same communication point: the master's exchange phase
+        # fed sway.y (computed from this step's plant.qd[2]) through the ME FMU at once
+        np.testing.assert_allclose(r["trolley.a[1]"], (r["sway.y"] - r["trolley.v"]) / 0.5, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r["sway.y"], gain * r["plant.qd[2]"], rtol=0, atol=1e-15)
+    assert swing[0.0] > 0.18 and swing[-2.0] < 0.02

@@ -10,6 +10,8 @@
  *   VanDerPol     x0' = x1, x1' = mu (1 - x0^2) x1 - x0
  *   Stair         no state; a time event every `period` s increments counter; terminates at stop_count
  *   Feedthrough   x' = u - x, y = k u + x (y depends on u directly); state event z = x - level: crossings++
+ *   Trolley       a crane trolley (a vendor's ME-only stand-in): p' = v, v' = a[1] = (v_cmd - v) / tau,
+ *                 a[2] = a[3] = 0; the acceleration a feeds through from the commanded velocity
  */
 #ifndef ME_MODELS_H
 #define ME_MODELS_H
@@ -18,7 +20,7 @@
 #include <math.h>
 #include <string.h>
 
-enum { BOUNCING_BALL, DAHLQUIST, VAN_DER_POL, STAIR, FEEDTHROUGH, N_MODELS };
+enum { BOUNCING_BALL, DAHLQUIST, VAN_DER_POL, STAIR, FEEDTHROUGH, TROLLEY, N_MODELS };
 
 #define NR 10
 #define NI 4
@@ -43,7 +45,7 @@ typedef struct {
 } Model;
 
 static const char *const MODEL_TOKENS[N_MODELS] = {
-    "{me-BouncingBall}", "{me-Dahlquist}", "{me-VanDerPol}", "{me-Stair}", "{me-Feedthrough}",
+    "{me-BouncingBall}", "{me-Dahlquist}", "{me-VanDerPol}", "{me-Stair}", "{me-Feedthrough}", "{me-Trolley}",
 };
 
 /* value references */
@@ -52,6 +54,7 @@ enum { DQ_X = 1, DQ_DER_X, DQ_K, DQ_X_RESET };                          /* i: 1 
 enum { VDP_X0 = 1, VDP_DER_X0, VDP_X1, VDP_DER_X1, VDP_MU };
 enum { ST_PERIOD = 1 };                                                 /* i: 1 counter, 2 stop_count */
 enum { FT_U = 1, FT_Y, FT_X, FT_DER_X, FT_K, FT_LEVEL, FT_Z };          /* i: 1 crossings, 2 side */
+enum { TR_V_CMD = 1, TR_P, TR_DER_P, TR_V, TR_DER_V, TR_A1, TR_A2, TR_A3, TR_TAU };
 
 static int model_kind(const char *token) {
     for (int k = 0; k < N_MODELS; k++)
@@ -84,6 +87,10 @@ static void model_start(Model *m, int kind) {
         m->r[FT_K] = 2.0; m->r[FT_LEVEL] = 0.5;
         m->nx = 1; m->nz = 1; m->z_vr = FT_Z; m->x_vr[0] = FT_X; m->dx_vr[0] = FT_DER_X;
         break;
+    case TROLLEY:
+        m->r[TR_TAU] = 0.5;
+        m->nx = 2; m->x_vr[0] = TR_P; m->dx_vr[0] = TR_DER_P; m->x_vr[1] = TR_V; m->dx_vr[1] = TR_DER_V;
+        break;
     default:
         break;
     }
@@ -101,6 +108,11 @@ static void model_compute(Model *m) {
         r[VDP_DER_X1] = r[VDP_MU] * (1.0 - r[VDP_X0] * r[VDP_X0]) * r[VDP_X1] - r[VDP_X0];
         break;
     case FEEDTHROUGH: r[FT_DER_X] = r[FT_U] - r[FT_X]; r[FT_Y] = r[FT_K] * r[FT_U] + r[FT_X]; break;
+    case TROLLEY:
+        r[TR_DER_P] = r[TR_V];
+        r[TR_A1] = r[TR_DER_V] = (r[TR_V_CMD] - r[TR_V]) / r[TR_TAU];
+        r[TR_A2] = r[TR_A3] = 0.0;
+        break;
     default: break;
     }
 }
@@ -181,6 +193,9 @@ static int model_settable_real(const Model *m, unsigned vr, int phase) {
         if (vr == FT_U) return 1;                      /* a continuous input: any phase */
         if (vr == FT_K) return phase <= 2;             /* tunable: not in continuous-time mode */
         return vr == FT_LEVEL && phase <= 1;
+    case TROLLEY:
+        if (vr == TR_V_CMD) return 1;
+        return (vr == TR_P || vr == TR_V || vr == TR_TAU) && phase <= 1;
     default: return 0;
     }
 }
