@@ -62,6 +62,9 @@ def _run_scenario(args) -> int:
     t = outcome.result.timing
     print(f"{outcome.kpis.get('status')}: {t.simulated_s:g} s simulated in {t.wall_s:.3g} s "
           f"({t.us_per_macro_step:.1f} us per macro step); files in {args.out}")
+    term = outcome.result.terminated
+    if term is not None:
+        print(f"  block '{term['block']}' requested termination at t = {term['time']:.9g} s ({term['detail']})")
     for o in outcome.expectations:
         print(("  ok    " if o.passed else "  FAIL  ") + o.text)
     return 0 if outcome.ok else 1

@@ -13,6 +13,7 @@ __all__ = [
     "AlgebraicLoopError",
     "NumericalError",
     "StepError",
+    "TerminationRequested",
 ]
 
 
@@ -103,3 +104,27 @@ class StepError(CosimError, builtins.RuntimeError):
         self.block = block
         self.detail = detail
         super().__init__(f"t = {time:.9g} s: block '{block}' failed: {detail}")
+
+
+class TerminationRequested(CosimError):
+    """A block asked to end the simulation (not a failure): FMI 2.0 ``fmi2Discard`` with
+    ``fmi2Terminated`` true, FMI 3.0 ``terminateSimulation`` from ``fmi3DoStep``.
+
+    Raised by a block's ``advance``; the :class:`~cosim.master.Master` catches it, finishes the
+    macro step, records the communication point reached and ends the run with status
+    ``terminated`` (it never reaches the caller of ``Master.run``).
+
+    Attributes
+    ----------
+    time : float
+        The FMU's last successful time (FMI 2.0 ``fmi2LastSuccessfulTime``, FMI 3.0
+        ``lastSuccessfulTime``).
+    block : str
+        Name of the block that asked.
+    """
+
+    def __init__(self, time: float, block: str, detail: str) -> None:
+        self.time = time
+        self.block = block
+        self.detail = detail
+        super().__init__(f"t = {time:.9g} s: block '{block}' requested termination: {detail}")

@@ -1,14 +1,20 @@
-"""FMU blocks: an FMI 2.0 or 3.0 Co-Simulation FMU stepped through fmpy with batched, preallocated calls."""
+"""FMU blocks: one block API over the per-version FMI adapters, with batched, preallocated calls.
+
+The block owns the ports (names, mappings, unit scale and offset, feedthrough) and the buffers
+the master binds; an adapter (:mod:`cosim.fmu_adapter`: the seam, its contract and how to add
+one) owns the FMI calls of one version and interface. ``ADAPTERS`` below says which adapter
+serves which ``(fmiVersion, interface)``.
+"""
 
 from __future__ import annotations
 
-import collections
-import ctypes
+import importlib
 import shutil
 import tempfile
 import threading
 from collections.abc import Mapping
-from ctypes import POINTER, byref, c_double, c_int, c_uint
+from ctypes import POINTER, c_double, c_uint
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -16,78 +22,95 @@ import numpy as np
 
 from . import errors
 from .blocks import Block
-from .fmu_file import FmuInfo, PortMap, Requirement, check_fmu, extract_fmu, inspect_fmu, parse_mapping
+from .fmu_adapter import FmuAdapter, clear_log, recent_log
+from .fmu_file import (
+    FmuInfo,
+    PortMap,
+    Requirement,
+    check_fmu,
+    element_names,
+    extract_fmu,
+    inspect_fmu,
+    parse_mapping,
+    refused_variables,
+    variable_shape,
+)
 
-__all__ = ["FmuBlock"]
+__all__ = ["FmuBlock", "ADAPTERS"]
 
 _REAL = {"Real", "Float64"}
 _OK_STATUS = 1  # OK and Warning pass; Discard, Error, Fatal stop the run
-_LOG: dict[str, collections.deque[str]] = {}
 _LIVE_ONCE: dict[str, str] = {}  # instantiation token -> block holding the only allowed instance
 _LIVE_LOCK = threading.Lock()
-_FMI2_CALLBACKS: Any = None
+
+#: ``(FMI major version, interface) -> "module:class"`` of the adapter that serves it.
+ADAPTERS: dict[tuple[str, str], str] = {
+    ("2", "CoSimulation"): "cosim.fmi2_cs:Fmi2CsAdapter",
+    ("3", "CoSimulation"): "cosim.fmi3_cs:Fmi3CsAdapter",
+}
 
 
-def _log_message(name: bytes | None, status: int, category: bytes | None, message: bytes | None) -> None:
-    key = (name or b"").decode("utf-8", "replace")
-    labels = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-    label = labels[status] if 0 <= status < len(labels) else str(status)
-    text = (message or b"").decode("utf-8", "replace")
-    _LOG.setdefault(key, collections.deque(maxlen=20)).append(f"[{label}] {text}")
-
-
-def _fmi2_callbacks() -> Any:
-    """One callbacks structure for all FMI 2.0 instances; messages are filed by instance name."""
-    global _FMI2_CALLBACKS
-    if _FMI2_CALLBACKS is None:
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: _log_message(name, status, cat, msg))
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))
-        except (ImportError, OSError):  # no native proxy: messages come unformatted
-            pass
-        _FMI2_CALLBACKS = cb
-    return _FMI2_CALLBACKS
+def _adapter_class(info: FmuInfo, interface: str) -> type[FmuAdapter]:
+    spec = ADAPTERS.get((info.fmi_version[:1], interface))
+    if spec is None:
+        raise errors.FmuError(f"{info.path}: no adapter for FMI {info.fmi_version} {interface}")
+    module, _, cls = spec.partition(":")
+    return getattr(importlib.import_module(module), cls)
 
 
 def _vr_array(vs: list[Any]) -> Any:
     return (c_uint * len(vs))(*[v.valueReference for v in vs])
 
 
-def _start_as_float(start) -> float:
-    """A modelDescription start value (Real, Integer or Boolean text) as a float."""
+def _start_values(v: Any, size: int) -> list[float]:
+    """A modelDescription start value (Real, Integer, Boolean text; an array's list) as floats."""
+    start = v.start
     if start in (None, ""):
-        return 0.0
-    if isinstance(start, str) and start.strip().lower() in ("true", "false"):
-        return 1.0 if start.strip().lower() == "true" else 0.0
-    return float(start)
+        return [0.0] * size
+    items = start.split() if isinstance(start, str) else [start]
+    vals = [1.0 if str(s).strip().lower() == "true" else 0.0 if str(s).strip().lower() == "false" else float(s)
+            for s in items]
+    return vals * size if len(vals) == 1 else vals
+
+
+@dataclass
+class _Var:
+    """One FMU variable carried as ``size`` consecutive ports."""
+
+    v: Any
+    names: list[str]  # our port names of its elements
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    @property
+    def type(self) -> str:
+        return self.v.type
 
 
 class FmuBlock(Block):
-    """A Co-Simulation FMU as a block.
+    """A Co-Simulation FMU (FMI 2.0 or 3.0) as a block.
 
     Ports are the FMU's numeric input and output variables under our names (a ``mapping`` renames
-    vendor variables and converts units: ours = ``scale * vendor + offset``). Value references are
-    resolved once; each communication point costs at most one batched ``set``, one ``doStep`` and
-    one batched ``get`` per phase, into buffers bound once.
+    vendor variables and converts units: ours = ``scale * vendor + offset``). Every numeric type is
+    a port carried as a float64 (FMI 3.0 Float32, Int8..UInt64, Boolean and Enumeration; integers
+    are rounded half to even on the way in); an FMI 3.0 array variable ``q`` of dimensions ``(n,)``
+    gives the ports ``q[1]`` .. ``q[n]`` (``A[i,j]`` for 2-D, row-major). String, Binary and Clock
+    variables are not ports: they are listed in :attr:`refused`, and a system that needs one is
+    refused with the reason. Value references are resolved once; each communication point costs
+    at most one batched ``set``, one ``doStep`` and one batched ``get`` of Float64 per phase
+    (plus one batched call per other type in use), into buffers bound once.
 
     An output is direct feedthrough from an input only when the modelDescription's
     ``ModelStructure`` lists that input among the output's ``dependencies``; an output without a
     ``dependencies`` attribute is taken as not feedthrough (the usual case for Co-Simulation FMUs,
     whose outputs are computed by ``doStep``), unless ``feedthrough=True`` says otherwise.
-    Integer and Boolean ports are carried as floats and never feedthrough.
+    Only Float64 (FMI 2.0 Real) ports are feedthrough; the other types are read after each step.
+
+    An FMU that asks to end the simulation (FMI 2.0 ``fmi2Discard`` with ``fmi2Terminated``,
+    FMI 3.0 ``terminateSimulation``) raises :class:`~cosim.errors.TerminationRequested` from
+    :meth:`advance`; the master then ends the run with status ``terminated``.
 
     Parameters
     ----------
@@ -140,72 +163,90 @@ class FmuBlock(Block):
             raise errors.FmuError(f"{self.info.path}: cannot serve as block '{name}'", problems)
         md = self.info.description
         self.fmi3 = self.info.fmi_version.startswith("3")
+        self._adapter_cls = _adapter_class(self.info, "CoSimulation")
+        self.types = self._adapter_cls.types
+        #: Inputs and outputs that are not ports, with the reason (String, Binary, Clock).
+        self.refused: dict[str, str] = refused_variables(self.info)
         self.only_once = bool(getattr(md.coSimulation, "canBeInstantiatedOnlyOncePerProcess", False))
         self._vendor_of = {ours: pm.variable for ours, pm in self.mapping.items()}
         ours_of = {pm.variable: ours for ours, pm in self.mapping.items()}
         self._vars = {ours_of.get(v.name, v.name): v for v in md.modelVariables}
+        self._adapter: FmuAdapter | None = None
+        self._tmp: str | None = None
+        self._holds_once = False
         self._declare_ports(md, feedthrough, ours_of)
         sv = self.start_values()
         self.bind(np.array([sv[n] for n in self.inputs]), np.zeros(len(self.outputs)))
-        self._fmu: Any = None
-        self._tmp: str | None = None
-        self._holds_once = False
 
     # -- ports ------------------------------------------------------------------------------
     def _declare_ports(self, md: Any, override: bool | None, ours_of: dict[str, str]) -> None:
         def ours(v: Any) -> str:
             return ours_of.get(v.name, v.name)
 
-        numeric = [v for v in md.modelVariables if v.type in _REAL | {"Integer", "Int32", "Int64", "Boolean"}]
-        numeric = [v for v in numeric if not getattr(v, "dimensions", None)]
-        ins = [v for v in numeric if v.causality == "input"]
-        outs = [v for v in numeric if v.causality == "output"]
-        deps: dict[str, frozenset[str]] = {}
-        real_in = {ours(v) for v in ins if v.type in _REAL}
+        self._ours = ours
+        self._pm: dict[str, PortMap | None] = {}
+        wrap: dict[str, _Var] = {}
+        for v in md.modelVariables:
+            if v.type in self.types and v.causality in ("input", "output"):
+                names = element_names(ours(v), variable_shape(v))
+                wrap[v.name] = _Var(v, names)
+                for n in names:
+                    self._pm[n] = self.mapping.get(ours(v))
+        ins = [w for w in wrap.values() if w.v.causality == "input"]
+        outs = [w for w in wrap.values() if w.v.causality == "output"]
+        real_in = {w.v.name: w for w in ins if w.type in _REAL}
+        deps: dict[str, frozenset[str]] = {}  # vendor output name -> vendor input names
         for unknown in md.outputs:
             v = unknown.variable
-            if v.type not in _REAL or unknown.dependencies is None:
+            if v.type not in _REAL or unknown.dependencies is None or v.name not in wrap:
                 continue
-            deps[ours(v)] = frozenset(ours(d) for d in unknown.dependencies if ours(d) in real_in)
+            deps[v.name] = frozenset(d.name for d in unknown.dependencies if d.name in real_in)
         if override is True:
-            deps = {ours(v): frozenset(real_in) for v in outs if v.type in _REAL}
+            deps = {w.v.name: frozenset(real_in) for w in outs if w.type in _REAL}
         elif override is False:
             deps = {}
         ft_in = set().union(*deps.values()) if deps else set()
-        r_in = [v for v in ins if v.type in _REAL]
-        r_out = [v for v in outs if v.type in _REAL]
-        in_ft = [v for v in r_in if ours(v) in ft_in]
-        in_nft = [v for v in r_in if ours(v) not in ft_in]
-        in_other = [v for v in ins if v.type not in _REAL]
-        out_st = [v for v in r_out if not deps.get(ours(v))]
-        out_ft = [v for v in r_out if deps.get(ours(v))]
-        out_other = [v for v in outs if v.type not in _REAL]
+        r_in = [w for w in ins if w.type in _REAL]
+        r_out = [w for w in outs if w.type in _REAL]
+        in_ft = [w for w in r_in if w.v.name in ft_in]
+        in_nft = [w for w in r_in if w.v.name not in ft_in]
+        in_other = [w for w in ins if w.type not in _REAL]
+        out_st = [w for w in r_out if not deps.get(w.v.name)]
+        out_ft = [w for w in r_out if deps.get(w.v.name)]
+        out_other = [w for w in outs if w.type not in _REAL]
         self._in_groups = (in_ft, in_nft, in_other)
-        self._ours = ours
         self._out_vars = out_st + out_ft + out_other
-        self.outputs = [ours(v) for v in self._out_vars]
-        self.feedthrough = {o: deps.get(o, frozenset()) for o in self.outputs}
-        self._n_out = (len(out_st), len(out_ft), len(out_other))
-        self._vr_out_st, self._vr_out_ft = _vr_array(out_st), _vr_array(out_ft)
-        self._other_out = [(v.type, v.valueReference) for v in out_other]
-        pm_out = [self.mapping.get(n) for n in self.outputs]
+        self.outputs = [n for w in self._out_vars for n in w.names]
+        self.feedthrough = {n: frozenset() for n in self.outputs}
+        for w in out_ft:
+            dep_ports = frozenset(n for d in deps[w.v.name] for n in real_in[d].names)
+            for n in w.names:
+                self.feedthrough[n] = dep_ports
+        n_st, n_ft = sum(w.size for w in out_st), sum(w.size for w in out_ft)
+        self._n_out = (n_st, n_ft, len(self.outputs) - n_st - n_ft)
+        self._vr_out = (_vr_array([w.v for w in out_st]), len(out_st), _vr_array([w.v for w in out_ft]), len(out_ft))
+        self._out_other = out_other
+        pm_out = [self._pm[n] for n in self.outputs]
         self._out_scale = np.array([p.scale if p else 1.0 for p in pm_out])
         self._out_offset = np.array([p.offset if p else 0.0 for p in pm_out])
         self._convert_out = bool(np.any(self._out_scale != 1.0) or np.any(self._out_offset != 0.0))
         self._layout_inputs(None)
 
     def _layout_inputs(self, driven: set[str] | None) -> None:
-        ours = self._ours
-        groups = [[v for v in g if driven is None or ours(v) in driven] for g in self._in_groups]
-        idle = [v for g in self._in_groups for v in g if driven is not None and ours(v) not in driven]
+        def used(w: _Var) -> bool:  # an array is set whole when one of its elements is driven
+            return driven is None or any(n in driven for n in w.names)
+
+        groups = [[w for w in g if used(w)] for g in self._in_groups]
+        idle = [w for g in self._in_groups for w in g if not used(w)]
         in_ft, in_nft, in_other = groups
         self._in_vars = in_ft + in_nft + in_other + idle
-        self.inputs = [ours(v) for v in self._in_vars]
-        self._n = (len(in_ft), len(in_nft), len(in_other), *self._n_out)
-        self._vr_in_ft, self._vr_in_nft = _vr_array(in_ft), _vr_array(in_nft)
-        self._vr_in_all = _vr_array(in_ft + in_nft)
-        self._other_in = [(v.type, v.valueReference) for v in in_other]
-        pm_in = [self.mapping.get(n) for n in self.inputs]
+        self.inputs = [n for w in self._in_vars for n in w.names]
+        nif, nin = sum(w.size for w in in_ft), sum(w.size for w in in_nft)
+        self._n = (nif, nin, sum(w.size for w in in_other), *self._n_out)
+        self._vr_in = (_vr_array([w.v for w in in_ft]), len(in_ft), _vr_array([w.v for w in in_nft]), len(in_nft),
+                       _vr_array([w.v for w in in_ft + in_nft]), len(in_ft) + len(in_nft))
+        self._in_other = in_other
+        pm_in = [self._pm[n] for n in self.inputs]
         self._in_scale = np.array([p.scale if p else 1.0 for p in pm_in])
         self._in_offset = np.array([p.offset if p else 0.0 for p in pm_in])
         self._convert_in = bool(np.any(self._in_scale != 1.0) or np.any(self._in_offset != 0.0))
@@ -214,7 +255,8 @@ class FmuBlock(Block):
         """Set only the ``driven`` inputs (connected or changed by events) during the run.
 
         The others keep the value the FMU gives them; some FMUs refuse to have an input written
-        at all once initialized (a pythonfmu crane asserts when its wire angle is set).
+        at all once initialized (a pythonfmu crane asserts when its wire angle is set). An array
+        variable is set whole when one of its elements is driven.
         """
         self._layout_inputs(set(driven))
         sv = self.start_values()
@@ -222,31 +264,65 @@ class FmuBlock(Block):
 
     def start_values(self) -> dict[str, float]:
         values = {}
-        for name, v in zip(self.inputs, self._in_vars):
-            start = _start_as_float(v.start)
-            pm = self.mapping.get(name)
-            values[name] = start * pm.scale + pm.offset if pm else start
+        for w in self._in_vars:
+            for name, start in zip(w.names, _start_values(w.v, w.size)):
+                pm = self._pm[name]
+                values[name] = start * pm.scale + pm.offset if pm else start
         return values
 
     def bind(self, u: np.ndarray, y: np.ndarray) -> None:
         super().bind(u, y)
-        nif, nin, _, nos, nof, _ = self._n
         # vendor-unit input buffer (a copy only when some port converts units)
         self._u_vendor = np.empty_like(u) if self._convert_in else u
+        self._calls_ready = False
+        if self._adapter is not None and self._adapter.fmu is not None:
+            self._prepare_calls()
+
+    def _prepare_calls(self) -> None:
+        """Bind the batched C calls to the current buffers (after instantiation and each bind)."""
+        a = self._adapter
+        assert a is not None
+        nif, nin, nio, nos, nof, _ = self._n
         pd = POINTER(c_double)
-        self._p_in_ft = self._u_vendor[:nif].ctypes.data_as(pd)
-        self._p_in_nft = self._u_vendor[nif : nif + nin].ctypes.data_as(pd)
-        self._p_out_st = y[:nos].ctypes.data_as(pd)
-        self._p_out_ft = y[nos : nos + nof].ctypes.data_as(pd)
+        uv, y = self._u_vendor, self.y
+        vr_ft, n_ft, vr_nft, n_nft, vr_all, n_all = self._vr_in
+        vr_st, n_st, vr_oft, n_oft = self._vr_out
+        self._get_st = a.float64_call(True, vr_st, n_st, nos, y[:nos].ctypes.data_as(pd)) if nos else None
+        self._get_ft = a.float64_call(True, vr_oft, n_oft, nof, y[nos:nos + nof].ctypes.data_as(pd)) if nof else None
+        self._set_ft = a.float64_call(False, vr_ft, n_ft, nif, uv[:nif].ctypes.data_as(pd)) if nif else None
         # what advance() sets in one batched call: all real inputs, or only the non-feedthrough
         # ones when exchange() already set the feedthrough ones
         if nof:
-            self._adv = (self._vr_in_nft, nin, self._p_in_nft, nif)
+            self._adv = (a.float64_call(False, vr_nft, n_nft, nin, uv[nif:nif + nin].ctypes.data_as(pd))
+                         if nin else None, nif, nin)
         else:
-            self._adv = (self._vr_in_all, nif + nin, self._u_vendor[: nif + nin].ctypes.data_as(pd), 0)
+            self._adv = (a.float64_call(False, vr_all, n_all, nif + nin, uv[:nif + nin].ctypes.data_as(pd))
+                         if nif + nin else None, 0, nif + nin)
+        self._set_other = self._typed_groups(a, self._in_other, nif + nin, get=False)
+        self._get_other = self._typed_groups(a, self._out_other, nos + nof, get=True)
+        self._step = a.do_step
+        self._calls_ready = True
+
+    def _typed_groups(self, a: FmuAdapter, ws: list[_Var], base: int, get: bool) -> list[tuple]:
+        """One batched call per type: ``(fn, args, buffer, index into u or y, kind)``."""
+        pos, at = {}, base
+        for w in ws:
+            pos[w.v.name] = np.arange(at, at + w.size)
+            at += w.size
+        out = []
+        for typ in dict.fromkeys(w.type for w in ws):
+            mine = [w for w in ws if w.type == typ]
+            idx = np.concatenate([pos[w.v.name] for w in mine])
+            where: Any = slice(int(idx[0]), int(idx[-1]) + 1) if np.array_equal(idx, np.arange(idx[0], idx[-1] + 1)) else idx
+            vt = a.types[typ]
+            buf = np.zeros(len(idx), dtype=vt.dtype)
+            fn, args = a.typed_call(get, typ, _vr_array([w.v for w in mine]), len(mine), buf)
+            kind = "bool" if vt.dtype is np.bool_ or typ == "Boolean" else "int" if vt.integer else "float"
+            out.append((fn, args, buf, where, kind, typ))
+        return out
 
     # -- life cycle -------------------------------------------------------------------------
-    def setup(self, t0: float) -> None:
+    def _open(self) -> FmuAdapter:
         md = self.info.description
         token = f"{md.guid}:{md.coSimulation.modelIdentifier}"
         if self.only_once:
@@ -262,64 +338,46 @@ class FmuBlock(Block):
         self._token = token
         self._tmp = tempfile.mkdtemp(prefix=f"cosim-{self.name}-")
         extract_fmu(self.info, self._tmp)
-        _LOG[self.name] = collections.deque(maxlen=20)
+        clear_log(self.name)
+        adapter = self._adapter_cls(self.info, self.name, self._tmp)
+        self._adapter = adapter
+        adapter.instantiate()
+        return adapter
+
+    def probe(self) -> None:
+        """Load the binary, instantiate once and free (what ``validate`` checks before a run).
+
+        Raises
+        ------
+        FmuError
+            The binary does not load, or instantiation returns NULL (a GUID or
+            instantiationToken that does not match the binary's, a missing resource...).
+        """
         try:
-            self._instantiate(t0)
+            self._open()
+        finally:
+            self.close()
+
+    def setup(self, t0: float) -> None:
+        try:
+            adapter = self._open()
+            self._prepare_calls()
+            adapter.initialize(t0, self._before_init)
         except errors.CosimError:
             raise
         except Exception as exc:  # fmpy raises plain Exception / FMICallException
             raise errors.FmuError(f"{self.info.path}: block '{self.name}' failed to initialize: {exc}{self._recent_log()}") from exc
 
-    def _instantiate(self, t0: float) -> None:
-        from fmpy.fmi2 import FMU2Slave
-        from fmpy.fmi3 import FMU3Slave
-
-        md = self.info.description
-        kwargs = dict(
-            guid=md.guid,
-            unzipDirectory=self._tmp,
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=self.name,
-        )
-        if self.fmi3:
-            fmu = FMU3Slave(**kwargs)
-            fmu.instantiate(logMessage=lambda env, status, cat, msg: _log_message(self.name.encode(), status, cat, msg))
-        else:
-            fmu = FMU2Slave(**kwargs)
-            fmu.instantiate(callbacks=_fmi2_callbacks())
-        self._fmu = fmu
-        self._comp = fmu.component
-        if not self.fmi3:
-            fmu.setupExperiment(startTime=t0)
+    def _before_init(self) -> None:
         self._set_by_name(self.parameters)
         self._push_inputs_all()
-        if self.fmi3:
-            fmu.enterInitializationMode(startTime=t0)
-            fmu.exitInitializationMode()
-            fmu.enterStepMode()
-        else:
-            fmu.enterInitializationMode()
-            fmu.exitInitializationMode()
-        dll = fmu.dll
-        if self.fmi3:
-            self._c_set, self._c_get, self._c_step = dll.fmi3SetFloat64, dll.fmi3GetFloat64, dll.fmi3DoStep
-            self._flags = [ctypes.c_bool() for _ in range(3)]
-            self._last_t = c_double()
-        else:
-            self._c_set, self._c_get, self._c_step = dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2DoStep
-        for fn in (self._c_set, self._c_get):
-            fn.restype = c_int
-        self._c_step.restype = c_int
 
     def close(self) -> None:
-        fmu = getattr(self, "_fmu", None)
-        self._fmu = None
-        if fmu is not None:
-            for call in (fmu.terminate, fmu.freeInstance):
-                try:
-                    call()
-                except Exception:  # teardown after a failure: the first error is the one reported
-                    break
+        adapter = getattr(self, "_adapter", None)
+        self._adapter = None
+        self._calls_ready = False
+        if adapter is not None:
+            adapter.close()
         if getattr(self, "_holds_once", False):
             with _LIVE_LOCK:
                 _LIVE_ONCE.pop(self._token, None)
@@ -334,16 +392,6 @@ class FmuBlock(Block):
             label = {2: "Discard", 3: "Error", 4: "Fatal"}.get(status, str(status))
             raise errors.StepError(t, self.name, f"{what} returned {label}{self._recent_log()}")
 
-    def _set_real(self, vr: Any, n: int, ptr: Any, t: float) -> None:
-        if n:
-            st = self._c_set(self._comp, vr, n, ptr, n) if self.fmi3 else self._c_set(self._comp, vr, n, ptr)
-            self._check(st, "set", t)
-
-    def _get_real(self, vr: Any, n: int, ptr: Any, t: float) -> None:
-        if n:
-            st = self._c_get(self._comp, vr, n, ptr, n) if self.fmi3 else self._c_get(self._comp, vr, n, ptr)
-            self._check(st, "get", t)
-
     def _to_vendor(self, lo: int, hi: int) -> None:
         if self._convert_in:
             np.subtract(self.u[lo:hi], self._in_offset[lo:hi], out=self._u_vendor[lo:hi])
@@ -356,118 +404,97 @@ class FmuBlock(Block):
             np.add(y, self._out_offset[lo:hi], out=y)
 
     def read_state_outputs(self, t: float) -> None:
-        n = self._n[3]
-        if n:
-            if self.fmi3:
-                st = self._c_get(self._comp, self._vr_out_st, n, self._p_out_st, n)
-            else:
-                st = self._c_get(self._comp, self._vr_out_st, n, self._p_out_st)
+        g = self._get_st
+        if g is not None:
+            st = g[0](*g[1])
             if st > _OK_STATUS:
                 self._check(st, "get", t)
-        if self._other_out:
-            self._get_other(t)
+        if self._get_other:
+            self._read_typed(t)
         if self._convert_out:
+            n = self._n[3]
             self._to_ours(0, n)
+            if self._n[5]:
+                lo = self._n[3] + self._n[4]
+                self._to_ours(lo, lo + self._n[5])
 
     def exchange(self, t: float) -> None:
         nif, _, _, nos, nof, _ = self._n
         if nof:
             self._to_vendor(0, nif)
-            self._set_real(self._vr_in_ft, nif, self._p_in_ft, t)
-            self._get_real(self._vr_out_ft, nof, self._p_out_ft, t)
+            s = self._set_ft
+            if s is not None:
+                self._check(s[0](*s[1]), "set", t)
+            g = self._get_ft
+            self._check(g[0](*g[1]), "get", t)
             self._to_ours(nos, nos + nof)
 
     def advance(self, t: float, h: float) -> None:
-        vr, n, ptr, lo = self._adv
-        if self._convert_in:
-            self._to_vendor(lo, lo + n)
-        comp = self._comp
-        if self.fmi3:
-            if n:
-                self._check(self._c_set(comp, vr, n, ptr, n), "set", t)
-            if self._other_in:
-                self._set_other(t)
-            f = self._flags
-            st = self._c_step(comp, t, h, True, byref(f[0]), byref(f[1]), byref(f[2]), byref(self._last_t))
-        else:
-            if n:
-                st = self._c_set(comp, vr, n, ptr)
-                if st > _OK_STATUS:
-                    self._check(st, "set", t)
-            if self._other_in:
-                self._set_other(t)
-            st = self._c_step(comp, t, h, 1)
-        if st > _OK_STATUS:
-            self._check(st, f"doStep(t={t!r}, h={h!r})", t)
-
-    # -- Integer / Boolean ports and parameters (slow path) ---------------------------------
-    def _set_other(self, t: float) -> None:
-        base = self._n[0] + self._n[1]
-        for k, (typ, vr) in enumerate(self._other_in):
-            self._set_value(typ, vr, float(self.u[base + k]))
-
-    def _get_other(self, t: float) -> None:
-        if not self.fmi3:
-            self._get_other_fmi2(t)
-            return
-        base = self._n[3] + self._n[4]
-        for k, (typ, vr) in enumerate(self._other_out):
-            f = self._fmu
-            if typ == "Boolean":
-                self.y[base + k] = float(f.getBoolean([vr])[0])
-            elif self.fmi3:
-                self.y[base + k] = float((f.getInt64 if typ == "Int64" else f.getInt32)([vr])[0])
-            else:
-                self.y[base + k] = float(f.getInteger([vr])[0])
-
-    def _get_other_fmi2(self, t: float) -> None:
-        """FMI 2.0 Integer and Boolean outputs: one batched call per type (both are C ints)."""
-        groups = getattr(self, "_other_groups", None)
-        if groups is None:
-            base = self._n[3] + self._n[4]
-            groups = []
-            for typ, fn in (("Boolean", self._fmu.dll.fmi2GetBoolean),
-                            ("Integer", self._fmu.dll.fmi2GetInteger)):
-                idx = [base + k for k, (ty, _) in enumerate(self._other_out) if ty == typ]
-                if idx:
-                    vrs = [vr for ty, vr in self._other_out if ty == typ]
-                    fn.restype = c_int
-                    vr_arr = (ctypes.c_uint * len(vrs))(*vrs)
-                    view = np.zeros(len(vrs), dtype=np.intc)
-                    buf = view.ctypes.data_as(POINTER(c_int))
-                    groups.append((fn, vr_arr, len(vrs), buf, view, slice(idx[0], idx[-1] + 1)
-                                   if idx == list(range(idx[0], idx[-1] + 1)) else np.array(idx)))
-            self._other_groups = groups
-        comp, y = self._comp, self.y
-        for fn, vr_arr, n, buf, view, where in groups:
-            st = fn(comp, vr_arr, n, buf)
+        call, lo, n = self._adv
+        if call is not None:
+            if self._convert_in:
+                self._to_vendor(lo, lo + n)
+            st = call[0](*call[1])
             if st > _OK_STATUS:
-                self._check(st, "get", t)
-            y[where] = view
+                self._check(st, "set", t)
+        if self._set_other:
+            self._write_typed(t)
+        self._step(t, h)
 
-    def _set_value(self, typ: str, vr: int, value: float) -> None:
-        f = self._fmu
-        if typ in _REAL:
-            (f.setFloat64 if self.fmi3 else f.setReal)([vr], [value])
-        elif typ == "Boolean":
-            f.setBoolean([vr], [bool(value)])
-        elif self.fmi3:
-            (f.setInt64 if typ == "Int64" else f.setInt32)([vr], [int(round(value))])
-        else:
-            f.setInteger([vr], [int(round(value))])
+    # -- other types (one batched call per type) ---------------------------------------------
+    def _write_typed(self, t: float) -> None:
+        u = self.u
+        if self._convert_in:
+            lo = self._n[0] + self._n[1]
+            hi = lo + self._n[2]
+            self._to_vendor(lo, hi)
+            u = self._u_vendor
+        for fn, args, buf, where, kind, typ in self._set_other:
+            if kind == "bool":
+                buf[:] = u[where] != 0.0
+            elif kind == "int":
+                buf[:] = np.rint(u[where])
+            else:
+                buf[:] = u[where]
+            st = fn(*args)
+            if st > _OK_STATUS:
+                self._check(st, f"set {typ}", t)
 
+    def _read_typed(self, t: float) -> None:
+        y = self.y
+        for fn, args, buf, where, _kind, typ in self._get_other:
+            st = fn(*args)
+            if st > _OK_STATUS:
+                self._check(st, f"get {typ}", t)
+            y[where] = buf
+
+    # -- parameters and start values (set-up and events) -------------------------------------
     def _set_by_name(self, values: Mapping[str, float]) -> None:
+        a = self._adapter
+        assert a is not None
         for ours, value in values.items():
             v = self._vars[ours]
+            if getattr(v, "dimensions", None):
+                raise errors.FmuError(f"block '{self.name}': parameter '{ours}' is an array; set it by element is not supported")
             pm = self.mapping.get(ours)
-            self._set_value(v.type, v.valueReference, (float(value) - pm.offset) / pm.scale if pm else float(value))
+            a.set_values(v.type, [v.valueReference], [(float(value) - pm.offset) / pm.scale if pm else float(value)])
 
     def _push_inputs_all(self) -> None:
+        """Every driven input's start value, before initialization (one call per variable)."""
+        a = self._adapter
+        assert a is not None
         n_driven = self._n[0] + self._n[1] + self._n[2]
-        for k, v in enumerate(self._in_vars[:n_driven]):
-            pm = self.mapping.get(self.inputs[k])
-            value = float(self.u[k])
-            self._set_value(v.type, v.valueReference, (value - pm.offset) / pm.scale if pm else value)
+        at = 0
+        for w in self._in_vars:
+            if at >= n_driven:
+                break
+            vals = []
+            for k, name in enumerate(w.names):
+                pm = self._pm[name]
+                value = float(self.u[at + k])
+                vals.append((value - pm.offset) / pm.scale if pm else value)
+            a.set_values(w.type, [w.v.valueReference], vals)
+            at += w.size
 
     def parameter_names(self) -> list[str]:
         return [n for n, v in self._vars.items() if v.causality == "parameter" and v.variability == "tunable"]
@@ -483,8 +510,7 @@ class FmuBlock(Block):
         self._set_by_name({name: value})
 
     def _recent_log(self) -> str:
-        msgs = list(_LOG.get(self.name, ()))
-        return ("; FMU log: " + " | ".join(msgs[-5:])) if msgs else ""
+        return recent_log(self.name)
 
     def __del__(self) -> None:
         self.close()

@@ -24,10 +24,20 @@ __all__ = [
     "parse_mapping",
     "host_platforms",
     "format_info",
+    "variable_shape",
+    "element_names",
+    "port_variables",
+    "refused_variables",
 ]
 
 _LIB_SUFFIXES = (".so", ".dll", ".dylib")
-_NUMERIC = {"Real", "Float64", "Float32", "Integer", "Int32", "Int64", "Boolean"}
+_NUMERIC = {"Real", "Float64", "Float32", "Integer", "Enumeration", "Boolean",
+            "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
+_REFUSED_TYPES = {
+    "String": "String variables are not carried as ports (the signal buffers are numeric)",
+    "Binary": "Binary variables are not carried as ports (the signal buffers are numeric)",
+    "Clock": "Clock variables need event mode and clocked partitions, which this master does not use",
+}
 
 
 @dataclass(frozen=True)
@@ -218,26 +228,93 @@ def check_fmu(
         if getattr(cs, "needsExecutionTool", False) and not allow_execution_tool:
             problems.append("needsExecutionTool is true: the FMU needs an external tool running")
     variables = info.variables
+    try:
+        ports = port_variables(info)
+    except errors.FmuError as exc:
+        return [*problems, exc.message]
+    refused = refused_variables(info)
     mapping = mapping or {}
     for ours, pm in mapping.items():
         if pm.variable not in variables:
             problems.append(f"mapping '{ours}' -> '{pm.variable}': the FMU has no variable '{pm.variable}'")
+        elif variables[pm.variable].type not in _NUMERIC:
+            v = variables[pm.variable]
+            problems.append(f"mapping '{ours}' -> '{pm.variable}': {refused.get(v.name) or _REFUSED_TYPES.get(v.type, v.type)}")
     for ours, req in (requirements or {}).items():
         vendor = mapping[ours].variable if ours in mapping else ours
         label = f"'{ours}'" if vendor == ours else f"'{ours}' (mapped to '{vendor}')"
-        var = variables.get(vendor)
+        var = ports[vendor][0] if vendor in ports else variables.get(vendor)
         if var is None:
             if ours not in mapping:
-                problems.append(f"port {label}: the FMU has no such variable{_suggest(vendor, variables)}")
+                problems.append(f"port {label}: the FMU has no such variable{_suggest(vendor, dict.fromkeys([*ports, *variables]))}")
             continue
         if var.causality != req.causality:
             problems.append(f"port {label}: causality is '{var.causality}', expected '{req.causality}'")
         if var.type not in _NUMERIC:
-            problems.append(f"port {label}: type is {var.type}, expected a numeric type")
+            problems.append(f"port {label}: type is {var.type}, expected a numeric type "
+                            f"({_REFUSED_TYPES.get(var.type, 'not supported')})")
     return problems
 
 
-def _suggest(name: str, variables: Mapping[str, Any]) -> str:
+def variable_shape(v: Any) -> tuple[int, ...]:
+    """The fixed shape of an FMI 3.0 array variable (``()`` for a scalar).
+
+    A dimension gives its size as ``start`` or through a structural parameter's start value.
+    """
+    shape = []
+    for d in getattr(v, "dimensions", None) or ():
+        if d.start is not None:
+            shape.append(int(d.start))
+        elif d.variable is not None and d.variable.start is not None:
+            shape.append(int(d.variable.start))
+        else:
+            raise errors.FmuError(f"variable '{v.name}': a dimension has no size")
+    return tuple(shape)
+
+
+def element_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    """Port names of a variable's elements in row-major order (FMI 3.0's serialization).
+
+    Examples
+    --------
+    >>> element_names("q", (3,))
+    ['q[1]', 'q[2]', 'q[3]']
+    >>> element_names("A", (2, 2))
+    ['A[1,1]', 'A[1,2]', 'A[2,1]', 'A[2,2]']
+    >>> element_names("y", ())
+    ['y']
+    """
+    if not shape:
+        return [name]
+    import itertools
+
+    return [f"{name}[{','.join(str(i + 1) for i in idx)}]" for idx in itertools.product(*(range(n) for n in shape))]
+
+
+def port_variables(info: FmuInfo) -> dict[str, tuple[Any, int]]:
+    """Every port an FMU's variables offer under the vendor's names: ``{port: (variable, element index)}``.
+
+    Numeric variables of every causality are listed (scalars under their name, array elements as
+    ``name[i]`` or ``name[i,j]``); String, Binary and Clock ones are not (see
+    :func:`refused_variables`).
+    """
+    out: dict[str, tuple[Any, int]] = {}
+    for v in info.description.modelVariables:
+        if v.type not in _NUMERIC:
+            continue
+        for k, n in enumerate(element_names(v.name, variable_shape(v))):
+            out[n] = (v, k)
+    return out
+
+
+def refused_variables(info: FmuInfo) -> dict[str, str]:
+    """Inputs and outputs that cannot be ports, with the reason: ``{variable name: reason}``."""
+    return {v.name: f"{v.causality} of type {v.type}: " + _REFUSED_TYPES.get(v.type, "type not supported")
+            for v in info.description.modelVariables
+            if v.type not in _NUMERIC and v.causality in ("input", "output")}
+
+
+def _suggest(name: str, variables: Iterable[str]) -> str:
     import difflib
 
     close = difflib.get_close_matches(name, list(variables), n=3)
@@ -283,5 +360,11 @@ def format_info(info: FmuInfo) -> str:
     lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} start")
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
-        lines.append(f"  {v.name:<28} {v.causality:<18} {v.type:<8} {unit:<10} {v.start if v.start is not None else ''}")
+        dims = getattr(v, "dimensions", None)
+        name = v.name + (f"[{','.join(str(n) for n in variable_shape(v))}]" if dims else "")
+        lines.append(f"  {name:<28} {v.causality:<18} {v.type:<8} {unit:<10} {v.start if v.start is not None else ''}")
+    refused = refused_variables(info)
+    if refused:
+        lines.append("  not carried as ports (a system that needs them is refused):")
+        lines.extend(f"    {name}: {why}" for name, why in refused.items())
     return "\n".join(lines)

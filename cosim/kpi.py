@@ -98,9 +98,14 @@ def _clean(v: Any) -> Any:
 def compute_kpis(result: Result) -> dict[str, Any]:
     """Merge the fragments of every registered KPI set, with the run's status first.
 
+    A run ended by a block's request has ``status: terminated`` and ``terminated: {block, time,
+    detail}``.
+
     Non-finite numbers become ``null`` so the JSON is strict; the same record gives the same dict.
     """
     out: dict[str, Any] = {"status": result.status, "error": result.error}
+    if result.terminated is not None:
+        out["terminated"] = _clean(dict(result.terminated))
     for name in sorted(_KPIS):
         out.update(_clean(dict(_KPIS[name](result))))
     return out

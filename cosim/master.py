@@ -6,6 +6,7 @@ import math
 import time as _time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +71,9 @@ class Result:
     status: str = "ok"
     error: str | None = None
     timing: Timing = field(default_factory=Timing)
+    #: When a block asked to end the run (status ``terminated``): ``{"block", "time", "detail"}``,
+    #: ``time`` being the block's own last successful time.
+    terminated: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         self._index = {n: i for i, n in enumerate(self.names)}
@@ -104,6 +108,11 @@ class Master:
        outputs (Gauss-Seidel: the controller sees this step's measurements);
     4. the signals are checked for NaN/inf and recorded at the logging rate;
     5. each due block gathers its inputs again (all now final) and steps ``t -> t + r*h``.
+
+    A block whose step raises :class:`~cosim.errors.TerminationRequested` (an FMU asking to end
+    the simulation) ends the run cleanly: the other due blocks still step, the communication
+    point ``t + r*h`` it reached is computed and recorded as the last point, and the result has
+    status ``terminated`` with :attr:`Result.terminated` naming the block.
 
     Parameters
     ----------
@@ -254,6 +263,8 @@ class Master:
     ) -> Result:
         """Run for ``n_steps`` macro steps (or ``round(duration / h)``) and return the record.
 
+        The run ends earlier, with ``status == "terminated"``, when a block requests termination.
+
         A failure (FMU error, NaN, a Python block raising, Ctrl-C) closes every block, calls the
         listeners' ``close(status, error)`` if they have one, and re-raises; the partial record is
         then on the exception as ``exc.result``.
@@ -273,6 +284,7 @@ class Master:
         t_setup = _time.perf_counter()
         n_rec_done = 0
         self._n_rec = 0
+        self._terminated: errors.TerminationRequested | None = None
         try:
             for b in blocks:
                 b.setup(self.t0)
@@ -289,6 +301,10 @@ class Master:
                 pass
             raise
         result.time, result.values = rec_t[:n_rec_done], rec_v[:n_rec_done]
+        if self._terminated is not None:
+            req = self._terminated
+            result.status = "terminated"
+            result.terminated = {"block": req.block, "time": req.time, "detail": req.detail}
         self._finish(blocks, result)
         return result
 
@@ -328,6 +344,7 @@ class Master:
         nb = len(blocks)
         every = list(range(nb))
         single_rate = all(r == 1 for r in ratios)
+        last = n_steps  # lowered when a block requests termination
         wall0 = _time.perf_counter()
         for k in range(n_steps + 1):
             t = t0 + k * h
@@ -347,26 +364,31 @@ class Master:
                     blocks[i].exchange(t)
             if self.check_finite and not isfinite(dot(sig, sig)):  # NaN/inf propagate; cheaper than sum
                 self._raise_nonfinite(t)
-            if k % log_every == 0 or k == n_steps:
+            if k % log_every == 0 or k == last:
                 rec_t[self._n_rec] = t
                 rec_v[self._n_rec] = sig
                 self._n_rec += 1
                 for listener in listeners:
                     listener(t, sig)
-            if k == n_steps:
+            if k == last:
                 break
             for i in due:
                 idx, u = gathers[i]
                 take(idx, out=u)
-                blocks[i].advance(t, steps_h[i])
+                try:
+                    blocks[i].advance(t, steps_h[i])
+                except errors.TerminationRequested as req:
+                    if self._terminated is None:
+                        self._terminated = req
+                    last = min(last, k + ratios[i])
                 n_fmu_steps += 1
             if progress is not None and k % every_progress == 0:
                 progress(k, n_steps)
         timing.wall_s = _time.perf_counter() - wall0
-        timing.macro_steps = n_steps
+        timing.macro_steps = last
         timing.block_steps = n_fmu_steps
-        timing.fmu_steps = sum(-(-n_steps // r) for b, r in zip(blocks, ratios) if b.is_fmu)
-        timing.simulated_s = n_steps * h
+        timing.fmu_steps = sum(-(-last // r) for b, r in zip(blocks, ratios) if b.is_fmu)
+        timing.simulated_s = last * h
         return self._n_rec
 
     def _raise_nonfinite(self, t: float) -> None:

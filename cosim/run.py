@@ -35,7 +35,7 @@ class RunOutcome:
 
     @property
     def ok(self) -> bool:
-        return self.result.status == "ok" and all(o.passed for o in self.expectations)
+        return self.result.status in ("ok", "terminated") and all(o.passed for o in self.expectations)
 
 
 def write_json(path: Path, data: Any) -> None:
@@ -85,7 +85,9 @@ def run_scenario(
     """Run ``scenario`` and write ``run.mcap``, ``kpis.json`` and ``timing.json`` into ``out_dir``
     (and ``plots.png`` when ``plots``).
 
-    The MCAP file is finalized whatever ends the run; on a failure during the run (FMU error, NaN,
+    A run that a block ends by requesting termination (status ``terminated``, the block named in
+    ``kpis.json``) is a normal end: every file is written and the expectations are checked on what
+    was simulated. The MCAP file is finalized whatever ends the run; on a failure during the run (FMU error, NaN,
     Ctrl-C) ``kpis.json`` and ``timing.json`` are written too, with the status and the error, and
     the exception is re-raised with the outcome attached as ``exc.outcome``.
 
@@ -121,6 +123,7 @@ def run_scenario(
     write_json(files["kpis"], kpis)
     timing = result.timing.as_dict()
     timing.update({"scenario": sc.name, "base_step_s": asm.step, "status": result.status,
+                   "terminated": result.terminated,
                    "blocks": {n: {"step_s": b.step_size, "ratio": asm.master.ratio[n]} for n, b in asm.system.blocks.items()},
                    "host": {"python": platform.python_version(), "fmpy": fmpy.__version__, "machine": platform.machine()}})
     write_json(files["timing"], {k: (None if isinstance(v, float) and v != v else v) for k, v in timing.items()})

@@ -1,0 +1,121 @@
+"""The FMI 2.0 Co-Simulation adapter: one fmi2 slave instance, its calling sequence and typed C calls."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from ctypes import POINTER, byref, c_double, c_int
+from typing import Any
+
+import numpy as np
+
+from . import errors
+from .fmu_adapter import FmuAdapter, log_message, recent_log
+
+__all__ = ["Fmi2CsAdapter"]
+
+_CALLBACKS: Any = None
+_FMI2_DISCARD = 2
+_FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
+_FMI2_LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
+
+
+def _callbacks() -> Any:
+    """One callbacks structure for all FMI 2.0 instances; messages are filed by instance name."""
+    global _CALLBACKS
+    if _CALLBACKS is None:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: log_message(name, status, cat, msg))
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))
+        except (ImportError, OSError):  # no native proxy: messages come unformatted
+            pass
+        _CALLBACKS = cb
+    return _CALLBACKS
+
+
+class Fmi2CsAdapter(FmuAdapter):
+    """An FMI 2.0 Co-Simulation slave.
+
+    Sequence: ``fmi2Instantiate`` -> ``fmi2SetupExperiment(t0)`` -> parameters and start values
+    -> ``fmi2EnterInitializationMode`` -> ``fmi2ExitInitializationMode`` -> ``fmi2DoStep``...
+    -> ``fmi2Terminate`` -> ``fmi2FreeInstance``. A ``fmi2DoStep`` that returns ``fmi2Discard``
+    with ``fmi2GetBooleanStatus(fmi2Terminated)`` true is a termination request.
+    """
+
+    def instantiate(self) -> None:
+        from fmpy.fmi2 import FMU2Slave
+
+        md = self.info.description
+        try:
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
+        try:
+            fmu.instantiate(callbacks=_callbacks())
+        except Exception as exc:  # fmpy: "Failed to instantiate FMU" when fmi2Instantiate returns NULL
+            fmu.freeLibrary()
+            raise errors.FmuError(
+                f"{self.info.path}: block '{self.name}': fmi2Instantiate returned NULL (guid "
+                f"{md.guid!r}){recent_log(self.name)}") from exc
+        self.fmu = fmu
+        self.comp = fmu.component
+        dll = fmu.dll
+        self._c_step = dll.fmi2DoStep
+        self._c_step.restype = c_int
+
+    def initialize(self, t0: float, before_init: Callable[[], None]) -> None:
+        fmu = self.fmu
+        fmu.setupExperiment(startTime=t0)
+        before_init()
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        self.initialized = True
+
+    def float64_call(self, get: bool, vrs: Any, n_vrs: int, n_values: int, ptr: Any) -> tuple[Any, tuple]:
+        fn = self.fmu.dll.fmi2GetReal if get else self.fmu.dll.fmi2SetReal
+        fn.restype = c_int
+        return fn, (self.comp, vrs, n_vrs, ptr)
+
+    def typed_call(self, get: bool, typ: str, vrs: Any, n_vrs: int, buffer: np.ndarray) -> tuple[Any, tuple]:
+        vt = self.types[typ]
+        fn = getattr(self.fmu.dll, f"fmi2{'Get' if get else 'Set'}{vt.suffix}")
+        fn.restype = c_int
+        ptr = buffer.ctypes.data_as(POINTER(c_double if vt.suffix == "Real" else c_int))
+        return fn, (self.comp, vrs, n_vrs, ptr)
+
+    def do_step(self, t: float, h: float) -> None:
+        st = self._c_step(self.comp, t, h, 1)
+        if st > 1:
+            if st == _FMI2_DISCARD and self._terminated():
+                last = c_double(t)
+                self.fmu.dll.fmi2GetRealStatus(self.comp, _FMI2_LAST_SUCCESSFUL_TIME, byref(last))
+                raise errors.TerminationRequested(last.value, self.name,
+                                                  f"fmi2DoStep(t={t!r}, h={h!r}) returned Discard with fmi2Terminated")
+            self.check(st, f"doStep(t={t!r}, h={h!r})", t)
+
+    def _terminated(self) -> bool:
+        value = c_int(0)
+        fn = self.fmu.dll.fmi2GetBooleanStatus
+        fn.restype = c_int
+        return fn(self.comp, _FMI2_TERMINATED, byref(value)) <= 1 and bool(value.value)
+
+    def terminate_and_free(self) -> None:
+        fmu = self.fmu
+        try:
+            if self.initialized:
+                fmu.terminate()
+        finally:
+            fmu.freeInstance()  # fmpy's freeInstance unloads the library too
