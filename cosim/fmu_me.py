@@ -36,23 +36,12 @@ from typing import Any
 import numpy as np
 
 from . import errors
-from .fmu_block import FmuBlock
-from .fmu_file import FmuInfo, inspect_fmu
+from .fmi2_cs import Fmi2CsAdapter, _callbacks
+from .fmi3_cs import Fmi3CsAdapter
+from .fmu_adapter import FmuAdapter, log_message, recent_log
+from .fmu_file import FmuInfo
 
-__all__ = [
-    "SolverOptions",
-    "solver_options",
-    "Cvode",
-    "MeAdapter",
-    "Fmi2MeAdapter",
-    "Fmi3MeAdapter",
-    "ModelExchangeBlock",
-    "open_fmu_block",
-    "INTERFACES",
-]
-
-#: Scenario spelling of an interface -> its modelDescription element.
-INTERFACES = {"co_simulation": "coSimulation", "model_exchange": "modelExchange"}
+__all__ = ["SolverOptions", "solver_options", "Cvode", "MeAdapter", "Fmi2MeAdapter", "Fmi3MeAdapter"]
 
 _METHODS = ("cvode_bdf", "cvode_adams")
 _KEYS = ("method", "rtol", "atol", "max_step", "max_num_steps")
@@ -264,11 +253,12 @@ def _close(a: float, b: float) -> bool:
     return math.isclose(a, b)
 
 
-class MeAdapter:
+class MeAdapter(FmuAdapter):
     """One Model Exchange instance and its solver (the FMI 2.0 and 3.0 subclasses differ in calls only).
 
-    Follows the adapter contract of the FMU block (``instantiate``, ``initialize``, Float64 calls,
-    ``do_step``, ``close``); see the module docstring for what a step does.
+    Follows the adapter contract of :mod:`cosim.fmu_adapter`; see the module docstring for what a
+    step does. Setting values once the run is under way (tunable parameters from events, discrete
+    inputs that changed) happens in Event Mode, followed by the event iteration and a solver restart.
 
     Parameters
     ----------
@@ -278,32 +268,18 @@ class MeAdapter:
         Instance (and block) name.
     unzip_dir : str
         Folder the FMU was extracted into.
-    options : SolverOptions
-        The solver's settings.
-    log : callable
-        ``log(name, status, category, message)``: where the FMU's messages go.
-    recent_log : callable
-        ``recent_log(name) -> str``: the FMU's last messages, appended to errors.
+    solver : SolverOptions, optional
+        The solver's settings (default: :class:`SolverOptions`).
     """
 
-    version = ""
-
-    def __init__(self, info: FmuInfo, name: str, unzip_dir: str, options: SolverOptions,
-                 log: Callable[..., None], recent_log: Callable[[str], str]) -> None:
-        self.info = info
-        self.name = name
-        self.unzip_dir = unzip_dir
-        self.options = options
-        self._log = log
-        self._recent = recent_log
+    def __init__(self, info: FmuInfo, name: str, unzip_dir: str, solver: SolverOptions | None = None) -> None:
+        super().__init__(info, name, unzip_dir)
+        self.options = solver or SolverOptions()
         md = info.description
         self.nx = int(md.numberOfContinuousStates)
         self.nz = int(md.numberOfEventIndicators)
         self.needs_completed_step = bool(md.modelExchange.needsCompletedIntegratorStep)
-        self.fmu: Any = None
-        self.comp: Any = None
         self.solver: Cvode | None = None
-        self.initialized = False
         self.terminated = False
         self.time = 0.0
         self.next_event: float | None = None
@@ -334,15 +310,6 @@ class MeAdapter:
         raise NotImplementedError
 
     # -- life cycle ----------------------------------------------------------------------
-    def check(self, status: int, what: str, t: float | None) -> None:
-        """Raise when ``status`` is above Warning: FmuError before the run (``t`` None), else StepError."""
-        if status > 1:
-            label = {2: "Discard", 3: "Error", 4: "Fatal"}.get(status, str(status))
-            detail = f"{what} returned {label}{self._recent(self.name)}"
-            if t is None:
-                raise errors.FmuError(f"{self.info.path}: block '{self.name}': {detail}")
-            raise errors.StepError(t, self.name, detail)
-
     def _call(self, what: str, t: float | None, fn: Any, *args: Any) -> None:
         self.check(fn(self.comp, *args), what, t)
 
@@ -485,25 +452,57 @@ class MeAdapter:
         fn = self._c_get_real if get else self._c_set_real
         return fn, (self.comp, vrs, n_vrs, ptr, *self._n_values(n_values))
 
+    def set_values(self, typ: str, vrs: Any, values: Any) -> None:
+        """Set variables; during the run (tunable parameters from events) in Event Mode."""
+        if self.solver is None:
+            super().set_values(typ, vrs, values)
+            return
+        vt = self.types[typ]
+        x = np.asarray(values, dtype=np.float64)
+        x = (x != 0.0) if typ == "Boolean" else np.rint(x) if vt.integer else x
+        buf = np.ascontiguousarray(x.astype(vt.dtype))
+        vr = (c_uint * len(vrs))(*vrs)
+        fn, args = self._typed_call(False, typ, vr, len(vrs), buf)  # the raw call: we are in Event Mode
+        self.in_event_mode(self.time, lambda: self.check(fn(*args), f"set {typ}", self.time))
+
+    def typed_call(self, get: bool, typ: str, vrs: Any, n_vrs: int, buffer: np.ndarray) -> tuple[Any, tuple]:
+        """The version's typed call; a set during the run goes through Event Mode when the values changed
+        (discrete inputs may change only at events)."""
+        fn, args = self._typed_call(get, typ, vrs, n_vrs, buffer)
+        if get:
+            return fn, args
+        last = np.full(buffer.shape, np.nan)
+
+        def set_at_event(*a: Any) -> int:
+            if self.solver is None:
+                return int(fn(*a))
+            if np.array_equal(buffer, last):
+                return 0
+            last[:] = buffer
+            status = [0]
+            self.n_events["input"] += 1
+            self.in_event_mode(self.time, lambda: status.__setitem__(0, int(fn(*a))))
+            return status[0]
+
+        return set_at_event, args
+
+    def _typed_call(self, get: bool, typ: str, vrs: Any, n_vrs: int, buffer: np.ndarray) -> tuple[Any, tuple]:
+        raise NotImplementedError
+
     def close(self) -> None:
-        """Free the solver, terminate (when initialized) and free the instance; never raises."""
+        """Free the solver, then terminate (when initialized) and free the instance; never raises."""
         if self.solver is not None:
             self.solver.free()
             self.solver = None
-        fmu, self.fmu = self.fmu, None
-        if fmu is None:
-            return
+        super().close()
+
+    def terminate_and_free(self) -> None:
+        fmu = self.fmu
         try:
             if self.initialized:
                 fmu.terminate()
-        except Exception:  # noqa: BLE001 - teardown after a failure: the first error is the one reported
-            pass
-        try:
-            fmu.freeInstance()
-        except Exception:  # noqa: BLE001 - as above
-            pass
-        self.comp = None
-        self.initialized = False
+        finally:
+            fmu.freeInstance()  # fmpy's freeInstance unloads the library too
 
 
 class Fmi2MeAdapter(MeAdapter):
@@ -512,20 +511,23 @@ class Fmi2MeAdapter(MeAdapter):
     -> ``fmi2NewDiscreteStates``... -> ``fmi2EnterContinuousTimeMode`` -> integration with
     events -> ``fmi2Terminate`` -> ``fmi2FreeInstance``."""
 
-    version = "2.0"
+    _typed_call = Fmi2CsAdapter.typed_call  # the same typed C calls as Co-Simulation
 
-    def instantiate(self, callbacks: Any) -> None:
-        """Load the binary and create the instance with fmpy's FMI 2.0 callbacks ``callbacks``."""
+    def instantiate(self) -> None:
         from fmpy.fmi2 import FMU2Model
 
         md = self.info.description
         try:
             fmu = FMU2Model(guid=md.guid, unzipDirectory=self.unzip_dir,
                             modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
-            fmu.instantiate(callbacks=callbacks)
-        except Exception as exc:  # fmpy raises OSError / plain Exception
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': cannot instantiate the Model Exchange "
-                                  f"FMU: {exc}{self._recent(self.name)}") from exc
+        except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
+        try:
+            fmu.instantiate(callbacks=_callbacks())
+        except Exception as exc:  # fmpy: "Failed to instantiate FMU" when fmi2Instantiate returns NULL
+            fmu.freeLibrary()
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}': fmi2Instantiate (Model Exchange) "
+                                  f"returned NULL (guid {md.guid!r}){recent_log(self.name)}") from exc
         self.fmu, self.comp = fmu, fmu.component
         self._bind()
 
@@ -559,7 +561,7 @@ class Fmi2MeAdapter(MeAdapter):
             raise
         except Exception as exc:  # fmpy's FMICallException
             raise errors.FmuError(f"{self.info.path}: block '{self.name}' failed to initialize: {exc}"
-                                  f"{self._recent(self.name)}") from exc
+                                  f"{recent_log(self.name)}") from exc
         self.initialized = True
         try:
             self._enter_continuous(None)
@@ -585,20 +587,25 @@ class Fmi3MeAdapter(MeAdapter):
     ``fmi3UpdateDiscreteStates``... -> ``fmi3EnterContinuousTimeMode`` -> integration with events
     (``fmi3EnterEventMode`` only from Continuous-Time Mode) -> ``fmi3Terminate`` -> ``fmi3FreeInstance``."""
 
-    version = "3.0"
+    types = Fmi3CsAdapter.types
+    _typed_call = Fmi3CsAdapter.typed_call
 
-    def instantiate(self, log_message: Callable[..., None]) -> None:
-        """Load the binary and create the instance; ``log_message(env, status, category, message)``."""
+    def instantiate(self) -> None:
         from fmpy.fmi3 import FMU3Model
 
         md = self.info.description
         try:
             fmu = FMU3Model(guid=md.guid, unzipDirectory=self.unzip_dir,
                             modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
-            fmu.instantiate(logMessage=log_message)
-        except Exception as exc:  # fmpy raises OSError / plain Exception
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': cannot instantiate the Model Exchange "
-                                  f"FMU: {exc}{self._recent(self.name)}") from exc
+        except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
+        name = self.name.encode()
+        try:
+            fmu.instantiate(logMessage=lambda env, status, cat, msg: log_message(name, status, cat, msg))
+        except Exception as exc:  # fmpy: "Failed to instantiate FMU" when the call returns NULL
+            fmu.freeLibrary()
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}': fmi3InstantiateModelExchange returned "
+                                  f"NULL (instantiationToken {md.guid!r}){recent_log(self.name)}") from exc
         self.fmu, self.comp = fmu, fmu.component
         self._bind()
 
@@ -633,7 +640,7 @@ class Fmi3MeAdapter(MeAdapter):
             raise
         except Exception as exc:  # fmpy's FMICallException
             raise errors.FmuError(f"{self.info.path}: block '{self.name}' failed to initialize: {exc}"
-                                  f"{self._recent(self.name)}") from exc
+                                  f"{recent_log(self.name)}") from exc
         self.initialized = True
         try:
             self._enter_continuous(None)
@@ -651,135 +658,3 @@ class Fmi3MeAdapter(MeAdapter):
     def _completed_integrator_step(self) -> tuple[bool, bool]:
         self._call("completedIntegratorStep", self.time, self._c_completed, True, byref(self._enter), byref(self._term))
         return bool(self._enter.value), bool(self._term.value)
-
-
-class ModelExchangeBlock(FmuBlock):
-    """A Model Exchange FMU (FMI 2.0 or 3.0) as a block: the same ports, mapping, parameters and
-    feedthrough as :class:`~cosim.fmu_block.FmuBlock`, integrated by :class:`Cvode` between
-    communication points (see the module docstring).
-
-    ME outputs may depend algebraically on inputs: an output is feedthrough from the inputs its
-    ``ModelStructure`` ``dependencies`` list, and from every input when the attribute is absent.
-    Tunable parameters changed during the run and discrete (Integer, Boolean) inputs that change
-    are set in Event Mode, followed by the event iteration and a solver restart.
-
-    Parameters
-    ----------
-    name, path, step_size
-        As for :class:`~cosim.fmu_block.FmuBlock`.
-    solver : SolverOptions or mapping, optional
-        Solver settings (see :func:`solver_options`); defaults are fmpy's.
-    **kwargs
-        ``mapping``, ``parameters``, ``requirements``, ``feedthrough``, ``allow_execution_tool``.
-
-    Attributes
-    ----------
-    events : dict of str to int
-        Events handled so far: ``state``, ``time``, ``step`` and ``input`` (an input change that
-        flipped an event indicator).
-    """
-
-    interface = "modelExchange"
-    absent_dependencies_feed_through = True
-
-    def __init__(self, name: str, path: Any, step_size: float, solver: SolverOptions | Mapping[str, Any] | None = None,
-                 **kwargs: Any) -> None:
-        super().__init__(name, path, step_size, **kwargs)
-        self.solver = solver if isinstance(solver, SolverOptions) else solver_options(
-            solver, self.info, where=f"block '{name}' solver")
-        self._adapter: MeAdapter | None = None
-        self._other_last: np.ndarray | None = None
-
-    @property
-    def events(self) -> dict[str, int]:
-        return dict(self._adapter.n_events) if self._adapter is not None else {}
-
-    def _instantiate(self, t0: float) -> None:
-        from . import fmu_block
-
-        assert self._tmp is not None
-        if self.fmi3:
-            a: MeAdapter = Fmi3MeAdapter(self.info, self.name, self._tmp, self.solver, fmu_block._log_message,
-                                         lambda n: self._recent_log())
-            a.instantiate(lambda env, status, cat, msg: fmu_block._log_message(self.name.encode(), status, cat, msg))
-        else:
-            a = Fmi2MeAdapter(self.info, self.name, self._tmp, self.solver, fmu_block._log_message,
-                              lambda n: self._recent_log())
-            a.instantiate(fmu_block._fmi2_callbacks())
-        self._adapter = a
-        self._fmu, self._comp = a.fmu, a.comp
-        self._c_set, self._c_get = a._c_set_real, a._c_get_real
-
-        def before_init() -> None:
-            self._set_by_name(self.parameters)
-            self._push_inputs_all()
-
-        a.initialize(t0, before_init)
-
-    def advance(self, t: float, h: float) -> None:
-        vr, n, ptr, lo = self._adv
-        if self._convert_in:
-            self._to_vendor(lo, lo + n)
-        self._set_real(vr, n, ptr, t)
-        a = self._adapter
-        assert a is not None
-        if self._other_in:
-            base = self._n[0] + self._n[1]
-            now = np.array(self.u[base: base + len(self._other_in)])
-            if self._other_last is None or not np.array_equal(now, self._other_last):
-                a.in_event_mode(t, lambda: self._set_other(t))
-                self._other_last = now
-        try:
-            a.do_step(t, h)
-        except RuntimeError as exc:
-            if isinstance(exc, errors.CosimError):
-                raise
-            raise errors.StepError(t, self.name, f"{exc}{self._recent_log()}") from exc
-
-    def set_parameter(self, name: str, value: float) -> None:
-        v = self._vars.get(name)
-        if v is None or v.causality != "parameter" or v.variability != "tunable" or self._adapter is None:
-            super().set_parameter(name, value)  # the same checks and messages
-            return
-        self._adapter.in_event_mode(self._adapter.time, lambda: self._set_by_name({name: value}))
-
-    def close(self) -> None:
-        a = getattr(self, "_adapter", None)
-        if a is not None:
-            a.close()
-            self._adapter = None
-        self._fmu = None
-        super().close()
-
-
-def open_fmu_block(name: str, path: Any, step_size: float, interface: str | None = None,
-                   solver: Mapping[str, Any] | None = None, **kwargs: Any) -> FmuBlock:
-    """The block for an FMU file: Co-Simulation when it offers it, else Model Exchange.
-
-    Parameters
-    ----------
-    name, path, step_size
-        As for :class:`~cosim.fmu_block.FmuBlock`.
-    interface : str, optional
-        ``co_simulation`` or ``model_exchange`` to choose for an FMU that offers both.
-    solver : mapping, optional
-        Model Exchange solver settings (:func:`solver_options`); refused for Co-Simulation.
-    **kwargs
-        Passed to the block.
-
-    Raises
-    ------
-    FmuError
-        The FMU cannot serve (every problem listed), or the options do not fit its interface.
-    """
-    if interface is not None and interface not in INTERFACES:
-        raise errors.FmuError(f"block '{name}': interface {interface!r} is not one of {', '.join(INTERFACES)}")
-    if interface is None:
-        md = inspect_fmu(path).description
-        interface = "co_simulation" if md.coSimulation is not None or md.modelExchange is None else "model_exchange"
-    if interface == "model_exchange":
-        return ModelExchangeBlock(name, path, step_size, solver=solver, **kwargs)
-    if solver is not None:
-        raise errors.FmuError(f"block '{name}': 'solver' applies to Model Exchange only; this block uses "
-                              "the FMU's Co-Simulation interface (set interface: model_exchange to integrate it here)")
-    return FmuBlock(name, path, step_size, **kwargs)

@@ -12,7 +12,7 @@ import pytest
 from cosim import errors
 from cosim.blocks import FunctionBlock
 from cosim.fmu_block import FmuBlock
-from cosim.fmu_me import ModelExchangeBlock, open_fmu_block, solver_options
+from cosim.fmu_me import solver_options
 from cosim.master import Master
 from cosim.system import System
 from tests.cosim.me_fmus import compile_me, pack_me_fmu
@@ -80,7 +80,7 @@ def _run_block(block: FmuBlock, stop: float, u: float | None) -> tuple[np.ndarra
 def test_agrees_with_fmpy(me_fmu, model: str, version: str) -> None:
     stop, params, u = CASES[model]
     path = me_fmu(model, version)
-    block = ModelExchangeBlock("m", path, H, parameters=params, solver={"max_step": stop / 50})
+    block = FmuBlock("m", path, H, parameters=params, solver={"max_step": stop / 50})
     try:
         t, y, status = _run_block(block, stop, u)
         events = block.events
@@ -112,13 +112,12 @@ def test_agrees_with_fmpy(me_fmu, model: str, version: str) -> None:
 
 def test_bounce_times_located_to_tolerance(me_fmu) -> None:
     """The first impact of h = 1 - g t^2 / 2 is at sqrt(2 / 9.81) s; CVODE's root is within rtol of it."""
-    block = ModelExchangeBlock("ball", me_fmu("BouncingBall"), 0.5)
+    block = FmuBlock("ball", me_fmu("BouncingBall"), 0.5)
     block.select_inputs(set())
     block.setup(0.0)
     try:
         block.advance(0.0, 0.5)  # the impact at 0.4515 s happens inside this step
-        a = block._adapter
-        assert a is not None and a.n_events["state"] == 1
+        assert block.events["state"] == 1
         block.read_state_outputs(0.5)
         # after the bounce v = e * g * t_hit - g (0.5 - t_hit) with e = 0.7
         t_hit = np.sqrt(2 / 9.81)
@@ -129,7 +128,7 @@ def test_bounce_times_located_to_tolerance(me_fmu) -> None:
 
 
 def test_feedthrough_declared_from_model_structure(me_fmu) -> None:
-    block = ModelExchangeBlock("ft", me_fmu("Feedthrough"), H)
+    block = FmuBlock("ft", me_fmu("Feedthrough"), H)
     try:
         assert block.feedthrough["y"] == frozenset({"u"})
         assert block.feedthrough["x"] == frozenset() and block.feedthrough["crossings"] == frozenset()
@@ -140,7 +139,7 @@ def test_feedthrough_declared_from_model_structure(me_fmu) -> None:
 
 def test_input_jump_that_crosses_is_an_event(me_fmu) -> None:
     """x' = u - x: u jumps from 0 to 2 at t = 0.5; x crosses level 0.5 at 0.5 + ln(4/3) s."""
-    block = ModelExchangeBlock("ft", me_fmu("Feedthrough", "3.0"), 0.05)
+    block = FmuBlock("ft", me_fmu("Feedthrough", "3.0"), 0.05)
     block.select_inputs({"u"})
     block.setup(0.0)
     try:
@@ -164,7 +163,7 @@ def test_input_jump_that_crosses_is_an_event(me_fmu) -> None:
 
 def test_tunable_parameter_set_in_event_mode(me_fmu) -> None:
     """The strict FMU refuses a tunable parameter in Continuous-Time Mode; the block sets it in Event Mode."""
-    block = ModelExchangeBlock("ft", me_fmu("Feedthrough"), H)
+    block = FmuBlock("ft", me_fmu("Feedthrough"), H)
     block.select_inputs({"u"})
     block.setup(0.0)
     try:
@@ -237,7 +236,7 @@ def test_closed_loop_with_a_co_simulation_fmu(me_fmu, tiny_fmu: Path) -> None:
     """An ME FMU in a loop with a CS FMU: the CS tiny integrates v = y (its own y = 2 v is not used);
     the ME Feedthrough gets u = x[1] of the tiny FMU. The loop runs through the master's exchange."""
     system = System()
-    me = ModelExchangeBlock("plant", me_fmu("Feedthrough", "3.0"), H)
+    me = FmuBlock("plant", me_fmu("Feedthrough", "3.0"), H)
     cs = FmuBlock("ctrl", tiny_fmu, H)
     src = FunctionBlock("ref", H, {}, {"r": 1}, lambda t, u: {"r": np.array([1.0])})
     for b in (me, cs, src):
@@ -259,18 +258,18 @@ def test_closed_loop_with_a_co_simulation_fmu(me_fmu, tiny_fmu: Path) -> None:
 
 def test_block_choice_and_options(me_fmu, tiny_fmu: Path) -> None:
     me = me_fmu("VanDerPol")
-    assert isinstance(open_fmu_block("a", me, H), ModelExchangeBlock)
-    assert not isinstance(open_fmu_block("b", tiny_fmu, H), ModelExchangeBlock)
+    assert FmuBlock("a", me, H).interface == "model_exchange"
+    assert FmuBlock("b", tiny_fmu, H).interface == "co_simulation"
     with pytest.raises(errors.FmuError, match="no Model Exchange interface"):
-        open_fmu_block("c", tiny_fmu, H, interface="model_exchange")
+        FmuBlock("c", tiny_fmu, H, interface="model_exchange")
     with pytest.raises(errors.FmuError, match="'solver' applies to Model Exchange only"):
-        open_fmu_block("d", tiny_fmu, H, solver={"rtol": 1e-6})
+        FmuBlock("d", tiny_fmu, H, solver={"rtol": 1e-6})
     with pytest.raises(errors.ScenarioError) as exc:
-        open_fmu_block("e", me, H, solver={"method": "rk4", "rtol": -1, "step": 2})
+        FmuBlock("e", me, H, solver={"method": "rk4", "rtol": -1, "step": 2})
     assert len(exc.value.problems) == 3
     # the FMU's DefaultExperiment tolerance is the default rtol
     de = me_fmu("Dahlquist", "3.0", '<DefaultExperiment tolerance="1e-7"/>')
-    assert ModelExchangeBlock("f", de, H).solver.rtol == 1e-7
+    assert FmuBlock("f", de, H)._adapter_kwargs["solver"].rtol == 1e-7
     assert solver_options(None).rtol == 1e-5
 
 
@@ -278,7 +277,7 @@ def test_tighter_tolerance_converges(me_fmu) -> None:
     """Dahlquist x = exp(-t): the error at rtol 1e-9 is below 1e-7, at 1e-5 it is above."""
     errs = {}
     for rtol in (1e-5, 1e-9):
-        block = ModelExchangeBlock("d", me_fmu("Dahlquist"), 0.1, solver={"rtol": rtol})
+        block = FmuBlock("d", me_fmu("Dahlquist"), 0.1, solver={"rtol": rtol})
         t, y, _ = _run_block(block, 5.0, None)
         block.close()
         errs[rtol] = float(np.max(np.abs(y[:, 0] - np.exp(-t))))
@@ -335,3 +334,15 @@ def test_vendor_me_trolley_closes_an_anti_sway_loop(me_fmu, tmp_path: Path, plan
         np.testing.assert_allclose(r["trolley.a[1]"], (r["sway.y"] - r["trolley.v"]) / 0.5, rtol=0, atol=1e-12)
         np.testing.assert_allclose(r["sway.y"], gain * r["plant.qd[2]"], rtol=0, atol=1e-15)
     assert swing[0.0] > 0.18 and swing[-2.0] < 0.02
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_termination_ends_the_run(me_fmu, version: str) -> None:
+    """Stair sets terminateSimulation at its time event at 9 s: the run ends there, status terminated."""
+    system = System()
+    system.add(FmuBlock("stair", me_fmu("Stair", version), 0.5))
+    result = Master(system, 0.5).run(duration=12.0)
+    assert result.status == "terminated"
+    assert result.terminated is not None and result.terminated["block"] == "stair"
+    assert result.terminated["time"] == 9.0 and result.time[-1] == 9.0
+    assert result["stair.counter"][-1] == 10 and result["stair.counter"][-2] == 9
