@@ -161,7 +161,9 @@ class Cvode:
             self.atol_v[:] = options.atol
         else:
             self.atol_v[:] = (1.0 if self.dummy else nominal) * options.rtol
-        self.mem = sd.CVodeCreate(sd.CV_BDF if options.method == "cvode_bdf" else sd.CV_ADAMS, self.ctx)
+        from fmpy.sundials import cvode
+
+        self.mem = sd.CVodeCreate(cvode.CV_BDF if options.method == "cvode_bdf" else cvode.CV_ADAMS, self.ctx)
         self._f = sd.CVRhsFn(self._f_cb)
         self._g = sd.CVRootFn(self._g_cb)
         self._eh = sd.SUNErrHandlerFn(self._eh_cb)
@@ -315,10 +317,9 @@ class MeAdapter(FmuAdapter):
 
     def _enter_continuous(self, t: float | None) -> None:
         """Event Mode -> the discrete-state iteration -> Continuous-Time Mode; raises on termination."""
-        changed = False
         while True:
-            again, terminate, values_changed, next_event = self._update_discrete_states()
-            changed = changed or values_changed
+            # the states are read again after the iteration whether or not they changed
+            again, terminate, _values_changed, next_event = self._update_discrete_states()
             self.next_event = next_event
             if terminate:
                 self.terminated = True
@@ -332,10 +333,7 @@ class MeAdapter(FmuAdapter):
         """Handle an event at the FMU's current time ``t`` and restart the solver there."""
         self._call("enterEventMode", t, self._c_enter_event)
         self._enter_continuous(t)
-        self._get_x(t)
-        assert self.solver is not None
-        self.solver.reinit(t, self._x[: self.nx])
-        self._read_z(t, self._z)
+        self._restart(t)
 
     def in_event_mode(self, t: float, action: Callable[[], None]) -> None:
         """Run ``action`` (setting tunable parameters or discrete inputs) in Event Mode at ``t``."""
@@ -343,6 +341,10 @@ class MeAdapter(FmuAdapter):
         self._call("enterEventMode", t, self._c_enter_event)
         action()
         self._enter_continuous(t)
+        self._restart(t)
+
+    def _restart(self, t: float) -> None:
+        """Restart the solver at ``t`` from the FMU's states (after an event)."""
         self._get_x(t)
         assert self.solver is not None
         self.solver.reinit(t, self._x[: self.nx])
@@ -427,7 +429,13 @@ class MeAdapter(FmuAdapter):
                 continue
             if ne is not None and (ne < t_end or _close(ne, t_end)):
                 target, time_event = (t_end if _close(ne, t_end) else ne), True
-            root, now = solver.step(target)
+            try:
+                root, now = solver.step(target)
+            except errors.CosimError:
+                raise
+            except RuntimeError as exc:  # CVODE's own failure (too much work, convergence...)
+                raise errors.StepError(self.time, self.name, f"{exc} (integrating towards t = {target!r}; "
+                                       "see solver.max_num_steps, rtol, atol){recent_log(self.name)}") from exc
             self.time = now
             self._call("setTime", now, self._c_set_time, now)
             if self.nx:

@@ -273,11 +273,12 @@ def test_block_choice_and_options(me_fmu, tiny_fmu: Path) -> None:
     assert solver_options(None).rtol == 1e-5
 
 
-def test_tighter_tolerance_converges(me_fmu) -> None:
+@pytest.mark.parametrize("method", ["cvode_bdf", "cvode_adams"])
+def test_tighter_tolerance_converges(me_fmu, method: str) -> None:
     """Dahlquist x = exp(-t): the error at rtol 1e-9 is below 1e-7, at 1e-5 it is above."""
     errs = {}
     for rtol in (1e-5, 1e-9):
-        block = FmuBlock("d", me_fmu("Dahlquist"), 0.1, solver={"rtol": rtol})
+        block = FmuBlock("d", me_fmu("Dahlquist"), 0.1, solver={"rtol": rtol, "method": method})
         t, y, _ = _run_block(block, 5.0, None)
         block.close()
         errs[rtol] = float(np.max(np.abs(y[:, 0] - np.exp(-t))))
@@ -346,3 +347,16 @@ def test_termination_ends_the_run(me_fmu, version: str) -> None:
     assert result.terminated is not None and result.terminated["block"] == "stair"
     assert result.terminated["time"] == 9.0 and result.time[-1] == 9.0
     assert result["stair.counter"][-1] == 10 and result["stair.counter"][-2] == 9
+
+
+def test_solver_failure_is_a_step_error(me_fmu) -> None:
+    """Too few internal steps allowed for a stiff VanDerPol (mu = 1000) step: a StepError naming the option."""
+    block = FmuBlock("vdp", me_fmu("VanDerPol"), 1.0, parameters={"mu": 1000.0},
+                     solver={"method": "cvode_adams", "max_num_steps": 5})
+    block.select_inputs(set())
+    block.setup(0.0)
+    try:
+        with pytest.raises(errors.StepError, match="max_num_steps"):
+            block.advance(0.0, 1.0)
+    finally:
+        block.close()
