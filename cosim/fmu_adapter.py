@@ -6,7 +6,8 @@ the same for all of them: ports (names, mappings, units, feedthrough), the buffe
 binds, the order of the batched calls. An *adapter* owns one FMU instance through one FMI version
 and interface: loading the binary, the calling sequence of the standard, and the typed C calls.
 
-Adapters today: :class:`cosim.fmi2_cs.Fmi2CsAdapter` and :class:`cosim.fmi3_cs.Fmi3CsAdapter`.
+Adapters today: :class:`cosim.fmi2_cs.Fmi2CsAdapter`, :class:`cosim.fmi3_cs.Fmi3CsAdapter`, and
+for Model Exchange :class:`cosim.fmu_me.Fmi2MeAdapter` and :class:`cosim.fmu_me.Fmi3MeAdapter`.
 The block picks one from ``ADAPTERS`` in :mod:`cosim.fmu_block` by ``(fmiVersion, interface)``;
 a new one (Model Exchange: an ME instance integrated by a solver between communication points)
 subclasses :class:`FmuAdapter`, implements the methods below and adds its row there.

@@ -20,8 +20,9 @@ from tests.cosim.me_fmus import compile_me, pack_me_fmu
 H = 0.01  # communication step = fmpy's output interval
 RTOL = 1e-5  # fmpy's default relative tolerance, ours too
 # Agreement bound: 10 * rtol * (the output's scale, 1 for these models). Measured (both FMI
-# versions): BouncingBall h 4.9e-16, v 4.1e-14; Dahlquist x 3.7e-15; VanDerPol x0 4.8e-15,
-# x1 8.4e-15; Stair 0; Feedthrough y 4.4e-16, x 1.1e-16; bounce / reset / crossing counts equal.
+# versions, same max_step as fmpy): BouncingBall h 1.4e-14, v 4.9e-13 (bounce times 4.1e-14 s
+# apart); Dahlquist x 3.7e-15; VanDerPol x0 4.8e-15, x1 8.4e-15; Stair 0; Feedthrough y 4.4e-16,
+# x 1.1e-16; bounce / reset / crossing counts equal.
 BOUND = 10 * RTOL
 
 # model, stop time, parameters (start values), input held
@@ -111,7 +112,7 @@ def test_agrees_with_fmpy(me_fmu, model: str, version: str) -> None:
 
 
 def test_bounce_times_located_to_tolerance(me_fmu) -> None:
-    """The first impact of h = 1 - g t^2 / 2 is at sqrt(2 / 9.81) s; CVODE's root is within rtol of it."""
+    """The first impact of h = 1 - g t^2 / 2 is at sqrt(2 / 9.81) s; the located root is within rtol * 1 s."""
     block = FmuBlock("ball", me_fmu("BouncingBall"), 0.5)
     block.select_inputs(set())
     block.setup(0.0)
@@ -119,10 +120,10 @@ def test_bounce_times_located_to_tolerance(me_fmu) -> None:
         block.advance(0.0, 0.5)  # the impact at 0.4515 s happens inside this step
         assert block.events["state"] == 1
         block.read_state_outputs(0.5)
-        # after the bounce v = e * g * t_hit - g (0.5 - t_hit) with e = 0.7
-        t_hit = np.sqrt(2 / 9.81)
-        v_expect = 0.7 * 9.81 * t_hit - 9.81 * (0.5 - t_hit)
-        assert float(block.y[block.outputs.index("v")]) == pytest.approx(v_expect, abs=1e-4)
+        # after the bounce v = e g t_hit - g (0.5 - t_hit) with e = 0.7: the bounce time from v
+        v = float(block.y[block.outputs.index("v")])
+        t_hit = (v + 9.81 * 0.5) / (9.81 * 1.7)
+        assert abs(t_hit - np.sqrt(2 / 9.81)) < RTOL  # measured 1.6e-6 s
     finally:
         block.close()
 
@@ -360,3 +361,17 @@ def test_solver_failure_is_a_step_error(me_fmu) -> None:
             block.advance(0.0, 1.0)
     finally:
         block.close()
+
+
+def test_validate_probe_finds_a_token_mismatch(me_libs, tmp_path: Path) -> None:
+    """``validate`` instantiates once: a modelDescription token the binary does not know is an FmuError."""
+    import zipfile
+
+    from tests.cosim.me_fmus import model_description
+
+    path = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", model_description("Dahlquist").replace("{me-Dahlquist}", "{me-Other}"))
+        zf.write(me_libs["2.0"], f"binaries/{fmpy.platform}/me2.so")
+    with pytest.raises(errors.FmuError, match="fmi2Instantiate .Model Exchange. returned NULL"):
+        FmuBlock("bad", path, H).probe()
