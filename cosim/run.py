@@ -50,15 +50,30 @@ def _setup() -> None:
 
 
 def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None) -> dict[str, list[str]]:
-    """Validate each file (schema, then the system it sets up, without running); problems per file."""
+    """Validate each file (schema, then the system it sets up, without running); problems per file.
+
+    Each FMU block is instantiated once and freed (:meth:`~cosim.fmu_block.FmuBlock.probe`), so a
+    binary that will not load, a GUID or instantiationToken the binary does not accept, or an
+    instantiation that returns NULL is found here rather than at ``t = 0`` of a run.
+    """
     _setup()
     found: dict[str, list[str]] = {}
     for p in paths:
         try:
-            assemble(load_scenario(p), build_dir)
-            found[str(p)] = []
+            asm = assemble(load_scenario(p), build_dir)
         except errors.CosimError as exc:
             found[str(p)] = exc.problems or [exc.message]
+            continue
+        problems = []
+        for name, block in asm.system.blocks.items():
+            probe = getattr(block, "probe", None)
+            if probe is None:
+                continue
+            try:
+                probe()
+            except errors.CosimError as exc:
+                problems.append(f"block '{name}': {exc}")
+        found[str(p)] = problems
     return found
 
 

@@ -185,3 +185,22 @@ def tiny_fmu(make_fmu: Callable[..., Path]) -> Path:
 def plant_fmu(fmus: dict[str, Path]) -> Path:
     """The project's plant FMU, built once per session by the top-level ``fmus`` fixture."""
     return Path(fmus["plant"])
+
+
+@pytest.fixture(scope="session")
+def strict_fmus(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
+    """Factory: ``strict_fmus(case, fmi)`` -> the strict test FMU (built once per session by gcc)."""
+    from .strict_fmus import build_strict_fmu
+
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is needed to build the strict test FMUs")
+    out = tmp_path_factory.mktemp("strict")
+    built: dict[tuple[str, int, str | None], Path] = {}
+
+    def get(case: str, fmi: int, binary_guid: str | None = None) -> Path:
+        key = (case, fmi, binary_guid)
+        if key not in built:
+            built[key] = build_strict_fmu(case, fmi, out, binary_guid)
+        return built[key]
+
+    return get
