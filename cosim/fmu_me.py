@@ -41,7 +41,7 @@ from .fmi3_cs import Fmi3CsAdapter
 from .fmu_adapter import FmuAdapter, log_message, recent_log
 from .fmu_file import FmuInfo
 
-__all__ = ["SolverOptions", "solver_options", "Cvode", "MeAdapter", "Fmi2MeAdapter", "Fmi3MeAdapter"]
+__all__ = ["Cvode", "Fmi2MeAdapter", "Fmi3MeAdapter", "MeAdapter", "SolverOptions", "solver_options"]
 
 _METHODS = ("cvode_bdf", "cvode_adams")
 _KEYS = ("method", "rtol", "atol", "max_step", "max_num_steps")
@@ -215,7 +215,7 @@ class Cvode:
         if self.error is not None:
             raise self.error
         if flag < 0:
-            code, func, msg = self._sun_error or (flag, "CVode", "")
+            _code, func, msg = self._sun_error or (flag, "CVode", "")
             raise RuntimeError(f"CVODE failed (flag {flag}) in {func}: {msg}")
         root = flag == self._sd.CV_ROOT_RETURN
         if root:

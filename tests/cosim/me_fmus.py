@@ -125,8 +125,8 @@ def model_description(model: str, fmi_version: str = "2.0", experiment: str = ""
             if (v.causality == "output" and v.start is None) or v.derivative]
     return "\n".join([
         '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<fmiModelDescription fmiVersion="2.0" modelName="{model}" guid="{{me-{model}}}" '
-        f'numberOfEventIndicators="{nz}" generationTool="cosim tests">',
+        (f'<fmiModelDescription fmiVersion="2.0" modelName="{model}" guid="{{me-{model}}}" '
+         f'numberOfEventIndicators="{nz}" generationTool="cosim tests">'),
         '  <ModelExchange modelIdentifier="me2"/>',
         *([f"  {experiment}"] if experiment else []),
         "  <ModelVariables>", *rows, "  </ModelVariables>",
@@ -158,8 +158,8 @@ def _fmi3(model: str, variables: tuple[Var, ...], z_vr: int | None, experiment: 
         struct.append(f'    <EventIndicator valueReference="{z_vr}"/>')
     return "\n".join([
         '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<fmiModelDescription fmiVersion="3.0" modelName="{model}" instantiationToken="{{me-{model}}}" '
-        'generationTool="cosim tests">',
+        (f'<fmiModelDescription fmiVersion="3.0" modelName="{model}" instantiationToken="{{me-{model}}}" '
+         'generationTool="cosim tests">'),
         '  <ModelExchange modelIdentifier="me3" needsCompletedIntegratorStep="true"/>',
         *([f"  {experiment}"] if experiment else []),
         "  <ModelVariables>", *rows, "  </ModelVariables>",

@@ -196,7 +196,7 @@ def test_strict_fmu_refuses_illegal_calls(me_fmu, tmp_path: Path) -> None:
             fmu.instantiate()
             status = fmu.dll.fmi2EnterContinuousTimeMode(fmu.component)
         else:
-            fmu.instantiate(logMessage=lambda env, st, cat, msg: messages.append(msg.decode()))
+            fmu.instantiate(logMessage=lambda env, st, cat, msg, into=messages: into.append(msg.decode()))
             fmu.enterInitializationMode(startTime=0.0)
             fmu.exitInitializationMode()
             # Event Mode after initialization: entering Event Mode again is illegal in FMI 3.0
