@@ -375,3 +375,13 @@ def test_validate_probe_finds_a_token_mismatch(me_libs, tmp_path: Path) -> None:
         zf.write(me_libs["2.0"], f"binaries/{fmpy.platform}/me2.so")
     with pytest.raises(errors.FmuError, match="fmi2Instantiate .Model Exchange. returned NULL"):
         FmuBlock("bad", path, H).probe()
+
+
+def test_same_inputs_same_numbers(me_fmu) -> None:
+    """Determinism: two runs of the bouncing ball give the same outputs bit for bit."""
+    runs = []
+    for _ in range(2):
+        block = FmuBlock("ball", me_fmu("BouncingBall", "3.0"), H)
+        runs.append(_run_block(block, 3.0, None)[1])
+        block.close()
+    assert np.array_equal(runs[0], runs[1])
