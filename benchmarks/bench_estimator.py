@@ -3,7 +3,7 @@ errors of both load estimators in scenario 2's uncontrolled swing with noise on,
 a saturated PD on the true platform position (the closed loop's large, fast wrench), and
 microseconds per estimator doStep through fmpy.
 
-Run: ``python benchmarks/bench_estimator.py [--stop 60]``.  The plant FMU drives the
+Run: ``python benchmarks/bench_estimator.py [--stop 60] [--P-propagation 0|1]``.  The plant FMU drives the
 estimator at 1 ms (tests/fmus/estimator/loop.py); wrench inputs are zero except in the PD runs.
 """
 
@@ -29,7 +29,12 @@ def main(argv=None) -> int:
     parser.add_argument("--stop", type=float, default=60.0, help="length of the RMS runs, s")
     parser.add_argument("--from", dest="t_from", type=float, default=10.0,
                         help="RMS over t >= this, s")
+    parser.add_argument("--P-propagation", dest="P_propagation", type=int, choices=(0, 1),
+                        default=1, help="the estimator's P_propagation: 0 Riccati RK4, "
+                        "1 discrete (default)")
     args = parser.parse_args(argv)
+    extra = {"P_propagation": args.P_propagation}
+    print(f"P_propagation = {args.P_propagation}")
     with tempfile.TemporaryDirectory() as tmp:
         fmus = {spec.name: path for spec, path in zip(FMUS, build_all(Path(tmp)))}
         print("Fig 13: time until |L1_hat - 0.75| < 1 cm for good (s); last value (m)")
@@ -37,7 +42,7 @@ def main(argv=None) -> int:
         for variant in (0, 1):
             cells = []
             for guess in (0.65, 0.75, 0.85):
-                r = run(fmus, 25.0, {"load_estimator": variant, "L1_guess": guess})
+                r = run(fmus, 25.0, {"load_estimator": variant, "L1_guess": guess, **extra})
                 tc = time_to_converge(r.t, r.L1_hat, 0.75, 0.01)
                 cells.append(f"{tc:6.2f} ({r.L1_hat[-1]:.4f})")
             print(f"{NAMES[variant]:42s} " + " ".join(f"{c:>16}" for c in cells))
@@ -46,7 +51,7 @@ def main(argv=None) -> int:
         for variant in (0, 1):
             cells = []
             for guess in (0.65, 0.75, 0.85):
-                r = run(fmus, 8.0, {"load_estimator": variant, "L1_guess": guess},
+                r = run(fmus, 8.0, {"load_estimator": variant, "L1_guess": guess, **extra},
                         wrench=SaturatedPlatformPD())
                 tc = time_to_converge(r.t, r.L1_hat, 0.75, 0.01)
                 cells.append(f"{tc:6.2f} ({r.L1_hat[-1]:.4f})")
@@ -56,7 +61,7 @@ def main(argv=None) -> int:
         print(f"\nRMS errors over t in [{args.t_from:g}, {args.stop:g}] s (rad, rad/s)")
         header = " ".join(f"{f'q{i + 1}':>7}" for i in range(7))
         for variant in (0, 1):
-            r = run(fmus, args.stop, {"load_estimator": variant})
+            r = run(fmus, args.stop, {"load_estimator": variant, **extra})
             eq, eqd = r.rms(args.t_from)
             sel = r.t >= args.t_from
             print(f"\n{NAMES[variant]}: {r.us_per_step:.1f} us per doStep")

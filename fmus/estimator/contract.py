@@ -99,6 +99,10 @@ CONTRACT = Contract(
         Var("n_substeps", "Integer", "parameter",
             "RK4 substeps per communication step for the propagation of x and P (eq 28)", 1,
             min=1, max=1000),
+        Var("P_propagation", "Integer", "parameter",
+            "Covariance propagation (eq 28): 0 = the Riccati equation by RK4 with F at every "
+            "stage; 1 = discrete, Phi = expm(F h) and Van Loan's Qd to third order from one F "
+            "per step", 1, min=0, max=1),
         # ---------------------------------------------------------------- load filter
         _p("alpha_cf", "Complementary filter weight of the accelerometer tilt (eq 33)", 0.4,
            min=0.0, max=1.0),

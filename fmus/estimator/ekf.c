@@ -71,6 +71,76 @@ int ekf_propagate(int n, EkfProcess process, void *ctx, const double *Q_diag, do
     return 0;
 }
 
+/* dx = f(x) alone. */
+static int state_rhs(void *vctx, double t, const double *y, double *dy)
+{
+    const Propagation *c = (const Propagation *)vctx;
+    (void)t;
+    return c->process(c->ctx, y, dy, NULL);
+}
+
+/* C = A B (n x n, row-major); C must not alias A or B. */
+static void matmul(int n, const double *A, const double *B, double *C)
+{
+    int i, j, k;
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < n; j++) C[i * n + j] = 0.0;
+        for (k = 0; k < n; k++) {
+            const double a = A[i * n + k];
+            if (a == 0.0) continue;
+            for (j = 0; j < n; j++) C[i * n + j] += a * B[k * n + j];
+        }
+    }
+}
+
+int ekf_propagate_discrete(int n, EkfProcess process, void *ctx, const double *Q_diag,
+                           double *x, double *P, double t, double h, int n_sub)
+{
+    double f[EKF_MAX_N], A[EKF_MAX_N * EKF_MAX_N], A2[EKF_MAX_N * EKF_MAX_N];
+    double Phi[EKF_MAX_N * EKF_MAX_N], T[EKF_MAX_N * EKF_MAX_N];
+    double AQAt[EKF_MAX_N * EKF_MAX_N], PhiP[EKF_MAX_N * EKF_MAX_N];
+    Propagation c;
+    int i, j, k, rc;
+    if (n > EKF_MAX_N || n > SOLVER_MAX_STATES) return -1;
+    c.n = n;
+    c.process = process;
+    c.ctx = ctx;
+    c.Q_diag = Q_diag;
+    if ((rc = process(ctx, x, f, A)) != 0) return rc;    /* F(x(t)) */
+    for (i = 0; i < n * n; i++) A[i] *= h;
+    matmul(n, A, A, A2);
+    /* Phi = I + A (I + A/2 (I + A/3)) = I + A + A^2/2 + A^3/6 */
+    for (i = 0; i < n * n; i++) T[i] = A2[i] / 6.0;
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < n; j++) T[i * n + j] += 0.5 * A[i * n + j];
+        T[i * n + i] += 1.0;
+    }
+    matmul(n, A, T, Phi);
+    for (i = 0; i < n; i++) Phi[i * n + i] += 1.0;
+    /* A Q A^T with Q diagonal */
+    for (i = 0; i < n; i++) {
+        for (j = i; j < n; j++) {
+            double s = 0.0;
+            for (k = 0; k < n; k++) s += A[i * n + k] * Q_diag[k] * A[j * n + k];
+            AQAt[i * n + j] = AQAt[j * n + i] = s;
+        }
+    }
+    /* P <- Phi P Phi^T + Qd */
+    matmul(n, Phi, P, PhiP);
+    for (i = 0; i < n; i++) {
+        for (j = i; j < n; j++) {
+            double s = 0.0;
+            for (k = 0; k < n; k++) s += PhiP[i * n + k] * Phi[j * n + k];
+            s += h / 2.0 * (A[i * n + j] * Q_diag[j] + Q_diag[i] * A[j * n + i]);
+            s += h / 6.0 * (A2[i * n + j] * Q_diag[j] + 2.0 * AQAt[i * n + j]
+                            + Q_diag[i] * A2[j * n + i]);
+            if (i == j) s += Q_diag[i] * h;
+            P[i * n + j] = P[j * n + i] = s;
+        }
+    }
+    return solver_rk4(state_rhs, &c, n, x, t, h, n_sub);
+}
+
 double ekf_wrap_angle(double a)
 {
     a = fmod(a + PI, 2.0 * PI);

@@ -2,7 +2,8 @@
  *
  * Between measurements the estimate and its covariance follow (eq 28)
  *     dx/dt = f(x),   dP/dt = F P + P F^T + Q,   F = df/dx,   Q diagonal,
- * integrated together by the shared RK4 (F is re-evaluated at every stage). At a measurement
+ * integrated together by the shared RK4 (F is re-evaluated at every stage), or with P
+ * discretized from one Jacobian per step (ekf_propagate_discrete). At a measurement
  * (eqs 31a-c) the correction uses the Joseph form
  *     P+ = (I - K H) P (I - K H)^T + K V K^T,
  * which keeps P symmetric positive semi-definite for any gain; P is re-symmetrized after each
@@ -13,13 +14,24 @@
 #define EKF_MAX_N 15
 #define EKF_MAX_M 12
 
-/* f(x) (n values) and F = df/dx (n x n); returns 0, non-zero to abort. */
+/* f(x) (n values) and F = df/dx (n x n; F NULL: f alone); returns 0, non-zero to abort. */
 typedef int (*EkfProcess)(void *ctx, const double *x, double *f, double *F);
 
 /* Propagate x (n) and P (n x n) over [t, t + h] in n_sub RK4 substeps. Returns 0, or the
  * process model's (or the solver's) non-zero code. */
 int ekf_propagate(int n, EkfProcess process, void *ctx, const double *Q_diag, double *x,
                   double *P, double t, double h, int n_sub);
+
+/* The same step with the covariance discretized from one Jacobian per step: x by n_sub RK4
+ * substeps of f alone (the same arithmetic as ekf_propagate's x, so x is bit-identical), and
+ *     P <- Phi P Phi^T + Qd,   Phi = I + A + A^2/2 + A^3/6,   A = F(x(t)) h,
+ *     Qd = Q h + (A Q + Q A^T) h/2 + (A^2 Q + 2 A Q A^T + Q A^2T) h/6,
+ * the truncated series of expm(F h) and of Van Loan's integral of Phi(s) Q Phi(s)^T over the
+ * step (local error O((|F| h)^4) in Phi, O(|F|^3 h^4 |Q|) in Qd), F held at its value at the
+ * start of the step. One Jacobian instead of 4 n_sub, and two n x n products for P instead of
+ * 4 n_sub. Returns as ekf_propagate. */
+int ekf_propagate_discrete(int n, EkfProcess process, void *ctx, const double *Q_diag,
+                           double *x, double *P, double t, double h, int n_sub);
 
 /* Correct x, P with m measurements z, their predictions hx, H = dh/dx (m x n) and the noise
  * covariance V (m x m, symmetric); components flagged in wrap (may be NULL) are angles whose innovation is

@@ -53,11 +53,11 @@ int est_process(void *ctx, const double *x, double *f, double *F)
     const EstModel *em = (const EstModel *)ctx;
     const int nq = est_nq(em), nx = est_nx(em);
     int i, rc;
-    memset(F, 0, (size_t)(nx * nx) * sizeof(double));
-    if ((rc = est_accelerations(em, x, f + nq, F + nq * nx)) != 0) return rc;
+    if (F != NULL) memset(F, 0, (size_t)(nx * nx) * sizeof(double));
+    if ((rc = est_accelerations(em, x, f + nq, F != NULL ? F + nq * nx : NULL)) != 0) return rc;
     memcpy(f, x + nq, (size_t)nq * sizeof(double));
     f[2 * nq] = 0.0;                      /* dL1/dt = 0 (eq 27) */
-    for (i = 0; i < nq; i++) F[i * nx + nq + i] = 1.0;
+    if (F != NULL) for (i = 0; i < nq; i++) F[i * nx + nq + i] = 1.0;
     return 0;
 }
 

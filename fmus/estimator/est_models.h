@@ -26,7 +26,7 @@ int est_nx(const EstModel *em);
  * Cholesky pivot of M. */
 int est_accelerations(const EstModel *em, const double *x, double *qdd, double *dqdd_dx);
 
-/* EkfProcess: f(x) = [qd, qdd, 0] and F = df/dx; ctx is an EstModel. */
+/* EkfProcess: f(x) = [qd, qdd, 0] and F = df/dx (F may be NULL: f alone); ctx is an EstModel. */
 int est_process(void *ctx, const double *x, double *f, double *F);
 
 /* Predicted measurements z (EST_NZ; the platform-only model fills the first 6) and their

@@ -287,8 +287,9 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
         return MODEL_ERROR;
     }
     if (due[STREAM_IMU]) load_filter(m);
-    rc = ekf_propagate(m->n_x, est_process, &em, em.full ? m->Q_full : m->Q_platform, m->x,
-                       m->P, t, h, m->n_substeps);
+    rc = (m->P_propagation == 1 ? ekf_propagate_discrete : ekf_propagate)(
+        m->n_x, est_process, &em, em.full ? m->Q_full : m->Q_platform, m->x, m->P, t, h,
+        m->n_substeps);
     if (rc != 0) {
         model_log(logger, MODEL_ERROR, "logStatusError",
                   "model_step: the EKF's mass matrix lost positive definiteness in "

@@ -70,3 +70,32 @@ def test_slow_magnetometer_slows_q3(fmus):
         return np.sqrt(np.mean(e**2))
 
     assert rms_q3(2.0) > 1.5 * rms_q3(100.0)
+
+
+#: P_propagation 1 (discrete, one Jacobian per step) against 0 (the Riccati equation by RK4,
+#: F at every stage) over 5 s: measured max relative difference of diag(P) 0.29 % (platform EKF)
+#: and 1.08 % (full EKF), of q_hat 2.1e-5 and 9.3e-5 rad, of L1_hat 6.3e-5 and 2.7e-4 m; the
+#: bounds are about twice those. Dropping Van Loan's terms of Qd or Phi's second order moves
+#: them by far more.
+DISCRETE_VS_RK4 = {0: (0.006, 5e-5, 1.5e-4), 1: (0.02, 2e-4, 6e-4)}
+
+
+@VARIANTS
+def test_discrete_covariance_agrees_with_the_riccati_rk4(fmus, variant):
+    r = {m: run(fmus, 5.0, {"load_estimator": variant, "P_propagation": m}, every=100,
+                with_P=True) for m in (0, 1)}
+    d0 = np.array([np.diag(P) for P in r[0].P])
+    d1 = np.array([np.diag(P) for P in r[1].P])
+    p_tol, q_tol, l_tol = DISCRETE_VS_RK4[variant]
+    assert np.max(np.abs(d1 - d0) / d0) < p_tol
+    assert np.abs(r[0].q_hat - r[1].q_hat).max() < q_tol
+    assert np.abs(r[0].L1_hat - r[1].L1_hat).max() < l_tol
+    for P in r[1].P:
+        np.testing.assert_array_equal(P, P.T)
+        assert np.linalg.eigvalsh(P).min() > 0.0
+
+
+@VARIANTS
+def test_riccati_rk4_still_converges(fmus, variant):
+    r = run(fmus, STOP[variant], {"load_estimator": variant, "L1_guess": 0.65, "P_propagation": 0})
+    assert abs(r.L1_hat[-1] - L1_TRUE) < 0.01
