@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from . import defaults, errors
+from . import defaults, errors, units
 from .blocks import Block, FunctionBlock, parse_port_ref
 from .fmu_block import FmuBlock
-from .fmu_file import Requirement
+from .fmu_file import PortMap, Requirement, inspect_fmu, parse_mapping
 from .master import Event, Master
 from .registry import make_controller
 from .scenario import Scenario
@@ -169,7 +169,13 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
         problems.extend(bad)
         step = float(cfg.get("step", defaults.DEFAULT_STEPS.get(name, h)))
         try:
-            block = FmuBlock(name, fmu, step, mapping=cfg.get("mapping"), parameters=block_params,
+            mapping = _unit_mapping(name, fmu, cfg.get("mapping"), system.blocks.get(name))
+        except errors.CosimError as exc:
+            where = sc.where("system", "blocks", name, "mapping")
+            problems.extend(f"{where}: {p}" for p in (exc.problems or [exc.message]))
+            continue
+        try:
+            block = FmuBlock(name, fmu, step, mapping=mapping, parameters=block_params,
                              requirements=reqs, feedthrough=cfg.get("feedthrough"),
                              allow_execution_tool=bool(cfg.get("allow_execution_tool", False)))
         except errors.CosimError as exc:
@@ -217,6 +223,26 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
     except errors.CosimError as exc:
         raise errors.ScenarioError(f"{sc.where('system')}: {exc.message}", exc.problems) from exc
     return Assembly(sc, system, master, n_steps, h)
+
+
+def _unit_mapping(name: str, fmu: Path, raw: Mapping[str, Any] | None, replaced: Block | None) -> dict[str, PortMap]:
+    """The scenario's mapping of a vendor FMU with the unit conversions to our ports folded in.
+
+    Our ports' units are those of the FMU the block replaces (our contract); a new block has no
+    ports of ours to convert to (its connections convert at set-up, :func:`units.convert_connections`).
+    """
+    mapping = parse_mapping(raw, where=f"block '{name}' mapping")
+    info = getattr(replaced, "info", None)
+    if info is None:
+        return mapping
+    try:
+        vendor = inspect_fmu(fmu)
+    except errors.FmuError:  # the block itself reports what is wrong with the file
+        return mapping
+    plan, problems = units.plan_mapping(vendor, mapping, units.variable_units(info.description), name)
+    if problems:
+        raise errors.ScenarioError(f"block '{name}': units do not convert", problems)
+    return plan
 
 
 def missing_requirements(names: list[str]) -> list[str]:

@@ -59,6 +59,8 @@ def _run_scenario(args) -> int:
         return 130
     if sys.stderr.isatty():
         sys.stderr.write("\n")
+    for line in outcome.setup_log:
+        print(f"  set-up: {line}")
     t = outcome.result.timing
     print(f"{outcome.kpis.get('status')}: {t.simulated_s:g} s simulated in {t.wall_s:.3g} s "
           f"({t.us_per_macro_step:.1f} us per macro step); files in {args.out}")

@@ -7,12 +7,15 @@ import zipfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import fmpy
 from fmpy.model_description import ModelDescription
 
 from . import errors
+
+if TYPE_CHECKING:
+    from .units import Unit
 
 __all__ = [
     "FmuInfo",
@@ -37,11 +40,18 @@ class PortMap:
     Our value = ``scale * vendor value + offset`` in both directions (for an input, the FMU
     receives ``(ours - offset) / scale``), so ``scale`` and ``offset`` always convert the vendor's
     unit into ours (for example ``scale: 0.017453292519943295`` for a vendor output in degrees).
+
+    ``explicit`` says that ``scale`` or ``offset`` were written by hand (they then win over the
+    units); ``unit`` is the unit of our side when set-up knows it (see :mod:`cosim.units`), and
+    ``note`` the line the set-up log gives this port.
     """
 
     variable: str
     scale: float = 1.0
     offset: float = 0.0
+    explicit: bool = field(default=False, repr=False)
+    unit: Unit | None = field(default=None, repr=False)
+    note: str = field(default="", repr=False)
 
 
 @dataclass(frozen=True)
@@ -141,6 +151,7 @@ def inspect_fmu(path: str | Path) -> FmuInfo:
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain Exception and lxml errors for bad XML
         raise errors.FmuError(f"{path}: modelDescription.xml unreadable: {exc}") from exc
+    _relative_quantities(path, md)
     platforms = sorted(
         {
             n.split("/")[1]
@@ -152,8 +163,26 @@ def inspect_fmu(path: str | Path) -> FmuInfo:
     return FmuInfo(path=path, description=md, platforms=platforms, has_sources=has_sources, names=names)
 
 
+def _relative_quantities(path: Path, md: ModelDescription) -> None:
+    """Set ``relativeQuantity`` on the variables that declare it (fmpy 0.3 does not read it)."""
+    import xml.etree.ElementTree as ET
+
+    with zipfile.ZipFile(path) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+    relative = set()
+    for var in root.find("ModelVariables") or ():
+        # FMI 2.0: <ScalarVariable name><Real relativeQuantity/>; FMI 3.0: <Float64 name relativeQuantity/>
+        typed = next((c for c in var if c.tag in ("Real", "Float32", "Float64")), None) if var.tag == "ScalarVariable" else var
+        if typed is not None and typed.get("relativeQuantity") in ("true", "1"):
+            relative.add(var.get("name"))
+    for v in md.modelVariables:
+        if v.name in relative:
+            v.relativeQuantity = True
+
+
 def parse_mapping(raw: Mapping[str, Any] | None, where: str = "mapping") -> dict[str, PortMap]:
-    """Turn ``{our: vendor}`` or ``{our: {variable, scale, offset}}`` into :class:`PortMap` s.
+    """Turn ``{our: vendor}`` or ``{our: {variable, scale, offset}}`` into :class:`PortMap` s
+    (a :class:`PortMap` is kept as it is).
 
     Examples
     --------
@@ -163,13 +192,16 @@ def parse_mapping(raw: Mapping[str, Any] | None, where: str = "mapping") -> dict
     out: dict[str, PortMap] = {}
     problems = []
     for ours, spec in (raw or {}).items():
-        if isinstance(spec, str):
+        if isinstance(spec, PortMap):
+            out[ours] = spec
+        elif isinstance(spec, str):
             out[ours] = PortMap(spec)
         elif isinstance(spec, Mapping) and isinstance(spec.get("variable"), str):
             scale = float(spec.get("scale", 1.0))
             if scale == 0.0:
                 problems.append(f"{where}: '{ours}': scale must not be 0")
-            out[ours] = PortMap(spec["variable"], scale, float(spec.get("offset", 0.0)))
+            out[ours] = PortMap(spec["variable"], scale, float(spec.get("offset", 0.0)),
+                                explicit="scale" in spec or "offset" in spec)
         else:
             problems.append(f"{where}: '{ours}': expected a variable name or {{variable, scale, offset}}")
     if problems:
@@ -280,8 +312,26 @@ def format_info(info: FmuInfo) -> str:
     if md.defaultExperiment is not None:
         de = md.defaultExperiment
         lines.append(f"  experiment   start={de.startTime} stop={de.stopTime} step={de.stepSize}")
-    lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} start")
+    from .units import describe_unit, unit_table, variable_unit
+
+    table = unit_table(md)
+    if table:
+        lines.append("  units        (value_SI = factor*x + offset)")
+        for name, u in table.items():
+            shown = [f"{d.name} = {_num(d.factor)}*x{f' + {_num(d.offset)}' if d.offset else ''}"
+                     for d in next(x for x in md.unitDefinitions if x.name == name).displayUnits]
+            extra = f"; display: {', '.join(shown)}" if shown else ""
+            lines.append(f"    {name:<12} SI = {describe_unit(u)}{extra}")
+    lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} {'start':<12} SI")
     for v in md.modelVariables:
-        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
-        lines.append(f"  {v.name:<28} {v.causality:<18} {v.type:<8} {unit:<10} {v.start if v.start is not None else ''}")
+        u = variable_unit(v, table)
+        unit = u.name if u is not None else ""
+        disp = getattr(v, "displayUnit", None) or (v.declaredType.displayUnit if v.declaredType is not None else None)
+        si = describe_unit(u) + (f" (display {disp})" if disp else "")
+        start = v.start if v.start is not None else ""
+        lines.append(f"  {v.name:<28} {v.causality:<18} {v.type:<8} {unit:<10} {start!s:<12} {si}".rstrip())
     return "\n".join(lines)
+
+
+def _num(x: float) -> str:
+    return repr(float(x))

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import errors
+from . import errors, units
 from .blocks import Block, parse_port_ref
 from .system import System, Wire, resolve_ports
 
@@ -161,6 +161,12 @@ class Master:
                     f"block '{name}': step {b.step_size!r} s is not an integer multiple of the base step {self.h!r} s"
                 )
             self.ratio[name] = max(r, 1)
+        try:
+            #: The set-up log: unit conversions of mappings and connections (cosim.units).
+            self.setup_log: list[str] = units.convert_connections(sysm, wires)
+        except errors.ConnectionError as exc:
+            self.setup_log = []
+            problems.extend(exc.problems)
         driven: dict[str, set[str]] = {n: set() for n in sysm.blocks}
         for w in wires:
             driven[w.dst_block].add(w.dst_port)

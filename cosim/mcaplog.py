@@ -13,10 +13,17 @@ from mcap.writer import Writer
 
 from .blocks import split_index
 
-__all__ = ["McapLogger", "read_mcap", "STATUS_TOPIC"]
+__all__ = ["McapLogger", "read_mcap", "STATUS_TOPIC", "LOG_TOPIC"]
 
 #: Topic of the run's final status message (``{"status": ..., "error": ...}``).
 STATUS_TOPIC = "/cosim/status"
+#: Topic of the set-up log (``foxglove.Log`` messages at the start time: unit conversions).
+LOG_TOPIC = "/cosim/log"
+_LOG_SCHEMA = {"type": "object", "title": "foxglove.Log", "properties": {
+    "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+    "level": {"type": "integer", "description": "1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
+    "message": {"type": "string"}, "name": {"type": "string"}, "file": {"type": "string"},
+    "line": {"type": "integer"}}}
 
 
 class McapLogger:
@@ -41,10 +48,16 @@ class McapLogger:
     extra : iterable, optional
         Derived channels (such as :class:`~cosim.scene.SceneChannel`): objects with ``topic``,
         ``schema_name``, ``schema`` (a JSON schema dict) and ``message(t, signals) -> bytes``.
+    setup_log : iterable of str, optional
+        Lines of the set-up log (the master's ``setup_log``), written on :data:`LOG_TOPIC` at
+        ``t0``, one ``foxglove.Log`` message each.
+    t0 : float
+        The run's start time (the log time of the set-up lines).
     """
 
     def __init__(self, path: str | Path, names: list[str], blocks: Iterable[str] | None = None,
-                 metadata: Mapping[str, str] | None = None, extra: Iterable[Any] | None = None) -> None:
+                 metadata: Mapping[str, str] | None = None, extra: Iterable[Any] | None = None,
+                 setup_log: Iterable[str] | None = None, t0: float = 0.0) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fh: IO[bytes] | None = self.path.open("wb")
@@ -86,6 +99,15 @@ class McapLogger:
         self._status_channel = self._w.register_channel(STATUS_TOPIC, "json", ssid)
         self._last_t = 0.0
         self.messages = 0
+        lines = list(setup_log or ())
+        if lines:
+            lid = self._w.register_channel(LOG_TOPIC, "json", self._w.register_schema(
+                "foxglove.Log", "jsonschema", json.dumps(_LOG_SCHEMA).encode()))
+            ns = int(round(t0 * 1e9))
+            stamp = {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+            for line in lines:
+                msg = {"timestamp": stamp, "level": 2, "message": line, "name": "cosim.setup", "file": "", "line": 0}
+                self._w.add_message(lid, ns, json.dumps(msg).encode(), ns)
 
     def __call__(self, t: float, signals: np.ndarray) -> None:
         ns = int(round(t * 1e9))

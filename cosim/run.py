@@ -32,6 +32,8 @@ class RunOutcome:
     kpis: dict[str, Any]
     expectations: list[Outcome] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
+    #: The set-up log (unit conversions and notes, also on ``/cosim/log`` in ``run.mcap``).
+    setup_log: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -105,7 +107,8 @@ def run_scenario(
     log_cfg = sc.data.get("logging") or {}
     logger = McapLogger(files["mcap"], asm.master.names, log_cfg.get("blocks"), extra=_scene(asm),
                         metadata={"name": sc.name, "file": str(sc.path or ""), "step": repr(asm.step),
-                                  "duration": repr(sc.data["simulation"]["duration"])})
+                                  "duration": repr(sc.data["simulation"]["duration"])},
+                        setup_log=asm.master.setup_log, t0=asm.master.t0)
     asm.master.listeners.append(logger)
     failure: BaseException | None = None
     try:
@@ -130,7 +133,7 @@ def run_scenario(
         png = plot_run(result, out / "plots.png", f"{sc.name}: {sc.data.get('description', '')}")
         if png is not None:
             files["plots"] = png
-    outcome = RunOutcome(result, kpis, outcomes, files)
+    outcome = RunOutcome(result, kpis, outcomes, files, list(asm.master.setup_log))
     if failure is not None:
         try:
             failure.outcome = outcome  # type: ignore[attr-defined]

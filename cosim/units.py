@@ -1,0 +1,325 @@
+"""FMI units: definitions read from a modelDescription, conversions between them, and their set-up.
+
+An FMI unit is a name with base-unit exponents (kg, m, s, A, K, mol, cd, rad), a ``factor`` and
+an ``offset``: ``value_SI = factor * value + offset``. Two units convert into each other when their
+exponents are equal; the conversion is the linear map through SI. Conversions are planned once at
+set-up and folded into the scale and offset of each FMU port's :class:`~cosim.fmu_file.PortMap`, so
+a run where nothing converts costs exactly what it did before.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+from . import errors
+from .fmu_file import PortMap
+
+__all__ = [
+    "BASE_UNITS",
+    "Unit",
+    "unit_table",
+    "variable_unit",
+    "variable_units",
+    "linear_map",
+    "plan_mapping",
+    "port_unit",
+    "convert_connections",
+    "describe_unit",
+]
+
+#: The FMI base units, in the order of the ``BaseUnit`` attributes.
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One FMI unit: ``value_SI = factor * value + offset`` in the base units ``exponents``.
+
+    ``defined`` is false for a unit name that the FMU uses without a ``UnitDefinitions`` entry
+    (or an entry without ``BaseUnit``): it converts into nothing but itself. ``relative`` marks a
+    ``relativeQuantity`` (a temperature difference): its offset is ignored.
+
+    Examples
+    --------
+    >>> degC = Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15)
+    >>> degC.to_si(20.0)
+    293.15
+    """
+
+    name: str
+    exponents: tuple[int, ...] = (0,) * len(BASE_UNITS)
+    factor: float = 1.0
+    offset: float = 0.0
+    defined: bool = True
+    relative: bool = False
+
+    def to_si(self, value: float) -> float:
+        return self.factor * value + (0.0 if self.relative else self.offset)
+
+    def base(self) -> str:
+        """The SI base units as text, ``kg.m.s-2`` for a newton, ``1`` for a pure number."""
+        parts = [b if e == 1 else f"{b}{e}" for b, e in zip(BASE_UNITS, self.exponents) if e]
+        return ".".join(parts) or "1"
+
+
+def _unit_from_definition(u: Any) -> Unit:
+    b = u.baseUnit
+    if b is None:
+        return Unit(str(u.name), defined=False)
+    return Unit(str(u.name), tuple(int(getattr(b, k)) for k in BASE_UNITS), float(b.factor), float(b.offset))
+
+
+def unit_table(md: Any) -> dict[str, Unit]:
+    """Every unit of a modelDescription's ``UnitDefinitions``, by name (FMI 2.0 and 3.0)."""
+    return {str(u.name): _unit_from_definition(u) for u in getattr(md, "unitDefinitions", None) or ()}
+
+
+def variable_unit(var: Any, table: Mapping[str, Unit]) -> Unit | None:
+    """The unit of a variable (its own ``unit`` or its declared type's), or None when it has none."""
+    dt = getattr(var, "declaredType", None)
+    name = getattr(var, "unit", None) or (getattr(dt, "unit", None) if dt is not None else None)
+    if not name:
+        return None
+    rel = getattr(var, "relativeQuantity", None)
+    if rel is None and dt is not None:
+        rel = getattr(dt, "relativeQuantity", False)
+    unit = table.get(name, Unit(name, defined=False))
+    return replace(unit, relative=True) if rel else unit
+
+
+def variable_units(md: Any) -> dict[str, Unit]:
+    """``{variable name: Unit}`` for every variable of ``md`` that declares a unit."""
+    table = unit_table(md)
+    out = {}
+    for v in md.modelVariables:
+        u = variable_unit(v, table)
+        if u is not None:
+            out[v.name] = u
+    return out
+
+
+def _same(a: Unit, b: Unit) -> bool:
+    if a.name == b.name and a.relative == b.relative:
+        return True
+    return a.defined and b.defined and (a.exponents, a.factor, a.offset) == (b.exponents, b.factor, b.offset)
+
+
+def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
+    """``(factor, offset)`` with ``value_dst = factor * value_src + offset``.
+
+    Raises
+    ------
+    ValueError
+        The units do not convert (different base exponents, or a unit without definition);
+        the message names both units.
+
+    Examples
+    --------
+    >>> deg = Unit("deg", (0, 0, 0, 0, 0, 0, 0, 1), 0.017453292519943295)
+    >>> linear_map(deg, Unit("rad", (0, 0, 0, 0, 0, 0, 0, 1)))
+    (0.017453292519943295, 0.0)
+    >>> degC, degF = Unit("degC", (0,) * 4 + (1, 0, 0, 0), 1.0, 273.15), Unit("degF", (0,) * 4 + (1, 0, 0, 0), 5 / 9, 255.3722222222222)
+    >>> f, o = linear_map(degC, degF); round(f * 100.0 + o, 9)
+    212.0
+    """
+    if _same(src, dst):
+        return 1.0, 0.0
+    if not (src.defined and dst.defined):
+        missing = " and ".join(f"'{u.name}'" for u in (src, dst) if not u.defined)
+        raise ValueError(f"'{src.name}' and '{dst.name}' cannot be converted: {missing} has no definition "
+                         "(UnitDefinitions/Unit with a BaseUnit)")
+    if src.exponents != dst.exponents:
+        raise ValueError(f"'{src.name}' ({src.base()}) and '{dst.name}' ({dst.base()}) are incompatible units")
+    relative = src.relative or dst.relative
+    so, do = (0.0, 0.0) if relative else (src.offset, dst.offset)
+    if dst.factor == 1.0 and do == 0.0:
+        return src.factor, so
+    return src.factor / dst.factor, (so - do) / dst.factor
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x)) if x != int(x) or abs(x) >= 1e16 else str(int(x))
+
+
+def describe_unit(unit: Unit | None) -> str:
+    """The SI conversion of ``unit`` as text (``0.017453292519943295*x rad``, ``x + 273.15 K``)."""
+    if unit is None:
+        return ""
+    if not unit.defined:
+        return "(no definition)"
+    term = "x" if unit.factor == 1.0 else f"{_fmt(unit.factor)}*x"
+    if unit.offset and not unit.relative:
+        term += f" {'+' if unit.offset > 0 else '-'} {_fmt(abs(unit.offset))}"
+    return f"{term} {unit.base()}" + (" (relative)" if unit.relative else "")
+
+
+def _label(u: Unit | None) -> str:
+    return u.name if u is not None else "no unit"
+
+
+def plan_mapping(
+    info: Any,
+    mapping: Mapping[str, PortMap],
+    ours: Mapping[str, Unit],
+    block: str,
+    causalities: Iterable[str] = ("input", "output", "parameter"),
+) -> tuple[dict[str, PortMap], list[str]]:
+    """Fold the unit conversions between a vendor FMU and our named ports into its port mapping.
+
+    Parameters
+    ----------
+    info : FmuInfo
+        The vendor FMU.
+    mapping : mapping of str to PortMap
+        Our port names to the vendor's variables, as written in the scenario (parsed).
+    ours : mapping of str to Unit
+        The units of our named ports (from our contract: the FMU this one replaces).
+    block : str
+        The block's name, for the messages.
+
+    Returns
+    -------
+    (dict of str to PortMap, list of str)
+        The mapping to build the block with (a conversion for each port whose units differ; an
+        explicit ``scale``/``offset`` is kept as written) and the problems found (incompatible
+        units, naming both ports and both units).
+    """
+    md = info.description
+    table = unit_table(md)
+    variables = {v.name: v for v in md.modelVariables}
+    mapped_vendor = {pm.variable for pm in mapping.values()}
+    plan: dict[str, PortMap] = dict(mapping)
+    problems: list[str] = []
+    names = list(mapping) + [n for n, v in variables.items()
+                             if n not in mapping and n not in mapped_vendor and v.causality in causalities]
+    for port in names:
+        pm = plan.get(port) or PortMap(port)
+        var = variables.get(pm.variable)
+        target = ours.get(port)
+        if var is None or target is None:
+            continue
+        vendor = variable_unit(var, table)
+        output = var.causality == "output"
+        ends = (f"'{pm.variable}' of the FMU", f"our '{block}.{port}'")
+        src, dst = ends if output else ends[::-1]
+        if pm.explicit:
+            try:
+                fac, off = linear_map(vendor, target) if vendor is not None else (None, None)
+                units_say = "" if fac is None else f" (the units would give factor {_fmt(fac)}, offset {_fmt(off)})"
+            except ValueError:
+                units_say = " (the declared units do not convert)"
+            note = (f"{block}.{port}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
+                    f"'{pm.variable}' [{_label(vendor)}] -> our [{target.name}]{units_say}")
+            plan[port] = replace(pm, unit=target, note=note)
+            continue
+        if vendor is None:
+            note = f"{src} -> {dst}: '{pm.variable}' has no unit, ours is {target.name}: no conversion"
+            plan[port] = replace(pm, note=note)
+            continue
+        try:
+            scale, offset = linear_map(vendor, target)
+        except ValueError as exc:
+            problems.append(f"block '{block}': our port '{block}.{port}' is in {target.name} and the FMU's "
+                            f"'{pm.variable}' in {vendor.name}: {exc}")
+            continue
+        if (scale, offset) == (1.0, 0.0):
+            if port in mapping:
+                plan[port] = replace(pm, unit=target)
+            continue
+        fac, off = (scale, offset) if output else linear_map(target, vendor)
+        a, b = (vendor, target) if output else (target, vendor)
+        note = f"{src} -> {dst}: {a.name} -> {b.name}, factor {_fmt(fac)}, offset {_fmt(off)}"
+        plan[port] = replace(pm, scale=scale, offset=offset, unit=target, note=note)
+    return plan, problems
+
+
+def port_unit(block: Any, port: str) -> Unit | None:
+    """The unit of the values a block's port carries in the system, or None when unknown.
+
+    An FMU port carries its variable's declared unit, or after a conversion the unit it was
+    converted to; an explicit ``scale``/``offset`` without a known unit of ours makes it unknown.
+    Python blocks have no units.
+    """
+    info = getattr(block, "info", None)
+    mapping = getattr(block, "mapping", None)
+    if info is None or mapping is None:
+        return None
+    pm = mapping.get(port)
+    if pm is not None and (pm.explicit or pm.unit is not None):
+        return pm.unit
+    name = pm.variable if pm is not None else port
+    var = info.variables.get(name)
+    return variable_unit(var, unit_table(info.description)) if var is not None else None
+
+
+def _base(port: str) -> str:
+    return port.partition("[")[0]
+
+
+def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
+    """Plan the unit conversion of every connection; fold it into the destination FMU's mapping.
+
+    A wire between two ports with convertible units makes the destination FMU's input take the
+    source's unit (its ``PortMap`` scale and offset convert into the variable's declared unit),
+    which the block reads when the master lays out its inputs. Call it before
+    ``Block.select_inputs``.
+
+    Returns
+    -------
+    list of str
+        The set-up log: the per-port conversions of the mappings and one line per converted
+        connection (ports, units, factor, offset), plus a note for each connection where one end
+        has a unit and the other none.
+
+    Raises
+    ------
+    ConnectionError
+        Connections between incompatible units (every one found, naming both ports and units).
+    """
+    log: list[str] = []
+    for name, b in system.blocks.items():
+        for port, pm in (getattr(b, "mapping", None) or {}).items():
+            if pm.note:
+                log.append(pm.note)
+    problems: list[str] = []
+    groups: dict[tuple, list[Any]] = {}
+    for w in wires:
+        src, dst = system.blocks[w.src_block], system.blocks[w.dst_block]
+        su, du = port_unit(src, w.src_port), port_unit(dst, w.dst_port)
+        if su is None and du is None:
+            continue
+        if su is None or du is None:
+            key = ("note", w.src_block, _base(w.src_port), w.dst_block, _base(w.dst_port), _label(su), _label(du))
+            groups.setdefault(key, []).append(w)
+            continue
+        try:
+            fac, off = linear_map(su, du)
+        except ValueError as exc:
+            problems.append(f"{w.src_block}.{w.src_port} [{su.name}] -> {w.dst_block}.{w.dst_port} [{du.name}]: {exc}")
+            continue
+        if (fac, off) == (1.0, 0.0):
+            continue
+        mapping = dst.mapping
+        pm = mapping.get(w.dst_port) or PortMap(w.dst_port)
+        if pm.explicit:  # ours (in du) = scale * vendor + offset, then du -> su
+            a, c = linear_map(du, su)
+            scale, offset = a * pm.scale, a * pm.offset + c
+        else:  # straight from the variable's declared unit (du is it, or what it was mapped to)
+            vendor = variable_unit(dst.info.variables[pm.variable], unit_table(dst.info.description))
+            scale, offset = linear_map(vendor if vendor is not None else du, su)
+        mapping[w.dst_port] = replace(pm, scale=scale, offset=offset, unit=su, explicit=False)
+        key = ("conv", w.src_block, _base(w.src_port), w.dst_block, _base(w.dst_port), su.name, du.name, fac, off)
+        groups.setdefault(key, []).append(w)
+    if problems:
+        raise errors.ConnectionError("connections between incompatible units", problems)
+    for key, ws in groups.items():
+        first = ws[0]
+        ends = (f"{first.src_block}.{first.src_port} -> {first.dst_block}.{first.dst_port}" if len(ws) == 1 else
+                f"{key[1]}.{key[2]} -> {key[3]}.{key[4]} ({len(ws)} wires)")
+        if key[0] == "conv":
+            log.append(f"{ends}: {key[5]} -> {key[6]}, factor {_fmt(key[7])}, offset {_fmt(key[8])}")
+        else:
+            log.append(f"{ends}: {key[5]} -> {key[6]}, no conversion")
+    return log

@@ -1,0 +1,397 @@
+"""Tests of cosim.units: unit definitions read, conversions planned at set-up, logged and inspected.
+
+The vendor stand-in is our plant FMU's binary inside a wrapper FMU (``tinyfmu/unitshim.c``) that
+really works in other units: its modelDescription declares degrees, kN, kN.m, mm and kJ, and its
+``fmi2GetReal`` / ``fmi2SetReal`` convert from and to the plant's SI values.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+
+from cosim import cli, errors, units
+from cosim.blocks import FunctionBlock
+from cosim.fmu_block import FmuBlock
+from cosim.fmu_file import inspect_fmu
+from cosim.master import Event, Master
+from cosim.mcaplog import LOG_TOPIC, read_mcap
+from cosim.run import run_scenario
+from cosim.system import System
+
+from .conftest import TINY_VARIABLES
+
+HERE = Path(__file__).parent
+RAD = (0, 0, 0, 0, 0, 0, 0, 1)
+PI_180 = math.pi / 180
+
+#: The stand-in's units for each of the plant's SI units: name, BaseUnit attributes, factor.
+VENDOR = {
+    "rad": ("deg", 'rad="1"', PI_180),
+    "rad/s": ("deg/s", 'rad="1" s="-1"', PI_180),
+    "N": ("kN", 'kg="1" m="1" s="-2"', 1000.0),
+    "N.m": ("kN.m", 'kg="1" m="2" s="-2"', 1000.0),
+    "m": ("mm", 'm="1"', 0.001),
+    "J": ("kJ", 'kg="1" m="2" s="-2"', 1000.0),
+}
+
+
+# -- fixtures -------------------------------------------------------------------------------
+@pytest.fixture(scope="session")
+def shim_lib(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The unit-converting wrapper (tinyfmu/unitshim.c) compiled once."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is needed to build the unit-converting test FMU")
+    out = tmp_path_factory.mktemp("unitshim") / "unitshim.so"
+    inc = Path(fmpy.__file__).parent / "c-code"
+    cmd = ["gcc", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+           "-O2", "-fPIC", "-shared", f"-I{inc}", str(HERE / "tinyfmu" / "unitshim.c"), "-o", str(out), "-ldl"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"compiling unitshim.c failed:\n{proc.stderr}")
+    return out
+
+
+@pytest.fixture
+def vendor_fmu(plant_fmu: Path, shim_lib: Path, tmp_path: Path) -> Callable[..., Path]:
+    """Factory: our plant in vendor units. ``declare`` overrides the unit written in the XML for
+    some SI units (a vendor that declares one unit and sends another); ``only`` limits the units
+    converted."""
+
+    def build(name: str = "vendor", declare: Mapping[str, str] | None = None,
+              only: tuple[str, ...] | None = None) -> Path:
+        declare = dict(declare or {})
+        with zipfile.ZipFile(plant_fmu) as zf:
+            root = ET.fromstring(zf.read("modelDescription.xml"))
+            inner = zf.read(f"binaries/{fmpy.platform}/plant.so")
+        guid = root.get("guid")
+        root.find("CoSimulation").set("modelIdentifier", "unitshim")
+        for f in root.findall("CoSimulation/SourceFiles"):
+            root.find("CoSimulation").remove(f)
+        table = [f"library inner/plant.so", f"guid {guid}"]
+        defs = root.find("UnitDefinitions")
+        used: set[str] = set()
+        for sv in root.iter("ScalarVariable"):
+            real = sv.find("Real")
+            si = real.get("unit") if real is not None else None
+            if si not in VENDOR or (only is not None and si not in only):
+                continue
+            vname, _, factor = VENDOR[si]
+            table.append(f"{sv.get('valueReference')} {factor!r} 0")
+            for key in ("start", "min", "max"):
+                if real.get(key) is not None:
+                    real.set(key, repr(float(real.get(key)) / factor))
+            real.set("unit", declare.get(si, vname))
+            used.add(real.get("unit"))
+        for si, (vname, base, factor) in VENDOR.items():
+            if vname in used:
+                ET.SubElement(defs, "Unit", name=vname).append(ET.fromstring(f'<BaseUnit {base} factor="{factor!r}"/>'))
+        if "deg" in used:  # a display unit, for inspect
+            ET.SubElement(next(u for u in defs if u.get("name") == "deg"), "DisplayUnit", name="arcmin", factor="60")
+        path = tmp_path / f"{name}.fmu"
+        with zipfile.ZipFile(path, "w") as zf:
+            zf.writestr("modelDescription.xml", ET.tostring(root, encoding="unicode"))
+            zf.write(shim_lib, f"binaries/{fmpy.platform}/unitshim.so")
+            zf.writestr("resources/unitshim.txt", "\n".join(table) + "\n")
+            zf.writestr("resources/inner/plant.so", inner)
+        return path
+
+    return build
+
+
+def _tiny_md(units_of: Mapping[str, str], definitions: str, fmi3: bool = False, relative: tuple[str, ...] = (),
+             types: str = "", typed: Mapping[str, str] | None = None) -> str:
+    """The tiny FMU's modelDescription (tests/cosim/conftest.py's variables) with units."""
+    typed = dict(typed or {})
+    rows, index = [], {}
+    for name, vr, caus, var, start in TINY_VARIABLES:
+        attrs = f' start="{start}"' if start is not None and caus != "output" else ""
+        if name in units_of:
+            attrs += f' unit="{units_of[name]}"'
+        if name in relative:
+            attrs += ' relativeQuantity="true"'
+        if name in typed:
+            attrs += f' declaredType="{typed[name]}"'
+        if fmi3:
+            rows.append(f'    <Float64 name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"{attrs}/>')
+        else:
+            initial = ' initial="calculated"' if caus == "output" else ""
+            rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" '
+                        f'variability="{var}"{initial}><Real{attrs}/></ScalarVariable>')
+        index[name] = len(rows)
+    if fmi3:
+        head = ('<fmiModelDescription fmiVersion="3.0" modelName="tiny3" instantiationToken="{tiny3-0001}" '
+                'variableNamingConvention="structured">\n'
+                '  <CoSimulation modelIdentifier="tiny3" canHandleVariableCommunicationStepSize="true"/>')
+        structure = "\n".join(f'    <Output valueReference="{vr}" dependencies="{5 if name == "y" else ""}"/>'
+                              for name, vr, caus, _, _ in TINY_VARIABLES if caus == "output")
+    else:
+        head = ('<fmiModelDescription fmiVersion="2.0" modelName="tiny" guid="{tiny-0001}" '
+                'variableNamingConvention="structured">\n'
+                '  <CoSimulation modelIdentifier="tiny" canHandleVariableCommunicationStepSize="true"/>')
+        structure = "    <Outputs>\n" + "\n".join(
+            f'      <Unknown index="{index[n]}" dependencies="{index["v"] if n == "y" else ""}"/>'
+            for n, _, caus, _, _ in TINY_VARIABLES if caus == "output") + "\n    </Outputs>"
+    return "\n".join(['<?xml version="1.0" encoding="UTF-8"?>', head,
+                      f"  <UnitDefinitions>\n{definitions}\n  </UnitDefinitions>",
+                      f"  <TypeDefinitions>\n{types}\n  </TypeDefinitions>" if types else "",
+                      "  <ModelVariables>", *rows, "  </ModelVariables>",
+                      "  <ModelStructure>", structure, "  </ModelStructure>", "</fmiModelDescription>", ""])
+
+
+TEMPERATURES = """    <Unit name="K"><BaseUnit K="1"/></Unit>
+    <Unit name="degC"><BaseUnit K="1" offset="273.15"/><DisplayUnit name="degC_milli" factor="1000"/></Unit>
+    <Unit name="degF"><BaseUnit K="1" factor="0.5555555555555556" offset="255.3722222222222"/></Unit>
+    <Unit name="m"><BaseUnit m="1"/></Unit>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+    <Unit name="km/h"><BaseUnit m="1" s="-1" factor="0.2777777777777778"/></Unit>
+    <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>"""
+
+
+@pytest.fixture
+def tiny_with_units(tiny_lib: Path, tiny3_lib: Path, tmp_path: Path) -> Callable[..., Path]:
+    """Factory: the tiny FMU (FMI 2.0 or 3.0) with units on some variables."""
+    counter = iter(range(10**6))
+
+    def build(units_of: Mapping[str, str], fmi3: bool = False, **kw: object) -> Path:
+        path = tmp_path / f"tiny-units-{next(counter)}.fmu"
+        with zipfile.ZipFile(path, "w") as zf:
+            zf.writestr("modelDescription.xml", _tiny_md(units_of, TEMPERATURES, fmi3, **kw))  # type: ignore[arg-type]
+            if fmi3:
+                zf.write(tiny3_lib, f"binaries/{fmpy.platform_tuple}/tiny3.so")
+            else:
+                zf.write(tiny_lib, f"binaries/{fmpy.platform}/tiny.so")
+        return path
+
+    return build
+
+
+def _scenario(tmp_path: Path, plant: str | None, mapping: str = "", name: str = "s") -> Path:
+    block = f"""system:
+  feedback: true_state
+  blocks:
+    plant:
+      fmu: {plant}
+{mapping}""" if plant else "system: {feedback: true_state}\n"
+    text = f"""name: {name}
+simulation: {{duration: 1.0, step: 0.001}}
+{block}
+initial_state: {{q: [0.01, -0.005, 0.008, 0.004, 0.0, 0.006, -0.008]}}
+parameters: {{plant.L1: 0.8}}
+controller: {{name: composite}}
+disturbances:
+  - {{body: platform, profile: step, value: [0.2, -0.1, 0.0], start: 0.2}}
+logging: {{rate: 1000}}
+"""
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    return path
+
+
+def _explicit_mapping(vendor: Path, only: tuple[str, ...] | None = None, declared: str | None = None) -> str:
+    """``mapping:`` lines giving each converted port its scale by hand (ours = scale * vendor)."""
+    md = inspect_fmu(vendor).description
+    table = units.unit_table(md)
+    lines = ["      mapping:"]
+    for v in md.modelVariables:
+        u = units.variable_unit(v, table)
+        if u is not None and u.factor != 1.0 or (declared and u is not None and u.name == declared):
+            scale = u.factor if declared is None else PI_180
+            lines.append(f"        '{v.name}': {{variable: '{v.name}', scale: {scale!r}}}")
+    return "\n".join(lines) + "\n"
+
+
+def _rel_diff(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest difference of each signal relative to that signal's largest magnitude."""
+    scale = np.maximum(np.abs(a).max(axis=0), np.abs(b).max(axis=0))
+    scale[scale == 0] = 1.0
+    return float((np.abs(a - b) / scale).max())
+
+
+# -- reading ------------------------------------------------------------------------------
+@pytest.mark.parametrize("fmi3", [False, True], ids=["fmi2", "fmi3"])
+def test_units_are_read_from_unit_definitions_variables_and_types(tiny_with_units, fmi3):
+    types = ('    <Float64Type name="Speed" unit="km/h"/>' if fmi3 else
+             '    <SimpleType name="Speed"><Real unit="km/h"/></SimpleType>')
+    info = inspect_fmu(tiny_with_units({"y": "degC", "x[1]": "m"}, fmi3=fmi3, relative=("x[1]",),
+                                       types=types, typed={"v": "Speed"}))
+    table = units.unit_table(info.description)
+    assert table["degF"] == units.Unit("degF", (0, 0, 0, 0, 1, 0, 0, 0), 5 / 9, 255.3722222222222)
+    got = {n: units.variable_unit(v, table) for n, v in info.variables.items()}
+    assert got["y"] == units.Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15)
+    assert got["v"].name == "km/h" and got["v"].factor == 0.2777777777777778   # the declared type's unit
+    assert got["x[1]"].relative and got["x[2]"] is None and got["k"] is None
+
+
+def test_linear_maps_between_units():
+    deg = units.Unit("deg", RAD, PI_180)
+    rad = units.Unit("rad", RAD)
+    kmh = units.Unit("km/h", (0, 1, -1, 0, 0, 0, 0, 0), 1 / 3.6)
+    ms = units.Unit("m/s", (0, 1, -1, 0, 0, 0, 0, 0))
+    kN, N = units.Unit("kN", (1, 1, -2, 0, 0, 0, 0, 0), 1000.0), units.Unit("N", (1, 1, -2, 0, 0, 0, 0, 0))
+    degC = units.Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15)
+    degF = units.Unit("degF", (0, 0, 0, 0, 1, 0, 0, 0), 5 / 9, 459.67 * 5 / 9)
+    K = units.Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
+    assert units.linear_map(deg, rad) == (PI_180, 0.0)       # into SI: the factor itself, exactly
+    assert units.linear_map(kN, N) == (1000.0, 0.0)
+    assert units.linear_map(N, kN) == (0.001, 0.0)
+    assert units.linear_map(kmh, ms) == (1 / 3.6, 0.0)
+    assert units.linear_map(degC, K) == (1.0, 273.15)
+    f, o = units.linear_map(degC, degF)
+    assert f * 100.0 + o == pytest.approx(212.0, rel=1e-15) and f * -40.0 + o == pytest.approx(-40.0, rel=1e-14)
+    f, o = units.linear_map(degC, units.Unit("K", K.exponents, relative=True))
+    assert (f, o) == (1.0, 0.0)                              # a temperature difference: no offset
+    with pytest.raises(ValueError, match=r"'m' \(m\) and 's' \(s\) are incompatible units"):
+        units.linear_map(units.Unit("m", (0, 1, 0, 0, 0, 0, 0, 0)), units.Unit("s", (0, 0, 1, 0, 0, 0, 0, 0)))
+    with pytest.raises(ValueError, match="'deg' has no definition"):
+        units.linear_map(units.Unit("deg", defined=False), rad)
+    assert units.linear_map(units.Unit("deg", defined=False), units.Unit("deg", defined=False)) == (1.0, 0.0)
+
+
+# -- acceptance 1: a deg/kN vendor FMU without scale: -----------------------------------------
+def test_vendor_units_convert_like_explicit_scales_and_match_our_plant(vendor_fmu, tmp_path):
+    vendor = vendor_fmu()
+    ours = run_scenario(_scenario(tmp_path, None, name="ours"), tmp_path / "ours")
+    auto = run_scenario(_scenario(tmp_path, str(vendor), name="auto"), tmp_path / "auto")
+    by_hand = run_scenario(_scenario(tmp_path, str(vendor), _explicit_mapping(vendor), name="by_hand"),
+                           tmp_path / "by_hand")
+    assert ours.result.names == auto.result.names == by_hand.result.names
+    # the units give the very scale a user writes by hand: the same arithmetic, bit for bit
+    assert np.array_equal(auto.result.values, by_hand.result.values)
+    # our plant in SI: the stand-in divides by the factor and we multiply back (one rounding each
+    # way per value per step), so the trajectories agree to rounding, not bit for bit
+    rel = _rel_diff(ours.result.values, auto.result.values)
+    assert 0.0 < rel < 1e-12, rel
+    assert np.abs(auto.result["plant.q"]).max() > 0.009       # it moved: the comparison means something
+    log = auto.setup_log
+    assert "'q[3]' of the FMU -> our 'plant.q[3]': deg -> rad, factor 0.017453292519943295, offset 0" in log
+    assert "our 'plant.F_x' -> 'F_x' of the FMU: N -> kN, factor 0.001, offset 0" in log
+    assert "our 'plant.L1' -> 'L1' of the FMU: m -> mm, factor 1000, offset 0" in log
+    assert "our 'plant.tau_z' -> 'tau_z' of the FMU: N.m -> kN.m, factor 0.001, offset 0" in log
+    assert not any("plant.a_suspension" in line for line in log)     # m/s2 on both sides
+    assert sum("explicit scale" in line for line in by_hand.setup_log) == len(_explicit_mapping(vendor).splitlines()) - 1
+    mcap = read_mcap(tmp_path / "auto" / "run.mcap")
+    assert [m["message"] for m in mcap[LOG_TOPIC]] == log
+
+
+def test_fmu_to_fmu_connections_convert_both_ways(vendor_fmu, fmus):
+    """Vendor plant (deg, kN) wired straight to our actuator (N) and estimator (rad): the
+    connections convert into the destination FMU, outputs and inputs, and the estimate is that of
+    our all-SI system to rounding."""
+
+    def run(plant_path: Path, q0: float) -> tuple[Master, object]:
+        cmd = FunctionBlock("cmd", 0.001, {}, {"u": 3}, lambda t, u: {"u": [1.5, -0.8, 0.05]})
+        blocks = [FmuBlock("plant", plant_path, 0.001, parameters={"q_start[1]": q0}),
+                  FmuBlock("actuator", fmus["actuator_planar6"], 0.001), FmuBlock("estimator", fmus["estimator"], 0.001), cmd]
+        s = System(blocks, [("cmd.u", "actuator.u_cmd"), ("actuator.F_motor[1]", "plant.F_x"),
+                            ("actuator.F_motor[2]", "plant.F_y")]
+                   + [(f"plant.{m}", f"estimator.{m}") for m in ("v_platform_body", "euler_platform",
+                                                                 "imu_load_acc", "imu_load_gyro")])
+        m = Master(s, 0.001)
+        return m, m.run(n_steps=500)
+
+    m_si, si = run(fmus["plant"], 0.1)
+    m_v, v = run(vendor_fmu(), 0.1 / PI_180)          # a parameter in the vendor's unit: degrees
+    assert "actuator.F_motor[1] -> plant.F_x: N -> kN, factor 0.001, offset 0" in m_v.setup_log
+    assert "plant.euler_platform -> estimator.euler_platform (3 wires): deg -> rad, factor 0.017453292519943295, offset 0" in m_v.setup_log
+    assert not any("factor" in line for line in m_si.setup_log)     # all SI: nothing converts
+    for sig in ("estimator.q_hat", "estimator.qd_hat", "actuator.F_motor"):
+        assert _rel_diff(si[sig], v[sig]) < 1e-12, sig
+    np.testing.assert_allclose(v["plant.q"] * PI_180, si["plant.q"], rtol=0, atol=1e-14)
+    assert np.abs(si["estimator.q_hat"]).max() > 0.05
+
+
+# -- acceptance 2: incompatible units ---------------------------------------------------------
+def test_incompatible_mapping_units_are_an_error_naming_both(vendor_fmu, tmp_path):
+    bad = vendor_fmu("bad", declare={"rad": "mm", "N": "deg"})    # lengths for angles, angles for forces
+    with pytest.raises(errors.ScenarioError) as exc:
+        run_scenario(_scenario(tmp_path, str(bad)), tmp_path / "out")
+    text = str(exc.value)
+    assert "our port 'plant.q[1]' is in rad and the FMU's 'q[1]' in mm: 'mm' (m) and 'rad' (rad) are incompatible units" in text
+    assert "our port 'plant.F_x' is in N and the FMU's 'F_x' in deg: 'deg' (rad) and 'N' (kg.m.s-2) are incompatible" in text
+    assert not (tmp_path / "out").exists()                        # refused before the run
+
+
+def test_incompatible_connection_units_are_an_error_naming_both(tiny_with_units):
+    a = FmuBlock("a", tiny_with_units({"y": "m", "x[1]": "degC"}), 0.01)
+    b = FmuBlock("b", tiny_with_units({"v": "s", "u[1]": "km/h"}), 0.01)
+    with pytest.raises(errors.ConnectionError) as exc:
+        Master(System([a, b], [("a.y", "b.v"), ("a.x[1]", "b.u[1]")]), 0.01)
+    assert exc.value.problems == [
+        "a.y [m] -> b.v [s]: 'm' (m) and 's' (s) are incompatible units",
+        "a.x[1] [degC] -> b.u[1] [km/h]: 'degC' (K) and 'km/h' (m.s-1) are incompatible units",
+    ]
+
+
+# -- acceptance 3: an explicit scale wins ----------------------------------------------------
+def test_explicit_scale_wins_over_the_declared_unit_and_is_logged(vendor_fmu, tmp_path):
+    liar = vendor_fmu("liar", declare={"rad": "rad"}, only=("rad",))     # says rad, sends degrees
+    ours = run_scenario(_scenario(tmp_path, None, name="ours"), tmp_path / "ours")
+    fixed = run_scenario(_scenario(tmp_path, str(liar), _explicit_mapping(liar, declared="rad"), name="fixed"),
+                         tmp_path / "fixed")
+    assert _rel_diff(ours.result.values, fixed.result.values) < 1e-12
+    assert ("plant.q[2]: explicit scale 0.017453292519943295, offset 0 used for 'q[2]' [rad] -> our [rad] "
+            "(the units would give factor 1, offset 0)") in fixed.setup_log
+    # trusting the declaration alone, angles are read and written 57 times too large
+    trusted = run_scenario(_scenario(tmp_path, str(liar), name="trusted"), tmp_path / "trusted")
+    assert not any("explicit" in line for line in trusted.setup_log)
+    assert _rel_diff(ours.result.values, trusted.result.values) > 0.1
+
+
+# -- acceptance 4: units with an offset --------------------------------------------------------
+@pytest.mark.parametrize("fmi3", [False, True], ids=["fmi2", "fmi3"])
+@pytest.mark.parametrize(("dst", "relative", "expected"), [
+    ("K", False, 293.15), ("degF", False, 68.0), ("degC", False, 20.0), ("K", True, 20.0)])
+def test_offset_units_convert(tiny_with_units, fmi3, dst, relative, expected):
+    """a.y = 2 * a.v = 20 degC drives b.v; b.y = 2 * b.v reads what b received."""
+    a = FmuBlock("a", tiny_with_units({"y": "degC"}, fmi3=fmi3), 0.01)
+    b = FmuBlock("b", tiny_with_units({"v": dst}, fmi3=fmi3, relative=("v",) if relative else ()), 0.01)
+    m = Master(System([a, b], [("a.y", "b.v")]), 0.01, events=[Event(0.0, "a.v", 10.0)])
+    r = m.run(n_steps=2)
+    assert r["a.y"].tolist() == [20.0, 20.0, 20.0]
+    np.testing.assert_allclose(r["b.y"], 2 * expected, rtol=1e-15)
+    f, o = units.linear_map(units.variable_units(a.info.description)["y"], units.variable_units(b.info.description)["v"])
+    if (f, o) != (1.0, 0.0):
+        assert m.setup_log == [f"a.y -> b.v: degC -> {dst}, factor {units._fmt(f)}, offset {units._fmt(o)}"]
+    else:
+        assert m.setup_log == []
+
+
+def test_no_unit_is_no_conversion_and_the_other_side_is_noted(tiny_with_units, fmus):
+    a = FmuBlock("a", tiny_with_units({}), 0.01)
+    b = FmuBlock("b", tiny_with_units({"v": "K"}), 0.01)
+    m = Master(System([a, b], [("a.y", "b.v")]), 0.01, events=[Event(0.0, "a.v", 10.0)])
+    assert m.setup_log == ["a.y -> b.v: no unit -> K, no conversion"]
+    assert m.run(n_steps=1)["b.y"].tolist() == [40.0, 40.0]
+    assert b.mapping == {}                                   # nothing folded in: the step is as before
+
+
+def test_our_default_system_converts_nothing(tmp_path):
+    outcome = run_scenario(_scenario(tmp_path, None), tmp_path / "out")
+    assert not any("factor" in line for line in outcome.setup_log)
+    assert "actuator.u[1] -> plant.F_x: no unit -> N, no conversion" in outcome.setup_log
+
+
+# -- acceptance 5: inspect ----------------------------------------------------------------------
+def test_inspect_shows_units_and_their_si_conversion(vendor_fmu, tiny_with_units, capsys):
+    cli.main(["inspect", str(vendor_fmu())])
+    out = capsys.readouterr().out
+    rows = {line.split()[0]: line for line in out.splitlines() if line.startswith("  ") and len(line.split()) > 3}
+    assert rows["q[1]"].split()[3:] == ["deg", "0.017453292519943295*x", "rad"]
+    assert rows["F_x"].split()[3:] == ["kN", "0.0", "1000*x", "kg.m.s-2"]
+    assert rows["L1"].split()[3:] == ["mm", "750.0", "0.001*x", "m"]
+    assert rows["m_load"].split()[3:] == ["kg", "1.4", "x", "kg"]
+    assert "    deg          SI = 0.017453292519943295*x rad; display: arcmin = 60.0*x" in out
+    cli.main(["inspect", str(tiny_with_units({"y": "degC"}, fmi3=True))])
+    out = capsys.readouterr().out
+    assert "    degC         SI = x + 273.15 K; display: degC_milli = 1000.0*x" in out
+    assert next(line for line in out.splitlines() if line.startswith("  y ")).split()[3:] == ["degC", "x", "+", "273.15", "K"]
