@@ -233,13 +233,12 @@ def _unit_mapping(name: str, fmu: Path, raw: Mapping[str, Any] | None, replaced:
     """
     mapping = parse_mapping(raw, where=f"block '{name}' mapping")
     info = getattr(replaced, "info", None)
-    if info is None:
-        return mapping
     try:
         vendor = inspect_fmu(fmu)
     except errors.FmuError:  # the block itself reports what is wrong with the file
         return mapping
-    plan, problems = units.plan_mapping(vendor, mapping, units.variable_units(info.description), name)
+    ours = units.variable_units(info.description) if info is not None else {}
+    plan, problems = units.plan_mapping(vendor, mapping, ours, name)
     if problems:
         raise errors.ScenarioError(f"block '{name}': units do not convert", problems)
     return plan

@@ -175,7 +175,8 @@ def plan_mapping(
     mapping : mapping of str to PortMap
         Our port names to the vendor's variables, as written in the scenario (parsed).
     ours : mapping of str to Unit
-        The units of our named ports (from our contract: the FMU this one replaces).
+        The units of our named ports (from our contract: the FMU this one replaces); empty for a
+        new block, whose explicit scales are then only logged.
     block : str
         The block's name, for the messages.
 
@@ -197,23 +198,27 @@ def plan_mapping(
     for port in names:
         pm = plan.get(port) or PortMap(port)
         var = variables.get(pm.variable)
-        target = ours.get(port)
-        if var is None or target is None:
+        if var is None:
             continue
+        target = ours.get(port)
         vendor = variable_unit(var, table)
+        if pm.explicit:
+            units_say = ""
+            if vendor is not None and target is not None:
+                try:
+                    fac, off = linear_map(vendor, target)
+                    units_say = f" (the units would give factor {_fmt(fac)}, offset {_fmt(off)})"
+                except ValueError:
+                    units_say = " (the declared units do not convert)"
+            note = (f"{block}.{port}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
+                    f"'{pm.variable}' [{_label(vendor)}] -> our [{target.name if target else 'unit unknown'}]{units_say}")
+            plan[port] = replace(pm, unit=target, note=note)
+            continue
+        if target is None:
+            continue
         output = var.causality == "output"
         ends = (f"'{pm.variable}' of the FMU", f"our '{block}.{port}'")
         src, dst = ends if output else ends[::-1]
-        if pm.explicit:
-            try:
-                fac, off = linear_map(vendor, target) if vendor is not None else (None, None)
-                units_say = "" if fac is None else f" (the units would give factor {_fmt(fac)}, offset {_fmt(off)})"
-            except ValueError:
-                units_say = " (the declared units do not convert)"
-            note = (f"{block}.{port}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
-                    f"'{pm.variable}' [{_label(vendor)}] -> our [{target.name}]{units_say}")
-            plan[port] = replace(pm, unit=target, note=note)
-            continue
         if vendor is None:
             note = f"{src} -> {dst}: '{pm.variable}' has no unit, ours is {target.name}: no conversion"
             plan[port] = replace(pm, note=note)

@@ -395,3 +395,27 @@ def test_inspect_shows_units_and_their_si_conversion(vendor_fmu, tiny_with_units
     out = capsys.readouterr().out
     assert "    degC         SI = x + 273.15 K; display: degC_milli = 1000.0*x" in out
     assert next(line for line in out.splitlines() if line.startswith("  y ")).split()[3:] == ["degC", "x", "+", "273.15", "K"]
+
+
+def test_explicit_scale_of_a_new_block_is_logged(tiny_with_units, tmp_path):
+    from cosim.assemble import assemble
+    from cosim.scenario import load_scenario
+
+    fmu = tiny_with_units({"y": "degC"})
+    path = tmp_path / "new.yaml"
+    path.write_text(f"""name: new
+simulation: {{duration: 0.1, step: 0.01}}
+system:
+  remove: [plant, actuator, estimator]
+  blocks:
+    oven:
+      fmu: {fmu}
+      step: 0.01
+      mapping: {{T_F: {{variable: y, scale: 1.8, offset: 32}}}}
+events: [{{at: 0.0, set: {{oven.v: 10.0}}}}]
+""")
+    asm = assemble(load_scenario(path))
+    assert asm.master.setup_log == [
+        "oven.T_F: explicit scale 1.8, offset 32 used for 'y' [degC] -> our [unit unknown]"]
+    np.testing.assert_allclose(asm.master.run(n_steps=1)["oven.T_F"], 68.0, rtol=1e-15)   # 20 degC
+    assert units.port_unit(asm.system.blocks["oven"], "T_F") is None     # converted by hand: unit unknown
