@@ -9,6 +9,7 @@ a run where nothing converts costs exactly what it did before.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
@@ -130,6 +131,9 @@ def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
         missing = " and ".join(f"'{u.name}'" for u in (src, dst) if not u.defined)
         raise ValueError(f"'{src.name}' and '{dst.name}' cannot be converted: {missing} has no definition "
                          "(UnitDefinitions/Unit with a BaseUnit)")
+    bad = [u.name for u in (src, dst) if not (math.isfinite(u.factor) and u.factor != 0.0 and math.isfinite(u.offset))]
+    if bad:
+        raise ValueError(f"'{bad[0]}' has a factor that is 0 or not finite, or an offset that is not finite")
     if src.exponents != dst.exponents:
         raise ValueError(f"'{src.name}' ({src.base()}) and '{dst.name}' ({dst.base()}) are incompatible units")
     relative = src.relative or dst.relative
@@ -140,7 +144,7 @@ def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
 
 
 def _fmt(x: float) -> str:
-    return repr(float(x)) if x != int(x) or abs(x) >= 1e16 else str(int(x))
+    return str(int(x)) if math.isfinite(x) and x == int(x) and abs(x) < 1e16 else repr(float(x))
 
 
 def describe_unit(unit: Unit | None) -> str:

@@ -77,7 +77,7 @@ def vendor_fmu(plant_fmu: Path, shim_lib: Path, tmp_path: Path) -> Callable[...,
         root.find("CoSimulation").set("modelIdentifier", "unitshim")
         for f in root.findall("CoSimulation/SourceFiles"):
             root.find("CoSimulation").remove(f)
-        table = [f"library inner/plant.so", f"guid {guid}"]
+        table = ["library inner/plant.so", f"guid {guid}"]
         defs = root.find("UnitDefinitions")
         used: set[str] = set()
         for sv in root.iter("ScalarVariable"):
@@ -419,3 +419,34 @@ events: [{{at: 0.0, set: {{oven.v: 10.0}}}}]
         "oven.T_F: explicit scale 1.8, offset 32 used for 'y' [degC] -> our [unit unknown]"]
     np.testing.assert_allclose(asm.master.run(n_steps=1)["oven.T_F"], 68.0, rtol=1e-15)   # 20 degC
     assert units.port_unit(asm.system.blocks["oven"], "T_F") is None     # converted by hand: unit unknown
+
+
+def test_plan_mapping_converts_notes_and_refuses(tiny_with_units):
+    from cosim.fmu_file import parse_mapping
+
+    info = inspect_fmu(tiny_with_units({"v": "degC", "x[1]": "m"}))
+    K = units.Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
+    ours = {"y": K, "v": K, "temp": K, "u[2]": K}
+    plan, problems = units.plan_mapping(info, parse_mapping({"temp": "x[1]"}), ours, "oven")
+    assert problems == ["block 'oven': our port 'oven.temp' is in K and the FMU's 'x[1]' in m: "
+                        "'m' (m) and 'K' (K) are incompatible units"]
+    assert (plan["v"].scale, plan["v"].offset, plan["v"].unit) == (1.0, 273.15, K)   # ours = vendor + 273.15
+    assert plan["v"].note == "our 'oven.v' -> 'v' of the FMU: K -> degC, factor 1, offset -273.15"
+    assert plan["y"].note == "'y' of the FMU -> our 'oven.y': 'y' has no unit, ours is K: no conversion"
+    assert (plan["y"].scale, plan["y"].offset) == (1.0, 0.0)
+    assert "u[1]" not in plan                                     # no unit of ours to convert to
+    with pytest.raises(ValueError, match="'bad' has a factor that is 0"):
+        units.linear_map(units.Unit("bad", K.exponents, 0.0), K)
+
+
+def test_connection_into_an_explicit_mapping_composes(tiny_with_units):
+    """b's explicit map says its port ``temp`` is in K (as a replaced block's contract would);
+    a degC source then converts into K before the explicit map applies."""
+    from cosim.fmu_file import PortMap
+
+    K = units.Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
+    a = FmuBlock("a", tiny_with_units({"y": "degC"}), 0.01)
+    b = FmuBlock("b", tiny_with_units({}), 0.01, mapping={"temp": PortMap("v", 0.5, 0.0, explicit=True, unit=K)})
+    m = Master(System([a, b], [("a.y", "b.temp")]), 0.01, events=[Event(0.0, "a.v", 10.0)])
+    assert m.setup_log[-1] == "a.y -> b.temp: degC -> K, factor 1, offset 273.15"
+    np.testing.assert_allclose(m.run(n_steps=1)["b.y"], 2 * 293.15 / 0.5, rtol=1e-15)   # v = K / 0.5
