@@ -171,7 +171,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
         try:
             mapping = _unit_mapping(name, fmu, cfg.get("mapping"), system.blocks.get(name))
         except errors.CosimError as exc:
-            where = sc.where("system", "blocks", name, "mapping")
+            where = sc.where("system", "blocks", name, "mapping" if cfg.get("mapping") else "fmu")
             problems.extend(f"{where}: {p}" for p in (exc.problems or [exc.message]))
             continue
         try:

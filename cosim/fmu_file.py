@@ -170,7 +170,8 @@ def _relative_quantities(path: Path, md: ModelDescription) -> None:
     with zipfile.ZipFile(path) as zf:
         root = ET.fromstring(zf.read("modelDescription.xml"))
     relative = set()
-    for var in root.find("ModelVariables") or ():
+    variables = root.find("ModelVariables")
+    for var in variables if variables is not None else ():
         # FMI 2.0: <ScalarVariable name><Real relativeQuantity/>; FMI 3.0: <Float64 name relativeQuantity/>
         typed = next((c for c in var if c.tag in ("Real", "Float32", "Float64")), None) if var.tag == "ScalarVariable" else var
         if typed is not None and typed.get("relativeQuantity") in ("true", "1"):

@@ -10,6 +10,7 @@ a run where nothing converts costs exactly what it did before.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
@@ -28,6 +29,7 @@ __all__ = [
     "port_unit",
     "convert_connections",
     "describe_unit",
+    "group_lines",
 ]
 
 #: The FMI base units, in the order of the ``BaseUnit`` attributes.
@@ -159,6 +161,23 @@ def describe_unit(unit: Unit | None) -> str:
     return f"{term} {unit.base()}" + (" (relative)" if unit.relative else "")
 
 
+_INDEX = re.compile(r"\[\d+(?:,\d+)*\]")
+
+
+def group_lines(lines: Iterable[str]) -> list[str]:
+    """Lines that differ only in array indices as one line, ``q[*]`` and the count.
+
+    Examples
+    --------
+    >>> group_lines(["a.q[1] -> b.x[1]: rad", "a.q[2] -> b.x[2]: rad", "a.v -> b.w: m"])
+    ['a.q[*] -> b.x[*]: rad (2 ports)', 'a.v -> b.w: m']
+    """
+    groups: dict[str, list[str]] = {}
+    for line in lines:
+        groups.setdefault(_INDEX.sub("[*]", line), []).append(line)
+    return [ls[0] if len(ls) == 1 else f"{key} ({len(ls)} ports)" for key, ls in groups.items()]
+
+
 def _label(u: Unit | None) -> str:
     return u.name if u is not None else "no unit"
 
@@ -241,7 +260,7 @@ def plan_mapping(
         a, b = (vendor, target) if output else (target, vendor)
         note = f"{src} -> {dst}: {a.name} -> {b.name}, factor {_fmt(fac)}, offset {_fmt(off)}"
         plan[port] = replace(pm, scale=scale, offset=offset, unit=target, note=note)
-    return plan, problems
+    return plan, group_lines(problems)
 
 
 def port_unit(block: Any, port: str) -> Unit | None:
@@ -289,9 +308,7 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
     """
     log: list[str] = []
     for name, b in system.blocks.items():
-        for port, pm in (getattr(b, "mapping", None) or {}).items():
-            if pm.note:
-                log.append(pm.note)
+        log.extend(group_lines(pm.note for pm in (getattr(b, "mapping", None) or {}).values() if pm.note))
     problems: list[str] = []
     groups: dict[tuple, list[Any]] = {}
     for w in wires:

@@ -273,12 +273,19 @@ def test_vendor_units_convert_like_explicit_scales_and_match_our_plant(vendor_fm
     assert 0.0 < rel < 1e-12, rel
     assert np.abs(auto.result["plant.q"]).max() > 0.009       # it moved: the comparison means something
     log = auto.setup_log
-    assert "'q[3]' of the FMU -> our 'plant.q[3]': deg -> rad, factor 0.017453292519943295, offset 0" in log
+    assert "'q[*]' of the FMU -> our 'plant.q[*]': deg -> rad, factor 0.017453292519943295, offset 0 (7 ports)" in log
+    assert "'qd[*]' of the FMU -> our 'plant.qd[*]': deg/s -> rad/s, factor 0.017453292519943295, offset 0 (7 ports)" in log
+    assert "our 'plant.q_start[*]' -> 'q_start[*]' of the FMU: rad -> deg, factor 57.29577951308232, offset 0 (7 ports)" in log
+    assert "'E_total' of the FMU -> our 'plant.E_total': kJ -> J, factor 1000, offset 0" in log
     assert "our 'plant.F_x' -> 'F_x' of the FMU: N -> kN, factor 0.001, offset 0" in log
     assert "our 'plant.L1' -> 'L1' of the FMU: m -> mm, factor 1000, offset 0" in log
     assert "our 'plant.tau_z' -> 'tau_z' of the FMU: N.m -> kN.m, factor 0.001, offset 0" in log
     assert not any("plant.a_suspension" in line for line in log)     # m/s2 on both sides
-    assert sum("explicit scale" in line for line in by_hand.setup_log) == len(_explicit_mapping(vendor).splitlines()) - 1
+    explicit = [line for line in by_hand.setup_log if "explicit scale" in line]
+    assert "plant.q[*]: explicit scale 0.017453292519943295, offset 0 used for 'q[*]' [deg] -> our [rad] " \
+           "(the units would give factor 0.017453292519943295, offset 0) (7 ports)" in explicit
+    assert sum(int(line.rpartition("(")[2].split()[0]) if line.endswith("ports)") else 1 for line in explicit) \
+        == len(_explicit_mapping(vendor).splitlines()) - 1            # every port written by hand
     mcap = read_mcap(tmp_path / "auto" / "run.mcap")
     assert [m["message"] for m in mcap[LOG_TOPIC]] == log
 
@@ -316,8 +323,10 @@ def test_incompatible_mapping_units_are_an_error_naming_both(vendor_fmu, tmp_pat
     with pytest.raises(errors.ScenarioError) as exc:
         run_scenario(_scenario(tmp_path, str(bad)), tmp_path / "out")
     text = str(exc.value)
-    assert "our port 'plant.q[1]' is in rad and the FMU's 'q[1]' in mm: 'mm' (m) and 'rad' (rad) are incompatible units" in text
+    assert ("key 'system.blocks.plant.fmu': block 'plant': our port 'plant.q[*]' is in rad and the FMU's 'q[*]' in mm: "
+            "'mm' (m) and 'rad' (rad) are incompatible units (7 ports)") in text
     assert "our port 'plant.F_x' is in N and the FMU's 'F_x' in deg: 'deg' (rad) and 'N' (kg.m.s-2) are incompatible" in text
+    assert len(exc.value.problems) == 7     # q_start, q, euler_platform; F_x, F_y, F_wind_platform, F_wind_load
     assert not (tmp_path / "out").exists()                        # refused before the run
 
 
@@ -339,8 +348,8 @@ def test_explicit_scale_wins_over_the_declared_unit_and_is_logged(vendor_fmu, tm
     fixed = run_scenario(_scenario(tmp_path, str(liar), _explicit_mapping(liar, declared="rad"), name="fixed"),
                          tmp_path / "fixed")
     assert _rel_diff(ours.result.values, fixed.result.values) < 1e-12
-    assert ("plant.q[2]: explicit scale 0.017453292519943295, offset 0 used for 'q[2]' [rad] -> our [rad] "
-            "(the units would give factor 1, offset 0)") in fixed.setup_log
+    assert ("plant.q[*]: explicit scale 0.017453292519943295, offset 0 used for 'q[*]' [rad] -> our [rad] "
+            "(the units would give factor 1, offset 0) (7 ports)") in fixed.setup_log
     # trusting the declaration alone, angles are read and written 57 times too large
     trusted = run_scenario(_scenario(tmp_path, str(liar), name="trusted"), tmp_path / "trusted")
     assert not any("explicit" in line for line in trusted.setup_log)
