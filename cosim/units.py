@@ -307,7 +307,7 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
         Connections between incompatible units (every one found, naming both ports and units).
     """
     log: list[str] = []
-    for name, b in system.blocks.items():
+    for b in system.blocks.values():
         log.extend(group_lines(pm.note for pm in (getattr(b, "mapping", None) or {}).values() if pm.note))
     problems: list[str] = []
     groups: dict[tuple, list[Any]] = {}

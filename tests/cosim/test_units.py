@@ -437,8 +437,8 @@ def test_plan_mapping_converts_notes_and_refuses(tiny_with_units):
     K = units.Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
     ours = {"y": K, "v": K, "temp": K, "u[2]": K}
     plan, problems = units.plan_mapping(info, parse_mapping({"temp": "x[1]"}), ours, "oven")
-    assert problems == ["block 'oven': our port 'oven.temp' is in K and the FMU's 'x[1]' in m: "
-                        "'m' (m) and 'K' (K) are incompatible units"]
+    assert problems == [("block 'oven': our port 'oven.temp' is in K and the FMU's 'x[1]' in m: "
+                         "'m' (m) and 'K' (K) are incompatible units")]
     assert (plan["v"].scale, plan["v"].offset, plan["v"].unit) == (1.0, 273.15, K)   # ours = vendor + 273.15
     assert plan["v"].note == "our 'oven.v' -> 'v' of the FMU: K -> degC, factor 1, offset -273.15"
     assert plan["y"].note == "'y' of the FMU -> our 'oven.y': 'y' has no unit, ours is K: no conversion"
