@@ -210,6 +210,11 @@ class FmuBlock(Block):
         self._in_offset = np.array([p.offset if p else 0.0 for p in pm_in])
         self._convert_in = bool(np.any(self._in_scale != 1.0) or np.any(self._in_offset != 0.0))
 
+    def convert_input(self, port: str, pm: PortMap) -> None:
+        """Map input ``port`` with ``pm`` (a unit conversion planned at set-up, :mod:`cosim.units`);
+        it takes effect at the next :meth:`select_inputs`, which the master calls once."""
+        self.mapping[port] = pm
+
     def select_inputs(self, driven: set[str]) -> None:
         """Set only the ``driven`` inputs (connected or changed by events) during the run.
 

@@ -290,9 +290,9 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
     """Plan the unit conversion of every connection; fold it into the destination FMU's mapping.
 
     A wire between two ports with convertible units makes the destination FMU's input take the
-    source's unit (its ``PortMap`` scale and offset convert into the variable's declared unit),
-    which the block reads when the master lays out its inputs. Call it before
-    ``Block.select_inputs``.
+    source's unit (its ``PortMap`` scale and offset convert into the variable's declared unit,
+    handed over by ``FmuBlock.convert_input``), which the block reads when the master lays out
+    its inputs. Call it before ``Block.select_inputs``.
 
     Returns
     -------
@@ -327,15 +327,14 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
             continue
         if (fac, off) == (1.0, 0.0):
             continue
-        mapping = dst.mapping
-        pm = mapping.get(w.dst_port) or PortMap(w.dst_port)
+        pm = dst.mapping.get(w.dst_port) or PortMap(w.dst_port)
         if pm.explicit:  # ours (in du) = scale * vendor + offset, then du -> su
             a, c = linear_map(du, su)
             scale, offset = a * pm.scale, a * pm.offset + c
         else:  # straight from the variable's declared unit (du is it, or what it was mapped to)
             vendor = variable_unit(dst.info.variables[pm.variable], unit_table(dst.info.description))
             scale, offset = linear_map(vendor if vendor is not None else du, su)
-        mapping[w.dst_port] = replace(pm, scale=scale, offset=offset, unit=su, explicit=False)
+        dst.convert_input(w.dst_port, replace(pm, scale=scale, offset=offset, unit=su, explicit=False))
         key = ("conv", w.src_block, _base(w.src_port), w.dst_block, _base(w.dst_port), su.name, du.name, fac, off)
         groups.setdefault(key, []).append(w)
     if problems:
