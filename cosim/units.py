@@ -150,7 +150,15 @@ def _fmt(x: float) -> str:
 
 
 def describe_unit(unit: Unit | None) -> str:
-    """The SI conversion of ``unit`` as text (``0.017453292519943295*x rad``, ``x + 273.15 K``)."""
+    """The SI conversion of ``unit`` as text (``0.017453292519943295*x rad``, ``x + 273.15 K``).
+
+    Examples
+    --------
+    >>> describe_unit(Unit("kN", (1, 1, -2, 0, 0, 0, 0, 0), 1000.0))
+    '1000*x kg.m.s-2'
+    >>> describe_unit(Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15))
+    'x + 273.15 K'
+    """
     if unit is None:
         return ""
     if not unit.defined:
