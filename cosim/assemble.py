@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -32,6 +32,10 @@ class Assembly:
     master: Master
     n_steps: int
     step: float
+    #: How the system was mapped (an SSP import's unit conversions, undriven system inputs).
+    notes: list[str] = field(default_factory=list)
+    #: What the system's files depend on while it runs (an SSP's extracted folder).
+    keep: Any = None
 
 
 def profile_function(profile: str, value: np.ndarray, start: float, duration: float | None) -> Callable[[float], np.ndarray]:

@@ -46,7 +46,7 @@ def _run_scenario(args) -> int:
 
     try:
         outcome = run_scenario(args.scenario, args.out, progress=_progress_bar(sys.stderr),
-                               plots=not args.no_plots)
+                               plots=not args.no_plots, step=args.step, duration=args.duration)
     except errors.CosimError as exc:
         if sys.stderr.isatty():
             sys.stderr.write("\n")
@@ -65,6 +65,32 @@ def _run_scenario(args) -> int:
     for o in outcome.expectations:
         print(("  ok    " if o.passed else "  FAIL  ") + o.text)
     return 0 if outcome.ok else 1
+
+
+def _cmd_export_ssp(args) -> int:
+    from cosim import errors
+    from cosim.ssp_export import export_ssp
+
+    if len(args.paths) > 2:
+        print("error: export-ssp takes [SCENARIO.yaml] OUT.ssp", file=sys.stderr)
+        return 2
+    if len(args.paths) == 1:
+        from importlib import resources
+
+        scenario, out = str(resources.files("cosim") / "default_scenario.yaml"), args.paths[0]
+    else:
+        scenario, out = args.paths
+    try:
+        done = export_ssp(scenario, out, system_connectors=not args.no_system_connectors)
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{done.path}: components {', '.join(f'{n} ({r})' for n, r in done.components.items())}")
+    if done.outside:
+        print(f"  not FMUs, left outside: {', '.join(done.outside)}")
+    if done.inputs or done.outputs:
+        print(f"  system inputs: {', '.join(done.inputs) or 'none'}; system outputs: {', '.join(done.outputs) or 'none'}")
+    return 0
 
 
 def _cmd_validate(args) -> int:
@@ -144,10 +170,21 @@ def _parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_cmd_build)
     r = sub.add_parser("run", help="run a scenario (without one: the built-in default, scenario 2 "
                                    "of the paper with the composite controller)")
-    r.add_argument("scenario", nargs="?", help="scenario YAML file")
+    r.add_argument("scenario", nargs="?", help="scenario YAML file, or an SSP system (.ssp or .ssd)")
     r.add_argument("--out", default="out", help="output folder (default: out)")
     r.add_argument("--no-plots", action="store_true", help="do not write plots.png")
+    r.add_argument("--step", type=float, help="SSP systems only: the base step in s (default: the SSD's "
+                   "OSP FixedStepAlgorithm, else 0.001)")
+    r.add_argument("--duration", type=float, help="SSP systems only: the run's length in s (default: the "
+                   "SSD's DefaultExperiment)")
     r.set_defaults(func=_cmd_run)
+    x = sub.add_parser("export-ssp", help="write a scenario's FMUs, connections and parameters as an SSP "
+                       "archive (without a scenario: the built-in default of run)")
+    x.add_argument("paths", nargs="+", metavar="[SCENARIO.yaml] OUT.ssp")
+    x.add_argument("--no-system-connectors", action="store_true",
+                   help="leave out the system connectors standing for the Python blocks' ports (libcosim "
+                        "refuses connections to them)")
+    x.set_defaults(func=_cmd_export_ssp)
     rep = sub.add_parser("report", help="run every study scenario and write report.md beside the paper")
     rep.add_argument("--out", default="report", help="output folder (default: report)")
     rep.add_argument("--scenarios", default="scenarios", help="folder of study scenarios (default: scenarios)")

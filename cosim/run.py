@@ -81,9 +81,15 @@ def run_scenario(
     progress: Callable[[int, int], None] | None = None,
     build_dir: Path | None = None,
     plots: bool = False,
+    step: float | None = None,
+    duration: float | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` and write ``run.mcap``, ``kpis.json`` and ``timing.json`` into ``out_dir``
     (and ``plots.png`` when ``plots``).
+
+    ``scenario`` may also be an SSP system (``.ssp`` or ``.ssd``, see :mod:`cosim.ssp`); ``step``
+    and ``duration`` override its base step and its ``DefaultExperiment`` (they apply to SSP
+    systems only; a scenario file sets its own).
 
     The MCAP file is finalized whatever ends the run; on a failure during the run (FMU error, NaN,
     Ctrl-C) ``kpis.json`` and ``timing.json`` are written too, with the status and the error, and
@@ -97,8 +103,18 @@ def run_scenario(
         The run failed or was interrupted (the files are written first).
     """
     _setup()
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    asm: Assembly = assemble(sc, build_dir)
+    asm: Assembly
+    if not isinstance(scenario, Scenario) and Path(scenario).suffix.lower() in (".ssp", ".ssd"):
+        from .ssp import assemble_ssp
+
+        asm = assemble_ssp(scenario, step=step, duration=duration)
+        sc = asm.scenario
+    else:
+        if step is not None or duration is not None:
+            raise errors.ScenarioError(f"{scenario}: step and duration overrides apply to SSP systems only; "
+                                       "a scenario sets them under simulation:")
+        sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        asm = assemble(sc, build_dir)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {"mcap": out / "run.mcap", "kpis": out / "kpis.json", "timing": out / "timing.json"}

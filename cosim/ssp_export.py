@@ -1,0 +1,277 @@
+"""SSP export: the FMU part of a scenario's system written as a ``.ssp`` archive (SSP 1.0)."""
+
+from __future__ import annotations
+
+import hashlib
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import errors
+from .blocks import Block
+from .scenario import Scenario, load_scenario
+from .ssp import BASE_UNITS, NS, parse_xml, validate_xml
+
+__all__ = ["SspExport", "export_ssp"]
+
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)   # fixed member times: the same system gives the same bytes
+
+
+@dataclass
+class SspExport:
+    """What :func:`export_ssp` wrote: the archive, its components, and what stayed outside."""
+
+    path: Path
+    components: dict[str, str] = field(default_factory=dict)     # block -> resources/x.fmu
+    inputs: list[str] = field(default_factory=list)              # system input connectors
+    outputs: list[str] = field(default_factory=list)             # system output connectors
+    outside: list[str] = field(default_factory=list)             # blocks that are not FMUs
+
+
+def _xml_attr(v: str) -> str:
+    return (v.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;"))
+
+
+def _text(v: str) -> str:
+    return v.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+def _attrs(**kw: Any) -> str:
+    return "".join(f' {k}="{_xml_attr(str(v))}"' for k, v in kw.items() if v is not None)
+
+
+def _type_el(v: Any) -> str:
+    if v.type in ("Real", "Float64"):
+        unit = getattr(v, "unit", None) or getattr(getattr(v, "declaredType", None), "unit", None)
+        return f"<ssc:Real{_attrs(unit=unit)}/>"
+    if v.type in ("Integer", "Int32", "Int64"):
+        return "<ssc:Integer/>"
+    if v.type == "Boolean":
+        return "<ssc:Boolean/>"
+    raise errors.ScenarioError(f"variable '{v.name}': type {v.type} cannot be a connector here")
+
+
+def _unit_of(v: Any) -> str | None:
+    return getattr(v, "unit", None) or getattr(getattr(v, "declaredType", None), "unit", None)
+
+
+def _units_xml(used: set[str], defs: dict[str, Any], indent: str) -> list[str]:
+    out = []
+    for name in sorted(used):
+        u = defs.get(name)
+        if u is None:
+            continue
+        b = u.baseUnit
+        attrs = {k: getattr(b, k) for k in BASE_UNITS if b is not None and getattr(b, k, 0)}
+        if b is not None and float(b.factor) != 1.0:
+            attrs["factor"] = repr(float(b.factor))
+        if b is not None and float(b.offset) != 0.0:
+            attrs["offset"] = repr(float(b.offset))
+        out.append(f'{indent}<ssc:Unit name="{_xml_attr(name)}"><ssc:BaseUnit{_attrs(**attrs)}/></ssc:Unit>')
+    return out
+
+
+def _value_el(v: Any, x: float) -> str:
+    if v.type in ("Integer", "Int32", "Int64"):
+        return f'<ssv:Integer value="{int(x)}"/>'
+    if v.type == "Boolean":
+        return f'<ssv:Boolean value="{"true" if x else "false"}"/>'
+    return f'<ssv:Real{_attrs(value=repr(float(x)), unit=_unit_of(v))}/>'
+
+
+def _ssv(name: str, block: Block, defs: dict[str, Any]) -> str:
+    variables = block.info.variables
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0" '
+             f'name="{_xml_attr(name)}">',
+             "  <ssv:Parameters>"]
+    used = set()
+    for ours, value in block.parameters.items():
+        pm = block.mapping.get(ours)
+        vendor = pm.variable if pm else ours
+        x = (float(value) - pm.offset) / pm.scale if pm else float(value)
+        v = variables[vendor]
+        if _unit_of(v):
+            used.add(_unit_of(v))
+        lines.append(f'    <ssv:Parameter name="{_xml_attr(vendor)}">{_value_el(v, x)}</ssv:Parameter>')
+    lines.append("  </ssv:Parameters>")
+    units = _units_xml(used, defs, "    ")
+    if units:
+        lines += ["  <ssv:Units>", *units, "  </ssv:Units>"]
+    lines.append("</ssv:ParameterSet>")
+    return "\n".join(lines) + "\n"
+
+
+def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path | None = None,
+               system_connectors: bool = True) -> SspExport:
+    """Write the FMU part of ``scenario``'s system as the SSP 1.0 archive ``out``.
+
+    Inside: ``SystemStructure.ssd`` (one component per FMU block, with its inputs and outputs as
+    connectors in the FMU's own names and units; a connection per wire between two FMU blocks,
+    with a ``LinearTransformation`` where a port mapping converts; the units used), the FMUs under
+    ``resources/`` and one parameter set per component (``resources/<block>.ssv``, the values the
+    scenario sets, in the FMU's names and units). Blocks that are not FMUs (the Python
+    controller, disturbance sources, signal blocks) cannot go into an SSP: each wire between
+    one of them and an FMU becomes a connector of the system, named ``block.port`` after the
+    outside end, and a connection from or to it. The base step and each component's step are
+    written as the OSP annotations libcosim reads (``FixedStepAlgorithm``, ``StepSizeHint``).
+
+    ``system_connectors=False`` leaves the system connectors and their connections out (the
+    component inputs they would drive are then unconnected): libcosim's SSP loader requires both
+    ends of every connection to be components and refuses the standard form ("No such node
+    (<xmlattr>.startElement)").
+
+    Raises
+    ------
+    ScenarioError
+        The scenario cannot be set up, or a port cannot be a connector.
+    """
+    from . import control, defaults
+    from .assemble import assemble
+
+    defaults.register_builtin_controllers()
+    control.register_laws()
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    asm = assemble(sc, build_dir)
+    system = asm.system
+    wires = system.wires()
+    fmus = {n: b for n, b in system.blocks.items() if getattr(b, "is_fmu", False)}
+    result = SspExport(Path(out), outside=[n for n in system.blocks if n not in fmus])
+    files: dict[str, bytes] = {}
+    by_hash: dict[str, str] = {}
+    for name, b in fmus.items():
+        data = Path(b.info.path).read_bytes()
+        digest = hashlib.sha256(data).hexdigest()
+        if digest in by_hash:
+            result.components[name] = by_hash[digest]
+            continue
+        res = f"resources/{Path(b.info.path).name}"
+        if res in files:
+            res = f"resources/{name}_{Path(b.info.path).name}"
+        files[res] = data
+        by_hash[digest] = res
+        result.components[name] = res
+
+    def vendor(b: Any, port: str) -> tuple[str, Any]:
+        pm = b.mapping.get(port)
+        return (pm.variable if pm else port), pm
+
+    unit_defs: dict[str, Any] = {}
+    for b in fmus.values():
+        for u in getattr(b.info.description, "unitDefinitions", None) or []:
+            unit_defs.setdefault(u.name, u)
+    used_units: set[str] = set()
+    sys_in: dict[str, Any] = {}
+    sys_out: dict[str, Any] = {}
+    conns: list[str] = []
+    for w in wires:
+        s_fmu, d_fmu = w.src_block in fmus, w.dst_block in fmus
+        if s_fmu and d_fmu:
+            sv, spm = vendor(fmus[w.src_block], w.src_port)
+            dv, dpm = vendor(fmus[w.dst_block], w.dst_port)
+            s1, o1 = (spm.scale, spm.offset) if spm else (1.0, 0.0)
+            s2, o2 = (dpm.scale, dpm.offset) if dpm else (1.0, 0.0)
+            attrs = _attrs(startElement=w.src_block, startConnector=sv, endElement=w.dst_block, endConnector=dv)
+            if (s1, o1) == (s2, o2):
+                conns.append(f"      <ssd:Connection{attrs}/>")
+            else:   # vendor_dst = (s1 * vendor_src + o1 - o2) / s2
+                lt = _attrs(factor=repr(s1 / s2), offset=repr((o1 - o2) / s2))
+                conns.append(f'      <ssd:Connection{attrs} suppressUnitConversion="true">'
+                             f"<ssc:LinearTransformation{lt}/></ssd:Connection>")
+        elif not system_connectors:
+            continue
+        elif d_fmu:
+            dv, dpm = vendor(fmus[w.dst_block], w.dst_port)
+            if dpm is not None and (dpm.scale, dpm.offset) != (1.0, 0.0):
+                raise errors.ScenarioError(f"{sc.where('system')}: wire {w}: the input is mapped with a scale or "
+                                           "offset; a system connector cannot carry it")
+            cname = f"{w.src_block}.{w.src_port}"
+            sys_in[cname] = fmus[w.dst_block].info.variables[dv]
+            conns.append(f"      <ssd:Connection{_attrs(startConnector=cname, endElement=w.dst_block, endConnector=dv)}/>")
+        elif s_fmu:
+            sv, spm = vendor(fmus[w.src_block], w.src_port)
+            if spm is not None and (spm.scale, spm.offset) != (1.0, 0.0):
+                raise errors.ScenarioError(f"{sc.where('system')}: wire {w}: the output is mapped with a scale or "
+                                           "offset; a system connector cannot carry it")
+            cname = f"{w.dst_block}.{w.dst_port}"
+            sys_out[cname] = fmus[w.src_block].info.variables[sv]
+            conns.append(f"      <ssd:Connection{_attrs(startElement=w.src_block, startConnector=sv, endConnector=cname)}/>")
+    result.inputs, result.outputs = list(sys_in), list(sys_out)
+
+    sim = sc.data["simulation"]
+    t0 = float(sim.get("t0", 0.0))
+    stop = t0 + float(sim["duration"])
+    outside = ", ".join(result.outside) or "none"
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f"<!-- Written by slungload export-ssp from scenario '{_text(sc.name)}'. The FMU part of the system only: "
+             f"blocks that are not FMUs ({_text(outside)}) stay outside; their ports are this system's connectors, "
+             + ("named block.port, which this file leaves undriven. -->" if system_connectors else
+                "which this file leaves out (export-ssp --no-system-connectors): those component inputs "
+                "are unconnected. -->"),
+             f'<ssd:SystemStructureDescription xmlns:ssd="{NS["ssd"]}" xmlns:ssc="{NS["ssc"]}" '
+             f'xmlns:ssv="{NS["ssv"]}" xmlns:osp="{NS["osp"]}" version="1.0" name="{_xml_attr(sc.name)}" '
+             f'generationTool="slungload export-ssp">',
+             f'  <ssd:System name="{_xml_attr(sc.name)}" description="{_xml_attr(f"FMU part of scenario {sc.name}; outside (not FMUs): {outside}")}">']
+    if sys_in or sys_out:
+        lines.append("    <ssd:Connectors>")
+        for cname, v in sys_in.items():
+            lines.append(f'      <ssd:Connector name="{_xml_attr(cname)}" kind="input">{_type_el(v)}</ssd:Connector>')
+            used_units.add(_unit_of(v) or "")
+        for cname, v in sys_out.items():
+            lines.append(f'      <ssd:Connector name="{_xml_attr(cname)}" kind="output">{_type_el(v)}</ssd:Connector>')
+            used_units.add(_unit_of(v) or "")
+        lines.append("    </ssd:Connectors>")
+    lines.append("    <ssd:Elements>")
+    for name, b in fmus.items():
+        lines.append(f'      <ssd:Component name="{_xml_attr(name)}" type="application/x-fmu-sharedlibrary" '
+                     f'source="{_xml_attr(result.components[name])}" implementation="CoSimulation">')
+        variables = b.info.variables
+        ports = [("input", p) for p in b.inputs] + [("output", p) for p in b.outputs]
+        if ports:
+            lines.append("        <ssd:Connectors>")
+            for kind, p in ports:
+                vn, _ = vendor(b, p)
+                v = variables[vn]
+                used_units.add(_unit_of(v) or "")
+                lines.append(f'          <ssd:Connector name="{_xml_attr(vn)}" kind="{kind}">{_type_el(v)}</ssd:Connector>')
+            lines.append("        </ssd:Connectors>")
+        if b.parameters:
+            ssv = f"resources/{name}.ssv"
+            files[ssv] = _ssv(name, b, unit_defs).encode()
+            lines += ["        <ssd:ParameterBindings>",
+                      f'          <ssd:ParameterBinding source="{_xml_attr(ssv)}"/>',
+                      "        </ssd:ParameterBindings>"]
+        lines += ["        <ssd:Annotations>",
+                  f'          <ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value="{b.step_size!r}"/></ssc:Annotation>',
+                  "        </ssd:Annotations>",
+                  "      </ssd:Component>"]
+    lines.append("    </ssd:Elements>")
+    if conns:
+        lines += ["    <ssd:Connections>", *conns, "    </ssd:Connections>"]
+    lines.append("  </ssd:System>")
+    units = _units_xml(used_units - {""}, unit_defs, "    ")
+    if units:
+        lines += ["  <ssd:Units>", *units, "  </ssd:Units>"]
+    lines += [f'  <ssd:DefaultExperiment startTime="{t0!r}" stopTime="{stop!r}">',
+              "    <ssd:Annotations>",
+              f'      <ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm>'
+              f'<osp:FixedStepAlgorithm baseStepSize="{asm.step!r}"/></osp:Algorithm></ssc:Annotation>',
+              "    </ssd:Annotations>",
+              "  </ssd:DefaultExperiment>",
+              "</ssd:SystemStructureDescription>"]
+    ssd = ("\n".join(lines) + "\n").encode()
+    problems = validate_xml(parse_xml(ssd, "SystemStructure.ssd"), "ssd", "SystemStructure.ssd")
+    for name, data in files.items():
+        if name.endswith(".ssv"):
+            problems += validate_xml(parse_xml(data, name), "ssv", name)
+    if problems:   # a bug of this module, never of the scenario
+        raise errors.CosimError("the SSD written does not follow the SSP 1.0 schema", problems)
+    result.path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(result.path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in [("SystemStructure.ssd", ssd), *sorted(files.items())]:
+            zi = zipfile.ZipInfo(name, _ZIP_TIME)
+            zi.compress_type = zipfile.ZIP_DEFLATED
+            zi.external_attr = 0o644 << 16
+            zf.writestr(zi, data)
+    return result
