@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import shutil
 import tempfile
+import weakref
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
@@ -11,6 +13,7 @@ from typing import Any
 from urllib.parse import unquote, urlparse
 
 from . import errors
+from .blocks import FunctionBlock
 from .fmu_block import FmuBlock
 from .fmu_file import inspect_fmu
 from .system import System
@@ -18,6 +21,7 @@ from .system import System
 __all__ = [
     "NS",
     "BASE_UNITS",
+    "Unit",
     "SspConnector",
     "SspComponent",
     "SspConnection",
@@ -145,8 +149,8 @@ def unit_conversion(src: Unit, dst: Unit) -> tuple[float, float]:
     >>> deg = Unit("deg", (0, 0, 0, 0, 0, 0, 0, 1), 0.017453292519943295)
     >>> rad = Unit("rad", (0, 0, 0, 0, 0, 0, 0, 1))
     >>> s, o = unit_conversion(rad, deg)   # a rad output into a deg input
-    >>> round(s * 180.0 + o, 12)           # 180 deg seen by the FMU is pi rad on our side
-    3.141592653589
+    >>> abs(s * 180.0 + o - math.pi) < 1e-15   # 180 deg seen by the FMU is pi rad on our side
+    True
     """
     if src.exponents != dst.exponents:
         def show(u: Unit) -> str:
@@ -215,7 +219,7 @@ class SspSystem:
     start_time: float = 0.0
     stop_time: float | None = None
     base_step: float | None = None
-    folder: Any = None  # the TemporaryDirectory holding the FMUs of an .ssp (kept alive here)
+    folder: str | None = None  # where an .ssp was extracted (removed when this object goes)
 
     def where(self, line: int = 0) -> str:
         return f"{self.ssd}:{line}" if line else self.ssd
@@ -421,8 +425,8 @@ def load_ssp(path: str | Path) -> SspSystem:
     """Read a ``.ssp`` (zip with ``SystemStructure.ssd`` and its resources) or a ``.ssd``.
 
     The SSD (and each SSV it names) is validated against the SSP 1.0 XSD shipped with fmpy, then
-    checked here; every problem is listed at once. The FMUs of an ``.ssp`` are extracted into a
-    temporary folder that lives as long as the returned object.
+    checked here; every problem is listed at once. An ``.ssp`` is extracted into a temporary
+    folder that lives as long as the returned object.
 
     Raises
     ------
@@ -447,9 +451,9 @@ def load_ssp(path: str | Path) -> SspSystem:
             if "SystemStructure.ssd" not in names:
                 raise errors.ScenarioError(f"{path}: no SystemStructure.ssd at the archive's root "
                                            f"(it has: {', '.join(sorted(names)) or 'nothing'})")
-            tmp = tempfile.TemporaryDirectory(prefix="cosim-ssp-")
-            zf.extractall(tmp.name)
-        base = Path(tmp.name)
+            tmp = tempfile.mkdtemp(prefix="cosim-ssp-")
+            zf.extractall(tmp)
+        base = Path(tmp)
         label = f"{path}!SystemStructure.ssd"
         ssd_path = base / "SystemStructure.ssd"
     elif path.suffix.lower() == ".ssd":
@@ -469,6 +473,19 @@ def load_ssp(path: str | Path) -> SspSystem:
         f = base / r if r is not None else None
         return f if f is not None and f.is_file() else None
 
+    try:
+        ssp = _read(path, label, ssd_path, read, resolve)
+    except BaseException:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if tmp is not None:
+        ssp.folder = tmp
+        weakref.finalize(ssp, shutil.rmtree, tmp, True)
+    return ssp
+
+
+def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> SspSystem:
     rd = _Reader(label, read, resolve)
     root = parse_xml(ssd_path.read_bytes(), label)
     problems = validate_xml(root, "ssd", label)
@@ -528,7 +545,7 @@ def load_ssp(path: str | Path) -> SspSystem:
             if alg is not None:
                 base_step = rd.float_attr(alg, "baseStepSize")
     ssp = SspSystem(path, label, root.get("name", ""), version, comps, connections, sys_connectors, rd.units,
-                    start, stop, base_step, tmp)
+                    start, stop, base_step)
     problems.extend(rd.problems)
     problems.extend(_check_connections(ssp))
     if problems:
@@ -575,7 +592,8 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     to the FMU's unit when the value names another), each component-to-component connection a
     connection of the system. A connection between connectors of different units, or with a
     ``LinearTransformation``, becomes a ``scale``/``offset`` mapping of the end connector's input
-    (ours = scale * vendor + offset). Connections to or from the system's own connectors leave
+    (ours = scale * vendor + offset). A value bound to an unconnected input is held on it by a
+    source block ``ssp_start_<component>`` (as libcosim applies such a binding). Connections to or from the system's own connectors leave
     those component inputs undriven (they hold their start values) and are listed in the notes.
 
     Raises
@@ -664,6 +682,8 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
         links.append((f"{c.start_element}.{c.start_connector}", f"{c.end_element}.{c.end_connector}"))
 
     params: dict[str, dict[str, float]] = {}
+    held: dict[str, dict[str, float]] = {}      # bound start values of inputs, held by a source block
+    driven = {dst for _, dst in links}
     for name, comp in ssp.components.items():
         info = infos.get(name)
         if info is None:
@@ -697,6 +717,12 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
             if not math.isfinite(x):
                 problems.append(f"{here}: value {x!r} is not finite")
                 continue
+            if v.causality == "input":
+                if f"{name}.{pname}" in driven:
+                    notes.append(f"{name}.{pname}: the bound start value {x!r} is overridden by its connection")
+                else:
+                    held.setdefault(name, {})[pname] = x
+                continue
             out[pname] = x
         params[name] = out
 
@@ -712,6 +738,14 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
             problems.extend(f"{ssp.where(comp.line)}: component '{name}': {p}" for p in exc.problems)
     for src, dst in links:
         system.connect(src, dst)
+    for name, values in held.items():
+        src = f"ssp_start_{name}"
+        ports = {f"v{i}": 1 for i in range(1, len(values) + 1)}
+        consts = {f"v{i}": x for i, x in enumerate(values.values(), start=1)}
+        system.add(FunctionBlock(src, step, {}, ports, lambda t, u, c=consts: c))
+        for i, pname in enumerate(values, start=1):
+            system.connect(f"{src}.v{i}", f"{name}.{pname}")
+        notes.append(f"{name}: inputs {', '.join(values)} hold their bound values (block '{src}')")
     if problems:
         raise errors.ScenarioError(f"{ssp.ssd}: the system cannot be set up", problems)
     return system, notes

@@ -207,7 +207,7 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
              f"<!-- Written by slungload export-ssp from scenario '{_text(sc.name)}'. The FMU part of the system only: "
              f"blocks that are not FMUs ({_text(outside)}) stay outside; their ports are this system's connectors, "
              + ("named block.port, which this file leaves undriven. -->" if system_connectors else
-                "which this file leaves out (export-ssp --no-system-connectors): those component inputs "
+                "which this file leaves out (export-ssp without system connectors): those component inputs "
                 "are unconnected. -->"),
              f'<ssd:SystemStructureDescription xmlns:ssd="{NS["ssd"]}" xmlns:ssc="{NS["ssc"]}" '
              f'xmlns:ssv="{NS["ssv"]}" xmlns:osp="{NS["osp"]}" version="1.0" name="{_xml_attr(sc.name)}" '

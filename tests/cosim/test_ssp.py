@@ -1,0 +1,338 @@
+"""Tests of cosim.ssp and cosim.ssp_export: SSP import, refusals, export round trip, libcosim."""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import cli, errors
+from cosim.blocks import FunctionBlock
+from cosim.fmu_block import FmuBlock
+from cosim.master import Master
+from cosim.run import run_scenario
+from cosim.ssp import Unit, assemble_ssp, load_ssp, unit_conversion
+from cosim.ssp_export import export_ssp
+from cosim.system import System
+
+NS = ('xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+      'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+      'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"')
+
+Q0 = [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+
+
+def _ssd(components: str, connections: str = "", units: str = "", extra_system: str = "",
+         experiment: str = '<ssd:DefaultExperiment startTime="0" stopTime="0.2"/>') -> str:
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription {NS} version="1.0" name="small">
+  <ssd:System name="small">
+    {extra_system}
+    <ssd:Elements>
+{components}
+    </ssd:Elements>
+    {f"<ssd:Connections>{chr(10)}{connections}{chr(10)}    </ssd:Connections>" if connections else ""}
+  </ssd:System>
+  {units}
+  {experiment}
+</ssd:SystemStructureDescription>
+"""
+
+
+PLANT = """      <ssd:Component name="plant" source="resources/plant.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="F_x" kind="input"><ssc:Real unit="N"/></ssd:Connector>
+          <ssd:Connector name="F_y" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="q[1]" kind="output"><ssc:Real unit="rad"/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="plant">
+                <ssv:Parameters>
+                  <ssv:Parameter name="L1"><ssv:Real value="60" unit="cm"/></ssv:Parameter>
+                  <ssv:Parameter name="q_start[1]"><ssv:Real value="0.2"/></ssv:Parameter>
+                  <ssv:Parameter name="q_start[2]"><ssv:Real value="-0.1" unit="rad"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>"""
+
+ACTUATOR = """      <ssd:Component name="actuator" source="resources/actuator_planar6.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="u[1]" kind="output"><ssc:Real unit="N"/></ssd:Connector>
+          <ssd:Connector name="u[2]" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings><ssd:ParameterBinding source="resources/actuator.ssv"/></ssd:ParameterBindings>
+      </ssd:Component>"""
+
+ACT_SSV = f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet {NS.split(' ', 2)[2]} xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="act">
+  <ssv:Parameters>
+    <ssv:Parameter name="u_cmd[1]"><ssv:Real value="2.5"/></ssv:Parameter>
+    <ssv:Parameter name="u_cmd[2]"><ssv:Real value="-1.5"/></ssv:Parameter>
+    <ssv:Parameter name="mode"><ssv:Integer value="1"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>
+"""
+
+CM = '<ssd:Units><ssc:Unit name="cm"><ssc:BaseUnit m="1" factor="0.01"/></ssc:Unit></ssd:Units>'
+
+CONNECT = """      <ssd:Connection startElement="actuator" startConnector="u[1]" endElement="plant" endConnector="F_x"/>
+      <ssd:Connection startElement="actuator" startConnector="u[2]" endElement="plant" endConnector="F_y">
+        <ssc:LinearTransformation factor="2" offset="0.5"/>
+      </ssd:Connection>"""
+
+
+def _folder(tmp_path: Path, fmus: dict[str, Path], ssd: str, ssv: str = ACT_SSV) -> Path:
+    res = tmp_path / "sys" / "resources"
+    res.mkdir(parents=True)
+    for name in ("plant", "actuator_planar6"):
+        shutil.copy(fmus[name], res / f"{name}.fmu")
+    (res / "actuator.ssv").write_text(ssv)
+    (tmp_path / "sys" / "SystemStructure.ssd").write_text(ssd)
+    return tmp_path / "sys"
+
+
+def _zip(folder: Path, out: Path, drop: tuple[str, ...] = ()) -> Path:
+    with zipfile.ZipFile(out, "w") as zf:
+        for f in sorted(folder.rglob("*")):
+            rel = f.relative_to(folder).as_posix()
+            if f.is_file() and rel not in drop:
+                zf.write(f, rel)
+    return out
+
+
+def _q(result, n=7):
+    return np.column_stack([result[f"plant.q[{i}]"] for i in range(1, n + 1)])
+
+
+def test_small_ssp_maps_components_parameters_units_and_transformations(tmp_path, fmus):
+    folder = _folder(tmp_path, fmus, _ssd(PLANT + "\n" + ACTUATOR, CONNECT, CM))
+    ssp = _zip(folder, tmp_path / "small.ssp")
+    asm = assemble_ssp(ssp)
+    assert asm.step == 1e-3 and asm.n_steps == 200       # default base step; stopTime 0.2 s
+    plant, act = asm.system.blocks["plant"], asm.system.blocks["actuator"]
+    # 60 cm -> 0.6 m (SSD unit cm = 0.01 m); parameters without a unit are taken as given
+    assert plant.parameters == {"L1": 60 * 0.01, "q_start[1]": 0.2, "q_start[2]": -0.1}
+    assert act.parameters == {"mode": 1.0}
+    # bound values of unconnected inputs are held by a source block, after the SSD's connections
+    assert asm.system.connections == [("actuator.u[1]", "plant.F_x"), ("actuator.u[2]", "plant.F_y"),
+                                      ("ssp_start_actuator.v1", "actuator.u_cmd[1]"),
+                                      ("ssp_start_actuator.v2", "actuator.u_cmd[2]")]
+    # end = 2 * start + 0.5 becomes the input mapping ours = 0.5 * vendor - 0.25
+    pm = plant.mapping["F_y"]
+    assert (pm.variable, pm.scale, pm.offset) == ("F_y", 0.5, -0.25)
+    got = asm.master.run(n_steps=asm.n_steps)
+
+    # the same system by hand: the transformation as a gain block, the parameters set directly
+    ref = System()
+    ref.add(FmuBlock("plant", fmus["plant"], 1e-3, parameters={"L1": 0.6, "q_start[1]": 0.2, "q_start[2]": -0.1}))
+    ref.add(FmuBlock("actuator", fmus["actuator_planar6"], 1e-3, parameters={"mode": 1.0}))
+    ref.add(FunctionBlock("cmd", 1e-3, {}, {"u": 2}, lambda t, u: {"u": [2.5, -1.5]}))
+    ref.connect("cmd.u[1]", "actuator.u_cmd[1]")
+    ref.connect("cmd.u[2]", "actuator.u_cmd[2]")
+    ref.add(FunctionBlock("lt", 1e-3, {"x": 1}, {"y": 1}, lambda t, u: {"y": 2.0 * u["x"] + 0.5}))
+    ref.connect("actuator.u[1]", "plant.F_x")
+    ref.connect("actuator.u[2]", "lt.x")
+    ref.connect("lt.y", "plant.F_y")
+    m = Master(ref, 1e-3, log_every=10)
+    want = m.run(n_steps=200)
+    assert abs(want["lt.y"][-1] - (2.0 * -1.5 + 0.5)) < 1e-9       # the realized wrench drives it
+    np.testing.assert_array_equal(got["actuator.u"], want["actuator.u"])
+    np.testing.assert_array_equal(_q(got), _q(want))
+    assert _q(got)[0, 0] == 0.2 and np.ptp(_q(got)[:, 0]) > 1e-3   # it swings from the bound start
+
+
+def test_plain_ssd_reads_its_fmus_beside_it(tmp_path, fmus):
+    folder = _folder(tmp_path, fmus, _ssd(PLANT + "\n" + ACTUATOR, CONNECT, CM))
+    ssd = folder / "SystemStructure.ssd"
+    ssp = load_ssp(ssd)
+    assert set(ssp.components) == {"plant", "actuator"}
+    assert ssp.components["plant"].fmu == folder / "resources" / "plant.fmu"
+    assert ssp.units["cm"] == Unit("cm", (0, 1, 0, 0, 0, 0, 0, 0), 0.01)
+
+
+def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus):
+    bad_plant = PLANT.replace('<ssv:Real value="60" unit="cm"/>', '<ssv:Real value="60" unit="s"/>') \
+                     .replace('name="q_start[1]"><ssv:Real value="0.2"/>', 'name="q_nope"><ssv:Real value="0.2"/>')
+    comps = (bad_plant + "\n" + ACTUATOR + "\n"
+             + '      <ssd:Component name="ghost" source="resources/ghost.fmu"/>\n'
+             + '      <ssd:System name="inner"/>')
+    conns = CONNECT + """
+      <ssd:Connection startElement="crane" startConnector="y" endElement="plant" endConnector="F_x"/>
+      <ssd:Connection startElement="actuator" startConnector="u[3]" endElement="plant" endConnector="q[1]"/>"""
+    folder = _folder(tmp_path, fmus, _ssd(comps, conns, '<ssd:Units><ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>'))
+    ssp = _zip(folder, tmp_path / "bad.ssp", drop=("resources/ghost.fmu",))
+    with pytest.raises(errors.ScenarioError) as ei:
+        load_ssp(ssp)
+    text = "\n".join(ei.value.problems)
+    assert f"{ssp}!SystemStructure.ssd" in text
+    assert "component 'ghost': FMU 'resources/ghost.fmu' not found" in text
+    assert "<ssd:System>: nested system 'inner' is not supported" in text
+    assert "startElement 'crane' is no component of the system (components: plant, actuator, ghost)" in text
+    assert "component 'actuator' declares no connector 'u[3]'" in text
+    # the mapping stage: the problems of a readable file against its FMUs
+    folder2 = _folder(tmp_path / "b", fmus, _ssd(bad_plant + "\n" + ACTUATOR, CONNECT,
+                                                 '<ssd:Units><ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>'))
+    with pytest.raises(errors.ScenarioError) as ei:
+        assemble_ssp(folder2 / "SystemStructure.ssd")
+    text = "\n".join(ei.value.problems)
+    assert "parameter 'L1': units 'm' (m^1) and 's' (s^1) are not convertible" in text
+    assert "parameter 'q_nope': component 'plant': the FMU plant.fmu has no variable 'q_nope'" in text
+
+
+@pytest.mark.parametrize("snippet, message", [
+    ('<ssd:Connector name="F_x" kind="inout"><ssc:Real/></ssd:Connector>',
+     "kind 'inout' is not supported (expected one of input, output, parameter, calculatedParameter)"),
+    ('<ssd:Connector name="F_x" kind="output"><ssc:Real/></ssd:Connector>',
+     "connector 'F_x': kind 'output' but the FMU's variable has causality 'input'"),
+    ('<ssd:Connector name="F_x" kind="input"><ssc:Real unit="kN"/></ssd:Connector>',
+     "connector 'F_x': unit 'kN' but the FMU declares 'N' for it"),
+    ('<ssd:Connector name="F_x" kind="input"><ssc:String/></ssd:Connector>',
+     "connector 'F_x': type String is not supported"),
+])
+def test_connector_kinds_types_and_units_are_checked_against_the_fmu(tmp_path, fmus, snippet, message):
+    plant = PLANT.replace('<ssd:Connector name="F_x" kind="input"><ssc:Real unit="N"/></ssd:Connector>', snippet)
+    folder = _folder(tmp_path, fmus, _ssd(plant, "", CM))
+    with pytest.raises(errors.ScenarioError) as ei:
+        assemble_ssp(folder / "SystemStructure.ssd")
+    assert any(message in p for p in ei.value.problems), ei.value.problems
+
+
+def test_unsupported_features_are_listed_not_ignored(tmp_path, fmus):
+    mapping = ACTUATOR.replace('<ssd:ParameterBinding source="resources/actuator.ssv"/>',
+                               '<ssd:ParameterBinding source="resources/actuator.ssv"><ssd:ParameterMapping/></ssd:ParameterBinding>')
+    conns = CONNECT.replace('<ssc:LinearTransformation factor="2" offset="0.5"/>',
+                            '<ssc:BooleanMappingTransformation/>')
+    folder = _folder(tmp_path, fmus, _ssd(PLANT + "\n" + mapping, conns, CM,
+                                          extra_system='<ssd:SignalDictionaries/>'))
+    with pytest.raises(errors.ScenarioError) as ei:
+        load_ssp(folder / "SystemStructure.ssd")
+    text = "\n".join(ei.value.problems)
+    assert "ParameterMapping (bind the FMU's own names instead) is not supported" in text
+    assert "BooleanMappingTransformation is not supported" in text
+    assert "signal dictionaries is not supported" in text
+
+
+def test_schema_violations_and_archive_problems(tmp_path, fmus):
+    folder = _folder(tmp_path, fmus, _ssd(PLANT.replace("<ssd:Connectors>", "<ssd:Connectors><ssd:Bogus/>"), "", CM))
+    with pytest.raises(errors.ScenarioError) as ei:
+        load_ssp(folder / "SystemStructure.ssd")
+    assert any("does not follow the SSP 1.0 schema (SystemStructureDescription.xsd)" in p and "Bogus" in p
+               for p in ei.value.problems)
+    empty = tmp_path / "empty.ssp"
+    with zipfile.ZipFile(empty, "w") as zf:
+        zf.writestr("resources/x.txt", "")
+    with pytest.raises(errors.ScenarioError, match="no SystemStructure.ssd at the archive's root"):
+        load_ssp(empty)
+    slip = tmp_path / "slip.ssp"
+    with zipfile.ZipFile(slip, "w") as zf:
+        zf.writestr("SystemStructure.ssd", "")
+        zf.writestr("../evil.fmu", "")
+    with pytest.raises(errors.ScenarioError, match="zip-slip"):
+        load_ssp(slip)
+    with pytest.raises(errors.ScenarioError, match="no DefaultExperiment stopTime"):
+        assemble_ssp(_folder(tmp_path / "c", fmus, _ssd(PLANT, "", CM, experiment="")) / "SystemStructure.ssd")
+
+
+def test_unit_conversion_follows_the_mapping_convention():
+    degc = Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15)
+    k = Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
+    scale, offset = unit_conversion(k, degc)       # a K output into a degC input
+    assert scale * 20.0 + offset == 293.15           # 20 degC at the input is 293.15 K on our side
+    with pytest.raises(errors.ScenarioError, match="'K' .* and 'm' .* are not convertible"):
+        unit_conversion(k, Unit("m", (0, 1, 0, 0, 0, 0, 0, 0)))
+
+
+SWING = f"""name: swing
+description: the default FMUs, no controller, a swing from a non-zero initial state
+simulation: {{duration: 1.0, step: 0.001}}
+parameters:
+  plant.m_load: 1.4
+initial_state:
+  q: {Q0}
+  qd: [0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0]
+logging: {{rate: 1000}}
+"""
+
+
+def test_export_then_import_runs_the_scenarios_trajectory_bit_for_bit(tmp_path):
+    scen = tmp_path / "swing.yaml"
+    scen.write_text(SWING.replace("logging: {rate: 1000}", "controller: {name: none}\nlogging: {rate: 100}"))
+    done = export_ssp(scen, tmp_path / "swing.ssp")
+    assert done.outside == ["controller"]
+    assert done.inputs == ["controller.F_x", "controller.F_y", "controller.tau_z"]
+    with zipfile.ZipFile(done.path) as zf:
+        names = zf.namelist()
+        ssd = zf.read("SystemStructure.ssd").decode()
+        ssv = zf.read("resources/plant.ssv").decode()
+    assert names[0] == "SystemStructure.ssd" and "resources/plant.fmu" in names and "resources/estimator.fmu" in names
+    assert "blocks that are not FMUs (controller) stay outside" in ssd
+    assert '<ssd:Connection startConnector="controller.F_x" endElement="actuator" endConnector="u_cmd[1]"/>' in ssd
+    assert '<ssv:Parameter name="q_start[6]"><ssv:Real value="-0.1" unit="rad"/></ssv:Parameter>' in ssv
+    assert export_ssp(scen, tmp_path / "again.ssp").path.read_bytes() == done.path.read_bytes()   # deterministic
+
+    ours = run_scenario(scen, tmp_path / "yaml")
+    back = run_scenario(done.path, tmp_path / "ssp")
+    assert back.result.status == "ok" and back.result.time[-1] == 1.0
+    np.testing.assert_array_equal(back.result.time, ours.result.time)
+    for sig in ("plant.q", "plant.qd", "estimator.q_hat", "actuator.u"):
+        np.testing.assert_array_equal(back.result[sig], ours.result[sig])
+    assert np.ptp(ours.result["plant.q[1]"]) > 0.1
+
+
+def test_cli_exports_the_default_system_and_runs_an_ssp(tmp_path, capsys):
+    out = tmp_path / "default.ssp"
+    assert cli.main(["export-ssp", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "not FMUs, left outside: controller" in printed
+    ssp = load_ssp(out)
+    assert set(ssp.components) == {"plant", "actuator", "estimator"}
+    assert ssp.stop_time == 20.0 and ssp.base_step == 0.001
+    assert {c.start_connector for c in ssp.connections if c.start_element is None} == \
+        {"controller.F_x", "controller.F_y", "controller.tau_z"}
+    assert cli.main(["run", str(out), "--out", str(tmp_path / "o"), "--no-plots", "--duration", "0.05"]) == 0
+    assert (tmp_path / "o" / "run.mcap").is_file()
+    assert cli.main(["export-ssp", str(out), "--no-system-connectors"]) == 0
+    assert all(c.start_element and c.end_element for c in load_ssp(out).connections)
+
+
+def _libcosim_q(ssp: Path, n_steps: int) -> np.ndarray:
+    """Run ``ssp`` in libcosim (OSP) for ``n_steps`` base steps; the plant's q after each."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_ssp_file(str(ssp))   # step: the SSD's OSP FixedStepAlgorithm, in s
+    idx = ex.slave_index_from_instance_name("plant")
+    refs = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
+    vrs = [refs[f"q[{i}]"] for i in range(1, 8)]
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    rows = []
+    for _ in range(n_steps):
+        assert ex.step()
+        rows.append(obs.last_real_values(idx, vrs))
+    return np.array(rows)
+
+
+def test_export_runs_in_libcosim_like_in_our_master(tmp_path):
+    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
+    scen = tmp_path / "swing.yaml"
+    scen.write_text(SWING.replace("duration: 1.0", "duration: 5.0"))
+    done = export_ssp(scen, tmp_path / "swing.ssp")
+    theirs = _libcosim_q(done.path, 5000)
+    ours = run_scenario(scen, tmp_path / "o")
+    q = np.column_stack([ours.result[f"plant.q[{i}]"] for i in range(1, 8)])[1:]
+    assert q.shape == theirs.shape == (5000, 7)
+    assert np.ptp(q[:, 0]) > 0.1
+    # libcosim passes each step as t_(k+1) - t_k in doubles (its time is integer nanoseconds), so
+    # h differs from 0.001 in the last bits at some steps; the trajectories agree to rounding
+    assert np.max(np.abs(theirs - q)) <= 1e-13
