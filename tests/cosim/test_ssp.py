@@ -336,3 +336,58 @@ def test_export_runs_in_libcosim_like_in_our_master(tmp_path):
     # libcosim passes each step as t_(k+1) - t_k in doubles (its time is integer nanoseconds), so
     # h differs from 0.001 in the last bits at some steps; the trajectories agree to rounding
     assert np.max(np.abs(theirs - q)) <= 1e-13
+
+
+def _tiny_with_units(tiny_lib: Path, path: Path, unit: str) -> Path:
+    """The tiny FMU (y = 2 v, feedthrough) with ``v`` and ``y`` declared in ``unit``."""
+    import fmpy
+
+    from tests.cosim.conftest import tiny_model_description
+
+    md = tiny_model_description()
+    for name in ("v", "y"):
+        head = f'<ScalarVariable name="{name}" '
+        i = md.index(head)
+        j = md.index("<Real", i) + len("<Real")
+        md = md[:j] + f' unit="{unit}"' + md[j:]
+    defs = ('  <UnitDefinitions><Unit name="rad"><BaseUnit rad="1"/></Unit>'
+            '<Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/></Unit></UnitDefinitions>\n')
+    md = md.replace("  <ModelVariables>", defs + "  <ModelVariables>")
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", md)
+        zf.write(tiny_lib, f"binaries/{fmpy.platform}/tiny.so")
+    return path
+
+
+def test_connection_between_units_converts_at_the_input(tmp_path, tiny_lib):
+    res = tmp_path / "resources"
+    res.mkdir()
+    _tiny_with_units(tiny_lib, res / "rad.fmu", "rad")
+    _tiny_with_units(tiny_lib, res / "deg.fmu", "deg")
+    comps = """
+      <ssd:Component name="src" source="resources/rad.fmu">
+        <ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real unit="rad"/></ssd:Connector></ssd:Connectors>
+        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="s"><ssv:Parameters>
+            <ssv:Parameter name="v"><ssv:Real value="0.5" unit="rad"/></ssv:Parameter>
+          </ssv:Parameters></ssv:ParameterSet>
+        </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="dst" source="resources/deg.fmu">
+        <ssd:Connectors><ssd:Connector name="v" kind="input"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      </ssd:Component>"""
+    conn = '      <ssd:Connection startElement="src" startConnector="y" endElement="dst" endConnector="v"/>'
+    (tmp_path / "SystemStructure.ssd").write_text(_ssd(comps, conn))
+    asm = assemble_ssp(tmp_path / "SystemStructure.ssd", step=0.1, duration=0.2)
+    assert any("converted from 'rad' to 'deg'" in n for n in asm.notes)
+    out = asm.master.run(n_steps=asm.n_steps)
+    assert out["src.y"][-1] == 1.0                                    # 2 * 0.5 rad
+    # dst sees 1 rad as 57.29... deg and doubles it; its output is in deg (ours: no mapping on outputs)
+    np.testing.assert_allclose(out["dst.y"][-1], 2.0 * np.degrees(1.0), rtol=1e-15)
+    # an SSD unit definition wins over the FMU's: 'deg' redefined as a time is not convertible
+    (tmp_path / "SystemStructure.ssd").write_text(
+        _ssd(comps, conn, '<ssd:Units><ssc:Unit name="deg"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>'))
+    with pytest.raises(errors.ScenarioError) as ei:
+        assemble_ssp(tmp_path / "SystemStructure.ssd", step=0.1, duration=0.2)
+    assert any("connection src.y -> dst.v: units 'rad' (rad^1) and 'deg' (s^1) are not convertible" in p
+               for p in ei.value.problems), ei.value.problems
