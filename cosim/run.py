@@ -50,12 +50,20 @@ def _setup() -> None:
 
 
 def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None) -> dict[str, list[str]]:
-    """Validate each file (schema, then the system it sets up, without running); problems per file."""
+    """Validate each file (schema, then the system it sets up, without running); problems per file.
+
+    SSP systems (``.ssp``, ``.ssd``) are read and mapped as ``run`` would.
+    """
     _setup()
     found: dict[str, list[str]] = {}
     for p in paths:
         try:
-            assemble(load_scenario(p), build_dir)
+            if Path(p).suffix.lower() in (".ssp", ".ssd"):
+                from .ssp import assemble_ssp
+
+                assemble_ssp(p)
+            else:
+                assemble(load_scenario(p), build_dir)
             found[str(p)] = []
         except errors.CosimError as exc:
             found[str(p)] = exc.problems or [exc.message]

@@ -366,7 +366,10 @@ class _Reader:
             self.unsupported(el, f"component '{name}': implementation='ModelExchange'")
         src = el.get("source", "")
         fmu = self.resolve(src)
-        if fmu is None:
+        if _relative(src) is None:
+            self.problems.append(self.at(el, f"component '{name}': source '{src}': expected a relative path "
+                                             "(inside the .ssp, or beside the .ssd)"))
+        elif fmu is None:
             self.problems.append(self.at(el, f"component '{name}': FMU '{src}' not found"))
         comp = SspComponent(name, fmu or Path(src), line=el.sourceline)
         conns = el.find(_q("ssd", "Connectors"))

@@ -163,6 +163,7 @@ def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus
                      .replace('name="q_start[1]"><ssv:Real value="0.2"/>', 'name="q_nope"><ssv:Real value="0.2"/>')
     comps = (bad_plant + "\n" + ACTUATOR + "\n"
              + '      <ssd:Component name="ghost" source="resources/ghost.fmu"/>\n'
+             + '      <ssd:Component name="far" source="/etc/far.fmu"/>\n'
              + '      <ssd:System name="inner"/>')
     conns = CONNECT + """
       <ssd:Connection startElement="crane" startConnector="y" endElement="plant" endConnector="F_x"/>
@@ -174,8 +175,9 @@ def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus
     text = "\n".join(ei.value.problems)
     assert f"{ssp}!SystemStructure.ssd" in text
     assert "component 'ghost': FMU 'resources/ghost.fmu' not found" in text
+    assert "component 'far': source '/etc/far.fmu': expected a relative path" in text
     assert "<ssd:System>: nested system 'inner' is not supported" in text
-    assert "startElement 'crane' is no component of the system (components: plant, actuator, ghost)" in text
+    assert "startElement 'crane' is no component of the system (components: plant, actuator, ghost, far)" in text
     assert "component 'actuator' declares no connector 'u[3]'" in text
     # the mapping stage: the problems of a readable file against its FMUs
     folder2 = _folder(tmp_path / "b", fmus, _ssd(bad_plant + "\n" + ACTUATOR, CONNECT,
@@ -299,6 +301,7 @@ def test_cli_exports_the_default_system_and_runs_an_ssp(tmp_path, capsys):
         {"controller.F_x", "controller.F_y", "controller.tau_z"}
     assert cli.main(["run", str(out), "--out", str(tmp_path / "o"), "--no-plots", "--duration", "0.05"]) == 0
     assert (tmp_path / "o" / "run.mcap").is_file()
+    assert cli.main(["validate", str(out)]) == 0
     assert cli.main(["export-ssp", str(out), "--no-system-connectors"]) == 0
     assert all(c.start_element and c.end_element for c in load_ssp(out).connections)
 
