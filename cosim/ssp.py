@@ -50,7 +50,11 @@ _PSET_TYPE = "application/x-ssp-parameter-set"
 _OSP_TYPE = "com.opensimulationplatform"
 _KIND_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
                    "calculatedParameter": "calculatedParameter"}
-_TYPES = {"Real": ("Real", "Float64"), "Integer": ("Integer", "Int32", "Int64"), "Boolean": ("Boolean",)}
+#: Connector types (SSP 1.0's Real and Integer, SSP 2.0's Float64, Int32, Int64) -> FMU variable types.
+_TYPES = {"Real": ("Real", "Float64"), "Float64": ("Real", "Float64"), "Integer": ("Integer", "Int32"),
+          "Int32": ("Integer", "Int32"), "Int64": ("Int64",), "Boolean": ("Boolean",)}
+_OTHER_TYPES = ("String", "Enumeration", "Binary", "Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32",
+                "UInt64", "Clock")
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -264,11 +268,11 @@ class _Reader:
         typ, unit = None, None
         for child in el:
             n = _local(child)
-            if n in ("ssc:Real", "ssc:Integer", "ssc:Boolean"):
+            if n[4:] in _TYPES and n.startswith("ssc:"):
                 typ, unit = n[4:], child.get("unit")
-            elif n in ("ssc:String", "ssc:Enumeration", "ssc:Binary"):
+            elif n[4:] in _OTHER_TYPES and n.startswith("ssc:"):
                 self.problems.append(self.at(child, f"connector '{el.get('name')}': type {n[4:]} is not supported "
-                                                    "(Real, Integer and Boolean are)"))
+                                                    f"({', '.join(_TYPES)} are)"))
             elif n == "ssc:Annotations" or n.endswith("Geometry") or n == "ssd:Annotations":
                 continue
         if kind not in _KIND_CAUSALITY:
@@ -288,12 +292,12 @@ class _Reader:
             value_el = next((c for c in p if _local(c).startswith("ssv:") and _local(c) != "ssv:Annotations"), None)
             kind = _local(value_el)[4:] if value_el is not None else ""
             text = value_el.get("value") if value_el is not None else None
-            if kind == "Real":
+            if kind in ("Real", "Float64"):
                 try:
                     out[name] = (float(text), value_el.get("unit"), here)
                 except (TypeError, ValueError):
                     self.problems.append(f"{here}: value '{text}' is not a number")
-            elif kind == "Integer":
+            elif kind in ("Integer", "Int32", "Int64"):
                 try:
                     out[name] = (int(text), None, here)
                 except (TypeError, ValueError):
@@ -304,7 +308,8 @@ class _Reader:
                 else:
                     out[name] = (text in ("true", "1"), None, here)
             else:
-                self.problems.append(f"{here}: type {kind or '(none)'} is not supported (Real, Integer and Boolean are)")
+                self.problems.append(f"{here}: type {kind or '(none)'} is not supported "
+                                     "(Real, Float64, Integer, Int32, Int64 and Boolean are)")
         return out
 
     def bindings(self, parent: Any, owner: str) -> dict[str, tuple[Any, str | None, str]]:

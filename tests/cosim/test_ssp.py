@@ -394,3 +394,16 @@ def test_connection_between_units_converts_at_the_input(tmp_path, tiny_lib):
         assemble_ssp(tmp_path / "SystemStructure.ssd", step=0.1, duration=0.2)
     assert any("connection src.y -> dst.v: units 'rad' (rad^1) and 'deg' (s^1) are not convertible" in p
                for p in ei.value.problems), ei.value.problems
+
+
+def test_ssp2_types_are_read_without_a_schema(tmp_path, fmus):
+    plant = (PLANT.replace('<ssc:Real unit="N"/>', '<ssc:Float64 unit="N"/>')
+                  .replace('<ssv:Real value="0.2"/>', '<ssv:Float64 value="0.2"/>'))
+    ssd = _ssd(plant, "", CM).replace('version="1.0" name="small"', 'version="2.0" name="small"')
+    folder = _folder(tmp_path, fmus, ssd)
+    asm = assemble_ssp(folder / "SystemStructure.ssd")
+    assert asm.system.blocks["plant"].parameters == {"L1": 60 * 0.01, "q_start[1]": 0.2, "q_start[2]": -0.1}
+    bad = _folder(tmp_path / "b", fmus, ssd.replace('<ssc:Float64 unit="N"/>', "<ssc:Float32/>"))
+    with pytest.raises(errors.ScenarioError, match="cannot be read") as ei:
+        load_ssp(bad / "SystemStructure.ssd")
+    assert any("connector 'F_x': type Float32 is not supported" in p for p in ei.value.problems)
