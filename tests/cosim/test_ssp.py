@@ -407,3 +407,36 @@ def test_ssp2_types_are_read_without_a_schema(tmp_path, fmus):
     with pytest.raises(errors.ScenarioError, match="cannot be read") as ei:
         load_ssp(bad / "SystemStructure.ssd")
     assert any("connector 'F_x': type Float32 is not supported" in p for p in ei.value.problems)
+
+
+def test_export_of_mapped_vendor_blocks_writes_transformations_and_vendor_parameters(tmp_path, tiny_fmu):
+    shutil.copy(tiny_fmu, tmp_path / "tiny.fmu")
+    scen = tmp_path / "vendor.yaml"
+    scen.write_text("""name: vendor
+description: two vendor blocks, a mapped output and a mapped parameter
+simulation: {duration: 0.05, step: 0.01}
+system:
+  remove: [plant, actuator, estimator]
+  blocks:
+    a:
+      fmu: tiny.fmu
+      mapping: {'x[1]': {variable: 'x[1]', scale: 3.0, offset: 1.0}, x_init: {variable: x0, scale: 2.0}}
+      parameters: {x_init: 0.5}
+    b: {fmu: tiny.fmu}
+  connections:
+    - {from: 'a.x[1]', to: b.v}
+logging: {rate: 100}
+""")
+    done = export_ssp(scen, tmp_path / "vendor.ssp")
+    with zipfile.ZipFile(done.path) as zf:
+        ssd = zf.read("SystemStructure.ssd").decode()
+        ssv = zf.read("resources/a.ssv").decode()
+        assert zf.namelist() == ["SystemStructure.ssd", "resources/a.ssv", "resources/tiny.fmu"]   # one FMU file
+    assert ('<ssd:Connection startElement="a" startConnector="x[1]" endElement="b" endConnector="v" '
+            'suppressUnitConversion="true"><ssc:LinearTransformation factor="3.0" offset="1.0"/>') in ssd
+    assert '<ssv:Parameter name="x0"><ssv:Real value="0.25"/></ssv:Parameter>' in ssv     # vendor value
+    ours = run_scenario(scen, tmp_path / "yaml")
+    back = run_scenario(done.path, tmp_path / "ssp")
+    assert ours.result["b.y"][-1] == 2.0 * (3.0 * 0.25 + 1.0)
+    # vendor = (ours - offset) / scale at b.v with scale 1/3: one ulp (4.4e-16 on 3.5) off the original
+    np.testing.assert_allclose(back.result["b.y"], ours.result["b.y"], rtol=4e-16, atol=0)
