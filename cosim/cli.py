@@ -62,6 +62,8 @@ def _run_scenario(args) -> int:
     t = outcome.result.timing
     print(f"{outcome.kpis.get('status')}: {t.simulated_s:g} s simulated in {t.wall_s:.3g} s "
           f"({t.us_per_macro_step:.1f} us per macro step); files in {args.out}")
+    for n in outcome.notes:
+        print(f"  note  {n}")
     for o in outcome.expectations:
         print(("  ok    " if o.passed else "  FAIL  ") + o.text)
     return 0 if outcome.ok else 1

@@ -32,6 +32,8 @@ class RunOutcome:
     kpis: dict[str, Any]
     expectations: list[Outcome] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
+    #: How the system was mapped (an SSP's unit conversions and undriven system inputs).
+    notes: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -154,7 +156,7 @@ def run_scenario(
         png = plot_run(result, out / "plots.png", f"{sc.name}: {sc.data.get('description', '')}")
         if png is not None:
             files["plots"] = png
-    outcome = RunOutcome(result, kpis, outcomes, files)
+    outcome = RunOutcome(result, kpis, outcomes, files, list(asm.notes))
     if failure is not None:
         try:
             failure.outcome = outcome  # type: ignore[attr-defined]

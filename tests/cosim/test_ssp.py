@@ -300,6 +300,9 @@ def test_cli_exports_the_default_system_and_runs_an_ssp(tmp_path, capsys):
     assert {c.start_connector for c in ssp.connections if c.start_element is None} == \
         {"controller.F_x", "controller.F_y", "controller.tau_z"}
     assert cli.main(["run", str(out), "--out", str(tmp_path / "o"), "--no-plots", "--duration", "0.05"]) == 0
+    printed = capsys.readouterr().out
+    assert ("note  (system).controller.F_x -> actuator.u_cmd[1]: the system input 'controller.F_x' is not "
+            "driven here; 'actuator.u_cmd[1]' holds its start value") in printed
     assert (tmp_path / "o" / "run.mcap").is_file()
     assert cli.main(["validate", str(out)]) == 0
     assert cli.main(["export-ssp", str(out), "--no-system-connectors"]) == 0
@@ -326,6 +329,7 @@ def _libcosim_q(ssp: Path, n_steps: int) -> np.ndarray:
     return np.array(rows)
 
 
+@pytest.mark.slow
 def test_export_runs_in_libcosim_like_in_our_master(tmp_path):
     pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
     scen = tmp_path / "swing.yaml"
@@ -440,3 +444,14 @@ logging: {rate: 100}
     assert ours.result["b.y"][-1] == 2.0 * (3.0 * 0.25 + 1.0)
     # vendor = (ours - offset) / scale at b.v with scale 1/3: one ulp (4.4e-16 on 3.5) off the original
     np.testing.assert_allclose(back.result["b.y"], ours.result["b.y"], rtol=4e-16, atol=0)
+
+
+def test_default_export_without_system_connectors_loads_in_libcosim(tmp_path):
+    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
+    done = export_ssp(Path(__file__).resolve().parents[2] / "cosim" / "default_scenario.yaml",
+                      tmp_path / "default.ssp", system_connectors=False)
+    q = _libcosim_q(done.path, 20)
+    # no controller in libcosim: the default start (scenario 2's initial state) swings freely
+    ours = load_ssp(done.path).components["plant"].parameters
+    assert q.shape == (20, 7) and np.all(np.isfinite(q))
+    assert abs(q[0, 0] - ours["q_start[1]"][0]) < 1e-3
