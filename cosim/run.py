@@ -61,7 +61,7 @@ def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None) -
     for p in paths:
         try:
             if Path(p).suffix.lower() in (".ssp", ".ssd"):
-                from .ssp import assemble_ssp
+                from .ssp_system import assemble_ssp
 
                 assemble_ssp(p)
             else:
@@ -115,7 +115,7 @@ def run_scenario(
     _setup()
     asm: Assembly
     if not isinstance(scenario, Scenario) and Path(scenario).suffix.lower() in (".ssp", ".ssd"):
-        from .ssp import assemble_ssp
+        from .ssp_system import assemble_ssp
 
         asm = assemble_ssp(scenario, step=step, duration=duration)
         sc = asm.scenario

@@ -1,8 +1,7 @@
-"""SSP import: a ``.ssp`` archive or a ``.ssd`` file read, checked and mapped onto a generic system."""
+"""SSP files read: a ``.ssp`` archive or a ``.ssd`` (with its ``.ssv`` files) parsed, validated and checked."""
 
 from __future__ import annotations
 
-import math
 import shutil
 import tempfile
 import weakref
@@ -13,10 +12,6 @@ from typing import Any
 from urllib.parse import unquote, urlparse
 
 from . import errors
-from .blocks import FunctionBlock
-from .fmu_block import FmuBlock
-from .fmu_file import inspect_fmu
-from .system import System
 
 __all__ = [
     "NS",
@@ -27,9 +22,10 @@ __all__ = [
     "SspConnection",
     "SspSystem",
     "load_ssp",
-    "build_system",
-    "assemble_ssp",
     "unit_conversion",
+    "fmu_units",
+    "KIND_CAUSALITY",
+    "TYPES",
     "parse_xml",
     "validate_xml",
 ]
@@ -48,12 +44,12 @@ BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 _FMU_TYPE = "application/x-fmu-sharedlibrary"
 _PSET_TYPE = "application/x-ssp-parameter-set"
 _OSP_TYPE = "com.opensimulationplatform"
-_KIND_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
+KIND_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
                    "calculatedParameter": "calculatedParameter"}
 #: Connector types (SSP 1.0's Real and Integer, SSP 2.0's Float64, Int32, Int64) -> FMU variable types.
-_TYPES = {"Real": ("Real", "Float64"), "Float64": ("Real", "Float64"), "Integer": ("Integer", "Int32"),
+TYPES = {"Real": ("Real", "Float64"), "Float64": ("Real", "Float64"), "Integer": ("Integer", "Int32"),
           "Int32": ("Integer", "Int32"), "Int64": ("Int64",), "Boolean": ("Boolean",)}
-_OTHER_TYPES = ("String", "Enumeration", "Binary", "Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32",
+_OTHERTYPES = ("String", "Enumeration", "Binary", "Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32",
                 "UInt64", "Clock")
 
 
@@ -127,7 +123,8 @@ def _unit_from_xml(el: Any) -> Unit:
                 float(bu.get("factor", "1")), float(bu.get("offset", "0")))
 
 
-def _fmu_units(md: Any) -> dict[str, Unit]:
+def fmu_units(md: Any) -> dict[str, Unit]:
+    """The unit definitions of an FMU's model description (fmpy's), by name."""
     out = {}
     for u in getattr(md, "unitDefinitions", None) or []:
         b = u.baseUnit
@@ -153,7 +150,7 @@ def unit_conversion(src: Unit, dst: Unit) -> tuple[float, float]:
     >>> deg = Unit("deg", (0, 0, 0, 0, 0, 0, 0, 1), 0.017453292519943295)
     >>> rad = Unit("rad", (0, 0, 0, 0, 0, 0, 0, 1))
     >>> s, o = unit_conversion(rad, deg)   # a rad output into a deg input
-    >>> abs(s * 180.0 + o - math.pi) < 1e-15   # 180 deg seen by the FMU is pi rad on our side
+    >>> abs(s * 180.0 + o - 3.141592653589793) < 1e-15   # 180 deg at the FMU is pi rad on our side
     True
     """
     if src.exponents != dst.exponents:
@@ -268,16 +265,16 @@ class _Reader:
         typ, unit = None, None
         for child in el:
             n = _local(child)
-            if n[4:] in _TYPES and n.startswith("ssc:"):
+            if n[4:] in TYPES and n.startswith("ssc:"):
                 typ, unit = n[4:], child.get("unit")
-            elif n[4:] in _OTHER_TYPES and n.startswith("ssc:"):
+            elif n[4:] in _OTHERTYPES and n.startswith("ssc:"):
                 self.problems.append(self.at(child, f"connector '{el.get('name')}': type {n[4:]} is not supported "
-                                                    f"({', '.join(_TYPES)} are)"))
+                                                    f"({', '.join(TYPES)} are)"))
             elif n == "ssc:Annotations" or n.endswith("Geometry") or n == "ssd:Annotations":
                 continue
-        if kind not in _KIND_CAUSALITY:
+        if kind not in KIND_CAUSALITY:
             self.problems.append(self.at(el, f"connector '{el.get('name')}': kind '{kind}' is not supported "
-                                             f"(expected one of {', '.join(_KIND_CAUSALITY)})"))
+                                             f"(expected one of {', '.join(KIND_CAUSALITY)})"))
         return SspConnector(el.get("name", ""), kind, typ, unit, el.sourceline)
 
     def parameter_set(self, pset: Any, where: str) -> dict[str, tuple[Any, str | None, str]]:
@@ -582,216 +579,3 @@ def _check_connections(ssp: SspSystem) -> list[str]:
                 problems.append(f"{here}: connector '{elem}.{con}' is a {comp.connectors[con].kind}; "
                                 "only inputs and outputs can be connected (bind parameters with ParameterBindings)")
     return problems
-
-
-# -- mapping onto a System ----------------------------------------------------------------------
-def _var_unit(v: Any) -> str | None:
-    unit = getattr(v, "unit", None)
-    if unit is None and getattr(v, "declaredType", None) is not None:
-        unit = getattr(v.declaredType, "unit", None)
-    return unit
-
-
-def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
-    """The blocks and connections of ``ssp``, and notes on what was mapped how.
-
-    Each component becomes an :class:`~cosim.fmu_block.FmuBlock` of the same name (step: its OSP
-    ``StepSizeHint``, else ``step``), its bound parameters set before initialization (converted
-    to the FMU's unit when the value names another), each component-to-component connection a
-    connection of the system. A connection between connectors of different units, or with a
-    ``LinearTransformation``, becomes a ``scale``/``offset`` mapping of the end connector's input
-    (ours = scale * vendor + offset). A value bound to an unconnected input is held on it by a
-    source block ``ssp_start_<component>`` (as libcosim applies such a binding). Connections to or from the system's own connectors leave
-    those component inputs undriven (they hold their start values) and are listed in the notes.
-
-    Raises
-    ------
-    ScenarioError
-        Every mismatch between the SSD and its FMUs (unknown variables, kinds against
-        causalities, types, units), listed at once.
-    """
-    problems: list[str] = []
-    notes: list[str] = []
-    infos = {}
-    for name, comp in ssp.components.items():
-        try:
-            infos[name] = inspect_fmu(comp.fmu)
-        except errors.CosimError as exc:
-            problems.append(f"{ssp.where(comp.line)}: component '{name}': {exc}")
-    fmu_units = {n: _fmu_units(i.description) for n, i in infos.items()}
-
-    def unit_def(comp: str, unit: str, here: str) -> Unit | None:
-        u = ssp.units.get(unit) or fmu_units.get(comp, {}).get(unit)
-        if u is None:
-            problems.append(f"{here}: unit '{unit}' is not defined (neither in the SSD's or SSV's <ssc:Units> "
-                            f"nor in the FMU's UnitDefinitions)")
-        return u
-
-    unit_of: dict[tuple[str, str], str | None] = {}
-    for name, comp in ssp.components.items():
-        info = infos.get(name)
-        if info is None:
-            continue
-        variables = info.variables
-        for con in comp.connectors.values():
-            here = f"{ssp.where(con.line)}: component '{name}' connector '{con.name}'"
-            v = variables.get(con.name)
-            if v is None:
-                problems.append(f"{here}: the FMU {comp.fmu.name} has no variable '{con.name}'")
-                continue
-            want = _KIND_CAUSALITY.get(con.kind)
-            if want is not None and v.causality != want:
-                problems.append(f"{here}: kind '{con.kind}' but the FMU's variable has causality '{v.causality}'")
-            if con.type is not None and v.type not in _TYPES[con.type]:
-                problems.append(f"{here}: type {con.type} but the FMU's variable is {v.type}")
-            fu = _var_unit(v)
-            if con.unit is not None and fu is not None and con.unit != fu:
-                problems.append(f"{here}: unit '{con.unit}' but the FMU declares '{fu}' for it "
-                                "(a conversion between a connector and its own FMU is not supported)")
-            unit_of[(name, con.name)] = con.unit or fu
-
-    mappings: dict[str, dict[str, dict[str, Any]]] = {n: {} for n in ssp.components}
-    links: list[tuple[str, str]] = []
-    for c in ssp.connections:
-        here = f"{ssp.where(c.line)}: connection {c}"
-        if c.start_element is None or c.end_element is None:
-            if c.end_element is not None:
-                notes.append(f"{c}: the system input '{c.start_connector}' is not driven here; "
-                             f"'{c.end_element}.{c.end_connector}' holds its start value")
-            else:
-                notes.append(f"{c}: a system output (the value is in the log as the component's port)")
-            continue
-        if c.start_element not in infos or c.end_element not in infos:
-            continue
-        su, du = unit_of.get((c.start_element, c.start_connector)), unit_of.get((c.end_element, c.end_connector))
-        scale, offset = 1.0, 0.0
-        if su and du and su != du and not c.suppress_unit_conversion:
-            if c.factor is not None:
-                problems.append(f"{here}: a LinearTransformation between different units '{su}' and '{du}' "
-                                "needs suppressUnitConversion='true' (their combination is not supported)")
-                continue
-            a, b = unit_def(c.start_element, su, here), unit_def(c.end_element, du, here)
-            if a is None or b is None:
-                continue
-            try:
-                scale, offset = unit_conversion(a, b)
-            except errors.ScenarioError as exc:
-                problems.append(f"{here}: {exc.message}")
-                continue
-            notes.append(f"{c}: converted from '{su}' to '{du}' (ours = {scale!r} * vendor + {offset!r} at the input)")
-        elif c.factor is not None:
-            # end = factor * start + offset, so start = end / factor - offset / factor
-            scale, offset = 1.0 / c.factor, -(c.offset or 0.0) / c.factor
-            notes.append(f"{c}: LinearTransformation factor {c.factor!r}, offset {c.offset!r}")
-        if (scale, offset) != (1.0, 0.0):
-            if c.end_connector in mappings[c.end_element]:
-                problems.append(f"{here}: input '{c.end_element}.{c.end_connector}' is converted twice")
-            mappings[c.end_element][c.end_connector] = {"variable": c.end_connector, "scale": scale, "offset": offset}
-        links.append((f"{c.start_element}.{c.start_connector}", f"{c.end_element}.{c.end_connector}"))
-
-    params: dict[str, dict[str, float]] = {}
-    held: dict[str, dict[str, float]] = {}      # bound start values of inputs, held by a source block
-    driven = {dst for _, dst in links}
-    for name, comp in ssp.components.items():
-        info = infos.get(name)
-        if info is None:
-            continue
-        out: dict[str, float] = {}
-        for pname, (value, unit, here) in comp.parameters.items():
-            v = info.variables.get(pname)
-            if v is None:
-                problems.append(f"{here}: component '{name}': the FMU {comp.fmu.name} has no variable '{pname}'")
-                continue
-            if v.causality not in ("parameter", "input"):
-                problems.append(f"{here}: component '{name}': '{pname}' has causality '{v.causality}', "
-                                "expected a parameter (or an input's start value)")
-                continue
-            x = float(value)
-            fu = _var_unit(v)
-            if unit is not None and unit != fu:
-                if fu is None:
-                    problems.append(f"{here}: given in '{unit}' but the FMU declares no unit for '{pname}'")
-                    continue
-                a, b = unit_def(name, fu, here), unit_def(name, unit, here)
-                if a is None or b is None:
-                    continue
-                try:
-                    s, o = unit_conversion(a, b)
-                except errors.ScenarioError as exc:
-                    problems.append(f"{here}: {exc.message}")
-                    continue
-                x = s * x + o
-                notes.append(f"{name}.{pname}: {value!r} {unit} = {x!r} {fu}")
-            if not math.isfinite(x):
-                problems.append(f"{here}: value {x!r} is not finite")
-                continue
-            if v.causality == "input":
-                if f"{name}.{pname}" in driven:
-                    notes.append(f"{name}.{pname}: the bound start value {x!r} is overridden by its connection")
-                else:
-                    held.setdefault(name, {})[pname] = x
-                continue
-            out[pname] = x
-        params[name] = out
-
-    if problems:
-        raise errors.ScenarioError(f"{ssp.ssd}: the system does not fit its FMUs", problems)
-    system = System()
-    for name, comp in ssp.components.items():
-        try:
-            system.add(FmuBlock(name, comp.fmu, comp.step or step, mapping=mappings[name] or None,
-                                parameters=params[name]))
-        except errors.CosimError as exc:
-            problems.append(f"{ssp.where(comp.line)}: component '{name}': {exc.message}")
-            problems.extend(f"{ssp.where(comp.line)}: component '{name}': {p}" for p in exc.problems)
-    for src, dst in links:
-        system.connect(src, dst)
-    for name, values in held.items():
-        src = f"ssp_start_{name}"
-        ports = {f"v{i}": 1 for i in range(1, len(values) + 1)}
-        consts = {f"v{i}": x for i, x in enumerate(values.values(), start=1)}
-        system.add(FunctionBlock(src, step, {}, ports, lambda t, u, c=consts: c))
-        for i, pname in enumerate(values, start=1):
-            system.connect(f"{src}.v{i}", f"{name}.{pname}")
-        notes.append(f"{name}: inputs {', '.join(values)} hold their bound values (block '{src}')")
-    if problems:
-        raise errors.ScenarioError(f"{ssp.ssd}: the system cannot be set up", problems)
-    return system, notes
-
-
-def assemble_ssp(path: str | Path, step: float | None = None, duration: float | None = None,
-                 log_rate: float = 100.0) -> Any:
-    """A ready :class:`~cosim.assemble.Assembly` for the system of an ``.ssp`` or ``.ssd``.
-
-    The base step is ``step``, else the OSP ``FixedStepAlgorithm``'s ``baseStepSize``, else 1 ms;
-    the run lasts ``duration``, else ``stopTime - startTime`` of the ``DefaultExperiment``.
-
-    Raises
-    ------
-    ScenarioError
-        The file cannot be read or mapped (see :func:`load_ssp`, :func:`build_system`), or it
-        gives no duration and none was passed.
-    """
-    from .assemble import Assembly
-    from .master import Master
-    from .scenario import Scenario
-
-    ssp = load_ssp(path)
-    h = float(step if step is not None else (ssp.base_step or 1e-3))
-    if duration is None:
-        if ssp.stop_time is None:
-            raise errors.ScenarioError(f"{ssp.ssd}: no DefaultExperiment stopTime; give the duration "
-                                       "(slungload run FILE.ssp --duration SECONDS)")
-        duration = ssp.stop_time - ssp.start_time
-    n_steps = round(duration / h)
-    if n_steps <= 0 or abs(n_steps * h - duration) > 1e-9 * max(duration, h):
-        raise errors.ScenarioError(f"{ssp.ssd}: duration {duration!r} s is not a positive multiple of the step {h!r} s")
-    system, notes = build_system(ssp, h)
-    data = {"name": ssp.name or Path(path).stem, "description": f"SSP system '{ssp.name}' from {path}",
-            "simulation": {"duration": duration, "step": h, "t0": ssp.start_time}, "logging": {"rate": log_rate}}
-    sc = Scenario(data, Path(path))
-    try:
-        master = Master(system, h, t0=ssp.start_time, log_every=max(1, round(1.0 / (log_rate * h))))
-    except errors.CosimError as exc:
-        raise errors.ScenarioError(f"{ssp.ssd}: {exc.message}", exc.problems) from exc
-    return Assembly(sc, system, master, n_steps, h, notes=notes, keep=ssp)
