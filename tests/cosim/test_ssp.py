@@ -456,3 +456,24 @@ def test_default_export_without_system_connectors_loads_in_libcosim(tmp_path):
     ours = load_ssp(done.path).components["plant"].parameters
     assert q.shape == (20, 7) and np.all(np.isfinite(q))
     assert abs(q[0, 0] - ours["q_start[1]"][0]) < 1e-3
+
+
+def test_export_runs_in_fmpys_ssp_master_bit_for_bit(tmp_path):
+    """A third master: fmpy's own SSP reader and fixed-step loop (fmpy.ssp), system connectors included."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssv
+
+    scen = tmp_path / "swing.yaml"
+    scen.write_text(SWING.replace("logging: {rate: 1000}", "controller: {name: none}\nlogging: {rate: 1000}"))
+    done = export_ssp(scen, tmp_path / "swing.ssp")
+    assert done.inputs == ["controller.F_x", "controller.F_y", "controller.tau_z"]   # held at 0.0 by fmpy
+    # fmpy's simulate_ssp ignores the SSD's ParameterBindings; it takes one set named component.variable,
+    # here read from the export's .ssv by fmpy's reader (validated against the XSD)
+    pset = read_ssv(str(done.path), resource="resources/plant.ssv")
+    params = ParameterSet(parameters=[Parameter(name=f"plant.{p.name}", value=p.value) for p in pset.parameters])
+    theirs = simulate_ssp(str(done.path), stop_time=1.0, step_size=1e-3, parameter_set=params)
+    ours = run_scenario(scen, tmp_path / "o")
+    q_theirs = np.column_stack([theirs[f"plant.q[{i}]"] for i in range(1, 8)])     # row k: after the step at k h
+    q_ours = np.column_stack([ours.result[f"plant.q[{i}]"] for i in range(1, 8)])[1:]
+    assert q_theirs.shape == q_ours.shape == (1000, 7)
+    np.testing.assert_array_equal(q_theirs, q_ours)
