@@ -513,6 +513,9 @@ def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> Ss
                 continue
             if comp.name in comps:
                 rd.problems.append(rd.at(el, f"component '{comp.name}' declared twice"))
+            if not comp.name or "." in comp.name:
+                rd.problems.append(rd.at(el, f"component name '{comp.name}': expected a non-empty name without '.' "
+                                             "(it becomes the block name in 'block.port')"))
             comps[comp.name] = comp
         elif n == "ssd:System":
             rd.unsupported(el, f"nested system '{el.get('name')}'")

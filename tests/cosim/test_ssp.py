@@ -165,6 +165,7 @@ def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus
     comps = (bad_plant + "\n" + ACTUATOR + "\n"
              + '      <ssd:Component name="ghost" source="resources/ghost.fmu"/>\n'
              + '      <ssd:Component name="far" source="/etc/far.fmu"/>\n'
+             + '      <ssd:Component name="a.b" source="resources/plant.fmu"/>\n'
              + '      <ssd:System name="inner"/>')
     conns = CONNECT + """
       <ssd:Connection startElement="crane" startConnector="y" endElement="plant" endConnector="F_x"/>
@@ -178,7 +179,8 @@ def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus
     assert "component 'ghost': FMU 'resources/ghost.fmu' not found" in text
     assert "component 'far': source '/etc/far.fmu': expected a relative path" in text
     assert "<ssd:System>: nested system 'inner' is not supported" in text
-    assert "startElement 'crane' is no component of the system (components: plant, actuator, ghost, far)" in text
+    assert "component name 'a.b': expected a non-empty name without '.'" in text
+    assert "startElement 'crane' is no component of the system (components: plant, actuator, ghost, far, a.b)" in text
     assert "component 'actuator' declares no connector 'u[3]'" in text
     # the mapping stage: the problems of a readable file against its FMUs
     folder2 = _folder(tmp_path / "b", fmus, _ssd(bad_plant + "\n" + ACTUATOR, CONNECT,
