@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import shutil
 import tempfile
 import weakref
@@ -83,22 +84,36 @@ def parse_xml(data: bytes, where: str) -> Any:
         raise errors.ScenarioError(f"{where}: not well-formed XML: {exc}") from exc
 
 
+@functools.lru_cache(maxsize=None)
+def _schema(name: str) -> Any:
+    from lxml import etree
+
+    import fmpy
+
+    return etree.XMLSchema(etree.parse(str(Path(fmpy.__file__).parent / "ssp" / "schema" / name)))
+
+
 def validate_xml(root: Any, schema: str, where: str) -> list[str]:
     """Problems found by validating ``root`` against fmpy's copy of the SSP 1.0 ``schema``.
 
     ``schema`` is ``"ssd"`` or ``"ssv"``; files of SSP 2.0 (``version="2.x"``) are not checked
     against a schema (no SSP 2.0 XSD ships with a Python package) but by this module's own checks.
+
+    Examples
+    --------
+    >>> ns = 'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+    >>> ok = parse_xml(f'<ssv:ParameterSet {ns} version="1.0" name="p"><ssv:Parameters/></ssv:ParameterSet>'.encode(), "p.ssv")
+    >>> validate_xml(ok, "ssv", "p.ssv")
+    []
+    >>> bad = parse_xml(f'<ssv:ParameterSet {ns} version="1.0"><ssv:Parameters/></ssv:ParameterSet>'.encode(), "p.ssv")
+    >>> validate_xml(bad, "ssv", "p.ssv")
+    ["p.ssv:1: does not follow the SSP 1.0 schema (SystemStructureParameterValues.xsd): Element '{http://ssp-standard.org/SSP1/SystemStructureParameterValues}ParameterSet': The attribute 'name' is required but missing."]
     """
-    from lxml import etree
-
-    import fmpy
-
     version = root.get("version", "")
     if not version.startswith("1."):
         return []
     name = {"ssd": "SystemStructureDescription.xsd", "ssv": "SystemStructureParameterValues.xsd"}[schema]
-    xsd = Path(fmpy.__file__).parent / "ssp" / "schema" / name
-    validator = etree.XMLSchema(etree.parse(str(xsd)))
+    validator = _schema(name)
     if validator.validate(root):
         return []
     return [f"{where}:{e.line}: does not follow the SSP 1.0 schema ({name}): {e.message}" for e in validator.error_log]
@@ -428,6 +443,11 @@ def _relative(source: str) -> str | None:
 
 def load_ssp(path: str | Path) -> SspSystem:
     """Read a ``.ssp`` (zip with ``SystemStructure.ssd`` and its resources) or a ``.ssd``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.ssp`` archive, or an ``.ssd`` whose files are named relative to its folder.
 
     The SSD (and each SSV it names) is validated against the SSP 1.0 XSD shipped with fmpy, then
     checked here; every problem is listed at once. An ``.ssp`` is extracted into a temporary

@@ -107,6 +107,17 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
                system_connectors: bool = True) -> SspExport:
     """Write the FMU part of ``scenario``'s system as the SSP 1.0 archive ``out``.
 
+    Parameters
+    ----------
+    scenario : str, Path or Scenario
+        The scenario whose system is exported (it is assembled, not run).
+    out : str or Path
+        The ``.ssp`` file to write (its folder is created).
+    build_dir : Path, optional
+        Where our FMUs are built when the scenario names them.
+    system_connectors : bool
+        Write the Python blocks' ports as system connectors (see below).
+
     Inside: ``SystemStructure.ssd`` (one component per FMU block, with its inputs and outputs as
     connectors in the FMU's own names and units; a connection per wire between two FMU blocks,
     with a ``LinearTransformation`` where a port mapping converts; the units used), the FMUs under

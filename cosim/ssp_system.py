@@ -26,6 +26,13 @@ def _var_unit(v: Any) -> str | None:
 def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     """The blocks and connections of ``ssp``, and notes on what was mapped how.
 
+    Parameters
+    ----------
+    ssp : SspSystem
+        From :func:`cosim.ssp.load_ssp`.
+    step : float
+        Communication step (s) of the components without an OSP ``StepSizeHint``.
+
     Each component becomes an :class:`~cosim.fmu_block.FmuBlock` of the same name (step: its OSP
     ``StepSizeHint``, else ``step``), its bound parameters set before initialization (converted
     to the FMU's unit when the value names another), each component-to-component connection a
@@ -193,6 +200,15 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
 def assemble_ssp(path: str | Path, step: float | None = None, duration: float | None = None,
                  log_rate: float = 100.0) -> Any:
     """A ready :class:`~cosim.assemble.Assembly` for the system of an ``.ssp`` or ``.ssd``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The SSP system.
+    step, duration : float, optional
+        Base step and length of the run (s), overriding the file's.
+    log_rate : float
+        Recording rate (Hz).
 
     The base step is ``step``, else the OSP ``FixedStepAlgorithm``'s ``baseStepSize``, else 1 ms;
     the run lasts ``duration``, else ``stopTime - startTime`` of the ``DefaultExperiment``.
