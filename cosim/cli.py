@@ -12,9 +12,11 @@ __all__ = ["main"]
 
 
 def _cmd_build(args) -> int:
-    from fmus.build import build_all
+    from fmus.build import FMI_VERSIONS, build_all
 
-    for path in build_all(Path(args.build_dir) if args.build_dir else None, force=args.force):
+    versions = FMI_VERSIONS if args.fmi == "all" else (int(args.fmi),)
+    for path in build_all(Path(args.build_dir) if args.build_dir else None, force=args.force,
+                          fmi=versions):
         print(path)
     return 0
 
@@ -141,6 +143,9 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("build", help="build every FMU into build/fmus/")
     b.add_argument("--build-dir", help="build folder (default: $SLUNGLOAD_BUILD_DIR or ./build)")
     b.add_argument("--force", action="store_true", help="rebuild even when unchanged")
+    b.add_argument("--fmi", choices=("2", "3", "all"), default="2",
+                   help="FMI version: 2 (default; build/fmus/NAME.fmu), 3 (build/fmus/fmi3/NAME.fmu) "
+                        "or all (both, the model compiled once)")
     b.set_defaults(func=_cmd_build)
     r = sub.add_parser("run", help="run a scenario (without one: the built-in default, scenario 2 "
                                    "of the paper with the composite controller)")

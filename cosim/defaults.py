@@ -45,20 +45,28 @@ _FEEDBACK = {"true_state": {"q": "plant.q", "qd": "plant.qd"},
 def project_fmu(name: str, build_dir: Path | None = None) -> Path:
     """Path of our FMU ``name``, built first when missing or stale (as ``slungload build`` does).
 
+    ``name`` is one of our FMUs (``plant``, ``actuator_planar6``...), the FMI 2.0 build, or with
+    ``@fmi3`` (``plant@fmi3``) its FMI 3.0 build (``@fmi2`` names the default explicitly).
+
     Raises
     ------
     FmuError
-        The project has no FMU of that name, or the build failed (with the compiler's log).
+        The project has no FMU of that name or version, or the build failed (with the
+        compiler's log).
     """
     try:
         from fmus import build
     except ImportError as exc:
         raise errors.FmuError(f"cannot build our FMU '{name}': the fmus package is missing ({exc})") from exc
+    base, at, version = name.partition("@")
     specs = {s.name: s for s in build.FMUS}
-    if name not in specs:
-        raise errors.FmuError(f"the project has no FMU '{name}' (it has: {', '.join(specs)})")
+    if base not in specs:
+        raise errors.FmuError(f"the project has no FMU '{base}' (it has: {', '.join(specs)})")
+    versions = {f"fmi{v}": v for v in build.FMI_VERSIONS}
+    if at and version not in versions:
+        raise errors.FmuError(f"'{name}': after '@' one of {', '.join(versions)} expected, not '{version}'")
     try:
-        return Path(build.build_fmu(specs[name], build_dir))
+        return Path(build.build_fmu(specs[base], build_dir, fmi=versions[version] if at else 2))
     except build.BuildError as exc:
         raise errors.FmuError(f"building our FMU '{name}' failed:\n{exc}") from exc
 

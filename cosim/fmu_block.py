@@ -295,8 +295,9 @@ class FmuBlock(Block):
         self._push_inputs_all()
         if self.fmi3:
             fmu.enterInitializationMode(startTime=t0)
+            # instantiated with eventModeUsed = false: exitInitializationMode enters Step Mode;
+            # fmi3EnterStepMode is legal only in Event Mode (a strict FMU returns Error)
             fmu.exitInitializationMode()
-            fmu.enterStepMode()
         else:
             fmu.enterInitializationMode()
             fmu.exitInitializationMode()

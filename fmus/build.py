@@ -3,8 +3,11 @@
 An FMU is described by an :class:`FmuSpec` (its contract and its C sources); the shared FMI
 code in ``fmus/common`` is added to every one.  A build renders the contract into
 ``modelDescription.xml`` and ``model_variables.h``, compiles all sources with the machine's
-gcc into ``binaries/linux64/<id>.so`` and zips them, sources included, into
-``build/fmus/<name>.fmu``.  It is skipped when a stamp of every input is unchanged.
+gcc into the binary and zips them, sources included, into ``build/fmus/<name>.fmu`` (FMI 2.0,
+the default) or ``build/fmus/fmi3/<name>.fmu`` (FMI 3.0).  Both versions link the same model
+objects, compiled once per FMU and kept in ``build/obj/``; only the API file
+(``fmus/common/fmi2_cs.c`` or ``fmi3_cs.c``) differs.  A build is skipped when a stamp of
+every input is unchanged.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import hashlib
 import importlib
 import os
 import platform
+import re
 import shutil
 import subprocess
 import tempfile
@@ -23,6 +27,7 @@ from pathlib import Path
 __all__ = [
     "BuildError",
     "CFLAGS",
+    "FMI_VERSIONS",
     "FMUS",
     "FmuSpec",
     "build_all",
@@ -37,6 +42,9 @@ HERE = Path(__file__).resolve().parent
 COMMON = HERE / "common"
 CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
           "-O2", "-fPIC")
+#: The FMI versions we build (2 is the default of every function here).
+FMI_VERSIONS = (2, 3)
+_API_FILE = re.compile(r"fmi(\d)_")
 
 
 class BuildError(RuntimeError):
@@ -60,8 +68,11 @@ class FmuSpec:
     def contract(self):
         return getattr(importlib.import_module(self.contract_module), self.contract_attr)
 
-    def source_paths(self):
-        common = sorted(COMMON.glob("*.[ch]"))
+    def source_paths(self, fmi: int = 2):
+        """The FMU's sources for FMI ``fmi``: fmus/common (with that version's API file
+        ``fmi<fmi>_*.c`` and no other version's) and the FMU's own."""
+        common = [p for p in sorted(COMMON.glob("*.[ch]"))
+                  if not (m := _API_FILE.match(p.name)) or int(m.group(1)) == fmi]
         return common + [HERE / s for s in self.sources]
 
 
@@ -88,15 +99,33 @@ def default_build_dir() -> Path:
     return Path(os.environ.get("SLUNGLOAD_BUILD_DIR", "build")).resolve()
 
 
-def fmu_path(name: str, build_dir: Path | None = None) -> Path:
-    """Where the FMU ``name`` is (or will be) built."""
-    return (build_dir or default_build_dir()) / "fmus" / f"{name}.fmu"
+def fmu_path(name: str, build_dir: Path | None = None, fmi: int = 2) -> Path:
+    """Where the FMU ``name`` is (or will be) built: ``fmus/<name>.fmu`` for FMI 2.0,
+    ``fmus/fmi3/<name>.fmu`` for FMI 3.0 (the same file name, the version as the folder).
+
+    Examples
+    --------
+    >>> fmu_path("plant", Path("/b"), fmi=3).as_posix()
+    '/b/fmus/fmi3/plant.fmu'
+    """
+    folder = (build_dir or default_build_dir()) / "fmus"
+    return folder / f"{name}.fmu" if _version(fmi) == 2 else folder / f"fmi{fmi}" / f"{name}.fmu"
 
 
-def _platform_dir() -> str:
+def _version(fmi) -> int:
+    if fmi not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi!r}: one of {', '.join(map(str, FMI_VERSIONS))} expected")
+    return fmi
+
+
+def _platform_dir(fmi: int = 2) -> str:
+    """The binaries folder: FMI 2.0's ``linux64``, FMI 3.0's platform tuple (``x86_64-linux``)."""
     machine = platform.machine().lower()
     if platform.system() != "Linux":
         raise BuildError(f"building FMUs is supported on Linux only, not {platform.system()}")
+    if fmi == 3:
+        arch = {"amd64": "x86_64", "arm64": "aarch64", "i386": "x86", "i686": "x86"}.get(machine, machine)
+        return f"{arch}-linux"
     return "linux64" if machine in ("x86_64", "amd64", "aarch64", "arm64") else "linux32"
 
 
@@ -104,20 +133,25 @@ def _fmi_headers() -> Path:
     import fmpy
 
     path = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (path / "fmi2Functions.h").exists():
-        raise BuildError(f"the FMI 2.0 headers were not found in fmpy's {path}")
+    for header in ("fmi2Functions.h", "fmi3Functions.h"):
+        if not (path / header).exists():
+            raise BuildError(f"the FMI headers ({header}) were not found in fmpy's {path}")
     return path
 
 
-def _compile(sources, includes, output: Path, log_name: str):
-    cmd = ["gcc", *CFLAGS, "-shared", *[f"-I{i}" for i in includes], "-o", str(output),
-           *[str(s) for s in sources if str(s).endswith(".c")], "-lm"]
+def _run_gcc(args, log_name: str):
+    cmd = ["gcc", *CFLAGS, *args]
     try:
         res = subprocess.run(cmd, capture_output=True, text=True, check=False)
     except FileNotFoundError as exc:
         raise BuildError("gcc was not found on PATH; it is needed to build the FMUs") from exc
     if res.returncode != 0:
         raise BuildError(f"compiling {log_name} failed:\n$ {' '.join(cmd)}\n{res.stdout}{res.stderr}")
+
+
+def _compile(sources, includes, output: Path, log_name: str):
+    _run_gcc(["-shared", *[f"-I{i}" for i in includes], "-o", str(output),
+              *[str(s) for s in sources if str(s).endswith(".c")], "-lm"], log_name)
 
 
 def _stamp(parts) -> str:
@@ -128,39 +162,92 @@ def _stamp(parts) -> str:
     return digest.hexdigest()
 
 
-def build_fmu(spec: FmuSpec, build_dir: Path | None = None, force: bool = False) -> Path:
-    """Build one FMU (skipped when its stamp is unchanged); return the FMU's path.
+def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None,
+                   fresh: bool) -> dict[str, Path]:
+    """The FMU's version-neutral objects (every C file but the FMI API file), compiled once.
 
-    Examples
-    --------
-    >>> path = build_fmu(FMUS[0])      # doctest: +SKIP
-    >>> path.name
-    'plant.fmu'
+    They are kept in ``build/obj/<name>-<hash of their inputs>/`` and shared by the FMI 2.0
+    and 3.0 builds (the model files see no FMI header: nothing FMI-specific can enter them).
+    ``fresh`` recompiles them.  Returns C file name -> object file.
     """
-    out = fmu_path(spec.name, build_dir)
+    sources = [p for p in spec.source_paths() if not _API_FILE.match(p.name)]
+    key = _stamp([*CFLAGS, var_h, var_c, *(x for p in sources for x in (p.name, p.read_bytes()))])
+    root = (build_dir or default_build_dir()) / "obj"
+    final = root / f"{spec.name}-{key[:16]}"
+    names = sorted([p.name for p in sources if p.suffix == ".c"] + ["model_variables.c"])
+    objects = {n: final / (n[:-2] + ".o") for n in names}
+    if not fresh and all(o.exists() for o in objects.values()):
+        return objects
+    root.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=f".{spec.name}-", dir=root))
+    try:
+        for path in sources:
+            shutil.copy2(path, work / path.name)
+        (work / "model_variables.h").write_text(var_h)
+        (work / "model_variables.c").write_text(var_c)
+        for n in names:
+            _run_gcc([f"-I{work}", "-c", str(work / n), "-o", str(work / (n[:-2] + ".o"))],
+                     f"{spec.name} ({n})")
+        shutil.rmtree(final, ignore_errors=True)
+        work.replace(final)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    for old in root.glob(f"{spec.name}-*"):   # objects of earlier sources
+        if old != final:
+            shutil.rmtree(old, ignore_errors=True)
+    return objects
+
+
+def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_objects: bool) -> Path:
+    fmi = _version(fmi)
+    out = fmu_path(spec.name, build_dir, fmi)
     contract = spec.contract()
-    sources = spec.source_paths()
-    headers = sorted(_fmi_headers().glob("fmi2*.h"))
+    sources = spec.source_paths(fmi)
+    header_dir = _fmi_headers()
+    headers = sorted(header_dir.glob(f"fmi{fmi}*.h"))
     names = [s.name for s in sources] + ["model_variables.c", "model_variables.h"]
-    xml = contract.model_description(source_files=[n for n in names if n.endswith(".c")])
+    c_names = [n for n in names if n.endswith(".c")]
     var_h, var_c = contract.c_header(), contract.c_source()
-    stamp = _stamp([*CFLAGS, xml, var_h, var_c, *(p.read_bytes() for p in sources + headers)])
+    if fmi == 2:
+        xml = contract.model_description(source_files=c_names)
+        extra = {}
+        stamp = _stamp([*CFLAGS, xml, var_h, var_c, *(p.read_bytes() for p in sources + headers)])
+    else:
+        # FMI 3.0: the sources are listed in sources/buildDescription.xml, and the FMI headers
+        # are not shipped (the importer's own must be used to compile them)
+        xml = contract.model_description_fmi3()
+        extra = {"buildDescription.xml": contract.build_description_fmi3(
+            c_names, defines=(("_POSIX_C_SOURCE", "200809L"),))}
+        stamp = _stamp([*CFLAGS, xml, *extra.values(), var_h, var_c,
+                        *(p.read_bytes() for p in sources + headers)])
     stamp_file = out.with_suffix(".stamp")
     if not force and out.exists() and stamp_file.exists() and stamp_file.read_text() == stamp:
         return out
+    objects = _model_objects(spec, var_h, var_c, build_dir, fresh_objects)
     ident = contract.model_identifier
     with tempfile.TemporaryDirectory(prefix=f"fmu-{spec.name}-") as tmp:
         root = Path(tmp)
         src = root / "sources"
         src.mkdir()
-        for path in sources + headers:
+        for path in sources + (headers if fmi == 2 else []):
             shutil.copy2(path, src / path.name)
         (src / "model_variables.h").write_text(var_h)
         (src / "model_variables.c").write_text(var_c)
+        for name, text in extra.items():
+            (src / name).write_text(text)
         (root / "modelDescription.xml").write_text(xml)
-        bindir = root / "binaries" / _platform_dir()
+        bindir = root / "binaries" / _platform_dir(fmi)
         bindir.mkdir(parents=True)
-        _compile(sorted(src.glob("*.c")), [src], bindir / f"{ident}.so", f"{spec.name}.fmu")
+        api = next(n for n in c_names if _API_FILE.match(n))
+        api_obj = root / (api[:-2] + ".o")
+        _run_gcc([f"-I{src}", f"-I{header_dir}", "-c", str(src / api), "-o", str(api_obj)],
+                 f"{spec.name} ({api})")
+        # linked in the order of the sorted C file names, as one gcc call over the sources
+        # would (the same bytes: the FMI 2.0 build is unchanged by the shared objects)
+        link = [api_obj if n == api else objects[n] for n in sorted(c_names)]
+        _run_gcc(["-shared", "-o", str(bindir / f"{ident}.so"), *map(str, link), "-lm"],
+                 f"{spec.name}.fmu (link)")
+        api_obj.unlink()
         out.parent.mkdir(parents=True, exist_ok=True)
         partial = out.with_suffix(".fmu.part")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -176,9 +263,28 @@ def build_fmu(spec: FmuSpec, build_dir: Path | None = None, force: bool = False)
     return out
 
 
-def build_all(build_dir: Path | None = None, force: bool = False) -> list[Path]:
-    """Build every FMU of the project into ``build_dir/fmus``; return their paths."""
-    return [build_fmu(spec, build_dir, force) for spec in FMUS]
+def build_fmu(spec: FmuSpec, build_dir: Path | None = None, force: bool = False,
+              fmi: int = 2) -> Path:
+    """Build one FMU for FMI ``fmi`` (2 or 3), skipped when its stamp is unchanged; return
+    the FMU's path.
+
+    Examples
+    --------
+    >>> path = build_fmu(FMUS[0])      # doctest: +SKIP
+    >>> path.name
+    'plant.fmu'
+    >>> build_fmu(FMUS[0], fmi=3).parent.name      # doctest: +SKIP
+    'fmi3'
+    """
+    return _build(spec, fmi, build_dir, force, force)
+
+
+def build_all(build_dir: Path | None = None, force: bool = False, fmi=(2,)) -> list[Path]:
+    """Build every FMU of the project for each FMI version in ``fmi``; return their paths
+    (for each FMU, one per version).  The model objects are compiled once per FMU."""
+    versions = [_version(v) for v in fmi]
+    return [_build(spec, v, build_dir, force, force and i == 0)
+            for spec in FMUS for i, v in enumerate(versions)]
 
 
 def twin_library(name: str, build_dir: Path | None = None) -> Path:

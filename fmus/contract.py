@@ -1,7 +1,8 @@
 """FMU contracts: one variable table per FMU, from which modelDescription.xml and the C headers come.
 
 A contract lists the FMU's variables once (name, type, causality, variability, start, unit,
-range).  From it we render the ``modelDescription.xml``, the C ``ModelData`` struct with the
+range).  From it we render the ``modelDescription.xml`` (FMI 2.0, and FMI 3.0 with its
+``buildDescription.xml``), the C ``ModelData`` struct with the
 value-reference enum and the variable table that the shared FMI code uses to get and set
 values, and the instantiation token (a hash of the table: reproducible builds).
 """
@@ -35,6 +36,8 @@ UNITS = {
 }
 
 _TYPES = {"Real": ("double", 0), "Integer": ("int", 1), "Boolean": ("int", 2)}
+#: FMI 3.0 type of each contract type (the C storage, ``_TYPES``, is the same).
+_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 _CAUSALITY = ("parameter", "input", "output", "local")
 
 
@@ -260,6 +263,104 @@ class Contract:
             lines.append("    </InitialUnknowns>")
         lines.append("  </ModelStructure>")
         lines.append("</fmiModelDescription>")
+        return "\n".join(lines) + "\n"
+
+    def time_value_reference(self) -> int:
+        """FMI 3.0's independent variable ``time``: the value reference after the table's last."""
+        return len(self.scalars())
+
+    def model_description_fmi3(self) -> str:
+        """The FMI 3.0 Co-Simulation ``modelDescription.xml``, from the same table.
+
+        Every variable stays a scalar with the FMI 2.0 build's name and value reference
+        (``Real``, ``Integer``, ``Boolean`` become ``Float64``, ``Int32``, ``Boolean``); the
+        independent variable ``time`` (unit s) takes :meth:`time_value_reference`. The
+        instantiation token is :meth:`token`. No event mode, no intermediate update, no early
+        return. The sources are listed in ``sources/buildDescription.xml``
+        (:meth:`build_description_fmi3`), as FMI 3.0 wants.
+        """
+        if any(v.name == "time" for v in self.variables):
+            raise ValueError(f"{self.model_identifier}: 'time' is FMI 3.0's independent variable")
+        units = sorted({v.unit for v in self.variables if v.unit} | {"s"})
+        lines = [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            "<fmiModelDescription",
+            '  fmiVersion="3.0"',
+            f"  modelName={quoteattr(self.model_name)}",
+            f'  instantiationToken="{self.token()}"',
+            f"  description={quoteattr(self.description)}",
+            '  generationTool="slungload fmus.contract"',
+            '  variableNamingConvention="structured">',
+            "  <CoSimulation",
+            f'    modelIdentifier="{self.model_identifier}"',
+            '    canGetAndSetFMUState="true"',
+            '    canSerializeFMUState="true"',
+            '    canHandleVariableCommunicationStepSize="true"',
+            '    hasEventMode="false"/>',
+            "  <UnitDefinitions>",
+        ]
+        for u in units:
+            exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
+            lines.append(f'    <Unit name="{u}"><BaseUnit {exps}/></Unit>')
+        lines.append("  </UnitDefinitions>")
+        lines.append("  <LogCategories>")
+        lines += [f'    <Category name="{n}" description={quoteattr(d)}/>'
+                  for n, d in self.log_categories]
+        lines.append("  </LogCategories>")
+        lines.append(f'  <DefaultExperiment startTime="0.0" stopTime="{self.stop_time!r}" '
+                     f'stepSize="{self.step_size!r}"/>')
+        lines.append("  <ModelVariables>")
+        lines.append(f'    <Float64 name="time" valueReference="{self.time_value_reference()}" '
+                     'causality="independent" variability="continuous" unit="s" '
+                     'description="Simulation time"/>')
+        for vr, var, i, name in self.scalars():
+            start = var.starts()[i]
+            attrs = [f"name={quoteattr(name)}", f'valueReference="{vr}"',
+                     f'causality="{var.causality}"', f'variability="{var.var_variability}"']
+            if var.causality == "output" or (var.causality == "local" and start is None):
+                attrs.append('initial="calculated"')
+            elif var.causality == "local":
+                attrs.append('initial="exact"')
+            attrs.append(f"description={quoteattr(var.element_description(i))}")
+            if start is not None and var.causality != "output":
+                attrs.append(f'start="{_fmt(start, var.type)}"')
+            if var.type == "Real" and var.unit:
+                attrs.append(f'unit="{var.unit}"')
+            if var.min is not None:
+                attrs.append(f'min="{_fmt(var.min, var.type)}"')
+            if var.max is not None:
+                attrs.append(f'max="{_fmt(var.max, var.type)}"')
+            lines.append(f"    <{_FMI3_TYPES[var.type]} {' '.join(attrs)}/>")
+        lines.append("  </ModelVariables>")
+        lines.append("  <ModelStructure>")
+        outputs = [vr for vr, var, _, _ in self.scalars() if var.causality == "output"]
+        # as in FMI 2.0: outputs are values at the end of the last step (no feedthrough)
+        lines += [f'    <Output valueReference="{vr}" dependencies=""/>' for vr in outputs]
+        lines += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in outputs]
+        lines.append("  </ModelStructure>")
+        lines.append("</fmiModelDescription>")
+        return "\n".join(lines) + "\n"
+
+    def build_description_fmi3(self, source_files, defines=()) -> str:
+        """FMI 3.0's ``sources/buildDescription.xml``: the C99 sources that make the binary.
+
+        ``defines`` are ``(name, value)`` preprocessor definitions the sources need.
+        """
+        lines = [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            '<fmiBuildDescription fmiVersion="3.0">',
+            f'  <BuildConfiguration modelIdentifier="{self.model_identifier}">',
+            '    <SourceFileSet language="C99">',
+        ]
+        lines += [f"      <SourceFile name={quoteattr(f)}/>" for f in source_files]
+        lines += [f"      <PreprocessorDefinition name={quoteattr(n)} value={quoteattr(v)}/>"
+                  for n, v in defines]
+        lines += [
+            "    </SourceFileSet>",
+            '    <Library name="m" external="true" description="the C math library"/>',
+            "  </BuildConfiguration>",
+            "</fmiBuildDescription>",
+        ]
         return "\n".join(lines) + "\n"
 
     # ------------------------------------------------------------------ C

@@ -36,3 +36,12 @@ def fmus(build_dir):
     from fmus.build import FMUS, build_all
 
     return {spec.name: path for spec, path in zip(FMUS, build_all(build_dir))}
+
+
+@pytest.fixture(scope="session")
+def fmus3(build_dir, fmus):
+    """name -> path of the FMI 3.0 build of every FMU (after the FMI 2.0 one, whose model
+    objects it links: only the API file is compiled again)."""
+    from fmus.build import FMUS, build_all
+
+    return {spec.name: path for spec, path in zip(FMUS, build_all(build_dir, fmi=(3,)))}
