@@ -6,7 +6,7 @@ import pytest
 
 from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.defaults import wire_default
+from cosim.defaults import project_fmu, wire_default
 from cosim.system import System
 
 MEAS = {"v_platform_body": 3, "euler_platform": 3, "imu_load_acc": 3, "imu_load_gyro": 3}
@@ -61,3 +61,12 @@ def test_without_actuator_the_controller_drives_the_plant():
 def test_estimator_feedback_without_estimator():
     with pytest.raises(errors.ScenarioError, match="needs an estimator"):
         wire_default(_stand_ins(estimator=False), "estimator")
+
+
+def test_project_fmu_picks_the_fmi_version(fmus, fmus3, build_dir):
+    assert project_fmu("plant", build_dir) == project_fmu("plant@fmi2", build_dir) == fmus["plant"]
+    assert project_fmu("actuator_omni8@fmi3", build_dir) == fmus3["actuator_omni8"]
+    with pytest.raises(errors.FmuError, match="'plant@fmi4': after '@' one of fmi2, fmi3 expected"):
+        project_fmu("plant@fmi4", build_dir)
+    with pytest.raises(errors.FmuError, match="the project has no FMU 'crane'"):
+        project_fmu("crane@fmi3", build_dir)

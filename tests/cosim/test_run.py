@@ -147,6 +147,15 @@ def test_cli_run_and_inspect(tmp_path, capsys, tiny_fmu):
     assert "u[1]" in capsys.readouterr().out
 
 
+def test_cli_build_picks_the_fmi_versions(capsys, fmus, fmus3, build_dir):
+    from fmus.build import FMUS
+
+    assert cli.main(["build", "--fmi", "all", "--build-dir", str(build_dir)]) == 0
+    assert capsys.readouterr().out.split() == [str(p) for s in FMUS for p in (fmus[s.name], fmus3[s.name])]
+    assert cli.main(["build", "--fmi", "3", "--build-dir", str(build_dir)]) == 0
+    assert capsys.readouterr().out.split() == [str(fmus3[s.name]) for s in FMUS]
+
+
 def test_cli_user_error_has_no_traceback(tmp_path, capsys):
     bad = _write(tmp_path, "name: x\nsimulation: {duration: 1}\ncontroller: {name: nobody}\n")
     assert cli.main(["run", str(bad), "--out", str(tmp_path / "o")]) == 2

@@ -55,3 +55,20 @@ def test_matrix_start_values_flat_or_nested():
         Var("A", "Real", "parameter", "m", ((1, 2, 3), (4, 5, 6)), size=(2, 2)).starts()
     with pytest.raises(ValueError, match="size must be"):
         Var("A", "Real", "parameter", "m", size=(2, 0))
+
+
+def test_fmi3_description_keeps_the_value_references():
+    c = _matrix_contract()
+    xml = c.model_description_fmi3()
+    assert '<Float64 name="A[2,1]" valueReference="3" causality="parameter"' in xml
+    assert ('<Float64 name="time" valueReference="8" causality="independent" '
+            'variability="continuous" unit="s"') in xml
+    assert f'instantiationToken="{c.token()}"' in xml and 'hasEventMode="false"' in xml
+    assert xml.count("<Output ") == xml.count("<InitialUnknown ") == 2
+    assert '<Output valueReference="6" dependencies=""/>' in xml
+
+
+def test_fmi3_refuses_a_variable_named_time():
+    c = Contract("t", "t", "time clash", (Var("time", "Real", "output", "a clock"),))
+    with pytest.raises(ValueError, match="'time' is FMI 3.0's independent variable"):
+        c.model_description_fmi3()
