@@ -321,3 +321,17 @@ def test_logging_off_still_reports_errors(fmus3):
         quiet.fails(quiet.fmu.enterStepMode, "fmi3EnterStepMode must not be called in state Step Mode")
     finally:
         quiet.close()
+
+
+def test_after_an_error_set_fmu_state_continues(plant3):
+    """The standard: after fmi3Error the instance is Terminated; a saved state restores it."""
+    plant3.initialize(start={"q_start[2]": 0.1})
+    plant3.step(3)
+    state = plant3.fmu.getFMUState()
+    expected = plant3.step(4, t0=3 * H)[3], plant3.get("q[2]", "qd[2]")
+    plant3.fmu.setFMUState(state)
+    plant3.fails(lambda: plant3.fmu.doStep(1.0, H), "expected communication point 0.0030000000000000")
+    plant3.fmu.setFMUState(state)
+    last = plant3.step(4, t0=3 * H)[3]
+    assert (last, *plant3.get("q[2]", "qd[2]")) == (expected[0], *expected[1])
+    plant3.fmu.freeFMUState(state)
