@@ -188,8 +188,17 @@ def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None
         for n in names:
             _run_gcc([f"-I{work}", "-c", str(work / n), "-o", str(work / (n[:-2] + ".o"))],
                      f"{spec.name} ({n})")
-        shutil.rmtree(final, ignore_errors=True)
-        work.replace(final)
+        complete = final.exists() and all(o.exists() for o in objects.values())
+        if final.exists() and (fresh or not complete):
+            trash = root / f".{final.name}.{os.getpid()}.old"
+            final.replace(trash)
+            shutil.rmtree(trash, ignore_errors=True)
+        if fresh or not complete:       # else another process was quicker: keep its objects
+            try:
+                work.replace(final)
+            except OSError:             # ... which it put there just now
+                if not all(o.exists() for o in objects.values()):
+                    raise
     finally:
         shutil.rmtree(work, ignore_errors=True)
     for old in root.glob(f"{spec.name}-*"):   # objects of earlier sources

@@ -470,9 +470,9 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     (void)tolerance;
     if (!allowed(c, "fmi3EnterInitializationMode", MASK_ENTER_INIT)) return fmi3Error;
     if (!isfinite(startTime) || (stopTimeDefined && !(stopTime >= startTime)))
-        return errorf(c, "fmi3EnterInitializationMode: startTime = %.16g and stopTime = %.16g "
-                      "(stopTimeDefined = %d): stopTime must not be before startTime", startTime,
-                      stopTime, stopTimeDefined ? 1 : 0);
+        return errorf(c, "fmi3EnterInitializationMode: startTime = %.16g, stopTime = %.16g "
+                      "(stopTimeDefined = %d): startTime must be finite and stopTime not before "
+                      "it", startTime, stopTime, stopTimeDefined ? 1 : 0);
     c->s.time = c->s.t_base = startTime;
     c->s.n_steps = 0;
     c->s.h_step = 0.0;
