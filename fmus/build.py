@@ -280,7 +280,7 @@ def build_fmu(spec: FmuSpec, build_dir: Path | None = None, force: bool = False,
     Examples
     --------
     >>> path = build_fmu(FMUS[0])      # doctest: +SKIP
-    >>> path.name
+    >>> path.name                      # doctest: +SKIP
     'plant.fmu'
     >>> build_fmu(FMUS[0], fmi=3).parent.name      # doctest: +SKIP
     'fmi3'
