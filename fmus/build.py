@@ -5,8 +5,8 @@ code in ``fmus/common`` is added to every one.  A build renders the contract int
 ``modelDescription.xml`` and ``model_variables.h``, compiles all sources with the machine's
 gcc into the binary and zips them, sources included, into ``build/fmus/<name>.fmu`` (FMI 2.0,
 the default) or ``build/fmus/fmi3/<name>.fmu`` (FMI 3.0).  Both versions link the same model
-objects, compiled once per FMU and kept in ``build/obj/``; only the API file
-(``fmus/common/fmi2_cs.c`` or ``fmi3_cs.c``) differs.  A build is skipped when a stamp of
+objects, compiled once per FMU and kept in ``build/obj/``; only the API files
+(``fmus/common/fmi2_*`` or ``fmi3_*``) differ.  A build is skipped when a stamp of
 every input is unchanged.
 """
 
@@ -69,8 +69,8 @@ class FmuSpec:
         return getattr(importlib.import_module(self.contract_module), self.contract_attr)
 
     def source_paths(self, fmi: int = 2):
-        """The FMU's sources for FMI ``fmi``: fmus/common (with that version's API file
-        ``fmi<fmi>_*.c`` and no other version's) and the FMU's own."""
+        """The FMU's sources for FMI ``fmi``: fmus/common (with that version's API files
+        ``fmi<fmi>_*`` and no other version's) and the FMU's own."""
         common = [p for p in sorted(COMMON.glob("*.[ch]"))
                   if not (m := _API_FILE.match(p.name)) or int(m.group(1)) == fmi]
         return common + [HERE / s for s in self.sources]
@@ -164,7 +164,7 @@ def _stamp(parts) -> str:
 
 def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None,
                    fresh: bool) -> dict[str, Path]:
-    """The FMU's version-neutral objects (every C file but the FMI API file), compiled once.
+    """The FMU's version-neutral objects (every C file but the FMI API files), compiled once.
 
     They are kept in ``build/obj/<name>-<hash of their inputs>/`` and shared by the FMI 2.0
     and 3.0 builds (the model files see no FMI header: nothing FMI-specific can enter them).
@@ -235,9 +235,10 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
     objects = _model_objects(spec, var_h, var_c, build_dir, fresh_objects)
     ident = contract.model_identifier
     with tempfile.TemporaryDirectory(prefix=f"fmu-{spec.name}-") as tmp:
-        root = Path(tmp)
+        root, api_dir = Path(tmp) / "fmu", Path(tmp) / "api"
+        api_dir.mkdir()
         src = root / "sources"
-        src.mkdir()
+        src.mkdir(parents=True)
         for path in sources + (headers if fmi == 2 else []):
             shutil.copy2(path, src / path.name)
         (src / "model_variables.h").write_text(var_h)
@@ -247,16 +248,15 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
         (root / "modelDescription.xml").write_text(xml)
         bindir = root / "binaries" / _platform_dir(fmi)
         bindir.mkdir(parents=True)
-        api = next(n for n in c_names if _API_FILE.match(n))
-        api_obj = root / (api[:-2] + ".o")
-        _run_gcc([f"-I{src}", f"-I{header_dir}", "-c", str(src / api), "-o", str(api_obj)],
-                 f"{spec.name} ({api})")
+        api = {n: api_dir / (n[:-2] + ".o") for n in c_names if _API_FILE.match(n)}
+        for n, obj in api.items():
+            _run_gcc([f"-I{src}", f"-I{header_dir}", "-c", str(src / n), "-o", str(obj)],
+                     f"{spec.name} ({n})")
         # linked in the order of the sorted C file names, as one gcc call over the sources
         # would (the same bytes: the FMI 2.0 build is unchanged by the shared objects)
-        link = [api_obj if n == api else objects[n] for n in sorted(c_names)]
+        link = [api.get(n) or objects[n] for n in sorted(c_names)]
         _run_gcc(["-shared", "-o", str(bindir / f"{ident}.so"), *map(str, link), "-lm"],
                  f"{spec.name}.fmu (link)")
-        api_obj.unlink()
         out.parent.mkdir(parents=True, exist_ok=True)
         partial = out.with_suffix(".fmu.part")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:

@@ -11,14 +11,15 @@
  * The FMU declares hasEventMode = false, so Event Mode is never entered: an instantiation with
  * eventModeUsed = true is refused, fmi3ExitInitializationMode goes straight to Step Mode, and
  * fmi3EnterStepMode (legal only in Event Mode) and fmi3EnterEventMode always return fmi3Error.
- * The physics is in the model's file, behind fmu_model.h, shared with the FMI 2.0 build. */
+ * The physics is in the model's file, behind fmu_model.h, shared with the FMI 2.0 build; the
+ * functions of interfaces and capabilities the FMU does not offer are in fmi3_refused.c. */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi3Functions.h"
+#include "fmi3_cs.h"
 #include "fmu_model.h"
 
 /* ------------------------------------------------------------------ states and call order */
@@ -189,14 +190,6 @@ static int allowed(Instance *c, const char *fn, int mask)
     if (c->s.state & mask) return 1;
     errorf(c, "%s must not be called in state %s", fn, state_name(c));
     return 0;
-}
-
-/* A function of an interface or capability this FMU does not offer. */
-static fmi3Status unsupported(fmi3Instance instance, const char *fn, const char *why)
-{
-    Instance *c = (Instance *)instance;
-    if (c == NULL) return fmi3Error;
-    return errorf(c, "%s: %s", fn, why);
 }
 
 /* ------------------------------------------------------------------ variable access */
@@ -595,79 +588,6 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
     return fmi3OK;
 }
 
-/* A type this FMU has no variable of: every value reference is the wrong type (or unknown). */
-static fmi3Status no_such_type(fmi3Instance instance, const char *fn, const char *type, int set,
-                               const fmi3ValueReference vr[], size_t nvr)
-{
-    Instance *c = (Instance *)instance;
-    if (!allowed(c, fn, set ? MASK_SET : MASK_GET)) return fmi3Error;
-    if (nvr == 0) return fmi3OK;
-    lookup(c, fn, vr[0], type);
-    return fmi3Error;
-}
-
-#define NO_SUCH_GETTER(NAME, TYPE, CTYPE)                                                     \
-    fmi3Status fmi3Get##NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
-                             CTYPE values[], size_t nValues)                                  \
-    {                                                                                         \
-        (void)values; (void)nValues;                                                          \
-        return no_such_type(instance, "fmi3Get" #NAME, TYPE, 0, vr, nvr);                     \
-    }
-#define NO_SUCH_SETTER(NAME, TYPE, CTYPE)                                                     \
-    fmi3Status fmi3Set##NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
-                             const CTYPE values[], size_t nValues)                            \
-    {                                                                                         \
-        (void)values; (void)nValues;                                                          \
-        return no_such_type(instance, "fmi3Set" #NAME, TYPE, 1, vr, nvr);                     \
-    }
-
-NO_SUCH_GETTER(Float32, "Float32", fmi3Float32)
-NO_SUCH_GETTER(Int8, "Int8", fmi3Int8)
-NO_SUCH_GETTER(UInt8, "UInt8", fmi3UInt8)
-NO_SUCH_GETTER(Int16, "Int16", fmi3Int16)
-NO_SUCH_GETTER(UInt16, "UInt16", fmi3UInt16)
-NO_SUCH_GETTER(UInt32, "UInt32", fmi3UInt32)
-NO_SUCH_GETTER(Int64, "Int64", fmi3Int64)
-NO_SUCH_GETTER(UInt64, "UInt64", fmi3UInt64)
-NO_SUCH_GETTER(String, "String", fmi3String)
-NO_SUCH_SETTER(Float32, "Float32", fmi3Float32)
-NO_SUCH_SETTER(Int8, "Int8", fmi3Int8)
-NO_SUCH_SETTER(UInt8, "UInt8", fmi3UInt8)
-NO_SUCH_SETTER(Int16, "Int16", fmi3Int16)
-NO_SUCH_SETTER(UInt16, "UInt16", fmi3UInt16)
-NO_SUCH_SETTER(UInt32, "UInt32", fmi3UInt32)
-NO_SUCH_SETTER(Int64, "Int64", fmi3Int64)
-NO_SUCH_SETTER(UInt64, "UInt64", fmi3UInt64)
-NO_SUCH_SETTER(String, "String", fmi3String)
-
-fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                         size_t valueSizes[], fmi3Binary values[], size_t nValues)
-{
-    (void)valueSizes; (void)values; (void)nValues;
-    return no_such_type(instance, "fmi3GetBinary", "Binary", 0, vr, nvr);
-}
-
-fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                         const size_t valueSizes[], const fmi3Binary values[], size_t nValues)
-{
-    (void)valueSizes; (void)values; (void)nValues;
-    return no_such_type(instance, "fmi3SetBinary", "Binary", 1, vr, nvr);
-}
-
-fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        fmi3Clock values[])
-{
-    (void)values;
-    return no_such_type(instance, "fmi3GetClock", "Clock", 0, vr, nvr);
-}
-
-fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        const fmi3Clock values[])
-{
-    (void)values;
-    return no_such_type(instance, "fmi3SetClock", "Clock", 1, vr, nvr);
-}
-
 /* ------------------------------------------------------------------ setters */
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
@@ -892,194 +812,20 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
     return errorf(c, "fmi3UpdateDiscreteStates: hasEventMode = false");
 }
 
-/* ------------------------------------------------------------------ not offered */
-#define NOT_CS "Model Exchange only; this is a Co-Simulation instance"
-#define NO_CLOCKS "the FMU has no clocks"
-#define NO_STRUCTURAL "the FMU has no structural parameters"
-
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference vr,
-                                               size_t *nDependencies)
+/* ------------------------------------------------------------------ for fmi3_refused.c */
+fmi3Status fmi3cs_refuse(fmi3Instance instance, const char *fn, const char *why)
 {
-    (void)vr; (void)nDependencies;
-    return unsupported(instance, "fmi3GetNumberOfVariableDependencies",
-                       "not provided (providesPerElementDependencies = false)");
+    Instance *c = (Instance *)instance;
+    if (c == NULL) return fmi3Error;
+    return errorf(c, "%s: %s", fn, why);
 }
 
-fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
-                                       size_t elementIndicesOfDependent[],
-                                       fmi3ValueReference independents[],
-                                       size_t elementIndicesOfIndependents[],
-                                       fmi3DependencyKind dependencyKinds[],
-                                       size_t nDependencies)
+fmi3Status fmi3cs_no_such_type(fmi3Instance instance, const char *fn, const char *type, int set,
+                               const fmi3ValueReference vr[], size_t nvr)
 {
-    (void)dependent; (void)elementIndicesOfDependent; (void)independents;
-    (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)nDependencies;
-    return unsupported(instance, "fmi3GetVariableDependencies",
-                       "not provided (providesPerElementDependencies = false)");
-}
-
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
-                                        size_t nUnknowns, const fmi3ValueReference knowns[],
-                                        size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                                        fmi3Float64 sensitivity[], size_t nSensitivity)
-{
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed;
-    (void)sensitivity; (void)nSensitivity;
-    return unsupported(instance, "fmi3GetDirectionalDerivative",
-                       "not provided (providesDirectionalDerivatives = false)");
-}
-
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
-                                    size_t nUnknowns, const fmi3ValueReference knowns[],
-                                    size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
-                                    fmi3Float64 sensitivity[], size_t nSensitivity)
-{
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed;
-    (void)sensitivity; (void)nSensitivity;
-    return unsupported(instance, "fmi3GetAdjointDerivative",
-                       "not provided (providesAdjointDerivatives = false)");
-}
-
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance)
-{
-    return unsupported(instance, "fmi3EnterConfigurationMode", NO_STRUCTURAL);
-}
-
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance)
-{
-    return unsupported(instance, "fmi3ExitConfigurationMode", NO_STRUCTURAL);
-}
-
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
-                                  size_t nvr, fmi3Float64 intervals[],
-                                  fmi3IntervalQualifier qualifiers[])
-{
-    (void)vr; (void)nvr; (void)intervals; (void)qualifiers;
-    return unsupported(instance, "fmi3GetIntervalDecimal", NO_CLOCKS);
-}
-
-fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
-                                   size_t nvr, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
-                                   fmi3IntervalQualifier qualifiers[])
-{
-    (void)vr; (void)nvr; (void)counters; (void)resolutions; (void)qualifiers;
-    return unsupported(instance, "fmi3GetIntervalFraction", NO_CLOCKS);
-}
-
-fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                               fmi3Float64 shifts[])
-{
-    (void)vr; (void)nvr; (void)shifts;
-    return unsupported(instance, "fmi3GetShiftDecimal", NO_CLOCKS);
-}
-
-fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                fmi3UInt64 counters[], fmi3UInt64 resolutions[])
-{
-    (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3GetShiftFraction", NO_CLOCKS);
-}
-
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
-                                  size_t nvr, const fmi3Float64 intervals[])
-{
-    (void)vr; (void)nvr; (void)intervals;
-    return unsupported(instance, "fmi3SetIntervalDecimal", NO_CLOCKS);
-}
-
-fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
-                                   size_t nvr, const fmi3UInt64 counters[],
-                                   const fmi3UInt64 resolutions[])
-{
-    (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3SetIntervalFraction", NO_CLOCKS);
-}
-
-fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                               const fmi3Float64 shifts[])
-{
-    (void)vr; (void)nvr; (void)shifts;
-    return unsupported(instance, "fmi3SetShiftDecimal", NO_CLOCKS);
-}
-
-fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
-{
-    (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3SetShiftFraction", NO_CLOCKS);
-}
-
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
-{
-    return unsupported(instance, "fmi3EnterContinuousTimeMode", NOT_CS);
-}
-
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
-                                       fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi3Boolean *enterEventMode,
-                                       fmi3Boolean *terminateSimulation)
-{
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    return unsupported(instance, "fmi3CompletedIntegratorStep", NOT_CS);
-}
-
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time)
-{
-    (void)time;
-    return unsupported(instance, "fmi3SetTime", NOT_CS);
-}
-
-fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates)
-{
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(instance, "fmi3SetContinuousStates", NOT_CS);
-}
-
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
-                                             size_t nContinuousStates)
-{
-    (void)derivatives; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetContinuousStateDerivatives", NOT_CS);
-}
-
-fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[],
-                                  size_t nEventIndicators)
-{
-    (void)eventIndicators; (void)nEventIndicators;
-    return unsupported(instance, "fmi3GetEventIndicators", NOT_CS);
-}
-
-fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates)
-{
-    (void)continuousStates; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetContinuousStates", NOT_CS);
-}
-
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
-                                             size_t nContinuousStates)
-{
-    (void)nominals; (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetNominalsOfContinuousStates", NOT_CS);
-}
-
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators)
-{
-    (void)nEventIndicators;
-    return unsupported(instance, "fmi3GetNumberOfEventIndicators", NOT_CS);
-}
-
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates)
-{
-    (void)nContinuousStates;
-    return unsupported(instance, "fmi3GetNumberOfContinuousStates", NOT_CS);
-}
-
-fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
-                                      fmi3Float64 activationTime)
-{
-    (void)clockReference; (void)activationTime;
-    return unsupported(instance, "fmi3ActivateModelPartition",
-                       "Scheduled Execution only; this is a Co-Simulation instance");
+    Instance *c = (Instance *)instance;
+    if (!allowed(c, fn, set ? MASK_SET : MASK_GET)) return fmi3Error;
+    if (nvr == 0) return fmi3OK;
+    lookup(c, fn, vr[0], type);     /* logs why: the variable's own type, or unknown */
+    return fmi3Error;
 }

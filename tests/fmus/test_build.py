@@ -32,8 +32,8 @@ def test_fmi3_fmu_carries_its_build_description(spec, fmus3):
     assert f"binaries/x86_64-linux/{spec.contract().model_identifier}.so" in names
     listed = re.findall(r'<SourceFile name="([^"]+)"/>', zf.read("sources/buildDescription.xml").decode())
     assert sorted(listed) == sorted(n[8:] for n in names if n.startswith("sources/") and n.endswith(".c"))
-    assert "fmi3_cs.c" in listed and "fmi2_cs.c" not in listed
-    assert not any(re.match(r"sources/fmi\d\w*\.h$", n) for n in names)
+    assert {"fmi3_cs.c", "fmi3_refused.c"} <= set(listed) and "fmi2_cs.c" not in listed
+    assert not any(re.match(r"sources/fmi\d(Functions|FunctionTypes|PlatformTypes)\.h$", n) for n in names)
 
 
 @pytest.mark.parametrize("spec", build.FMUS, ids=lambda s: s.name)
