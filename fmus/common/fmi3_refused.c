@@ -6,19 +6,19 @@
 #include "fmi3_cs.h"
 
 /* ------------------------------------------------------------------ types without variables */
-#define NO_SUCH_GETTER(NAME, TYPE, CTYPE)                                                     \
+#define NO_SUCH_GETTER(NAME, TYPE, CTYPE)                                                      \
     fmi3Status fmi3Get##NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
-                             CTYPE values[], size_t nValues)                                  \
-    {                                                                                         \
-        (void)values; (void)nValues;                                                          \
-        return fmi3cs_no_such_type(instance, "fmi3Get" #NAME, TYPE, 0, vr, nvr);                     \
+                             CTYPE values[], size_t nValues)                                   \
+    {                                                                                          \
+        (void)values; (void)nValues;                                                           \
+        return fmi3cs_no_such_type(instance, "fmi3Get" #NAME, TYPE, 0, vr, nvr);               \
     }
-#define NO_SUCH_SETTER(NAME, TYPE, CTYPE)                                                     \
+#define NO_SUCH_SETTER(NAME, TYPE, CTYPE)                                                      \
     fmi3Status fmi3Set##NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
-                             const CTYPE values[], size_t nValues)                            \
-    {                                                                                         \
-        (void)values; (void)nValues;                                                          \
-        return fmi3cs_no_such_type(instance, "fmi3Set" #NAME, TYPE, 1, vr, nvr);                     \
+                             const CTYPE values[], size_t nValues)                             \
+    {                                                                                          \
+        (void)values; (void)nValues;                                                           \
+        return fmi3cs_no_such_type(instance, "fmi3Set" #NAME, TYPE, 1, vr, nvr);               \
     }
 
 NO_SUCH_GETTER(Float32, "Float32", fmi3Float32)
