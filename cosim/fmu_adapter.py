@@ -35,8 +35,8 @@ Contract (every method raises :class:`~cosim.errors.FmuError` during set-up and
 from __future__ import annotations
 
 import collections
-from ctypes import c_uint as _c_uint
 from collections.abc import Callable, Sequence
+from ctypes import c_uint as _c_uint
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,7 +45,7 @@ import numpy as np
 from . import errors
 from .fmu_file import FmuInfo
 
-__all__ = ["FmuAdapter", "VarType", "TYPES", "STATUS_LABELS", "log_message", "recent_log"]
+__all__ = ["FmuAdapter", "VarType", "TYPES", "STATUS_LABELS", "clear_log", "log_message", "recent_log"]
 
 #: Labels of the FMI status codes (the same numbers in FMI 2.0 and 3.0).
 STATUS_LABELS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -190,7 +190,7 @@ class FmuAdapter:
             return
         try:
             self.terminate_and_free()
-        except Exception:  # noqa: BLE001 - teardown after a failure: the first error is the one reported
+        except Exception:  # noqa: BLE001, S110 - teardown after a failure: the first error is the one reported
             pass
         self.fmu = None
         self.comp = None

@@ -282,7 +282,7 @@ class FmuBlock(Block):
         """Bind the batched C calls to the current buffers (after instantiation and each bind)."""
         a = self._adapter
         assert a is not None
-        nif, nin, nio, nos, nof, _ = self._n
+        nif, nin, _nio, nos, nof, _ = self._n
         pd = POINTER(c_double)
         uv, y = self._u_vendor, self.y
         vr_ft, n_ft, vr_nft, n_nft, vr_all, n_all = self._vr_in

@@ -113,7 +113,7 @@ def test_every_input_and_output_is_a_port_or_refused_by_name(strict_fmus, fmi):
 
 def test_a_mapping_onto_float32_carries_the_value_and_a_string_port_is_refused(strict_fmus):
     path = strict_fmus("feedthrough", 3)
-    block, res = _ours(path, "ft", 0.1, 0.3, mapping={"f": "float32_discrete_output"})
+    _block, res = _ours(path, "ft", 0.1, 0.3, mapping={"f": "float32_discrete_output"})
     assert np.all(res["ft.f"] == float(np.float32(-0.2)))
     assert np.all(res["ft.uint64_output"] == 9007199254740992.0) and np.all(res["ft.int8_output"] == -7.0)
     with pytest.raises(errors.FmuError, match="type is String, expected a numeric type"):
@@ -158,3 +158,40 @@ def test_validate_instantiates_and_finds_a_guid_mismatch(strict_fmus, tmp_path):
         assert len(problems) == 1, problems
         assert "block 'stair'" in problems[0] and "returned NULL" in problems[0]
         assert "expected {not-the-xml-guid}" in problems[0]
+
+
+_TYPED_EVENTS = {  # input -> value set at 0.2 s (the output echoes it from the next step on)
+    2: {"int32_input": -12.0, "boolean_input": 0.0, "enumeration_input": 1.0, "float64_discrete_input": 0.125},
+    3: {"int8_input": -128.0, "uint8_input": 255.0, "int16_input": 2.5, "uint16_input": 3.5, "uint32_input": 7.0,
+        "int64_input": -(2.0**52) - 1.0, "uint64_input": 2.0**52 + 1.0, "float32_discrete_input": 0.3, "boolean_input": 0.0,
+        "enumeration_input": 1.0, "int32_vector_input[2]": 9.0, "float64_matrix_input[2,1]": -1.0},
+}
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_inputs_of_every_type_are_written_in_batches_and_echoed(strict_fmus, fmi):
+    from cosim.master import Event
+
+    block = FmuBlock("ft", strict_fmus("feedthrough", fmi), 0.1)
+    events = [Event(0.2, f"ft.{k}", v) for k, v in _TYPED_EVENTS[fmi].items()]
+    res = Master(System([block]), 0.1, events=events).run(n_steps=5)
+    assert res.status == "ok"
+    for name, value in _TYPED_EVENTS[fmi].items():
+        out = res[f"ft.{name.replace('_input', '_output')}"]
+        typ = block.info.variables[name.split("[")[0]].type
+        expect = float(np.float32(value)) if typ == "Float32" else float(np.rint(value))
+        if typ in ("Float64", "Real"):
+            expect = value
+        np.testing.assert_array_equal(out[res.time > 0.25], expect, err_msg=name)
+        assert out[0] != expect, name  # the start value differed: the event did the change
+    if fmi == 3:  # an array written whole when one element is driven: the others keep their start
+        assert np.all(res["ft.int32_vector_output[1]"] == -1.0)
+        assert np.all(res["ft.float64_matrix_output[2,2]"] == 22.0)
+
+
+def test_inspect_lists_arrays_and_the_variables_that_are_not_ports(strict_fmus, capsys):
+    assert cli.main(["inspect", str(strict_fmus("feedthrough", 3))]) == 0
+    text = capsys.readouterr().out
+    assert "float64_matrix_input[2,2]" in text and "not carried as ports" in text
+    for name in ("string_input", "string_output", "binary_input", "binary_output"):
+        assert any(line.strip().startswith(f"{name}: ") and "not carried as ports" in line for line in text.splitlines()), name
