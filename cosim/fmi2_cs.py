@@ -58,11 +58,7 @@ class Fmi2CsAdapter(FmuAdapter):
         from fmpy.fmi2 import FMU2Slave
 
         md = self.info.description
-        try:
-            fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
-                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
-        except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
+        fmu = self.load(FMU2Slave)
         try:
             fmu.instantiate(callbacks=_callbacks())
         except Exception as exc:  # fmpy: "Failed to instantiate FMU" when fmi2Instantiate returns NULL

@@ -42,11 +42,7 @@ class Fmi3CsAdapter(FmuAdapter):
         from fmpy.fmi3 import FMU3Slave
 
         md = self.info.description
-        try:
-            fmu = FMU3Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
-                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
-        except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
+        fmu = self.load(FMU3Slave)
         name = self.name.encode()
         try:
             fmu.instantiate(eventModeUsed=False, earlyReturnAllowed=False,

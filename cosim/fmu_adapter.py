@@ -35,6 +35,7 @@ Contract (every method raises :class:`~cosim.errors.FmuError` during set-up and
 from __future__ import annotations
 
 import collections
+import os
 from collections.abc import Callable, Sequence
 from ctypes import c_uint as _c_uint
 from dataclasses import dataclass
@@ -154,6 +155,25 @@ class FmuAdapter:
         raise NotImplementedError
 
     # -- shared -------------------------------------------------------------------------------
+    def load(self, slave_class: Any) -> Any:
+        """Create fmpy's ``slave_class`` for this FMU (loads the binary), or raise FmuError.
+
+        fmpy changes into the binary's folder to load it and stays there when the load fails;
+        the working directory is restored here whatever happens.
+        """
+        md = self.info.description
+        cwd = os.getcwd()
+        try:
+            return slave_class(guid=md.guid, unzipDirectory=self.unzip_dir,
+                               modelIdentifier=self._model_identifier(), instanceName=self.name)
+        except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
+        finally:
+            os.chdir(cwd)
+
+    def _model_identifier(self) -> str:
+        return self.info.description.coSimulation.modelIdentifier
+
     def set_values(self, typ: str, vrs: Sequence[int], values: Sequence[float]) -> None:
         """Set variables of type ``typ`` (values as floats; integers rounded half to even)."""
         vt = self.types[typ]

@@ -10,9 +10,11 @@ import pytest
 
 from cosim import cli, errors
 from cosim.fmi3_cs import Fmi3CsAdapter
+from cosim.fmu_adapter import recent_log
 from cosim.fmu_block import FmuBlock
 from cosim.fmu_file import Requirement, element_names, variable_shape
 from cosim.master import Master
+from cosim.mcaplog import STATUS_TOPIC, read_mcap
 from cosim.run import validate_scenarios
 from cosim.system import System
 
@@ -48,6 +50,7 @@ def _max_abs_differences(path, case):
 def test_outputs_equal_fmpy_exactly(strict_fmus, case, fmi):
     res, diffs = _max_abs_differences(strict_fmus(case, fmi), case)
     assert diffs and all(d == 0.0 for d in diffs.values()), diffs
+    assert "Illegal call sequence" not in recent_log(case)  # teardown (terminate, free) included
     if case == "stair":  # the FMU asks to stop at 9 s: same end time as fmpy, a clean end
         assert res.status == "terminated" and res.time[-1] == 9.0
         assert res.terminated["block"] == "stair" and res.terminated["time"] == 9.0
@@ -146,7 +149,7 @@ def test_slungload_run_of_a_terminating_fmu_ends_cleanly(strict_fmus, tmp_path, 
     assert kpis["terminated"]["time"] == 9.0
     timing = json.loads((out / "timing.json").read_text())
     assert timing["status"] == "terminated" and timing["simulated_s"] == pytest.approx(9.0, abs=1e-12)
-    assert (out / "run.mcap").stat().st_size > 0
+    assert read_mcap(out / "run.mcap")[STATUS_TOPIC][0]["status"] == "terminated"
 
 
 def test_validate_instantiates_and_finds_a_guid_mismatch(strict_fmus, tmp_path):
@@ -158,6 +161,20 @@ def test_validate_instantiates_and_finds_a_guid_mismatch(strict_fmus, tmp_path):
         assert len(problems) == 1, problems
         assert "block 'stair'" in problems[0] and "returned NULL" in problems[0]
         assert "expected {not-the-xml-guid}" in problems[0]
+
+
+def test_validate_finds_a_binary_that_will_not_load(strict_fmus, tmp_path):
+    import zipfile
+
+    good = strict_fmus("stair", 2)
+    broken = tmp_path / "broken.fmu"
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            dst.writestr(item, b"not an ELF file" if item.filename.endswith(".so") else data)
+    sc = _stair_scenario(tmp_path, broken)
+    problems = validate_scenarios([sc])[str(sc)]
+    assert len(problems) == 1 and "block 'stair'" in problems[0] and "the binary does not load" in problems[0], problems
 
 
 _TYPED_EVENTS = {  # input -> value set at 0.2 s (the output echoes it from the next step on)

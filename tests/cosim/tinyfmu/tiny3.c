@@ -54,7 +54,11 @@ int fmi3ExitInitializationMode(void *c) {
     m->r[VR_X2] = m->r[VR_X0];
     return OK;
 }
-int fmi3EnterStepMode(void *c) { (void)c; return OK; }
+int fmi3EnterStepMode(void *c) {
+    /* legal only from Event Mode, which this FMU (instantiated without event mode) never enters */
+    say(c, ERROR, "fmi3EnterStepMode: Illegal call sequence (not in Event Mode)");
+    return ERROR;
+}
 int fmi3Terminate(void *c) { (void)c; return OK; }
 int fmi3Reset(void *c) { (void)c; return OK; }
 int fmi3GetFloat64(void *c, const uint32_t vr[], size_t n, double v[], size_t nv) {
