@@ -15,8 +15,9 @@ Contract (every method raises :class:`~cosim.errors.FmuError` during set-up and
 :class:`~cosim.errors.StepError` during the run, with the FMU's recent log appended):
 
 - ``__init__(info, name, unzip_dir)``: nothing loaded yet.
-- :meth:`FmuAdapter.instantiate`: load the binary and create the instance (``validate`` stops here
-  and calls :meth:`FmuAdapter.free`).
+- :meth:`FmuAdapter.instantiate`: load the binary (:meth:`FmuAdapter.load` wraps fmpy's slave
+  classes: a clear FmuError, the working directory restored) and create the instance
+  (``validate`` stops here and calls :meth:`FmuAdapter.close`).
 - :meth:`FmuAdapter.initialize` ``(t0, before_init)``: set up and initialize; ``before_init()``
   is called once in the state where parameters and start values may be set (it calls
   :meth:`FmuAdapter.set_values`). On return, :meth:`FmuAdapter.do_step` from ``t0`` is legal.
