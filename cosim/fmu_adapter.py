@@ -16,8 +16,9 @@ Contract (every method raises :class:`~cosim.errors.FmuError` during set-up and
 :class:`~cosim.errors.StepError` during the run, with the FMU's recent log appended):
 
 - ``__init__(info, name, unzip_dir)``: nothing loaded yet.
-- :meth:`FmuAdapter.instantiate`: load the binary and create the instance (``validate`` stops here
-  and calls :meth:`FmuAdapter.free`).
+- :meth:`FmuAdapter.instantiate`: load the binary (:meth:`FmuAdapter.load` wraps fmpy's slave
+  classes: a clear FmuError, the working directory restored) and create the instance
+  (``validate`` stops here and calls :meth:`FmuAdapter.close`).
 - :meth:`FmuAdapter.initialize` ``(t0, before_init)``: set up and initialize; ``before_init()``
   is called once in the state where parameters and start values may be set (it calls
   :meth:`FmuAdapter.set_values`). On return, :meth:`FmuAdapter.do_step` from ``t0`` is legal.
@@ -36,8 +37,9 @@ Contract (every method raises :class:`~cosim.errors.FmuError` during set-up and
 from __future__ import annotations
 
 import collections
-from ctypes import c_uint as _c_uint
+import os
 from collections.abc import Callable, Sequence
+from ctypes import c_uint as _c_uint
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,7 +48,7 @@ import numpy as np
 from . import errors
 from .fmu_file import FmuInfo
 
-__all__ = ["FmuAdapter", "VarType", "TYPES", "STATUS_LABELS", "log_message", "recent_log"]
+__all__ = ["FmuAdapter", "VarType", "TYPES", "STATUS_LABELS", "clear_log", "log_message", "recent_log"]
 
 #: Labels of the FMI status codes (the same numbers in FMI 2.0 and 3.0).
 STATUS_LABELS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
@@ -155,6 +157,25 @@ class FmuAdapter:
         raise NotImplementedError
 
     # -- shared -------------------------------------------------------------------------------
+    def load(self, slave_class: Any) -> Any:
+        """Create fmpy's ``slave_class`` for this FMU (loads the binary), or raise FmuError.
+
+        fmpy changes into the binary's folder to load it and stays there when the load fails;
+        the working directory is restored here whatever happens.
+        """
+        md = self.info.description
+        cwd = os.getcwd()
+        try:
+            return slave_class(guid=md.guid, unzipDirectory=self.unzip_dir,
+                               modelIdentifier=self._model_identifier(), instanceName=self.name)
+        except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
+        finally:
+            os.chdir(cwd)
+
+    def _model_identifier(self) -> str:
+        return self.info.description.coSimulation.modelIdentifier
+
     def set_values(self, typ: str, vrs: Sequence[int], values: Sequence[float]) -> None:
         """Set variables of type ``typ`` (values as floats; integers rounded half to even)."""
         vt = self.types[typ]
@@ -191,7 +212,7 @@ class FmuAdapter:
             return
         try:
             self.terminate_and_free()
-        except Exception:  # noqa: BLE001 - teardown after a failure: the first error is the one reported
+        except Exception:  # noqa: BLE001, S110 - teardown after a failure: the first error is the one reported
             pass
         self.fmu = None
         self.comp = None

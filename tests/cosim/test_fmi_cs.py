@@ -10,9 +10,11 @@ import pytest
 
 from cosim import cli, errors
 from cosim.fmi3_cs import Fmi3CsAdapter
+from cosim.fmu_adapter import recent_log
 from cosim.fmu_block import FmuBlock
 from cosim.fmu_file import Requirement, element_names, variable_shape
 from cosim.master import Master
+from cosim.mcaplog import STATUS_TOPIC, read_mcap
 from cosim.run import validate_scenarios
 from cosim.system import System
 
@@ -48,6 +50,7 @@ def _max_abs_differences(path, case):
 def test_outputs_equal_fmpy_exactly(strict_fmus, case, fmi):
     res, diffs = _max_abs_differences(strict_fmus(case, fmi), case)
     assert diffs and all(d == 0.0 for d in diffs.values()), diffs
+    assert "Illegal call sequence" not in recent_log(case)  # teardown (terminate, free) included
     if case == "stair":  # the FMU asks to stop at 9 s: same end time as fmpy, a clean end
         assert res.status == "terminated" and res.time[-1] == 9.0
         assert res.terminated["block"] == "stair" and res.terminated["time"] == 9.0
@@ -113,7 +116,7 @@ def test_every_input_and_output_is_a_port_or_refused_by_name(strict_fmus, fmi):
 
 def test_a_mapping_onto_float32_carries_the_value_and_a_string_port_is_refused(strict_fmus):
     path = strict_fmus("feedthrough", 3)
-    block, res = _ours(path, "ft", 0.1, 0.3, mapping={"f": "float32_discrete_output"})
+    _block, res = _ours(path, "ft", 0.1, 0.3, mapping={"f": "float32_discrete_output"})
     assert np.all(res["ft.f"] == float(np.float32(-0.2)))
     assert np.all(res["ft.uint64_output"] == 9007199254740992.0) and np.all(res["ft.int8_output"] == -7.0)
     with pytest.raises(errors.FmuError, match="type is String, expected a numeric type"):
@@ -146,7 +149,7 @@ def test_slungload_run_of_a_terminating_fmu_ends_cleanly(strict_fmus, tmp_path, 
     assert kpis["terminated"]["time"] == 9.0
     timing = json.loads((out / "timing.json").read_text())
     assert timing["status"] == "terminated" and timing["simulated_s"] == pytest.approx(9.0, abs=1e-12)
-    assert (out / "run.mcap").stat().st_size > 0
+    assert read_mcap(out / "run.mcap")[STATUS_TOPIC][0]["status"] == "terminated"
 
 
 def test_validate_instantiates_and_finds_a_guid_mismatch(strict_fmus, tmp_path):
@@ -158,3 +161,54 @@ def test_validate_instantiates_and_finds_a_guid_mismatch(strict_fmus, tmp_path):
         assert len(problems) == 1, problems
         assert "block 'stair'" in problems[0] and "returned NULL" in problems[0]
         assert "expected {not-the-xml-guid}" in problems[0]
+
+
+def test_validate_finds_a_binary_that_will_not_load(strict_fmus, tmp_path):
+    import zipfile
+
+    good = strict_fmus("stair", 2)
+    broken = tmp_path / "broken.fmu"
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(broken, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            dst.writestr(item, b"not an ELF file" if item.filename.endswith(".so") else data)
+    sc = _stair_scenario(tmp_path, broken)
+    problems = validate_scenarios([sc])[str(sc)]
+    assert len(problems) == 1 and "block 'stair'" in problems[0] and "the binary does not load" in problems[0], problems
+
+
+_TYPED_EVENTS = {  # input -> value set at 0.2 s (the output echoes it from the next step on)
+    2: {"int32_input": -12.0, "boolean_input": 0.0, "enumeration_input": 1.0, "float64_discrete_input": 0.125},
+    3: {"int8_input": -128.0, "uint8_input": 255.0, "int16_input": 2.5, "uint16_input": 3.5, "uint32_input": 7.0,
+        "int64_input": -(2.0**52) - 1.0, "uint64_input": 2.0**52 + 1.0, "float32_discrete_input": 0.3, "boolean_input": 0.0,
+        "enumeration_input": 1.0, "int32_vector_input[2]": 9.0, "float64_matrix_input[2,1]": -1.0},
+}
+
+
+@pytest.mark.parametrize("fmi", VERSIONS)
+def test_inputs_of_every_type_are_written_in_batches_and_echoed(strict_fmus, fmi):
+    from cosim.master import Event
+
+    block = FmuBlock("ft", strict_fmus("feedthrough", fmi), 0.1)
+    events = [Event(0.2, f"ft.{k}", v) for k, v in _TYPED_EVENTS[fmi].items()]
+    res = Master(System([block]), 0.1, events=events).run(n_steps=5)
+    assert res.status == "ok"
+    for name, value in _TYPED_EVENTS[fmi].items():
+        out = res[f"ft.{name.replace('_input', '_output')}"]
+        typ = block.info.variables[name.split("[")[0]].type
+        expect = float(np.float32(value)) if typ == "Float32" else float(np.rint(value))
+        if typ in ("Float64", "Real"):
+            expect = value
+        np.testing.assert_array_equal(out[res.time > 0.25], expect, err_msg=name)
+        assert out[0] != expect, name  # the start value differed: the event did the change
+    if fmi == 3:  # an array written whole when one element is driven: the others keep their start
+        assert np.all(res["ft.int32_vector_output[1]"] == -1.0)
+        assert np.all(res["ft.float64_matrix_output[2,2]"] == 22.0)
+
+
+def test_inspect_lists_arrays_and_the_variables_that_are_not_ports(strict_fmus, capsys):
+    assert cli.main(["inspect", str(strict_fmus("feedthrough", 3))]) == 0
+    text = capsys.readouterr().out
+    assert "float64_matrix_input[2,2]" in text and "not carried as ports" in text
+    for name in ("string_input", "string_output", "binary_input", "binary_output"):
+        assert any(line.strip().startswith(f"{name}: ") and "not carried as ports" in line for line in text.splitlines()), name
