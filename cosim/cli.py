@@ -69,9 +69,13 @@ def _run_scenario(args) -> int:
 
 def _cmd_validate(args) -> int:
     from cosim.run import validate_scenarios
+    from cosim.sweep import is_sweep_file, validate_sweep
 
     bad = 0
-    for path, problems in validate_scenarios(args.scenarios).items():
+    found = {}
+    for path in args.scenarios:
+        found.update({path: validate_sweep(path)} if is_sweep_file(path) else validate_scenarios([path]))
+    for path, problems in found.items():
         if problems:
             bad += 1
             print(f"{path}: {len(problems)} problem{'s' if len(problems) > 1 else ''}")
@@ -80,6 +84,26 @@ def _cmd_validate(args) -> int:
         else:
             print(f"{path}: ok")
     return 1 if bad else 0
+
+
+def _cmd_sweep(args) -> int:
+    from cosim import errors
+    from cosim.sweep import run_sweep
+
+    try:
+        df = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, dask=args.dask,
+                       resume=args.resume, progress=True, plots=not args.no_plots)
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; the finished runs are in {args.out} (journal.jsonl, results.*); "
+              f"continue with --resume", file=sys.stderr)
+        return 130
+    counts = df["status"].value_counts().to_dict()
+    print(f"{len(df)} runs: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+          + f"; results in {args.out} (results.parquet, results.csv, summary.md)")
+    return 0 if counts.get("ok", 0) == len(df) else 1
 
 
 def _cmd_inspect(args) -> int:
@@ -162,8 +186,19 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--no-fmu-check", action="store_true",
                    help="skip the plant FMU's finite-difference linearization cross-check")
     a.set_defaults(func=_cmd_analyze)
-    v = sub.add_parser("validate", help="check scenario files; list every problem, exit 1 on any")
-    v.add_argument("scenarios", nargs="+", help="scenario YAML files")
+    sw = sub.add_parser("sweep", help="run a sweep or Monte Carlo campaign over scenario keys "
+                        "(local processes, or a Dask cluster)")
+    sw.add_argument("sweep", help="sweep YAML file")
+    sw.add_argument("--out", required=True, help="output folder (results, summary, plots, journal)")
+    sw.add_argument("--workers", type=int, help="worker processes (default: every core)")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", help="a Dask scheduler's address, e.g. tcp://host:8786")
+    where.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --workers processes")
+    sw.add_argument("--resume", action="store_true", help="continue the sweep in --out: run only what its journal lacks")
+    sw.add_argument("--no-plots", action="store_true", help="write the tables and summary only")
+    sw.set_defaults(func=_cmd_sweep)
+    v = sub.add_parser("validate", help="check scenario and sweep files; list every problem, exit 1 on any")
+    v.add_argument("scenarios", nargs="+", help="scenario or sweep YAML files (a sweep: every generated case)")
     v.set_defaults(func=_cmd_validate)
     i = sub.add_parser("inspect", help="show an FMU's variables, causalities, units, platforms, capabilities")
     i.add_argument("fmu", help="FMU file")

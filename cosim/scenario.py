@@ -86,11 +86,15 @@ def _line_map(node: yaml.Node, prefix: tuple[Any, ...], out: dict[tuple[Any, ...
             _line_map(item, prefix + (i,), out, dups, fname)
 
 
-def validate_document(data: Any, lines: dict[tuple[Any, ...], int], fname: str) -> list[str]:
-    """All schema problems of ``data``, each as ``file:line: key 'a.b': what was expected``."""
+def validate_document(data: Any, lines: dict[tuple[Any, ...], int], fname: str,
+                      schema: dict[str, Any] | None = None) -> list[str]:
+    """All schema problems of ``data``, each as ``file:line: key 'a.b': what was expected``.
+
+    ``schema`` is the scenario schema unless given (sweep files use their own).
+    """
     if not isinstance(data, dict):
         return [f"{fname}:1: the document must be a mapping of keys (name, simulation, ...), got {type(data).__name__}"]
-    validator = jsonschema.Draft202012Validator(SCENARIO_SCHEMA)
+    validator = jsonschema.Draft202012Validator(SCENARIO_SCHEMA if schema is None else schema)
     problems: list[tuple[int, str]] = []
 
     def line_of(path: tuple[Any, ...]) -> int:

@@ -1,0 +1,310 @@
+"""A sweep campaign: check the cases' systems, run what the journal lacks, bisect, write the results."""
+
+from __future__ import annotations
+
+import json
+import signal
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .. import errors
+from .execute import DaskPool, LocalPool, default_workers
+from .journal import Journal
+from .results import results_table, stability, write_plots, write_summary, write_tables
+from .spec import Case, Sweep, load_sweep
+
+__all__ = ["check_systems", "run_sweep", "validate_sweep"]
+
+
+def _representatives(sw: Sweep, cases: list[Case]) -> list[Case]:
+    """The first case, and the first case with each distinct non-numeric value of each axis."""
+    picked: dict[str, Case] = {}
+    seen: set[tuple[str, str]] = set()
+    for c in cases:
+        if not picked:
+            picked[c.id] = c
+        for col, v in c.values.items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                continue
+            k = (col, json.dumps(v, sort_keys=True))
+            if k not in seen:
+                seen.add(k)
+                picked.setdefault(c.id, c)
+    return list(picked.values())
+
+
+def _ranges(sw: Sweep, asm: Any) -> list[str]:
+    """Numeric axis values of FMU parameters against the variables' declared min and max."""
+    from ..system import resolve_ports
+
+    problems = []
+    for a in sw.axes():
+        if a.path[0] != "parameters" or not a.values:
+            continue
+        block, _, port = a.path[1].partition(".")
+        b = asm.system.blocks.get(block)
+        info = getattr(b, "info", None)
+        if info is None:
+            continue
+        variables = {v.name: v for v in info.description.modelVariables}
+        scalars = resolve_ports(list(variables), port) or []
+        for s in scalars:
+            v = variables[s]
+            lo = float(v.min) if getattr(v, "min", None) not in (None, "") else None
+            hi = float(v.max) if getattr(v, "max", None) not in (None, "") else None
+            vals = [x for x in a.values if isinstance(x, (int, float)) and not isinstance(x, bool)]
+            bad = [x for x in vals if (lo is not None and x < lo) or (hi is not None and x > hi)]
+            if bad:
+                rng = f"[{'-inf' if lo is None else lo:g}, {'inf' if hi is None else hi:g}]"
+                problems.append(f"{sw.where(*a.where)}: axis '{a.name}': {len(bad)} value(s) outside "
+                                f"{block}.{s}'s declared range {rng} (first {bad[0]!r})")
+    return problems
+
+
+def check_systems(sw: Sweep, build_dir: Path | None = None) -> list[str]:
+    """Set up (without running) the systems of representative cases; every problem found.
+
+    The first case and one case per distinct non-numeric axis value are assembled; numeric
+    values of FMU parameters are checked against the declared ranges of the FMU's variables.
+    """
+    from ..assemble import assemble
+    from ..run import _setup
+    from ..scenario import Scenario
+
+    _setup()
+    b = sw.bisect
+    cases = sw.cases() if b is None else [sw.bisect_case(0, p, v) for p in sw.grid_points()
+                                          for v in (float(b["low"]), float(b["high"]))]
+    problems: list[str] = []
+    for i, c in enumerate(_representatives(sw, cases)):
+        try:
+            asm = assemble(Scenario(c.scenario, sw.base.path), build_dir)
+        except errors.CosimError as exc:
+            problems.extend(f"{sw.where()}: case {c.index} ({c.values}): {p}" for p in (exc.problems or [exc.message]))
+            continue
+        if i == 0:
+            problems.extend(_ranges(sw, asm))
+    return problems
+
+
+def validate_sweep(path: str | Path, build_dir: Path | None = None) -> list[str]:
+    """Every problem of the sweep file ``path`` (schema, keys, generated scenarios, systems)."""
+    try:
+        sw = load_sweep(path)
+    except errors.CosimError as exc:
+        return exc.problems or [exc.message]
+    return check_systems(sw, build_dir)
+
+
+class _Progress:
+    def __init__(self, total: int | None, initial: int, failed: int, enabled: bool) -> None:
+        self.failed = failed
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            tqdm.monitor_interval = 0   # no monitor thread (workers are forked from this process)
+            self.bar = tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True, smoothing=0.1)
+            self.bar.set_postfix(failed=failed)
+
+    def update(self, failed: bool) -> None:
+        self.failed += int(failed)
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(failed=self.failed)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _sigterm(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
+
+
+def run_sweep(
+    sweep: str | Path | Sweep,
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    dask: bool = False,
+    resume: bool = False,
+    progress: bool = False,
+    plots: bool = True,
+    build_dir: Path | None = None,
+) -> pd.DataFrame:
+    """Run every case of ``sweep`` and write the results into ``out_dir``; return the table.
+
+    Writes ``journal.jsonl`` (one line per finished run, as it finishes), ``results.parquet``,
+    ``results.csv``, ``summary.md``, the plots, ``bisect.json`` for a bisection, and under
+    ``runs/`` the logs the sweep keeps (``keep_logs``). Interrupted (Ctrl-C, SIGTERM), the
+    tables are written from the runs finished so far and ``KeyboardInterrupt`` is re-raised;
+    ``resume=True`` then runs only the cases the journal lacks.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes (default: every core of this machine).
+    scheduler : str, optional
+        A Dask scheduler's address (``tcp://host:8786``): the runs go to its workers.
+    dask : bool
+        Run on a local Dask cluster of ``workers`` processes instead of local processes.
+
+    Raises
+    ------
+    ScenarioError
+        The sweep is invalid (nothing is run).
+    CosimError
+        ``out_dir`` holds a journal and ``resume`` is false.
+
+    Examples
+    --------
+    >>> df = run_sweep("scenarios/sweeps/smoke.yaml", "out/smoke", workers=2)  # doctest: +SKIP
+    >>> df[["plant.m_load", "seed", "status", "stable"]]                        # doctest: +SKIP
+    """
+    sw = sweep if isinstance(sweep, Sweep) else load_sweep(sweep)
+    problems = check_systems(sw, build_dir)
+    if problems:
+        raise errors.ScenarioError(f"{sw.where()}: sweep '{sw.name}' cannot be set up", problems)
+    out = Path(out_dir)
+    journal = Journal(out / "journal.jsonl")
+    done = journal.read()
+    if done and not resume:
+        raise errors.CosimError(f"{out}: holds the journal of a sweep ({len(done)} runs done): pass --resume "
+                                f"(resume=True) to run only what is missing, or choose another output folder")
+    out.mkdir(parents=True, exist_ok=True)
+    cols = sw.columns()
+    cases = sw.cases() if sw.bisect is None else []
+    state: dict[str, Any] = {"pool": None, "records": {}, "bisections": []}
+    n_workers = int(workers) if workers else default_workers()
+
+    def pool() -> Any:
+        if state["pool"] is None:
+            bd = str(build_dir) if build_dir else None
+            state["pool"] = (DaskPool(scheduler, n_workers, bd) if (scheduler or dask) else LocalPool(n_workers, bd))
+        return state["pool"]
+
+    bar = _Progress(len(cases) if cases else None, sum(1 for c in cases if c.id in done),
+                    sum(1 for c in cases if c.id in done and done[c.id]["status"] != "ok"), progress)
+
+    def finished(task: dict[str, Any], rec: dict[str, Any]) -> None:
+        files = rec.pop("files", {}) or {}
+        rec["values"] = task["values"]
+        if files:
+            folder = out / "runs" / f"{task['index']:06d}-{task['id']}"
+            folder.mkdir(parents=True, exist_ok=True)
+            for name, data in files.items():
+                (folder / name).write_bytes(data)
+            rec["log"] = folder.relative_to(out).as_posix()
+        journal.append(rec)
+        done[rec["id"]] = rec
+        bar.update(rec["status"] != "ok")
+
+    def task_of(c: Case) -> dict[str, Any]:
+        return {"id": c.id, "index": c.index, "values": c.values, "scenario": c.scenario,
+                "path": str(sw.base.path) if sw.base.path else None, "keep_logs": sw.keep_logs,
+                "build_dir": str(build_dir) if build_dir else None}
+
+    def run_cases(batch: list[Case]) -> None:
+        todo = [task_of(c) for c in batch if c.id not in done]
+        if todo:
+            pool().run(todo, finished)
+
+    on_main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGTERM, _sigterm) if on_main else None
+    interrupted: BaseException | None = None
+    t0 = time.perf_counter()
+    try:
+        if sw.bisect is None:
+            run_cases(cases)
+        else:
+            state["bisections"] = _bisect(sw, run_cases, done, cases)
+    except KeyboardInterrupt as exc:
+        interrupted = exc
+    finally:
+        if on_main:
+            signal.signal(signal.SIGTERM, old)
+        bar.close()
+        if state["pool"] is not None:
+            state["pool"].close()
+        journal.close()
+    known = {c.id for c in cases}
+    order = {c.id: c.index for c in cases}
+    recs = [dict(done[i], index=order[i]) for i in known if i in done]
+    df = results_table(cols, recs)
+    write_tables(df, out)
+    if sw.bisect is not None:
+        (out / "bisect.json").write_text(json.dumps(state["bisections"], indent=2, sort_keys=True) + "\n")
+    write_summary(sw.name, df, cols, out, state["bisections"], total=len(cases) if sw.bisect is None else None,
+                  note=f"Sweep file `{sw.path}`; base scenario `{sw.base.path}`; {len(df)} runs in this table; "
+                       f"this invocation: {time.perf_counter() - t0:.1f} s wall.")
+    if plots:
+        write_plots(df, cols, out, sw.data.get("plots"), random=bool(sw.random))
+    if interrupted is not None:
+        raise interrupted
+    return df
+
+
+def _bisect(sw: Sweep, run_cases: Callable[[list[Case]], None], done: dict[str, dict[str, Any]],
+            cases: list[Case]) -> list[dict[str, Any]]:
+    """Bisect the largest stable value of the bisected key at every grid point, all points per round.
+
+    The runs happen in rounds (both ends first, then one midpoint per unfinished point), so the
+    cases and their order depend only on the file and the results, not on the workers.
+    """
+    b = sw.bisect
+    assert b is not None
+    tol = float(b["tol"])
+    max_runs = int(b.get("max_runs", 64))
+    points = sw.grid_points()
+    lo = [float(b["low"])] * len(points)
+    hi = [float(b["high"])] * len(points)
+    runs = [0] * len(points)
+    result: list[str | None] = [None] * len(points)
+
+    def make(g: int, v: float) -> Case:
+        c = sw.bisect_case(len(cases), points[g], v)
+        cases.append(c)
+        runs[g] += 1
+        return c
+
+    def stable(c: Case) -> bool:
+        rec = done[c.id]
+        df = pd.DataFrame({"status": [rec["status"]], "stable": [rec.get("kpis", {}).get("stable")]})
+        return bool(stability(df).iloc[0] == "stable")
+
+    ends = [(make(g, lo[g]), make(g, hi[g])) for g in range(len(points))]
+    run_cases([c for pair in ends for c in pair])
+    for g, (cl, ch) in enumerate(ends):
+        if not stable(cl):
+            result[g] = f"not stable at low = {lo[g]:g}"
+        elif stable(ch):
+            result[g] = f"stable up to high = {hi[g]:g}"
+    while True:
+        active = [g for g in range(len(points)) if result[g] is None and hi[g] - lo[g] > tol and runs[g] < max_runs]
+        if not active:
+            break
+        mids = {g: make(g, 0.5 * (lo[g] + hi[g])) for g in active}
+        run_cases(list(mids.values()))
+        for g, c in mids.items():
+            v = float(c.values[sw.axes()[-1].name])
+            if stable(c):
+                lo[g] = v
+            else:
+                hi[g] = v
+    out = []
+    for g, p in enumerate(points):
+        res = result[g] or f"largest stable {lo[g]:.6g}, first unstable {hi[g]:.6g}"
+        out.append({"key": b["key"], "at": {a.name: v for a, v in p}, "low": float(b["low"]),
+                    "high": float(b["high"]), "tol": tol, "runs": runs[g], "result": res,
+                    "largest_stable": None if result[g] and result[g].startswith("not") else (
+                        hi[g] if result[g] else lo[g]),
+                    "first_unstable": None if result[g] and result[g].startswith("stable") else (
+                        lo[g] if result[g] else hi[g])})
+    return out

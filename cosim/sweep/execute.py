@@ -1,0 +1,290 @@
+"""Running a sweep's cases: one case in a worker, a pool of local worker processes, a Dask pool."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import shutil
+import signal
+import tempfile
+import time
+from collections import deque
+from collections.abc import Callable, Iterable
+from multiprocessing.connection import wait
+from pathlib import Path
+from typing import Any
+
+from .. import errors
+
+__all__ = ["DaskPool", "LocalPool", "crash_record", "default_workers", "prepare_worker", "run_case"]
+
+#: ``on_result(task, record)``: called in the parent process for every finished case.
+OnResult = Callable[[dict[str, Any], dict[str, Any]], None]
+_PREPARED: dict[str, Any] = {}
+
+
+def prepare_worker(build_dir: str | None = None) -> None:
+    """Once per worker process: register the built-ins and build or find our FMUs.
+
+    Each of our FMUs is built (or found up to date) here, once, and the path is then reused by
+    every run of this worker, so a campaign runs one build of each FMU throughout.
+    """
+    if _PREPARED.get("done"):
+        return
+    from .. import defaults
+    from ..run import _setup
+
+    _setup()
+    found = defaults.project_fmu
+    bdir = Path(build_dir) if build_dir else None
+    cache: dict[tuple[str, Any], Path] = {}
+
+    def pinned(name: str, build_dir: Path | None = None) -> Path:
+        k = (name, build_dir if build_dir is not None else bdir)
+        if k not in cache:
+            cache[k] = found(name, k[1])
+        return cache[k]
+
+    for name in defaults.DEFAULT_FMUS.values():
+        pinned(name)
+    defaults.project_fmu = pinned  # this process only: every later run finds the same build
+    _PREPARED["done"] = True
+
+
+def _flat_files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
+    """Run one case (a task made by the sweep) in this process; return its record.
+
+    The record has the case's ``id``, ``status`` (the run's, or ``invalid`` when the scenario
+    could not be set up), ``error``, ``kpis`` (kpis.json as written by the run), ``wall_s``,
+    and ``files`` (name -> bytes of run.mcap, kpis.json, timing.json) when the sweep keeps
+    this run's logs. ``state`` (a shared array) receives the run's progress for crash reports.
+    """
+    prepare_worker(task.get("build_dir"))
+    from ..run import run_scenario
+    from ..scenario import Scenario
+
+    sc = Scenario(data=task["scenario"], path=Path(task["path"]) if task.get("path") else None)
+    progress = None
+    if state is not None:
+        def progress(k: int, n: int) -> None:
+            state[0], state[1] = k, n
+        state[0], state[1] = 0.0, 0.0
+    tmp = Path(tempfile.mkdtemp(prefix="slungload-case-"))
+    t0 = time.perf_counter()
+    kpis: dict[str, Any] = {}
+    try:
+        try:
+            outcome = run_scenario(sc, tmp, progress=progress,
+                                   build_dir=Path(task["build_dir"]) if task.get("build_dir") else None)
+            kpis = outcome.kpis
+            status, error = str(kpis.get("status", "ok")), kpis.get("error")
+        except errors.ScenarioError as exc:
+            status, error = "invalid", str(exc)
+        except errors.CosimError as exc:
+            got = getattr(exc, "outcome", None)
+            kpis = dict(got.kpis) if got is not None else {}
+            status = str(kpis.get("status") or "error")
+            if status == "ok":
+                status = "error"
+            error = str(exc)
+        except Exception as exc:  # noqa: BLE001 - a block's own bug: recorded, the campaign goes on
+            status, error = "error", f"{type(exc).__name__}: {exc}"
+        wall = time.perf_counter() - t0
+        keep = task.get("keep_logs", "failed")
+        files = _flat_files(tmp) if keep == "all" or (keep == "failed" and status != "ok") else {}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return {"id": task["id"], "index": task["index"], "status": status, "error": error,
+            "kpis": {k: v for k, v in kpis.items() if k not in ("status", "error")},
+            "wall_s": wall, "files": files, "host": os.uname().nodename, "pid": os.getpid()}
+
+
+def crash_record(task: dict[str, Any], detail: str, wall_s: float) -> dict[str, Any]:
+    """The record of a case whose worker process died while running it."""
+    return {"id": task["id"], "index": task["index"], "status": "crashed", "error": detail, "kpis": {},
+            "wall_s": wall_s, "files": {}}
+
+
+def _signal_name(code: int | None) -> str:
+    if code is None:
+        return "unknown exit"
+    if code < 0:
+        try:
+            return f"signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"signal {-code}"
+    return f"exit code {code}"
+
+
+def _worker_main(conn: Any, state: Any, build_dir: str | None) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent stops the campaign, not each worker
+    prepare_worker(build_dir)
+    while True:
+        task = conn.recv()
+        if task is None:
+            return
+        conn.send(run_case(task, state))
+
+
+class _Worker:
+    def __init__(self, ctx: Any, build_dir: str | None) -> None:
+        self.conn, child = ctx.Pipe()
+        self.state = ctx.Array("d", 2, lock=False)
+        self.proc = ctx.Process(target=_worker_main, args=(child, self.state, build_dir), daemon=True)
+        self.proc.start()
+        child.close()
+        self.task: dict[str, Any] | None = None
+        self.started = 0.0
+
+
+class LocalPool:
+    """Worker processes on this machine, each running one case at a time.
+
+    A worker that dies (a segfaulting FMU, ``os._exit``) is replaced; the case it held is
+    recorded as ``crashed`` with the signal or exit code and how far the run had got.
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker processes.
+    build_dir : str, optional
+        Where the workers build or find our FMUs (default: ``$SLUNGLOAD_BUILD_DIR`` or ``build``).
+    """
+
+    kind = "local processes"
+
+    def __init__(self, workers: int, build_dir: str | None = None) -> None:
+        method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        self._ctx = mp.get_context(method)
+        if method == "forkserver":
+            self._ctx.set_forkserver_preload(["cosim.sweep.execute", "cosim.run"])
+        self._build_dir = build_dir
+        self.workers = max(1, int(workers))
+        self._pool: list[_Worker] = [_Worker(self._ctx, build_dir) for _ in range(self.workers)]
+
+    def run(self, tasks: Iterable[dict[str, Any]], on_result: OnResult) -> None:
+        """Run every task; ``on_result`` is called in this process as each one finishes."""
+        pending = deque(tasks)
+        while pending or any(w.task is not None for w in self._pool):
+            for w in self._pool:
+                if w.task is None and pending:
+                    w.task, w.started = pending.popleft(), time.perf_counter()
+                    w.conn.send(w.task)
+            busy = [w for w in self._pool if w.task is not None]
+            ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=1.0))
+            for i, w in enumerate(list(self._pool)):
+                if w.task is None:
+                    continue
+                if w.conn in ready or w.proc.sentinel in ready:
+                    rec = None
+                    try:
+                        if w.conn.poll():
+                            rec = w.conn.recv()
+                    except (EOFError, OSError):
+                        rec = None
+                    task = w.task
+                    if rec is not None:
+                        w.task = None
+                        on_result(task, rec)
+                        continue
+                    w.proc.join(timeout=5.0)
+                    k, n = w.state[0], w.state[1]
+                    where = f" at step {int(k)} of {int(n)} ({100 * k / n:.0f} %)" if n else " before its first step"
+                    detail = f"the worker process died ({_signal_name(w.proc.exitcode)}){where}"
+                    self._pool[i] = _Worker(self._ctx, self._build_dir)
+                    on_result(task, crash_record(task, detail, time.perf_counter() - w.started))
+
+    def close(self) -> None:
+        """Stop every worker (a run in flight is abandoned, not recorded)."""
+        for w in self._pool:
+            if w.proc.is_alive():
+                if w.task is None:
+                    try:
+                        w.conn.send(None)
+                    except (BrokenPipeError, OSError):
+                        pass
+                else:
+                    w.proc.terminate()
+        for w in self._pool:
+            w.proc.join(timeout=5.0)
+            if w.proc.is_alive():
+                w.proc.kill()
+                w.proc.join()
+            w.conn.close()
+        self._pool = []
+
+
+class DaskPool:
+    """Cases as tasks of a Dask ``distributed`` cluster: a scheduler's address, or a local cluster.
+
+    Each Dask worker process prepares itself (our FMUs) on its first case. A case whose worker
+    dies more often than the scheduler allows (``KilledWorker``) is recorded as ``crashed``.
+
+    Parameters
+    ----------
+    address : str, optional
+        ``tcp://host:8786``; without it a ``LocalCluster`` of ``workers`` processes, one thread each.
+    workers : int
+        Worker processes of the local cluster.
+    build_dir : str, optional
+        Where the workers build or find our FMUs.
+    """
+
+    kind = "dask"
+
+    def __init__(self, address: str | None = None, workers: int = 1, build_dir: str | None = None) -> None:
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        self._build_dir = build_dir
+        self._cluster = None
+        t0 = time.perf_counter()
+        if address:
+            self._client = Client(address, timeout=30)
+        else:
+            self._cluster = LocalCluster(n_workers=max(1, int(workers)), threads_per_worker=1, processes=True,
+                                         dashboard_address=None, silence_logs=logging.ERROR)
+            self._client = Client(self._cluster)
+        self.startup_s = time.perf_counter() - t0
+        self.workers = len(self._client.scheduler_info().get("workers", {}))
+
+    def run(self, tasks: Iterable[dict[str, Any]], on_result: OnResult) -> None:
+        """Submit every task and call ``on_result`` here as each one finishes."""
+        from distributed import as_completed
+
+        futures = {}
+        for task in tasks:
+            fut = self._client.submit(run_case, task, pure=False, key=f"slungload-case-{task['index']}-{task['id']}")
+            futures[fut] = (task, time.perf_counter())
+        for fut in as_completed(list(futures)):
+            task, started = futures.pop(fut)
+            try:
+                rec = fut.result()
+            except Exception as exc:  # noqa: BLE001 - KilledWorker or the task's own error, recorded
+                name = type(exc).__name__
+                detail = (f"the Dask worker running it died ({name}: {exc})" if name == "KilledWorker"
+                          else f"{name}: {exc}")
+                rec = crash_record(task, detail, time.perf_counter() - started)
+            on_result(task, rec)
+
+    def close(self) -> None:
+        """Cancel what is left, close the client, and the local cluster when this pool made it."""
+        try:
+            self._client.close()
+        finally:
+            if self._cluster is not None:
+                self._cluster.close()
+
+
+def default_workers() -> int:
+    """All the cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
