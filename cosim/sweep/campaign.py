@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import signal
 import threading
 import time
@@ -60,7 +61,7 @@ def _ranges(sw: Sweep, asm: Any) -> list[str]:
             vals = [x for x in a.values if isinstance(x, (int, float)) and not isinstance(x, bool)]
             bad = [x for x in vals if (lo is not None and x < lo) or (hi is not None and x > hi)]
             if bad:
-                rng = f"[{'-inf' if lo is None else lo:g}, {'inf' if hi is None else hi:g}]"
+                rng = f"[{-math.inf if lo is None else lo:g}, {math.inf if hi is None else hi:g}]"
                 problems.append(f"{sw.where(*a.where)}: axis '{a.name}': {len(bad)} value(s) outside "
                                 f"{block}.{s}'s declared range {rng} (first {bad[0]!r})")
     return problems
@@ -70,7 +71,9 @@ def check_systems(sw: Sweep, build_dir: Path | None = None) -> list[str]:
     """Set up (without running) the systems of representative cases; every problem found.
 
     The first case and one case per distinct non-numeric axis value are assembled; numeric
-    values of FMU parameters are checked against the declared ranges of the FMU's variables.
+    values of FMU parameters are checked against the declared ranges of the FMU's variables,
+    and the FMUs are initialized (not stepped) at each such axis's smallest and largest value,
+    so a value an FMU refuses is reported before anything runs.
     """
     from ..assemble import assemble
     from ..run import _setup
@@ -89,7 +92,40 @@ def check_systems(sw: Sweep, build_dir: Path | None = None) -> list[str]:
             continue
         if i == 0:
             problems.extend(_ranges(sw, asm))
+    if problems:
+        return problems
+    for a, c in _extremes(sw, cases):
+        try:
+            asm = assemble(Scenario(c.scenario, sw.base.path), build_dir)
+            for b in asm.system.blocks.values():
+                if getattr(b, "info", None) is not None:     # FMUs check their parameters at init
+                    try:
+                        b.setup(asm.master.t0)
+                    finally:
+                        b.close()
+        except errors.CosimError as exc:
+            first = (exc.message.splitlines() or [""])[0]
+            problems.append(f"{sw.where(*a.where)}: axis '{a.name}' = {c.values.get(a.name)!r} (case {c.index}): "
+                            f"the system refuses it at initialization: {first}")
     return problems
+
+
+def _extremes(sw: Sweep, cases: list[Case]) -> list[tuple[Any, Case]]:
+    """For each numeric FMU-parameter axis, the first cases at its smallest and largest value."""
+    out: list[tuple[Any, Case]] = []
+    seen: set[str] = set()
+    for a in sw.axes():
+        if a.path[0] != "parameters":
+            continue
+        have = [(c.values[a.name], c) for c in cases if isinstance(c.values.get(a.name), (int, float))
+                and not isinstance(c.values.get(a.name), bool)]
+        if not have:
+            continue
+        for _, c in (min(have, key=lambda p: p[0]), max(have, key=lambda p: p[0])):
+            if (a.name, c.id) not in seen:
+                seen.add((a.name, c.id))
+                out.append((a, c))
+    return out
 
 
 def validate_sweep(path: str | Path, build_dir: Path | None = None) -> list[str]:
@@ -190,8 +226,9 @@ def run_sweep(
             state["pool"] = (DaskPool(scheduler, n_workers, bd) if (scheduler or dask) else LocalPool(n_workers, bd))
         return state["pool"]
 
-    bar = _Progress(len(cases) if cases else None, sum(1 for c in cases if c.id in done),
-                    sum(1 for c in cases if c.id in done and done[c.id]["status"] != "ok"), progress)
+    ids = {c.id for c in cases}
+    bar = _Progress(len(ids) if cases else None, sum(1 for i in ids if i in done),
+                    sum(1 for i in ids if i in done and done[i]["status"] != "ok"), progress)
 
     def finished(task: dict[str, Any], rec: dict[str, Any]) -> None:
         files = rec.pop("files", {}) or {}
@@ -212,7 +249,8 @@ def run_sweep(
                 "build_dir": str(build_dir) if build_dir else None}
 
     def run_cases(batch: list[Case]) -> None:
-        todo = [task_of(c) for c in batch if c.id not in done]
+        unique = {c.id: c for c in reversed(batch) if c.id not in done}   # the first case of an id
+        todo = [task_of(c) for c in batch if unique.get(c.id) is c]
         if todo:
             pool().run(todo, finished)
 
@@ -234,9 +272,8 @@ def run_sweep(
         if state["pool"] is not None:
             state["pool"].close()
         journal.close()
-    known = {c.id for c in cases}
-    order = {c.id: c.index for c in cases}
-    recs = [dict(done[i], index=order[i]) for i in known if i in done]
+    # one row per case; cases with the same scenario (a value listed twice) share one run
+    recs = [dict(done[c.id], index=c.index, values=c.values) for c in cases if c.id in done]
     df = results_table(cols, recs)
     write_tables(df, out)
     if sw.bisect is not None:

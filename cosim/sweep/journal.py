@@ -13,7 +13,7 @@ __all__ = ["Journal"]
 class Journal:
     """An append-only JSON-lines file of run records, keyed by the case's content hash ``id``.
 
-    Each record is written with one ``write`` of a whole line and ``fsync``-ed before the next
+    Keys keep their order (the KPIs in the order kpis.json has them). Each record is written with one ``write`` of a whole line and ``fsync``-ed before the next
     run is counted, so an interrupted sweep loses at most the runs in flight. A last line left
     incomplete by a hard kill (power loss, SIGKILL mid-write) is dropped when the journal is
     opened again.
@@ -55,7 +55,7 @@ class Journal:
         if self._fd is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        line = (json.dumps(record, sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n").encode()
+        line = (json.dumps(record, separators=(",", ":"), allow_nan=False) + "\n").encode()
         os.write(self._fd, line)
         os.fsync(self._fd)
 

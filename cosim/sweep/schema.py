@@ -36,10 +36,11 @@ _AXIS = _obj(
     oneOf=[{"required": [k]} for k in _KINDS],
 )
 
-_DIMENSION = {"oneOf": [
-    _AXIS,
-    _obj({"zip": {"type": "array", "items": _AXIS, "minItems": 1}}, ("zip",)),
-]}
+# if/then/else rather than oneOf, so a bad axis reports its own problems (an unknown key, a
+# missing 'num') instead of "give exactly one of: key, zip"
+_DIMENSION = {"if": {"type": "object", "required": ["zip"]},
+              "then": _obj({"zip": {"type": "array", "items": _AXIS, "minItems": 1}}, ("zip",)),
+              "else": _AXIS}
 
 _PAIR = {"type": "array", "items": _NUM, "minItems": 2, "maxItems": 2}
 _POS_PAIR = {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2}

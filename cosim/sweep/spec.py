@@ -281,10 +281,10 @@ class Sweep:
         """The base scenario with ``set`` and the given axis values applied (a new document)."""
         data = copy.deepcopy(self.base.data)
         for key, v in (self.data.get("set") or {}).items():
-            set_key(data, key_path(key), _plain(v))
+            set_key(data, key_path(key), copy.deepcopy(_plain(v)))
         items = values.items() if isinstance(values, Mapping) else values
         for axis, v in items:
-            set_key(data, axis.path, _plain(v))
+            set_key(data, axis.path, copy.deepcopy(_plain(v)))
         return data
 
     def grid_points(self) -> list[list[tuple[Axis, Any]]]:

@@ -1,0 +1,33 @@
+"""A controller for the sweep tests that crashes its process on request (``gains.crash``)."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from collections.abc import Mapping
+from typing import Any
+
+from cosim.blocks import FunctionBlock
+from cosim.defaults import WRENCH
+
+__all__ = ["factory"]
+
+
+def factory(name: str, step: float, gains: Mapping[str, Any], nominal: Mapping[str, Any]) -> FunctionBlock:
+    """No wrench; at ``gains.at`` seconds ``crash: segfault`` reads address 0, ``crash: exit`` calls ``os._exit(3)``,
+    ``crash: raise`` raises (a run that fails, its process intact)."""
+    crash = str(gains.get("crash", "none"))
+    if crash not in ("none", "segfault", "exit", "raise"):
+        raise ValueError(f"crash: expected none, segfault, exit or raise, got {crash!r}")
+    at = float(gains.get("at", 0.05))
+
+    def law(t: float, u: Any) -> dict[str, Any]:
+        if t >= at and crash == "segfault":
+            ctypes.string_at(0)
+        if t >= at and crash == "exit":
+            os._exit(3)
+        if t >= at and crash == "raise":
+            raise RuntimeError(f"asked to fail at t = {t:g}")
+        return {}
+
+    return FunctionBlock(name, step, {}, {w: 1 for w in WRENCH}, law)
