@@ -22,6 +22,10 @@ from .spec import Case, Sweep, load_sweep
 __all__ = ["check_systems", "run_sweep", "validate_sweep"]
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def _representatives(sw: Sweep, cases: list[Case]) -> list[Case]:
     """The first case, and the first case with each distinct non-numeric value of each axis."""
     picked: dict[str, Case] = {}
@@ -30,7 +34,7 @@ def _representatives(sw: Sweep, cases: list[Case]) -> list[Case]:
         if not picked:
             picked[c.id] = c
         for col, v in c.values.items():
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
+            if _is_number(v) or (isinstance(v, list) and all(_is_number(x) for x in v)):
                 continue
             k = (col, json.dumps(v, sort_keys=True))
             if k not in seen:

@@ -59,7 +59,8 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     """Run one case (a task made by the sweep) in this process; return its record.
 
     The record has the case's ``id``, ``status`` (the run's, or ``invalid`` when the scenario
-    could not be set up), ``error``, ``kpis`` (kpis.json as written by the run), ``wall_s``,
+    could not be set up), ``error``, ``kpis`` (kpis.json as written by the run), ``expect``
+    (each of the scenario's expectations: passed, text), ``wall_s``,
     and ``files`` (name -> bytes of run.mcap, kpis.json, timing.json) when the sweep keeps
     this run's logs. ``state`` (a shared array) receives the run's progress for crash reports.
     """
@@ -76,12 +77,14 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     tmp = Path(tempfile.mkdtemp(prefix="slungload-case-"))
     t0 = time.perf_counter()
     kpis: dict[str, Any] = {}
+    expect: list[dict[str, Any]] = []
     try:
         try:
             outcome = run_scenario(sc, tmp, progress=progress,
                                    build_dir=Path(task["build_dir"]) if task.get("build_dir") else None)
             kpis = outcome.kpis
             status, error = str(kpis.get("status", "ok")), kpis.get("error")
+            expect = [{"passed": bool(o.passed), "text": o.text} for o in outcome.expectations]
         except errors.ScenarioError as exc:
             status, error = "invalid", str(exc)
         except errors.CosimError as exc:
@@ -100,7 +103,7 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
         shutil.rmtree(tmp, ignore_errors=True)
     return {"id": task["id"], "index": task["index"], "status": status, "error": error,
             "kpis": {k: v for k, v in kpis.items() if k not in ("status", "error")},
-            "wall_s": wall, "files": files, "host": os.uname().nodename, "pid": os.getpid()}
+            "expect": expect, "wall_s": wall, "files": files, "host": os.uname().nodename, "pid": os.getpid()}
 
 
 def crash_record(task: dict[str, Any], detail: str, wall_s: float) -> dict[str, Any]:

@@ -14,7 +14,7 @@ import pandas as pd
 __all__ = ["flatten", "results_table", "stability", "write_plots", "write_summary", "write_tables"]
 
 #: Columns of every results table besides the axes and the KPIs.
-FIXED = ("case", "status", "error", "wall_s", "log", "id")
+FIXED = ("case", "status", "expect_ok", "expect_failed", "error", "wall_s", "log", "id")
 
 
 def flatten(kpis: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -39,7 +39,9 @@ def results_table(axis_columns: list[str], records: Iterable[Mapping[str, Any]])
     """One row per record, in case order: ``case``, the axes, ``status``, the KPIs, the rest.
 
     KPI columns are those of the runs' ``kpis.json`` (flattened), in the order they first
-    appear; a KPI a run did not produce is empty (null).
+    appear; a KPI a run did not produce is empty (null). ``expect_ok`` says whether every
+    ``expect:`` of the run's scenario held (empty without any), ``expect_failed`` lists those
+    that did not.
     """
     recs = sorted(records, key=lambda r: int(r["index"]))
     kpi_cols: list[str] = []
@@ -50,7 +52,7 @@ def results_table(axis_columns: list[str], records: Iterable[Mapping[str, Any]])
             if c not in kpi_cols and c not in axis_columns and c not in FIXED:
                 kpi_cols.append(c)
         rows.append((r, k))
-    cols = ["case", *axis_columns, "status", *kpi_cols, "error", "wall_s", "log", "id"]
+    cols = ["case", *axis_columns, "status", *kpi_cols, "expect_ok", "expect_failed", "error", "wall_s", "log", "id"]
     data: dict[str, list[Any]] = {c: [] for c in cols}
     for r, k in rows:
         vals = r.get("values") or {}
@@ -61,6 +63,9 @@ def results_table(axis_columns: list[str], records: Iterable[Mapping[str, Any]])
         for c in kpi_cols:
             v = k.get(c)
             data[c].append(v if not isinstance(v, list) else repr(v))
+        ex = r.get("expect") or []
+        data["expect_ok"].append(all(e["passed"] for e in ex) if ex else None)
+        data["expect_failed"].append("; ".join(e["text"] for e in ex if not e["passed"]) or None)
         data["error"].append(r.get("error"))
         data["wall_s"].append(float(r.get("wall_s") or 0.0))
         data["log"].append(r.get("log"))
@@ -147,6 +152,9 @@ def write_summary(name: str, df: pd.DataFrame, axis_columns: list[str], out: Pat
     lines += [f"| {s} | {c} |" for s, c in sorted(cls.value_counts().items())]
     frac = (cls == "stable").sum() / n if n else float("nan")
     lines += ["", f"Stable fraction: **{frac:.3f}** ({int((cls == 'stable').sum())} of {n} runs).", ""]
+    ex = df["expect_ok"].dropna() if "expect_ok" in df.columns else pd.Series([], dtype=object)
+    if len(ex):
+        lines += [f"Every `expect:` of the scenario held in {int(ex.astype(bool).sum())} of {len(ex)} runs.", ""]
     for c in axis_columns:
         if c not in df.columns:
             continue

@@ -165,6 +165,7 @@ def test_validate_command_accepts_sweep_files(write_sweep, capsys):
 SLOW_GRID = GRID.replace("values: [20, 60]", "values: [20, 30, 40, 60]").replace("[1.4, 40]", "[1.4, 14, 40]")
 
 
+@pytest.mark.slow
 def test_resume_after_sigterm_gives_the_uninterrupted_table(write_sweep, tmp_path, build_dir):
     path = write_sweep(SLOW_GRID)
     full = run_sweep(path, tmp_path / "full", workers=1, plots=False)
@@ -211,7 +212,42 @@ def test_torn_journal_line_is_dropped(reference, tmp_path):
     assert len((copy / "journal.jsonl").read_text().splitlines()) == 4
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_table(reference, tmp_path):
     path, _, ref = reference
     df = run_sweep(path, tmp_path / "out", workers=2, dask=True, plots=False)
     pd.testing.assert_frame_equal(_kpi_table(df), _kpi_table(ref), check_exact=True)
+
+
+@pytest.mark.slow
+def test_bisection_brackets_the_largest_stable_load(write_sweep, tmp_path):
+    path = write_sweep("""\
+name: bisect
+base: short.yaml
+set: {simulation.duration: 2.0}
+bisect: {key: plant.m_load, low: 1.4, high: 40.0, tol: 8.0}
+""")
+    df = run_sweep(path, tmp_path / "out", workers=2)
+    (b,) = json.loads((tmp_path / "out" / "bisect.json").read_text())
+    assert b["runs"] == len(df) == 5                       # both ends, then 38.6 -> 19.3 -> 9.65 -> 4.83 kg
+    assert list(df["plant.m_load"][:2]) == [1.4, 40.0]
+    lo, hi = b["largest_stable"], b["first_unstable"]
+    assert 0 < hi - lo <= 8.0
+    cls = {m: bool(st) for m, st in zip(df["plant.m_load"], df["stable"])}
+    assert cls[lo] and not cls[hi]
+    assert all(cls[m] for m in cls if m <= lo) and not any(cls[m] for m in cls if m >= hi)
+    assert f"largest stable {lo:.6g}, first unstable {hi:.6g} (5 runs)" in (tmp_path / "out" / "summary.md").read_text()
+    again = run_sweep(path, tmp_path / "out", workers=1, resume=True, plots=False)   # resumed: nothing runs
+    assert len((tmp_path / "out" / "journal.jsonl").read_text().splitlines()) == 5
+    pd.testing.assert_frame_equal(_kpi_table(again), _kpi_table(df), check_exact=True)
+
+
+@pytest.mark.slow
+def test_smoke_sweep(tmp_path, build_dir):
+    df = run_sweep(ROOT / "scenarios" / "sweeps" / "smoke.yaml", tmp_path / "out", workers=2)
+    csv = pd.read_csv(tmp_path / "out" / "results.csv")
+    assert len(csv) == 6
+    assert list(csv.columns[:4]) == ["case", "plant.m_load", "seed", "status"]
+    assert {"stable", "energy_metric"} <= set(csv.columns)
+    assert list(zip(csv["plant.m_load"], csv["seed"])) == [(1.4, 1), (1.4, 2), (14, 1), (14, 2), (40, 1), (40, 2)]
+    assert set(df["status"]) == {"ok"}
