@@ -225,7 +225,9 @@ class DaskPool:
     """Cases as tasks of a Dask ``distributed`` cluster: a scheduler's address, or a local cluster.
 
     Each Dask worker process prepares itself (our FMUs) on its first case. A case whose worker
-    dies more often than the scheduler allows (``KilledWorker``) is recorded as ``crashed``.
+    dies more often than the scheduler allows (``KilledWorker``; a local cluster allows no
+    retry, a remote scheduler its ``distributed.scheduler.allowed-failures``, 3 by default) is
+    recorded as ``crashed``.
 
     Parameters
     ----------
@@ -250,8 +252,12 @@ class DaskPool:
         if address:
             self._client = Client(address, timeout=30)
         else:
-            self._cluster = LocalCluster(n_workers=max(1, int(workers)), threads_per_worker=1, processes=True,
-                                         dashboard_address=None, silence_logs=logging.ERROR)
+            import dask
+
+            # a case that kills its worker is not retried elsewhere (it would kill that one too)
+            with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+                self._cluster = LocalCluster(n_workers=max(1, int(workers)), threads_per_worker=1, processes=True,
+                                             dashboard_address=None, silence_logs=logging.ERROR)
             self._client = Client(self._cluster)
         self.startup_s = time.perf_counter() - t0
         self.workers = len(self._client.scheduler_info().get("workers", {}))

@@ -292,7 +292,7 @@ class Sweep:
         dims = []
         for dim in self.dimensions:
             dims.append([[(a, a.values[i]) for a in dim] for i in range(len(dim[0].values))])
-        return [sum(p, []) for p in itertools.product(*dims)] if dims else [[]]
+        return [list(itertools.chain.from_iterable(p)) for p in itertools.product(*dims)] if dims else [[]]
 
     def cases(self) -> list[Case]:
         """Every case of a grid and/or random sweep: grid points outside, samples inside.

@@ -45,7 +45,7 @@ def reference(tmp_path_factory, build_dir):
 
 
 def test_grid_end_to_end_with_two_workers(reference, tmp_path):
-    path, _, ref = reference
+    path = reference[0]
     df = run_sweep(path, tmp_path / "out", workers=2)
     out = tmp_path / "out"
     assert len(df) == 4 and list(df["case"]) == [0, 1, 2, 3]
@@ -146,8 +146,8 @@ grid:
     assert not (tmp_path / "out").exists()
     path = write_sweep("name: bad\nbase: short.yaml\ngrid:\n  - {key: plant.m_hook, values: [1.0, -2.0, -3.0]}\n",
                        name="range.yaml")
-    assert validate_sweep(path) == [f"{path}:4: axis 'plant.m_hook': 2 value(s) outside plant.m_hook's "
-                                    "declared range [0, inf] (first -2.0)"]
+    assert validate_sweep(path) == [(f"{path}:4: axis 'plant.m_hook': 2 value(s) outside plant.m_hook's "
+                                     "declared range [0, inf] (first -2.0)")]
 
 
 def test_validate_command_accepts_sweep_files(write_sweep, capsys):
@@ -188,7 +188,7 @@ def test_resume_after_sigterm_gives_the_uninterrupted_table(write_sweep, tmp_pat
     cut = pd.read_csv(out / "results.csv")
     assert len(cut) == len(done)                           # the table is the journal, nothing torn
     assert f"**{len(done)} of 12 runs done**" in (out / "summary.md").read_text()
-    rc = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True, timeout=300)
+    rc = subprocess.run([*cmd, "--resume"], env=env, capture_output=True, text=True, timeout=300, check=False)
     assert rc.returncode in (0, 1), rc.stderr
     lines = journal.read_text().splitlines()
     assert len(lines) == 12 and len({json.loads(x)["id"] for x in lines}) == 12
@@ -251,3 +251,10 @@ def test_smoke_sweep(tmp_path, build_dir):
     assert {"stable", "energy_metric"} <= set(csv.columns)
     assert list(zip(csv["plant.m_load"], csv["seed"])) == [(1.4, 1), (1.4, 2), (14, 1), (14, 2), (40, 1), (40, 2)]
     assert set(df["status"]) == {"ok"}
+
+
+@pytest.mark.slow
+def test_a_crash_on_a_dask_worker_is_a_failed_run(write_sweep, tmp_path):
+    df = run_sweep(write_sweep(CRASH), tmp_path / "out", workers=2, dask=True, plots=False)
+    assert list(df["status"]) == ["ok", "crashed", "ok", "crashed", "ok"]
+    assert all(e.startswith("the Dask worker running it died (KilledWorker") for e in df["error"][[1, 3]])

@@ -124,8 +124,8 @@ keep_logs: some
     assert probs == [
         "s.yaml:3: key 'grid[0].step': unknown key (expected one of: key, linspace, logspace, name, range, values)",
         "s.yaml:4: key 'grid[1].linspace': 'num' is required",
-        "s.yaml:5: key 'random.axes[0].gaussian': unknown key (expected one of: key, loguniform, name, normal, "
-        "size, uniform)",
+        ("s.yaml:5: key 'random.axes[0].gaussian': unknown key (expected one of: key, loguniform, name, normal, "
+         "size, uniform)"),
         "s.yaml:5: key 'random.samples': 0 is less than the minimum of 1",
         "s.yaml:6: key 'keep_logs': expected one of failed, all, none, got 'some'",
     ]
