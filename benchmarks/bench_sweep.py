@@ -4,13 +4,17 @@
 
 A grid of ``--runs`` cases of the built-in default system (``plant.m_load`` from 1.4 to 14 kg)
 cut to ``--duration`` s; each configuration runs into a fresh folder. Prints the wall time, the
-runs per second, the mean wall time inside a run (``wall_s``) and, for Dask, the cluster's
-start-up time.
+runs per second, the mean wall time inside a run (``wall_s``), the steady-state rate (between the first and
+the last run's end), the overhead per run (workers / steady rate minus the time inside a run:
+dispatch, results, journal), the start-up before the first run ends (checks, pool, FMUs),
+each worker's peak RSS and the Dask cluster's start-up time.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -45,12 +49,24 @@ def main() -> None:
     print(f"Dask LocalCluster close: {time.perf_counter() - t:.2f} s")
     for label, kw in (("local, 1 worker", {"workers": 1}), ("local, 2 workers", {"workers": 2}),
                       ("dask local cluster, 2 workers", {"workers": 2, "dask": True})):
-        t = time.perf_counter()
-        df = run_sweep(path, tmp / label.replace(" ", "_").replace(",", ""), plots=False, **kw)
+        t, t_wall0 = time.perf_counter(), time.time()
+        out = tmp / label.replace(" ", "_").replace(",", "")
+        df = run_sweep(path, out, plots=False, **kw)
         wall = time.perf_counter() - t
+        recs = [json.loads(x) for x in (out / "journal.jsonl").read_text().splitlines()]
+        done = sorted(r["finished_at"] for r in recs)
+        steady = (len(done) - 1) / (done[-1] - done[0]) if len(done) > 1 and done[-1] > done[0] else float("nan")
+        first = done[0] - t_wall0 - min(r["wall_s"] for r in recs)
+        rss = {}
+        for r in recs:
+            rss[r["pid"]] = max(rss.get(r["pid"], 0.0), r["max_rss_mb"])
         print(f"{label}: {len(df)} runs of {args.duration:g} s in {wall:.2f} s = {len(df) / wall:.2f} runs/s "
               f"({60 * len(df) / wall:.0f} runs/min); mean wall inside a run {df['wall_s'].mean():.3f} s; "
+              f"steady state {steady:.2f} runs/s, overhead per run {len(rss) / steady - df['wall_s'].mean():.3f} s; "
+              f"start-up (checks, pool, first dispatch) {first:.2f} s; "
+              f"peak RSS per worker {', '.join(f'{v:.0f}' for v in rss.values())} MB; "
               f"statuses {df['status'].value_counts().to_dict()}")
+    print(f"load average after: {os.getloadavg()}")
 
 
 if __name__ == "__main__":

@@ -237,6 +237,7 @@ def run_sweep(
     def finished(task: dict[str, Any], rec: dict[str, Any]) -> None:
         files = rec.pop("files", {}) or {}
         rec["values"] = task["values"]
+        rec["finished_at"] = time.time()
         if files:
             folder = out / "runs" / f"{task['index']:06d}-{task['id']}"
             folder.mkdir(parents=True, exist_ok=True)
@@ -276,6 +277,7 @@ def run_sweep(
         if state["pool"] is not None:
             state["pool"].close()
         journal.close()
+    done = journal.read()        # the journal is the truth (an interruption may land after a write)
     # one row per case; cases with the same scenario (a value listed twice) share one run
     recs = [dict(done[c.id], index=c.index, values=c.values) for c in cases if c.id in done]
     df = results_table(cols, recs)

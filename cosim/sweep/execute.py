@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import resource
 import shutil
 import signal
 import tempfile
@@ -103,7 +104,8 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
         shutil.rmtree(tmp, ignore_errors=True)
     return {"id": task["id"], "index": task["index"], "status": status, "error": error,
             "kpis": {k: v for k, v in kpis.items() if k not in ("status", "error")},
-            "expect": expect, "wall_s": wall, "files": files, "host": os.uname().nodename, "pid": os.getpid()}
+            "expect": expect, "wall_s": wall, "files": files, "host": os.uname().nodename, "pid": os.getpid(),
+            "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
 def crash_record(task: dict[str, Any], detail: str, wall_s: float) -> dict[str, Any]:
@@ -263,14 +265,25 @@ class DaskPool:
         self.workers = len(self._client.scheduler_info().get("workers", {}))
 
     def run(self, tasks: Iterable[dict[str, Any]], on_result: OnResult) -> None:
-        """Submit every task and call ``on_result`` here as each one finishes."""
+        """Submit the tasks, at most ``window`` at a time, and call ``on_result`` here as each finishes.
+
+        The window (four per worker, at least 64) keeps the scheduler fed without holding a
+        future per case of a 100 000-run campaign, and bounds what an interruption abandons.
+        """
         from distributed import as_completed
 
-        futures = {}
-        for task in tasks:
+        pending = deque(tasks)
+        window = max(64, 4 * max(1, self.workers))
+        futures: dict[Any, tuple[dict[str, Any], float]] = {}
+
+        def submit() -> Any:
+            task = pending.popleft()
             fut = self._client.submit(run_case, task, pure=False, key=f"slungload-case-{task['index']}-{task['id']}")
             futures[fut] = (task, time.perf_counter())
-        for fut in as_completed(list(futures)):
+            return fut
+
+        stream = as_completed([submit() for _ in range(min(window, len(pending)))])
+        for fut in stream:
             task, started = futures.pop(fut)
             try:
                 rec = fut.result()
@@ -279,6 +292,9 @@ class DaskPool:
                 detail = (f"the Dask worker running it died ({name}: {exc})" if name == "KilledWorker"
                           else f"{name}: {exc}")
                 rec = crash_record(task, detail, time.perf_counter() - started)
+            fut.release()
+            if pending:
+                stream.add(submit())
             on_result(task, rec)
 
     def close(self) -> None:
