@@ -119,16 +119,19 @@ def test_a_case_listed_twice_runs_once_and_fills_both_rows(write_sweep, tmp_path
     assert len((tmp_path / "out" / "journal.jsonl").read_text().splitlines()) == 2
 
 
-def test_a_failing_run_is_recorded_and_its_logs_kept(write_sweep, tmp_path):
+@pytest.mark.parametrize("keep, kept", [("failed", [False, True]), ("all", [True, True]), ("none", [False, False])])
+def test_a_failing_run_is_recorded_and_logs_kept_as_asked(write_sweep, tmp_path, keep, kept):
     text = CRASH.replace("[none, segfault, none, exit, none]", "[none, raise]").replace(
-        "[0.05, 0.06, 0.07, 0.08, 0.09]", "[0.05, 0.1]")
+        "[0.05, 0.06, 0.07, 0.08, 0.09]", "[0.05, 0.1]").replace("keep_logs: failed", f"keep_logs: {keep}")
     df = run_sweep(write_sweep(text), tmp_path / "out", workers=1, plots=False)
     assert list(df["status"]) == ["ok", "error"]
     assert "RuntimeError: asked to fail at t = 0.1" in df["error"][1]
-    log = tmp_path / "out" / df["log"][1]
-    assert sorted(p.name for p in log.iterdir()) == ["kpis.json", "run.mcap", "timing.json"]
-    assert json.loads((log / "kpis.json").read_text())["status"] == "error"
-    assert df["log"].isna().tolist() == [True, False]
+    assert df["log"].notna().tolist() == kept
+    for i in (i for i, k in enumerate(kept) if k):
+        log = tmp_path / "out" / df["log"][i]
+        assert sorted(p.name for p in log.iterdir()) == ["kpis.json", "run.mcap", "timing.json"]
+        assert json.loads((log / "kpis.json").read_text())["status"] == df["status"][i]
+    assert (tmp_path / "out" / "runs").exists() == any(kept)
 
 
 def test_system_problems_before_anything_runs(write_sweep, tmp_path):
@@ -166,7 +169,8 @@ SLOW_GRID = GRID.replace("values: [20, 60]", "values: [20, 30, 40, 60]").replace
 
 
 @pytest.mark.slow
-def test_resume_after_sigterm_gives_the_uninterrupted_table(write_sweep, tmp_path, build_dir):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_resume_after_a_signal_gives_the_uninterrupted_table(write_sweep, tmp_path, build_dir, sig):
     path = write_sweep(SLOW_GRID)
     full = run_sweep(path, tmp_path / "full", workers=1, plots=False)
     out = tmp_path / "cut"
@@ -179,7 +183,7 @@ def test_resume_after_sigterm_gives_the_uninterrupted_table(write_sweep, tmp_pat
         if journal.exists() and len(journal.read_text().splitlines()) >= 3:
             break
         time.sleep(0.01)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "continue with --resume" in err
@@ -258,3 +262,16 @@ def test_a_crash_on_a_dask_worker_is_a_failed_run(write_sweep, tmp_path):
     df = run_sweep(write_sweep(CRASH), tmp_path / "out", workers=2, dask=True, plots=False)
     assert list(df["status"]) == ["ok", "crashed", "ok", "crashed", "ok"]
     assert all(e.startswith("the Dask worker running it died (KilledWorker") for e in df["error"][[1, 3]])
+
+
+@pytest.mark.slow
+def test_a_dask_scheduler_address_gives_the_same_table(reference, tmp_path):
+    import logging
+
+    from distributed import LocalCluster
+
+    path, _, ref = reference
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        df = run_sweep(path, tmp_path / "out", scheduler=cluster.scheduler_address, plots=False)
+    pd.testing.assert_frame_equal(_kpi_table(df), _kpi_table(ref), check_exact=True)
