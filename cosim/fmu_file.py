@@ -7,12 +7,15 @@ import zipfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import fmpy
 from fmpy.model_description import ModelDescription
 
 from . import errors
+
+if TYPE_CHECKING:
+    from .units import Unit
 
 __all__ = [
     "FmuInfo",
@@ -24,10 +27,20 @@ __all__ = [
     "parse_mapping",
     "host_platforms",
     "format_info",
+    "variable_shape",
+    "element_names",
+    "port_variables",
+    "refused_variables",
 ]
 
 _LIB_SUFFIXES = (".so", ".dll", ".dylib")
-_NUMERIC = {"Real", "Float64", "Float32", "Integer", "Int32", "Int64", "Boolean"}
+_NUMERIC = {"Real", "Float64", "Float32", "Integer", "Enumeration", "Boolean",
+            "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
+_REFUSED_TYPES = {
+    "String": "String variables are not carried as ports (the signal buffers are numeric)",
+    "Binary": "Binary variables are not carried as ports (the signal buffers are numeric)",
+    "Clock": "Clock variables need event mode and clocked partitions, which this master does not use",
+}
 
 
 @dataclass(frozen=True)
@@ -37,11 +50,18 @@ class PortMap:
     Our value = ``scale * vendor value + offset`` in both directions (for an input, the FMU
     receives ``(ours - offset) / scale``), so ``scale`` and ``offset`` always convert the vendor's
     unit into ours (for example ``scale: 0.017453292519943295`` for a vendor output in degrees).
+
+    ``explicit`` says that ``scale`` or ``offset`` were written by hand (they then win over the
+    units); ``unit`` is the unit of our side when set-up knows it (see :mod:`cosim.units`), and
+    ``note`` the line the set-up log gives this port.
     """
 
     variable: str
     scale: float = 1.0
     offset: float = 0.0
+    explicit: bool = field(default=False, repr=False)
+    unit: Unit | None = field(default=None, repr=False)
+    note: str = field(default="", repr=False)
 
 
 @dataclass(frozen=True)
@@ -141,6 +161,7 @@ def inspect_fmu(path: str | Path) -> FmuInfo:
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain Exception and lxml errors for bad XML
         raise errors.FmuError(f"{path}: modelDescription.xml unreadable: {exc}") from exc
+    _relative_quantities(path, md)
     platforms = sorted(
         {
             n.split("/")[1]
@@ -152,8 +173,27 @@ def inspect_fmu(path: str | Path) -> FmuInfo:
     return FmuInfo(path=path, description=md, platforms=platforms, has_sources=has_sources, names=names)
 
 
+def _relative_quantities(path: Path, md: ModelDescription) -> None:
+    """Set ``relativeQuantity`` on the variables that declare it (fmpy 0.3 does not read it)."""
+    import xml.etree.ElementTree as ET
+
+    with zipfile.ZipFile(path) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+    relative = set()
+    variables = root.find("ModelVariables")
+    for var in variables if variables is not None else ():
+        # FMI 2.0: <ScalarVariable name><Real relativeQuantity/>; FMI 3.0: <Float64 name relativeQuantity/>
+        typed = next((c for c in var if c.tag in ("Real", "Float32", "Float64")), None) if var.tag == "ScalarVariable" else var
+        if typed is not None and typed.get("relativeQuantity") in ("true", "1"):
+            relative.add(var.get("name"))
+    for v in md.modelVariables:
+        if v.name in relative:
+            v.relativeQuantity = True
+
+
 def parse_mapping(raw: Mapping[str, Any] | None, where: str = "mapping") -> dict[str, PortMap]:
-    """Turn ``{our: vendor}`` or ``{our: {variable, scale, offset}}`` into :class:`PortMap` s.
+    """Turn ``{our: vendor}`` or ``{our: {variable, scale, offset}}`` into :class:`PortMap` s
+    (a :class:`PortMap` is kept as it is).
 
     Examples
     --------
@@ -163,13 +203,16 @@ def parse_mapping(raw: Mapping[str, Any] | None, where: str = "mapping") -> dict
     out: dict[str, PortMap] = {}
     problems = []
     for ours, spec in (raw or {}).items():
-        if isinstance(spec, str):
+        if isinstance(spec, PortMap):
+            out[ours] = spec
+        elif isinstance(spec, str):
             out[ours] = PortMap(spec)
         elif isinstance(spec, Mapping) and isinstance(spec.get("variable"), str):
             scale = float(spec.get("scale", 1.0))
             if scale == 0.0:
                 problems.append(f"{where}: '{ours}': scale must not be 0")
-            out[ours] = PortMap(spec["variable"], scale, float(spec.get("offset", 0.0)))
+            out[ours] = PortMap(spec["variable"], scale, float(spec.get("offset", 0.0)),
+                                explicit="scale" in spec or "offset" in spec)
         else:
             problems.append(f"{where}: '{ours}': expected a variable name or {{variable, scale, offset}}")
     if problems:
@@ -182,6 +225,7 @@ def check_fmu(
     requirements: Mapping[str, Requirement] | None = None,
     mapping: Mapping[str, PortMap] | None = None,
     allow_execution_tool: bool = False,
+    interface: str = "coSimulation",
 ) -> list[str]:
     """List every reason why ``info`` cannot serve as a block with the required ports.
 
@@ -195,6 +239,8 @@ def check_fmu(
         Our port names to the vendor's variables; unmapped ports keep their own name.
     allow_execution_tool : bool
         Accept FMUs that declare ``needsExecutionTool`` (the tool must then be running).
+    interface : str
+        ``coSimulation`` or ``modelExchange``: the interface the block will use.
 
     Returns
     -------
@@ -205,10 +251,11 @@ def check_fmu(
     md = info.description
     if info.fmi_version not in ("2.0", "3.0"):
         problems.append(f"FMI version {info.fmi_version} is not supported (2.0 and 3.0 are)")
-    cs = md.coSimulation
+    cs = getattr(md, interface, None)
     if cs is None:
-        kinds = [k for k in ("modelExchange", "scheduledExecution") if getattr(md, k, None) is not None]
-        problems.append(f"no Co-Simulation interface (it offers: {', '.join(kinds) or 'none'}); only Co-Simulation FMUs are supported")
+        kinds = [k for k in ("coSimulation", "modelExchange", "scheduledExecution") if getattr(md, k, None) is not None]
+        wanted = "Model Exchange" if interface == "modelExchange" else "Co-Simulation"
+        problems.append(f"no {wanted} interface (it offers: {', '.join(kinds) or 'none'}); Co-Simulation and Model Exchange FMUs are supported")
     else:
         here = host_platforms(info.fmi_version)
         if not any(p in info.platforms for p in here):
@@ -218,26 +265,93 @@ def check_fmu(
         if getattr(cs, "needsExecutionTool", False) and not allow_execution_tool:
             problems.append("needsExecutionTool is true: the FMU needs an external tool running")
     variables = info.variables
+    try:
+        ports = port_variables(info)
+    except errors.FmuError as exc:
+        return [*problems, exc.message]
+    refused = refused_variables(info)
     mapping = mapping or {}
     for ours, pm in mapping.items():
         if pm.variable not in variables:
             problems.append(f"mapping '{ours}' -> '{pm.variable}': the FMU has no variable '{pm.variable}'")
+        elif variables[pm.variable].type not in _NUMERIC:
+            v = variables[pm.variable]
+            problems.append(f"mapping '{ours}' -> '{pm.variable}': {refused.get(v.name) or _REFUSED_TYPES.get(v.type, v.type)}")
     for ours, req in (requirements or {}).items():
         vendor = mapping[ours].variable if ours in mapping else ours
         label = f"'{ours}'" if vendor == ours else f"'{ours}' (mapped to '{vendor}')"
-        var = variables.get(vendor)
+        var = ports[vendor][0] if vendor in ports else variables.get(vendor)
         if var is None:
             if ours not in mapping:
-                problems.append(f"port {label}: the FMU has no such variable{_suggest(vendor, variables)}")
+                problems.append(f"port {label}: the FMU has no such variable{_suggest(vendor, dict.fromkeys([*ports, *variables]))}")
             continue
         if var.causality != req.causality:
             problems.append(f"port {label}: causality is '{var.causality}', expected '{req.causality}'")
         if var.type not in _NUMERIC:
-            problems.append(f"port {label}: type is {var.type}, expected a numeric type")
+            problems.append(f"port {label}: type is {var.type}, expected a numeric type "
+                            f"({_REFUSED_TYPES.get(var.type, 'not supported')})")
     return problems
 
 
-def _suggest(name: str, variables: Mapping[str, Any]) -> str:
+def variable_shape(v: Any) -> tuple[int, ...]:
+    """The fixed shape of an FMI 3.0 array variable (``()`` for a scalar).
+
+    A dimension gives its size as ``start`` or through a structural parameter's start value.
+    """
+    shape = []
+    for d in getattr(v, "dimensions", None) or ():
+        if d.start is not None:
+            shape.append(int(d.start))
+        elif d.variable is not None and d.variable.start is not None:
+            shape.append(int(d.variable.start))
+        else:
+            raise errors.FmuError(f"variable '{v.name}': a dimension has no size")
+    return tuple(shape)
+
+
+def element_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    """Port names of a variable's elements in row-major order (FMI 3.0's serialization).
+
+    Examples
+    --------
+    >>> element_names("q", (3,))
+    ['q[1]', 'q[2]', 'q[3]']
+    >>> element_names("A", (2, 2))
+    ['A[1,1]', 'A[1,2]', 'A[2,1]', 'A[2,2]']
+    >>> element_names("y", ())
+    ['y']
+    """
+    if not shape:
+        return [name]
+    import itertools
+
+    return [f"{name}[{','.join(str(i + 1) for i in idx)}]" for idx in itertools.product(*(range(n) for n in shape))]
+
+
+def port_variables(info: FmuInfo) -> dict[str, tuple[Any, int]]:
+    """Every port an FMU's variables offer under the vendor's names: ``{port: (variable, element index)}``.
+
+    Numeric variables of every causality are listed (scalars under their name, array elements as
+    ``name[i]`` or ``name[i,j]``); String, Binary and Clock ones are not (see
+    :func:`refused_variables`).
+    """
+    out: dict[str, tuple[Any, int]] = {}
+    for v in info.description.modelVariables:
+        if v.type not in _NUMERIC:
+            continue
+        for k, n in enumerate(element_names(v.name, variable_shape(v))):
+            out[n] = (v, k)
+    return out
+
+
+def refused_variables(info: FmuInfo) -> dict[str, str]:
+    """Inputs and outputs that cannot be ports, with the reason: ``{variable name: reason}``."""
+    return {v.name: f"{v.causality} of type {v.type}: " + _REFUSED_TYPES.get(v.type, "type not supported")
+            for v in info.description.modelVariables
+            if v.type not in _NUMERIC and v.causality in ("input", "output")}
+
+
+def _suggest(name: str, variables: Iterable[str]) -> str:
     import difflib
 
     close = difflib.get_close_matches(name, list(variables), n=3)
@@ -280,8 +394,32 @@ def format_info(info: FmuInfo) -> str:
     if md.defaultExperiment is not None:
         de = md.defaultExperiment
         lines.append(f"  experiment   start={de.startTime} stop={de.stopTime} step={de.stepSize}")
-    lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} start")
+    from .units import describe_unit, unit_table, variable_unit
+
+    table = unit_table(md)
+    if table:
+        lines.append("  units        (value_SI = factor*x + offset)")
+        for name, u in table.items():
+            shown = [f"{d.name} = {_num(d.factor)}*x{f' + {_num(d.offset)}' if d.offset else ''}"
+                     for d in next(x for x in md.unitDefinitions if x.name == name).displayUnits]
+            extra = f"; display: {', '.join(shown)}" if shown else ""
+            lines.append(f"    {name:<12} SI = {describe_unit(u)}{extra}")
+    lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} {'start':<12} SI")
     for v in md.modelVariables:
-        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None) or ""
-        lines.append(f"  {v.name:<28} {v.causality:<18} {v.type:<8} {unit:<10} {v.start if v.start is not None else ''}")
+        u = variable_unit(v, table)
+        unit = u.name if u is not None else ""
+        disp = getattr(v, "displayUnit", None) or (v.declaredType.displayUnit if v.declaredType is not None else None)
+        si = describe_unit(u) + (f" (display {disp})" if disp else "")
+        start = v.start if v.start is not None else ""
+        dims = getattr(v, "dimensions", None)
+        name = v.name + (f"[{','.join(str(n) for n in variable_shape(v))}]" if dims else "")
+        lines.append(f"  {name:<28} {v.causality:<18} {v.type:<8} {unit:<10} {start!s:<12} {si}".rstrip())
+    refused = refused_variables(info)
+    if refused:
+        lines.append("  not carried as ports (a system that needs them is refused):")
+        lines.extend(f"    {name}: {why}" for name, why in refused.items())
     return "\n".join(lines)
+
+
+def _num(x: float) -> str:
+    return repr(float(x))

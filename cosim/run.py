@@ -32,10 +32,12 @@ class RunOutcome:
     kpis: dict[str, Any]
     expectations: list[Outcome] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
+    #: The set-up log (unit conversions and notes, also on ``/cosim/log`` in ``run.mcap``).
+    setup_log: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        return self.result.status == "ok" and all(o.passed for o in self.expectations)
+        return self.result.status in ("ok", "terminated") and all(o.passed for o in self.expectations)
 
 
 def write_json(path: Path, data: Any) -> None:
@@ -50,15 +52,30 @@ def _setup() -> None:
 
 
 def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None) -> dict[str, list[str]]:
-    """Validate each file (schema, then the system it sets up, without running); problems per file."""
+    """Validate each file (schema, then the system it sets up, without running); problems per file.
+
+    Each FMU block is instantiated once and freed (:meth:`~cosim.fmu_block.FmuBlock.probe`), so a
+    binary that will not load, a GUID or instantiationToken the binary does not accept, or an
+    instantiation that returns NULL is found here rather than at ``t = 0`` of a run.
+    """
     _setup()
     found: dict[str, list[str]] = {}
     for p in paths:
         try:
-            assemble(load_scenario(p), build_dir)
-            found[str(p)] = []
+            asm = assemble(load_scenario(p), build_dir)
         except errors.CosimError as exc:
             found[str(p)] = exc.problems or [exc.message]
+            continue
+        problems = []
+        for name, block in asm.system.blocks.items():
+            probe = getattr(block, "probe", None)
+            if probe is None:
+                continue
+            try:
+                probe()
+            except errors.CosimError as exc:
+                problems.append(f"block '{name}': {exc}")
+        found[str(p)] = problems
     return found
 
 
@@ -85,7 +102,9 @@ def run_scenario(
     """Run ``scenario`` and write ``run.mcap``, ``kpis.json`` and ``timing.json`` into ``out_dir``
     (and ``plots.png`` when ``plots``).
 
-    The MCAP file is finalized whatever ends the run; on a failure during the run (FMU error, NaN,
+    A run that a block ends by requesting termination (status ``terminated``, the block named in
+    ``kpis.json``) is a normal end: every file is written and the expectations are checked on what
+    was simulated. The MCAP file is finalized whatever ends the run; on a failure during the run (FMU error, NaN,
     Ctrl-C) ``kpis.json`` and ``timing.json`` are written too, with the status and the error, and
     the exception is re-raised with the outcome attached as ``exc.outcome``.
 
@@ -105,7 +124,8 @@ def run_scenario(
     log_cfg = sc.data.get("logging") or {}
     logger = McapLogger(files["mcap"], asm.master.names, log_cfg.get("blocks"), extra=_scene(asm),
                         metadata={"name": sc.name, "file": str(sc.path or ""), "step": repr(asm.step),
-                                  "duration": repr(sc.data["simulation"]["duration"])})
+                                  "duration": repr(sc.data["simulation"]["duration"])},
+                        setup_log=asm.master.setup_log, t0=asm.master.t0)
     asm.master.listeners.append(logger)
     failure: BaseException | None = None
     try:
@@ -121,6 +141,7 @@ def run_scenario(
     write_json(files["kpis"], kpis)
     timing = result.timing.as_dict()
     timing.update({"scenario": sc.name, "base_step_s": asm.step, "status": result.status,
+                   "terminated": result.terminated,
                    "blocks": {n: {"step_s": b.step_size, "ratio": asm.master.ratio[n]} for n, b in asm.system.blocks.items()},
                    "host": {"python": platform.python_version(), "fmpy": fmpy.__version__, "machine": platform.machine()}})
     write_json(files["timing"], {k: (None if isinstance(v, float) and v != v else v) for k, v in timing.items()})
@@ -130,7 +151,7 @@ def run_scenario(
         png = plot_run(result, out / "plots.png", f"{sc.name}: {sc.data.get('description', '')}")
         if png is not None:
             files["plots"] = png
-    outcome = RunOutcome(result, kpis, outcomes, files)
+    outcome = RunOutcome(result, kpis, outcomes, files, list(asm.master.setup_log))
     if failure is not None:
         try:
             failure.outcome = outcome  # type: ignore[attr-defined]
