@@ -224,10 +224,11 @@ def run_sweep(
     state: dict[str, Any] = {"pool": None, "records": {}, "bisections": []}
     n_workers = int(workers) if workers else default_workers()
 
-    def pool() -> Any:
+    def pool(n_tasks: int) -> Any:
         if state["pool"] is None:
             bd = str(build_dir) if build_dir else None
-            state["pool"] = (DaskPool(scheduler, n_workers, bd) if (scheduler or dask) else LocalPool(n_workers, bd))
+            n = n_workers if sw.bisect is not None else min(n_workers, n_tasks)
+            state["pool"] = (DaskPool(scheduler, n, bd) if (scheduler or dask) else LocalPool(n, bd))
         return state["pool"]
 
     ids = {c.id for c in cases}
@@ -257,7 +258,7 @@ def run_sweep(
         unique = {c.id: c for c in reversed(batch) if c.id not in done}   # the first case of an id
         todo = [task_of(c) for c in batch if unique.get(c.id) is c]
         if todo:
-            pool().run(todo, finished)
+            pool(len(todo)).run(todo, finished)
 
     on_main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, _sigterm) if on_main else None

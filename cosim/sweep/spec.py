@@ -346,8 +346,9 @@ def _base(spec: str, folder: Path, where: str) -> Scenario:
 def parse_sweep(text: str, path: str | Path | None = None) -> Sweep:
     """Parse and validate sweep ``text``: the schema, the keys, the base scenario, every case.
 
-    Every generated scenario is checked against the scenario schema; problems name the sweep
-    file's line of the axis that produced them.
+    The generated scenarios are checked against the scenario schema (every grid point; of random
+    samples, those with each axis's extreme draws); problems name the sweep file's line of the
+    axis that produced them.
 
     Raises
     ------
@@ -444,11 +445,28 @@ def _build_axes(sw: Sweep) -> list[str]:
     return problems
 
 
+def _schema_cases(sw: Sweep) -> list[Case]:
+    """The cases whose scenarios the schema check needs: every grid point, and of the random
+    samples the first and those holding each axis element's smallest and largest draw (the
+    scenario schema bounds numbers from below or above, so those decide for every sample)."""
+    b = sw.bisect
+    if b is not None:
+        return [sw.bisect_case(0, p, v) for p in sw.grid_points() for v in (float(b["low"]), float(b["high"]))]
+    if not sw.random:
+        return sw.cases()
+    picks = {0}
+    for a in sw.random:
+        arr = np.asarray(a.values, dtype=float).reshape(len(a.values), -1)
+        picks.update(int(i) for i in np.argmin(arr, axis=0))
+        picks.update(int(i) for i in np.argmax(arr, axis=0))
+    n = int(sw.data["random"]["samples"])
+    return [c for c in sw.cases() if c.index % n in picks]
+
+
 def _check_cases(sw: Sweep) -> list[str]:
-    """Every generated scenario against the scenario schema (problems at the sweep's lines)."""
+    """The generated scenarios against the scenario schema (problems at the sweep's lines)."""
     problems: list[str] = []
     seen: set[str] = set()
-    b = sw.bisect
     for key in sw.data.get("set") or {}:
         try:
             set_key(copy.deepcopy(sw.base.data), key_path(key), None)
@@ -461,11 +479,9 @@ def _check_cases(sw: Sweep) -> list[str]:
             problems.append(f"{sw.where(*a.where)}: axis '{a.name}': {exc}")
     if problems:
         return problems
-    cases = sw.cases() if b is None else [sw.bisect_case(0, p, v) for p in sw.grid_points()
-                                          for v in (float(b["low"]), float(b["high"]))]
     by_path = {a.path: a for a in sw.axes()}
     set_where = {key_path(k): ("set", k) for k in (sw.data.get("set") or {})}
-    for case in cases:
+    for case in _schema_cases(sw):
         for msg in validate_document(case.scenario, {}, "<case>", SCENARIO_SCHEMA):
             # "<case>:1: key 'a.b': ..." -> the axis (or set) that wrote a.b, at its line
             m = re.match(r"<case>:\d+: key '([^']*)': (.*)", msg)

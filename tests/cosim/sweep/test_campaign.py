@@ -169,7 +169,7 @@ SLOW_GRID = GRID.replace("values: [20, 60]", "values: [20, 30, 40, 60]").replace
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_resume_after_a_signal_gives_the_uninterrupted_table(write_sweep, tmp_path, build_dir, sig):
     path = write_sweep(SLOW_GRID)
     full = run_sweep(path, tmp_path / "full", workers=1, plots=False)

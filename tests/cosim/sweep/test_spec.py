@@ -170,3 +170,24 @@ def test_axis_into_a_missing_list_element():
 def test_bad_base_file(tmp_path):
     with pytest.raises(errors.ScenarioError, match=r"key 'base': .*cannot read scenario file"):
         parse_sweep("name: x\nbase: missing.yaml\ngrid: [{key: seed, values: [1]}]\n", tmp_path / "s.yaml")
+
+
+def test_a_random_draw_outside_the_scenario_schema_is_found():
+    # 40 draws of N(0.5, 0.5): some durations are negative; the check finds them through the extremes
+    probs = _problems("""\
+name: bad
+base: default
+random:
+  samples: 40
+  seed: 3
+  axes:
+    - {key: plant.m_load, uniform: [1, 2]}
+    - {key: simulation.duration, normal: [0.5, 0.5]}
+""")
+    rng = np.random.Generator(np.random.PCG64(3))
+    rng.uniform(1, 2, (40, 1))
+    d = rng.normal(0.5, 0.5, (40, 1))[:, 0]
+    assert d.min() < 0 < d.max()
+    assert probs and all(p.startswith("s.yaml:8: axis 'simulation.duration': in the generated scenario, key "
+                                      "'simulation.duration': -") for p in probs)
+    assert any(f"'simulation.duration': {float(d.min())!r} is less than or equal to the minimum of 0" in p for p in probs)
