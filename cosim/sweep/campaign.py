@@ -345,10 +345,17 @@ def _bisect(sw: Sweep, run_cases: Callable[[list[Case]], None], done: dict[str, 
     out = []
     for g, p in enumerate(points):
         res = result[g] or f"largest stable {lo[g]:.6g}, first unstable {hi[g]:.6g}"
+        linear = None
+        if b.get("linear"):
+            from .linear import linear_limit
+
+            linear = linear_limit(sw.bisect_case(0, p, float(b["low"])).scenario, sw.axes()[-1].path,
+                                  float(b["low"]), float(b["high"]))
         out.append({"key": b["key"], "at": {a.name: v for a, v in p}, "low": float(b["low"]),
                     "high": float(b["high"]), "tol": tol, "runs": runs[g], "result": res,
                     "largest_stable": None if result[g] and result[g].startswith("not") else (
                         hi[g] if result[g] else lo[g]),
                     "first_unstable": None if result[g] and result[g].startswith("stable") else (
-                        lo[g] if result[g] else hi[g])})
+                        lo[g] if result[g] else hi[g]),
+                    **({"linear": linear} if linear is not None else {})})
     return out

@@ -170,6 +170,15 @@ def write_summary(name: str, df: pd.DataFrame, axis_columns: list[str], out: Pat
         at = ", ".join(f"`{k}` = {v}" for k, v in b["at"].items())
         lines.append(f"Bisection of `{b['key']}` in [{b['low']}, {b['high']}] to {b['tol']}"
                      f"{' at ' + at if at else ''}: {b['result']} ({b['runs']} runs).")
+        lin = b.get("linear")
+        if lin is not None:
+            if "unavailable" in lin:
+                lines.append(f"  Linear analysis: unavailable ({lin['unavailable']}).")
+            elif lin.get("limit") is None:
+                lines.append("  Linear analysis (eigenvalues at rest): unstable at the low end.")
+            else:
+                lines.append(f"  Linear analysis (eigenvalues at rest): largest stable {lin['limit']:.6g}"
+                             f"{' (stable to the high end)' if lin.get('stable_to_end') else ''}.")
     if bisections:
         lines.append("")
     num = _numeric(df, kpi_columns(df, axis_columns))

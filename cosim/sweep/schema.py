@@ -84,6 +84,8 @@ SWEEP_SCHEMA: dict[str, Any] = _obj(
                 "high": _NUM,
                 "tol": {"type": "number", "exclusiveMinimum": 0},
                 "max_runs": {"type": "integer", "minimum": 2},
+                "linear": {"type": "boolean",
+                           "description": "also the linear analysis' limit (plant parameters: eigenvalues at rest)"},
             },
             ("key", "low", "high", "tol"),
             description="the largest value of 'key' in [low, high] whose run is stable, to 'tol'",

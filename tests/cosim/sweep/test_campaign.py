@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -229,7 +230,7 @@ def test_bisection_brackets_the_largest_stable_load(write_sweep, tmp_path):
 name: bisect
 base: short.yaml
 set: {simulation.duration: 2.0}
-bisect: {key: plant.m_load, low: 1.4, high: 40.0, tol: 8.0}
+bisect: {key: plant.m_load, low: 1.4, high: 40.0, tol: 8.0, linear: true}
 """)
     df = run_sweep(path, tmp_path / "out", workers=2)
     (b,) = json.loads((tmp_path / "out" / "bisect.json").read_text())
@@ -240,7 +241,14 @@ bisect: {key: plant.m_load, low: 1.4, high: 40.0, tol: 8.0}
     cls = {m: bool(st) for m, st in zip(df["plant.m_load"], df["stable"])}
     assert cls[lo] and not cls[hi]
     assert all(cls[m] for m in cls if m <= lo) and not any(cls[m] for m in cls if m >= hi)
-    assert f"largest stable {lo:.6g}, first unstable {hi:.6g} (5 runs)" in (tmp_path / "out" / "summary.md").read_text()
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert f"largest stable {lo:.6g}, first unstable {hi:.6g} (5 runs)" in summary
+    from controllers import build_controller
+    from cosim.analysis.sweeps import closed_loop_sweep
+
+    lin = closed_loop_sweep(build_controller("sim-fl"), "m_load", list(np.geomspace(1.4, 40.0, 25)))["largest_stable"]
+    assert b["linear"]["limit"] == lin["limit"] and b["linear"]["stable_to_end"] == lin["stable_to_end"]
+    assert "Linear analysis (eigenvalues at rest): largest stable" in summary
     again = run_sweep(path, tmp_path / "out", workers=1, resume=True, plots=False)   # resumed: nothing runs
     assert len((tmp_path / "out" / "journal.jsonl").read_text().splitlines()) == 5
     pd.testing.assert_frame_equal(_kpi_table(again), _kpi_table(df), check_exact=True)
