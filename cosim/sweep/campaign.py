@@ -149,7 +149,11 @@ class _Progress:
             from tqdm import tqdm
 
             tqdm.monitor_interval = 0   # no monitor thread (workers are forked from this process)
-            self.bar = tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True, smoothing=0.1)
+            import sys
+
+            tty = sys.stderr.isatty()      # a log file gets a line every 10 s, a terminal a live bar
+            self.bar = tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True, smoothing=0.1,
+                            mininterval=0.2 if tty else 10.0)
             self.bar.set_postfix(failed=failed)
 
     def update(self, failed: bool) -> None:

@@ -16,6 +16,7 @@ import pytest
 
 from cosim import errors
 from cosim.sweep import run_sweep, validate_sweep
+from tests.cosim.sweep.conftest import BASE
 
 ROOT = Path(__file__).resolve().parents[3]
 GRID = """\
@@ -38,7 +39,7 @@ def _kpi_table(df: pd.DataFrame) -> pd.DataFrame:
 def reference(tmp_path_factory, build_dir):
     """The grid sweep run once with one worker: (sweep file, output folder, table)."""
     folder = tmp_path_factory.mktemp("reference")
-    (folder / "short.yaml").write_text(__import__("tests.cosim.sweep.conftest", fromlist=["BASE"]).BASE)
+    (folder / "short.yaml").write_text(BASE)
     path = folder / "grid.yaml"
     path.write_text(GRID)
     df = run_sweep(path, folder / "out", workers=1, plots=False)
