@@ -289,9 +289,12 @@ def run_sweep(
     write_tables(df, out)
     if sw.bisect is not None:
         (out / "bisect.json").write_text(json.dumps(state["bisections"], indent=2, sort_keys=True) + "\n")
+    stale = len(set(done) - {c.id for c in cases})
     write_summary(sw.name, df, cols, out, state["bisections"], total=len(cases) if sw.bisect is None else None,
                   note=f"Sweep file `{sw.path}`; base scenario `{sw.base.path}`; {len(df)} runs in this table; "
-                       f"this invocation: {time.perf_counter() - t0:.1f} s wall.")
+                       f"this invocation: {time.perf_counter() - t0:.1f} s wall."
+                       + (f" The journal also holds {stale} runs of cases this sweep file no longer makes "
+                          "(left out of the table)." if stale else ""))
     if plots:
         write_plots(df, cols, out, sw.data.get("plots"), random=bool(sw.random))
     if interrupted is not None:

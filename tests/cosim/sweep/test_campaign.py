@@ -205,6 +205,21 @@ def test_resume_after_a_signal_gives_the_uninterrupted_table(write_sweep, tmp_pa
     assert len(full) == 12
 
 
+def test_resume_after_the_sweep_file_changed_keeps_the_runs_it_still_makes(reference, tmp_path):
+    import shutil
+
+    path, out, ref = reference
+    copy = tmp_path / "out"
+    shutil.copytree(out, copy)
+    changed = tmp_path / "grid.yaml"
+    changed.write_text(GRID.replace("values: [20, 60]", "values: [20]"))
+    (tmp_path / "short.yaml").write_text(BASE)
+    df = run_sweep(changed, copy, workers=1, plots=False, resume=True)
+    assert len((copy / "journal.jsonl").read_text().splitlines()) == 4          # nothing new ran
+    assert df["id"].tolist() == ref["id"][[0, 2]].tolist()
+    assert "also holds 2 runs of cases this sweep file no longer makes" in (copy / "summary.md").read_text()
+
+
 def test_torn_journal_line_is_dropped(reference, tmp_path):
     import shutil
 
