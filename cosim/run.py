@@ -34,6 +34,8 @@ class RunOutcome:
     files: dict[str, Path] = field(default_factory=dict)
     #: The set-up log (unit conversions and notes, also on ``/cosim/log`` in ``run.mcap``).
     setup_log: list[str] = field(default_factory=list)
+    #: How the system was mapped (an SSP's unit conversions and undriven system inputs).
+    notes: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -57,12 +59,19 @@ def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None) -
     Each FMU block is instantiated once and freed (:meth:`~cosim.fmu_block.FmuBlock.probe`), so a
     binary that will not load, a GUID or instantiationToken the binary does not accept, or an
     instantiation that returns NULL is found here rather than at ``t = 0`` of a run.
+
+    SSP systems (``.ssp``, ``.ssd``) are read and mapped as ``run`` would.
     """
     _setup()
     found: dict[str, list[str]] = {}
     for p in paths:
         try:
-            asm = assemble(load_scenario(p), build_dir)
+            if Path(p).suffix.lower() in (".ssp", ".ssd"):
+                from .ssp_system import assemble_ssp
+
+                asm = assemble_ssp(p)
+            else:
+                asm = assemble(load_scenario(p), build_dir)
         except errors.CosimError as exc:
             found[str(p)] = exc.problems or [exc.message]
             continue
@@ -98,9 +107,15 @@ def run_scenario(
     progress: Callable[[int, int], None] | None = None,
     build_dir: Path | None = None,
     plots: bool = False,
+    step: float | None = None,
+    duration: float | None = None,
 ) -> RunOutcome:
     """Run ``scenario`` and write ``run.mcap``, ``kpis.json`` and ``timing.json`` into ``out_dir``
     (and ``plots.png`` when ``plots``).
+
+    ``scenario`` may also be an SSP system (``.ssp`` or ``.ssd``, see :mod:`cosim.ssp`); ``step``
+    and ``duration`` override its base step and its ``DefaultExperiment`` (they apply to SSP
+    systems only; a scenario file sets its own).
 
     A run that a block ends by requesting termination (status ``terminated``, the block named in
     ``kpis.json``) is a normal end: every file is written and the expectations are checked on what
@@ -116,8 +131,18 @@ def run_scenario(
         The run failed or was interrupted (the files are written first).
     """
     _setup()
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    asm: Assembly = assemble(sc, build_dir)
+    asm: Assembly
+    if not isinstance(scenario, Scenario) and Path(scenario).suffix.lower() in (".ssp", ".ssd"):
+        from .ssp_system import assemble_ssp
+
+        asm = assemble_ssp(scenario, step=step, duration=duration)
+        sc = asm.scenario
+    else:
+        if step is not None or duration is not None:
+            raise errors.ScenarioError(f"{scenario}: step and duration overrides apply to SSP systems only; "
+                                       "a scenario sets them under simulation:")
+        sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        asm = assemble(sc, build_dir)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {"mcap": out / "run.mcap", "kpis": out / "kpis.json", "timing": out / "timing.json"}
@@ -151,7 +176,7 @@ def run_scenario(
         png = plot_run(result, out / "plots.png", f"{sc.name}: {sc.data.get('description', '')}")
         if png is not None:
             files["plots"] = png
-    outcome = RunOutcome(result, kpis, outcomes, files, list(asm.master.setup_log))
+    outcome = RunOutcome(result, kpis, outcomes, files, list(asm.master.setup_log), list(asm.notes))
     if failure is not None:
         try:
             failure.outcome = outcome  # type: ignore[attr-defined]

@@ -325,10 +325,12 @@ class Sweep:
 
 
 def is_sweep_file(path: str | Path) -> bool:
-    """Whether ``path`` is a sweep file (a mapping with ``base``, ``grid``, ``random`` or ``bisect``)."""
+    """Whether ``path`` is a sweep file (YAML: a mapping with ``base``, ``grid``, ``random`` or ``bisect``)."""
+    if Path(path).suffix.lower() not in (".yaml", ".yml"):
+        return False
     try:
         data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError):
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return False
     return isinstance(data, dict) and any(k in data for k in SWEEP_KEYS)
 
