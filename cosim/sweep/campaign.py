@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import threading
 import time
@@ -227,6 +228,10 @@ def run_sweep(
     cases = sw.cases() if sw.bisect is None else []
     state: dict[str, Any] = {"pool": None, "records": {}, "bisections": []}
     n_workers = int(workers) if workers else default_workers()
+    if build_dir is None and scheduler is None and os.environ.get("SLUNGLOAD_BUILD_DIR"):
+        # workers on this machine use this process's build folder (not the forkserver's at its
+        # start); remote workers use their own $SLUNGLOAD_BUILD_DIR
+        build_dir = Path(os.environ["SLUNGLOAD_BUILD_DIR"])
 
     def pool(n_tasks: int) -> Any:
         if state["pool"] is None:
