@@ -6,6 +6,7 @@ import json
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -150,8 +151,6 @@ class _Progress:
             from tqdm import tqdm
 
             tqdm.monitor_interval = 0   # no monitor thread (workers are forked from this process)
-            import sys
-
             tty = sys.stderr.isatty()      # a log file gets a line every 10 s, a terminal a live bar
             self.bar = tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True, smoothing=0.1,
                             mininterval=0.2 if tty else 10.0)
