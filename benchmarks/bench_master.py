@@ -8,7 +8,8 @@ one process on this machine (best of ``--repeat`` runs); compare them as differe
 - (c) a bare ctypes loop with preallocated arrays (the FMU's own cost with batched I/O);
 - (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop;
 - (f) the full default system of ``slungload run`` (plant, actuator map and estimator FMUs, the
-  composite controller, all at 1 kHz; no log file), (g) the same without the estimator.
+  composite controller, all at 1 kHz; no log file), (g) the same without the estimator;
+- (h) the cost of the NaN/inf checks: (e) with ``check_finite`` on minus off, run alternately.
 
 The master's overhead per FMU step is (d) - (c): what the orchestration adds to the FMU's own
 batched set + doStep + get.
@@ -120,7 +121,7 @@ def bench_ctypes(fmu: Path, n: int, n_in: int, n_out: int) -> float:
     return dt / n * 1e6
 
 
-def bench_master(fmu: Path, n: int, with_controller: bool) -> tuple[float, int, int]:
+def bench_master(fmu: Path, n: int, with_controller: bool, check: bool = True) -> tuple[float, int, int]:
     plant = FmuBlock("plant", fmu, H, parameters=Q0)
     blocks = [plant]
     conns = []
@@ -130,7 +131,7 @@ def bench_master(fmu: Path, n: int, with_controller: bool) -> tuple[float, int, 
                  ("controller.F_x", "plant.F_x"), ("controller.F_y", "plant.F_y"), ("controller.tau_z", "plant.tau_z")]
     # alone, the wrench inputs are driven by events (zero), so the master sets them every step
     events = [] if with_controller else [Event(0.0, f"plant.{w}", 0.0) for w in ("F_x", "F_y", "tau_z")]
-    m = Master(System(blocks, conns), H, log_every=10, events=events)
+    m = Master(System(blocks, conns), H, log_every=10, events=events, check_finite=check)
     n_in = plant._n[0] + plant._n[1]  # real inputs it writes per step (known once the master set up)
     r = m.run(n_steps=n)
     return r.timing.us_per_macro_step, n_in, len(plant.outputs)
@@ -173,6 +174,10 @@ def main(argv: list[str] | None = None) -> None:
     e, _ = best(bench_master, fmu, n, True)
     f, _ = best(bench_default_system, n)
     g, _ = best(bench_default_system, n, ("estimator",))
+    on, off = [], []
+    for _ in range(args.repeat):
+        on.append(bench_master(fmu, n, True, True)[0])
+        off.append(bench_master(fmu, n, True, False)[0])
     print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat}, us per step:")
     print(f"  (a) fmpy.simulate_fmu                              {a:8.2f}")
     print(f"  (b) fmpy API loop: setReal(3)+doStep+getReal(14)   {b:8.2f}")
@@ -186,6 +191,7 @@ def main(argv: list[str] | None = None) -> None:
           f"({1e3 / f:5.1f} x real time)")
     print(f"  (g) the same without the estimator                 {g:8.2f}   "
           f"({1e3 / g:5.1f} x real time)")
+    print(f"  (h) NaN/inf checks: (e) on {min(on):.2f} - off {min(off):.2f} {min(on) - min(off):8.2f}")
 
 
 if __name__ == "__main__":

@@ -203,6 +203,10 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
     for c in sys_cfg.get("connections", []) or []:
         system.disconnect_input(c["to"])
         system.connect(c["from"], c["to"])
+    for i, exp in enumerate(sc.data.get("expect", []) or []):
+        if "compare" in exp and not (sc.folder / exp["compare"]).is_file():
+            problems.append(f"{sc.where('expect', i, 'compare')}: no scenario file '{exp['compare']}' "
+                            f"(relative to {sc.folder})")
     _add_disturbances(sc, system, h, problems)
     events = _events(sc, problems)
     log_rate = float((sc.data.get("logging") or {}).get("rate", 100.0))
@@ -213,7 +217,8 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
     if problems:
         raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
     try:
-        master = Master(system, h, t0=t0, events=events, log_every=log_every)
+        master = Master(system, h, t0=t0, events=events, log_every=log_every,
+                        observers=defaults.observer_blocks(system))
     except errors.CosimError as exc:
         raise errors.ScenarioError(f"{sc.where('system')}: {exc.message}", exc.problems) from exc
     return Assembly(sc, system, master, n_steps, h)

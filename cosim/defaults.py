@@ -26,6 +26,8 @@ __all__ = [
     "register_builtin_controllers",
     "register_builtin_kpis",
     "plant_kpis",
+    "PLANT_CONTRACT",
+    "observer_blocks",
 ]
 
 #: Communication step of each of our FMUs in the default system (seconds).
@@ -123,6 +125,13 @@ def wire_default(system: System, feedback: str = "true_state") -> None:
                 break
 
 
+def observer_blocks(system: System) -> list[str]:
+    """Our default blocks that only watch the run: the estimator when nothing reads its outputs
+    (``feedback: true_state``). A failure of theirs is recorded and the run goes on without them."""
+    drivers = {w.src_block for w in system.wires()}
+    return [n for n in ("estimator",) if n in system.blocks and n not in drivers]
+
+
 def _zero_controller(name: str, step: float, gains: Mapping[str, Any], nominal: Mapping[str, Any]) -> Block:
     """No control: the wrench is zero (the uncontrolled swing)."""
     if gains:
@@ -135,39 +144,75 @@ def register_builtin_controllers() -> None:
     register_controller("none", _zero_controller)
 
 
-def plant_kpis(result: Any) -> dict[str, Any]:
-    """Provisional KPIs of the slung-load system (the controllers issue finalizes the definitions).
+#: The outputs by which a system is recognized as holding our plant (its contract, README).
+PLANT_CONTRACT = ("plant.q", 7)
 
-    - ``response_time_s.qi``: earliest time after which ``|q_i|`` stays within 1 % of its largest
-      ``|q_i|`` over the run (the band is about the zero equilibrium); ``null`` when not settled.
+
+def plant_kpis(result: Any) -> dict[str, Any] | None:
+    """KPIs of the slung-load system, or ``None`` when the system lacks our plant's ``q[1..7]``.
+
+    Every joint's error is taken about the run's own equilibrium ``q_i,eq``
+    (:func:`cosim.kpi.equilibrium`: from the last three extrema, or the final value), so a
+    non-zero reference (Fig 7) or a wind (Figs 9, 11) is no special case.
+
+    - ``equilibrium_rad.qi``: that ``q_i,eq``.
+    - ``response_time_s.qi``: earliest time after which ``|q_i - q_i,eq|`` stays within 1 % of its
+      largest value over the run; ``null`` when not settled by the end.
     - ``peak_rad.qi``: the paper's "absolute maximum overshoot during the transient": the largest
-      ``|q_i|`` after ``q_i`` first crosses zero (the largest ``|q_i|`` when it starts at zero).
+      ``|q_i - q_i,eq|`` after it first changes sign (the largest when it starts at zero).
     - ``max_abs_rad.qi``: the largest ``|q_i|`` over the run, initial value included.
-    - ``stable``: the run completed and every ``|q_i|`` over the last 10 % of the record is at most
-      half its peak (or below 1e-3 rad).
+    - ``stability``: ``stable``, ``marginal``, ``unstable`` or ``undecided``, the worst over the
+      joints of :func:`cosim.kpi.envelope_rate` (the fitted exponential rate of the error's
+      envelope over the second half of the run); ``undecided`` when the run did not complete.
+      ``stability_fit`` holds each joint's fit (``joints``) and the rate of the slowest mode:
+      ``rate_1_s``, ``stderr_1_s`` of the ``joint`` with the largest rate among those of that class
+      whose rate is measured to 10 % (else the one with the smallest ``stderr_1_s``).
+    - ``stable``: ``true`` when ``stability`` is ``stable``, ``false`` when ``unstable``, ``null``
+      when it cannot be told (``marginal``, ``undecided``).
     - ``energy_metric``: final ``actuator.E_metric``; ``max_motor_force_N``: peak
       ``|actuator.F_motor|``; ``saturated_fraction``: share of records with ``actuator.saturated``
       set. ``null`` when the system has no actuator.
     """
     import numpy as np
 
-    from .kpi import overshoot, peak_abs, response_time
+    from .kpi import envelope_rate, equilibrium, overshoot, peak_abs, response_time, worst_class
 
-    out: dict[str, Any] = {"response_time_s": {}, "peak_rad": {}, "max_abs_rad": {}}
-    stable = result.status == "ok"
-    if "plant.q" not in result or result.time.size == 0:
-        return {"stable": False, **out}
-    q = result["plant.q"]
+    name, n = PLANT_CONTRACT
+    if name not in result or result[name].ndim != 2 or result[name].shape[1] != n:
+        return None
+    out: dict[str, Any] = {"response_time_s": {}, "peak_rad": {}, "max_abs_rad": {}, "equilibrium_rad": {}}
+    q = result[name]
     t = result.time
-    tail = max(1, q.shape[0] // 10)
+    fits = {}
     for i in range(q.shape[1]):
+        key = f"q{i + 1}"
         x = q[:, i]
-        peak = peak_abs(x)
-        out["max_abs_rad"][f"q{i + 1}"] = peak
-        out["peak_rad"][f"q{i + 1}"] = overshoot(x)
-        out["response_time_s"][f"q{i + 1}"] = response_time(t, x, 0.01 * peak) if peak > 0 else 0.0
-        stable &= bool(np.all(np.isfinite(x))) and (peak_abs(x[-tail:]) <= max(0.5 * peak, 1e-3))
-    out["stable"] = bool(stable)
+        out["max_abs_rad"][key] = peak_abs(x)
+        eq = equilibrium(x)
+        e = x - eq
+        amp = peak_abs(e)
+        out["equilibrium_rad"][key] = eq
+        out["peak_rad"][key] = overshoot(e)
+        out["response_time_s"][key] = response_time(t, e, 0.01 * amp) if amp > 0 else (float(t[0]) if t.size else None)
+        fits[key] = envelope_rate(t, x, eq)
+    if result.status != "ok" or t.size == 0:
+        klass = "undecided"
+    else:
+        klass = worst_class([f.klass for f in fits.values()])
+    rated = {k: f for k, f in fits.items() if f.klass == klass and np.isfinite(f.rate)}
+    precise = {k: f for k, f in rated.items() if f.stderr <= 0.1 * abs(f.rate)}
+    if precise:  # the slowest mode, from the joints where it is measured to 10 %
+        joint: str | None = max(precise, key=lambda k: precise[k].rate)
+    else:
+        joint = min(rated, key=lambda k: rated[k].stderr) if rated else None
+    out["stability"] = klass
+    out["stable"] = True if klass == "stable" else False if klass == "unstable" else None
+    out["stability_fit"] = {
+        "joint": joint,
+        "rate_1_s": rated[joint].rate if joint else None,
+        "stderr_1_s": rated[joint].stderr if joint else None,
+        "joints": {k: f.as_dict() for k, f in fits.items()},
+    }
     out["energy_metric"] = float(np.ravel(result["actuator.E_metric"])[-1]) if "actuator.E_metric" in result else None
     out["max_motor_force_N"] = peak_abs(result["actuator.F_motor"]) if "actuator.F_motor" in result else None
     out["saturated_fraction"] = (

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .master import Result
 
-__all__ = ["Outcome", "evaluate", "statistic"]
+__all__ = ["Outcome", "evaluate", "statistic", "Runner", "compared_files"]
+
+#: ``runner(path) -> (result, kpis)``: runs another scenario for a ``compare:`` expectation.
+Runner = Callable[[Path], "tuple[Result, Mapping[str, Any]]"]
 
 _OPS = {"lt": (np.less, "<"), "le": (np.less_equal, "<="), "gt": (np.greater, ">"), "ge": (np.greater_equal, ">=")}
 
@@ -24,7 +28,8 @@ class Outcome:
 
 
 def statistic(stat: str, x: np.ndarray) -> float:
-    """``abs_max``, ``max``, ``min``, ``final``, ``abs_final``, ``mean`` or ``rms`` of ``x`` (all elements).
+    """``abs_max``, ``max``, ``min``, ``range`` (max - min), ``final``, ``abs_final``, ``mean`` or
+    ``rms`` of ``x`` (all elements).
 
     Examples
     --------
@@ -39,6 +44,8 @@ def statistic(stat: str, x: np.ndarray) -> float:
         return float(np.max(x))
     if stat == "min":
         return float(np.min(x))
+    if stat == "range":
+        return float(np.max(x) - np.min(x))
     if stat == "final":
         return float(np.max(np.atleast_1d(x[-1])))
     if stat == "abs_final":
@@ -59,34 +66,78 @@ def _kpi(kpis: Mapping[str, Any], path: str) -> Any:
     return node
 
 
-def evaluate(expectations: Iterable[Mapping[str, Any]], result: Result, kpis: Mapping[str, Any]) -> list[Outcome]:
+def compared_files(expectations: Iterable[Mapping[str, Any]], folder: Path) -> list[Path]:
+    """The scenario files the ``compare:`` expectations name, resolved against ``folder``."""
+    return sorted({(folder / e["compare"]).resolve() for e in expectations if "compare" in e})
+
+
+def _measure(exp: Mapping[str, Any], result: Result, kpis: Mapping[str, Any]) -> tuple[str, Any]:
+    """The expectation's label and the value it bounds (an error sentence instead when missing)."""
+    if "signal" in exp:
+        name = exp["signal"]
+        stat = exp.get("stat", "abs_max")
+        lo, hi = exp.get("after", -np.inf), exp.get("before", np.inf)
+        window = f" for {lo} <= t <= {hi}" if "after" in exp or "before" in exp else ""
+        label = f"{stat}({name}){window}"
+        if name not in result:
+            return label, _Missing("no such signal in the record")
+        mask = (result.time >= lo - 1e-12) & (result.time <= hi + 1e-12)
+        return label, statistic(stat, result[name][mask])
+    label = f"kpi {exp['kpi']}"
+    try:
+        return label, _kpi(kpis, exp["kpi"])
+    except KeyError:
+        return label, _Missing("no such KPI")
+
+
+@dataclass(frozen=True)
+class _Missing:
+    why: str
+
+
+def evaluate(expectations: Iterable[Mapping[str, Any]], result: Result, kpis: Mapping[str, Any],
+             runner: Runner | None = None, folder: Path | None = None) -> list[Outcome]:
     """Check each expectation against the record and the KPIs.
 
     An expectation names a ``signal`` (with ``stat``, default ``abs_max``, over the window
     ``after <= t <= before``) or a ``kpi`` (dotted path into kpis.json), and bounds it with
-    ``lt``/``le``/``gt``/``ge``, or ``eq`` (with ``tol``). A missing signal or KPI, or a ``null``
-    KPI (for example a response that never settled), fails.
+    ``lt``/``le``/``gt``/``ge``, or ``eq`` (with ``tol``; a string or boolean compares exactly).
+    A missing signal or KPI, or a ``null`` KPI (for example a response that never settled), fails.
+
+    With ``compare: FILE`` (a scenario file, relative to ``folder``) the same quantity is measured
+    on that scenario's run (``runner(path)``, once per file) and the bounds apply to the ratio
+    ours / theirs.
     """
     outcomes = []
+    others: dict[Path, tuple[Result, Mapping[str, Any]] | str] = {}
     for exp in expectations:
-        if "signal" in exp:
-            name = exp["signal"]
-            stat = exp.get("stat", "abs_max")
-            lo, hi = exp.get("after", -np.inf), exp.get("before", np.inf)
-            window = f" for {lo} <= t <= {hi}" if "after" in exp or "before" in exp else ""
-            label = f"{stat}({name}){window}"
-            if name not in result:
-                outcomes.append(Outcome(False, f"{label}: no such signal in the record"))
+        label, value = _measure(exp, result, kpis)
+        if isinstance(value, _Missing):
+            outcomes.append(Outcome(False, f"{label}: {value.why}"))
+            continue
+        if "compare" in exp:
+            path = (Path(folder or ".") / exp["compare"]).resolve()
+            if path not in others:
+                if runner is None:
+                    others[path] = "no runner to run it"
+                elif not path.is_file():
+                    others[path] = "no such scenario file"
+                else:
+                    others[path] = runner(path)
+            other = others[path]
+            if isinstance(other, str):
+                outcomes.append(Outcome(False, f"{label} compared with {exp['compare']}: {other}"))
                 continue
-            mask = (result.time >= lo - 1e-12) & (result.time <= hi + 1e-12)
-            value: Any = statistic(stat, result[name][mask])
-        else:
-            label = f"kpi {exp['kpi']}"
-            try:
-                value = _kpi(kpis, exp["kpi"])
-            except KeyError:
-                outcomes.append(Outcome(False, f"{label}: no such KPI"))
+            _, theirs = _measure(exp, *other)
+            if isinstance(theirs, _Missing) or theirs is None or not isinstance(value, (int, float)):
+                why = theirs.why if isinstance(theirs, _Missing) else "not a number"
+                outcomes.append(Outcome(False, f"{label} compared with {exp['compare']}: {why}"))
                 continue
+            if theirs == 0:
+                outcomes.append(Outcome(False, f"{label} compared with {exp['compare']}: theirs is 0"))
+                continue
+            label = f"{label} / the same in {exp['compare']} ({float(value):.6g} / {float(theirs):.6g})"
+            value = float(value) / float(theirs)
         outcomes.append(_compare(label, value, exp))
     return outcomes
 
@@ -94,6 +145,10 @@ def evaluate(expectations: Iterable[Mapping[str, Any]], result: Result, kpis: Ma
 def _compare(label: str, value: Any, exp: Mapping[str, Any]) -> Outcome:
     if value is None or (isinstance(value, float) and np.isnan(value)):
         return Outcome(False, f"{label} = {value}: not available")
+    shown = f"{value:.6g}" if isinstance(value, float) else repr(value)
+    number = isinstance(value, (int, float, np.number)) and not isinstance(value, (bool, np.bool_))
+    if not number and any(k in exp for k in _OPS):
+        return Outcome(False, f"{label} = {shown}: not a number to bound")
     checks = []
     ok = True
     for key, (fn, sym) in _OPS.items():
@@ -102,8 +157,11 @@ def _compare(label: str, value: Any, exp: Mapping[str, Any]) -> Outcome:
             ok &= good
             checks.append(f"{sym} {exp[key]}")
     if "eq" in exp:
-        good = bool(value == exp["eq"]) if isinstance(exp["eq"], bool) else abs(float(value) - exp["eq"]) <= exp.get("tol", 0.0)
+        want = exp["eq"]
+        if isinstance(want, (bool, str)) or not number:
+            good = type(value) is type(want) and value == want
+        else:
+            good = abs(float(value) - want) <= exp.get("tol", 0.0)
         ok &= good
-        checks.append(f"== {exp['eq']}" + (f" ± {exp['tol']}" if "tol" in exp else ""))
-    shown = f"{value:.6g}" if isinstance(value, float) else repr(value)
+        checks.append(f"== {want!r}" if isinstance(want, str) else f"== {want}" + (f" ± {exp['tol']}" if "tol" in exp else ""))
     return Outcome(ok, f"{label} = {shown} (expected {' and '.join(checks)}){'' if ok else ': FAILED'}")

@@ -70,6 +70,10 @@ class Result:
     status: str = "ok"
     error: str | None = None
     timing: Timing = field(default_factory=Timing)
+    #: Names of the block outputs among ``names`` (the rest are unconnected inputs); all when None.
+    outputs: list[str] | None = None
+    #: Observer blocks that failed and were dropped: ``{"block", "time", "error"}`` each.
+    failed_blocks: list[dict[str, object]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self._index = {n: i for i, n in enumerate(self.names)}
@@ -116,7 +120,10 @@ class Master:
     log_every : int
         Record every ``log_every``-th macro step (the last point is always recorded).
     check_finite : bool
-        Stop with :class:`~cosim.errors.NumericalError` on NaN or infinity.
+        Stop with :class:`~cosim.errors.NumericalError` on a NaN or infinite block output.
+    observers : iterable of str
+        Blocks that only watch (none of their outputs may drive an input): one that fails is
+        dropped and the run goes on.
 
     Examples
     --------
@@ -135,6 +142,7 @@ class Master:
         events: Iterable[Event] | None = None,
         log_every: int = 1,
         check_finite: bool = True,
+        observers: Iterable[str] = (),
     ) -> None:
         if not (step > 0 and math.isfinite(step)):
             raise errors.ConnectionError(f"base step must be > 0, got {step}")
@@ -144,6 +152,7 @@ class Master:
         self.log_every = max(1, int(log_every))
         self.check_finite = check_finite
         self.events = sorted(events or (), key=lambda e: e.time)
+        self.observers = set(observers)
         self.listeners: list[Callable[[float, np.ndarray], None]] = []
         self._layout()
 
@@ -164,6 +173,12 @@ class Master:
         driven: dict[str, set[str]] = {n: set() for n in sysm.blocks}
         for w in wires:
             driven[w.dst_block].add(w.dst_port)
+        drivers = {w.src_block for w in wires}
+        for name in sorted(self.observers):
+            if name not in sysm.blocks:
+                problems.append(f"observer '{name}': no such block")
+            elif name in drivers:
+                problems.append(f"observer '{name}': its outputs drive inputs, so it is in the loop")
         for ev in self.events:
             bname, _, port = ev.target.partition(".")
             if bname in sysm.blocks:
@@ -198,6 +213,7 @@ class Master:
         for slot, v in starts.items():
             self.signals[slot] = v
         self.out_range = out_range
+        self.outputs = [n for name in self.order for n in names[out_range[name][0]:out_range[name][1]]]
         self._ubuf: dict[str, np.ndarray] = {}
         for name in self.order:
             b = sysm.blocks[name]
@@ -224,6 +240,9 @@ class Master:
                 problems.append(f"event at t={ev.time}: no block '{bname}'")
                 continue
             values = np.atleast_1d(np.asarray(ev.value, dtype=float))
+            if not np.all(np.isfinite(values)):
+                problems.append(f"event at t={ev.time}: '{ev.target}' is set to a non-finite value {ev.value!r}")
+                continue
             scalars = resolve_ports(block.inputs, port)
             if scalars is not None:
                 slots = [self.const_slot.get(f"{bname}.{s}") for s in scalars]
@@ -268,7 +287,8 @@ class Master:
         rec_t = np.empty(n_rec)
         rec_v = np.empty((n_rec, len(self.names)))
         timing = Timing()
-        result = Result(self.names, rec_t[:0], rec_v[:0], timing=timing)
+        result = Result(self.names, rec_t[:0], rec_v[:0], timing=timing, outputs=self.outputs)
+        self._failed = result.failed_blocks
         blocks = [self.system.blocks[n] for n in self.order]
         t_setup = _time.perf_counter()
         n_rec_done = 0
@@ -326,27 +346,46 @@ class Master:
         self._n_rec = 0
         every_progress = max(1, n_steps // 100)
         nb = len(blocks)
-        every = list(range(nb))
+        alive = list(range(nb))
         single_rate = all(r == 1 for r in ratios)
+        outs = [sig[self.out_range[b.name][0]:self.out_range[b.name][1]] for b in blocks]
+        observer = [b.name in self.observers for b in blocks]
+        check = self.check_finite
         wall0 = _time.perf_counter()
         for k in range(n_steps + 1):
             t = t0 + k * h
             while ip < len(plan) and plan[ip][0] <= k:
                 plan[ip][1]()
                 ip += 1
-            due = every if single_rate else [i for i in range(nb) if k % ratios[i] == 0]
+            due = alive if single_rate else [i for i in alive if k % ratios[i] == 0]
             for i in due:
-                if early[i]:
-                    idx, u = gathers[i]
-                    take(idx, out=u)
-                blocks[i].read_state_outputs(t)
+                try:
+                    if early[i]:
+                        idx, u = gathers[i]
+                        take(idx, out=u)
+                    blocks[i].read_state_outputs(t)
+                    if check:
+                        y = outs[i]
+                        if not isfinite(dot(y, y)):  # NaN/inf propagate; cheaper than isfinite().all()
+                            self._check_outputs(blocks[i].name, t)
+                except Exception as exc:  # noqa: BLE001 - an observer's failure is recorded, others re-raised
+                    if not observer[i]:
+                        raise
+                    alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
             for i in due:
                 if has_ft[i]:
-                    idx, u = gathers[i]
-                    take(idx, out=u)
-                    blocks[i].exchange(t)
-            if self.check_finite and not isfinite(dot(sig, sig)):  # NaN/inf propagate; cheaper than sum
-                self._raise_nonfinite(t)
+                    try:
+                        idx, u = gathers[i]
+                        take(idx, out=u)
+                        blocks[i].exchange(t)
+                        if check:
+                            y = outs[i]
+                            if not isfinite(dot(y, y)):
+                                self._check_outputs(blocks[i].name, t)
+                    except Exception as exc:  # noqa: BLE001
+                        if not observer[i]:
+                            raise
+                        alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
             if k % log_every == 0 or k == n_steps:
                 rec_t[self._n_rec] = t
                 rec_v[self._n_rec] = sig
@@ -358,7 +397,12 @@ class Master:
             for i in due:
                 idx, u = gathers[i]
                 take(idx, out=u)
-                blocks[i].advance(t, steps_h[i])
+                try:
+                    blocks[i].advance(t, steps_h[i])
+                except Exception as exc:  # noqa: BLE001
+                    if not observer[i]:
+                        raise
+                    alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
                 n_fmu_steps += 1
             if progress is not None and k % every_progress == 0:
                 progress(k, n_steps)
@@ -369,13 +413,27 @@ class Master:
         timing.simulated_s = n_steps * h
         return self._n_rec
 
-    def _raise_nonfinite(self, t: float) -> None:
-        bad = np.flatnonzero(~np.isfinite(self.signals))
-        if bad.size == 0:  # finite values whose sum overflowed
+    def _check_outputs(self, block: str, t: float) -> None:
+        """Raise :class:`~cosim.errors.NumericalError` naming the first non-finite output of ``block``."""
+        lo, hi = self.out_range[block]
+        y = self.signals[lo:hi]
+        bad = np.flatnonzero(~np.isfinite(y))
+        if bad.size == 0:  # finite values whose squares overflowed
             return
-        slot = int(bad[0])
-        block, _, port = self.names[slot].partition(".")
-        raise errors.NumericalError(t, block, port, float(self.signals[slot]))
+        slot = lo + int(bad[0])
+        raise errors.NumericalError(t, block, self.names[slot].partition(".")[2], float(self.signals[slot]))
+
+    def _drop(self, i: int, block: str, t: float, exc: Exception, alive: list[int], due: list[int],
+              outs: list[np.ndarray]) -> tuple[list[int], list[int]]:
+        """Record the failure of observer ``block`` and go on without it (its outputs read NaN)."""
+        message = str(exc) if isinstance(exc, errors.CosimError) else f"block '{block}' failed: {type(exc).__name__}: {exc}"
+        self._failed.append({"block": block, "time": t, "error": message})
+        outs[i][:] = np.nan
+        for listener in self.listeners:
+            note = getattr(listener, "block_failed", None)
+            if note is not None:
+                note(t, block, message)
+        return [j for j in alive if j != i], [j for j in due if j != i]
 
 
 def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> Callable[[], None]:

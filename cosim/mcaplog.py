@@ -82,7 +82,7 @@ class McapLogger:
             self._extra.append((self._w.register_channel(ch.topic, "json", sid), ch))
         ssid = self._w.register_schema("cosim.status", "jsonschema", json.dumps(
             {"type": "object", "properties": {"status": {"type": "string"}, "error": {"type": ["string", "null"]},
-                                              "t": {"type": "number"}}}).encode())
+                                              "t": {"type": "number"}, "block": {"type": "string"}}}).encode())
         self._status_channel = self._w.register_channel(STATUS_TOPIC, "json", ssid)
         self._last_t = 0.0
         self.messages = 0
@@ -98,6 +98,14 @@ class McapLogger:
             self.messages += 1
         for cid, ch in self._extra:
             self._w.add_message(cid, ns, ch.message(t, signals), ns)
+
+    def block_failed(self, t: float, block: str, error: str) -> None:
+        """Record on the status topic that observer ``block`` failed at ``t`` (status ``block_failed``)."""
+        if self._fh is None:
+            return
+        ns = int(round(t * 1e9))
+        data = json.dumps({"status": "block_failed", "block": block, "error": error, "t": t}).encode()
+        self._w.add_message(self._status_channel, ns, data, ns)
 
     def close(self, status: str = "ok", error: str | None = None) -> None:
         """Write the status message and finalize the file; later calls do nothing."""

@@ -62,6 +62,13 @@ def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None) -
     return found
 
 
+def _compared_run(path: Path, build_dir: Path | None) -> tuple[Result, dict[str, Any]]:
+    """Run the scenario an expectation compares with (``compare:``): record and KPIs, no files."""
+    asm = assemble(load_scenario(path), build_dir)
+    result = asm.master.run(n_steps=asm.n_steps)
+    return result, compute_kpis(result)
+
+
 def _scene(asm: Assembly) -> list[Any]:
     """The 3-D scene channel when the system has our plant (lengths from its parameters)."""
     plant = asm.system.blocks.get("plant")
@@ -117,7 +124,8 @@ def run_scenario(
             result = Result(asm.master.names, np.empty(0), np.empty((0, len(asm.master.names))), status="error")
         logger.close(result.status if result.status != "ok" else "error", str(exc))
     kpis = compute_kpis(result)
-    outcomes = evaluate(sc.data.get("expect", []) or [], result, kpis) if failure is None else []
+    outcomes = (evaluate(sc.data.get("expect", []) or [], result, kpis, folder=sc.folder,
+                         runner=lambda p: _compared_run(p, build_dir)) if failure is None else [])
     write_json(files["kpis"], kpis)
     timing = result.timing.as_dict()
     timing.update({"scenario": sc.name, "base_step_s": asm.step, "status": result.status,

@@ -117,3 +117,97 @@ def test_log_every_keeps_last_point():
     r = Master(System([FunctionBlock("b", 0.01, {}, {"u": 1}, lambda t, u: {"u": t})]), 0.01, log_every=3).run(n_steps=10)
     np.testing.assert_allclose(r.time, [0.0, 0.03, 0.06, 0.09, 0.1])
     assert r.timing.macro_steps == 10
+
+
+class _NanPlant(Plant):
+    """The plant of above whose output turns NaN from ``t_nan`` on."""
+
+    def __init__(self, name, step_size, t_nan):
+        super().__init__(name, step_size)
+        self.t_nan = t_nan
+
+    def step(self, t, inputs):
+        out = super().step(t, inputs)
+        return {"x": np.nan} if t >= self.t_nan - 1e-12 else out
+
+
+def _inverting_controller(t, u):
+    # a consumer that fails on NaN the way a law's linear solve does
+    return {"u": float(np.linalg.solve(np.array([[u["x"]]]), np.array([1.0]))[0]) * 1e-3}
+
+
+def test_nan_is_named_at_its_producer_before_a_consumer_reads_it():
+    plant = _NanPlant("plant", 0.01, 0.05)
+    ctrl = FunctionBlock("controller", 0.01, {"x": 1}, {"u": 1}, _inverting_controller)
+    s = System([plant, ctrl], [("plant.x", "controller.x"), ("controller.u", "plant.u")])
+    with pytest.raises(errors.NumericalError, match=r"t = 0.05 s: block 'plant' output 'x'") as info:
+        Master(s, 0.01).run(n_steps=10)
+    assert info.value.block == "plant" and len(info.value.result.time) == 5
+
+
+def test_unconnected_nan_start_is_not_an_error():
+    # an input whose start is NaN by design (a block's "nothing connected") is no block's output
+    sink = FunctionBlock("sink", 0.01, {"a": 1}, {"b": 1}, lambda t, u: {"b": 0.0 if u["a"] != u["a"] else 1.0},
+                         start={"a": np.nan})
+    r = Master(System([sink]), 0.01).run(n_steps=3)
+    assert r["sink.b"].tolist() == [0.0, 0.0, 0.0, 0.0]
+
+
+class _Listener:
+    def __init__(self):
+        self.failed = []
+
+    def __call__(self, t, sig):
+        pass
+
+    def block_failed(self, t, block, error):
+        self.failed.append((round(t, 9), block, error))
+
+
+@pytest.mark.parametrize("how", ["nan", "raise"])
+def test_failed_observer_is_recorded_and_the_run_goes_on(how):
+    def watch(t, u):
+        if t >= 0.03 - 1e-12:
+            if how == "raise":
+                raise ValueError("covariance not positive definite")
+            return {"y": np.nan}
+        return {"y": u["x"]}
+
+    plant = Plant("plant", 0.01)
+    obs = FunctionBlock("estimator", 0.01, {"x": 1}, {"y": 1}, watch)
+    s = System([plant, obs], [("plant.x", "estimator.x")])
+    m = Master(s, 0.01, observers=["estimator"])
+    listener = _Listener()
+    m.listeners.append(listener)
+    r = m.run(n_steps=10)
+    assert r.status == "ok" and len(r.time) == 11
+    assert [(f["block"], round(f["time"], 9)) for f in r.failed_blocks] == [("estimator", 0.03)]
+    text = r.failed_blocks[0]["error"]
+    assert ("'y' is nan" in text) if how == "nan" else ("covariance not positive definite" in text)
+    assert listener.failed == [(0.03, "estimator", text)]
+    y = r["estimator.y"]
+    assert np.all(np.isfinite(y[:3])) and np.all(np.isnan(y[3:]))
+
+
+def test_the_same_failure_outside_an_observer_stops_the_run():
+    plant = Plant("plant", 0.01)
+    obs = FunctionBlock("estimator", 0.01, {"x": 1}, {"y": 1}, lambda t, u: {"y": np.nan if t > 0.025 else 0.0})
+    with pytest.raises(errors.NumericalError, match="block 'estimator' output 'y'"):
+        Master(System([plant, obs], [("plant.x", "estimator.x")]), 0.01).run(n_steps=10)
+
+
+def test_an_observer_that_drives_an_input_is_refused():
+    plant = Plant("plant", 0.01)
+    ctrl = FunctionBlock("ctrl", 0.01, {"x": 1}, {"u": 1}, lambda t, u: {"u": 0.0})
+    s = System([plant, ctrl], [("plant.x", "ctrl.x"), ("ctrl.u", "plant.u")])
+    with pytest.raises(errors.ConnectionError) as info:
+        Master(s, 0.01, observers=["ctrl", "nosuch"])
+    assert info.value.problems == ["observer 'ctrl': its outputs drive inputs, so it is in the loop",
+                                   "observer 'nosuch': no such block"]
+
+
+def test_event_with_a_non_finite_value_is_refused_at_set_up():
+    sink = FunctionBlock("sink", 0.01, {"a": 1}, {"b": 1}, lambda t, u: {"b": u["a"]})
+    with pytest.raises(errors.ConnectionError) as info:
+        Master(System([sink]), 0.01, events=[Event(0.02, "sink.a", float("nan"))])
+    assert info.value.problems == ["event at t=0.02: 'sink.a' is set to a non-finite value nan"]

@@ -252,3 +252,34 @@ def test_run_writes_plots(tmp_path):
     outcome = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path, plots=True)
     png = outcome.files["plots"]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_without_the_actuator_the_controller_drives_the_plant(tmp_path):
+    # the default is an ideal actuator: the law's u / saturated inputs stay at their NaN start
+    sc = _write(tmp_path, "name: noact\nsimulation: {duration: 1.0, step: 0.001}\n"
+                "system: {remove: [actuator, estimator]}\n"
+                "initial_state: {q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]}\n"
+                "controller: {name: composite, gains: {preset: sim-fl}}\nlogging: {rate: 50}\n")
+    out = run_scenario(sc, tmp_path / "out")
+    assert out.result.status == "ok" and out.kpis["status"] == "ok"
+    assert np.isnan(out.result["controller.u"]).all() and np.isnan(out.result["controller.saturated"]).all()
+    assert abs(out.result["controller.F_x"][0]) > 100.0  # the paper's gains, unlimited: no 20 N motors
+    assert "actuator.F_motor" not in out.result and out.kpis["max_motor_force_N"] is None
+
+
+@pytest.mark.slow
+def test_an_estimator_outside_the_loop_that_fails_is_recorded_and_the_run_goes_on(tmp_path):
+    # crane_osc_controlled without its `remove: [estimator]`: the EKF leaves its model's range
+    text = (SCENARIOS / "crane_osc_controlled.yaml").read_text().replace("  remove: [estimator]\n", "")
+    text = text.split("\nexpect:")[0] + "\n"
+    out = run_scenario(_write(tmp_path, text), tmp_path / "out")
+    assert out.result.status == "ok" and out.result.time[-1] == pytest.approx(30.0)
+    kpis = json.loads((tmp_path / "out" / "kpis.json").read_text())
+    [failed] = kpis["failed_blocks"]
+    assert failed["block"] == "estimator" and 0.0 < failed["time"] < 30.0
+    log = read_mcap(tmp_path / "out" / "run.mcap")[STATUS_TOPIC]
+    assert log[0] == {"status": "block_failed", "block": "estimator", "error": failed["error"], "t": failed["time"]}
+    assert log[-1]["status"] == "ok"
+    q_hat = out.result["estimator.q_hat[1]"]
+    after = out.result.time > failed["time"] + 1e-9
+    assert np.isnan(q_hat[after]).all() and np.isfinite(out.result["plant.q"]).all()
