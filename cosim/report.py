@@ -8,6 +8,7 @@ explanations of the differences are written here once and filled with the measur
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -144,7 +145,7 @@ def _table3(studies: list[Study]) -> list[str]:
 
 def _all_studies(studies: list[Study]) -> list[str]:
     out = ["## Every study", "",
-           "| scenario | what | expectations | stable | response q6 / q7 (s) | max motor force (N) | "
+           "| scenario | what | expectations | stability | response q6 / q7 (s) | max motor force (N) | "
            "energy metric | real-time factor |", "|---|---|---|---|---|---|---|---|"]
     for s in studies:
         if s.outcome is None:
@@ -159,7 +160,7 @@ def _all_studies(studies: list[Study]) -> list[str]:
         rt = s.outcome.result.timing.as_dict().get("realtime_factor")
         k = s.kpis
         out.append(f"| [{s.name}](figures/{s.name}.png) | {s.scenario.data.get('description', '')} | {verdict} | "
-                   f"{_f(k.get('stable'))} | {_f(_get(k, 'response_time_s.q6'))} / "
+                   f"{_f(k.get('stability'))} | {_f(_get(k, 'response_time_s.q6'))} / "
                    f"{_f(_get(k, 'response_time_s.q7'))} | {_f(k.get('max_motor_force_N'), '.1f')} | "
                    f"{_f(k.get('energy_metric'), '.0f')} | {_f(rt, '.1f')} |")
     failed = [(s, o) for s in studies if s.outcome is not None for o in s.outcome.expectations if not o.passed]
@@ -246,8 +247,8 @@ def _study_differences(by: dict) -> list[str]:
     st = by.get("fig16_50kg_20N")
     if st is not None and (lp := loop(st.name)) is not None:
         out.append(
-            f"- **Fig 16 (50 kg, 20 N).** Paper: saturates, marginally slower. Ours: stable = "
-            f"{_f(st.kpis.get('stable'))}, saturated {_f(st.kpis.get('saturated_fraction'), '.0%')} of "
+            f"- **Fig 16 (50 kg, 20 N).** Paper: saturates, marginally slower. Ours: "
+            f"{_f(st.kpis.get('stability'))} (envelope rate {_f(_get(st.kpis, 'stability_fit.rate_1_s'), '+.3f')} 1/s), saturated {_f(st.kpis.get('saturated_fraction'), '.0%')} of "
             f"the time. At rest the loop's least damped mode ({lp.frequency:.0f} rad/s, the platform "
             f"swing against the load) has Re {lp.max_real:+.2f} 1/s, and the loop stays stable only "
             f"down to a factor {_f(lp.min_stable_gain)} on the wrench; saturation is such a gain "
@@ -272,9 +273,9 @@ def _study_differences(by: dict) -> list[str]:
             f"stable (Re {lp.max_real:+.2f} 1/s) but at the 1 kHz controller rate the sampled loop has "
             f"|z| = {lp.max_z:.2f}; the yaw spins (|q3| up to {_f(_absmax(st, 'plant.q[3]'), '.0f')} "
             f"rad), saturated {_f(st.kpis.get('saturated_fraction'), '.1%')}. Read as 65.1 (the "
-            "pattern of the other gains; ours): stable = "
-            f"{_f(v.kpis.get('stable') if v else None)} at 50 kg, "
-            f"{_f(v100.kpis.get('stable') if v100 else None)} at 100 kg with 120 N.")
+            "pattern of the other gains; ours): "
+            f"{_f(v.kpis.get('stability') if v else None)} at 50 kg, "
+            f"{_f(v100.kpis.get('stability') if v100 else None)} at 100 kg with 120 N.")
     for name, label in (("indoor_known_load", "1.4 kg"), ("indoor_unknown_load", "1.85 kg")):
         st = by.get(name)
         if st is not None and (lp := loop(name)) is not None:
@@ -287,8 +288,8 @@ def _study_differences(by: dict) -> list[str]:
                 "model (whose parameters the paper says are the indoor system's); unexplained.")
     v = by.get("indoor_known_load_sim_pd")
     if v is not None:
-        out.append(f"  The same set-up with the V.B PD gains (ours, indoor_known_load_sim_pd): stable = "
-                   f"{_f(v.kpis.get('stable'))}, q6 / q7 settle in {_f(_get(v.kpis, 'response_time_s.q6'))} / "
+        out.append(f"  The same set-up with the V.B PD gains (ours, indoor_known_load_sim_pd): "
+                   f"{_f(v.kpis.get('stability'))}, q6 / q7 settle in {_f(_get(v.kpis, 'response_time_s.q6'))} / "
                    f"{_f(_get(v.kpis, 'response_time_s.q7'))} s, motors at most "
                    f"{_f(v.kpis.get('max_motor_force_N'), '.1f')} N.")
     unc = _absmax(by.get("crane_uncontrolled"), "plant.q[7]")
@@ -375,6 +376,124 @@ def _response_sentence(by: dict[str, Study]) -> str:
         f"`{n}` {d[0]:+.2f} / {d[1]:+.2f} s" for n, d in diffs.items()) + ".")
 
 
+def _is_pd(st: Study) -> bool:
+    gains = (st.scenario.data.get("controller") or {}).get("gains") or {}
+    return str(gains.get("preset", "")).startswith("sim-pd") or gains.get("slow") == "pd"
+
+
+def _rel_range(pairs: list[tuple[float, float]]) -> tuple[float, float] | None:
+    rel = [abs(o - p) / p for o, p in pairs if o is not None and p]
+    return (min(rel), max(rel)) if rel else None
+
+
+def _fl_gap(by: dict[str, Study]) -> list[str]:
+    """Table II's FL response-time gap, with the numbers of the runs and the linear analysis."""
+    rows = _table2_rows(by)
+    fl = [st for st in rows if not _is_pd(st)]
+    pd = [st for st in rows if _is_pd(st)]
+    if not fl:
+        return []
+    joints = ("q6", "q7")
+
+    def times(sts, src):
+        return [v for st in sts for j in joints
+                if (v := _get(st.kpis if src == "ours" else st.paper["kpis"], f"response_time_s.{j}")) is not None]
+
+    ours_fl, paper_fl = times(fl, "ours"), times(fl, "paper")
+    if not ours_fl or not paper_fl:
+        return []
+    out = [f"- **Response time: the FL gap is not explained.** Ours {min(ours_fl):.1f}-{max(ours_fl):.1f} s "
+           f"for the FL rows of Table II against the paper's {min(paper_fl):.1f}-{max(paper_fl):.1f} s."]
+    poles, hold = [], []
+    for st in fl:
+        try:
+            lp = _rest_loop(st)
+        except Exception:  # noqa: BLE001 - an analysis that cannot run leaves the pole out
+            continue
+        poles.append((st.name, lp.max_real))
+        hold.append(abs(math.log(lp.max_z) / lp.dt - lp.max_real))
+    if poles:
+        slowest = max(p for _, p in poles)
+        fastest = min(p for _, p in poles)
+        need = [math.log(100.0) / t for t in paper_fl]
+        fits = [r for st in fl if (r := _get(st.kpis, "stability_fit.rate_1_s")) is not None]
+        settle = [math.log(100.0) / -p for p in (fastest, slowest)]
+        out.append(
+            f"  With the paper's FL gains the slowest closed-loop pole of these rows has Re "
+            f"{fastest:.3f} to {slowest:.3f} 1/s (linearized at rest; the runs' own envelopes decay at "
+            + (f"{min(fits):.3f} to {max(fits):.3f} 1/s" if fits else "–")
+            + f"): such a mode needs ln(100) / |Re| = {settle[0]:.1f} to {settle[1]:.1f} s to fall to "
+            f"1 % of its amplitude, whatever the band is relative to. The paper's times would need "
+            f"|Re| of {min(need):.2f} to {max(need):.2f} 1/s. The KPI definition does not explain the gap.")
+    initial = [v for st in fl for j in joints if (v := _initial_band_time(st, j)) is not None]
+    if initial:
+        out.append(f"  With the band at 1 % of the initial value instead of the largest excursion: "
+                   f"{min(initial):.1f}-{max(initial):.1f} s.")
+    pr = _rel_range([(_get(st.kpis, f"response_time_s.{j}"), _get(st.paper["kpis"], f"response_time_s.{j}"))
+                     for st in pd for j in joints])
+    if pr:
+        out.append(f"  The PD rows, same plant, same definition, match the paper within "
+                   f"{pr[0]:.0%} to {pr[1]:.0%}.")
+    ratios = {}
+    for st in fl:
+        for j in joints:
+            o, p = _get(st.kpis, f"peak_rad.{j}"), _get(st.paper["kpis"], f"peak_rad.{j}")
+            if o and p:
+                ratios.setdefault(st.name.split("_")[1].upper(), []).append(o / p)
+    peaks = "; ".join(f"{k} {min(v):.2f}-{max(v):.2f}" for k, v in sorted(ratios.items(), reverse=True))
+    vals = _order_values(by)
+    order = "; ".join(f"S2 {law} q6, FL / PD: ours {o_fl:.3f} / {o_pd:.3f}, the paper's {p_fl:.3f} / {p_pd:.3f}"
+                      for law, (o_fl, o_pd, p_fl, p_pd) in vals)
+    if peaks:
+        out.append(f"  Our FL peaks over the paper's (q6, q7): {peaks}"
+                   + (f", and the FL/PD ordering of the peaks is {'reversed' if _reversed(vals) else 'the same'} "
+                      f"({order})" if vals else "") + ".")
+    out.append(
+        "  Tried, each without closing the gap: the plant against an independent multibody model "
+        "(Pinocchio, `tests/fmus/plant/test_twin_vs_pinocchio.py`); the laws against direct "
+        "transcriptions of eqs 13-20 (`tests/controllers/reference.py`); composite and "
+        "superposition forms; ideal actuators instead of the saturating 20 N motors "
+        "(`tests/controllers/test_timescale.py`: the same response times); the 1 kHz hold"
+        + (f" (it moves the slowest pole by at most {max(hold):.1e} 1/s)" if hold else "")
+        + "; the band relative to the largest excursion or to the initial value (above); "
+        "`J_s^-T` against `J_s^-1` (the latter is unstable). The gap is unexplained by anything the "
+        "paper gives: most likely its FL implementation or model differs in a way it does not "
+        "publish.")
+    return out
+
+
+def _initial_band_time(st: Study, joint: str) -> float | None:
+    """Response time of ``joint`` with the band at 1 % of its initial error (not its largest)."""
+    from .kpi import response_time
+
+    r = st.outcome.result if st.outcome is not None else None
+    eq = _get(st.kpis, f"equilibrium_rad.{joint}")
+    name = f"plant.q[{joint[1:]}]"
+    if r is None or eq is None or name not in r or r.time.size == 0:
+        return None
+    e = r[name] - eq
+    return response_time(r.time, e, 0.01 * abs(e[0])) if e[0] != 0 else None
+
+
+def _order_values(by: dict[str, Study]) -> list[tuple[str, tuple[float, float, float, float]]]:
+    """``(law, (ours FL, ours PD, paper FL, paper PD))`` of q6's peak in scenario 2."""
+    vals = []
+    for law in ("ca", "sa"):
+        a, b = by.get(f"table2_s2_{law}"), by.get(f"table2_s2_{law}_pd")
+        if a is None or b is None or not a.paper.get("kpis") or not b.paper.get("kpis"):
+            continue
+        v = (_get(a.kpis, "peak_rad.q6"), _get(b.kpis, "peak_rad.q6"),
+             _get(a.paper["kpis"], "peak_rad.q6"), _get(b.paper["kpis"], "peak_rad.q6"))
+        if None not in v:
+            vals.append((law.upper(), v))
+    return vals
+
+
+def _reversed(vals: list[tuple[str, tuple[float, float, float, float]]]) -> bool:
+    """Whether, in every row, ours and the paper's order FL against PD differently."""
+    return bool(vals) and all((o_fl < o_pd) != (p_fl < p_pd) for _, (o_fl, o_pd, p_fl, p_pd) in vals)
+
+
 def _peak_sentence(by: dict[str, Study]) -> str:
     rows = _table2_rows(by)
     if not rows:
@@ -428,10 +547,11 @@ def render_report(studies: list[Study], analysis: dict[str, Any] | None = None) 
     lines += ["- **A hook mass moves the fast mode a lot** (default plant, hook mass varied):", ""]
     lines += _hook_modes() + [""]
     lines += ["## Where we differ from the paper, and why", "",
-              "- **Response time.** The paper's \"within 1 % of its final equilibrium state\" is "
-              "empty for an equilibrium at zero. We use a band of 1 % of the joint's largest "
-              "excursion over the run, logged at 50 Hz, the same for every run, not tuned to match. "
-              + _response_sentence(by),
+              "- **Response time (definition).** The paper's \"within 1 % of its final equilibrium "
+              "state\" is empty for an equilibrium at zero. We use a band of 1 % of the joint's "
+              "largest excursion about the run's own equilibrium, logged at 50 Hz, the same for "
+              "every run, not tuned to match. " + _response_sentence(by),
+              *_fl_gap(by),
               "- **Peak.** The largest |q| after the joint first crosses zero (the overshoot), as "
               "the paper defines it. " + _peak_sentence(by),
               "- **Energy metric.** Eq 34 summed at the 1 ms communication step with eq 9 clamped "

@@ -9,9 +9,9 @@ initial_state:
 controller: {name: lqr, step: 0.001, gains: {preset: lqr}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
-  - {kpi: response_time_s.q6, le: 5.0, note: "settles within 5 s"}
-  - {kpi: response_time_s.q7, le: 5.0}
-  - {kpi: max_motor_force_N, le: 20.0}
-  - {kpi: saturated_fraction, eq: 0.0, note: "never saturates"}
-  - {kpi: energy_metric, lt: 31560, note: "less than the paper's CA on scenario 2"}
+  - {kpi: stability, eq: stable, note: "ours: the LQR stabilizes scenario 2"}
+  - {kpi: response_time_s.q6, le: 5.0, note: "ours: settles within 5 s (CA: 13 s)"}
+  - {kpi: response_time_s.q7, le: 5.0, note: "ours: as q6"}
+  - {kpi: saturated_fraction, eq: 0.0, note: "ours: the LQR never asks more than the 20 N motors give"}
+  - {kpi: energy_metric, lt: 31560, note: "ours: less than the paper's CA on scenario 2 (Table II: 31560)"}
+  - {kpi: energy_metric, compare: table2_s2_ca.yaml, lt: 1.0, note: "ours: less than our CA on scenario 2"}

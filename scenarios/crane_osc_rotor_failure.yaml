@@ -39,6 +39,6 @@ events:
   - {at: 0.0, set: {'actuator.motor_ok[6]': 0}}
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[3]', stat: abs_max, gt: 10.0, note: "the yaw spins"}
-  - {signal: 'plant.q[7]', stat: abs_max, gt: 0.25, note: "the load swing grows"}
+  - {signal: 'plant.q[3]', stat: abs_max, gt: 10.0, note: "ours: the yaw spins"}
+  - {signal: 'plant.q[7]', stat: abs_max, compare: crane_uncontrolled.yaml, gt: 1.0, note: "ours, against the paper's Fig 23: the load swings more than without control"}
 paper: {source: "Section VI.B, Fig 23"}

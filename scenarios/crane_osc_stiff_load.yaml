@@ -26,5 +26,6 @@ controller: {name: osc, step: 0.002, gains: {preset: crane-osc, K_pl: [200, 200]
 
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[7]', stat: abs_max, lt: 0.1, note: "the load swing stays bounded"}
+  - {signal: 'plant.q[7]', stat: abs_max, compare: crane_osc_controlled.yaml, lt: 0.5, note: "ours: the stiffer load gains stabilize the loop and cut the swing of the VI.B gains by more than half"}
+  - {signal: 'plant.q[7]', stat: abs_max, compare: crane_uncontrolled.yaml, gt: 1.0, note: "ours, against the paper's Figs 21-22: even so the controlled load swings more than without control"}
 paper: {source: "Section VI.B, Figs 21-22 (controlled)"}

@@ -34,6 +34,7 @@ controller: {name: osc, step: 0.002, gains: {preset: crane-osc}, nominal: {L1: 3
 
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[7]', stat: abs_max, gt: 0.15, lt: 0.3, note: "bounded by saturation, larger than uncontrolled: the VI.B gains are unstable in our model"}
-  - {kpi: saturated_fraction, ge: 0.2}
+  - {signal: 'plant.q[7]', stat: abs_max, compare: crane_uncontrolled.yaml, gt: 1.0, note: "ours, against the paper's Figs 21-22: the controlled load swings more than the uncontrolled one (the VI.B gains are unstable in our model)"}
+  - {signal: 'plant.q[7]', stat: abs_max, lt: 0.3, note: "ours: saturation bounds the swing"}
+  - {kpi: saturated_fraction, ge: 0.2, note: "ours: the motors saturate (the growth is stopped there)"}
 paper: {source: "Section VI.B, sensitivity of Figs 21-22 to the hook mass"}

@@ -27,7 +27,7 @@ events:
     set: {crane.slew_rate: 0.17453292519943295}
 logging: {rate: 100}
 expect:
-  - {signal: 'crane.boom.end[1]', stat: final, lt: 7.99, note: "the tip slewed off the x axis"}
-  - {signal: tip_acc.d2x, stat: abs_max, gt: 0.05, note: "the tip accelerates"}
-  - {signal: plant.q, stat: abs_max, gt: 1.0e-4, note: "the suspension motion swings the plant"}
-  - {signal: plant.q, stat: abs_max, lt: 0.5}
+  - {signal: 'crane.boom.end[1]', stat: final, lt: 7.99, note: "ours: the vendor crane FMU slews its tip off the x axis (the chain runs)"}
+  - {signal: tip_acc.d2x, stat: abs_max, gt: 0.05, note: "ours: the second-derivative block sees the tip accelerate"}
+  - {signal: plant.q, stat: abs_max, gt: 1.0e-4, note: "ours: the suspension motion swings the plant"}
+  - {signal: plant.q, stat: abs_max, lt: 0.5, note: "ours: a gentle slew swings it by less than 0.5 rad"}

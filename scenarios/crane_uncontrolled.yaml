@@ -25,5 +25,5 @@ controller: {name: none}
 
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[2]', stat: abs_max, gt: 0.01, note: "the crane motion swings the system"}
+  - {signal: 'plant.q[2]', stat: abs_max, gt: 0.01, note: "paper (VI.B, Figs 21-22): the crane motion swings the uncontrolled system"}
 paper: {source: "Section VI.B, Figs 21-22 (uncontrolled)"}

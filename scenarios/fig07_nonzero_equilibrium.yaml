@@ -11,6 +11,7 @@ controller:
   gains: {preset: sim-fl, reference: [0.0, 0.19, 0.0, 0.0, 0.01, 0.0, -0.20]}
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[2]', stat: final, eq: 0.19, tol: 0.01, note: "q2 reaches its reference"}
-  - {signal: 'plant.q[7]', stat: final, eq: -0.20, tol: 0.01}
+  - {kpi: stability, eq: stable, note: "paper (V.C, Fig 7): the composite controller stabilizes the non-zero equilibrium"}
+  - {signal: 'plant.q[2]', stat: final, eq: 0.19, tol: 0.01, note: "paper: q2 reaches its reference 0.19 rad (ours within 5 %: V.C's point is no exact equilibrium of our model)"}
+  - {signal: 'plant.q[7]', stat: final, eq: -0.20, tol: 0.01, note: "paper: q7 reaches its reference -0.20 rad"}
 paper: {source: "Section V.C, Fig 7"}

@@ -11,8 +11,10 @@ disturbances:
   - {body: platform, profile: constant, value: [7.9, 7.9, 0.0]}
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.05, note: "bounded near a shifted equilibrium"}
-  - {signal: 'plant.qd', stat: abs_max, after: 18.0, lt: 0.01, note: "at rest again"}
+  - {kpi: stability, eq: stable, note: "paper (V.E, Fig 9): robust to the wind: the loop stays stable"}
+  - {signal: controller.F_x, stat: final, eq: -7.9, tol: 0.079, note: "paper: the commanded x force settles at an offset equal to the wind load, 7.9 N (within 1 %; the cables take the rest at the small residual lean)"}
+  - {signal: controller.F_y, stat: final, eq: -7.9, tol: 0.079, note: "paper: as F_x, along y"}
+  - {kpi: response_time_s.q6, compare: fig09_wind_5ms.yaml, ge: 0.9, le: 1.1, note: "paper: similar time-domain specifications for both wind speeds (response times within 10 %)"}
 paper:
   source: "Section V.E, Fig 9"
   note: "the commanded wrench settles at an offset equal to the wind load (7.9 N per axis)"

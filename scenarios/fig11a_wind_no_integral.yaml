@@ -14,5 +14,6 @@ disturbances:
   - {body: load, profile: ramp, value: [5.0, 5.0, 0.0], start: 5.0, duration: 2.5}
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[1]', stat: abs_final, gt: 0.005, note: "steady-state error without integral action"}
+  - {kpi: stability, eq: stable, note: "paper (V.E, Fig 11a): stable under the wind without integral action"}
+  - {signal: 'plant.q[1]', stat: abs_final, gt: 0.005, note: "paper: a steady-state error without integral action (over 5 mrad)"}
 paper: {source: "Section V.E, Fig 11a"}

@@ -14,6 +14,7 @@ disturbances:
   - {body: load, profile: ramp, value: [5.0, 5.0, 0.0], start: 5.0, duration: 2.5}
 logging: {rate: 50}
 expect:
-  - {signal: 'plant.q[1]', stat: abs_final, lt: 0.005, note: "integral action removes the slow joints' steady-state error"}
-  - {signal: 'plant.q[2]', stat: abs_final, lt: 0.005}
+  - {kpi: stability, eq: stable, note: "paper (V.E, Fig 11b): stable under the wind with integral action"}
+  - {signal: 'plant.q[1]', stat: abs_final, compare: fig11a_wind_no_integral.yaml, lt: 0.05, note: "paper: integral action removes the slow joints' steady-state error of Fig 11a (to under 5 % of it)"}
+  - {signal: 'plant.q[2]', stat: abs_final, compare: fig11a_wind_no_integral.yaml, lt: 0.05, note: "paper: as q1"}
 paper: {source: "Section V.E, Fig 11b"}

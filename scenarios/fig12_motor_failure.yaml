@@ -10,9 +10,9 @@ events:
   - {at: 2.0, set: {'actuator.motor_ok[2]': 0, 'actuator.motor_ok[6]': 0}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
-  - {signal: actuator.span_lost, stat: max, eq: 0, note: "the remaining motors still span the wrench space"}
-  - {signal: 'actuator.F_motor[2]', stat: abs_max, after: 2.01, eq: 0.0, note: "failed motors give no thrust"}
-  - {signal: 'actuator.F_motor[6]', stat: abs_max, after: 2.01, eq: 0.0}
-  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005}
+  - {kpi: stability, eq: stable, note: "paper (V.E, Fig 12): stabilization unaffected by the failure of motors 2 and 6"}
+  - {signal: actuator.span_lost, stat: max, eq: 0, note: "ours: the four remaining motors still span the wrench space (the actuator FMU's test)"}
+  - {signal: 'actuator.F_motor[2]', stat: abs_max, after: 2.01, eq: 0.0, note: "ours: the actuator FMU honours motor_ok: a failed motor gives no thrust"}
+  - {signal: 'actuator.F_motor[6]', stat: abs_max, after: 2.01, eq: 0.0, note: "ours: as motor 2"}
+  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load still settles (5 mrad)"}
 paper: {source: "Section V.E, Fig 12", note: "stabilization performance unaffected by the failure"}

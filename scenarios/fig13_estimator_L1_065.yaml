@@ -23,9 +23,9 @@ system: {feedback: estimator}
 controller: {name: composite, step: 0.001, gains: {preset: sim-pd}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
-  - {signal: estimator.L1_hat, stat: max, after: 10.0, lt: 0.76, note: "L1_hat within 1 cm of 0.75 m"}
-  - {signal: estimator.L1_hat, stat: min, after: 10.0, gt: 0.74}
-  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "the load has settled"}
-  - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005}
+  - {kpi: stability, eq: stable, note: "paper (V.E, Fig 13): stable with the estimate in the loop (ours: the full EKF)"}
+  - {signal: estimator.L1_hat, stat: max, after: 10.0, lt: 0.76, note: "paper: the cable length estimate converges (within 1 cm of 0.75 m after 10 s)"}
+  - {signal: estimator.L1_hat, stat: min, after: 10.0, gt: 0.74, note: "paper: as above, from below"}
+  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (5 mrad)"}
+  - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: as q6"}
 paper: {source: "Section V.E, Fig 13"}

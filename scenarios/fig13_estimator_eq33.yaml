@@ -21,8 +21,8 @@ system: {feedback: estimator}
 controller: {name: composite, step: 0.001, gains: {preset: sim-pd}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: false, note: "the load swings up"}
-  - {signal: 'plant.q[6]', stat: abs_max, after: 2.0, before: 5.0, gt: 0.3, note: "the load swings..."}
-  - {signal: 'estimator.q_hat[6]', stat: abs_max, after: 2.0, before: 5.0, lt: 0.1, note: "...and eq 33 hardly sees it"}
-  - {signal: 'plant.q[6]', stat: abs_max, after: 10.0, gt: 1.0, note: "the swing grows past 1 rad"}
+  - {kpi: stability, eq: marginal, note: "ours: with the platform EKF + eq 33 in the loop the load swing, once pumped up, is sustained (no decay in the second half: a limit cycle, not the paper's settling)"}
+  - {signal: 'plant.q[6]', stat: abs_max, after: 2.0, before: 5.0, gt: 0.3, note: "ours: the load swings..."}
+  - {signal: 'estimator.q_hat[6]', stat: abs_max, after: 2.0, before: 5.0, lt: 0.1, note: "ours: ...and eq 33 hardly sees it"}
+  - {signal: 'plant.q[6]', stat: abs_max, after: 10.0, gt: 1.0, note: "ours: the swing grows past 1 rad"}
 paper: {source: "Section V.E, Fig 13; Section IV, eq 33"}

@@ -10,5 +10,5 @@ initial_state:
 controller: {name: composite, step: 0.001, gains: {preset: sim-fl}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
+  - {kpi: stability, eq: stable, note: "paper (V.E, Fig 14): stable with a tenth of the nominal load"}
 paper: {source: "Section V.E, Fig 14"}

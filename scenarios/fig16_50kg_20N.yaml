@@ -18,8 +18,8 @@ initial_state:
 controller: {name: composite, step: 0.001, gains: {preset: sim-fl}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: false, note: "limit cycle under saturation, not the paper's stable response"}
-  - {kpi: saturated_fraction, ge: 0.8}
-  - {signal: 'plant.q[5]', stat: abs_max, after: 10.0, gt: 0.1, note: "the platform swing grew from 0.007 rad"}
-  - {signal: 'plant.q', stat: abs_max, after: 5.0, lt: 0.2, note: "bounded: a limit cycle, not a divergence"}
+  - {kpi: stability, eq: unstable, note: "ours, against the paper's Fig 16: the oscillation still grows in the second half under saturation"}
+  - {kpi: saturated_fraction, ge: 0.8, note: "paper and ours: the 20 N motors saturate"}
+  - {signal: 'plant.q[5]', stat: abs_max, after: 10.0, gt: 0.1, note: "ours: the platform swing grew from 0.007 rad"}
+  - {signal: 'plant.q', stat: abs_max, after: 5.0, lt: 0.2, note: "ours: bounded by saturation, not a divergence"}
 paper: {source: "Section V.F-G, Fig 16"}

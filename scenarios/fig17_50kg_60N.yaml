@@ -10,5 +10,5 @@ initial_state:
 controller: {name: composite, step: 0.001, gains: {preset: sim-fl}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
+  - {kpi: stability, eq: stable, note: "paper (V.F, Fig 17): with 60 N motors the 50 kg response is like the nominal one"}
 paper: {source: "Section V.F-G, Fig 17"}

@@ -16,5 +16,5 @@ initial_state:
 controller: {name: superposition, step: 0.001, gains: {preset: tuned-50kg, K_ds: [9744, 9744, 65.1]}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
+  - {kpi: stability, eq: stable, note: "ours: the V.G set with the yaw D gain read as 65.1 is stable"}
 paper: {source: "Section V.G, Fig 18 (yaw D gain 65.1: ours)"}

@@ -17,7 +17,7 @@ initial_state:
 controller: {name: superposition, step: 0.001, gains: {preset: tuned-50kg}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: false, note: "yaw D gain 651 unstable at a 1 kHz controller"}
-  - {kpi: saturated_fraction, ge: 0.99}
-  - {signal: 'plant.q[3]', stat: abs_max, gt: 10.0, note: "the yaw spins"}
+  - {kpi: stability, eq: unstable, note: "ours, against the paper's Fig 18: the yaw D gain 651 is unstable at a 1 kHz controller"}
+  - {kpi: saturated_fraction, ge: 0.99, note: "ours: saturated almost throughout"}
+  - {signal: 'plant.q[3]', stat: abs_max, gt: 10.0, note: "ours: the yaw spins"}
 paper: {source: "Section V.F-G, Fig 18"}

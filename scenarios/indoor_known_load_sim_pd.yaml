@@ -16,6 +16,6 @@ initial_state:
 controller: {name: composite, step: 0.002, gains: {preset: sim-pd}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
-  - {kpi: max_motor_force_N, le: 9.0}
+  - {kpi: stability, eq: stable, note: "ours: the V.B PD gains stabilize the indoor set-up"}
+  - {signal: actuator.saturated, stat: max, after: 1.0, lt: 0.5, note: "ours: the 9 N motors saturate only during the first second"}
 paper: {source: "Section VI.A set-up with the Section V.B PD gains (ours)"}

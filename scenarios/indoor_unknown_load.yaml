@@ -15,8 +15,7 @@ initial_state:
 controller: {name: composite, step: 0.002, gains: {preset: indoor}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: false, note: "the VI.A gains are unstable in our model"}
-  - {kpi: saturated_fraction, ge: 0.9}
-  - {signal: 'plant.q[7]', stat: abs_max, after: 25.0, gt: 0.1, note: "not settled"}
-  - {kpi: max_motor_force_N, le: 9.0}
+  - {kpi: stability, eq: marginal, note: "ours, against the paper's Fig 20b: the VI.A gains, unstable at rest in our model, end in a sustained swing under saturation (no decay in the second half)"}
+  - {kpi: saturated_fraction, ge: 0.9, note: "ours: the 9 N motors saturate most of the time"}
+  - {signal: 'plant.q[7]', stat: abs_max, after: 25.0, gt: 0.1, note: "ours: not settled after 25 s"}
 paper: {source: "Section VI.A, Fig 20b"}

@@ -8,9 +8,9 @@ initial_state:
 controller: {name: superposition, step: 0.001, gains: {preset: sim-fl}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
-  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "the load has settled"}
-  - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005}
+  - {kpi: stability, eq: stable, note: "paper (V.D): the controller stabilizes scenario 1; ours: the error's envelope decays"}
+  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (Table II: under 15 s) (5 mrad)"}
+  - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: as q6"}
 paper:
   source: "Table II, S1 (SA)"
   kpis: {response_time_s: {q6: 7.49, q7: 9.69}, peak_rad: {q6: 0.045, q7: 0.043}, energy_metric: 20640}

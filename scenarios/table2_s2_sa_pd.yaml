@@ -8,9 +8,9 @@ initial_state:
 controller: {name: superposition, step: 0.001, gains: {preset: sim-pd}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
-  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "the load has settled"}
-  - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005}
+  - {kpi: stability, eq: stable, note: "paper (V.D): the controller stabilizes scenario 2; ours: the error's envelope decays"}
+  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (Table II: under 15 s) (5 mrad)"}
+  - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: as q6"}
 paper:
   source: "Table II, S2 (SA, PD)"
   kpis: {response_time_s: {q6: 11.4, q7: 12.93}, peak_rad: {q6: 0.069, q7: 0.076}, energy_metric: 29470}

@@ -12,8 +12,8 @@ system:
 controller: {name: composite, step: 0.001, gains: {preset: sim-fl}}
 logging: {rate: 50}
 expect:
-  - {kpi: stable, eq: true}
-  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005}
+  - {kpi: stability, eq: stable, note: "paper (Table III): the omnidirectional platform stabilizes the load too"}
+  - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (5 mrad)"}
 paper:
   source: "Table III, S1 (CA)"
   kpis: {response_time_s: {q6: 7.45, q7: 9.66}, peak_rad: {q6: 0.045, q7: 0.041}, energy_metric: 35630}

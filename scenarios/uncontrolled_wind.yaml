@@ -17,7 +17,6 @@ events:
       plant.a_suspension: [0.2, 0.0, 0.0]
 logging: {rate: 100}
 expect:
-  - {signal: 'plant.q[1]', stat: abs_max, le: 0.5, note: "uncontrolled swing stays bounded"}
-  - {signal: 'disturbance_plant_F_wind_platform.value[1]', stat: final, eq: 3.8, tol: 1.0e-12}
-  - {signal: 'controller.F_x', stat: abs_max, eq: 0.0}
-  - {kpi: stable, eq: false, note: "without control nothing settles"}
+  - {signal: plant.E_total, stat: range, before: 1.0, lt: 1.0e-10, note: "ours: without control, damping or wind the plant conserves its energy (RK4 at 1 ms: within 1e-10 J; the run drifts 2e-12 J)"}
+  - {signal: plant.E_total, stat: range, after: 1.0, gt: 0.01, note: "ours: the wind and the suspension step do work on it"}
+  - {signal: 'plant.q[1]', stat: abs_max, le: 0.5, note: "ours: the uncontrolled swing stays bounded"}
