@@ -175,7 +175,14 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
     """
     import numpy as np
 
-    from .kpi import envelope_rate, equilibrium, overshoot, peak_abs, response_time, worst_class
+    from .kpi import (
+        envelope_rate,
+        equilibrium,
+        overshoot,
+        peak_abs,
+        response_time,
+        worst_class,
+    )
 
     name, n = PLANT_CONTRACT
     if name not in result or result[name].ndim != 2 or result[name].shape[1] != n:

@@ -11,7 +11,7 @@ import numpy as np
 
 from .master import Result
 
-__all__ = ["Outcome", "evaluate", "statistic", "Runner", "compared_files"]
+__all__ = ["Outcome", "Runner", "compared_files", "evaluate", "statistic"]
 
 #: ``runner(path) -> (result, kpis)``: runs another scenario for a ``compare:`` expectation.
 Runner = Callable[[Path], "tuple[Result, Mapping[str, Any]]"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -87,7 +88,7 @@ def _lobes(e: np.ndarray) -> list[tuple[int, int]]:
     """``(start, stop)`` of each complete run of one sign of ``e`` (the first and last are cut off)."""
     neg = np.signbit(e)
     cuts = np.flatnonzero(neg[1:] != neg[:-1]) + 1
-    return [(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:])]
+    return [(int(a), int(b)) for a, b in pairwise(cuts)]
 
 
 def equilibrium(x: np.ndarray) -> float:

@@ -368,7 +368,7 @@ class Master:
                         y = outs[i]
                         if not isfinite(dot(y, y)):  # NaN/inf propagate; cheaper than isfinite().all()
                             self._check_outputs(blocks[i].name, t)
-                except Exception as exc:  # noqa: BLE001 - an observer's failure is recorded, others re-raised
+                except Exception as exc:  # an observer's failure is recorded, any other re-raised
                     if not observer[i]:
                         raise
                     alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
@@ -382,7 +382,7 @@ class Master:
                             y = outs[i]
                             if not isfinite(dot(y, y)):
                                 self._check_outputs(blocks[i].name, t)
-                    except Exception as exc:  # noqa: BLE001
+                    except Exception as exc:
                         if not observer[i]:
                             raise
                         alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
@@ -399,7 +399,7 @@ class Master:
                 take(idx, out=u)
                 try:
                     blocks[i].advance(t, steps_h[i])
-                except Exception as exc:  # noqa: BLE001
+                except Exception as exc:
                     if not observer[i]:
                         raise
                     alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)

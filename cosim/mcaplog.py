@@ -103,7 +103,7 @@ class McapLogger:
         """Record on the status topic that observer ``block`` failed at ``t`` (status ``block_failed``)."""
         if self._fh is None:
             return
-        ns = int(round(t * 1e9))
+        ns = round(t * 1e9)
         data = json.dumps({"status": "block_failed", "block": block, "error": error, "t": t}).encode()
         self._w.add_message(self._status_channel, ns, data, ns)
 

@@ -408,7 +408,7 @@ def _fl_gap(by: dict[str, Study]) -> list[str]:
     for st in fl:
         try:
             lp = _rest_loop(st)
-        except Exception:  # noqa: BLE001 - an analysis that cannot run leaves the pole out
+        except Exception:  # noqa: BLE001, S112 - an analysis that cannot run leaves the pole out
             continue
         poles.append((st.name, lp.max_real))
         hold.append(abs(math.log(lp.max_z) / lp.dt - lp.max_real))

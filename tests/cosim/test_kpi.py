@@ -9,7 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from cosim.kpi import compute_kpis, envelope_rate, equilibrium, response_time, signal_statistics, worst_class
+from cosim.kpi import (
+    compute_kpis,
+    envelope_rate,
+    equilibrium,
+    response_time,
+    signal_statistics,
+    worst_class,
+)
 from cosim.master import Result
 from cosim.run import run_scenario
 
