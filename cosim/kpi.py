@@ -153,7 +153,7 @@ def worst_class(classes: list[str]) -> str:
 
 
 def envelope_rate(t: np.ndarray, x: np.ndarray, eq: float | None = None, *, start: float = 0.5,
-                  settle: float = 0.01, z: float = 3.0, min_change: float = 0.1,
+                  settle: float = 0.01, z: float = 3.0, min_change: float = 0.01,
                   floor: float = 0.1) -> EnvelopeFit:
     """Fit ``|x - eq| ~ A exp(rate t)`` on the envelope of the last part of a record and classify it.
 

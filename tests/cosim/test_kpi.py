@@ -58,9 +58,11 @@ def test_undamped_swing_is_marginal():
 
 
 def test_a_rate_the_run_cannot_resolve_is_marginal():
-    f = envelope_rate(T50, _swing(-0.0035))  # the 77 kg load's slowest pole over 20 s
+    f = envelope_rate(T50, _swing(-0.0008))  # 0.8 % over the 10 s window: under the 1 % resolution
     assert f.klass == "marginal"
-    assert f.rate == pytest.approx(-0.0035, rel=0.05)  # measured, but under 10 % over the span
+    assert f.rate == pytest.approx(-0.0008, rel=0.05)  # measured, but not told apart from zero
+    g = envelope_rate(T50, _swing(-0.0022))  # the 77 kg load's slowest (sampled) pole: 2.2 %
+    assert g.klass == "stable" and g.rate == pytest.approx(-0.0022, rel=0.05)
 
 
 def test_settled_to_a_noise_floor_is_stable():
@@ -153,6 +155,8 @@ def _sampled_slowest_rate(m_load: float) -> float:
 @pytest.mark.parametrize("m_load, duration, rate, klass", [
     pytest.param(1.4, 20.0, 50, "stable", id="1.4kg-stable"),
     pytest.param(100.0, 10.0, 500, "unstable", id="100kg-unstable", marks=pytest.mark.slow),
+    # just past the Fig 15 boundary (77.45 kg continuous, a little lower at 1 kHz): +0.0056 1/s
+    pytest.param(78.0, 20.0, 500, "unstable", id="78kg-unstable", marks=pytest.mark.slow),
 ])
 def test_stability_agrees_with_the_closed_loop_eigenvalues(m_load, duration, rate, klass, tmp_path, plant_fmu):
     expected = _sampled_slowest_rate(m_load)
