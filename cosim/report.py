@@ -552,8 +552,8 @@ def render_report(studies: list[Study], analysis: dict[str, Any] | None = None) 
               "largest excursion about the run's own equilibrium, logged at 50 Hz, the same for "
               "every run, not tuned to match. " + _response_sentence(by),
               *_fl_gap(by),
-              "- **Peak.** The largest |q| after the joint first crosses zero (the overshoot), as "
-              "the paper defines it. " + _peak_sentence(by),
+              "- **Peak.** The largest |q - q_eq| after it first changes sign (the overshoot past "
+              "the run's own equilibrium), as the paper defines it. " + _peak_sentence(by),
               "- **Energy metric.** Eq 34 summed at the 1 ms communication step with eq 9 clamped "
               "at its peak. " + _energy_sentence(by),
               "- **Model.** Cables are uniform slender rods; the paper's Simulink model is not "
