@@ -166,7 +166,8 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
       envelope over the second half of the run); ``undecided`` when the run did not complete.
       ``stability_fit`` holds each joint's fit (``joints``) and the rate of the slowest mode:
       ``rate_1_s``, ``stderr_1_s`` of the ``joint`` with the largest rate among those of that class
-      whose rate is measured to 10 % (else the one with the smallest ``stderr_1_s``).
+      told by their rate (basis ``fit`` or ``rate near zero``) and measured to 10 % (else the one
+      with the smallest ``stderr_1_s``); ``null`` when no joint's rate told the class.
     - ``stable``: ``true`` when ``stability`` is ``stable``, ``false`` when ``unstable``, ``null``
       when it cannot be told (``marginal``, ``undecided``).
     - ``energy_metric``: final ``actuator.E_metric``; ``max_motor_force_N``: peak
@@ -206,7 +207,7 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
         klass = "undecided"
     else:
         klass = worst_class([f.klass for f in fits.values()])
-    rated = {k: f for k, f in fits.items() if f.klass == klass and np.isfinite(f.rate)}
+    rated = {k: f for k, f in fits.items() if f.klass == klass and f.basis in ("fit", "rate near zero")}
     precise = {k: f for k, f in rated.items() if f.stderr <= 0.1 * abs(f.rate)}
     if precise:  # the slowest mode, from the joints where it is measured to 10 %
         joint: str | None = max(precise, key=lambda k: precise[k].rate)

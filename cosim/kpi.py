@@ -125,7 +125,10 @@ class EnvelopeFit:
     of the slowest mode the record shows), ``stderr`` its standard error from the fit's
     residuals, ``n_points`` the peaks (or samples) fitted over ``window``; ``settled`` says the
     error over the last 10 % of the record is at most 1 % of its largest value. ``klass`` is
-    ``stable``, ``marginal``, ``unstable`` or ``undecided`` (see :func:`envelope_rate`).
+    ``stable``, ``marginal``, ``unstable`` or ``undecided`` and ``basis`` says how it was told:
+    ``fit`` (a rate told apart from zero), ``settled``, ``rate near zero``, ``floor`` (an
+    incoherent envelope after a tenfold decay), ``incoherent``, ``no fit``, ``at rest`` or
+    ``non-finite`` (see :func:`envelope_rate`).
     """
 
     klass: str
@@ -136,11 +139,12 @@ class EnvelopeFit:
     settled: bool
     window: tuple[float, float]
     equilibrium: float
+    basis: str = "fit"
 
     def as_dict(self) -> dict[str, Any]:
         return {"class": self.klass, "rate_1_s": self.rate, "stderr_1_s": self.stderr,
                 "n_points": self.n_points, "oscillating": self.oscillating, "settled": self.settled,
-                "window_s": list(self.window), "equilibrium": self.equilibrium}
+                "window_s": list(self.window), "equilibrium": self.equilibrium, "basis": self.basis}
 
 
 #: Worst first: the class of a system is the worst class of its signals.
@@ -193,7 +197,7 @@ def envelope_rate(t: np.ndarray, x: np.ndarray, eq: float | None = None, *, star
     x = np.asarray(x, dtype=float)
     nan = float("nan")
     if x.size < 3 or not np.all(np.isfinite(x)):
-        return EnvelopeFit("undecided", nan, nan, 0, False, False, (nan, nan), nan)
+        return EnvelopeFit("undecided", nan, nan, 0, False, False, (nan, nan), nan, "non-finite")
     c = equilibrium(x) if eq is None else float(eq)
     e = x - c
     mag = np.abs(e)
@@ -201,7 +205,7 @@ def envelope_rate(t: np.ndarray, x: np.ndarray, eq: float | None = None, *, star
     tail = max(1, mag.size // 10)
     t_start = float(t[0] + start * (t[-1] - t[0]))
     if amp <= 1e-12 * max(1.0, float(np.abs(x).max())):
-        return EnvelopeFit("stable", nan, nan, 0, False, True, (t_start, float(t[-1])), c)
+        return EnvelopeFit("stable", nan, nan, 0, False, True, (t_start, float(t[-1])), c, "at rest")
     tail_amp = float(mag[-tail:].max())
     settled = tail_amp <= settle * amp
     w = int(np.searchsorted(t, t_start))
@@ -220,7 +224,7 @@ def envelope_rate(t: np.ndarray, x: np.ndarray, eq: float | None = None, *, star
     window = (float(tw[0]), float(tw[-1])) if tw.size else (t_start, t_start)
     if tt.size < 3:
         return EnvelopeFit("stable" if settled else "undecided", nan, nan, int(tt.size), oscillating,
-                           settled, window, c)
+                           settled, window, c, "settled" if settled else "no fit")
     ly = np.log(yy)
     tm = tt - tt.mean()
     sxx = float(tm @ tm)
@@ -233,16 +237,18 @@ def envelope_rate(t: np.ndarray, x: np.ndarray, eq: float | None = None, *, star
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else 1.0
     if not oscillating and r2 < 0.9:  # not an exponential approach
         return EnvelopeFit("stable" if settled else "undecided", nan, nan, int(tt.size), False, settled,
-                           window, c)
+                           window, c, "settled" if settled else "no fit")
     if abs(rate) > z * stderr and abs(rate) * span >= min_change and r2 >= 0.5:
-        klass = "unstable" if rate > 0 else "stable"
+        klass, basis = ("unstable" if rate > 0 else "stable"), "fit"
     elif settled:
-        klass = "stable"
+        klass, basis = "stable", "settled"
     elif z * stderr * span < min_change:  # a coherent envelope whose rate is resolved as ~0
-        klass = "marginal"
-    else:  # an incoherent envelope (noise, beats): a floor if the error shrank tenfold
-        klass = "stable" if tail_amp <= floor * amp else "marginal"
-    return EnvelopeFit(klass, rate, stderr, int(tt.size), oscillating, settled, window, c)
+        klass, basis = "marginal", "rate near zero"
+    elif tail_amp <= floor * amp:  # an incoherent envelope (noise, beats) after a tenfold decay
+        klass, basis = "stable", "floor"
+    else:
+        klass, basis = "marginal", "incoherent"
+    return EnvelopeFit(klass, rate, stderr, int(tt.size), oscillating, settled, window, c, basis)
 
 
 def signal_statistics(result: Result, names: list[str] | None = None) -> dict[str, dict[str, float]]:
