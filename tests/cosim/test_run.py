@@ -283,3 +283,14 @@ def test_an_estimator_outside_the_loop_that_fails_is_recorded_and_the_run_goes_o
     q_hat = out.result["estimator.q_hat[1]"]
     after = out.result.time > failed["time"] + 1e-9
     assert np.isnan(q_hat[after]).all() and np.isfinite(out.result["plant.q"]).all()
+
+
+@pytest.mark.parametrize("feedback, observers", [("true_state", {"estimator"}), ("estimator", set())])
+def test_the_estimator_is_an_observer_only_out_of_the_loop(tmp_path, feedback, observers):
+    from cosim.assemble import assemble
+    from cosim.run import _setup
+
+    _setup()
+    sc = _write(tmp_path, f"name: o\nsimulation: {{duration: 0.01}}\nsystem: {{feedback: {feedback}}}\n"
+                "controller: {name: composite}\n")
+    assert assemble(load_scenario(sc)).master.observers == observers
