@@ -165,9 +165,10 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
       joints of :func:`cosim.kpi.envelope_rate` (the fitted exponential rate of the error's
       envelope over the second half of the run); ``undecided`` when the run did not complete.
       ``stability_fit`` holds each joint's fit (``joints``) and the rate of the slowest mode:
-      ``rate_1_s``, ``stderr_1_s`` of the ``joint`` with the largest rate among those of that class
-      told by their rate (basis ``fit`` or ``rate near zero``) and measured to 10 % (else the one
-      with the smallest ``stderr_1_s``); ``null`` when no joint's rate told the class.
+      ``rate_1_s``, ``stderr_1_s`` of the ``joint`` that measures it best among those of that
+      class told by their rate (basis ``fit`` or ``rate near zero``), measured to 10 % and agreeing
+      within three standard errors with the largest rate (else the one with the smallest
+      ``stderr_1_s``); ``null`` when no joint's rate told the class.
     - ``stable``: ``true`` when ``stability`` is ``stable``, ``false`` when ``unstable``, ``null``
       when it cannot be told (``marginal``, ``undecided``).
     - ``energy_metric``: final ``actuator.E_metric``; ``max_motor_force_N``: peak
@@ -209,8 +210,11 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
         klass = worst_class([f.klass for f in fits.values()])
     rated = {k: f for k, f in fits.items() if f.klass == klass and f.basis in ("fit", "rate near zero")}
     precise = {k: f for k, f in rated.items() if f.stderr <= 0.1 * abs(f.rate)}
-    if precise:  # the slowest mode, from the joints where it is measured to 10 %
-        joint: str | None = max(precise, key=lambda k: precise[k].rate)
+    if precise:  # the slowest mode, measured to 10 %: of the joints that agree with the
+        # largest rate within their errors, the one that measures it best
+        top = max(precise.values(), key=lambda f: f.rate)
+        agree = {k: f for k, f in precise.items() if f.rate >= top.rate - 3.0 * (f.stderr + top.stderr)}
+        joint: str | None = min(agree, key=lambda k: agree[k].stderr)
     else:
         joint = min(rated, key=lambda k: rated[k].stderr) if rated else None
     out["stability"] = klass
