@@ -15,7 +15,7 @@ from .blocks import Block, FunctionBlock, parse_port_ref
 from .fmu_block import FmuBlock
 from .fmu_file import Requirement
 from .master import Event, Master
-from .registry import make_controller
+from .registry import is_code_reference, make_controller
 from .scenario import Scenario
 from .signals import make_block
 from .system import System, resolve_ports
@@ -74,8 +74,12 @@ def _expand_values(block: Block | None, port: str, value: Any, names: list[str])
     return dict(zip(scalars, map(float, vals)))
 
 
-def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
+def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool = False,
+             notes: list[str] | None = None) -> Assembly:
     """Build the system and master of ``scenario``; every problem found is listed at once.
+
+    ``allow_code`` lets ``controller.name: module:factory`` import that module. With ``notes``
+    (validation), such a controller is left out and a note says so, instead of a problem.
 
     Raises
     ------
@@ -126,10 +130,15 @@ def assemble(scenario: Scenario, build_dir: Path | None = None) -> Assembly:
             problems.append(f"{sc.where('system', 'remove')}: no default block '{name}' to remove")
 
     ctrl_cfg = sc.data.get("controller")
+    if ctrl_cfg is not None and notes is not None and not allow_code and is_code_reference(ctrl_cfg["name"]):
+        notes.append(f"{sc.where('controller', 'name')}: controller '{ctrl_cfg['name']}' is code to import: "
+                     "not imported, not checked (validate never imports code; run needs --allow-code)")
+        ctrl_cfg = None
     if ctrl_cfg is not None:
         try:
             system.add(
-                make_controller(ctrl_cfg["name"], float(ctrl_cfg.get("step", h)), ctrl_cfg.get("gains"), ctrl_cfg.get("nominal"))
+                make_controller(ctrl_cfg["name"], float(ctrl_cfg.get("step", h)), ctrl_cfg.get("gains"),
+                                ctrl_cfg.get("nominal"), allow_code=allow_code)
             )
         except errors.CosimError as exc:
             problems.append(f"{sc.where('controller', 'name')}: {exc}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -40,13 +41,18 @@ def _progress_bar(stream):
     return show
 
 
+def _allow_code(args) -> bool:
+    """``--allow-code``, or ``SLUNGLOAD_ALLOW_CODE=1`` in the environment."""
+    return bool(getattr(args, "allow_code", False)) or os.environ.get("SLUNGLOAD_ALLOW_CODE", "") in ("1", "true", "yes")
+
+
 def _run_scenario(args) -> int:
     from cosim import errors
     from cosim.run import run_scenario
 
     try:
         outcome = run_scenario(args.scenario, args.out, progress=_progress_bar(sys.stderr),
-                               plots=not args.no_plots)
+                               plots=not args.no_plots, allow_code=_allow_code(args))
     except errors.CosimError as exc:
         if sys.stderr.isatty():
             sys.stderr.write("\n")
@@ -54,9 +60,16 @@ def _run_scenario(args) -> int:
         if getattr(exc, "outcome", None) is not None:
             print(f"partial results in {args.out} (run.mcap, kpis.json, timing.json)", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"\ninterrupted; partial results in {args.out}", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        outcome = getattr(exc, "outcome", None)
+        what = getattr(exc, "signame", "SIGINT")
+        if outcome is None:
+            print(f"\ninterrupted ({what}) before the run started; nothing written", file=sys.stderr)
+        else:
+            t = outcome.result.timing
+            print(f"\ninterrupted ({what}) at {t.simulated_s:g} s simulated; status {outcome.kpis.get('status')}; "
+                  f"complete files in {args.out} (run.mcap, kpis.json, timing.json)", file=sys.stderr)
+        return 128 + getattr(exc, "signum", 2)
     if sys.stderr.isatty():
         sys.stderr.write("\n")
     t = outcome.result.timing
@@ -71,7 +84,8 @@ def _cmd_validate(args) -> int:
     from cosim.run import validate_scenarios
 
     bad = 0
-    for path, problems in validate_scenarios(args.scenarios).items():
+    notes: dict[str, list[str]] = {}
+    for path, problems in validate_scenarios(args.scenarios, notes=notes).items():
         if problems:
             bad += 1
             print(f"{path}: {len(problems)} problem{'s' if len(problems) > 1 else ''}")
@@ -79,7 +93,28 @@ def _cmd_validate(args) -> int:
                 print(f"  - {p}")
         else:
             print(f"{path}: ok")
+        for n in notes.get(path, []):
+            print(f"  note: {n}")
     return 1 if bad else 0
+
+
+def _cmd_recover(args) -> int:
+    from cosim import errors
+    from cosim.run import recover_run
+
+    try:
+        rec = recover_run(args.dir)
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if not rec.rebuilt:
+        print(f"{args.dir}: complete (run {rec.run_id}, status {rec.status}); nothing to recover")
+        return 0
+    last = f"{rec.last_t:g} s" if rec.last_t is not None else "nothing"
+    print(f"{args.dir}: run {rec.run_id}: rebuilt {', '.join(rec.rebuilt)}; status {rec.status}; "
+          f"{rec.messages} records, the last at {last}"
+          + (f" (a torn chunk after it was dropped: {rec.dropped})" if rec.dropped else ""))
+    return 0
 
 
 def _cmd_inspect(args) -> int:
@@ -99,8 +134,15 @@ def _cmd_inspect(args) -> int:
 
 
 def _cmd_report(args) -> int:
+    from cosim import errors
+    from cosim.outputs import check_out_dir
     from cosim.report import write_report
 
+    try:
+        check_out_dir(args.out)
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     path = write_report(args.scenarios, args.out, args.only,
                         progress=lambda name: print(f"running {name}", file=sys.stderr))
     print(path)
@@ -146,8 +188,16 @@ def _parser() -> argparse.ArgumentParser:
                                    "of the paper with the composite controller)")
     r.add_argument("scenario", nargs="?", help="scenario YAML file")
     r.add_argument("--out", default="out", help="output folder (default: out)")
-    r.add_argument("--no-plots", action="store_true", help="do not write plots.png")
+    r.add_argument("--no-plots", action="store_true", help="do not write plots.png (an earlier one is removed)")
+    r.add_argument("--allow-code", action="store_true",
+                   help="let the scenario import Python code it names (controller.name: module:factory); "
+                        "off by default: a scenario file from someone else must not run code "
+                        "(also SLUNGLOAD_ALLOW_CODE=1)")
     r.set_defaults(func=_cmd_run)
+    rc = sub.add_parser("recover", help="rebuild run.mcap, kpis.json and timing.json of a run that was killed "
+                                        "(SIGKILL, out of memory) from its partial log")
+    rc.add_argument("dir", help="the run's output folder")
+    rc.set_defaults(func=_cmd_recover)
     rep = sub.add_parser("report", help="run every study scenario and write report.md beside the paper")
     rep.add_argument("--out", default="report", help="output folder (default: report)")
     rep.add_argument("--scenarios", default="scenarios", help="folder of study scenarios (default: scenarios)")
@@ -173,7 +223,11 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:   # Ctrl-C while starting up (imports, FMU build, set-up)
+        print("\ninterrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -13,6 +13,8 @@ __all__ = [
     "AlgebraicLoopError",
     "NumericalError",
     "StepError",
+    "OutputError",
+    "Interrupted",
 ]
 
 
@@ -103,3 +105,29 @@ class StepError(CosimError, builtins.RuntimeError):
         self.block = block
         self.detail = detail
         super().__init__(f"t = {time:.9g} s: block '{block}' failed: {detail}")
+
+
+class OutputError(CosimError, builtins.OSError):
+    """The output folder cannot take a run: it is a file, lies under a file, is read-only, or
+    another run holds it. The message names the path and the reason."""
+
+
+class Interrupted(builtins.KeyboardInterrupt):
+    """A run was ended by a signal (SIGINT, SIGTERM, SIGHUP): not a :class:`CosimError`, so that
+    ``except Exception`` does not swallow it, as :class:`KeyboardInterrupt` is not.
+
+    Attributes
+    ----------
+    signum : int
+        The signal number; a command line exits with ``128 + signum``.
+    """
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        self.signum = int(signum)
+        try:
+            self.signame = signal.Signals(self.signum).name
+        except ValueError:
+            self.signame = f"signal {self.signum}"
+        super().__init__(self.signame)

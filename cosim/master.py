@@ -273,12 +273,14 @@ class Master:
         t_setup = _time.perf_counter()
         n_rec_done = 0
         self._n_rec = 0
+        self._k_done = -1   # macro steps completed (-1: the loop has not started)
         try:
             for b in blocks:
                 b.setup(self.t0)
             timing.setup_s = _time.perf_counter() - t_setup
             n_rec_done = self._loop(blocks, n_steps, rec_t, rec_v, timing, progress)
         except BaseException as exc:
+            self._partial_timing(timing, blocks, t_setup)
             result.time, result.values = rec_t[: self._n_rec], rec_v[: self._n_rec]
             result.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
             result.error = f"{type(exc).__name__}: {exc}" if isinstance(exc, KeyboardInterrupt) else str(exc)
@@ -291,6 +293,20 @@ class Master:
         result.time, result.values = rec_t[:n_rec_done], rec_v[:n_rec_done]
         self._finish(blocks, result)
         return result
+
+    def _partial_timing(self, timing: Timing, blocks: list[Block], t_setup: float) -> None:
+        """Timing of a run that stopped early: the macro steps completed before the failure."""
+        k = self._k_done
+        ratios = [self.ratio[b.name] for b in blocks]
+        if k >= 0:
+            timing.wall_s = _time.perf_counter() - self._wall0
+        else:
+            k = 0
+            timing.setup_s = _time.perf_counter() - t_setup
+        timing.macro_steps = k
+        timing.simulated_s = k * self.h
+        timing.block_steps = sum(-(-k // r) for r in ratios)
+        timing.fmu_steps = sum(-(-k // r) for b, r in zip(blocks, ratios) if b.is_fmu)
 
     def _finish(self, blocks: list[Block], result: Result) -> None:
         for b in blocks:
@@ -328,8 +344,9 @@ class Master:
         nb = len(blocks)
         every = list(range(nb))
         single_rate = all(r == 1 for r in ratios)
-        wall0 = _time.perf_counter()
+        wall0 = self._wall0 = _time.perf_counter()
         for k in range(n_steps + 1):
+            self._k_done = k
             t = t0 + k * h
             while ip < len(plan) and plan[ip][0] <= k:
                 plan[ip][1]()

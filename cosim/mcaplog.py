@@ -1,22 +1,34 @@
-"""MCAP logging of a run: one JSON channel per block with named fields, finalized even on failure."""
+"""MCAP logging of a run: one JSON channel per block with named fields, finalized even on failure,
+flushed in whole chunks every half second of simulated time, and recoverable when truncated."""
 
 from __future__ import annotations
 
 import json
+import os
+import struct
+import zlib
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import Writer
 
 from .blocks import split_index
 
-__all__ = ["McapLogger", "read_mcap", "STATUS_TOPIC"]
+__all__ = ["McapLogger", "read_mcap", "read_status", "recover_mcap", "result_from_log", "Recovered",
+           "STATUS_TOPIC", "FLUSH_EVERY_S"]
 
 #: Topic of the run's final status message (``{"status": ..., "error": ...}``).
 STATUS_TOPIC = "/cosim/status"
+#: Simulated seconds between two flushes of a complete chunk to the file (and to disk): after a
+#: SIGKILL at most this much simulated time, plus the chunk being written, is lost.
+FLUSH_EVERY_S = 0.5
 
 
 class McapLogger:
@@ -25,8 +37,12 @@ class McapLogger:
     Each block is a channel ``/<block>`` whose JSON messages hold ``t`` and one field per port:
     a number for a scalar port, an array for an array port (``q`` for ``q[1]..q[n]``, so Foxglove
     plots ``/plant.q[5]`` for the 1-based ``q[6]``). Log time is the simulated time in
-    nanoseconds. :meth:`close` writes a status message (``ok``, ``error`` with its message, or
-    ``interrupted``) and finalizes the file, which is readable whatever ended the run.
+    nanoseconds since ``epoch`` (``min(t0, 0)``: the simulated time itself unless the run starts
+    before 0; every message also carries ``t``). :meth:`close` writes a status message (``ok``,
+    ``error`` with its message, ``interrupted``...) and finalizes the file, which is readable
+    whatever ended the run. Every ``flush_every_s`` of simulated time the chunk in progress is
+    written whole and flushed to disk, so a process killed without a chance to finalize leaves
+    a file whose complete chunks :func:`recover_mcap` reads back.
 
     Parameters
     ----------
@@ -41,13 +57,27 @@ class McapLogger:
     extra : iterable, optional
         Derived channels (such as :class:`~cosim.scene.SceneChannel`): objects with ``topic``,
         ``schema_name``, ``schema`` (a JSON schema dict) and ``message(t, signals) -> bytes``.
+    stream : binary file, optional
+        Write here instead of opening ``path`` (the caller created it; :meth:`close` closes it).
+    epoch : float
+        Simulated time of log time 0 (must be ``<=`` every logged time).
+    flush_every_s : float
+        Simulated seconds between flushes of a complete chunk.
     """
 
     def __init__(self, path: str | Path, names: list[str], blocks: Iterable[str] | None = None,
-                 metadata: Mapping[str, str] | None = None, extra: Iterable[Any] | None = None) -> None:
+                 metadata: Mapping[str, str] | None = None, extra: Iterable[Any] | None = None,
+                 stream: IO[bytes] | None = None, epoch: float = 0.0,
+                 flush_every_s: float = FLUSH_EVERY_S) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh: IO[bytes] | None = self.path.open("wb")
+        if stream is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0), 0o644)
+            stream = os.fdopen(fd, "wb")
+        self._fh: IO[bytes] | None = stream
+        self.epoch = float(epoch)
+        self.flush_every_s = float(flush_every_s)
+        self._next_flush: float | None = None
         self._w = Writer(self._fh)
         self._w.start(profile="", library="slungload cosim")
         if metadata:
@@ -84,11 +114,14 @@ class McapLogger:
             {"type": "object", "properties": {"status": {"type": "string"}, "error": {"type": ["string", "null"]},
                                               "t": {"type": "number"}}}).encode())
         self._status_channel = self._w.register_channel(STATUS_TOPIC, "json", ssid)
-        self._last_t = 0.0
+        self._last_t = max(0.0, self.epoch)
         self.messages = 0
 
+    def _ns(self, t: float) -> int:
+        return int(round((t - self.epoch) * 1e9))
+
     def __call__(self, t: float, signals: np.ndarray) -> None:
-        ns = int(round(t * 1e9))
+        ns = self._ns(t)
         self._last_t = t
         for cid, layout in self._channels:
             msg: dict[str, Any] = {"t": t}
@@ -98,16 +131,31 @@ class McapLogger:
             self.messages += 1
         for cid, ch in self._extra:
             self._w.add_message(cid, ns, ch.message(t, signals), ns)
+        if self._next_flush is None:
+            self._next_flush = t + self.flush_every_s
+        elif t >= self._next_flush - 1e-9:
+            self.flush()
+            self._next_flush = t + self.flush_every_s
 
-    def close(self, status: str = "ok", error: str | None = None) -> None:
-        """Write the status message and finalize the file; later calls do nothing."""
+    def flush(self) -> None:
+        """Write the chunk in progress whole and flush it to disk."""
         if self._fh is None:
             return
-        ns = int(round(self._last_t * 1e9))
+        self._w.flush()
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self, status: str = "ok", error: str | None = None) -> None:
+        """Write the status message and finalize the file (flushed to disk); later calls do nothing."""
+        if self._fh is None:
+            return
+        ns = self._ns(self._last_t)
         try:
             data = json.dumps({"status": status, "error": error, "t": self._last_t}).encode()
             self._w.add_message(self._status_channel, ns, data, ns)
             self._w.finish()
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
         finally:
             self._fh.close()
             self._fh = None
@@ -130,3 +178,156 @@ def read_mcap(path: str | Path) -> dict[str, list[dict[str, Any]]]:
         for _, channel, message in make_reader(fh).iter_messages(log_time_order=False):
             out.setdefault(channel.topic, []).append(json.loads(message.data))
     return out
+
+
+@dataclass
+class Recovered:
+    """What :func:`recover_mcap` found in a log that was not finalized."""
+
+    messages: int = 0
+    chunks: int = 0
+    dropped: str | None = None   # why reading stopped before the end (a torn chunk), if it did
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    last_t: float | None = None
+    status: dict[str, Any] | None = None
+
+
+def _records(fh: IO[bytes], size: int, info: Recovered) -> Iterable[Any]:
+    """The records of a possibly truncated MCAP stream, chunks unpacked; stops at the first torn one."""
+    reader = StreamReader(fh, skip_magic=False, emit_chunks=True, validate_crcs=True,
+                          record_size_limit=max(size, 1))
+    try:
+        for rec in reader.records:
+            if isinstance(rec, Chunk):
+                inner = breakup_chunk(rec, validate_crc=True)
+                info.chunks += 1
+                yield from inner
+            else:
+                yield rec
+    except (McapError, EOFError, struct.error, ValueError, zlib.error, KeyError) as exc:
+        info.dropped = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+    except Exception as exc:  # noqa: BLE001 - zstandard's errors have no common base we can import lazily
+        if type(exc).__module__.startswith("zstandard"):
+            info.dropped = f"{type(exc).__name__}: {exc}"
+        else:
+            raise
+
+
+def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | None = None) -> Recovered:
+    """Rewrite the readable part of ``src`` (a log whose writer was killed) as a finalized,
+    indexed MCAP into ``dst``.
+
+    Every complete chunk (its CRC checked) is kept; reading stops at the first torn record.
+    When the log has no status message, ``status`` is appended as one (at the last logged time).
+
+    Examples
+    --------
+    >>> import tempfile, numpy as np
+    >>> from pathlib import Path
+    >>> p = Path(tempfile.mkdtemp()) / "r.mcap"
+    >>> log = McapLogger(p, ["plant.q[1]"], flush_every_s=0.1)
+    >>> for k in range(30): log(0.01 * k, np.array([float(k)]))
+    >>> torn = p.read_bytes()[:-5]; log.close()       # killed: the last chunk is torn
+    >>> p.write_bytes(torn) > 0
+    True
+    >>> with open(p.with_name("fixed.mcap"), "wb") as fh:
+    ...     info = recover_mcap(p, fh, {"status": "incomplete", "error": None})
+    >>> len(read_mcap(p.with_name("fixed.mcap"))["/plant"]), info.last_t
+    (21, 0.2)
+    """
+    info = Recovered()
+    size = os.path.getsize(src)
+    w = Writer(dst)
+    w.start(profile="", library="slungload cosim (recovered)")
+    schemas: dict[int, int] = {}
+    channels: dict[int, int] = {}
+    status_cid: int | None = None
+    last_ns = 0
+    with open(src, "rb") as fh:
+        for rec in _records(fh, size, info):
+            if isinstance(rec, Schema) and rec.id not in schemas:
+                schemas[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
+            elif isinstance(rec, Channel) and rec.id not in channels:
+                channels[rec.id] = w.register_channel(rec.topic, rec.message_encoding,
+                                                      schemas.get(rec.schema_id, 0), dict(rec.metadata))
+                if rec.topic == STATUS_TOPIC:
+                    status_cid = channels[rec.id]
+            elif isinstance(rec, Metadata):
+                info.metadata[rec.name] = dict(rec.metadata)
+                w.add_metadata(rec.name, dict(rec.metadata))
+            elif isinstance(rec, Message) and rec.channel_id in channels:
+                cid = channels[rec.channel_id]
+                w.add_message(cid, rec.log_time, rec.data, rec.publish_time, rec.sequence)
+                info.messages += 1
+                last_ns = max(last_ns, rec.log_time)
+                if cid == status_cid:
+                    info.status = json.loads(rec.data)
+                else:
+                    try:
+                        info.last_t = float(json.loads(rec.data)["t"])
+                    except (ValueError, KeyError, TypeError):
+                        pass
+    if info.status is None and status is not None and status_cid is not None:
+        info.status = {**dict(status), "t": info.last_t}
+        w.add_message(status_cid, last_ns, json.dumps(info.status).encode(), last_ns)
+    w.finish()
+    dst.flush()
+    return info
+
+
+def read_status(path: str | Path) -> dict[str, Any] | None:
+    """The status message of a finalized log; ``None`` when the file is unreadable or has no
+    summary (a log whose writer never finished)."""
+    try:
+        with open(path, "rb") as fh:
+            reader = make_reader(fh)
+            if reader.get_summary() is None:
+                return None
+            for _, _, message in reader.iter_messages(topics=[STATUS_TOPIC]):
+                return json.loads(message.data)  # type: ignore[no-any-return]
+    except (OSError, McapError, ValueError, struct.error):
+        return None
+    return None
+
+
+def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
+    """The record of a finalized log as a :class:`~cosim.master.Result` (signals named as the
+    master names them, ``block.port`` and ``block.port[i]``), with the ``scenario`` metadata.
+
+    Only instants at which every block channel has a message are kept; the status and error
+    come from the status message.
+    """
+    from .master import Result
+
+    rows: dict[str, dict[float, dict[str, Any]]] = {}
+    status: dict[str, Any] = {"status": "error", "error": "the log has no status message"}
+    meta: dict[str, str] = {}
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        for rec in reader.iter_metadata():
+            if rec.name == "scenario":
+                meta = dict(rec.metadata)
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if channel.topic == STATUS_TOPIC:
+                status = json.loads(message.data)
+            elif schema is not None and schema.name.startswith("cosim."):
+                msg = json.loads(message.data)
+                rows.setdefault(channel.topic[1:], {})[float(msg.pop("t"))] = msg
+    blocks = sorted(rows)
+    times = sorted(set.intersection(*(set(r) for r in rows.values()))) if rows else []
+    names: list[str] = []
+    columns: list[list[float]] = [[] for _ in times]
+    for block in blocks:
+        first = rows[block][times[0]] if times else {}
+        for key, value in first.items():
+            if isinstance(value, list):
+                names.extend(f"{block}.{key}[{i}]" for i in range(1, len(value) + 1))
+            else:
+                names.append(f"{block}.{key}")
+        for row, t in zip(columns, times):
+            for key in first:
+                v = rows[block][t][key]
+                row.extend(v if isinstance(v, list) else [v])
+    values = np.array(columns, dtype=float).reshape(len(times), len(names))
+    return meta, Result(names, np.array(times, dtype=float), values, status=str(status.get("status")),
+                        error=status.get("error"))

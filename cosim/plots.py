@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -16,8 +17,10 @@ def _series(result: Any, name: str):
     return result[name] if name in result else None
 
 
-def plot_run(result: Any, path: str | Path, title: str = "") -> Path | None:
-    """Write the plots of ``result`` (a :class:`~cosim.master.Result`) to ``path`` (PNG).
+def plot_run(result: Any, path: str | Path | BinaryIO, title: str = "",
+             metadata: Mapping[str, str] | None = None) -> Path | BinaryIO | None:
+    """Write the plots of ``result`` (a :class:`~cosim.master.Result`) to ``path`` (PNG; a path
+    or a binary file), with ``metadata`` as PNG text chunks.
 
     Panels: the joint angles grouped by time scale, the commanded and realized wrench, and the
     motor forces, each when the run recorded them.  Returns the path, or None when there is
@@ -78,7 +81,7 @@ def plot_run(result: Any, path: str | Path, title: str = "") -> Path | None:
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=90)
+    out = path if hasattr(path, "write") else Path(path)  # type: ignore[arg-type]
+    fig.savefig(out, dpi=90, format="png", metadata=dict(metadata or {}))
     plt.close(fig)
     return out

@@ -10,7 +10,8 @@ from typing import Any, Protocol
 from . import errors
 from .blocks import Block
 
-__all__ = ["ControllerFactory", "register_controller", "make_controller", "controller_names", "ENTRY_POINT_GROUP"]
+__all__ = ["ControllerFactory", "register_controller", "make_controller", "controller_names", "is_code_reference",
+           "ENTRY_POINT_GROUP", "CodeNotAllowedError"]
 
 #: Installed packages may declare controllers under this entry-point group (``name = "pkg.mod:factory"``).
 ENTRY_POINT_GROUP = "slungload.controllers"
@@ -42,6 +43,21 @@ class ControllerFactory(Protocol):
 _REGISTRY: dict[str, ControllerFactory] = {}
 
 
+class CodeNotAllowedError(errors.ScenarioError):
+    """A scenario names Python code to import (``module:factory``) and loading code was not allowed."""
+
+
+def is_code_reference(name: str) -> bool:
+    """Whether ``name`` is the ``package.module:factory`` form (code to import), not a registered name.
+
+    Examples
+    --------
+    >>> is_code_reference("composite"), is_code_reference("mypkg.ctrl:make")
+    (False, True)
+    """
+    return ":" in name and name not in _REGISTRY
+
+
 def register_controller(name: str, factory: ControllerFactory | None = None) -> Any:
     """Register ``factory`` under ``name``; usable as a decorator.
 
@@ -62,13 +78,18 @@ def register_controller(name: str, factory: ControllerFactory | None = None) -> 
     return deco(factory) if factory is not None else deco
 
 
-def _lookup(name: str) -> ControllerFactory | None:
+def _lookup(name: str, allow_code: bool) -> ControllerFactory | None:
     if name in _REGISTRY:
         return _REGISTRY[name]
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
         if ep.name == name:
             return ep.load()  # type: ignore[no-any-return]
     if ":" in name:
+        if not allow_code:
+            raise CodeNotAllowedError(
+                f"controller '{name}' names Python code to import; a scenario loads code only when "
+                "allowed (slungload run --allow-code, or SLUNGLOAD_ALLOW_CODE=1); an installed package "
+                f"can instead declare it under the entry-point group '{ENTRY_POINT_GROUP}'")
         module, _, attr = name.partition(":")
         try:
             obj: Callable[..., Block] = getattr(importlib.import_module(module), attr)
@@ -91,19 +112,23 @@ def make_controller(
     gains: Mapping[str, Any] | None = None,
     nominal: Mapping[str, Any] | None = None,
     block_name: str = "controller",
+    allow_code: bool = False,
 ) -> Block:
-    """Build the controller block ``name`` (registered, an entry point, or ``"module:factory"``).
+    """Build the controller block ``name``: registered here, declared by an installed package
+    (entry points), or, only with ``allow_code``, ``"package.module:factory"`` imported.
 
     Raises
     ------
+    CodeNotAllowedError
+        ``name`` is ``module:factory`` and ``allow_code`` is false (nothing is imported).
     ScenarioError
         No such controller, or its factory refused the gains.
     """
-    factory = _lookup(name)
+    factory = _lookup(name, allow_code)
     if factory is None:
         raise errors.ScenarioError(
             f"unknown controller '{name}' (known: {', '.join(controller_names()) or 'none'}; "
-            "or give 'package.module:factory')"
+            "or give 'package.module:factory' with --allow-code)"
         )
     try:
         block = factory(block_name, step, dict(gains or {}), dict(nominal or {}))

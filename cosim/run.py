@@ -1,10 +1,16 @@
-"""Running a scenario end to end: assemble, step, log to MCAP, write kpis.json and timing.json."""
+"""Running a scenario end to end: assemble, step, log to MCAP, write kpis.json and timing.json;
+signals as clean interruptions; recovering the files of a run that was killed."""
 
 from __future__ import annotations
 
 import json
+import os
 import platform
-from collections.abc import Callable
+import secrets
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,11 +23,15 @@ from .assemble import Assembly, assemble
 from .expect import Outcome, evaluate
 from .kpi import compute_kpis
 from .master import Result
-from .mcaplog import McapLogger
+from .mcaplog import McapLogger, read_status, recover_mcap, result_from_log
+from .outputs import PARTIAL_MCAP, RunFolder, canonical_json, check_out_dir, new_run_id
 from .scenario import Scenario, load_scenario
 from .scene import SceneChannel
 
-__all__ = ["RunOutcome", "run_scenario", "validate_scenarios", "write_json"]
+__all__ = ["RunOutcome", "run_scenario", "validate_scenarios", "write_json", "recover_run", "INCOMPLETE"]
+
+#: Status of a run recovered by :func:`recover_run`: its process ended without finalizing the log.
+INCOMPLETE = "incomplete"
 
 
 @dataclass
@@ -32,6 +42,7 @@ class RunOutcome:
     kpis: dict[str, Any]
     expectations: list[Outcome] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
+    run_id: str = ""
 
     @property
     def ok(self) -> bool:
@@ -39,8 +50,20 @@ class RunOutcome:
 
 
 def write_json(path: Path, data: Any) -> None:
-    """Write ``data`` as canonical JSON (sorted keys, fixed indent): same data, same bytes."""
-    path.write_text(json.dumps(data, sort_keys=True, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    """Write ``data`` as canonical JSON (sorted keys, fixed indent): same data, same bytes.
+
+    Atomic: a new temporary file beside ``path`` (``O_EXCL | O_NOFOLLOW``), then renamed over it.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".tmp-{secrets.token_hex(6)}-{path.name}")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(canonical_json(data).encode("utf-8"))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _setup() -> None:
@@ -49,16 +72,24 @@ def _setup() -> None:
     defaults.register_builtin_kpis()
 
 
-def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None) -> dict[str, list[str]]:
-    """Validate each file (schema, then the system it sets up, without running); problems per file."""
+def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None,
+                       notes: dict[str, list[str]] | None = None) -> dict[str, list[str]]:
+    """Validate each file (schema, then the system it sets up, without running); problems per file.
+
+    Every file is reported, whatever an earlier one held. No code named by a scenario is imported
+    (``controller.name: module:factory`` is left out, with a note in ``notes``).
+    """
     _setup()
     found: dict[str, list[str]] = {}
     for p in paths:
+        file_notes: list[str] = []
         try:
-            assemble(load_scenario(p), build_dir)
+            assemble(load_scenario(p), build_dir, notes=file_notes)
             found[str(p)] = []
         except errors.CosimError as exc:
             found[str(p)] = exc.problems or [exc.message]
+        if notes is not None:
+            notes[str(p)] = file_notes
     return found
 
 
@@ -75,37 +106,115 @@ def _scene(asm: Assembly) -> list[Any]:
     return [ch] if ch is not None else []
 
 
+class _Signals:
+    """SIGINT, SIGTERM and SIGHUP as :class:`~cosim.errors.Interrupted` while armed; while the
+    files are written (disarmed, or inside a finalizing call) a signal waits in ``pending``."""
+
+    def __init__(self) -> None:
+        self.armed = True
+        self.pending: int | None = None
+
+    def handler(self, signum: int, frame: Any) -> None:
+        f = frame
+        while f is not None:
+            if f.f_code in _FINALIZING:
+                break
+            f = f.f_back
+        if self.armed and f is None:
+            self.armed = False
+            raise errors.Interrupted(signum)
+        if self.pending is None:
+            self.pending = signum
+
+
+def _finalizing_codes() -> set[Any]:
+    from .master import Master
+
+    return {Master._finish.__code__, McapLogger.close.__code__, McapLogger.flush.__code__}
+
+
+_FINALIZING: set[Any] = set()
+
+
+@contextmanager
+def _signals_as_interrupts() -> Iterator[_Signals]:
+    state = _Signals()
+    if threading.current_thread() is not threading.main_thread():
+        yield state
+        return
+    if not _FINALIZING:
+        _FINALIZING.update(_finalizing_codes())
+    sigs = [s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s is not None]
+    old = {s: signal.signal(s, state.handler) for s in sigs}
+    try:
+        yield state
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 def run_scenario(
     scenario: str | Path | Scenario,
     out_dir: str | Path,
     progress: Callable[[int, int], None] | None = None,
     build_dir: Path | None = None,
     plots: bool = False,
+    run_id: str | None = None,
+    allow_code: bool = False,
 ) -> RunOutcome:
     """Run ``scenario`` and write ``run.mcap``, ``kpis.json`` and ``timing.json`` into ``out_dir``
     (and ``plots.png`` when ``plots``).
 
-    The MCAP file is finalized whatever ends the run; on a failure during the run (FMU error, NaN,
-    Ctrl-C) ``kpis.json`` and ``timing.json`` are written too, with the status and the error, and
-    the exception is re-raised with the outcome attached as ``exc.outcome``.
+    The folder is locked for the run (a second run into it is refused with
+    :class:`~cosim.errors.OutputError`); the files of an earlier run are removed first; each file
+    is written to a temporary file and renamed into place, and names the run (``run_id``). The log
+    is ``run.mcap.partial`` while the run goes on (flushed in whole chunks every
+    :data:`~cosim.mcaplog.FLUSH_EVERY_S` simulated seconds) and ``run.mcap`` once finalized.
+    Whatever ends the run (normal end, FMU error, NaN, Ctrl-C, SIGTERM, SIGHUP) every file is
+    written, with the status and the error; on a failure the exception is re-raised with the
+    outcome attached as ``exc.outcome``. After SIGKILL, :func:`recover_run` rebuilds the files.
+
+    Parameters
+    ----------
+    run_id : str, optional
+        The id written into every file (default: a fresh one, :func:`~cosim.outputs.new_run_id`).
+    allow_code : bool
+        Let the scenario name Python code to import (``controller.name: module:factory``).
 
     Raises
     ------
     ScenarioError
         The scenario is invalid or cannot be set up (nothing is run; no file is written).
+    OutputError
+        ``out_dir`` cannot take the run (a file, under a file, read-only, in use by another run).
     CosimError, KeyboardInterrupt
-        The run failed or was interrupted (the files are written first).
+        The run failed or was interrupted (:class:`~cosim.errors.Interrupted` for a signal;
+        the files are written first).
     """
     _setup()
+    check_out_dir(out_dir)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    asm: Assembly = assemble(sc, build_dir)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    asm: Assembly = assemble(sc, build_dir, allow_code=allow_code)
+    folder = RunFolder(out_dir, run_id or new_run_id())
+    with _signals_as_interrupts() as sig:
+        folder.open()
+        try:
+            return _run_into(folder, sc, asm, progress, plots, sig)
+        finally:
+            folder.close()
+
+
+def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable[[int, int], None] | None,
+              plots: bool, sig: _Signals) -> RunOutcome:
+    out = folder.path
     files = {"mcap": out / "run.mcap", "kpis": out / "kpis.json", "timing": out / "timing.json"}
     log_cfg = sc.data.get("logging") or {}
-    logger = McapLogger(files["mcap"], asm.master.names, log_cfg.get("blocks"), extra=_scene(asm),
+    t0 = asm.master.t0
+    logger = McapLogger(out / PARTIAL_MCAP, asm.master.names, log_cfg.get("blocks"), extra=_scene(asm),
+                        stream=folder.create(PARTIAL_MCAP), epoch=min(t0, 0.0),
                         metadata={"name": sc.name, "file": str(sc.path or ""), "step": repr(asm.step),
-                                  "duration": repr(sc.data["simulation"]["duration"])})
+                                  "duration": repr(sc.data["simulation"]["duration"]), "t0": repr(t0),
+                                  "run_id": folder.run_id})
     asm.master.listeners.append(logger)
     failure: BaseException | None = None
     try:
@@ -114,23 +223,30 @@ def run_scenario(
         failure = exc
         result = getattr(exc, "result", None)
         if result is None:
-            result = Result(asm.master.names, np.empty(0), np.empty((0, len(asm.master.names))), status="error")
-        logger.close(result.status if result.status != "ok" else "error", str(exc))
-    kpis = compute_kpis(result)
+            status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
+            result = Result(asm.master.names, np.empty(0), np.empty((0, len(asm.master.names))), status=status,
+                            error=f"{type(exc).__name__}: {exc}")
+    sig.armed = False   # from here on a signal waits until every file is complete
+    logger.close(result.status, result.error)
+    folder.commit(out / PARTIAL_MCAP, "run.mcap")
+    kpis = {"run_id": folder.run_id, **compute_kpis(result)}
     outcomes = evaluate(sc.data.get("expect", []) or [], result, kpis) if failure is None else []
-    write_json(files["kpis"], kpis)
-    timing = result.timing.as_dict()
-    timing.update({"scenario": sc.name, "base_step_s": asm.step, "status": result.status,
-                   "blocks": {n: {"step_s": b.step_size, "ratio": asm.master.ratio[n]} for n, b in asm.system.blocks.items()},
-                   "host": {"python": platform.python_version(), "fmpy": fmpy.__version__, "machine": platform.machine()}})
-    write_json(files["timing"], {k: (None if isinstance(v, float) and v != v else v) for k, v in timing.items()})
+    folder.write_json("kpis.json", kpis)
+    folder.write_json("timing.json", _timing(result, sc.name, asm, folder.run_id))
     if plots:
         from .plots import plot_run
 
-        png = plot_run(result, out / "plots.png", f"{sc.name}: {sc.data.get('description', '')}")
+        fh, tmp = folder.temp("plots.png")
+        with fh:
+            png = plot_run(result, fh, f"{sc.name}: {sc.data.get('description', '')}",
+                           metadata={"run_id": folder.run_id})
         if png is not None:
-            files["plots"] = png
-    outcome = RunOutcome(result, kpis, outcomes, files)
+            files["plots"] = folder.commit(tmp, "plots.png")
+        else:
+            tmp.unlink(missing_ok=True)
+    outcome = RunOutcome(result, kpis, outcomes, files, folder.run_id)
+    if failure is None and sig.pending is not None:
+        failure = errors.Interrupted(sig.pending)
     if failure is not None:
         try:
             failure.outcome = outcome  # type: ignore[attr-defined]
@@ -138,3 +254,99 @@ def run_scenario(
             pass
         raise failure
     return outcome
+
+
+def _timing(result: Result, name: str, asm: Assembly | None, run_id: str, **extra: Any) -> dict[str, Any]:
+    timing: dict[str, Any] = result.timing.as_dict()
+    timing.update({"scenario": name, "status": result.status, "run_id": run_id,
+                   "host": {"python": platform.python_version(), "fmpy": fmpy.__version__, "machine": platform.machine()}})
+    if asm is not None:
+        timing.update({"base_step_s": asm.step,
+                       "blocks": {n: {"step_s": b.step_size, "ratio": asm.master.ratio[n]}
+                                  for n, b in asm.system.blocks.items()}})
+    timing.update(extra)
+    return {k: (None if isinstance(v, float) and v != v else v) for k, v in timing.items()}
+
+
+@dataclass
+class Recovery:
+    """What :func:`recover_run` did: the run it found, what it rebuilt, what the log holds."""
+
+    run_id: str
+    rebuilt: list[str]
+    status: str
+    last_t: float | None
+    messages: int
+    dropped: str | None = None
+
+
+def recover_run(out_dir: str | Path) -> Recovery:
+    """Rebuild the files of a run whose process ended without finalizing them (SIGKILL, out of
+    memory, power loss).
+
+    ``run.mcap.partial`` (or a ``run.mcap`` without its index) is read up to its last complete
+    chunk and rewritten as a finalized, indexed ``run.mcap`` with the status ``incomplete``;
+    ``kpis.json`` and ``timing.json`` are then written from that log when they are missing or
+    belong to another run. A complete folder is left as it is.
+
+    Raises
+    ------
+    OutputError
+        No log to recover, or a run still holds the folder.
+    """
+    _setup()
+    folder = RunFolder(out_dir, "recover")
+    folder.open(remove_stale=False)
+    try:
+        return _recover_in(folder)
+    finally:
+        folder.close()
+
+
+def _recover_in(folder: RunFolder) -> Recovery:
+    out = folder.path
+    partial, final = out / PARTIAL_MCAP, out / "run.mcap"
+    rebuilt: list[str] = []
+    dropped = None
+    src = partial if partial.exists() else final
+    if not src.exists():
+        raise errors.OutputError(f"'{out}': no run.mcap or {PARTIAL_MCAP} to recover")
+    if src == partial or read_status(final) is None:
+        fh, tmp = folder.temp("run.mcap")
+        with fh:
+            info = recover_mcap(src, fh, {"status": INCOMPLETE, "error": (
+                "the run ended without finalizing its log (killed, out of memory or power loss); "
+                "recovered up to its last complete chunk")})
+            os.fsync(fh.fileno())
+        dropped = info.dropped
+        folder.commit(tmp, "run.mcap")
+        if src == partial:
+            partial.unlink()
+        rebuilt.append("run.mcap")
+    meta, result = result_from_log(final)
+    run_id = meta.get("run_id", "")
+    folder.run_id = run_id
+    kpis = {"run_id": run_id, **compute_kpis(result)}
+    t0 = float(meta.get("t0", "0.0"))
+    step = float(meta.get("step", "nan"))
+    for name, data in (("kpis.json", kpis), ("timing.json", None)):
+        path = out / name
+        current = None
+        if path.is_file() and not path.is_symlink():
+            try:
+                current = json.loads(path.read_text(encoding="utf-8")).get("run_id")
+            except (ValueError, OSError, AttributeError):
+                current = None
+        if current == run_id and "run.mcap" not in rebuilt:
+            continue
+        if data is None:
+            done = float(result.time[-1] - t0) if result.time.size else 0.0
+            result.timing.simulated_s = done
+            result.timing.macro_steps = int(round(done / step)) if step == step and step > 0 else 0
+            data = _timing(result, meta.get("name", ""), None, run_id, recovered=True,
+                           base_step_s=step if step == step else None)
+        folder.write_json(name, data)
+        rebuilt.append(name)
+    last = float(result.time[-1]) if result.time.size else None
+    n = int(result.time.size)
+    return Recovery(run_id, rebuilt, result.status, last, n, dropped)

@@ -22,7 +22,7 @@ def test_registered_factory_gets_gains_and_step():
 
 
 def test_module_path_form():
-    b = make_controller("tests.cosim.test_registry:pd_factory", step=0.001, gains={"kp": 1.0})
+    b = make_controller("tests.cosim.test_registry:pd_factory", step=0.001, gains={"kp": 1.0}, allow_code=True)
     assert b.outputs == ["F_x"]
 
 

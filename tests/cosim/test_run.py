@@ -59,11 +59,17 @@ def test_run_writes_files_and_a_readable_log(tmp_path):
 
 
 def test_same_scenario_gives_identical_kpis_and_values(tmp_path):
-    a = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "a")
-    b = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "b")
+    """Same scenario and run id: the same bytes; another run id changes only the id."""
+    a = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "a", run_id="same")
+    b = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "b", run_id="same")
+    c = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "c")
     for name in ("kpis.json", "run.mcap"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     np.testing.assert_array_equal(a.result.values, b.result.values)
+    kc = json.loads((tmp_path / "c" / "kpis.json").read_text())
+    assert kc.pop("run_id") == c.run_id != "same"
+    ka = json.loads((tmp_path / "a" / "kpis.json").read_text())
+    assert ka.pop("run_id") == "same" and ka == kc
 
 
 BASE = "name: t\nsimulation: {duration: 0.2, step: 0.001}\ncontroller: {name: none}\n"

@@ -1,0 +1,209 @@
+"""The output folder of a run: checks, the lock, the run id, atomic writes, no stale files."""
+
+from __future__ import annotations
+
+import datetime
+import errno
+import json
+import os
+import secrets
+from pathlib import Path
+from typing import IO, Any
+
+from . import errors
+
+__all__ = ["RUN_FILES", "PARTIAL_MCAP", "LOCK_NAME", "RunFolder", "check_out_dir", "new_run_id", "canonical_json"]
+
+#: Every file a run writes; a new run removes each of them before it writes its own.
+RUN_FILES = ("run.mcap", "kpis.json", "timing.json", "plots.png")
+#: The log while the run goes on; renamed to ``run.mcap`` when finalized (``slungload recover``
+#: rebuilds ``run.mcap`` from it after a run that could not finalize, e.g. SIGKILL).
+PARTIAL_MCAP = "run.mcap.partial"
+#: The lock file (``fcntl.flock``): one run at a time per folder.
+LOCK_NAME = ".slungload.lock"
+_TMP_PREFIX = ".tmp-"
+
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+
+
+def new_run_id() -> str:
+    """A fresh run id: UTC time, process id and 32 random bits (``20261216T142000Z-1234-9f3c02ab``)."""
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    return f"{now}-{os.getpid()}-{secrets.token_hex(4)}"
+
+
+def canonical_json(data: Any) -> str:
+    """``data`` as canonical JSON (sorted keys, fixed indent, strict numbers): same data, same bytes."""
+    return json.dumps(data, sort_keys=True, indent=2, allow_nan=False) + "\n"
+
+
+def _reason(exc: OSError) -> str:
+    return {errno.EROFS: "read-only file system", errno.EACCES: "permission denied",
+            errno.EPERM: "operation not permitted", errno.ENOSPC: "no space left on device",
+            errno.ENOTDIR: "a part of the path is a file, not a folder",
+            errno.EEXIST: "exists and is not a folder"}.get(exc.errno or 0, exc.strerror or str(exc))
+
+
+def check_out_dir(path: str | Path) -> Path:
+    """Refuse an output folder that cannot work, before anything runs (nothing is created).
+
+    Raises
+    ------
+    OutputError
+        ``path`` is a file, lies under a file, or its nearest existing folder is not writable.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> f = os.path.join(tempfile.mkdtemp(), "f"); open(f, "w").close()
+    >>> check_out_dir(os.path.join(f, "sub"))
+    Traceback (most recent call last):
+    ...
+    cosim.errors.OutputError: output folder '...f/sub': '...f' is a file, not a folder
+    """
+    p = Path(path)
+    probe = p
+    while True:
+        if probe.exists() or probe.is_symlink():
+            if not probe.is_dir():
+                kind = "a dangling link" if not probe.exists() else "a file, not a folder"
+                what = f"is {kind}" if probe == p else f"'{probe}' is {kind}"
+                raise errors.OutputError(f"output folder '{p}': {what}")
+            if not os.access(probe, os.W_OK | os.X_OK):
+                raise errors.OutputError(f"output folder '{p}': '{probe}' is not writable "
+                                         f"({'read-only file system' if _read_only(probe) else 'permission denied'})")
+            return p
+        if probe.parent == probe:
+            return p
+        probe = probe.parent
+
+
+def _read_only(path: Path) -> bool:
+    try:
+        return bool(os.statvfs(path).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):
+        return False
+
+
+class RunFolder:
+    """The output folder of one run, held under a lock from :meth:`open` to :meth:`close`.
+
+    Every file is written to a temporary file created with ``O_CREAT | O_EXCL | O_NOFOLLOW`` in
+    the folder, then renamed over its final name (``os.replace``): a reader sees the old file or
+    the new one, never half of one, and a planted symlink is replaced, never followed.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder (created when missing).
+    run_id : str
+        The id written into every file of the run.
+    """
+
+    def __init__(self, path: str | Path, run_id: str) -> None:
+        self.path = Path(path)
+        self.run_id = run_id
+        self._lock_fd: int | None = None
+
+    # -- lock -------------------------------------------------------------------------------
+    def open(self, remove_stale: bool = True) -> RunFolder:
+        """Create the folder, take its lock and remove every file an earlier run wrote.
+
+        Raises
+        ------
+        OutputError
+            The folder cannot be created or written, or another run holds it.
+        """
+        check_out_dir(self.path)
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path / LOCK_NAME, os.O_RDWR | os.O_CREAT | _NOFOLLOW, 0o644)
+        except OSError as exc:
+            raise errors.OutputError(f"output folder '{self.path}': cannot write: {_reason(exc)}") from exc
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            fcntl = None  # type: ignore[assignment]
+        if fcntl is not None:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = os.pread(fd, 200, 0).decode("utf-8", "replace").strip() or "unknown"
+                os.close(fd)
+                raise errors.OutputError(
+                    f"output folder '{self.path}' is in use by another run ({holder}); wait for it "
+                    "to end or give another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()}, run id {self.run_id}\n".encode(), 0)
+        self._lock_fd = fd
+        if remove_stale:
+            self.remove_stale()
+        return self
+
+    def close(self) -> None:
+        """Release the lock (the lock file stays: removing it would race with a waiting run)."""
+        if self._lock_fd is not None:
+            try:
+                os.ftruncate(self._lock_fd, 0)
+            finally:
+                os.close(self._lock_fd)   # closing releases the flock
+                self._lock_fd = None
+
+    def __enter__(self) -> RunFolder:
+        return self.open() if self._lock_fd is None else self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    # -- files ------------------------------------------------------------------------------
+    def remove_stale(self) -> None:
+        """Remove the files of an earlier run (links are removed themselves, never followed)."""
+        names = list(RUN_FILES) + [PARTIAL_MCAP]
+        names += [p.name for p in self.path.iterdir() if p.name.startswith(_TMP_PREFIX)]
+        for name in names:
+            try:
+                os.unlink(self.path / name)
+            except FileNotFoundError:
+                pass
+            except OSError as exc:
+                raise errors.OutputError(f"output folder '{self.path}': cannot remove the earlier "
+                                         f"'{name}': {_reason(exc)}") from exc
+
+    def create(self, name: str) -> IO[bytes]:
+        """A new file ``name`` opened for writing (``O_EXCL | O_NOFOLLOW``: never an existing file or link)."""
+        try:
+            fd = os.open(self.path / name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o644)
+        except OSError as exc:
+            raise errors.OutputError(f"cannot create '{self.path / name}': {_reason(exc)}") from exc
+        return os.fdopen(fd, "wb")
+
+    def temp(self, name: str) -> tuple[IO[bytes], Path]:
+        """A new temporary file for ``name`` in the folder, and its path."""
+        tmp = f"{_TMP_PREFIX}{secrets.token_hex(6)}-{name}"
+        return self.create(tmp), self.path / tmp
+
+    def commit(self, tmp: Path, name: str) -> Path:
+        """Rename ``tmp`` over ``name`` (atomic; a link at ``name`` is replaced, not followed)."""
+        dst = self.path / name
+        try:
+            os.replace(tmp, dst)
+        except OSError as exc:
+            raise errors.OutputError(f"cannot write '{dst}': {_reason(exc)}") from exc
+        return dst
+
+    def write_bytes(self, name: str, data: bytes) -> Path:
+        """Write ``data`` to ``name`` atomically (temporary file, fsync, rename)."""
+        fh, tmp = self.temp(name)
+        try:
+            with fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise errors.OutputError(f"cannot write '{self.path / name}': {_reason(exc)}") from exc
+        return self.commit(tmp, name)
+
+    def write_json(self, name: str, data: Any) -> Path:
+        """Write ``data`` as canonical JSON to ``name`` atomically."""
+        return self.write_bytes(name, canonical_json(data).encode("utf-8"))
