@@ -20,7 +20,11 @@ from .scenario import Scenario
 from .signals import make_block
 from .system import System, resolve_ports
 
-__all__ = ["Assembly", "assemble", "profile_function", "resolve_fmu_path", "missing_requirements"]
+__all__ = ["Assembly", "assemble", "profile_function", "resolve_fmu_path", "missing_requirements", "MAX_RECORD_BYTES"]
+
+#: Largest in-memory record of a run (records x signals x 8 bytes); a longer run lowers logging.rate.
+MAX_RECORD_BYTES = 1 << 30
+_INTEGER_TYPES = {"Integer", "Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32", "UInt64", "Enumeration"}
 
 
 @dataclass
@@ -186,6 +190,8 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
             problems.append(f"{where}: {exc.message}")
             problems.extend(f"{where}: {p}" for p in exc.problems)
             continue
+        problems.extend(f"{sc.where('system', 'blocks', name, 'parameters')}: block '{name}': {m}"
+                        for m in _type_problems(block, block_params))
         if name in system.blocks:
             system.replace(block)
         else:
@@ -206,6 +212,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
             if isinstance(got, str):
                 problems.append(f"{sc.where(*where)}: block '{name}': {got}")
             else:
+                problems.extend(f"{sc.where(*where)}: block '{name}': {m}" for m in _type_problems(old, got))
                 values.update(got)
         system.replace(FmuBlock(name, old.info.path, old.step_size, parameters=values))
 
@@ -214,18 +221,122 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
         system.connect(c["from"], c["to"])
     _add_disturbances(sc, system, h, problems)
     events = _events(sc, problems)
+    t_end = t0 + duration
+    _check_times(sc, t0, t_end, problems)
+    _check_event_types(sc, system, problems)
     log_rate = float((sc.data.get("logging") or {}).get("rate", 100.0))
     log_every = max(1, round(1.0 / (log_rate * h)))
     n_steps = round(duration / h)
     if abs(n_steps * h - duration) > 1e-9 * duration:
         problems.append(f"{sc.where('simulation', 'duration')}: {duration} s is not a multiple of the step {h} s")
+    if log_rate > (1.0 + 1e-9) / h:
+        problems.append(f"{sc.where('logging', 'rate')}: {log_rate:g} Hz is above the base rate {1.0 / h:g} Hz "
+                        f"(1 / simulation.step): the record holds at most one instant per step")
+    elif n_steps > 1 and log_every >= n_steps and "rate" in (sc.data.get("logging") or {}):
+        problems.append(f"{sc.where('logging', 'rate')}: {log_rate:g} Hz records only the first and the last "
+                        f"instant of a {duration:g} s run; give at least {2.0 / duration:g} Hz")
     if problems:
         raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
     try:
         master = Master(system, h, t0=t0, events=events, log_every=log_every)
     except errors.CosimError as exc:
         raise errors.ScenarioError(f"{sc.where('system')}: {exc.message}", exc.problems) from exc
+    n_rec = n_steps // log_every + 2
+    size = n_rec * len(master.names) * 8
+    if size > MAX_RECORD_BYTES:
+        problems.append(f"{sc.where('simulation', 'duration')}: the record of this run would take {size / 2**30:.3g} GiB "
+                        f"({n_rec} instants x {len(master.names)} signals x 8 bytes), above the limit of "
+                        f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.assemble.MAX_RECORD_BYTES): shorten "
+                        "simulation.duration or lower logging.rate")
+    _check_expectations(sc, master, t_end, problems)
+    if problems:
+        raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
     return Assembly(sc, system, master, n_steps, h)
+
+
+def _type_problems(block: Block, values: Mapping[str, float]) -> list[str]:
+    """Values an FMU's Boolean or Integer variables cannot take (0.5 for a Boolean, 2.5 for an Integer)."""
+    typ_of = getattr(block, "variable_type", None)
+    out = []
+    for name, v in values.items():
+        typ = typ_of(name) if typ_of is not None else None
+        if typ == "Boolean" and v not in (0.0, 1.0):
+            out.append(f"'{name}' is a Boolean: give true/false (or 1/0), got {v!r}")
+        elif typ in _INTEGER_TYPES and v != round(v):
+            out.append(f"'{name}' is an {typ}: got {v!r}, not a whole number")
+    return out
+
+
+def _check_times(sc: Scenario, t0: float, t_end: float, problems: list[str]) -> None:
+    """Events and disturbances must act within the run ``[t0, t0 + duration]``."""
+    for i, ev in enumerate(sc.data.get("events", []) or []):
+        if float(ev["at"]) > t_end + 1e-9:
+            problems.append(f"{sc.where('events', i, 'at')}: event at {ev['at']:g} s is after the end of the run "
+                            f"({t_end:g} s = t0 + duration): it would never apply")
+    for i, d in enumerate(sc.data.get("disturbances", []) or []):
+        if d["profile"] != "constant" and float(d.get("start", 0.0)) > t_end + 1e-9:
+            problems.append(f"{sc.where('disturbances', i, 'start')}: disturbance starts at {d['start']:g} s, after "
+                            f"the end of the run ({t_end:g} s = t0 + duration): it would never act")
+
+
+def _check_event_types(sc: Scenario, system: System, problems: list[str]) -> None:
+    for i, ev in enumerate(sc.data.get("events", []) or []):
+        for target, value in ev["set"].items():
+            try:
+                bname, port = parse_port_ref(target)
+            except errors.CosimError:
+                continue
+            block = system.blocks.get(bname)
+            if block is None:
+                continue
+            scalars = resolve_ports(block.inputs, port) or [port]
+            vals = _vector(value)
+            if vals.size not in (1, len(scalars)):
+                continue
+            vals = np.broadcast_to(vals, (len(scalars),))
+            problems.extend(f"{sc.where('events', i, 'set', target)}: block '{bname}': {m}"
+                            for m in _type_problems(block, dict(zip(scalars, map(float, vals)))))
+
+
+def _check_expectations(sc: Scenario, master: Master, t_end: float, problems: list[str]) -> None:
+    """Every ``expect:`` names a recorded signal and a KPI the registered KPI sets compute."""
+    from .kpi import compute_kpis, kpi_names
+    from .master import Result
+
+    exps = sc.data.get("expect", []) or []
+    if not exps:
+        return
+    probe = Result(master.names, np.array([master.t0, t_end]), np.zeros((2, len(master.names))))
+    kpis: dict[str, Any] | None = None
+    if kpi_names():
+        try:
+            kpis = {"run_id": "", **compute_kpis(probe)}
+        except Exception:  # noqa: BLE001 - a KPI set that cannot take a zero record: KPI names unchecked
+            kpis = None
+    for i, e in enumerate(exps):
+        if "signal" in e and e["signal"] not in probe:
+            problems.append(f"{sc.where('expect', i, 'signal')}: no signal '{e['signal']}' in the record "
+                            "(signals are 'block.port' of the system's blocks)")
+        if "kpi" in e and kpis is not None:
+            node: Any = kpis
+            for part in str(e["kpi"]).split("."):
+                node = node.get(part, _MISSING) if isinstance(node, Mapping) else _MISSING
+            if node is _MISSING:
+                problems.append(f"{sc.where('expect', i, 'kpi')}: no KPI '{e['kpi']}' (kpis.json has: "
+                                f"{', '.join(sorted(_kpi_paths(kpis)))})")
+
+
+_MISSING = object()
+
+
+def _kpi_paths(kpis: Mapping[str, Any], prefix: str = "") -> list[str]:
+    out = []
+    for k, v in kpis.items():
+        if isinstance(v, Mapping) and v:
+            out.extend(_kpi_paths(v, f"{prefix}{k}."))
+        else:
+            out.append(f"{prefix}{k}")
+    return out
 
 
 def missing_requirements(names: list[str]) -> list[str]:

@@ -472,6 +472,11 @@ class FmuBlock(Block):
     def parameter_names(self) -> list[str]:
         return [n for n, v in self._vars.items() if v.causality == "parameter" and v.variability == "tunable"]
 
+    def variable_type(self, name: str) -> str | None:
+        """The FMI type (``Real``, ``Float64``, ``Integer``, ``Boolean``...) of variable ``name`` (our name)."""
+        v = self._vars.get(name)
+        return None if v is None else str(v.type)
+
     def set_parameter(self, name: str, value: float) -> None:
         v = self._vars.get(name)
         if v is None or v.causality != "parameter":

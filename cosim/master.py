@@ -237,7 +237,7 @@ class Master:
                 vals = np.broadcast_to(values, idx.shape).copy()
                 plan.append((k, _setter(self.signals, idx, vals), ev))
             elif port in block.parameter_names():
-                plan.append((k, _param_setter(block, port, float(values[0])), ev))
+                plan.append((k, _param_setter(block, port, float(values[0]), self.t0 + k * self.h), ev))
             else:
                 problems.append(
                     f"event at t={ev.time}: block '{bname}' has no unconnected input or tunable parameter '{port}'"
@@ -336,6 +336,7 @@ class Master:
         ip = 0
         take = sig.take  # the bound method: np.take's wrapper costs ~3 us more per call
         dot = np.dot
+        tiny = np.full(len(sig), 2.0**-600)   # |x| 2^-600 summed over any record stays far below overflow
         isfinite = math.isfinite
         listeners = self.listeners
         n_fmu_steps = 0
@@ -362,8 +363,13 @@ class Master:
                     idx, u = gathers[i]
                     take(idx, out=u)
                     blocks[i].exchange(t)
-            if self.check_finite and not isfinite(dot(sig, sig)):  # NaN/inf propagate; cheaper than sum
-                self._raise_nonfinite(t)
+            if self.check_finite:   # NaN/inf propagate through the scaled dot, which cannot overflow
+                try:
+                    finite = isfinite(dot(sig, tiny))
+                except (RuntimeWarning, FloatingPointError):   # inf - inf under -W error
+                    finite = False
+                if not finite:
+                    self._raise_nonfinite(t)
             if k % log_every == 0 or k == n_steps:
                 rec_t[self._n_rec] = t
                 rec_v[self._n_rec] = sig
@@ -388,7 +394,7 @@ class Master:
 
     def _raise_nonfinite(self, t: float) -> None:
         bad = np.flatnonzero(~np.isfinite(self.signals))
-        if bad.size == 0:  # finite values whose sum overflowed
+        if bad.size == 0:  # cannot happen with the scaled dot; kept as a guard
             return
         slot = int(bad[0])
         block, _, port = self.names[slot].partition(".")
@@ -402,8 +408,15 @@ def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> Callable[[], 
     return apply
 
 
-def _param_setter(block: Block, name: str, value: float) -> Callable[[], None]:
+def _param_setter(block: Block, name: str, value: float, t: float) -> Callable[[], None]:
     def apply() -> None:
-        block.set_parameter(name, value)
+        try:
+            block.set_parameter(name, value)
+        except errors.CosimError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - an FMU's refusal (fmpy's FMICallException) named
+            log = getattr(block, "_recent_log", lambda: "")()
+            raise errors.StepError(t, block.name, f"an event set parameter '{name}' = {value!r}, which the "
+                                   f"block refused: {type(exc).__name__}: {exc}{log}") from exc
 
     return apply

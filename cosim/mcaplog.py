@@ -1,5 +1,4 @@
-"""MCAP logging of a run: one JSON channel per block with named fields, finalized even on failure,
-flushed in whole chunks every half second of simulated time, and recoverable when truncated."""
+"""MCAP logging of a run: one JSON channel per block, flushed in whole chunks, finalized, recoverable."""
 
 from __future__ import annotations
 

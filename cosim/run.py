@@ -1,5 +1,4 @@
-"""Running a scenario end to end: assemble, step, log to MCAP, write kpis.json and timing.json;
-signals as clean interruptions; recovering the files of a run that was killed."""
+"""Running a scenario end to end: assemble, step, log, write every file whatever ends the run; recovery."""
 
 from __future__ import annotations
 

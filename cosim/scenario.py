@@ -1,7 +1,9 @@
-"""Scenario files: safe YAML loading, schema validation with file, line and key in every problem."""
+"""Scenario files: safe YAML loading within limits, schema validation with file, line and key in every problem."""
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,7 +15,52 @@ import yaml
 from . import errors
 from .scenario_schema import SCENARIO_SCHEMA
 
-__all__ = ["Scenario", "load_scenario", "parse_scenario", "validate_document"]
+__all__ = ["Scenario", "load_scenario", "parse_scenario", "validate_document", "MAX_SCENARIO_BYTES",
+           "MAX_YAML_NODES"]
+
+#: Largest scenario file read (bytes): real ones are a few kilobytes.
+MAX_SCENARIO_BYTES = 256 * 1024
+#: Largest document, in YAML nodes after expanding every alias (an "alias bomb" expands to billions).
+MAX_YAML_NODES = 50_000
+
+
+class _Loader(yaml.SafeLoader):
+    """The safe loader, reading ``1e308``, ``2E-3`` as numbers (YAML 1.2; YAML 1.1 wants ``1.0e308``)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
+
+
+def _expanded_size(node: yaml.Node, fname: str) -> int:
+    """Number of nodes of the document with every alias expanded, stopping past the limit."""
+    memo: dict[int, int] = {}
+    on_path: set[int] = set()
+
+    def size(n: yaml.Node) -> int:
+        key = id(n)
+        if key in memo:
+            return memo[key]
+        if key in on_path:
+            raise errors.ScenarioError(f"{fname}:{n.start_mark.line + 1}: a YAML alias refers to a node "
+                                       "that contains it (a recursive document)")
+        on_path.add(key)
+        total = 1
+        if isinstance(n, yaml.MappingNode):
+            children = [c for kv in n.value for c in kv]
+        elif isinstance(n, yaml.SequenceNode):
+            children = list(n.value)
+        else:
+            children = []
+        for c in children:
+            total += size(c)
+            if total > MAX_YAML_NODES:
+                break
+        on_path.discard(key)
+        memo[key] = total
+        return total
+
+    return size(node)
 
 
 @dataclass
@@ -115,14 +162,41 @@ def validate_document(data: Any, lines: dict[tuple[Any, ...], int], fname: str) 
                                           f"(for example 'plant.m_load')"))
             continue
         problems.append((line_of(path), f"{fname}:{line_of(path)}: key '{_dotted(path)}': {_explain(err)}"))
+    for path, value in _numbers(data, ()):
+        if not math.isfinite(value):
+            problems.append((line_of(path), f"{fname}:{line_of(path)}: key '{_dotted(path)}': {value!r} is not a "
+                                            "finite number"))
     return [p for _, p in sorted(problems)]
+
+
+def _numbers(node: Any, path: tuple[Any, ...]) -> Iterable[tuple[tuple[Any, ...], float]]:
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield from _numbers(v, path + (k,))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield from _numbers(v, path + (i,))
+    elif isinstance(node, float):
+        yield path, node
+
+
+def _numeric_string(x: Any) -> str:
+    """A hint when YAML read ``x`` as a string that looks like a number (YAML 1.1 rules)."""
+    if isinstance(x, str):
+        try:
+            float(x)
+        except ValueError:
+            return ""
+        return f" (YAML read {x!r} as a string, not a number: quote-free numbers are read as written, e.g. 1.0e3)"
+    return ""
 
 
 def _explain(err: jsonschema.ValidationError) -> str:
     if err.validator == "required":
         return err.message.replace("is a required property", "is required")
     if err.validator == "type":
-        return f"expected {err.validator_value}, got {type(err.instance).__name__} {err.instance!r}"
+        return (f"expected {err.validator_value}, got {type(err.instance).__name__} {err.instance!r}"
+                + _numeric_string(err.instance))
     if err.validator == "enum":
         return f"expected one of {', '.join(map(str, err.validator_value))}, got {err.instance!r}"
     if err.validator == "oneOf" and isinstance(err.instance, dict):
@@ -133,6 +207,8 @@ def _explain(err: jsonschema.ValidationError) -> str:
         keys = [s.get("required", [None])[0] for s in err.validator_value if "required" in s]
         if keys:
             return f"give at least one of: {', '.join(keys)}"
+    if err.validator in ("oneOf", "anyOf") and _numeric_string(err.instance):
+        return f"expected a number or a list of numbers, got {err.instance!r}" + _numeric_string(err.instance)
     return err.message
 
 
@@ -157,14 +233,26 @@ def parse_scenario(text: str, path: str | Path | None = None) -> Scenario:
       - x.yaml:2: key 'simulation.speed': unknown key (expected one of: duration, step, t0)
     """
     fname = str(path) if path is not None else "<scenario>"
+    if len(text) > MAX_SCENARIO_BYTES:
+        raise errors.ScenarioError(f"{fname}: {len(text)} characters, above the limit of {MAX_SCENARIO_BYTES} "
+                                   "for a scenario (cosim.scenario.MAX_SCENARIO_BYTES)")
+    loader = _Loader(text)
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
+        node = loader.get_single_node()
+        if node is not None and _expanded_size(node, fname) > MAX_YAML_NODES:
+            raise errors.ScenarioError(
+                f"{fname}: the document expands to more than {MAX_YAML_NODES} YAML nodes with its aliases "
+                "expanded (cosim.scenario.MAX_YAML_NODES): an alias bomb, or far more than a scenario needs")
+        data = loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f":{mark.line + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc)
         raise errors.ScenarioError(f"{fname}{line}: not valid YAML: {problem}") from exc
+    except RecursionError as exc:
+        raise errors.ScenarioError(f"{fname}: the document is nested too deeply to read") from exc
+    finally:
+        loader.dispose()
     lines: dict[tuple[Any, ...], int] = {}
     dups: list[str] = []
     if node is not None:
@@ -185,7 +273,20 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        size = path.stat().st_size
+        if size > MAX_SCENARIO_BYTES:
+            raise errors.ScenarioError(f"{path}: {size} bytes, above the limit of {MAX_SCENARIO_BYTES} bytes "
+                                       "for a scenario file (cosim.scenario.MAX_SCENARIO_BYTES)")
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_SCENARIO_BYTES + 1)
     except OSError as exc:
         raise errors.ScenarioError(f"{path}: cannot read scenario file: {exc.strerror or exc}") from exc
+    if len(raw) > MAX_SCENARIO_BYTES:
+        raise errors.ScenarioError(f"{path}: above the limit of {MAX_SCENARIO_BYTES} bytes for a scenario file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise errors.ScenarioError(f"{path}:{line}: not a text file in UTF-8: byte 0x{raw[exc.start]:02x} at "
+                                   f"offset {exc.start} (a scenario is a YAML text file)") from None
     return parse_scenario(text, path)
