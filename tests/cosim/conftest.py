@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -185,3 +186,10 @@ def tiny_fmu(make_fmu: Callable[..., Path]) -> Path:
 def plant_fmu(fmus: dict[str, Path]) -> Path:
     """The project's plant FMU, built once per session by the top-level ``fmus`` fixture."""
     return Path(fmus["plant"])
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """Print the bad-input catalogue's counts by verdict when it ran (tests/cosim/test_catalogue.py)."""
+    mod = sys.modules.get("tests.cosim.test_catalogue")
+    for line in (mod.summary_lines() if mod is not None else []):
+        terminalreporter.write_line(line)

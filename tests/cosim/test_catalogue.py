@@ -2,7 +2,7 @@
 command line, each ending in a clear error before the run, a recorded failure with every file
 complete, a documented warning, or (for inputs that used to be misread) a correct run.
 
-The counts by verdict are printed at the end of the module."""
+The counts by verdict are printed in the terminal summary."""
 
 from __future__ import annotations
 
@@ -29,14 +29,11 @@ ERROR, RECORDED, WARNING, OK = "clear error before the run", "recorded failure, 
 _COUNTS: collections.Counter[str] = collections.Counter()
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _print_counts(request):
-    yield
-    rep = request.config.pluginmanager.get_plugin("terminalreporter")
-    total = sum(_COUNTS.values())
-    lines = [f"catalogue of bad inputs: {total} cases"] + [f"  {v}: {n}" for v, n in sorted(_COUNTS.items())]
-    for line in lines:
-        (rep.write_line if rep is not None else print)(line)
+def summary_lines() -> list[str]:
+    """The counts by verdict, printed in the terminal summary (tests/cosim/conftest.py)."""
+    if not _COUNTS:
+        return []
+    return [f"catalogue of bad inputs: {sum(_COUNTS.values())} cases"] + [f"  {v}: {n}" for v, n in sorted(_COUNTS.items())]
 
 
 @pytest.fixture(autouse=True)
