@@ -189,7 +189,8 @@ def plant_fmu(fmus: dict[str, Path]) -> Path:
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
-    """Print the bad-input catalogue's counts by verdict when it ran (tests/cosim/test_catalogue.py)."""
-    mod = sys.modules.get("tests.cosim.test_catalogue")
-    for line in (mod.summary_lines() if mod is not None else []):
-        terminalreporter.write_line(line)
+    """Print the figures of the bad-input catalogue and of the kill test when they ran."""
+    for name in ("tests.cosim.test_catalogue", "tests.cosim.test_kill"):
+        mod = sys.modules.get(name)
+        for line in (mod.summary_lines() if mod is not None else []):
+            terminalreporter.write_line(line)

@@ -1,0 +1,153 @@
+"""The kill test (issue 11): SIGTERM and SIGKILL at random (seeded) instants of a 60 s run.
+
+Every log must be readable (after ``slungload recover`` for SIGKILL), at most 1 s of simulated
+time may be missing after SIGKILL, and every kpis.json must be the KPIs of its own log.
+
+The run is the plant alone (2 ms step, uncontrolled swing from scenario 2's state, logged at
+50 Hz) under a probe controller that prints its time every 0.05 s of simulated time: the
+instant of the signal is chosen in simulated time, and the last printed time bounds how far
+the killed run got. 8 SIGTERM and 8 SIGKILL trials keep the test well under a minute.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import cli
+from cosim.kpi import compute_kpis
+from cosim.mcaplog import STATUS_TOPIC, read_mcap, read_status, result_from_log
+from cosim.outputs import PARTIAL_MCAP
+from cosim.run import _setup
+
+ROOT = Path(__file__).resolve().parents[2]
+TRIALS = 8          # per signal
+DURATION = 60.0
+PROBE_EVERY = 0.05  # simulated seconds between two lines of the probe
+SCENARIO = f"""\
+name: kill60
+simulation: {{duration: {DURATION}, step: 0.002}}
+initial_state: {{q: [0.15, 0.2, 0.1, 0, 0, -0.1, -0.15]}}
+controller: {{name: probe}}
+system:
+  remove: [actuator, estimator]
+  blocks:
+    plant: {{fmu: 'project:plant', step: 0.002}}
+logging: {{rate: 50}}
+"""
+PROBE = f"""\
+import os, sys
+from cosim import cli
+from cosim.blocks import FunctionBlock
+from cosim.registry import register_controller
+
+def probe(name, step, gains, nominal):
+    nxt = [0.0]
+    def law(t, u):
+        if t >= nxt[0] - 1e-9:
+            os.write(1, (repr(t) + "\\n").encode())
+            nxt[0] = t + {PROBE_EVERY}
+        return {{}}
+    return FunctionBlock(name, step, {{}}, {{"F_x": 1, "F_y": 1, "tau_z": 1}}, law)
+
+register_controller("probe", probe)
+sys.exit(cli.main(["run", sys.argv[1], "--out", sys.argv[2], "--no-plots"]))
+"""
+
+
+_RESULTS: dict[str, list[float]] = {"SIGTERM": [], "SIGKILL": []}
+
+
+def summary_lines() -> list[str]:
+    """Per signal: trials passed and the simulated time the log lacks (printed in the terminal summary)."""
+    out = []
+    for name, gaps in _RESULTS.items():
+        if gaps:
+            out.append(f"kill test, {name}: {len(gaps)} trials, simulated time missing from the log "
+                       f"max {max(gaps):.3f} s, mean {sum(gaps) / len(gaps):.3f} s")
+    return out
+
+
+def _trial(tmp: Path, sc: Path, signum: int, target: float) -> tuple[int, float, Path]:
+    """Run until the probe passes ``target`` s, send ``signum``; the exit code, the last probe time."""
+    out = tmp / f"out-{signum}-{target:.3f}"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-c", PROBE, str(sc), str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env, cwd=tmp)
+    last = -1.0
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        last = float(line)
+        if last >= target:
+            proc.send_signal(signum)
+            break
+    rest, err = proc.communicate(timeout=120)
+    for line in rest.decode().split():
+        last = max(last, float(line))
+    assert last >= target, err.decode()
+    return proc.returncode, last, out
+
+
+def _consistent(out: Path) -> tuple[dict, object]:
+    """kpis.json equals the KPIs computed from run.mcap, and both name the same run."""
+    meta, result = result_from_log(out / "run.mcap")
+    kpis = json.loads((out / "kpis.json").read_text())
+    _setup()
+    assert kpis == {"run_id": meta["run_id"], **compute_kpis(result)}
+    assert json.loads((out / "timing.json").read_text())["run_id"] == meta["run_id"]
+    return kpis, result
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory, plant_fmu):
+    p = tmp_path_factory.mktemp("kill") / "kill60.yaml"
+    p.write_text(SCENARIO)
+    return p
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("trial", range(TRIALS))
+def test_sigterm_leaves_complete_files(trial, scenario, tmp_path):
+    target = float(np.random.default_rng(1000 + trial).uniform(1.0, DURATION - 5.0))
+    code, last, out = _trial(tmp_path, scenario, signal.SIGTERM, target)
+    assert code == 128 + signal.SIGTERM
+    assert read_status(out / "run.mcap") == {"status": "interrupted", "error": "Interrupted: SIGTERM",
+                                             "t": pytest.approx(read_mcap(out / "run.mcap")["/plant"][-1]["t"])}
+    assert not (out / PARTIAL_MCAP).exists()
+    kpis, result = _consistent(out)
+    timing = json.loads((out / "timing.json").read_text())
+    assert kpis["status"] == timing["status"] == "interrupted"
+    # the time actually done, to within one record (50 Hz) of the log's last record
+    assert result.time[-1] <= timing["simulated_s"] <= result.time[-1] + 0.02 + 1e-9
+    assert timing["macro_steps"] == round(timing["simulated_s"] / 0.002)
+    assert target - 0.05 <= result.time[-1] <= last + PROBE_EVERY + 0.02
+    _RESULTS["SIGTERM"].append(timing["simulated_s"] - float(result.time[-1]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("trial", range(TRIALS))
+def test_sigkill_loses_at_most_a_second(trial, scenario, tmp_path, capsys):
+    target = float(np.random.default_rng(2000 + trial).uniform(1.0, DURATION - 5.0))
+    code, last, out = _trial(tmp_path, scenario, signal.SIGKILL, target)
+    assert code == -signal.SIGKILL
+    assert (out / PARTIAL_MCAP).exists() and not (out / "run.mcap").exists() and not (out / "kpis.json").exists()
+    assert cli.main(["recover", str(out)]) == 0
+    assert "rebuilt run.mcap, kpis.json, timing.json" in capsys.readouterr().out
+    status = read_status(out / "run.mcap")   # indexed: the summary is there
+    assert status is not None and status["status"] == "incomplete"
+    kpis, result = _consistent(out)
+    assert kpis["status"] == "incomplete"
+    t = result.time
+    np.testing.assert_allclose(t, np.arange(t.size) * 0.02, atol=1e-9)   # no gap in what was kept
+    reached = last + PROBE_EVERY + 0.002   # the next line was due then: the run got no further
+    assert reached - t[-1] <= 1.0, (reached, t[-1])
+    _RESULTS["SIGKILL"].append(reached - float(t[-1]))
+    assert cli.main(["recover", str(out)]) == 0   # a second recovery finds the folder complete
+    assert "nothing to recover" in capsys.readouterr().out
