@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import struct
+import time
 import zlib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -21,13 +22,16 @@ from mcap.writer import Writer
 from .blocks import split_index
 
 __all__ = ["McapLogger", "read_mcap", "read_status", "recover_mcap", "result_from_log", "Recovered",
-           "STATUS_TOPIC", "FLUSH_EVERY_S"]
+           "STATUS_TOPIC", "FLUSH_EVERY_S", "SYNC_EVERY_WALL_S"]
 
 #: Topic of the run's final status message (``{"status": ..., "error": ...}``).
 STATUS_TOPIC = "/cosim/status"
 #: Simulated seconds between two flushes of a complete chunk to the file (and to disk): after a
 #: SIGKILL at most this much simulated time, plus the chunk being written, is lost.
 FLUSH_EVERY_S = 0.5
+#: Wall-clock seconds between two ``fsync`` of the log during the run (a power loss loses at most
+#: this much more; a killed process loses nothing that was flushed).
+SYNC_EVERY_WALL_S = 1.0
 
 
 class McapLogger:
@@ -77,6 +81,7 @@ class McapLogger:
         self.epoch = float(epoch)
         self.flush_every_s = float(flush_every_s)
         self._next_flush: float | None = None
+        self._synced = time.monotonic()
         self._w = Writer(self._fh)
         self._w.start(profile="", library="slungload cosim")
         if metadata:
@@ -137,12 +142,16 @@ class McapLogger:
             self._next_flush = t + self.flush_every_s
 
     def flush(self) -> None:
-        """Write the chunk in progress whole and flush it to disk."""
+        """Write the chunk in progress whole to the file (what SIGKILL or an out-of-memory kill
+        leaves readable), and to disk (``fsync``, against power loss) at most once per wall second."""
         if self._fh is None:
             return
         self._w.flush()
         self._fh.flush()
-        os.fsync(self._fh.fileno())
+        now = time.monotonic()
+        if now - self._synced >= SYNC_EVERY_WALL_S:
+            os.fsync(self._fh.fileno())
+            self._synced = now
 
     def close(self, status: str = "ok", error: str | None = None) -> None:
         """Write the status message and finalize the file (flushed to disk); later calls do nothing."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import secrets
@@ -87,6 +88,8 @@ def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None,
             found[str(p)] = []
         except errors.CosimError as exc:
             found[str(p)] = exc.problems or [exc.message]
+        except Exception as exc:  # noqa: BLE001 - one file's unforeseen failure must not hide the others
+            found[str(p)] = [f"{p}: could not be checked: {type(exc).__name__}: {exc}"]
         if notes is not None:
             notes[str(p)] = file_notes
     return found
@@ -124,6 +127,24 @@ class _Signals:
             raise errors.Interrupted(signum)
         if self.pending is None:
             self.pending = signum
+
+    def raise_pending(self) -> None:
+        """Raise the signal that waited, if any, while armed."""
+        if self.armed and self.pending is not None:
+            signum, self.pending, self.armed = self.pending, None, False
+            raise errors.Interrupted(signum)
+
+
+class _RunLogger(McapLogger):
+    """The run's logger: a signal that arrived during a flush ends the run once the flush is done."""
+
+    def __init__(self, signals: _Signals, *args: Any, **kwargs: Any) -> None:
+        self._signals = signals
+        super().__init__(*args, **kwargs)
+
+    def flush(self) -> None:
+        super().flush()
+        self._signals.raise_pending()
 
 
 def _finalizing_codes() -> set[Any]:
@@ -209,7 +230,8 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
     files = {"mcap": out / "run.mcap", "kpis": out / "kpis.json", "timing": out / "timing.json"}
     log_cfg = sc.data.get("logging") or {}
     t0 = asm.master.t0
-    logger = McapLogger(out / PARTIAL_MCAP, asm.master.names, log_cfg.get("blocks"), extra=_scene(asm),
+    sig.armed = False   # a signal while the log is created waits for the run to start
+    logger = _RunLogger(sig, out / PARTIAL_MCAP, asm.master.names, log_cfg.get("blocks"), extra=_scene(asm),
                         stream=folder.create(PARTIAL_MCAP), epoch=min(t0, 0.0),
                         metadata={"name": sc.name, "file": str(sc.path or ""), "step": repr(asm.step),
                                   "duration": repr(sc.data["simulation"]["duration"]), "t0": repr(t0),
@@ -217,6 +239,8 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
     asm.master.listeners.append(logger)
     failure: BaseException | None = None
     try:
+        sig.armed = True
+        sig.raise_pending()
         result = asm.master.run(n_steps=asm.n_steps, progress=progress)
     except BaseException as exc:  # the record and the files are kept for every kind of end
         failure = exc
@@ -341,9 +365,10 @@ def _recover_in(folder: RunFolder) -> Recovery:
         if data is None:
             done = float(result.time[-1] - t0) if result.time.size else 0.0
             result.timing.simulated_s = done
-            result.timing.macro_steps = int(round(done / step)) if step == step and step > 0 else 0
+            known = math.isfinite(step) and step > 0
+            result.timing.macro_steps = round(done / step) if known else 0
             data = _timing(result, meta.get("name", ""), None, run_id, recovered=True,
-                           base_step_s=step if step == step else None)
+                           base_step_s=step if known else None)
         folder.write_json(name, data)
         rebuilt.append(name)
     last = float(result.time[-1]) if result.time.size else None

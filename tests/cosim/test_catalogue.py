@@ -154,6 +154,18 @@ def _second_run_refused(tmp):
 _HELD: list[RunFolder] = []
 
 
+def _recover_held(tmp):
+    (tmp / "out").mkdir()
+    (tmp / "out" / "run.mcap.partial").write_bytes(b"\x89MCAP0\r\n")
+    _HELD.append(RunFolder(tmp / "out", "live-run").open(remove_stale=False))
+    return ["recover", str(tmp / "out")]
+
+
+def _recover_nothing(tmp):
+    (tmp / "out").mkdir()
+    return ["recover", str(tmp / "out")]
+
+
 def _code_validate(tmp):
     return ["validate", str(_sc(tmp, BASE.replace("name: none", "name: 'this:nope'")))]
 
@@ -167,6 +179,8 @@ def _code_allowed(tmp):
 NEW_CASES = [
     # lost or corrupted data
     Case("second-run-into-a-held-folder", ERROR, "is in use by another run (pid", setup=_second_run_refused),
+    Case("recover-a-live-run", ERROR, "is in use by another run (pid", setup=_recover_held),
+    Case("recover-without-a-log", ERROR, "no run.mcap or run.mcap.partial to recover", setup=_recover_nothing),
     Case("sigterm-mid-run", RECORDED, "interrupted (SIGTERM) at 0.05 s",
          scenario=BASE.replace("name: none", "name: cat-sigterm"), status="interrupted"),
     Case("sighup-mid-run", RECORDED, "interrupted (SIGHUP) at 0.05 s",

@@ -23,7 +23,7 @@ import pytest
 
 from cosim import cli
 from cosim.kpi import compute_kpis
-from cosim.mcaplog import STATUS_TOPIC, read_mcap, read_status, result_from_log
+from cosim.mcaplog import read_mcap, read_status, result_from_log
 from cosim.outputs import PARTIAL_MCAP
 from cosim.run import _setup
 

@@ -215,7 +215,7 @@ def test_sigint_during_a_cli_run_leaves_readable_files(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.monotonic() + 60
-    while not (out / "run.mcap").exists() and time.monotonic() < deadline:
+    while not (out / "run.mcap.partial").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
