@@ -120,6 +120,7 @@ class McapLogger:
         self._status_channel = self._w.register_channel(STATUS_TOPIC, "json", ssid)
         self._last_t = max(0.0, self.epoch)
         self.messages = 0
+        self.records = 0   # instants logged whole
 
     def _ns(self, t: float) -> int:
         return int(round((t - self.epoch) * 1e9))
@@ -135,6 +136,7 @@ class McapLogger:
             self.messages += 1
         for cid, ch in self._extra:
             self._w.add_message(cid, ns, ch.message(t, signals), ns)
+        self.records += 1
         if self._next_flush is None:
             self._next_flush = t + self.flush_every_s
         elif t >= self._next_flush - 1e-9:

@@ -136,21 +136,23 @@ class _Signals:
 
 
 class _RunLogger(McapLogger):
-    """The run's logger: a signal that arrived during a flush ends the run once the flush is done."""
+    """The run's logger: a signal that arrives while an instant is logged (or flushed) ends the
+    run once that instant is in the file whole."""
 
     def __init__(self, signals: _Signals, *args: Any, **kwargs: Any) -> None:
         self._signals = signals
         super().__init__(*args, **kwargs)
 
-    def flush(self) -> None:
-        super().flush()
+    def __call__(self, t: float, signals: np.ndarray) -> None:
+        super().__call__(t, signals)
         self._signals.raise_pending()
 
 
 def _finalizing_codes() -> set[Any]:
     from .master import Master
 
-    return {Master._finish.__code__, McapLogger.close.__code__, McapLogger.flush.__code__}
+    return {Master._finish.__code__, McapLogger.close.__code__, McapLogger.flush.__code__,
+            McapLogger.__call__.__code__}
 
 
 _FINALIZING: set[Any] = set()
@@ -250,6 +252,8 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
             result = Result(asm.master.names, np.empty(0), np.empty((0, len(asm.master.names))), status=status,
                             error=f"{type(exc).__name__}: {exc}")
     sig.armed = False   # from here on a signal waits until every file is complete
+    if result.time.size > logger.records:   # interrupted between recording an instant and logging it
+        result.time, result.values = result.time[: logger.records], result.values[: logger.records]
     logger.close(result.status, result.error)
     folder.commit(out / PARTIAL_MCAP, "run.mcap")
     kpis = {"run_id": folder.run_id, **compute_kpis(result)}

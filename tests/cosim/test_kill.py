@@ -79,8 +79,9 @@ def _trial(tmp: Path, sc: Path, signum: int, target: float) -> tuple[int, float,
     """Run until the probe passes ``target`` s, send ``signum``; the exit code, the last probe time."""
     out = tmp / f"out-{signum}-{target:.3f}"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # unbuffered: communicate() reads the pipe's file descriptor, so nothing may wait in a buffer
     proc = subprocess.Popen([sys.executable, "-c", PROBE, str(sc), str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, env=env, cwd=tmp)
+                            stderr=subprocess.PIPE, env=env, cwd=tmp, bufsize=0)
     last = -1.0
     assert proc.stdout is not None
     for line in proc.stdout:
