@@ -61,6 +61,9 @@ def test_malformed_yaml_names_the_line():
         ("name: x\nsimulation: {duration: 1}\nexpect:\n  - {signal: 'plant.q[1]'}\n", "give at least one of: lt, le, gt, ge, eq"),
         ("name: x\nname: y\nsimulation: {duration: 1}\n", "s.yaml:2: key 'name': duplicate key"),
         ("- just\n- a list\n", "must be a mapping"),
+        ("name: x\nsimulation: {duration: '1e3'}\n", "YAML read '1e3' as a string, not a number"),
+        ("name: x\nsimulation: {duration: 1}\nparameters: {plant.m_load: .inf}\n",
+         "s.yaml:3: key 'parameters.plant.m_load': inf is not a finite number"),
     ],
 )
 def test_each_problem_is_located(text, fragment):
@@ -88,3 +91,8 @@ def test_unsafe_yaml_tag_is_refused():
 def test_missing_file(tmp_path):
     with pytest.raises(errors.ScenarioError, match="cannot read scenario file"):
         load_scenario(tmp_path / "none.yaml")
+
+
+def test_yaml_1_2_exponents_are_numbers():
+    sc = parse_scenario("name: x\nsimulation: {duration: 1e2, step: 5E-4, t0: -2.5e+1}\n")
+    assert sc.data["simulation"] == {"duration": 100.0, "step": 0.0005, "t0": -25.0}
