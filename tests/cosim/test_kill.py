@@ -152,3 +152,24 @@ def test_sigkill_loses_at_most_a_second(trial, scenario, tmp_path, capsys):
     _RESULTS["SIGKILL"].append(reached - float(t[-1]))
     assert cli.main(["recover", str(out)]) == 0   # a second recovery finds the folder complete
     assert "nothing to recover" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_a_second_run_into_a_busy_folder_is_refused(scenario, tmp_path, capsys):
+    """Two processes, one --out: the second is refused while the first runs; the first's files stay whole."""
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-c", PROBE, str(scenario), str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=env, cwd=tmp_path, bufsize=0)
+    assert proc.stdout is not None
+    proc.stdout.readline()          # the first run is stepping
+    second = tmp_path / "second.yaml"
+    second.write_text("name: second\nsimulation: {duration: 0.1}\ncontroller: {name: none}\n")
+    assert cli.main(["run", str(second), "--out", str(out), "--no-plots"]) == 2
+    assert f"output folder '{out}' is in use by another run (pid {proc.pid}" in capsys.readouterr().err
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM
+    kpis, _ = _consistent(out)
+    assert kpis["status"] == "interrupted"
+    assert read_mcap(out / "run.mcap")["/plant"][0]["q"][0] == pytest.approx(0.15)   # the first run's log
