@@ -113,7 +113,7 @@ def _cmd_recover(args) -> int:
     last = f"{rec.last_t:g} s" if rec.last_t is not None else "nothing"
     print(f"{args.dir}: run {rec.run_id}: rebuilt {', '.join(rec.rebuilt)}; status {rec.status}; "
           f"{rec.messages} records, the last at {last}"
-          + (f" (a torn chunk after it was dropped: {rec.dropped})" if rec.dropped else ""))
+          + (f"; dropped {rec.dropped}, torn by the kill" if rec.dropped else ""))
     return 0
 
 

@@ -34,6 +34,10 @@ FLUSH_EVERY_S = 0.5
 SYNC_EVERY_WALL_S = 1.0
 
 
+_STATUS_SCHEMA = {"type": "object", "properties": {"status": {"type": "string"}, "error": {"type": ["string", "null"]},
+                                                   "t": {"type": "number"}}}
+
+
 class McapLogger:
     """Master listener that writes the signals of each block to ``path`` as MCAP.
 
@@ -114,9 +118,7 @@ class McapLogger:
         for ch in extra or ():
             sid = self._w.register_schema(ch.schema_name, "jsonschema", json.dumps(ch.schema).encode())
             self._extra.append((self._w.register_channel(ch.topic, "json", sid), ch))
-        ssid = self._w.register_schema("cosim.status", "jsonschema", json.dumps(
-            {"type": "object", "properties": {"status": {"type": "string"}, "error": {"type": ["string", "null"]},
-                                              "t": {"type": "number"}}}).encode())
+        ssid = self._w.register_schema("cosim.status", "jsonschema", json.dumps(_STATUS_SCHEMA).encode())
         self._status_channel = self._w.register_channel(STATUS_TOPIC, "json", ssid)
         self._last_t = max(0.0, self.epoch)
         self.messages = 0
@@ -206,19 +208,27 @@ def _records(fh: IO[bytes], size: int, info: Recovered) -> Iterable[Any]:
     """The records of a possibly truncated MCAP stream, chunks unpacked; stops at the first torn one."""
     reader = StreamReader(fh, skip_magic=False, emit_chunks=True, validate_crcs=True,
                           record_size_limit=max(size, 1))
+    good = 0   # file offset after the last record read whole
+
+    def torn(exc: BaseException) -> None:
+        if good < size:   # an end exactly after a whole record is a clean cut, not a torn one
+            info.dropped = f"{size - good} bytes after the last whole record ({type(exc).__name__})"
+
     try:
         for rec in reader.records:
             if isinstance(rec, Chunk):
                 inner = breakup_chunk(rec, validate_crc=True)
                 info.chunks += 1
+                good = fh.tell()
                 yield from inner
             else:
+                good = fh.tell()
                 yield rec
     except (McapError, EOFError, struct.error, ValueError, zlib.error, KeyError) as exc:
-        info.dropped = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        torn(exc)
     except Exception as exc:  # noqa: BLE001 - zstandard's errors have no common base we can import lazily
         if type(exc).__module__.startswith("zstandard"):
-            info.dropped = f"{type(exc).__name__}: {exc}"
+            torn(exc)
         else:
             raise
 
@@ -277,7 +287,10 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
                         info.last_t = float(json.loads(rec.data)["t"])
                     except (ValueError, KeyError, TypeError):
                         pass
-    if info.status is None and status is not None and status_cid is not None:
+    if info.status is None and status is not None:
+        if status_cid is None:   # killed before the first chunk: not even the channels were written
+            sid = w.register_schema("cosim.status", "jsonschema", json.dumps(_STATUS_SCHEMA).encode())
+            status_cid = w.register_channel(STATUS_TOPIC, "json", sid)
         info.status = {**dict(status), "t": info.last_t}
         w.add_message(status_cid, last_ns, json.dumps(info.status).encode(), last_ns)
     w.finish()
