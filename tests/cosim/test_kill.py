@@ -173,3 +173,44 @@ def test_a_second_run_into_a_busy_folder_is_refused(scenario, tmp_path, capsys):
     kpis, _ = _consistent(out)
     assert kpis["status"] == "interrupted"
     assert read_mcap(out / "run.mcap")["/plant"][0]["q"][0] == pytest.approx(0.15)   # the first run's log
+
+
+def _partial_log(folder: Path, n: int, flush_every_s: float) -> bytes:
+    """The bytes a killed run leaves: ``n`` instants at 100 Hz logged, the writer never finished."""
+    from cosim.mcaplog import McapLogger
+    from cosim.outputs import RunFolder
+
+    rf = RunFolder(folder, "abc").open()
+    log = McapLogger(folder / PARTIAL_MCAP, ["plant.q[1]", "plant.q[2]"], stream=rf.create(PARTIAL_MCAP),
+                     metadata={"run_id": "abc", "step": "0.01", "t0": "0.0", "name": "n"}, flush_every_s=flush_every_s)
+    for k in range(n):
+        log(0.01 * k, np.array([0.1 * k, -0.1 * k]))
+    data = (folder / PARTIAL_MCAP).read_bytes()
+    log.close()
+    rf.close()
+    return data
+
+
+@pytest.mark.parametrize("cut, kept", [(0, 26), (60, 26), (150, 21)])
+def test_recover_keeps_every_whole_chunk(tmp_path, capsys, cut, kept):
+    """Chunks every 0.05 s: a cut in the last chunk's index keeps it, a cut into the chunk drops it."""
+    data = _partial_log(tmp_path, 30, 0.05)
+    (tmp_path / PARTIAL_MCAP).write_bytes(data[: len(data) - cut])
+    assert cli.main(["recover", str(tmp_path)]) == 0
+    said = capsys.readouterr().out
+    assert "run abc: rebuilt run.mcap, kpis.json, timing.json; status incomplete" in said
+    assert ("torn by the kill" in said) == (cut > 0)   # a cut index or chunk is reported, a clean end is not
+    log = read_mcap(tmp_path / "run.mcap")
+    assert [m["q"] for m in log["/plant"]] == [[0.1 * k, -0.1 * k] for k in range(kept)]
+    kpis, _ = _consistent(tmp_path)
+    assert kpis["status"] == "incomplete" and kpis["run_id"] == "abc"
+    timing = json.loads((tmp_path / "timing.json").read_text())
+    assert timing["simulated_s"] == pytest.approx(0.01 * (kept - 1)) and timing["macro_steps"] == kept - 1
+
+
+def test_recover_a_log_killed_before_its_first_chunk(tmp_path, capsys):
+    data = _partial_log(tmp_path, 3, 0.5)
+    (tmp_path / PARTIAL_MCAP).write_bytes(data)
+    assert cli.main(["recover", str(tmp_path)]) == 0
+    assert read_status(tmp_path / "run.mcap")["status"] == "incomplete"
+    assert json.loads((tmp_path / "kpis.json").read_text())["status"] == "incomplete"
