@@ -271,7 +271,7 @@ class Master:
                 vals = np.broadcast_to(values, idx.shape).copy()
                 plan.append((k, _setter(self.signals, idx, vals), ev))
             elif port in block.parameter_names():
-                plan.append((k, _param_setter(block, port, float(values[0])), ev))
+                plan.append((k, _param_setter(block, port, float(values[0]), self.t0 + k * self.h), ev))
             else:
                 problems.append(
                     f"event at t={ev.time}: block '{bname}' has no unconnected input or tunable parameter '{port}'"
@@ -311,12 +311,14 @@ class Master:
         n_rec_done = 0
         self._n_rec = 0
         self._terminated: errors.TerminationRequested | None = None
+        self._k_done = -1   # macro steps completed (-1: the loop has not started)
         try:
             for b in blocks:
                 b.setup(self.t0)
             timing.setup_s = _time.perf_counter() - t_setup
             n_rec_done = self._loop(blocks, n_steps, rec_t, rec_v, timing, progress)
         except BaseException as exc:
+            self._partial_timing(timing, blocks, t_setup)
             result.time, result.values = rec_t[: self._n_rec], rec_v[: self._n_rec]
             result.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
             result.error = f"{type(exc).__name__}: {exc}" if isinstance(exc, KeyboardInterrupt) else str(exc)
@@ -333,6 +335,20 @@ class Master:
             result.terminated = {"block": req.block, "time": req.time, "detail": req.detail}
         self._finish(blocks, result)
         return result
+
+    def _partial_timing(self, timing: Timing, blocks: list[Block], t_setup: float) -> None:
+        """Timing of a run that stopped early: the macro steps completed before the failure."""
+        k = self._k_done
+        ratios = [self.ratio[b.name] for b in blocks]
+        if k >= 0:
+            timing.wall_s = _time.perf_counter() - self._wall0
+        else:
+            k = 0
+            timing.setup_s = _time.perf_counter() - t_setup
+        timing.macro_steps = k
+        timing.simulated_s = k * self.h
+        timing.block_steps = sum(-(-k // r) for r in ratios)
+        timing.fmu_steps = sum(-(-k // r) for b, r in zip(blocks, ratios) if b.is_fmu)
 
     def _finish(self, blocks: list[Block], result: Result) -> None:
         for b in blocks:
@@ -362,6 +378,7 @@ class Master:
         ip = 0
         take = sig.take  # the bound method: np.take's wrapper costs ~3 us more per call
         dot = np.dot
+        tiny = np.full(len(sig), 2.0**-600)   # |x| 2^-600 summed over any record stays far below overflow
         isfinite = math.isfinite
         listeners = self.listeners
         n_fmu_steps = 0
@@ -372,10 +389,12 @@ class Master:
         single_rate = all(r == 1 for r in ratios)
         last = n_steps  # lowered when a block requests termination
         outs = [sig[self.out_range[b.name][0]:self.out_range[b.name][1]] for b in blocks]
+        tinys = [tiny[: len(y)] for y in outs]
         observer = [b.name in self.observers for b in blocks]
         check = self.check_finite
-        wall0 = _time.perf_counter()
+        wall0 = self._wall0 = _time.perf_counter()
         for k in range(n_steps + 1):
+            self._k_done = k
             t = t0 + k * h
             while ip < len(plan) and plan[ip][0] <= k:
                 plan[ip][1]()
@@ -388,8 +407,11 @@ class Master:
                         take(idx, out=u)
                     blocks[i].read_state_outputs(t)
                     if check:
-                        y = outs[i]
-                        if not isfinite(dot(y, y)):  # NaN/inf propagate; cheaper than isfinite().all()
+                        try:  # NaN/inf propagate; the scaled dot cannot overflow
+                            finite = isfinite(dot(outs[i], tinys[i]))
+                        except (RuntimeWarning, FloatingPointError):  # inf - inf under -W error
+                            finite = False
+                        if not finite:
                             self._check_outputs(blocks[i].name, t)
                 except Exception as exc:  # an observer's failure is recorded, any other re-raised
                     if not observer[i]:
@@ -402,8 +424,11 @@ class Master:
                         take(idx, out=u)
                         blocks[i].exchange(t)
                         if check:
-                            y = outs[i]
-                            if not isfinite(dot(y, y)):
+                            try:
+                                finite = isfinite(dot(outs[i], tinys[i]))
+                            except (RuntimeWarning, FloatingPointError):
+                                finite = False
+                            if not finite:
                                 self._check_outputs(blocks[i].name, t)
                     except Exception as exc:
                         if not observer[i]:
@@ -445,7 +470,7 @@ class Master:
         lo, hi = self.out_range[block]
         y = self.signals[lo:hi]
         bad = np.flatnonzero(~np.isfinite(y))
-        if bad.size == 0:  # finite values whose squares overflowed
+        if bad.size == 0:  # cannot happen with the scaled dot; kept as a guard
             return
         slot = lo + int(bad[0])
         raise errors.NumericalError(t, block, self.names[slot].partition(".")[2], float(self.signals[slot]))
@@ -470,8 +495,15 @@ def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> Callable[[], 
     return apply
 
 
-def _param_setter(block: Block, name: str, value: float) -> Callable[[], None]:
+def _param_setter(block: Block, name: str, value: float, t: float) -> Callable[[], None]:
     def apply() -> None:
-        block.set_parameter(name, value)
+        try:
+            block.set_parameter(name, value)
+        except errors.CosimError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - an FMU's refusal (fmpy's FMICallException) named
+            log = getattr(block, "_recent_log", lambda: "")()
+            raise errors.StepError(t, block.name, f"an event set parameter '{name}' = {value!r}, which the "
+                                   f"block refused: {type(exc).__name__}: {exc}{log}") from exc
 
     return apply
