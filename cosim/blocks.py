@@ -174,6 +174,18 @@ class Block:
         """Whether :meth:`read_state_outputs` reads ``u`` (the master then gathers it first)."""
         return False
 
+    def step_calls(self) -> tuple[Callable[[float], None] | None, Callable[[float], None] | None,
+                                  Callable[[float, float], None] | None]:
+        """The callables the master calls for :meth:`read_state_outputs`, :meth:`exchange` and
+        :meth:`advance` during a run, ``None`` for a phase that does nothing (the master then skips
+        it and its input gathering). Asked once per run, after :meth:`setup`; a subclass may hand
+        out cheaper equivalents (bound once) of its methods.
+        """
+        cls = type(self)
+        read = None if cls.read_state_outputs is Block.read_state_outputs else self.read_state_outputs
+        advance = None if cls.advance is Block.advance else self.advance
+        return read, self.exchange if self.needs_exchange() else None, advance
+
     def feedthrough_inputs(self) -> list[str]:
         """Inputs on which some output depends directly, in :attr:`inputs` order."""
         used = set().union(*self.feedthrough.values()) if self.feedthrough else set()
@@ -300,6 +312,16 @@ class PythonBlock(Block):
     def read_state_outputs(self, t: float) -> None:
         if not self.direct_feedthrough:
             self._call(t)
+
+    def step_calls(self) -> tuple[Callable[[float], None] | None, Callable[[float], None] | None,
+                                  Callable[[float, float], None] | None]:
+        read, exchange, advance = super().step_calls()
+        cls = type(self)
+        if cls.exchange is not PythonBlock.exchange or cls.read_state_outputs is not PythonBlock.read_state_outputs:
+            return read, exchange, advance  # a subclass that overrides the phases is called as it is
+        if self.direct_feedthrough:
+            return None, self._call, advance
+        return self._call, None, advance
 
 
 class FunctionBlock(PythonBlock):

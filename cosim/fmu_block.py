@@ -66,6 +66,16 @@ def _vr_array(vs: list[Any]) -> Any:
     return (c_uint * len(vs))(*[v.valueReference for v in vs])
 
 
+def _read_float64(get_fn: Any, get_args: tuple, check: Any) -> Any:
+    """The read phase of a block whose state outputs are one batched Float64 get."""
+    def read(t: float) -> None:
+        st = get_fn(*get_args)
+        if st > _OK_STATUS:
+            check(st, "get", t)
+
+    return read
+
+
 def _start_values(v: Any, size: int) -> list[float]:
     """A modelDescription start value (Real, Integer, Boolean text; an array's list) as floats."""
     start = v.start
@@ -476,6 +486,47 @@ class FmuBlock(Block):
         if self._set_other:
             self._write_typed(t)
         self._step(t, h)
+
+    def step_calls(self) -> tuple[Any, Any, Any]:
+        """:meth:`read_state_outputs` and :meth:`advance` as closures over the bound C calls when
+        no unit conversion or other type is in play (one Python call per phase, no attribute look-up);
+        the methods themselves otherwise."""
+        read, exchange, advance = super().step_calls()
+        if not self._calls_ready:
+            return read, exchange, advance
+        check = self._check
+        others = [(fn, args, self.y[where], buf, typ) for fn, args, buf, where, _kind, typ in self._get_other]
+        if not self._convert_out and all(isinstance(w, slice) for *_, w, _k, _t in self._get_other):
+            get_fn, get_args = self._get_st if self._get_st is not None else (None, ())
+            if not others:
+                read = None if get_fn is None else _read_float64(get_fn, get_args, check)
+            else:
+                def read(t: float) -> None:
+                    if get_fn is not None:
+                        st = get_fn(*get_args)
+                        if st > _OK_STATUS:
+                            check(st, "get", t)
+                    for fn, args, y, buf, typ in others:
+                        st = fn(*args)
+                        if st > _OK_STATUS:
+                            check(st, f"get {typ}", t)
+                        y[...] = buf
+
+        call, _lo, _n = self._adv
+        if not self._set_other and not self._convert_in:
+            step = self._step
+            if call is None:
+                advance = step
+            else:
+                set_fn, set_args = call
+
+                def advance(t: float, h: float) -> None:
+                    st = set_fn(*set_args)
+                    if st > _OK_STATUS:
+                        check(st, "set", t)
+                    step(t, h)
+
+        return read, exchange, advance
 
     # -- other types (one batched call per type) ---------------------------------------------
     def _write_typed(self, t: float) -> None:

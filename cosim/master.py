@@ -230,6 +230,10 @@ class Master:
         self.out_range = out_range
         self.outputs = [n for name in self.order for n in names[out_range[name][0]:out_range[name][1]]]
         self._ubuf: dict[str, np.ndarray] = {}
+        #: per block, the copies that gather its inputs from the signals: slice copies of the runs of
+        #: connected inputs (events write the unconnected ones into ``u`` too), or one ``take``
+        self._gather: dict[str, tuple[tuple[Callable[..., Any], tuple], ...]] = {}
+        self._const_u: dict[int, list[tuple[np.ndarray, int]]] = {}
         for name in self.order:
             b = sysm.blocks[name]
             sv = b.start_values()
@@ -237,9 +241,27 @@ class Master:
             lo, hi = out_range[name]
             self._ubuf[name] = u
             b.bind(u, self.signals[lo:hi])
+            self._gather[name] = self._gather_calls(name, b, u, src_slot)
         self._event_plan = self._plan_events(problems)
         if problems:
             raise errors.ConnectionError("invalid system set-up", problems)
+
+    def _gather_calls(self, name: str, b: Block, u: np.ndarray,
+                      src_slot: dict[tuple[str, str], int]) -> tuple[tuple[Callable[..., Any], tuple], ...]:
+        """The calls that copy block ``name``'s connected inputs from the signals into ``u``."""
+        sig = self.signals
+        runs: list[list[int]] = []  # [u_lo, u_hi, sig_lo] of consecutive connected inputs
+        for pos, port in enumerate(b.inputs):
+            slot = src_slot.get((name, port))
+            if slot is None:
+                self._const_u.setdefault(self.const_slot[f"{name}.{port}"], []).append((u, pos))
+            elif runs and runs[-1][1] == pos and runs[-1][2] + pos - runs[-1][0] == slot:
+                runs[-1][1] = pos + 1
+            else:
+                runs.append([pos, pos + 1, slot])
+        if len(runs) <= 3:  # a slice copy costs a quarter of a take
+            return tuple((u[a:z].__setitem__, (Ellipsis, sig[s:s + z - a])) for a, z, s in runs)
+        return ((sig.take, (self.in_slots[name], None, u)),)
 
     def _plan_events(self, problems: list[str]) -> list[tuple[int, Callable[[], None], Event]]:
         plan = []
@@ -269,7 +291,8 @@ class Master:
                     continue
                 idx = np.asarray(slots)
                 vals = np.broadcast_to(values, idx.shape).copy()
-                plan.append((k, _setter(self.signals, idx, vals), ev))
+                inputs = [(u, pos, float(v)) for slot, v in zip(slots, vals) for u, pos in self._const_u.get(slot, ())]
+                plan.append((k, _setter(self.signals, idx, vals, inputs), ev))
             elif port in block.parameter_names():
                 plan.append((k, _param_setter(block, port, float(values[0]), self.t0 + k * self.h), ev))
             else:
@@ -370,14 +393,15 @@ class Master:
         sig = self.signals
         h, t0, log_every = self.h, self.t0, self.log_every
         ratios = [self.ratio[b.name] for b in blocks]
-        gathers = [(self.in_slots[b.name], self._ubuf[b.name]) for b in blocks]
-        has_ft = [b.needs_exchange() for b in blocks]
+        gathers = [self._gather[b.name] for b in blocks]
+        calls = [b.step_calls() for b in blocks]  # (read, exchange, advance), None: the phase is skipped
+        reads = [c[0] for c in calls]
+        exchanges = [c[1] for c in calls]
+        advances = [c[2] for c in calls]
         early = [b.reads_inputs_early() for b in blocks]
         steps_h = [r * h for r in ratios]
         plan = self._event_plan
         ip = 0
-        take = sig.take  # the bound method: np.take's wrapper costs ~3 us more per call
-        dot = np.dot
         tiny = np.full(len(sig), 2.0**-600)   # |x| 2^-600 summed over any record stays far below overflow
         isfinite = math.isfinite
         listeners = self.listeners
@@ -389,7 +413,8 @@ class Master:
         single_rate = all(r == 1 for r in ratios)
         last = n_steps  # lowered when a block requests termination
         outs = [sig[self.out_range[b.name][0]:self.out_range[b.name][1]] for b in blocks]
-        tinys = [tiny[: len(y)] for y in outs]
+        # the NaN/inf check of a block's outputs: the bound dot with its scaled ones (NaN/inf propagate)
+        finite_args = [(y.dot, tiny[: len(y)]) for y in outs]
         observer = [b.name in self.observers for b in blocks]
         check = self.check_finite
         wall0 = self._wall0 = _time.perf_counter()
@@ -401,14 +426,18 @@ class Master:
                 ip += 1
             due = alive if single_rate else [i for i in alive if k % ratios[i] == 0]
             for i in due:
+                fn = reads[i]
+                if fn is None:
+                    continue
                 try:
                     if early[i]:
-                        idx, u = gathers[i]
-                        take(idx, out=u)
-                    blocks[i].read_state_outputs(t)
+                        for g, args in gathers[i]:
+                            g(*args)
+                    fn(t)
                     if check:
-                        try:  # NaN/inf propagate; the scaled dot cannot overflow
-                            finite = isfinite(dot(outs[i], tinys[i]))
+                        dot, ones = finite_args[i]
+                        try:  # the scaled dot cannot overflow
+                            finite = isfinite(dot(ones))
                         except (RuntimeWarning, FloatingPointError):  # inf - inf under -W error
                             finite = False
                         if not finite:
@@ -418,14 +447,16 @@ class Master:
                         raise
                     alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
             for i in due:
-                if has_ft[i]:
+                fn = exchanges[i]
+                if fn is not None:
                     try:
-                        idx, u = gathers[i]
-                        take(idx, out=u)
-                        blocks[i].exchange(t)
+                        for g, args in gathers[i]:
+                            g(*args)
+                        fn(t)
                         if check:
+                            dot, ones = finite_args[i]
                             try:
-                                finite = isfinite(dot(outs[i], tinys[i]))
+                                finite = isfinite(dot(ones))
                             except (RuntimeWarning, FloatingPointError):
                                 finite = False
                             if not finite:
@@ -442,11 +473,15 @@ class Master:
                     listener(t, sig)
             if k == last:
                 break
+            n_fmu_steps += len(due)
             for i in due:
-                idx, u = gathers[i]
-                take(idx, out=u)
+                fn = advances[i]
+                if fn is None:
+                    continue
+                for g, args in gathers[i]:
+                    g(*args)
                 try:
-                    blocks[i].advance(t, steps_h[i])
+                    fn(t, steps_h[i])
                 except errors.TerminationRequested as req:
                     if self._terminated is None:
                         self._terminated = req
@@ -455,7 +490,6 @@ class Master:
                     if not observer[i]:
                         raise
                     alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
-                n_fmu_steps += 1
             if progress is not None and k % every_progress == 0:
                 progress(k, n_steps)
         timing.wall_s = _time.perf_counter() - wall0
@@ -488,9 +522,12 @@ class Master:
         return [j for j in alive if j != i], [j for j in due if j != i]
 
 
-def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> Callable[[], None]:
+def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray,
+            inputs: list[tuple[np.ndarray, int, float]]) -> Callable[[], None]:
     def apply() -> None:
         sig[idx] = vals
+        for u, pos, v in inputs:  # the blocks' input buffers, which the master gathers connected inputs only into
+            u[pos] = v
 
     return apply
 

@@ -211,3 +211,74 @@ def test_event_with_a_non_finite_value_is_refused_at_set_up():
     with pytest.raises(errors.ConnectionError) as info:
         Master(System([sink]), 0.01, events=[Event(0.02, "sink.a", float("nan"))])
     assert info.value.problems == ["event at t=0.02: 'sink.a' is set to a non-finite value nan"]
+
+
+def _plain_loop(m, n_steps):
+    """The master's algorithm written plainly over the Block API: every method of every block
+    called in every phase, inputs gathered whole with ``np.take`` before each call; the record."""
+    blocks = [m.system.blocks[name] for name in m.order]
+    sig = m.signals
+    rec = []
+    for b in blocks:
+        b.setup(m.t0)
+    try:
+        for k in range(n_steps + 1):
+            t = m.t0 + k * m.h
+            for k_event, apply, _ev in m._event_plan:
+                if k_event == k:
+                    apply()
+            for b in blocks:
+                if b.reads_inputs_early():
+                    np.take(sig, m.in_slots[b.name], out=b.u)
+                b.read_state_outputs(t)
+            for b in blocks:
+                if b.needs_exchange():
+                    np.take(sig, m.in_slots[b.name], out=b.u)
+                    b.exchange(t)
+            rec.append(sig.copy())
+            if k == n_steps:
+                break
+            for b in blocks:
+                np.take(sig, m.in_slots[b.name], out=b.u)
+                b.advance(t, m.h)
+    finally:
+        for b in blocks:
+            b.close()
+    return np.array(rec)
+
+
+@pytest.mark.parametrize("remove", [(), ("estimator",)])
+def test_the_default_system_runs_as_the_plain_block_loop_bit_for_bit(fmus, remove):
+    """The master's fast paths (bound C calls, skipped no-op phases, slice gathers, events written
+    into the input buffers) change no bit of the default system's record (3 FMUs + the law)."""
+    from importlib import resources
+
+    from cosim import control, defaults
+    from cosim.assemble import assemble
+    from cosim.scenario import parse_scenario
+
+    defaults.register_builtin_controllers()
+    control.register_laws()
+    text = (resources.files("cosim") / "default_scenario.yaml").read_text().replace(
+        "logging: {rate: 50}", "logging: {rate: 1000}")
+    if remove:
+        text += f"system: {{remove: [{', '.join(remove)}]}}\n"
+    fast = assemble(parse_scenario(text, "default_scenario.yaml")).master
+    r = fast.run(n_steps=400)
+    plain = _plain_loop(assemble(parse_scenario(text, "default_scenario.yaml")).master, 400)
+    assert r.values.shape == plain.shape and np.isfinite(plain).all()
+    assert np.abs(plain[-1] - plain[0]).max() > 1e-3  # the state moved: the comparison means something
+    assert r.values.tobytes() == plain.tobytes()
+
+
+def test_an_event_reaches_an_unconnected_input_between_connected_ones():
+    """Events write the unconnected inputs into the block's buffer; the connected ones around
+    them are gathered by slices each step."""
+    src = FunctionBlock("src", 0.1, {}, {"a": 1, "b": 1}, lambda t, u: {"a": t, "b": 2 * t})
+    seen = []
+    sink = FunctionBlock("sink", 0.1, {"a": 1, "c": 1, "b": 1}, {"s": 1},
+                         lambda t, u: seen.append((u["a"], u["c"], u["b"])) or {"s": 0.0})
+    m = Master(System([src, sink], [("src.a", "sink.a"), ("src.b", "sink.b")]), 0.1,
+               events=[Event(0.2, "sink.c", 7.0)])
+    m.run(n_steps=3)
+    assert seen == [(0.0, 0.0, 0.0), (0.1, 0.0, 0.2), (0.2, 7.0, 0.4), (0.30000000000000004, 7.0, 0.6000000000000001)]
