@@ -9,7 +9,12 @@ one process on this machine (best of ``--repeat`` runs); compare them as differe
 - (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop;
 - (f) the full default system of ``slungload run`` (plant, actuator map and estimator FMUs, the
   composite controller, all at 1 kHz; no log file), (g) the same without the estimator;
-- (h) the cost of the NaN/inf checks: (e) with ``check_finite`` on minus off, run alternately.
+- the costs: the Python block's overhead per call ((e) - (d) - its law alone), the default
+  law alone, the NaN/inf checks ((e) and (f) with ``check_finite`` on minus off) and the MCAP log
+  of ``slungload run`` at 50 Hz and 1 kHz ((f) with the listener minus without).
+
+Every variant runs once per round, the rounds interleaved, and each figure is its best round
+(the machine may be shared: contention only adds).
 
 The master's overhead per FMU step is (d) - (c): what the orchestration adds to the FMU's own
 batched set + doStep + get.
@@ -137,8 +142,8 @@ def bench_master(fmu: Path, n: int, with_controller: bool, check: bool = True) -
     return r.timing.us_per_macro_step, n_in, len(plant.outputs)
 
 
-def bench_default_system(n: int, remove: tuple[str, ...] = ()) -> float:
-    """us per macro step of the built-in default scenario's system (without the MCAP log)."""
+def _default_master(remove: tuple[str, ...] = (), log_rate: float | None = None):
+    """The master of the built-in default scenario (optionally without ``remove``d blocks)."""
     from importlib import resources
 
     from cosim import control, defaults
@@ -148,11 +153,50 @@ def bench_default_system(n: int, remove: tuple[str, ...] = ()) -> float:
     defaults.register_builtin_controllers()
     control.register_laws()
     text = (resources.files("cosim") / "default_scenario.yaml").read_text()
+    if log_rate is not None:
+        text = text.replace("logging: {rate: 50}", f"logging: {{rate: {log_rate:g}}}")
     if remove:
         text += f"system: {{remove: [{', '.join(remove)}]}}\n"
-    asm = assemble(parse_scenario(text, "default_scenario.yaml"))
-    r = asm.master.run(n_steps=n)
+    return assemble(parse_scenario(text, "default_scenario.yaml")).master
+
+
+def bench_default_system(n: int, remove: tuple[str, ...] = (), check: bool = True,
+                         mcap_rate: float | None = None) -> float:
+    """us per macro step of the built-in default scenario's system: no log file, or an MCAP log
+    at ``mcap_rate`` Hz (the listener ``slungload run`` attaches); NaN/inf checks on or off."""
+    m = _default_master(remove, mcap_rate)
+    m.check_finite = check
+    with tempfile.TemporaryDirectory() as tmp:
+        if mcap_rate is not None:
+            from cosim.mcaplog import McapLogger
+
+            m.listeners.append(McapLogger(Path(tmp) / "run.mcap", m.names))
+        r = m.run(n_steps=n)
     return r.timing.us_per_macro_step
+
+
+def bench_pd_law(n: int) -> float:
+    """The PD block's ``step`` alone, called with its inputs as the block passes them (us per call)."""
+    pd = PD("controller", H)
+    inputs = {"q": np.linspace(0.1, 0.7, 7), "qd": np.linspace(-0.3, 0.3, 7)}
+    step = pd.step
+    t = time.perf_counter()
+    for k in range(n):
+        step(k * H, inputs)
+    return (time.perf_counter() - t) / n * 1e6
+
+
+def bench_default_law(n: int) -> float:
+    """The default controller's law alone (``law.step`` at a state of the default run, us per call)."""
+    m = _default_master()
+    law = m.system.blocks["controller"].law
+    q = np.array([0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15])
+    qd = np.zeros(7)
+    step = law.step
+    t = time.perf_counter()
+    for k in range(n):
+        step(k * H, q, qd, H)
+    return (time.perf_counter() - t) / n * 1e6
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -162,36 +206,51 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     fmu = build_fmu(FMUS[0])
     n = round(args.duration / H)
+    _, n_in, n_out = bench_master(fmu, 10, False)
+    variants = {
+        "a": lambda: bench_simulate_fmu(fmu, n),
+        "b": lambda: bench_fmpy_api(fmu, n),
+        "c": lambda: bench_ctypes(fmu, n, n_in, n_out),
+        "d": lambda: bench_master(fmu, n, False)[0],
+        "e": lambda: bench_master(fmu, n, True)[0],
+        "e_off": lambda: bench_master(fmu, n, True, False)[0],
+        "pd": lambda: bench_pd_law(n),
+        "f": lambda: bench_default_system(n),
+        "f_off": lambda: bench_default_system(n, check=False),
+        "f_log": lambda: bench_default_system(n, mcap_rate=50),
+        "f_log1k": lambda: bench_default_system(n, mcap_rate=1000),
+        "law": lambda: bench_default_law(n),
+        "g": lambda: bench_default_system(n, ("estimator",)),
+    }
+    runs: dict[str, list[float]] = {k: [] for k in variants}
+    for _ in range(args.repeat):  # interleaved: each round runs every variant once (a noisy, shared machine)
+        for key, fn in variants.items():
+            runs[key].append(fn())
+    v = {k: min(x) for k, x in runs.items()}
+    a, d, e, f, g = v["a"], v["d"], v["e"], v["f"], v["g"]
+    print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat} interleaved rounds, "
+          "us per step (ratio to (a)):")
 
-    def best(f, *a):
-        vals = [f(*a) for _ in range(args.repeat)]
-        return min(v if not isinstance(v, tuple) else v[0] for v in vals), vals[0]
+    def row(label: str, x: float, extra: str = "") -> None:
+        print(f"  {label:<52} {x:8.2f}  ({x / a:4.2f}){extra}")
 
-    a, _ = best(bench_simulate_fmu, fmu, n)
-    b, _ = best(bench_fmpy_api, fmu, n)
-    d, (_, n_in, n_out) = best(bench_master, fmu, n, False)
-    c, _ = best(bench_ctypes, fmu, n, n_in, n_out)
-    e, _ = best(bench_master, fmu, n, True)
-    f, _ = best(bench_default_system, n)
-    g, _ = best(bench_default_system, n, ("estimator",))
-    on, off = [], []
-    for _ in range(args.repeat):
-        on.append(bench_master(fmu, n, True, True)[0])
-        off.append(bench_master(fmu, n, True, False)[0])
-    print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat}, us per step:")
-    print(f"  (a) fmpy.simulate_fmu                              {a:8.2f}")
-    print(f"  (b) fmpy API loop: setReal(3)+doStep+getReal(14)   {b:8.2f}")
-    print(f"  (c) raw ctypes: set({n_in})+doStep+get({n_out}) batched      {c:8.2f}")
-    print(f"  (d) cosim master, plant alone (3 inputs driven)    {d:8.2f}")
-    print(f"  (e) cosim master, plant + Python PD block at 1 kHz {e:8.2f}")
-    print(f"  master overhead per FMU step (d - c)               {d - c:8.2f}")
-    print(f"  Python controller block cost (e - d)               {e - d:8.2f}")
-    print(f"  master vs simulate_fmu (a - d)                     {a - d:8.2f}")
-    print(f"  (f) full default system: 3 FMUs + composite, 1 kHz {f:8.2f}   "
-          f"({1e3 / f:5.1f} x real time)")
-    print(f"  (g) the same without the estimator                 {g:8.2f}   "
-          f"({1e3 / g:5.1f} x real time)")
-    print(f"  (h) NaN/inf checks: (e) on {min(on):.2f} - off {min(off):.2f} {min(on) - min(off):8.2f}")
+    row("(a) fmpy.simulate_fmu", a)
+    row("(b) fmpy API loop: setReal(3)+doStep+getReal(14)", v["b"])
+    row(f"(c) raw ctypes: set({n_in})+doStep+get({n_out}) batched", v["c"])
+    row("(d) cosim master, plant alone (3 inputs driven)", d)
+    row("(e) cosim master, plant + Python PD block at 1 kHz", e)
+    row("(f) full default system: 3 FMUs + composite, 1 kHz", f, f"   {1e3 / f:5.1f} x real time")
+    row("(g) the same without the estimator", g, f"   {1e3 / g:5.1f} x real time; (g)/(f) {g / f:4.2f}")
+    print("  costs, us per step:")
+    print(f"    master overhead per FMU step (d - c)             {d - v['c']:8.2f}")
+    print(f"    Python PD block in the loop (e - d)              {e - d:8.2f}")
+    print(f"      of which the PD law's own step                 {v['pd']:8.2f}")
+    print(f"      block overhead per call (e - d - law)          {e - d - v['pd']:8.2f}")
+    print(f"    the default controller's law alone               {v['law']:8.2f}")
+    print(f"    NaN/inf checks, (e) on - off                     {e - v['e_off']:8.2f}")
+    print(f"    NaN/inf checks, (f) on - off                     {f - v['f_off']:8.2f}")
+    print(f"    MCAP log at 50 Hz, (f) with - without            {v['f_log'] - f:8.2f}")
+    print(f"    MCAP log at 1 kHz, (f) with - without            {v['f_log1k'] - f:8.2f}")
 
 
 if __name__ == "__main__":

@@ -95,12 +95,20 @@ class Fmi2CsAdapter(FmuAdapter):
     def do_step(self, t: float, h: float) -> None:
         st = self._c_step(self.comp, t, h, 1)
         if st > 1:
-            if st == _FMI2_DISCARD and self._terminated():
-                last = c_double(t)
-                self.fmu.dll.fmi2GetRealStatus(self.comp, _FMI2_LAST_SUCCESSFUL_TIME, byref(last))
-                raise errors.TerminationRequested(last.value, self.name,
-                                                  f"fmi2DoStep(t={t!r}, h={h!r}) returned Discard with fmi2Terminated")
-            self.check(st, f"doStep(t={t!r}, h={h!r})", t)
+            self.step_failed(st, t, h)
+
+    def native_step(self) -> Any:
+        """``fmi2DoStep`` for :mod:`cosim.fmu_group`, which calls it as :meth:`do_step` does."""
+        return self._c_step
+
+    def step_failed(self, st: int, t: float, h: float) -> None:
+        """Raise for ``fmi2DoStep`` status ``st`` > Warning: a termination request or a StepError."""
+        if st == _FMI2_DISCARD and self._terminated():
+            last = c_double(t)
+            self.fmu.dll.fmi2GetRealStatus(self.comp, _FMI2_LAST_SUCCESSFUL_TIME, byref(last))
+            raise errors.TerminationRequested(last.value, self.name,
+                                              f"fmi2DoStep(t={t!r}, h={h!r}) returned Discard with fmi2Terminated")
+        self.check(st, f"doStep(t={t!r}, h={h!r})", t)
 
     def _terminated(self) -> bool:
         value = c_int(0)

@@ -528,6 +528,46 @@ class FmuBlock(Block):
 
         return read, exchange, advance
 
+    def native_slot(self) -> dict[str, Any] | None:
+        """The bound calls and buffers :mod:`cosim.fmu_group` steps this block with, or None when
+        it cannot (an adapter without a native step, unit conversions, other types than Float64)."""
+        a = self._adapter
+        native = getattr(a, "native_step", None)
+        if (not self._calls_ready or native is None or self._convert_in or self._convert_out
+                or self._set_other or len(self._get_other) > 1):
+            return None
+        typed: Any = None
+        if self._get_other:
+            fn, args, buf, where, _kind, typ = self._get_other[0]
+            if buf.dtype != np.intc or not isinstance(where, slice) or self.types[typ].suffix not in ("Integer", "Boolean"):
+                return None
+            typed = (fn, args[1], args[2], buf, self.y[where])
+        get = self._get_st
+        call = self._adv[0]
+        return {
+            "get_int": typed[0] if typed else None, "vr_int": typed[1] if typed else None,
+            "n_int": typed[2] if typed else 0, "buf_int": typed[3] if typed else None,
+            "y_int": typed[4] if typed else None,
+            "comp": a.comp,
+            "get": get[0] if get else None, "vr_get": get[1][1] if get else None,
+            "n_get": get[1][2] if get else 0, "y_get": get[1][3] if get else None,
+            "y": self.y, "u": self.u,
+            "set": call[0] if call else None, "vr_set": call[1][1] if call else None,
+            "n_set": call[1][2] if call else 0, "u_set": call[1][3] if call else None,
+            "step": native(),
+        }
+
+    def step_failed(self, status: int, in_step: bool, t: float, h: float) -> None:
+        """Raise the error of a native call that returned ``status``: the block's ``set`` or,
+        when ``in_step``, its ``doStep`` (a termination request or a StepError)."""
+        if in_step:
+            self._adapter.step_failed(status, t, h)
+        self._check(status, "set", t)
+
+    def get_failed(self, status: int, t: float) -> None:
+        """Raise the error of a native state-output ``get`` that returned ``status``."""
+        self._check(status, "get", t)
+
     # -- other types (one batched call per type) ---------------------------------------------
     def _write_typed(self, t: float) -> None:
         u = self.u

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import errors, units
 from .blocks import Block, parse_port_ref
+from .fmu_group import native_enabled
 from .system import System, Wire, resolve_ports
 
 __all__ = ["Master", "Event", "Result", "Timing"]
@@ -163,6 +164,10 @@ class Master:
         self.events = sorted(events or (), key=lambda e: e.time)
         self.observers = set(observers)
         self.listeners: list[Callable[[float, np.ndarray], None]] = []
+        #: Call runs of FMI 2.0 CS blocks through the compiled loop (:mod:`cosim.fmu_group`) when it builds.
+        self.native = native_enabled()
+        #: The block names of each run the last run called natively.
+        self.native_groups: list[list[str]] = []
         self._layout()
 
     # -- set-up -----------------------------------------------------------------------------
@@ -400,6 +405,18 @@ class Master:
         advances = [c[2] for c in calls]
         early = [b.reads_inputs_early() for b in blocks]
         steps_h = [r * h for r in ratios]
+        observer = [b.name in self.observers for b in blocks]
+        # runs of FMI 2.0 CS blocks read and stepped by one C call per phase, at their first block
+        group_of: list[Any] = [None] * len(blocks)
+        self.native_groups = []
+        if self.native and all(r == 1 for r in ratios):
+            for grp in self._native_groups(blocks, observer, steps_h):
+                lead = grp.members[0]
+                group_of[lead] = grp
+                for i in grp.members:
+                    reads[i] = advances[i] = None
+                reads[lead] = advances[lead] = grp
+                self.native_groups.append([blocks[i].name for i in grp.members])
         plan = self._event_plan
         ip = 0
         tiny = np.full(len(sig), 2.0**-600)   # |x| 2^-600 summed over any record stays far below overflow
@@ -415,7 +432,6 @@ class Master:
         outs = [sig[self.out_range[b.name][0]:self.out_range[b.name][1]] for b in blocks]
         # the NaN/inf check of a block's outputs: the bound dot with its scaled ones (NaN/inf propagate)
         finite_args = [(y.dot, tiny[: len(y)]) for y in outs]
-        observer = [b.name in self.observers for b in blocks]
         check = self.check_finite
         wall0 = self._wall0 = _time.perf_counter()
         for k in range(n_steps + 1):
@@ -428,6 +444,24 @@ class Master:
             for i in due:
                 fn = reads[i]
                 if fn is None:
+                    continue
+                grp = group_of[i]
+                if grp is not None:
+                    pos = 0
+                    while True:
+                        pos, code = grp.read(pos, check)
+                        if pos == grp.n:
+                            break
+                        m = grp.members[pos]
+                        try:
+                            if code < 0:
+                                self._check_outputs(blocks[m].name, t)
+                            blocks[m].get_failed(code, t)
+                        except Exception as exc:
+                            if not observer[m]:
+                                raise
+                            alive, due = self._drop(m, blocks[m].name, t, exc, alive, due, outs)
+                            grp.remove(pos)
                     continue
                 try:
                     if early[i]:
@@ -478,6 +512,27 @@ class Master:
                 fn = advances[i]
                 if fn is None:
                     continue
+                grp = group_of[i]
+                if grp is not None:
+                    pos = 0
+                    while True:
+                        pos, code, in_step = grp.advance(pos, t)
+                        if pos == grp.n:
+                            break
+                        m = grp.members[pos]
+                        try:
+                            blocks[m].step_failed(code, in_step, t, steps_h[m])
+                        except errors.TerminationRequested as req:
+                            if self._terminated is None:
+                                self._terminated = req
+                            last = min(last, k + ratios[m])
+                            pos += 1
+                        except Exception as exc:
+                            if not observer[m]:
+                                raise
+                            alive, due = self._drop(m, blocks[m].name, t, exc, alive, due, outs)
+                            grp.remove(pos)
+                    continue
                 for g, args in gathers[i]:
                     g(*args)
                 try:
@@ -498,6 +553,29 @@ class Master:
         timing.fmu_steps = sum(-(-last // r) for b, r in zip(blocks, ratios) if b.is_fmu)
         timing.simulated_s = last * h
         return self._n_rec
+
+    def _native_groups(self, blocks: list[Block], observer: list[bool], steps_h: list[float]) -> list[Any]:
+        """Runs of consecutive blocks that :mod:`cosim.fmu_group` can call, each led by a block
+        that is not an observer (an observer that fails leaves its run, the run goes on)."""
+        from .fmu_group import FmuGroup, library
+
+        lib = library()
+        if lib is None:
+            return []
+        runs: list[list[tuple[int, dict[str, Any]]]] = []
+        open_run = False
+        for i, b in enumerate(blocks):
+            slot_fn = getattr(b, "native_slot", None)
+            slot = slot_fn() if slot_fn is not None else None
+            if slot is None:
+                open_run = False
+            elif open_run:
+                runs[-1].append((i, slot))
+            elif not observer[i]:
+                runs.append([(i, slot)])
+                open_run = True
+        return [FmuGroup(lib, run, self.signals, [self.in_slots[blocks[i].name] for i, _ in run],
+                         [steps_h[i] for i, _ in run]) for run in runs]
 
     def _check_outputs(self, block: str, t: float) -> None:
         """Raise :class:`~cosim.errors.NumericalError` naming the first non-finite output of ``block``."""

@@ -1,0 +1,156 @@
+"""The master's compiled inner loop for runs of FMI 2.0 Co-Simulation blocks (cosim/native/fmu_group.c).
+
+A run of consecutive FMU blocks in the master's order whose calls are plain batched Float64
+``get``/``set`` and ``doStep`` (no unit conversion, no other type) is read and stepped by one
+C call per phase instead of several Python and ctypes calls per block; the C calls the same
+function pointers, with the same buffers, in the same order, so the numbers are the same bit
+for bit. The library is compiled with gcc on first use into ``$SLUNGLOAD_BUILD_DIR/lib`` (or
+``./build/lib``), its file name carrying a hash of the source; without gcc, or with
+``SLUNGLOAD_NATIVE_LOOP=0``, the master calls every block from Python.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+from ctypes import POINTER, byref, c_double, c_int, c_long, c_size_t, c_void_p
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["FmuGroup", "library", "native_enabled"]
+
+_SOURCE = Path(__file__).parent / "native" / "fmu_group.c"
+_CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC")
+_LIB: Any = None
+_FAILED: str | None = None
+
+
+class _Slot(ctypes.Structure):
+    _fields_ = [
+        ("comp", c_void_p), ("get", c_void_p), ("vr_get", c_void_p), ("n_get", c_size_t), ("y_get", c_void_p),
+        ("get_int", c_void_p), ("vr_int", c_void_p), ("n_int", c_size_t), ("buf_int", c_void_p), ("y_int", c_void_p),
+        ("y", c_void_p), ("n_y", c_size_t),
+        ("n_gather", c_long), ("dst", c_void_p), ("src", c_void_p), ("u", c_void_p),
+        ("set", c_void_p), ("vr_set", c_void_p), ("n_set", c_size_t), ("u_set", c_void_p),
+        ("step", c_void_p), ("h", c_double),
+    ]
+
+
+def native_enabled() -> bool:
+    """Whether the compiled loop may be used (``SLUNGLOAD_NATIVE_LOOP`` is not ``0``)."""
+    return os.environ.get("SLUNGLOAD_NATIVE_LOOP", "1") != "0"
+
+
+def library() -> Any:
+    """The loaded helper library, compiled on first use; None when it cannot be built."""
+    global _LIB, _FAILED
+    if _LIB is not None or _FAILED is not None:
+        return _LIB
+    text = _SOURCE.read_bytes()
+    digest = hashlib.sha256(b"\0".join([*(f.encode() for f in _CFLAGS), text])).hexdigest()[:16]
+    out = Path(os.environ.get("SLUNGLOAD_BUILD_DIR", "build")).resolve() / "lib" / f"fmu_group-{digest}.so"
+    try:
+        if not out.exists():
+            out.parent.mkdir(parents=True, exist_ok=True)
+            partial = out.with_name(out.name + f".{os.getpid()}.part")
+            res = subprocess.run(["gcc", *_CFLAGS, "-shared", "-o", str(partial), str(_SOURCE), "-lm"],
+                                 capture_output=True, text=True, check=False)
+            if res.returncode != 0:
+                _FAILED = res.stdout + res.stderr
+                return None
+            partial.replace(out)
+        lib = ctypes.CDLL(str(out))
+    except OSError as exc:  # no gcc, a read-only folder, a library that does not load
+        _FAILED = str(exc)
+        return None
+    for fn in (lib.fg_read, lib.fg_advance):
+        fn.restype = c_int
+    lib.fg_read.argtypes = [POINTER(_Slot), c_int, c_int, c_int, POINTER(c_int)]
+    lib.fg_advance.argtypes = [POINTER(_Slot), c_int, c_int, c_void_p, c_double, POINTER(c_int), POINTER(c_int)]
+    _LIB = lib
+    return lib
+
+
+def _address(x: Any) -> int | None:
+    """The address behind ``x``: a ctypes pointer, array or function, an ndarray, an int; None for None."""
+    if x is None or isinstance(x, int):
+        return x
+    if isinstance(x, np.ndarray):
+        return x.ctypes.data
+    return ctypes.cast(x, c_void_p).value
+
+
+class FmuGroup:
+    """Consecutive blocks read and stepped by one C call per phase.
+
+    Parameters
+    ----------
+    lib : ctypes library
+        :func:`library`.
+    members : list of (index, slot dict)
+        The master's block index and :meth:`~cosim.fmu_block.FmuBlock.native_slot` of each member.
+    signals : ndarray
+        The master's signal buffer (the inputs are gathered from it).
+    gathers : list of ndarray
+        Each member's input slots in ``signals`` (its ``u`` in :attr:`~cosim.blocks.Block.inputs` order).
+    steps : list of float
+        Each member's communication step.
+    """
+
+    def __init__(self, lib: Any, members: list[tuple[int, dict[str, Any]]], signals: np.ndarray,
+                 gathers: list[np.ndarray], steps: list[float]) -> None:
+        self._lib = lib
+        self._sig = signals
+        self._keep: list[Any] = []   # the index arrays the slots point into
+        self.members: list[int] = []
+        self._slots: list[_Slot] = []
+        for (i, d), idx, h in zip(members, gathers, steps):
+            src = np.ascontiguousarray(idx, dtype=np.dtype(c_long))
+            dst = np.arange(len(src), dtype=np.dtype(c_long))
+            self._keep += [src, dst, d]
+            s = _Slot()
+            s.comp = _address(d["comp"])
+            s.get, s.vr_get, s.n_get, s.y_get = (_address(d["get"]), _address(d["vr_get"]), d["n_get"],
+                                                 _address(d["y_get"]))
+            s.get_int, s.vr_int, s.n_int, s.buf_int, s.y_int = (_address(d["get_int"]), _address(d["vr_int"]),
+                                                                d["n_int"], _address(d["buf_int"]), _address(d["y_int"]))
+            s.y, s.n_y = d["y"].ctypes.data, d["y"].size
+            s.n_gather, s.src, s.dst, s.u = len(src), src.ctypes.data, dst.ctypes.data, d["u"].ctypes.data
+            s.set, s.vr_set, s.n_set, s.u_set = (_address(d["set"]), _address(d["vr_set"]), d["n_set"],
+                                                 _address(d["u_set"]))
+            s.step, s.h = _address(d["step"]), h
+            self.members.append(i)
+            self._slots.append(s)
+        self._code = c_int(0)
+        self._in_step = c_int(0)
+        self._read = self._lib.fg_read
+        self._advance = self._lib.fg_advance
+        self._refs = (byref(self._code), byref(self._in_step))
+        self._sig_ptr = signals.ctypes.data
+        self._rebuild()
+
+    def _rebuild(self) -> None:
+        self.n = len(self._slots)
+        self._array = (_Slot * self.n)(*self._slots)
+
+    def remove(self, j: int) -> None:
+        """Leave member ``j`` out from now on (an observer the master dropped)."""
+        del self._slots[j]
+        del self.members[j]
+        self._rebuild()
+
+    def read(self, start: int, check: bool) -> tuple[int, int]:
+        """Read the members from ``start``: ``n`` when all succeeded, else the failing member's
+        position and its code (its FMI status, or -1 for a NaN/inf output)."""
+        j = self._read(self._array, start, self.n, 1 if check else 0, self._refs[0])
+        return j, self._code.value
+
+    def advance(self, start: int, t: float) -> tuple[int, int, bool]:
+        """Gather, set and step the members from ``start``: ``n`` when all succeeded, else the
+        failing member's position, its FMI status and whether ``doStep`` (not ``set``) returned it."""
+        j = self._advance(self._array, start, self.n, self._sig_ptr, t, *self._refs)
+        return j, self._code.value, bool(self._in_step.value)

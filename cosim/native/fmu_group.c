@@ -1,0 +1,97 @@
+/* One call per phase for a run of FMI 2.0 Co-Simulation blocks: the master's inner loop in C.
+ *
+ * A slot holds one block's bound FMI calls and buffers (the very pointers the Python path
+ * passes through ctypes). fg_read gets each block's state outputs and checks all its outputs
+ * for NaN/inf; fg_advance gathers each block's inputs from the signal buffer, sets them and
+ * steps (Integer and Boolean outputs too: the value as a double). Both start at slot `from`, stop at the first failure and return its index (n when
+ * all succeeded), with the FMI status in *code (-1: a non-finite output). The caller raises
+ * the error with the block's name and log, and goes on from the next slot when it may. */
+
+#include <math.h>
+#include <stddef.h>
+
+typedef int (*fg_get_real)(void *, const unsigned int *, size_t, double *);
+typedef int (*fg_get_int)(void *, const unsigned int *, size_t, int *);
+typedef int (*fg_set_real)(void *, const unsigned int *, size_t, const double *);
+typedef int (*fg_do_step)(void *, double, double, int);
+
+typedef struct {
+    void *comp;
+    fg_get_real get;            /* NULL: no state outputs */
+    const unsigned int *vr_get;
+    size_t n_get;
+    double *y_get;
+    fg_get_int get_int;         /* NULL: no Integer or Boolean outputs (fmi2GetInteger/Boolean) */
+    const unsigned int *vr_int;
+    size_t n_int;
+    int *buf_int;
+    double *y_int;              /* where their values go, as doubles */
+    double *y;                  /* every output of the block, checked for NaN/inf */
+    size_t n_y;
+    long n_gather;              /* u[dst[j]] = sig[src[j]] before the step */
+    const long *dst;
+    const long *src;
+    double *u;
+    fg_set_real set;            /* NULL: nothing to set */
+    const unsigned int *vr_set;
+    size_t n_set;
+    const double *u_set;
+    fg_do_step step;
+    double h;
+} fg_slot;
+
+int fg_read(const fg_slot *s, int from, int n, int check, int *code)
+{
+    for (int i = from; i < n; i++) {
+        const fg_slot *b = &s[i];
+        if (b->get != NULL) {
+            int st = b->get(b->comp, b->vr_get, b->n_get, b->y_get);
+            if (st > 1) {
+                *code = st;
+                return i;
+            }
+        }
+        if (b->get_int != NULL) {
+            int st = b->get_int(b->comp, b->vr_int, b->n_int, b->buf_int);
+            if (st > 1) {
+                *code = st;
+                return i;
+            }
+            for (size_t j = 0; j < b->n_int; j++)
+                b->y_int[j] = (double)b->buf_int[j];
+        }
+        if (check) {
+            for (size_t j = 0; j < b->n_y; j++) {
+                if (!isfinite(b->y[j])) {
+                    *code = -1;
+                    return i;
+                }
+            }
+        }
+    }
+    return n;
+}
+
+int fg_advance(const fg_slot *s, int from, int n, const double *sig, double t, int *code, int *in_step)
+{
+    for (int i = from; i < n; i++) {
+        const fg_slot *b = &s[i];
+        for (long j = 0; j < b->n_gather; j++)
+            b->u[b->dst[j]] = sig[b->src[j]];
+        if (b->set != NULL) {
+            int st = b->set(b->comp, b->vr_set, b->n_set, b->u_set);
+            if (st > 1) {
+                *code = st;
+                *in_step = 0;
+                return i;
+            }
+        }
+        int st = b->step(b->comp, t, b->h, 1);
+        if (st > 1) {
+            *code = st;
+            *in_step = 1;
+            return i;
+        }
+    }
+    return n;
+}

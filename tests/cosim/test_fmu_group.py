@@ -1,0 +1,78 @@
+"""Tests of cosim.fmu_group: runs of FMI 2.0 CS blocks read and stepped by one C call per phase,
+against the master's Python path (``Master.native = False``), bit for bit and failure for failure."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim import errors
+from cosim.blocks import FunctionBlock
+from cosim.fmu_block import FmuBlock
+from cosim.fmu_group import library
+from cosim.master import Master
+from cosim.system import System
+
+
+def _chain(fmu, a_params=None, b_params=None, observers=()):
+    """src -> tiny a -> tiny b (a's x drives b's u), then a Python sink of b (not in the run)."""
+    src = FunctionBlock("src", 0.01, {}, {"u": 2, "v": 1}, lambda t, _: {"u": [1.0, -0.5 * t], "v": 0.25})
+    a = FmuBlock("a", fmu, 0.01, parameters={"k": 2.0, **(a_params or {})})
+    b = FmuBlock("b", fmu, 0.01, parameters={"k": -1.5, **(b_params or {})})
+    s = System([src, a, b], [("src.u", "a.u"), ("src.v", "a.v"), ("a.x", "b.u"), ("a.y", "b.v")])
+    return s, list(observers)
+
+
+def _run(fmu, native, **kw):
+    s, observers = _chain(fmu, **kw)
+    m = Master(s, 0.01, observers=observers)
+    m.native = native
+    try:
+        r = m.run(n_steps=60)
+    except errors.CosimError as exc:
+        return m, exc.result, exc
+    return m, r, None
+
+
+def test_the_library_builds_and_a_run_of_fmus_is_called_natively(tiny_fmu):
+    assert library() is not None
+    m, r, exc = _run(tiny_fmu, True)
+    assert exc is None and m.native_groups == [["a", "b"]]
+    m2, r2, _ = _run(tiny_fmu, False)
+    assert m2.native_groups == []
+    assert r.values.tobytes() == r2.values.tobytes() and np.abs(r["b.x"][-1]).min() > 0.05
+
+
+@pytest.mark.parametrize("params", [{"b_params": {"fail_at": 0.25}}, {"a_params": {"fail_at": 0.25}},
+                                    {"b_params": {"nan_at": 0.3}}, {"a_params": {"nan_at": 0.3}}])
+def test_a_failing_member_stops_the_run_as_on_the_python_path(tiny_fmu, params):
+    _, r, exc = _run(tiny_fmu, True, **params)
+    _, r2, exc2 = _run(tiny_fmu, False, **params)
+    assert exc is not None and type(exc) is type(exc2) and str(exc) == str(exc2)
+    assert r.values.tobytes() == r2.values.tobytes() and r.status == r2.status == "error"
+
+
+def test_a_failing_observer_leaves_its_run_and_the_run_goes_on(tiny_fmu):
+    """b observes (nothing reads it) and fails at 0.25 s: dropped, a and src go on."""
+    kw = {"b_params": {"fail_at": 0.25}, "observers": ("b",)}
+    m, r, exc = _run(tiny_fmu, True, **kw)
+    _, r2, _ = _run(tiny_fmu, False, **kw)
+    assert exc is None and r.status == "ok" and m.native_groups == [["a", "b"]]
+    assert r.failed_blocks == r2.failed_blocks and [f["block"] for f in r.failed_blocks] == ["b"]
+    assert np.array_equal(r.values, r2.values, equal_nan=True)
+    assert np.isnan(r["b.x[1]"][-1]) and np.isfinite(r["a.x[1]"]).all()
+
+
+def test_a_termination_request_lets_the_rest_of_the_run_step(strict_fmus, tiny_fmu):
+    """The stair FMU asks to stop at 9 s; the tiny FMU after it in the run still steps to 9 s."""
+    def run(native):
+        stair = FmuBlock("stair", strict_fmus("stair", 2), 0.1)
+        tiny = FmuBlock("tiny", tiny_fmu, 0.1, parameters={"k": 1.0, "x0": 2.0})
+        m = Master(System([stair, tiny]), 0.1)
+        m.native = native
+        return m, m.run(n_steps=200)
+
+    (m, r), (_, r2) = run(True), run(False)
+    assert m.native_groups == [["stair", "tiny"]]
+    assert r.status == r2.status == "terminated" and r.terminated == r2.terminated
+    assert r.time[-1] == 9.0 and r.values.tobytes() == r2.values.tobytes()
