@@ -14,7 +14,8 @@ one process on this machine (best of ``--repeat`` runs); compare them as differe
   of ``slungload run`` at 50 Hz and 1 kHz ((f) with the listener minus without).
 
 Every variant runs once per round, the rounds interleaved, and each figure is its best round
-(the machine may be shared: contention only adds).
+(the machine may be shared: contention only adds). The clock is the process's CPU time
+(``--clock wall`` for wall time); a master's figure covers its loop, not the FMUs' set-up.
 
 The master's overhead per FMU step is (d) - (c): what the orchestration adds to the FMU's own
 batched set + doStep + get.
@@ -40,6 +41,8 @@ from cosim.system import System
 from fmus.build import FMUS, build_fmu
 
 H = 1e-3
+#: The clock of every figure: CPU time of this process by default (``--clock wall``: wall time).
+CLOCK = [time.process_time]
 Q0 = {f"q_start[{i + 1}]": v for i, v in enumerate((0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15))}
 
 
@@ -63,10 +66,10 @@ class PD(PythonBlock):
 
 
 def bench_simulate_fmu(fmu: Path, n: int) -> float:
-    t = time.perf_counter()
+    t = CLOCK[0]()
     fmpy.simulate_fmu(str(fmu), stop_time=n * H, step_size=H, output_interval=H, start_values=Q0,
                       output=[f"q[{i}]" for i in range(1, 8)])
-    return (time.perf_counter() - t) / n * 1e6
+    return (CLOCK[0]() - t) / n * 1e6
 
 
 def _open(fmu: Path, tmp: str) -> tuple[FMU2Slave, object]:
@@ -89,12 +92,12 @@ def bench_fmpy_api(fmu: Path, n: int) -> float:
         vin = [vrs[k] for k in ("F_x", "F_y", "tau_z")]
         vout = [vrs[f"q[{i}]"] for i in range(1, 8)] + [vrs[f"qd[{i}]"] for i in range(1, 8)]
         u = [0.0, 0.0, 0.0]
-        t = time.perf_counter()
+        t = CLOCK[0]()
         for k in range(n):
             slave.setReal(vin, u)
             slave.doStep(k * H, H)
             slave.getReal(vout)
-        dt = time.perf_counter() - t
+        dt = CLOCK[0]() - t
         slave.terminate()
         slave.freeInstance()
     return dt / n * 1e6
@@ -115,12 +118,12 @@ def bench_ctypes(fmu: Path, n: int, n_in: int, n_out: int) -> float:
         pout = yout.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         dll, comp = slave.dll, slave.component
         set_, step, get = dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal
-        t = time.perf_counter()
+        t = CLOCK[0]()
         for k in range(n):
             set_(comp, vin, len(md_in), pin)
             step(comp, k * H, H, 1)
             get(comp, vout, len(md_out), pout)
-        dt = time.perf_counter() - t
+        dt = CLOCK[0]() - t
         slave.terminate()
         slave.freeInstance()
     return dt / n * 1e6
@@ -138,8 +141,7 @@ def bench_master(fmu: Path, n: int, with_controller: bool, check: bool = True) -
     events = [] if with_controller else [Event(0.0, f"plant.{w}", 0.0) for w in ("F_x", "F_y", "tau_z")]
     m = Master(System(blocks, conns), H, log_every=10, events=events, check_finite=check)
     n_in = plant._n[0] + plant._n[1]  # real inputs it writes per step (known once the master set up)
-    r = m.run(n_steps=n)
-    return r.timing.us_per_macro_step, n_in, len(plant.outputs)
+    return _run_us(m, n), n_in, len(plant.outputs)
 
 
 def _default_master(remove: tuple[str, ...] = (), log_rate: float | None = None):
@@ -160,6 +162,15 @@ def _default_master(remove: tuple[str, ...] = (), log_rate: float | None = None)
     return assemble(parse_scenario(text, "default_scenario.yaml")).master
 
 
+def _run_us(m: Master, n: int) -> float:
+    """us per macro step of ``m.run(n)`` on :data:`CLOCK`, the loop only: from the progress call at
+    step 0 (after the set-up) to the last one."""
+    marks: list[tuple[int, float]] = []
+    m.run(n_steps=n, progress=lambda k, _n: marks.append((k, CLOCK[0]())))
+    (k0, t0), (k1, t1) = marks[0], marks[-1]
+    return (t1 - t0) / (k1 - k0) * 1e6
+
+
 def bench_default_system(n: int, remove: tuple[str, ...] = (), check: bool = True,
                          mcap_rate: float | None = None) -> float:
     """us per macro step of the built-in default scenario's system: no log file, or an MCAP log
@@ -171,8 +182,7 @@ def bench_default_system(n: int, remove: tuple[str, ...] = (), check: bool = Tru
             from cosim.mcaplog import McapLogger
 
             m.listeners.append(McapLogger(Path(tmp) / "run.mcap", m.names))
-        r = m.run(n_steps=n)
-    return r.timing.us_per_macro_step
+        return _run_us(m, n)
 
 
 def bench_pd_law(n: int) -> float:
@@ -180,10 +190,10 @@ def bench_pd_law(n: int) -> float:
     pd = PD("controller", H)
     inputs = {"q": np.linspace(0.1, 0.7, 7), "qd": np.linspace(-0.3, 0.3, 7)}
     step = pd.step
-    t = time.perf_counter()
+    t = CLOCK[0]()
     for k in range(n):
         step(k * H, inputs)
-    return (time.perf_counter() - t) / n * 1e6
+    return (CLOCK[0]() - t) / n * 1e6
 
 
 def bench_default_law(n: int) -> float:
@@ -193,17 +203,20 @@ def bench_default_law(n: int) -> float:
     q = np.array([0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15])
     qd = np.zeros(7)
     step = law.step
-    t = time.perf_counter()
+    t = CLOCK[0]()
     for k in range(n):
         step(k * H, q, qd, H)
-    return (time.perf_counter() - t) / n * 1e6
+    return (CLOCK[0]() - t) / n * 1e6
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="cpu: this process's CPU time (what contention on a shared machine does not inflate)")
     args = ap.parse_args(argv)
+    CLOCK[0] = time.process_time if args.clock == "cpu" else time.perf_counter
     fmu = build_fmu(FMUS[0])
     n = round(args.duration / H)
     _, n_in, n_out = bench_master(fmu, 10, False)
@@ -229,7 +242,7 @@ def main(argv: list[str] | None = None) -> None:
     v = {k: min(x) for k, x in runs.items()}
     a, d, e, f, g = v["a"], v["d"], v["e"], v["f"], v["g"]
     print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat} interleaved rounds, "
-          "us per step (ratio to (a)):")
+          f"{args.clock} us per step (ratio to (a)):")
 
     def row(label: str, x: float, extra: str = "") -> None:
         print(f"  {label:<52} {x:8.2f}  ({x / a:4.2f}){extra}")

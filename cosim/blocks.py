@@ -238,7 +238,7 @@ class PythonBlock(Block):
         self._out_slices = _slices(self.output_ports)
         self._in_view: dict[str, Any] = {}
         self._scalar_in = [(b, sl.start) for b, (sl, size) in self._in_slices.items() if size == 1]
-        self._out_index = {b: sl for b, (sl, _) in self._out_slices.items()}
+        self._out_index = {b: sl.start if size == 1 else sl for b, (sl, size) in self._out_slices.items()}
 
     def start_values(self) -> dict[str, float]:
         values: dict[str, float] = {}
@@ -287,7 +287,11 @@ class PythonBlock(Block):
         y, index = self.y, self._out_index
         for key, value in out.items():
             try:
-                y[index[key]] = value
+                at = index[key]
+                if type(at) is int and isinstance(value, float):  # a scalar port: the cheaper item write
+                    y[at] = value
+                else:
+                    y[self._out_slices[key][0]] = value
             except KeyError:
                 raise errors.StepError(
                     t, self.name, f"returned unknown output '{key}' (declared: {sorted(index)})"

@@ -58,3 +58,12 @@ def test_unknown_output_key_is_a_step_error():
     b.bind(np.zeros(0), np.zeros(1))
     with pytest.raises(errors.StepError, match="unknown output 'z'"):
         b.exchange(0.0)
+
+
+@pytest.mark.parametrize("value", [2.5, np.float64(2.5), [2.5], np.array([2.5]), 5 // 2 + 0.5, np.float32(2.5)])
+def test_a_scalar_output_takes_a_float_or_a_one_element_sequence(value):
+    b = FunctionBlock("b", 0.01, {}, {"a": 1, "w": 2}, lambda t, u: {"a": value, "w": [1.0, value if np.ndim(value) == 0 else 2.5]})
+    y = np.zeros(3)
+    b.bind(np.zeros(0), y)
+    b.exchange(0.0)
+    assert y.tolist() == [2.5, 1.0, 2.5]
