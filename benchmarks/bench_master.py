@@ -9,6 +9,8 @@ one process on this machine (best of ``--repeat`` runs); compare them as differe
 - (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop;
 - (f) the full default system of ``slungload run`` (plant, actuator map and estimator FMUs, the
   composite controller, all at 1 kHz; no log file), (g) the same without the estimator;
+- (f) decomposed: each FMU's own read and step calls (alone, from Python), the law alone, and
+  what remains: the master's own work;
 - the costs: the Python block's overhead per call ((e) - (d) - its law alone), the default
   law alone, the NaN/inf checks ((e) and (f) with ``check_finite`` on minus off) and the MCAP log
   of ``slungload run`` at 50 Hz and 1 kHz ((f) with the listener minus without).
@@ -209,6 +211,31 @@ def bench_default_law(n: int) -> float:
     return (CLOCK[0]() - t) / n * 1e6
 
 
+def bench_default_blocks(n: int) -> dict[str, float]:
+    """Each FMU of the default system on its own: its read and step calls from Python (the closures
+    the master's Python path calls), us per step, inputs held at the start of the default run."""
+    m = _default_master()
+    blocks = [m.system.blocks[name] for name in m.order]
+    out = {}
+    try:
+        for b in blocks:
+            b.setup(0.0)
+        for b in blocks:
+            if not b.is_fmu:
+                continue
+            read, _exchange, advance = b.step_calls()
+            t = CLOCK[0]()
+            for k in range(n):
+                if read is not None:
+                    read(k * H)
+                advance(k * H, H)
+            out[b.name] = (CLOCK[0]() - t) / n * 1e6
+    finally:
+        for b in blocks:
+            b.close()
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=20.0)
@@ -234,11 +261,14 @@ def main(argv: list[str] | None = None) -> None:
         "f_log1k": lambda: bench_default_system(n, mcap_rate=1000),
         "law": lambda: bench_default_law(n),
         "g": lambda: bench_default_system(n, ("estimator",)),
+        "parts": lambda: bench_default_blocks(n),
     }
-    runs: dict[str, list[float]] = {k: [] for k in variants}
+    runs: dict[str, list] = {k: [] for k in variants}
     for _ in range(args.repeat):  # interleaved: each round runs every variant once (a noisy, shared machine)
         for key, fn in variants.items():
             runs[key].append(fn())
+    part_runs = runs.pop("parts")
+    parts = {name: min(r[name] for r in part_runs) for name in part_runs[0]}
     v = {k: min(x) for k, x in runs.items()}
     a, d, e, f, g = v["a"], v["d"], v["e"], v["f"], v["g"]
     print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat} interleaved rounds, "
@@ -260,6 +290,11 @@ def main(argv: list[str] | None = None) -> None:
     print(f"      of which the PD law's own step                 {v['pd']:8.2f}")
     print(f"      block overhead per call (e - d - law)          {e - d - v['pd']:8.2f}")
     print(f"    the default controller's law alone               {v['law']:8.2f}")
+    own = sum(parts.values())
+    print("    (f) decomposed: each FMU's own read + step       "
+          + ", ".join(f"{k} {x:.2f}" for k, x in parts.items()))
+    print(f"      the master's own work, (f) - FMUs - law        {f - own - v['law']:8.2f}")
+    print(f"      the floor, FMUs + law (ratio to (a))           {own + v['law']:8.2f}  ({(own + v['law']) / a:4.2f})")
     print(f"    NaN/inf checks, (e) on - off                     {e - v['e_off']:8.2f}")
     print(f"    NaN/inf checks, (f) on - off                     {f - v['f_off']:8.2f}")
     print(f"    MCAP log at 50 Hz, (f) with - without            {v['f_log'] - f:8.2f}")

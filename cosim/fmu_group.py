@@ -12,10 +12,11 @@ for bit. The library is compiled with gcc on first use into ``$SLUNGLOAD_BUILD_D
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import os
 import subprocess
-from ctypes import POINTER, byref, c_double, c_int, c_long, c_size_t, c_void_p
+from ctypes import POINTER, c_double, c_int, c_long, c_size_t, c_void_p
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,10 @@ class _Slot(ctypes.Structure):
         ("set", c_void_p), ("vr_set", c_void_p), ("n_set", c_size_t), ("u_set", c_void_p),
         ("step", c_void_p), ("h", c_double),
     ]
+
+
+class _Group(ctypes.Structure):
+    _fields_ = [("slots", POINTER(_Slot)), ("n", c_int), ("sig", c_void_p), ("code", c_int), ("in_step", c_int)]
 
 
 def native_enabled() -> bool:
@@ -69,8 +74,8 @@ def library() -> Any:
         return None
     for fn in (lib.fg_read, lib.fg_advance):
         fn.restype = c_int
-    lib.fg_read.argtypes = [POINTER(_Slot), c_int, c_int, c_int, POINTER(c_int)]
-    lib.fg_advance.argtypes = [POINTER(_Slot), c_int, c_int, c_void_p, c_double, POINTER(c_int), POINTER(c_int)]
+    lib.fg_read.argtypes = [c_void_p, c_int, c_int]
+    lib.fg_advance.argtypes = [c_void_p, c_int, c_double]
     _LIB = lib
     return lib
 
@@ -125,32 +130,36 @@ class FmuGroup:
             s.step, s.h = _address(d["step"]), h
             self.members.append(i)
             self._slots.append(s)
-        self._code = c_int(0)
-        self._in_step = c_int(0)
-        self._read = self._lib.fg_read
-        self._advance = self._lib.fg_advance
-        self._refs = (byref(self._code), byref(self._in_step))
-        self._sig_ptr = signals.ctypes.data
+        self._group = _Group()
+        self._group.sig = signals.ctypes.data
         self._rebuild()
 
     def _rebuild(self) -> None:
         self.n = len(self._slots)
         self._array = (_Slot * self.n)(*self._slots)
+        g = self._group
+        g.slots, g.n = self._array, self.n
+        ptr = ctypes.addressof(g)
+        #: ``read(start, check)``: read the members from ``start`` (their state outputs, then the
+        #: NaN/inf check of all their outputs when ``check``); returns ``n``, or the position of
+        #: the first that failed, with :attr:`code`.
+        self.read = functools.partial(self._lib.fg_read, ptr)
+        #: ``advance(start, t)``: gather, set and step the members from ``start``; returns ``n``,
+        #: or the position of the first that failed, with :attr:`code` and :attr:`in_step`.
+        self.advance = functools.partial(self._lib.fg_advance, ptr)
+
+    @property
+    def code(self) -> int:
+        """The last failure's FMI status, or -1 for a non-finite output."""
+        return int(self._group.code)
+
+    @property
+    def in_step(self) -> bool:
+        """Whether the last failure of :attr:`advance` was ``doStep``'s (else ``set``'s)."""
+        return bool(self._group.in_step)
 
     def remove(self, j: int) -> None:
         """Leave member ``j`` out from now on (an observer the master dropped)."""
         del self._slots[j]
         del self.members[j]
         self._rebuild()
-
-    def read(self, start: int, check: bool) -> tuple[int, int]:
-        """Read the members from ``start``: ``n`` when all succeeded, else the failing member's
-        position and its code (its FMI status, or -1 for a NaN/inf output)."""
-        j = self._read(self._array, start, self.n, 1 if check else 0, self._refs[0])
-        return j, self._code.value
-
-    def advance(self, start: int, t: float) -> tuple[int, int, bool]:
-        """Gather, set and step the members from ``start``: ``n`` when all succeeded, else the
-        failing member's position, its FMI status and whether ``doStep`` (not ``set``) returned it."""
-        j = self._advance(self._array, start, self.n, self._sig_ptr, t, *self._refs)
-        return j, self._code.value, bool(self._in_step.value)

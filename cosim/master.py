@@ -449,10 +449,11 @@ class Master:
                 if grp is not None:
                     pos = 0
                     while True:
-                        pos, code = grp.read(pos, check)
+                        pos = grp.read(pos, check)
                         if pos == grp.n:
                             break
                         m = grp.members[pos]
+                        code = grp.code
                         try:
                             if code < 0:
                                 self._check_outputs(blocks[m].name, t)
@@ -516,12 +517,12 @@ class Master:
                 if grp is not None:
                     pos = 0
                     while True:
-                        pos, code, in_step = grp.advance(pos, t)
+                        pos = grp.advance(pos, t)
                         if pos == grp.n:
                             break
                         m = grp.members[pos]
                         try:
-                            blocks[m].step_failed(code, in_step, t, steps_h[m])
+                            blocks[m].step_failed(grp.code, grp.in_step, t, steps_h[m])
                         except errors.TerminationRequested as req:
                             if self._terminated is None:
                                 self._terminated = req

@@ -3,9 +3,10 @@
  * A slot holds one block's bound FMI calls and buffers (the very pointers the Python path
  * passes through ctypes). fg_read gets each block's state outputs and checks all its outputs
  * for NaN/inf; fg_advance gathers each block's inputs from the signal buffer, sets them and
- * steps (Integer and Boolean outputs too: the value as a double). Both start at slot `from`, stop at the first failure and return its index (n when
- * all succeeded), with the FMI status in *code (-1: a non-finite output). The caller raises
- * the error with the block's name and log, and goes on from the next slot when it may. */
+ * steps (Integer and Boolean outputs too: the value as a double). Both start at slot `from`,
+ * stop at the first failure and return its index (n when all succeeded), with the FMI status
+ * in g->code (-1: a non-finite output). The caller raises the error with the block's name and
+ * log, and goes on from the next slot when it may. */
 
 #include <math.h>
 #include <stddef.h>
@@ -40,10 +41,19 @@ typedef struct {
     double h;
 } fg_slot;
 
-int fg_read(const fg_slot *s, int from, int n, int check, int *code)
+typedef struct {
+    fg_slot *slots;
+    int n;
+    const double *sig;          /* the master's signal buffer */
+    int code;                   /* of the last failure: FMI status, -1 for a non-finite output */
+    int in_step;                /* of the last failure in fg_advance: doStep (1) or set (0) */
+} fg_group;
+
+int fg_read(fg_group *g, int from, int check)
 {
-    for (int i = from; i < n; i++) {
-        const fg_slot *b = &s[i];
+    int *code = &g->code;
+    for (int i = from; i < g->n; i++) {
+        const fg_slot *b = &g->slots[i];
         if (b->get != NULL) {
             int st = b->get(b->comp, b->vr_get, b->n_get, b->y_get);
             if (st > 1) {
@@ -69,13 +79,15 @@ int fg_read(const fg_slot *s, int from, int n, int check, int *code)
             }
         }
     }
-    return n;
+    return g->n;
 }
 
-int fg_advance(const fg_slot *s, int from, int n, const double *sig, double t, int *code, int *in_step)
+int fg_advance(fg_group *g, int from, double t)
 {
-    for (int i = from; i < n; i++) {
-        const fg_slot *b = &s[i];
+    int *code = &g->code, *in_step = &g->in_step;
+    const double *sig = g->sig;
+    for (int i = from; i < g->n; i++) {
+        const fg_slot *b = &g->slots[i];
         for (long j = 0; j < b->n_gather; j++)
             b->u[b->dst[j]] = sig[b->src[j]];
         if (b->set != NULL) {
@@ -93,5 +105,5 @@ int fg_advance(const fg_slot *s, int from, int n, const double *sig, double t, i
             return i;
         }
     }
-    return n;
+    return g->n;
 }
