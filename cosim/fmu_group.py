@@ -16,6 +16,7 @@ import functools
 import hashlib
 import os
 import subprocess
+import warnings
 from ctypes import POINTER, c_double, c_int, c_long, c_size_t, c_void_p
 from pathlib import Path
 from typing import Any
@@ -46,15 +47,38 @@ class _Group(ctypes.Structure):
 
 
 def native_enabled() -> bool:
-    """Whether the compiled loop may be used (``SLUNGLOAD_NATIVE_LOOP`` is not ``0``)."""
+    """Whether the compiled loop may be used (``SLUNGLOAD_NATIVE_LOOP`` is not ``0``).
+
+    Examples
+    --------
+    >>> isinstance(native_enabled(), bool)
+    True
+    """
     return os.environ.get("SLUNGLOAD_NATIVE_LOOP", "1") != "0"
 
 
 def library() -> Any:
-    """The loaded helper library, compiled on first use; None when it cannot be built."""
-    global _LIB, _FAILED
+    """The loaded helper library, compiled on first use; None when it cannot be built (a
+    ``RuntimeWarning`` then says why, with the compiler's output, once per process).
+
+    Examples
+    --------
+    >>> lib = library()            # doctest: +SKIP
+    >>> lib.fg_read                # doctest: +SKIP
+    <_FuncPtr object at 0x...>
+    """
+    global _LIB
     if _LIB is not None or _FAILED is not None:
         return _LIB
+    _LIB = _load()
+    if _LIB is None:
+        warnings.warn(f"cosim: the compiled FMU loop is not available, every block is called from Python: "
+                      f"{_FAILED}", RuntimeWarning, stacklevel=2)
+    return _LIB
+
+
+def _load() -> Any:
+    global _FAILED
     text = _SOURCE.read_bytes()
     digest = hashlib.sha256(b"\0".join([*(f.encode() for f in _CFLAGS), text])).hexdigest()[:16]
     out = Path(os.environ.get("SLUNGLOAD_BUILD_DIR", "build")).resolve() / "lib" / f"fmu_group-{digest}.so"
@@ -65,18 +89,17 @@ def library() -> Any:
             res = subprocess.run(["gcc", *_CFLAGS, "-shared", "-o", str(partial), str(_SOURCE), "-lm"],
                                  capture_output=True, text=True, check=False)
             if res.returncode != 0:
-                _FAILED = res.stdout + res.stderr
+                _FAILED = f"gcc failed on {_SOURCE}:\n{res.stdout}{res.stderr}"
                 return None
             partial.replace(out)
         lib = ctypes.CDLL(str(out))
     except OSError as exc:  # no gcc, a read-only folder, a library that does not load
-        _FAILED = str(exc)
+        _FAILED = f"{type(exc).__name__}: {exc}"
         return None
     for fn in (lib.fg_read, lib.fg_advance):
         fn.restype = c_int
     lib.fg_read.argtypes = [c_void_p, c_int, c_int]
     lib.fg_advance.argtypes = [c_void_p, c_int, c_double]
-    _LIB = lib
     return lib
 
 

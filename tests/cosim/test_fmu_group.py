@@ -76,3 +76,36 @@ def test_a_termination_request_lets_the_rest_of_the_run_step(strict_fmus, tiny_f
     assert m.native_groups == [["stair", "tiny"]]
     assert r.status == r2.status == "terminated" and r.terminated == r2.terminated
     assert r.time[-1] == 9.0 and r.values.tobytes() == r2.values.tobytes()
+
+
+def test_without_the_library_every_block_is_called_from_python(tiny_fmu, monkeypatch):
+    from cosim import fmu_group
+
+    monkeypatch.setattr(fmu_group, "library", lambda: None)
+    m, r, exc = _run(tiny_fmu, True)
+    _, r2, _ = _run(tiny_fmu, False)
+    assert exc is None and m.native_groups == [] and r.values.tobytes() == r2.values.tobytes()
+
+
+def test_the_environment_switches_the_compiled_loop_off(tiny_fmu, monkeypatch):
+    monkeypatch.setenv("SLUNGLOAD_NATIVE_LOOP", "0")
+    s, _ = _chain(tiny_fmu)
+    m = Master(s, 0.01)
+    m.run(n_steps=3)
+    assert m.native is False and m.native_groups == []
+
+
+def test_a_gcc_failure_leaves_the_python_path(tmp_path, monkeypatch):
+    """A compiler that fails (here: a source that does not compile) gives no library, no error."""
+    from cosim import fmu_group
+
+    bad = tmp_path / "fmu_group.c"
+    bad.write_text("this is not C\n")
+    monkeypatch.setattr(fmu_group, "_SOURCE", bad)
+    monkeypatch.setattr(fmu_group, "_LIB", None)
+    monkeypatch.setattr(fmu_group, "_FAILED", None)
+    monkeypatch.setenv("SLUNGLOAD_BUILD_DIR", str(tmp_path / "build"))
+    with pytest.warns(RuntimeWarning, match=r"(?s)not available.*gcc failed on .*fmu_group.c.*error"):
+        assert fmu_group.library() is None
+    assert fmu_group.library() is None  # once per process: no second warning (warnings are errors)
+    assert not list((tmp_path / "build" / "lib").glob("*.so"))
