@@ -81,6 +81,22 @@ class Fmi3CsAdapter(FmuAdapter):
 
     def do_step(self, t: float, h: float) -> None:
         st = self._c_step(self.comp, t, h, True, *self._step_args)
+        if st > 1 or self._flags[0].value or self._flags[1].value or self._flags[2].value:
+            self.step_failed(st, t, h)
+
+    def native_step(self) -> Any:
+        """``fmi3DoStep`` for :mod:`cosim.fmu_group`, which calls it as :meth:`do_step` does
+        (``native_flags`` are where it writes the flags)."""
+        return self._c_step
+
+    def native_flags(self) -> tuple[list[Any], Any]:
+        """The ``eventHandlingNeeded``, ``terminateSimulation``, ``earlyReturn`` flags and
+        ``lastSuccessfulTime`` that :meth:`step_failed` reads."""
+        return self._flags, self._last_t
+
+    def step_failed(self, st: int, t: float, h: float) -> None:
+        """Raise for a ``fmi3DoStep`` that returned ``st`` > Warning or set a flag: a StepError
+        or a termination request."""
         if st > 1:
             self.check(st, f"doStep(t={t!r}, h={h!r})", t)
         f = self._flags

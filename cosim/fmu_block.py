@@ -530,16 +530,19 @@ class FmuBlock(Block):
 
     def native_slot(self) -> dict[str, Any] | None:
         """The bound calls and buffers :mod:`cosim.fmu_group` steps this block with, or None when
-        it cannot (an adapter without a native step, unit conversions, other types than Float64)."""
+        it cannot (an adapter without a native step, unit conversions, inputs of other types than
+        Float64, outputs of other types than Float64 and one type of C int: FMI 2.0 Integer or
+        Boolean, FMI 3.0 Int32)."""
         a = self._adapter
         native = getattr(a, "native_step", None)
         if (not self._calls_ready or native is None or self._convert_in or self._convert_out
                 or self._set_other or len(self._get_other) > 1):
             return None
         typed: Any = None
-        if self._get_other:
+        if self._get_other:  # one type of C int: FMI 2.0 Integer or Boolean, FMI 3.0 Int32
             fn, args, buf, where, _kind, typ = self._get_other[0]
-            if buf.dtype != np.intc or not isinstance(where, slice) or self.types[typ].suffix not in ("Integer", "Boolean"):
+            if (buf.dtype != np.intc or not isinstance(where, slice)
+                    or self.types[typ].suffix not in (("Int32",) if self.fmi3 else ("Integer", "Boolean"))):
                 return None
             typed = (fn, args[1], args[2], buf, self.y[where])
         get = self._get_st
@@ -555,6 +558,9 @@ class FmuBlock(Block):
             "set": call[0] if call else None, "vr_set": call[1][1] if call else None,
             "n_set": call[1][2] if call else 0, "u_set": call[1][3] if call else None,
             "step": native(),
+            **({"fmi3": True, "nv_get": get[1][4] if get else 0, "nv_set": call[1][4] if call else 0,
+                "nv_int": self._get_other[0][1][4] if typed else 0,
+                "flags": a.native_flags()[0], "last_t": a.native_flags()[1]} if self.fmi3 else {}),
         }
 
     def step_failed(self, status: int, in_step: bool, t: float, h: float) -> None:

@@ -1,4 +1,4 @@
-"""The master's compiled inner loop for runs of FMI 2.0 Co-Simulation blocks (cosim/native/fmu_group.c).
+"""The master's compiled inner loop for runs of FMI 2.0 and 3.0 Co-Simulation blocks (cosim/native/fmu_group.c).
 
 A run of consecutive FMU blocks in the master's order whose calls are plain batched Float64
 ``get``/``set`` and ``doStep`` (no unit conversion, no other type) is read and stepped by one
@@ -39,6 +39,8 @@ class _Slot(ctypes.Structure):
         ("n_gather", c_long), ("dst", c_void_p), ("src", c_void_p), ("u", c_void_p),
         ("set", c_void_p), ("vr_set", c_void_p), ("n_set", c_size_t), ("u_set", c_void_p),
         ("step", c_void_p), ("h", c_double),
+        ("fmi3", c_int), ("get_int3", c_void_p), ("nv_int", c_size_t), ("get3", c_void_p), ("nv_get", c_size_t), ("set3", c_void_p), ("nv_set", c_size_t),
+        ("step3", c_void_p), ("flags", c_void_p * 3), ("last_t", c_void_p),
     ]
 
 
@@ -104,11 +106,14 @@ def _load() -> Any:
 
 
 def _address(x: Any) -> int | None:
-    """The address behind ``x``: a ctypes pointer, array or function, an ndarray, an int; None for None."""
+    """The address behind ``x``: a ctypes pointer, array or function, an ndarray, a ctypes
+    ``double`` or ``bool`` (its own), an int; None for None."""
     if x is None or isinstance(x, int):
         return x
     if isinstance(x, np.ndarray):
         return x.ctypes.data
+    if isinstance(x, (c_double, ctypes.c_bool)):  # a value the C writes: its own address
+        return ctypes.addressof(x)
     return ctypes.cast(x, c_void_p).value
 
 
@@ -150,7 +155,17 @@ class FmuGroup:
             s.n_gather, s.src, s.dst, s.u = len(src), src.ctypes.data, dst.ctypes.data, d["u"].ctypes.data
             s.set, s.vr_set, s.n_set, s.u_set = (_address(d["set"]), _address(d["vr_set"]), d["n_set"],
                                                  _address(d["u_set"]))
-            s.step, s.h = _address(d["step"]), h
+            s.h = h
+            if d.get("fmi3"):  # the same calls through FMI 3.0's signatures
+                s.fmi3 = 1
+                s.get3, s.nv_get, s.set3, s.nv_set = s.get, d["nv_get"], s.set, d["nv_set"]
+                s.get_int3, s.nv_int = s.get_int, d["nv_int"]
+                s.get = s.set = s.get_int = None
+                s.step3 = _address(d["step"])
+                s.flags[:] = [_address(f) for f in d["flags"]]
+                s.last_t = _address(d["last_t"])
+            else:
+                s.step = _address(d["step"])
             self.members.append(i)
             self._slots.append(s)
         self._group = _Group()

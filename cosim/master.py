@@ -164,7 +164,7 @@ class Master:
         self.events = sorted(events or (), key=lambda e: e.time)
         self.observers = set(observers)
         self.listeners: list[Callable[[float, np.ndarray], None]] = []
-        #: Call runs of FMI 2.0 CS blocks through the compiled loop (:mod:`cosim.fmu_group`) when it builds.
+        #: Call runs of FMI 2.0 / 3.0 CS blocks through the compiled loop (:mod:`cosim.fmu_group`) when it builds.
         self.native = native_enabled()
         #: The block names of each run the last run called natively.
         self.native_groups: list[list[str]] = []
@@ -406,7 +406,7 @@ class Master:
         early = [b.reads_inputs_early() for b in blocks]
         steps_h = [r * h for r in ratios]
         observer = [b.name in self.observers for b in blocks]
-        # runs of FMI 2.0 CS blocks read and stepped by one C call per phase, at their first block
+        # runs of FMI CS blocks read and stepped by one C call per phase, at their first block
         group_of: list[Any] = [None] * len(blocks)
         self.native_groups = []
         if self.native and all(r == 1 for r in ratios):

@@ -1,4 +1,4 @@
-"""Tests of cosim.fmu_group: runs of FMI 2.0 CS blocks read and stepped by one C call per phase,
+"""Tests of cosim.fmu_group: runs of FMI 2.0 and 3.0 CS blocks read and stepped by one C call per phase,
 against the master's Python path (``Master.native = False``), bit for bit and failure for failure."""
 
 from __future__ import annotations
@@ -12,6 +12,12 @@ from cosim.fmu_block import FmuBlock
 from cosim.fmu_group import library
 from cosim.master import Master
 from cosim.system import System
+
+
+@pytest.fixture(params=["fmi2", "fmi3"])
+def any_tiny(request):
+    """The tiny FMU in FMI 2.0 and in FMI 3.0."""
+    return request.getfixturevalue("tiny_fmu" if request.param == "fmi2" else "tiny3_fmu")
 
 
 def _chain(fmu, a_params=None, b_params=None, observers=()):
@@ -34,40 +40,42 @@ def _run(fmu, native, **kw):
     return m, r, None
 
 
-def test_the_library_builds_and_a_run_of_fmus_is_called_natively(tiny_fmu):
+def test_the_library_builds_and_a_run_of_fmus_is_called_natively(any_tiny):
     assert library() is not None
-    m, r, exc = _run(tiny_fmu, True)
+    m, r, exc = _run(any_tiny, True)
     assert exc is None and m.native_groups == [["a", "b"]]
-    m2, r2, _ = _run(tiny_fmu, False)
+    m2, r2, _ = _run(any_tiny, False)
     assert m2.native_groups == []
     assert r.values.tobytes() == r2.values.tobytes() and np.abs(r["b.x"][-1]).min() > 0.05
 
 
 @pytest.mark.parametrize("params", [{"b_params": {"fail_at": 0.25}}, {"a_params": {"fail_at": 0.25}},
                                     {"b_params": {"nan_at": 0.3}}, {"a_params": {"nan_at": 0.3}}])
-def test_a_failing_member_stops_the_run_as_on_the_python_path(tiny_fmu, params):
-    _, r, exc = _run(tiny_fmu, True, **params)
-    _, r2, exc2 = _run(tiny_fmu, False, **params)
+def test_a_failing_member_stops_the_run_as_on_the_python_path(any_tiny, params):
+    _, r, exc = _run(any_tiny, True, **params)
+    _, r2, exc2 = _run(any_tiny, False, **params)
     assert exc is not None and type(exc) is type(exc2) and str(exc) == str(exc2)
     assert r.values.tobytes() == r2.values.tobytes() and r.status == r2.status == "error"
 
 
-def test_a_failing_observer_leaves_its_run_and_the_run_goes_on(tiny_fmu):
+def test_a_failing_observer_leaves_its_run_and_the_run_goes_on(any_tiny):
     """b observes (nothing reads it) and fails at 0.25 s: dropped, a and src go on."""
     kw = {"b_params": {"fail_at": 0.25}, "observers": ("b",)}
-    m, r, exc = _run(tiny_fmu, True, **kw)
-    _, r2, _ = _run(tiny_fmu, False, **kw)
+    m, r, exc = _run(any_tiny, True, **kw)
+    _, r2, _ = _run(any_tiny, False, **kw)
     assert exc is None and r.status == "ok" and m.native_groups == [["a", "b"]]
     assert r.failed_blocks == r2.failed_blocks and [f["block"] for f in r.failed_blocks] == ["b"]
     assert np.array_equal(r.values, r2.values, equal_nan=True)
     assert np.isnan(r["b.x[1]"][-1]) and np.isfinite(r["a.x[1]"]).all()
 
 
-def test_a_termination_request_lets_the_rest_of_the_run_step(strict_fmus, tiny_fmu):
-    """The stair FMU asks to stop at 9 s; the tiny FMU after it in the run still steps to 9 s."""
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_a_termination_request_lets_the_rest_of_the_run_step(strict_fmus, tiny_fmu, tiny3_fmu, fmi):
+    """The stair FMU asks to stop at 9 s (FMI 2.0 Discard + fmi2Terminated, FMI 3.0
+    terminateSimulation); the tiny FMU after it in the run still steps to 9 s."""
     def run(native):
-        stair = FmuBlock("stair", strict_fmus("stair", 2), 0.1)
-        tiny = FmuBlock("tiny", tiny_fmu, 0.1, parameters={"k": 1.0, "x0": 2.0})
+        stair = FmuBlock("stair", strict_fmus("stair", fmi), 0.1)
+        tiny = FmuBlock("tiny", tiny_fmu if fmi == 2 else tiny3_fmu, 0.1, parameters={"k": 1.0, "x0": 2.0})
         m = Master(System([stair, tiny]), 0.1)
         m.native = native
         return m, m.run(n_steps=200)
