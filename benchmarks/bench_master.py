@@ -223,7 +223,8 @@ def bench_default_blocks(n: int) -> dict[str, float]:
         for b in blocks:
             if not b.is_fmu:
                 continue
-            read, _exchange, advance = b.step_calls()
+            calls = getattr(b, "step_calls", None)  # (a master before step_calls: the methods)
+            read, _exchange, advance = calls() if calls else (b.read_state_outputs, None, b.advance)
             t = CLOCK[0]()
             for k in range(n):
                 if read is not None:
