@@ -103,7 +103,8 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return {"id": task["id"], "index": task["index"], "status": status, "error": error,
-            "kpis": {k: v for k, v in kpis.items() if k not in ("status", "error")},
+            "kpis": {k: v for k, v in kpis.items() if k not in ("status", "error", "run_id")},
+            "run_id": kpis.get("run_id"),
             "expect": expect, "wall_s": wall, "files": files, "host": os.uname().nodename, "pid": os.getpid(),
             "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 

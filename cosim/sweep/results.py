@@ -14,7 +14,7 @@ import pandas as pd
 __all__ = ["flatten", "results_table", "stability", "write_plots", "write_summary", "write_tables"]
 
 #: Columns of every results table besides the axes and the KPIs.
-FIXED = ("case", "status", "expect_ok", "expect_failed", "error", "wall_s", "log", "id")
+FIXED = ("case", "status", "expect_ok", "expect_failed", "error", "wall_s", "log", "id", "run_id")
 
 
 def flatten(kpis: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -41,7 +41,8 @@ def results_table(axis_columns: list[str], records: Iterable[Mapping[str, Any]])
     KPI columns are those of the runs' ``kpis.json`` (flattened), in the order they first
     appear; a KPI a run did not produce is empty (null). ``expect_ok`` says whether every
     ``expect:`` of the run's scenario held (empty without any), ``expect_failed`` lists those
-    that did not.
+    that did not. ``run_id`` is the id the run wrote into its files (fresh for every run, so it is
+    not compared across campaigns).
     """
     recs = sorted(records, key=lambda r: int(r["index"]))
     kpi_cols: list[str] = []
@@ -52,7 +53,7 @@ def results_table(axis_columns: list[str], records: Iterable[Mapping[str, Any]])
             if c not in kpi_cols and c not in axis_columns and c not in FIXED:
                 kpi_cols.append(c)
         rows.append((r, k))
-    cols = ["case", *axis_columns, "status", *kpi_cols, "expect_ok", "expect_failed", "error", "wall_s", "log", "id"]
+    cols = ["case", *axis_columns, "status", *kpi_cols, "expect_ok", "expect_failed", "error", "wall_s", "log", "id", "run_id"]
     data: dict[str, list[Any]] = {c: [] for c in cols}
     for r, k in rows:
         vals = r.get("values") or {}
@@ -70,6 +71,7 @@ def results_table(axis_columns: list[str], records: Iterable[Mapping[str, Any]])
         data["wall_s"].append(float(r.get("wall_s") or 0.0))
         data["log"].append(r.get("log"))
         data["id"].append(r["id"])
+        data["run_id"].append(r.get("run_id"))
     df = pd.DataFrame({c: pd.Series(v, dtype=_dtype(v)) for c, v in data.items()}, columns=cols)
     return df
 

@@ -28,7 +28,7 @@ grid:
 keep_logs: failed
 """
 #: What differs between two runs of the same sweep: the clock, and the process that ran each case.
-VOLATILE = ["wall_s"]
+VOLATILE = ["wall_s", "run_id"]  # a fresh id per run, by design
 
 
 def _kpi_table(df: pd.DataFrame) -> pd.DataFrame:
