@@ -380,17 +380,20 @@ class FmuBlock(Block):
         adapter.instantiate()
         return adapter
 
-    def probe(self) -> None:
-        """Load the binary, instantiate once and free (what ``validate`` checks before a run).
+    def probe(self, t0: float = 0.0) -> None:
+        """Load the binary, instantiate, set the block's parameters and start inputs, initialize
+        at ``t0``, and free: what ``validate`` checks before a run, so that everything the FMU
+        itself refuses (a value outside its range, ``m_load = -1``) is found there.
 
         Raises
         ------
         FmuError
-            The binary does not load, or instantiation returns NULL (a GUID or
-            instantiationToken that does not match the binary's, a missing resource...).
+            The binary does not load, instantiation returns NULL (a GUID or instantiationToken
+            that does not match the binary's, a missing resource...), or the FMU refuses a
+            parameter or start value or its initialization (with the FMU's own log).
         """
         try:
-            self._open()
+            self.setup(t0)
         finally:
             self.close()
 

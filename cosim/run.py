@@ -84,9 +84,10 @@ def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None,
     Every file is reported, whatever an earlier one held. No code named by a scenario is imported
     (``controller.name: module:factory`` is left out, with a note in ``notes``).
 
-    Each FMU block is instantiated once and freed (:meth:`~cosim.fmu_block.FmuBlock.probe`), so a
-    binary that will not load, a GUID or instantiationToken the binary does not accept, or an
-    instantiation that returns NULL is found here rather than at ``t = 0`` of a run.
+    Each FMU block is instantiated, given the scenario's parameters and start inputs, initialized
+    and freed (:meth:`~cosim.fmu_block.FmuBlock.probe`), so a binary that will not load, a GUID
+    or instantiationToken the binary does not accept, an instantiation that returns NULL, or a
+    value the FMU refuses (``plant.m_load: -1``) is found here rather than at ``t = 0`` of a run.
 
     SSP systems (``.ssp``, ``.ssd``) are read and mapped as ``run`` would.
     """
@@ -107,7 +108,7 @@ def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None,
                 if probe is None:
                     continue
                 try:
-                    probe()
+                    probe(asm.master.t0)
                 except errors.CosimError as exc:
                     problems.append(f"block '{name}': {exc}")
             found[str(p)] = problems

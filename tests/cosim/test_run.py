@@ -197,6 +197,18 @@ def test_vendor_crane_needs_execution_tool_is_reported(tmp_path):
     assert any("needsExecutionTool" in p for p in problems)
 
 
+def test_validate_finds_a_parameter_the_fmu_refuses(tmp_path, fmus):
+    """validate initializes each FMU with the scenario's values: the plant's own check of m_load
+    (> 0) is found before a run, naming the variable; the same scenario with m_load 14 is ok."""
+    bad = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\nparameters: {plant.m_load: -1}\n")
+    problems = validate_scenarios([bad])[str(bad)]
+    assert len(problems) == 1 and "block 'plant'" in problems[0]
+    assert "m_load = -1 must be greater than 0" in problems[0]
+    (tmp_path / "good").mkdir()
+    good = _write(tmp_path / "good", "name: t\nsimulation: {duration: 0.1}\nparameters: {plant.m_load: 14}\n")
+    assert validate_scenarios([good])[str(good)] == []
+
+
 def test_missing_optional_package_is_named(tmp_path):
     sc = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\nrequires: [no-such-dist-xyz]\n")
     problems = validate_scenarios([sc])[str(sc)]
