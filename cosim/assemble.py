@@ -244,7 +244,11 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     n_steps = round(duration / h)
     if abs(n_steps * h - duration) > 1e-9 * duration:
         problems.append(f"{sc.where('simulation', 'duration')}: {duration} s is not a multiple of the step {h} s")
-    if log_rate > (1.0 + 1e-9) / h:
+    rate_given = "rate" in (sc.data.get("logging") or {})
+    if not rate_given:
+        log_rate = min(log_rate, 1.0 / h)  # the default 100 Hz, at most one record per base step
+        log_every = max(1, round(1.0 / (log_rate * h)))
+    if rate_given and log_rate > (1.0 + 1e-9) / h:
         problems.append(f"{sc.where('logging', 'rate')}: {log_rate:g} Hz is above the base rate {1.0 / h:g} Hz "
                         f"(1 / simulation.step): the record holds at most one instant per step")
     elif n_steps > 1 and log_every >= n_steps and "rate" in (sc.data.get("logging") or {}):

@@ -147,7 +147,7 @@ def _cmd_sweep(args) -> int:
 
     try:
         df = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, dask=args.dask,
-                       resume=args.resume, progress=True, plots=not args.no_plots)
+                       resume=args.resume, progress=True, plots=not args.no_plots, allow_code=_allow_code(args))
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -299,6 +299,9 @@ def _parser() -> argparse.ArgumentParser:
     where.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --workers processes")
     sw.add_argument("--resume", action="store_true", help="continue the sweep in --out: run only what its journal lacks")
     sw.add_argument("--no-plots", action="store_true", help="write the tables and summary only")
+    sw.add_argument("--allow-code", action="store_true",
+                    help="let the base scenario import Python code it names (controller.name: module:factory); "
+                         "also SLUNGLOAD_ALLOW_CODE=1")
     sw.set_defaults(func=_cmd_sweep)
     v = sub.add_parser("validate", help="check scenario and sweep files; list every problem, exit 1 on any")
     v.add_argument("scenarios", nargs="+", help="scenario or sweep YAML files (a sweep: every generated case)")

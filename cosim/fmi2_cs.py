@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from ctypes import POINTER, byref, c_double, c_int
+from ctypes import CFUNCTYPE, POINTER, byref, c_char_p, c_double, c_int, c_void_p
 from typing import Any
 
 import numpy as np
@@ -14,15 +14,29 @@ from .fmu_adapter import FmuAdapter, log_message, recent_log
 __all__ = ["Fmi2CsAdapter"]
 
 _CALLBACKS: Any = None
+_TARGET: Any = None
+#: The proxy's target: (componentEnvironment, instanceName, status, category, formatted message).
+_TextLoggerTYPE = CFUNCTYPE(None, c_void_p, c_char_p, c_int, c_char_p, c_char_p)
 _FMI2_DISCARD = 2
 _FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
 _FMI2_LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
 
 
 def _callbacks() -> Any:
-    """One callbacks structure for all FMI 2.0 instances; messages are filed by instance name."""
-    global _CALLBACKS
+    """One callbacks structure for all FMI 2.0 instances; messages are filed by instance name.
+
+    Nothing in it can be re-pointed or freed by anyone else while an FMU holds it: the logger is
+    our own native proxy (``cosim/native/fmi2_logger.c``, which formats the variadic message)
+    whose one target is a Python callback kept for the life of the process, and memory comes
+    from the C library's ``calloc``/``free`` themselves, not through Python. (fmpy's
+    ``addLoggerProxy`` keeps one process-wide target, which ``fmpy.simulate_fmu(logger=...)``
+    re-points and then frees: an FMU of ours logging after that called freed memory.) Without a
+    C compiler the logger is the Python callback itself and messages come unformatted.
+    """
+    global _CALLBACKS, _TARGET
     if _CALLBACKS is None:
+        import ctypes
+
         from fmpy import calloc, free
         from fmpy.fmi2 import (
             fmi2CallbackAllocateMemoryTYPE,
@@ -31,16 +45,21 @@ def _callbacks() -> Any:
             fmi2CallbackLoggerTYPE,
         )
 
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: log_message(name, status, cat, msg))
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
+        from .native import load_helper
 
-            addLoggerProxy(byref(cb))
-        except (ImportError, OSError):  # no native proxy: messages come unformatted
-            pass
+        cb = fmi2CallbackFunctions()
+        target = _TextLoggerTYPE(lambda env, name, status, cat, msg: log_message(name, status, cat, msg))
+        lib = load_helper("fmi2_logger")
+        if lib is not None:
+            lib.cosim_fmi2_set_target.argtypes = [_TextLoggerTYPE]
+            lib.cosim_fmi2_set_target.restype = None
+            lib.cosim_fmi2_set_target(target)
+            cb.logger = ctypes.cast(lib.cosim_fmi2_logger, fmi2CallbackLoggerTYPE)
+        else:
+            cb.logger = ctypes.cast(target, fmi2CallbackLoggerTYPE)
+        cb.allocateMemory = ctypes.cast(calloc, fmi2CallbackAllocateMemoryTYPE)
+        cb.freeMemory = ctypes.cast(free, fmi2CallbackFreeMemoryTYPE)
+        _TARGET = (target, lib)  # kept alive with the structure, for as long as the process runs
         _CALLBACKS = cb
     return _CALLBACKS
 

@@ -499,11 +499,12 @@ def _param_setter(block: Block, name: str, value: float, t: float) -> Callable[[
     def apply() -> None:
         try:
             block.set_parameter(name, value)
-        except errors.CosimError:
+        except errors.ConnectionError:  # no such parameter, or not tunable: already named
             raise
-        except Exception as exc:  # noqa: BLE001 - an FMU's refusal (fmpy's FMICallException) named
-            log = getattr(block, "_recent_log", lambda: "")()
+        except Exception as exc:  # noqa: BLE001 - an FMU's refusal (our StepError, fmpy's FMICallException) named
+            log = "" if isinstance(exc, errors.CosimError) else getattr(block, "_recent_log", lambda: "")()
+            what = str(exc) if isinstance(exc, errors.CosimError) else f"{type(exc).__name__}: {exc}"
             raise errors.StepError(t, block.name, f"an event set parameter '{name}' = {value!r}, which the "
-                                   f"block refused: {type(exc).__name__}: {exc}{log}") from exc
+                                   f"block refused: {what}{log}") from exc
 
     return apply

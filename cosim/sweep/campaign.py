@@ -73,13 +73,14 @@ def _ranges(sw: Sweep, asm: Any) -> list[str]:
     return problems
 
 
-def check_systems(sw: Sweep, build_dir: Path | None = None) -> list[str]:
+def check_systems(sw: Sweep, build_dir: Path | None = None, allow_code: bool = False) -> list[str]:
     """Set up (without running) the systems of representative cases; every problem found.
 
     The first case and one case per distinct non-numeric axis value are assembled; numeric
     values of FMU parameters are checked against the declared ranges of the FMU's variables,
     and the FMUs are initialized (not stepped) at each such axis's smallest and largest value,
-    so a value an FMU refuses is reported before anything runs.
+    so a value an FMU refuses is reported before anything runs. Code a scenario names
+    (``controller.name: module:factory``) is imported only with ``allow_code``.
     """
     from ..assemble import assemble
     from ..run import _setup
@@ -92,7 +93,7 @@ def check_systems(sw: Sweep, build_dir: Path | None = None) -> list[str]:
     problems: list[str] = []
     for i, c in enumerate(_representatives(sw, cases)):
         try:
-            asm = assemble(Scenario(c.scenario, sw.base.path), build_dir)
+            asm = assemble(Scenario(c.scenario, sw.base.path), build_dir, allow_code=allow_code)
         except errors.CosimError as exc:
             problems.extend(f"{sw.where()}: case {c.index} ({c.values}): {p}" for p in (exc.problems or [exc.message]))
             continue
@@ -102,7 +103,7 @@ def check_systems(sw: Sweep, build_dir: Path | None = None) -> list[str]:
         return problems
     for a, c in _extremes(sw, cases):
         try:
-            asm = assemble(Scenario(c.scenario, sw.base.path), build_dir)
+            asm = assemble(Scenario(c.scenario, sw.base.path), build_dir, allow_code=allow_code)
             for b in asm.system.blocks.values():
                 if getattr(b, "info", None) is not None:     # FMUs check their parameters at init
                     try:
@@ -134,13 +135,13 @@ def _extremes(sw: Sweep, cases: list[Case]) -> list[tuple[Any, Case]]:
     return out
 
 
-def validate_sweep(path: str | Path, build_dir: Path | None = None) -> list[str]:
+def validate_sweep(path: str | Path, build_dir: Path | None = None, allow_code: bool = False) -> list[str]:
     """Every problem of the sweep file ``path`` (schema, keys, generated scenarios, systems)."""
     try:
         sw = load_sweep(path)
     except errors.CosimError as exc:
         return exc.problems or [exc.message]
-    return check_systems(sw, build_dir)
+    return check_systems(sw, build_dir, allow_code)
 
 
 class _Progress:
@@ -182,6 +183,7 @@ def run_sweep(
     progress: bool = False,
     plots: bool = True,
     build_dir: Path | None = None,
+    allow_code: bool = False,
 ) -> pd.DataFrame:
     """Run every case of ``sweep`` and write the results into ``out_dir``; return the table.
 
@@ -199,6 +201,9 @@ def run_sweep(
         A Dask scheduler's address (``tcp://host:8786``): the runs go to its workers.
     dask : bool
         Run on a local Dask cluster of ``workers`` processes instead of local processes.
+    allow_code : bool
+        Let the cases import Python code their scenario names (``controller.name:
+        module:factory``), as ``slungload sweep --allow-code``; off by default.
 
     Raises
     ------
@@ -213,7 +218,7 @@ def run_sweep(
     >>> df[["plant.m_load", "seed", "status", "stable"]]                        # doctest: +SKIP
     """
     sw = sweep if isinstance(sweep, Sweep) else load_sweep(sweep)
-    problems = check_systems(sw, build_dir)
+    problems = check_systems(sw, build_dir, allow_code)
     if problems:
         raise errors.ScenarioError(f"{sw.where()}: sweep '{sw.name}' cannot be set up", problems)
     out = Path(out_dir)
@@ -260,7 +265,7 @@ def run_sweep(
     def task_of(c: Case) -> dict[str, Any]:
         return {"id": c.id, "index": c.index, "values": c.values, "scenario": c.scenario,
                 "path": str(sw.base.path) if sw.base.path else None, "keep_logs": sw.keep_logs,
-                "build_dir": str(build_dir) if build_dir else None}
+                "build_dir": str(build_dir) if build_dir else None, "allow_code": bool(allow_code)}
 
     def run_cases(batch: list[Case]) -> None:
         unique = {c.id: c for c in reversed(batch) if c.id not in done}   # the first case of an id

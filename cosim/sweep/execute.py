@@ -53,7 +53,8 @@ def prepare_worker(build_dir: str | None = None) -> None:
 
 
 def _flat_files(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+    # the run's own files; not the output folder's lock (``.slungload.lock``)
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file() and not p.name.startswith(".")}
 
 
 def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
@@ -82,7 +83,8 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     try:
         try:
             outcome = run_scenario(sc, tmp, progress=progress,
-                                   build_dir=Path(task["build_dir"]) if task.get("build_dir") else None)
+                                   build_dir=Path(task["build_dir"]) if task.get("build_dir") else None,
+                                   allow_code=bool(task.get("allow_code")))
             kpis = outcome.kpis
             status, error = str(kpis.get("status", "ok")), kpis.get("error")
             expect = [{"passed": bool(o.passed), "text": o.text} for o in outcome.expectations]

@@ -102,12 +102,14 @@ keep_logs: failed
 
 
 def test_a_crashing_worker_is_a_failed_run_and_the_campaign_goes_on(write_sweep, tmp_path):
-    df = run_sweep(write_sweep(CRASH), tmp_path / "out", workers=2, plots=False)
+    df = run_sweep(write_sweep(CRASH), tmp_path / "out", workers=2, plots=False, allow_code=True)
     assert list(df["status"]) == ["ok", "crashed", "ok", "crashed", "ok"]
     seg, ex = df["error"][1], df["error"][3]
     assert seg.startswith("the worker process died (signal SIGSEGV) at step ") and "of 500" in seg
     assert ex.startswith("the worker process died (exit code 3) at step ")
-    assert df["stable"].isna().tolist() == [False, True, False, True, False]
+    # the crashed runs have no KPIs (0.5 s runs are too short for the stability class, so the
+    # energy metric, which every completed run has, tells them apart)
+    assert df["energy_metric"].isna().tolist() == [False, True, False, True, False]
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "| crashed | 2 |" in summary and "| failed | 2 |" in summary
 
@@ -125,7 +127,7 @@ def test_a_case_listed_twice_runs_once_and_fills_both_rows(write_sweep, tmp_path
 def test_a_failing_run_is_recorded_and_logs_kept_as_asked(write_sweep, tmp_path, keep, kept):
     text = CRASH.replace("[none, segfault, none, exit, none]", "[none, raise]").replace(
         "[0.05, 0.06, 0.07, 0.08, 0.09]", "[0.05, 0.1]").replace("keep_logs: failed", f"keep_logs: {keep}")
-    df = run_sweep(write_sweep(text), tmp_path / "out", workers=1, plots=False)
+    df = run_sweep(write_sweep(text), tmp_path / "out", workers=1, plots=False, allow_code=True)
     assert list(df["status"]) == ["ok", "error"]
     assert "RuntimeError: asked to fail at t = 0.1" in df["error"][1]
     assert df["log"].notna().tolist() == kept
@@ -241,11 +243,15 @@ def test_dask_local_cluster_gives_the_same_table(reference, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.slow
 def test_bisection_brackets_the_largest_stable_load(write_sweep, tmp_path):
+    # 20 s runs: the stability KPI fits the decay of the error's envelope over the second half of
+    # the run, and the slow swing (2.36 rad/s, 2.7 s period) needs that long to show its trend;
+    # 2 or 8 s runs of 1.4 kg are 'undecided' (and a bisection treats undecided as not stable)
     path = write_sweep("""\
 name: bisect
 base: short.yaml
-set: {simulation.duration: 2.0}
+set: {simulation.duration: 20.0}
 bisect: {key: plant.m_load, low: 1.4, high: 40.0, tol: 8.0, linear: true}
 """)
     df = run_sweep(path, tmp_path / "out", workers=2)
@@ -283,7 +289,7 @@ def test_smoke_sweep(tmp_path, build_dir):
 
 @pytest.mark.slow
 def test_a_crash_on_a_dask_worker_is_a_failed_run(write_sweep, tmp_path):
-    df = run_sweep(write_sweep(CRASH), tmp_path / "out", workers=2, dask=True, plots=False)
+    df = run_sweep(write_sweep(CRASH), tmp_path / "out", workers=2, dask=True, plots=False, allow_code=True)
     assert list(df["status"]) == ["ok", "crashed", "ok", "crashed", "ok"]
     assert all(e.startswith("the Dask worker running it died (KilledWorker") for e in df["error"][[1, 3]])
 
