@@ -81,12 +81,12 @@ class Fmi3CsAdapter(FmuAdapter):
 
     def do_step(self, t: float, h: float) -> None:
         st = self._c_step(self.comp, t, h, True, *self._step_args)
-        if st > 1:
-            self.check(st, f"doStep(t={t!r}, h={h!r})", t)
         f = self._flags
-        if f[1].value:
+        if f[1].value and st in (0, 1, 2):  # OK, Warning, Discard: the FMU asks to end (FMI 3.0 4.2.4)
             raise errors.TerminationRequested(self._last_t.value, self.name,
                                               f"fmi3DoStep(t={t!r}, h={h!r}) set terminateSimulation")
+        if st > 1:
+            self.check(st, f"doStep(t={t!r}, h={h!r})", t)
         if f[0].value or f[2].value:
             what = "eventHandlingNeeded" if f[0].value else "earlyReturn"
             raise errors.StepError(t, self.name, (

@@ -152,6 +152,17 @@ def test_slungload_run_of_a_terminating_fmu_ends_cleanly(strict_fmus, tmp_path, 
     assert read_mcap(out / "run.mcap")[STATUS_TOPIC][0]["status"] == "terminated"
 
 
+def test_fmi3_discard_with_terminate_simulation_is_a_termination(strict_fmus, tmp_path, monkeypatch):
+    """FMI 3.0 lets fmi3DoStep return Discard together with terminateSimulation: the request to
+    end is read before the status (it was reported as a failure)."""
+    monkeypatch.setenv("STRICT_FMI3_DISCARD_ON_TERMINATE", "1")
+    sc = _stair_scenario(tmp_path, strict_fmus("stair", 3))
+    out = tmp_path / "out"
+    assert cli.main(["run", str(sc), "--out", str(out), "--no-plots"]) == 0
+    kpis = json.loads((out / "kpis.json").read_text())
+    assert kpis["status"] == "terminated" and kpis["terminated"]["time"] == 9.0
+
+
 def test_validate_instantiates_and_finds_a_guid_mismatch(strict_fmus, tmp_path):
     good = _stair_scenario(tmp_path, strict_fmus("stair", 3))
     assert validate_scenarios([good])[str(good)] == []

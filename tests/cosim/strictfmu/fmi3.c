@@ -1,3 +1,4 @@
+#include <stdlib.h>
 /* The strict test FMU's FMI 3.0 Co-Simulation API (no event mode): every function legal only in its states.
  *
  * Plain C types with the FMI 3.0 calling convention. The legal states of each function are data
@@ -314,6 +315,9 @@ int fmi3DoStep(void *c, double t, double h, bool noSet, bool *eventHandlingNeede
     if (terminate) {
         say(m, OK, "fmi3DoStep: the model asks to terminate at t = %.16g", m->time);
         m->terminate_requested = true;
+        /* the standard allows OK, Warning or Discard with terminateSimulation; a test asks for
+         * Discard through the environment */
+        if (getenv("STRICT_FMI3_DISCARD_ON_TERMINATE") != NULL) return 2; /* fmi3Discard */
     }
     return OK;
 }
