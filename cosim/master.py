@@ -451,6 +451,9 @@ class Master:
                     if self._terminated is None:
                         self._terminated = req
                     last = min(last, k + ratios[i])
+                    # at the last point its outputs are read, but no input is set any more (FMI 2.0
+                    # allows only getters after a Discard that terminates, FMI 3.0 only fmi3Terminate)
+                    has_ft[i] = False
                 except Exception as exc:
                     if not observer[i]:
                         raise
