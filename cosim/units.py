@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from . import errors
-from .fmu_file import PortMap
+from .fmu_file import PortMap, element_names, variable_shape
 
 __all__ = [
     "BASE_UNITS",
@@ -104,7 +104,9 @@ def variable_units(md: Any) -> dict[str, Unit]:
 
 
 def _same(a: Unit, b: Unit) -> bool:
-    if a.name == b.name and a.relative == b.relative:
+    if a.relative != b.relative and (a.offset or b.offset):
+        return False  # the offset counts on one side only: linear_map refuses them
+    if a.name == b.name:
         return True
     return a.defined and b.defined and (a.exponents, a.factor, a.offset) == (b.exponents, b.factor, b.offset)
 
@@ -112,11 +114,16 @@ def _same(a: Unit, b: Unit) -> bool:
 def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
     """``(factor, offset)`` with ``value_dst = factor * value_src + offset``.
 
+    Two relative quantities (``relativeQuantity``, differences) convert without their offsets. A
+    relative quantity and an absolute one convert only when neither unit has an offset (rad and a
+    relative rad); with an offset (a degC temperature into a K difference) there is no right
+    answer, and they are refused.
+
     Raises
     ------
     ValueError
-        The units do not convert (different base exponents, or a unit without definition);
-        the message names both units.
+        The units do not convert (different base exponents, a unit without definition, or a
+        relative and an absolute quantity with an offset); the message names both units.
 
     Examples
     --------
@@ -138,7 +145,12 @@ def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
         raise ValueError(f"'{bad[0]}' has a factor that is 0 or not finite, or an offset that is not finite")
     if src.exponents != dst.exponents:
         raise ValueError(f"'{src.name}' ({src.base()}) and '{dst.name}' ({dst.base()}) are incompatible units")
-    relative = src.relative or dst.relative
+    if src.relative != dst.relative and (src.offset or dst.offset):
+        rel, ab = (src, dst) if src.relative else (dst, src)
+        raise ValueError(f"'{rel.name}' is a relativeQuantity (a difference, its offset ignored) and '{ab.name}' an "
+                         "absolute quantity, and an offset makes them differ: declare both relative or both absolute, "
+                         "or give the scale and offset by hand")
+    relative = src.relative and dst.relative
     so, do = (0.0, 0.0) if relative else (src.offset, dst.offset)
     if dst.factor == 1.0 and do == 0.0:
         return src.factor, so
@@ -231,7 +243,13 @@ def plan_mapping(
         var = variables.get(pm.variable)
         if var is None:
             continue
-        target = ours.get(port)
+        try:
+            shape = variable_shape(var)
+        except errors.FmuError:  # the block itself reports the array without a size
+            continue
+        # an FMI 3.0 array is one variable with one unit; its ports are name[i] (name[i,j])
+        star, count = ("[*]", f" ({len(element_names(port, shape))} ports)") if shape else ("", "")
+        target, ours_say = _our_unit(ours, port, shape)
         vendor = variable_unit(var, table)
         if pm.explicit:
             units_say = ""
@@ -241,24 +259,32 @@ def plan_mapping(
                     units_say = f" (the units would give factor {_fmt(fac)}, offset {_fmt(off)})"
                 except ValueError:
                     units_say = " (the declared units do not convert)"
-            note = (f"{block}.{port}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
-                    f"'{pm.variable}' [{_label(vendor)}] -> our [{target.name if target else 'unit unknown'}]{units_say}")
+            note = (f"{block}.{port}{star}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
+                    f"'{pm.variable}{star}' [{_label(vendor)}] -> our [{target.name if target else 'unit unknown'}]"
+                    f"{units_say}{count}")
             plan[port] = replace(pm, unit=target, note=note)
             continue
-        if target is None:
-            continue
         output = var.causality == "output"
-        ends = (f"'{pm.variable}' of the FMU", f"our '{block}.{port}'")
+        ends = (f"'{pm.variable}{star}' of the FMU", f"our '{block}.{port}{star}'")
         src, dst = ends if output else ends[::-1]
+        if target is None and ours_say and vendor is not None:
+            problems.append(f"block '{block}': our ports '{block}.{port}{star}' are in {ours_say} and the FMU's "
+                            f"'{pm.variable}' in {vendor.name}: an array variable has one unit, so its elements "
+                            f"convert alike{count}")
+            continue
+        if target is None and not ours_say:
+            continue
         if vendor is None:
-            note = f"{src} -> {dst}: '{pm.variable}' has no unit, ours is {target.name}: no conversion"
+            note = (f"{src} -> {dst}: '{pm.variable}' has no unit, ours is "
+                    f"{target.name if target else ours_say}: no conversion{count}")
             plan[port] = replace(pm, note=note)
             continue
+        assert target is not None
         try:
             scale, offset = linear_map(vendor, target)
         except ValueError as exc:
-            problems.append(f"block '{block}': our port '{block}.{port}' is in {target.name} and the FMU's "
-                            f"'{pm.variable}' in {vendor.name}: {exc}")
+            problems.append(f"block '{block}': our port '{block}.{port}{star}' is in {target.name} and the FMU's "
+                            f"'{pm.variable}{star}' in {vendor.name}: {exc}{count}")
             continue
         if (scale, offset) == (1.0, 0.0):
             if port in mapping:
@@ -266,9 +292,43 @@ def plan_mapping(
             continue
         fac, off = (scale, offset) if output else linear_map(target, vendor)
         a, b = (vendor, target) if output else (target, vendor)
-        note = f"{src} -> {dst}: {a.name} -> {b.name}, factor {_fmt(fac)}, offset {_fmt(off)}"
+        note = f"{src} -> {dst}: {a.name} -> {b.name}, factor {_fmt(fac)}, offset {_fmt(off)}{count}"
         plan[port] = replace(pm, scale=scale, offset=offset, unit=target, note=note)
     return plan, group_lines(problems)
+
+
+def _our_unit(ours: Mapping[str, Unit], port: str, shape: tuple[int, ...]) -> tuple[Unit | None, str]:
+    """Our unit of a port (for an array port ``q``: the unit of ``q`` or the one of all its elements
+    ``q[i]``), and, when the elements of an array disagree, their units as text (else ``""``)."""
+    if port in ours or not shape:
+        return ours.get(port), ""
+    found = [ours.get(n) for n in element_names(port, shape)]
+    if all(u is None for u in found):
+        return None, ""
+    if all(u == found[0] for u in found):
+        return found[0], ""
+    return None, ", ".join(dict.fromkeys(_label(u) for u in found))
+
+
+def _variable(variables: Mapping[str, Any], name: str) -> Any:
+    """The variable behind a port name: its own, or for an element ``name[i]`` of an FMI 3.0 array, the array."""
+    var = variables.get(name)
+    if var is None and "[" in name:
+        whole = variables.get(_base(name))
+        if whole is not None and getattr(whole, "dimensions", None):
+            return whole
+    return var
+
+
+def _port_map(mapping: Mapping[str, PortMap], variables: Mapping[str, Any], port: str) -> PortMap | None:
+    """A port's mapping: its own, or for an element ``ours[i]`` of an FMI 3.0 array mapped whole
+    (``ours: vendor``), the array's, naming the vendor's element ``vendor[i]``."""
+    pm = mapping.get(port)
+    if pm is None and "[" in port:
+        whole = mapping.get(_base(port))
+        if whole is not None and getattr(variables.get(whole.variable), "dimensions", None):
+            pm = replace(whole, variable=whole.variable + port[len(_base(port)):], note="")
+    return pm
 
 
 def port_unit(block: Any, port: str) -> Unit | None:
@@ -282,11 +342,11 @@ def port_unit(block: Any, port: str) -> Unit | None:
     mapping = getattr(block, "mapping", None)
     if info is None or mapping is None:
         return None
-    pm = mapping.get(port)
+    variables = info.variables
+    pm = _port_map(mapping, variables, port)
     if pm is not None and (pm.explicit or pm.unit is not None):
         return pm.unit
-    name = pm.variable if pm is not None else port
-    var = info.variables.get(name)
+    var = _variable(variables, pm.variable if pm is not None else port)
     return variable_unit(var, unit_table(info.description)) if var is not None else None
 
 
@@ -335,12 +395,13 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
             continue
         if (fac, off) == (1.0, 0.0):
             continue
-        pm = dst.mapping.get(w.dst_port) or PortMap(w.dst_port)
+        dst_vars = dst.info.variables
+        pm = _port_map(dst.mapping, dst_vars, w.dst_port) or PortMap(w.dst_port)
         if pm.explicit:  # ours (in du) = scale * vendor + offset, then du -> su
             a, c = linear_map(du, su)
             scale, offset = a * pm.scale, a * pm.offset + c
         else:  # straight from the variable's declared unit (du is it, or what it was mapped to)
-            vendor = variable_unit(dst.info.variables[pm.variable], unit_table(dst.info.description))
+            vendor = variable_unit(_variable(dst_vars, pm.variable), unit_table(dst.info.description))
             scale, offset = linear_map(vendor if vendor is not None else du, su)
         dst.convert_input(w.dst_port, replace(pm, scale=scale, offset=offset, unit=su, explicit=False))
         key = ("conv", w.src_block, _base(w.src_port), w.dst_block, _base(w.dst_port), su.name, du.name, fac, off)

@@ -13,6 +13,7 @@ import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
 from collections.abc import Callable, Mapping
+from dataclasses import replace
 from pathlib import Path
 
 import fmpy
@@ -248,8 +249,16 @@ def test_linear_maps_between_units():
     assert units.linear_map(degC, K) == (1.0, 273.15)
     f, o = units.linear_map(degC, degF)
     assert f * 100.0 + o == pytest.approx(212.0, rel=1e-15) and f * -40.0 + o == pytest.approx(-40.0, rel=1e-14)
-    f, o = units.linear_map(degC, units.Unit("K", K.exponents, relative=True))
-    assert (f, o) == (1.0, 0.0)                              # a temperature difference: no offset
+    f, o = units.linear_map(replace(degC, relative=True), units.Unit("K", K.exponents, relative=True))
+    assert (f, o) == (1.0, 0.0)                              # temperature differences: no offset
+    f, o = units.linear_map(replace(degF, relative=True), units.Unit("K", K.exponents, relative=True))
+    assert (f, o) == (5 / 9, 0.0)
+    assert units.linear_map(deg, replace(rad, relative=True)) == (PI_180, 0.0)   # no offset: nothing to decide
+    for a, b in ((degC, replace(K, relative=True)), (replace(degC, relative=True), K),
+                 (degC, replace(degC, relative=True))):
+        with pytest.raises(ValueError, match=f"'{'degC' if a.relative else b.name}' is a relativeQuantity .* and "
+                                             f"'{b.name if a.relative else 'degC'}' an absolute quantity"):
+            units.linear_map(a, b)
     with pytest.raises(ValueError, match=r"'m' \(m\) and 's' \(s\) are incompatible units"):
         units.linear_map(units.Unit("m", (0, 1, 0, 0, 0, 0, 0, 0)), units.Unit("s", (0, 0, 1, 0, 0, 0, 0, 0)))
     with pytest.raises(ValueError, match="'deg' has no definition"):
@@ -359,10 +368,11 @@ def test_explicit_scale_wins_over_the_declared_unit_and_is_logged(vendor_fmu, tm
 # -- acceptance 4: units with an offset --------------------------------------------------------
 @pytest.mark.parametrize("fmi3", [False, True], ids=["fmi2", "fmi3"])
 @pytest.mark.parametrize(("dst", "relative", "expected"), [
-    ("K", False, 293.15), ("degF", False, 68.0), ("degC", False, 20.0), ("K", True, 20.0)])
+    ("K", False, 293.15), ("degF", False, 68.0), ("degC", False, 20.0), ("K", True, 20.0), ("degF", True, 36.0)])
 def test_offset_units_convert(tiny_with_units, fmi3, dst, relative, expected):
-    """a.y = 2 * a.v = 20 degC drives b.v; b.y = 2 * b.v reads what b received."""
-    a = FmuBlock("a", tiny_with_units({"y": "degC"}, fmi3=fmi3), 0.01)
+    """a.y = 2 * a.v = 20 degC drives b.v; b.y = 2 * b.v reads what b received (a difference of
+    20 degC is one of 20 K and of 36 degF when both ends are relative quantities)."""
+    a = FmuBlock("a", tiny_with_units({"y": "degC"}, fmi3=fmi3, relative=("y",) if relative else ()), 0.01)
     b = FmuBlock("b", tiny_with_units({"v": dst}, fmi3=fmi3, relative=("v",) if relative else ()), 0.01)
     m = Master(System([a, b], [("a.y", "b.v")]), 0.01, events=[Event(0.0, "a.v", 10.0)])
     r = m.run(n_steps=2)
@@ -373,6 +383,24 @@ def test_offset_units_convert(tiny_with_units, fmi3, dst, relative, expected):
         assert m.setup_log == [f"a.y -> b.v: degC -> {dst}, factor {units._fmt(f)}, offset {units._fmt(o)}"]
     else:
         assert m.setup_log == []
+
+
+@pytest.mark.parametrize("fmi3", [False, True], ids=["fmi2", "fmi3"])
+def test_relative_and_absolute_quantities_with_an_offset_are_refused(tiny_with_units, fmi3):
+    """A degC temperature into a K difference (or back): the offset counts on one end only, so
+    no conversion is right; it is an error naming both ports and units, not a silent 20 -> 20."""
+    a = FmuBlock("a", tiny_with_units({"y": "degC", "x[1]": "K"}, fmi3=fmi3, relative=("x[1]",)), 0.01)
+    b = FmuBlock("b", tiny_with_units({"v": "K", "u[1]": "degC", "u[2]": "K"}, fmi3=fmi3, relative=("v",)), 0.01)
+    with pytest.raises(errors.ConnectionError) as exc:
+        Master(System([a, b], [("a.y", "b.v"), ("a.x[1]", "b.u[1]"), ("a.x[2]", "b.u[2]")]), 0.01)
+    assert exc.value.problems == [
+        ("a.y [degC] -> b.v [K]: 'K' is a relativeQuantity (a difference, its offset ignored) and 'degC' an absolute "
+         "quantity, and an offset makes them differ: declare both relative or both absolute, or give the scale "
+         "and offset by hand"),
+        ("a.x[1] [K] -> b.u[1] [degC]: 'K' is a relativeQuantity (a difference, its offset ignored) and 'degC' an "
+         "absolute quantity, and an offset makes them differ: declare both relative or both absolute, or give the "
+         "scale and offset by hand"),
+    ]   # a.x[2] -> b.u[2] has no unit at the source: no conversion, no error
 
 
 def test_no_unit_is_no_conversion_and_the_other_side_is_noted(tiny_with_units, fmus):
@@ -459,3 +487,109 @@ def test_connection_into_an_explicit_mapping_composes(tiny_with_units):
     m = Master(System([a, b], [("a.y", "b.temp")]), 0.01, events=[Event(0.0, "a.v", 10.0)])
     assert m.setup_log[-1] == "a.y -> b.temp: degC -> K, factor 1, offset 273.15"
     np.testing.assert_allclose(m.run(n_steps=1)["b.y"], 2 * 293.15 / 0.5, rtol=1e-15)   # v = K / 0.5
+
+
+# -- FMI 3.0 arrays: one variable, one unit, ports name[i] / name[i,j] ---------------------------
+ANGLES = """  <UnitDefinitions>
+    <Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/></Unit>
+    <Unit name="rad"><BaseUnit rad="1"/></Unit>
+    <Unit name="m"><BaseUnit m="1"/></Unit>
+  </UnitDefinitions>"""
+
+
+@pytest.fixture
+def feedthrough_in(strict_fmus, tmp_path: Path) -> Callable[..., Path]:
+    """Factory: the strict FMI 3.0 Feedthrough FMU (each output copies its input; arrays
+    ``float64_vector_*`` (3,) and ``float64_matrix_*`` (2, 2)) with units on some variables."""
+    counter = iter(range(10**6))
+
+    def build(units_of: Mapping[str, str]) -> Path:
+        src = strict_fmus("feedthrough", 3)
+        path = tmp_path / f"feedthrough-units-{next(counter)}.fmu"
+        with zipfile.ZipFile(src) as zin, zipfile.ZipFile(path, "w") as zout:
+            for item in zin.infolist():
+                data = zin.read(item)
+                if item.filename == "modelDescription.xml":
+                    root = ET.fromstring(data)
+                    root.insert(list(root).index(root.find("CoSimulation")) + 1, ET.fromstring(ANGLES))
+                    for v in root.find("ModelVariables"):
+                        if v.get("name") in units_of:
+                            v.set("unit", units_of[v.get("name")])
+                    data = ET.tostring(root, encoding="unicode").encode()
+                zout.writestr(item, data)
+        return path
+
+    return build
+
+
+VEC, MAT = ("[1]", "[2]", "[3]"), ("[1,1]", "[1,2]", "[2,1]", "[2,2]")
+
+
+def test_fmi3_array_connections_convert_element_by_element(feedthrough_in):
+    """A deg array wired to a rad array converts each element (before, ``port_unit('q[1]')`` found
+    no variable ``q[1]`` and the degrees went through unconverted, without a word)."""
+    a = FmuBlock("a", feedthrough_in({"float64_vector_output": "deg", "float64_matrix_output": "rad"}), 0.1)
+    b = FmuBlock("b", feedthrough_in({"float64_vector_input": "rad", "float64_matrix_input": "deg"}), 0.1)
+    assert units.port_unit(a, "float64_vector_output[2]").name == "deg"
+    assert units.port_unit(a, "float64_matrix_output[2,1]").name == "rad"
+    assert units.port_unit(a, "float64_vector_input[1]") is None
+    wires = ([(f"a.float64_vector_output{i}", f"b.float64_vector_input{i}") for i in VEC]
+             + [(f"a.float64_matrix_output{i}", f"b.float64_matrix_input{i}") for i in MAT])
+    angles = {"float64_vector_input[1]": 90.0, "float64_vector_input[2]": -45.0, "float64_vector_input[3]": 30.0,
+              "float64_matrix_input[1,1]": math.pi, "float64_matrix_input[2,2]": -1.0}
+    m = Master(System([a, b], wires), 0.1, events=[Event(0.0, f"a.{k}", v) for k, v in angles.items()])
+    assert m.setup_log == [
+        "a.float64_vector_output -> b.float64_vector_input (3 wires): deg -> rad, factor 0.017453292519943295, offset 0",
+        "a.float64_matrix_output -> b.float64_matrix_input (4 wires): rad -> deg, factor 57.29577951308232, offset 0"]
+    r = m.run(n_steps=2)
+    got = np.array([r[f"b.float64_vector_output{i}"][-1] for i in VEC])
+    np.testing.assert_allclose(got, np.radians([90.0, -45.0, 30.0]), rtol=1e-15)
+    got = np.array([r[f"b.float64_matrix_output{i}"][-1] for i in MAT])
+    np.testing.assert_allclose(got, [180.0, 12.0 * 180 / math.pi, 21.0 * 180 / math.pi, -180 / math.pi], rtol=1e-15)
+
+
+def test_fmi3_array_connections_between_incompatible_units_are_an_error(feedthrough_in):
+    a = FmuBlock("a", feedthrough_in({"float64_vector_output": "deg"}), 0.1)
+    b = FmuBlock("b", feedthrough_in({"float64_vector_input": "m"}), 0.1)
+    with pytest.raises(errors.ConnectionError) as exc:
+        Master(System([a, b], [(f"a.float64_vector_output{i}", f"b.float64_vector_input{i}") for i in VEC[:2]]), 0.1)
+    assert exc.value.problems == [
+        f"a.float64_vector_output{i} [deg] -> b.float64_vector_input{i} [m]: 'deg' (rad) and 'm' (m) are incompatible units"
+        for i in VEC[:2]]
+
+
+def test_fmi3_array_mappings_convert_into_our_units(feedthrough_in):
+    """A vendor FMI 3.0 FMU with arrays in degrees replacing one of ours with ports ``vin[i]``
+    (mapped to the array ``float64_vector_input``) and ``float64_matrix_output[i,j]`` in rad."""
+    from cosim.fmu_file import parse_mapping
+
+    rad, m = units.Unit("rad", RAD), units.Unit("m", (0, 1, 0, 0, 0, 0, 0, 0))
+    vendor = feedthrough_in({"float64_vector_input": "deg", "float64_matrix_output": "deg"})
+    ours = {f"vin{i}": rad for i in VEC} | {f"float64_matrix_output{i}": rad for i in MAT}
+    plan, problems = units.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), ours, "v")
+    assert problems == []
+    assert (plan["vin"].variable, plan["vin"].scale, plan["vin"].unit) == ("float64_vector_input", PI_180, rad)
+    assert plan["vin"].note == ("our 'v.vin[*]' -> 'float64_vector_input[*]' of the FMU: rad -> deg, "
+                                "factor 57.29577951308232, offset 0 (3 ports)")
+    assert plan["float64_matrix_output"].note == ("'float64_matrix_output[*]' of the FMU -> our "
+                                                  "'v.float64_matrix_output[*]': deg -> rad, factor 0.017453292519943295, "
+                                                  "offset 0 (4 ports)")
+    block = FmuBlock("v", vendor, 0.1, mapping=plan)
+    assert units.port_unit(block, "vin[3]") == rad
+    events = [Event(0.0, "v.vin[1]", math.pi / 2), Event(0.0, "v.vin[3]", -math.pi),
+              Event(0.0, "v.float64_matrix_input[1,2]", 90.0)]
+    r = Master(System([block]), 0.1, events=events).run(n_steps=2)
+    # the FMU works in degrees: it receives 90 and -180, and vin[2] keeps its start, 2 deg, through
+    # the round trip (ours 2 * pi/180 rad); its output has no unit: read as it is
+    np.testing.assert_allclose([r[f"v.float64_vector_output{i}"][-1] for i in VEC], [90.0, 2.0, -180.0], rtol=1e-15)
+    assert block.start_values()["vin[2]"] == 2.0 * PI_180
+    np.testing.assert_allclose(r["v.float64_matrix_output[1,2]"][-1], math.pi / 2, rtol=1e-15)
+    np.testing.assert_allclose(r["v.float64_matrix_output[2,2]"][-1], 22.0 * PI_180, rtol=1e-15)
+    # our elements in different units cannot share the array's one conversion; metres are no angle
+    mixed = ours | {"vin[2]": m} | {f"float64_matrix_output{i}": m for i in MAT}
+    _, problems = units.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), mixed, "v")
+    assert problems == [
+        ("block 'v': our ports 'v.vin[*]' are in rad, m and the FMU's 'float64_vector_input' in deg: an array "
+         "variable has one unit, so its elements convert alike (3 ports)"),
+        ("block 'v': our port 'v.float64_matrix_output[*]' is in m and the FMU's 'float64_matrix_output[*]' in deg: "
+         "'deg' (rad) and 'm' (m) are incompatible units (4 ports)")]
