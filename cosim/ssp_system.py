@@ -37,8 +37,9 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     ``StepSizeHint``, else ``step``), its bound parameters set before initialization (converted
     to the FMU's unit when the value names another), each component-to-component connection a
     connection of the system. A connection between connectors of different units, or with a
-    ``LinearTransformation``, becomes a ``scale``/``offset`` mapping of the end connector's input
-    (ours = scale * vendor + offset). A value bound to an unconnected input is held on it by a
+    ``LinearTransformation``, or both (the unit conversion first, as SSP 1.0 orders them),
+    becomes a ``scale``/``offset`` mapping of the end connector's input (ours = scale * vendor +
+    offset). A value bound to an unconnected input is held on it by a
     source block ``ssp_start_<component>`` (as libcosim applies such a binding). Connections to or from the system's own connectors leave
     those component inputs undriven (they hold their start values) and are listed in the notes.
 
@@ -104,10 +105,6 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
         su, du = unit_of.get((c.start_element, c.start_connector)), unit_of.get((c.end_element, c.end_connector))
         scale, offset = 1.0, 0.0
         if su and du and su != du and not c.suppress_unit_conversion:
-            if c.factor is not None:
-                problems.append(f"{here}: a LinearTransformation between different units '{su}' and '{du}' "
-                                "needs suppressUnitConversion='true' (their combination is not supported)")
-                continue
             a, b = unit_def(c.start_element, su, here), unit_def(c.end_element, du, here)
             if a is None or b is None:
                 continue
@@ -116,7 +113,15 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
             except errors.ScenarioError as exc:
                 problems.append(f"{here}: {exc.message}")
                 continue
-            notes.append(f"{c}: converted from '{su}' to '{du}' (ours = {scale!r} * vendor + {offset!r} at the input)")
+            lt = ""
+            if c.factor is not None:
+                # SSP 1.0: the unit conversion first, then the transformation on the converted value,
+                # end = factor * convert(start) + offset; with start = scale * convert(start) + offset_u
+                # (our mapping), start = (scale / factor) * end + (offset_u - scale * offset / factor)
+                lt_offset = c.offset or 0.0
+                scale, offset = scale / c.factor, offset - scale * lt_offset / c.factor
+                lt = f", then LinearTransformation factor {c.factor!r}, offset {lt_offset!r}"
+            notes.append(f"{c}: converted from '{su}' to '{du}'{lt} (ours = {scale!r} * vendor + {offset!r} at the input)")
         elif c.factor is not None:
             # end = factor * start + offset, so start = end / factor - offset / factor
             scale, offset = 1.0 / c.factor, -(c.offset or 0.0) / c.factor

@@ -150,6 +150,42 @@ def test_small_ssp_maps_components_parameters_units_and_transformations(tmp_path
     assert _q(got)[0, 0] == 0.2 and np.ptp(_q(got)[:, 0]) > 1e-3   # it swings from the bound start
 
 
+def test_linear_transformation_applies_after_the_unit_conversion(tmp_path, fmus):
+    """SSP 1.0 (SystemStructureCommon, LinearTransformation): units convert first, then
+    ``end = factor * start_in_end_unit + offset``. u[2] in kN (our actuator declares no unit)
+    drives F_y in N: -1.5 kN is -1500 N, and 0.002 * -1500 + 0.5 = -2.5 N (the other order would
+    give 1000 * (0.002 * -1.5 + 0.5) = 497 N)."""
+    act = ACTUATOR.replace('<ssd:Connector name="u[2]" kind="output"><ssc:Real/>',
+                           '<ssd:Connector name="u[2]" kind="output"><ssc:Real unit="kN"/>')
+    conns = CONNECT.replace('factor="2" offset="0.5"', 'factor="0.002" offset="0.5"')
+    kn = CM.replace("</ssd:Units>", '<ssc:Unit name="kN"><ssc:BaseUnit kg="1" m="1" s="-2" factor="1000"/></ssc:Unit>'
+                                    "</ssd:Units>")
+    asm = assemble_ssp(_folder(tmp_path, fmus, _ssd(PLANT + "\n" + act, conns, kn)) / "SystemStructure.ssd")
+    pm = asm.system.blocks["plant"].mapping["F_y"]
+    # start [kN] = 0.001 * end [N] converted, then the transformation inverted: (0.001 / 0.002, -0.001 * 0.5 / 0.002)
+    assert (pm.scale, pm.offset) == (0.001 / 0.002, -0.001 * 0.5 / 0.002)
+    assert (-1.5 - pm.offset) / pm.scale == pytest.approx(-2.5, rel=1e-15)   # what F_y receives for -1.5 kN
+    assert any("converted from 'kN' to 'N', then LinearTransformation factor 0.002, offset 0.5" in n for n in asm.notes)
+    got = asm.master.run(n_steps=asm.n_steps)
+
+    ref = System()
+    ref.add(FmuBlock("plant", fmus["plant"], 1e-3, parameters={"L1": 0.6, "q_start[1]": 0.2, "q_start[2]": -0.1}))
+    ref.add(FmuBlock("actuator", fmus["actuator_planar6"], 1e-3, parameters={"mode": 1.0}))
+    ref.add(FunctionBlock("cmd", 1e-3, {}, {"u": 2}, lambda t, u: {"u": [2.5, -1.5]}))
+    ref.connect("cmd.u[1]", "actuator.u_cmd[1]")
+    ref.connect("cmd.u[2]", "actuator.u_cmd[2]")
+    ref.add(FunctionBlock("lt", 1e-3, {"x": 1}, {"y": 1}, lambda t, u: {"y": 0.002 * (1000.0 * u["x"]) + 0.5}))
+    ref.connect("actuator.u[1]", "plant.F_x")
+    ref.connect("actuator.u[2]", "lt.x")
+    ref.connect("lt.y", "plant.F_y")
+    want = Master(ref, 1e-3, log_every=10).run(n_steps=200)
+    assert abs(want["lt.y"][-1] - -2.5) < 1e-9
+    np.testing.assert_array_equal(got["actuator.u"], want["actuator.u"])
+    # the same force: (-1.5 + 0.00025) / 0.0005 and 0.002 * -1500 + 0.5 are both -2.5 exactly
+    np.testing.assert_array_equal(_q(got), _q(want))
+    assert np.ptp(_q(got)[:, 0]) > 1e-3
+
+
 def test_plain_ssd_reads_its_fmus_beside_it(tmp_path, fmus):
     folder = _folder(tmp_path, fmus, _ssd(PLANT + "\n" + ACTUATOR, CONNECT, CM))
     ssd = folder / "SystemStructure.ssd"
