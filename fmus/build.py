@@ -324,4 +324,6 @@ TWIN_LIBRARIES = {
                       "common/linalg.c", "common/linalg.h"),
     "estimator_model": ("estimator/generated/estimator_model.c",
                         "estimator/generated/estimator_model.h"),
+    "ekf": ("estimator/ekf.c", "estimator/ekf.h", "common/solver.c", "common/solver.h",
+            "common/linalg.c", "common/linalg.h"),
 }
