@@ -593,3 +593,24 @@ def test_fmi3_array_mappings_convert_into_our_units(feedthrough_in):
          "variable has one unit, so its elements convert alike (3 ports)"),
         ("block 'v': our port 'v.float64_matrix_output[*]' is in m and the FMU's 'float64_matrix_output[*]' in deg: "
          "'deg' (rad) and 'm' (m) are incompatible units (4 ports)")]
+
+
+def test_fmi3_array_connection_into_a_mapped_array_composes(feedthrough_in):
+    """Degrees wired into our rad ports ``vin[i]`` of a vendor array in degrees: the wire's deg ->
+    rad and the mapping's rad -> deg compose into no conversion at all (the FMU gets 90 exactly)."""
+    from cosim.fmu_file import parse_mapping
+
+    rad = units.Unit("rad", RAD)
+    vendor = feedthrough_in({"float64_vector_input": "deg"})
+    plan, _ = units.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}),
+                                 {f"vin{i}": rad for i in VEC}, "v")
+    a = FmuBlock("a", feedthrough_in({"float64_vector_output": "deg"}), 0.1)
+    v = FmuBlock("v", vendor, 0.1, mapping=plan)
+    m = Master(System([a, v], [(f"a.float64_vector_output{i}", f"v.vin{i}") for i in VEC]), 0.1,
+               events=[Event(0.0, "a.float64_vector_input[1]", 90.0)])
+    assert m.setup_log[-1] == "a.float64_vector_output -> v.vin (3 wires): deg -> rad, factor 0.017453292519943295, offset 0"
+    assert (v.mapping["vin[1]"].variable, v.mapping["vin[1]"].scale, v.mapping["vin[1]"].offset) == \
+        ("float64_vector_input[1]", 1.0, 0.0)
+    r = m.run(n_steps=2)
+    assert r["v.float64_vector_output[1]"].tolist() == [90.0, 90.0, 90.0]
+    assert r["v.float64_vector_output[3]"].tolist() == [3.0, 3.0, 3.0]
