@@ -126,7 +126,10 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
             # end = factor * start + offset, so start = end / factor - offset / factor
             scale, offset = 1.0 / c.factor, -(c.offset or 0.0) / c.factor
             notes.append(f"{c}: LinearTransformation factor {c.factor!r}, offset {c.offset!r}")
-        if (scale, offset) != (1.0, 0.0):
+        # an identity map too when the SSP suppresses a conversion between different units: an
+        # explicit mapping keeps the master's own unit conversion (cosim.units) off that input
+        suppressed = bool(c.suppress_unit_conversion and su and du and su != du)
+        if (scale, offset) != (1.0, 0.0) or suppressed:
             if c.end_connector in mappings[c.end_element]:
                 problems.append(f"{here}: input '{c.end_element}.{c.end_connector}' is converted twice")
             mappings[c.end_element][c.end_connector] = {"variable": c.end_connector, "scale": scale, "offset": offset}

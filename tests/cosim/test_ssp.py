@@ -439,6 +439,33 @@ def test_connection_between_units_converts_at_the_input(tmp_path, tiny_lib):
                for p in ei.value.problems), ei.value.problems
 
 
+def test_suppressed_unit_conversion_passes_the_value_unchanged(tmp_path, tiny_lib):
+    """``suppressUnitConversion="true"``: the value passes as it is, between different units; the
+    master's own unit conversion (cosim.units) must not convert it either."""
+    res = tmp_path / "resources"
+    res.mkdir()
+    _tiny_with_units(tiny_lib, res / "rad.fmu", "rad")
+    _tiny_with_units(tiny_lib, res / "deg.fmu", "deg")
+    comps = """
+      <ssd:Component name="src" source="resources/rad.fmu">
+        <ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real unit="rad"/></ssd:Connector></ssd:Connectors>
+        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+          <ssv:ParameterSet version="1.0" name="s"><ssv:Parameters>
+            <ssv:Parameter name="v"><ssv:Real value="0.5" unit="rad"/></ssv:Parameter>
+          </ssv:Parameters></ssv:ParameterSet>
+        </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="dst" source="resources/deg.fmu">
+        <ssd:Connectors><ssd:Connector name="v" kind="input"><ssc:Real/></ssd:Connector></ssd:Connectors>
+      </ssd:Component>"""
+    conn = ('      <ssd:Connection startElement="src" startConnector="y" endElement="dst" endConnector="v" '
+            'suppressUnitConversion="true"/>')
+    (tmp_path / "SystemStructure.ssd").write_text(_ssd(comps, conn))
+    asm = assemble_ssp(tmp_path / "SystemStructure.ssd", step=0.1, duration=0.2)
+    out = asm.master.run(n_steps=asm.n_steps)
+    assert out["src.y"][-1] == 1.0 and out["dst.y"][-1] == 2.0   # 1 "deg" in, doubled: no conversion
+
+
 def test_ssp2_types_are_read_without_a_schema(tmp_path, fmus):
     plant = (PLANT.replace('<ssc:Real unit="N"/>', '<ssc:Float64 unit="N"/>')
                   .replace('<ssv:Real value="0.2"/>', '<ssv:Float64 value="0.2"/>'))
