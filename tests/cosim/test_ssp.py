@@ -405,12 +405,14 @@ def _tiny_with_units(tiny_lib: Path, path: Path, unit: str) -> Path:
     return path
 
 
-def test_connection_between_units_converts_at_the_input(tmp_path, tiny_lib):
+def _rad_to_deg_components(tmp_path: Path, tiny_lib: Path) -> str:
+    """Two tiny FMUs in resources/, ``src`` (rad, its ``v`` bound to 0.5 rad) and ``dst`` (deg),
+    as SSD components; ``src.y`` (= 2 v) is meant to feed ``dst.v``."""
     res = tmp_path / "resources"
     res.mkdir()
     _tiny_with_units(tiny_lib, res / "rad.fmu", "rad")
     _tiny_with_units(tiny_lib, res / "deg.fmu", "deg")
-    comps = """
+    return """
       <ssd:Component name="src" source="resources/rad.fmu">
         <ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real unit="rad"/></ssd:Connector></ssd:Connectors>
         <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
@@ -422,6 +424,10 @@ def test_connection_between_units_converts_at_the_input(tmp_path, tiny_lib):
       <ssd:Component name="dst" source="resources/deg.fmu">
         <ssd:Connectors><ssd:Connector name="v" kind="input"><ssc:Real/></ssd:Connector></ssd:Connectors>
       </ssd:Component>"""
+
+
+def test_connection_between_units_converts_at_the_input(tmp_path, tiny_lib):
+    comps = _rad_to_deg_components(tmp_path, tiny_lib)
     conn = '      <ssd:Connection startElement="src" startConnector="y" endElement="dst" endConnector="v"/>'
     (tmp_path / "SystemStructure.ssd").write_text(_ssd(comps, conn))
     asm = assemble_ssp(tmp_path / "SystemStructure.ssd", step=0.1, duration=0.2)
@@ -442,22 +448,7 @@ def test_connection_between_units_converts_at_the_input(tmp_path, tiny_lib):
 def test_suppressed_unit_conversion_passes_the_value_unchanged(tmp_path, tiny_lib):
     """``suppressUnitConversion="true"``: the value passes as it is, between different units; the
     master's own unit conversion (cosim.units) must not convert it either."""
-    res = tmp_path / "resources"
-    res.mkdir()
-    _tiny_with_units(tiny_lib, res / "rad.fmu", "rad")
-    _tiny_with_units(tiny_lib, res / "deg.fmu", "deg")
-    comps = """
-      <ssd:Component name="src" source="resources/rad.fmu">
-        <ssd:Connectors><ssd:Connector name="y" kind="output"><ssc:Real unit="rad"/></ssd:Connector></ssd:Connectors>
-        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
-          <ssv:ParameterSet version="1.0" name="s"><ssv:Parameters>
-            <ssv:Parameter name="v"><ssv:Real value="0.5" unit="rad"/></ssv:Parameter>
-          </ssv:Parameters></ssv:ParameterSet>
-        </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
-      </ssd:Component>
-      <ssd:Component name="dst" source="resources/deg.fmu">
-        <ssd:Connectors><ssd:Connector name="v" kind="input"><ssc:Real/></ssd:Connector></ssd:Connectors>
-      </ssd:Component>"""
+    comps = _rad_to_deg_components(tmp_path, tiny_lib)
     conn = ('      <ssd:Connection startElement="src" startConnector="y" endElement="dst" endConnector="v" '
             'suppressUnitConversion="true"/>')
     (tmp_path / "SystemStructure.ssd").write_text(_ssd(comps, conn))
