@@ -39,9 +39,9 @@ from . import errors
 from .fmi2_cs import Fmi2CsAdapter, _callbacks
 from .fmi3_cs import Fmi3CsAdapter
 from .fmu_adapter import FmuAdapter, log_message, recent_log
-from .fmu_file import FmuInfo
+from .fmu_file import FmuInfo, variable_shape
 
-__all__ = ["Cvode", "Fmi2MeAdapter", "Fmi3MeAdapter", "MeAdapter", "SolverOptions", "solver_options"]
+__all__ = ["Cvode", "Fmi2MeAdapter", "Fmi3MeAdapter", "MeAdapter", "RetryStep", "SolverOptions", "solver_options"]
 
 _METHODS = ("cvode_bdf", "cvode_adams")
 _KEYS = ("method", "rtol", "atol", "max_step", "max_num_steps")
@@ -115,13 +115,25 @@ def solver_options(raw: Mapping[str, Any] | None, info: FmuInfo | None = None, w
                          max_step=values.get("max_step", math.inf), max_num_steps=int(n))
 
 
+class RetryStep(errors.StepError):
+    """The FMU returned Discard while CVODE evaluated it on a trial step: retry with a smaller step.
+
+    Raised from the right-hand side (``setTime``, ``setContinuousStates``, ``getDerivatives``);
+    :class:`Cvode` turns it into CVODE's recoverable failure (return value +1). CVODE's root
+    function has no recoverable return, so a Discard from ``getEventIndicators`` ends the step
+    with this error.
+    """
+
+
 class Cvode:
     """SUNDIALS CVODE (fmpy's build) over a state vector with root functions, through ctypes.
 
     The callbacks fill SUNDIALS' arrays in place: ``rhs(t, x_ptr, dx_ptr)`` and
     ``roots(t, x_ptr, z_ptr)`` (pointers to doubles). An exception inside a callback stops the
-    solver and is raised again from :meth:`step`. With ``nx == 0`` a dummy state of derivative 0
-    is integrated, so that time events and event indicators still work (as fmpy does).
+    solver and is raised again from :meth:`step`, except :class:`RetryStep` from ``rhs``: that
+    is CVODE's recoverable failure (it retries with a smaller step). With ``nx == 0`` a dummy
+    state of derivative 0 is integrated, so that time events and event indicators still work (as
+    fmpy does).
 
     Parameters
     ----------
@@ -143,24 +155,47 @@ class Cvode:
 
         self._sd = sd
         self._lib = libraries.sundials_cvode
+        # every handle exists (None) before the first allocation, so that free() after a failure
+        # part way through releases what was allocated and nothing else
+        self.mem: Any = None
+        self.ctx: Any = None
+        self.x: Any = None
+        self.abstol: Any = None
+        self.A: Any = None
+        self.LS: Any = None
         self.dummy = nx == 0
         self.nx = max(nx, 1)
         self.nz = nz
         self._rhs, self._roots = rhs, roots
+        self.options = options
         self.error: BaseException | None = None
         self._sun_error: tuple[Any, ...] | None = None
-        self.ctx = sd.SUNContext()
-        self._ok(sd.SUNContext_Create(sd.SUN_COMM_NULL, byref(self.ctx)), "SUNContext_Create")
+        #: Recoverable right-hand-side failures (the FMU's Discard) CVODE retried with a smaller step.
+        self.retries = 0
+        lib = self._lib
+        for fn, argtypes in ((lib.SUNLinSolFree, [c_void_p]), (lib.SUNMatDestroy, [c_void_p]),
+                             (lib.SUNContext_Free, [POINTER(c_void_p)]), (lib.CVodeSetStopTime, [c_void_p, c_double]),
+                             (lib.CVodeGetErrWeights, [c_void_p, c_void_p])):
+            fn.argtypes = argtypes  # not bound by fmpy; without argtypes a pointer would pass as a C int
+            fn.restype = c_int
+        try:
+            self._allocate(t0, x0, nominal)
+        except BaseException:
+            self.free()  # what was allocated before the failure
+            raise
+
+    def _allocate(self, t0: float, x0: np.ndarray, nominal: np.ndarray) -> None:
+        sd, options, nz = self._sd, self.options, self.nz
+        ctx = sd.SUNContext()
+        self._ok(sd.SUNContext_Create(sd.SUN_COMM_NULL, byref(ctx)), "SUNContext_Create")
+        self.ctx = ctx
         self.x = sd.N_VNew_Serial(self.nx, self.ctx)
         self.abstol = sd.N_VNew_Serial(self.nx, self.ctx)
         self.px = sd.NV_DATA_S(self.x)
         self.xv = np.ctypeslib.as_array(self.px, (self.nx,))
         self.atol_v = np.ctypeslib.as_array(sd.NV_DATA_S(self.abstol), (self.nx,))
         self.xv[:] = 1.0 if self.dummy else x0
-        if options.atol is not None:
-            self.atol_v[:] = options.atol
-        else:
-            self.atol_v[:] = (1.0 if self.dummy else nominal) * options.rtol
+        self._fill_atol(nominal)
         from fmpy.sundials import cvode
 
         self.mem = sd.CVodeCreate(cvode.CV_BDF if options.method == "cvode_bdf" else cvode.CV_ADAMS, self.ctx)
@@ -181,6 +216,26 @@ class Cvode:
         self.root_info = np.zeros(max(nz, 1), dtype=np.int32)
         self._tret = sd.realtype(0.0)
 
+    def _fill_atol(self, nominal: np.ndarray) -> None:
+        if self.options.atol is not None:
+            self.atol_v[:] = self.options.atol
+        else:
+            self.atol_v[:] = (1.0 if self.dummy else nominal) * self.options.rtol
+
+    def set_nominals(self, nominal: np.ndarray) -> None:
+        """The states' nominal values changed (an event said so): refill the absolute tolerance."""
+        self._fill_atol(nominal)
+        self._ok(self._sd.CVodeSVtolerances(self.mem, self.options.rtol, self.abstol), "CVodeSVtolerances")
+
+    def error_weights(self) -> np.ndarray:
+        """CVODE's current error weights ``1 / (rtol |x| + atol)`` (a copy)."""
+        w = self._sd.N_VNew_Serial(self.nx, self.ctx)
+        try:
+            self._ok(self._lib.CVodeGetErrWeights(self.mem, w), "CVodeGetErrWeights")
+            return np.ctypeslib.as_array(self._sd.NV_DATA_S(w), (self.nx,)).copy()
+        finally:
+            self._sd.N_VDestroy_Serial(w)
+
     def _ok(self, flag: int, what: str) -> None:
         if flag != 0:
             raise errors.FmuError(f"CVODE: {what} failed (flag {flag})")
@@ -193,6 +248,9 @@ class Cvode:
             else:
                 self._rhs(t, self._sd.NV_DATA_S(y), self._sd.NV_DATA_S(ydot))
             return 0
+        except RetryStep:
+            self.retries += 1
+            return 1  # recoverable: CVODE retries with a smaller step
         except Exception as exc:  # noqa: BLE001 - raised again from step(); a ctypes callback must return
             self.error = exc
             return -1
@@ -208,9 +266,17 @@ class Cvode:
     def _eh_cb(self, line: int, func: bytes, file: bytes, msg: bytes, code: int, data: Any, ctx: Any) -> None:
         self._sun_error = (code, (func or b"").decode(), (msg or b"").decode())
 
-    def step(self, t_out: float) -> tuple[bool, float]:
-        """Integrate towards ``t_out``; ``(root found, time reached)``. The states are in :attr:`xv`."""
+    def step(self, t_out: float, t_stop: float | None = None) -> tuple[bool, float]:
+        """Integrate towards ``t_out``; ``(root found, time reached)``. The states are in :attr:`xv`.
+
+        ``t_stop`` (>= ``t_out``) is CVODE's stop time, set anew on each call (CVODE clears it once
+        reached): no internal step, and no evaluation of the model, goes past it. Without, CVODE
+        may step past ``t_out`` and interpolate back (``CV_NORMAL``).
+        """
         self.error = None
+        self._sun_error = None
+        if t_stop is not None:
+            self._ok(self._lib.CVodeSetStopTime(self.mem, t_stop), "CVodeSetStopTime")
         flag = self._sd.CVode(self.mem, t_out, self.x, byref(self._tret), self._sd.CV_NORMAL)
         if self.error is not None:
             raise self.error
@@ -230,24 +296,30 @@ class Cvode:
         self._ok(self._sd.CVodeReInit(self.mem, t, self.x), "CVodeReInit")
 
     def free(self) -> None:
-        """Release the CVODE memory, vectors, matrix, linear solver and context (safe twice)."""
-        if getattr(self, "mem", None) is None:
-            return
+        """Release whatever was allocated of the CVODE memory, linear solver, matrix, vectors and
+        context; safe twice and after a constructor that failed part way."""
         sd, lib = self._sd, self._lib
-        sd.CVodeFree(byref(c_void_p(self.mem)))
-        self.mem = None
-        for fn, argtypes in ((lib.SUNLinSolFree, [c_void_p]), (lib.SUNMatDestroy, [c_void_p]),
-                             (lib.SUNContext_Free, [POINTER(c_void_p)])):
-            fn.argtypes = argtypes  # not bound by fmpy; without argtypes a pointer would pass as a C int
-        lib.SUNLinSolFree(self.LS)
-        lib.SUNMatDestroy(self.A)
-        sd.N_VDestroy_Serial(self.x)
-        sd.N_VDestroy_Serial(self.abstol)
-        ctx = c_void_p(self.ctx.value if hasattr(self.ctx, "value") else self.ctx)
-        lib.SUNContext_Free(byref(ctx))
+        if getattr(self, "mem", None) is not None:
+            sd.CVodeFree(byref(c_void_p(self.mem)))
+            self.mem = None
+        if getattr(self, "LS", None) is not None:
+            lib.SUNLinSolFree(self.LS)
+            self.LS = None
+        if getattr(self, "A", None) is not None:
+            lib.SUNMatDestroy(self.A)
+            self.A = None
+        for name in ("x", "abstol"):
+            if getattr(self, name, None) is not None:
+                sd.N_VDestroy_Serial(getattr(self, name))
+                setattr(self, name, None)
+        if getattr(self, "ctx", None) is not None:
+            ctx = c_void_p(self.ctx.value if hasattr(self.ctx, "value") else self.ctx)
+            lib.SUNContext_Free(byref(ctx))
+            self.ctx = None
 
     def __del__(self) -> None:
-        self.free()
+        if hasattr(self, "_sd"):
+            self.free()
 
 
 def _close(a: float, b: float) -> bool:
@@ -291,20 +363,32 @@ class MeAdapter(FmuAdapter):
         self._pz = self._z_new.ctypes.data_as(POINTER(c_double))
         self._x = np.zeros(max(self.nx, 1))
         self._px = self._x.ctypes.data_as(POINTER(c_double))
-        ins = [v for v in md.modelVariables if v.causality == "input" and v.type in ("Real", "Float64")]
-        self._in_vr = np.array([v.valueReference for v in ins], dtype=np.uint32)
-        self._in_now = np.zeros(len(ins))
-        self._in_last = np.full(len(ins), np.nan)
+        reals = [v for v in md.modelVariables if v.causality == "input" and v.type in ("Real", "Float64")]
+        #: elements of each Float64 input (FMI 3.0 arrays: the product of the dimensions)
+        self._in_size = {int(v.valueReference): math.prod(variable_shape(v)) for v in reals}
+        #: Float64 inputs that are not continuous: they change only in Event Mode (FMI 2.0 table 3.2.3)
+        self._discrete_vr = {int(v.valueReference) for v in reals if v.variability != "continuous"}
+        self._has_discrete_inputs = bool(self._discrete_vr) or any(
+            v.causality == "input" and v.type not in ("Real", "Float64") for v in md.modelVariables)
+        # the continuous inputs, read back before each step: a change restarts the solver
+        cont = [int(v.valueReference) for v in reals if int(v.valueReference) not in self._discrete_vr]
+        self._in_vr = np.array(cont, dtype=np.uint32)
+        self._in_n_values = sum(self._in_size[vr] for vr in cont)
+        self._in_now = np.zeros(self._in_n_values)
+        self._in_last = np.full(self._in_n_values, np.nan)
         self._p_in_vr = self._in_vr.ctypes.data_as(POINTER(c_uint))
         self._p_in_now = self._in_now.ctypes.data_as(POINTER(c_double))
+        #: discrete sets waiting for the next Event Mode: id of the set call -> the call applying them
+        self._pending: dict[int, Callable[[], None]] = {}
+        self._nominals_changed = False
 
     # -- per version ------------------------------------------------------------------------
     def _bind(self) -> None:
         """Resolve the C functions of this version into the attributes used below."""
         raise NotImplementedError
 
-    def _update_discrete_states(self) -> tuple[bool, bool, bool, float | None]:
-        """One discrete-state update: ``(needed again, terminate, states changed, next event time)``."""
+    def _update_discrete_states(self) -> tuple[bool, bool, bool, bool, float | None]:
+        """One discrete-state update: ``(needed again, terminate, nominals changed, states changed, next event time)``."""
         raise NotImplementedError
 
     def _completed_integrator_step(self) -> tuple[bool, bool]:
@@ -319,8 +403,9 @@ class MeAdapter(FmuAdapter):
         """Event Mode -> the discrete-state iteration -> Continuous-Time Mode; raises on termination."""
         while True:
             # the states are read again after the iteration whether or not they changed
-            again, terminate, _values_changed, next_event = self._update_discrete_states()
+            again, terminate, nominals_changed, _values_changed, next_event = self._update_discrete_states()
             self.next_event = next_event
+            self._nominals_changed |= nominals_changed
             if terminate:
                 self.terminated = True
                 raise errors.TerminationRequested(self.time, self.name,
@@ -344,9 +429,14 @@ class MeAdapter(FmuAdapter):
         self._restart(t)
 
     def _restart(self, t: float) -> None:
-        """Restart the solver at ``t`` from the FMU's states (after an event)."""
+        """Restart the solver at ``t`` from the FMU's states (after an event); new nominals
+        (``nominalsOfContinuousStatesChanged``) give a new absolute tolerance."""
         self._get_x(t)
         assert self.solver is not None
+        if self._nominals_changed:
+            self._nominals_changed = False
+            if self.nx:
+                self.solver.set_nominals(self._nominals(t))
         self.solver.reinit(t, self._x[: self.nx])
         self._read_z(t, self._z)
 
@@ -359,34 +449,58 @@ class MeAdapter(FmuAdapter):
             self._call("getEventIndicators", t, self._c_get_z, self._pz, self.nz)
             out[:] = self._z_new
 
-    def _start_solver(self, t0: float) -> None:
-        self._get_x(None)
+    def _nominals(self, t: float | None) -> np.ndarray:
         nominal = np.ones(max(self.nx, 1))
         if self.nx:
-            self._call("getNominalsOfContinuousStates", None, self._c_get_nominals,
+            self._call("getNominalsOfContinuousStates", t, self._c_get_nominals,
                        nominal.ctypes.data_as(POINTER(c_double)), self.nx)
-        self.solver = Cvode(self.nx, self.nz, self._rhs, self._roots, t0, self._x[: self.nx], nominal[: self.nx],
+        return nominal[: self.nx]
+
+    def _start_solver(self, t0: float) -> None:
+        self._get_x(None)
+        self._nominals_changed = False
+        self.solver = Cvode(self.nx, self.nz, self._rhs, self._roots, t0, self._x[: self.nx], self._nominals(None),
                             self.options)
         self._read_z(None, self._z)
         self._read_inputs(None)
         self._in_last[:] = self._in_now
 
+    def _cb_check(self, status: int, what: str, t: float) -> None:
+        """A status from inside the solver: Discard (FMI 2.0 section 2.1.3: "perform a smaller step
+        size and evaluate the model equations again") is :class:`RetryStep`, above it a StepError."""
+        if status == 2:
+            raise RetryStep(t, self.name, f"{what} returned Discard (at a trial step){recent_log(self.name)}")
+        self.check(status, what, t)
+
     def _rhs(self, t: float, x: Any, dx: Any) -> None:
-        self.check(self._c_set_time(self.comp, t), "setTime", t)
+        st = self._c_set_time(self.comp, t)
+        if st > 1:
+            self._cb_check(st, "setTime", t)
         if x is not None:
-            self.check(self._c_set_x(self.comp, x, self.nx), "setContinuousStates", t)
-            self.check(self._c_get_dx(self.comp, dx, self.nx), "getDerivatives", t)
+            st = self._c_set_x(self.comp, x, self.nx)
+            if st > 1:
+                self._cb_check(st, "setContinuousStates", t)
+            st = self._c_get_dx(self.comp, dx, self.nx)
+            if st > 1:
+                self._cb_check(st, "getDerivatives", t)
 
     def _roots(self, t: float, x: Any, z: Any) -> None:
-        self.check(self._c_set_time(self.comp, t), "setTime", t)
+        st = self._c_set_time(self.comp, t)
+        if st > 1:
+            self._cb_check(st, "setTime", t)
         if x is not None:
-            self.check(self._c_set_x(self.comp, x, self.nx), "setContinuousStates", t)
-        self.check(self._c_get_z(self.comp, z, self.nz), "getEventIndicators", t)
+            st = self._c_set_x(self.comp, x, self.nx)
+            if st > 1:
+                self._cb_check(st, "setContinuousStates", t)
+        st = self._c_get_z(self.comp, z, self.nz)
+        if st > 1:
+            self._cb_check(st, "getEventIndicators", t)
 
     def _read_inputs(self, t: float | None) -> None:
         n = len(self._in_vr)
         if n:
-            self._call("get inputs", t, self._c_get_real, self._p_in_vr, n, self._p_in_now, *self._n_values(n))
+            self._call("get inputs", t, self._c_get_real, self._p_in_vr, n, self._p_in_now,
+                       *self._n_values(self._in_n_values))
 
     def _n_values(self, n: int) -> tuple[int, ...]:
         """The trailing ``nValues`` argument of a batched get or set (FMI 3.0 only)."""
@@ -400,6 +514,7 @@ class MeAdapter(FmuAdapter):
         solver = self.solver
         assert solver is not None
         t_end = t + h
+        self.flush_discrete(t)
         self._read_inputs(t)
         if len(self._in_now) and not np.array_equal(self._in_now, self._in_last):
             # the right-hand side jumped at t: restart there; an indicator that changed sign is an event
@@ -430,7 +545,12 @@ class MeAdapter(FmuAdapter):
             if ne is not None and (ne < t_end or _close(ne, t_end)):
                 target, time_event = (t_end if _close(ne, t_end) else ne), True
             try:
-                root, now = solver.step(target)
+                # a pending time event is CVODE's stop time: the FMU is never evaluated past
+                # nextEventTime (FMI 2.0 section 3.2.2, FMI 3.0 fmi3UpdateDiscreteStates); a
+                # communication point is not, as in fmpy (stopping at each one changes the results
+                # by up to 1.4e-3, BouncingBall v; the inputs are held, so CVODE's interpolation back
+                # to t_end is exact to its tolerance)
+                root, now = solver.step(target, None if ne is None else (target if time_event else ne))
             except errors.CosimError:
                 raise
             except RuntimeError as exc:  # CVODE's own failure (too much work, convergence...)
@@ -452,13 +572,103 @@ class MeAdapter(FmuAdapter):
                 self.n_events["time"] += time_event
                 self.n_events["step"] += step_event and not (root or time_event)
                 self._event(now)
+        if now != t_end:
+            # an event within round-off of t_end ended the loop: the outputs are read at t_end exactly
+            self.time = t_end
+            self._call("setTime", t_end, self._c_set_time, t_end)
         self._read_z(t_end, self._z)
+
+    # -- discrete inputs: one Event Mode for all that changed -------------------------------
+    def flush_discrete(self, t: float | None = None) -> None:
+        """Apply the discrete inputs set since the last event (those whose values changed) in one
+        Event Mode at the FMU's time, then the event iteration and a solver restart."""
+        if not self._pending:
+            return
+        actions = list(self._pending.values())
+        self._pending.clear()
+        self.n_events["input"] += 1
+
+        def apply() -> None:
+            for action in actions:
+                action()
+
+        self.in_event_mode(self.time, apply)
+        # the restart already saw the continuous inputs as they are now
+        self._read_inputs(self.time)
+        self._in_last[:] = self._in_now
+
+    def _deferred_set(self, fn: Any, args: tuple, staged: np.ndarray, last: np.ndarray, what: str,
+                      read_back: Callable[[], None]) -> Callable[[np.ndarray], None]:
+        """``offer(values)``: stage ``values`` for the next Event Mode when they differ from the last applied."""
+        key = id(staged)
+
+        def run() -> None:
+            self.check(int(fn(*args)), what, self.time)
+            last[:] = staged
+
+        def offer(values: np.ndarray) -> None:
+            if np.isnan(last).any():
+                read_back()  # the values the FMU holds (start values, set before initialization)
+            if np.array_equal(values, last):
+                self._pending.pop(key, None)
+            else:
+                staged[:] = values
+                self._pending[key] = run
+
+        return offer
 
     # -- Float64 calls for the block (the adapter contract) ---------------------------------
     def float64_call(self, get: bool, vrs: Any, n_vrs: int, n_values: int, ptr: Any) -> tuple[Any, tuple]:
-        """``(c_function, args)`` of one batched Float64 (FMI 2.0 Real) get or set."""
+        """``(c_function, args)`` of one batched Float64 (FMI 2.0 Real) get or set.
+
+        Continuous inputs are set at once (legal in Continuous-Time Mode); discrete ones are staged
+        and set in Event Mode (see :meth:`flush_discrete`) before the next step or the next get.
+        """
         fn = self._c_get_real if get else self._c_set_real
-        return fn, (self.comp, vrs, n_vrs, ptr, *self._n_values(n_values))
+        args = (self.comp, vrs, n_vrs, ptr, *self._n_values(n_values))
+        if get:
+            if not self._has_discrete_inputs:
+                return fn, args
+
+            def get_after_events(*a: Any) -> int:
+                if self._pending:
+                    self.flush_discrete()
+                return int(fn(*a))
+
+            return get_after_events, args
+        refs = [int(vrs[k]) for k in range(n_vrs)]
+        if not any(vr in self._discrete_vr for vr in refs):
+            return fn, args
+        view = np.ctypeslib.as_array(ptr, (n_values,))
+        sizes = [self._in_size.get(vr, 1) for vr in refs]
+        at = np.cumsum([0, *sizes])
+        cont = [k for k, vr in enumerate(refs) if vr not in self._discrete_vr]
+        disc = [k for k, vr in enumerate(refs) if vr in self._discrete_vr]
+
+        def part(ks: list[int]) -> tuple[np.ndarray, np.ndarray, tuple]:
+            idx = np.concatenate([np.arange(at[k], at[k + 1]) for k in ks]) if ks else np.zeros(0, dtype=int)
+            buf = np.zeros(len(idx))
+            vr = (c_uint * len(ks))(*[refs[k] for k in ks])
+            return idx, buf, (self.comp, vr, len(ks), buf.ctypes.data_as(POINTER(c_double)), *self._n_values(len(idx)))
+
+        c_idx, c_buf, c_args = part(cont)
+        d_idx, d_buf, d_args = part(disc)
+        last = np.full(len(d_idx), np.nan)
+        get_args = (self.comp, d_args[1], d_args[2], last.ctypes.data_as(POINTER(c_double)), *d_args[4:])
+        offer = self._deferred_set(fn, d_args, d_buf, last, "set discrete Float64 inputs",
+                                   lambda: self.check(int(self._c_get_real(*get_args)), "get discrete inputs", self.time))
+
+        def set_split(*_a: Any) -> int:
+            if self.solver is None:  # before the run: no mode restriction to honour here
+                return int(fn(*args))
+            st = 0
+            if len(c_idx):
+                c_buf[:] = view[c_idx]
+                st = int(fn(*c_args))
+            offer(view[d_idx])
+            return st
+
+        return set_split, args
 
     def set_values(self, typ: str, vrs: Any, values: Any) -> None:
         """Set variables; during the run (tunable parameters from events) in Event Mode."""
@@ -471,26 +681,44 @@ class MeAdapter(FmuAdapter):
         buf = np.ascontiguousarray(x.astype(vt.dtype))
         vr = (c_uint * len(vrs))(*vrs)
         fn, args = self._typed_call(False, typ, vr, len(vrs), buf)  # the raw call: we are in Event Mode
-        self.in_event_mode(self.time, lambda: self.check(fn(*args), f"set {typ}", self.time))
+        pending = list(self._pending.values())  # discrete inputs waiting for an Event Mode join this one
+        self._pending.clear()
+
+        def apply() -> None:
+            for action in pending:
+                action()
+            self.check(fn(*args), f"set {typ}", self.time)
+
+        self.in_event_mode(self.time, apply)
 
     def typed_call(self, get: bool, typ: str, vrs: Any, n_vrs: int, buffer: np.ndarray) -> tuple[Any, tuple]:
-        """The version's typed call; a set during the run goes through Event Mode when the values changed
-        (discrete inputs may change only at events)."""
+        """The version's typed call; a set during the run is staged for the next Event Mode when
+        the values changed (discrete inputs may change only at events; all of them change in one)."""
         fn, args = self._typed_call(get, typ, vrs, n_vrs, buffer)
         if get:
-            return fn, args
-        last = np.full(buffer.shape, np.nan)
+            def get_after_events(*a: Any) -> int:
+                if self._pending:
+                    self.flush_discrete()
+                return int(fn(*a))
+
+            return get_after_events, args
+        staged = np.zeros_like(buffer)
+        last = np.zeros_like(buffer)
+        known = np.full(buffer.shape, np.nan)  # NaN until the FMU's own values are read
+        s_fn, s_args = self._typed_call(False, typ, vrs, n_vrs, staged)
+        g_fn, g_args = self._typed_call(True, typ, vrs, n_vrs, last)
+
+        def read_back() -> None:
+            self.check(int(g_fn(*g_args)), f"get {typ}", self.time)
+            known[:] = last
+
+        offer = self._deferred_set(s_fn, s_args, staged, known, f"set {typ}", read_back)
 
         def set_at_event(*a: Any) -> int:
             if self.solver is None:
                 return int(fn(*a))
-            if np.array_equal(buffer, last):
-                return 0
-            last[:] = buffer
-            status = [0]
-            self.n_events["input"] += 1
-            self.in_event_mode(self.time, lambda: status.__setitem__(0, int(fn(*a))))
-            return status[0]
+            offer(buffer.astype(np.float64) if buffer.dtype == np.bool_ else buffer)
+            return 0
 
         return set_at_event, args
 
@@ -578,11 +806,11 @@ class Fmi2MeAdapter(MeAdapter):
                                   "during its initial event iteration") from exc
         self._start_solver(t0)
 
-    def _update_discrete_states(self) -> tuple[bool, bool, bool, float | None]:
+    def _update_discrete_states(self) -> tuple[bool, bool, bool, bool, float | None]:
         i = self._info
         self._call("newDiscreteStates", self.time, self._c_new_discrete, byref(i))
-        return (bool(i.newDiscreteStatesNeeded), bool(i.terminateSimulation), bool(i.valuesOfContinuousStatesChanged),
-                float(i.nextEventTime) if i.nextEventTimeDefined else None)
+        return (bool(i.newDiscreteStatesNeeded), bool(i.terminateSimulation), bool(i.nominalsOfContinuousStatesChanged),
+                bool(i.valuesOfContinuousStatesChanged), float(i.nextEventTime) if i.nextEventTimeDefined else None)
 
     def _completed_integrator_step(self) -> tuple[bool, bool]:
         self._call("completedIntegratorStep", self.time, self._c_completed, 1, byref(self._enter), byref(self._term))
@@ -657,11 +885,11 @@ class Fmi3MeAdapter(MeAdapter):
                                   "during its initial event iteration") from exc
         self._start_solver(t0)
 
-    def _update_discrete_states(self) -> tuple[bool, bool, bool, float | None]:
+    def _update_discrete_states(self) -> tuple[bool, bool, bool, bool, float | None]:
         f = self._flags
         self._call("updateDiscreteStates", self.time, self._c_update, *(byref(x) for x in f), byref(self._next))
-        need, terminate, _nominals, values, defined = (x.value for x in f)
-        return bool(need), bool(terminate), bool(values), float(self._next.value) if defined else None
+        need, terminate, nominals, values, defined = (x.value for x in f)
+        return bool(need), bool(terminate), bool(nominals), bool(values), float(self._next.value) if defined else None
 
     def _completed_integrator_step(self) -> tuple[bool, bool]:
         self._call("completedIntegratorStep", self.time, self._c_completed, True, byref(self._enter), byref(self._term))

@@ -28,6 +28,7 @@ class Var:
     type: str = "Real"
     derivative: str | None = None  # the state this is the derivative of
     depends: tuple[str, ...] | None = None  # outputs: the inputs and states they depend on
+    size: int = 1  # elements: an FMI 3.0 array of this size; FMI 2.0 scalars name[1].. at vr, vr + 1, ...
 
 
 _TIME = Var("time", 0, "independent")
@@ -51,6 +52,7 @@ MODELS: dict[str, tuple[tuple[Var, ...], int | None]] = {
         Var("der(x)", 2, derivative="x"),
         Var("k", 3, "parameter", "fixed", "1"),
         Var("x_reset", 4, "parameter", "fixed", "0"),
+        Var("x_nominal", 5, "parameter", "fixed", "1"),
         Var("resets", INT + 1, "output", "discrete", type="Integer", depends=()),
     ), None),
     "VanDerPol": ((
@@ -66,6 +68,7 @@ MODELS: dict[str, tuple[tuple[Var, ...], int | None]] = {
         Var("period", 1, "parameter", "fixed", "1"),
         Var("counter", INT + 1, "output", "discrete", type="Integer", depends=()),
         Var("stop_count", INT + 2, "parameter", "fixed", "10", type="Integer"),
+        Var("check_time", INT + 3, "parameter", "fixed", "1", type="Integer"),
     ), None),
     "Feedthrough": ((
         _TIME,
@@ -89,7 +92,31 @@ MODELS: dict[str, tuple[tuple[Var, ...], int | None]] = {
         Var("a[3]", 8, "output", depends=()),
         Var("tau", 9, "parameter", "fixed", "0.5"),
     ), None),
+    "Sampled": ((
+        _TIME,
+        Var("u", 1, "input", start="0"),
+        Var("ud", 2, "input", "discrete", start="0"),
+        Var("x", 3, "output", start="0", depends=("x",)),
+        Var("der(x)", 4, derivative="x"),
+        Var("w", 5, "input", start="0", size=3),
+        Var("discards", 8, "output", depends=()),
+        Var("x_discard", 9, "parameter", "fixed", "1e300"),
+        Var("ni", INT + 1, "input", "discrete", start="0", type="Integer"),
+        Var("entries", INT + 2, "output", "discrete", type="Integer", depends=()),
+    ), None),
 }
+
+
+def _scalars(variables: tuple[Var, ...]) -> tuple[Var, ...]:
+    """FMI 2.0 has no arrays: an array variable becomes scalars ``name[k]`` at consecutive references."""
+    out = []
+    for v in variables:
+        if v.size == 1:
+            out.append(v)
+        else:
+            out += [Var(f"{v.name}[{k + 1}]", v.vr + k, v.causality, v.variability, v.start, v.type)
+                    for k in range(v.size)]
+    return tuple(out)
 
 
 def _initial(v: Var) -> str:
@@ -109,6 +136,7 @@ def model_description(model: str, fmi_version: str = "2.0", experiment: str = ""
     nz = 1 if z_vr is not None else 0
     if fmi_version.startswith("3"):
         return _fmi3(model, variables, z_vr, experiment)
+    variables = _scalars(variables)
     index = {v.name: k for k, v in enumerate(variables, start=1)}
     rows = []
     for v in variables:
@@ -143,10 +171,11 @@ def _fmi3(model: str, variables: tuple[Var, ...], z_vr: int | None, experiment: 
     rows = []
     for v in variables:
         typ = "Float64" if v.type == "Real" else "Int32"
-        start = f' start="{v.start}"' if v.start is not None else ""
+        start = f' start="{" ".join([v.start] * v.size)}"' if v.start is not None else ""
         der = f' derivative="{vr[v.derivative]}"' if v.derivative else ""
+        dims = f'><Dimension start="{v.size}"/></{typ}>' if v.size > 1 else "/>"
         rows.append(f'    <{typ} name="{v.name}" valueReference="{v.vr}" causality="{v.causality}" '
-                    f'variability="{v.variability}"{_initial(v)}{start}{der}/>')
+                    f'variability="{v.variability}"{_initial(v)}{start}{der}{dims}')
     if z_vr is not None:
         rows.append(f'    <Float64 name="z" valueReference="{z_vr}" causality="local" variability="continuous"/>')
     struct = [f'    <Output valueReference="{v.vr}" dependencies="{" ".join(str(vr[d]) for d in v.depends or ())}"/>'

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import itertools
 from pathlib import Path
 
 import fmpy
@@ -19,11 +20,13 @@ from tests.cosim.me_fmus import compile_me, pack_me_fmu
 
 H = 0.01  # communication step = fmpy's output interval
 RTOL = 1e-5  # fmpy's default relative tolerance, ours too
-# Agreement bound: 10 * rtol * (the output's scale, 1 for these models). Measured (both FMI
-# versions, same max_step as fmpy): BouncingBall h 1.4e-14, v 4.9e-13 (bounce times 4.1e-14 s
+# Agreement bound with fmpy (same CVODE, same tolerances, same max_step). Measured max
+# |ours - fmpy| (both FMI versions): BouncingBall h 1.4e-14, v 4.9e-13 (bounce times 4.1e-14 s
 # apart); Dahlquist x 3.7e-15; VanDerPol x0 4.8e-15, x1 8.4e-15; Stair 0; Feedthrough y 4.4e-16,
-# x 1.1e-16; bounce / reset / crossing counts equal.
-BOUND = 10 * RTOL
+# x 1.1e-16; Sampled with changing inputs x 1.1e-11; bounce / reset / crossing counts equal. The
+# bound is 200 times the largest held-input figure: a restart missed or moved, a wrong reinit state,
+# an event a step late all move the outputs by 1e-6 or more.
+BOUND = 1e-10
 
 # model, stop time, parameters (start values), input held
 CASES = {
@@ -88,6 +91,10 @@ def test_agrees_with_fmpy(me_fmu, model: str, version: str) -> None:
     finally:
         block.close()
     start = dict(params, **({"u": u} if u is not None else {}))
+    if model == "Stair":
+        # fmpy integrates past nextEventTime (no CVODE stop time), which the strict Stair refuses;
+        # our block, checked, never does
+        start["check_time"] = 0
     ref = fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=H, relative_tolerance=RTOL,
                             start_values=start, record_events=False)
     # at a termination fmpy stops before recording the time reached; we record it (one row more)
@@ -111,6 +118,62 @@ def test_agrees_with_fmpy(me_fmu, model: str, version: str) -> None:
         assert events["state"] == 1 and y[-1, block.outputs.index("crossings")] == 1
 
 
+# the inputs of the comparison below: piecewise constant, jumping at communication points
+# (time, u continuous, ud discrete Real, ni discrete Integer)
+INPUT_STEPS = ((0.0, 0.2, 0.0, 0), (1.0, 1.5, 0.0, 0), (2.5, -0.5, 0.3, 0), (4.0, -0.5, 0.3, 2),
+               (5.5, 1.0, -1.0, -1), (7.3, 0.4, -1.0, -1))
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_agrees_with_fmpy_with_changing_inputs(me_fmu, version: str) -> None:
+    """Sampled (x' = u + ud + ni - x) with its continuous input u and its discrete inputs ud (Real)
+    and ni (Integer) jumping during the run, alone and together: the restarts and the Event Mode
+    sets agree with fmpy, whose jumps in an ``input`` table are input events (Event Mode, the new
+    values, a solver reset at the jump).
+
+    Measured max |ours - fmpy|: x 1.1e-11 (both versions), within BOUND. The model has no event indicator: with one,
+    fmpy's root function re-applies the input at the restart time with its value before the jump,
+    so fmpy's first step after a jump uses the old input (Feedthrough: 9e-5 from the exact solution).
+    """
+    stop = 10.0
+    path = me_fmu("Sampled", version)
+    block = FmuBlock("m", path, H, solver={"max_step": stop / 50})
+    block.select_inputs({"u", "ud", "ni"})
+    block.setup(0.0)
+    at = [block.inputs.index(n) for n in ("u", "ud", "ni")]
+    n = round(stop / H)
+    ys = []
+    try:
+        for k in range(n + 1):
+            t = k * H
+            block.u[at] = [row for row in INPUT_STEPS if row[0] <= t + 1e-9][-1][1:]
+            block.read_state_outputs(t)
+            block.exchange(t)
+            ys.append(block.y.copy())
+            if k < n:
+                block.advance(t, H)
+        events = block.events
+    finally:
+        block.close()
+    y = np.array(ys)
+    rows = [INPUT_STEPS[0]]
+    for before, after in itertools.pairwise(INPUT_STEPS):
+        rows += [(after[0], *before[1:]), after]  # a repeated time is a jump in fmpy's input table
+    rows.append((stop, *INPUT_STEPS[-1][1:]))
+    signal = np.array(rows, dtype=[("time", np.float64), ("u", np.float64), ("ud", np.float64), ("ni", np.int32)])
+    ref = fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=H, relative_tolerance=RTOL, input=signal,
+                            record_events=False)
+    assert len(ref) == n + 1
+    x = y[:, block.outputs.index("x")]
+    diff = np.max(np.abs(x - ref["x"]))
+    assert diff <= BOUND, f"FMI {version} x: max |ours - fmpy| = {diff:.3g} > {BOUND}"
+    # the discrete inputs changed at 2.5, 4.0 and 5.5 s: one Event Mode each (ud and ni together at 5.5)
+    assert events["input"] == 3
+    assert y[-1, block.outputs.index("entries")] == 3
+    # and they acted: at 10 s x relaxes towards u + ud + ni = -1.6
+    assert x[-1] == pytest.approx(-1.6 + (x[730] + 1.6) * np.exp(-2.7), abs=1e-4)
+
+
 def test_bounce_times_located_to_tolerance(me_fmu) -> None:
     """The first impact of h = 1 - g t^2 / 2 is at sqrt(2 / 9.81) s; the located root is within rtol * 1 s."""
     block = FmuBlock("ball", me_fmu("BouncingBall"), 0.5)
@@ -125,6 +188,180 @@ def test_bounce_times_located_to_tolerance(me_fmu) -> None:
         t_hit = (v + 9.81 * 0.5) / (9.81 * 1.7)
         assert abs(t_hit - np.sqrt(2 / 9.81)) < RTOL  # measured 1.6e-6 s
     finally:
+        block.close()
+
+
+def test_fmi3_array_input(me_fmu) -> None:
+    """An FMI 3.0 Float64 array input w (dimension 3): read back with nValues = 3 elements, not one
+    per variable (the strict FMU refuses a mismatch). x' = w1 + 2 w2 + 3 w3 - x with w = (1, 2, 3):
+    x = 14 (1 - e^-t); w = (0, 0, 1) from 1 s restarts the solver: x = 3 + (x(1) - 3) e^-(t - 1)."""
+    block = FmuBlock("s", me_fmu("Sampled", "3.0"), 0.1)
+    assert block.inputs[:3] == ["w[1]", "w[2]", "w[3]"] or {"w[1]", "w[2]", "w[3]"} <= set(block.inputs)
+    block.select_inputs({"w[1]", "w[2]", "w[3]"})
+    block.setup(0.0)
+    at = [block.inputs.index(f"w[{k}]") for k in (1, 2, 3)]
+    xi = block.outputs.index("x")
+    try:
+        for k in range(20):
+            t = k * 0.1
+            block.u[at] = (1.0, 2.0, 3.0) if k < 10 else (0.0, 0.0, 1.0)
+            block.read_state_outputs(t)
+            if k == 10:
+                x1 = float(block.y[xi])
+                assert x1 == pytest.approx(14 * (1 - np.exp(-1.0)), rel=1e-4)  # rtol 1e-5: measured 2e-6
+            block.advance(t, 0.1)
+        block.read_state_outputs(2.0)
+        assert float(block.y[xi]) == pytest.approx(3 + (x1 - 3) * np.exp(-1.0), rel=1e-4)
+    finally:
+        block.close()
+
+
+def test_discard_from_derivatives_retries_a_smaller_step(me_fmu) -> None:
+    """getDerivatives returns Discard once (the first time it sees x > 0.5): CVODE retries with a
+    smaller step (a recoverable failure) and the run goes on; x' = 1 - x, x = 1 - e^-t."""
+    for version in ("2.0", "3.0"):
+        block = FmuBlock("s", me_fmu("Sampled", version), 0.5, parameters={"x_discard": 0.5})
+        block.select_inputs({"u"})
+        block.setup(0.0)
+        block.u[block.inputs.index("u")] = 1.0
+        try:
+            for k in range(4):
+                block.advance(k * 0.5, 0.5)
+            block.read_state_outputs(2.0)
+            assert float(block.y[block.outputs.index("discards")]) == 1.0
+            assert block._adapter.solver.retries == 1
+            assert float(block.y[block.outputs.index("x")]) == pytest.approx(1 - np.exp(-2.0), rel=1e-4)
+        finally:
+            block.close()
+
+
+def test_discrete_real_input_only_in_event_mode(me_fmu) -> None:
+    """ud is a discrete Real input: the strict FMU refuses it in Continuous-Time Mode; the block
+    sets it in Event Mode, only when it changed, together with the Integer input ni."""
+    for version in ("2.0", "3.0"):
+        block = FmuBlock("s", me_fmu("Sampled", version), 0.1)
+        block.select_inputs({"u", "ud", "ni"})
+        block.setup(0.0)
+        iu, iud, ini = (block.inputs.index(n) for n in ("u", "ud", "ni"))
+        try:
+            for k in range(10):
+                block.u[iu] = 0.1 * k  # continuous: set every step, never an Event Mode
+                block.u[iud] = 1.0 if k >= 3 else 0.0
+                block.u[ini] = 2 if k >= 3 else 0
+                block.advance(k * 0.1, 0.1)
+            block.read_state_outputs(1.0)
+            assert block.events["input"] == 1 and block.y[block.outputs.index("entries")] == 1
+        finally:
+            block.close()
+
+
+def test_nominals_changed_refreshes_the_absolute_tolerance(me_fmu) -> None:
+    """At Dahlquist's first reset its state's nominal becomes 100 (nominalsOfContinuousStatesChanged):
+    CVODE's error weights 1 / (rtol |x| + atol) follow, atol = rtol * 100 = 1e-3."""
+    block = FmuBlock("d", me_fmu("Dahlquist"), 0.1, parameters={"x_reset": 0.3, "x_nominal": 100.0})
+    block.select_inputs(set())
+    block.setup(0.0)
+    ri = block.outputs.index("resets")
+    try:
+        k = 0
+        while True:
+            block.advance(k * 0.1, 0.1)
+            k += 1
+            block.read_state_outputs(k * 0.1)
+            if block.y[ri] >= 1:
+                break
+            assert 1 / block._adapter.solver.error_weights()[0] <= 2e-5  # rtol (|x| + 1), x <= 1
+        block.advance(k * 0.1, 0.1)
+        assert 1 / block._adapter.solver.error_weights()[0] >= 1e-3
+    finally:
+        block.close()
+
+
+def test_step_ends_at_the_communication_point(me_fmu) -> None:
+    """A bounce located within round-off (1e-10 relative) before t_end ends the integration there;
+    the FMU's time, at which the outputs are read, is t_end exactly, not the bounce time."""
+
+    def run(h2: float) -> tuple[list[float], float, float]:
+        block = FmuBlock("ball", me_fmu("BouncingBall"), 0.3)
+        block.select_inputs(set())
+        block.setup(0.0)
+        a = block._adapter
+        hits: list[float] = []
+        orig = a._event
+        a._event = lambda t: (hits.append(t), orig(t))[1]
+        try:
+            # the same internal steps up to the bounce whatever h2 is (CVODE picks its first step
+            # from the first output time, 0.3 s, and then steps past each output time)
+            block.advance(0.0, 0.3)
+            block.advance(0.3, h2)
+            return hits, a.time, float(a.get_values("Real", [0], 1)[0])
+        finally:
+            block.close()
+
+    hits, _, _ = run(0.2)
+    t_hit = hits[0]
+    t_end = 0.3 + ((t_hit - 0.3) + 1e-10 * t_hit)
+    hits2, time, fmu_time = run(t_end - 0.3)
+    assert len(hits2) == 1 and hits2[0] == pytest.approx(t_hit, abs=1e-13) and hits2[0] < t_end  # measured 1.2e-14
+    assert time == fmu_time == t_end
+
+
+def test_cvode_failing_part_way_frees_what_it_allocated(monkeypatch) -> None:
+    """CVodeSVtolerances refuses atol < 0 after the context, vectors and CVODE memory exist: the error
+    names it, free() runs at once without raising, and releases every handle allocated."""
+    import gc
+    import sys
+
+    from cosim.fmu_me import Cvode, SolverOptions
+
+    unraisable: list = []
+    monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
+    seen: list = []
+    orig = Cvode.free
+    handles = ("mem", "ctx", "x", "abstol", "A", "LS")
+
+    def spy(self: Cvode) -> None:
+        before = {h: getattr(self, h, None) is not None for h in handles}
+        orig(self)
+        seen.append((before, {h: getattr(self, h, None) is not None for h in handles}))
+
+    monkeypatch.setattr(Cvode, "free", spy)
+    with pytest.raises(errors.FmuError, match="CVodeSVtolerances failed"):
+        Cvode(1, 0, lambda *a: None, lambda *a: None, 0.0, np.ones(1), np.ones(1), SolverOptions(atol=-1.0))
+    gc.collect()
+    assert unraisable == []
+    before, after = seen[0]
+    assert before == {"mem": True, "ctx": True, "x": True, "abstol": True, "A": False, "LS": False}
+    assert not any(after.values())
+
+
+def test_cvode_error_message_is_this_calls(me_fmu) -> None:
+    """A CVODE failure reports its own message, not one left from an earlier call."""
+    block = FmuBlock("vdp", me_fmu("VanDerPol"), 1.0, parameters={"mu": 1000.0},
+                     solver={"method": "cvode_adams", "max_num_steps": 5})
+    block.select_inputs(set())
+    block.setup(0.0)
+    solver = block._adapter.solver
+    sd = solver._sd
+
+    class FailingCvode:  # CVode failing without calling the error handler
+        def __getattr__(self, name: str):
+            return getattr(sd, name)
+
+        @staticmethod
+        def CVode(*_a):
+            return -1
+
+    try:
+        with pytest.raises(errors.StepError, match="max_num_steps"):
+            block.advance(0.0, 1.0)
+        assert "mxstep" in solver._sun_error[2]
+        solver._sd = FailingCvode()
+        with pytest.raises(RuntimeError) as exc:
+            solver.step(2.0)
+        assert "mxstep" not in str(exc.value)
+    finally:
+        solver._sd = sd
         block.close()
 
 
@@ -204,6 +441,39 @@ def test_strict_fmu_refuses_illegal_calls(me_fmu, tmp_path: Path) -> None:
             assert any("Illegal call sequence" in m for m in messages)
         assert status == 3
         fmu.freeInstance()
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_strict_fmu_refuses_time_beyond_next_event(me_fmu, tmp_path: Path, version: str) -> None:
+    """Stair announces nextEventTime = 1 s: setTime(1.5) in Continuous-Time Mode is refused."""
+    from fmpy.fmi2 import FMU2Model
+    from fmpy.fmi3 import FMU3Model
+
+    path = me_fmu("Stair", version)
+    md = fmpy.read_model_description(str(path))
+    d = fmpy.extract(str(path), unzipdir=str(tmp_path / "s"))
+    messages: list[str] = []
+    if version == "2.0":
+        fmu = FMU2Model(guid=md.guid, unzipDirectory=d, modelIdentifier="me2", instanceName="s")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        assert fmu.newDiscreteStates()[4:] == (True, 1.0)
+        fmu.enterContinuousTimeMode()
+        assert fmu.dll.fmi2SetTime(fmu.component, ctypes.c_double(1.0)) == 0
+        assert fmu.dll.fmi2SetTime(fmu.component, ctypes.c_double(1.5)) == 3
+    else:
+        fmu = FMU3Model(guid=md.guid, unzipDirectory=d, modelIdentifier="me3", instanceName="s")
+        fmu.instantiate(logMessage=lambda env, st, cat, msg, into=messages: into.append(msg.decode()))
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        assert fmu.updateDiscreteStates()[4:] == (True, 1.0)
+        fmu.enterContinuousTimeMode()
+        assert fmu.dll.fmi3SetTime(fmu.component, ctypes.c_double(1.0)) == 0
+        assert fmu.dll.fmi3SetTime(fmu.component, ctypes.c_double(1.5)) == 3
+        assert any("beyond nextEventTime" in m for m in messages)
+    fmu.freeInstance()
 
 
 def test_event_iteration_must_finish(me_fmu, tmp_path: Path) -> None:
@@ -347,6 +617,8 @@ def test_termination_ends_the_run(me_fmu, version: str) -> None:
     assert result.status == "terminated"
     assert result.terminated is not None and result.terminated["block"] == "stair"
     assert result.terminated["time"] == 9.0 and result.time[-1] == 9.0
+    # Stair's default check_time: setTime beyond nextEventTime is an error; CVODE's stop time at the
+    # pending time event keeps every evaluation before it (without, 1.8 s past it with h = 0.5 s)
     assert result["stair.counter"][-1] == 10 and result["stair.counter"][-2] == 9
 
 

@@ -4,7 +4,9 @@
  * states it is legal in, and a call outside them is fmi2Error with "Illegal call sequence" (the
  * instance is then in the error state). Variables are settable only in the phases their
  * causality and variability allow (models.h), and the event iteration must run to its end:
- * entering continuous-time mode while newDiscreteStatesNeeded is still true is illegal too.
+ * entering continuous-time mode while newDiscreteStatesNeeded is still true is illegal too, and so
+ * is (for Stair) fmi2SetTime beyond the nextEventTime the last event iteration announced (section
+ * 3.2.2: integrate at most until nextEventTime).
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -213,6 +215,7 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
     Instance *in = c;
     in->state = S_EVENT;
     in->needs_update = 1;
+    model_entered_event_mode(&in->m);
     return fmi2OK;
 }
 
@@ -229,7 +232,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
     in->needs_update = changed && !m->terminate;
     info->newDiscreteStatesNeeded = in->needs_update;
     info->terminateSimulation = m->terminate;
-    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->nominalsOfContinuousStatesChanged = m->nominals_changed;
     info->valuesOfContinuousStatesChanged = m->values_changed;
     info->nextEventTimeDefined = m->next_event_defined;
     info->nextEventTime = m->next_event_time;
@@ -258,7 +261,14 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2B
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) {
     CHECK("fmi2SetTime", S_EVENT | S_CONT);
-    ((Instance *)c)->m.time = t;
+    Instance *in = c;
+    if (in->state == S_CONT && model_beyond_next_event(&in->m, t)) {
+        char msg[200];
+        snprintf(msg, sizeof msg, "fmi2SetTime: Illegal call sequence (t = %.17g is beyond nextEventTime = %.17g)", t,
+                 in->m.next_event_time);
+        return fail(in, msg);
+    }
+    in->m.time = t;
     return fmi2OK;
 }
 
@@ -274,6 +284,10 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx) {
     CHECK("fmi2GetDerivatives", S_EVENT | S_CONT | S_TERMINATED | S_ERROR);
     Instance *in = c;
     if ((int)nx != in->m.nx) return fail(in, "fmi2GetDerivatives: wrong number of states");
+    if (model_discard(&in->m)) {
+        say(in, fmi2Discard, "fmi2GetDerivatives: x > x_discard on this trial step (Discard: retry a smaller step)");
+        return fmi2Discard;
+    }
     model_compute(&in->m);
     for (int k = 0; k < in->m.nx; k++) dx[k] = in->m.r[in->m.dx_vr[k]];
     return fmi2OK;
@@ -300,7 +314,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size
     CHECK("fmi2GetNominalsOfContinuousStates", S_INSTANTIATED | S_EVENT | S_CONT | S_TERMINATED | S_ERROR);
     Instance *in = c;
     if ((int)nx != in->m.nx) return fail(in, "fmi2GetNominalsOfContinuousStates: wrong number of states");
-    for (int k = 0; k < in->m.nx; k++) x[k] = 1.0;
+    for (int k = 0; k < in->m.nx; k++) x[k] = in->m.nominal[k];
     return fmi2OK;
 }
 

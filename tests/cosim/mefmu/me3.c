@@ -2,7 +2,8 @@
  *
  * The same checks as me2.c, with FMI 3.0's states: after fmi3ExitInitializationMode a Model
  * Exchange instance is in Event Mode; fmi3EnterEventMode is legal only from Continuous-Time
- * Mode; a call outside its states is fmi3Error with "Illegal call sequence". Written with plain C
+ * Mode; a call outside its states is fmi3Error with "Illegal call sequence"; Float64 calls count
+ * array elements (nValues must be their total). Written with plain C
  * types so that the functions a Model Exchange FMU does not offer can be link-time stubs (fmpy
  * resolves every fmi3* symbol on load); those stubs return fmi3Error.
  */
@@ -126,6 +127,7 @@ int fmi3EnterEventMode(void *c) {
     Instance *in = c;
     in->state = S_EVENT;
     in->needs_update = 1;
+    model_entered_event_mode(&in->m);
     return OK;
 }
 
@@ -143,15 +145,26 @@ int fmi3Reset(void *c) {
     return OK;
 }
 
+/* the total number of elements of the variables vr[0..n-1], or -1 for an unknown reference */
+static long n_elements(const Model *m, const uint32_t vr[], size_t n) {
+    long total = 0;
+    for (size_t k = 0; k < n; k++) {
+        if (vr[k] + (unsigned)model_real_size(m, vr[k]) > (unsigned)model_n_real()) return -1;
+        total += model_real_size(m, vr[k]);
+    }
+    return total;
+}
+
 int fmi3GetFloat64(void *c, const uint32_t vr[], size_t n, double v[], size_t nv) {
     CHECK("fmi3GetFloat64", GETTABLE);
     Instance *in = c;
-    if (nv != n) return fail(in, "fmi3GetFloat64: nValues differs from nValueReferences");
+    long total = n_elements(&in->m, vr, n);
+    if (total < 0) return fail(in, "fmi3GetFloat64: unknown value reference");
+    if ((size_t)total != nv) return fail(in, "fmi3GetFloat64: nValues differs from the number of array elements");
     model_compute(&in->m);
-    for (size_t k = 0; k < n; k++) {
-        if (vr[k] >= (unsigned)model_n_real()) return fail(in, "fmi3GetFloat64: unknown value reference");
-        v[k] = in->m.r[vr[k]];
-    }
+    size_t j = 0;
+    for (size_t k = 0; k < n; k++)
+        for (int e = 0; e < model_real_size(&in->m, vr[k]); e++) v[j++] = in->m.r[vr[k] + e];
     return OK;
 }
 
@@ -159,15 +172,19 @@ int fmi3SetFloat64(void *c, const uint32_t vr[], size_t n, const double v[], siz
     CHECK("fmi3SetFloat64", S_INSTANTIATED | S_INIT | S_EVENT | S_CONT);
     Instance *in = c;
     char msg[200];
-    if (nv != n) return fail(in, "fmi3SetFloat64: nValues differs from nValueReferences");
+    long total = n_elements(&in->m, vr, n);
+    if (total < 0) return fail(in, "fmi3SetFloat64: unknown value reference");
+    if ((size_t)total != nv) return fail(in, "fmi3SetFloat64: nValues differs from the number of array elements");
     for (size_t k = 0; k < n; k++) {
-        if (vr[k] >= (unsigned)model_n_real() || !model_settable_real(&in->m, vr[k], phase(in))) {
+        if (!model_settable_real(&in->m, vr[k], phase(in))) {
             snprintf(msg, sizeof msg, "fmi3SetFloat64: value reference %u cannot be set in %s", vr[k],
                      state_name(in->state));
             return fail(in, msg);
         }
-        in->m.r[vr[k]] = v[k];
     }
+    size_t j = 0;
+    for (size_t k = 0; k < n; k++)
+        for (int e = 0; e < model_real_size(&in->m, vr[k]); e++) in->m.r[vr[k] + e] = v[j++];
     return OK;
 }
 
@@ -208,7 +225,7 @@ int fmi3UpdateDiscreteStates(void *c, bool *needUpdate, bool *terminate, bool *n
     in->needs_update = changed && !m->terminate;
     *needUpdate = in->needs_update;
     *terminate = m->terminate;
-    *nominalsChanged = false;
+    *nominalsChanged = m->nominals_changed;
     *valuesChanged = m->values_changed;
     *nextDefined = m->next_event_defined;
     *next = m->next_event_time;
@@ -235,7 +252,14 @@ int fmi3CompletedIntegratorStep(void *c, bool noSet, bool *enterEvent, bool *ter
 
 int fmi3SetTime(void *c, double t) {
     CHECK("fmi3SetTime", S_EVENT | S_CONT);
-    ((Instance *)c)->m.time = t;
+    Instance *in = c;
+    if (in->state == S_CONT && model_beyond_next_event(&in->m, t)) {
+        char msg[200];
+        snprintf(msg, sizeof msg, "fmi3SetTime: Illegal call sequence (t = %.17g is beyond nextEventTime = %.17g)", t,
+                 in->m.next_event_time);
+        return fail(in, msg);
+    }
+    in->m.time = t;
     return OK;
 }
 
@@ -251,6 +275,11 @@ int fmi3GetContinuousStateDerivatives(void *c, double dx[], size_t nx) {
     CHECK("fmi3GetContinuousStateDerivatives", STATE_QUERY);
     Instance *in = c;
     if ((int)nx != in->m.nx) return fail(in, "fmi3GetContinuousStateDerivatives: wrong number of states");
+    if (model_discard(&in->m)) {
+        if (in->log) in->log(in->env, 2, "logStatusDiscard", "fmi3GetContinuousStateDerivatives: x > x_discard on this "
+                             "trial step (Discard: retry a smaller step)");
+        return 2;
+    }
     model_compute(&in->m);
     for (int k = 0; k < in->m.nx; k++) dx[k] = in->m.r[in->m.dx_vr[k]];
     return OK;
@@ -277,7 +306,7 @@ int fmi3GetNominalsOfContinuousStates(void *c, double x[], size_t nx) {
     CHECK("fmi3GetNominalsOfContinuousStates", STATE_QUERY);
     Instance *in = c;
     if ((int)nx != in->m.nx) return fail(in, "fmi3GetNominalsOfContinuousStates: wrong number of states");
-    for (int k = 0; k < in->m.nx; k++) x[k] = 1.0;
+    for (int k = 0; k < in->m.nx; k++) x[k] = in->m.nominal[k];
     return OK;
 }
 
