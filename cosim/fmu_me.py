@@ -12,15 +12,32 @@ step); and it is a stiff solver with a dense Newton iteration, which vendor plan
 What happens in :meth:`MeAdapter.do_step` from ``t`` to ``t + h`` (inputs held over the step, as a
 Co-Simulation master gives them):
 
-- inputs that changed since the last step restart the solver at ``t`` (the right-hand side
-  jumped); when the change flips the sign of an event indicator, that is an event at ``t``;
+- discrete inputs that changed (Float64 inputs of variability ``discrete`` and every input of
+  another type; FMI 2.0 table 3.2.3 allows them only in Event Mode) are set together in one
+  Event Mode at ``t``, before the step or before an output is read, with the event iteration and
+  a solver restart; continuous Float64 inputs are set at once, in Continuous-Time Mode;
+- continuous inputs that changed since the last step restart the solver at ``t`` (the right-hand
+  side jumped); when the change flips the sign of an event indicator, that is an event at ``t``;
 - CVODE integrates to the next time event (``nextEventTime``) or to ``t + h``, whichever comes
   first, stopping early at a state event (a sign change of an event indicator, located by CVODE's
-  root finder);
+  root finder). A pending time event is CVODE's stop time, so the FMU is never evaluated past
+  ``nextEventTime`` (FMI 2.0 section 3.2.2). ``t + h`` is not a stop time: CVODE may step past
+  it and interpolate back, as fmpy does (the inputs are held, so the interpolation is exact to
+  the tolerance; stopping at every communication point moves BouncingBall's v by 1.4e-3 from
+  fmpy, measured). A step whose last event falls within round-off of ``t + h`` ends with the
+  FMU's time at ``t + h`` exactly;
 - after each solver return, ``completedIntegratorStep`` is called (when the FMU needs it) and its
-  ``enterEventMode`` is a step event;
+  ``enterEventMode`` is a step event. Not after each internal CVODE step, which the standard
+  intends: fmpy calls it once per return too, and calling it after each internal step
+  (``CV_ONE_STEP``) moves Dahlquist's step events off the communication points, 1.9e-4 from
+  fmpy (measured), where agreement with fmpy is the acceptance criterion;
 - at any event: Event Mode, the discrete-state iteration until ``newDiscreteStatesNeeded``
-  (FMI 3.0 ``discreteStatesNeedUpdate``) is false, Continuous-Time Mode, solver restart;
+  (FMI 3.0 ``discreteStatesNeedUpdate``) is false, Continuous-Time Mode, solver restart; when
+  the iteration says ``nominalsOfContinuousStatesChanged``, the absolute tolerance
+  (``rtol * nominal``) is refilled from the new nominals;
+- Discard from ``setTime``, ``setContinuousStates`` or ``getDerivatives`` inside the solver is
+  CVODE's recoverable failure: it retries with a smaller step (FMI 2.0 section 2.1.3). CVODE's
+  root function has no such return: Discard from ``getEventIndicators`` is a StepError;
 - ``terminateSimulation`` (from the event iteration or ``completedIntegratorStep``) raises
   :class:`~cosim.errors.TerminationRequested` at the FMU's time.
 """

@@ -523,7 +523,19 @@ def test_closed_loop_with_a_co_simulation_fmu(me_fmu, tiny_fmu: Path) -> None:
     u = result["ctrl.x[1]"]
     np.testing.assert_allclose(u, t, atol=1e-12)
     np.testing.assert_allclose(result["plant.y"], 2 * u + result["plant.x"], atol=1e-12)
-    np.testing.assert_allclose(result["plant.x"], t - 1 + np.exp(-t), atol=H)
+    # exactly, with u_k held over each step: x_{k+1} = u_k + (x_k - u_k) e^-H. CVODE restarts at
+    # every step (u changes): each step's error is below its local tolerance rtol (1 + |x|)
+    # (measured: 0.81 of it at most); over the 200 steps they add up to 9.0e-4 (measured)
+    x = result["plant.x"]
+    local = np.abs(x[1:] - (u[:-1] + (x[:-1] - u[:-1]) * np.exp(-H)))
+    assert np.all(local <= RTOL * (1 + np.abs(x[1:])))
+    exact = [x[0]]
+    for k in range(len(u) - 1):
+        exact.append(u[k] + (exact[-1] - u[k]) * np.exp(-H))
+    np.testing.assert_allclose(x, exact, rtol=0, atol=1e-3)
+    # and the hold lags the ramp u = t by H / 2: x = t - 1 + e^-t - (H / 2)(1 - e^-t) + O(H^2)
+    # (the O(H^2) term is 7.2e-6 here; with the 9.0e-4 above, 9.1e-4 in all)
+    np.testing.assert_allclose(x, t - 1 + np.exp(-t) - H / 2 * (1 - np.exp(-t)), rtol=0, atol=1e-3)
     np.testing.assert_allclose(result["ctrl.y"], 2 * result["plant.y"], atol=1e-12)
 
 
