@@ -286,9 +286,10 @@ class Cvode:
     def step(self, t_out: float, t_stop: float | None = None) -> tuple[bool, float]:
         """Integrate towards ``t_out``; ``(root found, time reached)``. The states are in :attr:`xv`.
 
-        ``t_stop`` (>= ``t_out``) is CVODE's stop time, set anew on each call (CVODE clears it once
-        reached): no internal step, and no evaluation of the model, goes past it. Without, CVODE
-        may step past ``t_out`` and interpolate back (``CV_NORMAL``).
+        ``t_stop`` is CVODE's stop time, set anew on each call (CVODE clears it once reached):
+        no internal step, and no evaluation of the model, goes past it; before ``t_out``, the
+        call returns there. Without, CVODE may step past ``t_out`` and interpolate back
+        (``CV_NORMAL``).
         """
         self.error = None
         self._sun_error = None
@@ -531,7 +532,7 @@ class MeAdapter(FmuAdapter):
         solver = self.solver
         assert solver is not None
         t_end = t + h
-        self.flush_discrete(t)
+        self.flush_discrete()
         self._read_inputs(t)
         if len(self._in_now) and not np.array_equal(self._in_now, self._in_last):
             # the right-hand side jumped at t: restart there; an indicator that changed sign is an event
@@ -567,7 +568,7 @@ class MeAdapter(FmuAdapter):
                 # communication point is not, as in fmpy (stopping at each one changes the results
                 # by up to 1.4e-3, BouncingBall v; the inputs are held, so CVODE's interpolation back
                 # to t_end is exact to its tolerance)
-                root, now = solver.step(target, None if ne is None else (target if time_event else ne))
+                root, now = solver.step(target, ne)
             except errors.CosimError:
                 raise
             except RuntimeError as exc:  # CVODE's own failure (too much work, convergence...)
@@ -596,7 +597,7 @@ class MeAdapter(FmuAdapter):
         self._read_z(t_end, self._z)
 
     # -- discrete inputs: one Event Mode for all that changed -------------------------------
-    def flush_discrete(self, t: float | None = None) -> None:
+    def flush_discrete(self) -> None:
         """Apply the discrete inputs set since the last event (those whose values changed) in one
         Event Mode at the FMU's time, then the event iteration and a solver restart."""
         if not self._pending:
