@@ -255,6 +255,46 @@ def test_discrete_real_input_only_in_event_mode(me_fmu) -> None:
             block.close()
 
 
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_discrete_feedthrough_input_set_before_the_output_is_read(me_libs, tmp_path: Path, monkeypatch,
+                                                                   version: str) -> None:
+    """Sampled declared with x depending on the discrete input ud (feedthrough): the exchange
+    phase stages ud and the output read that follows applies it first, in one Event Mode at the
+    communication point; the step after it has nothing left to set."""
+    import dataclasses
+    import zipfile
+
+    from tests.cosim import me_fmus
+
+    variables, z = me_fmus.MODELS["Sampled"]
+    ft = tuple(dataclasses.replace(v, depends=("ud", "x")) if v.name == "x" else v for v in variables)
+    monkeypatch.setitem(me_fmus.MODELS, "SampledFt", (ft, z))
+    path = tmp_path / "ft.fmu"
+    fmi3 = version.startswith("3")
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml",
+                    me_fmus.model_description("SampledFt", version).replace("{me-SampledFt}", "{me-Sampled}"))
+        zf.write(me_libs[version], f"binaries/{fmpy.platform_tuple if fmi3 else fmpy.platform}/me{version[0]}.so")
+    block = FmuBlock("s", path, 0.1)
+    assert block.feedthrough["x"] == frozenset({"ud"})
+    block.select_inputs({"ud"})
+    block.setup(0.0)
+    try:
+        for k in range(10):
+            t = k * 0.1
+            block.u[block.inputs.index("ud")] = 1.0 if k >= 3 else 0.0
+            block.read_state_outputs(t)
+            block.exchange(t)
+            assert block.events["input"] == (k >= 3)
+            block.advance(t, 0.1)
+        block.read_state_outputs(1.0)
+        block.exchange(1.0)  # x is a feedthrough output now: read in the exchange phase
+        assert block.y[block.outputs.index("entries")] == 1 and block.events["input"] == 1
+        assert float(block.y[block.outputs.index("x")]) == pytest.approx(1 - np.exp(-0.7), rel=1e-4)
+    finally:
+        block.close()
+
+
 def test_nominals_changed_refreshes_the_absolute_tolerance(me_fmu) -> None:
     """At Dahlquist's first reset its state's nominal becomes 100 (nominalsOfContinuousStatesChanged):
     CVODE's error weights 1 / (rtol |x| + atol) follow, atol = rtol * 100 = 1e-3."""
