@@ -35,10 +35,18 @@ with ``[gamma, rho, lam] = M^-1 [C qd, g, J^T]`` (eq 3) and ``q~ = q_d - q``.  C
   term inverts (``lam_s`` or ``J_s^T``) and ``T_t`` the tracking time (it attributes the whole
   unrealized wrench to the integrator, also the share of the medium-fast and fast terms, so a
   short ``T_t`` over-corrects); ``"none"`` integrates regardless.
+
+Two backends compute the same law: ``backend="c"`` (the default) evaluates the whole law, the
+integrator step and the anti-windup each in one call of the hand-written C of
+``fmus/plant/timescale_law.c`` (the same C the exported controller FMU runs);
+``backend="python"`` is the reference implementation below, the arithmetic in Python around one
+C call of the eq 3 terms.  They agree to 1e-12 relative to ``max(1, |u|)``
+(tests/controllers/test_timescale_c.py).  Every option is supported by both.
 """
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Mapping
 
 import numpy as np
@@ -46,12 +54,32 @@ import numpy as np
 from .base import Controller, F, GainError, M, S, parse_gains, solve2, solve3
 from .model import NominalModel
 
-__all__ = ["CompositeController", "SuperpositionController", "TIMESCALE_GAINS", "ANTI_WINDUP"]
+__all__ = ["CompositeController", "SuperpositionController", "TIMESCALE_GAINS", "ANTI_WINDUP",
+           "BACKENDS", "c_gain_block"]
 
 #: Gains of the three-time-scale laws (name -> size); ``K_is`` (slow integral) is optional.
 TIMESCALE_GAINS = {"K_ps": 3, "K_ds": 3, "K_pm": 2, "K_dm": 2, "K_pf": 2, "K_df": 2}
 #: Anti-windup modes of the integral action.
 ANTI_WINDUP = ("conditional", "back-calculation", "none")
+#: Backends of the laws: the compiled law (default) and the Python reference.
+BACKENDS = ("c", "python")
+#: The gains in the order of the C law's 43-double block (fmus/plant/timescale_law.h).
+C_GAIN_ORDER = ("K_ps", "K_ds", "K_pm", "K_dm", "K_pf", "K_df", "K_is")
+
+
+def c_gain_block(gains: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The 43 doubles the C law reads: every gain matrix row-major, ``K_is`` zero when absent.
+
+    Examples
+    --------
+    >>> from controllers.presets import preset_gains
+    >>> from controllers.base import parse_gains
+    >>> c_gain_block(parse_gains(preset_gains("sim-fl"), TIMESCALE_GAINS)).shape
+    (43,)
+    """
+    sizes = {**TIMESCALE_GAINS, "K_is": 3}
+    return np.concatenate([np.asarray(gains[k], dtype=float).ravel() if k in gains
+                           else np.zeros(sizes[k] ** 2) for k in C_GAIN_ORDER])
 
 # Joints frozen (set to the reference, zero rate) in each state the composite law evaluates:
 # row 0 the slow "hat" state (m and f frozen), row 1 the medium-fast one (f frozen), row 2 full.
@@ -71,8 +99,10 @@ class _TimeScaleController(Controller):
     def __init__(self, params=None, gains: Mapping | None = None, *, slow: str = "fl",
                  reference=None, anti_windup: str = "conditional",
                  tracking_time: float = 1.0, saturation_tol: float = 1e-6,
-                 model: NominalModel | None = None):
+                 model: NominalModel | None = None, backend: str = "c"):
         problems = []
+        if backend not in BACKENDS:
+            problems.append(f"backend must be one of {BACKENDS}, got {backend!r}")
         if slow not in ("fl", "pd"):
             problems.append(f"slow must be 'fl' (eq 13/18a) or 'pd' (eq 14/19), got {slow!r}")
         if anti_windup not in ANTI_WINDUP:
@@ -125,6 +155,56 @@ class _TimeScaleController(Controller):
             self._K_is_inv = np.linalg.inv(self._K_is)
         self._z = np.zeros(3)
         self._last = None                  # (u_cmd, B_s entries row-major, dt, increment)
+        self.backend = backend
+        if backend == "c":
+            self._setup_c()
+
+    # -- the compiled law ----------------------------------------------------------------------
+    def _setup_c(self):
+        """Buffers and argument tuples of the C calls (fmus/plant/timescale_law.h)."""
+        lib = self.model._lib
+        self._c_gains = c_gain_block(self.gains)
+        self._c_ref = np.ascontiguousarray(self.reference, dtype=float)
+        self._c_x = np.zeros(14)
+        self._c_q, self._c_qd = self._c_x[:7], self._c_x[7:]
+        self._c_u = np.zeros(3)
+        self._c_Bs = np.zeros(9)
+        self._c_inc = np.zeros(3)
+        self._c_uapp = np.zeros(3)
+        self._c_dt = 0.0
+        ptr = lambda a: ctypes.c_void_p(a.ctypes.data)   # noqa: E731
+        law, integrate, aw = lib.timescale_law, lib.timescale_integrate, lib.timescale_anti_windup
+        law.restype = ctypes.c_int
+        integrate.restype = None
+        integrate.argtypes = [ctypes.c_double] + [ctypes.c_void_p] * 4
+        aw.restype = ctypes.c_int
+        aw.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                       ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p,
+                       ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
+        self._c_law, self._c_integrate, self._c_aw = law, integrate, aw
+        head = (ctypes.c_int(int(self.approach == "composite")), ctypes.c_int(int(self.slow == "pd")),
+                ptr(self._c_gains), ptr(self._c_ref), ptr(self._c_q), ptr(self._c_qd))
+        tail = (ptr(self.model._p), ptr(self.model._g_eff), ptr(self._c_u), ptr(self._c_Bs))
+        self._c_args = head + (None,) + tail              # without integral action
+        self._c_args_z = head + (ptr(self._z),) + tail    # with it
+        self._c_int_args = (ptr(self._c_ref), ptr(self._c_q), ptr(self._z), ptr(self._c_inc))
+        self._c_aw_mode = ANTI_WINDUP.index(self.anti_windup)
+
+    def _call_c(self, q, qd, args) -> np.ndarray:
+        self._c_q[:] = q
+        self._c_qd[:] = qd
+        rc = self._c_law(*args)
+        if rc:
+            self._c_error(rc)
+        return self._c_u
+
+    def _c_error(self, rc: int):
+        if rc <= 3:
+            keep = self._keep[rc - 1] if self.approach == "composite" else self._keep[0]
+            qk = np.where(keep != 0, self._c_q, self.reference).tolist()
+            raise np.linalg.LinAlgError(f"nominal mass matrix not positive definite at q={qk}")
+        which = {11: "3x3", 12: "2x2 (medium-fast)", 13: "2x2 (fast)"}.get(rc, f"(code {rc})")
+        raise np.linalg.LinAlgError(f"singular {which} control matrix at q={self._c_q.tolist()}")
 
     # -- the law -------------------------------------------------------------------------------
     def _law(self, q, qd, z):
@@ -147,6 +227,8 @@ class _TimeScaleController(Controller):
 
     def __call__(self, t: float, q, qd) -> np.ndarray:
         """The wrench at (q, qd) (with the integrator, if any, as it stands)."""
+        if self.backend == "c":
+            return self._call_c(q, qd, self._c_args_z if self.stateful else self._c_args).copy()
         return self._law(q, qd, self._z if self.stateful else None)[0]
 
     def terms(self, t: float, q, qd) -> dict[str, np.ndarray]:
@@ -165,6 +247,14 @@ class _TimeScaleController(Controller):
     # -- state ---------------------------------------------------------------------------------
     def step(self, t: float, q, qd, dt: float) -> np.ndarray:
         """The wrench to hold over ``[t, t + dt)``; the integrator advances by ``dt q~_s``."""
+        if self.backend == "c":
+            if not self.stateful:
+                return self._call_c(q, qd, self._c_args).copy()
+            u = self._call_c(q, qd, self._c_args_z).copy()
+            self._c_integrate(dt, *self._c_int_args)
+            self._c_dt = dt
+            self._last = u
+            return u
         if not self.stateful:
             return self._law(q, qd, None)[0]
         u, Bs = self._law(q, qd, self._z)
@@ -181,6 +271,16 @@ class _TimeScaleController(Controller):
         (relative) counts.  Back-calculation acts only on a saturated step.
         """
         if not self.stateful or self._last is None or self.anti_windup == "none":
+            return
+        if self.backend == "c":
+            u_cmd, self._last = self._last, None
+            self._c_uapp[:] = u_applied
+            rc = self._c_aw(self._c_aw_mode, self._c_gains.ctypes.data, self.tracking_time,
+                            self.saturation_tol, u_cmd.ctypes.data, self._c_Bs.ctypes.data,
+                            self._c_dt, self._c_inc.ctypes.data, self._c_uapp.ctypes.data,
+                            -1 if saturated is None else int(bool(saturated)), self._z.ctypes.data)
+            if rc:
+                raise np.linalg.LinAlgError(f"singular K_is {self._K_is.tolist()}")
             return
         u_cmd, Bs, dt, inc = self._last
         self._last = None
@@ -226,6 +326,9 @@ class CompositeController(_TimeScaleController):
         ``T_t`` of back-calculation, seconds.
     model : NominalModel, optional
         Share an existing nominal model instead of building one from ``params``.
+    backend : {"c", "python"}
+        ``"c"``: the whole law in one call of compiled C (default); ``"python"``: the
+        reference implementation (the arithmetic in Python around the C eq 3 terms).
 
     Examples
     --------
