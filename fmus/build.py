@@ -77,6 +77,10 @@ class FmuSpec:
 
 
 _ACTUATOR_SOURCES = ("actuator/actuator.c", "actuator/allocation.c", "actuator/allocation.h")
+#: the law's C is the controllers' own (the twin library plant_control), with its FMI glue
+_CONTROLLER_SOURCES = ("controller/controller.c", "plant/timescale_law.c", "plant/timescale_law.h",
+                       "plant/plant_control.c", "plant/plant_control.h", "plant/plant_dynamics.h",
+                       "plant/generated/plant_model.c", "plant/generated/plant_model.h")
 
 FMUS = (
     FmuSpec("plant", "fmus.plant.contract",
@@ -91,6 +95,7 @@ FMUS = (
              "estimator/load_cf.h", "estimator/sensors.c", "estimator/sensors.h",
              "estimator/generated/estimator_model.c", "estimator/generated/estimator_model.h",
              "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
+    FmuSpec("controller", "fmus.controller.contract", _CONTROLLER_SOURCES),
 )
 
 

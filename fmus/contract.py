@@ -159,6 +159,10 @@ class Contract:
     #: int or float, or a tuple of them (a brace initializer).  They let one C source serve
     #: several contracts (array sizes, row maps) without per-FMU compile flags.
     constants: tuple = ()          # ((name, value), ...)
+    #: input variables every output depends on directly (direct feedthrough: the shared FMI
+    #: layer then refreshes the outputs through ``model_outputs`` when an input changed in step
+    #: mode too); empty: outputs are values at the end of the last step.
+    feedthrough: tuple = ()
     step_size: float = 1e-3
     stop_time: float = 10.0
     log_categories: tuple = (("logEvents", "Events and mode changes"),
@@ -184,6 +188,8 @@ class Contract:
             for v in self.variables
         ] + [[i.name, i.ctype, i.size] for i in self.internals] + [
             [name, json.dumps(value)] for name, value in self.constants]
+        if self.feedthrough:          # (absent otherwise: the other FMUs' tokens are unchanged)
+            rows.append(["feedthrough", *self.feedthrough])
         digest = hashlib.sha256(json.dumps([self.model_identifier, rows]).encode()).hexdigest()
         return "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
 
@@ -254,9 +260,12 @@ class Contract:
         outputs = [name for _, var, _, name in self.scalars() if var.causality == "output"]
         if outputs:
             # Co-Simulation outputs are values at the end of the last step: they do not
-            # depend directly on the inputs set since (no direct feedthrough).
+            # depend directly on the inputs set since (no direct feedthrough), unless the
+            # contract lists the inputs they depend on.
+            deps = " ".join(str(index[n]) for _, var, _, n in self.scalars()
+                            if var.name in self.feedthrough)
             lines.append("    <Outputs>")
-            lines += [f'      <Unknown index="{index[n]}" dependencies=""/>' for n in outputs]
+            lines += [f'      <Unknown index="{index[n]}" dependencies="{deps}"/>' for n in outputs]
             lines.append("    </Outputs>")
             lines.append("    <InitialUnknowns>")
             lines += [f'      <Unknown index="{index[n]}"/>' for n in outputs]
@@ -334,8 +343,10 @@ class Contract:
         lines.append("  </ModelVariables>")
         lines.append("  <ModelStructure>")
         outputs = [vr for vr, var, _, _ in self.scalars() if var.causality == "output"]
-        # as in FMI 2.0: outputs are values at the end of the last step (no feedthrough)
-        lines += [f'    <Output valueReference="{vr}" dependencies=""/>' for vr in outputs]
+        # as in FMI 2.0: outputs are values at the end of the last step (no feedthrough),
+        # unless the contract lists the inputs they depend on
+        deps = " ".join(str(vr) for vr, var, _, _ in self.scalars() if var.name in self.feedthrough)
+        lines += [f'    <Output valueReference="{vr}" dependencies="{deps}"/>' for vr in outputs]
         lines += [f'    <InitialUnknown valueReference="{vr}"/>' for vr in outputs]
         lines.append("  </ModelStructure>")
         lines.append("</fmiModelDescription>")
@@ -377,7 +388,9 @@ class Contract:
         ]
         for name, value in self.constants:
             out.append(f"#define {name} {_cconst(value)}")
-        if self.constants:
+        if self.feedthrough:
+            out.append("#define MODEL_FEEDTHROUGH 1 /* outputs depend directly on inputs */")
+        if self.constants or self.feedthrough:
             out.append("")
         out.append("typedef struct {")
         for var in self.variables:

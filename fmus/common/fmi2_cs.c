@@ -47,7 +47,7 @@ typedef struct {
     double t_base;      /* time = t_base + n_steps * h_step */
     double h_step;
     unsigned long n_steps;
-    int dirty;          /* outputs must be refreshed before a get in initialization mode */
+    int dirty;          /* outputs must be refreshed before a get (see refresh) */
     ModelData data;
 } Snapshot;
 
@@ -391,9 +391,17 @@ fmi2Status fmi2Reset(fmi2Component comp)
     return fmi2OK;
 }
 
+/* A model with direct feedthrough (MODEL_FEEDTHROUGH, from its contract) refreshes its
+ * outputs in step mode too, after an input changed; the others only before initialization. */
+#ifdef MODEL_FEEDTHROUGH
+#define REFRESH_STATES (ST_INSTANTIATED | ST_INIT | ST_STEP)
+#else
+#define REFRESH_STATES (ST_INSTANTIATED | ST_INIT)
+#endif
+
 static void refresh(Instance *c)
 {
-    if (c->s.dirty && (c->s.state & (ST_INSTANTIATED | ST_INIT))) {
+    if (c->s.dirty && (c->s.state & REFRESH_STATES)) {
         model_outputs(&c->s.data);
         c->s.dirty = 0;
     }
@@ -696,6 +704,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
         return fmi2Error;
     }
     st = model_step(&c->s.data, currentCommunicationPoint, communicationStepSize, &c->logger);
+    c->s.dirty = 0;    /* model_step computed the outputs from the inputs as they are */
     if (st == MODEL_ERROR) {
         c->s.state = ST_ERROR;
         return fmi2Error;

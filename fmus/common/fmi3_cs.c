@@ -64,7 +64,7 @@ typedef struct {
     unsigned long n_steps;
     int stop_defined;
     double stop_time;
-    int dirty;          /* outputs must be refreshed before a get in initialization mode */
+    int dirty;          /* outputs must be refreshed before a get (see refresh) */
     ModelData data;
 } Snapshot;
 
@@ -312,9 +312,17 @@ static int commit_tunable(Instance *c, const char *fn, const VariableInfo *v, co
     return 1;
 }
 
+/* A model with direct feedthrough (MODEL_FEEDTHROUGH, from its contract) refreshes its
+ * outputs in step mode too, after an input changed; the others only before initialization. */
+#ifdef MODEL_FEEDTHROUGH
+#define REFRESH_STATES (ST_INSTANTIATED | ST_INIT | ST_STEP)
+#else
+#define REFRESH_STATES (ST_INSTANTIATED | ST_INIT)
+#endif
+
 static void refresh(Instance *c)
 {
-    if (c->s.dirty && (c->s.state & (ST_INSTANTIATED | ST_INIT))) {
+    if (c->s.dirty && (c->s.state & REFRESH_STATES)) {
         model_outputs(&c->s.data);
         c->s.dirty = 0;
     }
@@ -765,6 +773,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         return errorf(c, "fmi3DoStep: the step to %.16f would pass stopTime = %.16f", t_next,
                       c->s.stop_time);
     st = model_step(&c->s.data, currentCommunicationPoint, communicationStepSize, &c->logger);
+    c->s.dirty = 0;    /* model_step computed the outputs from the inputs as they are */
     if (st == MODEL_ERROR) return model_failed(c);
     if (communicationStepSize != c->s.h_step) {   /* new step size: restart the count here */
         c->s.t_base = currentCommunicationPoint;

@@ -30,7 +30,9 @@ ModelStatus model_check(const ModelData *m, const ModelLogger *logger);
  * the outputs. */
 ModelStatus model_initialize(ModelData *m, const ModelLogger *logger);
 
-/* Refresh the outputs from the current state and parameters (initialization mode). */
+/* Refresh the outputs from the current state and parameters (initialization mode; for a model
+ * with direct feedthrough, MODEL_FEEDTHROUGH, also in step mode after an input changed: then
+ * from the state as the last step left it and the inputs as they are now). */
 void model_outputs(ModelData *m);
 
 /* Advance one communication step from time t to t + h (inputs held constant), then compute

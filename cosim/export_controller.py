@@ -1,0 +1,121 @@
+"""``slungload export-controller``: a scenario's control law as a Co-Simulation FMU (FMI 2.0 / 3.0).
+
+The FMU is ``fmus/controller`` (contract ``fmus.controller.contract``, the law's C
+``fmus/plant/timescale_law.c`` that the Python controllers call), built by the project's build
+with the scenario's law, gains, reference and nominal model as the parameters' start values.
+Its ports are the Python controller block's (:class:`cosim.control.LawBlock`), so that
+``system.blocks.controller: {fmu: OUT.fmu}`` plugs it into the default wiring in its place.
+Only the composite and superposition laws are exported; OSC and LQR are refused.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import errors
+
+__all__ = ["ExportedController", "EXPORTABLE_LAWS", "export_controller"]
+
+#: The laws the controller FMU implements.
+EXPORTABLE_LAWS = ("composite", "superposition")
+
+
+@dataclass(frozen=True)
+class ExportedController:
+    """What :func:`export_controller` wrote: the file, the law, its parameters' start values."""
+
+    path: Path
+    law: str
+    slow: str
+    integral: bool
+    fmi: int
+    parameters: dict
+
+
+def _law_of(scenario):
+    """The scenario's controller object (built as a run builds it), or a ScenarioError."""
+    from controllers.timescale import _TimeScaleController
+
+    from .control import make_law_block
+
+    cfg = scenario.data.get("controller")
+    if cfg is None:
+        raise errors.ScenarioError(f"{scenario.where()}: no 'controller' section: nothing to export")
+    name = cfg.get("name")
+    if name not in EXPORTABLE_LAWS:
+        raise errors.ScenarioError(
+            f"{scenario.where('controller', 'name')}: law '{name}' cannot be exported as an FMU "
+            f"(exportable: {', '.join(EXPORTABLE_LAWS)})")
+    try:
+        block = make_law_block(name, "controller", float(cfg.get("step", 0.001)),
+                               cfg.get("gains"), cfg.get("nominal"))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise errors.ScenarioError(f"{scenario.where('controller', 'gains')}: {exc}") from exc
+    law = block.law
+    assert isinstance(law, _TimeScaleController)
+    return law, float(cfg.get("step", scenario.data["simulation"]["step"]))
+
+
+def export_controller(scenario, out, fmi: int = 2, build_dir: Path | None = None) -> ExportedController:
+    """Write the FMU of ``scenario``'s law to ``out`` (FMI ``fmi``: 2 or 3) and validate it.
+
+    Raises
+    ------
+    ScenarioError
+        The scenario has no exportable law, or its gains or options are refused.
+    FmuError
+        The build failed, or fmpy's ``validate_fmu`` found problems in the result.
+    """
+    from fmpy.validation import validate_fmu
+
+    from fmus import build
+    from fmus.controller.contract import controller_contract
+
+    from .scenario import Scenario, load_scenario
+
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    law, step = _law_of(sc)
+    nominal = {k: getattr(law.params, k) for k in ("L1", "L2", "L3", "m_cable1", "m_cable2",
+                                                  "m_cable3", "m_hook", "m_platform",
+                                                  "I_platform", "m_load", "g")}
+    gains = {k: v.tolist() for k, v in law.gains.items()}
+    contract = controller_contract(
+        law.approach, law.slow, gains, law.reference.tolist(), nominal, law.anti_windup,
+        law.tracking_time, law.saturation_tol, step_size=step,
+        stop_time=float(sc.data["simulation"]["duration"]))
+    # its own build name (the contract's token): the default controller build stays as it is
+    spec = _ScenarioSpec(f"controller-{contract.token()[1:9]}", "fmus.controller.contract",
+                         build.FMUS[[s.name for s in build.FMUS].index("controller")].sources,
+                         contract_obj=contract)
+    try:
+        built = build.build_fmu(spec, build_dir, fmi=fmi)
+    except build.BuildError as exc:
+        raise errors.FmuError(f"building the controller FMU failed: {exc}") from exc
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(built, out)
+    problems = validate_fmu(str(out))
+    if problems:
+        raise errors.FmuError(f"{out}: the exported FMU does not validate", problems=list(problems))
+    starts = {v.name: v.start for v in contract.variables if v.causality == "parameter"}
+    return ExportedController(out, law.approach, law.slow, law.stateful, fmi, starts)
+
+
+@dataclass(frozen=True)
+class _ScenarioSpec:
+    """An :class:`fmus.build.FmuSpec` whose contract is an object, not a module attribute."""
+
+    name: str
+    contract_module: str
+    sources: tuple
+    contract_obj: object = None
+
+    def contract(self):
+        return self.contract_obj
+
+    def source_paths(self, fmi: int = 2):
+        from fmus.build import FmuSpec
+
+        return FmuSpec(self.name, self.contract_module, self.sources).source_paths(fmi)

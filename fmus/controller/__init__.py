@@ -1,0 +1,1 @@
+"""Our three-time-scale controller (composite / superposition laws) as a Co-Simulation FMU."""

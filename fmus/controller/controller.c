@@ -1,0 +1,133 @@
+/* Controller model glue: the three-time-scale law of fmus/plant/timescale_law.c per step.
+ * Physics only; the FMI side is fmus/common/fmi2_cs.c / fmi3_cs.c.
+ *
+ * The outputs are the law at the inputs as they are (direct feedthrough), with the integrator
+ * as the last step left it after the anti-windup the realized wrench u and the flag saturated
+ * ask for; model_step takes the same command and then advances the integrator by h (q_ref_s -
+ * q_s).  This is, call for call, what controllers.timescale does in the Python block
+ * (cosim.control.LawBlock: applied(u, saturated), then step). */
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+#include "fmu_model.h"
+#include "timescale_law.h"
+
+static void pack(ModelData *m)
+{
+    double *p = m->pvec;
+    const double *blocks[7] = {&m->K_ps[0][0], &m->K_ds[0][0], &m->K_pm[0][0], &m->K_dm[0][0],
+                               &m->K_pf[0][0], &m->K_df[0][0], &m->K_is[0][0]};
+    const int sizes[7] = {9, 9, 4, 4, 4, 4, 9};
+    int b, at = 0;
+    p[0] = m->L1; p[1] = m->L2; p[2] = m->L3;
+    p[3] = m->m_cable1; p[4] = m->m_cable2; p[5] = m->m_cable3;
+    p[6] = m->m_hook; p[7] = m->m_platform;
+    p[8] = m->I_platform[0]; p[9] = m->I_platform[1]; p[10] = m->I_platform[2];
+    p[11] = m->m_load;
+    for (b = 0; b < 7; b++) {
+        memcpy(m->gains + at, blocks[b], (size_t)sizes[b] * sizeof(double));
+        at += sizes[b];
+    }
+}
+
+/* The integrator as the anti-windup leaves it for the inputs as they are. */
+static int integrator_now(const ModelData *m, double *z)
+{
+    memcpy(z, m->z, sizeof m->z);
+    if (!m->integral || !m->have_last || !m->anti_windup_inputs) return 0;
+    return timescale_anti_windup(m->anti_windup, m->gains, m->tracking_time, 0.0, m->u_cmd,
+                                 m->Bs, m->h_last, m->inc, m->u, m->saturated ? 1 : 0, z);
+}
+
+static int law(ModelData *m, double *z, double *u, double *Bs, const ModelLogger *logger)
+{
+    const double g_eff[3] = {0.0, 0.0, -m->g};
+    int rc;
+    pack(m);
+    rc = integrator_now(m, z);
+    if (rc == 0) {
+        rc = timescale_law(m->approach == 0, m->slow_pd, m->gains, m->q_ref, m->q, m->qd,
+                           m->integral ? z : NULL, m->pvec, g_eff, u, Bs);
+    }
+    if (rc != 0 && logger != NULL) {
+        if (rc <= 3) {
+            model_log(logger, MODEL_ERROR, "logStatusError",
+                      "the nominal mass matrix is not positive definite (state %d of the law) "
+                      "at q = [%g %g %g %g %g %g %g]", rc - 1, m->q[0], m->q[1], m->q[2],
+                      m->q[3], m->q[4], m->q[5], m->q[6]);
+        } else {
+            model_log(logger, MODEL_ERROR, "logStatusError",
+                      "singular control matrix (%s) at q = [%g %g %g %g %g %g %g]",
+                      rc == TIMESCALE_SINGULAR_SLOW ? "slow term or K_is" :
+                      rc == TIMESCALE_SINGULAR_MEDIUM ? "lam_m" : "lam_f",
+                      m->q[0], m->q[1], m->q[2], m->q[3], m->q[4], m->q[5], m->q[6]);
+        }
+    }
+    return rc;
+}
+
+static void set_outputs(ModelData *m, const double *u)
+{
+    m->F_x = u[0];
+    m->F_y = u[1];
+    m->tau_z = u[2];
+}
+
+void model_outputs(ModelData *m)
+{
+    double z[3], u[3], Bs[9];
+    if (!m->running) {          /* initialization: the state is the start state */
+        memset(m->z, 0, sizeof m->z);
+        m->have_last = 0;
+    }
+    if (law(m, z, u, Bs, NULL) != 0) {
+        u[0] = u[1] = u[2] = NAN;
+    }
+    set_outputs(m, u);
+}
+
+ModelStatus model_check(const ModelData *m, const ModelLogger *logger)
+{
+    /* Ranges and positivity are in the contract; the shared layer checks those. */
+    (void)m;
+    (void)logger;
+    return MODEL_OK;
+}
+
+ModelStatus model_initialize(ModelData *m, const ModelLogger *logger)
+{
+    double u[3];
+    memset(m->z, 0, sizeof m->z);
+    m->have_last = 0;
+    m->running = 1;
+    if (law(m, m->z, u, m->Bs, logger) != 0) return MODEL_ERROR;
+    set_outputs(m, u);
+    return MODEL_OK;
+}
+
+ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logger)
+{
+    double z[3], u[3], Bs[9];
+    int i;
+    (void)t;
+    if (law(m, z, m->u_cmd, m->Bs, logger) != 0) return MODEL_ERROR;
+    if (m->integral) {
+        timescale_integrate(h, m->q_ref, m->q, z, m->inc);
+        memcpy(m->z, z, sizeof z);
+        m->h_last = h;
+        m->have_last = 1;
+    }
+    /* the outputs at t + h: the law at the inputs held, the integrator as it now is */
+    if (law(m, z, u, Bs, logger) != 0) return MODEL_ERROR;
+    for (i = 0; i < 3; i++) {
+        if (!isfinite(u[i])) {
+            model_log(logger, MODEL_ERROR, "logStatusError",
+                      "model_step: the command became %g in the step from t = %.16g to %.16g",
+                      u[i], t, t + h);
+            return MODEL_ERROR;
+        }
+    }
+    set_outputs(m, u);
+    return MODEL_OK;
+}
