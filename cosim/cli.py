@@ -102,6 +102,21 @@ def _cmd_export_ssp(args) -> int:
     return 0
 
 
+def _cmd_export_controller(args) -> int:
+    from cosim import errors
+    from cosim.export_controller import export_controller
+
+    try:
+        done = export_controller(args.scenario, args.out, fmi=int(args.fmi))
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{done.path}: FMI {done.fmi} Co-Simulation FMU of the {done.law} law (slow {done.slow}"
+          f"{', integral action' if done.integral else ''}); its parameters' start values are the "
+          f"scenario's gains, reference and nominal model")
+    return 0
+
+
 def _cmd_validate(args) -> int:
     from cosim.run import validate_scenarios
 
@@ -197,6 +212,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="leave out the system connectors standing for the Python blocks' ports (libcosim "
                         "refuses connections to them)")
     x.set_defaults(func=_cmd_export_ssp)
+    ec = sub.add_parser("export-controller", help="write a scenario's control law (composite or "
+                        "superposition) as a Co-Simulation FMU with its gains and nominal model as parameters")
+    ec.add_argument("scenario", help="scenario YAML file")
+    ec.add_argument("out", help="the FMU to write")
+    ec.add_argument("--fmi", choices=("2", "3"), default="2", help="FMI version (default 2)")
+    ec.set_defaults(func=_cmd_export_controller)
     rep = sub.add_parser("report", help="run every study scenario and write report.md beside the paper")
     rep.add_argument("--out", default="report", help="output folder (default: report)")
     rep.add_argument("--scenarios", default="scenarios", help="folder of study scenarios (default: scenarios)")

@@ -85,6 +85,9 @@ def controller_contract(approach: str = "composite", slow: str = "fl",
             "2 none", ANTI_WINDUP.index(anti_windup), min=0, max=2),
         Var("tracking_time", "Real", "parameter", "Tracking time T_t of back-calculation",
             float(tracking_time), "s", positive=True, variability="tunable"),
+        Var("saturation_tol", "Real", "parameter",
+            "Relative difference between u and the command that counts as saturated when the "
+            "flag saturated is not known", float(saturation_tol), min=0.0, variability="tunable"),
         Var("anti_windup_inputs", "Boolean", "parameter",
             "The realized wrench u and the flag saturated are connected (false: the integrator "
             "is told nothing, as the Python block with those inputs unconnected)", True),
@@ -114,8 +117,11 @@ def controller_contract(approach: str = "composite", slow: str = "fl",
             Var("qd", "Real", "input", "Measured joint rates", 0.0, "rad/s", size=7),
             Var("u", "Real", "input", "Wrench the actuators realized over the last step", 0.0,
                 size=3),
-            Var("saturated", "Boolean", "input",
-                "The actuators could not realize the last command", False),
+            # Real, not Boolean: a master sets Real feedthrough inputs before it reads the
+            # outputs (ours sets other types only before doStep); > 0.5 counts as true
+            Var("saturated", "Real", "input",
+                "1 when the actuators could not realize the last command (above 0.5: true); "
+                "negative: not known, inferred from u (start value: not connected)", -1.0),
             Var("F_x", "Real", "output", "Commanded force along the platform's body x", unit="N"),
             Var("F_y", "Real", "output", "Commanded force along the platform's body y", unit="N"),
             Var("tau_z", "Real", "output", "Commanded torque about the platform's body z",

@@ -36,8 +36,9 @@ static int integrator_now(const ModelData *m, double *z)
 {
     memcpy(z, m->z, sizeof m->z);
     if (!m->integral || !m->have_last || !m->anti_windup_inputs) return 0;
-    return timescale_anti_windup(m->anti_windup, m->gains, m->tracking_time, 0.0, m->u_cmd,
-                                 m->Bs, m->h_last, m->inc, m->u, m->saturated ? 1 : 0, z);
+    return timescale_anti_windup(m->anti_windup, m->gains, m->tracking_time, m->saturation_tol,
+                                 m->u_cmd, m->Bs, m->h_last, m->inc, m->u,
+                                 m->saturated < 0.0 ? -1 : m->saturated > 0.5, z);
 }
 
 static int law(ModelData *m, double *z, double *u, double *Bs, const ModelLogger *logger)
