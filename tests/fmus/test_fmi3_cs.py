@@ -49,7 +49,10 @@ def test_same_table_as_the_fmi2_build(name, fmus, fmus3):
     for n, v in v2.items():
         assert (v3[n].type, row(v3[n])) == (FMI3_TYPE[v.type], row(v)), n
     assert [u.variable.name for u in md3.outputs] == [u.variable.name for u in md2.outputs]
-    assert all(u.dependencies == [] for u in md3.outputs)
+    # no feedthrough but where the contract says so (the controller's outputs), as in FMI 2.0
+    assert [[d.name for d in u.dependencies] for u in md3.outputs] == \
+        [[d.name for d in u.dependencies] for u in md2.outputs]
+    assert all(u.dependencies == [] for u in md3.outputs) == (not CONTRACTS[name].feedthrough)
     assert [u.variable.name for u in md3.initialUnknowns] == [u.variable.name for u in md2.initialUnknowns]
 
 
@@ -65,6 +68,8 @@ DRIVE = {
     "actuator_omni8": ({"mode": 1}, {"u_cmd[1]": 0, "u_cmd[2]": 1, "u_cmd[3]": 2}),
     "estimator": ({"load_estimator": 1, "seed": 7},
                   {"euler_platform[1]": 0, "imu_load_gyro[2]": 1, "F_x": 2, "v_platform_body[1]": 3}),
+    "controller": ({"integral": True, "K_is[1,1]": 100.0, "K_is[2,2]": 100.0, "K_is[3,3]": 10.0},
+                   {"q[1]": 0, "q[2]": 1, "q[6]": 2, "qd[1]": 3, "u[1]": 4, "saturated": 5}),
 }
 
 
