@@ -4,7 +4,9 @@ Run: ``python benchmarks/bench_controllers.py``.  Best of 51 short runs (2000 ca
 process, at a generic state (all joints 0.1 rad, 0.1 rad/s): on a shared machine other load
 only adds time, and the best run is the one it disturbed least.  "model" is the one C call a
 step makes (eq 3 at the composite's three states or the superposition's one, or the
-operational-space terms); the rest of a call is Python.
+operational-space terms); the rest of a call is Python.  The composite and superposition
+laws run in C by default ("us/call": the whole law in one C call); "python" is the same law with
+``backend="python"`` (the reference implementation: numpy around the C model call).
 """
 
 from __future__ import annotations
@@ -35,23 +37,36 @@ def time_controller(ctrl, q, qd):
     return total, model
 
 
+#: The benchmarked controllers: name -> (preset, law).
+_ARGS = {
+    "CA, slow FL (eqs 13, 15-17)": ("sim-fl", None),
+    "CA, slow PD (eqs 14-17)": ("sim-pd", None),
+    "SA, slow FL (eqs 18, 20)": ("sim-fl", "superposition"),
+    "SA, slow PD (eqs 19, 18b-c, 20)": ("sim-pd", "superposition"),
+    "CA, slow PD + integral, step()": ("sim-pd-integral", None),
+    "OSC (eqs 21-25)": ("crane-osc", None),
+    "LQR (u = -K x)": ("lqr", None),
+}
+
+
 def main():
     q, qd = np.full(7, 0.1), np.full(7, 0.1)
-    cases = [
-        ("CA, slow FL (eqs 13, 15-17)", build_controller("sim-fl")),
-        ("CA, slow PD (eqs 14-17)", build_controller("sim-pd")),
-        ("SA, slow FL (eqs 18, 20)", build_controller("sim-fl", law="superposition")),
-        ("SA, slow PD (eqs 19, 18b-c, 20)", build_controller("sim-pd", law="superposition")),
-        ("CA, slow PD + integral, step()", build_controller("sim-pd-integral")),
-        ("OSC (eqs 21-25)", build_controller("crane-osc")),
-        ("LQR (u = -K x)", build_controller("lqr")),
-    ]
-    rows = [(name, *time_controller(ctrl, q, qd)) for name, ctrl in cases]
+    cases = [(name, build_controller(pre, law=law)) for name, (pre, law) in _ARGS.items()]
+    rows = []
+    for name, ctrl in cases:
+        total, model = time_controller(ctrl, q, qd)
+        py = float("nan")
+        if getattr(ctrl, "backend", None) == "c":    # the same law, Python reference backend
+            pre, law = _ARGS[name]
+            p = build_controller(pre, law=law, backend="python")
+            py = time_controller(p, q, qd)[0]
+        rows.append((name, total, py, model))
     width = max(len(r[0]) for r in rows)
-    print(f"{'controller':<{width}}  {'us/call':>8}  {'model':>8}")
-    for name, total, model in rows:
+    print(f"{'controller':<{width}}  {'us/call':>8}  {'python':>8}  {'model':>8}")
+    for name, total, py, model in rows:
         m = "-" if np.isnan(model) else f"{model:8.2f}"
-        print(f"{name:<{width}}  {total:8.2f}  {m:>8}")
+        p = "-" if np.isnan(py) else f"{py:8.2f}"
+        print(f"{name:<{width}}  {total:8.2f}  {p:>8}  {m:>8}")
 
 
 if __name__ == "__main__":

@@ -8,7 +8,11 @@ one process on this machine (best of ``--repeat`` runs); compare them as differe
 - (c) a bare ctypes loop with preallocated arrays (the FMU's own cost with batched I/O);
 - (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop;
 - (f) the full default system of ``slungload run`` (plant, actuator map and estimator FMUs, the
-  composite controller, all at 1 kHz; no log file), (g) the same without the estimator.
+  composite controller, all at 1 kHz; no log file), (g) the same without the estimator;
+- the controller's variants in the default system: its law in C (the default backend), in
+  Python (``backend: python``), and the exported controller FMU in its place; and the all-FMU
+  loop (plant, actuator, controller FMU, controller read after doStep) in our master and in
+  OSP libcosim (when libcosimpy is installed).
 
 The master's overhead per FMU step is (d) - (c): what the orchestration adds to the FMU's own
 batched set + doStep + get.
@@ -20,6 +24,7 @@ import argparse
 import ctypes
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 import fmpy
@@ -136,8 +141,13 @@ def bench_master(fmu: Path, n: int, with_controller: bool) -> tuple[float, int, 
     return r.timing.us_per_macro_step, n_in, len(plant.outputs)
 
 
-def bench_default_system(n: int, remove: tuple[str, ...] = ()) -> float:
-    """us per macro step of the built-in default scenario's system (without the MCAP log)."""
+def bench_default_system(n: int, remove: tuple[str, ...] = (), backend: str | None = None,
+                         controller_fmu: Path | None = None, feedthrough: bool = True) -> float:
+    """us per macro step of the built-in default scenario's system (without the MCAP log).
+
+    ``backend`` sets the law's backend; ``controller_fmu`` puts that FMU in the Python
+    controller's place (``feedthrough=False``: its outputs read after doStep, as libcosim does).
+    """
     from importlib import resources
 
     from cosim import control, defaults
@@ -147,11 +157,52 @@ def bench_default_system(n: int, remove: tuple[str, ...] = ()) -> float:
     defaults.register_builtin_controllers()
     control.register_laws()
     text = (resources.files("cosim") / "default_scenario.yaml").read_text()
-    if remove:
-        text += f"system: {{remove: [{', '.join(remove)}]}}\n"
+    if backend is not None:
+        text = text.replace("preset: sim-fl}", f"preset: sim-fl, backend: {backend}}}")
+    blocks = ""
+    if controller_fmu is not None:
+        ft = "" if feedthrough else ", feedthrough: false"
+        blocks = f"blocks: {{controller: {{fmu: '{controller_fmu}'{ft}}}}}"
+    if remove or blocks:
+        text += f"system: {{remove: [{', '.join(remove)}]{', ' if blocks else ''}{blocks}}}\n"
     asm = assemble(parse_scenario(text, "default_scenario.yaml"))
     r = asm.master.run(n_steps=n)
     return r.timing.us_per_macro_step
+
+
+def bench_libcosim_all_fmu(n: int, tmp: str, controller_fmu: Path) -> float:
+    """us per step of plant + actuator + controller FMUs in OSP libcosim (nan without libcosimpy)."""
+    try:
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    except ImportError:
+        return float("nan")
+    from cosim.ssp_export import export_ssp
+
+    scen = Path(tmp) / "all_fmu.yaml"
+    scen.write_text(f"""name: all_fmu
+simulation: {{duration: {n * H}, step: {H}}}
+initial_state: {{q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]}}
+controller: {{name: composite, step: {H}, gains: {{preset: sim-fl}}}}
+system: {{remove: [estimator], blocks: {{controller: {{fmu: '{controller_fmu}', feedthrough: false}}}}}}
+""")
+    ssp = export_ssp(scen, Path(tmp) / "all_fmu.ssp").path
+    # libcosim connects no Boolean output (the actuator's saturated) to a Real input: drop it
+    # (the composite law here has no integral action: it does not read the flag)
+    with zipfile.ZipFile(ssp) as zf:
+        items = {name: zf.read(name) for name in zf.namelist()}
+    ssd = items["SystemStructure.ssd"].decode()
+    items["SystemStructure.ssd"] = "\n".join(
+        line for line in ssd.splitlines() if 'startConnector="saturated"' not in line).encode()
+    with zipfile.ZipFile(ssp, "w") as zf:
+        for name, data in items.items():
+            zf.writestr(name, data)
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_ssp_file(str(ssp))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        ex.step()
+    return (time.perf_counter() - t0) / n * 1e6
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -186,6 +237,24 @@ def main(argv: list[str] | None = None) -> None:
           f"({1e3 / f:5.1f} x real time)")
     print(f"  (g) the same without the estimator                 {g:8.2f}   "
           f"({1e3 / g:5.1f} x real time)")
+    from cosim.export_controller import export_controller
+
+    with tempfile.TemporaryDirectory() as tmp:
+        from importlib import resources
+
+        ctrl = export_controller(resources.files("cosim") / "default_scenario.yaml",
+                                 Path(tmp) / "controller.fmu").path
+        fc, _ = best(bench_default_system, n, ("estimator",), "c")
+        fp, _ = best(bench_default_system, n, ("estimator",), "python")
+        ff, _ = best(bench_default_system, n, ("estimator",), None, ctrl)
+        fj, _ = best(bench_default_system, n, ("estimator",), None, ctrl, False)
+        lc, _ = best(bench_libcosim_all_fmu, n, tmp, ctrl)
+    print("  without the estimator, the controller as:")
+    print(f"    composite law in C (backend c, the default)      {fc:8.2f}   ({fc / a:5.2f} x (a))")
+    print(f"    composite law in Python (backend python)         {fp:8.2f}   ({fp / a:5.2f} x (a))")
+    print(f"    the exported controller FMU (feedthrough)        {ff:8.2f}   ({ff / a:5.2f} x (a))")
+    print(f"    all-FMU loop, our master (controller after step) {fj:8.2f}   ({fj / a:5.2f} x (a))")
+    print(f"    all-FMU loop, OSP libcosim                       {lc:8.2f}   ({lc / a:5.2f} x (a))")
 
 
 if __name__ == "__main__":
