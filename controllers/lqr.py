@@ -25,6 +25,7 @@ Design (:func:`design_lqr`), on the *nominal* model linearized at rest, ``x = [q
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -181,6 +182,9 @@ class LqrController(Controller):
         The actuators the design must respect (default: eq 8, 20 N).
     reference : 7 floats, optional
         ``q_d`` (default zero).
+    backend : {"c", "python"}
+        ``"c"`` (default): ``u`` in one call of ``fmus/plant/linear_law.c``; ``"python"``:
+        numpy, the reference (they agree to 1e-12, tests/controllers/test_lqr.py).
 
     Examples
     --------
@@ -191,10 +195,12 @@ class LqrController(Controller):
 
     def __init__(self, params=None, gains: Mapping | None = None, *, envelope=(),
                  allocation=PLANAR_ALLOCATION, f_max=MOTOR_FORCE_MAX, reference=None,
-                 model: NominalModel | None = None):
+                 model: NominalModel | None = None, backend: str = "c"):
         gains = dict(gains or {})
         problems = [f"unknown LQR setting {k!r} (expected {', '.join(LQR_GAINS)})"
                     for k in sorted(set(gains) - set(LQR_GAINS))]
+        if backend not in ("c", "python"):
+            problems.append(f"backend must be one of ('c', 'python'), got {backend!r}")
         alpha = gains.get("alpha", 0.8)
         if not (isinstance(alpha, (int, float)) and alpha >= 0):
             problems.append(f"alpha must be a non-negative number, got {alpha!r}")
@@ -223,6 +229,21 @@ class LqrController(Controller):
         self._Kq = np.ascontiguousarray(self.design.K[:, :7])
         self._Kqd = np.ascontiguousarray(self.design.K[:, 7:])
         self._u_ref = self._Kq @ ref
+        self.backend = backend
+        if backend == "c":
+            self._c_K = np.ascontiguousarray(self.design.K, dtype=float)
+            self._c_x, self._c_u = np.zeros(14), np.zeros(3)
+            self._c_q, self._c_qd = self._c_x[:7], self._c_x[7:]
+            fn = self.model._lib.linear_law
+            fn.restype = None
+            self._c_fn = fn
+            self._c_args = tuple(ctypes.c_void_p(a.ctypes.data) for a in
+                                 (self._c_K, self._u_ref, self._c_q, self._c_qd, self._c_u))
 
     def __call__(self, t: float, q, qd) -> np.ndarray:
+        if self.backend == "c":
+            self._c_q[:] = q
+            self._c_qd[:] = qd
+            self._c_fn(*self._c_args)
+            return self._c_u.copy()
         return self._u_ref - self._Kq @ q - self._Kqd @ qd

@@ -106,3 +106,20 @@ def test_lqr_uses_less_energy_than_the_composite_controller(scenario_2_runs):
     assert lqr.energy == pytest.approx(19580, rel=0.01)                    # measured
     assert ca.energy == pytest.approx(30552, rel=0.01)                     # paper: 31560
     assert ca.F.max() == pytest.approx(20.0)                               # CA saturates
+
+
+def test_c_backend_equals_numpy_at_random_states_and_references(model):
+    rng = np.random.default_rng(20261216)
+    ref = rng.uniform(-0.1, 0.1, 7)
+    c = LqrController(model=model, gains={"alpha": 0.8}, reference=ref)
+    py = LqrController(model=model, gains={"alpha": 0.8}, reference=ref, backend="python")
+    assert c.backend == "c" and py.backend == "python"
+    worst = 0.0
+    for _ in range(200):
+        q, qd = rng.uniform(-0.6, 0.6, 7), rng.uniform(-2.0, 2.0, 7)
+        u_c, u_py = c(0.0, q, qd), py(0.0, q, qd)
+        assert np.abs(u_py).max() > 0.1
+        worst = max(worst, float(np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py)))))
+    assert worst <= 1e-12, worst
+    with pytest.raises(GainError, match="backend must be one of"):
+        LqrController(model=model, backend="fortran")
