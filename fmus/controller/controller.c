@@ -13,6 +13,9 @@
 #include "fmu_model.h"
 #include "timescale_law.h"
 
+/* 21 + 12 + 43 + 4 + 3 + 5 + 9 + 9 doubles at most (law_key) */
+#define CONTROLLER_KEY_SIZE 106
+
 static void pack(ModelData *m)
 {
     double *p = m->pvec;
@@ -41,15 +44,54 @@ static int integrator_now(const ModelData *m, double *z)
                                  m->saturated < 0.0 ? -1 : m->saturated > 0.5, z);
 }
 
+/* What the law reads (a pure function of these): inputs, parameters, integrator and, when the
+ * anti-windup can act, the last step's command. A step computes the law up to three times with
+ * the same key (the master's read of the feedthrough outputs, doStep's command, the outputs
+ * after it): the last result is reused then. */
+static int law_key(const ModelData *m, double *key)
+{
+    int n = 0, i;
+#define PUT(x) key[n++] = (double)(x)
+    for (i = 0; i < 7; i++) { PUT(m->q[i]); PUT(m->qd[i]); PUT(m->q_ref[i]); }
+    for (i = 0; i < 12; i++) PUT(m->pvec[i]);
+    for (i = 0; i < TIMESCALE_N_GAINS; i++) PUT(m->gains[i]);
+    PUT(m->g); PUT(m->approach); PUT(m->slow_pd); PUT(m->integral);
+    for (i = 0; i < 3; i++) PUT(m->z[i]);
+    if (m->integral && m->have_last && m->anti_windup_inputs) {
+        PUT(m->anti_windup); PUT(m->tracking_time); PUT(m->saturation_tol); PUT(m->saturated);
+        PUT(m->h_last);
+        for (i = 0; i < 3; i++) { PUT(m->u[i]); PUT(m->u_cmd[i]); PUT(m->inc[i]); }
+        for (i = 0; i < 9; i++) PUT(m->Bs[i]);
+    }
+#undef PUT
+    return n;
+}
+
 static int law(ModelData *m, double *z, double *u, double *Bs, const ModelLogger *logger)
 {
     const double g_eff[3] = {0.0, 0.0, -m->g};
-    int rc;
+    double key[CONTROLLER_KEY_SIZE];
+    int rc, n;
     pack(m);
+    n = law_key(m, key);
+    if (m->cache_n == n && memcmp(key, m->cache_key, (size_t)n * sizeof(double)) == 0) {
+        memcpy(z, m->cache_out, 3 * sizeof(double));
+        memcpy(u, m->cache_out + 3, 3 * sizeof(double));
+        memcpy(Bs, m->cache_out + 6, 9 * sizeof(double));
+        return 0;
+    }
+    m->cache_n = 0;
     rc = integrator_now(m, z);
     if (rc == 0) {
         rc = timescale_law(m->approach == 0, m->slow_pd, m->gains, m->q_ref, m->q, m->qd,
                            m->integral ? z : NULL, m->pvec, g_eff, u, Bs);
+    }
+    if (rc == 0) {
+        memcpy(m->cache_key, key, (size_t)n * sizeof(double));
+        m->cache_n = n;
+        memcpy(m->cache_out, z, 3 * sizeof(double));
+        memcpy(m->cache_out + 3, u, 3 * sizeof(double));
+        memcpy(m->cache_out + 6, Bs, 9 * sizeof(double));
     }
     if (rc != 0 && logger != NULL) {
         if (rc <= 3) {
@@ -98,11 +140,11 @@ ModelStatus model_check(const ModelData *m, const ModelLogger *logger)
 
 ModelStatus model_initialize(ModelData *m, const ModelLogger *logger)
 {
-    double u[3];
+    double z[3], u[3];
     memset(m->z, 0, sizeof m->z);
     m->have_last = 0;
     m->running = 1;
-    if (law(m, m->z, u, m->Bs, logger) != 0) return MODEL_ERROR;
+    if (law(m, z, u, m->Bs, logger) != 0) return MODEL_ERROR;
     set_outputs(m, u);
     return MODEL_OK;
 }
