@@ -27,6 +27,7 @@ full state (the ``tau_z`` column dropped, 2x2), as in eq 18b.
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Mapping
 
 import numpy as np
@@ -114,6 +115,9 @@ class OperationalSpaceController(Controller):
         ``x_o^d = [x, y, psi]`` (default zero: under the suspension point, yaw 0).
     model : NominalModel, optional
         Share an existing nominal model.
+    backend : {"c", "python"}
+        ``"c"`` (default): the whole law in one call of ``fmus/plant/osc_law.c``;
+        ``"python"``: the reference below (numpy around the C model call), equal to 1e-12.
 
     Examples
     --------
@@ -124,8 +128,10 @@ class OperationalSpaceController(Controller):
     """
 
     def __init__(self, params=None, gains: Mapping | None = None, *, reference=None,
-                 model: NominalModel | None = None):
+                 model: NominalModel | None = None, backend: str = "c"):
         problems = []
+        if backend not in ("c", "python"):
+            problems.append(f"backend must be one of ('c', 'python'), got {backend!r}")
         ref = np.zeros(3) if reference is None else np.asarray(reference, dtype=float)
         if ref.shape != (3,):
             problems.append(f"reference must be [x, y, psi], got shape {ref.shape}")
@@ -154,8 +160,31 @@ class OperationalSpaceController(Controller):
             [pos["Jbar_o"] + 3 * j + i for i in range(3) for j in range(3)]   # Jbar_o^T
             + [pos["lam"] + 3 * i + j for i in (5, 6) for j in (0, 1)]      # lam_l (2x2)
             + [pos["gr"] + 5, pos["gr"] + 6])                               # gamma_l + rho_l
+        self.backend = backend
+        if backend == "c":
+            self._c_gains = np.concatenate([g[k].ravel() for k in ("K_po", "K_do", "K_pl", "K_dl")])
+            self._c_ref = np.ascontiguousarray(ref)
+            self._c_x, self._c_u = np.zeros(14), np.zeros(3)
+            self._c_q, self._c_qd = self._c_x[:7], self._c_x[7:]
+            fn = self.model._lib.osc_law
+            fn.restype = ctypes.c_int
+            self._c_fn = fn
+            self._c_args = tuple(ctypes.c_void_p(a.ctypes.data) for a in
+                                 (self._c_gains, self._c_ref, self._c_q, self._c_qd,
+                                  self.model._p, self.model._g_eff, self._c_u))
 
     def __call__(self, t: float, q, qd) -> np.ndarray:
+        if self.backend == "c":
+            self._c_q[:] = q
+            self._c_qd[:] = qd
+            rc = self._c_fn(*self._c_args)
+            if rc:
+                what = {1: "nominal mass matrix not positive definite",
+                        2: "nominal task inertia J_t M^-1 J_t^T not positive definite (J_t singular)",
+                        11: "singular 3x3 control matrix Jbar_o^T",
+                        12: "singular 2x2 control matrix lam_l"}.get(rc, f"code {rc}")
+                raise np.linalg.LinAlgError(f"{what} at q={self._c_q.tolist()}")
+            return self._c_u.copy()
         model = self.model
         model.osc(q, qd)
         buf = model.osc_buf

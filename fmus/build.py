@@ -327,7 +327,7 @@ TWIN_LIBRARIES = {
     "plant_control": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
                       "plant/plant_dynamics.h", "plant/plant_control.c", "plant/plant_control.h",
                       "plant/timescale_law.c", "plant/timescale_law.h", "plant/linear_law.c",
-                      "plant/linear_law.h", "common/linalg.c", "common/linalg.h"),
+                      "plant/linear_law.h", "plant/osc_law.c", "plant/osc_law.h", "common/linalg.c", "common/linalg.h"),
     "estimator_model": ("estimator/generated/estimator_model.c",
                         "estimator/generated/estimator_model.h"),
 }

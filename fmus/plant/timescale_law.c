@@ -17,7 +17,7 @@ static const double KEEP_CA[3 * NQ] = {1, 1, 1, 0, 0, 0, 0,
                                        1, 1, 1, 1, 1, 1, 1};
 
 /* A x = b, 3x3 row-major, by Cramer's rule in the order of controllers.base.solve3. */
-static int solve3(const double *A, const double *b, double *x)
+int control_solve3(const double *A, const double *b, double *x)
 {
     double a_ = A[0], b_ = A[1], c = A[2], d = A[3], e = A[4], f = A[5], g = A[6], h = A[7],
            i = A[8];
@@ -32,7 +32,7 @@ static int solve3(const double *A, const double *b, double *x)
 }
 
 /* A x = b, 2x2 row-major, as controllers.base.solve2. */
-static int solve2(const double *A, const double *b, double *x)
+int control_solve2(const double *A, const double *b, double *x)
 {
     double det = A[0] * A[3] - A[1] * A[2];
     if (det == 0.0) return 1;
@@ -92,13 +92,13 @@ int timescale_law(int composite, int slow_pd, const double *gains, const double 
     if (Bs != NULL) {
         for (i = 0; i < 9; i++) Bs[i] = B[i];
     }
-    if (solve3(B, b3, us) != 0) return TIMESCALE_SINGULAR_SLOW;
+    if (control_solve3(B, b3, us) != 0) return TIMESCALE_SINGULAR_SLOW;
     b2[0] = vm[0] + gr[m * NQ + 5];
     b2[1] = vm[1] + gr[m * NQ + 6];
-    if (solve2(Lm, b2, um) != 0) return TIMESCALE_SINGULAR_MEDIUM;
+    if (control_solve2(Lm, b2, um) != 0) return TIMESCALE_SINGULAR_MEDIUM;
     b2[0] = vf[0] + gr[f * NQ + 3];
     b2[1] = vf[1] + gr[f * NQ + 4];
-    if (solve2(Lf, b2, uf) != 0) return TIMESCALE_SINGULAR_FAST;
+    if (control_solve2(Lf, b2, uf) != 0) return TIMESCALE_SINGULAR_FAST;
     u[0] = us[0] + um[0] + uf[0];
     u[1] = us[1] + um[1] + uf[1];
     u[2] = us[2];
@@ -130,7 +130,7 @@ int timescale_anti_windup(int mode, const double *gains, double tracking_time, d
     if (!saturated) return 0;
     if (mode == TIMESCALE_AW_BACK_CALCULATION) {
         for (i = 0; i < 3; i++) w[i] = Bs[3 * i] * du[0] + Bs[3 * i + 1] * du[1] + Bs[3 * i + 2] * du[2];
-        if (solve3(gains + G_IS, w, x) != 0) return TIMESCALE_SINGULAR_SLOW;
+        if (control_solve3(gains + G_IS, w, x) != 0) return TIMESCALE_SINGULAR_SLOW;
         for (i = 0; i < 3; i++) z[i] += dt / tracking_time * x[i];
     } else {
         for (i = 0; i < 3; i++) {

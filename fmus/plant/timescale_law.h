@@ -48,4 +48,9 @@ int timescale_anti_windup(int mode, const double *gains, double tracking_time, d
                           const double *u_cmd, const double *Bs, double dt, const double *inc,
                           const double *u_applied, int saturated, double *z);
 
+/* A x = b for 3x3 and 2x2 A (row-major) by Cramer's rule, in the order of
+ * controllers.base.solve3 / solve2; return 1 (x untouched) when det A is exactly 0. */
+int control_solve3(const double *A, const double *b, double *x);
+int control_solve2(const double *A, const double *b, double *x);
+
 #endif /* TIMESCALE_LAW_H */

@@ -95,3 +95,27 @@ def test_task_reference_moves_the_equilibrium():
     u = ctrl(0.0, np.zeros(7), np.zeros(7))
     # at rest the load term is zero and the platform's body x is the world x
     assert u[0] > 0 and abs(u[1]) < 1e-9 and abs(u[2]) < 1e-9
+
+
+def test_c_backend_equals_python_at_random_states_gains_references_and_models():
+    rng = np.random.default_rng(20261216)
+    worst, n = 0.0, 0
+    base = preset_gains("crane-osc")
+    for _ in range(8):
+        nominal = {"L1": rng.uniform(0.5, 4.0), "L2": rng.uniform(0.3, 1.0),
+                   "L3": rng.uniform(0.4, 1.0), "m_load": rng.uniform(0.5, 25.0)}
+        gains = {}
+        for name, diag in base.items():
+            d = np.asarray(diag, dtype=float)
+            gains[name] = np.diag(d * rng.uniform(0.5, 2.0, d.size)) + 0.1 * d.mean() * rng.uniform(-1, 1, (d.size, d.size))
+        ref = rng.uniform(-0.3, 0.3, 3)
+        c = OperationalSpaceController(nominal, gains, reference=ref)
+        py = OperationalSpaceController(gains=gains, reference=ref, model=c.model, backend="python")
+        assert c.backend == "c"
+        for _ in range(25):
+            q, qd = rng.uniform(-0.5, 0.5, 7), rng.uniform(-1.5, 1.5, 7)
+            u_c, u_py = c(0.0, q, qd), py(0.0, q, qd)
+            assert np.abs(u_py).max() > 0.1
+            worst = max(worst, float(np.max(np.abs(u_c - u_py) / np.maximum(1.0, np.abs(u_py)))))
+            n += 1
+    assert n == 200 and worst <= 1e-12, worst
