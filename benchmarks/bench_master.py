@@ -244,11 +244,17 @@ def main(argv: list[str] | None = None) -> None:
 
         ctrl = export_controller(resources.files("cosim") / "default_scenario.yaml",
                                  Path(tmp) / "controller.fmu").path
-        fc, _ = best(bench_default_system, n, ("estimator",), "c")
-        fp, _ = best(bench_default_system, n, ("estimator",), "python")
-        ff, _ = best(bench_default_system, n, ("estimator",), None, ctrl)
-        fj, _ = best(bench_default_system, n, ("estimator",), None, ctrl, False)
-        lc, _ = best(bench_libcosim_all_fmu, n, tmp, ctrl)
+        variants = [(bench_simulate_fmu, (fmu, n)),
+                    (bench_default_system, (n, ("estimator",), "c")),
+                    (bench_default_system, (n, ("estimator",), "python")),
+                    (bench_default_system, (n, ("estimator",), None, ctrl)),
+                    (bench_default_system, (n, ("estimator",), None, ctrl, False)),
+                    (bench_libcosim_all_fmu, (n, tmp, ctrl))]
+        # interleaved (each repetition runs every variant once), best of the repetitions: on a
+        # shared machine the load then disturbs the variants alike
+        runs = [[f(*a) for f, a in variants] for _ in range(args.repeat)]
+        a, fc, fp, ff, fj, lc = (min(r[i] for r in runs) for i in range(len(variants)))
+    print(f"  (a) again, interleaved with the following           {a:8.2f}")
     print("  without the estimator, the controller as:")
     print(f"    composite law in C (backend c, the default)      {fc:8.2f}   ({fc / a:5.2f} x (a))")
     print(f"    composite law in Python (backend python)         {fp:8.2f}   ({fp / a:5.2f} x (a))")

@@ -86,9 +86,7 @@ def export_controller(scenario, out, fmi: int = 2, build_dir: Path | None = None
         law.tracking_time, law.saturation_tol, step_size=step,
         stop_time=float(sc.data["simulation"]["duration"]))
     # its own build name (the contract's token): the default controller build stays as it is
-    spec = _ScenarioSpec(f"controller-{contract.token()[1:9]}", "fmus.controller.contract",
-                         build.FMUS[[s.name for s in build.FMUS].index("controller")].sources,
-                         contract_obj=contract)
+    spec = _scenario_spec(f"controller-{contract.token()[1:9]}", contract)
     try:
         built = build.build_fmu(spec, build_dir, fmi=fmi)
     except build.BuildError as exc:
@@ -103,19 +101,16 @@ def export_controller(scenario, out, fmi: int = 2, build_dir: Path | None = None
     return ExportedController(out, law.approach, law.slow, law.stateful, fmi, starts)
 
 
-@dataclass(frozen=True)
-class _ScenarioSpec:
-    """An :class:`fmus.build.FmuSpec` whose contract is an object, not a module attribute."""
+def _scenario_spec(name: str, contract):
+    """An :class:`fmus.build.FmuSpec` of the controller whose contract is ``contract``."""
+    from fmus.build import FMUS, FmuSpec
 
-    name: str
-    contract_module: str
-    sources: tuple
-    contract_obj: object = None
+    @dataclass(frozen=True)
+    class _ScenarioSpec(FmuSpec):
+        contract_obj: object = None
 
-    def contract(self):
-        return self.contract_obj
+        def contract(self):
+            return self.contract_obj
 
-    def source_paths(self, fmi: int = 2):
-        from fmus.build import FmuSpec
-
-        return FmuSpec(self.name, self.contract_module, self.sources).source_paths(fmi)
+    base = next(s for s in FMUS if s.name == "controller")
+    return _ScenarioSpec(name, base.contract_module, base.sources, contract_obj=contract)
