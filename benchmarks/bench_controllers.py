@@ -7,6 +7,8 @@ step makes (eq 3 at the composite's three states or the superposition's one, or 
 operational-space terms); the rest of a call is Python.  The composite and superposition
 laws run in C by default ("us/call": the whole law in one C call); "python" is the same law with
 ``backend="python"`` (the reference implementation: numpy around the C model call).
+"block" is one call of the controller block the master makes per step (``LawBlock._call``:
+the law's ``step`` and the block's own work), "block py" the same with the Python backend.
 """
 
 from __future__ import annotations
@@ -20,6 +22,18 @@ from controllers import OperationalSpaceController, build_controller
 
 def best_us(fn, number=2000, repeat=51):
     return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+
+
+def time_block(ctrl, q, qd):
+    """us per call of the controller block (cosim.control.LawBlock) the master calls per step."""
+    from cosim.control import LawBlock
+
+    block = LawBlock("controller", 1e-3, ctrl)
+    u = np.full(len(block.inputs), np.nan)
+    block.bind(u, np.zeros(len(block.outputs)))
+    block._in_view["q"][:] = q
+    block._in_view["qd"][:] = qd
+    return best_us(lambda: block._call(0.0))
 
 
 def time_controller(ctrl, q, qd):
@@ -54,19 +68,17 @@ def main():
     cases = [(name, build_controller(pre, law=law)) for name, (pre, law) in _ARGS.items()]
     rows = []
     for name, ctrl in cases:
+        pre, law = _ARGS[name]
+        p = build_controller(pre, law=law, backend="python")   # the Python reference backend
         total, model = time_controller(ctrl, q, qd)
-        py = float("nan")
-        if getattr(ctrl, "backend", None) == "c":    # the same law, Python reference backend
-            pre, law = _ARGS[name]
-            p = build_controller(pre, law=law, backend="python")
-            py = time_controller(p, q, qd)[0]
-        rows.append((name, total, py, model))
+        py = time_controller(p, q, qd)[0]
+        rows.append((name, total, py, model, time_block(ctrl, q, qd), time_block(p, q, qd)))
     width = max(len(r[0]) for r in rows)
-    print(f"{'controller':<{width}}  {'us/call':>8}  {'python':>8}  {'model':>8}")
-    for name, total, py, model in rows:
+    print(f"{'controller':<{width}}  {'us/call':>8}  {'python':>8}  {'model':>8}  "
+          f"{'block':>8}  {'block py':>8}")
+    for name, total, py, model, blk, blk_py in rows:
         m = "-" if np.isnan(model) else f"{model:8.2f}"
-        p = "-" if np.isnan(py) else f"{py:8.2f}"
-        print(f"{name:<{width}}  {total:8.2f}  {p:>8}  {m:>8}")
+        print(f"{name:<{width}}  {total:8.2f}  {py:8.2f}  {m:>8}  {blk:8.2f}  {blk_py:8.2f}")
 
 
 if __name__ == "__main__":
