@@ -74,6 +74,10 @@ class Result:
     #: When a block asked to end the run (status ``terminated``): ``{"block", "time", "detail"}``,
     #: ``time`` being the block's own last successful time.
     terminated: dict[str, Any] | None = None
+    #: Names of the block outputs among ``names`` (the rest are unconnected inputs); all when None.
+    outputs: list[str] | None = None
+    #: Observer blocks that failed and were dropped: ``{"block", "time", "error"}`` each.
+    failed_blocks: list[dict[str, object]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self._index = {n: i for i, n in enumerate(self.names)}
@@ -125,7 +129,10 @@ class Master:
     log_every : int
         Record every ``log_every``-th macro step (the last point is always recorded).
     check_finite : bool
-        Stop with :class:`~cosim.errors.NumericalError` on NaN or infinity.
+        Stop with :class:`~cosim.errors.NumericalError` on a NaN or infinite block output.
+    observers : iterable of str
+        Blocks that only watch (none of their outputs may drive an input): one that fails is
+        dropped and the run goes on.
 
     Examples
     --------
@@ -144,6 +151,7 @@ class Master:
         events: Iterable[Event] | None = None,
         log_every: int = 1,
         check_finite: bool = True,
+        observers: Iterable[str] = (),
     ) -> None:
         if not (step > 0 and math.isfinite(step)):
             raise errors.ConnectionError(f"base step must be > 0, got {step}")
@@ -153,6 +161,7 @@ class Master:
         self.log_every = max(1, int(log_every))
         self.check_finite = check_finite
         self.events = sorted(events or (), key=lambda e: e.time)
+        self.observers = set(observers)
         self.listeners: list[Callable[[float, np.ndarray], None]] = []
         self._layout()
 
@@ -179,6 +188,12 @@ class Master:
         driven: dict[str, set[str]] = {n: set() for n in sysm.blocks}
         for w in wires:
             driven[w.dst_block].add(w.dst_port)
+        drivers = {w.src_block for w in wires}
+        for name in sorted(self.observers):
+            if name not in sysm.blocks:
+                problems.append(f"observer '{name}': no such block")
+            elif name in drivers:
+                problems.append(f"observer '{name}': its outputs drive inputs, so it is in the loop")
         for ev in self.events:
             bname, _, port = ev.target.partition(".")
             if bname in sysm.blocks:
@@ -213,6 +228,7 @@ class Master:
         for slot, v in starts.items():
             self.signals[slot] = v
         self.out_range = out_range
+        self.outputs = [n for name in self.order for n in names[out_range[name][0]:out_range[name][1]]]
         self._ubuf: dict[str, np.ndarray] = {}
         for name in self.order:
             b = sysm.blocks[name]
@@ -239,6 +255,9 @@ class Master:
                 problems.append(f"event at t={ev.time}: no block '{bname}'")
                 continue
             values = np.atleast_1d(np.asarray(ev.value, dtype=float))
+            if not np.all(np.isfinite(values)):
+                problems.append(f"event at t={ev.time}: '{ev.target}' is set to a non-finite value {ev.value!r}")
+                continue
             scalars = resolve_ports(block.inputs, port)
             if scalars is not None:
                 slots = [self.const_slot.get(f"{bname}.{s}") for s in scalars]
@@ -252,7 +271,7 @@ class Master:
                 vals = np.broadcast_to(values, idx.shape).copy()
                 plan.append((k, _setter(self.signals, idx, vals), ev))
             elif port in block.parameter_names():
-                plan.append((k, _param_setter(block, port, float(values[0])), ev))
+                plan.append((k, _param_setter(block, port, float(values[0]), self.t0 + k * self.h), ev))
             else:
                 problems.append(
                     f"event at t={ev.time}: block '{bname}' has no unconnected input or tunable parameter '{port}'"
@@ -285,18 +304,21 @@ class Master:
         rec_t = np.empty(n_rec)
         rec_v = np.empty((n_rec, len(self.names)))
         timing = Timing()
-        result = Result(self.names, rec_t[:0], rec_v[:0], timing=timing)
+        result = Result(self.names, rec_t[:0], rec_v[:0], timing=timing, outputs=self.outputs)
+        self._failed = result.failed_blocks
         blocks = [self.system.blocks[n] for n in self.order]
         t_setup = _time.perf_counter()
         n_rec_done = 0
         self._n_rec = 0
         self._terminated: errors.TerminationRequested | None = None
+        self._k_done = -1   # macro steps completed (-1: the loop has not started)
         try:
             for b in blocks:
                 b.setup(self.t0)
             timing.setup_s = _time.perf_counter() - t_setup
             n_rec_done = self._loop(blocks, n_steps, rec_t, rec_v, timing, progress)
         except BaseException as exc:
+            self._partial_timing(timing, blocks, t_setup)
             result.time, result.values = rec_t[: self._n_rec], rec_v[: self._n_rec]
             result.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
             result.error = f"{type(exc).__name__}: {exc}" if isinstance(exc, KeyboardInterrupt) else str(exc)
@@ -313,6 +335,20 @@ class Master:
             result.terminated = {"block": req.block, "time": req.time, "detail": req.detail}
         self._finish(blocks, result)
         return result
+
+    def _partial_timing(self, timing: Timing, blocks: list[Block], t_setup: float) -> None:
+        """Timing of a run that stopped early: the macro steps completed before the failure."""
+        k = self._k_done
+        ratios = [self.ratio[b.name] for b in blocks]
+        if k >= 0:
+            timing.wall_s = _time.perf_counter() - self._wall0
+        else:
+            k = 0
+            timing.setup_s = _time.perf_counter() - t_setup
+        timing.macro_steps = k
+        timing.simulated_s = k * self.h
+        timing.block_steps = sum(-(-k // r) for r in ratios)
+        timing.fmu_steps = sum(-(-k // r) for b, r in zip(blocks, ratios) if b.is_fmu)
 
     def _finish(self, blocks: list[Block], result: Result) -> None:
         for b in blocks:
@@ -342,34 +378,62 @@ class Master:
         ip = 0
         take = sig.take  # the bound method: np.take's wrapper costs ~3 us more per call
         dot = np.dot
+        tiny = np.full(len(sig), 2.0**-600)   # |x| 2^-600 summed over any record stays far below overflow
         isfinite = math.isfinite
         listeners = self.listeners
         n_fmu_steps = 0
         self._n_rec = 0
         every_progress = max(1, n_steps // 100)
         nb = len(blocks)
-        every = list(range(nb))
+        alive = list(range(nb))
         single_rate = all(r == 1 for r in ratios)
         last = n_steps  # lowered when a block requests termination
-        wall0 = _time.perf_counter()
+        outs = [sig[self.out_range[b.name][0]:self.out_range[b.name][1]] for b in blocks]
+        tinys = [tiny[: len(y)] for y in outs]
+        observer = [b.name in self.observers for b in blocks]
+        check = self.check_finite
+        wall0 = self._wall0 = _time.perf_counter()
         for k in range(n_steps + 1):
+            self._k_done = k
             t = t0 + k * h
             while ip < len(plan) and plan[ip][0] <= k:
                 plan[ip][1]()
                 ip += 1
-            due = every if single_rate else [i for i in range(nb) if k % ratios[i] == 0]
+            due = alive if single_rate else [i for i in alive if k % ratios[i] == 0]
             for i in due:
-                if early[i]:
-                    idx, u = gathers[i]
-                    take(idx, out=u)
-                blocks[i].read_state_outputs(t)
+                try:
+                    if early[i]:
+                        idx, u = gathers[i]
+                        take(idx, out=u)
+                    blocks[i].read_state_outputs(t)
+                    if check:
+                        try:  # NaN/inf propagate; the scaled dot cannot overflow
+                            finite = isfinite(dot(outs[i], tinys[i]))
+                        except (RuntimeWarning, FloatingPointError):  # inf - inf under -W error
+                            finite = False
+                        if not finite:
+                            self._check_outputs(blocks[i].name, t)
+                except Exception as exc:  # an observer's failure is recorded, any other re-raised
+                    if not observer[i]:
+                        raise
+                    alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
             for i in due:
                 if has_ft[i]:
-                    idx, u = gathers[i]
-                    take(idx, out=u)
-                    blocks[i].exchange(t)
-            if self.check_finite and not isfinite(dot(sig, sig)):  # NaN/inf propagate; cheaper than sum
-                self._raise_nonfinite(t)
+                    try:
+                        idx, u = gathers[i]
+                        take(idx, out=u)
+                        blocks[i].exchange(t)
+                        if check:
+                            try:
+                                finite = isfinite(dot(outs[i], tinys[i]))
+                            except (RuntimeWarning, FloatingPointError):
+                                finite = False
+                            if not finite:
+                                self._check_outputs(blocks[i].name, t)
+                    except Exception as exc:
+                        if not observer[i]:
+                            raise
+                        alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
             if k % log_every == 0 or k == last:
                 rec_t[self._n_rec] = t
                 rec_v[self._n_rec] = sig
@@ -387,6 +451,13 @@ class Master:
                     if self._terminated is None:
                         self._terminated = req
                     last = min(last, k + ratios[i])
+                    # at the last point its outputs are read, but no input is set any more (FMI 2.0
+                    # allows only getters after a Discard that terminates, FMI 3.0 only fmi3Terminate)
+                    has_ft[i] = False
+                except Exception as exc:
+                    if not observer[i]:
+                        raise
+                    alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
                 n_fmu_steps += 1
             if progress is not None and k % every_progress == 0:
                 progress(k, n_steps)
@@ -397,13 +468,27 @@ class Master:
         timing.simulated_s = last * h
         return self._n_rec
 
-    def _raise_nonfinite(self, t: float) -> None:
-        bad = np.flatnonzero(~np.isfinite(self.signals))
-        if bad.size == 0:  # finite values whose sum overflowed
+    def _check_outputs(self, block: str, t: float) -> None:
+        """Raise :class:`~cosim.errors.NumericalError` naming the first non-finite output of ``block``."""
+        lo, hi = self.out_range[block]
+        y = self.signals[lo:hi]
+        bad = np.flatnonzero(~np.isfinite(y))
+        if bad.size == 0:  # cannot happen with the scaled dot; kept as a guard
             return
-        slot = int(bad[0])
-        block, _, port = self.names[slot].partition(".")
-        raise errors.NumericalError(t, block, port, float(self.signals[slot]))
+        slot = lo + int(bad[0])
+        raise errors.NumericalError(t, block, self.names[slot].partition(".")[2], float(self.signals[slot]))
+
+    def _drop(self, i: int, block: str, t: float, exc: Exception, alive: list[int], due: list[int],
+              outs: list[np.ndarray]) -> tuple[list[int], list[int]]:
+        """Record the failure of observer ``block`` and go on without it (its outputs read NaN)."""
+        message = str(exc) if isinstance(exc, errors.CosimError) else f"block '{block}' failed: {type(exc).__name__}: {exc}"
+        self._failed.append({"block": block, "time": t, "error": message})
+        outs[i][:] = np.nan
+        for listener in self.listeners:
+            note = getattr(listener, "block_failed", None)
+            if note is not None:
+                note(t, block, message)
+        return [j for j in alive if j != i], [j for j in due if j != i]
 
 
 def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> Callable[[], None]:
@@ -413,8 +498,16 @@ def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> Callable[[], 
     return apply
 
 
-def _param_setter(block: Block, name: str, value: float) -> Callable[[], None]:
+def _param_setter(block: Block, name: str, value: float, t: float) -> Callable[[], None]:
     def apply() -> None:
-        block.set_parameter(name, value)
+        try:
+            block.set_parameter(name, value)
+        except errors.ConnectionError:  # no such parameter, or not tunable: already named
+            raise
+        except Exception as exc:  # noqa: BLE001 - an FMU's refusal (our StepError, fmpy's FMICallException) named
+            log = "" if isinstance(exc, errors.CosimError) else getattr(block, "_recent_log", lambda: "")()
+            what = str(exc) if isinstance(exc, errors.CosimError) else f"{type(exc).__name__}: {exc}"
+            raise errors.StepError(t, block.name, f"an event set parameter '{name}' = {value!r}, which the "
+                                   f"block refused: {what}{log}") from exc
 
     return apply

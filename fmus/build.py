@@ -330,4 +330,6 @@ TWIN_LIBRARIES = {
                       "plant/linear_law.h", "plant/osc_law.c", "plant/osc_law.h", "common/linalg.c", "common/linalg.h"),
     "estimator_model": ("estimator/generated/estimator_model.c",
                         "estimator/generated/estimator_model.h"),
+    "ekf": ("estimator/ekf.c", "estimator/ekf.h", "common/solver.c", "common/solver.h",
+            "common/linalg.c", "common/linalg.h"),
 }

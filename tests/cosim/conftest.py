@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -204,3 +205,11 @@ def strict_fmus(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]
         return built[key]
 
     return get
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """Print the figures of the bad-input catalogue and of the kill test when they ran."""
+    for name in ("tests.cosim.test_catalogue", "tests.cosim.test_kill"):
+        mod = sys.modules.get(name)
+        for line in (mod.summary_lines() if mod is not None else []):
+            terminalreporter.write_line(line)

@@ -59,11 +59,17 @@ def test_run_writes_files_and_a_readable_log(tmp_path):
 
 
 def test_same_scenario_gives_identical_kpis_and_values(tmp_path):
-    a = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "a")
-    b = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "b")
+    """Same scenario and run id: the same bytes; another run id changes only the id."""
+    a = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "a", run_id="same")
+    b = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "b", run_id="same")
+    c = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path / "c")
     for name in ("kpis.json", "run.mcap"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     np.testing.assert_array_equal(a.result.values, b.result.values)
+    kc = json.loads((tmp_path / "c" / "kpis.json").read_text())
+    assert kc.pop("run_id") == c.run_id != "same"
+    ka = json.loads((tmp_path / "a" / "kpis.json").read_text())
+    assert ka.pop("run_id") == "same" and ka == kc
 
 
 BASE = "name: t\nsimulation: {duration: 0.2, step: 0.001}\ncontroller: {name: none}\n"
@@ -191,6 +197,18 @@ def test_vendor_crane_needs_execution_tool_is_reported(tmp_path):
     assert any("needsExecutionTool" in p for p in problems)
 
 
+def test_validate_finds_a_parameter_the_fmu_refuses(tmp_path, fmus):
+    """validate initializes each FMU with the scenario's values: the plant's own check of m_load
+    (> 0) is found before a run, naming the variable; the same scenario with m_load 14 is ok."""
+    bad = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\nparameters: {plant.m_load: -1}\n")
+    problems = validate_scenarios([bad])[str(bad)]
+    assert len(problems) == 1 and "block 'plant'" in problems[0]
+    assert "m_load = -1 must be greater than 0" in problems[0]
+    (tmp_path / "good").mkdir()
+    good = _write(tmp_path / "good", "name: t\nsimulation: {duration: 0.1}\nparameters: {plant.m_load: 14}\n")
+    assert validate_scenarios([good])[str(good)] == []
+
+
 def test_missing_optional_package_is_named(tmp_path):
     sc = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\nrequires: [no-such-dist-xyz]\n")
     problems = validate_scenarios([sc])[str(sc)]
@@ -218,7 +236,7 @@ def test_sigint_during_a_cli_run_leaves_readable_files(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.monotonic() + 60
-    while not (out / "run.mcap").exists() and time.monotonic() < deadline:
+    while not (out / "run.mcap.partial").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
@@ -261,3 +279,45 @@ def test_run_writes_plots(tmp_path):
     outcome = run_scenario(SCENARIOS / "uncontrolled_wind.yaml", tmp_path, plots=True)
     png = outcome.files["plots"]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_without_the_actuator_the_controller_drives_the_plant(tmp_path):
+    # the default is an ideal actuator: the law's u / saturated inputs stay at their NaN start
+    sc = _write(tmp_path, "name: noact\nsimulation: {duration: 1.0, step: 0.001}\n"
+                "system: {remove: [actuator, estimator]}\n"
+                "initial_state: {q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]}\n"
+                "controller: {name: composite, gains: {preset: sim-fl}}\nlogging: {rate: 50}\n")
+    out = run_scenario(sc, tmp_path / "out")
+    assert out.result.status == "ok" and out.kpis["status"] == "ok"
+    assert np.isnan(out.result["controller.u"]).all() and np.isnan(out.result["controller.saturated"]).all()
+    assert abs(out.result["controller.F_x"][0]) > 100.0  # the paper's gains, unlimited: no 20 N motors
+    assert "actuator.F_motor" not in out.result and out.kpis["max_motor_force_N"] is None
+
+
+@pytest.mark.slow
+def test_an_estimator_outside_the_loop_that_fails_is_recorded_and_the_run_goes_on(tmp_path):
+    # crane_osc_controlled without its `remove: [estimator]`: the EKF leaves its model's range
+    text = (SCENARIOS / "crane_osc_controlled.yaml").read_text().replace("  remove: [estimator]\n", "")
+    text = text.split("\nexpect:")[0] + "\n"
+    out = run_scenario(_write(tmp_path, text), tmp_path / "out")
+    assert out.result.status == "ok" and out.result.time[-1] == pytest.approx(30.0)
+    kpis = json.loads((tmp_path / "out" / "kpis.json").read_text())
+    [failed] = kpis["failed_blocks"]
+    assert failed["block"] == "estimator" and 0.0 < failed["time"] < 30.0
+    log = read_mcap(tmp_path / "out" / "run.mcap")[STATUS_TOPIC]
+    assert log[0] == {"status": "block_failed", "block": "estimator", "error": failed["error"], "t": failed["time"]}
+    assert log[-1]["status"] == "ok"
+    q_hat = out.result["estimator.q_hat[1]"]
+    after = out.result.time > failed["time"] + 1e-9
+    assert np.isnan(q_hat[after]).all() and np.isfinite(out.result["plant.q"]).all()
+
+
+@pytest.mark.parametrize("feedback, observers", [("true_state", {"estimator"}), ("estimator", set())])
+def test_the_estimator_is_an_observer_only_out_of_the_loop(tmp_path, feedback, observers):
+    from cosim.assemble import assemble
+    from cosim.run import _setup
+
+    _setup()
+    sc = _write(tmp_path, f"name: o\nsimulation: {{duration: 0.01}}\nsystem: {{feedback: {feedback}}}\n"
+                "controller: {name: composite}\n")
+    assert assemble(load_scenario(sc)).master.observers == observers
