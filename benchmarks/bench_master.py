@@ -11,6 +11,10 @@ one process on this machine (best of ``--repeat`` runs); compare them as differe
   composite controller, all at 1 kHz; no log file), (g) the same without the estimator;
 - (f) decomposed: each FMU's own read and step calls (alone, from Python), the law alone, and
   what remains: the master's own work;
+- the controller's variants in the default system: its law in C (the default backend), in
+  Python (``backend: python``), and the exported controller FMU in its place; and the all-FMU
+  loop (plant, actuator, controller FMU, controller read after doStep) in our master and in
+  OSP libcosim (when libcosimpy is installed).
 - the costs: the Python block's overhead per call ((e) - (d) - its law alone), the default
   law alone, the NaN/inf checks ((e) and (f) with ``check_finite`` on minus off) and the MCAP log
   of ``slungload run`` at 50 Hz and 1 kHz ((f) with the listener minus without).
@@ -29,6 +33,7 @@ import argparse
 import ctypes
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 import fmpy
@@ -146,8 +151,13 @@ def bench_master(fmu: Path, n: int, with_controller: bool, check: bool = True) -
     return _run_us(m, n), n_in, len(plant.outputs)
 
 
-def _default_master(remove: tuple[str, ...] = (), log_rate: float | None = None):
-    """The master of the built-in default scenario (optionally without ``remove``d blocks)."""
+def _default_master(remove: tuple[str, ...] = (), log_rate: float | None = None, backend: str | None = None,
+                    controller_fmu: Path | None = None, feedthrough: bool = True):
+    """The master of the built-in default scenario (optionally without ``remove``d blocks).
+
+    ``backend`` sets the law's backend; ``controller_fmu`` puts that FMU in the Python
+    controller's place (``feedthrough=False``: its outputs read after doStep, as libcosim does).
+    """
     from importlib import resources
 
     from cosim import control, defaults
@@ -159,8 +169,14 @@ def _default_master(remove: tuple[str, ...] = (), log_rate: float | None = None)
     text = (resources.files("cosim") / "default_scenario.yaml").read_text()
     if log_rate is not None:
         text = text.replace("logging: {rate: 50}", f"logging: {{rate: {log_rate:g}}}")
-    if remove:
-        text += f"system: {{remove: [{', '.join(remove)}]}}\n"
+    if backend is not None:
+        text = text.replace("preset: sim-fl}", f"preset: sim-fl, backend: {backend}}}")
+    blocks = ""
+    if controller_fmu is not None:
+        ft = "" if feedthrough else ", feedthrough: false"
+        blocks = f"blocks: {{controller: {{fmu: '{controller_fmu}'{ft}}}}}"
+    if remove or blocks:
+        text += f"system: {{remove: [{', '.join(remove)}]{', ' if blocks else ''}{blocks}}}\n"
     return assemble(parse_scenario(text, "default_scenario.yaml")).master
 
 
@@ -173,11 +189,13 @@ def _run_us(m: Master, n: int) -> float:
     return (t1 - t0) / (k1 - k0) * 1e6
 
 
-def bench_default_system(n: int, remove: tuple[str, ...] = (), check: bool = True,
+def bench_default_system(n: int, remove: tuple[str, ...] = (), backend: str | None = None,
+                         controller_fmu: Path | None = None, feedthrough: bool = True, check: bool = True,
                          mcap_rate: float | None = None) -> float:
     """us per macro step of the built-in default scenario's system: no log file, or an MCAP log
-    at ``mcap_rate`` Hz (the listener ``slungload run`` attaches); NaN/inf checks on or off."""
-    m = _default_master(remove, mcap_rate)
+    at ``mcap_rate`` Hz (the listener ``slungload run`` attaches); NaN/inf checks on or off;
+    the controller's variants as in :func:`_default_master`."""
+    m = _default_master(remove, mcap_rate, backend, controller_fmu, feedthrough)
     m.check_finite = check
     with tempfile.TemporaryDirectory() as tmp:
         if mcap_rate is not None:
@@ -235,6 +253,41 @@ def bench_default_blocks(n: int) -> dict[str, float]:
         for b in blocks:
             b.close()
     return out
+
+
+def bench_libcosim_all_fmu(n: int, tmp: str, controller_fmu: Path) -> float:
+    """us per step of plant + actuator + controller FMUs in OSP libcosim (nan without libcosimpy)."""
+    try:
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    except ImportError:
+        return float("nan")
+    from cosim.ssp_export import export_ssp
+
+    scen = Path(tmp) / "all_fmu.yaml"
+    scen.write_text(f"""name: all_fmu
+simulation: {{duration: {n * H}, step: {H}}}
+initial_state: {{q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]}}
+controller: {{name: composite, step: {H}, gains: {{preset: sim-fl}}}}
+system: {{remove: [estimator], blocks: {{controller: {{fmu: '{controller_fmu}', feedthrough: false}}}}}}
+""")
+    ssp = export_ssp(scen, Path(tmp) / "all_fmu.ssp").path
+    # libcosim connects no Boolean output (the actuator's saturated) to a Real input: drop it
+    # (the composite law here has no integral action: it does not read the flag)
+    with zipfile.ZipFile(ssp) as zf:
+        items = {name: zf.read(name) for name in zf.namelist()}
+    ssd = items["SystemStructure.ssd"].decode()
+    items["SystemStructure.ssd"] = "\n".join(
+        line for line in ssd.splitlines() if 'startConnector="saturated"' not in line).encode()
+    with zipfile.ZipFile(ssp, "w") as zf:
+        for name, data in items.items():
+            zf.writestr(name, data)
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_ssp_file(str(ssp))
+    t0 = CLOCK[0]()
+    for _ in range(n):
+        ex.step()
+    return (CLOCK[0]() - t0) / n * 1e6
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -300,6 +353,30 @@ def main(argv: list[str] | None = None) -> None:
     print(f"    NaN/inf checks, (f) on - off                     {f - v['f_off']:8.2f}")
     print(f"    MCAP log at 50 Hz, (f) with - without            {v['f_log'] - f:8.2f}")
     print(f"    MCAP log at 1 kHz, (f) with - without            {v['f_log1k'] - f:8.2f}")
+    from cosim.export_controller import export_controller
+
+    with tempfile.TemporaryDirectory() as tmp:
+        from importlib import resources
+
+        ctrl = export_controller(resources.files("cosim") / "default_scenario.yaml",
+                                 Path(tmp) / "controller.fmu").path
+        variants = [(bench_simulate_fmu, (fmu, n)),
+                    (bench_default_system, (n, ("estimator",), "c")),
+                    (bench_default_system, (n, ("estimator",), "python")),
+                    (bench_default_system, (n, ("estimator",), None, ctrl)),
+                    (bench_default_system, (n, ("estimator",), None, ctrl, False)),
+                    (bench_libcosim_all_fmu, (n, tmp, ctrl))]
+        # interleaved (each repetition runs every variant once), best of the repetitions: on a
+        # shared machine the load then disturbs the variants alike
+        rounds = [[f(*a) for f, a in variants] for _ in range(args.repeat)]
+        a, fc, fp, ff, fj, lc = (min(r[i] for r in rounds) for i in range(len(variants)))
+    print(f"  (a) again, interleaved with the following           {a:8.2f}")
+    print("  without the estimator, the controller as:")
+    print(f"    composite law in C (backend c, the default)      {fc:8.2f}   ({fc / a:5.2f} x (a))")
+    print(f"    composite law in Python (backend python)         {fp:8.2f}   ({fp / a:5.2f} x (a))")
+    print(f"    the exported controller FMU (feedthrough)        {ff:8.2f}   ({ff / a:5.2f} x (a))")
+    print(f"    all-FMU loop, our master (controller after step) {fj:8.2f}   ({fj / a:5.2f} x (a))")
+    print(f"    all-FMU loop, OSP libcosim                       {lc:8.2f}   ({lc / a:5.2f} x (a))")
 
 
 if __name__ == "__main__":

@@ -116,6 +116,21 @@ def _cmd_export_ssp(args) -> int:
     return 0
 
 
+def _cmd_export_controller(args) -> int:
+    from cosim import errors
+    from cosim.export_controller import export_controller
+
+    try:
+        done = export_controller(args.scenario, args.out, fmi=int(args.fmi))
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{done.path}: FMI {done.fmi} Co-Simulation FMU of the {done.law} law (slow {done.slow}"
+          f"{', integral action' if done.integral else ''}); its parameters' start values are the "
+          f"scenario's gains, reference and nominal model")
+    return 0
+
+
 def _cmd_validate(args) -> int:
     from cosim.run import validate_scenarios
     from cosim.sweep import is_sweep_file, validate_sweep
@@ -147,7 +162,7 @@ def _cmd_sweep(args) -> int:
 
     try:
         df = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, dask=args.dask,
-                       resume=args.resume, progress=True, plots=not args.no_plots)
+                       resume=args.resume, progress=True, plots=not args.no_plots, allow_code=_allow_code(args))
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -271,6 +286,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="leave out the system connectors standing for the Python blocks' ports (libcosim "
                         "refuses connections to them)")
     x.set_defaults(func=_cmd_export_ssp)
+    ec = sub.add_parser("export-controller", help="write a scenario's control law (composite or "
+                        "superposition) as a Co-Simulation FMU with its gains and nominal model as parameters")
+    ec.add_argument("scenario", help="scenario YAML file")
+    ec.add_argument("out", help="the FMU to write")
+    ec.add_argument("--fmi", choices=("2", "3"), default="2", help="FMI version (default 2)")
+    ec.set_defaults(func=_cmd_export_controller)
     rc = sub.add_parser("recover", help="rebuild run.mcap, kpis.json and timing.json of a run that was killed "
                                         "(SIGKILL, out of memory) from its partial log")
     rc.add_argument("dir", help="the run's output folder")
@@ -299,6 +320,9 @@ def _parser() -> argparse.ArgumentParser:
     where.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --workers processes")
     sw.add_argument("--resume", action="store_true", help="continue the sweep in --out: run only what its journal lacks")
     sw.add_argument("--no-plots", action="store_true", help="write the tables and summary only")
+    sw.add_argument("--allow-code", action="store_true",
+                    help="let the base scenario import Python code it names (controller.name: module:factory); "
+                         "also SLUNGLOAD_ALLOW_CODE=1")
     sw.set_defaults(func=_cmd_sweep)
     v = sub.add_parser("validate", help="check scenario and sweep files; list every problem, exit 1 on any")
     v.add_argument("scenarios", nargs="+", help="scenario or sweep YAML files (a sweep: every generated case)")

@@ -4,31 +4,26 @@ A run of consecutive FMU blocks in the master's order whose calls are plain batc
 ``get``/``set`` and ``doStep`` (no unit conversion, no other type) is read and stepped by one
 C call per phase instead of several Python and ctypes calls per block; the C calls the same
 function pointers, with the same buffers, in the same order, so the numbers are the same bit
-for bit. The library is compiled with gcc on first use into ``$SLUNGLOAD_BUILD_DIR/lib`` (or
-``./build/lib``), its file name carrying a hash of the source; without gcc, or with
-``SLUNGLOAD_NATIVE_LOOP=0``, the master calls every block from Python.
+for bit. The library is one of the engine's native helpers (:mod:`cosim.native`: compiled on
+first use into ``$SLUNGLOAD_BUILD_DIR/native``, or ``./build/native``, keyed by the source's
+hash); without a C compiler, or with ``SLUNGLOAD_NATIVE_LOOP=0``, the master calls every block
+from Python.
 """
 
 from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import os
-import subprocess
-import warnings
 from ctypes import POINTER, c_double, c_int, c_long, c_size_t, c_void_p
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 __all__ = ["FmuGroup", "library", "native_enabled"]
 
-_SOURCE = Path(__file__).parent / "native" / "fmu_group.c"
-_CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC")
 _LIB: Any = None
-_FAILED: str | None = None
+_TRIED = False
 
 
 class _Slot(ctypes.Structure):
@@ -60,48 +55,28 @@ def native_enabled() -> bool:
 
 
 def library() -> Any:
-    """The loaded helper library, compiled on first use; None when it cannot be built (a
-    ``RuntimeWarning`` then says why, with the compiler's output, once per process).
+    """The loaded helper library (:func:`cosim.native.load_helper`, compiled on first use); None
+    when it cannot be built (a ``RuntimeWarning`` then says why, once per process).
 
     Examples
     --------
-    >>> lib = library()            # doctest: +SKIP
-    >>> lib.fg_read                # doctest: +SKIP
-    <_FuncPtr object at 0x...>
+    >>> lib = library()
+    >>> lib is None or hasattr(lib, "fg_advance")
+    True
     """
-    global _LIB
-    if _LIB is not None or _FAILED is not None:
+    global _LIB, _TRIED
+    if _TRIED:
         return _LIB
-    _LIB = _load()
-    if _LIB is None:
-        warnings.warn(f"cosim: the compiled FMU loop is not available, every block is called from Python: "
-                      f"{_FAILED}", RuntimeWarning, stacklevel=2)
-    return _LIB
+    _TRIED = True
+    from .native import load_helper
 
-
-def _load() -> Any:
-    global _FAILED
-    text = _SOURCE.read_bytes()
-    digest = hashlib.sha256(b"\0".join([*(f.encode() for f in _CFLAGS), text])).hexdigest()[:16]
-    out = Path(os.environ.get("SLUNGLOAD_BUILD_DIR", "build")).resolve() / "lib" / f"fmu_group-{digest}.so"
-    try:
-        if not out.exists():
-            out.parent.mkdir(parents=True, exist_ok=True)
-            partial = out.with_name(out.name + f".{os.getpid()}.part")
-            res = subprocess.run(["gcc", *_CFLAGS, "-shared", "-o", str(partial), str(_SOURCE), "-lm"],
-                                 capture_output=True, text=True, check=False)
-            if res.returncode != 0:
-                _FAILED = f"gcc failed on {_SOURCE}:\n{res.stdout}{res.stderr}"
-                return None
-            partial.replace(out)
-        lib = ctypes.CDLL(str(out))
-    except OSError as exc:  # no gcc, a read-only folder, a library that does not load
-        _FAILED = f"{type(exc).__name__}: {exc}"
-        return None
-    for fn in (lib.fg_read, lib.fg_advance):
-        fn.restype = c_int
-    lib.fg_read.argtypes = [c_void_p, c_int, c_int]
-    lib.fg_advance.argtypes = [c_void_p, c_int, c_double]
+    lib = load_helper("fmu_group", without="every FMU block is called from Python")
+    if lib is not None:
+        for fn in (lib.fg_read, lib.fg_advance):
+            fn.restype = c_int
+        lib.fg_read.argtypes = [c_void_p, c_int, c_int]
+        lib.fg_advance.argtypes = [c_void_p, c_int, c_double]
+    _LIB = lib
     return lib
 
 

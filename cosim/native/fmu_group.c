@@ -5,7 +5,7 @@
  * for NaN/inf; fg_advance gathers each block's inputs from the signal buffer, sets them and
  * steps (Integer and Boolean outputs too: the value as a double). Both start at slot `from`,
  * stop at the first failure and return its index (n when all succeeded), with the FMI status
- * in g->code (-1: a non-finite output; -2: an FMI 3.0 doStep that set a flag). The caller raises the error with the block's name and
+ * in g->code (-1: a non-finite output; OK or Warning from an FMI 3.0 doStep that set a flag). The caller raises the error with the block's name and
  * log, and goes on from the next slot when it may. */
 
 #include <math.h>
@@ -120,7 +120,7 @@ int fg_advance(fg_group *g, int from, double t)
         int st = b->fmi3 ? b->step3(b->comp, t, b->h, true, b->flags[0], b->flags[1], b->flags[2], b->last_t)
                          : b->step(b->comp, t, b->h, 1);
         if (st > 1 || (b->fmi3 && (*b->flags[0] || *b->flags[1] || *b->flags[2]))) {
-            *code = st > 1 ? st : -2;   /* -2: a flag is set (termination, events, early return) */
+            *code = st;                 /* <= Warning: an FMI 3.0 flag is set (termination, events, early return) */
             *in_step = 1;
             return i;
         }

@@ -104,16 +104,16 @@ def test_the_environment_switches_the_compiled_loop_off(tiny_fmu, monkeypatch):
 
 
 def test_a_gcc_failure_leaves_the_python_path(tmp_path, monkeypatch):
-    """A compiler that fails (here: a source that does not compile) gives no library, no error."""
-    from cosim import fmu_group
+    """A compiler that fails (here: a source that does not compile) gives no library, one warning."""
+    from cosim import fmu_group, native
 
-    bad = tmp_path / "fmu_group.c"
-    bad.write_text("this is not C\n")
-    monkeypatch.setattr(fmu_group, "_SOURCE", bad)
+    (tmp_path / "fmu_group.c").write_text("this is not C\n")
+    monkeypatch.setattr(native, "_HERE", tmp_path)
+    monkeypatch.setattr(native, "_LOADED", {})
     monkeypatch.setattr(fmu_group, "_LIB", None)
-    monkeypatch.setattr(fmu_group, "_FAILED", None)
+    monkeypatch.setattr(fmu_group, "_TRIED", False)
     monkeypatch.setenv("SLUNGLOAD_BUILD_DIR", str(tmp_path / "build"))
-    with pytest.warns(RuntimeWarning, match=r"(?s)not available.*gcc failed on .*fmu_group.c.*error"):
+    with pytest.warns(RuntimeWarning, match=r"(?s)fmu_group.c did not compile.*error.*every FMU block is called from Python"):
         assert fmu_group.library() is None
     assert fmu_group.library() is None  # once per process: no second warning (warnings are errors)
-    assert not list((tmp_path / "build" / "lib").glob("*.so"))
+    assert not list((tmp_path / "build").rglob("*.so"))
