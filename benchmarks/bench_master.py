@@ -9,8 +9,8 @@ one process on this machine (best of ``--repeat`` runs); compare them as differe
 - (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop;
 - (f) the full default system of ``slungload run`` (plant, actuator map and estimator FMUs, the
   composite controller, all at 1 kHz; no log file), (g) the same without the estimator;
-- (f) decomposed: each FMU's own read and step calls (alone, from Python), the law alone, and
-  what remains: the master's own work;
+- (f) decomposed: each FMU's own read and step calls (alone, one C call each), the law alone,
+  and what remains: the master's own work;
 - the controller's variants in the default system: its law in C (the default backend), in
   Python (``backend: python``), and the exported controller FMU in its place; and the all-FMU
   loop (plant, actuator, controller FMU, controller read after doStep) in our master and in
@@ -230,8 +230,15 @@ def bench_default_law(n: int) -> float:
 
 
 def bench_default_blocks(n: int) -> dict[str, float]:
-    """Each FMU of the default system on its own: its read and step calls from Python (the closures
-    the master's Python path calls), us per step, inputs held at the start of the default run."""
+    """Each FMU of the default system on its own, us per step, inputs held at the start of the
+    default run: its read and step through the compiled loop (one C call each), or, on a master
+    without it, its read and step methods."""
+    try:
+        from cosim.fmu_group import FmuGroup, library
+
+        lib = library()
+    except ImportError:  # a master before the compiled loop
+        lib = None
     m = _default_master()
     blocks = [m.system.blocks[name] for name in m.order]
     out = {}
@@ -241,13 +248,19 @@ def bench_default_blocks(n: int) -> dict[str, float]:
         for b in blocks:
             if not b.is_fmu:
                 continue
-            calls = getattr(b, "step_calls", None)  # (a master before step_calls: the methods)
-            read, _exchange, advance = calls() if calls else (b.read_state_outputs, None, b.advance)
+            slot = b.native_slot() if lib is not None else None
             t = CLOCK[0]()
-            for k in range(n):
-                if read is not None:
-                    read(k * H)
-                advance(k * H, H)
+            if slot is not None:
+                grp = FmuGroup(lib, [(0, slot)], m.signals, [m.in_slots[b.name]], [H])
+                read_c, advance_c = grp.read, grp.advance
+                t = CLOCK[0]()
+                for k in range(n):
+                    read_c(0, False)
+                    advance_c(0, k * H)
+            else:
+                for k in range(n):
+                    b.read_state_outputs(k * H)
+                    b.advance(k * H, H)
             out[b.name] = (CLOCK[0]() - t) / n * 1e6
     finally:
         for b in blocks:
