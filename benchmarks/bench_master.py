@@ -9,8 +9,9 @@ one process on this machine (best of ``--repeat`` runs); compare them as differe
 - (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop;
 - (f) the full default system of ``slungload run`` (plant, actuator map and estimator FMUs, the
   composite controller, all at 1 kHz; no log file), (g) the same without the estimator;
-- (f) decomposed: each FMU's own read and step calls (alone, one C call each), the law alone,
-  and what remains: the master's own work;
+- each FMU of (f) alone (its read and step, one C call each, its inputs held at their values
+  1 s into the run: an approximation of its cost in the loop, which depends on the inputs), and
+  their sum with the law's;
 - the controller's variants in the default system: its law in C (the default backend), in
   Python (``backend: python``), and the exported controller FMU in its place; and the all-FMU
   loop (plant, actuator, controller FMU, controller read after doStep) in our master and in
@@ -230,9 +231,9 @@ def bench_default_law(n: int) -> float:
 
 
 def bench_default_blocks(n: int) -> dict[str, float]:
-    """Each FMU of the default system on its own, us per step, inputs held at the start of the
-    default run: its read and step through the compiled loop (one C call each), or, on a master
-    without it, its read and step methods."""
+    """Each FMU of the default system on its own, us per step, its inputs held at their values
+    1 s into the default run: its read and step through the compiled loop (one C call each), or,
+    on a master without it, its read and step methods."""
     try:
         from cosim.fmu_group import FmuGroup, library
 
@@ -240,6 +241,7 @@ def bench_default_blocks(n: int) -> dict[str, float]:
     except ImportError:  # a master before the compiled loop
         lib = None
     m = _default_master()
+    m.signals[:] = m.run(n_steps=1000).values[-1]  # the inputs held where the default run is at 1 s
     blocks = [m.system.blocks[name] for name in m.order]
     out = {}
     try:
@@ -358,10 +360,9 @@ def main(argv: list[str] | None = None) -> None:
     print(f"      block overhead per call (e - d - law)          {e - d - v['pd']:8.2f}")
     print(f"    the default controller's law alone               {v['law']:8.2f}")
     own = sum(parts.values())
-    print("    (f) decomposed: each FMU's own read + step       "
+    print("    each FMU alone, inputs held at 1 s (approximate)  "
           + ", ".join(f"{k} {x:.2f}" for k, x in parts.items()))
-    print(f"      the master's own work, (f) - FMUs - law        {f - own - v['law']:8.2f}")
-    print(f"      the floor, FMUs + law (ratio to (a))           {own + v['law']:8.2f}  ({(own + v['law']) / a:4.2f})")
+    print(f"      those FMUs + the law, no master (ratio to (a)) {own + v['law']:8.2f}  ({(own + v['law']) / a:4.2f})")
     print(f"    NaN/inf checks, (e) on - off                     {e - v['e_off']:8.2f}")
     print(f"    NaN/inf checks, (f) on - off                     {f - v['f_off']:8.2f}")
     print(f"    MCAP log at 50 Hz, (f) with - without            {v['f_log'] - f:8.2f}")
