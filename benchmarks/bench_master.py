@@ -141,13 +141,10 @@ def bench_default_system(n: int, remove: tuple[str, ...] = ()) -> float:
     """us per macro step of the built-in default scenario's system (without the MCAP log)."""
     from importlib import resources
 
-    from cosim import control, defaults
     from cosim.assemble import assemble
     from cosim.scenario import parse_scenario
 
-    defaults.register_builtin_controllers()
-    control.register_laws()
-    text = (resources.files("cosim") / "default_scenario.yaml").read_text()
+    text = (resources.files("slungload") / "default_scenario.yaml").read_text()
     if remove:
         text += f"system: {{remove: [{', '.join(remove)}]}}\n"
     asm = assemble(parse_scenario(text, "default_scenario.yaml"))

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from . import defaults, errors, units
+from . import errors, plugins, units
 from .blocks import Block, FunctionBlock, parse_port_ref
 from .fmu_block import FmuBlock
 from .fmu_file import PortMap, Requirement, inspect_fmu, parse_mapping
@@ -95,6 +95,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
         Missing files, unknown blocks, ports, parameters or controllers, bad FMUs, bad wiring.
     """
     sc = scenario
+    defaults = plugins.default_system()
     problems: list[str] = []
     missing = missing_requirements(sc.data.get("requires", []))
     if missing:
@@ -115,9 +116,13 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     for ref, value in (sc.data.get("parameters") or {}).items():
         b, p = parse_port_ref(ref)
         params.setdefault(b, {})[p] = (value, ("parameters", ref))
-    for key, target in (("q", "q_start"), ("qd", "qd_start")):
-        if key in (sc.data.get("initial_state") or {}):
-            params.setdefault("plant", {})[target] = (sc.data["initial_state"][key], ("initial_state", key))
+    for key, value in (sc.data.get("initial_state") or {}).items():
+        if key not in defaults.INITIAL_STATE:
+            problems.append(f"{sc.where('initial_state', key)}: no default system takes 'initial_state.{key}' "
+                            f"(it takes: {', '.join(defaults.INITIAL_STATE) or 'nothing'})")
+            continue
+        b, p = parse_port_ref(defaults.INITIAL_STATE[key])
+        params.setdefault(b, {})[p] = (value, ("initial_state", key))
 
     system = System()
     defaults_present: dict[str, FmuBlock] = {}
@@ -395,7 +400,7 @@ def resolve_fmu_path(spec: str, folder: Path, build_dir: Path | None = None) -> 
     '/s/plant.fmu'
     """
     if spec.startswith("project:"):
-        return defaults.project_fmu(spec[len("project:"):], build_dir)
+        return plugins.default_system().project_fmu(spec[len("project:"):], build_dir)
     if spec.startswith("dist:"):
         dist, _, rel = spec[5:].partition("/")
         try:
@@ -427,9 +432,14 @@ def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Ma
 def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str]) -> None:
     per_port: dict[str, list[Callable[[float], np.ndarray]]] = {}
     sizes: dict[str, int] = {}
+    aliases = plugins.default_system().DISTURBANCE_PORTS
     for i, d in enumerate(sc.data.get("disturbances", []) or []):
         where = sc.where("disturbances", i)
-        port = d.get("port") or defaults.DISTURBANCE_PORTS[d["body"]]
+        port = d.get("port") or aliases.get(d["body"])
+        if port is None:
+            problems.append(f"{where}: no default system names the body '{d['body']}' "
+                            f"(known: {', '.join(aliases) or 'none'}); give 'port: block.input'")
+            continue
         bname, pname = parse_port_ref(port)
         block = system.blocks.get(bname)
         scalars = resolve_ports(block.inputs, pname) if block is not None else None

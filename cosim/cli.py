@@ -8,25 +8,14 @@ import os
 import sys
 from pathlib import Path
 
+from cosim import plugins
+
 __all__ = ["main"]
-
-
-
-def _cmd_build(args) -> int:
-    from fmus.build import FMI_VERSIONS, build_all
-
-    versions = FMI_VERSIONS if args.fmi == "all" else (int(args.fmi),)
-    for path in build_all(Path(args.build_dir) if args.build_dir else None, force=args.force,
-                          fmi=versions):
-        print(path)
-    return 0
 
 
 def _cmd_run(args) -> int:
     if args.scenario is None:
-        from importlib import resources
-
-        args.scenario = str(resources.files("cosim") / "default_scenario.yaml")
+        args.scenario = str(plugins.default_scenario())
     return _run_scenario(args)
 
 
@@ -98,9 +87,7 @@ def _cmd_export_ssp(args) -> int:
         print("error: export-ssp takes [SCENARIO.yaml] OUT.ssp", file=sys.stderr)
         return 2
     if len(args.paths) == 1:
-        from importlib import resources
-
-        scenario, out = str(resources.files("cosim") / "default_scenario.yaml"), args.paths[0]
+        scenario, out = str(plugins.default_scenario()), args.paths[0]
     else:
         scenario, out = args.paths
     try:
@@ -196,60 +183,12 @@ def _cmd_inspect(args) -> int:
     return 1 if problems else 0
 
 
-def _cmd_report(args) -> int:
-    from cosim import errors
-    from cosim.outputs import check_out_dir
-    from cosim.report import write_report
-
-    try:
-        check_out_dir(args.out)
-    except errors.CosimError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    path = write_report(args.scenarios, args.out, args.only,
-                        progress=lambda name: print(f"running {name}", file=sys.stderr))
-    print(path)
-    return 0
-
-
-def _cmd_analyze(args) -> int:
-    import warnings
-
-    from cosim import errors
-    from cosim.analysis.report import analyze, write_analysis
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")     # they are collected in the report's "warnings"
-            analysis = analyze(args.scenario, sweeps=not args.no_sweeps,
-                               fmu_check=not args.no_fmu_check)
-            files = write_analysis(analysis, args.out, plots=not args.no_plots)
-    except errors.CosimError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    rep = analysis.report
-    cl = rep.get("closed_loop")
-    if cl:
-        d = cl["dominant"]
-        print(f"{rep['scenario']}: dominant closed-loop pair {d['re']:.4g} +- {d['im']:.4g}j "
-              f"(zeta {d['zeta']:.3g}, settling 1 % in {d['settling_time_1pct_s']:.3g} s)")
-    for w in rep.get("warnings", []):
-        print(f"  warning: {w}")
-    print("files: " + ", ".join(str(f) for f in files))
-    return 0
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="slungload", description=(
         "Co-simulation of a cable-suspended multirotor platform carrying a slung load."))
     sub = parser.add_subparsers(dest="command", required=True)
-    b = sub.add_parser("build", help="build every FMU into build/fmus/")
-    b.add_argument("--build-dir", help="build folder (default: $SLUNGLOAD_BUILD_DIR or ./build)")
-    b.add_argument("--force", action="store_true", help="rebuild even when unchanged")
-    b.add_argument("--fmi", choices=("2", "3", "all"), default="2",
-                   help="FMI version: 2 (default; build/fmus/NAME.fmu), 3 (build/fmus/fmi3/NAME.fmu) "
-                        "or all (both, the model compiled once)")
-    b.set_defaults(func=_cmd_build)
+    for add_command in plugins.load("slungload.commands").values():   # the application's subcommands
+        add_command(sub)
     r = sub.add_parser("run", help="run a scenario (without one: the built-in default, scenario 2 "
                                    "of the paper with the composite controller)")
     r.add_argument("scenario", nargs="?", help="scenario YAML file, or an SSP system (.ssp or .ssd)")
@@ -275,20 +214,6 @@ def _parser() -> argparse.ArgumentParser:
                                         "(SIGKILL, out of memory) from its partial log")
     rc.add_argument("dir", help="the run's output folder")
     rc.set_defaults(func=_cmd_recover)
-    rep = sub.add_parser("report", help="run every study scenario and write report.md beside the paper")
-    rep.add_argument("--out", default="report", help="output folder (default: report)")
-    rep.add_argument("--scenarios", default="scenarios", help="folder of study scenarios (default: scenarios)")
-    rep.add_argument("--only", help="run only the scenarios whose name contains this")
-    rep.set_defaults(func=_cmd_report)
-    a = sub.add_parser("analyze", help="linear analysis: modes, eigenvalues, margins, sweeps "
-                       "(without a scenario: the built-in default of run)")
-    a.add_argument("scenario", nargs="?", help="scenario YAML file")
-    a.add_argument("--out", default="out", help="output folder (default: out)")
-    a.add_argument("--no-sweeps", action="store_true", help="skip the parameter sweeps")
-    a.add_argument("--no-plots", action="store_true", help="write analysis.json only")
-    a.add_argument("--no-fmu-check", action="store_true",
-                   help="skip the plant FMU's finite-difference linearization cross-check")
-    a.set_defaults(func=_cmd_analyze)
     sw = sub.add_parser("sweep", help="run a sweep or Monte Carlo campaign over scenario keys "
                         "(local processes, or a Dask cluster)")
     sw.add_argument("sweep", help="sweep YAML file")

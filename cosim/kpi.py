@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from . import plugins
 from .master import Result
 
 __all__ = ["overshoot", "KpiFunction", "register_kpis", "compute_kpis", "response_time", "peak_abs", "kpi_names",
@@ -22,13 +23,19 @@ _KPIS: dict[str, KpiFunction] = {}
 
 
 def register_kpis(name: str, fn: KpiFunction) -> None:
-    """Register (or replace) the KPI set ``name``; a later controllers module may redefine them."""
+    """Register (or replace) the KPI set ``name`` in this process (it wins over an entry point of
+    that name; installed packages declare theirs under the entry-point group ``slungload.kpis``)."""
     _KPIS[name] = fn
 
 
+def _kpi_sets() -> dict[str, KpiFunction]:
+    sets = {**plugins.load("slungload.kpis"), **_KPIS}
+    return {n: sets[n] for n in sorted(sets)}
+
+
 def kpi_names() -> list[str]:
-    """Names of the registered KPI sets."""
-    return sorted(_KPIS)
+    """Names of the KPI sets: registered here or declared by installed packages."""
+    return list(_kpi_sets())
 
 
 def peak_abs(x: np.ndarray) -> float:
@@ -301,8 +308,8 @@ def compute_kpis(result: Result) -> dict[str, Any]:
     if result.failed_blocks:
         out["failed_blocks"] = [dict(f) for f in result.failed_blocks]
     applied = 0
-    for name in sorted(_KPIS):
-        frag = _KPIS[name](result)
+    for fn in _kpi_sets().values():
+        frag = fn(result)
         if frag is None:
             continue
         applied += 1

@@ -69,7 +69,7 @@ class McapLogger:
     metadata : mapping of str to str, optional
         Stored as an MCAP metadata record ``scenario``.
     extra : iterable, optional
-        Derived channels (such as :class:`~cosim.scene.SceneChannel`): objects with ``topic``,
+        Derived channels (such as :class:`~slungload.scene.SceneChannel`): objects with ``topic``,
         ``schema_name``, ``schema`` (a JSON schema dict) and ``message(t, signals) -> bytes``.
     stream : binary file, optional
         Write here instead of opening ``path`` (the caller created it; :meth:`close` closes it).

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable, Mapping
-from importlib import metadata
 from typing import Any, Protocol
 
-from . import errors
+from . import errors, plugins
 from .blocks import Block
 
 __all__ = ["ControllerFactory", "register_controller", "make_controller", "controller_names", "is_code_reference",
@@ -81,9 +80,9 @@ def register_controller(name: str, factory: ControllerFactory | None = None) -> 
 def _lookup(name: str, allow_code: bool) -> ControllerFactory | None:
     if name in _REGISTRY:
         return _REGISTRY[name]
-    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name == name:
-            return ep.load()  # type: ignore[no-any-return]
+    declared = plugins.load_one(ENTRY_POINT_GROUP, name)
+    if declared is not None:
+        return declared  # type: ignore[no-any-return]
     if ":" in name:
         if not allow_code:
             raise CodeNotAllowedError(
@@ -102,7 +101,7 @@ def _lookup(name: str, allow_code: bool) -> ControllerFactory | None:
 def controller_names() -> list[str]:
     """Names registered here or declared by installed packages."""
     names = set(_REGISTRY)
-    names.update(ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP))
+    names.update(plugins.entry_points(ENTRY_POINT_GROUP))
     return sorted(names)
 
 

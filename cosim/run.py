@@ -18,7 +18,7 @@ from typing import Any
 import fmpy
 import numpy as np
 
-from . import control, defaults, errors
+from . import errors, plugins
 from .assemble import Assembly, assemble
 from .expect import Outcome, evaluate
 from .kpi import compute_kpis
@@ -26,7 +26,6 @@ from .master import Result
 from .mcaplog import McapLogger, read_status, recover_mcap, result_from_log
 from .outputs import PARTIAL_MCAP, RunFolder, canonical_json, check_out_dir, new_run_id
 from .scenario import Scenario, load_scenario
-from .scene import SceneChannel
 
 __all__ = ["RunOutcome", "run_scenario", "validate_scenarios", "write_json", "recover_run", "INCOMPLETE"]
 
@@ -71,12 +70,6 @@ def write_json(path: Path, data: Any) -> None:
         raise
 
 
-def _setup() -> None:
-    defaults.register_builtin_controllers()
-    control.register_laws()
-    defaults.register_builtin_kpis()
-
-
 def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None,
                        notes: dict[str, list[str]] | None = None) -> dict[str, list[str]]:
     """Validate each file (schema, then the system it sets up, without running); problems per file.
@@ -90,7 +83,6 @@ def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None,
 
     SSP systems (``.ssp``, ``.ssd``) are read and mapped as ``run`` would.
     """
-    _setup()
     found: dict[str, list[str]] = {}
     for p in paths:
         file_notes: list[str] = []
@@ -127,17 +119,12 @@ def _compared_run(path: Path, build_dir: Path | None) -> tuple[Result, dict[str,
     return result, compute_kpis(result)
 
 
-def _scene(asm: Assembly) -> list[Any]:
-    """The 3-D scene channel when the system has our plant (lengths from its parameters)."""
-    plant = asm.system.blocks.get("plant")
-    info = getattr(plant, "info", None)
-    if info is None:
-        return []
-    params = {v.name: float(v.start) for v in info.description.modelVariables
-              if v.causality == "parameter" and v.type in ("Real", "Float64") and v.start is not None}
-    params.update(getattr(plant, "parameters", {}))
-    ch = SceneChannel.for_names(asm.master.names, params)
-    return [ch] if ch is not None else []
+def _channels(asm: Assembly) -> list[Any]:
+    """The derived log channels the application declares (entry-point group ``slungload.channels``)."""
+    out: list[Any] = []
+    for make in plugins.load("slungload.channels").values():
+        out.extend(make(asm))
+    return out
 
 
 class _Signals:
@@ -255,7 +242,6 @@ def run_scenario(
         The run failed or was interrupted (:class:`~cosim.errors.Interrupted` for a signal;
         the files are written first).
     """
-    _setup()
     check_out_dir(out_dir)
     asm: Assembly
     if not isinstance(scenario, Scenario) and Path(scenario).suffix.lower() in (".ssp", ".ssd"):
@@ -285,7 +271,7 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
     log_cfg = sc.data.get("logging") or {}
     t0 = asm.master.t0
     sig.armed = False   # a signal while the log is created waits for the run to start
-    logger = _RunLogger(sig, out / PARTIAL_MCAP, asm.master.names, log_cfg.get("blocks"), extra=_scene(asm),
+    logger = _RunLogger(sig, out / PARTIAL_MCAP, asm.master.names, log_cfg.get("blocks"), extra=_channels(asm),
                         stream=folder.create(PARTIAL_MCAP), epoch=min(t0, 0.0),
                         metadata={"name": sc.name, "file": str(sc.path or ""), "step": repr(asm.step),
                                   "duration": repr(sc.data["simulation"]["duration"]), "t0": repr(t0),
@@ -314,9 +300,8 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
                          runner=lambda p: _compared_run(p, build_dir)) if failure is None else [])
     folder.write_json("kpis.json", kpis)
     folder.write_json("timing.json", _timing(result, sc.name, asm, folder.run_id, terminated=result.terminated))
-    if plots:
-        from .plots import plot_run
-
+    plot_run = plugins.load_one("slungload.plots", "run") if plots else None
+    if plot_run is not None:
         fh, tmp = folder.temp("plots.png")
         with fh:
             png = plot_run(result, fh, f"{sc.name}: {sc.data.get('description', '')}",
@@ -376,7 +361,6 @@ def recover_run(out_dir: str | Path) -> Recovery:
     OutputError
         No log to recover, or a run still holds the folder.
     """
-    _setup()
     folder = RunFolder(out_dir, "recover")
     folder.open(remove_stale=False)
     try:

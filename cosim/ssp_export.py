@@ -138,11 +138,8 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
     ScenarioError
         The scenario cannot be set up, or a port cannot be a connector.
     """
-    from . import control, defaults
     from .assemble import assemble
 
-    defaults.register_builtin_controllers()
-    control.register_laws()
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     asm = assemble(sc, build_dir)
     system = asm.system

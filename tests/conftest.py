@@ -8,6 +8,16 @@ from pathlib import Path
 import pytest
 
 
+def pytest_configure(config):
+    """The engine finds the application's built-ins through the installed entry points: an
+    installation older than them (``pip install -e .`` before they were declared) is named."""
+    from importlib import metadata
+
+    if not any(ep.name == "slungload" for ep in metadata.entry_points(group="slungload.kpis")):
+        raise pytest.UsageError("the installed slungload metadata declares no entry points of the application "
+                                "(group 'slungload.kpis'): reinstall it (pip install -e .)")
+
+
 @pytest.fixture(scope="session", autouse=True)
 def build_dir(tmp_path_factory):
     """A private build folder for FMUs and twin libraries (nothing outside the test run).
@@ -36,6 +46,12 @@ def fmus(build_dir):
     from fmus.build import FMUS, build_all
 
     return {spec.name: path for spec, path in zip(FMUS, build_all(build_dir))}
+
+
+@pytest.fixture(scope="session")
+def plant_fmu(fmus: dict[str, Path]) -> Path:
+    """The project's plant FMU, built once per session by the top-level ``fmus`` fixture."""
+    return Path(fmus["plant"])
 
 
 @pytest.fixture(scope="session")

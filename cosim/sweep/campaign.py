@@ -82,10 +82,8 @@ def check_systems(sw: Sweep, build_dir: Path | None = None) -> list[str]:
     so a value an FMU refuses is reported before anything runs.
     """
     from ..assemble import assemble
-    from ..run import _setup
     from ..scenario import Scenario
 
-    _setup()
     b = sw.bisect
     cases = sw.cases() if b is None else [sw.bisect_case(0, p, v) for p in sw.grid_points()
                                           for v in (float(b["low"]), float(b["high"]))]
@@ -358,9 +356,11 @@ def _bisect(sw: Sweep, run_cases: Callable[[list[Case]], None], done: dict[str, 
         res = result[g] or f"largest stable {lo[g]:.6g}, first unstable {hi[g]:.6g}"
         linear = None
         if b.get("linear"):
-            from .linear import linear_limit
+            from .. import plugins
 
-            linear = linear_limit(sw.bisect_case(0, p, float(b["low"])).scenario, sw.axes()[-1].path,
+            linear_limit = plugins.load_one("slungload.limits", "linear")
+            linear = {"unavailable": "no installed application declares a linear analysis "
+                      "(entry point 'linear' of group 'slungload.limits')"} if linear_limit is None else linear_limit(sw.bisect_case(0, p, float(b["low"])).scenario, sw.axes()[-1].path,
                                   float(b["low"]), float(b["high"]))
         out.append({"key": b["key"], "at": {a.name: v for a, v in p}, "low": float(b["low"]),
                     "high": float(b["high"]), "tol": tol, "runs": runs[g], "result": res,

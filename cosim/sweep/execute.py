@@ -25,17 +25,16 @@ _PREPARED: dict[str, Any] = {}
 
 
 def prepare_worker(build_dir: str | None = None) -> None:
-    """Once per worker process: register the built-ins and build or find our FMUs.
+    """Once per worker process: build or find the default system's FMUs.
 
     Each of our FMUs is built (or found up to date) here, once, and the path is then reused by
     every run of this worker, so a campaign runs one build of each FMU throughout.
     """
     if _PREPARED.get("done"):
         return
-    from .. import defaults
-    from ..run import _setup
+    from .. import plugins
 
-    _setup()
+    defaults = plugins.default_system()
     found = defaults.project_fmu
     bdir = Path(build_dir) if build_dir else None
     cache: dict[tuple[str, Any], Path] = {}

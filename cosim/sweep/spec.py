@@ -9,7 +9,6 @@ import json
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -337,7 +336,9 @@ def is_sweep_file(path: str | Path) -> bool:
 
 def _base(spec: str, folder: Path, where: str) -> Scenario:
     if spec == "default":
-        return load_scenario(Path(str(resources.files("cosim") / "default_scenario.yaml")))
+        from ..plugins import default_scenario
+
+        return load_scenario(default_scenario())
     p = Path(spec)
     try:
         return load_scenario(p if p.is_absolute() else folder / p)

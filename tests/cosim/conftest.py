@@ -183,12 +183,6 @@ def tiny_fmu(make_fmu: Callable[..., Path]) -> Path:
 
 
 @pytest.fixture(scope="session")
-def plant_fmu(fmus: dict[str, Path]) -> Path:
-    """The project's plant FMU, built once per session by the top-level ``fmus`` fixture."""
-    return Path(fmus["plant"])
-
-
-@pytest.fixture(scope="session")
 def strict_fmus(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
     """Factory: ``strict_fmus(case, fmi)`` -> the strict test FMU (built once per session by gcc)."""
     from .strict_fmus import build_strict_fmu

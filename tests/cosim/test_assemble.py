@@ -9,7 +9,6 @@ import pytest
 
 from cosim import errors
 from cosim.assemble import assemble, profile_function, resolve_fmu_path
-from cosim.defaults import register_builtin_controllers
 from cosim.master import Master
 from cosim.scenario import parse_scenario
 
@@ -18,7 +17,6 @@ BASE = "name: t\nsimulation: {duration: 0.1, step: 0.001}\n"
 
 @pytest.fixture(autouse=True)
 def _plant(plant_fmu):
-    register_builtin_controllers()
     return plant_fmu
 
 
@@ -104,7 +102,6 @@ def test_removing_a_default_block_leaves_it_out(tmp_path, fmus):
     sc = tmp_path / "rm.yaml"
     sc.write_text("name: rm\nsimulation: {duration: 0.01}\nsystem: {remove: [estimator, actuator]}\n"
                   "controller: {name: none}\n")
-    register_builtin_controllers()
     asm = assemble(parse_scenario(sc.read_text(), sc))
     assert "estimator" not in asm.system.blocks and "actuator" not in asm.system.blocks
     assert "plant" in asm.system.blocks

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim import cli, defaults
+from cosim import cli
+from slungload import defaults
 from cosim.blocks import FunctionBlock
 from cosim.mcaplog import STATUS_TOPIC, read_mcap, read_status
 from cosim.outputs import LOCK_NAME, RunFolder

@@ -317,10 +317,8 @@ def test_vendor_me_trolley_closes_an_anti_sway_loop(me_fmu, tmp_path: Path, plan
     """A scenario: an ME-only trolley FMU (v_cmd -> a, direct feedthrough) moves the plant's
     suspension point; the trolley's velocity command is -2 s * the swing rate qd[2]. Closed, the
     loop damps the 0.2 rad swing to below 0.02 rad within 8 s; open (gain 0) it keeps swinging."""
-    from cosim.defaults import register_builtin_controllers
     from cosim.run import run_scenario
 
-    register_builtin_controllers()
     fmu = me_fmu("Trolley", version)
     swing = {}
     for gain in (0.0, -2.0):

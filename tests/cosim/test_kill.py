@@ -25,7 +25,6 @@ from cosim import cli
 from cosim.kpi import compute_kpis
 from cosim.mcaplog import read_mcap, read_status, result_from_log
 from cosim.outputs import PARTIAL_MCAP
-from cosim.run import _setup
 
 ROOT = Path(__file__).resolve().parents[2]
 TRIALS = 8          # per signal
@@ -100,7 +99,6 @@ def _consistent(out: Path) -> tuple[dict, object]:
     """kpis.json equals the KPIs computed from run.mcap, and both name the same run."""
     meta, result = result_from_log(out / "run.mcap")
     kpis = json.loads((out / "kpis.json").read_text())
-    _setup()
     assert kpis == {"run_id": meta["run_id"], **compute_kpis(result)}
     assert json.loads((out / "timing.json").read_text())["run_id"] == meta["run_id"]
     return kpis, result

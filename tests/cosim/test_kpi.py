@@ -191,9 +191,6 @@ def test_a_system_without_our_plant_gets_generic_statistics(tmp_path, tiny_fmu):
 def test_crane_kpis_apply_with_our_plant():
     r = Result([f"plant.q[{i}]" for i in range(1, 8)], T50, np.column_stack([_swing(-0.3)] * 7),
                outputs=[f"plant.q[{i}]" for i in range(1, 8)])
-    from cosim import defaults
-
-    defaults.register_builtin_kpis()
     k = compute_kpis(r)
     assert "signals" not in k and k["stability"] == "stable"
     assert k["stability_fit"]["rate_1_s"] == pytest.approx(-0.3, rel=0.01)

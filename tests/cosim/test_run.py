@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import cli, defaults, errors
+from cosim import cli, errors
+from slungload import defaults
 from cosim.blocks import FunctionBlock
 from cosim.mcaplog import STATUS_TOPIC, read_mcap
 from cosim.assemble import missing_requirements
@@ -303,9 +304,7 @@ def test_an_estimator_outside_the_loop_that_fails_is_recorded_and_the_run_goes_o
 @pytest.mark.parametrize("feedback, observers", [("true_state", {"estimator"}), ("estimator", set())])
 def test_the_estimator_is_an_observer_only_out_of_the_loop(tmp_path, feedback, observers):
     from cosim.assemble import assemble
-    from cosim.run import _setup
 
-    _setup()
     sc = _write(tmp_path, f"name: o\nsimulation: {{duration: 0.01}}\nsystem: {{feedback: {feedback}}}\n"
                 "controller: {name: composite}\n")
     assert assemble(load_scenario(sc)).master.observers == observers

@@ -451,7 +451,7 @@ logging: {rate: 100}
 
 def test_default_export_without_system_connectors_loads_in_libcosim(tmp_path):
     pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
-    done = export_ssp(Path(__file__).resolve().parents[2] / "cosim" / "default_scenario.yaml",
+    done = export_ssp(Path(__file__).resolve().parents[2] / "slungload" / "default_scenario.yaml",
                       tmp_path / "default.ssp", system_connectors=False)
     q = _libcosim_q(done.path, 20)
     # no controller in libcosim: the default start (scenario 2's initial state) swings freely

@@ -13,7 +13,6 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 from cosim.assemble import assemble
-from cosim.run import _setup
 from cosim.scenario import parse_scenario
 from fmus.build import FMUS
 
@@ -107,7 +106,6 @@ logging: {{rate: 1000}}
 def test_default_system_in_our_master_equals_the_fmi2_build_bit_for_bit(actuator, feedback, fmus, fmus3, tmp_path):
     """The default system, 2 s, every signal logged at every step (the estimator's full EKF
     in the loop with ``feedback: estimator``)."""
-    _setup()
     extra = "parameters: {estimator.load_estimator: 1}\n" if feedback == "estimator" else ""
     results = []
     for fmi, at in ((2, ""), (3, "@fmi3")):

@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from cosim.blocks import FunctionBlock
-from cosim.defaults import WRENCH
+from slungload.defaults import WRENCH
 
 __all__ = ["factory"]
 

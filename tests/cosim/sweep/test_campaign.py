@@ -260,7 +260,7 @@ bisect: {key: plant.m_load, low: 1.4, high: 40.0, tol: 8.0, linear: true}
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert f"largest stable {lo:.6g}, first unstable {hi:.6g} (5 runs)" in summary
     from controllers import build_controller
-    from cosim.analysis.sweeps import closed_loop_sweep
+    from slungload.analysis.sweeps import closed_loop_sweep
 
     lin = closed_loop_sweep(build_controller("sim-fl"), "m_load", list(np.geomspace(1.4, 40.0, 25)))["largest_stable"]
     assert b["linear"]["limit"] == lin["limit"] and b["linear"]["stable_to_end"] == lin["stable_to_end"]

@@ -1,0 +1,258 @@
+"""Closing the loop on the linear plant: controllers linearized with their integrators, eigenvalues.
+
+A control law of :mod:`controllers` is a function ``u = g(q, qd, z)`` with, when it has integral
+action (eq 36), the state ``z = int (q_d,s - q_s) dt`` advanced by ``step``.  It is linearized
+through its public interface only:
+
+* ``D = du/dx`` (3x14) by central differences of ``ctrl(t, q, qd)`` (one Richardson step) with
+  the integrator at its equilibrium value;
+* for a stateful law (``ctrl.stateful``, ``ctrl.integral``, ``ctrl.reference``): the state is
+  set by ``reset()`` and one ``step`` of ``dt = 1`` s from ``q_s = q_d,s - z``, which leaves
+  ``integral == z`` (checked); ``C = du/dz`` by central differences the same way, and
+  ``dz/dt = q_d,s - q_s`` gives ``A = 0``, ``B = [-I, 0]``.
+
+The controller is a ``control.StateSpace`` with inputs ``q[1]..q[7], qd[1]..qd[7]``, outputs
+``F_x F_y tau_z`` and states ``z[1]..z[3]``, so :func:`close_loop` connects it to the plant by
+signal names (``control.interconnect``).  Between them sits the actuator's linear region: the
+realized wrench equals the command while it is attainable (identity), or, with a motor lag
+``tau_motor > 0``, follows it through ``tau_motor du/dt = u_cmd - u`` on each channel (the
+least-norm thrusts are linear in the command, and the wrench of the lagged thrusts is ``A F``).
+The controller runs in zero-order hold in the co-simulation; :func:`dominant` can map the loop
+sampled at the controller step back to the s-plane to show how little that changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .names import N_Q, STATE_NAMES, WRENCH
+
+__all__ = ["Z_NAMES", "linearize_controller", "set_integral", "close_loop", "dominant",
+           "Dominant", "loop_transfer", "closed_loop_eigenvalues"]
+
+#: States of a controller's slow integral action (eq 36).
+Z_NAMES = ("z[1]", "z[2]", "z[3]")
+_S = slice(0, 3)
+
+
+def set_integral(ctrl, z, t: float = 0.0) -> None:
+    """Put a stateful law's integrator at ``z`` through its public interface (see module doc)."""
+    z = np.asarray(z, dtype=float)
+    ctrl.reset()
+    q = np.asarray(ctrl.reference, dtype=float).copy()
+    q[_S] -= z
+    ctrl.step(t, q, np.zeros(N_Q), 1.0)
+    got = ctrl.integral
+    if not np.allclose(got, z, rtol=1e-12, atol=1e-15):
+        raise TypeError(f"{type(ctrl).__name__}: one step of dt = 1 from q_s = q_d,s - z did not "
+                        f"set the integral to z = {z.tolist()} (got {got.tolist()}); the law "
+                        "does not integrate q_d,s - q_s as eq 36")
+
+
+def _richardson(f, x0, h):
+    """Jacobian of ``f`` at ``x0``: central differences, one Richardson step."""
+    x0 = np.asarray(x0, dtype=float)
+    cols = []
+    for j in range(x0.size):
+        def d(e, j=j):
+            a = x0.copy()
+            b = x0.copy()
+            a[j] += e
+            b[j] -= e
+            return (f(a) - f(b)) / (2 * e)
+        cols.append((4 * d(h / 2) - d(h)) / 3)
+    return np.column_stack(cols)
+
+
+def linearize_controller(ctrl, q0=None, z0=None, *, t: float = 0.0, h: float = 1e-4,
+                         name: str = "controller"):
+    """The control law linearized at ``(q0, qd = 0, z0)`` as a named StateSpace.
+
+    Parameters
+    ----------
+    ctrl : controllers.Controller
+    q0 : 7 floats, optional
+        Joint angles of the operating point (default 0).
+    z0 : 3 floats, optional
+        Integrator value there (stateful laws; default 0). The law's state is reset afterwards.
+    h : float
+        Finite-difference step (rad, rad/s, rad s).
+
+    Examples
+    --------
+    >>> from controllers import build_controller
+    >>> K = linearize_controller(build_controller("sim-fl"))
+    >>> K.nstates, K.output_labels
+    (0, ['F_x', 'F_y', 'tau_z'])
+    """
+    import control
+
+    q0 = np.zeros(N_Q) if q0 is None else np.asarray(q0, dtype=float)
+    x0 = np.concatenate([q0, np.zeros(N_Q)])
+    stateful = bool(getattr(ctrl, "stateful", False))
+    z0 = np.zeros(3) if z0 is None else np.asarray(z0, dtype=float)
+    if stateful:
+        set_integral(ctrl, z0, t)
+
+    def u_of_x(x):
+        return np.asarray(ctrl(t, x[:N_Q], x[N_Q:]), dtype=float)
+
+    D = _richardson(u_of_x, x0, h)
+    if not stateful:
+        return control.ss(np.zeros((0, 0)), np.zeros((0, 2 * N_Q)), np.zeros((3, 0)), D,
+                          inputs=list(STATE_NAMES), outputs=list(WRENCH), name=name)
+
+    def u_of_z(z):
+        set_integral(ctrl, z, t)
+        return np.asarray(ctrl(t, q0, np.zeros(N_Q)), dtype=float)
+
+    C = _richardson(u_of_z, z0, h)
+    ctrl.reset()
+    B = np.zeros((3, 2 * N_Q))
+    B[:, _S] = -np.eye(3)
+    return control.ss(np.zeros((3, 3)), B, C, D, inputs=list(STATE_NAMES), outputs=list(WRENCH),
+                      states=list(Z_NAMES), name=name)
+
+
+def _actuator(tau_motor: float, name: str = "actuator"):
+    import control
+
+    cmd = [f"{w}_cmd" for w in WRENCH]
+    if tau_motor <= 0:
+        return control.ss(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3),
+                          inputs=cmd, outputs=list(WRENCH), name=name)
+    a = 1.0 / tau_motor
+    return control.ss(-a * np.eye(3), a * np.eye(3), np.eye(3), np.zeros((3, 3)), inputs=cmd,
+                      outputs=list(WRENCH), states=[f"u[{i}]" for i in (1, 2, 3)], name=name)
+
+
+def _renamed_outputs(sys, mapping: dict, name: str):
+    import control
+
+    outs = [mapping.get(o, o) for o in sys.output_labels]
+    return control.ss(sys.A, sys.B, sys.C, sys.D, inputs=list(sys.input_labels), outputs=outs,
+                      states=list(sys.state_labels), name=name)
+
+
+def close_loop(plant, controller, *, tau_motor: float = 0.0, name: str = "closed_loop"):
+    """The autonomous closed loop plant + (actuator) + controller, outputs the plant's states.
+
+    The states are the plant's (``plant_q[1]``...), the controller's and the actuator's, each
+    prefixed with its system's name.
+
+    Examples
+    --------
+    >>> from fmus.plant.twin import PlantTwin
+    >>> from controllers import build_controller
+    >>> from slungload.analysis import exact_linearization
+    >>> K = linearize_controller(build_controller("sim-fl"))
+    >>> cl = close_loop(exact_linearization(PlantTwin()), K)
+    >>> round(float(np.linalg.eigvals(cl.A).real.max()), 4)
+    -0.3367
+    """
+    import control
+
+    systems = [plant, controller]
+    if tau_motor > 0:
+        systems = [plant, _renamed_outputs(controller, {w: f"{w}_cmd" for w in WRENCH},
+                                           controller.name), _actuator(tau_motor)]
+    return control.interconnect(systems, inplist=[], outlist=list(plant.output_labels),
+                                outputs=list(plant.output_labels), name=name)
+
+
+def loop_transfer(plant, controller, channel: str | None = None, *, tau_motor: float = 0.0):
+    """The loop broken at the plant's wrench input, negative-feedback convention (``-K P``).
+
+    ``channel=None``: the 3x3 MIMO loop ``L`` (all channels broken), inputs ``F_x F_y tau_z``
+    at the plant, outputs the same at the controller.  ``channel="F_y"``: the SISO loop of that
+    channel with the other two closed (loop-at-a-time).
+    """
+    import control
+
+    broken = list(WRENCH) if channel is None else [channel]
+    if channel is not None and channel not in WRENCH:
+        raise ValueError(f"channel must be one of {WRENCH}, got {channel!r}")
+    ren = {w: f"{w}_ctrl" for w in broken}
+    ctrl = controller
+    systems = [plant]
+    if tau_motor > 0:
+        ctrl = _renamed_outputs(controller, {w: f"{w}_cmd" for w in WRENCH}, controller.name)
+        act = _actuator(tau_motor)
+        systems.append(_renamed_outputs(act, ren, act.name))
+    else:
+        ctrl = _renamed_outputs(controller, ren, controller.name)
+    systems.append(ctrl)
+    KP = control.interconnect(systems, inplist=broken, outlist=[ren[w] for w in broken],
+                              name=f"L_{channel or 'mimo'}")
+    return control.ss(KP.A, KP.B, -KP.C, -KP.D, inputs=broken,
+                      outputs=[f"{w}_ctrl" for w in broken], states=list(KP.state_labels),
+                      name=KP.name)
+
+
+@dataclass(frozen=True)
+class Dominant:
+    """The least-damped closed-loop mode.
+
+    Attributes
+    ----------
+    eigenvalue : complex
+        With ``Im >= 0``; ``sigma = Re``.
+    multiplicity : int
+        Eigenvalues within 1e-6 relative (the x/y pair of the symmetric plant counts 2).
+    zeta, omega_n, omega_d : float
+    settling_1pct_s, settling_2pct_s : float
+        ``ln(100) / |sigma|`` and ``ln(50) / |sigma|`` (``inf`` when not stable).
+    """
+
+    eigenvalue: complex
+    multiplicity: int
+    zeta: float
+    omega_n: float
+    omega_d: float
+    settling_1pct_s: float
+    settling_2pct_s: float
+
+    @property
+    def sigma(self) -> float:
+        return float(self.eigenvalue.real)
+
+    def as_dict(self) -> dict:
+        return {"re": self.sigma, "im": float(self.eigenvalue.imag),
+                "multiplicity": self.multiplicity, "zeta": self.zeta, "omega_n_rad_s": self.omega_n,
+                "omega_d_rad_s": self.omega_d, "decay_rate_1_s": -self.sigma,
+                "settling_time_1pct_s": self.settling_1pct_s,
+                "settling_time_2pct_s": self.settling_2pct_s}
+
+
+def closed_loop_eigenvalues(sys_or_A) -> np.ndarray:
+    """Eigenvalues sorted by real part, largest (least stable) first."""
+    A = np.asarray(getattr(sys_or_A, "A", sys_or_A), dtype=float)
+    lam = np.linalg.eigvals(A)
+    return lam[np.lexsort((-np.abs(lam.imag), -lam.real))]
+
+
+def dominant(sys_or_A, *, sample_time: float | None = None) -> Dominant:
+    """The dominant (largest real part) closed-loop eigenvalue and what it predicts.
+
+    With ``sample_time``, the loop is first discretized with a zero-order hold at that step
+    (``expm``) and its eigenvalues mapped back by ``log(z) / T``.
+    """
+    A = np.asarray(getattr(sys_or_A, "A", sys_or_A), dtype=float)
+    if sample_time:
+        from scipy.linalg import expm
+
+        lam = np.log(np.linalg.eigvals(expm(A * sample_time)).astype(complex)) / sample_time
+    else:
+        lam = np.linalg.eigvals(A)
+    top = lam[np.argmax(lam.real)]
+    top = complex(top.real, abs(top.imag))
+    mult = int(np.sum(np.abs(lam - top) <= 1e-6 * max(1.0, abs(top))))
+    wn = abs(top)
+    s = -top.real
+    zeta = s / wn if wn > 0 else 1.0
+    ts1 = np.log(100.0) / s if s > 0 else float("inf")
+    ts2 = np.log(50.0) / s if s > 0 else float("inf")
+    return Dominant(top, mult, float(zeta), float(wn), float(abs(top.imag)), float(ts1), float(ts2))
+

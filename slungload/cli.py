@@ -1,0 +1,101 @@
+"""The application's subcommands of ``slungload``: ``build``, ``report`` and ``analyze``.
+
+``build`` makes our FMUs, ``report`` runs the studies beside the paper, ``analyze`` is the
+linear analysis of our plant.
+
+Declared to the engine's command line (:mod:`cosim.cli`) under the entry-point group
+``slungload.commands``: each ``add_*`` function adds one subcommand to the parser.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+__all__ = ["add_build", "add_report", "add_analyze"]
+
+
+def _cmd_build(args) -> int:
+    from fmus.build import FMI_VERSIONS, build_all
+
+    versions = FMI_VERSIONS if args.fmi == "all" else (int(args.fmi),)
+    for path in build_all(Path(args.build_dir) if args.build_dir else None, force=args.force,
+                          fmi=versions):
+        print(path)
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from cosim import errors
+    from cosim.outputs import check_out_dir
+    from slungload.report import write_report
+
+    try:
+        check_out_dir(args.out)
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    path = write_report(args.scenarios, args.out, args.only,
+                        progress=lambda name: print(f"running {name}", file=sys.stderr))
+    print(path)
+    return 0
+
+
+def _cmd_analyze(args) -> int:
+    import warnings
+
+    from cosim import errors
+    from slungload.analysis.report import analyze, write_analysis
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")     # they are collected in the report's "warnings"
+            analysis = analyze(args.scenario, sweeps=not args.no_sweeps,
+                               fmu_check=not args.no_fmu_check)
+            files = write_analysis(analysis, args.out, plots=not args.no_plots)
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    rep = analysis.report
+    cl = rep.get("closed_loop")
+    if cl:
+        d = cl["dominant"]
+        print(f"{rep['scenario']}: dominant closed-loop pair {d['re']:.4g} +- {d['im']:.4g}j "
+              f"(zeta {d['zeta']:.3g}, settling 1 % in {d['settling_time_1pct_s']:.3g} s)")
+    for w in rep.get("warnings", []):
+        print(f"  warning: {w}")
+    print("files: " + ", ".join(str(f) for f in files))
+    return 0
+
+
+def add_build(sub) -> None:
+    """``slungload build``: build every FMU of the project."""
+    b = sub.add_parser("build", help="build every FMU into build/fmus/")
+    b.add_argument("--build-dir", help="build folder (default: $SLUNGLOAD_BUILD_DIR or ./build)")
+    b.add_argument("--force", action="store_true", help="rebuild even when unchanged")
+    b.add_argument("--fmi", choices=("2", "3", "all"), default="2",
+                   help="FMI version: 2 (default; build/fmus/NAME.fmu), 3 (build/fmus/fmi3/NAME.fmu) "
+                        "or all (both, the model compiled once)")
+    b.set_defaults(func=_cmd_build)
+
+
+def add_report(sub) -> None:
+    """``slungload report``: run every study scenario and write report.md."""
+    rep = sub.add_parser("report", help="run every study scenario and write report.md beside the paper")
+    rep.add_argument("--out", default="report", help="output folder (default: report)")
+    rep.add_argument("--scenarios", default="scenarios", help="folder of study scenarios (default: scenarios)")
+    rep.add_argument("--only", help="run only the scenarios whose name contains this")
+    rep.set_defaults(func=_cmd_report)
+
+
+def add_analyze(sub) -> None:
+    """``slungload analyze``: the linear analysis of a scenario."""
+    a = sub.add_parser("analyze", help="linear analysis: modes, eigenvalues, margins, sweeps "
+                       "(without a scenario: the built-in default of run)")
+    a.add_argument("scenario", nargs="?", help="scenario YAML file")
+    a.add_argument("--out", default="out", help="output folder (default: out)")
+    a.add_argument("--no-sweeps", action="store_true", help="skip the parameter sweeps")
+    a.add_argument("--no-plots", action="store_true", help="write analysis.json only")
+    a.add_argument("--no-fmu-check", action="store_true",
+                   help="skip the plant FMU's finite-difference linearization cross-check")
+    a.set_defaults(func=_cmd_analyze)

@@ -1,0 +1,54 @@
+"""Tests of slungload.scene: the chain drawn in Foxglove agrees with the plant FMU's own outputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim.fmu_block import FmuBlock
+from cosim.master import Master
+from cosim.mcaplog import read_mcap
+from cosim.run import run_scenario
+from slungload.scene import SCENE_TOPIC, chain_positions, scene_update
+from cosim.system import System
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_platform_position_matches_the_plant_output(plant_fmu, seed):
+    rng = np.random.default_rng(seed)
+    q0 = rng.uniform(-0.4, 0.4, 7)
+    lengths = (0.9, 0.6, 0.75)
+    params = {f"q_start[{i + 1}]": float(v) for i, v in enumerate(q0)}
+    params.update({"L1": lengths[0], "L2": lengths[1], "L3": lengths[2]})
+    r = Master(System([FmuBlock("plant", plant_fmu, 1e-3, parameters=params)]), 1e-3).run(n_steps=50)
+    for k in (0, -1):
+        _, platform, _, _ = chain_positions(r["plant.q"][k], lengths)
+        np.testing.assert_allclose(platform, r["plant.p_platform"][k], atol=1e-12)
+
+
+def test_scene_message_shape():
+    msg = scene_update(1.25, np.zeros(7), (0.75, 0.75, 0.75))
+    e = msg["entities"][0]
+    assert e["timestamp"] == {"sec": 1, "nsec": 250_000_000}
+    assert [p["z"] for p in e["lines"][0]["points"]] == [0.0, -0.75, -1.5, -2.25]
+    assert e["cubes"][0]["pose"]["orientation"] == {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+
+
+def test_run_writes_a_scene_channel(plant_fmu, tmp_path):
+    sc = tmp_path / "s.yaml"
+    sc.write_text("name: t\nsimulation: {duration: 0.05}\nlogging: {rate: 100}\n")
+    run_scenario(sc, tmp_path / "out")
+    log = read_mcap(tmp_path / "out" / "run.mcap")
+    assert len(log[SCENE_TOPIC]) == 6 and log[SCENE_TOPIC][0]["entities"][0]["id"] == "slungload"
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_platform_quaternion_is_its_rotation(seed):
+    q = np.random.default_rng(seed).uniform(-1.2, 1.2, 7)
+    _, _, _, R2 = chain_positions(q, (1.0, 1.0, 1.0))
+    o = scene_update(0.0, q, (1.0, 1.0, 1.0))["entities"][0]["cubes"][0]["pose"]["orientation"]
+    x, y, z, w = o["x"], o["y"], o["z"], o["w"]
+    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    np.testing.assert_allclose(R, R2, atol=1e-12)

@@ -1,0 +1,97 @@
+"""The layers' import rule: the engine (``cosim``) imports nothing of the application.
+
+``cosim`` is the co-simulation engine; ``slungload`` (the default system, the crane KPIs, the
+scene, plots, analysis, report), ``controllers`` (the control laws) and ``fmus`` (our plant's
+model and FMU build) are the application on it. Every ``import`` statement of every engine
+module, at module level or inside a function, relative imports resolved, must name none of them.
+The engine finds the application's built-ins through entry points (``cosim/plugins.py``).
+"""
+
+from __future__ import annotations
+
+import ast
+import shutil
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ENGINE = "cosim"
+#: The packages the engine must not import.
+APPLICATION = ("slungload", "controllers", "fmus")
+#: The packages the application's own layers must not import (the laws know nothing of cosim).
+LOWER = {"controllers": ("cosim", "slungload"), "fmus": ("cosim", "slungload", "controllers")}
+
+
+def _module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def imported_modules(path: Path, root: Path) -> list[tuple[int, str]]:
+    """``(line, absolute module name)`` of every import in ``path`` (relative ones resolved)."""
+    name = _module_name(path, root)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            out.extend((node.lineno, a.name) for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            out.append((node.lineno, mod))
+            if node.module is None:   # ``from . import x``: x may be a module
+                out.extend((node.lineno, f"{mod}.{a.name}") for a in node.names)
+    return out
+
+
+def violations(root: Path, package: str, forbidden: tuple[str, ...]) -> list[str]:
+    """Every import of a ``forbidden`` package by a module of ``package`` under ``root``."""
+    found = []
+    for path in sorted((root / package).rglob("*.py")):
+        for line, mod in imported_modules(path, root):
+            if mod.split(".")[0] in forbidden:
+                found.append(f"{path.relative_to(root)}:{line}: imports {mod}")
+    return found
+
+
+def test_the_engine_imports_nothing_of_the_application():
+    assert violations(ROOT, ENGINE, APPLICATION) == []
+
+
+@pytest.mark.parametrize("package", sorted(LOWER))
+def test_the_lower_layers_import_nothing_above_them(package):
+    assert violations(ROOT, package, LOWER[package]) == []
+
+
+@pytest.mark.parametrize("line", [
+    "from slungload.defaults import WRENCH",
+    "    import controllers.presets",
+    "    from fmus import build",
+])
+def test_a_planted_violation_is_found(tmp_path, line):
+    """A copy of the engine with one application import planted (inside a function, as the
+    lazy imports are) fails the rule, naming the file, the line and the module."""
+    shutil.copytree(ROOT / ENGINE, tmp_path / ENGINE, ignore=shutil.ignore_patterns("__pycache__"))
+    target = tmp_path / ENGINE / "master.py"
+    text = target.read_text()
+    target.write_text(text + f"\n\ndef _planted():\n{line if line.startswith(' ') else '    ' + line}\n")
+    n = text.count("\n") + 4
+    assert violations(tmp_path, ENGINE, APPLICATION) == [f"cosim/master.py:{n}: imports {line.split()[1]}"]
+
+
+def test_relative_imports_are_resolved(tmp_path):
+    """``from .. import slungload_thing`` style imports are resolved against the package."""
+    pkg = tmp_path / "cosim" / "sub"
+    pkg.mkdir(parents=True)
+    (tmp_path / "cosim" / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "m.py").write_text("from .. import errors\nfrom ..master import Master\nfrom . import x\n")
+    assert [m for _, m in imported_modules(pkg / "m.py", tmp_path)] == [
+        "cosim", "cosim.errors", "cosim.master", "cosim.sub", "cosim.sub.x"]
