@@ -52,7 +52,8 @@ def prepare_worker(build_dir: str | None = None) -> None:
 
 
 def _flat_files(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+    # the run's own files; not the output folder's lock (``.slungload.lock``)
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file() and not p.name.startswith(".")}
 
 
 def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
@@ -81,7 +82,8 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     try:
         try:
             outcome = run_scenario(sc, tmp, progress=progress,
-                                   build_dir=Path(task["build_dir"]) if task.get("build_dir") else None)
+                                   build_dir=Path(task["build_dir"]) if task.get("build_dir") else None,
+                                   allow_code=bool(task.get("allow_code")))
             kpis = outcome.kpis
             status, error = str(kpis.get("status", "ok")), kpis.get("error")
             expect = [{"passed": bool(o.passed), "text": o.text} for o in outcome.expectations]
@@ -102,7 +104,8 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return {"id": task["id"], "index": task["index"], "status": status, "error": error,
-            "kpis": {k: v for k, v in kpis.items() if k not in ("status", "error")},
+            "kpis": {k: v for k, v in kpis.items() if k not in ("status", "error", "run_id")},
+            "run_id": kpis.get("run_id"),
             "expect": expect, "wall_s": wall, "files": files, "host": os.uname().nodename, "pid": os.getpid(),
             "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
