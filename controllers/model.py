@@ -20,11 +20,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fmus.plant.twin import PlantParams, PlantTwin
+from fmus.plant.twin import N_Q, PlantParams, PlantTwin
 
 __all__ = ["NominalModel", "Eq3Evaluator", "Eq3Terms", "OscTerms", "OSC_LAYOUT"]
-
-N_Q = 7
 
 
 class Eq3Terms(NamedTuple):

@@ -14,6 +14,7 @@ from typing import Any
 from cosim import errors
 from cosim.blocks import Block, FunctionBlock
 from cosim.system import System, resolve_ports
+from fmus.plant.contract import WIND_INPUTS, WRENCH  # the wrench a controller commands
 
 __all__ = [
     "DEFAULT_SCENARIO",
@@ -37,11 +38,9 @@ DEFAULT_STEPS = {"plant": 1e-3, "actuator": 1e-3, "estimator": 1e-3}
 #: e.g. ``actuator`` to the omnidirectional ``actuator_omni8``).
 DEFAULT_FMUS = {"plant": "plant", "actuator": "actuator_planar6", "estimator": "estimator"}
 #: ``disturbances[].body`` aliases (``on`` would read as a YAML 1.1 boolean).
-DISTURBANCE_PORTS = {"platform": "plant.F_wind_platform", "load": "plant.F_wind_load"}
+DISTURBANCE_PORTS = {body: f"plant.{port}" for body, port in WIND_INPUTS.items()}
 #: ``initial_state`` keys: the plant's start values.
 INITIAL_STATE = {"q": "plant.q_start", "qd": "plant.qd_start"}
-#: The wrench a controller commands, in the platform body frame.
-WRENCH = ("F_x", "F_y", "tau_z")
 _MEASUREMENTS = ("v_platform_body", "euler_platform", "imu_load_acc", "imu_load_gyro")
 _FEEDBACK = {"true_state": {"q": "plant.q", "qd": "plant.qd"},
              "estimator": {"q": "estimator.q_hat", "qd": "estimator.qd_hat"}}

@@ -11,12 +11,13 @@ from typing import Any
 import numpy as np
 
 from cosim.kpi import envelope_rate, equilibrium, overshoot, peak_abs, response_time, worst_class
+from fmus.plant.contract import N_Q
 
 __all__ = ["PLANT_CONTRACT", "plant_kpis"]
 
 
 #: The outputs by which a system is recognized as holding our plant (its contract, README).
-PLANT_CONTRACT = ("plant.q", 7)
+PLANT_CONTRACT = ("plant.q", N_Q)
 
 
 def plant_kpis(result: Any) -> dict[str, Any] | None:

@@ -173,12 +173,12 @@ def _all_studies(studies: list[Study]) -> list[str]:
 
 def _hook_modes() -> list[str]:
     from fmus.plant.generated import plant_model as gen
-    from fmus.plant.twin import PlantParams, mode_frequencies
+    from fmus.plant.twin import N_Q, PlantParams, mode_frequencies
 
     out = ["| hook mass (kg) | swing-mode frequencies at rest (rad/s) |", "|---|---|"]
     for m in (0.0, 0.5, 2.0, 10.0):
         p = PlantParams(m_hook=m)
-        M0, K0 = (np.array(x).reshape(7, 7) for x in gen.rest_modes(p.vector(), [p.g]))
+        M0, K0 = (np.array(x).reshape(N_Q, N_Q) for x in gen.rest_modes(p.vector(), [p.g]))
         w = mode_frequencies(M0, K0)[1::2]
         out.append(f"| {m:g} | {', '.join(f'{x:.2f}' for x in w)} |")
     return out
@@ -189,12 +189,12 @@ def _rest_loop(st: Study):
     """The study's law linearized at rest on the study's plant (see :mod:`controllers.analysis`)."""
     from controllers.analysis import rest_loop
 
+    from .analysis.report import plant_params
     from .control import make_law_block
 
     data = st.scenario.data
     c = data.get("controller") or {}
-    plant = {k.split(".", 1)[1]: v for k, v in (data.get("parameters") or {}).items()
-             if k.startswith("plant.")}
+    plant = plant_params(data)
     block = make_law_block(c["name"], "controller", c.get("step", 1e-3), c.get("gains") or {},
                            c.get("nominal") or {})
     return rest_loop(plant, block.law, c.get("step", 1e-3))
@@ -248,7 +248,9 @@ def _study_differences(by: dict) -> list[str]:
     if st is not None and (lp := loop(st.name)) is not None:
         out.append(
             f"- **Fig 16 (50 kg, 20 N).** Paper: saturates, marginally slower. Ours: "
-            f"{_f(st.kpis.get('stability'))} (envelope rate {_f(_get(st.kpis, 'stability_fit.rate_1_s'), '+.3f')} 1/s), saturated {_f(st.kpis.get('saturated_fraction'), '.0%')} of "
+            f"{_f(st.kpis.get('stability'))} (envelope rate "
+            f"{_f(_get(st.kpis, 'stability_fit.rate_1_s'), '+.3f')} 1/s), saturated "
+            f"{_f(st.kpis.get('saturated_fraction'), '.0%')} of "
             f"the time. At rest the loop's least damped mode ({lp.frequency:.0f} rad/s, the platform "
             f"swing against the load) has Re {lp.max_real:+.2f} 1/s, and the loop stays stable only "
             f"down to a factor {_f(lp.min_stable_gain)} on the wrench; saturation is such a gain "
@@ -337,7 +339,8 @@ def _analysis_section(a: dict[str, Any] | None) -> list[str]:
                "Section V.C says the rank condition fails. What holds is weaker: no single "
                "channel reaches every mode, and without tau_z the yaw is not stabilizable.")
     d = a["closed_loop"]["dominant"]
-    out.append(f"- **Closed loop ({(a['closed_loop'].get('controller') or {}).get('name', 'default')}):** dominant pair "
+    law = (a["closed_loop"].get("controller") or {}).get("name", "default")
+    out.append(f"- **Closed loop ({law}):** dominant pair "
                f"{d['re']:.4f} ± {d['im']:.3f}j (zeta {d['zeta']:.3f}), predicted 1 % settling "
                f"{d['settling_time_1pct_s']:.1f} s.")
     pr = a.get("prediction") or {}

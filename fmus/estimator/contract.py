@@ -22,6 +22,7 @@ acc_x, acc_y, acc_z, gyro_x, gyro_y, gyro_z]``.
 from __future__ import annotations
 
 from fmus.contract import Contract, Internal, Var
+from fmus.plant.contract import PARAMETER_DEFAULTS as _PLANT
 
 __all__ = ["CONTRACT", "N_X_MAX", "N_Z"]
 
@@ -61,21 +62,21 @@ CONTRACT = Contract(
             "1: EKF whose state includes the load (q6, q7, rates), with the load IMU", 0,
             min=0, max=1),
         # ---------------------------------------------------------------- model (nominal)
-        _p("L1_guess", "Initial estimate of the cable-1 length (the EKF's L1 state)", 0.75,
+        _p("L1_guess", "Initial estimate of the cable-1 length (the EKF's L1 state)", _PLANT["L1"],
            "m", positive=True),
-        _p("L2", "Length of cable 2 (hook to platform centre of mass)", 0.75, "m",
+        _p("L2", "Length of cable 2 (hook to platform centre of mass)", _PLANT["L2"], "m",
            positive=True),
-        _p("L3", "Length of cable 3 (platform centre of mass to load)", 0.75, "m",
+        _p("L3", "Length of cable 3 (platform centre of mass to load)", _PLANT["L3"], "m",
            positive=True),
-        _p("m_cable1", "Mass of cable 1 (uniform rod)", 0.15, "kg", min=0.0),
-        _p("m_cable2", "Mass of cable 2 (uniform rod)", 0.32, "kg", min=0.0),
-        _p("m_cable3", "Mass of cable 3 (uniform rod)", 0.1, "kg", min=0.0),
-        _p("m_hook", "Point mass of the crane hook at joint 2", 0.0, "kg", min=0.0),
-        _p("m_platform", "Mass of the platform", 4.06, "kg", positive=True),
+        _p("m_cable1", "Mass of cable 1 (uniform rod)", _PLANT["m_cable1"], "kg", min=0.0),
+        _p("m_cable2", "Mass of cable 2 (uniform rod)", _PLANT["m_cable2"], "kg", min=0.0),
+        _p("m_cable3", "Mass of cable 3 (uniform rod)", _PLANT["m_cable3"], "kg", min=0.0),
+        _p("m_hook", "Point mass of the crane hook at joint 2", _PLANT["m_hook"], "kg", min=0.0),
+        _p("m_platform", "Mass of the platform", _PLANT["m_platform"], "kg", positive=True),
         _p("I_platform", "Principal inertia of the platform in its axes",
-           (0.0646, 0.0646, 0.0682), "kg.m2", size=3, positive=True),
-        _p("m_load", "Mass of the slung load (point mass)", 1.4, "kg", positive=True),
-        _p("g", "Gravitational acceleration", 9.81, "m/s2", positive=True),
+           _PLANT["I_platform"], "kg.m2", size=3, positive=True),
+        _p("m_load", "Mass of the slung load (point mass)", _PLANT["m_load"], "kg", positive=True),
+        _p("g", "Gravitational acceleration", _PLANT["g"], "m/s2", positive=True),
         Var("lump_load", "Boolean", "parameter",
             "Platform EKF only: add m_load + m_cable3 to the platform mass (a point mass at "
             "the platform centre of mass, where cable 3 hangs); false drops the load", True),

@@ -4,9 +4,16 @@ from __future__ import annotations
 
 from fmus.contract import Contract, Internal, Var
 
-__all__ = ["CONTRACT"]
+__all__ = ["CONTRACT", "N_Q", "WRENCH", "WIND_INPUTS", "PARAMETER_DEFAULTS"]
 
-_Q_START = (0.0,) * 7
+#: Number of joints: the size of ``q``, ``qd`` (and of every per-joint parameter).
+N_Q = 7
+#: The wrench inputs a controller commands, in the platform body frame.
+WRENCH = ("F_x", "F_y", "tau_z")
+#: The external-force inputs (world axes) by the body they act on.
+WIND_INPUTS = {"platform": "F_wind_platform", "load": "F_wind_load"}
+
+_Q_START = (0.0,) * N_Q
 
 CONTRACT = Contract(
     model_identifier="plant",
@@ -37,9 +44,9 @@ CONTRACT = Contract(
             positive=True, variability="tunable"),
         Var("g", "Real", "parameter", "Gravitational acceleration", 9.81, "m/s2", positive=True),
         Var("d_joint", "Real", "parameter", "Viscous damping of each joint", 0.0, "N.m.s/rad",
-            size=7, min=0.0, variability="tunable"),
-        Var("q_start", "Real", "parameter", "Initial joint angles", _Q_START, "rad", size=7),
-        Var("qd_start", "Real", "parameter", "Initial joint rates", _Q_START, "rad/s", size=7),
+            size=N_Q, min=0.0, variability="tunable"),
+        Var("q_start", "Real", "parameter", "Initial joint angles", _Q_START, "rad", size=N_Q),
+        Var("qd_start", "Real", "parameter", "Initial joint rates", _Q_START, "rad/s", size=N_Q),
         Var("n_substeps", "Integer", "parameter", "RK4 substeps per communication step", 1,
             min=1, max=100000),
         # inputs
@@ -53,8 +60,8 @@ CONTRACT = Contract(
         Var("a_suspension", "Real", "input", "Acceleration of the suspension point, world axes",
             0.0, "m/s2", size=3),
         # outputs
-        Var("q", "Real", "output", "Joint angles", unit="rad", size=7),
-        Var("qd", "Real", "output", "Joint rates", unit="rad/s", size=7),
+        Var("q", "Real", "output", "Joint angles", unit="rad", size=N_Q),
+        Var("qd", "Real", "output", "Joint rates", unit="rad/s", size=N_Q),
         Var("p_platform", "Real", "output",
             "Platform position relative to the suspension point, world axes", unit="m", size=3),
         Var("euler_platform", "Real", "output",
@@ -70,7 +77,13 @@ CONTRACT = Contract(
     ),
     internals=(
         Internal("x", size=14, description="integration state [q, qd]"),
-        Internal("qdd", size=7, description="joint accelerations at the end of the last step"),
+        Internal("qdd", size=N_Q, description="joint accelerations at the end of the last step"),
         Internal("pvec", size=12, description="generated model parameter vector"),
     ),
 )
+
+#: The physical parameters' start values (the paper's Section V.A), by FMU parameter name; the
+#: twin's :class:`~fmus.plant.twin.PlantParams` and the estimator's nominal model take theirs here.
+PARAMETER_DEFAULTS = {v.name: v.start for v in CONTRACT.variables
+                      if getattr(v, "causality", None) == "parameter"
+                      and v.name not in ("q_start", "qd_start", "n_substeps")}

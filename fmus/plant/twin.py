@@ -13,11 +13,10 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from fmus.plant.contract import N_Q  # the contract, not the sympy model: that costs a second at start-up
+from fmus.plant.contract import PARAMETER_DEFAULTS as _D
 
 __all__ = ["N_Q", "PlantParams", "PlantTwin", "mode_frequencies"]
-
-#: Number of joints (the twin must not import the sympy model: that costs a second at start-up).
-N_Q = 7
 
 
 _ARRAY_PARAMETERS = ("I_platform", "d_joint")
@@ -25,23 +24,23 @@ _ARRAY_PARAMETERS = ("I_platform", "d_joint")
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Physical parameters of the plant (defaults: Section V.A of the paper).
+    """Physical parameters of the plant (defaults: Section V.A of the paper, from the FMU contract).
 
     The names are the plant FMU's parameter names.
     """
 
-    L1: float = 0.75
-    L2: float = 0.75
-    L3: float = 0.75
-    m_cable1: float = 0.15
-    m_cable2: float = 0.32
-    m_cable3: float = 0.1
-    m_hook: float = 0.0
-    m_platform: float = 4.06
-    I_platform: tuple = (0.0646, 0.0646, 0.0682)
-    m_load: float = 1.4
-    g: float = 9.81
-    d_joint: tuple = field(default=(0.0,) * N_Q)
+    L1: float = _D["L1"]
+    L2: float = _D["L2"]
+    L3: float = _D["L3"]
+    m_cable1: float = _D["m_cable1"]
+    m_cable2: float = _D["m_cable2"]
+    m_cable3: float = _D["m_cable3"]
+    m_hook: float = _D["m_hook"]
+    m_platform: float = _D["m_platform"]
+    I_platform: tuple = tuple(_D["I_platform"])
+    m_load: float = _D["m_load"]
+    g: float = _D["g"]
+    d_joint: tuple = field(default=(float(_D["d_joint"]),) * N_Q)
 
     @classmethod
     def from_mapping(cls, values=None) -> "PlantParams":

@@ -6,6 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from fmus.plant.contract import N_Q, WIND_INPUTS, WRENCH
+
 __all__ = [
     "N_Q",
     "Q_NAMES",
@@ -18,15 +20,12 @@ __all__ = [
     "named_ss",
 ]
 
-N_Q = 7
 #: Joint angles and rates, as the plant FMU names its outputs (and its start values q_start[i]).
 Q_NAMES = tuple(f"q[{i}]" for i in range(1, N_Q + 1))
 QD_NAMES = tuple(f"qd[{i}]" for i in range(1, N_Q + 1))
 STATE_NAMES = Q_NAMES + QD_NAMES
-#: The wrench a controller commands (platform body frame).
-WRENCH = ("F_x", "F_y", "tau_z")
-#: The plant FMU's other inputs (world axes).
-DISTURBANCES = tuple(f"{base}[{i}]" for base in ("F_wind_platform", "F_wind_load", "a_suspension")
+#: The plant FMU's other inputs (world axes); ``N_Q`` and the wrench ``WRENCH`` are the contract's.
+DISTURBANCES = tuple(f"{base}[{i}]" for base in (*WIND_INPUTS.values(), "a_suspension")
                      for i in (1, 2, 3))
 ALL_INPUTS = WRENCH + DISTURBANCES
 #: The paper's time scales by joint (Section II.A, eq 2): 0-based joint indices.

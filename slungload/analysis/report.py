@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 
 from cosim import errors
+
+from ..defaults import DISTURBANCE_PORTS
 from .closed_loop import (
     close_loop,
     closed_loop_eigenvalues,
@@ -80,8 +82,7 @@ def constant_disturbances(scenario_data: Mapping) -> dict[str, np.ndarray]:
     """The disturbances' final values (constant, step, ramp), summed per plant input."""
     out = {"F_wind_platform": np.zeros(3), "F_wind_load": np.zeros(3), "a_suspension": np.zeros(3)}
     for d in scenario_data.get("disturbances") or []:
-        port = d.get("port") or {"platform": "plant.F_wind_platform",
-                                 "load": "plant.F_wind_load"}[d["body"]]
+        port = d.get("port") or DISTURBANCE_PORTS[d["body"]]
         block, _, name = port.partition(".")
         if block != "plant" or name not in out:
             continue
@@ -192,9 +193,8 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
     grids : mapping, optional
         Override entries of :data:`GRIDS`.
     """
-    from fmus.plant.twin import PlantTwin
-
     from cosim.scenario import Scenario, load_scenario
+    from fmus.plant.twin import PlantTwin
 
     if scenario is None:
         data = load_scenario(default_scenario_path()).data
