@@ -42,7 +42,8 @@ class Assembly:
     keep: Any = None
 
 
-def profile_function(profile: str, value: np.ndarray, start: float, duration: float | None) -> Callable[[float], np.ndarray]:
+def profile_function(profile: str, value: np.ndarray, start: float,
+                     duration: float | None) -> Callable[[float], np.ndarray]:
     """A disturbance profile as a function of time.
 
     ``constant``: ``value`` from ``t = 0``; ``step``: 0 before ``start``, ``value`` from it on;
@@ -217,7 +218,8 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     for name, pset in params.items():
         old = defaults_present.get(name)
         if old is None or system.blocks.get(name) is not old:
-            kind = "not an FMU block (controller settings go under controller.gains)" if name in system.blocks else "no such block"
+            kind = ("not an FMU block (controller settings go under controller.gains)" if name in system.blocks
+                    else "no such block")
             for _, where in pset.values():
                 problems.append(f"{sc.where(*where)}: block '{name}': {kind}")
             continue
@@ -269,7 +271,8 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     n_rec = n_steps // log_every + 2
     size = n_rec * len(master.names) * 8
     if size > MAX_RECORD_BYTES:
-        problems.append(f"{sc.where('simulation', 'duration')}: the record of this run would take {size / 2**30:.3g} GiB "
+        problems.append(f"{sc.where('simulation', 'duration')}: the record of this run would take "
+                        f"{size / 2**30:.3g} GiB "
                         f"({n_rec} instants x {len(master.names)} signals x 8 bytes), above the limit of "
                         f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.assemble.MAX_RECORD_BYTES): shorten "
                         "simulation.duration or lower logging.rate")
@@ -419,7 +422,8 @@ def resolve_fmu_path(spec: str, folder: Path, build_dir: Path | None = None) -> 
     return p if p.is_absolute() else folder / p
 
 
-def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Mapping[str, Any], fmu: Path) -> tuple[dict[str, float], list[str]]:
+def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Mapping[str, Any],
+                      fmu: Path) -> tuple[dict[str, float], list[str]]:
     values: dict[str, float] = {}
     bad: list[str] = []
     raw = {p: (v, ("system", "blocks", name, "parameters", p)) for p, v in (cfg.get("parameters") or {}).items()}
@@ -454,7 +458,8 @@ def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str
         if value.size != len(scalars):
             problems.append(f"{where}: '{port}' has {len(scalars)} elements, value has {value.size}")
             continue
-        per_port.setdefault(port, []).append(profile_function(d["profile"], value, float(d.get("start", 0.0)), d.get("duration")))
+        per_port.setdefault(port, []).append(
+            profile_function(d["profile"], value, float(d.get("start", 0.0)), d.get("duration")))
         sizes[port] = len(scalars)
     for port, fns in per_port.items():
         bname, pname = parse_port_ref(port)

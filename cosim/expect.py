@@ -163,5 +163,6 @@ def _compare(label: str, value: Any, exp: Mapping[str, Any]) -> Outcome:
         else:
             good = abs(float(value) - want) <= exp.get("tol", 0.0)
         ok &= good
-        checks.append(f"== {want!r}" if isinstance(want, str) else f"== {want}" + (f" ± {exp['tol']}" if "tol" in exp else ""))
+        tol = f" ± {exp['tol']}" if "tol" in exp else ""
+        checks.append(f"== {want!r}" if isinstance(want, str) else f"== {want}" + tol)
     return Outcome(ok, f"{label} = {shown} (expected {' and '.join(checks)}){'' if ok else ': FAILED'}")

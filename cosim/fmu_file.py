@@ -183,7 +183,8 @@ def _relative_quantities(path: Path, md: ModelDescription) -> None:
     variables = root.find("ModelVariables")
     for var in variables if variables is not None else ():
         # FMI 2.0: <ScalarVariable name><Real relativeQuantity/>; FMI 3.0: <Float64 name relativeQuantity/>
-        typed = next((c for c in var if c.tag in ("Real", "Float32", "Float64")), None) if var.tag == "ScalarVariable" else var
+        typed = (next((c for c in var if c.tag in ("Real", "Float32", "Float64")), None)
+                 if var.tag == "ScalarVariable" else var)
         if typed is not None and typed.get("relativeQuantity") in ("true", "1"):
             relative.add(var.get("name"))
     for v in md.modelVariables:
@@ -255,7 +256,8 @@ def check_fmu(
     if cs is None:
         kinds = [k for k in ("coSimulation", "modelExchange", "scheduledExecution") if getattr(md, k, None) is not None]
         wanted = "Model Exchange" if interface == "modelExchange" else "Co-Simulation"
-        problems.append(f"no {wanted} interface (it offers: {', '.join(kinds) or 'none'}); Co-Simulation and Model Exchange FMUs are supported")
+        problems.append(f"no {wanted} interface (it offers: {', '.join(kinds) or 'none'}); "
+                        "Co-Simulation and Model Exchange FMUs are supported")
     else:
         here = host_platforms(info.fmi_version)
         if not any(p in info.platforms for p in here):
@@ -276,14 +278,16 @@ def check_fmu(
             problems.append(f"mapping '{ours}' -> '{pm.variable}': the FMU has no variable '{pm.variable}'")
         elif variables[pm.variable].type not in _NUMERIC:
             v = variables[pm.variable]
-            problems.append(f"mapping '{ours}' -> '{pm.variable}': {refused.get(v.name) or _REFUSED_TYPES.get(v.type, v.type)}")
+            why = refused.get(v.name) or _REFUSED_TYPES.get(v.type, v.type)
+            problems.append(f"mapping '{ours}' -> '{pm.variable}': {why}")
     for ours, req in (requirements or {}).items():
         vendor = mapping[ours].variable if ours in mapping else ours
         label = f"'{ours}'" if vendor == ours else f"'{ours}' (mapped to '{vendor}')"
         var = ports[vendor][0] if vendor in ports else variables.get(vendor)
         if var is None:
             if ours not in mapping:
-                problems.append(f"port {label}: the FMU has no such variable{_suggest(vendor, dict.fromkeys([*ports, *variables]))}")
+                hint = _suggest(vendor, dict.fromkeys([*ports, *variables]))
+                problems.append(f"port {label}: the FMU has no such variable{hint}")
             continue
         if var.causality != req.causality:
             problems.append(f"port {label}: causality is '{var.causality}', expected '{req.causality}'")

@@ -323,8 +323,8 @@ class MeAdapter(FmuAdapter):
             self.next_event = next_event
             if terminate:
                 self.terminated = True
-                raise errors.TerminationRequested(self.time, self.name,
-                                                  "the Model Exchange FMU set terminateSimulation in its event iteration")
+                raise errors.TerminationRequested(
+                    self.time, self.name, "the Model Exchange FMU set terminateSimulation in its event iteration")
             if not again:
                 break
         self._call("enterContinuousTimeMode", t, self._c_enter_ct)
@@ -423,7 +423,8 @@ class MeAdapter(FmuAdapter):
                 # a time event due at the current time (the FMU asked for one now)
                 same_time += 1
                 if same_time > 100:
-                    raise errors.StepError(now, self.name, f"100 time events at t = {now!r}: nextEventTime does not advance")
+                    raise errors.StepError(now, self.name,
+                                           f"100 time events at t = {now!r}: nextEventTime does not advance")
                 self.n_events["time"] += 1
                 self._event(now)
                 continue

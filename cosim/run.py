@@ -186,7 +186,8 @@ def _signals_as_interrupts() -> Iterator[_Signals]:
         return
     if not _FINALIZING:
         _FINALIZING.update(_finalizing_codes())
-    sigs = [s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s is not None]
+    sigs = [s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None))
+            if s is not None]
     old = {s: signal.signal(s, state.handler) for s in sigs}
     try:
         yield state
@@ -327,7 +328,8 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
 def _timing(result: Result, name: str, asm: Assembly | None, run_id: str, **extra: Any) -> dict[str, Any]:
     timing: dict[str, Any] = result.timing.as_dict()
     timing.update({"scenario": name, "status": result.status, "run_id": run_id,
-                   "host": {"python": platform.python_version(), "fmpy": fmpy.__version__, "machine": platform.machine()}})
+                   "host": {"python": platform.python_version(), "fmpy": fmpy.__version__,
+                            "machine": platform.machine()}})
     if asm is not None:
         timing.update({"base_step_s": asm.step,
                        "blocks": {n: {"step_s": b.step_size, "ratio": asm.master.ratio[n]}

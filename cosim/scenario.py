@@ -117,7 +117,8 @@ def _dotted(path: Iterable[Any]) -> str:
     return out or "<top>"
 
 
-def _line_map(node: yaml.Node, prefix: tuple[Any, ...], out: dict[tuple[Any, ...], int], dups: list[str], fname: str) -> None:
+def _line_map(node: yaml.Node, prefix: tuple[Any, ...], out: dict[tuple[Any, ...], int], dups: list[str],
+              fname: str) -> None:
     out.setdefault(prefix, node.start_mark.line + 1)
     if isinstance(node, yaml.MappingNode):
         seen: set[Any] = set()

@@ -13,7 +13,8 @@ _PORT = {"type": "string", "pattern": r"^[^.\s]+\.\S+$"}
 
 
 def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
-    return {"type": "object", "properties": properties, "required": list(required), "additionalProperties": False, **extra}
+    return {"type": "object", "properties": properties, "required": list(required), "additionalProperties": False,
+            **extra}
 
 
 _MAPPING_ENTRY = {

@@ -86,9 +86,8 @@ def parse_xml(data: bytes, where: str) -> Any:
 
 @functools.lru_cache(maxsize=None)
 def _schema(name: str) -> Any:
-    from lxml import etree
-
     import fmpy
+    from lxml import etree
 
     return etree.XMLSchema(etree.parse(str(Path(fmpy.__file__).parent / "ssp" / "schema" / name)))
 
@@ -102,12 +101,13 @@ def validate_xml(root: Any, schema: str, where: str) -> list[str]:
     Examples
     --------
     >>> ns = 'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
-    >>> ok = parse_xml(f'<ssv:ParameterSet {ns} version="1.0" name="p"><ssv:Parameters/></ssv:ParameterSet>'.encode(), "p.ssv")
+    >>> xml = f'<ssv:ParameterSet {ns} version="1.0" name="p"><ssv:Parameters/></ssv:ParameterSet>'
+    >>> ok = parse_xml(xml.encode(), "p.ssv")
     >>> validate_xml(ok, "ssv", "p.ssv")
     []
     >>> bad = parse_xml(f'<ssv:ParameterSet {ns} version="1.0"><ssv:Parameters/></ssv:ParameterSet>'.encode(), "p.ssv")
     >>> validate_xml(bad, "ssv", "p.ssv")
-    ["p.ssv:1: does not follow the SSP 1.0 schema (SystemStructureParameterValues.xsd): Element '{http://ssp-standard.org/SSP1/SystemStructureParameterValues}ParameterSet': The attribute 'name' is required but missing."]
+    ["p.ssv:1: does not follow the SSP 1.0 schema (SystemStructureParameterValues.xsd): ...is required but missing."]
     """
     version = root.get("version", "")
     if not version.startswith("1."):
@@ -343,7 +343,8 @@ class _Reader:
             src = pb.get("source")
             inline = pb.find(_q("ssd", "ParameterValues"))
             if src is not None and inline is not None:
-                self.problems.append(self.at(pb, f"{owner}: a ParameterBinding has both source and inline ParameterValues"))
+                self.problems.append(self.at(pb, f"{owner}: a ParameterBinding has both source and inline "
+                                                 "ParameterValues"))
                 continue
             if src is not None:
                 data = self.read(src)
@@ -364,7 +365,8 @@ class _Reader:
                     continue
                 pwhere = self.label
             else:
-                self.problems.append(self.at(pb, f"{owner}: a ParameterBinding with neither source nor ParameterValues"))
+                self.problems.append(self.at(pb, f"{owner}: a ParameterBinding with neither source nor "
+                                                 "ParameterValues"))
                 continue
             for name, v in self.parameter_set(pset, pwhere).items():
                 if prefix and not name.startswith(prefix):
@@ -569,7 +571,8 @@ def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> Ss
         stop = rd.float_attr(de, "stopTime")
         ann = de.find(_q("ssd", "Annotations"))
         for a in ann if ann is not None else []:
-            alg = a.find(f"{_q('osp', 'Algorithm')}/{_q('osp', 'FixedStepAlgorithm')}") if a.get("type") == _OSP_TYPE else None
+            alg = (a.find(f"{_q('osp', 'Algorithm')}/{_q('osp', 'FixedStepAlgorithm')}")
+                   if a.get("type") == _OSP_TYPE else None)
             if alg is not None:
                 base_step = rd.float_attr(alg, "baseStepSize")
     ssp = SspSystem(path, label, root.get("name", ""), version, comps, connections, sys_connectors, rd.units,

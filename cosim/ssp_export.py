@@ -196,7 +196,8 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
                                            "offset; a system connector cannot carry it")
             cname = f"{w.src_block}.{w.src_port}"
             sys_in[cname] = fmus[w.dst_block].info.variables[dv]
-            conns.append(f"      <ssd:Connection{_attrs(startConnector=cname, endElement=w.dst_block, endConnector=dv)}/>")
+            attrs = _attrs(startConnector=cname, endElement=w.dst_block, endConnector=dv)
+            conns.append(f"      <ssd:Connection{attrs}/>")
         elif s_fmu:
             sv, spm = vendor(fmus[w.src_block], w.src_port)
             if spm is not None and (spm.scale, spm.offset) != (1.0, 0.0):
@@ -204,7 +205,8 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
                                            "offset; a system connector cannot carry it")
             cname = f"{w.dst_block}.{w.dst_port}"
             sys_out[cname] = fmus[w.src_block].info.variables[sv]
-            conns.append(f"      <ssd:Connection{_attrs(startElement=w.src_block, startConnector=sv, endConnector=cname)}/>")
+            attrs = _attrs(startElement=w.src_block, startConnector=sv, endConnector=cname)
+            conns.append(f"      <ssd:Connection{attrs}/>")
     result.inputs, result.outputs = list(sys_in), list(sys_out)
 
     sim = sc.data["simulation"]
@@ -220,7 +222,8 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
              f'<ssd:SystemStructureDescription xmlns:ssd="{NS["ssd"]}" xmlns:ssc="{NS["ssc"]}" '
              f'xmlns:ssv="{NS["ssv"]}" xmlns:osp="{NS["osp"]}" version="1.0" name="{_xml_attr(sc.name)}" '
              f'generationTool="slungload export-ssp">',
-             f'  <ssd:System name="{_xml_attr(sc.name)}" description="{_xml_attr(f"FMU part of scenario {sc.name}; outside (not FMUs): {outside}")}">']
+             f'  <ssd:System name="{_xml_attr(sc.name)}" '
+             f'description="{_xml_attr(f"FMU part of scenario {sc.name}; outside (not FMUs): {outside}")}">']
     if sys_in or sys_out:
         lines.append("    <ssd:Connectors>")
         for cname, v in sys_in.items():
@@ -242,7 +245,8 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
                 vn, _ = vendor(b, p)
                 v = variables[vn]
                 used_units.add(_unit_of(v) or "")
-                lines.append(f'          <ssd:Connector name="{_xml_attr(vn)}" kind="{kind}">{_type_el(v)}</ssd:Connector>')
+                lines.append(f'          <ssd:Connector name="{_xml_attr(vn)}" kind="{kind}">'
+                             f'{_type_el(v)}</ssd:Connector>')
             lines.append("        </ssd:Connectors>")
         if b.parameters:
             ssv = f"resources/{name}.ssv"
@@ -251,7 +255,8 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
                       f'          <ssd:ParameterBinding source="{_xml_attr(ssv)}"/>',
                       "        </ssd:ParameterBindings>"]
         lines += ["        <ssd:Annotations>",
-                  f'          <ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value="{b.step_size!r}"/></ssc:Annotation>',
+                  '          <ssc:Annotation type="com.opensimulationplatform">'
+                  f'<osp:StepSizeHint value="{b.step_size!r}"/></ssc:Annotation>',
                   "        </ssd:Annotations>",
                   "      </ssd:Component>"]
     lines.append("    </ssd:Elements>")

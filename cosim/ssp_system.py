@@ -39,8 +39,9 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     connection of the system. A connection between connectors of different units, or with a
     ``LinearTransformation``, becomes a ``scale``/``offset`` mapping of the end connector's input
     (ours = scale * vendor + offset). A value bound to an unconnected input is held on it by a
-    source block ``ssp_start_<component>`` (as libcosim applies such a binding). Connections to or from the system's own connectors leave
-    those component inputs undriven (they hold their start values) and are listed in the notes.
+    source block ``ssp_start_<component>`` (as libcosim applies such a binding). Connections to or
+    from the system's own connectors leave those component inputs undriven (they hold their start
+    values) and are listed in the notes.
 
     Raises
     ------

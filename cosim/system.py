@@ -159,16 +159,19 @@ class System:
         found = resolve_ports(names, port)
         if found is None:
             other = block.inputs if kind == "output" else block.outputs
-            hint = f" ('{port}' is an {'input' if kind == 'output' else 'output'})" if resolve_ports(other, port) else ""
+            other_kind = "input" if kind == "output" else "output"
+            hint = f" ('{port}' is an {other_kind})" if resolve_ports(other, port) else ""
             bases = sorted({split_index(n)[0] for n in names})
-            problems.append(f"'{ref}': block '{bname}' has no {kind} '{port}'{hint} ({kind}s: {', '.join(bases) or 'none'})")
+            problems.append(f"'{ref}': block '{bname}' has no {kind} '{port}'{hint} "
+                            f"({kind}s: {', '.join(bases) or 'none'})")
         return found
 
     def order(self, wires: list[Wire] | None = None) -> list[str]:
         """Block names in signal-flow order (topological sort of direct-feedthrough edges).
 
         A block comes after every block whose output computed in the exchange phase (feedthrough
-        outputs; every output of a Python block) drives an input it reads in that phase; ties keep insertion order, so the order is deterministic.
+        outputs; every output of a Python block) drives an input it reads in that phase; ties keep
+        insertion order, so the order is deterministic.
 
         Raises
         ------

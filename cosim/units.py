@@ -123,7 +123,8 @@ def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
     >>> deg = Unit("deg", (0, 0, 0, 0, 0, 0, 0, 1), 0.017453292519943295)
     >>> linear_map(deg, Unit("rad", (0, 0, 0, 0, 0, 0, 0, 1)))
     (0.017453292519943295, 0.0)
-    >>> degC, degF = Unit("degC", (0,) * 4 + (1, 0, 0, 0), 1.0, 273.15), Unit("degF", (0,) * 4 + (1, 0, 0, 0), 5 / 9, 255.3722222222222)
+    >>> kelvin = (0,) * 4 + (1, 0, 0, 0)
+    >>> degC, degF = Unit("degC", kelvin, 1.0, 273.15), Unit("degF", kelvin, 5 / 9, 255.3722222222222)
     >>> f, o = linear_map(degC, degF); round(f * 100.0 + o, 9)
     212.0
     """
@@ -242,7 +243,8 @@ def plan_mapping(
                 except ValueError:
                     units_say = " (the declared units do not convert)"
             note = (f"{block}.{port}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
-                    f"'{pm.variable}' [{_label(vendor)}] -> our [{target.name if target else 'unit unknown'}]{units_say}")
+                    f"'{pm.variable}' [{_label(vendor)}] -> our "
+                    f"[{target.name if target else 'unit unknown'}]{units_say}")
             plan[port] = replace(pm, unit=target, note=note)
             continue
         if target is None:

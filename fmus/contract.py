@@ -200,7 +200,7 @@ class Contract:
             f"  description={quoteattr(self.description)}",
             '  generationTool="slungload fmus.contract"',
             '  variableNamingConvention="structured"',
-            f'  numberOfEventIndicators="0">',
+            '  numberOfEventIndicators="0">',
             "  <CoSimulation",
             f'    modelIdentifier="{self.model_identifier}"',
             '    canHandleVariableCommunicationStepSize="true"',

@@ -34,7 +34,8 @@ def _rz(a: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def chain_positions(q: np.ndarray, lengths: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def chain_positions(q: np.ndarray, lengths: tuple[float, float, float],
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Hook, platform and load positions (world, suspension point at the origin) and ``R2``.
 
     Examples
@@ -67,7 +68,8 @@ def _pt(p: np.ndarray) -> dict[str, float]:
 
 
 def _pose(p: np.ndarray, R: np.ndarray | None = None) -> dict[str, Any]:
-    return {"position": _pt(p), "orientation": _quaternion(R) if R is not None else {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+    identity = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+    return {"position": _pt(p), "orientation": _quaternion(R) if R is not None else identity}
 
 
 def _color(r: float, g: float, b: float, a: float = 1.0) -> dict[str, float]:
@@ -90,7 +92,8 @@ def scene_update(t: float, q: np.ndarray, lengths: tuple[float, float, float],
                    "colors": [], "indices": []}],
         "spheres": [{"pose": _pose(hook), "size": _pt(np.full(3, 0.05)), "color": _color(0.9, 0.6, 0.1)},
                     {"pose": _pose(load), "size": _pt(np.full(3, 0.12)), "color": _color(0.8, 0.1, 0.1)}],
-        "cubes": [{"pose": _pose(platform, R2), "size": {"x": 0.5, "y": 0.5, "z": 0.08}, "color": _color(0.1, 0.4, 0.9, 0.8)}],
+        "cubes": [{"pose": _pose(platform, R2), "size": {"x": 0.5, "y": 0.5, "z": 0.08},
+                   "color": _color(0.1, 0.4, 0.9, 0.8)}],
         "arrows": [], "cylinders": [], "triangles": [], "texts": [], "models": [],
     }
     return {"deletions": [], "entities": [entity]}

@@ -364,8 +364,11 @@ def _bisect(sw: Sweep, run_cases: Callable[[list[Case]], None], done: dict[str, 
             from .. import plugins
 
             linear_limit = plugins.load_one("slungload.limits", "linear")
-            linear = {"unavailable": "no installed application declares a linear analysis "
-                      "(entry point 'linear' of group 'slungload.limits')"} if linear_limit is None else linear_limit(sw.bisect_case(0, p, float(b["low"])).scenario, sw.axes()[-1].path,
+            if linear_limit is None:
+                linear = {"unavailable": "no installed application declares a linear analysis "
+                          "(entry point 'linear' of group 'slungload.limits')"}
+            else:
+                linear = linear_limit(sw.bisect_case(0, p, float(b["low"])).scenario, sw.axes()[-1].path,
                                   float(b["low"]), float(b["high"]))
         out.append({"key": b["key"], "at": {a.name: v for a, v in p}, "low": float(b["low"]),
                     "high": float(b["high"]), "tol": tol, "runs": runs[g], "result": res,

@@ -13,10 +13,10 @@ __all__ = ["Journal"]
 class Journal:
     """An append-only JSON-lines file of run records, keyed by the case's content hash ``id``.
 
-    Keys keep their order (the KPIs in the order kpis.json has them). Each record is written with one ``write`` of a whole line and ``fsync``-ed before the next
-    run is counted, so an interrupted sweep loses at most the runs in flight. A last line left
-    incomplete by a hard kill (power loss, SIGKILL mid-write) is dropped when the journal is
-    opened again.
+    Keys keep their order (the KPIs in the order kpis.json has them). Each record is written with
+    one ``write`` of a whole line and ``fsync``-ed before the next run is counted, so an
+    interrupted sweep loses at most the runs in flight. A last line left incomplete by a hard
+    kill (power loss, SIGKILL mid-write) is dropped when the journal is opened again.
 
     Examples
     --------

@@ -53,7 +53,8 @@ def results_table(axis_columns: list[str], records: Iterable[Mapping[str, Any]])
             if c not in kpi_cols and c not in axis_columns and c not in FIXED:
                 kpi_cols.append(c)
         rows.append((r, k))
-    cols = ["case", *axis_columns, "status", *kpi_cols, "expect_ok", "expect_failed", "error", "wall_s", "log", "id", "run_id"]
+    cols = ["case", *axis_columns, "status", *kpi_cols, "expect_ok", "expect_failed", "error", "wall_s", "log", "id",
+            "run_id"]
     data: dict[str, list[Any]] = {c: [] for c in cols}
     for r, k in rows:
         vals = r.get("values") or {}

@@ -13,11 +13,13 @@ _KEY = {"type": "string", "minLength": 1, "pattern": r"^\S+$",
 
 
 def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
-    return {"type": "object", "properties": properties, "required": list(required), "additionalProperties": False, **extra}
+    return {"type": "object", "properties": properties, "required": list(required), "additionalProperties": False,
+            **extra}
 
 
 _SPACE = _obj({"start": _NUM, "stop": _NUM, "num": {"type": "integer", "minimum": 1}}, ("start", "stop", "num"))
-_POS_SPACE = _obj({"start": {"type": "number", "exclusiveMinimum": 0}, "stop": {"type": "number", "exclusiveMinimum": 0},
+_POS_SPACE = _obj({"start": {"type": "number", "exclusiveMinimum": 0},
+                   "stop": {"type": "number", "exclusiveMinimum": 0},
                    "num": {"type": "integer", "minimum": 1}}, ("start", "stop", "num"))
 _RANGE = _obj({"start": {"type": "integer"}, "stop": {"type": "integer"}, "step": {"type": "integer", "minimum": 1}},
               ("start", "stop"))

@@ -390,7 +390,8 @@ def parse_sweep(text: str, path: str | Path | None = None) -> Sweep:
     return sw
 
 
-def _axis(sw: Sweep, spec: Mapping[str, Any], where: tuple[Any, ...], values: list[Any], problems: list[str]) -> Axis | None:
+def _axis(sw: Sweep, spec: Mapping[str, Any], where: tuple[Any, ...], values: list[Any],
+          problems: list[str]) -> Axis | None:
     try:
         path = key_path(str(spec["key"]))
     except ValueError as exc:
@@ -491,7 +492,8 @@ def _check_cases(sw: Sweep) -> list[str]:
             where = sw.where()
             if m is not None:
                 for p, a in by_path.items():
-                    if _dotted(p) == m.group(1) or m.group(1).startswith(_dotted(p) + ".") or m.group(1).startswith(_dotted(p) + "["):
+                    d = _dotted(p)
+                    if d == m.group(1) or m.group(1).startswith(d + ".") or m.group(1).startswith(d + "["):
                         where = f"{sw.where(*a.where)}: axis '{a.name}'"
                         break
                 else:

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim import errors
+
 from .equilibrium import OperatingPoint
 from .names import STATE_NAMES, WRENCH, named_ss
 

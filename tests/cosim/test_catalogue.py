@@ -18,11 +18,11 @@ from pathlib import Path
 import pytest
 
 from cosim import cli
-from slungload import defaults
 from cosim.blocks import FunctionBlock
 from cosim.mcaplog import STATUS_TOPIC, read_mcap, read_status
 from cosim.outputs import LOCK_NAME, RunFolder
 from cosim.registry import register_controller
+from slungload import defaults
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 BASE = "name: t\nsimulation: {duration: 0.1, step: 0.001}\ncontroller: {name: none}\n"

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from cosim import cli, errors
-from slungload import defaults
+from cosim.assemble import missing_requirements
 from cosim.blocks import FunctionBlock
 from cosim.mcaplog import STATUS_TOPIC, read_mcap
-from cosim.assemble import missing_requirements
 from cosim.registry import register_controller
-from cosim.scenario import load_scenario
 from cosim.run import run_scenario, validate_scenarios
+from cosim.scenario import load_scenario
+from slungload import defaults
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 

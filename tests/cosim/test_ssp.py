@@ -15,8 +15,8 @@ from cosim.fmu_block import FmuBlock
 from cosim.master import Master
 from cosim.run import run_scenario
 from cosim.ssp import Unit, load_ssp, unit_conversion
-from cosim.ssp_system import assemble_ssp
 from cosim.ssp_export import export_ssp
+from cosim.ssp_system import assemble_ssp
 from cosim.system import System
 
 NS = ('xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '

@@ -92,7 +92,7 @@ def vendor_fmu(plant_fmu: Path, shim_lib: Path, tmp_path: Path) -> Callable[...,
                     real.set(key, repr(float(real.get(key)) / factor))
             real.set("unit", declare.get(si, vname))
             used.add(real.get("unit"))
-        for si, (vname, base, factor) in VENDOR.items():
+        for _si, (vname, base, factor) in VENDOR.items():
             if vname in used:
                 ET.SubElement(defs, "Unit", name=vname).append(ET.fromstring(f'<BaseUnit {base} factor="{factor!r}"/>'))
         if "deg" in used:  # a display unit, for inspect

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-
 from tests.reference.pinocchio_plant import DEFAULT_PARAMS, PinocchioPlant
 
 SEED = 20250214

@@ -6,8 +6,8 @@ import pytest
 
 from cosim import errors
 from cosim.blocks import FunctionBlock
-from slungload.defaults import project_fmu, wire_default
 from cosim.system import System
+from slungload.defaults import project_fmu, wire_default
 
 MEAS = {"v_platform_body": 3, "euler_platform": 3, "imu_load_acc": 3, "imu_load_gyro": 3}
 

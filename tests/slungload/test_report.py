@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
@@ -48,9 +47,9 @@ def test_the_fl_gap_is_stated_with_computed_numbers():
     from controllers import build_controller
     from controllers.analysis import rest_loop
     from cosim.master import Result
-    from slungload.report import Study, _fl_gap
     from cosim.run import RunOutcome
     from cosim.scenario import load_scenario
+    from slungload.report import Study, _fl_gap
 
     ours = {"table2_s1_ca": (11.6, 11.6, 0.037, 0.056), "table2_s1_sa": (11.6, 11.6, 0.037, 0.056),
             "table2_s2_ca": (13.2, 13.1, 0.050, 0.059), "table2_s2_sa": (14.1, 13.1, 0.050, 0.059),

@@ -9,8 +9,8 @@ from cosim.fmu_block import FmuBlock
 from cosim.master import Master
 from cosim.mcaplog import read_mcap
 from cosim.run import run_scenario
-from slungload.scene import SCENE_TOPIC, chain_positions, scene_update
 from cosim.system import System
+from slungload.scene import SCENE_TOPIC, chain_positions, scene_update
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -19,9 +19,9 @@ import warnings
 
 import numpy as np
 import pytest
+import quadprog
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-import quadprog
 from scipy.optimize import linprog, lsq_linear
 
 from fmus.actuator import alloc_ctypes as ac
@@ -120,12 +120,16 @@ def stage2_certificate(Aw, F, ub, eps):
     for j in range(Aw.shape[1]):
         c = E[:, j]
         if F[j] == 0.0:
-            rows.append(c); rhs.append(eps)
+            rows.append(c)
+            rhs.append(eps)
         elif F[j] == ub:
-            rows.append(-c); rhs.append(-ub + eps)
+            rows.append(-c)
+            rhs.append(-ub + eps)
         else:
-            rows.append(c); rhs.append(F[j] + eps)
-            rows.append(-c); rhs.append(-F[j] + eps)
+            rows.append(c)
+            rhs.append(F[j] + eps)
+            rows.append(-c)
+            rhs.append(-F[j] + eps)
     res = quiet(linprog, np.zeros(r), A_ub=np.array(rows), b_ub=np.array(rhs),
                 bounds=[(None, None)] * r, method="highs")
     return res.status == 0

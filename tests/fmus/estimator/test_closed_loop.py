@@ -15,8 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.fmus.estimator.loop import (SCENARIO2, AlternatingWrench, SaturatedPlatformPD, run,
-                                       time_to_converge)
+from tests.fmus.estimator.loop import SCENARIO2, AlternatingWrench, SaturatedPlatformPD, run, time_to_converge
 
 L1_TRUE = 0.75
 STOP = 4.0

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slungload.analysis import OperatingPoint, find_equilibrium, holding_inputs
 from fmus.plant.twin import PlantTwin
+from slungload.analysis import OperatingPoint, find_equilibrium, holding_inputs
 
 #: Section V.C of the paper: "can be considered as an equilibrium point".
 Q_VC = (0.0, 0.19, 0.0, 0.0, 0.01, 0.0, -0.20)

@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from scipy.linalg import eigh
 
+from fmus.plant.generated.plant_model import rest_modes
+from fmus.plant.twin import PlantTwin
 from slungload.analysis import (
     ALL_INPUTS,
     STATE_NAMES,
@@ -14,8 +16,6 @@ from slungload.analysis import (
     exact_linearization,
     exact_matrices,
 )
-from fmus.plant.generated.plant_model import rest_modes
-from fmus.plant.twin import PlantTwin
 
 from .conftest import rel_diff
 

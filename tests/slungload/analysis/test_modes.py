@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fmus.plant.twin import PlantTwin
 from slungload.analysis import exact_linearization
 from slungload.analysis.modes import TimeScaleWarning, modes, q_indices, separation
-from fmus.plant.twin import PlantTwin
 
 #: The default plant at rest (README): the yaw at 0 and three degenerate swing pairs.
 EXPECTED = [(0.0, "slow", "q3", "yaw"),

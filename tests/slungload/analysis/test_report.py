@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from cosim import errors
-from slungload.analysis.report import analyze, controller_from_config, write_analysis
 from cosim.cli import main
+from slungload.analysis.report import analyze, controller_from_config, write_analysis
 
 ROOT = Path(__file__).resolve().parents[3]
 
