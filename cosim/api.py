@@ -134,5 +134,6 @@ def simulate_scenario(scenario: str | Path | Mapping[str, Any], out_dir: str | P
         import yaml
 
         name = str(scenario.get("name", "scenario"))
-        scenario = parse_scenario(yaml.safe_dump(dict(scenario), sort_keys=False), Path.cwd() / f"{name}.yaml")
+        text = yaml.safe_dump(dict(scenario), sort_keys=False)
+        return run_scenario(parse_scenario(text, Path.cwd() / f"{name}.yaml"), out_dir, **options)
     return run_scenario(scenario, out_dir, **options)

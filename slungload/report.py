@@ -186,9 +186,8 @@ def _hook_modes() -> list[str]:
 
 
 def _rest_loop(st: Study):
-    """The study's law linearized at rest on the study's plant (see :mod:`controllers.analysis`)."""
-    from controllers.analysis import rest_loop
-
+    """The study's law linearized at rest on the study's plant (:func:`~slungload.analysis.closed_loop.rest_loop`)."""
+    from .analysis.closed_loop import rest_loop
     from .analysis.report import plant_params
     from .control import make_law_block
 

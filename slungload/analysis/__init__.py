@@ -1,6 +1,6 @@
 """Linear analysis of the slung-load system: equilibria, linearization, modes, margins, sweeps."""
 
-from .closed_loop import close_loop, dominant, linearize_controller, loop_transfer
+from .closed_loop import RestLoop, close_loop, dominant, linearize_controller, loop_transfer, rest_loop
 from .controllability import pbh
 from .equilibrium import (
                           OperatingPoint,
@@ -23,7 +23,7 @@ __all__ = [
     "static_residual",
     "exact_linearization", "exact_matrices", "fmu_linearization", "FmuStateWarning",
     "modes", "separation", "TimeScaleWarning", "pbh",
-    "linearize_controller", "close_loop", "loop_transfer", "dominant",
+    "linearize_controller", "close_loop", "loop_transfer", "dominant", "rest_loop", "RestLoop",
     "siso_margins", "mimo_margins", "loop_margins",
     "open_loop_sweep", "closed_loop_sweep", "wind_sweep", "predict_and_measure",
     "analyze", "write_analysis",

@@ -18,7 +18,9 @@ realized wrench equals the command while it is attainable (identity), or, with a
 ``tau_motor > 0``, follows it through ``tau_motor du/dt = u_cmd - u`` on each channel (the
 least-norm thrusts are linear in the command, and the wrench of the lagged thrusts is ``A F``).
 The controller runs in zero-order hold in the co-simulation; :func:`dominant` can map the loop
-sampled at the controller step back to the s-plane to show how little that changes.
+sampled at the controller step back to the s-plane to show how little that changes, and
+:func:`rest_loop` gives the sampled loop's ``|z|`` and a scan of the gain on the wrench (the
+numbers the study report quotes).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import numpy as np
 from .names import N_Q, STATE_NAMES, WRENCH
 
 __all__ = ["Z_NAMES", "linearize_controller", "set_integral", "close_loop", "dominant",
-           "Dominant", "loop_transfer", "closed_loop_eigenvalues"]
+           "Dominant", "loop_transfer", "closed_loop_eigenvalues", "RestLoop", "rest_loop"]
 
 #: States of a controller's slow integral action (eq 36).
 Z_NAMES = ("z[1]", "z[2]", "z[3]")
@@ -256,3 +258,94 @@ def dominant(sys_or_A, *, sample_time: float | None = None) -> Dominant:
     ts2 = np.log(50.0) / s if s > 0 else float("inf")
     return Dominant(top, mult, float(zeta), float(wn), float(abs(top.imag)), float(ts1), float(ts2))
 
+
+
+@dataclass(frozen=True)
+class RestLoop:
+    """The closed loop at rest: continuous eigenvalues, sampled ones, and the gain scan.
+
+    The states are the plant's ``[q, qd]`` and, for a law with integral action, its integrators
+    ``z`` (so a law with eq 36 is analysed with them, not as its proportional part alone).
+    """
+
+    eig: np.ndarray          # continuous closed loop (14, or 17 with the integrators)
+    eig_sampled: np.ndarray  # z of the loop sampled at the controller step (plant in ZOH)
+    dt: float
+    scan: tuple              # ((k, max Re of the loop with the wrench scaled by k), ...)
+
+    @property
+    def max_real(self) -> float:
+        """Largest real part of the continuous closed loop (1/s)."""
+        return float(self.eig.real.max())
+
+    @property
+    def frequency(self) -> float:
+        """|Im| of the continuous eigenvalue with the largest real part (rad/s)."""
+        return float(abs(self.eig[np.argmax(self.eig.real)].imag))
+
+    @property
+    def fastest(self) -> float:
+        """Largest |s| of the continuous closed loop (rad/s)."""
+        return float(np.abs(self.eig).max())
+
+    @property
+    def max_z(self) -> float:
+        """Largest |z| of the sampled loop (above 1: unstable at this controller rate)."""
+        return float(np.abs(self.eig_sampled).max())
+
+    @property
+    def min_stable_gain(self) -> float | None:
+        """Smallest scanned factor on the wrench down to which the loop stays stable (None: not at 1)."""
+        best = None
+        for k, re in self.scan:
+            if re >= 0:
+                break
+            best = k
+        return best
+
+
+def rest_loop(plant_params, ctrl, dt: float, gains=(1.0, 0.5, 0.2, 0.1, 0.05)) -> RestLoop:
+    """Law ``ctrl`` on the plant (``plant_params``: FMU parameter names) linearized at rest.
+
+    The plant is linearized exactly (:func:`~slungload.analysis.exact.exact_linearization`), the
+    law through its interface (:func:`linearize_controller`, integrators included). The sampled
+    loop is what the co-simulation runs: the plant's exact zero-order-hold discretization over
+    the controller step ``dt``, the law's integrators advanced by forward Euler as the law steps
+    them. ``gains`` are the factors on the whole wrench scanned for
+    :attr:`RestLoop.min_stable_gain` (descending): a saturating actuator acts on the loop as a
+    reduced gain.
+
+    Examples
+    --------
+    >>> from controllers import build_controller
+    >>> loop = rest_loop({}, build_controller("sim-fl"), 1e-3)
+    >>> round(loop.max_real, 4), loop.max_z < 1, loop.min_stable_gain
+    (-0.3367, True, 0.1)
+    """
+    from scipy.linalg import expm
+
+    from fmus.plant.twin import PlantTwin
+
+    from .exact import exact_linearization
+
+    plant = exact_linearization(PlantTwin(plant_params))
+    law = linearize_controller(ctrl)
+    A, B = np.asarray(plant.A, dtype=float), np.asarray(plant.B, dtype=float)
+    Ac, Bc, Cc, Dc = (np.asarray(m, dtype=float) for m in (law.A, law.B, law.C, law.D))
+    n, m = A.shape[0], Ac.shape[0]
+
+    def continuous(k: float) -> np.ndarray:
+        if not m:
+            return A + k * B @ Dc
+        return np.block([[A + k * B @ Dc, k * B @ Cc], [Bc, Ac]])
+
+    big = np.zeros((n + B.shape[1], n + B.shape[1]))
+    big[:n, :n], big[:n, n:] = A, B
+    E = expm(big * dt)
+    Ad, Bd = E[:n, :n], E[:n, n:]
+    if m:
+        sampled = np.block([[Ad + Bd @ Dc, Bd @ Cc], [dt * Bc, np.eye(m) + dt * Ac]])
+    else:
+        sampled = Ad + Bd @ Dc
+    scan = tuple((float(k), float(np.linalg.eigvals(continuous(k)).real.max())) for k in gains)
+    return RestLoop(np.linalg.eigvals(continuous(1.0)), np.linalg.eigvals(sampled), float(dt), scan)

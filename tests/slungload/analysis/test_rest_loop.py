@@ -1,10 +1,12 @@
-"""The rest-loop analysis, and the findings of the heavy-load studies it explains."""
+"""The rest-loop analysis (integral action included), and the findings of the heavy-load studies it explains."""
 
 import numpy as np
 import pytest
 
 from controllers import build_controller
-from controllers.analysis import rest_loop
+from fmus.plant.twin import PlantTwin
+from slungload.analysis import exact_linearization
+from slungload.analysis.closed_loop import close_loop, closed_loop_eigenvalues, linearize_controller, rest_loop
 
 I_ZZ = 0.0682   # platform yaw inertia of the default plant (Section V)
 
@@ -45,3 +47,20 @@ def test_crane_stiff_load_gains_stabilize_what_the_paper_set_does_not():
     assert paper.max_real > 0.5 and paper.min_stable_gain is None
     assert ours.max_real < 0 and ours.max_z < 1.0
     assert np.isfinite(ours.eig).all()
+
+
+def test_a_law_with_integral_action_is_analysed_with_its_integrators():
+    """Fig 11b's law (eq 36): its three integrators are states of the loop; without them the
+    loop's slowest pole would read -0.381 1/s (the proportional part alone), with them -0.264."""
+    def law():
+        return build_controller("sim-pd-integral")
+
+    loop = rest_loop({"m_load": 5.0}, law(), 1e-3)
+    assert loop.eig.size == 17 and loop.eig_sampled.size == 17
+    ref = closed_loop_eigenvalues(close_loop(exact_linearization(PlantTwin({"m_load": 5.0})),
+                                             linearize_controller(law())))
+    assert np.sort_complex(loop.eig) == pytest.approx(np.sort_complex(ref), abs=1e-9)
+    assert loop.max_real == pytest.approx(-0.2643, abs=5e-5)
+    # the sampled loop's slowest |z| is exp(Re dt) of the continuous one to the ZOH's O(dt) error
+    fine = rest_loop({"m_load": 5.0}, law(), 1e-5)
+    assert np.log(fine.max_z) / 1e-5 == pytest.approx(fine.max_real, rel=1e-3)
