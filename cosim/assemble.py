@@ -112,14 +112,14 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     remove = set(sys_cfg.get("remove", []))
     custom = sys_cfg.get("blocks", {}) or {}
 
-    # parameters, grouped per block (initial_state goes to the plant's q_start / qd_start)
+    # parameters, grouped per block (initial_state goes where the default system says: INITIAL_STATE)
     params: dict[str, dict[str, Any]] = {}
     for ref, value in (sc.data.get("parameters") or {}).items():
         b, p = parse_port_ref(ref)
         params.setdefault(b, {})[p] = (value, ("parameters", ref))
     for key, value in (sc.data.get("initial_state") or {}).items():
         if key not in defaults.INITIAL_STATE:
-            problems.append(f"{sc.where('initial_state', key)}: no default system takes 'initial_state.{key}' "
+            problems.append(f"{sc.where('initial_state', key)}: the default system takes no 'initial_state.{key}' "
                             f"(it takes: {', '.join(defaults.INITIAL_STATE) or 'nothing'})")
             continue
         b, p = parse_port_ref(defaults.INITIAL_STATE[key])
@@ -445,7 +445,7 @@ def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str
         where = sc.where("disturbances", i)
         port = d.get("port") or aliases.get(d["body"])
         if port is None:
-            problems.append(f"{where}: no default system names the body '{d['body']}' "
+            problems.append(f"{where}: the default system names no body '{d['body']}' "
                             f"(known: {', '.join(aliases) or 'none'}); give 'port: block.input'")
             continue
         bname, pname = parse_port_ref(port)

@@ -86,12 +86,8 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
             }
         ),
         "parameters": {"type": "object", "propertyNames": _PORT, "additionalProperties": _VEC},
-        "initial_state": _obj(
-            {
-                "q": {"type": "array", "items": _NUM, "minItems": 1},
-                "qd": {"type": "array", "items": _NUM, "minItems": 1},
-            }
-        ),
+        # keys and their targets are the default system's (``INITIAL_STATE``, cosim.plugins)
+        "initial_state": {"type": "object", "additionalProperties": {"type": "array", "items": _NUM, "minItems": 1}},
         "controller": _obj(
             {
                 "name": {"type": "string", "minLength": 1},
@@ -106,7 +102,7 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
             "items": _obj(
                 {
                     "kind": {"enum": ["wind", "signal"]},
-                    "body": {"enum": ["platform", "load"]},
+                    "body": {"type": "string", "minLength": 1},   # the default system's DISTURBANCE_PORTS
                     "port": _PORT,
                     "profile": {"enum": ["constant", "step", "ramp"]},
                     "value": _VEC,

@@ -54,9 +54,9 @@ def test_without_the_application_its_scenario_keys_are_clear_errors(no_applicati
     with pytest.raises(errors.ScenarioError) as exc:
         run_scenario(sc, tmp_path / "out")
     text = "\n".join(exc.value.problems)
-    assert "no default system takes 'initial_state.q'" in text
+    assert "the default system takes no 'initial_state.q'" in text
     assert "unknown controller 'composite'" in text
-    assert "no default system names the body 'platform'" in text
+    assert "the default system names no body 'platform'" in text
     with pytest.raises(errors.ScenarioError, match="no default scenario"):
         plugins.default_scenario()
 
