@@ -1,4 +1,4 @@
-"""The runnable examples in the docstrings of every controllers module; summaries and __all__."""
+"""The runnable examples in the docstrings of every module (cosim, slungload, controllers); summaries and __all__."""
 
 from __future__ import annotations
 
@@ -9,15 +9,18 @@ import pkgutil
 import pytest
 
 import controllers
+import cosim
+import slungload
 
-MODULES = ["controllers"] + sorted(m.name for m in pkgutil.iter_modules(controllers.__path__,
-                                                                         "controllers."))
+MODULES = [p.__name__ for p in (cosim, slungload, controllers)] + sorted(
+    m.name for p in (cosim, slungload, controllers) for m in pkgutil.walk_packages(p.__path__, f"{p.__name__}."))
+FLAGS = doctest.ELLIPSIS | doctest.IGNORE_EXCEPTION_DETAIL | doctest.NORMALIZE_WHITESPACE
 
 
 @pytest.mark.parametrize("name", MODULES)
 def test_docstring_examples(name):
     module = importlib.import_module(name)
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+    result = doctest.testmod(module, optionflags=FLAGS)
     assert result.failed == 0
 
 
