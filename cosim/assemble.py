@@ -127,15 +127,20 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
 
     system = System()
     defaults_present: dict[str, FmuBlock] = {}
+    #: each default block's parameter problems, reported where the parameters of blocks are
+    default_problems: dict[str, list[str]] = {}
     for name in defaults.default_block_names():
         if name in remove:
             continue
+        own = params.get(name, {}) if name not in custom else {}   # a swapped block takes its own
         try:
             path = defaults.project_fmu(defaults.DEFAULT_FMUS[name], build_dir)
-            block = FmuBlock(name, path, defaults.DEFAULT_STEPS[name])
+            values, bad = _default_parameters(sc, name, path, own)
+            block = FmuBlock(name, path, defaults.DEFAULT_STEPS[name], parameters=values)
         except errors.CosimError as exc:
             problems.append(f"{sc.where('system')}: default block '{name}': {exc}")
             continue
+        default_problems[name] = bad(block)
         defaults_present[name] = block
         system.add(block)
     known = set(defaults.default_block_names())
@@ -214,7 +219,8 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
         else:
             system.add(block)
 
-    # parameters of the default blocks: rebuild them with their parameters set before init
+    # parameters of the default blocks (set when each was built): their problems, or the blocks
+    # that take no parameters
     for name, pset in params.items():
         old = defaults_present.get(name)
         if old is None or system.blocks.get(name) is not old:
@@ -223,16 +229,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
             for _, where in pset.values():
                 problems.append(f"{sc.where(*where)}: block '{name}': {kind}")
             continue
-        values: dict[str, float] = {}
-        names = [v.name for v in old.info.description.modelVariables if v.causality == "parameter"]
-        for p, (value, where) in pset.items():
-            got = _expand_values(old, p, value, names)
-            if isinstance(got, str):
-                problems.append(f"{sc.where(*where)}: block '{name}': {got}")
-            else:
-                problems.extend(f"{sc.where(*where)}: block '{name}': {m}" for m in _type_problems(old, got))
-                values.update(got)
-        system.replace(FmuBlock(name, old.info.path, old.step_size, parameters=values))
+        problems.extend(default_problems[name])
 
     for c in sys_cfg.get("connections", []) or []:
         system.disconnect_input(c["to"])
@@ -280,6 +277,33 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     if problems:
         raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
     return Assembly(sc, system, master, n_steps, h)
+
+
+def _default_parameters(sc: Scenario, name: str, path: Path, pset: Mapping[str, Any],
+                        ) -> tuple[dict[str, float], Callable[[Block], list[str]]]:
+    """A default block's scalar parameter values from the scenario, and a function that lists
+    their problems once the block exists (unknown names, sizes, types), in the scenario's order."""
+    if not pset:
+        return {}, lambda block: []
+    names = [v.name for v in inspect_fmu(path).description.modelVariables if v.causality == "parameter"]
+    values: dict[str, float] = {}
+    found: list[tuple[Any, dict[str, float] | str]] = []
+    for p, (value, where) in pset.items():
+        got = _expand_values(None, p, value, names)
+        found.append((where, got))
+        if not isinstance(got, str):
+            values.update(got)
+
+    def problems(block: Block) -> list[str]:
+        out = []
+        for where, got in found:
+            if isinstance(got, str):
+                out.append(f"{sc.where(*where)}: block '{name}': {got}")
+            else:
+                out.extend(f"{sc.where(*where)}: block '{name}': {m}" for m in _type_problems(block, got))
+        return out
+
+    return values, problems
 
 
 def _unit_mapping(name: str, fmu: Path, raw: Mapping[str, Any] | None, replaced: Block | None) -> dict[str, PortMap]:
