@@ -147,7 +147,7 @@ logging: {{rate: {rate}}}
 def _sampled_slowest_rate(m_load: float) -> float:
     """ln|z| / dt of the slowest pole of the sampled closed loop at rest (CA-FL, 1 kHz)."""
     from controllers import build_controller
-    from controllers.analysis import rest_loop
+    from slungload.analysis.closed_loop import rest_loop
 
     return math.log(rest_loop({"m_load": m_load}, build_controller("sim-fl"), 1e-3).max_z) / 1e-3
 

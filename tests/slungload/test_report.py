@@ -45,10 +45,10 @@ def test_the_fl_gap_is_stated_with_computed_numbers():
     import numpy as np
 
     from controllers import build_controller
-    from controllers.analysis import rest_loop
     from cosim.master import Result
     from cosim.run import RunOutcome
     from cosim.scenario import load_scenario
+    from slungload.analysis.closed_loop import rest_loop
     from slungload.report import Study, _fl_gap
 
     ours = {"table2_s1_ca": (11.6, 11.6, 0.037, 0.056), "table2_s1_sa": (11.6, 11.6, 0.037, 0.056),
