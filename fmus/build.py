@@ -77,6 +77,10 @@ class FmuSpec:
 
 
 _ACTUATOR_SOURCES = ("actuator/actuator.c", "actuator/allocation.c", "actuator/allocation.h")
+#: the law's C is the controllers' own (the twin library plant_control), with its FMI glue
+_CONTROLLER_SOURCES = ("controller/controller.c", "plant/timescale_law.c", "plant/timescale_law.h",
+                       "plant/plant_control.c", "plant/plant_control.h", "plant/plant_dynamics.h",
+                       "plant/generated/plant_model.c", "plant/generated/plant_model.h")
 
 FMUS = (
     FmuSpec("plant", "fmus.plant.contract",
@@ -91,6 +95,7 @@ FMUS = (
              "estimator/load_cf.h", "estimator/sensors.c", "estimator/sensors.h",
              "estimator/generated/estimator_model.c", "estimator/generated/estimator_model.h",
              "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
+    FmuSpec("controller", "fmus.controller.contract", _CONTROLLER_SOURCES),
 )
 
 
@@ -321,7 +326,10 @@ TWIN_LIBRARIES = {
                     "common/linalg.c", "common/linalg.h"),
     "plant_control": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
                       "plant/plant_dynamics.h", "plant/plant_control.c", "plant/plant_control.h",
-                      "common/linalg.c", "common/linalg.h"),
+                      "plant/timescale_law.c", "plant/timescale_law.h", "plant/linear_law.c",
+                      "plant/linear_law.h", "plant/osc_law.c", "plant/osc_law.h", "common/linalg.c", "common/linalg.h"),
     "estimator_model": ("estimator/generated/estimator_model.c",
                         "estimator/generated/estimator_model.h"),
+    "ekf": ("estimator/ekf.c", "estimator/ekf.h", "common/solver.c", "common/solver.h",
+            "common/linalg.c", "common/linalg.h"),
 }

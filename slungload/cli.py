@@ -1,7 +1,7 @@
-"""The application's subcommands of ``slungload``: ``build``, ``report`` and ``analyze``.
+"""The application's subcommands of ``slungload``: ``build``, ``report``, ``analyze``, ``export-controller``.
 
 ``build`` makes our FMUs, ``report`` runs the studies beside the paper, ``analyze`` is the
-linear analysis of our plant.
+linear analysis of our plant, ``export-controller`` a scenario's law as a controller FMU.
 
 Declared to the engine's command line (:mod:`cosim.cli`) under the entry-point group
 ``slungload.commands``: each ``add_*`` function adds one subcommand to the parser.
@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["add_build", "add_report", "add_analyze"]
+__all__ = ["add_build", "add_report", "add_analyze", "add_export_controller"]
 
 
 def _cmd_build(args) -> int:
@@ -68,6 +68,21 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _cmd_export_controller(args) -> int:
+    from cosim import errors
+    from slungload.export_controller import export_controller
+
+    try:
+        done = export_controller(args.scenario, args.out, fmi=int(args.fmi))
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{done.path}: FMI {done.fmi} Co-Simulation FMU of the {done.law} law (slow {done.slow}"
+          f"{', integral action' if done.integral else ''}); its parameters' start values are the "
+          f"scenario's gains, reference and nominal model")
+    return 0
+
+
 def add_build(sub) -> None:
     """``slungload build``: build every FMU of the project."""
     b = sub.add_parser("build", help="build every FMU into build/fmus/")
@@ -99,3 +114,13 @@ def add_analyze(sub) -> None:
     a.add_argument("--no-fmu-check", action="store_true",
                    help="skip the plant FMU's finite-difference linearization cross-check")
     a.set_defaults(func=_cmd_analyze)
+
+
+def add_export_controller(sub) -> None:
+    """``slungload export-controller``: a scenario's control law as a Co-Simulation FMU."""
+    ec = sub.add_parser("export-controller", help="write a scenario's control law (composite or "
+                        "superposition) as a Co-Simulation FMU with its gains and nominal model as parameters")
+    ec.add_argument("scenario", help="scenario YAML file")
+    ec.add_argument("out", help="the FMU to write")
+    ec.add_argument("--fmi", choices=("2", "3"), default="2", help="FMI version (default 2)")
+    ec.set_defaults(func=_cmd_export_controller)

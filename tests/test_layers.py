@@ -19,8 +19,10 @@ ROOT = Path(__file__).resolve().parents[1]
 ENGINE = "cosim"
 #: The packages the engine must not import.
 APPLICATION = ("slungload", "controllers", "fmus")
-#: The packages the application's own layers must not import (the laws know nothing of cosim).
-LOWER = {"controllers": ("cosim", "slungload"), "fmus": ("cosim", "slungload", "controllers")}
+#: What the application's own lower layers must not import: the laws and the FMUs know nothing of
+#: the engine or of the application package (fmus/controller packages the laws' C as an FMU, and
+#: the laws evaluate the plant's twin, so controllers and fmus may use each other).
+LOWER = {"controllers": ("cosim", "slungload"), "fmus": ("cosim", "slungload")}
 
 
 def _module_name(path: Path, root: Path) -> str:

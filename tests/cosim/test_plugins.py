@@ -32,7 +32,7 @@ def test_a_fresh_process_finds_the_built_ins_without_any_set_up_call():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == (
         "['composite', 'lqr', 'none', 'osc', 'superposition'] ['slungload'] "
-        "['gain', 'second_derivative', 'shuttle'] slungload.defaults ['analyze', 'build', 'report']")
+        "['gain', 'second_derivative', 'shuttle'] slungload.defaults ['analyze', 'build', 'export-controller', 'report']")
 
 
 def test_a_vendor_system_runs_on_the_engine_alone(no_application, tmp_path, tiny_fmu):
