@@ -25,8 +25,8 @@ def best_us(fn, number=2000, repeat=51):
 
 
 def time_block(ctrl, q, qd):
-    """us per call of the controller block (cosim.control.LawBlock) the master calls per step."""
-    from cosim.control import LawBlock
+    """us per call of the controller block (slungload.control.LawBlock) the master calls per step."""
+    from slungload.control import LawBlock
 
     block = LawBlock("controller", 1e-3, ctrl)
     u = np.full(len(block.inputs), np.nan)

@@ -161,13 +161,10 @@ def _default_master(remove: tuple[str, ...] = (), log_rate: float | None = None,
     """
     from importlib import resources
 
-    from cosim import control, defaults
     from cosim.assemble import assemble
     from cosim.scenario import parse_scenario
 
-    defaults.register_builtin_controllers()
-    control.register_laws()
-    text = (resources.files("cosim") / "default_scenario.yaml").read_text()
+    text = (resources.files("slungload") / "default_scenario.yaml").read_text()
     if log_rate is not None:
         text = text.replace("logging: {rate: 50}", f"logging: {{rate: {log_rate:g}}}")
     if backend is not None:
@@ -367,12 +364,12 @@ def main(argv: list[str] | None = None) -> None:
     print(f"    NaN/inf checks, (f) on - off                     {f - v['f_off']:8.2f}")
     print(f"    MCAP log at 50 Hz, (f) with - without            {v['f_log'] - f:8.2f}")
     print(f"    MCAP log at 1 kHz, (f) with - without            {v['f_log1k'] - f:8.2f}")
-    from cosim.export_controller import export_controller
+    from slungload.export_controller import export_controller
 
     with tempfile.TemporaryDirectory() as tmp:
         from importlib import resources
 
-        ctrl = export_controller(resources.files("cosim") / "default_scenario.yaml",
+        ctrl = export_controller(resources.files("slungload") / "default_scenario.yaml",
                                  Path(tmp) / "controller.fmu").path
         variants = [(bench_simulate_fmu, (fmu, n)),
                     (bench_default_system, (n, ("estimator",), "c")),

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from . import defaults, errors, units
+from . import errors, plugins, units
 from .blocks import Block, FunctionBlock, parse_port_ref
 from .fmu_block import FmuBlock
 from .fmu_file import PortMap, Requirement, inspect_fmu, parse_mapping
@@ -42,7 +42,8 @@ class Assembly:
     keep: Any = None
 
 
-def profile_function(profile: str, value: np.ndarray, start: float, duration: float | None) -> Callable[[float], np.ndarray]:
+def profile_function(profile: str, value: np.ndarray, start: float,
+                     duration: float | None) -> Callable[[float], np.ndarray]:
     """A disturbance profile as a function of time.
 
     ``constant``: ``value`` from ``t = 0``; ``step``: 0 before ``start``, ``value`` from it on;
@@ -95,6 +96,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
         Missing files, unknown blocks, ports, parameters or controllers, bad FMUs, bad wiring.
     """
     sc = scenario
+    defaults = plugins.default_system()
     problems: list[str] = []
     missing = missing_requirements(sc.data.get("requires", []))
     if missing:
@@ -110,26 +112,35 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     remove = set(sys_cfg.get("remove", []))
     custom = sys_cfg.get("blocks", {}) or {}
 
-    # parameters, grouped per block (initial_state goes to the plant's q_start / qd_start)
+    # parameters, grouped per block (initial_state goes where the default system says: INITIAL_STATE)
     params: dict[str, dict[str, Any]] = {}
     for ref, value in (sc.data.get("parameters") or {}).items():
         b, p = parse_port_ref(ref)
         params.setdefault(b, {})[p] = (value, ("parameters", ref))
-    for key, target in (("q", "q_start"), ("qd", "qd_start")):
-        if key in (sc.data.get("initial_state") or {}):
-            params.setdefault("plant", {})[target] = (sc.data["initial_state"][key], ("initial_state", key))
+    for key, value in (sc.data.get("initial_state") or {}).items():
+        if key not in defaults.INITIAL_STATE:
+            problems.append(f"{sc.where('initial_state', key)}: the default system takes no 'initial_state.{key}' "
+                            f"(it takes: {', '.join(defaults.INITIAL_STATE) or 'nothing'})")
+            continue
+        b, p = parse_port_ref(defaults.INITIAL_STATE[key])
+        params.setdefault(b, {})[p] = (value, ("initial_state", key))
 
     system = System()
     defaults_present: dict[str, FmuBlock] = {}
+    #: each default block's parameter problems, reported where the parameters of blocks are
+    default_problems: dict[str, list[str]] = {}
     for name in defaults.default_block_names():
         if name in remove:
             continue
+        own = params.get(name, {}) if name not in custom else {}   # a swapped block takes its own
         try:
             path = defaults.project_fmu(defaults.DEFAULT_FMUS[name], build_dir)
-            block = FmuBlock(name, path, defaults.DEFAULT_STEPS[name])
+            values, bad = _default_parameters(sc, name, path, own)
+            block = FmuBlock(name, path, defaults.DEFAULT_STEPS[name], parameters=values)
         except errors.CosimError as exc:
             problems.append(f"{sc.where('system')}: default block '{name}': {exc}")
             continue
+        default_problems[name] = bad(block)
         defaults_present[name] = block
         system.add(block)
     known = set(defaults.default_block_names())
@@ -208,24 +219,17 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
         else:
             system.add(block)
 
-    # parameters of the default blocks: rebuild them with their parameters set before init
+    # parameters of the default blocks (set when each was built): their problems, or the blocks
+    # that take no parameters
     for name, pset in params.items():
         old = defaults_present.get(name)
         if old is None or system.blocks.get(name) is not old:
-            kind = "not an FMU block (controller settings go under controller.gains)" if name in system.blocks else "no such block"
+            kind = ("not an FMU block (controller settings go under controller.gains)" if name in system.blocks
+                    else "no such block")
             for _, where in pset.values():
                 problems.append(f"{sc.where(*where)}: block '{name}': {kind}")
             continue
-        values: dict[str, float] = {}
-        names = [v.name for v in old.info.description.modelVariables if v.causality == "parameter"]
-        for p, (value, where) in pset.items():
-            got = _expand_values(old, p, value, names)
-            if isinstance(got, str):
-                problems.append(f"{sc.where(*where)}: block '{name}': {got}")
-            else:
-                problems.extend(f"{sc.where(*where)}: block '{name}': {m}" for m in _type_problems(old, got))
-                values.update(got)
-        system.replace(FmuBlock(name, old.info.path, old.step_size, parameters=values))
+        problems.extend(default_problems[name])
 
     for c in sys_cfg.get("connections", []) or []:
         system.disconnect_input(c["to"])
@@ -264,7 +268,8 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     n_rec = n_steps // log_every + 2
     size = n_rec * len(master.names) * 8
     if size > MAX_RECORD_BYTES:
-        problems.append(f"{sc.where('simulation', 'duration')}: the record of this run would take {size / 2**30:.3g} GiB "
+        problems.append(f"{sc.where('simulation', 'duration')}: the record of this run would take "
+                        f"{size / 2**30:.3g} GiB "
                         f"({n_rec} instants x {len(master.names)} signals x 8 bytes), above the limit of "
                         f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.assemble.MAX_RECORD_BYTES): shorten "
                         "simulation.duration or lower logging.rate")
@@ -272,6 +277,33 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     if problems:
         raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
     return Assembly(sc, system, master, n_steps, h)
+
+
+def _default_parameters(sc: Scenario, name: str, path: Path, pset: Mapping[str, Any],
+                        ) -> tuple[dict[str, float], Callable[[Block], list[str]]]:
+    """A default block's scalar parameter values from the scenario, and a function that lists
+    their problems once the block exists (unknown names, sizes, types), in the scenario's order."""
+    if not pset:
+        return {}, lambda block: []
+    names = [v.name for v in inspect_fmu(path).description.modelVariables if v.causality == "parameter"]
+    values: dict[str, float] = {}
+    found: list[tuple[Any, dict[str, float] | str]] = []
+    for p, (value, where) in pset.items():
+        got = _expand_values(None, p, value, names)
+        found.append((where, got))
+        if not isinstance(got, str):
+            values.update(got)
+
+    def problems(block: Block) -> list[str]:
+        out = []
+        for where, got in found:
+            if isinstance(got, str):
+                out.append(f"{sc.where(*where)}: block '{name}': {got}")
+            else:
+                out.extend(f"{sc.where(*where)}: block '{name}': {m}" for m in _type_problems(block, got))
+        return out
+
+    return values, problems
 
 
 def _unit_mapping(name: str, fmu: Path, raw: Mapping[str, Any] | None, replaced: Block | None) -> dict[str, PortMap]:
@@ -399,7 +431,7 @@ def resolve_fmu_path(spec: str, folder: Path, build_dir: Path | None = None) -> 
     '/s/plant.fmu'
     """
     if spec.startswith("project:"):
-        return defaults.project_fmu(spec[len("project:"):], build_dir)
+        return plugins.default_system().project_fmu(spec[len("project:"):], build_dir)
     if spec.startswith("dist:"):
         dist, _, rel = spec[5:].partition("/")
         try:
@@ -414,7 +446,8 @@ def resolve_fmu_path(spec: str, folder: Path, build_dir: Path | None = None) -> 
     return p if p.is_absolute() else folder / p
 
 
-def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Mapping[str, Any], fmu: Path) -> tuple[dict[str, float], list[str]]:
+def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Mapping[str, Any],
+                      fmu: Path) -> tuple[dict[str, float], list[str]]:
     values: dict[str, float] = {}
     bad: list[str] = []
     raw = {p: (v, ("system", "blocks", name, "parameters", p)) for p, v in (cfg.get("parameters") or {}).items()}
@@ -431,9 +464,14 @@ def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Ma
 def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str]) -> None:
     per_port: dict[str, list[Callable[[float], np.ndarray]]] = {}
     sizes: dict[str, int] = {}
+    aliases = plugins.default_system().DISTURBANCE_PORTS
     for i, d in enumerate(sc.data.get("disturbances", []) or []):
         where = sc.where("disturbances", i)
-        port = d.get("port") or defaults.DISTURBANCE_PORTS[d["body"]]
+        port = d.get("port") or aliases.get(d["body"])
+        if port is None:
+            problems.append(f"{where}: the default system names no body '{d['body']}' "
+                            f"(known: {', '.join(aliases) or 'none'}); give 'port: block.input'")
+            continue
         bname, pname = parse_port_ref(port)
         block = system.blocks.get(bname)
         scalars = resolve_ports(block.inputs, pname) if block is not None else None
@@ -444,7 +482,8 @@ def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str
         if value.size != len(scalars):
             problems.append(f"{where}: '{port}' has {len(scalars)} elements, value has {value.size}")
             continue
-        per_port.setdefault(port, []).append(profile_function(d["profile"], value, float(d.get("start", 0.0)), d.get("duration")))
+        per_port.setdefault(port, []).append(
+            profile_function(d["profile"], value, float(d.get("start", 0.0)), d.get("duration")))
         sizes[port] = len(scalars)
     for port, fns in per_port.items():
         bname, pname = parse_port_ref(port)

@@ -406,7 +406,10 @@ class MeAdapter(FmuAdapter):
         raise NotImplementedError
 
     def _update_discrete_states(self) -> tuple[bool, bool, bool, bool, float | None]:
-        """One discrete-state update: ``(needed again, terminate, nominals changed, states changed, next event time)``."""
+        """One discrete-state update.
+
+        Returns ``(needed again, terminate, nominals changed, states changed, next event time)``.
+        """
         raise NotImplementedError
 
     def _completed_integrator_step(self) -> tuple[bool, bool]:
@@ -426,8 +429,8 @@ class MeAdapter(FmuAdapter):
             self._nominals_changed |= nominals_changed
             if terminate:
                 self.terminated = True
-                raise errors.TerminationRequested(self.time, self.name,
-                                                  "the Model Exchange FMU set terminateSimulation in its event iteration")
+                raise errors.TerminationRequested(
+                    self.time, self.name, "the Model Exchange FMU set terminateSimulation in its event iteration")
             if not again:
                 break
         self._call("enterContinuousTimeMode", t, self._c_enter_ct)
@@ -556,7 +559,8 @@ class MeAdapter(FmuAdapter):
                 # a time event due at the current time (the FMU asked for one now)
                 same_time += 1
                 if same_time > 100:
-                    raise errors.StepError(now, self.name, f"100 time events at t = {now!r}: nextEventTime does not advance")
+                    raise errors.StepError(now, self.name,
+                                           f"100 time events at t = {now!r}: nextEventTime does not advance")
                 self.n_events["time"] += 1
                 self._event(now)
                 continue
@@ -674,7 +678,8 @@ class MeAdapter(FmuAdapter):
         last = np.full(len(d_idx), np.nan)
         get_args = (self.comp, d_args[1], d_args[2], last.ctypes.data_as(POINTER(c_double)), *d_args[4:])
         offer = self._deferred_set(fn, d_args, d_buf, last, "set discrete Float64 inputs",
-                                   lambda: self.check(int(self._c_get_real(*get_args)), "get discrete inputs", self.time))
+                                   lambda: self.check(int(self._c_get_real(*get_args)), "get discrete inputs",
+                                                      self.time))
 
         def set_split(*_a: Any) -> int:
             if self.solver is None:  # before the run: no mode restriction to honour here

@@ -39,9 +39,10 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     connection of the system. A connection between connectors of different units, or with a
     ``LinearTransformation``, or both (the unit conversion first, as SSP 1.0 orders them),
     becomes a ``scale``/``offset`` mapping of the end connector's input (ours = scale * vendor +
-    offset). A value bound to an unconnected input is held on it by a
-    source block ``ssp_start_<component>`` (as libcosim applies such a binding). Connections to or from the system's own connectors leave
-    those component inputs undriven (they hold their start values) and are listed in the notes.
+    offset). A value bound to an unconnected input is held on it by a source block
+    ``ssp_start_<component>`` (as libcosim applies such a binding). Connections to or from the
+    system's own connectors leave those component inputs undriven (they hold their start values)
+    and are listed in the notes.
 
     Raises
     ------
@@ -121,7 +122,8 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
                 lt_offset = c.offset or 0.0
                 scale, offset = scale / c.factor, offset - scale * lt_offset / c.factor
                 lt = f", then LinearTransformation factor {c.factor!r}, offset {lt_offset!r}"
-            notes.append(f"{c}: converted from '{su}' to '{du}'{lt} (ours = {scale!r} * vendor + {offset!r} at the input)")
+            notes.append(f"{c}: converted from '{su}' to '{du}'{lt} "
+                         f"(ours = {scale!r} * vendor + {offset!r} at the input)")
         elif c.factor is not None:
             # end = factor * start + offset, so start = end / factor - offset / factor
             scale, offset = 1.0 / c.factor, -(c.offset or 0.0) / c.factor

@@ -130,7 +130,8 @@ def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
     >>> deg = Unit("deg", (0, 0, 0, 0, 0, 0, 0, 1), 0.017453292519943295)
     >>> linear_map(deg, Unit("rad", (0, 0, 0, 0, 0, 0, 0, 1)))
     (0.017453292519943295, 0.0)
-    >>> degC, degF = Unit("degC", (0,) * 4 + (1, 0, 0, 0), 1.0, 273.15), Unit("degF", (0,) * 4 + (1, 0, 0, 0), 5 / 9, 255.3722222222222)
+    >>> kelvin = (0,) * 4 + (1, 0, 0, 0)
+    >>> degC, degF = Unit("degC", kelvin, 1.0, 273.15), Unit("degF", kelvin, 5 / 9, 255.3722222222222)
     >>> f, o = linear_map(degC, degF); round(f * 100.0 + o, 9)
     212.0
     """
@@ -260,8 +261,8 @@ def plan_mapping(
                 except ValueError:
                     units_say = " (the declared units do not convert)"
             note = (f"{block}.{port}{star}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
-                    f"'{pm.variable}{star}' [{_label(vendor)}] -> our [{target.name if target else 'unit unknown'}]"
-                    f"{units_say}{count}")
+                    f"'{pm.variable}{star}' [{_label(vendor)}] -> our "
+                    f"[{target.name if target else 'unit unknown'}]{units_say}{count}")
             plan[port] = replace(pm, unit=target, note=note)
             continue
         output = var.causality == "output"

@@ -9,7 +9,6 @@ import json
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -337,7 +336,9 @@ def is_sweep_file(path: str | Path) -> bool:
 
 def _base(spec: str, folder: Path, where: str) -> Scenario:
     if spec == "default":
-        return load_scenario(Path(str(resources.files("cosim") / "default_scenario.yaml")))
+        from ..plugins import default_scenario
+
+        return load_scenario(default_scenario())
     p = Path(spec)
     try:
         return load_scenario(p if p.is_absolute() else folder / p)
@@ -389,7 +390,8 @@ def parse_sweep(text: str, path: str | Path | None = None) -> Sweep:
     return sw
 
 
-def _axis(sw: Sweep, spec: Mapping[str, Any], where: tuple[Any, ...], values: list[Any], problems: list[str]) -> Axis | None:
+def _axis(sw: Sweep, spec: Mapping[str, Any], where: tuple[Any, ...], values: list[Any],
+          problems: list[str]) -> Axis | None:
     try:
         path = key_path(str(spec["key"]))
     except ValueError as exc:
@@ -490,7 +492,8 @@ def _check_cases(sw: Sweep) -> list[str]:
             where = sw.where()
             if m is not None:
                 for p, a in by_path.items():
-                    if _dotted(p) == m.group(1) or m.group(1).startswith(_dotted(p) + ".") or m.group(1).startswith(_dotted(p) + "["):
+                    d = _dotted(p)
+                    if d == m.group(1) or m.group(1).startswith(d + ".") or m.group(1).startswith(d + "["):
                         where = f"{sw.where(*a.where)}: axis '{a.name}'"
                         break
                 else:

@@ -4,7 +4,7 @@ One table, :func:`controller_contract`, parametrized by the start values (a scen
 gains, reference and nominal model: ``slungload export-controller``); :data:`CONTRACT` is the
 default (composite, slow FL, the V.B gains ``sim-fl``, the paper's nominal model), the one
 ``slungload build`` builds.  The port names are the Python controller block's
-(``cosim.control.LawBlock``): inputs ``q[1..7]``, ``qd[1..7]``, the realized wrench ``u[1..3]``
+(``slungload.control.LawBlock``): inputs ``q[1..7]``, ``qd[1..7]``, the realized wrench ``u[1..3]``
 and the actuators' ``saturated`` flag; outputs ``F_x``, ``F_y``, ``tau_z``.  The outputs are
 direct feedthrough of the inputs (the law of the inputs just set, as the Python block computes
 it in the same step); the integrator (eq 36) advances in ``doStep``.
@@ -63,7 +63,7 @@ def controller_contract(approach: str = "composite", slow: str = "fl",
 
     ``K_is`` absent means no integral action (``integral`` false, ``K_is`` zero).  The
     caller checks the values (the controllers' own classes do: see
-    :mod:`cosim.export_controller`).
+    :mod:`slungload.export_controller`).
     """
     from controllers.presets import preset_gains
 
@@ -98,7 +98,7 @@ def controller_contract(approach: str = "composite", slow: str = "fl",
                           size=(n, n), variability="tunable"))
     params.append(Var("q_ref", "Real", "parameter", "Reference joint angles q_d", ref, "rad",
                       size=7, variability="tunable"))
-    for name, start in NOMINAL_DEFAULTS.items():
+    for name in NOMINAL_DEFAULTS:
         doc, unit = _NOMINAL_DOC[name]
         size = 3 if name == "I_platform" else 0
         value = tuple(float(x) for x in nom[name]) if size else float(nom[name])

@@ -17,11 +17,12 @@ from pathlib import Path
 
 import pytest
 
-from cosim import cli, defaults
+from cosim import cli
 from cosim.blocks import FunctionBlock
 from cosim.mcaplog import STATUS_TOPIC, read_mcap, read_status
 from cosim.outputs import LOCK_NAME, RunFolder
 from cosim.registry import register_controller
+from slungload import defaults
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 BASE = "name: t\nsimulation: {duration: 0.1, step: 0.001}\ncontroller: {name: none}\n"
@@ -241,7 +242,9 @@ KEPT_CASES = [
     Case("missing-simulation", ERROR, "'simulation' is required", scenario="name: x\n"),
     Case("bad-port-reference", ERROR, "expected 'block.port'",
          scenario="name: x\nsimulation: {duration: 1}\nevents:\n  - {at: 1, set: {motor: 0}}\n"),
-    Case("bad-enum", ERROR, "expected one of platform, load, got 'sky'",
+    Case("bad-enum", ERROR, "expected one of constant, step, ramp, got 'sky'",
+         scenario="name: x\nsimulation: {duration: 1}\ndisturbances:\n  - {body: load, profile: sky, value: 1}\n"),
+    Case("unknown-body", ERROR, "key 'disturbances[0]': the default system names no body 'sky' (known: platform, load)",
          scenario="name: x\nsimulation: {duration: 1}\ndisturbances:\n  - {body: sky, profile: ramp, value: 1}\n"),
     Case("body-and-port", ERROR, "give exactly one of: body, port",
          scenario="name: x\nsimulation: {duration: 1}\ndisturbances:\n  - {body: load, port: plant.F_x, profile: step, value: 1}\n"),

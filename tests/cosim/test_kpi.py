@@ -147,7 +147,7 @@ logging: {{rate: {rate}}}
 def _sampled_slowest_rate(m_load: float) -> float:
     """ln|z| / dt of the slowest pole of the sampled closed loop at rest (CA-FL, 1 kHz)."""
     from controllers import build_controller
-    from controllers.analysis import rest_loop
+    from slungload.analysis.closed_loop import rest_loop
 
     return math.log(rest_loop({"m_load": m_load}, build_controller("sim-fl"), 1e-3).max_z) / 1e-3
 
@@ -191,9 +191,6 @@ def test_a_system_without_our_plant_gets_generic_statistics(tmp_path, tiny_fmu):
 def test_crane_kpis_apply_with_our_plant():
     r = Result([f"plant.q[{i}]" for i in range(1, 8)], T50, np.column_stack([_swing(-0.3)] * 7),
                outputs=[f"plant.q[{i}]" for i in range(1, 8)])
-    from cosim import defaults
-
-    defaults.register_builtin_kpis()
     k = compute_kpis(r)
     assert "signals" not in k and k["stability"] == "stable"
     assert k["stability_fit"]["rate_1_s"] == pytest.approx(-0.3, rel=0.01)

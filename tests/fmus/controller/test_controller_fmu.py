@@ -12,9 +12,9 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from cosim import cli, errors
-from cosim.control import LawBlock
-from cosim.export_controller import export_controller
 from cosim.run import run_scenario
+from slungload.control import LawBlock
+from slungload.export_controller import export_controller
 
 SATURATING = """name: integral_saturating
 description: superposition, slow PD with integral action, back-calculation, wind; the actuators saturate
@@ -33,7 +33,7 @@ disturbances:
   - {body: platform, profile: ramp, value: [5.0, 5.0, 0.0], start: 0.3, duration: 0.5}
 logging: {rate: 1000}
 """
-DEFAULT = (Path(__file__).resolve().parents[3] / "cosim" / "default_scenario.yaml").read_text()
+DEFAULT = (Path(__file__).resolve().parents[3] / "slungload" / "default_scenario.yaml").read_text()
 SIGNALS = ("plant.q", "plant.qd", "actuator.u", "actuator.F_motor")
 
 
@@ -127,9 +127,8 @@ def _libcosim_q(ssp: Path, n_steps: int, wind: dict) -> np.ndarray:
     """Run ``ssp`` in libcosim with the plant inputs ``wind`` set from the start; q after each step."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-
     from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.ERROR)
     ex = CosimExecution.from_ssp_file(str(ssp))   # step: the SSD's OSP FixedStepAlgorithm, in s
