@@ -34,7 +34,8 @@ class _Slot(ctypes.Structure):
         ("n_gather", c_long), ("dst", c_void_p), ("src", c_void_p), ("u", c_void_p),
         ("set", c_void_p), ("vr_set", c_void_p), ("n_set", c_size_t), ("u_set", c_void_p),
         ("step", c_void_p), ("h", c_double),
-        ("fmi3", c_int), ("get_int3", c_void_p), ("nv_int", c_size_t), ("get3", c_void_p), ("nv_get", c_size_t), ("set3", c_void_p), ("nv_set", c_size_t),
+        ("fmi3", c_int), ("get_int3", c_void_p), ("nv_int", c_size_t), ("get3", c_void_p), ("nv_get", c_size_t),
+        ("set3", c_void_p), ("nv_set", c_size_t),
         ("step3", c_void_p), ("flags", c_void_p * 3), ("last_t", c_void_p),
     ]
 
@@ -124,8 +125,9 @@ class FmuGroup:
             s.comp = _address(d["comp"])
             s.get, s.vr_get, s.n_get, s.y_get = (_address(d["get"]), _address(d["vr_get"]), d["n_get"],
                                                  _address(d["y_get"]))
-            s.get_int, s.vr_int, s.n_int, s.buf_int, s.y_int = (_address(d["get_int"]), _address(d["vr_int"]),
-                                                                d["n_int"], _address(d["buf_int"]), _address(d["y_int"]))
+            s.get_int, s.vr_int, s.n_int, s.buf_int, s.y_int = (
+                _address(d["get_int"]), _address(d["vr_int"]), d["n_int"], _address(d["buf_int"]),
+                _address(d["y_int"]))
             s.y, s.n_y = d["y"].ctypes.data, d["y"].size
             s.n_gather, s.src, s.dst, s.u = len(src), src.ctypes.data, dst.ctypes.data, d["u"].ctypes.data
             s.set, s.vr_set, s.n_set, s.u_set = (_address(d["set"]), _address(d["vr_set"]), d["n_set"],

@@ -253,13 +253,10 @@ def test_the_default_system_runs_as_the_plain_block_loop_bit_for_bit(fmus, remov
     into the input buffers) change no bit of the default system's record (3 FMUs + the law)."""
     from importlib import resources
 
-    from cosim import control, defaults
     from cosim.assemble import assemble
     from cosim.scenario import parse_scenario
 
-    defaults.register_builtin_controllers()
-    control.register_laws()
-    text = (resources.files("cosim") / "default_scenario.yaml").read_text().replace(
+    text = (resources.files("slungload") / "default_scenario.yaml").read_text().replace(
         "logging: {rate: 50}", "logging: {rate: 1000}")
     if remove:
         text += f"system: {{remove: [{', '.join(remove)}]}}\n"
