@@ -27,7 +27,7 @@ from cosim.mcaplog import read_mcap, read_status, result_from_log
 from cosim.outputs import PARTIAL_MCAP
 
 ROOT = Path(__file__).resolve().parents[2]
-TRIALS = 8          # per signal
+TRIALS = 20         # per signal, as issue 11 asks (20 SIGTERM, 20 SIGKILL)
 DURATION = 60.0
 PROBE_EVERY = 0.05  # simulated seconds between two lines of the probe
 SCENARIO = f"""\
