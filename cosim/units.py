@@ -368,7 +368,7 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
     list of str
         The set-up log: the per-port conversions of the mappings and one line per converted
         connection (ports, units, factor, offset), plus a note for each connection where one end
-        has a unit and the other none.
+        has a unit and the other, an FMU, none (Python blocks have no units: no note).
 
     Raises
     ------
@@ -386,6 +386,8 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
         if su is None and du is None:
             continue
         if su is None or du is None:
+            if getattr(src if su is None else dst, "info", None) is None:
+                continue  # a Python block: it has no units by design, so the note would say nothing
             key = ("note", w.src_block, _base(w.src_port), w.dst_block, _base(w.dst_port), _label(su), _label(du))
             groups.setdefault(key, []).append(w)
             continue
