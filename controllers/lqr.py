@@ -50,6 +50,12 @@ LQR_GAINS = {
 
 
 @dataclass(frozen=True)
+class _LinearBlock(ctypes.Structure):
+    """``law_block_linear`` of fmus/plant/law_block.h."""
+
+    _fields_ = [(n, ctypes.c_void_p) for n in ("K", "u_ref", "x", "u")]
+
+
 class LqrDesign:
     """An LQR design: gain ``K`` (3x14, ``u = -K x``), Riccati ``P``, weights and figures."""
 
@@ -239,6 +245,18 @@ class LqrController(Controller):
             self._c_fn = fn
             self._c_args = tuple(ctypes.c_void_p(a.ctypes.data) for a in
                                  (self._c_K, self._u_ref, self._c_q, self._c_qd, self._c_u))
+
+    def native_block(self, dt: float) -> tuple[int, int, object]:
+        """The law as a native block (fmus/plant/law_block.h): the address of ``law_block_linear_step``,
+        of its context, and the object that keeps the context alive (``dt`` unused: no state)."""
+        ptr = lambda a: a.ctypes.data   # noqa: E731
+        ctx = _LinearBlock(K=ptr(self._c_K), u_ref=ptr(self._u_ref), x=ptr(self._c_x), u=ptr(self._c_u))
+        fn = self.model._lib.law_block_linear_step
+        return ctypes.cast(fn, ctypes.c_void_p).value, ctypes.addressof(ctx), ctx
+
+    def native_error(self, code: int) -> str:
+        """The message of a nonzero code of the native block (the linear law has none)."""
+        return f"code {code}"
 
     def __call__(self, t: float, q, qd) -> np.ndarray:
         if self.backend == "c":

@@ -101,6 +101,19 @@ def transformed_dynamics(model: NominalModel, q, qd=None) -> dict[str, np.ndarra
             "Jbar_o": Jbar[:, :3], "Jbar_l": Jbar[:, 3:5], "Jbar_n": Jbar[:, 5:]}
 
 
+#: The codes of osc_law (fmus/plant/osc_law.h) and their messages.
+_OSC_ERRORS = {1: "nominal mass matrix not positive definite",
+               2: "nominal task inertia J_t M^-1 J_t^T not positive definite (J_t singular)",
+               11: "singular 3x3 control matrix Jbar_o^T",
+               12: "singular 2x2 control matrix lam_l"}
+
+
+class _OscBlock(ctypes.Structure):
+    """``law_block_osc`` of fmus/plant/law_block.h."""
+
+    _fields_ = [(n, ctypes.c_void_p) for n in ("gains", "ref", "p", "g_eff", "x", "u")]
+
+
 class OperationalSpaceController(Controller):
     """Operational-space control (eqs 21-25) for the overhead crane.
 
@@ -173,17 +186,26 @@ class OperationalSpaceController(Controller):
                                  (self._c_gains, self._c_ref, self._c_q, self._c_qd,
                                   self.model._p, self.model._g_eff, self._c_u))
 
+    def native_block(self, dt: float) -> tuple[int, int, object]:
+        """The law as a native block (fmus/plant/law_block.h): the address of ``law_block_osc_step``,
+        of its context, and the object that keeps the context alive (``dt`` unused: no state)."""
+        ptr = lambda a: a.ctypes.data   # noqa: E731
+        ctx = _OscBlock(gains=ptr(self._c_gains), ref=ptr(self._c_ref), p=ptr(self.model._p),
+                        g_eff=ptr(self.model._g_eff), x=ptr(self._c_x), u=ptr(self._c_u))
+        fn = self.model._lib.law_block_osc_step
+        return ctypes.cast(fn, ctypes.c_void_p).value, ctypes.addressof(ctx), ctx
+
+    def native_error(self, code: int) -> str:
+        """The message of a nonzero code of the native block (as :meth:`__call__` raises it)."""
+        return f"{_OSC_ERRORS.get(code, f'code {code}')} at q={self._c_q.tolist()}"
+
     def __call__(self, t: float, q, qd) -> np.ndarray:
         if self.backend == "c":
             self._c_q[:] = q
             self._c_qd[:] = qd
             rc = self._c_fn(*self._c_args)
             if rc:
-                what = {1: "nominal mass matrix not positive definite",
-                        2: "nominal task inertia J_t M^-1 J_t^T not positive definite (J_t singular)",
-                        11: "singular 3x3 control matrix Jbar_o^T",
-                        12: "singular 2x2 control matrix lam_l"}.get(rc, f"code {rc}")
-                raise np.linalg.LinAlgError(f"{what} at q={self._c_q.tolist()}")
+                raise np.linalg.LinAlgError(self.native_error(rc))
             return self._c_u.copy()
         model = self.model
         model.osc(q, qd)

@@ -81,6 +81,19 @@ def c_gain_block(gains: Mapping[str, np.ndarray]) -> np.ndarray:
     return np.concatenate([np.asarray(gains[k], dtype=float).ravel() if k in gains
                            else np.zeros(sizes[k] ** 2) for k in C_GAIN_ORDER])
 
+#: The anti-windup's code of the native block (LAW_BLOCK_SINGULAR_K_IS, fmus/plant/law_block.h).
+_SINGULAR_K_IS = 21
+
+
+class _TimescaleBlock(ctypes.Structure):
+    """``law_block_timescale`` of fmus/plant/law_block.h."""
+
+    _fields_ = [("composite", ctypes.c_int), ("slow_pd", ctypes.c_int), ("stateful", ctypes.c_int),
+                ("aw_mode", ctypes.c_int), ("tracking_time", ctypes.c_double), ("tol", ctypes.c_double),
+                ("dt", ctypes.c_double)] + [(n, ctypes.c_void_p) for n in (
+                    "gains", "ref", "p", "g_eff", "x", "z", "u", "Bs", "inc", "u_applied", "u_cmd", "state")]
+
+
 # Joints frozen (set to the reference, zero rate) in each state the composite law evaluates:
 # row 0 the slow "hat" state (m and f frozen), row 1 the medium-fast one (f frozen), row 2 full.
 _CA_KEEP = np.array([[1, 1, 1, 0, 0, 0, 0],
@@ -171,7 +184,9 @@ class _TimeScaleController(Controller):
         self._c_Bs = np.zeros(9)
         self._c_inc = np.zeros(3)
         self._c_uapp = np.zeros(3)
-        self._c_dt = 0.0
+        self._c_ucmd = np.zeros(3)
+        #: [a block stepped it, a command awaits its anti-windup, that step's dt]: shared with the C block
+        self._c_state = np.zeros(3)
         ptr = lambda a: ctypes.c_void_p(a.ctypes.data)   # noqa: E731
         law, integrate, aw = lib.timescale_law, lib.timescale_integrate, lib.timescale_anti_windup
         law.restype = ctypes.c_int
@@ -189,6 +204,30 @@ class _TimeScaleController(Controller):
         self._c_args_z = head + (ptr(self._z),) + tail    # with it
         self._c_int_args = (ptr(self._c_ref), ptr(self._c_q), ptr(self._z), ptr(self._c_inc))
         self._c_aw_mode = ANTI_WINDUP.index(self.anti_windup)
+        self._c_block_fn = lib.law_block_timescale_step
+
+    def native_block(self, dt: float) -> tuple[int, int, object]:
+        """The law as a native block of step ``dt`` (fmus/plant/law_block.h): the address of
+        ``law_block_timescale_step``, of its context, and the object that keeps the context alive."""
+        ptr = lambda a: a.ctypes.data   # noqa: E731
+        ctx = _TimescaleBlock(
+            composite=int(self.approach == "composite"), slow_pd=int(self.slow == "pd"),
+            stateful=int(self.stateful), aw_mode=self._c_aw_mode, tracking_time=self.tracking_time,
+            tol=self.saturation_tol, dt=float(dt), gains=ptr(self._c_gains), ref=ptr(self._c_ref),
+            p=ptr(self.model._p), g_eff=ptr(self.model._g_eff), x=ptr(self._c_x), z=ptr(self._z),
+            u=ptr(self._c_u), Bs=ptr(self._c_Bs), inc=ptr(self._c_inc), u_applied=ptr(self._c_uapp),
+            u_cmd=ptr(self._c_ucmd), state=ptr(self._c_state))
+        return ctypes.cast(self._c_block_fn, ctypes.c_void_p).value, ctypes.addressof(ctx), ctx
+
+    def native_error(self, code: int) -> str:
+        """The message of a nonzero code of the native block (as :meth:`step` and :meth:`applied` raise it)."""
+        if code == _SINGULAR_K_IS:
+            return f"singular K_is {self._K_is.tolist()}"
+        try:
+            self._c_error(code)
+        except np.linalg.LinAlgError as exc:
+            return str(exc)
+        return f"code {code}"  # pragma: no cover - _c_error always raises
 
     def _call_c(self, q, qd, args) -> np.ndarray:
         self._c_q[:] = q
@@ -251,9 +290,9 @@ class _TimeScaleController(Controller):
             if not self.stateful:
                 return self._call_c(q, qd, self._c_args).copy()
             u = self._call_c(q, qd, self._c_args_z).copy()
+            self._c_ucmd[:] = u
             self._c_integrate(dt, *self._c_int_args)
-            self._c_dt = dt
-            self._last = u
+            self._c_state[1:] = (1.0, dt)
             return u
         if not self.stateful:
             return self._law(q, qd, None)[0]
@@ -270,17 +309,21 @@ class _TimeScaleController(Controller):
         omitted, any difference between ``u_applied`` and the command above ``saturation_tol``
         (relative) counts.  Back-calculation acts only on a saturated step.
         """
-        if not self.stateful or self._last is None or self.anti_windup == "none":
+        if not self.stateful or self.anti_windup == "none":
             return
         if self.backend == "c":
-            u_cmd, self._last = self._last, None
+            if not self._c_state[1]:
+                return
+            self._c_state[1] = 0.0
             self._c_uapp[:] = u_applied
             rc = self._c_aw(self._c_aw_mode, self._c_gains.ctypes.data, self.tracking_time,
-                            self.saturation_tol, u_cmd.ctypes.data, self._c_Bs.ctypes.data,
-                            self._c_dt, self._c_inc.ctypes.data, self._c_uapp.ctypes.data,
+                            self.saturation_tol, self._c_ucmd.ctypes.data, self._c_Bs.ctypes.data,
+                            float(self._c_state[2]), self._c_inc.ctypes.data, self._c_uapp.ctypes.data,
                             -1 if saturated is None else int(bool(saturated)), self._z.ctypes.data)
             if rc:
                 raise np.linalg.LinAlgError(f"singular K_is {self._K_is.tolist()}")
+            return
+        if self._last is None:
             return
         u_cmd, Bs, dt, inc = self._last
         self._last = None
@@ -304,6 +347,8 @@ class _TimeScaleController(Controller):
     def reset(self) -> None:
         self._z[:] = 0.0
         self._last = None
+        if self.backend == "c":
+            self._c_state[1] = 0.0
 
 
 class CompositeController(_TimeScaleController):

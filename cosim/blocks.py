@@ -186,6 +186,25 @@ class Block:
         advance = None if cls.advance is Block.advance else self.advance
         return read, self.exchange if self.needs_exchange() else None, advance
 
+    def native_block(self) -> tuple[int, int] | None:
+        """``(step, ctx)``: the addresses of a C function and its context when the block is a
+        *native block* (cosim/README.md, "Native blocks"), else None (the default).
+
+        ``int step(void *ctx, double t, const double *in, double *out)`` is then the whole of
+        the block's phase (:meth:`exchange` for a block with feedthrough, else
+        :meth:`read_state_outputs`; the block has no :meth:`advance`): ``in`` holds
+        ``len(inputs)`` doubles in :attr:`inputs` order, ``out`` receives ``len(outputs)``
+        doubles in :attr:`outputs` order, and it returns 0, or a nonzero code that
+        :meth:`native_failed` turns into the error. The master's compiled loop
+        (:mod:`cosim.fmu_group`) then calls it with the FMUs around it, without Python; the
+        block's Python phase must compute the same (ideally by calling the same function).
+        """
+        return None
+
+    def native_failed(self, code: int, t: float) -> None:
+        """Raise the error of :meth:`native_block`'s step returning the nonzero ``code`` at ``t``."""
+        raise errors.StepError(t, self.name, f"the native step returned {code}")
+
     def feedthrough_inputs(self) -> list[str]:
         """Inputs on which some output depends directly, in :attr:`inputs` order."""
         used = set().union(*self.feedthrough.values()) if self.feedthrough else set()

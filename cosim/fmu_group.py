@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FmuGroup", "library", "native_enabled"]
+__all__ = ["FmuGroup", "StepRun", "library", "native_enabled"]
 
 _LIB: Any = None
 _TRIED = False
@@ -37,11 +37,25 @@ class _Slot(ctypes.Structure):
         ("fmi3", c_int), ("get_int3", c_void_p), ("nv_int", c_size_t), ("get3", c_void_p), ("nv_get", c_size_t),
         ("set3", c_void_p), ("nv_set", c_size_t),
         ("step3", c_void_p), ("flags", c_void_p * 3), ("last_t", c_void_p),
+        ("nstep", c_void_p), ("nctx", c_void_p), ("nphase", c_int),
     ]
 
 
 class _Group(ctypes.Structure):
-    _fields_ = [("slots", POINTER(_Slot)), ("n", c_int), ("sig", c_void_p), ("code", c_int), ("in_step", c_int)]
+    _fields_ = [("slots", POINTER(_Slot)), ("n", c_int), ("sig", c_void_p), ("code", c_int), ("in_step", c_int),
+                ("native_rc", c_int)]
+
+
+class _Tap(ctypes.Structure):
+    _fields_ = [("idx", c_void_p), ("width", c_long), ("buf", c_void_p), ("t", c_void_p), ("chunk", c_long),
+                ("n", c_long)]
+
+
+class _Run(ctypes.Structure):
+    _fields_ = [("g", c_void_p), ("t0", c_double), ("h", c_double), ("k", c_long), ("k_end", c_long),
+                ("log_every", c_long), ("rec_t", c_void_p), ("rec_v", c_void_p), ("n_sig", c_long),
+                ("n_rec", c_long), ("check", c_int), ("stop_on_record", c_int), ("taps", POINTER(_Tap)),
+                ("n_taps", c_int), ("phase", c_int), ("pos", c_int)]
 
 
 def native_enabled() -> bool:
@@ -73,10 +87,13 @@ def library() -> Any:
 
     lib = load_helper("fmu_group", without="every FMU block is called from Python")
     if lib is not None:
-        for fn in (lib.fg_read, lib.fg_advance):
+        for fn in (lib.fg_read, lib.fg_read_at, lib.fg_exchange, lib.fg_advance, lib.fg_steps):
             fn.restype = c_int
         lib.fg_read.argtypes = [c_void_p, c_int, c_int]
+        lib.fg_read_at.argtypes = [c_void_p, c_int, c_int, c_double]
+        lib.fg_exchange.argtypes = [c_void_p, c_int, c_double, c_int]
         lib.fg_advance.argtypes = [c_void_p, c_int, c_double]
+        lib.fg_steps.argtypes = [c_void_p]
     _LIB = lib
     return lib
 
@@ -101,7 +118,10 @@ class FmuGroup:
     lib : ctypes library
         :func:`library`.
     members : list of (index, slot dict)
-        The master's block index and :meth:`~cosim.fmu_block.FmuBlock.native_slot` of each member.
+        The master's block index and :meth:`~cosim.fmu_block.FmuBlock.native_slot` of each member,
+        or, for a native block (:meth:`~cosim.blocks.Block.native_block`), ``{"native": (step,
+        ctx), "phase": 1 or 2, "u": its input buffer, "y": its outputs}`` (phase 1: called by
+        :attr:`read`, 2: by :attr:`exchange`).
     signals : ndarray
         The master's signal buffer (the inputs are gathered from it).
     gathers : list of ndarray
@@ -122,6 +142,14 @@ class FmuGroup:
             dst = np.arange(len(src), dtype=np.dtype(c_long))
             self._keep += [src, dst, d]
             s = _Slot()
+            if "native" in d:
+                s.nstep, s.nctx = d["native"]
+                s.nphase = d["phase"]
+                s.y, s.n_y = d["y"].ctypes.data, d["y"].size
+                s.n_gather, s.src, s.dst, s.u = len(src), src.ctypes.data, dst.ctypes.data, d["u"].ctypes.data
+                self.members.append(i)
+                self._slots.append(s)
+                continue
             s.comp = _address(d["comp"])
             s.get, s.vr_get, s.n_get, s.y_get = (_address(d["get"]), _address(d["vr_get"]), d["n_get"],
                                                  _address(d["y_get"]))
@@ -155,10 +183,13 @@ class FmuGroup:
         g = self._group
         g.slots, g.n = self._array, self.n
         ptr = ctypes.addressof(g)
-        #: ``read(start, check)``: read the members from ``start`` (their state outputs, then the
-        #: NaN/inf check of all their outputs when ``check``); returns ``n``, or the position of
-        #: the first that failed, with :attr:`code`.
-        self.read = functools.partial(self._lib.fg_read, ptr)
+        #: ``read(start, check, t)``: read the members from ``start`` (their state outputs, then the
+        #: NaN/inf check of all their outputs when ``check``; the native blocks of phase 1 are
+        #: called); returns ``n``, or the position of the first that failed, with :attr:`code`.
+        self.read = functools.partial(self._lib.fg_read_at, ptr)
+        #: ``exchange(start, t, check)``: call the native blocks of phase 2 from ``start``;
+        #: returns ``n``, or the position of the first that failed, with :attr:`code`.
+        self.exchange = functools.partial(self._lib.fg_exchange, ptr)
         #: ``advance(start, t)``: gather, set and step the members from ``start``; returns ``n``,
         #: or the position of the first that failed, with :attr:`code` and :attr:`in_step`.
         self.advance = functools.partial(self._lib.fg_advance, ptr)
@@ -167,6 +198,15 @@ class FmuGroup:
     def code(self) -> int:
         """The last failure's FMI status, or -1 for a non-finite output."""
         return int(self._group.code)
+
+    @property
+    def native_rc(self) -> int:
+        """A native block's own nonzero return when :attr:`code` is -2."""
+        return int(self._group.native_rc)
+
+    def native_phase(self, j: int) -> int:
+        """Member ``j``'s phase when it is a native block (1 read, 2 exchange), else 0."""
+        return int(self._slots[j].nphase) if self._slots[j].nstep else 0
 
     @property
     def in_step(self) -> bool:
@@ -178,3 +218,73 @@ class FmuGroup:
         del self._slots[j]
         del self.members[j]
         self._rebuild()
+
+
+class StepRun:
+    """Whole macro steps of a group that is the whole system in one C call each (``fg_steps``).
+
+    Parameters
+    ----------
+    group : FmuGroup
+        Every block of the system, in the master's order, all at the base step.
+    t0, h : float
+        The base grid ``t = t0 + k*h``.
+    log_every : int
+        Record a row at every step ``k`` with ``k % log_every == 0``.
+    rec_t, rec_v : ndarray
+        The record's time column and its rows (C-contiguous, ``rec_v.shape[1] == signals.size``).
+    check : bool
+        The NaN/inf checks.
+    stop_on_record : bool
+        Return after each step that recorded a row (the master's listeners are then due).
+    taps : list
+        Objects with ``indices`` (int array into the signals), ``buf`` (float64, ``(chunk,
+        len(indices))``, C-contiguous), ``t`` (``(chunk,)``) and the fill count ``n``: row ``n``
+        takes the signals and the time at every step.
+    """
+
+    def __init__(self, group: FmuGroup, t0: float, h: float, log_every: int, rec_t: np.ndarray,
+                 rec_v: np.ndarray, check: bool, stop_on_record: bool, taps: list[Any]) -> None:
+        self._fn = group._lib.fg_steps
+        self.taps = list(taps)
+        self.group, self.rec_t = group, rec_t
+        self._keep: list[Any] = [rec_v]
+        self._taps = (_Tap * max(1, len(self.taps)))()
+        for c, tap in zip(self._taps, self.taps):
+            idx = np.ascontiguousarray(tap.indices, dtype=np.dtype(c_long))
+            self._keep.append(idx)
+            c.idx, c.width, c.buf, c.t, c.chunk = (idx.ctypes.data, len(idx), tap.buf.ctypes.data,
+                                                   tap.t.ctypes.data, len(tap.t))
+        r = self.run = _Run()
+        r.g = ctypes.addressof(group._group)
+        r.t0, r.h, r.log_every = t0, h, log_every
+        r.rec_t, r.rec_v, r.n_sig = rec_t.ctypes.data, rec_v.ctypes.data, rec_v.shape[1]
+        r.check, r.stop_on_record = int(check), int(stop_on_record)
+        r.taps, r.n_taps = self._taps, len(self.taps)
+        self._ptr = ctypes.addressof(r)
+
+    def __call__(self, k: int, k_end: int, n_rec: int, phase: int = 0, pos: int = 0) -> int:
+        """Run steps ``k .. k_end - 1`` with ``n_rec`` record rows written so far, step ``k`` from
+        ``phase`` (2 exchange, 3 advance; 0: the whole step) at member ``pos``; returns 0 (whole
+        steps done, up to :attr:`k`) or the phase of the failure at step :attr:`k` (1 read, 2
+        exchange, 3 advance) in member :attr:`pos`. :attr:`n_rec` and the taps' ``n`` are updated."""
+        r, taps, ctaps = self.run, self.taps, self._taps
+        r.k, r.k_end, r.n_rec, r.phase, r.pos = k, k_end, n_rec, phase, pos
+        for c, tap in zip(ctaps, taps):
+            c.n = tap.n
+        phase = self._fn(self._ptr)
+        for c, tap in zip(ctaps, taps):
+            tap.n = c.n
+        return phase
+
+    @property
+    def k(self) -> int:
+        return int(self.run.k)
+
+    @property
+    def n_rec(self) -> int:
+        return int(self.run.n_rec)
+
+    @property
+    def pos(self) -> int:
+        return int(self.run.pos)

@@ -168,6 +168,17 @@ class Master:
         self.native = native_enabled()
         #: The block names of each run the last run called natively.
         self.native_groups: list[list[str]] = []
+        #: Native blocks (:meth:`~cosim.blocks.Block.native_block`) join the compiled runs (with :attr:`native`).
+        self.native_blocks = True
+        #: Run several macro steps in one C call when the whole system is one compiled run and
+        #: nothing in Python is due (no event, progress call or listener) (with :attr:`native`).
+        self.native_steps = True
+        #: Macro steps the last run made in multi-step C calls.
+        self.native_steps_done = 0
+        #: Consumers of chosen signals at every macro step: each has ``indices`` (into
+        #: :attr:`signals`), ``buf`` (``(chunk, len(indices))`` float64), ``t`` (``(chunk,)``), the
+        #: fill count ``n`` and ``flush()`` (called when ``n == chunk``, at the end and on failure).
+        self.taps: list[Any] = []
         self._layout()
 
     # -- set-up -----------------------------------------------------------------------------
@@ -348,6 +359,7 @@ class Master:
         except BaseException as exc:
             self._partial_timing(timing, blocks, t_setup)
             result.time, result.values = rec_t[: self._n_rec], rec_v[: self._n_rec]
+            self._flush_taps()
             result.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
             result.error = f"{type(exc).__name__}: {exc}" if isinstance(exc, KeyboardInterrupt) else str(exc)
             self._finish(blocks, result)
@@ -357,6 +369,7 @@ class Master:
                 pass
             raise
         result.time, result.values = rec_t[:n_rec_done], rec_v[:n_rec_done]
+        self._flush_taps()
         if self._terminated is not None:
             req = self._terminated
             result.status = "terminated"
@@ -409,12 +422,18 @@ class Master:
         # runs of FMI CS blocks read and stepped by one C call per phase, at their first block
         group_of: list[Any] = [None] * len(blocks)
         self.native_groups = []
+        exch_group: list[Any] = [None] * len(blocks)   # a run's native exchanges, at its first
         if self.native and all(r == 1 for r in ratios):
-            for grp in self._native_groups(blocks, observer, steps_h):
+            for grp in self._native_groups(blocks, observer, steps_h, reads, exchanges, advances):
                 lead = grp.members[0]
                 group_of[lead] = grp
-                for i in grp.members:
+                for j, i in enumerate(grp.members):
                     reads[i] = advances[i] = None
+                    if grp.native_phase(j):
+                        exchanges[i] = None
+                exch = [i for j, i in enumerate(grp.members) if grp.native_phase(j) == 2]
+                if exch:  # the run's native exchanges, at the first of them
+                    exch_group[exch[0]] = grp
                 reads[lead] = advances[lead] = grp
                 self.native_groups.append([blocks[i].name for i in grp.members])
         plan = self._event_plan
@@ -433,10 +452,23 @@ class Master:
         # the NaN/inf check of a block's outputs: the bound dot with its scaled ones (NaN/inf propagate)
         finite_args = [(y.dot, tiny[: len(y)]) for y in outs]
         check = self.check_finite
+        taps = self.taps
+        fused = self._step_run(blocks, group_of, exch_group, reads, exchanges, advances, observer, rec_t, rec_v)
+        self.native_steps_done = 0
+        skip = 0
         wall0 = self._wall0 = _time.perf_counter()
         for k in range(n_steps + 1):
+            if k < skip:  # done by the multi-step C call
+                continue
             self._k_done = k
             t = t0 + k * h
+            if fused is not None and k < last and (ip >= len(plan) or plan[ip][0] > k):
+                k_end = min(last, plan[ip][0]) if ip < len(plan) else last
+                skip, last, n_done, alive = self._native_steps(fused, k, k_end, blocks, ratios, steps_h, last,
+                                                               progress, every_progress, n_steps, observer,
+                                                               alive, outs)
+                n_fmu_steps += n_done
+                continue
             while ip < len(plan) and plan[ip][0] <= k:
                 plan[ip][1]()
                 ip += 1
@@ -449,15 +481,12 @@ class Master:
                 if grp is not None:
                     pos = 0
                     while True:
-                        pos = grp.read(pos, check)
+                        pos = grp.read(pos, check, t)
                         if pos == grp.n:
                             break
                         m = grp.members[pos]
-                        code = grp.code
                         try:
-                            if code < 0:
-                                self._check_outputs(blocks[m].name, t)
-                            blocks[m].get_failed(code, t)
+                            self._group_failed(grp, blocks[m], t)
                         except Exception as exc:
                             if not observer[m]:
                                 raise
@@ -482,6 +511,22 @@ class Master:
                         raise
                     alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
             for i in due:
+                grp = exch_group[i]
+                if grp is not None:
+                    pos = 0
+                    while True:
+                        pos = grp.exchange(pos, t, check)
+                        if pos == grp.n:
+                            break
+                        m = grp.members[pos]
+                        try:
+                            self._group_failed(grp, blocks[m], t)
+                        except Exception as exc:
+                            if not observer[m]:
+                                raise
+                            alive, due = self._drop(m, blocks[m].name, t, exc, alive, due, outs)
+                            grp.remove(pos)
+                    continue
                 fn = exchanges[i]
                 if fn is not None:
                     try:
@@ -506,6 +551,8 @@ class Master:
                 self._n_rec += 1
                 for listener in listeners:
                     listener(t, sig)
+            for tap in taps:
+                _tap_row(tap, sig, t)
             if k == last:
                 break
             n_fmu_steps += len(due)
@@ -559,28 +606,139 @@ class Master:
         timing.simulated_s = last * h
         return self._n_rec
 
-    def _native_groups(self, blocks: list[Block], observer: list[bool], steps_h: list[float]) -> list[Any]:
+    def _native_groups(self, blocks: list[Block], observer: list[bool], steps_h: list[float],
+                       reads: list[Any], exchanges: list[Any], advances: list[Any]) -> list[Any]:
         """Runs of consecutive blocks that :mod:`cosim.fmu_group` can call, each led by a block
-        that is not an observer (an observer that fails leaves its run, the run goes on)."""
+        that is not an observer (an observer that fails leaves its run, the run goes on): FMU
+        blocks and native blocks (whose exchanges the run calls at its first native one, so no
+        block with an exchange in Python may follow a native one in the same run)."""
         from .fmu_group import FmuGroup, library
 
         lib = library()
         if lib is None:
             return []
         runs: list[list[tuple[int, dict[str, Any]]]] = []
-        open_run = False
+        open_run = has_native = False
         for i, b in enumerate(blocks):
             slot_fn = getattr(b, "native_slot", None)
             slot = slot_fn() if slot_fn is not None else None
+            if slot is None and self.native_blocks:
+                slot = self._native_block_slot(b, reads[i], exchanges[i], advances[i])
+            if slot is not None and "native" not in slot and exchanges[i] is not None and has_native:
+                open_run = False  # its Python exchange would come after the run's native ones
             if slot is None:
                 open_run = False
             elif open_run:
                 runs[-1].append((i, slot))
+                has_native = has_native or "native" in slot
             elif not observer[i]:
                 runs.append([(i, slot)])
-                open_run = True
+                open_run, has_native = True, "native" in slot
         return [FmuGroup(lib, run, self.signals, [self.in_slots[blocks[i].name] for i, _ in run],
                          [steps_h[i] for i, _ in run]) for run in runs]
+
+    @staticmethod
+    def _native_block_slot(b: Block, read: Any, exchange: Any, advance: Any) -> dict[str, Any] | None:
+        """The slot of a native block (:meth:`~cosim.blocks.Block.native_block`) in a compiled run:
+        its C step in the one phase it has (read, or exchange), or None."""
+        native = b.native_block()
+        if native is None or advance is not None or (read is None) == (exchange is None):
+            return None
+        if exchange is None and not b.reads_inputs_early():
+            return None
+        return {"native": native, "phase": 1 if exchange is None else 2, "u": b.u, "y": b.y}
+
+    def _group_failed(self, grp: Any, block: Block, t: float) -> None:
+        """Raise the failure of ``block`` in a compiled run's read or exchange (:attr:`grp.code`)."""
+        code = grp.code
+        if code == -1:
+            self._check_outputs(block.name, t)
+        if code == -2:
+            block.native_failed(grp.native_rc, t)
+        block.get_failed(code, t)  # type: ignore[attr-defined]
+
+    def _flush_taps(self) -> None:
+        for tap in self.taps:
+            tap.flush()
+
+    # -- several macro steps in one C call ------------------------------------------------------
+    def _step_run(self, blocks: list[Block], group_of: list[Any], exch_group: list[Any], reads: list[Any],
+                  exchanges: list[Any], advances: list[Any], observer: list[bool], rec_t: np.ndarray,
+                  rec_v: np.ndarray) -> Any:
+        """The multi-step C call (:class:`cosim.fmu_group.StepRun`) when one compiled run is the
+        whole system and nothing of it is left to Python; else None."""
+        if not (self.native and self.native_steps) or not blocks or group_of[0] is None:
+            return None
+        grp = group_of[0]
+        if grp.members != list(range(len(blocks))):
+            return None
+        if any(f is not None for f in exchanges) or any(f is not None for f in (*reads[1:], *advances[1:])):
+            return None
+        if any(g is not None and g is not grp for g in exch_group):
+            return None
+        from .fmu_group import StepRun
+
+        for tap in self.taps:
+            if not (tap.buf.flags.c_contiguous and tap.buf.dtype == np.float64 and tap.t.flags.c_contiguous
+                    and tap.buf.shape == (len(tap.t), len(tap.indices))):
+                return None
+        return StepRun(grp, self.t0, self.h, self.log_every, rec_t, rec_v, self.check_finite,
+                       bool(self.listeners), self.taps)
+
+    def _native_steps(self, run: Any, k: int, k_end: int, blocks: list[Block], ratios: list[int],
+                      steps_h: list[float], last: int, progress: Callable[[int, int], None] | None,
+                      every_progress: int, n_steps: int, observer: list[bool], alive: list[int],
+                      outs: list[np.ndarray]) -> tuple[int, int, int, list[int]]:
+        """Macro steps ``k ..`` (up to ``k_end``, the next event or the last point, and past no
+        progress call) in C, and what the per-step loop does between or after them in Python:
+        the listeners of the row recorded last, full taps, the progress call, and a failure:
+        raised as the per-step loop raises it, or, for an observer (dropped) or a termination
+        request (the last point then follows), the rest of the step in C again. Returns the next
+        step, the last point, the block steps made and the blocks alive."""
+        if progress is not None:
+            k_end = min(k_end, -(-k // every_progress) * every_progress + 1)
+        grp = run.group
+        phase = pos = n_done = 0
+        while True:
+            n_rec0 = self._n_rec
+            start = phase
+            phase = run(k, k_end, n_rec0, phase, pos)
+            kk, pos = run.k, run.pos
+            self._n_rec = run.n_rec
+            self._k_done = kk if phase else kk - 1
+            self.native_steps_done += kk - k
+            # block steps as the per-step loop counts them: at each step's advance
+            n_done += (kk - k + (phase == 3) - (start == 3)) * len(alive)
+            if self._n_rec > n_rec0 and self.listeners:   # one row at most: the last step's
+                for listener in self.listeners:
+                    listener(float(run.rec_t[self._n_rec - 1]), self.signals)
+            for tap in self.taps:
+                if tap.n == len(tap.t):
+                    tap.flush()
+            if phase == 0:
+                if progress is not None and (kk - 1) % every_progress == 0:
+                    progress(kk - 1, n_steps)
+                return kk, last, n_done, alive
+            t = self.t0 + kk * self.h
+            m = grp.members[pos]
+            try:
+                if phase == 3:
+                    try:
+                        blocks[m].step_failed(grp.code, grp.in_step, t, steps_h[m])  # type: ignore[attr-defined]
+                    except errors.TerminationRequested as req:
+                        if self._terminated is None:
+                            self._terminated = req
+                        last = min(last, kk + ratios[m])
+                        k_end = min(k_end, last)
+                        pos += 1
+                else:
+                    self._group_failed(grp, blocks[m], t)
+            except Exception as exc:
+                if not observer[m]:
+                    raise
+                alive, _ = self._drop(m, blocks[m].name, t, exc, alive, alive, outs)
+                grp.remove(pos)
+            k = kk
 
     def _check_outputs(self, block: str, t: float) -> None:
         """Raise :class:`~cosim.errors.NumericalError` naming the first non-finite output of ``block``."""
@@ -603,6 +761,16 @@ class Master:
             if note is not None:
                 note(t, block, message)
         return [j for j in alive if j != i], [j for j in due if j != i]
+
+
+def _tap_row(tap: Any, sig: np.ndarray, t: float) -> None:
+    """Row ``n`` of a tap takes its signals and the time; a full tap is flushed."""
+    n = tap.n
+    sig.take(tap.indices, out=tap.buf[n])
+    tap.t[n] = t
+    tap.n = n + 1
+    if n + 1 == len(tap.t):
+        tap.flush()
 
 
 def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray,

@@ -16,6 +16,7 @@ the preset (default per law in :data:`DEFAULT_PRESETS`); every other key is an o
 
 from __future__ import annotations
 
+import ctypes
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -39,6 +40,12 @@ class LawBlock(PythonBlock):
     (the actuator's outputs of the same names): they reach the law through ``applied`` for
     anti-windup.  When nothing is connected to them they keep their start value NaN and the law
     is told nothing.
+
+    A law of backend ``"c"`` (one with ``native_block``: the composite, superposition, OSC and
+    LQR laws) makes this a native block of the engine (:meth:`native_block`, cosim/README.md):
+    the whole step, anti-windup included, is one C function (fmus/plant/law_block.c), which the
+    master's compiled loop calls directly and the Python path through ctypes; a law of backend
+    ``"python"`` (or any other object with ``step`` and ``applied``) is called from Python.
     """
 
     input_ports = {"q": 7, "qd": 7, "u": 3, "saturated": 1}
@@ -48,25 +55,56 @@ class LawBlock(PythonBlock):
         super().__init__(name, step_size, start={"u": math.nan, "saturated": math.nan})
         self.law = law
         self._started = False
-        self._sat_slot = self.inputs.index("saturated")
+        native = getattr(law, "native_block", None)
+        self._native = native(self.step_size) if native is not None and getattr(law, "backend", "c") == "c" else None
+        if self._native is not None:
+            fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p,
+                                  ctypes.c_void_p)(self._native[0])
+            self._fn = fn
+        self._in = np.full(len(self.inputs), math.nan)   # step()'s inputs, contiguous
 
-    def step(self, t: float, inputs: Mapping[str, Any]) -> Mapping[str, Any]:
-        u_real, sat = inputs["u"], inputs["saturated"]
-        if self._started and not np.isnan(u_real).any():
+    def native_block(self) -> tuple[int, int] | None:
+        """The C step function's address and its context's (fmus/plant/law_block.h), or None for a
+        law called from Python."""
+        return None if self._native is None else (self._native[0], self._native[1])
+
+    def native_failed(self, code: int, t: float) -> None:
+        """Raise the error of the C step's nonzero ``code``, as the Python path names it."""
+        raise errors.StepError(t, self.name, f"LinAlgError: {self.law.native_error(code)}")
+
+    def _law_step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        """The block's step: the inputs ``u`` (in :attr:`inputs` order, contiguous) -> the wrench into ``y``."""
+        if self._native is not None:
+            rc = self._fn(self._native[1], t, u.ctypes.data, y.ctypes.data)
+            if rc:
+                raise np.linalg.LinAlgError(self.law.native_error(rc))
+            return
+        u_real, sat = u[14:17], u[17]
+        if self._started and u_real[0] == u_real[0]:      # NaN: nothing connected
             self.law.applied(u_real, None if sat != sat else bool(sat > 0.5))
         self._started = True
-        u = self.law.step(t, inputs["q"], inputs["qd"], self.step_size)
-        return {"F_x": float(u[0]), "F_y": float(u[1]), "tau_z": float(u[2])}
+        y[:] = self.law.step(t, u[:7], u[7:14], self.step_size)
+
+    def step(self, t: float, inputs: Mapping[str, Any]) -> Mapping[str, Any]:
+        buf = self._in
+        buf[:7], buf[7:14], buf[14:17], buf[17] = inputs["q"], inputs["qd"], inputs["u"], inputs["saturated"]
+        y = np.empty(3)
+        self._law_step(t, buf, y)
+        return {"F_x": float(y[0]), "F_y": float(y[1]), "tau_z": float(y[2])}
+
+    def bind(self, u: np.ndarray, y: np.ndarray) -> None:
+        super().bind(u, y)
+        self._uy = (u.ctypes.data, y.ctypes.data)   # the C step's buffers: the master's, contiguous
 
     def _call(self, t: float) -> None:
         # The hot path of :meth:`step` without the per-call dictionaries (ports are fixed).
+        if self._native is not None:
+            rc = self._fn(self._native[1], t, *self._uy)
+            if rc:
+                self.native_failed(rc, t)
+            return
         try:
-            q, qd, u_real = self._in_view["q"], self._in_view["qd"], self._in_view["u"]
-            if self._started and u_real[0] == u_real[0]:      # NaN: nothing connected
-                sat = self.u[self._sat_slot]
-                self.law.applied(u_real, None if sat != sat else bool(sat > 0.5))
-            self._started = True
-            self.y[:] = self.law.step(t, q, qd, self.step_size)
+            self._law_step(t, self.u, self.y)
         except Exception as exc:  # name the block and the time, as every Python block does
             raise errors.StepError(t, self.name, f"{type(exc).__name__}: {exc}") from exc
 
