@@ -49,13 +49,13 @@ LQR_GAINS = {
 }
 
 
-@dataclass(frozen=True)
 class _LinearBlock(ctypes.Structure):
     """``law_block_linear`` of fmus/plant/law_block.h."""
 
     _fields_ = [(n, ctypes.c_void_p) for n in ("K", "u_ref", "x", "u")]
 
 
+@dataclass(frozen=True)
 class LqrDesign:
     """An LQR design: gain ``K`` (3x14, ``u = -K x``), Riccati ``P``, weights and figures."""
 
