@@ -1,31 +1,34 @@
 """Master benchmark: fmpy.simulate_fmu on the plant alone vs our master, microseconds per step.
 
-Run: ``python benchmarks/bench_master.py [--duration 20] [--repeat 3]``. All figures come from
-one process on this machine (best of ``--repeat`` runs); compare them as differences:
+Run: ``python benchmarks/bench_master.py [--duration 20] [--repeat 3] [--before /work/main]``. All
+figures come from one process on this machine (best of ``--repeat`` runs; ``--before``: one more
+process with that checkout's code); compare them as differences. Issue 14's list:
 
 - (a) ``fmpy.simulate_fmu`` on the plant, 20 s at 1 ms (fmpy's own loop, recording every step);
-- (b) a bare loop over fmpy's high-level API (``setReal`` + ``doStep`` + ``getReal`` per step);
-- (c) a bare ctypes loop with preallocated arrays (the FMU's own cost with batched I/O);
-- (d) our master on the plant alone, (e) with a Python controller block at 1 ms in the loop;
-- (f) the full default system of ``slungload run`` (plant, actuator map and estimator FMUs, the
-  composite controller, all at 1 kHz; no log file), (g) the same without the estimator;
-- each FMU of (f) alone (its read and step, one C call each, its inputs held at their values
-  1 s into the run: an approximation of its cost in the loop, which depends on the inputs), and
-  their sum with the law's;
-- the controller's variants in the default system: its law in C (the default backend), in
-  Python (``backend: python``), and the exported controller FMU in its place; and the all-FMU
-  loop (plant, actuator, controller FMU, controller read after doStep) in our master and in
-  OSP libcosim (when libcosimpy is installed).
-- the costs: the Python block's overhead per call ((e) - (d) - its law alone), the default
-  law alone, the NaN/inf checks ((e) and (f) with ``check_finite`` on minus off) and the MCAP log
-  of ``slungload run`` at 50 Hz and 1 kHz ((f) with the listener minus without).
+- (b) today's full loop: the default system of ``slungload run`` (plant, actuator map and
+  estimator FMUs, the composite controller, all at 1 kHz; no log file) with one C call per phase
+  per step and the law called from Python (``Master.native_steps = native_blocks = False``);
+  (b0) the same with ``--before``'s code;
+- (c) the new full loop: the law a native block in the compiled run, several macro steps per C
+  call (the default); (d) the same without the estimator;
+- (e) the plant with a user's Python PD block at 1 ms;
+- (f) the all-FMU loop (plant, actuator, controller FMU, controller read after doStep) in our
+  master and in OSP libcosim (when libcosimpy is installed);
+- the costs: the per-step calls instead of the multi-step one, the NaN/inf checks (on minus
+  off), the in-memory record at 1 kHz instead of 50 Hz, and the MCAP log of ``slungload run`` at
+  50 Hz and 1 kHz ((c) with the listener minus without).
+
+Other figures: a bare loop over fmpy's high-level API, a bare ctypes loop with preallocated
+arrays (the FMU's own cost with batched I/O), our master on the plant alone (the master's
+overhead per FMU step is that minus the ctypes loop), the Python block's overhead per call, the
+default law alone, each FMU of (c) alone (its read and step, one C call each, its inputs held at
+their values 1 s into the run: an approximation of its cost in the loop, which depends on the
+inputs), and the controller's variants without the estimator (law in C, in Python, the exported
+controller FMU).
 
 Every variant runs once per round, the rounds interleaved, and each figure is its best round
 (the machine may be shared: contention only adds). The clock is the process's CPU time
 (``--clock wall`` for wall time); a master's figure covers its loop, not the FMUs' set-up.
-
-The master's overhead per FMU step is (d) - (c): what the orchestration adds to the FMU's own
-batched set + doStep + get.
 """
 
 from __future__ import annotations
@@ -189,12 +192,19 @@ def _run_us(m: Master, n: int) -> float:
 
 def bench_default_system(n: int, remove: tuple[str, ...] = (), backend: str | None = None,
                          controller_fmu: Path | None = None, feedthrough: bool = True, check: bool = True,
-                         mcap_rate: float | None = None) -> float:
+                         mcap_rate: float | None = None, native_steps: bool = True, native_blocks: bool = True,
+                         record_rate: float | None = None) -> float:
     """us per macro step of the built-in default scenario's system: no log file, or an MCAP log
     at ``mcap_rate`` Hz (the listener ``slungload run`` attaches); NaN/inf checks on or off;
-    the controller's variants as in :func:`_default_master`."""
-    m = _default_master(remove, mcap_rate, backend, controller_fmu, feedthrough)
+    the controller's variants as in :func:`_default_master`; ``native_steps=False``: one C call
+    per phase per step (the per-step loop), ``native_blocks=False`` too: the law called from
+    Python (the loop before native blocks); ``record_rate``: the in-memory record's rate (Hz,
+    default the scenario's 50 Hz)."""
+    m = _default_master(remove, mcap_rate if mcap_rate is not None else record_rate, backend, controller_fmu,
+                        feedthrough)
     m.check_finite = check
+    m.native_steps = native_steps
+    m.native_blocks = native_blocks
     with tempfile.TemporaryDirectory() as tmp:
         if mcap_rate is not None:
             from cosim.mcaplog import McapLogger
@@ -254,7 +264,7 @@ def bench_default_blocks(n: int) -> dict[str, float]:
                 read_c, advance_c = grp.read, grp.advance
                 t = CLOCK[0]()
                 for k in range(n):
-                    read_c(0, False)
+                    read_c(0, False, k * H)
                     advance_c(0, k * H)
             else:
                 for k in range(n):
@@ -302,12 +312,50 @@ system: {{remove: [estimator], blocks: {{controller: {{fmu: '{controller_fmu}', 
     return (CLOCK[0]() - t0) / n * 1e6
 
 
+_BEFORE = """
+import sys, time
+from importlib import resources
+from cosim.assemble import assemble
+from cosim.scenario import parse_scenario
+text = (resources.files("slungload") / "default_scenario.yaml").read_text()
+best = []
+for _ in range({repeat}):
+    m = assemble(parse_scenario(text, "default_scenario.yaml")).master
+    marks = []
+    m.run(n_steps={n}, progress=lambda k, _n: marks.append((k, {clock}())))
+    (k0, t0), (k1, t1) = marks[0], marks[-1]
+    best.append((t1 - t0) / (k1 - k0) * 1e6)
+print(min(best))
+"""
+
+
+def bench_before(tree: Path, n: int, repeat: int) -> float:
+    """(b0): the full default system with another checkout's code (``--before``, e.g. main before
+    this work), in a subprocess, best of ``repeat``; nan when it fails."""
+    import os
+    import subprocess
+    import sys
+
+    clock = "time.process_time" if CLOCK[0] is time.process_time else "time.perf_counter"
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    env.pop("SLUNGLOAD_BUILD_DIR", None)  # that tree's own build folder
+    proc = subprocess.run([sys.executable, "-c", _BEFORE.format(n=n, repeat=repeat, clock=clock)], cwd=tree,
+                          env=env, capture_output=True, text=True, check=False)
+    try:
+        return float(proc.stdout.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        print(f"  (--before {tree} failed: {proc.stderr.strip()[-300:]})")
+        return float("nan")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
                     help="cpu: this process's CPU time (what contention on a shared machine does not inflate)")
+    ap.add_argument("--before", type=Path, default=None,
+                    help="another checkout (e.g. /work/main): its full default loop as (b0), in a subprocess")
     args = ap.parse_args(argv)
     CLOCK[0] = time.process_time if args.clock == "cpu" else time.perf_counter
     fmu = build_fmu(FMUS[0])
@@ -327,6 +375,10 @@ def main(argv: list[str] | None = None) -> None:
         "f_log1k": lambda: bench_default_system(n, mcap_rate=1000),
         "law": lambda: bench_default_law(n),
         "g": lambda: bench_default_system(n, ("estimator",)),
+        "f_old": lambda: bench_default_system(n, native_steps=False, native_blocks=False),
+        "f_step": lambda: bench_default_system(n, native_steps=False),
+        "f_rec1k": lambda: bench_default_system(n, record_rate=1000),
+        "g_old": lambda: bench_default_system(n, ("estimator",), native_steps=False, native_blocks=False),
         "parts": lambda: bench_default_blocks(n),
     }
     runs: dict[str, list] = {k: [] for k in variants}
@@ -336,34 +388,7 @@ def main(argv: list[str] | None = None) -> None:
     part_runs = runs.pop("parts")
     parts = {name: min(r[name] for r in part_runs) for name in part_runs[0]}
     v = {k: min(x) for k, x in runs.items()}
-    a, d, e, f, g = v["a"], v["d"], v["e"], v["f"], v["g"]
-    print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat} interleaved rounds, "
-          f"{args.clock} us per step (ratio to (a)):")
-
-    def row(label: str, x: float, extra: str = "") -> None:
-        print(f"  {label:<52} {x:8.2f}  ({x / a:4.2f}){extra}")
-
-    row("(a) fmpy.simulate_fmu", a)
-    row("(b) fmpy API loop: setReal(3)+doStep+getReal(14)", v["b"])
-    row(f"(c) raw ctypes: set({n_in})+doStep+get({n_out}) batched", v["c"])
-    row("(d) cosim master, plant alone (3 inputs driven)", d)
-    row("(e) cosim master, plant + Python PD block at 1 kHz", e)
-    row("(f) full default system: 3 FMUs + composite, 1 kHz", f, f"   {1e3 / f:5.1f} x real time")
-    row("(g) the same without the estimator", g, f"   {1e3 / g:5.1f} x real time; (g)/(f) {g / f:4.2f}")
-    print("  costs, us per step:")
-    print(f"    master overhead per FMU step (d - c)             {d - v['c']:8.2f}")
-    print(f"    Python PD block in the loop (e - d)              {e - d:8.2f}")
-    print(f"      of which the PD law's own step                 {v['pd']:8.2f}")
-    print(f"      block overhead per call (e - d - law)          {e - d - v['pd']:8.2f}")
-    print(f"    the default controller's law alone               {v['law']:8.2f}")
-    own = sum(parts.values())
-    print("    each FMU alone, inputs held at 1 s (approximate)  "
-          + ", ".join(f"{k} {x:.2f}" for k, x in parts.items()))
-    print(f"      those FMUs + the law, no master (ratio to (a)) {own + v['law']:8.2f}  ({(own + v['law']) / a:4.2f})")
-    print(f"    NaN/inf checks, (e) on - off                     {e - v['e_off']:8.2f}")
-    print(f"    NaN/inf checks, (f) on - off                     {f - v['f_off']:8.2f}")
-    print(f"    MCAP log at 50 Hz, (f) with - without            {v['f_log'] - f:8.2f}")
-    print(f"    MCAP log at 1 kHz, (f) with - without            {v['f_log1k'] - f:8.2f}")
+    before = bench_before(args.before, n, args.repeat) if args.before is not None else None
     from slungload.export_controller import export_controller
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -371,24 +396,62 @@ def main(argv: list[str] | None = None) -> None:
 
         ctrl = export_controller(resources.files("slungload") / "default_scenario.yaml",
                                  Path(tmp) / "controller.fmu").path
-        variants = [(bench_simulate_fmu, (fmu, n)),
-                    (bench_default_system, (n, ("estimator",), "c")),
-                    (bench_default_system, (n, ("estimator",), "python")),
-                    (bench_default_system, (n, ("estimator",), None, ctrl)),
-                    (bench_default_system, (n, ("estimator",), None, ctrl, False)),
-                    (bench_libcosim_all_fmu, (n, tmp, ctrl))]
+        variants2 = [(bench_simulate_fmu, (fmu, n)),
+                     (bench_default_system, (n, ("estimator",), "c")),
+                     (bench_default_system, (n, ("estimator",), "python")),
+                     (bench_default_system, (n, ("estimator",), None, ctrl)),
+                     (bench_default_system, (n, ("estimator",), None, ctrl, False)),
+                     (bench_libcosim_all_fmu, (n, tmp, ctrl))]
         # interleaved (each repetition runs every variant once), best of the repetitions: on a
         # shared machine the load then disturbs the variants alike
-        rounds = [[f(*a) for f, a in variants] for _ in range(args.repeat)]
-        a, fc, fp, ff, fj, lc = (min(r[i] for r in rounds) for i in range(len(variants)))
-    print(f"  (a) again, interleaved with the following           {a:8.2f}")
-    print("  without the estimator, the controller as:")
-    print(f"    composite law in C (backend c, the default)      {fc:8.2f}   ({fc / a:5.2f} x (a))")
-    print(f"    composite law in Python (backend python)         {fp:8.2f}   ({fp / a:5.2f} x (a))")
-    print(f"    the exported controller FMU (feedthrough)        {ff:8.2f}   ({ff / a:5.2f} x (a))")
-    print(f"    all-FMU loop, our master (controller after step) {fj:8.2f}   ({fj / a:5.2f} x (a))")
-    print(f"    all-FMU loop, OSP libcosim                       {lc:8.2f}   ({lc / a:5.2f} x (a))")
+        rounds = [[fn(*xs) for fn, xs in variants2] for _ in range(args.repeat)]
+        a2, fc, fp, ff, fj, lc = (min(r[i] for r in rounds) for i in range(len(variants2)))
+    a, d, e, f, g = v["a"], v["d"], v["e"], v["f"], v["g"]
+    print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat} interleaved rounds, "
+          f"{args.clock} us per step (ratio to (a)):")
 
+    def row(label: str, x: float, extra: str = "", ref: float | None = None) -> None:
+        print(f"  {label:<56} {x:8.2f}  ({x / (ref or a):4.2f}){extra}")
+
+    print(" issue 14's list:")
+    row("(a) fmpy.simulate_fmu, plant alone", a)
+    if before is not None:
+        row(f"(b0) full default loop, code of {args.before}", before, f"   {1e3 / before:5.1f} x real time")
+    row("(b) today's full loop: a C call per phase, law from Python", v["f_old"], f"   {1e3 / v['f_old']:5.1f} x real time")
+    row("(c) the new full loop: 3 FMUs + native law, multi-step", f, f"   {1e3 / f:5.1f} x real time")
+    row("(d) the new loop without the estimator", g, f"   {1e3 / g:5.1f} x real time; (d)/(c) {g / f:4.2f}")
+    row("    the same, today's loop", v["g_old"])
+    row("(e) plant + a user's Python PD block at 1 kHz", e)
+    row("(f) all-FMU loop (plant, actuator, controller FMU): ours", fj, ref=a2)
+    row("    the same in OSP libcosim", lc, ref=a2)
+    print("  costs, us per step (differences of the above):")
+    print(f"    the new loop in per-step calls (one per phase), - (c)    {v['f_step'] - f:8.2f}")
+    print(f"    NaN/inf checks, (c) on - off                             {f - v['f_off']:8.2f}")
+    print(f"    NaN/inf checks, (e) on - off                             {e - v['e_off']:8.2f}")
+    print(f"    the record at 1 kHz instead of 50 Hz, (c)                {v['f_rec1k'] - f:8.2f}")
+    print(f"    MCAP log at 50 Hz, (c) with - without                    {v['f_log'] - f:8.2f}")
+    print(f"    MCAP log at 1 kHz, (c) with - without                    {v['f_log1k'] - f:8.2f}")
+    print(" other figures:")
+    row("fmpy API loop: setReal(3)+doStep+getReal(14)", v["b"])
+    row(f"raw ctypes: set({n_in})+doStep+get({n_out}) batched", v["c"])
+    row("cosim master, plant alone (3 inputs driven)", d)
+    print(f"    master overhead per FMU step (plant alone - raw ctypes)  {d - v['c']:8.2f}")
+    print(f"    Python PD block in the loop ((e) - plant alone)          {e - d:8.2f}")
+    print(f"      of which the PD law's own step                         {v['pd']:8.2f}")
+    print(f"      block overhead per call                                {e - d - v['pd']:8.2f}")
+    print(f"    the default controller's law alone (law.step)            {v['law']:8.2f}")
+    own = sum(parts.values())
+    print("    each FMU alone, inputs held at 1 s (approximate)          "
+          + ", ".join(f"{k} {x:.2f}" for k, x in parts.items()))
+    print(f"      those FMUs + the law, no master (ratio to (a))         {own + v['law']:8.2f}  ({(own + v['law']) / a:4.2f})")
+    print(f"    master and law share of (c): (c) - the FMUs alone        {f - own:8.2f}")
+    print(f"  (a) again, interleaved with the following               {a2:8.2f}")
+    print("  without the estimator, the controller as:")
+    print(f"    composite law in C (backend c, the default)          {fc:8.2f}   ({fc / a2:5.2f} x (a))")
+    print(f"    composite law in Python (backend python)             {fp:8.2f}   ({fp / a2:5.2f} x (a))")
+    print(f"    the exported controller FMU (feedthrough)            {ff:8.2f}   ({ff / a2:5.2f} x (a))")
+    print(f"    all-FMU loop, our master (controller after step)     {fj:8.2f}   ({fj / a2:5.2f} x (a))")
+    print(f"    all-FMU loop, OSP libcosim                           {lc:8.2f}   ({lc / a2:5.2f} x (a))")
 
 if __name__ == "__main__":
     main()

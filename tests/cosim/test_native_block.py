@@ -202,6 +202,7 @@ def test_a_termination_request_in_a_multi_step_call(strict_fmus, loop_fmu, gain_
         return m, m.run(n_steps=200)
 
     (m, r), (_, r2), (m3, r3) = run("multi-step"), run("python"), run("per-step")
+    assert m3.native_steps_done == 0
     assert m.native_groups == [["stair", "a", "gain"]] and m.native_steps_done == 90
     assert r.status == r2.status == r3.status == "terminated" and r.terminated == r2.terminated == r3.terminated
     assert r.time[-1] == 9.0 and r.values.tobytes() == r2.values.tobytes() == r3.values.tobytes()

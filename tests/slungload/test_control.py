@@ -41,3 +41,115 @@ def test_unknown_preset_is_a_scenario_error(tmp_path, fmus):
     sc.write_text(SCENARIO.format(law="composite", gains="{preset: nope}"))
     with pytest.raises(errors.ScenarioError, match="unknown gain preset 'nope'"):
         run_scenario(sc, tmp_path / "out")
+
+
+DEFAULT = """\
+name: native
+simulation: {{duration: 0.3, step: 0.001}}
+initial_state:
+  q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+controller: {{name: {law}, step: 0.001, gains: {gains}}}
+logging: {{rate: 1000}}
+"""
+
+
+def _master(tmp_path, law="composite", gains="{preset: sim-fl}"):
+    from cosim.assemble import assemble
+    from cosim.scenario import load_scenario  # the scenario file's own folder: tmp_path
+
+    sc = tmp_path / f"{law}.yaml"
+    sc.write_text(DEFAULT.format(law=law, gains=gains))
+    return assemble(load_scenario(sc)).master
+
+
+@pytest.mark.parametrize("law, gains", [
+    ("composite", "{preset: sim-fl}"),
+    ("composite", "{preset: sim-fl, K_is: [200, 200, 50], anti_windup: back-calculation}"),
+    ("superposition", "{preset: sim-pd, slow: pd, K_is: [100, 100, 20]}"),
+    ("osc", "{preset: crane-osc}"),
+    ("lqr", "{preset: lqr}"),
+])
+def test_the_default_system_in_one_c_call_per_steps_is_the_python_path_bit_for_bit(tmp_path, fmus, law, gains):
+    """Plant, actuator, estimator and the law (a native block): one compiled run, its macro
+    steps in multi-step C calls; the same numbers as the per-step compiled path and as the
+    master calling every block from Python (the law then through ctypes, its state shared)."""
+    runs = {}
+    for path in ("python", "per-step", "multi-step"):
+        m = _master(tmp_path, law, gains)
+        m.native, m.native_steps = path != "python", path == "multi-step"
+        runs[path] = (m, m.run(n_steps=300))
+    m, r = runs["multi-step"]
+    assert m.native_groups == [["plant", "actuator", "estimator", "controller"]] and m.native_steps_done == 300
+    assert runs["per-step"][0].native_groups == m.native_groups and runs["python"][0].native_groups == []
+    for path in ("python", "per-step"):
+        assert runs[path][1].values.tobytes() == r.values.tobytes(), path
+    assert np.ptp(r["controller.F_x"]) > 1.0   # the law acts
+
+
+def test_a_python_law_keeps_the_python_block_path_within_1e_12(tmp_path, fmus):
+    """backend: python is no native block (the run of FMUs stops before it) and agrees with C."""
+    gains = "{preset: sim-fl, K_is: [200, 200, 50]}"
+    m_c, m_py = _master(tmp_path, gains=gains), _master(tmp_path, gains=gains[:-1] + ", backend: python}")
+    r_c, r_py = m_c.run(n_steps=300), m_py.run(n_steps=300)
+    assert m_py.native_groups == [["plant", "actuator", "estimator"]] and m_py.native_steps_done == 0
+    cmd = ["controller.F_x", "controller.F_y", "controller.tau_z"]
+    scale = max(1.0, float(np.abs(np.column_stack([r_c[c] for c in cmd])).max()))
+    for c in cmd:
+        np.testing.assert_allclose(r_py[c], r_c[c], rtol=0, atol=1e-12 * scale)
+
+
+@pytest.mark.parametrize("anti_windup", ["conditional", "back-calculation"])
+def test_the_block_step_is_one_logic_for_both_interfaces_and_backends(anti_windup):
+    """LawBlock.step (the mapping interface) and the master's hot path are the same C call for
+    backend c, and the Python reference for backend python: over a run of states, realized
+    wrenches and saturation flags (anti-windup on), equal bit for bit between the two
+    interfaces and to 1e-12 between the backends, integrators included."""
+    from slungload.control import LawBlock
+
+    def block(backend):
+        law = build_controller("sim-fl", law="composite", gains={"K_is": [200.0, 200.0, 50.0]},
+                               anti_windup=anti_windup, backend=backend)
+        return LawBlock("controller", 0.001, law)
+
+    rng = np.random.default_rng(3)
+    hot, mapped, ref = block("c"), block("c"), block("python")
+    assert hot.native_block() is not None and ref.native_block() is None
+    u, y = np.full(18, np.nan), np.zeros(3)
+    hot.bind(u, y)
+    for k in range(40):
+        q = 0.2 * rng.standard_normal(7)
+        qd = 0.5 * rng.standard_normal(7)
+        real = rng.standard_normal(3) * 50.0 if k % 5 else np.full(3, np.nan)
+        sat = float(k % 3 == 0) if k % 7 else np.nan
+        u[:7], u[7:14], u[14:17], u[17] = q, qd, real, sat
+        hot._call(k * 0.001)
+        inputs = {"q": q, "qd": qd, "u": real, "saturated": sat}
+        out = mapped.step(k * 0.001, inputs)
+        out_ref = ref.step(k * 0.001, inputs)
+        assert [out["F_x"], out["F_y"], out["tau_z"]] == y.tolist()
+        np.testing.assert_allclose([out_ref[p] for p in ("F_x", "F_y", "tau_z")], y, rtol=1e-12,
+                                   atol=1e-12 * max(1.0, np.abs(y).max()))
+    assert hot.law.integral.tolist() == mapped.law.integral.tolist() and np.abs(hot.law.integral).max() > 1e-4
+    np.testing.assert_allclose(ref.law.integral, hot.law.integral, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("law, preset", [("composite", "sim-fl"), ("osc", "crane-osc")])
+def test_a_failing_native_law_is_named_as_the_law_names_it(law, preset):
+    """The C step's code becomes the law's own message (here: a NaN state, no positive definite
+    mass matrix), on the hot path as a StepError naming the block and the time."""
+    from slungload.control import LawBlock
+
+    q = np.full(7, np.nan)
+    with pytest.raises(np.linalg.LinAlgError) as direct:
+        build_controller(preset, law=law).step(0.0, q, np.zeros(7), 0.001)
+    b = LawBlock("controller", 0.001, build_controller(preset, law=law))
+    u, y = np.zeros(18), np.zeros(3)
+    u[:7] = q
+    b.bind(u, y)
+    with pytest.raises(errors.StepError) as hot:
+        b._call(0.002)
+    assert str(hot.value) == f"t = 0.002 s: block 'controller' failed: LinAlgError: {direct.value}"
+    assert "not positive definite" in str(direct.value)
+    with pytest.raises(np.linalg.LinAlgError, match="not positive definite") as mapped:
+        b.step(0.002, {"q": q, "qd": np.zeros(7), "u": np.zeros(3), "saturated": 0.0})
+    assert str(mapped.value) == str(direct.value)
