@@ -72,10 +72,14 @@ class LawBlock(PythonBlock):
         """Raise the error of the C step's nonzero ``code``, as the Python path names it."""
         raise errors.StepError(t, self.name, f"LinAlgError: {self.law.native_error(code)}")
 
-    def _law_step(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """The block's step: the inputs ``u`` (in :attr:`inputs` order, contiguous) -> the wrench into ``y``."""
+    def _law_step(self, t: float, u: np.ndarray, y: np.ndarray, addresses: tuple[int, int] | None = None) -> None:
+        """The block's step, the one logic of both interfaces (:meth:`step`, the master's
+        :meth:`_call`): the inputs ``u`` (in :attr:`inputs` order, contiguous; ``addresses``: its
+        and ``y``'s, when known) -> the wrench into ``y``. The C step (fmus/plant/law_block.c)
+        does the same for a law of backend ``"c"``."""
         if self._native is not None:
-            rc = self._fn(self._native[1], t, u.ctypes.data, y.ctypes.data)
+            ua, ya = addresses if addresses is not None else (u.ctypes.data, y.ctypes.data)
+            rc = self._fn(self._native[1], t, ua, ya)
             if rc:
                 raise np.linalg.LinAlgError(self.law.native_error(rc))
             return
@@ -98,13 +102,8 @@ class LawBlock(PythonBlock):
 
     def _call(self, t: float) -> None:
         # The hot path of :meth:`step` without the per-call dictionaries (ports are fixed).
-        if self._native is not None:
-            rc = self._fn(self._native[1], t, *self._uy)
-            if rc:
-                self.native_failed(rc, t)
-            return
         try:
-            self._law_step(t, self.u, self.y)
+            self._law_step(t, self.u, self.y, self._uy)
         except Exception as exc:  # name the block and the time, as every Python block does
             raise errors.StepError(t, self.name, f"{type(exc).__name__}: {exc}") from exc
 
