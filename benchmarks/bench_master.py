@@ -140,7 +140,8 @@ def bench_ctypes(fmu: Path, n: int, n_in: int, n_out: int) -> float:
     return dt / n * 1e6
 
 
-def bench_master(fmu: Path, n: int, with_controller: bool, check: bool = True) -> tuple[float, int, int]:
+def bench_master(fmu: Path, n: int, with_controller: bool, check: bool = True,
+                 native_steps: bool = True) -> tuple[float, int, int]:
     plant = FmuBlock("plant", fmu, H, parameters=Q0)
     blocks = [plant]
     conns = []
@@ -151,6 +152,7 @@ def bench_master(fmu: Path, n: int, with_controller: bool, check: bool = True) -
     # alone, the wrench inputs are driven by events (zero), so the master sets them every step
     events = [] if with_controller else [Event(0.0, f"plant.{w}", 0.0) for w in ("F_x", "F_y", "tau_z")]
     m = Master(System(blocks, conns), H, log_every=10, events=events, check_finite=check)
+    m.native_steps = native_steps
     n_in = plant._n[0] + plant._n[1]  # real inputs it writes per step (known once the master set up)
     return _run_us(m, n), n_in, len(plant.outputs)
 
@@ -366,6 +368,7 @@ def main(argv: list[str] | None = None) -> None:
         "b": lambda: bench_fmpy_api(fmu, n),
         "c": lambda: bench_ctypes(fmu, n, n_in, n_out),
         "d": lambda: bench_master(fmu, n, False)[0],
+        "d_step": lambda: bench_master(fmu, n, False, native_steps=False)[0],
         "e": lambda: bench_master(fmu, n, True)[0],
         "e_off": lambda: bench_master(fmu, n, True, False)[0],
         "pd": lambda: bench_pd_law(n),
@@ -434,11 +437,12 @@ def main(argv: list[str] | None = None) -> None:
     print(" other figures:")
     row("fmpy API loop: setReal(3)+doStep+getReal(14)", v["b"])
     row(f"raw ctypes: set({n_in})+doStep+get({n_out}) batched", v["c"])
-    row("cosim master, plant alone (3 inputs driven)", d)
-    print(f"    master overhead per FMU step (plant alone - raw ctypes)  {d - v['c']:8.2f}")
-    print(f"    Python PD block in the loop ((e) - plant alone)          {e - d:8.2f}")
+    row("cosim master, plant alone (3 inputs driven), multi-step", d)
+    row("cosim master, plant alone, per-step calls", v["d_step"])
+    print(f"    master overhead per FMU step (per-step - raw ctypes)     {v['d_step'] - v['c']:8.2f}")
+    print(f"    Python PD block in the loop ((e) - plant alone per-step) {e - v['d_step']:8.2f}")
     print(f"      of which the PD law's own step                         {v['pd']:8.2f}")
-    print(f"      block overhead per call                                {e - d - v['pd']:8.2f}")
+    print(f"      block overhead per call                                {e - v['d_step'] - v['pd']:8.2f}")
     print(f"    the default controller's law alone (law.step)            {v['law']:8.2f}")
     own = sum(parts.values())
     print("    each FMU alone, inputs held at 1 s (approximate)          "

@@ -8,6 +8,10 @@ for bit. The library is one of the engine's native helpers (:mod:`cosim.native`:
 first use into ``$SLUNGLOAD_BUILD_DIR/native``, or ``./build/native``, keyed by the source's
 hash); without a C compiler, or with ``SLUNGLOAD_NATIVE_LOOP=0``, the master calls every block
 from Python.
+
+A native block (:meth:`cosim.blocks.Block.native_block`: a C ``step(ctx, t, in, out)``) joins a
+run like an FMU, called in its phase; when one run is the whole system, :class:`StepRun` makes
+whole macro steps (with the record rows and the taps' rows) in one C call.
 """
 
 from __future__ import annotations

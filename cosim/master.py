@@ -422,7 +422,7 @@ class Master:
         # runs of FMI CS blocks read and stepped by one C call per phase, at their first block
         group_of: list[Any] = [None] * len(blocks)
         self.native_groups = []
-        exch_group: list[Any] = [None] * len(blocks)   # a run's native exchanges, at its first
+        exch_group: list[Any] = [None] * len(blocks)   # a run's native exchanges, at its lead
         if self.native and all(r == 1 for r in ratios):
             for grp in self._native_groups(blocks, observer, steps_h, reads, exchanges, advances):
                 lead = grp.members[0]
@@ -431,9 +431,8 @@ class Master:
                     reads[i] = advances[i] = None
                     if grp.native_phase(j):
                         exchanges[i] = None
-                exch = [i for j, i in enumerate(grp.members) if grp.native_phase(j) == 2]
-                if exch:  # the run's native exchanges, at the first of them
-                    exch_group[exch[0]] = grp
+                if any(grp.native_phase(j) == 2 for j in range(grp.n)):  # the run's C exchanges, at its lead
+                    exch_group[lead] = grp
                 reads[lead] = advances[lead] = grp
                 self.native_groups.append([blocks[i].name for i in grp.members])
         plan = self._event_plan
@@ -610,30 +609,33 @@ class Master:
                        reads: list[Any], exchanges: list[Any], advances: list[Any]) -> list[Any]:
         """Runs of consecutive blocks that :mod:`cosim.fmu_group` can call, each led by a block
         that is not an observer (an observer that fails leaves its run, the run goes on): FMU
-        blocks and native blocks (whose exchanges the run calls at its first native one, so no
-        block with an exchange in Python may follow a native one in the same run)."""
+        blocks and native blocks (whose exchanges the run calls at its lead, so no block of a run
+        with native exchanges has an exchange in Python)."""
         from .fmu_group import FmuGroup, library
 
         lib = library()
         if lib is None:
             return []
         runs: list[list[tuple[int, dict[str, Any]]]] = []
-        open_run = has_native = False
+        open_run = False
+        kinds: set[str] = set()   # of the open run: "python" (an exchange in Python), "native" (one in C)
         for i, b in enumerate(blocks):
             slot_fn = getattr(b, "native_slot", None)
             slot = slot_fn() if slot_fn is not None else None
             if slot is None and self.native_blocks:
                 slot = self._native_block_slot(b, reads[i], exchanges[i], advances[i])
-            if slot is not None and "native" not in slot and exchanges[i] is not None and has_native:
-                open_run = False  # its Python exchange would come after the run's native ones
-            if slot is None:
+            kind = set() if slot is None else {"native"} if slot.get("phase") == 2 else \
+                {"python"} if exchanges[i] is not None else set()
+            if slot is None or len(kinds | kind) == 2:  # the run's C exchanges are called at its lead
                 open_run = False
-            elif open_run:
+            if slot is None:
+                continue
+            if open_run:
                 runs[-1].append((i, slot))
-                has_native = has_native or "native" in slot
+                kinds |= kind
             elif not observer[i]:
                 runs.append([(i, slot)])
-                open_run, has_native = True, "native" in slot
+                open_run, kinds = True, set(kind)
         return [FmuGroup(lib, run, self.signals, [self.in_slots[blocks[i].name] for i, _ in run],
                          [steps_h[i] for i, _ in run]) for run in runs]
 

@@ -240,3 +240,24 @@ def test_listeners_progress_and_events_between_multi_step_calls(loop_fmu, gain_l
     assert runs["multi-step"]["m"].native_steps_done > 0.9 * 400
     c = ref["r"]["gain.c"]   # rows at 0, 0.03, ...: 0.3 before 0.2 s, -1 from 0.21 s, 2 from 0.42 s
     assert c[6] == 0.3 and c[7] == -1.0 and c[13] == -1.0 and c[14] == 2.0
+
+
+def test_a_failing_native_observer_leaves_the_run_and_the_other_native_block_goes_on(loop_fmu, gain_lib):
+    """A second native block watches a's state (an observer, listed before the loop's gain) and
+    fails at 0.25 s: dropped, its outputs NaN, the loop's gain still called in C every step."""
+    def run(path):
+        a = FmuBlock("a", loop_fmu, H, parameters={"k": 2.0, "x0": 1.0})
+        watch, gain = Gain("watch", H, gain_lib, fail_at=0.25), Gain("gain", H, gain_lib)
+        s = System([a, watch, gain], [("a.x", "watch.x"), ("a.x", "gain.x"), ("gain.u", "a.u")])
+        m = Master(s, H, observers=("watch",))
+        m.native, m.native_steps = path != "python", path == "multi-step"
+        return m, m.run(n_steps=N), (watch.ctx.calls, gain.ctx.calls)
+
+    (m, r, calls), (_, r2, calls2), (m3, r3, calls3) = run("multi-step"), run("python"), run("per-step")
+    assert m3.native_groups == m.native_groups and m3.native_steps_done == 0
+    assert sorted(m.native_groups[0]) == ["a", "gain", "watch"] and m.native_steps_done == N
+    assert r.failed_blocks == r2.failed_blocks == r3.failed_blocks and r.failed_blocks[0]["block"] == "watch"
+    assert r.failed_blocks[0]["error"] == "t = 0.25 s: block 'watch' failed: the gain refused, code 7"
+    assert np.array_equal(r.values, r2.values, equal_nan=True) and np.array_equal(r.values, r3.values, equal_nan=True)
+    assert calls == calls2 == calls3 == (26, N + 1)
+    assert np.isnan(r["watch.u[1]"][-1]) and np.isfinite(r["gain.u[1]"]).all()
