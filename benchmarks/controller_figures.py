@@ -1,4 +1,4 @@
-"""Closed-loop figures of the controllers on Table I's scenarios: the README's table.
+"""Closed-loop figures of the controllers on Table I's scenarios: the table of docs/findings.md.
 
 Run: ``python benchmarks/controller_figures.py`` (about two minutes).  The plant is the twin
 (RK4 at 1 kHz, the wrench held over each step), the actuators the actuator FMU's exact

@@ -1,6 +1,6 @@
 """The controllers' common interface, the joint blocks of the paper, gain parsing, small solves.
 
-Conventions (the paper leaves them open; the README's "Controllers" section repeats them):
+Conventions (the paper leaves them open; docs/controllers.md repeats them):
 
 * ``q = [q1 .. q7]``, ``qd`` its rates, ``u = [F_x, F_y, tau_z]`` in the platform body frame
   (the plant's and the twin's conventions).

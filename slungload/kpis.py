@@ -16,7 +16,7 @@ from fmus.plant.contract import N_Q
 __all__ = ["PLANT_CONTRACT", "plant_kpis"]
 
 
-#: The outputs by which a system is recognized as holding our plant (its contract, README).
+#: The outputs by which a system is recognized as holding our plant (its contract, docs/contracts.md).
 PLANT_CONTRACT = ("plant.q", N_Q)
 
 
