@@ -87,6 +87,9 @@ class DefaultSystem(Protocol):
     INITIAL_STATE: Mapping[str, str]
     #: The scenario ``slungload run`` (and a sweep's ``base: default``) runs when given none.
     DEFAULT_SCENARIO: Path
+    #: Optional: top-level scenario sections the application owns, ``{key: JSON schema}``
+    #: (:func:`cosim.scenario_schema.scenario_schema` adds them to the core keys).
+    SCENARIO_SECTIONS: Mapping[str, Mapping[str, Any]]
 
     def project_fmu(self, name: str, build_dir: Path | None = None) -> Path:
         """The path of FMU ``name`` (``project:NAME`` in a scenario), built if needed."""
@@ -113,6 +116,7 @@ class NoDefaultSystem:
     DISTURBANCE_PORTS: Mapping[str, str] = {}
     INITIAL_STATE: Mapping[str, str] = {}
     DEFAULT_SCENARIO = None
+    SCENARIO_SECTIONS: Mapping[str, Mapping[str, Any]] = {}
 
     @staticmethod
     def project_fmu(name: str, build_dir: Path | None = None) -> Path:

@@ -13,7 +13,7 @@ import jsonschema
 import yaml
 
 from . import errors
-from .scenario_schema import SCENARIO_SCHEMA
+from .scenario_schema import scenario_schema
 
 __all__ = ["Scenario", "load_scenario", "parse_scenario", "validate_document", "MAX_SCENARIO_BYTES",
            "MAX_YAML_NODES"]
@@ -138,11 +138,12 @@ def validate_document(data: Any, lines: dict[tuple[Any, ...], int], fname: str,
                       schema: dict[str, Any] | None = None) -> list[str]:
     """All schema problems of ``data``, each as ``file:line: key 'a.b': what was expected``.
 
-    ``schema`` is the scenario schema unless given (sweep files use their own).
+    ``schema`` is the scenario schema (:func:`~cosim.scenario_schema.scenario_schema`, with the
+    application's sections) unless given (sweep files use their own).
     """
     if not isinstance(data, dict):
         return [f"{fname}:1: the document must be a mapping of keys (name, simulation, ...), got {type(data).__name__}"]
-    validator = jsonschema.Draft202012Validator(SCENARIO_SCHEMA if schema is None else schema)
+    validator = jsonschema.Draft202012Validator(scenario_schema() if schema is None else schema)
     problems: list[tuple[int, str]] = []
 
     def line_of(path: tuple[Any, ...]) -> int:

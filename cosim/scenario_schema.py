@@ -1,10 +1,17 @@
-"""The JSON schema of scenario files (draft 2020-12); every object rejects unknown keys."""
+"""The JSON schema of scenario files (draft 2020-12); every object rejects unknown keys.
+
+The engine owns the core keys (:data:`SCENARIO_SCHEMA`); an application owns further top-level
+sections by declaring their schemas on its default system (``SCENARIO_SECTIONS``, :mod:`cosim.plugins`),
+and :func:`scenario_schema` is the core with them (slungload declares ``paper:``, the report's).
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["SCENARIO_SCHEMA"]
+from . import errors
+
+__all__ = ["SCENARIO_SCHEMA", "scenario_schema"]
 
 _NUM = {"type": "number"}
 _POS = {"type": "number", "exclusiveMinimum": 0}
@@ -124,15 +131,36 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
         },
         "logging": _obj({"rate": _POS, "blocks": {"type": "array", "items": {"type": "string"}}}),
         "expect": {"type": "array", "items": _EXPECT},
-        "paper": _obj(
-            {
-                "source": {"type": "string", "minLength": 1},
-                "kpis": {"type": "object", "description": "the published KPIs, keyed like kpis.json"},
-                "note": {"type": "string"},
-            },
-            ("source",),
-            description="what the study reproduces: the published figures for the report",
-        ),
     },
     ("name", "simulation"),
 )
+
+
+def scenario_schema() -> dict[str, Any]:
+    """The scenario schema: :data:`SCENARIO_SCHEMA` with the sections the installed application owns.
+
+    Each entry ``{key: schema}`` of the default system's ``SCENARIO_SECTIONS`` (:mod:`cosim.plugins`)
+    becomes a top-level key, validated like the core ones (file, line and key in every problem).
+
+    Raises
+    ------
+    CosimError
+        A section's key is a core key, or its schema is not a mapping.
+
+    Examples
+    --------
+    >>> sorted(set(scenario_schema()["properties"]) - set(SCENARIO_SCHEMA["properties"]))  # slungload's
+    ['paper']
+    """
+    from .plugins import default_system
+
+    sections = getattr(default_system(), "SCENARIO_SECTIONS", None) or {}
+    core = SCENARIO_SCHEMA["properties"]
+    problems = [f"section '{k}': a core scenario key of the engine" for k in sections if k in core]
+    problems += [f"section '{k}': its schema must be a mapping, got {type(v).__name__}"
+                 for k, v in sections.items() if not isinstance(v, dict)]
+    if problems:
+        raise errors.CosimError("the default system's SCENARIO_SECTIONS cannot extend the scenario schema", problems)
+    if not sections:
+        return SCENARIO_SCHEMA
+    return {**SCENARIO_SCHEMA, "properties": {**core, **sections}}

@@ -15,3 +15,15 @@ expect:
   - {kpi: saturated_fraction, eq: 0.0, note: "ours: the LQR never asks more than the 20 N motors give"}
   - {kpi: energy_metric, lt: 31560, note: "ours: less than the paper's CA on scenario 2 (Table II: 31560)"}
   - {kpi: energy_metric, compare: table2_s2_ca.yaml, lt: 1.0, note: "ours: less than our CA on scenario 2"}
+paper:
+  figure: Table II
+  source: "beyond the paper: Table II's scenario 2 with an LQR (ours)"
+  row: beyond_lqr_s2
+  case: S2
+  show:
+    t6: {kpi: response_time_s.q6}
+    t6_ca: {kpi: response_time_s.q6, study: table2_s2_ca}
+    force: {kpi: max_motor_force_N, format: ".1f"}
+    energy: {kpi: energy_metric, format: ".0f"}
+    energy_ca: {kpi: energy_metric, study: table2_s2_ca, format: ".0f"}
+  finding: "The LQR on the 14-state linearization settles scenario 2 in {t6} s (q6) against {t6_ca} s for CA, with motors at most {force} N and an energy metric of {energy} against {energy_ca}."

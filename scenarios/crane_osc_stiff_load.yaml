@@ -28,4 +28,11 @@ logging: {rate: 50}
 expect:
   - {signal: 'plant.q[7]', stat: abs_max, compare: crane_osc_controlled.yaml, lt: 0.5, note: "ours: the stiffer load gains stabilize the loop and cut the swing of the VI.B gains by more than half"}
   - {signal: 'plant.q[7]', stat: abs_max, compare: crane_uncontrolled.yaml, gt: 1.0, note: "ours, against the paper's Figs 21-22: even so the controlled load swings more than without control"}
-paper: {source: "Section VI.B, Figs 21-22 (controlled)"}
+paper:
+  figure: Figs 21-23
+  source: "Section VI.B, Figs 21-22 (controlled)"
+  show:
+    re: {linear: max_real, format: "+.3f"}
+    q7: {signal: "plant.q[7]", format: ".3f"}
+    saturated: {kpi: saturated_fraction, format: ".0%"}
+  finding: "with K_pl = 200, K_dl = 20 (ours): Re {re} 1/s at rest, |q7| up to {q7} rad, saturated {saturated}."

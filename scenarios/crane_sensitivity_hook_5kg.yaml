@@ -37,4 +37,16 @@ expect:
   - {signal: 'plant.q[7]', stat: abs_max, compare: crane_uncontrolled.yaml, gt: 1.0, note: "ours, against the paper's Figs 21-22: the controlled load swings more than the uncontrolled one (the VI.B gains are unstable in our model)"}
   - {signal: 'plant.q[7]', stat: abs_max, lt: 0.3, note: "ours: saturation bounds the swing"}
   - {kpi: saturated_fraction, ge: 0.2, note: "ours: the motors saturate (the growth is stopped there)"}
-paper: {source: "Section VI.B, sensitivity of Figs 21-22 to the hook mass"}
+paper:
+  figure: Figs 21-23
+  source: "Section VI.B, sensitivity of Figs 21-22 to the hook mass"
+  show:
+    hook: {param: plant.m_hook}
+    re: {linear: max_real, format: "+.2f"}
+    omega: {linear: frequency, format: ".1f"}
+    gain: {linear: min_stable_gain}
+    q7: {signal: "plant.q[7]", format: ".3f"}
+    q7_uncontrolled: {signal: "plant.q[7]", study: crane_uncontrolled, format: ".3f"}
+    q3: {signal: "plant.q[3]", format: ".2f"}
+    saturated: {kpi: saturated_fraction, format: ".0%"}
+  finding: "VI.B gains, hook {hook} kg: unstable at rest, Re {re} 1/s at {omega} rad/s (stable with the wrench scaled down to {gain}); |q7| up to {q7} rad against {q7_uncontrolled} rad uncontrolled, |q3| up to {q3} rad, saturated {saturated}."

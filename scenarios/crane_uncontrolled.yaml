@@ -26,4 +26,6 @@ controller: {name: none}
 logging: {rate: 50}
 expect:
   - {signal: 'plant.q[2]', stat: abs_max, gt: 0.01, note: "paper (VI.B, Figs 21-22): the crane motion swings the uncontrolled system"}
-paper: {source: "Section VI.B, Figs 21-22 (uncontrolled)"}
+paper:
+  figure: Figs 21-23
+  source: "Section VI.B, Figs 21-22 (uncontrolled)"

@@ -14,4 +14,6 @@ expect:
   - {kpi: stability, eq: stable, note: "paper (V.C, Fig 7): the composite controller stabilizes the non-zero equilibrium"}
   - {signal: 'plant.q[2]', stat: final, eq: 0.19, tol: 0.01, note: "paper: q2 reaches its reference 0.19 rad (ours within 5 %: V.C's point is no exact equilibrium of our model)"}
   - {signal: 'plant.q[7]', stat: final, eq: -0.20, tol: 0.01, note: "paper: q7 reaches its reference -0.20 rad"}
-paper: {source: "Section V.C, Fig 7"}
+paper:
+  figure: Fig 7
+  source: "Section V.C, Fig 7"

@@ -16,5 +16,6 @@ expect:
   - {signal: controller.F_y, stat: final, eq: -3.8, tol: 0.038, note: "paper: as F_x, along y"}
   - {kpi: response_time_s.q6, compare: fig09_wind_10ms.yaml, ge: 0.9, le: 1.1, note: "paper: similar time-domain specifications for both wind speeds (response times within 10 %)"}
 paper:
+  figure: Fig 9
   source: "Section V.E, Fig 9"
-  note: "the commanded wrench settles at an offset equal to the wind load (3.8 N per axis)"
+  claim: "the commanded wrench settles at an offset equal to the wind load (3.8 N per axis)"

@@ -16,4 +16,6 @@ logging: {rate: 50}
 expect:
   - {kpi: stability, eq: stable, note: "paper (V.E, Fig 11a): stable under the wind without integral action"}
   - {signal: 'plant.q[1]', stat: abs_final, gt: 0.005, note: "paper: a steady-state error without integral action (over 5 mrad)"}
-paper: {source: "Section V.E, Fig 11a"}
+paper:
+  figure: Fig 11
+  source: "Section V.E, Fig 11a"

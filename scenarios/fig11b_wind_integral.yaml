@@ -17,4 +17,6 @@ expect:
   - {kpi: stability, eq: stable, note: "paper (V.E, Fig 11b): stable under the wind with integral action"}
   - {signal: 'plant.q[1]', stat: abs_final, compare: fig11a_wind_no_integral.yaml, lt: 0.05, note: "paper: integral action removes the slow joints' steady-state error of Fig 11a (to under 5 % of it)"}
   - {signal: 'plant.q[2]', stat: abs_final, compare: fig11a_wind_no_integral.yaml, lt: 0.05, note: "paper: as q1"}
-paper: {source: "Section V.E, Fig 11b"}
+paper:
+  figure: Fig 11
+  source: "Section V.E, Fig 11b"

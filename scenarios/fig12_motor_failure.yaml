@@ -15,4 +15,7 @@ expect:
   - {signal: 'actuator.F_motor[2]', stat: abs_max, after: 2.01, eq: 0.0, note: "ours: the actuator FMU honours motor_ok: a failed motor gives no thrust"}
   - {signal: 'actuator.F_motor[6]', stat: abs_max, after: 2.01, eq: 0.0, note: "ours: as motor 2"}
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load still settles (5 mrad)"}
-paper: {source: "Section V.E, Fig 12", note: "stabilization performance unaffected by the failure"}
+paper:
+  figure: Fig 12
+  source: "Section V.E, Fig 12"
+  claim: "stabilization performance unaffected by the failure"

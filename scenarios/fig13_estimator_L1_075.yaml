@@ -28,4 +28,6 @@ expect:
   - {signal: estimator.L1_hat, stat: min, after: 10.0, gt: 0.74, note: "paper: as above, from below"}
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (5 mrad)"}
   - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: as q6"}
-paper: {source: "Section V.E, Fig 13"}
+paper:
+  figure: Fig 13
+  source: "Section V.E, Fig 13"

@@ -25,4 +25,6 @@ expect:
   - {signal: 'plant.q[6]', stat: abs_max, after: 2.0, before: 5.0, gt: 0.3, note: "ours: the load swings..."}
   - {signal: 'estimator.q_hat[6]', stat: abs_max, after: 2.0, before: 5.0, lt: 0.1, note: "ours: ...and eq 33 hardly sees it"}
   - {signal: 'plant.q[6]', stat: abs_max, after: 10.0, gt: 1.0, note: "ours: the swing grows past 1 rad"}
-paper: {source: "Section V.E, Fig 13; Section IV, eq 33"}
+paper:
+  figure: Fig 13
+  source: "Section V.E, Fig 13; Section IV, eq 33"

@@ -11,4 +11,6 @@ controller: {name: composite, step: 0.001, gains: {preset: sim-fl}, nominal: {m_
 logging: {rate: 50}
 expect:
   - {kpi: stability, eq: stable, note: "paper (V.E, Fig 14): stable with ten times the nominal load"}
-paper: {source: "Section V.E, Fig 14"}
+paper:
+  figure: Fig 14
+  source: "Section V.E, Fig 14"

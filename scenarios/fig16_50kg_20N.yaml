@@ -22,4 +22,17 @@ expect:
   - {kpi: saturated_fraction, ge: 0.8, note: "paper and ours: the 20 N motors saturate"}
   - {signal: 'plant.q[5]', stat: abs_max, after: 10.0, gt: 0.1, note: "ours: the platform swing grew from 0.007 rad"}
   - {signal: 'plant.q', stat: abs_max, after: 5.0, lt: 0.2, note: "ours: bounded by saturation, not a divergence"}
-paper: {source: "Section V.F-G, Fig 16"}
+paper:
+  figure: Fig 16
+  source: "Section V.F-G, Fig 16"
+  claim: "saturates, marginally slower"
+  show:
+    stability: {kpi: stability}
+    rate: {kpi: stability_fit.rate_1_s, format: "+.3f"}
+    saturated: {kpi: saturated_fraction, format: ".0%"}
+    omega: {linear: frequency, format: ".0f"}
+    re: {linear: max_real, format: "+.2f"}
+    gain: {linear: min_stable_gain}
+    q5_early: {signal: "plant.q[5]", after: 0, before: 5, format: ".3f"}
+    q5_late: {signal: "plant.q[5]", after: 10, format: ".3f"}
+  finding: "{stability} (envelope rate {rate} 1/s), saturated {saturated} of the time. At rest the loop's least damped mode ({omega} rad/s, the platform swing against the load) has Re {re} 1/s, and the loop stays stable only down to a factor {gain} on the wrench; saturation is such a gain reduction, and the platform swing q5 grows from {q5_early} rad (first 5 s) to {q5_late} rad (after 10 s), a limit cycle. With 60 N motors (fig17_50kg_60N) the same set is stable."

@@ -22,4 +22,14 @@ expect:
   - {signal: 'actuator.saturated', stat: max, after: 5.0, before: 10.0, lt: 0.5, note: "ours: unsaturated while the oscillation grows (not a saturation effect)"}
   - {signal: 'plant.q', stat: abs_max, after: 5.0, before: 10.0, lt: 0.05, note: "ours: still small then"}
   - {signal: 'plant.q[3]', stat: abs_max, gt: 1.0, note: "ours: the yaw spins once the motors saturate"}
-paper: {source: "Section V.F-G, Fig 17"}
+paper:
+  figure: Fig 17
+  source: "Section V.F-G, Fig 17"
+  claim: "like the nominal response"
+  show:
+    re: {linear: max_real, format: "+.2f"}
+    omega: {linear: frequency, format: ".0f"}
+    z: {linear: max_z, format: ".4f"}
+    saturated: {signal: actuator.saturated, stat: share_true, after: 5, before: 10, format: ".0%"}
+    q3: {signal: "plant.q[3]", format: ".0f"}
+  finding: "linearly unstable at rest, Re {re} 1/s at {omega} rad/s (sampled at 1 kHz: |z| = {z}); the motors are saturated {saturated} of 5-10 s while the oscillation grows, and then the yaw spins (|q3| up to {q3} rad). Not a saturation effect."

@@ -11,4 +11,6 @@ controller: {name: composite, step: 0.001, gains: {preset: sim-fl}, nominal: {m_
 logging: {rate: 50}
 expect:
   - {kpi: stability, eq: stable, note: "paper (V.F, Fig 17): with 60 N motors the 50 kg response is like the nominal one"}
-paper: {source: "Section V.F-G, Fig 17"}
+paper:
+  figure: Fig 17
+  source: "Section V.F-G, Fig 17"

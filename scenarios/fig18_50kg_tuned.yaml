@@ -20,4 +20,13 @@ expect:
   - {kpi: stability, eq: unstable, note: "ours, against the paper's Fig 18: the yaw D gain 651 is unstable at a 1 kHz controller"}
   - {kpi: saturated_fraction, ge: 0.99, note: "ours: saturated almost throughout"}
   - {signal: 'plant.q[3]', stat: abs_max, gt: 10.0, note: "ours: the yaw spins"}
-paper: {source: "Section V.F-G, Fig 18"}
+paper:
+  figure: Fig 18
+  source: "Section V.F-G, Fig 18"
+  show:
+    fastest: {linear: fastest, format: ".0f"}
+    re: {linear: max_real, format: "+.2f"}
+    z: {linear: max_z, format: ".2f"}
+    q3: {signal: "plant.q[3]", format: ".0f"}
+    saturated: {kpi: saturated_fraction, format: ".1%"}
+  finding: "The printed yaw D gain 651 puts a pole at -{fastest} rad/s (651 over the platform's yaw inertia): the continuous loop is stable (Re {re} 1/s) but at the 1 kHz controller rate the sampled loop has |z| = {z}; the yaw spins (|q3| up to {q3} rad), saturated {saturated}. Read as 65.1 (the pattern of the other gains; ours): fig18_50kg_tuned_kds65 and fig18_100kg_tuned_kds65."

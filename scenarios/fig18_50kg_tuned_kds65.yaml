@@ -17,4 +17,9 @@ controller: {name: superposition, step: 0.001, gains: {preset: tuned-50kg, K_ds:
 logging: {rate: 50}
 expect:
   - {kpi: stability, eq: stable, note: "ours: the V.G set with the yaw D gain read as 65.1 is stable"}
-paper: {source: "Section V.G, Fig 18 (yaw D gain 65.1: ours)"}
+paper:
+  figure: Fig 18
+  source: "Section V.G, Fig 18 (yaw D gain 65.1: ours)"
+  show:
+    stability: {kpi: stability}
+  finding: "the V.G set with the yaw D gain read as 65.1: {stability} at 50 kg."

@@ -24,4 +24,13 @@ expect:
   - {kpi: stability, eq: unstable, note: "ours, against the paper's Fig 20a: the VI.A gains are unstable in our model (+5.27 1/s at rest)"}
   - {signal: 'plant.q[6]', stat: abs_max, gt: 3.2, note: "ours: the load goes over the top"}
   - {kpi: saturated_fraction, ge: 0.9, note: "ours: the 9 N motors saturate most of the time"}
-paper: {source: "Section VI.A, Fig 20a"}
+paper:
+  figure: Fig 20
+  source: "Section VI.A, Fig 20a"
+  claim: "stable in the experiment"
+  show:
+    re: {linear: max_real, format: "+.2f"}
+    omega: {linear: frequency, format: ".1f"}
+    saturated: {kpi: saturated_fraction, format: ".0%"}
+    q6: {signal: "plant.q[6]", format: ".2f"}
+  finding: "unstable at rest, Re {re} 1/s (at {omega} rad/s), mostly the load's swing q6 with q1; the 9 N motors saturate {saturated} of the time and |q6| reaches {q6} rad. The experiment's gains do not fit our model (whose parameters the paper says are the indoor system's); unexplained."

@@ -18,4 +18,12 @@ logging: {rate: 50}
 expect:
   - {kpi: stability, eq: stable, note: "ours: the V.B PD gains stabilize the indoor set-up"}
   - {signal: actuator.saturated, stat: max, after: 1.0, lt: 0.5, note: "ours: the 9 N motors saturate only during the first second"}
-paper: {source: "Section VI.A set-up with the Section V.B PD gains (ours)"}
+paper:
+  figure: Fig 20
+  source: "Section VI.A set-up with the Section V.B PD gains (ours)"
+  show:
+    stability: {kpi: stability}
+    t6: {kpi: response_time_s.q6}
+    t7: {kpi: response_time_s.q7}
+    force: {kpi: max_motor_force_N, format: ".1f"}
+  finding: "the indoor set-up with the V.B PD gains: {stability}, q6 / q7 settle in {t6} / {t7} s, motors at most {force} N."

@@ -18,4 +18,13 @@ expect:
   - {kpi: stability, eq: marginal, note: "ours, against the paper's Fig 20b: the VI.A gains, unstable at rest in our model, end in a sustained swing under saturation (no decay in the second half)"}
   - {kpi: saturated_fraction, ge: 0.9, note: "ours: the 9 N motors saturate most of the time"}
   - {signal: 'plant.q[7]', stat: abs_max, after: 25.0, gt: 0.1, note: "ours: not settled after 25 s"}
-paper: {source: "Section VI.A, Fig 20b"}
+paper:
+  figure: Fig 20
+  source: "Section VI.A, Fig 20b"
+  claim: "stable in the experiment"
+  show:
+    re: {linear: max_real, format: "+.2f"}
+    omega: {linear: frequency, format: ".1f"}
+    saturated: {kpi: saturated_fraction, format: ".0%"}
+    q6: {signal: "plant.q[6]", format: ".2f"}
+  finding: "unstable at rest, Re {re} 1/s (at {omega} rad/s), mostly the load's swing q6 with q1; the 9 N motors saturate {saturated} of the time and |q6| reaches {q6} rad. The experiment's gains do not fit our model (whose parameters the paper says are the indoor system's); unexplained."

@@ -12,5 +12,8 @@ expect:
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (Table II: under 15 s) (5 mrad)"}
   - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: as q6"}
 paper:
+  figure: Table II
   source: "Table II, S1 (SA)"
+  row: "S1 (SA)"
+  case: S1
   kpis: {response_time_s: {q6: 7.49, q7: 9.69}, peak_rad: {q6: 0.045, q7: 0.043}, energy_metric: 20640}

@@ -12,5 +12,8 @@ expect:
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (Table II: under 15 s) (5 mrad)"}
   - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: as q6"}
 paper:
+  figure: Table II
   source: "Table II, S2 (CA)"
+  row: "S2 (CA)"
+  case: S2
   kpis: {response_time_s: {q6: 8.84, q7: 11.39}, peak_rad: {q6: 0.107, q7: 0.086}, energy_metric: 31560}

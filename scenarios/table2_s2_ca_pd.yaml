@@ -12,5 +12,8 @@ expect:
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (Table II: under 15 s) (5 mrad)"}
   - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: as q6"}
 paper:
+  figure: Table II
   source: "Table II, S2 (CA, PD)"
+  row: "S2 (CA, PD)"
+  case: S2
   kpis: {response_time_s: {q6: 11.43, q7: 12.98}, peak_rad: {q6: 0.069, q7: 0.076}, energy_metric: 29060}

@@ -12,5 +12,8 @@ expect:
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (Table II: under 15 s) (5 mrad)"}
   - {signal: 'plant.q[7]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: as q6"}
 paper:
+  figure: Table II
   source: "Table II, S2 (SA)"
+  row: "S2 (SA)"
+  case: S2
   kpis: {response_time_s: {q6: 8.84, q7: 11.4}, peak_rad: {q6: 0.099, q7: 0.092}, energy_metric: 29610}

@@ -15,6 +15,13 @@ expect:
   - {kpi: stability, eq: stable, note: "paper (Table III): the omnidirectional platform stabilizes the load too"}
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (5 mrad)"}
 paper:
+  figure: Table III
   source: "Table III, S1 (CA)"
+  row: "S1 (CA)"
+  case: S1
+  claim: "the omnidirectional platform consumes 17.19 % more energy than the planar one in S1"
   kpis: {response_time_s: {q6: 7.45, q7: 9.66}, peak_rad: {q6: 0.045, q7: 0.041}, energy_metric: 35630}
-  note: "the paper reports the omnidirectional platform consuming 17.19 % (S1) and 151.8 % (S2) more than the planar one"
+  values: {energy_vs_planar: 0.1719}
+  show:
+    energy_vs_planar: {kpi: energy_metric, relative_to: table2_s1_ca, format: "+.1%"}
+  finding: "{energy_vs_planar} against the planar platform (table2_s1_ca); the difference is not explained by our runs."

@@ -15,6 +15,13 @@ expect:
   - {kpi: stability, eq: stable, note: "paper (Table III): the omnidirectional platform stabilizes the load too"}
   - {signal: 'plant.q[6]', stat: abs_max, after: 15.0, lt: 0.005, note: "paper: the load settles (5 mrad)"}
 paper:
+  figure: Table III
   source: "Table III, S2 (CA)"
+  row: "S2 (CA)"
+  case: S2
+  claim: "the omnidirectional platform consumes 151.8 % more energy than the planar one in S2"
   kpis: {response_time_s: {q6: 8.83, q7: 11.38}, peak_rad: {q6: 0.109, q7: 0.082}, energy_metric: 79470}
-  note: "the paper reports the omnidirectional platform consuming 17.19 % (S1) and 151.8 % (S2) more than the planar one"
+  values: {energy_vs_planar: 1.518}
+  show:
+    energy_vs_planar: {kpi: energy_metric, relative_to: table2_s2_ca, format: "+.1%"}
+  finding: "{energy_vs_planar} against the planar platform (table2_s2_ca); the difference is not explained by our runs."

@@ -16,6 +16,8 @@ from cosim.blocks import Block, FunctionBlock
 from cosim.system import System, resolve_ports
 from fmus.plant.contract import WIND_INPUTS, WRENCH  # the wrench a controller commands
 
+from .paper import PAPER_SCHEMA
+
 __all__ = [
     "DEFAULT_SCENARIO",
     "DEFAULT_STEPS",
@@ -26,6 +28,7 @@ __all__ = [
     "default_block_names",
     "wire_default",
     "INITIAL_STATE",
+    "SCENARIO_SECTIONS",
     "zero_controller",
     "observer_blocks",
 ]
@@ -41,6 +44,8 @@ DEFAULT_FMUS = {"plant": "plant", "actuator": "actuator_planar6", "estimator": "
 DISTURBANCE_PORTS = {body: f"plant.{port}" for body, port in WIND_INPUTS.items()}
 #: ``initial_state`` keys: the plant's start values.
 INITIAL_STATE = {"q": "plant.q_start", "qd": "plant.qd_start"}
+#: Top-level scenario sections the application owns, with their schemas (``paper:``: the report's).
+SCENARIO_SECTIONS = {"paper": PAPER_SCHEMA}
 _MEASUREMENTS = ("v_platform_body", "euler_platform", "imu_load_acc", "imu_load_gyro")
 _FEEDBACK = {"true_state": {"q": "plant.q", "qd": "plant.qd"},
              "estimator": {"q": "estimator.q_hat", "qd": "estimator.qd_hat"}}

@@ -17,7 +17,7 @@ import yaml
 
 from .. import errors
 from ..scenario import Scenario, _line_map, load_scenario, validate_document
-from ..scenario_schema import SCENARIO_SCHEMA
+from ..scenario_schema import scenario_schema
 from .schema import SWEEP_SCHEMA
 
 __all__ = [
@@ -62,7 +62,7 @@ def key_path(key: str) -> tuple[Any, ...]:
     ('seed',)
     """
     top = key.split(".", 1)[0].split("[", 1)[0]
-    props = SCENARIO_SCHEMA["properties"]
+    props = scenario_schema()["properties"]
     if top not in props:
         if "." not in key:
             raise ValueError(f"'{key}' is neither a scenario key ({', '.join(props)}) nor a parameter 'block.port'")
@@ -486,7 +486,7 @@ def _check_cases(sw: Sweep) -> list[str]:
     by_path = {a.path: a for a in sw.axes()}
     set_where = {key_path(k): ("set", k) for k in (sw.data.get("set") or {})}
     for case in _schema_cases(sw):
-        for msg in validate_document(case.scenario, {}, "<case>", SCENARIO_SCHEMA):
+        for msg in validate_document(case.scenario, {}, "<case>"):
             # "<case>:1: key 'a.b': ..." -> the axis (or set) that wrote a.b, at its line
             m = re.match(r"<case>:\d+: key '([^']*)': (.*)", msg)
             where = sw.where()

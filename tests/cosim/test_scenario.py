@@ -96,3 +96,44 @@ def test_missing_file(tmp_path):
 def test_yaml_1_2_exponents_are_numbers():
     sc = parse_scenario("name: x\nsimulation: {duration: 1e2, step: 5E-4, t0: -2.5e+1}\n")
     assert sc.data["simulation"] == {"duration": 100.0, "step": 0.0005, "t0": -25.0}
+
+
+class _Sections:
+    """A default system that owns two top-level scenario sections."""
+
+    SCENARIO_SECTIONS = {"vendor": {"type": "object", "properties": {"tag": {"type": "string"}},
+                                    "required": ["tag"], "additionalProperties": False}}
+
+
+def test_an_applications_section_is_validated_with_file_line_and_key(monkeypatch):
+    from cosim import plugins
+
+    monkeypatch.setattr(plugins, "default_system", lambda: _Sections())
+    parse_scenario("name: s\nsimulation: {duration: 1}\nvendor: {tag: a}\n", "s.yaml")
+    with pytest.raises(errors.ScenarioError) as info:
+        parse_scenario("name: s\nsimulation: {duration: 1}\nvendor:\n  tag: 3\n  extra: 1\n", "s.yaml")
+    assert info.value.problems == ["s.yaml:4: key 'vendor.tag': expected string, got int 3",
+                                   "s.yaml:5: key 'vendor.extra': unknown key (expected one of: tag)"]
+
+
+def test_without_the_application_its_section_is_an_unknown_key(monkeypatch):
+    from cosim import plugins
+
+    monkeypatch.setattr(plugins, "default_system", lambda: plugins.NoDefaultSystem())
+    with pytest.raises(errors.ScenarioError) as info:
+        parse_scenario("name: s\nsimulation: {duration: 1}\npaper: {figure: Fig 9, source: V.E}\n", "s.yaml")
+    assert info.value.problems[0].startswith("s.yaml:3: key 'paper': unknown key (expected one of: ")
+
+
+def test_a_section_may_not_replace_a_core_key(monkeypatch):
+    from cosim import plugins
+    from cosim.scenario_schema import scenario_schema
+
+    class Clash:
+        SCENARIO_SECTIONS = {"simulation": {"type": "object"}, "notes": ["not", "a", "schema"]}
+
+    monkeypatch.setattr(plugins, "default_system", lambda: Clash())
+    with pytest.raises(errors.CosimError) as info:
+        scenario_schema()
+    assert info.value.problems == ["section 'simulation': a core scenario key of the engine",
+                                   "section 'notes': its schema must be a mapping, got list"]
