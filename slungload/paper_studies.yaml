@@ -23,7 +23,7 @@ figures:
       - "**Model.** Cables are uniform slender rods; the paper's Simulink model is not published (rod inertia, hook, damping unknown). We use no joint damping."
   - figure: Table III
     title: "omnidirectional 8-rotor vs planar 6-rotor platform (ours / paper)"
-    claim: "The omnidirectional platform stabilizes as the planar one does, at a higher energy cost."
+    claim: "The response time and the peak of the omnidirectional and the planar platforms are nearly identical; the omnidirectional one consumes more energy (Fig 10)."
     columns:
       - {label: "response q6 (s)", kpi: response_time_s.q6}
       - {label: "response q7 (s)", kpi: response_time_s.q7}

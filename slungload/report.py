@@ -596,6 +596,11 @@ def render_report(studies: list[Study], analysis: dict[str, Any] | None = None,
         lines += [f"## Studies expected and not found ({len(missing)} of {len(manifest.studies)})", "",
                   f"The manifest `{manifest.path.name}` lists these studies; no scenario of that name was run:", ""]
         lines += [f"- `{n}`" for n in missing] + [""]
+    bare = [n for n in manifest.studies if n in ctx.by and not ctx.by[n].paper]
+    if bare:
+        lines += ["## Studies expected without a `paper:` section", "",
+                  "These scenarios of the manifest say nothing of the paper, so no figure shows them:", ""]
+        lines += [f"- `{n}`" for n in bare] + [""]
     groups: dict[str, list[Study]] = {}
     for s in studies:
         if s.paper:

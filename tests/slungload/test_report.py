@@ -95,11 +95,13 @@ def test_a_study_of_the_manifest_that_is_missing_is_listed(tmp_path, fmus):
     manifest.write_text("figures: [{figure: Fig 9, title: wind}]\nstudies: [wind_a, wind_b, wind_c]\n")
     paper = ("paper:\n  figure: Fig 9\n  source: V.E\n  claim: the wrench settles\n"
              "  show: {{t: {{kpi: status}}}}\n  finding: 'status {{t}}'\n")
-    folder = _folder(tmp_path, {"wind_b": _STUDY.format(name="wind_b") + paper.format()})
+    folder = _folder(tmp_path, {"wind_b": _STUDY.format(name="wind_b") + paper.format(),
+                                "wind_c": _STUDY.format(name="wind_c")})
     studies = run_studies(folder, tmp_path / "out")
     report = render_report(studies, manifest=load_manifest(manifest))
-    assert "## Studies expected and not found (2 of 3)" in report
-    assert "- `wind_a`\n- `wind_c`\n" in report and "- `wind_b`" not in report
+    assert "## Studies expected and not found (1 of 3)\n\nThe manifest `manifest.yaml`" in report
+    assert ":\n\n- `wind_a`\n\n## Studies expected without a `paper:` section" in report
+    assert "no figure shows them:\n\n- `wind_c`\n\n## Fig 9" in report
     assert "## Fig 9: wind" in report
     assert "**[wind_b](figures/wind_b.png)** (V.E). Paper: the wrench settles. Ours: status ok" in report
 
