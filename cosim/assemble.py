@@ -244,7 +244,8 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     _check_times(sc, t0, t_end, problems)
     _check_event_types(sc, system, problems)
     log_rate = float((sc.data.get("logging") or {}).get("rate", 100.0))
-    log_every = max(1, round(1.0 / (log_rate * h)))
+    log_off = log_rate == 0.0   # no record: nothing kept in memory or logged per block (KPIs unaffected)
+    log_every = max(1, round(1.0 / (log_rate * h))) if not log_off else 0
     n_steps = round(duration / h)
     if abs(n_steps * h - duration) > 1e-9 * duration:
         problems.append(f"{sc.where('simulation', 'duration')}: {duration} s is not a multiple of the step {h} s")
@@ -255,7 +256,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     if rate_given and log_rate > (1.0 + 1e-9) / h:
         problems.append(f"{sc.where('logging', 'rate')}: {log_rate:g} Hz is above the base rate {1.0 / h:g} Hz "
                         f"(1 / simulation.step): the record holds at most one instant per step")
-    elif n_steps > 1 and log_every >= n_steps and "rate" in (sc.data.get("logging") or {}):
+    elif not log_off and n_steps > 1 and log_every >= n_steps and "rate" in (sc.data.get("logging") or {}):
         problems.append(f"{sc.where('logging', 'rate')}: {log_rate:g} Hz records only the first and the last "
                         f"instant of a {duration:g} s run; give at least {2.0 / duration:g} Hz")
     if problems:
@@ -265,7 +266,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
                         observers=defaults.observer_blocks(system))
     except errors.CosimError as exc:
         raise errors.ScenarioError(f"{sc.where('system')}: {exc.message}", exc.problems) from exc
-    n_rec = n_steps // log_every + 2
+    n_rec = n_steps // log_every + 2 if log_every else 0
     size = n_rec * len(master.names) * 8
     if size > MAX_RECORD_BYTES:
         problems.append(f"{sc.where('simulation', 'duration')}: the record of this run would take "
@@ -385,7 +386,10 @@ def _check_expectations(sc: Scenario, master: Master, t_end: float, problems: li
         except Exception:  # noqa: BLE001 - a KPI set that cannot take a zero record: KPI names unchecked
             kpis = None
     for i, e in enumerate(exps):
-        if "signal" in e and e["signal"] not in probe:
+        if "signal" in e and master.log_every == 0:
+            problems.append(f"{sc.where('expect', i, 'signal')}: a signal expectation needs the record, and "
+                            "logging.rate is 0 (no record); log at a rate, or bound a KPI instead")
+        elif "signal" in e and e["signal"] not in probe:
             problems.append(f"{sc.where('expect', i, 'signal')}: no signal '{e['signal']}' in the record "
                             "(signals are 'block.port' of the system's blocks)")
         if "kpi" in e and kpis is not None:

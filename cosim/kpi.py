@@ -3,21 +3,31 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+import tempfile
+import weakref
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from itertools import pairwise
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 from . import plugins
-from .master import Result
+from .blocks import parse_port_ref
+from .errors import ConnectionError as _ConnectionError
+from .master import Master, Result
+from .system import resolve_ports
+from .taps import Tap
 
 __all__ = ["overshoot", "KpiFunction", "register_kpis", "compute_kpis", "response_time", "peak_abs", "kpi_names",
-           "EnvelopeFit", "envelope_rate", "equilibrium", "signal_statistics", "worst_class"]
+           "EnvelopeFit", "envelope_rate", "equilibrium", "signal_statistics", "worst_class",
+           "FullRate", "FullRateRecorder", "RunningStatistics", "kpi_signals", "expand_signals"]
 
 #: ``fn(result) -> {key: value}``, or ``None`` when the set does not apply to the system (its
-#: contract is absent); the fragments of all registered sets are merged into kpis.json.
+#: contract is absent); the fragments of all registered sets are merged into kpis.json. A set that
+#: carries ``fn.signals(names) -> list[str] | None`` (the signals it needs, ``block.port`` or a whole
+#: array port ``block.q``; ``None``: it does not apply) gets those signals at every macro step
+#: (:class:`FullRate`), whatever the logging rate; a set without it gets the logged record.
 KpiFunction = Callable[[Result], "Mapping[str, Any] | None"]
 _KPIS: dict[str, KpiFunction] = {}
 
@@ -297,23 +307,237 @@ def compute_kpis(result: Result) -> dict[str, Any]:
     """Merge the fragments of every registered KPI set that applies, with the run's status first.
 
     A set that does not apply to the system (it returns ``None``: its contract is absent) adds
-    nothing; when no set applies, ``signals`` holds :func:`signal_statistics` of every recorded
-    block output. Blocks that failed as observers are listed under ``failed_blocks``. A run ended
+    nothing; when no set applies, ``signals`` holds :func:`signal_statistics` of every block
+    output. Blocks that failed as observers are listed under ``failed_blocks``. A run ended
     by a block's request has ``status: terminated`` and ``terminated: {block, time, detail}``.
     Non-finite numbers become ``null`` so the JSON is strict; the same record gives the same dict.
+
+    When the run was watched by a :class:`FullRateRecorder` (``result.full_rate``, also rebuilt
+    from a log by :func:`~cosim.mcaplog.result_from_log`), the sets that declare their signals
+    get them at every macro step and the generic statistics are the streamed ones: the KPIs do
+    not depend on the logging rate. Otherwise every set gets the logged record.
     """
     out: dict[str, Any] = {"status": result.status, "error": result.error}
     if result.terminated is not None:
         out["terminated"] = _clean(dict(result.terminated))
     if result.failed_blocks:
         out["failed_blocks"] = [dict(f) for f in result.failed_blocks]
+    full: FullRate | None = result.full_rate
     applied = 0
     for fn in _kpi_sets().values():
-        frag = fn(result)
+        src = result
+        if full is not None and getattr(fn, "signals", None) is not None:
+            needed = expand_signals(full.names, fn.signals(full.names) or [])
+            if needed and all(n in full.record._index for n in needed):
+                src = full.as_result(result)
+        frag = fn(src)
         if frag is None:
             continue
         applied += 1
         out.update(_clean(dict(frag)))
     if not applied:
-        out["signals"] = _clean(signal_statistics(result, result.outputs))
+        stats = full.statistics if full is not None and full.statistics is not None else None
+        out["signals"] = _clean(stats if stats is not None else signal_statistics(result, result.outputs))
     return out
+
+
+def expand_signals(names: Sequence[str], refs: Iterable[str]) -> list[str]:
+    """The scalar signals of ``names`` that ``refs`` name (``block.q`` is ``block.q[1]..``), in
+    the order of ``refs``, each once; a reference to nothing in ``names`` is left out.
+
+    Examples
+    --------
+    >>> expand_signals(["p.q[1]", "p.q[2]", "a.E"], ["p.q", "a.E", "a.none"])
+    ['p.q[1]', 'p.q[2]', 'a.E']
+    """
+    have = set(names)
+    out: list[str] = []
+    for ref in refs:
+        if ref in have:
+            found = [ref]
+        else:
+            try:
+                block, port = parse_port_ref(ref)
+            except _ConnectionError:
+                continue
+            ports = [n.partition(".")[2] for n in names if n.partition(".")[0] == block]
+            found = [f"{block}.{p}" for p in resolve_ports(ports, port) or ()]
+        out.extend(n for n in found if n not in out)
+    return out
+
+
+def kpi_signals(names: Sequence[str], outputs: Sequence[str] | None = None) -> tuple[list[str], bool]:
+    """What the registered KPI sets need of a system whose signals are ``names``: the signals
+    the applying sets declare, and whether the generic statistics of every output are needed
+    instead (no set declares a need; ``outputs`` default: every name).
+
+    A set without ``signals`` is taken as applying (it reads the logged record)."""
+    needed: list[str] = []
+    applying = 0
+    for fn in _kpi_sets().values():
+        declare = getattr(fn, "signals", None)
+        if declare is None:
+            applying += 1
+            continue
+        refs = declare(list(names))
+        if refs is None:
+            continue
+        applying += 1
+        needed.extend(n for n in expand_signals(names, refs) if n not in needed)
+    if applying:
+        return needed, False
+    return list(outputs if outputs is not None else names), True
+
+
+class RunningStatistics:
+    """:func:`signal_statistics` of each column, streamed chunk by chunk (bounded memory).
+
+    ``min``, ``max`` and ``final`` are exact; ``mean`` and ``rms`` sum the chunks' pairwise sums,
+    so they agree with the batch figures to about 1e-15 relative (not bit for bit).
+
+    Examples
+    --------
+    >>> s = RunningStatistics(["b.y"])
+    >>> s.update(np.array([[1.0], [3.0]])); s.update(np.array([[2.0]]))
+    >>> s.as_dict()["b.y"] == {"min": 1.0, "max": 3.0, "mean": 2.0, "final": 2.0, "rms": math.sqrt(14 / 3)}
+    True
+    """
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = list(names)
+        m = len(self.names)
+        self.count = 0
+        self.min = np.full(m, np.inf)
+        self.max = np.full(m, -np.inf)
+        self.sum = np.zeros(m)
+        self.sumsq = np.zeros(m)
+        self.final = np.full(m, np.nan)
+
+    def update(self, rows: np.ndarray) -> None:
+        """Fold in a chunk of rows ``(n, len(names))``."""
+        if rows.shape[0] == 0:
+            return
+        np.minimum(self.min, rows.min(axis=0), out=self.min)
+        np.maximum(self.max, rows.max(axis=0), out=self.max)
+        cols = np.ascontiguousarray(rows.T)   # pairwise sums along each column
+        self.sum += cols.sum(axis=1)
+        self.sumsq += np.square(cols).sum(axis=1)
+        self.final[:] = rows[-1]
+        self.count += rows.shape[0]
+
+    def as_dict(self) -> dict[str, dict[str, float]]:
+        """``{signal: {min, max, mean, final, rms}}`` (all ``nan`` before the first row)."""
+        out = {}
+        for i, n in enumerate(self.names):
+            if not self.count:
+                out[n] = {k: float("nan") for k in ("min", "max", "mean", "final", "rms")}
+                continue
+            out[n] = {"min": float(self.min[i]), "max": float(self.max[i]), "mean": float(self.sum[i] / self.count),
+                      "final": float(self.final[i]), "rms": float(np.sqrt(self.sumsq[i] / self.count))}
+        return out
+
+    def state(self) -> dict[str, Any]:
+        """The statistics so far as JSON-able data (the log carries it at every chunk)."""
+        return {"names": self.names, "statistics": _clean(self.as_dict()), "count": self.count}
+
+
+@dataclass
+class FullRate:
+    """The KPIs' input at every macro step: the signals the KPI sets declare (``record``, a
+    :class:`~cosim.master.Result` of those signals) and, when no set applies, the streamed
+    statistics of every output (``statistics``)."""
+
+    names: list[str]
+    record: Result
+    statistics: dict[str, dict[str, float]] | None = None
+
+    def as_result(self, like: Result) -> Result:
+        """The full-rate record with the status, error, termination and failures of ``like``."""
+        r = self.record
+        return Result(r.names, r.time, r.values, status=like.status, error=like.error, timing=like.timing,
+                      terminated=like.terminated, outputs=r.names, failed_blocks=like.failed_blocks)
+
+
+class FullRateRecorder:
+    """Watches a master through a :class:`~cosim.taps.Tap` for the KPIs: the signals the KPI sets
+    declare go, chunk by chunk, to a spill file (``spill_dir``, default the system's temporary
+    folder; an anonymous file, removed when closed or when the process ends) and to ``sinks``;
+    with no set applying, every output's statistics are streamed (:class:`RunningStatistics`).
+    Memory is a chunk whatever the duration; :meth:`full_rate` maps the spill back at the end.
+
+    ``sinks`` are called ``sink(t, rows, statistics_state_or_None)`` after each chunk (the MCAP
+    log keeps both, so a log recomputes the same KPIs).
+
+    Examples
+    --------
+    >>> from cosim.blocks import FunctionBlock
+    >>> from cosim.system import System
+    >>> s = System([FunctionBlock("clock", 0.1, {}, {"t": 1}, lambda t, u: {"t": t})])
+    >>> m = Master(s, step=0.1, log_every=0)            # nothing recorded
+    >>> rec = FullRateRecorder(m)
+    >>> r = m.run(n_steps=3)
+    >>> r.time.size, compute_kpis(rec.finish(r))["signals"]["clock.t"]["max"]
+    (0, 0.30000000000000004)
+    """
+
+    def __init__(self, master: Master, spill_dir: str | None = None,
+                 sinks: Iterable[Callable[[np.ndarray, np.ndarray, dict[str, Any] | None], None]] = (),
+                 chunk: int | None = None) -> None:
+        self.names, generic = kpi_signals(master.names, master.outputs)
+        slot = {n: i for i, n in enumerate(master.names)}
+        self.sinks = list(sinks)
+        self.stats = RunningStatistics(self.names) if generic else None
+        self._spill: IO[bytes] | None = None if generic else tempfile.TemporaryFile(dir=spill_dir)
+        # closed (so removed) with this object whatever ends the run; close() does it at once
+        self._close = weakref.finalize(self, self._spill.close) if self._spill is not None else None
+        self.rows = 0
+        self._done: FullRate | None = None
+        kw = {} if chunk is None else {"chunk": chunk}
+        self.tap = Tap([slot[n] for n in self.names], self._take, **kw)
+        master.taps.append(self.tap)
+
+    def _take(self, t: np.ndarray, rows: np.ndarray) -> None:
+        state = None
+        if self.stats is not None:
+            self.stats.update(rows)
+            state = self.stats.state()
+        elif self._spill is not None:
+            self._spill.write(np.column_stack((t, rows)).astype("<f8", copy=False).tobytes())
+        self.rows += t.size
+        for sink in self.sinks:
+            sink(t, rows, state)
+
+    def full_rate(self) -> FullRate:
+        """What the run gave: the declared signals mapped back from the spill (or the statistics).
+
+        The spill is closed here (the mapping keeps the data while the returned object lives);
+        rows handed on afterwards are not kept."""
+        if self._done is not None:
+            return self._done
+        if self.stats is not None:
+            empty = Result(self.names, np.empty(0), np.empty((0, len(self.names))))
+            self._done = FullRate(self.names, empty, self.stats.as_dict())
+            return self._done
+        assert self._spill is not None
+        width = len(self.names) + 1
+        try:
+            self._spill.flush()
+            if self.rows:
+                data = np.asarray(np.memmap(self._spill, dtype="<f8", mode="r", shape=(self.rows, width)))
+            else:
+                data = np.empty((0, width))
+        finally:
+            self.close()
+        self._done = FullRate(self.names, Result(self.names, data[:, 0], data[:, 1:]), None)
+        return self._done
+
+    def close(self) -> None:
+        """Close (and so remove) the spill file; later calls do nothing."""
+        self._spill = None
+        if self._close is not None:
+            self._close()
+
+    def finish(self, result: Result) -> Result:
+        """Attach :meth:`full_rate` to ``result`` (``result.full_rate``) and return it."""
+        result.full_rate = self.full_rate()
+        return result

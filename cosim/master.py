@@ -14,6 +14,7 @@ from . import errors, units
 from .blocks import Block, parse_port_ref
 from .fmu_group import native_enabled
 from .system import System, Wire, resolve_ports
+from .taps import Tap, feeder
 
 __all__ = ["Master", "Event", "Result", "Timing"]
 
@@ -79,6 +80,8 @@ class Result:
     outputs: list[str] | None = None
     #: Observer blocks that failed and were dropped: ``{"block", "time", "error"}`` each.
     failed_blocks: list[dict[str, object]] = field(default_factory=list)
+    #: The KPIs' input at every macro step (:class:`cosim.kpi.FullRate`), when the run had one.
+    full_rate: Any = None
 
     def __post_init__(self) -> None:
         self._index = {n: i for i, n in enumerate(self.names)}
@@ -128,7 +131,8 @@ class Master:
         Start time.
     events : iterable of Event, optional
     log_every : int
-        Record every ``log_every``-th macro step (the last point is always recorded).
+        Record every ``log_every``-th macro step (the last point is always recorded); 0 records
+        nothing (no row, no listener call: the record and the listeners are off; the taps still run).
     check_finite : bool
         Stop with :class:`~cosim.errors.NumericalError` on a NaN or infinite block output.
     observers : iterable of str
@@ -159,11 +163,14 @@ class Master:
         self.system = system
         self.h = float(step)
         self.t0 = float(t0)
-        self.log_every = max(1, int(log_every))
+        #: 0: nothing recorded (the record and the listeners are off)
+        self.log_every = max(0, int(log_every))
         self.check_finite = check_finite
         self.events = sorted(events or (), key=lambda e: e.time)
         self.observers = set(observers)
         self.listeners: list[Callable[[float, np.ndarray], None]] = []
+        #: Signals copied at every macro step, handed on in chunks (:mod:`cosim.taps`): the KPIs' input.
+        self.taps: list[Tap] = []
         #: Call runs of FMI 2.0 / 3.0 CS blocks through the compiled loop (:mod:`cosim.fmu_group`) when it builds.
         self.native = native_enabled()
         #: The block names of each run the last run called natively.
@@ -328,41 +335,44 @@ class Master:
             n_steps = round(duration / self.h)
             if abs(n_steps * self.h - duration) > 1e-9 * max(duration, self.h):
                 raise errors.ConnectionError(f"duration {duration!r} s is not a multiple of the step {self.h!r} s")
-        n_rec = n_steps // self.log_every + 1 + (1 if n_steps % self.log_every else 0)
-        rec_t = np.empty(n_rec)
-        rec_v = np.empty((n_rec, len(self.names)))
+        record = _Record(len(self.names), n_steps, self.log_every)
         timing = Timing()
-        result = Result(self.names, rec_t[:0], rec_v[:0], timing=timing, outputs=self.outputs)
+        result = Result(self.names, *record.arrays(), timing=timing, outputs=self.outputs)
         self._failed = result.failed_blocks
         blocks = [self.system.blocks[n] for n in self.order]
         t_setup = _time.perf_counter()
-        n_rec_done = 0
-        self._n_rec = 0
         self._terminated: errors.TerminationRequested | None = None
         self._k_done = -1   # macro steps completed (-1: the loop has not started)
         try:
             for b in blocks:
                 b.setup(self.t0)
             timing.setup_s = _time.perf_counter() - t_setup
-            n_rec_done = self._loop(blocks, n_steps, rec_t, rec_v, timing, progress)
+            self._loop(blocks, n_steps, record, timing, progress)
+            self._flush_taps()
         except BaseException as exc:
             self._partial_timing(timing, blocks, t_setup)
-            result.time, result.values = rec_t[: self._n_rec], rec_v[: self._n_rec]
+            result.time, result.values = record.arrays()
             result.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
             result.error = f"{type(exc).__name__}: {exc}" if isinstance(exc, KeyboardInterrupt) else str(exc)
+            self._flush_taps()
             self._finish(blocks, result)
             try:
                 exc.result = result  # type: ignore[attr-defined]
             except AttributeError:
                 pass
             raise
-        result.time, result.values = rec_t[:n_rec_done], rec_v[:n_rec_done]
+        result.time, result.values = record.arrays()
         if self._terminated is not None:
             req = self._terminated
             result.status = "terminated"
             result.terminated = {"block": req.block, "time": req.time, "detail": req.detail}
         self._finish(blocks, result)
         return result
+
+    def _flush_taps(self) -> None:
+        """Hand every tap's last rows on (at the end of the run and on a failure)."""
+        for tap in self.taps:
+            tap.flush()
 
     def _partial_timing(self, timing: Timing, blocks: list[Block], t_setup: float) -> None:
         """Timing of a run that stopped early: the macro steps completed before the failure."""
@@ -390,11 +400,10 @@ class Master:
         self,
         blocks: list[Block],
         n_steps: int,
-        rec_t: np.ndarray,
-        rec_v: np.ndarray,
+        record: _Record,
         timing: Timing,
         progress: Callable[[int, int], None] | None,
-    ) -> int:
+    ) -> None:
         sig = self.signals
         h, t0, log_every = self.h, self.t0, self.log_every
         ratios = [self.ratio[b.name] for b in blocks]
@@ -423,7 +432,8 @@ class Master:
         isfinite = math.isfinite
         listeners = self.listeners
         n_fmu_steps = 0
-        self._n_rec = 0
+        feed = feeder(self.taps, sig)
+        add_row = record.add if log_every else None
         every_progress = max(1, n_steps // 100)
         nb = len(blocks)
         alive = list(range(nb))
@@ -500,10 +510,10 @@ class Master:
                         if not observer[i]:
                             raise
                         alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
-            if k % log_every == 0 or k == last:
-                rec_t[self._n_rec] = t
-                rec_v[self._n_rec] = sig
-                self._n_rec += 1
+            if feed is not None:
+                feed(t)
+            if add_row is not None and (k % log_every == 0 or k == last):
+                add_row(t, sig)
                 for listener in listeners:
                     listener(t, sig)
             if k == last:
@@ -557,7 +567,6 @@ class Master:
         timing.block_steps = n_fmu_steps
         timing.fmu_steps = sum(-(-last // r) for b, r in zip(blocks, ratios) if b.is_fmu)
         timing.simulated_s = last * h
-        return self._n_rec
 
     def _native_groups(self, blocks: list[Block], observer: list[bool], steps_h: list[float]) -> list[Any]:
         """Runs of consecutive blocks that :mod:`cosim.fmu_group` can call, each led by a block
@@ -603,6 +612,41 @@ class Master:
             if note is not None:
                 note(t, block, message)
         return [j for j in alive if j != i], [j for j in due if j != i]
+
+
+class _Record:
+    """The rows of the record, in blocks of at most :attr:`BLOCK` rows allocated as they fill
+    (nothing is allocated for the whole duration; a run that ends early holds what it did)."""
+
+    #: Largest block of rows: one allocation of a short run's record is exact, a long run's grows.
+    BLOCK = 4096
+
+    def __init__(self, width: int, n_steps: int, log_every: int) -> None:
+        self.width = width
+        expected = n_steps // log_every + 2 if log_every else 0
+        self.rows = max(1, min(expected, self.BLOCK))
+        self.done: list[tuple[np.ndarray, np.ndarray]] = []
+        self._new()
+
+    def _new(self) -> None:
+        self.t = np.empty(self.rows)
+        self.v = np.empty((self.rows, self.width))
+        self.n = 0
+
+    def add(self, t: float, sig: np.ndarray) -> None:
+        if self.n == self.rows:
+            self.done.append((self.t, self.v))
+            self._new()
+        self.t[self.n] = t
+        self.v[self.n] = sig
+        self.n += 1
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(time, values)`` of the rows so far (views of the one block, or one concatenated copy)."""
+        if not self.done:
+            return self.t[: self.n], self.v[: self.n]
+        return (np.concatenate([t for t, _ in self.done] + [self.t[: self.n]]),
+                np.concatenate([v for _, v in self.done] + [self.v[: self.n]]))
 
 
 def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray,

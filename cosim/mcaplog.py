@@ -22,7 +22,7 @@ from mcap.writer import Writer
 from .blocks import split_index
 
 __all__ = ["McapLogger", "read_mcap", "read_status", "recover_mcap", "result_from_log", "Recovered",
-           "STATUS_TOPIC", "LOG_TOPIC", "FLUSH_EVERY_S", "SYNC_EVERY_WALL_S"]
+           "STATUS_TOPIC", "LOG_TOPIC", "FULL_RATE_TOPIC", "STATISTICS_TOPIC", "FLUSH_EVERY_S", "SYNC_EVERY_WALL_S"]
 
 #: Topic of the run's final status message (``{"status": ..., "error": ...}``).
 STATUS_TOPIC = "/cosim/status"
@@ -33,6 +33,11 @@ _LOG_SCHEMA = {"type": "object", "title": "foxglove.Log", "properties": {
     "level": {"type": "integer", "description": "1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
     "message": {"type": "string"}, "name": {"type": "string"}, "file": {"type": "string"},
     "line": {"type": "integer"}}}
+#: Topic of the KPIs' signals at every macro step (:class:`cosim.kpi.FullRateRecorder`): one message per
+#: chunk, little-endian float64 rows ``[t, signals...]``; the channel's metadata ``names`` (JSON) names them.
+FULL_RATE_TOPIC = "/cosim/full_rate"
+#: Topic of the streamed statistics of every output (when no KPI set applies): JSON, cumulative, one per chunk.
+STATISTICS_TOPIC = "/cosim/statistics"
 #: Simulated seconds between two flushes of a complete chunk to the file (and to disk): after a
 #: SIGKILL at most this much simulated time, plus the chunk being written, is lost.
 FLUSH_EVERY_S = 0.5
@@ -161,11 +166,41 @@ class McapLogger:
         for cid, ch in self._extra:
             self._w.add_message(cid, ns, ch.message(t, signals), ns)
         self.records += 1
+        self._flush_by_time(t)
+
+    def _flush_by_time(self, t: float) -> None:
         if self._next_flush is None:
             self._next_flush = t + self.flush_every_s
         elif t >= self._next_flush - 1e-9:
             self.flush()
             self._next_flush = t + self.flush_every_s
+
+    def full_rate_sink(self, names: list[str]) -> Any:
+        """A sink for :class:`cosim.kpi.FullRateRecorder`: each chunk of the KPIs' signals at every
+        macro step goes to :data:`FULL_RATE_TOPIC` (binary rows, names in the channel's metadata),
+        the streamed statistics to :data:`STATISTICS_TOPIC`; so a log, recovered or not, gives back
+        the KPIs of its run (:func:`result_from_log`)."""
+        cid = self._w.register_channel(FULL_RATE_TOPIC, "cosim.f64rows", 0, {"names": json.dumps(names)})
+        sid = None
+
+        def sink(t: np.ndarray, rows: np.ndarray, statistics: dict[str, Any] | None) -> None:
+            nonlocal sid
+            if self._fh is None or t.size == 0:
+                return
+            last = float(t[-1])
+            ns = self._ns(last)
+            if statistics is None:
+                data = np.column_stack((t, rows)).astype("<f8", copy=False).tobytes()
+                self._w.add_message(cid, ns, data, ns)
+            else:
+                if sid is None:
+                    schema = self._w.register_schema("cosim.statistics_state", "jsonschema", b'{"type": "object"}')
+                    sid = self._w.register_channel(STATISTICS_TOPIC, "json", schema)
+                self._w.add_message(sid, ns, json.dumps({"t": last, **statistics}, allow_nan=True).encode(), ns)
+            self._last_t = max(self._last_t, last)
+            self._flush_by_time(last)
+
+        return sink
 
     def block_failed(self, t: float, block: str, error: str) -> None:
         """Record on the status topic that observer ``block`` failed at ``t`` (status ``block_failed``)."""
@@ -204,7 +239,7 @@ class McapLogger:
 
 
 def read_mcap(path: str | Path) -> dict[str, list[dict[str, Any]]]:
-    """All messages of an MCAP file written by :class:`McapLogger`, per topic, decoded.
+    """All JSON messages of an MCAP file written by :class:`McapLogger`, per topic, decoded.
 
     Examples
     --------
@@ -218,6 +253,8 @@ def read_mcap(path: str | Path) -> dict[str, list[dict[str, Any]]]:
     out: dict[str, list[dict[str, Any]]] = {}
     with open(path, "rb") as fh:
         for _, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+            if channel.message_encoding != "json":   # the KPIs' binary rows (FULL_RATE_TOPIC)
+                continue
             out.setdefault(channel.topic, []).append(json.loads(message.data))
     return out
 
@@ -292,12 +329,15 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}
     status_cid: int | None = None
+    binary: set[int] = set()
     last_ns = 0
     with open(src, "rb") as fh:
         for rec in _records(fh, size, info):
             if isinstance(rec, Schema) and rec.id not in schemas:
                 schemas[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
             elif isinstance(rec, Channel) and rec.id not in channels:
+                if rec.message_encoding != "json":
+                    binary.add(rec.id)
                 channels[rec.id] = w.register_channel(rec.topic, rec.message_encoding,
                                                       schemas.get(rec.schema_id, 0), dict(rec.metadata))
                 if rec.topic == STATUS_TOPIC:
@@ -312,6 +352,8 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
                 last_ns = max(last_ns, rec.log_time)
                 if cid == status_cid:
                     info.status = json.loads(rec.data)
+                elif rec.channel_id in binary:
+                    pass
                 else:
                     try:
                         info.last_t = float(json.loads(rec.data)["t"])
@@ -348,13 +390,19 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
     master names them, ``block.port`` and ``block.port[i]``), with the ``scenario`` metadata.
 
     Only instants at which every block channel has a message are kept; the status and error
-    come from the status message.
+    come from the status message. The KPIs' signals at every macro step (:data:`FULL_RATE_TOPIC`,
+    or the streamed statistics, :data:`STATISTICS_TOPIC`) become ``result.full_rate``
+    (:class:`cosim.kpi.FullRate`), so :func:`cosim.kpi.compute_kpis` gives the run's own KPIs.
     """
+    from .kpi import FullRate
     from .master import Result
 
     rows: dict[str, dict[float, dict[str, Any]]] = {}
     status: dict[str, Any] = {"status": "error", "error": "the log has no status message"}
     meta: dict[str, str] = {}
+    full_names: list[str] | None = None
+    full_chunks: list[np.ndarray] = []
+    statistics: dict[str, Any] | None = None
     with open(path, "rb") as fh:
         reader = make_reader(fh)
         for rec in reader.iter_metadata():
@@ -363,6 +411,11 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             if channel.topic == STATUS_TOPIC:
                 status = json.loads(message.data)
+            elif channel.topic == FULL_RATE_TOPIC:
+                full_names = json.loads(channel.metadata["names"])
+                full_chunks.append(np.frombuffer(message.data, dtype="<f8").reshape(-1, len(full_names) + 1))
+            elif channel.topic == STATISTICS_TOPIC:
+                statistics = json.loads(message.data)
             elif schema is not None and schema.name.startswith("cosim."):
                 msg = json.loads(message.data)
                 rows.setdefault(channel.topic[1:], {})[float(msg.pop("t"))] = msg
@@ -382,5 +435,15 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
                 v = rows[block][t][key]
                 row.extend(v if isinstance(v, list) else [v])
     values = np.array(columns, dtype=float).reshape(len(times), len(names))
-    return meta, Result(names, np.array(times, dtype=float), values, status=str(status.get("status")),
-                        error=status.get("error"))
+    result = Result(names, np.array(times, dtype=float), values, status=str(status.get("status")),
+                    error=status.get("error"))
+    if statistics is not None:
+        stats = {n: {k: (float("nan") if v is None else v) for k, v in d.items()}
+                 for n, d in statistics["statistics"].items()}
+        names_s = list(statistics["names"])
+        result.full_rate = FullRate(names_s, Result(names_s, np.empty(0), np.empty((0, len(names_s)))), stats)
+    elif full_names is not None:
+        data = np.concatenate(full_chunks) if full_chunks else np.empty((0, len(full_names) + 1))
+        data = np.array(data, dtype=float)   # one block, in the layout of the run's own spill
+        result.full_rate = FullRate(full_names, Result(full_names, data[:, 0], data[:, 1:]))
+    return meta, result

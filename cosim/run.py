@@ -21,7 +21,7 @@ import numpy as np
 from . import errors, plugins
 from .assemble import Assembly, assemble
 from .expect import Outcome, evaluate
-from .kpi import compute_kpis
+from .kpi import FullRateRecorder, compute_kpis
 from .master import Result
 from .mcaplog import McapLogger, read_status, recover_mcap, result_from_log
 from .outputs import PARTIAL_MCAP, RunFolder, canonical_json, check_out_dir, new_run_id
@@ -116,8 +116,12 @@ def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None,
 def _compared_run(path: Path, build_dir: Path | None) -> tuple[Result, dict[str, Any]]:
     """Run the scenario an expectation compares with (``compare:``): record and KPIs, no files."""
     asm = assemble(load_scenario(path), build_dir)
-    result = asm.master.run(n_steps=asm.n_steps)
-    return result, compute_kpis(result)
+    recorder = FullRateRecorder(asm.master)
+    try:
+        result = asm.master.run(n_steps=asm.n_steps)
+        return result, compute_kpis(recorder.finish(result))
+    finally:
+        recorder.close()
 
 
 def _channels(asm: Assembly) -> list[Any]:
@@ -170,9 +174,10 @@ class _RunLogger(McapLogger):
 
 def _finalizing_codes() -> set[Any]:
     from .master import Master
+    from .taps import Tap
 
     return {Master._finish.__code__, McapLogger.close.__code__, McapLogger.flush.__code__,
-            McapLogger.__call__.__code__}
+            McapLogger.__call__.__code__, Tap.flush.__code__}
 
 
 _FINALIZING: set[Any] = set()
@@ -280,6 +285,8 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
                                   "run_id": folder.run_id},
                         setup_log=asm.master.setup_log, t0=t0)
     asm.master.listeners.append(logger)
+    recorder = FullRateRecorder(asm.master, spill_dir=str(out))
+    recorder.sinks.append(logger.full_rate_sink(recorder.names))
     failure: BaseException | None = None
     try:
         sig.armed = True
@@ -297,7 +304,7 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
         result.time, result.values = result.time[: logger.records], result.values[: logger.records]
     logger.close(result.status, result.error)
     folder.commit(out / PARTIAL_MCAP, "run.mcap")
-    kpis = {"run_id": folder.run_id, **compute_kpis(result)}
+    kpis = {"run_id": folder.run_id, **compute_kpis(recorder.finish(result))}
     outcomes = (evaluate(sc.data.get("expect", []) or [], result, kpis, folder=sc.folder,
                          runner=lambda p: _compared_run(p, build_dir)) if failure is None else [])
     folder.write_json("kpis.json", kpis)

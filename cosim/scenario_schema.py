@@ -122,7 +122,9 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
                 ("at", "set"),
             ),
         },
-        "logging": _obj({"rate": _POS, "blocks": {"type": "array", "items": {"type": "string"}}}),
+        "logging": _obj({"rate": {"type": "number", "minimum": 0,
+                                  "description": "records per simulated second; 0: no record (KPIs unaffected)"},
+                         "blocks": {"type": "array", "items": {"type": "string"}}}),
         "expect": {"type": "array", "items": _EXPECT},
         "paper": _obj(
             {

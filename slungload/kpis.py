@@ -13,11 +13,31 @@ import numpy as np
 from cosim.kpi import envelope_rate, equilibrium, overshoot, peak_abs, response_time, worst_class
 from fmus.plant.contract import N_Q
 
-__all__ = ["PLANT_CONTRACT", "plant_kpis"]
+__all__ = ["PLANT_CONTRACT", "plant_kpis", "plant_signals"]
 
 
 #: The outputs by which a system is recognized as holding our plant (its contract, README).
 PLANT_CONTRACT = ("plant.q", N_Q)
+
+
+#: What :func:`plant_kpis` reads, at every macro step (``cosim.kpi.FullRate``).
+_SIGNALS = ("plant.q", "actuator.E_metric", "actuator.F_motor", "actuator.saturated")
+
+
+def plant_signals(names: list[str]) -> list[str] | None:
+    """The signals :func:`plant_kpis` needs of a system with these signal names (``None``: it lacks our plant).
+
+    Examples
+    --------
+    >>> plant_signals([f"plant.q[{i}]" for i in range(1, 8)] + ["actuator.E_metric", "other.x"])
+    ['plant.q', 'actuator.E_metric', 'actuator.F_motor', 'actuator.saturated']
+    >>> plant_signals(["other.x"]) is None
+    True
+    """
+    name, n = PLANT_CONTRACT
+    if not all(f"{name}[{i}]" in names for i in range(1, n + 1)):
+        return None
+    return list(_SIGNALS)
 
 
 def plant_kpis(result: Any) -> dict[str, Any] | None:
@@ -44,8 +64,11 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
     - ``stable``: ``true`` when ``stability`` is ``stable``, ``false`` when ``unstable``, ``null``
       when it cannot be told (``marginal``, ``undecided``).
     - ``energy_metric``: final ``actuator.E_metric``; ``max_motor_force_N``: peak
-      ``|actuator.F_motor|``; ``saturated_fraction``: share of records with ``actuator.saturated``
+      ``|actuator.F_motor|``; ``saturated_fraction``: share of macro steps with ``actuator.saturated``
       set. ``null`` when the system has no actuator.
+
+    The engine hands this set its signals (:func:`plant_signals`) at every macro step, so none of
+    these depends on the logging rate.
     """
     name, n = PLANT_CONTRACT
     if name not in result or result[name].ndim != 2 or result[name].shape[1] != n:
@@ -92,3 +115,6 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
         float(np.mean(result["actuator.saturated"] > 0.5)) if "actuator.saturated" in result else None
     )
     return out
+
+
+plant_kpis.signals = plant_signals  # type: ignore[attr-defined]  # the KPI set's declared signals (cosim.kpi)
