@@ -103,6 +103,10 @@ class McapLogger:
         self.epoch = float(epoch)
         self.flush_every_s = float(flush_every_s)
         self._next_flush: float | None = None
+        self._flushing = False
+        #: Called before each timed flush (the KPIs' tap hands its rows on, so a chunk flushed to
+        #: disk holds them up to the instant logged).
+        self.before_flush: list[Any] = []
         self._synced = time.monotonic()
         self._w = Writer(self._fh)
         self._w.start(profile="", library="slungload cosim")
@@ -139,6 +143,7 @@ class McapLogger:
         ssid = self._w.register_schema("cosim.status", "jsonschema", json.dumps(_STATUS_SCHEMA).encode())
         self._status_channel = self._w.register_channel(STATUS_TOPIC, "json", ssid)
         self._last_t = max(0.0, self.epoch)
+        self._last_full_t: float | None = None   # the last instant of the KPIs' rows (full_rate_sink)
         self.messages = 0
         self.records = 0   # instants logged whole
         lines = list(setup_log or ())
@@ -171,8 +176,14 @@ class McapLogger:
     def _flush_by_time(self, t: float) -> None:
         if self._next_flush is None:
             self._next_flush = t + self.flush_every_s
-        elif t >= self._next_flush - 1e-9:
-            self.flush()
+        elif t >= self._next_flush - 1e-9 and not self._flushing:
+            self._flushing = True
+            try:
+                for hook in self.before_flush:
+                    hook()
+                self.flush()
+            finally:
+                self._flushing = False
             self._next_flush = t + self.flush_every_s
 
     def full_rate_sink(self, names: list[str]) -> Any:
@@ -197,7 +208,7 @@ class McapLogger:
                     schema = self._w.register_schema("cosim.statistics_state", "jsonschema", b'{"type": "object"}')
                     sid = self._w.register_channel(STATISTICS_TOPIC, "json", schema)
                 self._w.add_message(sid, ns, json.dumps({"t": last, **statistics}, allow_nan=True).encode(), ns)
-            self._last_t = max(self._last_t, last)
+            self._last_full_t = last
             self._flush_by_time(last)
 
         return sink
@@ -226,9 +237,11 @@ class McapLogger:
         """Write the status message and finalize the file (flushed to disk); later calls do nothing."""
         if self._fh is None:
             return
-        ns = self._ns(self._last_t)
+        # the last instant recorded; with nothing recorded (logging off), the last of the KPIs' rows
+        last = self._last_t if self.records or self._last_full_t is None else self._last_full_t
+        ns = self._ns(last)
         try:
-            data = json.dumps({"status": status, "error": error, "t": self._last_t}).encode()
+            data = json.dumps({"status": status, "error": error, "t": last}).encode()
             self._w.add_message(self._status_channel, ns, data, ns)
             self._w.finish()
             self._fh.flush()

@@ -287,6 +287,7 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
     asm.master.listeners.append(logger)
     recorder = FullRateRecorder(asm.master, spill_dir=str(out))
     recorder.sinks.append(logger.full_rate_sink(recorder.names))
+    logger.before_flush.append(recorder.tap.flush)   # a killed run's log keeps the KPIs' rows as far as its record
     failure: BaseException | None = None
     try:
         sig.armed = True

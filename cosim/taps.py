@@ -61,10 +61,9 @@ class Tap:
 
     def flush(self) -> None:
         """Hand the filled rows to the consumer and empty the buffer (nothing when it is empty)."""
-        n = self.n
+        n, self.n = self.n, 0   # emptied first: a flush the consumer causes finds nothing to hand on twice
         if n:
             self.consumer(self.t[:n], self.buf[:n])
-        self.n = 0
 
 
 def feeder(taps: Sequence[Tap], signals: np.ndarray) -> Callable[[float], None] | None:

@@ -1,7 +1,10 @@
 """The kill test (issue 11): SIGTERM and SIGKILL at random (seeded) instants of a 60 s run.
 
 Every log must be readable (after ``slungload recover`` for SIGKILL), at most 1 s of simulated
-time may be missing after SIGKILL, and every kpis.json must be the KPIs of its own log.
+time may be missing after SIGKILL, and every kpis.json must be the KPIs of its own log. The KPIs
+are computed from the signals at every macro step (500 Hz here, the log's record is 50 Hz): the
+log carries those rows (``/cosim/full_rate``), as far as its record reaches, so the KPIs a log
+recomputes are the full-rate ones, for a finished, an interrupted or a recovered run alike.
 
 The run is the plant alone (2 ms step, uncontrolled swing from scenario 2's state, logged at
 50 Hz) under a probe controller that prints its time every 0.05 s of simulated time: the
@@ -95,12 +98,23 @@ def _trial(tmp: Path, sc: Path, signum: int, target: float) -> tuple[int, float,
     return proc.returncode, last, out
 
 
-def _consistent(out: Path) -> tuple[dict, object]:
-    """kpis.json equals the KPIs computed from run.mcap, and both name the same run."""
+def _consistent(out: Path, full_rate: bool = True) -> tuple[dict, object]:
+    """kpis.json equals the KPIs computed from run.mcap, and both name the same run; the log of a
+    run holds the KPIs' signals at every macro step (2 ms) up to its last record (``full_rate``;
+    the hand-made logs below have only a record, and their KPIs are the record's)."""
     meta, result = result_from_log(out / "run.mcap")
     kpis = json.loads((out / "kpis.json").read_text())
     assert kpis == {"run_id": meta["run_id"], **compute_kpis(result)}
     assert json.loads((out / "timing.json").read_text())["run_id"] == meta["run_id"]
+    if not full_rate:
+        assert result.full_rate is None
+        return kpis, result
+    full = result.full_rate.record
+    assert full.names[:7] == [f"plant.q[{i}]" for i in range(1, 8)]
+    np.testing.assert_allclose(full.time, np.arange(full.time.size) * 0.002, atol=1e-9)   # every step, no gap
+    if result.time.size:
+        assert full.time[-1] >= result.time[-1] - 1e-9   # as far as the record reaches
+        np.testing.assert_array_equal(full["plant.q"][::10][: result.time.size], result["plant.q"])
     return kpis, result
 
 
@@ -200,7 +214,7 @@ def test_recover_keeps_every_whole_chunk(tmp_path, capsys, cut, kept):
     assert ("torn by the kill" in said) == (cut > 0)   # a cut index or chunk is reported, a clean end is not
     log = read_mcap(tmp_path / "run.mcap")
     assert [m["q"] for m in log["/plant"]] == [[0.1 * k, -0.1 * k] for k in range(kept)]
-    kpis, _ = _consistent(tmp_path)
+    kpis, _ = _consistent(tmp_path, full_rate=False)
     assert kpis["status"] == "incomplete" and kpis["run_id"] == "abc"
     timing = json.loads((tmp_path / "timing.json").read_text())
     assert timing["simulated_s"] == pytest.approx(0.01 * (kept - 1)) and timing["macro_steps"] == kept - 1
