@@ -500,7 +500,7 @@ class FullRateRecorder:
         state = None
         if self.stats is not None:
             self.stats.update(rows)
-            state = self.stats.state()
+            state = self.stats.state() if self.sinks else None
         elif self._spill is not None:
             self._spill.write(np.column_stack((t, rows)).astype("<f8", copy=False).tobytes())
         self.rows += t.size

@@ -76,6 +76,18 @@ def feeder(taps: Sequence[Tap], signals: np.ndarray) -> Callable[[float], None] 
         return None
     take = signals.take
     plans = [(tap, tap.indices, list(tap.buf), tap.t, tap.t.size) for tap in taps]
+    if len(plans) == 1:   # the usual case (the KPIs' one tap), without the loop
+        tap, idx, rows, ts, chunk = plans[0]
+
+        def feed_one(t: float) -> None:
+            n = tap.n
+            take(idx, None, rows[n])
+            ts[n] = t
+            tap.n = n = n + 1
+            if n == chunk:
+                tap.flush()
+
+        return feed_one
 
     def feed(t: float) -> None:
         for tap, idx, rows, ts, chunk in plans:
