@@ -328,7 +328,7 @@ def compute_kpis(result: Result) -> dict[str, Any]:
         src = result
         if full is not None and getattr(fn, "signals", None) is not None:
             needed = expand_signals(full.names, fn.signals(full.names) or [])
-            if needed and all(n in full.record._index for n in needed):
+            if needed and set(needed) <= set(full.record.names):
                 src = full.as_result(result)
         frag = fn(src)
         if frag is None:

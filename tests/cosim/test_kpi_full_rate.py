@@ -9,7 +9,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from cosim import errors
+from cosim import errors, kpi
 from cosim.blocks import FunctionBlock
 from cosim.kpi import FullRateRecorder, RunningStatistics, compute_kpis, signal_statistics
 from cosim.master import Master, Result
@@ -238,3 +238,25 @@ def test_the_recorder_on_a_bare_master_with_logging_off():
     k = compute_kpis(r)["signals"]
     assert k["clock.t"]["max"] == 10.0 and k["clock.sq"]["final"] == pytest.approx(100.0, rel=1e-15)
     assert k["clock.t"]["mean"] == pytest.approx(5.0, rel=1e-12)
+
+
+def test_a_set_without_declared_signals_reads_the_record_one_with_them_every_step(monkeypatch):
+    seen = {}
+
+    def legacy(result):
+        seen["legacy"] = result.time.size
+        return {"legacy_rows": int(result.time.size)}
+
+    def declared(result):
+        seen["declared"] = result.names
+        return {"declared_rows": int(result.time.size), "sq_max": float(result["clock.sq"].max())}
+
+    declared.signals = lambda names: ["clock.sq"] if "clock.sq" in names else None
+    monkeypatch.setitem(kpi._KPIS, "zz_legacy", legacy)
+    monkeypatch.setitem(kpi._KPIS, "zz_declared", declared)
+    m = Master(_clock_system(), step=0.01, log_every=10)
+    rec = FullRateRecorder(m, chunk=8)
+    assert rec.names == ["clock.sq"]
+    k = compute_kpis(rec.finish(m.run(n_steps=95)))
+    assert k["legacy_rows"] == 11 and k["declared_rows"] == 96      # every 10th step and the last; every step
+    assert seen["declared"] == ["clock.sq"] and k["sq_max"] == pytest.approx(0.95 ** 2, rel=1e-15)
