@@ -58,7 +58,8 @@ class _Tap(ctypes.Structure):
 class _Run(ctypes.Structure):
     _fields_ = [("g", c_void_p), ("t0", c_double), ("h", c_double), ("k", c_long), ("k_end", c_long),
                 ("log_every", c_long), ("rec_t", c_void_p), ("rec_v", c_void_p), ("n_sig", c_long),
-                ("n_rec", c_long), ("check", c_int), ("stop_on_record", c_int), ("taps", POINTER(_Tap)),
+                ("n_rec", c_long), ("rec_cap", c_long), ("check", c_int), ("stop_on_record", c_int),
+                ("taps", POINTER(_Tap)),
                 ("n_taps", c_int), ("phase", c_int), ("pos", c_int)]
 
 
@@ -234,9 +235,11 @@ class StepRun:
     t0, h : float
         The base grid ``t = t0 + k*h``.
     log_every : int
-        Record a row at every step ``k`` with ``k % log_every == 0``.
-    rec_t, rec_v : ndarray
-        The record's time column and its rows (C-contiguous, ``rec_v.shape[1] == signals.size``).
+        Record a row at every step ``k`` with ``k % log_every == 0`` (0: no row).
+    record : object
+        The record's current block: ``t`` (its time column), ``v`` (its rows, C-contiguous,
+        ``v.shape[1] == signals.size``), ``rows`` (its capacity), the fill count ``n``, and
+        ``roll()`` that starts a new block when it is full. The call returns when the block fills.
     check : bool
         The NaN/inf checks.
     stop_on_record : bool
@@ -247,12 +250,13 @@ class StepRun:
         takes the signals and the time at every step.
     """
 
-    def __init__(self, group: FmuGroup, t0: float, h: float, log_every: int, rec_t: np.ndarray,
-                 rec_v: np.ndarray, check: bool, stop_on_record: bool, taps: list[Any]) -> None:
+    def __init__(self, group: FmuGroup, t0: float, h: float, log_every: int, record: Any,
+                 check: bool, stop_on_record: bool, taps: list[Any]) -> None:
         self._fn = group._lib.fg_steps
         self.taps = list(taps)
-        self.group, self.rec_t = group, rec_t
-        self._keep: list[Any] = [rec_v]
+        self.group, self.record = group, record
+        self._block: Any = None   # the record block whose pointers the run holds
+        self._keep: list[Any] = []
         self._taps = (_Tap * max(1, len(self.taps)))()
         for c, tap in zip(self._taps, self.taps):
             idx = np.ascontiguousarray(tap.indices, dtype=np.dtype(c_long))
@@ -262,32 +266,37 @@ class StepRun:
         r = self.run = _Run()
         r.g = ctypes.addressof(group._group)
         r.t0, r.h, r.log_every = t0, h, log_every
-        r.rec_t, r.rec_v, r.n_sig = rec_t.ctypes.data, rec_v.ctypes.data, rec_v.shape[1]
+        r.n_sig = record.width
         r.check, r.stop_on_record = int(check), int(stop_on_record)
         r.taps, r.n_taps = self._taps, len(self.taps)
         self._ptr = ctypes.addressof(r)
 
-    def __call__(self, k: int, k_end: int, n_rec: int, phase: int = 0, pos: int = 0) -> int:
-        """Run steps ``k .. k_end - 1`` with ``n_rec`` record rows written so far, step ``k`` from
-        ``phase`` (2 exchange, 3 advance; 0: the whole step) at member ``pos``; returns 0 (whole
-        steps done, up to :attr:`k`) or the phase of the failure at step :attr:`k` (1 read, 2
-        exchange, 3 advance) in member :attr:`pos`. :attr:`n_rec` and the taps' ``n`` are updated."""
-        r, taps, ctaps = self.run, self.taps, self._taps
-        r.k, r.k_end, r.n_rec, r.phase, r.pos = k, k_end, n_rec, phase, pos
+    def __call__(self, k: int, k_end: int, phase: int = 0, pos: int = 0) -> int:
+        """Run steps ``k .. k_end - 1``, step ``k`` from ``phase`` (2 exchange, 3 advance; 0: the
+        whole step) at member ``pos``; returns 0 (whole steps done, up to :attr:`k`; or a tap or
+        the record block full) or the phase of the failure at step :attr:`k` (1 read, 2 exchange,
+        3 advance) in member :attr:`pos`. The record's and the taps' fill counts are updated."""
+        r, taps, ctaps, rec = self.run, self.taps, self._taps, self.record
+        if rec.n == rec.rows:
+            rec.roll()
+        if rec.v is not self._block:
+            self._block = rec.v
+            r.rec_t, r.rec_v, r.rec_cap = rec.t.ctypes.data, rec.v.ctypes.data, rec.rows
+        n0 = r.n_rec = rec.n
+        r.k, r.k_end, r.phase, r.pos = k, k_end, phase, pos
         for c, tap in zip(ctaps, taps):
             c.n = tap.n
         phase = self._fn(self._ptr)
         for c, tap in zip(ctaps, taps):
             tap.n = c.n
+        rec.n = r.n_rec
+        #: Record rows the last call wrote (at most one when the listeners stop it at each row).
+        self.rows_written = rec.n - n0
         return phase
 
     @property
     def k(self) -> int:
         return int(self.run.k)
-
-    @property
-    def n_rec(self) -> int:
-        return int(self.run.n_rec)
 
     @property
     def pos(self) -> int:

@@ -199,7 +199,8 @@ typedef struct {
     long k, k_end;              /* in: the first step and the end (exclusive); out: the step it stopped at */
     long log_every;
     double *rec_t, *rec_v;      /* the record: its time column, its rows of n_sig signals */
-    long n_sig, n_rec;          /* n_rec in and out: rows written */
+    long n_sig, n_rec;          /* n_rec in and out: rows written into the record's block */
+    long rec_cap;               /* rows the block holds: the call returns when it is full */
     int check;
     int stop_on_record;         /* return after a step that recorded a row (listeners are due) */
     fg_tap *taps;
@@ -233,10 +234,10 @@ int fg_steps(fg_run *r)
             return 2;
         }
         if (start <= 2) {
-            if (k % r->log_every == 0) {
+            if (r->log_every > 0 && k % r->log_every == 0) {
                 r->rec_t[r->n_rec] = t;
                 memcpy(r->rec_v + r->n_rec * r->n_sig, sig, (size_t)r->n_sig * sizeof(double));
-                r->n_rec++;
+                if (++r->n_rec == r->rec_cap) full = 1;
                 recorded = 1;
             }
             for (int j = 0; j < r->n_taps; j++) {
