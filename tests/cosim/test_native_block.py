@@ -261,3 +261,21 @@ def test_a_failing_native_observer_leaves_the_run_and_the_other_native_block_goe
     assert np.array_equal(r.values, r2.values, equal_nan=True) and np.array_equal(r.values, r3.values, equal_nan=True)
     assert calls == calls2 == calls3 == (26, N + 1)
     assert np.isnan(r["watch.u[1]"][-1]) and np.isfinite(r["gain.u[1]"]).all()
+
+
+@pytest.mark.parametrize("listen", [False, True])
+@pytest.mark.parametrize("gain", [None, {"fail_at": 0.255}])
+def test_the_record_grows_block_by_block_in_a_multi_step_call(loop_fmu, gain_lib, monkeypatch, listen, gain):
+    """Record blocks of 7 rows (cosim.master._Record.BLOCK): the C call returns when a block is
+    full and goes on in a new one; the record, the listeners' rows and a failure after several
+    blocks are those of the per-step and the Python paths (61 rows: 9 blocks)."""
+    import cosim.master
+
+    monkeypatch.setattr(cosim.master._Record, "BLOCK", 7)
+    runs = {p: _run(p, loop_fmu, gain_lib, listen=listen, gain=gain) for p in PATHS}
+    ref = _same(runs)
+    assert len(ref["r"].time) == (26 if gain else N + 1)
+    assert runs["multi-step"]["m"].native_steps_done >= (25 if gain else N)
+    if listen:
+        for path in ("per-step", "multi-step"):
+            assert [s[0] for s in runs[path]["seen"]] == ref["r"].time.tolist(), path
