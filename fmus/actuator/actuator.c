@@ -10,7 +10,9 @@
  * One communication step [t, t + h]:
  *   1. motor_ok changed since the last step: re-test the span (alloc_span_ok) and log the
  *      change once, with t and the failed motors;
- *   2. allocate from the inputs held at t (zero-order hold): F_setpoint = alloc_solve(u_cmd);
+ *   2. allocate from the inputs held at t (zero-order hold): F_setpoint = alloc_solve(u_cmd),
+ *      warm-started from the bound state of the previous step's allocation (alloc_solve_warm:
+ *      the guess is verified by the KKT conditions, the cold solver is the fallback);
  *   3. motor lag, integrated exactly for the held set-point:
  *        F(t + h) = F_sp + (F(t) - F_sp) exp(-h / tau_motor)     (tau_motor = 0: F = F_sp);
  *      a failed motor's thrust is 0 at once (a hard failure, not a spin-down);
@@ -34,6 +36,23 @@
 
 static const int CMD_ROWS[3] = ACT_CMD_ROWS;
 static const char *const CMD_NAMES[3] = {"F_x", "F_y", "tau_z"};
+
+/* When a message happened: "at initialization" or "t = ...", formatted only when a message
+ * is written (formatting a double costs more than a whole allocation). */
+typedef struct {
+    int init;
+    double t;
+    char text[48];
+} When;
+
+static const char *when_text(When *w)
+{
+    if (w->init)
+        snprintf(w->text, sizeof w->text, "at initialization");
+    else
+        snprintf(w->text, sizeof w->text, "t = %.16g", w->t);
+    return w->text;
+}
 
 /* Cone test for the log's list of lost directions: a bound this large makes the box
  * constraint irrelevant for a unit wrench. */
@@ -118,13 +137,15 @@ static void lost_directions(const ModelData *m, const AllocConfig *cfg, char *bu
 }
 
 /* Step 1: re-test the span when motor_ok changed; log the change once. */
-static ModelStatus update_span(ModelData *m, const AllocConfig *cfg, const char *when,
+static ModelStatus update_span(ModelData *m, const AllocConfig *cfg, When *at,
                                const ModelLogger *logger)
 {
     char failed[4 * ALLOC_MAX_MOTOR + 8], lost[96];
     const unsigned mask = ok_mask(m);
+    const char *when;
     int span;
     if (mask == m->ok_mask) return MODEL_OK;
+    when = when_text(at);
     span = alloc_span_ok(cfg, m->motor_ok);
     if (span < 0) {
         model_log(logger, MODEL_ERROR, "logStatusError",
@@ -153,17 +174,19 @@ static ModelStatus update_span(ModelData *m, const AllocConfig *cfg, const char 
 }
 
 /* Step 2: F_setpoint and saturated from the held command. */
-static ModelStatus allocate(ModelData *m, const AllocConfig *cfg, const char *when,
+static ModelStatus allocate(ModelData *m, const AllocConfig *cfg, When *at,
                             const ModelLogger *logger)
 {
     double u_full[ALLOC_MAX_WRENCH] = {0.0};
     int j, rc, sat = 1;
     for (j = 0; j < 3; j++) u_full[CMD_ROWS[j]] = m->u_cmd[j];
-    rc = alloc_solve(cfg, u_full, m->motor_ok, m->F_setpoint, NULL, &sat);
+    rc = alloc_solve_warm(cfg, u_full, m->motor_ok, m->alloc_state, m->F_setpoint, NULL, &sat,
+                          NULL);
     m->saturated = sat;
     if (rc != ALLOC_OK) {
         model_log(logger, MODEL_ERROR, "logStatusError",
-                  "%s: the allocation of u_cmd = [%.17g, %.17g, %.17g] failed (error %d)", when,
+                  "%s: the allocation of u_cmd = [%.17g, %.17g, %.17g] failed (error %d)",
+                  when_text(at),
                   m->u_cmd[0], m->u_cmd[1], m->u_cmd[2], rc);
         return MODEL_ERROR;
     }
@@ -171,7 +194,7 @@ static ModelStatus allocate(ModelData *m, const AllocConfig *cfg, const char *wh
 }
 
 /* Step 4 (without the energy sum): outputs from the actual thrusts F_motor. */
-static void compute_outputs(ModelData *m, const char *when, const ModelLogger *logger)
+static void compute_outputs(ModelData *m, When *at, const ModelLogger *logger)
 {
     int i, j, first = -1, clamped;
     double sum;
@@ -191,7 +214,7 @@ static void compute_outputs(ModelData *m, const char *when, const ModelLogger *l
 #endif
     m->omega_clamped = 0;
     for (i = 0; i < N; i++) {
-        m->omega_motor[i] = motor_omega(m->poly, m->F_motor[i], &clamped);
+        m->omega_motor[i] = motor_omega_peak(m->poly, m->F_peak, m->F_motor[i], &clamped);
         if (clamped && first < 0) first = i;
     }
     if (first >= 0) {
@@ -200,7 +223,8 @@ static void compute_outputs(ModelData *m, const char *when, const ModelLogger *l
             model_log(logger, MODEL_WARNING, "logStatusWarning",
                       "%s: motor %d thrust %.6g N is above F_peak = %.6g N, the top of eq 9's "
                       "valid range [0, F_peak]: omega_motor is clamped to omega(F_peak) = %.6g "
-                      "(omega_clamped flags every such step; logged once)", when, first + 1,
+                      "(omega_clamped flags every such step; logged once)", when_text(at),
+                      first + 1,
                       m->F_motor[first], m->F_peak, motor_omega(m->poly, m->F_peak, NULL));
             m->clamp_logged = 1;
         }
@@ -210,19 +234,21 @@ static void compute_outputs(ModelData *m, const char *when, const ModelLogger *l
 /* The state of initialization mode: motors settled on the allocation of the start inputs. */
 static ModelStatus settle(ModelData *m, const ModelLogger *logger)
 {
-    static const char *when = "at initialization";
+    When at = {1, 0.0, ""};
     AllocConfig cfg;
     ModelStatus st;
+    int i;
     m->F_peak = motor_poly_peak(m->poly);
+    for (i = 0; i < N; i++) m->alloc_state[i] = ALLOC_STATE_UNKNOWN; /* a cold start */
     m->ok_mask = (1u << N) - 1u;  /* as if all had worked before: failures get logged */
     m->span_lost = 0;
     m->clamp_logged = 0;
     m->E_metric = 0.0;
     make_config(m, &cfg);
-    st = update_span(m, &cfg, when, logger);
-    if (st != MODEL_ERROR) st = allocate(m, &cfg, when, logger);
+    st = update_span(m, &cfg, &at, logger);
+    if (st != MODEL_ERROR) st = allocate(m, &cfg, &at, logger);
     memcpy(m->F_motor, m->F_setpoint, sizeof m->F_motor);
-    compute_outputs(m, when, logger);
+    compute_outputs(m, &at, logger);
     return st;
 }
 
@@ -267,14 +293,14 @@ ModelStatus model_initialize(ModelData *m, const ModelLogger *logger)
 ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logger)
 {
     AllocConfig cfg;
-    char when[48], when_end[48];
+    When at = {0, 0.0, ""}, at_end = {0, 0.0, ""};
     double sum = 0.0;
     int i;
-    snprintf(when, sizeof when, "t = %.16g", t);
-    snprintf(when_end, sizeof when_end, "t = %.16g", t + h);
+    at.t = t;
+    at_end.t = t + h;
     make_config(m, &cfg);
-    if (update_span(m, &cfg, when, logger) == MODEL_ERROR) return MODEL_ERROR;
-    if (allocate(m, &cfg, when, logger) == MODEL_ERROR) return MODEL_ERROR;
+    if (update_span(m, &cfg, &at, logger) == MODEL_ERROR) return MODEL_ERROR;
+    if (allocate(m, &cfg, &at, logger) == MODEL_ERROR) return MODEL_ERROR;
     if (m->tau_motor > 0.0) {
         const double decay = exp(-h / m->tau_motor);
         for (i = 0; i < N; i++) {
@@ -284,7 +310,7 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
     } else {
         memcpy(m->F_motor, m->F_setpoint, sizeof m->F_motor);
     }
-    compute_outputs(m, when_end, logger);
+    compute_outputs(m, &at_end, logger);
     for (i = 0; i < N; i++) sum += m->F_motor[i] * m->omega_motor[i];
     m->E_metric += h * sum;
     return MODEL_OK;

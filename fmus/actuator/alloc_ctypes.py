@@ -25,6 +25,7 @@ MODE_WEIGHTED = 0
 MODE_DIRECTION = 1
 OK, ERR_ARG, ERR_INPUT, ERR_MAXITER, ERR_NUMERIC = 0, -1, -2, -3, -4
 SAT_TOL = 1e-9
+STATE_UNKNOWN = 2
 
 
 class AllocConfig(ct.Structure):
@@ -89,6 +90,10 @@ class AllocLib:
         L.alloc_solve_ex.argtypes = [cfgp, _dp, _ip, _dp, _dp, _ip,
                                      ct.POINTER(AllocInfo)]
         L.alloc_solve_ex.restype = ct.c_int
+        L.alloc_solve_warm.argtypes = [cfgp, _dp, _ip, _ip, _dp, _dp, _ip, _ip]
+        L.alloc_solve_warm.restype = ct.c_int
+        L.motor_omega_peak.argtypes = [_dp, ct.c_double, ct.c_double, _ip]
+        L.motor_omega_peak.restype = ct.c_double
         L.alloc_span_ok.argtypes = [cfgp, _ip]
         L.alloc_span_ok.restype = ct.c_int
         L.motor_poly_peak.argtypes = [_dp]
@@ -132,6 +137,26 @@ class AllocLib:
         d = {f: getattr(info, f) for f, _ in AllocInfo._fields_}
         return rc, F, ur, sat.value, d
 
+    def solve_warm(self, cfg, u, state, ok=None):
+        """Warm-started solve; ``state`` (int32 array, one per motor) is updated in place.
+
+        Returns (rc, F, u_real, saturated, warm)."""
+        m, n = cfg.n_wrench, cfg.n_motor
+        u = np.ascontiguousarray(u, dtype=float)
+        if state.dtype != np.int32 or state.shape != (n,) or not state.flags.c_contiguous:
+            raise ValueError(f"state must be a contiguous int32 array of {n} motors")
+        F = np.full(n, np.nan)
+        ur = np.full(m, np.nan)
+        sat, warm = ct.c_int(-7), ct.c_int(-7)
+        okp = None
+        if ok is not None:
+            oka = (ct.c_int * n)(*[int(v) for v in ok])
+            okp = ct.cast(oka, _ip)
+        rc = self.lib.alloc_solve_warm(
+            ct.byref(cfg), u.ctypes.data_as(_dp), okp, state.ctypes.data_as(_ip),
+            F.ctypes.data_as(_dp), ur.ctypes.data_as(_dp), ct.byref(sat), ct.byref(warm))
+        return rc, F, ur, sat.value, warm.value
+
     def span_ok(self, cfg, ok=None) -> int:
         okp = None
         if ok is not None:
@@ -148,4 +173,11 @@ class AllocLib:
         p = (ct.c_double * 5)(*poly)
         cl = ct.c_int(-7)
         w = self.lib.motor_omega(p, float(F), ct.byref(cl))
+        return w, cl.value
+
+    def omega_peak(self, poly, F_peak, F):
+        """motor_omega_peak: eq 9 with the peak precomputed; returns (omega, clamped)."""
+        p = (ct.c_double * 5)(*poly)
+        cl = ct.c_int(-7)
+        w = self.lib.motor_omega_peak(p, float(F_peak), float(F), ct.byref(cl))
         return w, cl.value

@@ -1065,6 +1065,256 @@ int alloc_solve(const AllocConfig *cfg, const double *u_cmd,
 }
 
 /* ------------------------------------------------------------------ */
+/* warm start (mode 0): verify a guessed bound state by the KKT         */
+/* conditions of both stages; the cold start above is the fallback.     */
+/* ------------------------------------------------------------------ */
+#define WARM_MARGIN 1e-9 /* strictness of the KKT tests, relative         */
+#define WARM_TRIES 4     /* active-set corrections before the cold start   */
+#define WARM_RANK 1e-6   /* |R_kk| below this (relative): cold start       */
+
+/* One candidate: working motors with st == 0 free, the others at their
+ * bound (-1: 0, +1: ub).  The free thrusts are the minimum-norm least-
+ * squares solution of W A_S F_S = W (u - A_B F_B): with W A_S of full row
+ * rank ("attainable" case) the exact min-norm solution, with full column
+ * rank ("saturated" case) the unique weighted least-squares one.  Returns
+ * 1 when the candidate passes every test (then Fw is the solution), else
+ * 0 with *flip = the working motor whose state should change to
+ * *flip_to, or *flip = -1 (no clear violation: cold start). */
+static int warm_candidate(int m, int nw, double Aw[MW][MM], const double *wt,
+                          const double *u, double ub, const signed char *st,
+                          double *Fw, int *sat_out, int *flip,
+                          signed char *flip_to)
+{
+    double M[MM * MW], beta[MW], rdiag[MW], d[MW], y[MW], z[MM], lam[MW];
+    double cn[MM], cmax = 0.0, dnorm = 0.0, xs = 0.0, tol, umax = 0.0;
+    const double mp = WARM_MARGIN * (1.0 + ub);
+    double worst = 0.0;
+    int S[MM], ns = 0, i, j, k, q, attainable, fail = 0;
+
+    *flip = -1;
+    for (j = 0; j < nw; ++j) {
+        double s = 0.0;
+        for (k = 0; k < m; ++k)
+            s += wt[k] * wt[k] * Aw[k][j] * Aw[k][j];
+        cn[j] = sqrt(s);
+        if (cn[j] > cmax)
+            cmax = cn[j];
+        if (st[j] == 0)
+            S[ns++] = j;
+        Fw[j] = (st[j] > 0) ? ub : 0.0;
+    }
+    for (k = 0; k < m; ++k) {
+        double s = u[k];
+        for (j = 0; j < nw; ++j)
+            if (st[j] > 0)
+                s -= Aw[k][j] * ub;
+        d[k] = wt[k] * s;
+        dnorm += wt[k] * wt[k] * u[k] * u[k];
+        if (fabs(u[k]) > umax)
+            umax = fabs(u[k]);
+    }
+    dnorm = sqrt(dnorm);
+    tol = ALLOC_SAT_TOL * (umax > 1.0 ? umax : 1.0);
+    attainable = ns >= m;
+    if (attainable) {
+        /* QR of (W A_S)^T (ns x m): x = Q R^-T d, multipliers R^-1 R^-T d */
+        for (k = 0; k < m; ++k)
+            for (i = 0; i < ns; ++i)
+                M[(size_t)k * ns + i] = wt[k] * Aw[k][S[i]];
+        house_qr(ns, m, M, beta, rdiag);
+        for (k = 0; k < m; ++k)
+            if (!(fabs(rdiag[k]) > WARM_RANK * cmax))
+                attainable = -1;
+        if (attainable < 0) {
+            if (ns > m)
+                return 0; /* rank-deficient free set: cold start */
+            attainable = 0;
+        }
+    }
+    if (attainable) {
+        for (k = 0; k < m; ++k) {
+            double s = d[k];
+            for (q = 0; q < k; ++q)
+                s -= M[(size_t)k * ns + q] * y[q];
+            y[k] = s / rdiag[k];
+        }
+        for (i = 0; i < ns; ++i)
+            z[i] = (i < m) ? y[i] : 0.0;
+        house_apply(ns, m, M, beta, z, 0);
+        for (i = 0; i < ns; ++i)
+            Fw[S[i]] = z[i];
+        for (k = m - 1; k >= 0; --k) {
+            double s = y[k];
+            for (q = k + 1; q < m; ++q)
+                s -= M[(size_t)q * ns + k] * lam[q];
+            lam[k] = s / rdiag[k];
+        }
+        for (k = 0; k < m; ++k)
+            lam[k] *= wt[k]; /* F_S = A_S^T lam */
+    } else {
+        /* QR of W A_S (m x ns): x = R^-1 Q^T d, residual e = d - W A_S x */
+        for (i = 0; i < ns; ++i)
+            for (k = 0; k < m; ++k)
+                M[(size_t)i * m + k] = wt[k] * Aw[k][S[i]];
+        house_qr(m, ns, M, beta, rdiag);
+        for (i = 0; i < ns; ++i)
+            if (!(fabs(rdiag[i]) > WARM_RANK * cmax))
+                return 0;
+        for (k = 0; k < m; ++k)
+            y[k] = d[k];
+        house_apply(m, ns, M, beta, y, 1);
+        for (i = ns - 1; i >= 0; --i) {
+            double s = y[i];
+            for (q = i + 1; q < ns; ++q)
+                s -= M[(size_t)q * m + i] * z[q];
+            z[i] = s / rdiag[i];
+        }
+        for (i = 0; i < ns; ++i)
+            Fw[S[i]] = z[i];
+        for (k = 0; k < m; ++k) { /* lam = W e: the stage-1 gradient is A^T W lam */
+            double s = d[k];
+            for (i = 0; i < ns; ++i)
+                s -= wt[k] * Aw[k][S[i]] * z[i];
+            lam[k] = wt[k] * s;
+        }
+    }
+    /* primal: free thrusts strictly inside the box */
+    for (i = 0; i < ns; ++i) {
+        const double x = Fw[S[i]];
+        const double v = (x < 0.0) ? -x : (x > ub ? x - ub : 0.0);
+        if (!(x > mp && x < ub - mp))
+            fail = 1;
+        if (v > worst) {
+            worst = v;
+            *flip = S[i];
+            *flip_to = (x < 0.0) ? -1 : 1;
+        }
+    }
+    if (fail)
+        return 0;
+    for (j = 0; j < nw; ++j)
+        xs += cn[j] * Fw[j];
+    /* dual: attainable: stage-2 multipliers, z_j = A_j^T lam <= 0 at 0 and
+     * >= ub at ub; saturated: stage-1 gradient g_j = A_j^T W^2 (u - A F)
+     * < 0 at 0 and > 0 at ub, strictly (then the bound holds in every
+     * stage-1 optimum and stage 2 leaves the free thrusts unique) */
+    {
+        const double hi = attainable ? ub : 0.0;
+        const double md = attainable ? mp : WARM_MARGIN * cmax * (dnorm + xs);
+        for (j = 0; j < nw; ++j) {
+            double g = 0.0, v;
+            if (st[j] == 0)
+                continue;
+            for (k = 0; k < m; ++k)
+                g += Aw[k][j] * lam[k];
+            v = (st[j] < 0) ? g : hi - g; /* > 0: releasing the bound helps */
+            if (!(v < -md))
+                fail = 1;
+            if (v > worst) {
+                worst = v;
+                *flip = j;
+                *flip_to = 0;
+            }
+        }
+        if (fail)
+            return 0;
+    }
+    /* the saturated flag must be unambiguous */
+    {
+        double e = 0.0;
+        for (k = 0; k < m; ++k) {
+            double s = 0.0;
+            for (j = 0; j < nw; ++j)
+                s += Aw[k][j] * Fw[j];
+            if (fabs(s - u[k]) > e)
+                e = fabs(s - u[k]);
+        }
+        if (attainable ? !(e <= 0.5 * tol) : !(e > 2.0 * tol)) {
+            *flip = -1;
+            return 0;
+        }
+        *sat_out = !attainable;
+    }
+    return 1;
+}
+
+int alloc_solve_warm(const AllocConfig *cfg, const double *u_cmd,
+                     const int *motor_ok, int *state, double *F,
+                     double *u_real, int *saturated, int *warm)
+{
+    double Aw[MW][MM], Fw[MM];
+    signed char st[MM];
+    int idx[MM], m, nm, nw = 0, k, i, rc, sat = 1, tries, ok = 0, guess = 1;
+    double umax = 0.0;
+
+    if (warm)
+        *warm = 0;
+    if (!cfg || !u_cmd || !F || !state)
+        return ALLOC_ERR_ARG;
+    if (alloc_config_check(cfg) != ALLOC_OK)
+        return alloc_solve(cfg, u_cmd, motor_ok, F, u_real, saturated);
+    m = cfg->n_wrench;
+    nm = cfg->n_motor;
+    for (k = 0; k < m; ++k) {
+        if (!isfinite(u_cmd[k]))
+            guess = 0;
+        else if (fabs(u_cmd[k]) > umax)
+            umax = fabs(u_cmd[k]);
+    }
+    for (i = 0; i < nm; ++i) {
+        if (motor_ok && !motor_ok[i])
+            continue;
+        if (state[i] < -1 || state[i] > 1)
+            guess = 0;
+        idx[nw] = i;
+        st[nw] = (signed char)state[i];
+        for (k = 0; k < m; ++k)
+            Aw[k][nw] = cfg->A[k * nm + i];
+        ++nw;
+    }
+    if (guess && cfg->mode == ALLOC_MODE_WEIGHTED && nw > 0 && umax > 0.0) {
+        for (tries = 0; tries <= WARM_TRIES && !ok; ++tries) {
+            int flip;
+            signed char to = 0;
+            ok = warm_candidate(m, nw, Aw, cfg->weight, u_cmd, cfg->F_max, st,
+                                Fw, &sat, &flip, &to);
+            if (!ok && flip < 0)
+                break;
+            if (!ok)
+                st[flip] = to;
+        }
+    }
+    if (ok) {
+        for (i = 0; i < nm; ++i)
+            F[i] = 0.0;
+        for (i = 0; i < nw; ++i)
+            F[idx[i]] = Fw[i];
+        if (u_real) {
+            for (k = 0; k < m; ++k) {
+                double s = 0.0;
+                for (i = 0; i < nm; ++i)
+                    s += cfg->A[k * nm + i] * F[i];
+                u_real[k] = s;
+            }
+        }
+        if (saturated)
+            *saturated = sat;
+        if (warm)
+            *warm = 1;
+    } else {
+        rc = alloc_solve(cfg, u_cmd, motor_ok, F, u_real, saturated);
+        if (rc != ALLOC_OK) {
+            for (i = 0; i < nm; ++i)
+                state[i] = ALLOC_STATE_UNKNOWN;
+            return rc;
+        }
+    }
+    for (i = 0; i < nm; ++i)
+        state[i] = (F[i] <= 0.0) ? -1 : (F[i] >= cfg->F_max ? 1 : 0);
+    return ALLOC_OK;
+}
+
+/* ------------------------------------------------------------------ */
 /* positive spanning of the commanded wrench space                      */
 /* ------------------------------------------------------------------ */
 int alloc_span_ok(const AllocConfig *cfg, const int *motor_ok)
@@ -1245,4 +1495,16 @@ double motor_omega(const double poly[5], double F, int *clamped)
     if (clamped)
         *clamped = cl;
     return horner(poly, 4, Fc);
+}
+
+double motor_omega_peak(const double poly[5], double F_peak, double F,
+                        int *clamped)
+{
+    if (poly && F >= 0.0 && F <= F_peak) {
+        /* motor_omega's monotone test may only fail where F > F_peak */
+        if (clamped)
+            *clamped = 0;
+        return horner(poly, 4, F);
+    }
+    return motor_omega(poly, F, clamped);
 }

@@ -187,6 +187,40 @@ int alloc_solve_ex(const AllocConfig *cfg, const double *u_cmd,
                    int *saturated, AllocInfo *info);
 
 /*
+ * Warm-started alloc_solve (mode ALLOC_MODE_WEIGHTED; other modes and
+ * missing guesses call alloc_solve).  state[n_motor] is the caller's
+ * guess of the bound state of every motor, -1 at 0, +1 at F_max, 0
+ * between (ALLOC_STATE_UNKNOWN: no guess), normally what the previous
+ * call left there: the saturated set rarely changes between two steps.
+ * The guess is verified, never trusted: its free thrusts are the min-norm
+ * least-squares solution of W A_S F_S = W (u - A_B F_B) (one QR of at most
+ * 6 x 16), accepted only if they lie strictly inside (0, F_max) and the
+ * multipliers of both stages have strictly the right sign (margins 1e-9,
+ * relative), i.e. the KKT conditions of the lexicographic problem hold
+ * with strict complementarity, and the saturated flag is unambiguous
+ * (residual <= ALLOC_SAT_TOL / 2 or >= 2 ALLOC_SAT_TOL, as scaled there).
+ * A clear violation flips that one motor's state and tries again (up to 4
+ * times); otherwise, and for degenerate or rank-deficient free sets, the
+ * cold alloc_solve runs.  The solution is unique, so warm and cold agree
+ * up to rounding (1e-12 N in the tests).  On return state holds the bound
+ * state of the returned F (failed motors -1); on error ALLOC_STATE_UNKNOWN.
+ * *warm (may be NULL): 1 if the verified warm start gave F, 0 if cold.
+ * Same results, arguments and errors as alloc_solve otherwise.
+ */
+#define ALLOC_STATE_UNKNOWN 2
+int alloc_solve_warm(const AllocConfig *cfg, const double *u_cmd,
+                     const int *motor_ok, int *state, double *F,
+                     double *u_real, int *saturated, int *warm);
+
+/*
+ * Motor command of eq. (9) with the peak precomputed: motor_omega(poly, F,
+ * clamped) bit for bit when F_peak == motor_poly_peak(poly), without the
+ * cubic's stationary points for 0 <= F <= F_peak (the common case).
+ */
+double motor_omega_peak(const double poly[5], double F_peak, double F,
+                        int *clamped);
+
+/*
  * Positive-spanning test: 1 if every wrench of the commanded space
  * (rows not in held_mask, held rows = 0) is a nonnegative combination of
  * the working columns of A (so some F >= 0, without upper bound, realizes

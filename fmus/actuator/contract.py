@@ -133,6 +133,9 @@ def actuator_contract(kind: str, A, cmd_rows, w_held=None) -> Contract:
             Internal("F_peak", description="top of eq 9's monotone range (from poly)"),
             Internal("ok_mask", "unsigned", description="bit i set: motor i+1 was working"),
             Internal("clamp_logged", "int", description="the first clamp was logged"),
+            Internal("alloc_state", "int", size=n_motor,
+                     description="bound state of the last allocation per motor (-1 at 0, 0 "
+                                 "free, +1 at F_max): the warm start of the next"),
         ),
         constants=(
             ("ACT_N_MOTOR", n_motor),

@@ -10,6 +10,7 @@ from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
+from fmus.actuator import alloc_ctypes as alloc_lib_module
 from fmus.actuator import contract as act
 from tests.fmus.plant.fmu_driver import Slave
 
@@ -116,8 +117,9 @@ def random_commands(rng, kind, n):
 @pytest.mark.parametrize("kind", KINDS)
 def test_fmu_equals_solver_called_directly(kind, mode, fmus, alloc_lib):
     """Seeded random commands and failure masks: F_motor, u, saturated and span_lost of the FMU
-    equal alloc_solve / alloc_span_ok through ctypes (F bit for bit; u to 1e-12 N, the FMU
-    sums A F itself)."""
+    equal alloc_solve_warm (with the FMU's sequence of warm states, from a cold start at
+    initialization) / alloc_span_ok through ctypes (F bit for bit; u to 1e-12 N, the FMU sums
+    A F itself), and the cold alloc_solve to 1e-12 N."""
     rng = np.random.default_rng(20250 + 10 * mode + len(kind))
     n = N_MOTOR[kind]
     cfg = getattr(alloc_lib, kind)(20.0, mode)
@@ -127,14 +129,19 @@ def test_fmu_equals_solver_called_directly(kind, mode, fmus, alloc_lib):
     run = Run(s, n)
     U = random_commands(rng, kind, 300)
     ok = np.ones(n, dtype=int)
+    state = np.full(n, alloc_lib_module.STATE_UNKNOWN, dtype=np.int32)
+    assert alloc_lib.solve_warm(cfg, np.zeros(cfg.n_wrench), state)[0] == 0  # initialization
     for k, u in enumerate(U):
         if k % 25 == 0:
             ok = np.ones(n, dtype=int)
             ok[rng.choice(n, int(rng.integers(0, 3)), replace=False)] = 0
         run.step(u, ok)
-        rc, F, u_real, sat, _ = alloc_lib.solve(cfg, full_wrench(kind, u), ok)
+        rc, F, u_real, sat, _ = alloc_lib.solve_warm(cfg, full_wrench(kind, u), state, ok)
         assert rc == 0
         np.testing.assert_array_equal(run["F"][-1], F)
+        rc, F_cold, _, sat_cold, _ = alloc_lib.solve(cfg, full_wrench(kind, u), ok)
+        assert rc == 0 and sat_cold == sat
+        np.testing.assert_allclose(F, F_cold, rtol=0, atol=1e-12)
         np.testing.assert_allclose(run["u"][-1], u_real[rows], rtol=0, atol=1e-12)
         assert run["saturated"][-1] == bool(sat)
         assert run["span_lost"][-1] == (alloc_lib.span_ok(cfg, ok) == 0)
