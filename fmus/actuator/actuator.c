@@ -11,8 +11,9 @@
  *   1. motor_ok changed since the last step: re-test the span (alloc_span_ok) and log the
  *      change once, with t and the failed motors;
  *   2. allocate from the inputs held at t (zero-order hold): F_setpoint = alloc_solve(u_cmd),
- *      warm-started from the bound state of the previous step's allocation (alloc_solve_warm:
- *      the guess is verified by the KKT conditions, the cold solver is the fallback);
+ *      with warm_start warm-started from the bound state of the previous step's allocation
+ *      (alloc_solve_warm: the guess is verified by the KKT conditions, the cold solver is the
+ *      fallback);
  *   3. motor lag, integrated exactly for the held set-point:
  *        F(t + h) = F_sp + (F(t) - F_sp) exp(-h / tau_motor)     (tau_motor = 0: F = F_sp);
  *      a failed motor's thrust is 0 at once (a hard failure, not a spin-down);
@@ -180,8 +181,9 @@ static ModelStatus allocate(ModelData *m, const AllocConfig *cfg, When *at,
     double u_full[ALLOC_MAX_WRENCH] = {0.0};
     int j, rc, sat = 1;
     for (j = 0; j < 3; j++) u_full[CMD_ROWS[j]] = m->u_cmd[j];
-    rc = alloc_solve_warm(cfg, u_full, m->motor_ok, m->alloc_state, m->F_setpoint, NULL, &sat,
-                          NULL);
+    rc = m->warm_start ? alloc_solve_warm(cfg, u_full, m->motor_ok, m->alloc_state,
+                                          m->F_setpoint, NULL, &sat, NULL)
+                       : alloc_solve(cfg, u_full, m->motor_ok, m->F_setpoint, NULL, &sat);
     m->saturated = sat;
     if (rc != ALLOC_OK) {
         model_log(logger, MODEL_ERROR, "logStatusError",

@@ -1071,6 +1071,8 @@ int alloc_solve(const AllocConfig *cfg, const double *u_cmd,
 #define WARM_MARGIN 1e-9 /* strictness of the KKT tests, relative         */
 #define WARM_TRIES 4     /* active-set corrections before the cold start   */
 #define WARM_RANK 1e-6   /* |R_kk| below this (relative): cold start       */
+#define WARM_ZERO_GRAD 1e-13 /* stage-1 gradient taken as 0 (cold: 1e-12)  */
+#define WARM_SPAN 1e-9   /* column in the span of the free ones, relative */
 
 /* One candidate: working motors with st == 0 free, the others at their
  * bound (-1: 0, +1: ub).  The free thrusts are the minimum-norm least-
@@ -1194,13 +1196,20 @@ static int warm_candidate(int m, int nw, double Aw[MW][MM], const double *wt,
         return 0;
     for (j = 0; j < nw; ++j)
         xs += cn[j] * Fw[j];
-    /* dual: attainable: stage-2 multipliers, z_j = A_j^T lam <= 0 at 0 and
-     * >= ub at ub; saturated: stage-1 gradient g_j = A_j^T W^2 (u - A F)
+    /* dual.  Attainable: stage-2 multipliers z_j = A_j^T lam <= 0 at 0 and
+     * >= ub at ub.  Saturated: stage-1 gradient g_j = A_j^T W^2 (u - A F)
      * < 0 at 0 and > 0 at ub, strictly (then the bound holds in every
-     * stage-1 optimum and stage 2 leaves the free thrusts unique) */
+     * stage-1 optimum); a bound with g_j = 0 (below the cold start's own
+     * threshold) is kept by stage 2 instead: its column must lie in the
+     * span of the free ones and its stage-2 multiplier z_j = A_j^T lam2,
+     * A_S^T lam2 = F_S (lam2 = W Q1 R^-T F_S), must have the right sign
+     * strictly.  Clear violations are flipped, stage 1's first. */
     {
         const double hi = attainable ? ub : 0.0;
         const double md = attainable ? mp : WARM_MARGIN * cmax * (dnorm + xs);
+        const double md0 = WARM_ZERO_GRAD * cmax * (dnorm + xs);
+        double worst2 = 0.0, mu[MW];
+        int flip2 = -1, have_mu = 0;
         for (j = 0; j < nw; ++j) {
             double g = 0.0, v;
             if (st[j] == 0)
@@ -1208,13 +1217,52 @@ static int warm_candidate(int m, int nw, double Aw[MW][MM], const double *wt,
             for (k = 0; k < m; ++k)
                 g += Aw[k][j] * lam[k];
             v = (st[j] < 0) ? g : hi - g; /* > 0: releasing the bound helps */
-            if (!(v < -md))
-                fail = 1;
             if (v > worst) {
                 worst = v;
                 *flip = j;
                 *flip_to = 0;
             }
+            if (v < -md)
+                continue;
+            if (attainable || !(fabs(v) <= md0)) {
+                fail = 1;
+                continue;
+            }
+            /* saturated, zero stage-1 gradient: the stage-2 test */
+            {
+                double c[MW], tail = 0.0, z2 = 0.0;
+                if (!have_mu) {
+                    for (i = 0; i < ns; ++i) { /* R^T mu = F_S */
+                        double sacc = Fw[S[i]];
+                        for (q = 0; q < i; ++q)
+                            sacc -= M[(size_t)i * m + q] * mu[q];
+                        mu[i] = sacc / rdiag[i];
+                    }
+                    have_mu = 1;
+                }
+                for (k = 0; k < m; ++k)
+                    c[k] = wt[k] * Aw[k][j];
+                house_apply(m, ns, M, beta, c, 1);
+                for (k = ns; k < m; ++k)
+                    tail += c[k] * c[k];
+                if (!(sqrt(tail) <= WARM_SPAN * cn[j])) {
+                    fail = 1;
+                    continue;
+                }
+                for (i = 0; i < ns; ++i)
+                    z2 += c[i] * mu[i];
+                v = (st[j] < 0) ? z2 : ub - z2;
+                if (v > worst2) {
+                    worst2 = v;
+                    flip2 = j;
+                }
+                if (!(v < -mp))
+                    fail = 1;
+            }
+        }
+        if (*flip < 0 && flip2 >= 0) {
+            *flip = flip2;
+            *flip_to = 0;
         }
         if (fail)
             return 0;
@@ -1500,11 +1548,24 @@ double motor_omega(const double poly[5], double F, int *clamped)
 double motor_omega_peak(const double poly[5], double F_peak, double F,
                         int *clamped)
 {
-    if (poly && F >= 0.0 && F <= F_peak) {
+    double q[4], c[2];
+    int nc, i, mono;
+    if (!poly || !(F >= 0.0))
+        return motor_omega(poly, F, clamped);
+    if (F <= F_peak) {
         /* motor_omega's monotone test may only fail where F > F_peak */
         if (clamped)
             *clamped = 0;
         return horner(poly, 4, F);
     }
-    return motor_omega(poly, F, clamped);
+    /* motor_omega's test, then its clamp with the peak given */
+    poly_deriv(poly, q);
+    mono = horner(q, 3, 0.0) > 0.0 && horner(q, 3, F) > 0.0;
+    nc = cubic_crit(q, c);
+    for (i = 0; i < nc && mono; ++i)
+        if (c[i] < F && !(horner(q, 3, c[i]) > 0.0))
+            mono = 0;
+    if (clamped)
+        *clamped = !mono;
+    return horner(poly, 4, mono ? F : F_peak);
 }

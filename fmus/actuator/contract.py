@@ -55,7 +55,7 @@ def actuator_contract(kind: str, A, cmd_rows, w_held=None) -> Contract:
     --------
     >>> c = actuator_contract("planar6", A_PLANAR6, (0, 1, 2))
     >>> c.model_identifier, len(c.scalars())
-    ('actuator_planar6', 57)
+    ('actuator_planar6', 58)
     """
     n_wrench, n_motor = len(A), len(A[0])
     held = [k for k in range(n_wrench) if k not in cmd_rows]
@@ -126,6 +126,11 @@ def actuator_contract(kind: str, A, cmd_rows, w_held=None) -> Contract:
             Var("motor_ok", "Boolean", "input", "Motor working (true) or failed (false)", True,
                 size=n_motor),
             *outputs,
+            # last, so that the value references of the variables above stay as they were
+            Var("warm_start", "Boolean", "parameter",
+                "Warm-start each step's allocation from the previous step's saturated set "
+                "(verified, cold start as fallback; same solution up to rounding, several times "
+                "cheaper); false: the cold solver every step, bit for bit as before", True),
         ),
         internals=(
             Internal("F_setpoint", size=n_motor,

@@ -113,18 +113,20 @@ def random_commands(rng, kind, n):
     return rng.normal(size=(n, 3)) * [1.0, 1.0, 0.4] * scale
 
 
+@pytest.mark.parametrize("warm", (True, False))
 @pytest.mark.parametrize("mode", (0, 1))
 @pytest.mark.parametrize("kind", KINDS)
-def test_fmu_equals_solver_called_directly(kind, mode, fmus, alloc_lib):
+def test_fmu_equals_solver_called_directly(kind, mode, warm, fmus, alloc_lib):
     """Seeded random commands and failure masks: F_motor, u, saturated and span_lost of the FMU
-    equal alloc_solve_warm (with the FMU's sequence of warm states, from a cold start at
-    initialization) / alloc_span_ok through ctypes (F bit for bit; u to 1e-12 N, the FMU sums
-    A F itself), and the cold alloc_solve to 1e-12 N."""
+    equal alloc_solve_warm (warm_start true, with the FMU's sequence of warm states from a cold
+    start at initialization) or alloc_solve (warm_start false) and alloc_span_ok through ctypes
+    (F bit for bit; u to 1e-12 N, the FMU sums A F itself), and the cold alloc_solve to 1e-12 N
+    in both cases."""
     rng = np.random.default_rng(20250 + 10 * mode + len(kind))
     n = N_MOTOR[kind]
     cfg = getattr(alloc_lib, kind)(20.0, mode)
     rows = [0, 1, 2] if kind == "planar6" else [0, 1, 5]
-    s = Slave(fmu(fmus, kind), {"mode": mode})
+    s = Slave(fmu(fmus, kind), {"mode": mode, "warm_start": warm})
     s.initialize()
     run = Run(s, n)
     U = random_commands(rng, kind, 300)
@@ -136,7 +138,10 @@ def test_fmu_equals_solver_called_directly(kind, mode, fmus, alloc_lib):
             ok = np.ones(n, dtype=int)
             ok[rng.choice(n, int(rng.integers(0, 3)), replace=False)] = 0
         run.step(u, ok)
-        rc, F, u_real, sat, _ = alloc_lib.solve_warm(cfg, full_wrench(kind, u), state, ok)
+        if warm:
+            rc, F, u_real, sat, _ = alloc_lib.solve_warm(cfg, full_wrench(kind, u), state, ok)
+        else:
+            rc, F, u_real, sat, _ = alloc_lib.solve(cfg, full_wrench(kind, u), ok)
         assert rc == 0
         np.testing.assert_array_equal(run["F"][-1], F)
         rc, F_cold, _, sat_cold, _ = alloc_lib.solve(cfg, full_wrench(kind, u), ok)
