@@ -10,11 +10,18 @@ For each input the minimum over the repetitions is taken (the cost of that
 input with preemption / cache-miss noise removed); the table reports the
 median and the worst of these over the inputs ("worst-case input").  The
 raw per-call p99 / max over all calls (including OS noise on the shared
-machine) and the whole-loop mean are printed as well.
+machine) and the mean of all calls are printed as well.
 
 Inputs: the mix of the test-suite generator -- attainable, saturated,
 and random failure masks; F_max in {9, 20, 60, 120} N is set per input
 group.
+
+Rows "cold" time alloc_solve; "warm same set" time alloc_solve_warm given
+the bound state of the input's own solution (the saturated set unchanged
+since the last step: the FMU's common case); "warm unrelated" give it the
+state the previous, unrelated input left (the set changes at nearly every
+call: the corrections and the cold fallback).  "warm %" is the share of
+calls the warm start verified.
 
     python benchmarks/bench_allocation.py [--cases 400] [--reps 25]
 """
@@ -70,45 +77,51 @@ def main():
         L.alloc_bench_run.argtypes = [ct.POINTER(ac.AllocConfig), dp, ip,
                                       ct.c_int, ct.c_int, dp, dp]
         L.alloc_bench_run.restype = ct.c_int
-        L.alloc_bench_loop_ns.argtypes = [ct.POINTER(ac.AllocConfig), dp, ip,
-                                          ct.c_int, ct.c_int]
-        L.alloc_bench_loop_ns.restype = ct.c_double
         L.alloc_bench_timer_overhead_ns.restype = ct.c_double
+        L.alloc_bench_run_warm.argtypes = [ct.POINTER(ac.AllocConfig), dp, ip, ct.c_int,
+                                           ct.c_int, ct.c_int, dp, dp, ip]
+        L.alloc_bench_run_warm.restype = ct.c_int
         print(f"timer overhead (subtracted): "
               f"{L.alloc_bench_timer_overhead_ns():.0f} ns; "
               f"{args.cases} inputs x {args.reps} reps per row; times in us")
-        hdr = (f"{'config':8s} {'mode':10s} {'median':>7s} {'worst':>7s} "
-               f"{'p99 raw':>8s} {'max raw':>8s} {'loop mean':>9s}")
+        hdr = (f"{'config':8s} {'mode':10s} {'solver':15s} {'median':>7s} {'worst':>7s} "
+               f"{'p99 raw':>8s} {'max raw':>8s} {'mean':>7s} {'warm %':>7s}")
         print(hdr)
         print("-" * len(hdr))
         rng = np.random.default_rng(args.seed)
         for kind in ("planar6", "omni8"):
             for mode, mname in ((0, "weighted"), (1, "direction")):
-                per_input = []
-                raw = []
-                loop = []
+                groups = []
                 for Fmax in (9.0, 20.0, 60.0, 120.0):
                     cfg = getattr(lib, kind)(Fmax, mode)
-                    nc = args.cases // 4
-                    U, OK = make_inputs(cfg, nc, rng)
-                    U = np.ascontiguousarray(U)
-                    OK = np.ascontiguousarray(OK, dtype=np.int32)
-                    t = np.zeros((nc, args.reps))
-                    chk = ct.c_double()
-                    bad = L.alloc_bench_run(ct.byref(cfg), U.ctypes.data_as(dp),
-                                            OK.ctypes.data_as(ip), nc, args.reps,
-                                            t.ctypes.data_as(dp), ct.byref(chk))
-                    assert bad == 0, f"{bad} calls failed"
-                    per_input.append(t.min(axis=1))
-                    raw.append(t.ravel())
-                    loop.append(L.alloc_bench_loop_ns(
-                        ct.byref(cfg), U.ctypes.data_as(dp),
-                        OK.ctypes.data_as(ip), nc, args.reps))
-                pi = np.concatenate(per_input) / 1e3
-                rw = np.concatenate(raw) / 1e3
-                print(f"{kind:8s} {mname:10s} {np.median(pi):7.2f} {pi.max():7.2f} "
-                      f"{np.percentile(rw, 99):8.2f} {rw.max():8.2f} "
-                      f"{np.mean(loop) / 1e3:9.2f}")
+                    U, OK = make_inputs(cfg, args.cases // 4, rng)
+                    groups.append((cfg, np.ascontiguousarray(U),
+                                   np.ascontiguousarray(OK, dtype=np.int32)))
+                for solver in ("cold", "warm same set", "warm unrelated"):
+                    per_input, raw, warm, calls = [], [], 0, 0
+                    for cfg, U, OK in groups:
+                        nc = len(U)
+                        t = np.zeros((nc, args.reps))
+                        chk, nw = ct.c_double(), ct.c_int()
+                        if solver == "cold":
+                            bad = L.alloc_bench_run(ct.byref(cfg), U.ctypes.data_as(dp),
+                                                    OK.ctypes.data_as(ip), nc, args.reps,
+                                                    t.ctypes.data_as(dp), ct.byref(chk))
+                        else:
+                            bad = L.alloc_bench_run_warm(
+                                ct.byref(cfg), U.ctypes.data_as(dp), OK.ctypes.data_as(ip),
+                                nc, args.reps, int(solver == "warm unrelated"),
+                                t.ctypes.data_as(dp), ct.byref(chk), ct.byref(nw))
+                            warm += nw.value
+                        calls += nc * args.reps
+                        assert bad == 0, f"{bad} calls failed"
+                        per_input.append(t.min(axis=1))
+                        raw.append(t.ravel())
+                    pi = np.concatenate(per_input) / 1e3
+                    rw = np.concatenate(raw) / 1e3
+                    share = f"{100 * warm / calls:7.1f}" if solver != "cold" else f"{'-':>7s}"
+                    print(f"{kind:8s} {mname:10s} {solver:15s} {np.median(pi):7.2f} {pi.max():7.2f} "
+                          f"{np.percentile(rw, 99):8.2f} {rw.max():8.2f} {rw.mean():7.2f} {share}")
 
 
 if __name__ == "__main__":
