@@ -1090,8 +1090,8 @@ static int warm_candidate(int m, int nw, double Aw[MW][MM], const double *wt,
     double M[MM * MW], beta[MW], rdiag[MW], d[MW], y[MW], z[MM], lam[MW];
     double cn[MM], cmax = 0.0, dnorm = 0.0, xs = 0.0, tol, umax = 0.0;
     const double mp = WARM_MARGIN * (1.0 + ub);
-    double worst = 0.0;
-    int S[MM], ns = 0, i, j, k, q, attainable, fail = 0;
+    double worst = 0.0, eres = 0.0;
+    int S[MM], ns = 0, i, j, k, q, attainable, fail = 0, zero_resid;
 
     *flip = -1;
     for (j = 0; j < nw; ++j) {
@@ -1196,6 +1196,22 @@ static int warm_candidate(int m, int nw, double Aw[MW][MM], const double *wt,
         return 0;
     for (j = 0; j < nw; ++j)
         xs += cn[j] * Fw[j];
+    /* the saturated flag must be unambiguous: residual e <= tol / 2 (the
+     * command is attained; with fewer free motors than rows too, when the
+     * working columns do not span all rows) or >= 2 tol */
+    for (k = 0; k < m; ++k) {
+        double s = 0.0;
+        for (j = 0; j < nw; ++j)
+            s += Aw[k][j] * Fw[j];
+        if (fabs(s - u[k]) > eres)
+            eres = fabs(s - u[k]);
+    }
+    if (!(eres <= 0.5 * tol) && !(eres > 2.0 * tol))
+        return 0;
+    if (attainable && !(eres <= 0.5 * tol))
+        return 0;
+    zero_resid = !attainable && eres <= 0.5 * tol;
+    *sat_out = !(eres <= 0.5 * tol);
     /* dual.  Attainable: stage-2 multipliers z_j = A_j^T lam <= 0 at 0 and
      * >= ub at ub.  Saturated: stage-1 gradient g_j = A_j^T W^2 (u - A F)
      * < 0 at 0 and > 0 at ub, strictly (then the bound holds in every
@@ -1203,7 +1219,9 @@ static int warm_candidate(int m, int nw, double Aw[MW][MM], const double *wt,
      * threshold) is kept by stage 2 instead: its column must lie in the
      * span of the free ones and its stage-2 multiplier z_j = A_j^T lam2,
      * A_S^T lam2 = F_S (lam2 = W Q1 R^-T F_S), must have the right sign
-     * strictly.  Clear violations are flipped, stage 1's first. */
+     * strictly.  With the command attained by fewer free motors than rows
+     * (zero residual, stage 1 trivial) every bound takes that stage-2 test.
+     * Clear violations are flipped, stage 1's first. */
     {
         const double hi = attainable ? ub : 0.0;
         const double md = attainable ? mp : WARM_MARGIN * cmax * (dnorm + xs);
@@ -1214,19 +1232,21 @@ static int warm_candidate(int m, int nw, double Aw[MW][MM], const double *wt,
             double g = 0.0, v;
             if (st[j] == 0)
                 continue;
-            for (k = 0; k < m; ++k)
-                g += Aw[k][j] * lam[k];
-            v = (st[j] < 0) ? g : hi - g; /* > 0: releasing the bound helps */
-            if (v > worst) {
-                worst = v;
-                *flip = j;
-                *flip_to = 0;
-            }
-            if (v < -md)
-                continue;
-            if (attainable || !(fabs(v) <= md0)) {
-                fail = 1;
-                continue;
+            if (!zero_resid) {
+                for (k = 0; k < m; ++k)
+                    g += Aw[k][j] * lam[k];
+                v = (st[j] < 0) ? g : hi - g; /* > 0: releasing helps */
+                if (v > worst) {
+                    worst = v;
+                    *flip = j;
+                    *flip_to = 0;
+                }
+                if (v < -md)
+                    continue;
+                if (attainable || !(fabs(v) <= md0)) {
+                    fail = 1;
+                    continue;
+                }
             }
             /* saturated, zero stage-1 gradient: the stage-2 test */
             {
@@ -1266,22 +1286,6 @@ static int warm_candidate(int m, int nw, double Aw[MW][MM], const double *wt,
         }
         if (fail)
             return 0;
-    }
-    /* the saturated flag must be unambiguous */
-    {
-        double e = 0.0;
-        for (k = 0; k < m; ++k) {
-            double s = 0.0;
-            for (j = 0; j < nw; ++j)
-                s += Aw[k][j] * Fw[j];
-            if (fabs(s - u[k]) > e)
-                e = fabs(s - u[k]);
-        }
-        if (attainable ? !(e <= 0.5 * tol) : !(e > 2.0 * tol)) {
-            *flip = -1;
-            return 0;
-        }
-        *sat_out = !attainable;
     }
     return 1;
 }

@@ -193,3 +193,32 @@ def test_motor_omega_peak_is_motor_omega_bit_for_bit(alloc_lib, poly):
         w, c = alloc_lib.omega_peak(poly, peak, F)
         assert c == c_ref, F
         assert w == w_ref or (math.isnan(w) and math.isnan(w_ref)), F
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_unchanged_set_is_verified(alloc_lib, kind):
+    """Given the bound state of its own solution (the saturated set unchanged since the last
+    step), the warm start verifies on >= 99 % of attainable, saturated and failed-motor inputs,
+    omni8 with two failures and five free motors for six rows included, and equals cold."""
+    rng = np.random.default_rng(17)
+    verified = total = 0
+    for F_max in (9.0, 20.0, 60.0):
+        cfg = config(alloc_lib, kind, F_max)
+        A, n = cfg.matrix, cfg.n_motor
+        for c in range(150):
+            ok = np.ones(n, dtype=int)
+            if c % 2:
+                ok[rng.choice(n, int(rng.integers(1, 3)), replace=False)] = 0
+            if c % 3 == 0:
+                u = A @ (rng.uniform(0, F_max, n) * ok)           # attainable
+            else:
+                u = full(kind, rng.normal(size=3) * [1, 1, 0.4] * F_max * rng.uniform(0.1, 4))
+            state = unknown(n)
+            alloc_lib.solve_warm(cfg, u, state, ok)
+            rc_c, F_c, _, sat_c, _ = alloc_lib.solve(cfg, u, ok)
+            rc, F, _, sat, warm = alloc_lib.solve_warm(cfg, u, state, ok)
+            assert rc == rc_c == ac.OK and sat == sat_c
+            np.testing.assert_allclose(F, F_c, rtol=0, atol=ATOL)
+            verified += warm
+            total += 1
+    assert verified >= 0.99 * total
