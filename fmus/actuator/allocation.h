@@ -65,7 +65,10 @@
  * simplex 50 (n + m + 1) + 100 pivots, QP 10 n + 50 iterations, else
  * ALLOC_ERR_MAXITER.  Measured (benchmarks/bench_allocation.py, -O2):
  * planar6 1.7 / 2.4 us median, 3.1 / 3.6 us worst input (mode 0 / 1);
- * omni8 5.8 / 8.8 us median, 10.6 / 11.6 us worst input.
+ * omni8 5.8 / 8.8 us median, 10.6 / 11.6 us worst input.  The warm
+ * start (alloc_solve_warm below, mode 0) with the saturated set unchanged:
+ * planar6 0.23 us median, 0.34 worst; omni8 0.49 / 3.7 (cold 1.4 / 4.4 in
+ * the same run on a loaded machine).
  *
  * ----------------------------------------------------------------------
  * WEIGHTS (mode 0) -- defaults set by alloc_config_planar6/omni8
