@@ -135,12 +135,12 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
         own = params.get(name, {}) if name not in custom else {}   # a swapped block takes its own
         try:
             path = defaults.project_fmu(defaults.DEFAULT_FMUS[name], build_dir)
-            values, bad = _default_parameters(sc, name, path, own)
+            values, problems_of = _default_parameters(sc, name, path, own)
             block = FmuBlock(name, path, defaults.DEFAULT_STEPS[name], parameters=values)
         except errors.CosimError as exc:
             problems.append(f"{sc.where('system')}: default block '{name}': {exc}")
             continue
-        default_problems[name] = bad(block)
+        default_problems[name] = problems_of(block)
         defaults_present[name] = block
         system.add(block)
     known = set(defaults.default_block_names())

@@ -51,13 +51,13 @@ def _run_scenario(args) -> int:
             print(f"partial results in {args.out} (run.mcap, kpis.json, timing.json)", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:
-        outcome = getattr(exc, "outcome", None)
+        partial = getattr(exc, "outcome", None)
         what = getattr(exc, "signame", "SIGINT")
-        if outcome is None:
+        if partial is None:
             print(f"\ninterrupted ({what}) before the run started; nothing written", file=sys.stderr)
         else:
-            t = outcome.result.timing
-            print(f"\ninterrupted ({what}) at {t.simulated_s:g} s simulated; status {outcome.kpis.get('status')}; "
+            t = partial.result.timing
+            print(f"\ninterrupted ({what}) at {t.simulated_s:g} s simulated; status {partial.kpis.get('status')}; "
                   f"complete files in {args.out} (run.mcap, kpis.json, timing.json)", file=sys.stderr)
         return 128 + getattr(exc, "signum", 2)
     if sys.stderr.isatty():

@@ -17,9 +17,10 @@ __all__ = ["Fmi3CsAdapter"]
 _FMI3_TYPES = dict(TYPES)
 _FMI3_TYPES["Boolean"] = VarType(np.bool_, "Boolean", True)  # fmi3Boolean is a C bool
 _FMI3_TYPES["Enumeration"] = VarType(np.int64, "Int64", True)  # Enumerations travel as Int64
-_C_OF = {np.float64: c_double, np.float32: ctypes.c_float, np.int8: ctypes.c_int8, np.uint8: ctypes.c_uint8,
-         np.int16: ctypes.c_int16, np.uint16: ctypes.c_uint16, np.int32: ctypes.c_int32,
-         np.uint32: ctypes.c_uint32, np.int64: ctypes.c_int64, np.uint64: ctypes.c_uint64, np.bool_: c_bool}
+_C_OF: dict[type, type[ctypes._SimpleCData[Any]]] = {
+    np.float64: c_double, np.float32: ctypes.c_float, np.int8: ctypes.c_int8, np.uint8: ctypes.c_uint8,
+    np.int16: ctypes.c_int16, np.uint16: ctypes.c_uint16, np.int32: ctypes.c_int32,
+    np.uint32: ctypes.c_uint32, np.int64: ctypes.c_int64, np.uint64: ctypes.c_uint64, np.bool_: c_bool}
 
 
 class Fmi3CsAdapter(FmuAdapter):

@@ -431,8 +431,9 @@ class FmuBlock(Block):
             with _LIVE_LOCK:
                 _LIVE_ONCE.pop(self._token, None)
             self._holds_once = False
-        if getattr(self, "_tmp", None) is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
+        tmp = getattr(self, "_tmp", None)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
             self._tmp = None
 
     # -- stepping ---------------------------------------------------------------------------
@@ -475,6 +476,7 @@ class FmuBlock(Block):
             if s is not None:
                 self._check(s[0](*s[1]), "set", t)
             g = self._get_ft
+            assert g is not None  # bound by _prepare_calls whenever nof > 0
             self._check(g[0](*g[1]), "get", t)
             self._to_ours(nos, nos + nof)
 
@@ -536,7 +538,7 @@ class FmuBlock(Block):
         it cannot (an adapter without a native step, unit conversions, inputs of other types than
         Float64, outputs of other types than Float64 and one type of C int: FMI 2.0 Integer or
         Boolean, FMI 3.0 Int32)."""
-        a = self._adapter
+        a: Any = self._adapter  # a Co-Simulation adapter when it has native_step (cosim.fmi2_cs, cosim.fmi3_cs)
         native = getattr(a, "native_step", None)
         if (not self._calls_ready or native is None or self._convert_in or self._convert_out
                 or self._set_other or len(self._get_other) > 1):
@@ -570,7 +572,8 @@ class FmuBlock(Block):
         """Raise the error of a native call that returned ``status``: the block's ``set`` or,
         when ``in_step``, its ``doStep`` (a termination request or a StepError)."""
         if in_step:
-            self._adapter.step_failed(status, t, h)
+            adapter: Any = self._adapter  # a Co-Simulation adapter: only those step natively (native_slot)
+            adapter.step_failed(status, t, h)
         self._check(status, "set", t)
 
     def get_failed(self, status: int, t: float) -> None:

@@ -403,11 +403,11 @@ def format_info(info: FmuInfo) -> str:
     table = unit_table(md)
     if table:
         lines.append("  units        (value_SI = factor*x + offset)")
-        for name, u in table.items():
+        for name, defined in table.items():
             shown = [f"{d.name} = {_num(d.factor)}*x{f' + {_num(d.offset)}' if d.offset else ''}"
                      for d in next(x for x in md.unitDefinitions if x.name == name).displayUnits]
             extra = f"; display: {', '.join(shown)}" if shown else ""
-            lines.append(f"    {name:<12} SI = {describe_unit(u)}{extra}")
+            lines.append(f"    {name:<12} SI = {describe_unit(defined)}{extra}")
     lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} {'start':<12} SI")
     for v in md.modelVariables:
         u = variable_unit(v, table)

@@ -364,6 +364,20 @@ class MeAdapter(FmuAdapter):
         The solver's settings (default: :class:`SolverOptions`).
     """
 
+    # The C functions used by both versions, bound by each version's ``_bind`` (ctypes functions
+    # of fmpy's loaded library: fmpy has no type information).
+    _c_get_real: Any
+    _c_set_real: Any
+    _c_set_time: Any
+    _c_set_x: Any
+    _c_get_dx: Any
+    _c_get_z: Any
+    _c_get_x: Any
+    _c_get_nominals: Any
+    _c_enter_event: Any
+    _c_enter_ct: Any
+    _c_completed: Any
+
     def __init__(self, info: FmuInfo, name: str, unzip_dir: str, solver: SolverOptions | None = None) -> None:
         super().__init__(info, name, unzip_dir)
         self.options = solver or SolverOptions()

@@ -296,7 +296,7 @@ class Master:
                     continue
                 idx = np.asarray(slots)
                 vals = np.broadcast_to(values, idx.shape).copy()
-                inputs = [(u, pos, float(v)) for slot, v in zip(slots, vals) for u, pos in self._const_u.get(slot, ())]
+                inputs = [(u, pos, float(v)) for slot, v in zip(slots, vals) if slot is not None for u, pos in self._const_u.get(slot, ())]
                 plan.append((k, _setter(self.signals, idx, vals, inputs), ev))
             elif port in block.parameter_names():
                 plan.append((k, _param_setter(block, port, float(values[0]), self.t0 + k * self.h), ev))
@@ -442,7 +442,7 @@ class Master:
                 ip += 1
             due = alive if single_rate else [i for i in alive if k % ratios[i] == 0]
             for i in due:
-                fn = reads[i]
+                fn: Callable[..., None] | None = reads[i]
                 if fn is None:
                     continue
                 grp = group_of[i]

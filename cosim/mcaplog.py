@@ -337,7 +337,7 @@ def read_status(path: str | Path) -> dict[str, Any] | None:
             if reader.get_summary() is None:
                 return None
             for _, _, message in reader.iter_messages(topics=[STATUS_TOPIC]):
-                return json.loads(message.data)  # type: ignore[no-any-return]
+                return json.loads(message.data)
     except (OSError, McapError, ValueError, struct.error):
         return None
     return None

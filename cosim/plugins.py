@@ -24,7 +24,7 @@ A name registered in-process (``register_controller``, ``register_kpis``,
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Protocol
@@ -85,12 +85,14 @@ class DefaultSystem(Protocol):
     DISTURBANCE_PORTS: Mapping[str, str]
     #: ``initial_state`` keys: ``{key: "block.parameter"}``.
     INITIAL_STATE: Mapping[str, str]
-    #: The scenario ``slungload run`` (and a sweep's ``base: default``) runs when given none.
-    DEFAULT_SCENARIO: Path
+    #: The scenario ``slungload run`` (and a sweep's ``base: default``) runs when given none
+    #: (``None``: there is none).
+    DEFAULT_SCENARIO: Path | None
 
-    def project_fmu(self, name: str, build_dir: Path | None = None) -> Path:
-        """The path of FMU ``name`` (``project:NAME`` in a scenario), built if needed."""
-        ...
+    #: ``project_fmu(name, build_dir=None) -> Path``: the path of FMU ``name`` (``project:NAME``
+    #: in a scenario), built if needed. An attribute rather than a method: a sweep worker pins it
+    #: to one build per process (:func:`cosim.sweep.execute.prepare_worker`).
+    project_fmu: Callable[..., Path]
 
     def default_block_names(self) -> list[str]:
         """The default blocks this installation can provide."""
@@ -105,6 +107,11 @@ class DefaultSystem(Protocol):
         ...
 
 
+def _no_project_fmu(name: str, build_dir: Path | None = None) -> Path:
+    raise errors.FmuError(f"'project:{name}': no installed application provides project FMUs "
+                          "(entry point 'default' of group 'slungload.system')")
+
+
 class NoDefaultSystem:
     """The default system when no application declares one: no blocks, no wiring."""
 
@@ -112,12 +119,10 @@ class NoDefaultSystem:
     DEFAULT_FMUS: Mapping[str, str] = {}
     DISTURBANCE_PORTS: Mapping[str, str] = {}
     INITIAL_STATE: Mapping[str, str] = {}
-    DEFAULT_SCENARIO = None
+    DEFAULT_SCENARIO: Path | None = None
 
-    @staticmethod
-    def project_fmu(name: str, build_dir: Path | None = None) -> Path:
-        raise errors.FmuError(f"'project:{name}': no installed application provides project FMUs "
-                              "(entry point 'default' of group 'slungload.system')")
+    def __init__(self) -> None:
+        self.project_fmu: Callable[..., Path] = _no_project_fmu
 
     @staticmethod
     def default_block_names() -> list[str]:
@@ -137,7 +142,7 @@ def default_system() -> DefaultSystem:
     """The application's default system (entry point ``default`` of ``slungload.system``), or
     :class:`NoDefaultSystem`."""
     found = load_one("slungload.system", "default")
-    return found if found is not None else NoDefaultSystem()  # type: ignore[return-value]
+    return found if found is not None else NoDefaultSystem()
 
 
 def default_scenario() -> Path:

@@ -82,7 +82,7 @@ def _lookup(name: str, allow_code: bool) -> ControllerFactory | None:
         return _REGISTRY[name]
     declared = plugins.load_one(ENTRY_POINT_GROUP, name)
     if declared is not None:
-        return declared  # type: ignore[no-any-return]
+        return declared
     if ":" in name:
         if not allow_code:
             raise CodeNotAllowedError(
@@ -94,7 +94,7 @@ def _lookup(name: str, allow_code: bool) -> ControllerFactory | None:
             obj: Callable[..., Block] = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError):
             return None
-        return obj  # type: ignore[return-value]
+        return obj
     return None
 
 

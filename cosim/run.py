@@ -287,11 +287,12 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
         result = asm.master.run(n_steps=asm.n_steps, progress=progress)
     except BaseException as exc:  # the record and the files are kept for every kind of end
         failure = exc
-        result = getattr(exc, "result", None)
-        if result is None:
+        partial: Result | None = getattr(exc, "result", None)
+        if partial is None:
             status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
-            result = Result(asm.master.names, np.empty(0), np.empty((0, len(asm.master.names))), status=status,
-                            error=f"{type(exc).__name__}: {exc}")
+            partial = Result(asm.master.names, np.empty(0), np.empty((0, len(asm.master.names))), status=status,
+                             error=f"{type(exc).__name__}: {exc}")
+        result = partial
     sig.armed = False   # from here on a signal waits until every file is complete
     if result.time.size > logger.records:   # interrupted between recording an instant and logging it
         result.time, result.values = result.time[: logger.records], result.values[: logger.records]

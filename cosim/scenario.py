@@ -197,19 +197,20 @@ def _numeric_string(x: Any) -> str:
 
 
 def _explain(err: jsonschema.ValidationError) -> str:
+    expected: Any = err.validator_value  # the stubs allow "unset"; it is set for every validator below
     if err.validator == "required":
         return err.message.replace("is a required property", "is required")
     if err.validator == "type":
-        return (f"expected {err.validator_value}, got {type(err.instance).__name__} {err.instance!r}"
+        return (f"expected {expected}, got {type(err.instance).__name__} {err.instance!r}"
                 + _numeric_string(err.instance))
     if err.validator == "enum":
-        return f"expected one of {', '.join(map(str, err.validator_value))}, got {err.instance!r}"
+        return f"expected one of {', '.join(map(str, expected))}, got {err.instance!r}"
     if err.validator == "oneOf" and isinstance(err.instance, dict):
-        keys = [s.get("required", [None])[0] for s in err.validator_value if "required" in s]
+        keys = [s.get("required", [None])[0] for s in expected if "required" in s]
         if keys:
             return f"give exactly one of: {', '.join(keys)}"
     if err.validator == "anyOf" and isinstance(err.instance, dict):
-        keys = [s.get("required", [None])[0] for s in err.validator_value if "required" in s]
+        keys = [s.get("required", [None])[0] for s in expected if "required" in s]
         if keys:
             return f"give at least one of: {', '.join(keys)}"
     if err.validator in ("oneOf", "anyOf") and _numeric_string(err.instance):
@@ -265,6 +266,7 @@ def parse_scenario(text: str, path: str | Path | None = None) -> Scenario:
     problems = dups + validate_document(data, lines, fname)
     if problems:
         raise errors.ScenarioError(f"{fname}: invalid scenario", problems)
+    assert isinstance(data, dict)  # validate_document refuses anything else
     return Scenario(data=data, path=Path(path) if path is not None else None, lines=lines)
 
 

@@ -303,10 +303,12 @@ class _Reader:
             here = f"{where}:{p.sourceline}: parameter '{name}'"
             value_el = next((c for c in p if _local(c).startswith("ssv:") and _local(c) != "ssv:Annotations"), None)
             kind = _local(value_el)[4:] if value_el is not None else ""
-            text = value_el.get("value") if value_el is not None else None
+            # a missing value attribute reads as '' (not a number, an integer or a boolean)
+            text: str = value_el.get("value", "") if value_el is not None else ""
+            unit = value_el.get("unit") if value_el is not None else None
             if kind in ("Real", "Float64"):
                 try:
-                    out[name] = (float(text), value_el.get("unit"), here)
+                    out[name] = (float(text), unit, here)
                 except (TypeError, ValueError):
                     self.problems.append(f"{here}: value '{text}' is not a number")
             elif kind in ("Integer", "Int32", "Int64"):

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from . import errors
-from .blocks import Block
+from .fmu_block import FmuBlock
 from .scenario import Scenario, load_scenario
 from .ssp import BASE_UNITS, NS, parse_xml, validate_xml
 
@@ -63,7 +63,7 @@ def _units_xml(used: set[str], defs: dict[str, Any], indent: str) -> list[str]:
         if u is None:
             continue
         b = u.baseUnit
-        attrs = {k: getattr(b, k) for k in BASE_UNITS if b is not None and getattr(b, k, 0)}
+        attrs: dict[str, Any] = {k: getattr(b, k) for k in BASE_UNITS if b is not None and getattr(b, k, None)}
         if b is not None and float(b.factor) != 1.0:
             attrs["factor"] = repr(float(b.factor))
         if b is not None and float(b.offset) != 0.0:
@@ -80,20 +80,21 @@ def _value_el(v: Any, x: float) -> str:
     return f'<ssv:Real{_attrs(value=repr(float(x)), unit=_unit_of(v))}/>'
 
 
-def _ssv(name: str, block: Block, defs: dict[str, Any]) -> str:
+def _ssv(name: str, block: FmuBlock, defs: dict[str, Any]) -> str:
     variables = block.info.variables
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0" '
              f'name="{_xml_attr(name)}">',
              "  <ssv:Parameters>"]
-    used = set()
+    used: set[str] = set()
     for ours, value in block.parameters.items():
         pm = block.mapping.get(ours)
         vendor = pm.variable if pm else ours
         x = (float(value) - pm.offset) / pm.scale if pm else float(value)
         v = variables[vendor]
-        if _unit_of(v):
-            used.add(_unit_of(v))
+        unit = _unit_of(v)
+        if unit:
+            used.add(unit)
         lines.append(f'    <ssv:Parameter name="{_xml_attr(vendor)}">{_value_el(v, x)}</ssv:Parameter>')
     lines.append("  </ssv:Parameters>")
     units = _units_xml(used, defs, "    ")
@@ -144,7 +145,7 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
     asm = assemble(sc, build_dir)
     system = asm.system
     wires = system.wires()
-    fmus = {n: b for n, b in system.blocks.items() if getattr(b, "is_fmu", False)}
+    fmus = {n: b for n, b in system.blocks.items() if isinstance(b, FmuBlock)}
     result = SspExport(Path(out), outside=[n for n in system.blocks if n not in fmus])
     files: dict[str, bytes] = {}
     by_hash: dict[str, str] = {}

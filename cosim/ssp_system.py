@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +22,11 @@ def _var_unit(v: Any) -> str | None:
     if unit is None and getattr(v, "declaredType", None) is not None:
         unit = getattr(v.declaredType, "unit", None)
     return unit
+
+
+def _hold(values: dict[str, float]) -> Callable[[float, Mapping[str, Any]], Mapping[str, Any]]:
+    """A :class:`FunctionBlock` function whose outputs are ``values`` whatever its inputs."""
+    return lambda t, u: values
 
 
 def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
@@ -198,7 +204,7 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
         src = f"ssp_start_{name}"
         ports = {f"v{i}": 1 for i in range(1, len(values) + 1)}
         consts = {f"v{i}": x for i, x in enumerate(values.values(), start=1)}
-        system.add(FunctionBlock(src, step, {}, ports, lambda t, u, c=consts: c))
+        system.add(FunctionBlock(src, step, {}, ports, _hold(consts)))
         for i, pname in enumerate(values, start=1):
             system.connect(f"{src}.v{i}", f"{name}.{pname}")
         notes.append(f"{name}: inputs {', '.join(values)} hold their bound values (block '{src}')")

@@ -380,6 +380,7 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
         log.extend(group_lines(pm.note for pm in (getattr(b, "mapping", None) or {}).values() if pm.note))
     problems: list[str] = []
     groups: dict[tuple, list[Any]] = {}
+    key: tuple[Any, ...]  # ("note", ...) or ("conv", ..., factor, offset)
     for w in wires:
         src, dst = system.blocks[w.src_block], system.blocks[w.dst_block]
         su, du = port_unit(src, w.src_port), port_unit(dst, w.dst_port)

@@ -102,12 +102,12 @@ def check_systems(sw: Sweep, build_dir: Path | None = None, allow_code: bool = F
     for a, c in _extremes(sw, cases):
         try:
             asm = assemble(Scenario(c.scenario, sw.base.path), build_dir, allow_code=allow_code)
-            for b in asm.system.blocks.values():
-                if getattr(b, "info", None) is not None:     # FMUs check their parameters at init
+            for block in asm.system.blocks.values():
+                if getattr(block, "info", None) is not None:     # FMUs check their parameters at init
                     try:
-                        b.setup(asm.master.t0)
+                        block.setup(asm.master.t0)
                     finally:
-                        b.close()
+                        block.close()
         except errors.CosimError as exc:
             first = (exc.message.splitlines() or [""])[0]
             problems.append(f"{sw.where(*a.where)}: axis '{a.name}' = {c.values.get(a.name)!r} (case {c.index}): "
@@ -118,7 +118,7 @@ def check_systems(sw: Sweep, build_dir: Path | None = None, allow_code: bool = F
 def _extremes(sw: Sweep, cases: list[Case]) -> list[tuple[Any, Case]]:
     """For each numeric FMU-parameter axis, the first cases at its smallest and largest value."""
     out: list[tuple[Any, Case]] = []
-    seen: set[str] = set()
+    seen: set[tuple[str, str]] = set()
     for a in sw.axes():
         if a.path[0] != "parameters":
             continue
@@ -358,7 +358,8 @@ def _bisect(sw: Sweep, run_cases: Callable[[list[Case]], None], done: dict[str, 
                 hi[g] = v
     out = []
     for g, p in enumerate(points):
-        res = result[g] or f"largest stable {lo[g]:.6g}, first unstable {hi[g]:.6g}"
+        verdict = result[g]
+        res = verdict or f"largest stable {lo[g]:.6g}, first unstable {hi[g]:.6g}"
         linear = None
         if b.get("linear"):
             from .. import plugins
@@ -372,9 +373,9 @@ def _bisect(sw: Sweep, run_cases: Callable[[list[Case]], None], done: dict[str, 
                                   float(b["low"]), float(b["high"]))
         out.append({"key": b["key"], "at": {a.name: v for a, v in p}, "low": float(b["low"]),
                     "high": float(b["high"]), "tol": tol, "runs": runs[g], "result": res,
-                    "largest_stable": None if result[g] and result[g].startswith("not") else (
-                        hi[g] if result[g] else lo[g]),
-                    "first_unstable": None if result[g] and result[g].startswith("stable") else (
-                        lo[g] if result[g] else hi[g]),
+                    "largest_stable": None if verdict and verdict.startswith("not") else (
+                        hi[g] if verdict else lo[g]),
+                    "first_unstable": None if verdict and verdict.startswith("stable") else (
+                        lo[g] if verdict else hi[g]),
                     **({"linear": linear} if linear is not None else {})})
     return out
