@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from itertools import pairwise
@@ -12,6 +11,7 @@ import numpy as np
 
 from . import plugins
 from .master import Result
+from .outputs import json_safe as _clean  # the one JSON rule: a non-finite number is None
 
 __all__ = ["overshoot", "KpiFunction", "register_kpis", "compute_kpis", "response_time", "peak_abs", "kpi_names",
            "EnvelopeFit", "envelope_rate", "equilibrium", "signal_statistics", "worst_class"]
@@ -276,21 +276,6 @@ def signal_statistics(result: Result, names: list[str] | None = None) -> dict[st
         out[n] = {"min": float(np.min(x)), "max": float(np.max(x)), "mean": float(np.mean(x)),
                   "final": float(x[-1]), "rms": float(np.sqrt(np.mean(np.square(x))))}
     return out
-
-
-def _clean(v: Any) -> Any:
-    if isinstance(v, Mapping):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if math.isfinite(f) else None
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
 
 
 def compute_kpis(result: Result) -> dict[str, Any]:

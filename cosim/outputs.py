@@ -1,18 +1,23 @@
-"""The output folder of a run: checks, the lock, the run id, atomic writes, no stale files."""
+"""A run's output folder (checks, lock, run id, no stale files), atomic writes, the one JSON rule."""
 
 from __future__ import annotations
 
 import datetime
 import errno
 import json
+import math
 import os
 import secrets
+from collections.abc import Mapping
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from . import errors
 
-__all__ = ["RUN_FILES", "PARTIAL_MCAP", "LOCK_NAME", "RunFolder", "check_out_dir", "new_run_id", "canonical_json"]
+__all__ = ["RUN_FILES", "PARTIAL_MCAP", "LOCK_NAME", "RunFolder", "check_out_dir", "new_run_id", "json_safe",
+           "canonical_json", "json_line", "write_atomic", "write_json"]
 
 #: Every file a run writes; a new run removes each of them before it writes its own.
 RUN_FILES = ("run.mcap", "kpis.json", "timing.json", "plots.png")
@@ -32,9 +37,104 @@ def new_run_id() -> str:
     return f"{now}-{os.getpid()}-{secrets.token_hex(4)}"
 
 
+def json_safe(data: Any) -> Any:
+    """``data`` under the project's JSON rule: a number that is not finite (NaN, +inf, -inf) is ``None``.
+
+    Mappings (keys as strings), lists and tuples are walked; numpy scalars and arrays become Python
+    numbers, booleans and lists. The result is strict JSON (RFC 8259: no ``NaN`` or ``Infinity``
+    tokens), so any reader parses it, and a reader gets ``null`` wherever a value was not finite.
+    Every JSON file written goes through this rule (:func:`canonical_json`, :func:`json_line`).
+
+    Examples
+    --------
+    >>> json_safe({"a": float("nan"), "b": [np.float64(1.5), -math.inf], "c": np.int32(2), 3: np.bool_(True)})
+    {'a': None, 'b': [1.5, None], 'c': 2, '3': True}
+    """
+    if isinstance(data, Mapping):
+        return {str(k): json_safe(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [json_safe(v) for v in data]
+    if isinstance(data, np.ndarray):
+        return json_safe(data.tolist())
+    if isinstance(data, np.bool_):
+        return bool(data)
+    if isinstance(data, (float, np.floating)):
+        f = float(data)
+        return f if math.isfinite(f) else None
+    if isinstance(data, np.integer):
+        return int(data)
+    return data
+
+
 def canonical_json(data: Any) -> str:
-    """``data`` as canonical JSON (sorted keys, fixed indent, strict numbers): same data, same bytes."""
-    return json.dumps(data, sort_keys=True, indent=2, allow_nan=False) + "\n"
+    """``data`` as canonical JSON under :func:`json_safe`'s rule (sorted keys, fixed indent, final
+    newline): same data, same bytes.
+
+    Examples
+    --------
+    >>> print(canonical_json({"b": math.inf, "a": 1}), end="")
+    {
+      "a": 1,
+      "b": null
+    }
+    """
+    return json.dumps(json_safe(data), sort_keys=True, indent=2, allow_nan=False) + "\n"
+
+
+def json_line(data: Any) -> str:
+    """``data`` as one compact JSON line (keys in their order) under :func:`json_safe`'s rule, with
+    its newline: a record of a JSON-lines file.
+
+    Examples
+    --------
+    >>> json_line({"id": "a1", "x": float("nan")})
+    '{"id":"a1","x":null}\\n'
+    """
+    return json.dumps(json_safe(data), separators=(",", ":"), allow_nan=False) + "\n"
+
+
+def write_atomic(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically: a new temporary file beside it (``O_CREAT | O_EXCL |
+    O_NOFOLLOW``), fsync, then renamed over ``path`` (``os.replace``). A reader sees the old file or
+    the new one, never half of one; a symlink at ``path`` is replaced, never followed.
+
+    Raises
+    ------
+    OutputError
+        The file cannot be written (the reason named: permission, read-only, no space...).
+    """
+    path = Path(path)
+    tmp = path.with_name(f"{_TMP_PREFIX}{secrets.token_hex(6)}-{path.name}")
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW, 0o644)
+    except OSError as exc:
+        raise errors.OutputError(f"cannot create '{tmp}': {_reason(exc)}") from exc
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise errors.OutputError(f"cannot write '{path}': {_reason(exc)}") from exc
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_json(path: str | Path, data: Any) -> Path:
+    """Write ``data`` to ``path`` as :func:`canonical_json`, atomically (:func:`write_atomic`).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> p = write_json(Path(tempfile.mkdtemp()) / "x.json", {"gain_margin": math.inf})
+    >>> p.read_text()
+    '{\\n  "gain_margin": null\\n}\\n'
+    """
+    return write_atomic(path, canonical_json(data).encode("utf-8"))
 
 
 def _reason(exc: OSError) -> str:
@@ -192,18 +292,9 @@ class RunFolder:
         return dst
 
     def write_bytes(self, name: str, data: bytes) -> Path:
-        """Write ``data`` to ``name`` atomically (temporary file, fsync, rename)."""
-        fh, tmp = self.temp(name)
-        try:
-            with fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-        except OSError as exc:
-            tmp.unlink(missing_ok=True)
-            raise errors.OutputError(f"cannot write '{self.path / name}': {_reason(exc)}") from exc
-        return self.commit(tmp, name)
+        """Write ``data`` to ``name`` atomically (:func:`write_atomic`)."""
+        return write_atomic(self.path / name, data)
 
     def write_json(self, name: str, data: Any) -> Path:
-        """Write ``data`` as canonical JSON to ``name`` atomically."""
-        return self.write_bytes(name, canonical_json(data).encode("utf-8"))
+        """Write ``data`` to ``name`` as :func:`canonical_json`, atomically."""
+        return write_json(self.path / name, data)

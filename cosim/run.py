@@ -6,7 +6,6 @@ import json
 import math
 import os
 import platform
-import secrets
 import signal
 import threading
 from collections.abc import Callable, Iterator
@@ -24,10 +23,10 @@ from .expect import Outcome, evaluate
 from .kpi import compute_kpis
 from .master import Result
 from .mcaplog import McapLogger, read_status, recover_mcap, result_from_log
-from .outputs import PARTIAL_MCAP, RunFolder, canonical_json, check_out_dir, new_run_id
+from .outputs import PARTIAL_MCAP, RunFolder, check_out_dir, new_run_id
 from .scenario import Scenario, load_scenario
 
-__all__ = ["RunOutcome", "run_scenario", "validate_scenarios", "write_json", "recover_run", "INCOMPLETE"]
+__all__ = ["RunOutcome", "run_scenario", "validate_scenarios", "recover_run", "INCOMPLETE"]
 
 #: Status of a run recovered by :func:`recover_run`: its process ended without finalizing the log.
 INCOMPLETE = "incomplete"
@@ -51,23 +50,6 @@ class RunOutcome:
     @property
     def ok(self) -> bool:
         return self.result.status in ("ok", "terminated") and all(o.passed for o in self.expectations)
-
-
-def write_json(path: Path, data: Any) -> None:
-    """Write ``data`` as canonical JSON (sorted keys, fixed indent): same data, same bytes.
-
-    Atomic: a new temporary file beside ``path`` (``O_EXCL | O_NOFOLLOW``), then renamed over it.
-    """
-    path = Path(path)
-    tmp = path.with_name(f".tmp-{secrets.token_hex(6)}-{path.name}")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(canonical_json(data).encode("utf-8"))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None,
@@ -336,7 +318,7 @@ def _timing(result: Result, name: str, asm: Assembly | None, run_id: str, **extr
                        "blocks": {n: {"step_s": b.step_size, "ratio": asm.master.ratio[n]}
                                   for n, b in asm.system.blocks.items()}})
     timing.update(extra)
-    return {k: (None if isinstance(v, float) and v != v else v) for k, v in timing.items()}
+    return timing
 
 
 @dataclass

@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from cosim.outputs import write_json
 from cosim.run import RunOutcome, run_scenario
 from cosim.scenario import Scenario, load_scenario
 
@@ -594,5 +595,5 @@ def write_report(folder: str | Path, out: str | Path, only: str | None = None,
     report = out / "report.md"
     report.write_text(render_report(studies, linear) + "\n")
     summary = {s.name: {"passed": s.passed, "error": s.error, "kpis": s.kpis} for s in studies}
-    (out / "report.json").write_text(json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
+    write_json(out / "report.json", summary)
     return report

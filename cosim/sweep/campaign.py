@@ -16,6 +16,7 @@ from typing import Any
 import pandas as pd
 
 from .. import errors
+from ..outputs import write_json
 from .execute import DaskPool, LocalPool, default_workers
 from .journal import Journal
 from .results import results_table, stability, write_plots, write_summary, write_tables
@@ -295,7 +296,7 @@ def run_sweep(
     df = results_table(cols, recs)
     write_tables(df, out)
     if sw.bisect is not None:
-        (out / "bisect.json").write_text(json.dumps(state["bisections"], indent=2, sort_keys=True) + "\n")
+        write_json(out / "bisect.json", state["bisections"])
     stale = len(set(done) - {c.id for c in cases})
     write_summary(sw.name, df, cols, out, state["bisections"], total=len(cases) if sw.bisect is None else None,
                   note=f"Sweep file `{sw.path}`; base scenario `{sw.base.path}`; {len(df)} runs in this table; "

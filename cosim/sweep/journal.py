@@ -7,6 +7,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+from ..outputs import json_line
+
 __all__ = ["Journal"]
 
 
@@ -55,7 +57,7 @@ class Journal:
         if self._fd is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        line = (json.dumps(record, separators=(",", ":"), allow_nan=False) + "\n").encode()
+        line = json_line(record).encode()
         os.write(self._fd, line)
         os.fsync(self._fd)
 

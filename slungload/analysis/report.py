@@ -304,31 +304,16 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
     return Analysis(report, systems)
 
 
-def _clean(x):
-    """JSON-safe: numpy scalars to floats, non-finite floats to strings ("inf", "nan")."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        f = float(x)
-        return f if np.isfinite(f) else ("inf" if f > 0 else "-inf" if f < 0 else "nan")
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
-
-
 def write_analysis(analysis: Analysis, out_dir, *, plots: bool = True) -> list[Path]:
-    """Write ``analysis.json`` (canonical JSON; infinities as the strings ``"inf"``) and the
-    figures into ``out_dir``; returns the files written."""
-    from cosim.run import write_json
+    """Write ``analysis.json`` (canonical JSON, :func:`cosim.outputs.write_json`: a number that is
+    not finite, such as the gain margin of a loop the gain cannot destabilize, is ``null``) and
+    the figures into ``out_dir``; returns the files written."""
+    from cosim.outputs import write_json
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "analysis.json"
-    write_json(path, _clean(analysis.report))
+    write_json(path, analysis.report)
     files = [path]
     if plots:
         from .plots import write_plots

@@ -56,8 +56,11 @@ def test_default_analysis_writes_the_figures(default_run):
 def test_analysis_json_is_canonical(default_run):
     out, _ = default_run
     text = (out / "analysis.json").read_text()
-    assert "NaN" not in text and "Infinity" not in text
-    assert json.loads(text)["margins"]["continuous"]["channels"]["F_x"]["gm_upper"] == "inf"
+    assert "NaN" not in text and "Infinity" not in text and '"inf"' not in text
+    # the one JSON rule (cosim.outputs.json_safe): the infinite gain margin of F_x is null, and so
+    # is the frequency of a phase crossover it does not have
+    fx = json.loads(text)["margins"]["continuous"]["channels"]["F_x"]
+    assert fx["gm_upper"] is None and fx["w_gm_upper_rad_s"] is None
 
 
 def test_uncontrolled_scenario_has_no_closed_loop(tmp_path):
