@@ -17,19 +17,79 @@ default scenario 2 scaled to 1 %).  Two measurements of the decay rate ``-sigma`
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .closed_loop import close_loop, dominant, linearize_controller
 from .exact import exact_linearization
 from .names import N_Q
 
-__all__ = ["simulate_zoh", "modal_decay_rate", "envelope_decay_rate", "predict_and_measure"]
+__all__ = ["LoopRun", "simulate_zoh", "modal_decay_rate", "envelope_decay_rate", "predict_and_measure"]
 
 
-def simulate_zoh(twin, ctrl, q0, T: float, dt: float = 1e-3, qd0=None):
-    """RK4 at ``dt``, control law held over each step; returns ``(t, X)``, ``X = [q, qd, z]``.
+@dataclass
+class LoopRun:
+    """A nonlinear closed-loop run of :func:`simulate_zoh`.
 
-    ``z`` (the law's integrator, 3 columns) is present only for a stateful law.
+    Attributes
+    ----------
+    t : (n+1,) array
+        Times ``k dt``.
+    X : (n+1, 14) or (n+1, 17) array
+        ``[q, qd]``, then the law's integrator ``z`` (3 columns) for a stateful law.
+    u_cmd, u : (n, 3) arrays
+        The wrench the law commanded over each step, and the wrench applied (the actuator's).
+    F : (n, m) array or None
+        The actuator's values over each step (motor forces) when an actuator is in the loop.
+    energy : float or None
+        Eq 34, ``sum_k dt sum_i F_i omega_i``, when the actuator has motors (``omega``).
+    """
+
+    t: np.ndarray
+    X: np.ndarray
+    u_cmd: np.ndarray
+    u: np.ndarray
+    F: np.ndarray | None
+    energy: float | None
+
+
+def simulate_zoh(twin, ctrl, q0, T: float, dt: float = 1e-3, qd0=None, *, actuator=None,
+                 wind_platform=(0.0, 0.0, 0.0), wind_load=(0.0, 0.0, 0.0), wind_from: float = 0.0,
+                 wind_until: float = np.inf) -> LoopRun:
+    """The closed loop in the time domain: RK4 at ``dt``, the control law held over each step.
+
+    The law is sampled at the start of each step (``ctrl.step``) and held (ZOH), as the
+    co-simulation does at 1 kHz; it is then told the wrench applied (``ctrl.applied``, its
+    anti-windup), as the actuator FMU's output tells it in the co-simulation.
+
+    Parameters
+    ----------
+    twin : fmus.plant.twin.PlantTwin
+        The plant (the same generated model as the plant FMU).
+    ctrl : controllers.Controller
+        The law; reset before and after the run.
+    q0, qd0 : 7 floats
+        Initial joint angles and rates (``qd0`` default 0).
+    T, dt : float
+        Duration and step (s).
+    actuator : optional
+        Between the law and the plant: ``actuator(u_cmd) -> F`` (the actuator's values, e.g.
+        motor forces) with ``actuator.A`` mapping them to the applied wrench ``u = A @ F``; and,
+        when it has motors, ``actuator.omega(F)`` (their commands, eq 9) for the eq 34 energy.
+        None: the wrench is applied as commanded.
+    wind_platform, wind_load : 3 floats
+        Constant wind forces on the platform and on the load (world axes, N), applied for
+        ``wind_from <= t < wind_until``.
+
+    Examples
+    --------
+    >>> from fmus.plant.twin import PlantTwin
+    >>> from controllers import build_controller
+    >>> run = simulate_zoh(PlantTwin(), build_controller("sim-pd"), np.zeros(7), T=0.01,
+    ...                    wind_platform=(3.8, 3.8, 0.0))
+    >>> run.X.shape, run.u.shape, run.F is None
+    ((11, 14), (10, 3), True)
     """
     n = int(round(T / dt))
     x = np.zeros(2 * N_Q)
@@ -39,25 +99,42 @@ def simulate_zoh(twin, ctrl, q0, T: float, dt: float = 1e-3, qd0=None):
     stateful = bool(getattr(ctrl, "stateful", False))
     ctrl.reset()
     X = np.zeros((n + 1, 2 * N_Q + (3 if stateful else 0)))
+    U_cmd, U = np.zeros((n, 3)), np.zeros((n, 3))
+    Fs = np.zeros((n, np.shape(actuator.A)[1])) if actuator is not None else None
+    motors = actuator is not None and hasattr(actuator, "omega")
+    energy = 0.0 if motors else None
+    wp0, wl0 = np.asarray(wind_platform, dtype=float), np.asarray(wind_load, dtype=float)
+    calm = np.zeros(3)
     fd = twin.forward_dynamics
 
-    def f(x, u):
-        return np.concatenate([x[N_Q:], fd(x[:N_Q], x[N_Q:], u)])
+    def f(x, u, wp, wl):
+        return np.concatenate([x[N_Q:], fd(x[:N_Q], x[N_Q:], u, wp, wl)])
 
     def row(x):
         return np.concatenate([x, ctrl.integral]) if stateful else x
 
     X[0] = row(x)
     for k in range(n):
-        u = np.asarray(ctrl.step(k * dt, x[:N_Q], x[N_Q:], dt), dtype=float)
-        k1 = f(x, u)
-        k2 = f(x + 0.5 * dt * k1, u)
-        k3 = f(x + 0.5 * dt * k2, u)
-        k4 = f(x + dt * k3, u)
+        t = k * dt
+        wp, wl = (wp0, wl0) if wind_from <= t < wind_until else (calm, calm)
+        u_cmd = np.asarray(ctrl.step(t, x[:N_Q], x[N_Q:], dt), dtype=float)
+        u = u_cmd
+        if actuator is not None:
+            F = actuator(u_cmd)
+            Fs[k] = F
+            u = actuator.A @ F
+            if motors:
+                energy += float(np.sum(F * actuator.omega(F))) * dt
+        ctrl.applied(u)
+        U_cmd[k], U[k] = u_cmd, u
+        k1 = f(x, u, wp, wl)
+        k2 = f(x + 0.5 * dt * k1, u, wp, wl)
+        k3 = f(x + 0.5 * dt * k2, u, wp, wl)
+        k4 = f(x + dt * k3, u, wp, wl)
         x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         X[k + 1] = row(x)
     ctrl.reset()
-    return np.arange(n + 1) * dt, X
+    return LoopRun(np.arange(n + 1) * dt, X, U_cmd, U, Fs, energy)
 
 
 def modal_decay_rate(t, X, A_cl, *, t_from: float = 0.0) -> float:
@@ -107,7 +184,8 @@ def predict_and_measure(twin, ctrl, q0, *, scale: float = 0.01, T: float = 20.0,
     K = linearize_controller(ctrl)
     cl = close_loop(exact_linearization(twin), K)
     dom = dominant(cl)
-    t, X = simulate_zoh(twin, ctrl, scale * np.asarray(q0, dtype=float), T, dt)
+    run = simulate_zoh(twin, ctrl, scale * np.asarray(q0, dtype=float), T, dt)
+    t, X = run.t, run.X
     # the closed loop's states: plant q, qd, then the controller's z (interconnect order)
     rate_lin = -dom.sigma
     modal = modal_decay_rate(t, X, cl.A)

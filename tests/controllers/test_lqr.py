@@ -16,8 +16,9 @@ from controllers.actuation import wrench_margin, wrench_polytope
 from controllers.model import NominalModel
 from controllers.presets import TABLE_I
 from fmus.plant.twin import PlantTwin
+from slungload.analysis.prediction import simulate_zoh
 
-from .closed_loop import Allocator, closed_loop_matrix, response_time, simulate
+from .loop import Allocator, loop_eigenvalues, settling_time
 
 ENVELOPE = [np.r_[q, np.zeros(7)] for q in TABLE_I.values()]
 
@@ -57,7 +58,7 @@ def test_unreachable_decay_is_refused(model):
 
 def test_linearized_closed_loop_matches_the_design(plant):
     ctrl = build_controller("lqr")
-    eig = np.linalg.eigvals(closed_loop_matrix(plant, ctrl))
+    eig = loop_eigenvalues(plant, ctrl)
     assert eig.real.max() == pytest.approx(-1.6, abs=1e-3)
     assert ctrl.design.usage < 0.4 and ctrl.design.ellipsoid_usage > 1.0   # certificate: loose
 
@@ -71,32 +72,32 @@ def test_settings_are_checked_all_at_once():
 
 def test_scenario_1_settles_within_5s_with_realizable_wrench(plant):
     ctrl = build_controller("lqr")
-    run = simulate(plant, ctrl, TABLE_I["scenario-1"], T=8.0)
+    run = simulate_zoh(plant, ctrl, TABLE_I["scenario-1"], T=8.0)
     H, h = wrench_polytope()
     assert min(wrench_margin(u, H, h) for u in run.u_cmd) > 0
-    assert response_time(run.t, run.x[:, 5]) <= 5.0
-    assert response_time(run.t, run.x[:, 6]) <= 5.0
+    assert settling_time(run, 5) <= 5.0
+    assert settling_time(run, 6) <= 5.0
 
 
 @pytest.fixture(scope="module")
 def scenario_2_runs(plant, alloc_lib):
     """LQR and the paper's CA (FL, V.B gains) on scenario 2, 20 s, motors in the loop."""
     q0 = TABLE_I["scenario-2"]
-    lqr = simulate(plant, build_controller("lqr"), q0, T=20.0, allocator=Allocator(alloc_lib))
-    ca = simulate(plant, build_controller("sim-fl"), q0, T=20.0, allocator=Allocator(alloc_lib))
+    lqr = simulate_zoh(plant, build_controller("lqr"), q0, T=20.0, actuator=Allocator(alloc_lib))
+    ca = simulate_zoh(plant, build_controller("sim-fl"), q0, T=20.0, actuator=Allocator(alloc_lib))
     return lqr, ca
 
 
 @pytest.mark.slow
 def test_lqr_meets_its_goal_on_scenario_2(scenario_2_runs):
     run, _ = scenario_2_runs
-    t6, t7 = response_time(run.t, run.x[:, 5]), response_time(run.t, run.x[:, 6])
+    t6, t7 = settling_time(run, 5), settling_time(run, 6)
     assert t6 <= 5.0 and t7 <= 5.0
     assert (t6, t7) == pytest.approx((3.84, 3.89), abs=0.05)              # measured
     assert run.F.max() <= 20.0 and run.F.min() >= 0.0
     assert run.F.max() == pytest.approx(6.65, abs=0.05)                    # measured
     np.testing.assert_allclose(run.u, run.u_cmd, atol=1e-6)                # never saturated
-    assert np.abs(run.x[-1, :7]).max() < 1e-4
+    assert np.abs(run.X[-1, :7]).max() < 1e-4
 
 
 @pytest.mark.slow

@@ -11,7 +11,7 @@ from controllers.model import NominalModel
 from controllers.osc import nullspace_jacobian, task_jacobian, transformed_dynamics
 from fmus.plant.twin import PlantParams, PlantTwin
 
-from .closed_loop import closed_loop_matrix
+from .loop import loop_eigenvalues
 from .reference import osc_law, python_twin
 
 SEED = 20261217
@@ -76,14 +76,14 @@ def test_jbar_o_does_not_depend_on_the_nullspace_basis(params):
 def test_crane_preset_closed_loop_is_stable(m_hook):
     params = PlantParams(L1=3.7, L2=0.45, L3=0.75, m_load=22.0, m_hook=m_hook)
     ctrl = OperationalSpaceController(params, preset_gains("crane-osc"))
-    assert np.linalg.eigvals(closed_loop_matrix(PlantTwin(params), ctrl)).real.max() < 0
+    assert loop_eigenvalues(PlantTwin(params), ctrl).real.max() < 0
 
 
 def test_osc_stabilizes_the_crane_with_stiffer_load_gains():
     """The same law with K_pl = 200, K_dl = 20 (ours) is stable on the crane (10 kg hook)."""
     gains = {**preset_gains("crane-osc"), "K_pl": [200.0, 200.0], "K_dl": [20.0, 20.0]}
     ctrl = OperationalSpaceController(CRANE, gains)
-    eig = np.linalg.eigvals(closed_loop_matrix(PlantTwin(CRANE), ctrl))
+    eig = loop_eigenvalues(PlantTwin(CRANE), ctrl)
     assert eig.real.max() == pytest.approx(-0.099, abs=2e-3)
 
 

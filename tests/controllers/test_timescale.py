@@ -13,8 +13,9 @@ import pytest
 from controllers import CompositeController, GainError, SuperpositionController, preset_gains
 from controllers.presets import TABLE_I, build_controller
 from fmus.plant.twin import PlantTwin
+from slungload.analysis.prediction import simulate_zoh
 
-from .closed_loop import WrenchBox, closed_loop_matrix, response_time, simulate
+from .loop import WrenchBox, loop_eigenvalues, settling_time
 from .reference import python_twin, timescale_law
 
 SEED = 20261216
@@ -85,7 +86,7 @@ STABLE = [
 def test_preset_closed_loop_is_stable(approach, preset, plant_params, max_re):
     ctrl = build_controller(preset, law=approach)
     tw = PlantTwin(plant_params, backend="c")
-    eig = np.linalg.eigvals(closed_loop_matrix(tw, ctrl))
+    eig = loop_eigenvalues(tw, ctrl)
     assert eig.real.max() == pytest.approx(max_re, abs=2e-3), sorted(eig, key=lambda e: -e.real)[:4]
 
 
@@ -95,7 +96,7 @@ def test_preset_closed_loop_is_stable(approach, preset, plant_params, max_re):
 def test_tuned_gains_with_a_50kg_nominal_model(approach):
     ctrl = build_controller("tuned-50kg", law=approach, params={"m_load": 50.0})
     tw = PlantTwin({"m_load": 50.0}, backend="c")
-    assert np.linalg.eigvals(closed_loop_matrix(tw, ctrl)).real.max() < 0
+    assert loop_eigenvalues(tw, ctrl).real.max() < 0
 
 
 @pytest.mark.parametrize("approach", ["composite", "superposition"])
@@ -104,7 +105,7 @@ def test_tuned_gains_with_a_50kg_nominal_model(approach):
                    "terms cancel the swing's gravity stiffness and put back almost none")
 def test_indoor_gains_closed_loop_is_stable(plant, approach):
     ctrl = build_controller("indoor", law=approach)
-    assert np.linalg.eigvals(closed_loop_matrix(plant, ctrl)).real.max() < 0
+    assert loop_eigenvalues(plant, ctrl).real.max() < 0
 
 
 def test_slow_pd_needs_the_inverse_transpose(plant):
@@ -116,7 +117,7 @@ def test_slow_pd_needs_the_inverse_transpose(plant):
         def __call__(self, t, q, qd):
             return timescale_law(tw, q, qd, gains, "superposition", "pd", transpose=False)
 
-    assert np.linalg.eigvals(closed_loop_matrix(plant, Wrong())).real.max() > 1.0
+    assert loop_eigenvalues(plant, Wrong()).real.max() > 1.0
 
 
 # -- stabilization of Table I's scenarios ----------------------------------------------------
@@ -138,22 +139,22 @@ def test_table_i_scenarios_are_stabilized(plant, approach, slow, preset, scenari
     q0 = np.array(TABLE_I[scenario])
     # the known fact: the paper's gains command about a kilonewton at t = 0
     assert np.linalg.norm(ctrl(0.0, q0, np.zeros(7))) == pytest.approx(u0, rel=2e-3)
-    run = simulate(plant, ctrl, q0, T=20.0)
-    t6, t7 = response_time(run.t, run.x[:, 5]), response_time(run.t, run.x[:, 6])
+    run = simulate_zoh(plant, ctrl, q0, T=20.0)
+    t6, t7 = settling_time(run, 5), settling_time(run, 6)
     assert t6 == pytest.approx(rt6, abs=0.05) and t7 == pytest.approx(rt7, abs=0.05)
-    assert np.abs(run.x[-1, :7]).max() < 5e-4
+    assert np.abs(run.X[-1, :7]).max() < 5e-4
 
 
 # -- integral action and anti-windup ---------------------------------------------------------
 def test_integral_action_removes_the_wind_offset(plant):
     """3.8 N of wind on the platform (5 m/s, V.E): PD leaves an offset, eq 36 removes it."""
     wind = (3.8, 3.8, 0.0)
-    plain = simulate(plant, build_controller("sim-pd"), np.zeros(7), T=40.0, F_wind_platform=wind)
-    integ = simulate(plant, build_controller("sim-pd-integral"), np.zeros(7), T=40.0,
-                     F_wind_platform=wind)
-    offset = np.abs(plain.x[-1, :2]).min()
+    plain = simulate_zoh(plant, build_controller("sim-pd"), np.zeros(7), T=40.0, wind_platform=wind)
+    integ = simulate_zoh(plant, build_controller("sim-pd-integral"), np.zeros(7), T=40.0,
+                         wind_platform=wind)
+    offset = np.abs(plain.X[-1, :2]).min()
     assert offset > 4e-4
-    assert np.abs(integ.x[-1, :2]).max() < 0.02 * offset
+    assert np.abs(integ.X[-1, :2]).max() < 0.02 * offset
     np.testing.assert_allclose(integ.u[-1, :2], [-3.8, -3.8], atol=1e-3)   # wind compensated
 
 
@@ -194,15 +195,15 @@ def test_anti_windup_in_the_loop(plant, mode):
     """7.9 N of wind for 10 s against a 5 N actuator: without anti-windup the integrator
     winds up and the platform overshoots when the wind stops; with it, no overshoot."""
     ctrl = build_controller("sim-pd-integral", anti_windup=mode)
-    run = simulate(plant, ctrl, np.zeros(7), T=25.0, allocator=WrenchBox([5.0, 5.0, 5.0]),
-                   F_wind_platform=(7.9, 7.9, 0.0), wind_until=10.0)
-    at_release = np.abs(run.x[10000, :2])
-    after = np.abs(run.x[10000:, :2]).max(axis=0)
+    run = simulate_zoh(plant, ctrl, np.zeros(7), T=25.0, actuator=WrenchBox([5.0, 5.0, 5.0]),
+                       wind_platform=(7.9, 7.9, 0.0), wind_until=10.0)
+    at_release = np.abs(run.X[10000, :2])
+    after = np.abs(run.X[10000:, :2]).max(axis=0)
     if mode == "none":
         assert np.all(after > 2.0 * at_release)
     else:
         assert np.all(after <= 1.01 * at_release)
-        assert np.abs(run.x[-1, :7]).max() < 2e-3
+        assert np.abs(run.X[-1, :7]).max() < 2e-3
 
 
 def test_options_are_checked_all_at_once():
