@@ -1,10 +1,11 @@
 /* FMI 2.0 Co-Simulation API shared by every slungload FMU.
  *
- * This file owns: instantiation, the legal call order (one mask per function, checked in one
- * place), logging, getting/setting values through the generated variable table, communication
- * time (t = t_base + n * h, never accumulated), and FMU state save/restore/serialization
- * (the model's state is the plain struct ModelData, so a state is one copy). The physics is in
- * the model's file, behind fmu_model.h. */
+ * This file owns what FMI 2.0 defines: instantiation, the legal call order (one mask per
+ * function, checked in one place), logging through fmi2CallbackFunctions, the typed getters
+ * and setters, and FMU state save/restore/serialization (the model's state is the plain struct
+ * ModelData, so a state is one copy). What FMI 2.0 and 3.0 do alike (the variable table, range
+ * checks, communication time t = t_base + n * h) is in fmu_core.c. The physics is in the model's
+ * file, behind fmu_model.h. */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -12,7 +13,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
-#include "fmu_model.h"
+#include "fmu_core.h"
 
 /* ------------------------------------------------------------------ states and call order */
 typedef enum {
@@ -43,10 +44,7 @@ typedef struct {
     unsigned int magic;
     char token[64];
     InstanceState state;
-    double time;        /* current communication point */
-    double t_base;      /* time = t_base + n_steps * h_step */
-    double h_step;
-    unsigned long n_steps;
+    CoreClock clock;    /* time = t_base + n_steps * h_step */
     int dirty;          /* outputs must be refreshed before a get (see refresh) */
     ModelData data;
 } Snapshot;
@@ -118,18 +116,6 @@ static void model_logger_cb(void *ctx, ModelStatus status, const char *category,
     logf_((Instance *)ctx, st, category, "%s", msg);
 }
 
-void model_log(const ModelLogger *logger, ModelStatus status, const char *category,
-               const char *fmt, ...)
-{
-    char buf[1024];
-    va_list ap;
-    if (logger == NULL || logger->log == NULL) return;
-    va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    logger->log(logger->ctx, status, category, buf);
-}
-
 static fmi2Status to_fmi(ModelStatus st)
 {
     return st == MODEL_OK ? fmi2OK : st == MODEL_WARNING ? fmi2Warning : fmi2Error;
@@ -154,11 +140,6 @@ static fmi2Status fail(Instance *c, const char *fn, const char *why)
 }
 
 /* ------------------------------------------------------------------ variable access */
-static void *value_ptr(Instance *c, const VariableInfo *v)
-{
-    return (char *)&c->s.data + v->offset;
-}
-
 static const VariableInfo *lookup(Instance *c, const char *fn, fmi2ValueReference vr,
                                   VariableType type)
 {
@@ -190,49 +171,6 @@ static int settable(Instance *c, const char *fn, const VariableInfo *v)
         return 0;
     }
     return 1;
-}
-
-static int check_real(Instance *c, const char *fn, const VariableInfo *v, double x)
-{
-    if (!isfinite(x)) {
-        logf_(c, fmi2Error, "logStatusError", "%s: %s = %g is not a finite number", fn, v->name, x);
-        return 0;
-    }
-    if (v->causality == CAUS_PARAMETER) {
-        if (v->positive && !(x > 0.0)) {
-            logf_(c, fmi2Error, "logStatusError", "%s: %s = %.17g must be greater than 0", fn,
-                  v->name, x);
-            return 0;
-        }
-        if (x < v->min || x > v->max) {
-            logf_(c, fmi2Error, "logStatusError", "%s: %s = %.17g is outside [%g, %g]", fn,
-                  v->name, x, v->min, v->max);
-            return 0;
-        }
-    }
-    return 1;
-}
-
-/* Every parameter against its declared range, then the model's own rules. */
-static ModelStatus check_all(Instance *c, const char *fn)
-{
-    int i, bad = 0;
-    for (i = 0; i < MODEL_N_VARIABLES; i++) {
-        const VariableInfo *v = &MODEL_VARIABLES[i];
-        if (v->causality != CAUS_PARAMETER) continue;
-        if (v->type == VAR_REAL) {
-            bad |= !check_real(c, fn, v, *(double *)value_ptr(c, v));
-        } else if (v->type == VAR_INTEGER) {
-            int x = *(int *)value_ptr(c, v);
-            if (x < v->min || x > v->max) {
-                logf_(c, fmi2Error, "logStatusError", "%s: %s = %d is outside [%g, %g]", fn,
-                      v->name, x, v->min, v->max);
-                bad = 1;
-            }
-        }
-    }
-    if (bad) return MODEL_ERROR;
-    return model_check(&c->s.data, &c->logger);
 }
 
 /* ------------------------------------------------------------------ FMI functions */
@@ -283,7 +221,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     strncpy(c->s.token, MODEL_TOKEN, sizeof c->s.token - 1);
     c->s.state = ST_INSTANTIATED;
     c->s.dirty = 1;
-    model_variables_defaults(&c->s.data);
+    core_reset_data(&c->s.data);
     logf_(c, fmi2OK, "logEvents", "fmi2Instantiate: %s instantiated", MODEL_IDENTIFIER);
     return c;
 }
@@ -333,9 +271,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
     (void)stopTimeDefined;
     (void)stopTime;
     if (!allowed(c, "fmi2SetupExperiment", MASK_SETUP_EXPERIMENT)) return fmi2Error;
-    c->s.time = c->s.t_base = startTime;
-    c->s.n_steps = 0;
-    c->s.h_step = 0.0;
+    core_clock_start(&c->s.clock, startTime);
     return fmi2OK;
 }
 
@@ -353,7 +289,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     Instance *c = (Instance *)comp;
     ModelStatus st;
     if (!allowed(c, "fmi2ExitInitializationMode", MASK_EXIT_INIT)) return fmi2Error;
-    st = check_all(c, "fmi2ExitInitializationMode");
+    st = core_check_all(&c->s.data, &c->logger, "fmi2ExitInitializationMode");
     if (st == MODEL_ERROR) {
         c->s.state = ST_ERROR;
         return fmi2Error;
@@ -366,7 +302,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     c->s.dirty = 0;
     c->s.state = ST_STEP;
     logf_(c, fmi2OK, "logEvents", "fmi2ExitInitializationMode: initialized at t = %.16g",
-          c->s.time);
+          c->s.clock.time);
     return to_fmi(st);
 }
 
@@ -382,29 +318,19 @@ fmi2Status fmi2Reset(fmi2Component comp)
 {
     Instance *c = (Instance *)comp;
     if (!allowed(c, "fmi2Reset", MASK_RESET)) return fmi2Error;
-    memset(&c->s.data, 0, sizeof c->s.data);
-    model_variables_defaults(&c->s.data);
+    core_reset_data(&c->s.data);
     c->s.state = ST_INSTANTIATED;
-    c->s.time = c->s.t_base = c->s.h_step = 0.0;
-    c->s.n_steps = 0;
+    core_clock_start(&c->s.clock, 0.0);
     c->s.dirty = 1;
     return fmi2OK;
 }
 
-/* A model with direct feedthrough (MODEL_FEEDTHROUGH, from its contract) refreshes its
- * outputs in step mode too, after an input changed; the others only before initialization. */
-#ifdef MODEL_FEEDTHROUGH
-#define REFRESH_STATES (ST_INSTANTIATED | ST_INIT | ST_STEP)
-#else
-#define REFRESH_STATES (ST_INSTANTIATED | ST_INIT)
-#endif
-
+/* Outputs are refreshed before initialization, and in step mode after an input changed for a
+ * model with direct feedthrough (core_refresh). */
 static void refresh(Instance *c)
 {
-    if (c->s.dirty && (c->s.state & REFRESH_STATES)) {
-        model_outputs(&c->s.data);
-        c->s.dirty = 0;
-    }
+    core_refresh(&c->s.data, &c->s.dirty, (c->s.state & (ST_INSTANTIATED | ST_INIT)) != 0,
+                 c->s.state == ST_STEP);
 }
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
@@ -417,7 +343,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     for (i = 0; i < nvr; i++) {
         const VariableInfo *v = lookup(c, "fmi2GetReal", vr[i], VAR_REAL);
         if (v == NULL) return fmi2Error;
-        value[i] = *(const double *)value_ptr(c, v);
+        value[i] = *(const double *)core_value(&c->s.data, v);
     }
     return fmi2OK;
 }
@@ -432,7 +358,7 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     for (i = 0; i < nvr; i++) {
         const VariableInfo *v = lookup(c, "fmi2GetInteger", vr[i], VAR_INTEGER);
         if (v == NULL) return fmi2Error;
-        value[i] = *(const int *)value_ptr(c, v);
+        value[i] = *(const int *)core_value(&c->s.data, v);
     }
     return fmi2OK;
 }
@@ -447,7 +373,7 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     for (i = 0; i < nvr; i++) {
         const VariableInfo *v = lookup(c, "fmi2GetBoolean", vr[i], VAR_BOOLEAN);
         if (v == NULL) return fmi2Error;
-        value[i] = *(const int *)value_ptr(c, v) ? fmi2True : fmi2False;
+        value[i] = *(const int *)core_value(&c->s.data, v) ? fmi2True : fmi2False;
     }
     return fmi2OK;
 }
@@ -464,21 +390,13 @@ fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size
     return fmi2Error;
 }
 
-/* After a tunable parameter changed in step mode, re-check; on failure restore it. */
+/* After a value was set: a tunable parameter changed in step mode is re-checked, and restored
+ * on failure (core_retune). */
 static int commit_tunable(Instance *c, const char *fn, const VariableInfo *v, const void *old,
                           size_t size)
 {
-    if (c->s.state != ST_STEP || v->causality != CAUS_PARAMETER) {
-        c->s.dirty = 1;
-        return 1;
-    }
-    if (check_all(c, fn) == MODEL_ERROR) {
-        memcpy(value_ptr(c, v), old, size);
-        return 0;
-    }
-    logf_(c, fmi2OK, "logEvents", "%s: tunable parameter %s changed at t = %.16g", fn, v->name,
-          c->s.time);
-    return 1;
+    return core_retune(&c->s.data, &c->logger, fn, v, old, size, c->s.state == ST_STEP,
+                       c->s.clock.time, &c->s.dirty);
 }
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
@@ -490,10 +408,11 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     for (i = 0; i < nvr; i++) {
         const VariableInfo *v = lookup(c, "fmi2SetReal", vr[i], VAR_REAL);
         double old;
-        if (v == NULL || !settable(c, "fmi2SetReal", v) || !check_real(c, "fmi2SetReal", v, value[i]))
+        if (v == NULL || !settable(c, "fmi2SetReal", v)
+            || !core_check_real(&c->logger, "fmi2SetReal", v, value[i]))
             return fmi2Error;
-        old = *(double *)value_ptr(c, v);
-        *(double *)value_ptr(c, v) = value[i];
+        old = *(double *)core_value(&c->s.data, v);
+        *(double *)core_value(&c->s.data, v) = value[i];
         if (!commit_tunable(c, "fmi2SetReal", v, &old, sizeof old)) return fmi2Error;
     }
     return fmi2OK;
@@ -509,13 +428,9 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
         const VariableInfo *v = lookup(c, "fmi2SetInteger", vr[i], VAR_INTEGER);
         int old;
         if (v == NULL || !settable(c, "fmi2SetInteger", v)) return fmi2Error;
-        if (value[i] < v->min || value[i] > v->max) {
-            logf_(c, fmi2Error, "logStatusError", "fmi2SetInteger: %s = %d is outside [%g, %g]",
-                  v->name, (int)value[i], v->min, v->max);
-            return fmi2Error;
-        }
-        old = *(int *)value_ptr(c, v);
-        *(int *)value_ptr(c, v) = value[i];
+        if (!core_check_int(&c->logger, "fmi2SetInteger", v, (long)value[i])) return fmi2Error;
+        old = *(int *)core_value(&c->s.data, v);
+        *(int *)core_value(&c->s.data, v) = value[i];
         if (!commit_tunable(c, "fmi2SetInteger", v, &old, sizeof old)) return fmi2Error;
     }
     return fmi2OK;
@@ -531,8 +446,8 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
         const VariableInfo *v = lookup(c, "fmi2SetBoolean", vr[i], VAR_BOOLEAN);
         int old;
         if (v == NULL || !settable(c, "fmi2SetBoolean", v)) return fmi2Error;
-        old = *(int *)value_ptr(c, v);
-        *(int *)value_ptr(c, v) = value[i] ? 1 : 0;
+        old = *(int *)core_value(&c->s.data, v);
+        *(int *)core_value(&c->s.data, v) = value[i] ? 1 : 0;
         if (!commit_tunable(c, "fmi2SetBoolean", v, &old, sizeof old)) return fmi2Error;
     }
     return fmi2OK;
@@ -569,7 +484,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state)
 
 static fmi2Status restore(Instance *c, const char *fn, const Snapshot *snap)
 {
-    if (snap->magic != STATE_MAGIC || strcmp(snap->token, MODEL_TOKEN) != 0) {
+    if (snap->magic != STATE_MAGIC || !core_token_is_ours(snap->token, sizeof snap->token)) {
         logf_(c, fmi2Error, "logStatusError",
               "%s: the state was not saved by this FMU (token %.40s, expected %s)", fn,
               snap->token, MODEL_TOKEN);
@@ -635,7 +550,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], s
         if (snap == NULL) return fail(c, "fmi2DeSerializeFMUstate", "out of memory");
     }
     memcpy(snap, bytes, sizeof *snap);
-    if (snap->magic != STATE_MAGIC || strcmp(snap->token, MODEL_TOKEN) != 0) {
+    if (snap->magic != STATE_MAGIC || !core_token_is_ours(snap->token, sizeof snap->token)) {
         if (*state == NULL) { if (c->cb.freeMemory) c->cb.freeMemory(snap); else free(snap); }
         logf_(c, fmi2Error, "logStatusError",
               "fmi2DeSerializeFMUstate: the bytes are not a state of this FMU");
@@ -688,7 +603,6 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
 {
     Instance *c = (Instance *)comp;
     ModelStatus st;
-    const double tol = 1e-9 * (1.0 > fabs(c ? c->s.time : 0.0) ? 1.0 : fabs(c->s.time));
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!allowed(c, "fmi2DoStep", MASK_DO_STEP)) return fmi2Error;
     if (!(communicationStepSize > 0.0)) {
@@ -697,9 +611,9 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
               communicationStepSize);
         return fmi2Error;
     }
-    if (fabs(currentCommunicationPoint - c->s.time) > tol) {
+    if (fabs(currentCommunicationPoint - c->s.clock.time) > core_clock_tolerance(&c->s.clock)) {
         logf_(c, fmi2Error, "logStatusError",
-              "fmi2DoStep: expected communication point %.16f but was %.16f", c->s.time,
+              "fmi2DoStep: expected communication point %.16f but was %.16f", c->s.clock.time,
               currentCommunicationPoint);
         return fmi2Error;
     }
@@ -709,13 +623,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
         c->s.state = ST_ERROR;
         return fmi2Error;
     }
-    if (communicationStepSize != c->s.h_step) {   /* new step size: restart the count here */
-        c->s.t_base = currentCommunicationPoint;
-        c->s.h_step = communicationStepSize;
-        c->s.n_steps = 0;
-    }
-    c->s.n_steps++;
-    c->s.time = c->s.t_base + (double)c->s.n_steps * c->s.h_step;
+    core_clock_advance(&c->s.clock, currentCommunicationPoint, communicationStepSize);
     return to_fmi(st);
 }
 
@@ -741,7 +649,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Rea
     Instance *c = (Instance *)comp;
     if (!allowed(c, "fmi2GetRealStatus", MASK_STATUS)) return fmi2Error;
     if (s == fmi2LastSuccessfulTime) {
-        *value = c->s.time;
+        *value = c->s.clock.time;
         return fmi2OK;
     }
     return fmi2Discard;

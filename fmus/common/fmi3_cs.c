@@ -1,12 +1,13 @@
 /* FMI 3.0 Co-Simulation API shared by every slungload FMU (the FMI 2.0 twin is fmi2_cs.c).
  *
- * This file owns, for FMI 3.0: instantiation, the state machine of the standard (one mask of
- * legal states per function, checked in one place; every fmi3Error return moves the instance to
- * Terminated, as the standard's FMU State Settable super state says), logging, getting/setting
- * values through the generated variable table (the same table, value references and checks as
- * the FMI 2.0 build; every variable a scalar), the independent variable `time` (the value
- * reference after the table's last), communication time (t = t_base + n * h, never accumulated)
- * and FMU state save/restore/serialization (the model's state is the plain struct ModelData).
+ * This file owns what FMI 3.0 defines: instantiation, the state machine of the standard (one
+ * mask of legal states per function, checked in one place; every fmi3Error return moves the
+ * instance to Terminated, as the standard's FMU State Settable super state says), logging
+ * through fmi3LogMessageCallback, the typed getters and setters (every variable a scalar), the
+ * independent variable `time` (the value reference after the table's last), stopTime and FMU
+ * state save/restore/serialization (the model's state is the plain struct ModelData). What FMI
+ * 2.0 and 3.0 do alike (the variable table, range checks, communication time t = t_base + n * h)
+ * is in fmu_core.c.
  *
  * The FMU declares hasEventMode = false, so Event Mode is never entered: an instantiation with
  * eventModeUsed = true is refused, fmi3ExitInitializationMode goes straight to Step Mode, and
@@ -20,7 +21,7 @@
 #include <string.h>
 
 #include "fmi3_cs.h"
-#include "fmu_model.h"
+#include "fmu_core.h"
 
 /* ------------------------------------------------------------------ states and call order */
 typedef enum {
@@ -58,10 +59,7 @@ typedef struct {
     char token[64];
     InstanceState state;
     int after_error;    /* Terminated because a call returned fmi3Error */
-    double time;        /* current communication point */
-    double t_base;      /* time = t_base + n_steps * h_step */
-    double h_step;
-    unsigned long n_steps;
+    CoreClock clock;    /* time = t_base + n_steps * h_step */
     int stop_defined;
     double stop_time;
     int dirty;          /* outputs must be refreshed before a get (see refresh) */
@@ -166,18 +164,6 @@ static void model_logger_cb(void *ctx, ModelStatus status, const char *category,
     emit((Instance *)ctx, st, category, msg);
 }
 
-void model_log(const ModelLogger *logger, ModelStatus status, const char *category,
-               const char *fmt, ...)
-{
-    char buf[1024];
-    va_list ap;
-    if (logger == NULL || logger->log == NULL) return;
-    va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    logger->log(logger->ctx, status, category, buf);
-}
-
 static fmi3Status to_fmi(ModelStatus st)
 {
     return st == MODEL_OK ? fmi3OK : st == MODEL_WARNING ? fmi3Warning : fmi3Error;
@@ -194,11 +180,6 @@ static int allowed(Instance *c, const char *fn, int mask)
 
 /* ------------------------------------------------------------------ variable access */
 static const char *const TYPE_NAME[] = {"Float64", "Int32", "Boolean"};
-
-static void *value_ptr(Instance *c, const VariableInfo *v)
-{
-    return (char *)&c->s.data + v->offset;
-}
 
 static const VariableInfo *lookup(Instance *c, const char *fn, fmi3ValueReference vr,
                                   const char *type)
@@ -250,82 +231,24 @@ static int settable(Instance *c, const char *fn, const VariableInfo *v)
     return 1;
 }
 
-static int check_real(Instance *c, const char *fn, const VariableInfo *v, double x)
-{
-    if (!isfinite(x)) {
-        logf_(c, fmi3Error, "logStatusError", "%s: %s = %g is not a finite number", fn, v->name, x);
-        return 0;
-    }
-    if (v->causality != CAUS_PARAMETER) return 1;
-    if (v->positive && !(x > 0.0)) {
-        logf_(c, fmi3Error, "logStatusError", "%s: %s = %.17g must be greater than 0", fn,
-              v->name, x);
-        return 0;
-    }
-    if (x < v->min || x > v->max) {
-        logf_(c, fmi3Error, "logStatusError", "%s: %s = %.17g is outside [%g, %g]", fn, v->name,
-              x, v->min, v->max);
-        return 0;
-    }
-    return 1;
-}
-
-static int check_int(Instance *c, const char *fn, const VariableInfo *v, long x)
-{
-    if (x >= v->min && x <= v->max) return 1;
-    logf_(c, fmi3Error, "logStatusError", "%s: %s = %ld is outside [%g, %g]", fn, v->name, x,
-          v->min, v->max);
-    return 0;
-}
-
-/* Every parameter against its declared range (each problem logged), then the model's rules. */
-static ModelStatus check_all(Instance *c, const char *fn)
-{
-    int i, bad = 0;
-    for (i = 0; i < MODEL_N_VARIABLES; i++) {
-        const VariableInfo *v = &MODEL_VARIABLES[i];
-        if (v->causality != CAUS_PARAMETER) continue;
-        if (v->type == VAR_REAL)
-            bad |= !check_real(c, fn, v, *(double *)value_ptr(c, v));
-        else if (v->type == VAR_INTEGER)
-            bad |= !check_int(c, fn, v, *(int *)value_ptr(c, v));
-    }
-    if (bad) return MODEL_ERROR;
-    return model_check(&c->s.data, &c->logger);
-}
-
-/* After a tunable parameter changed in Step Mode, re-check; on failure restore it. */
+/* After a value was set: a tunable parameter changed once initialized is re-checked, and
+ * restored on failure (core_retune); the refusal enters Terminated. */
 static int commit_tunable(Instance *c, const char *fn, const VariableInfo *v, const void *old,
                           size_t size)
 {
-    if (!(c->s.state & INITIALIZED) || v->causality != CAUS_PARAMETER) {
-        c->s.dirty = 1;
+    if (core_retune(&c->s.data, &c->logger, fn, v, old, size, (c->s.state & INITIALIZED) != 0,
+                    c->s.clock.time, &c->s.dirty))
         return 1;
-    }
-    if (check_all(c, fn) == MODEL_ERROR) {
-        memcpy(value_ptr(c, v), old, size);
-        errorf(c, "%s: the change of %s was refused (see above)", fn, v->name);
-        return 0;
-    }
-    logf_(c, fmi3OK, "logEvents", "%s: tunable parameter %s changed at t = %.16g", fn, v->name,
-          c->s.time);
-    return 1;
+    errorf(c, "%s: the change of %s was refused (see above)", fn, v->name);
+    return 0;
 }
 
-/* A model with direct feedthrough (MODEL_FEEDTHROUGH, from its contract) refreshes its
- * outputs in step mode too, after an input changed; the others only before initialization. */
-#ifdef MODEL_FEEDTHROUGH
-#define REFRESH_STATES (ST_INSTANTIATED | ST_INIT | ST_STEP)
-#else
-#define REFRESH_STATES (ST_INSTANTIATED | ST_INIT)
-#endif
-
+/* Outputs are refreshed before initialization, and in Step Mode after an input changed for a
+ * model with direct feedthrough (core_refresh). */
 static void refresh(Instance *c)
 {
-    if (c->s.dirty && (c->s.state & REFRESH_STATES)) {
-        model_outputs(&c->s.data);
-        c->s.dirty = 0;
-    }
+    core_refresh(&c->s.data, &c->s.dirty, (c->s.state & (ST_INSTANTIATED | ST_INIT)) != 0,
+                 c->s.state == ST_STEP);
 }
 
 /* ------------------------------------------------------------------ instantiation */
@@ -387,7 +310,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName,
     strncpy(c->s.token, MODEL_TOKEN, sizeof c->s.token - 1);
     c->s.state = ST_INSTANTIATED;
     c->s.dirty = 1;
-    model_variables_defaults(&c->s.data);
+    core_reset_data(&c->s.data);
     logf_(c, fmi3OK, "logEvents", "fmi3InstantiateCoSimulation: %s instantiated as '%s'",
           MODEL_IDENTIFIER, c->name);
     return c;
@@ -474,9 +397,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
         return errorf(c, "fmi3EnterInitializationMode: startTime = %.16g, stopTime = %.16g "
                       "(stopTimeDefined = %d): startTime must be finite and stopTime not before "
                       "it", startTime, stopTime, stopTimeDefined ? 1 : 0);
-    c->s.time = c->s.t_base = startTime;
-    c->s.n_steps = 0;
-    c->s.h_step = 0.0;
+    core_clock_start(&c->s.clock, startTime);
     c->s.stop_defined = stopTimeDefined ? 1 : 0;
     c->s.stop_time = stopTime;
     c->s.state = ST_INIT;
@@ -489,13 +410,14 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
     Instance *c = (Instance *)instance;
     ModelStatus st;
     if (!allowed(c, "fmi3ExitInitializationMode", MASK_EXIT_INIT)) return fmi3Error;
-    if (check_all(c, "fmi3ExitInitializationMode") == MODEL_ERROR) return model_failed(c);
+    if (core_check_all(&c->s.data, &c->logger, "fmi3ExitInitializationMode") == MODEL_ERROR)
+        return model_failed(c);
     st = model_initialize(&c->s.data, &c->logger);
     if (st == MODEL_ERROR) return model_failed(c);
     c->s.dirty = 0;
     c->s.state = ST_STEP; /* eventModeUsed = false: Step Mode, not Event Mode */
     logf_(c, fmi3OK, "logEvents", "fmi3ExitInitializationMode: initialized at t = %.16g, in "
-          "Step Mode", c->s.time);
+          "Step Mode", c->s.clock.time);
     return to_fmi(st);
 }
 
@@ -530,12 +452,10 @@ fmi3Status fmi3Reset(fmi3Instance instance)
 {
     Instance *c = (Instance *)instance;
     if (!allowed(c, "fmi3Reset", MASK_RESET)) return fmi3Error;
-    memset(&c->s.data, 0, sizeof c->s.data);
-    model_variables_defaults(&c->s.data);
+    core_reset_data(&c->s.data);
     c->s.state = ST_INSTANTIATED;
     c->s.after_error = 0;
-    c->s.time = c->s.t_base = c->s.h_step = 0.0;
-    c->s.n_steps = 0;
+    core_clock_start(&c->s.clock, 0.0);
     c->s.stop_defined = 0;
     c->s.stop_time = 0.0;
     c->s.dirty = 1;
@@ -554,12 +474,12 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     for (i = 0; i < nValueReferences; i++) {
         const VariableInfo *v;
         if (valueReferences[i] == VR_TIME) {
-            values[i] = c->s.time;
+            values[i] = c->s.clock.time;
             continue;
         }
         v = lookup(c, "fmi3GetFloat64", valueReferences[i], "Float64");
         if (v == NULL) return fmi3Error;
-        values[i] = *(const double *)value_ptr(c, v);
+        values[i] = *(const double *)core_value(&c->s.data, v);
     }
     return fmi3OK;
 }
@@ -575,7 +495,7 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
     for (i = 0; i < nValueReferences; i++) {
         const VariableInfo *v = lookup(c, "fmi3GetInt32", valueReferences[i], "Int32");
         if (v == NULL) return fmi3Error;
-        values[i] = (fmi3Int32)*(const int *)value_ptr(c, v);
+        values[i] = (fmi3Int32)*(const int *)core_value(&c->s.data, v);
     }
     return fmi3OK;
 }
@@ -591,7 +511,7 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
     for (i = 0; i < nValueReferences; i++) {
         const VariableInfo *v = lookup(c, "fmi3GetBoolean", valueReferences[i], "Boolean");
         if (v == NULL) return fmi3Error;
-        values[i] = *(const int *)value_ptr(c, v) ? fmi3True : fmi3False;
+        values[i] = *(const int *)core_value(&c->s.data, v) ? fmi3True : fmi3False;
     }
     return fmi3OK;
 }
@@ -608,9 +528,9 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
         const VariableInfo *v = lookup(c, "fmi3SetFloat64", valueReferences[i], "Float64");
         double old;
         if (v == NULL || !settable(c, "fmi3SetFloat64", v)) return fmi3Error;
-        if (!check_real(c, "fmi3SetFloat64", v, values[i])) return model_failed(c);
-        old = *(double *)value_ptr(c, v);
-        *(double *)value_ptr(c, v) = values[i];
+        if (!core_check_real(&c->logger, "fmi3SetFloat64", v, values[i])) return model_failed(c);
+        old = *(double *)core_value(&c->s.data, v);
+        *(double *)core_value(&c->s.data, v) = values[i];
         if (!commit_tunable(c, "fmi3SetFloat64", v, &old, sizeof old)) return fmi3Error;
     }
     return fmi3OK;
@@ -627,9 +547,9 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
         const VariableInfo *v = lookup(c, "fmi3SetInt32", valueReferences[i], "Int32");
         int old;
         if (v == NULL || !settable(c, "fmi3SetInt32", v)) return fmi3Error;
-        if (!check_int(c, "fmi3SetInt32", v, (long)values[i])) return model_failed(c);
-        old = *(int *)value_ptr(c, v);
-        *(int *)value_ptr(c, v) = (int)values[i];
+        if (!core_check_int(&c->logger, "fmi3SetInt32", v, (long)values[i])) return model_failed(c);
+        old = *(int *)core_value(&c->s.data, v);
+        *(int *)core_value(&c->s.data, v) = (int)values[i];
         if (!commit_tunable(c, "fmi3SetInt32", v, &old, sizeof old)) return fmi3Error;
     }
     return fmi3OK;
@@ -646,8 +566,8 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
         const VariableInfo *v = lookup(c, "fmi3SetBoolean", valueReferences[i], "Boolean");
         int old;
         if (v == NULL || !settable(c, "fmi3SetBoolean", v)) return fmi3Error;
-        old = *(int *)value_ptr(c, v);
-        *(int *)value_ptr(c, v) = values[i] ? 1 : 0;
+        old = *(int *)core_value(&c->s.data, v);
+        *(int *)core_value(&c->s.data, v) = values[i] ? 1 : 0;
         if (!commit_tunable(c, "fmi3SetBoolean", v, &old, sizeof old)) return fmi3Error;
     }
     return fmi3OK;
@@ -676,7 +596,7 @@ fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 
 static int is_ours(const Snapshot *snap)
 {
-    return snap->magic == STATE_MAGIC && strncmp(snap->token, MODEL_TOKEN, sizeof snap->token) == 0;
+    return snap->magic == STATE_MAGIC && core_token_is_ours(snap->token, sizeof snap->token);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
@@ -760,14 +680,14 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
-    *lastSuccessfulTime = c->s.time;
-    tol = 1e-9 * (1.0 > fabs(c->s.time) ? 1.0 : fabs(c->s.time));
+    *lastSuccessfulTime = c->s.clock.time;
+    tol = core_clock_tolerance(&c->s.clock);
     if (!(communicationStepSize > 0.0))
         return errorf(c, "fmi3DoStep: communication step size must be > 0 but was %.16g",
                       communicationStepSize);
-    if (fabs(currentCommunicationPoint - c->s.time) > tol)
+    if (fabs(currentCommunicationPoint - c->s.clock.time) > tol)
         return errorf(c, "fmi3DoStep: expected communication point %.16f but was %.16f",
-                      c->s.time, currentCommunicationPoint);
+                      c->s.clock.time, currentCommunicationPoint);
     t_next = currentCommunicationPoint + communicationStepSize;
     if (c->s.stop_defined && t_next > c->s.stop_time + tol)
         return errorf(c, "fmi3DoStep: the step to %.16f would pass stopTime = %.16f", t_next,
@@ -775,14 +695,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     st = model_step(&c->s.data, currentCommunicationPoint, communicationStepSize, &c->logger);
     c->s.dirty = 0;    /* model_step computed the outputs from the inputs as they are */
     if (st == MODEL_ERROR) return model_failed(c);
-    if (communicationStepSize != c->s.h_step) {   /* new step size: restart the count here */
-        c->s.t_base = currentCommunicationPoint;
-        c->s.h_step = communicationStepSize;
-        c->s.n_steps = 0;
-    }
-    c->s.n_steps++;
-    c->s.time = c->s.t_base + (double)c->s.n_steps * c->s.h_step;
-    *lastSuccessfulTime = c->s.time;
+    core_clock_advance(&c->s.clock, currentCommunicationPoint, communicationStepSize);
+    *lastSuccessfulTime = c->s.clock.time;
     return to_fmi(st);
 }
 

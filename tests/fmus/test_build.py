@@ -16,7 +16,7 @@ def test_fmu_carries_sources_and_binary(spec, fmus):
     names = zipfile.ZipFile(fmus[spec.name]).namelist()
     assert "modelDescription.xml" in names
     assert f"binaries/linux64/{spec.contract().model_identifier}.so" in names
-    for src in ("sources/fmi2_cs.c", "sources/model_variables.c", "sources/fmi2Functions.h",
+    for src in ("sources/fmi2_cs.c", "sources/fmu_core.c", "sources/model_variables.c", "sources/fmi2Functions.h",
                 *(f"sources/{s.rsplit('/', 1)[-1]}" for s in spec.sources)):
         assert src in names
     assert not any("fmi3" in n for n in names)
@@ -32,7 +32,7 @@ def test_fmi3_fmu_carries_its_build_description(spec, fmus3):
     assert f"binaries/x86_64-linux/{spec.contract().model_identifier}.so" in names
     listed = re.findall(r'<SourceFile name="([^"]+)"/>', zf.read("sources/buildDescription.xml").decode())
     assert sorted(listed) == sorted(n[8:] for n in names if n.startswith("sources/") and n.endswith(".c"))
-    assert {"fmi3_cs.c", "fmi3_refused.c"} <= set(listed) and "fmi2_cs.c" not in listed
+    assert {"fmi3_cs.c", "fmi3_refused.c", "fmu_core.c"} <= set(listed) and "fmi2_cs.c" not in listed
     assert not any(re.match(r"sources/fmi\d(Functions|FunctionTypes|PlatformTypes)\.h$", n) for n in names)
 
 
