@@ -1,12 +1,17 @@
 """Plant benchmark: microseconds per evaluation of (M, bias, J) in C and through the twin,
 per FMU doStep at 1 ms, and (when installed) Pinocchio's crba + rnea + Jacobian as yardstick.
 
-Run: ``python benchmarks/bench_plant.py``.  Figures are medians of repeated runs in one
-process on this machine; compare them as ratios.
+Then main's plant FMU against this tree's, in one process: us per ``fmi2DoStep`` called from a
+compiled loop (no Python per step), the two FMUs alternating run by run, medians and the ratio.
+
+Run: ``python benchmarks/bench_plant.py [--main PATH]`` (default ``/work/main/build/fmus/plant.fmu``;
+skipped when that file does not exist).  Figures are medians of repeated runs in one process on
+this machine; compare them as ratios.
 """
 
 from __future__ import annotations
 
+import argparse
 import ctypes
 import statistics
 import subprocess
@@ -44,6 +49,25 @@ double bench(int n) {
     return ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / n / 1e3;
 }
 """
+
+
+C_LOOP = r"""
+#include <time.h>
+typedef int (*DoStep)(void *, double, double, int);
+/* us per call of n doSteps of h from t0; -1 when one fails */
+double loop(DoStep f, void *c, double t0, double h, int n) {
+    struct timespec a, b;
+    int k;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (k = 0; k < n; k++) {
+        if (f(c, t0 + k * h, h, 1) != 0) return -1.0;
+    }
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    return ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / n / 1e3;
+}
+"""
+
+MAIN_FMU = Path("/work/main/build/fmus/plant.fmu")
 
 
 def median_us(fn, number, repeat=7):
@@ -87,6 +111,54 @@ def bench_fmu():
     return us
 
 
+def _plant_slave(path, name):
+    """An initialized FMI 2.0 slave of the plant FMU at ``path`` (swinging from q1 = 0.15, q6 = -0.1)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="plant",
+                    instanceName=name)
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([vr["q_start[1]"], vr["q_start[6]"]], [0.15, -0.1])
+    fmu.exitInitializationMode()
+    return fmu
+
+
+def bench_dostep_pair(before: Path, after: Path, n=20000, repeat=9):
+    """us per fmi2DoStep at 1 ms of two plant FMUs from a compiled loop, alternating run by run
+    (each instance continues its trajectory); returns the two medians."""
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "loop.c"
+        src.write_text(C_LOOP)
+        lib_path = Path(tmp) / "loop.so"
+        subprocess.run(["gcc", "-O2", "-fPIC", "-shared", "-o", str(lib_path), str(src)], check=True)
+        loop = ctypes.CDLL(str(lib_path)).loop
+        loop.restype = ctypes.c_double
+        loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                         ctypes.c_int]
+        slaves = [_plant_slave(before, "before"), _plant_slave(after, "after")]
+        try:
+            fns = [ctypes.cast(s.dll.fmi2DoStep, ctypes.c_void_p).value for s in slaves]
+            times = ([], [])
+            t = [0.0, 0.0]
+            for _ in range(repeat):
+                for i, (s, f) in enumerate(zip(slaves, fns)):
+                    us = loop(f, s.component, t[i], 1e-3, n)
+                    if us < 0:
+                        raise RuntimeError(f"fmi2DoStep failed in the {('main', 'new')[i]} plant FMU")
+                    times[i].append(us)
+                    t[i] += n * 1e-3
+        finally:
+            for s in slaves:
+                s.terminate()
+                s.freeInstance()
+        return statistics.median(times[0]), statistics.median(times[1])
+
+
 def bench_pinocchio():
     try:
         sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -104,7 +176,14 @@ def bench_pinocchio():
     return median_us(call, 5000)
 
 
-def main():
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--main", type=Path, default=MAIN_FMU, help="main's plant FMU (the 'before')")
+    parser.add_argument("--steps", type=int, default=20000, help="doSteps per timed run")
+    parser.add_argument("--only-dostep", action="store_true", help="only main's vs this tree's doStep")
+    args = parser.parse_args(argv)
+    if args.only_dostep:
+        return bench_main_vs_new(args.main, args.steps)
     q, qd = np.full(7, 0.1), np.full(7, 0.1)
     tc, tp = PlantTwin(backend="c"), PlantTwin(backend="python")
     rows = [
@@ -121,6 +200,17 @@ def main():
     base = rows[0][1]
     for name, us in rows:
         print(f"{name:<{width}}  {us:9.2f} us   {us / base:8.1f} x C")
+    bench_main_vs_new(args.main, args.steps)
+
+
+def bench_main_vs_new(main_fmu: Path, steps: int):
+    """Print us per doStep of main's plant FMU and of this tree's, and their ratio."""
+    if not main_fmu.exists():
+        print(f"(main's plant FMU {main_fmu} not found: main vs this tree skipped)")
+        return
+    before, after = bench_dostep_pair(main_fmu, build_fmu(FMUS[0]), n=steps)
+    print(f"plant doStep at 1 ms from a compiled loop: main {before:.2f} us, this tree {after:.2f} us, "
+          f"ratio {after / before:.3f} ({before / after:.2f}x faster)")
 
 
 if __name__ == "__main__":

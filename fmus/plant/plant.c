@@ -27,20 +27,69 @@ static void effective_gravity(const ModelData *m, double g_eff[3])
     g_eff[2] = -m->g - m->a_suspension[2];
 }
 
-static int accelerations(const ModelData *m, const double *q, const double *qd, double *qdd)
+/* The terms at the state m->x (start of a step or end of the last one), from the cache when it
+ * holds that state: the end of one step is the start of the next, so each step evaluates M, h
+ * and J four times, not five (the same function of the same numbers: the same result). */
+static const double *end_terms(ModelData *m, const double g_eff[3], int *rc)
+{
+    double *key = m->terms_key;
+    *rc = 0;
+    if (m->terms_valid && memcmp(key, m->x, 2 * NQ * sizeof(double)) == 0
+        && memcmp(key + 2 * NQ, m->pvec, 12 * sizeof(double)) == 0
+        && memcmp(key + 2 * NQ + 12, g_eff, 3 * sizeof(double)) == 0) {
+        return m->terms;
+    }
+    m->terms_valid = 0;
+    *rc = plant_terms(m->x, m->x + NQ, m->pvec, g_eff, m->terms);
+    if (*rc != 0) return NULL;
+    memcpy(key, m->x, 2 * NQ * sizeof(double));
+    memcpy(key + 2 * NQ, m->pvec, 12 * sizeof(double));
+    memcpy(key + 2 * NQ + 12, g_eff, 3 * sizeof(double));
+    m->terms_valid = 1;
+    return m->terms;
+}
+
+static void terms_accelerations(const ModelData *m, const double *terms, const double *qd,
+                                double *qdd)
+{
+    const double u[3] = {m->F_x, m->F_y, m->tau_z};
+    plant_terms_accelerations(terms, qd, u, m->F_wind_platform, m->F_wind_load, m->d_joint, qdd);
+}
+
+/* qdd at m->x through the cache. */
+static int end_accelerations(ModelData *m, double *qdd)
 {
     double g_eff[3];
-    const double u[3] = {m->F_x, m->F_y, m->tau_z};
+    const double *terms;
+    int rc;
     effective_gravity(m, g_eff);
-    return plant_forward_dynamics(q, qd, m->pvec, g_eff, u, m->F_wind_platform, m->F_wind_load,
-                                  m->d_joint, qdd);
+    terms = end_terms(m, g_eff, &rc);
+    if (terms != NULL) terms_accelerations(m, terms, m->x + NQ, qdd);
+    return rc;
 }
+
+typedef struct {
+    ModelData *m;
+    double g_eff[3];
+    int first;   /* the next rhs call is the step's first (at m->x itself) */
+} StepContext;
 
 static int rhs(void *ctx, double t, const double *x, double *dxdt)
 {
+    StepContext *c = (StepContext *)ctx;
+    double terms[PLANT_TERMS_SIZE];
+    const double *tp = terms;
+    int rc = 0;
     (void)t;
     memcpy(dxdt, x + NQ, NQ * sizeof(double));
-    return accelerations((const ModelData *)ctx, x, x + NQ, dxdt + NQ);
+    if (c->first) {
+        c->first = 0;
+        tp = end_terms(c->m, c->g_eff, &rc);
+    } else {
+        rc = plant_terms(x, x + NQ, c->m->pvec, c->g_eff, terms);
+    }
+    if (rc == 0) terms_accelerations(c->m, tp, x + NQ, dxdt + NQ);
+    return rc;
 }
 
 static void compute_outputs(ModelData *m)
@@ -65,7 +114,7 @@ void model_outputs(ModelData *m)
     pack_parameters(m);
     memcpy(m->x, m->q_start, NQ * sizeof(double));
     memcpy(m->x + NQ, m->qd_start, NQ * sizeof(double));
-    if (accelerations(m, m->x, m->x + NQ, m->qdd) != 0) {
+    if (end_accelerations(m, m->qdd) != 0) {
         memset(m->qdd, 0, sizeof m->qdd);
     }
     compute_outputs(m);
@@ -85,7 +134,7 @@ ModelStatus model_initialize(ModelData *m, const ModelLogger *logger)
     pack_parameters(m);
     memcpy(m->x, m->q_start, NQ * sizeof(double));
     memcpy(m->x + NQ, m->qd_start, NQ * sizeof(double));
-    if (accelerations(m, m->x, m->x + NQ, m->qdd) != 0) {
+    if (end_accelerations(m, m->qdd) != 0) {
         model_log(logger, MODEL_ERROR, "logStatusError",
                   "model_initialize: the mass matrix is not positive definite at q_start");
         return MODEL_ERROR;
@@ -97,10 +146,14 @@ ModelStatus model_initialize(ModelData *m, const ModelLogger *logger)
 ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logger)
 {
     static const char *names[2] = {"q", "qd"};
+    StepContext ctx;
     int i, rc;
     pack_parameters(m);
-    rc = solver_rk4(rhs, m, 2 * NQ, m->x, t, h, m->n_substeps);
-    if (rc == 0) rc = accelerations(m, m->x, m->x + NQ, m->qdd);
+    ctx.m = m;
+    ctx.first = 1;
+    effective_gravity(m, ctx.g_eff);
+    rc = solver_rk4(rhs, &ctx, 2 * NQ, m->x, t, h, m->n_substeps);
+    if (rc == 0) rc = end_accelerations(m, m->qdd);
     if (rc != 0) {
         model_log(logger, MODEL_ERROR, "logStatusError",
                   "model_step: the mass matrix lost positive definiteness in [%.16g, %.16g]",
