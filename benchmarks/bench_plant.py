@@ -128,9 +128,10 @@ def _plant_slave(path, name):
     return fmu
 
 
-def bench_dostep_pair(before: Path, after: Path, n=20000, repeat=9):
+def bench_dostep_pair(before: Path, after: Path, n=2000, repeat=61):
     """us per fmi2DoStep at 1 ms of two plant FMUs from a compiled loop, alternating run by run
-    (each instance continues its trajectory); returns the two medians."""
+    (each instance continues its trajectory); returns ((median, min) before, (median, min) after).
+    On a shared machine the minimum over many short runs is the steadier figure."""
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "loop.c"
         src.write_text(C_LOOP)
@@ -156,7 +157,7 @@ def bench_dostep_pair(before: Path, after: Path, n=20000, repeat=9):
             for s in slaves:
                 s.terminate()
                 s.freeInstance()
-        return statistics.median(times[0]), statistics.median(times[1])
+        return tuple((statistics.median(ts), min(ts)) for ts in times)
 
 
 def bench_pinocchio():
@@ -179,7 +180,7 @@ def bench_pinocchio():
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--main", type=Path, default=MAIN_FMU, help="main's plant FMU (the 'before')")
-    parser.add_argument("--steps", type=int, default=20000, help="doSteps per timed run")
+    parser.add_argument("--steps", type=int, default=2000, help="doSteps per timed run")
     parser.add_argument("--only-dostep", action="store_true", help="only main's vs this tree's doStep")
     args = parser.parse_args(argv)
     if args.only_dostep:
@@ -208,9 +209,10 @@ def bench_main_vs_new(main_fmu: Path, steps: int):
     if not main_fmu.exists():
         print(f"(main's plant FMU {main_fmu} not found: main vs this tree skipped)")
         return
-    before, after = bench_dostep_pair(main_fmu, build_fmu(FMUS[0]), n=steps)
-    print(f"plant doStep at 1 ms from a compiled loop: main {before:.2f} us, this tree {after:.2f} us, "
-          f"ratio {after / before:.3f} ({before / after:.2f}x faster)")
+    (b_med, b_min), (a_med, a_min) = bench_dostep_pair(main_fmu, build_fmu(FMUS[0]), n=steps)
+    print("plant doStep at 1 ms from a compiled loop (us per step; main's FMU vs this tree's):")
+    for what, b, a in (("median", b_med, a_med), ("minimum", b_min, a_min)):
+        print(f"  {what:<8} main {b:6.2f}   this tree {a:6.2f}   ratio {a / b:.3f} ({b / a:.2f}x faster)")
 
 
 if __name__ == "__main__":

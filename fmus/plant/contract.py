@@ -79,8 +79,8 @@ CONTRACT = Contract(
         Internal("x", size=14, description="integration state [q, qd]"),
         Internal("qdd", size=N_Q, description="joint accelerations at the end of the last step"),
         Internal("pvec", size=12, description="generated model parameter vector"),
-        Internal("terms", size=119,
-                 description="factored M, h, J, Jp, Jl at the state of the last step's end"),
+        Internal("terms", size=126, description=("factored M, its reciprocal diagonal, h, J, Jp, "
+                                                 "Jl at the state of the last step's end")),
         Internal("terms_key", size=29, description="the x, pvec and g_eff the terms are of"),
         Internal("terms_valid", ctype="int", description="1 when terms holds a factored M"),
     ),

@@ -96,6 +96,7 @@ class _Body:
     position: sp.Matrix        # world axes, relative to the suspension point
     inertia: sp.Matrix | None  # about the COM, in the body frame (None: point mass)
     omega: sp.Matrix | None    # angular velocity in the body frame
+    bias: sp.Matrix            # velocity-product part of the COM's acceleration (world axes)
 
 
 @dataclass(frozen=True)
@@ -105,6 +106,7 @@ class PlantExpressions:
     symbols: PlantSymbols
     M: sp.Matrix           # 7x7 mass matrix
     h: sp.Matrix           # 7 bias forces C(q, qd) qd + g(q), gravity g_eff
+    h_frames: sp.Matrix    # the same h with each COM's velocity products through the frames
     J: sp.Matrix           # 3x7 wrench Jacobian (platform body vx, vy, wz)
     Jp: sp.Matrix          # 3x7 translational Jacobian of the platform COM, world axes
     Jl: sp.Matrix          # 3x7 translational Jacobian of the load, world axes
@@ -118,6 +120,7 @@ class PlantExpressions:
     omega_platform_body: sp.Matrix
     imu_load_gyro: sp.Matrix    # load angular rate in load axes (R3)
     imu_load_acc: sp.Matrix     # load specific force in load axes, needs qdd
+    imu_load_acc_frames: sp.Matrix  # the same with the load's velocity products through the frames
     energy: sp.Matrix           # [kinetic, potential, total], potential with (0, 0, -g)
     K_rest: sp.Matrix           # 7x7 stiffness dg/dq at q = 0 with gravity (0, 0, -g)
     M_rest: sp.Matrix           # 7x7 mass matrix at q = 0
@@ -125,6 +128,16 @@ class PlantExpressions:
 
 def _jac(vec: sp.Matrix, xs) -> sp.Matrix:
     return vec.jacobian(sp.Matrix(xs))
+
+
+def _frame_bias(R: sp.Matrix, omega: sp.Matrix, q, qdv: sp.Matrix) -> sp.Matrix:
+    """Velocity-product part of d2/dt2 (R ez) for a frame R with body angular velocity ``omega``:
+    R (omega x (omega x ez) + alpha x ez), alpha = d omega/dq qd (the part of d omega/dt without
+    qdd).  Exactly the qdd-free part of the second derivative, in far fewer operations than
+    differentiating the positions twice."""
+    ez = sp.Matrix([0, 0, 1])
+    alpha = _jac(omega, q) * qdv
+    return R * (omega.cross(omega.cross(ez)) + alpha.cross(ez))
 
 
 def derive() -> PlantExpressions:
@@ -163,22 +176,29 @@ def derive() -> PlantExpressions:
     p_pl = p_j2 - L2 * R2 * ez
     p_ld = p_pl - L3 * R3 * ez
 
+    # The velocity products of each COM's acceleration, from those of the frames' z axes (every
+    # position above is a sum of -L R ez terms).
+    qdv = sp.Matrix(qd)
+    b1, b2, b3 = (_frame_bias(R, w, q, qdv) for R, w in ((R1, w1), (R2, w2), (R3, w3)))
+    a_j2 = -L1 * b1
+    a_pl = a_j2 - L2 * b2
+
     def rod(m, length):
         return sp.diag(m * length**2 / 12, m * length**2 / 12, 0)
 
     bodies = [
-        _Body(mc1, -L1 / 2 * R1 * ez, rod(mc1, L1), w1),
-        _Body(mh, p_j2, None, None),
-        _Body(mc2, p_j2 - L2 / 2 * R2 * ez, rod(mc2, L2), w2),
-        _Body(mp, p_pl, sp.diag(ipx, ipy, ipz), w2),
-        _Body(mc3, p_pl - L3 / 2 * R3 * ez, rod(mc3, L3), w3),
-        _Body(ml, p_ld, None, None),
+        _Body(mc1, -L1 / 2 * R1 * ez, rod(mc1, L1), w1, -L1 / 2 * b1),
+        _Body(mh, p_j2, None, None, a_j2),
+        _Body(mc2, p_j2 - L2 / 2 * R2 * ez, rod(mc2, L2), w2, a_j2 - L2 / 2 * b2),
+        _Body(mp, p_pl, sp.diag(ipx, ipy, ipz), w2, a_pl),
+        _Body(mc3, p_pl - L3 / 2 * R3 * ez, rod(mc3, L3), w3, a_pl - L3 / 2 * b3),
+        _Body(ml, p_ld, None, None, a_pl - L3 * b3),
     ]
 
-    qdv = sp.Matrix(qd)
     g_eff = sp.Matrix(s.g_eff)
     M = sp.zeros(N_Q, N_Q)
     h = sp.zeros(N_Q, 1)
+    h_frames = sp.zeros(N_Q, 1)
     kinetic = sp.Integer(0)
     potential = sp.Integer(0)
     for b in bodies:
@@ -187,6 +207,7 @@ def derive() -> PlantExpressions:
         a_bias = _jac(v, q) * qdv            # dJv/dt qd
         M += b.mass * Jv.T * Jv
         h += b.mass * Jv.T * (a_bias - g_eff)
+        h_frames += b.mass * Jv.T * (b.bias - g_eff)
         kinetic += b.mass * (v.T * v)[0] / 2
         potential += b.mass * s.g * b.position[2]
         if b.inertia is not None:
@@ -194,7 +215,9 @@ def derive() -> PlantExpressions:
             alpha_bias = _jac(b.omega, q) * qdv   # dJw/dt qd (body axes)
             Iw = b.inertia * b.omega
             M += Jw.T * b.inertia * Jw
-            h += Jw.T * (b.inertia * alpha_bias + b.omega.cross(Iw))
+            rot = Jw.T * (b.inertia * alpha_bias + b.omega.cross(Iw))
+            h += rot
+            h_frames += rot
             kinetic += (b.omega.T * Iw)[0] / 2
 
     Jp = _jac(p_pl, q)
@@ -211,6 +234,7 @@ def derive() -> PlantExpressions:
     qddv = sp.Matrix(s.qdd)
     a_load = Jl * qddv + _jac(Jl * qdv, q) * qdv
     imu_acc = R3.T * (a_load - g_eff)
+    imu_acc_frames = R3.T * (Jl * qddv + bodies[-1].bias - g_eff)
 
     at_rest = {**{qi: 0 for qi in q}, **{v: 0 for v in qd}}
     gravity_only = {s.g_eff[0]: 0, s.g_eff[1]: 0, s.g_eff[2]: -s.g}
@@ -219,12 +243,12 @@ def derive() -> PlantExpressions:
     M_rest = M.subs(at_rest)
 
     return PlantExpressions(
-        symbols=s, M=M, h=h, J=J, Jp=Jp, Jl=Jl,
+        symbols=s, M=M, h=h, h_frames=h_frames, J=J, Jp=Jp, Jl=Jl,
         p_joint2=p_j2, p_platform=p_pl, p_load=p_ld,
         euler_platform=sp.Matrix([roll, pitch, yaw]),
         R_platform=sp.Matrix(list(R2)), R_load=sp.Matrix(list(R3)),
         v_platform_body=v_pl_body, omega_platform_body=w2,
-        imu_load_gyro=w3, imu_load_acc=imu_acc,
+        imu_load_gyro=w3, imu_load_acc=imu_acc, imu_load_acc_frames=imu_acc_frames,
         energy=sp.Matrix([kinetic, potential, kinetic + potential]),
         K_rest=K_rest, M_rest=M_rest,
     )
@@ -246,11 +270,11 @@ def generated_functions(ex: PlantExpressions):
     return [
         ("dynamics", "M (7x7), bias h = C qd + g (7), J (3x7), Jp (3x7), Jl (3x7)",
          [q, qd, p, ge],
-         [("M", flat(ex.M)), ("h", flat(ex.h)), ("J", flat(ex.J)),
+         [("M", flat(ex.M)), ("h", flat(ex.h_frames)), ("J", flat(ex.J)),
           ("Jp", flat(ex.Jp)), ("Jl", flat(ex.Jl))]),
         ("mass_matrix", "M (7x7)", [q, p], [("M", flat(ex.M))]),
         ("bias", "h = C(q, qd) qd + g(q) with gravity g_eff (7)", [q, qd, p, ge],
-         [("h", flat(ex.h))]),
+         [("h", flat(ex.h_frames))]),
         ("jacobian", "J (3x7): qd -> platform body-frame [v_x, v_y, omega_z]", [q, p],
          [("J", flat(ex.J))]),
         ("point_jacobians", "Jp, Jl (3x7 each): world-axes velocity of platform COM, load",
@@ -266,9 +290,16 @@ def generated_functions(ex: PlantExpressions):
           ("imu_load_gyro", flat(ex.imu_load_gyro)),
           ("R_platform", flat(ex.R_platform)), ("R_load", flat(ex.R_load))]),
         ("load_imu_acc", "load specific force in load axes (3), from q, qd, qdd and g_eff",
-         [q, qd, ("qdd", list(s.qdd)), p, ge], [("acc", flat(ex.imu_load_acc))]),
+         [q, qd, ("qdd", list(s.qdd)), p, ge], [("acc", flat(ex.imu_load_acc_frames))]),
         ("energy", "kinetic, potential, total mechanical energy (gravity (0, 0, -g))",
          [q, qd, p, ("gravity", [s.g])], [("E", flat(ex.energy))]),
+        ("step_outputs",
+         "the plant FMU's outputs after a step in one pass: p_platform, euler_platform, "
+         "v_platform_body, imu_load_gyro, imu_load_acc (as load_imu_acc), E_total",
+         [q, qd, ("qdd", list(s.qdd)), p, ge, ("gravity", [s.g])],
+         [("p_platform", flat(ex.p_platform)), ("euler_platform", flat(ex.euler_platform)),
+          ("v_platform_body", flat(ex.v_platform_body)), ("imu_load_gyro", flat(ex.imu_load_gyro)),
+          ("acc", flat(ex.imu_load_acc_frames)), ("E_total", [ex.energy[2]])]),
         ("rest_modes", "exact M and stiffness K = dg/dq at q = 0 (7x7 each), gravity g",
          [p, ("gravity", [s.g])], [("M0", flat(ex.M_rest)), ("K0", flat(ex.K_rest))]),
     ]

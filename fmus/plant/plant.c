@@ -10,6 +10,10 @@
 
 #define NQ PLANT_NQ
 
+/* The contract's internal "terms" holds exactly one PLANT_TERMS_SIZE array (compile-time check). */
+typedef char terms_size_matches[sizeof(((ModelData *)0)->terms) == PLANT_TERMS_SIZE * sizeof(double)
+                                ? 1 : -1];
+
 static void pack_parameters(ModelData *m)
 {
     double *p = m->pvec;
@@ -94,18 +98,15 @@ static int rhs(void *ctx, double t, const double *x, double *dxdt)
 
 static void compute_outputs(ModelData *m)
 {
-    double p_j2[3], p_ld[3], w2[3], R2[9], R3[9], g_eff[3], E[3], acc[3];
+    double g_eff[3];
     const double *q = m->x, *qd = m->x + NQ;
     pack_parameters(m);
     memcpy(m->q, q, sizeof m->q);
     memcpy(m->qd, qd, sizeof m->qd);
-    plant_model_kinematics(q, qd, m->pvec, p_j2, m->p_platform, p_ld, m->euler_platform,
-                           m->v_platform_body, w2, m->imu_load_gyro, R2, R3);
     effective_gravity(m, g_eff);
-    plant_model_load_imu_acc(q, qd, m->qdd, m->pvec, g_eff, acc);
-    memcpy(m->imu_load_acc, acc, sizeof acc);
-    plant_model_energy(q, qd, m->pvec, &m->g, E);
-    m->E_total = E[2];
+    plant_model_step_outputs(q, qd, m->qdd, m->pvec, g_eff, &m->g, m->p_platform,
+                             m->euler_platform, m->v_platform_body, m->imu_load_gyro,
+                             m->imu_load_acc, &m->E_total);
 }
 
 void model_outputs(ModelData *m)

@@ -6,40 +6,46 @@
 
 #define NQ PLANT_NQ
 
-/* Cholesky factor of the 7x7 M in place (lower triangle), the operations of
- * linalg_cholesky_factor in the same order (so the same numbers), with the size fixed so the
- * compiler unrolls it. */
-static int cholesky7(double *A)
+/* GCC unrolls the fixed-size loops below completely (a 7x7 factor is ~200 operations, the
+ * loop bookkeeping otherwise costs as much as the arithmetic). */
+#define UNROLL _Pragma("GCC unroll 7")
+
+/* Cholesky factor of the 7x7 M in place (lower triangle); dinv gets the reciprocals of the
+ * diagonal, and the column below each pivot is scaled by it (one division per column, not one
+ * per entry). */
+static int cholesky7(double *A, double *dinv)
 {
     int i, j, k;
-    for (j = 0; j < NQ; j++) {
+    UNROLL for (j = 0; j < NQ; j++) {
         double d = A[j * NQ + j];
-        for (k = 0; k < j; k++) d -= A[j * NQ + k] * A[j * NQ + k];
+        UNROLL for (k = 0; k < j; k++) d -= A[j * NQ + k] * A[j * NQ + k];
         if (!(d > 0.0)) return j + 1;
         d = sqrt(d);
         A[j * NQ + j] = d;
-        for (i = j + 1; i < NQ; i++) {
+        dinv[j] = 1.0 / d;
+        UNROLL for (i = j + 1; i < NQ; i++) {
             double s = A[i * NQ + j];
-            for (k = 0; k < j; k++) s -= A[i * NQ + k] * A[j * NQ + k];
-            A[i * NQ + j] = s / d;
+            UNROLL for (k = 0; k < j; k++) s -= A[i * NQ + k] * A[j * NQ + k];
+            A[i * NQ + j] = s * dinv[j];
         }
     }
     return 0;
 }
 
-/* L L^T x = b, b overwritten (linalg_cholesky_backsolve's operations, size fixed). */
-static void backsolve7(const double *L, double *b)
+/* L L^T x = b, b overwritten (multiplications by the reciprocal diagonal: no division in the
+ * dependent chain of the substitutions). */
+static void backsolve7(const double *L, const double *dinv, double *b)
 {
     int i, k;
-    for (i = 0; i < NQ; i++) {
+    UNROLL for (i = 0; i < NQ; i++) {
         double s = b[i];
-        for (k = 0; k < i; k++) s -= L[i * NQ + k] * b[k];
-        b[i] = s / L[i * NQ + i];
+        UNROLL for (k = 0; k < i; k++) s -= L[i * NQ + k] * b[k];
+        b[i] = s * dinv[i];
     }
-    for (i = NQ - 1; i >= 0; i--) {
+    UNROLL for (i = NQ - 1; i >= 0; i--) {
         double s = b[i];
-        for (k = i + 1; k < NQ; k++) s -= L[k * NQ + i] * b[k];
-        b[i] = s / L[i * NQ + i];
+        UNROLL for (k = i + 1; k < NQ; k++) s -= L[k * NQ + i] * b[k];
+        b[i] = s * dinv[i];
     }
 }
 
@@ -48,7 +54,7 @@ int plant_terms(const double *q, const double *qd, const double *p, const double
 {
     plant_model_dynamics(q, qd, p, g_eff, terms + PLANT_TERMS_L, terms + PLANT_TERMS_H,
                          terms + PLANT_TERMS_J, terms + PLANT_TERMS_JP, terms + PLANT_TERMS_JL);
-    return cholesky7(terms + PLANT_TERMS_L);
+    return cholesky7(terms + PLANT_TERMS_L, terms + PLANT_TERMS_DINV);
 }
 
 void plant_terms_accelerations(const double *terms, const double *qd, const double *u,
@@ -66,7 +72,7 @@ void plant_terms_accelerations(const double *terms, const double *qd, const doub
         }
         qdd[i] = tau;
     }
-    backsolve7(terms + PLANT_TERMS_L, qdd);
+    backsolve7(terms + PLANT_TERMS_L, terms + PLANT_TERMS_DINV, qdd);
 }
 
 int plant_forward_dynamics(const double *q, const double *qd, const double *p,
