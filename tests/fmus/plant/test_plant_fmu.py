@@ -205,3 +205,36 @@ def test_trajectory_matches_pinocchio_over_5s(fmus, case):
         worst = max(worst, float(np.abs(s.array("q", 7) - q_ref[k]).max()))
     s.close()
     assert worst < 1e-6, worst
+
+
+def _rk4_step(tw, x, h, u, a):
+    """One RK4 step of the twin's compiled forward dynamics, in the operations of
+    fmus/common/solver.c (so the FMU's step must give the same numbers bit for bit)."""
+    def f(y):
+        return np.concatenate([y[7:], tw.forward_dynamics(y[:7], y[7:], u, a_suspension=a)])
+
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def test_step_reuses_end_terms_only_for_the_same_state_and_parameters(fmus):
+    """The FMU reuses the factored M, h and J of a step's end for the next step's first stage:
+    a step equals an RK4 step of the twin bit for bit, both when nothing changed in between and
+    after a tunable parameter and the suspension acceleration changed (no stale terms)."""
+    s = Slave(fmus["plant"], q_start(SCENARIO2))
+    s.initialize()
+    u = [2.0, -1.0, 0.3]
+    s.set(dict(zip(("F_x", "F_y", "tau_z"), u)))
+    s.step(20)
+    for params, a in (({}, [0.0, 0.0, 0.0]), ({"L1": 0.8}, [0.0, 0.0, 0.5])):
+        tw = PlantTwin(params)
+        s.set({**params, "a_suspension[3]": a[2]})
+        x0 = np.concatenate([s.array("q", 7), s.array("qd", 7)])
+        s.step(1, t0=s.t)
+        x1 = np.concatenate([s.array("q", 7), s.array("qd", 7)])
+        np.testing.assert_array_equal(x1, _rk4_step(tw, x0, 1e-3, u, a))
+        assert not np.array_equal(x1, x0)
+    s.close()
