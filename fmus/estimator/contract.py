@@ -103,7 +103,8 @@ CONTRACT = Contract(
         Var("P_propagation", "Integer", "parameter",
             "Covariance propagation (eq 28): 0 = the Riccati equation by RK4 with F at every "
             "stage; 1 = discrete, Phi = expm(F h) and Van Loan's Qd to third order from one F "
-            "per step", 1, min=0, max=1),
+            "per step; 2 = as 1 with F, Phi and Qd computed at the steps with an EKF correction "
+            "and held over the steps between (the correction interval)", 1, min=0, max=2),
         # ---------------------------------------------------------------- load filter
         _p("alpha_cf", "Complementary filter weight of the accelerometer tilt (eq 33)", 0.4,
            min=0.0, max=1.0),
@@ -169,6 +170,14 @@ CONTRACT = Contract(
         Internal("imu_filtered", size=6, description="low-passed load acc and gyro"),
         Internal("cf_tilt", size=2, description="load roll and pitch (world), eq 33"),
         Internal("imu_seen", "int", description="an IMU sample has arrived"),
+        Internal("held", "int", description="P_propagation 2: a transition is held"),
+        Internal("h_held", description="the step size of the held transition"),
+        Internal("Phi_held", size=N_X_MAX * N_X_MAX,
+                 description="P_propagation 2: the held Phi (row-major n_x x n_x)"),
+        Internal("Qa_held", size=N_X_MAX * N_X_MAX,
+                 description="the held (A Q + Q A^T) h/2, upper triangle (ekf.h)"),
+        Internal("Qb_held", size=N_X_MAX * N_X_MAX,
+                 description="the held (A^2 Q + 2 A Q A^T + Q A^2T) h/6, upper triangle"),
         Internal("u_last", size=3,
                  description="wrench [F_x, F_y, tau_z] held over the step that ended at the "
                              "current time (the plant's IMU output at t reflects it)"),

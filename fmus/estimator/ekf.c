@@ -141,6 +141,166 @@ int ekf_propagate_discrete(int n, EkfProcess process, void *ctx, const double *Q
     return solver_rk4(state_rhs, &c, n, x, t, h, n_sub);
 }
 
+/* RK4 of dx = f(x) alone over [t, t + h] in n_sub substeps, the arithmetic of solver_rk4 (so
+ * x is the same bit for bit), with k1 of the first substep given (f0 = f(x)). */
+static int rk4_from(EkfProcess process, void *ctx, int n, double *x, const double *f0, double h,
+                    int n_sub)
+{
+    double k1[EKF_MAX_N], k2[EKF_MAX_N], k3[EKF_MAX_N], k4[EKF_MAX_N], xt[EKF_MAX_N];
+    const double hs = h / (double)n_sub;
+    int rc, i, k;
+    for (k = 0; k < n_sub; k++) {
+        if (k == 0) memcpy(k1, f0, (size_t)n * sizeof(double));
+        else if ((rc = process(ctx, x, k1, NULL)) != 0) return rc;
+        for (i = 0; i < n; i++) xt[i] = x[i] + 0.5 * hs * k1[i];
+        if ((rc = process(ctx, xt, k2, NULL)) != 0) return rc;
+        for (i = 0; i < n; i++) xt[i] = x[i] + 0.5 * hs * k2[i];
+        if ((rc = process(ctx, xt, k3, NULL)) != 0) return rc;
+        for (i = 0; i < n; i++) xt[i] = x[i] + hs * k3[i];
+        if ((rc = process(ctx, xt, k4, NULL)) != 0) return rc;
+        for (i = 0; i < n; i++) {
+            x[i] += hs / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+    return 0;
+}
+
+/* c (one row of n) = a^T B over the rows k of B where a[k] != 0, in the order of k: matmul's
+ * arithmetic for one row. */
+static void row_times(int n, const double *a, const double *B, double *c)
+{
+    int j, k;
+    for (j = 0; j < n; j++) c[j] = 0.0;
+    for (k = 0; k < n; k++) {
+        const double ak = a[k];
+        const double *b = B + k * n;
+        if (ak == 0.0) continue;
+        for (j = 0; j < n; j++) c[j] += ak * b[j];
+    }
+}
+
+/* P <- Phi P Phi^T + Qa + Qb + Q h (Qa, Qb: upper triangles), in the order of
+ * ekf_propagate_discrete's sums; Phi's constant rows (>= nv) are the identity's. */
+static void apply_transition(int n, int nv, const double *Phi, const double *Qa,
+                             const double *Qb, const double *Q_diag, double h, double *P)
+{
+    double PhiP[EKF_MAX_N * EKF_MAX_N];
+    int i, j, k;
+    for (i = 0; i < nv; i++) row_times(n, Phi + i * n, P, PhiP + i * n);
+    for (i = nv; i < n; i++) {
+        for (j = 0; j < n; j++) PhiP[i * n + j] = 0.0 + P[i * n + j];
+    }
+    for (i = 0; i < n; i++) {
+        for (j = i; j < n; j++) {
+            double s = 0.0;
+            if (j < nv) {
+                for (k = 0; k < n; k++) s += PhiP[i * n + k] * Phi[j * n + k];
+            } else {
+                s += PhiP[i * n + j];
+            }
+            s += Qa[i * n + j];
+            s += Qb[i * n + j];
+            if (i == j) s += Q_diag[i] * h;
+            P[i * n + j] = P[j * n + i] = s;
+        }
+    }
+}
+
+/* ekf_propagate_discrete for F = [[0, I, 0], [G], [0]] (see ekf.h). Every product below is
+ * matmul's or ekf_propagate_discrete's sum, in the same order of k, without the terms that are
+ * zero by that structure (a zero term added to a sum that starts at +0 changes nothing), so P
+ * is the same bit for bit. Blocks: rows [0, nq) positions, [nq, nv) rates (G), [nv, n)
+ * constants. */
+int ekf_propagate_discrete_2nd(int nq, int n, EkfProcess process, void *ctx,
+                               const double *Q_diag, double *x, double *P, double t, double h,
+                               int n_sub, const EkfTransition *held, int refresh)
+{
+    double f[EKF_MAX_N], A[EKF_MAX_N * EKF_MAX_N], A2[EKF_MAX_N * EKF_MAX_N];
+    double T[EKF_MAX_N * EKF_MAX_N], AQAt[EKF_MAX_N * EKF_MAX_N];
+    double Phi_own[EKF_MAX_N * EKF_MAX_N], Qa_own[EKF_MAX_N * EKF_MAX_N];
+    double Qb_own[EKF_MAX_N * EKF_MAX_N];
+    double *Phi = held != NULL ? held->Phi : Phi_own, *Qa = held != NULL ? held->Qa : Qa_own;
+    double *Qb = held != NULL ? held->Qb : Qb_own;
+    const int nv = 2 * nq;
+    int i, j, k, rc;
+    (void)t;
+    if (n > EKF_MAX_N || nv > n || n_sub < 1) return -1;
+    if (held != NULL && !refresh) {                      /* the held transition */
+        if ((rc = process(ctx, x, f, NULL)) != 0) return rc;
+        apply_transition(n, nv, Phi, Qa, Qb, Q_diag, h, P);
+        return rk4_from(process, ctx, n, x, f, h, n_sub);
+    }
+    if ((rc = process(ctx, x, f, A)) != 0) return rc;    /* F(x(t)); f = k1 of the RK4 */
+    for (i = 0; i < n * n; i++) A[i] *= h;               /* A[i][nq + i] = h for i < nq */
+    /* A2 = A A: rows < nq are h G; a rate row is G_q h (on the rate columns) + G_v G */
+    memset(A2, 0, (size_t)(n * n) * sizeof(double));
+    for (i = 0; i < nq; i++) {
+        for (j = 0; j < n; j++) A2[i * n + j] = 0.0 + h * A[(nq + i) * n + j];
+    }
+    for (i = nq; i < nv; i++) {
+        const double *g = A + i * n;
+        double *c = A2 + i * n;
+        for (k = 0; k < nq; k++) if (g[k] != 0.0) c[nq + k] += g[k] * h;
+        for (k = nq; k < nv; k++) {
+            const double gk = g[k], *b = A + k * n;
+            if (gk == 0.0) continue;
+            for (j = 0; j < n; j++) c[j] += gk * b[j];
+        }
+    }
+    /* Phi = I + A (I + A/2 (I + A/3)) = I + A + A^2/2 + A^3/6 */
+    for (i = 0; i < n * n; i++) T[i] = A2[i] / 6.0;
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < n; j++) T[i * n + j] += 0.5 * A[i * n + j];
+        T[i * n + i] += 1.0;
+    }
+    for (i = 0; i < nq; i++) {
+        for (j = 0; j < n; j++) Phi[i * n + j] = 0.0 + h * T[(nq + i) * n + j];
+    }
+    for (i = nq; i < nv; i++) {                  /* T's constant rows are the identity's */
+        const double *g = A + i * n;
+        double *c = Phi + i * n;
+        for (j = 0; j < n; j++) c[j] = 0.0;
+        for (k = 0; k < nv; k++) {
+            const double gk = g[k], *b = T + k * n;
+            if (gk == 0.0) continue;
+            for (j = 0; j < n; j++) c[j] += gk * b[j];
+        }
+        for (k = nv; k < n; k++) if (g[k] != 0.0) c[k] += g[k] * T[k * n + k];
+    }
+    for (i = nv; i < n; i++) {
+        for (j = 0; j < n; j++) Phi[i * n + j] = 0.0;
+    }
+    for (i = 0; i < n; i++) Phi[i * n + i] += 1.0;
+    /* A Q A^T with Q diagonal (upper triangle): A's rows < nq have one entry, h at nq + i */
+    for (i = 0; i < nv; i++) {
+        for (j = i; j < nv; j++) {
+            double s = 0.0;
+            if (i < nq && j < nq) {
+                if (i == j) s += A[i * n + nq + i] * Q_diag[nq + i] * A[j * n + nq + i];
+            } else if (i < nq) {
+                s += A[i * n + nq + i] * Q_diag[nq + i] * A[j * n + nq + i];
+            } else {
+                for (k = 0; k < n; k++) s += A[i * n + k] * Q_diag[k] * A[j * n + k];
+            }
+            AQAt[i * n + j] = s;
+        }
+        for (j = nv; j < n; j++) AQAt[i * n + j] = 0.0;
+    }
+    for (i = nv; i < n; i++) {
+        for (j = i; j < n; j++) AQAt[i * n + j] = 0.0;
+    }
+    /* Qd - Q h = (A Q + Q A^T) h/2 + (A^2 Q + 2 A Q A^T + Q A^2T) h/6, upper triangle */
+    for (i = 0; i < n; i++) {
+        for (j = i; j < n; j++) {
+            Qa[i * n + j] = h / 2.0 * (A[i * n + j] * Q_diag[j] + Q_diag[i] * A[j * n + i]);
+            Qb[i * n + j] = h / 6.0 * (A2[i * n + j] * Q_diag[j] + 2.0 * AQAt[i * n + j]
+                                       + Q_diag[i] * A2[j * n + i]);
+        }
+    }
+    apply_transition(n, nv, Phi, Qa, Qb, Q_diag, h, P);
+    return rk4_from(process, ctx, n, x, f, h, n_sub);
+}
+
 double ekf_wrap_angle(double a)
 {
     a = fmod(a + PI, 2.0 * PI);

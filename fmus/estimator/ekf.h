@@ -33,6 +33,25 @@ int ekf_propagate(int n, EkfProcess process, void *ctx, const double *Q_diag, do
 int ekf_propagate_discrete(int n, EkfProcess process, void *ctx, const double *Q_diag,
                            double *x, double *P, double t, double h, int n_sub);
 
+/* The transition of P over one step, n x n row-major in the caller's storage: Phi, and
+ * Qd - Q h = Qa + Qb (upper triangles): Qa = (A Q + Q A^T) h/2,
+ * Qb = (A^2 Q + 2 A Q A^T + Q A^2T) h/6. */
+typedef struct {
+    double *Phi, *Qa, *Qb;
+} EkfTransition;
+
+/* ekf_propagate_discrete for a second-order system x = [q (nq), qd (nq), c (n - 2 nq)] with
+ * dq/dt = qd and dc/dt = 0, so that F = [[0, I, 0], [G], [0]] (process must fill F so: zero
+ * but for the identity block and the nq rows G): the same numbers bit for bit, with the products
+ * restricted to that structure, and f(x) of the Jacobian's call reused as the first RK4 stage.
+ * held NULL: as ekf_propagate_discrete. held not NULL: refresh != 0 computes the transition
+ * from F(x(t)) into *held and applies it; refresh == 0 applies the transition in *held (from
+ * an earlier step of the same h) without evaluating F, P <- Phi P Phi^T + Qd with the same
+ * arithmetic. x is RK4 of f in every case. Returns as ekf_propagate. */
+int ekf_propagate_discrete_2nd(int nq, int n, EkfProcess process, void *ctx,
+                               const double *Q_diag, double *x, double *P, double t, double h,
+                               int n_sub, const EkfTransition *held, int refresh);
+
 /* Correct x, P with m measurements z, their predictions hx, H = dh/dx (m x n) and the noise
  * covariance V (m x m, symmetric); components flagged in wrap (may be NULL) are angles whose innovation is
  * wrapped to (-pi, pi]. States flagged in consider (may be NULL) are Schmidt "consider"

@@ -12,12 +12,37 @@
 int est_nq(const EstModel *em) { return em->full ? 7 : 5; }
 int est_nx(const EstModel *em) { return em->full ? 15 : 11; }
 
+/* B <- -L^-T L^-1 B for the nq x nx matrix B (row-major) and the Cholesky factor L of M: every
+ * column the arithmetic of linalg_cholesky_backsolve on it, in the same order (so the result is
+ * the same bit for bit), all columns in one pass over L. */
+static void solve_columns(int nq, int nx, const double *L, double *B)
+{
+    int i, j, k;
+    for (i = 0; i < nq * nx; i++) B[i] = -B[i];
+    for (i = 0; i < nq; i++) {            /* L Y = B */
+        double *bi = B + i * nx;
+        for (k = 0; k < i; k++) {
+            const double l = L[i * nq + k], *bk = B + k * nx;
+            for (j = 0; j < nx; j++) bi[j] -= l * bk[j];
+        }
+        for (j = 0; j < nx; j++) bi[j] /= L[i * nq + i];
+    }
+    for (i = nq - 1; i >= 0; i--) {       /* L^T X = Y */
+        double *bi = B + i * nx;
+        for (k = i + 1; k < nq; k++) {
+            const double l = L[k * nq + i], *bk = B + k * nx;
+            for (j = 0; j < nx; j++) bi[j] -= l * bk[j];
+        }
+        for (j = 0; j < nx; j++) bi[j] /= L[i * nq + i];
+    }
+}
+
 /* M, the generalized force J^T u - h, and (when wanted) dr/dx at qdd. */
 int est_accelerations(const EstModel *em, const double *x, double *qdd, double *dqdd_dx)
 {
     const int nq = est_nq(em), nx = est_nx(em);
-    double M[NQ_MAX * NQ_MAX], h[NQ_MAX], J[3 * NQ_MAX], dr[NQ_MAX * NX_MAX], col[NQ_MAX];
-    int i, j, k, rc;
+    double M[NQ_MAX * NQ_MAX], h[NQ_MAX], J[3 * NQ_MAX];
+    int i, k, rc;
     if (em->full) {
         double p[12], Jp[3 * NQ_MAX], Jl[3 * NQ_MAX];
         const double g_eff[3] = {0.0, 0.0, -em->g};
@@ -36,15 +61,11 @@ int est_accelerations(const EstModel *em, const double *x, double *qdd, double *
     linalg_cholesky_backsolve(nq, M, qdd);
     if (dqdd_dx == NULL) return 0;
     if (em->full) {
-        estimator_model_full_residual_jacobian(x, qdd, em->u, em->p12 + 1, &em->g, dr);
+        estimator_model_full_residual_jacobian(x, qdd, em->u, em->p12 + 1, &em->g, dqdd_dx);
     } else {
-        estimator_model_platform_residual_jacobian(x, qdd, em->u, em->p5, &em->g, dr);
+        estimator_model_platform_residual_jacobian(x, qdd, em->u, em->p5, &em->g, dqdd_dx);
     }
-    for (j = 0; j < nx; j++) {           /* dqdd/dx = -M^-1 dr/dx, column by column */
-        for (i = 0; i < nq; i++) col[i] = -dr[i * nx + j];
-        linalg_cholesky_backsolve(nq, M, col);
-        for (i = 0; i < nq; i++) dqdd_dx[i * nx + j] = col[i];
-    }
+    solve_columns(nq, nx, M, dqdd_dx);   /* dqdd/dx = -M^-1 dr/dx */
     return 0;
 }
 

@@ -11,7 +11,9 @@
  *      accelerations the plant's outputs at t report, not with the new input u(t);
  *   3. the load's complementary filter (eq 33) on the low-passed IMU sample;
  *   4. propagation of x and P to t + h (eq 28) with u(t) = [F_x, F_y, tau_z] (zero-order
- *      hold, as the plant applies it), then u_last = u(t);
+ *      hold, as the plant applies it), then u_last = u(t); with P_propagation 2 the
+ *      transition of P (from the Jacobian) is computed at the steps with a correction and
+ *      held over the steps without one;
  *   5. outputs: the estimate at t + h. */
 #include <math.h>
 #include <string.h>
@@ -126,6 +128,7 @@ static void start_state(ModelData *m)
     }
     m->started = 0;
     m->imu_seen = 0;
+    m->held = 0;
     m->u_last[0] = m->F_x;            /* the plant's initial outputs use its initial inputs */
     m->u_last[1] = m->F_y;
     m->u_last[2] = m->tau_z;
@@ -287,9 +290,21 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
         return MODEL_ERROR;
     }
     if (due[STREAM_IMU]) load_filter(m);
-    rc = (m->P_propagation == 1 ? ekf_propagate_discrete : ekf_propagate)(
-        m->n_x, est_process, &em, em.full ? m->Q_full : m->Q_platform, m->x, m->P, t, h,
-        m->n_substeps);
+    if (m->P_propagation >= 1) {
+        /* 2: the transition is held from the step of the last correction (same h) */
+        const EkfTransition held = {m->Phi_held, m->Qa_held, m->Qb_held};
+        const int refresh = !m->held || h != m->h_held || due[STREAM_FC] || due[STREAM_MAG]
+                            || (due[STREAM_IMU] && em.full);
+        rc = ekf_propagate_discrete_2nd(est_nq(&em), m->n_x, est_process, &em,
+                                        em.full ? m->Q_full : m->Q_platform, m->x, m->P, t, h,
+                                        m->n_substeps, m->P_propagation == 2 ? &held : NULL,
+                                        refresh);
+        m->held = m->P_propagation == 2 && rc == 0;
+        m->h_held = h;
+    } else {
+        rc = ekf_propagate(m->n_x, est_process, &em, em.full ? m->Q_full : m->Q_platform, m->x,
+                           m->P, t, h, m->n_substeps);
+    }
     if (rc != 0) {
         model_log(logger, MODEL_ERROR, "logStatusError",
                   "model_step: the EKF's mass matrix lost positive definiteness in "
