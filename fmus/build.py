@@ -64,6 +64,9 @@ class FmuSpec:
     contract_module: str
     sources: tuple          # paths relative to fmus/ (.c and .h)
     contract_attr: str = "CONTRACT"
+    #: C files (names) compiled with -O3 on top of CFLAGS: measured hot loops.  IEEE semantics
+    #: are kept (no -ffast-math; C99 mode turns off FMA contraction), so results are unchanged.
+    o3_sources: tuple = ()
 
     def contract(self):
         return getattr(importlib.import_module(self.contract_module), self.contract_attr)
@@ -94,7 +97,8 @@ FMUS = (
              "estimator/est_models.c", "estimator/est_models.h", "estimator/load_cf.c",
              "estimator/load_cf.h", "estimator/sensors.c", "estimator/sensors.h",
              "estimator/generated/estimator_model.c", "estimator/generated/estimator_model.h",
-             "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
+             "plant/generated/plant_model.c", "plant/generated/plant_model.h"),
+            o3_sources=("ekf.c", "est_models.c", "estimator.c")),
     FmuSpec("controller", "fmus.controller.contract", _CONTROLLER_SOURCES),
 )
 
@@ -176,7 +180,8 @@ def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None
     ``fresh`` recompiles them.  Returns C file name -> object file.
     """
     sources = [p for p in spec.source_paths() if not _API_FILE.match(p.name)]
-    key = _stamp([*CFLAGS, var_h, var_c, *(x for p in sources for x in (p.name, p.read_bytes()))])
+    key = _stamp([*CFLAGS, *spec.o3_sources, var_h, var_c,
+                  *(x for p in sources for x in (p.name, p.read_bytes()))])
     root = (build_dir or default_build_dir()) / "obj"
     final = root / f"{spec.name}-{key[:16]}"
     names = sorted([p.name for p in sources if p.suffix == ".c"] + ["model_variables.c"])
@@ -191,8 +196,8 @@ def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None
         (work / "model_variables.h").write_text(var_h)
         (work / "model_variables.c").write_text(var_c)
         for n in names:
-            _run_gcc([f"-I{work}", "-c", str(work / n), "-o", str(work / (n[:-2] + ".o"))],
-                     f"{spec.name} ({n})")
+            _run_gcc([*(["-O3"] if n in spec.o3_sources else []), f"-I{work}", "-c", str(work / n),
+                      "-o", str(work / (n[:-2] + ".o"))], f"{spec.name} ({n})")
         complete = final.exists() and all(o.exists() for o in objects.values())
         if final.exists() and (fresh or not complete):
             trash = root / f".{final.name}.{os.getpid()}.old"
@@ -225,14 +230,15 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
     if fmi == 2:
         xml = contract.model_description(source_files=c_names)
         extra = {}
-        stamp = _stamp([*CFLAGS, xml, var_h, var_c, *(p.read_bytes() for p in sources + headers)])
+        stamp = _stamp([*CFLAGS, *spec.o3_sources, xml, var_h, var_c,
+                        *(p.read_bytes() for p in sources + headers)])
     else:
         # FMI 3.0: the sources are listed in sources/buildDescription.xml, and the FMI headers
         # are not shipped (the importer's own must be used to compile them)
         xml = contract.model_description_fmi3()
         extra = {"buildDescription.xml": contract.build_description_fmi3(
             c_names, defines=(("_POSIX_C_SOURCE", "200809L"),))}
-        stamp = _stamp([*CFLAGS, xml, *extra.values(), var_h, var_c,
+        stamp = _stamp([*CFLAGS, *spec.o3_sources, xml, *extra.values(), var_h, var_c,
                         *(p.read_bytes() for p in sources + headers)])
     stamp_file = out.with_suffix(".stamp")
     if not force and out.exists() and stamp_file.exists() and stamp_file.read_text() == stamp:

@@ -99,3 +99,41 @@ def test_discrete_covariance_agrees_with_the_riccati_rk4(fmus, variant):
 def test_riccati_rk4_still_converges(fmus, variant):
     r = run(fmus, STOP[variant], {"load_estimator": variant, "L1_guess": 0.65, "P_propagation": 0})
     assert abs(r.L1_hat[-1] - L1_TRUE) < 0.01
+
+
+#: P_propagation 2 (the transition of P held from the step of the last correction) against 1 over
+#: 5 s of the swing, platform EKF (corrections at 100 Hz, so the transition is held over 10 steps):
+#: measured max relative difference of diag(P) 2.5 %, of q_hat 1.9e-4 rad, of L1_hat 6.0e-4 m;
+#: the bounds are about twice those. The full EKF corrects at every step (IMU), so 2 is 1.
+HELD_VS_PER_STEP = (0.05, 4e-4, 1.2e-3)
+
+
+@VARIANTS
+def test_held_transition_agrees_with_the_per_step_one(fmus, variant):
+    r = {m: run(fmus, 5.0, {"load_estimator": variant, "P_propagation": m}, every=100,
+                with_P=True) for m in (1, 2)}
+    if variant == 1:
+        for a, b in zip(r[1].P, r[2].P):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(r[1].q_hat, r[2].q_hat)
+        np.testing.assert_array_equal(r[1].L1_hat, r[2].L1_hat)
+        return
+    d1 = np.array([np.diag(P) for P in r[1].P])
+    d2 = np.array([np.diag(P) for P in r[2].P])
+    p_tol, q_tol, l_tol = HELD_VS_PER_STEP
+    assert 0.0 < np.max(np.abs(d2 - d1) / d1) < p_tol
+    assert np.abs(r[1].q_hat - r[2].q_hat).max() < q_tol
+    assert np.abs(r[1].L1_hat - r[2].L1_hat).max() < l_tol
+    for P in r[2].P:
+        np.testing.assert_array_equal(P, P.T)
+        assert np.linalg.eigvalsh(P).min() > 0.0
+
+
+def test_held_transition_keeps_the_covariance_positive_definite(fmus):
+    """P_propagation 2 over the long run of the platform EKF (the one it changes)."""
+    r = run(fmus, LONG, {"load_estimator": 0, "P_propagation": 2}, every=100, with_P=True)
+    assert len(r.P) == int(LONG * 10)
+    for P in r.P:
+        np.testing.assert_array_equal(P, P.T)
+        assert np.linalg.eigvalsh(P).min() > 0.0
+    assert abs(r.L1_hat[-1] - L1_TRUE) < 0.01

@@ -106,6 +106,22 @@ def test_fmu_state_replays_the_noise(fmus, variant):
     s.close()
 
 
+def test_fmu_state_keeps_the_held_transition(fmus):
+    """P_propagation 2: a state saved between two corrections (step 155; the fc stream corrects
+    every 10 steps) restores the held transition with it: the same P and estimate after."""
+    s = Slave(fmus["estimator"], {"load_estimator": 0, "P_propagation": 2, "euler_platform[1]": 0.05})
+    s.initialize()
+    s.step(155)
+    state = s.fmu.getFMUstate()
+    s.step(120, t0=0.155)
+    first = np.r_[s.array("q_hat", 7), s.array("P", 121), s.get("L1_hat")]
+    s.fmu.setFMUstate(state)
+    s.step(120, t0=0.155)
+    np.testing.assert_array_equal(np.r_[s.array("q_hat", 7), s.array("P", 121), s.get("L1_hat")], first)
+    s.fmu.freeFMUstate(state)
+    s.close()
+
+
 @pytest.mark.parametrize("values, expected", [
     ({"f_lpf": 500.0}, "f_lpf = 500 must be below half the IMU sample rate rate_imu = 1000"),
     ({"rate_mag": 0.0}, "rate_mag = 0 must be greater than 0"),
