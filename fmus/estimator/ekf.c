@@ -167,7 +167,7 @@ static int rk4_from(EkfProcess process, void *ctx, int n, double *x, const doubl
 
 /* c (one row of n) = a^T B over the rows k of B where a[k] != 0, in the order of k: matmul's
  * arithmetic for one row. */
-static void row_times(int n, const double *a, const double *B, double *c)
+static inline __attribute__((always_inline)) void row_times(int n, const double *a, const double *B, double *c)
 {
     int j, k;
     for (j = 0; j < n; j++) c[j] = 0.0;
@@ -181,7 +181,7 @@ static void row_times(int n, const double *a, const double *B, double *c)
 
 /* P <- Phi P Phi^T + Qa + Qb + Q h (Qa, Qb: upper triangles), in the order of
  * ekf_propagate_discrete's sums; Phi's constant rows (>= nv) are the identity's. */
-static void apply_transition(int n, int nv, const double *Phi, const double *Qa,
+static inline __attribute__((always_inline)) void apply_transition(int n, int nv, const double *Phi, const double *Qa,
                              const double *Qb, const double *Q_diag, double h, double *P)
 {
     double PhiP[EKF_MAX_N * EKF_MAX_N];
@@ -206,31 +206,26 @@ static void apply_transition(int n, int nv, const double *Phi, const double *Qa,
     }
 }
 
-/* ekf_propagate_discrete for F = [[0, I, 0], [G], [0]] (see ekf.h). Every product below is
- * matmul's or ekf_propagate_discrete's sum, in the same order of k, without the terms that are
- * zero by that structure (a zero term added to a sum that starts at +0 changes nothing), so P
- * is the same bit for bit. Blocks: rows [0, nq) positions, [nq, nv) rates (G), [nv, n)
- * constants. */
-int ekf_propagate_discrete_2nd(int nq, int n, EkfProcess process, void *ctx,
-                               const double *Q_diag, double *x, double *P, double t, double h,
-                               int n_sub, const EkfTransition *held, int refresh)
+/* apply_transition with the sizes of the estimator's EKFs as constants (the compiler unrolls and
+ * vectorizes each copy; the arithmetic, and so the result, is the same). */
+static void apply_sized(int n, int nv, const double *Phi, const double *Qa, const double *Qb,
+                        const double *Q_diag, double h, double *P)
 {
-    double f[EKF_MAX_N], A[EKF_MAX_N * EKF_MAX_N], A2[EKF_MAX_N * EKF_MAX_N];
-    double T[EKF_MAX_N * EKF_MAX_N], AQAt[EKF_MAX_N * EKF_MAX_N];
-    double Phi_own[EKF_MAX_N * EKF_MAX_N], Qa_own[EKF_MAX_N * EKF_MAX_N];
-    double Qb_own[EKF_MAX_N * EKF_MAX_N];
-    double *Phi = held != NULL ? held->Phi : Phi_own, *Qa = held != NULL ? held->Qa : Qa_own;
-    double *Qb = held != NULL ? held->Qb : Qb_own;
+    if (n == 11 && nv == 10) apply_transition(11, 10, Phi, Qa, Qb, Q_diag, h, P);
+    else if (n == 15 && nv == 14) apply_transition(15, 14, Phi, Qa, Qb, Q_diag, h, P);
+    else apply_transition(n, nv, Phi, Qa, Qb, Q_diag, h, P);
+}
+
+/* The transition (Phi, Qa, Qb) from F (in A, scaled to A = F h in place); see
+ * ekf_propagate_discrete_2nd. */
+static inline __attribute__((always_inline)) void build_transition(int nq, int n, double *A,
+                                                                 const double *Q_diag, double h,
+                                                                 double *Phi, double *Qa,
+                                                                 double *Qb)
+{
+    double A2[EKF_MAX_N * EKF_MAX_N], T[EKF_MAX_N * EKF_MAX_N], AQAt[EKF_MAX_N * EKF_MAX_N];
     const int nv = 2 * nq;
-    int i, j, k, rc;
-    (void)t;
-    if (n > EKF_MAX_N || nv > n || n_sub < 1) return -1;
-    if (held != NULL && !refresh) {                      /* the held transition */
-        if ((rc = process(ctx, x, f, NULL)) != 0) return rc;
-        apply_transition(n, nv, Phi, Qa, Qb, Q_diag, h, P);
-        return rk4_from(process, ctx, n, x, f, h, n_sub);
-    }
-    if ((rc = process(ctx, x, f, A)) != 0) return rc;    /* F(x(t)); f = k1 of the RK4 */
+    int i, j, k;
     for (i = 0; i < n * n; i++) A[i] *= h;               /* A[i][nq + i] = h for i < nq */
     /* A2 = A A: rows < nq are h G; a rate row is G_q h (on the rate columns) + G_v G */
     memset(A2, 0, (size_t)(n * n) * sizeof(double));
@@ -297,7 +292,43 @@ int ekf_propagate_discrete_2nd(int nq, int n, EkfProcess process, void *ctx,
                                        + Q_diag[i] * A2[j * n + i]);
         }
     }
-    apply_transition(n, nv, Phi, Qa, Qb, Q_diag, h, P);
+}
+
+/* build_transition with the sizes of the estimator's EKFs as constants (as apply_sized). */
+static void build_sized(int nq, int n, double *A, const double *Q_diag, double h, double *Phi,
+                        double *Qa, double *Qb)
+{
+    if (n == 11 && nq == 5) build_transition(5, 11, A, Q_diag, h, Phi, Qa, Qb);
+    else if (n == 15 && nq == 7) build_transition(7, 15, A, Q_diag, h, Phi, Qa, Qb);
+    else build_transition(nq, n, A, Q_diag, h, Phi, Qa, Qb);
+}
+
+/* ekf_propagate_discrete for F = [[0, I, 0], [G], [0]] (see ekf.h). Every product below is
+ * matmul's or ekf_propagate_discrete's sum, in the same order of k, without the terms that are
+ * zero by that structure (a zero term added to a sum that starts at +0 changes nothing), so P
+ * is the same bit for bit. Blocks: rows [0, nq) positions, [nq, nv) rates (G), [nv, n)
+ * constants. */
+int ekf_propagate_discrete_2nd(int nq, int n, EkfProcess process, void *ctx,
+                               const double *Q_diag, double *x, double *P, double t, double h,
+                               int n_sub, const EkfTransition *held, int refresh)
+{
+    double f[EKF_MAX_N], A[EKF_MAX_N * EKF_MAX_N];
+    double Phi_own[EKF_MAX_N * EKF_MAX_N], Qa_own[EKF_MAX_N * EKF_MAX_N];
+    double Qb_own[EKF_MAX_N * EKF_MAX_N];
+    double *Phi = held != NULL ? held->Phi : Phi_own, *Qa = held != NULL ? held->Qa : Qa_own;
+    double *Qb = held != NULL ? held->Qb : Qb_own;
+    const int nv = 2 * nq;
+    int rc;
+    (void)t;
+    if (n > EKF_MAX_N || nv > n || n_sub < 1) return -1;
+    if (held != NULL && !refresh) {                      /* the held transition */
+        if ((rc = process(ctx, x, f, NULL)) != 0) return rc;
+        apply_sized(n, nv, Phi, Qa, Qb, Q_diag, h, P);
+        return rk4_from(process, ctx, n, x, f, h, n_sub);
+    }
+    if ((rc = process(ctx, x, f, A)) != 0) return rc;    /* F(x(t)); f = k1 of the RK4 */
+    build_sized(nq, n, A, Q_diag, h, Phi, Qa, Qb);
+    apply_sized(n, nv, Phi, Qa, Qb, Q_diag, h, P);
     return rk4_from(process, ctx, n, x, f, h, n_sub);
 }
 
