@@ -339,8 +339,9 @@ double ekf_wrap_angle(double a)
     return a - PI;
 }
 
-int ekf_correct(int n, int m, double *x, double *P, const double *z, const double *hx,
-                const double *H, const double *V, const int *wrap, const int *consider)
+static inline __attribute__((always_inline)) int correct_n(
+    int n, int m, double *x, double *P, const double *z, const double *hx, const double *H,
+    const double *V, const int *wrap, const int *consider)
 {
     double PHt[EKF_MAX_N * EKF_MAX_M], S[EKF_MAX_M * EKF_MAX_M], K[EKF_MAX_N * EKF_MAX_M];
     double A[EKF_MAX_N * EKF_MAX_N], AP[EKF_MAX_N * EKF_MAX_N], nu[EKF_MAX_M];
@@ -410,4 +411,14 @@ int ekf_correct(int n, int m, double *x, double *P, const double *z, const doubl
         }
     }
     return 0;
+}
+
+/* correct_n with the state sizes of the estimator's EKFs as constants (the compiler unrolls
+ * each copy; the arithmetic, and so the result, is the same). */
+int ekf_correct(int n, int m, double *x, double *P, const double *z, const double *hx,
+                const double *H, const double *V, const int *wrap, const int *consider)
+{
+    if (n == 11) return correct_n(11, m, x, P, z, hx, H, V, wrap, consider);
+    if (n == 15) return correct_n(15, m, x, P, z, hx, H, V, wrap, consider);
+    return correct_n(n, m, x, P, z, hx, H, V, wrap, consider);
 }
