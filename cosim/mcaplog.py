@@ -1,9 +1,10 @@
-"""MCAP logging of a run: one JSON channel per block, flushed in whole chunks, finalized, recoverable."""
+"""MCAP logging of a run: one channel per block (ROS 1 binary rows), flushed in whole chunks, finalized, recoverable."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import struct
 import time
 import zlib
@@ -22,7 +23,7 @@ from mcap.writer import Writer
 from .blocks import split_index
 
 __all__ = ["McapLogger", "read_mcap", "read_status", "recover_mcap", "result_from_log", "Recovered",
-           "STATUS_TOPIC", "LOG_TOPIC", "FLUSH_EVERY_S", "SYNC_EVERY_WALL_S"]
+           "STATUS_TOPIC", "LOG_TOPIC", "FLUSH_EVERY_S", "SYNC_EVERY_WALL_S", "decode_message"]
 
 #: Topic of the run's final status message (``{"status": ..., "error": ...}``).
 STATUS_TOPIC = "/cosim/status"
@@ -41,6 +42,11 @@ FLUSH_EVERY_S = 0.5
 SYNC_EVERY_WALL_S = 1.0
 
 
+#: A field (and type) name the ``ros1msg`` schema language accepts; a block with another name or
+#: port name (``der(x)``, ``body.pos``) is logged as JSON instead.
+_ROS1_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+_ROS1_FIELD = re.compile(r"float64(?:\[(\d+)\])? ([A-Za-z][A-Za-z0-9_]*)\Z")
+
 _STATUS_SCHEMA = {"type": "object", "properties": {"status": {"type": "string"}, "error": {"type": ["string", "null"]},
                                                    "t": {"type": "number"}, "block": {"type": "string"}}}
 
@@ -48,9 +54,13 @@ _STATUS_SCHEMA = {"type": "object", "properties": {"status": {"type": "string"},
 class McapLogger:
     """Master listener that writes the signals of each block to ``path`` as MCAP.
 
-    Each block is a channel ``/<block>`` whose JSON messages hold ``t`` and one field per port:
-    a number for a scalar port, an array for an array port (``q`` for ``q[1]..q[n]``, so Foxglove
-    plots ``/plant.q[5]`` for the 1-based ``q[6]``). Log time is the simulated time in
+    Each block is a channel ``/<block>`` whose messages hold ``t`` and one field per port: a
+    number for a scalar port, a fixed-size array for an array port (``q`` for ``q[1]..q[n]``, so
+    Foxglove plots ``/plant.q[5]`` for the 1-based ``q[6]``). They are encoded as ROS 1 messages
+    (message encoding ``ros1``, a ``ros1msg`` schema of ``float64`` and ``float64[n]`` fields):
+    a message is its values as little-endian doubles, one copy out of the signal buffer, exact
+    to the bit (NaN included). A block with a port name the schema language refuses is logged as
+    JSON (message encoding ``json``, a JSON schema), as every block was before. Log time is the simulated time in
     nanoseconds since ``epoch`` (``min(t0, 0)``: the simulated time itself unless the run starts
     before 0; every message also carries ``t``). :meth:`close` writes a status message (``ok``,
     ``error`` with its message, ``interrupted``...) and finalizes the file, which is readable
@@ -111,22 +121,40 @@ class McapLogger:
                 continue
             base, idx = split_index(port)
             groups.setdefault(block, {}).setdefault(base if idx is not None else port, []).append((idx or 0, slot))
-        self._channels: list[tuple[int, list[tuple[str, Any]]]] = []
+        self._channels: list[tuple[int, list[tuple[str, Any]]]] = []   # the JSON ones
+        self._binary: list[tuple[int, int, int]] = []   # (channel, first byte, end byte) in a row
+        gather: list[int] = []   # per row value: its slot in the signals, or len(names) for t
         for block, fields in groups.items():
-            props: dict[str, Any] = {"t": {"type": "number", "description": "simulated time, s"}}
             layout: list[tuple[str, Any]] = []
             for base, items in fields.items():
                 items.sort()
                 if len(items) == 1 and items[0][0] == 0:
-                    props[base] = {"type": "number"}
                     layout.append((base, items[0][1]))
                 else:
-                    props[base] = {"type": "array", "items": {"type": "number"}}
                     layout.append((base, np.array([s for _, s in items], dtype=np.intp)))
+            if _ROS1_NAME.match(block) and all(_ROS1_NAME.match(base) and base != "t" for base, _ in layout):
+                text = "\n".join(["float64 t"] + [f"float64 {base}" if isinstance(where, int) else
+                                                  f"float64[{len(where)}] {base}" for base, where in layout])
+                sid = self._w.register_schema(f"cosim/{block}", "ros1msg", text.encode())   # a ROS 1 type name
+                first = 8 * len(gather)
+                gather.append(len(names))
+                for _, where in layout:
+                    gather.extend([where] if isinstance(where, int) else where.tolist())
+                self._binary.append((self._w.register_channel(f"/{block}", "ros1", sid), first, 8 * len(gather)))
+                continue
+            props: dict[str, Any] = {"t": {"type": "number", "description": "simulated time, s"}}
+            for base, where in layout:
+                props[base] = {"type": "number"} if isinstance(where, int) else {"type": "array",
+                                                                                 "items": {"type": "number"}}
             schema = {"type": "object", "title": f"cosim.{block}", "properties": props}
             sid = self._w.register_schema(f"cosim.{block}", "jsonschema", json.dumps(schema).encode())
             cid = self._w.register_channel(f"/{block}", "json", sid)
             self._channels.append((cid, layout))
+        # a row: the signals and t side by side, gathered in the channels' field order in one call
+        self._ext = np.empty(len(names) + 1)
+        self._gather = np.array(gather, dtype=np.intp)
+        self._row = np.empty(len(gather))
+        self._n_signals = len(names)
         self._extra = []
         for ch in extra or ():
             sid = self._w.register_schema(ch.schema_name, "jsonschema", json.dumps(ch.schema).encode())
@@ -152,6 +180,16 @@ class McapLogger:
     def __call__(self, t: float, signals: np.ndarray) -> None:
         ns = self._ns(t)
         self._last_t = t
+        add = self._w.add_message
+        if self._binary:
+            ext = self._ext
+            ext[: self._n_signals] = signals
+            ext[self._n_signals] = t
+            np.take(ext, self._gather, out=self._row)
+            row = self._row.astype("<f8", copy=False).tobytes()   # no copy on a little-endian machine
+            for cid, a, b in self._binary:
+                add(cid, ns, row[a:b], ns)
+            self.messages += len(self._binary)
         for cid, layout in self._channels:
             msg: dict[str, Any] = {"t": t}
             for base, where in layout:
@@ -203,6 +241,61 @@ class McapLogger:
             self._fh = None
 
 
+def _ros1_fields(schema: Schema) -> list[tuple[str, int | None]]:
+    """The fields of a ``ros1msg`` schema :class:`McapLogger` wrote: (name, size or None for a scalar)."""
+    fields: list[tuple[str, int | None]] = []
+    for line in schema.data.decode().splitlines():
+        m = _ROS1_FIELD.match(line.strip())
+        if m is None:
+            raise ValueError(f"MCAP schema '{schema.name}': '{line}' is not a float64 field of a cosim log")
+        fields.append((m.group(2), int(m.group(1)) if m.group(1) else None))
+    return fields
+
+
+_FIELDS: dict[bytes, list[tuple[str, int | None]]] = {}
+
+
+def decode_message(schema: Schema | None, channel: Channel, data: bytes) -> dict[str, Any]:
+    """One message of a log :class:`McapLogger` wrote, as a dict: a JSON one as it reads, a
+    ``ros1`` row as ``{"t": ..., field: number or list}``.
+
+    Raises
+    ------
+    ValueError
+        The message is in neither encoding, or does not match its schema.
+
+    Examples
+    --------
+    >>> from mcap.records import Channel, Schema
+    >>> sc = Schema(id=1, name="cosim/p", encoding="ros1msg", data=b"float64 t\\nfloat64[2] q")
+    >>> ch = Channel(id=1, topic="/p", message_encoding="ros1", schema_id=1, metadata={})
+    >>> decode_message(sc, ch, np.array([0.5, 1.0, 2.0]).tobytes())
+    {'t': 0.5, 'q': [1.0, 2.0]}
+    """
+    if channel.message_encoding == "json":
+        return json.loads(data)  # type: ignore[no-any-return]
+    if channel.message_encoding != "ros1" or schema is None or schema.encoding != "ros1msg":
+        raise ValueError(f"MCAP channel '{channel.topic}': message encoding '{channel.message_encoding}' "
+                         "is not one a cosim log uses (json, or ros1 with a ros1msg schema)")
+    fields = _FIELDS.get(schema.data)
+    if fields is None:
+        fields = _FIELDS[schema.data] = _ros1_fields(schema)
+    values = np.frombuffer(data, dtype="<f8").tolist()
+    if len(values) != sum(n or 1 for _, n in fields) or len(data) % 8:
+        raise ValueError(f"MCAP channel '{channel.topic}': a message of {len(data)} bytes does not match "
+                         f"its schema '{schema.name}'")
+    out: dict[str, Any] = {}
+    i = 0
+    for name, n in fields:
+        if n is None:
+            out[name] = values[i]
+            i += 1
+        else:
+            out[name] = values[i: i + n]
+            i += n
+    return out
+
+
 def read_mcap(path: str | Path) -> dict[str, list[dict[str, Any]]]:
     """All messages of an MCAP file written by :class:`McapLogger`, per topic, decoded.
 
@@ -217,8 +310,8 @@ def read_mcap(path: str | Path) -> dict[str, list[dict[str, Any]]]:
     """
     out: dict[str, list[dict[str, Any]]] = {}
     with open(path, "rb") as fh:
-        for _, channel, message in make_reader(fh).iter_messages(log_time_order=False):
-            out.setdefault(channel.topic, []).append(json.loads(message.data))
+        for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append(decode_message(schema, channel, message.data))
     return out
 
 
@@ -291,13 +384,17 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
     w.start(profile="", library="slungload cosim (recovered)")
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}
+    read_schemas: dict[int, Schema] = {}
+    read_channels: dict[int, Channel] = {}
     status_cid: int | None = None
     last_ns = 0
     with open(src, "rb") as fh:
         for rec in _records(fh, size, info):
             if isinstance(rec, Schema) and rec.id not in schemas:
                 schemas[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
+                read_schemas[rec.id] = rec
             elif isinstance(rec, Channel) and rec.id not in channels:
+                read_channels[rec.id] = rec
                 channels[rec.id] = w.register_channel(rec.topic, rec.message_encoding,
                                                       schemas.get(rec.schema_id, 0), dict(rec.metadata))
                 if rec.topic == STATUS_TOPIC:
@@ -313,8 +410,9 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
                 if cid == status_cid:
                     info.status = json.loads(rec.data)
                 else:
+                    ch = read_channels[rec.channel_id]
                     try:
-                        info.last_t = float(json.loads(rec.data)["t"])
+                        info.last_t = float(decode_message(read_schemas.get(ch.schema_id), ch, rec.data)["t"])
                     except (ValueError, KeyError, TypeError):
                         pass
     if info.status is None and status is not None:
@@ -363,8 +461,8 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             if channel.topic == STATUS_TOPIC:
                 status = json.loads(message.data)
-            elif schema is not None and schema.name.startswith("cosim."):
-                msg = json.loads(message.data)
+            elif schema is not None and schema.name.startswith(("cosim.", "cosim/")):
+                msg = decode_message(schema, channel, message.data)
                 rows.setdefault(channel.topic[1:], {})[float(msg.pop("t"))] = msg
     blocks = sorted(rows)
     times = sorted(set.intersection(*(set(r) for r in rows.values()))) if rows else []
