@@ -5,8 +5,8 @@ A run of consecutive FMU blocks in the master's order whose calls are plain batc
 C call per phase instead of several Python and ctypes calls per block; the C calls the same
 function pointers, with the same buffers, in the same order, so the numbers are the same bit
 for bit. The library is one of the engine's native helpers (:mod:`cosim.native`: compiled on
-first use into ``$SLUNGLOAD_BUILD_DIR/native``, or ``./build/native``, keyed by the source's
-hash); without a C compiler, or with ``SLUNGLOAD_NATIVE_LOOP=0``, the master calls every block
+first use into ``$SLUNGLOAD_BUILD_DIR/native``, or the per-user cache folder's ``native``,
+keyed by the source's hash); without a C compiler, or with ``SLUNGLOAD_NATIVE_LOOP=0``, the master calls every block
 from Python.
 """
 

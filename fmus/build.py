@@ -8,10 +8,18 @@ the default) or ``build/fmus/fmi3/<name>.fmu`` (FMI 3.0).  Both versions link th
 objects, compiled once per FMU and kept in ``build/obj/``; only the API files
 (``fmus/common/fmi2_*`` or ``fmi3_*``) differ.  A build is skipped when a stamp of
 every input is unchanged.
+
+The build folder is ``$SLUNGLOAD_BUILD_DIR`` when set, else a per-user cache folder of this
+installed version and compiler (:func:`default_build_dir`), so a run from any folder builds once.
+Each FMU and twin library is built under a file lock and renamed into place whole: two processes
+that need the same one build it once, the second waits and finds it built.  What is built is said
+on stderr, one line each (``building plant.fmu (FMI 2.0) ... 12.3 s``); a warm build says nothing.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
 import importlib
 import os
@@ -19,14 +27,19 @@ import platform
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
+import time
 import zipfile
+from collections.abc import Iterator
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 
 __all__ = [
     "BuildError",
     "CFLAGS",
+    "cache_key",
     "FMI_VERSIONS",
     "FMUS",
     "FmuSpec",
@@ -100,8 +113,81 @@ FMUS = (
 
 
 def default_build_dir() -> Path:
-    """``$SLUNGLOAD_BUILD_DIR`` or ``./build``."""
-    return Path(os.environ.get("SLUNGLOAD_BUILD_DIR", "build")).resolve()
+    """``$SLUNGLOAD_BUILD_DIR`` when set, else the per-user cache folder of this installed version
+    and compiler: ``<user cache>/slungload/<version>-<key>`` (``~/.cache/slungload/...`` on
+    Linux, ``$XDG_CACHE_HOME`` honoured; :func:`cache_key`).
+
+    Examples
+    --------
+    >>> os.environ.get("SLUNGLOAD_BUILD_DIR") is None or default_build_dir().is_absolute()
+    True
+    """
+    given = os.environ.get("SLUNGLOAD_BUILD_DIR")
+    if given:
+        return Path(given).resolve()
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("slungload", appauthor=False)) / cache_key()
+
+
+def _package_version() -> str:
+    try:
+        return metadata.version("slungload")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+@functools.lru_cache(maxsize=None)
+def _compiler_identity(cc: str = "gcc") -> str:
+    """``cc --version`` and ``cc -dumpmachine`` (what the compiler is, and for which target)."""
+    try:
+        out = [subprocess.run([cc, arg], capture_output=True, text=True, check=False).stdout
+               for arg in ("--version", "-dumpmachine")]
+    except FileNotFoundError as exc:
+        raise BuildError(f"{cc} was not found on PATH; it is needed to build the FMUs") from exc
+    return "\n".join(out)
+
+
+def cache_key() -> str:
+    """The name of this installation's cache folder: the package version and a hash of the
+    compiler's identity (``gcc --version``, its target) and :data:`CFLAGS` (``0.1.0-3f9a0c2b1d4e``).
+
+    A new version or another compiler gets a folder of its own; within one, every FMU is still
+    rebuilt when a stamp of its inputs changes.
+    """
+    return f"{_package_version()}-{_stamp([_compiler_identity(), *CFLAGS])[:12]}"
+
+
+@contextlib.contextmanager
+def _locked(path: Path, what: str) -> Iterator[None]:
+    """Hold an exclusive ``flock`` on ``path`` while ``what`` is built (the file is created, and
+    kept afterwards: removing it would race with a process waiting on it)."""
+    import fcntl
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            print(f"waiting for another process building {what} ...", file=sys.stderr, flush=True)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)   # releases the lock
+
+
+@contextlib.contextmanager
+def _saying(what: str) -> Iterator[None]:
+    """``building <what> ... 12.3 s`` on stderr around a build."""
+    print(f"building {what} ...", end="", file=sys.stderr, flush=True)
+    start = time.monotonic()
+    try:
+        yield
+    except BaseException:
+        print(" failed", file=sys.stderr, flush=True)
+        raise
+    print(f" {time.monotonic() - start:.1f} s", file=sys.stderr, flush=True)
 
 
 def fmu_path(name: str, build_dir: Path | None = None, fmi: int = 2) -> Path:
@@ -235,45 +321,56 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
         stamp = _stamp([*CFLAGS, xml, *extra.values(), var_h, var_c,
                         *(p.read_bytes() for p in sources + headers)])
     stamp_file = out.with_suffix(".stamp")
-    if not force and out.exists() and stamp_file.exists() and stamp_file.read_text() == stamp:
+
+    def fresh() -> bool:
+        return not force and out.exists() and stamp_file.exists() and stamp_file.read_text() == stamp
+
+    if fresh():
         return out
-    objects = _model_objects(spec, var_h, var_c, build_dir, fresh_objects)
-    ident = contract.model_identifier
-    with tempfile.TemporaryDirectory(prefix=f"fmu-{spec.name}-") as tmp:
-        root, api_dir = Path(tmp) / "fmu", Path(tmp) / "api"
-        api_dir.mkdir()
-        src = root / "sources"
-        src.mkdir(parents=True)
-        for path in sources + (headers if fmi == 2 else []):
-            shutil.copy2(path, src / path.name)
-        (src / "model_variables.h").write_text(var_h)
-        (src / "model_variables.c").write_text(var_c)
-        for name, text in extra.items():
-            (src / name).write_text(text)
-        (root / "modelDescription.xml").write_text(xml)
-        bindir = root / "binaries" / _platform_dir(fmi)
-        bindir.mkdir(parents=True)
-        api = {n: api_dir / (n[:-2] + ".o") for n in c_names if _API_FILE.match(n)}
-        for n, obj in api.items():
-            _run_gcc([f"-I{src}", f"-I{header_dir}", "-c", str(src / n), "-o", str(obj)],
-                     f"{spec.name} ({n})")
-        # linked in the order of the sorted C file names, as one gcc call over the sources
-        # would (the same bytes: the FMI 2.0 build is unchanged by the shared objects)
-        link = [api.get(n) or objects[n] for n in sorted(c_names)]
-        _run_gcc(["-shared", "-o", str(bindir / f"{ident}.so"), *map(str, link), "-lm"],
-                 f"{spec.name}.fmu (link)")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_suffix(".fmu.part")
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
-            for path in sorted(root.rglob("*")):
-                if path.is_file():
-                    info = zipfile.ZipInfo(path.relative_to(root).as_posix(),
-                                           date_time=(2020, 1, 1, 0, 0, 0))
-                    info.compress_type = zipfile.ZIP_DEFLATED
-                    info.external_attr = 0o644 << 16
-                    zf.writestr(info, path.read_bytes())
-        partial.replace(out)
-    stamp_file.write_text(stamp)
+    what = f"{out.name} (FMI {fmi}.0)"
+    with _locked(out.with_suffix(".lock"), what):
+        if fresh():       # another process built it while this one waited
+            return out
+        with _saying(what):
+            objects = _model_objects(spec, var_h, var_c, build_dir, fresh_objects)
+            ident = contract.model_identifier
+            with tempfile.TemporaryDirectory(prefix=f"fmu-{spec.name}-") as tmp:
+                root, api_dir = Path(tmp) / "fmu", Path(tmp) / "api"
+                api_dir.mkdir()
+                src = root / "sources"
+                src.mkdir(parents=True)
+                for path in sources + (headers if fmi == 2 else []):
+                    shutil.copy2(path, src / path.name)
+                (src / "model_variables.h").write_text(var_h)
+                (src / "model_variables.c").write_text(var_c)
+                for name, text in extra.items():
+                    (src / name).write_text(text)
+                (root / "modelDescription.xml").write_text(xml)
+                bindir = root / "binaries" / _platform_dir(fmi)
+                bindir.mkdir(parents=True)
+                api = {n: api_dir / (n[:-2] + ".o") for n in c_names if _API_FILE.match(n)}
+                for n, obj in api.items():
+                    _run_gcc([f"-I{src}", f"-I{header_dir}", "-c", str(src / n), "-o", str(obj)],
+                             f"{spec.name} ({n})")
+                # linked in the order of the sorted C file names, as one gcc call over the sources
+                # would (the same bytes: the FMI 2.0 build is unchanged by the shared objects)
+                link = [api.get(n) or objects[n] for n in sorted(c_names)]
+                _run_gcc(["-shared", "-o", str(bindir / f"{ident}.so"), *map(str, link), "-lm"],
+                         f"{spec.name}.fmu (link)")
+                out.parent.mkdir(parents=True, exist_ok=True)
+                partial = out.with_suffix(f".fmu.{os.getpid()}.part")
+                with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
+                    for path in sorted(root.rglob("*")):
+                        if path.is_file():
+                            info = zipfile.ZipInfo(path.relative_to(root).as_posix(),
+                                                   date_time=(2020, 1, 1, 0, 0, 0))
+                            info.compress_type = zipfile.ZIP_DEFLATED
+                            info.external_attr = 0o644 << 16
+                            zf.writestr(info, path.read_bytes())
+                partial.replace(out)
+        partial_stamp = stamp_file.with_suffix(f".{os.getpid()}.part")
+        partial_stamp.write_text(stamp)
+        partial_stamp.replace(stamp_file)
     return out
 
 
@@ -310,12 +407,15 @@ def twin_library(name: str, build_dir: Path | None = None) -> Path:
     sources = [HERE / s for s in TWIN_LIBRARIES[name]]
     digest = _stamp([*CFLAGS, *(s.read_bytes() for s in sources)])[:16]
     out = (build_dir or default_build_dir()) / "lib" / f"{name}-{digest}.so"
-    if not out.exists():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_name(out.name + f".{os.getpid()}.part")
-        includes = sorted({s.parent for s in sources})
-        _compile(sources, includes, partial, f"{name} (twin library)")
-        partial.replace(out)
+    if out.exists():
+        return out
+    with _locked(out.with_suffix(".lock"), f"{name} (twin library)"):
+        if not out.exists():   # else another process built it while this one waited
+            partial = out.with_name(out.name + f".{os.getpid()}.part")
+            includes = sorted({s.parent for s in sources})
+            with _saying(f"{name} (twin library)"):
+                _compile(sources, includes, partial, f"{name} (twin library)")
+            partial.replace(out)
     return out
 
 

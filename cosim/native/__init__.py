@@ -3,25 +3,66 @@
 from __future__ import annotations
 
 import ctypes
+import fcntl
+import functools
 import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import threading
+import time
 import warnings
+from importlib import metadata
 from pathlib import Path
 
-__all__ = ["load_helper"]
+__all__ = ["load_helper", "cache_dir"]
 
 _HERE = Path(__file__).resolve().parent
 _LOCK = threading.Lock()
 _LOADED: dict[str, ctypes.CDLL] = {}
 
 
-def _cache_dir() -> Path:
-    """``$SLUNGLOAD_BUILD_DIR/native`` (the build folder's convention: ``./build`` by default)."""
-    return Path(os.environ.get("SLUNGLOAD_BUILD_DIR", "build")).resolve() / "native"
+_FLAGS = ("-std=c99", "-O2", "-shared", "-fPIC", "-Wall", "-Wextra", "-Werror")
+
+
+@functools.lru_cache(maxsize=None)
+def _compiler_key(cc: str) -> str:
+    """The installed version and a hash of ``cc --version``, ``cc -dumpmachine`` and the flags."""
+    try:
+        version = metadata.version("slungload")
+    except metadata.PackageNotFoundError:
+        version = "0+unknown"
+    try:
+        ident = [subprocess.run([cc, arg], capture_output=True, text=True, check=False).stdout
+                 for arg in ("--version", "-dumpmachine")]
+    except OSError:   # no compiler: a folder of its own, where only helpers built elsewhere could be
+        ident = []
+    return f"{version}-{hashlib.sha256(chr(0).join([*ident, *_FLAGS]).encode()).hexdigest()[:12]}"
+
+
+def cache_dir(cc: str | None = None) -> Path:
+    """Where the helpers are compiled: ``$SLUNGLOAD_BUILD_DIR/native`` when it is set, else the
+    per-user cache folder of this installed version and compiler ``cc``
+    (``<user cache>/slungload/<version>-<key>/native``, as the FMU build's folder).
+
+    Examples
+    --------
+    >>> cache_dir().name
+    'native'
+    """
+    given = os.environ.get("SLUNGLOAD_BUILD_DIR")
+    if given:
+        return Path(given).resolve() / "native"
+    import platformdirs
+
+    cc = cc or _compiler() or "cc"
+    return Path(platformdirs.user_cache_dir("slungload", appauthor=False)) / _compiler_key(cc) / "native"
+
+
+def _compiler() -> str | None:
+    return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 
 
 def load_helper(name: str, without: str = "FMI 2.0 log messages are passed unformatted") -> ctypes.CDLL | None:
@@ -40,26 +81,42 @@ def load_helper(name: str, without: str = "FMI 2.0 log messages are passed unfor
             return _LOADED[name]
         src = _HERE / f"{name}.c"
         digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
-        out = _cache_dir() / f"{name}-{digest}.so"
-        if not out.exists():
-            cc = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
-            if cc is None:
-                warnings.warn(f"cosim: no C compiler for the native helper {name}.c; {without}",
-                              RuntimeWarning, stacklevel=2)
-                return None
-            out.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{name}-", suffix=".so", dir=out.parent)
-            os.close(fd)
-            try:
-                subprocess.run([cc, "-std=c99", "-O2", "-shared", "-fPIC", "-Wall", "-Wextra", "-Werror",
-                                "-o", tmp, str(src)], check=True, capture_output=True, text=True)
-                os.replace(tmp, out)
-            except (OSError, subprocess.CalledProcessError) as exc:
-                Path(tmp).unlink(missing_ok=True)
-                detail = getattr(exc, "stderr", "") or exc
-                warnings.warn(f"cosim: the native helper {name}.c did not compile ({detail}); {without}",
-                              RuntimeWarning, stacklevel=2)
-                return None
+        cc = _compiler()
+        out = cache_dir(cc) / f"{name}-{digest}.so"
+        if not out.exists() and not _compile(name, src, out, cc, without):
+            return None
         lib = ctypes.CDLL(str(out))
         _LOADED[name] = lib
         return lib
+
+
+def _compile(name: str, src: Path, out: Path, cc: str | None, without: str) -> bool:
+    """Compile ``src`` into ``out`` under a file lock (written to a temporary file, renamed whole;
+    a second process waits and finds it built), saying so on stderr; False (with a warning) if not."""
+    if cc is None:
+        warnings.warn(f"cosim: no C compiler for the native helper {name}.c; {without}", RuntimeWarning, stacklevel=3)
+        return False
+    out.parent.mkdir(parents=True, exist_ok=True)
+    lock = os.open(out.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if out.exists():   # another process built it while this one waited
+            return True
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}-", suffix=".so", dir=out.parent)
+        os.close(fd)
+        print(f"building cosim helper {name}.c ...", end="", file=sys.stderr, flush=True)
+        start = time.monotonic()
+        try:
+            subprocess.run([cc, *_FLAGS, "-o", tmp, str(src)], check=True, capture_output=True, text=True)
+            os.replace(tmp, out)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            print(" failed", file=sys.stderr, flush=True)
+            Path(tmp).unlink(missing_ok=True)
+            detail = getattr(exc, "stderr", "") or exc
+            warnings.warn(f"cosim: the native helper {name}.c did not compile ({detail}); {without}",
+                          RuntimeWarning, stacklevel=3)
+            return False
+        print(f" {time.monotonic() - start:.1f} s", file=sys.stderr, flush=True)
+        return True
+    finally:
+        os.close(lock)

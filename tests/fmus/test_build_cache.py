@@ -1,0 +1,108 @@
+"""The per-user build cache: one folder per installed version and compiler, built once (two
+builders at once included), a progress line per FMU built, silence when warm; the environment's
+``SLUNGLOAD_BUILD_DIR`` wins."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description
+
+from fmus import build
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEC = next(s for s in build.FMUS if s.name == "actuator_omni8")   # the quickest to compile (~4 s)
+_BUILDER = "import sys; from fmus import build; print(build.build_fmu(build.FMUS[int(sys.argv[1])]))"
+
+
+def _cache_env(cache: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "SLUNGLOAD_BUILD_DIR"}
+    env.update(XDG_CACHE_HOME=str(cache), PYTHONPATH=str(ROOT))
+    return env
+
+
+@pytest.fixture()
+def user_cache(tmp_path, monkeypatch):
+    """An empty per-user cache (``$XDG_CACHE_HOME``), no ``SLUNGLOAD_BUILD_DIR``."""
+    monkeypatch.delenv("SLUNGLOAD_BUILD_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+@pytest.fixture(scope="module")
+def two_cold_builders(tmp_path_factory):
+    """Two processes building the same FMU at once into an empty cache: (cache, their outputs)."""
+    cache = tmp_path_factory.mktemp("cache")
+    cmd = [sys.executable, "-c", _BUILDER, str(build.FMUS.index(SPEC))]
+    procs = [subprocess.Popen(cmd, env=_cache_env(cache), cwd=cache, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    return cache, [p.communicate(timeout=300) + (p.returncode,) for p in procs]
+
+
+def test_the_default_folder_is_the_user_cache_keyed_by_version_and_compiler(user_cache, monkeypatch):
+    folder = build.default_build_dir()
+    assert folder.parent == user_cache / "slungload"
+    assert re.fullmatch(r"\d[^-]*-[0-9a-f]{12}", folder.name) and folder.name == build.cache_key()
+    monkeypatch.setattr(build, "_compiler_identity", lambda cc="gcc": "gcc (Other) 99.1\nx86_64-linux-gnu")
+    assert build.default_build_dir() != folder          # another compiler, another folder
+    monkeypatch.setattr(build, "_package_version", lambda: "9.9.9")
+    assert build.default_build_dir().name.startswith("9.9.9-")
+
+
+def test_slungload_build_dir_wins(user_cache, tmp_path, monkeypatch):
+    monkeypatch.setenv("SLUNGLOAD_BUILD_DIR", str(tmp_path / "mine"))
+    assert build.default_build_dir() == (tmp_path / "mine").resolve()
+    assert build.fmu_path("plant") == (tmp_path / "mine" / "fmus" / "plant.fmu").resolve()
+
+
+@pytest.mark.slow
+def test_two_concurrent_cold_builders_build_once_one_valid_fmu(two_cold_builders):
+    """Both succeed with the same path; one compiled (its progress line), the other did not."""
+    cache, results = two_cold_builders
+    assert [rc for _, _, rc in results] == [0, 0], [err for _, err, _ in results]
+    paths = {Path(out.strip()) for out, _, _ in results}
+    assert len(paths) == 1
+    (fmu,) = paths
+    assert fmu.parents[2] == cache / "slungload" and fmu.name == "actuator_omni8.fmu"
+    said = [err for _, err, _ in results]
+    built = [e for e in said if re.search(r"^building actuator_omni8\.fmu \(FMI 2\.0\) \.\.\. \d+\.\d s$", e, re.M)]
+    assert len(built) == 1, said
+    (other,) = [e for e in said if e not in built]   # it waited for the first, or came after it: silent
+    assert other in ("waiting for another process building actuator_omni8.fmu (FMI 2.0) ...\n", ""), said
+    assert zipfile.ZipFile(fmu).testzip() is None
+    assert read_model_description(str(fmu)).modelName == SPEC.contract().model_name
+    assert not list(fmu.parent.glob("*.part"))
+
+
+@pytest.mark.slow
+def test_a_warm_build_is_silent_and_compiles_nothing(two_cold_builders, monkeypatch, capfd):
+    cache, results = two_cold_builders
+    monkeypatch.delenv("SLUNGLOAD_BUILD_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(cache))
+
+    def no_gcc(*args, **kw):
+        raise AssertionError(f"compiled when warm: {args}")
+
+    monkeypatch.setattr(build, "_run_gcc", no_gcc)
+    before = Path(results[0][0].strip()).stat().st_mtime_ns
+    assert str(build.build_fmu(SPEC)) == results[0][0].strip()
+    assert Path(results[0][0].strip()).stat().st_mtime_ns == before
+    assert capfd.readouterr() == ("", "")
+
+
+def test_a_twin_library_built_cold_says_so_and_warm_is_silent(tmp_path, capfd):
+    build.TWIN_LIBRARIES["test_tiny"] = ("common/linalg.c", "common/linalg.h")
+    try:
+        lib = build.twin_library("test_tiny", tmp_path)
+        err = capfd.readouterr().err
+        assert re.fullmatch(r"building test_tiny \(twin library\) \.\.\. \d+\.\d s\n", err), err
+        assert build.twin_library("test_tiny", tmp_path) == lib and lib.is_file()
+        assert capfd.readouterr() == ("", "")
+    finally:
+        del build.TWIN_LIBRARIES["test_tiny"]
