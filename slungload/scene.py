@@ -8,6 +8,8 @@ Like :mod:`slungload.defaults`, this module knows the plant's conventions (issue
 from __future__ import annotations
 
 import json
+import math
+import re
 from collections.abc import Mapping
 from typing import Any
 
@@ -19,19 +21,47 @@ SCENE_TOPIC = "/scene"
 SCENE_SCHEMA_NAME = "foxglove.SceneUpdate"
 
 
-def _rx(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+# A rotation is kept as its three columns; right-multiplying by an elementary rotation mixes two of them.
+_Cols = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 
-def _ry(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+def _mix(u: tuple[float, ...], v: tuple[float, ...], c: float, s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``(c u + s v, -s u + c v)``."""
+    return ((c * u[0] + s * v[0], c * u[1] + s * v[1], c * u[2] + s * v[2]),
+            (c * v[0] - s * u[0], c * v[1] - s * u[1], c * v[2] - s * u[2]))
 
 
-def _rz(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+def _times_rx(m: _Cols, a: float) -> _Cols:
+    y, z = _mix(m[1], m[2], math.cos(a), math.sin(a))
+    return (m[0], y, z)   # type: ignore[return-value]
+
+
+def _times_ry(m: _Cols, a: float) -> _Cols:
+    z, x = _mix(m[2], m[0], math.cos(a), math.sin(a))
+    return (x, m[1], z)   # type: ignore[return-value]
+
+
+def _times_rz(m: _Cols, a: float) -> _Cols:
+    x, y = _mix(m[0], m[1], math.cos(a), math.sin(a))
+    return (x, y, m[2])   # type: ignore[return-value]
+
+
+_EYE: _Cols = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def _chain(q: Any, lengths: tuple[float, float, float]) -> tuple[tuple[float, ...], tuple[float, ...],
+                                                                   tuple[float, ...], _Cols]:
+    """:func:`chain_positions` in floats (a few microseconds: it runs once per logged instant)."""
+    q = [float(x) for x in q]
+    R1 = _times_rz(_times_ry(_times_rx(_EYE, q[0]), q[1]), q[2])
+    R2 = _times_ry(_times_rx(R1, q[3]), q[4])
+    R3 = _times_ry(_times_rx(R2, q[5]), q[6])
+    L1, L2, L3 = lengths
+    z1, z2, z3 = R1[2], R2[2], R3[2]
+    hook = (0.0 - L1 * z1[0], 0.0 - L1 * z1[1], 0.0 - L1 * z1[2])   # L R (0, 0, -1), 0.0 rather than -0.0
+    platform = (hook[0] - L2 * z2[0], hook[1] - L2 * z2[1], hook[2] - L2 * z2[2])
+    load = (platform[0] - L3 * z3[0], platform[1] - L3 * z3[1], platform[2] - L3 * z3[2])
+    return hook, platform, load, R2
 
 
 def chain_positions(q: np.ndarray, lengths: tuple[float, float, float],
@@ -44,32 +74,22 @@ def chain_positions(q: np.ndarray, lengths: tuple[float, float, float],
     >>> load.tolist()
     [0.0, 0.0, -2.25]
     """
-    L1, L2, L3 = lengths
-    down = np.array([0.0, 0.0, -1.0])
-    R1 = _rx(q[0]) @ _ry(q[1]) @ _rz(q[2])
-    R2 = R1 @ _rx(q[3]) @ _ry(q[4])
-    R3 = R2 @ _rx(q[5]) @ _ry(q[6])
-    hook = L1 * (R1 @ down)
-    platform = hook + L2 * (R2 @ down)
-    load = platform + L3 * (R3 @ down)
-    return hook, platform, load, R2
+    hook, platform, load, R2 = _chain(q, lengths)
+    return np.array(hook), np.array(platform), np.array(load), np.array(R2).T
 
 
-def _quaternion(R: np.ndarray) -> dict[str, float]:
-    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
-    x = np.copysign(np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2.0, R[2, 1] - R[1, 2])
-    y = np.copysign(np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2.0, R[0, 2] - R[2, 0])
-    z = np.copysign(np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2.0, R[1, 0] - R[0, 1])
-    return {"x": float(x), "y": float(y), "z": float(z), "w": float(w)}
+def _quat(c: Any) -> dict[str, float]:
+    """The unit quaternion of the rotation whose columns are ``c`` (``c[j][i]`` is ``R[i, j]``)."""
+    r00, r11, r22 = c[0][0], c[1][1], c[2][2]
+    w = math.sqrt(max(0.0, 1.0 + r00 + r11 + r22)) / 2.0
+    x = math.copysign(math.sqrt(max(0.0, 1.0 + r00 - r11 - r22)) / 2.0, c[1][2] - c[2][1])
+    y = math.copysign(math.sqrt(max(0.0, 1.0 - r00 + r11 - r22)) / 2.0, c[2][0] - c[0][2])
+    z = math.copysign(math.sqrt(max(0.0, 1.0 - r00 - r11 + r22)) / 2.0, c[0][1] - c[1][0])
+    return {"x": x, "y": y, "z": z, "w": w}
 
 
 def _pt(p: np.ndarray) -> dict[str, float]:
     return {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])}
-
-
-def _pose(p: np.ndarray, R: np.ndarray | None = None) -> dict[str, Any]:
-    identity = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
-    return {"position": _pt(p), "orientation": _quaternion(R) if R is not None else identity}
 
 
 def _color(r: float, g: float, b: float, a: float = 1.0) -> dict[str, float]:
@@ -79,21 +99,36 @@ def _color(r: float, g: float, b: float, a: float = 1.0) -> dict[str, float]:
 def scene_update(t: float, q: np.ndarray, lengths: tuple[float, float, float],
                  origin: np.ndarray | None = None) -> dict[str, Any]:
     """A ``foxglove.SceneUpdate`` message (as a dict) drawing the chain at time ``t``."""
-    o = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
-    hook, platform, load, R2 = chain_positions(q, lengths)
-    hook, platform, load = hook + o, platform + o, load + o
-    sec = int(np.floor(t))
-    stamp = {"sec": sec, "nsec": int(round((t - sec) * 1e9))}
+    return _message(_values(t, q, lengths, origin))
+
+
+def _values(t: float, q: Any, lengths: tuple[float, float, float], origin: Any = None) -> list[Any]:
+    """What changes from one scene to the next: the stamp (sec, nsec), the origin, hook, platform and
+    load positions, the platform's quaternion (x, y, z, w), in :func:`_message`'s order."""
+    o = (0.0, 0.0, 0.0) if origin is None else tuple(float(x) for x in origin)
+    hook, platform, load, R2 = _chain(q, lengths)
+    sec = int(math.floor(t))
+    out: list[Any] = [sec, int(round((t - sec) * 1e9)), *o]
+    for p in (hook, platform, load):
+        out.extend(x + y for x, y in zip(p, o))
+    return out + list(_quat(R2).values())
+
+
+def _message(v: Any) -> dict[str, Any]:
+    """The scene message of :func:`_values`' ``v`` (numbers, or the markers of a template)."""
+    o, hook, platform, load = (dict(zip("xyz", v[i: i + 3])) for i in (2, 5, 8, 11))
+    pose = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
     entity = {
-        "timestamp": stamp, "frame_id": "world", "id": "slungload", "lifetime": {"sec": 0, "nsec": 0},
-        "frame_locked": False, "metadata": [],
-        "lines": [{"type": 0, "pose": _pose(np.zeros(3)), "thickness": 0.01, "scale_invariant": False,
-                   "points": [_pt(o), _pt(hook), _pt(platform), _pt(load)], "color": _color(0.2, 0.2, 0.2),
+        "timestamp": {"sec": v[0], "nsec": v[1]}, "frame_id": "world", "id": "slungload",
+        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, "metadata": [],
+        "lines": [{"type": 0, "pose": pose, "thickness": 0.01, "scale_invariant": False,
+                   "points": [o, hook, platform, load], "color": _color(0.2, 0.2, 0.2),
                    "colors": [], "indices": []}],
-        "spheres": [{"pose": _pose(hook), "size": _pt(np.full(3, 0.05)), "color": _color(0.9, 0.6, 0.1)},
-                    {"pose": _pose(load), "size": _pt(np.full(3, 0.12)), "color": _color(0.8, 0.1, 0.1)}],
-        "cubes": [{"pose": _pose(platform, R2), "size": {"x": 0.5, "y": 0.5, "z": 0.08},
-                   "color": _color(0.1, 0.4, 0.9, 0.8)}],
+        "spheres": [{"pose": {**pose, "position": hook}, "size": _pt(np.full(3, 0.05)), "color": _color(0.9, 0.6, 0.1)},
+                    {"pose": {**pose, "position": load}, "size": _pt(np.full(3, 0.12)),
+                     "color": _color(0.8, 0.1, 0.1)}],
+        "cubes": [{"pose": {"position": platform, "orientation": dict(zip("xyzw", v[14:18]))},
+                   "size": {"x": 0.5, "y": 0.5, "z": 0.08}, "color": _color(0.1, 0.4, 0.9, 0.8)}],
         "arrows": [], "cylinders": [], "triangles": [], "texts": [], "models": [],
     }
     return {"deletions": [], "entities": [entity]}
@@ -118,6 +153,10 @@ class SceneChannel:
         index = {n: i for i, n in enumerate(names)}
         self.slots = np.array([index[f"plant.q[{i}]"] for i in range(1, 8)], dtype=np.intp)
         self.lengths = lengths
+        # the message as text with a slot per number (json.dumps writes a float as its repr)
+        text = json.dumps(_message([f"@@{i}@@" for i in range(18)])).replace("%", "%%")
+        self._order = [int(i) for i in re.findall(r'"@@(\d+)@@"', text)]
+        self._template = re.sub(r'"@@\d+@@"', "%r", text)
 
     @classmethod
     def for_names(cls, names: list[str], parameters: Mapping[str, float]) -> SceneChannel | None:
@@ -128,7 +167,11 @@ class SceneChannel:
         return cls(names, lengths)  # type: ignore[arg-type]
 
     def message(self, t: float, signals: np.ndarray) -> bytes:
-        return json.dumps(scene_update(t, signals[self.slots], self.lengths)).encode()
+        """The scene at ``t`` as JSON: the same bytes as ``json.dumps(scene_update(...))``."""
+        v = _values(t, signals[self.slots].tolist(), self.lengths)
+        if not all(map(math.isfinite, v[2:])):   # NaN and inf as json.dumps writes them
+            return json.dumps(_message(v)).encode()
+        return (self._template % tuple([v[i] for i in self._order])).encode()
 
 
 def scene_channels(asm: Any) -> list[SceneChannel]:

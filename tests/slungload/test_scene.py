@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -52,3 +54,18 @@ def test_platform_quaternion_is_its_rotation(seed):
                   [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                   [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
     np.testing.assert_allclose(R, R2, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [6, 7])
+def test_the_channel_writes_the_bytes_of_scene_update(seed):
+    """The channel's template gives exactly ``json.dumps(scene_update(...))``, NaN included."""
+    from slungload.scene import SceneChannel
+
+    names = [f"plant.q[{i}]" for i in range(1, 8)] + ["plant.F_x"]
+    ch = SceneChannel(names, (0.9, 0.6, 0.75))
+    sig = np.random.default_rng(seed).uniform(-1.2, 1.2, 8)
+    for t in (0.0, 1.25, 7.999):
+        assert ch.message(t, sig) == json.dumps(scene_update(t, sig[:7], (0.9, 0.6, 0.75))).encode()
+    sig[2] = np.nan
+    assert ch.message(0.5, sig) == json.dumps(scene_update(0.5, sig[:7], (0.9, 0.6, 0.75))).encode()
+    assert b"NaN" in ch.message(0.5, sig)
