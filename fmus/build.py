@@ -139,12 +139,13 @@ def _package_version() -> str:
 
 @functools.lru_cache(maxsize=None)
 def _compiler_identity(cc: str = "gcc") -> str:
-    """``cc --version`` and ``cc -dumpmachine`` (what the compiler is, and for which target)."""
+    """``cc --version`` and ``cc -dumpmachine`` (what the compiler is, and for which target); empty
+    without a compiler (a build then says that gcc is missing)."""
     try:
         out = [subprocess.run([cc, arg], capture_output=True, text=True, check=False).stdout
                for arg in ("--version", "-dumpmachine")]
-    except FileNotFoundError as exc:
-        raise BuildError(f"{cc} was not found on PATH; it is needed to build the FMUs") from exc
+    except OSError:
+        return ""
     return "\n".join(out)
 
 

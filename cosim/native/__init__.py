@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import ctypes
-import fcntl
 import functools
 import hashlib
 import os
@@ -96,6 +95,8 @@ def _compile(name: str, src: Path, out: Path, cc: str | None, without: str) -> b
     if cc is None:
         warnings.warn(f"cosim: no C compiler for the native helper {name}.c; {without}", RuntimeWarning, stacklevel=3)
         return False
+    import fcntl  # POSIX, as the helpers are
+
     out.parent.mkdir(parents=True, exist_ok=True)
     lock = os.open(out.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o644)
     try:

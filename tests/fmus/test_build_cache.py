@@ -106,3 +106,16 @@ def test_a_twin_library_built_cold_says_so_and_warm_is_silent(tmp_path, capfd):
         assert capfd.readouterr() == ("", "")
     finally:
         del build.TWIN_LIBRARIES["test_tiny"]
+
+
+def test_without_gcc_the_folder_is_named_and_a_build_says_gcc_is_missing(user_cache, monkeypatch, tmp_path):
+    """No compiler on PATH: the cache folder still has a name (a run of prebuilt FMUs needs none);
+    a build fails naming gcc."""
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    build._compiler_identity.cache_clear()
+    try:
+        assert build.default_build_dir().parent == user_cache / "slungload"
+        with pytest.raises(build.BuildError, match="gcc was not found on PATH"):
+            build.build_fmu(SPEC, tmp_path / "b", force=True)
+    finally:
+        build._compiler_identity.cache_clear()
