@@ -15,9 +15,12 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SCENE_TOPIC", "SCENE_SCHEMA_NAME", "chain_positions", "scene_update", "SceneChannel", "scene_channels"]
+__all__ = ["SCENE_TOPIC", "SCENE_SCHEMA_NAME", "SCENE_DIGITS", "chain_positions", "scene_update", "SceneChannel",
+           "scene_channels"]
 
 SCENE_TOPIC = "/scene"
+#: Significant digits of the scene channel's numbers (a view: 1 nm on a 1 m chain).
+SCENE_DIGITS = 9
 SCENE_SCHEMA_NAME = "foxglove.SceneUpdate"
 
 
@@ -153,10 +156,11 @@ class SceneChannel:
         index = {n: i for i, n in enumerate(names)}
         self.slots = np.array([index[f"plant.q[{i}]"] for i in range(1, 8)], dtype=np.intp)
         self.lengths = lengths
-        # the message as text with a slot per number (json.dumps writes a float as its repr)
+        # the message as text with a slot per number: the stamp's integers, then floats to
+        # SCENE_DIGITS significant digits (a repr of each would cost 4 times as much)
         text = json.dumps(_message([f"@@{i}@@" for i in range(18)])).replace("%", "%%")
         self._order = [int(i) for i in re.findall(r'"@@(\d+)@@"', text)]
-        self._template = re.sub(r'"@@\d+@@"', "%r", text)
+        self._template = re.sub(r'"@@(\d+)@@"', lambda m: "%d" if int(m.group(1)) < 2 else f"%.{SCENE_DIGITS}g", text)
 
     @classmethod
     def for_names(cls, names: list[str], parameters: Mapping[str, float]) -> SceneChannel | None:
@@ -167,7 +171,8 @@ class SceneChannel:
         return cls(names, lengths)  # type: ignore[arg-type]
 
     def message(self, t: float, signals: np.ndarray) -> bytes:
-        """The scene at ``t`` as JSON: the same bytes as ``json.dumps(scene_update(...))``."""
+        """The scene at ``t`` as JSON: :func:`scene_update`'s message, its positions and quaternion to
+        :data:`SCENE_DIGITS` significant digits (the exact state is logged on ``/plant``)."""
         v = _values(t, signals[self.slots].tolist(), self.lengths)
         if not all(map(math.isfinite, v[2:])):   # NaN and inf as json.dumps writes them
             return json.dumps(_message(v)).encode()

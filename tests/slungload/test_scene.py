@@ -56,16 +56,36 @@ def test_platform_quaternion_is_its_rotation(seed):
     np.testing.assert_allclose(R, R2, atol=1e-12)
 
 
+def _numbers(msg):
+    """The message's keys in order and its numbers, flattened."""
+    if isinstance(msg, dict):
+        keys, nums = [], []
+        for k, v in msg.items():
+            kk, nn = _numbers(v)
+            keys += [k, *kk]
+            nums += nn
+        return keys, nums
+    if isinstance(msg, list):
+        out = [_numbers(v) for v in msg]
+        return [k for kk, _ in out for k in kk], [n for _, nn in out for n in nn]
+    return ([], [msg]) if isinstance(msg, (int, float)) and not isinstance(msg, bool) else ([repr(msg)], [])
+
+
 @pytest.mark.parametrize("seed", [6, 7])
-def test_the_channel_writes_the_bytes_of_scene_update(seed):
-    """The channel's template gives exactly ``json.dumps(scene_update(...))``, NaN included."""
-    from slungload.scene import SceneChannel
+def test_the_channel_writes_scene_update_to_its_digits(seed):
+    """The channel's template gives ``scene_update``'s message, each number to 9 significant digits
+    (relative error at most 5e-9), the stamp's integers exact; NaN as json.dumps writes it."""
+    from slungload.scene import SCENE_DIGITS, SceneChannel
 
     names = [f"plant.q[{i}]" for i in range(1, 8)] + ["plant.F_x"]
     ch = SceneChannel(names, (0.9, 0.6, 0.75))
     sig = np.random.default_rng(seed).uniform(-1.2, 1.2, 8)
-    for t in (0.0, 1.25, 7.999):
-        assert ch.message(t, sig) == json.dumps(scene_update(t, sig[:7], (0.9, 0.6, 0.75))).encode()
+    assert SCENE_DIGITS == 9
+    for t in (0.0, 1.25, 7.999, 3e9):
+        got, want = _numbers(json.loads(ch.message(t, sig))), _numbers(scene_update(t, sig[:7], (0.9, 0.6, 0.75)))
+        assert got[0] == want[0]
+        assert got[1][:2] == want[1][:2] and all(isinstance(x, int) for x in got[1][:2])   # sec, nsec
+        np.testing.assert_allclose(got[1], want[1], rtol=5e-9, atol=0)
     sig[2] = np.nan
     assert ch.message(0.5, sig) == json.dumps(scene_update(0.5, sig[:7], (0.9, 0.6, 0.75))).encode()
     assert b"NaN" in ch.message(0.5, sig)
