@@ -6,8 +6,9 @@ Run: ``python benchmarks/bench_run.py [--repeat 3] [--no-cold] [--log-before REV
    may be shared: contention only adds), the build cache warm: Python's start-up, the imports
    (``cosim.cli``, the run's modules, the entry points), the scenario's load and validation, the
    FMU loading and set-up (the warm cache's stamps checked, the FMUs instantiated and
-   initialized, the controller's library loaded), the loop (its MCAP log shown apart), and the
-   files written after it (the log finalized, ``kpis.json``, ``timing.json``, ``plots.png``).
+   initialized, the controller's library loaded), the loop (its MCAP log shown apart), the KPIs,
+   ``plots.png`` (matplotlib's import and the figure) and the files written after the loop (the log
+   finalized, ``kpis.json``, ``timing.json``).
    The whole ``slungload run`` command is timed too, end to end.
 2. The cold build once: the same set-up into an empty per-user cache (every FMU, twin library
    and native helper the default run needs compiled), unless ``--no-cold``.
@@ -42,8 +43,19 @@ t_imports = time.perf_counter()
 from cosim.scenario import load_scenario
 sc = load_scenario(DEFAULT_SCENARIO)
 t_scenario = time.perf_counter()
-parts = {"assemble": 0.0, "loop": 0.0, "log": 0.0}
+parts = {"assemble": 0.0, "loop": 0.0, "log": 0.0, "kpis": 0.0, "plots": 0.0}
 real_assemble, real_run, real_log = cosim.run.assemble, cosim.master.Master.run, cosim.mcaplog.McapLogger.__call__
+real_kpis, real_load_one = cosim.run.compute_kpis, cosim.run.plugins.load_one
+def kpis(*a, **k):
+    t = time.perf_counter(); out = real_kpis(*a, **k); parts["kpis"] += time.perf_counter() - t; return out
+def load_one(group, *a, **k):   # the plot function: its import (matplotlib) and its call
+    if group != "slungload.plots":
+        return real_load_one(group, *a, **k)
+    t = time.perf_counter(); fn = real_load_one(group, *a, **k); parts["plots"] += time.perf_counter() - t
+    def timed(*a, **k):
+        t = time.perf_counter(); out = fn(*a, **k); parts["plots"] += time.perf_counter() - t; return out
+    return timed
+cosim.run.compute_kpis, cosim.run.plugins.load_one = kpis, load_one
 def assemble(*a, **k):
     t = time.perf_counter(); out = real_assemble(*a, **k); parts["assemble"] += time.perf_counter() - t; return out
 def run(self, *a, **k):
@@ -55,8 +67,8 @@ t = time.perf_counter()
 cosim.run.run_scenario(sc, sys.argv[1], plots=True)
 total = time.perf_counter() - t
 print(json.dumps({"imports": t_imports - t_start, "scenario": t_scenario - t_imports, "setup": parts["assemble"],
-                  "loop": parts["loop"], "log": parts["log"],
-                  "files": total - parts["assemble"] - parts["loop"]}))
+                  "loop": parts["loop"], "log": parts["log"], "kpis": parts["kpis"], "plots": parts["plots"],
+                  "files": total - parts["assemble"] - parts["loop"] - parts["kpis"] - parts["plots"]}))
 """
 
 
@@ -165,11 +177,12 @@ def main() -> None:
           f"(best of {args.repeat}):")
     rows = [("python start-up", "python"), ("imports", "imports"), ("scenario load + validate", "scenario"),
             ("FMU loading + set-up", "setup"), ("the loop", "loop"), ("  of which the MCAP log", "log"),
-            ("writing files (log, kpis, timing, plots)", "files")]
+            ("KPIs (from the record)", "kpis"), ("plots.png (matplotlib's import and the figure)", "plots"),
+            ("writing files (log finalized, kpis, timing)", "files")]
     for label, key in rows:
-        print(f"  {label:42s} {best[key]:7.3f}")
-    print(f"  {'sum of the best parts':42s} {sum(best[k] for _, k in rows if k != 'log'):7.3f}")
-    print(f"  {'`slungload run` command, end to end':42s} {cmd:7.3f}")
+        print(f"  {label:48s} {best[key]:7.3f}")
+    print(f"  {'sum of the best parts':48s} {sum(best[k] for _, k in rows if k != 'log'):7.3f}")
+    print(f"  {'`slungload run` command, end to end':48s} {cmd:7.3f}")
 
     print(f"\nMCAP log, CPU us per logged row ({args.rows} rows, best of {args.repeat}):")
     for label, blocks, scene in logs:
