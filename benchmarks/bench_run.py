@@ -12,8 +12,9 @@ Run: ``python benchmarks/bench_run.py [--repeat 3] [--no-cold] [--log-before REV
    The whole ``slungload run`` command is timed too, end to end.
 2. The cold build once: the same set-up into an empty per-user cache (every FMU, twin library
    and native helper the default run needs compiled), unless ``--no-cold``.
-3. The MCAP log per logged row of the default system's signals (block channels alone, and with
-   the scene channel ``slungload run`` adds), CPU time: this tree's logger and, with
+3. The MCAP log per logged row of the default system's signals as a run records them (every 20 ms
+   of ``--rows`` x 20 ms of the default run; block channels alone, and with the scene channel
+   ``slungload run`` adds; chunks flushed every 0.5 s simulated as in a run), CPU time: this tree's logger and, with
    ``--log-before REV``, the logger of git revision ``REV`` in the same process.
 """
 
@@ -131,18 +132,19 @@ def log_cost(rev: str | None, rows: int, repeat: int) -> tuple[float, float]:
         cls = _module_at(rev, "cosim/mcaplog.py", "cosim._mcaplog_before").McapLogger
         old = _module_at(rev, "slungload/scene.py", "slungload._scene_before")
         scene = [old.SceneChannel(names, ch.lengths) for ch in scene]
-    signals = asm.master.run(n_steps=1000).values[-1]    # the signals 1 s into the run
+    record = asm.master.run(n_steps=20 * rows)   # the run's own signals, recorded at the scenario's 50 Hz
+    times, values = record.time[:rows], record.values[:rows]
     out = []
     for extra in ([], scene):
         best = float("inf")
         for _ in range(repeat):
             with tempfile.TemporaryDirectory() as tmp:
                 log = cls(Path(tmp) / "run.mcap", names, extra=extra)
-                t = time.process_time()
-                for k in range(rows):
-                    log(0.02 * k, signals)
+                start = time.process_time()
+                for t, signals in zip(times, values):
+                    log(float(t), signals)
                 log.close()
-                best = min(best, (time.process_time() - t) / rows * 1e6)
+                best = min(best, (time.process_time() - start) / len(times) * 1e6)
         out.append(best)
     return out[0], out[1]
 
@@ -152,7 +154,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-cold", action="store_true", help="skip the cold build (about 90 s to 3 min)")
     ap.add_argument("--log-before", metavar="REV", help="also time the MCAP logger of git revision REV")
-    ap.add_argument("--rows", type=int, default=2000, help="rows logged per MCAP figure")
+    ap.add_argument("--rows", type=int, default=1000, help="rows logged per MCAP figure (at most 1000: 20 s)")
     args = ap.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
