@@ -23,7 +23,8 @@ from controllers.presets import TABLE_I  # noqa: E402
 from cosim.kpi import overshoot  # noqa: E402
 from fmus.actuator import alloc_ctypes  # noqa: E402
 from fmus.plant.twin import PlantTwin  # noqa: E402
-from tests.controllers.closed_loop import Allocator, response_time, simulate  # noqa: E402
+from slungload.analysis.prediction import simulate_zoh  # noqa: E402
+from tests.controllers.loop import Allocator, settling_time  # noqa: E402
 
 #: Table II of the paper: (response times q6, q7; peaks q6, q7; energy).
 PAPER = {("CA-FL", "S1"): "7.44, 9.69; 0.047, 0.043; 21870",
@@ -46,10 +47,10 @@ def main():
         print("|---|---|---|---|---|---|---|")
         for label, preset, law in CASES:
             for sc, q0 in (("S1", TABLE_I["scenario-1"]), ("S2", TABLE_I["scenario-2"])):
-                run = simulate(plant, build_controller(preset, law=law), q0, T=20.0,
-                               allocator=Allocator(lib))
-                rt = [response_time(run.t, run.x[:, j]) for j in (5, 6)]
-                os_ = [overshoot(run.x[:, j]) for j in (5, 6)]
+                run = simulate_zoh(plant, build_controller(preset, law=law), q0, T=20.0,
+                                   actuator=Allocator(lib))
+                rt = [settling_time(run, j) for j in (5, 6)]
+                os_ = [overshoot(run.X[:, j]) for j in (5, 6)]
                 print(f"| {sc} {label} | {rt[0]:.2f}, {rt[1]:.2f} | {os_[0]:.3f}, {os_[1]:.3f} | "
                       f"{run.energy:.0f} | {run.F.max():.2f} | "
                       f"{np.linalg.norm(run.u_cmd[0]):.0f} | {PAPER.get((label, sc), '-')} |",

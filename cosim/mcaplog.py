@@ -324,7 +324,7 @@ def decode_message(schema: Schema | None, channel: Channel, data: bytes) -> dict
     {'t': 0.5, 'q': [1.0, 2.0]}
     """
     if channel.message_encoding == "json":
-        return json.loads(data)  # type: ignore[no-any-return]
+        return json.loads(data)
     if channel.message_encoding != "ros1" or schema is None or schema.encoding != "ros1msg":
         raise ValueError(f"MCAP channel '{channel.topic}': message encoding '{channel.message_encoding}' "
                          "is not one a cosim log uses (json, or ros1 with a ros1msg schema)")
