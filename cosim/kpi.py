@@ -383,6 +383,7 @@ class RunningStatistics:
 
     Examples
     --------
+    >>> import math
     >>> s = RunningStatistics(["b.y"])
     >>> s.update(np.array([[1.0], [3.0]])); s.update(np.array([[2.0]]))
     >>> s.as_dict()["b.y"] == {"min": 1.0, "max": 3.0, "mean": 2.0, "final": 2.0, "rms": math.sqrt(14 / 3)}

@@ -76,7 +76,7 @@ def test_all_problems_listed_at_once():
         name: x
         simulation: {duration: -1}
         controler: {name: pd}
-        logging: {rate: 0, every: 3}
+        logging: {rate: -1, every: 3}
     """)
     assert len(e.problems) == 4, e.problems
     lines = [p.split(":")[1] for p in e.problems]
