@@ -87,3 +87,18 @@ def test_review2_a_relative_quantity_of_zero_is_minus_one():
     ctx = _Context({"a": a, "b": b})
     assert ctx.quantity({"kpi": "max_motor_force_N", "relative_to": "b"}, a, "x") == -1.0
     assert ctx.quantity({"kpi": "max_motor_force_N", "relative_to": "a"}, b, "x") is None   # 5 / 0: none
+
+
+def test_review2_two_studies_of_one_name_are_refused_before_any_run(tmp_path: Path):
+    """REVIEW2 DEFECT (lost data): load_studies (report.py) takes two files whose scenarios have
+    the same ``name:``; run_studies then runs both into ``out/runs/<name>`` (the second's files
+    replace the first's), write_report copies both plots to ``figures/<name>.png``, and the
+    report's studies by name (_Context.by) keep only the second: the first run is lost."""
+    from slungload.report import load_studies
+
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    for stem in ("wind_a", "wind_b"):
+        (folder / f"{stem}.yaml").write_text(_STUDY.format(name="wind") + "paper:\n  figure: Fig 9\n  source: V.E\n")
+    with pytest.raises(errors.ScenarioError, match="wind"):
+        load_studies(folder)
