@@ -46,3 +46,55 @@ def test_review2_a_tap_that_swaps_its_buffer_at_flush_gets_every_row_on_every_pa
         t, rows = taps[path].rows()
         assert t.tobytes() == ref_t.tobytes(), path
         assert rows.tobytes() == ref_rows.tobytes(), path
+
+
+class GuardedTap(Tap):
+    """A tap whose ``buf`` and ``t`` are the head of larger arrays: anything written past them
+    lands in the guard (large enough for every row of a run: the test itself corrupts nothing),
+    which must stay zero."""
+
+    def __init__(self, indices, chunk, t_dtype=np.float64):
+        super().__init__(indices, chunk)
+        self.big_buf = np.zeros((chunk + N + 16, len(self.indices)))   # room for every row of a run
+        self.big_t = np.zeros(2 * (chunk + N + 16), dtype=t_dtype)
+        self.buf, self.t = self.big_buf[:chunk], self.big_t[:chunk]
+
+    def guards_clean(self):
+        return not self.big_buf[len(self.t):].any() and not self.big_t[len(self.t):].any()
+
+
+def test_review2_a_tap_with_a_float32_time_column_is_written_as_on_the_per_step_path(loop_fmu, gain_lib):  # noqa: F811
+    """REVIEW2 DEFECT (memory safety): Master._step_run checks that a tap's ``buf`` is float64 and
+    C-contiguous but not ``t``'s dtype; fg_steps writes each time as a double into ``t``, so a
+    float32 ``t`` (which the per-step path fills correctly, rounded) gets garbage in its first
+    half and the rest is written past its end (a heap overflow when nothing guards it)."""
+    taps = {p: _tap_run(p, loop_fmu, gain_lib, GuardedTap([0], 8, np.float32)) for p in PATHS}
+    ref_t, _ = taps["python"].rows()
+    assert ref_t.dtype == np.float32 and len(ref_t) == N + 1
+    for path in ("per-step", "multi-step"):
+        t, _ = taps[path].rows()
+        assert taps[path].guards_clean(), f"{path}: written past the tap's t"
+        assert t.tobytes() == ref_t.tobytes(), path
+
+
+class NoResetTap(GuardedTap):
+    """A tap that breaks the contract: its flush keeps ``n`` (never resets it)."""
+
+    def flush(self):
+        self.chunks.append((self.t[: self.n].copy(), self.buf[: self.n].copy()))
+
+
+def test_review2_a_tap_that_does_not_reset_its_count_is_an_error_not_a_write_past_its_buffer(loop_fmu, gain_lib):  # noqa: F811
+    """REVIEW2 DEFECT (memory safety): fg_tap rows are written at ``n`` without checking
+    ``n < chunk``; a tap whose flush does not reset ``n`` makes the per-step path raise
+    (IndexError from ``tap.buf[n]``) but fg_steps writes row after row past the tap's arrays."""
+    outcome = {}
+    for path in PATHS:
+        tap = NoResetTap([0, 1], 8)
+        try:
+            _tap_run(path, loop_fmu, gain_lib, tap)
+            outcome[path] = "ran"
+        except IndexError:
+            outcome[path] = "IndexError"
+        assert tap.guards_clean(), f"{path}: written past the tap's arrays"
+    assert outcome == {p: "IndexError" for p in PATHS}
