@@ -98,3 +98,15 @@ def test_review2_a_tap_that_does_not_reset_its_count_is_an_error_not_a_write_pas
             outcome[path] = "IndexError"
         assert tap.guards_clean(), f"{path}: written past the tap's arrays"
     assert outcome == {p: "IndexError" for p in PATHS}
+
+
+def test_review2_a_tap_of_a_negative_index_takes_the_same_signal_on_every_path(loop_fmu, gain_lib):  # noqa: F811
+    """REVIEW2 DEFECT (wrong result, out-of-bounds read): the per-step path takes a tap's signals
+    with ``sig.take(indices)`` (index -1: the last signal; out of range: IndexError); fg_steps
+    reads ``sig[idx]`` unchecked, so -1 reads the double before the signal buffer."""
+    taps = {p: _tap_run(p, loop_fmu, gain_lib, Tap([-1], 8)) for p in PATHS}
+    _, ref_rows = taps["python"].rows()
+    assert len(ref_rows) == N + 1 and np.all(ref_rows == ref_rows[0]) and ref_rows[0, 0] == 0.3   # gain.c
+    for path in ("per-step", "multi-step"):
+        _, rows = taps[path].rows()
+        assert rows.tobytes() == ref_rows.tobytes(), path
