@@ -102,3 +102,41 @@ def test_review2_two_studies_of_one_name_are_refused_before_any_run(tmp_path: Pa
         (folder / f"{stem}.yaml").write_text(_STUDY.format(name="wind") + "paper:\n  figure: Fig 9\n  source: V.E\n")
     with pytest.raises(errors.ScenarioError, match="wind"):
         load_studies(folder)
+
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def test_review2_the_fl_gap_analysis_states_no_gap_when_ours_are_the_papers():
+    """REVIEW2 DEFECT (misleading: a conclusion written in, not computed): _fl_gap (report.py)
+    opens with "the FL gap is not explained", says "The KPI definition does not explain the gap"
+    and "The gap is unexplained by anything the paper gives" whatever the numbers: here our
+    response times and peaks are the paper's own, and the text still reports a gap."""
+    from cosim.scenario import load_scenario
+    from slungload.report import Study, _Context, _fl_gap
+
+    by = {}
+    for name in ("table2_s1_ca", "table2_s2_ca", "table2_s2_ca_pd"):
+        sc = load_scenario(SCENARIOS / f"{name}.yaml")
+        kpis = dict(sc.data["paper"]["kpis"])           # ours = the paper's
+        by[name] = Study(sc, RunOutcome(Result(["plant.q[6]"], np.empty(0), np.empty((0, 1))), kpis))
+    text = "\n".join(_fl_gap(list(by.values()), _Context(by)))
+    ours = [by[n].kpis["response_time_s"][j] for n in ("table2_s1_ca", "table2_s2_ca") for j in ("q6", "q7")]
+    assert f"Ours {min(ours):.1f}-{max(ours):.1f} s for the FL rows of Table II against the paper's " \
+           f"{min(ours):.1f}-{max(ours):.1f} s" in text      # the numbers: no gap
+    assert "gap" not in text, text
+
+
+def test_review2_the_initial_command_analysis_follows_the_command():
+    """REVIEW2 DEFECT (misleading: a conclusion written in): _a_initial_command (report.py) says
+    "The command at t = 0 is far beyond the motors ... The actuators therefore saturate at the
+    start" for any nonzero command; here it is 5 N, well within six 20 N motors."""
+    from slungload.report import Study, _a_initial_command, _Context
+
+    sc = parse_scenario(_STUDY.format(name="small") + "paper:\n  figure: Table II\n  source: T2\n"
+                        "  kpis: {energy_metric: 1}\n", "small.yaml")
+    r = Result(["controller.F_x", "controller.F_y"], np.array([0.0, 0.001]), np.array([[3.0, 4.0], [3.0, 4.0]]))
+    st = Study(sc, RunOutcome(r, {}))
+    text = "\n".join(_a_initial_command([st], _Context({"small": st})))
+    assert "5 to 5 N" in text                               # the number it computed
+    assert "far beyond the motors" not in text and "saturate at the start" not in text, text
