@@ -110,3 +110,43 @@ def test_review2_a_tap_of_a_negative_index_takes_the_same_signal_on_every_path(l
     for path in ("per-step", "multi-step"):
         _, rows = taps[path].rows()
         assert rows.tobytes() == ref_rows.tobytes(), path
+
+
+class FailingFlushTap(Tap):
+    """A tap whose writer fails (a full disk): flush raises."""
+
+    def flush(self):
+        raise OSError("no space left on device")
+
+
+class ClosingListener:
+    def __init__(self):
+        self.closed = None
+
+    def __call__(self, t, sig):
+        pass
+
+    def close(self, status, error):
+        self.closed = (status, error)
+
+
+def test_review2_a_tap_that_fails_to_flush_does_not_skip_closing_the_blocks_nor_hide_the_failure(loop_fmu, gain_lib):  # noqa: F811
+    """REVIEW2 DEFECT (lost data): Master.run calls _flush_taps() before _finish() and before
+    attaching the partial record to the exception (cosim/master.py, the ``except`` and the normal
+    end): a tap's flush that raises skips closing every block (FMU instances never freed,
+    listeners never closed) and, when the run had failed, replaces the run's error and drops its
+    partial record (no ``exc.result``: cosim.run then writes an empty record)."""
+    from cosim import errors
+
+    m = Master(_system(loop_fmu, gain_lib, gain={"fail_at": 0.255}), H)
+    listener = ClosingListener()
+    m.listeners.append(listener)
+    m.taps.append(FailingFlushTap([0], 1000))      # never full: flushed only at the end
+    try:
+        m.run(n_steps=N)
+        raised = None
+    except Exception as exc:  # noqa: BLE001 - which exception, and what it carries, is the point
+        raised = exc
+    assert listener.closed is not None, "the listeners (and blocks) were never closed"
+    assert isinstance(raised, errors.StepError), repr(raised)          # the run's own failure
+    assert len(raised.result.time) == 26                                # its partial record
