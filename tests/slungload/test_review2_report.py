@@ -27,13 +27,15 @@ def _study(name: str, paper: str, kpis: dict):
     "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metric}}\n  finding: 'ours {e:.2f}'\n",
     "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metric}}\n  claim: 'paper {e:.1%}'\n",
     "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metric, format: 'zz'}}\n  finding: 'ours {e}'\n",
-], ids=["format-spec-in-finding", "format-spec-in-claim", "bad-format"])
+    "  figure: Table II\n  source: T2\n  kpis: {response_time_s: {q6: '7.44', q7: 9.6}}\n",
+], ids=["format-spec-in-finding", "format-spec-in-claim", "bad-format", "paper-kpi-not-a-number"])
 def test_review2_a_text_the_report_cannot_format_is_refused_before_any_run(tmp_path: Path, paper: str):
     """REVIEW2 DEFECT (crash after every run): paper_problems (slungload/paper.py) checks only the
     field names of claim/finding, and the schema takes any string as ``format``; a format spec in
     the prose (``{e:.2f}``: the value is already a string) or a bad ``format`` passes
     load_studies, and render_report raises ValueError once every study has run (write_report
-    runs them all first)."""
+    runs them all first). So does a paper.kpis value that is not a number (the schema types
+    paper.kpis as any object): TypeError in the Table II analyses."""
     from slungload.report import load_studies, render_report
 
     folder = tmp_path / "scenarios"
@@ -44,7 +46,8 @@ def test_review2_a_text_the_report_cannot_format_is_refused_before_any_run(tmp_p
     except errors.ScenarioError as exc:   # the fix: refused before anything runs, naming the file and key
         assert f"{folder / 'bad.yaml'}:" in str(exc) and "paper." in str(exc)
         return
-    render_report([_study("bad", paper, {"energy_metric": 31560.0})])   # accepted: it must render
+    render_report([_study("bad", paper, {"energy_metric": 31560.0,
+                                         "response_time_s": {"q6": 8.0, "q7": 9.0}})])   # accepted: it must render
 
 
 def test_review2_a_kpi_missing_from_kpis_json_is_listed_as_not_computed():
