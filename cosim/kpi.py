@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import tempfile
 import weakref
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -16,6 +15,7 @@ from . import plugins
 from .blocks import parse_port_ref
 from .errors import ConnectionError as _ConnectionError
 from .master import Master, Result
+from .outputs import json_safe as _clean  # the one JSON rule: a non-finite number is None
 from .system import resolve_ports
 from .taps import Tap
 
@@ -288,21 +288,6 @@ def signal_statistics(result: Result, names: list[str] | None = None) -> dict[st
     return out
 
 
-def _clean(v: Any) -> Any:
-    if isinstance(v, Mapping):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if math.isfinite(f) else None
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
-
-
 def compute_kpis(result: Result) -> dict[str, Any]:
     """Merge the fragments of every registered KPI set that applies, with the run's status first.
 
@@ -326,8 +311,9 @@ def compute_kpis(result: Result) -> dict[str, Any]:
     applied = 0
     for fn in _kpi_sets().values():
         src = result
-        if full is not None and getattr(fn, "signals", None) is not None:
-            needed = expand_signals(full.names, fn.signals(full.names) or [])
+        declared = getattr(fn, "signals", None)
+        if full is not None and declared is not None:
+            needed = expand_signals(full.names, declared(full.names) or [])
             if needed and set(needed) <= set(full.record.names):
                 src = full.as_result(result)
         frag = fn(src)
