@@ -15,7 +15,7 @@ import yaml
 from . import errors
 from .scenario_schema import scenario_schema
 
-__all__ = ["Scenario", "load_scenario", "parse_scenario", "validate_document", "MAX_SCENARIO_BYTES",
+__all__ = ["Scenario", "load_scenario", "parse_scenario", "validate_document", "key_lines", "MAX_SCENARIO_BYTES",
            "MAX_YAML_NODES"]
 
 #: Largest scenario file read (bytes): real ones are a few kilobytes.
@@ -132,6 +132,40 @@ def _line_map(node: yaml.Node, prefix: tuple[Any, ...], out: dict[tuple[Any, ...
     elif isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):
             _line_map(item, prefix + (i,), out, dups, fname)
+
+
+def key_lines(node: yaml.Node | None, fname: str) -> tuple[dict[tuple[Any, ...], int], list[str]]:
+    """The line of every key of a composed YAML document, and its duplicate keys.
+
+    The map a :class:`Scenario` keeps in ``lines`` and :func:`validate_document` takes, for any
+    YAML file an application checks like a scenario (a manifest, a sweep).
+
+    Parameters
+    ----------
+    node : yaml.Node or None
+        The document as ``yaml.compose`` gives it (``None``: an empty document).
+    fname : str
+        The file named in the problems.
+
+    Returns
+    -------
+    lines : dict
+        ``{key path: 1-based line}``, a path being a tuple of mapping keys and list indices
+        (``()`` is the document).
+    duplicates : list of str
+        ``file:line: key 'a.b': duplicate key`` for each key given twice in a mapping.
+
+    Examples
+    --------
+    >>> lines, dups = key_lines(yaml.compose("a:\\n  b: 1\\n  b: 2\\nc: [x, y]\\n"), "f.yaml")
+    >>> lines[("a", "b")], lines[("c", 1)], dups
+    (3, 4, ["f.yaml:3: key 'a.b': duplicate key"])
+    """
+    lines: dict[tuple[Any, ...], int] = {}
+    dups: list[str] = []
+    if node is not None:
+        _line_map(node, (), lines, dups, fname)
+    return lines, dups
 
 
 def validate_document(data: Any, lines: dict[tuple[Any, ...], int], fname: str,

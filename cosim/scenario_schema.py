@@ -151,8 +151,9 @@ def scenario_schema() -> dict[str, Any]:
 
     Examples
     --------
-    >>> sorted(set(scenario_schema()["properties"]) - set(SCENARIO_SCHEMA["properties"]))  # slungload's
-    ['paper']
+    >>> schema = scenario_schema()          # the core, and whatever sections the application adds
+    >>> set(SCENARIO_SCHEMA["properties"]) <= set(schema["properties"]), schema["required"]
+    (True, ['name', 'simulation'])
     """
     from .plugins import default_system
 

@@ -35,8 +35,12 @@ def _cmd_report(args) -> int:
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    path = write_report(args.scenarios, args.out, args.only,
-                        progress=lambda name: print(f"running {name}", file=sys.stderr))
+    try:
+        path = write_report(args.scenarios, args.out, args.only,
+                            progress=lambda name: print(f"running {name}", file=sys.stderr))
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(path)
     return 0
 

@@ -6,7 +6,9 @@ manifest (``paper_studies.yaml`` beside this module) lists the figures and table
 order and every study the report expects. The section is validated with the scenario
 (:data:`PAPER_SCHEMA` is declared as ``SCENARIO_SECTIONS`` by :mod:`slungload.defaults`);
 :func:`paper_problems` adds the checks a JSON schema cannot make (every ``{name}`` of the prose
-is a quantity of ``show``).
+is a quantity of ``show``, with no format spec; every ``format`` formats a number; every
+``paper.kpis`` value is a number), so that a study the report cannot render is refused before
+anything runs.
 """
 
 from __future__ import annotations
@@ -19,10 +21,10 @@ from typing import Any
 import yaml
 
 from cosim import errors
-from cosim.scenario import Scenario, _line_map, validate_document
+from cosim.scenario import Scenario, key_lines, validate_document
 
 __all__ = ["PAPER_SCHEMA", "QUANTITY_SCHEMA", "MANIFEST", "Figure", "Manifest", "load_manifest", "paper_problems",
-           "LINEAR", "MEASURES", "STATS"]
+           "format_problem", "LINEAR", "MEASURES", "STATS"]
 
 #: Attributes of the study's law linearized at rest on its plant (:class:`~slungload.analysis.closed_loop.RestLoop`).
 LINEAR = ("max_real", "frequency", "fastest", "max_z", "min_stable_gain")
@@ -149,16 +151,21 @@ def load_manifest(path: str | Path = MANIFEST, analyses: tuple[str, ...] | None 
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as exc:
         raise errors.ScenarioError(f"{path}: not valid YAML: {exc}") from exc
-    lines: dict[tuple[Any, ...], int] = {}
-    if node is not None:
-        _line_map(node, (), lines, [], str(path))      # the scenario loader's key -> line map
-    problems = validate_document(data, lines, str(path), _MANIFEST_SCHEMA)
+    lines, dups = key_lines(node, str(path))      # the scenario loader's key -> line map
+    problems = dups + validate_document(data, lines, str(path), _MANIFEST_SCHEMA)
     if not problems:
         names = {f["figure"] for f in data["figures"]}
         for i, f in enumerate(data["figures"]):
             problems += [f"{path}:{lines.get(('figures', i, 'analyses', j), 1)}: key 'figures[{i}].analyses[{j}]': "
                          f"unknown analysis '{a}' (expected one of: {', '.join(analyses)})"
                          for j, a in enumerate(f.get("analyses") or []) if analyses is not None and a not in analyses]
+        for i, f in enumerate(data["figures"]):
+            for j, col in enumerate(f.get("columns") or []):
+                for key in ("format", "paper_format"):
+                    bad = format_problem(col.get(key))
+                    if bad:
+                        problems.append(f"{path}:{lines.get(('figures', i, 'columns', j, key), 1)}: key "
+                                        f"'figures[{i}].columns[{j}].{key}': {bad}")
         if len(names) != len(data["figures"]):
             problems.append(f"{path}: key 'figures': a figure is listed twice")
     if problems:
@@ -168,11 +175,41 @@ def load_manifest(path: str | Path = MANIFEST, analyses: tuple[str, ...] | None 
     return Manifest(figures, tuple(data["studies"]), path)
 
 
+def format_problem(spec: Any) -> str | None:
+    """Why ``spec`` cannot format the report's numbers (``None``: it can, or it is not given).
+
+    Examples
+    --------
+    >>> format_problem(".1%") is None
+    True
+    >>> print(format_problem("zz"))  # doctest: +ELLIPSIS
+    'zz' is not a format spec for a number (e.g. '.3g', '.1f', '+.1%'): Unknown format code 'z' ...
+    """
+    if spec is None:
+        return None
+    try:
+        format(1.5, spec)
+    except (ValueError, TypeError) as exc:
+        return f"{spec!r} is not a format spec for a number (e.g. '.3g', '.1f', '+.1%'): {exc}"
+    return None
+
+
+def _non_numbers(value: Any, path: tuple[str, ...]) -> list[tuple[tuple[str, ...], Any]]:
+    """The leaves of ``value`` (nested mappings) that are not numbers, with their key paths."""
+    if isinstance(value, dict):
+        return [bad for k, v in value.items() for bad in _non_numbers(v, path + (str(k),))]
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return []
+    return [(path, value)]
+
+
 def paper_problems(scenario: Scenario) -> list[str]:
     """What the schema cannot check in ``scenario``'s ``paper:`` section, each with file, line and key.
 
-    Every ``{name}`` in ``claim`` and ``finding`` must be a quantity of ``show``, and every key of
-    ``values`` too.
+    Every ``{name}`` in ``claim`` and ``finding`` must be a quantity of ``show`` given without a
+    format spec or conversion (the quantity's ``format`` says how it is printed), every key of
+    ``values`` a quantity of ``show``, every ``format`` a format spec for a number
+    (:func:`format_problem`) and every value of ``kpis`` (nested by key) a number.
 
     Examples
     --------
@@ -199,6 +236,14 @@ def paper_problems(scenario: Scenario) -> list[str]:
             continue
         problems += [f"{scenario.where('paper', key)}: '{{{f}}}' is not a quantity of paper.show ({have})"
                      for f in fields if f not in show]
+        problems += [f"{scenario.where('paper', key)}: "
+                     f"'{{{f}{'!' + conv if conv else ''}{':' + spec if spec else ''}}}': no format spec or "
+                     f"conversion in the text; write '{{{f}}}' and give the format as paper.show.{f}.format"
+                     for _, f, spec, conv in string.Formatter().parse(text) if f is not None and (spec or conv)]
     problems += [f"{scenario.where('paper', 'values', k)}: not a quantity of paper.show ({have})"
                  for k in (paper.get("values") or {}) if k not in show]
+    problems += [f"{scenario.where('paper', 'show', n, 'format')}: {bad}"
+                 for n, q in show.items() if isinstance(q, dict) and (bad := format_problem(q.get("format")))]
+    problems += [f"{scenario.where('paper', 'kpis', *k)}: expected a number (the paper's value), got {v!r}"
+                 for k, v in _non_numbers(paper.get("kpis") or {}, ())]
     return problems

@@ -32,6 +32,9 @@ __all__ = ["Study", "load_studies", "run_studies", "render_report", "write_repor
 
 #: Motor model of eq 9: the fitted polynomial rises only up to this thrust (N).
 F_PEAK_EQ9 = 12.96
+#: Relative difference of a response time from the paper's beyond which the FL rows' analysis
+#: (Table II) states a gap: the PD rows, same plant and KPI definition, are within 12 %.
+FL_GAP_TOLERANCE = 0.15
 
 
 @dataclass
@@ -65,10 +68,11 @@ def load_studies(folder: str | Path, only: str | None = None) -> list[Scenario]:
     Raises
     ------
     ScenarioError
-        With every problem of every file: the schema's (``paper:`` included) and
-        :func:`~slungload.paper.paper_problems`.
+        With every problem of every file: the schema's (``paper:`` included),
+        :func:`~slungload.paper.paper_problems`, and two files of the same scenario name.
     """
     scenarios, problems = [], []
+    named: dict[str, Scenario] = {}
     for path in sorted(Path(folder).glob("*.yaml")):
         try:
             sc = load_scenario(path)
@@ -76,6 +80,10 @@ def load_studies(folder: str | Path, only: str | None = None) -> list[Scenario]:
             problems += exc.problems or [str(exc)]
             continue
         problems += paper_problems(sc)
+        first = named.setdefault(sc.name, sc)
+        if first is not sc:
+            problems.append(f"{sc.where('name')}: '{sc.name}' is also the name of {first.where('name')}: "
+                            "each study runs into runs/<name> (expected one file per name)")
         if not only or only in sc.name:
             scenarios.append(sc)
     if problems:
@@ -112,6 +120,15 @@ def _f(x: Any, fmt: str = ".3g") -> str:
     return str(x)
 
 
+def _has(d: dict, path: str) -> bool:
+    """Whether the dotted ``path`` is a key of ``d`` (its value may be ``None``)."""
+    for key in path.split("."):
+        if not isinstance(d, dict) or key not in d:
+            return False
+        d = d[key]
+    return True
+
+
 def _get(d: dict, path: str) -> Any:
     for key in path.split("."):
         if not isinstance(d, dict) or key not in d:
@@ -143,6 +160,9 @@ def _energy_first_second(st: Study) -> float | None:
     return float(np.interp(1.0, r.time, e)) / e[-1] if e[-1] else np.nan
 
 
+#: What each ``measure:`` needs recorded (the reason given when it cannot be computed).
+_MEASURE_NEEDS = {"initial_command": "controller.F_x and controller.F_y", "clamped_fraction": "actuator.omega_clamped",
+                  "energy_first_second": "actuator.E_metric (nonzero at the end)"}
 #: The ``measure:`` quantities (:data:`slungload.paper.MEASURES`).
 _MEASURES: dict[str, Callable[[Study], float | None]] = {
     "initial_command": _initial_command, "clamped_fraction": _clamped_fraction,
@@ -204,7 +224,9 @@ class _Context:
         if "relative_to" in spec and value is not None:
             other = self._study(spec["relative_to"], st, label)
             base = self._raw(spec, other, label) if other is not None else None
-            value = value / base - 1.0 if value and base else None
+            if base == 0:
+                self.problems.append(f"`{st.name}`: {label}: relative to '{spec['relative_to']}', whose value is 0")
+            value = value / base - 1.0 if base else None
         return value
 
     def _study(self, name: str | None, st: Study, label: str) -> Study | None:
@@ -217,11 +239,25 @@ class _Context:
 
     def _raw(self, spec: dict[str, Any], st: Study, label: str) -> Any:
         if "kpi" in spec:
-            return _get(st.kpis, spec["kpi"])
+            value = _get(st.kpis, spec["kpi"])
+            if value is None:
+                why = ("the study did not run" if st.outcome is None else
+                       "null in the run's kpis.json (not defined for this run)" if _has(st.kpis, spec["kpi"]) else
+                       "not a key of the run's kpis.json")
+                self.problems.append(f"`{st.name}`: {label}: KPI '{spec['kpi']}': {why}")
+            return value
         if "param" in spec:
-            return (st.scenario.data.get("parameters") or {}).get(spec["param"])
+            value = (st.scenario.data.get("parameters") or {}).get(spec["param"])
+            if value is None:
+                self.problems.append(f"`{st.name}`: {label}: parameter '{spec['param']}' is not set in the "
+                                     "scenario's parameters (an FMU's default is not read)")
+            return value
         if "measure" in spec:
-            return _MEASURES[spec["measure"]](st)
+            value = _MEASURES[spec["measure"]](st)
+            if value is None:
+                self.problems.append(f"`{st.name}`: {label}: measure '{spec['measure']}' needs "
+                                     f"{_MEASURE_NEEDS[spec['measure']]} recorded")
+            return value
         if "linear" in spec:
             lp = self.loop(st)
             return getattr(lp, spec["linear"]) if lp is not None else None
@@ -263,6 +299,9 @@ def _figure_table(fig: Figure, studies: list[Study], ctx: _Context) -> list[str]
             fmt = col.get("format", ".3g")
             if "show" in col:
                 spec = (st.paper.get("show") or {}).get(col["show"])
+                if spec is None:
+                    ctx.problems.append(f"`{st.name}`: column '{col['label']}' of {fig.figure}: the study has no "
+                                        f"paper.show.{col['show']}")
                 ours = ctx.quantity(spec, st, f"paper.show.{col['show']}") if spec is not None else None
             else:
                 ours = ctx.quantity(col, st, col["label"])
@@ -273,7 +312,24 @@ def _figure_table(fig: Figure, studies: list[Study], ctx: _Context) -> list[str]
     return out + [""]
 
 
-def _study_line(st: Study, ctx: _Context) -> str:
+def _leaves(d: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """``(dotted key, value)`` of every leaf of the nested mapping ``d``, in order."""
+    return [leaf for k, v in d.items()
+            for leaf in (_leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else [(f"{prefix}{k}", v)])]
+
+
+def _unshown_kpis(fig: Figure, st: Study, ctx: _Context) -> str | None:
+    """The study's ``paper.kpis`` that no column of its figure shows, ours beside the paper's."""
+    in_table = {c["kpi"] for c in fig.columns if "kpi" in c}
+    rest = [(k, v) for k, v in _leaves(st.paper.get("kpis") or {}) if k not in in_table]
+    if not rest:
+        return None
+    label = "The paper's KPIs not in the table" if fig.columns else "The paper's KPIs"
+    return f"{label} (ours / the paper's): " + "; ".join(
+        f"{k} {_f(ctx.quantity({'kpi': k}, st, f'paper.kpis.{k}'))} / {_f(v, 'g')}" for k, v in rest) + "."
+
+
+def _study_line(st: Study, ctx: _Context, fig: Figure) -> str:
     p = st.paper
     parts = [f"- **[{st.name}](figures/{st.name}.png)** ({p['source']})."]
     claim = ctx.text(st, "claim")
@@ -281,6 +337,9 @@ def _study_line(st: Study, ctx: _Context) -> str:
         parts.append(f"Paper: {claim}.")
     if p.get("note"):
         parts.append(f"({p['note']})")
+    kpis = _unshown_kpis(fig, st, ctx)
+    if kpis:
+        parts.append(kpis)
     if st.outcome is None:
         parts.append(f"Ours: **did not run**: {st.error}.")
         return " ".join(parts)
@@ -308,22 +367,64 @@ def _compared(studies: list[Study]) -> list[Study]:
     return [st for st in studies if st.paper.get("kpis")]
 
 
+def _motor_limit(st: Study, ctx: _Context) -> tuple[float, float, int] | None:
+    """``(limit, F_max, motors)``: the largest horizontal force the study's motors give along its command at t = 0.
+
+    Each motor gives 0 to ``F_max`` (the scenario's ``actuator.F_max``, else the actuator FMU's
+    default) along its column of the allocation matrix; the limit sums the positive projections
+    on the command's direction, an upper bound (it ignores the torque the command also needs).
+    ``None`` (the reason in ``ctx.problems``) for an actuator other than ours or no command.
+    """
+    from fmus.actuator.contract import OMNI8, PLANAR6
+
+    r = st.outcome.result if st.outcome is not None else None
+    if r is None or r.time.size == 0 or "controller.F_x" not in r:
+        return None
+    fmu = str(st.scenario.get("system", "blocks", "actuator", "fmu", default="project:actuator_planar6"))
+    contract = {"project:actuator_planar6": PLANAR6, "project:actuator_omni8": OMNI8}.get(fmu)
+    if contract is None:
+        ctx.problems.append(f"`{st.name}`: the motors' limit: actuator '{fmu}' is not one of ours")
+        return None
+    start = {v.name: v.start for v in contract.variables}
+    f_max = float((st.scenario.data.get("parameters") or {}).get("actuator.F_max", start["F_max"]))
+    a = np.array(start["A"], dtype=float)[:2]            # the F_x, F_y rows
+    d = np.array([r["controller.F_x"][0], r["controller.F_y"][0]], dtype=float)
+    d = d / np.hypot(*d) if d.any() else d
+    return float(f_max * np.clip(d @ a, 0.0, None).sum()), f_max, a.shape[1]
+
+
 def _a_initial_command(rows: list[Study], ctx: _Context) -> list[str]:
-    cmds = [c for c in (_initial_command(s) for s in rows) if c]
-    if not cmds:
+    runs = [(s, c) for s in rows if (c := _initial_command(s)) is not None]
+    if not runs:
         return []
-    return [f"- **The command at t = 0 is far beyond the motors.** With the paper's gains the "
-            f"commanded horizontal force at t = 0 is {min(cmds):.0f} to {max(cmds):.0f} N in these runs, "
-            "while six 20 N motors give at most about 40 N along x. The actuators therefore saturate at "
-            "the start (the `saturated` column), although the paper says the forces stay below 20 N: its "
-            "Simulink model must have limited the command in a way it does not describe, or reported the "
-            "motors after the first instants."]
+    cmds = [c for _, c in runs]
+    limits = [(s, c, lim) for s, c in runs if (lim := _motor_limit(s, ctx)) is not None]
+    text = (f"With the paper's gains the commanded horizontal force at t = 0 is {min(cmds):.0f} to "
+            f"{max(cmds):.0f} N in these runs")
+    if not limits:
+        return [f"- **The command at t = 0.** {text}; the motors' limit is not known (see Quantities not computed)."]
+    beyond = [s.name for s, c, (lim, _, _) in limits if c > lim]
+    motors = sorted({(n, f) for _, _, (_, f, n) in limits})
+    lims = [lim for _, _, (lim, _, _) in limits]
+    text += (f", while the motors ({', '.join(f'{n} of {f:g} N' for n, f in motors)}) give at most "
+             f"{min(lims):.0f} to {max(lims):.0f} N along it (each motor's thrust projected on the command)")
+    if len(beyond) == len(limits):
+        return [f"- **The command at t = 0 is beyond the motors.** {text}. The actuators therefore saturate at "
+                "the start (the `saturated` column), although the paper says the forces stay below 20 N: its "
+                "Simulink model must have limited the command in a way it does not describe, or reported the "
+                "motors after the first instants."]
+    if beyond:
+        return [f"- **The command at t = 0.** {text}: beyond the motors in "
+                + ", ".join(f"`{n}`" for n in beyond) + ", which saturate at the start; within them in the others."]
+    return [f"- **The command at t = 0 is within the motors.** {text}."]
 
 
 def _a_response_time(rows: list[Study], ctx: _Context) -> list[str]:
-    diffs = {st.name: [(_get(st.kpis, f"response_time_s.{j}") or np.nan)
-                       - (_get(st.paper["kpis"], f"response_time_s.{j}") or np.nan) for j in ("q6", "q7")]
-             for st in rows}
+    def value(d: dict[str, Any], j: str) -> float:
+        x = _get(d, f"response_time_s.{j}")
+        return np.nan if x is None else x          # 0 is a time; a missing one is NaN ('nan' in the text)
+
+    diffs = {st.name: [value(st.kpis, j) - value(st.paper["kpis"], j) for j in ("q6", "q7")] for st in rows}
     if not diffs:
         return []
     return ["- **Response time (definition).** The paper's \"within 1 % of its final equilibrium "
@@ -366,8 +467,18 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
     ours_fl, paper_fl = times(fl, "ours"), times(fl, "paper")
     if not ours_fl or not paper_fl:
         return []
-    out = [f"- **Response time: the FL gap is not explained.** Ours {min(ours_fl):.1f}-{max(ours_fl):.1f} s "
-           f"for the FL rows of Table II against the paper's {min(paper_fl):.1f}-{max(paper_fl):.1f} s."]
+    off = [abs(o - p) / p for st in fl for j in joints
+           if (o := _get(st.kpis, f"response_time_s.{j}")) is not None
+           and (p := _get(st.paper["kpis"], f"response_time_s.{j}"))]
+    gap = bool(off) and max(off) > FL_GAP_TOLERANCE
+    ranges = (f"Ours {min(ours_fl):.1f}-{max(ours_fl):.1f} s for the FL rows of Table II against the paper's "
+              f"{min(paper_fl):.1f}-{max(paper_fl):.1f} s")
+    within = f"{FL_GAP_TOLERANCE:.0%} of the paper's"
+    if gap:
+        out = [f"- **Response time: the FL gap is not explained.** {ranges} (up to {max(off):.0%} from the "
+               f"paper's, beyond {within})."]
+    else:
+        out = [f"- **Response time, FL rows.** {ranges}: every one within {within}."]
     poles, hold = [], []
     for st in fl:
         lp = ctx.loop(st)
@@ -387,7 +498,8 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
             + (f"{min(fits):.3f} to {max(fits):.3f} 1/s" if fits else "–")
             + f"): such a mode needs ln(100) / |Re| = {settle[0]:.1f} to {settle[1]:.1f} s to fall to "
             f"1 % of its amplitude, whatever the band is relative to. The paper's times would need "
-            f"|Re| of {min(need):.2f} to {max(need):.2f} 1/s. The KPI definition does not explain the gap.")
+            f"|Re| of {min(need):.2f} to {max(need):.2f} 1/s." + (" The KPI definition does not explain the gap."
+                                                                   if gap else ""))
     initial = [v for st in fl for j in joints if (v := _initial_band_time(st, j)) is not None]
     if initial:
         out.append(f"  With the band at 1 % of the initial value instead of the largest excursion: "
@@ -401,7 +513,7 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
     for st in fl:
         for j in joints:
             o, p = _get(st.kpis, f"peak_rad.{j}"), _get(st.paper["kpis"], f"peak_rad.{j}")
-            if o and p:
+            if o is not None and p:
                 ratios.setdefault(st.paper.get("case", st.name), []).append(o / p)
     peaks = "; ".join(f"{k} {min(v):.2f}-{max(v):.2f}" for k, v in sorted(ratios.items(), reverse=True))
     vals = _order_values(rows)
@@ -411,6 +523,8 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
         out.append(f"  Our FL peaks over the paper's (q6, q7): {peaks}"
                    + (f", and the FL/PD ordering of the peaks is {'reversed' if _reversed(vals) else 'the same'} "
                       f"({order})" if vals else "") + ".")
+    if not gap:
+        return out
     out.append(
         "  Tried, each without closing the gap: the plant against an independent multibody model "
         "(Pinocchio, `tests/fmus/plant/test_twin_vs_pinocchio.py`); the laws against direct "
@@ -478,7 +592,7 @@ def _figure_section(fig: Figure, studies: list[Study], ctx: _Context) -> list[st
         out += [f"Paper: {fig.claim}", ""]
     if fig.columns:
         out += _figure_table(fig, studies, ctx)
-    lines = [_study_line(st, ctx) for st in studies]
+    lines = [_study_line(st, ctx, fig) for st in studies]
     for name in fig.analyses:
         lines += ANALYSES[name](_compared(studies), ctx)
     lines += [f"- {note}" for note in fig.notes]
@@ -579,10 +693,12 @@ def _analysis_section(a: dict[str, Any] | None) -> list[str]:
 
 
 def render_report(studies: list[Study], analysis: dict[str, Any] | None = None,
-                  manifest: Manifest | None = None) -> str:
+                  manifest: Manifest | None = None, only: str | None = None) -> str:
     """The markdown of the report (figures are referenced as ``figures/<name>.png``).
 
-    ``manifest`` is the paper's (:func:`~slungload.paper.load_manifest`) unless given.
+    ``manifest`` is the paper's (:func:`~slungload.paper.load_manifest`) unless given. With
+    ``only`` (the studies were run for the names containing it) the report says it is partial
+    and lists as missing only the manifest's studies of such a name.
     """
     manifest = manifest if manifest is not None else load_manifest(MANIFEST, tuple(ANALYSES))
     ctx = _Context({s.name: s for s in studies})
@@ -592,9 +708,13 @@ def render_report(studies: list[Study], analysis: dict[str, Any] | None = None,
              "otherwise); each figure is `figures/<scenario>.png`, each run's log, KPIs and timing "
              "are under `runs/<scenario>/`. KPIs are defined in docs/kpis.md. Each study's claim, "
              "numbers and finding come from the `paper:` section of its scenario file.", ""]
-    missing = [n for n in manifest.studies if n not in ctx.by]
+    asked = [n for n in manifest.studies if not only or only in n]
+    if only:
+        lines += [f"**Partial report:** only the studies whose name contains `{only}` were run "
+                  f"({len(asked)} of the manifest's {len(manifest.studies)}).", ""]
+    missing = [n for n in asked if n not in ctx.by]
     if missing:
-        lines += [f"## Studies expected and not found ({len(missing)} of {len(manifest.studies)})", "",
+        lines += [f"## Studies expected and not found ({len(missing)} of {len(asked)})", "",
                   f"The manifest `{manifest.path.name}` lists these studies; no scenario of that name was run:", ""]
         lines += [f"- `{n}`" for n in missing] + [""]
     bare = [n for n in manifest.studies if n in ctx.by and not ctx.by[n].paper]
@@ -633,7 +753,15 @@ def write_report(folder: str | Path, out: str | Path, only: str | None = None,
     (and, with ``analysis``, the linear analysis of the default system in ``out/analysis``).
 
     ``manifest`` lists the studies expected (:func:`~slungload.paper.load_manifest`); it and every
-    scenario are checked before anything runs.
+    scenario are checked before anything runs. ``out/report.json`` (every study's status and KPIs)
+    is written before the report is rendered.
+
+    Raises
+    ------
+    ScenarioError
+        A scenario or the manifest cannot be reported (before anything runs).
+    CosimError
+        The report could not be rendered; the runs' results are kept (``report.json``, ``runs/``).
     """
     out = Path(out)
     expected = load_manifest(manifest, tuple(ANALYSES))
@@ -650,8 +778,13 @@ def write_report(folder: str | Path, out: str | Path, only: str | None = None,
 
         write_analysis(analyze(None), out / "analysis")
         linear = json.loads((out / "analysis" / "analysis.json").read_text())
-    report = out / "report.md"
-    report.write_text(render_report(studies, linear, expected) + "\n")
     summary = {s.name: {"passed": s.passed, "error": s.error, "kpis": s.kpis} for s in studies}
-    write_json(out / "report.json", summary)
+    write_json(out / "report.json", summary)           # first: the runs' results survive a rendering failure
+    report = out / "report.md"
+    try:
+        text = render_report(studies, linear, expected, only)
+    except Exception as exc:  # noqa: BLE001 - whatever breaks the rendering, say where the results are
+        raise errors.CosimError(f"{report}: the report could not be rendered ({type(exc).__name__}: {exc}); "
+                                f"the runs' results are kept in {out / 'report.json'} and {out / 'runs'}") from exc
+    report.write_text(text + "\n")
     return report
