@@ -325,3 +325,25 @@ def test_a_report_that_cannot_be_rendered_keeps_the_runs_results(tmp_path, fmus,
         rep.write_report(folder, tmp_path / "out", analysis=False)
     assert json.loads((tmp_path / "out" / "report.json").read_text())["one"]["passed"] is True
     assert not (tmp_path / "out" / "report.md").exists()
+
+
+def test_the_initial_command_beyond_the_scenarios_motors_is_stated_as_saturating():
+    from slungload.report import Study, _a_initial_command, _Context
+
+    sc = parse_scenario(_STUDY.format(name="weak") + "parameters: {actuator.F_max: 1.0}\npaper:\n"
+                        "  figure: Table II\n  source: T2\n  kpis: {energy_metric: 1}\n", "weak.yaml")
+    r = Result(["controller.F_x", "controller.F_y"], np.array([0.0, 0.001]), np.array([[3.0, 4.0], [3.0, 4.0]]))
+    st = Study(sc, RunOutcome(r, {}))
+    text = "\n".join(_a_initial_command([st], _Context({"weak": st})))
+    # along (0.6, 0.8) the planar motors project 0.6 + 0.6 + 2 * (-0.3 + 0.688) = 1.976 per newton of F_max
+    assert "5 to 5 N" in text and "(6 of 1 N) give at most 2 to 2 N along it" in text, text
+    assert "The command at t = 0 is beyond the motors" in text and "saturate at the start" in text
+
+
+def test_a_response_time_of_zero_is_a_time():
+    from slungload.report import _a_response_time, _Context
+
+    st = _study("t0", "  figure: Table II\n  source: T2\n  kpis: {response_time_s: {q6: 0.5, q7: 1.25}}\n",
+                {"response_time_s": {"q6": 0.0, "q7": 1.0}})
+    text = "\n".join(_a_response_time([st], _Context({"t0": st})))
+    assert "`t0` -0.50 / -0.25 s" in text, text
