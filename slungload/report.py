@@ -22,6 +22,7 @@ import numpy as np
 
 from cosim import errors
 from cosim.expect import statistic
+from cosim.outputs import write_json
 from cosim.run import RunOutcome, run_scenario
 from cosim.scenario import Scenario, load_scenario
 
@@ -652,5 +653,5 @@ def write_report(folder: str | Path, out: str | Path, only: str | None = None,
     report = out / "report.md"
     report.write_text(render_report(studies, linear, expected) + "\n")
     summary = {s.name: {"passed": s.passed, "error": s.error, "kpis": s.kpis} for s in studies}
-    (out / "report.json").write_text(json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
+    write_json(out / "report.json", summary)
     return report
