@@ -13,6 +13,7 @@ __all__ = [
     "AlgebraicLoopError",
     "NumericalError",
     "StepError",
+    "TapError",
     "TerminationRequested",
     "OutputError",
     "Interrupted",
@@ -106,6 +107,12 @@ class StepError(CosimError, builtins.RuntimeError):
         self.block = block
         self.detail = detail
         super().__init__(f"t = {time:.9g} s: block '{block}' failed: {detail}")
+
+
+class TapError(CosimError, builtins.IndexError):
+    """A tap of the master (:class:`cosim.taps.Tap`) is unusable: an index out of range or arrays
+    of the wrong shape (before the run), or it broke its contract during the run (a flush that did
+    not reset its count ``n``, or replaced ``buf``/``t`` by arrays of another shape, dtype or layout)."""
 
 
 class TerminationRequested(CosimError):

@@ -245,21 +245,28 @@ class StepRun:
     stop_on_record : bool
         Return after each step that recorded a row (the master's listeners are then due).
     taps : list
-        Objects with ``indices`` (int array into the signals), ``buf`` (float64, ``(chunk,
-        len(indices))``, C-contiguous), ``t`` (``(chunk,)``) and the fill count ``n``: row ``n``
-        takes the signals and the time at every step.
+        Objects with ``buf`` (float64, ``(chunk, len(indices))``, C-contiguous), ``t`` (float64,
+        ``(chunk,)``, C-contiguous) and the fill count ``n`` (:mod:`cosim.taps`, checked by the
+        caller): row ``n`` takes the signals and the time at every step. A tap whose ``buf`` or
+        ``t`` is another array at the next call (a flush took fresh ones) is re-read
+        (:func:`cosim.taps.replaced` checks the new arrays).
+    indices : list of ndarray
+        Each tap's slots in the signals, each in ``0 .. signals.size - 1`` (:func:`cosim.taps.check`).
     """
 
     def __init__(self, group: FmuGroup, t0: float, h: float, log_every: int, record: Any,
-                 check: bool, stop_on_record: bool, taps: list[Any]) -> None:
+                 check: bool, stop_on_record: bool, taps: list[Any], indices: list[np.ndarray]) -> None:
         self._fn = group._lib.fg_steps
         self.taps = list(taps)
         self.group, self.record = group, record
         self._block: Any = None   # the record block whose pointers the run holds
         self._keep: list[Any] = []
         self._taps = (_Tap * max(1, len(self.taps)))()
-        for c, tap in zip(self._taps, self.taps):
-            idx = np.ascontiguousarray(tap.indices, dtype=np.dtype(c_long))
+        self._first = [(tap.buf, tap.t) for tap in self.taps]
+        self._held = list(self._first)   # the arrays the C holds the addresses of (kept alive)
+        self._pending = False            # a call's counts not yet copied back (collect)
+        for c, tap, tap_idx in zip(self._taps, self.taps, indices):
+            idx = np.ascontiguousarray(tap_idx, dtype=np.dtype(c_long))
             self._keep.append(idx)
             c.idx, c.width, c.buf, c.t, c.chunk = (idx.ctypes.data, len(idx), tap.buf.ctypes.data,
                                                    tap.t.ctypes.data, len(tap.t))
@@ -275,7 +282,8 @@ class StepRun:
         """Run steps ``k .. k_end - 1``, step ``k`` from ``phase`` (2 exchange, 3 advance; 0: the
         whole step) at member ``pos``; returns 0 (whole steps done, up to :attr:`k`; or a tap or
         the record block full) or the phase of the failure at step :attr:`k` (1 read, 2 exchange,
-        3 advance) in member :attr:`pos`. The record's and the taps' fill counts are updated."""
+        3 advance) in member :attr:`pos`, or 4: tap :attr:`pos` has no free row (its flush did not
+        reset its count; nothing was written past it). The record's and the taps' fill counts are updated."""
         r, taps, ctaps, rec = self.run, self.taps, self._taps, self.record
         if rec.n == rec.rows:
             rec.roll()
@@ -284,15 +292,34 @@ class StepRun:
             r.rec_t, r.rec_v, r.rec_cap = rec.t.ctypes.data, rec.v.ctypes.data, rec.rows
         n0 = r.n_rec = rec.n
         r.k, r.k_end, r.phase, r.pos = k, k_end, phase, pos
-        for c, tap in zip(ctaps, taps):
+        for c, tap, held in zip(ctaps, taps, self._held):
+            if tap.buf is not held[0] or tap.t is not held[1]:
+                self._renew(c, tap)
             c.n = tap.n
+        self._pending = True
         phase = self._fn(self._ptr)
-        for c, tap in zip(ctaps, taps):
-            tap.n = c.n
-        rec.n = r.n_rec
+        self.collect()
         #: Record rows the last call wrote (at most one when the listeners stop it at each row).
         self.rows_written = rec.n - n0
         return phase
+
+    def _renew(self, c: _Tap, tap: Any) -> None:
+        """Point the C at the fresh arrays a flush left in ``tap``."""
+        from .taps import replaced
+
+        j = self.taps.index(tap)
+        replaced(j, tap, self._first[j])
+        self._held[j] = (tap.buf, tap.t)
+        c.buf, c.t = tap.buf.ctypes.data, tap.t.ctypes.data
+
+    def collect(self) -> None:
+        """Copy the last call's fill counts (the taps', the record's) back, once: also when an
+        interrupt (a signal handler raising) landed between the call's return and the copy."""
+        if self._pending:
+            for c, tap in zip(self._taps, self.taps):
+                tap.n = c.n
+            self.record.n = self.run.n_rec
+            self._pending = False
 
     @property
     def k(self) -> int:

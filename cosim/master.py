@@ -14,9 +14,13 @@ from . import errors, units
 from .blocks import Block, parse_port_ref
 from .fmu_group import native_enabled
 from .system import System, Wire, resolve_ports
-from .taps import Tap, feeder
+from .taps import Tap, check, feeder, fits_c, overflow
 
-__all__ = ["Master", "Event", "Result", "Timing"]
+__all__ = ["Master", "Event", "Result", "Timing", "SIGNAL_EVERY"]
+
+#: Most macro steps of one multi-step C call: between two, Python runs, so a signal handler (Ctrl-C,
+#: SIGTERM) acts within this many steps (a few ms); the return costs about 1 ns per step.
+SIGNAL_EVERY = 4096
 
 
 @dataclass(frozen=True)
@@ -172,7 +176,9 @@ class Master:
         #: Signals copied at every macro step, handed on in chunks (:mod:`cosim.taps`): the KPIs' input.
         #: Each has ``indices`` (into :attr:`signals`), ``buf`` (``(chunk, len(indices))`` float64),
         #: ``t`` (``(chunk,)``), the fill count ``n`` and ``flush()`` (called when ``n == chunk``, at
-        #: the end and on failure); the compiled multi-step loop fills the same buffers.
+        #: the end and on failure; it resets ``n`` to 0 and may take fresh ``buf`` and ``t`` of the
+        #: same shape, dtype and layout, re-read after every flush); the compiled multi-step loop
+        #: fills the same buffers. Checked when a run starts (:func:`cosim.taps.check`).
         self.taps: list[Tap] = []
         #: Call runs of FMI 2.0 / 3.0 CS blocks through the compiled loop (:mod:`cosim.fmu_group`) when it builds.
         self.native = native_enabled()
@@ -335,9 +341,10 @@ class Master:
 
         The run ends earlier, with ``status == "terminated"``, when a block requests termination.
 
-        A failure (FMU error, NaN, a Python block raising, Ctrl-C) closes every block, calls the
-        listeners' ``close(status, error)`` if they have one, and re-raises; the partial record is
-        then on the exception as ``exc.result``.
+        A failure (FMU error, NaN, a Python block raising, Ctrl-C, a tap's flush raising) closes
+        every block, calls the listeners' ``close(status, error)`` if they have one, and re-raises;
+        the partial record is then on the exception as ``exc.result``. The taps are flushed first; a
+        flush that raises then is added to the run's error as a note (the run's own failure is raised).
         """
         if n_steps is None:
             if duration is None:
@@ -345,6 +352,7 @@ class Master:
             n_steps = round(duration / self.h)
             if abs(n_steps * self.h - duration) > 1e-9 * max(duration, self.h):
                 raise errors.ConnectionError(f"duration {duration!r} s is not a multiple of the step {self.h!r} s")
+        self._tap_idx = check(self.taps, len(self.signals))
         record = _Record(len(self.names), n_steps, self.log_every)
         timing = Timing()
         result = Result(self.names, *record.arrays(), timing=timing, outputs=self.outputs)
@@ -353,6 +361,7 @@ class Master:
         t_setup = _time.perf_counter()
         self._terminated: errors.TerminationRequested | None = None
         self._k_done = -1   # macro steps completed (-1: the loop has not started)
+        self._fused: Any = None
         try:
             for b in blocks:
                 b.setup(self.t0)
@@ -360,16 +369,20 @@ class Master:
             self._loop(blocks, n_steps, record, timing, progress)
             self._flush_taps()
         except BaseException as exc:
+            if self._fused is not None:   # the counts of a C call an interrupt cut short of copying back
+                self._fused.collect()
             self._partial_timing(timing, blocks, t_setup)
             result.time, result.values = record.arrays()
             result.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
             result.error = f"{type(exc).__name__}: {exc}" if isinstance(exc, KeyboardInterrupt) else str(exc)
-            self._flush_taps()
-            self._finish(blocks, result)
             try:
-                exc.result = result  # type: ignore[attr-defined]
-            except AttributeError:
-                pass
+                self._flush_taps(exc)
+            finally:
+                self._finish(blocks, result)
+                try:
+                    exc.result = result  # type: ignore[attr-defined]
+                except AttributeError:
+                    pass
             raise
         result.time, result.values = record.arrays()
         if self._terminated is not None:
@@ -379,10 +392,17 @@ class Master:
         self._finish(blocks, result)
         return result
 
-    def _flush_taps(self) -> None:
-        """Hand every tap's last rows on (at the end of the run and on a failure)."""
-        for tap in self.taps:
-            tap.flush()
+    def _flush_taps(self, failure: BaseException | None = None) -> None:
+        """Hand every tap's last rows on (at the end of the run and on a failure: then every tap is
+        flushed, a flush that raises noted on ``failure``)."""
+        for j, tap in enumerate(self.taps):
+            if failure is None:
+                tap.flush()
+                continue
+            try:
+                tap.flush()
+            except Exception as exc:  # noqa: BLE001 - the run's own failure is the one raised
+                failure.add_note(f"tap {j} ({type(tap).__name__}): its flush failed too: {type(exc).__name__}: {exc}")
 
     def _partial_timing(self, timing: Timing, blocks: list[Block], t_setup: float) -> None:
         """Timing of a run that stopped early: the macro steps completed before the failure."""
@@ -447,7 +467,10 @@ class Master:
         isfinite = math.isfinite
         listeners = self.listeners
         n_fmu_steps = 0
-        feed = feeder(self.taps, sig)
+        taps = self.taps
+        tap_first = [(tap.buf, tap.t) for tap in taps]   # a flush's fresh arrays must be of their kind
+        feed = feeder(taps, sig, self._tap_idx, tap_first)
+        fed = list(tap_first)   # the arrays the feeder was made on
         add_row = record.add if log_every else None
         every_progress = max(1, n_steps // 100)
         nb = len(blocks)
@@ -458,7 +481,8 @@ class Master:
         # the NaN/inf check of a block's outputs: the bound dot with its scaled ones (NaN/inf propagate)
         finite_args = [(y.dot, tiny[: len(y)]) for y in outs]
         check = self.check_finite
-        fused = self._step_run(blocks, group_of, exch_group, reads, exchanges, advances, observer, record)
+        fused = self._fused = self._step_run(blocks, group_of, exch_group, reads, exchanges, advances, observer,
+                                             record)
         self.native_steps_done = 0
         skip = 0
         wall0 = self._wall0 = _time.perf_counter()
@@ -473,6 +497,9 @@ class Master:
                                                                progress, every_progress, n_steps, observer,
                                                                alive, outs, record)
                 n_fmu_steps += n_done
+                if feed is not None and any(tap.buf is not b or tap.t is not tt for tap, (b, tt) in zip(taps, fed)):
+                    feed = feeder(taps, sig, self._tap_idx, tap_first)   # a flush in between took fresh arrays
+                    fed = [(tap.buf, tap.t) for tap in taps]
                 continue
             while ip < len(plan) and plan[ip][0] <= k:
                 plan[ip][1]()
@@ -660,6 +687,8 @@ class Master:
             self._check_outputs(block.name, t)
         if code == -2:
             block.native_failed(grp.native_rc, t)
+            raise errors.StepError(t, block.name, f"its native step returned code {grp.native_rc} (and its "
+                                   f"native_failed() returned instead of raising the error)")
         block.get_failed(code, t)  # type: ignore[attr-defined]
 
     # -- several macro steps in one C call ------------------------------------------------------
@@ -678,12 +707,10 @@ class Master:
             return None
         from .fmu_group import StepRun
 
-        for tap in self.taps:
-            if not (tap.buf.flags.c_contiguous and tap.buf.dtype == np.float64 and tap.t.flags.c_contiguous
-                    and tap.buf.shape == (len(tap.t), len(tap.indices))):
-                return None
+        if not all(fits_c(tap) for tap in self.taps):   # the taps' shapes are checked when the run starts
+            return None
         return StepRun(grp, self.t0, self.h, self.log_every, record, self.check_finite,
-                       bool(self.listeners), self.taps)
+                       bool(self.listeners), self.taps, self._tap_idx)
 
     def _native_steps(self, run: Any, k: int, k_end: int, blocks: list[Block], ratios: list[int],
                       steps_h: list[float], last: int, progress: Callable[[int, int], None] | None,
@@ -697,6 +724,7 @@ class Master:
         step, the last point, the block steps made and the blocks alive."""
         if progress is not None:
             k_end = min(k_end, -(-k // every_progress) * every_progress + 1)
+        k_end = min(k_end, k + SIGNAL_EVERY)   # back to Python now and then: signal handlers run
         grp = run.group
         phase = pos = n_done = 0
         while True:
@@ -717,6 +745,8 @@ class Master:
                 if progress is not None and (kk - 1) % every_progress == 0:
                     progress(kk - 1, n_steps)
                 return kk, last, n_done, alive
+            if phase == 4:
+                raise overflow(pos, self.taps[pos])
             t = self.t0 + kk * self.h
             m = grp.members[pos]
             try:

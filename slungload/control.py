@@ -55,13 +55,29 @@ class LawBlock(PythonBlock):
         super().__init__(name, step_size, start={"u": math.nan, "saturated": math.nan})
         self.law = law
         self._started = False
-        native = getattr(law, "native_block", None)
-        self._native = native(self.step_size) if native is not None and getattr(law, "backend", "c") == "c" else None
-        if self._native is not None:
-            fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p,
-                                  ctypes.c_void_p)(self._native[0])
-            self._fn = fn
+        self._native: tuple[int, int, object] | None = None
+        self._configure()
         self._in = np.full(len(self.inputs), math.nan)   # step()'s inputs, contiguous
+
+    def _configure(self) -> None:
+        """The C step of a law of backend ``"c"`` for the block's step as it is now (its context keeps ``dt``)."""
+        native = getattr(self.law, "native_block", None)
+        if native is None or getattr(self.law, "backend", "c") != "c":
+            return
+        self._native = native(self.step_size)
+        self._fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p,
+                                    ctypes.c_void_p)(self._native[0])
+
+    def setup(self, t0: float) -> None:
+        """Start the law from zero (integrator, the command awaiting its anti-windup), as an FMU block
+        restarts at setup, and configure the C step for the block's step as it is now: every run
+        of a master (or of a new master on the same block) starts alike."""
+        super().setup(t0)
+        reset = getattr(self.law, "reset", None)
+        if reset is not None:
+            reset()
+        self._started = False
+        self._configure()
 
     def native_block(self) -> tuple[int, int] | None:
         """The C step function's address and its context's (fmus/plant/law_block.h), or None for a

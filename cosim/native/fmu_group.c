@@ -213,7 +213,9 @@ typedef struct {
  * master goes on after an observer it dropped or a termination request.
  * Returns 0 when it stopped after a whole step (r->k the next step; a tap may be full), or the
  * phase of a failure at step r->k: 1 read, 2 exchange, 3 advance (the record row of that step
- * written), with its slot in r->pos and g->code, g->in_step, g->native_rc as the phases set them. */
+ * written), with its slot in r->pos and g->code, g->in_step, g->native_rc as the phases set them;
+ * or 4 when tap r->pos has no free row (its count n is not in 0 .. chunk - 1: a flush that did not
+ * reset it) at step r->k, before that step's record row: nothing is written past a tap's buffer. */
 int fg_steps(fg_run *r)
 {
     fg_group *g = r->g;
@@ -234,6 +236,12 @@ int fg_steps(fg_run *r)
             return 2;
         }
         if (start <= 2) {
+            for (int j = 0; j < r->n_taps; j++)
+                if (r->taps[j].n < 0 || r->taps[j].n >= r->taps[j].chunk) {   /* a flush that kept n */
+                    r->phase = 4;
+                    r->pos = j;
+                    return 4;
+                }
             if (r->log_every > 0 && k % r->log_every == 0) {
                 r->rec_t[r->n_rec] = t;
                 memcpy(r->rec_v + r->n_rec * r->n_sig, sig, (size_t)r->n_sig * sizeof(double));
