@@ -279,3 +279,269 @@ def test_the_record_grows_block_by_block_in_a_multi_step_call(loop_fmu, gain_lib
     if listen:
         for path in ("per-step", "multi-step"):
             assert [s[0] for s in runs[path]["seen"]] == ref["r"].time.tolist(), path
+
+
+# -- the taps' contract (cosim/taps.py) on every path ------------------------------------------------
+class SwappingTap(Tap):
+    """A tap that hands its filled chunk away and takes a fresh buffer at each flush (the
+    double-buffering a writer thread wants; cosim/taps.py allows it)."""
+
+    def __init__(self, indices, chunk, fresh=np.zeros_like):
+        super().__init__(indices, chunk)
+        self.fresh = fresh
+        self.handed: list[tuple[np.ndarray, np.ndarray]] = []   # kept alive
+
+    def flush(self):
+        self.chunks.append((self.t[: self.n], self.buf[: self.n]))   # handed over, not copied
+        self.handed.append((self.t, self.buf))
+        self.buf, self.t = self.fresh(self.buf), np.zeros_like(self.t)
+        self.n = 0
+
+
+def _tap_run(path, fmu, lib, tap, n=N):
+    m = Master(_system(fmu, lib), H)
+    m.native, m.native_steps = path != "python", path == "multi-step"
+    m.taps.append(tap)
+    m.run(n_steps=n)
+    return tap
+
+
+def test_a_tap_that_swaps_its_buffer_at_flush_gets_every_row_on_every_path(loop_fmu, gain_lib):
+    """The master re-reads a tap's ``buf`` and ``t`` after every flush, on every path (the compiled
+    multi-step loop, whose C holds their addresses, included): the chunks handed away stay as they
+    were and every row is that of a tap that keeps its arrays."""
+    ref_t, ref_rows = _tap_run("python", loop_fmu, gain_lib, Tap([0, 1], 8)).rows()
+    assert len(ref_t) == N + 1 and np.ptp(ref_rows[:, 0]) > 0.1
+    for path in PATHS:
+        tap = _tap_run(path, loop_fmu, gain_lib, SwappingTap([0, 1], 8))
+        t, rows = tap.rows()
+        assert len(tap.handed) == 8, path
+        assert t.tobytes() == ref_t.tobytes(), path
+        assert rows.tobytes() == ref_rows.tobytes(), path
+
+
+def test_a_flush_that_takes_arrays_of_another_kind_is_the_same_error_on_every_path(loop_fmu, gain_lib):
+    """Fresh arrays of another shape (or dtype, layout) are a TapError naming the tap and the array,
+    the same on every path, after the rows of the first chunk were handed on."""
+    messages = {}
+    for path in PATHS:
+        tap = SwappingTap([0, 1], 8, fresh=lambda buf: np.zeros((buf.shape[0], 3)))
+        with pytest.raises(errors.TapError) as info:
+            _tap_run(path, loop_fmu, gain_lib, tap)
+        messages[path] = str(info.value)
+        assert len(info.value.result.time) == 9 and len(tap.chunks) == 2, path   # failed at step 8
+    assert len(set(messages.values())) == 1
+    assert messages["python"] == ("tap 0 (SwappingTap): its flush replaced 'buf' (float64 array of shape (8, 2), "
+                                  "C-contiguous) by float64 array of shape (8, 3), C-contiguous: fresh arrays must "
+                                  "have the shape, dtype and layout of the first")
+
+
+class GuardedTap(Tap):
+    """A tap whose ``buf`` and ``t`` are the head of larger arrays: anything written past them
+    lands in the guard (large enough for every row of a run: the test itself corrupts nothing),
+    which must stay zero."""
+
+    def __init__(self, indices, chunk, t_dtype=np.float64):
+        super().__init__(indices, chunk)
+        self.big_buf = np.zeros((chunk + N + 16, len(self.indices)))   # room for every row of a run
+        self.big_t = np.zeros(2 * (chunk + N + 16), dtype=t_dtype)
+        self.buf, self.t = self.big_buf[:chunk], self.big_t[:chunk]
+
+    def guards_clean(self):
+        return not self.big_buf[len(self.t):].any() and not self.big_t[len(self.t):].any()
+
+
+def test_a_tap_with_a_float32_time_column_is_written_as_on_the_per_step_path(loop_fmu, gain_lib):
+    """A tap the compiled multi-step loop cannot fill (``t`` float32) makes the master step one
+    step at a time: the times rounded as the per-step path rounds them, nothing written past ``t``."""
+    taps = {p: _tap_run(p, loop_fmu, gain_lib, GuardedTap([0], 8, np.float32)) for p in PATHS}
+    ref_t, _ = taps["python"].rows()
+    assert ref_t.dtype == np.float32 and len(ref_t) == N + 1
+    for path in ("per-step", "multi-step"):
+        t, _ = taps[path].rows()
+        assert taps[path].guards_clean(), f"{path}: written past the tap's t"
+        assert t.tobytes() == ref_t.tobytes(), path
+
+
+class NoResetTap(GuardedTap):
+    """A tap that breaks the contract: its flush keeps ``n`` (never resets it)."""
+
+    def flush(self):
+        self.chunks.append((self.t[: self.n].copy(), self.buf[: self.n].copy()))
+
+
+def test_a_tap_that_does_not_reset_its_count_is_an_error_not_a_write_past_its_buffer(loop_fmu, gain_lib):
+    """fg_steps checks ``0 <= n < chunk`` before writing a tap's row: a flush that keeps ``n`` is
+    the same TapError (an IndexError) on every path, at the same step, nothing written past the tap."""
+    outcome = {}
+    for path in PATHS:
+        tap = NoResetTap([0, 1], 8)
+        try:
+            _tap_run(path, loop_fmu, gain_lib, tap)
+            outcome[path] = "ran"
+        except IndexError as exc:
+            assert isinstance(exc, errors.TapError) and len(exc.result.time) == 8, path   # steps 0 .. 7
+            outcome[path] = str(exc)
+        assert tap.guards_clean(), f"{path}: written past the tap's arrays"
+    assert outcome == {p: "tap 0 (NoResetTap): its count n = 8 is not in 0 .. 7: its flush() must hand the rows "
+                          "on and reset n to 0" for p in PATHS}
+
+
+def test_a_tap_of_a_negative_index_takes_the_same_signal_on_every_path(loop_fmu, gain_lib):
+    """Index -1 is the last signal, as numpy's ``take`` has it, on every path (the C gets the
+    indices resolved when the run starts)."""
+    taps = {p: _tap_run(p, loop_fmu, gain_lib, Tap([-1], 8)) for p in PATHS}
+    _, ref_rows = taps["python"].rows()
+    assert len(ref_rows) == N + 1 and np.all(ref_rows == ref_rows[0]) and ref_rows[0, 0] == 0.3   # gain.c
+    for path in ("per-step", "multi-step"):
+        _, rows = taps[path].rows()
+        assert rows.tobytes() == ref_rows.tobytes(), path
+
+
+def test_taps_out_of_range_or_of_the_wrong_shape_are_refused_before_the_run(loop_fmu, gain_lib):
+    """Indices outside ``-len(signals) .. len(signals) - 1`` and a ``buf`` not of shape ``(len(t),
+    len(indices))`` are one TapError naming each tap and problem, before any block is set up."""
+    m = Master(_system(loop_fmu, gain_lib), H)
+    n = len(m.signals)
+    wide = Tap([0, 1], 8)
+    wide.buf = np.zeros((8, 3))
+    m.taps.extend([Tap([0, n, -n - 1, -n], 8), wide])
+    with pytest.raises(errors.TapError) as info:
+        m.run(n_steps=N)
+    assert info.value.problems == [
+        f"tap 0 (Tap): index {n} is out of range: the master has {n} signals (indices -{n} .. {n - 1})",
+        f"tap 0 (Tap): index {-n - 1} is out of range: the master has {n} signals (indices -{n} .. {n - 1})",
+        "tap 1 (Tap): 'buf' must be an array of shape (8, 2) (len(t), len(indices)), got float64 array of "
+        "shape (8, 3), C-contiguous"]
+    assert m.system.blocks["gain"].ctx.calls == 0 and not hasattr(info.value, "result")
+
+
+class FailingFlushTap(Tap):
+    """A tap whose writer fails (a full disk): flush raises."""
+
+    def flush(self):
+        raise OSError("no space left on device")
+
+
+class ClosingListener:
+    def __init__(self):
+        self.closed = None
+
+    def __call__(self, t, sig):
+        pass
+
+    def close(self, status, error):
+        self.closed = (status, error)
+
+
+@pytest.mark.parametrize("path", PATHS)
+def test_a_tap_that_fails_to_flush_does_not_skip_closing_the_blocks_nor_hide_the_failure(loop_fmu, gain_lib, path):
+    """A flush that raises on a failure is a note on the run's own error, which is raised with its
+    partial record; the blocks and the listeners are closed."""
+    m = Master(_system(loop_fmu, gain_lib, gain={"fail_at": 0.255}), H)
+    m.native, m.native_steps = path != "python", path == "multi-step"
+    listener = ClosingListener()
+    m.listeners.append(listener)
+    m.taps.append(FailingFlushTap([0], 1000))      # never full: flushed only at the end
+    with pytest.raises(errors.StepError) as info:
+        m.run(n_steps=N)
+    assert listener.closed == ("error", str(info.value))
+    assert len(info.value.result.time) == 26                      # its partial record
+    assert info.value.__notes__ == ["tap 0 (FailingFlushTap): its flush failed too: OSError: no space left on device"]
+
+
+@pytest.mark.parametrize("path", PATHS)
+def test_a_tap_that_fails_to_flush_at_the_end_fails_the_run_and_closes_it(loop_fmu, gain_lib, path):
+    """A flush failing at the end of a run that went well is the run's failure: the blocks and the
+    listeners are closed with status error and the whole record is on the exception."""
+    m = Master(_system(loop_fmu, gain_lib), H)
+    m.native, m.native_steps = path != "python", path == "multi-step"
+    listener = ClosingListener()
+    m.listeners.append(listener)
+    m.taps.append(FailingFlushTap([0], 1000))
+    with pytest.raises(OSError, match="no space left") as info:
+        m.run(n_steps=N)
+    assert listener.closed == ("error", "no space left on device")
+    assert info.value.result.status == "error" and len(info.value.result.time) == N + 1
+
+
+def test_a_signal_ends_a_long_listener_free_multi_step_run_promptly(loop_fmu, gain_lib):
+    """With no listener, no progress call and no tap, the multi-step C calls still return to Python
+    every SIGNAL_EVERY steps: a KeyboardInterrupt raised from a signal handler ends a run of minutes
+    within a few ms, with status interrupted and its partial record."""
+    import signal
+    import time
+
+    from cosim.master import SIGNAL_EVERY
+
+    h = 2.0**-7   # exact: the FMU's own sum of steps stays on t0 + k*h however long the run
+    s = System([FmuBlock("a", loop_fmu, h, parameters={"k": 2.0, "x0": 1.0}), Gain("gain", h, gain_lib)],
+               [("a.x", "gain.x"), ("gain.u", "a.u")])
+    m = Master(s, h, log_every=10**5)   # a record block of 4096 rows: never full before the end
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, interrupt)
+    signal.setitimer(signal.ITIMER_REAL, 0.3)
+    t0 = time.perf_counter()
+    try:
+        with pytest.raises(KeyboardInterrupt) as info:
+            m.run(n_steps=10**9)     # several minutes in one C call
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    wall = time.perf_counter() - t0
+    r = info.value.result
+    assert wall < 3.0 and r.status == "interrupted" and r.error == "KeyboardInterrupt: "
+    assert m.native_steps_done > SIGNAL_EVERY and r.timing.macro_steps >= m.native_steps_done - 1
+    assert len(r.time) >= 1 and r.time.tobytes() == (np.arange(len(r.time)) * 10**5 * h).tobytes()
+    assert np.isfinite(r.values).all()
+
+
+def test_an_interrupt_right_after_a_multi_step_call_keeps_its_tap_rows_and_record(loop_fmu, gain_lib, monkeypatch):
+    """An interrupt landing between fg_steps' return and the copy of its fill counts (simulated: the
+    call raises KeyboardInterrupt after it ran) loses none of the rows the call wrote."""
+    import cosim.fmu_group
+
+    lib = cosim.fmu_group.library()
+    real, calls = lib.fg_steps, []
+
+    def then_interrupt(ptr):
+        rc = real(ptr)
+        calls.append(rc)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return rc
+
+    monkeypatch.setattr(lib, "fg_steps", then_interrupt)
+    m = Master(_system(loop_fmu, gain_lib), H)
+    tap = Tap([0, 1], 8)
+    m.taps.append(tap)
+    with pytest.raises(KeyboardInterrupt) as info:
+        m.run(n_steps=N)
+    r = info.value.result
+    t, rows = tap.rows()
+    assert calls == [0, 0, 0] and len(t) == 24             # three calls, each up to a full tap
+    assert t.tobytes() == (np.arange(24) * H).tobytes() and r.time.tobytes() == t.tobytes()
+    assert rows.tobytes() == r.values[:, :2].tobytes()
+
+
+class _ReturningGain(Gain):
+    def native_failed(self, code, t):
+        return None
+
+
+@pytest.mark.parametrize("path", ["per-step", "multi-step"])
+def test_a_native_failed_that_returns_is_a_step_error_naming_the_block_and_the_code(loop_fmu, gain_lib, path):
+    """The compiled paths raise a StepError naming the block and its code when the block's
+    native_failed() returns instead of raising (not an AttributeError of an FMU's get_failed)."""
+    s = System([FmuBlock("a", loop_fmu, H, parameters={"k": 2.0, "x0": 1.0}),
+                _ReturningGain("gain", H, gain_lib, fail_at=0.255)], [("a.x", "gain.x"), ("gain.u", "a.u")])
+    m = Master(s, H)
+    m.native, m.native_steps = True, path == "multi-step"
+    with pytest.raises(errors.StepError) as info:
+        m.run(n_steps=N)
+    assert str(info.value) == ("t = 0.26 s: block 'gain' failed: its native step returned code 7 (and its "
+                               "native_failed() returned instead of raising the error)")
+    assert len(info.value.result.time) == 26

@@ -7,7 +7,10 @@ import pytest
 
 from controllers import build_controller
 from cosim import errors
+from cosim.blocks import PythonBlock
+from cosim.master import Master
 from cosim.run import run_scenario
+from cosim.system import System
 
 SCENARIO = """\
 name: ctrl
@@ -153,3 +156,62 @@ def test_a_failing_native_law_is_named_as_the_law_names_it(law, preset):
     with pytest.raises(np.linalg.LinAlgError, match="not positive definite") as mapped:
         b.step(0.002, {"q": q, "qd": np.zeros(7), "u": np.zeros(3), "saturated": 0.0})
     assert str(mapped.value) == str(direct.value)
+
+
+Q0 = [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+WRENCH = ["controller.F_x", "controller.F_y", "controller.tau_z"]
+
+
+class _Held(PythonBlock):
+    """q held at Q0, qd at zero: the law's integrator winds up step after step."""
+
+    input_ports = {}
+    output_ports = {"q": 7, "qd": 7}
+    direct_feedthrough = False
+
+    def step(self, t, inputs):
+        return {"q": np.array(Q0), "qd": np.zeros(7)}
+
+
+def _law(backend="c"):
+    return build_controller("sim-fl", law="composite", gains={"K_is": [200.0, 200.0, 50.0]}, backend=backend)
+
+
+def _held_master(block):
+    s = System([_Held("src", block.step_size), block], [("src.q", "controller.q"), ("src.qd", "controller.qd")])
+    return Master(s, block.step_size)
+
+
+@pytest.mark.parametrize("backend", ["c", "python"])
+def test_a_second_run_of_the_same_master_starts_the_law_from_zero(backend):
+    """LawBlock.setup() resets the law (its integrator and, for backend c, the C step's command
+    awaiting anti-windup), as every FMU block restarts at setup(t0): a second run of the same
+    Master, and a run of a new Master on the same blocks, are the first bit for bit."""
+    from slungload.control import LawBlock
+
+    b = LawBlock("controller", 0.001, _law(backend))
+    m = _held_master(b)
+    r1 = m.run(n_steps=200)
+    z1 = b.law.integral
+    assert np.abs(z1).max() > 1e-3       # the integrator moved
+    r2 = m.run(n_steps=200)
+    r3 = _held_master(b).run(n_steps=200)
+    assert b.law.integral.tolist() == z1.tolist()
+    for c in WRENCH:
+        assert r2[c].tobytes() == r1[c].tobytes(), c
+        assert r3[c].tobytes() == r1[c].tobytes(), c
+
+
+def test_the_c_law_integrates_over_the_block_step_it_has_when_it_runs():
+    """The C step's context is configured at setup() with the block's step_size as it is then:
+    a block whose step_size was set after construction integrates as one built with it."""
+    from slungload.control import LawBlock
+
+    moved = LawBlock("controller", 0.001, _law())
+    moved.step_size = 0.002
+    fresh = LawBlock("controller", 0.002, _law())
+    r_moved, r_fresh = _held_master(moved).run(n_steps=100), _held_master(fresh).run(n_steps=100)
+    assert np.abs(fresh.law.integral).max() > 1e-3
+    assert moved.law.integral.tolist() == fresh.law.integral.tolist()
+    for c in WRENCH:
+        assert r_moved[c].tobytes() == r_fresh[c].tobytes(), c
