@@ -362,11 +362,13 @@ class Master:
         self._terminated: errors.TerminationRequested | None = None
         self._k_done = -1   # macro steps completed (-1: the loop has not started)
         self._fused: Any = None
+        flushed = False
         try:
             for b in blocks:
                 b.setup(self.t0)
             timing.setup_s = _time.perf_counter() - t_setup
             self._loop(blocks, n_steps, record, timing, progress)
+            flushed = True   # each tap once, a failing flush the run's failure
             self._flush_taps()
         except BaseException as exc:
             if self._fused is not None:   # the counts of a C call an interrupt cut short of copying back
@@ -376,7 +378,8 @@ class Master:
             result.status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
             result.error = f"{type(exc).__name__}: {exc}" if isinstance(exc, KeyboardInterrupt) else str(exc)
             try:
-                self._flush_taps(exc)
+                if not flushed:
+                    self._flush_taps(exc)
             finally:
                 self._finish(blocks, result)
                 try:
@@ -393,16 +396,20 @@ class Master:
         return result
 
     def _flush_taps(self, failure: BaseException | None = None) -> None:
-        """Hand every tap's last rows on (at the end of the run and on a failure: then every tap is
-        flushed, a flush that raises noted on ``failure``)."""
+        """Hand every tap's last rows on, each tap even when one fails (at the end of the run: the
+        first flush that raised is raised, after all; on a ``failure``: each noted on it)."""
+        first: Exception | None = None
         for j, tap in enumerate(self.taps):
-            if failure is None:
-                tap.flush()
-                continue
             try:
                 tap.flush()
-            except Exception as exc:  # noqa: BLE001 - the run's own failure is the one raised
-                failure.add_note(f"tap {j} ({type(tap).__name__}): its flush failed too: {type(exc).__name__}: {exc}")
+            except Exception as exc:  # noqa: BLE001 - every tap is flushed; which error is raised is decided here
+                raised = failure if failure is not None else first
+                if raised is None:
+                    first = exc
+                else:
+                    raised.add_note(f"tap {j} ({type(tap).__name__}): its flush failed too: {type(exc).__name__}: {exc}")
+        if first is not None:
+            raise first
 
     def _partial_timing(self, timing: Timing, blocks: list[Block], t_setup: float) -> None:
         """Timing of a run that stopped early: the macro steps completed before the failure."""

@@ -329,7 +329,7 @@ def test_a_flush_that_takes_arrays_of_another_kind_is_the_same_error_on_every_pa
         with pytest.raises(errors.TapError) as info:
             _tap_run(path, loop_fmu, gain_lib, tap)
         messages[path] = str(info.value)
-        assert len(info.value.result.time) == 9 and len(tap.chunks) == 2, path   # failed at step 8
+        assert len(info.value.result.time) == 8 and len(tap.chunks) == 2, path   # failed at step 8, before its row
     assert len(set(messages.values())) == 1
     assert messages["python"] == ("tap 0 (SwappingTap): its flush replaced 'buf' (float64 array of shape (8, 2), "
                                   "C-contiguous) by float64 array of shape (8, 3), C-contiguous: fresh arrays must "
@@ -452,17 +452,20 @@ def test_a_tap_that_fails_to_flush_does_not_skip_closing_the_blocks_nor_hide_the
 
 @pytest.mark.parametrize("path", PATHS)
 def test_a_tap_that_fails_to_flush_at_the_end_fails_the_run_and_closes_it(loop_fmu, gain_lib, path):
-    """A flush failing at the end of a run that went well is the run's failure: the blocks and the
-    listeners are closed with status error and the whole record is on the exception."""
+    """A flush failing at the end of a run that went well is the run's failure: the other taps are
+    still flushed, the blocks and the listeners are closed with status error and the whole record
+    is on the exception."""
     m = Master(_system(loop_fmu, gain_lib), H)
     m.native, m.native_steps = path != "python", path == "multi-step"
     listener = ClosingListener()
     m.listeners.append(listener)
-    m.taps.append(FailingFlushTap([0], 1000))
+    after = Tap([1], 1000)
+    m.taps.extend([FailingFlushTap([0], 1000), after])
     with pytest.raises(OSError, match="no space left") as info:
         m.run(n_steps=N)
     assert listener.closed == ("error", "no space left on device")
     assert info.value.result.status == "error" and len(info.value.result.time) == N + 1
+    assert after.rows()[0].tobytes() == info.value.result.time.tobytes()
 
 
 def test_a_signal_ends_a_long_listener_free_multi_step_run_promptly(loop_fmu, gain_lib):
