@@ -134,11 +134,3 @@ class Fmi2CsAdapter(FmuAdapter):
         fn = self.fmu.dll.fmi2GetBooleanStatus
         fn.restype = c_int
         return fn(self.comp, _FMI2_TERMINATED, byref(value)) <= 1 and bool(value.value)
-
-    def terminate_and_free(self) -> None:
-        fmu = self.fmu
-        try:
-            if self.initialized:
-                fmu.terminate()
-        finally:
-            fmu.freeInstance()  # fmpy's freeInstance unloads the library too

@@ -109,11 +109,3 @@ class Fmi3CsAdapter(FmuAdapter):
             raise errors.StepError(t, self.name, (
                 f"fmi3DoStep set {what} although the FMU was instantiated with eventModeUsed = false and "
                 f"earlyReturnAllowed = false (it must then handle its events inside doStep){recent_log(self.name)}"))
-
-    def terminate_and_free(self) -> None:
-        fmu = self.fmu
-        try:
-            if self.initialized:
-                fmu.terminate()
-        finally:
-            fmu.freeInstance()  # fmpy's freeInstance unloads the library too

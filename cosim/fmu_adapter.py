@@ -152,11 +152,19 @@ class FmuAdapter:
         """Advance ``t -> t + h``."""
         raise NotImplementedError
 
-    def terminate_and_free(self) -> None:
-        """``terminate`` (when initialized) and ``freeInstance``, in the standard's order."""
-        raise NotImplementedError
-
     # -- shared -------------------------------------------------------------------------------
+    def terminate_and_free(self) -> None:
+        """``terminate`` (when initialized) and ``freeInstance``, in the standard's order.
+
+        fmpy names both calls alike in FMI 2.0 and 3.0, CS and ME, so one body serves every adapter.
+        """
+        fmu = self.fmu
+        try:
+            if self.initialized:
+                fmu.terminate()
+        finally:
+            fmu.freeInstance()  # fmpy's freeInstance unloads the library too
+
     def load(self, slave_class: Any) -> Any:
         """Create fmpy's ``slave_class`` for this FMU (loads the binary), or raise FmuError.
 

@@ -491,6 +491,33 @@ class MeAdapter(FmuAdapter):
                        nominal.ctypes.data_as(POINTER(c_double)), self.nx)
         return nominal[: self.nx]
 
+    def initialize(self, t0: float, before_init: Callable[[], None]) -> None:
+        """Initialize at ``t0``; ``before_init()`` sets parameters and start values (Instantiated).
+
+        The version's :meth:`_enter_initialization` sets up and enters Initialization Mode; the
+        rest (exit, the initial event iteration, the solver) is the same for FMI 2.0 and 3.0.
+        """
+        self.time = t0
+        try:
+            self._enter_initialization(t0, before_init)
+            self.fmu.exitInitializationMode()
+        except errors.CosimError:
+            raise
+        except Exception as exc:  # fmpy's FMICallException
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}' failed to initialize: {exc}"
+                                  f"{recent_log(self.name)}") from exc
+        self.initialized = True
+        try:
+            self._enter_continuous(None)
+        except errors.TerminationRequested as exc:
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the FMU requested termination "
+                                  "during its initial event iteration") from exc
+        self._start_solver(t0)
+
+    def _enter_initialization(self, t0: float, before_init: Callable[[], None]) -> None:
+        """Set up the experiment at ``t0``, call ``before_init()`` and enter Initialization Mode."""
+        raise NotImplementedError
+
     def _start_solver(self, t0: float) -> None:
         self._get_x(None)
         self._nominals_changed = False
@@ -769,14 +796,6 @@ class MeAdapter(FmuAdapter):
             self.solver = None
         super().close()
 
-    def terminate_and_free(self) -> None:
-        fmu = self.fmu
-        try:
-            if self.initialized:
-                fmu.terminate()
-        finally:
-            fmu.freeInstance()  # fmpy's freeInstance unloads the library too
-
 
 class Fmi2MeAdapter(MeAdapter):
     """FMI 2.0 Model Exchange: ``fmi2Instantiate(fmi2ModelExchange)`` -> ``fmi2SetupExperiment`` ->
@@ -821,27 +840,11 @@ class Fmi2MeAdapter(MeAdapter):
         self._info = fmi2EventInfo()
         self._enter, self._term = c_int(0), c_int(0)
 
-    def initialize(self, t0: float, before_init: Callable[[], None]) -> None:
-        """Initialize at ``t0``; ``before_init()`` sets parameters and start values (Instantiated)."""
+    def _enter_initialization(self, t0: float, before_init: Callable[[], None]) -> None:
         fmu = self.fmu
-        self.time = t0
-        try:
-            fmu.setupExperiment(tolerance=self.options.rtol, startTime=t0)
-            before_init()
-            fmu.enterInitializationMode()
-            fmu.exitInitializationMode()
-        except errors.CosimError:
-            raise
-        except Exception as exc:  # fmpy's FMICallException
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}' failed to initialize: {exc}"
-                                  f"{recent_log(self.name)}") from exc
-        self.initialized = True
-        try:
-            self._enter_continuous(None)
-        except errors.TerminationRequested as exc:
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the FMU requested termination "
-                                  "during its initial event iteration") from exc
-        self._start_solver(t0)
+        fmu.setupExperiment(tolerance=self.options.rtol, startTime=t0)
+        before_init()
+        fmu.enterInitializationMode()
 
     def _update_discrete_states(self) -> tuple[bool, bool, bool, bool, float | None]:
         i = self._info
@@ -901,26 +904,9 @@ class Fmi3MeAdapter(MeAdapter):
         self._next = c_double()
         self._enter, self._term = c_bool(), c_bool()
 
-    def initialize(self, t0: float, before_init: Callable[[], None]) -> None:
-        """Initialize at ``t0``; ``before_init()`` sets parameters and start values (Instantiated)."""
-        fmu = self.fmu
-        self.time = t0
-        try:
-            before_init()
-            fmu.enterInitializationMode(tolerance=self.options.rtol, startTime=t0)
-            fmu.exitInitializationMode()
-        except errors.CosimError:
-            raise
-        except Exception as exc:  # fmpy's FMICallException
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}' failed to initialize: {exc}"
-                                  f"{recent_log(self.name)}") from exc
-        self.initialized = True
-        try:
-            self._enter_continuous(None)
-        except errors.TerminationRequested as exc:
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the FMU requested termination "
-                                  "during its initial event iteration") from exc
-        self._start_solver(t0)
+    def _enter_initialization(self, t0: float, before_init: Callable[[], None]) -> None:
+        before_init()
+        self.fmu.enterInitializationMode(tolerance=self.options.rtol, startTime=t0)
 
     def _update_discrete_states(self) -> tuple[bool, bool, bool, bool, float | None]:
         f = self._flags
