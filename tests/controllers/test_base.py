@@ -34,19 +34,12 @@ def test_optional_gain_absent_or_none():
     assert "K_o" not in parse_gains({"K_a": 1, "K_o": None}, {"K_a": 1}, {"K_o": 1})
 
 
+@pytest.mark.parametrize("solve, n", [(solve2, 2), (solve3, 3)])
 @pytest.mark.parametrize("seed", SEEDS)
-def test_solve3_matches_numpy(seed):
+def test_solve_matches_numpy(solve, n, seed):
     rng = np.random.default_rng(seed)
-    A, b = rng.normal(size=(3, 3)), rng.normal(size=3)
-    np.testing.assert_allclose(solve3(A.ravel().tolist(), b.tolist()), np.linalg.solve(A, b),
-                               rtol=1e-10, atol=1e-12)
-
-
-@pytest.mark.parametrize("seed", SEEDS)
-def test_solve2_matches_numpy(seed):
-    rng = np.random.default_rng(seed)
-    A, b = rng.normal(size=(2, 2)), rng.normal(size=2)
-    np.testing.assert_allclose(solve2(A.ravel().tolist(), b.tolist()), np.linalg.solve(A, b),
+    A, b = rng.normal(size=(n, n)), rng.normal(size=n)
+    np.testing.assert_allclose(solve(A.ravel().tolist(), b.tolist()), np.linalg.solve(A, b),
                                rtol=1e-10, atol=1e-12)
 
 
