@@ -337,6 +337,27 @@ static int row_basis(int m, int n, double A[MW][MM], double E[MW][MM])
     return r;
 }
 
+/* Residual res (r) of column j of E after removing, twice, its components */
+/* along the dim orthonormal rows of basis; returns its 2-norm.          */
+static double col_residual(int r, double E[MW][MM], int j,
+                           double basis[MW][MW], int dim, double *res)
+{
+    double s = 0.0;
+    int k, q;
+    for (k = 0; k < r; ++k)
+        res[k] = E[k][j];
+    for (q = 0; q < 2 * dim; ++q) {
+        double c = 0.0;
+        for (k = 0; k < r; ++k)
+            c += basis[q % dim][k] * res[k];
+        for (k = 0; k < r; ++k)
+            res[k] -= c * basis[q % dim][k];
+    }
+    for (k = 0; k < r; ++k)
+        s += res[k] * res[k];
+    return sqrt(s);
+}
+
 /* ------------------------------------------------------------------ */
 /* Stage 2: primal active-set QP                                        */
 /*   min ||F||^2  s.t.  A F = A F0,  0 <= F <= ub                       */
@@ -392,21 +413,10 @@ static int minnorm_qp(int m, int n, double A[MW][MM], const double *ub,
         double bn = TOL_RANK, res[MW];
         dim = 0;
         for (j = 0; j < n; ++j) {
-            double s = 0.0;
+            double s;
             if (state[j] != 0)
                 continue;
-            for (k = 0; k < r; ++k)
-                res[k] = E[k][j];
-            for (q = 0; q < 2 * dim; ++q) {
-                double c = 0.0;
-                for (k = 0; k < r; ++k)
-                    c += basis[q % dim][k] * res[k];
-                for (k = 0; k < r; ++k)
-                    res[k] -= c * basis[q % dim][k];
-            }
-            for (k = 0; k < r; ++k)
-                s += res[k] * res[k];
-            s = sqrt(s);
+            s = col_residual(r, E, j, basis, dim, res);
             if (s > TOL_RANK && dim < r) {
                 for (k = 0; k < r; ++k)
                     basis[dim][k] = res[k] / s;
@@ -416,21 +426,10 @@ static int minnorm_qp(int m, int n, double A[MW][MM], const double *ub,
         if (dim >= r)
             break;
         for (j = 0; j < n; ++j) {
-            double s = 0.0;
+            double s;
             if (state[j] == 0)
                 continue;
-            for (k = 0; k < r; ++k)
-                res[k] = E[k][j];
-            for (q = 0; q < 2 * dim; ++q) {
-                double c = 0.0;
-                for (k = 0; k < r; ++k)
-                    c += basis[q % dim][k] * res[k];
-                for (k = 0; k < r; ++k)
-                    res[k] -= c * basis[q % dim][k];
-            }
-            for (k = 0; k < r; ++k)
-                s += res[k] * res[k];
-            s = sqrt(s);
+            s = col_residual(r, E, j, basis, dim, res);
             if (s > bn) {
                 bn = s;
                 bj = j;
@@ -933,6 +932,28 @@ static void fail_output(int m, int nm, double *F, double *u_real,
         *saturated = 1;
 }
 
+/* The working motors' thrusts Fw (nw, motor idx[i]) into F (all motors, */
+/* the others 0) and, when u_real is given, the wrench A F it makes.     */
+static void scatter_output(const AllocConfig *cfg, int m, int nw,
+                           const int *idx, const double *Fw, double *F,
+                           double *u_real)
+{
+    const int nm = cfg->n_motor;
+    int i, k;
+    for (i = 0; i < nm; ++i)
+        F[i] = 0.0;
+    for (i = 0; i < nw; ++i)
+        F[idx[i]] = Fw[i];
+    if (u_real) {
+        for (k = 0; k < m; ++k) {
+            double s = 0.0;
+            for (i = 0; i < nm; ++i)
+                s += cfg->A[k * nm + i] * F[i];
+            u_real[k] = s;
+        }
+    }
+}
+
 int alloc_solve_ex(const AllocConfig *cfg, const double *u_cmd,
                    const int *motor_ok, double *F, double *u_real,
                    int *saturated, AllocInfo *info)
@@ -1032,18 +1053,7 @@ int alloc_solve_ex(const AllocConfig *cfg, const double *u_cmd,
         }
     }
 
-    for (i = 0; i < nm; ++i)
-        F[i] = 0.0;
-    for (i = 0; i < nw; ++i)
-        F[idx[i]] = Fw[i];
-    if (u_real) {
-        for (k = 0; k < m; ++k) {
-            double s = 0.0;
-            for (i = 0; i < nm; ++i)
-                s += cfg->A[k * nm + i] * F[i];
-            u_real[k] = s;
-        }
-    }
+    scatter_output(cfg, m, nw, idx, Fw, F, u_real);
     if (saturated)
         *saturated = sat;
     if (info) {
@@ -1337,18 +1347,7 @@ int alloc_solve_warm(const AllocConfig *cfg, const double *u_cmd,
         }
     }
     if (ok) {
-        for (i = 0; i < nm; ++i)
-            F[i] = 0.0;
-        for (i = 0; i < nw; ++i)
-            F[idx[i]] = Fw[i];
-        if (u_real) {
-            for (k = 0; k < m; ++k) {
-                double s = 0.0;
-                for (i = 0; i < nm; ++i)
-                    s += cfg->A[k * nm + i] * F[i];
-                u_real[k] = s;
-            }
-        }
+        scatter_output(cfg, m, nw, idx, Fw, F, u_real);
         if (saturated)
             *saturated = sat;
         if (warm)
@@ -1464,6 +1463,21 @@ static int cubic_crit(const double q[4], double c[2])
     return k;
 }
 
+/* Is the slope of the quartic poly positive on [0, F]?  The cubic slope  */
+/* q can only change sign at F or at a local minimum of q inside (0, F). */
+static int slope_positive(const double poly[5], double F)
+{
+    double q[4], c[2];
+    int nc, i, mono;
+    poly_deriv(poly, q);
+    mono = horner(q, 3, 0.0) > 0.0 && horner(q, 3, F) > 0.0;
+    nc = cubic_crit(q, c);
+    for (i = 0; i < nc && mono; ++i)
+        if (c[i] < F && !(horner(q, 3, c[i]) > 0.0))
+            mono = 0;
+    return mono;
+}
+
 double motor_poly_peak(const double poly[5])
 {
     double q[4], c[2], lo = 0.0, hi;
@@ -1526,17 +1540,8 @@ double motor_omega(const double poly[5], double F, int *clamped)
         Fc = 0.0;
         cl = 1;
     } else {
-        /* fast path: slope positive on [0, F]?  The cubic slope q can only
-         * change sign at F or at a local minimum of q inside (0, F). */
-        double q[4], c[2];
-        int nc, i, mono;
-        poly_deriv(poly, q);
-        mono = horner(q, 3, 0.0) > 0.0 && horner(q, 3, F) > 0.0;
-        nc = cubic_crit(q, c);
-        for (i = 0; i < nc && mono; ++i)
-            if (c[i] < F && !(horner(q, 3, c[i]) > 0.0))
-                mono = 0;
-        if (!mono) {
+        /* fast path: no clamp where the slope stays positive on [0, F] */
+        if (!slope_positive(poly, F)) {
             double pk = motor_poly_peak(poly);
             if (F > pk) {
                 Fc = pk;
@@ -1552,8 +1557,7 @@ double motor_omega(const double poly[5], double F, int *clamped)
 double motor_omega_peak(const double poly[5], double F_peak, double F,
                         int *clamped)
 {
-    double q[4], c[2];
-    int nc, i, mono;
+    int mono;
     if (!poly || !(F >= 0.0))
         return motor_omega(poly, F, clamped);
     if (F <= F_peak) {
@@ -1563,12 +1567,7 @@ double motor_omega_peak(const double poly[5], double F_peak, double F,
         return horner(poly, 4, F);
     }
     /* motor_omega's test, then its clamp with the peak given */
-    poly_deriv(poly, q);
-    mono = horner(q, 3, 0.0) > 0.0 && horner(q, 3, F) > 0.0;
-    nc = cubic_crit(q, c);
-    for (i = 0; i < nc && mono; ++i)
-        if (c[i] < F && !(horner(q, 3, c[i]) > 0.0))
-            mono = 0;
+    mono = slope_positive(poly, F);
     if (clamped)
         *clamped = !mono;
     return horner(poly, 4, mono ? F : F_peak);
