@@ -338,10 +338,7 @@ def test_bad_parameter_is_refused_with_its_name(kind, name, value, expected, fmu
     s = Slave(fmu(fmus, kind))
     s.fmu.setupExperiment(startTime=0.0)
     s.fmu.enterInitializationMode()
-    with pytest.raises(FMICallException):
-        s.set({name: value})
-    assert any(expected in msg for _, _, msg in s.messages), s.messages
-    s.fmu.freeInstance()
+    s.assert_set_refused({name: value}, expected)
 
 
 def test_polynomial_without_an_increasing_range_is_refused(fmus):

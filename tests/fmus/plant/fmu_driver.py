@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
@@ -53,6 +55,13 @@ class Slave:
                 self.fmu.setBoolean([self.vr[name]], [bool(value)])
             else:
                 self.fmu.setReal([self.vr[name]], [float(value)])
+
+    def assert_set_refused(self, values, expected):
+        """Setting ``values`` fails, the FMU logs a message containing ``expected``; frees the instance."""
+        with pytest.raises(FMICallException):
+            self.set(values)
+        assert any(expected in msg for _, _, msg in self.messages), self.messages
+        self.fmu.freeInstance()
 
     def get(self, *names):
         return np.array(self.fmu.getReal([self.vr[n] for n in names]))

@@ -89,10 +89,7 @@ def test_bad_parameter_is_refused_with_its_name(fmus, name, value, expected):
     s = Slave(fmus["plant"])
     s.fmu.setupExperiment(startTime=0.0)
     s.fmu.enterInitializationMode()
-    with pytest.raises(FMICallException):
-        s.set({name: value})
-    assert any(expected in msg for _, _, msg in s.messages), s.messages
-    s.fmu.freeInstance()
+    s.assert_set_refused({name: value}, expected)
 
 
 def test_wrong_communication_point_is_reported_exactly(fmus):
@@ -118,16 +115,10 @@ def test_call_order_is_enforced(fmus):
 def test_outputs_and_fixed_parameters_cannot_be_set(fmus):
     s = Slave(fmus["plant"])
     s.initialize()
-    with pytest.raises(FMICallException):
-        s.set({"q[1]": 1.0})
-    assert any("q[1] is an output and cannot be set" in m for _, _, m in s.messages)
-    s.fmu.freeInstance()
+    s.assert_set_refused({"q[1]": 1.0}, "q[1] is an output and cannot be set")
     s = Slave(fmus["plant"])
     s.initialize()
-    with pytest.raises(FMICallException):
-        s.set({"q_start[1]": 1.0})
-    assert any("q_start[1] is a fixed parameter" in m for _, _, m in s.messages)
-    s.fmu.freeInstance()
+    s.assert_set_refused({"q_start[1]": 1.0}, "q_start[1] is a fixed parameter")
 
 
 def test_fmu_state_restore_and_serialize_reproduce_bit_for_bit(fmus):
