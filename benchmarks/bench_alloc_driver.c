@@ -7,34 +7,13 @@
  * the whole case list `reps` times.  The timer overhead (median of empty
  * timed regions) is measured and subtracted.
  */
-#include <time.h>
+#include "bench_timer.h"
 
 #include "allocation.h"
 
-static double now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
-}
-
-/* median of the empty-region timings (insertion sort on a small array) */
 double alloc_bench_timer_overhead_ns(void)
 {
-    double t[201];
-    int i, j, n = 201;
-    for (i = 0; i < n; ++i) {
-        double a = now_ns();
-        double b = now_ns();
-        t[i] = b - a;
-    }
-    for (i = 1; i < n; ++i) {
-        double v = t[i];
-        for (j = i - 1; j >= 0 && t[j] > v; --j)
-            t[j + 1] = t[j];
-        t[j + 1] = v;
-    }
-    return t[n / 2];
+    return timer_overhead_ns();
 }
 
 /*

@@ -10,35 +10,15 @@
  * subtracted.
  */
 #include <stddef.h>
-#include <time.h>
+#include "bench_timer.h"
 
 typedef int (*DoStepFn)(void *, double, double, int);
 typedef int (*SetRealFn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*SetBooleanFn)(void *, const unsigned int *, size_t, const int *);
 
-static double now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
-}
-
 double fmu_bench_timer_overhead_ns(void)
 {
-    double t[201];
-    int i, j, n = 201;
-    for (i = 0; i < n; ++i) {
-        double a = now_ns();
-        double b = now_ns();
-        t[i] = b - a;
-    }
-    for (i = 1; i < n; ++i) {
-        double v = t[i];
-        for (j = i - 1; j >= 0 && t[j] > v; --j)
-            t[j + 1] = t[j];
-        t[j + 1] = v;
-    }
-    return t[n / 2];
+    return timer_overhead_ns();
 }
 
 /*
