@@ -522,20 +522,20 @@ def test_event_iteration_must_finish(me_fmu, tmp_path: Path) -> None:
 
     path = me_fmu("Stair")
     md = fmpy.read_model_description(str(path))
-    fmu = FMU2Model(guid=md.guid, unzipDirectory=fmpy.extract(str(path), unzipdir=str(tmp_path / "s")), modelIdentifier="me2",
-                     instanceName="s")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+
+    def in_event_mode(name: str) -> FMU2Model:
+        fmu = FMU2Model(guid=md.guid, unzipDirectory=fmpy.extract(str(path), unzipdir=str(tmp_path / name)),
+                        modelIdentifier="me2", instanceName=name)
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        return fmu
+
+    fmu = in_event_mode("s")
     assert fmu.dll.fmi2EnterContinuousTimeMode(fmu.component) == 3  # no newDiscreteStates yet
     fmu.freeInstance()
-    fmu = FMU2Model(guid=md.guid, unzipDirectory=fmpy.extract(str(path), unzipdir=str(tmp_path / "t")), modelIdentifier="me2",
-                     instanceName="t")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu = in_event_mode("t")
     info = fmi2EventInfo()
     assert fmu.dll.fmi2NewDiscreteStates(fmu.component, ctypes.byref(info)) == 0
     assert not info.newDiscreteStatesNeeded and info.nextEventTimeDefined and info.nextEventTime == 1.0

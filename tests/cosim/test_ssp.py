@@ -113,6 +113,21 @@ def _q(result, n=7):
     return np.column_stack([result[f"plant.q[{i}]"] for i in range(1, n + 1)])
 
 
+def _by_hand(fmus, transform):
+    """200 steps of the SSP test system built by hand: u[2] -> ``transform`` (a gain block) -> F_y."""
+    ref = System()
+    ref.add(FmuBlock("plant", fmus["plant"], 1e-3, parameters={"L1": 0.6, "q_start[1]": 0.2, "q_start[2]": -0.1}))
+    ref.add(FmuBlock("actuator", fmus["actuator_planar6"], 1e-3, parameters={"mode": 1.0}))
+    ref.add(FunctionBlock("cmd", 1e-3, {}, {"u": 2}, lambda t, u: {"u": [2.5, -1.5]}))
+    ref.connect("cmd.u[1]", "actuator.u_cmd[1]")
+    ref.connect("cmd.u[2]", "actuator.u_cmd[2]")
+    ref.add(FunctionBlock("lt", 1e-3, {"x": 1}, {"y": 1}, lambda t, u: {"y": transform(u["x"])}))
+    ref.connect("actuator.u[1]", "plant.F_x")
+    ref.connect("actuator.u[2]", "lt.x")
+    ref.connect("lt.y", "plant.F_y")
+    return Master(ref, 1e-3, log_every=10).run(n_steps=200)
+
+
 def test_small_ssp_maps_components_parameters_units_and_transformations(tmp_path, fmus):
     folder = _folder(tmp_path, fmus, _ssd(PLANT + "\n" + ACTUATOR, CONNECT, CM))
     ssp = _zip(folder, tmp_path / "small.ssp")
@@ -132,18 +147,7 @@ def test_small_ssp_maps_components_parameters_units_and_transformations(tmp_path
     got = asm.master.run(n_steps=asm.n_steps)
 
     # the same system by hand: the transformation as a gain block, the parameters set directly
-    ref = System()
-    ref.add(FmuBlock("plant", fmus["plant"], 1e-3, parameters={"L1": 0.6, "q_start[1]": 0.2, "q_start[2]": -0.1}))
-    ref.add(FmuBlock("actuator", fmus["actuator_planar6"], 1e-3, parameters={"mode": 1.0}))
-    ref.add(FunctionBlock("cmd", 1e-3, {}, {"u": 2}, lambda t, u: {"u": [2.5, -1.5]}))
-    ref.connect("cmd.u[1]", "actuator.u_cmd[1]")
-    ref.connect("cmd.u[2]", "actuator.u_cmd[2]")
-    ref.add(FunctionBlock("lt", 1e-3, {"x": 1}, {"y": 1}, lambda t, u: {"y": 2.0 * u["x"] + 0.5}))
-    ref.connect("actuator.u[1]", "plant.F_x")
-    ref.connect("actuator.u[2]", "lt.x")
-    ref.connect("lt.y", "plant.F_y")
-    m = Master(ref, 1e-3, log_every=10)
-    want = m.run(n_steps=200)
+    want = _by_hand(fmus, lambda x: 2.0 * x + 0.5)
     assert abs(want["lt.y"][-1] - (2.0 * -1.5 + 0.5)) < 1e-9       # the realized wrench drives it
     np.testing.assert_array_equal(got["actuator.u"], want["actuator.u"])
     np.testing.assert_array_equal(_q(got), _q(want))
@@ -168,17 +172,7 @@ def test_linear_transformation_applies_after_the_unit_conversion(tmp_path, fmus)
     assert any("converted from 'kN' to 'N', then LinearTransformation factor 0.002, offset 0.5" in n for n in asm.notes)
     got = asm.master.run(n_steps=asm.n_steps)
 
-    ref = System()
-    ref.add(FmuBlock("plant", fmus["plant"], 1e-3, parameters={"L1": 0.6, "q_start[1]": 0.2, "q_start[2]": -0.1}))
-    ref.add(FmuBlock("actuator", fmus["actuator_planar6"], 1e-3, parameters={"mode": 1.0}))
-    ref.add(FunctionBlock("cmd", 1e-3, {}, {"u": 2}, lambda t, u: {"u": [2.5, -1.5]}))
-    ref.connect("cmd.u[1]", "actuator.u_cmd[1]")
-    ref.connect("cmd.u[2]", "actuator.u_cmd[2]")
-    ref.add(FunctionBlock("lt", 1e-3, {"x": 1}, {"y": 1}, lambda t, u: {"y": 0.002 * (1000.0 * u["x"]) + 0.5}))
-    ref.connect("actuator.u[1]", "plant.F_x")
-    ref.connect("actuator.u[2]", "lt.x")
-    ref.connect("lt.y", "plant.F_y")
-    want = Master(ref, 1e-3, log_every=10).run(n_steps=200)
+    want = _by_hand(fmus, lambda x: 0.002 * (1000.0 * x) + 0.5)
     assert abs(want["lt.y"][-1] - -2.5) < 1e-9
     np.testing.assert_array_equal(got["actuator.u"], want["actuator.u"])
     # the same force: (-1.5 + 0.00025) / 0.0005 and 0.002 * -1500 + 0.5 are both -2.5 exactly
