@@ -220,38 +220,13 @@ class Contract:
             lines.append("    </SourceFiles>")
         lines.append("  </CoSimulation>")
         if units:
-            lines.append("  <UnitDefinitions>")
-            for u in units:
-                exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
-                lines.append(f'    <Unit name="{u}"><BaseUnit {exps}/></Unit>')
-            lines.append("  </UnitDefinitions>")
-        lines.append("  <LogCategories>")
-        lines += [f'    <Category name="{n}" description={quoteattr(d)}/>'
-                  for n, d in self.log_categories]
-        lines.append("  </LogCategories>")
-        lines.append(f'  <DefaultExperiment startTime="0.0" stopTime="{self.stop_time!r}" '
-                     f'stepSize="{self.step_size!r}"/>')
+            lines += _unit_definitions(units)
+        lines += self._categories_and_experiment()
         lines.append("  <ModelVariables>")
         index = {}
         for vr, var, i, name in self.scalars():
             index[name] = len(index) + 1
-            start = var.starts()[i]
-            attrs = [f"name={quoteattr(name)}", f'valueReference="{vr}"',
-                     f'causality="{var.causality}"', f'variability="{var.var_variability}"']
-            if var.causality == "output" or (var.causality == "local" and start is None):
-                attrs.append('initial="calculated"')
-            elif var.causality == "local":
-                attrs.append('initial="exact"')
-            attrs.append(f"description={quoteattr(var.element_description(i))}")
-            type_attrs = []
-            if start is not None and var.causality != "output":
-                type_attrs.append(f'start="{_fmt(start, var.type)}"')
-            if var.type == "Real" and var.unit:
-                type_attrs.append(f'unit="{var.unit}"')
-            if var.min is not None:
-                type_attrs.append(f'min="{_fmt(var.min, var.type)}"')
-            if var.max is not None:
-                type_attrs.append(f'max="{_fmt(var.max, var.type)}"')
+            attrs, type_attrs = _scalar_attributes(vr, var, i, name)
             lines.append(f"    <ScalarVariable {' '.join(attrs)}>")
             lines.append(f"      <{var.type} {' '.join(type_attrs)}/>".replace("  />", " />"))
             lines.append("    </ScalarVariable>")
@@ -273,6 +248,16 @@ class Contract:
         lines.append("  </ModelStructure>")
         lines.append("</fmiModelDescription>")
         return "\n".join(lines) + "\n"
+
+    def _categories_and_experiment(self) -> list[str]:
+        """``<LogCategories>`` and ``<DefaultExperiment>``, alike in FMI 2.0 and 3.0."""
+        lines = ["  <LogCategories>"]
+        lines += [f'    <Category name="{n}" description={quoteattr(d)}/>'
+                  for n, d in self.log_categories]
+        lines.append("  </LogCategories>")
+        lines.append(f'  <DefaultExperiment startTime="0.0" stopTime="{self.stop_time!r}" '
+                     f'stepSize="{self.step_size!r}"/>')
+        return lines
 
     def time_value_reference(self) -> int:
         """FMI 3.0's independent variable ``time``: the value reference after the table's last."""
@@ -306,40 +291,16 @@ class Contract:
             '    canSerializeFMUState="true"',
             '    canHandleVariableCommunicationStepSize="true"',
             '    hasEventMode="false"/>',
-            "  <UnitDefinitions>",
         ]
-        for u in units:
-            exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
-            lines.append(f'    <Unit name="{u}"><BaseUnit {exps}/></Unit>')
-        lines.append("  </UnitDefinitions>")
-        lines.append("  <LogCategories>")
-        lines += [f'    <Category name="{n}" description={quoteattr(d)}/>'
-                  for n, d in self.log_categories]
-        lines.append("  </LogCategories>")
-        lines.append(f'  <DefaultExperiment startTime="0.0" stopTime="{self.stop_time!r}" '
-                     f'stepSize="{self.step_size!r}"/>')
+        lines += _unit_definitions(units)   # never empty: time's "s" is in it
+        lines += self._categories_and_experiment()
         lines.append("  <ModelVariables>")
         lines.append(f'    <Float64 name="time" valueReference="{self.time_value_reference()}" '
                      'causality="independent" variability="continuous" unit="s" '
                      'description="Simulation time"/>')
         for vr, var, i, name in self.scalars():
-            start = var.starts()[i]
-            attrs = [f"name={quoteattr(name)}", f'valueReference="{vr}"',
-                     f'causality="{var.causality}"', f'variability="{var.var_variability}"']
-            if var.causality == "output" or (var.causality == "local" and start is None):
-                attrs.append('initial="calculated"')
-            elif var.causality == "local":
-                attrs.append('initial="exact"')
-            attrs.append(f"description={quoteattr(var.element_description(i))}")
-            if start is not None and var.causality != "output":
-                attrs.append(f'start="{_fmt(start, var.type)}"')
-            if var.type == "Real" and var.unit:
-                attrs.append(f'unit="{var.unit}"')
-            if var.min is not None:
-                attrs.append(f'min="{_fmt(var.min, var.type)}"')
-            if var.max is not None:
-                attrs.append(f'max="{_fmt(var.max, var.type)}"')
-            lines.append(f"    <{_FMI3_TYPES[var.type]} {' '.join(attrs)}/>")
+            attrs, type_attrs = _scalar_attributes(vr, var, i, name)   # FMI 3.0: all on one element
+            lines.append(f"    <{_FMI3_TYPES[var.type]} {' '.join(attrs + type_attrs)}/>")
         lines.append("  </ModelVariables>")
         lines.append("  <ModelStructure>")
         outputs = [vr for vr, var, _, _ in self.scalars() if var.causality == "output"]
@@ -479,6 +440,42 @@ def _cnum(value, default):
     if math.isinf(v):
         return "-HUGE_VAL" if v < 0 else "HUGE_VAL"
     return repr(v)
+
+
+def _unit_definitions(units) -> list[str]:
+    """``<UnitDefinitions>`` of the unit names ``units`` (SI exponents from ``UNITS``), FMI 2.0 and 3.0."""
+    lines = ["  <UnitDefinitions>"]
+    for u in units:
+        exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
+        lines.append(f'    <Unit name="{u}"><BaseUnit {exps}/></Unit>')
+    lines.append("  </UnitDefinitions>")
+    return lines
+
+
+def _scalar_attributes(vr: int, var: Var, i: int, name: str) -> tuple[list[str], list[str]]:
+    """XML attributes of element ``i`` (named ``name``, value reference ``vr``) of ``var``.
+
+    ``(variable, type)``: FMI 2.0 puts the second (start, unit, min, max) on the type element
+    inside ``<ScalarVariable>``, FMI 3.0 both on the one typed element.
+    """
+    start = var.starts()[i]
+    attrs = [f"name={quoteattr(name)}", f'valueReference="{vr}"',
+             f'causality="{var.causality}"', f'variability="{var.var_variability}"']
+    if var.causality == "output" or (var.causality == "local" and start is None):
+        attrs.append('initial="calculated"')
+    elif var.causality == "local":
+        attrs.append('initial="exact"')
+    attrs.append(f"description={quoteattr(var.element_description(i))}")
+    type_attrs = []
+    if start is not None and var.causality != "output":
+        type_attrs.append(f'start="{_fmt(start, var.type)}"')
+    if var.type == "Real" and var.unit:
+        type_attrs.append(f'unit="{var.unit}"')
+    if var.min is not None:
+        type_attrs.append(f'min="{_fmt(var.min, var.type)}"')
+    if var.max is not None:
+        type_attrs.append(f'max="{_fmt(var.max, var.type)}"')
+    return attrs, type_attrs
 
 
 def _fmt(value, typ: str) -> str:
