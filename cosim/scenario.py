@@ -15,8 +15,8 @@ import yaml
 from . import errors
 from .scenario_schema import scenario_schema
 
-__all__ = ["Scenario", "load_scenario", "parse_scenario", "validate_document", "key_lines", "MAX_SCENARIO_BYTES",
-           "MAX_YAML_NODES"]
+__all__ = ["Scenario", "load_scenario", "parse_scenario", "read_text_file", "validate_document", "key_lines",
+           "MAX_SCENARIO_BYTES", "MAX_YAML_NODES"]
 
 #: Largest scenario file read (bytes): real ones are a few kilobytes.
 MAX_SCENARIO_BYTES = 256 * 1024
@@ -314,21 +314,32 @@ def load_scenario(path: str | Path) -> Scenario:
         The file is missing or invalid; every problem is listed.
     """
     path = Path(path)
+    return parse_scenario(read_text_file(path, "scenario"), path)
+
+
+def read_text_file(path: Path, kind: str) -> str:
+    """The text of the YAML file ``path`` (a ``kind`` file: "scenario", "sweep"), at most
+    ``MAX_SCENARIO_BYTES`` of UTF-8.
+
+    Raises
+    ------
+    ScenarioError
+        The file is missing, unreadable, too large or not UTF-8 (with the line of the first bad byte).
+    """
     try:
         size = path.stat().st_size
         if size > MAX_SCENARIO_BYTES:
             raise errors.ScenarioError(f"{path}: {size} bytes, above the limit of {MAX_SCENARIO_BYTES} bytes "
-                                       "for a scenario file (cosim.scenario.MAX_SCENARIO_BYTES)")
+                                       f"for a {kind} file (cosim.scenario.MAX_SCENARIO_BYTES)")
         with path.open("rb") as fh:
             raw = fh.read(MAX_SCENARIO_BYTES + 1)
     except OSError as exc:
-        raise errors.ScenarioError(f"{path}: cannot read scenario file: {exc.strerror or exc}") from exc
+        raise errors.ScenarioError(f"{path}: cannot read {kind} file: {exc.strerror or exc}") from exc
     if len(raw) > MAX_SCENARIO_BYTES:
-        raise errors.ScenarioError(f"{path}: above the limit of {MAX_SCENARIO_BYTES} bytes for a scenario file")
+        raise errors.ScenarioError(f"{path}: above the limit of {MAX_SCENARIO_BYTES} bytes for a {kind} file")
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
         raise errors.ScenarioError(f"{path}:{line}: not a text file in UTF-8: byte 0x{raw[exc.start]:02x} at "
-                                   f"offset {exc.start} (a scenario is a YAML text file)") from None
-    return parse_scenario(text, path)
+                                   f"offset {exc.start} (a {kind} is a YAML text file)") from None

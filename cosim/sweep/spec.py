@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from .. import errors
-from ..scenario import Scenario, _line_map, load_scenario, validate_document
+from ..scenario import Scenario, _line_map, load_scenario, read_text_file, validate_document
 from ..scenario_schema import scenario_schema
 from .schema import SWEEP_SCHEMA
 
@@ -517,9 +517,5 @@ def load_sweep(path: str | Path) -> Sweep:
         The file is missing or invalid; every problem is listed.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise errors.ScenarioError(f"{path}: cannot read sweep file: {exc.strerror or exc}") from exc
-    return parse_sweep(text, path)
+    return parse_sweep(read_text_file(path, "sweep"), path)
 

@@ -191,3 +191,18 @@ random:
     assert probs and all(p.startswith("s.yaml:8: axis 'simulation.duration': in the generated scenario, key "
                                       "'simulation.duration': -") for p in probs)
     assert any(f"'simulation.duration': {float(d.min())!r} is less than or equal to the minimum of 0" in p for p in probs)
+
+
+def test_sweep_file_read_as_a_scenario_file_is(tmp_path):
+    """A sweep file is read like a scenario file: missing, not UTF-8 (with the line), too large."""
+    with pytest.raises(errors.ScenarioError, match="cannot read sweep file"):
+        load_sweep(tmp_path / "none.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_bytes(b"name: x\nbase: \xff\n")
+    with pytest.raises(errors.ScenarioError, match=r"bad.yaml:2: not a text file in UTF-8: byte 0xff at offset 14 "
+                                                   r"\(a sweep is a YAML text file\)"):
+        load_sweep(bad)
+    big = tmp_path / "big.yaml"
+    big.write_text("#" * (256 * 1024 + 1))
+    with pytest.raises(errors.ScenarioError, match="262145 bytes, above the limit of 262144 bytes for a sweep file"):
+        load_sweep(big)
