@@ -174,20 +174,19 @@ def _phi_jacobians(run: _Runner, x0, u0, h, dx, du, use_state: bool):
             return (phi(x_of(e), u_of(e)) - phi(x_of(-e), u_of(-e))) / (2 * e)
         return (4 * diff(d / 2) - diff(d)) / 3
 
+    def bump(v0, j):
+        def v(e):
+            out = np.array(v0, dtype=float)
+            out[j] += e
+            return out
+        return v
+
     Px = np.zeros((n, n))
     for j in range(n):
-        def xj(e, j=j):
-            x = np.array(x0, dtype=float)
-            x[j] += e
-            return x
-        Px[:, j] = column(xj, lambda e: u0, dx[j])
+        Px[:, j] = column(bump(x0, j), lambda e: u0, dx[j])
     Pu = np.zeros((n, m))
     for j in range(m):
-        def uj(e, j=j):
-            u = np.array(u0, dtype=float)
-            u[j] += e
-            return u
-        Pu[:, j] = column(lambda e: x0, uj, du[j])
+        Pu[:, j] = column(lambda e: x0, bump(u0, j), du[j])
     if base is not None:
         run.fmu.freeFMUstate(base)
     return Px, Pu, phi0

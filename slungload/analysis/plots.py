@@ -25,6 +25,14 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path: Path) -> Path:
+    """Lay out ``fig``, write it to ``path`` (PNG, 120 dpi), close it; returns ``path``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def _tracks(points):
     """Eigenvalue tracks along a sweep (Im >= 0), matched step to step by assignment."""
     from scipy.optimize import linear_sum_assignment
@@ -79,10 +87,7 @@ def pole_map(report: dict, path: Path, *, re_min: float = -3.0) -> Path | None:
                  label="plant load m_load (kg)")
     ax.legend(loc="upper left")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def open_loop_sweeps(report: dict, path: Path) -> Path | None:
@@ -106,10 +111,7 @@ def open_loop_sweeps(report: dict, path: Path) -> Path | None:
                ylabel="omega (rad/s)", yscale="log", title=f"open-loop modes vs {name}")
         ax.grid(alpha=0.3, which="both")
         ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def loop_bode(loops: dict, path: Path, omega=None) -> Path | None:
@@ -132,10 +134,7 @@ def loop_bode(loops: dict, path: Path, omega=None) -> Path | None:
     for a in (am, ap):
         a.grid(alpha=0.3, which="both")
         a.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def loop_nyquist(loops: dict, path: Path) -> Path | None:
@@ -155,10 +154,7 @@ def loop_nyquist(loops: dict, path: Path) -> Path | None:
             resp.plot(ax=ax)
         ax.set_title(f"Nyquist, loop broken at {ch} (others closed)\n"
                      "|L| > 15 drawn compressed onto the outer circle", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def write_plots(analysis, out_dir: Path) -> list[Path]:
