@@ -160,13 +160,15 @@ static bool settable(Model *m, const VarInfo *v, const char *fname) {
     return true;
 }
 
-/* The variables of vr[0..n) have type t and nValues elements in all; NULL on a mismatch. */
-static bool check_values(Model *m, const uint32_t vr[], size_t n, size_t nv, VType t, const char *fname) {
+/* The variables of vr[0..n) have type t or t2 and nValues elements in all; false on a mismatch
+ * (what: the kind of variable expected, for the message). */
+static bool check_typed(Model *m, const uint32_t vr[], size_t n, size_t nv, VType t, VType t2, const char *what,
+                        const char *fname) {
     size_t total = 0;
     for (size_t i = 0; i < n; i++) {
         const VarInfo *v = find_var(vr[i]);
-        if (!v || v->type != t) {
-            say(m, ERROR, "%s: no variable of this type with value reference %u", fname, vr[i]);
+        if (!v || (v->type != t && v->type != t2)) {
+            say(m, ERROR, "%s: no %s with value reference %u", fname, what, vr[i]);
             return false;
         }
         total += (size_t)v->size;
@@ -176,6 +178,11 @@ static bool check_values(Model *m, const uint32_t vr[], size_t n, size_t nv, VTy
         return false;
     }
     return true;
+}
+
+/* The variables of vr[0..n) have type t and nValues elements in all; false on a mismatch. */
+static bool check_values(Model *m, const uint32_t vr[], size_t n, size_t nv, VType t, const char *fname) {
+    return check_typed(m, vr, n, nv, t, t, "variable of this type", fname);
 }
 
 #define ACCESS(NAME, CT, T, FIELD) \
@@ -215,20 +222,7 @@ ACCESS(Boolean, bool, T_BOOL, b)
 
 /* Int64 serves both Int64 and Enumeration variables (FMI 3.0 enumerations travel as Int64). */
 static bool check_int64(Model *m, const uint32_t vr[], size_t n, size_t nv, const char *fname) {
-    size_t total = 0;
-    for (size_t i = 0; i < n; i++) {
-        const VarInfo *v = find_var(vr[i]);
-        if (!v || (v->type != T_I64 && v->type != T_ENUM)) {
-            say(m, ERROR, "%s: no Int64 or Enumeration variable with value reference %u", fname, vr[i]);
-            return false;
-        }
-        total += (size_t)v->size;
-    }
-    if (total != nv) {
-        say(m, ERROR, "%s: nValues is %zu but the variables have %zu elements", fname, nv, total);
-        return false;
-    }
-    return true;
+    return check_typed(m, vr, n, nv, T_I64, T_ENUM, "Int64 or Enumeration variable", fname);
 }
 int fmi3GetInt64(void *c, const uint32_t vr[], size_t n, int64_t values[], size_t nv) {
     BEGIN(Get)
