@@ -73,6 +73,17 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
                             f"nor in the FMU's UnitDefinitions)")
         return u
 
+    def conversion(comp_a: str, unit_a: str, comp_b: str, unit_b: str, here: str) -> tuple[float, float] | None:
+        """``(scale, offset)`` from ``unit_a`` of ``comp_a`` to ``unit_b`` of ``comp_b``; None (problem noted)."""
+        a, b = unit_def(comp_a, unit_a, here), unit_def(comp_b, unit_b, here)
+        if a is None or b is None:
+            return None
+        try:
+            return unit_conversion(a, b)
+        except errors.ScenarioError as exc:
+            problems.append(f"{here}: {exc.message}")
+            return None
+
     unit_of: dict[tuple[str, str], str | None] = {}
     for name, comp in ssp.components.items():
         info = infos.get(name)
@@ -112,14 +123,10 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
         su, du = unit_of.get((c.start_element, c.start_connector)), unit_of.get((c.end_element, c.end_connector))
         scale, offset = 1.0, 0.0
         if su and du and su != du and not c.suppress_unit_conversion:
-            a, b = unit_def(c.start_element, su, here), unit_def(c.end_element, du, here)
-            if a is None or b is None:
+            so = conversion(c.start_element, su, c.end_element, du, here)
+            if so is None:
                 continue
-            try:
-                scale, offset = unit_conversion(a, b)
-            except errors.ScenarioError as exc:
-                problems.append(f"{here}: {exc.message}")
-                continue
+            scale, offset = so
             lt = ""
             if c.factor is not None:
                 # SSP 1.0: the unit conversion first, then the transformation on the converted value,
@@ -166,15 +173,10 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
                 if fu is None:
                     problems.append(f"{here}: given in '{unit}' but the FMU declares no unit for '{pname}'")
                     continue
-                a, b = unit_def(name, fu, here), unit_def(name, unit, here)
-                if a is None or b is None:
+                so = conversion(name, fu, name, unit, here)
+                if so is None:
                     continue
-                try:
-                    s, o = unit_conversion(a, b)
-                except errors.ScenarioError as exc:
-                    problems.append(f"{here}: {exc.message}")
-                    continue
-                x = s * x + o
+                x = so[0] * x + so[1]
                 notes.append(f"{name}.{pname}: {value!r} {unit} = {x!r} {fu}")
             if not math.isfinite(x):
                 problems.append(f"{here}: value {x!r} is not finite")
