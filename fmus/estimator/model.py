@@ -190,7 +190,7 @@ def derive() -> EstimatorExpressions:
     # Platform only: the load's bodies vanish with their masses.
     no_load = {mc3: 0, ml: 0, **gravity}
     M5 = ex.M[:n, :n].xreplace(no_load)
-    h5 = ex.h[:n, :].xreplace(no_load)
+    h5 = ex.h_frames[:n, :].xreplace(no_load)
     J5 = ex.J[:, :n]
     load_coords = set(s.q[n:]) | set(s.qd[n:]) | {L3}
     leaked = [e for e in list(M5) + list(h5) + list(J5) if e.free_symbols & load_coords]
@@ -205,9 +205,9 @@ def derive() -> EstimatorExpressions:
 
     # Full: the plant's complete model, L1 a state.
     x7 = tuple(s.q) + tuple(s.qd) + (L1,)
-    h7 = ex.h.xreplace(gravity)
+    h7 = ex.h_frames.xreplace(gravity)
     r7 = ex.M * sp.Matrix(s.qdd) + h7 - ex.J.T * uv
-    acc = ex.imu_load_acc.xreplace(gravity)
+    acc = ex.imu_load_acc_frames.xreplace(gravity)
     z7 = sp.Matrix(list(z5) + list(acc) + list(ex.imu_load_gyro))
 
     return EstimatorExpressions(
@@ -250,6 +250,11 @@ def generated_functions(ex: EstimatorExpressions):
          [x5, p5],
          [("z", flat(ex.z_platform)), ("H", flat(ex.H_platform)),
           ("omega_platform_body", flat(ex.omega_platform)),
+          ("R_platform", flat(ex.plant.R_platform))]),
+        ("platform_frame",
+         "platform body angular velocity (3) and R2 row-major (9) alone (platform_measurement's)",
+         [x5],
+         [("omega_platform_body", flat(ex.omega_platform)),
           ("R_platform", flat(ex.plant.R_platform))]),
         ("full_residual_jacobian",
          "full model: dr/dx (7x15) of r = M qdd + h - J^T u at the given qdd",
