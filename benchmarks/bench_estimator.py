@@ -3,7 +3,7 @@ errors of both load estimators in scenario 2's uncontrolled swing with noise on,
 a saturated PD on the true platform position (the closed loop's large, fast wrench), and
 microseconds per estimator doStep through fmpy.
 
-Run: ``python benchmarks/bench_estimator.py [--stop 60] [--P-propagation 0|1|2] [--before FMU]
+Run: ``python benchmarks/bench_estimator.py [--stop 60] [--P-propagation 0|1|2|3] [--before FMU]
 [--speed-only]``.  The plant FMU drives the estimator at 1 ms (tests/fmus/estimator/loop.py);
 wrench inputs are zero except in the PD runs.  The speed table steps a "before" estimator FMU
 (default: main's build, ``/work/main/build/fmus/estimator.fmu``, when it exists) and this
@@ -79,7 +79,7 @@ def speed_table(before, after, plant) -> None:
     for variant in (0, 1):
         base = {"load_estimator": variant}
         t0 = us_per_step(before, {**base, "P_propagation": 1}, inputs) if before else float("nan")
-        for mode in (1, 2):
+        for mode in (1, 2, 3):
             t1 = us_per_step(after, {**base, "P_propagation": mode}, inputs)
             print(f"{NAMES[variant]:42s} {f'1 -> {mode}':>13s} {t0:8.2f} {t1:8.2f} {t1 / t0:6.2f}")
 
@@ -89,10 +89,10 @@ def main(argv=None) -> int:
     parser.add_argument("--stop", type=float, default=60.0, help="length of the RMS runs, s")
     parser.add_argument("--from", dest="t_from", type=float, default=10.0,
                         help="RMS over t >= this, s")
-    parser.add_argument("--P-propagation", dest="P_propagation", type=int, choices=(0, 1, 2),
+    parser.add_argument("--P-propagation", dest="P_propagation", type=int, choices=(0, 1, 2, 3),
                         default=None, help="the estimator's P_propagation: 0 Riccati RK4, "
                         "1 discrete, 2 discrete with the transition held between corrections "
-                        "(default: the FMU's default)")
+                        "3 P over each correction interval in one transition (default: the FMU's default)")
     parser.add_argument("--before", type=Path, default=MAIN_FMU if MAIN_FMU.exists() else None,
                         help="estimator FMU to time against this checkout's (default: main's build)")
     parser.add_argument("--speed-only", action="store_true", help="only the speed table")

@@ -104,7 +104,11 @@ CONTRACT = Contract(
             "Covariance propagation (eq 28): 0 = the Riccati equation by RK4 with F at every "
             "stage; 1 = discrete, Phi = expm(F h) and Van Loan's Qd to third order from one F "
             "per step; 2 = as 1 with F, Phi and Qd computed at the steps with an EKF correction "
-            "and held over the steps between (the correction interval)", 1, min=0, max=2),
+            "and held over the steps between (the correction interval); 3 = P propagated at each "
+            "correction over the interval since the previous one in one transition, F the "
+            "trapezoid of F(x, u_mean) at the interval's ends, u_mean the wrench's time "
+            "average (P between corrections is that of the last one); the full EKF, corrected by "
+            "its IMU at every step at the default rates, propagates as 1 under 3", 3, min=0, max=3),
         # ---------------------------------------------------------------- load filter
         _p("alpha_cf", "Complementary filter weight of the accelerometer tilt (eq 33)", 0.4,
            min=0.0, max=1.0),
@@ -178,6 +182,10 @@ CONTRACT = Contract(
                  description="the held (A Q + Q A^T) h/2, upper triangle (ekf.h)"),
         Internal("Qb_held", size=N_X_MAX * N_X_MAX,
                  description="the held (A^2 Q + 2 A Q A^T + Q A^2T) h/6, upper triangle"),
+        Internal("iv_open", "int", description="P_propagation 3: an interval is open"),
+        Internal("iv_x0", size=N_X_MAX, description="P_propagation 3: x at the interval's start"),
+        Internal("iv_u", size=3, description="P_propagation 3: integral of the wrench over the interval"),
+        Internal("iv_time", description="P_propagation 3: the interval's length so far"),
         Internal("u_last", size=3,
                  description="wrench [F_x, F_y, tau_z] held over the step that ended at the "
                              "current time (the plant's IMU output at t reflects it)"),

@@ -79,6 +79,18 @@ static int state_rhs(void *vctx, double t, const double *y, double *dy)
     return c->process(c->ctx, y, dy, NULL);
 }
 
+int ekf_propagate_state(int n, EkfProcess process, void *ctx, double *x, double t, double h,
+                        int n_sub)
+{
+    Propagation c;
+    if (n > EKF_MAX_N || n > SOLVER_MAX_STATES) return -1;
+    c.n = n;
+    c.process = process;
+    c.ctx = ctx;
+    c.Q_diag = NULL;
+    return solver_rk4(state_rhs, &c, n, x, t, h, n_sub);
+}
+
 /* C = A B (n x n, row-major); C must not alias A or B. */
 static void matmul(int n, const double *A, const double *B, double *C)
 {
@@ -330,6 +342,18 @@ int ekf_propagate_discrete_2nd(int nq, int n, EkfProcess process, void *ctx,
     build_sized(nq, n, A, Q_diag, h, Phi, Qa, Qb);
     apply_sized(n, nv, Phi, Qa, Qb, Q_diag, h, P);
     return rk4_from(process, ctx, n, x, f, h, n_sub);
+}
+
+int ekf_propagate_covariance(int nq, int n, const double *F, const double *Q_diag, double H,
+                             double *P)
+{
+    double A[EKF_MAX_N * EKF_MAX_N], Phi[EKF_MAX_N * EKF_MAX_N], Qa[EKF_MAX_N * EKF_MAX_N];
+    double Qb[EKF_MAX_N * EKF_MAX_N];
+    if (n > EKF_MAX_N || 2 * nq > n || !(H > 0.0)) return -1;
+    memcpy(A, F, (size_t)(n * n) * sizeof(double));
+    build_sized(nq, n, A, Q_diag, H, Phi, Qa, Qb);
+    apply_sized(n, 2 * nq, Phi, Qa, Qb, Q_diag, H, P);
+    return 0;
 }
 
 double ekf_wrap_angle(double a)

@@ -52,6 +52,18 @@ int ekf_propagate_discrete_2nd(int nq, int n, EkfProcess process, void *ctx,
                                const double *Q_diag, double *x, double *P, double t, double h,
                                int n_sub, const EkfTransition *held, int refresh);
 
+/* x alone over [t, t + h]: the RK4 of ekf_propagate's x (the same arithmetic), P untouched.
+ * Returns as ekf_propagate. */
+int ekf_propagate_state(int n, EkfProcess process, void *ctx, double *x, double t, double h,
+                        int n_sub);
+
+/* P <- Phi P Phi^T + Qd over an interval of length H for a given F of the structure of
+ * ekf_propagate_discrete_2nd ([[0, I, 0], [G], [0]]): Phi and Qd the third-order series of
+ * ekf_propagate_discrete with A = F H. F is not modified. Returns 0, or -1 for bad sizes or
+ * H <= 0. */
+int ekf_propagate_covariance(int nq, int n, const double *F, const double *Q_diag, double H,
+                             double *P);
+
 /* Correct x, P with m measurements z, their predictions hx, H = dh/dx (m x n) and the noise
  * covariance V (m x m, symmetric); components flagged in wrap (may be NULL) are angles whose innovation is
  * wrapped to (-pi, pi]. States flagged in consider (may be NULL) are Schmidt "consider"

@@ -1,4 +1,5 @@
 /* Process and measurement models of the estimator's EKFs (see est_models.h). */
+#include <math.h>
 #include <string.h>
 
 #include "est_models.h"
@@ -37,6 +38,57 @@ static void solve_columns(int nq, int nx, const double *L, double *B)
     }
 }
 
+/* linalg_cholesky_factor and linalg_cholesky_backsolve, the same arithmetic in the same order
+ * (so the same numbers bit for bit), inlined so that the compiler unrolls them for the
+ * constant sizes of est_factor_solve. */
+static inline __attribute__((always_inline)) int cholesky_factor(int n, double *A)
+{
+    int i, j, k;
+    for (j = 0; j < n; j++) {
+        double d = A[j * n + j];
+        for (k = 0; k < j; k++) d -= A[j * n + k] * A[j * n + k];
+        if (!(d > 0.0)) return j + 1;
+        d = sqrt(d);
+        A[j * n + j] = d;
+        for (i = j + 1; i < n; i++) {
+            double s = A[i * n + j];
+            for (k = 0; k < j; k++) s -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = s / d;
+        }
+    }
+    return 0;
+}
+
+static inline __attribute__((always_inline)) void cholesky_backsolve(int n, const double *L,
+                                                                     double *b)
+{
+    int i, k;
+    for (i = 0; i < n; i++) {
+        double s = b[i];
+        for (k = 0; k < i; k++) s -= L[i * n + k] * b[k];
+        b[i] = s / L[i * n + i];
+    }
+    for (i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (k = i + 1; k < n; k++) s -= L[k * n + i] * b[k];
+        b[i] = s / L[i * n + i];
+    }
+}
+
+/* M <- its Cholesky factor, b <- M^-1 b; returns 0 or the failed pivot. */
+static int factor_solve(int nq, double *M, double *b)
+{
+    int rc;
+    if (nq == 5) {
+        if ((rc = cholesky_factor(5, M)) != 0) return rc;
+        cholesky_backsolve(5, M, b);
+    } else {
+        if ((rc = cholesky_factor(nq, M)) != 0) return rc;
+        cholesky_backsolve(nq, M, b);
+    }
+    return 0;
+}
+
 /* M, the generalized force J^T u - h, and (when wanted) dr/dx at qdd. */
 int est_accelerations(const EstModel *em, const double *x, double *qdd, double *dqdd_dx)
 {
@@ -57,8 +109,7 @@ int est_accelerations(const EstModel *em, const double *x, double *qdd, double *
         for (k = 0; k < 3; k++) tau += J[k * nq + i] * em->u[k];
         qdd[i] = tau;
     }
-    if ((rc = linalg_cholesky_factor(nq, M)) != 0) return rc;
-    linalg_cholesky_backsolve(nq, M, qdd);
+    if ((rc = factor_solve(nq, M, qdd)) != 0) return rc;
     if (dqdd_dx == NULL) return 0;
     if (em->full) {
         estimator_model_full_residual_jacobian(x, qdd, em->u, em->p12 + 1, &em->g, dqdd_dx);
@@ -108,12 +159,12 @@ int est_measure(const EstModel *em, const double *x, double *z, double *H, doubl
 void est_platform_frame(const EstModel *em, const double *x, double R2[9], double w2[3])
 {
     const int nq = est_nq(em);
-    double x5[11], z[6], H[66];
+    double x5[11];
     int i;
     for (i = 0; i < 5; i++) {
         x5[i] = x[i];
         x5[5 + i] = x[nq + i];
     }
     x5[10] = x[2 * nq];
-    estimator_model_platform_measurement(x5, em->p5, z, H, w2, R2);
+    estimator_model_platform_frame(x5, w2, R2);
 }

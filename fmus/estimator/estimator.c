@@ -13,7 +13,9 @@
  *   4. propagation of x and P to t + h (eq 28) with u(t) = [F_x, F_y, tau_z] (zero-order
  *      hold, as the plant applies it), then u_last = u(t); with P_propagation 2 the
  *      transition of P (from the Jacobian) is computed at the steps with a correction and
- *      held over the steps without one;
+ *      held over the steps without one; with P_propagation 3, P is not propagated step by
+ *      step: each correction first propagates P over the interval since the previous one
+ *      (see close_interval), x by RK4 at every step as in the other modes;
  *   5. outputs: the estimate at t + h. */
 #include <math.h>
 #include <string.h>
@@ -129,6 +131,7 @@ static void start_state(ModelData *m)
     m->started = 0;
     m->imu_seen = 0;
     m->held = 0;
+    m->iv_open = 0;
     m->u_last[0] = m->F_x;            /* the plant's initial outputs use its initial inputs */
     m->u_last[1] = m->F_y;
     m->u_last[2] = m->tau_z;
@@ -269,11 +272,36 @@ static void load_filter(ModelData *m)
     m->imu_seen = 1;
 }
 
+/* P_propagation 3: P over the interval [t0, t] since the last correction (or the first step)
+ * in one transition, before the correction at t. Over the interval the wrench u(s) is a
+ * piecewise constant input and F(x, u) is affine in u at fixed x (qdd is), so its time average
+ * at a fixed x is F(x, u_mean) with u_mean the time average of the wrench. The state's part is
+ * averaged by the trapezoid rule: F = (F(x(t0), u_mean) + F(x(t), u_mean)) / 2 (x(t0) after
+ * the correction at t0, x(t) before the one at t), and P <- Phi P Phi^T + Qd over H = t - t0
+ * with the third-order series of P_propagation 1 (ekf_propagate_covariance). */
+static int close_interval(ModelData *m, const EstModel *em_step)
+{
+    EstModel em = *em_step;
+    const int n = est_nx(&em), nq = est_nq(&em);
+    double F0[EKF_MAX_N * EKF_MAX_N], F1[EKF_MAX_N * EKF_MAX_N], f[EKF_MAX_N];
+    int i, rc;
+    if (!m->iv_open || !(m->iv_time > 0.0)) return 0;
+    m->iv_open = 0;
+    for (i = 0; i < 3; i++) em.u[i] = m->iv_u[i] / m->iv_time;
+    if ((rc = est_process(&em, m->iv_x0, f, F0)) != 0) return rc;
+    if ((rc = est_process(&em, m->x, f, F1)) != 0) return rc;
+    for (i = 0; i < n * n; i++) F0[i] = 0.5 * (F0[i] + F1[i]);
+    return ekf_propagate_covariance(nq, n, F0, em.full ? m->Q_full : m->Q_platform, m->iv_time,
+                                    m->P);
+}
+
 ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logger)
 {
     EstModel em;
-    int due[N_STREAMS], s, i, rc;
+    int due[N_STREAMS], corrects, mode, s, i, rc;
     setup_model(m, &em);
+    /* 3 for the full EKF, corrected by its IMU at (by default) every step: as 1 */
+    mode = m->P_propagation == 3 && em.full ? 1 : m->P_propagation;
     if (!m->started) {               /* anchor each schedule at the first step's time */
         for (s = 0; s < N_STREAMS; s++) {
             m->next_sample[s] = ceil(t * stream_rate(m, s) - 1e-6 * h * stream_rate(m, s));
@@ -283,6 +311,14 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
     }
     for (s = 0; s < N_STREAMS; s++) due[s] = sample_due(m, s, t, h, logger);
     sample(m, due);
+    corrects = due[STREAM_FC] || due[STREAM_MAG] || (due[STREAM_IMU] && em.full);
+    if (mode == 3 && corrects && (rc = close_interval(m, &em)) != 0) {
+        model_log(logger, MODEL_ERROR, "logStatusError",
+                  "model_step: the EKF's mass matrix lost positive definiteness in the "
+                  "covariance's interval ending at t = %.16g (L1_hat = %g)", t,
+                  m->x[2 * est_nq(&em)]);
+        return MODEL_ERROR;
+    }
     if ((rc = correct(m, &em, due, t, h)) != 0) {
         model_log(logger, MODEL_ERROR, "logStatusError",
                   "model_step: the innovation covariance is not positive definite at t = %.16g "
@@ -290,7 +326,17 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
         return MODEL_ERROR;
     }
     if (due[STREAM_IMU]) load_filter(m);
-    if (m->P_propagation >= 1) {
+    if (mode == 3) {
+        if (corrects || !m->iv_open) {          /* a new interval starts at t */
+            memcpy(m->iv_x0, m->x, (size_t)m->n_x * sizeof(double));
+            memset(m->iv_u, 0, sizeof m->iv_u);
+            m->iv_time = 0.0;
+            m->iv_open = 1;
+        }
+        for (i = 0; i < 3; i++) m->iv_u[i] += h * em.u[i];
+        m->iv_time += h;
+        rc = ekf_propagate_state(m->n_x, est_process, &em, m->x, t, h, m->n_substeps);
+    } else if (mode >= 1) {
         /* 2: the transition is held from the step of the last correction (same h) */
         const EkfTransition held = {m->Phi_held, m->Qa_held, m->Qb_held};
         const int refresh = !m->held || h != m->h_held || due[STREAM_FC] || due[STREAM_MAG]

@@ -99,8 +99,10 @@ class Run:
 
 
 def run(fmus, stop_time, estimator=None, plant=None, q0=SCENARIO2, h=1e-3, every=10,
-        with_P=False, wrench=None) -> Run:
+        with_P=False, wrench=None, offset=0) -> Run:
     """Step the plant and the estimator together from ``q0`` for ``stop_time`` seconds.
+
+    Samples are taken after the steps ``k`` with ``(k + 1 - offset) % every == 0``.
 
     ``wrench(k, y)`` (optional) returns ``[F_x, F_y, tau_z]`` for step ``k`` from the plant's
     outputs ``y`` named by ``wrench.names``, read at ``t = k h``.
@@ -134,7 +136,7 @@ def run(fmus, stop_time, estimator=None, plant=None, q0=SCENARIO2, h=1e-3, every
         es.fmu.doStep(k * h, h)
         busy += time.perf_counter() - tic
         pl.fmu.doStep(k * h, h)
-        if (k + 1) % every == 0:
+        if (k + 1 - offset) % every == 0:
             t.append((k + 1) * h)
             tr.append(pl.fmu.getReal(truth))
             ee.append(es.fmu.getReal(est))

@@ -129,9 +129,46 @@ def test_held_transition_agrees_with_the_per_step_one(fmus, variant):
         assert np.linalg.eigvalsh(P).min() > 0.0
 
 
-def test_held_transition_keeps_the_covariance_positive_definite(fmus):
-    """P_propagation 2 over the long run of the platform EKF (the one it changes)."""
-    r = run(fmus, LONG, {"load_estimator": 0, "P_propagation": 2}, every=100, with_P=True)
+#: P_propagation 3 (P over each correction interval in one transition, the default) against 1
+#: over 5 s of the swing, platform EKF, P sampled one step after a correction (mode 1's P is then
+#: 1 ms further propagated, mode 3's is that of the correction): measured max relative
+#: difference of diag(P) 2.1 %, of q_hat 1.5e-5 rad, of L1_hat 1.4e-4 m; the bounds
+#: are about twice those. The full EKF corrects at every step (IMU) and propagates as 1 under 3.
+INTERVAL_VS_PER_STEP = (0.04, 3e-5, 3e-4)
+
+
+@VARIANTS
+def test_interval_transition_agrees_with_the_per_step_one(fmus, variant):
+    r = {m: run(fmus, 5.0, {"load_estimator": variant, "P_propagation": m}, every=100,
+                with_P=True, offset=1) for m in (1, 3)}
+    if variant == 1:
+        for a, b in zip(r[1].P, r[3].P):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(r[1].q_hat, r[3].q_hat)
+        np.testing.assert_array_equal(r[1].L1_hat, r[3].L1_hat)
+        return
+    d1 = np.array([np.diag(P) for P in r[1].P])
+    d3 = np.array([np.diag(P) for P in r[3].P])
+    p_tol, q_tol, l_tol = INTERVAL_VS_PER_STEP
+    assert 0.0 < np.max(np.abs(d3 - d1) / d1) < p_tol
+    assert np.abs(r[1].q_hat - r[3].q_hat).max() < q_tol
+    assert np.abs(r[1].L1_hat - r[3].L1_hat).max() < l_tol
+    for P in r[3].P:
+        np.testing.assert_array_equal(P, P.T)
+        assert np.linalg.eigvalsh(P).min() > 0.0
+
+
+def test_interval_transition_holds_P_between_corrections(fmus):
+    """P_propagation 3: P changes only at the steps with a correction (every 10th, fc at 100 Hz)."""
+    r = run(fmus, 0.1, {"load_estimator": 0, "P_propagation": 3}, every=1, with_P=True)
+    changed = [k for k in range(1, len(r.P)) if not np.array_equal(r.P[k], r.P[k - 1])]
+    assert changed == list(range(10, len(r.P), 10))
+
+
+@pytest.mark.parametrize("mode", [2, 3])
+def test_held_transition_keeps_the_covariance_positive_definite(fmus, mode):
+    """P_propagation 2 and 3 over the long run of the platform EKF (the one they change)."""
+    r = run(fmus, LONG, {"load_estimator": 0, "P_propagation": mode}, every=100, with_P=True)
     assert len(r.P) == int(LONG * 10)
     for P in r.P:
         np.testing.assert_array_equal(P, P.T)

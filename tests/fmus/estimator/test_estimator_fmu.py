@@ -106,10 +106,12 @@ def test_fmu_state_replays_the_noise(fmus, variant):
     s.close()
 
 
-def test_fmu_state_keeps_the_held_transition(fmus):
-    """P_propagation 2: a state saved between two corrections (step 155; the fc stream corrects
-    every 10 steps) restores the held transition with it: the same P and estimate after."""
-    s = Slave(fmus["estimator"], {"load_estimator": 0, "P_propagation": 2, "euler_platform[1]": 0.05})
+@pytest.mark.parametrize("mode", [2, 3])
+def test_fmu_state_keeps_the_held_transition(fmus, mode):
+    """P_propagation 2 and 3: a state saved between two corrections (step 155; the fc stream
+    corrects every 10 steps) restores the held transition (2) or the open interval (3) with it:
+    the same P and estimate after."""
+    s = Slave(fmus["estimator"], {"load_estimator": 0, "P_propagation": mode, "euler_platform[1]": 0.05})
     s.initialize()
     s.step(155)
     state = s.fmu.getFMUstate()

@@ -54,6 +54,7 @@ def _args(name, x5, x7, a5, a7):
         "platform_dynamics": (x5, P5, G),
         "platform_residual_jacobian": (x5, a5, U, P5, G),
         "platform_measurement": (x5, P5),
+        "platform_frame": (x5,),
         "full_residual_jacobian": (x7, a7, U, P7, G),
         "full_measurement": (x7, a7, P7, G),
     }[name]
@@ -65,6 +66,17 @@ def test_c_equals_python(c_model, name, seed):
     args = _args(name, *_points(seed))
     for got, ref in zip(c_model(name, *args), getattr(py, name)(*args)):
         np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_platform_frame_is_the_measurement_s(c_model, seed):
+    """platform_frame gives platform_measurement's omega and R2 alone, equal to rounding (the
+    generator's common subexpressions differ between the two functions)."""
+    x5 = _points(seed)[0]
+    w2, R2 = c_model("platform_frame", x5)
+    full = c_model("platform_measurement", x5, P5)
+    np.testing.assert_allclose(w2, full[2], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(R2, full[3], rtol=0, atol=1e-15)
 
 
 def _qdd5(c, x):
