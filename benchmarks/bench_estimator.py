@@ -8,7 +8,8 @@ Run: ``python benchmarks/bench_estimator.py [--stop 60] [--P-propagation 0|1|2|3
 wrench inputs are zero except in the PD runs.  The speed table steps a "before" estimator FMU
 (default: main's build, ``/work/main/build/fmus/estimator.fmu``, when it exists) and this
 checkout's on the same recorded plant outputs (scenario 2's swing, 5 s) in one process: CPU
-microseconds per doStep (best of 3 repeats, the doStep call alone), each variant, and the ratio.
+microseconds per doStep (best of 5 repeats alternated between the FMUs and modes, the doStep
+call alone), each variant, and the ratio.
 """
 
 from __future__ import annotations
@@ -70,17 +71,24 @@ def us_per_step(fmu, params, inputs, h=1e-3, repeat=3) -> float:
     return best
 
 
-def speed_table(before, after, plant) -> None:
-    """us per doStep of ``before`` and ``after`` (this checkout's FMU), both variants."""
+def speed_table(before, after, plant, repeat=5) -> None:
+    """us per doStep of ``before`` (P_propagation 1) and ``after`` (this checkout's FMU,
+    P_propagation 1, 2, 3), both variants, alternated ``repeat`` times."""
     inputs = record_inputs(plant)
-    print(f"\nSpeed: CPU us per estimator doStep, {len(inputs)} steps of scenario 2's swing, best of 3"
+    print(f"\nSpeed: CPU us per estimator doStep, {len(inputs)} steps of scenario 2's swing, best of {repeat}"
+          " alternated"
           f"\n  before: {before}\n  after:  {after}")
     print(f"{'estimator':42s} {'P_propagation':>13s} {'before':>8s} {'after':>8s} {'ratio':>6s}")
     for variant in (0, 1):
         base = {"load_estimator": variant}
-        t0 = us_per_step(before, {**base, "P_propagation": 1}, inputs) if before else float("nan")
-        for mode in (1, 2, 3):
-            t1 = us_per_step(after, {**base, "P_propagation": mode}, inputs)
+        # the variants alternated, repeat by repeat (the machine's load drifts), best of each
+        runs = ([(before, 1)] if before else []) + [(after, mode) for mode in (1, 2, 3)]
+        best = [float("inf")] * len(runs)
+        for _ in range(repeat):
+            for i, (fmu, mode) in enumerate(runs):
+                best[i] = min(best[i], us_per_step(fmu, {**base, "P_propagation": mode}, inputs, repeat=1))
+        t0 = best[0] if before else float("nan")
+        for (_, mode), t1 in zip(runs[-3:], best[-3:]):
             print(f"{NAMES[variant]:42s} {f'1 -> {mode}':>13s} {t0:8.2f} {t1:8.2f} {t1 / t0:6.2f}")
 
 
