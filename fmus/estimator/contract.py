@@ -107,7 +107,8 @@ CONTRACT = Contract(
             "and held over the steps between (the correction interval); 3 = P propagated at each "
             "correction over the interval since the previous one in one transition, F the "
             "trapezoid of F(x, u_mean) at the interval's ends, u_mean the wrench's time "
-            "average (P between corrections is that of the last one); the full EKF, corrected by "
+            "average, an interval closed after at most 10 steps (P between is that of the last "
+            "interval's end); the full EKF, corrected by "
             "its IMU at every step at the default rates, propagates as 1 under 3", 3, min=0, max=3),
         # ---------------------------------------------------------------- load filter
         _p("alpha_cf", "Complementary filter weight of the accelerometer tilt (eq 33)", 0.4,
@@ -186,6 +187,7 @@ CONTRACT = Contract(
         Internal("iv_x0", size=N_X_MAX, description="P_propagation 3: x at the interval's start"),
         Internal("iv_u", size=3, description="P_propagation 3: integral of the wrench over the interval"),
         Internal("iv_time", description="P_propagation 3: the interval's length so far"),
+        Internal("iv_steps", "int", description="P_propagation 3: the interval's steps so far"),
         Internal("u_last", size=3,
                  description="wrench [F_x, F_y, tau_z] held over the step that ended at the "
                              "current time (the plant's IMU output at t reflects it)"),

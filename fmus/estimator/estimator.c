@@ -30,6 +30,10 @@ enum { STREAM_FC = 0, STREAM_MAG = 1, STREAM_IMU = 2, N_STREAMS = 3 };
 
 static const char *STREAM_NAMES[N_STREAMS] = {"rate_fc", "rate_mag", "rate_imu"};
 
+/* P_propagation 3: the longest interval of one transition, in steps (the third-order series
+ * needs |F| H small: an interval without a correction is closed after this many steps). */
+#define IV_MAX_STEPS 10
+
 /* Full-order index of each platform-only state (for P0_diag). */
 static const int PLATFORM_STATES[11] = {0, 1, 2, 3, 4, 7, 8, 9, 10, 11, 14};
 
@@ -272,8 +276,9 @@ static void load_filter(ModelData *m)
     m->imu_seen = 1;
 }
 
-/* P_propagation 3: P over the interval [t0, t] since the last correction (or the first step)
- * in one transition, before the correction at t. Over the interval the wrench u(s) is a
+/* P_propagation 3: P over the interval [t0, t] since the last correction (or the first step,
+ * or the last interval closed after IV_MAX_STEPS steps) in one transition, before the
+ * correction at t. Over the interval the wrench u(s) is a
  * piecewise constant input and F(x, u) is affine in u at fixed x (qdd is), so its time average
  * at a fixed x is F(x, u_mean) with u_mean the time average of the wrench. The state's part is
  * averaged by the trapezoid rule: F = (F(x(t0), u_mean) + F(x(t), u_mean)) / 2 (x(t0) after
@@ -285,8 +290,9 @@ static int close_interval(ModelData *m, const EstModel *em_step)
     const int n = est_nx(&em), nq = est_nq(&em);
     double F0[EKF_MAX_N * EKF_MAX_N], F1[EKF_MAX_N * EKF_MAX_N], f[EKF_MAX_N];
     int i, rc;
-    if (!m->iv_open || !(m->iv_time > 0.0)) return 0;
+    if (!m->iv_open) return 0;
     m->iv_open = 0;
+    if (!(m->iv_time > 0.0)) return 0;
     for (i = 0; i < 3; i++) em.u[i] = m->iv_u[i] / m->iv_time;
     if ((rc = est_process(&em, m->iv_x0, f, F0)) != 0) return rc;
     if ((rc = est_process(&em, m->x, f, F1)) != 0) return rc;
@@ -312,7 +318,8 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
     for (s = 0; s < N_STREAMS; s++) due[s] = sample_due(m, s, t, h, logger);
     sample(m, due);
     corrects = due[STREAM_FC] || due[STREAM_MAG] || (due[STREAM_IMU] && em.full);
-    if (mode == 3 && corrects && (rc = close_interval(m, &em)) != 0) {
+    if (mode == 3 && (corrects || m->iv_steps >= IV_MAX_STEPS)
+        && (rc = close_interval(m, &em)) != 0) {
         model_log(logger, MODEL_ERROR, "logStatusError",
                   "model_step: the EKF's mass matrix lost positive definiteness in the "
                   "covariance's interval ending at t = %.16g (L1_hat = %g)", t,
@@ -327,14 +334,16 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
     }
     if (due[STREAM_IMU]) load_filter(m);
     if (mode == 3) {
-        if (corrects || !m->iv_open) {          /* a new interval starts at t */
+        if (!m->iv_open) {                      /* a new interval starts at t */
             memcpy(m->iv_x0, m->x, (size_t)m->n_x * sizeof(double));
             memset(m->iv_u, 0, sizeof m->iv_u);
             m->iv_time = 0.0;
+            m->iv_steps = 0;
             m->iv_open = 1;
         }
         for (i = 0; i < 3; i++) m->iv_u[i] += h * em.u[i];
         m->iv_time += h;
+        m->iv_steps++;
         rc = ekf_propagate_state(m->n_x, est_process, &em, m->x, t, h, m->n_substeps);
     } else if (mode >= 1) {
         /* 2: the transition is held from the step of the last correction (same h) */

@@ -158,9 +158,12 @@ def test_interval_transition_agrees_with_the_per_step_one(fmus, variant):
         assert np.linalg.eigvalsh(P).min() > 0.0
 
 
-def test_interval_transition_holds_P_between_corrections(fmus):
-    """P_propagation 3: P changes only at the steps with a correction (every 10th, fc at 100 Hz)."""
-    r = run(fmus, 0.1, {"load_estimator": 0, "P_propagation": 3}, every=1, with_P=True)
+@pytest.mark.parametrize("rates", [{}, {"rate_fc": 2.0, "rate_mag": 2.0}], ids=["default", "slow"])
+def test_interval_transition_holds_P_between_corrections(fmus, rates):
+    """P_propagation 3: P changes only at the steps with a correction (every 10th, fc at 100 Hz)
+    or, without one, after 10 steps (the series' interval is capped; one correction in 0.1 s at
+    2 Hz)."""
+    r = run(fmus, 0.1, {"load_estimator": 0, "P_propagation": 3, **rates}, every=1, with_P=True)
     changed = [k for k in range(1, len(r.P)) if not np.array_equal(r.P[k], r.P[k - 1])]
     assert changed == list(range(10, len(r.P), 10))
 
