@@ -3,12 +3,13 @@ errors of both load estimators in scenario 2's uncontrolled swing with noise on,
 a saturated PD on the true platform position (the closed loop's large, fast wrench), and
 microseconds per estimator doStep through fmpy.
 
-Run: ``python benchmarks/bench_estimator.py [--stop 60] [--P-propagation 0|1|2] [--before FMU]
+Run: ``python benchmarks/bench_estimator.py [--stop 60] [--P-propagation 0|1|2|3] [--before FMU]
 [--speed-only]``.  The plant FMU drives the estimator at 1 ms (tests/fmus/estimator/loop.py);
 wrench inputs are zero except in the PD runs.  The speed table steps a "before" estimator FMU
 (default: main's build, ``/work/main/build/fmus/estimator.fmu``, when it exists) and this
 checkout's on the same recorded plant outputs (scenario 2's swing, 5 s) in one process: CPU
-microseconds per doStep (best of 3 repeats, the doStep call alone), each variant, and the ratio.
+microseconds per doStep (best of 5 repeats alternated between the FMUs and modes, the doStep
+call alone), each variant, and the ratio.
 """
 
 from __future__ import annotations
@@ -70,17 +71,24 @@ def us_per_step(fmu, params, inputs, h=1e-3, repeat=3) -> float:
     return best
 
 
-def speed_table(before, after, plant) -> None:
-    """us per doStep of ``before`` and ``after`` (this checkout's FMU), both variants."""
+def speed_table(before, after, plant, repeat=5) -> None:
+    """us per doStep of ``before`` (P_propagation 1) and ``after`` (this checkout's FMU,
+    P_propagation 1, 2, 3), both variants, alternated ``repeat`` times."""
     inputs = record_inputs(plant)
-    print(f"\nSpeed: CPU us per estimator doStep, {len(inputs)} steps of scenario 2's swing, best of 3"
+    print(f"\nSpeed: CPU us per estimator doStep, {len(inputs)} steps of scenario 2's swing, best of {repeat}"
+          " alternated"
           f"\n  before: {before}\n  after:  {after}")
     print(f"{'estimator':42s} {'P_propagation':>13s} {'before':>8s} {'after':>8s} {'ratio':>6s}")
     for variant in (0, 1):
         base = {"load_estimator": variant}
-        t0 = us_per_step(before, {**base, "P_propagation": 1}, inputs) if before else float("nan")
-        for mode in (1, 2):
-            t1 = us_per_step(after, {**base, "P_propagation": mode}, inputs)
+        # the variants alternated, repeat by repeat (the machine's load drifts), best of each
+        runs = ([(before, 1)] if before else []) + [(after, mode) for mode in (1, 2, 3)]
+        best = [float("inf")] * len(runs)
+        for _ in range(repeat):
+            for i, (fmu, mode) in enumerate(runs):
+                best[i] = min(best[i], us_per_step(fmu, {**base, "P_propagation": mode}, inputs, repeat=1))
+        t0 = best[0] if before else float("nan")
+        for (_, mode), t1 in zip(runs[-3:], best[-3:]):
             print(f"{NAMES[variant]:42s} {f'1 -> {mode}':>13s} {t0:8.2f} {t1:8.2f} {t1 / t0:6.2f}")
 
 
@@ -89,10 +97,10 @@ def main(argv=None) -> int:
     parser.add_argument("--stop", type=float, default=60.0, help="length of the RMS runs, s")
     parser.add_argument("--from", dest="t_from", type=float, default=10.0,
                         help="RMS over t >= this, s")
-    parser.add_argument("--P-propagation", dest="P_propagation", type=int, choices=(0, 1, 2),
+    parser.add_argument("--P-propagation", dest="P_propagation", type=int, choices=(0, 1, 2, 3),
                         default=None, help="the estimator's P_propagation: 0 Riccati RK4, "
                         "1 discrete, 2 discrete with the transition held between corrections "
-                        "(default: the FMU's default)")
+                        "3 P over each correction interval in one transition (default: the FMU's default)")
     parser.add_argument("--before", type=Path, default=MAIN_FMU if MAIN_FMU.exists() else None,
                         help="estimator FMU to time against this checkout's (default: main's build)")
     parser.add_argument("--speed-only", action="store_true", help="only the speed table")
