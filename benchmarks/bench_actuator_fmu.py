@@ -49,9 +49,11 @@ from fmus.build import CFLAGS, FMUS, build_fmu  # noqa: E402
 H = 1e-3
 DRIVER = HERE / "bench_fmu_driver.c"
 #: scenario (relative to the checkout) -> actuator kind; the replayed runs of ``--before``
-REPLAYS = (("default", "slungload/default_scenario.yaml", "planar6"),
-           ("fig12", "scenarios/fig12_motor_failure.yaml", "planar6"),
-           ("table3_s2_omni", "scenarios/table3_s2_omni.yaml", "omni8"))
+REPLAYS = (
+    ("default", "slungload/default_scenario.yaml", "planar6"),
+    ("fig12", "scenarios/fig12_motor_failure.yaml", "planar6"),
+    ("table3_s2_omni", "scenarios/table3_s2_omni.yaml", "omni8"),
+)
 
 
 class Actuator:
@@ -64,9 +66,12 @@ class Actuator:
         self.n = sum(1 for v in md.modelVariables if v.name.startswith("F_motor["))
         start = {v.name: v.starts() for v in spec.contract().variables}["A"]
         self.shape = (len(start) // self.n, self.n)
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
-                             modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName="bench")
+        self.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=extract(path),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="bench",
+        )
         self.fmu.instantiate(loggingOn=False)
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
@@ -77,8 +82,7 @@ class Actuator:
         self.F_max = F_max
         self.u_vr = [self.vr[f"u_cmd[{j}]"] for j in (1, 2, 3)]
         self.ok_vr = [self.vr[f"motor_ok[{i + 1}]"] for i in range(self.n)]
-        self.out_vr = [v.valueReference for v in md.modelVariables
-                       if v.causality == "output" and v.type == "Real"]
+        self.out_vr = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         self.k = 0
         self.rows = [0, 1, 2] if self.shape[0] == 3 else [0, 1, 5]
 
@@ -154,8 +158,7 @@ def replay_driver(tmp):
     subprocess.run(["gcc", *CFLAGS, "-shared", str(DRIVER), "-o", str(lib)], check=True)
     L = ct.CDLL(str(lib))
     vp, dp, up, ip = ct.c_void_p, ct.POINTER(ct.c_double), ct.POINTER(ct.c_uint), ct.POINTER(ct.c_int)
-    L.fmu_bench_replay.argtypes = [vp, vp, vp, vp, up, dp, up, ct.c_int, ip, ct.c_int, ct.c_double,
-                                   ct.c_double, dp]
+    L.fmu_bench_replay.argtypes = [vp, vp, vp, vp, up, dp, up, ct.c_int, ip, ct.c_int, ct.c_double, ct.c_double, dp]
     L.fmu_bench_replay.restype = ct.c_int
     return L
 
@@ -164,8 +167,12 @@ def replay(L, path, U, OK, reps):
     """Per-step time (us, min over ``reps`` passes) of one FMU on the input sequence U, OK."""
     md = read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="replay")
+    fmu = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=extract(str(path)),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="replay",
+    )
     fmu.instantiate(loggingOn=False)
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
@@ -177,12 +184,21 @@ def replay(L, path, U, OK, reps):
     OK = np.ascontiguousarray(OK, dtype=np.int32)
     n = len(U)
     t = np.empty((reps, n))
-    fn = [ct.cast(getattr(fmu.dll, name), ct.c_void_p) for name in
-          ("fmi2DoStep", "fmi2SetReal", "fmi2SetBoolean")]
+    fn = [ct.cast(getattr(fmu.dll, name), ct.c_void_p) for name in ("fmi2DoStep", "fmi2SetReal", "fmi2SetBoolean")]
     for r in range(reps):
-        bad = L.fmu_bench_replay(*fn, fmu.component, u_vr, U.ctypes.data_as(ct.POINTER(ct.c_double)),
-                                 ok_vr, n_ok, OK.ctypes.data_as(ct.POINTER(ct.c_int)), n, r * n * H, H,
-                                 t[r].ctypes.data_as(ct.POINTER(ct.c_double)))
+        bad = L.fmu_bench_replay(
+            *fn,
+            fmu.component,
+            u_vr,
+            U.ctypes.data_as(ct.POINTER(ct.c_double)),
+            ok_vr,
+            n_ok,
+            OK.ctypes.data_as(ct.POINTER(ct.c_int)),
+            n,
+            r * n * H,
+            H,
+            t[r].ctypes.data_as(ct.POINTER(ct.c_double)),
+        )
         assert bad == 0, f"{bad} FMI calls failed"
     fmu.terminate()
     fmu.freeInstance()
@@ -200,12 +216,23 @@ def compare_builds(before, reps):
             held = np.repeat(U[1000:1001], 5000, axis=0)
             cases.append(("default held at 1 s", kind, held, OK[:5000], np.repeat(sat[1000], 5000)))
             k = int(np.argmax(sat))
-            cases.append((f"default held at {k / 1000:.3f} s", kind, np.repeat(U[k:k + 1], 5000, axis=0),
-                          OK[:5000], np.repeat(sat[k], 5000)))
-    print(f"actuator doStep vs {before}, timed in C (set u_cmd + doStep), us per step, "
-          f"min of {reps} passes per step, mean over the steps")
-    hdr = (f"{'inputs':28s} {'fmu':8s} {'steps':>6s} {'sat %':>6s} {'before':>7s} {'after':>7s} "
-           f"{'ratio':>6s} {'sat: before':>12s} {'after':>7s} {'unsat: before':>14s} {'after':>7s}")
+            cases.append(
+                (
+                    f"default held at {k / 1000:.3f} s",
+                    kind,
+                    np.repeat(U[k : k + 1], 5000, axis=0),
+                    OK[:5000],
+                    np.repeat(sat[k], 5000),
+                )
+            )
+    print(
+        f"actuator doStep vs {before}, timed in C (set u_cmd + doStep), us per step, "
+        f"min of {reps} passes per step, mean over the steps"
+    )
+    hdr = (
+        f"{'inputs':28s} {'fmu':8s} {'steps':>6s} {'sat %':>6s} {'before':>7s} {'after':>7s} "
+        f"{'ratio':>6s} {'sat: before':>12s} {'after':>7s} {'unsat: before':>14s} {'after':>7s}"
+    )
     print(hdr)
     print("-" * len(hdr))
     with tempfile.TemporaryDirectory() as tmp:
@@ -217,9 +244,11 @@ def compare_builds(before, reps):
             def part(t, mask):
                 return f"{t[mask].mean():7.2f}" if mask.any() else f"{'-':>7s}"
 
-            print(f"{name:28s} {kind:8s} {len(U):6d} {100 * sat.mean():6.2f} {tb.mean():7.2f} "
-                  f"{ta.mean():7.2f} {ta.mean() / tb.mean():6.2f} {part(tb, sat):>12s} {part(ta, sat)} "
-                  f"{part(tb, ~sat):>14s} {part(ta, ~sat)}")
+            print(
+                f"{name:28s} {kind:8s} {len(U):6d} {100 * sat.mean():6.2f} {tb.mean():7.2f} "
+                f"{ta.mean():7.2f} {ta.mean() / tb.mean():6.2f} {part(tb, sat):>12s} {part(ta, sat)} "
+                f"{part(tb, ~sat):>14s} {part(ta, ~sat)}"
+            )
     print()
 
 
@@ -228,16 +257,19 @@ def main():
     ap.add_argument("--cases", type=int, default=400)
     ap.add_argument("--reps", type=int, default=15)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--before", type=Path, default=None,
-                    help="folder of another build's actuator FMUs to compare with (e.g. main's build/fmus)")
+    ap.add_argument(
+        "--before",
+        type=Path,
+        default=None,
+        help="folder of another build's actuator FMUs to compare with (e.g. main's build/fmus)",
+    )
     ap.add_argument("--replay-reps", type=int, default=5)
     args = ap.parse_args()
     if args.before is not None:
         compare_builds(args.before, args.replay_reps)
     rng = np.random.default_rng(args.seed)
     print(f"{args.cases} inputs x {args.reps} reps per row; doStep at h = 1 ms via fmpy; us")
-    hdr = (f"{'fmu':18s} {'mode':10s} {'median':>7s} {'worst':>7s} {'mask change':>12s} "
-           f"{'(worst)':>8s} {'cycle':>7s}")
+    hdr = f"{'fmu':18s} {'mode':10s} {'median':>7s} {'worst':>7s} {'mask change':>12s} {'(worst)':>8s} {'cycle':>7s}"
     print(hdr)
     print("-" * len(hdr))
     for spec in FMUS:
@@ -245,8 +277,10 @@ def main():
             continue
         for mode, mname in ((0, "weighted"), (1, "direction")):
             steady, change, cycle = bench(spec, mode, args.cases, args.reps, rng)
-            print(f"{spec.name:18s} {mname:10s} {np.median(steady):7.2f} {steady.max():7.2f} "
-                  f"{np.median(change):12.2f} {change.max():8.2f} {np.median(cycle):7.2f}")
+            print(
+                f"{spec.name:18s} {mname:10s} {np.median(steady):7.2f} {steady.max():7.2f} "
+                f"{np.median(change):12.2f} {change.max():8.2f} {np.median(cycle):7.2f}"
+            )
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ calls the warm start verified.
 
     python benchmarks/bench_allocation.py [--cases 400] [--reps 25]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -74,18 +75,20 @@ def main():
         lib = ac.build(tmp, extra_sources=[DRIVER], name="libbench.so")
         L = lib.lib
         dp, ip = ct.POINTER(ct.c_double), ct.POINTER(ct.c_int)
-        L.alloc_bench_run.argtypes = [ct.POINTER(ac.AllocConfig), dp, ip,
-                                      ct.c_int, ct.c_int, dp, dp]
+        L.alloc_bench_run.argtypes = [ct.POINTER(ac.AllocConfig), dp, ip, ct.c_int, ct.c_int, dp, dp]
         L.alloc_bench_run.restype = ct.c_int
         L.alloc_bench_timer_overhead_ns.restype = ct.c_double
-        L.alloc_bench_run_warm.argtypes = [ct.POINTER(ac.AllocConfig), dp, ip, ct.c_int,
-                                           ct.c_int, ct.c_int, dp, dp, ip]
+        L.alloc_bench_run_warm.argtypes = [ct.POINTER(ac.AllocConfig), dp, ip, ct.c_int, ct.c_int, ct.c_int, dp, dp, ip]
         L.alloc_bench_run_warm.restype = ct.c_int
-        print(f"timer overhead (subtracted): "
-              f"{L.alloc_bench_timer_overhead_ns():.0f} ns; "
-              f"{args.cases} inputs x {args.reps} reps per row; times in us")
-        hdr = (f"{'config':8s} {'mode':10s} {'solver':15s} {'median':>7s} {'worst':>7s} "
-               f"{'p99 raw':>8s} {'max raw':>8s} {'mean':>7s} {'warm %':>7s}")
+        print(
+            f"timer overhead (subtracted): "
+            f"{L.alloc_bench_timer_overhead_ns():.0f} ns; "
+            f"{args.cases} inputs x {args.reps} reps per row; times in us"
+        )
+        hdr = (
+            f"{'config':8s} {'mode':10s} {'solver':15s} {'median':>7s} {'worst':>7s} "
+            f"{'p99 raw':>8s} {'max raw':>8s} {'mean':>7s} {'warm %':>7s}"
+        )
         print(hdr)
         print("-" * len(hdr))
         rng = np.random.default_rng(args.seed)
@@ -95,8 +98,7 @@ def main():
                 for Fmax in (9.0, 20.0, 60.0, 120.0):
                     cfg = getattr(lib, kind)(Fmax, mode)
                     U, OK = make_inputs(cfg, args.cases // 4, rng)
-                    groups.append((cfg, np.ascontiguousarray(U),
-                                   np.ascontiguousarray(OK, dtype=np.int32)))
+                    groups.append((cfg, np.ascontiguousarray(U), np.ascontiguousarray(OK, dtype=np.int32)))
                 for solver in ("cold", "warm same set", "warm unrelated"):
                     per_input, raw, warm, calls = [], [], 0, 0
                     for cfg, U, OK in groups:
@@ -104,14 +106,27 @@ def main():
                         t = np.zeros((nc, args.reps))
                         chk, nw = ct.c_double(), ct.c_int()
                         if solver == "cold":
-                            bad = L.alloc_bench_run(ct.byref(cfg), U.ctypes.data_as(dp),
-                                                    OK.ctypes.data_as(ip), nc, args.reps,
-                                                    t.ctypes.data_as(dp), ct.byref(chk))
+                            bad = L.alloc_bench_run(
+                                ct.byref(cfg),
+                                U.ctypes.data_as(dp),
+                                OK.ctypes.data_as(ip),
+                                nc,
+                                args.reps,
+                                t.ctypes.data_as(dp),
+                                ct.byref(chk),
+                            )
                         else:
                             bad = L.alloc_bench_run_warm(
-                                ct.byref(cfg), U.ctypes.data_as(dp), OK.ctypes.data_as(ip),
-                                nc, args.reps, int(solver == "warm unrelated"),
-                                t.ctypes.data_as(dp), ct.byref(chk), ct.byref(nw))
+                                ct.byref(cfg),
+                                U.ctypes.data_as(dp),
+                                OK.ctypes.data_as(ip),
+                                nc,
+                                args.reps,
+                                int(solver == "warm unrelated"),
+                                t.ctypes.data_as(dp),
+                                ct.byref(chk),
+                                ct.byref(nw),
+                            )
                             warm += nw.value
                         calls += nc * args.reps
                         assert bad == 0, f"{bad} calls failed"
@@ -120,8 +135,10 @@ def main():
                     pi = np.concatenate(per_input) / 1e3
                     rw = np.concatenate(raw) / 1e3
                     share = f"{100 * warm / calls:7.1f}" if solver != "cold" else f"{'-':>7s}"
-                    print(f"{kind:8s} {mname:10s} {solver:15s} {np.median(pi):7.2f} {pi.max():7.2f} "
-                          f"{np.percentile(rw, 99):8.2f} {rw.max():8.2f} {rw.mean():7.2f} {share}")
+                    print(
+                        f"{kind:8s} {mname:10s} {solver:15s} {np.median(pi):7.2f} {pi.max():7.2f} "
+                        f"{np.percentile(rw, 99):8.2f} {rw.max():8.2f} {rw.mean():7.2f} {share}"
+                    )
 
 
 if __name__ == "__main__":

@@ -44,7 +44,7 @@ def time_controller(ctrl, q, qd):
         total = best_us(lambda: ctrl(0.0, q, qd))
     if isinstance(ctrl, OperationalSpaceController):
         model = best_us(lambda: ctrl.model.osc(q, qd))
-    elif hasattr(ctrl, "_eval"):                     # the three-time-scale laws
+    elif hasattr(ctrl, "_eval"):  # the three-time-scale laws
         model = best_us(lambda: ctrl._eval(q, qd))
     else:
         model = float("nan")
@@ -69,13 +69,12 @@ def main():
     rows = []
     for name, ctrl in cases:
         pre, law = _ARGS[name]
-        p = build_controller(pre, law=law, backend="python")   # the Python reference backend
+        p = build_controller(pre, law=law, backend="python")  # the Python reference backend
         total, model = time_controller(ctrl, q, qd)
         py = time_controller(p, q, qd)[0]
         rows.append((name, total, py, model, time_block(ctrl, q, qd), time_block(p, q, qd)))
     width = max(len(r[0]) for r in rows)
-    print(f"{'controller':<{width}}  {'us/call':>8}  {'python':>8}  {'model':>8}  "
-          f"{'block':>8}  {'block py':>8}")
+    print(f"{'controller':<{width}}  {'us/call':>8}  {'python':>8}  {'model':>8}  {'block':>8}  {'block py':>8}")
     for name, total, py, model, blk, blk_py in rows:
         m = "-" if np.isnan(model) else f"{model:8.2f}"
         print(f"{name:<{width}}  {total:8.2f}  {py:8.2f}  {m:>8}  {blk:8.2f}  {blk_py:8.2f}")

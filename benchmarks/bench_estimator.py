@@ -40,8 +40,9 @@ MAIN_FMU = Path("/work/main/build/fmus/estimator.fmu")
 
 def record_inputs(plant_fmu, stop=5.0, h=1e-3) -> np.ndarray:
     """The plant's sensor outputs at every step of scenario 2's swing (rows k = t / h)."""
-    pl = Slave(plant_fmu, {**{f"q_start[{i + 1}]": v for i, v in enumerate(SCENARIO2)}, "n_substeps": 2},
-               instance="plant")
+    pl = Slave(
+        plant_fmu, {**{f"q_start[{i + 1}]": v for i, v in enumerate(SCENARIO2)}, "n_substeps": 2}, instance="plant"
+    )
     pl.initialize()
     src = [pl.vr[n] for n in SENSOR_NAMES]
     rows = []
@@ -75,9 +76,11 @@ def speed_table(before, after, plant, repeat=5) -> None:
     """us per doStep of ``before`` (P_propagation 1) and ``after`` (this checkout's FMU,
     P_propagation 1, 2, 3), both variants, alternated ``repeat`` times."""
     inputs = record_inputs(plant)
-    print(f"\nSpeed: CPU us per estimator doStep, {len(inputs)} steps of scenario 2's swing, best of {repeat}"
-          " alternated"
-          f"\n  before: {before}\n  after:  {after}")
+    print(
+        f"\nSpeed: CPU us per estimator doStep, {len(inputs)} steps of scenario 2's swing, best of {repeat}"
+        " alternated"
+        f"\n  before: {before}\n  after:  {after}"
+    )
     print(f"{'estimator':42s} {'P_propagation':>13s} {'before':>8s} {'after':>8s} {'ratio':>6s}")
     for variant in (0, 1):
         base = {"load_estimator": variant}
@@ -95,19 +98,28 @@ def speed_table(before, after, plant, repeat=5) -> None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--stop", type=float, default=60.0, help="length of the RMS runs, s")
-    parser.add_argument("--from", dest="t_from", type=float, default=10.0,
-                        help="RMS over t >= this, s")
-    parser.add_argument("--P-propagation", dest="P_propagation", type=int, choices=(0, 1, 2, 3),
-                        default=None, help="the estimator's P_propagation: 0 Riccati RK4, "
-                        "1 discrete, 2 discrete with the transition held between corrections "
-                        "3 P over each correction interval in one transition (default: the FMU's default)")
-    parser.add_argument("--before", type=Path, default=MAIN_FMU if MAIN_FMU.exists() else None,
-                        help="estimator FMU to time against this checkout's (default: main's build)")
+    parser.add_argument("--from", dest="t_from", type=float, default=10.0, help="RMS over t >= this, s")
+    parser.add_argument(
+        "--P-propagation",
+        dest="P_propagation",
+        type=int,
+        choices=(0, 1, 2, 3),
+        default=None,
+        help="the estimator's P_propagation: 0 Riccati RK4, "
+        "1 discrete, 2 discrete with the transition held between corrections "
+        "3 P over each correction interval in one transition (default: the FMU's default)",
+    )
+    parser.add_argument(
+        "--before",
+        type=Path,
+        default=MAIN_FMU if MAIN_FMU.exists() else None,
+        help="estimator FMU to time against this checkout's (default: main's build)",
+    )
     parser.add_argument("--speed-only", action="store_true", help="only the speed table")
     args = parser.parse_args(argv)
     extra = {} if args.P_propagation is None else {"P_propagation": args.P_propagation}
     print(f"P_propagation = {'the default' if args.P_propagation is None else args.P_propagation}")
-    build = default_build_dir()          # stamp-skipped: only what changed is rebuilt
+    build = default_build_dir()  # stamp-skipped: only what changed is rebuilt
     fmus = {spec.name: build_fmu(spec, build) for spec in FMUS if spec.name in ("plant", "estimator")}
     speed_table(args.before, fmus["estimator"], fmus["plant"])
     if args.speed_only:
@@ -121,18 +133,20 @@ def main(argv=None) -> int:
             tc = time_to_converge(r.t, r.L1_hat, 0.75, 0.01)
             cells.append(f"{tc:6.2f} ({r.L1_hat[-1]:.4f})")
         print(f"{NAMES[variant]:42s} " + " ".join(f"{c:>16}" for c in cells))
-    print("\nUnder a saturated PD on the true platform position (8 s): time until "
-          "|L1_hat - 0.75| < 1 cm for good (s); last value (m); RMS q error over t >= 1 s")
+    print(
+        "\nUnder a saturated PD on the true platform position (8 s): time until "
+        "|L1_hat - 0.75| < 1 cm for good (s); last value (m); RMS q error over t >= 1 s"
+    )
     for variant in (0, 1):
         cells = []
         for guess in (0.65, 0.75, 0.85):
-            r = run(fmus, 8.0, {"load_estimator": variant, "L1_guess": guess, **extra},
-                    wrench=SaturatedPlatformPD())
+            r = run(fmus, 8.0, {"load_estimator": variant, "L1_guess": guess, **extra}, wrench=SaturatedPlatformPD())
             tc = time_to_converge(r.t, r.L1_hat, 0.75, 0.01)
             cells.append(f"{tc:6.2f} ({r.L1_hat[-1]:.4f})")
         eq, _ = r.rms(1.0)
-        print(f"{NAMES[variant]:42s} " + " ".join(f"{c:>16}" for c in cells)
-              + "  q: " + " ".join(f"{v:.4f}" for v in eq))
+        print(
+            f"{NAMES[variant]:42s} " + " ".join(f"{c:>16}" for c in cells) + "  q: " + " ".join(f"{v:.4f}" for v in eq)
+        )
     print(f"\nRMS errors over t in [{args.t_from:g}, {args.stop:g}] s (rad, rad/s)")
     header = " ".join(f"{f'q{i + 1}':>7}" for i in range(7))
     for variant in (0, 1):

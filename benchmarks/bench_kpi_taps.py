@@ -32,6 +32,7 @@ CLOCK = time.process_time
 
 def _per_step(feed, sig, steps: int, repeats: int = 5) -> float:
     """CPU us per step of ``feed(t)`` in a loop, the cost of the same loop without it subtracted."""
+
     def loop(fn) -> float:
         best = float("inf")
         for _ in range(repeats):
@@ -64,8 +65,9 @@ def main() -> None:
     args = ap.parse_args()
     n = args.steps
     tmp = Path(tempfile.mkdtemp())
-    asm = assemble(Scenario({"name": "bench", "simulation": {"duration": 20.0}, "controller": {"name": "composite"}},
-                            None))
+    asm = assemble(
+        Scenario({"name": "bench", "simulation": {"duration": 20.0}, "controller": {"name": "composite"}}, None)
+    )
     master = asm.master
     sig = master.signals
     sig[:] = np.random.default_rng(0).normal(size=sig.size)
@@ -92,10 +94,12 @@ def main() -> None:
 
     loop = min(n, 100_000)
     bare, tapped = _loop_us(False, loop), _loop_us(True, loop)
-    print(f"(c) master loop, one Python block, logging off: {bare:.3f} us/step; with the KPI recorder "
-          f"(generic statistics of 16 outputs): {tapped:.3f} us/step (+{tapped - bare:.3f})")
+    print(
+        f"(c) master loop, one Python block, logging off: {bare:.3f} us/step; with the KPI recorder "
+        f"(generic statistics of 16 outputs): {tapped:.3f} us/step (+{tapped - bare:.3f})"
+    )
 
-    steps = 20_001   # the default 20 s run at 1 kHz: the KPIs at the end, from the spill
+    steps = 20_001  # the default 20 s run at 1 kHz: the KPIs at the end, from the spill
     rec = FullRateRecorder(master, spill_dir=str(tmp))
     feed = feeder(master.taps, sig)
     t = np.arange(steps) * 1e-3

@@ -78,8 +78,14 @@ class PD(PythonBlock):
 
 def bench_simulate_fmu(fmu: Path, n: int) -> float:
     t = CLOCK[0]()
-    fmpy.simulate_fmu(str(fmu), stop_time=n * H, step_size=H, output_interval=H, start_values=Q0,
-                      output=[f"q[{i}]" for i in range(1, 8)])
+    fmpy.simulate_fmu(
+        str(fmu),
+        stop_time=n * H,
+        step_size=H,
+        output_interval=H,
+        start_values=Q0,
+        output=[f"q[{i}]" for i in range(1, 8)],
+    )
     return (CLOCK[0]() - t) / n * 1e6
 
 
@@ -87,7 +93,9 @@ def _open(fmu: Path, tmp: str) -> tuple[FMU2Slave, object]:
     info = inspect_fmu(fmu)
     extract_fmu(info, tmp)
     md = info.description
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=tmp, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="b")
+    slave = FMU2Slave(
+        guid=md.guid, unzipDirectory=tmp, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="b"
+    )
     slave.instantiate()
     slave.setupExperiment(startTime=0.0)
     vrs = {v.name: v.valueReference for v in md.modelVariables}
@@ -119,8 +127,21 @@ def bench_ctypes(fmu: Path, n: int, n_in: int, n_out: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         slave, vrs = _open(fmu, tmp)
         md_in = [vrs[k] for k in ("F_x", "F_y", "tau_z")][:n_in]
-        md_out = [v for k, v in vrs.items() if k.split("[")[0] in (
-            "q", "qd", "p_platform", "euler_platform", "v_platform_body", "imu_load_acc", "imu_load_gyro", "E_total")][:n_out]
+        md_out = [
+            v
+            for k, v in vrs.items()
+            if k.split("[")[0]
+            in (
+                "q",
+                "qd",
+                "p_platform",
+                "euler_platform",
+                "v_platform_body",
+                "imu_load_acc",
+                "imu_load_gyro",
+                "E_total",
+            )
+        ][:n_out]
         vin = (ctypes.c_uint * len(md_in))(*md_in)
         vout = (ctypes.c_uint * len(md_out))(*md_out)
         uin = np.zeros(len(md_in))
@@ -140,15 +161,21 @@ def bench_ctypes(fmu: Path, n: int, n_in: int, n_out: int) -> float:
     return dt / n * 1e6
 
 
-def bench_master(fmu: Path, n: int, with_controller: bool, check: bool = True,
-                 native_steps: bool = True) -> tuple[float, int, int]:
+def bench_master(
+    fmu: Path, n: int, with_controller: bool, check: bool = True, native_steps: bool = True
+) -> tuple[float, int, int]:
     plant = FmuBlock("plant", fmu, H, parameters=Q0)
     blocks = [plant]
     conns = []
     if with_controller:
         blocks.append(PD("controller", H))
-        conns = [("plant.q", "controller.q"), ("plant.qd", "controller.qd"),
-                 ("controller.F_x", "plant.F_x"), ("controller.F_y", "plant.F_y"), ("controller.tau_z", "plant.tau_z")]
+        conns = [
+            ("plant.q", "controller.q"),
+            ("plant.qd", "controller.qd"),
+            ("controller.F_x", "plant.F_x"),
+            ("controller.F_y", "plant.F_y"),
+            ("controller.tau_z", "plant.tau_z"),
+        ]
     # alone, the wrench inputs are driven by events (zero), so the master sets them every step
     events = [] if with_controller else [Event(0.0, f"plant.{w}", 0.0) for w in ("F_x", "F_y", "tau_z")]
     m = Master(System(blocks, conns), H, log_every=10, events=events, check_finite=check)
@@ -157,8 +184,13 @@ def bench_master(fmu: Path, n: int, with_controller: bool, check: bool = True,
     return _run_us(m, n), n_in, len(plant.outputs)
 
 
-def _default_master(remove: tuple[str, ...] = (), log_rate: float | None = None, backend: str | None = None,
-                    controller_fmu: Path | None = None, feedthrough: bool = True):
+def _default_master(
+    remove: tuple[str, ...] = (),
+    log_rate: float | None = None,
+    backend: str | None = None,
+    controller_fmu: Path | None = None,
+    feedthrough: bool = True,
+):
     """The master of the built-in default scenario (optionally without ``remove``d blocks).
 
     ``backend`` sets the law's backend; ``controller_fmu`` puts that FMU in the Python
@@ -192,18 +224,27 @@ def _run_us(m: Master, n: int) -> float:
     return (t1 - t0) / (k1 - k0) * 1e6
 
 
-def bench_default_system(n: int, remove: tuple[str, ...] = (), backend: str | None = None,
-                         controller_fmu: Path | None = None, feedthrough: bool = True, check: bool = True,
-                         mcap_rate: float | None = None, native_steps: bool = True, native_blocks: bool = True,
-                         record_rate: float | None = None) -> float:
+def bench_default_system(
+    n: int,
+    remove: tuple[str, ...] = (),
+    backend: str | None = None,
+    controller_fmu: Path | None = None,
+    feedthrough: bool = True,
+    check: bool = True,
+    mcap_rate: float | None = None,
+    native_steps: bool = True,
+    native_blocks: bool = True,
+    record_rate: float | None = None,
+) -> float:
     """us per macro step of the built-in default scenario's system: no log file, or an MCAP log
     at ``mcap_rate`` Hz (the listener ``slungload run`` attaches); NaN/inf checks on or off;
     the controller's variants as in :func:`_default_master`; ``native_steps=False``: one C call
     per phase per step (the per-step loop), ``native_blocks=False`` too: the law called from
     Python (the loop before native blocks); ``record_rate``: the in-memory record's rate (Hz,
     default the scenario's 50 Hz)."""
-    m = _default_master(remove, mcap_rate if mcap_rate is not None else record_rate, backend, controller_fmu,
-                        feedthrough)
+    m = _default_master(
+        remove, mcap_rate if mcap_rate is not None else record_rate, backend, controller_fmu, feedthrough
+    )
     m.check_finite = check
     m.native_steps = native_steps
     m.native_blocks = native_blocks
@@ -302,7 +343,8 @@ system: {{remove: [estimator], blocks: {{controller: {{fmu: '{controller_fmu}', 
         items = {name: zf.read(name) for name in zf.namelist()}
     ssd = items["SystemStructure.ssd"].decode()
     items["SystemStructure.ssd"] = "\n".join(
-        line for line in ssd.splitlines() if 'startConnector="saturated"' not in line).encode()
+        line for line in ssd.splitlines() if 'startConnector="saturated"' not in line
+    ).encode()
     with zipfile.ZipFile(ssp, "w") as zf:
         for name, data in items.items():
             zf.writestr(name, data)
@@ -341,8 +383,14 @@ def bench_before(tree: Path, n: int, repeat: int) -> float:
     clock = "time.process_time" if CLOCK[0] is time.process_time else "time.perf_counter"
     env = {**os.environ, "PYTHONPATH": str(tree)}
     env.pop("SLUNGLOAD_BUILD_DIR", None)  # that tree's own build folder
-    proc = subprocess.run([sys.executable, "-c", _BEFORE.format(n=n, repeat=repeat, clock=clock)], cwd=tree,
-                          env=env, capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", _BEFORE.format(n=n, repeat=repeat, clock=clock)],
+        cwd=tree,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     try:
         return float(proc.stdout.strip().splitlines()[-1])
     except (ValueError, IndexError):
@@ -354,10 +402,18 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
-                    help="cpu: this process's CPU time (what contention on a shared machine does not inflate)")
-    ap.add_argument("--before", type=Path, default=None,
-                    help="another checkout (e.g. /work/main): its full default loop as (b0), in a subprocess")
+    ap.add_argument(
+        "--clock",
+        choices=("cpu", "wall"),
+        default="cpu",
+        help="cpu: this process's CPU time (what contention on a shared machine does not inflate)",
+    )
+    ap.add_argument(
+        "--before",
+        type=Path,
+        default=None,
+        help="another checkout (e.g. /work/main): its full default loop as (b0), in a subprocess",
+    )
     args = ap.parse_args(argv)
     CLOCK[0] = time.process_time if args.clock == "cpu" else time.perf_counter
     fmu = build_fmu(FMUS[0])
@@ -397,21 +453,26 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         from importlib import resources
 
-        ctrl = export_controller(resources.files("slungload") / "default_scenario.yaml",
-                                 Path(tmp) / "controller.fmu").path
-        variants2 = [(bench_simulate_fmu, (fmu, n)),
-                     (bench_default_system, (n, ("estimator",), "c")),
-                     (bench_default_system, (n, ("estimator",), "python")),
-                     (bench_default_system, (n, ("estimator",), None, ctrl)),
-                     (bench_default_system, (n, ("estimator",), None, ctrl, False)),
-                     (bench_libcosim_all_fmu, (n, tmp, ctrl))]
+        ctrl = export_controller(
+            resources.files("slungload") / "default_scenario.yaml", Path(tmp) / "controller.fmu"
+        ).path
+        variants2 = [
+            (bench_simulate_fmu, (fmu, n)),
+            (bench_default_system, (n, ("estimator",), "c")),
+            (bench_default_system, (n, ("estimator",), "python")),
+            (bench_default_system, (n, ("estimator",), None, ctrl)),
+            (bench_default_system, (n, ("estimator",), None, ctrl, False)),
+            (bench_libcosim_all_fmu, (n, tmp, ctrl)),
+        ]
         # interleaved (each repetition runs every variant once), best of the repetitions: on a
         # shared machine the load then disturbs the variants alike
         rounds = [[fn(*xs) for fn, xs in variants2] for _ in range(args.repeat)]
         a2, fc, fp, ff, fj, lc = (min(r[i] for r in rounds) for i in range(len(variants2)))
     a, d, e, f, g = v["a"], v["d"], v["e"], v["f"], v["g"]
-    print(f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat} interleaved rounds, "
-          f"{args.clock} us per step (ratio to (a)):")
+    print(
+        f"plant FMU, {args.duration:g} s at {H * 1e3:g} ms = {n} steps, best of {args.repeat} interleaved rounds, "
+        f"{args.clock} us per step (ratio to (a)):"
+    )
 
     def row(label: str, x: float, extra: str = "", ref: float | None = None) -> None:
         print(f"  {label:<56} {x:8.2f}  ({x / (ref or a):4.2f}){extra}")
@@ -420,7 +481,11 @@ def main(argv: list[str] | None = None) -> None:
     row("(a) fmpy.simulate_fmu, plant alone", a)
     if before is not None:
         row(f"(b0) full default loop, code of {args.before}", before, f"   {1e3 / before:5.1f} x real time")
-    row("(b) today's full loop: a C call per phase, law from Python", v["f_old"], f"   {1e3 / v['f_old']:5.1f} x real time")
+    row(
+        "(b) today's full loop: a C call per phase, law from Python",
+        v["f_old"],
+        f"   {1e3 / v['f_old']:5.1f} x real time",
+    )
     row("(c) the new full loop: 3 FMUs + native law, multi-step", f, f"   {1e3 / f:5.1f} x real time")
     row("(d) the new loop without the estimator", g, f"   {1e3 / g:5.1f} x real time; (d)/(c) {g / f:4.2f}")
     row("    the same, today's loop", v["g_old"])
@@ -445,9 +510,13 @@ def main(argv: list[str] | None = None) -> None:
     print(f"      block overhead per call                                {e - v['d_step'] - v['pd']:8.2f}")
     print(f"    the default controller's law alone (law.step)            {v['law']:8.2f}")
     own = sum(parts.values())
-    print("    each FMU alone, inputs held at 1 s (approximate)          "
-          + ", ".join(f"{k} {x:.2f}" for k, x in parts.items()))
-    print(f"      those FMUs + the law, no master (ratio to (a))         {own + v['law']:8.2f}  ({(own + v['law']) / a:4.2f})")
+    print(
+        "    each FMU alone, inputs held at 1 s (approximate)          "
+        + ", ".join(f"{k} {x:.2f}" for k, x in parts.items())
+    )
+    print(
+        f"      those FMUs + the law, no master (ratio to (a))         {own + v['law']:8.2f}  ({(own + v['law']) / a:4.2f})"
+    )
     print(f"    master and law share of (c): (c) - the FMUs alone        {f - own:8.2f}")
     print(f"  (a) again, interleaved with the following               {a2:8.2f}")
     print("  without the estimator, the controller as:")
@@ -456,6 +525,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"    the exported controller FMU (feedthrough)            {ff:8.2f}   ({ff / a2:5.2f} x (a))")
     print(f"    all-FMU loop, our master (controller after step)     {fj:8.2f}   ({fj / a2:5.2f} x (a))")
     print(f"    all-FMU loop, OSP libcosim                           {lc:8.2f}   ({lc / a2:5.2f} x (a))")
+
 
 if __name__ == "__main__":
     main()

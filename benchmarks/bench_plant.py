@@ -80,8 +80,20 @@ def bench_c():
         src = Path(tmp) / "bench.c"
         src.write_text(C_BENCH)
         lib = Path(tmp) / "bench.so"
-        subprocess.run(["gcc", *[f for f in CFLAGS if f != "-Werror"], "-shared", f"-I{gen}",
-                        "-o", str(lib), str(src), str(gen / "plant_model.c"), "-lm"], check=True)
+        subprocess.run(
+            [
+                "gcc",
+                *[f for f in CFLAGS if f != "-Werror"],
+                "-shared",
+                f"-I{gen}",
+                "-o",
+                str(lib),
+                str(src),
+                str(gen / "plant_model.c"),
+                "-lm",
+            ],
+            check=True,
+        )
         fn = ctypes.CDLL(str(lib)).bench
         fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_int]
         return statistics.median(fn(200000) for _ in range(7))
@@ -94,8 +106,7 @@ def bench_fmu():
     path = str(build_fmu(FMUS[0]))
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier="plant",
-                    instanceName="bench")
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier="plant", instanceName="bench")
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
@@ -118,8 +129,7 @@ def _plant_slave(path, name):
 
     md = read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="plant",
-                    instanceName=name)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="plant", instanceName=name)
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
@@ -139,8 +149,7 @@ def bench_dostep_pair(before: Path, after: Path, n=2000, repeat=61):
         subprocess.run(["gcc", "-O2", "-fPIC", "-shared", "-o", str(lib_path), str(src)], check=True)
         loop = ctypes.CDLL(str(lib_path)).loop
         loop.restype = ctypes.c_double
-        loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                         ctypes.c_int]
+        loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
         slaves = [_plant_slave(before, "before"), _plant_slave(after, "after")]
         try:
             fns = [ctypes.cast(s.dll.fmi2DoStep, ctypes.c_void_p).value for s in slaves]

@@ -75,7 +75,7 @@ print(json.dumps({"imports": t_imports - t_start, "scenario": t_scenario - t_imp
 
 def _env(cache: Path | None = None) -> dict[str, str]:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    if cache is not None:     # an empty per-user cache of its own, no SLUNGLOAD_BUILD_DIR
+    if cache is not None:  # an empty per-user cache of its own, no SLUNGLOAD_BUILD_DIR
         env.pop("SLUNGLOAD_BUILD_DIR", None)
         env["XDG_CACHE_HOME"] = str(cache)
     return env
@@ -84,29 +84,30 @@ def _env(cache: Path | None = None) -> dict[str, str]:
 def staged_run(out: Path, env: dict[str, str]) -> dict[str, float]:
     """One fresh process running the default scenario, each part timed (seconds)."""
     t = time.perf_counter()
-    res = subprocess.run([sys.executable, "-c", _CHILD, str(out)], env=env, capture_output=True, text=True,
-                         check=True)
+    res = subprocess.run([sys.executable, "-c", _CHILD, str(out)], env=env, capture_output=True, text=True, check=True)
     wall = time.perf_counter() - t
     parts = json.loads(res.stdout.strip().splitlines()[-1])
     parts["python"] = wall - sum(v for k, v in parts.items() if k != "log")
     parts["total"] = wall
-    parts["stderr"] = res.stderr   # type: ignore[assignment]
+    parts["stderr"] = res.stderr  # type: ignore[assignment]
     return parts
 
 
 def command_run(out: Path, env: dict[str, str]) -> float:
     """``slungload run --out OUT`` end to end (seconds of wall clock)."""
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "cosim.cli", "run", "--out", str(out)], env=env, capture_output=True,
-                   check=True)
+    subprocess.run(
+        [sys.executable, "-m", "cosim.cli", "run", "--out", str(out)], env=env, capture_output=True, check=True
+    )
     return time.perf_counter() - t
 
 
 def _module_at(rev: str, path: str, name: str):
     """The file ``path`` of git revision ``rev`` loaded as module ``name`` (``cosim._before`` imports
     relative to our ``cosim``)."""
-    text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"], capture_output=True,
-                          text=True, check=True).stdout
+    text = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"{rev}:{path}"], capture_output=True, text=True, check=True
+    ).stdout
     file = Path(tempfile.mkdtemp()) / f"{name.rpartition('.')[2]}.py"
     file.write_text(text)
     spec = importlib.util.spec_from_file_location(name, file)
@@ -128,11 +129,11 @@ def log_cost(rev: str | None, rows: int, repeat: int) -> tuple[float, float]:
     asm = assemble(load_scenario(DEFAULT_SCENARIO))
     names = asm.master.names
     scene = _channels(asm)
-    if rev is not None:   # that revision's logger and scene channel
+    if rev is not None:  # that revision's logger and scene channel
         cls = _module_at(rev, "cosim/mcaplog.py", "cosim._mcaplog_before").McapLogger
         old = _module_at(rev, "slungload/scene.py", "slungload._scene_before")
         scene = [old.SceneChannel(names, ch.lengths) for ch in scene]
-    record = asm.master.run(n_steps=20 * rows)   # the run's own signals, recorded at the scenario's 50 Hz
+    record = asm.master.run(n_steps=20 * rows)  # the run's own signals, recorded at the scenario's 50 Hz
     times, values = record.time[:rows], record.values[:rows]
     out = []
     for extra in ([], scene):
@@ -167,20 +168,32 @@ def main() -> None:
             for line in lines:
                 print(f"  {line}")
         env = _env(cache)
-        staged_run(tmp / "warmup", env)    # the cache warm (built above, or now)
+        staged_run(tmp / "warmup", env)  # the cache warm (built above, or now)
         runs = [staged_run(tmp / f"w{i}", env) for i in range(args.repeat)]
         best = {k: min(r[k] for r in runs) for k in runs[0] if k != "stderr"}
         cmd = min(command_run(tmp / f"c{i}", env) for i in range(args.repeat))
-        os.environ.pop("SLUNGLOAD_BUILD_DIR", None)   # the log's figures in this process: the same warm cache
+        os.environ.pop("SLUNGLOAD_BUILD_DIR", None)  # the log's figures in this process: the same warm cache
         os.environ["XDG_CACHE_HOME"] = str(cache)
-        logs = [(label, *log_cost(rev, args.rows, args.repeat)) for label, rev in
-                ([(f"before ({args.log_before})", args.log_before)] if args.log_before else []) + [("this tree", None)]]
-    print(f"\nslungload run, default scenario (20 s at 1 kHz, log 50 Hz, plots), warm cache, wall s "
-          f"(best of {args.repeat}):")
-    rows = [("python start-up", "python"), ("imports", "imports"), ("scenario load + validate", "scenario"),
-            ("FMU loading + set-up", "setup"), ("the loop", "loop"), ("  of which the MCAP log", "log"),
-            ("KPIs (from the record)", "kpis"), ("plots.png (matplotlib's import and the figure)", "plots"),
-            ("writing files (log finalized, kpis, timing)", "files")]
+        logs = [
+            (label, *log_cost(rev, args.rows, args.repeat))
+            for label, rev in ([(f"before ({args.log_before})", args.log_before)] if args.log_before else [])
+            + [("this tree", None)]
+        ]
+    print(
+        f"\nslungload run, default scenario (20 s at 1 kHz, log 50 Hz, plots), warm cache, wall s "
+        f"(best of {args.repeat}):"
+    )
+    rows = [
+        ("python start-up", "python"),
+        ("imports", "imports"),
+        ("scenario load + validate", "scenario"),
+        ("FMU loading + set-up", "setup"),
+        ("the loop", "loop"),
+        ("  of which the MCAP log", "log"),
+        ("KPIs (from the record)", "kpis"),
+        ("plots.png (matplotlib's import and the figure)", "plots"),
+        ("writing files (log finalized, kpis, timing)", "files"),
+    ]
     for label, key in rows:
         print(f"  {label:48s} {best[key]:7.3f}")
     print(f"  {'sum of the best parts':48s} {sum(best[k] for _, k in rows if k != 'log'):7.3f}")
@@ -188,8 +201,10 @@ def main() -> None:
 
     print(f"\nMCAP log, CPU us per logged row ({args.rows} rows, best of {args.repeat}):")
     for label, blocks, scene in logs:
-        print(f"  {label:16s} block channels {blocks:7.1f}   with the scene {scene:7.1f}   "
-              f"(at 50 Hz per 1 ms step: {blocks / 20:.2f} / {scene / 20:.2f})")
+        print(
+            f"  {label:16s} block channels {blocks:7.1f}   with the scene {scene:7.1f}   "
+            f"(at 50 Hz per 1 ms step: {blocks / 20:.2f} / {scene / 20:.2f})"
+        )
 
 
 if __name__ == "__main__":

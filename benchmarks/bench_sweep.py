@@ -42,13 +42,18 @@ def main() -> None:
     path.write_text(SWEEP.format(duration=args.duration, runs=args.runs))
     t = time.perf_counter()
     pool = DaskPool(None, 2)
-    print(f"Dask LocalCluster(2 processes) start-up: {pool.startup_s:.2f} s "
-          f"(measured around the constructor: {time.perf_counter() - t:.2f} s)")
+    print(
+        f"Dask LocalCluster(2 processes) start-up: {pool.startup_s:.2f} s "
+        f"(measured around the constructor: {time.perf_counter() - t:.2f} s)"
+    )
     t = time.perf_counter()
     pool.close()
     print(f"Dask LocalCluster close: {time.perf_counter() - t:.2f} s")
-    for label, kw in (("local, 1 worker", {"workers": 1}), ("local, 2 workers", {"workers": 2}),
-                      ("dask local cluster, 2 workers", {"workers": 2, "dask": True})):
+    for label, kw in (
+        ("local, 1 worker", {"workers": 1}),
+        ("local, 2 workers", {"workers": 2}),
+        ("dask local cluster, 2 workers", {"workers": 2, "dask": True}),
+    ):
         t, t_wall0 = time.perf_counter(), time.time()
         out = tmp / label.replace(" ", "_").replace(",", "")
         df = run_sweep(path, out, plots=False, **kw)
@@ -60,12 +65,14 @@ def main() -> None:
         rss = {}
         for r in recs:
             rss[r["pid"]] = max(rss.get(r["pid"], 0.0), r["max_rss_mb"])
-        print(f"{label}: {len(df)} runs of {args.duration:g} s in {wall:.2f} s = {len(df) / wall:.2f} runs/s "
-              f"({60 * len(df) / wall:.0f} runs/min); mean wall inside a run {df['wall_s'].mean():.3f} s; "
-              f"steady state {steady:.2f} runs/s, overhead per run {len(rss) / steady - df['wall_s'].mean():.3f} s; "
-              f"start-up (checks, pool, first dispatch) {first:.2f} s; "
-              f"peak RSS per worker {', '.join(f'{v:.0f}' for v in rss.values())} MB; "
-              f"statuses {df['status'].value_counts().to_dict()}")
+        print(
+            f"{label}: {len(df)} runs of {args.duration:g} s in {wall:.2f} s = {len(df) / wall:.2f} runs/s "
+            f"({60 * len(df) / wall:.0f} runs/min); mean wall inside a run {df['wall_s'].mean():.3f} s; "
+            f"steady state {steady:.2f} runs/s, overhead per run {len(rss) / steady - df['wall_s'].mean():.3f} s; "
+            f"start-up (checks, pool, first dispatch) {first:.2f} s; "
+            f"peak RSS per worker {', '.join(f'{v:.0f}' for v in rss.values())} MB; "
+            f"statuses {df['status'].value_counts().to_dict()}"
+        )
     print(f"load average after: {os.getloadavg()}")
 
 

@@ -27,34 +27,43 @@ from slungload.analysis.prediction import simulate_zoh  # noqa: E402
 from tests.controllers.loop import Allocator, settling_time  # noqa: E402
 
 #: Table II of the paper: (response times q6, q7; peaks q6, q7; energy).
-PAPER = {("CA-FL", "S1"): "7.44, 9.69; 0.047, 0.043; 21870",
-         ("SA-FL", "S1"): "7.49, 9.69; 0.045, 0.043; 20640",
-         ("CA-FL", "S2"): "8.84, 11.39; 0.107, 0.086; 31560",
-         ("SA-FL", "S2"): "8.84, 11.40; 0.099, 0.092; 29610",
-         ("CA-PD", "S2"): "11.43, 12.98; 0.069, 0.076; 29060",
-         ("SA-PD", "S2"): "11.40, 12.93; 0.069, 0.076; 29470"}
-CASES = [("CA-FL", "sim-fl", "composite"), ("SA-FL", "sim-fl", "superposition"),
-         ("CA-PD", "sim-pd", "composite"), ("SA-PD", "sim-pd", "superposition"),
-         ("LQR", "lqr", "lqr")]
+PAPER = {
+    ("CA-FL", "S1"): "7.44, 9.69; 0.047, 0.043; 21870",
+    ("SA-FL", "S1"): "7.49, 9.69; 0.045, 0.043; 20640",
+    ("CA-FL", "S2"): "8.84, 11.39; 0.107, 0.086; 31560",
+    ("SA-FL", "S2"): "8.84, 11.40; 0.099, 0.092; 29610",
+    ("CA-PD", "S2"): "11.43, 12.98; 0.069, 0.076; 29060",
+    ("SA-PD", "S2"): "11.40, 12.93; 0.069, 0.076; 29470",
+}
+CASES = [
+    ("CA-FL", "sim-fl", "composite"),
+    ("SA-FL", "sim-fl", "superposition"),
+    ("CA-PD", "sim-pd", "composite"),
+    ("SA-PD", "sim-pd", "superposition"),
+    ("LQR", "lqr", "lqr"),
+]
 
 
 def main():
     plant = PlantTwin(backend="c")
     with tempfile.TemporaryDirectory() as tmp:
         lib = alloc_ctypes.build(tmp)
-        print("| run | response time q6, q7 (s) | overshoot q6, q7 (rad) | eq 34 energy | "
-              "peak motor force (N) | \\|u(0)\\| commanded (N) | paper: times, peaks, energy |")
+        print(
+            "| run | response time q6, q7 (s) | overshoot q6, q7 (rad) | eq 34 energy | "
+            "peak motor force (N) | \\|u(0)\\| commanded (N) | paper: times, peaks, energy |"
+        )
         print("|---|---|---|---|---|---|---|")
         for label, preset, law in CASES:
             for sc, q0 in (("S1", TABLE_I["scenario-1"]), ("S2", TABLE_I["scenario-2"])):
-                run = simulate_zoh(plant, build_controller(preset, law=law), q0, T=20.0,
-                                   actuator=Allocator(lib))
+                run = simulate_zoh(plant, build_controller(preset, law=law), q0, T=20.0, actuator=Allocator(lib))
                 rt = [settling_time(run, j) for j in (5, 6)]
                 os_ = [overshoot(run.X[:, j]) for j in (5, 6)]
-                print(f"| {sc} {label} | {rt[0]:.2f}, {rt[1]:.2f} | {os_[0]:.3f}, {os_[1]:.3f} | "
-                      f"{run.energy:.0f} | {run.F.max():.2f} | "
-                      f"{np.linalg.norm(run.u_cmd[0]):.0f} | {PAPER.get((label, sc), '-')} |",
-                      flush=True)
+                print(
+                    f"| {sc} {label} | {rt[0]:.2f}, {rt[1]:.2f} | {os_[0]:.3f}, {os_[1]:.3f} | "
+                    f"{run.energy:.0f} | {run.F.max():.2f} | "
+                    f"{np.linalg.norm(run.u_cmd[0]):.0f} | {PAPER.get((label, sc), '-')} |",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -27,8 +27,7 @@ H, T_END, T_FAIL = 1e-3, 4.0, 2.0
 
 def command(t):
     decay = np.exp(-t / 1.5)
-    return (6.0 * decay * np.sin(2.4 * t), 4.0 * decay * np.cos(2.4 * t + 0.3),
-            0.3 * decay * np.sin(4.6 * t))
+    return (6.0 * decay * np.sin(2.4 * t), 4.0 * decay * np.cos(2.4 * t + 0.3), 0.3 * decay * np.sin(4.6 * t))
 
 
 def run(path, failed):
@@ -41,10 +40,10 @@ def run(path, failed):
         signals[names[j]] = values
     for m in range(1, 7):
         signals[f"motor_ok[{m}]"] = (t < T_FAIL - H / 2) | (m not in failed)
-    out = ([f"u[{j}]" for j in (1, 2, 3)] + [f"F_motor[{i}]" for i in range(1, 7)]
-           + ["saturated", "span_lost", "E_metric"])
-    return simulate_fmu(str(path), stop_time=T_END, step_size=H, output_interval=H,
-                        input=signals, output=out), signals
+    out = (
+        [f"u[{j}]" for j in (1, 2, 3)] + [f"F_motor[{i}]" for i in range(1, 7)] + ["saturated", "span_lost", "E_metric"]
+    )
+    return simulate_fmu(str(path), stop_time=T_END, step_size=H, output_interval=H, input=signals, output=out), signals
 
 
 def main():
@@ -56,18 +55,20 @@ def main():
     for failed, (res, sig) in cases.items():
         after = res["time"] > T_FAIL + H / 2
         # the output at t_k comes from the command held over [t_k - h, t_k]
-        cmd = np.stack([np.interp(res["time"] - H, sig["time"], sig[f"u_cmd[{j}]"])
-                        for j in (1, 2, 3)], axis=1)[1:]
+        cmd = np.stack([np.interp(res["time"] - H, sig["time"], sig[f"u_cmd[{j}]"]) for j in (1, 2, 3)], axis=1)[1:]
         real = np.stack([res[f"u[{j}]"] for j in (1, 2, 3)], axis=1)[1:]
         err = np.abs(real - cmd)[after[1:]].max()
         F = np.stack([res[f"F_motor[{i}]"] for i in range(1, 7)], axis=1)
-        print(f"motors {failed} fail at t = {T_FAIL} s: max |u - u_cmd| after = {err:.2e}, "
-              f"saturated steps after = {int(res['saturated'][after].sum())}/{int(after.sum())}, "
-              f"span_lost = {bool(res['span_lost'][-1])}, max thrust before/after = "
-              f"{F[~after].max():.2f}/{F[after].max():.2f} N, E_metric = "
-              f"{res['E_metric'][-1]:.1f}")
+        print(
+            f"motors {failed} fail at t = {T_FAIL} s: max |u - u_cmd| after = {err:.2e}, "
+            f"saturated steps after = {int(res['saturated'][after].sum())}/{int(after.sum())}, "
+            f"span_lost = {bool(res['span_lost'][-1])}, max thrust before/after = "
+            f"{F[~after].max():.2f}/{F[after].max():.2f} N, E_metric = "
+            f"{res['E_metric'][-1]:.1f}"
+        )
     try:
         import matplotlib
+
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
@@ -79,8 +80,9 @@ def main():
         for j, name in enumerate(("F_x", "F_y", "tau_z")):
             ax.plot(sig["time"], sig[f"u_cmd[{j + 1}]"], "k:", lw=1)
             ax.plot(res["time"], res[f"u[{j + 1}]"], label=f"{name} realized")
-        ax.set_title(f"motors {failed[0]} and {failed[1]} fail at {T_FAIL} s"
-                     + (" (span lost)" if res["span_lost"][-1] else ""))
+        ax.set_title(
+            f"motors {failed[0]} and {failed[1]} fail at {T_FAIL} s" + (" (span lost)" if res["span_lost"][-1] else "")
+        )
         ax.set_ylabel("wrench [N, N m] (dotted: command)")
         ax.legend(fontsize=7)
         ax = axes[1, col]

@@ -47,8 +47,18 @@ def main() -> int:
     path = tmp / "campaign.yaml"
     path.write_text(SWEEP.format(runs=args.runs, duration=args.duration))
     out = tmp / "out"
-    cmd = [sys.executable, "-m", "cosim.cli", "sweep", str(path), "--out", str(out),
-           "--workers", str(args.workers), "--no-plots"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "cosim.cli",
+        "sweep",
+        str(path),
+        "--out",
+        str(out),
+        "--workers",
+        str(args.workers),
+        "--no-plots",
+    ]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     journal = out / "journal.jsonl"
@@ -61,18 +71,31 @@ def main() -> int:
     t_cut = time.perf_counter() - t0
     kept = journal.read_text().splitlines()
     cut = pd.read_csv(out / "results.csv")
-    print(f"interrupted after {t_cut:.1f} s: exit {rc}, {len(kept)} runs in the journal, {len(cut)} rows in results.csv")
+    print(
+        f"interrupted after {t_cut:.1f} s: exit {rc}, {len(kept)} runs in the journal, {len(cut)} rows in results.csv"
+    )
     t1 = time.perf_counter()
-    rc2 = subprocess.run([*cmd, "--resume"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False).returncode
+    rc2 = subprocess.run(
+        [*cmd, "--resume"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False
+    ).returncode
     t_res = time.perf_counter() - t1
     lines = journal.read_text().splitlines()
     df = pd.read_csv(out / "results.csv")
     ids = [json.loads(x)["id"] for x in lines]
-    ok = (rc == 130 and len(cut) == len(kept) and lines[: len(kept)] == kept and len(df) == args.runs
-          and df["case"].tolist() == list(range(args.runs)) and df["id"].is_unique and len(set(ids)) == len(ids) == args.runs)
-    print(f"resumed in {t_res:.1f} s: exit {rc2}, {len(lines)} journal lines, {len(df)} rows, "
-          f"{df['case'].nunique()} distinct cases, {df['id'].nunique()} distinct ids; statuses "
-          f"{df['status'].value_counts().to_dict()}; {'OK' if ok else 'FAILED'}; load average {os.getloadavg()}")
+    ok = (
+        rc == 130
+        and len(cut) == len(kept)
+        and lines[: len(kept)] == kept
+        and len(df) == args.runs
+        and df["case"].tolist() == list(range(args.runs))
+        and df["id"].is_unique
+        and len(set(ids)) == len(ids) == args.runs
+    )
+    print(
+        f"resumed in {t_res:.1f} s: exit {rc2}, {len(lines)} journal lines, {len(df)} rows, "
+        f"{df['case'].nunique()} distinct cases, {df['id'].nunique()} distinct ids; statuses "
+        f"{df['status'].value_counts().to_dict()}; {'OK' if ok else 'FAILED'}; load average {os.getloadavg()}"
+    )
     return 0 if ok else 1
 
 

@@ -12,8 +12,7 @@ import numpy as np
 
 from fmus.actuator.contract import A_PLANAR6
 
-__all__ = ["PLANAR_ALLOCATION", "MOTOR_FORCE_MAX", "wrench_polytope", "wrench_margin",
-           "max_wrench_box"]
+__all__ = ["PLANAR_ALLOCATION", "MOTOR_FORCE_MAX", "wrench_polytope", "wrench_margin", "max_wrench_box"]
 
 #: A_p of eq 8 (rows F_x, F_y, tau_z; columns motors 1..6), the actuator FMU's default.
 PLANAR_ALLOCATION = np.array(A_PLANAR6)

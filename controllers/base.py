@@ -81,8 +81,7 @@ def _gain(name: str, value, n: int, problems: list) -> np.ndarray | None:
     if a.shape == (n,):
         a = np.diag(a)
     if a.shape != (n, n):
-        problems.append(f"gain {name}: expected {n} diagonal entries or a {n}x{n} matrix, "
-                        f"got shape {a.shape}")
+        problems.append(f"gain {name}: expected {n} diagonal entries or a {n}x{n} matrix, got shape {a.shape}")
         return None
     if not np.all(np.isfinite(a)):
         problems.append(f"gain {name}: not finite: {a.tolist()}")
@@ -90,8 +89,9 @@ def _gain(name: str, value, n: int, problems: list) -> np.ndarray | None:
     return a
 
 
-def parse_gains(gains: Mapping | None, sizes: Mapping[str, int],
-                optional: Mapping[str, int] | None = None) -> dict[str, np.ndarray]:
+def parse_gains(
+    gains: Mapping | None, sizes: Mapping[str, int], optional: Mapping[str, int] | None = None
+) -> dict[str, np.ndarray]:
     """Check a gains mapping against the expected names and sizes; return square matrices.
 
     Raises :class:`GainError` listing every missing, unknown or malformed gain.
@@ -158,6 +158,8 @@ def solve3(a, b) -> tuple[float, float, float]:
     det = a_ * m1 + b_ * m2 + c * m3
     if det == 0.0:
         raise np.linalg.LinAlgError(f"singular 3x3 control matrix {list(a)}")
-    return ((x * m1 + b_ * (f * z - y * i) + c * (y * h - e * z)) / det,
-            (a_ * (y * i - f * z) + x * m2 + c * (d * z - y * g)) / det,
-            (a_ * (e * z - y * h) + b_ * (y * g - d * z) + x * m3) / det)
+    return (
+        (x * m1 + b_ * (f * z - y * i) + c * (y * h - e * z)) / det,
+        (a_ * (y * i - f * z) + x * m2 + c * (d * z - y * g)) / det,
+        (a_ * (e * z - y * h) + b_ * (y * g - d * z) + x * m3) / det,
+    )

@@ -65,9 +65,9 @@ class LqrDesign:
     R: np.ndarray
     rho: float
     alpha: float
-    eigenvalues: np.ndarray          # of A - B K (linearized nominal closed loop)
-    usage: float                     # max_t max_j H_j u(t) / h_j along the envelope responses
-    ellipsoid_usage: float           # the same bound over the invariant ellipsoid (certificate)
+    eigenvalues: np.ndarray  # of A - B K (linearized nominal closed loop)
+    usage: float  # max_t max_j H_j u(t) / h_j along the envelope responses
+    ellipsoid_usage: float  # the same bound over the invariant ellipsoid (certificate)
 
 
 def _ellipsoid_usage(K, P, x0s, H, h) -> float:
@@ -96,9 +96,18 @@ def _response_usage(A, B, K, x0s, H, h, horizon: float, step: float = 5e-3) -> f
     return worst
 
 
-def design_lqr(model: NominalModel, *, alpha: float = 0.8, Q_extra=None, R=None,
-               rho: float = 1e4, envelope=(), margin: float = 0.9,
-               allocation=PLANAR_ALLOCATION, f_max=MOTOR_FORCE_MAX) -> LqrDesign:
+def design_lqr(
+    model: NominalModel,
+    *,
+    alpha: float = 0.8,
+    Q_extra=None,
+    R=None,
+    rho: float = 1e4,
+    envelope=(),
+    margin: float = 0.9,
+    allocation=PLANAR_ALLOCATION,
+    f_max=MOTOR_FORCE_MAX,
+) -> LqrDesign:
     """Design the LQR on the nominal model (see the module docstring).
 
     Parameters
@@ -155,21 +164,35 @@ def design_lqr(model: NominalModel, *, alpha: float = 0.8, Q_extra=None, R=None,
     if usage > margin:
         u_hi = solve(_RHO_MAX)[2]
         if u_hi > margin:
-            raise GainError([(f"LQR: no input weight keeps the envelope's wrench realizable "
-                              f"with alpha={alpha}: usage {u_hi:.2f} > margin {margin} even at "
-                              f"rho={_RHO_MAX:g}; lower alpha or shrink the envelope")])
+            raise GainError(
+                [
+                    (
+                        f"LQR: no input weight keeps the envelope's wrench realizable "
+                        f"with alpha={alpha}: usage {u_hi:.2f} > margin {margin} even at "
+                        f"rho={_RHO_MAX:g}; lower alpha or shrink the envelope"
+                    )
+                ]
+            )
         lo, hi = np.log10(rho), np.log10(_RHO_MAX)
         for _ in range(30):
             mid = 0.5 * (lo + hi)
-            if solve(10.0 ** mid)[2] > margin:
+            if solve(10.0**mid)[2] > margin:
                 lo = mid
             else:
                 hi = mid
-        rho = 10.0 ** hi
+        rho = 10.0**hi
         K, P, usage = solve(rho)
-    return LqrDesign(K=K, P=P, Q=Q, R=rho * R0, rho=float(rho), alpha=float(alpha),
-                     eigenvalues=np.linalg.eigvals(A - B @ K), usage=usage,
-                     ellipsoid_usage=_ellipsoid_usage(K, P, x0s, H, h))
+    return LqrDesign(
+        K=K,
+        P=P,
+        Q=Q,
+        R=rho * R0,
+        rho=float(rho),
+        alpha=float(alpha),
+        eigenvalues=np.linalg.eigvals(A - B @ K),
+        usage=usage,
+        ellipsoid_usage=_ellipsoid_usage(K, P, x0s, H, h),
+    )
 
 
 class LqrController(Controller):
@@ -199,12 +222,22 @@ class LqrController(Controller):
     [0.0, 0.0, 0.0]
     """
 
-    def __init__(self, params=None, gains: Mapping | None = None, *, envelope=(),
-                 allocation=PLANAR_ALLOCATION, f_max=MOTOR_FORCE_MAX, reference=None,
-                 model: NominalModel | None = None, backend: str = "c"):
+    def __init__(
+        self,
+        params=None,
+        gains: Mapping | None = None,
+        *,
+        envelope=(),
+        allocation=PLANAR_ALLOCATION,
+        f_max=MOTOR_FORCE_MAX,
+        reference=None,
+        model: NominalModel | None = None,
+        backend: str = "c",
+    ):
         gains = dict(gains or {})
-        problems = [f"unknown LQR setting {k!r} (expected {', '.join(LQR_GAINS)})"
-                    for k in sorted(set(gains) - set(LQR_GAINS))]
+        problems = [
+            f"unknown LQR setting {k!r} (expected {', '.join(LQR_GAINS)})" for k in sorted(set(gains) - set(LQR_GAINS))
+        ]
         if backend not in ("c", "python"):
             problems.append(f"backend must be one of ('c', 'python'), got {backend!r}")
         alpha = gains.get("alpha", 0.8)
@@ -225,11 +258,17 @@ class LqrController(Controller):
             raise GainError(problems)
         self.model = model if model is not None else NominalModel(params)
         self.params = self.model.params
-        self.design = design_lqr(self.model, alpha=float(alpha), Q_extra=gains.get("Q_extra"),
-                                 R=gains.get("R"), rho=float(gains.get("rho", 1e4)),
-                                 envelope=env,
-                                 margin=float(gains.get("margin", 0.9)),
-                                 allocation=allocation, f_max=f_max)
+        self.design = design_lqr(
+            self.model,
+            alpha=float(alpha),
+            Q_extra=gains.get("Q_extra"),
+            R=gains.get("R"),
+            rho=float(gains.get("rho", 1e4)),
+            envelope=env,
+            margin=float(gains.get("margin", 0.9)),
+            allocation=allocation,
+            f_max=f_max,
+        )
         self.gains = gains
         self.reference = ref
         self._Kq = np.ascontiguousarray(self.design.K[:, :7])
@@ -243,13 +282,14 @@ class LqrController(Controller):
             fn = self.model._lib.linear_law
             fn.restype = None
             self._c_fn = fn
-            self._c_args = tuple(ctypes.c_void_p(a.ctypes.data) for a in
-                                 (self._c_K, self._u_ref, self._c_q, self._c_qd, self._c_u))
+            self._c_args = tuple(
+                ctypes.c_void_p(a.ctypes.data) for a in (self._c_K, self._u_ref, self._c_q, self._c_qd, self._c_u)
+            )
 
     def native_block(self, dt: float) -> tuple[int, int, object]:
         """The law as a native block (fmus/plant/law_block.h): the address of ``law_block_linear_step``,
         of its context, and the object that keeps the context alive (``dt`` unused: no state)."""
-        ptr = lambda a: a.ctypes.data   # noqa: E731
+        ptr = lambda a: a.ctypes.data  # noqa: E731
         ctx = _LinearBlock(K=ptr(self._c_K), u_ref=ptr(self._u_ref), x=ptr(self._c_x), u=ptr(self._c_u))
         fn = self.model._lib.law_block_linear_step
         return ctypes.cast(fn, ctypes.c_void_p).value, ctypes.addressof(ctx), ctx

@@ -36,13 +36,13 @@ class Eq3Terms(NamedTuple):
 class OscTerms(NamedTuple):
     """Operational-space terms at one state (see ``plant_control_osc`` in plant_control.h)."""
 
-    x_o: np.ndarray       # [x, y, psi]
-    xd_o: np.ndarray      # J_o qd
-    Jbar_o: np.ndarray    # 3x3 task block of the transformed Jacobian of eq 24
-    lam: np.ndarray       # M^-1 J^T, 7x3
-    gr: np.ndarray        # M^-1 (C qd + g), 7
-    J: np.ndarray         # 3x7
-    J_o: np.ndarray       # 3x7, d x_o / d q
+    x_o: np.ndarray  # [x, y, psi]
+    xd_o: np.ndarray  # J_o qd
+    Jbar_o: np.ndarray  # 3x3 task block of the transformed Jacobian of eq 24
+    lam: np.ndarray  # M^-1 J^T, 7x3
+    gr: np.ndarray  # M^-1 (C qd + g), 7
+    J: np.ndarray  # 3x7
+    J_o: np.ndarray  # 3x7, d x_o / d q
 
 
 def _layout(*fields):
@@ -54,9 +54,17 @@ def _layout(*fields):
 
 
 #: Positions in :attr:`NominalModel.osc_buf`: name -> (offset, shape).
-OSC_LAYOUT, OSC_SIZE = _layout(("q", (N_Q,)), ("qd", (N_Q,)), ("x_o", (3,)), ("xd_o", (3,)),
-                               ("Jbar_o", (3, 3)), ("lam", (N_Q, 3)), ("gr", (N_Q,)),
-                               ("J", (3, N_Q)), ("J_o", (3, N_Q)))
+OSC_LAYOUT, OSC_SIZE = _layout(
+    ("q", (N_Q,)),
+    ("qd", (N_Q,)),
+    ("x_o", (3,)),
+    ("xd_o", (3,)),
+    ("Jbar_o", (3, 3)),
+    ("lam", (N_Q, 3)),
+    ("gr", (N_Q,)),
+    ("J", (3, N_Q)),
+    ("J_o", (3, N_Q)),
+)
 
 
 def _ptr(a: np.ndarray) -> ctypes.c_void_p:
@@ -87,13 +95,12 @@ class Eq3Evaluator:
         #: One buffer holding ``lam``, ``gr`` and ``J`` of every state (for gathering entries
         #: in one ``take``): ``lam`` at ``[0, 21 n)``, ``gr`` at ``[21 n, 28 n)``, ``J`` after.
         self.buf = np.zeros(49 * n)
-        self.lam = self.buf[:21 * n].reshape(n, N_Q, 3)
-        self.gr = self.buf[21 * n:28 * n].reshape(n, N_Q)
-        self.J = self.buf[28 * n:].reshape(n, 3, N_Q)
-        self.model = model                 # keeps the parameter buffers alive
+        self.lam = self.buf[: 21 * n].reshape(n, N_Q, 3)
+        self.gr = self.buf[21 * n : 28 * n].reshape(n, N_Q)
+        self.J = self.buf[28 * n :].reshape(n, 3, N_Q)
+        self.model = model  # keeps the parameter buffers alive
         self._fn = model._eq3_fn
-        bufs = (self._q, self._qd, self.keep, self.fill, model._p, model._g_eff, self.lam,
-                self.gr, self.J)
+        bufs = (self._q, self._qd, self.keep, self.fill, model._p, model._g_eff, self.lam, self.gr, self.J)
         self._args = (ctypes.c_int(n), *(_ptr(a) for a in bufs))
         self._out = (self.lam, self.gr, self.J)
 
@@ -109,8 +116,7 @@ class Eq3Evaluator:
         if rc:
             k = rc - 1
             qk = np.where(self.keep[k] != 0, self._q, self.fill[k])
-            raise np.linalg.LinAlgError(
-                f"nominal mass matrix not positive definite at q={qk.tolist()}")
+            raise np.linalg.LinAlgError(f"nominal mass matrix not positive definite at q={qk.tolist()}")
         return self._out
 
 
@@ -139,21 +145,21 @@ class NominalModel:
         self._p = np.ascontiguousarray(self.twin.p, dtype=float)
         self._g_eff = np.array([0.0, 0.0, -self.twin.g])
         fn = self._lib.plant_control_eq3
-        fn.restype = ctypes.c_int          # no argtypes: every argument is a ctypes object
+        fn.restype = ctypes.c_int  # no argtypes: every argument is a ctypes object
         self._eq3_fn = fn
         self._full = Eq3Evaluator(self, np.ones((1, N_Q)))
         # One buffer for the operational-space call, inputs and outputs, so that a law gathers
         # what it needs in one ``take`` (offsets in OSC_LAYOUT).
         self.osc_buf = np.zeros(OSC_SIZE)
-        views = {name: self.osc_buf[a:a + int(np.prod(shape))].reshape(shape)
-                 for name, (a, shape) in OSC_LAYOUT.items()}
+        views = {
+            name: self.osc_buf[a : a + int(np.prod(shape))].reshape(shape) for name, (a, shape) in OSC_LAYOUT.items()
+        }
         self._osc_q, self._osc_qd = views["q"], views["qd"]
         self._osc_out = OscTerms(*(views[name] for name in OscTerms._fields))
         fn = self._lib.plant_control_osc
-        fn.restype = ctypes.c_int          # no argtypes: every argument is a ctypes object
+        fn.restype = ctypes.c_int  # no argtypes: every argument is a ctypes object
         self._osc_fn = fn
-        self._osc_args = [_ptr(a) for a in (self._osc_q, self._osc_qd, self._p, self._g_eff,
-                                            *self._osc_out)]
+        self._osc_args = [_ptr(a) for a in (self._osc_q, self._osc_qd, self._p, self._g_eff, *self._osc_out)]
         fn = self._lib.plant_control_task
         fn.restype = None
         fn.argtypes = [ctypes.c_void_p] * 4

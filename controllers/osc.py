@@ -35,8 +35,7 @@ import numpy as np
 from .base import Controller, GainError, parse_gains, solve2, solve3
 from .model import OSC_LAYOUT, NominalModel
 
-__all__ = ["OperationalSpaceController", "OSC_GAINS", "task_jacobian", "nullspace_jacobian",
-           "transformed_dynamics"]
+__all__ = ["OperationalSpaceController", "OSC_GAINS", "task_jacobian", "nullspace_jacobian", "transformed_dynamics"]
 
 #: Gains of the operational-space law (name -> size).
 OSC_GAINS = {"K_po": 3, "K_do": 3, "K_pl": 2, "K_dl": 2}
@@ -71,7 +70,7 @@ def nullspace_jacobian(Mq: np.ndarray, J_t: np.ndarray) -> np.ndarray:
     (2, 7)
     """
     _, _, Vt = np.linalg.svd(J_t)
-    Z = Vt[J_t.shape[0]:]
+    Z = Vt[J_t.shape[0] :]
     return np.linalg.solve(Z @ Mq @ Z.T, Z @ Mq)
 
 
@@ -97,15 +96,25 @@ def transformed_dynamics(model: NominalModel, q, qd=None) -> dict[str, np.ndarra
     T = np.vstack([J_t, N])
     Ti = np.linalg.inv(T)
     Jbar = J @ Ti
-    return {"J_t": J_t, "N": N, "T": T, "Mbar": Ti.T @ Mq @ Ti, "Jbar": Jbar,
-            "Jbar_o": Jbar[:, :3], "Jbar_l": Jbar[:, 3:5], "Jbar_n": Jbar[:, 5:]}
+    return {
+        "J_t": J_t,
+        "N": N,
+        "T": T,
+        "Mbar": Ti.T @ Mq @ Ti,
+        "Jbar": Jbar,
+        "Jbar_o": Jbar[:, :3],
+        "Jbar_l": Jbar[:, 3:5],
+        "Jbar_n": Jbar[:, 5:],
+    }
 
 
 #: The codes of osc_law (fmus/plant/osc_law.h) and their messages.
-_OSC_ERRORS = {1: "nominal mass matrix not positive definite",
-               2: "nominal task inertia J_t M^-1 J_t^T not positive definite (J_t singular)",
-               11: "singular 3x3 control matrix Jbar_o^T",
-               12: "singular 2x2 control matrix lam_l"}
+_OSC_ERRORS = {
+    1: "nominal mass matrix not positive definite",
+    2: "nominal task inertia J_t M^-1 J_t^T not positive definite (J_t singular)",
+    11: "singular 3x3 control matrix Jbar_o^T",
+    12: "singular 2x2 control matrix lam_l",
+}
 
 
 class _OscBlock(ctypes.Structure):
@@ -140,8 +149,15 @@ class OperationalSpaceController(Controller):
     [0.0, 0.0, 0.0]
     """
 
-    def __init__(self, params=None, gains: Mapping | None = None, *, reference=None,
-                 model: NominalModel | None = None, backend: str = "c"):
+    def __init__(
+        self,
+        params=None,
+        gains: Mapping | None = None,
+        *,
+        reference=None,
+        model: NominalModel | None = None,
+        backend: str = "c",
+    ):
         problems = []
         if backend not in ("c", "python"):
             problems.append(f"backend must be one of ('c', 'python'), got {backend!r}")
@@ -166,13 +182,16 @@ class OperationalSpaceController(Controller):
         self._wd = np.concatenate([ref, np.zeros(7)])
         L = OSC_LAYOUT
         pos = {name: a for name, (a, _) in L.items()}
-        self._w_idx = np.array([pos["x_o"] + i for i in range(3)]
-                               + [pos["xd_o"] + i for i in range(3)]
-                               + [pos["q"] + 5, pos["q"] + 6, pos["qd"] + 5, pos["qd"] + 6])
+        self._w_idx = np.array(
+            [pos["x_o"] + i for i in range(3)]
+            + [pos["xd_o"] + i for i in range(3)]
+            + [pos["q"] + 5, pos["q"] + 6, pos["qd"] + 5, pos["qd"] + 6]
+        )
         self._m_idx = np.array(
-            [pos["Jbar_o"] + 3 * j + i for i in range(3) for j in range(3)]   # Jbar_o^T
-            + [pos["lam"] + 3 * i + j for i in (5, 6) for j in (0, 1)]      # lam_l (2x2)
-            + [pos["gr"] + 5, pos["gr"] + 6])                               # gamma_l + rho_l
+            [pos["Jbar_o"] + 3 * j + i for i in range(3) for j in range(3)]  # Jbar_o^T
+            + [pos["lam"] + 3 * i + j for i in (5, 6) for j in (0, 1)]  # lam_l (2x2)
+            + [pos["gr"] + 5, pos["gr"] + 6]
+        )  # gamma_l + rho_l
         self.backend = backend
         if backend == "c":
             self._c_gains = np.concatenate([g[k].ravel() for k in ("K_po", "K_do", "K_pl", "K_dl")])
@@ -182,16 +201,31 @@ class OperationalSpaceController(Controller):
             fn = self.model._lib.osc_law
             fn.restype = ctypes.c_int
             self._c_fn = fn
-            self._c_args = tuple(ctypes.c_void_p(a.ctypes.data) for a in
-                                 (self._c_gains, self._c_ref, self._c_q, self._c_qd,
-                                  self.model._p, self.model._g_eff, self._c_u))
+            self._c_args = tuple(
+                ctypes.c_void_p(a.ctypes.data)
+                for a in (
+                    self._c_gains,
+                    self._c_ref,
+                    self._c_q,
+                    self._c_qd,
+                    self.model._p,
+                    self.model._g_eff,
+                    self._c_u,
+                )
+            )
 
     def native_block(self, dt: float) -> tuple[int, int, object]:
         """The law as a native block (fmus/plant/law_block.h): the address of ``law_block_osc_step``,
         of its context, and the object that keeps the context alive (``dt`` unused: no state)."""
-        ptr = lambda a: a.ctypes.data   # noqa: E731
-        ctx = _OscBlock(gains=ptr(self._c_gains), ref=ptr(self._c_ref), p=ptr(self.model._p),
-                        g_eff=ptr(self.model._g_eff), x=ptr(self._c_x), u=ptr(self._c_u))
+        ptr = lambda a: a.ctypes.data  # noqa: E731
+        ctx = _OscBlock(
+            gains=ptr(self._c_gains),
+            ref=ptr(self._c_ref),
+            p=ptr(self.model._p),
+            g_eff=ptr(self.model._g_eff),
+            x=ptr(self._c_x),
+            u=ptr(self._c_u),
+        )
         fn = self.model._lib.law_block_osc_step
         return ctypes.cast(fn, ctypes.c_void_p).value, ctypes.addressof(ctx), ctx
 
@@ -210,8 +244,8 @@ class OperationalSpaceController(Controller):
         model = self.model
         model.osc(q, qd)
         buf = model.osc_buf
-        F = (self._G @ (self._wd - buf.take(self._w_idx))).tolist()   # [F_o (3), K terms of l (2)]
+        F = (self._G @ (self._wd - buf.take(self._w_idx))).tolist()  # [F_o (3), K terms of l (2)]
         a = buf.take(self._m_idx).tolist()
-        uo = solve3(a[:9], F[:3])                                     # Jbar_o^T u_o = F_o
-        ul = solve2(a[9:13], (F[3] + a[13], F[4] + a[14]))            # lam_l u_l = v_l + g + r
+        uo = solve3(a[:9], F[:3])  # Jbar_o^T u_o = F_o
+        ul = solve2(a[9:13], (F[3] + a[13], F[4] + a[14]))  # lam_l u_l = v_l + g + r
         return np.array((uo[0] + ul[0], uo[1] + ul[1], uo[2]))

@@ -18,8 +18,7 @@ from .lqr import LqrController
 from .osc import OperationalSpaceController
 from .timescale import CompositeController, SuperpositionController
 
-__all__ = ["Preset", "PRESETS", "LAWS", "TABLE_I", "preset_gains", "build_controller",
-           "make_law"]
+__all__ = ["Preset", "PRESETS", "LAWS", "TABLE_I", "preset_gains", "build_controller", "make_law"]
 
 #: Table I of the paper: the initial joint angles (rad) of scenarios 1 and 2.
 TABLE_I = {
@@ -43,60 +42,108 @@ class Preset:
     law: str
     gains: Mapping
     source: str
-    options: Mapping = field(default_factory=dict)   # e.g. {"slow": "pd"}
-    nominal: Mapping = field(default_factory=dict)   # controller's model parameters (FMU names)
-    plant: Mapping = field(default_factory=dict)     # the plant the paper used them on
-    laws: tuple = ()                                 # other laws the paper uses them with
+    options: Mapping = field(default_factory=dict)  # e.g. {"slow": "pd"}
+    nominal: Mapping = field(default_factory=dict)  # controller's model parameters (FMU names)
+    plant: Mapping = field(default_factory=dict)  # the plant the paper used them on
+    laws: tuple = ()  # other laws the paper uses them with
     note: str = ""
 
 
 PRESETS: dict[str, Preset] = {
     "sim-fl": Preset(
-        "composite", options={"slow": "fl"}, laws=("superposition",),
-        gains={"K_ps": [300, 300, 50], "K_ds": [250, 250, 20], "K_pm": [3500, 3500],
-               "K_dm": [500, 500], "K_pf": [1000, 1000], "K_df": [100, 100]},
-        source="Section V.B (Table II rows S1/S2 CA and SA)"),
+        "composite",
+        options={"slow": "fl"},
+        laws=("superposition",),
+        gains={
+            "K_ps": [300, 300, 50],
+            "K_ds": [250, 250, 20],
+            "K_pm": [3500, 3500],
+            "K_dm": [500, 500],
+            "K_pf": [1000, 1000],
+            "K_df": [100, 100],
+        },
+        source="Section V.B (Table II rows S1/S2 CA and SA)",
+    ),
     "sim-pd": Preset(
-        "composite", options={"slow": "pd"}, laws=("superposition",),
-        gains={"K_ps": [3500, 3500, 50], "K_ds": [3000, 3000, 20], "K_pm": [3000, 3000],
-               "K_dm": [100, 100], "K_pf": [1000, 1000], "K_df": [100, 100]},
-        source="Section V.B, PD slow dynamics (Table II rows S2 CA/SA PD); fast gains kept"),
+        "composite",
+        options={"slow": "pd"},
+        laws=("superposition",),
+        gains={
+            "K_ps": [3500, 3500, 50],
+            "K_ds": [3000, 3000, 20],
+            "K_pm": [3000, 3000],
+            "K_dm": [100, 100],
+            "K_pf": [1000, 1000],
+            "K_df": [100, 100],
+        },
+        source="Section V.B, PD slow dynamics (Table II rows S2 CA/SA PD); fast gains kept",
+    ),
     "sim-pd-integral": Preset(
-        "composite", options={"slow": "pd"}, laws=("superposition",),
-        gains={"K_ps": [3500, 3500, 50], "K_ds": [3000, 3000, 20], "K_pm": [3000, 3000],
-               "K_dm": [100, 100], "K_pf": [1000, 1000], "K_df": [100, 100],
-               "K_is": [3000, 3000, 30]},
+        "composite",
+        options={"slow": "pd"},
+        laws=("superposition",),
+        gains={
+            "K_ps": [3500, 3500, 50],
+            "K_ds": [3000, 3000, 20],
+            "K_pm": [3000, 3000],
+            "K_dm": [100, 100],
+            "K_pf": [1000, 1000],
+            "K_df": [100, 100],
+            "K_is": [3000, 3000, 30],
+        },
         source="sim-pd with integral action on the slow loop (eq 36, Fig 11)",
-        note="the paper gives no K_is; ours: slowest closed-loop pole of the 17-state "
-             "linearization at -0.26 1/s"),
+        note="the paper gives no K_is; ours: slowest closed-loop pole of the 17-state linearization at -0.26 1/s",
+    ),
     "tuned-50kg": Preset(
-        "superposition", options={"slow": "pd"}, laws=("composite",), plant={"m_load": 50.0},
-        gains={"K_ps": [12162, 12162, 174], "K_ds": [9744, 9744, 651], "K_pm": [10424, 10424],
-               "K_dm": [324, 324], "K_pf": [3474, 3474], "K_df": [324, 324]},
+        "superposition",
+        options={"slow": "pd"},
+        laws=("composite",),
+        plant={"m_load": 50.0},
+        gains={
+            "K_ps": [12162, 12162, 174],
+            "K_ds": [9744, 9744, 651],
+            "K_pm": [10424, 10424],
+            "K_dm": [324, 324],
+            "K_pf": [3474, 3474],
+            "K_df": [324, 324],
+        },
         source="Section V.G (Fig 18), superposition approach",
         note="the nominal model keeps the 1.4 kg load (with a 50 kg nominal model the loop is "
-             "unstable at rest: max Re +0.17 CA, +0.52 SA, at 78 rad/s); the sim-pd gains times "
-             "about 3.47 (P) and 3.25 (D), except the yaw D gain 651 = 32.6 x 20 (65.1 would "
-             "fit the pattern); kept as printed"),
+        "unstable at rest: max Re +0.17 CA, +0.52 SA, at 78 rad/s); the sim-pd gains times "
+        "about 3.47 (P) and 3.25 (D), except the yaw D gain 651 = 32.6 x 20 (65.1 would "
+        "fit the pattern); kept as printed",
+    ),
     "indoor": Preset(
-        "composite", options={"slow": "pd"}, laws=("superposition",),
-        gains={"K_ps": [17.31, 17.31, 0.4], "K_ds": [12.65, 12.65, 0.2], "K_pm": [5, 5],
-               "K_dm": [0.0045, 0.0045], "K_pf": [0.1, 0.1], "K_df": [0.12, 0.12]},
+        "composite",
+        options={"slow": "pd"},
+        laws=("superposition",),
+        gains={
+            "K_ps": [17.31, 17.31, 0.4],
+            "K_ds": [12.65, 12.65, 0.2],
+            "K_pm": [5, 5],
+            "K_dm": [0.0045, 0.0045],
+            "K_pf": [0.1, 0.1],
+            "K_df": [0.12, 0.12],
+        },
         source="Section VI.A (indoor experiment, Fig 20); motors limited to 9 N there",
-        note="does not stabilize our model at rest (max Re +5.27 CA, +9.16 SA)"),
+        note="does not stabilize our model at rest (max Re +5.27 CA, +9.16 SA)",
+    ),
     "crane-osc": Preset(
-        "osc", nominal={"L1": 3.7, "L2": 0.45, "m_load": 22.0},
+        "osc",
+        nominal={"L1": 3.7, "L2": 0.45, "m_load": 22.0},
         plant={"L1": 3.7, "L2": 0.45, "m_load": 22.0},
-        gains={"K_po": [40, 40, 0.27], "K_do": [18, 18, 0.1], "K_pl": [2, 2],
-               "K_dl": [0.002, 0.002]},
+        gains={"K_po": [40, 40, 0.27], "K_do": [18, 18, 0.1], "K_pl": [2, 2], "K_dl": [0.002, 0.002]},
         source="Section VI.B (overhead crane, Figs 21-23); 75 % thrust limit there",
-        note="the paper gives neither L3 nor the hook mass of the crane setup"),
+        note="the paper gives neither L3 nor the hook mass of the crane setup",
+    ),
     "lqr": Preset(
-        "lqr", options={"envelope": tuple(TABLE_I.values())},
+        "lqr",
+        options={"envelope": tuple(TABLE_I.values())},
         gains={"alpha": 0.8, "rho": 1e4, "margin": 0.9},
         source="beyond the paper: LQR with prescribed degree of stability 0.8/s, near-least-"
-               "effort input weight; from Table I's initial states the wrench stays within 90 % "
-               "of what the 20 N motors realize"),
+        "effort input weight; from Table I's initial states the wrench stays within 90 % "
+        "of what the 20 N motors realize",
+    ),
 }
 
 # Options of each law a preset may carry over (the rest apply to its main law only).
@@ -134,8 +181,9 @@ def make_law(law: str, params=None, gains: Mapping | None = None, **options) -> 
     return LAWS[law](params, gains, **options)
 
 
-def build_controller(name: str, params=None, *, law: str | None = None,
-                     gains: Mapping | None = None, **options) -> Controller:
+def build_controller(
+    name: str, params=None, *, law: str | None = None, gains: Mapping | None = None, **options
+) -> Controller:
     """The controller of preset ``name``, optionally with another law, gain overrides, options.
 
     ``params`` defaults to the preset's nominal model (the paper's defaults updated with

@@ -54,8 +54,14 @@ import numpy as np
 from .base import Controller, F, GainError, M, S, parse_gains, solve2, solve3
 from .model import NominalModel
 
-__all__ = ["CompositeController", "SuperpositionController", "TIMESCALE_GAINS", "ANTI_WINDUP",
-           "BACKENDS", "c_gain_block"]
+__all__ = [
+    "CompositeController",
+    "SuperpositionController",
+    "TIMESCALE_GAINS",
+    "ANTI_WINDUP",
+    "BACKENDS",
+    "c_gain_block",
+]
 
 #: Gains of the three-time-scale laws (name -> size); ``K_is`` (slow integral) is optional.
 TIMESCALE_GAINS = {"K_ps": 3, "K_ds": 3, "K_pm": 2, "K_dm": 2, "K_pf": 2, "K_df": 2}
@@ -78,8 +84,10 @@ def c_gain_block(gains: Mapping[str, np.ndarray]) -> np.ndarray:
     (43,)
     """
     sizes = {**TIMESCALE_GAINS, "K_is": 3}
-    return np.concatenate([np.asarray(gains[k], dtype=float).ravel() if k in gains
-                           else np.zeros(sizes[k] ** 2) for k in C_GAIN_ORDER])
+    return np.concatenate(
+        [np.asarray(gains[k], dtype=float).ravel() if k in gains else np.zeros(sizes[k] ** 2) for k in C_GAIN_ORDER]
+    )
+
 
 #: The anti-windup's code of the native block (LAW_BLOCK_SINGULAR_K_IS, fmus/plant/law_block.h).
 _SINGULAR_K_IS = 21
@@ -88,17 +96,23 @@ _SINGULAR_K_IS = 21
 class _TimescaleBlock(ctypes.Structure):
     """``law_block_timescale`` of fmus/plant/law_block.h."""
 
-    _fields_ = [("composite", ctypes.c_int), ("slow_pd", ctypes.c_int), ("stateful", ctypes.c_int),
-                ("aw_mode", ctypes.c_int), ("tracking_time", ctypes.c_double), ("tol", ctypes.c_double),
-                ("dt", ctypes.c_double)] + [(n, ctypes.c_void_p) for n in (
-                    "gains", "ref", "p", "g_eff", "x", "z", "u", "Bs", "inc", "u_applied", "u_cmd", "state")]
+    _fields_ = [
+        ("composite", ctypes.c_int),
+        ("slow_pd", ctypes.c_int),
+        ("stateful", ctypes.c_int),
+        ("aw_mode", ctypes.c_int),
+        ("tracking_time", ctypes.c_double),
+        ("tol", ctypes.c_double),
+        ("dt", ctypes.c_double),
+    ] + [
+        (n, ctypes.c_void_p)
+        for n in ("gains", "ref", "p", "g_eff", "x", "z", "u", "Bs", "inc", "u_applied", "u_cmd", "state")
+    ]
 
 
 # Joints frozen (set to the reference, zero rate) in each state the composite law evaluates:
 # row 0 the slow "hat" state (m and f frozen), row 1 the medium-fast one (f frozen), row 2 full.
-_CA_KEEP = np.array([[1, 1, 1, 0, 0, 0, 0],
-                     [1, 1, 1, 0, 0, 1, 1],
-                     [1, 1, 1, 1, 1, 1, 1]], dtype=float)
+_CA_KEEP = np.array([[1, 1, 1, 0, 0, 0, 0], [1, 1, 1, 0, 0, 1, 1], [1, 1, 1, 1, 1, 1, 1]], dtype=float)
 _SA_KEEP = _CA_KEEP[2:]
 
 
@@ -109,10 +123,19 @@ class _TimeScaleController(Controller):
     _rows: tuple
     approach = ""
 
-    def __init__(self, params=None, gains: Mapping | None = None, *, slow: str = "fl",
-                 reference=None, anti_windup: str = "conditional",
-                 tracking_time: float = 1.0, saturation_tol: float = 1e-6,
-                 model: NominalModel | None = None, backend: str = "c"):
+    def __init__(
+        self,
+        params=None,
+        gains: Mapping | None = None,
+        *,
+        slow: str = "fl",
+        reference=None,
+        anti_windup: str = "conditional",
+        tracking_time: float = 1.0,
+        saturation_tol: float = 1e-6,
+        model: NominalModel | None = None,
+        backend: str = "c",
+    ):
         problems = []
         if backend not in BACKENDS:
             problems.append(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -150,9 +173,9 @@ class _TimeScaleController(Controller):
         # eq 3 at the states of the slow, medium-fast and fast terms (frozen joints at q_d)
         self._eval = self.model.evaluator(self._keep, fill=ref * (1.0 - self._keep))
         ev, (s, m, f) = self._eval, self._rows
-        if slow == "fl":        # lam_s (3x3) of the slow state
+        if slow == "fl":  # lam_s (3x3) of the slow state
             slow_idx = [ev.position("lam", s, i, j) for i in range(3) for j in range(3)]
-        else:                   # J_s^T: (J_s^T)[i, j] = J[j, i]
+        else:  # J_s^T: (J_s^T)[i, j] = J[j, i]
             slow_idx = [ev.position("J", s, j, i) for i in range(3) for j in range(3)]
         # One gather per call: [B_s (9), lam_m 2x2 (4), lam_f 2x2 (4), gr of every block (7)]
         self._idx = np.array(
@@ -161,13 +184,14 @@ class _TimeScaleController(Controller):
             + [ev.position("lam", f, i, j) for i in (3, 4) for j in (0, 1)]
             + [ev.position("gr", s, i) for i in range(3)]
             + [ev.position("gr", f, i) for i in (3, 4)]
-            + [ev.position("gr", m, i) for i in (5, 6)])
+            + [ev.position("gr", m, i) for i in (5, 6)]
+        )
         self._K_is = g.get("K_is")
         self.stateful = self._K_is is not None
         if self.stateful:
             self._K_is_inv = np.linalg.inv(self._K_is)
         self._z = np.zeros(3)
-        self._last = None                  # (u_cmd, B_s entries row-major, dt, increment)
+        self._last = None  # (u_cmd, B_s entries row-major, dt, increment)
         self.backend = backend
         if backend == "c":
             self._setup_c()
@@ -187,21 +211,37 @@ class _TimeScaleController(Controller):
         self._c_ucmd = np.zeros(3)
         #: [a block stepped it, a command awaits its anti-windup, that step's dt]: shared with the C block
         self._c_state = np.zeros(3)
-        ptr = lambda a: ctypes.c_void_p(a.ctypes.data)   # noqa: E731
+        ptr = lambda a: ctypes.c_void_p(a.ctypes.data)  # noqa: E731
         law, integrate, aw = lib.timescale_law, lib.timescale_integrate, lib.timescale_anti_windup
         law.restype = ctypes.c_int
         integrate.restype = None
         integrate.argtypes = [ctypes.c_double] + [ctypes.c_void_p] * 4
         aw.restype = ctypes.c_int
-        aw.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                       ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p,
-                       ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
+        aw.argtypes = [
+            ctypes.c_int,
+            ctypes.c_void_p,
+            ctypes.c_double,
+            ctypes.c_double,
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_double,
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_int,
+            ctypes.c_void_p,
+        ]
         self._c_law, self._c_integrate, self._c_aw = law, integrate, aw
-        head = (ctypes.c_int(int(self.approach == "composite")), ctypes.c_int(int(self.slow == "pd")),
-                ptr(self._c_gains), ptr(self._c_ref), ptr(self._c_q), ptr(self._c_qd))
+        head = (
+            ctypes.c_int(int(self.approach == "composite")),
+            ctypes.c_int(int(self.slow == "pd")),
+            ptr(self._c_gains),
+            ptr(self._c_ref),
+            ptr(self._c_q),
+            ptr(self._c_qd),
+        )
         tail = (ptr(self.model._p), ptr(self.model._g_eff), ptr(self._c_u), ptr(self._c_Bs))
-        self._c_args = head + (None,) + tail              # without integral action
-        self._c_args_z = head + (ptr(self._z),) + tail    # with it
+        self._c_args = head + (None,) + tail  # without integral action
+        self._c_args_z = head + (ptr(self._z),) + tail  # with it
         self._c_int_args = (ptr(self._c_ref), ptr(self._c_q), ptr(self._z), ptr(self._c_inc))
         self._c_aw_mode = ANTI_WINDUP.index(self.anti_windup)
         self._c_block_fn = lib.law_block_timescale_step
@@ -209,14 +249,28 @@ class _TimeScaleController(Controller):
     def native_block(self, dt: float) -> tuple[int, int, object]:
         """The law as a native block of step ``dt`` (fmus/plant/law_block.h): the address of
         ``law_block_timescale_step``, of its context, and the object that keeps the context alive."""
-        ptr = lambda a: a.ctypes.data   # noqa: E731
+        ptr = lambda a: a.ctypes.data  # noqa: E731
         ctx = _TimescaleBlock(
-            composite=int(self.approach == "composite"), slow_pd=int(self.slow == "pd"),
-            stateful=int(self.stateful), aw_mode=self._c_aw_mode, tracking_time=self.tracking_time,
-            tol=self.saturation_tol, dt=float(dt), gains=ptr(self._c_gains), ref=ptr(self._c_ref),
-            p=ptr(self.model._p), g_eff=ptr(self.model._g_eff), x=ptr(self._c_x), z=ptr(self._z),
-            u=ptr(self._c_u), Bs=ptr(self._c_Bs), inc=ptr(self._c_inc), u_applied=ptr(self._c_uapp),
-            u_cmd=ptr(self._c_ucmd), state=ptr(self._c_state))
+            composite=int(self.approach == "composite"),
+            slow_pd=int(self.slow == "pd"),
+            stateful=int(self.stateful),
+            aw_mode=self._c_aw_mode,
+            tracking_time=self.tracking_time,
+            tol=self.saturation_tol,
+            dt=float(dt),
+            gains=ptr(self._c_gains),
+            ref=ptr(self._c_ref),
+            p=ptr(self.model._p),
+            g_eff=ptr(self.model._g_eff),
+            x=ptr(self._c_x),
+            z=ptr(self._z),
+            u=ptr(self._c_u),
+            Bs=ptr(self._c_Bs),
+            inc=ptr(self._c_inc),
+            u_applied=ptr(self._c_uapp),
+            u_cmd=ptr(self._c_ucmd),
+            state=ptr(self._c_state),
+        )
         return ctypes.cast(self._c_block_fn, ctypes.c_void_p).value, ctypes.addressof(ctx), ctx
 
     def native_error(self, code: int) -> str:
@@ -250,18 +304,18 @@ class _TimeScaleController(Controller):
         """(u, B_s entries): the wrench, and the matrix the slow term inverts (row-major)."""
         ev = self._eval
         ev(q, qd)
-        v = (self._G @ (self._xd - ev.x)).tolist()            # K_p q~ + K_d qd~, by joint
+        v = (self._G @ (self._xd - ev.x)).tolist()  # K_p q~ + K_d qd~, by joint
         a = ev.buf.take(self._idx).tolist()
         gs0, gs1, gs2, gf0, gf1, gm0, gm1 = a[17:]
         vs = v[:3]
         if z is not None:
             vs = (self._K_is @ z + vs).tolist()
-        if self.slow == "fl":                                   # eq 13 / 18a (+ 36)
+        if self.slow == "fl":  # eq 13 / 18a (+ 36)
             us = solve3(a[:9], (vs[0] + gs0, vs[1] + gs1, vs[2] + gs2))
-        else:                                                   # eq 14 / 19 (+ 36)
+        else:  # eq 14 / 19 (+ 36)
             us = solve3(a[:9], vs)
-        um = solve2(a[9:13], (v[5] + gm0, v[6] + gm1))          # eq 15 / 18b
-        uf = solve2(a[13:17], (v[3] + gf0, v[4] + gf1))         # eq 16 / 18c
+        um = solve2(a[9:13], (v[5] + gm0, v[6] + gm1))  # eq 15 / 18b
+        uf = solve2(a[13:17], (v[3] + gf0, v[4] + gf1))  # eq 16 / 18c
         return np.array((us[0] + um[0] + uf[0], us[1] + um[1] + uf[1], us[2])), a[:9]
 
     def __call__(self, t: float, q, qd) -> np.ndarray:
@@ -280,8 +334,11 @@ class _TimeScaleController(Controller):
             us = np.linalg.solve(lam[s, S, :], vs + gr[s, S])
         else:
             us = np.linalg.solve(J[s, :, S].T, vs)
-        return {"u_s": us, "u_m": np.linalg.solve(lam[m, M, :2], v[M] + gr[m, M]),
-                "u_f": np.linalg.solve(lam[f, F, :2], v[F] + gr[f, F])}
+        return {
+            "u_s": us,
+            "u_m": np.linalg.solve(lam[m, M, :2], v[M] + gr[m, M]),
+            "u_f": np.linalg.solve(lam[f, F, :2], v[F] + gr[f, F]),
+        }
 
     # -- state ---------------------------------------------------------------------------------
     def step(self, t: float, q, qd, dt: float) -> np.ndarray:
@@ -316,10 +373,19 @@ class _TimeScaleController(Controller):
                 return
             self._c_state[1] = 0.0
             self._c_uapp[:] = u_applied
-            rc = self._c_aw(self._c_aw_mode, self._c_gains.ctypes.data, self.tracking_time,
-                            self.saturation_tol, self._c_ucmd.ctypes.data, self._c_Bs.ctypes.data,
-                            float(self._c_state[2]), self._c_inc.ctypes.data, self._c_uapp.ctypes.data,
-                            -1 if saturated is None else int(bool(saturated)), self._z.ctypes.data)
+            rc = self._c_aw(
+                self._c_aw_mode,
+                self._c_gains.ctypes.data,
+                self.tracking_time,
+                self.saturation_tol,
+                self._c_ucmd.ctypes.data,
+                self._c_Bs.ctypes.data,
+                float(self._c_state[2]),
+                self._c_inc.ctypes.data,
+                self._c_uapp.ctypes.data,
+                -1 if saturated is None else int(bool(saturated)),
+                self._z.ctypes.data,
+            )
             if rc:
                 raise np.linalg.LinAlgError(f"singular K_is {self._K_is.tolist()}")
             return
@@ -336,7 +402,7 @@ class _TimeScaleController(Controller):
             Bs = np.reshape(Bs, (3, 3))
             self._z += dt / self.tracking_time * (self._K_is_inv @ (Bs @ du))
         else:
-            grew = np.abs(self._z) > np.abs(self._z - inc)   # this step moved z_i from zero
+            grew = np.abs(self._z) > np.abs(self._z - inc)  # this step moved z_i from zero
             self._z[grew] -= inc[grew]
 
     @property
@@ -385,7 +451,7 @@ class CompositeController(_TimeScaleController):
 
     approach = "composite"
     _keep = _CA_KEEP
-    _rows = (0, 1, 2)       # states of the slow, medium-fast and fast terms
+    _rows = (0, 1, 2)  # states of the slow, medium-fast and fast terms
 
 
 class SuperpositionController(_TimeScaleController):

@@ -38,8 +38,9 @@ def _bases(ports: Iterable[str]) -> dict[str, int]:
     return out
 
 
-def interconnect(blocks: Iterable[Block], connections: Iterable[tuple[str, str]] = (),
-                 *, by_name: bool = True) -> System:
+def interconnect(
+    blocks: Iterable[Block], connections: Iterable[tuple[str, str]] = (), *, by_name: bool = True
+) -> System:
     """A :class:`~cosim.system.System` of ``blocks``: explicit ``connections`` (``("a.y", "b.u")``),
     then every other input connected to the one output of the same name and size (as
     python-control's ``interconnect`` connects signals of the same name).
@@ -79,20 +80,29 @@ def interconnect(blocks: Iterable[Block], connections: Iterable[tuple[str, str]]
                     continue
                 found = [(b, n) for b, n in producers.get(base, []) if b != name]
                 if len(found) > 1:
-                    problems.append(f"input '{name}.{base}' matches the outputs of "
-                                    f"{', '.join(repr(b) for b, _ in found)}: connect it explicitly")
+                    problems.append(
+                        f"input '{name}.{base}' matches the outputs of "
+                        f"{', '.join(repr(b) for b, _ in found)}: connect it explicitly"
+                    )
                 elif found and found[0][1] == size:
                     system.connect(f"{found[0][0]}.{base}", f"{name}.{base}")
         if problems:
             raise errors.ConnectionError("ambiguous connections by name", problems)
-    system.wires()      # every port and size checked now, all problems at once
+    system.wires()  # every port and size checked now, all problems at once
     return system
 
 
-def simulate(system: System | Iterable[Block], duration: float, step: float | None = None, *,
-             connections: Iterable[tuple[str, str]] = (), t0: float = 0.0,
-             events: Iterable[Event | tuple[float, str, Any]] = (), log_every: int = 1,
-             observers: Iterable[str] = ()) -> Result:
+def simulate(
+    system: System | Iterable[Block],
+    duration: float,
+    step: float | None = None,
+    *,
+    connections: Iterable[tuple[str, str]] = (),
+    t0: float = 0.0,
+    events: Iterable[Event | tuple[float, str, Any]] = (),
+    log_every: int = 1,
+    observers: Iterable[str] = (),
+) -> Result:
     """Run ``system`` (or blocks, wired by :func:`interconnect` with ``connections``) for ``duration`` s.
 
     ``step`` is the base step (default: the smallest block step; every block step must be a

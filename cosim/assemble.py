@@ -42,8 +42,9 @@ class Assembly:
     keep: Any = None
 
 
-def profile_function(profile: str, value: np.ndarray, start: float,
-                     duration: float | None) -> Callable[[float], np.ndarray]:
+def profile_function(
+    profile: str, value: np.ndarray, start: float, duration: float | None
+) -> Callable[[float], np.ndarray]:
     """A disturbance profile as a function of time.
 
     ``constant``: ``value`` from ``t = 0``; ``step``: 0 before ``start``, ``value`` from it on;
@@ -83,8 +84,9 @@ def _expand_values(block: Block | None, port: str, value: Any, names: list[str])
     return dict(zip(scalars, map(float, vals)))
 
 
-def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool = False,
-             notes: list[str] | None = None) -> Assembly:
+def assemble(
+    scenario: Scenario, build_dir: Path | None = None, allow_code: bool = False, notes: list[str] | None = None
+) -> Assembly:
     """Build the system and master of ``scenario``; every problem found is listed at once.
 
     ``allow_code`` lets ``controller.name: module:factory`` import that module. With ``notes``
@@ -119,8 +121,10 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
         params.setdefault(b, {})[p] = (value, ("parameters", ref))
     for key, value in (sc.data.get("initial_state") or {}).items():
         if key not in defaults.INITIAL_STATE:
-            problems.append(f"{sc.where('initial_state', key)}: the default system takes no 'initial_state.{key}' "
-                            f"(it takes: {', '.join(defaults.INITIAL_STATE) or 'nothing'})")
+            problems.append(
+                f"{sc.where('initial_state', key)}: the default system takes no 'initial_state.{key}' "
+                f"(it takes: {', '.join(defaults.INITIAL_STATE) or 'nothing'})"
+            )
             continue
         b, p = parse_port_ref(defaults.INITIAL_STATE[key])
         params.setdefault(b, {})[p] = (value, ("initial_state", key))
@@ -132,7 +136,7 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     for name in defaults.default_block_names():
         if name in remove:
             continue
-        own = params.get(name, {}) if name not in custom else {}   # a swapped block takes its own
+        own = params.get(name, {}) if name not in custom else {}  # a swapped block takes its own
         try:
             path = defaults.project_fmu(defaults.DEFAULT_FMUS[name], build_dir)
             values, problems_of = _default_parameters(sc, name, path, own)
@@ -150,14 +154,21 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
 
     ctrl_cfg = sc.data.get("controller")
     if ctrl_cfg is not None and notes is not None and not allow_code and is_code_reference(ctrl_cfg["name"]):
-        notes.append(f"{sc.where('controller', 'name')}: controller '{ctrl_cfg['name']}' is code to import: "
-                     "not imported, not checked (validate never imports code; run needs --allow-code)")
+        notes.append(
+            f"{sc.where('controller', 'name')}: controller '{ctrl_cfg['name']}' is code to import: "
+            "not imported, not checked (validate never imports code; run needs --allow-code)"
+        )
         ctrl_cfg = None
     if ctrl_cfg is not None:
         try:
             system.add(
-                make_controller(ctrl_cfg["name"], float(ctrl_cfg.get("step", h)), ctrl_cfg.get("gains"),
-                                ctrl_cfg.get("nominal"), allow_code=allow_code)
+                make_controller(
+                    ctrl_cfg["name"],
+                    float(ctrl_cfg.get("step", h)),
+                    ctrl_cfg.get("gains"),
+                    ctrl_cfg.get("nominal"),
+                    allow_code=allow_code,
+                )
             )
         except errors.CosimError as exc:
             problems.append(f"{sc.where('controller', 'name')}: {exc}")
@@ -203,17 +214,27 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
             problems.extend(f"{where}: {p}" for p in (exc.problems or [exc.message]))
             continue
         try:
-            block = FmuBlock(name, fmu, step, mapping=mapping, parameters=block_params,
-                             requirements=reqs, feedthrough=cfg.get("feedthrough"),
-                             allow_execution_tool=bool(cfg.get("allow_execution_tool", False)),
-                             interface=cfg.get("interface"), solver=cfg.get("solver"))
+            block = FmuBlock(
+                name,
+                fmu,
+                step,
+                mapping=mapping,
+                parameters=block_params,
+                requirements=reqs,
+                feedthrough=cfg.get("feedthrough"),
+                allow_execution_tool=bool(cfg.get("allow_execution_tool", False)),
+                interface=cfg.get("interface"),
+                solver=cfg.get("solver"),
+            )
         except errors.CosimError as exc:
             where = sc.where("system", "blocks", name, "fmu")
             problems.append(f"{where}: {exc.message}")
             problems.extend(f"{where}: {p}" for p in exc.problems)
             continue
-        problems.extend(f"{sc.where('system', 'blocks', name, 'parameters')}: block '{name}': {m}"
-                        for m in _type_problems(block, block_params))
+        problems.extend(
+            f"{sc.where('system', 'blocks', name, 'parameters')}: block '{name}': {m}"
+            for m in _type_problems(block, block_params)
+        )
         if name in system.blocks:
             system.replace(block)
         else:
@@ -224,8 +245,11 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
     for name, pset in params.items():
         old = defaults_present.get(name)
         if old is None or system.blocks.get(name) is not old:
-            kind = ("not an FMU block (controller settings go under controller.gains)" if name in system.blocks
-                    else "no such block")
+            kind = (
+                "not an FMU block (controller settings go under controller.gains)"
+                if name in system.blocks
+                else "no such block"
+            )
             for _, where in pset.values():
                 problems.append(f"{sc.where(*where)}: block '{name}': {kind}")
             continue
@@ -236,15 +260,16 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
         system.connect(c["from"], c["to"])
     for i, exp in enumerate(sc.data.get("expect", []) or []):
         if "compare" in exp and not (sc.folder / exp["compare"]).is_file():
-            problems.append(f"{sc.where('expect', i, 'compare')}: no scenario file '{exp['compare']}' "
-                            f"(relative to {sc.folder})")
+            problems.append(
+                f"{sc.where('expect', i, 'compare')}: no scenario file '{exp['compare']}' (relative to {sc.folder})"
+            )
     _add_disturbances(sc, system, h, problems)
     events = _events(sc, problems)
     t_end = t0 + duration
     _check_times(sc, t0, t_end, problems)
     _check_event_types(sc, system, problems)
     log_rate = float((sc.data.get("logging") or {}).get("rate", 100.0))
-    log_off = log_rate == 0.0   # no record: nothing kept in memory or logged per block (KPIs unaffected)
+    log_off = log_rate == 0.0  # no record: nothing kept in memory or logged per block (KPIs unaffected)
     log_every = max(1, round(1.0 / (log_rate * h))) if not log_off else 0
     n_steps = round(duration / h)
     if abs(n_steps * h - duration) > 1e-9 * duration:
@@ -254,34 +279,45 @@ def assemble(scenario: Scenario, build_dir: Path | None = None, allow_code: bool
         log_rate = min(log_rate, 1.0 / h)  # the default 100 Hz, at most one record per base step
         log_every = max(1, round(1.0 / (log_rate * h)))
     if rate_given and log_rate > (1.0 + 1e-9) / h:
-        problems.append(f"{sc.where('logging', 'rate')}: {log_rate:g} Hz is above the base rate {1.0 / h:g} Hz "
-                        f"(1 / simulation.step): the record holds at most one instant per step")
+        problems.append(
+            f"{sc.where('logging', 'rate')}: {log_rate:g} Hz is above the base rate {1.0 / h:g} Hz "
+            f"(1 / simulation.step): the record holds at most one instant per step"
+        )
     elif not log_off and n_steps > 1 and log_every >= n_steps and "rate" in (sc.data.get("logging") or {}):
-        problems.append(f"{sc.where('logging', 'rate')}: {log_rate:g} Hz records only the first and the last "
-                        f"instant of a {duration:g} s run; give at least {2.0 / duration:g} Hz")
+        problems.append(
+            f"{sc.where('logging', 'rate')}: {log_rate:g} Hz records only the first and the last "
+            f"instant of a {duration:g} s run; give at least {2.0 / duration:g} Hz"
+        )
     if problems:
         raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
     try:
-        master = Master(system, h, t0=t0, events=events, log_every=log_every,
-                        observers=defaults.observer_blocks(system))
+        master = Master(
+            system, h, t0=t0, events=events, log_every=log_every, observers=defaults.observer_blocks(system)
+        )
     except errors.CosimError as exc:
         raise errors.ScenarioError(f"{sc.where('system')}: {exc.message}", exc.problems) from exc
     n_rec = n_steps // log_every + 2 if log_every else 0
     size = n_rec * len(master.names) * 8
     if size > MAX_RECORD_BYTES:
-        problems.append(f"{sc.where('simulation', 'duration')}: the record of this run would take "
-                        f"{size / 2**30:.3g} GiB "
-                        f"({n_rec} instants x {len(master.names)} signals x 8 bytes), above the limit of "
-                        f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.assemble.MAX_RECORD_BYTES): shorten "
-                        "simulation.duration or lower logging.rate")
+        problems.append(
+            f"{sc.where('simulation', 'duration')}: the record of this run would take "
+            f"{size / 2**30:.3g} GiB "
+            f"({n_rec} instants x {len(master.names)} signals x 8 bytes), above the limit of "
+            f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.assemble.MAX_RECORD_BYTES): shorten "
+            "simulation.duration or lower logging.rate"
+        )
     _check_expectations(sc, master, t_end, problems)
     if problems:
         raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
     return Assembly(sc, system, master, n_steps, h)
 
 
-def _default_parameters(sc: Scenario, name: str, path: Path, pset: Mapping[str, Any],
-                        ) -> tuple[dict[str, float], Callable[[Block], list[str]]]:
+def _default_parameters(
+    sc: Scenario,
+    name: str,
+    path: Path,
+    pset: Mapping[str, Any],
+) -> tuple[dict[str, float], Callable[[Block], list[str]]]:
     """A default block's scalar parameter values from the scenario, and a function that lists
     their problems once the block exists (unknown names, sizes, types), in the scenario's order."""
     if not pset:
@@ -343,12 +379,16 @@ def _check_times(sc: Scenario, t0: float, t_end: float, problems: list[str]) -> 
     """Events and disturbances must act within the run ``[t0, t0 + duration]``."""
     for i, ev in enumerate(sc.data.get("events", []) or []):
         if float(ev["at"]) > t_end + 1e-9:
-            problems.append(f"{sc.where('events', i, 'at')}: event at {ev['at']:g} s is after the end of the run "
-                            f"({t_end:g} s = t0 + duration): it would never apply")
+            problems.append(
+                f"{sc.where('events', i, 'at')}: event at {ev['at']:g} s is after the end of the run "
+                f"({t_end:g} s = t0 + duration): it would never apply"
+            )
     for i, d in enumerate(sc.data.get("disturbances", []) or []):
         if d["profile"] != "constant" and float(d.get("start", 0.0)) > t_end + 1e-9:
-            problems.append(f"{sc.where('disturbances', i, 'start')}: disturbance starts at {d['start']:g} s, after "
-                            f"the end of the run ({t_end:g} s = t0 + duration): it would never act")
+            problems.append(
+                f"{sc.where('disturbances', i, 'start')}: disturbance starts at {d['start']:g} s, after "
+                f"the end of the run ({t_end:g} s = t0 + duration): it would never act"
+            )
 
 
 def _check_event_types(sc: Scenario, system: System, problems: list[str]) -> None:
@@ -366,8 +406,10 @@ def _check_event_types(sc: Scenario, system: System, problems: list[str]) -> Non
             if vals.size not in (1, len(scalars)):
                 continue
             vals = np.broadcast_to(vals, (len(scalars),))
-            problems.extend(f"{sc.where('events', i, 'set', target)}: block '{bname}': {m}"
-                            for m in _type_problems(block, dict(zip(scalars, map(float, vals)))))
+            problems.extend(
+                f"{sc.where('events', i, 'set', target)}: block '{bname}': {m}"
+                for m in _type_problems(block, dict(zip(scalars, map(float, vals))))
+            )
 
 
 def _check_expectations(sc: Scenario, master: Master, t_end: float, problems: list[str]) -> None:
@@ -387,18 +429,24 @@ def _check_expectations(sc: Scenario, master: Master, t_end: float, problems: li
             kpis = None
     for i, e in enumerate(exps):
         if "signal" in e and master.log_every == 0:
-            problems.append(f"{sc.where('expect', i, 'signal')}: a signal expectation needs the record, and "
-                            "logging.rate is 0 (no record); log at a rate, or bound a KPI instead")
+            problems.append(
+                f"{sc.where('expect', i, 'signal')}: a signal expectation needs the record, and "
+                "logging.rate is 0 (no record); log at a rate, or bound a KPI instead"
+            )
         elif "signal" in e and e["signal"] not in probe:
-            problems.append(f"{sc.where('expect', i, 'signal')}: no signal '{e['signal']}' in the record "
-                            "(signals are 'block.port' of the system's blocks)")
+            problems.append(
+                f"{sc.where('expect', i, 'signal')}: no signal '{e['signal']}' in the record "
+                "(signals are 'block.port' of the system's blocks)"
+            )
         if "kpi" in e and kpis is not None:
             node: Any = kpis
             for part in str(e["kpi"]).split("."):
                 node = node.get(part, _MISSING) if isinstance(node, Mapping) else _MISSING
             if node is _MISSING:
-                problems.append(f"{sc.where('expect', i, 'kpi')}: no KPI '{e['kpi']}' (kpis.json has: "
-                                f"{', '.join(sorted(_kpi_paths(kpis)))})")
+                problems.append(
+                    f"{sc.where('expect', i, 'kpi')}: no KPI '{e['kpi']}' (kpis.json has: "
+                    f"{', '.join(sorted(_kpi_paths(kpis)))})"
+                )
 
 
 _MISSING = object()
@@ -435,7 +483,7 @@ def resolve_fmu_path(spec: str, folder: Path, build_dir: Path | None = None) -> 
     '/s/plant.fmu'
     """
     if spec.startswith("project:"):
-        return plugins.default_system().project_fmu(spec[len("project:"):], build_dir)
+        return plugins.default_system().project_fmu(spec[len("project:") :], build_dir)
     if spec.startswith("dist:"):
         dist, _, rel = spec[5:].partition("/")
         try:
@@ -450,8 +498,9 @@ def resolve_fmu_path(spec: str, folder: Path, build_dir: Path | None = None) -> 
     return p if p.is_absolute() else folder / p
 
 
-def _block_parameters(sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Mapping[str, Any],
-                      fmu: Path) -> tuple[dict[str, float], list[str]]:
+def _block_parameters(
+    sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Mapping[str, Any], fmu: Path
+) -> tuple[dict[str, float], list[str]]:
     values: dict[str, float] = {}
     bad: list[str] = []
     raw = {p: (v, ("system", "blocks", name, "parameters", p)) for p, v in (cfg.get("parameters") or {}).items()}
@@ -473,8 +522,10 @@ def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str
         where = sc.where("disturbances", i)
         port = d.get("port") or aliases.get(d["body"])
         if port is None:
-            problems.append(f"{where}: the default system names no body '{d['body']}' "
-                            f"(known: {', '.join(aliases) or 'none'}); give 'port: block.input'")
+            problems.append(
+                f"{where}: the default system names no body '{d['body']}' "
+                f"(known: {', '.join(aliases) or 'none'}); give 'port: block.input'"
+            )
             continue
         bname, pname = parse_port_ref(port)
         block = system.blocks.get(bname)
@@ -487,7 +538,8 @@ def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str
             problems.append(f"{where}: '{port}' has {len(scalars)} elements, value has {value.size}")
             continue
         per_port.setdefault(port, []).append(
-            profile_function(d["profile"], value, float(d.get("start", 0.0)), d.get("duration")))
+            profile_function(d["profile"], value, float(d.get("start", 0.0)), d.get("duration"))
+        )
         sizes[port] = len(scalars)
     for port, fns in per_port.items():
         bname, pname = parse_port_ref(port)

@@ -174,8 +174,9 @@ class Block:
         """Whether :meth:`read_state_outputs` reads ``u`` (the master then gathers it first)."""
         return False
 
-    def step_calls(self) -> tuple[Callable[[float], None] | None, Callable[[float], None] | None,
-                                  Callable[[float, float], None] | None]:
+    def step_calls(
+        self,
+    ) -> tuple[Callable[[float], None] | None, Callable[[float], None] | None, Callable[[float, float], None] | None]:
         """The callables the master calls for :meth:`read_state_outputs`, :meth:`exchange` and
         :meth:`advance` during a run, ``None`` for a phase that does nothing (the master then skips
         it and its input gathering). Asked once per run, after :meth:`setup`; a subclass may hand
@@ -269,9 +270,7 @@ class PythonBlock(Block):
 
     def bind(self, u: np.ndarray, y: np.ndarray) -> None:
         super().bind(u, y)
-        self._in_view = {
-            base: u[sl] for base, (sl, size) in self._in_slices.items() if size > 1
-        }
+        self._in_view = {base: u[sl] for base, (sl, size) in self._in_slices.items() if size > 1}
 
     def step(self, t: float, inputs: Mapping[str, Any]) -> Mapping[str, Any]:
         """Compute the outputs at ``t`` from the inputs at ``t`` and update the internal state.
@@ -336,8 +335,9 @@ class PythonBlock(Block):
         if not self.direct_feedthrough:
             self._call(t)
 
-    def step_calls(self) -> tuple[Callable[[float], None] | None, Callable[[float], None] | None,
-                                  Callable[[float, float], None] | None]:
+    def step_calls(
+        self,
+    ) -> tuple[Callable[[float], None] | None, Callable[[float], None] | None, Callable[[float, float], None] | None]:
         read, exchange, advance = super().step_calls()
         cls = type(self)
         if cls.exchange is not PythonBlock.exchange or cls.read_state_outputs is not PythonBlock.read_state_outputs:

@@ -32,7 +32,11 @@ def _progress_bar(stream):
 
 def _allow_code(args) -> bool:
     """``--allow-code``, or ``SLUNGLOAD_ALLOW_CODE=1`` in the environment."""
-    return bool(getattr(args, "allow_code", False)) or os.environ.get("SLUNGLOAD_ALLOW_CODE", "") in ("1", "true", "yes")
+    return bool(getattr(args, "allow_code", False)) or os.environ.get("SLUNGLOAD_ALLOW_CODE", "") in (
+        "1",
+        "true",
+        "yes",
+    )
 
 
 def _run_scenario(args) -> int:
@@ -40,9 +44,15 @@ def _run_scenario(args) -> int:
     from cosim.run import run_scenario
 
     try:
-        outcome = run_scenario(args.scenario, args.out, progress=_progress_bar(sys.stderr),
-                               plots=not args.no_plots, step=args.step, duration=args.duration,
-                               allow_code=_allow_code(args))
+        outcome = run_scenario(
+            args.scenario,
+            args.out,
+            progress=_progress_bar(sys.stderr),
+            plots=not args.no_plots,
+            step=args.step,
+            duration=args.duration,
+            allow_code=_allow_code(args),
+        )
     except errors.CosimError as exc:
         if sys.stderr.isatty():
             sys.stderr.write("\n")
@@ -57,16 +67,21 @@ def _run_scenario(args) -> int:
             print(f"\ninterrupted ({what}) before the run started; nothing written", file=sys.stderr)
         else:
             t = partial.result.timing
-            print(f"\ninterrupted ({what}) at {t.simulated_s:g} s simulated; status {partial.kpis.get('status')}; "
-                  f"complete files in {args.out} (run.mcap, kpis.json, timing.json)", file=sys.stderr)
+            print(
+                f"\ninterrupted ({what}) at {t.simulated_s:g} s simulated; status {partial.kpis.get('status')}; "
+                f"complete files in {args.out} (run.mcap, kpis.json, timing.json)",
+                file=sys.stderr,
+            )
         return 128 + getattr(exc, "signum", 2)
     if sys.stderr.isatty():
         sys.stderr.write("\n")
     for line in outcome.setup_log:
         print(f"  set-up: {line}")
     t = outcome.result.timing
-    print(f"{outcome.kpis.get('status')}: {t.simulated_s:g} s simulated in {t.wall_s:.3g} s "
-          f"({t.us_per_macro_step:.1f} us per macro step); files in {args.out}")
+    print(
+        f"{outcome.kpis.get('status')}: {t.simulated_s:g} s simulated in {t.wall_s:.3g} s "
+        f"({t.us_per_macro_step:.1f} us per macro step); files in {args.out}"
+    )
     term = outcome.result.terminated
     if term is not None:
         print(f"  block '{term['block']}' requested termination at t = {term['time']:.9g} s ({term['detail']})")
@@ -97,7 +112,9 @@ def _cmd_export_ssp(args) -> int:
     if done.outside:
         print(f"  not FMUs, left outside: {', '.join(done.outside)}")
     if done.inputs or done.outputs:
-        print(f"  system inputs: {', '.join(done.inputs) or 'none'}; system outputs: {', '.join(done.outputs) or 'none'}")
+        print(
+            f"  system inputs: {', '.join(done.inputs) or 'none'}; system outputs: {', '.join(done.outputs) or 'none'}"
+        )
     return 0
 
 
@@ -131,18 +148,32 @@ def _cmd_sweep(args) -> int:
     from cosim.sweep import run_sweep
 
     try:
-        df = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler, dask=args.dask,
-                       resume=args.resume, progress=True, plots=not args.no_plots, allow_code=_allow_code(args))
+        df = run_sweep(
+            args.sweep,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            dask=args.dask,
+            resume=args.resume,
+            progress=True,
+            plots=not args.no_plots,
+            allow_code=_allow_code(args),
+        )
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"\ninterrupted; the finished runs are in {args.out} (journal.jsonl, results.*); "
-              f"continue with --resume", file=sys.stderr)
+        print(
+            f"\ninterrupted; the finished runs are in {args.out} (journal.jsonl, results.*); continue with --resume",
+            file=sys.stderr,
+        )
         return 130
     counts = df["status"].value_counts().to_dict()
-    print(f"{len(df)} runs: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
-          + f"; results in {args.out} (results.parquet, results.csv, summary.md)")
+    print(
+        f"{len(df)} runs: "
+        + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+        + f"; results in {args.out} (results.parquet, results.csv, summary.md)"
+    )
     return 0 if counts.get("ok", 0) == len(df) else 1
 
 
@@ -159,9 +190,11 @@ def _cmd_recover(args) -> int:
         print(f"{args.dir}: complete (run {rec.run_id}, status {rec.status}); nothing to recover")
         return 0
     last = f"{rec.last_t:g} s" if rec.last_t is not None else "nothing"
-    print(f"{args.dir}: run {rec.run_id}: rebuilt {', '.join(rec.rebuilt)}; status {rec.status}; "
-          f"{rec.messages} records, the last at {last}"
-          + (f"; dropped {rec.dropped}, torn by the kill" if rec.dropped else ""))
+    print(
+        f"{args.dir}: run {rec.run_id}: rebuilt {', '.join(rec.rebuilt)}; status {rec.status}; "
+        f"{rec.messages} records, the last at {last}"
+        + (f"; dropped {rec.dropped}, torn by the kill" if rec.dropped else "")
+    )
     return 0
 
 
@@ -182,49 +215,75 @@ def _cmd_inspect(args) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="slungload", description=(
-        "Co-simulation of a cable-suspended multirotor platform carrying a slung load."))
+    parser = argparse.ArgumentParser(
+        prog="slungload", description=("Co-simulation of a cable-suspended multirotor platform carrying a slung load.")
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    for add_command in plugins.load("slungload.commands").values():   # the application's subcommands
+    for add_command in plugins.load("slungload.commands").values():  # the application's subcommands
         add_command(sub)
-    r = sub.add_parser("run", help="run a scenario (without one: the built-in default, scenario 2 "
-                                   "of the paper with the composite controller)")
+    r = sub.add_parser(
+        "run",
+        help="run a scenario (without one: the built-in default, scenario 2 "
+        "of the paper with the composite controller)",
+    )
     r.add_argument("scenario", nargs="?", help="scenario YAML file, or an SSP system (.ssp or .ssd)")
     r.add_argument("--out", default="out", help="output folder (default: out)")
     r.add_argument("--no-plots", action="store_true", help="do not write plots.png (an earlier one is removed)")
-    r.add_argument("--allow-code", action="store_true",
-                   help="let the scenario import Python code it names (controller.name: module:factory); "
-                        "off by default: a scenario file from someone else must not run code "
-                        "(also SLUNGLOAD_ALLOW_CODE=1)")
-    r.add_argument("--step", type=float, help="SSP systems only: the base step in s (default: the SSD's "
-                   "OSP FixedStepAlgorithm, else 0.001)")
-    r.add_argument("--duration", type=float, help="SSP systems only: the run's length in s (default: the "
-                   "SSD's DefaultExperiment)")
+    r.add_argument(
+        "--allow-code",
+        action="store_true",
+        help="let the scenario import Python code it names (controller.name: module:factory); "
+        "off by default: a scenario file from someone else must not run code "
+        "(also SLUNGLOAD_ALLOW_CODE=1)",
+    )
+    r.add_argument(
+        "--step",
+        type=float,
+        help="SSP systems only: the base step in s (default: the SSD's OSP FixedStepAlgorithm, else 0.001)",
+    )
+    r.add_argument(
+        "--duration", type=float, help="SSP systems only: the run's length in s (default: the SSD's DefaultExperiment)"
+    )
     r.set_defaults(func=_cmd_run)
-    x = sub.add_parser("export-ssp", help="write a scenario's FMUs, connections and parameters as an SSP "
-                       "archive (without a scenario: the built-in default of run)")
+    x = sub.add_parser(
+        "export-ssp",
+        help="write a scenario's FMUs, connections and parameters as an SSP "
+        "archive (without a scenario: the built-in default of run)",
+    )
     x.add_argument("paths", nargs="+", metavar="[SCENARIO.yaml] OUT.ssp")
-    x.add_argument("--no-system-connectors", action="store_true",
-                   help="leave out the system connectors standing for the Python blocks' ports (libcosim "
-                        "refuses connections to them)")
+    x.add_argument(
+        "--no-system-connectors",
+        action="store_true",
+        help="leave out the system connectors standing for the Python blocks' ports (libcosim "
+        "refuses connections to them)",
+    )
     x.set_defaults(func=_cmd_export_ssp)
-    rc = sub.add_parser("recover", help="rebuild run.mcap, kpis.json and timing.json of a run that was killed "
-                                        "(SIGKILL, out of memory) from its partial log")
+    rc = sub.add_parser(
+        "recover",
+        help="rebuild run.mcap, kpis.json and timing.json of a run that was killed "
+        "(SIGKILL, out of memory) from its partial log",
+    )
     rc.add_argument("dir", help="the run's output folder")
     rc.set_defaults(func=_cmd_recover)
-    sw = sub.add_parser("sweep", help="run a sweep or Monte Carlo campaign over scenario keys "
-                        "(local processes, or a Dask cluster)")
+    sw = sub.add_parser(
+        "sweep", help="run a sweep or Monte Carlo campaign over scenario keys (local processes, or a Dask cluster)"
+    )
     sw.add_argument("sweep", help="sweep YAML file")
     sw.add_argument("--out", required=True, help="output folder (results, summary, plots, journal)")
     sw.add_argument("--workers", type=int, help="worker processes (default: every core)")
     where = sw.add_mutually_exclusive_group()
     where.add_argument("--scheduler", help="a Dask scheduler's address, e.g. tcp://host:8786")
     where.add_argument("--dask", action="store_true", help="run on a local Dask cluster of --workers processes")
-    sw.add_argument("--resume", action="store_true", help="continue the sweep in --out: run only what its journal lacks")
+    sw.add_argument(
+        "--resume", action="store_true", help="continue the sweep in --out: run only what its journal lacks"
+    )
     sw.add_argument("--no-plots", action="store_true", help="write the tables and summary only")
-    sw.add_argument("--allow-code", action="store_true",
-                    help="let the base scenario import Python code it names (controller.name: module:factory); "
-                         "also SLUNGLOAD_ALLOW_CODE=1")
+    sw.add_argument(
+        "--allow-code",
+        action="store_true",
+        help="let the base scenario import Python code it names (controller.name: module:factory); "
+        "also SLUNGLOAD_ALLOW_CODE=1",
+    )
     sw.set_defaults(func=_cmd_sweep)
     v = sub.add_parser("validate", help="check scenario and sweep files; list every problem, exit 1 on any")
     v.add_argument("scenarios", nargs="+", help="scenario or sweep YAML files (a sweep: every generated case)")
@@ -239,7 +298,7 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         return args.func(args)
-    except KeyboardInterrupt:   # Ctrl-C while starting up (imports, FMU build, set-up)
+    except KeyboardInterrupt:  # Ctrl-C while starting up (imports, FMU build, set-up)
         print("\ninterrupted", file=sys.stderr)
         return 130
 

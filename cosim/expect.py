@@ -95,8 +95,13 @@ class _Missing:
     why: str
 
 
-def evaluate(expectations: Iterable[Mapping[str, Any]], result: Result, kpis: Mapping[str, Any],
-             runner: Runner | None = None, folder: Path | None = None) -> list[Outcome]:
+def evaluate(
+    expectations: Iterable[Mapping[str, Any]],
+    result: Result,
+    kpis: Mapping[str, Any],
+    runner: Runner | None = None,
+    folder: Path | None = None,
+) -> list[Outcome]:
     """Check each expectation against the record and the KPIs.
 
     An expectation names a ``signal`` (with ``stat``, default ``abs_max``, over the window

@@ -84,7 +84,8 @@ class Fmi2CsAdapter(FmuAdapter):
             fmu.freeLibrary()
             raise errors.FmuError(
                 f"{self.info.path}: block '{self.name}': fmi2Instantiate returned NULL (guid "
-                f"{md.guid!r}){recent_log(self.name)}") from exc
+                f"{md.guid!r}){recent_log(self.name)}"
+            ) from exc
         self.fmu = fmu
         self.comp = fmu.component
         dll = fmu.dll
@@ -125,8 +126,9 @@ class Fmi2CsAdapter(FmuAdapter):
         if st == _FMI2_DISCARD and self._terminated():
             last = c_double(t)
             self.fmu.dll.fmi2GetRealStatus(self.comp, _FMI2_LAST_SUCCESSFUL_TIME, byref(last))
-            raise errors.TerminationRequested(last.value, self.name,
-                                              f"fmi2DoStep(t={t!r}, h={h!r}) returned Discard with fmi2Terminated")
+            raise errors.TerminationRequested(
+                last.value, self.name, f"fmi2DoStep(t={t!r}, h={h!r}) returned Discard with fmi2Terminated"
+            )
         self.check(st, f"doStep(t={t!r}, h={h!r})", t)
 
     def _terminated(self) -> bool:

@@ -18,9 +18,18 @@ _FMI3_TYPES = dict(TYPES)
 _FMI3_TYPES["Boolean"] = VarType(np.bool_, "Boolean", True)  # fmi3Boolean is a C bool
 _FMI3_TYPES["Enumeration"] = VarType(np.int64, "Int64", True)  # Enumerations travel as Int64
 _C_OF: dict[type, type[ctypes._SimpleCData[Any]]] = {
-    np.float64: c_double, np.float32: ctypes.c_float, np.int8: ctypes.c_int8, np.uint8: ctypes.c_uint8,
-    np.int16: ctypes.c_int16, np.uint16: ctypes.c_uint16, np.int32: ctypes.c_int32,
-    np.uint32: ctypes.c_uint32, np.int64: ctypes.c_int64, np.uint64: ctypes.c_uint64, np.bool_: c_bool}
+    np.float64: c_double,
+    np.float32: ctypes.c_float,
+    np.int8: ctypes.c_int8,
+    np.uint8: ctypes.c_uint8,
+    np.int16: ctypes.c_int16,
+    np.uint16: ctypes.c_uint16,
+    np.int32: ctypes.c_int32,
+    np.uint32: ctypes.c_uint32,
+    np.int64: ctypes.c_int64,
+    np.uint64: ctypes.c_uint64,
+    np.bool_: c_bool,
+}
 
 
 class Fmi3CsAdapter(FmuAdapter):
@@ -46,13 +55,17 @@ class Fmi3CsAdapter(FmuAdapter):
         fmu = self.load(FMU3Slave)
         name = self.name.encode()
         try:
-            fmu.instantiate(eventModeUsed=False, earlyReturnAllowed=False,
-                            logMessage=lambda env, status, cat, msg: log_message(name, status, cat, msg))
+            fmu.instantiate(
+                eventModeUsed=False,
+                earlyReturnAllowed=False,
+                logMessage=lambda env, status, cat, msg: log_message(name, status, cat, msg),
+            )
         except Exception as exc:  # fmpy: "Failed to instantiate FMU" when the call returns NULL
             fmu.freeLibrary()
             raise errors.FmuError(
                 f"{self.info.path}: block '{self.name}': fmi3InstantiateCoSimulation returned NULL "
-                f"(instantiationToken {md.guid!r}){recent_log(self.name)}") from exc
+                f"(instantiationToken {md.guid!r}){recent_log(self.name)}"
+            ) from exc
         self.fmu = fmu
         self.comp = fmu.component
         self._c_step = fmu.dll.fmi3DoStep
@@ -100,12 +113,18 @@ class Fmi3CsAdapter(FmuAdapter):
         or a termination request."""
         f = self._flags
         if f[1].value and st in (0, 1, 2):  # OK, Warning, Discard: the FMU asks to end (FMI 3.0 4.2.4)
-            raise errors.TerminationRequested(self._last_t.value, self.name,
-                                              f"fmi3DoStep(t={t!r}, h={h!r}) set terminateSimulation")
+            raise errors.TerminationRequested(
+                self._last_t.value, self.name, f"fmi3DoStep(t={t!r}, h={h!r}) set terminateSimulation"
+            )
         if st > 1:
             self.check(st, f"doStep(t={t!r}, h={h!r})", t)
         if f[0].value or f[2].value:
             what = "eventHandlingNeeded" if f[0].value else "earlyReturn"
-            raise errors.StepError(t, self.name, (
-                f"fmi3DoStep set {what} although the FMU was instantiated with eventModeUsed = false and "
-                f"earlyReturnAllowed = false (it must then handle its events inside doStep){recent_log(self.name)}"))
+            raise errors.StepError(
+                t,
+                self.name,
+                (
+                    f"fmi3DoStep set {what} although the FMU was instantiated with eventModeUsed = false and "
+                    f"earlyReturnAllowed = false (it must then handle its events inside doStep){recent_log(self.name)}"
+                ),
+            )

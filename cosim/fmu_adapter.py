@@ -174,8 +174,12 @@ class FmuAdapter:
         md = self.info.description
         cwd = os.getcwd()
         try:
-            return slave_class(guid=md.guid, unzipDirectory=self.unzip_dir,
-                               modelIdentifier=self._model_identifier(), instanceName=self.name)
+            return slave_class(
+                guid=md.guid,
+                unzipDirectory=self.unzip_dir,
+                modelIdentifier=self._model_identifier(),
+                instanceName=self.name,
+            )
         except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
             raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
         finally:
@@ -225,4 +229,3 @@ class FmuAdapter:
         self.fmu = None
         self.comp = None
         self.initialized = False
-

@@ -68,6 +68,7 @@ def _vr_array(vs: list[Any]) -> Any:
 
 def _read_float64(get_fn: Any, get_args: tuple, check: Any) -> Any:
     """The read phase of a block whose state outputs are one batched Float64 get."""
+
     def read(t: float) -> None:
         st = get_fn(*get_args)
         if st > _OK_STATUS:
@@ -82,8 +83,10 @@ def _start_values(v: Any, size: int) -> list[float]:
     if start in (None, ""):
         return [0.0] * size
     items = start.split() if isinstance(start, str) else [start]
-    vals = [1.0 if str(s).strip().lower() == "true" else 0.0 if str(s).strip().lower() == "false" else float(s)
-            for s in items]
+    vals = [
+        1.0 if str(s).strip().lower() == "true" else 0.0 if str(s).strip().lower() == "false" else float(s)
+        for s in items
+    ]
     return vals * size if len(vals) == 1 else vals
 
 
@@ -198,8 +201,10 @@ class FmuBlock(Block):
 
             self._adapter_kwargs["solver"] = solver_options(solver, self.info, where=f"block '{name}' solver")
         elif solver is not None:
-            raise errors.FmuError(f"block '{name}': 'solver' applies to Model Exchange only; this block uses the "
-                                  "FMU's Co-Simulation interface (interface: model_exchange integrates it here)")
+            raise errors.FmuError(
+                f"block '{name}': 'solver' applies to Model Exchange only; this block uses the "
+                "FMU's Co-Simulation interface (interface: model_exchange integrates it here)"
+            )
         self.types = self._adapter_cls.types
         #: Inputs and outputs that are not ports, with the reason (String, Binary, Clock).
         self.refused: dict[str, str] = refused_variables(self.info)
@@ -283,8 +288,14 @@ class FmuBlock(Block):
         self.inputs = [n for w in self._in_vars for n in w.names]
         nif, nin = sum(w.size for w in in_ft), sum(w.size for w in in_nft)
         self._n = (nif, nin, sum(w.size for w in in_other), *self._n_out)
-        self._vr_in = (_vr_array([w.v for w in in_ft]), len(in_ft), _vr_array([w.v for w in in_nft]), len(in_nft),
-                       _vr_array([w.v for w in in_ft + in_nft]), len(in_ft) + len(in_nft))
+        self._vr_in = (
+            _vr_array([w.v for w in in_ft]),
+            len(in_ft),
+            _vr_array([w.v for w in in_nft]),
+            len(in_nft),
+            _vr_array([w.v for w in in_ft + in_nft]),
+            len(in_ft) + len(in_nft),
+        )
         self._in_other = in_other
         pm_in = [self._pm[n] for n in self.inputs]
         self._in_scale = np.array([p.scale if p else 1.0 for p in pm_in])
@@ -334,16 +345,24 @@ class FmuBlock(Block):
         vr_ft, n_ft, vr_nft, n_nft, vr_all, n_all = self._vr_in
         vr_st, n_st, vr_oft, n_oft = self._vr_out
         self._get_st = a.float64_call(True, vr_st, n_st, nos, y[:nos].ctypes.data_as(pd)) if nos else None
-        self._get_ft = a.float64_call(True, vr_oft, n_oft, nof, y[nos:nos + nof].ctypes.data_as(pd)) if nof else None
+        self._get_ft = a.float64_call(True, vr_oft, n_oft, nof, y[nos : nos + nof].ctypes.data_as(pd)) if nof else None
         self._set_ft = a.float64_call(False, vr_ft, n_ft, nif, uv[:nif].ctypes.data_as(pd)) if nif else None
         # what advance() sets in one batched call: all real inputs, or only the non-feedthrough
         # ones when exchange() already set the feedthrough ones
         if nof:
-            self._adv = (a.float64_call(False, vr_nft, n_nft, nin, uv[nif:nif + nin].ctypes.data_as(pd))
-                         if nin else None, nif, nin)
+            self._adv = (
+                a.float64_call(False, vr_nft, n_nft, nin, uv[nif : nif + nin].ctypes.data_as(pd)) if nin else None,
+                nif,
+                nin,
+            )
         else:
-            self._adv = (a.float64_call(False, vr_all, n_all, nif + nin, uv[:nif + nin].ctypes.data_as(pd))
-                         if nif + nin else None, 0, nif + nin)
+            self._adv = (
+                a.float64_call(False, vr_all, n_all, nif + nin, uv[: nif + nin].ctypes.data_as(pd))
+                if nif + nin
+                else None,
+                0,
+                nif + nin,
+            )
         self._set_other = self._typed_groups(a, self._in_other, nif + nin, get=False)
         self._get_other = self._typed_groups(a, self._out_other, nos + nof, get=True)
         self._step = a.do_step
@@ -359,7 +378,9 @@ class FmuBlock(Block):
         for typ in dict.fromkeys(w.type for w in ws):
             mine = [w for w in ws if w.type == typ]
             idx = np.concatenate([pos[w.v.name] for w in mine])
-            where: Any = slice(int(idx[0]), int(idx[-1]) + 1) if np.array_equal(idx, np.arange(idx[0], idx[-1] + 1)) else idx
+            where: Any = (
+                slice(int(idx[0]), int(idx[-1]) + 1) if np.array_equal(idx, np.arange(idx[0], idx[-1] + 1)) else idx
+            )
             vt = a.types[typ]
             buf = np.zeros(len(idx), dtype=vt.dtype)
             fn, args = a.typed_call(get, typ, _vr_array([w.v for w in mine]), len(mine), buf)
@@ -415,7 +436,9 @@ class FmuBlock(Block):
         except errors.CosimError:
             raise
         except Exception as exc:  # fmpy raises plain Exception / FMICallException
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}' failed to initialize: {exc}{self._recent_log()}") from exc
+            raise errors.FmuError(
+                f"{self.info.path}: block '{self.name}' failed to initialize: {exc}{self._recent_log()}"
+            ) from exc
 
     def _before_init(self) -> None:
         self._set_by_name(self.parameters)
@@ -506,6 +529,7 @@ class FmuBlock(Block):
             if not others:
                 read = None if get_fn is None else _read_float64(get_fn, get_args, check)
             else:
+
                 def read(t: float) -> None:
                     if get_fn is not None:
                         st = get_fn(*get_args)
@@ -540,32 +564,57 @@ class FmuBlock(Block):
         Boolean, FMI 3.0 Int32)."""
         a: Any = self._adapter  # a Co-Simulation adapter when it has native_step (cosim.fmi2_cs, cosim.fmi3_cs)
         native = getattr(a, "native_step", None)
-        if (not self._calls_ready or native is None or self._convert_in or self._convert_out
-                or self._set_other or len(self._get_other) > 1):
+        if (
+            not self._calls_ready
+            or native is None
+            or self._convert_in
+            or self._convert_out
+            or self._set_other
+            or len(self._get_other) > 1
+        ):
             return None
         typed: Any = None
         if self._get_other:  # one type of C int: FMI 2.0 Integer or Boolean, FMI 3.0 Int32
             fn, args, buf, where, _kind, typ = self._get_other[0]
-            if (buf.dtype != np.intc or not isinstance(where, slice)
-                    or self.types[typ].suffix not in (("Int32",) if self.fmi3 else ("Integer", "Boolean"))):
+            if (
+                buf.dtype != np.intc
+                or not isinstance(where, slice)
+                or self.types[typ].suffix not in (("Int32",) if self.fmi3 else ("Integer", "Boolean"))
+            ):
                 return None
             typed = (fn, args[1], args[2], buf, self.y[where])
         get = self._get_st
         call = self._adv[0]
         return {
-            "get_int": typed[0] if typed else None, "vr_int": typed[1] if typed else None,
-            "n_int": typed[2] if typed else 0, "buf_int": typed[3] if typed else None,
+            "get_int": typed[0] if typed else None,
+            "vr_int": typed[1] if typed else None,
+            "n_int": typed[2] if typed else 0,
+            "buf_int": typed[3] if typed else None,
             "y_int": typed[4] if typed else None,
             "comp": a.comp,
-            "get": get[0] if get else None, "vr_get": get[1][1] if get else None,
-            "n_get": get[1][2] if get else 0, "y_get": get[1][3] if get else None,
-            "y": self.y, "u": self.u,
-            "set": call[0] if call else None, "vr_set": call[1][1] if call else None,
-            "n_set": call[1][2] if call else 0, "u_set": call[1][3] if call else None,
+            "get": get[0] if get else None,
+            "vr_get": get[1][1] if get else None,
+            "n_get": get[1][2] if get else 0,
+            "y_get": get[1][3] if get else None,
+            "y": self.y,
+            "u": self.u,
+            "set": call[0] if call else None,
+            "vr_set": call[1][1] if call else None,
+            "n_set": call[1][2] if call else 0,
+            "u_set": call[1][3] if call else None,
             "step": native(),
-            **({"fmi3": True, "nv_get": get[1][4] if get else 0, "nv_set": call[1][4] if call else 0,
-                "nv_int": self._get_other[0][1][4] if typed else 0,
-                "flags": a.native_flags()[0], "last_t": a.native_flags()[1]} if self.fmi3 else {}),
+            **(
+                {
+                    "fmi3": True,
+                    "nv_get": get[1][4] if get else 0,
+                    "nv_set": call[1][4] if call else 0,
+                    "nv_int": self._get_other[0][1][4] if typed else 0,
+                    "flags": a.native_flags()[0],
+                    "last_t": a.native_flags()[1],
+                }
+                if self.fmi3
+                else {}
+            ),
         }
 
     def step_failed(self, status: int, in_step: bool, t: float, h: float) -> None:
@@ -614,7 +663,9 @@ class FmuBlock(Block):
         for ours, value in values.items():
             v = self._vars[ours]
             if getattr(v, "dimensions", None):
-                raise errors.FmuError(f"block '{self.name}': parameter '{ours}' is an array; set it by element is not supported")
+                raise errors.FmuError(
+                    f"block '{self.name}': parameter '{ours}' is an array; set it by element is not supported"
+                )
             pm = self.mapping.get(ours)
             a.set_values(v.type, [v.valueReference], [(float(value) - pm.offset) / pm.scale if pm else float(value)])
 

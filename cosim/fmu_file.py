@@ -34,8 +34,22 @@ __all__ = [
 ]
 
 _LIB_SUFFIXES = (".so", ".dll", ".dylib")
-_NUMERIC = {"Real", "Float64", "Float32", "Integer", "Enumeration", "Boolean",
-            "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
+_NUMERIC = {
+    "Real",
+    "Float64",
+    "Float32",
+    "Integer",
+    "Enumeration",
+    "Boolean",
+    "Int8",
+    "UInt8",
+    "Int16",
+    "UInt16",
+    "Int32",
+    "UInt32",
+    "Int64",
+    "UInt64",
+}
 _REFUSED_TYPES = {
     "String": "String variables are not carried as ports (the signal buffers are numeric)",
     "Binary": "Binary variables are not carried as ports (the signal buffers are numeric)",
@@ -183,8 +197,11 @@ def _relative_quantities(path: Path, md: ModelDescription) -> None:
     variables = root.find("ModelVariables")
     for var in variables if variables is not None else ():
         # FMI 2.0: <ScalarVariable name><Real relativeQuantity/>; FMI 3.0: <Float64 name relativeQuantity/>
-        typed = (next((c for c in var if c.tag in ("Real", "Float32", "Float64")), None)
-                 if var.tag == "ScalarVariable" else var)
+        typed = (
+            next((c for c in var if c.tag in ("Real", "Float32", "Float64")), None)
+            if var.tag == "ScalarVariable"
+            else var
+        )
         if typed is not None and typed.get("relativeQuantity") in ("true", "1"):
             relative.add(var.get("name"))
     for v in md.modelVariables:
@@ -212,8 +229,9 @@ def parse_mapping(raw: Mapping[str, Any] | None, where: str = "mapping") -> dict
             scale = float(spec.get("scale", 1.0))
             if scale == 0.0:
                 problems.append(f"{where}: '{ours}': scale must not be 0")
-            out[ours] = PortMap(spec["variable"], scale, float(spec.get("offset", 0.0)),
-                                explicit="scale" in spec or "offset" in spec)
+            out[ours] = PortMap(
+                spec["variable"], scale, float(spec.get("offset", 0.0)), explicit="scale" in spec or "offset" in spec
+            )
         else:
             problems.append(f"{where}: '{ours}': expected a variable name or {{variable, scale, offset}}")
     if problems:
@@ -256,8 +274,10 @@ def check_fmu(
     if cs is None:
         kinds = [k for k in ("coSimulation", "modelExchange", "scheduledExecution") if getattr(md, k, None) is not None]
         wanted = "Model Exchange" if interface == "modelExchange" else "Co-Simulation"
-        problems.append(f"no {wanted} interface (it offers: {', '.join(kinds) or 'none'}); "
-                        "Co-Simulation and Model Exchange FMUs are supported")
+        problems.append(
+            f"no {wanted} interface (it offers: {', '.join(kinds) or 'none'}); "
+            "Co-Simulation and Model Exchange FMUs are supported"
+        )
     else:
         here = host_platforms(info.fmi_version)
         if not any(p in info.platforms for p in here):
@@ -292,8 +312,10 @@ def check_fmu(
         if var.causality != req.causality:
             problems.append(f"port {label}: causality is '{var.causality}', expected '{req.causality}'")
         if var.type not in _NUMERIC:
-            problems.append(f"port {label}: type is {var.type}, expected a numeric type "
-                            f"({_REFUSED_TYPES.get(var.type, 'not supported')})")
+            problems.append(
+                f"port {label}: type is {var.type}, expected a numeric type "
+                f"({_REFUSED_TYPES.get(var.type, 'not supported')})"
+            )
     return problems
 
 
@@ -350,9 +372,11 @@ def port_variables(info: FmuInfo) -> dict[str, tuple[Any, int]]:
 
 def refused_variables(info: FmuInfo) -> dict[str, str]:
     """Inputs and outputs that cannot be ports, with the reason: ``{variable name: reason}``."""
-    return {v.name: f"{v.causality} of type {v.type}: " + _REFUSED_TYPES.get(v.type, "type not supported")
-            for v in info.description.modelVariables
-            if v.type not in _NUMERIC and v.causality in ("input", "output")}
+    return {
+        v.name: f"{v.causality} of type {v.type}: " + _REFUSED_TYPES.get(v.type, "type not supported")
+        for v in info.description.modelVariables
+        if v.type not in _NUMERIC and v.causality in ("input", "output")
+    }
 
 
 def _suggest(name: str, variables: Iterable[str]) -> str:
@@ -391,8 +415,12 @@ def format_info(info: FmuInfo) -> str:
     if cs is not None:
         caps = [
             f"{k}={getattr(cs, k, None)}"
-            for k in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate",
-                      "needsExecutionTool", "canBeInstantiatedOnlyOncePerProcess")
+            for k in (
+                "canHandleVariableCommunicationStepSize",
+                "canGetAndSetFMUstate",
+                "needsExecutionTool",
+                "canBeInstantiatedOnlyOncePerProcess",
+            )
         ]
         lines.append(f"  capabilities {' '.join(caps)}")
     if md.defaultExperiment is not None:
@@ -404,8 +432,10 @@ def format_info(info: FmuInfo) -> str:
     if table:
         lines.append("  units        (value_SI = factor*x + offset)")
         for name, defined in table.items():
-            shown = [f"{d.name} = {_num(d.factor)}*x{f' + {_num(d.offset)}' if d.offset else ''}"
-                     for d in next(x for x in md.unitDefinitions if x.name == name).displayUnits]
+            shown = [
+                f"{d.name} = {_num(d.factor)}*x{f' + {_num(d.offset)}' if d.offset else ''}"
+                for d in next(x for x in md.unitDefinitions if x.name == name).displayUnits
+            ]
             extra = f"; display: {', '.join(shown)}" if shown else ""
             lines.append(f"    {name:<12} SI = {describe_unit(defined)}{extra}")
     lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} {'start':<12} SI")

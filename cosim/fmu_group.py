@@ -32,35 +32,86 @@ _TRIED = False
 
 class _Slot(ctypes.Structure):
     _fields_ = [
-        ("comp", c_void_p), ("get", c_void_p), ("vr_get", c_void_p), ("n_get", c_size_t), ("y_get", c_void_p),
-        ("get_int", c_void_p), ("vr_int", c_void_p), ("n_int", c_size_t), ("buf_int", c_void_p), ("y_int", c_void_p),
-        ("y", c_void_p), ("n_y", c_size_t),
-        ("n_gather", c_long), ("dst", c_void_p), ("src", c_void_p), ("u", c_void_p),
-        ("set", c_void_p), ("vr_set", c_void_p), ("n_set", c_size_t), ("u_set", c_void_p),
-        ("step", c_void_p), ("h", c_double),
-        ("fmi3", c_int), ("get_int3", c_void_p), ("nv_int", c_size_t), ("get3", c_void_p), ("nv_get", c_size_t),
-        ("set3", c_void_p), ("nv_set", c_size_t),
-        ("step3", c_void_p), ("flags", c_void_p * 3), ("last_t", c_void_p),
-        ("nstep", c_void_p), ("nctx", c_void_p), ("nphase", c_int),
+        ("comp", c_void_p),
+        ("get", c_void_p),
+        ("vr_get", c_void_p),
+        ("n_get", c_size_t),
+        ("y_get", c_void_p),
+        ("get_int", c_void_p),
+        ("vr_int", c_void_p),
+        ("n_int", c_size_t),
+        ("buf_int", c_void_p),
+        ("y_int", c_void_p),
+        ("y", c_void_p),
+        ("n_y", c_size_t),
+        ("n_gather", c_long),
+        ("dst", c_void_p),
+        ("src", c_void_p),
+        ("u", c_void_p),
+        ("set", c_void_p),
+        ("vr_set", c_void_p),
+        ("n_set", c_size_t),
+        ("u_set", c_void_p),
+        ("step", c_void_p),
+        ("h", c_double),
+        ("fmi3", c_int),
+        ("get_int3", c_void_p),
+        ("nv_int", c_size_t),
+        ("get3", c_void_p),
+        ("nv_get", c_size_t),
+        ("set3", c_void_p),
+        ("nv_set", c_size_t),
+        ("step3", c_void_p),
+        ("flags", c_void_p * 3),
+        ("last_t", c_void_p),
+        ("nstep", c_void_p),
+        ("nctx", c_void_p),
+        ("nphase", c_int),
     ]
 
 
 class _Group(ctypes.Structure):
-    _fields_ = [("slots", POINTER(_Slot)), ("n", c_int), ("sig", c_void_p), ("code", c_int), ("in_step", c_int),
-                ("native_rc", c_int)]
+    _fields_ = [
+        ("slots", POINTER(_Slot)),
+        ("n", c_int),
+        ("sig", c_void_p),
+        ("code", c_int),
+        ("in_step", c_int),
+        ("native_rc", c_int),
+    ]
 
 
 class _Tap(ctypes.Structure):
-    _fields_ = [("idx", c_void_p), ("width", c_long), ("buf", c_void_p), ("t", c_void_p), ("chunk", c_long),
-                ("n", c_long)]
+    _fields_ = [
+        ("idx", c_void_p),
+        ("width", c_long),
+        ("buf", c_void_p),
+        ("t", c_void_p),
+        ("chunk", c_long),
+        ("n", c_long),
+    ]
 
 
 class _Run(ctypes.Structure):
-    _fields_ = [("g", c_void_p), ("t0", c_double), ("h", c_double), ("k", c_long), ("k_end", c_long),
-                ("log_every", c_long), ("rec_t", c_void_p), ("rec_v", c_void_p), ("n_sig", c_long),
-                ("n_rec", c_long), ("rec_cap", c_long), ("check", c_int), ("stop_on_record", c_int),
-                ("taps", POINTER(_Tap)),
-                ("n_taps", c_int), ("phase", c_int), ("pos", c_int)]
+    _fields_ = [
+        ("g", c_void_p),
+        ("t0", c_double),
+        ("h", c_double),
+        ("k", c_long),
+        ("k_end", c_long),
+        ("log_every", c_long),
+        ("rec_t", c_void_p),
+        ("rec_v", c_void_p),
+        ("n_sig", c_long),
+        ("n_rec", c_long),
+        ("rec_cap", c_long),
+        ("check", c_int),
+        ("stop_on_record", c_int),
+        ("taps", POINTER(_Tap)),
+        ("n_taps", c_int),
+        ("phase", c_int),
+        ("pos", c_int),
+    ]
 
 
 def native_enabled() -> bool:
@@ -135,11 +186,17 @@ class FmuGroup:
         Each member's communication step.
     """
 
-    def __init__(self, lib: Any, members: list[tuple[int, dict[str, Any]]], signals: np.ndarray,
-                 gathers: list[np.ndarray], steps: list[float]) -> None:
+    def __init__(
+        self,
+        lib: Any,
+        members: list[tuple[int, dict[str, Any]]],
+        signals: np.ndarray,
+        gathers: list[np.ndarray],
+        steps: list[float],
+    ) -> None:
         self._lib = lib
         self._sig = signals
-        self._keep: list[Any] = []   # the index arrays the slots point into
+        self._keep: list[Any] = []  # the index arrays the slots point into
         self.members: list[int] = []
         self._slots: list[_Slot] = []
         for (i, d), idx, h in zip(members, gathers, steps):
@@ -156,15 +213,27 @@ class FmuGroup:
                 self._slots.append(s)
                 continue
             s.comp = _address(d["comp"])
-            s.get, s.vr_get, s.n_get, s.y_get = (_address(d["get"]), _address(d["vr_get"]), d["n_get"],
-                                                 _address(d["y_get"]))
+            s.get, s.vr_get, s.n_get, s.y_get = (
+                _address(d["get"]),
+                _address(d["vr_get"]),
+                d["n_get"],
+                _address(d["y_get"]),
+            )
             s.get_int, s.vr_int, s.n_int, s.buf_int, s.y_int = (
-                _address(d["get_int"]), _address(d["vr_int"]), d["n_int"], _address(d["buf_int"]),
-                _address(d["y_int"]))
+                _address(d["get_int"]),
+                _address(d["vr_int"]),
+                d["n_int"],
+                _address(d["buf_int"]),
+                _address(d["y_int"]),
+            )
             s.y, s.n_y = d["y"].ctypes.data, d["y"].size
             s.n_gather, s.src, s.dst, s.u = len(src), src.ctypes.data, dst.ctypes.data, d["u"].ctypes.data
-            s.set, s.vr_set, s.n_set, s.u_set = (_address(d["set"]), _address(d["vr_set"]), d["n_set"],
-                                                 _address(d["u_set"]))
+            s.set, s.vr_set, s.n_set, s.u_set = (
+                _address(d["set"]),
+                _address(d["vr_set"]),
+                d["n_set"],
+                _address(d["u_set"]),
+            )
             s.h = h
             if d.get("fmi3"):  # the same calls through FMI 3.0's signatures
                 s.fmi3 = 1
@@ -254,22 +323,37 @@ class StepRun:
         Each tap's slots in the signals, each in ``0 .. signals.size - 1`` (:func:`cosim.taps.check`).
     """
 
-    def __init__(self, group: FmuGroup, t0: float, h: float, log_every: int, record: Any,
-                 check: bool, stop_on_record: bool, taps: list[Any], indices: list[np.ndarray]) -> None:
+    def __init__(
+        self,
+        group: FmuGroup,
+        t0: float,
+        h: float,
+        log_every: int,
+        record: Any,
+        check: bool,
+        stop_on_record: bool,
+        taps: list[Any],
+        indices: list[np.ndarray],
+    ) -> None:
         self._fn = group._lib.fg_steps
         self.taps = list(taps)
         self.group, self.record = group, record
-        self._block: Any = None   # the record block whose pointers the run holds
+        self._block: Any = None  # the record block whose pointers the run holds
         self._keep: list[Any] = []
         self._taps = (_Tap * max(1, len(self.taps)))()
         self._first = [(tap.buf, tap.t) for tap in self.taps]
-        self._held = list(self._first)   # the arrays the C holds the addresses of (kept alive)
-        self._pending = False            # a call's counts not yet copied back (collect)
+        self._held = list(self._first)  # the arrays the C holds the addresses of (kept alive)
+        self._pending = False  # a call's counts not yet copied back (collect)
         for c, tap, tap_idx in zip(self._taps, self.taps, indices):
             idx = np.ascontiguousarray(tap_idx, dtype=np.dtype(c_long))
             self._keep.append(idx)
-            c.idx, c.width, c.buf, c.t, c.chunk = (idx.ctypes.data, len(idx), tap.buf.ctypes.data,
-                                                   tap.t.ctypes.data, len(tap.t))
+            c.idx, c.width, c.buf, c.t, c.chunk = (
+                idx.ctypes.data,
+                len(idx),
+                tap.buf.ctypes.data,
+                tap.t.ctypes.data,
+                len(tap.t),
+            )
         r = self.run = _Run()
         r.g = ctypes.addressof(group._group)
         r.t0, r.h, r.log_every = t0, h, log_every

@@ -128,8 +128,13 @@ def solver_options(raw: Mapping[str, Any] | None, info: FmuInfo | None = None, w
         problems.append(f"{where}.max_num_steps: expected an integer >= 1, got {n!r}")
     if problems:
         raise errors.ScenarioError("invalid solver options", problems)
-    return SolverOptions(method=method, rtol=values.get("rtol", rtol), atol=values.get("atol"),
-                         max_step=values.get("max_step", math.inf), max_num_steps=int(n))
+    return SolverOptions(
+        method=method,
+        rtol=values.get("rtol", rtol),
+        atol=values.get("atol"),
+        max_step=values.get("max_step", math.inf),
+        max_num_steps=int(n),
+    )
 
 
 class RetryStep(errors.StepError):
@@ -165,8 +170,17 @@ class Cvode:
     options : SolverOptions
     """
 
-    def __init__(self, nx: int, nz: int, rhs: Callable[..., None], roots: Callable[..., None], t0: float,
-                 x0: np.ndarray, nominal: np.ndarray, options: SolverOptions) -> None:
+    def __init__(
+        self,
+        nx: int,
+        nz: int,
+        rhs: Callable[..., None],
+        roots: Callable[..., None],
+        t0: float,
+        x0: np.ndarray,
+        nominal: np.ndarray,
+        options: SolverOptions,
+    ) -> None:
         from fmpy import sundials as sd
         from fmpy.sundials import libraries
 
@@ -190,9 +204,13 @@ class Cvode:
         #: Recoverable right-hand-side failures (the FMU's Discard) CVODE retried with a smaller step.
         self.retries = 0
         lib = self._lib
-        for fn, argtypes in ((lib.SUNLinSolFree, [c_void_p]), (lib.SUNMatDestroy, [c_void_p]),
-                             (lib.SUNContext_Free, [POINTER(c_void_p)]), (lib.CVodeSetStopTime, [c_void_p, c_double]),
-                             (lib.CVodeGetErrWeights, [c_void_p, c_void_p])):
+        for fn, argtypes in (
+            (lib.SUNLinSolFree, [c_void_p]),
+            (lib.SUNMatDestroy, [c_void_p]),
+            (lib.SUNContext_Free, [POINTER(c_void_p)]),
+            (lib.CVodeSetStopTime, [c_void_p, c_double]),
+            (lib.CVodeGetErrWeights, [c_void_p, c_void_p]),
+        ):
             fn.argtypes = argtypes  # not bound by fmpy; without argtypes a pointer would pass as a C int
             fn.restype = c_int
         try:
@@ -303,8 +321,9 @@ class Cvode:
             raise RuntimeError(f"CVODE failed (flag {flag}) in {func}: {msg}")
         root = flag == self._sd.CV_ROOT_RETURN
         if root:
-            self._ok(self._sd.CVodeGetRootInfo(self.mem, self.root_info.ctypes.data_as(POINTER(c_int))),
-                     "CVodeGetRootInfo")
+            self._ok(
+                self._sd.CVodeGetRootInfo(self.mem, self.root_info.ctypes.data_as(POINTER(c_int))), "CVodeGetRootInfo"
+            )
         return root, self._tret.value
 
     def reinit(self, t: float, x: np.ndarray | None) -> None:
@@ -401,7 +420,8 @@ class MeAdapter(FmuAdapter):
         #: Float64 inputs that are not continuous: they change only in Event Mode (FMI 2.0 table 3.2.3)
         self._discrete_vr = {int(v.valueReference) for v in reals if v.variability != "continuous"}
         self._has_discrete_inputs = bool(self._discrete_vr) or any(
-            v.causality == "input" and v.type not in ("Real", "Float64") for v in md.modelVariables)
+            v.causality == "input" and v.type not in ("Real", "Float64") for v in md.modelVariables
+        )
         # the continuous inputs, read back before each step: a change restarts the solver
         cont = [int(v.valueReference) for v in reals if int(v.valueReference) not in self._discrete_vr]
         self._in_vr = np.array(cont, dtype=np.uint32)
@@ -444,7 +464,8 @@ class MeAdapter(FmuAdapter):
             if terminate:
                 self.terminated = True
                 raise errors.TerminationRequested(
-                    self.time, self.name, "the Model Exchange FMU set terminateSimulation in its event iteration")
+                    self.time, self.name, "the Model Exchange FMU set terminateSimulation in its event iteration"
+                )
             if not again:
                 break
         self._call("enterContinuousTimeMode", t, self._c_enter_ct)
@@ -487,8 +508,13 @@ class MeAdapter(FmuAdapter):
     def _nominals(self, t: float | None) -> np.ndarray:
         nominal = np.ones(max(self.nx, 1))
         if self.nx:
-            self._call("getNominalsOfContinuousStates", t, self._c_get_nominals,
-                       nominal.ctypes.data_as(POINTER(c_double)), self.nx)
+            self._call(
+                "getNominalsOfContinuousStates",
+                t,
+                self._c_get_nominals,
+                nominal.ctypes.data_as(POINTER(c_double)),
+                self.nx,
+            )
         return nominal[: self.nx]
 
     def initialize(self, t0: float, before_init: Callable[[], None]) -> None:
@@ -504,14 +530,17 @@ class MeAdapter(FmuAdapter):
         except errors.CosimError:
             raise
         except Exception as exc:  # fmpy's FMICallException
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}' failed to initialize: {exc}"
-                                  f"{recent_log(self.name)}") from exc
+            raise errors.FmuError(
+                f"{self.info.path}: block '{self.name}' failed to initialize: {exc}{recent_log(self.name)}"
+            ) from exc
         self.initialized = True
         try:
             self._enter_continuous(None)
         except errors.TerminationRequested as exc:
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the FMU requested termination "
-                                  "during its initial event iteration") from exc
+            raise errors.FmuError(
+                f"{self.info.path}: block '{self.name}': the FMU requested termination "
+                "during its initial event iteration"
+            ) from exc
         self._start_solver(t0)
 
     def _enter_initialization(self, t0: float, before_init: Callable[[], None]) -> None:
@@ -521,8 +550,9 @@ class MeAdapter(FmuAdapter):
     def _start_solver(self, t0: float) -> None:
         self._get_x(None)
         self._nominals_changed = False
-        self.solver = Cvode(self.nx, self.nz, self._rhs, self._roots, t0, self._x[: self.nx], self._nominals(None),
-                            self.options)
+        self.solver = Cvode(
+            self.nx, self.nz, self._rhs, self._roots, t0, self._x[: self.nx], self._nominals(None), self.options
+        )
         self._read_z(None, self._z)
         self._read_inputs(None)
         self._in_last[:] = self._in_now
@@ -561,8 +591,9 @@ class MeAdapter(FmuAdapter):
     def _read_inputs(self, t: float | None) -> None:
         n = len(self._in_vr)
         if n:
-            self._call("get inputs", t, self._c_get_real, self._p_in_vr, n, self._p_in_now,
-                       *self._n_values(self._in_n_values))
+            self._call(
+                "get inputs", t, self._c_get_real, self._p_in_vr, n, self._p_in_now, *self._n_values(self._in_n_values)
+            )
 
     def _n_values(self, n: int) -> tuple[int, ...]:
         """The trailing ``nValues`` argument of a batched get or set (FMI 3.0 only)."""
@@ -600,8 +631,9 @@ class MeAdapter(FmuAdapter):
                 # a time event due at the current time (the FMU asked for one now)
                 same_time += 1
                 if same_time > 100:
-                    raise errors.StepError(now, self.name,
-                                           f"100 time events at t = {now!r}: nextEventTime does not advance")
+                    raise errors.StepError(
+                        now, self.name, f"100 time events at t = {now!r}: nextEventTime does not advance"
+                    )
                 self.n_events["time"] += 1
                 self._event(now)
                 continue
@@ -617,8 +649,12 @@ class MeAdapter(FmuAdapter):
             except errors.CosimError:
                 raise
             except RuntimeError as exc:  # CVODE's own failure (too much work, convergence...)
-                raise errors.StepError(self.time, self.name, f"{exc} (integrating towards t = {target!r}; "
-                                       "see solver.max_num_steps, rtol, atol){recent_log(self.name)}") from exc
+                raise errors.StepError(
+                    self.time,
+                    self.name,
+                    f"{exc} (integrating towards t = {target!r}; "
+                    "see solver.max_num_steps, rtol, atol){recent_log(self.name)}",
+                ) from exc
             self.time = now
             self._call("setTime", now, self._c_set_time, now)
             if self.nx:
@@ -660,8 +696,9 @@ class MeAdapter(FmuAdapter):
         self._read_inputs(self.time)
         self._in_last[:] = self._in_now
 
-    def _deferred_set(self, fn: Any, args: tuple, staged: np.ndarray, last: np.ndarray, what: str,
-                      read_back: Callable[[], None]) -> Callable[[np.ndarray], None]:
+    def _deferred_set(
+        self, fn: Any, args: tuple, staged: np.ndarray, last: np.ndarray, what: str, read_back: Callable[[], None]
+    ) -> Callable[[np.ndarray], None]:
         """``offer(values)``: stage ``values`` for the next Event Mode when they differ from the last applied."""
         key = id(staged)
 
@@ -718,9 +755,14 @@ class MeAdapter(FmuAdapter):
         d_idx, d_buf, d_args = part(disc)
         last = np.full(len(d_idx), np.nan)
         get_args = (self.comp, d_args[1], d_args[2], last.ctypes.data_as(POINTER(c_double)), *d_args[4:])
-        offer = self._deferred_set(fn, d_args, d_buf, last, "set discrete Float64 inputs",
-                                   lambda: self.check(int(self._c_get_real(*get_args)), "get discrete inputs",
-                                                      self.time))
+        offer = self._deferred_set(
+            fn,
+            d_args,
+            d_buf,
+            last,
+            "set discrete Float64 inputs",
+            lambda: self.check(int(self._c_get_real(*get_args)), "get discrete inputs", self.time),
+        )
 
         def set_split(*_a: Any) -> int:
             if self.solver is None:  # before the run: no mode restriction to honour here
@@ -760,6 +802,7 @@ class MeAdapter(FmuAdapter):
         the values changed (discrete inputs may change only at events; all of them change in one)."""
         fn, args = self._typed_call(get, typ, vrs, n_vrs, buffer)
         if get:
+
             def get_after_events(*a: Any) -> int:
                 if self._pending:
                     self.flush_discrete()
@@ -810,16 +853,22 @@ class Fmi2MeAdapter(MeAdapter):
 
         md = self.info.description
         try:
-            fmu = FMU2Model(guid=md.guid, unzipDirectory=self.unzip_dir,
-                            modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
+            fmu = FMU2Model(
+                guid=md.guid,
+                unzipDirectory=self.unzip_dir,
+                modelIdentifier=md.modelExchange.modelIdentifier,
+                instanceName=self.name,
+            )
         except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
             raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
         try:
             fmu.instantiate(callbacks=_callbacks())
         except Exception as exc:  # fmpy: "Failed to instantiate FMU" when fmi2Instantiate returns NULL
             fmu.freeLibrary()
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': fmi2Instantiate (Model Exchange) "
-                                  f"returned NULL (guid {md.guid!r}){recent_log(self.name)}") from exc
+            raise errors.FmuError(
+                f"{self.info.path}: block '{self.name}': fmi2Instantiate (Model Exchange) "
+                f"returned NULL (guid {md.guid!r}){recent_log(self.name)}"
+            ) from exc
         self.fmu, self.comp = fmu, fmu.component
         self._bind()
 
@@ -831,9 +880,20 @@ class Fmi2MeAdapter(MeAdapter):
         self._c_get_x, self._c_get_nominals = d.fmi2GetContinuousStates, d.fmi2GetNominalsOfContinuousStates
         self._c_enter_event, self._c_enter_ct = d.fmi2EnterEventMode, d.fmi2EnterContinuousTimeMode
         self._c_new_discrete, self._c_completed = d.fmi2NewDiscreteStates, d.fmi2CompletedIntegratorStep
-        for f in (self._c_get_real, self._c_set_real, self._c_set_time, self._c_set_x, self._c_get_dx,
-                  self._c_get_z, self._c_get_x, self._c_get_nominals, self._c_enter_event, self._c_enter_ct,
-                  self._c_new_discrete, self._c_completed):
+        for f in (
+            self._c_get_real,
+            self._c_set_real,
+            self._c_set_time,
+            self._c_set_x,
+            self._c_get_dx,
+            self._c_get_z,
+            self._c_get_x,
+            self._c_get_nominals,
+            self._c_enter_event,
+            self._c_enter_ct,
+            self._c_new_discrete,
+            self._c_completed,
+        ):
             f.restype = c_int
         from fmpy.fmi2 import fmi2EventInfo
 
@@ -849,8 +909,13 @@ class Fmi2MeAdapter(MeAdapter):
     def _update_discrete_states(self) -> tuple[bool, bool, bool, bool, float | None]:
         i = self._info
         self._call("newDiscreteStates", self.time, self._c_new_discrete, byref(i))
-        return (bool(i.newDiscreteStatesNeeded), bool(i.terminateSimulation), bool(i.nominalsOfContinuousStatesChanged),
-                bool(i.valuesOfContinuousStatesChanged), float(i.nextEventTime) if i.nextEventTimeDefined else None)
+        return (
+            bool(i.newDiscreteStatesNeeded),
+            bool(i.terminateSimulation),
+            bool(i.nominalsOfContinuousStatesChanged),
+            bool(i.valuesOfContinuousStatesChanged),
+            float(i.nextEventTime) if i.nextEventTimeDefined else None,
+        )
 
     def _completed_integrator_step(self) -> tuple[bool, bool]:
         self._call("completedIntegratorStep", self.time, self._c_completed, 1, byref(self._enter), byref(self._term))
@@ -871,8 +936,12 @@ class Fmi3MeAdapter(MeAdapter):
 
         md = self.info.description
         try:
-            fmu = FMU3Model(guid=md.guid, unzipDirectory=self.unzip_dir,
-                            modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
+            fmu = FMU3Model(
+                guid=md.guid,
+                unzipDirectory=self.unzip_dir,
+                modelIdentifier=md.modelExchange.modelIdentifier,
+                instanceName=self.name,
+            )
         except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
             raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
         name = self.name.encode()
@@ -880,8 +949,10 @@ class Fmi3MeAdapter(MeAdapter):
             fmu.instantiate(logMessage=lambda env, status, cat, msg: log_message(name, status, cat, msg))
         except Exception as exc:  # fmpy: "Failed to instantiate FMU" when the call returns NULL
             fmu.freeLibrary()
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': fmi3InstantiateModelExchange returned "
-                                  f"NULL (instantiationToken {md.guid!r}){recent_log(self.name)}") from exc
+            raise errors.FmuError(
+                f"{self.info.path}: block '{self.name}': fmi3InstantiateModelExchange returned "
+                f"NULL (instantiationToken {md.guid!r}){recent_log(self.name)}"
+            ) from exc
         self.fmu, self.comp = fmu, fmu.component
         self._bind()
 
@@ -896,9 +967,20 @@ class Fmi3MeAdapter(MeAdapter):
         self._c_get_x, self._c_get_nominals = d.fmi3GetContinuousStates, d.fmi3GetNominalsOfContinuousStates
         self._c_enter_event, self._c_enter_ct = d.fmi3EnterEventMode, d.fmi3EnterContinuousTimeMode
         self._c_update, self._c_completed = d.fmi3UpdateDiscreteStates, d.fmi3CompletedIntegratorStep
-        for f in (self._c_get_real, self._c_set_real, self._c_set_time, self._c_set_x, self._c_get_dx,
-                  self._c_get_z, self._c_get_x, self._c_get_nominals, self._c_enter_event, self._c_enter_ct,
-                  self._c_update, self._c_completed):
+        for f in (
+            self._c_get_real,
+            self._c_set_real,
+            self._c_set_time,
+            self._c_set_x,
+            self._c_get_dx,
+            self._c_get_z,
+            self._c_get_x,
+            self._c_get_nominals,
+            self._c_enter_event,
+            self._c_enter_ct,
+            self._c_update,
+            self._c_completed,
+        ):
             f.restype = c_int
         self._flags = [c_bool() for _ in range(5)]
         self._next = c_double()

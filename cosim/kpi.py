@@ -19,9 +19,25 @@ from .outputs import json_safe as _clean  # the one JSON rule: a non-finite numb
 from .system import resolve_ports
 from .taps import Tap
 
-__all__ = ["overshoot", "KpiFunction", "register_kpis", "compute_kpis", "response_time", "peak_abs", "kpi_names",
-           "EnvelopeFit", "envelope_rate", "equilibrium", "signal_statistics", "worst_class",
-           "FullRate", "FullRateRecorder", "RunningStatistics", "kpi_signals", "expand_signals"]
+__all__ = [
+    "overshoot",
+    "KpiFunction",
+    "register_kpis",
+    "compute_kpis",
+    "response_time",
+    "peak_abs",
+    "kpi_names",
+    "EnvelopeFit",
+    "envelope_rate",
+    "equilibrium",
+    "signal_statistics",
+    "worst_class",
+    "FullRate",
+    "FullRateRecorder",
+    "RunningStatistics",
+    "kpi_signals",
+    "expand_signals",
+]
 
 #: ``fn(result) -> {key: value}``, or ``None`` when the set does not apply to the system (its
 #: contract is absent); the fragments of all registered sets are merged into kpis.json. A set that
@@ -73,7 +89,7 @@ def overshoot(x: np.ndarray) -> float:
     if x[0] == 0.0:
         return peak_abs(x)
     crossed = np.flatnonzero(np.sign(x) != np.sign(x[0]))
-    return peak_abs(x[crossed[0]:]) if crossed.size else 0.0
+    return peak_abs(x[crossed[0] :]) if crossed.size else 0.0
 
 
 def response_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
@@ -125,7 +141,7 @@ def equilibrium(x: np.ndarray) -> float:
     """
     if x.size == 0:
         return float("nan")
-    half = x[x.size // 2:]
+    half = x[x.size // 2 :]
     c0 = float(np.median(half))
     lobes = _lobes(half - c0)
     if len(lobes) < 3:
@@ -159,9 +175,17 @@ class EnvelopeFit:
     basis: str = "fit"
 
     def as_dict(self) -> dict[str, Any]:
-        return {"class": self.klass, "rate_1_s": self.rate, "stderr_1_s": self.stderr,
-                "n_points": self.n_points, "oscillating": self.oscillating, "settled": self.settled,
-                "window_s": list(self.window), "equilibrium": self.equilibrium, "basis": self.basis}
+        return {
+            "class": self.klass,
+            "rate_1_s": self.rate,
+            "stderr_1_s": self.stderr,
+            "n_points": self.n_points,
+            "oscillating": self.oscillating,
+            "settled": self.settled,
+            "window_s": list(self.window),
+            "equilibrium": self.equilibrium,
+            "basis": self.basis,
+        }
 
 
 #: Worst first: the class of a system is the worst class of its signals.
@@ -173,9 +197,17 @@ def worst_class(classes: list[str]) -> str:
     return min(classes, key=_CLASS_ORDER.index, default="stable")
 
 
-def envelope_rate(t: np.ndarray, x: np.ndarray, eq: float | None = None, *, start: float = 0.5,
-                  settle: float = 0.01, z: float = 3.0, min_change: float = 0.01,
-                  floor: float = 0.1) -> EnvelopeFit:
+def envelope_rate(
+    t: np.ndarray,
+    x: np.ndarray,
+    eq: float | None = None,
+    *,
+    start: float = 0.5,
+    settle: float = 0.01,
+    z: float = 3.0,
+    min_change: float = 0.01,
+    floor: float = 0.1,
+) -> EnvelopeFit:
     """Fit ``|x - eq| ~ A exp(rate t)`` on the envelope of the last part of a record and classify it.
 
     ``eq`` is the equilibrium (default: :func:`equilibrium`, the record's own). The fit is over the
@@ -240,8 +272,17 @@ def envelope_rate(t: np.ndarray, x: np.ndarray, eq: float | None = None, *, star
         tt, yy = tw[keep], aw[keep]
     window = (float(tw[0]), float(tw[-1])) if tw.size else (t_start, t_start)
     if tt.size < 3:
-        return EnvelopeFit("stable" if settled else "undecided", nan, nan, int(tt.size), oscillating,
-                           settled, window, c, "settled" if settled else "no fit")
+        return EnvelopeFit(
+            "stable" if settled else "undecided",
+            nan,
+            nan,
+            int(tt.size),
+            oscillating,
+            settled,
+            window,
+            c,
+            "settled" if settled else "no fit",
+        )
     ly = np.log(yy)
     tm = tt - tt.mean()
     sxx = float(tm @ tm)
@@ -253,8 +294,17 @@ def envelope_rate(t: np.ndarray, x: np.ndarray, eq: float | None = None, *, star
     ss_res, ss_tot = float(resid @ resid), float(dev @ dev)
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else 1.0
     if not oscillating and r2 < 0.9:  # not an exponential approach
-        return EnvelopeFit("stable" if settled else "undecided", nan, nan, int(tt.size), False, settled,
-                           window, c, "settled" if settled else "no fit")
+        return EnvelopeFit(
+            "stable" if settled else "undecided",
+            nan,
+            nan,
+            int(tt.size),
+            False,
+            settled,
+            window,
+            c,
+            "settled" if settled else "no fit",
+        )
     if abs(rate) > z * stderr and abs(rate) * span >= min_change and r2 >= 0.5:
         klass, basis = ("unstable" if rate > 0 else "stable"), "fit"
     elif settled:
@@ -283,8 +333,13 @@ def signal_statistics(result: Result, names: list[str] | None = None) -> dict[st
         if x.size == 0:
             out[n] = {k: float("nan") for k in ("min", "max", "mean", "final", "rms")}
             continue
-        out[n] = {"min": float(np.min(x)), "max": float(np.max(x)), "mean": float(np.mean(x)),
-                  "final": float(x[-1]), "rms": float(np.sqrt(np.mean(np.square(x))))}
+        out[n] = {
+            "min": float(np.min(x)),
+            "max": float(np.max(x)),
+            "mean": float(np.mean(x)),
+            "final": float(x[-1]),
+            "rms": float(np.sqrt(np.mean(np.square(x)))),
+        }
     return out
 
 
@@ -406,7 +461,7 @@ class RunningStatistics:
             return
         np.minimum(self.min, rows.min(axis=0), out=self.min)
         np.maximum(self.max, rows.max(axis=0), out=self.max)
-        cols = np.ascontiguousarray(rows.T)   # pairwise sums along each column
+        cols = np.ascontiguousarray(rows.T)  # pairwise sums along each column
         self.sum += cols.sum(axis=1)
         self.sumsq += np.square(cols).sum(axis=1)
         self.final[:] = rows[-1]
@@ -419,8 +474,13 @@ class RunningStatistics:
             if not self.count:
                 out[n] = {k: float("nan") for k in ("min", "max", "mean", "final", "rms")}
                 continue
-            out[n] = {"min": float(self.min[i]), "max": float(self.max[i]), "mean": float(self.sum[i] / self.count),
-                      "final": float(self.final[i]), "rms": float(np.sqrt(self.sumsq[i] / self.count))}
+            out[n] = {
+                "min": float(self.min[i]),
+                "max": float(self.max[i]),
+                "mean": float(self.sum[i] / self.count),
+                "final": float(self.final[i]),
+                "rms": float(np.sqrt(self.sumsq[i] / self.count)),
+            }
         return out
 
     def state(self) -> dict[str, Any]:
@@ -441,8 +501,17 @@ class FullRate:
     def as_result(self, like: Result) -> Result:
         """The full-rate record with the status, error, termination and failures of ``like``."""
         r = self.record
-        return Result(r.names, r.time, r.values, status=like.status, error=like.error, timing=like.timing,
-                      terminated=like.terminated, outputs=r.names, failed_blocks=like.failed_blocks)
+        return Result(
+            r.names,
+            r.time,
+            r.values,
+            status=like.status,
+            error=like.error,
+            timing=like.timing,
+            terminated=like.terminated,
+            outputs=r.names,
+            failed_blocks=like.failed_blocks,
+        )
 
 
 class FullRateRecorder:
@@ -467,9 +536,13 @@ class FullRateRecorder:
     (0, 0.30000000000000004)
     """
 
-    def __init__(self, master: Master, spill_dir: str | None = None,
-                 sinks: Iterable[Callable[[np.ndarray, np.ndarray, dict[str, Any] | None], None]] = (),
-                 chunk: int | None = None) -> None:
+    def __init__(
+        self,
+        master: Master,
+        spill_dir: str | None = None,
+        sinks: Iterable[Callable[[np.ndarray, np.ndarray, dict[str, Any] | None], None]] = (),
+        chunk: int | None = None,
+    ) -> None:
         self.names, generic = kpi_signals(master.names, master.outputs)
         slot = {n: i for i, n in enumerate(master.names)}
         self.sinks = list(sinks)

@@ -256,7 +256,7 @@ class Master:
         for slot, v in starts.items():
             self.signals[slot] = v
         self.out_range = out_range
-        self.outputs = [n for name in self.order for n in names[out_range[name][0]:out_range[name][1]]]
+        self.outputs = [n for name in self.order for n in names[out_range[name][0] : out_range[name][1]]]
         self._ubuf: dict[str, np.ndarray] = {}
         #: per block, the copies that gather its inputs from the signals: slice copies of the runs of
         #: connected inputs (events write the unconnected ones into ``u`` too), or one ``take``
@@ -274,8 +274,9 @@ class Master:
         if problems:
             raise errors.ConnectionError("invalid system set-up", problems)
 
-    def _gather_calls(self, name: str, b: Block, u: np.ndarray,
-                      src_slot: dict[tuple[str, str], int]) -> tuple[tuple[Callable[..., Any], tuple], ...]:
+    def _gather_calls(
+        self, name: str, b: Block, u: np.ndarray, src_slot: dict[tuple[str, str], int]
+    ) -> tuple[tuple[Callable[..., Any], tuple], ...]:
         """The calls that copy block ``name``'s connected inputs from the signals into ``u``."""
         sig = self.signals
         runs: list[list[int]] = []  # [u_lo, u_hi, sig_lo] of consecutive connected inputs
@@ -288,7 +289,7 @@ class Master:
             else:
                 runs.append([pos, pos + 1, slot])
         if len(runs) <= 3:  # a slice copy costs a quarter of a take
-            return tuple((u[a:z].__setitem__, (Ellipsis, sig[s:s + z - a])) for a, z, s in runs)
+            return tuple((u[a:z].__setitem__, (Ellipsis, sig[s : s + z - a])) for a, z, s in runs)
         return ((sig.take, (self.in_slots[name], None, u)),)
 
     def _plan_events(self, problems: list[str]) -> list[tuple[int, Callable[[], None], Event]]:
@@ -312,14 +313,23 @@ class Master:
             if scalars is not None:
                 slots = [self.const_slot.get(f"{bname}.{s}") for s in scalars]
                 if any(s is None for s in slots):
-                    problems.append(f"event at t={ev.time}: input '{ev.target}' is driven by a connection; events set only unconnected inputs")
+                    problems.append(
+                        f"event at t={ev.time}: input '{ev.target}' is driven by a connection; events set only unconnected inputs"
+                    )
                     continue
                 if values.size not in (1, len(slots)):
-                    problems.append(f"event at t={ev.time}: '{ev.target}' has {len(slots)} elements, value has {values.size}")
+                    problems.append(
+                        f"event at t={ev.time}: '{ev.target}' has {len(slots)} elements, value has {values.size}"
+                    )
                     continue
                 idx = np.asarray(slots)
                 vals = np.broadcast_to(values, idx.shape).copy()
-                inputs = [(u, pos, float(v)) for slot, v in zip(slots, vals) if slot is not None for u, pos in self._const_u.get(slot, ())]
+                inputs = [
+                    (u, pos, float(v))
+                    for slot, v in zip(slots, vals)
+                    if slot is not None
+                    for u, pos in self._const_u.get(slot, ())
+                ]
                 plan.append((k, _setter(self.signals, idx, vals, inputs), ev))
             elif port in block.parameter_names():
                 plan.append((k, _param_setter(block, port, float(values[0]), self.t0 + k * self.h), ev))
@@ -360,7 +370,7 @@ class Master:
         blocks = [self.system.blocks[n] for n in self.order]
         t_setup = _time.perf_counter()
         self._terminated: errors.TerminationRequested | None = None
-        self._k_done = -1   # macro steps completed (-1: the loop has not started)
+        self._k_done = -1  # macro steps completed (-1: the loop has not started)
         self._fused: Any = None
         flushed = False
         try:
@@ -368,10 +378,10 @@ class Master:
                 b.setup(self.t0)
             timing.setup_s = _time.perf_counter() - t_setup
             self._loop(blocks, n_steps, record, timing, progress)
-            flushed = True   # each tap once, a failing flush the run's failure
+            flushed = True  # each tap once, a failing flush the run's failure
             self._flush_taps()
         except BaseException as exc:
-            if self._fused is not None:   # the counts of a C call an interrupt cut short of copying back
+            if self._fused is not None:  # the counts of a C call an interrupt cut short of copying back
                 self._fused.collect()
             self._partial_timing(timing, blocks, t_setup)
             result.time, result.values = record.arrays()
@@ -407,7 +417,9 @@ class Master:
                 if raised is None:
                     first = exc
                 else:
-                    raised.add_note(f"tap {j} ({type(tap).__name__}): its flush failed too: {type(exc).__name__}: {exc}")
+                    raised.add_note(
+                        f"tap {j} ({type(tap).__name__}): its flush failed too: {type(exc).__name__}: {exc}"
+                    )
         if first is not None:
             raise first
 
@@ -455,7 +467,7 @@ class Master:
         # runs of FMI CS blocks read and stepped by one C call per phase, at their first block
         group_of: list[Any] = [None] * len(blocks)
         self.native_groups = []
-        exch_group: list[Any] = [None] * len(blocks)   # a run's native exchanges, at its lead
+        exch_group: list[Any] = [None] * len(blocks)  # a run's native exchanges, at its lead
         if self.native and all(r == 1 for r in ratios):
             for grp in self._native_groups(blocks, observer, steps_h, reads, exchanges, advances):
                 lead = grp.members[0]
@@ -470,26 +482,25 @@ class Master:
                 self.native_groups.append([blocks[i].name for i in grp.members])
         plan = self._event_plan
         ip = 0
-        tiny = np.full(len(sig), 2.0**-600)   # |x| 2^-600 summed over any record stays far below overflow
+        tiny = np.full(len(sig), 2.0**-600)  # |x| 2^-600 summed over any record stays far below overflow
         isfinite = math.isfinite
         listeners = self.listeners
         n_fmu_steps = 0
         taps = self.taps
-        tap_first = [(tap.buf, tap.t) for tap in taps]   # a flush's fresh arrays must be of their kind
+        tap_first = [(tap.buf, tap.t) for tap in taps]  # a flush's fresh arrays must be of their kind
         feed = feeder(taps, sig, self._tap_idx, tap_first)
-        fed = list(tap_first)   # the arrays the feeder was made on
+        fed = list(tap_first)  # the arrays the feeder was made on
         add_row = record.add if log_every else None
         every_progress = max(1, n_steps // 100)
         nb = len(blocks)
         alive = list(range(nb))
         single_rate = all(r == 1 for r in ratios)
         last = n_steps  # lowered when a block requests termination
-        outs = [sig[self.out_range[b.name][0]:self.out_range[b.name][1]] for b in blocks]
+        outs = [sig[self.out_range[b.name][0] : self.out_range[b.name][1]] for b in blocks]
         # the NaN/inf check of a block's outputs: the bound dot with its scaled ones (NaN/inf propagate)
         finite_args = [(y.dot, tiny[: len(y)]) for y in outs]
         check = self.check_finite
-        fused = self._fused = self._step_run(blocks, group_of, exch_group, reads, exchanges, advances, observer,
-                                             record)
+        fused = self._fused = self._step_run(blocks, group_of, exch_group, reads, exchanges, advances, observer, record)
         self.native_steps_done = 0
         skip = 0
         wall0 = self._wall0 = _time.perf_counter()
@@ -500,12 +511,25 @@ class Master:
             t = t0 + k * h
             if fused is not None and k < last and (ip >= len(plan) or plan[ip][0] > k):
                 k_end = min(last, plan[ip][0]) if ip < len(plan) else last
-                skip, last, n_done, alive = self._native_steps(fused, k, k_end, blocks, ratios, steps_h, last,
-                                                               progress, every_progress, n_steps, observer,
-                                                               alive, outs, record)
+                skip, last, n_done, alive = self._native_steps(
+                    fused,
+                    k,
+                    k_end,
+                    blocks,
+                    ratios,
+                    steps_h,
+                    last,
+                    progress,
+                    every_progress,
+                    n_steps,
+                    observer,
+                    alive,
+                    outs,
+                    record,
+                )
                 n_fmu_steps += n_done
                 if feed is not None and any(tap.buf is not b or tap.t is not tt for tap, (b, tt) in zip(taps, fed)):
-                    feed = feeder(taps, sig, self._tap_idx, tap_first)   # a flush in between took fresh arrays
+                    feed = feeder(taps, sig, self._tap_idx, tap_first)  # a flush in between took fresh arrays
                     fed = [(tap.buf, tap.t) for tap in taps]
                 continue
             while ip < len(plan) and plan[ip][0] <= k:
@@ -584,7 +608,7 @@ class Master:
                         if not observer[i]:
                             raise
                         alive, due = self._drop(i, blocks[i].name, t, exc, alive, due, outs)
-            if feed is not None:   # before the row: a listener flushing the log finds this step's tap row
+            if feed is not None:  # before the row: a listener flushing the log finds this step's tap row
                 feed(t)
             if add_row is not None and (k % log_every == 0 or k == last):
                 add_row(t, sig)
@@ -642,8 +666,15 @@ class Master:
         timing.fmu_steps = sum(-(-last // r) for b, r in zip(blocks, ratios) if b.is_fmu)
         timing.simulated_s = last * h
 
-    def _native_groups(self, blocks: list[Block], observer: list[bool], steps_h: list[float],
-                       reads: list[Any], exchanges: list[Any], advances: list[Any]) -> list[Any]:
+    def _native_groups(
+        self,
+        blocks: list[Block],
+        observer: list[bool],
+        steps_h: list[float],
+        reads: list[Any],
+        exchanges: list[Any],
+        advances: list[Any],
+    ) -> list[Any]:
         """Runs of consecutive blocks that :mod:`cosim.fmu_group` can call, each led by a block
         that is not an observer (an observer that fails leaves its run, the run goes on): FMU
         blocks and native blocks (whose exchanges the run calls at its lead, so no block of a run
@@ -655,14 +686,21 @@ class Master:
             return []
         runs: list[list[tuple[int, dict[str, Any]]]] = []
         open_run = False
-        kinds: set[str] = set()   # of the open run: "python" (an exchange in Python), "native" (one in C)
+        kinds: set[str] = set()  # of the open run: "python" (an exchange in Python), "native" (one in C)
         for i, b in enumerate(blocks):
             slot_fn = getattr(b, "native_slot", None)
             slot = slot_fn() if slot_fn is not None else None
             if slot is None and self.native_blocks:
                 slot = self._native_block_slot(b, reads[i], exchanges[i], advances[i])
-            kind = set() if slot is None else {"native"} if slot.get("phase") == 2 else \
-                {"python"} if exchanges[i] is not None else set()
+            kind = (
+                set()
+                if slot is None
+                else {"native"}
+                if slot.get("phase") == 2
+                else {"python"}
+                if exchanges[i] is not None
+                else set()
+            )
             if slot is None or len(kinds | kind) == 2:  # the run's C exchanges are called at its lead
                 open_run = False
             if slot is None:
@@ -673,8 +711,12 @@ class Master:
             elif not observer[i]:
                 runs.append([(i, slot)])
                 open_run, kinds = True, set(kind)
-        return [FmuGroup(lib, run, self.signals, [self.in_slots[blocks[i].name] for i, _ in run],
-                         [steps_h[i] for i, _ in run]) for run in runs]
+        return [
+            FmuGroup(
+                lib, run, self.signals, [self.in_slots[blocks[i].name] for i, _ in run], [steps_h[i] for i, _ in run]
+            )
+            for run in runs
+        ]
 
     @staticmethod
     def _native_block_slot(b: Block, read: Any, exchange: Any, advance: Any) -> dict[str, Any] | None:
@@ -694,13 +736,26 @@ class Master:
             self._check_outputs(block.name, t)
         if code == -2:
             block.native_failed(grp.native_rc, t)
-            raise errors.StepError(t, block.name, f"its native step returned code {grp.native_rc} (and its "
-                                   f"native_failed() returned instead of raising the error)")
+            raise errors.StepError(
+                t,
+                block.name,
+                f"its native step returned code {grp.native_rc} (and its "
+                f"native_failed() returned instead of raising the error)",
+            )
         block.get_failed(code, t)  # type: ignore[attr-defined]
 
     # -- several macro steps in one C call ------------------------------------------------------
-    def _step_run(self, blocks: list[Block], group_of: list[Any], exch_group: list[Any], reads: list[Any],
-                  exchanges: list[Any], advances: list[Any], observer: list[bool], record: _Record) -> Any:
+    def _step_run(
+        self,
+        blocks: list[Block],
+        group_of: list[Any],
+        exch_group: list[Any],
+        reads: list[Any],
+        exchanges: list[Any],
+        advances: list[Any],
+        observer: list[bool],
+        record: _Record,
+    ) -> Any:
         """The multi-step C call (:class:`cosim.fmu_group.StepRun`) when one compiled run is the
         whole system and nothing of it is left to Python; else None."""
         if not (self.native and self.native_steps) or not blocks or group_of[0] is None:
@@ -714,15 +769,37 @@ class Master:
             return None
         from .fmu_group import StepRun
 
-        if not all(fits_c(tap) for tap in self.taps):   # the taps' shapes are checked when the run starts
+        if not all(fits_c(tap) for tap in self.taps):  # the taps' shapes are checked when the run starts
             return None
-        return StepRun(grp, self.t0, self.h, self.log_every, record, self.check_finite,
-                       bool(self.listeners), self.taps, self._tap_idx)
+        return StepRun(
+            grp,
+            self.t0,
+            self.h,
+            self.log_every,
+            record,
+            self.check_finite,
+            bool(self.listeners),
+            self.taps,
+            self._tap_idx,
+        )
 
-    def _native_steps(self, run: Any, k: int, k_end: int, blocks: list[Block], ratios: list[int],
-                      steps_h: list[float], last: int, progress: Callable[[int, int], None] | None,
-                      every_progress: int, n_steps: int, observer: list[bool], alive: list[int],
-                      outs: list[np.ndarray], record: _Record) -> tuple[int, int, int, list[int]]:
+    def _native_steps(
+        self,
+        run: Any,
+        k: int,
+        k_end: int,
+        blocks: list[Block],
+        ratios: list[int],
+        steps_h: list[float],
+        last: int,
+        progress: Callable[[int, int], None] | None,
+        every_progress: int,
+        n_steps: int,
+        observer: list[bool],
+        alive: list[int],
+        outs: list[np.ndarray],
+        record: _Record,
+    ) -> tuple[int, int, int, list[int]]:
         """Macro steps ``k ..`` (up to ``k_end``, the next event or the last point, and past no
         progress call) in C, and what the per-step loop does between or after them in Python:
         the listeners of the row recorded last, full taps, the progress call, and a failure:
@@ -731,7 +808,7 @@ class Master:
         step, the last point, the block steps made and the blocks alive."""
         if progress is not None:
             k_end = min(k_end, -(-k // every_progress) * every_progress + 1)
-        k_end = min(k_end, k + SIGNAL_EVERY)   # back to Python now and then: signal handlers run
+        k_end = min(k_end, k + SIGNAL_EVERY)  # back to Python now and then: signal handlers run
         grp = run.group
         phase = pos = n_done = 0
         while True:
@@ -742,7 +819,7 @@ class Master:
             self.native_steps_done += kk - k
             # block steps as the per-step loop counts them: at each step's advance
             n_done += (kk - k + (phase == 3) - (start == 3)) * len(alive)
-            if run.rows_written and self.listeners:   # one row at most: the last step's
+            if run.rows_written and self.listeners:  # one row at most: the last step's
                 for listener in self.listeners:
                     listener(float(record.t[record.n - 1]), self.signals)
             for tap in self.taps:
@@ -785,10 +862,13 @@ class Master:
         slot = lo + int(bad[0])
         raise errors.NumericalError(t, block, self.names[slot].partition(".")[2], float(self.signals[slot]))
 
-    def _drop(self, i: int, block: str, t: float, exc: Exception, alive: list[int], due: list[int],
-              outs: list[np.ndarray]) -> tuple[list[int], list[int]]:
+    def _drop(
+        self, i: int, block: str, t: float, exc: Exception, alive: list[int], due: list[int], outs: list[np.ndarray]
+    ) -> tuple[list[int], list[int]]:
         """Record the failure of observer ``block`` and go on without it (its outputs read NaN)."""
-        message = str(exc) if isinstance(exc, errors.CosimError) else f"block '{block}' failed: {type(exc).__name__}: {exc}"
+        message = (
+            str(exc) if isinstance(exc, errors.CosimError) else f"block '{block}' failed: {type(exc).__name__}: {exc}"
+        )
         self._failed.append({"block": block, "time": t, "error": message})
         outs[i][:] = np.nan
         for listener in self.listeners:
@@ -833,12 +913,15 @@ class _Record:
         """``(time, values)`` of the rows so far (views of the one block, or one concatenated copy)."""
         if not self.done:
             return self.t[: self.n], self.v[: self.n]
-        return (np.concatenate([t for t, _ in self.done] + [self.t[: self.n]]),
-                np.concatenate([v for _, v in self.done] + [self.v[: self.n]]))
+        return (
+            np.concatenate([t for t, _ in self.done] + [self.t[: self.n]]),
+            np.concatenate([v for _, v in self.done] + [self.v[: self.n]]),
+        )
 
 
-def _setter(sig: np.ndarray, idx: np.ndarray, vals: np.ndarray,
-            inputs: list[tuple[np.ndarray, int, float]]) -> Callable[[], None]:
+def _setter(
+    sig: np.ndarray, idx: np.ndarray, vals: np.ndarray, inputs: list[tuple[np.ndarray, int, float]]
+) -> Callable[[], None]:
     def apply() -> None:
         sig[idx] = vals
         for u, pos, v in inputs:  # the blocks' input buffers, which the master gathers connected inputs only into
@@ -856,7 +939,8 @@ def _param_setter(block: Block, name: str, value: float, t: float) -> Callable[[
         except Exception as exc:  # noqa: BLE001 - an FMU's refusal (our StepError, fmpy's FMICallException) named
             log = "" if isinstance(exc, errors.CosimError) else getattr(block, "_recent_log", lambda: "")()
             what = str(exc) if isinstance(exc, errors.CosimError) else f"{type(exc).__name__}: {exc}"
-            raise errors.StepError(t, block.name, f"an event set parameter '{name}' = {value!r}, which the "
-                                   f"block refused: {what}{log}") from exc
+            raise errors.StepError(
+                t, block.name, f"an event set parameter '{name}' = {value!r}, which the block refused: {what}{log}"
+            ) from exc
 
     return apply

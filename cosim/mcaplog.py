@@ -22,19 +22,38 @@ from mcap.writer import Writer
 
 from .blocks import split_index
 
-__all__ = ["McapLogger", "read_mcap", "read_status", "recover_mcap", "result_from_log", "Recovered",
-           "STATUS_TOPIC", "LOG_TOPIC", "FULL_RATE_TOPIC", "STATISTICS_TOPIC", "FLUSH_EVERY_S", "SYNC_EVERY_WALL_S",
-           "decode_message"]
+__all__ = [
+    "McapLogger",
+    "read_mcap",
+    "read_status",
+    "recover_mcap",
+    "result_from_log",
+    "Recovered",
+    "STATUS_TOPIC",
+    "LOG_TOPIC",
+    "FULL_RATE_TOPIC",
+    "STATISTICS_TOPIC",
+    "FLUSH_EVERY_S",
+    "SYNC_EVERY_WALL_S",
+    "decode_message",
+]
 
 #: Topic of the run's final status message (``{"status": ..., "error": ...}``).
 STATUS_TOPIC = "/cosim/status"
 #: Topic of the set-up log (``foxglove.Log`` messages at the start time: unit conversions).
 LOG_TOPIC = "/cosim/log"
-_LOG_SCHEMA = {"type": "object", "title": "foxglove.Log", "properties": {
-    "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
-    "level": {"type": "integer", "description": "1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
-    "message": {"type": "string"}, "name": {"type": "string"}, "file": {"type": "string"},
-    "line": {"type": "integer"}}}
+_LOG_SCHEMA = {
+    "type": "object",
+    "title": "foxglove.Log",
+    "properties": {
+        "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+        "level": {"type": "integer", "description": "1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
+        "message": {"type": "string"},
+        "name": {"type": "string"},
+        "file": {"type": "string"},
+        "line": {"type": "integer"},
+    },
+}
 #: Topic of the KPIs' signals at every macro step (:class:`cosim.kpi.FullRateRecorder`): one message per
 #: chunk, little-endian float64 rows ``[t, signals...]``; the channel's metadata ``names`` (JSON) names them.
 FULL_RATE_TOPIC = "/cosim/full_rate"
@@ -55,8 +74,15 @@ _ROS1_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 _DECODED = ("json", "ros1")
 _ROS1_FIELD = re.compile(r"float64(?:\[(\d+)\])? ([A-Za-z][A-Za-z0-9_]*)\Z")
 
-_STATUS_SCHEMA = {"type": "object", "properties": {"status": {"type": "string"}, "error": {"type": ["string", "null"]},
-                                                   "t": {"type": "number"}, "block": {"type": "string"}}}
+_STATUS_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "status": {"type": "string"},
+        "error": {"type": ["string", "null"]},
+        "t": {"type": "number"},
+        "block": {"type": "string"},
+    },
+}
 
 
 class McapLogger:
@@ -102,11 +128,19 @@ class McapLogger:
         The run's start time (the log time of the set-up lines).
     """
 
-    def __init__(self, path: str | Path, names: list[str], blocks: Iterable[str] | None = None,
-                 metadata: Mapping[str, str] | None = None, extra: Iterable[Any] | None = None,
-                 stream: IO[bytes] | None = None, epoch: float = 0.0,
-                 flush_every_s: float = FLUSH_EVERY_S,
-                 setup_log: Iterable[str] | None = None, t0: float = 0.0) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        names: list[str],
+        blocks: Iterable[str] | None = None,
+        metadata: Mapping[str, str] | None = None,
+        extra: Iterable[Any] | None = None,
+        stream: IO[bytes] | None = None,
+        epoch: float = 0.0,
+        flush_every_s: float = FLUSH_EVERY_S,
+        setup_log: Iterable[str] | None = None,
+        t0: float = 0.0,
+    ) -> None:
         self.path = Path(path)
         if stream is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -133,9 +167,9 @@ class McapLogger:
                 continue
             base, idx = split_index(port)
             groups.setdefault(block, {}).setdefault(base if idx is not None else port, []).append((idx or 0, slot))
-        self._channels: list[tuple[int, list[tuple[str, Any]]]] = []   # the JSON ones
-        self._binary: list[tuple[int, int, int]] = []   # (channel, first byte, end byte) in a row
-        gather: list[int] = []   # per row value: its slot in the signals, or len(names) for t
+        self._channels: list[tuple[int, list[tuple[str, Any]]]] = []  # the JSON ones
+        self._binary: list[tuple[int, int, int]] = []  # (channel, first byte, end byte) in a row
+        gather: list[int] = []  # per row value: its slot in the signals, or len(names) for t
         for block, fields in groups.items():
             layout: list[tuple[str, Any]] = []
             for base, items in fields.items():
@@ -145,9 +179,14 @@ class McapLogger:
                 else:
                     layout.append((base, np.array([s for _, s in items], dtype=np.intp)))
             if _ROS1_NAME.match(block) and all(_ROS1_NAME.match(base) and base != "t" for base, _ in layout):
-                text = "\n".join(["float64 t"] + [f"float64 {base}" if isinstance(where, int) else
-                                                  f"float64[{len(where)}] {base}" for base, where in layout])
-                sid = self._w.register_schema(f"cosim/{block}", "ros1msg", text.encode())   # a ROS 1 type name
+                text = "\n".join(
+                    ["float64 t"]
+                    + [
+                        f"float64 {base}" if isinstance(where, int) else f"float64[{len(where)}] {base}"
+                        for base, where in layout
+                    ]
+                )
+                sid = self._w.register_schema(f"cosim/{block}", "ros1msg", text.encode())  # a ROS 1 type name
                 first = 8 * len(gather)
                 gather.append(len(names))
                 for _, where in layout:
@@ -156,8 +195,9 @@ class McapLogger:
                 continue
             props: dict[str, Any] = {"t": {"type": "number", "description": "simulated time, s"}}
             for base, where in layout:
-                props[base] = {"type": "number"} if isinstance(where, int) else {"type": "array",
-                                                                                 "items": {"type": "number"}}
+                props[base] = (
+                    {"type": "number"} if isinstance(where, int) else {"type": "array", "items": {"type": "number"}}
+                )
             schema = {"type": "object", "title": f"cosim.{block}", "properties": props}
             sid = self._w.register_schema(f"cosim.{block}", "jsonschema", json.dumps(schema).encode())
             cid = self._w.register_channel(f"/{block}", "json", sid)
@@ -174,13 +214,16 @@ class McapLogger:
         ssid = self._w.register_schema("cosim.status", "jsonschema", json.dumps(_STATUS_SCHEMA).encode())
         self._status_channel = self._w.register_channel(STATUS_TOPIC, "json", ssid)
         self._last_t = max(0.0, self.epoch)
-        self._last_full_t: float | None = None   # the last instant of the KPIs' rows (full_rate_sink)
+        self._last_full_t: float | None = None  # the last instant of the KPIs' rows (full_rate_sink)
         self.messages = 0
-        self.records = 0   # instants logged whole
+        self.records = 0  # instants logged whole
         lines = list(setup_log or ())
         if lines:
-            lid = self._w.register_channel(LOG_TOPIC, "json", self._w.register_schema(
-                "foxglove.Log", "jsonschema", json.dumps(_LOG_SCHEMA).encode()))
+            lid = self._w.register_channel(
+                LOG_TOPIC,
+                "json",
+                self._w.register_schema("foxglove.Log", "jsonschema", json.dumps(_LOG_SCHEMA).encode()),
+            )
             ns = self._ns(t0)
             stamp = {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
             for line in lines:
@@ -199,7 +242,7 @@ class McapLogger:
             ext[: self._n_signals] = signals
             ext[self._n_signals] = t
             np.take(ext, self._gather, out=self._row)
-            row = self._row.astype("<f8", copy=False).tobytes()   # no copy on a little-endian machine
+            row = self._row.astype("<f8", copy=False).tobytes()  # no copy on a little-endian machine
             for cid, a, b in self._binary:
                 add(cid, ns, row[a:b], ns)
             self.messages += len(self._binary)
@@ -326,15 +369,18 @@ def decode_message(schema: Schema | None, channel: Channel, data: bytes) -> dict
     if channel.message_encoding == "json":
         return json.loads(data)
     if channel.message_encoding != "ros1" or schema is None or schema.encoding != "ros1msg":
-        raise ValueError(f"MCAP channel '{channel.topic}': message encoding '{channel.message_encoding}' "
-                         "is not one a cosim log uses (json, or ros1 with a ros1msg schema)")
+        raise ValueError(
+            f"MCAP channel '{channel.topic}': message encoding '{channel.message_encoding}' "
+            "is not one a cosim log uses (json, or ros1 with a ros1msg schema)"
+        )
     fields = _FIELDS.get(schema.data)
     if fields is None:
         fields = _FIELDS[schema.data] = _ros1_fields(schema)
     values = np.frombuffer(data, dtype="<f8").tolist()
     if len(values) != sum(n or 1 for _, n in fields) or len(data) % 8:
-        raise ValueError(f"MCAP channel '{channel.topic}': a message of {len(data)} bytes does not match "
-                         f"its schema '{schema.name}'")
+        raise ValueError(
+            f"MCAP channel '{channel.topic}': a message of {len(data)} bytes does not match its schema '{schema.name}'"
+        )
     out: dict[str, Any] = {}
     i = 0
     for name, n in fields:
@@ -342,7 +388,7 @@ def decode_message(schema: Schema | None, channel: Channel, data: bytes) -> dict
             out[name] = values[i]
             i += 1
         else:
-            out[name] = values[i: i + n]
+            out[name] = values[i : i + n]
             i += n
     return out
 
@@ -363,7 +409,7 @@ def read_mcap(path: str | Path) -> dict[str, list[dict[str, Any]]]:
     out: dict[str, list[dict[str, Any]]] = {}
     with open(path, "rb") as fh:
         for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
-            if channel.message_encoding not in _DECODED:   # the KPIs' binary rows (FULL_RATE_TOPIC)
+            if channel.message_encoding not in _DECODED:  # the KPIs' binary rows (FULL_RATE_TOPIC)
                 continue
             out.setdefault(channel.topic, []).append(decode_message(schema, channel, message.data))
     return out
@@ -375,7 +421,7 @@ class Recovered:
 
     messages: int = 0
     chunks: int = 0
-    dropped: str | None = None   # why reading stopped before the end (a torn chunk), if it did
+    dropped: str | None = None  # why reading stopped before the end (a torn chunk), if it did
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     last_t: float | None = None
     status: dict[str, Any] | None = None
@@ -383,12 +429,11 @@ class Recovered:
 
 def _records(fh: IO[bytes], size: int, info: Recovered) -> Iterable[Any]:
     """The records of a possibly truncated MCAP stream, chunks unpacked; stops at the first torn one."""
-    reader = StreamReader(fh, skip_magic=False, emit_chunks=True, validate_crcs=True,
-                          record_size_limit=max(size, 1))
-    good = 0   # file offset after the last record read whole
+    reader = StreamReader(fh, skip_magic=False, emit_chunks=True, validate_crcs=True, record_size_limit=max(size, 1))
+    good = 0  # file offset after the last record read whole
 
     def torn(exc: BaseException) -> None:
-        if good < size:   # an end exactly after a whole record is a clean cut, not a torn one
+        if good < size:  # an end exactly after a whole record is a clean cut, not a torn one
             info.dropped = f"{size - good} bytes after the last whole record ({type(exc).__name__})"
 
     try:
@@ -452,8 +497,9 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
                 read_channels[rec.id] = rec
                 if rec.message_encoding not in _DECODED:
                     binary.add(rec.id)
-                channels[rec.id] = w.register_channel(rec.topic, rec.message_encoding,
-                                                      schemas.get(rec.schema_id, 0), dict(rec.metadata))
+                channels[rec.id] = w.register_channel(
+                    rec.topic, rec.message_encoding, schemas.get(rec.schema_id, 0), dict(rec.metadata)
+                )
                 if rec.topic == STATUS_TOPIC:
                     status_cid = channels[rec.id]
             elif isinstance(rec, Metadata):
@@ -475,7 +521,7 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
                     except (ValueError, KeyError, TypeError):
                         pass
     if info.status is None and status is not None:
-        if status_cid is None:   # killed before the first chunk: not even the channels were written
+        if status_cid is None:  # killed before the first chunk: not even the channels were written
             sid = w.register_schema("cosim.status", "jsonschema", json.dumps(_STATUS_SCHEMA).encode())
             status_cid = w.register_channel(STATUS_TOPIC, "json", sid)
         info.status = {**dict(status), "t": info.last_t}
@@ -550,15 +596,18 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
                 v = rows[block][t][key]
                 row.extend(v if isinstance(v, list) else [v])
     values = np.array(columns, dtype=float).reshape(len(times), len(names))
-    result = Result(names, np.array(times, dtype=float), values, status=str(status.get("status")),
-                    error=status.get("error"))
+    result = Result(
+        names, np.array(times, dtype=float), values, status=str(status.get("status")), error=status.get("error")
+    )
     if statistics is not None:
-        stats = {n: {k: (float("nan") if v is None else v) for k, v in d.items()}
-                 for n, d in statistics["statistics"].items()}
+        stats = {
+            n: {k: (float("nan") if v is None else v) for k, v in d.items()}
+            for n, d in statistics["statistics"].items()
+        }
         names_s = list(statistics["names"])
         result.full_rate = FullRate(names_s, Result(names_s, np.empty(0), np.empty((0, len(names_s)))), stats)
     elif full_names is not None:
         data = np.concatenate(full_chunks) if full_chunks else np.empty((0, len(full_names) + 1))
-        data = np.array(data, dtype=float)   # one block, in the layout of the run's own spill
+        data = np.array(data, dtype=float)  # one block, in the layout of the run's own spill
         result.full_rate = FullRate(full_names, Result(full_names, data[:, 0], data[:, 1:]))
     return meta, result

@@ -16,8 +16,19 @@ import numpy as np
 
 from . import errors
 
-__all__ = ["RUN_FILES", "PARTIAL_MCAP", "LOCK_NAME", "RunFolder", "check_out_dir", "new_run_id", "json_safe",
-           "canonical_json", "json_line", "write_atomic", "write_json"]
+__all__ = [
+    "RUN_FILES",
+    "PARTIAL_MCAP",
+    "LOCK_NAME",
+    "RunFolder",
+    "check_out_dir",
+    "new_run_id",
+    "json_safe",
+    "canonical_json",
+    "json_line",
+    "write_atomic",
+    "write_json",
+]
 
 #: Every file a run writes; a new run removes each of them before it writes its own.
 RUN_FILES = ("run.mcap", "kpis.json", "timing.json", "plots.png")
@@ -138,10 +149,14 @@ def write_json(path: str | Path, data: Any) -> Path:
 
 
 def _reason(exc: OSError) -> str:
-    return {errno.EROFS: "read-only file system", errno.EACCES: "permission denied",
-            errno.EPERM: "operation not permitted", errno.ENOSPC: "no space left on device",
-            errno.ENOTDIR: "a part of the path is a file, not a folder",
-            errno.EEXIST: "exists and is not a folder"}.get(exc.errno or 0, exc.strerror or str(exc))
+    return {
+        errno.EROFS: "read-only file system",
+        errno.EACCES: "permission denied",
+        errno.EPERM: "operation not permitted",
+        errno.ENOSPC: "no space left on device",
+        errno.ENOTDIR: "a part of the path is a file, not a folder",
+        errno.EEXIST: "exists and is not a folder",
+    }.get(exc.errno or 0, exc.strerror or str(exc))
 
 
 def check_out_dir(path: str | Path) -> Path:
@@ -170,8 +185,10 @@ def check_out_dir(path: str | Path) -> Path:
                 what = f"is {kind}" if probe == p else f"'{probe}' is {kind}"
                 raise errors.OutputError(f"output folder '{p}': {what}")
             if not os.access(probe, os.W_OK | os.X_OK):
-                raise errors.OutputError(f"output folder '{p}': '{probe}' is not writable "
-                                         f"({'read-only file system' if _read_only(probe) else 'permission denied'})")
+                raise errors.OutputError(
+                    f"output folder '{p}': '{probe}' is not writable "
+                    f"({'read-only file system' if _read_only(probe) else 'permission denied'})"
+                )
             return p
         if probe.parent == probe:
             return p
@@ -232,7 +249,8 @@ class RunFolder:
                 os.close(fd)
                 raise errors.OutputError(
                     f"output folder '{self.path}' is in use by another run ({holder}); wait for it "
-                    "to end or give another --out") from None
+                    "to end or give another --out"
+                ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"pid {os.getpid()}, run id {self.run_id}\n".encode(), 0)
         self._lock_fd = fd
@@ -246,7 +264,7 @@ class RunFolder:
             try:
                 os.ftruncate(self._lock_fd, 0)
             finally:
-                os.close(self._lock_fd)   # closing releases the flock
+                os.close(self._lock_fd)  # closing releases the flock
                 self._lock_fd = None
 
     def __enter__(self) -> RunFolder:
@@ -266,8 +284,9 @@ class RunFolder:
             except FileNotFoundError:
                 pass
             except OSError as exc:
-                raise errors.OutputError(f"output folder '{self.path}': cannot remove the earlier "
-                                         f"'{name}': {_reason(exc)}") from exc
+                raise errors.OutputError(
+                    f"output folder '{self.path}': cannot remove the earlier '{name}': {_reason(exc)}"
+                ) from exc
 
     def create(self, name: str) -> IO[bytes]:
         """A new file ``name`` opened for writing (``O_EXCL | O_NOFOLLOW``: never an existing file or link)."""

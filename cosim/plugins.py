@@ -31,12 +31,28 @@ from typing import Any, Protocol
 
 from . import errors
 
-__all__ = ["GROUPS", "entry_points", "load", "load_one", "DefaultSystem", "NoDefaultSystem", "default_system",
-           "default_scenario"]
+__all__ = [
+    "GROUPS",
+    "entry_points",
+    "load",
+    "load_one",
+    "DefaultSystem",
+    "NoDefaultSystem",
+    "default_system",
+    "default_scenario",
+]
 
 #: The entry-point groups the engine reads (see the module docstring).
-GROUPS = ("slungload.controllers", "slungload.kpis", "slungload.blocks", "slungload.system",
-          "slungload.channels", "slungload.plots", "slungload.limits", "slungload.commands")
+GROUPS = (
+    "slungload.controllers",
+    "slungload.kpis",
+    "slungload.blocks",
+    "slungload.system",
+    "slungload.channels",
+    "slungload.plots",
+    "slungload.limits",
+    "slungload.commands",
+)
 
 
 def entry_points(group: str) -> dict[str, metadata.EntryPoint]:
@@ -62,8 +78,9 @@ def load_one(group: str, name: str) -> Any:
     try:
         return ep.load()
     except (ImportError, AttributeError) as exc:
-        raise errors.CosimError(f"entry point '{name}' of group '{group}' ({ep.value}) cannot be loaded: "
-                                f"{type(exc).__name__}: {exc}") from exc
+        raise errors.CosimError(
+            f"entry point '{name}' of group '{group}' ({ep.value}) cannot be loaded: {type(exc).__name__}: {exc}"
+        ) from exc
 
 
 def load(group: str) -> dict[str, Any]:
@@ -111,8 +128,10 @@ class DefaultSystem(Protocol):
 
 
 def _no_project_fmu(name: str, build_dir: Path | None = None) -> Path:
-    raise errors.FmuError(f"'project:{name}': no installed application provides project FMUs "
-                          "(entry point 'default' of group 'slungload.system')")
+    raise errors.FmuError(
+        f"'project:{name}': no installed application provides project FMUs "
+        "(entry point 'default' of group 'slungload.system')"
+    )
 
 
 class NoDefaultSystem:
@@ -159,6 +178,8 @@ def default_scenario() -> Path:
     """
     path = getattr(default_system(), "DEFAULT_SCENARIO", None)
     if path is None:
-        raise errors.ScenarioError("no default scenario: no installed application declares one "
-                                   "(entry point 'default' of group 'slungload.system'); give a scenario file")
+        raise errors.ScenarioError(
+            "no default scenario: no installed application declares one "
+            "(entry point 'default' of group 'slungload.system'); give a scenario file"
+        )
     return Path(path)

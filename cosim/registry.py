@@ -9,8 +9,15 @@ from typing import Any, Protocol
 from . import errors, plugins
 from .blocks import Block
 
-__all__ = ["ControllerFactory", "register_controller", "make_controller", "controller_names", "is_code_reference",
-           "ENTRY_POINT_GROUP", "CodeNotAllowedError"]
+__all__ = [
+    "ControllerFactory",
+    "register_controller",
+    "make_controller",
+    "controller_names",
+    "is_code_reference",
+    "ENTRY_POINT_GROUP",
+    "CodeNotAllowedError",
+]
 
 #: Installed packages may declare controllers under this entry-point group (``name = "pkg.mod:factory"``).
 ENTRY_POINT_GROUP = "slungload.controllers"
@@ -88,7 +95,8 @@ def _lookup(name: str, allow_code: bool) -> ControllerFactory | None:
             raise CodeNotAllowedError(
                 f"controller '{name}' names Python code to import; a scenario loads code only when "
                 "allowed (slungload run --allow-code, or SLUNGLOAD_ALLOW_CODE=1); an installed package "
-                f"can instead declare it under the entry-point group '{ENTRY_POINT_GROUP}'")
+                f"can instead declare it under the entry-point group '{ENTRY_POINT_GROUP}'"
+            )
         module, _, attr = name.partition(":")
         try:
             obj: Callable[..., Block] = getattr(importlib.import_module(module), attr)

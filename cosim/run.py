@@ -52,8 +52,9 @@ class RunOutcome:
         return self.result.status in ("ok", "terminated") and all(o.passed for o in self.expectations)
 
 
-def validate_scenarios(paths: list[str | Path], build_dir: Path | None = None,
-                       notes: dict[str, list[str]] | None = None) -> dict[str, list[str]]:
+def validate_scenarios(
+    paths: list[str | Path], build_dir: Path | None = None, notes: dict[str, list[str]] | None = None
+) -> dict[str, list[str]]:
     """Validate each file (schema, then the system it sets up, without running); problems per file.
 
     Every file is reported, whatever an earlier one held. No code named by a scenario is imported
@@ -158,8 +159,13 @@ def _finalizing_codes() -> set[Any]:
     from .master import Master
     from .taps import Tap
 
-    return {Master._finish.__code__, McapLogger.close.__code__, McapLogger.flush.__code__,
-            McapLogger.__call__.__code__, Tap.flush.__code__}
+    return {
+        Master._finish.__code__,
+        McapLogger.close.__code__,
+        McapLogger.flush.__code__,
+        McapLogger.__call__.__code__,
+        Tap.flush.__code__,
+    }
 
 
 _FINALIZING: set[Any] = set()
@@ -173,8 +179,9 @@ def _signals_as_interrupts() -> Iterator[_Signals]:
         return
     if not _FINALIZING:
         _FINALIZING.update(_finalizing_codes())
-    sigs = [s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None))
-            if s is not None]
+    sigs = [
+        s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s is not None
+    ]
     old = {s: signal.signal(s, state.handler) for s in sigs}
     try:
         yield state
@@ -240,8 +247,10 @@ def run_scenario(
         sc = asm.scenario
     else:
         if step is not None or duration is not None:
-            raise errors.ScenarioError(f"{scenario}: step and duration overrides apply to SSP systems only; "
-                                       "a scenario sets them under simulation:")
+            raise errors.ScenarioError(
+                f"{scenario}: step and duration overrides apply to SSP systems only; "
+                "a scenario sets them under simulation:"
+            )
         sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         asm = assemble(sc, build_dir, allow_code=allow_code)
     folder = RunFolder(out_dir, run_id or new_run_id())
@@ -253,23 +262,43 @@ def run_scenario(
             folder.close()
 
 
-def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable[[int, int], None] | None,
-              plots: bool, sig: _Signals, build_dir: Path | None) -> RunOutcome:
+def _run_into(
+    folder: RunFolder,
+    sc: Scenario,
+    asm: Assembly,
+    progress: Callable[[int, int], None] | None,
+    plots: bool,
+    sig: _Signals,
+    build_dir: Path | None,
+) -> RunOutcome:
     out = folder.path
     files = {"mcap": out / "run.mcap", "kpis": out / "kpis.json", "timing": out / "timing.json"}
     log_cfg = sc.data.get("logging") or {}
     t0 = asm.master.t0
-    sig.armed = False   # a signal while the log is created waits for the run to start
-    logger = _RunLogger(sig, out / PARTIAL_MCAP, asm.master.names, log_cfg.get("blocks"), extra=_channels(asm),
-                        stream=folder.create(PARTIAL_MCAP), epoch=min(t0, 0.0),
-                        metadata={"name": sc.name, "file": str(sc.path or ""), "step": repr(asm.step),
-                                  "duration": repr(sc.data["simulation"]["duration"]), "t0": repr(t0),
-                                  "run_id": folder.run_id},
-                        setup_log=asm.master.setup_log, t0=t0)
+    sig.armed = False  # a signal while the log is created waits for the run to start
+    logger = _RunLogger(
+        sig,
+        out / PARTIAL_MCAP,
+        asm.master.names,
+        log_cfg.get("blocks"),
+        extra=_channels(asm),
+        stream=folder.create(PARTIAL_MCAP),
+        epoch=min(t0, 0.0),
+        metadata={
+            "name": sc.name,
+            "file": str(sc.path or ""),
+            "step": repr(asm.step),
+            "duration": repr(sc.data["simulation"]["duration"]),
+            "t0": repr(t0),
+            "run_id": folder.run_id,
+        },
+        setup_log=asm.master.setup_log,
+        t0=t0,
+    )
     asm.master.listeners.append(logger)
     recorder = FullRateRecorder(asm.master, spill_dir=str(out))
     recorder.sinks.append(logger.full_rate_sink(recorder.names))
-    logger.before_flush.append(recorder.tap.flush)   # a killed run's log keeps the KPIs' rows as far as its record
+    logger.before_flush.append(recorder.tap.flush)  # a killed run's log keeps the KPIs' rows as far as its record
     failure: BaseException | None = None
     try:
         sig.armed = True
@@ -280,31 +309,47 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
         partial: Result | None = getattr(exc, "result", None)
         if partial is None:
             status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
-            partial = Result(asm.master.names, np.empty(0), np.empty((0, len(asm.master.names))), status=status,
-                             error=f"{type(exc).__name__}: {exc}")
+            partial = Result(
+                asm.master.names,
+                np.empty(0),
+                np.empty((0, len(asm.master.names))),
+                status=status,
+                error=f"{type(exc).__name__}: {exc}",
+            )
         result = partial
-    sig.armed = False   # from here on a signal waits until every file is complete
-    if result.time.size > logger.records:   # interrupted between recording an instant and logging it
+    sig.armed = False  # from here on a signal waits until every file is complete
+    if result.time.size > logger.records:  # interrupted between recording an instant and logging it
         result.time, result.values = result.time[: logger.records], result.values[: logger.records]
     logger.close(result.status, result.error)
     folder.commit(out / PARTIAL_MCAP, "run.mcap")
     kpis = {"run_id": folder.run_id, **compute_kpis(recorder.finish(result))}
-    outcomes = (evaluate(sc.data.get("expect", []) or [], result, kpis, folder=sc.folder,
-                         runner=lambda p: _compared_run(p, build_dir)) if failure is None else [])
+    outcomes = (
+        evaluate(
+            sc.data.get("expect", []) or [],
+            result,
+            kpis,
+            folder=sc.folder,
+            runner=lambda p: _compared_run(p, build_dir),
+        )
+        if failure is None
+        else []
+    )
     folder.write_json("kpis.json", kpis)
     folder.write_json("timing.json", _timing(result, sc.name, asm, folder.run_id, terminated=result.terminated))
     plot_run = plugins.load_one("slungload.plots", "run") if plots else None
     if plot_run is not None:
         fh, tmp = folder.temp("plots.png")
         with fh:
-            png = plot_run(result, fh, f"{sc.name}: {sc.data.get('description', '')}",
-                           metadata={"run_id": folder.run_id})
+            png = plot_run(
+                result, fh, f"{sc.name}: {sc.data.get('description', '')}", metadata={"run_id": folder.run_id}
+            )
         if png is not None:
             files["plots"] = folder.commit(tmp, "plots.png")
         else:
             tmp.unlink(missing_ok=True)
-    outcome = RunOutcome(result, kpis, outcomes, files, setup_log=list(asm.master.setup_log),
-                         notes=list(asm.notes), run_id=folder.run_id)
+    outcome = RunOutcome(
+        result, kpis, outcomes, files, setup_log=list(asm.master.setup_log), notes=list(asm.notes), run_id=folder.run_id
+    )
     if failure is None and sig.pending is not None:
         failure = errors.Interrupted(sig.pending)
     if failure is not None:
@@ -318,13 +363,23 @@ def _run_into(folder: RunFolder, sc: Scenario, asm: Assembly, progress: Callable
 
 def _timing(result: Result, name: str, asm: Assembly | None, run_id: str, **extra: Any) -> dict[str, Any]:
     timing: dict[str, Any] = result.timing.as_dict()
-    timing.update({"scenario": name, "status": result.status, "run_id": run_id,
-                   "host": {"python": platform.python_version(), "fmpy": fmpy.__version__,
-                            "machine": platform.machine()}})
+    timing.update(
+        {
+            "scenario": name,
+            "status": result.status,
+            "run_id": run_id,
+            "host": {"python": platform.python_version(), "fmpy": fmpy.__version__, "machine": platform.machine()},
+        }
+    )
     if asm is not None:
-        timing.update({"base_step_s": asm.step,
-                       "blocks": {n: {"step_s": b.step_size, "ratio": asm.master.ratio[n]}
-                                  for n, b in asm.system.blocks.items()}})
+        timing.update(
+            {
+                "base_step_s": asm.step,
+                "blocks": {
+                    n: {"step_s": b.step_size, "ratio": asm.master.ratio[n]} for n, b in asm.system.blocks.items()
+                },
+            }
+        )
     timing.update(extra)
     return timing
 
@@ -374,9 +429,17 @@ def _recover_in(folder: RunFolder) -> Recovery:
     if src == partial or read_status(final) is None:
         fh, tmp = folder.temp("run.mcap")
         with fh:
-            info = recover_mcap(src, fh, {"status": INCOMPLETE, "error": (
-                "the run ended without finalizing its log (killed, out of memory or power loss); "
-                "recovered up to its last complete chunk")})
+            info = recover_mcap(
+                src,
+                fh,
+                {
+                    "status": INCOMPLETE,
+                    "error": (
+                        "the run ended without finalizing its log (killed, out of memory or power loss); "
+                        "recovered up to its last complete chunk"
+                    ),
+                },
+            )
             os.fsync(fh.fileno())
         dropped = info.dropped
         folder.commit(tmp, "run.mcap")
@@ -404,8 +467,9 @@ def _recover_in(folder: RunFolder) -> Recovery:
             result.timing.simulated_s = done
             known = math.isfinite(step) and step > 0
             result.timing.macro_steps = round(done / step) if known else 0
-            data = _timing(result, meta.get("name", ""), None, run_id, recovered=True,
-                           base_step_s=step if known else None)
+            data = _timing(
+                result, meta.get("name", ""), None, run_id, recovered=True, base_step_s=step if known else None
+            )
         folder.write_json(name, data)
         rebuilt.append(name)
     last = float(result.time[-1]) if result.time.size else None

@@ -15,8 +15,16 @@ import yaml
 from . import errors
 from .scenario_schema import scenario_schema
 
-__all__ = ["Scenario", "load_scenario", "parse_scenario", "read_text_file", "validate_document", "key_lines",
-           "MAX_SCENARIO_BYTES", "MAX_YAML_NODES"]
+__all__ = [
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+    "read_text_file",
+    "validate_document",
+    "key_lines",
+    "MAX_SCENARIO_BYTES",
+    "MAX_YAML_NODES",
+]
 
 #: Largest scenario file read (bytes): real ones are a few kilobytes.
 MAX_SCENARIO_BYTES = 256 * 1024
@@ -29,7 +37,8 @@ class _Loader(yaml.SafeLoader):
 
 
 _Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789"))
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"), list("-+0123456789")
+)
 
 
 def _expanded_size(node: yaml.Node, fname: str) -> int:
@@ -42,8 +51,10 @@ def _expanded_size(node: yaml.Node, fname: str) -> int:
         if key in memo:
             return memo[key]
         if key in on_path:
-            raise errors.ScenarioError(f"{fname}:{n.start_mark.line + 1}: a YAML alias refers to a node "
-                                       "that contains it (a recursive document)")
+            raise errors.ScenarioError(
+                f"{fname}:{n.start_mark.line + 1}: a YAML alias refers to a node "
+                "that contains it (a recursive document)"
+            )
         on_path.add(key)
         total = 1
         if isinstance(n, yaml.MappingNode):
@@ -117,8 +128,9 @@ def _dotted(path: Iterable[Any]) -> str:
     return out or "<top>"
 
 
-def _line_map(node: yaml.Node, prefix: tuple[Any, ...], out: dict[tuple[Any, ...], int], dups: list[str],
-              fname: str) -> None:
+def _line_map(
+    node: yaml.Node, prefix: tuple[Any, ...], out: dict[tuple[Any, ...], int], dups: list[str], fname: str
+) -> None:
     out.setdefault(prefix, node.start_mark.line + 1)
     if isinstance(node, yaml.MappingNode):
         seen: set[Any] = set()
@@ -168,8 +180,9 @@ def key_lines(node: yaml.Node | None, fname: str) -> tuple[dict[tuple[Any, ...],
     return lines, dups
 
 
-def validate_document(data: Any, lines: dict[tuple[Any, ...], int], fname: str,
-                      schema: dict[str, Any] | None = None) -> list[str]:
+def validate_document(
+    data: Any, lines: dict[tuple[Any, ...], int], fname: str, schema: dict[str, Any] | None = None
+) -> list[str]:
     """All schema problems of ``data``, each as ``file:line: key 'a.b': what was expected``.
 
     ``schema`` is the scenario schema (:func:`~cosim.scenario_schema.scenario_schema`, with the
@@ -198,14 +211,19 @@ def validate_document(data: Any, lines: dict[tuple[Any, ...], int], fname: str,
             continue
         if "propertyNames" in err.schema_path:
             kp = path + (err.instance,)
-            problems.append((line_of(kp), f"{fname}:{line_of(kp)}: key '{_dotted(kp)}': expected 'block.port' "
-                                          f"(for example 'plant.m_load')"))
+            problems.append(
+                (
+                    line_of(kp),
+                    f"{fname}:{line_of(kp)}: key '{_dotted(kp)}': expected 'block.port' (for example 'plant.m_load')",
+                )
+            )
             continue
         problems.append((line_of(path), f"{fname}:{line_of(path)}: key '{_dotted(path)}': {_explain(err)}"))
     for path, value in _numbers(data, ()):
         if not math.isfinite(value):
-            problems.append((line_of(path), f"{fname}:{line_of(path)}: key '{_dotted(path)}': {value!r} is not a "
-                                            "finite number"))
+            problems.append(
+                (line_of(path), f"{fname}:{line_of(path)}: key '{_dotted(path)}': {value!r} is not a finite number")
+            )
     return [p for _, p in sorted(problems)]
 
 
@@ -236,8 +254,9 @@ def _explain(err: jsonschema.ValidationError) -> str:
     if err.validator == "required":
         return err.message.replace("is a required property", "is required")
     if err.validator == "type":
-        return (f"expected {expected}, got {type(err.instance).__name__} {err.instance!r}"
-                + _numeric_string(err.instance))
+        return f"expected {expected}, got {type(err.instance).__name__} {err.instance!r}" + _numeric_string(
+            err.instance
+        )
     if err.validator == "enum":
         return f"expected one of {', '.join(map(str, expected))}, got {err.instance!r}"
     if err.validator == "oneOf" and isinstance(err.instance, dict):
@@ -275,15 +294,18 @@ def parse_scenario(text: str, path: str | Path | None = None) -> Scenario:
     """
     fname = str(path) if path is not None else "<scenario>"
     if len(text) > MAX_SCENARIO_BYTES:
-        raise errors.ScenarioError(f"{fname}: {len(text)} characters, above the limit of {MAX_SCENARIO_BYTES} "
-                                   "for a scenario (cosim.scenario.MAX_SCENARIO_BYTES)")
+        raise errors.ScenarioError(
+            f"{fname}: {len(text)} characters, above the limit of {MAX_SCENARIO_BYTES} "
+            "for a scenario (cosim.scenario.MAX_SCENARIO_BYTES)"
+        )
     loader = _Loader(text)
     try:
         node = loader.get_single_node()
         if node is not None and _expanded_size(node, fname) > MAX_YAML_NODES:
             raise errors.ScenarioError(
                 f"{fname}: the document expands to more than {MAX_YAML_NODES} YAML nodes with its aliases "
-                "expanded (cosim.scenario.MAX_YAML_NODES): an alias bomb, or far more than a scenario needs")
+                "expanded (cosim.scenario.MAX_YAML_NODES): an alias bomb, or far more than a scenario needs"
+            )
         data = loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -329,8 +351,10 @@ def read_text_file(path: Path, kind: str) -> str:
     try:
         size = path.stat().st_size
         if size > MAX_SCENARIO_BYTES:
-            raise errors.ScenarioError(f"{path}: {size} bytes, above the limit of {MAX_SCENARIO_BYTES} bytes "
-                                       f"for a {kind} file (cosim.scenario.MAX_SCENARIO_BYTES)")
+            raise errors.ScenarioError(
+                f"{path}: {size} bytes, above the limit of {MAX_SCENARIO_BYTES} bytes "
+                f"for a {kind} file (cosim.scenario.MAX_SCENARIO_BYTES)"
+            )
         with path.open("rb") as fh:
             raw = fh.read(MAX_SCENARIO_BYTES + 1)
     except OSError as exc:
@@ -341,5 +365,7 @@ def read_text_file(path: Path, kind: str) -> str:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
-        raise errors.ScenarioError(f"{path}:{line}: not a text file in UTF-8: byte 0x{raw[exc.start]:02x} at "
-                                   f"offset {exc.start} (a {kind} is a YAML text file)") from None
+        raise errors.ScenarioError(
+            f"{path}:{line}: not a text file in UTF-8: byte 0x{raw[exc.start]:02x} at "
+            f"offset {exc.start} (a {kind} is a YAML text file)"
+        ) from None

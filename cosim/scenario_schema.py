@@ -20,15 +20,22 @@ _PORT = {"type": "string", "pattern": r"^[^.\s]+\.\S+$"}
 
 
 def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
-    return {"type": "object", "properties": properties, "required": list(required), "additionalProperties": False,
-            **extra}
+    return {
+        "type": "object",
+        "properties": properties,
+        "required": list(required),
+        "additionalProperties": False,
+        **extra,
+    }
 
 
 _MAPPING_ENTRY = {
     "oneOf": [
         {"type": "string"},
-        _obj({"variable": {"type": "string"}, "scale": {"type": "number", "not": {"const": 0}}, "offset": _NUM},
-             ("variable",)),
+        _obj(
+            {"variable": {"type": "string"}, "scale": {"type": "number", "not": {"const": 0}}, "offset": _NUM},
+            ("variable",),
+        ),
     ]
 }
 
@@ -42,10 +49,19 @@ _BLOCK = _obj(
         "parameters": {"type": "object", "additionalProperties": _VEC},
         "feedthrough": {"type": "boolean"},
         "allow_execution_tool": {"type": "boolean"},
-        "interface": {"enum": ["co_simulation", "model_exchange"],
-                      "description": "for an FMU that offers both; default: co_simulation if offered"},
-        "solver": _obj({"method": {"enum": ["cvode_bdf", "cvode_adams"]}, "rtol": _POS, "atol": _POS,
-                        "max_step": _POS, "max_num_steps": {"type": "integer", "minimum": 1}}),
+        "interface": {
+            "enum": ["co_simulation", "model_exchange"],
+            "description": "for an FMU that offers both; default: co_simulation if offered",
+        },
+        "solver": _obj(
+            {
+                "method": {"enum": ["cvode_bdf", "cvode_adams"]},
+                "rtol": _POS,
+                "atol": _POS,
+                "max_step": _POS,
+                "max_num_steps": {"type": "integer", "minimum": 1},
+            }
+        ),
     },
     (),
     oneOf=[{"required": ["fmu"]}, {"required": ["python"]}],
@@ -65,8 +81,11 @@ _EXPECT = _obj(
         "eq": {"type": ["number", "boolean", "string"]},
         "tol": {"type": "number", "minimum": 0},
         "note": {"type": "string"},
-        "compare": {"type": "string", "minLength": 1,
-                    "description": "another scenario file: the bounds apply to ours / theirs"},
+        "compare": {
+            "type": "string",
+            "minLength": 1,
+            "description": "another scenario file: the bounds apply to ours / theirs",
+        },
     },
     (),
     oneOf=[{"required": ["signal"]}, {"required": ["kpi"]}],
@@ -78,8 +97,11 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
         "name": {"type": "string", "minLength": 1},
         "description": {"type": "string"},
         "seed": {"type": "integer", "minimum": 0},
-        "requires": {"type": "array", "items": {"type": "string"},
-                     "description": "Python distributions the scenario needs (an optional extra)"},
+        "requires": {
+            "type": "array",
+            "items": {"type": "string"},
+            "description": "Python distributions the scenario needs (an optional extra)",
+        },
         "simulation": _obj({"duration": _POS, "step": _POS, "t0": _NUM}, ("duration",)),
         "system": _obj(
             {
@@ -109,7 +131,7 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
             "items": _obj(
                 {
                     "kind": {"enum": ["wind", "signal"]},
-                    "body": {"type": "string", "minLength": 1},   # the default system's DISTURBANCE_PORTS
+                    "body": {"type": "string", "minLength": 1},  # the default system's DISTURBANCE_PORTS
                     "port": _PORT,
                     "profile": {"enum": ["constant", "step", "ramp"]},
                     "value": _VEC,
@@ -123,15 +145,23 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
         "events": {
             "type": "array",
             "items": _obj(
-                {"at": {"type": "number", "minimum": 0}, "set": {"type": "object", "minProperties": 1,
-                                                                 "propertyNames": _PORT,
-                                                                 "additionalProperties": _VEC}},
+                {
+                    "at": {"type": "number", "minimum": 0},
+                    "set": {"type": "object", "minProperties": 1, "propertyNames": _PORT, "additionalProperties": _VEC},
+                },
                 ("at", "set"),
             ),
         },
-        "logging": _obj({"rate": {"type": "number", "minimum": 0,
-                                  "description": "records per simulated second; 0: no record (KPIs unaffected)"},
-                         "blocks": {"type": "array", "items": {"type": "string"}}}),
+        "logging": _obj(
+            {
+                "rate": {
+                    "type": "number",
+                    "minimum": 0,
+                    "description": "records per simulated second; 0: no record (KPIs unaffected)",
+                },
+                "blocks": {"type": "array", "items": {"type": "string"}},
+            }
+        ),
         "expect": {"type": "array", "items": _EXPECT},
     },
     ("name", "simulation"),
@@ -160,8 +190,11 @@ def scenario_schema() -> dict[str, Any]:
     sections = getattr(default_system(), "SCENARIO_SECTIONS", None) or {}
     core = SCENARIO_SCHEMA["properties"]
     problems = [f"section '{k}': a core scenario key of the engine" for k in sections if k in core]
-    problems += [f"section '{k}': its schema must be a mapping, got {type(v).__name__}"
-                 for k, v in sections.items() if not isinstance(v, dict)]
+    problems += [
+        f"section '{k}': its schema must be a mapping, got {type(v).__name__}"
+        for k, v in sections.items()
+        if not isinstance(v, dict)
+    ]
     if problems:
         raise errors.CosimError("the default system's SCENARIO_SECTIONS cannot extend the scenario schema", problems)
     if not sections:

@@ -45,13 +45,34 @@ BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 _FMU_TYPE = "application/x-fmu-sharedlibrary"
 _PSET_TYPE = "application/x-ssp-parameter-set"
 _OSP_TYPE = "com.opensimulationplatform"
-KIND_CAUSALITY = {"input": "input", "output": "output", "parameter": "parameter",
-                   "calculatedParameter": "calculatedParameter"}
+KIND_CAUSALITY = {
+    "input": "input",
+    "output": "output",
+    "parameter": "parameter",
+    "calculatedParameter": "calculatedParameter",
+}
 #: Connector types (SSP 1.0's Real and Integer, SSP 2.0's Float64, Int32, Int64) -> FMU variable types.
-TYPES = {"Real": ("Real", "Float64"), "Float64": ("Real", "Float64"), "Integer": ("Integer", "Int32"),
-          "Int32": ("Integer", "Int32"), "Int64": ("Int64",), "Boolean": ("Boolean",)}
-_OTHERTYPES = ("String", "Enumeration", "Binary", "Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32",
-                "UInt64", "Clock")
+TYPES = {
+    "Real": ("Real", "Float64"),
+    "Float64": ("Real", "Float64"),
+    "Integer": ("Integer", "Int32"),
+    "Int32": ("Integer", "Int32"),
+    "Int64": ("Int64",),
+    "Boolean": ("Boolean",),
+}
+_OTHERTYPES = (
+    "String",
+    "Enumeration",
+    "Binary",
+    "Float32",
+    "Int8",
+    "UInt8",
+    "Int16",
+    "UInt16",
+    "UInt32",
+    "UInt64",
+    "Clock",
+)
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -76,8 +97,9 @@ def parse_xml(data: bytes, where: str) -> Any:
     """
     from lxml import etree
 
-    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False,
-                             remove_comments=True)
+    parser = etree.XMLParser(
+        resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False, remove_comments=True
+    )
     try:
         return etree.fromstring(data, parser)
     except etree.XMLSyntaxError as exc:
@@ -134,8 +156,12 @@ def _unit_from_xml(el: Any) -> Unit:
     bu = el.find(_q("ssc", "BaseUnit"))
     if bu is None:
         return Unit(el.get("name"), (0,) * len(BASE_UNITS))
-    return Unit(el.get("name"), tuple(int(bu.get(k, "0")) for k in BASE_UNITS),
-                float(bu.get("factor", "1")), float(bu.get("offset", "0")))
+    return Unit(
+        el.get("name"),
+        tuple(int(bu.get(k, "0")) for k in BASE_UNITS),
+        float(bu.get("factor", "1")),
+        float(bu.get("offset", "0")),
+    )
 
 
 def fmu_units(md: Any) -> dict[str, Unit]:
@@ -146,8 +172,9 @@ def fmu_units(md: Any) -> dict[str, Unit]:
         if b is None:
             out[u.name] = Unit(u.name, (0,) * len(BASE_UNITS))
         else:
-            out[u.name] = Unit(u.name, tuple(int(getattr(b, k, 0) or 0) for k in BASE_UNITS),
-                               float(b.factor), float(b.offset))
+            out[u.name] = Unit(
+                u.name, tuple(int(getattr(b, k, 0) or 0) for k in BASE_UNITS), float(b.factor), float(b.offset)
+            )
     return out
 
 
@@ -169,11 +196,13 @@ def unit_conversion(src: Unit, dst: Unit) -> tuple[float, float]:
     True
     """
     if src.exponents != dst.exponents:
+
         def show(u: Unit) -> str:
             return "*".join(f"{b}^{e}" for b, e in zip(BASE_UNITS, u.exponents) if e) or "1"
 
         raise errors.ScenarioError(
-            f"units '{src.name}' ({show(src)}) and '{dst.name}' ({show(dst)}) are not convertible")
+            f"units '{src.name}' ({show(src)}) and '{dst.name}' ({show(dst)}) are not convertible"
+        )
     return dst.factor / src.factor, (dst.offset - src.offset) / src.factor
 
 
@@ -246,9 +275,9 @@ class _Reader:
     """One SSD (and the SSV files it names), problems collected as it goes."""
 
     def __init__(self, label: str, read: Any, resolve: Any) -> None:
-        self.label = label            # "x.ssp!SystemStructure.ssd" or "x.ssd"
-        self.read = read              # relative path -> bytes (or None when missing)
-        self.resolve = resolve        # relative path -> Path of an FMU on disk (or None)
+        self.label = label  # "x.ssp!SystemStructure.ssd" or "x.ssd"
+        self.read = read  # relative path -> bytes (or None when missing)
+        self.resolve = resolve  # relative path -> Path of an FMU on disk (or None)
         self.problems: list[str] = []
         self.units: dict[str, Unit] = {}
 
@@ -283,13 +312,21 @@ class _Reader:
             if n[4:] in TYPES and n.startswith("ssc:"):
                 typ, unit = n[4:], child.get("unit")
             elif n[4:] in _OTHERTYPES and n.startswith("ssc:"):
-                self.problems.append(self.at(child, f"connector '{el.get('name')}': type {n[4:]} is not supported "
-                                                    f"({', '.join(TYPES)} are)"))
+                self.problems.append(
+                    self.at(
+                        child, f"connector '{el.get('name')}': type {n[4:]} is not supported ({', '.join(TYPES)} are)"
+                    )
+                )
             elif n == "ssc:Annotations" or n.endswith("Geometry") or n == "ssd:Annotations":
                 continue
         if kind not in KIND_CAUSALITY:
-            self.problems.append(self.at(el, f"connector '{el.get('name')}': kind '{kind}' is not supported "
-                                             f"(expected one of {', '.join(KIND_CAUSALITY)})"))
+            self.problems.append(
+                self.at(
+                    el,
+                    f"connector '{el.get('name')}': kind '{kind}' is not supported "
+                    f"(expected one of {', '.join(KIND_CAUSALITY)})",
+                )
+            )
         return SspConnector(el.get("name", ""), kind, typ, unit, el.sourceline)
 
     def parameter_set(self, pset: Any, where: str) -> dict[str, tuple[Any, str | None, str]]:
@@ -322,8 +359,10 @@ class _Reader:
                 else:
                     out[name] = (text in ("true", "1"), None, here)
             else:
-                self.problems.append(f"{here}: type {kind or '(none)'} is not supported "
-                                     "(Real, Float64, Integer, Int32, Int64 and Boolean are)")
+                self.problems.append(
+                    f"{here}: type {kind or '(none)'} is not supported "
+                    "(Real, Float64, Integer, Int32, Int64 and Boolean are)"
+                )
         return out
 
     def bindings(self, parent: Any, owner: str) -> dict[str, tuple[Any, str | None, str]]:
@@ -345,8 +384,9 @@ class _Reader:
             src = pb.get("source")
             inline = pb.find(_q("ssd", "ParameterValues"))
             if src is not None and inline is not None:
-                self.problems.append(self.at(pb, f"{owner}: a ParameterBinding has both source and inline "
-                                                 "ParameterValues"))
+                self.problems.append(
+                    self.at(pb, f"{owner}: a ParameterBinding has both source and inline ParameterValues")
+                )
                 continue
             if src is not None:
                 data = self.read(src)
@@ -367,13 +407,14 @@ class _Reader:
                     continue
                 pwhere = self.label
             else:
-                self.problems.append(self.at(pb, f"{owner}: a ParameterBinding with neither source nor "
-                                                 "ParameterValues"))
+                self.problems.append(
+                    self.at(pb, f"{owner}: a ParameterBinding with neither source nor ParameterValues")
+                )
                 continue
             for name, v in self.parameter_set(pset, pwhere).items():
                 if prefix and not name.startswith(prefix):
                     continue
-                out[name[len(prefix):]] = v     # later bindings override earlier ones
+                out[name[len(prefix) :]] = v  # later bindings override earlier ones
         return out
 
     def component(self, el: Any) -> SspComponent | None:
@@ -388,8 +429,13 @@ class _Reader:
         src = el.get("source", "")
         fmu = self.resolve(src)
         if _relative(src) is None:
-            self.problems.append(self.at(el, f"component '{name}': source '{src}': expected a relative path "
-                                             "(inside the .ssp, or beside the .ssd)"))
+            self.problems.append(
+                self.at(
+                    el,
+                    f"component '{name}': source '{src}': expected a relative path "
+                    "(inside the .ssp, or beside the .ssd)",
+                )
+            )
         elif fmu is None:
             self.problems.append(self.at(el, f"component '{name}': FMU '{src}' not found"))
         comp = SspComponent(name, fmu or Path(src), line=el.sourceline)
@@ -414,10 +460,14 @@ class _Reader:
         return None
 
     def connection(self, el: Any) -> SspConnection:
-        c = SspConnection(el.get("startElement"), el.get("startConnector", ""), el.get("endElement"),
-                          el.get("endConnector", ""),
-                          suppress_unit_conversion=el.get("suppressUnitConversion", "false") in ("true", "1"),
-                          line=el.sourceline)
+        c = SspConnection(
+            el.get("startElement"),
+            el.get("startConnector", ""),
+            el.get("endElement"),
+            el.get("endConnector", ""),
+            suppress_unit_conversion=el.get("suppressUnitConversion", "false") in ("true", "1"),
+            line=el.sourceline,
+        )
         for child in el:
             n = _local(child)
             if n == "ssc:LinearTransformation":
@@ -425,8 +475,11 @@ class _Reader:
                 c.offset = self.float_attr(child, "offset", 0.0)
                 if c.factor == 0.0:
                     self.problems.append(self.at(child, f"connection {c}: factor 0 is not invertible"))
-            elif n in ("ssc:BooleanMappingTransformation", "ssc:IntegerMappingTransformation",
-                       "ssc:EnumerationMappingTransformation"):
+            elif n in (
+                "ssc:BooleanMappingTransformation",
+                "ssc:IntegerMappingTransformation",
+                "ssc:EnumerationMappingTransformation",
+            ):
                 self.unsupported(child, f"connection {c}: {n[4:]}")
         return c
 
@@ -478,8 +531,10 @@ def load_ssp(path: str | Path) -> SspSystem:
             if bad:
                 raise errors.ScenarioError(f"{path}: archive entries outside the archive's folder (zip-slip)", bad)
             if "SystemStructure.ssd" not in names:
-                raise errors.ScenarioError(f"{path}: no SystemStructure.ssd at the archive's root "
-                                           f"(it has: {', '.join(sorted(names)) or 'nothing'})")
+                raise errors.ScenarioError(
+                    f"{path}: no SystemStructure.ssd at the archive's root "
+                    f"(it has: {', '.join(sorted(names)) or 'nothing'})"
+                )
             tmp = tempfile.mkdtemp(prefix="cosim-ssp-")
             zf.extractall(tmp)
         base = Path(tmp)
@@ -538,8 +593,13 @@ def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> Ss
             if comp.name in comps:
                 rd.problems.append(rd.at(el, f"component '{comp.name}' declared twice"))
             if not comp.name or "." in comp.name:
-                rd.problems.append(rd.at(el, f"component name '{comp.name}': expected a non-empty name without '.' "
-                                             "(it becomes the block name in 'block.port')"))
+                rd.problems.append(
+                    rd.at(
+                        el,
+                        f"component name '{comp.name}': expected a non-empty name without '.' "
+                        "(it becomes the block name in 'block.port')",
+                    )
+                )
             comps[comp.name] = comp
         elif n == "ssd:System":
             rd.unsupported(el, f"nested system '{el.get('name')}'")
@@ -559,8 +619,10 @@ def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> Ss
         if dot and elem in comps:
             comps[elem].parameters[var] = value
         else:
-            rd.problems.append(f"{value[2]}: a system-level parameter must be named 'component.variable' "
-                               f"of a component ({', '.join(comps) or 'none'})")
+            rd.problems.append(
+                f"{value[2]}: a system-level parameter must be named 'component.variable' "
+                f"of a component ({', '.join(comps) or 'none'})"
+            )
     connections = []
     cons = system.find(_q("ssd", "Connections"))
     for c in cons if cons is not None else []:
@@ -573,12 +635,16 @@ def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> Ss
         stop = rd.float_attr(de, "stopTime")
         ann = de.find(_q("ssd", "Annotations"))
         for a in ann if ann is not None else []:
-            alg = (a.find(f"{_q('osp', 'Algorithm')}/{_q('osp', 'FixedStepAlgorithm')}")
-                   if a.get("type") == _OSP_TYPE else None)
+            alg = (
+                a.find(f"{_q('osp', 'Algorithm')}/{_q('osp', 'FixedStepAlgorithm')}")
+                if a.get("type") == _OSP_TYPE
+                else None
+            )
             if alg is not None:
                 base_step = rd.float_attr(alg, "baseStepSize")
-    ssp = SspSystem(path, label, root.get("name", ""), version, comps, connections, sys_connectors, rd.units,
-                    start, stop, base_step)
+    ssp = SspSystem(
+        path, label, root.get("name", ""), version, comps, connections, sys_connectors, rd.units, start, stop, base_step
+    )
     problems.extend(rd.problems)
     problems.extend(_check_connections(ssp))
     if problems:
@@ -593,17 +659,25 @@ def _check_connections(ssp: SspSystem) -> list[str]:
         for elem, con, end in ((c.start_element, c.start_connector, "start"), (c.end_element, c.end_connector, "end")):
             if elem is None:
                 if con not in ssp.connectors:
-                    problems.append(f"{here}: the system has no connector '{con}' "
-                                    f"(system connectors: {', '.join(ssp.connectors) or 'none'})")
+                    problems.append(
+                        f"{here}: the system has no connector '{con}' "
+                        f"(system connectors: {', '.join(ssp.connectors) or 'none'})"
+                    )
                 continue
             comp = ssp.components.get(elem)
             if comp is None:
-                problems.append(f"{here}: {end}Element '{elem}' is no component of the system "
-                                f"(components: {', '.join(ssp.components) or 'none'})")
+                problems.append(
+                    f"{here}: {end}Element '{elem}' is no component of the system "
+                    f"(components: {', '.join(ssp.components) or 'none'})"
+                )
             elif con not in comp.connectors:
-                problems.append(f"{here}: component '{elem}' declares no connector '{con}' "
-                                "(every connected connector must be declared under its <ssd:Connectors>)")
+                problems.append(
+                    f"{here}: component '{elem}' declares no connector '{con}' "
+                    "(every connected connector must be declared under its <ssd:Connectors>)"
+                )
             elif comp.connectors[con].kind not in ("input", "output"):
-                problems.append(f"{here}: connector '{elem}.{con}' is a {comp.connectors[con].kind}; "
-                                "only inputs and outputs can be connected (bind parameters with ParameterBindings)")
+                problems.append(
+                    f"{here}: connector '{elem}.{con}' is a {comp.connectors[con].kind}; "
+                    "only inputs and outputs can be connected (bind parameters with ParameterBindings)"
+                )
     return problems

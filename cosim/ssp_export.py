@@ -15,7 +15,7 @@ from .ssp import BASE_UNITS, NS, parse_xml, validate_xml
 
 __all__ = ["SspExport", "export_ssp"]
 
-_ZIP_TIME = (1980, 1, 1, 0, 0, 0)   # fixed member times: the same system gives the same bytes
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # fixed member times: the same system gives the same bytes
 
 
 @dataclass
@@ -23,14 +23,14 @@ class SspExport:
     """What :func:`export_ssp` wrote: the archive, its components, and what stayed outside."""
 
     path: Path
-    components: dict[str, str] = field(default_factory=dict)     # block -> resources/x.fmu
-    inputs: list[str] = field(default_factory=list)              # system input connectors
-    outputs: list[str] = field(default_factory=list)             # system output connectors
-    outside: list[str] = field(default_factory=list)             # blocks that are not FMUs
+    components: dict[str, str] = field(default_factory=dict)  # block -> resources/x.fmu
+    inputs: list[str] = field(default_factory=list)  # system input connectors
+    outputs: list[str] = field(default_factory=list)  # system output connectors
+    outside: list[str] = field(default_factory=list)  # blocks that are not FMUs
 
 
 def _xml_attr(v: str) -> str:
-    return (v.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;"))
+    return v.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
 
 
 def _text(v: str) -> str:
@@ -77,15 +77,16 @@ def _value_el(v: Any, x: float) -> str:
         return f'<ssv:Integer value="{int(x)}"/>'
     if v.type == "Boolean":
         return f'<ssv:Boolean value="{"true" if x else "false"}"/>'
-    return f'<ssv:Real{_attrs(value=repr(float(x)), unit=_unit_of(v))}/>'
+    return f"<ssv:Real{_attrs(value=repr(float(x)), unit=_unit_of(v))}/>"
 
 
 def _ssv(name: str, block: FmuBlock, defs: dict[str, Any]) -> str:
     variables = block.info.variables
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0" '
-             f'name="{_xml_attr(name)}">',
-             "  <ssv:Parameters>"]
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0" name="{_xml_attr(name)}">',
+        "  <ssv:Parameters>",
+    ]
     used: set[str] = set()
     for ours, value in block.parameters.items():
         pm = block.mapping.get(ours)
@@ -104,8 +105,9 @@ def _ssv(name: str, block: FmuBlock, defs: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path | None = None,
-               system_connectors: bool = True) -> SspExport:
+def export_ssp(
+    scenario: str | Path | Scenario, out: str | Path, build_dir: Path | None = None, system_connectors: bool = True
+) -> SspExport:
     """Write the FMU part of ``scenario``'s system as the SSP 1.0 archive ``out``.
 
     Parameters
@@ -184,17 +186,21 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
             attrs = _attrs(startElement=w.src_block, startConnector=sv, endElement=w.dst_block, endConnector=dv)
             if (s1, o1) == (s2, o2):
                 conns.append(f"      <ssd:Connection{attrs}/>")
-            else:   # vendor_dst = (s1 * vendor_src + o1 - o2) / s2
+            else:  # vendor_dst = (s1 * vendor_src + o1 - o2) / s2
                 lt = _attrs(factor=repr(s1 / s2), offset=repr((o1 - o2) / s2))
-                conns.append(f'      <ssd:Connection{attrs} suppressUnitConversion="true">'
-                             f"<ssc:LinearTransformation{lt}/></ssd:Connection>")
+                conns.append(
+                    f'      <ssd:Connection{attrs} suppressUnitConversion="true">'
+                    f"<ssc:LinearTransformation{lt}/></ssd:Connection>"
+                )
         elif not system_connectors:
             continue
         elif d_fmu:
             dv, dpm = vendor(fmus[w.dst_block], w.dst_port)
             if dpm is not None and (dpm.scale, dpm.offset) != (1.0, 0.0):
-                raise errors.ScenarioError(f"{sc.where('system')}: wire {w}: the input is mapped with a scale or "
-                                           "offset; a system connector cannot carry it")
+                raise errors.ScenarioError(
+                    f"{sc.where('system')}: wire {w}: the input is mapped with a scale or "
+                    "offset; a system connector cannot carry it"
+                )
             cname = f"{w.src_block}.{w.src_port}"
             sys_in[cname] = fmus[w.dst_block].info.variables[dv]
             attrs = _attrs(startConnector=cname, endElement=w.dst_block, endConnector=dv)
@@ -202,8 +208,10 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
         elif s_fmu:
             sv, spm = vendor(fmus[w.src_block], w.src_port)
             if spm is not None and (spm.scale, spm.offset) != (1.0, 0.0):
-                raise errors.ScenarioError(f"{sc.where('system')}: wire {w}: the output is mapped with a scale or "
-                                           "offset; a system connector cannot carry it")
+                raise errors.ScenarioError(
+                    f"{sc.where('system')}: wire {w}: the output is mapped with a scale or "
+                    "offset; a system connector cannot carry it"
+                )
             cname = f"{w.dst_block}.{w.dst_port}"
             sys_out[cname] = fmus[w.src_block].info.variables[sv]
             attrs = _attrs(startElement=w.src_block, startConnector=sv, endConnector=cname)
@@ -214,17 +222,22 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
     t0 = float(sim.get("t0", 0.0))
     stop = t0 + float(sim["duration"])
     outside = ", ".join(result.outside) or "none"
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f"<!-- Written by slungload export-ssp from scenario '{_text(sc.name)}'. The FMU part of the system only: "
-             f"blocks that are not FMUs ({_text(outside)}) stay outside; their ports are this system's connectors, "
-             + ("named block.port, which this file leaves undriven. -->" if system_connectors else
-                "which this file leaves out (export-ssp without system connectors): those component inputs "
-                "are unconnected. -->"),
-             f'<ssd:SystemStructureDescription xmlns:ssd="{NS["ssd"]}" xmlns:ssc="{NS["ssc"]}" '
-             f'xmlns:ssv="{NS["ssv"]}" xmlns:osp="{NS["osp"]}" version="1.0" name="{_xml_attr(sc.name)}" '
-             f'generationTool="slungload export-ssp">',
-             f'  <ssd:System name="{_xml_attr(sc.name)}" '
-             f'description="{_xml_attr(f"FMU part of scenario {sc.name}; outside (not FMUs): {outside}")}">']
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f"<!-- Written by slungload export-ssp from scenario '{_text(sc.name)}'. The FMU part of the system only: "
+        f"blocks that are not FMUs ({_text(outside)}) stay outside; their ports are this system's connectors, "
+        + (
+            "named block.port, which this file leaves undriven. -->"
+            if system_connectors
+            else "which this file leaves out (export-ssp without system connectors): those component inputs "
+            "are unconnected. -->"
+        ),
+        f'<ssd:SystemStructureDescription xmlns:ssd="{NS["ssd"]}" xmlns:ssc="{NS["ssc"]}" '
+        f'xmlns:ssv="{NS["ssv"]}" xmlns:osp="{NS["osp"]}" version="1.0" name="{_xml_attr(sc.name)}" '
+        f'generationTool="slungload export-ssp">',
+        f'  <ssd:System name="{_xml_attr(sc.name)}" '
+        f'description="{_xml_attr(f"FMU part of scenario {sc.name}; outside (not FMUs): {outside}")}">',
+    ]
     if sys_in or sys_out:
         lines.append("    <ssd:Connectors>")
         for cname, v in sys_in.items():
@@ -236,8 +249,10 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
         lines.append("    </ssd:Connectors>")
     lines.append("    <ssd:Elements>")
     for name, b in fmus.items():
-        lines.append(f'      <ssd:Component name="{_xml_attr(name)}" type="application/x-fmu-sharedlibrary" '
-                     f'source="{_xml_attr(result.components[name])}" implementation="CoSimulation">')
+        lines.append(
+            f'      <ssd:Component name="{_xml_attr(name)}" type="application/x-fmu-sharedlibrary" '
+            f'source="{_xml_attr(result.components[name])}" implementation="CoSimulation">'
+        )
         variables = b.info.variables
         ports = [("input", p) for p in b.inputs] + [("output", p) for p in b.outputs]
         if ports:
@@ -246,20 +261,25 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
                 vn, _ = vendor(b, p)
                 v = variables[vn]
                 used_units.add(_unit_of(v) or "")
-                lines.append(f'          <ssd:Connector name="{_xml_attr(vn)}" kind="{kind}">'
-                             f'{_type_el(v)}</ssd:Connector>')
+                lines.append(
+                    f'          <ssd:Connector name="{_xml_attr(vn)}" kind="{kind}">{_type_el(v)}</ssd:Connector>'
+                )
             lines.append("        </ssd:Connectors>")
         if b.parameters:
             ssv = f"resources/{name}.ssv"
             files[ssv] = _ssv(name, b, unit_defs).encode()
-            lines += ["        <ssd:ParameterBindings>",
-                      f'          <ssd:ParameterBinding source="{_xml_attr(ssv)}"/>',
-                      "        </ssd:ParameterBindings>"]
-        lines += ["        <ssd:Annotations>",
-                  '          <ssc:Annotation type="com.opensimulationplatform">'
-                  f'<osp:StepSizeHint value="{b.step_size!r}"/></ssc:Annotation>',
-                  "        </ssd:Annotations>",
-                  "      </ssd:Component>"]
+            lines += [
+                "        <ssd:ParameterBindings>",
+                f'          <ssd:ParameterBinding source="{_xml_attr(ssv)}"/>',
+                "        </ssd:ParameterBindings>",
+            ]
+        lines += [
+            "        <ssd:Annotations>",
+            '          <ssc:Annotation type="com.opensimulationplatform">'
+            f'<osp:StepSizeHint value="{b.step_size!r}"/></ssc:Annotation>',
+            "        </ssd:Annotations>",
+            "      </ssd:Component>",
+        ]
     lines.append("    </ssd:Elements>")
     if conns:
         lines += ["    <ssd:Connections>", *conns, "    </ssd:Connections>"]
@@ -267,19 +287,21 @@ def export_ssp(scenario: str | Path | Scenario, out: str | Path, build_dir: Path
     units = _units_xml(used_units - {""}, unit_defs, "    ")
     if units:
         lines += ["  <ssd:Units>", *units, "  </ssd:Units>"]
-    lines += [f'  <ssd:DefaultExperiment startTime="{t0!r}" stopTime="{stop!r}">',
-              "    <ssd:Annotations>",
-              f'      <ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm>'
-              f'<osp:FixedStepAlgorithm baseStepSize="{asm.step!r}"/></osp:Algorithm></ssc:Annotation>',
-              "    </ssd:Annotations>",
-              "  </ssd:DefaultExperiment>",
-              "</ssd:SystemStructureDescription>"]
+    lines += [
+        f'  <ssd:DefaultExperiment startTime="{t0!r}" stopTime="{stop!r}">',
+        "    <ssd:Annotations>",
+        f'      <ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm>'
+        f'<osp:FixedStepAlgorithm baseStepSize="{asm.step!r}"/></osp:Algorithm></ssc:Annotation>',
+        "    </ssd:Annotations>",
+        "  </ssd:DefaultExperiment>",
+        "</ssd:SystemStructureDescription>",
+    ]
     ssd = ("\n".join(lines) + "\n").encode()
     problems = validate_xml(parse_xml(ssd, "SystemStructure.ssd"), "ssd", "SystemStructure.ssd")
     for name, data in files.items():
         if name.endswith(".ssv"):
             problems += validate_xml(parse_xml(data, name), "ssv", name)
-    if problems:   # a bug of this module, never of the scenario
+    if problems:  # a bug of this module, never of the scenario
         raise errors.CosimError("the SSD written does not follow the SSP 1.0 schema", problems)
     result.path.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(result.path, "w", zipfile.ZIP_DEFLATED) as zf:

@@ -69,8 +69,10 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     def unit_def(comp: str, unit: str, here: str) -> Unit | None:
         u = ssp.units.get(unit) or units_of_fmu.get(comp, {}).get(unit)
         if u is None:
-            problems.append(f"{here}: unit '{unit}' is not defined (neither in the SSD's or SSV's <ssc:Units> "
-                            f"nor in the FMU's UnitDefinitions)")
+            problems.append(
+                f"{here}: unit '{unit}' is not defined (neither in the SSD's or SSV's <ssc:Units> "
+                f"nor in the FMU's UnitDefinitions)"
+            )
         return u
 
     def conversion(comp_a: str, unit_a: str, comp_b: str, unit_b: str, here: str) -> tuple[float, float] | None:
@@ -103,8 +105,10 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
                 problems.append(f"{here}: type {con.type} but the FMU's variable is {v.type}")
             fu = _var_unit(v)
             if con.unit is not None and fu is not None and con.unit != fu:
-                problems.append(f"{here}: unit '{con.unit}' but the FMU declares '{fu}' for it "
-                                "(a conversion between a connector and its own FMU is not supported)")
+                problems.append(
+                    f"{here}: unit '{con.unit}' but the FMU declares '{fu}' for it "
+                    "(a conversion between a connector and its own FMU is not supported)"
+                )
             unit_of[(name, con.name)] = con.unit or fu
 
     mappings: dict[str, dict[str, dict[str, Any]]] = {n: {} for n in ssp.components}
@@ -113,8 +117,10 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
         here = f"{ssp.where(c.line)}: connection {c}"
         if c.start_element is None or c.end_element is None:
             if c.end_element is not None:
-                notes.append(f"{c}: the system input '{c.start_connector}' is not driven here; "
-                             f"'{c.end_element}.{c.end_connector}' holds its start value")
+                notes.append(
+                    f"{c}: the system input '{c.start_connector}' is not driven here; "
+                    f"'{c.end_element}.{c.end_connector}' holds its start value"
+                )
             else:
                 notes.append(f"{c}: a system output (the value is in the log as the component's port)")
             continue
@@ -135,8 +141,9 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
                 lt_offset = c.offset or 0.0
                 scale, offset = scale / c.factor, offset - scale * lt_offset / c.factor
                 lt = f", then LinearTransformation factor {c.factor!r}, offset {lt_offset!r}"
-            notes.append(f"{c}: converted from '{su}' to '{du}'{lt} "
-                         f"(ours = {scale!r} * vendor + {offset!r} at the input)")
+            notes.append(
+                f"{c}: converted from '{su}' to '{du}'{lt} (ours = {scale!r} * vendor + {offset!r} at the input)"
+            )
         elif c.factor is not None:
             # end = factor * start + offset, so start = end / factor - offset / factor
             scale, offset = 1.0 / c.factor, -(c.offset or 0.0) / c.factor
@@ -151,7 +158,7 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
         links.append((f"{c.start_element}.{c.start_connector}", f"{c.end_element}.{c.end_connector}"))
 
     params: dict[str, dict[str, float]] = {}
-    held: dict[str, dict[str, float]] = {}      # bound start values of inputs, held by a source block
+    held: dict[str, dict[str, float]] = {}  # bound start values of inputs, held by a source block
     driven = {dst for _, dst in links}
     for name, comp in ssp.components.items():
         info = infos.get(name)
@@ -164,8 +171,10 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
                 problems.append(f"{here}: component '{name}': the FMU {comp.fmu.name} has no variable '{pname}'")
                 continue
             if v.causality not in ("parameter", "input"):
-                problems.append(f"{here}: component '{name}': '{pname}' has causality '{v.causality}', "
-                                "expected a parameter (or an input's start value)")
+                problems.append(
+                    f"{here}: component '{name}': '{pname}' has causality '{v.causality}', "
+                    "expected a parameter (or an input's start value)"
+                )
                 continue
             x = float(value)
             fu = _var_unit(v)
@@ -195,8 +204,9 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     system = System()
     for name, comp in ssp.components.items():
         try:
-            system.add(FmuBlock(name, comp.fmu, comp.step or step, mapping=mappings[name] or None,
-                                parameters=params[name]))
+            system.add(
+                FmuBlock(name, comp.fmu, comp.step or step, mapping=mappings[name] or None, parameters=params[name])
+            )
         except errors.CosimError as exc:
             problems.append(f"{ssp.where(comp.line)}: component '{name}': {exc.message}")
             problems.extend(f"{ssp.where(comp.line)}: component '{name}': {p}" for p in exc.problems)
@@ -215,8 +225,9 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     return system, notes
 
 
-def assemble_ssp(path: str | Path, step: float | None = None, duration: float | None = None,
-                 log_rate: float = 100.0) -> Any:
+def assemble_ssp(
+    path: str | Path, step: float | None = None, duration: float | None = None, log_rate: float = 100.0
+) -> Any:
     """A ready :class:`~cosim.assemble.Assembly` for the system of an ``.ssp`` or ``.ssd``.
 
     Parameters
@@ -245,15 +256,21 @@ def assemble_ssp(path: str | Path, step: float | None = None, duration: float | 
     h = float(step if step is not None else (ssp.base_step or 1e-3))
     if duration is None:
         if ssp.stop_time is None:
-            raise errors.ScenarioError(f"{ssp.ssd}: no DefaultExperiment stopTime; give the duration "
-                                       "(slungload run FILE.ssp --duration SECONDS)")
+            raise errors.ScenarioError(
+                f"{ssp.ssd}: no DefaultExperiment stopTime; give the duration "
+                "(slungload run FILE.ssp --duration SECONDS)"
+            )
         duration = ssp.stop_time - ssp.start_time
     n_steps = round(duration / h)
     if n_steps <= 0 or abs(n_steps * h - duration) > 1e-9 * max(duration, h):
         raise errors.ScenarioError(f"{ssp.ssd}: duration {duration!r} s is not a positive multiple of the step {h!r} s")
     system, notes = build_system(ssp, h)
-    data = {"name": ssp.name or Path(path).stem, "description": f"SSP system '{ssp.name}' from {path}",
-            "simulation": {"duration": duration, "step": h, "t0": ssp.start_time}, "logging": {"rate": log_rate}}
+    data = {
+        "name": ssp.name or Path(path).stem,
+        "description": f"SSP system '{ssp.name}' from {path}",
+        "simulation": {"duration": duration, "step": h, "t0": ssp.start_time},
+        "logging": {"rate": log_rate},
+    }
     sc = Scenario(data, Path(path))
     try:
         master = Master(system, h, t0=ssp.start_time, log_every=max(1, round(1.0 / (log_rate * h))))

@@ -162,8 +162,9 @@ class System:
             other_kind = "input" if kind == "output" else "output"
             hint = f" ('{port}' is an {other_kind})" if resolve_ports(other, port) else ""
             bases = sorted({split_index(n)[0] for n in names})
-            problems.append(f"'{ref}': block '{bname}' has no {kind} '{port}'{hint} "
-                            f"({kind}s: {', '.join(bases) or 'none'})")
+            problems.append(
+                f"'{ref}': block '{bname}' has no {kind} '{port}'{hint} ({kind}s: {', '.join(bases) or 'none'})"
+            )
         return found
 
     def order(self, wires: list[Wire] | None = None) -> list[str]:
@@ -234,7 +235,7 @@ class System:
                     continue
                 s = state.get(nxt, 0)
                 if s == 1:
-                    cycle = path[path.index(nxt):] + [nxt]
+                    cycle = path[path.index(nxt) :] + [nxt]
                     raise errors.AlgebraicLoopError(f"algebraic loop: {' -> '.join(cycle)}")
                 if s == 0:
                     state[nxt] = 1

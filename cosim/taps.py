@@ -55,8 +55,12 @@ class Tap:
     [([0.0, 0.1], [[3.0, 1.0], [3.0, 1.0]]), ([0.2], [[3.0, 1.0]])]
     """
 
-    def __init__(self, indices: Sequence[int] | np.ndarray, consumer: Callable[[np.ndarray, np.ndarray], None],
-                 chunk: int = TAP_CHUNK) -> None:
+    def __init__(
+        self,
+        indices: Sequence[int] | np.ndarray,
+        consumer: Callable[[np.ndarray, np.ndarray], None],
+        chunk: int = TAP_CHUNK,
+    ) -> None:
         self.indices = np.asarray(indices, dtype=np.intp).reshape(-1)
         self.buf = np.empty((max(1, int(chunk)), self.indices.size))
         self.t = np.empty(self.buf.shape[0])
@@ -73,7 +77,7 @@ class Tap:
 
     def flush(self) -> None:
         """Hand the filled rows to the consumer and empty the buffer (nothing when it is empty)."""
-        n, self.n = self.n, 0   # emptied first: a flush the consumer causes finds nothing to hand on twice
+        n, self.n = self.n, 0  # emptied first: a flush the consumer causes finds nothing to hand on twice
         if n:
             self.consumer(self.t[:n], self.buf[:n])
 
@@ -127,8 +131,10 @@ def check(taps: Sequence[Any], n_signals: int) -> list[np.ndarray]:
             out.append(np.zeros(0, dtype=np.intp))
             continue
         idx = idx.astype(np.intp)
-        problems += [f"{name}: index {int(i)} is out of range: the master has {n} signals (indices -{n} .. {n - 1})"
-                     for i in idx[(idx < -n) | (idx >= n)]]
+        problems += [
+            f"{name}: index {int(i)} is out of range: the master has {n} signals (indices -{n} .. {n - 1})"
+            for i in idx[(idx < -n) | (idx >= n)]
+        ]
         bad = _layout(tap, idx.size)
         if bad is not None:
             problems.append(f"{name}: {bad}")
@@ -147,20 +153,33 @@ def replaced(j: int, tap: Any, first: tuple[np.ndarray, np.ndarray]) -> None:
     """Raise :class:`~cosim.errors.TapError` unless the ``buf`` and ``t`` tap ``j``'s flush left
     have the shape, dtype and layout of ``first`` (its arrays when the run started)."""
     for what, new, old in (("buf", tap.buf, first[0]), ("t", tap.t, first[1])):
-        if not (isinstance(new, np.ndarray) and new.shape == old.shape and new.dtype == old.dtype
-                and new.flags.c_contiguous == old.flags.c_contiguous and new.flags.writeable):
-            raise errors.TapError(f"{_name(j, tap)}: its flush replaced '{what}' ({_describe(old)}) by "
-                                  f"{_describe(new)}: fresh arrays must have the shape, dtype and layout of the first")
+        if not (
+            isinstance(new, np.ndarray)
+            and new.shape == old.shape
+            and new.dtype == old.dtype
+            and new.flags.c_contiguous == old.flags.c_contiguous
+            and new.flags.writeable
+        ):
+            raise errors.TapError(
+                f"{_name(j, tap)}: its flush replaced '{what}' ({_describe(old)}) by "
+                f"{_describe(new)}: fresh arrays must have the shape, dtype and layout of the first"
+            )
 
 
 def overflow(j: int, tap: Any) -> errors.TapError:
     """The error of tap ``j`` whose count ``n`` leaves no free row (a flush that did not reset it)."""
-    return errors.TapError(f"{_name(j, tap)}: its count n = {tap.n} is not in 0 .. {len(tap.t) - 1}: "
-                           f"its flush() must hand the rows on and reset n to 0")
+    return errors.TapError(
+        f"{_name(j, tap)}: its count n = {tap.n} is not in 0 .. {len(tap.t) - 1}: "
+        f"its flush() must hand the rows on and reset n to 0"
+    )
 
 
-def feeder(taps: Sequence[Any], signals: np.ndarray, indices: Sequence[np.ndarray] | None = None,
-           firsts: Sequence[tuple[np.ndarray, np.ndarray]] | None = None) -> Callable[[float], None] | None:
+def feeder(
+    taps: Sequence[Any],
+    signals: np.ndarray,
+    indices: Sequence[np.ndarray] | None = None,
+    firsts: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
+) -> Callable[[float], None] | None:
     """One call per macro step that feeds every tap from ``signals`` (``None`` without taps).
 
     ``indices``: each tap's, as :func:`check` returns them (default: the taps' own); ``firsts``:
@@ -184,11 +203,11 @@ def feeder(taps: Sequence[Any], signals: np.ndarray, indices: Sequence[np.ndarra
         tap, j = plan[0], plan[6]
         if tap.n < 0:
             raise overflow(j, tap)
-        if tap.buf is not plan[5] or tap.t is not plan[3]:   # a flush took fresh arrays
+        if tap.buf is not plan[5] or tap.t is not plan[3]:  # a flush took fresh arrays
             replaced(j, tap, first[j])
             plan[2:4], plan[5] = [list(tap.buf), tap.t], tap.buf
 
-    if len(plans) == 1:   # the usual case (the KPIs' one tap), without the loop
+    if len(plans) == 1:  # the usual case (the KPIs' one tap), without the loop
         plan = plans[0]
         tap, idx, rows, ts, chunk = plan[:5]
 

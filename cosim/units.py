@@ -139,8 +139,10 @@ def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
         return 1.0, 0.0
     if not (src.defined and dst.defined):
         missing = " and ".join(f"'{u.name}'" for u in (src, dst) if not u.defined)
-        raise ValueError(f"'{src.name}' and '{dst.name}' cannot be converted: {missing} has no definition "
-                         "(UnitDefinitions/Unit with a BaseUnit)")
+        raise ValueError(
+            f"'{src.name}' and '{dst.name}' cannot be converted: {missing} has no definition "
+            "(UnitDefinitions/Unit with a BaseUnit)"
+        )
     bad = [u.name for u in (src, dst) if not (math.isfinite(u.factor) and u.factor != 0.0 and math.isfinite(u.offset))]
     if bad:
         raise ValueError(f"'{bad[0]}' has a factor that is 0 or not finite, or an offset that is not finite")
@@ -148,9 +150,11 @@ def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
         raise ValueError(f"'{src.name}' ({src.base()}) and '{dst.name}' ({dst.base()}) are incompatible units")
     if src.relative != dst.relative and (src.offset or dst.offset):
         rel, ab = (src, dst) if src.relative else (dst, src)
-        raise ValueError(f"'{rel.name}' is a relativeQuantity (a difference, its offset ignored) and '{ab.name}' an "
-                         "absolute quantity, and an offset makes them differ: declare both relative or both absolute, "
-                         "or give the scale and offset by hand")
+        raise ValueError(
+            f"'{rel.name}' is a relativeQuantity (a difference, its offset ignored) and '{ab.name}' an "
+            "absolute quantity, and an offset makes them differ: declare both relative or both absolute, "
+            "or give the scale and offset by hand"
+        )
     relative = src.relative and dst.relative
     so, do = (0.0, 0.0) if relative else (src.offset, dst.offset)
     if dst.factor == 1.0 and do == 0.0:
@@ -237,8 +241,9 @@ def plan_mapping(
     mapped_vendor = {pm.variable for pm in mapping.values()}
     plan: dict[str, PortMap] = dict(mapping)
     problems: list[str] = []
-    names = list(mapping) + [n for n, v in variables.items()
-                             if n not in mapping and n not in mapped_vendor and v.causality in causalities]
+    names = list(mapping) + [
+        n for n, v in variables.items() if n not in mapping and n not in mapped_vendor and v.causality in causalities
+    ]
     for port in names:
         pm = plan.get(port) or PortMap(port)
         var = variables.get(pm.variable)
@@ -260,32 +265,40 @@ def plan_mapping(
                     units_say = f" (the units would give factor {_fmt(fac)}, offset {_fmt(off)})"
                 except ValueError:
                     units_say = " (the declared units do not convert)"
-            note = (f"{block}.{port}{star}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
-                    f"'{pm.variable}{star}' [{_label(vendor)}] -> our "
-                    f"[{target.name if target else 'unit unknown'}]{units_say}{count}")
+            note = (
+                f"{block}.{port}{star}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
+                f"'{pm.variable}{star}' [{_label(vendor)}] -> our "
+                f"[{target.name if target else 'unit unknown'}]{units_say}{count}"
+            )
             plan[port] = replace(pm, unit=target, note=note)
             continue
         output = var.causality == "output"
         ends = (f"'{pm.variable}{star}' of the FMU", f"our '{block}.{port}{star}'")
         src, dst = ends if output else ends[::-1]
         if target is None and ours_say and vendor is not None:
-            problems.append(f"block '{block}': our ports '{block}.{port}{star}' are in {ours_say} and the FMU's "
-                            f"'{pm.variable}' in {vendor.name}: an array variable has one unit, so its elements "
-                            f"convert alike{count}")
+            problems.append(
+                f"block '{block}': our ports '{block}.{port}{star}' are in {ours_say} and the FMU's "
+                f"'{pm.variable}' in {vendor.name}: an array variable has one unit, so its elements "
+                f"convert alike{count}"
+            )
             continue
         if target is None and not ours_say:
             continue
         if vendor is None:
-            note = (f"{src} -> {dst}: '{pm.variable}' has no unit, ours is "
-                    f"{target.name if target else ours_say}: no conversion{count}")
+            note = (
+                f"{src} -> {dst}: '{pm.variable}' has no unit, ours is "
+                f"{target.name if target else ours_say}: no conversion{count}"
+            )
             plan[port] = replace(pm, note=note)
             continue
         assert target is not None
         try:
             scale, offset = linear_map(vendor, target)
         except ValueError as exc:
-            problems.append(f"block '{block}': our port '{block}.{port}{star}' is in {target.name} and the FMU's "
-                            f"'{pm.variable}{star}' in {vendor.name}: {exc}{count}")
+            problems.append(
+                f"block '{block}': our port '{block}.{port}{star}' is in {target.name} and the FMU's "
+                f"'{pm.variable}{star}' in {vendor.name}: {exc}{count}"
+            )
             continue
         if (scale, offset) == (1.0, 0.0):
             if port in mapping:
@@ -328,7 +341,7 @@ def _port_map(mapping: Mapping[str, PortMap], variables: Mapping[str, Any], port
     if pm is None and "[" in port:
         whole = mapping.get(_base(port))
         if whole is not None and getattr(variables.get(whole.variable), "dimensions", None):
-            pm = replace(whole, variable=whole.variable + port[len(_base(port)):], note="")
+            pm = replace(whole, variable=whole.variable + port[len(_base(port)) :], note="")
     return pm
 
 
@@ -414,8 +427,11 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
         raise errors.ConnectionError("connections between incompatible units", problems)
     for key, ws in groups.items():
         first = ws[0]
-        ends = (f"{first.src_block}.{first.src_port} -> {first.dst_block}.{first.dst_port}" if len(ws) == 1 else
-                f"{key[1]}.{key[2]} -> {key[3]}.{key[4]} ({len(ws)} wires)")
+        ends = (
+            f"{first.src_block}.{first.src_port} -> {first.dst_block}.{first.dst_port}"
+            if len(ws) == 1
+            else f"{key[1]}.{key[2]} -> {key[3]}.{key[4]} ({len(ws)} wires)"
+        )
         if key[0] == "conv":
             log.append(f"{ends}: {key[5]} -> {key[6]}, factor {_fmt(key[7])}, offset {_fmt(key[8])}")
         else:

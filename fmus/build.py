@@ -53,8 +53,7 @@ __all__ = [
 
 HERE = Path(__file__).resolve().parent
 COMMON = HERE / "common"
-CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-          "-O2", "-fPIC")
+CFLAGS = ("-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC")
 #: The FMI versions we build (2 is the default of every function here).
 FMI_VERSIONS = (2, 3)
 _API_FILE = re.compile(r"fmi(\d)_")
@@ -75,7 +74,7 @@ class FmuSpec:
 
     name: str
     contract_module: str
-    sources: tuple          # paths relative to fmus/ (.c and .h)
+    sources: tuple  # paths relative to fmus/ (.c and .h)
     contract_attr: str = "CONTRACT"
     #: C files (names) compiled with -O3 on top of CFLAGS: measured hot loops.  IEEE semantics
     #: are kept (no -ffast-math; C99 mode turns off FMA contraction), so results are unchanged.
@@ -87,31 +86,60 @@ class FmuSpec:
     def source_paths(self, fmi: int = 2):
         """The FMU's sources for FMI ``fmi``: fmus/common (with that version's API files
         ``fmi<fmi>_*`` and no other version's) and the FMU's own."""
-        common = [p for p in sorted(COMMON.glob("*.[ch]"))
-                  if not (m := _API_FILE.match(p.name)) or int(m.group(1)) == fmi]
+        common = [
+            p for p in sorted(COMMON.glob("*.[ch]")) if not (m := _API_FILE.match(p.name)) or int(m.group(1)) == fmi
+        ]
         return common + [HERE / s for s in self.sources]
 
 
 _ACTUATOR_SOURCES = ("actuator/actuator.c", "actuator/allocation.c", "actuator/allocation.h")
 #: the law's C is the controllers' own (the twin library plant_control), with its FMI glue
-_CONTROLLER_SOURCES = ("controller/controller.c", "plant/timescale_law.c", "plant/timescale_law.h",
-                       "plant/plant_control.c", "plant/plant_control.h", "plant/plant_dynamics.h",
-                       "plant/generated/plant_model.c", "plant/generated/plant_model.h")
+_CONTROLLER_SOURCES = (
+    "controller/controller.c",
+    "plant/timescale_law.c",
+    "plant/timescale_law.h",
+    "plant/plant_control.c",
+    "plant/plant_control.h",
+    "plant/plant_dynamics.h",
+    "plant/generated/plant_model.c",
+    "plant/generated/plant_model.h",
+)
 
 FMUS = (
-    FmuSpec("plant", "fmus.plant.contract",
-            ("plant/plant.c", "plant/plant_dynamics.c", "plant/plant_dynamics.h",
-             "plant/generated/plant_model.c", "plant/generated/plant_model.h")),
+    FmuSpec(
+        "plant",
+        "fmus.plant.contract",
+        (
+            "plant/plant.c",
+            "plant/plant_dynamics.c",
+            "plant/plant_dynamics.h",
+            "plant/generated/plant_model.c",
+            "plant/generated/plant_model.h",
+        ),
+    ),
     # one C source, two contracts (6 planar motors / 8 omnidirectional motors)
     FmuSpec("actuator_planar6", "fmus.actuator.contract", _ACTUATOR_SOURCES, "PLANAR6"),
     FmuSpec("actuator_omni8", "fmus.actuator.contract", _ACTUATOR_SOURCES, "OMNI8"),
-    FmuSpec("estimator", "fmus.estimator.contract",
-            ("estimator/estimator.c", "estimator/ekf.c", "estimator/ekf.h",
-             "estimator/est_models.c", "estimator/est_models.h", "estimator/load_cf.c",
-             "estimator/load_cf.h", "estimator/sensors.c", "estimator/sensors.h",
-             "estimator/generated/estimator_model.c", "estimator/generated/estimator_model.h",
-             "plant/generated/plant_model.c", "plant/generated/plant_model.h"),
-            o3_sources=("ekf.c", "est_models.c", "estimator.c")),
+    FmuSpec(
+        "estimator",
+        "fmus.estimator.contract",
+        (
+            "estimator/estimator.c",
+            "estimator/ekf.c",
+            "estimator/ekf.h",
+            "estimator/est_models.c",
+            "estimator/est_models.h",
+            "estimator/load_cf.c",
+            "estimator/load_cf.h",
+            "estimator/sensors.c",
+            "estimator/sensors.h",
+            "estimator/generated/estimator_model.c",
+            "estimator/generated/estimator_model.h",
+            "plant/generated/plant_model.c",
+            "plant/generated/plant_model.h",
+        ),
+        o3_sources=("ekf.c", "est_models.c", "estimator.c"),
+    ),
     FmuSpec("controller", "fmus.controller.contract", _CONTROLLER_SOURCES),
 )
 
@@ -146,8 +174,10 @@ def _compiler_identity(cc: str = "gcc") -> str:
     """``cc --version`` and ``cc -dumpmachine`` (what the compiler is, and for which target); empty
     without a compiler (a build then says that gcc is missing)."""
     try:
-        out = [subprocess.run([cc, arg], capture_output=True, text=True, check=False).stdout
-               for arg in ("--version", "-dumpmachine")]
+        out = [
+            subprocess.run([cc, arg], capture_output=True, text=True, check=False).stdout
+            for arg in ("--version", "-dumpmachine")
+        ]
     except OSError:
         return ""
     return "\n".join(out)
@@ -179,7 +209,7 @@ def _locked(path: Path, what: str) -> Iterator[None]:
             fcntl.flock(fd, fcntl.LOCK_EX)
         yield
     finally:
-        os.close(fd)   # releases the lock
+        os.close(fd)  # releases the lock
 
 
 @contextlib.contextmanager
@@ -246,8 +276,17 @@ def _run_gcc(args, log_name: str):
 
 
 def _compile(sources, includes, output: Path, log_name: str):
-    _run_gcc(["-shared", *[f"-I{i}" for i in includes], "-o", str(output),
-              *[str(s) for s in sources if str(s).endswith(".c")], "-lm"], log_name)
+    _run_gcc(
+        [
+            "-shared",
+            *[f"-I{i}" for i in includes],
+            "-o",
+            str(output),
+            *[str(s) for s in sources if str(s).endswith(".c")],
+            "-lm",
+        ],
+        log_name,
+    )
 
 
 def _stamp(parts) -> str:
@@ -258,8 +297,7 @@ def _stamp(parts) -> str:
     return digest.hexdigest()
 
 
-def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None,
-                   fresh: bool) -> dict[str, Path]:
+def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None, fresh: bool) -> dict[str, Path]:
     """The FMU's version-neutral objects (every C file but the FMI API files), compiled once.
 
     They are kept in ``build/obj/<name>-<hash of their inputs>/`` and shared by the FMI 2.0
@@ -267,8 +305,7 @@ def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None
     ``fresh`` recompiles them.  Returns C file name -> object file.
     """
     sources = [p for p in spec.source_paths() if not _API_FILE.match(p.name)]
-    key = _stamp([*CFLAGS, *spec.o3_sources, var_h, var_c,
-                  *(x for p in sources for x in (p.name, p.read_bytes()))])
+    key = _stamp([*CFLAGS, *spec.o3_sources, var_h, var_c, *(x for p in sources for x in (p.name, p.read_bytes()))])
     root = (build_dir or default_build_dir()) / "obj"
     final = root / f"{spec.name}-{key[:16]}"
     names = sorted([p.name for p in sources if p.suffix == ".c"] + ["model_variables.c"])
@@ -283,22 +320,31 @@ def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None
         (work / "model_variables.h").write_text(var_h)
         (work / "model_variables.c").write_text(var_c)
         for n in names:
-            _run_gcc([*(["-O3"] if n in spec.o3_sources else []), f"-I{work}", "-c", str(work / n),
-                      "-o", str(work / (n[:-2] + ".o"))], f"{spec.name} ({n})")
+            _run_gcc(
+                [
+                    *(["-O3"] if n in spec.o3_sources else []),
+                    f"-I{work}",
+                    "-c",
+                    str(work / n),
+                    "-o",
+                    str(work / (n[:-2] + ".o")),
+                ],
+                f"{spec.name} ({n})",
+            )
         complete = final.exists() and all(o.exists() for o in objects.values())
         if final.exists() and (fresh or not complete):
             trash = root / f".{final.name}.{os.getpid()}.old"
             final.replace(trash)
             shutil.rmtree(trash, ignore_errors=True)
-        if fresh or not complete:       # else another process was quicker: keep its objects
+        if fresh or not complete:  # else another process was quicker: keep its objects
             try:
                 work.replace(final)
-            except OSError:             # ... which it put there just now
+            except OSError:  # ... which it put there just now
                 if not all(o.exists() for o in objects.values()):
                     raise
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    for old in root.glob(f"{spec.name}-*"):   # objects of earlier sources
+    for old in root.glob(f"{spec.name}-*"):  # objects of earlier sources
         if old != final:
             shutil.rmtree(old, ignore_errors=True)
     return objects
@@ -317,16 +363,25 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
     if fmi == 2:
         xml = contract.model_description(source_files=c_names)
         extra = {}
-        stamp = _stamp([*CFLAGS, *spec.o3_sources, xml, var_h, var_c,
-                        *(p.read_bytes() for p in sources + headers)])
+        stamp = _stamp([*CFLAGS, *spec.o3_sources, xml, var_h, var_c, *(p.read_bytes() for p in sources + headers)])
     else:
         # FMI 3.0: the sources are listed in sources/buildDescription.xml, and the FMI headers
         # are not shipped (the importer's own must be used to compile them)
         xml = contract.model_description_fmi3()
-        extra = {"buildDescription.xml": contract.build_description_fmi3(
-            c_names, defines=(("_POSIX_C_SOURCE", "200809L"),))}
-        stamp = _stamp([*CFLAGS, *spec.o3_sources, xml, *extra.values(), var_h, var_c,
-                        *(p.read_bytes() for p in sources + headers)])
+        extra = {
+            "buildDescription.xml": contract.build_description_fmi3(c_names, defines=(("_POSIX_C_SOURCE", "200809L"),))
+        }
+        stamp = _stamp(
+            [
+                *CFLAGS,
+                *spec.o3_sources,
+                xml,
+                *extra.values(),
+                var_h,
+                var_c,
+                *(p.read_bytes() for p in sources + headers),
+            ]
+        )
     stamp_file = out.with_suffix(".stamp")
 
     def fresh() -> bool:
@@ -336,7 +391,7 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
         return out
     what = f"{out.name} (FMI {fmi}.0)"
     with _locked(out.with_suffix(".lock"), what):
-        if fresh():       # another process built it while this one waited
+        if fresh():  # another process built it while this one waited
             return out
         with _saying(what):
             objects = _model_objects(spec, var_h, var_c, build_dir, fresh_objects)
@@ -357,20 +412,19 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
                 bindir.mkdir(parents=True)
                 api = {n: api_dir / (n[:-2] + ".o") for n in c_names if _API_FILE.match(n)}
                 for n, obj in api.items():
-                    _run_gcc([f"-I{src}", f"-I{header_dir}", "-c", str(src / n), "-o", str(obj)],
-                             f"{spec.name} ({n})")
+                    _run_gcc([f"-I{src}", f"-I{header_dir}", "-c", str(src / n), "-o", str(obj)], f"{spec.name} ({n})")
                 # linked in the order of the sorted C file names, as one gcc call over the sources
                 # would (the same bytes: the FMI 2.0 build is unchanged by the shared objects)
                 link = [api.get(n) or objects[n] for n in sorted(c_names)]
-                _run_gcc(["-shared", "-o", str(bindir / f"{ident}.so"), *map(str, link), "-lm"],
-                         f"{spec.name}.fmu (link)")
+                _run_gcc(
+                    ["-shared", "-o", str(bindir / f"{ident}.so"), *map(str, link), "-lm"], f"{spec.name}.fmu (link)"
+                )
                 out.parent.mkdir(parents=True, exist_ok=True)
                 partial = out.with_suffix(f".fmu.{os.getpid()}.part")
                 with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
                     for path in sorted(root.rglob("*")):
                         if path.is_file():
-                            info = zipfile.ZipInfo(path.relative_to(root).as_posix(),
-                                                   date_time=(2020, 1, 1, 0, 0, 0))
+                            info = zipfile.ZipInfo(path.relative_to(root).as_posix(), date_time=(2020, 1, 1, 0, 0, 0))
                             info.compress_type = zipfile.ZIP_DEFLATED
                             info.external_attr = 0o644 << 16
                             zf.writestr(info, path.read_bytes())
@@ -381,8 +435,7 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
     return out
 
 
-def build_fmu(spec: FmuSpec, build_dir: Path | None = None, force: bool = False,
-              fmi: int = 2) -> Path:
+def build_fmu(spec: FmuSpec, build_dir: Path | None = None, force: bool = False, fmi: int = 2) -> Path:
     """Build one FMU for FMI ``fmi`` (2 or 3), skipped when its stamp is unchanged; return
     the FMU's path.
 
@@ -401,8 +454,7 @@ def build_all(build_dir: Path | None = None, force: bool = False, fmi=(2,)) -> l
     """Build every FMU of the project for each FMI version in ``fmi``; return their paths
     (for each FMU, one per version).  The model objects are compiled once per FMU."""
     versions = [_version(v) for v in fmi]
-    return [_build(spec, v, build_dir, force, force and i == 0)
-            for spec in FMUS for i, v in enumerate(versions)]
+    return [_build(spec, v, build_dir, force, force and i == 0) for spec in FMUS for i, v in enumerate(versions)]
 
 
 def twin_library(name: str, build_dir: Path | None = None) -> Path:
@@ -417,7 +469,7 @@ def twin_library(name: str, build_dir: Path | None = None) -> Path:
     if out.exists():
         return out
     with _locked(out.with_suffix(".lock"), f"{name} (twin library)"):
-        if not out.exists():   # else another process built it while this one waited
+        if not out.exists():  # else another process built it while this one waited
             partial = out.with_name(out.name + f".{os.getpid()}.part")
             includes = sorted({s.parent for s in sources})
             with _saying(f"{name} (twin library)"):
@@ -428,16 +480,38 @@ def twin_library(name: str, build_dir: Path | None = None) -> Path:
 
 #: The twins' shared libraries: name -> sources (relative to fmus/).
 TWIN_LIBRARIES = {
-    "plant_model": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
-                    "plant/plant_dynamics.c", "plant/plant_dynamics.h",
-                    "common/linalg.c", "common/linalg.h"),
-    "plant_control": ("plant/generated/plant_model.c", "plant/generated/plant_model.h",
-                      "plant/plant_dynamics.h", "plant/plant_control.c", "plant/plant_control.h",
-                      "plant/timescale_law.c", "plant/timescale_law.h", "plant/linear_law.c",
-                      "plant/linear_law.h", "plant/osc_law.c", "plant/osc_law.h", "plant/law_block.c",
-                      "plant/law_block.h", "common/linalg.c", "common/linalg.h"),
-    "estimator_model": ("estimator/generated/estimator_model.c",
-                        "estimator/generated/estimator_model.h"),
-    "ekf": ("estimator/ekf.c", "estimator/ekf.h", "common/solver.c", "common/solver.h",
-            "common/linalg.c", "common/linalg.h"),
+    "plant_model": (
+        "plant/generated/plant_model.c",
+        "plant/generated/plant_model.h",
+        "plant/plant_dynamics.c",
+        "plant/plant_dynamics.h",
+        "common/linalg.c",
+        "common/linalg.h",
+    ),
+    "plant_control": (
+        "plant/generated/plant_model.c",
+        "plant/generated/plant_model.h",
+        "plant/plant_dynamics.h",
+        "plant/plant_control.c",
+        "plant/plant_control.h",
+        "plant/timescale_law.c",
+        "plant/timescale_law.h",
+        "plant/linear_law.c",
+        "plant/linear_law.h",
+        "plant/osc_law.c",
+        "plant/osc_law.h",
+        "plant/law_block.c",
+        "plant/law_block.h",
+        "common/linalg.c",
+        "common/linalg.h",
+    ),
+    "estimator_model": ("estimator/generated/estimator_model.c", "estimator/generated/estimator_model.h"),
+    "ekf": (
+        "estimator/ekf.c",
+        "estimator/ekf.h",
+        "common/solver.c",
+        "common/solver.h",
+        "common/linalg.c",
+        "common/linalg.h",
+    ),
 }

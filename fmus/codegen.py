@@ -89,12 +89,18 @@ def generate_module(prefix: str, functions, banner: str) -> GeneratedModule:
     h = head + ["", f"#ifndef {guard}", f"#define {guard}", ""]
     c = head + ["", "#include <math.h>", f'#include "{prefix}.h"', ""]
     py = [f"# {line}".rstrip() for line in banner.splitlines()]
-    sigs = {name: (tuple(len(x) for _, x in ins), tuple(len(x) for _, x in outs))
-            for name, _, ins, outs in functions}
-    py += ['"""Generated model functions (pure Python backend of the twin)."""', "",
-           "import math", "", f"__all__ = {[f[0] for f in functions] + ['SIGNATURES']!r}", "",
-           "#: name -> (input array sizes, output array sizes), in argument order",
-           f"SIGNATURES = {sigs!r}", ""]
+    sigs = {name: (tuple(len(x) for _, x in ins), tuple(len(x) for _, x in outs)) for name, _, ins, outs in functions}
+    py += [
+        '"""Generated model functions (pure Python backend of the twin)."""',
+        "",
+        "import math",
+        "",
+        f"__all__ = {[f[0] for f in functions] + ['SIGNATURES']!r}",
+        "",
+        "#: name -> (input array sizes, output array sizes), in argument order",
+        f"SIGNATURES = {sigs!r}",
+        "",
+    ]
 
     for name, doc, inputs, outputs in functions:
         exprs = [e for _, es in outputs for e in es]
@@ -105,8 +111,9 @@ def generate_module(prefix: str, functions, banner: str) -> GeneratedModule:
         sig = f"void {prefix}_{name}({', '.join(c_args)})"
         h += ["/*"] + [f" * {d}" for d in docs] + [" */", sig + ";", ""]
         c += [sig, "{"]
-        py += ["", f"def {name}({', '.join(a for a, _ in inputs)}):",
-               '    """' + docs[0], ""] + [f"    {d}" for d in docs[1:]]
+        py += ["", f"def {name}({', '.join(a for a, _ in inputs)}):", '    """' + docs[0], ""] + [
+            f"    {d}" for d in docs[1:]
+        ]
         py += ["    Returns a tuple of lists, one per output.", '    """']
         used = set().union(*(e.free_symbols for _, e in subs), *(e.free_symbols for e in reduced))
         for arg, syms in inputs:

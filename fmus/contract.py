@@ -54,15 +54,15 @@ class Var:
     """
 
     name: str
-    type: str          # "Real", "Integer" or "Boolean"
-    causality: str     # "parameter", "input", "output", "local"
+    type: str  # "Real", "Integer" or "Boolean"
+    causality: str  # "parameter", "input", "output", "local"
     description: str
-    start: object = None           # scalar, or a sequence for arrays
+    start: object = None  # scalar, or a sequence for arrays
     unit: str | None = None
-    size: int | tuple = 0          # 0: scalar; n: vector; (rows, cols, ...): row-major array
+    size: int | tuple = 0  # 0: scalar; n: vector; (rows, cols, ...): row-major array
     min: float | None = None
     max: float | None = None
-    positive: bool = False         # strictly greater than 0 (checked by the FMU)
+    positive: bool = False  # strictly greater than 0 (checked by the FMU)
     variability: str | None = None  # default from causality
 
     def __post_init__(self):
@@ -74,8 +74,7 @@ class Var:
             raise ValueError(f"{self.name}: unit {self.unit!r} not in UNITS")
         dims = self.size if isinstance(self.size, tuple) else ((self.size,) if self.size else ())
         if any(not isinstance(d, int) or d < 1 for d in dims) or self.size == ():
-            raise ValueError(f"{self.name}: size must be 0, a positive int or a tuple of them, "
-                             f"not {self.size!r}")
+            raise ValueError(f"{self.name}: size must be 0, a positive int or a tuple of them, not {self.size!r}")
 
     @property
     def shape(self) -> tuple:
@@ -158,17 +157,19 @@ class Contract:
     #: preprocessor constants written into ``model_variables.h`` (``#define NAME value``): an
     #: int or float, or a tuple of them (a brace initializer).  They let one C source serve
     #: several contracts (array sizes, row maps) without per-FMU compile flags.
-    constants: tuple = ()          # ((name, value), ...)
+    constants: tuple = ()  # ((name, value), ...)
     #: input variables every output depends on directly (direct feedthrough: the shared FMI
     #: layer then refreshes the outputs through ``model_outputs`` when an input changed in step
     #: mode too); empty: outputs are values at the end of the last step.
     feedthrough: tuple = ()
     step_size: float = 1e-3
     stop_time: float = 10.0
-    log_categories: tuple = (("logEvents", "Events and mode changes"),
-                             ("logStatusWarning", "Warnings"),
-                             ("logStatusError", "Errors"),
-                             ("logAll", "Everything"))
+    log_categories: tuple = (
+        ("logEvents", "Events and mode changes"),
+        ("logStatusWarning", "Warnings"),
+        ("logStatusError", "Errors"),
+        ("logAll", "Everything"),
+    )
     extra: dict = field(default_factory=dict)
 
     def scalars(self):
@@ -182,13 +183,26 @@ class Contract:
 
     def token(self) -> str:
         """Instantiation token: a hash of the table (stable across builds)."""
-        rows = [
-            [v.name, v.type, v.causality, v.var_variability, v.size, v.unit,
-             json.dumps(v.start), v.min, v.max, v.positive]
-            for v in self.variables
-        ] + [[i.name, i.ctype, i.size] for i in self.internals] + [
-            [name, json.dumps(value)] for name, value in self.constants]
-        if self.feedthrough:          # (absent otherwise: the other FMUs' tokens are unchanged)
+        rows = (
+            [
+                [
+                    v.name,
+                    v.type,
+                    v.causality,
+                    v.var_variability,
+                    v.size,
+                    v.unit,
+                    json.dumps(v.start),
+                    v.min,
+                    v.max,
+                    v.positive,
+                ]
+                for v in self.variables
+            ]
+            + [[i.name, i.ctype, i.size] for i in self.internals]
+            + [[name, json.dumps(value)] for name, value in self.constants]
+        )
+        if self.feedthrough:  # (absent otherwise: the other FMUs' tokens are unchanged)
             rows.append(["feedthrough", *self.feedthrough])
         digest = hashlib.sha256(json.dumps([self.model_identifier, rows]).encode()).hexdigest()
         return "{" + f"{digest[:8]}-{digest[8:12]}-{digest[12:16]}-{digest[16:20]}-{digest[20:32]}" + "}"
@@ -237,8 +251,7 @@ class Contract:
             # Co-Simulation outputs are values at the end of the last step: they do not
             # depend directly on the inputs set since (no direct feedthrough), unless the
             # contract lists the inputs they depend on.
-            deps = " ".join(str(index[n]) for _, var, _, n in self.scalars()
-                            if var.name in self.feedthrough)
+            deps = " ".join(str(index[n]) for _, var, _, n in self.scalars() if var.name in self.feedthrough)
             lines.append("    <Outputs>")
             lines += [f'      <Unknown index="{index[n]}" dependencies="{deps}"/>' for n in outputs]
             lines.append("    </Outputs>")
@@ -252,11 +265,11 @@ class Contract:
     def _categories_and_experiment(self) -> list[str]:
         """``<LogCategories>`` and ``<DefaultExperiment>``, alike in FMI 2.0 and 3.0."""
         lines = ["  <LogCategories>"]
-        lines += [f'    <Category name="{n}" description={quoteattr(d)}/>'
-                  for n, d in self.log_categories]
+        lines += [f'    <Category name="{n}" description={quoteattr(d)}/>' for n, d in self.log_categories]
         lines.append("  </LogCategories>")
-        lines.append(f'  <DefaultExperiment startTime="0.0" stopTime="{self.stop_time!r}" '
-                     f'stepSize="{self.step_size!r}"/>')
+        lines.append(
+            f'  <DefaultExperiment startTime="0.0" stopTime="{self.stop_time!r}" stepSize="{self.step_size!r}"/>'
+        )
         return lines
 
     def time_value_reference(self) -> int:
@@ -292,14 +305,16 @@ class Contract:
             '    canHandleVariableCommunicationStepSize="true"',
             '    hasEventMode="false"/>',
         ]
-        lines += _unit_definitions(units)   # never empty: time's "s" is in it
+        lines += _unit_definitions(units)  # never empty: time's "s" is in it
         lines += self._categories_and_experiment()
         lines.append("  <ModelVariables>")
-        lines.append(f'    <Float64 name="time" valueReference="{self.time_value_reference()}" '
-                     'causality="independent" variability="continuous" unit="s" '
-                     'description="Simulation time"/>')
+        lines.append(
+            f'    <Float64 name="time" valueReference="{self.time_value_reference()}" '
+            'causality="independent" variability="continuous" unit="s" '
+            'description="Simulation time"/>'
+        )
         for vr, var, i, name in self.scalars():
-            attrs, type_attrs = _scalar_attributes(vr, var, i, name)   # FMI 3.0: all on one element
+            attrs, type_attrs = _scalar_attributes(vr, var, i, name)  # FMI 3.0: all on one element
             lines.append(f"    <{_FMI3_TYPES[var.type]} {' '.join(attrs + type_attrs)}/>")
         lines.append("  </ModelVariables>")
         lines.append("  <ModelStructure>")
@@ -325,8 +340,7 @@ class Contract:
             '    <SourceFileSet language="C99">',
         ]
         lines += [f"      <SourceFile name={quoteattr(f)}/>" for f in source_files]
-        lines += [f"      <PreprocessorDefinition name={quoteattr(n)} value={quoteattr(v)}/>"
-                  for n, v in defines]
+        lines += [f"      <PreprocessorDefinition name={quoteattr(n)} value={quoteattr(v)}/>" for n, v in defines]
         lines += [
             "    </SourceFileSet>",
             '    <Library name="m" external="true" description="the C math library"/>',
@@ -342,10 +356,16 @@ class Contract:
         out = [
             f"/* Generated by fmus.contract from the {self.model_identifier} contract. */",
             "/* DO NOT EDIT: it is rendered at build time from the contract table. */",
-            f"#ifndef {guard}", f"#define {guard}", "", "#include <math.h>", "#include <stddef.h>",
-            '#include "fmu_variables.h"', "",
+            f"#ifndef {guard}",
+            f"#define {guard}",
+            "",
+            "#include <math.h>",
+            "#include <stddef.h>",
+            '#include "fmu_variables.h"',
+            "",
             f'#define MODEL_IDENTIFIER "{self.model_identifier}"',
-            f'#define MODEL_TOKEN "{self.token()}"', "",
+            f'#define MODEL_TOKEN "{self.token()}"',
+            "",
         ]
         for name, value in self.constants:
             out.append(f"#define {name} {_cconst(value)}")
@@ -365,9 +385,16 @@ class Contract:
         scal = self.scalars()
         for vr, _, _, name in scal:
             out.append(f"    VR_{c_identifier(name)} = {vr},")
-        out += [f"    MODEL_N_VARIABLES = {len(scal)}", "};", "",
-                "extern const VariableInfo MODEL_VARIABLES[MODEL_N_VARIABLES];",
-                "void model_variables_defaults(ModelData *m);", "", f"#endif /* {guard} */", ""]
+        out += [
+            f"    MODEL_N_VARIABLES = {len(scal)}",
+            "};",
+            "",
+            "extern const VariableInfo MODEL_VARIABLES[MODEL_N_VARIABLES];",
+            "void model_variables_defaults(ModelData *m);",
+            "",
+            f"#endif /* {guard} */",
+            "",
+        ]
         return "\n".join(out)
 
     def c_source(self) -> str:
@@ -375,7 +402,8 @@ class Contract:
         out = [
             f"/* Generated by fmus.contract from the {self.model_identifier} contract. */",
             "/* DO NOT EDIT: it is rendered at build time from the contract table. */",
-            '#include "model_variables.h"', "",
+            '#include "model_variables.h"',
+            "",
             "const VariableInfo MODEL_VARIABLES[MODEL_N_VARIABLES] = {",
         ]
         for vr, var, i, name in self.scalars():
@@ -385,9 +413,11 @@ class Contract:
             hi = _cnum(var.max, math.inf)
             caus = "CAUS_" + var.causality.upper()
             tunable = 1 if var.var_variability == "tunable" else 0
-            out.append(f'    {{"{name}", {vr}, {kind}, {caus}, {tunable}, '
-                       f"offsetof(ModelData, {var.name}) + {elem}, {lo}, {hi}, "
-                       f"{1 if var.positive else 0}}},")
+            out.append(
+                f'    {{"{name}", {vr}, {kind}, {caus}, {tunable}, '
+                f"offsetof(ModelData, {var.name}) + {elem}, {lo}, {hi}, "
+                f"{1 if var.positive else 0}}},"
+            )
         out += ["};", "", "void model_variables_defaults(ModelData *m)", "{"]
         for var in self.variables:
             for i, start in enumerate(var.starts()):
@@ -459,8 +489,12 @@ def _scalar_attributes(vr: int, var: Var, i: int, name: str) -> tuple[list[str],
     inside ``<ScalarVariable>``, FMI 3.0 both on the one typed element.
     """
     start = var.starts()[i]
-    attrs = [f"name={quoteattr(name)}", f'valueReference="{vr}"',
-             f'causality="{var.causality}"', f'variability="{var.var_variability}"']
+    attrs = [
+        f"name={quoteattr(name)}",
+        f'valueReference="{vr}"',
+        f'causality="{var.causality}"',
+        f'variability="{var.var_variability}"',
+    ]
     if var.causality == "output" or (var.causality == "local" and start is None):
         attrs.append('initial="calculated"')
     elif var.causality == "local":

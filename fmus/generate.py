@@ -25,10 +25,10 @@ _HERE = Path(__file__).resolve().parent
 class ModelGenerator:
     """How one symbolic model becomes generated files."""
 
-    name: str            # C prefix and file stem, e.g. "plant_model"
-    module: str          # the symbolic model's module (has derive() and generated_functions())
-    source: Path         # the symbolic model's file (hashed into the banner)
-    out_dir: Path        # its generated/ folder
+    name: str  # C prefix and file stem, e.g. "plant_model"
+    module: str  # the symbolic model's module (has derive() and generated_functions())
+    source: Path  # the symbolic model's file (hashed into the banner)
+    out_dir: Path  # its generated/ folder
     extra_sources: tuple = ()  # further files the model is derived from (hashed too)
 
     def files(self, out_dir: Path | None = None) -> dict[Path, str]:
@@ -56,10 +56,14 @@ class ModelGenerator:
 
 
 MODELS = (
-    ModelGenerator("plant_model", "fmus.plant.model", _HERE / "plant" / "model.py",
-                   _HERE / "plant" / "generated"),
-    ModelGenerator("estimator_model", "fmus.estimator.model", _HERE / "estimator" / "model.py",
-                   _HERE / "estimator" / "generated", (_HERE / "plant" / "model.py",)),
+    ModelGenerator("plant_model", "fmus.plant.model", _HERE / "plant" / "model.py", _HERE / "plant" / "generated"),
+    ModelGenerator(
+        "estimator_model",
+        "fmus.estimator.model",
+        _HERE / "estimator" / "model.py",
+        _HERE / "estimator" / "generated",
+        (_HERE / "plant" / "model.py",),
+    ),
 )
 
 

@@ -19,8 +19,7 @@ def _cmd_build(args) -> int:
     from fmus.build import FMI_VERSIONS, build_all
 
     versions = FMI_VERSIONS if args.fmi == "all" else (int(args.fmi),)
-    for path in build_all(Path(args.build_dir) if args.build_dir else None, force=args.force,
-                          fmi=versions):
+    for path in build_all(Path(args.build_dir) if args.build_dir else None, force=args.force, fmi=versions):
         print(path)
     return 0
 
@@ -36,8 +35,9 @@ def _cmd_report(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     try:
-        path = write_report(args.scenarios, args.out, args.only,
-                            progress=lambda name: print(f"running {name}", file=sys.stderr))
+        path = write_report(
+            args.scenarios, args.out, args.only, progress=lambda name: print(f"running {name}", file=sys.stderr)
+        )
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -53,9 +53,8 @@ def _cmd_analyze(args) -> int:
 
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")     # they are collected in the report's "warnings"
-            analysis = analyze(args.scenario, sweeps=not args.no_sweeps,
-                               fmu_check=not args.no_fmu_check)
+            warnings.simplefilter("ignore")  # they are collected in the report's "warnings"
+            analysis = analyze(args.scenario, sweeps=not args.no_sweeps, fmu_check=not args.no_fmu_check)
             files = write_analysis(analysis, args.out, plots=not args.no_plots)
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -64,8 +63,10 @@ def _cmd_analyze(args) -> int:
     cl = rep.get("closed_loop")
     if cl:
         d = cl["dominant"]
-        print(f"{rep['scenario']}: dominant closed-loop pair {d['re']:.4g} +- {d['im']:.4g}j "
-              f"(zeta {d['zeta']:.3g}, settling 1 % in {d['settling_time_1pct_s']:.3g} s)")
+        print(
+            f"{rep['scenario']}: dominant closed-loop pair {d['re']:.4g} +- {d['im']:.4g}j "
+            f"(zeta {d['zeta']:.3g}, settling 1 % in {d['settling_time_1pct_s']:.3g} s)"
+        )
     for w in rep.get("warnings", []):
         print(f"  warning: {w}")
     print("files: " + ", ".join(str(f) for f in files))
@@ -81,9 +82,11 @@ def _cmd_export_controller(args) -> int:
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"{done.path}: FMI {done.fmi} Co-Simulation FMU of the {done.law} law (slow {done.slow}"
-          f"{', integral action' if done.integral else ''}); its parameters' start values are the "
-          f"scenario's gains, reference and nominal model")
+    print(
+        f"{done.path}: FMI {done.fmi} Co-Simulation FMU of the {done.law} law (slow {done.slow}"
+        f"{', integral action' if done.integral else ''}); its parameters' start values are the "
+        f"scenario's gains, reference and nominal model"
+    )
     return 0
 
 
@@ -92,9 +95,13 @@ def add_build(sub) -> None:
     b = sub.add_parser("build", help="build every FMU into build/fmus/")
     b.add_argument("--build-dir", help="build folder (default: $SLUNGLOAD_BUILD_DIR or ./build)")
     b.add_argument("--force", action="store_true", help="rebuild even when unchanged")
-    b.add_argument("--fmi", choices=("2", "3", "all"), default="2",
-                   help="FMI version: 2 (default; build/fmus/NAME.fmu), 3 (build/fmus/fmi3/NAME.fmu) "
-                        "or all (both, the model compiled once)")
+    b.add_argument(
+        "--fmi",
+        choices=("2", "3", "all"),
+        default="2",
+        help="FMI version: 2 (default; build/fmus/NAME.fmu), 3 (build/fmus/fmi3/NAME.fmu) "
+        "or all (both, the model compiled once)",
+    )
     b.set_defaults(func=_cmd_build)
 
 
@@ -109,21 +116,27 @@ def add_report(sub) -> None:
 
 def add_analyze(sub) -> None:
     """``slungload analyze``: the linear analysis of a scenario."""
-    a = sub.add_parser("analyze", help="linear analysis: modes, eigenvalues, margins, sweeps "
-                       "(without a scenario: the built-in default of run)")
+    a = sub.add_parser(
+        "analyze",
+        help="linear analysis: modes, eigenvalues, margins, sweeps (without a scenario: the built-in default of run)",
+    )
     a.add_argument("scenario", nargs="?", help="scenario YAML file")
     a.add_argument("--out", default="out", help="output folder (default: out)")
     a.add_argument("--no-sweeps", action="store_true", help="skip the parameter sweeps")
     a.add_argument("--no-plots", action="store_true", help="write analysis.json only")
-    a.add_argument("--no-fmu-check", action="store_true",
-                   help="skip the plant FMU's finite-difference linearization cross-check")
+    a.add_argument(
+        "--no-fmu-check", action="store_true", help="skip the plant FMU's finite-difference linearization cross-check"
+    )
     a.set_defaults(func=_cmd_analyze)
 
 
 def add_export_controller(sub) -> None:
     """``slungload export-controller``: a scenario's control law as a Co-Simulation FMU."""
-    ec = sub.add_parser("export-controller", help="write a scenario's control law (composite or "
-                        "superposition) as a Co-Simulation FMU with its gains and nominal model as parameters")
+    ec = sub.add_parser(
+        "export-controller",
+        help="write a scenario's control law (composite or "
+        "superposition) as a Co-Simulation FMU with its gains and nominal model as parameters",
+    )
     ec.add_argument("scenario", help="scenario YAML file")
     ec.add_argument("out", help="the FMU to write")
     ec.add_argument("--fmi", choices=("2", "3"), default="2", help="FMI version (default 2)")

@@ -29,8 +29,7 @@ from cosim.blocks import Block, PythonBlock
 __all__ = ["DEFAULT_PRESETS", "LawBlock", "make_law_block", "composite", "superposition", "osc", "lqr"]
 
 #: The preset a law uses when the scenario names none.
-DEFAULT_PRESETS = {"composite": "sim-fl", "superposition": "sim-fl", "osc": "crane-osc",
-                   "lqr": "lqr"}
+DEFAULT_PRESETS = {"composite": "sim-fl", "superposition": "sim-fl", "osc": "crane-osc", "lqr": "lqr"}
 
 
 class LawBlock(PythonBlock):
@@ -57,7 +56,7 @@ class LawBlock(PythonBlock):
         self._started = False
         self._native: tuple[int, int, object] | None = None
         self._configure()
-        self._in = np.full(len(self.inputs), math.nan)   # step()'s inputs, contiguous
+        self._in = np.full(len(self.inputs), math.nan)  # step()'s inputs, contiguous
 
     def _configure(self) -> None:
         """The C step of a law of backend ``"c"`` for the block's step as it is now (its context keeps ``dt``)."""
@@ -65,8 +64,9 @@ class LawBlock(PythonBlock):
         if native is None or getattr(self.law, "backend", "c") != "c":
             return
         self._native = native(self.step_size)
-        self._fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p,
-                                    ctypes.c_void_p)(self._native[0])
+        self._fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p)(
+            self._native[0]
+        )
 
     def setup(self, t0: float) -> None:
         """Start the law from zero (integrator, the command awaiting its anti-windup), as an FMU block
@@ -100,7 +100,7 @@ class LawBlock(PythonBlock):
                 raise np.linalg.LinAlgError(self.law.native_error(rc))
             return
         u_real, sat = u[14:17], u[17]
-        if self._started and u_real[0] == u_real[0]:      # NaN: nothing connected
+        if self._started and u_real[0] == u_real[0]:  # NaN: nothing connected
             self.law.applied(u_real, None if sat != sat else bool(sat > 0.5))
         self._started = True
         y[:] = self.law.step(t, u[:7], u[7:14], self.step_size)
@@ -114,7 +114,7 @@ class LawBlock(PythonBlock):
 
     def bind(self, u: np.ndarray, y: np.ndarray) -> None:
         super().bind(u, y)
-        self._uy = (u.ctypes.data, y.ctypes.data)   # the C step's buffers: the master's, contiguous
+        self._uy = (u.ctypes.data, y.ctypes.data)  # the C step's buffers: the master's, contiguous
 
     def _call(self, t: float) -> None:
         # The hot path of :meth:`step` without the per-call dictionaries (ports are fixed).
@@ -124,8 +124,7 @@ class LawBlock(PythonBlock):
             raise errors.StepError(t, self.name, f"{type(exc).__name__}: {exc}") from exc
 
 
-def make_law_block(law: str, name: str, step: float, gains: Mapping[str, Any],
-                   nominal: Mapping[str, Any]) -> Block:
+def make_law_block(law: str, name: str, step: float, gains: Mapping[str, Any], nominal: Mapping[str, Any]) -> Block:
     """Build the block of control law ``law`` (see the module docstring for ``gains``)."""
     from controllers import build_controller, preset_gains
 
@@ -134,8 +133,7 @@ def make_law_block(law: str, name: str, step: float, gains: Mapping[str, Any],
     known = set(preset_gains(preset))
     gain_over = {k: v for k, v in spec.items() if k.startswith("K_") or k in known}
     options = {k: v for k, v in spec.items() if k not in gain_over}
-    ctrl = build_controller(preset, dict(nominal) if nominal else None, law=law,
-                            gains=gain_over, **options)
+    ctrl = build_controller(preset, dict(nominal) if nominal else None, law=law, gains=gain_over, **options)
     return LawBlock(name, step, ctrl)
 
 

@@ -47,8 +47,10 @@ INITIAL_STATE = {"q": "plant.q_start", "qd": "plant.qd_start"}
 #: Top-level scenario sections the application owns, with their schemas (``paper:``: the report's).
 SCENARIO_SECTIONS = {"paper": PAPER_SCHEMA}
 _MEASUREMENTS = ("v_platform_body", "euler_platform", "imu_load_acc", "imu_load_gyro")
-_FEEDBACK = {"true_state": {"q": "plant.q", "qd": "plant.qd"},
-             "estimator": {"q": "estimator.q_hat", "qd": "estimator.qd_hat"}}
+_FEEDBACK = {
+    "true_state": {"q": "plant.q", "qd": "plant.qd"},
+    "estimator": {"q": "estimator.q_hat", "qd": "estimator.qd_hat"},
+}
 
 
 def project_fmu(name: str, build_dir: Path | None = None) -> Path:
@@ -152,5 +154,3 @@ def zero_controller(name: str, step: float, gains: Mapping[str, Any], nominal: M
     if gains:
         raise ValueError(f"controller 'none' takes no gains, got {sorted(gains)}")
     return FunctionBlock(name, step, {}, {w: 1 for w in WRENCH}, lambda t, u: {})
-
-

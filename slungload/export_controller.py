@@ -47,10 +47,10 @@ def _law_of(scenario):
     if name not in EXPORTABLE_LAWS:
         raise errors.ScenarioError(
             f"{scenario.where('controller', 'name')}: law '{name}' cannot be exported as an FMU "
-            f"(exportable: {', '.join(EXPORTABLE_LAWS)})")
+            f"(exportable: {', '.join(EXPORTABLE_LAWS)})"
+        )
     try:
-        block = make_law_block(name, "controller", float(cfg.get("step", 0.001)),
-                               cfg.get("gains"), cfg.get("nominal"))
+        block = make_law_block(name, "controller", float(cfg.get("step", 0.001)), cfg.get("gains"), cfg.get("nominal"))
     except (ValueError, KeyError, TypeError) as exc:
         raise errors.ScenarioError(f"{scenario.where('controller', 'gains')}: {exc}") from exc
     law = block.law
@@ -76,14 +76,35 @@ def export_controller(scenario, out, fmi: int = 2, build_dir: Path | None = None
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     law, step = _law_of(sc)
-    nominal = {k: getattr(law.params, k) for k in ("L1", "L2", "L3", "m_cable1", "m_cable2",
-                                                  "m_cable3", "m_hook", "m_platform",
-                                                  "I_platform", "m_load", "g")}
+    nominal = {
+        k: getattr(law.params, k)
+        for k in (
+            "L1",
+            "L2",
+            "L3",
+            "m_cable1",
+            "m_cable2",
+            "m_cable3",
+            "m_hook",
+            "m_platform",
+            "I_platform",
+            "m_load",
+            "g",
+        )
+    }
     gains = {k: v.tolist() for k, v in law.gains.items()}
     contract = controller_contract(
-        law.approach, law.slow, gains, law.reference.tolist(), nominal, law.anti_windup,
-        law.tracking_time, law.saturation_tol, step_size=step,
-        stop_time=float(sc.data["simulation"]["duration"]))
+        law.approach,
+        law.slow,
+        gains,
+        law.reference.tolist(),
+        nominal,
+        law.anti_windup,
+        law.tracking_time,
+        law.saturation_tol,
+        step_size=step,
+        stop_time=float(sc.data["simulation"]["duration"]),
+    )
     # its own build name (the contract's token): the default controller build stays as it is
     spec = _scenario_spec(f"controller-{contract.token()[1:9]}", contract)
     try:

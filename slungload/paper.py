@@ -23,8 +23,19 @@ import yaml
 from cosim import errors
 from cosim.scenario import Scenario, key_lines, validate_document
 
-__all__ = ["PAPER_SCHEMA", "QUANTITY_SCHEMA", "MANIFEST", "Figure", "Manifest", "load_manifest", "paper_problems",
-           "format_problem", "LINEAR", "MEASURES", "STATS"]
+__all__ = [
+    "PAPER_SCHEMA",
+    "QUANTITY_SCHEMA",
+    "MANIFEST",
+    "Figure",
+    "Manifest",
+    "load_manifest",
+    "paper_problems",
+    "format_problem",
+    "LINEAR",
+    "MEASURES",
+    "STATS",
+]
 
 #: Attributes of the study's law linearized at rest on its plant (:class:`~slungload.analysis.closed_loop.RestLoop`).
 LINEAR = ("max_real", "frequency", "fastest", "max_z", "min_stable_gain")
@@ -40,8 +51,13 @@ _TEXT = {"type": "string", "minLength": 1}
 
 
 def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
-    return {"type": "object", "properties": properties, "required": list(required), "additionalProperties": False,
-            **extra}
+    return {
+        "type": "object",
+        "properties": properties,
+        "required": list(required),
+        "additionalProperties": False,
+        **extra,
+    }
 
 
 _SOURCES = ("kpi", "signal", "linear", "measure", "param")
@@ -58,8 +74,11 @@ QUANTITY_SCHEMA = _obj(
         "measure": {"enum": list(MEASURES)},
         "param": {"type": "string", "minLength": 1, "description": "a scenario parameter 'block.name'"},
         "study": {"type": "string", "minLength": 1, "description": "another study (scenario name); default this one"},
-        "relative_to": {"type": "string", "minLength": 1,
-                        "description": "another study: the value is ours / theirs - 1"},
+        "relative_to": {
+            "type": "string",
+            "minLength": 1,
+            "description": "another study: the value is ours / theirs - 1",
+        },
         "format": {"type": "string", "description": "a Python format spec (default .3g)"},
     },
     oneOf=[{"required": [k]} for k in _SOURCES],
@@ -73,10 +92,18 @@ PAPER_SCHEMA: dict[str, Any] = _obj(
         "case": {**_TEXT, "description": "the paper's case (S1, S2: Table I) when the figure has several"},
         "claim": {**_TEXT, "description": "what the paper reports, in a sentence"},
         "kpis": {"type": "object", "description": "the published KPIs, keyed like kpis.json"},
-        "values": {"type": "object", "propertyNames": _NAME, "additionalProperties": {"type": "number"},
-                   "description": "the paper's numbers for quantities of show, by name"},
-        "show": {"type": "object", "propertyNames": _NAME, "additionalProperties": QUANTITY_SCHEMA,
-                 "description": "our quantities the finding names, {name} in its text"},
+        "values": {
+            "type": "object",
+            "propertyNames": _NAME,
+            "additionalProperties": {"type": "number"},
+            "description": "the paper's numbers for quantities of show, by name",
+        },
+        "show": {
+            "type": "object",
+            "propertyNames": _NAME,
+            "additionalProperties": QUANTITY_SCHEMA,
+            "description": "our quantities the finding names, {name} in its text",
+        },
         "finding": {**_TEXT, "description": "what we find, with {name} for each quantity of show"},
         "note": {"type": "string"},
     },
@@ -84,20 +111,35 @@ PAPER_SCHEMA: dict[str, Any] = _obj(
     description="what the study reproduces: the paper's figure, claim and numbers, our quantities and finding",
 )
 
-_COLUMN = {**QUANTITY_SCHEMA,
-           "properties": {**QUANTITY_SCHEMA["properties"], "label": _TEXT,
-                          "show": {**_NAME, "description": "a quantity of each study's show, by name"},
-                          "paper_format": {"type": "string", "description": "the paper's number (default format)"}},
-           "required": ["label"], "oneOf": [{"required": [k]} for k in (*_SOURCES, "show")]}
+_COLUMN = {
+    **QUANTITY_SCHEMA,
+    "properties": {
+        **QUANTITY_SCHEMA["properties"],
+        "label": _TEXT,
+        "show": {**_NAME, "description": "a quantity of each study's show, by name"},
+        "paper_format": {"type": "string", "description": "the paper's number (default format)"},
+    },
+    "required": ["label"],
+    "oneOf": [{"required": [k]} for k in (*_SOURCES, "show")],
+}
 
 _MANIFEST_SCHEMA = _obj(
     {
-        "figures": {"type": "array", "minItems": 1, "items": _obj(
-            {"figure": _TEXT, "title": _TEXT, "claim": _TEXT,
-             "columns": {"type": "array", "items": _COLUMN},
-             "analyses": {"type": "array", "items": {"type": "string", "minLength": 1}},
-             "notes": {"type": "array", "items": _TEXT}},
-            ("figure", "title"))},
+        "figures": {
+            "type": "array",
+            "minItems": 1,
+            "items": _obj(
+                {
+                    "figure": _TEXT,
+                    "title": _TEXT,
+                    "claim": _TEXT,
+                    "columns": {"type": "array", "items": _COLUMN},
+                    "analyses": {"type": "array", "items": {"type": "string", "minLength": 1}},
+                    "notes": {"type": "array", "items": _TEXT},
+                },
+                ("figure", "title"),
+            ),
+        },
         "studies": {"type": "array", "minItems": 1, "items": {"type": "string", "minLength": 1}, "uniqueItems": True},
     },
     ("figures", "studies"),
@@ -151,27 +193,41 @@ def load_manifest(path: str | Path = MANIFEST, analyses: tuple[str, ...] | None 
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as exc:
         raise errors.ScenarioError(f"{path}: not valid YAML: {exc}") from exc
-    lines, dups = key_lines(node, str(path))      # the scenario loader's key -> line map
+    lines, dups = key_lines(node, str(path))  # the scenario loader's key -> line map
     problems = dups + validate_document(data, lines, str(path), _MANIFEST_SCHEMA)
     if not problems:
         names = {f["figure"] for f in data["figures"]}
         for i, f in enumerate(data["figures"]):
-            problems += [f"{path}:{lines.get(('figures', i, 'analyses', j), 1)}: key 'figures[{i}].analyses[{j}]': "
-                         f"unknown analysis '{a}' (expected one of: {', '.join(analyses)})"
-                         for j, a in enumerate(f.get("analyses") or []) if analyses is not None and a not in analyses]
+            problems += [
+                f"{path}:{lines.get(('figures', i, 'analyses', j), 1)}: key 'figures[{i}].analyses[{j}]': "
+                f"unknown analysis '{a}' (expected one of: {', '.join(analyses)})"
+                for j, a in enumerate(f.get("analyses") or [])
+                if analyses is not None and a not in analyses
+            ]
         for i, f in enumerate(data["figures"]):
             for j, col in enumerate(f.get("columns") or []):
                 for key in ("format", "paper_format"):
                     bad = format_problem(col.get(key))
                     if bad:
-                        problems.append(f"{path}:{lines.get(('figures', i, 'columns', j, key), 1)}: key "
-                                        f"'figures[{i}].columns[{j}].{key}': {bad}")
+                        problems.append(
+                            f"{path}:{lines.get(('figures', i, 'columns', j, key), 1)}: key "
+                            f"'figures[{i}].columns[{j}].{key}': {bad}"
+                        )
         if len(names) != len(data["figures"]):
             problems.append(f"{path}: key 'figures': a figure is listed twice")
     if problems:
         raise errors.ScenarioError(f"{path}: invalid manifest of the paper's studies", problems)
-    figures = tuple(Figure(f["figure"], f["title"], f.get("claim"), tuple(f.get("columns") or ()),
-                           tuple(f.get("analyses") or ()), tuple(f.get("notes") or ())) for f in data["figures"])
+    figures = tuple(
+        Figure(
+            f["figure"],
+            f["title"],
+            f.get("claim"),
+            tuple(f.get("columns") or ()),
+            tuple(f.get("analyses") or ()),
+            tuple(f.get("notes") or ()),
+        )
+        for f in data["figures"]
+    )
     return Manifest(figures, tuple(data["studies"]), path)
 
 
@@ -234,16 +290,30 @@ def paper_problems(scenario: Scenario) -> list[str]:
         except ValueError as exc:
             problems.append(f"{scenario.where('paper', key)}: not a valid text with {{name}} fields: {exc}")
             continue
-        problems += [f"{scenario.where('paper', key)}: '{{{f}}}' is not a quantity of paper.show ({have})"
-                     for f in fields if f not in show]
-        problems += [f"{scenario.where('paper', key)}: "
-                     f"'{{{f}{'!' + conv if conv else ''}{':' + spec if spec else ''}}}': no format spec or "
-                     f"conversion in the text; write '{{{f}}}' and give the format as paper.show.{f}.format"
-                     for _, f, spec, conv in string.Formatter().parse(text) if f is not None and (spec or conv)]
-    problems += [f"{scenario.where('paper', 'values', k)}: not a quantity of paper.show ({have})"
-                 for k in (paper.get("values") or {}) if k not in show]
-    problems += [f"{scenario.where('paper', 'show', n, 'format')}: {bad}"
-                 for n, q in show.items() if isinstance(q, dict) and (bad := format_problem(q.get("format")))]
-    problems += [f"{scenario.where('paper', 'kpis', *k)}: expected a number (the paper's value), got {v!r}"
-                 for k, v in _non_numbers(paper.get("kpis") or {}, ())]
+        problems += [
+            f"{scenario.where('paper', key)}: '{{{f}}}' is not a quantity of paper.show ({have})"
+            for f in fields
+            if f not in show
+        ]
+        problems += [
+            f"{scenario.where('paper', key)}: "
+            f"'{{{f}{'!' + conv if conv else ''}{':' + spec if spec else ''}}}': no format spec or "
+            f"conversion in the text; write '{{{f}}}' and give the format as paper.show.{f}.format"
+            for _, f, spec, conv in string.Formatter().parse(text)
+            if f is not None and (spec or conv)
+        ]
+    problems += [
+        f"{scenario.where('paper', 'values', k)}: not a quantity of paper.show ({have})"
+        for k in (paper.get("values") or {})
+        if k not in show
+    ]
+    problems += [
+        f"{scenario.where('paper', 'show', n, 'format')}: {bad}"
+        for n, q in show.items()
+        if isinstance(q, dict) and (bad := format_problem(q.get("format")))
+    ]
+    problems += [
+        f"{scenario.where('paper', 'kpis', *k)}: expected a number (the paper's value), got {v!r}"
+        for k, v in _non_numbers(paper.get("kpis") or {}, ())
+    ]
     return problems

@@ -17,8 +17,9 @@ def _series(result: Any, name: str):
     return result[name] if name in result else None
 
 
-def plot_run(result: Any, path: str | Path | BinaryIO, title: str = "",
-             metadata: Mapping[str, str] | None = None) -> Path | BinaryIO | None:
+def plot_run(
+    result: Any, path: str | Path | BinaryIO, title: str = "", metadata: Mapping[str, str] | None = None
+) -> Path | BinaryIO | None:
     """Write the plots of ``result`` (a :class:`~cosim.master.Result`) to ``path`` (PNG; a path
     or a binary file), with ``metadata`` as PNG text chunks.
 
@@ -50,8 +51,12 @@ def plot_run(result: Any, path: str | Path | BinaryIO, title: str = "",
             if cols:
                 panels.append((label, "rad", [(f"q{i + 1}", q[:, i]) for i in cols]))
     wrench = [(f"commanded {n}", _series(result, f"controller.{n}")) for n in ("F_x", "F_y", "tau_z")]
-    wrench += [(f"realized {n}", s[:, i]) for i, n in enumerate(("F_x", "F_y", "tau_z"))
-               for s in [_series(result, "actuator.u")] if s is not None]
+    wrench += [
+        (f"realized {n}", s[:, i])
+        for i, n in enumerate(("F_x", "F_y", "tau_z"))
+        for s in [_series(result, "actuator.u")]
+        if s is not None
+    ]
     wrench = [(n, s) for n, s in wrench if s is not None]
     if wrench:
         panels.append(("wrench", "N, N m", wrench))
@@ -63,16 +68,14 @@ def plot_run(result: Any, path: str | Path | BinaryIO, title: str = "",
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.2 * len(panels)), sharex=True, squeeze=False)
     for ax, (label, unit, lines) in zip(axes[:, 0], panels):
         for name, series in lines:
-            ax.plot(t, np.ravel(series), lw=1.0, label=name,
-                    ls="--" if name.startswith("realized") else "-")
+            ax.plot(t, np.ravel(series), lw=1.0, label=name, ls="--" if name.startswith("realized") else "-")
         realized = [np.ravel(x) for n, x in lines if n.startswith("realized")]
-        if realized:   # the command can be far beyond what the motors give: scale to what they do
+        if realized:  # the command can be far beyond what the motors give: scale to what they do
             lim = 1.25 * max(float(np.max(np.abs(r))) for r in realized) or 1.0
             peak = max(float(np.max(np.abs(np.ravel(x)))) for n, x in lines)
             if peak > lim:
                 ax.set_ylim(-lim, lim)
-                ax.text(0.01, 0.05, f"commanded peak {peak:.4g} (clipped)", transform=ax.transAxes,
-                        fontsize=7)
+                ax.text(0.01, 0.05, f"commanded peak {peak:.4g} (clipped)", transform=ax.transAxes, fontsize=7)
         ax.set_ylabel(unit)
         ax.set_title(label, fontsize=9, loc="left")
         ax.grid(alpha=0.3)

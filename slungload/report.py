@@ -82,8 +82,10 @@ def load_studies(folder: str | Path, only: str | None = None) -> list[Scenario]:
         problems += paper_problems(sc)
         first = named.setdefault(sc.name, sc)
         if first is not sc:
-            problems.append(f"{sc.where('name')}: '{sc.name}' is also the name of {first.where('name')}: "
-                            "each study runs into runs/<name> (expected one file per name)")
+            problems.append(
+                f"{sc.where('name')}: '{sc.name}' is also the name of {first.where('name')}: "
+                "each study runs into runs/<name> (expected one file per name)"
+            )
         if not only or only in sc.name:
             scenarios.append(sc)
     if problems:
@@ -91,8 +93,9 @@ def load_studies(folder: str | Path, only: str | None = None) -> list[Scenario]:
     return scenarios
 
 
-def run_studies(folder: str | Path, out: str | Path, only: str | None = None,
-                progress: Callable[[str], None] | None = None) -> list[Study]:
+def run_studies(
+    folder: str | Path, out: str | Path, only: str | None = None, progress: Callable[[str], None] | None = None
+) -> list[Study]:
     """Run every scenario of ``folder`` (whose name contains ``only``) into ``out/runs/<name>``.
 
     Every file is checked first (:func:`load_studies`). A scenario that fails to set up or run is
@@ -161,12 +164,17 @@ def _energy_first_second(st: Study) -> float | None:
 
 
 #: What each ``measure:`` needs recorded (the reason given when it cannot be computed).
-_MEASURE_NEEDS = {"initial_command": "controller.F_x and controller.F_y", "clamped_fraction": "actuator.omega_clamped",
-                  "energy_first_second": "actuator.E_metric (nonzero at the end)"}
+_MEASURE_NEEDS = {
+    "initial_command": "controller.F_x and controller.F_y",
+    "clamped_fraction": "actuator.omega_clamped",
+    "energy_first_second": "actuator.E_metric (nonzero at the end)",
+}
 #: The ``measure:`` quantities (:data:`slungload.paper.MEASURES`).
 _MEASURES: dict[str, Callable[[Study], float | None]] = {
-    "initial_command": _initial_command, "clamped_fraction": _clamped_fraction,
-    "energy_first_second": _energy_first_second}
+    "initial_command": _initial_command,
+    "clamped_fraction": _clamped_fraction,
+    "energy_first_second": _energy_first_second,
+}
 
 
 def _rest_loop(st: Study):
@@ -186,8 +194,7 @@ def _rest_loop(st: Study):
     if "name" not in c:
         raise errors.ScenarioError(f"{st.scenario.where('controller')}: no controller to linearize at rest")
     plant = plant_params(data)
-    block = make_law_block(c["name"], "controller", c.get("step", 1e-3), c.get("gains") or {},
-                           c.get("nominal") or {})
+    block = make_law_block(c["name"], "controller", c.get("step", 1e-3), c.get("gains") or {}, c.get("nominal") or {})
     return rest_loop(plant, block.law, c.get("step", 1e-3))
 
 
@@ -241,22 +248,30 @@ class _Context:
         if "kpi" in spec:
             value = _get(st.kpis, spec["kpi"])
             if value is None:
-                why = ("the study did not run" if st.outcome is None else
-                       "null in the run's kpis.json (not defined for this run)" if _has(st.kpis, spec["kpi"]) else
-                       "not a key of the run's kpis.json")
+                why = (
+                    "the study did not run"
+                    if st.outcome is None
+                    else "null in the run's kpis.json (not defined for this run)"
+                    if _has(st.kpis, spec["kpi"])
+                    else "not a key of the run's kpis.json"
+                )
                 self.problems.append(f"`{st.name}`: {label}: KPI '{spec['kpi']}': {why}")
             return value
         if "param" in spec:
             value = (st.scenario.data.get("parameters") or {}).get(spec["param"])
             if value is None:
-                self.problems.append(f"`{st.name}`: {label}: parameter '{spec['param']}' is not set in the "
-                                     "scenario's parameters (an FMU's default is not read)")
+                self.problems.append(
+                    f"`{st.name}`: {label}: parameter '{spec['param']}' is not set in the "
+                    "scenario's parameters (an FMU's default is not read)"
+                )
             return value
         if "measure" in spec:
             value = _MEASURES[spec["measure"]](st)
             if value is None:
-                self.problems.append(f"`{st.name}`: {label}: measure '{spec['measure']}' needs "
-                                     f"{_MEASURE_NEEDS[spec['measure']]} recorded")
+                self.problems.append(
+                    f"`{st.name}`: {label}: measure '{spec['measure']}' needs "
+                    f"{_MEASURE_NEEDS[spec['measure']]} recorded"
+                )
             return value
         if "linear" in spec:
             lp = self.loop(st)
@@ -275,8 +290,9 @@ class _Context:
             return None
         show = st.paper.get("show") or {}
         used = {f for _, f, _, _ in string.Formatter().parse(template) if f}
-        values = {n: _f(self.quantity(q, st, f"paper.show.{n}"), q.get("format", ".3g"))
-                  for n, q in show.items() if n in used}
+        values = {
+            n: _f(self.quantity(q, st, f"paper.show.{n}"), q.get("format", ".3g")) for n, q in show.items() if n in used
+        }
         return template.format(**values)
 
 
@@ -291,8 +307,7 @@ def _paper_value(st: Study, column: dict[str, Any]) -> Any:
 
 def _figure_table(fig: Figure, studies: list[Study], ctx: _Context) -> list[str]:
     """The figure's table: one row per study, each of our quantities beside the paper's number."""
-    out = ["| run | " + " | ".join(c["label"] for c in fig.columns) + " |",
-           "|---|" + "---|" * len(fig.columns)]
+    out = ["| run | " + " | ".join(c["label"] for c in fig.columns) + " |", "|---|" + "---|" * len(fig.columns)]
     for st in studies:
         cells = []
         for col in fig.columns:
@@ -300,22 +315,28 @@ def _figure_table(fig: Figure, studies: list[Study], ctx: _Context) -> list[str]
             if "show" in col:
                 spec = (st.paper.get("show") or {}).get(col["show"])
                 if spec is None:
-                    ctx.problems.append(f"`{st.name}`: column '{col['label']}' of {fig.figure}: the study has no "
-                                        f"paper.show.{col['show']}")
+                    ctx.problems.append(
+                        f"`{st.name}`: column '{col['label']}' of {fig.figure}: the study has no "
+                        f"paper.show.{col['show']}"
+                    )
                 ours = ctx.quantity(spec, st, f"paper.show.{col['show']}") if spec is not None else None
             else:
                 ours = ctx.quantity(col, st, col["label"])
             paper = _paper_value(st, col)
-            cells.append(f"{_f(ours, fmt)} / {_f(paper, col.get('paper_format', fmt))}" if paper is not None
-                         else _f(ours, fmt))
+            cells.append(
+                f"{_f(ours, fmt)} / {_f(paper, col.get('paper_format', fmt))}" if paper is not None else _f(ours, fmt)
+            )
         out.append(f"| {st.paper.get('row', st.name)} | " + " | ".join(cells) + " |")
     return out + [""]
 
 
 def _leaves(d: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
     """``(dotted key, value)`` of every leaf of the nested mapping ``d``, in order."""
-    return [leaf for k, v in d.items()
-            for leaf in (_leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else [(f"{prefix}{k}", v)])]
+    return [
+        leaf
+        for k, v in d.items()
+        for leaf in (_leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else [(f"{prefix}{k}", v)])
+    ]
 
 
 def _unshown_kpis(fig: Figure, st: Study, ctx: _Context) -> str | None:
@@ -325,8 +346,11 @@ def _unshown_kpis(fig: Figure, st: Study, ctx: _Context) -> str | None:
     if not rest:
         return None
     label = "The paper's KPIs not in the table" if fig.columns else "The paper's KPIs"
-    return f"{label} (ours / the paper's): " + "; ".join(
-        f"{k} {_f(ctx.quantity({'kpi': k}, st, f'paper.kpis.{k}'))} / {_f(v, 'g')}" for k, v in rest) + "."
+    return (
+        f"{label} (ours / the paper's): "
+        + "; ".join(f"{k} {_f(ctx.quantity({'kpi': k}, st, f'paper.kpis.{k}'))} / {_f(v, 'g')}" for k, v in rest)
+        + "."
+    )
 
 
 def _study_line(st: Study, ctx: _Context, fig: Figure) -> str:
@@ -387,7 +411,7 @@ def _motor_limit(st: Study, ctx: _Context) -> tuple[float, float, int] | None:
         return None
     start = {v.name: v.start for v in contract.variables}
     f_max = float((st.scenario.data.get("parameters") or {}).get("actuator.F_max", start["F_max"]))
-    a = np.array(start["A"], dtype=float)[:2]            # the F_x, F_y rows
+    a = np.array(start["A"], dtype=float)[:2]  # the F_x, F_y rows
     d = np.array([r["controller.F_x"][0], r["controller.F_y"][0]], dtype=float)
     d = d / np.hypot(*d) if d.any() else d
     return float(f_max * np.clip(d @ a, 0.0, None).sum()), f_max, a.shape[1]
@@ -399,57 +423,79 @@ def _a_initial_command(rows: list[Study], ctx: _Context) -> list[str]:
         return []
     cmds = [c for _, c in runs]
     limits = [(s, c, lim) for s, c in runs if (lim := _motor_limit(s, ctx)) is not None]
-    text = (f"With the paper's gains the commanded horizontal force at t = 0 is {min(cmds):.0f} to "
-            f"{max(cmds):.0f} N in these runs")
+    text = (
+        f"With the paper's gains the commanded horizontal force at t = 0 is {min(cmds):.0f} to "
+        f"{max(cmds):.0f} N in these runs"
+    )
     if not limits:
         return [f"- **The command at t = 0.** {text}; the motors' limit is not known (see Quantities not computed)."]
     beyond = [s.name for s, c, (lim, _, _) in limits if c > lim]
     motors = sorted({(n, f) for _, _, (_, f, n) in limits})
     lims = [lim for _, _, (lim, _, _) in limits]
-    text += (f", while the motors ({', '.join(f'{n} of {f:g} N' for n, f in motors)}) give at most "
-             f"{min(lims):.0f} to {max(lims):.0f} N along it (each motor's thrust projected on the command)")
+    text += (
+        f", while the motors ({', '.join(f'{n} of {f:g} N' for n, f in motors)}) give at most "
+        f"{min(lims):.0f} to {max(lims):.0f} N along it (each motor's thrust projected on the command)"
+    )
     if len(beyond) == len(limits):
-        return [f"- **The command at t = 0 is beyond the motors.** {text}. The actuators therefore saturate at "
-                "the start (the `saturated` column), although the paper says the forces stay below 20 N: its "
-                "Simulink model must have limited the command in a way it does not describe, or reported the "
-                "motors after the first instants."]
+        return [
+            f"- **The command at t = 0 is beyond the motors.** {text}. The actuators therefore saturate at "
+            "the start (the `saturated` column), although the paper says the forces stay below 20 N: its "
+            "Simulink model must have limited the command in a way it does not describe, or reported the "
+            "motors after the first instants."
+        ]
     if beyond:
-        return [f"- **The command at t = 0.** {text}: beyond the motors in "
-                + ", ".join(f"`{n}`" for n in beyond) + ", which saturate at the start; within them in the others."]
+        return [
+            f"- **The command at t = 0.** {text}: beyond the motors in "
+            + ", ".join(f"`{n}`" for n in beyond)
+            + ", which saturate at the start; within them in the others."
+        ]
     return [f"- **The command at t = 0 is within the motors.** {text}."]
 
 
 def _a_response_time(rows: list[Study], ctx: _Context) -> list[str]:
     def value(d: dict[str, Any], j: str) -> float:
         x = _get(d, f"response_time_s.{j}")
-        return np.nan if x is None else x          # 0 is a time; a missing one is NaN ('nan' in the text)
+        return np.nan if x is None else x  # 0 is a time; a missing one is NaN ('nan' in the text)
 
     diffs = {st.name: [value(st.kpis, j) - value(st.paper["kpis"], j) for j in ("q6", "q7")] for st in rows}
     if not diffs:
         return []
-    return ["- **Response time (definition).** The paper's \"within 1 % of its final equilibrium "
-            "state\" is empty for an equilibrium at zero. We use a band of 1 % of the joint's "
-            "largest excursion about the run's own equilibrium, logged at 50 Hz, the same for "
-            "every run, not tuned to match. Ours minus the paper's, q6 / q7: " + "; ".join(
-                f"`{n}` {d[0]:+.2f} / {d[1]:+.2f} s" for n, d in diffs.items()) + "."]
+    return [
+        "- **Response time (definition).** The paper's \"within 1 % of its final equilibrium "
+        "state\" is empty for an equilibrium at zero. We use a band of 1 % of the joint's "
+        "largest excursion about the run's own equilibrium, logged at 50 Hz, the same for "
+        "every run, not tuned to match. Ours minus the paper's, q6 / q7: "
+        + "; ".join(f"`{n}` {d[0]:+.2f} / {d[1]:+.2f} s" for n, d in diffs.items())
+        + "."
+    ]
 
 
 def _a_peak(rows: list[Study], ctx: _Context) -> list[str]:
     if not rows:
         return []
-    return ["- **Peak, ours / the paper's for q6:** " + "; ".join(
-        f"`{st.name}` {_f(_get(st.kpis, 'peak_rad.q6'), '.3f')} / "
-        f"{_f(_get(st.paper['kpis'], 'peak_rad.q6'), '.3f')}" for st in rows) + "."]
+    return [
+        "- **Peak, ours / the paper's for q6:** "
+        + "; ".join(
+            f"`{st.name}` {_f(_get(st.kpis, 'peak_rad.q6'), '.3f')} / "
+            f"{_f(_get(st.paper['kpis'], 'peak_rad.q6'), '.3f')}"
+            for st in rows
+        )
+        + "."
+    ]
 
 
 def _a_energy(rows: list[Study], ctx: _Context) -> list[str]:
-    parts = [f"`{st.name}` {share:.0%} in the first second" for st in rows
-             if (share := _energy_first_second(st)) is not None]
+    parts = [
+        f"`{st.name}` {share:.0%} in the first second" for st in rows if (share := _energy_first_second(st)) is not None
+    ]
     if not parts:
         return []
-    return ["- **Energy metric.** Eq 34 summed at the 1 ms communication step with eq 9 clamped at its "
-            "peak. How much of the total the first second holds (the saturated start): " + "; ".join(parts)
-            + ": how the paper limited the start changes the metric directly."]
+    return [
+        "- **Energy metric.** Eq 34 summed at the 1 ms communication step with eq 9 clamped at its "
+        "peak. How much of the total the first second holds (the saturated start): "
+        + "; ".join(parts)
+        + ": how the paper limited the start changes the metric directly."
+    ]
 
 
 def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
@@ -461,28 +507,40 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
     joints = ("q6", "q7")
 
     def times(sts, src):
-        return [v for st in sts for j in joints
-                if (v := _get(st.kpis if src == "ours" else st.paper["kpis"], f"response_time_s.{j}")) is not None]
+        return [
+            v
+            for st in sts
+            for j in joints
+            if (v := _get(st.kpis if src == "ours" else st.paper["kpis"], f"response_time_s.{j}")) is not None
+        ]
 
     ours_fl, paper_fl = times(fl, "ours"), times(fl, "paper")
     if not ours_fl or not paper_fl:
         return []
-    off = [abs(o - p) / p for st in fl for j in joints
-           if (o := _get(st.kpis, f"response_time_s.{j}")) is not None
-           and (p := _get(st.paper["kpis"], f"response_time_s.{j}"))]
+    off = [
+        abs(o - p) / p
+        for st in fl
+        for j in joints
+        if (o := _get(st.kpis, f"response_time_s.{j}")) is not None
+        and (p := _get(st.paper["kpis"], f"response_time_s.{j}"))
+    ]
     gap = bool(off) and max(off) > FL_GAP_TOLERANCE
-    ranges = (f"Ours {min(ours_fl):.1f}-{max(ours_fl):.1f} s for the FL rows of Table II against the paper's "
-              f"{min(paper_fl):.1f}-{max(paper_fl):.1f} s")
+    ranges = (
+        f"Ours {min(ours_fl):.1f}-{max(ours_fl):.1f} s for the FL rows of Table II against the paper's "
+        f"{min(paper_fl):.1f}-{max(paper_fl):.1f} s"
+    )
     within = f"{FL_GAP_TOLERANCE:.0%} of the paper's"
     if gap:
-        out = [f"- **Response time: the FL gap is not explained.** {ranges} (up to {max(off):.0%} from the "
-               f"paper's, beyond {within})."]
+        out = [
+            f"- **Response time: the FL gap is not explained.** {ranges} (up to {max(off):.0%} from the "
+            f"paper's, beyond {within})."
+        ]
     else:
         out = [f"- **Response time, FL rows.** {ranges}: every one within {within}."]
     poles, hold = [], []
     for st in fl:
         lp = ctx.loop(st)
-        if lp is None:       # listed under "Quantities not computed"
+        if lp is None:  # listed under "Quantities not computed"
             continue
         poles.append((st.name, lp.max_real))
         hold.append(abs(math.log(lp.max_z) / lp.dt - lp.max_real))
@@ -498,17 +556,24 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
             + (f"{min(fits):.3f} to {max(fits):.3f} 1/s" if fits else "–")
             + f"): such a mode needs ln(100) / |Re| = {settle[0]:.1f} to {settle[1]:.1f} s to fall to "
             f"1 % of its amplitude, whatever the band is relative to. The paper's times would need "
-            f"|Re| of {min(need):.2f} to {max(need):.2f} 1/s." + (" The KPI definition does not explain the gap."
-                                                                   if gap else ""))
+            f"|Re| of {min(need):.2f} to {max(need):.2f} 1/s."
+            + (" The KPI definition does not explain the gap." if gap else "")
+        )
     initial = [v for st in fl for j in joints if (v := _initial_band_time(st, j)) is not None]
     if initial:
-        out.append(f"  With the band at 1 % of the initial value instead of the largest excursion: "
-                   f"{min(initial):.1f}-{max(initial):.1f} s.")
-    pr = _rel_range([(_get(st.kpis, f"response_time_s.{j}"), _get(st.paper["kpis"], f"response_time_s.{j}"))
-                     for st in pd for j in joints])
+        out.append(
+            f"  With the band at 1 % of the initial value instead of the largest excursion: "
+            f"{min(initial):.1f}-{max(initial):.1f} s."
+        )
+    pr = _rel_range(
+        [
+            (_get(st.kpis, f"response_time_s.{j}"), _get(st.paper["kpis"], f"response_time_s.{j}"))
+            for st in pd
+            for j in joints
+        ]
+    )
     if pr:
-        out.append(f"  The PD rows, same plant, same definition, match the paper within "
-                   f"{pr[0]:.0%} to {pr[1]:.0%}.")
+        out.append(f"  The PD rows, same plant, same definition, match the paper within {pr[0]:.0%} to {pr[1]:.0%}.")
     ratios = {}
     for st in fl:
         for j in joints:
@@ -517,12 +582,20 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
                 ratios.setdefault(st.paper.get("case", st.name), []).append(o / p)
     peaks = "; ".join(f"{k} {min(v):.2f}-{max(v):.2f}" for k, v in sorted(ratios.items(), reverse=True))
     vals = _order_values(rows)
-    order = "; ".join(f"{law} q6, FL / PD: ours {o_fl:.3f} / {o_pd:.3f}, the paper's {p_fl:.3f} / {p_pd:.3f}"
-                      for law, (o_fl, o_pd, p_fl, p_pd) in vals)
+    order = "; ".join(
+        f"{law} q6, FL / PD: ours {o_fl:.3f} / {o_pd:.3f}, the paper's {p_fl:.3f} / {p_pd:.3f}"
+        for law, (o_fl, o_pd, p_fl, p_pd) in vals
+    )
     if peaks:
-        out.append(f"  Our FL peaks over the paper's (q6, q7): {peaks}"
-                   + (f", and the FL/PD ordering of the peaks is {'reversed' if _reversed(vals) else 'the same'} "
-                      f"({order})" if vals else "") + ".")
+        out.append(
+            f"  Our FL peaks over the paper's (q6, q7): {peaks}"
+            + (
+                f", and the FL/PD ordering of the peaks is {'reversed' if _reversed(vals) else 'the same'} ({order})"
+                if vals
+                else ""
+            )
+            + "."
+        )
     if not gap:
         return out
     out.append(
@@ -535,7 +608,8 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
         + "; the band relative to the largest excursion or to the initial value (above); "
         "`J_s^-T` against `J_s^-1` (the latter is unstable). The gap is unexplained by anything the "
         "paper gives: most likely its FL implementation or model differs in a way it does not "
-        "publish.")
+        "publish."
+    )
     return out
 
 
@@ -557,6 +631,7 @@ def _order_values(rows: list[Study]) -> list[tuple[str, tuple[float, float, floa
 
     The twin is the study with the same law and initial state and a PD slow term.
     """
+
     def key(st: Study) -> tuple[str, str]:
         d = st.scenario.data
         return (str((d.get("controller") or {}).get("name")), json.dumps(d.get("initial_state"), sort_keys=True))
@@ -567,8 +642,12 @@ def _order_values(rows: list[Study]) -> list[tuple[str, tuple[float, float, floa
         b = pd.get(key(a))
         if b is None:
             continue
-        v = (_get(a.kpis, "peak_rad.q6"), _get(b.kpis, "peak_rad.q6"),
-             _get(a.paper["kpis"], "peak_rad.q6"), _get(b.paper["kpis"], "peak_rad.q6"))
+        v = (
+            _get(a.kpis, "peak_rad.q6"),
+            _get(b.kpis, "peak_rad.q6"),
+            _get(a.paper["kpis"], "peak_rad.q6"),
+            _get(b.paper["kpis"], "peak_rad.q6"),
+        )
         if None not in v:
             vals.append((a.paper.get("row", a.name), v))
     return vals
@@ -582,8 +661,12 @@ def _reversed(vals: list[tuple[str, tuple[float, float, float, float]]]) -> bool
 #: The analyses a figure of the manifest may name (``analyses:``), each over the figure's studies
 #: that carry the paper's numbers.
 ANALYSES: dict[str, Callable[[list[Study], _Context], list[str]]] = {
-    "initial_command": _a_initial_command, "response_time": _a_response_time, "fl_gap": _fl_gap,
-    "peak": _a_peak, "energy": _a_energy}
+    "initial_command": _a_initial_command,
+    "response_time": _a_response_time,
+    "fl_gap": _fl_gap,
+    "peak": _a_peak,
+    "energy": _a_energy,
+}
 
 
 def _figure_section(fig: Figure, studies: list[Study], ctx: _Context) -> list[str]:
@@ -600,13 +683,18 @@ def _figure_section(fig: Figure, studies: list[Study], ctx: _Context) -> list[st
 
 
 def _all_studies(studies: list[Study]) -> list[str]:
-    out = ["## Every study", "",
-           "| scenario | what | expectations | stability | response q6 / q7 (s) | max motor force (N) | "
-           "energy metric | real-time factor |", "|---|---|---|---|---|---|---|---|"]
+    out = [
+        "## Every study",
+        "",
+        "| scenario | what | expectations | stability | response q6 / q7 (s) | max motor force (N) | "
+        "energy metric | real-time factor |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for s in studies:
         if s.outcome is None:
-            out.append(f"| {s.name} | {s.scenario.data.get('description', '')} | **did not run**: "
-                       f"{s.error} | | | | | |")
+            out.append(
+                f"| {s.name} | {s.scenario.data.get('description', '')} | **did not run**: {s.error} | | | | | |"
+            )
             continue
         exp = s.outcome.expectations
         n_ok = sum(o.passed for o in exp)
@@ -615,14 +703,20 @@ def _all_studies(studies: list[Study]) -> list[str]:
             verdict = f"**{verdict}**"
         rt = s.outcome.result.timing.as_dict().get("realtime_factor")
         k = s.kpis
-        out.append(f"| [{s.name}](figures/{s.name}.png) | {s.scenario.data.get('description', '')} | {verdict} | "
-                   f"{_f(k.get('stability'))} | {_f(_get(k, 'response_time_s.q6'))} / "
-                   f"{_f(_get(k, 'response_time_s.q7'))} | {_f(k.get('max_motor_force_N'), '.1f')} | "
-                   f"{_f(k.get('energy_metric'), '.0f')} | {_f(rt, '.1f')} |")
+        out.append(
+            f"| [{s.name}](figures/{s.name}.png) | {s.scenario.data.get('description', '')} | {verdict} | "
+            f"{_f(k.get('stability'))} | {_f(_get(k, 'response_time_s.q6'))} / "
+            f"{_f(_get(k, 'response_time_s.q7'))} | {_f(k.get('max_motor_force_N'), '.1f')} | "
+            f"{_f(k.get('energy_metric'), '.0f')} | {_f(rt, '.1f')} |"
+        )
     failed = [(s, o) for s in studies if s.outcome is not None for o in s.outcome.expectations if not o.passed]
     if failed:
-        out += ["", "Expectations that fail (kept failing on purpose: they state what the paper reports "
-                "and we do not reproduce; see the explanations):", ""]
+        out += [
+            "",
+            "Expectations that fail (kept failing on purpose: they state what the paper reports "
+            "and we do not reproduce; see the explanations):",
+            "",
+        ]
         out += [f"- `{s.name}`: {o.text}" for s, o in failed]
     return out + [""]
 
@@ -640,60 +734,96 @@ def _hook_modes() -> list[str]:
     return out
 
 
-
 def _analysis_section(a: dict[str, Any] | None) -> list[str]:
     """The linear analysis of the default scenario (``slungload analyze``), summarized."""
     if not a:
         return []
-    out = ["## Linear analysis of the default system (`analysis/analysis.json`)", "",
-           "Open-loop modes at rest (exact linearization; each swing frequency is an x/y pair):", "",
-           "| omega (rad/s) | zeta | class | dominant joints |", "|---|---|---|---|"]
+    out = [
+        "## Linear analysis of the default system (`analysis/analysis.json`)",
+        "",
+        "Open-loop modes at rest (exact linearization; each swing frequency is an x/y pair):",
+        "",
+        "| omega (rad/s) | zeta | class | dominant joints |",
+        "|---|---|---|---|",
+    ]
     seen = set()
     for m in a["open_loop"]["modes"]:
         key = (round(m["omega_rad_s"], 6), m["class"])
         if key in seen:
             continue
         seen.add(key)
-        out.append(f"| {m['omega_rad_s']:.4g} | {_f(m.get('zeta'))} | {m['class']} | "
-                   f"{', '.join(m['dominant_joints'])} |")
+        out.append(
+            f"| {m['omega_rad_s']:.4g} | {_f(m.get('zeta'))} | {m['class']} | {', '.join(m['dominant_joints'])} |"
+        )
     sep = a["open_loop"]["separation"]["ratios"]
-    out += ["", "Time-scale separation: " + ", ".join(f"{k} {v:.2f}" for k, v in sep.items())
-            + " (the composite design assumes well separated scales; medium-fast/slow below 3 is "
-              "flagged).", ""]
+    out += [
+        "",
+        "Time-scale separation: "
+        + ", ".join(f"{k} {v:.2f}" for k, v in sep.items())
+        + " (the composite design assumes well separated scales; medium-fast/slow below 3 is "
+        "flagged).",
+        "",
+    ]
     ctrl = a["open_loop"]["controllability"]
-    out.append(f"- **Controllability (PBH):** {'controllable' if ctrl['controllable'] else 'not controllable'}"
-               f" with the three wrench channels (smallest PBH margin {ctrl['min_margin']:.2g}); "
-               "Section V.C says the rank condition fails. What holds is weaker: no single "
-               "channel reaches every mode, and without tau_z the yaw is not stabilizable.")
+    out.append(
+        f"- **Controllability (PBH):** {'controllable' if ctrl['controllable'] else 'not controllable'}"
+        f" with the three wrench channels (smallest PBH margin {ctrl['min_margin']:.2g}); "
+        "Section V.C says the rank condition fails. What holds is weaker: no single "
+        "channel reaches every mode, and without tau_z the yaw is not stabilizable."
+    )
     d = a["closed_loop"]["dominant"]
     law = (a["closed_loop"].get("controller") or {}).get("name", "default")
-    out.append(f"- **Closed loop ({law}):** dominant pair "
-               f"{d['re']:.4f} ± {d['im']:.3f}j (zeta {d['zeta']:.3f}), predicted 1 % settling "
-               f"{d['settling_time_1pct_s']:.1f} s.")
+    out.append(
+        f"- **Closed loop ({law}):** dominant pair "
+        f"{d['re']:.4f} ± {d['im']:.3f}j (zeta {d['zeta']:.3f}), predicted 1 % settling "
+        f"{d['settling_time_1pct_s']:.1f} s."
+    )
     pr = a.get("prediction") or {}
     if pr:
-        out.append(f"- **Prediction vs nonlinear run** (1 % of scenario 2): decay rate predicted "
-                   f"{pr['predicted_decay_rate_1_s']:.4f} 1/s, measured {pr['modal_decay_rate_1_s']:.4f} "
-                   f"(modal) / {pr['envelope_decay_rate_1_s']:.4f} (envelope).")
+        out.append(
+            f"- **Prediction vs nonlinear run** (1 % of scenario 2): decay rate predicted "
+            f"{pr['predicted_decay_rate_1_s']:.4f} 1/s, measured {pr['modal_decay_rate_1_s']:.4f} "
+            f"(modal) / {pr['envelope_decay_rate_1_s']:.4f} (envelope)."
+        )
     mz = a["margins"]["with_zoh_delay"]["channels"]
-    out.append("- **Margins with the 1 kHz hold as a 0.5 ms delay:** " + "; ".join(
-        f"{ch}: PM {m['pm_deg']:.1f} deg, GM x{m['gm_upper']:.2f}, disk margin {m['disk_margin']:.2f}, "
-        f"Ms {m['Ms']:.2f}" for ch, m in mz.items()) + ".")
+    out.append(
+        "- **Margins with the 1 kHz hold as a 0.5 ms delay:** "
+        + "; ".join(
+            f"{ch}: PM {m['pm_deg']:.1f} deg, GM x{m['gm_upper']:.2f}, disk margin {m['disk_margin']:.2f}, "
+            f"Ms {m['Ms']:.2f}"
+            for ch, m in mz.items()
+        )
+        + "."
+    )
     by_law = {law: v["largest_stable"] for law, v in (a["sweeps"].get("m_load_by_law") or {}).items()}
     if by_law:
-        out.append("- **Fig 15 sweep** (plant load raised, the controller's model kept at 1.4 kg): "
-                   "largest stable load " + ", ".join(
-                       f"{law} {v['limit']:.1f} kg (the {v['crossing_mode']['class']} mode crosses at "
-                       f"{v['crossing_mode']['omega_rad_s']:.0f} rad/s)" if v.get("crossing_mode") else
-                       f"{law} > {v['limit']:.0f} kg" for law, v in by_law.items())
-                   + "; the paper sees comparable responses up to 40 kg and high-frequency "
-                     "oscillations beyond.")
-    return out + ["", "Figures: `analysis/pole_map_load.png`, `analysis/open_loop_sweeps.png`, "
-                  "`analysis/loops_bode.png`, `analysis/loops_nyquist.png`.", ""]
+        out.append(
+            "- **Fig 15 sweep** (plant load raised, the controller's model kept at 1.4 kg): "
+            "largest stable load "
+            + ", ".join(
+                f"{law} {v['limit']:.1f} kg (the {v['crossing_mode']['class']} mode crosses at "
+                f"{v['crossing_mode']['omega_rad_s']:.0f} rad/s)"
+                if v.get("crossing_mode")
+                else f"{law} > {v['limit']:.0f} kg"
+                for law, v in by_law.items()
+            )
+            + "; the paper sees comparable responses up to 40 kg and high-frequency "
+            "oscillations beyond."
+        )
+    return out + [
+        "",
+        "Figures: `analysis/pole_map_load.png`, `analysis/open_loop_sweeps.png`, "
+        "`analysis/loops_bode.png`, `analysis/loops_nyquist.png`.",
+        "",
+    ]
 
 
-def render_report(studies: list[Study], analysis: dict[str, Any] | None = None,
-                  manifest: Manifest | None = None, only: str | None = None) -> str:
+def render_report(
+    studies: list[Study],
+    analysis: dict[str, Any] | None = None,
+    manifest: Manifest | None = None,
+    only: str | None = None,
+) -> str:
     """The markdown of the report (figures are referenced as ``figures/<name>.png``).
 
     ``manifest`` is the paper's (:func:`~slungload.paper.load_manifest`) unless given. With
@@ -702,25 +832,40 @@ def render_report(studies: list[Study], analysis: dict[str, Any] | None = None,
     """
     manifest = manifest if manifest is not None else load_manifest(MANIFEST, tuple(ANALYSES))
     ctx = _Context({s.name: s for s in studies})
-    lines = ["# slungload: the studies of Das et al. (T-ASE 2025) reproduced", "",
-             "Generated by `slungload report`: every scenario of the study folder was run "
-             "(plant, actuator map and controller FMUs/blocks at 1 kHz unless the scenario says "
-             "otherwise); each figure is `figures/<scenario>.png`, each run's log, KPIs and timing "
-             "are under `runs/<scenario>/`. KPIs are defined in docs/kpis.md. Each study's claim, "
-             "numbers and finding come from the `paper:` section of its scenario file.", ""]
+    lines = [
+        "# slungload: the studies of Das et al. (T-ASE 2025) reproduced",
+        "",
+        "Generated by `slungload report`: every scenario of the study folder was run "
+        "(plant, actuator map and controller FMUs/blocks at 1 kHz unless the scenario says "
+        "otherwise); each figure is `figures/<scenario>.png`, each run's log, KPIs and timing "
+        "are under `runs/<scenario>/`. KPIs are defined in docs/kpis.md. Each study's claim, "
+        "numbers and finding come from the `paper:` section of its scenario file.",
+        "",
+    ]
     asked = [n for n in manifest.studies if not only or only in n]
     if only:
-        lines += [f"**Partial report:** only the studies whose name contains `{only}` were run "
-                  f"({len(asked)} of the manifest's {len(manifest.studies)}).", ""]
+        lines += [
+            f"**Partial report:** only the studies whose name contains `{only}` were run "
+            f"({len(asked)} of the manifest's {len(manifest.studies)}).",
+            "",
+        ]
     missing = [n for n in asked if n not in ctx.by]
     if missing:
-        lines += [f"## Studies expected and not found ({len(missing)} of {len(asked)})", "",
-                  f"The manifest `{manifest.path.name}` lists these studies; no scenario of that name was run:", ""]
+        lines += [
+            f"## Studies expected and not found ({len(missing)} of {len(asked)})",
+            "",
+            f"The manifest `{manifest.path.name}` lists these studies; no scenario of that name was run:",
+            "",
+        ]
         lines += [f"- `{n}`" for n in missing] + [""]
     bare = [n for n in manifest.studies if n in ctx.by and not ctx.by[n].paper]
     if bare:
-        lines += ["## Studies expected without a `paper:` section", "",
-                  "These scenarios of the manifest say nothing of the paper, so no figure shows them:", ""]
+        lines += [
+            "## Studies expected without a `paper:` section",
+            "",
+            "These scenarios of the manifest say nothing of the paper, so no figure shows them:",
+            "",
+        ]
         lines += [f"- `{n}`" for n in bare] + [""]
     groups: dict[str, list[Study]] = {}
     for s in studies:
@@ -734,11 +879,12 @@ def render_report(studies: list[Study], analysis: dict[str, Any] | None = None,
     lines += _all_studies(studies) + _analysis_section(analysis)
     clamped = [(s.name, f) for s in studies for f in [_clamped_fraction(s)] if f]
     lines += ["## Known facts, checked", ""]
-    lines.append(f"- **Eq 9 is not monotonic.** The fitted polynomial rises up to F = {F_PEAK_EQ9} N and "
-                 "falls above it (omega(20 N) = 436 < omega(0) = 979.5). The actuator FMU clamps F at "
-                 "the peak for omega and flags it, so eq 34 is distorted whenever a motor is above "
-                 "12.96 N" + (": " + ", ".join(f"`{n}` {f:.1%} of the time" for n, f in clamped[:8])
-                              if clamped else "") + ".")
+    lines.append(
+        f"- **Eq 9 is not monotonic.** The fitted polynomial rises up to F = {F_PEAK_EQ9} N and "
+        "falls above it (omega(20 N) = 436 < omega(0) = 979.5). The actuator FMU clamps F at "
+        "the peak for omega and flags it, so eq 34 is distorted whenever a motor is above "
+        "12.96 N" + (": " + ", ".join(f"`{n}` {f:.1%} of the time" for n, f in clamped[:8]) if clamped else "") + "."
+    )
     lines += ["- **A hook mass moves the fast mode a lot** (default plant, hook mass varied):", ""]
     lines += _hook_modes() + [""]
     if ctx.problems:
@@ -746,9 +892,14 @@ def render_report(studies: list[Study], analysis: dict[str, Any] | None = None,
     return "\n".join(lines)
 
 
-def write_report(folder: str | Path, out: str | Path, only: str | None = None,
-                 progress: Callable[[str], None] | None = None, analysis: bool = True,
-                 manifest: str | Path = MANIFEST) -> Path:
+def write_report(
+    folder: str | Path,
+    out: str | Path,
+    only: str | None = None,
+    progress: Callable[[str], None] | None = None,
+    analysis: bool = True,
+    manifest: str | Path = MANIFEST,
+) -> Path:
     """Run the studies of ``folder`` and write ``out/report.md`` with ``out/figures/*.png``
     (and, with ``analysis``, the linear analysis of the default system in ``out/analysis``).
 
@@ -779,12 +930,14 @@ def write_report(folder: str | Path, out: str | Path, only: str | None = None,
         write_analysis(analyze(None), out / "analysis")
         linear = json.loads((out / "analysis" / "analysis.json").read_text())
     summary = {s.name: {"passed": s.passed, "error": s.error, "kpis": s.kpis} for s in studies}
-    write_json(out / "report.json", summary)           # first: the runs' results survive a rendering failure
+    write_json(out / "report.json", summary)  # first: the runs' results survive a rendering failure
     report = out / "report.md"
     try:
         text = render_report(studies, linear, expected, only)
     except Exception as exc:  # noqa: BLE001 - whatever breaks the rendering, say where the results are
-        raise errors.CosimError(f"{report}: the report could not be rendered ({type(exc).__name__}: {exc}); "
-                                f"the runs' results are kept in {out / 'report.json'} and {out / 'runs'}") from exc
+        raise errors.CosimError(
+            f"{report}: the report could not be rendered ({type(exc).__name__}: {exc}); "
+            f"the runs' results are kept in {out / 'report.json'} and {out / 'runs'}"
+        ) from exc
     report.write_text(text + "\n")
     return report

@@ -15,8 +15,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SCENE_TOPIC", "SCENE_SCHEMA_NAME", "SCENE_DIGITS", "chain_positions", "scene_update", "SceneChannel",
-           "scene_channels"]
+__all__ = [
+    "SCENE_TOPIC",
+    "SCENE_SCHEMA_NAME",
+    "SCENE_DIGITS",
+    "chain_positions",
+    "scene_update",
+    "SceneChannel",
+    "scene_channels",
+]
 
 SCENE_TOPIC = "/scene"
 #: Significant digits of the scene channel's numbers (a view: 1 nm on a 1 m chain).
@@ -30,30 +37,33 @@ _Cols = tuple[tuple[float, float, float], tuple[float, float, float], tuple[floa
 
 def _mix(u: tuple[float, ...], v: tuple[float, ...], c: float, s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """``(c u + s v, -s u + c v)``."""
-    return ((c * u[0] + s * v[0], c * u[1] + s * v[1], c * u[2] + s * v[2]),
-            (c * v[0] - s * u[0], c * v[1] - s * u[1], c * v[2] - s * u[2]))
+    return (
+        (c * u[0] + s * v[0], c * u[1] + s * v[1], c * u[2] + s * v[2]),
+        (c * v[0] - s * u[0], c * v[1] - s * u[1], c * v[2] - s * u[2]),
+    )
 
 
 def _times_rx(m: _Cols, a: float) -> _Cols:
     y, z = _mix(m[1], m[2], math.cos(a), math.sin(a))
-    return (m[0], y, z)   # type: ignore[return-value]
+    return (m[0], y, z)  # type: ignore[return-value]
 
 
 def _times_ry(m: _Cols, a: float) -> _Cols:
     z, x = _mix(m[2], m[0], math.cos(a), math.sin(a))
-    return (x, m[1], z)   # type: ignore[return-value]
+    return (x, m[1], z)  # type: ignore[return-value]
 
 
 def _times_rz(m: _Cols, a: float) -> _Cols:
     x, y = _mix(m[0], m[1], math.cos(a), math.sin(a))
-    return (x, y, m[2])   # type: ignore[return-value]
+    return (x, y, m[2])  # type: ignore[return-value]
 
 
 _EYE: _Cols = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
-def _chain(q: Any, lengths: tuple[float, float, float]) -> tuple[tuple[float, ...], tuple[float, ...],
-                                                                   tuple[float, ...], _Cols]:
+def _chain(
+    q: Any, lengths: tuple[float, float, float]
+) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], _Cols]:
     """:func:`chain_positions` in floats (a few microseconds: it runs once per logged instant)."""
     q = [float(x) for x in q]
     R1 = _times_rz(_times_ry(_times_rx(_EYE, q[0]), q[1]), q[2])
@@ -61,14 +71,16 @@ def _chain(q: Any, lengths: tuple[float, float, float]) -> tuple[tuple[float, ..
     R3 = _times_ry(_times_rx(R2, q[5]), q[6])
     L1, L2, L3 = lengths
     z1, z2, z3 = R1[2], R2[2], R3[2]
-    hook = (0.0 - L1 * z1[0], 0.0 - L1 * z1[1], 0.0 - L1 * z1[2])   # L R (0, 0, -1), 0.0 rather than -0.0
+    hook = (0.0 - L1 * z1[0], 0.0 - L1 * z1[1], 0.0 - L1 * z1[2])  # L R (0, 0, -1), 0.0 rather than -0.0
     platform = (hook[0] - L2 * z2[0], hook[1] - L2 * z2[1], hook[2] - L2 * z2[2])
     load = (platform[0] - L3 * z3[0], platform[1] - L3 * z3[1], platform[2] - L3 * z3[2])
     return hook, platform, load, R2
 
 
-def chain_positions(q: np.ndarray, lengths: tuple[float, float, float],
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def chain_positions(
+    q: np.ndarray,
+    lengths: tuple[float, float, float],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Hook, platform and load positions (world, suspension point at the origin) and ``R2``.
 
     Examples
@@ -99,8 +111,9 @@ def _color(r: float, g: float, b: float, a: float = 1.0) -> dict[str, float]:
     return {"r": r, "g": g, "b": b, "a": a}
 
 
-def scene_update(t: float, q: np.ndarray, lengths: tuple[float, float, float],
-                 origin: np.ndarray | None = None) -> dict[str, Any]:
+def scene_update(
+    t: float, q: np.ndarray, lengths: tuple[float, float, float], origin: np.ndarray | None = None
+) -> dict[str, Any]:
     """A ``foxglove.SceneUpdate`` message (as a dict) drawing the chain at time ``t``."""
     return _message(_values(t, q, lengths, origin))
 
@@ -119,20 +132,43 @@ def _values(t: float, q: Any, lengths: tuple[float, float, float], origin: Any =
 
 def _message(v: Any) -> dict[str, Any]:
     """The scene message of :func:`_values`' ``v`` (numbers, or the markers of a template)."""
-    o, hook, platform, load = (dict(zip("xyz", v[i: i + 3])) for i in (2, 5, 8, 11))
+    o, hook, platform, load = (dict(zip("xyz", v[i : i + 3])) for i in (2, 5, 8, 11))
     pose = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
     entity = {
-        "timestamp": {"sec": v[0], "nsec": v[1]}, "frame_id": "world", "id": "slungload",
-        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, "metadata": [],
-        "lines": [{"type": 0, "pose": pose, "thickness": 0.01, "scale_invariant": False,
-                   "points": [o, hook, platform, load], "color": _color(0.2, 0.2, 0.2),
-                   "colors": [], "indices": []}],
-        "spheres": [{"pose": {**pose, "position": hook}, "size": _pt(np.full(3, 0.05)), "color": _color(0.9, 0.6, 0.1)},
-                    {"pose": {**pose, "position": load}, "size": _pt(np.full(3, 0.12)),
-                     "color": _color(0.8, 0.1, 0.1)}],
-        "cubes": [{"pose": {"position": platform, "orientation": dict(zip("xyzw", v[14:18]))},
-                   "size": {"x": 0.5, "y": 0.5, "z": 0.08}, "color": _color(0.1, 0.4, 0.9, 0.8)}],
-        "arrows": [], "cylinders": [], "triangles": [], "texts": [], "models": [],
+        "timestamp": {"sec": v[0], "nsec": v[1]},
+        "frame_id": "world",
+        "id": "slungload",
+        "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": False,
+        "metadata": [],
+        "lines": [
+            {
+                "type": 0,
+                "pose": pose,
+                "thickness": 0.01,
+                "scale_invariant": False,
+                "points": [o, hook, platform, load],
+                "color": _color(0.2, 0.2, 0.2),
+                "colors": [],
+                "indices": [],
+            }
+        ],
+        "spheres": [
+            {"pose": {**pose, "position": hook}, "size": _pt(np.full(3, 0.05)), "color": _color(0.9, 0.6, 0.1)},
+            {"pose": {**pose, "position": load}, "size": _pt(np.full(3, 0.12)), "color": _color(0.8, 0.1, 0.1)},
+        ],
+        "cubes": [
+            {
+                "pose": {"position": platform, "orientation": dict(zip("xyzw", v[14:18]))},
+                "size": {"x": 0.5, "y": 0.5, "z": 0.08},
+                "color": _color(0.1, 0.4, 0.9, 0.8),
+            }
+        ],
+        "arrows": [],
+        "cylinders": [],
+        "triangles": [],
+        "texts": [],
+        "models": [],
     }
     return {"deletions": [], "entities": [entity]}
 
@@ -174,7 +210,7 @@ class SceneChannel:
         """The scene at ``t`` as JSON: :func:`scene_update`'s message, its positions and quaternion to
         :data:`SCENE_DIGITS` significant digits (the exact state is logged on ``/plant``)."""
         v = _values(t, signals[self.slots].tolist(), self.lengths)
-        if not all(map(math.isfinite, v[2:])):   # NaN and inf as json.dumps writes them
+        if not all(map(math.isfinite, v[2:])):  # NaN and inf as json.dumps writes them
             return json.dumps(_message(v)).encode()
         return (self._template % tuple([v[i] for i in self._order])).encode()
 
@@ -188,8 +224,11 @@ def scene_channels(asm: Any) -> list[SceneChannel]:
     info = getattr(plant, "info", None)
     if info is None:
         return []
-    params = {v.name: float(v.start) for v in info.description.modelVariables
-              if v.causality == "parameter" and v.type in ("Real", "Float64") and v.start is not None}
+    params = {
+        v.name: float(v.start)
+        for v in info.description.modelVariables
+        if v.causality == "parameter" and v.type in ("Real", "Float64") and v.start is not None
+    }
     params.update(getattr(plant, "parameters", {}))
     ch = SceneChannel.for_names(asm.master.names, params)
     return [ch] if ch is not None else []

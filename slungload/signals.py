@@ -33,9 +33,18 @@ class Shuttle(PythonBlock):
 
     output_ports = {"x": 3, "v": 3, "a": 3}
 
-    def __init__(self, name: str, step_size: float, distance: float, v_max: float, a_max: float,
-                 dwell: float = 0.0, cycles: int = 1, start: float = 0.0,
-                 direction=(1.0, 0.0, 0.0)) -> None:
+    def __init__(
+        self,
+        name: str,
+        step_size: float,
+        distance: float,
+        v_max: float,
+        a_max: float,
+        dwell: float = 0.0,
+        cycles: int = 1,
+        start: float = 0.0,
+        direction=(1.0, 0.0, 0.0),
+    ) -> None:
         super().__init__(name, step_size)
         if not (distance > 0 and v_max > 0 and a_max > 0 and dwell >= 0 and cycles >= 1):
             raise ValueError("shuttle needs distance, v_max, a_max > 0, dwell >= 0, cycles >= 1")
@@ -46,7 +55,7 @@ class Shuttle(PythonBlock):
         self.distance, self.v_max, self.a_max = float(distance), float(v_max), float(a_max)
         self.dwell, self.cycles, self.start = float(dwell), int(cycles), float(start)
         t_ramp = self.v_max / self.a_max
-        if self.a_max * t_ramp**2 > self.distance:      # never reaches v_max: triangular
+        if self.a_max * t_ramp**2 > self.distance:  # never reaches v_max: triangular
             t_ramp = (self.distance / self.a_max) ** 0.5
             self.v_max = self.a_max * t_ramp
         self.t_ramp = t_ramp

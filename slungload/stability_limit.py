@@ -12,8 +12,9 @@ from cosim import errors
 __all__ = ["linear_limit"]
 
 
-def linear_limit(scenario: Mapping[str, Any], key_path: tuple[Any, ...], low: float, high: float,
-                 num: int = 25) -> dict[str, Any]:
+def linear_limit(
+    scenario: Mapping[str, Any], key_path: tuple[Any, ...], low: float, high: float, num: int = 25
+) -> dict[str, Any]:
     """The largest stable value of a plant parameter by the closed loop's eigenvalues at rest.
 
     The same answer format as the analysis' closed-loop sweeps (:func:`slungload.analysis.sweeps.

@@ -14,8 +14,10 @@ def pytest_configure(config):
     from importlib import metadata
 
     if not any(ep.name == "slungload" for ep in metadata.entry_points(group="slungload.kpis")):
-        raise pytest.UsageError("the installed slungload metadata declares no entry points of the application "
-                                "(group 'slungload.kpis'): reinstall it (pip install -e .)")
+        raise pytest.UsageError(
+            "the installed slungload metadata declares no entry points of the application "
+            "(group 'slungload.kpis'): reinstall it (pip install -e .)"
+        )
 
 
 @pytest.fixture(scope="session", autouse=True)

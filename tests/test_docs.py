@@ -22,7 +22,7 @@ def test_the_readme_gives_exactly_two_setup_commands():
     commands = _setup_commands()
     assert len(commands) == 2, commands
     assert all("\n" not in c for c in commands), "each set-up command is one line"
-    assert commands[0].startswith("pip install . && slungload run")     # install, then the main job
+    assert commands[0].startswith("pip install . && slungload run")  # install, then the main job
     assert "python -m pytest" in commands[1]
 
 
@@ -34,9 +34,11 @@ def test_ci_runs_the_readmes_test_command():
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_relative_links_resolve(page):
-    missing = [target for target in LINK.findall(page.read_text())
-               if not re.match(r"[a-z]+:", target)
-               and not (page.parent / target.split("#")[0]).exists()]
+    missing = [
+        target
+        for target in LINK.findall(page.read_text())
+        if not re.match(r"[a-z]+:", target) and not (page.parent / target.split("#")[0]).exists()
+    ]
     assert not missing, f"{page.relative_to(ROOT)} links to missing files: {missing}"
 
 

@@ -13,7 +13,8 @@ import cosim
 import slungload
 
 MODULES = [p.__name__ for p in (cosim, slungload, controllers)] + sorted(
-    m.name for p in (cosim, slungload, controllers) for m in pkgutil.walk_packages(p.__path__, f"{p.__name__}."))
+    m.name for p in (cosim, slungload, controllers) for m in pkgutil.walk_packages(p.__path__, f"{p.__name__}.")
+)
 FLAGS = doctest.ELLIPSIS | doctest.IGNORE_EXCEPTION_DETAIL | doctest.NORMALIZE_WHITESPACE
 
 

@@ -48,7 +48,7 @@ def imported_modules(path: Path, root: Path) -> list[tuple[int, str]]:
             else:
                 mod = node.module or ""
             out.append((node.lineno, mod))
-            if node.module is None:   # ``from . import x``: x may be a module
+            if node.module is None:  # ``from . import x``: x may be a module
                 out.extend((node.lineno, f"{mod}.{a.name}") for a in node.names)
     return out
 
@@ -72,11 +72,14 @@ def test_the_lower_layers_import_nothing_above_them(package):
     assert violations(ROOT, package, LOWER[package]) == []
 
 
-@pytest.mark.parametrize("line", [
-    "from slungload.defaults import WRENCH",
-    "    import controllers.presets",
-    "    from fmus import build",
-])
+@pytest.mark.parametrize(
+    "line",
+    [
+        "from slungload.defaults import WRENCH",
+        "    import controllers.presets",
+        "    from fmus import build",
+    ],
+)
 def test_a_planted_violation_is_found(tmp_path, line):
     """A copy of the engine with one application import planted (inside a function, as the
     lazy imports are) fails the rule, naming the file, the line and the module."""
@@ -96,4 +99,9 @@ def test_relative_imports_are_resolved(tmp_path):
     (pkg / "__init__.py").write_text("")
     (pkg / "m.py").write_text("from .. import errors\nfrom ..master import Master\nfrom . import x\n")
     assert [m for _, m in imported_modules(pkg / "m.py", tmp_path)] == [
-        "cosim", "cosim.errors", "cosim.master", "cosim.sub", "cosim.sub.x"]
+        "cosim",
+        "cosim.errors",
+        "cosim.master",
+        "cosim.sub",
+        "cosim.sub.x",
+    ]

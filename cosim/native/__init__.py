@@ -34,9 +34,11 @@ def _compiler_key(cc: str) -> str:
     except metadata.PackageNotFoundError:
         version = "0+unknown"
     try:
-        ident = [subprocess.run([cc, arg], capture_output=True, text=True, check=False).stdout
-                 for arg in ("--version", "-dumpmachine")]
-    except OSError:   # no compiler: a folder of its own, where only helpers built elsewhere could be
+        ident = [
+            subprocess.run([cc, arg], capture_output=True, text=True, check=False).stdout
+            for arg in ("--version", "-dumpmachine")
+        ]
+    except OSError:  # no compiler: a folder of its own, where only helpers built elsewhere could be
         ident = []
     return f"{version}-{hashlib.sha256(chr(0).join([*ident, *_FLAGS]).encode()).hexdigest()[:12]}"
 
@@ -101,7 +103,7 @@ def _compile(name: str, src: Path, out: Path, cc: str | None, without: str) -> b
     lock = os.open(out.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o644)
     try:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if out.exists():   # another process built it while this one waited
+        if out.exists():  # another process built it while this one waited
             return True
         fd, tmp = tempfile.mkstemp(prefix=f".{name}-", suffix=".so", dir=out.parent)
         os.close(fd)
@@ -114,8 +116,9 @@ def _compile(name: str, src: Path, out: Path, cc: str | None, without: str) -> b
             print(" failed", file=sys.stderr, flush=True)
             Path(tmp).unlink(missing_ok=True)
             detail = getattr(exc, "stderr", "") or exc
-            warnings.warn(f"cosim: the native helper {name}.c did not compile ({detail}); {without}",
-                          RuntimeWarning, stacklevel=3)
+            warnings.warn(
+                f"cosim: the native helper {name}.c did not compile ({detail}); {without}", RuntimeWarning, stacklevel=3
+            )
             return False
         print(f" {time.monotonic() - start:.1f} s", file=sys.stderr, flush=True)
         return True

@@ -5,5 +5,14 @@ from __future__ import annotations
 from .campaign import check_systems, run_sweep, validate_sweep
 from .spec import Case, Sweep, is_sweep_file, key_path, load_sweep, parse_sweep
 
-__all__ = ["Case", "Sweep", "check_systems", "is_sweep_file", "key_path", "load_sweep", "parse_sweep",
-           "run_sweep", "validate_sweep"]
+__all__ = [
+    "Case",
+    "Sweep",
+    "check_systems",
+    "is_sweep_file",
+    "key_path",
+    "load_sweep",
+    "parse_sweep",
+    "run_sweep",
+    "validate_sweep",
+]

@@ -69,8 +69,10 @@ def _ranges(sw: Sweep, asm: Any) -> list[str]:
             bad = [x for x in vals if (lo is not None and x < lo) or (hi is not None and x > hi)]
             if bad:
                 rng = f"[{-math.inf if lo is None else lo:g}, {math.inf if hi is None else hi:g}]"
-                problems.append(f"{sw.where(*a.where)}: axis '{a.name}': {len(bad)} value(s) outside "
-                                f"{block}.{s}'s declared range {rng} (first {bad[0]!r})")
+                problems.append(
+                    f"{sw.where(*a.where)}: axis '{a.name}': {len(bad)} value(s) outside "
+                    f"{block}.{s}'s declared range {rng} (first {bad[0]!r})"
+                )
     return problems
 
 
@@ -87,8 +89,11 @@ def check_systems(sw: Sweep, build_dir: Path | None = None, allow_code: bool = F
     from ..scenario import Scenario
 
     b = sw.bisect
-    cases = sw.cases() if b is None else [sw.bisect_case(0, p, v) for p in sw.grid_points()
-                                          for v in (float(b["low"]), float(b["high"]))]
+    cases = (
+        sw.cases()
+        if b is None
+        else [sw.bisect_case(0, p, v) for p in sw.grid_points() for v in (float(b["low"]), float(b["high"]))]
+    )
     problems: list[str] = []
     for i, c in enumerate(_representatives(sw, cases)):
         try:
@@ -104,15 +109,17 @@ def check_systems(sw: Sweep, build_dir: Path | None = None, allow_code: bool = F
         try:
             asm = assemble(Scenario(c.scenario, sw.base.path), build_dir, allow_code=allow_code)
             for block in asm.system.blocks.values():
-                if getattr(block, "info", None) is not None:     # FMUs check their parameters at init
+                if getattr(block, "info", None) is not None:  # FMUs check their parameters at init
                     try:
                         block.setup(asm.master.t0)
                     finally:
                         block.close()
         except errors.CosimError as exc:
             first = (exc.message.splitlines() or [""])[0]
-            problems.append(f"{sw.where(*a.where)}: axis '{a.name}' = {c.values.get(a.name)!r} (case {c.index}): "
-                            f"the system refuses it at initialization: {first}")
+            problems.append(
+                f"{sw.where(*a.where)}: axis '{a.name}' = {c.values.get(a.name)!r} (case {c.index}): "
+                f"the system refuses it at initialization: {first}"
+            )
     return problems
 
 
@@ -123,8 +130,11 @@ def _extremes(sw: Sweep, cases: list[Case]) -> list[tuple[Any, Case]]:
     for a in sw.axes():
         if a.path[0] != "parameters":
             continue
-        have = [(c.values[a.name], c) for c in cases if isinstance(c.values.get(a.name), (int, float))
-                and not isinstance(c.values.get(a.name), bool)]
+        have = [
+            (c.values[a.name], c)
+            for c in cases
+            if isinstance(c.values.get(a.name), (int, float)) and not isinstance(c.values.get(a.name), bool)
+        ]
         if not have:
             continue
         for _, c in (min(have, key=lambda p: p[0]), max(have, key=lambda p: p[0])):
@@ -150,10 +160,16 @@ class _Progress:
         if enabled:
             from tqdm import tqdm
 
-            tqdm.monitor_interval = 0   # no monitor thread (workers are forked from this process)
-            tty = sys.stderr.isatty()      # a log file gets a line every 10 s, a terminal a live bar
-            self.bar = tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True, smoothing=0.1,
-                            mininterval=0.2 if tty else 10.0)
+            tqdm.monitor_interval = 0  # no monitor thread (workers are forked from this process)
+            tty = sys.stderr.isatty()  # a log file gets a line every 10 s, a terminal a live bar
+            self.bar = tqdm(
+                total=total,
+                initial=initial,
+                unit="run",
+                dynamic_ncols=True,
+                smoothing=0.1,
+                mininterval=0.2 if tty else 10.0,
+            )
             self.bar.set_postfix(failed=failed)
 
     def update(self, failed: bool) -> None:
@@ -224,8 +240,10 @@ def run_sweep(
     journal = Journal(out / "journal.jsonl")
     done = journal.read()
     if done and not resume:
-        raise errors.CosimError(f"{out}: holds the journal of a sweep ({len(done)} runs done): pass --resume "
-                                f"(resume=True) to run only what is missing, or choose another output folder")
+        raise errors.CosimError(
+            f"{out}: holds the journal of a sweep ({len(done)} runs done): pass --resume "
+            f"(resume=True) to run only what is missing, or choose another output folder"
+        )
     out.mkdir(parents=True, exist_ok=True)
     cols = sw.columns()
     cases = sw.cases() if sw.bisect is None else []
@@ -240,12 +258,16 @@ def run_sweep(
         if state["pool"] is None:
             bd = str(build_dir) if build_dir else None
             n = n_workers if sw.bisect is not None else min(n_workers, n_tasks)
-            state["pool"] = (DaskPool(scheduler, n, bd) if (scheduler or dask) else LocalPool(n, bd))
+            state["pool"] = DaskPool(scheduler, n, bd) if (scheduler or dask) else LocalPool(n, bd)
         return state["pool"]
 
     ids = {c.id for c in cases}
-    bar = _Progress(len(ids) if cases else None, sum(1 for i in ids if i in done),
-                    sum(1 for i in ids if i in done and done[i]["status"] != "ok"), progress)
+    bar = _Progress(
+        len(ids) if cases else None,
+        sum(1 for i in ids if i in done),
+        sum(1 for i in ids if i in done and done[i]["status"] != "ok"),
+        progress,
+    )
 
     def finished(task: dict[str, Any], rec: dict[str, Any]) -> None:
         files = rec.pop("files", {}) or {}
@@ -262,12 +284,19 @@ def run_sweep(
         bar.update(rec["status"] != "ok")
 
     def task_of(c: Case) -> dict[str, Any]:
-        return {"id": c.id, "index": c.index, "values": c.values, "scenario": c.scenario,
-                "path": str(sw.base.path) if sw.base.path else None, "keep_logs": sw.keep_logs,
-                "build_dir": str(build_dir) if build_dir else None, "allow_code": bool(allow_code)}
+        return {
+            "id": c.id,
+            "index": c.index,
+            "values": c.values,
+            "scenario": c.scenario,
+            "path": str(sw.base.path) if sw.base.path else None,
+            "keep_logs": sw.keep_logs,
+            "build_dir": str(build_dir) if build_dir else None,
+            "allow_code": bool(allow_code),
+        }
 
     def run_cases(batch: list[Case]) -> None:
-        unique = {c.id: c for c in reversed(batch) if c.id not in done}   # the first case of an id
+        unique = {c.id: c for c in reversed(batch) if c.id not in done}  # the first case of an id
         todo = [task_of(c) for c in batch if unique.get(c.id) is c]
         if todo:
             pool(len(todo)).run(todo, finished)
@@ -290,7 +319,7 @@ def run_sweep(
         if state["pool"] is not None:
             state["pool"].close()
         journal.close()
-    done = journal.read()        # the journal is the truth (an interruption may land after a write)
+    done = journal.read()  # the journal is the truth (an interruption may land after a write)
     # one row per case; cases with the same scenario (a value listed twice) share one run
     recs = [dict(done[c.id], index=c.index, values=c.values) for c in cases if c.id in done]
     df = results_table(cols, recs)
@@ -298,11 +327,21 @@ def run_sweep(
     if sw.bisect is not None:
         write_json(out / "bisect.json", state["bisections"])
     stale = len(set(done) - {c.id for c in cases})
-    write_summary(sw.name, df, cols, out, state["bisections"], total=len(cases) if sw.bisect is None else None,
-                  note=f"Sweep file `{sw.path}`; base scenario `{sw.base.path}`; {len(df)} runs in this table; "
-                       f"this invocation: {time.perf_counter() - t0:.1f} s wall."
-                       + (f" The journal also holds {stale} runs of cases this sweep file no longer makes "
-                          "(left out of the table)." if stale else ""))
+    write_summary(
+        sw.name,
+        df,
+        cols,
+        out,
+        state["bisections"],
+        total=len(cases) if sw.bisect is None else None,
+        note=f"Sweep file `{sw.path}`; base scenario `{sw.base.path}`; {len(df)} runs in this table; "
+        f"this invocation: {time.perf_counter() - t0:.1f} s wall."
+        + (
+            f" The journal also holds {stale} runs of cases this sweep file no longer makes (left out of the table)."
+            if stale
+            else ""
+        ),
+    )
     if plots:
         write_plots(df, cols, out, sw.data.get("plots"), random=bool(sw.random))
     if interrupted is not None:
@@ -310,8 +349,9 @@ def run_sweep(
     return df
 
 
-def _bisect(sw: Sweep, run_cases: Callable[[list[Case]], None], done: dict[str, dict[str, Any]],
-            cases: list[Case]) -> list[dict[str, Any]]:
+def _bisect(
+    sw: Sweep, run_cases: Callable[[list[Case]], None], done: dict[str, dict[str, Any]], cases: list[Case]
+) -> list[dict[str, Any]]:
     """Bisect the largest stable value of the bisected key at every grid point, all points per round.
 
     The runs happen in rounds (both ends first, then one midpoint per unfinished point), so the
@@ -367,16 +407,29 @@ def _bisect(sw: Sweep, run_cases: Callable[[list[Case]], None], done: dict[str, 
 
             linear_limit = plugins.load_one("slungload.limits", "linear")
             if linear_limit is None:
-                linear = {"unavailable": "no installed application declares a linear analysis "
-                          "(entry point 'linear' of group 'slungload.limits')"}
+                linear = {
+                    "unavailable": "no installed application declares a linear analysis "
+                    "(entry point 'linear' of group 'slungload.limits')"
+                }
             else:
-                linear = linear_limit(sw.bisect_case(0, p, float(b["low"])).scenario, sw.axes()[-1].path,
-                                  float(b["low"]), float(b["high"]))
-        out.append({"key": b["key"], "at": {a.name: v for a, v in p}, "low": float(b["low"]),
-                    "high": float(b["high"]), "tol": tol, "runs": runs[g], "result": res,
-                    "largest_stable": None if verdict and verdict.startswith("not") else (
-                        hi[g] if verdict else lo[g]),
-                    "first_unstable": None if verdict and verdict.startswith("stable") else (
-                        lo[g] if verdict else hi[g]),
-                    **({"linear": linear} if linear is not None else {})})
+                linear = linear_limit(
+                    sw.bisect_case(0, p, float(b["low"])).scenario,
+                    sw.axes()[-1].path,
+                    float(b["low"]),
+                    float(b["high"]),
+                )
+        out.append(
+            {
+                "key": b["key"],
+                "at": {a.name: v for a, v in p},
+                "low": float(b["low"]),
+                "high": float(b["high"]),
+                "tol": tol,
+                "runs": runs[g],
+                "result": res,
+                "largest_stable": None if verdict and verdict.startswith("not") else (hi[g] if verdict else lo[g]),
+                "first_unstable": None if verdict and verdict.startswith("stable") else (lo[g] if verdict else hi[g]),
+                **({"linear": linear} if linear is not None else {}),
+            }
+        )
     return out

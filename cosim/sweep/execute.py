@@ -72,8 +72,10 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     sc = Scenario(data=task["scenario"], path=Path(task["path"]) if task.get("path") else None)
     progress = None
     if state is not None:
+
         def progress(k: int, n: int) -> None:
             state[0], state[1] = k, n
+
         state[0], state[1] = 0.0, 0.0
     tmp = Path(tempfile.mkdtemp(prefix="slungload-case-"))
     t0 = time.perf_counter()
@@ -81,9 +83,13 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     expect: list[dict[str, Any]] = []
     try:
         try:
-            outcome = run_scenario(sc, tmp, progress=progress,
-                                   build_dir=Path(task["build_dir"]) if task.get("build_dir") else None,
-                                   allow_code=bool(task.get("allow_code")))
+            outcome = run_scenario(
+                sc,
+                tmp,
+                progress=progress,
+                build_dir=Path(task["build_dir"]) if task.get("build_dir") else None,
+                allow_code=bool(task.get("allow_code")),
+            )
             kpis = outcome.kpis
             status, error = str(kpis.get("status", "ok")), kpis.get("error")
             expect = [{"passed": bool(o.passed), "text": o.text} for o in outcome.expectations]
@@ -103,17 +109,33 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
         files = _flat_files(tmp) if keep == "all" or (keep == "failed" and status != "ok") else {}
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return {"id": task["id"], "index": task["index"], "status": status, "error": error,
-            "kpis": {k: v for k, v in kpis.items() if k not in ("status", "error", "run_id")},
-            "run_id": kpis.get("run_id"),
-            "expect": expect, "wall_s": wall, "files": files, "host": os.uname().nodename, "pid": os.getpid(),
-            "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+    return {
+        "id": task["id"],
+        "index": task["index"],
+        "status": status,
+        "error": error,
+        "kpis": {k: v for k, v in kpis.items() if k not in ("status", "error", "run_id")},
+        "run_id": kpis.get("run_id"),
+        "expect": expect,
+        "wall_s": wall,
+        "files": files,
+        "host": os.uname().nodename,
+        "pid": os.getpid(),
+        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    }
 
 
 def crash_record(task: dict[str, Any], detail: str, wall_s: float) -> dict[str, Any]:
     """The record of a case whose worker process died while running it."""
-    return {"id": task["id"], "index": task["index"], "status": "crashed", "error": detail, "kpis": {},
-            "wall_s": wall_s, "files": {}}
+    return {
+        "id": task["id"],
+        "index": task["index"],
+        "status": "crashed",
+        "error": detail,
+        "kpis": {},
+        "wall_s": wall_s,
+        "files": {},
+    }
 
 
 def _signal_name(code: int | None) -> str:
@@ -128,7 +150,7 @@ def _signal_name(code: int | None) -> str:
 
 
 def _worker_main(conn: Any, state: Any, build_dir: str | None) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent stops the campaign, not each worker
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the campaign, not each worker
     prepare_worker(build_dir)
     while True:
         task = conn.recv()
@@ -260,8 +282,13 @@ class DaskPool:
 
             # a case that kills its worker is not retried elsewhere (it would kill that one too)
             with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-                self._cluster = LocalCluster(n_workers=max(1, int(workers)), threads_per_worker=1, processes=True,
-                                             dashboard_address=None, silence_logs=logging.ERROR)
+                self._cluster = LocalCluster(
+                    n_workers=max(1, int(workers)),
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
             self._client = Client(self._cluster)
         self.startup_s = time.perf_counter() - t0
         self.workers = len(self._client.scheduler_info().get("workers", {}))
@@ -291,8 +318,9 @@ class DaskPool:
                 rec = fut.result()
             except Exception as exc:  # noqa: BLE001 - KilledWorker or the task's own error, recorded
                 name = type(exc).__name__
-                detail = (f"the Dask worker running it died ({name}: {exc})" if name == "KilledWorker"
-                          else f"{name}: {exc}")
+                detail = (
+                    f"the Dask worker running it died ({name}: {exc})" if name == "KilledWorker" else f"{name}: {exc}"
+                )
                 rec = crash_record(task, detail, time.perf_counter() - started)
             fut.release()
             if pending:
@@ -314,4 +342,3 @@ def default_workers() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:
         return os.cpu_count() or 1
-

@@ -39,7 +39,7 @@ class Journal:
             return {}
         raw = self.path.read_bytes()
         good = raw.rfind(b"\n") + 1
-        if good < len(raw):                    # a torn last line: cut it so appends stay aligned
+        if good < len(raw):  # a torn last line: cut it so appends stay aligned
             with open(self.path, "r+b") as f:
                 f.truncate(good)
                 f.flush()

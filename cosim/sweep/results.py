@@ -53,8 +53,19 @@ def results_table(axis_columns: list[str], records: Iterable[Mapping[str, Any]])
             if c not in kpi_cols and c not in axis_columns and c not in FIXED:
                 kpi_cols.append(c)
         rows.append((r, k))
-    cols = ["case", *axis_columns, "status", *kpi_cols, "expect_ok", "expect_failed", "error", "wall_s", "log", "id",
-            "run_id"]
+    cols = [
+        "case",
+        *axis_columns,
+        "status",
+        *kpi_cols,
+        "expect_ok",
+        "expect_failed",
+        "error",
+        "wall_s",
+        "log",
+        "id",
+        "run_id",
+    ]
     data: dict[str, list[Any]] = {c: [] for c in cols}
     for r, k in rows:
         vals = r.get("values") or {}
@@ -129,8 +140,14 @@ def write_tables(df: pd.DataFrame, out: Path) -> list[Path]:
 
 
 def _numeric(df: pd.DataFrame, cols: Iterable[str]) -> list[str]:
-    return [c for c in cols if c in df.columns and pd.api.types.is_numeric_dtype(df[c])
-            and not pd.api.types.is_bool_dtype(df[c]) and df[c].notna().any()]
+    return [
+        c
+        for c in cols
+        if c in df.columns
+        and pd.api.types.is_numeric_dtype(df[c])
+        and not pd.api.types.is_bool_dtype(df[c])
+        and df[c].notna().any()
+    ]
 
 
 def kpi_columns(df: pd.DataFrame, axis_columns: list[str]) -> list[str]:
@@ -138,9 +155,15 @@ def kpi_columns(df: pd.DataFrame, axis_columns: list[str]) -> list[str]:
     return [c for c in df.columns if c not in FIXED and c not in axis_columns]
 
 
-def write_summary(name: str, df: pd.DataFrame, axis_columns: list[str], out: Path,
-                  bisections: list[dict[str, Any]] | None = None, total: int | None = None,
-                  note: str = "") -> Path:
+def write_summary(
+    name: str,
+    df: pd.DataFrame,
+    axis_columns: list[str],
+    out: Path,
+    bisections: list[dict[str, Any]] | None = None,
+    total: int | None = None,
+    note: str = "",
+) -> Path:
     """``summary.md``: counts by status and class, the stable fraction, per-axis shares, KPI ranges."""
     cls = stability(df)
     n = len(df)
@@ -171,8 +194,10 @@ def write_summary(name: str, df: pd.DataFrame, axis_columns: list[str], out: Pat
             lines.append("")
     for b in bisections or []:
         at = ", ".join(f"`{k}` = {v}" for k, v in b["at"].items())
-        lines.append(f"Bisection of `{b['key']}` in [{b['low']}, {b['high']}] to {b['tol']}"
-                     f"{' at ' + at if at else ''}: {b['result']} ({b['runs']} runs).")
+        lines.append(
+            f"Bisection of `{b['key']}` in [{b['low']}, {b['high']}] to {b['tol']}"
+            f"{' at ' + at if at else ''}: {b['result']} ({b['runs']} runs)."
+        )
         lin = b.get("linear")
         if lin is not None:
             if "unavailable" in lin:
@@ -180,8 +205,10 @@ def write_summary(name: str, df: pd.DataFrame, axis_columns: list[str], out: Pat
             elif lin.get("limit") is None:
                 lines.append("  Linear analysis (eigenvalues at rest): unstable at the low end.")
             else:
-                lines.append(f"  Linear analysis (eigenvalues at rest): largest stable {lin['limit']:.6g}"
-                             f"{' (stable to the high end)' if lin.get('stable_to_end') else ''}.")
+                lines.append(
+                    f"  Linear analysis (eigenvalues at rest): largest stable {lin['limit']:.6g}"
+                    f"{' (stable to the high end)' if lin.get('stable_to_end') else ''}."
+                )
     if bisections:
         lines.append("")
     num = _numeric(df, kpi_columns(df, axis_columns))
@@ -206,8 +233,9 @@ def write_summary(name: str, df: pd.DataFrame, axis_columns: list[str], out: Pat
 _STYLE = {"stable": ("o", "tab:green"), "unstable": ("x", "tab:red"), "failed": ("s", "black")}
 
 
-def write_plots(df: pd.DataFrame, axis_columns: list[str], out: Path, spec: Mapping[str, Any] | None = None,
-                random: bool = False) -> list[Path]:
+def write_plots(
+    df: pd.DataFrame, axis_columns: list[str], out: Path, spec: Mapping[str, Any] | None = None, random: bool = False
+) -> list[Path]:
     """The stability map over two axes, KPI histograms (random campaigns), each KPI against each axis."""
     import matplotlib
 
@@ -231,8 +259,14 @@ def write_plots(df: pd.DataFrame, axis_columns: list[str], out: Path, spec: Mapp
             sel = cls == c
             marker, col = _STYLE.get(c, ("^", "tab:orange"))
             if color in df.columns and c != "failed":
-                sc = ax.scatter(df.loc[sel, m["x"]], df.loc[sel, m["y"]], c=df.loc[sel, color].astype(float),
-                                marker=marker, cmap="viridis", label=c)
+                sc = ax.scatter(
+                    df.loc[sel, m["x"]],
+                    df.loc[sel, m["y"]],
+                    c=df.loc[sel, color].astype(float),
+                    marker=marker,
+                    cmap="viridis",
+                    label=c,
+                )
             else:
                 ax.scatter(df.loc[sel, m["x"]], df.loc[sel, m["y"]], marker=marker, color=col, label=c)
         if sc is not None:
@@ -245,15 +279,18 @@ def write_plots(df: pd.DataFrame, axis_columns: list[str], out: Path, spec: Mapp
         fig.savefig(files[-1], dpi=100)
         plt.close(fig)
     if random and kpis:
-        files.append(_panels(plt, kpis, out / "kpi_histograms.png",
-                             lambda ax, k: ax.hist(df[k].dropna().astype(float), bins=20)))
+        files.append(
+            _panels(plt, kpis, out / "kpi_histograms.png", lambda ax, k: ax.hist(df[k].dropna().astype(float), bins=20))
+        )
     for a in axes_num[:8]:
+
         def scatter(ax: Any, k: str, a: str = a) -> None:
             for c in sorted(set(cls)):
                 sel = cls == c
                 marker, col = _STYLE.get(c, ("^", "tab:orange"))
                 ax.scatter(df.loc[sel, a], df.loc[sel, k], marker=marker, color=col, s=14, label=c)
             ax.set_xlabel(a)
+
         if kpis:
             safe = "".join(ch if ch.isalnum() or ch in "._-" else "_" for ch in a)
             files.append(_panels(plt, kpis, out / f"kpi_vs_{safe}.png", scatter))
@@ -267,7 +304,7 @@ def _panels(plt: Any, kpis: list[str], path: Path, draw: Any) -> Path:
     for ax, k in zip(axs.flat, kpis):
         draw(ax, k)
         ax.set_title(k, fontsize=9)
-    for ax in list(axs.flat)[len(kpis):]:
+    for ax in list(axs.flat)[len(kpis) :]:
         ax.set_visible(False)
     fig.tight_layout()
     fig.savefig(path, dpi=90)

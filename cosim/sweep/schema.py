@@ -7,22 +7,38 @@ from typing import Any
 __all__ = ["SWEEP_SCHEMA"]
 
 _NUM = {"type": "number"}
-_KEY = {"type": "string", "minLength": 1, "pattern": r"^\S+$",
-        "description": "a scenario key: 'block.port' (a parameter), 'seed', 'initial_state.q[3]', "
-                       "'controller.gains.K_ps', 'parameters.plant.m_load', ..."}
+_KEY = {
+    "type": "string",
+    "minLength": 1,
+    "pattern": r"^\S+$",
+    "description": "a scenario key: 'block.port' (a parameter), 'seed', 'initial_state.q[3]', "
+    "'controller.gains.K_ps', 'parameters.plant.m_load', ...",
+}
 
 
 def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
-    return {"type": "object", "properties": properties, "required": list(required), "additionalProperties": False,
-            **extra}
+    return {
+        "type": "object",
+        "properties": properties,
+        "required": list(required),
+        "additionalProperties": False,
+        **extra,
+    }
 
 
 _SPACE = _obj({"start": _NUM, "stop": _NUM, "num": {"type": "integer", "minimum": 1}}, ("start", "stop", "num"))
-_POS_SPACE = _obj({"start": {"type": "number", "exclusiveMinimum": 0},
-                   "stop": {"type": "number", "exclusiveMinimum": 0},
-                   "num": {"type": "integer", "minimum": 1}}, ("start", "stop", "num"))
-_RANGE = _obj({"start": {"type": "integer"}, "stop": {"type": "integer"}, "step": {"type": "integer", "minimum": 1}},
-              ("start", "stop"))
+_POS_SPACE = _obj(
+    {
+        "start": {"type": "number", "exclusiveMinimum": 0},
+        "stop": {"type": "number", "exclusiveMinimum": 0},
+        "num": {"type": "integer", "minimum": 1},
+    },
+    ("start", "stop", "num"),
+)
+_RANGE = _obj(
+    {"start": {"type": "integer"}, "stop": {"type": "integer"}, "step": {"type": "integer", "minimum": 1}},
+    ("start", "stop"),
+)
 _KINDS = ("values", "linspace", "logspace", "range")
 
 _AXIS = _obj(
@@ -40,9 +56,11 @@ _AXIS = _obj(
 
 # if/then/else rather than oneOf, so a bad axis reports its own problems (an unknown key, a
 # missing 'num') instead of "give exactly one of: key, zip"
-_DIMENSION = {"if": {"type": "object", "required": ["zip"]},
-              "then": _obj({"zip": {"type": "array", "items": _AXIS, "minItems": 1}}, ("zip",)),
-              "else": _AXIS}
+_DIMENSION = {
+    "if": {"type": "object", "required": ["zip"]},
+    "then": _obj({"zip": {"type": "array", "items": _AXIS, "minItems": 1}}, ("zip",)),
+    "else": _AXIS,
+}
 
 _PAIR = {"type": "array", "items": _NUM, "minItems": 2, "maxItems": 2}
 _POS_PAIR = {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2}
@@ -64,12 +82,22 @@ SWEEP_SCHEMA: dict[str, Any] = _obj(
     {
         "name": {"type": "string", "minLength": 1},
         "description": {"type": "string"},
-        "base": {"type": "string", "minLength": 1,
-                 "description": "'default' (the built-in scenario) or a scenario file relative to the sweep file"},
-        "set": {"type": "object", "propertyNames": _KEY,
-                "description": "scenario keys set in every run (same keys as the axes)"},
-        "grid": {"type": "array", "items": _DIMENSION, "minItems": 1,
-                 "description": "dimensions crossed as a full grid; a 'zip' dimension advances its axes together"},
+        "base": {
+            "type": "string",
+            "minLength": 1,
+            "description": "'default' (the built-in scenario) or a scenario file relative to the sweep file",
+        },
+        "set": {
+            "type": "object",
+            "propertyNames": _KEY,
+            "description": "scenario keys set in every run (same keys as the axes)",
+        },
+        "grid": {
+            "type": "array",
+            "items": _DIMENSION,
+            "minItems": 1,
+            "description": "dimensions crossed as a full grid; a 'zip' dimension advances its axes together",
+        },
         "random": _obj(
             {
                 "samples": {"type": "integer", "minimum": 1},
@@ -86,8 +114,10 @@ SWEEP_SCHEMA: dict[str, Any] = _obj(
                 "high": _NUM,
                 "tol": {"type": "number", "exclusiveMinimum": 0},
                 "max_runs": {"type": "integer", "minimum": 2},
-                "linear": {"type": "boolean",
-                           "description": "also the linear analysis' limit (plant parameters: eigenvalues at rest)"},
+                "linear": {
+                    "type": "boolean",
+                    "description": "also the linear analysis' limit (plant parameters: eigenvalues at rest)",
+                },
             },
             ("key", "low", "high", "tol"),
             description="the largest value of 'key' in [low, high] whose run is stable, to 'tol'",
@@ -95,8 +125,9 @@ SWEEP_SCHEMA: dict[str, Any] = _obj(
         "keep_logs": {"enum": ["failed", "all", "none"]},
         "plots": _obj(
             {
-                "map": _obj({"x": {"type": "string"}, "y": {"type": "string"}, "color": {"type": "string"}},
-                            ("x", "y")),
+                "map": _obj(
+                    {"x": {"type": "string"}, "y": {"type": "string"}, "color": {"type": "string"}}, ("x", "y")
+                ),
                 "kpis": {"type": "array", "items": {"type": "string"}},
             }
         ),

@@ -68,7 +68,7 @@ def key_path(key: str) -> tuple[Any, ...]:
             raise ValueError(f"'{key}' is neither a scenario key ({', '.join(props)}) nor a parameter 'block.port'")
         return ("parameters", key)
     if top == "parameters":
-        rest = key[len("parameters."):] if key.startswith("parameters.") else ""
+        rest = key[len("parameters.") :] if key.startswith("parameters.") else ""
         if "." not in rest:
             raise ValueError(f"'{key}': expected 'parameters.block.port'")
         return ("parameters", rest)
@@ -81,7 +81,7 @@ def key_path(key: str) -> tuple[Any, ...]:
         if m is None:
             raise ValueError(f"'{key}': cannot read a key at '{key[pos:]}'")
         if path and path[-1] == "set" and len(path) >= 3 and path[0] == "events":
-            path.append(key[pos:])      # events[i].set.BLOCK.PORT: the port reference is one key
+            path.append(key[pos:])  # events[i].set.BLOCK.PORT: the port reference is one key
             break
         path.append(m.group(1) if m.group(1) is not None else int(m.group(2)))
         pos = m.end()
@@ -380,8 +380,12 @@ def parse_sweep(text: str, path: str | Path | None = None) -> Sweep:
     if problems:
         raise errors.ScenarioError(f"{fname}: invalid sweep", problems)
     folder = Path(path).parent if path is not None else Path.cwd()
-    sw = Sweep(data=data, path=Path(path) if path is not None else None, lines=lines,
-               base=_base(str(data.get("base", "default")), folder, f"{fname}:{lines.get(('base',), 1)}"))
+    sw = Sweep(
+        data=data,
+        path=Path(path) if path is not None else None,
+        lines=lines,
+        base=_base(str(data.get("base", "default")), folder, f"{fname}:{lines.get(('base',), 1)}"),
+    )
     problems = _build_axes(sw)
     if not problems:
         problems = _check_cases(sw)
@@ -390,8 +394,9 @@ def parse_sweep(text: str, path: str | Path | None = None) -> Sweep:
     return sw
 
 
-def _axis(sw: Sweep, spec: Mapping[str, Any], where: tuple[Any, ...], values: list[Any],
-          problems: list[str]) -> Axis | None:
+def _axis(
+    sw: Sweep, spec: Mapping[str, Any], where: tuple[Any, ...], values: list[Any], problems: list[str]
+) -> Axis | None:
     try:
         path = key_path(str(spec["key"]))
     except ValueError as exc:
@@ -420,8 +425,10 @@ def _build_axes(sw: Sweep) -> list[str]:
         axes = [a for s, w in specs if (a := _axis(sw, s, w, axis_values(s), problems)) is not None]
         lengths = {len(a.values) for a in axes}
         if len(lengths) > 1:
-            problems.append(f"{sw.where('grid', i, 'zip')}: key 'grid[{i}].zip': zipped axes need equal lengths, "
-                            f"got {', '.join(f'{a.name}: {len(a.values)}' for a in axes)}")
+            problems.append(
+                f"{sw.where('grid', i, 'zip')}: key 'grid[{i}].zip': zipped axes need equal lengths, "
+                f"got {', '.join(f'{a.name}: {len(a.values)}' for a in axes)}"
+            )
         sw.dimensions.append(axes)
     r = d.get("random")
     if r is not None:
@@ -438,8 +445,9 @@ def _build_axes(sw: Sweep) -> list[str]:
         if r is not None:
             problems.append(f"{sw.where('bisect')}: key 'bisect': a bisection cannot be combined with 'random'")
         if not float(b["low"]) < float(b["high"]):
-            problems.append(f"{sw.where('bisect', 'high')}: key 'bisect.high': expected more than low = {b['low']}, "
-                            f"got {b['high']}")
+            problems.append(
+                f"{sw.where('bisect', 'high')}: key 'bisect.high': expected more than low = {b['low']}, got {b['high']}"
+            )
     names = [a.name for a in sw.axes()] if not problems else []
     for n in sorted({n for n in names if names.count(n) > 1}):
         problems.append(f"{sw.where()}: axis column '{n}' appears twice (give one of them a 'name')")
@@ -518,4 +526,3 @@ def load_sweep(path: str | Path) -> Sweep:
     """
     path = Path(path)
     return parse_sweep(read_text_file(path, "sweep"), path)
-

@@ -5,6 +5,7 @@ compiles allocation.c (plus optional extra C sources, e.g. the benchmark
 driver) with the project's strict flags into a shared library in a caller
 supplied directory and returns an :class:`AllocLib`.
 """
+
 from __future__ import annotations
 
 import ctypes as ct
@@ -16,8 +17,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "allocation.c"
-CFLAGS = ["-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra",
-          "-Wpedantic", "-Werror", "-O2", "-fPIC"]
+CFLAGS = ["-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC"]
 
 MAX_WRENCH = 6
 MAX_MOTOR = 16
@@ -29,11 +29,15 @@ STATE_UNKNOWN = 2
 
 
 class AllocConfig(ct.Structure):
-    _fields_ = [("n_wrench", ct.c_int), ("n_motor", ct.c_int),
-                ("A", ct.c_double * (MAX_WRENCH * MAX_MOTOR)),
-                ("F_max", ct.c_double),
-                ("weight", ct.c_double * MAX_WRENCH),
-                ("mode", ct.c_int), ("held_mask", ct.c_uint)]
+    _fields_ = [
+        ("n_wrench", ct.c_int),
+        ("n_motor", ct.c_int),
+        ("A", ct.c_double * (MAX_WRENCH * MAX_MOTOR)),
+        ("F_max", ct.c_double),
+        ("weight", ct.c_double * MAX_WRENCH),
+        ("mode", ct.c_int),
+        ("held_mask", ct.c_uint),
+    ]
 
     @property
     def matrix(self) -> np.ndarray:
@@ -54,22 +58,37 @@ class AllocConfig(ct.Structure):
 
 
 class AllocInfo(ct.Structure):
-    _fields_ = [("iter_stage1", ct.c_int), ("iter_stage2", ct.c_int),
-                ("scale", ct.c_double), ("obj_stage1", ct.c_double),
-                ("n_working", ct.c_int), ("rank", ct.c_int)]
+    _fields_ = [
+        ("iter_stage1", ct.c_int),
+        ("iter_stage2", ct.c_int),
+        ("scale", ct.c_double),
+        ("obj_stage1", ct.c_double),
+        ("n_working", ct.c_int),
+        ("rank", ct.c_int),
+    ]
 
 
 _dp = ct.POINTER(ct.c_double)
 _ip = ct.POINTER(ct.c_int)
 
 
-def build(outdir: os.PathLike, extra_sources=(), name="liballoc.so",
-          extra_flags=()) -> "AllocLib":
+def build(outdir: os.PathLike, extra_sources=(), name="liballoc.so", extra_flags=()) -> "AllocLib":
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     lib = outdir / name
-    cmd = ["gcc", *CFLAGS, *extra_flags, "-shared", "-I", str(HERE),
-           str(SOURCE), *map(str, extra_sources), "-o", str(lib), "-lm"]
+    cmd = [
+        "gcc",
+        *CFLAGS,
+        *extra_flags,
+        "-shared",
+        "-I",
+        str(HERE),
+        str(SOURCE),
+        *map(str, extra_sources),
+        "-o",
+        str(lib),
+        "-lm",
+    ]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return AllocLib(lib)
 
@@ -87,8 +106,7 @@ class AllocLib:
         L.alloc_config_check.restype = ct.c_int
         L.alloc_solve.argtypes = [cfgp, _dp, _ip, _dp, _dp, _ip]
         L.alloc_solve.restype = ct.c_int
-        L.alloc_solve_ex.argtypes = [cfgp, _dp, _ip, _dp, _dp, _ip,
-                                     ct.POINTER(AllocInfo)]
+        L.alloc_solve_ex.argtypes = [cfgp, _dp, _ip, _dp, _dp, _ip, ct.POINTER(AllocInfo)]
         L.alloc_solve_ex.restype = ct.c_int
         L.alloc_solve_warm.argtypes = [cfgp, _dp, _ip, _ip, _dp, _dp, _ip, _ip]
         L.alloc_solve_warm.restype = ct.c_int
@@ -131,9 +149,14 @@ class AllocLib:
             oka = (ct.c_int * n)(*[int(v) for v in ok])
             okp = ct.cast(oka, _ip)
         rc = self.lib.alloc_solve_ex(
-            ct.byref(cfg), u.ctypes.data_as(_dp), okp,
-            F.ctypes.data_as(_dp), ur.ctypes.data_as(_dp), ct.byref(sat),
-            ct.byref(info))
+            ct.byref(cfg),
+            u.ctypes.data_as(_dp),
+            okp,
+            F.ctypes.data_as(_dp),
+            ur.ctypes.data_as(_dp),
+            ct.byref(sat),
+            ct.byref(info),
+        )
         d = {f: getattr(info, f) for f, _ in AllocInfo._fields_}
         return rc, F, ur, sat.value, d
 
@@ -153,8 +176,15 @@ class AllocLib:
             oka = (ct.c_int * n)(*[int(v) for v in ok])
             okp = ct.cast(oka, _ip)
         rc = self.lib.alloc_solve_warm(
-            ct.byref(cfg), u.ctypes.data_as(_dp), okp, state.ctypes.data_as(_ip),
-            F.ctypes.data_as(_dp), ur.ctypes.data_as(_dp), ct.byref(sat), ct.byref(warm))
+            ct.byref(cfg),
+            u.ctypes.data_as(_dp),
+            okp,
+            state.ctypes.data_as(_ip),
+            F.ctypes.data_as(_dp),
+            ur.ctypes.data_as(_dp),
+            ct.byref(sat),
+            ct.byref(warm),
+        )
         return rc, F, ur, sat.value, warm.value
 
     def span_ok(self, cfg, ok=None) -> int:

@@ -61,86 +61,161 @@ def actuator_contract(kind: str, A, cmd_rows, w_held=None) -> Contract:
     held = [k for k in range(n_wrench) if k not in cmd_rows]
     rows = "[F_x F_y tau_z]" if n_wrench == 3 else "[F_x F_y F_z tau_x tau_y tau_z]"
     params = [
-        Var("F_max", "Real", "parameter", "Maximum thrust of every motor", 20.0, "N",
-            positive=True, variability="tunable"),
-        Var("A", "Real", "parameter",
-            f"Allocation matrix: wrench {rows} per newton of motor thrust", A,
-            size=(n_wrench, n_motor)),
-        Var("w_fallback", "Real", "parameter",
+        Var(
+            "F_max",
+            "Real",
+            "parameter",
+            "Maximum thrust of every motor",
+            20.0,
+            "N",
+            positive=True,
+            variability="tunable",
+        ),
+        Var(
+            "A",
+            "Real",
+            "parameter",
+            f"Allocation matrix: wrench {rows} per newton of motor thrust",
+            A,
+            size=(n_wrench, n_motor),
+        ),
+        Var(
+            "w_fallback",
+            "Real",
+            "parameter",
             "Weights of the commanded F_x F_y tau_z in the closest-attainable fallback (mode 0); "
             "2.5 1/m = 1/(yaw lever arm) so that yaw is not dropped first",
-            (1.0, 1.0, 2.5), size=3, positive=True, variability="tunable"),
+            (1.0, 1.0, 2.5),
+            size=3,
+            positive=True,
+            variability="tunable",
+        ),
     ]
     if held:
-        params.append(Var("w_held", "Real", "parameter",
-                          "Weights of the held-at-zero rows F_z tau_x tau_y in the fallback "
-                          "(mode 0): large, so that saturation drops commanded wrench rather "
-                          "than creating a parasitic one", w_held, size=len(held),
-                          positive=True, variability="tunable"))
+        params.append(
+            Var(
+                "w_held",
+                "Real",
+                "parameter",
+                "Weights of the held-at-zero rows F_z tau_x tau_y in the fallback "
+                "(mode 0): large, so that saturation drops commanded wrench rather "
+                "than creating a parasitic one",
+                w_held,
+                size=len(held),
+                positive=True,
+                variability="tunable",
+            )
+        )
     params += [
-        Var("mode", "Integer", "parameter",
+        Var(
+            "mode",
+            "Integer",
+            "parameter",
             "Unattainable command: 0 = closest attainable wrench (weighted), "
-            "1 = command scaled down along its own direction", 0, min=0, max=1,
-            variability="tunable"),
-        Var("poly", "Real", "parameter",
+            "1 = command scaled down along its own direction",
+            0,
+            min=0,
+            max=1,
+            variability="tunable",
+        ),
+        Var(
+            "poly",
+            "Real",
+            "parameter",
             "Eq 9 motor command coefficients a b c d e: omega = a F^4 + b F^3 + c F^2 + d F + e",
-            POLY_PAPER, size=5),
-        Var("tau_motor", "Real", "parameter",
-            "Time constant of the first-order motor thrust lag (0: instantaneous)", 0.0, "s",
-            min=0.0),
+            POLY_PAPER,
+            size=5,
+        ),
+        Var(
+            "tau_motor",
+            "Real",
+            "parameter",
+            "Time constant of the first-order motor thrust lag (0: instantaneous)",
+            0.0,
+            "s",
+            min=0.0,
+        ),
     ]
     outputs = [
-        Var("u", "Real", "output", "Realized wrench [F_x F_y tau_z] = rows of A F_motor",
-            size=3),
+        Var("u", "Real", "output", "Realized wrench [F_x F_y tau_z] = rows of A F_motor", size=3),
     ]
     if held:
-        outputs.append(Var("u_held", "Real", "output",
-                           "Parasitic wrench [F_z tau_x tau_y] = held rows of A F_motor",
-                           size=len(held)))
+        outputs.append(
+            Var(
+                "u_held",
+                "Real",
+                "output",
+                "Parasitic wrench [F_z tau_x tau_y] = held rows of A F_motor",
+                size=len(held),
+            )
+        )
     outputs += [
         Var("F_motor", "Real", "output", "Actual motor thrust", unit="N", size=n_motor),
-        Var("omega_motor", "Real", "output",
+        Var(
+            "omega_motor",
+            "Real",
+            "output",
             "Motor command of eq 9 (thrust clamped to [0, F_peak], see omega_clamped)",
-            size=n_motor),
-        Var("omega_clamped", "Boolean", "output",
-            "Some motor thrust is above F_peak (eq 9's monotone range): its omega is "
-            "omega(F_peak)"),
-        Var("E_metric", "Real", "output",
-            "Energy metric of eq 34: sum over communication steps of h * sum_i F_i omega_i "
-            "(end-of-step values)"),
-        Var("saturated", "Boolean", "output",
-            "The command was not attainable in the last step (fallback or scaling used)"),
-        Var("span_lost", "Boolean", "output",
-            "The working motors no longer positively span the commanded wrench space"),
+            size=n_motor,
+        ),
+        Var(
+            "omega_clamped",
+            "Boolean",
+            "output",
+            "Some motor thrust is above F_peak (eq 9's monotone range): its omega is omega(F_peak)",
+        ),
+        Var(
+            "E_metric",
+            "Real",
+            "output",
+            "Energy metric of eq 34: sum over communication steps of h * sum_i F_i omega_i (end-of-step values)",
+        ),
+        Var(
+            "saturated",
+            "Boolean",
+            "output",
+            "The command was not attainable in the last step (fallback or scaling used)",
+        ),
+        Var(
+            "span_lost", "Boolean", "output", "The working motors no longer positively span the commanded wrench space"
+        ),
     ]
     return Contract(
         model_identifier=f"actuator_{kind}",
         model_name=f"slungload.actuator_{kind}",
-        description=(f"Thrust allocation of the {n_motor}-rotor platform (Das et al., T-ASE "
-                     "2025, eqs 8-10, 34, 35): exact bounded least-norm allocation, rotor "
-                     "failures, motor commands of eq 9, first-order motor lag, energy metric"),
+        description=(
+            f"Thrust allocation of the {n_motor}-rotor platform (Das et al., T-ASE "
+            "2025, eqs 8-10, 34, 35): exact bounded least-norm allocation, rotor "
+            "failures, motor commands of eq 9, first-order motor lag, energy metric"
+        ),
         variables=(
             *params,
-            Var("u_cmd", "Real", "input", "Commanded wrench [F_x F_y tau_z], platform axes",
-                0.0, size=3),
-            Var("motor_ok", "Boolean", "input", "Motor working (true) or failed (false)", True,
-                size=n_motor),
+            Var("u_cmd", "Real", "input", "Commanded wrench [F_x F_y tau_z], platform axes", 0.0, size=3),
+            Var("motor_ok", "Boolean", "input", "Motor working (true) or failed (false)", True, size=n_motor),
             *outputs,
             # last, so that the value references of the variables above stay as they were
-            Var("warm_start", "Boolean", "parameter",
+            Var(
+                "warm_start",
+                "Boolean",
+                "parameter",
                 "Warm-start each step's allocation from the previous step's saturated set "
                 "(verified, cold start as fallback; same solution up to rounding, several times "
-                "cheaper); false: the cold solver every step, bit for bit as before", True),
+                "cheaper); false: the cold solver every step, bit for bit as before",
+                True,
+            ),
         ),
         internals=(
-            Internal("F_setpoint", size=n_motor,
-                     description="thrusts allocated at the start of the last step"),
+            Internal("F_setpoint", size=n_motor, description="thrusts allocated at the start of the last step"),
             Internal("F_peak", description="top of eq 9's monotone range (from poly)"),
             Internal("ok_mask", "unsigned", description="bit i set: motor i+1 was working"),
             Internal("clamp_logged", "int", description="the first clamp was logged"),
-            Internal("alloc_state", "int", size=n_motor,
-                     description="bound state of the last allocation per motor (-1 at 0, 0 "
-                                 "free, +1 at F_max): the warm start of the next"),
+            Internal(
+                "alloc_state",
+                "int",
+                size=n_motor,
+                description="bound state of the last allocation per motor (-1 at 0, 0 "
+                "free, +1 at F_max): the warm start of the next",
+            ),
         ),
         constants=(
             ("ACT_N_MOTOR", n_motor),

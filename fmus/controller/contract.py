@@ -22,14 +22,25 @@ __all__ = ["CONTRACT", "NOMINAL_DEFAULTS", "controller_contract"]
 
 #: The nominal model's parameters (the plant FMU's names) and the paper's values.
 NOMINAL_DEFAULTS = {
-    "L1": 0.75, "L2": 0.75, "L3": 0.75, "m_cable1": 0.15, "m_cable2": 0.32, "m_cable3": 0.1,
-    "m_hook": 0.0, "m_platform": 4.06, "I_platform": (0.0646, 0.0646, 0.0682), "m_load": 1.4,
+    "L1": 0.75,
+    "L2": 0.75,
+    "L3": 0.75,
+    "m_cable1": 0.15,
+    "m_cable2": 0.32,
+    "m_cable3": 0.1,
+    "m_hook": 0.0,
+    "m_platform": 4.06,
+    "I_platform": (0.0646, 0.0646, 0.0682),
+    "m_load": 1.4,
     "g": 9.81,
 }
 _NOMINAL_DOC = {
-    "L1": ("Nominal length of cable 1", "m"), "L2": ("Nominal length of cable 2", "m"),
-    "L3": ("Nominal length of cable 3", "m"), "m_cable1": ("Nominal mass of cable 1", "kg"),
-    "m_cable2": ("Nominal mass of cable 2", "kg"), "m_cable3": ("Nominal mass of cable 3", "kg"),
+    "L1": ("Nominal length of cable 1", "m"),
+    "L2": ("Nominal length of cable 2", "m"),
+    "L3": ("Nominal length of cable 3", "m"),
+    "m_cable1": ("Nominal mass of cable 1", "kg"),
+    "m_cable2": ("Nominal mass of cable 2", "kg"),
+    "m_cable3": ("Nominal mass of cable 3", "kg"),
     "m_hook": ("Nominal point mass of the hook", "kg"),
     "m_platform": ("Nominal mass of the platform", "kg"),
     "I_platform": ("Nominal principal inertia of the platform", "kg.m2"),
@@ -37,11 +48,15 @@ _NOMINAL_DOC = {
     "g": ("Gravitational acceleration of the nominal model", "m/s2"),
 }
 _POSITIVE = {"L1", "L2", "L3", "m_platform", "I_platform", "m_load", "g"}
-_GAINS = (("K_ps", 3, "Slow proportional gain (q1..q3)"), ("K_ds", 3, "Slow derivative gain"),
-          ("K_pm", 2, "Medium-fast proportional gain (q6, q7)"),
-          ("K_dm", 2, "Medium-fast derivative gain"),
-          ("K_pf", 2, "Fast proportional gain (q4, q5)"), ("K_df", 2, "Fast derivative gain"),
-          ("K_is", 3, "Slow integral gain (eq 36; used when integral is true)"))
+_GAINS = (
+    ("K_ps", 3, "Slow proportional gain (q1..q3)"),
+    ("K_ds", 3, "Slow derivative gain"),
+    ("K_pm", 2, "Medium-fast proportional gain (q6, q7)"),
+    ("K_dm", 2, "Medium-fast derivative gain"),
+    ("K_pf", 2, "Fast proportional gain (q4, q5)"),
+    ("K_df", 2, "Fast derivative gain"),
+    ("K_is", 3, "Slow integral gain (eq 36; used when integral is true)"),
+)
 ANTI_WINDUP = ("conditional", "back-calculation", "none")
 
 
@@ -54,11 +69,18 @@ def _matrix(value, n: int) -> tuple:
     return tuple(float(x) for x in a.ravel())
 
 
-def controller_contract(approach: str = "composite", slow: str = "fl",
-                        gains: Mapping | None = None, reference=None,
-                        nominal: Mapping | None = None, anti_windup: str = "conditional",
-                        tracking_time: float = 1.0, saturation_tol: float = 1e-6,
-                        step_size: float = 1e-3, stop_time: float = 20.0) -> Contract:
+def controller_contract(
+    approach: str = "composite",
+    slow: str = "fl",
+    gains: Mapping | None = None,
+    reference=None,
+    nominal: Mapping | None = None,
+    anti_windup: str = "conditional",
+    tracking_time: float = 1.0,
+    saturation_tol: float = 1e-6,
+    step_size: float = 1e-3,
+    stop_time: float = 20.0,
+) -> Contract:
     """The contract with these start values (gains as in :func:`controllers.parse_gains`).
 
     ``K_is`` absent means no integral action (``integral`` false, ``K_is`` zero).  The
@@ -71,61 +93,116 @@ def controller_contract(approach: str = "composite", slow: str = "fl",
     nom = {**NOMINAL_DEFAULTS, **dict(nominal or {})}
     ref = tuple(float(x) for x in (reference if reference is not None else (0.0,) * 7))
     params = [
-        Var("approach", "Integer", "parameter",
+        Var(
+            "approach",
+            "Integer",
+            "parameter",
             "0: composite (eqs 13-17, slower terms at the faster subsystems' equilibrium), "
             "1: superposition (eqs 18-20, every term at the full state)",
-            {"composite": 0, "superposition": 1}[approach], min=0, max=1),
-        Var("slow_pd", "Boolean", "parameter",
+            {"composite": 0, "superposition": 1}[approach],
+            min=0,
+            max=1,
+        ),
+        Var(
+            "slow_pd",
+            "Boolean",
+            "parameter",
             "Slow term: false feedback linearization (eq 13/18a), true PD through J_s^-T (eq 14/19)",
-            slow == "pd"),
-        Var("integral", "Boolean", "parameter", "Integral action on the slow joints (eq 36)",
-            g.get("K_is") is not None),
-        Var("anti_windup", "Integer", "parameter",
-            "Anti-windup of the integral action: 0 conditional (clamping), 1 back-calculation, "
-            "2 none", ANTI_WINDUP.index(anti_windup), min=0, max=2),
-        Var("tracking_time", "Real", "parameter", "Tracking time T_t of back-calculation",
-            float(tracking_time), "s", positive=True, variability="tunable"),
-        Var("saturation_tol", "Real", "parameter",
+            slow == "pd",
+        ),
+        Var(
+            "integral", "Boolean", "parameter", "Integral action on the slow joints (eq 36)", g.get("K_is") is not None
+        ),
+        Var(
+            "anti_windup",
+            "Integer",
+            "parameter",
+            "Anti-windup of the integral action: 0 conditional (clamping), 1 back-calculation, 2 none",
+            ANTI_WINDUP.index(anti_windup),
+            min=0,
+            max=2,
+        ),
+        Var(
+            "tracking_time",
+            "Real",
+            "parameter",
+            "Tracking time T_t of back-calculation",
+            float(tracking_time),
+            "s",
+            positive=True,
+            variability="tunable",
+        ),
+        Var(
+            "saturation_tol",
+            "Real",
+            "parameter",
             "Relative difference between u and the command that counts as saturated when the "
-            "flag saturated is not known", float(saturation_tol), min=0.0, variability="tunable"),
-        Var("anti_windup_inputs", "Boolean", "parameter",
+            "flag saturated is not known",
+            float(saturation_tol),
+            min=0.0,
+            variability="tunable",
+        ),
+        Var(
+            "anti_windup_inputs",
+            "Boolean",
+            "parameter",
             "The realized wrench u and the flag saturated are connected (false: the integrator "
-            "is told nothing, as the Python block with those inputs unconnected)", True),
+            "is told nothing, as the Python block with those inputs unconnected)",
+            True,
+        ),
     ]
     for name, n, doc in _GAINS:
         start = _matrix(g[name], n) if g.get(name) is not None else (0.0,) * (n * n)
-        params.append(Var(name, "Real", "parameter", f"{doc}, {n}x{n} row-major", start,
-                          size=(n, n), variability="tunable"))
-    params.append(Var("q_ref", "Real", "parameter", "Reference joint angles q_d", ref, "rad",
-                      size=7, variability="tunable"))
+        params.append(
+            Var(name, "Real", "parameter", f"{doc}, {n}x{n} row-major", start, size=(n, n), variability="tunable")
+        )
+    params.append(
+        Var("q_ref", "Real", "parameter", "Reference joint angles q_d", ref, "rad", size=7, variability="tunable")
+    )
     for name in NOMINAL_DEFAULTS:
         doc, unit = _NOMINAL_DOC[name]
         size = 3 if name == "I_platform" else 0
         value = tuple(float(x) for x in nom[name]) if size else float(nom[name])
-        params.append(Var(name, "Real", "parameter", doc, value, unit, size=size,
-                          positive=name in _POSITIVE, min=None if name in _POSITIVE else 0.0,
-                          variability="tunable"))
+        params.append(
+            Var(
+                name,
+                "Real",
+                "parameter",
+                doc,
+                value,
+                unit,
+                size=size,
+                positive=name in _POSITIVE,
+                min=None if name in _POSITIVE else 0.0,
+                variability="tunable",
+            )
+        )
     return Contract(
         model_identifier="controller",
         model_name="slungload.controller",
-        description=("Three-time-scale stabilizing controller of the suspended platform (Das et "
-                     "al., T-ASE 2025): composite (eqs 13-17) or superposition (eqs 18-20) law, "
-                     "slow FL or PD, integral action (eq 36) with anti-windup"),
+        description=(
+            "Three-time-scale stabilizing controller of the suspended platform (Das et "
+            "al., T-ASE 2025): composite (eqs 13-17) or superposition (eqs 18-20) law, "
+            "slow FL or PD, integral action (eq 36) with anti-windup"
+        ),
         variables=(
             *params,
             Var("q", "Real", "input", "Measured joint angles", 0.0, "rad", size=7),
             Var("qd", "Real", "input", "Measured joint rates", 0.0, "rad/s", size=7),
-            Var("u", "Real", "input", "Wrench the actuators realized over the last step", 0.0,
-                size=3),
+            Var("u", "Real", "input", "Wrench the actuators realized over the last step", 0.0, size=3),
             # Real, not Boolean: a master sets Real feedthrough inputs before it reads the
             # outputs (ours sets other types only before doStep); > 0.5 counts as true
-            Var("saturated", "Real", "input",
+            Var(
+                "saturated",
+                "Real",
+                "input",
                 "1 when the actuators could not realize the last command (above 0.5: true); "
-                "negative: not known, inferred from u (start value: not connected)", -1.0),
+                "negative: not known, inferred from u (start value: not connected)",
+                -1.0,
+            ),
             Var("F_x", "Real", "output", "Commanded force along the platform's body x", unit="N"),
             Var("F_y", "Real", "output", "Commanded force along the platform's body y", unit="N"),
-            Var("tau_z", "Real", "output", "Commanded torque about the platform's body z",
-                unit="N.m"),
+            Var("tau_z", "Real", "output", "Commanded torque about the platform's body z", unit="N.m"),
         ),
         internals=(
             Internal("z", size=3, description="integrator int q~_s dt"),

@@ -55,8 +55,16 @@ N_Q_FULL = plant.N_Q
 
 #: Order of ``p`` in the platform-only functions (the plant's order, without L1, L3,
 #: m_cable3 and m_load).
-PLATFORM_PARAMETER_NAMES = ("L2", "m_cable1", "m_cable2", "m_hook", "m_platform",
-                            "I_platform[1]", "I_platform[2]", "I_platform[3]")
+PLATFORM_PARAMETER_NAMES = (
+    "L2",
+    "m_cable1",
+    "m_cable2",
+    "m_hook",
+    "m_platform",
+    "I_platform[1]",
+    "I_platform[2]",
+    "I_platform[3]",
+)
 #: Order of ``p`` in the full functions (the plant's order without L1, which is a state).
 FULL_PARAMETER_NAMES = plant.PARAMETER_NAMES[1:]
 
@@ -112,7 +120,7 @@ def jacobian(exprs, variables) -> sp.Matrix:
                 ga = grad(a)
                 if not ga:
                     continue
-                rest = sp.Mul(*(args[:i] + args[i + 1:]))
+                rest = sp.Mul(*(args[:i] + args[i + 1 :]))
                 for k, d in ga.items():
                     out.setdefault(k, []).append(rest * d)
             out = {k: sp.Add(*ds) for k, ds in out.items()}
@@ -149,24 +157,24 @@ class EstimatorExpressions:
     """The estimator's models as sympy expressions (symbols are the plant's)."""
 
     plant: plant.PlantExpressions
-    u: tuple                        # (F_x, F_y, tau_z)
+    u: tuple  # (F_x, F_y, tau_z)
     # platform-only EKF
-    x_platform: tuple               # q1..q5, qd1..qd5, L1
+    x_platform: tuple  # q1..q5, qd1..qd5, L1
     p_platform: tuple
-    M_platform: sp.Matrix           # 5x5
-    h_platform: sp.Matrix           # 5
-    J_platform: sp.Matrix           # 3x5
-    dr_platform: sp.Matrix          # 5x11 d(M qdd + h - J^T u)/dx
-    z_platform: sp.Matrix           # 6: v_body, roll, pitch, yaw
-    H_platform: sp.Matrix           # 6x11
-    omega_platform: sp.Matrix       # platform body angular velocity
+    M_platform: sp.Matrix  # 5x5
+    h_platform: sp.Matrix  # 5
+    J_platform: sp.Matrix  # 3x5
+    dr_platform: sp.Matrix  # 5x11 d(M qdd + h - J^T u)/dx
+    z_platform: sp.Matrix  # 6: v_body, roll, pitch, yaw
+    H_platform: sp.Matrix  # 6x11
+    omega_platform: sp.Matrix  # platform body angular velocity
     # full EKF
-    x_full: tuple                   # q1..q7, qd1..qd7, L1
+    x_full: tuple  # q1..q7, qd1..qd7, L1
     p_full: tuple
-    dr_full: sp.Matrix              # 7x15
-    z_full: sp.Matrix               # 12: v_body, roll, pitch, yaw, load acc (3), load gyro (3)
-    Hx_full: sp.Matrix              # 12x15 at fixed qdd
-    Hacc_qdd: sp.Matrix             # 3x7: d(load acc)/dqdd
+    dr_full: sp.Matrix  # 7x15
+    z_full: sp.Matrix  # 12: v_body, roll, pitch, yaw, load acc (3), load gyro (3)
+    Hx_full: sp.Matrix  # 12x15 at fixed qdd
+    Hacc_qdd: sp.Matrix  # 3x7: d(load acc)/dqdd
 
 
 def derive() -> EstimatorExpressions:
@@ -211,15 +219,22 @@ def derive() -> EstimatorExpressions:
     z7 = sp.Matrix(list(z5) + list(acc) + list(ex.imu_load_gyro))
 
     return EstimatorExpressions(
-        plant=ex, u=u,
-        x_platform=x5, p_platform=(L2, mc1, mc2, mh, mp, ipx, ipy, ipz),
-        M_platform=M5, h_platform=h5, J_platform=J5,
+        plant=ex,
+        u=u,
+        x_platform=x5,
+        p_platform=(L2, mc1, mc2, mh, mp, ipx, ipy, ipz),
+        M_platform=M5,
+        h_platform=h5,
+        J_platform=J5,
         dr_platform=jacobian(list(r5), x5),
-        z_platform=z5, H_platform=jacobian(list(z5), x5),
+        z_platform=z5,
+        H_platform=jacobian(list(z5), x5),
         omega_platform=ex.omega_platform_body,
-        x_full=x7, p_full=(L2, L3, mc1, mc2, mc3, mh, mp, ipx, ipy, ipz, ml),
+        x_full=x7,
+        p_full=(L2, L3, mc1, mc2, mc3, mh, mp, ipx, ipy, ipz, ml),
         dr_full=jacobian(list(r7), x7),
-        z_full=z7, Hx_full=jacobian(list(z7), x7),
+        z_full=z7,
+        Hx_full=jacobian(list(z7), x7),
         Hacc_qdd=jacobian(list(acc), s.qdd),
     )
 
@@ -235,34 +250,47 @@ def generated_functions(ex: EstimatorExpressions):
     u = ("u", list(ex.u))
     grav = ("gravity", [s.g])
     return [
-        ("platform_dynamics",
-         "platform-only model (no load): M (5x5), bias h = C qd + g (5), J (3x5)",
-         [x5, p5, grav],
-         [("M", flat(ex.M_platform)), ("h", flat(ex.h_platform)), ("J", flat(ex.J_platform))]),
-        ("platform_residual_jacobian",
-         "platform-only: dr/dx (5x11) of r = M qdd + h - J^T u at the given qdd "
-         "(dqdd/dx = -M^-1 dr/dx)",
-         [x5, ("qdd", list(s.qdd[:N_Q_PLATFORM])), u, p5, grav],
-         [("dr", flat(ex.dr_platform))]),
-        ("platform_measurement",
-         "z = [v_x, v_y, v_z (platform axes), roll, pitch, yaw] (6), H = dz/dx (6x11), "
-         "platform body angular velocity (3), R2 row-major (9)",
-         [x5, p5],
-         [("z", flat(ex.z_platform)), ("H", flat(ex.H_platform)),
-          ("omega_platform_body", flat(ex.omega_platform)),
-          ("R_platform", flat(ex.plant.R_platform))]),
-        ("platform_frame",
-         "platform body angular velocity (3) and R2 row-major (9) alone (platform_measurement's)",
-         [x5],
-         [("omega_platform_body", flat(ex.omega_platform)),
-          ("R_platform", flat(ex.plant.R_platform))]),
-        ("full_residual_jacobian",
-         "full model: dr/dx (7x15) of r = M qdd + h - J^T u at the given qdd",
-         [x7, ("qdd", list(s.qdd)), u, p7, grav],
-         [("dr", flat(ex.dr_full))]),
-        ("full_measurement",
-         "z = [v_body (3), roll, pitch, yaw, load specific force (3), load gyro (3)] (12), "
-         "Hx = dz/dx at fixed qdd (12x15), Hacc_qdd = d(load specific force)/dqdd (3x7)",
-         [x7, ("qdd", list(s.qdd)), p7, grav],
-         [("z", flat(ex.z_full)), ("Hx", flat(ex.Hx_full)), ("Hacc_qdd", flat(ex.Hacc_qdd))]),
+        (
+            "platform_dynamics",
+            "platform-only model (no load): M (5x5), bias h = C qd + g (5), J (3x5)",
+            [x5, p5, grav],
+            [("M", flat(ex.M_platform)), ("h", flat(ex.h_platform)), ("J", flat(ex.J_platform))],
+        ),
+        (
+            "platform_residual_jacobian",
+            "platform-only: dr/dx (5x11) of r = M qdd + h - J^T u at the given qdd (dqdd/dx = -M^-1 dr/dx)",
+            [x5, ("qdd", list(s.qdd[:N_Q_PLATFORM])), u, p5, grav],
+            [("dr", flat(ex.dr_platform))],
+        ),
+        (
+            "platform_measurement",
+            "z = [v_x, v_y, v_z (platform axes), roll, pitch, yaw] (6), H = dz/dx (6x11), "
+            "platform body angular velocity (3), R2 row-major (9)",
+            [x5, p5],
+            [
+                ("z", flat(ex.z_platform)),
+                ("H", flat(ex.H_platform)),
+                ("omega_platform_body", flat(ex.omega_platform)),
+                ("R_platform", flat(ex.plant.R_platform)),
+            ],
+        ),
+        (
+            "platform_frame",
+            "platform body angular velocity (3) and R2 row-major (9) alone (platform_measurement's)",
+            [x5],
+            [("omega_platform_body", flat(ex.omega_platform)), ("R_platform", flat(ex.plant.R_platform))],
+        ),
+        (
+            "full_residual_jacobian",
+            "full model: dr/dx (7x15) of r = M qdd + h - J^T u at the given qdd",
+            [x7, ("qdd", list(s.qdd)), u, p7, grav],
+            [("dr", flat(ex.dr_full))],
+        ),
+        (
+            "full_measurement",
+            "z = [v_body (3), roll, pitch, yaw, load specific force (3), load gyro (3)] (12), "
+            "Hx = dz/dx at fixed qdd (12x15), Hacc_qdd = d(load specific force)/dqdd (3x7)",
+            [x7, ("qdd", list(s.qdd)), p7, grav],
+            [("z", flat(ex.z_full)), ("Hx", flat(ex.Hx_full)), ("Hacc_qdd", flat(ex.Hacc_qdd))],
+        ),
     ]

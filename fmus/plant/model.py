@@ -43,10 +43,17 @@ N_Q = 7
 
 #: Order of the model parameter vector ``p`` used by every generated function.
 PARAMETER_NAMES = (
-    "L1", "L2", "L3",
-    "m_cable1", "m_cable2", "m_cable3",
-    "m_hook", "m_platform",
-    "I_platform[1]", "I_platform[2]", "I_platform[3]",
+    "L1",
+    "L2",
+    "L3",
+    "m_cable1",
+    "m_cable2",
+    "m_cable3",
+    "m_hook",
+    "m_platform",
+    "I_platform[1]",
+    "I_platform[2]",
+    "I_platform[3]",
     "m_load",
 )
 
@@ -93,10 +100,10 @@ class PlantSymbols:
 @dataclass(frozen=True)
 class _Body:
     mass: sp.Expr
-    position: sp.Matrix        # world axes, relative to the suspension point
+    position: sp.Matrix  # world axes, relative to the suspension point
     inertia: sp.Matrix | None  # about the COM, in the body frame (None: point mass)
-    omega: sp.Matrix | None    # angular velocity in the body frame
-    bias: sp.Matrix            # velocity-product part of the COM's acceleration (world axes)
+    omega: sp.Matrix | None  # angular velocity in the body frame
+    bias: sp.Matrix  # velocity-product part of the COM's acceleration (world axes)
 
 
 @dataclass(frozen=True)
@@ -104,26 +111,26 @@ class PlantExpressions:
     """Every quantity of the model as sympy expressions of :class:`PlantSymbols`."""
 
     symbols: PlantSymbols
-    M: sp.Matrix           # 7x7 mass matrix
-    h: sp.Matrix           # 7 bias forces C(q, qd) qd + g(q), gravity g_eff
-    h_frames: sp.Matrix    # the same h with each COM's velocity products through the frames
-    J: sp.Matrix           # 3x7 wrench Jacobian (platform body vx, vy, wz)
-    Jp: sp.Matrix          # 3x7 translational Jacobian of the platform COM, world axes
-    Jl: sp.Matrix          # 3x7 translational Jacobian of the load, world axes
-    p_joint2: sp.Matrix    # hook position
+    M: sp.Matrix  # 7x7 mass matrix
+    h: sp.Matrix  # 7 bias forces C(q, qd) qd + g(q), gravity g_eff
+    h_frames: sp.Matrix  # the same h with each COM's velocity products through the frames
+    J: sp.Matrix  # 3x7 wrench Jacobian (platform body vx, vy, wz)
+    Jp: sp.Matrix  # 3x7 translational Jacobian of the platform COM, world axes
+    Jl: sp.Matrix  # 3x7 translational Jacobian of the load, world axes
+    p_joint2: sp.Matrix  # hook position
     p_platform: sp.Matrix
     p_load: sp.Matrix
-    euler_platform: sp.Matrix   # roll, pitch, yaw (R2 = Rz(yaw) Ry(pitch) Rx(roll))
-    R_platform: sp.Matrix       # R2, row-major
-    R_load: sp.Matrix           # R3, row-major
+    euler_platform: sp.Matrix  # roll, pitch, yaw (R2 = Rz(yaw) Ry(pitch) Rx(roll))
+    R_platform: sp.Matrix  # R2, row-major
+    R_load: sp.Matrix  # R3, row-major
     v_platform_body: sp.Matrix  # platform COM velocity in platform axes
     omega_platform_body: sp.Matrix
-    imu_load_gyro: sp.Matrix    # load angular rate in load axes (R3)
-    imu_load_acc: sp.Matrix     # load specific force in load axes, needs qdd
+    imu_load_gyro: sp.Matrix  # load angular rate in load axes (R3)
+    imu_load_acc: sp.Matrix  # load specific force in load axes, needs qdd
     imu_load_acc_frames: sp.Matrix  # the same with the load's velocity products through the frames
-    energy: sp.Matrix           # [kinetic, potential, total], potential with (0, 0, -g)
-    K_rest: sp.Matrix           # 7x7 stiffness dg/dq at q = 0 with gravity (0, 0, -g)
-    M_rest: sp.Matrix           # 7x7 mass matrix at q = 0
+    energy: sp.Matrix  # [kinetic, potential, total], potential with (0, 0, -g)
+    K_rest: sp.Matrix  # 7x7 stiffness dg/dq at q = 0 with gravity (0, 0, -g)
+    M_rest: sp.Matrix  # 7x7 mass matrix at q = 0
 
 
 def _jac(vec: sp.Matrix, xs) -> sp.Matrix:
@@ -204,7 +211,7 @@ def derive() -> PlantExpressions:
     for b in bodies:
         Jv = _jac(b.position, q)
         v = Jv * qdv
-        a_bias = _jac(v, q) * qdv            # dJv/dt qd
+        a_bias = _jac(v, q) * qdv  # dJv/dt qd
         M += b.mass * Jv.T * Jv
         h += b.mass * Jv.T * (a_bias - g_eff)
         h_frames += b.mass * Jv.T * (b.bias - g_eff)
@@ -212,7 +219,7 @@ def derive() -> PlantExpressions:
         potential += b.mass * s.g * b.position[2]
         if b.inertia is not None:
             Jw = _jac(b.omega, qd)
-            alpha_bias = _jac(b.omega, q) * qdv   # dJw/dt qd (body axes)
+            alpha_bias = _jac(b.omega, q) * qdv  # dJw/dt qd (body axes)
             Iw = b.inertia * b.omega
             M += Jw.T * b.inertia * Jw
             rot = Jw.T * (b.inertia * alpha_bias + b.omega.cross(Iw))
@@ -243,14 +250,27 @@ def derive() -> PlantExpressions:
     M_rest = M.subs(at_rest)
 
     return PlantExpressions(
-        symbols=s, M=M, h=h, h_frames=h_frames, J=J, Jp=Jp, Jl=Jl,
-        p_joint2=p_j2, p_platform=p_pl, p_load=p_ld,
+        symbols=s,
+        M=M,
+        h=h,
+        h_frames=h_frames,
+        J=J,
+        Jp=Jp,
+        Jl=Jl,
+        p_joint2=p_j2,
+        p_platform=p_pl,
+        p_load=p_ld,
         euler_platform=sp.Matrix([roll, pitch, yaw]),
-        R_platform=sp.Matrix(list(R2)), R_load=sp.Matrix(list(R3)),
-        v_platform_body=v_pl_body, omega_platform_body=w2,
-        imu_load_gyro=w3, imu_load_acc=imu_acc, imu_load_acc_frames=imu_acc_frames,
+        R_platform=sp.Matrix(list(R2)),
+        R_load=sp.Matrix(list(R3)),
+        v_platform_body=v_pl_body,
+        omega_platform_body=w2,
+        imu_load_gyro=w3,
+        imu_load_acc=imu_acc,
+        imu_load_acc_frames=imu_acc_frames,
         energy=sp.Matrix([kinetic, potential, kinetic + potential]),
-        K_rest=K_rest, M_rest=M_rest,
+        K_rest=K_rest,
+        M_rest=M_rest,
     )
 
 
@@ -268,38 +288,68 @@ def generated_functions(ex: PlantExpressions):
     ge = ("g_eff", list(s.g_eff))
     flat = lambda m: list(m)  # noqa: E731  (sympy Matrix iterates row-major)
     return [
-        ("dynamics", "M (7x7), bias h = C qd + g (7), J (3x7), Jp (3x7), Jl (3x7)",
-         [q, qd, p, ge],
-         [("M", flat(ex.M)), ("h", flat(ex.h_frames)), ("J", flat(ex.J)),
-          ("Jp", flat(ex.Jp)), ("Jl", flat(ex.Jl))]),
+        (
+            "dynamics",
+            "M (7x7), bias h = C qd + g (7), J (3x7), Jp (3x7), Jl (3x7)",
+            [q, qd, p, ge],
+            [("M", flat(ex.M)), ("h", flat(ex.h_frames)), ("J", flat(ex.J)), ("Jp", flat(ex.Jp)), ("Jl", flat(ex.Jl))],
+        ),
         ("mass_matrix", "M (7x7)", [q, p], [("M", flat(ex.M))]),
-        ("bias", "h = C(q, qd) qd + g(q) with gravity g_eff (7)", [q, qd, p, ge],
-         [("h", flat(ex.h_frames))]),
-        ("jacobian", "J (3x7): qd -> platform body-frame [v_x, v_y, omega_z]", [q, p],
-         [("J", flat(ex.J))]),
-        ("point_jacobians", "Jp, Jl (3x7 each): world-axes velocity of platform COM, load",
-         [q, p], [("Jp", flat(ex.Jp)), ("Jl", flat(ex.Jl))]),
-        ("kinematics",
-         "positions of hook, platform, load (world); platform roll/pitch/yaw; platform body "
-         "velocity and angular velocity; load gyro (load axes); R2 and R3 row-major",
-         [q, qd, p],
-         [("p_joint2", flat(ex.p_joint2)), ("p_platform", flat(ex.p_platform)),
-          ("p_load", flat(ex.p_load)), ("euler_platform", flat(ex.euler_platform)),
-          ("v_platform_body", flat(ex.v_platform_body)),
-          ("omega_platform_body", flat(ex.omega_platform_body)),
-          ("imu_load_gyro", flat(ex.imu_load_gyro)),
-          ("R_platform", flat(ex.R_platform)), ("R_load", flat(ex.R_load))]),
-        ("load_imu_acc", "load specific force in load axes (3), from q, qd, qdd and g_eff",
-         [q, qd, ("qdd", list(s.qdd)), p, ge], [("acc", flat(ex.imu_load_acc_frames))]),
-        ("energy", "kinetic, potential, total mechanical energy (gravity (0, 0, -g))",
-         [q, qd, p, ("gravity", [s.g])], [("E", flat(ex.energy))]),
-        ("step_outputs",
-         "the plant FMU's outputs after a step in one pass: p_platform, euler_platform, "
-         "v_platform_body, imu_load_gyro, imu_load_acc (as load_imu_acc), E_total",
-         [q, qd, ("qdd", list(s.qdd)), p, ge, ("gravity", [s.g])],
-         [("p_platform", flat(ex.p_platform)), ("euler_platform", flat(ex.euler_platform)),
-          ("v_platform_body", flat(ex.v_platform_body)), ("imu_load_gyro", flat(ex.imu_load_gyro)),
-          ("acc", flat(ex.imu_load_acc_frames)), ("E_total", [ex.energy[2]])]),
-        ("rest_modes", "exact M and stiffness K = dg/dq at q = 0 (7x7 each), gravity g",
-         [p, ("gravity", [s.g])], [("M0", flat(ex.M_rest)), ("K0", flat(ex.K_rest))]),
+        ("bias", "h = C(q, qd) qd + g(q) with gravity g_eff (7)", [q, qd, p, ge], [("h", flat(ex.h_frames))]),
+        ("jacobian", "J (3x7): qd -> platform body-frame [v_x, v_y, omega_z]", [q, p], [("J", flat(ex.J))]),
+        (
+            "point_jacobians",
+            "Jp, Jl (3x7 each): world-axes velocity of platform COM, load",
+            [q, p],
+            [("Jp", flat(ex.Jp)), ("Jl", flat(ex.Jl))],
+        ),
+        (
+            "kinematics",
+            "positions of hook, platform, load (world); platform roll/pitch/yaw; platform body "
+            "velocity and angular velocity; load gyro (load axes); R2 and R3 row-major",
+            [q, qd, p],
+            [
+                ("p_joint2", flat(ex.p_joint2)),
+                ("p_platform", flat(ex.p_platform)),
+                ("p_load", flat(ex.p_load)),
+                ("euler_platform", flat(ex.euler_platform)),
+                ("v_platform_body", flat(ex.v_platform_body)),
+                ("omega_platform_body", flat(ex.omega_platform_body)),
+                ("imu_load_gyro", flat(ex.imu_load_gyro)),
+                ("R_platform", flat(ex.R_platform)),
+                ("R_load", flat(ex.R_load)),
+            ],
+        ),
+        (
+            "load_imu_acc",
+            "load specific force in load axes (3), from q, qd, qdd and g_eff",
+            [q, qd, ("qdd", list(s.qdd)), p, ge],
+            [("acc", flat(ex.imu_load_acc_frames))],
+        ),
+        (
+            "energy",
+            "kinetic, potential, total mechanical energy (gravity (0, 0, -g))",
+            [q, qd, p, ("gravity", [s.g])],
+            [("E", flat(ex.energy))],
+        ),
+        (
+            "step_outputs",
+            "the plant FMU's outputs after a step in one pass: p_platform, euler_platform, "
+            "v_platform_body, imu_load_gyro, imu_load_acc (as load_imu_acc), E_total",
+            [q, qd, ("qdd", list(s.qdd)), p, ge, ("gravity", [s.g])],
+            [
+                ("p_platform", flat(ex.p_platform)),
+                ("euler_platform", flat(ex.euler_platform)),
+                ("v_platform_body", flat(ex.v_platform_body)),
+                ("imu_load_gyro", flat(ex.imu_load_gyro)),
+                ("acc", flat(ex.imu_load_acc_frames)),
+                ("E_total", [ex.energy[2]]),
+            ],
+        ),
+        (
+            "rest_modes",
+            "exact M and stiffness K = dg/dq at q = 0 (7x7 each), gravity g",
+            [p, ("gravity", [s.g])],
+            [("M0", flat(ex.M_rest)), ("K0", flat(ex.K_rest))],
+        ),
     ]

@@ -67,9 +67,21 @@ class PlantParams:
 
     def vector(self) -> np.ndarray:
         """The generated functions' parameter vector ``p`` (order: ``model.PARAMETER_NAMES``)."""
-        return np.array([self.L1, self.L2, self.L3, self.m_cable1, self.m_cable2,
-                         self.m_cable3, self.m_hook, self.m_platform, *self.I_platform,
-                         self.m_load], dtype=float)
+        return np.array(
+            [
+                self.L1,
+                self.L2,
+                self.L3,
+                self.m_cable1,
+                self.m_cable2,
+                self.m_cable3,
+                self.m_hook,
+                self.m_platform,
+                *self.I_platform,
+                self.m_load,
+            ],
+            dtype=float,
+        )
 
 
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -87,9 +99,12 @@ class _PyBackend:
     def forward(self, q, qd, p, ge, u, fwp, fwl, damping):
         """qdd by numpy's solve of the generated M (a second route to the C Cholesky)."""
         M, h, J, Jp, Jl = self.dynamics(q, qd, p, ge)
-        tau = (J.reshape(3, N_Q).T @ np.asarray(u, float)
-               + Jp.reshape(3, N_Q).T @ np.asarray(fwp, float)
-               + Jl.reshape(3, N_Q).T @ np.asarray(fwl, float) - damping * np.asarray(qd, float))
+        tau = (
+            J.reshape(3, N_Q).T @ np.asarray(u, float)
+            + Jp.reshape(3, N_Q).T @ np.asarray(fwp, float)
+            + Jl.reshape(3, N_Q).T @ np.asarray(fwl, float)
+            - damping * np.asarray(qd, float)
+        )
         return np.linalg.solve(M.reshape(N_Q, N_Q), tau - h)
 
     def call(self, name, *args):
@@ -204,26 +219,35 @@ class PlantTwin:
     def dynamics_terms(self, q, qd, a_suspension=_ZERO3):
         """(M, h, J, Jp, Jl) in one evaluation (what the integrator uses)."""
         M, h, J, Jp, Jl = self._b.dynamics(q, qd, self.p, self.g_eff(a_suspension))
-        return (M.reshape(N_Q, N_Q), h, J.reshape(3, N_Q), Jp.reshape(3, N_Q),
-                Jl.reshape(3, N_Q))
+        return (M.reshape(N_Q, N_Q), h, J.reshape(3, N_Q), Jp.reshape(3, N_Q), Jl.reshape(3, N_Q))
 
-    def generalized_force(self, q, qd, u=_ZERO3, F_wind_platform=_ZERO3,
-                          F_wind_load=_ZERO3, terms=None) -> np.ndarray:
+    def generalized_force(self, q, qd, u=_ZERO3, F_wind_platform=_ZERO3, F_wind_load=_ZERO3, terms=None) -> np.ndarray:
         """tau = J^T u + Jp^T F_wind_platform + Jl^T F_wind_load - D qd."""
         _, _, J, Jp, Jl = terms if terms is not None else self.dynamics_terms(q, qd)
-        return (J.T @ np.asarray(u, float) + Jp.T @ np.asarray(F_wind_platform, float)
-                + Jl.T @ np.asarray(F_wind_load, float) - self.damping * np.asarray(qd, float))
+        return (
+            J.T @ np.asarray(u, float)
+            + Jp.T @ np.asarray(F_wind_platform, float)
+            + Jl.T @ np.asarray(F_wind_load, float)
+            - self.damping * np.asarray(qd, float)
+        )
 
-    def forward_dynamics(self, q, qd, u=_ZERO3, F_wind_platform=_ZERO3,
-                         F_wind_load=_ZERO3, a_suspension=_ZERO3):
+    def forward_dynamics(self, q, qd, u=_ZERO3, F_wind_platform=_ZERO3, F_wind_load=_ZERO3, a_suspension=_ZERO3):
         """qdd = M^-1 (tau - h), tau = J^T u + Jp^T F_wind_platform + Jl^T F_wind_load - D qd."""
-        return self._b.forward(q, qd, self.p, self.g_eff(a_suspension), u, F_wind_platform,
-                               F_wind_load, self.damping)
+        return self._b.forward(q, qd, self.p, self.g_eff(a_suspension), u, F_wind_platform, F_wind_load, self.damping)
 
     def kinematics(self, q, qd) -> dict:
         """Positions, platform Euler angles and velocities, load gyro, R2 and R3."""
-        names = ("p_joint2", "p_platform", "p_load", "euler_platform", "v_platform_body",
-                 "omega_platform_body", "imu_load_gyro", "R_platform", "R_load")
+        names = (
+            "p_joint2",
+            "p_platform",
+            "p_load",
+            "euler_platform",
+            "v_platform_body",
+            "omega_platform_body",
+            "imu_load_gyro",
+            "R_platform",
+            "R_load",
+        )
         vals = self._b.call("kinematics", q, qd, self.p)
         out = dict(zip(names, vals))
         out["R_platform"] = out["R_platform"].reshape(3, 3)
@@ -273,4 +297,3 @@ def mode_frequencies(M: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Undamped natural frequencies (rad/s) of M x'' + K x = 0, ascending."""
     lam = np.linalg.eigvals(np.linalg.solve(M, K))
     return np.sort(np.sqrt(np.abs(lam.real)))
-

@@ -31,8 +31,18 @@ import numpy as np
 
 from .names import N_Q, STATE_NAMES, WRENCH
 
-__all__ = ["Z_NAMES", "linearize_controller", "set_integral", "close_loop", "dominant",
-           "Dominant", "loop_transfer", "closed_loop_eigenvalues", "RestLoop", "rest_loop"]
+__all__ = [
+    "Z_NAMES",
+    "linearize_controller",
+    "set_integral",
+    "close_loop",
+    "dominant",
+    "Dominant",
+    "loop_transfer",
+    "closed_loop_eigenvalues",
+    "RestLoop",
+    "rest_loop",
+]
 
 #: States of a controller's slow integral action (eq 36).
 Z_NAMES = ("z[1]", "z[2]", "z[3]")
@@ -48,9 +58,11 @@ def set_integral(ctrl, z, t: float = 0.0) -> None:
     ctrl.step(t, q, np.zeros(N_Q), 1.0)
     got = ctrl.integral
     if not np.allclose(got, z, rtol=1e-12, atol=1e-15):
-        raise TypeError(f"{type(ctrl).__name__}: one step of dt = 1 from q_s = q_d,s - z did not "
-                        f"set the integral to z = {z.tolist()} (got {got.tolist()}); the law "
-                        "does not integrate q_d,s - q_s as eq 36")
+        raise TypeError(
+            f"{type(ctrl).__name__}: one step of dt = 1 from q_s = q_d,s - z did not "
+            f"set the integral to z = {z.tolist()} (got {got.tolist()}); the law "
+            "does not integrate q_d,s - q_s as eq 36"
+        )
 
 
 def _richardson(f, x0, h):
@@ -58,18 +70,19 @@ def _richardson(f, x0, h):
     x0 = np.asarray(x0, dtype=float)
     cols = []
     for j in range(x0.size):
+
         def d(e, j=j):
             a = x0.copy()
             b = x0.copy()
             a[j] += e
             b[j] -= e
             return (f(a) - f(b)) / (2 * e)
+
         cols.append((4 * d(h / 2) - d(h)) / 3)
     return np.column_stack(cols)
 
 
-def linearize_controller(ctrl, q0=None, z0=None, *, t: float = 0.0, h: float = 1e-4,
-                         name: str = "controller"):
+def linearize_controller(ctrl, q0=None, z0=None, *, t: float = 0.0, h: float = 1e-4, name: str = "controller"):
     """The control law linearized at ``(q0, qd = 0, z0)`` as a named StateSpace.
 
     Parameters
@@ -103,8 +116,15 @@ def linearize_controller(ctrl, q0=None, z0=None, *, t: float = 0.0, h: float = 1
 
     D = _richardson(u_of_x, x0, h)
     if not stateful:
-        return control.ss(np.zeros((0, 0)), np.zeros((0, 2 * N_Q)), np.zeros((3, 0)), D,
-                          inputs=list(STATE_NAMES), outputs=list(WRENCH), name=name)
+        return control.ss(
+            np.zeros((0, 0)),
+            np.zeros((0, 2 * N_Q)),
+            np.zeros((3, 0)),
+            D,
+            inputs=list(STATE_NAMES),
+            outputs=list(WRENCH),
+            name=name,
+        )
 
     def u_of_z(z):
         set_integral(ctrl, z, t)
@@ -114,8 +134,9 @@ def linearize_controller(ctrl, q0=None, z0=None, *, t: float = 0.0, h: float = 1
     ctrl.reset()
     B = np.zeros((3, 2 * N_Q))
     B[:, _S] = -np.eye(3)
-    return control.ss(np.zeros((3, 3)), B, C, D, inputs=list(STATE_NAMES), outputs=list(WRENCH),
-                      states=list(Z_NAMES), name=name)
+    return control.ss(
+        np.zeros((3, 3)), B, C, D, inputs=list(STATE_NAMES), outputs=list(WRENCH), states=list(Z_NAMES), name=name
+    )
 
 
 def _actuator(tau_motor: float, name: str = "actuator"):
@@ -123,19 +144,36 @@ def _actuator(tau_motor: float, name: str = "actuator"):
 
     cmd = [f"{w}_cmd" for w in WRENCH]
     if tau_motor <= 0:
-        return control.ss(np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3),
-                          inputs=cmd, outputs=list(WRENCH), name=name)
+        return control.ss(
+            np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3), inputs=cmd, outputs=list(WRENCH), name=name
+        )
     a = 1.0 / tau_motor
-    return control.ss(-a * np.eye(3), a * np.eye(3), np.eye(3), np.zeros((3, 3)), inputs=cmd,
-                      outputs=list(WRENCH), states=[f"u[{i}]" for i in (1, 2, 3)], name=name)
+    return control.ss(
+        -a * np.eye(3),
+        a * np.eye(3),
+        np.eye(3),
+        np.zeros((3, 3)),
+        inputs=cmd,
+        outputs=list(WRENCH),
+        states=[f"u[{i}]" for i in (1, 2, 3)],
+        name=name,
+    )
 
 
 def _renamed_outputs(sys, mapping: dict, name: str):
     import control
 
     outs = [mapping.get(o, o) for o in sys.output_labels]
-    return control.ss(sys.A, sys.B, sys.C, sys.D, inputs=list(sys.input_labels), outputs=outs,
-                      states=list(sys.state_labels), name=name)
+    return control.ss(
+        sys.A,
+        sys.B,
+        sys.C,
+        sys.D,
+        inputs=list(sys.input_labels),
+        outputs=outs,
+        states=list(sys.state_labels),
+        name=name,
+    )
 
 
 def close_loop(plant, controller, *, tau_motor: float = 0.0, name: str = "closed_loop"):
@@ -158,10 +196,14 @@ def close_loop(plant, controller, *, tau_motor: float = 0.0, name: str = "closed
 
     systems = [plant, controller]
     if tau_motor > 0:
-        systems = [plant, _renamed_outputs(controller, {w: f"{w}_cmd" for w in WRENCH},
-                                           controller.name), _actuator(tau_motor)]
-    return control.interconnect(systems, inplist=[], outlist=list(plant.output_labels),
-                                outputs=list(plant.output_labels), name=name)
+        systems = [
+            plant,
+            _renamed_outputs(controller, {w: f"{w}_cmd" for w in WRENCH}, controller.name),
+            _actuator(tau_motor),
+        ]
+    return control.interconnect(
+        systems, inplist=[], outlist=list(plant.output_labels), outputs=list(plant.output_labels), name=name
+    )
 
 
 def loop_transfer(plant, controller, channel: str | None = None, *, tau_motor: float = 0.0):
@@ -186,11 +228,17 @@ def loop_transfer(plant, controller, channel: str | None = None, *, tau_motor: f
     else:
         ctrl = _renamed_outputs(controller, ren, controller.name)
     systems.append(ctrl)
-    KP = control.interconnect(systems, inplist=broken, outlist=[ren[w] for w in broken],
-                              name=f"L_{channel or 'mimo'}")
-    return control.ss(KP.A, KP.B, -KP.C, -KP.D, inputs=broken,
-                      outputs=[f"{w}_ctrl" for w in broken], states=list(KP.state_labels),
-                      name=KP.name)
+    KP = control.interconnect(systems, inplist=broken, outlist=[ren[w] for w in broken], name=f"L_{channel or 'mimo'}")
+    return control.ss(
+        KP.A,
+        KP.B,
+        -KP.C,
+        -KP.D,
+        inputs=broken,
+        outputs=[f"{w}_ctrl" for w in broken],
+        states=list(KP.state_labels),
+        name=KP.name,
+    )
 
 
 @dataclass(frozen=True)
@@ -221,11 +269,17 @@ class Dominant:
         return float(self.eigenvalue.real)
 
     def as_dict(self) -> dict:
-        return {"re": self.sigma, "im": float(self.eigenvalue.imag),
-                "multiplicity": self.multiplicity, "zeta": self.zeta, "omega_n_rad_s": self.omega_n,
-                "omega_d_rad_s": self.omega_d, "decay_rate_1_s": -self.sigma,
-                "settling_time_1pct_s": self.settling_1pct_s,
-                "settling_time_2pct_s": self.settling_2pct_s}
+        return {
+            "re": self.sigma,
+            "im": float(self.eigenvalue.imag),
+            "multiplicity": self.multiplicity,
+            "zeta": self.zeta,
+            "omega_n_rad_s": self.omega_n,
+            "omega_d_rad_s": self.omega_d,
+            "decay_rate_1_s": -self.sigma,
+            "settling_time_1pct_s": self.settling_1pct_s,
+            "settling_time_2pct_s": self.settling_2pct_s,
+        }
 
 
 def closed_loop_eigenvalues(sys_or_A) -> np.ndarray:
@@ -259,7 +313,6 @@ def dominant(sys_or_A, *, sample_time: float | None = None) -> Dominant:
     return Dominant(top, mult, float(zeta), float(wn), float(abs(top.imag)), float(ts1), float(ts2))
 
 
-
 @dataclass(frozen=True)
 class RestLoop:
     """The closed loop at rest: continuous eigenvalues, sampled ones, and the gain scan.
@@ -268,10 +321,10 @@ class RestLoop:
     ``z`` (so a law with eq 36 is analysed with them, not as its proportional part alone).
     """
 
-    eig: np.ndarray          # continuous closed loop (14, or 17 with the integrators)
+    eig: np.ndarray  # continuous closed loop (14, or 17 with the integrators)
     eig_sampled: np.ndarray  # z of the loop sampled at the controller step (plant in ZOH)
     dt: float
-    scan: tuple              # ((k, max Re of the loop with the wrench scaled by k), ...)
+    scan: tuple  # ((k, max Re of the loop with the wrench scaled by k), ...)
 
     @property
     def max_real(self) -> float:

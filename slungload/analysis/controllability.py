@@ -79,22 +79,32 @@ class PbhResult:
             if c.imag < 0:
                 continue
             g = self.modal_gains[self.cluster == k].max(axis=0)
-            rows.append({"re": float(c.real), "im": float(c.imag), "omega_rad_s": float(abs(c)),
-                         "multiplicity": int(np.sum(self.cluster == k)),
-                         "pbh_margin": float(mg), "rank_deficiency": int(d),
-                         "modal_gain": {n: float(v) for n, v in zip(self.inputs, g)}})
-        return {"method": "PBH: rank of [A - lambda I, B] at each eigenvalue cluster (SVD, "
-                          "tolerance rtol * ||[A, B]||)",
-                "rtol": self.rtol, "controllable": self.controllable,
-                "stabilizable": self.stabilizable, "n_uncontrollable": self.n_uncontrollable,
-                "min_margin": float(self.margins.min()),
-                "uncontrollable": [{"re": float(c.real), "im": float(c.imag), "deficiency": d}
-                                   for c, d in self.uncontrollable()],
-                "eigenvalues": rows}
+            rows.append(
+                {
+                    "re": float(c.real),
+                    "im": float(c.imag),
+                    "omega_rad_s": float(abs(c)),
+                    "multiplicity": int(np.sum(self.cluster == k)),
+                    "pbh_margin": float(mg),
+                    "rank_deficiency": int(d),
+                    "modal_gain": {n: float(v) for n, v in zip(self.inputs, g)},
+                }
+            )
+        return {
+            "method": "PBH: rank of [A - lambda I, B] at each eigenvalue cluster (SVD, tolerance rtol * ||[A, B]||)",
+            "rtol": self.rtol,
+            "controllable": self.controllable,
+            "stabilizable": self.stabilizable,
+            "n_uncontrollable": self.n_uncontrollable,
+            "min_margin": float(self.margins.min()),
+            "uncontrollable": [
+                {"re": float(c.real), "im": float(c.imag), "deficiency": d} for c, d in self.uncontrollable()
+            ],
+            "eigenvalues": rows,
+        }
 
 
-def pbh(sys_or_A, B=None, *, rtol: float = 1e-9, cluster_tol: float = 1e-6,
-        inputs=None) -> PbhResult:
+def pbh(sys_or_A, B=None, *, rtol: float = 1e-9, cluster_tol: float = 1e-6, inputs=None) -> PbhResult:
     """PBH controllability and stabilizability of ``(A, B)`` (a StateSpace or two arrays).
 
     Parameters
@@ -122,7 +132,7 @@ def pbh(sys_or_A, B=None, *, rtol: float = 1e-9, cluster_tol: float = 1e-6,
     n, m = B.shape
     inputs = list(inputs) if inputs is not None else [f"u[{j + 1}]" for j in range(m)]
     scale = np.linalg.norm(np.hstack([A, B]), 2)
-    lam, W = np.linalg.eig(A.T)          # left eigenvectors of A: columns of conj(W)
+    lam, W = np.linalg.eig(A.T)  # left eigenvectors of A: columns of conj(W)
     order = np.lexsort((lam.imag, np.abs(lam)))
     lam, W = lam[order], W[:, order]
     tol = cluster_tol * max(1.0, float(np.abs(lam).max()))
@@ -146,5 +156,4 @@ def pbh(sys_or_A, B=None, *, rtol: float = 1e-9, cluster_tol: float = 1e-6,
     gains = np.abs(W.T @ B) / (np.linalg.norm(W, axis=0)[:, None] * bn[None, :])
     unc = defic > 0
     stab = bool(np.all(centers[unc].real < -rtol * scale))
-    return PbhResult(bool(not unc.any()), stab, lam, cluster, margins, defic, centers, gains,
-                     inputs, rtol)
+    return PbhResult(bool(not unc.any()), stab, lam, cluster, margins, defic, centers, gains, inputs, rtol)

@@ -18,8 +18,7 @@ import numpy as np
 
 from .names import ALL_INPUTS, N_Q, WRENCH
 
-__all__ = ["OperatingPoint", "find_equilibrium", "closed_loop_equilibrium", "holding_inputs",
-           "static_residual"]
+__all__ = ["OperatingPoint", "find_equilibrium", "closed_loop_equilibrium", "holding_inputs", "static_residual"]
 
 _Z3 = (0.0, 0.0, 0.0)
 
@@ -69,8 +68,12 @@ class OperatingPoint:
 
     def as_dict(self) -> dict:
         """JSON-ready description."""
-        return {"q_rad": [float(v) for v in self.q], **self.inputs(),
-                "residual_rad_s2": float(self.residual), "notes": list(self.notes)}
+        return {
+            "q_rad": [float(v) for v in self.q],
+            **self.inputs(),
+            "residual_rad_s2": float(self.residual),
+            "notes": list(self.notes),
+        }
 
 
 def static_residual(twin, q, u=_Z3, F_wind_platform=_Z3, F_wind_load=_Z3, a_suspension=_Z3):
@@ -101,21 +104,30 @@ def _newton(res, x0, tol: float, max_iter: int, what: str):
         null = Vt[~keep]
         dx = -(Vt[keep].T @ ((U[:, keep].T @ r) / s[keep]))
         step = 1.0
-        while True:                 # damped step: never increase the residual
+        while True:  # damped step: never increase the residual
             r_new = res(x + step * dx)
-            if (np.linalg.norm(r_new) <= np.linalg.norm(r) or np.linalg.norm(r) < tol
-                    or step < 1e-4):
+            if np.linalg.norm(r_new) <= np.linalg.norm(r) or np.linalg.norm(r) < tol or step < 1e-4:
                 break
             step /= 2
         x, r = x + step * dx, r_new
         if np.max(np.abs(dx)) * step < 1e-13 or np.max(np.abs(r)) < tol:
             return x, r, null
-    raise RuntimeError(f"no equilibrium found for {what} (max |r| = {np.max(np.abs(r)):.3g} N m "
-                       f"after {max_iter} steps)")
+    raise RuntimeError(
+        f"no equilibrium found for {what} (max |r| = {np.max(np.abs(r)):.3g} N m after {max_iter} steps)"
+    )
 
 
-def find_equilibrium(twin, u=_Z3, F_wind_platform=_Z3, F_wind_load=_Z3, a_suspension=_Z3, *,
-                     q_guess=None, tol: float = 1e-12, max_iter: int = 50) -> OperatingPoint:
+def find_equilibrium(
+    twin,
+    u=_Z3,
+    F_wind_platform=_Z3,
+    F_wind_load=_Z3,
+    a_suspension=_Z3,
+    *,
+    q_guess=None,
+    tol: float = 1e-12,
+    max_iter: int = 50,
+) -> OperatingPoint:
     """The equilibrium of ``twin`` under constant inputs, by Newton's method from ``q_guess``.
 
     The step is the minimum-norm least-squares solution of ``K dq = -r`` (``K = dr/dq`` by
@@ -135,24 +147,37 @@ def find_equilibrium(twin, u=_Z3, F_wind_platform=_Z3, F_wind_load=_Z3, a_suspen
     >>> bool(op.q[1] < -0.05 and op.residual < 1e-9)   # swings downwind (q2 < 0 moves to +x)
     True
     """
-    ins = dict(u=_v3(u), F_wind_platform=_v3(F_wind_platform), F_wind_load=_v3(F_wind_load),
-               a_suspension=_v3(a_suspension))
+    ins = dict(
+        u=_v3(u), F_wind_platform=_v3(F_wind_platform), F_wind_load=_v3(F_wind_load), a_suspension=_v3(a_suspension)
+    )
     q0 = np.zeros(N_Q) if q_guess is None else np.array(q_guess, dtype=float)
-    q, _, null = _newton(lambda x: static_residual(twin, x, **ins), q0, tol, max_iter,
-                         f"inputs {ins} from q = {q0.tolist()}")
+    q, _, null = _newton(
+        lambda x: static_residual(twin, x, **ins), q0, tol, max_iter, f"inputs {ins} from q = {q0.tolist()}"
+    )
     notes = []
     for v in null:
         j = int(np.argmax(np.abs(v)))
-        notes.append(f"neutral direction (no restoring force) along q[{j + 1}]: any value is an "
-                     f"equilibrium; this one has {q[j]:.6g} rad (from the guess)")
-    qdd = twin.forward_dynamics(q, np.zeros(N_Q), ins["u"], ins["F_wind_platform"],
-                                ins["F_wind_load"], ins["a_suspension"])
+        notes.append(
+            f"neutral direction (no restoring force) along q[{j + 1}]: any value is an "
+            f"equilibrium; this one has {q[j]:.6g} rad (from the guess)"
+        )
+    qdd = twin.forward_dynamics(
+        q, np.zeros(N_Q), ins["u"], ins["F_wind_platform"], ins["F_wind_load"], ins["a_suspension"]
+    )
     return OperatingPoint(q, residual=float(np.max(np.abs(qdd))), notes=tuple(notes), **ins)
 
 
-def closed_loop_equilibrium(twin, ctrl, F_wind_platform=_Z3, F_wind_load=_Z3,
-                            a_suspension=_Z3, *, q_guess=None, tol: float = 1e-11,
-                            max_iter: int = 50):
+def closed_loop_equilibrium(
+    twin,
+    ctrl,
+    F_wind_platform=_Z3,
+    F_wind_load=_Z3,
+    a_suspension=_Z3,
+    *,
+    q_guess=None,
+    tol: float = 1e-11,
+    max_iter: int = 50,
+):
     """The rest point of plant + control law under constant disturbances.
 
     A stateless law: ``q`` with ``r(q, u = ctrl(q, 0)) = 0``.  A law with slow integral action
@@ -166,12 +191,12 @@ def closed_loop_equilibrium(twin, ctrl, F_wind_platform=_Z3, F_wind_load=_Z3,
     """
     from .closed_loop import set_integral
 
-    ins = dict(F_wind_platform=_v3(F_wind_platform), F_wind_load=_v3(F_wind_load),
-               a_suspension=_v3(a_suspension))
+    ins = dict(F_wind_platform=_v3(F_wind_platform), F_wind_load=_v3(F_wind_load), a_suspension=_v3(a_suspension))
     z0 = np.zeros(N_Q)
     stateful = bool(getattr(ctrl, "stateful", False))
     q_guess = np.zeros(N_Q) if q_guess is None else np.asarray(q_guess, dtype=float)
     if not stateful:
+
         def split(x):
             return x, None
 
@@ -198,8 +223,7 @@ def closed_loop_equilibrium(twin, ctrl, F_wind_platform=_Z3, F_wind_load=_Z3,
     u = wrench(q, z)
     if stateful:
         ctrl.reset()
-    qdd = twin.forward_dynamics(q, z0, u, ins["F_wind_platform"], ins["F_wind_load"],
-                                ins["a_suspension"])
+    qdd = twin.forward_dynamics(q, z0, u, ins["F_wind_platform"], ins["F_wind_load"], ins["a_suspension"])
     return OperatingPoint(q, u=u, residual=float(np.max(np.abs(qdd))), **ins), z
 
 
@@ -231,8 +255,7 @@ def holding_inputs(twin, q, free: Sequence[str] = WRENCH, fixed: dict | None = N
         base[ALL_INPUTS.index(k)] = float(v)
 
     def point(vals):
-        return OperatingPoint(q, u=vals[0:3], F_wind_platform=vals[3:6], F_wind_load=vals[6:9],
-                              a_suspension=vals[9:12])
+        return OperatingPoint(q, u=vals[0:3], F_wind_platform=vals[3:6], F_wind_load=vals[6:9], a_suspension=vals[9:12])
 
     def resid(vals):
         p = point(vals)
@@ -240,7 +263,7 @@ def holding_inputs(twin, q, free: Sequence[str] = WRENCH, fixed: dict | None = N
 
     r0 = resid(base)
     cols = []
-    for n in free:                  # exact: r is affine in the forces; a_suspension as well
+    for n in free:  # exact: r is affine in the forces; a_suspension as well
         e = base.copy()
         e[ALL_INPUTS.index(n)] += 1.0
         cols.append(resid(e) - r0)
@@ -251,6 +274,5 @@ def holding_inputs(twin, q, free: Sequence[str] = WRENCH, fixed: dict | None = N
         vals[ALL_INPUTS.index(n)] = v
     r = resid(vals)
     p = point(vals)
-    qdd = twin.forward_dynamics(q, np.zeros(N_Q), p.u, p.F_wind_platform, p.F_wind_load,
-                                p.a_suspension)
+    qdd = twin.forward_dynamics(q, np.zeros(N_Q), p.u, p.F_wind_platform, p.F_wind_load, p.a_suspension)
     return replace(p, residual=float(np.max(np.abs(qdd)))), r

@@ -84,8 +84,14 @@ class FmuLinearization:
 class _Runner:
     """One FMI 2.0 Co-Simulation instance driven for ``Phi(x0, u, h)``."""
 
-    def __init__(self, path: Path, parameters: Mapping[str, float], states: Sequence[str],
-                 starts: Sequence[str], inputs: Sequence[str]):
+    def __init__(
+        self,
+        path: Path,
+        parameters: Mapping[str, float],
+        states: Sequence[str],
+        starts: Sequence[str],
+        inputs: Sequence[str],
+    ):
         from fmpy.fmi2 import FMU2Slave
 
         from cosim.fmu_file import extract_fmu, inspect_fmu
@@ -93,14 +99,19 @@ class _Runner:
         info = inspect_fmu(path)
         md = info.description
         if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise errors.FmuError(f"{path}: linearization needs an FMI 2.0 Co-Simulation FMU "
-                                  f"(this one is FMI {md.fmiVersion}"
-                                  f"{'' if md.coSimulation else ', without Co-Simulation'})")
+            raise errors.FmuError(
+                f"{path}: linearization needs an FMI 2.0 Co-Simulation FMU "
+                f"(this one is FMI {md.fmiVersion}"
+                f"{'' if md.coSimulation else ', without Co-Simulation'})"
+            )
         vars_ = {v.name: v for v in md.modelVariables}
         problems = [f"no output '{s}' (a state to linearize)" for s in states if s not in vars_]
-        problems += [f"no start value '{s}' for the state '{x}' (re-initializing to a perturbed "
-                     f"state needs one; pass start_names)" for x, s in zip(states, starts)
-                     if s not in vars_]
+        problems += [
+            f"no start value '{s}' for the state '{x}' (re-initializing to a perturbed "
+            f"state needs one; pass start_names)"
+            for x, s in zip(states, starts)
+            if s not in vars_
+        ]
         problems += [f"no input '{u}'" for u in inputs if u not in vars_]
         problems += [f"no parameter '{p}'" for p in parameters if p not in vars_]
         if problems:
@@ -113,9 +124,12 @@ class _Runner:
         self.par = [(vars_[k].valueReference, vars_[k].type, v) for k, v in parameters.items()]
         self.tmp = tempfile.mkdtemp(prefix="slungload-linearize-")
         extract_fmu(info, self.tmp)
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.tmp,
-                             modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName="linearize")
+        self.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=self.tmp,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="linearize",
+        )
         self.fmu.instantiate()
         self.fresh = True
         self.n_steps = 0
@@ -172,6 +186,7 @@ def _phi_jacobians(run: _Runner, x0, u0, h, dx, du, use_state: bool):
     def column(x_of, u_of, d):
         def diff(e):
             return (phi(x_of(e), u_of(e)) - phi(x_of(-e), u_of(-e))) / (2 * e)
+
         return (4 * diff(d / 2) - diff(d)) / 3
 
     def bump(v0, j):
@@ -179,6 +194,7 @@ def _phi_jacobians(run: _Runner, x0, u0, h, dx, du, use_state: bool):
             out = np.array(v0, dtype=float)
             out[j] += e
             return out
+
         return v
 
     Px = np.zeros((n, n))
@@ -192,12 +208,20 @@ def _phi_jacobians(run: _Runner, x0, u0, h, dx, du, use_state: bool):
     return Px, Pu, phi0
 
 
-def fmu_linearization(path, op: OperatingPoint | None = None, *, inputs=WRENCH,
-                      parameters: Mapping[str, float] | None = None,
-                      states: Sequence[str] = STATE_NAMES, start_names: Sequence[str] | None = None,
-                      method: str = "logm", h: float | None = None,
-                      dx: float | Sequence[float] = 1e-3, du: float | Sequence[float] = 1e-2,
-                      name: str = "plant") -> FmuLinearization:
+def fmu_linearization(
+    path,
+    op: OperatingPoint | None = None,
+    *,
+    inputs=WRENCH,
+    parameters: Mapping[str, float] | None = None,
+    states: Sequence[str] = STATE_NAMES,
+    start_names: Sequence[str] | None = None,
+    method: str = "logm",
+    h: float | None = None,
+    dx: float | Sequence[float] = 1e-3,
+    du: float | Sequence[float] = 1e-2,
+    name: str = "plant",
+) -> FmuLinearization:
     """Linearize the Co-Simulation FMU at ``path`` around ``op`` by finite differences.
 
     Parameters
@@ -253,8 +277,9 @@ def fmu_linearization(path, op: OperatingPoint | None = None, *, inputs=WRENCH,
 
     names = {v.name for v in inspect_fmu(path).description.modelVariables}
     held = [k for k in all_in if k in names and k not in inputs]
-    problems = [f"op sets {k} = {v:g} but the FMU has no such input" for k, v in all_in.items()
-                if v != 0.0 and k not in names]
+    problems = [
+        f"op sets {k} = {v:g} but the FMU has no such input" for k, v in all_in.items() if v != 0.0 and k not in names
+    ]
     if problems:
         raise errors.FmuError(f"{path}: " + "; ".join(problems), problems)
     order = list(inputs) + held
@@ -262,11 +287,14 @@ def fmu_linearization(path, op: OperatingPoint | None = None, *, inputs=WRENCH,
     run = _Runner(path, dict(parameters or {}), list(states), starts, order)
     use_state = run.can_state
     if not use_state:
-        warnings.warn(FmuStateWarning(
-            f"{path}: canGetAndSetFMUstate is false, so the base state cannot be saved and "
-            "restored: every perturbation re-initializes the FMU (fmi2Reset, start values, "
-            "initialization); slower, and the base point must be reachable through start values"),
-            stacklevel=2)
+        warnings.warn(
+            FmuStateWarning(
+                f"{path}: canGetAndSetFMUstate is false, so the base state cannot be saved and "
+                "restored: every perturbation re-initializes the FMU (fmi2Reset, start values, "
+                "initialization); slower, and the base point must be reachable through start values"
+            ),
+            stacklevel=2,
+        )
     try:
         if method == "logm":
             h = 0.01 if h is None else float(h)
@@ -286,15 +314,13 @@ def fmu_linearization(path, op: OperatingPoint | None = None, *, inputs=WRENCH,
                 levels.append(np.hstack([Px - np.eye(n), Pu]) / hk)
                 if k == 0:
                     phi0 = p0
-            for j in range(1, 4):        # Richardson table in h: eliminate h, h^2, h^3
-                levels = [(2**j * levels[i + 1] - levels[i]) / (2**j - 1)
-                          for i in range(len(levels) - 1)]
+            for j in range(1, 4):  # Richardson table in h: eliminate h, h^2, h^3
+                levels = [(2**j * levels[i + 1] - levels[i]) / (2**j - 1) for i in range(len(levels) - 1)]
             A, B = levels[0][:, :n], levels[0][:, n:]
     finally:
         run.close()
     f0 = (phi0 - x0) / h
     sys = named_ss(A, B, states=states, inputs=list(inputs), name=name)
-    return FmuLinearization(sys, A, B, method,
-                            "get/set FMU state" if use_state else "re-initialization", f0,
-                            run.n_steps)
-
+    return FmuLinearization(
+        sys, A, B, method, "get/set FMU state" if use_state else "re-initialization", f0, run.n_steps
+    )

@@ -73,8 +73,15 @@ def _with_delay(L, delay: float):
     d = control.ss(control.tf(num, den))
     n = L.ninputs
     blocks = control.append(*([d] * n)) if n > 1 else d
-    blocks = control.ss(blocks.A, blocks.B, blocks.C, blocks.D, inputs=list(L.input_labels),
-                        outputs=[f"{u}_delayed" for u in L.input_labels], name="zoh_delay")
+    blocks = control.ss(
+        blocks.A,
+        blocks.B,
+        blocks.C,
+        blocks.D,
+        inputs=list(L.input_labels),
+        outputs=[f"{u}_delayed" for u in L.input_labels],
+        name="zoh_delay",
+    )
     return control.series(blocks, L)
 
 
@@ -105,14 +112,14 @@ def siso_margins(L, omega=None, *, delay: float = 0.0) -> dict:
         h = H(wp)
         if h.real >= 0 or wp <= 1e-6:
             continue
-        k = -1.0 / h.real                     # the gain factor that puts L(j wp) on -1
+        k = -1.0 / h.real  # the gain factor that puts L(j wp) on -1
         if k > 1 and k < gm_up[0]:
             gm_up = (k, wp)
         elif k < 1 and k > gm_lo[0]:
             gm_lo = (k, wp)
     pm, wgc = float("inf"), None
     for wc in _crossings(lambda x: abs(H(x)) - 1.0, w, np.abs(Hw) - 1.0, axis):
-        phase = float(np.degrees(np.angle(H(wc))))          # (-180, 180]
+        phase = float(np.degrees(np.angle(H(wc))))  # (-180, 180]
         margin = phase + 180.0 if phase <= 0 else phase - 180.0
         if abs(margin) < abs(pm):
             pm, wgc = margin, wc
@@ -124,12 +131,20 @@ def siso_margins(L, omega=None, *, delay: float = 0.0) -> dict:
         return None if g in (0.0, float("inf")) else float(20 * np.log10(g))
 
     return {
-        "gm_upper": float(gm_up[0]), "gm_upper_dB": db(gm_up[0]), "w_gm_upper_rad_s": gm_up[1],
-        "gm_lower": float(gm_lo[0]), "gm_lower_dB": db(gm_lo[0]), "w_gm_lower_rad_s": gm_lo[1],
-        "pm_deg": pm, "w_crossover_rad_s": wgc,
+        "gm_upper": float(gm_up[0]),
+        "gm_upper_dB": db(gm_up[0]),
+        "w_gm_upper_rad_s": gm_up[1],
+        "gm_lower": float(gm_lo[0]),
+        "gm_lower_dB": db(gm_lo[0]),
+        "w_gm_lower_rad_s": gm_lo[1],
+        "pm_deg": pm,
+        "w_crossover_rad_s": wgc,
         "delay_margin_s": float(np.deg2rad(pm) / wgc) if wgc and np.isfinite(pm) else None,
-        "Ms": float(1.0 / dist[k]), "w_Ms_rad_s": float(w[k]),
-        "disk_margin": float(dm), "disk_gm_dB": float(dgm), "disk_pm_deg": float(dpm),
+        "Ms": float(1.0 / dist[k]),
+        "w_Ms_rad_s": float(w[k]),
+        "disk_margin": float(dm),
+        "disk_gm_dB": float(dgm),
+        "disk_pm_deg": float(dpm),
     }
 
 
@@ -155,8 +170,7 @@ def mimo_margins(L, omega=None, *, delay: float = 0.0) -> dict:
     return out
 
 
-def loop_margins(plant, controller, *, omega=None, delay: float = 0.0,
-                 tau_motor: float = 0.0) -> dict:
+def loop_margins(plant, controller, *, omega=None, delay: float = 0.0, tau_motor: float = 0.0) -> dict:
     """Loop-at-a-time margins of every wrench channel (others closed) and the MIMO margins.
 
     Returns
@@ -169,6 +183,5 @@ def loop_margins(plant, controller, *, omega=None, delay: float = 0.0,
     for ch in WRENCH:
         L = loop_transfer(plant, controller, ch, tau_motor=tau_motor)
         out["channels"][ch] = siso_margins(L, omega, delay=delay)
-    out["mimo"] = mimo_margins(loop_transfer(plant, controller, tau_motor=tau_motor), omega,
-                               delay=delay)
+    out["mimo"] = mimo_margins(loop_transfer(plant, controller, tau_motor=tau_motor), omega, delay=delay)
     return out

@@ -25,14 +25,13 @@ import numpy as np
 
 from .names import JOINT_GROUPS, N_Q, Q_NAMES
 
-__all__ = ["Mode", "TimeScaleWarning", "MIN_SEPARATION", "CLASS_ORDER", "modes", "separation",
-           "q_indices"]
+__all__ = ["Mode", "TimeScaleWarning", "MIN_SEPARATION", "CLASS_ORDER", "modes", "separation", "q_indices"]
 
 #: Classes from slow to fast (the order the paper assumes).
 CLASS_ORDER = ("slow", "medium-fast", "fast")
 #: Separation ratio below which the time scales count as too close.
 MIN_SEPARATION = 3.0
-_PLANES = {"y": (0, 3, 5), "x": (1, 4, 6), "yaw": (2,)}   # joints swinging in each plane at rest
+_PLANES = {"y": (0, 3, 5), "x": (1, 4, 6), "yaw": (2,)}  # joints swinging in each plane at rest
 
 
 class TimeScaleWarning(UserWarning):
@@ -86,12 +85,15 @@ class Mode:
             "omega_rad_s": float(self.omega_rad_s),
             "f_hz": float(self.omega_rad_s / (2 * np.pi)),
             "zeta": None if not np.isfinite(self.zeta) else float(self.zeta),
-            "re": float(self.eigenvalue.real), "im": float(self.eigenvalue.imag),
-            "class": self.cls, "dominant_joints": list(self.dominant_joints),
-            "plane": self.plane, "neutral": self.neutral, "multiplicity": self.multiplicity,
+            "re": float(self.eigenvalue.real),
+            "im": float(self.eigenvalue.imag),
+            "class": self.cls,
+            "dominant_joints": list(self.dominant_joints),
+            "plane": self.plane,
+            "neutral": self.neutral,
+            "multiplicity": self.multiplicity,
             "participation": {f"q{i + 1}": float(p) for i, p in enumerate(self.participation)},
-            "shape": {f"q{i + 1}": [float(v.real), float(v.imag)]
-                      for i, v in enumerate(self.shape)},
+            "shape": {f"q{i + 1}": [float(v.real), float(v.imag)] for i, v in enumerate(self.shape)},
         }
 
 
@@ -100,8 +102,9 @@ def q_indices(labels) -> list[int]:
     e.g. ``plant_q[1]`` of an interconnection)."""
     out = []
     for name in Q_NAMES:
-        hits = [i for i, lab in enumerate(labels) if lab == name or lab.endswith("_" + name)
-                or lab.endswith("." + name)]
+        hits = [
+            i for i, lab in enumerate(labels) if lab == name or lab.endswith("_" + name) or lab.endswith("." + name)
+        ]
         if len(hits) != 1:
             raise ValueError(f"state {name!r} not found once among the states {list(labels)}")
         out.append(hits[0])
@@ -122,9 +125,19 @@ def _describe(lam: complex, v: np.ndarray, neutral: bool, mult: int) -> Mode:
     omega = abs(lam)
     zeta = -lam.real / omega if omega > 0 and not neutral else float("nan")
     if np.isfinite(zeta) and abs(zeta) < 1e-12:
-        zeta = 0.0                  # undamped: rounding noise of the eigenvalue solver
-    return Mode(complex(lam), float(omega), float(zeta), shape, share, cls, dom,
-                best if planes[best] >= 0.9 else "mixed", neutral, mult)
+        zeta = 0.0  # undamped: rounding noise of the eigenvalue solver
+    return Mode(
+        complex(lam),
+        float(omega),
+        float(zeta),
+        shape,
+        share,
+        cls,
+        dom,
+        best if planes[best] >= 0.9 else "mixed",
+        neutral,
+        mult,
+    )
 
 
 def _split_planes(V: np.ndarray) -> np.ndarray:
@@ -188,16 +201,18 @@ def modes(sys_or_A, state_labels=None, *, tol: float = 1e-7, cluster_rtol: float
     for i in idx:
         if used[i]:
             continue
-        near = [j for j in idx if not used[j]
-                and abs(lam[j] - lam[i]) <= cluster_rtol * max(abs(lam[i]), 1e-300)]
+        near = [j for j in idx if not used[j] and abs(lam[j] - lam[i]) <= cluster_rtol * max(abs(lam[i]), 1e-300)]
         for j in near:
             used[j] = True
         Vq = V[np.ix_(iq, near)]
         if len(near) > 1:
             Vq = _split_planes(Vq)
         for k, j in enumerate(near):
-            mu = complex(lam[j].real, abs(lam[j].imag)) if abs(lam[j].imag) > 1e-12 * scale \
+            mu = (
+                complex(lam[j].real, abs(lam[j].imag))
+                if abs(lam[j].imag) > 1e-12 * scale
                 else complex(lam[j].real, 0.0)
+            )
             out.append(_describe(mu, Vq[:, k], False, 1))
     out.sort(key=lambda m: (m.omega_rad_s, m.plane))
     return out
@@ -221,8 +236,11 @@ def separation(mode_list, *, min_ratio: float = MIN_SEPARATION, warn: bool = Tru
     classes = {}
     for c in CLASS_ORDER:
         w = [m.omega_rad_s for m in mode_list if m.cls == c and not m.neutral]
-        classes[c] = ({"omega_min": float(min(w)), "omega_max": float(max(w)), "n": len(w)}
-                      if w else {"omega_min": None, "omega_max": None, "n": 0})
+        classes[c] = (
+            {"omega_min": float(min(w)), "omega_max": float(max(w)), "n": len(w)}
+            if w
+            else {"omega_min": None, "omega_max": None, "n": 0}
+        )
     ratios, msgs = {}, []
     for lo, hi in (("slow", "medium-fast"), ("medium-fast", "fast"), ("slow", "fast")):
         a, b = classes[lo], classes[hi]
@@ -234,9 +252,11 @@ def separation(mode_list, *, min_ratio: float = MIN_SEPARATION, warn: bool = Tru
         ratios[key] = float(r)
         if r < min_ratio:
             what = "out of order" if r < 1 else "too close"
-            msgs.append(f"time scales {lo} and {hi} {what}: lowest {hi} mode "
-                        f"{b['omega_min']:.4g} rad/s over highest {lo} mode "
-                        f"{a['omega_max']:.4g} rad/s = {r:.3g} < {min_ratio:g}")
+            msgs.append(
+                f"time scales {lo} and {hi} {what}: lowest {hi} mode "
+                f"{b['omega_min']:.4g} rad/s over highest {lo} mode "
+                f"{a['omega_max']:.4g} rad/s = {r:.3g} < {min_ratio:g}"
+            )
     if warn:
         for m in msgs:
             warnings.warn(TimeScaleWarning(m), stacklevel=2)

@@ -12,8 +12,7 @@ import numpy as np
 
 __all__ = ["write_plots", "pole_map", "open_loop_sweeps", "loop_bode", "loop_nyquist"]
 
-_CLASS_STYLE = {"slow": ("tab:blue", "o"), "medium-fast": ("tab:orange", "s"),
-                "fast": ("tab:red", "^")}
+_CLASS_STYLE = {"slow": ("tab:blue", "o"), "medium-fast": ("tab:orange", "s"), "fast": ("tab:red", "^")}
 
 
 def _plt():
@@ -47,7 +46,7 @@ def _tracks(points):
         nxt = np.empty(n, dtype=complex)
         nxt[r] = s[c]
         tracks.append(nxt)
-    return np.array(tracks)           # (n_points, n)
+    return np.array(tracks)  # (n_points, n)
 
 
 def pole_map(report: dict, path: Path, *, re_min: float = -3.0) -> Path | None:
@@ -71,20 +70,23 @@ def pole_map(report: dict, path: Path, *, re_min: float = -3.0) -> Path | None:
         ax.plot(tr.real, tr.imag, "-", color="0.75", lw=0.8, zorder=1)
         ax.scatter(tr.real, tr.imag, c=loads, cmap=cmap, norm=cnorm, s=14, zorder=2)
         k = max(1, len(tr) - 4)
-        ax.annotate("", xy=(tr[-1].real, tr[-1].imag), xytext=(tr[k - 1].real, tr[k - 1].imag),
-                    arrowprops={"arrowstyle": "->", "color": "k", "lw": 1.2}, zorder=3)
+        ax.annotate(
+            "",
+            xy=(tr[-1].real, tr[-1].imag),
+            xytext=(tr[k - 1].real, tr[k - 1].imag),
+            arrowprops={"arrowstyle": "->", "color": "k", "lw": 1.2},
+            zorder=3,
+        )
     nom = np.array([complex(e["re"], e["im"]) for e in cl["eigenvalues"] if e["im"] >= 0])
     nom = nom[nom.real >= re_min]
     ax.plot(nom.real, nom.imag, "x", color="tab:red", ms=8, label="nominal plant (model = plant)")
     ax.axvline(0.0, color="k", lw=0.8)
     lim = sw["largest_stable"]
-    title = (f"{report.get('scenario')}: load {loads.min():g} -> {loads.max():g} kg, "
-             f"nominal model 1.4 kg")
+    title = f"{report.get('scenario')}: load {loads.min():g} -> {loads.max():g} kg, nominal model 1.4 kg"
     if lim.get("limit") is not None:
         title += f"\nlargest stable load {lim['limit']:.4g} kg"
     ax.set(xlabel="Re (1/s)", ylabel="Im (rad/s)", title=title)
-    fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=ax,
-                 label="plant load m_load (kg)")
+    fig.colorbar(plt.cm.ScalarMappable(norm=cnorm, cmap=cmap), ax=ax, label="plant load m_load (kg)")
     ax.legend(loc="upper left")
     ax.grid(alpha=0.3)
     return _save(plt, fig, path)
@@ -101,14 +103,18 @@ def open_loop_sweeps(report: dict, path: Path) -> Path | None:
         seen = set()
         for p in s["points"]:
             for m in p["modes"]:
-                if m["neutral"] or m["plane"] == "y":      # each x/y pair once
+                if m["neutral"] or m["plane"] == "y":  # each x/y pair once
                     continue
                 col, mk = _CLASS_STYLE[m["class"]]
                 lab = m["class"] if m["class"] not in seen else None
                 seen.add(m["class"])
                 ax.plot(p["value"], m["omega_rad_s"], mk, color=col, label=lab)
-        ax.set(xlabel=f"{name} ({'kg' if name.startswith('m_') else 'm'})",
-               ylabel="omega (rad/s)", yscale="log", title=f"open-loop modes vs {name}")
+        ax.set(
+            xlabel=f"{name} ({'kg' if name.startswith('m_') else 'm'})",
+            ylabel="omega (rad/s)",
+            yscale="log",
+            title=f"open-loop modes vs {name}",
+        )
         ax.grid(alpha=0.3, which="both")
         ax.legend()
     return _save(plt, fig, path)
@@ -149,11 +155,13 @@ def loop_nyquist(loops: dict, path: Path) -> Path | None:
     fig, axes = plt.subplots(1, len(loops), figsize=(5 * len(loops), 4.8), squeeze=False)
     for ax, (ch, L) in zip(axes[0], loops.items()):
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")        # "encirclements do not match": poles on the axis
+            warnings.simplefilter("ignore")  # "encirclements do not match": poles on the axis
             resp = control.nyquist_response(L, omega_limits=(1e-3, 1e4), omega_num=4000)
             resp.plot(ax=ax)
-        ax.set_title(f"Nyquist, loop broken at {ch} (others closed)\n"
-                     "|L| > 15 drawn compressed onto the outer circle", fontsize=10)
+        ax.set_title(
+            f"Nyquist, loop broken at {ch} (others closed)\n|L| > 15 drawn compressed onto the outer circle",
+            fontsize=10,
+        )
     return _save(plt, fig, path)
 
 
@@ -162,8 +170,10 @@ def write_plots(analysis, out_dir: Path) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rep, sysm = analysis.report, analysis.systems
-    made = [pole_map(rep, out / "pole_map_load.png"),
-            open_loop_sweeps(rep, out / "open_loop_sweeps.png"),
-            loop_bode(sysm.get("loops") or {}, out / "loops_bode.png"),
-            loop_nyquist(sysm.get("loops") or {}, out / "loops_nyquist.png")]
+    made = [
+        pole_map(rep, out / "pole_map_load.png"),
+        open_loop_sweeps(rep, out / "open_loop_sweeps.png"),
+        loop_bode(sysm.get("loops") or {}, out / "loops_bode.png"),
+        loop_nyquist(sysm.get("loops") or {}, out / "loops_nyquist.png"),
+    ]
     return [p for p in made if p is not None]

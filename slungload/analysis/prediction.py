@@ -54,9 +54,20 @@ class LoopRun:
     energy: float | None
 
 
-def simulate_zoh(twin, ctrl, q0, T: float, dt: float = 1e-3, qd0=None, *, actuator=None,
-                 wind_platform=(0.0, 0.0, 0.0), wind_load=(0.0, 0.0, 0.0), wind_from: float = 0.0,
-                 wind_until: float = np.inf) -> LoopRun:
+def simulate_zoh(
+    twin,
+    ctrl,
+    q0,
+    T: float,
+    dt: float = 1e-3,
+    qd0=None,
+    *,
+    actuator=None,
+    wind_platform=(0.0, 0.0, 0.0),
+    wind_load=(0.0, 0.0, 0.0),
+    wind_from: float = 0.0,
+    wind_until: float = np.inf,
+) -> LoopRun:
     """The closed loop in the time domain: RK4 at ``dt``, the control law held over each step.
 
     The law is sampled at the start of each step (``ctrl.step``) and held (ZOH), as the
@@ -140,7 +151,7 @@ def simulate_zoh(twin, ctrl, q0, T: float, dt: float = 1e-3, qd0=None, *, actuat
 def modal_decay_rate(t, X, A_cl, *, t_from: float = 0.0) -> float:
     """``-slope`` of ``log |W^H x|`` for the dominant cluster of ``A_cl`` (see module doc)."""
     lam, V = np.linalg.eig(np.asarray(A_cl, dtype=float))
-    W = np.linalg.inv(V).conj().T            # columns: left eigenvectors, W^H V = I
+    W = np.linalg.inv(V).conj().T  # columns: left eigenvectors, W^H V = I
     top = lam.real.max()
     sel = np.abs(lam.real - top) <= 1e-6 * max(1.0, np.abs(lam).max())
     eta = X @ W[:, sel].conj()
@@ -168,8 +179,7 @@ def envelope_decay_rate(t, X, period: float, *, t_from: float | None = None) -> 
     return float(-slope)
 
 
-def predict_and_measure(twin, ctrl, q0, *, scale: float = 0.01, T: float = 20.0,
-                        dt: float = 1e-3) -> dict:
+def predict_and_measure(twin, ctrl, q0, *, scale: float = 0.01, T: float = 20.0, dt: float = 1e-3) -> dict:
     """Linear prediction of the dominant decay rate and its two measurements in a nonlinear run.
 
     Examples
@@ -189,9 +199,15 @@ def predict_and_measure(twin, ctrl, q0, *, scale: float = 0.01, T: float = 20.0,
     # the closed loop's states: plant q, qd, then the controller's z (interconnect order)
     rate_lin = -dom.sigma
     modal = modal_decay_rate(t, X, cl.A)
-    out = {"initial_state_scale": scale, "duration_s": T, "dt_s": dt,
-           "predicted_decay_rate_1_s": rate_lin, "dominant": dom.as_dict(),
-           "modal_decay_rate_1_s": modal, "modal_rel_error": modal / rate_lin - 1.0}
+    out = {
+        "initial_state_scale": scale,
+        "duration_s": T,
+        "dt_s": dt,
+        "predicted_decay_rate_1_s": rate_lin,
+        "dominant": dom.as_dict(),
+        "modal_decay_rate_1_s": modal,
+        "modal_rel_error": modal / rate_lin - 1.0,
+    }
     if dom.omega_d > 0:
         env = envelope_decay_rate(t, X, 2 * np.pi / dom.omega_d)
         if env is not None:

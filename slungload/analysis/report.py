@@ -53,8 +53,16 @@ from .names import N_Q, WRENCH
 from .prediction import predict_and_measure
 from .sweeps import closed_loop_sweep, open_loop_sweep, wind_sweep
 
-__all__ = ["GRIDS", "Analysis", "analyze", "write_analysis", "default_scenario_path",
-           "controller_from_config", "plant_params", "constant_disturbances"]
+__all__ = [
+    "GRIDS",
+    "Analysis",
+    "analyze",
+    "write_analysis",
+    "default_scenario_path",
+    "controller_from_config",
+    "plant_params",
+    "constant_disturbances",
+]
 
 #: Sweep grids (Fig 15 goes from 0.14 to 100 kg; the extension finds a limit beyond 100 kg).
 GRIDS = {
@@ -118,8 +126,10 @@ def controller_from_config(cfg: Mapping | None, step: float = 1e-3):
     block = make_controller(name, step, cfg.get("gains"), cfg.get("nominal"))
     law = getattr(block, "law", None)
     if law is None:
-        raise errors.ScenarioError(f"controller '{name}': its block ({type(block).__name__}) "
-                                   "exposes no control law (attribute 'law') to linearize")
+        raise errors.ScenarioError(
+            f"controller '{name}': its block ({type(block).__name__}) "
+            "exposes no control law (attribute 'law') to linearize"
+        )
     return law
 
 
@@ -135,11 +145,24 @@ def _subsets(sys, mode_list) -> list[dict]:
                     continue
                 up = complex(c.real, abs(c.imag))
                 near = min(mode_list, key=lambda m, up=up: abs(m.eigenvalue - up))
-                lost.append({"re": float(c.real), "im": float(c.imag), "deficiency": d,
-                             "class": near.cls, "neutral": near.neutral})
-            rows.append({"inputs": [WRENCH[c] for c in cols], "controllable": r.controllable,
-                         "stabilizable": r.stabilizable, "n_uncontrollable": r.n_uncontrollable,
-                         "uncontrollable": lost})
+                lost.append(
+                    {
+                        "re": float(c.real),
+                        "im": float(c.imag),
+                        "deficiency": d,
+                        "class": near.cls,
+                        "neutral": near.neutral,
+                    }
+                )
+            rows.append(
+                {
+                    "inputs": [WRENCH[c] for c in cols],
+                    "controllable": r.controllable,
+                    "stabilizable": r.stabilizable,
+                    "n_uncontrollable": r.n_uncontrollable,
+                    "uncontrollable": lost,
+                }
+            )
     return rows
 
 
@@ -157,10 +180,17 @@ def _fmu_check(params: Mapping, op: OperatingPoint, A, B) -> dict:
     def rel(X, Y):
         return float(np.max(np.abs(X - Y)) / np.max(np.abs(Y)))
 
-    return {"fmu": "plant", "method": lin.method, "state_io": lin.state_io,
-            "communication_step_s": 0.01, "n_substeps": 10,
-            "rel_diff_A": rel(lin.A, A), "rel_diff_B": rel(lin.B, B), "doSteps": lin.n_steps,
-            "equilibrium_residual": float(np.abs(lin.f0).max())}
+    return {
+        "fmu": "plant",
+        "method": lin.method,
+        "state_io": lin.state_io,
+        "communication_step_s": 0.01,
+        "n_substeps": 10,
+        "rel_diff_A": rel(lin.A, A),
+        "rel_diff_B": rel(lin.B, B),
+        "doSteps": lin.n_steps,
+        "equilibrium_residual": float(np.abs(lin.f0).max()),
+    }
 
 
 @dataclass
@@ -178,8 +208,9 @@ def _both_laws(cfg: Mapping) -> dict[str, dict]:
     return {law: {**cfg, "name": law} for law in ("composite", "superposition")}
 
 
-def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
-            prediction: bool = True, grids: Mapping | None = None) -> Analysis:
+def analyze(
+    scenario=None, *, sweeps: bool = True, fmu_check: bool = True, prediction: bool = True, grids: Mapping | None = None
+) -> Analysis:
     """The linear analysis of ``scenario`` (see the module docstring).
 
     Parameters
@@ -226,9 +257,12 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
     sep = separation(ml, warn=False)
     notes += sep["warnings"]
     ctl = pbh(P)
-    report["open_loop"] = {"modes": [m.as_dict() for m in ml], "separation": sep,
-                           "controllability": ctl.as_dict(),
-                           "controllability_by_inputs": _subsets(P, ml)}
+    report["open_loop"] = {
+        "modes": [m.as_dict() for m in ml],
+        "separation": sep,
+        "controllability": ctl.as_dict(),
+        "controllability_by_inputs": _subsets(P, ml),
+    }
 
     # -- closed loop ----------------------------------------------------------------------------
     cfg = data.get("controller") or {}
@@ -240,31 +274,39 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
         notes.append("no controller: closed loop, margins and closed-loop sweeps skipped")
     else:
         ref = np.asarray(getattr(ctrl, "reference", np.zeros(N_Q)), dtype=float).reshape(-1)
-        guess = ref if ref.shape == (N_Q,) else None     # a joint-space reference (not OSC's)
+        guess = ref if ref.shape == (N_Q,) else None  # a joint-space reference (not OSC's)
         cop, z = closed_loop_equilibrium(twin, ctrl, **dist, q_guess=guess)
-        report["operating_point"]["closed_loop"] = {**cop.as_dict(),
-                                                    "z": None if z is None else z.tolist()}
+        report["operating_point"]["closed_loop"] = {**cop.as_dict(), "z": None if z is None else z.tolist()}
         Pc = exact_linearization(twin, cop)
         K = linearize_controller(ctrl, cop.q, z)
         cl = close_loop(Pc, K)
-        systems.update({"plant_closed_loop_point": Pc, "controller": K, "closed_loop": cl,
-                        "loops": {ch: loop_transfer(Pc, K, ch) for ch in WRENCH},
-                        "step_s": step})
+        systems.update(
+            {
+                "plant_closed_loop_point": Pc,
+                "controller": K,
+                "closed_loop": cl,
+                "loops": {ch: loop_transfer(Pc, K, ch) for ch in WRENCH},
+                "step_s": step,
+            }
+        )
         lam = closed_loop_eigenvalues(cl)
         dom = dominant(cl)
         dom_s = dominant(cl, sample_time=step)
         if lam.real.max() >= 0:
             notes.append(f"closed loop unstable: max Re = {lam.real.max():.4g} 1/s")
         report["closed_loop"] = {
-            "controller": {"name": cfg.get("name"), "law": type(ctrl).__name__,
-                           "states": list(K.state_labels), "step_s": step},
+            "controller": {
+                "name": cfg.get("name"),
+                "law": type(ctrl).__name__,
+                "states": list(K.state_labels),
+                "step_s": step,
+            },
             "eigenvalues": [{"re": float(e.real), "im": float(e.imag)} for e in lam],
             "dominant": dom.as_dict(),
             "dominant_sampled": {**dom_s.as_dict(), "sample_time_s": step},
             "modes": [m.as_dict() for m in modes(cl)],
         }
-        report["margins"] = {"continuous": loop_margins(Pc, K),
-                             "with_zoh_delay": loop_margins(Pc, K, delay=step / 2)}
+        report["margins"] = {"continuous": loop_margins(Pc, K), "with_zoh_delay": loop_margins(Pc, K, delay=step / 2)}
         q0 = (data.get("initial_state") or {}).get("q")
         at_rest = not any(np.abs(v).max() > 0 for v in dist.values()) and not ref.any()
         if prediction and q0 is not None and at_rest:
@@ -272,33 +314,41 @@ def analyze(scenario=None, *, sweeps: bool = True, fmu_check: bool = True,
             report["prediction"] = predict_and_measure(twin, ctrl, q0, dt=step)
     # -- sweeps ---------------------------------------------------------------------------------
     if sweeps:
-        sw: dict[str, Any] = {"open_loop": {
-            "L1": open_loop_sweep("L1", grid["L1"], params),
-            "L3": open_loop_sweep("L3", grid["L3"], params),
-            "m_hook": open_loop_sweep("m_hook", grid["m_hook_open"], params)}}
+        sw: dict[str, Any] = {
+            "open_loop": {
+                "L1": open_loop_sweep("L1", grid["L1"], params),
+                "L3": open_loop_sweep("L3", grid["L3"], params),
+                "m_hook": open_loop_sweep("m_hook", grid["m_hook_open"], params),
+            }
+        }
         if ctrl is not None:
             load = closed_loop_sweep(ctrl, "m_load", grid["m_load"], params, n_eig=12)
             if load["largest_stable"]["stable_to_end"]:
-                ext = closed_loop_sweep(ctrl, "m_load", [grid["m_load"][-1], *grid["m_load_ext"]],
-                                        params, n_eig=12)
-                load["largest_stable"] = {**ext["largest_stable"], "note": "found beyond the "
-                                          "figure's range, on the grid " + str(ext["values"])}
+                ext = closed_loop_sweep(ctrl, "m_load", [grid["m_load"][-1], *grid["m_load_ext"]], params, n_eig=12)
+                load["largest_stable"] = {
+                    **ext["largest_stable"],
+                    "note": "found beyond the figure's range, on the grid " + str(ext["values"]),
+                }
             sw["m_load"] = load
             by_law = {}
             for law, c_law in _both_laws(cfg).items():
                 alt = controller_from_config(c_law, step)
-                s_law = closed_loop_sweep(alt, "m_load", [*grid["m_load"], *grid["m_load_ext"]],
-                                          params, n_eig=12)
-                by_law[law] = {"controller": c_law, "largest_stable": s_law["largest_stable"],
-                               "max_re": [[p["value"], p["max_re"]] for p in s_law["points"]]}
+                s_law = closed_loop_sweep(alt, "m_load", [*grid["m_load"], *grid["m_load_ext"]], params, n_eig=12)
+                by_law[law] = {
+                    "controller": c_law,
+                    "largest_stable": s_law["largest_stable"],
+                    "max_re": [[p["value"], p["max_re"]] for p in s_law["points"]],
+                }
             if by_law:
                 sw["m_load_by_law"] = by_law
             sw["m_hook"] = closed_loop_sweep(ctrl, "m_hook", grid["m_hook"], params, n_eig=12)
             sw["wind_platform"] = wind_sweep(ctrl, grid["wind"], params=params, n_eig=12)
             lim = load["largest_stable"]
-            notes.append(f"largest stable plant load (nominal model kept): "
-                         f"{lim['limit']:.4g} kg" if lim["limit"] is not None else
-                         "unstable at the lightest load of the sweep")
+            notes.append(
+                f"largest stable plant load (nominal model kept): {lim['limit']:.4g} kg"
+                if lim["limit"] is not None
+                else "unstable at the lightest load of the sweep"
+            )
         report["sweeps"] = sw
     report["warnings"] = notes
     return Analysis(report, systems)

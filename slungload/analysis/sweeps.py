@@ -44,19 +44,25 @@ def open_loop_sweep(name: str, values: Sequence[float], params: Mapping | None =
         ms = modes(exact_linearization(_twin(params, name, v)))
         sep = separation(ms, warn=False)
         swing = sorted({round(m.omega_rad_s, 9) for m in ms if not m.neutral})
-        points.append({
-            "value": float(v),
-            "modes": [{k: d[k] for k in ("omega_rad_s", "zeta", "class", "dominant_joints",
-                                         "plane", "neutral")} for d in (m.as_dict() for m in ms)],
-            "separation": {"classes": sep["classes"], "ratios": sep["ratios"],
-                           "warnings": sep["warnings"],
-                           "ordered_ratios": [b / a for a, b in zip(swing, swing[1:])]},
-        })
+        points.append(
+            {
+                "value": float(v),
+                "modes": [
+                    {k: d[k] for k in ("omega_rad_s", "zeta", "class", "dominant_joints", "plane", "neutral")}
+                    for d in (m.as_dict() for m in ms)
+                ],
+                "separation": {
+                    "classes": sep["classes"],
+                    "ratios": sep["ratios"],
+                    "warnings": sep["warnings"],
+                    "ordered_ratios": [b / a for a, b in zip(swing, swing[1:])],
+                },
+            }
+        )
     return {"parameter": name, "values": [float(v) for v in values], "points": points}
 
 
-def largest_stable(max_re: Callable[[float], float], values: Sequence[float], *,
-                   rtol: float = 1e-4) -> dict:
+def largest_stable(max_re: Callable[[float], float], values: Sequence[float], *, rtol: float = 1e-4) -> dict:
     """The largest value before ``max_re`` first turns non-negative along ``values``.
 
     Returns ``{"limit": v or None, "bracket": [stable, unstable] or None, "stable_to_end"}``;
@@ -84,8 +90,15 @@ def _eig_rows(lam, limit: int | None = None):
     return rows if limit is None else rows[:limit]
 
 
-def closed_loop_sweep(ctrl, name: str, values: Sequence[float], params: Mapping | None = None,
-                      *, n_eig: int | None = None, tau_motor: float = 0.0) -> dict:
+def closed_loop_sweep(
+    ctrl,
+    name: str,
+    values: Sequence[float],
+    params: Mapping | None = None,
+    *,
+    n_eig: int | None = None,
+    tau_motor: float = 0.0,
+) -> dict:
     """Closed-loop eigenvalues at rest as the plant's parameter ``name`` takes ``values``.
 
     Returns
@@ -111,8 +124,14 @@ def closed_loop_sweep(ctrl, name: str, values: Sequence[float], params: Mapping 
     for v in values:
         cl = loop(v)
         lam = closed_loop_eigenvalues(cl)
-        points.append({"value": float(v), "max_re": float(lam.real.max()),
-                       "dominant": dominant(cl).as_dict(), "eigenvalues": _eig_rows(lam, n_eig)})
+        points.append(
+            {
+                "value": float(v),
+                "max_re": float(lam.real.max()),
+                "dominant": dominant(cl).as_dict(),
+                "eigenvalues": _eig_rows(lam, n_eig),
+            }
+        )
 
     def max_re(v):
         return float(np.linalg.eigvals(loop(v).A).real.max())
@@ -120,16 +139,22 @@ def closed_loop_sweep(ctrl, name: str, values: Sequence[float], params: Mapping 
     lim = largest_stable(max_re, values)
     if lim["bracket"] is not None:
         # the mode that crosses, just past the limit
-        crossing = max(modes(loop(lim["limit"] * (1 + 1e-3))),
-                       key=lambda m: m.eigenvalue.real)
-        lim["crossing_mode"] = {k: crossing.as_dict()[k] for k in
-                                ("re", "im", "omega_rad_s", "class", "dominant_joints", "plane")}
-    return {"parameter": name, "values": [float(v) for v in values], "points": points,
-            "largest_stable": lim}
+        crossing = max(modes(loop(lim["limit"] * (1 + 1e-3))), key=lambda m: m.eigenvalue.real)
+        lim["crossing_mode"] = {
+            k: crossing.as_dict()[k] for k in ("re", "im", "omega_rad_s", "class", "dominant_joints", "plane")
+        }
+    return {"parameter": name, "values": [float(v) for v in values], "points": points, "largest_stable": lim}
 
 
-def wind_sweep(ctrl, values: Sequence[float], direction=(1.0, 1.0, 0.0), *, body: str = "platform",
-               params: Mapping | None = None, n_eig: int | None = None) -> dict:
+def wind_sweep(
+    ctrl,
+    values: Sequence[float],
+    direction=(1.0, 1.0, 0.0),
+    *,
+    body: str = "platform",
+    params: Mapping | None = None,
+    n_eig: int | None = None,
+) -> dict:
     """Closed-loop equilibrium and eigenvalues under a constant wind ``value * direction`` (N).
 
     Fig 9 puts the same force on the platform along x and y (``direction = (1, 1, 0)``).  Each
@@ -156,11 +181,17 @@ def wind_sweep(ctrl, values: Sequence[float], direction=(1.0, 1.0, 0.0), *, body
     for v in values:
         op, z, cl = point(v)
         lam = closed_loop_eigenvalues(cl)
-        points.append({"value": float(v), "q_rad": [float(x) for x in op.q],
-                       "u": [float(x) for x in op.u],
-                       "z": None if z is None else [float(x) for x in z],
-                       "wrench_margin_N": wrench_margin(op.u, H, h),
-                       "max_re": float(lam.real.max()), "eigenvalues": _eig_rows(lam, n_eig)})
+        points.append(
+            {
+                "value": float(v),
+                "q_rad": [float(x) for x in op.q],
+                "u": [float(x) for x in op.u],
+                "z": None if z is None else [float(x) for x in z],
+                "wrench_margin_N": wrench_margin(op.u, H, h),
+                "max_re": float(lam.real.max()),
+                "eigenvalues": _eig_rows(lam, n_eig),
+            }
+        )
 
     def max_re(v):
         return float(np.linalg.eigvals(point(v)[2].A).real.max())
@@ -168,7 +199,11 @@ def wind_sweep(ctrl, values: Sequence[float], direction=(1.0, 1.0, 0.0), *, body
     def realizable(v):
         return -wrench_margin(closed_loop_equilibrium(tw, ctrl, **{key: v * d})[0].u, H, h)
 
-    return {"parameter": f"{key} magnitude", "direction": d.tolist(),
-            "values": [float(v) for v in values],
-            "points": points, "largest_stable": largest_stable(max_re, values),
-            "largest_realizable": largest_stable(realizable, values)}
+    return {
+        "parameter": f"{key} magnitude",
+        "direction": d.tolist(),
+        "values": [float(v) for v in values],
+        "points": points,
+        "largest_stable": largest_stable(max_re, values),
+        "largest_realizable": largest_stable(realizable, values),
+    }

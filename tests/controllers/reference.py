@@ -64,6 +64,7 @@ def timescale_law(tw, q, qd, gains, approach, slow, z=None, transpose=True):
 
 def task(tw, q, eps=1e-6):
     """x_o = [x, y, psi] from the twin's kinematics and J_o by central differences."""
+
     def x_o(q):
         k = tw.kinematics(q, np.zeros(7))
         return np.array([k["p_platform"][0], k["p_platform"][1], k["euler_platform"][2]])
@@ -84,9 +85,9 @@ def osc_law(tw, q, qd, gains):
     x_o, J_o = task(tw, q)
     J_t = np.vstack([J_o, np.eye(7)[5:7]])
     Z = np.linalg.svd(J_t)[2][5:]
-    N = np.linalg.solve(Z @ Mq @ Z.T, Z @ Mq)            # eq 22
+    N = np.linalg.solve(Z @ Mq @ Z.T, Z @ Mq)  # eq 22
     T = np.vstack([J_t, N])
-    Jbar = J @ np.linalg.inv(T)                           # eqs 23-24
+    Jbar = J @ np.linalg.inv(T)  # eqs 23-24
     u_o = np.linalg.inv(Jbar[:, :3].T) @ (K["K_do"] @ -(J_o @ qd) + K["K_po"] @ -x_o)
     gam, rho, lam, _ = eq3(tw, q, qd)
     u_l = np.linalg.inv(lam[M, :2]) @ (K["K_dl"] @ -qd[M] + K["K_pl"] @ -q[M] + gam[M] + rho[M])

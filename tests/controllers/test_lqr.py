@@ -47,7 +47,7 @@ def test_prescribed_degree_of_stability(model, alpha):
 def test_input_weight_is_raised_to_respect_the_motors(model):
     d = design_lqr(model, alpha=0.8, rho=1e-2, envelope=ENVELOPE, margin=0.9)
     assert d.rho > 1e-2 and d.usage <= 0.9 and d.usage == pytest.approx(0.9, abs=0.01)
-    d0 = design_lqr(model, alpha=0.8, rho=1e-2)                 # no envelope: as asked
+    d0 = design_lqr(model, alpha=0.8, rho=1e-2)  # no envelope: as asked
     assert d0.rho == 1e-2
 
 
@@ -60,7 +60,7 @@ def test_linearized_closed_loop_matches_the_design(plant):
     ctrl = build_controller("lqr")
     eig = loop_eigenvalues(plant, ctrl)
     assert eig.real.max() == pytest.approx(-1.6, abs=1e-3)
-    assert ctrl.design.usage < 0.4 and ctrl.design.ellipsoid_usage > 1.0   # certificate: loose
+    assert ctrl.design.usage < 0.4 and ctrl.design.ellipsoid_usage > 1.0  # certificate: loose
 
 
 def test_settings_are_checked_all_at_once():
@@ -93,10 +93,10 @@ def test_lqr_meets_its_goal_on_scenario_2(scenario_2_runs):
     run, _ = scenario_2_runs
     t6, t7 = settling_time(run, 5), settling_time(run, 6)
     assert t6 <= 5.0 and t7 <= 5.0
-    assert (t6, t7) == pytest.approx((3.84, 3.89), abs=0.05)              # measured
+    assert (t6, t7) == pytest.approx((3.84, 3.89), abs=0.05)  # measured
     assert run.F.max() <= 20.0 and run.F.min() >= 0.0
-    assert run.F.max() == pytest.approx(6.65, abs=0.05)                    # measured
-    np.testing.assert_allclose(run.u, run.u_cmd, atol=1e-6)                # never saturated
+    assert run.F.max() == pytest.approx(6.65, abs=0.05)  # measured
+    np.testing.assert_allclose(run.u, run.u_cmd, atol=1e-6)  # never saturated
     assert np.abs(run.X[-1, :7]).max() < 1e-4
 
 
@@ -104,9 +104,9 @@ def test_lqr_meets_its_goal_on_scenario_2(scenario_2_runs):
 def test_lqr_uses_less_energy_than_the_composite_controller(scenario_2_runs):
     lqr, ca = scenario_2_runs
     assert lqr.energy < ca.energy
-    assert lqr.energy == pytest.approx(19580, rel=0.01)                    # measured
-    assert ca.energy == pytest.approx(30552, rel=0.01)                     # paper: 31560
-    assert ca.F.max() == pytest.approx(20.0)                               # CA saturates
+    assert lqr.energy == pytest.approx(19580, rel=0.01)  # measured
+    assert ca.energy == pytest.approx(30552, rel=0.01)  # paper: 31560
+    assert ca.F.max() == pytest.approx(20.0)  # CA saturates
 
 
 def test_c_backend_equals_numpy_at_random_states_and_references(model):

@@ -34,8 +34,7 @@ def test_law_equals_numpy_transcription(params, state):
     q, qd = state
     gains = preset_gains("crane-osc")
     ctrl = OperationalSpaceController(params, gains)
-    np.testing.assert_allclose(ctrl(0.0, q, qd), osc_law(python_twin(params), q, qd, gains),
-                               rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(ctrl(0.0, q, qd), osc_law(python_twin(params), q, qd, gains), rtol=1e-6, atol=1e-7)
 
 
 @pytest.mark.parametrize("state", _states(4), ids=lambda s: f"q1={s[0][0]:+.3f}")
@@ -69,10 +68,13 @@ def test_jbar_o_does_not_depend_on_the_nullspace_basis(params):
 
 
 @pytest.mark.parametrize("m_hook", [0.0, 10.0, 50.0])
-@pytest.mark.xfail(strict=True, reason="the crane gains of VI.B (K_pl = 2, K_dl = 0.002) do not "
-                   "stabilize our crane model at rest for any hook mass we tried (max Re +0.93, "
-                   "+1.09, +0.85 for 0, 10, 50 kg): the load term cancels the load's gravity "
-                   "stiffness and puts back almost none")
+@pytest.mark.xfail(
+    strict=True,
+    reason="the crane gains of VI.B (K_pl = 2, K_dl = 0.002) do not "
+    "stabilize our crane model at rest for any hook mass we tried (max Re +0.93, "
+    "+1.09, +0.85 for 0, 10, 50 kg): the load term cancels the load's gravity "
+    "stiffness and puts back almost none",
+)
 def test_crane_preset_closed_loop_is_stable(m_hook):
     params = PlantParams(L1=3.7, L2=0.45, L3=0.75, m_load=22.0, m_hook=m_hook)
     ctrl = OperationalSpaceController(params, preset_gains("crane-osc"))
@@ -89,9 +91,9 @@ def test_osc_stabilizes_the_crane_with_stiffer_load_gains():
 
 def test_task_reference_moves_the_equilibrium():
     """With x_o^d = [0.1, 0, 0] the task PD pushes the platform towards +x (world)."""
-    ctrl = OperationalSpaceController(CRANE, {**preset_gains("crane-osc"),
-                                              "K_pl": [0, 0], "K_dl": [0, 0]},
-                                      reference=[0.1, 0.0, 0.0])
+    ctrl = OperationalSpaceController(
+        CRANE, {**preset_gains("crane-osc"), "K_pl": [0, 0], "K_dl": [0, 0]}, reference=[0.1, 0.0, 0.0]
+    )
     u = ctrl(0.0, np.zeros(7), np.zeros(7))
     # at rest the load term is zero and the platform's body x is the world x
     assert u[0] > 0 and abs(u[1]) < 1e-9 and abs(u[2]) < 1e-9
@@ -102,12 +104,18 @@ def test_c_backend_equals_python_at_random_states_gains_references_and_models():
     worst, n = 0.0, 0
     base = preset_gains("crane-osc")
     for _ in range(8):
-        nominal = {"L1": rng.uniform(0.5, 4.0), "L2": rng.uniform(0.3, 1.0),
-                   "L3": rng.uniform(0.4, 1.0), "m_load": rng.uniform(0.5, 25.0)}
+        nominal = {
+            "L1": rng.uniform(0.5, 4.0),
+            "L2": rng.uniform(0.3, 1.0),
+            "L3": rng.uniform(0.4, 1.0),
+            "m_load": rng.uniform(0.5, 25.0),
+        }
         gains = {}
         for name, diag in base.items():
             d = np.asarray(diag, dtype=float)
-            gains[name] = np.diag(d * rng.uniform(0.5, 2.0, d.size)) + 0.1 * d.mean() * rng.uniform(-1, 1, (d.size, d.size))
+            gains[name] = np.diag(d * rng.uniform(0.5, 2.0, d.size)) + 0.1 * d.mean() * rng.uniform(
+                -1, 1, (d.size, d.size)
+            )
         ref = rng.uniform(-0.3, 0.3, 3)
         c = OperationalSpaceController(nominal, gains, reference=ref)
         py = OperationalSpaceController(gains=gains, reference=ref, model=c.model, backend="python")

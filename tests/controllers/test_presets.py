@@ -16,8 +16,7 @@ from controllers import (
 from controllers.presets import PRESETS
 
 
-@pytest.mark.parametrize("name,law", [(n, law) for n, p in PRESETS.items()
-                                      for law in (p.law, *p.laws)])
+@pytest.mark.parametrize("name,law", [(n, law) for n, p in PRESETS.items() for law in (p.law, *p.laws)])
 def test_every_preset_builds_with_each_of_its_laws(name, law):
     ctrl = build_controller(name, law=law)
     assert ctrl(0.0, [0.0] * 7, [0.0] * 7).tolist() == [0.0, 0.0, 0.0]
@@ -40,7 +39,7 @@ def test_law_and_options_follow_the_preset():
     assert build_controller("sim-pd", slow="fl").slow == "fl"
     osc = build_controller("crane-osc")
     assert isinstance(osc, OperationalSpaceController) and osc.params.L1 == 3.7
-    assert build_controller("tuned-50kg").params.m_load == 1.4       # nominal keeps 1.4 kg
+    assert build_controller("tuned-50kg").params.m_load == 1.4  # nominal keeps 1.4 kg
 
 
 def test_overrides_and_refusals():

@@ -20,8 +20,12 @@ from .reference import python_twin, timescale_law
 
 SEED = 20261216
 LAWS = {"composite": CompositeController, "superposition": SuperpositionController}
-CASES = [("composite", "fl", "sim-fl"), ("superposition", "fl", "sim-fl"),
-         ("composite", "pd", "sim-pd"), ("superposition", "pd", "sim-pd")]
+CASES = [
+    ("composite", "fl", "sim-fl"),
+    ("superposition", "fl", "sim-fl"),
+    ("composite", "pd", "sim-pd"),
+    ("superposition", "pd", "sim-pd"),
+]
 IDS = [f"{a[:2].upper()}-{s}" for a, s, _ in CASES]
 
 
@@ -55,7 +59,7 @@ def test_law_with_integral_equals_eq36(case):
     q, qd = _states(1)[0]
     gains = {**preset_gains(preset), "K_is": [1000.0, 800.0, 20.0]}
     ctrl = LAWS[approach](gains=gains, slow=slow)
-    ctrl.step(0.0, q, qd, 0.01)                     # integrator: 0.01 * (0 - q_s)
+    ctrl.step(0.0, q, qd, 0.01)  # integrator: 0.01 * (0 - q_s)
     z = ctrl.integral
     np.testing.assert_allclose(z, -0.01 * q[:3], rtol=1e-15)
     ref = timescale_law(python_twin(), q, qd, gains, approach, slow, z=z)
@@ -72,17 +76,19 @@ STABLE = [
     ("superposition", "sim-fl", {}, -0.3323),
     ("composite", "sim-pd", {}, -0.3819),
     ("superposition", "sim-pd", {}, -0.3828),
-    ("composite", "sim-fl", {"m_load": 0.14}, -0.3616),      # Fig 14/15
+    ("composite", "sim-fl", {"m_load": 0.14}, -0.3616),  # Fig 14/15
     ("composite", "sim-fl", {"m_load": 14.0}, -0.3391),
     ("composite", "sim-fl", {"m_load": 50.0}, -0.2129),
-    ("superposition", "tuned-50kg", {"m_load": 50.0}, -0.2673),   # Fig 18 (the yaw pole)
+    ("superposition", "tuned-50kg", {"m_load": 50.0}, -0.2673),  # Fig 18 (the yaw pole)
     ("composite", "tuned-50kg", {"m_load": 50.0}, -0.2673),
 ]
 
 
-@pytest.mark.parametrize("approach,preset,plant_params,max_re", STABLE,
-                         ids=[f"{a[:2].upper()}-{p}-{pp.get('m_load', 1.4)}kg"
-                              for a, p, pp, _ in STABLE])
+@pytest.mark.parametrize(
+    "approach,preset,plant_params,max_re",
+    STABLE,
+    ids=[f"{a[:2].upper()}-{p}-{pp.get('m_load', 1.4)}kg" for a, p, pp, _ in STABLE],
+)
 def test_preset_closed_loop_is_stable(approach, preset, plant_params, max_re):
     ctrl = build_controller(preset, law=approach)
     tw = PlantTwin(plant_params, backend="c")
@@ -91,8 +97,11 @@ def test_preset_closed_loop_is_stable(approach, preset, plant_params, max_re):
 
 
 @pytest.mark.parametrize("approach", ["composite", "superposition"])
-@pytest.mark.xfail(strict=True, reason="with a 50 kg *nominal* model the tuned gains of V.G do not "
-                   "stabilize the 50 kg plant at rest (max Re +0.17 CA, +0.52 SA at 78 rad/s)")
+@pytest.mark.xfail(
+    strict=True,
+    reason="with a 50 kg *nominal* model the tuned gains of V.G do not "
+    "stabilize the 50 kg plant at rest (max Re +0.17 CA, +0.52 SA at 78 rad/s)",
+)
 def test_tuned_gains_with_a_50kg_nominal_model(approach):
     ctrl = build_controller("tuned-50kg", law=approach, params={"m_load": 50.0})
     tw = PlantTwin({"m_load": 50.0}, backend="c")
@@ -100,9 +109,12 @@ def test_tuned_gains_with_a_50kg_nominal_model(approach):
 
 
 @pytest.mark.parametrize("approach", ["composite", "superposition"])
-@pytest.mark.xfail(strict=True, reason="the indoor-experiment gains of VI.A do not stabilize our "
-                   "model at rest (max Re +5.27 CA, +9.16 SA): with K_pm = 5, K_pf = 0.1 the FL "
-                   "terms cancel the swing's gravity stiffness and put back almost none")
+@pytest.mark.xfail(
+    strict=True,
+    reason="the indoor-experiment gains of VI.A do not stabilize our "
+    "model at rest (max Re +5.27 CA, +9.16 SA): with K_pm = 5, K_pf = 0.1 the FL "
+    "terms cancel the swing's gravity stiffness and put back almost none",
+)
 def test_indoor_gains_closed_loop_is_stable(plant, approach):
     ctrl = build_controller("indoor", law=approach)
     assert loop_eigenvalues(plant, ctrl).real.max() < 0
@@ -132,8 +144,9 @@ RUNS = [
 ]
 
 
-@pytest.mark.parametrize("approach,slow,preset,scenario,rt6,rt7,u0", RUNS,
-                         ids=[f"{a[:2].upper()}-{s}-{sc[-1]}" for a, s, _, sc, *_ in RUNS])
+@pytest.mark.parametrize(
+    "approach,slow,preset,scenario,rt6,rt7,u0", RUNS, ids=[f"{a[:2].upper()}-{s}-{sc[-1]}" for a, s, _, sc, *_ in RUNS]
+)
 def test_table_i_scenarios_are_stabilized(plant, approach, slow, preset, scenario, rt6, rt7, u0):
     ctrl = LAWS[approach](gains=preset_gains(preset), slow=slow)
     q0 = np.array(TABLE_I[scenario])
@@ -150,12 +163,11 @@ def test_integral_action_removes_the_wind_offset(plant):
     """3.8 N of wind on the platform (5 m/s, V.E): PD leaves an offset, eq 36 removes it."""
     wind = (3.8, 3.8, 0.0)
     plain = simulate_zoh(plant, build_controller("sim-pd"), np.zeros(7), T=40.0, wind_platform=wind)
-    integ = simulate_zoh(plant, build_controller("sim-pd-integral"), np.zeros(7), T=40.0,
-                         wind_platform=wind)
+    integ = simulate_zoh(plant, build_controller("sim-pd-integral"), np.zeros(7), T=40.0, wind_platform=wind)
     offset = np.abs(plain.X[-1, :2]).min()
     assert offset > 4e-4
     assert np.abs(integ.X[-1, :2]).max() < 0.02 * offset
-    np.testing.assert_allclose(integ.u[-1, :2], [-3.8, -3.8], atol=1e-3)   # wind compensated
+    np.testing.assert_allclose(integ.u[-1, :2], [-3.8, -3.8], atol=1e-3)  # wind compensated
 
 
 @pytest.mark.parametrize("mode", ["none", "conditional", "back-calculation"])
@@ -195,8 +207,15 @@ def test_anti_windup_in_the_loop(plant, mode):
     """7.9 N of wind for 10 s against a 5 N actuator: without anti-windup the integrator
     winds up and the platform overshoots when the wind stops; with it, no overshoot."""
     ctrl = build_controller("sim-pd-integral", anti_windup=mode)
-    run = simulate_zoh(plant, ctrl, np.zeros(7), T=25.0, actuator=WrenchBox([5.0, 5.0, 5.0]),
-                       wind_platform=(7.9, 7.9, 0.0), wind_until=10.0)
+    run = simulate_zoh(
+        plant,
+        ctrl,
+        np.zeros(7),
+        T=25.0,
+        actuator=WrenchBox([5.0, 5.0, 5.0]),
+        wind_platform=(7.9, 7.9, 0.0),
+        wind_until=10.0,
+    )
     at_release = np.abs(run.X[10000, :2])
     after = np.abs(run.X[10000:, :2]).max(axis=0)
     if mode == "none":
@@ -208,9 +227,16 @@ def test_anti_windup_in_the_loop(plant, mode):
 
 def test_options_are_checked_all_at_once():
     with pytest.raises(GainError) as info:
-        CompositeController(gains={"K_ps": [1, 2]}, slow="lqr", anti_windup="maybe",
-                            tracking_time=0.0, reference=[0.0] * 6)
+        CompositeController(
+            gains={"K_ps": [1, 2]}, slow="lqr", anti_windup="maybe", tracking_time=0.0, reference=[0.0] * 6
+        )
     text = str(info.value)
-    for part in ("slow must be", "anti_windup must be", "tracking_time", "reference",
-                 "missing gain 'K_pm'", "K_ps: expected 3"):
+    for part in (
+        "slow must be",
+        "anti_windup must be",
+        "tracking_time",
+        "reference",
+        "missing gain 'K_pm'",
+        "K_ps: expected 3",
+    ):
         assert part in text

@@ -11,14 +11,19 @@ SEED = 20261216
 LAWS = {"composite": CompositeController, "superposition": SuperpositionController}
 CASES = [(a, s) for a in LAWS for s in ("fl", "pd")]
 IDS = [f"{a[:2].upper()}-{s}" for a, s in CASES]
-TOL = 1e-12      # |u_c - u_py| <= TOL * max(1, |u_py|), every component
+TOL = 1e-12  # |u_c - u_py| <= TOL * max(1, |u_py|), every component
 
 
 def _random_setup(rng, slow):
     """Random nominal parameters, gains (full matrices near the presets), reference."""
-    nominal = {"L1": rng.uniform(0.5, 1.2), "L2": rng.uniform(0.5, 1.2), "L3": rng.uniform(0.4, 1.0),
-               "m_platform": rng.uniform(3.0, 6.0), "m_load": rng.uniform(0.5, 3.0),
-               "m_hook": rng.uniform(0.0, 0.5)}
+    nominal = {
+        "L1": rng.uniform(0.5, 1.2),
+        "L2": rng.uniform(0.5, 1.2),
+        "L3": rng.uniform(0.4, 1.0),
+        "m_platform": rng.uniform(3.0, 6.0),
+        "m_load": rng.uniform(0.5, 3.0),
+        "m_hook": rng.uniform(0.0, 0.5),
+    }
     base = preset_gains("sim-pd" if slow == "pd" else "sim-fl")
     gains = {}
     for name, diag in base.items():
@@ -39,12 +44,12 @@ def test_c_law_equals_python_at_random_states_gains_references_and_models(case):
     approach, slow = case
     rng = np.random.default_rng(SEED)
     worst, n = 0.0, 0
-    for _ in range(8):                                  # 8 random controllers ...
+    for _ in range(8):  # 8 random controllers ...
         nominal, gains, ref = _random_setup(rng, slow)
         kw = dict(params=nominal, gains=gains, slow=slow, reference=ref)
         c = LAWS[approach](backend="c", **kw)
         py = LAWS[approach](backend="python", model=c.model, **{k: v for k, v in kw.items() if k != "params"})
-        for _ in range(25):                             # ... at 25 random states each
+        for _ in range(25):  # ... at 25 random states each
             q, qd = rng.uniform(-0.6, 0.6, 7), rng.uniform(-2.0, 2.0, 7)
             u_c, u_py = c(0.0, q, qd), py(0.0, q, qd)
             assert np.all(np.isfinite(u_py)) and np.abs(u_py).max() > 1.0
@@ -71,8 +76,8 @@ def test_c_integral_action_and_anti_windup_follow_python(case, anti_windup):
         u_c, u_py = c.step(0.01 * k, q, qd, 0.01), py.step(0.01 * k, q, qd, 0.01)
         assert _close(u_c, u_py) <= TOL
         np.testing.assert_allclose(c.integral, py.integral, rtol=1e-12, atol=1e-15)
-        sat = [True, False, None][k % 3]                # the flag, or inferred from the wrench
-        u_real = u_py * (0.5 if k % 2 else 1.0)         # odd steps: half the wrench realized
+        sat = [True, False, None][k % 3]  # the flag, or inferred from the wrench
+        u_real = u_py * (0.5 if k % 2 else 1.0)  # odd steps: half the wrench realized
         before = py.integral
         c.applied(u_real, sat)
         py.applied(u_real, sat)

@@ -107,8 +107,22 @@ def _compile(source: str, out: Path) -> Path:
     if shutil.which("gcc") is None:
         pytest.skip("gcc is needed to build the tiny test FMU")
     inc = Path(fmpy.__file__).parent / "c-code"
-    cmd = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC", "-shared",
-           f"-I{inc}", str(HERE / "tinyfmu" / source), "-o", str(out), "-lm"]
+    cmd = [
+        "gcc",
+        "-std=c99",
+        "-Wall",
+        "-Wextra",
+        "-Wpedantic",
+        "-Werror",
+        "-O2",
+        "-fPIC",
+        "-shared",
+        f"-I{inc}",
+        str(HERE / "tinyfmu" / source),
+        "-o",
+        str(out),
+        "-lm",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling the tiny FMU failed:\n{proc.stderr}")
@@ -133,16 +147,27 @@ def tiny3_model_description(feedthrough: bool = True) -> str:
     for name, vr, caus, var, start in TINY_VARIABLES:
         st = f' start="{start}"' if start is not None and caus != "output" else ""
         rows.append(f'    <Float64 name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"{st}/>')
-    outs = [f'    <Output valueReference="{vr}" dependencies="{5 if name == "y" and feedthrough else ""}"/>'
-            for name, vr, caus, _, _ in TINY_VARIABLES if caus == "output"]
-    return "\n".join([
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        '<fmiModelDescription fmiVersion="3.0" modelName="tiny3" instantiationToken="{tiny3-0001}" '
-        'variableNamingConvention="structured" generationTool="cosim tests">',
-        '  <CoSimulation modelIdentifier="tiny3" canHandleVariableCommunicationStepSize="true"/>',
-        "  <ModelVariables>", *rows, "  </ModelVariables>",
-        "  <ModelStructure>", *outs, "  </ModelStructure>",
-        "</fmiModelDescription>", ""])
+    outs = [
+        f'    <Output valueReference="{vr}" dependencies="{5 if name == "y" and feedthrough else ""}"/>'
+        for name, vr, caus, _, _ in TINY_VARIABLES
+        if caus == "output"
+    ]
+    return "\n".join(
+        [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            '<fmiModelDescription fmiVersion="3.0" modelName="tiny3" instantiationToken="{tiny3-0001}" '
+            'variableNamingConvention="structured" generationTool="cosim tests">',
+            '  <CoSimulation modelIdentifier="tiny3" canHandleVariableCommunicationStepSize="true"/>',
+            "  <ModelVariables>",
+            *rows,
+            "  </ModelVariables>",
+            "  <ModelStructure>",
+            *outs,
+            "  </ModelStructure>",
+            "</fmiModelDescription>",
+            "",
+        ]
+    )
 
 
 @pytest.fixture
@@ -160,8 +185,9 @@ def make_fmu(tiny_lib: Path, tmp_path: Path) -> Callable[..., Path]:
     """Factory: ``make_fmu(name, platform=..., entries=..., **description_options)`` -> .fmu path."""
     counter = iter(range(10**6))
 
-    def factory(name: str = "tiny", platform: str | None = None, entries: Mapping[str, bytes] | None = None,
-                **options: object) -> Path:
+    def factory(
+        name: str = "tiny", platform: str | None = None, entries: Mapping[str, bytes] | None = None, **options: object
+    ) -> Path:
         path = tmp_path / f"{name}-{next(counter)}.fmu"
         plat = platform or fmpy.platform
         ext = {"win64": ".dll", "win32": ".dll", "darwin64": ".dylib"}.get(plat, ".so")
@@ -179,7 +205,6 @@ def make_fmu(tiny_lib: Path, tmp_path: Path) -> Callable[..., Path]:
 def tiny_fmu(make_fmu: Callable[..., Path]) -> Path:
     """The tiny FMU as it should be."""
     return make_fmu()
-
 
 
 @pytest.fixture(scope="session")
@@ -205,5 +230,5 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     """Print the figures of the bad-input catalogue and of the kill test when they ran."""
     for name in ("tests.cosim.test_catalogue", "tests.cosim.test_kill"):
         mod = sys.modules.get(name)
-        for line in (mod.summary_lines() if mod is not None else []):
+        for line in mod.summary_lines() if mod is not None else []:
             terminalreporter.write_line(line)

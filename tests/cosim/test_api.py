@@ -28,7 +28,7 @@ def test_every_root_name_resolves_to_its_module():
     for name in cosim.__all__:
         obj = getattr(cosim, name)
         assert not isinstance(obj, ModuleType) and obj.__module__.startswith("cosim."), name
-        importlib.import_module(f"cosim.{cosim._EXPORTS[name]}")     # a submodule import shadows nothing
+        importlib.import_module(f"cosim.{cosim._EXPORTS[name]}")  # a submodule import shadows nothing
         assert getattr(cosim, name) is obj, name
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         cosim.nope  # noqa: B018
@@ -39,8 +39,10 @@ def test_a_name_two_blocks_output_is_ambiguous_until_connected_explicitly():
     with pytest.raises(errors.ConnectionError) as exc:
         interconnect(blocks)
     assert exc.value.problems == ["input 'c.u' matches the outputs of 'a', 'b': connect it explicitly"]
-    r = simulate(interconnect([_src("a", value=1.0), _src("b", value=2.0), _sink("c")],
-                              connections=[("b.u", "c.u")]), duration=0.2)
+    r = simulate(
+        interconnect([_src("a", value=1.0), _src("b", value=2.0), _sink("c")], connections=[("b.u", "c.u")]),
+        duration=0.2,
+    )
     assert r["c.y"].tolist() == [2.0, 2.0, 2.0]
 
 
@@ -48,7 +50,10 @@ def test_sizes_must_match_to_connect_by_name_and_unmatched_inputs_stay_open():
     s = interconnect([_src("a", size=2), _sink("c", size=3), _sink("d", port="w")])
     assert s.wires() == []
     assert [str(w) for w in interconnect([_src("a", size=3), _sink("c", size=3)]).wires()] == [
-        "a.u[1] -> c.u[1]", "a.u[2] -> c.u[2]", "a.u[3] -> c.u[3]"]
+        "a.u[1] -> c.u[1]",
+        "a.u[2] -> c.u[2]",
+        "a.u[3] -> c.u[3]",
+    ]
 
 
 def test_simulate_applies_events_and_picks_the_smallest_step():
@@ -56,10 +61,9 @@ def test_simulate_applies_events_and_picks_the_smallest_step():
     fast = FunctionBlock("fast", 0.1, {}, {"t": 1}, lambda t, u: {"t": t})
     r = simulate([slow, fast], duration=0.4, events=[(0.2, "slow.k", 5.0)])
     assert r.time.round(12).tolist() == [0.0, 0.1, 0.2, 0.3, 0.4]
-    assert r["slow.y"].tolist() == [0.0, 0.0, 5.0, 5.0, 5.0]   # held between its own steps
+    assert r["slow.y"].tolist() == [0.0, 0.0, 5.0, 5.0, 5.0]  # held between its own steps
 
 
 def test_the_readme_python_api_example_runs(fmus):
-    result = doctest.testfile(str(ROOT / "cosim" / "README.md"), module_relative=False,
-                              optionflags=doctest.ELLIPSIS)
+    result = doctest.testfile(str(ROOT / "cosim" / "README.md"), module_relative=False, optionflags=doctest.ELLIPSIS)
     assert result.attempted >= 10 and result.failed == 0

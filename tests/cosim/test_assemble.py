@@ -28,16 +28,25 @@ def _asm(text, tmp_path):
 
 @pytest.mark.parametrize(
     "profile, start, duration, t, expected",
-    [("constant", 1.0, None, 0.0, 2.0), ("step", 1.0, None, 0.99, 0.0), ("step", 1.0, None, 1.0, 2.0),
-     ("ramp", 1.0, 2.0, 2.0, 1.0), ("ramp", 1.0, 2.0, 5.0, 2.0), ("ramp", 1.0, None, 1.0, 2.0)],
+    [
+        ("constant", 1.0, None, 0.0, 2.0),
+        ("step", 1.0, None, 0.99, 0.0),
+        ("step", 1.0, None, 1.0, 2.0),
+        ("ramp", 1.0, 2.0, 2.0, 1.0),
+        ("ramp", 1.0, 2.0, 5.0, 2.0),
+        ("ramp", 1.0, None, 1.0, 2.0),
+    ],
 )
 def test_profiles(profile, start, duration, t, expected):
     assert profile_function(profile, np.array([2.0]), start, duration)(t)[0] == pytest.approx(expected)
 
 
 def test_parameters_and_initial_state_reach_the_plant(tmp_path):
-    asm = _asm("parameters: {plant.m_load: 5.0, plant.I_platform: [0.1, 0.2, 0.3]}\n"
-               "initial_state: {q: [0.1, 0, 0, 0, 0, 0, 0]}\n", tmp_path)
+    asm = _asm(
+        "parameters: {plant.m_load: 5.0, plant.I_platform: [0.1, 0.2, 0.3]}\n"
+        "initial_state: {q: [0.1, 0, 0, 0, 0, 0, 0]}\n",
+        tmp_path,
+    )
     plant = asm.system.blocks["plant"]
     assert plant.parameters["m_load"] == 5.0 and plant.parameters["I_platform[2]"] == 0.2
     r = asm.master.run(n_steps=1)
@@ -45,9 +54,12 @@ def test_parameters_and_initial_state_reach_the_plant(tmp_path):
 
 
 def test_two_disturbances_on_one_port_add_up(tmp_path):
-    asm = _asm("disturbances:\n"
-               "  - {body: load, profile: constant, value: [1, 0, 0]}\n"
-               "  - {port: plant.F_wind_load, profile: step, value: [0, 2, 0], start: 0.05}\n", tmp_path)
+    asm = _asm(
+        "disturbances:\n"
+        "  - {body: load, profile: constant, value: [1, 0, 0]}\n"
+        "  - {port: plant.F_wind_load, profile: step, value: [0, 2, 0], start: 0.05}\n",
+        tmp_path,
+    )
     r = asm.master.run(n_steps=asm.n_steps)
     f = r["plant.F_wind_load"] if "plant.F_wind_load" in r else r["disturbance_plant_F_wind_load.value"]
     np.testing.assert_allclose(f[0], [1, 0, 0])
@@ -62,15 +74,24 @@ def test_logging_rate_sets_the_record_interval(tmp_path):
 
 def test_every_setup_problem_is_listed(tmp_path):
     with pytest.raises(errors.ScenarioError) as info:
-        _asm("parameters: {plant.nope: 1, plant.I_platform: [1, 2], crane.mass: 3}\n"
-             "initial_state: {q: [0.1, 0.2]}\n"
-             "system: {remove: [ghost], feedback: estimator}\n"
-             "controller: {name: none, gains: {kp: 1}}\n"
-             "disturbances:\n  - {port: plant.F_nowhere, profile: step, value: 1}\n", tmp_path)
+        _asm(
+            "parameters: {plant.nope: 1, plant.I_platform: [1, 2], crane.mass: 3}\n"
+            "initial_state: {q: [0.1, 0.2]}\n"
+            "system: {remove: [ghost], feedback: estimator}\n"
+            "controller: {name: none, gains: {kp: 1}}\n"
+            "disturbances:\n  - {port: plant.F_nowhere, profile: step, value: 1}\n",
+            tmp_path,
+        )
     text = "\n".join(info.value.problems)
-    for fragment in ("no such parameter 'nope'", "'I_platform' has 3 elements, got 2 values",
-                     "block 'crane': no such block", "'q_start' has 7 elements, got 2 values",
-                     "no default block 'ghost'", "takes no gains", "no input 'plant.F_nowhere'"):
+    for fragment in (
+        "no such parameter 'nope'",
+        "'I_platform' has 3 elements, got 2 values",
+        "block 'crane': no such block",
+        "'q_start' has 7 elements, got 2 values",
+        "no default block 'ghost'",
+        "takes no gains",
+        "no input 'plant.F_nowhere'",
+    ):
         assert fragment in text, (fragment, text)
     assert all(p.startswith(str(tmp_path / "s.yaml") + ":") for p in info.value.problems)
 
@@ -86,8 +107,11 @@ def test_event_on_tunable_plant_parameter(tmp_path):
 
 
 def test_explicit_connection_replaces_the_default_one(tmp_path):
-    asm = _asm("controller: {name: none}\nsystem:\n  blocks:\n    gain: {python: gain, options: {size: 1, gain: 2.0}}\n"
-               "  connections:\n    - {from: controller.F_x, to: gain.u}\n    - {from: gain.y, to: plant.F_x}\n", tmp_path)
+    asm = _asm(
+        "controller: {name: none}\nsystem:\n  blocks:\n    gain: {python: gain, options: {size: 1, gain: 2.0}}\n"
+        "  connections:\n    - {from: controller.F_x, to: gain.u}\n    - {from: gain.y, to: plant.F_x}\n",
+        tmp_path,
+    )
     drivers = [s for s, d in asm.system.connections if d == "plant.F_x"]
     assert drivers == ["gain.y"]
     assert isinstance(asm.master, Master)
@@ -100,8 +124,9 @@ def test_dist_path_for_missing_package():
 
 def test_removing_a_default_block_leaves_it_out(tmp_path, fmus):
     sc = tmp_path / "rm.yaml"
-    sc.write_text("name: rm\nsimulation: {duration: 0.01}\nsystem: {remove: [estimator, actuator]}\n"
-                  "controller: {name: none}\n")
+    sc.write_text(
+        "name: rm\nsimulation: {duration: 0.01}\nsystem: {remove: [estimator, actuator]}\ncontroller: {name: none}\n"
+    )
     asm = assemble(parse_scenario(sc.read_text(), sc))
     assert "estimator" not in asm.system.blocks and "actuator" not in asm.system.blocks
     assert "plant" in asm.system.blocks

@@ -11,13 +11,19 @@ from cosim.blocks import FunctionBlock, PythonBlock, expand_ports, split_index
 
 @pytest.mark.parametrize(
     "spec, names",
-    [({"q": 3}, ["q[1]", "q[2]", "q[3]"]), ({"F_x": 1, "v": 2}, ["F_x", "v[1]", "v[2]"]), (["a", "b[2]"], ["a", "b[2]"])],
+    [
+        ({"q": 3}, ["q[1]", "q[2]", "q[3]"]),
+        ({"F_x": 1, "v": 2}, ["F_x", "v[1]", "v[2]"]),
+        (["a", "b[2]"], ["a", "b[2]"]),
+    ],
 )
 def test_expand_ports(spec, names):
     assert expand_ports(spec) == names
 
 
-@pytest.mark.parametrize("name, parts", [("q[12]", ("q", 12)), ("E_total", ("E_total", None)), ("a[b]", ("a[b]", None))])
+@pytest.mark.parametrize(
+    "name, parts", [("q[12]", ("q", 12)), ("E_total", ("E_total", None)), ("a[b]", ("a[b]", None))]
+)
 def test_split_index(name, parts):
     assert split_index(name) == parts
 
@@ -62,7 +68,9 @@ def test_unknown_output_key_is_a_step_error():
 
 @pytest.mark.parametrize("value", [2.5, np.float64(2.5), [2.5], np.array([2.5]), 5 // 2 + 0.5, np.float32(2.5)])
 def test_a_scalar_output_takes_a_float_or_a_one_element_sequence(value):
-    b = FunctionBlock("b", 0.01, {}, {"a": 1, "w": 2}, lambda t, u: {"a": value, "w": [1.0, value if np.ndim(value) == 0 else 2.5]})
+    b = FunctionBlock(
+        "b", 0.01, {}, {"a": 1, "w": 2}, lambda t, u: {"a": value, "w": [1.0, value if np.ndim(value) == 0 else 2.5]}
+    )
     y = np.zeros(3)
     b.bind(np.zeros(0), y)
     b.exchange(0.0)

@@ -24,9 +24,18 @@ def test_range_statistic():
 
 def test_string_and_boolean_kpis_compare_exactly():
     kpis = {"stability": "marginal", "stable": None, "ok": True}
-    out = evaluate([{"kpi": "stability", "eq": "marginal"}, {"kpi": "stability", "eq": "stable"},
-                    {"kpi": "stable", "eq": False}, {"kpi": "ok", "eq": True}, {"kpi": "ok", "eq": 1},
-                    {"kpi": "stability", "lt": 1.0}], _result([0.0]), kpis)
+    out = evaluate(
+        [
+            {"kpi": "stability", "eq": "marginal"},
+            {"kpi": "stability", "eq": "stable"},
+            {"kpi": "stable", "eq": False},
+            {"kpi": "ok", "eq": True},
+            {"kpi": "ok", "eq": 1},
+            {"kpi": "stability", "lt": 1.0},
+        ],
+        _result([0.0]),
+        kpis,
+    )
     assert [o.passed for o in out] == [True, False, False, True, False, False]
     assert out[2].text == "kpi stable = None: not available"
     assert out[5].text == "kpi stability = 'marginal': not a number to bound"
@@ -41,10 +50,12 @@ def test_compare_bounds_the_ratio_with_the_other_run(tmp_path):
         calls.append(path)
         return _result([0.0, -2.0, 1.0]), {"energy": 4.0}
 
-    exps = [{"signal": "b.y", "stat": "abs_max", "compare": "other.yaml", "gt": 1.0},
-            {"signal": "b.y", "stat": "abs_max", "compare": "other.yaml", "lt": 1.0},
-            {"kpi": "energy", "compare": "other.yaml", "eq": 0.25, "tol": 1e-12},
-            {"kpi": "energy", "compare": "missing.yaml", "lt": 1.0}]
+    exps = [
+        {"signal": "b.y", "stat": "abs_max", "compare": "other.yaml", "gt": 1.0},
+        {"signal": "b.y", "stat": "abs_max", "compare": "other.yaml", "lt": 1.0},
+        {"kpi": "energy", "compare": "other.yaml", "eq": 0.25, "tol": 1e-12},
+        {"kpi": "energy", "compare": "missing.yaml", "lt": 1.0},
+    ]
     out = evaluate(exps, _result([0.0, 3.0]), {"energy": 1.0}, runner=runner, folder=tmp_path)
     assert [o.passed for o in out] == [True, False, True, False]
     assert out[0].text == ("abs_max(b.y) / the same in other.yaml (3 / 2) = 1.5 (expected > 1.0)")
@@ -54,8 +65,10 @@ def test_compare_bounds_the_ratio_with_the_other_run(tmp_path):
 
 def test_compare_with_a_missing_file_is_refused_before_the_run(tmp_path, plant_fmu):
     sc = tmp_path / "s.yaml"
-    sc.write_text("name: s\nsimulation: {duration: 0.01, step: 0.001}\ncontroller: {name: none}\n"
-                  "expect:\n  - {kpi: energy_metric, compare: nowhere.yaml, lt: 1.0}\n")
+    sc.write_text(
+        "name: s\nsimulation: {duration: 0.01, step: 0.001}\ncontroller: {name: none}\n"
+        "expect:\n  - {kpi: energy_metric, compare: nowhere.yaml, lt: 1.0}\n"
+    )
     with pytest.raises(errors.ScenarioError) as info:
         run_scenario(sc, tmp_path / "out")
     assert any("no scenario file 'nowhere.yaml'" in p for p in info.value.problems)
@@ -63,12 +76,17 @@ def test_compare_with_a_missing_file_is_refused_before_the_run(tmp_path, plant_f
 
 
 def test_compare_runs_the_other_scenario(tmp_path, plant_fmu):
-    base = ("simulation: {duration: 0.2, step: 0.001}\ncontroller: {name: none}\n"
-            "initial_state: {q: [%s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]}\n")
+    base = (
+        "simulation: {duration: 0.2, step: 0.001}\ncontroller: {name: none}\n"
+        "initial_state: {q: [%s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]}\n"
+    )
     (tmp_path / "small.yaml").write_text("name: small\n" + base % "0.05")
     big = tmp_path / "big.yaml"
-    big.write_text("name: big\n" + base % "0.1" +
-                   "expect:\n  - {signal: 'plant.q[1]', stat: abs_max, before: 0.0, compare: small.yaml, eq: 2.0, tol: 1.0e-12}\n")
+    big.write_text(
+        "name: big\n"
+        + base % "0.1"
+        + "expect:\n  - {signal: 'plant.q[1]', stat: abs_max, before: 0.0, compare: small.yaml, eq: 2.0, tol: 1.0e-12}\n"
+    )
     out = run_scenario(big, tmp_path / "out")
     assert out.ok, [o.text for o in out.expectations]
     assert not (tmp_path / "out" / "small").exists() and Path(tmp_path / "out" / "kpis.json").is_file()

@@ -81,13 +81,17 @@ def test_strict_fmu_fails_the_old_enter_step_mode_sequence(strict_fmus, monkeypa
         self.fmu.enterStepMode()  # illegal: already in Step Mode without event mode
 
     monkeypatch.setattr(Fmi3CsAdapter, "initialize", old_initialize)
-    with pytest.raises(errors.FmuError, match=r"fmi3EnterStepMode: Illegal call sequence \(called in state Step Mode\)"):
+    with pytest.raises(
+        errors.FmuError, match=r"fmi3EnterStepMode: Illegal call sequence \(called in state Step Mode\)"
+    ):
         _ours(path, "d", 0.1, 0.5)
 
 
 def test_fmu_that_requests_event_mode_it_was_not_given_is_stopped_with_the_reason(strict_fmus):
     path = strict_fmus("bouncingball", 3)
-    with pytest.raises(errors.StepError, match="eventHandlingNeeded although the FMU was instantiated with eventModeUsed = false"):
+    with pytest.raises(
+        errors.StepError, match="eventHandlingNeeded although the FMU was instantiated with eventModeUsed = false"
+    ):
         _ours(path, "bb", 0.01, 3.0, parameters={"violate_event_mode": 1.0})
 
 
@@ -107,11 +111,18 @@ def test_every_input_and_output_is_a_port_or_refused_by_name(strict_fmus, fmi):
             assert v.type in ("String", "Binary") and "are not carried as ports" in block.refused[v.name], v.name
         checked += len(names)
     assert checked == len(block.inputs) + len(block.outputs) + 2 * (1 if fmi == 2 else 2)
-    assert set(block.refused) == ({"string_input", "string_output"} | (
-        {"binary_input", "binary_output"} if fmi == 3 else set()))
+    assert set(block.refused) == (
+        {"string_input", "string_output"} | ({"binary_input", "binary_output"} if fmi == 3 else set())
+    )
     if fmi == 3:  # every FMI 3.0 numeric type and the arrays, as ports
-        assert {"float32_continuous_output", "uint64_output", "enumeration_output", "float64_vector_output[3]",
-                "float64_matrix_output[2,1]", "int32_vector_output[2]"} <= ports["output"]
+        assert {
+            "float32_continuous_output",
+            "uint64_output",
+            "enumeration_output",
+            "float64_vector_output[3]",
+            "float64_matrix_output[2,1]",
+            "int32_vector_output[2]",
+        } <= ports["output"]
 
 
 def test_a_mapping_onto_float32_carries_the_value_and_a_string_port_is_refused(strict_fmus):
@@ -132,7 +143,8 @@ def _stair_scenario(tmp_path, fmu, expect="final"):
         "system:\n  remove: [plant, actuator, estimator]\n"
         f"  blocks:\n    stair: {{fmu: {fmu}, step: 0.1}}\n"
         "expect:\n"
-        f"  - {{signal: stair.counter, stat: {expect}, ge: 10}}\n")
+        f"  - {{signal: stair.counter, stat: {expect}, ge: 10}}\n"
+    )
     return p
 
 
@@ -190,9 +202,20 @@ def test_validate_finds_a_binary_that_will_not_load(strict_fmus, tmp_path):
 
 _TYPED_EVENTS = {  # input -> value set at 0.2 s (the output echoes it from the next step on)
     2: {"int32_input": -12.0, "boolean_input": 0.0, "enumeration_input": 1.0, "float64_discrete_input": 0.125},
-    3: {"int8_input": -128.0, "uint8_input": 255.0, "int16_input": 2.5, "uint16_input": 3.5, "uint32_input": 7.0,
-        "int64_input": -(2.0**52) - 1.0, "uint64_input": 2.0**52 + 1.0, "float32_discrete_input": 0.3, "boolean_input": 0.0,
-        "enumeration_input": 1.0, "int32_vector_input[2]": 9.0, "float64_matrix_input[2,1]": -1.0},
+    3: {
+        "int8_input": -128.0,
+        "uint8_input": 255.0,
+        "int16_input": 2.5,
+        "uint16_input": 3.5,
+        "uint32_input": 7.0,
+        "int64_input": -(2.0**52) - 1.0,
+        "uint64_input": 2.0**52 + 1.0,
+        "float32_discrete_input": 0.3,
+        "boolean_input": 0.0,
+        "enumeration_input": 1.0,
+        "int32_vector_input[2]": 9.0,
+        "float64_matrix_input[2,1]": -1.0,
+    },
 }
 
 
@@ -222,4 +245,6 @@ def test_inspect_lists_arrays_and_the_variables_that_are_not_ports(strict_fmus, 
     text = capsys.readouterr().out
     assert "float64_matrix_input[2,2]" in text and "not carried as ports" in text
     for name in ("string_input", "string_output", "binary_input", "binary_output"):
-        assert any(line.strip().startswith(f"{name}: ") and "not carried as ports" in line for line in text.splitlines()), name
+        assert any(
+            line.strip().startswith(f"{name}: ") and "not carried as ports" in line for line in text.splitlines()
+        ), name

@@ -63,9 +63,11 @@ def test_multirate_fmu_is_held_between_its_steps(any_tiny):
 
 @pytest.mark.parametrize("scale, offset", [(2.0, 0.0), (0.5, 3.0), (math.pi / 180, -1.0)])
 def test_mapping_scale_and_offset(any_tiny, scale, offset):
-    mapping = {"w[1]": {"variable": "u[1]", "scale": scale, "offset": offset},
-               "w[2]": {"variable": "u[2]", "scale": scale, "offset": offset},
-               "pos": {"variable": "x[1]", "scale": scale, "offset": offset}}
+    mapping = {
+        "w[1]": {"variable": "u[1]", "scale": scale, "offset": offset},
+        "w[2]": {"variable": "u[2]", "scale": scale, "offset": offset},
+        "pos": {"variable": "x[1]", "scale": scale, "offset": offset},
+    }
     s = _system(any_tiny, mapping=mapping, u=(1.0 + offset, 0.0), u_port="tiny.w")
     r = Master(s, 0.01).run(duration=0.5)
     # the FMU sees (1 + offset - offset) / scale = 1 / scale and integrates it; we read scale*x + offset

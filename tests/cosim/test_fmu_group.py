@@ -49,8 +49,15 @@ def test_the_library_builds_and_a_run_of_fmus_is_called_natively(any_tiny):
     assert r.values.tobytes() == r2.values.tobytes() and np.abs(r["b.x"][-1]).min() > 0.05
 
 
-@pytest.mark.parametrize("params", [{"b_params": {"fail_at": 0.25}}, {"a_params": {"fail_at": 0.25}},
-                                    {"b_params": {"nan_at": 0.3}}, {"a_params": {"nan_at": 0.3}}])
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"b_params": {"fail_at": 0.25}},
+        {"a_params": {"fail_at": 0.25}},
+        {"b_params": {"nan_at": 0.3}},
+        {"a_params": {"nan_at": 0.3}},
+    ],
+)
 def test_a_failing_member_stops_the_run_as_on_the_python_path(any_tiny, params):
     _, r, exc = _run(any_tiny, True, **params)
     _, r2, exc2 = _run(any_tiny, False, **params)
@@ -73,6 +80,7 @@ def test_a_failing_observer_leaves_its_run_and_the_run_goes_on(any_tiny):
 def test_a_termination_request_lets_the_rest_of_the_run_step(strict_fmus, tiny_fmu, tiny3_fmu, fmi):
     """The stair FMU asks to stop at 9 s (FMI 2.0 Discard + fmi2Terminated, FMI 3.0
     terminateSimulation); the tiny FMU after it in the run still steps to 9 s."""
+
     def run(native):
         stair = FmuBlock("stair", strict_fmus("stair", fmi), 0.1)
         tiny = FmuBlock("tiny", tiny_fmu if fmi == 2 else tiny3_fmu, 0.1, parameters={"k": 1.0, "x0": 2.0})
@@ -113,7 +121,9 @@ def test_a_gcc_failure_leaves_the_python_path(tmp_path, monkeypatch):
     monkeypatch.setattr(fmu_group, "_LIB", None)
     monkeypatch.setattr(fmu_group, "_TRIED", False)
     monkeypatch.setenv("SLUNGLOAD_BUILD_DIR", str(tmp_path / "build"))
-    with pytest.warns(RuntimeWarning, match=r"(?s)fmu_group.c did not compile.*error.*every FMU block is called from Python"):
+    with pytest.warns(
+        RuntimeWarning, match=r"(?s)fmu_group.c did not compile.*error.*every FMU block is called from Python"
+    ):
         assert fmu_group.library() is None
     assert fmu_group.library() is None  # once per process: no second warning (warnings are errors)
     assert not list((tmp_path / "build").rglob("*.so"))

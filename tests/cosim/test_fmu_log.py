@@ -44,8 +44,14 @@ def test_our_fmus_still_log_after_fmpy_simulate_fmu_with_a_logger(fmus, tmp_path
     called freed memory (a segfault, or heap corruption at exit). Our proxy formats the message
     (no ``%`` left) and files it under the instance, before and after."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.run([sys.executable, "-c", SCRIPT, str(fmus["plant"])], capture_output=True, text=True,
-                          env=env, cwd=tmp_path, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(fmus["plant"])],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = dict(line.split(" ", 1) for line in proc.stdout.splitlines())
     for when in ("before", "after"):

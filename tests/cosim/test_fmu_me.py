@@ -95,8 +95,9 @@ def test_agrees_with_fmpy(me_fmu, model: str, version: str) -> None:
         # fmpy integrates past nextEventTime (no CVODE stop time), which the strict Stair refuses;
         # our block, checked, never does
         start["check_time"] = 0
-    ref = fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=H, relative_tolerance=RTOL,
-                            start_values=start, record_events=False)
+    ref = fmpy.simulate_fmu(
+        str(path), stop_time=stop, output_interval=H, relative_tolerance=RTOL, start_values=start, record_events=False
+    )
     # at a termination fmpy stops before recording the time reached; we record it (one row more)
     n = len(ref)
     assert len(t) == n + (model == "Stair")
@@ -120,8 +121,14 @@ def test_agrees_with_fmpy(me_fmu, model: str, version: str) -> None:
 
 # the inputs of the comparison below: piecewise constant, jumping at communication points
 # (time, u continuous, ud discrete Real, ni discrete Integer)
-INPUT_STEPS = ((0.0, 0.2, 0.0, 0), (1.0, 1.5, 0.0, 0), (2.5, -0.5, 0.3, 0), (4.0, -0.5, 0.3, 2),
-               (5.5, 1.0, -1.0, -1), (7.3, 0.4, -1.0, -1))
+INPUT_STEPS = (
+    (0.0, 0.2, 0.0, 0),
+    (1.0, 1.5, 0.0, 0),
+    (2.5, -0.5, 0.3, 0),
+    (4.0, -0.5, 0.3, 2),
+    (5.5, 1.0, -1.0, -1),
+    (7.3, 0.4, -1.0, -1),
+)
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
@@ -161,8 +168,9 @@ def test_agrees_with_fmpy_with_changing_inputs(me_fmu, version: str) -> None:
         rows += [(after[0], *before[1:]), after]  # a repeated time is a jump in fmpy's input table
     rows.append((stop, *INPUT_STEPS[-1][1:]))
     signal = np.array(rows, dtype=[("time", np.float64), ("u", np.float64), ("ud", np.float64), ("ni", np.int32)])
-    ref = fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=H, relative_tolerance=RTOL, input=signal,
-                            record_events=False)
+    ref = fmpy.simulate_fmu(
+        str(path), stop_time=stop, output_interval=H, relative_tolerance=RTOL, input=signal, record_events=False
+    )
     assert len(ref) == n + 1
     x = y[:, block.outputs.index("x")]
     diff = np.max(np.abs(x - ref["x"]))
@@ -256,8 +264,9 @@ def test_discrete_real_input_only_in_event_mode(me_fmu) -> None:
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
-def test_discrete_feedthrough_input_set_before_the_output_is_read(me_libs, tmp_path: Path, monkeypatch,
-                                                                   version: str) -> None:
+def test_discrete_feedthrough_input_set_before_the_output_is_read(
+    me_libs, tmp_path: Path, monkeypatch, version: str
+) -> None:
     """Sampled declared with x depending on the discrete input ud (feedthrough): the exchange
     phase stages ud and the output read that follows applies it first, in one Event Mode at the
     communication point; the step after it has nothing left to set."""
@@ -272,8 +281,10 @@ def test_discrete_feedthrough_input_set_before_the_output_is_read(me_libs, tmp_p
     path = tmp_path / "ft.fmu"
     fmi3 = version.startswith("3")
     with zipfile.ZipFile(path, "w") as zf:
-        zf.writestr("modelDescription.xml",
-                    me_fmus.model_description("SampledFt", version).replace("{me-SampledFt}", "{me-Sampled}"))
+        zf.writestr(
+            "modelDescription.xml",
+            me_fmus.model_description("SampledFt", version).replace("{me-SampledFt}", "{me-Sampled}"),
+        )
         zf.write(me_libs[version], f"binaries/{fmpy.platform_tuple if fmi3 else fmpy.platform}/me{version[0]}.so")
     block = FmuBlock("s", path, 0.1)
     assert block.feedthrough["x"] == frozenset({"ud"})
@@ -377,8 +388,9 @@ def test_cvode_failing_part_way_frees_what_it_allocated(monkeypatch) -> None:
 
 def test_cvode_error_message_is_this_calls(me_fmu) -> None:
     """A CVODE failure reports its own message, not one left from an earlier call."""
-    block = FmuBlock("vdp", me_fmu("VanDerPol"), 1.0, parameters={"mu": 1000.0},
-                     solver={"method": "cvode_adams", "max_num_steps": 5})
+    block = FmuBlock(
+        "vdp", me_fmu("VanDerPol"), 1.0, parameters={"mu": 1000.0}, solver={"method": "cvode_adams", "max_num_steps": 5}
+    )
     block.select_inputs(set())
     block.setup(0.0)
     solver = block._adapter.solver
@@ -429,7 +441,8 @@ def test_input_jump_that_crosses_is_an_event(me_fmu) -> None:
             if t > 0.5 - 1e-12:
                 # y = k u + x follows the input at once (direct feedthrough, k = 2)
                 assert float(block.y[block.outputs.index("y")]) == pytest.approx(
-                    4.0 + float(block.y[block.outputs.index("x")]), abs=1e-12)
+                    4.0 + float(block.y[block.outputs.index("x")]), abs=1e-12
+                )
             block.advance(t, 0.05)
         block.read_state_outputs(2.0)
         x = float(block.y[block.outputs.index("x")])
@@ -524,8 +537,12 @@ def test_event_iteration_must_finish(me_fmu, tmp_path: Path) -> None:
     md = fmpy.read_model_description(str(path))
 
     def in_event_mode(name: str) -> FMU2Model:
-        fmu = FMU2Model(guid=md.guid, unzipDirectory=fmpy.extract(str(path), unzipdir=str(tmp_path / name)),
-                        modelIdentifier="me2", instanceName=name)
+        fmu = FMU2Model(
+            guid=md.guid,
+            unzipDirectory=fmpy.extract(str(path), unzipdir=str(tmp_path / name)),
+            modelIdentifier="me2",
+            instanceName=name,
+        )
         fmu.instantiate()
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
@@ -674,8 +691,9 @@ def test_termination_ends_the_run(me_fmu, version: str) -> None:
 
 def test_solver_failure_is_a_step_error(me_fmu) -> None:
     """Too few internal steps allowed for a stiff VanDerPol (mu = 1000) step: a StepError naming the option."""
-    block = FmuBlock("vdp", me_fmu("VanDerPol"), 1.0, parameters={"mu": 1000.0},
-                     solver={"method": "cvode_adams", "max_num_steps": 5})
+    block = FmuBlock(
+        "vdp", me_fmu("VanDerPol"), 1.0, parameters={"mu": 1000.0}, solver={"method": "cvode_adams", "max_num_steps": 5}
+    )
     block.select_inputs(set())
     block.setup(0.0)
     try:

@@ -30,7 +30,7 @@ from cosim.mcaplog import read_mcap, read_status, result_from_log
 from cosim.outputs import PARTIAL_MCAP
 
 ROOT = Path(__file__).resolve().parents[2]
-TRIALS = 20         # per signal, as issue 11 asks (20 SIGTERM, 20 SIGKILL)
+TRIALS = 20  # per signal, as issue 11 asks (20 SIGTERM, 20 SIGKILL)
 DURATION = 60.0
 PROBE_EVERY = 0.05  # simulated seconds between two lines of the probe
 SCENARIO = f"""\
@@ -72,8 +72,10 @@ def summary_lines() -> list[str]:
     out = []
     for name, gaps in _RESULTS.items():
         if gaps:
-            out.append(f"kill test, {name}: {len(gaps)} trials, simulated time missing from the log "
-                       f"max {max(gaps):.3f} s, mean {sum(gaps) / len(gaps):.3f} s")
+            out.append(
+                f"kill test, {name}: {len(gaps)} trials, simulated time missing from the log "
+                f"max {max(gaps):.3f} s, mean {sum(gaps) / len(gaps):.3f} s"
+            )
     return out
 
 
@@ -82,8 +84,14 @@ def _trial(tmp: Path, sc: Path, signum: int, target: float) -> tuple[int, float,
     out = tmp / f"out-{signum}-{target:.3f}"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     # unbuffered: communicate() reads the pipe's file descriptor, so nothing may wait in a buffer
-    proc = subprocess.Popen([sys.executable, "-c", PROBE, str(sc), str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, env=env, cwd=tmp, bufsize=0)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", PROBE, str(sc), str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+        cwd=tmp,
+        bufsize=0,
+    )
     last = -1.0
     assert proc.stdout is not None
     for line in proc.stdout:
@@ -111,9 +119,9 @@ def _consistent(out: Path, full_rate: bool = True) -> tuple[dict, object]:
         return kpis, result
     full = result.full_rate.record
     assert full.names[:7] == [f"plant.q[{i}]" for i in range(1, 8)]
-    np.testing.assert_allclose(full.time, np.arange(full.time.size) * 0.002, atol=1e-9)   # every step, no gap
+    np.testing.assert_allclose(full.time, np.arange(full.time.size) * 0.002, atol=1e-9)  # every step, no gap
     if result.time.size:
-        assert full.time[-1] >= result.time[-1] - 1e-9   # as far as the record reaches
+        assert full.time[-1] >= result.time[-1] - 1e-9  # as far as the record reaches
         np.testing.assert_array_equal(full["plant.q"][::10][: result.time.size], result["plant.q"])
     return kpis, result
 
@@ -131,8 +139,11 @@ def test_sigterm_leaves_complete_files(trial, scenario, tmp_path):
     target = float(np.random.default_rng(1000 + trial).uniform(1.0, DURATION - 5.0))
     code, last, out = _trial(tmp_path, scenario, signal.SIGTERM, target)
     assert code == 128 + signal.SIGTERM
-    assert read_status(out / "run.mcap") == {"status": "interrupted", "error": "Interrupted: SIGTERM",
-                                             "t": pytest.approx(read_mcap(out / "run.mcap")["/plant"][-1]["t"])}
+    assert read_status(out / "run.mcap") == {
+        "status": "interrupted",
+        "error": "Interrupted: SIGTERM",
+        "t": pytest.approx(read_mcap(out / "run.mcap")["/plant"][-1]["t"]),
+    }
     assert not (out / PARTIAL_MCAP).exists()
     kpis, result = _consistent(out)
     timing = json.loads((out / "timing.json").read_text())
@@ -153,16 +164,16 @@ def test_sigkill_loses_at_most_a_second(trial, scenario, tmp_path, capsys):
     assert (out / PARTIAL_MCAP).exists() and not (out / "run.mcap").exists() and not (out / "kpis.json").exists()
     assert cli.main(["recover", str(out)]) == 0
     assert "rebuilt run.mcap, kpis.json, timing.json" in capsys.readouterr().out
-    status = read_status(out / "run.mcap")   # indexed: the summary is there
+    status = read_status(out / "run.mcap")  # indexed: the summary is there
     assert status is not None and status["status"] == "incomplete"
     kpis, result = _consistent(out)
     assert kpis["status"] == "incomplete"
     t = result.time
-    np.testing.assert_allclose(t, np.arange(t.size) * 0.02, atol=1e-9)   # no gap in what was kept
-    reached = last + PROBE_EVERY + 0.002   # the next line was due then: the run got no further
+    np.testing.assert_allclose(t, np.arange(t.size) * 0.02, atol=1e-9)  # no gap in what was kept
+    reached = last + PROBE_EVERY + 0.002  # the next line was due then: the run got no further
     assert reached - t[-1] <= 1.0, (reached, t[-1])
     _RESULTS["SIGKILL"].append(reached - float(t[-1]))
-    assert cli.main(["recover", str(out)]) == 0   # a second recovery finds the folder complete
+    assert cli.main(["recover", str(out)]) == 0  # a second recovery finds the folder complete
     assert "nothing to recover" in capsys.readouterr().out
 
 
@@ -171,10 +182,16 @@ def test_a_second_run_into_a_busy_folder_is_refused(scenario, tmp_path, capsys):
     """Two processes, one --out: the second is refused while the first runs; the first's files stay whole."""
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-c", PROBE, str(scenario), str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, env=env, cwd=tmp_path, bufsize=0)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", PROBE, str(scenario), str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+        cwd=tmp_path,
+        bufsize=0,
+    )
     assert proc.stdout is not None
-    proc.stdout.readline()          # the first run is stepping
+    proc.stdout.readline()  # the first run is stepping
     second = tmp_path / "second.yaml"
     second.write_text("name: second\nsimulation: {duration: 0.1}\ncontroller: {name: none}\n")
     assert cli.main(["run", str(second), "--out", str(out), "--no-plots"]) == 2
@@ -184,7 +201,7 @@ def test_a_second_run_into_a_busy_folder_is_refused(scenario, tmp_path, capsys):
     assert proc.returncode == 128 + signal.SIGTERM
     kpis, _ = _consistent(out)
     assert kpis["status"] == "interrupted"
-    assert read_mcap(out / "run.mcap")["/plant"][0]["q"][0] == pytest.approx(0.15)   # the first run's log
+    assert read_mcap(out / "run.mcap")["/plant"][0]["q"][0] == pytest.approx(0.15)  # the first run's log
 
 
 def _partial_log(folder: Path, n: int, flush_every_s: float) -> bytes:
@@ -193,8 +210,13 @@ def _partial_log(folder: Path, n: int, flush_every_s: float) -> bytes:
     from cosim.outputs import RunFolder
 
     rf = RunFolder(folder, "abc").open()
-    log = McapLogger(folder / PARTIAL_MCAP, ["plant.q[1]", "plant.q[2]"], stream=rf.create(PARTIAL_MCAP),
-                     metadata={"run_id": "abc", "step": "0.01", "t0": "0.0", "name": "n"}, flush_every_s=flush_every_s)
+    log = McapLogger(
+        folder / PARTIAL_MCAP,
+        ["plant.q[1]", "plant.q[2]"],
+        stream=rf.create(PARTIAL_MCAP),
+        metadata={"run_id": "abc", "step": "0.01", "t0": "0.0", "name": "n"},
+        flush_every_s=flush_every_s,
+    )
     for k in range(n):
         log(0.01 * k, np.array([0.1 * k, -0.1 * k]))
     data = (folder / PARTIAL_MCAP).read_bytes()
@@ -211,7 +233,7 @@ def test_recover_keeps_every_whole_chunk(tmp_path, capsys, cut, kept):
     assert cli.main(["recover", str(tmp_path)]) == 0
     said = capsys.readouterr().out
     assert "run abc: rebuilt run.mcap, kpis.json, timing.json; status incomplete" in said
-    assert ("torn by the kill" in said) == (cut > 0)   # a cut index or chunk is reported, a clean end is not
+    assert ("torn by the kill" in said) == (cut > 0)  # a cut index or chunk is reported, a clean end is not
     log = read_mcap(tmp_path / "run.mcap")
     assert [m["q"] for m in log["/plant"]] == [[0.1 * k, -0.1 * k] for k in range(kept)]
     kpis, _ = _consistent(tmp_path, full_rate=False)

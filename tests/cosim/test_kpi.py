@@ -126,8 +126,9 @@ def test_response_time_about_a_nonzero_equilibrium():
 
 
 def test_signal_statistics_and_generic_kpis():
-    r = Result(["b.y", "b.u"], np.array([0.0, 1.0, 2.0]), np.array([[1.0, 9.0], [-2.0, 9.0], [4.0, 9.0]]),
-               outputs=["b.y"])
+    r = Result(
+        ["b.y", "b.u"], np.array([0.0, 1.0, 2.0]), np.array([[1.0, 9.0], [-2.0, 9.0], [4.0, 9.0]]), outputs=["b.y"]
+    )
     st = signal_statistics(r, r.outputs)
     assert st == {"b.y": {"min": -2.0, "max": 4.0, "mean": 1.0, "final": 4.0, "rms": math.sqrt(7.0)}}
 
@@ -152,12 +153,15 @@ def _sampled_slowest_rate(m_load: float) -> float:
     return math.log(rest_loop({"m_load": m_load}, build_controller("sim-fl"), 1e-3).max_z) / 1e-3
 
 
-@pytest.mark.parametrize("m_load, duration, rate, klass", [
-    pytest.param(1.4, 20.0, 50, "stable", id="1.4kg-stable"),
-    pytest.param(100.0, 10.0, 500, "unstable", id="100kg-unstable", marks=pytest.mark.slow),
-    # just past the Fig 15 boundary (77.45 kg continuous, a little lower at 1 kHz): +0.0056 1/s
-    pytest.param(78.0, 20.0, 500, "unstable", id="78kg-unstable", marks=pytest.mark.slow),
-])
+@pytest.mark.parametrize(
+    "m_load, duration, rate, klass",
+    [
+        pytest.param(1.4, 20.0, 50, "stable", id="1.4kg-stable"),
+        pytest.param(100.0, 10.0, 500, "unstable", id="100kg-unstable", marks=pytest.mark.slow),
+        # just past the Fig 15 boundary (77.45 kg continuous, a little lower at 1 kHz): +0.0056 1/s
+        pytest.param(78.0, 20.0, 500, "unstable", id="78kg-unstable", marks=pytest.mark.slow),
+    ],
+)
 def test_stability_agrees_with_the_closed_loop_eigenvalues(m_load, duration, rate, klass, tmp_path, plant_fmu):
     expected = _sampled_slowest_rate(m_load)
     assert (expected < 0) == (klass == "stable")  # -0.3367 1/s at 1.4 kg, +0.1776 1/s at 100 kg
@@ -173,24 +177,34 @@ def test_stability_agrees_with_the_closed_loop_eigenvalues(m_load, duration, rat
 
 def test_a_system_without_our_plant_gets_generic_statistics(tmp_path, tiny_fmu):
     sc = tmp_path / "g.yaml"
-    sc.write_text("name: generic\nsimulation: {duration: 0.1, step: 0.01}\n"
-                  "system:\n  remove: [plant, actuator, estimator]\n"
-                  f"  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{k: 2.0}}}}\n"
-                  "events:\n  - {at: 0.0, set: {'tiny.u[1]': 1.0}}\n")
+    sc.write_text(
+        "name: generic\nsimulation: {duration: 0.1, step: 0.01}\n"
+        "system:\n  remove: [plant, actuator, estimator]\n"
+        f"  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{k: 2.0}}}}\n"
+        "events:\n  - {at: 0.0, set: {'tiny.u[1]': 1.0}}\n"
+    )
     out = run_scenario(sc, tmp_path / "out")
     k = json.loads((tmp_path / "out" / "kpis.json").read_text())
     assert k["status"] == "ok" and "stable" not in k and "stability" not in k
     assert sorted(k["signals"]) == ["tiny.x[1]", "tiny.x[2]", "tiny.y"]  # outputs, not inputs
     x1 = out.result["tiny.x[1]"]
-    assert k["signals"]["tiny.x[1]"] == {"min": float(x1.min()), "max": float(x1.max()),
-                                         "mean": float(x1.mean()), "final": float(x1[-1]),
-                                         "rms": float(np.sqrt(np.mean(x1 ** 2)))}
+    assert k["signals"]["tiny.x[1]"] == {
+        "min": float(x1.min()),
+        "max": float(x1.max()),
+        "mean": float(x1.mean()),
+        "final": float(x1[-1]),
+        "rms": float(np.sqrt(np.mean(x1**2))),
+    }
     assert k["signals"]["tiny.x[1]"]["final"] == pytest.approx(0.2, rel=1e-12)  # x' = k u = 2 for 0.1 s
 
 
 def test_crane_kpis_apply_with_our_plant():
-    r = Result([f"plant.q[{i}]" for i in range(1, 8)], T50, np.column_stack([_swing(-0.3)] * 7),
-               outputs=[f"plant.q[{i}]" for i in range(1, 8)])
+    r = Result(
+        [f"plant.q[{i}]" for i in range(1, 8)],
+        T50,
+        np.column_stack([_swing(-0.3)] * 7),
+        outputs=[f"plant.q[{i}]" for i in range(1, 8)],
+    )
     k = compute_kpis(r)
     assert "signals" not in k and k["stability"] == "stable"
     assert k["stability_fit"]["rate_1_s"] == pytest.approx(-0.3, rel=0.01)

@@ -26,8 +26,10 @@ STATE = "[0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]"
 def _crane(tmp_path, name, rate, duration=3.0, extra=""):
     """Scenario 2's state under the composite law, logged at ``rate`` Hz."""
     p = tmp_path / f"{name}.yaml"
-    p.write_text(f"name: {name}\nsimulation: {{duration: {duration}}}\ninitial_state: {{q: {STATE}}}\n"
-                 f"controller: {{name: composite}}\nlogging: {{rate: {rate}}}\n{extra}")
+    p.write_text(
+        f"name: {name}\nsimulation: {{duration: {duration}}}\ninitial_state: {{q: {STATE}}}\n"
+        f"controller: {{name: composite}}\nlogging: {{rate: {rate}}}\n{extra}"
+    )
     return p
 
 
@@ -53,14 +55,17 @@ def _clock_system(fail_at=None):
 def test_a_tap_sees_every_step_whatever_the_record(chunk):
     m = Master(_clock_system(), step=0.01, log_every=25)
     chunks = []
-    tap = Tap([m.names.index("clock.sq"), m.names.index("clock.t")],
-              lambda t, rows: chunks.append((t.copy(), rows.copy())), chunk=chunk)
+    tap = Tap(
+        [m.names.index("clock.sq"), m.names.index("clock.t")],
+        lambda t, rows: chunks.append((t.copy(), rows.copy())),
+        chunk=chunk,
+    )
     m.taps.append(tap)
     r = m.run(n_steps=100)
-    assert r.time.size == 5                                    # the record: every 25th step
+    assert r.time.size == 5  # the record: every 25th step
     t = np.concatenate([c[0] for c in chunks])
     rows = np.concatenate([c[1] for c in chunks])
-    np.testing.assert_array_equal(t, 0.01 * np.arange(101))    # the tap: every step, in order, once
+    np.testing.assert_array_equal(t, 0.01 * np.arange(101))  # the tap: every step, in order, once
     np.testing.assert_array_equal(rows, np.column_stack((t * t, t)))
     assert all(c[0].size == chunk for c in chunks[:-1]) and tap.n == 0
 
@@ -71,8 +76,8 @@ def test_a_tap_is_flushed_when_a_block_fails():
     m.taps.append(Tap([0], lambda t, rows: got.extend(t.tolist()), chunk=8))
     with pytest.raises(errors.CosimError, match="stop here") as info:
         m.run(n_steps=100)
-    assert info.value.result.time.size == 0                    # logging off: no record
-    np.testing.assert_allclose(got, 0.01 * np.arange(37), atol=1e-15)   # every step before the failure
+    assert info.value.result.time.size == 0  # logging off: no record
+    np.testing.assert_allclose(got, 0.01 * np.arange(37), atol=1e-15)  # every step before the failure
 
 
 def test_the_record_grows_in_blocks():
@@ -95,13 +100,13 @@ def test_running_statistics_equal_the_batch_statistics(seed, chunk):
     names = [f"b.y[{i}]" for i in range(1, 7)]
     stats = RunningStatistics(names)
     for lo in range(0, n, chunk):
-        stats.update(x[lo:lo + chunk])
+        stats.update(x[lo : lo + chunk])
     got = stats.as_dict()
     want = signal_statistics(Result(names, np.arange(n, dtype=float), x))
     for name in names:
-        for key in ("min", "max", "final"):                  # exact
+        for key in ("min", "max", "final"):  # exact
             assert got[name][key] == want[name][key]
-        for key in ("mean", "rms"):   # sums of chunk sums: measured <= 4e-15 relative here
+        for key in ("mean", "rms"):  # sums of chunk sums: measured <= 4e-15 relative here
             assert got[name][key] == pytest.approx(want[name][key], rel=1e-12, abs=1e-12)
 
 
@@ -120,18 +125,18 @@ def crane_runs(tmp_path_factory, fmus):
 
 def test_crane_kpis_do_not_depend_on_the_logging_rate(crane_runs):
     k = {rate: _kpis(out) for rate, (_, out) in crane_runs.items()}
-    assert k[50] == k[1000] and k[1] == k[1000] and k[0] == k[1000]   # bit for bit
+    assert k[50] == k[1000] and k[1] == k[1000] and k[0] == k[1000]  # bit for bit
     assert k[1000]["max_motor_force_N"] > 0 and k[1000]["saturated_fraction"] > 0
     assert crane_runs[0][0].result.time.size == 0 and crane_runs[1][0].result.time.size == 4
 
 
 def test_crane_kpis_are_todays_functions_on_a_record_of_every_step(crane_runs):
     outcome, out = crane_runs[1000]
-    assert outcome.result.time.size == 3001                     # the 1 kHz record: every step
+    assert outcome.result.time.size == 3001  # the 1 kHz record: every step
     legacy = Result(outcome.result.names, outcome.result.time, outcome.result.values, outputs=outcome.result.outputs)
     legacy = compute_kpis(legacy)
-    assert legacy == _kpis(out)                                  # bit for bit
-    sparse = crane_runs[1][0].result          # the same functions on the 1 Hz record alone disagree
+    assert legacy == _kpis(out)  # bit for bit
+    sparse = crane_runs[1][0].result  # the same functions on the 1 Hz record alone disagree
     assert compute_kpis(Result(sparse.names, sparse.time, sparse.values, outputs=sparse.outputs)) != legacy
 
 
@@ -152,10 +157,12 @@ def test_generic_statistics_do_not_depend_on_the_logging_rate(tmp_path, tiny_fmu
     ks = {}
     for rate in (100, 10, 0):
         sc = tmp_path / f"g{rate}.yaml"
-        sc.write_text(f"name: generic\nsimulation: {{duration: 2.0, step: 0.01}}\nlogging: {{rate: {rate}}}\n"
-                      "system:\n  remove: [plant, actuator, estimator]\n"
-                      f"  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{k: 2.0}}}}\n"
-                      "events:\n  - {at: 0.0, set: {'tiny.u[1]': 1.0}}\n  - {at: 1.234, set: {'tiny.u[1]': -3.0}}\n")
+        sc.write_text(
+            f"name: generic\nsimulation: {{duration: 2.0, step: 0.01}}\nlogging: {{rate: {rate}}}\n"
+            "system:\n  remove: [plant, actuator, estimator]\n"
+            f"  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{k: 2.0}}}}\n"
+            "events:\n  - {at: 0.0, set: {'tiny.u[1]': 1.0}}\n  - {at: 1.234, set: {'tiny.u[1]': -3.0}}\n"
+        )
         outcome = run_scenario(sc, tmp_path / f"out{rate}")
         ks[rate] = _kpis(tmp_path / f"out{rate}")
         if rate == 100:
@@ -214,7 +221,7 @@ def _traced_peak(tmp_path, name, at):
 
 def test_a_1e9_s_run_without_a_record_holds_little_memory_and_gets_the_kpis(tmp_path, fmus):
     """1e9 s asked (its record alone would be 373 GiB), logging off, a block ends it after 2.5 s."""
-    _stopped_run(tmp_path, "warm", 0.05, 0, 1e9)               # imports and first-use caches, untraced
+    _stopped_run(tmp_path, "warm", 0.05, 0, 1e9)  # imports and first-use caches, untraced
     peak_1, _ = _traced_peak(tmp_path, "one", 1.0)
     peak, outcome = _traced_peak(tmp_path, "long", 2.5)
     assert outcome.result.status == "error" and outcome.result.time.size == 0
@@ -224,9 +231,10 @@ def test_a_1e9_s_run_without_a_record_holds_little_memory_and_gets_the_kpis(tmp_
     assert peak - peak_1 < 3 * 1500 * 15 * 8, (peak, peak_1)
     # the same run logged at every step (10 s asked, stopped at 2.5 s too): today's functions on it
     rec = _stopped_run(tmp_path, "short", 2.5, 1000, 10.0).result
-    assert rec.time.size == 2500                                # steps 0 .. 2.499 s
-    legacy = compute_kpis(Result(rec.names, rec.time, rec.values, status=rec.status, error=rec.error,
-                                 outputs=rec.outputs))
+    assert rec.time.size == 2500  # steps 0 .. 2.499 s
+    legacy = compute_kpis(
+        Result(rec.names, rec.time, rec.values, status=rec.status, error=rec.error, outputs=rec.outputs)
+    )
     assert _kpis(tmp_path / "long") == legacy
 
 
@@ -258,5 +266,5 @@ def test_a_set_without_declared_signals_reads_the_record_one_with_them_every_ste
     rec = FullRateRecorder(m, chunk=8)
     assert rec.names == ["clock.sq"]
     k = compute_kpis(rec.finish(m.run(n_steps=95)))
-    assert k["legacy_rows"] == 11 and k["declared_rows"] == 96      # every 10th step and the last; every step
-    assert seen["declared"] == ["clock.sq"] and k["sq_max"] == pytest.approx(0.95 ** 2, rel=1e-15)
+    assert k["legacy_rows"] == 11 and k["declared_rows"] == 96  # every 10th step and the last; every step
+    assert seen["declared"] == ["clock.sq"] and k["sq_max"] == pytest.approx(0.95**2, rel=1e-15)

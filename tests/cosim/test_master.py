@@ -73,8 +73,11 @@ def test_events_set_unconnected_inputs_and_validate():
     r = Master(System([sink]), 0.01, events=[Event(0.05, "sink.a[2]", 4.0)]).run(n_steps=10)
     np.testing.assert_array_equal(r["sink.b[2]"], [0, 0, 0, 0, 0, 4, 4, 4, 4, 4, 4])
     with pytest.raises(errors.ConnectionError) as info:
-        Master(System([FunctionBlock("sink", 0.01, {"a": 2}, {"b": 2}, lambda t, u: {})]), 0.01,
-               events=[Event(1.0, "sink.zz", 1.0), Event(2.0, "nob.a", 1.0), Event(3.0, "sink.a", [1, 2, 3])])
+        Master(
+            System([FunctionBlock("sink", 0.01, {"a": 2}, {"b": 2}, lambda t, u: {})]),
+            0.01,
+            events=[Event(1.0, "sink.zz", 1.0), Event(2.0, "nob.a", 1.0), Event(3.0, "sink.a", [1, 2, 3])],
+        )
     assert len(info.value.problems) == 3
 
 
@@ -114,7 +117,9 @@ def test_keyboard_interrupt_closes_and_reraises():
 
 
 def test_log_every_keeps_last_point():
-    r = Master(System([FunctionBlock("b", 0.01, {}, {"u": 1}, lambda t, u: {"u": t})]), 0.01, log_every=3).run(n_steps=10)
+    r = Master(System([FunctionBlock("b", 0.01, {}, {"u": 1}, lambda t, u: {"u": t})]), 0.01, log_every=3).run(
+        n_steps=10
+    )
     np.testing.assert_allclose(r.time, [0.0, 0.03, 0.06, 0.09, 0.1])
     assert r.timing.macro_steps == 10
 
@@ -147,8 +152,9 @@ def test_nan_is_named_at_its_producer_before_a_consumer_reads_it():
 
 def test_unconnected_nan_start_is_not_an_error():
     # an input whose start is NaN by design (a block's "nothing connected") is no block's output
-    sink = FunctionBlock("sink", 0.01, {"a": 1}, {"b": 1}, lambda t, u: {"b": 0.0 if u["a"] != u["a"] else 1.0},
-                         start={"a": np.nan})
+    sink = FunctionBlock(
+        "sink", 0.01, {"a": 1}, {"b": 1}, lambda t, u: {"b": 0.0 if u["a"] != u["a"] else 1.0}, start={"a": np.nan}
+    )
     r = Master(System([sink]), 0.01).run(n_steps=3)
     assert r["sink.b"].tolist() == [0.0, 0.0, 0.0, 0.0]
 
@@ -202,8 +208,10 @@ def test_an_observer_that_drives_an_input_is_refused():
     s = System([plant, ctrl], [("plant.x", "ctrl.x"), ("ctrl.u", "plant.u")])
     with pytest.raises(errors.ConnectionError) as info:
         Master(s, 0.01, observers=["ctrl", "nosuch"])
-    assert info.value.problems == ["observer 'ctrl': its outputs drive inputs, so it is in the loop",
-                                   "observer 'nosuch': no such block"]
+    assert info.value.problems == [
+        "observer 'ctrl': its outputs drive inputs, so it is in the loop",
+        "observer 'nosuch': no such block",
+    ]
 
 
 def test_event_with_a_non_finite_value_is_refused_at_set_up():
@@ -256,8 +264,11 @@ def test_the_default_system_runs_as_the_plain_block_loop_bit_for_bit(fmus, remov
     from cosim.assemble import assemble
     from cosim.scenario import parse_scenario
 
-    text = (resources.files("slungload") / "default_scenario.yaml").read_text().replace(
-        "logging: {rate: 50}", "logging: {rate: 1000}")
+    text = (
+        (resources.files("slungload") / "default_scenario.yaml")
+        .read_text()
+        .replace("logging: {rate: 50}", "logging: {rate: 1000}")
+    )
     if remove:
         text += f"system: {{remove: [{', '.join(remove)}]}}\n"
     fast = assemble(parse_scenario(text, "default_scenario.yaml")).master
@@ -273,9 +284,13 @@ def test_an_event_reaches_an_unconnected_input_between_connected_ones():
     them are gathered by slices each step."""
     src = FunctionBlock("src", 0.1, {}, {"a": 1, "b": 1}, lambda t, u: {"a": t, "b": 2 * t})
     seen = []
-    sink = FunctionBlock("sink", 0.1, {"a": 1, "c": 1, "b": 1}, {"s": 1},
-                         lambda t, u: seen.append((u["a"], u["c"], u["b"])) or {"s": 0.0})
-    m = Master(System([src, sink], [("src.a", "sink.a"), ("src.b", "sink.b")]), 0.1,
-               events=[Event(0.2, "sink.c", 7.0)])
+    sink = FunctionBlock(
+        "sink",
+        0.1,
+        {"a": 1, "c": 1, "b": 1},
+        {"s": 1},
+        lambda t, u: seen.append((u["a"], u["c"], u["b"])) or {"s": 0.0},
+    )
+    m = Master(System([src, sink], [("src.a", "sink.a"), ("src.b", "sink.b")]), 0.1, events=[Event(0.2, "sink.c", 7.0)])
     m.run(n_steps=3)
     assert seen == [(0.0, 0.0, 0.0), (0.1, 0.0, 0.2), (0.2, 7.0, 0.4), (0.30000000000000004, 7.0, 0.6000000000000001)]

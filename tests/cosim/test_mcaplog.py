@@ -42,7 +42,7 @@ def test_block_channels_are_ros1_rows_and_other_names_json(tmp_path):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_values_read_back_bit_for_bit(tmp_path, seed):
     rows = _rows(30, seed)
-    rows[3][1][0] = np.nan     # non-finite values are kept too
+    rows[3][1][0] = np.nan  # non-finite values are kept too
     rows[4][1][4] = -np.inf
     _log(tmp_path / "r.mcap", rows)
     log = read_mcap(tmp_path / "r.mcap")
@@ -66,8 +66,9 @@ def test_a_third_party_ros1_decoder_reads_the_same(tmp_path):
     with open(tmp_path / "r.mcap", "rb") as fh:
         reader = make_reader(fh, decoder_factories=[ros1.DecoderFactory()])
         for _, channel, _, msg in reader.iter_decoded_messages(topics=["/plant", "/ctrl"], log_time_order=False):
-            theirs.setdefault(channel.topic, []).append({f: list(getattr(msg, f)) if f == "q" else getattr(msg, f)
-                                                         for f in msg.__slots__})
+            theirs.setdefault(channel.topic, []).append(
+                {f: list(getattr(msg, f)) if f == "q" else getattr(msg, f) for f in msg.__slots__}
+            )
     assert theirs == {k: ours[k] for k in ("/plant", "/ctrl")}
 
 
@@ -75,6 +76,8 @@ def test_a_message_that_does_not_fit_its_schema_is_named(tmp_path):
     _log(tmp_path / "r.mcap", _rows(1))
     with open(tmp_path / "r.mcap", "rb") as fh:
         schema, channel, message = next(iter(make_reader(fh).iter_messages(topics=["/plant"])))
-    with pytest.raises(ValueError, match="channel '/plant': a message of 16 bytes does not match its schema 'cosim/plant'"):
+    with pytest.raises(
+        ValueError, match="channel '/plant': a message of 16 bytes does not match its schema 'cosim/plant'"
+    ):
         decode_message(schema, channel, message.data[:16])
     assert json.loads(json.dumps(decode_message(schema, channel, message.data)))["t"] == 0.0

@@ -39,6 +39,6 @@ def test_a_cold_helper_says_so_and_a_warm_one_is_silent(monkeypatch, tmp_path, f
     assert re.fullmatch(r"building cosim helper fmi2_logger\.c \.\.\. \d+\.\d s\n", err), err
     (built,) = native.cache_dir().glob("fmi2_logger-*.so")
     mtime = built.stat().st_mtime_ns
-    monkeypatch.setattr(native, "_LOADED", {})       # a new process: compiled already
+    monkeypatch.setattr(native, "_LOADED", {})  # a new process: compiled already
     assert native.load_helper("fmi2_logger") is not None
     assert capfd.readouterr() == ("", "") and built.stat().st_mtime_ns == mtime

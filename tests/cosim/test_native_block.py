@@ -34,8 +34,23 @@ def gain_lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     if shutil.which("gcc") is None:
         pytest.skip("gcc is needed to build the native test block")
     out = tmp_path_factory.mktemp("nativeblock") / "gain.so"
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC", "-shared",
-                    str(HERE / "nativeblock" / "gain.c"), "-o", str(out), "-lm"], check=True)
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-O2",
+            "-fPIC",
+            "-shared",
+            str(HERE / "nativeblock" / "gain.c"),
+            "-o",
+            str(out),
+            "-lm",
+        ],
+        check=True,
+    )
     lib = ctypes.CDLL(str(out))
     lib.gain_step.restype = ctypes.c_int
     lib.gain_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
@@ -43,8 +58,12 @@ def gain_lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
 
 
 class _GainCtx(ctypes.Structure):
-    _fields_ = [("g", ctypes.c_double), ("fail_at", ctypes.c_double), ("nan_at", ctypes.c_double),
-                ("calls", ctypes.c_long)]
+    _fields_ = [
+        ("g", ctypes.c_double),
+        ("fail_at", ctypes.c_double),
+        ("nan_at", ctypes.c_double),
+        ("calls", ctypes.c_long),
+    ]
 
 
 class Gain(PythonBlock):
@@ -93,8 +112,10 @@ class Tap:
 
 def _system(fmu, gain_lib, gain=None, a=None, observer_fmu=None):
     """tiny a -> native gain -> a (a loop); optionally a tiny b observing the gain's output."""
-    blocks = [FmuBlock("a", fmu, H, parameters={"k": 2.0, "x0": 1.0, **(a or {})}),
-              Gain("gain", H, gain_lib, **(gain or {}))]
+    blocks = [
+        FmuBlock("a", fmu, H, parameters={"k": 2.0, "x0": 1.0, **(a or {})}),
+        Gain("gain", H, gain_lib, **(gain or {})),
+    ]
     conns = [("a.x", "gain.x"), ("gain.u", "a.u")]
     if observer_fmu is not None:
         blocks.append(FmuBlock("b", observer_fmu, H, parameters={"k": 1.0, "fail_at": 0.25}))
@@ -118,8 +139,15 @@ def _run(path, fmu, gain_lib, n=N, taps=(), listen=False, progress=False, events
         exc = None
     except errors.CosimError as e:
         r, exc = e.result, e
-    return {"m": m, "r": r, "exc": exc, "seen": seen, "taps": taps, "progress": calls,
-            "calls": s.blocks["gain"].ctx.calls}
+    return {
+        "m": m,
+        "r": r,
+        "exc": exc,
+        "seen": seen,
+        "taps": taps,
+        "progress": calls,
+        "calls": s.blocks["gain"].ctx.calls,
+    }
 
 
 @pytest.fixture(params=["fmi2", "fmi3"])
@@ -156,15 +184,17 @@ def test_a_native_block_joins_the_run_and_the_whole_loop_is_one_call(loop_fmu, g
     assert runs["python"]["m"].native_groups == []
     assert runs["per-step"]["m"].native_groups == [["a", "gain"]] == runs["multi-step"]["m"].native_groups
     assert runs["per-step"]["m"].native_steps_done == 0
-    assert runs["multi-step"]["m"].native_steps_done == N   # the last point is the per-step loop's
+    assert runs["multi-step"]["m"].native_steps_done == N  # the last point is the per-step loop's
     assert ref["r"].status == "ok" and ref["calls"] == N + 1
     x = ref["r"]["a.x[1]"]
-    assert np.all(np.isfinite(x)) and np.ptp(x) > 0.1     # the loop moves
+    assert np.all(np.isfinite(x)) and np.ptp(x) > 0.1  # the loop moves
 
 
-@pytest.mark.parametrize("kw", [{"gain": {"fail_at": 0.255}}, {"gain": {"nan_at": 0.3}},
-                                {"a": {"fail_at": 0.25}}, {"a": {"nan_at": 0.3}}],
-                         ids=["native-fails", "native-nan", "fmu-fails", "fmu-nan"])
+@pytest.mark.parametrize(
+    "kw",
+    [{"gain": {"fail_at": 0.255}}, {"gain": {"nan_at": 0.3}}, {"a": {"fail_at": 0.25}}, {"a": {"nan_at": 0.3}}],
+    ids=["native-fails", "native-nan", "fmu-fails", "fmu-nan"],
+)
 def test_a_failure_in_the_middle_of_a_multi_step_call_is_the_per_step_one(loop_fmu, gain_lib, kw):
     runs = {p: _run(p, loop_fmu, gain_lib, taps=[([0, 2], 4)], **kw) for p in PATHS}
     ref = _same(runs)
@@ -192,6 +222,7 @@ def test_a_failing_observer_is_dropped_and_the_multi_step_calls_go_on(loop_fmu, 
 def test_a_termination_request_in_a_multi_step_call(strict_fmus, loop_fmu, gain_lib, fmi):
     """The stair FMU asks to stop at 9 s (FMI 2.0 Discard + fmi2Terminated, FMI 3.0
     terminateSimulation); the loop after it still steps to 9 s, which is the last point."""
+
     def run(path):
         stair = FmuBlock("stair", strict_fmus("stair", fmi), 0.1)
         s = _system(loop_fmu, gain_lib)
@@ -219,7 +250,7 @@ def test_taps_take_every_step_whatever_the_record(loop_fmu, gain_lib):
         t, rows = run["taps"][0].rows()
         assert t.tobytes() == full.time.tobytes(), path
         assert rows.tobytes() == full.values[:, [0, 1]].tobytes(), path
-        assert [len(c[0]) for c in run["taps"][0].chunks] == [7] * 8 + [5]   # 61 points
+        assert [len(c[0]) for c in run["taps"][0].chunks] == [7] * 8 + [5]  # 61 points
         t3, rows3 = run["taps"][1].rows()
         assert rows3[:, 0].tobytes() == full.values[:, 3].tobytes() and len(run["taps"][1].chunks) == 1
     assert len(runs["multi-step"]["r"].time) == N // 5 + 1
@@ -229,8 +260,7 @@ def test_listeners_progress_and_events_between_multi_step_calls(loop_fmu, gain_l
     """A listener (called at each recorded row), progress calls and an event on the gain's
     unconnected input: each is Python between two C calls, all as on the per-step path."""
     ev = [Event(0.2, "gain.c", -1.0), Event(0.41, "gain.c", 2.0)]
-    runs = {p: _run(p, loop_fmu, gain_lib, n=400, listen=True, progress=True, events=ev, log_every=3)
-            for p in PATHS}
+    runs = {p: _run(p, loop_fmu, gain_lib, n=400, listen=True, progress=True, events=ev, log_every=3) for p in PATHS}
     ref = _same(runs)
     for path in ("per-step", "multi-step"):
         run = runs[path]
@@ -238,13 +268,14 @@ def test_listeners_progress_and_events_between_multi_step_calls(loop_fmu, gain_l
         assert [s[0] for s in run["seen"]] == [s[0] for s in ref["seen"]] == ref["r"].time.tolist()
         assert all(a[1].tobytes() == b[1].tobytes() for a, b in zip(run["seen"], ref["seen"]))
     assert runs["multi-step"]["m"].native_steps_done > 0.9 * 400
-    c = ref["r"]["gain.c"]   # rows at 0, 0.03, ...: 0.3 before 0.2 s, -1 from 0.21 s, 2 from 0.42 s
+    c = ref["r"]["gain.c"]  # rows at 0, 0.03, ...: 0.3 before 0.2 s, -1 from 0.21 s, 2 from 0.42 s
     assert c[6] == 0.3 and c[7] == -1.0 and c[13] == -1.0 and c[14] == 2.0
 
 
 def test_a_failing_native_observer_leaves_the_run_and_the_other_native_block_goes_on(loop_fmu, gain_lib):
     """A second native block watches a's state (an observer, listed before the loop's gain) and
     fails at 0.25 s: dropped, its outputs NaN, the loop's gain still called in C every step."""
+
     def run(path):
         a = FmuBlock("a", loop_fmu, H, parameters={"k": 2.0, "x0": 1.0})
         watch, gain = Gain("watch", H, gain_lib, fail_at=0.25), Gain("gain", H, gain_lib)
@@ -289,10 +320,10 @@ class SwappingTap(Tap):
     def __init__(self, indices, chunk, fresh=np.zeros_like):
         super().__init__(indices, chunk)
         self.fresh = fresh
-        self.handed: list[tuple[np.ndarray, np.ndarray]] = []   # kept alive
+        self.handed: list[tuple[np.ndarray, np.ndarray]] = []  # kept alive
 
     def flush(self):
-        self.chunks.append((self.t[: self.n], self.buf[: self.n]))   # handed over, not copied
+        self.chunks.append((self.t[: self.n], self.buf[: self.n]))  # handed over, not copied
         self.handed.append((self.t, self.buf))
         self.buf, self.t = self.fresh(self.buf), np.zeros_like(self.t)
         self.n = 0
@@ -329,11 +360,13 @@ def test_a_flush_that_takes_arrays_of_another_kind_is_the_same_error_on_every_pa
         with pytest.raises(errors.TapError) as info:
             _tap_run(path, loop_fmu, gain_lib, tap)
         messages[path] = str(info.value)
-        assert len(info.value.result.time) == 8 and len(tap.chunks) == 2, path   # failed at step 8, before its row
+        assert len(info.value.result.time) == 8 and len(tap.chunks) == 2, path  # failed at step 8, before its row
     assert len(set(messages.values())) == 1
-    assert messages["python"] == ("tap 0 (SwappingTap): its flush replaced 'buf' (float64 array of shape (8, 2), "
-                                  "C-contiguous) by float64 array of shape (8, 3), C-contiguous: fresh arrays must "
-                                  "have the shape, dtype and layout of the first")
+    assert messages["python"] == (
+        "tap 0 (SwappingTap): its flush replaced 'buf' (float64 array of shape (8, 2), "
+        "C-contiguous) by float64 array of shape (8, 3), C-contiguous: fresh arrays must "
+        "have the shape, dtype and layout of the first"
+    )
 
 
 class GuardedTap(Tap):
@@ -343,12 +376,12 @@ class GuardedTap(Tap):
 
     def __init__(self, indices, chunk, t_dtype=np.float64):
         super().__init__(indices, chunk)
-        self.big_buf = np.zeros((chunk + N + 16, len(self.indices)))   # room for every row of a run
+        self.big_buf = np.zeros((chunk + N + 16, len(self.indices)))  # room for every row of a run
         self.big_t = np.zeros(2 * (chunk + N + 16), dtype=t_dtype)
         self.buf, self.t = self.big_buf[:chunk], self.big_t[:chunk]
 
     def guards_clean(self):
-        return not self.big_buf[len(self.t):].any() and not self.big_t[len(self.t):].any()
+        return not self.big_buf[len(self.t) :].any() and not self.big_t[len(self.t) :].any()
 
 
 def test_a_tap_with_a_float32_time_column_is_written_as_on_the_per_step_path(loop_fmu, gain_lib):
@@ -380,11 +413,13 @@ def test_a_tap_that_does_not_reset_its_count_is_an_error_not_a_write_past_its_bu
             _tap_run(path, loop_fmu, gain_lib, tap)
             outcome[path] = "ran"
         except IndexError as exc:
-            assert isinstance(exc, errors.TapError) and len(exc.result.time) == 8, path   # steps 0 .. 7
+            assert isinstance(exc, errors.TapError) and len(exc.result.time) == 8, path  # steps 0 .. 7
             outcome[path] = str(exc)
         assert tap.guards_clean(), f"{path}: written past the tap's arrays"
-    assert outcome == {p: "tap 0 (NoResetTap): its count n = 8 is not in 0 .. 7: its flush() must hand the rows "
-                          "on and reset n to 0" for p in PATHS}
+    assert outcome == {
+        p: "tap 0 (NoResetTap): its count n = 8 is not in 0 .. 7: its flush() must hand the rows on and reset n to 0"
+        for p in PATHS
+    }
 
 
 def test_a_tap_of_a_negative_index_takes_the_same_signal_on_every_path(loop_fmu, gain_lib):
@@ -392,7 +427,7 @@ def test_a_tap_of_a_negative_index_takes_the_same_signal_on_every_path(loop_fmu,
     indices resolved when the run starts)."""
     taps = {p: _tap_run(p, loop_fmu, gain_lib, Tap([-1], 8)) for p in PATHS}
     _, ref_rows = taps["python"].rows()
-    assert len(ref_rows) == N + 1 and np.all(ref_rows == ref_rows[0]) and ref_rows[0, 0] == 0.3   # gain.c
+    assert len(ref_rows) == N + 1 and np.all(ref_rows == ref_rows[0]) and ref_rows[0, 0] == 0.3  # gain.c
     for path in ("per-step", "multi-step"):
         _, rows = taps[path].rows()
         assert rows.tobytes() == ref_rows.tobytes(), path
@@ -412,7 +447,8 @@ def test_taps_out_of_range_or_of_the_wrong_shape_are_refused_before_the_run(loop
         f"tap 0 (Tap): index {n} is out of range: the master has {n} signals (indices -{n} .. {n - 1})",
         f"tap 0 (Tap): index {-n - 1} is out of range: the master has {n} signals (indices -{n} .. {n - 1})",
         "tap 1 (Tap): 'buf' must be an array of shape (8, 2) (len(t), len(indices)), got float64 array of "
-        "shape (8, 3), C-contiguous"]
+        "shape (8, 3), C-contiguous",
+    ]
     assert m.system.blocks["gain"].ctx.calls == 0 and not hasattr(info.value, "result")
 
 
@@ -442,11 +478,11 @@ def test_a_tap_that_fails_to_flush_does_not_skip_closing_the_blocks_nor_hide_the
     m.native, m.native_steps = path != "python", path == "multi-step"
     listener = ClosingListener()
     m.listeners.append(listener)
-    m.taps.append(FailingFlushTap([0], 1000))      # never full: flushed only at the end
+    m.taps.append(FailingFlushTap([0], 1000))  # never full: flushed only at the end
     with pytest.raises(errors.StepError) as info:
         m.run(n_steps=N)
     assert listener.closed == ("error", str(info.value))
-    assert len(info.value.result.time) == 26                      # its partial record
+    assert len(info.value.result.time) == 26  # its partial record
     assert info.value.__notes__ == ["tap 0 (FailingFlushTap): its flush failed too: OSError: no space left on device"]
 
 
@@ -477,10 +513,12 @@ def test_a_signal_ends_a_long_listener_free_multi_step_run_promptly(loop_fmu, ga
 
     from cosim.master import SIGNAL_EVERY
 
-    h = 2.0**-7   # exact: the FMU's own sum of steps stays on t0 + k*h however long the run
-    s = System([FmuBlock("a", loop_fmu, h, parameters={"k": 2.0, "x0": 1.0}), Gain("gain", h, gain_lib)],
-               [("a.x", "gain.x"), ("gain.u", "a.u")])
-    m = Master(s, h, log_every=10**5)   # a record block of 4096 rows: never full before the end
+    h = 2.0**-7  # exact: the FMU's own sum of steps stays on t0 + k*h however long the run
+    s = System(
+        [FmuBlock("a", loop_fmu, h, parameters={"k": 2.0, "x0": 1.0}), Gain("gain", h, gain_lib)],
+        [("a.x", "gain.x"), ("gain.u", "a.u")],
+    )
+    m = Master(s, h, log_every=10**5)  # a record block of 4096 rows: never full before the end
 
     def interrupt(signum, frame):
         raise KeyboardInterrupt
@@ -490,7 +528,7 @@ def test_a_signal_ends_a_long_listener_free_multi_step_run_promptly(loop_fmu, ga
     t0 = time.perf_counter()
     try:
         with pytest.raises(KeyboardInterrupt) as info:
-            m.run(n_steps=10**9)     # several minutes in one C call
+            m.run(n_steps=10**9)  # several minutes in one C call
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
@@ -525,7 +563,7 @@ def test_an_interrupt_right_after_a_multi_step_call_keeps_its_tap_rows_and_recor
         m.run(n_steps=N)
     r = info.value.result
     t, rows = tap.rows()
-    assert calls == [0, 0, 0] and len(t) == 24             # three calls, each up to a full tap
+    assert calls == [0, 0, 0] and len(t) == 24  # three calls, each up to a full tap
     assert t.tobytes() == (np.arange(24) * H).tobytes() and r.time.tobytes() == t.tobytes()
     assert rows.tobytes() == r.values[:, :2].tobytes()
 
@@ -539,12 +577,19 @@ class _ReturningGain(Gain):
 def test_a_native_failed_that_returns_is_a_step_error_naming_the_block_and_the_code(loop_fmu, gain_lib, path):
     """The compiled paths raise a StepError naming the block and its code when the block's
     native_failed() returns instead of raising (not an AttributeError of an FMU's get_failed)."""
-    s = System([FmuBlock("a", loop_fmu, H, parameters={"k": 2.0, "x0": 1.0}),
-                _ReturningGain("gain", H, gain_lib, fail_at=0.255)], [("a.x", "gain.x"), ("gain.u", "a.u")])
+    s = System(
+        [
+            FmuBlock("a", loop_fmu, H, parameters={"k": 2.0, "x0": 1.0}),
+            _ReturningGain("gain", H, gain_lib, fail_at=0.255),
+        ],
+        [("a.x", "gain.x"), ("gain.u", "a.u")],
+    )
     m = Master(s, H)
     m.native, m.native_steps = True, path == "multi-step"
     with pytest.raises(errors.StepError) as info:
         m.run(n_steps=N)
-    assert str(info.value) == ("t = 0.26 s: block 'gain' failed: its native step returned code 7 (and its "
-                               "native_failed() returned instead of raising the error)")
+    assert str(info.value) == (
+        "t = 0.26 s: block 'gain' failed: its native step returned code 7 (and its "
+        "native_failed() returned instead of raising the error)"
+    )
     assert len(info.value.result.time) == 26

@@ -18,27 +18,50 @@ NON_FINITE = [float("nan"), math.inf, -math.inf, np.float64("nan"), np.float32("
 
 def _strict(text: str):
     """Parse ``text`` as RFC 8259 JSON: the NaN / Infinity tokens Python's json accepts are refused."""
+
     def refuse(token: str):
         raise ValueError(f"non-standard JSON token {token}")
+
     return json.loads(text, parse_constant=refuse)
 
 
 @pytest.mark.parametrize("x", NON_FINITE, ids=repr)
 def test_a_non_finite_number_is_none_wherever_it_sits(x):
     data = {"top": x, "list": [1.0, x], "tuple": (x,), "array": np.array([2.0, x]), 7: {"deep": [x]}}
-    assert json_safe(data) == {"top": None, "list": [1.0, None], "tuple": [None], "array": [2.0, None],
-                               "7": {"deep": [None]}}
+    assert json_safe(data) == {
+        "top": None,
+        "list": [1.0, None],
+        "tuple": [None],
+        "array": [2.0, None],
+        "7": {"deep": [None]},
+    }
 
 
 def test_finite_numbers_and_other_values_are_kept_exactly():
-    x = 0.1 + 0.2   # 0.30000000000000004: the last bit must survive
-    data = {"f": x, "f32": np.float32(1.5), "i": np.int64(-3), "b": np.bool_(False), "s": "nan", "n": None,
-            "tiny": 5e-324, "big": 1.7976931348623157e308}
+    x = 0.1 + 0.2  # 0.30000000000000004: the last bit must survive
+    data = {
+        "f": x,
+        "f32": np.float32(1.5),
+        "i": np.int64(-3),
+        "b": np.bool_(False),
+        "s": "nan",
+        "n": None,
+        "tiny": 5e-324,
+        "big": 1.7976931348623157e308,
+    }
     got = json_safe(data)
-    assert got == {"f": x, "f32": 1.5, "i": -3, "b": False, "s": "nan", "n": None, "tiny": 5e-324,
-                   "big": 1.7976931348623157e308}
+    assert got == {
+        "f": x,
+        "f32": 1.5,
+        "i": -3,
+        "b": False,
+        "s": "nan",
+        "n": None,
+        "tiny": 5e-324,
+        "big": 1.7976931348623157e308,
+    }
     assert type(got["i"]) is int and type(got["b"]) is bool and type(got["f32"]) is float
-    assert _strict(canonical_json(data))["f"] == x   # bit for bit through the text
+    assert _strict(canonical_json(data))["f"] == x  # bit for bit through the text
 
 
 # every writer of JSON text or files goes through the rule

@@ -17,8 +17,14 @@ Q0 = [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
 
 def test_master_matches_fmpy_simulate(plant_fmu):
     start = {f"q_start[{i + 1}]": q for i, q in enumerate(Q0)}
-    ref = fmpy.simulate_fmu(str(plant_fmu), stop_time=0.5, step_size=1e-3, output_interval=1e-3,
-                            start_values=start, output=[f"q[{i}]" for i in range(1, 8)])
+    ref = fmpy.simulate_fmu(
+        str(plant_fmu),
+        stop_time=0.5,
+        step_size=1e-3,
+        output_interval=1e-3,
+        start_values=start,
+        output=[f"q[{i}]" for i in range(1, 8)],
+    )
     plant = FmuBlock("plant", plant_fmu, 1e-3, parameters=start)
     r = Master(System([plant]), 1e-3).run(duration=0.5)
     q = r["plant.q"]

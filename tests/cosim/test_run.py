@@ -51,7 +51,7 @@ def test_run_writes_files_and_a_readable_log(tmp_path):
     np.testing.assert_allclose([m["q"][5] for m in log["/plant"]], outcome.result["plant.q[6]"])
     timing = json.loads((tmp_path / "timing.json").read_text())
     assert timing["macro_steps"] == 2000 and timing["us_per_macro_step"] > 0
-    n_fmus = len(defaults.default_block_names())   # our FMUs in the default system
+    n_fmus = len(defaults.default_block_names())  # our FMUs in the default system
     assert timing["fmu_steps"] == 2000 * n_fmus
     # + the controller at 2 ms and the wind disturbance source at 1 ms
     assert timing["block_steps"] == 2000 * n_fmus + 1000 + 2000
@@ -77,7 +77,10 @@ BASE = "name: t\nsimulation: {duration: 0.2, step: 0.001}\ncontroller: {name: no
 
 
 def test_nan_mid_run_is_named_and_the_log_is_finalized(tmp_path, tiny_fmu):
-    sc = _write(tmp_path, BASE + f"system:\n  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{nan_at: 0.05}}}}\n")
+    sc = _write(
+        tmp_path,
+        BASE + f"system:\n  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{nan_at: 0.05}}}}\n",
+    )
     with pytest.raises(errors.NumericalError, match=r"t = 0.05 s: block 'tiny' output 'x\[1\]'") as info:
         run_scenario(sc, tmp_path / "out")
     assert info.value.outcome.kpis["status"] == "error"
@@ -88,7 +91,10 @@ def test_nan_mid_run_is_named_and_the_log_is_finalized(tmp_path, tiny_fmu):
 
 
 def test_fmu_error_status_mid_run(tmp_path, tiny_fmu):
-    sc = _write(tmp_path, BASE + f"system:\n  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{fail_at: 0.1}}}}\n")
+    sc = _write(
+        tmp_path,
+        BASE + f"system:\n  blocks:\n    tiny: {{fmu: {tiny_fmu}, step: 0.01, parameters: {{fail_at: 0.1}}}}\n",
+    )
     with pytest.raises(errors.StepError, match="failing on purpose"):
         run_scenario(sc, tmp_path / "out")
     assert read_mcap(tmp_path / "out" / "run.mcap")[STATUS_TOPIC][0]["status"] == "error"
@@ -124,16 +130,22 @@ def test_vendor_swap_lists_every_missing_port(tmp_path, tiny_fmu):
 
 def test_vendor_swap_with_mapping_runs(tmp_path, tiny_fmu):
     # a vendor "integrator" stands in for an extra block fed by the plant through a mapping with a scale
-    sc = _write(tmp_path, BASE + "system:\n  blocks:\n"
-                f"    vendor: {{fmu: {tiny_fmu}, step: 0.01, mapping: {{'q6': {{variable: 'u[1]', scale: 2.0}}}}}}\n"
-                "  connections:\n    - {from: 'plant.q[6]', to: vendor.q6}\n")
+    sc = _write(
+        tmp_path,
+        BASE + "system:\n  blocks:\n"
+        f"    vendor: {{fmu: {tiny_fmu}, step: 0.01, mapping: {{'q6': {{variable: 'u[1]', scale: 2.0}}}}}}\n"
+        "  connections:\n    - {from: 'plant.q[6]', to: vendor.q6}\n",
+    )
     out = run_scenario(sc, tmp_path / "out")
     assert out.result.status == "ok" and "vendor.x[1]" in out.result
 
 
 def test_missing_fmu_file_and_unknown_controller_together(tmp_path):
-    sc = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\ncontroller: {name: nobody}\n"
-                "system:\n  blocks:\n    crane: {fmu: nowhere/crane.fmu}\n")
+    sc = _write(
+        tmp_path,
+        "name: t\nsimulation: {duration: 0.1}\ncontroller: {name: nobody}\n"
+        "system:\n  blocks:\n    crane: {fmu: nowhere/crane.fmu}\n",
+    )
     problems = validate_scenarios([sc])[str(sc)]
     assert any("unknown controller 'nobody'" in p for p in problems)
     assert any("crane.fmu: no such file" in p and "key 'system.blocks.crane.fmu'" in p for p in problems)
@@ -181,8 +193,10 @@ def _have(*dists):
     return True
 
 
-@pytest.mark.skipif(not _have("py-crane", "pythonfmu", "component-model", "pint"),
-                    reason="optional extra: pip install py-crane (with pythonfmu, component-model, pint)")
+@pytest.mark.skipif(
+    not _have("py-crane", "pythonfmu", "component-model", "pint"),
+    reason="optional extra: pip install py-crane (with pythonfmu, component-model, pint)",
+)
 def test_vendor_crane_fmu_moves_the_suspension_point(tmp_path):
     outcome = run_scenario(SCENARIOS / "crane_slew.yaml", tmp_path)
     assert outcome.ok, [o.text for o in outcome.expectations]
@@ -192,8 +206,11 @@ def test_vendor_crane_fmu_moves_the_suspension_point(tmp_path):
 
 @pytest.mark.skipif(not _have("py-crane"), reason="optional extra: pip install py-crane")
 def test_vendor_crane_needs_execution_tool_is_reported(tmp_path):
-    sc = _write(tmp_path, "name: t\nsimulation: {duration: 0.1}\nsystem:\n  blocks:\n"
-                "    crane: {fmu: 'dist:py-crane/examples/MobileCrane.fmu', step: 0.01}\n")
+    sc = _write(
+        tmp_path,
+        "name: t\nsimulation: {duration: 0.1}\nsystem:\n  blocks:\n"
+        "    crane: {fmu: 'dist:py-crane/examples/MobileCrane.fmu', step: 0.01}\n",
+    )
     problems = validate_scenarios([sc])[str(sc)]
     assert any("needsExecutionTool" in p for p in problems)
 
@@ -234,8 +251,13 @@ def test_sigint_during_a_cli_run_leaves_readable_files(tmp_path):
     sc = _write(tmp_path, "name: long\nsimulation: {duration: 600.0, step: 0.001}\ncontroller: {name: none}\n")
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
-    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(sc), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cosim.cli", "run", str(sc), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     deadline = time.monotonic() + 60
     while not (out / "run.mcap.partial").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -259,7 +281,8 @@ def test_boolean_ports_are_written_and_read(tmp_path, fmus):
         "controller: {name: none}\n"
         "events:\n"
         "  - {at: 0.05, set: {'actuator.motor_ok[1]': 0, 'actuator.motor_ok[2]': 0}}\n"
-        "logging: {rate: 1000}\n")
+        "logging: {rate: 1000}\n"
+    )
     outcome = run_scenario(sc, tmp_path / "out")
     lost = outcome.result["actuator.span_lost"]
     t = outcome.result.time
@@ -284,10 +307,13 @@ def test_run_writes_plots(tmp_path):
 
 def test_without_the_actuator_the_controller_drives_the_plant(tmp_path):
     # the default is an ideal actuator: the law's u / saturated inputs stay at their NaN start
-    sc = _write(tmp_path, "name: noact\nsimulation: {duration: 1.0, step: 0.001}\n"
-                "system: {remove: [actuator, estimator]}\n"
-                "initial_state: {q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]}\n"
-                "controller: {name: composite, gains: {preset: sim-fl}}\nlogging: {rate: 50}\n")
+    sc = _write(
+        tmp_path,
+        "name: noact\nsimulation: {duration: 1.0, step: 0.001}\n"
+        "system: {remove: [actuator, estimator]}\n"
+        "initial_state: {q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]}\n"
+        "controller: {name: composite, gains: {preset: sim-fl}}\nlogging: {rate: 50}\n",
+    )
     out = run_scenario(sc, tmp_path / "out")
     assert out.result.status == "ok" and out.kpis["status"] == "ok"
     assert np.isnan(out.result["controller.u"]).all() and np.isnan(out.result["controller.saturated"]).all()
@@ -317,6 +343,8 @@ def test_an_estimator_outside_the_loop_that_fails_is_recorded_and_the_run_goes_o
 def test_the_estimator_is_an_observer_only_out_of_the_loop(tmp_path, feedback, observers):
     from cosim.assemble import assemble
 
-    sc = _write(tmp_path, f"name: o\nsimulation: {{duration: 0.01}}\nsystem: {{feedback: {feedback}}}\n"
-                "controller: {name: composite}\n")
+    sc = _write(
+        tmp_path,
+        f"name: o\nsimulation: {{duration: 0.01}}\nsystem: {{feedback: {feedback}}}\ncontroller: {{name: composite}}\n",
+    )
     assert assemble(load_scenario(sc)).master.observers == observers

@@ -50,20 +50,38 @@ def test_malformed_yaml_names_the_line():
 @pytest.mark.parametrize(
     "text, fragment",
     [
-        ("name: x\nsimulation: {duration: 1, speed: 3}\n", "s.yaml:2: key 'simulation.speed': unknown key (expected one of: duration, step, t0)"),
-        ("name: x\nsimulation: {duration: fast}\n", "s.yaml:2: key 'simulation.duration': expected number, got str 'fast'"),
+        (
+            "name: x\nsimulation: {duration: 1, speed: 3}\n",
+            "s.yaml:2: key 'simulation.speed': unknown key (expected one of: duration, step, t0)",
+        ),
+        (
+            "name: x\nsimulation: {duration: fast}\n",
+            "s.yaml:2: key 'simulation.duration': expected number, got str 'fast'",
+        ),
         ("name: x\n", "s.yaml:1: key '<top>': 'simulation' is required"),
-        ("name: x\nsimulation: {duration: 1}\nevents:\n  - {at: 1, set: {motor: 0}}\n", "s.yaml:4: key 'events[0].set.motor': expected 'block.port'"),
-        ("name: x\nsimulation: {duration: 1}\ndisturbances:\n  - {body: load, profile: sky, value: 1}\n",
-         "s.yaml:4: key 'disturbances[0].profile': expected one of constant, step, ramp, got 'sky'"),
-        ("name: x\nsimulation: {duration: 1}\ndisturbances:\n  - {body: load, port: plant.F_x, profile: step, value: 1}\n",
-         "give exactly one of: body, port"),
-        ("name: x\nsimulation: {duration: 1}\nexpect:\n  - {signal: 'plant.q[1]'}\n", "give at least one of: lt, le, gt, ge, eq"),
+        (
+            "name: x\nsimulation: {duration: 1}\nevents:\n  - {at: 1, set: {motor: 0}}\n",
+            "s.yaml:4: key 'events[0].set.motor': expected 'block.port'",
+        ),
+        (
+            "name: x\nsimulation: {duration: 1}\ndisturbances:\n  - {body: load, profile: sky, value: 1}\n",
+            "s.yaml:4: key 'disturbances[0].profile': expected one of constant, step, ramp, got 'sky'",
+        ),
+        (
+            "name: x\nsimulation: {duration: 1}\ndisturbances:\n  - {body: load, port: plant.F_x, profile: step, value: 1}\n",
+            "give exactly one of: body, port",
+        ),
+        (
+            "name: x\nsimulation: {duration: 1}\nexpect:\n  - {signal: 'plant.q[1]'}\n",
+            "give at least one of: lt, le, gt, ge, eq",
+        ),
         ("name: x\nname: y\nsimulation: {duration: 1}\n", "s.yaml:2: key 'name': duplicate key"),
         ("- just\n- a list\n", "must be a mapping"),
         ("name: x\nsimulation: {duration: '1e3'}\n", "YAML read '1e3' as a string, not a number"),
-        ("name: x\nsimulation: {duration: 1}\nparameters: {plant.m_load: .inf}\n",
-         "s.yaml:3: key 'parameters.plant.m_load': inf is not a finite number"),
+        (
+            "name: x\nsimulation: {duration: 1}\nparameters: {plant.m_load: .inf}\n",
+            "s.yaml:3: key 'parameters.plant.m_load': inf is not a finite number",
+        ),
     ],
 )
 def test_each_problem_is_located(text, fragment):
@@ -101,8 +119,14 @@ def test_yaml_1_2_exponents_are_numbers():
 class _Sections:
     """A default system that owns two top-level scenario sections."""
 
-    SCENARIO_SECTIONS = {"vendor": {"type": "object", "properties": {"tag": {"type": "string"}},
-                                    "required": ["tag"], "additionalProperties": False}}
+    SCENARIO_SECTIONS = {
+        "vendor": {
+            "type": "object",
+            "properties": {"tag": {"type": "string"}},
+            "required": ["tag"],
+            "additionalProperties": False,
+        }
+    }
 
 
 def test_an_applications_section_is_validated_with_file_line_and_key(monkeypatch):
@@ -112,8 +136,10 @@ def test_an_applications_section_is_validated_with_file_line_and_key(monkeypatch
     parse_scenario("name: s\nsimulation: {duration: 1}\nvendor: {tag: a}\n", "s.yaml")
     with pytest.raises(errors.ScenarioError) as info:
         parse_scenario("name: s\nsimulation: {duration: 1}\nvendor:\n  tag: 3\n  extra: 1\n", "s.yaml")
-    assert info.value.problems == ["s.yaml:4: key 'vendor.tag': expected string, got int 3",
-                                   "s.yaml:5: key 'vendor.extra': unknown key (expected one of: tag)"]
+    assert info.value.problems == [
+        "s.yaml:4: key 'vendor.tag': expected string, got int 3",
+        "s.yaml:5: key 'vendor.extra': unknown key (expected one of: tag)",
+    ]
 
 
 def test_without_the_application_its_section_is_an_unknown_key(monkeypatch):
@@ -135,5 +161,7 @@ def test_a_section_may_not_replace_a_core_key(monkeypatch):
     monkeypatch.setattr(plugins, "default_system", lambda: Clash())
     with pytest.raises(errors.CosimError) as info:
         scenario_schema()
-    assert info.value.problems == ["section 'simulation': a core scenario key of the engine",
-                                   "section 'notes': its schema must be a mapping, got list"]
+    assert info.value.problems == [
+        "section 'simulation': a core scenario key of the engine",
+        "section 'notes': its schema must be a mapping, got list",
+    ]

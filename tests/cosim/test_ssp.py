@@ -19,15 +19,22 @@ from cosim.ssp_export import export_ssp
 from cosim.ssp_system import assemble_ssp
 from cosim.system import System
 
-NS = ('xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
-      'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
-      'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"')
+NS = (
+    'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+    'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+    'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+)
 
 Q0 = [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
 
 
-def _ssd(components: str, connections: str = "", units: str = "", extra_system: str = "",
-         experiment: str = '<ssd:DefaultExperiment startTime="0" stopTime="0.2"/>') -> str:
+def _ssd(
+    components: str,
+    connections: str = "",
+    units: str = "",
+    extra_system: str = "",
+    experiment: str = '<ssd:DefaultExperiment startTime="0" stopTime="0.2"/>',
+) -> str:
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription {NS} version="1.0" name="small">
   <ssd:System name="small">
@@ -73,7 +80,7 @@ ACTUATOR = """      <ssd:Component name="actuator" source="resources/actuator_pl
       </ssd:Component>"""
 
 ACT_SSV = f"""<?xml version="1.0" encoding="UTF-8"?>
-<ssv:ParameterSet {NS.split(' ', 2)[2]} xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="act">
+<ssv:ParameterSet {NS.split(" ", 2)[2]} xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="act">
   <ssv:Parameters>
     <ssv:Parameter name="u_cmd[1]"><ssv:Real value="2.5"/></ssv:Parameter>
     <ssv:Parameter name="u_cmd[2]"><ssv:Real value="-1.5"/></ssv:Parameter>
@@ -132,15 +139,18 @@ def test_small_ssp_maps_components_parameters_units_and_transformations(tmp_path
     folder = _folder(tmp_path, fmus, _ssd(PLANT + "\n" + ACTUATOR, CONNECT, CM))
     ssp = _zip(folder, tmp_path / "small.ssp")
     asm = assemble_ssp(ssp)
-    assert asm.step == 1e-3 and asm.n_steps == 200       # default base step; stopTime 0.2 s
+    assert asm.step == 1e-3 and asm.n_steps == 200  # default base step; stopTime 0.2 s
     plant, act = asm.system.blocks["plant"], asm.system.blocks["actuator"]
     # 60 cm -> 0.6 m (SSD unit cm = 0.01 m); parameters without a unit are taken as given
     assert plant.parameters == {"L1": 60 * 0.01, "q_start[1]": 0.2, "q_start[2]": -0.1}
     assert act.parameters == {"mode": 1.0}
     # bound values of unconnected inputs are held by a source block, after the SSD's connections
-    assert asm.system.connections == [("actuator.u[1]", "plant.F_x"), ("actuator.u[2]", "plant.F_y"),
-                                      ("ssp_start_actuator.v1", "actuator.u_cmd[1]"),
-                                      ("ssp_start_actuator.v2", "actuator.u_cmd[2]")]
+    assert asm.system.connections == [
+        ("actuator.u[1]", "plant.F_x"),
+        ("actuator.u[2]", "plant.F_y"),
+        ("ssp_start_actuator.v1", "actuator.u_cmd[1]"),
+        ("ssp_start_actuator.v2", "actuator.u_cmd[2]"),
+    ]
     # end = 2 * start + 0.5 becomes the input mapping ours = 0.5 * vendor - 0.25
     pm = plant.mapping["F_y"]
     assert (pm.variable, pm.scale, pm.offset) == ("F_y", 0.5, -0.25)
@@ -148,10 +158,10 @@ def test_small_ssp_maps_components_parameters_units_and_transformations(tmp_path
 
     # the same system by hand: the transformation as a gain block, the parameters set directly
     want = _by_hand(fmus, lambda x: 2.0 * x + 0.5)
-    assert abs(want["lt.y"][-1] - (2.0 * -1.5 + 0.5)) < 1e-9       # the realized wrench drives it
+    assert abs(want["lt.y"][-1] - (2.0 * -1.5 + 0.5)) < 1e-9  # the realized wrench drives it
     np.testing.assert_array_equal(got["actuator.u"], want["actuator.u"])
     np.testing.assert_array_equal(_q(got), _q(want))
-    assert _q(got)[0, 0] == 0.2 and np.ptp(_q(got)[:, 0]) > 1e-3   # it swings from the bound start
+    assert _q(got)[0, 0] == 0.2 and np.ptp(_q(got)[:, 0]) > 1e-3  # it swings from the bound start
 
 
 def test_linear_transformation_applies_after_the_unit_conversion(tmp_path, fmus):
@@ -159,16 +169,19 @@ def test_linear_transformation_applies_after_the_unit_conversion(tmp_path, fmus)
     ``end = factor * start_in_end_unit + offset``. u[2] in kN (our actuator declares no unit)
     drives F_y in N: -1.5 kN is -1500 N, and 0.002 * -1500 + 0.5 = -2.5 N (the other order would
     give 1000 * (0.002 * -1.5 + 0.5) = 497 N)."""
-    act = ACTUATOR.replace('<ssd:Connector name="u[2]" kind="output"><ssc:Real/>',
-                           '<ssd:Connector name="u[2]" kind="output"><ssc:Real unit="kN"/>')
+    act = ACTUATOR.replace(
+        '<ssd:Connector name="u[2]" kind="output"><ssc:Real/>',
+        '<ssd:Connector name="u[2]" kind="output"><ssc:Real unit="kN"/>',
+    )
     conns = CONNECT.replace('factor="2" offset="0.5"', 'factor="0.002" offset="0.5"')
-    kn = CM.replace("</ssd:Units>", '<ssc:Unit name="kN"><ssc:BaseUnit kg="1" m="1" s="-2" factor="1000"/></ssc:Unit>'
-                                    "</ssd:Units>")
+    kn = CM.replace(
+        "</ssd:Units>", '<ssc:Unit name="kN"><ssc:BaseUnit kg="1" m="1" s="-2" factor="1000"/></ssc:Unit></ssd:Units>'
+    )
     asm = assemble_ssp(_folder(tmp_path, fmus, _ssd(PLANT + "\n" + act, conns, kn)) / "SystemStructure.ssd")
     pm = asm.system.blocks["plant"].mapping["F_y"]
     # start [kN] = 0.001 * end [N] converted, then the transformation inverted: (0.001 / 0.002, -0.001 * 0.5 / 0.002)
     assert (pm.scale, pm.offset) == (0.001 / 0.002, -0.001 * 0.5 / 0.002)
-    assert (-1.5 - pm.offset) / pm.scale == pytest.approx(-2.5, rel=1e-15)   # what F_y receives for -1.5 kN
+    assert (-1.5 - pm.offset) / pm.scale == pytest.approx(-2.5, rel=1e-15)  # what F_y receives for -1.5 kN
     assert any("converted from 'kN' to 'N', then LinearTransformation factor 0.002, offset 0.5" in n for n in asm.notes)
     got = asm.master.run(n_steps=asm.n_steps)
 
@@ -190,17 +203,28 @@ def test_plain_ssd_reads_its_fmus_beside_it(tmp_path, fmus):
 
 
 def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus):
-    bad_plant = PLANT.replace('<ssv:Real value="60" unit="cm"/>', '<ssv:Real value="60" unit="s"/>') \
-                     .replace('name="q_start[1]"><ssv:Real value="0.2"/>', 'name="q_nope"><ssv:Real value="0.2"/>')
-    comps = (bad_plant + "\n" + ACTUATOR + "\n"
-             + '      <ssd:Component name="ghost" source="resources/ghost.fmu"/>\n'
-             + '      <ssd:Component name="far" source="/etc/far.fmu"/>\n'
-             + '      <ssd:Component name="a.b" source="resources/plant.fmu"/>\n'
-             + '      <ssd:System name="inner"/>')
-    conns = CONNECT + """
+    bad_plant = PLANT.replace('<ssv:Real value="60" unit="cm"/>', '<ssv:Real value="60" unit="s"/>').replace(
+        'name="q_start[1]"><ssv:Real value="0.2"/>', 'name="q_nope"><ssv:Real value="0.2"/>'
+    )
+    comps = (
+        bad_plant
+        + "\n"
+        + ACTUATOR
+        + "\n"
+        + '      <ssd:Component name="ghost" source="resources/ghost.fmu"/>\n'
+        + '      <ssd:Component name="far" source="/etc/far.fmu"/>\n'
+        + '      <ssd:Component name="a.b" source="resources/plant.fmu"/>\n'
+        + '      <ssd:System name="inner"/>'
+    )
+    conns = (
+        CONNECT
+        + """
       <ssd:Connection startElement="crane" startConnector="y" endElement="plant" endConnector="F_x"/>
       <ssd:Connection startElement="actuator" startConnector="u[3]" endElement="plant" endConnector="q[1]"/>"""
-    folder = _folder(tmp_path, fmus, _ssd(comps, conns, '<ssd:Units><ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>'))
+    )
+    folder = _folder(
+        tmp_path, fmus, _ssd(comps, conns, '<ssd:Units><ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>')
+    )
     ssp = _zip(folder, tmp_path / "bad.ssp", drop=("resources/ghost.fmu",))
     with pytest.raises(errors.ScenarioError) as ei:
         load_ssp(ssp)
@@ -213,8 +237,15 @@ def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus
     assert "startElement 'crane' is no component of the system (components: plant, actuator, ghost, far, a.b)" in text
     assert "component 'actuator' declares no connector 'u[3]'" in text
     # the mapping stage: the problems of a readable file against its FMUs
-    folder2 = _folder(tmp_path / "b", fmus, _ssd(bad_plant + "\n" + ACTUATOR, CONNECT,
-                                                 '<ssd:Units><ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>'))
+    folder2 = _folder(
+        tmp_path / "b",
+        fmus,
+        _ssd(
+            bad_plant + "\n" + ACTUATOR,
+            CONNECT,
+            '<ssd:Units><ssc:Unit name="s"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>',
+        ),
+    )
     with pytest.raises(errors.ScenarioError) as ei:
         assemble_ssp(folder2 / "SystemStructure.ssd")
     text = "\n".join(ei.value.problems)
@@ -222,16 +253,27 @@ def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus
     assert "parameter 'q_nope': component 'plant': the FMU plant.fmu has no variable 'q_nope'" in text
 
 
-@pytest.mark.parametrize("snippet, message", [
-    ('<ssd:Connector name="F_x" kind="inout"><ssc:Real/></ssd:Connector>',
-     "kind 'inout' is not supported (expected one of input, output, parameter, calculatedParameter)"),
-    ('<ssd:Connector name="F_x" kind="output"><ssc:Real/></ssd:Connector>',
-     "connector 'F_x': kind 'output' but the FMU's variable has causality 'input'"),
-    ('<ssd:Connector name="F_x" kind="input"><ssc:Real unit="kN"/></ssd:Connector>',
-     "connector 'F_x': unit 'kN' but the FMU declares 'N' for it"),
-    ('<ssd:Connector name="F_x" kind="input"><ssc:String/></ssd:Connector>',
-     "connector 'F_x': type String is not supported"),
-])
+@pytest.mark.parametrize(
+    "snippet, message",
+    [
+        (
+            '<ssd:Connector name="F_x" kind="inout"><ssc:Real/></ssd:Connector>',
+            "kind 'inout' is not supported (expected one of input, output, parameter, calculatedParameter)",
+        ),
+        (
+            '<ssd:Connector name="F_x" kind="output"><ssc:Real/></ssd:Connector>',
+            "connector 'F_x': kind 'output' but the FMU's variable has causality 'input'",
+        ),
+        (
+            '<ssd:Connector name="F_x" kind="input"><ssc:Real unit="kN"/></ssd:Connector>',
+            "connector 'F_x': unit 'kN' but the FMU declares 'N' for it",
+        ),
+        (
+            '<ssd:Connector name="F_x" kind="input"><ssc:String/></ssd:Connector>',
+            "connector 'F_x': type String is not supported",
+        ),
+    ],
+)
 def test_connector_kinds_types_and_units_are_checked_against_the_fmu(tmp_path, fmus, snippet, message):
     plant = PLANT.replace('<ssd:Connector name="F_x" kind="input"><ssc:Real unit="N"/></ssd:Connector>', snippet)
     folder = _folder(tmp_path, fmus, _ssd(plant, "", CM))
@@ -241,12 +283,14 @@ def test_connector_kinds_types_and_units_are_checked_against_the_fmu(tmp_path, f
 
 
 def test_unsupported_features_are_listed_not_ignored(tmp_path, fmus):
-    mapping = ACTUATOR.replace('<ssd:ParameterBinding source="resources/actuator.ssv"/>',
-                               '<ssd:ParameterBinding source="resources/actuator.ssv"><ssd:ParameterMapping/></ssd:ParameterBinding>')
-    conns = CONNECT.replace('<ssc:LinearTransformation factor="2" offset="0.5"/>',
-                            '<ssc:BooleanMappingTransformation/>')
-    folder = _folder(tmp_path, fmus, _ssd(PLANT + "\n" + mapping, conns, CM,
-                                          extra_system='<ssd:SignalDictionaries/>'))
+    mapping = ACTUATOR.replace(
+        '<ssd:ParameterBinding source="resources/actuator.ssv"/>',
+        '<ssd:ParameterBinding source="resources/actuator.ssv"><ssd:ParameterMapping/></ssd:ParameterBinding>',
+    )
+    conns = CONNECT.replace(
+        '<ssc:LinearTransformation factor="2" offset="0.5"/>', "<ssc:BooleanMappingTransformation/>"
+    )
+    folder = _folder(tmp_path, fmus, _ssd(PLANT + "\n" + mapping, conns, CM, extra_system="<ssd:SignalDictionaries/>"))
     with pytest.raises(errors.ScenarioError) as ei:
         load_ssp(folder / "SystemStructure.ssd")
     text = "\n".join(ei.value.problems)
@@ -259,8 +303,10 @@ def test_schema_violations_and_archive_problems(tmp_path, fmus):
     folder = _folder(tmp_path, fmus, _ssd(PLANT.replace("<ssd:Connectors>", "<ssd:Connectors><ssd:Bogus/>"), "", CM))
     with pytest.raises(errors.ScenarioError) as ei:
         load_ssp(folder / "SystemStructure.ssd")
-    assert any("does not follow the SSP 1.0 schema (SystemStructureDescription.xsd)" in p and "Bogus" in p
-               for p in ei.value.problems)
+    assert any(
+        "does not follow the SSP 1.0 schema (SystemStructureDescription.xsd)" in p and "Bogus" in p
+        for p in ei.value.problems
+    )
     empty = tmp_path / "empty.ssp"
     with zipfile.ZipFile(empty, "w") as zf:
         zf.writestr("resources/x.txt", "")
@@ -279,8 +325,8 @@ def test_schema_violations_and_archive_problems(tmp_path, fmus):
 def test_unit_conversion_follows_the_mapping_convention():
     degc = Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15)
     k = Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
-    scale, offset = unit_conversion(k, degc)       # a K output into a degC input
-    assert scale * 20.0 + offset == 293.15           # 20 degC at the input is 293.15 K on our side
+    scale, offset = unit_conversion(k, degc)  # a K output into a degC input
+    assert scale * 20.0 + offset == 293.15  # 20 degC at the input is 293.15 K on our side
     with pytest.raises(errors.ScenarioError, match="'K' .* and 'm' .* are not convertible"):
         unit_conversion(k, Unit("m", (0, 1, 0, 0, 0, 0, 0, 0)))
 
@@ -311,7 +357,7 @@ def test_export_then_import_runs_the_scenarios_trajectory_bit_for_bit(tmp_path):
     assert "blocks that are not FMUs (controller) stay outside" in ssd
     assert '<ssd:Connection startConnector="controller.F_x" endElement="actuator" endConnector="u_cmd[1]"/>' in ssd
     assert '<ssv:Parameter name="q_start[6]"><ssv:Real value="-0.1" unit="rad"/></ssv:Parameter>' in ssv
-    assert export_ssp(scen, tmp_path / "again.ssp").path.read_bytes() == done.path.read_bytes()   # deterministic
+    assert export_ssp(scen, tmp_path / "again.ssp").path.read_bytes() == done.path.read_bytes()  # deterministic
 
     ours = run_scenario(scen, tmp_path / "yaml")
     back = run_scenario(done.path, tmp_path / "ssp")
@@ -330,12 +376,17 @@ def test_cli_exports_the_default_system_and_runs_an_ssp(tmp_path, capsys):
     ssp = load_ssp(out)
     assert set(ssp.components) == {"plant", "actuator", "estimator"}
     assert ssp.stop_time == 20.0 and ssp.base_step == 0.001
-    assert {c.start_connector for c in ssp.connections if c.start_element is None} == \
-        {"controller.F_x", "controller.F_y", "controller.tau_z"}
+    assert {c.start_connector for c in ssp.connections if c.start_element is None} == {
+        "controller.F_x",
+        "controller.F_y",
+        "controller.tau_z",
+    }
     assert cli.main(["run", str(out), "--out", str(tmp_path / "o"), "--no-plots", "--duration", "0.05"]) == 0
     printed = capsys.readouterr().out
-    assert ("note  (system).controller.F_x -> actuator.u_cmd[1]: the system input 'controller.F_x' is not "
-            "driven here; 'actuator.u_cmd[1]' holds its start value") in printed
+    assert (
+        "note  (system).controller.F_x -> actuator.u_cmd[1]: the system input 'controller.F_x' is not "
+        "driven here; 'actuator.u_cmd[1]' holds its start value"
+    ) in printed
     assert (tmp_path / "o" / "run.mcap").is_file()
     assert cli.main(["validate", str(out)]) == 0
     assert cli.main(["export-ssp", str(out), "--no-system-connectors"]) == 0
@@ -349,7 +400,7 @@ def _libcosim_q(ssp: Path, n_steps: int) -> np.ndarray:
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.ERROR)
-    ex = CosimExecution.from_ssp_file(str(ssp))   # step: the SSD's OSP FixedStepAlgorithm, in s
+    ex = CosimExecution.from_ssp_file(str(ssp))  # step: the SSD's OSP FixedStepAlgorithm, in s
     idx = ex.slave_index_from_instance_name("plant")
     refs = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
     vrs = [refs[f"q[{i}]"] for i in range(1, 8)]
@@ -390,8 +441,10 @@ def _tiny_with_units(tiny_lib: Path, path: Path, unit: str) -> Path:
         i = md.index(head)
         j = md.index("<Real", i) + len("<Real")
         md = md[:j] + f' unit="{unit}"' + md[j:]
-    defs = ('  <UnitDefinitions><Unit name="rad"><BaseUnit rad="1"/></Unit>'
-            '<Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/></Unit></UnitDefinitions>\n')
+    defs = (
+        '  <UnitDefinitions><Unit name="rad"><BaseUnit rad="1"/></Unit>'
+        '<Unit name="deg"><BaseUnit rad="1" factor="0.017453292519943295"/></Unit></UnitDefinitions>\n'
+    )
     md = md.replace("  <ModelVariables>", defs + "  <ModelVariables>")
     with zipfile.ZipFile(path, "w") as zf:
         zf.writestr("modelDescription.xml", md)
@@ -427,33 +480,39 @@ def test_connection_between_units_converts_at_the_input(tmp_path, tiny_lib):
     asm = assemble_ssp(tmp_path / "SystemStructure.ssd", step=0.1, duration=0.2)
     assert any("converted from 'rad' to 'deg'" in n for n in asm.notes)
     out = asm.master.run(n_steps=asm.n_steps)
-    assert out["src.y"][-1] == 1.0                                    # 2 * 0.5 rad
+    assert out["src.y"][-1] == 1.0  # 2 * 0.5 rad
     # dst sees 1 rad as 57.29... deg and doubles it; its output is in deg (ours: no mapping on outputs)
     np.testing.assert_allclose(out["dst.y"][-1], 2.0 * np.degrees(1.0), rtol=1e-15)
     # an SSD unit definition wins over the FMU's: 'deg' redefined as a time is not convertible
     (tmp_path / "SystemStructure.ssd").write_text(
-        _ssd(comps, conn, '<ssd:Units><ssc:Unit name="deg"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>'))
+        _ssd(comps, conn, '<ssd:Units><ssc:Unit name="deg"><ssc:BaseUnit s="1"/></ssc:Unit></ssd:Units>')
+    )
     with pytest.raises(errors.ScenarioError) as ei:
         assemble_ssp(tmp_path / "SystemStructure.ssd", step=0.1, duration=0.2)
-    assert any("connection src.y -> dst.v: units 'rad' (rad^1) and 'deg' (s^1) are not convertible" in p
-               for p in ei.value.problems), ei.value.problems
+    assert any(
+        "connection src.y -> dst.v: units 'rad' (rad^1) and 'deg' (s^1) are not convertible" in p
+        for p in ei.value.problems
+    ), ei.value.problems
 
 
 def test_suppressed_unit_conversion_passes_the_value_unchanged(tmp_path, tiny_lib):
     """``suppressUnitConversion="true"``: the value passes as it is, between different units; the
     master's own unit conversion (cosim.units) must not convert it either."""
     comps = _rad_to_deg_components(tmp_path, tiny_lib)
-    conn = ('      <ssd:Connection startElement="src" startConnector="y" endElement="dst" endConnector="v" '
-            'suppressUnitConversion="true"/>')
+    conn = (
+        '      <ssd:Connection startElement="src" startConnector="y" endElement="dst" endConnector="v" '
+        'suppressUnitConversion="true"/>'
+    )
     (tmp_path / "SystemStructure.ssd").write_text(_ssd(comps, conn))
     asm = assemble_ssp(tmp_path / "SystemStructure.ssd", step=0.1, duration=0.2)
     out = asm.master.run(n_steps=asm.n_steps)
-    assert out["src.y"][-1] == 1.0 and out["dst.y"][-1] == 2.0   # 1 "deg" in, doubled: no conversion
+    assert out["src.y"][-1] == 1.0 and out["dst.y"][-1] == 2.0  # 1 "deg" in, doubled: no conversion
 
 
 def test_ssp2_types_are_read_without_a_schema(tmp_path, fmus):
-    plant = (PLANT.replace('<ssc:Real unit="N"/>', '<ssc:Float64 unit="N"/>')
-                  .replace('<ssv:Real value="0.2"/>', '<ssv:Float64 value="0.2"/>'))
+    plant = PLANT.replace('<ssc:Real unit="N"/>', '<ssc:Float64 unit="N"/>').replace(
+        '<ssv:Real value="0.2"/>', '<ssv:Float64 value="0.2"/>'
+    )
     ssd = _ssd(plant, "", CM).replace('version="1.0" name="small"', 'version="2.0" name="small"')
     folder = _folder(tmp_path, fmus, ssd)
     asm = assemble_ssp(folder / "SystemStructure.ssd")
@@ -486,10 +545,12 @@ logging: {rate: 100}
     with zipfile.ZipFile(done.path) as zf:
         ssd = zf.read("SystemStructure.ssd").decode()
         ssv = zf.read("resources/a.ssv").decode()
-        assert zf.namelist() == ["SystemStructure.ssd", "resources/a.ssv", "resources/tiny.fmu"]   # one FMU file
-    assert ('<ssd:Connection startElement="a" startConnector="x[1]" endElement="b" endConnector="v" '
-            'suppressUnitConversion="true"><ssc:LinearTransformation factor="3.0" offset="1.0"/>') in ssd
-    assert '<ssv:Parameter name="x0"><ssv:Real value="0.25"/></ssv:Parameter>' in ssv     # vendor value
+        assert zf.namelist() == ["SystemStructure.ssd", "resources/a.ssv", "resources/tiny.fmu"]  # one FMU file
+    assert (
+        '<ssd:Connection startElement="a" startConnector="x[1]" endElement="b" endConnector="v" '
+        'suppressUnitConversion="true"><ssc:LinearTransformation factor="3.0" offset="1.0"/>'
+    ) in ssd
+    assert '<ssv:Parameter name="x0"><ssv:Real value="0.25"/></ssv:Parameter>' in ssv  # vendor value
     ours = run_scenario(scen, tmp_path / "yaml")
     back = run_scenario(done.path, tmp_path / "ssp")
     assert ours.result["b.y"][-1] == 2.0 * (3.0 * 0.25 + 1.0)
@@ -499,8 +560,11 @@ logging: {rate: 100}
 
 def test_default_export_without_system_connectors_loads_in_libcosim(tmp_path):
     pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
-    done = export_ssp(Path(__file__).resolve().parents[2] / "slungload" / "default_scenario.yaml",
-                      tmp_path / "default.ssp", system_connectors=False)
+    done = export_ssp(
+        Path(__file__).resolve().parents[2] / "slungload" / "default_scenario.yaml",
+        tmp_path / "default.ssp",
+        system_connectors=False,
+    )
     q = _libcosim_q(done.path, 20)
     # no controller in libcosim: the default start (scenario 2's initial state) swings freely
     ours = load_ssp(done.path).components["plant"].parameters
@@ -516,14 +580,14 @@ def test_export_runs_in_fmpys_ssp_master_bit_for_bit(tmp_path):
     scen = tmp_path / "swing.yaml"
     scen.write_text(SWING.replace("logging: {rate: 1000}", "controller: {name: none}\nlogging: {rate: 1000}"))
     done = export_ssp(scen, tmp_path / "swing.ssp")
-    assert done.inputs == ["controller.F_x", "controller.F_y", "controller.tau_z"]   # held at 0.0 by fmpy
+    assert done.inputs == ["controller.F_x", "controller.F_y", "controller.tau_z"]  # held at 0.0 by fmpy
     # fmpy's simulate_ssp ignores the SSD's ParameterBindings; it takes one set named component.variable,
     # here read from the export's .ssv by fmpy's reader (validated against the XSD)
     pset = read_ssv(str(done.path), resource="resources/plant.ssv")
     params = ParameterSet(parameters=[Parameter(name=f"plant.{p.name}", value=p.value) for p in pset.parameters])
     theirs = simulate_ssp(str(done.path), stop_time=1.0, step_size=1e-3, parameter_set=params)
     ours = run_scenario(scen, tmp_path / "o")
-    q_theirs = np.column_stack([theirs[f"plant.q[{i}]"] for i in range(1, 8)])     # row k: after the step at k h
+    q_theirs = np.column_stack([theirs[f"plant.q[{i}]"] for i in range(1, 8)])  # row k: after the step at k h
     q_ours = np.column_stack([ours.result[f"plant.q[{i}]"] for i in range(1, 8)])[1:]
     assert q_theirs.shape == q_ours.shape == (1000, 7)
     np.testing.assert_array_equal(q_theirs, q_ours)

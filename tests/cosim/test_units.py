@@ -54,8 +54,23 @@ def shim_lib(tmp_path_factory: pytest.TempPathFactory) -> Path:
         pytest.skip("gcc is needed to build the unit-converting test FMU")
     out = tmp_path_factory.mktemp("unitshim") / "unitshim.so"
     inc = Path(fmpy.__file__).parent / "c-code"
-    cmd = ["gcc", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-           "-O2", "-fPIC", "-shared", f"-I{inc}", str(HERE / "tinyfmu" / "unitshim.c"), "-o", str(out), "-ldl"]
+    cmd = [
+        "gcc",
+        "-std=c99",
+        "-D_POSIX_C_SOURCE=200809L",
+        "-Wall",
+        "-Wextra",
+        "-Wpedantic",
+        "-Werror",
+        "-O2",
+        "-fPIC",
+        "-shared",
+        f"-I{inc}",
+        str(HERE / "tinyfmu" / "unitshim.c"),
+        "-o",
+        str(out),
+        "-ldl",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling unitshim.c failed:\n{proc.stderr}")
@@ -68,8 +83,9 @@ def vendor_fmu(plant_fmu: Path, shim_lib: Path, tmp_path: Path) -> Callable[...,
     some SI units (a vendor that declares one unit and sends another); ``only`` limits the units
     converted."""
 
-    def build(name: str = "vendor", declare: Mapping[str, str] | None = None,
-              only: tuple[str, ...] | None = None) -> Path:
+    def build(
+        name: str = "vendor", declare: Mapping[str, str] | None = None, only: tuple[str, ...] | None = None
+    ) -> Path:
         declare = dict(declare or {})
         with zipfile.ZipFile(plant_fmu) as zf:
             root = ET.fromstring(zf.read("modelDescription.xml"))
@@ -109,8 +125,14 @@ def vendor_fmu(plant_fmu: Path, shim_lib: Path, tmp_path: Path) -> Callable[...,
     return build
 
 
-def _tiny_md(units_of: Mapping[str, str], definitions: str, fmi3: bool = False, relative: tuple[str, ...] = (),
-             types: str = "", typed: Mapping[str, str] | None = None) -> str:
+def _tiny_md(
+    units_of: Mapping[str, str],
+    definitions: str,
+    fmi3: bool = False,
+    relative: tuple[str, ...] = (),
+    types: str = "",
+    typed: Mapping[str, str] | None = None,
+) -> str:
     """The tiny FMU's modelDescription (tests/cosim/conftest.py's variables) with units."""
     typed = dict(typed or {})
     rows, index = [], {}
@@ -123,30 +145,58 @@ def _tiny_md(units_of: Mapping[str, str], definitions: str, fmi3: bool = False, 
         if name in typed:
             attrs += f' declaredType="{typed[name]}"'
         if fmi3:
-            rows.append(f'    <Float64 name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"{attrs}/>')
+            rows.append(
+                f'    <Float64 name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"{attrs}/>'
+            )
         else:
             initial = ' initial="calculated"' if caus == "output" else ""
-            rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" '
-                        f'variability="{var}"{initial}><Real{attrs}/></ScalarVariable>')
+            rows.append(
+                f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{caus}" '
+                f'variability="{var}"{initial}><Real{attrs}/></ScalarVariable>'
+            )
         index[name] = len(rows)
     if fmi3:
-        head = ('<fmiModelDescription fmiVersion="3.0" modelName="tiny3" instantiationToken="{tiny3-0001}" '
-                'variableNamingConvention="structured">\n'
-                '  <CoSimulation modelIdentifier="tiny3" canHandleVariableCommunicationStepSize="true"/>')
-        structure = "\n".join(f'    <Output valueReference="{vr}" dependencies="{5 if name == "y" else ""}"/>'
-                              for name, vr, caus, _, _ in TINY_VARIABLES if caus == "output")
+        head = (
+            '<fmiModelDescription fmiVersion="3.0" modelName="tiny3" instantiationToken="{tiny3-0001}" '
+            'variableNamingConvention="structured">\n'
+            '  <CoSimulation modelIdentifier="tiny3" canHandleVariableCommunicationStepSize="true"/>'
+        )
+        structure = "\n".join(
+            f'    <Output valueReference="{vr}" dependencies="{5 if name == "y" else ""}"/>'
+            for name, vr, caus, _, _ in TINY_VARIABLES
+            if caus == "output"
+        )
     else:
-        head = ('<fmiModelDescription fmiVersion="2.0" modelName="tiny" guid="{tiny-0001}" '
-                'variableNamingConvention="structured">\n'
-                '  <CoSimulation modelIdentifier="tiny" canHandleVariableCommunicationStepSize="true"/>')
-        structure = "    <Outputs>\n" + "\n".join(
-            f'      <Unknown index="{index[n]}" dependencies="{index["v"] if n == "y" else ""}"/>'
-            for n, _, caus, _, _ in TINY_VARIABLES if caus == "output") + "\n    </Outputs>"
-    return "\n".join(['<?xml version="1.0" encoding="UTF-8"?>', head,
-                      f"  <UnitDefinitions>\n{definitions}\n  </UnitDefinitions>",
-                      f"  <TypeDefinitions>\n{types}\n  </TypeDefinitions>" if types else "",
-                      "  <ModelVariables>", *rows, "  </ModelVariables>",
-                      "  <ModelStructure>", structure, "  </ModelStructure>", "</fmiModelDescription>", ""])
+        head = (
+            '<fmiModelDescription fmiVersion="2.0" modelName="tiny" guid="{tiny-0001}" '
+            'variableNamingConvention="structured">\n'
+            '  <CoSimulation modelIdentifier="tiny" canHandleVariableCommunicationStepSize="true"/>'
+        )
+        structure = (
+            "    <Outputs>\n"
+            + "\n".join(
+                f'      <Unknown index="{index[n]}" dependencies="{index["v"] if n == "y" else ""}"/>'
+                for n, _, caus, _, _ in TINY_VARIABLES
+                if caus == "output"
+            )
+            + "\n    </Outputs>"
+        )
+    return "\n".join(
+        [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            head,
+            f"  <UnitDefinitions>\n{definitions}\n  </UnitDefinitions>",
+            f"  <TypeDefinitions>\n{types}\n  </TypeDefinitions>" if types else "",
+            "  <ModelVariables>",
+            *rows,
+            "  </ModelVariables>",
+            "  <ModelStructure>",
+            structure,
+            "  </ModelStructure>",
+            "</fmiModelDescription>",
+            "",
+        ]
+    )
 
 
 TEMPERATURES = """    <Unit name="K"><BaseUnit K="1"/></Unit>
@@ -177,12 +227,16 @@ def tiny_with_units(tiny_lib: Path, tiny3_lib: Path, tmp_path: Path) -> Callable
 
 
 def _scenario(tmp_path: Path, plant: str | None, mapping: str = "", name: str = "s") -> Path:
-    block = f"""system:
+    block = (
+        f"""system:
   feedback: true_state
   blocks:
     plant:
       fmu: {plant}
-{mapping}""" if plant else "system: {feedback: true_state}\n"
+{mapping}"""
+        if plant
+        else "system: {feedback: true_state}\n"
+    )
     text = f"""name: {name}
 simulation: {{duration: 1.0, step: 0.001}}
 {block}
@@ -221,15 +275,19 @@ def _rel_diff(a: np.ndarray, b: np.ndarray) -> float:
 # -- reading ------------------------------------------------------------------------------
 @pytest.mark.parametrize("fmi3", [False, True], ids=["fmi2", "fmi3"])
 def test_units_are_read_from_unit_definitions_variables_and_types(tiny_with_units, fmi3):
-    types = ('    <Float64Type name="Speed" unit="km/h"/>' if fmi3 else
-             '    <SimpleType name="Speed"><Real unit="km/h"/></SimpleType>')
-    info = inspect_fmu(tiny_with_units({"y": "degC", "x[1]": "m"}, fmi3=fmi3, relative=("x[1]",),
-                                       types=types, typed={"v": "Speed"}))
+    types = (
+        '    <Float64Type name="Speed" unit="km/h"/>'
+        if fmi3
+        else '    <SimpleType name="Speed"><Real unit="km/h"/></SimpleType>'
+    )
+    info = inspect_fmu(
+        tiny_with_units({"y": "degC", "x[1]": "m"}, fmi3=fmi3, relative=("x[1]",), types=types, typed={"v": "Speed"})
+    )
     table = units.unit_table(info.description)
     assert table["degF"] == units.Unit("degF", (0, 0, 0, 0, 1, 0, 0, 0), 5 / 9, 255.3722222222222)
     got = {n: units.variable_unit(v, table) for n, v in info.variables.items()}
     assert got["y"] == units.Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15)
-    assert got["v"].name == "km/h" and got["v"].factor == 0.2777777777777778   # the declared type's unit
+    assert got["v"].name == "km/h" and got["v"].factor == 0.2777777777777778  # the declared type's unit
     assert got["x[1]"].relative and got["x[2]"] is None and got["k"] is None
 
 
@@ -242,7 +300,7 @@ def test_linear_maps_between_units():
     degC = units.Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15)
     degF = units.Unit("degF", (0, 0, 0, 0, 1, 0, 0, 0), 5 / 9, 459.67 * 5 / 9)
     K = units.Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
-    assert units.linear_map(deg, rad) == (PI_180, 0.0)       # into SI: the factor itself, exactly
+    assert units.linear_map(deg, rad) == (PI_180, 0.0)  # into SI: the factor itself, exactly
     assert units.linear_map(kN, N) == (1000.0, 0.0)
     assert units.linear_map(N, kN) == (0.001, 0.0)
     assert units.linear_map(kmh, ms) == (1 / 3.6, 0.0)
@@ -250,14 +308,20 @@ def test_linear_maps_between_units():
     f, o = units.linear_map(degC, degF)
     assert f * 100.0 + o == pytest.approx(212.0, rel=1e-15) and f * -40.0 + o == pytest.approx(-40.0, rel=1e-14)
     f, o = units.linear_map(replace(degC, relative=True), units.Unit("K", K.exponents, relative=True))
-    assert (f, o) == (1.0, 0.0)                              # temperature differences: no offset
+    assert (f, o) == (1.0, 0.0)  # temperature differences: no offset
     f, o = units.linear_map(replace(degF, relative=True), units.Unit("K", K.exponents, relative=True))
     assert (f, o) == (5 / 9, 0.0)
-    assert units.linear_map(deg, replace(rad, relative=True)) == (PI_180, 0.0)   # no offset: nothing to decide
-    for a, b in ((degC, replace(K, relative=True)), (replace(degC, relative=True), K),
-                 (degC, replace(degC, relative=True))):
-        with pytest.raises(ValueError, match=f"'{'degC' if a.relative else b.name}' is a relativeQuantity .* and "
-                                             f"'{b.name if a.relative else 'degC'}' an absolute quantity"):
+    assert units.linear_map(deg, replace(rad, relative=True)) == (PI_180, 0.0)  # no offset: nothing to decide
+    for a, b in (
+        (degC, replace(K, relative=True)),
+        (replace(degC, relative=True), K),
+        (degC, replace(degC, relative=True)),
+    ):
+        with pytest.raises(
+            ValueError,
+            match=f"'{'degC' if a.relative else b.name}' is a relativeQuantity .* and "
+            f"'{b.name if a.relative else 'degC'}' an absolute quantity",
+        ):
             units.linear_map(a, b)
     with pytest.raises(ValueError, match=r"'m' \(m\) and 's' \(s\) are incompatible units"):
         units.linear_map(units.Unit("m", (0, 1, 0, 0, 0, 0, 0, 0)), units.Unit("s", (0, 0, 1, 0, 0, 0, 0, 0)))
@@ -271,8 +335,9 @@ def test_vendor_units_convert_like_explicit_scales_and_match_our_plant(vendor_fm
     vendor = vendor_fmu()
     ours = run_scenario(_scenario(tmp_path, None, name="ours"), tmp_path / "ours")
     auto = run_scenario(_scenario(tmp_path, str(vendor), name="auto"), tmp_path / "auto")
-    by_hand = run_scenario(_scenario(tmp_path, str(vendor), _explicit_mapping(vendor), name="by_hand"),
-                           tmp_path / "by_hand")
+    by_hand = run_scenario(
+        _scenario(tmp_path, str(vendor), _explicit_mapping(vendor), name="by_hand"), tmp_path / "by_hand"
+    )
     assert ours.result.names == auto.result.names == by_hand.result.names
     # the units give the very scale a user writes by hand: the same arithmetic, bit for bit
     assert np.array_equal(auto.result.values, by_hand.result.values)
@@ -280,21 +345,31 @@ def test_vendor_units_convert_like_explicit_scales_and_match_our_plant(vendor_fm
     # way per value per step), so the trajectories agree to rounding, not bit for bit
     rel = _rel_diff(ours.result.values, auto.result.values)
     assert 0.0 < rel < 1e-12, rel
-    assert np.abs(auto.result["plant.q"]).max() > 0.009       # it moved: the comparison means something
+    assert np.abs(auto.result["plant.q"]).max() > 0.009  # it moved: the comparison means something
     log = auto.setup_log
     assert "'q[*]' of the FMU -> our 'plant.q[*]': deg -> rad, factor 0.017453292519943295, offset 0 (7 ports)" in log
-    assert "'qd[*]' of the FMU -> our 'plant.qd[*]': deg/s -> rad/s, factor 0.017453292519943295, offset 0 (7 ports)" in log
-    assert "our 'plant.q_start[*]' -> 'q_start[*]' of the FMU: rad -> deg, factor 57.29577951308232, offset 0 (7 ports)" in log
+    assert (
+        "'qd[*]' of the FMU -> our 'plant.qd[*]': deg/s -> rad/s, factor 0.017453292519943295, offset 0 (7 ports)"
+        in log
+    )
+    assert (
+        "our 'plant.q_start[*]' -> 'q_start[*]' of the FMU: rad -> deg, factor 57.29577951308232, offset 0 (7 ports)"
+        in log
+    )
     assert "'E_total' of the FMU -> our 'plant.E_total': kJ -> J, factor 1000, offset 0" in log
     assert "our 'plant.F_x' -> 'F_x' of the FMU: N -> kN, factor 0.001, offset 0" in log
     assert "our 'plant.L1' -> 'L1' of the FMU: m -> mm, factor 1000, offset 0" in log
     assert "our 'plant.tau_z' -> 'tau_z' of the FMU: N.m -> kN.m, factor 0.001, offset 0" in log
-    assert not any("plant.a_suspension" in line for line in log)     # m/s2 on both sides
+    assert not any("plant.a_suspension" in line for line in log)  # m/s2 on both sides
     explicit = [line for line in by_hand.setup_log if "explicit scale" in line]
-    assert "plant.q[*]: explicit scale 0.017453292519943295, offset 0 used for 'q[*]' [deg] -> our [rad] " \
-           "(the units would give factor 0.017453292519943295, offset 0) (7 ports)" in explicit
-    assert sum(int(line.rpartition("(")[2].split()[0]) if line.endswith("ports)") else 1 for line in explicit) \
-        == len(_explicit_mapping(vendor).splitlines()) - 1            # every port written by hand
+    assert (
+        "plant.q[*]: explicit scale 0.017453292519943295, offset 0 used for 'q[*]' [deg] -> our [rad] "
+        "(the units would give factor 0.017453292519943295, offset 0) (7 ports)" in explicit
+    )
+    assert (
+        sum(int(line.rpartition("(")[2].split()[0]) if line.endswith("ports)") else 1 for line in explicit)
+        == len(_explicit_mapping(vendor).splitlines()) - 1
+    )  # every port written by hand
     mcap = read_mcap(tmp_path / "auto" / "run.mcap")
     assert [m["message"] for m in mcap[LOG_TOPIC]] == log
 
@@ -306,20 +381,31 @@ def test_fmu_to_fmu_connections_convert_both_ways(vendor_fmu, fmus):
 
     def run(plant_path: Path, q0: float) -> tuple[Master, object]:
         cmd = FunctionBlock("cmd", 0.001, {}, {"u": 3}, lambda t, u: {"u": [1.5, -0.8, 0.05]})
-        blocks = [FmuBlock("plant", plant_path, 0.001, parameters={"q_start[1]": q0}),
-                  FmuBlock("actuator", fmus["actuator_planar6"], 0.001), FmuBlock("estimator", fmus["estimator"], 0.001), cmd]
-        s = System(blocks, [("cmd.u", "actuator.u_cmd"), ("actuator.F_motor[1]", "plant.F_x"),
-                            ("actuator.F_motor[2]", "plant.F_y")]
-                   + [(f"plant.{m}", f"estimator.{m}") for m in ("v_platform_body", "euler_platform",
-                                                                 "imu_load_acc", "imu_load_gyro")])
+        blocks = [
+            FmuBlock("plant", plant_path, 0.001, parameters={"q_start[1]": q0}),
+            FmuBlock("actuator", fmus["actuator_planar6"], 0.001),
+            FmuBlock("estimator", fmus["estimator"], 0.001),
+            cmd,
+        ]
+        s = System(
+            blocks,
+            [("cmd.u", "actuator.u_cmd"), ("actuator.F_motor[1]", "plant.F_x"), ("actuator.F_motor[2]", "plant.F_y")]
+            + [
+                (f"plant.{m}", f"estimator.{m}")
+                for m in ("v_platform_body", "euler_platform", "imu_load_acc", "imu_load_gyro")
+            ],
+        )
         m = Master(s, 0.001)
         return m, m.run(n_steps=500)
 
     m_si, si = run(fmus["plant"], 0.1)
-    m_v, v = run(vendor_fmu(), 0.1 / PI_180)          # a parameter in the vendor's unit: degrees
+    m_v, v = run(vendor_fmu(), 0.1 / PI_180)  # a parameter in the vendor's unit: degrees
     assert "actuator.F_motor[1] -> plant.F_x: N -> kN, factor 0.001, offset 0" in m_v.setup_log
-    assert "plant.euler_platform -> estimator.euler_platform (3 wires): deg -> rad, factor 0.017453292519943295, offset 0" in m_v.setup_log
-    assert not any("factor" in line for line in m_si.setup_log)     # all SI: nothing converts
+    assert (
+        "plant.euler_platform -> estimator.euler_platform (3 wires): deg -> rad, factor 0.017453292519943295, offset 0"
+        in m_v.setup_log
+    )
+    assert not any("factor" in line for line in m_si.setup_log)  # all SI: nothing converts
     for sig in ("estimator.q_hat", "estimator.qd_hat", "actuator.F_motor"):
         assert _rel_diff(si[sig], v[sig]) < 1e-12, sig
     np.testing.assert_allclose(v["plant.q"] * PI_180, si["plant.q"], rtol=0, atol=1e-14)
@@ -328,15 +414,20 @@ def test_fmu_to_fmu_connections_convert_both_ways(vendor_fmu, fmus):
 
 # -- acceptance 2: incompatible units ---------------------------------------------------------
 def test_incompatible_mapping_units_are_an_error_naming_both(vendor_fmu, tmp_path):
-    bad = vendor_fmu("bad", declare={"rad": "mm", "N": "deg"})    # lengths for angles, angles for forces
+    bad = vendor_fmu("bad", declare={"rad": "mm", "N": "deg"})  # lengths for angles, angles for forces
     with pytest.raises(errors.ScenarioError) as exc:
         run_scenario(_scenario(tmp_path, str(bad)), tmp_path / "out")
     text = str(exc.value)
-    assert ("key 'system.blocks.plant.fmu': block 'plant': our port 'plant.q[*]' is in rad and the FMU's 'q[*]' in mm: "
-            "'mm' (m) and 'rad' (rad) are incompatible units (7 ports)") in text
-    assert "our port 'plant.F_x' is in N and the FMU's 'F_x' in deg: 'deg' (rad) and 'N' (kg.m.s-2) are incompatible" in text
-    assert len(exc.value.problems) == 7     # q_start, q, euler_platform; F_x, F_y, F_wind_platform, F_wind_load
-    assert not (tmp_path / "out").exists()                        # refused before the run
+    assert (
+        "key 'system.blocks.plant.fmu': block 'plant': our port 'plant.q[*]' is in rad and the FMU's 'q[*]' in mm: "
+        "'mm' (m) and 'rad' (rad) are incompatible units (7 ports)"
+    ) in text
+    assert (
+        "our port 'plant.F_x' is in N and the FMU's 'F_x' in deg: 'deg' (rad) and 'N' (kg.m.s-2) are incompatible"
+        in text
+    )
+    assert len(exc.value.problems) == 7  # q_start, q, euler_platform; F_x, F_y, F_wind_platform, F_wind_load
+    assert not (tmp_path / "out").exists()  # refused before the run
 
 
 def test_incompatible_connection_units_are_an_error_naming_both(tiny_with_units):
@@ -352,13 +443,16 @@ def test_incompatible_connection_units_are_an_error_naming_both(tiny_with_units)
 
 # -- acceptance 3: an explicit scale wins ----------------------------------------------------
 def test_explicit_scale_wins_over_the_declared_unit_and_is_logged(vendor_fmu, tmp_path):
-    liar = vendor_fmu("liar", declare={"rad": "rad"}, only=("rad",))     # says rad, sends degrees
+    liar = vendor_fmu("liar", declare={"rad": "rad"}, only=("rad",))  # says rad, sends degrees
     ours = run_scenario(_scenario(tmp_path, None, name="ours"), tmp_path / "ours")
-    fixed = run_scenario(_scenario(tmp_path, str(liar), _explicit_mapping(liar, declared="rad"), name="fixed"),
-                         tmp_path / "fixed")
+    fixed = run_scenario(
+        _scenario(tmp_path, str(liar), _explicit_mapping(liar, declared="rad"), name="fixed"), tmp_path / "fixed"
+    )
     assert _rel_diff(ours.result.values, fixed.result.values) < 1e-12
-    assert ("plant.q[*]: explicit scale 0.017453292519943295, offset 0 used for 'q[*]' [rad] -> our [rad] "
-            "(the units would give factor 1, offset 0) (7 ports)") in fixed.setup_log
+    assert (
+        "plant.q[*]: explicit scale 0.017453292519943295, offset 0 used for 'q[*]' [rad] -> our [rad] "
+        "(the units would give factor 1, offset 0) (7 ports)"
+    ) in fixed.setup_log
     # trusting the declaration alone, angles are read and written 57 times too large
     trusted = run_scenario(_scenario(tmp_path, str(liar), name="trusted"), tmp_path / "trusted")
     assert not any("explicit" in line for line in trusted.setup_log)
@@ -367,8 +461,10 @@ def test_explicit_scale_wins_over_the_declared_unit_and_is_logged(vendor_fmu, tm
 
 # -- acceptance 4: units with an offset --------------------------------------------------------
 @pytest.mark.parametrize("fmi3", [False, True], ids=["fmi2", "fmi3"])
-@pytest.mark.parametrize(("dst", "relative", "expected"), [
-    ("K", False, 293.15), ("degF", False, 68.0), ("degC", False, 20.0), ("K", True, 20.0), ("degF", True, 36.0)])
+@pytest.mark.parametrize(
+    ("dst", "relative", "expected"),
+    [("K", False, 293.15), ("degF", False, 68.0), ("degC", False, 20.0), ("K", True, 20.0), ("degF", True, 36.0)],
+)
 def test_offset_units_convert(tiny_with_units, fmi3, dst, relative, expected):
     """a.y = 2 * a.v = 20 degC drives b.v; b.y = 2 * b.v reads what b received (a difference of
     20 degC is one of 20 K and of 36 degF when both ends are relative quantities)."""
@@ -378,7 +474,9 @@ def test_offset_units_convert(tiny_with_units, fmi3, dst, relative, expected):
     r = m.run(n_steps=2)
     assert r["a.y"].tolist() == [20.0, 20.0, 20.0]
     np.testing.assert_allclose(r["b.y"], 2 * expected, rtol=1e-15)
-    f, o = units.linear_map(units.variable_units(a.info.description)["y"], units.variable_units(b.info.description)["v"])
+    f, o = units.linear_map(
+        units.variable_units(a.info.description)["y"], units.variable_units(b.info.description)["v"]
+    )
     if (f, o) != (1.0, 0.0):
         assert m.setup_log == [f"a.y -> b.v: degC -> {dst}, factor {units._fmt(f)}, offset {units._fmt(o)}"]
     else:
@@ -394,13 +492,17 @@ def test_relative_and_absolute_quantities_with_an_offset_are_refused(tiny_with_u
     with pytest.raises(errors.ConnectionError) as exc:
         Master(System([a, b], [("a.y", "b.v"), ("a.x[1]", "b.u[1]"), ("a.x[2]", "b.u[2]")]), 0.01)
     assert exc.value.problems == [
-        ("a.y [degC] -> b.v [K]: 'K' is a relativeQuantity (a difference, its offset ignored) and 'degC' an absolute "
-         "quantity, and an offset makes them differ: declare both relative or both absolute, or give the scale "
-         "and offset by hand"),
-        ("a.x[1] [K] -> b.u[1] [degC]: 'K' is a relativeQuantity (a difference, its offset ignored) and 'degC' an "
-         "absolute quantity, and an offset makes them differ: declare both relative or both absolute, or give the "
-         "scale and offset by hand"),
-    ]   # a.x[2] -> b.u[2] has no unit at the source: no conversion, no error
+        (
+            "a.y [degC] -> b.v [K]: 'K' is a relativeQuantity (a difference, its offset ignored) and 'degC' an absolute "
+            "quantity, and an offset makes them differ: declare both relative or both absolute, or give the scale "
+            "and offset by hand"
+        ),
+        (
+            "a.x[1] [K] -> b.u[1] [degC]: 'K' is a relativeQuantity (a difference, its offset ignored) and 'degC' an "
+            "absolute quantity, and an offset makes them differ: declare both relative or both absolute, or give the "
+            "scale and offset by hand"
+        ),
+    ]  # a.x[2] -> b.u[2] has no unit at the source: no conversion, no error
 
 
 def test_no_unit_is_no_conversion_and_the_other_side_is_noted(tiny_with_units, fmus):
@@ -409,7 +511,7 @@ def test_no_unit_is_no_conversion_and_the_other_side_is_noted(tiny_with_units, f
     m = Master(System([a, b], [("a.y", "b.v")]), 0.01, events=[Event(0.0, "a.v", 10.0)])
     assert m.setup_log == ["a.y -> b.v: no unit -> K, no conversion"]
     assert m.run(n_steps=1)["b.y"].tolist() == [40.0, 40.0]
-    assert b.mapping == {}                                   # nothing folded in: the step is as before
+    assert b.mapping == {}  # nothing folded in: the step is as before
 
 
 def test_our_default_system_converts_nothing(tmp_path):
@@ -431,7 +533,13 @@ def test_inspect_shows_units_and_their_si_conversion(vendor_fmu, tiny_with_units
     cli.main(["inspect", str(tiny_with_units({"y": "degC"}, fmi3=True))])
     out = capsys.readouterr().out
     assert "    degC         SI = x + 273.15 K; display: degC_milli = 1000.0*x" in out
-    assert next(line for line in out.splitlines() if line.startswith("  y ")).split()[3:] == ["degC", "x", "+", "273.15", "K"]
+    assert next(line for line in out.splitlines() if line.startswith("  y ")).split()[3:] == [
+        "degC",
+        "x",
+        "+",
+        "273.15",
+        "K",
+    ]
 
 
 def test_explicit_scale_of_a_new_block_is_logged(tiny_with_units, tmp_path):
@@ -452,10 +560,9 @@ system:
 events: [{{at: 0.0, set: {{oven.v: 10.0}}}}]
 """)
     asm = assemble(load_scenario(path))
-    assert asm.master.setup_log == [
-        "oven.T_F: explicit scale 1.8, offset 32 used for 'y' [degC] -> our [unit unknown]"]
-    np.testing.assert_allclose(asm.master.run(n_steps=1)["oven.T_F"], 68.0, rtol=1e-15)   # 20 degC
-    assert units.port_unit(asm.system.blocks["oven"], "T_F") is None     # converted by hand: unit unknown
+    assert asm.master.setup_log == ["oven.T_F: explicit scale 1.8, offset 32 used for 'y' [degC] -> our [unit unknown]"]
+    np.testing.assert_allclose(asm.master.run(n_steps=1)["oven.T_F"], 68.0, rtol=1e-15)  # 20 degC
+    assert units.port_unit(asm.system.blocks["oven"], "T_F") is None  # converted by hand: unit unknown
 
 
 def test_plan_mapping_converts_notes_and_refuses(tiny_with_units):
@@ -465,13 +572,17 @@ def test_plan_mapping_converts_notes_and_refuses(tiny_with_units):
     K = units.Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
     ours = {"y": K, "v": K, "temp": K, "u[2]": K}
     plan, problems = units.plan_mapping(info, parse_mapping({"temp": "x[1]"}), ours, "oven")
-    assert problems == [("block 'oven': our port 'oven.temp' is in K and the FMU's 'x[1]' in m: "
-                         "'m' (m) and 'K' (K) are incompatible units")]
-    assert (plan["v"].scale, plan["v"].offset, plan["v"].unit) == (1.0, 273.15, K)   # ours = vendor + 273.15
+    assert problems == [
+        (
+            "block 'oven': our port 'oven.temp' is in K and the FMU's 'x[1]' in m: "
+            "'m' (m) and 'K' (K) are incompatible units"
+        )
+    ]
+    assert (plan["v"].scale, plan["v"].offset, plan["v"].unit) == (1.0, 273.15, K)  # ours = vendor + 273.15
     assert plan["v"].note == "our 'oven.v' -> 'v' of the FMU: K -> degC, factor 1, offset -273.15"
     assert plan["y"].note == "'y' of the FMU -> our 'oven.y': 'y' has no unit, ours is K: no conversion"
     assert (plan["y"].scale, plan["y"].offset) == (1.0, 0.0)
-    assert "u[1]" not in plan                                     # no unit of ours to convert to
+    assert "u[1]" not in plan  # no unit of ours to convert to
     with pytest.raises(ValueError, match="'bad' has a factor that is 0"):
         units.linear_map(units.Unit("bad", K.exponents, 0.0), K)
 
@@ -486,7 +597,7 @@ def test_connection_into_an_explicit_mapping_composes(tiny_with_units):
     b = FmuBlock("b", tiny_with_units({}), 0.01, mapping={"temp": PortMap("v", 0.5, 0.0, explicit=True, unit=K)})
     m = Master(System([a, b], [("a.y", "b.temp")]), 0.01, events=[Event(0.0, "a.v", 10.0)])
     assert m.setup_log[-1] == "a.y -> b.temp: degC -> K, factor 1, offset 273.15"
-    np.testing.assert_allclose(m.run(n_steps=1)["b.y"], 2 * 293.15 / 0.5, rtol=1e-15)   # v = K / 0.5
+    np.testing.assert_allclose(m.run(n_steps=1)["b.y"], 2 * 293.15 / 0.5, rtol=1e-15)  # v = K / 0.5
 
 
 # -- FMI 3.0 arrays: one variable, one unit, ports name[i] / name[i,j] ---------------------------
@@ -533,14 +644,21 @@ def test_fmi3_array_connections_convert_element_by_element(feedthrough_in):
     assert units.port_unit(a, "float64_vector_output[2]").name == "deg"
     assert units.port_unit(a, "float64_matrix_output[2,1]").name == "rad"
     assert units.port_unit(a, "float64_vector_input[1]") is None
-    wires = ([(f"a.float64_vector_output{i}", f"b.float64_vector_input{i}") for i in VEC]
-             + [(f"a.float64_matrix_output{i}", f"b.float64_matrix_input{i}") for i in MAT])
-    angles = {"float64_vector_input[1]": 90.0, "float64_vector_input[2]": -45.0, "float64_vector_input[3]": 30.0,
-              "float64_matrix_input[1,1]": math.pi, "float64_matrix_input[2,2]": -1.0}
+    wires = [(f"a.float64_vector_output{i}", f"b.float64_vector_input{i}") for i in VEC] + [
+        (f"a.float64_matrix_output{i}", f"b.float64_matrix_input{i}") for i in MAT
+    ]
+    angles = {
+        "float64_vector_input[1]": 90.0,
+        "float64_vector_input[2]": -45.0,
+        "float64_vector_input[3]": 30.0,
+        "float64_matrix_input[1,1]": math.pi,
+        "float64_matrix_input[2,2]": -1.0,
+    }
     m = Master(System([a, b], wires), 0.1, events=[Event(0.0, f"a.{k}", v) for k, v in angles.items()])
     assert m.setup_log == [
         "a.float64_vector_output -> b.float64_vector_input (3 wires): deg -> rad, factor 0.017453292519943295, offset 0",
-        "a.float64_matrix_output -> b.float64_matrix_input (4 wires): rad -> deg, factor 57.29577951308232, offset 0"]
+        "a.float64_matrix_output -> b.float64_matrix_input (4 wires): rad -> deg, factor 57.29577951308232, offset 0",
+    ]
     r = m.run(n_steps=2)
     got = np.array([r[f"b.float64_vector_output{i}"][-1] for i in VEC])
     np.testing.assert_allclose(got, np.radians([90.0, -45.0, 30.0]), rtol=1e-15)
@@ -555,7 +673,8 @@ def test_fmi3_array_connections_between_incompatible_units_are_an_error(feedthro
         Master(System([a, b], [(f"a.float64_vector_output{i}", f"b.float64_vector_input{i}") for i in VEC[:2]]), 0.1)
     assert exc.value.problems == [
         f"a.float64_vector_output{i} [deg] -> b.float64_vector_input{i} [m]: 'deg' (rad) and 'm' (m) are incompatible units"
-        for i in VEC[:2]]
+        for i in VEC[:2]
+    ]
 
 
 def test_fmi3_array_mappings_convert_into_our_units(feedthrough_in):
@@ -569,15 +688,22 @@ def test_fmi3_array_mappings_convert_into_our_units(feedthrough_in):
     plan, problems = units.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), ours, "v")
     assert problems == []
     assert (plan["vin"].variable, plan["vin"].scale, plan["vin"].unit) == ("float64_vector_input", PI_180, rad)
-    assert plan["vin"].note == ("our 'v.vin[*]' -> 'float64_vector_input[*]' of the FMU: rad -> deg, "
-                                "factor 57.29577951308232, offset 0 (3 ports)")
-    assert plan["float64_matrix_output"].note == ("'float64_matrix_output[*]' of the FMU -> our "
-                                                  "'v.float64_matrix_output[*]': deg -> rad, factor 0.017453292519943295, "
-                                                  "offset 0 (4 ports)")
+    assert plan["vin"].note == (
+        "our 'v.vin[*]' -> 'float64_vector_input[*]' of the FMU: rad -> deg, "
+        "factor 57.29577951308232, offset 0 (3 ports)"
+    )
+    assert plan["float64_matrix_output"].note == (
+        "'float64_matrix_output[*]' of the FMU -> our "
+        "'v.float64_matrix_output[*]': deg -> rad, factor 0.017453292519943295, "
+        "offset 0 (4 ports)"
+    )
     block = FmuBlock("v", vendor, 0.1, mapping=plan)
     assert units.port_unit(block, "vin[3]") == rad
-    events = [Event(0.0, "v.vin[1]", math.pi / 2), Event(0.0, "v.vin[3]", -math.pi),
-              Event(0.0, "v.float64_matrix_input[1,2]", 90.0)]
+    events = [
+        Event(0.0, "v.vin[1]", math.pi / 2),
+        Event(0.0, "v.vin[3]", -math.pi),
+        Event(0.0, "v.float64_matrix_input[1,2]", 90.0),
+    ]
     r = Master(System([block]), 0.1, events=events).run(n_steps=2)
     # the FMU works in degrees: it receives 90 and -180, and vin[2] keeps its start, 2 deg, through
     # the round trip (ours 2 * pi/180 rad); its output has no unit: read as it is
@@ -589,10 +715,15 @@ def test_fmi3_array_mappings_convert_into_our_units(feedthrough_in):
     mixed = ours | {"vin[2]": m} | {f"float64_matrix_output{i}": m for i in MAT}
     _, problems = units.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), mixed, "v")
     assert problems == [
-        ("block 'v': our ports 'v.vin[*]' are in rad, m and the FMU's 'float64_vector_input' in deg: an array "
-         "variable has one unit, so its elements convert alike (3 ports)"),
-        ("block 'v': our port 'v.float64_matrix_output[*]' is in m and the FMU's 'float64_matrix_output[*]' in deg: "
-         "'deg' (rad) and 'm' (m) are incompatible units (4 ports)")]
+        (
+            "block 'v': our ports 'v.vin[*]' are in rad, m and the FMU's 'float64_vector_input' in deg: an array "
+            "variable has one unit, so its elements convert alike (3 ports)"
+        ),
+        (
+            "block 'v': our port 'v.float64_matrix_output[*]' is in m and the FMU's 'float64_matrix_output[*]' in deg: "
+            "'deg' (rad) and 'm' (m) are incompatible units (4 ports)"
+        ),
+    ]
 
 
 def test_fmi3_array_connection_into_a_mapped_array_composes(feedthrough_in):
@@ -602,15 +733,25 @@ def test_fmi3_array_connection_into_a_mapped_array_composes(feedthrough_in):
 
     rad = units.Unit("rad", RAD)
     vendor = feedthrough_in({"float64_vector_input": "deg"})
-    plan, _ = units.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}),
-                                 {f"vin{i}": rad for i in VEC}, "v")
+    plan, _ = units.plan_mapping(
+        inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), {f"vin{i}": rad for i in VEC}, "v"
+    )
     a = FmuBlock("a", feedthrough_in({"float64_vector_output": "deg"}), 0.1)
     v = FmuBlock("v", vendor, 0.1, mapping=plan)
-    m = Master(System([a, v], [(f"a.float64_vector_output{i}", f"v.vin{i}") for i in VEC]), 0.1,
-               events=[Event(0.0, "a.float64_vector_input[1]", 90.0)])
-    assert m.setup_log[-1] == "a.float64_vector_output -> v.vin (3 wires): deg -> rad, factor 0.017453292519943295, offset 0"
-    assert (v.mapping["vin[1]"].variable, v.mapping["vin[1]"].scale, v.mapping["vin[1]"].offset) == \
-        ("float64_vector_input[1]", 1.0, 0.0)
+    m = Master(
+        System([a, v], [(f"a.float64_vector_output{i}", f"v.vin{i}") for i in VEC]),
+        0.1,
+        events=[Event(0.0, "a.float64_vector_input[1]", 90.0)],
+    )
+    assert (
+        m.setup_log[-1]
+        == "a.float64_vector_output -> v.vin (3 wires): deg -> rad, factor 0.017453292519943295, offset 0"
+    )
+    assert (v.mapping["vin[1]"].variable, v.mapping["vin[1]"].scale, v.mapping["vin[1]"].offset) == (
+        "float64_vector_input[1]",
+        1.0,
+        0.0,
+    )
     r = m.run(n_steps=2)
     assert r["v.float64_vector_output[1]"].tolist() == [90.0, 90.0, 90.0]
     assert r["v.float64_vector_output[3]"].tolist() == [3.0, 3.0, 3.0]

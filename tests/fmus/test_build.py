@@ -16,8 +16,13 @@ def test_fmu_carries_sources_and_binary(spec, fmus):
     names = zipfile.ZipFile(fmus[spec.name]).namelist()
     assert "modelDescription.xml" in names
     assert f"binaries/linux64/{spec.contract().model_identifier}.so" in names
-    for src in ("sources/fmi2_cs.c", "sources/fmu_core.c", "sources/model_variables.c", "sources/fmi2Functions.h",
-                *(f"sources/{s.rsplit('/', 1)[-1]}" for s in spec.sources)):
+    for src in (
+        "sources/fmi2_cs.c",
+        "sources/fmu_core.c",
+        "sources/model_variables.c",
+        "sources/fmi2Functions.h",
+        *(f"sources/{s.rsplit('/', 1)[-1]}" for s in spec.sources),
+    ):
         assert src in names
     assert not any("fmi3" in n for n in names)
 

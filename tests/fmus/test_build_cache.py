@@ -17,7 +17,7 @@ from fmpy import read_model_description
 from fmus import build
 
 ROOT = Path(__file__).resolve().parents[2]
-SPEC = next(s for s in build.FMUS if s.name == "actuator_omni8")   # the quickest to compile (~4 s)
+SPEC = next(s for s in build.FMUS if s.name == "actuator_omni8")  # the quickest to compile (~4 s)
 _BUILDER = "import sys; from fmus import build; print(build.build_fmu(build.FMUS[int(sys.argv[1])]))"
 
 
@@ -40,8 +40,12 @@ def two_cold_builders(tmp_path_factory):
     """Two processes building the same FMU at once into an empty cache: (cache, their outputs)."""
     cache = tmp_path_factory.mktemp("cache")
     cmd = [sys.executable, "-c", _BUILDER, str(build.FMUS.index(SPEC))]
-    procs = [subprocess.Popen(cmd, env=_cache_env(cache), cwd=cache, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    procs = [
+        subprocess.Popen(
+            cmd, env=_cache_env(cache), cwd=cache, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for _ in range(2)
+    ]
     return cache, [p.communicate(timeout=300) + (p.returncode,) for p in procs]
 
 
@@ -50,7 +54,7 @@ def test_the_default_folder_is_the_user_cache_keyed_by_version_and_compiler(user
     assert folder.parent == user_cache / "slungload"
     assert re.fullmatch(r"\d[^-]*-[0-9a-f]{12}", folder.name) and folder.name == build.cache_key()
     monkeypatch.setattr(build, "_compiler_identity", lambda cc="gcc": "gcc (Other) 99.1\nx86_64-linux-gnu")
-    assert build.default_build_dir() != folder          # another compiler, another folder
+    assert build.default_build_dir() != folder  # another compiler, another folder
     monkeypatch.setattr(build, "_package_version", lambda: "9.9.9")
     assert build.default_build_dir().name.startswith("9.9.9-")
 
@@ -73,7 +77,7 @@ def test_two_concurrent_cold_builders_build_once_one_valid_fmu(two_cold_builders
     said = [err for _, err, _ in results]
     built = [e for e in said if re.search(r"^building actuator_omni8\.fmu \(FMI 2\.0\) \.\.\. \d+\.\d s$", e, re.M)]
     assert len(built) == 1, said
-    (other,) = [e for e in said if e not in built]   # it waited for the first, or came after it: silent
+    (other,) = [e for e in said if e not in built]  # it waited for the first, or came after it: silent
     assert other in ("waiting for another process building actuator_omni8.fmu (FMI 2.0) ...\n", ""), said
     assert zipfile.ZipFile(fmu).testzip() is None
     assert read_model_description(str(fmu)).modelName == SPEC.contract().model_name

@@ -28,22 +28,35 @@ def test_token_is_reproducible(spec):
 
 
 def _matrix_contract():
-    return Contract("mx", "mx", "2-D array test",
-                    (Var("A", "Real", "parameter", "matrix", ((1, 2, 3), (4, 5, 6)), size=(2, 3)),
-                     Var("v", "Real", "output", "vector", size=2)),
-                    constants=(("MX_ROWS", 2), ("MX_MAP", (0, 2))))
+    return Contract(
+        "mx",
+        "mx",
+        "2-D array test",
+        (
+            Var("A", "Real", "parameter", "matrix", ((1, 2, 3), (4, 5, 6)), size=(2, 3)),
+            Var("v", "Real", "output", "vector", size=2),
+        ),
+        constants=(("MX_ROWS", 2), ("MX_MAP", (0, 2))),
+    )
 
 
 def test_matrix_is_row_major_in_names_struct_and_defaults():
     c = _matrix_contract()
     assert [name for _, _, _, name in c.scalars()] == [
-        "A[1,1]", "A[1,2]", "A[1,3]", "A[2,1]", "A[2,2]", "A[2,3]", "v[1]", "v[2]"]
+        "A[1,1]",
+        "A[1,2]",
+        "A[1,3]",
+        "A[2,1]",
+        "A[2,2]",
+        "A[2,3]",
+        "v[1]",
+        "v[2]",
+    ]
     header, source = c.c_header(), c.c_source()
     assert "double A[2][3];" in header and "VR_A_2_1 = 3," in header
     assert "#define MX_ROWS 2" in header and "#define MX_MAP {0, 2}" in header
     assert "m->A[1][0] = 4.0;" in source
-    assert ('{"A[2,1]", 3, VAR_REAL, CAUS_PARAMETER, 0, '
-            'offsetof(ModelData, A) + sizeof(double) * 3') in source
+    assert ('{"A[2,1]", 3, VAR_REAL, CAUS_PARAMETER, 0, offsetof(ModelData, A) + sizeof(double) * 3') in source
     assert 'name="A[1,3]" valueReference="2"' in c.model_description()
 
 
@@ -61,8 +74,7 @@ def test_fmi3_description_keeps_the_value_references():
     c = _matrix_contract()
     xml = c.model_description_fmi3()
     assert '<Float64 name="A[2,1]" valueReference="3" causality="parameter"' in xml
-    assert ('<Float64 name="time" valueReference="8" causality="independent" '
-            'variability="continuous" unit="s"') in xml
+    assert ('<Float64 name="time" valueReference="8" causality="independent" variability="continuous" unit="s"') in xml
     assert f'instantiationToken="{c.token()}"' in xml and 'hasEventMode="false"' in xml
     assert xml.count("<Output ") == xml.count("<InitialUnknown ") == 2
     assert '<Output valueReference="6" dependencies=""/>' in xml

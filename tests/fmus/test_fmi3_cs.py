@@ -36,8 +36,7 @@ def test_same_table_as_the_fmi2_build(name, fmus, fmus3):
     assert md3.coSimulation.hasEventMode is False
 
     def row(v):
-        return (v.valueReference, v.causality, v.variability, v.initial, v.start, v.unit,
-                v.min, v.max, v.description)
+        return (v.valueReference, v.causality, v.variability, v.initial, v.start, v.unit, v.min, v.max, v.description)
 
     v2 = {v.name: v for v in md2.modelVariables}
     v3 = {v.name: v for v in md3.modelVariables}
@@ -49,8 +48,9 @@ def test_same_table_as_the_fmi2_build(name, fmus, fmus3):
         assert (v3[n].type, row(v3[n])) == (FMI3_TYPE[v.type], row(v)), n
     assert [u.variable.name for u in md3.outputs] == [u.variable.name for u in md2.outputs]
     # no feedthrough but where the contract says so (the controller's outputs), as in FMI 2.0
-    assert [[d.name for d in u.dependencies] for u in md3.outputs] == \
-        [[d.name for d in u.dependencies] for u in md2.outputs]
+    assert [[d.name for d in u.dependencies] for u in md3.outputs] == [
+        [d.name for d in u.dependencies] for u in md2.outputs
+    ]
     assert all(u.dependencies == [] for u in md3.outputs) == (not CONTRACTS[name].feedthrough)
     assert [u.variable.name for u in md3.initialUnknowns] == [u.variable.name for u in md2.initialUnknowns]
 
@@ -61,14 +61,20 @@ def _signal(t, k):
 
 #: what each FMU is driven with in fmpy: start values and real inputs (a function of time)
 DRIVE = {
-    "plant": ({"q_start[1]": 0.2, "q_start[6]": -0.1, "n_substeps": 2},
-              {"F_x": 0, "F_y": 1, "tau_z": 2, "F_wind_load[1]": 3}),
+    "plant": (
+        {"q_start[1]": 0.2, "q_start[6]": -0.1, "n_substeps": 2},
+        {"F_x": 0, "F_y": 1, "tau_z": 2, "F_wind_load[1]": 3},
+    ),
     "actuator_planar6": ({"tau_motor": 0.02}, {"u_cmd[1]": 0, "u_cmd[2]": 1, "u_cmd[3]": 2}),
     "actuator_omni8": ({"mode": 1}, {"u_cmd[1]": 0, "u_cmd[2]": 1, "u_cmd[3]": 2}),
-    "estimator": ({"load_estimator": 1, "seed": 7},
-                  {"euler_platform[1]": 0, "imu_load_gyro[2]": 1, "F_x": 2, "v_platform_body[1]": 3}),
-    "controller": ({"integral": True, "K_is[1,1]": 100.0, "K_is[2,2]": 100.0, "K_is[3,3]": 10.0},
-                   {"q[1]": 0, "q[2]": 1, "q[6]": 2, "qd[1]": 3, "u[1]": 4, "saturated": 5}),
+    "estimator": (
+        {"load_estimator": 1, "seed": 7},
+        {"euler_platform[1]": 0, "imu_load_gyro[2]": 1, "F_x": 2, "v_platform_body[1]": 3},
+    ),
+    "controller": (
+        {"integral": True, "K_is[1,1]": 100.0, "K_is[2,2]": 100.0, "K_is[3,3]": 10.0},
+        {"q[1]": 0, "q[2]": 1, "q[6]": 2, "qd[1]": 3, "u[1]": 4, "saturated": 5},
+    ),
 }
 
 
@@ -80,13 +86,14 @@ def test_fmpy_simulation_equals_the_fmi2_build_bit_for_bit(name, fmus, fmus3):
     signals["time"] = t
     for n, k in inputs.items():
         signals[n] = _signal(t, k)
-    runs = [simulate_fmu(str(path), stop_time=1.0, step_size=H, output_interval=H,
-                         start_values=start, input=signals) for path in (fmus[name], fmus3[name])]
+    runs = [
+        simulate_fmu(str(path), stop_time=1.0, step_size=H, output_interval=H, start_values=start, input=signals)
+        for path in (fmus[name], fmus3[name])
+    ]
     assert runs[0].dtype.names == runs[1].dtype.names and len(runs[0]) == len(t)
     moving = [n for n in runs[0].dtype.names if np.ptp(runs[0][n].astype(float)) > 0]
     assert len(moving) > 3, "the drive must move the outputs"
-    diff = {n: float(np.max(np.abs(runs[0][n].astype(float) - runs[1][n].astype(float))))
-            for n in runs[0].dtype.names}
+    diff = {n: float(np.max(np.abs(runs[0][n].astype(float) - runs[1][n].astype(float)))) for n in runs[0].dtype.names}
     assert max(diff.values()) == 0.0, {n: d for n, d in diff.items() if d}
 
 
@@ -105,9 +112,10 @@ logging: {{rate: 1000}}
 """
 
 
-@pytest.mark.parametrize("actuator, feedback", [("actuator_planar6", "true_state"),
-                                                ("actuator_omni8", "true_state"),
-                                                ("actuator_planar6", "estimator")])
+@pytest.mark.parametrize(
+    "actuator, feedback",
+    [("actuator_planar6", "true_state"), ("actuator_omni8", "true_state"), ("actuator_planar6", "estimator")],
+)
 def test_default_system_in_our_master_equals_the_fmi2_build_bit_for_bit(actuator, feedback, fmus, fmus3, tmp_path):
     """The default system, 2 s, every signal logged at every step (the estimator's full EKF
     in the loop with ``feedback: estimator``)."""
@@ -136,8 +144,12 @@ class Instance:
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.messages: list[tuple[int, str, str]] = []
-        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="t3")
+        self.fmu = FMU3Slave(
+            guid=self.md.guid,
+            unzipDirectory=extract(str(path)),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName="t3",
+        )
 
         def log(env, status, category, message):
             self.messages.append((status, category.decode(), message.decode()))
@@ -185,7 +197,7 @@ def test_enter_step_mode_after_initialization_is_illegal(plant3):
     legal only in Event Mode: a master that calls it fails here."""
     plant3.initialize()
     plant3.fails(plant3.fmu.enterStepMode, "fmi3EnterStepMode must not be called in state Step Mode")
-    plant3.fmu.reset()                       # back to Instantiated: usable again
+    plant3.fmu.reset()  # back to Instantiated: usable again
     plant3.initialize()
     assert plant3.step(1)[3] == H
 
@@ -193,12 +205,12 @@ def test_enter_step_mode_after_initialization_is_illegal(plant3):
 def test_event_mode_is_refused_at_instantiation(fmus3):
     messages = []
     md = read_model_description(str(fmus3["plant"]))
-    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmus3["plant"])),
-                    modelIdentifier="plant", instanceName="ev")
+    fmu = FMU3Slave(
+        guid=md.guid, unzipDirectory=extract(str(fmus3["plant"])), modelIdentifier="plant", instanceName="ev"
+    )
     with pytest.raises(Exception, match="Failed to instantiate"):
         fmu.instantiate(eventModeUsed=True, logMessage=lambda e, s, c, m: messages.append(m.decode()))
-    assert messages == ["fmi3InstantiateCoSimulation: eventModeUsed = true, but this FMU has "
-                        "hasEventMode = false"]
+    assert messages == ["fmi3InstantiateCoSimulation: eventModeUsed = true, but this FMU has hasEventMode = false"]
 
 
 def test_do_step_flags_and_time(plant3):
@@ -206,25 +218,40 @@ def test_do_step_flags_and_time(plant3):
     for k in range(5):
         event, terminate, early, last = plant3.fmu.doStep(k * H, H)
         assert (event, terminate, early) == (False, False, False)
-        assert last == 0.0 + (k + 1) * H     # t = t0 + n h, not accumulated
+        assert last == 0.0 + (k + 1) * H  # t = t0 + n h, not accumulated
     assert plant3.get("time")[0] == 5 * H
 
 
-@pytest.mark.parametrize("stage, call, message", [
-    ("instantiated", lambda f: f.doStep(0.0, H), "fmi3DoStep must not be called in state Instantiated"),
-    ("instantiated", lambda f: f.exitInitializationMode(), "fmi3ExitInitializationMode must not be called in state Instantiated"),
-    ("instantiated", lambda f: f.terminate(), "fmi3Terminate must not be called in state Instantiated"),
-    ("init", lambda f: f.doStep(0.0, H), "fmi3DoStep must not be called in state Initialization Mode"),
-    ("init", lambda f: f.enterStepMode(), "fmi3EnterStepMode must not be called in state Initialization Mode"),
-    ("step", lambda f: f.enterInitializationMode(), "fmi3EnterInitializationMode must not be called in state Step Mode"),
-    ("step", lambda f: f.enterEventMode(), "eventModeUsed = false"),
-    ("step", lambda f: f.updateDiscreteStates(), "fmi3UpdateDiscreteStates must not be called in state Step Mode"),
-    ("step", lambda f: f.doStep(0.5, H), "expected communication point 0.0000000000000000 but was 0.5000000000000000"),
-    ("step", lambda f: f.doStep(0.0, 0.0), "communication step size must be > 0 but was 0"),
-    ("step", lambda f: f.fmi3EnterContinuousTimeMode(f.component), "Model Exchange only"),
-    ("terminated", lambda f: f.setFloat64([0], [1.0]), "fmi3SetFloat64 must not be called in state Terminated"),
-    ("terminated", lambda f: f.terminate(), "fmi3Terminate must not be called in state Terminated"),
-])
+@pytest.mark.parametrize(
+    "stage, call, message",
+    [
+        ("instantiated", lambda f: f.doStep(0.0, H), "fmi3DoStep must not be called in state Instantiated"),
+        (
+            "instantiated",
+            lambda f: f.exitInitializationMode(),
+            "fmi3ExitInitializationMode must not be called in state Instantiated",
+        ),
+        ("instantiated", lambda f: f.terminate(), "fmi3Terminate must not be called in state Instantiated"),
+        ("init", lambda f: f.doStep(0.0, H), "fmi3DoStep must not be called in state Initialization Mode"),
+        ("init", lambda f: f.enterStepMode(), "fmi3EnterStepMode must not be called in state Initialization Mode"),
+        (
+            "step",
+            lambda f: f.enterInitializationMode(),
+            "fmi3EnterInitializationMode must not be called in state Step Mode",
+        ),
+        ("step", lambda f: f.enterEventMode(), "eventModeUsed = false"),
+        ("step", lambda f: f.updateDiscreteStates(), "fmi3UpdateDiscreteStates must not be called in state Step Mode"),
+        (
+            "step",
+            lambda f: f.doStep(0.5, H),
+            "expected communication point 0.0000000000000000 but was 0.5000000000000000",
+        ),
+        ("step", lambda f: f.doStep(0.0, 0.0), "communication step size must be > 0 but was 0"),
+        ("step", lambda f: f.fmi3EnterContinuousTimeMode(f.component), "Model Exchange only"),
+        ("terminated", lambda f: f.setFloat64([0], [1.0]), "fmi3SetFloat64 must not be called in state Terminated"),
+        ("terminated", lambda f: f.terminate(), "fmi3Terminate must not be called in state Terminated"),
+    ],
+)
 def test_call_order(plant3, stage, call, message):
     if stage != "instantiated":
         plant3.fmu.enterInitializationMode(startTime=0.0)
@@ -235,22 +262,28 @@ def test_call_order(plant3, stage, call, message):
     plant3.fails(lambda: call(plant3.fmu), message)
 
 
-@pytest.mark.parametrize("stage, call, message", [
-    ("step", lambda i: i.fmu.setFloat64([i.vr["q_start[1]"]], [0.3]),
-     "q_start[1] is a fixed parameter and cannot be set after initialization"),
-    ("step", lambda i: i.fmu.setFloat64([i.vr["F_x"]], [math.nan]), "F_x = nan is not a finite number"),
-    ("step", lambda i: i.fmu.setFloat64([i.vr["q[1]"]], [0.0]), "q[1] is an output"),
-    ("step", lambda i: i.fmu.setFloat64([i.vr["L1"]], [-1.0]), "L1 = -1 must be greater than 0"),
-    ("init", lambda i: i.fmu.setFloat64([i.vr["m_hook"]], [-0.5]), "m_hook = -0.5 is outside [0, inf]"),
-    ("init", lambda i: i.fmu.setInt32([i.vr["n_substeps"]], [0]), "n_substeps = 0 is outside [1, 100000]"),
-    ("init", lambda i: i.fmu.setFloat64([i.vr["time"]], [1.0]), "time (vr 77) is the independent variable"),
-    ("init", lambda i: i.fmu.getInt32([i.vr["L1"]]), "variable L1 (vr 0) is Float64, not Int32"),
-    ("init", lambda i: i.fmu.getFloat64([i.vr["n_substeps"]]), "variable n_substeps (vr 34) is Int32, not Float64"),
-    ("init", lambda i: i.fmu.getUInt64([0]), "variable L1 (vr 0) is Float64, not UInt64"),
-    ("init", lambda i: i.fmu.getFloat64([1000]), "unknown value reference 1000 (the FMU has 0..77)"),
-    ("init", lambda i: i.fmu.getFloat64([0], nValues=2), "2 values for 1 value references"),
-    ("init", lambda i: i.fmu.setDebugLogging(True, ["logNothing"]), "unknown log category 'logNothing'"),
-])
+@pytest.mark.parametrize(
+    "stage, call, message",
+    [
+        (
+            "step",
+            lambda i: i.fmu.setFloat64([i.vr["q_start[1]"]], [0.3]),
+            "q_start[1] is a fixed parameter and cannot be set after initialization",
+        ),
+        ("step", lambda i: i.fmu.setFloat64([i.vr["F_x"]], [math.nan]), "F_x = nan is not a finite number"),
+        ("step", lambda i: i.fmu.setFloat64([i.vr["q[1]"]], [0.0]), "q[1] is an output"),
+        ("step", lambda i: i.fmu.setFloat64([i.vr["L1"]], [-1.0]), "L1 = -1 must be greater than 0"),
+        ("init", lambda i: i.fmu.setFloat64([i.vr["m_hook"]], [-0.5]), "m_hook = -0.5 is outside [0, inf]"),
+        ("init", lambda i: i.fmu.setInt32([i.vr["n_substeps"]], [0]), "n_substeps = 0 is outside [1, 100000]"),
+        ("init", lambda i: i.fmu.setFloat64([i.vr["time"]], [1.0]), "time (vr 77) is the independent variable"),
+        ("init", lambda i: i.fmu.getInt32([i.vr["L1"]]), "variable L1 (vr 0) is Float64, not Int32"),
+        ("init", lambda i: i.fmu.getFloat64([i.vr["n_substeps"]]), "variable n_substeps (vr 34) is Int32, not Float64"),
+        ("init", lambda i: i.fmu.getUInt64([0]), "variable L1 (vr 0) is Float64, not UInt64"),
+        ("init", lambda i: i.fmu.getFloat64([1000]), "unknown value reference 1000 (the FMU has 0..77)"),
+        ("init", lambda i: i.fmu.getFloat64([0], nValues=2), "2 values for 1 value references"),
+        ("init", lambda i: i.fmu.setDebugLogging(True, ["logNothing"]), "unknown log category 'logNothing'"),
+    ],
+)
 def test_bad_values_and_references_name_the_variable(plant3, stage, call, message):
     plant3.fmu.enterInitializationMode(startTime=0.0)
     if stage == "step":
@@ -268,7 +301,9 @@ def test_tunable_parameter_in_step_mode(plant3):
 def test_stop_time_is_enforced(plant3):
     plant3.initialize(stop=2 * H)
     plant3.step(2)
-    plant3.fails(lambda: plant3.fmu.doStep(2 * H, H), "the step to 0.0030000000000000 would pass stopTime = 0.0020000000000000")
+    plant3.fails(
+        lambda: plant3.fmu.doStep(2 * H, H), "the step to 0.0030000000000000 would pass stopTime = 0.0020000000000000"
+    )
 
 
 def test_fmu_state_restores_and_serializes(plant3, fmus3):
@@ -284,7 +319,7 @@ def test_fmu_state_restores_and_serializes(plant3, fmus3):
     other = Instance(fmus3["plant"])
     try:
         restored = other.fmu.deserializeFMUState(blob)
-        other.fmu.setFMUState(restored)           # from Instantiated straight into Step Mode
+        other.fmu.setFMUState(restored)  # from Instantiated straight into Step Mode
         other.step(10, t0=10 * H)
         assert np.array_equal(other.get("q[1]", "q[6]", "qd[7]", "time"), first)
         other.fmu.freeFMUState(restored)
@@ -308,7 +343,7 @@ def test_int32_and_boolean_variables(fmus3):
         act.fmu.setFloat64([act.vr[f"u_cmd[{j}]"] for j in (1, 2, 3)], [5.0, 0.0, 0.0])
         act.step(1)
         assert act.fmu.getBoolean([act.vr["span_lost"], act.vr["motor_ok[3]"]]) == [True, True]
-        act.fmu.setInt32([act.vr["mode"]], [1])          # tunable
+        act.fmu.setInt32([act.vr["mode"]], [1])  # tunable
         assert act.fmu.getInt32([act.vr["mode"]]) == [1]
         act.fails(lambda: act.fmu.setInt32([act.vr["mode"]], [2]), "mode = 2 is outside [0, 1]")
     finally:

@@ -129,8 +129,7 @@ class PinocchioPlant:
         p["d_joint"] = tuple(float(v) for v in p["d_joint"])
         if len(p["I_platform"]) != 3 or len(p["d_joint"]) != NQ:
             raise ValueError("I_platform needs 3 values and d_joint needs 7")
-        for key in ("L1", "L2", "L3", "m_cable1", "m_cable2", "m_cable3", "m_hook",
-                    "m_platform", "m_load", "g"):
+        for key in ("L1", "L2", "L3", "m_cable1", "m_cable2", "m_cable3", "m_hook", "m_platform", "m_load", "g"):
             p[key] = float(p[key])
         self.params = p
         self._damping = np.array(p["d_joint"])
@@ -176,7 +175,8 @@ class PinocchioPlant:
         j5 = model.addJoint(j4, pin.JointModelRY(), eye, "q5")
         model.appendBodyToJoint(j4, pin.Inertia.Zero(), eye)
         link2 = _rod_inertia(p["m_cable2"], p["L2"]) + _point_inertia(
-            p["m_platform"], -p["L2"], np.diag(p["I_platform"]))
+            p["m_platform"], -p["L2"], np.diag(p["I_platform"])
+        )
         model.appendBodyToJoint(j5, link2, eye)
 
         # Joint 3 (RX -> RY) at the platform COM; link 3 carries the point load.
@@ -187,8 +187,7 @@ class PinocchioPlant:
         model.appendBodyToJoint(j7, link3, eye)
 
         for name, joint, length in (("platform", j5, p["L2"]), ("load", j7, p["L3"])):
-            model.addFrame(pin.Frame(name, joint, down(length), pin.FrameType.OP_FRAME),
-                           False)
+            model.addFrame(pin.Frame(name, joint, down(length), pin.FrameType.OP_FRAME), False)
         model.gravity.linear = np.array([0.0, 0.0, -p["g"]])
         return model
 
@@ -266,8 +265,7 @@ class PinocchioPlant:
             ``platform`` frame, rows 0, 1 and 5. ``tau = J.T @ [F_x, F_y, tau_z]``.
         """
         self._frames(self._q(q))
-        jac = pin.getFrameJacobian(self.model, self.data, self.platform_frame,
-                                   pin.ReferenceFrame.LOCAL)
+        jac = pin.getFrameJacobian(self.model, self.data, self.platform_frame, pin.ReferenceFrame.LOCAL)
         return jac[[0, 1, 5], :].copy()
 
     def point_jacobians(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -286,13 +284,13 @@ class PinocchioPlant:
         self._frames(self._q(q))
         out = []
         for fid in (self.platform_frame, self.load_frame):
-            jac = pin.getFrameJacobian(self.model, self.data, fid,
-                                       pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            jac = pin.getFrameJacobian(self.model, self.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             out.append(jac[:3, :].copy())
         return out[0], out[1]
 
-    def generalized_force(self, q: Any, qd: Any, u: Any = _ZERO3,
-                          F_wind_platform: Any = _ZERO3, F_wind_load: Any = _ZERO3) -> np.ndarray:
+    def generalized_force(
+        self, q: Any, qd: Any, u: Any = _ZERO3, F_wind_platform: Any = _ZERO3, F_wind_load: Any = _ZERO3
+    ) -> np.ndarray:
         """Applied generalized force: actuation, wind and joint damping.
 
         Parameters
@@ -311,13 +309,23 @@ class PinocchioPlant:
         """
         q = self._q(q)
         jp, jl = self.point_jacobians(q)
-        jb = pin.getFrameJacobian(self.model, self.data, self.platform_frame,
-                                  pin.ReferenceFrame.LOCAL)[[0, 1, 5], :]
-        return (jb.T @ _vec(u, 0.0) + jp.T @ _vec(F_wind_platform, 0.0)
-                + jl.T @ _vec(F_wind_load, 0.0) - self._damping * self._q(qd))
+        jb = pin.getFrameJacobian(self.model, self.data, self.platform_frame, pin.ReferenceFrame.LOCAL)[[0, 1, 5], :]
+        return (
+            jb.T @ _vec(u, 0.0)
+            + jp.T @ _vec(F_wind_platform, 0.0)
+            + jl.T @ _vec(F_wind_load, 0.0)
+            - self._damping * self._q(qd)
+        )
 
-    def forward_dynamics(self, q: Any, qd: Any, u: Any = _ZERO3, F_wind_platform: Any = _ZERO3,
-                         F_wind_load: Any = _ZERO3, a_suspension: Any = _ZERO3) -> np.ndarray:
+    def forward_dynamics(
+        self,
+        q: Any,
+        qd: Any,
+        u: Any = _ZERO3,
+        F_wind_platform: Any = _ZERO3,
+        F_wind_load: Any = _ZERO3,
+        a_suspension: Any = _ZERO3,
+    ) -> np.ndarray:
         """Joint accelerations from the articulated-body algorithm.
 
         Parameters
@@ -380,10 +388,20 @@ class PinocchioPlant:
         return float(kinetic + potential)
 
     # ------------------------------------------------------------ simulation
-    def simulate(self, q0: Any, qd0: Any, t_end: float, dt: float, u: Input = _ZERO3,
-                 F_wind_platform: Input = _ZERO3, F_wind_load: Input = _ZERO3,
-                 a_suspension: Input = _ZERO3, rtol: float = 1e-12, atol: float = 1e-12,
-                 max_rhs_evals: int = 200_000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def simulate(
+        self,
+        q0: Any,
+        qd0: Any,
+        t_end: float,
+        dt: float,
+        u: Input = _ZERO3,
+        F_wind_platform: Input = _ZERO3,
+        F_wind_load: Input = _ZERO3,
+        a_suspension: Input = _ZERO3,
+        rtol: float = 1e-12,
+        atol: float = 1e-12,
+        max_rhs_evals: int = 200_000,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Integrate the dynamics with an adaptive high-order integrator (DOP853).
 
         Parameters
@@ -425,13 +443,13 @@ class PinocchioPlant:
             evals += 1
             if evals > max_rhs_evals:
                 raise RuntimeError(f"more than {max_rhs_evals} RHS evaluations before t_end")
-            qdd = self.forward_dynamics(x[:NQ], x[NQ:], _vec(u, t), _vec(F_wind_platform, t),
-                                        _vec(F_wind_load, t), _vec(a_suspension, t))
+            qdd = self.forward_dynamics(
+                x[:NQ], x[NQ:], _vec(u, t), _vec(F_wind_platform, t), _vec(F_wind_load, t), _vec(a_suspension, t)
+            )
             return np.concatenate((x[NQ:], qdd))
 
         x0 = np.concatenate((self._q(q0), self._q(qd0)))
-        sol = solve_ivp(rhs, (0.0, float(t_eval[-1])), x0, method="DOP853", t_eval=t_eval,
-                        rtol=rtol, atol=atol)
+        sol = solve_ivp(rhs, (0.0, float(t_eval[-1])), x0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
         if not sol.success:
             raise RuntimeError(f"DOP853 failed: {sol.message}")
         return sol.t, sol.y[:NQ].T.copy(), sol.y[NQ:].T.copy()

@@ -11,10 +11,18 @@ SEED = 20250214
 
 #: A non-default parameter set that exercises every term (hook mass, Ixx != Iyy, damping).
 ODD_PARAMS = {
-    "L1": 1.3, "L2": 0.55, "L3": 0.9,
-    "m_cable1": 0.21, "m_cable2": 0.37, "m_cable3": 0.08,
-    "m_hook": 0.45, "m_platform": 3.3, "I_platform": (0.071, 0.052, 0.093),
-    "m_load": 2.1, "g": 9.79, "d_joint": (0.3, 0.2, 0.05, 0.4, 0.15, 0.25, 0.1),
+    "L1": 1.3,
+    "L2": 0.55,
+    "L3": 0.9,
+    "m_cable1": 0.21,
+    "m_cable2": 0.37,
+    "m_cable3": 0.08,
+    "m_hook": 0.45,
+    "m_platform": 3.3,
+    "I_platform": (0.071, 0.052, 0.093),
+    "m_load": 2.1,
+    "g": 9.79,
+    "d_joint": (0.3, 0.2, 0.05, 0.4, 0.15, 0.25, 0.1),
 }
 
 
@@ -119,9 +127,11 @@ def any_plant(request) -> PinocchioPlant:
 # Conventions: joint ordering, kinematics, Jacobians (item d)
 # --------------------------------------------------------------------------
 def test_parameters_and_keys():
-    assert PinocchioPlant().params == {**DEFAULT_PARAMS,
-                                       "I_platform": tuple(DEFAULT_PARAMS["I_platform"]),
-                                       "d_joint": tuple(DEFAULT_PARAMS["d_joint"])}
+    assert PinocchioPlant().params == {
+        **DEFAULT_PARAMS,
+        "I_platform": tuple(DEFAULT_PARAMS["I_platform"]),
+        "d_joint": tuple(DEFAULT_PARAMS["d_joint"]),
+    }
     with pytest.raises(KeyError):
         PinocchioPlant({"L4": 1.0})
 
@@ -163,8 +173,7 @@ def test_body_jacobian_vs_fd(any_plant):
         np.testing.assert_allclose(jac, expected, atol=1e-7)
         # Same statement on a velocity: v_body = R2^T d(p)/dt along a random qd.
         h = 1e-6
-        v_world = (any_plant.platform_position(q + h * qd)
-                   - any_plant.platform_position(q - h * qd)) / (2 * h)
+        v_world = (any_plant.platform_position(q + h * qd) - any_plant.platform_position(q - h * qd)) / (2 * h)
         np.testing.assert_allclose(jac[:2] @ qd, (r2.T @ v_world)[:2], atol=1e-7)
 
 
@@ -188,8 +197,7 @@ def test_gravity_is_gradient_of_hand_potential(any_plant, a_susp):
     g_eff = np.array([0.0, 0.0, -any_plant.params["g"]]) - np.array(a_susp)
     for _ in range(5):
         q, _ = random_state(rng)
-        grad = [c[0] for c in fd_columns(
-            lambda x: [np.array(hand_potential(x, any_plant.params, g_eff))], q)]
+        grad = [c[0] for c in fd_columns(lambda x: [np.array(hand_potential(x, any_plant.params, g_eff))], q)]
         np.testing.assert_allclose(any_plant.bias(q, np.zeros(7), a_susp), grad, atol=1e-8)
 
 
@@ -200,8 +208,7 @@ def test_coriolis_from_christoffel(any_plant):
     for _ in range(5):
         q, qd = random_state(rng)
         m_dot = (any_plant.mass_matrix(q + h * qd) - any_plant.mass_matrix(q - h * qd)) / (2 * h)
-        grad = np.array([qd @ c[0] @ qd for c in fd_columns(
-            lambda x: [any_plant.mass_matrix(x)], q, h)])
+        grad = np.array([qd @ c[0] @ qd for c in fd_columns(lambda x: [any_plant.mass_matrix(x)], q, h)])
         expected = m_dot @ qd - 0.5 * grad
         got = any_plant.bias(q, qd) - any_plant.bias(q, np.zeros(7))
         np.testing.assert_allclose(got, expected, atol=1e-7 * max(1.0, np.abs(expected).max()))
@@ -232,15 +239,14 @@ def test_forward_dynamics_vs_hand_generalized_forces(any_plant):
         jl = np.column_stack([c[1] for c in cols])
         wz = np.array([vee(r2.T @ c[2])[2] for c in cols])
         force_world = r2 @ np.array([u[0], u[1], 0.0])  # body-axes force at the platform COM
-        gen = (jp.T @ (force_world + fwp) + jl.T @ fwl + wz * u[2]
-               - np.array(p["d_joint"]) * qd)
+        gen = jp.T @ (force_world + fwp) + jl.T @ fwl + wz * u[2] - np.array(p["d_joint"]) * qd
         expected = np.linalg.solve(hand_mass_matrix(q, p), gen - any_plant.bias(q, qd, a_s))
         got = any_plant.forward_dynamics(q, qd, u, fwp, fwl, a_s)
         np.testing.assert_allclose(got, expected, atol=1e-6 * max(1.0, np.abs(expected).max()))
         # ABA and the CRBA/RNEA route agree to round-off.
-        route = np.linalg.solve(any_plant.mass_matrix(q),
-                                any_plant.generalized_force(q, qd, u, fwp, fwl)
-                                - any_plant.bias(q, qd, a_s))
+        route = np.linalg.solve(
+            any_plant.mass_matrix(q), any_plant.generalized_force(q, qd, u, fwp, fwl) - any_plant.bias(q, qd, a_s)
+        )
         np.testing.assert_allclose(got, route, rtol=1e-10, atol=1e-10)
 
 
@@ -251,8 +257,7 @@ def test_power_balance(any_plant):
         q, qd = random_state(rng)
         u, fwp, fwl = (rng.normal(size=3) for _ in range(3))
         qdd = any_plant.forward_dynamics(q, qd, u, fwp, fwl)
-        de_dq = np.array([c[0] for c in fd_columns(
-            lambda x, v=qd: [np.array(any_plant.energy(x, v))], q)])
+        de_dq = np.array([c[0] for c in fd_columns(lambda x, v=qd: [np.array(any_plant.energy(x, v))], q)])
         e_dot = de_dq @ qd + (any_plant.mass_matrix(q) @ qd) @ qdd
         power = qd @ any_plant.generalized_force(q, qd, u, fwp, fwl)
         assert e_dot == pytest.approx(power, rel=1e-7, abs=1e-7)
@@ -287,8 +292,7 @@ def test_simulate_with_damping_loses_energy():
 # --------------------------------------------------------------------------
 def linearized_omega2(plant: PinocchioPlant, h: float = 1e-5) -> np.ndarray:
     """Sorted eigenvalues of M^-1 K at q = 0, K by central differences of bias(q, 0)."""
-    k = np.column_stack([c[0] for c in fd_columns(
-        lambda x: [plant.bias(x, np.zeros(7))], np.zeros(7), h)])
+    k = np.column_stack([c[0] for c in fd_columns(lambda x: [plant.bias(x, np.zeros(7))], np.zeros(7), h)])
     k = 0.5 * (k + k.T)
     return np.sort(np.linalg.eigvals(np.linalg.solve(plant.mass_matrix(np.zeros(7)), k)).real)
 
@@ -303,10 +307,21 @@ def test_textbook_triple_pendulum():
     (platform Izz only) has zero stiffness.
     """
     length, mass, g = 0.6, 1.3, 9.81
-    plant = PinocchioPlant({
-        "L1": length, "L2": length, "L3": length, "m_cable1": 0.0, "m_cable2": 0.0,
-        "m_cable3": 0.0, "m_hook": mass, "m_platform": mass, "m_load": mass,
-        "I_platform": (0.0, 0.0, 0.05), "g": g})
+    plant = PinocchioPlant(
+        {
+            "L1": length,
+            "L2": length,
+            "L3": length,
+            "m_cable1": 0.0,
+            "m_cable2": 0.0,
+            "m_cable3": 0.0,
+            "m_hook": mass,
+            "m_platform": mass,
+            "m_load": mass,
+            "I_platform": (0.0, 0.0, 0.05),
+            "g": g,
+        }
+    )
     lam = np.sort(np.roots([1.0, -9.0, 18.0, -6.0]).real)
     expected = np.sort(np.concatenate([[0.0], lam, lam]) * g / length)
     got = linearized_omega2(plant)
@@ -326,20 +341,23 @@ def test_textbook_compound_pendulum_locked_chain(which):
     """
     p = dict(DEFAULT_PARAMS) if which == "default" else dict(ODD_PARAMS)
     plant = PinocchioPlant(p)
-    k = np.column_stack([c[0] for c in fd_columns(
-        lambda x: [plant.bias(x, np.zeros(7))], np.zeros(7), 1e-5)])
+    k = np.column_stack([c[0] for c in fd_columns(lambda x: [plant.bias(x, np.zeros(7))], np.zeros(7), 1e-5)])
     m = plant.mass_matrix(np.zeros(7))
     ls = [p["L1"], p["L1"] + p["L2"], p["L1"] + p["L2"] + p["L3"]]
-    masses_d = [(p["m_cable1"], ls[0] / 2), (p["m_hook"], ls[0]),
-                (p["m_cable2"], ls[0] + p["L2"] / 2), (p["m_platform"], ls[1]),
-                (p["m_cable3"], ls[1] + p["L3"] / 2), (p["m_load"], ls[2])]
+    masses_d = [
+        (p["m_cable1"], ls[0] / 2),
+        (p["m_hook"], ls[0]),
+        (p["m_cable2"], ls[0] + p["L2"] / 2),
+        (p["m_platform"], ls[1]),
+        (p["m_cable3"], ls[1] + p["L3"] / 2),
+        (p["m_load"], ls[2]),
+    ]
     m_gd = p["g"] * sum(mi * di for mi, di in masses_d)
     rods = sum(p[f"m_cable{n}"] * p[f"L{n}"] ** 2 / 12 for n in (1, 2, 3))
     i_points = sum(mi * di**2 for mi, di in masses_d) + rods
     for joint, i_plat in ((0, p["I_platform"][0]), (1, p["I_platform"][1])):
         assert m[joint, joint] == pytest.approx(i_points + i_plat, rel=1e-13)
-        assert k[joint, joint] / m[joint, joint] == pytest.approx(
-            m_gd / (i_points + i_plat), rel=1e-8)
+        assert k[joint, joint] / m[joint, joint] == pytest.approx(m_gd / (i_points + i_plat), rel=1e-8)
 
 
 @pytest.mark.parametrize("which", ["default", "odd"])
@@ -359,9 +377,11 @@ def test_planar_compound_triple_pendulum(which):
         elems = []  # (mass, link index, distance below its joint, inertia about COM)
         for k, (mc, ln) in enumerate(zip(("m_cable1", "m_cable2", "m_cable3"), ls)):
             elems.append((params[mc], k, ln / 2, params[mc] * ln**2 / 12))
-        elems += [(params["m_hook"], 0, ls[0], 0.0),
-                  (params["m_platform"], 1, ls[1], i_platform),
-                  (params["m_load"], 2, ls[2], 0.0)]
+        elems += [
+            (params["m_hook"], 0, ls[0], 0.0),
+            (params["m_platform"], 1, ls[1], i_platform),
+            (params["m_load"], 2, ls[2], 0.0),
+        ]
         m_abs, k_abs = np.zeros((3, 3)), np.zeros((3, 3))
         for mass, k, s, ic in elems:
             a = np.array([ls[0], ls[1], ls[2]][:k] + [s] + [0.0] * (2 - k))
@@ -370,8 +390,7 @@ def test_planar_compound_triple_pendulum(which):
             k_abs += params["g"] * mass * np.diag(a)
         return np.linalg.eigvals(np.linalg.solve(m_abs, k_abs)).real
 
-    expected = np.sort(np.concatenate(
-        [[0.0], plane(params["I_platform"][0]), plane(params["I_platform"][1])]))
+    expected = np.sort(np.concatenate([[0.0], plane(params["I_platform"][0]), plane(params["I_platform"][1])]))
     got = linearized_omega2(PinocchioPlant(params))
     assert abs(got[0]) < 1e-8 * expected[-1]
     np.testing.assert_allclose(got[1:], expected[1:], rtol=1e-8)
@@ -390,8 +409,7 @@ def test_free_fall_is_weightless(any_plant):
     """a_suspension = (0, 0, -g): g_eff = 0, so a resting chain stays at rest anywhere."""
     rng = np.random.default_rng(SEED + 9)
     q, _ = random_state(rng)
-    qdd = any_plant.forward_dynamics(q, np.zeros(7),
-                                     a_suspension=(0.0, 0.0, -any_plant.params["g"]))
+    qdd = any_plant.forward_dynamics(q, np.zeros(7), a_suspension=(0.0, 0.0, -any_plant.params["g"]))
     np.testing.assert_allclose(qdd, 0.0, atol=1e-12)
 
 
@@ -413,27 +431,31 @@ def test_static_wind_equilibrium(any_plant, axis, where):
     w3 = p["m_load"]
     w2 = p["m_platform"] + m3 + w3
     w1 = p["m_hook"] + m2 + w2
-    phi = np.arctan(np.array([(f_p + f_l) / (p["g"] * (w1 + m1 / 2)),
-                              (f_p + f_l) / (p["g"] * (w2 + m2 / 2)),
-                              f_l / (p["g"] * (w3 + m3 / 2))]))
+    phi = np.arctan(
+        np.array(
+            [
+                (f_p + f_l) / (p["g"] * (w1 + m1 / 2)),
+                (f_p + f_l) / (p["g"] * (w2 + m2 / 2)),
+                f_l / (p["g"] * (w3 + m3 / 2)),
+            ]
+        )
+    )
     rel = np.diff(np.concatenate([[0.0], phi]))  # relative joint angles
     q_star = np.zeros(7)
     f_vec = np.zeros(3)
-    if axis == "x":   # Ry(theta) tilts -z toward -x: theta = -phi
+    if axis == "x":  # Ry(theta) tilts -z toward -x: theta = -phi
         q_star[[1, 4, 6]] = -rel
         f_vec[0] = 1.0
-    else:             # Rx(theta) tilts -z toward +y: theta = +phi
+    else:  # Rx(theta) tilts -z toward +y: theta = +phi
         q_star[[0, 3, 5]] = rel
         f_vec[1] = 1.0
     jp, jl = any_plant.point_jacobians(q_star)
     residual = any_plant.bias(q_star, np.zeros(7)) - (jp.T @ (f_p * f_vec) + jl.T @ (f_l * f_vec))
     np.testing.assert_allclose(residual, 0.0, atol=1e-12 * force * 10)
-    qdd = any_plant.forward_dynamics(q_star, np.zeros(7), F_wind_platform=f_p * f_vec,
-                                     F_wind_load=f_l * f_vec)
+    qdd = any_plant.forward_dynamics(q_star, np.zeros(7), F_wind_platform=f_p * f_vec, F_wind_load=f_l * f_vec)
     np.testing.assert_allclose(qdd, 0.0, atol=1e-11)
     # Platform thrust in the body frame that cancels the wind gives back the hanging rest:
     # at q = 0 the body axes are world axes, so u = (-F, 0, 0) balances F_wind_platform.
     if where == "platform" and axis == "x":
-        qdd0 = any_plant.forward_dynamics(np.zeros(7), np.zeros(7), u=(-force, 0.0, 0.0),
-                                          F_wind_platform=force * f_vec)
+        qdd0 = any_plant.forward_dynamics(np.zeros(7), np.zeros(7), u=(-force, 0.0, 0.0), F_wind_platform=force * f_vec)
         np.testing.assert_allclose(qdd0, 0.0, atol=1e-12)

@@ -23,11 +23,14 @@ logging: {{rate: 1000}}
 """
 
 
-@pytest.mark.parametrize("law, preset, gains", [
-    ("composite", "sim-fl", "{preset: sim-fl}"),
-    ("superposition", "sim-pd", "{preset: sim-pd, slow: pd}"),
-    ("lqr", "lqr", "{preset: lqr}"),
-])
+@pytest.mark.parametrize(
+    "law, preset, gains",
+    [
+        ("composite", "sim-fl", "{preset: sim-fl}"),
+        ("superposition", "sim-pd", "{preset: sim-pd, slow: pd}"),
+        ("lqr", "lqr", "{preset: lqr}"),
+    ],
+)
 def test_block_commands_the_law_of_the_logged_state(tmp_path, fmus, law, preset, gains):
     sc = tmp_path / "c.yaml"
     sc.write_text(SCENARIO.format(law=law, gains=gains))
@@ -65,13 +68,16 @@ def _master(tmp_path, law="composite", gains="{preset: sim-fl}"):
     return assemble(load_scenario(sc)).master
 
 
-@pytest.mark.parametrize("law, gains", [
-    ("composite", "{preset: sim-fl}"),
-    ("composite", "{preset: sim-fl, K_is: [200, 200, 50], anti_windup: back-calculation}"),
-    ("superposition", "{preset: sim-pd, slow: pd, K_is: [100, 100, 20]}"),
-    ("osc", "{preset: crane-osc}"),
-    ("lqr", "{preset: lqr}"),
-])
+@pytest.mark.parametrize(
+    "law, gains",
+    [
+        ("composite", "{preset: sim-fl}"),
+        ("composite", "{preset: sim-fl, K_is: [200, 200, 50], anti_windup: back-calculation}"),
+        ("superposition", "{preset: sim-pd, slow: pd, K_is: [100, 100, 20]}"),
+        ("osc", "{preset: crane-osc}"),
+        ("lqr", "{preset: lqr}"),
+    ],
+)
 def test_the_default_system_in_one_c_call_per_steps_is_the_python_path_bit_for_bit(tmp_path, fmus, law, gains):
     """Plant, actuator, estimator and the law (a native block): one compiled run, its macro
     steps in multi-step C calls; the same numbers as the per-step compiled path and as the
@@ -86,7 +92,7 @@ def test_the_default_system_in_one_c_call_per_steps_is_the_python_path_bit_for_b
     assert runs["per-step"][0].native_groups == m.native_groups and runs["python"][0].native_groups == []
     for path in ("python", "per-step"):
         assert runs[path][1].values.tobytes() == r.values.tobytes(), path
-    assert np.ptp(r["controller.F_x"]) > 1.0   # the law acts
+    assert np.ptp(r["controller.F_x"]) > 1.0  # the law acts
 
 
 def test_a_python_law_keeps_the_python_block_path_within_1e_12(tmp_path, fmus):
@@ -110,8 +116,9 @@ def test_the_block_step_is_one_logic_for_both_interfaces_and_backends(anti_windu
     from slungload.control import LawBlock
 
     def block(backend):
-        law = build_controller("sim-fl", law="composite", gains={"K_is": [200.0, 200.0, 50.0]},
-                               anti_windup=anti_windup, backend=backend)
+        law = build_controller(
+            "sim-fl", law="composite", gains={"K_is": [200.0, 200.0, 50.0]}, anti_windup=anti_windup, backend=backend
+        )
         return LawBlock("controller", 0.001, law)
 
     rng = np.random.default_rng(3)
@@ -130,8 +137,9 @@ def test_the_block_step_is_one_logic_for_both_interfaces_and_backends(anti_windu
         out = mapped.step(k * 0.001, inputs)
         out_ref = ref.step(k * 0.001, inputs)
         assert [out["F_x"], out["F_y"], out["tau_z"]] == y.tolist()
-        np.testing.assert_allclose([out_ref[p] for p in ("F_x", "F_y", "tau_z")], y, rtol=1e-12,
-                                   atol=1e-12 * max(1.0, np.abs(y).max()))
+        np.testing.assert_allclose(
+            [out_ref[p] for p in ("F_x", "F_y", "tau_z")], y, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(y).max())
+        )
     assert hot.law.integral.tolist() == mapped.law.integral.tolist() and np.abs(hot.law.integral).max() > 1e-4
     np.testing.assert_allclose(ref.law.integral, hot.law.integral, rtol=1e-12, atol=1e-15)
 
@@ -193,7 +201,7 @@ def test_a_second_run_of_the_same_master_starts_the_law_from_zero(backend):
     m = _held_master(b)
     r1 = m.run(n_steps=200)
     z1 = b.law.integral
-    assert np.abs(z1).max() > 1e-3       # the integrator moved
+    assert np.abs(z1).max() > 1e-3  # the integrator moved
     r2 = m.run(n_steps=200)
     r3 = _held_master(b).run(n_steps=200)
     assert b.law.integral.tolist() == z1.tolist()

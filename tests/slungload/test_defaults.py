@@ -16,15 +16,24 @@ def _stand_ins(actuator=True, estimator=True, controller_inputs=None):
     def blk(name, ins, outs):
         return FunctionBlock(name, 0.001, ins, outs, lambda t, u: {}, direct_feedthrough=False)
 
-    blocks = [blk("plant", {"F_x": 1, "F_y": 1, "tau_z": 1, "F_wind_platform": 3},
-                  {"q": 7, "qd": 7, "p_platform": 3, **MEAS})]
+    blocks = [
+        blk("plant", {"F_x": 1, "F_y": 1, "tau_z": 1, "F_wind_platform": 3}, {"q": 7, "qd": 7, "p_platform": 3, **MEAS})
+    ]
     if actuator:
         blocks.append(blk("actuator", {"u_cmd": 3, "motor_ok": 6}, {"u": 3, "F_motor": 6, "E_metric": 1}))
     if estimator:
-        blocks.append(blk("estimator", {**MEAS, "F_x": 1, "F_y": 1, "tau_z": 1},
-                          {"q_hat": 7, "qd_hat": 7, "L1_hat": 1}))
-    blocks.append(FunctionBlock("controller", 0.002, controller_inputs or {"q": 7, "qd": 7},
-                                {"F_x": 1, "F_y": 1, "tau_z": 1}, lambda t, u: {}))
+        blocks.append(
+            blk("estimator", {**MEAS, "F_x": 1, "F_y": 1, "tau_z": 1}, {"q_hat": 7, "qd_hat": 7, "L1_hat": 1})
+        )
+    blocks.append(
+        FunctionBlock(
+            "controller",
+            0.002,
+            controller_inputs or {"q": 7, "qd": 7},
+            {"F_x": 1, "F_y": 1, "tau_z": 1},
+            lambda t, u: {},
+        )
+    )
     return System(blocks)
 
 

@@ -31,8 +31,8 @@ def test_report_puts_our_numbers_beside_the_papers(tmp_path, studies, fmus):
     report = write_report(studies, tmp_path / "rep", analysis=False).read_text()
     assert "## Table II" in report and "## Table III" in report and "## Every study" in report
     row = next(line for line in report.splitlines() if line.startswith("| S1 (CA) |"))
-    assert " / 7.44 |" in row and " / 21870 |" in row          # the paper's column
-    assert " / +17.19% |" in report                             # the paper's omni energy ratio (paper.values)
+    assert " / 7.44 |" in row and " / 21870 |" in row  # the paper's column
+    assert " / +17.19% |" in report  # the paper's omni energy ratio (paper.values)
     assert "The command at t = 0 is beyond the motors" in report
     assert "## Studies expected and not found (34 of 36)" in report and "- `fig16_50kg_20N`" in report
     assert (tmp_path / "rep" / "figures" / "table2_s1_ca.png").stat().st_size > 10_000
@@ -57,13 +57,21 @@ def test_the_fl_gap_is_stated_with_computed_numbers():
     from slungload.analysis.closed_loop import rest_loop
     from slungload.report import Study, _Context, _fl_gap
 
-    ours = {"table2_s1_ca": (11.6, 11.6, 0.037, 0.056), "table2_s1_sa": (11.6, 11.6, 0.037, 0.056),
-            "table2_s2_ca": (13.2, 13.1, 0.050, 0.059), "table2_s2_sa": (14.1, 13.1, 0.050, 0.059),
-            "table2_s2_ca_pd": (11.5, 11.4, 0.069, 0.081), "table2_s2_sa_pd": (11.5, 11.4, 0.068, 0.082)}
+    ours = {
+        "table2_s1_ca": (11.6, 11.6, 0.037, 0.056),
+        "table2_s1_sa": (11.6, 11.6, 0.037, 0.056),
+        "table2_s2_ca": (13.2, 13.1, 0.050, 0.059),
+        "table2_s2_sa": (14.1, 13.1, 0.050, 0.059),
+        "table2_s2_ca_pd": (11.5, 11.4, 0.069, 0.081),
+        "table2_s2_sa_pd": (11.5, 11.4, 0.068, 0.082),
+    }
     by = {}
     for name, (t6, t7, p6, p7) in ours.items():
-        kpis = {"response_time_s": {"q6": t6, "q7": t7}, "peak_rad": {"q6": p6, "q7": p7},
-                "stability_fit": {"rate_1_s": -0.3367}}
+        kpis = {
+            "response_time_s": {"q6": t6, "q7": t7},
+            "peak_rad": {"q6": p6, "q7": p7},
+            "stability_fit": {"rate_1_s": -0.3367},
+        }
         empty = Result(["plant.q[6]"], np.empty(0), np.empty((0, 1)))
         by[name] = Study(load_scenario(SCENARIOS / f"{name}.yaml"), RunOutcome(empty, kpis))
     ctx = _Context(by)
@@ -72,11 +80,11 @@ def test_the_fl_gap_is_stated_with_computed_numbers():
     pole = rest_loop({}, build_controller("sim-fl"), 1e-3).max_real
     assert "Ours 11.6-14.1 s for the FL rows of Table II against the paper's 7.4-11.4 s" in text
     assert f"Re {pole:.3f} to" in text and f"= {math.log(100) / -pole:.1f} to" in text
-    assert "= 13.7 to 13.9 s" in text             # ln(100) / 0.337 (CA), / 0.332 (SA)
-    assert "|Re| of 0.40 to 0.62 1/s" in text     # what the paper's 7.4-11.4 s would need
+    assert "= 13.7 to 13.9 s" in text  # ln(100) / 0.337 (CA), / 0.332 (SA)
+    assert "|Re| of 0.40 to 0.62 1/s" in text  # what the paper's 7.4-11.4 s would need
     assert "S2 0.47-0.69; S1 0.79-1.30" in text
     assert "The KPI definition does not explain the gap" in text
-    assert "match the paper within 1% to 12%" in text   # the PD rows
+    assert "match the paper within 1% to 12%" in text  # the PD rows
     assert "ordering of the peaks is reversed" in text
     assert "unexplained by anything the paper gives" in text
 
@@ -98,10 +106,13 @@ def test_a_study_of_the_manifest_that_is_missing_is_listed(tmp_path, fmus):
 
     manifest = tmp_path / "manifest.yaml"
     manifest.write_text("figures: [{figure: Fig 9, title: wind}]\nstudies: [wind_a, wind_b, wind_c]\n")
-    paper = ("paper:\n  figure: Fig 9\n  source: V.E\n  claim: the wrench settles\n"
-             "  show: {{t: {{kpi: status}}}}\n  finding: 'status {{t}}'\n")
-    folder = _folder(tmp_path, {"wind_b": _STUDY.format(name="wind_b") + paper.format(),
-                                "wind_c": _STUDY.format(name="wind_c")})
+    paper = (
+        "paper:\n  figure: Fig 9\n  source: V.E\n  claim: the wrench settles\n"
+        "  show: {{t: {{kpi: status}}}}\n  finding: 'status {{t}}'\n"
+    )
+    folder = _folder(
+        tmp_path, {"wind_b": _STUDY.format(name="wind_b") + paper.format(), "wind_c": _STUDY.format(name="wind_c")}
+    )
     studies = run_studies(folder, tmp_path / "out")
     report = render_report(studies, manifest=load_manifest(manifest))
     assert "## Studies expected and not found (1 of 3)\n\nThe manifest `manifest.yaml`" in report
@@ -111,36 +122,48 @@ def test_a_study_of_the_manifest_that_is_missing_is_listed(tmp_path, fmus):
     assert "**[wind_b](figures/wind_b.png)** (V.E). Paper: the wrench settles. Ours: status ok" in report
 
 
-@pytest.mark.parametrize("paper, problem", [
-    ("  source: V.E\n", "key 'paper': 'figure' is required"),
-    ("  figure: Fig 9\n  source: V.E\n  colour: red\n", "key 'paper.colour': unknown key (expected one of: "),
-    ("  figure: Fig 9\n  source: V.E\n  show: {a: {kpi: x, signal: plant.q}}\n",
-     "key 'paper.show.a': give exactly one of: kpi, signal, linear, measure, param"),
-    ("  figure: Fig 9\n  source: V.E\n  show: {a: {linear: poles}}\n",
-     "key 'paper.show.a.linear': expected one of max_real, frequency, fastest, max_z, min_stable_gain, got 'poles'"),
-    ("  figure: Fig 9\n  source: V.E\n  values: {a: fast}\n", "key 'paper.values.a': expected number, got str"),
-    ("  figure: Fig 9\n  source: V.E\n  show: {a: {kpi: x}}\n  finding: 'ours {b}'\n",
-     "key 'paper.finding': '{b}' is not a quantity of paper.show (it has: a)"),
-])
+@pytest.mark.parametrize(
+    "paper, problem",
+    [
+        ("  source: V.E\n", "key 'paper': 'figure' is required"),
+        ("  figure: Fig 9\n  source: V.E\n  colour: red\n", "key 'paper.colour': unknown key (expected one of: "),
+        (
+            "  figure: Fig 9\n  source: V.E\n  show: {a: {kpi: x, signal: plant.q}}\n",
+            "key 'paper.show.a': give exactly one of: kpi, signal, linear, measure, param",
+        ),
+        (
+            "  figure: Fig 9\n  source: V.E\n  show: {a: {linear: poles}}\n",
+            "key 'paper.show.a.linear': expected one of max_real, frequency, fastest, max_z, min_stable_gain, got 'poles'",
+        ),
+        ("  figure: Fig 9\n  source: V.E\n  values: {a: fast}\n", "key 'paper.values.a': expected number, got str"),
+        (
+            "  figure: Fig 9\n  source: V.E\n  show: {a: {kpi: x}}\n  finding: 'ours {b}'\n",
+            "key 'paper.finding': '{b}' is not a quantity of paper.show (it has: a)",
+        ),
+    ],
+)
 def test_a_malformed_paper_section_is_a_clear_error_before_any_run(tmp_path, paper, problem):
     from cosim.errors import ScenarioError
     from slungload.report import run_studies
 
-    folder = _folder(tmp_path, {"bad": _STUDY.format(name="bad") + "paper:\n" + paper,
-                                "good": _STUDY.format(name="good")})
+    folder = _folder(
+        tmp_path, {"bad": _STUDY.format(name="bad") + "paper:\n" + paper, "good": _STUDY.format(name="good")}
+    )
     with pytest.raises(ScenarioError) as info:
         run_studies(folder, tmp_path / "out")
     message = str(info.value)
     assert f"{folder / 'bad.yaml'}:" in message and problem in message, message
-    assert not (tmp_path / "out").exists()      # nothing ran
+    assert not (tmp_path / "out").exists()  # nothing ran
 
 
 def test_a_quantity_that_cannot_be_computed_is_listed_with_its_reason(tmp_path, fmus):
     from slungload.report import render_report, run_studies
 
-    paper = ("paper:\n  figure: Fig 9\n  source: V.E\n"
-             "  show: {late: {signal: 'plant.q[5]', after: 10}, pole: {linear: max_real}}\n"
-             "  finding: '{late} {pole}'\n")
+    paper = (
+        "paper:\n  figure: Fig 9\n  source: V.E\n"
+        "  show: {late: {signal: 'plant.q[5]', after: 10}, pole: {linear: max_real}}\n"
+        "  finding: '{late} {pole}'\n"
+    )
     studies = run_studies(_folder(tmp_path, {"short": _STUDY.format(name="short") + paper}), tmp_path / "out")
     report = render_report(studies)
     assert "Ours: – –" in report
@@ -168,12 +191,16 @@ def _study(name: str, paper: str, kpis: dict):
     return Study(sc, RunOutcome(Result(["plant.q[6]"], np.empty(0), np.empty((0, 1))), kpis))
 
 
-@pytest.mark.parametrize("paper", [
-    "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metric}}\n  finding: 'ours {e:.2f}'\n",
-    "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metric}}\n  claim: 'paper {e:.1%}'\n",
-    "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metric, format: 'zz'}}\n  finding: 'ours {e}'\n",
-    "  figure: Table II\n  source: T2\n  kpis: {response_time_s: {q6: '7.44', q7: 9.6}}\n",
-], ids=["format-spec-in-finding", "format-spec-in-claim", "bad-format", "paper-kpi-not-a-number"])
+@pytest.mark.parametrize(
+    "paper",
+    [
+        "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metric}}\n  finding: 'ours {e:.2f}'\n",
+        "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metric}}\n  claim: 'paper {e:.1%}'\n",
+        "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metric, format: 'zz'}}\n  finding: 'ours {e}'\n",
+        "  figure: Table II\n  source: T2\n  kpis: {response_time_s: {q6: '7.44', q7: 9.6}}\n",
+    ],
+    ids=["format-spec-in-finding", "format-spec-in-claim", "bad-format", "paper-kpi-not-a-number"],
+)
 def test_a_text_the_report_cannot_format_is_refused_before_any_run(tmp_path: Path, paper: str):
     """Review defect (crash after every run): paper_problems (slungload/paper.py) checks only the
     field names of claim/finding, and the schema takes any string as ``format``; a format spec in
@@ -188,11 +215,12 @@ def test_a_text_the_report_cannot_format_is_refused_before_any_run(tmp_path: Pat
     (folder / "bad.yaml").write_text(_STUDY.format(name="bad") + "paper:\n" + paper)
     try:
         load_studies(folder)
-    except ScenarioError as exc:   # the fix: refused before anything runs, naming the file and key
+    except ScenarioError as exc:  # the fix: refused before anything runs, naming the file and key
         assert f"{folder / 'bad.yaml'}:" in str(exc) and "paper." in str(exc)
         return
-    render_report([_study("bad", paper, {"energy_metric": 31560.0,
-                                         "response_time_s": {"q6": 8.0, "q7": 9.0}})])   # accepted: it must render
+    render_report(
+        [_study("bad", paper, {"energy_metric": 31560.0, "response_time_s": {"q6": 8.0, "q7": 9.0}})]
+    )  # accepted: it must render
 
 
 def test_a_kpi_missing_from_kpis_json_is_listed_as_not_computed():
@@ -201,10 +229,13 @@ def test_a_kpi_missing_from_kpis_json_is_listed_as_not_computed():
     computed"; only signals, linear analyses and missing studies are (report.py _Context._raw)."""
     from slungload.report import render_report
 
-    st = _study("wind", "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metrik}}\n"
-                        "  finding: 'ours {e}'\n", {"energy_metric": 31560.0})
+    st = _study(
+        "wind",
+        "  figure: Fig 9\n  source: V.E\n  show: {e: {kpi: energy_metrik}}\n  finding: 'ours {e}'\n",
+        {"energy_metric": 31560.0},
+    )
     report = render_report([st])
-    assert "Ours: ours –" in report                         # what it prints
+    assert "Ours: ours –" in report  # what it prints
     assert "## Quantities not computed" in report and "energy_metrik" in report.split("## Quantities not computed")[1]
 
 
@@ -215,12 +246,16 @@ def test_every_number_of_paper_kpis_is_in_the_report():
     problem says so."""
     from slungload.report import render_report
 
-    table2 = _study("table2_x", "  figure: Table II\n  source: Table II, S9\n  row: S9\n"
-                                "  kpis: {energy_metric: 31560, settling_s: 4.25}\n", {"energy_metric": 30000.0})
-    fig9 = _study("fig9_x", "  figure: Fig 9\n  source: V.E\n  kpis: {peak_rad: {q6: 0.0625}}\n",
-                  {"peak_rad": {"q6": 0.05}})
+    table2 = _study(
+        "table2_x",
+        "  figure: Table II\n  source: Table II, S9\n  row: S9\n  kpis: {energy_metric: 31560, settling_s: 4.25}\n",
+        {"energy_metric": 30000.0},
+    )
+    fig9 = _study(
+        "fig9_x", "  figure: Fig 9\n  source: V.E\n  kpis: {peak_rad: {q6: 0.0625}}\n", {"peak_rad": {"q6": 0.05}}
+    )
     report = render_report([table2, fig9])
-    assert " / 31560 |" in report                           # the column that exists
+    assert " / 31560 |" in report  # the column that exists
     assert "4.25" in report and "0.0625" in report
 
 
@@ -234,7 +269,7 @@ def test_a_relative_quantity_of_zero_is_minus_one():
     b = _study("b", "  figure: Fig 9\n  source: V.E\n", {"max_motor_force_N": 5.0})
     ctx = _Context({"a": a, "b": b})
     assert ctx.quantity({"kpi": "max_motor_force_N", "relative_to": "b"}, a, "x") == -1.0
-    assert ctx.quantity({"kpi": "max_motor_force_N", "relative_to": "a"}, b, "x") is None   # 5 / 0: none
+    assert ctx.quantity({"kpi": "max_motor_force_N", "relative_to": "a"}, b, "x") is None  # 5 / 0: none
 
 
 def test_two_studies_of_one_name_are_refused_before_any_run(tmp_path: Path):
@@ -263,12 +298,14 @@ def test_the_fl_gap_analysis_states_no_gap_when_ours_are_the_papers():
     by = {}
     for name in ("table2_s1_ca", "table2_s2_ca", "table2_s2_ca_pd"):
         sc = load_scenario(SCENARIOS / f"{name}.yaml")
-        kpis = dict(sc.data["paper"]["kpis"])           # ours = the paper's
+        kpis = dict(sc.data["paper"]["kpis"])  # ours = the paper's
         by[name] = Study(sc, RunOutcome(Result(["plant.q[6]"], np.empty(0), np.empty((0, 1))), kpis))
     text = "\n".join(_fl_gap(list(by.values()), _Context(by)))
     ours = [by[n].kpis["response_time_s"][j] for n in ("table2_s1_ca", "table2_s2_ca") for j in ("q6", "q7")]
-    assert f"Ours {min(ours):.1f}-{max(ours):.1f} s for the FL rows of Table II against the paper's " \
-           f"{min(ours):.1f}-{max(ours):.1f} s" in text      # the numbers: no gap
+    assert (
+        f"Ours {min(ours):.1f}-{max(ours):.1f} s for the FL rows of Table II against the paper's "
+        f"{min(ours):.1f}-{max(ours):.1f} s" in text
+    )  # the numbers: no gap
     assert "gap" not in text, text
 
 
@@ -278,12 +315,14 @@ def test_the_initial_command_analysis_follows_the_command():
     start" for any nonzero command; here it is 5 N, well within six 20 N motors."""
     from slungload.report import Study, _a_initial_command, _Context
 
-    sc = parse_scenario(_STUDY.format(name="small") + "paper:\n  figure: Table II\n  source: T2\n"
-                        "  kpis: {energy_metric: 1}\n", "small.yaml")
+    sc = parse_scenario(
+        _STUDY.format(name="small") + "paper:\n  figure: Table II\n  source: T2\n  kpis: {energy_metric: 1}\n",
+        "small.yaml",
+    )
     r = Result(["controller.F_x", "controller.F_y"], np.array([0.0, 0.001]), np.array([[3.0, 4.0], [3.0, 4.0]]))
     st = Study(sc, RunOutcome(r, {}))
     text = "\n".join(_a_initial_command([st], _Context({"small": st})))
-    assert "5 to 5 N" in text                               # the number it computed
+    assert "5 to 5 N" in text  # the number it computed
     assert "far beyond the motors" not in text and "saturate at the start" not in text, text
 
 
@@ -304,8 +343,10 @@ def test_a_bad_format_of_a_manifest_column_is_refused(tmp_path):
     from slungload.paper import load_manifest
 
     manifest = tmp_path / "manifest.yaml"
-    manifest.write_text("figures:\n  - figure: Fig 9\n    title: wind\n"
-                        "    columns: [{label: e, kpi: energy_metric, format: '.1q'}]\nstudies: [wind_a]\n")
+    manifest.write_text(
+        "figures:\n  - figure: Fig 9\n    title: wind\n"
+        "    columns: [{label: e, kpi: energy_metric, format: '.1q'}]\nstudies: [wind_a]\n"
+    )
     with pytest.raises(ScenarioError, match=r"manifest.yaml:4: key 'figures\[0\].columns\[0\].format': '.1q' is not"):
         load_manifest(manifest)
 
@@ -330,8 +371,11 @@ def test_a_report_that_cannot_be_rendered_keeps_the_runs_results(tmp_path, fmus,
 def test_the_initial_command_beyond_the_scenarios_motors_is_stated_as_saturating():
     from slungload.report import Study, _a_initial_command, _Context
 
-    sc = parse_scenario(_STUDY.format(name="weak") + "parameters: {actuator.F_max: 1.0}\npaper:\n"
-                        "  figure: Table II\n  source: T2\n  kpis: {energy_metric: 1}\n", "weak.yaml")
+    sc = parse_scenario(
+        _STUDY.format(name="weak") + "parameters: {actuator.F_max: 1.0}\npaper:\n"
+        "  figure: Table II\n  source: T2\n  kpis: {energy_metric: 1}\n",
+        "weak.yaml",
+    )
     r = Result(["controller.F_x", "controller.F_y"], np.array([0.0, 0.001]), np.array([[3.0, 4.0], [3.0, 4.0]]))
     st = Study(sc, RunOutcome(r, {}))
     text = "\n".join(_a_initial_command([st], _Context({"weak": st})))
@@ -343,7 +387,10 @@ def test_the_initial_command_beyond_the_scenarios_motors_is_stated_as_saturating
 def test_a_response_time_of_zero_is_a_time():
     from slungload.report import _a_response_time, _Context
 
-    st = _study("t0", "  figure: Table II\n  source: T2\n  kpis: {response_time_s: {q6: 0.5, q7: 1.25}}\n",
-                {"response_time_s": {"q6": 0.0, "q7": 1.0}})
+    st = _study(
+        "t0",
+        "  figure: Table II\n  source: T2\n  kpis: {response_time_s: {q6: 0.5, q7: 1.25}}\n",
+        {"response_time_s": {"q6": 0.0, "q7": 1.0}},
+    )
     text = "\n".join(_a_response_time([st], _Context({"t0": st})))
     assert "`t0` -0.50 / -0.25 s" in text, text

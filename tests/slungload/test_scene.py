@@ -50,9 +50,13 @@ def test_platform_quaternion_is_its_rotation(seed):
     _, _, _, R2 = chain_positions(q, (1.0, 1.0, 1.0))
     o = scene_update(0.0, q, (1.0, 1.0, 1.0))["entities"][0]["cubes"][0]["pose"]["orientation"]
     x, y, z, w = o["x"], o["y"], o["z"], o["w"]
-    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    R = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
     np.testing.assert_allclose(R, R2, atol=1e-12)
 
 
@@ -84,7 +88,7 @@ def test_the_channel_writes_scene_update_to_its_digits(seed):
     for t in (0.0, 1.25, 7.999, 3e9):
         got, want = _numbers(json.loads(ch.message(t, sig))), _numbers(scene_update(t, sig[:7], (0.9, 0.6, 0.75)))
         assert got[0] == want[0]
-        assert got[1][:2] == want[1][:2] and all(isinstance(x, int) for x in got[1][:2])   # sec, nsec
+        assert got[1][:2] == want[1][:2] and all(isinstance(x, int) for x in got[1][:2])  # sec, nsec
         np.testing.assert_allclose(got[1], want[1], rtol=5e-9, atol=0)
     sig[2] = np.nan
     assert ch.message(0.5, sig) == json.dumps(scene_update(0.5, sig[:7], (0.9, 0.6, 0.75))).encode()

@@ -55,7 +55,7 @@ def test_grid_end_to_end_with_two_workers(reference, tmp_path):
     assert list(df["plant.m_load"]) == [1.4, 1.4, 40.0, 40.0]
     assert set(df["status"]) == {"ok"}
     kpis = json.loads(next(iter(Path(out / "journal.jsonl").read_text().splitlines())))["kpis"]
-    for key in kpis:                                  # every key of kpis.json is a column
+    for key in kpis:  # every key of kpis.json is a column
         assert key in df.columns or any(c.startswith(key + ".") for c in df.columns)
     csv = pd.read_csv(out / "results.csv")
     parquet = pd.read_parquet(out / "results.parquet")
@@ -66,7 +66,7 @@ def test_grid_end_to_end_with_two_workers(reference, tmp_path):
     assert "| ok | 4 |" in summary and "Stable fraction" in summary
     assert (out / "stability_map.png").stat().st_size > 1000
     assert (out / "kpi_vs_plant.m_load.png").exists()
-    assert not (out / "runs").exists()                # keep_logs: failed, and none failed
+    assert not (out / "runs").exists()  # keep_logs: failed, and none failed
 
 
 def test_same_table_bit_for_bit_for_one_and_two_workers(reference, tmp_path):
@@ -84,7 +84,7 @@ def test_finished_out_refused_without_resume_and_skipped_with_it(reference, tmp_
         run_sweep(path, out, workers=1, plots=False)
     lines = (out / "journal.jsonl").read_text().splitlines()
     again = run_sweep(path, out, workers=1, plots=False, resume=True)
-    assert (out / "journal.jsonl").read_text().splitlines() == lines      # nothing ran again
+    assert (out / "journal.jsonl").read_text().splitlines() == lines  # nothing ran again
     pd.testing.assert_frame_equal(_kpi_table(again), _kpi_table(ref), check_exact=True)
 
 
@@ -125,8 +125,11 @@ def test_a_case_listed_twice_runs_once_and_fills_both_rows(write_sweep, tmp_path
 
 @pytest.mark.parametrize("keep, kept", [("failed", [False, True]), ("all", [True, True]), ("none", [False, False])])
 def test_a_failing_run_is_recorded_and_logs_kept_as_asked(write_sweep, tmp_path, keep, kept):
-    text = CRASH.replace("[none, segfault, none, exit, none]", "[none, raise]").replace(
-        "[0.05, 0.06, 0.07, 0.08, 0.09]", "[0.05, 0.1]").replace("keep_logs: failed", f"keep_logs: {keep}")
+    text = (
+        CRASH.replace("[none, segfault, none, exit, none]", "[none, raise]")
+        .replace("[0.05, 0.06, 0.07, 0.08, 0.09]", "[0.05, 0.1]")
+        .replace("keep_logs: failed", f"keep_logs: {keep}")
+    )
     df = run_sweep(write_sweep(text), tmp_path / "out", workers=1, plots=False, allow_code=True)
     assert list(df["status"]) == ["ok", "error"]
     assert "RuntimeError: asked to fail at t = 0.1" in df["error"][1]
@@ -151,10 +154,12 @@ grid:
     with pytest.raises(errors.ScenarioError):
         run_sweep(path, tmp_path / "out", workers=1)
     assert not (tmp_path / "out").exists()
-    path = write_sweep("name: bad\nbase: short.yaml\ngrid:\n  - {key: plant.m_hook, values: [1.0, -2.0, -3.0]}\n",
-                       name="range.yaml")
-    assert validate_sweep(path) == [(f"{path}:4: axis 'plant.m_hook': 2 value(s) outside plant.m_hook's "
-                                     "declared range [0, inf] (first -2.0)")]
+    path = write_sweep(
+        "name: bad\nbase: short.yaml\ngrid:\n  - {key: plant.m_hook, values: [1.0, -2.0, -3.0]}\n", name="range.yaml"
+    )
+    assert validate_sweep(path) == [
+        (f"{path}:4: axis 'plant.m_hook': 2 value(s) outside plant.m_hook's declared range [0, inf] (first -2.0)")
+    ]
 
 
 def test_validate_command_accepts_sweep_files(write_sweep, capsys):
@@ -165,8 +170,10 @@ def test_validate_command_accepts_sweep_files(write_sweep, capsys):
     assert main(["validate", str(good), str(bad)]) == 1
     out = capsys.readouterr().out
     assert f"{good}: ok" in out and f"{bad}: 1 problem\n" in out
-    assert (f"  - {bad}:3: axis 'plant.m_load' = -1 (case 0): the system refuses it at initialization: " in out
-            and "m_load = -1 must be greater than 0" in out)
+    assert (
+        f"  - {bad}:3: axis 'plant.m_load' = -1 (case 0): the system refuses it at initialization: " in out
+        and "m_load = -1 must be greater than 0" in out
+    )
 
 
 SLOW_GRID = GRID.replace("values: [20, 60]", "values: [20, 30, 40, 60]").replace("[1.4, 40]", "[1.4, 14, 40]")
@@ -194,7 +201,7 @@ def test_resume_after_a_signal_gives_the_uninterrupted_table(write_sweep, tmp_pa
     done = journal.read_text().splitlines()
     assert 3 <= len(done) < 12
     cut = pd.read_csv(out / "results.csv")
-    assert len(cut) == len(done)                           # the table is the journal, nothing torn
+    assert len(cut) == len(done)  # the table is the journal, nothing torn
     assert f"**{len(done)} of 12 runs done**" in (out / "summary.md").read_text()
     rc = subprocess.run([*cmd, "--resume"], env=env, capture_output=True, text=True, timeout=300, check=False)
     assert rc.returncode in (0, 1), rc.stderr
@@ -217,7 +224,7 @@ def test_resume_after_the_sweep_file_changed_keeps_the_runs_it_still_makes(refer
     changed.write_text(GRID.replace("values: [20, 60]", "values: [20]"))
     (tmp_path / "short.yaml").write_text(BASE)
     df = run_sweep(changed, copy, workers=1, plots=False, resume=True)
-    assert len((copy / "journal.jsonl").read_text().splitlines()) == 4          # nothing new ran
+    assert len((copy / "journal.jsonl").read_text().splitlines()) == 4  # nothing new ran
     assert df["id"].tolist() == ref["id"][[0, 2]].tolist()
     assert "also holds 2 runs of cases this sweep file no longer makes" in (copy / "summary.md").read_text()
 
@@ -256,7 +263,7 @@ bisect: {key: plant.m_load, low: 1.4, high: 40.0, tol: 8.0, linear: true}
 """)
     df = run_sweep(path, tmp_path / "out", workers=2)
     (b,) = json.loads((tmp_path / "out" / "bisect.json").read_text())
-    assert b["runs"] == len(df) == 5                       # both ends, then 38.6 -> 19.3 -> 9.65 -> 4.83 kg
+    assert b["runs"] == len(df) == 5  # both ends, then 38.6 -> 19.3 -> 9.65 -> 4.83 kg
     assert list(df["plant.m_load"][:2]) == [1.4, 40.0]
     lo, hi = b["largest_stable"], b["first_unstable"]
     assert 0 < hi - lo <= 8.0
@@ -271,7 +278,7 @@ bisect: {key: plant.m_load, low: 1.4, high: 40.0, tol: 8.0, linear: true}
     lin = closed_loop_sweep(build_controller("sim-fl"), "m_load", list(np.geomspace(1.4, 40.0, 25)))["largest_stable"]
     assert b["linear"]["limit"] == lin["limit"] and b["linear"]["stable_to_end"] == lin["stable_to_end"]
     assert "Linear analysis (eigenvalues at rest): largest stable" in summary
-    again = run_sweep(path, tmp_path / "out", workers=1, resume=True, plots=False)   # resumed: nothing runs
+    again = run_sweep(path, tmp_path / "out", workers=1, resume=True, plots=False)  # resumed: nothing runs
     assert len((tmp_path / "out" / "journal.jsonl").read_text().splitlines()) == 5
     pd.testing.assert_frame_equal(_kpi_table(again), _kpi_table(df), check_exact=True)
 
@@ -301,7 +308,8 @@ def test_a_dask_scheduler_address_gives_the_same_table(reference, tmp_path):
     from distributed import LocalCluster
 
     path, _, ref = reference
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster:
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+    ) as cluster:
         df = run_sweep(path, tmp_path / "out", scheduler=cluster.scheduler_address, plots=False)
     pd.testing.assert_frame_equal(_kpi_table(df), _kpi_table(ref), check_exact=True)

@@ -9,16 +9,19 @@ from cosim import errors
 from cosim.sweep.spec import key_path, load_sweep, parse_sweep, set_key
 
 
-@pytest.mark.parametrize("key, path", [
-    ("plant.m_load", ("parameters", "plant.m_load")),
-    ("parameters.actuator.F_max", ("parameters", "actuator.F_max")),
-    ("plant.d_joint[3]", ("parameters", "plant.d_joint[3]")),
-    ("seed", ("seed",)),
-    ("initial_state.q[3]", ("initial_state", "q", 3)),
-    ("controller.gains.K_ps", ("controller", "gains", "K_ps")),
-    ("disturbances[0].value[1]", ("disturbances", 0, "value", 1)),
-    ("events[0].set.actuator.motor_ok[2]", ("events", 0, "set", "actuator.motor_ok[2]")),
-])
+@pytest.mark.parametrize(
+    "key, path",
+    [
+        ("plant.m_load", ("parameters", "plant.m_load")),
+        ("parameters.actuator.F_max", ("parameters", "actuator.F_max")),
+        ("plant.d_joint[3]", ("parameters", "plant.d_joint[3]")),
+        ("seed", ("seed",)),
+        ("initial_state.q[3]", ("initial_state", "q", 3)),
+        ("controller.gains.K_ps", ("controller", "gains", "K_ps")),
+        ("disturbances[0].value[1]", ("disturbances", 0, "value", 1)),
+        ("events[0].set.actuator.motor_ok[2]", ("events", 0, "set", "actuator.motor_ok[2]")),
+    ],
+)
 def test_key_path(key, path):
     assert key_path(key) == path
 
@@ -39,7 +42,8 @@ def test_set_key_creates_mappings_but_not_list_elements():
 
 
 def test_axis_kinds_and_grid_order(write_sweep):
-    sw = load_sweep(write_sweep("""\
+    sw = load_sweep(
+        write_sweep("""\
 name: kinds
 base: short.yaml
 grid:
@@ -48,7 +52,8 @@ grid:
   - zip:
       - {key: plant.L1, logspace: {start: 0.5, stop: 2.0, num: 2}}
       - {key: estimator.seed, name: seed, range: {start: 3, stop: 5, step: 2}}
-"""))
+""")
+    )
     cases = sw.cases()
     assert len(cases) == 2 * 3 * 2
     assert [c.index for c in cases] == list(range(12))
@@ -58,7 +63,7 @@ grid:
     assert cases[-1].values == {"plant.m_load": 14, "actuator.F_max": 30.0, "plant.L1": 2.0, "seed": 5}
     p = cases[-1].scenario["parameters"]
     assert p == {"plant.m_load": 14, "actuator.F_max": 30.0, "plant.L1": 2.0, "estimator.seed": 5}
-    assert cases[-1].scenario["initial_state"]["q"][0] == 0.15      # the base is kept
+    assert cases[-1].scenario["initial_state"]["q"][0] == 0.15  # the base is kept
     assert len({c.id for c in cases}) == 12
 
 
@@ -92,17 +97,19 @@ random:
 
 
 def test_grid_crossed_with_random_samples(write_sweep):
-    sw = load_sweep(write_sweep("""\
+    sw = load_sweep(
+        write_sweep("""\
 name: roa
 base: short.yaml
 grid:
   - {key: controller.gains.preset, values: [sim-fl, lqr]}
 random: {samples: 3, seed: 1, axes: [{key: "initial_state.q[0]", uniform: [-0.3, 0.3]}]}
-"""))
+""")
+    )
     cases = sw.cases()
     assert [c.values["controller.gains.preset"] for c in cases] == ["sim-fl"] * 3 + ["lqr"] * 3
     q = [c.values["initial_state.q[0]"] for c in cases]
-    assert q[:3] == q[3:]                      # the same samples at every grid point
+    assert q[:3] == q[3:]  # the same samples at every grid point
     assert cases[0].scenario["initial_state"]["q"][1:] == [0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
 
 
@@ -124,15 +131,19 @@ keep_logs: some
     assert probs == [
         "s.yaml:3: key 'grid[0].step': unknown key (expected one of: key, linspace, logspace, name, range, values)",
         "s.yaml:4: key 'grid[1].linspace': 'num' is required",
-        ("s.yaml:5: key 'random.axes[0].gaussian': unknown key (expected one of: key, loguniform, name, normal, "
-         "size, uniform)"),
+        (
+            "s.yaml:5: key 'random.axes[0].gaussian': unknown key (expected one of: key, loguniform, name, normal, "
+            "size, uniform)"
+        ),
         "s.yaml:5: key 'random.samples': 0 is less than the minimum of 1",
         "s.yaml:6: key 'keep_logs': expected one of failed, all, none, got 'some'",
     ]
 
 
 def test_no_axes_at_all():
-    assert _problems("name: empty\nbase: default\n") == ["s.yaml:1: key '<top>': give at least one of: grid, random, bisect"]
+    assert _problems("name: empty\nbase: default\n") == [
+        "s.yaml:1: key '<top>': give at least one of: grid, random, bisect"
+    ]
 
 
 def test_key_and_zip_problems():
@@ -156,10 +167,17 @@ grid:
   - {key: simulation.duration, values: [1.0, -1.0]}
   - {key: logging.speed, values: [2]}
 """)
-    assert any(p.startswith("s.yaml:4: axis 'simulation.duration': in the generated scenario, key "
-                            "'simulation.duration': -1.0 is less than or equal to the minimum of 0") for p in probs)
-    assert any(p.startswith("s.yaml:5: axis 'logging.speed': in the generated scenario, key 'logging.speed': "
-                            "unknown key") for p in probs)
+    assert any(
+        p.startswith(
+            "s.yaml:4: axis 'simulation.duration': in the generated scenario, key "
+            "'simulation.duration': -1.0 is less than or equal to the minimum of 0"
+        )
+        for p in probs
+    )
+    assert any(
+        p.startswith("s.yaml:5: axis 'logging.speed': in the generated scenario, key 'logging.speed': unknown key")
+        for p in probs
+    )
 
 
 def test_axis_into_a_missing_list_element():
@@ -188,9 +206,13 @@ random:
     rng.uniform(1, 2, (40, 1))
     d = rng.normal(0.5, 0.5, (40, 1))[:, 0]
     assert d.min() < 0 < d.max()
-    assert probs and all(p.startswith("s.yaml:8: axis 'simulation.duration': in the generated scenario, key "
-                                      "'simulation.duration': -") for p in probs)
-    assert any(f"'simulation.duration': {float(d.min())!r} is less than or equal to the minimum of 0" in p for p in probs)
+    assert probs and all(
+        p.startswith("s.yaml:8: axis 'simulation.duration': in the generated scenario, key 'simulation.duration': -")
+        for p in probs
+    )
+    assert any(
+        f"'simulation.duration': {float(d.min())!r} is less than or equal to the minimum of 0" in p for p in probs
+    )
 
 
 def test_sweep_file_read_as_a_scenario_file_is(tmp_path):
@@ -199,8 +221,11 @@ def test_sweep_file_read_as_a_scenario_file_is(tmp_path):
         load_sweep(tmp_path / "none.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_bytes(b"name: x\nbase: \xff\n")
-    with pytest.raises(errors.ScenarioError, match=r"bad.yaml:2: not a text file in UTF-8: byte 0xff at offset 14 "
-                                                   r"\(a sweep is a YAML text file\)"):
+    with pytest.raises(
+        errors.ScenarioError,
+        match=r"bad.yaml:2: not a text file in UTF-8: byte 0xff at offset 14 "
+        r"\(a sweep is a YAML text file\)",
+    ):
         load_sweep(bad)
     big = tmp_path / "big.yaml"
     big.write_text("#" * (256 * 1024 + 1))

@@ -1,4 +1,5 @@
 """Shared fixtures: build allocation.c into a shared library once per session."""
+
 from __future__ import annotations
 
 import pytest
@@ -25,6 +26,5 @@ def pytest_terminal_summary(terminalreporter):
         return
     terminalreporter.section("allocation verification statistics")
     for key in sorted(ALLOC_STATS):
-        items = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
-                          for k, v in ALLOC_STATS[key].items())
+        items = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in ALLOC_STATS[key].items())
         terminalreporter.write_line(f"{key}: {items}")

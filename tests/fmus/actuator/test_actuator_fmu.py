@@ -45,8 +45,7 @@ class Run:
     def __init__(self, slave, n_motor):
         self.s, self.n = slave, n_motor
         self.k = 0
-        self.rows = {key: [] for key in ("F", "omega", "u", "saturated", "span_lost",
-                                         "clamped", "E", "t")}
+        self.rows = {key: [] for key in ("F", "omega", "u", "saturated", "span_lost", "clamped", "E", "t")}
 
     def step(self, u_cmd=None, ok=None):
         if u_cmd is not None:
@@ -82,14 +81,16 @@ def test_validates(kind, fmus):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_simulate_fmu_standalone(kind, fmus):
-    res = simulate_fmu(str(fmu(fmus, kind)), stop_time=0.5, output_interval=H,
-                       start_values={"u_cmd[1]": 3.0, "u_cmd[2]": -1.0, "u_cmd[3]": 0.4,
-                                     "tau_motor": 0.02},
-                       output=["u[1]", "u[2]", "u[3]", "F_motor[1]", "E_metric", "saturated"])
+    res = simulate_fmu(
+        str(fmu(fmus, kind)),
+        stop_time=0.5,
+        output_interval=H,
+        start_values={"u_cmd[1]": 3.0, "u_cmd[2]": -1.0, "u_cmd[3]": 0.4, "tau_motor": 0.02},
+        output=["u[1]", "u[2]", "u[3]", "F_motor[1]", "E_metric", "saturated"],
+    )
     assert len(res) == 501
     # settled at t = 0 on the start command (initialization state), and stays there
-    np.testing.assert_allclose([res["u[1]"][-1], res["u[2]"][-1], res["u[3]"][-1]],
-                               [3.0, -1.0, 0.4], atol=1e-12)
+    np.testing.assert_allclose([res["u[1]"][-1], res["u[2]"][-1], res["u[3]"][-1]], [3.0, -1.0, 0.4], atol=1e-12)
     assert not res["saturated"].any() and res["E_metric"][-1] > 0
 
 
@@ -158,8 +159,7 @@ def test_fmu_equals_solver_called_directly(kind, mode, warm, fmus, alloc_lib):
 def fig12_command(t):
     """A stabilization-like wrench (damped swing of a few newtons, small yaw torque)."""
     decay = math.exp(-t / 1.5)
-    return [6.0 * decay * math.sin(2.4 * t), 4.0 * decay * math.cos(2.4 * t + 0.3),
-            0.3 * decay * math.sin(4.6 * t)]
+    return [6.0 * decay * math.sin(2.4 * t), 4.0 * decay * math.cos(2.4 * t + 0.3), 0.3 * decay * math.sin(4.6 * t)]
 
 
 def run_failure(fmus, failed, steps=4000, t_fail=2.0, kind="planar6", log=None):
@@ -193,8 +193,9 @@ def test_fig12_motors_2_and_6_fail_and_the_rest_redistribute(fmus):
     assert gain.mean() > 0.5
     np.testing.assert_array_equal(nominal["F"][~after], F[~after])
     changed = messages(s, "motor_ok changed")
-    assert changed == ["t = 2: motor_ok changed: failed motor(s) 2, 6; the working motors still "
-                       "span the commanded wrench space"]
+    assert changed == [
+        "t = 2: motor_ok changed: failed motor(s) 2, 6; the working motors still span the commanded wrench space"
+    ]
 
 
 def test_motors_1_and_2_lose_the_span_and_log_it_once(fmus):
@@ -223,8 +224,7 @@ def test_span_regained_is_logged_once(fmus):
     s.close()
     assert list(run["span_lost"]) == [True, True, False, False]
     assert len(messages(s, "span lost")) == 1
-    assert messages(s, "span regained") == ["t = 0.002: span regained: failed motor(s) none; "
-                                            "span_lost = false"]
+    assert messages(s, "span regained") == ["t = 0.002: span regained: failed motor(s) none; span_lost = false"]
 
 
 def test_omni8_any_single_failure_loses_the_span(fmus):
@@ -277,7 +277,7 @@ def test_thrust_above_f_peak_is_clamped_and_flagged(fmus, alloc_lib):
     peak = alloc_lib.poly_peak(act.POLY_PAPER)
     assert len(messages(s, "F_max = 20 N is above F_peak = 12.9597 N")) == 1
     run = Run(s, 6)
-    run.step([30.0, 0.0, 0.0])    # motors 1 and 2 at 15 N each
+    run.step([30.0, 0.0, 0.0])  # motors 1 and 2 at 15 N each
     run.step([5.0, 0.0, 0.0])
     run.step([30.0, 0.0, 0.0])
     s.close()
@@ -285,8 +285,14 @@ def test_thrust_above_f_peak_is_clamped_and_flagged(fmus, alloc_lib):
     F, omega = run["F"][0], run["omega"][0]
     assert F[0] == pytest.approx(15.0) and omega[0] == alloc_lib.omega(act.POLY_PAPER, peak)[0]
     assert omega[0] == pytest.approx(1633.09, abs=0.01)
-    assert len(messages(s, "is above F_peak = 12.9597 N, the top of eq 9's valid range [0, "
-                           "F_peak]: omega_motor is clamped")) == 1
+    assert (
+        len(
+            messages(
+                s, "is above F_peak = 12.9597 N, the top of eq 9's valid range [0, F_peak]: omega_motor is clamped"
+            )
+        )
+        == 1
+    )
 
 
 # ------------------------------------------------------------------ motor lag
@@ -304,15 +310,13 @@ def test_motor_lag_reaches_63_percent_at_tau(fmus, alloc_lib):
     s.close()
     _, F_sp, _, _, _ = alloc_lib.solve(alloc_lib.planar6(), u)
     t = run["t"][:, None]
-    np.testing.assert_allclose(run["F"], F_sp * (1.0 - np.exp(-t / tau)), rtol=1e-12,
-                               atol=1e-14)
+    np.testing.assert_allclose(run["F"], F_sp * (1.0 - np.exp(-t / tau)), rtol=1e-12, atol=1e-14)
     at_tau = run["F"][round(tau / H) - 1]
     active = F_sp > 0.0
     assert active.sum() >= 3
     np.testing.assert_allclose(at_tau[active] / F_sp[active], 1.0 - math.exp(-1.0), rtol=1e-12)
     assert 1.0 - math.exp(-1.0) == pytest.approx(0.632, abs=5e-4)
-    np.testing.assert_allclose(run["u"][round(tau / H) - 1], np.multiply(u, 0.6321205588285577),
-                               rtol=1e-12)
+    np.testing.assert_allclose(run["u"][round(tau / H) - 1], np.multiply(u, 0.6321205588285577), rtol=1e-12)
 
 
 def test_failed_motor_stops_at_once_under_lag(fmus):
@@ -325,14 +329,17 @@ def test_failed_motor_stops_at_once_under_lag(fmus):
 
 
 # ------------------------------------------------------------------ bad parameters
-@pytest.mark.parametrize("name, value, expected", [
-    ("F_max", 0.0, "F_max = 0 must be greater than 0"),
-    ("F_max", -3.0, "F_max = -3 must be greater than 0"),
-    ("A[2,3]", float("nan"), "A[2,3] = nan is not a finite number"),
-    ("mode", 2, "mode = 2 is outside [0, 1]"),
-    ("tau_motor", -0.1, "tau_motor = -0.10000000000000001 is outside [0, inf]"),
-    ("w_fallback[3]", 0.0, "w_fallback[3] = 0 must be greater than 0"),
-])
+@pytest.mark.parametrize(
+    "name, value, expected",
+    [
+        ("F_max", 0.0, "F_max = 0 must be greater than 0"),
+        ("F_max", -3.0, "F_max = -3 must be greater than 0"),
+        ("A[2,3]", float("nan"), "A[2,3] = nan is not a finite number"),
+        ("mode", 2, "mode = 2 is outside [0, 1]"),
+        ("tau_motor", -0.1, "tau_motor = -0.10000000000000001 is outside [0, inf]"),
+        ("w_fallback[3]", 0.0, "w_fallback[3] = 0 must be greater than 0"),
+    ],
+)
 @pytest.mark.parametrize("kind", KINDS)
 def test_bad_parameter_is_refused_with_its_name(kind, name, value, expected, fmus):
     s = Slave(fmu(fmus, kind))
@@ -382,6 +389,6 @@ def test_fmu_state_restore_reproduces_bit_for_bit(fmus):
         run.step(u, [1, 1, 0, 1, 1, 1, 1, 1])
     np.testing.assert_array_equal(run["F"][-1], first[0])
     assert run["E"][-1] == first[1]
-    assert len(messages(s, "span lost")) == 2     # once per pass through the failure
+    assert len(messages(s, "span lost")) == 2  # once per pass through the failure
     s.fmu.freeFMUstate(state)
     s.close()

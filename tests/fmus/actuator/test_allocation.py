@@ -12,6 +12,7 @@ References (all independent of the C code):
     [I; rho E] F ~ [0; rho e] (rho = 1e6).  Plus an LP certificate of the
     stage-2 KKT conditions of the C solution.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -26,23 +27,24 @@ from scipy.optimize import linprog, lsq_linear
 
 from fmus.actuator import alloc_ctypes as ac
 
-A_P = np.array([[1, 1, -0.5, -0.5, -0.5, -0.5],
-                [0, 0, 0.86, 0.86, -0.86, -0.86],
-                [0.4, -0.4, 0.4, -0.4, -0.4, 0.4]])
-A_O_PRINTED = np.array([  # eq. (35) as printed; A_o is its transpose
-    [0.56, -0.56, 0.60, 0.17, -0.17, -0.3],
-    [-0.81, 0, 0.59, 0.23, 0, 0.3],
-    [-0.56, -0.56, -0.60, -0.17, -0.17, 0.3],
-    [0, 0.81, -0.59, 0, -0.23, -0.3],
-    [-0.56, 0.56, 0.60, -0.17, 0.17, -0.3],
-    [0.81, 0, 0.59, -0.23, 0, 0.3],
-    [0.56, 0.56, -0.60, 0.17, 0.17, 0.3],
-    [0, -0.81, -0.59, 0, 0.23, -0.3]])
+A_P = np.array([[1, 1, -0.5, -0.5, -0.5, -0.5], [0, 0, 0.86, 0.86, -0.86, -0.86], [0.4, -0.4, 0.4, -0.4, -0.4, 0.4]])
+A_O_PRINTED = np.array(
+    [  # eq. (35) as printed; A_o is its transpose
+        [0.56, -0.56, 0.60, 0.17, -0.17, -0.3],
+        [-0.81, 0, 0.59, 0.23, 0, 0.3],
+        [-0.56, -0.56, -0.60, -0.17, -0.17, 0.3],
+        [0, 0.81, -0.59, 0, -0.23, -0.3],
+        [-0.56, 0.56, 0.60, -0.17, 0.17, -0.3],
+        [0.81, 0, 0.59, -0.23, 0, 0.3],
+        [0.56, 0.56, -0.60, 0.17, 0.17, 0.3],
+        [0, -0.81, -0.59, 0, 0.23, -0.3],
+    ]
+)
 POLY = (-0.05252, 1.399, -13.69, 107.2, 979.5)
 FMAX_CHOICES = (9.0, 20.0, 60.0, 120.0)
-N_RANDOM = 300          # per (configuration, mode): 1200 cases in total
-OBJ_RTOL = 1e-6         # objective agreement with scipy, relative to max(1, f)
-EQ_TOL = 1e-9           # equality when attainable, relative to max(1, |u|)
+N_RANDOM = 300  # per (configuration, mode): 1200 cases in total
+OBJ_RTOL = 1e-6  # objective agreement with scipy, relative to max(1, f)
+EQ_TOL = 1e-9  # equality when attainable, relative to max(1, |u|)
 
 
 # ---------------------------------------------------------------- helpers
@@ -91,11 +93,10 @@ def ref_stage2_face(Aw, t, ub, at_lower, at_upper):
     b = np.r_[e, -slack * np.ones(nf), -(ub + slack) * np.ones(nf)]
     try:
         z = quadprog.solve_qp(np.eye(nf), np.zeros(nf), C, b, E.shape[0])[0]
-    except ValueError:                   # "constraints are inconsistent"
+    except ValueError:  # "constraints are inconsistent"
         return x, False
     x[fr] = np.clip(z, 0, ub)
-    return x, bool(np.abs(z - x[fr]).max() <= 1e-9 * (1 + ub)
-                   and np.abs(Aw @ x - t).max() <= tol)
+    return x, bool(np.abs(z - x[fr]).max() <= 1e-9 * (1 + ub) and np.abs(Aw @ x - t).max() <= tol)
 
 
 def ref_stage2_penalty(Aw, t, ub, rho=1e6):
@@ -104,8 +105,7 @@ def ref_stage2_penalty(Aw, t, ub, rho=1e6):
     E, emap = row_basis(Aw)
     M = np.vstack([np.eye(n), rho * E])
     b = np.r_[np.zeros(n), rho * emap(t)]
-    return quiet(lsq_linear, M, b, bounds=(0, ub), method="bvls",
-                 tol=1e-15, max_iter=5000).x
+    return quiet(lsq_linear, M, b, bounds=(0, ub), method="bvls", tol=1e-15, max_iter=5000).x
 
 
 def stage2_certificate(Aw, F, ub, eps):
@@ -130,8 +130,9 @@ def stage2_certificate(Aw, F, ub, eps):
             rhs.append(F[j] + eps)
             rows.append(-c)
             rhs.append(-F[j] + eps)
-    res = quiet(linprog, np.zeros(r), A_ub=np.array(rows), b_ub=np.array(rhs),
-                bounds=[(None, None)] * r, method="highs")
+    res = quiet(
+        linprog, np.zeros(r), A_ub=np.array(rows), b_ub=np.array(rhs), bounds=[(None, None)] * r, method="highs"
+    )
     return res.status == 0
 
 
@@ -139,8 +140,7 @@ def lp_scale_ref(Aw, u, ub):
     """max s s.t. Aw F = s u, 0 <= F <= ub, 0 <= s <= 1 (HiGHS)."""
     n = Aw.shape[1]
     c = np.r_[np.zeros(n), -1.0]
-    res = quiet(linprog, c, A_eq=np.c_[Aw, -u], b_eq=np.zeros(len(u)),
-                bounds=[(0, ub)] * n + [(0, 1)], method="highs")
+    res = quiet(linprog, c, A_eq=np.c_[Aw, -u], b_eq=np.zeros(len(u)), bounds=[(0, ub)] * n + [(0, 1)], method="highs")
     assert res.status == 0
     return res
 
@@ -159,22 +159,21 @@ def make_cases(kind, n_cases, seed):
             ok[rng.choice(n, nf, replace=False)] = 0
         attainable = False
         k = rng.random()
-        if k < 0.3:                       # attainable by construction
+        if k < 0.3:  # attainable by construction
             F0 = rng.uniform(0, Fmax, n)
             F0[rng.random(n) < 0.25] = 0.0
             F0[rng.random(n) < 0.2] = Fmax  # faces / vertices of the zonotope
             u = A @ (F0 * ok)
             attainable = True
         else:
-            scale = Fmax * (rng.uniform(0.02, 0.3) if k < 0.45
-                            else rng.uniform(0.3, 6.0))
+            scale = Fmax * (rng.uniform(0.02, 0.3) if k < 0.45 else rng.uniform(0.3, 6.0))
             if kind == "planar6":
                 u = rng.normal(size=3) * np.array([1, 1, 0.4]) * scale
-            elif rng.random() < 0.8:      # the paper's use: [Fx Fy 0 0 0 tz]
+            elif rng.random() < 0.8:  # the paper's use: [Fx Fy 0 0 0 tz]
                 u = np.zeros(6)
                 u[[0, 1, 5]] = rng.normal(size=3) * np.array([1, 1, 0.4]) * scale
-            else:                         # general 6-D wrench
-                u = rng.normal(size=6) * np.array([1, 1, 1, .4, .4, .4]) * scale
+            else:  # general 6-D wrench
+                u = rng.normal(size=6) * np.array([1, 1, 1, 0.4, 0.4, 0.4]) * scale
         out.append((Fmax, ok, u, attainable))
     return out
 
@@ -192,8 +191,8 @@ def solve_ok(lib, cfg, u, ok):
 def check_hard_constraints(cfg, F, ur, ok, Fmax):
     A = cfg.matrix
     assert np.all(np.isfinite(F))
-    assert np.all(F >= 0.0) and np.all(F <= Fmax), F      # exact, no tolerance
-    assert np.all(F[np.asarray(ok) == 0] == 0.0)          # failed: exactly 0
+    assert np.all(F >= 0.0) and np.all(F <= Fmax), F  # exact, no tolerance
+    assert np.all(F[np.asarray(ok) == 0] == 0.0)  # failed: exactly 0
     np.testing.assert_allclose(ur, A @ F, rtol=0, atol=1e-12 * (1 + Fmax))
 
 
@@ -206,7 +205,7 @@ def test_library_builds_with_strict_flags(alloc_lib):
 
 def test_configurations_match_paper(alloc_lib):
     p = alloc_lib.planar6()
-    o = alloc_lib.omni8(0.0)          # <= 0 selects the 20 N default
+    o = alloc_lib.omni8(0.0)  # <= 0 selects the 20 N default
     np.testing.assert_array_equal(p.matrix, A_P)
     np.testing.assert_array_equal(o.matrix, A_O_PRINTED.T)
     assert p.F_max == 20.0 and o.F_max == 20.0
@@ -236,10 +235,19 @@ def test_omni8_row_ordering_is_force_then_torque():
 
 # ---------------------------------------------------- random cases vs scipy
 def new_stats():
-    return dict(cases=0, saturated=0, attainable_by_construction=0,
-                worst_gap1=0.0, worst_gap2_qp=0.0, worst_gap2_penalty=0.0,
-                worst_eq_resid=0.0, worst_s_gap=0.0, max_iter1=0, max_iter2=0,
-                qp_not_converged=0)
+    return dict(
+        cases=0,
+        saturated=0,
+        attainable_by_construction=0,
+        worst_gap1=0.0,
+        worst_gap2_qp=0.0,
+        worst_gap2_penalty=0.0,
+        worst_eq_resid=0.0,
+        worst_s_gap=0.0,
+        max_iter1=0,
+        max_iter2=0,
+        qp_not_converged=0,
+    )
 
 
 def check_against_scipy(lib, cfg, u, ok, attainable, st_):
@@ -270,20 +278,18 @@ def check_against_scipy(lib, cfg, u, ok, attainable, st_):
         return
     if mode == ac.MODE_WEIGHTED:
         C, d = w[:, None] * Aw, w * u
-        ref = quiet(lsq_linear, C, d, bounds=(0, Fmax), method="bvls",
-                    tol=1e-14, max_iter=2000)
+        ref = quiet(lsq_linear, C, d, bounds=(0, Fmax), method="bvls", tol=1e-14, max_iter=2000)
         f1_ref = float(np.sum((C @ ref.x - d) ** 2))
         f1 = float(np.sum((w * (ur - u)) ** 2))
         gap1 = abs(f1 - f1_ref) / max(1.0, f1_ref)
         assert gap1 <= OBJ_RTOL, (f1, f1_ref, u, ok)
-        assert f1 <= f1_ref + 1e-9 * max(1.0, f1_ref)   # never worse
+        assert f1 <= f1_ref + 1e-9 * max(1.0, f1_ref)  # never worse
         st_["worst_gap1"] = max(st_["worst_gap1"], gap1)
         if f1_ref > 1e-6:
             assert sat == 1
         # exact KKT of stage 1 at the returned F (it is stage-1 optimal)
         g = C.T @ (C @ Fw - d)
-        gtol = 1e-9 * np.abs(C).max() * (np.linalg.norm(d) +
-                                           np.abs(C).max() * Fw.sum() + 1)
+        gtol = 1e-9 * np.abs(C).max() * (np.linalg.norm(d) + np.abs(C).max() * Fw.sum() + 1)
         near = 1e-12 * Fmax
         lo, up = Fw <= near, Fw >= Fmax - near
         free = ~(lo | up)
@@ -324,8 +330,7 @@ def check_against_scipy(lib, cfg, u, ok, attainable, st_):
     assert stage2_certificate(Aw, Fw, Fmax, 1e-9 * (1 + Fmax)), (u, ok)
 
 
-@pytest.mark.parametrize("mode", [ac.MODE_WEIGHTED, ac.MODE_DIRECTION],
-                         ids=["weighted", "direction"])
+@pytest.mark.parametrize("mode", [ac.MODE_WEIGHTED, ac.MODE_DIRECTION], ids=["weighted", "direction"])
 @pytest.mark.parametrize("kind", ["planar6", "omni8"])
 def test_random_against_scipy(alloc_lib, alloc_stats, kind, mode):
     seed = {"planar6": 11, "omni8": 23}[kind] + 100 * mode
@@ -411,7 +416,7 @@ def test_motors_1_and_2_failed_lose_positive_fx(alloc_lib):
         assert sat == 0 and np.allclose(ur, [-5.0, 1.0, 0.2], atol=1e-9)
     # the cases named in Section V.E
     cfg = alloc_lib.planar6()
-    for i in range(6):                   # any single failure keeps span
+    for i in range(6):  # any single failure keeps span
         ok1 = [1] * 6
         ok1[i] = 0
         assert alloc_lib.span_ok(cfg, ok1) == 1
@@ -423,9 +428,11 @@ def test_motors_1_and_2_failed_lose_positive_fx(alloc_lib):
     ok13 = [0, 1, 0, 1, 1, 1]
     assert alloc_lib.span_ok(cfg, ok13) == 0
     assert span_reference(cfg.matrix, ok13, 0) == 0
-    pairs_kept = [p for p in itertools.combinations(range(1, 7), 2)
-                  if alloc_lib.span_ok(cfg, [0 if i + 1 in p else 1
-                                             for i in range(6)]) == 1]
+    pairs_kept = [
+        p
+        for p in itertools.combinations(range(1, 7), 2)
+        if alloc_lib.span_ok(cfg, [0 if i + 1 in p else 1 for i in range(6)]) == 1
+    ]
     assert pairs_kept == [(1, 4), (1, 5), (2, 3), (2, 6), (3, 5), (4, 6)]
 
 
@@ -442,10 +449,17 @@ def span_reference(A, ok, held_mask):
         if np.linalg.matrix_rank(Aw, tol=1e-10) < m:
             return 0
         c = np.r_[np.zeros(n), -1.0]
-        A_ub = np.c_[-np.eye(n), np.ones(n)]          # t - x_j <= 0
-        res = quiet(linprog, c, A_ub=A_ub, b_ub=np.zeros(n),
-                    A_eq=np.c_[Aw, np.zeros(m)], b_eq=np.zeros(m),
-                    bounds=[(0, 1)] * n + [(None, 1)], method="highs")
+        A_ub = np.c_[-np.eye(n), np.ones(n)]  # t - x_j <= 0
+        res = quiet(
+            linprog,
+            c,
+            A_ub=A_ub,
+            b_ub=np.zeros(n),
+            A_eq=np.c_[Aw, np.zeros(m)],
+            b_eq=np.zeros(m),
+            bounds=[(0, 1)] * n + [(None, 1)],
+            method="highs",
+        )
         return int(res.status == 0 and -res.fun > 1e-9)
     for k in range(m):
         if held_mask >> k & 1:
@@ -453,8 +467,7 @@ def span_reference(A, ok, held_mask):
         for sgn in (1.0, -1.0):
             e = np.zeros(m)
             e[k] = sgn
-            res = quiet(linprog, np.zeros(n), A_eq=Aw, b_eq=e,
-                        bounds=[(0, None)] * n, method="highs")
+            res = quiet(linprog, np.zeros(n), A_eq=Aw, b_eq=e, bounds=[(0, None)] * n, method="highs")
             if res.status != 0:
                 return 0
     return 1
@@ -475,8 +488,7 @@ def test_span_all_failure_masks_vs_lp(alloc_lib, alloc_stats):
     for ok in itertools.product((0, 1), repeat=8):
         if sum(ok) >= 7:
             assert alloc_lib.span_ok(o, ok) == span_reference(o.matrix, ok, 0)
-    alloc_stats["span masks keeping span"] = {"planar6_of_64": n_span[6],
-                                              "omni8_of_256": n_span[8]}
+    alloc_stats["span masks keeping span"] = {"planar6_of_64": n_span[6], "omni8_of_256": n_span[8]}
 
 
 # ------------------------------------------------------------------ misc API
@@ -486,8 +498,14 @@ def test_errors_and_safe_outputs(alloc_lib):
     assert rc == ac.ERR_INPUT and np.all(F == 0) and np.all(ur == 0) and sat == 1
     rc, *_ = alloc_lib.solve(cfg, [np.inf, 0, 0])
     assert rc == ac.ERR_INPUT
-    for field, bad in (("F_max", 0.0), ("F_max", np.nan), ("mode", 2),
-                       ("n_wrench", 7), ("n_motor", 0), ("n_motor", 17)):
+    for field, bad in (
+        ("F_max", 0.0),
+        ("F_max", np.nan),
+        ("mode", 2),
+        ("n_wrench", 7),
+        ("n_motor", 0),
+        ("n_motor", 17),
+    ):
         c = alloc_lib.planar6()
         setattr(c, field, bad)
         assert alloc_lib.check(c) == ac.ERR_ARG
@@ -496,7 +514,7 @@ def test_errors_and_safe_outputs(alloc_lib):
     c = alloc_lib.planar6()
     c.weight[2] = 0.0
     assert alloc_lib.check(c) == ac.ERR_ARG
-    c.mode = ac.MODE_DIRECTION          # weights unused in mode 1
+    c.mode = ac.MODE_DIRECTION  # weights unused in mode 1
     assert alloc_lib.check(c) == ac.OK
 
 
@@ -544,7 +562,7 @@ def test_omni8_held_rows_stay_small(alloc_lib):
         if sat:
             worst = max(worst, np.abs(ur[2:5]).max() / short)
     assert worst < 5e-4
-    cfg.mode = ac.MODE_DIRECTION        # mode 1: exactly parallel, held = 0
+    cfg.mode = ac.MODE_DIRECTION  # mode 1: exactly parallel, held = 0
     F, ur, sat, _ = solve_ok(alloc_lib, cfg, [200.0, 50.0, 0, 0, 0, 10.0], None)
     assert sat == 1 and np.abs(ur[2:5]).max() < 1e-12
 
@@ -552,13 +570,13 @@ def test_omni8_held_rows_stay_small(alloc_lib):
 # ----------------------------------------------------------------- hypothesis
 wrench3 = st.tuples(*[st.floats(-150, 150, allow_nan=False)] * 3)
 masks6 = st.lists(st.integers(0, 1), min_size=6, max_size=6)
-HYP = settings(max_examples=150, derandomize=True, deadline=None,
-               suppress_health_check=[HealthCheck.function_scoped_fixture])
+HYP = settings(
+    max_examples=150, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 
 
 @HYP
-@given(u=wrench3, ok=masks6, Fmax=st.sampled_from(FMAX_CHOICES),
-       mode=st.sampled_from([0, 1]))
+@given(u=wrench3, ok=masks6, Fmax=st.sampled_from(FMAX_CHOICES), mode=st.sampled_from([0, 1]))
 def test_property_idempotent(alloc_lib, u, ok, Fmax, mode):
     """Re-allocating the realized wrench is exact and reproduces F."""
     cfg = alloc_lib.planar6(Fmax, mode)
@@ -574,7 +592,7 @@ def test_property_idempotent(alloc_lib, u, ok, Fmax, mode):
 @given(u=wrench3, ok=masks6, k=st.integers(-3, 3))
 def test_property_homogeneous(alloc_lib, u, ok, k):
     """Scaling F_max and u by 2^k scales F by 2^k."""
-    c = 2.0 ** k
+    c = 2.0**k
     F, *_ = solve_ok(alloc_lib, alloc_lib.planar6(20.0), np.array(u), ok)
     Fc, *_ = solve_ok(alloc_lib, alloc_lib.planar6(20.0 * c), c * np.array(u), ok)
     np.testing.assert_allclose(Fc, c * F, atol=1e-8 * c * 20)
@@ -596,8 +614,7 @@ def test_property_modes_consistent(alloc_lib, u, ok, Fmax):
     assert sat0 == sat1
     if not sat0:
         np.testing.assert_allclose(F0, F1, atol=1e-7 * Fmax)
-    np.testing.assert_allclose(ur1, info1["scale"] * u,
-                               atol=1e-9 * max(1, np.abs(u).max()))
+    np.testing.assert_allclose(ur1, info1["scale"] * u, atol=1e-9 * max(1, np.abs(u).max()))
 
 
 @HYP
@@ -623,11 +640,14 @@ def test_poly_peak_matches_numpy(alloc_lib, alloc_stats):
     assert abs(pk - 12.96) < 5e-3
     dp = np.polyder(POLY)
     grid = np.linspace(0, pk, 2001)
-    assert np.all(np.polyval(dp, grid[:-1]) > 0)          # increasing below
-    assert np.polyval(dp, pk + 1e-6) < 0                   # falling above
+    assert np.all(np.polyval(dp, grid[:-1]) > 0)  # increasing below
+    assert np.polyval(dp, pk + 1e-6) < 0  # falling above
     alloc_stats["eq9 polynomial"] = {
-        "F_peak_N": pk, "omega_peak": float(np.polyval(POLY, pk)),
-        "omega_0": POLY[4], "omega_20N": float(np.polyval(POLY, 20.0))}
+        "F_peak_N": pk,
+        "omega_peak": float(np.polyval(POLY, pk)),
+        "omega_0": POLY[4],
+        "omega_20N": float(np.polyval(POLY, 20.0)),
+    }
 
 
 def test_motor_omega_clamps(alloc_lib):
@@ -643,12 +663,12 @@ def test_motor_omega_clamps(alloc_lib):
         w, cl = alloc_lib.omega(POLY, F)
         assert cl == 1 and w == POLY[4]
     ws = [alloc_lib.omega(POLY, F)[0] for F in np.linspace(0, 30, 301)]
-    assert np.all(np.diff(ws) >= 0)                         # monotone output
+    assert np.all(np.diff(ws) >= 0)  # monotone output
 
 
 def test_poly_peak_generic(alloc_lib):
-    assert alloc_lib.poly_peak((0, 0, 1.0, 2.0, 0)) == np.inf   # increasing
+    assert alloc_lib.poly_peak((0, 0, 1.0, 2.0, 0)) == np.inf  # increasing
     assert alloc_lib.poly_peak((0, 0, -1.0, 4.0, 0)) == pytest.approx(2.0)
-    assert alloc_lib.poly_peak((0, 0, 0, -1.0, 5.0)) == 0.0     # decreasing
-    p = (-1.0, 0, 0, 32.0, 0)            # 4 (-F^3) + 32 = 0  ->  F = 2
+    assert alloc_lib.poly_peak((0, 0, 0, -1.0, 5.0)) == 0.0  # decreasing
+    p = (-1.0, 0, 0, 32.0, 0)  # 4 (-F^3) + 32 = 0  ->  F = 2
     assert alloc_lib.poly_peak(p) == pytest.approx(2.0, abs=1e-12)

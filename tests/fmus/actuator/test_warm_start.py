@@ -4,6 +4,7 @@ The warm start only changes how the unique solution is found: at every step of e
 it must give the cold solver's thrusts to 1e-12 N, the same saturated flag and return code, and
 a bound state that describes the thrusts it returned.
 """
+
 from __future__ import annotations
 
 import math
@@ -84,7 +85,7 @@ def test_slowly_varying_commands_warm_equals_cold(alloc_lib, kind, F_max):
     U = random_walk(rng, 2000, F_max, 1.5 * F_max)
     OK = np.ones((len(U), n), dtype=int)
     for k0 in range(400, len(U), 800):
-        OK[k0:k0 + 400, rng.choice(n, int(rng.integers(1, 3)), replace=False)] = 0
+        OK[k0 : k0 + 400, rng.choice(n, int(rng.integers(1, 3)), replace=False)] = 0
     warm, changes = run_sequence(alloc_lib, cfg, kind, U, OK)
     assert warm >= 0.9
     assert changes >= 20
@@ -177,10 +178,15 @@ def test_errors(alloc_lib):
         alloc_lib.solve_warm(cfg, [1.0, 0.0, 0.0], np.zeros(6))
 
 
-@pytest.mark.parametrize("poly", ((-0.05252, 1.399, -13.69, 107.2, 979.5),  # the paper's: F_peak 12.96
-                                  (0.0, 0.0, 1.0, 2.0, 3.0),               # never stops rising
-                                  (0.0, 0.0, -1.0, 4.0, 0.0),              # peak at 2
-                                  (0.0, 0.0, 0.0, -1.0, 5.0)))             # falls from 0: peak 0
+@pytest.mark.parametrize(
+    "poly",
+    (
+        (-0.05252, 1.399, -13.69, 107.2, 979.5),  # the paper's: F_peak 12.96
+        (0.0, 0.0, 1.0, 2.0, 3.0),  # never stops rising
+        (0.0, 0.0, -1.0, 4.0, 0.0),  # peak at 2
+        (0.0, 0.0, 0.0, -1.0, 5.0),
+    ),
+)  # falls from 0: peak 0
 def test_motor_omega_peak_is_motor_omega_bit_for_bit(alloc_lib, poly):
     """omega and the clamp flag equal motor_omega's exactly on a grid through the peak, above
     it, at 0, below 0 and NaN."""
@@ -210,7 +216,7 @@ def test_unchanged_set_is_verified(alloc_lib, kind):
             if c % 2:
                 ok[rng.choice(n, int(rng.integers(1, 3)), replace=False)] = 0
             if c % 3 == 0:
-                u = A @ (rng.uniform(0, F_max, n) * ok)           # attainable
+                u = A @ (rng.uniform(0, F_max, n) * ok)  # attainable
             else:
                 u = full(kind, rng.normal(size=3) * [1, 1, 0.4] * F_max * rng.uniform(0.1, 4))
             state = unknown(n)

@@ -53,14 +53,14 @@ def test_export_has_the_python_blocks_ports_and_the_scenarios_values(tmp_path):
         assert validate_fmu(str(done.path)) == []
         md = read_model_description(str(done.path))
         assert md.fmiVersion == f"{fmi}.0" and md.coSimulation.modelIdentifier == "controller"
-        ports = {v.name: v for v in md.modelVariables}      # scalars in both versions
+        ports = {v.name: v for v in md.modelVariables}  # scalars in both versions
         ins = sorted(n for n, v in ports.items() if v.causality == "input")
         outs = sorted(n for n, v in ports.items() if v.causality == "output")
         block = LawBlock("controller", 0.001, None)
         assert ins == sorted(block.inputs) and outs == sorted(block.outputs) == ["F_x", "F_y", "tau_z"]
         # outputs are direct feedthrough of every input
         deps = {len(u.dependencies) for u in md.outputs}
-        assert deps == {18}   # q, qd, u, saturated
+        assert deps == {18}  # q, qd, u, saturated
         assert (done.law, done.slow, done.integral) == ("superposition", "pd", True)
         p = done.parameters
         assert p["approach"] == 1 and p["slow_pd"] is True and p["anti_windup"] == 1
@@ -85,13 +85,12 @@ def _max_diff(a, b):
 def test_controller_fmu_in_our_master_follows_the_python_controller(tmp_path, fmi):
     """Integral action, back-calculation, saturation: the FMU run equals the Python block's run."""
     py = run_scenario(_scenario(tmp_path, SATURATING, "py"), tmp_path / "py")
-    ref = run_scenario(_scenario(tmp_path, SATURATING.replace("BACKEND", ", backend: python"), "ref"),
-                       tmp_path / "ref")
+    ref = run_scenario(_scenario(tmp_path, SATURATING.replace("BACKEND", ", backend: python"), "ref"), tmp_path / "ref")
     export_controller(tmp_path / "py.yaml", tmp_path / "ctrl.fmu", fmi=fmi)
     fmu = run_scenario(_scenario(tmp_path, SATURATING, "fmu", "ctrl.fmu"), tmp_path / "fmu")
     assert fmu.result.status == "ok" and fmu.result.time[-1] == 1.5
     sat = fmu.result["actuator.saturated"]
-    assert 0.02 < sat.mean() < 0.98                       # the anti-windup has work to do
+    assert 0.02 < sat.mean() < 0.98  # the anti-windup has work to do
     assert np.ptp(fmu.result["plant.q[1]"]) > 0.2
     # the same C law, called in the same order: bit for bit the C backend's run ...
     assert _max_diff(fmu, py) == 0.0
@@ -131,12 +130,12 @@ def _libcosim_q(ssp: Path, n_steps: int, wind: dict) -> np.ndarray:
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.ERROR)
-    ex = CosimExecution.from_ssp_file(str(ssp))   # step: the SSD's OSP FixedStepAlgorithm, in s
+    ex = CosimExecution.from_ssp_file(str(ssp))  # step: the SSD's OSP FixedStepAlgorithm, in s
     idx, act, ctl = (ex.slave_index_from_instance_name(n) for n in ("plant", "actuator", "controller"))
     refs = {i: {v.name.decode(): v.reference for v in ex.slave_variables(i)} for i in (idx, act, ctl)}
     for name, value in wind.items():
         ex.real_initial_value(idx, refs[idx][name], value)
-    ex.real_initial_value(ctl, refs[ctl]["saturated"], 0.0)      # the actuator's flag at rest
+    ex.real_initial_value(ctl, refs[ctl]["saturated"], 0.0)  # the actuator's flag at rest
     vrs = [refs[idx][f"q[{i}]"] for i in range(1, 8)]
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
@@ -186,12 +185,17 @@ def test_all_fmu_loop_runs_in_libcosim_like_in_our_master(tmp_path):
     ours = run_scenario(scen, tmp_path / "o")
     ssp = export_ssp(scen, tmp_path / "all_fmu.ssp")
     assert set(ssp.components) == {"plant", "actuator", "controller"}
-    _without_connection(ssp.path, '<ssd:Connection startElement="actuator" startConnector="saturated" '
-                        'endElement="controller" endConnector="saturated"/>')
+    _without_connection(
+        ssp.path,
+        '<ssd:Connection startElement="actuator" startConnector="saturated" '
+        'endElement="controller" endConnector="saturated"/>',
+    )
     theirs = _libcosim_q(ssp.path, 3000, {"F_wind_platform[1]": 45.0, "F_wind_load[2]": -6.0})
     q = np.column_stack([ours.result[f"plant.q[{i}]"] for i in range(1, 8)])[1:]
     assert q.shape == theirs.shape == (3000, 7)
-    assert np.ptp(q[:, 0]) > 0.05 and 0.01 < ours.result["actuator.saturated"].mean() < 0.99, ours.result["actuator.saturated"].mean()
+    assert np.ptp(q[:, 0]) > 0.05 and 0.01 < ours.result["actuator.saturated"].mean() < 0.99, ours.result[
+        "actuator.saturated"
+    ].mean()
     # libcosim passes each step as t_(k+1) - t_k in doubles (its time is integer nanoseconds), so
     # h differs from 0.001 in the last bits at some steps; the trajectories agree to rounding
     assert np.max(np.abs(theirs - q)) <= 1e-12

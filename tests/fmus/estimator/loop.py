@@ -15,16 +15,26 @@ import numpy as np
 
 from tests.fmus.plant.fmu_driver import Slave
 
-__all__ = ["SCENARIO2", "SENSOR_NAMES", "WRENCH", "Run", "SaturatedPlatformPD",
-           "AlternatingWrench", "run", "time_to_converge"]
+__all__ = [
+    "SCENARIO2",
+    "SENSOR_NAMES",
+    "WRENCH",
+    "Run",
+    "SaturatedPlatformPD",
+    "AlternatingWrench",
+    "run",
+    "time_to_converge",
+]
 
 #: Scenario 2 of the paper: initial joint angles, rad.
 SCENARIO2 = (0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15)
 
 #: The plant outputs the estimator reads, by the same names on both sides.
-SENSOR_NAMES = tuple(f"{base}[{i + 1}]" for base in
-                     ("v_platform_body", "euler_platform", "imu_load_acc", "imu_load_gyro")
-                     for i in range(3))
+SENSOR_NAMES = tuple(
+    f"{base}[{i + 1}]"
+    for base in ("v_platform_body", "euler_platform", "imu_load_acc", "imu_load_gyro")
+    for i in range(3)
+)
 
 #: The wrench inputs, by the same names on the plant and the estimator.
 WRENCH = ("F_x", "F_y", "tau_z")
@@ -32,11 +42,14 @@ WRENCH = ("F_x", "F_y", "tau_z")
 
 def _rotation(roll, pitch, yaw):
     """R2 = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr, cp, sp, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
-                              np.cos(yaw), np.sin(yaw))
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    cr, sr, cp, sp, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw))
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 class SaturatedPlatformPD:
@@ -48,9 +61,12 @@ class SaturatedPlatformPD:
     newtons per millisecond while the load swings: the large, fast inputs of the closed loop.
     """
 
-    names = (tuple(f"p_platform[{i}]" for i in (1, 2, 3))
-             + tuple(f"v_platform_body[{i}]" for i in (1, 2, 3))
-             + tuple(f"euler_platform[{i}]" for i in (1, 2, 3)) + ("q[3]", "qd[3]"))
+    names = (
+        tuple(f"p_platform[{i}]" for i in (1, 2, 3))
+        + tuple(f"v_platform_body[{i}]" for i in (1, 2, 3))
+        + tuple(f"euler_platform[{i}]" for i in (1, 2, 3))
+        + ("q[3]", "qd[3]")
+    )
 
     def __init__(self, kp=1000.0, kd=100.0, kp_yaw=2.0, kd_yaw=1.0, f_max=40.0, tau_max=2.0):
         self.kp, self.kd, self.kp_yaw, self.kd_yaw = kp, kd, kp_yaw, kd_yaw
@@ -60,8 +76,7 @@ class SaturatedPlatformPD:
         p, v, euler, q3, qd3 = y[0:3], y[3:6], y[6:9], y[9], y[10]
         F = _rotation(*euler).T @ (-self.kp * np.array([p[0], p[1], 0.0])) - self.kd * v
         tau = -self.kp_yaw * q3 - self.kd_yaw * qd3
-        return np.r_[np.clip(F[:2], -self.f_max, self.f_max),
-                     np.clip(tau, -self.tau_max, self.tau_max)]
+        return np.r_[np.clip(F[:2], -self.f_max, self.f_max), np.clip(tau, -self.tau_max, self.tau_max)]
 
 
 class AlternatingWrench:
@@ -81,14 +96,14 @@ class Run:
     """Samples of one run, every ``every`` steps (row k at time ``t[k]``)."""
 
     t: np.ndarray
-    q: np.ndarray          # plant truth, (n, 7)
+    q: np.ndarray  # plant truth, (n, 7)
     qd: np.ndarray
-    q_hat: np.ndarray      # estimator, (n, 7)
+    q_hat: np.ndarray  # estimator, (n, 7)
     qd_hat: np.ndarray
-    L1_hat: np.ndarray     # (n,)
-    P: list                # covariance matrices when requested, else []
-    us_per_step: float     # wall time of the estimator's doStep through fmpy, microseconds
-    u: np.ndarray          # wrench held over each step, (steps, 3)
+    L1_hat: np.ndarray  # (n,)
+    P: list  # covariance matrices when requested, else []
+    us_per_step: float  # wall time of the estimator's doStep through fmpy, microseconds
+    u: np.ndarray  # wrench held over each step, (steps, 3)
 
     def rms(self, t_from: float = 0.0):
         """RMS errors (q, qd) over samples with t >= t_from."""
@@ -98,8 +113,9 @@ class Run:
         return np.sqrt(np.mean(eq**2, axis=0)), np.sqrt(np.mean(eqd**2, axis=0))
 
 
-def run(fmus, stop_time, estimator=None, plant=None, q0=SCENARIO2, h=1e-3, every=10,
-        with_P=False, wrench=None, offset=0) -> Run:
+def run(
+    fmus, stop_time, estimator=None, plant=None, q0=SCENARIO2, h=1e-3, every=10, with_P=False, wrench=None, offset=0
+) -> Run:
     """Step the plant and the estimator together from ``q0`` for ``stop_time`` seconds.
 
     Samples are taken after the steps ``k`` with ``(k + 1 - offset) % every == 0``.
@@ -107,8 +123,11 @@ def run(fmus, stop_time, estimator=None, plant=None, q0=SCENARIO2, h=1e-3, every
     ``wrench(k, y)`` (optional) returns ``[F_x, F_y, tau_z]`` for step ``k`` from the plant's
     outputs ``y`` named by ``wrench.names``, read at ``t = k h``.
     """
-    pl = Slave(fmus["plant"], {**{f"q_start[{i + 1}]": v for i, v in enumerate(q0)},
-                               "n_substeps": 2, **(plant or {})}, instance="plant")
+    pl = Slave(
+        fmus["plant"],
+        {**{f"q_start[{i + 1}]": v for i, v in enumerate(q0)}, "n_substeps": 2, **(plant or {})},
+        instance="plant",
+    )
     es = Slave(fmus["estimator"], estimator or {}, instance="estimator")
     pl.initialize()
     es.initialize()
@@ -145,8 +164,7 @@ def run(fmus, stop_time, estimator=None, plant=None, q0=SCENARIO2, h=1e-3, every
     pl.close()
     es.close()
     tr, ee = np.array(tr), np.array(ee)
-    return Run(np.array(t), tr[:, :7], tr[:, 7:], ee[:, :7], ee[:, 7:14], ee[:, 14], Ps,
-               busy / steps * 1e6, us)
+    return Run(np.array(t), tr[:, :7], tr[:, 7:], ee[:, :7], ee[:, 7:14], ee[:, 14], Ps, busy / steps * 1e6, us)
 
 
 def time_to_converge(t, values, target, tol) -> float:

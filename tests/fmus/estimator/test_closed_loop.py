@@ -28,8 +28,7 @@ def test_wrench_timing_keeps_an_exact_model_exact(fmus):
     of the wrench held over [t - h, t], and predicting it with the new input u(t) (as the
     estimator did) threw q3 and q6 off by 0.26 rad in 20 ms."""
     start = {f"q_hat_start[{i + 1}]": v for i, v in enumerate(SCENARIO2)}
-    r = run(fmus, 0.5, {"load_estimator": 1, "noise_on": False, **start}, every=10,
-            wrench=AlternatingWrench())
+    r = run(fmus, 0.5, {"load_estimator": 1, "noise_on": False, **start}, every=10, wrench=AlternatingWrench())
     assert np.ptp(r.u[:, 0]) == pytest.approx(40.0)
     np.testing.assert_allclose(r.q_hat, r.q, atol=1e-7)
     np.testing.assert_allclose(r.qd_hat, r.qd, atol=1e-6)
@@ -42,8 +41,14 @@ _runs: dict = {}
 def _pd_run(fmus, variant, guess):
     key = (variant, guess)
     if key not in _runs:
-        _runs[key] = run(fmus, STOP, {"load_estimator": variant, "L1_guess": guess},
-                         every=10, with_P=True, wrench=SaturatedPlatformPD())
+        _runs[key] = run(
+            fmus,
+            STOP,
+            {"load_estimator": variant, "L1_guess": guess},
+            every=10,
+            with_P=True,
+            wrench=SaturatedPlatformPD(),
+        )
     return _runs[key]
 
 
@@ -52,12 +57,12 @@ def test_full_ekf_tracks_under_a_saturated_pd(fmus, guess):
     """Full EKF from rest (the plant starts 0.2 rad away), noise on, a PD on the true platform
     position that saturates at first: every joint is tracked and L1_hat settles within 1 cm."""
     r = _pd_run(fmus, 1, guess)
-    assert np.mean(np.abs(r.u[:, :2]).max(axis=1) >= 40.0) > 0.01     # the inputs saturate
-    assert np.abs(np.diff(r.u[:, :2], axis=0)).max() > 1.0             # and change fast
+    assert np.mean(np.abs(r.u[:, :2]).max(axis=1) >= 40.0) > 0.01  # the inputs saturate
+    assert np.abs(np.diff(r.u[:, :2], axis=0)).max() > 1.0  # and change fast
     eq, eqd = r.rms(1.0)
     swing = np.sqrt(np.mean(r.q[r.t >= 1.0] ** 2, axis=0))
-    assert eq[[0, 1, 3, 4, 5, 6]].max() < 0.002 and eq[2] < 0.01       # q3: 10 Hz magnetometer
-    assert np.all(eq[5:] < 0.02 * swing[5:])                           # the load, as it swings
+    assert eq[[0, 1, 3, 4, 5, 6]].max() < 0.002 and eq[2] < 0.01  # q3: 10 Hz magnetometer
+    assert np.all(eq[5:] < 0.02 * swing[5:])  # the load, as it swings
     assert eqd.max() < 0.03
     assert time_to_converge(r.t, r.L1_hat, L1_TRUE, 0.01) < 2.0
     for P in r.P:

@@ -51,12 +51,32 @@ def ekf() -> ctypes.CDLL:
     lib = ctypes.CDLL(str(twin_library("ekf")))
     for name in METHODS:
         fn = getattr(lib, name)
-        fn.argtypes = [ctypes.c_int, _PROCESS, ctypes.c_void_p, _DP, _DP, _DP, ctypes.c_double,
-                       ctypes.c_double, ctypes.c_int]
+        fn.argtypes = [
+            ctypes.c_int,
+            _PROCESS,
+            ctypes.c_void_p,
+            _DP,
+            _DP,
+            _DP,
+            ctypes.c_double,
+            ctypes.c_double,
+            ctypes.c_int,
+        ]
         fn.restype = ctypes.c_int
-    lib.ekf_propagate_discrete_2nd.argtypes = [ctypes.c_int, ctypes.c_int, _PROCESS, ctypes.c_void_p, _DP, _DP,
-                                               _DP, ctypes.c_double, ctypes.c_double, ctypes.c_int,
-                                               ctypes.c_void_p, ctypes.c_int]
+    lib.ekf_propagate_discrete_2nd.argtypes = [
+        ctypes.c_int,
+        ctypes.c_int,
+        _PROCESS,
+        ctypes.c_void_p,
+        _DP,
+        _DP,
+        _DP,
+        ctypes.c_double,
+        ctypes.c_double,
+        ctypes.c_int,
+        ctypes.c_void_p,
+        ctypes.c_int,
+    ]
     lib.ekf_propagate_discrete_2nd.restype = ctypes.c_int
     return lib
 
@@ -70,8 +90,17 @@ def _system(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     return F, P, rng.uniform(0.1, 1.0, n), rng.normal(size=n)
 
 
-def _step(ekf: ctypes.CDLL, method: str, F: np.ndarray, P: np.ndarray, q: np.ndarray, x: np.ndarray,
-          h: float, n_sub: int = 1, nq: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _step(
+    ekf: ctypes.CDLL,
+    method: str,
+    F: np.ndarray,
+    P: np.ndarray,
+    q: np.ndarray,
+    x: np.ndarray,
+    h: float,
+    n_sub: int = 1,
+    nq: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """x and P after one call of ``method`` with the process f = F x, df/dx = F (``nq``: the
     position count, the first argument of ``ekf_propagate_discrete_2nd``)."""
     n = len(x)
@@ -86,8 +115,18 @@ def _step(ekf: ctypes.CDLL, method: str, F: np.ndarray, P: np.ndarray, q: np.nda
 
     x1, P1, qc = x.copy(), np.ascontiguousarray(P, dtype=float).copy(), np.ascontiguousarray(q, dtype=float)
     lead, tail = ((n,), ()) if nq is None else ((nq, n), (None, 1))
-    rc = getattr(ekf, method)(*lead, process, None, qc.ctypes.data_as(_DP), x1.ctypes.data_as(_DP),
-                              P1.ctypes.data_as(_DP), 0.0, h, n_sub, *tail)
+    rc = getattr(ekf, method)(
+        *lead,
+        process,
+        None,
+        qc.ctypes.data_as(_DP),
+        x1.ctypes.data_as(_DP),
+        P1.ctypes.data_as(_DP),
+        0.0,
+        h,
+        n_sub,
+        *tail,
+    )
     assert rc == 0, f"{method} returned {rc}"
     return x1, P1
 
@@ -119,7 +158,7 @@ def _rk4(F: np.ndarray, x: np.ndarray, h: float, n_sub: int) -> np.ndarray:
 def test_covariance_step_matches_the_exact_discretization(ekf, method, n, seed):
     F, P, q, x = _system(n, seed)
     real = np.linalg.eigvals(F).real
-    assert real.min() < -1.0 and real.max() > 1.0          # stable and unstable modes
+    assert real.min() < -1.0 and real.max() > 1.0  # stable and unstable modes
     (lo, hi), bound = METHODS[method]
     errors = []
     for h in STEPS:
@@ -145,9 +184,9 @@ def test_state_step_is_rk4_of_the_linear_system(ekf, n, seed, n_sub):
     x_riccati, _ = _step(ekf, "ekf_propagate", F, P, q, x, h, n_sub)
     np.testing.assert_array_equal(x_discrete, x_riccati)
     scale = np.abs(x).max()
-    assert np.abs(x_discrete - _rk4(F, x, h, n_sub)).max() < 1e-15 * scale      # measured: 0 (the same arithmetic)
+    assert np.abs(x_discrete - _rk4(F, x, h, n_sub)).max() < 1e-15 * scale  # measured: 0 (the same arithmetic)
     Phi, _ = _exact(F, P, q, h)
-    a = np.linalg.norm(F, 2) * h / n_sub          # |F h| of a substep
+    a = np.linalg.norm(F, 2) * h / n_sub  # |F h| of a substep
     gap = np.abs(x_discrete - Phi @ x).max()
     # n_sub local remainders of the Taylor series, each grown by at most exp(|F| h) over the step
     assert 0.0 < gap < n_sub * a**5 / 120 * np.exp(a) * np.exp(a * n_sub) * np.linalg.norm(x)
@@ -162,19 +201,19 @@ def test_second_order_propagation_is_the_general_one_bit_for_bit(ekf, nq, n, see
     columns."""
     rng = np.random.default_rng(seed)
     F = np.zeros((n, n))
-    F[:nq, nq:2 * nq] = np.eye(nq)
-    F[nq:2 * nq] = 3.0 * rng.normal(size=(nq, n))
-    F[nq:2 * nq][rng.uniform(size=(nq, n)) < 0.2] = 0.0
+    F[:nq, nq : 2 * nq] = np.eye(nq)
+    F[nq : 2 * nq] = 3.0 * rng.normal(size=(nq, n))
+    F[nq : 2 * nq][rng.uniform(size=(nq, n)) < 0.2] = 0.0
     B = rng.normal(size=(n, n))
     P = B @ B.T / n + 0.1 * np.eye(n)
     q, x = rng.uniform(0.1, 1.0, n), rng.normal(size=n)
-    q[:nq] = 0.0                                    # as the EKFs' Q: none on some positions
+    q[:nq] = 0.0  # as the EKFs' Q: none on some positions
     for h in (1e-3, 1e-2):
         x_gen, P_gen = _step(ekf, "ekf_propagate_discrete", F, P, q, x, h, n_sub)
         x_2nd, P_2nd = _step(ekf, "ekf_propagate_discrete_2nd", F, P, q, x, h, n_sub, nq=nq)
         np.testing.assert_array_equal(x_2nd, x_gen)
         np.testing.assert_array_equal(P_2nd, P_gen)
-        assert np.abs(P_2nd - P).max() > 1e-3 * h     # P did move
+        assert np.abs(P_2nd - P).max() > 1e-3 * h  # P did move
 
 
 class _Transition(ctypes.Structure):
@@ -193,8 +232,8 @@ def test_held_transition_reuses_the_first_jacobian(ekf):
     Fs = []
     for _ in range(2):
         F = np.zeros((n, n))
-        F[:nq, nq:2 * nq] = np.eye(nq)
-        F[nq:2 * nq] = 3.0 * rng.normal(size=(nq, n))
+        F[:nq, nq : 2 * nq] = np.eye(nq)
+        F[nq : 2 * nq] = 3.0 * rng.normal(size=(nq, n))
         Fs.append(F)
     B = rng.normal(size=(n, n))
     P0 = np.ascontiguousarray(B @ B.T / n + 0.1 * np.eye(n))
@@ -214,20 +253,32 @@ def test_held_transition_reuses_the_first_jacobian(ekf):
 
     def held_step(P, x, refresh):
         P, x = P.copy(), x.copy()
-        rc = ekf.ekf_propagate_discrete_2nd(nq, n, process, None, q.ctypes.data_as(_DP), x.ctypes.data_as(_DP),
-                                            P.ctypes.data_as(_DP), 0.0, h, 1, ctypes.byref(tr), refresh)
+        rc = ekf.ekf_propagate_discrete_2nd(
+            nq,
+            n,
+            process,
+            None,
+            q.ctypes.data_as(_DP),
+            x.ctypes.data_as(_DP),
+            P.ctypes.data_as(_DP),
+            0.0,
+            h,
+            1,
+            ctypes.byref(tr),
+            refresh,
+        )
         assert rc == 0
         return P, x
 
-    P1, x1 = held_step(P0, x0, 1)                 # refresh: from Fs[0]
+    P1, x1 = held_step(P0, x0, 1)  # refresh: from Fs[0]
     assert calls["F"] == 1
     _, P1_ref = _step(ekf, "ekf_propagate_discrete", Fs[0], P0, q, x0, h)
     np.testing.assert_array_equal(P1, P1_ref)
-    current["F"] = Fs[1]                          # the process changed; the held step ignores it
+    current["F"] = Fs[1]  # the process changed; the held step ignores it
     P2, x2 = held_step(P1, x1, 0)
     assert calls["F"] == 1
     _, P2_ref = _step(ekf, "ekf_propagate_discrete", Fs[0], P1, q, x1, h)
     np.testing.assert_array_equal(P2, P2_ref)
     np.testing.assert_array_equal(x2, _step(ekf, "ekf_propagate_discrete", Fs[1], P1, q, x1, h)[0])
     _, P2_new = _step(ekf, "ekf_propagate_discrete", Fs[1], P1, q, x1, h)
-    assert np.abs(P2_new - P2).max() > 1e-6       # a refresh would have moved P differently
+    assert np.abs(P2_new - P2).max() > 1e-6  # a refresh would have moved P differently

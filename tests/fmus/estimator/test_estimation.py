@@ -21,8 +21,9 @@ _runs: dict = {}
 def _run(fmus, variant, guess, stop, with_P=False):
     key = (variant, guess, stop, with_P)
     if key not in _runs:
-        _runs[key] = run(fmus, stop, {"load_estimator": variant, "L1_guess": guess},
-                         every=100 if with_P else 10, with_P=with_P)
+        _runs[key] = run(
+            fmus, stop, {"load_estimator": variant, "L1_guess": guess}, every=100 if with_P else 10, with_P=with_P
+        )
     return _runs[key]
 
 
@@ -57,13 +58,14 @@ def test_rms_errors_of_both_load_estimators(fmus):
     (eq_cf, eqd_cf), (eq_full, eqd_full) = rms[0], rms[1]
     assert eq_cf[:5].max() < 0.02 and eq_full.max() < 0.005
     assert eqd_cf[:5].max() < 0.05 and eqd_full.max() < 0.03
-    assert np.all(eq_cf[5:] > 0.5 * swing[5:])          # eq 33 does not see the swing
-    assert np.all(eq_full[5:] < 0.05 * swing[5:])       # the full EKF does
-    assert np.all(eqd_cf[5:] < 0.1)                      # the gyro gives the rates
+    assert np.all(eq_cf[5:] > 0.5 * swing[5:])  # eq 33 does not see the swing
+    assert np.all(eq_full[5:] < 0.05 * swing[5:])  # the full EKF does
+    assert np.all(eqd_cf[5:] < 0.1)  # the gyro gives the rates
 
 
 def test_slow_magnetometer_slows_q3(fmus):
     """Paper VI.A: yaw is corrected only at the magnetometer's rate, so q3 converges slowest."""
+
     def rms_q3(rate):
         r = run(fmus, 10.0, {"rate_mag": rate})
         e = (r.q_hat[:, 2] - r.q[:, 2])[r.t >= 5.0]
@@ -82,8 +84,7 @@ DISCRETE_VS_RK4 = {0: (0.006, 5e-5, 1.5e-4), 1: (0.02, 2e-4, 6e-4)}
 
 @VARIANTS
 def test_discrete_covariance_agrees_with_the_riccati_rk4(fmus, variant):
-    r = {m: run(fmus, 5.0, {"load_estimator": variant, "P_propagation": m}, every=100,
-                with_P=True) for m in (0, 1)}
+    r = {m: run(fmus, 5.0, {"load_estimator": variant, "P_propagation": m}, every=100, with_P=True) for m in (0, 1)}
     d0 = np.array([np.diag(P) for P in r[0].P])
     d1 = np.array([np.diag(P) for P in r[1].P])
     p_tol, q_tol, l_tol = DISCRETE_VS_RK4[variant]
@@ -110,8 +111,7 @@ HELD_VS_PER_STEP = (0.05, 4e-4, 1.2e-3)
 
 @VARIANTS
 def test_held_transition_agrees_with_the_per_step_one(fmus, variant):
-    r = {m: run(fmus, 5.0, {"load_estimator": variant, "P_propagation": m}, every=100,
-                with_P=True) for m in (1, 2)}
+    r = {m: run(fmus, 5.0, {"load_estimator": variant, "P_propagation": m}, every=100, with_P=True) for m in (1, 2)}
     if variant == 1:
         for a, b in zip(r[1].P, r[2].P):
             np.testing.assert_array_equal(a, b)
@@ -139,8 +139,10 @@ INTERVAL_VS_PER_STEP = (0.04, 3e-5, 3e-4)
 
 @VARIANTS
 def test_interval_transition_agrees_with_the_per_step_one(fmus, variant):
-    r = {m: run(fmus, 5.0, {"load_estimator": variant, "P_propagation": m}, every=100,
-                with_P=True, offset=1) for m in (1, 3)}
+    r = {
+        m: run(fmus, 5.0, {"load_estimator": variant, "P_propagation": m}, every=100, with_P=True, offset=1)
+        for m in (1, 3)
+    }
     if variant == 1:
         for a, b in zip(r[1].P, r[3].P):
             np.testing.assert_array_equal(a, b)

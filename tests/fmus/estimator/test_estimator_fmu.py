@@ -21,8 +21,7 @@ def test_validates(fmus):
 @VARIANTS
 def test_start_values_are_the_outputs(fmus, variant):
     q0 = [0.1, -0.2, 0.3, 0.01, -0.02, 0.05, -0.04]
-    start = {"load_estimator": variant, "L1_guess": 0.8,
-             **{f"q_hat_start[{i + 1}]": v for i, v in enumerate(q0)}}
+    start = {"load_estimator": variant, "L1_guess": 0.8, **{f"q_hat_start[{i + 1}]": v for i, v in enumerate(q0)}}
     s = Slave(fmus["estimator"], start)
     s.initialize()
     np.testing.assert_array_equal(s.array("q_hat", 7), q0)
@@ -66,8 +65,7 @@ def test_sample_and_hold_per_stream(fmus):
 
 
 def test_noise_statistics(fmus):
-    s = Slave(fmus["estimator"], {"euler_platform[3]": 0.3, "sigma_yaw": 0.02,
-                                  "sigma_acc": 0.05, "rate_mag": 1000.0})
+    s = Slave(fmus["estimator"], {"euler_platform[3]": 0.3, "sigma_yaw": 0.02, "sigma_acc": 0.05, "rate_mag": 1000.0})
     s.initialize()
     z = _held(s, 4000)
     s.close()
@@ -100,8 +98,7 @@ def test_fmu_state_replays_the_noise(fmus, variant):
     for snap in (state, s.fmu.deSerializeFMUstate(blob)):
         s.fmu.setFMUstate(snap)
         s.step(120, t0=0.15)
-        np.testing.assert_array_equal(
-            np.r_[s.array("q_hat", 7), s.array("z_held", 12), s.get("L1_hat")], first)
+        np.testing.assert_array_equal(np.r_[s.array("q_hat", 7), s.array("z_held", 12), s.get("L1_hat")], first)
         s.fmu.freeFMUstate(snap)
     s.close()
 
@@ -124,12 +121,15 @@ def test_fmu_state_keeps_the_held_transition(fmus, mode):
     s.close()
 
 
-@pytest.mark.parametrize("values, expected", [
-    ({"f_lpf": 500.0}, "f_lpf = 500 must be below half the IMU sample rate rate_imu = 1000"),
-    ({"rate_mag": 0.0}, "rate_mag = 0 must be greater than 0"),
-    ({"alpha_cf": 1.5}, "alpha_cf = 1.5 is outside [0, 1]"),
-    ({"load_estimator": 2}, "load_estimator = 2 is outside [0, 1]"),
-])
+@pytest.mark.parametrize(
+    "values, expected",
+    [
+        ({"f_lpf": 500.0}, "f_lpf = 500 must be below half the IMU sample rate rate_imu = 1000"),
+        ({"rate_mag": 0.0}, "rate_mag = 0 must be greater than 0"),
+        ({"alpha_cf": 1.5}, "alpha_cf = 1.5 is outside [0, 1]"),
+        ({"load_estimator": 2}, "load_estimator = 2 is outside [0, 1]"),
+    ],
+)
 def test_bad_parameters_are_refused_with_their_names(fmus, values, expected):
     s = Slave(fmus["estimator"])
     s.fmu.setupExperiment(startTime=0.0)
@@ -158,11 +158,13 @@ def test_tilt_conversion_inverts_the_load_frame(fmus):
     q = np.array([0.1, -0.15, 0.3, 0.05, -0.04, 0.2, -0.25])
     qd = np.array([0.2, -0.1, 0.05, 0.3, -0.2, 0.4, -0.3])
     kin = PlantTwin().kinematics(q, qd)
-    start = {"noise_on": False,
-             **{f"q_hat_start[{i + 1}]": v for i, v in enumerate(q)},
-             **{f"qd_hat_start[{i + 1}]": v for i, v in enumerate(qd)}}
+    start = {
+        "noise_on": False,
+        **{f"q_hat_start[{i + 1}]": v for i, v in enumerate(q)},
+        **{f"qd_hat_start[{i + 1}]": v for i, v in enumerate(qd)},
+    }
     for i in range(3):
-        start[f"imu_load_acc[{i + 1}]"] = kin["R_load"][2, i] * 9.81   # R3^T (0, 0, g)
+        start[f"imu_load_acc[{i + 1}]"] = kin["R_load"][2, i] * 9.81  # R3^T (0, 0, g)
         start[f"imu_load_gyro[{i + 1}]"] = kin["imu_load_gyro"][i]
         start[f"euler_platform[{i + 1}]"] = kin["euler_platform"][i]
         start[f"v_platform_body[{i + 1}]"] = kin["v_platform_body"][i]

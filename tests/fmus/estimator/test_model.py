@@ -28,11 +28,11 @@ class _C:
         ins, outs = py.SIGNATURES[name]
         bufs = [np.ascontiguousarray(a, dtype=float) for a in args]
         bufs += [np.zeros(n) for n in outs]
-        assert [b.size for b in bufs[:len(ins)]] == list(ins)
+        assert [b.size for b in bufs[: len(ins)]] == list(ins)
         fn = getattr(self.lib, f"estimator_model_{name}")
         fn.restype = None
         fn(*[ctypes.c_void_p(b.ctypes.data) for b in bufs])
-        return bufs[len(ins):]
+        return bufs[len(ins) :]
 
 
 @pytest.fixture(scope="module")

@@ -22,10 +22,19 @@ def test_frames_forms_equal_the_differentiated_forms_at_random_states():
     funcs = [[sp.lambdify(args, list(e), modules="math", cse=True) for e in pair] for pair in pairs]
     rng = np.random.default_rng(14)
     for _ in range(5):
-        x = [*rng.uniform(-1.5, 1.5, 7), *rng.uniform(-3.0, 3.0, 7), *rng.uniform(-5.0, 5.0, 7),
-             *rng.uniform(0.2, 1.5, 3), *rng.uniform(0.05, 0.5, 3), *rng.uniform(0.0, 0.5, 1),
-             *rng.uniform(1.0, 5.0, 1), *rng.uniform(0.01, 0.1, 3), *rng.uniform(0.5, 2.0, 1),
-             *rng.uniform(-2.0, 2.0, 2), -9.81]
+        x = [
+            *rng.uniform(-1.5, 1.5, 7),
+            *rng.uniform(-3.0, 3.0, 7),
+            *rng.uniform(-5.0, 5.0, 7),
+            *rng.uniform(0.2, 1.5, 3),
+            *rng.uniform(0.05, 0.5, 3),
+            *rng.uniform(0.0, 0.5, 1),
+            *rng.uniform(1.0, 5.0, 1),
+            *rng.uniform(0.01, 0.1, 3),
+            *rng.uniform(0.5, 2.0, 1),
+            *rng.uniform(-2.0, 2.0, 2),
+            -9.81,
+        ]
         for f_old, f_new in funcs:
             a, b = np.array(f_old(*x)), np.array(f_new(*x))
             assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(a).max()), (x, a - b)

@@ -23,8 +23,13 @@ def test_validates(fmus):
 
 
 def test_simulate_fmu_standalone(fmus):
-    res = simulate_fmu(str(fmus["plant"]), stop_time=1.0, output_interval=1e-3,
-                       start_values=q_start(SCENARIO2), output=["q[1]", "q[6]", "E_total"])
+    res = simulate_fmu(
+        str(fmus["plant"]),
+        stop_time=1.0,
+        output_interval=1e-3,
+        start_values=q_start(SCENARIO2),
+        output=["q[1]", "q[6]", "E_total"],
+    )
     assert len(res) == 1001
     assert res["q[1]"][0] == pytest.approx(0.15) and np.all(np.isfinite(res["q[6]"]))
 
@@ -56,8 +61,7 @@ def test_outputs_match_twin(fmus):
     tw = PlantTwin(backend="c")
     s = Slave(fmus["plant"], q_start(SCENARIO2))
     s.initialize()
-    s.set({"F_x": 2.0, "F_y": -1.0, "tau_z": 0.3, "F_wind_platform[1]": 1.5,
-           "a_suspension[2]": 0.4})
+    s.set({"F_x": 2.0, "F_y": -1.0, "tau_z": 0.3, "F_wind_platform[1]": 1.5, "a_suspension[2]": 0.4})
     s.step(500)
     q, qd = s.array("q", 7), s.array("qd", 7)
     kin = tw.kinematics(q, qd)
@@ -65,8 +69,7 @@ def test_outputs_match_twin(fmus):
         np.testing.assert_allclose(s.array(name, 3), kin[name], rtol=1e-13, atol=1e-15)
     a = [0.0, 0.4, 0.0]
     qdd = tw.forward_dynamics(q, qd, [2.0, -1.0, 0.3], [1.5, 0, 0], [0, 0, 0], a)
-    np.testing.assert_allclose(s.array("imu_load_acc", 3), tw.load_imu_acc(q, qd, qdd, a),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(s.array("imu_load_acc", 3), tw.load_imu_acc(q, qd, qdd, a), rtol=1e-12, atol=1e-12)
     assert s.get("E_total")[0] == pytest.approx(tw.energy(q, qd), rel=1e-14)
     s.close()
 
@@ -79,12 +82,15 @@ def test_static_load_imu_reads_gravity(fmus):
     s.close()
 
 
-@pytest.mark.parametrize("name, value, expected", [
-    ("L1", 0.0, "L1 = 0 must be greater than 0"),
-    ("m_load", -1.0, "m_load = -1 must be greater than 0"),
-    ("m_hook", -0.5, "m_hook = -0.5 is outside [0, inf]"),
-    ("I_platform[2]", float("nan"), "I_platform[2] = nan is not a finite number"),
-])
+@pytest.mark.parametrize(
+    "name, value, expected",
+    [
+        ("L1", 0.0, "L1 = 0 must be greater than 0"),
+        ("m_load", -1.0, "m_load = -1 must be greater than 0"),
+        ("m_hook", -0.5, "m_hook = -0.5 is outside [0, inf]"),
+        ("I_platform[2]", float("nan"), "I_platform[2] = nan is not a finite number"),
+    ],
+)
 def test_bad_parameter_is_refused_with_its_name(fmus, name, value, expected):
     s = Slave(fmus["plant"])
     s.fmu.setupExperiment(startTime=0.0)
@@ -98,8 +104,9 @@ def test_wrong_communication_point_is_reported_exactly(fmus):
     s.step(12)
     with pytest.raises(FMICallException):
         s.fmu.doStep(currentCommunicationPoint=0.013, communicationStepSize=1e-3)
-    assert any("expected communication point 0.0120000000000000 but was 0.0130000000000000"
-               in msg for _, _, msg in s.messages), s.messages
+    assert any(
+        "expected communication point 0.0120000000000000 but was 0.0130000000000000" in msg for _, _, msg in s.messages
+    ), s.messages
     s.fmu.freeInstance()
 
 
@@ -107,8 +114,7 @@ def test_call_order_is_enforced(fmus):
     s = Slave(fmus["plant"])
     with pytest.raises(FMICallException):
         s.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
-    assert any("fmi2DoStep must not be called in state 'instantiated'" in m
-               for _, _, m in s.messages)
+    assert any("fmi2DoStep must not be called in state 'instantiated'" in m for _, _, m in s.messages)
     s.fmu.freeInstance()
 
 
@@ -173,8 +179,12 @@ def test_trajectory_matches_pinocchio_over_5s(fmus, case):
     params, inputs = {}, {}
     if case == "driven":
         params = {"m_hook": 0.8, "d_joint": (0.05,) * 7, "L1": 1.4}
-        inputs = {"u": (3.0, -2.0, 0.4), "F_wind_platform": (1.5, 0.5, 0.0),
-                  "F_wind_load": (0.0, 0.8, 0.0), "a_suspension": (0.3, 0.0, 0.0)}
+        inputs = {
+            "u": (3.0, -2.0, 0.4),
+            "F_wind_platform": (1.5, 0.5, 0.0),
+            "F_wind_load": (0.0, 0.8, 0.0),
+            "a_suspension": (0.3, 0.0, 0.0),
+        }
     ref = PinocchioPlant(params)
     t, q_ref, _ = ref.simulate(np.array(SCENARIO2), np.zeros(7), 5.0, 1e-3, **inputs)
     start = {**q_start(SCENARIO2), "n_substeps": 2}
@@ -201,6 +211,7 @@ def test_trajectory_matches_pinocchio_over_5s(fmus, case):
 def _rk4_step(tw, x, h, u, a):
     """One RK4 step of the twin's compiled forward dynamics, in the operations of
     fmus/common/solver.c (so the FMU's step must give the same numbers bit for bit)."""
+
     def f(y):
         return np.concatenate([y[7:], tw.forward_dynamics(y[:7], y[7:], u, a_suspension=a)])
 

@@ -18,8 +18,7 @@ def twins():
 
 def _states(n=20):
     rng = np.random.default_rng(RNG_SEED)
-    return [(rng.uniform(-1.2, 1.2, 7), rng.uniform(-3, 3, 7), rng.uniform(-2, 2, 3))
-            for _ in range(n)]
+    return [(rng.uniform(-1.2, 1.2, 7), rng.uniform(-3, 3, 7), rng.uniform(-2, 2, 3)) for _ in range(n)]
 
 
 @pytest.mark.parametrize("state", _states(), ids=lambda s: f"q1={s[0][0]:.3f}")
@@ -34,10 +33,9 @@ def test_c_and_python_backends_agree(twins, state):
         np.testing.assert_allclose(kc[key], kp[key], rtol=1e-12, atol=1e-15)
     qdd = tp.forward_dynamics(q, qd, [3.0, -2.0, 0.5], [1.0, 2.0, 0.0], [0.0, -1.0, 0.5], a)
     np.testing.assert_allclose(
-        tc.forward_dynamics(q, qd, [3.0, -2.0, 0.5], [1.0, 2.0, 0.0], [0.0, -1.0, 0.5], a),
-        qdd, rtol=1e-10, atol=1e-12)  # C Cholesky vs LAPACK LU: rounding of a 7x7 solve
-    np.testing.assert_allclose(tc.load_imu_acc(q, qd, qdd, a), tp.load_imu_acc(q, qd, qdd, a),
-                               rtol=1e-12, atol=1e-15)
+        tc.forward_dynamics(q, qd, [3.0, -2.0, 0.5], [1.0, 2.0, 0.0], [0.0, -1.0, 0.5], a), qdd, rtol=1e-10, atol=1e-12
+    )  # C Cholesky vs LAPACK LU: rounding of a 7x7 solve
+    np.testing.assert_allclose(tc.load_imu_acc(q, qd, qdd, a), tp.load_imu_acc(q, qd, qdd, a), rtol=1e-12, atol=1e-15)
     assert tc.energy(q, qd) == pytest.approx(tp.energy(q, qd), rel=1e-12)
 
 
@@ -75,8 +73,17 @@ def test_single_pendulum_limit():
     is a point mass on two massless links.  Its slow mode is the simple pendulum of length
     L1 + L2, w = sqrt(g / (L1 + L2)); the other mode's frequency grows without bound as the
     hook mass goes to zero."""
-    p = PlantParams(m_cable1=1e-9, m_cable2=1e-9, m_cable3=1e-9, m_hook=1e-9, m_platform=1.0,
-                    I_platform=(1e-9, 1e-9, 1e-9), m_load=1e-9, L1=1.0, L2=0.5)
+    p = PlantParams(
+        m_cable1=1e-9,
+        m_cable2=1e-9,
+        m_cable3=1e-9,
+        m_hook=1e-9,
+        m_platform=1.0,
+        I_platform=(1e-9, 1e-9, 1e-9),
+        m_load=1e-9,
+        L1=1.0,
+        L2=0.5,
+    )
     tw = PlantTwin(p, backend="c")
     M0, K0 = (np.array(x).reshape(7, 7) for x in gen.rest_modes(tw.p, [tw.g]))
     w = mode_frequencies(M0[[0, 3]][:, [0, 3]], K0[[0, 3]][:, [0, 3]])

@@ -19,27 +19,38 @@ def random_params(seed: int) -> dict:
     """Non-default physical parameters, with a hook mass, Ixx != Iyy and joint damping."""
     rng = np.random.default_rng(seed)
     return {
-        "L1": rng.uniform(0.3, 3.0), "L2": rng.uniform(0.2, 1.2), "L3": rng.uniform(0.2, 1.5),
-        "m_cable1": rng.uniform(0.02, 0.6), "m_cable2": rng.uniform(0.02, 0.6),
-        "m_cable3": rng.uniform(0.02, 0.3), "m_hook": rng.uniform(0.1, 1.5),
+        "L1": rng.uniform(0.3, 3.0),
+        "L2": rng.uniform(0.2, 1.2),
+        "L3": rng.uniform(0.2, 1.5),
+        "m_cable1": rng.uniform(0.02, 0.6),
+        "m_cable2": rng.uniform(0.02, 0.6),
+        "m_cable3": rng.uniform(0.02, 0.3),
+        "m_hook": rng.uniform(0.1, 1.5),
         "m_platform": rng.uniform(1.0, 9.0),
         "I_platform": tuple(rng.uniform(0.02, 0.2, 3)),
-        "m_load": rng.uniform(0.2, 6.0), "g": rng.uniform(9.78, 9.83),
+        "m_load": rng.uniform(0.2, 6.0),
+        "g": rng.uniform(9.78, 9.83),
         "d_joint": tuple(rng.uniform(0.0, 0.8, 7)),
     }
 
 
-PARAM_CASES = {"default": None, "random_a": random_params(SEED + 1),
-               "random_b": random_params(SEED + 2)}
+PARAM_CASES = {"default": None, "random_a": random_params(SEED + 1), "random_b": random_params(SEED + 2)}
 
 
 def random_states(seed: int, n: int = N_STATES) -> list[dict]:
     """Seeded random states and inputs (q away from the Rx-Ry-Rz gimbal lock at |q2| = pi/2)."""
     rng = np.random.default_rng(seed)
-    return [{"q": rng.uniform(-1.2, 1.2, 7), "qd": rng.uniform(-2.5, 2.5, 7),
-             "u": rng.normal(0.0, 5.0, 3), "F_wind_platform": rng.normal(0.0, 3.0, 3),
-             "F_wind_load": rng.normal(0.0, 1.0, 3), "a_suspension": rng.normal(0.0, 1.5, 3)}
-            for _ in range(n)]
+    return [
+        {
+            "q": rng.uniform(-1.2, 1.2, 7),
+            "qd": rng.uniform(-2.5, 2.5, 7),
+            "u": rng.normal(0.0, 5.0, 3),
+            "F_wind_platform": rng.normal(0.0, 3.0, 3),
+            "F_wind_load": rng.normal(0.0, 1.0, 3),
+            "a_suspension": rng.normal(0.0, 1.5, 3),
+        }
+        for _ in range(n)
+    ]
 
 
 STATES = random_states(SEED)
@@ -52,8 +63,9 @@ def assert_close(name: str, got, ref) -> None:
     tol = RTOL * (np.abs(ref) + np.abs(ref).max())
     err = np.abs(got - ref)
     bad = err > tol
-    assert not bad.any(), (f"{name}: max error {err.max():.3e} (max |ref| {np.abs(ref).max():.3e})"
-                           f" at {np.argwhere(bad)[:5].tolist()}")
+    assert not bad.any(), (
+        f"{name}: max error {err.max():.3e} (max |ref| {np.abs(ref).max():.3e}) at {np.argwhere(bad)[:5].tolist()}"
+    )
 
 
 @pytest.fixture(scope="module", params=["python", "c"])
@@ -82,14 +94,11 @@ def test_twin_matches_pinocchio(pair, k):
     q, qd = s["q"], s["qd"]
     assert_close("mass_matrix", twin.mass_matrix(q), ref.mass_matrix(q))
     assert_close("bias", twin.bias(q, qd), ref.bias(q, qd))
-    assert_close("bias(a_suspension)", twin.bias(q, qd, s["a_suspension"]),
-                 ref.bias(q, qd, s["a_suspension"]))
+    assert_close("bias(a_suspension)", twin.bias(q, qd, s["a_suspension"]), ref.bias(q, qd, s["a_suspension"]))
     assert_close("jacobian", twin.jacobian(q), ref.jacobian(q))
     for name, got, want in zip(("Jp", "Jl"), twin.point_jacobians(q), ref.point_jacobians(q)):
         assert_close(name, got, want)
     inputs = (s["u"], s["F_wind_platform"], s["F_wind_load"], s["a_suspension"])
-    assert_close("forward_dynamics", twin.forward_dynamics(q, qd, *inputs),
-                 ref.forward_dynamics(q, qd, *inputs))
-    assert_close("forward_dynamics(no inputs)", twin.forward_dynamics(q, qd),
-                 ref.forward_dynamics(q, qd))
+    assert_close("forward_dynamics", twin.forward_dynamics(q, qd, *inputs), ref.forward_dynamics(q, qd, *inputs))
+    assert_close("forward_dynamics(no inputs)", twin.forward_dynamics(q, qd), ref.forward_dynamics(q, qd))
     assert_close("energy", twin.energy(q, qd), ref.energy(q, qd))

@@ -16,8 +16,14 @@ from slungload.analysis.closed_loop import (
     set_integral,
 )
 
-LAWS = [("sim-fl", "composite"), ("sim-fl", "superposition"), ("sim-pd", "composite"),
-        ("sim-pd", "superposition"), ("sim-pd-integral", "composite"), ("lqr", None)]
+LAWS = [
+    ("sim-fl", "composite"),
+    ("sim-fl", "superposition"),
+    ("sim-pd", "composite"),
+    ("sim-pd", "superposition"),
+    ("sim-pd-integral", "composite"),
+    ("lqr", None),
+]
 
 
 def _nonlinear_closed_loop_matrix(twin, ctrl, eps=1e-6):
@@ -34,8 +40,7 @@ def _nonlinear_closed_loop_matrix(twin, ctrl, eps=1e-6):
     return A
 
 
-@pytest.mark.parametrize("preset,law", [x for x in LAWS if x[0] != "sim-pd-integral"],
-                         ids=lambda v: str(v))
+@pytest.mark.parametrize("preset,law", [x for x in LAWS if x[0] != "sim-pd-integral"], ids=lambda v: str(v))
 def test_interconnected_loop_is_the_nonlinear_loop_linearized(twin, preset, law):
     ctrl = build_controller(preset, law=law)
     cl = close_loop(exact_linearization(twin), linearize_controller(ctrl))
@@ -65,10 +70,10 @@ def test_integral_action_adds_three_states(twin):
     K = linearize_controller(ctrl)
     assert K.state_labels == list(Z_NAMES)
     np.testing.assert_allclose(K.A, 0.0)
-    np.testing.assert_allclose(K.B[:, :3], -np.eye(3))       # dz/dt = q_d,s - q_s
+    np.testing.assert_allclose(K.B[:, :3], -np.eye(3))  # dz/dt = q_d,s - q_s
     np.testing.assert_allclose(K.B[:, 3:], 0.0)
     assert np.abs(K.C).max() > 0
-    np.testing.assert_array_equal(ctrl.integral, 0.0)       # the law is left reset
+    np.testing.assert_array_equal(ctrl.integral, 0.0)  # the law is left reset
     cl = close_loop(exact_linearization(twin), K)
     assert cl.nstates == 17 and cl.state_labels[-3:] == [f"controller_{z}" for z in Z_NAMES]
 
@@ -110,4 +115,4 @@ def test_motor_lag_is_a_first_order_lag_per_channel(twin):
     nominal = dominant(close_loop(P, K)).eigenvalue
     assert dominant(fast).eigenvalue == pytest.approx(nominal, abs=1e-5)
     slow = closed_loop_eigenvalues(close_loop(P, K, tau_motor=0.05))
-    assert slow.real.max() > dominant(close_loop(P, K)).sigma   # a lag costs damping somewhere
+    assert slow.real.max() > dominant(close_loop(P, K)).sigma  # a lag costs damping somewhere

@@ -33,7 +33,7 @@ def test_each_channel_alone_leaves_modes_uncontrollable(twin):
     for cols in subsets:
         r = pbh(A, B[:, list(cols)])
         assert r.n_uncontrollable == expected_lost[cols], cols
-        assert not r.stabilizable               # the lost modes are undamped
+        assert not r.stabilizable  # the lost modes are undamped
     r = pbh(A, B[:, [0, 1]])
     assert [abs(c) < 1e-6 for c, _ in r.uncontrollable()] == [True]
 

@@ -23,7 +23,7 @@ def test_wind_on_the_platform_leaves_the_load_hanging_vertically(points, twin):
     (no horizontal force below the platform): q2 + q5 + q7 = 0 and q1 + q4 + q6 = 0."""
     op = points["wind"]
     assert op.residual < 1e-10
-    assert op.q[1] < -0.05 and op.q[0] > 0.05       # +x wind: q2 < 0; +y wind: q1 > 0
+    assert op.q[1] < -0.05 and op.q[0] > 0.05  # +x wind: q2 < 0; +y wind: q1 > 0
     kin = twin.kinematics(op.q, np.zeros(7))
     d = kin["p_load"] - kin["p_platform"]
     assert np.hypot(d[0], d[1]) < 1e-9

@@ -20,8 +20,11 @@ from slungload.analysis import (
 from .conftest import rel_diff
 
 
-@pytest.mark.parametrize("params", [{}, {"L1": 5.0, "m_hook": 2.0}, {"L3": 2.0, "m_load": 14.0}],
-                         ids=["default", "crane-like", "long-heavy-load"])
+@pytest.mark.parametrize(
+    "params",
+    [{}, {"L1": 5.0, "m_hook": 2.0}, {"L3": 2.0, "m_load": 14.0}],
+    ids=["default", "crane-like", "long-heavy-load"],
+)
 def test_rest_frequencies_match_rest_modes(params):
     """At q = 0 the eigenvalues of A are +-j omega, omega^2 the generalized eigenvalues of
     (K0, M0) from the sympy-differentiated ``rest_modes``: same to 1e-12 relative (the yaw's

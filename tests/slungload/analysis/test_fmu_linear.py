@@ -47,9 +47,9 @@ def test_fmu_and_exact_linearizations_agree(plant, points, twin, name, method):
     assert lin.state_io == "get/set FMU state"
     assert rel_diff(lin.A, A) <= 1e-6
     assert rel_diff(lin.B, B[:, :3]) <= 1e-6
-    big = np.abs(A) > 1e-6 * np.abs(A).max()          # entrywise, where the entry is not ~0
+    big = np.abs(A) > 1e-6 * np.abs(A).max()  # entrywise, where the entry is not ~0
     assert np.max(np.abs(lin.A - A)[big] / np.abs(A)[big]) <= 1e-6
-    assert np.abs(lin.f0).max() < 1e-9                 # the base point is an equilibrium
+    assert np.abs(lin.f0).max() < 1e-9  # the base point is an equilibrium
 
 
 def test_fmu_linearization_with_disturbance_inputs(plant, points, twin):

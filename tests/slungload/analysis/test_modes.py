@@ -10,10 +10,15 @@ from slungload.analysis import exact_linearization
 from slungload.analysis.modes import TimeScaleWarning, modes, q_indices, separation
 
 #: The default plant at rest (README): the yaw at 0 and three degenerate swing pairs.
-EXPECTED = [(0.0, "slow", "q3", "yaw"),
-            (2.35986, "slow", "q1", "y"), (2.35986, "slow", "q2", "x"),
-            (4.58141, "medium-fast", "q6", "y"), (4.58141, "medium-fast", "q7", "x"),
-            (23.76898, "fast", "q4", "y"), (23.76898, "fast", "q5", "x")]
+EXPECTED = [
+    (0.0, "slow", "q3", "yaw"),
+    (2.35986, "slow", "q1", "y"),
+    (2.35986, "slow", "q2", "x"),
+    (4.58141, "medium-fast", "q6", "y"),
+    (4.58141, "medium-fast", "q7", "x"),
+    (23.76898, "fast", "q4", "y"),
+    (23.76898, "fast", "q5", "x"),
+]
 
 
 @pytest.fixture(scope="module")

@@ -48,8 +48,7 @@ def test_default_analysis_figures(default_run):
 
 def test_default_analysis_writes_the_figures(default_run):
     out, _ = default_run
-    for name in ("pole_map_load.png", "open_loop_sweeps.png", "loops_bode.png",
-                 "loops_nyquist.png"):
+    for name in ("pole_map_load.png", "open_loop_sweeps.png", "loops_bode.png", "loops_nyquist.png"):
         assert (out / name).stat().st_size > 10_000, name
 
 
@@ -70,25 +69,26 @@ def test_uncontrolled_scenario_has_no_closed_loop(tmp_path):
     assert r["operating_point"]["open_loop"]["F_wind_platform[1]"] == 3.8
     assert r["open_loop"]["modes"][0]["neutral"]
     files = write_analysis(a, tmp_path)
-    assert [f.name for f in files] == ["analysis.json", "open_loop_sweeps.png"][:len(files)]
+    assert [f.name for f in files] == ["analysis.json", "open_loop_sweeps.png"][: len(files)]
 
 
 def test_scenario_with_plant_changes_wind_and_another_law(tmp_path):
     sc = tmp_path / "heavy.yaml"
-    sc.write_text("name: heavy\nsimulation: {duration: 1.0, step: 0.002}\n"
-                  "parameters: {plant.m_load: 14.0}\n"
-                  "controller: {name: superposition, gains: {preset: sim-fl}}\n"
-                  "disturbances:\n"
-                  "  - {body: platform, profile: step, value: [3.8, 3.8, 0.0], start: 1.0}\n")
-    assert main(["analyze", str(sc), "--out", str(tmp_path / "o"), "--no-sweeps",
-                 "--no-fmu-check", "--no-plots"]) == 0
+    sc.write_text(
+        "name: heavy\nsimulation: {duration: 1.0, step: 0.002}\n"
+        "parameters: {plant.m_load: 14.0}\n"
+        "controller: {name: superposition, gains: {preset: sim-fl}}\n"
+        "disturbances:\n"
+        "  - {body: platform, profile: step, value: [3.8, 3.8, 0.0], start: 1.0}\n"
+    )
+    assert main(["analyze", str(sc), "--out", str(tmp_path / "o"), "--no-sweeps", "--no-fmu-check", "--no-plots"]) == 0
     r = json.loads((tmp_path / "o" / "analysis.json").read_text())
     assert r["plant_parameters"] == {"m_load": 14.0}
     assert r["closed_loop"]["controller"]["law"] == "SuperpositionController"
     assert r["closed_loop"]["controller"]["step_s"] == 0.002
     assert r["operating_point"]["closed_loop"]["F_x"] == pytest.approx(-3.736, abs=1e-3)
     assert r["closed_loop"]["dominant"]["re"] < 0
-    assert "prediction" not in r            # not at rest: no 1 % run
+    assert "prediction" not in r  # not at rest: no 1 % run
 
 
 def test_controller_section_as_a_run_reads_it():
@@ -105,11 +105,9 @@ def test_paper_scenarios_analyze(tmp_path):
     """The study scenarios of the paper that the analysis reads: a heavy load (Fig 14), the
     non-zero equilibrium as a reference (Fig 7), wind with integral action (Fig 11b)."""
     for name in ("fig14_load_14kg", "fig07_nonzero_equilibrium", "fig11b_wind_integral"):
-        r = analyze(ROOT / "scenarios" / f"{name}.yaml", sweeps=False, fmu_check=False,
-                    prediction=False).report
+        r = analyze(ROOT / "scenarios" / f"{name}.yaml", sweeps=False, fmu_check=False, prediction=False).report
         assert r["closed_loop"]["dominant"]["re"] < 0, name
-    r7 = analyze(ROOT / "scenarios" / "fig07_nonzero_equilibrium.yaml", sweeps=False,
-                 fmu_check=False).report
+    r7 = analyze(ROOT / "scenarios" / "fig07_nonzero_equilibrium.yaml", sweeps=False, fmu_check=False).report
     q = r7["operating_point"]["closed_loop"]["q_rad"]
     assert q[1] == pytest.approx(0.19, abs=0.01) and q[6] == pytest.approx(-0.20, abs=0.01)
     assert "prediction" not in r7
@@ -119,8 +117,7 @@ def test_crane_scenario_with_the_osc_is_found_unstable():
     """VI.B's crane gains on our crane model (hook 15 kg, L3 = 1 m): the linear loop is unstable
     (max Re +1.11 1/s at 5.5 rad/s), as the controllers' own check says (xfail there), and the
     open-loop time scales are out of order (the heavy hook's swing below the load's)."""
-    r = analyze(ROOT / "scenarios" / "crane_osc_controlled.yaml", sweeps=False,
-                fmu_check=False).report
+    r = analyze(ROOT / "scenarios" / "crane_osc_controlled.yaml", sweeps=False, fmu_check=False).report
     assert r["closed_loop"]["controller"]["law"] == "OperationalSpaceController"
     assert r["closed_loop"]["dominant"]["re"] == pytest.approx(1.111, abs=1e-3)
     assert any("out of order" in w for w in r["warnings"])

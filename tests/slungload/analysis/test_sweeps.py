@@ -13,8 +13,10 @@ LOADS = [0.14, 1.4, 14.0, 40.0, 60.0, 100.0, 150.0]
 
 @pytest.fixture(scope="module")
 def load_sweeps():
-    return {law: closed_loop_sweep(build_controller("sim-fl", law=law), "m_load", LOADS, n_eig=8)
-            for law in ("composite", "superposition")}
+    return {
+        law: closed_loop_sweep(build_controller("sim-fl", law=law), "m_load", LOADS, n_eig=8)
+        for law in ("composite", "superposition")
+    }
 
 
 def test_fig15_loads_of_the_paper_are_stable(load_sweeps):
@@ -68,9 +70,8 @@ def test_integral_action_removes_the_offset_under_wind():
 
 def test_open_loop_sweep_records_modes_and_separation():
     s = open_loop_sweep("L3", [0.25, 0.75, 3.0])
-    med = [min(m["omega_rad_s"] for m in p["modes"] if m["class"] == "medium-fast")
-           for p in s["points"]]
-    assert np.all(np.diff(med) < 0)            # a longer load cable: a slower load (II.A)
+    med = [min(m["omega_rad_s"] for m in p["modes"] if m["class"] == "medium-fast") for p in s["points"]]
+    assert np.all(np.diff(med) < 0)  # a longer load cable: a slower load (II.A)
     assert len(s["points"][0]["separation"]["ordered_ratios"]) == 2
 
 
