@@ -314,7 +314,8 @@ class Master:
                 slots = [self.const_slot.get(f"{bname}.{s}") for s in scalars]
                 if any(s is None for s in slots):
                     problems.append(
-                        f"event at t={ev.time}: input '{ev.target}' is driven by a connection; events set only unconnected inputs"
+                        f"event at t={ev.time}: input '{ev.target}' is driven by a connection; "
+                        "events set only unconnected inputs"
                     )
                     continue
                 if values.size not in (1, len(slots)):
