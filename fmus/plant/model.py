@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from fmus.plant.contract import N_Q  # the number of joints, defined once with the FMU's contract
+
 __all__ = [
     "N_Q",
     "PARAMETER_NAMES",
@@ -39,7 +41,6 @@ __all__ = [
     "generated_functions",
 ]
 
-N_Q = 7
 
 #: Order of the model parameter vector ``p`` used by every generated function.
 PARAMETER_NAMES = (
