@@ -163,7 +163,7 @@ CONTRACT = Contract(
             "and held over the steps between (the correction interval); 3 = P propagated at each "
             "correction over the interval since the previous one in one transition, F the "
             "trapezoid of F(x, u_mean) at the interval's ends, u_mean the wrench's time "
-            "average, an interval closed after at most 10 steps (P between is that of the last "
+            "average, an interval closed after at most 10 steps and 10 ms (P between is that of the last "
             "interval's end); the full EKF, corrected by "
             "its IMU at every step at the default rates, propagates as 1 under 3",
             3,

@@ -30,9 +30,12 @@ enum { STREAM_FC = 0, STREAM_MAG = 1, STREAM_IMU = 2, N_STREAMS = 3 };
 
 static const char *STREAM_NAMES[N_STREAMS] = {"rate_fc", "rate_mag", "rate_imu"};
 
-/* P_propagation 3: the longest interval of one transition, in steps (the third-order series
- * needs |F| H small: an interval without a correction is closed after this many steps). */
+/* P_propagation 3: the longest interval of one transition (the third-order series needs |F| H
+ * small): an interval without a correction is closed after IV_MAX_STEPS steps, or before a step
+ * that would make it longer than IV_MAX_S seconds (at most one step when the step itself is
+ * IV_MAX_S or longer: then it is P_propagation 1's transition over that step). */
 #define IV_MAX_STEPS 10
+#define IV_MAX_S 0.01
 
 /* Full-order index of each platform-only state (for P0_diag). */
 static const int PLATFORM_STATES[11] = {0, 1, 2, 3, 4, 7, 8, 9, 10, 11, 14};
@@ -318,7 +321,7 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
     for (s = 0; s < N_STREAMS; s++) due[s] = sample_due(m, s, t, h, logger);
     sample(m, due);
     corrects = due[STREAM_FC] || due[STREAM_MAG] || (due[STREAM_IMU] && em.full);
-    if (mode == 3 && (corrects || m->iv_steps >= IV_MAX_STEPS)
+    if (mode == 3 && (corrects || m->iv_steps >= IV_MAX_STEPS || m->iv_time + h > IV_MAX_S * (1.0 + 1e-9))
         && (rc = close_interval(m, &em)) != 0) {
         model_log(logger, MODEL_ERROR, "logStatusError",
                   "model_step: the EKF's mass matrix lost positive definiteness in the "

@@ -1,4 +1,4 @@
-"""review3: P_propagation 3 (the default) bounds its interval in steps, not in time.
+"""P_propagation 3 (the default) bounds its interval in steps, not in time.
 
 estimator.c closes an interval without a correction after IV_MAX_STEPS = 10 steps because "the
 third-order series needs |F| H small". With a 10 ms communication step and a 10 Hz flight
