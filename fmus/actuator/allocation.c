@@ -1082,6 +1082,7 @@ int alloc_solve(const AllocConfig *cfg, const double *u_cmd,
 #define WARM_TRIES 4     /* active-set corrections before the cold start   */
 #define WARM_RANK 1e-6   /* |R_kk| below this (relative): cold start       */
 #define WARM_ZERO_GRAD 1e-13 /* stage-1 gradient taken as 0 (cold: 1e-12)  */
+#define WARM_EDGE 1e-6  /* a free thrust this near a bound (relative): cold */
 #define WARM_SPAN 1e-9   /* column in the span of the free ones, relative */
 
 /* One candidate: working motors with st == 0 free, the others at their
@@ -1345,6 +1346,17 @@ int alloc_solve_warm(const AllocConfig *cfg, const double *u_cmd,
             if (!ok)
                 st[flip] = to;
         }
+    }
+    /* A command the warm candidate attains with a free thrust at the edge of
+     * the box lies at the edge of the attainable set, where the cold solver's
+     * own tolerance decides whether it saturates: the cold solver answers, so
+     * the saturated flag and the thrusts never depend on warm_start or on the
+     * run's history. */
+    if (ok && !sat) {
+        const double edge = WARM_EDGE * (1.0 + cfg->F_max);
+        for (i = 0; i < nw; ++i)
+            if (st[i] == 0 && (Fw[i] < edge || Fw[i] > cfg->F_max - edge))
+                ok = 0;
     }
     if (ok) {
         scatter_output(cfg, m, nw, idx, Fw, F, u_real);
