@@ -255,6 +255,7 @@ def assemble(
             continue
         problems.extend(default_problems[name])
 
+    _apply_seed(sc, system)
     for c in sys_cfg.get("connections", []) or []:
         system.disconnect_input(c["to"])
         system.connect(c["from"], c["to"])
@@ -310,6 +311,19 @@ def assemble(
     if problems:
         raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
     return Assembly(sc, system, master, n_steps, h)
+
+
+def _apply_seed(sc: Scenario, system: System) -> None:
+    """The scenario's top-level ``seed``: the value of every FMU block's parameter named ``seed``
+    that the scenario does not set itself (``parameters:`` or the block's own ``parameters``)."""
+    seed = sc.data.get("seed")
+    if seed is None:
+        return
+    for block in system.blocks.values():
+        if not isinstance(block, FmuBlock) or "seed" in block.parameters:
+            continue
+        if any(v.name == "seed" and v.causality == "parameter" for v in block.info.description.modelVariables):
+            block.parameters["seed"] = float(seed)
 
 
 def _default_parameters(

@@ -96,7 +96,11 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
     {
         "name": {"type": "string", "minLength": 1},
         "description": {"type": "string"},
-        "seed": {"type": "integer", "minimum": 0},
+        "seed": {
+            "type": "integer",
+            "minimum": 0,
+            "description": "the value of every FMU block's parameter named seed the scenario does not set",
+        },
         "requires": {
             "type": "array",
             "items": {"type": "string"},

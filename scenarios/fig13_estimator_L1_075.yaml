@@ -12,7 +12,6 @@
 # metric is about 2.4 times the true-state loop's (table2_s2_ca_pd).
 name: fig13_estimator_L1_075
 description: "Fig 13: estimator (full EKF) in the loop, L1 guess 0.75 m (true 0.75 m)"
-seed: 7
 simulation: {duration: 20.0, step: 0.001}
 parameters:
   estimator.L1_guess: 0.75

@@ -10,7 +10,6 @@
 # of 0.19 rad RMS (README, estimator). The Fig 13 scenarios therefore use the full EKF.
 name: fig13_estimator_eq33
 description: "Fig 13 with eq 33 for the load (platform EKF + complementary filter): the loop goes unstable"
-seed: 7
 simulation: {duration: 20.0, step: 0.001}
 parameters:
   estimator.L1_guess: 0.75

@@ -130,3 +130,23 @@ def test_removing_a_default_block_leaves_it_out(tmp_path, fmus):
     asm = assemble(parse_scenario(sc.read_text(), sc))
     assert "estimator" not in asm.system.blocks and "actuator" not in asm.system.blocks
     assert "plant" in asm.system.blocks
+
+
+def test_the_scenario_seed_seeds_every_fmu_block_with_a_seed_parameter(tmp_path):
+    """Top-level ``seed``: the estimator's noise seed unless the scenario sets that parameter; the
+    run then equals the one of the parameter set by hand, and another seed gives other noise (the
+    key used to be read by nothing: four Fig 13 scenarios said seed 7 and ran seed 1)."""
+    by_seed = _asm("seed: 5\n", tmp_path)
+    assert by_seed.system.blocks["estimator"].parameters["seed"] == 5.0
+    explicit = _asm("seed: 5\nparameters: {estimator.seed: 2}\n", tmp_path)
+    assert explicit.system.blocks["estimator"].parameters["seed"] == 2.0
+    runs = {
+        k: asm.master.run(n_steps=100)
+        for k, asm in (
+            ("seed 5", by_seed),
+            ("seed 2", explicit),
+            ("by hand 5", _asm("parameters: {estimator.seed: 5}\n", tmp_path)),
+        )
+    }
+    assert runs["seed 5"].values.tobytes() == runs["by hand 5"].values.tobytes()
+    assert not np.array_equal(runs["seed 5"]["estimator.q_hat[1]"], runs["seed 2"]["estimator.q_hat[1]"])
