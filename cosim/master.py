@@ -350,7 +350,8 @@ class Master:
     ) -> Result:
         """Run for ``n_steps`` macro steps (or ``round(duration / h)``) and return the record.
 
-        The run ends earlier, with ``status == "terminated"``, when a block requests termination.
+        The run ends earlier, with ``status == "terminated"``, when a block requests termination
+        (the listeners with a ``run_terminated(time, block, detail)`` are told, before their close).
 
         A failure (FMU error, NaN, a Python block raising, Ctrl-C, a tap's flush raising) closes
         every block, calls the listeners' ``close(status, error)`` if they have one, and re-raises;
@@ -403,6 +404,10 @@ class Master:
             req = self._terminated
             result.status = "terminated"
             result.terminated = {"block": req.block, "time": req.time, "detail": req.detail}
+            for listener in self.listeners:  # before their close: the log's final status carries it
+                note = getattr(listener, "run_terminated", None)
+                if note is not None:
+                    note(req.time, req.block, req.detail)
         self._finish(blocks, result)
         return result
 

@@ -21,6 +21,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import Writer
 
 from .blocks import split_index
+from .outputs import json_safe
 
 __all__ = [
     "McapLogger",
@@ -72,6 +73,10 @@ SYNC_EVERY_WALL_S = 1.0
 _ROS1_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 #: The message encodings :func:`decode_message` reads (the KPIs' rows, ``cosim.f64rows``, are read apart).
 _DECODED = ("json", "ros1")
+#: Field names the ``ros1msg`` language takes but genpy (mcap-ros1-support's decoder) refuses, as
+#: methods of its message class: such a port is logged as ``serialize_`` (the name in the channel's
+#: metadata ``fields``), as genpy itself renames a Python keyword (``in`` -> ``in_``).
+_ROS1_RESERVED = frozenset({"serialize", "deserialize", "serialize_numpy", "deserialize_numpy"})
 _ROS1_FIELD = re.compile(r"float64(?:\[(\d+)\])? ([A-Za-z][A-Za-z0-9_]*)\Z")
 
 _STATUS_SCHEMA = {
@@ -81,8 +86,15 @@ _STATUS_SCHEMA = {
         "error": {"type": ["string", "null"]},
         "t": {"type": "number"},
         "block": {"type": "string"},
+        "terminated": {
+            "type": "object",
+            "properties": {"block": {"type": "string"}, "time": {"type": "number"}, "detail": {"type": "string"}},
+        },
     },
 }
+#: The status of an observer's failure (:meth:`McapLogger.block_failed`), a note on the status topic
+#: beside the run's own status (the last message that is not such a note).
+_BLOCK_FAILED = "block_failed"
 
 
 class McapLogger:
@@ -160,30 +172,48 @@ class McapLogger:
         if metadata:
             self._w.add_metadata("scenario", {str(k): str(v) for k, v in metadata.items()})
         keep = set(blocks) if blocks is not None else None
-        groups: dict[str, dict[str, list[tuple[int, int]]]] = {}
+        groups: dict[str, dict[tuple[str, bool], list[tuple[int, int]]]] = {}
         for slot, full in enumerate(names):
             block, _, port = full.partition(".")
             if keep is not None and block not in keep:
                 continue
             base, idx = split_index(port)
-            groups.setdefault(block, {}).setdefault(base if idx is not None else port, []).append((idx or 0, slot))
+            key = (base, True) if idx is not None else (port, False)
+            groups.setdefault(block, {}).setdefault(key, []).append((idx or 0, slot))
         self._channels: list[tuple[int, list[tuple[str, Any]]]] = []  # the JSON ones
         self._binary: list[tuple[int, int, int]] = []  # (channel, first byte, end byte) in a row
         gather: list[int] = []  # per row value: its slot in the signals, or len(names) for t
         for block, fields in groups.items():
             layout: list[tuple[str, Any]] = []
-            for base, items in fields.items():
+            ros1 = bool(_ROS1_NAME.match(block)) and all(_ROS1_NAME.match(base) for base, _ in fields)
+            taken = {base for base, _ in fields} | {"t"}
+            renamed: dict[str, str] = {}
+            indices: dict[str, list[int]] = {}
+            for (base, indexed), items in fields.items():
+                key = base
+                if base == "t" or (ros1 and base in _ROS1_RESERVED) or key in {k for k, _ in layout}:
+                    while key in taken:  # a field name no port takes, the port's name in the metadata
+                        key += "_"
+                    taken.add(key)
+                    renamed[key] = base
+                if not indexed:
+                    layout.append((key, items[0][1]))
+                    continue
                 items.sort()
-                if len(items) == 1 and items[0][0] == 0:
-                    layout.append((base, items[0][1]))
-                else:
-                    layout.append((base, np.array([s for _, s in items], dtype=np.intp)))
-            if _ROS1_NAME.match(block) and all(_ROS1_NAME.match(base) and base != "t" for base, _ in layout):
+                layout.append((key, np.array([s for _, s in items], dtype=np.intp)))
+                if [i for i, _ in items] != list(range(1, len(items) + 1)):
+                    indices[key] = [i for i, _ in items]
+            meta = {}
+            if renamed:
+                meta["fields"] = json.dumps(renamed)
+            if indices:
+                meta["indices"] = json.dumps(indices)
+            if ros1:
                 text = "\n".join(
                     ["float64 t"]
                     + [
-                        f"float64 {base}" if isinstance(where, int) else f"float64[{len(where)}] {base}"
-                        for base, where in layout
+                        f"float64 {key}" if isinstance(where, int) else f"float64[{len(where)}] {key}"
+                        for key, where in layout
                     ]
                 )
                 sid = self._w.register_schema(f"cosim/{block}", "ros1msg", text.encode())  # a ROS 1 type name
@@ -191,16 +221,19 @@ class McapLogger:
                 gather.append(len(names))
                 for _, where in layout:
                     gather.extend([where] if isinstance(where, int) else where.tolist())
-                self._binary.append((self._w.register_channel(f"/{block}", "ros1", sid), first, 8 * len(gather)))
+                cid = self._w.register_channel(f"/{block}", "ros1", sid, meta)
+                self._binary.append((cid, first, 8 * len(gather)))
                 continue
             props: dict[str, Any] = {"t": {"type": "number", "description": "simulated time, s"}}
-            for base, where in layout:
-                props[base] = (
-                    {"type": "number"} if isinstance(where, int) else {"type": "array", "items": {"type": "number"}}
+            for key, where in layout:
+                props[key] = (
+                    {"type": ["number", "null"]}
+                    if isinstance(where, int)
+                    else {"type": "array", "items": {"type": ["number", "null"]}}
                 )
             schema = {"type": "object", "title": f"cosim.{block}", "properties": props}
             sid = self._w.register_schema(f"cosim.{block}", "jsonschema", json.dumps(schema).encode())
-            cid = self._w.register_channel(f"/{block}", "json", sid)
+            cid = self._w.register_channel(f"/{block}", "json", sid, meta)
             self._channels.append((cid, layout))
         # a row: the signals and t side by side, gathered in the channels' field order in one call
         self._ext = np.empty(len(names) + 1)
@@ -215,6 +248,7 @@ class McapLogger:
         self._status_channel = self._w.register_channel(STATUS_TOPIC, "json", ssid)
         self._last_t = max(0.0, self.epoch)
         self._last_full_t: float | None = None  # the last instant of the KPIs' rows (full_rate_sink)
+        self._terminated: dict[str, Any] | None = None  # a block's request to end the run (run_terminated)
         self.messages = 0
         self.records = 0  # instants logged whole
         lines = list(setup_log or ())
@@ -250,7 +284,7 @@ class McapLogger:
             msg: dict[str, Any] = {"t": t}
             for base, where in layout:
                 msg[base] = float(signals[where]) if isinstance(where, int) else signals[where].tolist()
-            self._w.add_message(cid, ns, json.dumps(msg, allow_nan=True).encode(), ns)
+            self._w.add_message(cid, ns, json.dumps(json_safe(msg), allow_nan=False).encode(), ns)
             self.messages += 1
         for cid, ch in self._extra:
             self._w.add_message(cid, ns, ch.message(t, signals), ns)
@@ -291,7 +325,9 @@ class McapLogger:
                 if sid is None:
                     schema = self._w.register_schema("cosim.statistics_state", "jsonschema", b'{"type": "object"}')
                     sid = self._w.register_channel(STATISTICS_TOPIC, "json", schema)
-                self._w.add_message(sid, ns, json.dumps({"t": last, **statistics}, allow_nan=True).encode(), ns)
+                self._w.add_message(
+                    sid, ns, json.dumps(json_safe({"t": last, **statistics}), allow_nan=False).encode(), ns
+                )
             self._last_full_t = last
             self._flush_by_time(last)
 
@@ -302,8 +338,13 @@ class McapLogger:
         if self._fh is None:
             return
         ns = self._ns(t)
-        data = json.dumps({"status": "block_failed", "block": block, "error": error, "t": t}).encode()
+        data = json.dumps(json_safe({"status": "block_failed", "block": block, "error": error, "t": t})).encode()
         self._w.add_message(self._status_channel, ns, data, ns)
+
+    def run_terminated(self, time: float, block: str, detail: str) -> None:
+        """Note that ``block`` asked to end the run (the master's :attr:`~cosim.master.Result.terminated`):
+        the status message :meth:`close` writes carries it as ``terminated: {block, time, detail}``."""
+        self._terminated = {"block": block, "time": time, "detail": detail}
 
     def flush(self) -> None:
         """Write the chunk in progress whole to the file (what SIGKILL or an out-of-memory kill
@@ -325,7 +366,10 @@ class McapLogger:
         last = self._last_t if self.records or self._last_full_t is None else self._last_full_t
         ns = self._ns(last)
         try:
-            data = json.dumps({"status": status, "error": error, "t": last}).encode()
+            final: dict[str, Any] = {"status": status, "error": error, "t": last}
+            if self._terminated is not None:
+                final["terminated"] = self._terminated
+            data = json.dumps(json_safe(final), allow_nan=False).encode()
             self._w.add_message(self._status_channel, ns, data, ns)
             self._w.finish()
             self._fh.flush()
@@ -349,23 +393,8 @@ def _ros1_fields(schema: Schema) -> list[tuple[str, int | None]]:
 _FIELDS: dict[bytes, list[tuple[str, int | None]]] = {}
 
 
-def decode_message(schema: Schema | None, channel: Channel, data: bytes) -> dict[str, Any]:
-    """One message of a log :class:`McapLogger` wrote, as a dict: a JSON one as it reads, a
-    ``ros1`` row as ``{"t": ..., field: number or list}``.
-
-    Raises
-    ------
-    ValueError
-        The message is in neither encoding, or does not match its schema.
-
-    Examples
-    --------
-    >>> from mcap.records import Channel, Schema
-    >>> sc = Schema(id=1, name="cosim/p", encoding="ros1msg", data=b"float64 t\\nfloat64[2] q")
-    >>> ch = Channel(id=1, topic="/p", message_encoding="ros1", schema_id=1, metadata={})
-    >>> decode_message(sc, ch, np.array([0.5, 1.0, 2.0]).tobytes())
-    {'t': 0.5, 'q': [1.0, 2.0]}
-    """
+def _decode(schema: Schema | None, channel: Channel, data: bytes) -> dict[str, Any]:
+    """One message as logged: its fields under the names of the channel's schema."""
     if channel.message_encoding == "json":
         return json.loads(data)
     if channel.message_encoding != "ros1" or schema is None or schema.encoding != "ros1msg":
@@ -391,6 +420,43 @@ def decode_message(schema: Schema | None, channel: Channel, data: bytes) -> dict
             out[name] = values[i : i + n]
             i += n
     return out
+
+
+def _renamed(channel: Channel) -> dict[str, str]:
+    """The channel's fields logged under another name than their port's: ``{logged: port}``."""
+    text = channel.metadata.get("fields") if channel.metadata else None
+    return json.loads(text) if text else {}
+
+
+def decode_message(schema: Schema | None, channel: Channel, data: bytes) -> dict[str, Any]:
+    """One message of a log :class:`McapLogger` wrote, as a dict: a JSON one as it reads, a
+    ``ros1`` row as ``{"t": ..., field: number or list}``.
+
+    A field logged under another name (a port ``serialize``, which genpy refuses, is the field
+    ``serialize_``; the channel's metadata ``fields`` maps it back) is given back under its port's
+    name, except a port named ``t``: ``t`` is the message's time, the port stays under its field
+    name (``t_``; :func:`result_from_log` names it ``block.t``). In a JSON message a value that was
+    not finite is ``None`` (the project's JSON rule); a ``ros1`` row keeps it bit for bit.
+
+    Raises
+    ------
+    ValueError
+        The message is in neither encoding, or does not match its schema.
+
+    Examples
+    --------
+    >>> from mcap.records import Channel, Schema
+    >>> sc = Schema(id=1, name="cosim/p", encoding="ros1msg", data=b"float64 t\\nfloat64[2] q")
+    >>> ch = Channel(id=1, topic="/p", message_encoding="ros1", schema_id=1, metadata={})
+    >>> decode_message(sc, ch, np.array([0.5, 1.0, 2.0]).tobytes())
+    {'t': 0.5, 'q': [1.0, 2.0]}
+    """
+    out = _decode(schema, channel, data)
+    renamed = _renamed(channel)
+    if not renamed:
+        return out
+    back = {key: port for key, port in renamed.items() if port != "t" and port not in out}
+    return {back.get(k, k): v for k, v in out.items()}
 
 
 def read_mcap(path: str | Path) -> dict[str, list[dict[str, Any]]]:
@@ -455,12 +521,27 @@ def _records(fh: IO[bytes], size: int, info: Recovered) -> Iterable[Any]:
             raise
 
 
+def _last_row_time(channel: Channel, data: bytes) -> float | None:
+    """The time of the last of the KPIs' rows in a :data:`FULL_RATE_TOPIC` message; ``None`` for another."""
+    if channel.topic != FULL_RATE_TOPIC:
+        return None
+    try:
+        width = 8 * (len(json.loads(channel.metadata["names"])) + 1)
+    except (KeyError, ValueError, TypeError):
+        return None
+    if len(data) < width or len(data) % width:
+        return None
+    return float(np.frombuffer(data, dtype="<f8", count=1, offset=len(data) - width)[0])
+
+
 def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | None = None) -> Recovered:
     """Rewrite the readable part of ``src`` (a log whose writer was killed) as a finalized,
     indexed MCAP into ``dst``.
 
     Every complete chunk (its CRC checked) is kept; reading stops at the first torn record.
-    When the log has no status message, ``status`` is appended as one (at the last logged time).
+    When the log has no status message of its run (an observer's ``block_failed`` note is not
+    one), ``status`` is appended as one, at the last time a message holds (a block's row, the
+    KPIs' rows of :data:`FULL_RATE_TOPIC`, the statistics, a note).
 
     Examples
     --------
@@ -510,16 +591,22 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
                 w.add_message(cid, rec.log_time, rec.data, rec.publish_time, rec.sequence)
                 info.messages += 1
                 last_ns = max(last_ns, rec.log_time)
-                if cid == status_cid:
-                    info.status = json.loads(rec.data)
-                elif rec.channel_id in binary:
-                    pass
+                ch = read_channels[rec.channel_id]
+                t: float | None = None
+                if rec.channel_id in binary:
+                    t = _last_row_time(ch, rec.data)
                 else:
-                    ch = read_channels[rec.channel_id]
                     try:
-                        info.last_t = float(decode_message(read_schemas.get(ch.schema_id), ch, rec.data)["t"])
-                    except (ValueError, KeyError, TypeError):
-                        pass
+                        msg = _decode(read_schemas.get(ch.schema_id), ch, rec.data)
+                    except ValueError:
+                        msg = None
+                    if isinstance(msg, dict):
+                        if cid == status_cid and msg.get("status") != _BLOCK_FAILED:
+                            info.status = msg  # the run's own status, not an observer's failure
+                        if isinstance(msg.get("t"), (int, float)):
+                            t = float(msg["t"])
+                if t is not None and (info.last_t is None or t > info.last_t):
+                    info.last_t = t
     if info.status is None and status is not None:
         if status_cid is None:  # killed before the first chunk: not even the channels were written
             sid = w.register_schema("cosim.status", "jsonschema", json.dumps(_STATUS_SCHEMA).encode())
@@ -532,26 +619,31 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
 
 
 def read_status(path: str | Path) -> dict[str, Any] | None:
-    """The status message of a finalized log; ``None`` when the file is unreadable or has no
-    summary (a log whose writer never finished)."""
+    """The status message of a finalized log (the run's own, the last one written: not an observer's
+    ``block_failed`` note); ``None`` when the file is unreadable, has no summary (a log whose writer
+    never finished) or no such message."""
     try:
         with open(path, "rb") as fh:
             reader = make_reader(fh)
             if reader.get_summary() is None:
                 return None
-            for _, _, message in reader.iter_messages(topics=[STATUS_TOPIC]):
-                return json.loads(message.data)
-    except (OSError, McapError, ValueError, struct.error):
+            last = None
+            for _, _, message in reader.iter_messages(topics=[STATUS_TOPIC], log_time_order=False):
+                msg = json.loads(message.data)
+                if msg.get("status") != _BLOCK_FAILED:
+                    last = msg
+            return last
+    except (OSError, McapError, ValueError, struct.error, AttributeError):
         return None
-    return None
 
 
 def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
     """The record of a finalized log as a :class:`~cosim.master.Result` (signals named as the
     master names them, ``block.port`` and ``block.port[i]``), with the ``scenario`` metadata.
 
-    Only instants at which every block channel has a message are kept; the status and error
-    come from the status message. The KPIs' signals at every macro step (:data:`FULL_RATE_TOPIC`,
+    Only instants at which every block channel has a message are kept (a value a JSON channel
+    logged as ``null``, not finite, is NaN); the status, the error and ``terminated`` come from
+    the run's status message, ``failed_blocks`` from the ``block_failed`` notes (block, time, error). The KPIs' signals at every macro step (:data:`FULL_RATE_TOPIC`,
     or the streamed statistics, :data:`STATISTICS_TOPIC`) become ``result.full_rate``
     (:class:`cosim.kpi.FullRate`), so :func:`cosim.kpi.compute_kpis` gives the run's own KPIs.
     """
@@ -564,6 +656,8 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
     full_names: list[str] | None = None
     full_chunks: list[np.ndarray] = []
     statistics: dict[str, Any] | None = None
+    failed: list[dict[str, object]] = []
+    ports: dict[str, tuple[dict[str, str], dict[str, list[int]]]] = {}  # per block: renamed fields, indices
     with open(path, "rb") as fh:
         reader = make_reader(fh)
         for rec in reader.iter_metadata():
@@ -571,26 +665,36 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
                 meta = dict(rec.metadata)
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             if channel.topic == STATUS_TOPIC:
-                status = json.loads(message.data)
+                note = json.loads(message.data)
+                if note.get("status") == _BLOCK_FAILED:
+                    failed.append({"block": note.get("block"), "time": note.get("t"), "error": note.get("error")})
+                else:
+                    status = note
             elif channel.topic == FULL_RATE_TOPIC:
                 full_names = json.loads(channel.metadata["names"])
                 full_chunks.append(np.frombuffer(message.data, dtype="<f8").reshape(-1, len(full_names) + 1))
             elif channel.topic == STATISTICS_TOPIC:
                 statistics = json.loads(message.data)
             elif schema is not None and schema.name.startswith(("cosim.", "cosim/")):
-                msg = decode_message(schema, channel, message.data)
-                rows.setdefault(channel.topic[1:], {})[float(msg.pop("t"))] = msg
+                msg = _decode(schema, channel, message.data)
+                block = channel.topic[1:]
+                if block not in ports:
+                    text = channel.metadata.get("indices") if channel.metadata else None
+                    ports[block] = (_renamed(channel), json.loads(text) if text else {})
+                rows.setdefault(block, {})[float(msg.pop("t"))] = msg
     blocks = sorted(rows)
     times = sorted(set.intersection(*(set(r) for r in rows.values()))) if rows else []
     names: list[str] = []
     columns: list[list[float]] = [[] for _ in times]
     for block in blocks:
         first = rows[block][times[0]] if times else {}
+        renamed, indices = ports[block]
         for key, value in first.items():
+            port = renamed.get(key, key)
             if isinstance(value, list):
-                names.extend(f"{block}.{key}[{i}]" for i in range(1, len(value) + 1))
+                names.extend(f"{block}.{port}[{i}]" for i in indices.get(key, range(1, len(value) + 1)))
             else:
-                names.append(f"{block}.{key}")
+                names.append(f"{block}.{port}")
         for row, t in zip(columns, times):
             for key in first:
                 v = rows[block][t][key]
@@ -599,6 +703,9 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
     result = Result(
         names, np.array(times, dtype=float), values, status=str(status.get("status")), error=status.get("error")
     )
+    result.failed_blocks = failed
+    if status.get("terminated") is not None:
+        result.terminated = dict(status["terminated"])
     if statistics is not None:
         stats = {
             n: {k: (float("nan") if v is None else v) for k, v in d.items()}

@@ -452,6 +452,7 @@ def _recover_in(folder: RunFolder) -> Recovery:
     kpis = {"run_id": run_id, **compute_kpis(result)}
     t0 = float(meta.get("t0", "0.0"))
     step = float(meta.get("step", "nan"))
+    last = _last_time(final, result)
     for name, data in (("kpis.json", kpis), ("timing.json", None)):
         path = out / name
         current = None
@@ -463,7 +464,7 @@ def _recover_in(folder: RunFolder) -> Recovery:
         if current == run_id and "run.mcap" not in rebuilt:
             continue
         if data is None:
-            done = float(result.time[-1] - t0) if result.time.size else 0.0
+            done = max(0.0, float(last - t0)) if last is not None else 0.0
             result.timing.simulated_s = done
             known = math.isfinite(step) and step > 0
             result.timing.macro_steps = round(done / step) if known else 0
@@ -472,6 +473,17 @@ def _recover_in(folder: RunFolder) -> Recovery:
             )
         folder.write_json(name, data)
         rebuilt.append(name)
-    last = float(result.time[-1]) if result.time.size else None
     n = int(result.time.size)
     return Recovery(run_id, rebuilt, result.status, last, n, dropped)
+
+
+def _last_time(log: Path, result: Result) -> float | None:
+    """How far the logged run got: its last recorded instant; with logging off, the last of the
+    KPIs' rows; else the time of its status message (the last time any message held)."""
+    if result.time.size:
+        return float(result.time[-1])
+    full = getattr(result.full_rate, "record", None)
+    if full is not None and full.time.size:
+        return float(full.time[-1])
+    t = (read_status(log) or {}).get("t")
+    return float(t) if isinstance(t, (int, float)) else None

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from cosim.outputs import json_safe
+
 __all__ = [
     "SCENE_TOPIC",
     "SCENE_SCHEMA_NAME",
@@ -123,8 +125,8 @@ def _values(t: float, q: Any, lengths: tuple[float, float, float], origin: Any =
     load positions, the platform's quaternion (x, y, z, w), in :func:`_message`'s order."""
     o = (0.0, 0.0, 0.0) if origin is None else tuple(float(x) for x in origin)
     hook, platform, load, R2 = _chain(q, lengths)
-    sec = int(math.floor(t))
-    out: list[Any] = [sec, int(round((t - sec) * 1e9)), *o]
+    sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)  # 0 <= nsec < 1e9 (a foxglove Time), t unchanged
+    out: list[Any] = [sec, nsec, *o]
     for p in (hook, platform, load):
         out.extend(x + y for x, y in zip(p, o))
     return out + list(_quat(R2).values())
@@ -208,10 +210,11 @@ class SceneChannel:
 
     def message(self, t: float, signals: np.ndarray) -> bytes:
         """The scene at ``t`` as JSON: :func:`scene_update`'s message, its positions and quaternion to
-        :data:`SCENE_DIGITS` significant digits (the exact state is logged on ``/plant``)."""
+        :data:`SCENE_DIGITS` significant digits (the exact state is logged on ``/plant``); a number
+        that is not finite is ``null`` (:func:`cosim.outputs.json_safe`)."""
         v = _values(t, signals[self.slots].tolist(), self.lengths)
-        if not all(map(math.isfinite, v[2:])):  # NaN and inf as json.dumps writes them
-            return json.dumps(_message(v)).encode()
+        if not all(map(math.isfinite, v[2:])):  # the project's JSON rule: not finite is null (strict JSON)
+            return json.dumps(json_safe(_message(v)), allow_nan=False).encode()
         return (self._template % tuple([v[i] for i in self._order])).encode()
 
 

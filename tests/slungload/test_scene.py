@@ -10,6 +10,7 @@ import pytest
 from cosim.fmu_block import FmuBlock
 from cosim.master import Master
 from cosim.mcaplog import read_mcap
+from cosim.outputs import json_safe
 from cosim.run import run_scenario
 from cosim.system import System
 from slungload.scene import SCENE_TOPIC, chain_positions, scene_update
@@ -78,7 +79,7 @@ def _numbers(msg):
 @pytest.mark.parametrize("seed", [6, 7])
 def test_the_channel_writes_scene_update_to_its_digits(seed):
     """The channel's template gives ``scene_update``'s message, each number to 9 significant digits
-    (relative error at most 5e-9), the stamp's integers exact; NaN as json.dumps writes it."""
+    (relative error at most 5e-9), the stamp's integers exact; a non-finite one as null (json_safe)."""
     from slungload.scene import SCENE_DIGITS, SceneChannel
 
     names = [f"plant.q[{i}]" for i in range(1, 8)] + ["plant.F_x"]
@@ -91,5 +92,46 @@ def test_the_channel_writes_scene_update_to_its_digits(seed):
         assert got[1][:2] == want[1][:2] and all(isinstance(x, int) for x in got[1][:2])  # sec, nsec
         np.testing.assert_allclose(got[1], want[1], rtol=5e-9, atol=0)
     sig[2] = np.nan
-    assert ch.message(0.5, sig) == json.dumps(scene_update(0.5, sig[:7], (0.9, 0.6, 0.75))).encode()
-    assert b"NaN" in ch.message(0.5, sig)
+    assert ch.message(0.5, sig) == json.dumps(json_safe(scene_update(0.5, sig[:7], (0.9, 0.6, 0.75)))).encode()
+
+
+def _strict(text):
+    """``text`` parsed as strict JSON (RFC 8259): a ``NaN`` or ``Infinity`` token raises."""
+
+    def refuse(token):
+        raise ValueError(f"not strict JSON: {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_a_scene_with_nan_is_strict_json_with_null():
+    """A non-finite state (an observer dropped, a diverged plant) gives a scene Foxglove parses:
+    each number that is not finite is ``null`` (cosim.outputs.json_safe), the others as written."""
+    from slungload.scene import SceneChannel
+
+    names = [f"plant.q[{i}]" for i in range(1, 8)]
+    ch = SceneChannel(names, (0.75, 0.75, 0.75))
+    q = np.zeros(7)
+    q[0] = np.nan
+    msg = _strict(ch.message(0.5, q))
+    entity = msg["entities"][0]
+    assert entity["timestamp"] == {"sec": 0, "nsec": 500_000_000}
+    assert entity["lines"][0]["points"][0] == {"x": 0.0, "y": 0.0, "z": 0.0}  # the origin, finite
+    assert entity["spheres"][1]["pose"]["position"] == {"x": None, "y": None, "z": None}  # the load
+
+
+def test_scene_stamp_nsec_stays_below_one_second():
+    """At t = -0.3 + 32300 * 0.001 (= 31.999999999999996, a grid instant of a run from t0 = -0.3 s
+    at 1 ms) the stamp must be a valid foxglove Time: 0 <= nsec < 1e9 (here sec 32, nsec 0),
+    not sec 31, nsec 1000000000; a negative time has a negative sec and nsec in range."""
+    from slungload.scene import SceneChannel
+
+    names = [f"plant.q[{i}]" for i in range(1, 8)]
+    ch = SceneChannel(names, (0.75, 0.75, 0.75))
+    t = -0.3 + 32300 * 0.001
+    assert t < 32.0
+    for when, stamp_want in ((t, {"sec": 32, "nsec": 0}), (-0.3, {"sec": -1, "nsec": 700_000_000})):
+        stamp = json.loads(ch.message(when, np.zeros(7)))["entities"][0]["timestamp"]
+        assert 0 <= stamp["nsec"] < 1_000_000_000
+        assert stamp["sec"] * 1_000_000_000 + stamp["nsec"] == round(when * 1e9)
+        assert stamp == stamp_want
