@@ -178,8 +178,8 @@ class McapLogger:
             if keep is not None and block not in keep:
                 continue
             base, idx = split_index(port)
-            key = (base, True) if idx is not None else (port, False)
-            groups.setdefault(block, {}).setdefault(key, []).append((idx or 0, slot))
+            group = (base, True) if idx is not None else (port, False)
+            groups.setdefault(block, {}).setdefault(group, []).append((idx or 0, slot))
         self._channels: list[tuple[int, list[tuple[str, Any]]]] = []  # the JSON ones
         self._binary: list[tuple[int, int, int]] = []  # (channel, first byte, end byte) in a row
         gather: list[int] = []  # per row value: its slot in the signals, or len(names) for t
@@ -203,7 +203,7 @@ class McapLogger:
                 layout.append((key, np.array([s for _, s in items], dtype=np.intp)))
                 if [i for i, _ in items] != list(range(1, len(items) + 1)):
                     indices[key] = [i for i, _ in items]
-            meta = {}
+            meta: dict[str, str] = {}
             if renamed:
                 meta["fields"] = json.dumps(renamed)
             if indices:
@@ -643,9 +643,12 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
 
     Only instants at which every block channel has a message are kept (a value a JSON channel
     logged as ``null``, not finite, is NaN); the status, the error and ``terminated`` come from
-    the run's status message, ``failed_blocks`` from the ``block_failed`` notes (block, time, error). The KPIs' signals at every macro step (:data:`FULL_RATE_TOPIC`,
-    or the streamed statistics, :data:`STATISTICS_TOPIC`) become ``result.full_rate``
-    (:class:`cosim.kpi.FullRate`), so :func:`cosim.kpi.compute_kpis` gives the run's own KPIs.
+    the run's status message, ``failed_blocks`` from the ``block_failed`` notes (block, time,
+    error); ports logged under another field name or with indices not ``1..n`` get their names
+    back from the channel's metadata (``fields``, ``indices``). The KPIs' signals at every macro
+    step (:data:`FULL_RATE_TOPIC`, or the streamed statistics, :data:`STATISTICS_TOPIC`) become
+    ``result.full_rate`` (:class:`cosim.kpi.FullRate`), so :func:`cosim.kpi.compute_kpis` gives
+    the run's own KPIs.
     """
     from .kpi import FullRate
     from .master import Result
