@@ -106,7 +106,10 @@ class McapLogger:
     (message encoding ``ros1``, a ``ros1msg`` schema of ``float64`` and ``float64[n]`` fields):
     a message is its values as little-endian doubles, one copy out of the signal buffer, exact
     to the bit (NaN included). A block with a port name the schema language refuses is logged as
-    JSON (message encoding ``json``, a JSON schema), as every block was before. Log time is the simulated time in
+    JSON (message encoding ``json``, a JSON schema; a non-finite value is ``null``, the project's
+    JSON rule). A port named ``t`` (or, in a ROS 1 row, ``serialize``, which genpy refuses) is the
+    field ``t_`` (``serialize_``), named in the channel's metadata ``fields``; an array port
+    indexed otherwise than ``1..n`` has its indices in ``indices``. Log time is the simulated time in
     nanoseconds since ``epoch`` (``min(t0, 0)``: the simulated time itself unless the run starts
     before 0; every message also carries ``t``). :meth:`close` writes a status message (``ok``,
     ``error`` with its message, ``interrupted``...) and finalizes the file, which is readable
