@@ -7,6 +7,7 @@ import math
 import os
 import platform
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -117,19 +118,16 @@ def _channels(asm: Assembly) -> list[Any]:
 
 class _Signals:
     """SIGINT, SIGTERM and SIGHUP as :class:`~cosim.errors.Interrupted` while armed; while the
-    files are written (disarmed, or inside a finalizing call) a signal waits in ``pending``."""
+    files are written (disarmed, or inside a finalizing call or a :meth:`protect` ed one) a signal
+    waits in ``pending``; a protected call raises it when it returns (:meth:`protect`)."""
 
     def __init__(self) -> None:
         self.armed = True
         self.pending: int | None = None
+        self.protecting = 0
 
     def handler(self, signum: int, frame: Any) -> None:
-        f = frame
-        while f is not None:
-            if f.f_code in _FINALIZING:
-                break
-            f = f.f_back
-        if self.armed and f is None:
+        if self.armed and not self.protecting and not _finalizing(frame):
             self.armed = False
             raise errors.Interrupted(signum)
         if self.pending is None:
@@ -140,6 +138,33 @@ class _Signals:
         if self.armed and self.pending is not None:
             signum, self.pending, self.armed = self.pending, None, False
             raise errors.Interrupted(signum)
+
+    def protect(self, call: Callable[..., Any]) -> Callable[..., Any]:
+        """``call`` as a protected section: a signal during it waits, and is raised as soon as it
+        returns (whatever is logged), unless it was called inside another protected or finalizing
+        call (which raises it in turn, or the run's end does) or while an error is handled (that
+        error ends the run; the signal is then not raised over it)."""
+
+        def protected(*args: Any, **kwargs: Any) -> Any:
+            self.protecting += 1
+            try:
+                out = call(*args, **kwargs)
+            finally:
+                self.protecting -= 1
+            if not self.protecting and sys.exc_info()[1] is None and not _finalizing(sys._getframe(1)):
+                self.raise_pending()
+            return out
+
+        return protected
+
+
+def _finalizing(frame: Any) -> bool:
+    """Whether ``frame`` or a caller of it is one of the calls that write a whole instant or file."""
+    while frame is not None:
+        if frame.f_code in _FINALIZING:
+            return True
+        frame = frame.f_back
+    return False
 
 
 class _RunLogger(McapLogger):
@@ -298,6 +323,8 @@ def _run_into(
     asm.master.listeners.append(logger)
     recorder = FullRateRecorder(asm.master, spill_dir=str(out))
     recorder.sinks.append(logger.full_rate_sink(recorder.names))
+    for tap in asm.master.taps:  # a signal during a tap's flush is raised once it is done, logged or not
+        tap.flush = sig.protect(tap.flush)  # type: ignore[method-assign]
     logger.before_flush.append(recorder.tap.flush)  # a killed run's log keeps the KPIs' rows as far as its record
     failure: BaseException | None = None
     try:

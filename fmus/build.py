@@ -196,11 +196,18 @@ def cache_key() -> str:
 @contextlib.contextmanager
 def _locked(path: Path, what: str) -> Iterator[None]:
     """Hold an exclusive ``flock`` on ``path`` while ``what`` is built (the file is created, and
-    kept afterwards: removing it would race with a process waiting on it)."""
+    kept afterwards: removing it would race with a process waiting on it); a folder that cannot
+    take the lock file is a :class:`BuildError` naming it."""
     import fcntl
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise BuildError(
+            f"cannot build {what}: the build folder {path.parent} is not writable ({exc.strerror or exc});"
+            " a writable folder expected (set $SLUNGLOAD_BUILD_DIR to one)"
+        ) from exc
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)

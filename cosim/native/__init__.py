@@ -68,8 +68,9 @@ def _compiler() -> str | None:
 
 def load_helper(name: str, without: str = "FMI 2.0 log messages are passed unformatted") -> ctypes.CDLL | None:
     """The shared library of ``cosim/native/NAME.c``, compiled on first use (keyed by the
-    source's hash, written atomically), or ``None`` when no C compiler is available (a
-    ``RuntimeWarning`` then says so and, ``without``, what goes without the helper).
+    source's hash, written atomically), or ``None`` when no C compiler is available, the
+    compile fails or the cache folder cannot be written (a ``RuntimeWarning`` then says why and,
+    ``without``, what goes without the helper).
 
     Examples
     --------
@@ -99,8 +100,17 @@ def _compile(name: str, src: Path, out: Path, cc: str | None, without: str) -> b
         return False
     import fcntl  # POSIX, as the helpers are
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    lock = os.open(out.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        lock = os.open(out.with_suffix(".lock"), os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:  # a read-only cache, or a file in the folder's place: the same fallback
+        warnings.warn(
+            f"cosim: the native helper {name}.c cannot be built: its cache folder {out.parent} is not writable"
+            f" ({exc.strerror or exc}; a writable folder expected, $SLUNGLOAD_BUILD_DIR sets it); {without}",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return False
     try:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if out.exists():  # another process built it while this one waited
