@@ -7,7 +7,7 @@ gcc into the binary and zips them, sources included, into ``build/fmus/<name>.fm
 the default) or ``build/fmus/fmi3/<name>.fmu`` (FMI 3.0).  Both versions link the same model
 objects, compiled once per FMU and kept in ``build/obj/``; only the API files
 (``fmus/common/fmi2_*`` or ``fmi3_*``) differ.  A build is skipped when a stamp of
-every input is unchanged.
+every input (the compiler's identity included) is unchanged.
 
 The build folder is ``$SLUNGLOAD_BUILD_DIR`` when set, else a per-user cache folder of this
 installed version and compiler (:func:`default_build_dir`), so a run from any folder builds once.
@@ -183,14 +183,27 @@ def _compiler_identity(cc: str = "gcc") -> str:
     return "\n".join(out)
 
 
+def _source_location() -> str:
+    """The checkout the build's sources come from, when they are not the installed distribution's
+    own files (an editable install, or a checkout on ``sys.path``); ``""`` for an installed copy."""
+    try:
+        root = Path(metadata.distribution("slungload").locate_file("")).resolve()
+    except metadata.PackageNotFoundError:
+        return str(HERE.parent)
+    return "" if HERE.is_relative_to(root) else str(HERE.parent)
+
+
 def cache_key() -> str:
     """The name of this installation's cache folder: the package version and a hash of the
-    compiler's identity (``gcc --version``, its target) and :data:`CFLAGS` (``0.1.0-3f9a0c2b1d4e``).
+    compiler's identity (``gcc --version``, its target), :data:`CFLAGS` and, for an editable
+    install (or a checkout on ``sys.path``), the checkout's folder (``0.1.0-3f9a0c2b1d4e``).
 
-    A new version or another compiler gets a folder of its own; within one, every FMU is still
-    rebuilt when a stamp of its inputs changes.
+    A new version, another compiler or another checkout gets a folder of its own (two checkouts
+    of one version never write over each other's FMUs); within one, every FMU is still rebuilt
+    when a stamp of its inputs (the compiler's identity included) changes.
     """
-    return f"{_package_version()}-{_stamp([_compiler_identity(), *CFLAGS])[:12]}"
+    where = _source_location()
+    return f"{_package_version()}-{_stamp([_compiler_identity(), *CFLAGS, *([where] if where else [])])[:12]}"
 
 
 @contextlib.contextmanager
@@ -217,6 +230,16 @@ def _locked(path: Path, what: str) -> Iterator[None]:
         yield
     finally:
         os.close(fd)  # releases the lock
+
+
+def _clean(litter: Iterator[Path]) -> None:
+    """Remove what a crashed build left (``.part`` files, work folders); called under the lock of
+    the build that writes them, so no one is writing them now."""
+    for path in list(litter):
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
 
 
 @contextlib.contextmanager
@@ -309,14 +332,26 @@ def _model_objects(spec: FmuSpec, var_h: str, var_c: str, build_dir: Path | None
 
     They are kept in ``build/obj/<name>-<hash of their inputs>/`` and shared by the FMI 2.0
     and 3.0 builds (the model files see no FMI header: nothing FMI-specific can enter them).
-    ``fresh`` recompiles them.  Returns C file name -> object file.
+    ``fresh`` recompiles them.  Returns C file name -> object file.  The caller holds the
+    objects' lock (``obj/<name>.lock``) until it has linked them; the work folders and trash a
+    crashed build left (``obj/.<name>-*``) are removed under it.
     """
     sources = [p for p in spec.source_paths() if not _API_FILE.match(p.name)]
-    key = _stamp([*CFLAGS, *spec.o3_sources, var_h, var_c, *(x for p in sources for x in (p.name, p.read_bytes()))])
+    key = _stamp(
+        [
+            _compiler_identity(),
+            *CFLAGS,
+            *spec.o3_sources,
+            var_h,
+            var_c,
+            *(x for p in sources for x in (p.name, p.read_bytes())),
+        ]
+    )
     root = (build_dir or default_build_dir()) / "obj"
     final = root / f"{spec.name}-{key[:16]}"
     names = sorted([p.name for p in sources if p.suffix == ".c"] + ["model_variables.c"])
     objects = {n: final / (n[:-2] + ".o") for n in names}
+    _clean(root.glob(f".{spec.name}-*"))
     if not fresh and all(o.exists() for o in objects.values()):
         return objects
     root.mkdir(parents=True, exist_ok=True)
@@ -370,7 +405,17 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
     if fmi == 2:
         xml = contract.model_description(source_files=c_names)
         extra = {}
-        stamp = _stamp([*CFLAGS, *spec.o3_sources, xml, var_h, var_c, *(p.read_bytes() for p in sources + headers)])
+        stamp = _stamp(
+            [
+                _compiler_identity(),
+                *CFLAGS,
+                *spec.o3_sources,
+                xml,
+                var_h,
+                var_c,
+                *(p.read_bytes() for p in sources + headers),
+            ]
+        )
     else:
         # FMI 3.0: the sources are listed in sources/buildDescription.xml, and the FMI headers
         # are not shipped (the importer's own must be used to compile them)
@@ -380,6 +425,7 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
         }
         stamp = _stamp(
             [
+                _compiler_identity(),
                 *CFLAGS,
                 *spec.o3_sources,
                 xml,
@@ -400,7 +446,10 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
     with _locked(out.with_suffix(".lock"), what):
         if fresh():  # another process built it while this one waited
             return out
-        with _saying(what):
+        _clean(out.parent.glob(f"{out.stem}.*.part"))  # a crashed build's (no one else writes them now)
+        objects_lock = (build_dir or default_build_dir()) / "obj" / f"{spec.name}.lock"
+        # the FMI 2.0 and 3.0 builds share the objects: each holds them from their check to its link
+        with _locked(objects_lock, f"the model objects of {spec.name}"), _saying(what):
             objects = _model_objects(spec, var_h, var_c, build_dir, fresh_objects)
             ident = contract.model_identifier
             with tempfile.TemporaryDirectory(prefix=f"fmu-{spec.name}-") as tmp:
@@ -471,11 +520,12 @@ def twin_library(name: str, build_dir: Path | None = None) -> Path:
     sources, so a changed model never loads a stale library.
     """
     sources = [HERE / s for s in TWIN_LIBRARIES[name]]
-    digest = _stamp([*CFLAGS, *(s.read_bytes() for s in sources)])[:16]
+    digest = _stamp([_compiler_identity(), *CFLAGS, *(s.read_bytes() for s in sources)])[:16]
     out = (build_dir or default_build_dir()) / "lib" / f"{name}-{digest}.so"
     if out.exists():
         return out
     with _locked(out.with_suffix(".lock"), f"{name} (twin library)"):
+        _clean(out.parent.glob(f"{out.name}.*.part"))  # a crashed build's (no one else writes them now)
         if not out.exists():  # else another process built it while this one waited
             partial = out.with_name(out.name + f".{os.getpid()}.part")
             includes = sorted({s.parent for s in sources})

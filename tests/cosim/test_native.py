@@ -42,3 +42,18 @@ def test_a_cold_helper_says_so_and_a_warm_one_is_silent(monkeypatch, tmp_path, f
     monkeypatch.setattr(native, "_LOADED", {})  # a new process: compiled already
     assert native.load_helper("fmi2_logger") is not None
     assert capfd.readouterr() == ("", "") and built.stat().st_mtime_ns == mtime
+
+
+def test_unwritable_helper_cache_falls_back_with_a_warning(tmp_path, monkeypatch):
+    """The helpers are optional (``load_helper`` returns None with a RuntimeWarning when it cannot
+    build one); a cache folder that cannot be created (read-only, or a file in its place: the test
+    runs as root, so a file stands for the read-only folder) gives the same fallback, not a bare
+    OSError out of the first FMI 2.0 block's set-up."""
+    (tmp_path / "native").write_text("not a folder")
+    monkeypatch.setenv("SLUNGLOAD_BUILD_DIR", str(tmp_path))
+    monkeypatch.delitem(native._LOADED, "fmi2_logger", raising=False)
+    with pytest.warns(
+        RuntimeWarning, match=r"fmi2_logger\.c cannot be built: its cache folder .*native is not writable"
+    ):
+        lib = native.load_helper("fmi2_logger")
+    assert lib is None

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,7 @@ import pytest
 from cosim import cli, errors
 from cosim.assemble import missing_requirements
 from cosim.blocks import FunctionBlock
+from cosim.kpi import FullRateRecorder
 from cosim.mcaplog import STATUS_TOPIC, read_mcap
 from cosim.registry import register_controller
 from cosim.run import run_scenario, validate_scenarios
@@ -348,3 +351,38 @@ def test_the_estimator_is_an_observer_only_out_of_the_loop(tmp_path, feedback, o
         f"name: o\nsimulation: {{duration: 0.01}}\nsystem: {{feedback: {feedback}}}\ncontroller: {{name: composite}}\n",
     )
     assert assemble(load_scenario(sc)).master.observers == observers
+
+
+_LOGGING_OFF = """name: pyonly
+simulation: {duration: 20.0, step: 0.001}
+controller: {name: none}
+system:
+  remove: [plant, estimator, actuator]
+  blocks:
+    gain: {python: gain, options: {size: 1, gain: 2.0}}
+logging: {rate: 0}
+"""
+
+
+def test_a_signal_during_a_tap_flush_ends_a_run_without_logging(tmp_path, monkeypatch):
+    """A signal inside a tap's flush (a protected call) waits in ``pending`` and is raised as soon
+    as the flush returns, whatever is logged: with logging rate 0 (no logged instant to raise it
+    after) the run ends within a chunk of 512 steps of it, not at its end (20 000 steps here)."""
+    take = FullRateRecorder._take
+    sent = []
+
+    def take_and_signal(self, t, rows):
+        if not sent:
+            sent.append(float(t[-1]))
+            os.kill(os.getpid(), signal.SIGTERM)  # delivered in this frame: under Tap.flush
+        take(self, t, rows)
+
+    monkeypatch.setattr(FullRateRecorder, "_take", take_and_signal)
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(_LOGGING_OFF)
+    with pytest.raises(errors.Interrupted) as info:
+        run_scenario(scenario, tmp_path / "out")
+    outcome = info.value.outcome
+    assert sent == [pytest.approx(0.511, abs=1e-12)]  # the first chunk's flush
+    assert outcome.kpis["status"] == "interrupted"
+    assert outcome.result.timing.macro_steps <= 2 * 512

@@ -134,3 +134,68 @@ def test_the_test_session_builds_into_its_own_folder(build_dir):
     assert build_dir == (Path(keep).resolve() if keep else build_dir) and build_dir.is_dir()
     assert build.default_build_dir() == build_dir.resolve()
     assert native.cache_dir() == build_dir.resolve() / "native"
+
+
+class _Compiled(Exception):
+    """Raised by a stand-in for gcc: the build went as far as compiling."""
+
+
+def test_another_compiler_rebuilds_what_the_stamps_kept(fmus, build_dir, monkeypatch):
+    """Under ``$SLUNGLOAD_BUILD_DIR`` one folder serves every compiler: the stamps and the object
+    keys carry the compiler's identity, so after a gcc upgrade an FMU built (and stamped) by the
+    old one is compiled again, not reused (its objects included: the model files come first)."""
+    monkeypatch.setattr(build, "_compiler_identity", lambda cc="gcc": "gcc (Other) 99.1\nx86_64-linux-gnu")
+    compiled: list[str] = []
+
+    def gcc(args, log_name):
+        compiled.append(log_name)
+        raise _Compiled(log_name)
+
+    monkeypatch.setattr(build, "_run_gcc", gcc)
+    with pytest.raises(_Compiled):
+        build.build_fmu(SPEC, build_dir)
+    assert compiled and "fmi2_" not in compiled[0]  # a model object, recompiled for the new compiler
+    assert not list((build_dir / "obj").glob(f".{SPEC.name}-*"))  # its work folder removed
+
+
+def test_two_checkouts_of_one_version_get_cache_folders_of_their_own(user_cache, monkeypatch):
+    """An editable install (or a checkout on ``sys.path``) keys the per-user folder by the
+    checkout's location as well, so two checkouts at one version never write over each other's
+    FMUs; an installed copy (the sources inside the distribution's folder) does not."""
+
+    class Dist:
+        version = "1.2.3"
+
+        def __init__(self, root):
+            self.root = root
+
+        def locate_file(self, path):
+            return Path(self.root) / path
+
+    monkeypatch.setattr(build.metadata, "distribution", lambda name: Dist(build.HERE.parent.parent))
+    assert build._source_location() == ""  # the installed copy's own files
+    installed = build.default_build_dir()
+    monkeypatch.setattr(build.metadata, "distribution", lambda name: Dist("/elsewhere/site-packages"))
+    assert build._source_location() == str(build.HERE.parent)  # an editable install of this checkout
+    here = build.default_build_dir()
+    monkeypatch.setattr(build, "HERE", Path("/other/checkout/fmus"))
+    other = build.default_build_dir()
+    assert len({installed, here, other}) == 3
+    assert {p.name.split("-")[0] for p in (installed, here, other)} == {"1.2.3"}  # one version
+
+
+def test_a_crashed_builds_litter_is_removed_under_the_lock(fmus, build_dir):
+    """``.part`` files and object work folders a crashed build left are removed by the next build
+    of that FMU (under its lock no one else writes them), a warm one included."""
+    out = build.fmu_path(SPEC.name, build_dir)
+    litter = [out.with_suffix(".fmu.999999.part"), out.with_suffix(".999999.part")]
+    for path in litter:
+        path.write_bytes(b"half")
+    work = build_dir / "obj" / f".{SPEC.name}-crashed"
+    work.mkdir(parents=True)
+    (work / "x.o").write_bytes(b"half")
+    stamp = out.with_suffix(".stamp")
+    stamp.write_text("stale")  # the build must go under the lock
+    assert build.build_fmu(SPEC, build_dir) == out
+    assert not any(p.exists() for p in litter) and not work.exists()
+    assert stamp.read_text() != "stale"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from cosim import errors
@@ -79,3 +81,15 @@ def test_project_fmu_picks_the_fmi_version(fmus, fmus3, build_dir):
         project_fmu("plant@fmi4", build_dir)
     with pytest.raises(errors.FmuError, match="the project has no FMU 'crane'"):
         project_fmu("crane@fmi3", build_dir)
+
+
+def test_unwritable_build_folder_is_an_fmu_error_naming_it(tmp_path, monkeypatch):
+    """``$SLUNGLOAD_BUILD_DIR`` (or the per-user cache) that cannot take a build: the FMU is not
+    there yet, so it must be built, and the failure is the documented FmuError (a CosimError,
+    which the CLI reports as one line) naming the folder. A regular file stands for the read-only
+    folder (the tests run as root, which ignores permission bits)."""
+    blocked = tmp_path / "cache"
+    blocked.write_text("not a folder")
+    monkeypatch.setenv("SLUNGLOAD_BUILD_DIR", str(blocked))
+    with pytest.raises(errors.FmuError, match=re.escape(f"the build folder {blocked / 'fmus'} is not writable")):
+        project_fmu("plant")
