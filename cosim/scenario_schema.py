@@ -11,7 +11,7 @@ from typing import Any
 
 from . import errors
 
-__all__ = ["SCENARIO_SCHEMA", "scenario_schema"]
+__all__ = ["SCENARIO_SCHEMA", "object_schema", "scenario_schema"]
 
 _NUM = {"type": "number"}
 _POS = {"type": "number", "exclusiveMinimum": 0}
@@ -19,7 +19,15 @@ _VEC = {"oneOf": [_NUM, {"type": "array", "items": _NUM, "minItems": 1}]}
 _PORT = {"type": "string", "pattern": r"^[^.\s]+\.\S+$"}
 
 
-def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
+def object_schema(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
+    """A closed JSON-schema object (no keys beyond ``properties``), the shape of every section of
+    a scenario, a sweep file or an application's section.
+
+    Examples
+    --------
+    >>> object_schema({"a": {"type": "number"}}, ("a",))["additionalProperties"]
+    False
+    """
     return {
         "type": "object",
         "properties": properties,
@@ -32,14 +40,14 @@ def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: An
 _MAPPING_ENTRY = {
     "oneOf": [
         {"type": "string"},
-        _obj(
+        object_schema(
             {"variable": {"type": "string"}, "scale": {"type": "number", "not": {"const": 0}}, "offset": _NUM},
             ("variable",),
         ),
     ]
 }
 
-_BLOCK = _obj(
+_BLOCK = object_schema(
     {
         "fmu": {"type": "string", "description": "FMU file, relative to the scenario file, or dist:PACKAGE/PATH"},
         "python": {"type": "string", "description": "a signal block type (cosim.signals)"},
@@ -53,7 +61,7 @@ _BLOCK = _obj(
             "enum": ["co_simulation", "model_exchange"],
             "description": "for an FMU that offers both; default: co_simulation if offered",
         },
-        "solver": _obj(
+        "solver": object_schema(
             {
                 "method": {"enum": ["cvode_bdf", "cvode_adams"]},
                 "rtol": _POS,
@@ -67,7 +75,7 @@ _BLOCK = _obj(
     oneOf=[{"required": ["fmu"]}, {"required": ["python"]}],
 )
 
-_EXPECT = _obj(
+_EXPECT = object_schema(
     {
         "signal": _PORT,
         "kpi": {"type": "string"},
@@ -92,7 +100,7 @@ _EXPECT = _obj(
     anyOf=[{"required": [k]} for k in ("lt", "le", "gt", "ge", "eq")],
 )
 
-SCENARIO_SCHEMA: dict[str, Any] = _obj(
+SCENARIO_SCHEMA: dict[str, Any] = object_schema(
     {
         "name": {"type": "string", "minLength": 1},
         "description": {"type": "string"},
@@ -106,22 +114,22 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
             "items": {"type": "string"},
             "description": "Python distributions the scenario needs (an optional extra)",
         },
-        "simulation": _obj({"duration": _POS, "step": _POS, "t0": _NUM}, ("duration",)),
-        "system": _obj(
+        "simulation": object_schema({"duration": _POS, "step": _POS, "t0": _NUM}, ("duration",)),
+        "system": object_schema(
             {
                 "feedback": {"enum": ["true_state", "estimator"]},
                 "blocks": {"type": "object", "additionalProperties": _BLOCK},
                 "remove": {"type": "array", "items": {"type": "string"}},
                 "connections": {
                     "type": "array",
-                    "items": _obj({"from": _PORT, "to": _PORT}, ("from", "to")),
+                    "items": object_schema({"from": _PORT, "to": _PORT}, ("from", "to")),
                 },
             }
         ),
         "parameters": {"type": "object", "propertyNames": _PORT, "additionalProperties": _VEC},
         # keys and their targets are the default system's (``INITIAL_STATE``, cosim.plugins)
         "initial_state": {"type": "object", "additionalProperties": {"type": "array", "items": _NUM, "minItems": 1}},
-        "controller": _obj(
+        "controller": object_schema(
             {
                 "name": {"type": "string", "minLength": 1},
                 "gains": {"type": "object"},
@@ -132,7 +140,7 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
         ),
         "disturbances": {
             "type": "array",
-            "items": _obj(
+            "items": object_schema(
                 {
                     "kind": {"enum": ["wind", "signal"]},
                     "body": {"type": "string", "minLength": 1},  # the default system's DISTURBANCE_PORTS
@@ -148,7 +156,7 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
         },
         "events": {
             "type": "array",
-            "items": _obj(
+            "items": object_schema(
                 {
                     "at": {"type": "number", "minimum": 0},
                     "set": {"type": "object", "minProperties": 1, "propertyNames": _PORT, "additionalProperties": _VEC},
@@ -156,7 +164,7 @@ SCENARIO_SCHEMA: dict[str, Any] = _obj(
                 ("at", "set"),
             ),
         },
-        "logging": _obj(
+        "logging": object_schema(
             {
                 "rate": {
                     "type": "number",

@@ -22,6 +22,7 @@ import yaml
 
 from cosim import errors
 from cosim.scenario import Scenario, key_lines, validate_document
+from cosim.scenario_schema import object_schema
 
 __all__ = [
     "PAPER_SCHEMA",
@@ -50,20 +51,10 @@ _NAME = {"type": "string", "pattern": r"^[A-Za-z_][A-Za-z0-9_]*$"}
 _TEXT = {"type": "string", "minLength": 1}
 
 
-def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
-    return {
-        "type": "object",
-        "properties": properties,
-        "required": list(required),
-        "additionalProperties": False,
-        **extra,
-    }
-
-
 _SOURCES = ("kpi", "signal", "linear", "measure", "param")
 #: One quantity of ours: where it comes from (exactly one of ``kpi``, ``signal``, ``linear``,
 #: ``measure``, ``param``), of which study, relative to which study, and how it is printed.
-QUANTITY_SCHEMA = _obj(
+QUANTITY_SCHEMA = object_schema(
     {
         "kpi": {"type": "string", "minLength": 1, "description": "a dotted key of kpis.json"},
         "signal": {"type": "string", "pattern": r"^[^.\s]+\.\S+$", "description": "a logged 'block.port'"},
@@ -84,7 +75,7 @@ QUANTITY_SCHEMA = _obj(
     oneOf=[{"required": [k]} for k in _SOURCES],
 )
 
-PAPER_SCHEMA: dict[str, Any] = _obj(
+PAPER_SCHEMA: dict[str, Any] = object_schema(
     {
         "figure": {**_TEXT, "description": "the paper's figure or table the study belongs to (groups the report)"},
         "source": {**_TEXT, "description": "where in the paper"},
@@ -123,12 +114,12 @@ _COLUMN = {
     "oneOf": [{"required": [k]} for k in (*_SOURCES, "show")],
 }
 
-_MANIFEST_SCHEMA = _obj(
+_MANIFEST_SCHEMA = object_schema(
     {
         "figures": {
             "type": "array",
             "minItems": 1,
-            "items": _obj(
+            "items": object_schema(
                 {
                     "figure": _TEXT,
                     "title": _TEXT,

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..scenario_schema import object_schema
+
 __all__ = ["SWEEP_SCHEMA"]
 
 _NUM = {"type": "number"}
@@ -16,18 +18,10 @@ _KEY = {
 }
 
 
-def _obj(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
-    return {
-        "type": "object",
-        "properties": properties,
-        "required": list(required),
-        "additionalProperties": False,
-        **extra,
-    }
-
-
-_SPACE = _obj({"start": _NUM, "stop": _NUM, "num": {"type": "integer", "minimum": 1}}, ("start", "stop", "num"))
-_POS_SPACE = _obj(
+_SPACE = object_schema(
+    {"start": _NUM, "stop": _NUM, "num": {"type": "integer", "minimum": 1}}, ("start", "stop", "num")
+)
+_POS_SPACE = object_schema(
     {
         "start": {"type": "number", "exclusiveMinimum": 0},
         "stop": {"type": "number", "exclusiveMinimum": 0},
@@ -35,13 +29,13 @@ _POS_SPACE = _obj(
     },
     ("start", "stop", "num"),
 )
-_RANGE = _obj(
+_RANGE = object_schema(
     {"start": {"type": "integer"}, "stop": {"type": "integer"}, "step": {"type": "integer", "minimum": 1}},
     ("start", "stop"),
 )
 _KINDS = ("values", "linspace", "logspace", "range")
 
-_AXIS = _obj(
+_AXIS = object_schema(
     {
         "key": _KEY,
         "name": {"type": "string", "minLength": 1, "description": "column name (default: the key)"},
@@ -58,14 +52,14 @@ _AXIS = _obj(
 # missing 'num') instead of "give exactly one of: key, zip"
 _DIMENSION = {
     "if": {"type": "object", "required": ["zip"]},
-    "then": _obj({"zip": {"type": "array", "items": _AXIS, "minItems": 1}}, ("zip",)),
+    "then": object_schema({"zip": {"type": "array", "items": _AXIS, "minItems": 1}}, ("zip",)),
     "else": _AXIS,
 }
 
 _PAIR = {"type": "array", "items": _NUM, "minItems": 2, "maxItems": 2}
 _POS_PAIR = {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 2, "maxItems": 2}
 _DISTS = ("uniform", "normal", "loguniform")
-_RANDOM_AXIS = _obj(
+_RANDOM_AXIS = object_schema(
     {
         "key": _KEY,
         "name": {"type": "string", "minLength": 1},
@@ -78,7 +72,7 @@ _RANDOM_AXIS = _obj(
     oneOf=[{"required": [k]} for k in _DISTS],
 )
 
-SWEEP_SCHEMA: dict[str, Any] = _obj(
+SWEEP_SCHEMA: dict[str, Any] = object_schema(
     {
         "name": {"type": "string", "minLength": 1},
         "description": {"type": "string"},
@@ -98,7 +92,7 @@ SWEEP_SCHEMA: dict[str, Any] = _obj(
             "minItems": 1,
             "description": "dimensions crossed as a full grid; a 'zip' dimension advances its axes together",
         },
-        "random": _obj(
+        "random": object_schema(
             {
                 "samples": {"type": "integer", "minimum": 1},
                 "seed": {"type": "integer", "minimum": 0},
@@ -106,7 +100,7 @@ SWEEP_SCHEMA: dict[str, Any] = _obj(
             },
             ("samples", "seed", "axes"),
         ),
-        "bisect": _obj(
+        "bisect": object_schema(
             {
                 "key": _KEY,
                 "name": {"type": "string", "minLength": 1},
@@ -123,9 +117,9 @@ SWEEP_SCHEMA: dict[str, Any] = _obj(
             description="the largest value of 'key' in [low, high] whose run is stable, to 'tol'",
         ),
         "keep_logs": {"enum": ["failed", "all", "none"]},
-        "plots": _obj(
+        "plots": object_schema(
             {
-                "map": _obj(
+                "map": object_schema(
                     {"x": {"type": "string"}, "y": {"type": "string"}, "color": {"type": "string"}}, ("x", "y")
                 ),
                 "kpis": {"type": "array", "items": {"type": "string"}},
