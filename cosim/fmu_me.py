@@ -839,12 +839,22 @@ class MeAdapter(FmuAdapter):
             self.solver = None
         super().close()
 
+    def _bind_c(self, **functions: str) -> None:
+        """Bind the FMU's C functions the solver calls directly, each as ``self._c_<key>`` with
+        the FMI status (``int``) as its result."""
+        for key, symbol in functions.items():
+            f = getattr(self.fmu.dll, symbol)
+            f.restype = c_int
+            setattr(self, f"_c_{key}", f)
+
 
 class Fmi2MeAdapter(MeAdapter):
     """FMI 2.0 Model Exchange: ``fmi2Instantiate(fmi2ModelExchange)`` -> ``fmi2SetupExperiment`` ->
     parameters -> ``fmi2EnterInitializationMode`` -> ``fmi2ExitInitializationMode`` (Event Mode)
     -> ``fmi2NewDiscreteStates``... -> ``fmi2EnterContinuousTimeMode`` -> integration with
     events -> ``fmi2Terminate`` -> ``fmi2FreeInstance``."""
+
+    _c_new_discrete: Any
 
     _typed_call = Fmi2CsAdapter.typed_call  # the same typed C calls as Co-Simulation
 
@@ -873,28 +883,20 @@ class Fmi2MeAdapter(MeAdapter):
         self._bind()
 
     def _bind(self) -> None:
-        d = self.fmu.dll
-        self._c_get_real, self._c_set_real = d.fmi2GetReal, d.fmi2SetReal
-        self._c_set_time, self._c_set_x = d.fmi2SetTime, d.fmi2SetContinuousStates
-        self._c_get_dx, self._c_get_z = d.fmi2GetDerivatives, d.fmi2GetEventIndicators
-        self._c_get_x, self._c_get_nominals = d.fmi2GetContinuousStates, d.fmi2GetNominalsOfContinuousStates
-        self._c_enter_event, self._c_enter_ct = d.fmi2EnterEventMode, d.fmi2EnterContinuousTimeMode
-        self._c_new_discrete, self._c_completed = d.fmi2NewDiscreteStates, d.fmi2CompletedIntegratorStep
-        for f in (
-            self._c_get_real,
-            self._c_set_real,
-            self._c_set_time,
-            self._c_set_x,
-            self._c_get_dx,
-            self._c_get_z,
-            self._c_get_x,
-            self._c_get_nominals,
-            self._c_enter_event,
-            self._c_enter_ct,
-            self._c_new_discrete,
-            self._c_completed,
-        ):
-            f.restype = c_int
+        self._bind_c(
+            get_real="fmi2GetReal",
+            set_real="fmi2SetReal",
+            set_time="fmi2SetTime",
+            set_x="fmi2SetContinuousStates",
+            get_dx="fmi2GetDerivatives",
+            get_z="fmi2GetEventIndicators",
+            get_x="fmi2GetContinuousStates",
+            get_nominals="fmi2GetNominalsOfContinuousStates",
+            enter_event="fmi2EnterEventMode",
+            enter_ct="fmi2EnterContinuousTimeMode",
+            new_discrete="fmi2NewDiscreteStates",
+            completed="fmi2CompletedIntegratorStep",
+        )
         from fmpy.fmi2 import fmi2EventInfo
 
         self._info = fmi2EventInfo()
@@ -928,6 +930,8 @@ class Fmi3MeAdapter(MeAdapter):
     ``fmi3UpdateDiscreteStates``... -> ``fmi3EnterContinuousTimeMode`` -> integration with events
     (``fmi3EnterEventMode`` only from Continuous-Time Mode) -> ``fmi3Terminate`` -> ``fmi3FreeInstance``."""
 
+    _c_update: Any
+
     types = Fmi3CsAdapter.types
     _typed_call = Fmi3CsAdapter.typed_call
 
@@ -960,28 +964,20 @@ class Fmi3MeAdapter(MeAdapter):
         return (n,)
 
     def _bind(self) -> None:
-        d = self.fmu.dll
-        self._c_get_real, self._c_set_real = d.fmi3GetFloat64, d.fmi3SetFloat64
-        self._c_set_time, self._c_set_x = d.fmi3SetTime, d.fmi3SetContinuousStates
-        self._c_get_dx, self._c_get_z = d.fmi3GetContinuousStateDerivatives, d.fmi3GetEventIndicators
-        self._c_get_x, self._c_get_nominals = d.fmi3GetContinuousStates, d.fmi3GetNominalsOfContinuousStates
-        self._c_enter_event, self._c_enter_ct = d.fmi3EnterEventMode, d.fmi3EnterContinuousTimeMode
-        self._c_update, self._c_completed = d.fmi3UpdateDiscreteStates, d.fmi3CompletedIntegratorStep
-        for f in (
-            self._c_get_real,
-            self._c_set_real,
-            self._c_set_time,
-            self._c_set_x,
-            self._c_get_dx,
-            self._c_get_z,
-            self._c_get_x,
-            self._c_get_nominals,
-            self._c_enter_event,
-            self._c_enter_ct,
-            self._c_update,
-            self._c_completed,
-        ):
-            f.restype = c_int
+        self._bind_c(
+            get_real="fmi3GetFloat64",
+            set_real="fmi3SetFloat64",
+            set_time="fmi3SetTime",
+            set_x="fmi3SetContinuousStates",
+            get_dx="fmi3GetContinuousStateDerivatives",
+            get_z="fmi3GetEventIndicators",
+            get_x="fmi3GetContinuousStates",
+            get_nominals="fmi3GetNominalsOfContinuousStates",
+            enter_event="fmi3EnterEventMode",
+            enter_ct="fmi3EnterContinuousTimeMode",
+            update="fmi3UpdateDiscreteStates",
+            completed="fmi3CompletedIntegratorStep",
+        )
         self._flags = [c_bool() for _ in range(5)]
         self._next = c_double()
         self._enter, self._term = c_bool(), c_bool()
