@@ -197,7 +197,9 @@ def feeder(
         if tap.buf is not buf0 or tap.t is not t0:
             replaced(j, tap, first[j])
     # per tap: [tap, indices, row views, t, chunk, buf, position]
-    plans = [[tap, idx, list(tap.buf), tap.t, tap.t.size, tap.buf, j] for j, (tap, idx) in enumerate(zip(taps, idxs))]
+    plans: list[list[Any]] = [
+        [tap, idx, list(tap.buf), tap.t, tap.t.size, tap.buf, j] for j, (tap, idx) in enumerate(zip(taps, idxs))
+    ]
 
     def renew(plan: list[Any]) -> None:
         tap, j = plan[0], plan[6]
