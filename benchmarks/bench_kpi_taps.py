@@ -17,14 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.assemble import assemble
 from cosim.blocks import FunctionBlock
-from cosim.kpi import FullRateRecorder, compute_kpis
 from cosim.master import Master, Result
-from cosim.mcaplog import McapLogger
-from cosim.scenario import Scenario
+from cosim.observe.kpi import FullRateRecorder, compute_kpis
+from cosim.observe.mcaplog import McapLogger
+from cosim.observe.taps import Tap, feeder
+from cosim.scenario.assemble import assemble
+from cosim.scenario.load import Scenario
 from cosim.system import System
-from cosim.taps import Tap, feeder
 
 #: CPU time of this process: the machine is shared, so wall-clock figures carry other jobs' load.
 CLOCK = time.process_time

@@ -45,8 +45,8 @@ import numpy as np
 from fmpy.fmi2 import FMU2Slave
 
 from cosim.blocks import PythonBlock
-from cosim.fmu_block import FmuBlock
-from cosim.fmu_file import extract_fmu, inspect_fmu
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.file import extract_fmu, inspect_fmu
 from cosim.master import Event, Master
 from cosim.system import System
 from fmus.build import FMUS, build_fmu
@@ -198,8 +198,8 @@ def _default_master(
     """
     from importlib import resources
 
-    from cosim.assemble import assemble
-    from cosim.scenario import parse_scenario
+    from cosim.scenario.assemble import assemble
+    from cosim.scenario.load import parse_scenario
 
     text = (resources.files("slungload") / "default_scenario.yaml").read_text()
     if log_rate is not None:
@@ -250,7 +250,7 @@ def bench_default_system(
     m.native_blocks = native_blocks
     with tempfile.TemporaryDirectory() as tmp:
         if mcap_rate is not None:
-            from cosim.mcaplog import McapLogger
+            from cosim.observe.mcaplog import McapLogger
 
             m.listeners.append(McapLogger(Path(tmp) / "run.mcap", m.names))
         return _run_us(m, n)
@@ -285,7 +285,7 @@ def bench_default_blocks(n: int) -> dict[str, float]:
     1 s into the default run: its read and step through the compiled loop (one C call each), or,
     on a master without it, its read and step methods."""
     try:
-        from cosim.fmu_group import FmuGroup, library
+        from cosim.fmi.group import FmuGroup, library
 
         lib = library()
     except ImportError:  # a master before the compiled loop
@@ -327,7 +327,7 @@ def bench_libcosim_all_fmu(n: int, tmp: str, controller_fmu: Path) -> float:
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     except ImportError:
         return float("nan")
-    from cosim.ssp_export import export_ssp
+    from cosim.ssp.export import export_ssp
 
     scen = Path(tmp) / "all_fmu.yaml"
     scen.write_text(f"""name: all_fmu
@@ -359,8 +359,8 @@ system: {{remove: [estimator], blocks: {{controller: {{fmu: '{controller_fmu}', 
 _BEFORE = """
 import sys, time
 from importlib import resources
-from cosim.assemble import assemble
-from cosim.scenario import parse_scenario
+from cosim.scenario.assemble import assemble
+from cosim.scenario.load import parse_scenario
 text = (resources.files("slungload") / "default_scenario.yaml").read_text()
 best = []
 for _ in range({repeat}):

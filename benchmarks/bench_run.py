@@ -4,7 +4,7 @@ Run: ``python benchmarks/bench_run.py [--repeat 3] [--no-cold] [--log-before REV
 
 1. The run, each part timed inside a fresh process (wall clock, best of ``--repeat``; the machine
    may be shared: contention only adds), the build cache warm: Python's start-up, the imports
-   (``cosim.cli``, the run's modules, the entry points), the scenario's load and validation, the
+   (``cosim.run.cli``, the run's modules, the entry points), the scenario's load and validation, the
    FMU loading and set-up (the warm cache's stamps checked, the FMUs instantiated and
    initialized, the controller's library loaded), the loop (its MCAP log shown apart), the KPIs,
    ``plots.png`` (matplotlib's import and the figure) and the files written after the loop (the log
@@ -35,18 +35,18 @@ ROOT = Path(__file__).resolve().parents[1]
 _CHILD = r"""
 import json, sys, time
 t_start = time.perf_counter()
-import cosim.cli, cosim.run, cosim.master, cosim.mcaplog
+import cosim.run.cli, cosim.run.runner, cosim.master, cosim.observe.mcaplog
 from cosim import plugins
 from slungload.defaults import DEFAULT_SCENARIO
 for group in ("slungload.kpis", "slungload.channels", "slungload.system", "slungload.controllers"):
     plugins.load(group)
 t_imports = time.perf_counter()
-from cosim.scenario import load_scenario
+from cosim.scenario.load import load_scenario
 sc = load_scenario(DEFAULT_SCENARIO)
 t_scenario = time.perf_counter()
 parts = {"assemble": 0.0, "loop": 0.0, "log": 0.0, "kpis": 0.0, "plots": 0.0}
-real_assemble, real_run, real_log = cosim.run.assemble, cosim.master.Master.run, cosim.mcaplog.McapLogger.__call__
-real_kpis, real_load_one = cosim.run.compute_kpis, cosim.run.plugins.load_one
+real_assemble, real_run, real_log = cosim.run.runner.assemble, cosim.master.Master.run, cosim.observe.mcaplog.McapLogger.__call__
+real_kpis, real_load_one = cosim.run.runner.compute_kpis, cosim.run.runner.plugins.load_one
 def kpis(*a, **k):
     t = time.perf_counter(); out = real_kpis(*a, **k); parts["kpis"] += time.perf_counter() - t; return out
 def load_one(group, *a, **k):   # the plot function: its import (matplotlib) and its call
@@ -56,16 +56,16 @@ def load_one(group, *a, **k):   # the plot function: its import (matplotlib) and
     def timed(*a, **k):
         t = time.perf_counter(); out = fn(*a, **k); parts["plots"] += time.perf_counter() - t; return out
     return timed
-cosim.run.compute_kpis, cosim.run.plugins.load_one = kpis, load_one
+cosim.run.runner.compute_kpis, cosim.run.runner.plugins.load_one = kpis, load_one
 def assemble(*a, **k):
     t = time.perf_counter(); out = real_assemble(*a, **k); parts["assemble"] += time.perf_counter() - t; return out
 def run(self, *a, **k):
     t = time.perf_counter(); out = real_run(self, *a, **k); parts["loop"] += time.perf_counter() - t; return out
 def log(self, *a, **k):
     t = time.perf_counter(); real_log(self, *a, **k); parts["log"] += time.perf_counter() - t
-cosim.run.assemble, cosim.master.Master.run, cosim.mcaplog.McapLogger.__call__ = assemble, run, log
+cosim.run.runner.assemble, cosim.master.Master.run, cosim.observe.mcaplog.McapLogger.__call__ = assemble, run, log
 t = time.perf_counter()
-cosim.run.run_scenario(sc, sys.argv[1], plots=True)
+cosim.run.runner.run_scenario(sc, sys.argv[1], plots=True)
 total = time.perf_counter() - t
 print(json.dumps({"imports": t_imports - t_start, "scenario": t_scenario - t_imports, "setup": parts["assemble"],
                   "loop": parts["loop"], "log": parts["log"], "kpis": parts["kpis"], "plots": parts["plots"],
@@ -97,7 +97,7 @@ def command_run(out: Path, env: dict[str, str]) -> float:
     """``slungload run --out OUT`` end to end (seconds of wall clock)."""
     t = time.perf_counter()
     subprocess.run(
-        [sys.executable, "-m", "cosim.cli", "run", "--out", str(out)], env=env, capture_output=True, check=True
+        [sys.executable, "-m", "cosim.run.cli", "run", "--out", str(out)], env=env, capture_output=True, check=True
     )
     return time.perf_counter() - t
 
@@ -120,17 +120,17 @@ def _module_at(rev: str, path: str, name: str):
 def log_cost(rev: str | None, rows: int, repeat: int) -> tuple[float, float]:
     """CPU microseconds per logged row of the default system's signals: block channels alone, and
     with the scene channel (best of ``repeat``)."""
-    from cosim.assemble import assemble
-    from cosim.mcaplog import McapLogger as cls
-    from cosim.run import _channels
-    from cosim.scenario import load_scenario
+    from cosim.observe.mcaplog import McapLogger as cls
+    from cosim.run.runner import _channels
+    from cosim.scenario.assemble import assemble
+    from cosim.scenario.load import load_scenario
     from slungload.defaults import DEFAULT_SCENARIO
 
     asm = assemble(load_scenario(DEFAULT_SCENARIO))
     names = asm.master.names
     scene = _channels(asm)
     if rev is not None:  # that revision's logger and scene channel
-        cls = _module_at(rev, "cosim/mcaplog.py", "cosim._mcaplog_before").McapLogger
+        cls = _module_at(rev, "cosim/observe/mcaplog.py", "cosim._mcaplog_before").McapLogger
         old = _module_at(rev, "slungload/scene.py", "slungload._scene_before")
         scene = [old.SceneChannel(names, ch.lengths) for ch in scene]
     record = asm.master.run(n_steps=20 * rows)  # the run's own signals, recorded at the scenario's 50 Hz

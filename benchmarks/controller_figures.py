@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from controllers import build_controller  # noqa: E402
 from controllers.presets import TABLE_I  # noqa: E402
-from cosim.kpi import overshoot  # noqa: E402
+from cosim.observe.kpi import overshoot  # noqa: E402
 from fmus.actuator import alloc_ctypes  # noqa: E402
 from fmus.plant.twin import PlantTwin  # noqa: E402
 from slungload.analysis.prediction import simulate_zoh  # noqa: E402

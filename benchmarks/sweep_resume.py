@@ -50,7 +50,7 @@ def main() -> int:
     cmd = [
         sys.executable,
         "-m",
-        "cosim.cli",
+        "cosim.run.cli",
         "sweep",
         str(path),
         "--out",

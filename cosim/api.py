@@ -22,10 +22,10 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from . import errors
-from .blocks import Block, split_index
-from .master import Event, Master, Result
-from .system import System
+from cosim import errors
+from cosim.blocks import Block, split_index
+from cosim.master import Event, Master, Result
+from cosim.system import System
 
 __all__ = ["interconnect", "simulate", "simulate_scenario"]
 
@@ -132,13 +132,13 @@ def simulate(
 def simulate_scenario(scenario: str | Path | Mapping[str, Any], out_dir: str | Path, **options: Any) -> Any:
     """Run a scenario (a file, or a scenario document as a mapping) into ``out_dir``.
 
-    The same as ``slungload run`` (:func:`cosim.run.run_scenario`, whose keyword ``options``
+    The same as ``slungload run`` (:func:`cosim.run.runner.run_scenario`, whose keyword ``options``
     apply): ``run.mcap``, ``kpis.json``, ``timing.json`` are written; the outcome (record, KPIs,
     expectations) is returned. A mapping is validated as a file would be, its relative paths
     taken from the current folder.
     """
-    from .run import run_scenario
-    from .scenario import parse_scenario
+    from cosim.run.runner import run_scenario
+    from cosim.scenario.load import parse_scenario
 
     if isinstance(scenario, Mapping):
         import yaml

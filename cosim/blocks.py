@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from . import errors
+from cosim import errors
 
 __all__ = [
     "Block",
@@ -197,7 +197,7 @@ class Block:
         ``len(inputs)`` doubles in :attr:`inputs` order, ``out`` receives ``len(outputs)``
         doubles in :attr:`outputs` order, and it returns 0, or a nonzero code that
         :meth:`native_failed` turns into the error. The master's compiled loop
-        (:mod:`cosim.fmu_group`) then calls it with the FMUs around it, without Python; the
+        (:mod:`cosim.fmi.group`) then calls it with the FMUs around it, without Python; the
         block's Python phase must compute the same (ideally by calling the same function).
         """
         return None

@@ -110,7 +110,7 @@ class StepError(CosimError, builtins.RuntimeError):
 
 
 class TapError(CosimError, builtins.IndexError):
-    """A tap of the master (:class:`cosim.taps.Tap`) is unusable: an index out of range or arrays
+    """A tap of the master (:class:`cosim.observe.taps.Tap`) is unusable: an index out of range or arrays
     of the wrong shape (before the run), or it broke its contract during the run (a flush that did
     not reset its count ``n``, or replaced ``buf``/``t`` by arrays of another shape, dtype or layout)."""
 

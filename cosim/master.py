@@ -10,11 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from . import errors, units
-from .blocks import Block, parse_port_ref
-from .fmu_group import native_enabled
-from .system import System, Wire, resolve_ports
-from .taps import Tap, check, feeder, fits_c, overflow
+from cosim import errors
+from cosim.blocks import Block, parse_port_ref
+from cosim.fmi import ports
+from cosim.fmi.group import native_enabled
+from cosim.observe.taps import Tap, check, feeder, fits_c, overflow
+from cosim.system import System, Wire, resolve_ports
 
 __all__ = ["Master", "Event", "Result", "Timing", "SIGNAL_EVERY"]
 
@@ -84,7 +85,7 @@ class Result:
     outputs: list[str] | None = None
     #: Observer blocks that failed and were dropped: ``{"block", "time", "error"}`` each.
     failed_blocks: list[dict[str, object]] = field(default_factory=list)
-    #: The KPIs' input at every macro step (:class:`cosim.kpi.FullRate`), when the run had one.
+    #: The KPIs' input at every macro step (:class:`cosim.observe.kpi.FullRate`), when the run had one.
     full_rate: Any = None
 
     def __post_init__(self) -> None:
@@ -173,14 +174,14 @@ class Master:
         self.events = sorted(events or (), key=lambda e: e.time)
         self.observers = set(observers)
         self.listeners: list[Callable[[float, np.ndarray], None]] = []
-        #: Signals copied at every macro step, handed on in chunks (:mod:`cosim.taps`): the KPIs' input.
+        #: Signals copied at every macro step, handed on in chunks (:mod:`cosim.observe.taps`): the KPIs' input.
         #: Each has ``indices`` (into :attr:`signals`), ``buf`` (``(chunk, len(indices))`` float64),
         #: ``t`` (``(chunk,)``), the fill count ``n`` and ``flush()`` (called when ``n == chunk``, at
         #: the end and on failure; it resets ``n`` to 0 and may take fresh ``buf`` and ``t`` of the
         #: same shape, dtype and layout, re-read after every flush); the compiled multi-step loop
-        #: fills the same buffers. Checked when a run starts (:func:`cosim.taps.check`).
+        #: fills the same buffers. Checked when a run starts (:func:`cosim.observe.taps.check`).
         self.taps: list[Tap] = []
-        #: Call runs of FMI 2.0 / 3.0 CS blocks through the compiled loop (:mod:`cosim.fmu_group`) when it builds.
+        #: Call runs of FMI 2.0 / 3.0 CS blocks through the compiled loop (:mod:`cosim.fmi.group`) when it builds.
         self.native = native_enabled()
         #: The block names of each run the last run called natively.
         self.native_groups: list[list[str]] = []
@@ -208,8 +209,8 @@ class Master:
                 )
             self.ratio[name] = max(r, 1)
         try:
-            #: The set-up log: unit conversions of mappings and connections (cosim.units).
-            self.setup_log: list[str] = units.convert_connections(sysm, wires)
+            #: The set-up log: unit conversions of mappings and connections (cosim.fmi.units).
+            self.setup_log: list[str] = ports.convert_connections(sysm, wires)
         except errors.ConnectionError as exc:
             self.setup_log = []
             problems.extend(exc.problems)
@@ -681,11 +682,11 @@ class Master:
         exchanges: list[Any],
         advances: list[Any],
     ) -> list[Any]:
-        """Runs of consecutive blocks that :mod:`cosim.fmu_group` can call, each led by a block
+        """Runs of consecutive blocks that :mod:`cosim.fmi.group` can call, each led by a block
         that is not an observer (an observer that fails leaves its run, the run goes on): FMU
         blocks and native blocks (whose exchanges the run calls at its lead, so no block of a run
         with native exchanges has an exchange in Python)."""
-        from .fmu_group import FmuGroup, library
+        from cosim.fmi.group import FmuGroup, library
 
         lib = library()
         if lib is None:
@@ -762,7 +763,7 @@ class Master:
         observer: list[bool],
         record: _Record,
     ) -> Any:
-        """The multi-step C call (:class:`cosim.fmu_group.StepRun`) when one compiled run is the
+        """The multi-step C call (:class:`cosim.fmi.group.StepRun`) when one compiled run is the
         whole system and nothing of it is left to Python; else None."""
         if not (self.native and self.native_steps) or not blocks or group_of[0] is None:
             return None
@@ -773,7 +774,7 @@ class Master:
             return None
         if any(g is not None and g is not grp for g in exch_group):
             return None
-        from .fmu_group import StepRun
+        from cosim.fmi.group import StepRun
 
         if not all(fits_c(tap) for tap in self.taps):  # the taps' shapes are checked when the run starts
             return None

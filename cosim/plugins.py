@@ -7,9 +7,9 @@ here, so nothing needs a set-up call before a run:
 =====================  ================================================================
 group                  each entry
 =====================  ================================================================
-``slungload.controllers``  a controller factory (:class:`cosim.registry.ControllerFactory`)
-``slungload.kpis``     a KPI set ``fn(result) -> dict | None`` (:mod:`cosim.kpi`)
-``slungload.blocks``   a signal block factory ``fn(name, step, options) -> Block`` (:mod:`cosim.signals`)
+``slungload.controllers``  a controller factory (:class:`cosim.scenario.registry.ControllerFactory`)
+``slungload.kpis``     a KPI set ``fn(result) -> dict | None`` (:mod:`cosim.observe.kpi`)
+``slungload.blocks``   a signal block factory ``fn(name, step, options) -> Block`` (:mod:`cosim.scenario.signals`)
 ``slungload.system``   ``default``: the default system (:class:`DefaultSystem`)
 ``slungload.channels`` ``fn(assembly) -> [channel]``: derived MCAP channels (a 3-D scene)
 ``slungload.plots``    ``run``: ``fn(result, fh, title, metadata=...)`` for ``slungload run --plots``
@@ -29,7 +29,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Protocol
 
-from . import errors
+from cosim import errors
 
 __all__ = [
     "GROUPS",
@@ -106,7 +106,7 @@ class DefaultSystem(Protocol):
     #: (``None``: there is none).
     DEFAULT_SCENARIO: Path | None
     #: Optional: top-level scenario sections the application owns, ``{key: JSON schema}``
-    #: (:func:`cosim.scenario_schema.scenario_schema` adds them to the core keys).
+    #: (:func:`cosim.scenario.schema.scenario_schema` adds them to the core keys).
     SCENARIO_SECTIONS: Mapping[str, Mapping[str, Any]]
 
     #: ``project_fmu(name, build_dir=None) -> Path``: the path of FMU ``name`` (``project:NAME``

@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from . import errors
-from .blocks import Block, parse_port_ref, split_index
+from cosim import errors
+from cosim.blocks import Block, parse_port_ref, split_index
 
 __all__ = ["System", "Wire", "resolve_ports"]
 

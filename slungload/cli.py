@@ -3,7 +3,7 @@
 ``build`` makes our FMUs, ``report`` runs the studies beside the paper, ``analyze`` is the
 linear analysis of our plant, ``export-controller`` a scenario's law as a controller FMU.
 
-Declared to the engine's command line (:mod:`cosim.cli`) under the entry-point group
+Declared to the engine's command line (:mod:`cosim.run.cli`) under the entry-point group
 ``slungload.commands``: each ``add_*`` function adds one subcommand to the parser.
 """
 
@@ -26,7 +26,7 @@ def _cmd_build(args) -> int:
 
 def _cmd_report(args) -> int:
     from cosim import errors
-    from cosim.outputs import check_out_dir
+    from cosim.run.outputs import check_out_dir
     from slungload.report import write_report
 
     try:

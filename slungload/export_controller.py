@@ -70,7 +70,7 @@ def export_controller(scenario, out, fmi: int = 2, build_dir: Path | None = None
     """
     from fmpy.validation import validate_fmu
 
-    from cosim.scenario import Scenario, load_scenario
+    from cosim.scenario.load import Scenario, load_scenario
     from fmus import build
     from fmus.controller.contract import controller_contract
 

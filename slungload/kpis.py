@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.kpi import envelope_rate, equilibrium, overshoot, peak_abs, response_time, worst_class
+from cosim.observe.kpi import envelope_rate, equilibrium, overshoot, peak_abs, response_time, worst_class
 from fmus.plant.contract import N_Q
 
 __all__ = ["PLANT_CONTRACT", "plant_kpis", "plant_signals"]
@@ -20,7 +20,7 @@ __all__ = ["PLANT_CONTRACT", "plant_kpis", "plant_signals"]
 PLANT_CONTRACT = ("plant.q", N_Q)
 
 
-#: What :func:`plant_kpis` reads, at every macro step (``cosim.kpi.FullRate``).
+#: What :func:`plant_kpis` reads, at every macro step (``cosim.observe.kpi.FullRate``).
 _SIGNALS = ("plant.q", "actuator.E_metric", "actuator.F_motor", "actuator.saturated")
 
 
@@ -44,7 +44,7 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
     """KPIs of the slung-load system, or ``None`` when the system lacks our plant's ``q[1..7]``.
 
     Every joint's error is taken about the run's own equilibrium ``q_i,eq``
-    (:func:`cosim.kpi.equilibrium`: from the last three extrema, or the final value), so a
+    (:func:`cosim.observe.kpi.equilibrium`: from the last three extrema, or the final value), so a
     non-zero reference (Fig 7) or a wind (Figs 9, 11) is no special case.
 
     - ``equilibrium_rad.qi``: that ``q_i,eq``.
@@ -54,7 +54,7 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
       ``|q_i - q_i,eq|`` after it first changes sign (the largest when it starts at zero).
     - ``max_abs_rad.qi``: the largest ``|q_i|`` over the run, initial value included.
     - ``stability``: ``stable``, ``marginal``, ``unstable`` or ``undecided``, the worst over the
-      joints of :func:`cosim.kpi.envelope_rate` (the fitted exponential rate of the error's
+      joints of :func:`cosim.observe.kpi.envelope_rate` (the fitted exponential rate of the error's
       envelope over the second half of the run); ``undecided`` when the run did not complete.
       ``stability_fit`` holds each joint's fit (``joints``) and the rate of the slowest mode:
       ``rate_1_s``, ``stderr_1_s`` of the ``joint`` that measures it best among those of that
@@ -117,4 +117,4 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
     return out
 
 
-plant_kpis.signals = plant_signals  # type: ignore[attr-defined]  # the KPI set's declared signals (cosim.kpi)
+plant_kpis.signals = plant_signals  # type: ignore[attr-defined]  # the KPI set's declared signals (cosim.observe.kpi)

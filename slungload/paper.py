@@ -21,8 +21,8 @@ from typing import Any
 import yaml
 
 from cosim import errors
-from cosim.scenario import Scenario, key_lines, validate_document
-from cosim.scenario_schema import object_schema
+from cosim.scenario.load import Scenario, key_lines, validate_document
+from cosim.scenario.schema import object_schema
 
 __all__ = [
     "PAPER_SCHEMA",
@@ -42,7 +42,8 @@ __all__ = [
 LINEAR = ("max_real", "frequency", "fastest", "max_z", "min_stable_gain")
 #: Quantities of a run computed by the report (:mod:`slungload.report`).
 MEASURES = ("initial_command", "clamped_fraction", "energy_first_second")
-#: Statistics of a recorded signal: :func:`cosim.expect.statistic`'s, and ``share_true`` (share of samples above 0.5).
+#: Statistics of a recorded signal: :func:`cosim.scenario.expect.statistic`'s, and ``share_true``
+#: (share of samples above 0.5).
 STATS = ("abs_max", "max", "min", "range", "final", "abs_final", "mean", "rms", "share_true")
 #: The manifest of the paper's studies.
 MANIFEST = Path(__file__).with_name("paper_studies.yaml")
@@ -260,7 +261,7 @@ def paper_problems(scenario: Scenario) -> list[str]:
 
     Examples
     --------
-    >>> from cosim.scenario import parse_scenario
+    >>> from cosim.scenario.load import parse_scenario
     >>> sc = parse_scenario("name: s\\nsimulation: {duration: 1}\\npaper:\\n  figure: Fig 9\\n  source: V.E\\n"
     ...                     "  finding: 'ours {peak}'\\n", "s.yaml")
     >>> paper_problems(sc)

@@ -21,10 +21,10 @@ from typing import Any, Callable
 import numpy as np
 
 from cosim import errors
-from cosim.expect import statistic
-from cosim.outputs import write_json
-from cosim.run import RunOutcome, run_scenario
-from cosim.scenario import Scenario, load_scenario
+from cosim.run.outputs import write_json
+from cosim.run.runner import RunOutcome, run_scenario
+from cosim.scenario.expect import statistic
+from cosim.scenario.load import Scenario, load_scenario
 
 from .paper import MANIFEST, Figure, Manifest, load_manifest, paper_problems
 
@@ -615,7 +615,7 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
 
 def _initial_band_time(st: Study, joint: str) -> float | None:
     """Response time of ``joint`` with the band at 1 % of its initial error (not its largest)."""
-    from cosim.kpi import response_time
+    from cosim.observe.kpi import response_time
 
     r = st.outcome.result if st.outcome is not None else None
     eq = _get(st.kpis, f"equilibrium_rad.{joint}")

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.outputs import json_safe
+from cosim.run.outputs import json_safe
 
 __all__ = [
     "SCENE_TOPIC",
@@ -176,7 +176,7 @@ def _message(v: Any) -> dict[str, Any]:
 
 
 class SceneChannel:
-    """Extra MCAP channel for :class:`~cosim.mcaplog.McapLogger`: the scene from ``plant.q``.
+    """Extra MCAP channel for :class:`~cosim.observe.mcaplog.McapLogger`: the scene from ``plant.q``.
 
     Parameters
     ----------
@@ -211,7 +211,7 @@ class SceneChannel:
     def message(self, t: float, signals: np.ndarray) -> bytes:
         """The scene at ``t`` as JSON: :func:`scene_update`'s message, its positions and quaternion to
         :data:`SCENE_DIGITS` significant digits (the exact state is logged on ``/plant``); a number
-        that is not finite is ``null`` (:func:`cosim.outputs.json_safe`)."""
+        that is not finite is ``null`` (:func:`cosim.run.outputs.json_safe`)."""
         v = _values(t, signals[self.slots].tolist(), self.lengths)
         if not all(map(math.isfinite, v[2:])):  # the project's JSON rule: not finite is null (strict JSON)
             return json.dumps(json_safe(_message(v)), allow_nan=False).encode()

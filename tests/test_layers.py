@@ -105,3 +105,71 @@ def test_relative_imports_are_resolved(tmp_path):
         "cosim.sub",
         "cosim.sub.x",
     ]
+
+
+#: The packages whose modules must import each other without a circle.
+PACKAGES = ("cosim", "slungload", "controllers", "fmus")
+
+
+def import_graph(root: Path, packages: tuple[str, ...] = PACKAGES) -> dict[str, set[str]]:
+    """Module -> the modules of ``packages`` it imports, at any level (``from p import m`` names
+    ``p`` and, when ``m`` is a module, ``p.m``)."""
+    paths = {_module_name(p, root): p for pkg in packages for p in (root / pkg).rglob("*.py")}
+    graph: dict[str, set[str]] = {}
+    for name, path in paths.items():
+        targets = {mod for _, mod in imported_modules(path, root)}
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                targets.update(f"{node.module}.{a.name}" for a in node.names)
+        graph[name] = {t for t in targets if t in paths and t != name}
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of ``graph``: its strongly connected components of more than one module
+    (Tarjan), each sorted, the list sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(found)
+
+
+def test_no_module_imports_itself_through_others():
+    assert circles(import_graph(ROOT)) == []
+
+
+def test_a_planted_circle_is_found(tmp_path):
+    """An engine module that everything imports (errors) importing the master, inside a function,
+    closes a circle through both."""
+    shutil.copytree(ROOT / ENGINE, tmp_path / ENGINE, ignore=shutil.ignore_patterns("__pycache__"))
+    target = tmp_path / ENGINE / "errors.py"
+    target.write_text(target.read_text() + "\n\ndef _planted():\n    from cosim.master import Master\n")
+    found = circles(import_graph(tmp_path, ("cosim",)))
+    assert len(found) == 1 and {"cosim.errors", "cosim.master", "cosim.blocks"} <= set(found[0])

@@ -15,8 +15,9 @@ from typing import Any
 
 import pandas as pd
 
-from .. import errors
-from ..outputs import write_json
+from cosim import errors
+from cosim.run.outputs import write_json
+
 from .execute import DaskPool, LocalPool, default_workers
 from .journal import Journal
 from .results import results_table, stability, write_plots, write_summary, write_tables
@@ -48,7 +49,7 @@ def _representatives(sw: Sweep, cases: list[Case]) -> list[Case]:
 
 def _ranges(sw: Sweep, asm: Any) -> list[str]:
     """Numeric axis values of FMU parameters against the variables' declared min and max."""
-    from ..system import resolve_ports
+    from cosim.system import resolve_ports
 
     problems = []
     for a in sw.axes():
@@ -85,8 +86,8 @@ def check_systems(sw: Sweep, build_dir: Path | None = None, allow_code: bool = F
     so a value an FMU refuses is reported before anything runs. Code a scenario names
     (``controller.name: module:factory``) is imported only with ``allow_code``.
     """
-    from ..assemble import assemble
-    from ..scenario import Scenario
+    from cosim.scenario.assemble import assemble
+    from cosim.scenario.load import Scenario
 
     b = sw.bisect
     cases = (
@@ -403,7 +404,7 @@ def _bisect(
         res = verdict or f"largest stable {lo[g]:.6g}, first unstable {hi[g]:.6g}"
         linear = None
         if b.get("linear"):
-            from .. import plugins
+            from cosim import plugins
 
             linear_limit = plugins.load_one("slungload.limits", "linear")
             if linear_limit is None:

@@ -15,7 +15,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
-from .. import errors
+from cosim import errors
 
 __all__ = ["DaskPool", "LocalPool", "crash_record", "default_workers", "prepare_worker", "run_case"]
 
@@ -32,7 +32,7 @@ def prepare_worker(build_dir: str | None = None) -> None:
     """
     if _PREPARED.get("done"):
         return
-    from .. import plugins
+    from cosim import plugins
 
     defaults = plugins.default_system()
     found = defaults.project_fmu
@@ -66,8 +66,8 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     this run's logs. ``state`` (a shared array) receives the run's progress for crash reports.
     """
     prepare_worker(task.get("build_dir"))
-    from ..run import run_scenario
-    from ..scenario import Scenario
+    from cosim.run.runner import run_scenario
+    from cosim.scenario.load import Scenario
 
     sc = Scenario(data=task["scenario"], path=Path(task["path"]) if task.get("path") else None)
     progress = None
@@ -190,7 +190,7 @@ class LocalPool:
         method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
         self._ctx = mp.get_context(method)
         if method == "forkserver":
-            self._ctx.set_forkserver_preload(["cosim.sweep.execute", "cosim.run"])
+            self._ctx.set_forkserver_preload(["cosim.sweep.execute", "cosim.run.runner"])
         self._build_dir = build_dir
         self.workers = max(1, int(workers))
         self._pool: list[_Worker] = [_Worker(self._ctx, build_dir) for _ in range(self.workers)]

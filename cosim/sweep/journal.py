@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ..outputs import json_line
+from cosim.run.outputs import json_line
 
 __all__ = ["Journal"]
 

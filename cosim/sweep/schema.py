@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..scenario_schema import object_schema
+from cosim.scenario.schema import object_schema
 
 __all__ = ["SWEEP_SCHEMA"]
 

@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .. import errors
-from ..scenario import Scenario, _line_map, load_scenario, read_text_file, validate_document
-from ..scenario_schema import scenario_schema
+from cosim import errors
+from cosim.scenario.load import Scenario, _line_map, load_scenario, read_text_file, validate_document
+from cosim.scenario.schema import scenario_schema
+
 from .schema import SWEEP_SCHEMA
 
 __all__ = [
@@ -336,7 +337,7 @@ def is_sweep_file(path: str | Path) -> bool:
 
 def _base(spec: str, folder: Path, where: str) -> Scenario:
     if spec == "default":
-        from ..plugins import default_scenario
+        from cosim.plugins import default_scenario
 
         return load_scenario(default_scenario())
     p = Path(spec)

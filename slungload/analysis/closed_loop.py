@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .equilibrium import set_integral
 from .names import N_Q, STATE_NAMES, WRENCH
 
 __all__ = [
@@ -47,22 +48,6 @@ __all__ = [
 #: States of a controller's slow integral action (eq 36).
 Z_NAMES = ("z[1]", "z[2]", "z[3]")
 _S = slice(0, 3)
-
-
-def set_integral(ctrl, z, t: float = 0.0) -> None:
-    """Put a stateful law's integrator at ``z`` through its public interface (see module doc)."""
-    z = np.asarray(z, dtype=float)
-    ctrl.reset()
-    q = np.asarray(ctrl.reference, dtype=float).copy()
-    q[_S] -= z
-    ctrl.step(t, q, np.zeros(N_Q), 1.0)
-    got = ctrl.integral
-    if not np.allclose(got, z, rtol=1e-12, atol=1e-15):
-        raise TypeError(
-            f"{type(ctrl).__name__}: one step of dt = 1 from q_s = q_d,s - z did not "
-            f"set the integral to z = {z.tolist()} (got {got.tolist()}); the law "
-            "does not integrate q_d,s - q_s as eq 36"
-        )
 
 
 def _richardson(f, x0, h):

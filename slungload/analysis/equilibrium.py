@@ -18,9 +18,32 @@ import numpy as np
 
 from .names import ALL_INPUTS, N_Q, WRENCH
 
-__all__ = ["OperatingPoint", "find_equilibrium", "closed_loop_equilibrium", "holding_inputs", "static_residual"]
+__all__ = [
+    "OperatingPoint",
+    "set_integral",
+    "find_equilibrium",
+    "closed_loop_equilibrium",
+    "holding_inputs",
+    "static_residual",
+]
 
 _Z3 = (0.0, 0.0, 0.0)
+
+
+def set_integral(ctrl, z, t: float = 0.0) -> None:
+    """Put a stateful law's integrator at ``z`` through its public interface (:mod:`.closed_loop`)."""
+    z = np.asarray(z, dtype=float)
+    ctrl.reset()
+    q = np.asarray(ctrl.reference, dtype=float).copy()
+    q[:3] -= z  # the slow joints q_s = q[0:3]
+    ctrl.step(t, q, np.zeros(N_Q), 1.0)
+    got = ctrl.integral
+    if not np.allclose(got, z, rtol=1e-12, atol=1e-15):
+        raise TypeError(
+            f"{type(ctrl).__name__}: one step of dt = 1 from q_s = q_d,s - z did not "
+            f"set the integral to z = {z.tolist()} (got {got.tolist()}); the law "
+            "does not integrate q_d,s - q_s as eq 36"
+        )
 
 
 def _v3(x) -> np.ndarray:
@@ -189,8 +212,6 @@ def closed_loop_equilibrium(
     (OperatingPoint, numpy.ndarray or None)
         The plant's operating point (``u`` the law's wrench there) and ``z`` (None if stateless).
     """
-    from .closed_loop import set_integral
-
     ins = dict(F_wind_platform=_v3(F_wind_platform), F_wind_load=_v3(F_wind_load), a_suspension=_v3(a_suspension))
     z0 = np.zeros(N_Q)
     stateful = bool(getattr(ctrl, "stateful", False))

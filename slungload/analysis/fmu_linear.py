@@ -94,7 +94,7 @@ class _Runner:
     ):
         from fmpy.fmi2 import FMU2Slave
 
-        from cosim.fmu_file import extract_fmu, inspect_fmu
+        from cosim.fmi.file import extract_fmu, inspect_fmu
 
         info = inspect_fmu(path)
         md = info.description
@@ -273,7 +273,7 @@ def fmu_linearization(
     n, m = len(states), len(inputs)
     dxs = np.broadcast_to(np.asarray(dx, dtype=float), (n,))
     dus = np.broadcast_to(np.asarray(du, dtype=float), (m,))
-    from cosim.fmu_file import inspect_fmu
+    from cosim.fmi.file import inspect_fmu
 
     names = {v.name for v in inspect_fmu(path).description.modelVariables}
     held = [k for k in all_in if k in names and k not in inputs]

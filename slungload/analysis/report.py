@@ -1,6 +1,6 @@
 """The whole linear analysis of a scenario as one JSON-ready report (``slungload analyze``).
 
-:func:`analyze` takes a scenario (file, :class:`~cosim.scenario.Scenario`, or ``None`` for the
+:func:`analyze` takes a scenario (file, :class:`~cosim.scenario.load.Scenario`, or ``None`` for the
 built-in default of ``slungload run``: scenario 2 of the paper with the composite controller and
 the V.B gains) and returns the report, a dict with
 
@@ -117,7 +117,7 @@ def controller_from_config(cfg: Mapping | None, step: float = 1e-3):
     ScenarioError
         Unknown controller, refused gains, or a block without a law to linearize.
     """
-    from cosim.registry import make_controller
+    from cosim.scenario.registry import make_controller
 
     cfg = dict(cfg or {})
     name = cfg.get("name", "none")
@@ -224,7 +224,7 @@ def analyze(
     grids : mapping, optional
         Override entries of :data:`GRIDS`.
     """
-    from cosim.scenario import Scenario, load_scenario
+    from cosim.scenario.load import Scenario, load_scenario
     from fmus.plant.twin import PlantTwin
 
     if scenario is None:
@@ -355,10 +355,10 @@ def analyze(
 
 
 def write_analysis(analysis: Analysis, out_dir, *, plots: bool = True) -> list[Path]:
-    """Write ``analysis.json`` (canonical JSON, :func:`cosim.outputs.write_json`: a number that is
+    """Write ``analysis.json`` (canonical JSON, :func:`cosim.run.outputs.write_json`: a number that is
     not finite, such as the gain margin of a loop the gain cannot destabilize, is ``null``) and
     the figures into ``out_dir``; returns the files written."""
-    from cosim.outputs import write_json
+    from cosim.run.outputs import write_json
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,7 @@
 Not a test module, and no simulator: the runs are :func:`slungload.analysis.prediction.simulate_zoh`
 (the plant twin, RK4, the law in ZOH) with one of these actuators between law and plant, the
 eigenvalues those of :func:`slungload.analysis.close_loop` (the exact linearization and the law
-linearized through its interface), the settling time :func:`cosim.kpi.response_time`.
+linearized through its interface), the settling time :func:`cosim.observe.kpi.response_time`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.actuation import MOTOR_FORCE_MAX
-from cosim.kpi import response_time
+from cosim.observe.kpi import response_time
 from fmus.actuator.contract import POLY_PAPER
 from slungload.analysis import close_loop, exact_linearization, linearize_controller
 from slungload.analysis.closed_loop import closed_loop_eigenvalues

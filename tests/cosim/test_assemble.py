@@ -1,4 +1,4 @@
-"""Tests of cosim.assemble: scenario sections turned into blocks, sources, events, and their errors."""
+"""Tests of cosim.scenario.assemble: scenario sections turned into blocks, sources, events, and their errors."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from cosim import errors
-from cosim.assemble import assemble, profile_function, resolve_fmu_path
 from cosim.master import Master
-from cosim.scenario import parse_scenario
+from cosim.scenario.assemble import assemble, profile_function, resolve_fmu_path
+from cosim.scenario.load import parse_scenario
 
 BASE = "name: t\nsimulation: {duration: 0.1, step: 0.001}\n"
 

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import pytest
 
-from cosim import cli
 from cosim.blocks import FunctionBlock
-from cosim.mcaplog import STATUS_TOPIC, read_mcap, read_status
-from cosim.outputs import LOCK_NAME, RunFolder
-from cosim.registry import register_controller
+from cosim.observe.mcaplog import STATUS_TOPIC, read_mcap, read_status
+from cosim.run import cli
+from cosim.run.outputs import LOCK_NAME, RunFolder
+from cosim.scenario.registry import register_controller
 from slungload import defaults
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -238,10 +238,10 @@ NEW_CASES = [
     Case(
         "duration-1e9",
         ERROR,
-        "above the limit of 1 GiB (cosim.assemble.MAX_RECORD_BYTES)",
+        "above the limit of 1 GiB (cosim.scenario.assemble.MAX_RECORD_BYTES)",
         scenario="name: t\nsimulation: {duration: 1.0e9}\ncontroller: {name: none}\n",
     ),
-    Case("alias-bomb", ERROR, "cosim.scenario.MAX_YAML_NODES", setup=_alias_bomb),
+    Case("alias-bomb", ERROR, "cosim.scenario.load.MAX_YAML_NODES", setup=_alias_bomb),
     Case("50-MB-scenario", ERROR, "above the limit of 262144 bytes", setup=_big_file),
     Case(
         "overflow-in-the-nan-check",

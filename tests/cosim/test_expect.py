@@ -1,4 +1,4 @@
-"""Tests of cosim.expect: statistics, exact and bounded comparisons, comparisons with another run."""
+"""Tests of cosim.scenario.expect: statistics, exact and bounded comparisons, comparisons with another run."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from cosim import errors
-from cosim.expect import evaluate, statistic
 from cosim.master import Result
-from cosim.run import run_scenario
+from cosim.run.runner import run_scenario
+from cosim.scenario.expect import evaluate, statistic
 
 
 def _result(values):

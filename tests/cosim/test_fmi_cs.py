@@ -8,14 +8,15 @@ import fmpy
 import numpy as np
 import pytest
 
-from cosim import cli, errors
-from cosim.fmi3_cs import Fmi3CsAdapter
-from cosim.fmu_adapter import recent_log
-from cosim.fmu_block import FmuBlock
-from cosim.fmu_file import Requirement, element_names, variable_shape
+from cosim import errors
+from cosim.fmi.adapter import recent_log
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.file import Requirement, element_names, variable_shape
+from cosim.fmi.fmi3_cs import Fmi3CsAdapter
 from cosim.master import Master
-from cosim.mcaplog import STATUS_TOPIC, read_mcap
-from cosim.run import validate_scenarios
+from cosim.observe.mcaplog import STATUS_TOPIC, read_mcap
+from cosim.run import cli
+from cosim.run.runner import validate_scenarios
 from cosim.system import System
 
 from .strict_fmus import CASES, RESOURCE_Y

@@ -1,4 +1,4 @@
-"""Tests of cosim.fmu_block: the tiny FMU stepped through the batched fmpy calls."""
+"""Tests of cosim.fmi.block: the tiny FMU stepped through the batched fmpy calls."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 
 from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.fmu_block import FmuBlock
-from cosim.fmu_file import Requirement
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.file import Requirement
 from cosim.master import Event, Master
 from cosim.system import System
 

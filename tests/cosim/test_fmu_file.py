@@ -1,4 +1,4 @@
-"""Tests of cosim.fmu_file: the catalogue of broken FMUs and the interface checks on load."""
+"""Tests of cosim.fmi.file: the catalogue of broken FMUs and the interface checks on load."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import fmpy
 import pytest
 
 from cosim import errors
-from cosim.fmu_block import FmuBlock
-from cosim.fmu_file import Requirement, check_fmu, extract_fmu, format_info, inspect_fmu, parse_mapping
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.file import Requirement, check_fmu, extract_fmu, format_info, inspect_fmu, parse_mapping
 
 
 def test_missing_file(tmp_path):

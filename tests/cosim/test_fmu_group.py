@@ -1,4 +1,4 @@
-"""Tests of cosim.fmu_group: runs of FMI 2.0 and 3.0 CS blocks read and stepped by one C call per phase,
+"""Tests of cosim.fmi.group: runs of FMI 2.0 and 3.0 CS blocks read and stepped by one C call per phase,
 against the master's Python path (``Master.native = False``), bit for bit and failure for failure."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import pytest
 
 from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.fmu_block import FmuBlock
-from cosim.fmu_group import library
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.group import library
 from cosim.master import Master
 from cosim.system import System
 
@@ -95,7 +95,7 @@ def test_a_termination_request_lets_the_rest_of_the_run_step(strict_fmus, tiny_f
 
 
 def test_without_the_library_every_block_is_called_from_python(tiny_fmu, monkeypatch):
-    from cosim import fmu_group
+    from cosim.fmi import group as fmu_group
 
     monkeypatch.setattr(fmu_group, "library", lambda: None)
     m, r, exc = _run(tiny_fmu, True)
@@ -113,7 +113,8 @@ def test_the_environment_switches_the_compiled_loop_off(tiny_fmu, monkeypatch):
 
 def test_a_gcc_failure_leaves_the_python_path(tmp_path, monkeypatch):
     """A compiler that fails (here: a source that does not compile) gives no library, one warning."""
-    from cosim import fmu_group, native
+    from cosim.fmi import group as fmu_group
+    from cosim.fmi import native
 
     (tmp_path / "fmu_group.c").write_text("this is not C\n")
     monkeypatch.setattr(native, "_HERE", tmp_path)

@@ -13,8 +13,8 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = textwrap.dedent("""
     import gc, sys
     import fmpy
-    from cosim.fmu_adapter import _LOG
-    from cosim.fmu_block import FmuBlock
+    from cosim.fmi.adapter import _LOG
+    from cosim.fmi.block import FmuBlock
 
     path = sys.argv[1]
     block = FmuBlock("plant", path, 1e-3)

@@ -12,8 +12,8 @@ import pytest
 
 from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.fmu_block import FmuBlock
-from cosim.fmu_me import solver_options
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.me import solver_options
 from cosim.master import Master
 from cosim.system import System
 from tests.cosim.me_fmus import compile_me, pack_me_fmu
@@ -363,7 +363,7 @@ def test_cvode_failing_part_way_frees_what_it_allocated(monkeypatch) -> None:
     import gc
     import sys
 
-    from cosim.fmu_me import Cvode, SolverOptions
+    from cosim.fmi.me import Cvode, SolverOptions
 
     unraisable: list = []
     monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
@@ -656,7 +656,7 @@ def test_vendor_me_trolley_closes_an_anti_sway_loop(me_fmu, tmp_path: Path, plan
     """A scenario: an ME-only trolley FMU (v_cmd -> a, direct feedthrough) moves the plant's
     suspension point; the trolley's velocity command is -2 s * the swing rate qd[2]. Closed, the
     loop damps the 0.2 rad swing to below 0.02 rad within 8 s; open (gain 0) it keeps swinging."""
-    from cosim.run import run_scenario
+    from cosim.run.runner import run_scenario
 
     fmu = me_fmu("Trolley", version)
     swing = {}

@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import cli
-from cosim.kpi import compute_kpis
-from cosim.mcaplog import read_mcap, read_status, result_from_log
-from cosim.outputs import PARTIAL_MCAP
+from cosim.observe.kpi import compute_kpis
+from cosim.observe.mcaplog import read_mcap, read_status, result_from_log
+from cosim.run import cli
+from cosim.run.outputs import PARTIAL_MCAP
 
 ROOT = Path(__file__).resolve().parents[2]
 TRIALS = 20  # per signal, as issue 11 asks (20 SIGTERM, 20 SIGKILL)
@@ -46,9 +46,9 @@ logging: {{rate: 50}}
 """
 PROBE = f"""\
 import os, sys
-from cosim import cli
+from cosim.run import cli
 from cosim.blocks import FunctionBlock
-from cosim.registry import register_controller
+from cosim.scenario.registry import register_controller
 
 def probe(name, step, gains, nominal):
     nxt = [0.0]
@@ -206,8 +206,8 @@ def test_a_second_run_into_a_busy_folder_is_refused(scenario, tmp_path, capsys):
 
 def _partial_log(folder: Path, n: int, flush_every_s: float) -> bytes:
     """The bytes a killed run leaves: ``n`` instants at 100 Hz logged, the writer never finished."""
-    from cosim.mcaplog import McapLogger
-    from cosim.outputs import RunFolder
+    from cosim.observe.mcaplog import McapLogger
+    from cosim.run.outputs import RunFolder
 
     rf = RunFolder(folder, "abc").open()
     log = McapLogger(

@@ -1,4 +1,4 @@
-"""Tests of cosim.kpi: the envelope rate and its classes, the equilibrium, the generic statistics,
+"""Tests of cosim.observe.kpi: the envelope rate and its classes, the equilibrium, the generic statistics,
 and the crane KPIs' stability checked against the closed-loop eigenvalues."""
 
 from __future__ import annotations
@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim.kpi import (
+from cosim.master import Result
+from cosim.observe.kpi import (
     compute_kpis,
     envelope_rate,
     equilibrium,
@@ -17,8 +18,7 @@ from cosim.kpi import (
     signal_statistics,
     worst_class,
 )
-from cosim.master import Result
-from cosim.run import run_scenario
+from cosim.run.runner import run_scenario
 
 T50 = np.linspace(0.0, 20.0, 1001)  # 20 s at 50 Hz, as the studies log
 

@@ -1,4 +1,4 @@
-"""KPIs at every macro step (cosim.taps, cosim.kpi.FullRateRecorder): independent of the logging
+"""KPIs at every macro step (cosim.observe.taps, cosim.observe.kpi.FullRateRecorder): independent of the logging
 rate, equal to today's functions on a record of every step, streamed and spilled with bounded memory."""
 
 from __future__ import annotations
@@ -9,16 +9,17 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from cosim import errors, kpi
+from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.kpi import FullRateRecorder, RunningStatistics, compute_kpis, signal_statistics
 from cosim.master import Master, Result
-from cosim.mcaplog import result_from_log
-from cosim.run import run_scenario
-from cosim.scenario import load_scenario
-from cosim.signals import register_block_type
+from cosim.observe import kpi
+from cosim.observe.kpi import FullRateRecorder, RunningStatistics, compute_kpis, signal_statistics
+from cosim.observe.mcaplog import result_from_log
+from cosim.observe.taps import Tap
+from cosim.run.runner import run_scenario
+from cosim.scenario.load import load_scenario
+from cosim.scenario.signals import register_block_type
 from cosim.system import System
-from cosim.taps import Tap
 
 STATE = "[0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]"
 
@@ -178,7 +179,7 @@ def test_generic_statistics_do_not_depend_on_the_logging_rate(tmp_path, tiny_fmu
 
 def test_a_signal_expectation_needs_a_record(tmp_path, fmus):
     p = _crane(tmp_path, "nolog", 0, extra="expect:\n  - {signal: 'plant.q[1]', lt: 1.0}\n")
-    from cosim.assemble import assemble
+    from cosim.scenario.assemble import assemble
 
     with pytest.raises(errors.ScenarioError) as info:
         assemble(load_scenario(p))

@@ -261,8 +261,8 @@ def test_the_default_system_runs_as_the_plain_block_loop_bit_for_bit(fmus, remov
     into the input buffers) change no bit of the default system's record (3 FMUs + the law)."""
     from importlib import resources
 
-    from cosim.assemble import assemble
-    from cosim.scenario import parse_scenario
+    from cosim.scenario.assemble import assemble
+    from cosim.scenario.load import parse_scenario
 
     text = (
         (resources.files("slungload") / "default_scenario.yaml")

@@ -1,4 +1,4 @@
-"""Tests of cosim.mcaplog's encoding: block channels as ROS 1 rows, read back by ours and by mcap-ros1-support."""
+"""Tests of cosim.observe.mcaplog's encoding: block channels as ROS 1 rows, read back by ours and by mcap-ros1-support."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ from mcap.reader import make_reader
 
 from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.kpi import FullRateRecorder, compute_kpis
 from cosim.master import Master
-from cosim.mcaplog import McapLogger, decode_message, read_mcap, read_status, recover_mcap, result_from_log
+from cosim.observe.kpi import FullRateRecorder, compute_kpis
+from cosim.observe.mcaplog import McapLogger, decode_message, read_mcap, read_status, recover_mcap, result_from_log
 from cosim.system import System
 
 NAMES = ["plant.q[1]", "plant.q[2]", "plant.q[3]", "plant.m_load", "ctrl.F_x", "odd.der(x)", "odd.y"]
@@ -173,7 +173,7 @@ class _Ending(FunctionBlock):
 
 
 def test_the_log_recomputes_the_kpis_of_a_terminated_run(tmp_path):
-    """As cosim.run does it: the master logged to MCAP and watched by the KPIs' recorder; the KPIs
+    """As cosim.run.runner does it: the master logged to MCAP and watched by the KPIs' recorder; the KPIs
     recomputed from the finalized log (what `recover` writes as kpis.json) equal the run's own,
     ``terminated: {block, time, detail}`` included."""
     m = Master(System([_Ending()]), step=0.01, log_every=1)

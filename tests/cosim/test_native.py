@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from cosim import native
+from cosim.fmi import native
 
 
 @pytest.fixture()

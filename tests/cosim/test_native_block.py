@@ -1,5 +1,5 @@
 """Tests of native blocks (:meth:`cosim.blocks.Block.native_block`) in the master's compiled loop
-and of several macro steps in one C call (:class:`cosim.fmu_group.StepRun`), against the
+and of several macro steps in one C call (:class:`cosim.fmi.group.StepRun`), against the
 per-step compiled path (``Master.native_steps = False``) and the Python path (``Master.native =
 False``): bit for bit, failure for failure, record, taps and listeners alike."""
 
@@ -17,7 +17,7 @@ import pytest
 
 from cosim import errors
 from cosim.blocks import PythonBlock
-from cosim.fmu_block import FmuBlock
+from cosim.fmi.block import FmuBlock
 from cosim.master import Event, Master
 from cosim.system import System
 
@@ -163,7 +163,7 @@ def loop_fmu(request, make_fmu, tiny3_lib, tmp_path):
     return path
 
 
-def _same(runs):
+def same_unit(runs):
     """The three paths' runs agree bit for bit: record, status, error, timing counts."""
     ref = runs["python"]
     for other in (runs["per-step"], runs["multi-step"]):
@@ -180,7 +180,7 @@ def _same(runs):
 
 def test_a_native_block_joins_the_run_and_the_whole_loop_is_one_call(loop_fmu, gain_lib):
     runs = {p: _run(p, loop_fmu, gain_lib) for p in PATHS}
-    ref = _same(runs)
+    ref = same_unit(runs)
     assert runs["python"]["m"].native_groups == []
     assert runs["per-step"]["m"].native_groups == [["a", "gain"]] == runs["multi-step"]["m"].native_groups
     assert runs["per-step"]["m"].native_steps_done == 0
@@ -197,7 +197,7 @@ def test_a_native_block_joins_the_run_and_the_whole_loop_is_one_call(loop_fmu, g
 )
 def test_a_failure_in_the_middle_of_a_multi_step_call_is_the_per_step_one(loop_fmu, gain_lib, kw):
     runs = {p: _run(p, loop_fmu, gain_lib, taps=[([0, 2], 4)], **kw) for p in PATHS}
-    ref = _same(runs)
+    ref = same_unit(runs)
     assert ref["r"].status == "error" and 20 < len(ref["r"].time) < N
     assert 0 < runs["multi-step"]["m"].native_steps_done < N
     if "fail_at" in kw.get("gain", {}):
@@ -211,7 +211,7 @@ def test_a_failure_in_the_middle_of_a_multi_step_call_is_the_per_step_one(loop_f
 
 def test_a_failing_observer_is_dropped_and_the_multi_step_calls_go_on(loop_fmu, gain_lib, make_fmu):
     runs = {p: _run(p, loop_fmu, gain_lib, observer_fmu=make_fmu(drop=("v", "y"))) for p in PATHS}
-    ref = _same(runs)
+    ref = same_unit(runs)
     assert ref["r"].status == "ok" and [f["block"] for f in ref["r"].failed_blocks] == ["b"]
     assert runs["multi-step"]["m"].native_groups == [["a", "gain", "b"]]
     assert runs["multi-step"]["m"].native_steps_done == N
@@ -245,7 +245,7 @@ def test_taps_take_every_step_whatever_the_record(loop_fmu, gain_lib):
     record of a run that records every step."""
     full = _run("python", loop_fmu, gain_lib)["r"]
     runs = {p: _run(p, loop_fmu, gain_lib, log_every=5, taps=[([0, 1], 7), ([3], 64)]) for p in PATHS}
-    _same(runs)
+    same_unit(runs)
     for path, run in runs.items():
         t, rows = run["taps"][0].rows()
         assert t.tobytes() == full.time.tobytes(), path
@@ -261,7 +261,7 @@ def test_listeners_progress_and_events_between_multi_step_calls(loop_fmu, gain_l
     unconnected input: each is Python between two C calls, all as on the per-step path."""
     ev = [Event(0.2, "gain.c", -1.0), Event(0.41, "gain.c", 2.0)]
     runs = {p: _run(p, loop_fmu, gain_lib, n=400, listen=True, progress=True, events=ev, log_every=3) for p in PATHS}
-    ref = _same(runs)
+    ref = same_unit(runs)
     for path in ("per-step", "multi-step"):
         run = runs[path]
         assert run["progress"] == ref["progress"] == list(range(0, 400, 4))
@@ -304,7 +304,7 @@ def test_the_record_grows_block_by_block_in_a_multi_step_call(loop_fmu, gain_lib
 
     monkeypatch.setattr(cosim.master._Record, "BLOCK", 7)
     runs = {p: _run(p, loop_fmu, gain_lib, listen=listen, gain=gain) for p in PATHS}
-    ref = _same(runs)
+    ref = same_unit(runs)
     assert len(ref["r"].time) == (26 if gain else N + 1)
     assert runs["multi-step"]["m"].native_steps_done >= (25 if gain else N)
     if listen:
@@ -312,10 +312,10 @@ def test_the_record_grows_block_by_block_in_a_multi_step_call(loop_fmu, gain_lib
             assert [s[0] for s in runs[path]["seen"]] == ref["r"].time.tolist(), path
 
 
-# -- the taps' contract (cosim/taps.py) on every path ------------------------------------------------
+# -- the taps' contract (cosim/observe/taps.py) on every path ------------------------------------------------
 class SwappingTap(Tap):
     """A tap that hands its filled chunk away and takes a fresh buffer at each flush (the
-    double-buffering a writer thread wants; cosim/taps.py allows it)."""
+    double-buffering a writer thread wants; cosim/observe/taps.py allows it)."""
 
     def __init__(self, indices, chunk, fresh=np.zeros_like):
         super().__init__(indices, chunk)
@@ -543,9 +543,9 @@ def test_a_signal_ends_a_long_listener_free_multi_step_run_promptly(loop_fmu, ga
 def test_an_interrupt_right_after_a_multi_step_call_keeps_its_tap_rows_and_record(loop_fmu, gain_lib, monkeypatch):
     """An interrupt landing between fg_steps' return and the copy of its fill counts (simulated: the
     call raises KeyboardInterrupt after it ran) loses none of the rows the call wrote."""
-    import cosim.fmu_group
+    import cosim.fmi.group
 
-    lib = cosim.fmu_group.library()
+    lib = cosim.fmi.group.library()
     real, calls = lib.fg_steps, []
 
     def then_interrupt(ptr):

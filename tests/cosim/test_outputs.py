@@ -1,4 +1,4 @@
-"""The one JSON rule (cosim.outputs): strict JSON, a number that is not finite written as null."""
+"""The one JSON rule (cosim.run.outputs): strict JSON, a number that is not finite written as null."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from cosim.kpi import compute_kpis
 from cosim.master import Result
-from cosim.outputs import RunFolder, canonical_json, json_line, json_safe, write_json
+from cosim.observe.kpi import compute_kpis
+from cosim.run.outputs import RunFolder, canonical_json, json_line, json_safe, write_json
 from cosim.sweep.journal import Journal
 
 NON_FINITE = [float("nan"), math.inf, -math.inf, np.float64("nan"), np.float32("inf"), np.float64("-inf")]

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from cosim import errors
-from cosim.fmu_block import FmuBlock
-from cosim.fmu_file import Requirement
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.file import Requirement
 from cosim.master import Master
 from cosim.system import System
 

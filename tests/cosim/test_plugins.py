@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from cosim import errors, plugins
-from cosim.run import run_scenario
+from cosim.run.runner import run_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -26,8 +26,8 @@ def no_application(monkeypatch):
 
 def test_a_fresh_process_finds_the_built_ins_without_any_set_up_call():
     code = (
-        "from cosim.registry import controller_names; from cosim.kpi import kpi_names; "
-        "from cosim.signals import block_types; from cosim import plugins; "
+        "from cosim.scenario.registry import controller_names; from cosim.observe.kpi import kpi_names; "
+        "from cosim.scenario.signals import block_types; from cosim import plugins; "
         "print(controller_names(), kpi_names(), block_types(), plugins.default_system().__name__, "
         "sorted(plugins.load('slungload.commands')))"
     )

@@ -1,4 +1,4 @@
-"""Tests of cosim.registry: how controllers plug in by name."""
+"""Tests of cosim.scenario.registry: how controllers plug in by name."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import pytest
 
 from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.registry import controller_names, make_controller, register_controller
+from cosim.scenario.registry import controller_names, make_controller, register_controller
 
 
 def pd_factory(name, step, gains, nominal):

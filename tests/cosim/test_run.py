@@ -1,4 +1,4 @@
-"""Tests of cosim.run and the command line: scenario runs, files, failures, determinism."""
+"""Tests of cosim.run.runner and the command line: scenario runs, files, failures, determinism."""
 
 from __future__ import annotations
 
@@ -10,14 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import cli, errors
-from cosim.assemble import missing_requirements
+from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.kpi import FullRateRecorder
-from cosim.mcaplog import STATUS_TOPIC, McapLogger, read_mcap, result_from_log
-from cosim.registry import register_controller
-from cosim.run import recover_run, run_scenario, validate_scenarios
-from cosim.scenario import load_scenario
+from cosim.observe.kpi import FullRateRecorder
+from cosim.observe.mcaplog import STATUS_TOPIC, McapLogger, read_mcap, result_from_log
+from cosim.run import cli
+from cosim.run.runner import recover_run, run_scenario, validate_scenarios
+from cosim.scenario.assemble import missing_requirements
+from cosim.scenario.load import load_scenario
+from cosim.scenario.registry import register_controller
 from slungload import defaults
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -255,7 +256,7 @@ def test_sigint_during_a_cli_run_leaves_readable_files(tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "cosim.cli", "run", str(sc), "--out", str(out)],
+        [sys.executable, "-m", "cosim.run.cli", "run", str(sc), "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -344,7 +345,7 @@ def test_an_estimator_outside_the_loop_that_fails_is_recorded_and_the_run_goes_o
 
 @pytest.mark.parametrize("feedback, observers", [("true_state", {"estimator"}), ("estimator", set())])
 def test_the_estimator_is_an_observer_only_out_of_the_loop(tmp_path, feedback, observers):
-    from cosim.assemble import assemble
+    from cosim.scenario.assemble import assemble
 
     sc = _write(
         tmp_path,

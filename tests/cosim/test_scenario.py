@@ -1,4 +1,4 @@
-"""Tests of cosim.scenario: safe loading, schema validation, every problem with file, line and key."""
+"""Tests of cosim.scenario.load: safe loading, schema validation, every problem with file, line and key."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import textwrap
 import pytest
 
 from cosim import errors
-from cosim.scenario import load_scenario, parse_scenario
+from cosim.scenario.load import load_scenario, parse_scenario
 
 GOOD = """\
 name: demo
@@ -153,7 +153,7 @@ def test_without_the_application_its_section_is_an_unknown_key(monkeypatch):
 
 def test_a_section_may_not_replace_a_core_key(monkeypatch):
     from cosim import plugins
-    from cosim.scenario_schema import scenario_schema
+    from cosim.scenario.schema import scenario_schema
 
     class Clash:
         SCENARIO_SECTIONS = {"simulation": {"type": "object"}, "notes": ["not", "a", "schema"]}

@@ -1,4 +1,4 @@
-"""Tests of cosim.ssp and cosim.ssp_export: SSP import, refusals, export round trip, libcosim."""
+"""Tests of cosim.ssp.read and cosim.ssp.export: SSP import, refusals, export round trip, libcosim."""
 
 from __future__ import annotations
 
@@ -9,14 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import cli, errors
+from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.fmu_block import FmuBlock
+from cosim.fmi.block import FmuBlock
 from cosim.master import Master
-from cosim.run import run_scenario
-from cosim.ssp import Unit, load_ssp, unit_conversion
-from cosim.ssp_export import export_ssp
-from cosim.ssp_system import assemble_ssp
+from cosim.run import cli
+from cosim.run.runner import run_scenario
+from cosim.ssp.export import export_ssp
+from cosim.ssp.read import Unit, load_ssp, unit_conversion
+from cosim.ssp.system import assemble_ssp
 from cosim.system import System
 
 NS = (
@@ -497,7 +498,7 @@ def test_connection_between_units_converts_at_the_input(tmp_path, tiny_lib):
 
 def test_suppressed_unit_conversion_passes_the_value_unchanged(tmp_path, tiny_lib):
     """``suppressUnitConversion="true"``: the value passes as it is, between different units; the
-    master's own unit conversion (cosim.units) must not convert it either."""
+    master's own unit conversion (cosim.fmi.units) must not convert it either."""
     comps = _rad_to_deg_components(tmp_path, tiny_lib)
     conn = (
         '      <ssd:Connection startElement="src" startConnector="y" endElement="dst" endConnector="v" '

@@ -1,4 +1,4 @@
-"""Tests of cosim.units: unit definitions read, conversions planned at set-up, logged and inspected.
+"""Tests of cosim.fmi.units: unit definitions read, conversions planned at set-up, logged and inspected.
 
 The vendor stand-in is our plant FMU's binary inside a wrapper FMU (``tinyfmu/unitshim.c``) that
 really works in other units: its modelDescription declares degrees, kN, kN.m, mm and kJ, and its
@@ -20,13 +20,15 @@ import fmpy
 import numpy as np
 import pytest
 
-from cosim import cli, errors, units
+from cosim import errors
 from cosim.blocks import FunctionBlock
-from cosim.fmu_block import FmuBlock
-from cosim.fmu_file import inspect_fmu
+from cosim.fmi import ports, units
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.file import inspect_fmu
 from cosim.master import Event, Master
-from cosim.mcaplog import LOG_TOPIC, read_mcap
-from cosim.run import run_scenario
+from cosim.observe.mcaplog import LOG_TOPIC, read_mcap
+from cosim.run import cli
+from cosim.run.runner import run_scenario
 from cosim.system import System
 
 from .conftest import TINY_VARIABLES
@@ -478,7 +480,9 @@ def test_offset_units_convert(tiny_with_units, fmi3, dst, relative, expected):
         units.variable_units(a.info.description)["y"], units.variable_units(b.info.description)["v"]
     )
     if (f, o) != (1.0, 0.0):
-        assert m.setup_log == [f"a.y -> b.v: degC -> {dst}, factor {units._fmt(f)}, offset {units._fmt(o)}"]
+        assert m.setup_log == [
+            f"a.y -> b.v: degC -> {dst}, factor {units.format_number(f)}, offset {units.format_number(o)}"
+        ]
     else:
         assert m.setup_log == []
 
@@ -543,8 +547,8 @@ def test_inspect_shows_units_and_their_si_conversion(vendor_fmu, tiny_with_units
 
 
 def test_explicit_scale_of_a_new_block_is_logged(tiny_with_units, tmp_path):
-    from cosim.assemble import assemble
-    from cosim.scenario import load_scenario
+    from cosim.scenario.assemble import assemble
+    from cosim.scenario.load import load_scenario
 
     fmu = tiny_with_units({"y": "degC"})
     path = tmp_path / "new.yaml"
@@ -562,16 +566,16 @@ events: [{{at: 0.0, set: {{oven.v: 10.0}}}}]
     asm = assemble(load_scenario(path))
     assert asm.master.setup_log == ["oven.T_F: explicit scale 1.8, offset 32 used for 'y' [degC] -> our [unit unknown]"]
     np.testing.assert_allclose(asm.master.run(n_steps=1)["oven.T_F"], 68.0, rtol=1e-15)  # 20 degC
-    assert units.port_unit(asm.system.blocks["oven"], "T_F") is None  # converted by hand: unit unknown
+    assert ports.port_unit(asm.system.blocks["oven"], "T_F") is None  # converted by hand: unit unknown
 
 
 def test_plan_mapping_converts_notes_and_refuses(tiny_with_units):
-    from cosim.fmu_file import parse_mapping
+    from cosim.fmi.file import parse_mapping
 
     info = inspect_fmu(tiny_with_units({"v": "degC", "x[1]": "m"}))
     K = units.Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
     ours = {"y": K, "v": K, "temp": K, "u[2]": K}
-    plan, problems = units.plan_mapping(info, parse_mapping({"temp": "x[1]"}), ours, "oven")
+    plan, problems = ports.plan_mapping(info, parse_mapping({"temp": "x[1]"}), ours, "oven")
     assert problems == [
         (
             "block 'oven': our port 'oven.temp' is in K and the FMU's 'x[1]' in m: "
@@ -590,7 +594,7 @@ def test_plan_mapping_converts_notes_and_refuses(tiny_with_units):
 def test_connection_into_an_explicit_mapping_composes(tiny_with_units):
     """b's explicit map says its port ``temp`` is in K (as a replaced block's contract would);
     a degC source then converts into K before the explicit map applies."""
-    from cosim.fmu_file import PortMap
+    from cosim.fmi.file import PortMap
 
     K = units.Unit("K", (0, 0, 0, 0, 1, 0, 0, 0))
     a = FmuBlock("a", tiny_with_units({"y": "degC"}), 0.01)
@@ -641,9 +645,9 @@ def test_fmi3_array_connections_convert_element_by_element(feedthrough_in):
     no variable ``q[1]`` and the degrees went through unconverted, without a word)."""
     a = FmuBlock("a", feedthrough_in({"float64_vector_output": "deg", "float64_matrix_output": "rad"}), 0.1)
     b = FmuBlock("b", feedthrough_in({"float64_vector_input": "rad", "float64_matrix_input": "deg"}), 0.1)
-    assert units.port_unit(a, "float64_vector_output[2]").name == "deg"
-    assert units.port_unit(a, "float64_matrix_output[2,1]").name == "rad"
-    assert units.port_unit(a, "float64_vector_input[1]") is None
+    assert ports.port_unit(a, "float64_vector_output[2]").name == "deg"
+    assert ports.port_unit(a, "float64_matrix_output[2,1]").name == "rad"
+    assert ports.port_unit(a, "float64_vector_input[1]") is None
     wires = [(f"a.float64_vector_output{i}", f"b.float64_vector_input{i}") for i in VEC] + [
         (f"a.float64_matrix_output{i}", f"b.float64_matrix_input{i}") for i in MAT
     ]
@@ -680,12 +684,12 @@ def test_fmi3_array_connections_between_incompatible_units_are_an_error(feedthro
 def test_fmi3_array_mappings_convert_into_our_units(feedthrough_in):
     """A vendor FMI 3.0 FMU with arrays in degrees replacing one of ours with ports ``vin[i]``
     (mapped to the array ``float64_vector_input``) and ``float64_matrix_output[i,j]`` in rad."""
-    from cosim.fmu_file import parse_mapping
+    from cosim.fmi.file import parse_mapping
 
     rad, m = units.Unit("rad", RAD), units.Unit("m", (0, 1, 0, 0, 0, 0, 0, 0))
     vendor = feedthrough_in({"float64_vector_input": "deg", "float64_matrix_output": "deg"})
     ours = {f"vin{i}": rad for i in VEC} | {f"float64_matrix_output{i}": rad for i in MAT}
-    plan, problems = units.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), ours, "v")
+    plan, problems = ports.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), ours, "v")
     assert problems == []
     assert (plan["vin"].variable, plan["vin"].scale, plan["vin"].unit) == ("float64_vector_input", PI_180, rad)
     assert plan["vin"].note == (
@@ -698,7 +702,7 @@ def test_fmi3_array_mappings_convert_into_our_units(feedthrough_in):
         "offset 0 (4 ports)"
     )
     block = FmuBlock("v", vendor, 0.1, mapping=plan)
-    assert units.port_unit(block, "vin[3]") == rad
+    assert ports.port_unit(block, "vin[3]") == rad
     events = [
         Event(0.0, "v.vin[1]", math.pi / 2),
         Event(0.0, "v.vin[3]", -math.pi),
@@ -713,7 +717,7 @@ def test_fmi3_array_mappings_convert_into_our_units(feedthrough_in):
     np.testing.assert_allclose(r["v.float64_matrix_output[2,2]"][-1], 22.0 * PI_180, rtol=1e-15)
     # our elements in different units cannot share the array's one conversion; metres are no angle
     mixed = ours | {"vin[2]": m} | {f"float64_matrix_output{i}": m for i in MAT}
-    _, problems = units.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), mixed, "v")
+    _, problems = ports.plan_mapping(inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), mixed, "v")
     assert problems == [
         (
             "block 'v': our ports 'v.vin[*]' are in rad, m and the FMU's 'float64_vector_input' in deg: an array "
@@ -729,11 +733,11 @@ def test_fmi3_array_mappings_convert_into_our_units(feedthrough_in):
 def test_fmi3_array_connection_into_a_mapped_array_composes(feedthrough_in):
     """Degrees wired into our rad ports ``vin[i]`` of a vendor array in degrees: the wire's deg ->
     rad and the mapping's rad -> deg compose into no conversion at all (the FMU gets 90 exactly)."""
-    from cosim.fmu_file import parse_mapping
+    from cosim.fmi.file import parse_mapping
 
     rad = units.Unit("rad", RAD)
     vendor = feedthrough_in({"float64_vector_input": "deg"})
-    plan, _ = units.plan_mapping(
+    plan, _ = ports.plan_mapping(
         inspect_fmu(vendor), parse_mapping({"vin": "float64_vector_input"}), {f"vin{i}": rad for i in VEC}, "v"
     )
     a = FmuBlock("a", feedthrough_in({"float64_vector_output": "deg"}), 0.1)

@@ -128,7 +128,7 @@ def test_without_gcc_the_folder_is_named_and_a_build_says_gcc_is_missing(user_ca
 def test_the_test_session_builds_into_its_own_folder(build_dir):
     """conftest's ``build_dir`` (``$SLUNGLOAD_TEST_BUILD_DIR``, else a temporary folder) is where this
     session's FMUs, twin libraries and native helpers go, never the user's cache."""
-    from cosim import native
+    from cosim.fmi import native
 
     keep = os.environ.get("SLUNGLOAD_TEST_BUILD_DIR")
     assert build_dir == (Path(keep).resolve() if keep else build_dir) and build_dir.is_dir()

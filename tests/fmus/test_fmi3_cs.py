@@ -12,8 +12,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from cosim.assemble import assemble
-from cosim.scenario import parse_scenario
+from cosim.scenario.assemble import assemble
+from cosim.scenario.load import parse_scenario
 from fmus.build import FMUS
 
 NAMES = [s.name for s in FMUS]

@@ -9,7 +9,7 @@ from controllers import build_controller
 from cosim import errors
 from cosim.blocks import PythonBlock
 from cosim.master import Master
-from cosim.run import run_scenario
+from cosim.run.runner import run_scenario
 from cosim.system import System
 
 SCENARIO = """\
@@ -60,8 +60,8 @@ logging: {{rate: 1000}}
 
 
 def _master(tmp_path, law="composite", gains="{preset: sim-fl}"):
-    from cosim.assemble import assemble
-    from cosim.scenario import load_scenario  # the scenario file's own folder: tmp_path
+    from cosim.scenario.assemble import assemble
+    from cosim.scenario.load import load_scenario  # the scenario file's own folder: tmp_path
 
     sc = tmp_path / f"{law}.yaml"
     sc.write_text(DEFAULT.format(law=law, gains=gains))

@@ -9,8 +9,8 @@ import pytest
 
 from cosim.errors import ScenarioError
 from cosim.master import Result
-from cosim.run import RunOutcome
-from cosim.scenario import parse_scenario
+from cosim.run.runner import RunOutcome
+from cosim.scenario.load import parse_scenario
 from slungload.report import write_report
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -52,8 +52,8 @@ def test_the_fl_gap_is_stated_with_computed_numbers():
 
     from controllers import build_controller
     from cosim.master import Result
-    from cosim.run import RunOutcome
-    from cosim.scenario import load_scenario
+    from cosim.run.runner import RunOutcome
+    from cosim.scenario.load import load_scenario
     from slungload.analysis.closed_loop import rest_loop
     from slungload.report import Study, _Context, _fl_gap
 
@@ -173,7 +173,7 @@ def test_a_quantity_that_cannot_be_computed_is_listed_with_its_reason(tmp_path, 
 
 
 def test_every_study_of_the_manifest_is_a_scenario_of_its_figure():
-    from cosim.scenario import load_scenario
+    from cosim.scenario.load import load_scenario
     from slungload.paper import load_manifest
     from slungload.report import ANALYSES
 
@@ -292,7 +292,7 @@ def test_the_fl_gap_analysis_states_no_gap_when_ours_are_the_papers():
     opens with "the FL gap is not explained", says "The KPI definition does not explain the gap"
     and "The gap is unexplained by anything the paper gives" whatever the numbers: here our
     response times and peaks are the paper's own, and the text still reports a gap."""
-    from cosim.scenario import load_scenario
+    from cosim.scenario.load import load_scenario
     from slungload.report import Study, _Context, _fl_gap
 
     by = {}

@@ -7,11 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from cosim.fmu_block import FmuBlock
+from cosim.fmi.block import FmuBlock
 from cosim.master import Master
-from cosim.mcaplog import read_mcap
-from cosim.outputs import json_safe
-from cosim.run import run_scenario
+from cosim.observe.mcaplog import read_mcap
+from cosim.run.outputs import json_safe
+from cosim.run.runner import run_scenario
 from cosim.system import System
 from slungload.scene import SCENE_TOPIC, chain_positions, scene_update
 
@@ -106,7 +106,7 @@ def _strict(text):
 
 def test_a_scene_with_nan_is_strict_json_with_null():
     """A non-finite state (an observer dropped, a diverged plant) gives a scene Foxglove parses:
-    each number that is not finite is ``null`` (cosim.outputs.json_safe), the others as written."""
+    each number that is not finite is ``null`` (cosim.run.outputs.json_safe), the others as written."""
     from slungload.scene import SceneChannel
 
     names = [f"plant.q[{i}]" for i in range(1, 8)]

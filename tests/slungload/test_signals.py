@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cosim.errors import ScenarioError
-from cosim.signals import make_block
+from cosim.scenario.signals import make_block
 from slungload.signals import Shuttle
 
 

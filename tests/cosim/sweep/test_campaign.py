@@ -163,7 +163,7 @@ grid:
 
 
 def test_validate_command_accepts_sweep_files(write_sweep, capsys):
-    from cosim.cli import main
+    from cosim.run.cli import main
 
     good = write_sweep(GRID)
     bad = write_sweep("name: x\nbase: short.yaml\ngrid: [{key: plant.m_load, values: [-1]}]\n", name="bad.yaml")
@@ -186,7 +186,7 @@ def test_resume_after_a_signal_gives_the_uninterrupted_table(write_sweep, tmp_pa
     full = run_sweep(path, tmp_path / "full", workers=1, plots=False)
     out = tmp_path / "cut"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    cmd = [sys.executable, "-m", "cosim.cli", "sweep", str(path), "--out", str(out), "--workers", "1", "--no-plots"]
+    cmd = [sys.executable, "-m", "cosim.run.cli", "sweep", str(path), "--out", str(out), "--workers", "1", "--no-plots"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = out / "journal.jsonl"
     deadline = time.monotonic() + 120

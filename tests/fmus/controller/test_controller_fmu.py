@@ -11,8 +11,9 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from cosim import cli, errors
-from cosim.run import run_scenario
+from cosim import errors
+from cosim.run import cli
+from cosim.run.runner import run_scenario
 from slungload.control import LawBlock
 from slungload.export_controller import export_controller
 
@@ -176,7 +177,7 @@ def test_all_fmu_loop_runs_in_libcosim_like_in_our_master(tmp_path):
     agree there) and the wind, on from t0, moves it.
     """
     pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
-    from cosim.ssp_export import export_ssp
+    from cosim.ssp.export import export_ssp
 
     export_controller(_scenario(tmp_path, ALL_FMU, "py"), tmp_path / "ctrl.fmu")
     text = ALL_FMU + "system:\n  remove: [estimator]\n  blocks:\n    controller: {fmu: ctrl.fmu, feedthrough: false}\n"

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from cosim import errors
-from cosim.cli import main
+from cosim.run.cli import main
 from slungload.analysis.report import analyze, controller_from_config, write_analysis
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -56,7 +56,7 @@ def test_analysis_json_is_canonical(default_run):
     out, _ = default_run
     text = (out / "analysis.json").read_text()
     assert "NaN" not in text and "Infinity" not in text and '"inf"' not in text
-    # the one JSON rule (cosim.outputs.json_safe): the infinite gain margin of F_x is null, and so
+    # the one JSON rule (cosim.run.outputs.json_safe): the infinite gain margin of F_x is null, and so
     # is the frequency of a phase crossover it does not have
     fx = json.loads(text)["margins"]["continuous"]["channels"]["F_x"]
     assert fx["gm_upper"] is None and fx["w_gm_upper_rad_s"] is None

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from . import errors
+from cosim import errors
 
 __all__ = ["SCENARIO_SCHEMA", "object_schema", "scenario_schema"]
 
@@ -50,7 +50,7 @@ _MAPPING_ENTRY = {
 _BLOCK = object_schema(
     {
         "fmu": {"type": "string", "description": "FMU file, relative to the scenario file, or dist:PACKAGE/PATH"},
-        "python": {"type": "string", "description": "a signal block type (cosim.signals)"},
+        "python": {"type": "string", "description": "a signal block type (cosim.scenario.signals)"},
         "options": {"type": "object"},
         "step": _POS,
         "mapping": {"type": "object", "additionalProperties": _MAPPING_ENTRY},
@@ -197,7 +197,7 @@ def scenario_schema() -> dict[str, Any]:
     >>> set(SCENARIO_SCHEMA["properties"]) <= set(schema["properties"]), schema["required"]
     (True, ['name', 'simulation'])
     """
-    from .plugins import default_system
+    from cosim.plugins import default_system
 
     sections = getattr(default_system(), "SCENARIO_SECTIONS", None) or {}
     core = SCENARIO_SCHEMA["properties"]

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from . import errors
-from .fmu_adapter import FmuAdapter, log_message, recent_log
+from cosim import errors
+from cosim.fmi.adapter import FmuAdapter, log_message, recent_log
 
 __all__ = ["Fmi2CsAdapter"]
 
@@ -26,7 +26,7 @@ def _callbacks() -> Any:
     """One callbacks structure for all FMI 2.0 instances; messages are filed by instance name.
 
     Nothing in it can be re-pointed or freed by anyone else while an FMU holds it: the logger is
-    our own native proxy (``cosim/native/fmi2_logger.c``, which formats the variadic message)
+    our own native proxy (``cosim/fmi/native/fmi2_logger.c``, which formats the variadic message)
     whose one target is a Python callback kept for the life of the process, and memory comes
     from the C library's ``calloc``/``free`` themselves, not through Python. (fmpy's
     ``addLoggerProxy`` keeps one process-wide target, which ``fmpy.simulate_fmu(logger=...)``
@@ -45,7 +45,7 @@ def _callbacks() -> Any:
             fmi2CallbackLoggerTYPE,
         )
 
-        from .native import load_helper
+        from cosim.fmi.native import load_helper
 
         cb = fmi2CallbackFunctions()
         target = _TextLoggerTYPE(lambda env, name, status, cat, msg: log_message(name, status, cat, msg))
@@ -118,7 +118,7 @@ class Fmi2CsAdapter(FmuAdapter):
             self.step_failed(st, t, h)
 
     def native_step(self) -> Any:
-        """``fmi2DoStep`` for :mod:`cosim.fmu_group`, which calls it as :meth:`do_step` does."""
+        """``fmi2DoStep`` for :mod:`cosim.fmi.group`, which calls it as :meth:`do_step` does."""
         return self._c_step
 
     def step_failed(self, st: int, t: float, h: float) -> None:

@@ -1,189 +1,22 @@
-"""FMI units: definitions read from a modelDescription, conversions between them, and their set-up.
+"""Port conversions at set-up: the units of an FMU port's mapping and of a system's connections.
 
-An FMI unit is a name with base-unit exponents (kg, m, s, A, K, mol, cd, rad), a ``factor`` and
-an ``offset``: ``value_SI = factor * value + offset``. Two units convert into each other when their
-exponents are equal; the conversion is the linear map through SI. Conversions are planned once at
-set-up and folded into the scale and offset of each FMU port's :class:`~cosim.fmu_file.PortMap`, so
-a run where nothing converts costs exactly what it did before.
+Conversions (:mod:`cosim.fmi.units`) are planned once at set-up and folded into the scale and offset
+of each FMU port's :class:`~cosim.fmi.file.PortMap`, so a run where nothing converts costs exactly
+what it did before.
 """
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
-from . import errors
-from .fmu_file import PortMap, element_names, variable_shape
+from cosim import errors
+from cosim.fmi.file import PortMap, element_names, variable_shape
+from cosim.fmi.units import Unit, format_number, linear_map, unit_table, variable_unit
 
-__all__ = [
-    "BASE_UNITS",
-    "Unit",
-    "unit_table",
-    "variable_unit",
-    "variable_units",
-    "linear_map",
-    "plan_mapping",
-    "port_unit",
-    "convert_connections",
-    "describe_unit",
-    "group_lines",
-]
-
-#: The FMI base units, in the order of the ``BaseUnit`` attributes.
-BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-
-
-@dataclass(frozen=True)
-class Unit:
-    """One FMI unit: ``value_SI = factor * value + offset`` in the base units ``exponents``.
-
-    ``defined`` is false for a unit name that the FMU uses without a ``UnitDefinitions`` entry
-    (or an entry without ``BaseUnit``): it converts into nothing but itself. ``relative`` marks a
-    ``relativeQuantity`` (a temperature difference): its offset is ignored.
-
-    Examples
-    --------
-    >>> degC = Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15)
-    >>> degC.to_si(20.0)
-    293.15
-    """
-
-    name: str
-    exponents: tuple[int, ...] = (0,) * len(BASE_UNITS)
-    factor: float = 1.0
-    offset: float = 0.0
-    defined: bool = True
-    relative: bool = False
-
-    def to_si(self, value: float) -> float:
-        return self.factor * value + (0.0 if self.relative else self.offset)
-
-    def base(self) -> str:
-        """The SI base units as text, ``kg.m.s-2`` for a newton, ``1`` for a pure number."""
-        parts = [b if e == 1 else f"{b}{e}" for b, e in zip(BASE_UNITS, self.exponents) if e]
-        return ".".join(parts) or "1"
-
-
-def _unit_from_definition(u: Any) -> Unit:
-    b = u.baseUnit
-    if b is None:
-        return Unit(str(u.name), defined=False)
-    return Unit(str(u.name), tuple(int(getattr(b, k)) for k in BASE_UNITS), float(b.factor), float(b.offset))
-
-
-def unit_table(md: Any) -> dict[str, Unit]:
-    """Every unit of a modelDescription's ``UnitDefinitions``, by name (FMI 2.0 and 3.0)."""
-    return {str(u.name): _unit_from_definition(u) for u in getattr(md, "unitDefinitions", None) or ()}
-
-
-def variable_unit(var: Any, table: Mapping[str, Unit]) -> Unit | None:
-    """The unit of a variable (its own ``unit`` or its declared type's), or None when it has none."""
-    dt = getattr(var, "declaredType", None)
-    name = getattr(var, "unit", None) or (getattr(dt, "unit", None) if dt is not None else None)
-    if not name:
-        return None
-    rel = getattr(var, "relativeQuantity", None)
-    if rel is None and dt is not None:
-        rel = getattr(dt, "relativeQuantity", False)
-    unit = table.get(name, Unit(name, defined=False))
-    return replace(unit, relative=True) if rel else unit
-
-
-def variable_units(md: Any) -> dict[str, Unit]:
-    """``{variable name: Unit}`` for every variable of ``md`` that declares a unit."""
-    table = unit_table(md)
-    out = {}
-    for v in md.modelVariables:
-        u = variable_unit(v, table)
-        if u is not None:
-            out[v.name] = u
-    return out
-
-
-def _same(a: Unit, b: Unit) -> bool:
-    if a.relative != b.relative and (a.offset or b.offset):
-        return False  # the offset counts on one side only: linear_map refuses them
-    if a.name == b.name:
-        return True
-    return a.defined and b.defined and (a.exponents, a.factor, a.offset) == (b.exponents, b.factor, b.offset)
-
-
-def linear_map(src: Unit, dst: Unit) -> tuple[float, float]:
-    """``(factor, offset)`` with ``value_dst = factor * value_src + offset``.
-
-    Two relative quantities (``relativeQuantity``, differences) convert without their offsets. A
-    relative quantity and an absolute one convert only when neither unit has an offset (rad and a
-    relative rad); with an offset (a degC temperature into a K difference) there is no right
-    answer, and they are refused.
-
-    Raises
-    ------
-    ValueError
-        The units do not convert (different base exponents, a unit without definition, or a
-        relative and an absolute quantity with an offset); the message names both units.
-
-    Examples
-    --------
-    >>> deg = Unit("deg", (0, 0, 0, 0, 0, 0, 0, 1), 0.017453292519943295)
-    >>> linear_map(deg, Unit("rad", (0, 0, 0, 0, 0, 0, 0, 1)))
-    (0.017453292519943295, 0.0)
-    >>> kelvin = (0,) * 4 + (1, 0, 0, 0)
-    >>> degC, degF = Unit("degC", kelvin, 1.0, 273.15), Unit("degF", kelvin, 5 / 9, 255.3722222222222)
-    >>> f, o = linear_map(degC, degF); round(f * 100.0 + o, 9)
-    212.0
-    """
-    if _same(src, dst):
-        return 1.0, 0.0
-    if not (src.defined and dst.defined):
-        missing = " and ".join(f"'{u.name}'" for u in (src, dst) if not u.defined)
-        raise ValueError(
-            f"'{src.name}' and '{dst.name}' cannot be converted: {missing} has no definition "
-            "(UnitDefinitions/Unit with a BaseUnit)"
-        )
-    bad = [u.name for u in (src, dst) if not (math.isfinite(u.factor) and u.factor != 0.0 and math.isfinite(u.offset))]
-    if bad:
-        raise ValueError(f"'{bad[0]}' has a factor that is 0 or not finite, or an offset that is not finite")
-    if src.exponents != dst.exponents:
-        raise ValueError(f"'{src.name}' ({src.base()}) and '{dst.name}' ({dst.base()}) are incompatible units")
-    if src.relative != dst.relative and (src.offset or dst.offset):
-        rel, ab = (src, dst) if src.relative else (dst, src)
-        raise ValueError(
-            f"'{rel.name}' is a relativeQuantity (a difference, its offset ignored) and '{ab.name}' an "
-            "absolute quantity, and an offset makes them differ: declare both relative or both absolute, "
-            "or give the scale and offset by hand"
-        )
-    relative = src.relative and dst.relative
-    so, do = (0.0, 0.0) if relative else (src.offset, dst.offset)
-    if dst.factor == 1.0 and do == 0.0:
-        return src.factor, so
-    return src.factor / dst.factor, (so - do) / dst.factor
-
-
-def _fmt(x: float) -> str:
-    return str(int(x)) if math.isfinite(x) and x == int(x) and abs(x) < 1e16 else repr(float(x))
-
-
-def describe_unit(unit: Unit | None) -> str:
-    """The SI conversion of ``unit`` as text (``0.017453292519943295*x rad``, ``x + 273.15 K``).
-
-    Examples
-    --------
-    >>> describe_unit(Unit("kN", (1, 1, -2, 0, 0, 0, 0, 0), 1000.0))
-    '1000*x kg.m.s-2'
-    >>> describe_unit(Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15))
-    'x + 273.15 K'
-    """
-    if unit is None:
-        return ""
-    if not unit.defined:
-        return "(no definition)"
-    term = "x" if unit.factor == 1.0 else f"{_fmt(unit.factor)}*x"
-    if unit.offset and not unit.relative:
-        term += f" {'+' if unit.offset > 0 else '-'} {_fmt(abs(unit.offset))}"
-    return f"{term} {unit.base()}" + (" (relative)" if unit.relative else "")
+__all__ = ["plan_mapping", "port_unit", "convert_connections", "group_lines"]
 
 
 _INDEX = re.compile(r"\[\d+(?:,\d+)*\]")
@@ -262,11 +95,12 @@ def plan_mapping(
             if vendor is not None and target is not None:
                 try:
                     fac, off = linear_map(vendor, target)
-                    units_say = f" (the units would give factor {_fmt(fac)}, offset {_fmt(off)})"
+                    units_say = f" (the units would give factor {format_number(fac)}, offset {format_number(off)})"
                 except ValueError:
                     units_say = " (the declared units do not convert)"
             note = (
-                f"{block}.{port}{star}: explicit scale {_fmt(pm.scale)}, offset {_fmt(pm.offset)} used for "
+                f"{block}.{port}{star}: explicit scale {format_number(pm.scale)}, "
+                f"offset {format_number(pm.offset)} used for "
                 f"'{pm.variable}{star}' [{_label(vendor)}] -> our "
                 f"[{target.name if target else 'unit unknown'}]{units_say}{count}"
             )
@@ -306,7 +140,7 @@ def plan_mapping(
             continue
         fac, off = (scale, offset) if output else linear_map(target, vendor)
         a, b = (vendor, target) if output else (target, vendor)
-        note = f"{src} -> {dst}: {a.name} -> {b.name}, factor {_fmt(fac)}, offset {_fmt(off)}{count}"
+        note = f"{src} -> {dst}: {a.name} -> {b.name}, factor {format_number(fac)}, offset {format_number(off)}{count}"
         plan[port] = replace(pm, scale=scale, offset=offset, unit=target, note=note)
     return plan, group_lines(problems)
 
@@ -433,7 +267,7 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
             else f"{key[1]}.{key[2]} -> {key[3]}.{key[4]} ({len(ws)} wires)"
         )
         if key[0] == "conv":
-            log.append(f"{ends}: {key[5]} -> {key[6]}, factor {_fmt(key[7])}, offset {_fmt(key[8])}")
+            log.append(f"{ends}: {key[5]} -> {key[6]}, factor {format_number(key[7])}, offset {format_number(key[8])}")
         else:
             log.append(f"{ends}: {key[5]} -> {key[6]}, no conversion")
     return log

@@ -1,14 +1,14 @@
 """The seam between the FMU block and the FMI C API: the adapter contract, variable types, the FMU log.
 
-:class:`~cosim.fmu_block.FmuBlock` is one block API over several FMI versions and interfaces, as
+:class:`~cosim.fmi.block.FmuBlock` is one block API over several FMI versions and interfaces, as
 FMPy keeps ``fmi2.py`` and ``fmi3.py`` apart behind one ``simulate_fmu``. The block owns what is
 the same for all of them: ports (names, mappings, units, feedthrough), the buffers the master
 binds, the order of the batched calls. An *adapter* owns one FMU instance through one FMI version
 and interface: loading the binary, the calling sequence of the standard, and the typed C calls.
 
-Adapters today: :class:`cosim.fmi2_cs.Fmi2CsAdapter`, :class:`cosim.fmi3_cs.Fmi3CsAdapter`, and
-for Model Exchange :class:`cosim.fmu_me.Fmi2MeAdapter` and :class:`cosim.fmu_me.Fmi3MeAdapter`.
-The block picks one from ``ADAPTERS`` in :mod:`cosim.fmu_block` by ``(fmiVersion, interface)``;
+Adapters today: :class:`cosim.fmi.fmi2_cs.Fmi2CsAdapter`, :class:`cosim.fmi.fmi3_cs.Fmi3CsAdapter`, and
+for Model Exchange :class:`cosim.fmi.me.Fmi2MeAdapter` and :class:`cosim.fmi.me.Fmi3MeAdapter`.
+The block picks one from ``ADAPTERS`` in :mod:`cosim.fmi.block` by ``(fmiVersion, interface)``;
 a new one (Model Exchange: an ME instance integrated by a solver between communication points)
 subclasses :class:`FmuAdapter`, implements the methods below and adds its row there.
 
@@ -45,8 +45,8 @@ from typing import Any
 
 import numpy as np
 
-from . import errors
-from .fmu_file import FmuInfo
+from cosim import errors
+from cosim.fmi.file import FmuInfo
 
 __all__ = ["FmuAdapter", "VarType", "TYPES", "STATUS_LABELS", "clear_log", "log_message", "recent_log"]
 
@@ -113,7 +113,7 @@ class FmuAdapter:
     Parameters
     ----------
     info : FmuInfo
-        The FMU, as :func:`~cosim.fmu_file.inspect_fmu` read it.
+        The FMU, as :func:`~cosim.fmi.file.inspect_fmu` read it.
     name : str
         Instance (and block) name; messages and errors carry it.
     unzip_dir : str

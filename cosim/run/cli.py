@@ -41,7 +41,7 @@ def _allow_code(args) -> bool:
 
 def _run_scenario(args) -> int:
     from cosim import errors
-    from cosim.run import run_scenario
+    from cosim.run.runner import run_scenario
 
     try:
         outcome = run_scenario(
@@ -94,7 +94,7 @@ def _run_scenario(args) -> int:
 
 def _cmd_export_ssp(args) -> int:
     from cosim import errors
-    from cosim.ssp_export import export_ssp
+    from cosim.ssp.export import export_ssp
 
     if len(args.paths) > 2:
         print("error: export-ssp takes [SCENARIO.yaml] OUT.ssp", file=sys.stderr)
@@ -119,7 +119,7 @@ def _cmd_export_ssp(args) -> int:
 
 
 def _cmd_validate(args) -> int:
-    from cosim.run import validate_scenarios
+    from cosim.run.runner import validate_scenarios
     from cosim.sweep import is_sweep_file, validate_sweep
 
     bad = 0
@@ -179,7 +179,7 @@ def _cmd_sweep(args) -> int:
 
 def _cmd_recover(args) -> int:
     from cosim import errors
-    from cosim.run import recover_run
+    from cosim.run.runner import recover_run
 
     try:
         rec = recover_run(args.dir)
@@ -200,7 +200,7 @@ def _cmd_recover(args) -> int:
 
 def _cmd_inspect(args) -> int:
     from cosim import errors
-    from cosim.fmu_file import check_fmu, format_info, inspect_fmu
+    from cosim.fmi.file import check_fmu, format_info, inspect_fmu
 
     try:
         info = inspect_fmu(args.fmu)

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from . import errors
+from cosim import errors
 
 __all__ = ["Tap", "TAP_CHUNK", "check", "feeder", "fits_c", "overflow", "replaced"]
 

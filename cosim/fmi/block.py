@@ -1,7 +1,7 @@
 """FMU blocks: one block API over the per-version FMI adapters, with batched, preallocated calls.
 
 The block owns the ports (names, mappings, unit scale and offset, feedthrough) and the buffers
-the master binds; an adapter (:mod:`cosim.fmu_adapter`: the seam, its contract and how to add
+the master binds; an adapter (:mod:`cosim.fmi.adapter`: the seam, its contract and how to add
 one) owns the FMI calls of one version and interface. ``ADAPTERS`` below says which adapter
 serves which ``(fmiVersion, interface)``.
 """
@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from . import errors
-from .blocks import Block
-from .fmu_adapter import FmuAdapter, clear_log, recent_log
-from .fmu_file import (
+from cosim import errors
+from cosim.blocks import Block
+from cosim.fmi.adapter import FmuAdapter, clear_log, recent_log
+from cosim.fmi.file import (
     FmuInfo,
     PortMap,
     Requirement,
@@ -45,10 +45,10 @@ _LIVE_LOCK = threading.Lock()
 
 #: ``(FMI major version, interface) -> "module:class"`` of the adapter that serves it.
 ADAPTERS: dict[tuple[str, str], str] = {
-    ("2", "CoSimulation"): "cosim.fmi2_cs:Fmi2CsAdapter",
-    ("3", "CoSimulation"): "cosim.fmi3_cs:Fmi3CsAdapter",
-    ("2", "ModelExchange"): "cosim.fmu_me:Fmi2MeAdapter",
-    ("3", "ModelExchange"): "cosim.fmu_me:Fmi3MeAdapter",
+    ("2", "CoSimulation"): "cosim.fmi.fmi2_cs:Fmi2CsAdapter",
+    ("3", "CoSimulation"): "cosim.fmi.fmi3_cs:Fmi3CsAdapter",
+    ("2", "ModelExchange"): "cosim.fmi.me:Fmi2MeAdapter",
+    ("3", "ModelExchange"): "cosim.fmi.me:Fmi3MeAdapter",
 }
 #: Scenario spelling of an interface -> its ``ADAPTERS`` key and its modelDescription element.
 INTERFACES = {"co_simulation": ("CoSimulation", "coSimulation"), "model_exchange": ("ModelExchange", "modelExchange")}
@@ -151,9 +151,9 @@ class FmuBlock(Block):
         Accept an FMU that declares ``needsExecutionTool``.
     interface : str, optional
         ``co_simulation`` or ``model_exchange``; default: Co-Simulation when the FMU offers it,
-        else Model Exchange (integrated between communication points, :mod:`cosim.fmu_me`).
+        else Model Exchange (integrated between communication points, :mod:`cosim.fmi.me`).
     solver : mapping, optional
-        Model Exchange solver settings (:func:`cosim.fmu_me.solver_options`); refused for Co-Simulation.
+        Model Exchange solver settings (:func:`cosim.fmi.me.solver_options`); refused for Co-Simulation.
 
     Raises
     ------
@@ -197,7 +197,7 @@ class FmuBlock(Block):
         self._adapter_cls = _adapter_class(self.info, adapter_key)
         self._adapter_kwargs: dict[str, Any] = {}
         if interface == "model_exchange":
-            from .fmu_me import solver_options
+            from cosim.fmi.me import solver_options
 
             self._adapter_kwargs["solver"] = solver_options(solver, self.info, where=f"block '{name}' solver")
         elif solver is not None:
@@ -303,7 +303,7 @@ class FmuBlock(Block):
         self._convert_in = bool(np.any(self._in_scale != 1.0) or np.any(self._in_offset != 0.0))
 
     def convert_input(self, port: str, pm: PortMap) -> None:
-        """Map input ``port`` with ``pm`` (a unit conversion planned at set-up, :mod:`cosim.units`);
+        """Map input ``port`` with ``pm`` (a unit conversion planned at set-up, :mod:`cosim.fmi.units`);
         it takes effect at the next :meth:`select_inputs`, which the master calls once."""
         self.mapping[port] = pm
         self._pm[port] = pm  # the per-element map the input layout reads
@@ -558,11 +558,11 @@ class FmuBlock(Block):
         return read, exchange, advance
 
     def native_slot(self) -> dict[str, Any] | None:
-        """The bound calls and buffers :mod:`cosim.fmu_group` steps this block with, or None when
+        """The bound calls and buffers :mod:`cosim.fmi.group` steps this block with, or None when
         it cannot (an adapter without a native step, unit conversions, inputs of other types than
         Float64, outputs of other types than Float64 and one type of C int: FMI 2.0 Integer or
         Boolean, FMI 3.0 Int32)."""
-        a: Any = self._adapter  # a Co-Simulation adapter when it has native_step (cosim.fmi2_cs, cosim.fmi3_cs)
+        a: Any = self._adapter  # a Co-Simulation adapter when it has native_step (cosim.fmi.fmi2_cs, cosim.fmi.fmi3_cs)
         native = getattr(a, "native_step", None)
         if (
             not self._calls_ready

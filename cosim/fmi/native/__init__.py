@@ -67,7 +67,7 @@ def _compiler() -> str | None:
 
 
 def load_helper(name: str, without: str = "FMI 2.0 log messages are passed unformatted") -> ctypes.CDLL | None:
-    """The shared library of ``cosim/native/NAME.c``, compiled on first use (keyed by the
+    """The shared library of ``cosim/fmi/native/NAME.c``, compiled on first use (keyed by the
     source's hash, written atomically), or ``None`` when no C compiler is available, the
     compile fails or the cache folder cannot be written (a ``RuntimeWarning`` then says why and,
     ``without``, what goes without the helper).

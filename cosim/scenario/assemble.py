@@ -10,15 +10,16 @@ from typing import Any
 
 import numpy as np
 
-from . import errors, plugins, units
-from .blocks import Block, FunctionBlock, parse_port_ref
-from .fmu_block import FmuBlock
-from .fmu_file import PortMap, Requirement, inspect_fmu, parse_mapping
-from .master import Event, Master
-from .registry import is_code_reference, make_controller
-from .scenario import Scenario
-from .signals import make_block
-from .system import System, resolve_ports
+from cosim import errors, plugins
+from cosim.blocks import Block, FunctionBlock, parse_port_ref
+from cosim.fmi import ports, units
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.file import PortMap, Requirement, inspect_fmu, parse_mapping
+from cosim.master import Event, Master
+from cosim.scenario.load import Scenario
+from cosim.scenario.registry import is_code_reference, make_controller
+from cosim.scenario.signals import make_block
+from cosim.system import System, resolve_ports
 
 __all__ = ["Assembly", "assemble", "profile_function", "resolve_fmu_path", "missing_requirements", "MAX_RECORD_BYTES"]
 
@@ -304,7 +305,7 @@ def assemble(
             f"{sc.where('simulation', 'duration')}: the record of this run would take "
             f"{size / 2**30:.3g} GiB "
             f"({n_rec} instants x {len(master.names)} signals x 8 bytes), above the limit of "
-            f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.assemble.MAX_RECORD_BYTES): shorten "
+            f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.scenario.assemble.MAX_RECORD_BYTES): shorten "
             "simulation.duration or lower logging.rate"
         )
     _check_expectations(sc, master, t_end, problems)
@@ -361,7 +362,7 @@ def _unit_mapping(name: str, fmu: Path, raw: Mapping[str, Any] | None, replaced:
     """The scenario's mapping of a vendor FMU with the unit conversions to our ports folded in.
 
     Our ports' units are those of the FMU the block replaces (our contract); a new block has no
-    ports of ours to convert to (its connections convert at set-up, :func:`units.convert_connections`).
+    ports of ours to convert to (its connections convert at set-up, :func:`ports.convert_connections`).
     """
     mapping = parse_mapping(raw, where=f"block '{name}' mapping")
     info = getattr(replaced, "info", None)
@@ -370,7 +371,7 @@ def _unit_mapping(name: str, fmu: Path, raw: Mapping[str, Any] | None, replaced:
     except errors.FmuError:  # the block itself reports what is wrong with the file
         return mapping
     ours = units.variable_units(info.description) if info is not None else {}
-    plan, problems = units.plan_mapping(vendor, mapping, ours, name)
+    plan, problems = ports.plan_mapping(vendor, mapping, ours, name)
     if problems:
         raise errors.ScenarioError(f"block '{name}': units do not convert", problems)
     return plan
@@ -428,8 +429,8 @@ def _check_event_types(sc: Scenario, system: System, problems: list[str]) -> Non
 
 def _check_expectations(sc: Scenario, master: Master, t_end: float, problems: list[str]) -> None:
     """Every ``expect:`` names a recorded signal and a KPI the registered KPI sets compute."""
-    from .kpi import compute_kpis, kpi_names
-    from .master import Result
+    from cosim.master import Result
+    from cosim.observe.kpi import compute_kpis, kpi_names
 
     exps = sc.data.get("expect", []) or []
     if not exps:

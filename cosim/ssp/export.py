@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import errors
-from .fmu_block import FmuBlock
-from .scenario import Scenario, load_scenario
-from .ssp import BASE_UNITS, NS, parse_xml, validate_xml
+from cosim import errors
+from cosim.fmi.block import FmuBlock
+from cosim.scenario.load import Scenario, load_scenario
+from cosim.ssp.read import BASE_UNITS, NS, parse_xml, validate_xml
 
 __all__ = ["SspExport", "export_ssp"]
 
@@ -141,7 +141,7 @@ def export_ssp(
     ScenarioError
         The scenario cannot be set up, or a port cannot be a connector.
     """
-    from .assemble import assemble
+    from cosim.scenario.assemble import assemble
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     asm = assemble(sc, build_dir)

@@ -20,8 +20,8 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import Writer
 
-from .blocks import split_index
-from .outputs import json_safe
+from cosim.blocks import split_index
+from cosim.run.outputs import json_safe
 
 __all__ = [
     "McapLogger",
@@ -55,7 +55,7 @@ _LOG_SCHEMA = {
         "line": {"type": "integer"},
     },
 }
-#: Topic of the KPIs' signals at every macro step (:class:`cosim.kpi.FullRateRecorder`): one message per
+#: Topic of the KPIs' signals at every macro step (:class:`cosim.observe.kpi.FullRateRecorder`): one message per
 #: chunk, little-endian float64 rows ``[t, signals...]``; the channel's metadata ``names`` (JSON) names them.
 FULL_RATE_TOPIC = "/cosim/full_rate"
 #: Topic of the streamed statistics of every output (when no KPI set applies): JSON, cumulative, one per chunk.
@@ -308,7 +308,7 @@ class McapLogger:
             self._next_flush = t + self.flush_every_s
 
     def full_rate_sink(self, names: list[str]) -> Any:
-        """A sink for :class:`cosim.kpi.FullRateRecorder`: each chunk of the KPIs' signals at every
+        """A sink for :class:`cosim.observe.kpi.FullRateRecorder`: each chunk of the KPIs' signals at every
         macro step goes to :data:`FULL_RATE_TOPIC` (binary rows, names in the channel's metadata),
         the streamed statistics to :data:`STATISTICS_TOPIC`; so a log, recovered or not, gives back
         the KPIs of its run (:func:`result_from_log`)."""
@@ -650,11 +650,11 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
     error); ports logged under another field name or with indices not ``1..n`` get their names
     back from the channel's metadata (``fields``, ``indices``). The KPIs' signals at every macro
     step (:data:`FULL_RATE_TOPIC`, or the streamed statistics, :data:`STATISTICS_TOPIC`) become
-    ``result.full_rate`` (:class:`cosim.kpi.FullRate`), so :func:`cosim.kpi.compute_kpis` gives
+    ``result.full_rate`` (:class:`cosim.observe.kpi.FullRate`), so :func:`cosim.observe.kpi.compute_kpis` gives
     the run's own KPIs.
     """
-    from .kpi import FullRate
-    from .master import Result
+    from cosim.master import Result
+    from cosim.observe.kpi import FullRate
 
     rows: dict[str, dict[float, dict[str, Any]]] = {}
     status: dict[str, Any] = {"status": "error", "error": "the log has no status message"}

@@ -18,14 +18,14 @@ from typing import Any
 import fmpy
 import numpy as np
 
-from . import errors, plugins
-from .assemble import Assembly, assemble
-from .expect import Outcome, evaluate
-from .kpi import FullRateRecorder, compute_kpis
-from .master import Result
-from .mcaplog import McapLogger, read_status, recover_mcap, result_from_log
-from .outputs import PARTIAL_MCAP, RunFolder, check_out_dir, new_run_id
-from .scenario import Scenario, load_scenario
+from cosim import errors, plugins
+from cosim.master import Result
+from cosim.observe.kpi import FullRateRecorder, compute_kpis
+from cosim.observe.mcaplog import McapLogger, read_status, recover_mcap, result_from_log
+from cosim.run.outputs import PARTIAL_MCAP, RunFolder, check_out_dir, new_run_id
+from cosim.scenario.assemble import Assembly, assemble
+from cosim.scenario.expect import Outcome, evaluate
+from cosim.scenario.load import Scenario, load_scenario
 
 __all__ = ["RunOutcome", "run_scenario", "validate_scenarios", "recover_run", "INCOMPLETE"]
 
@@ -62,7 +62,7 @@ def validate_scenarios(
     (``controller.name: module:factory`` is left out, with a note in ``notes``).
 
     Each FMU block is instantiated, given the scenario's parameters and start inputs, initialized
-    and freed (:meth:`~cosim.fmu_block.FmuBlock.probe`), so a binary that will not load, a GUID
+    and freed (:meth:`~cosim.fmi.block.FmuBlock.probe`), so a binary that will not load, a GUID
     or instantiationToken the binary does not accept, an instantiation that returns NULL, or a
     value the FMU refuses (``plant.m_load: -1``) is found here rather than at ``t = 0`` of a run.
 
@@ -73,7 +73,7 @@ def validate_scenarios(
         file_notes: list[str] = []
         try:
             if Path(p).suffix.lower() in (".ssp", ".ssd"):
-                from .ssp_system import assemble_ssp
+                from cosim.ssp.system import assemble_ssp
 
                 asm = assemble_ssp(p)
             else:
@@ -181,8 +181,8 @@ class _RunLogger(McapLogger):
 
 
 def _finalizing_codes() -> set[Any]:
-    from .master import Master
-    from .taps import Tap
+    from cosim.master import Master
+    from cosim.observe.taps import Tap
 
     return {
         Master._finish.__code__,
@@ -229,7 +229,7 @@ def run_scenario(
     """Run ``scenario`` and write ``run.mcap``, ``kpis.json`` and ``timing.json`` into ``out_dir``
     (and ``plots.png`` when ``plots``).
 
-    ``scenario`` may also be an SSP system (``.ssp`` or ``.ssd``, see :mod:`cosim.ssp`); ``step``
+    ``scenario`` may also be an SSP system (``.ssp`` or ``.ssd``, see :mod:`cosim.ssp.read`); ``step``
     and ``duration`` override its base step and its ``DefaultExperiment`` (they apply to SSP
     systems only; a scenario file sets its own).
 
@@ -241,7 +241,7 @@ def run_scenario(
     :class:`~cosim.errors.OutputError`); the files of an earlier run are removed first; each file
     is written to a temporary file and renamed into place, and names the run (``run_id``). The log
     is ``run.mcap.partial`` while the run goes on (flushed in whole chunks every
-    :data:`~cosim.mcaplog.FLUSH_EVERY_S` simulated seconds) and ``run.mcap`` once finalized.
+    :data:`~cosim.observe.mcaplog.FLUSH_EVERY_S` simulated seconds) and ``run.mcap`` once finalized.
     Whatever ends the run (normal end, FMU error, NaN, Ctrl-C, SIGTERM, SIGHUP) every file is
     written, with the status and the error; on a failure the exception is re-raised with the
     outcome attached as ``exc.outcome``. After SIGKILL, :func:`recover_run` rebuilds the files.
@@ -249,7 +249,7 @@ def run_scenario(
     Parameters
     ----------
     run_id : str, optional
-        The id written into every file (default: a fresh one, :func:`~cosim.outputs.new_run_id`).
+        The id written into every file (default: a fresh one, :func:`~cosim.run.outputs.new_run_id`).
     allow_code : bool
         Let the scenario name Python code to import (``controller.name: module:factory``).
 
@@ -266,7 +266,7 @@ def run_scenario(
     check_out_dir(out_dir)
     asm: Assembly
     if not isinstance(scenario, Scenario) and Path(scenario).suffix.lower() in (".ssp", ".ssd"):
-        from .ssp_system import assemble_ssp
+        from cosim.ssp.system import assemble_ssp
 
         asm = assemble_ssp(scenario, step=step, duration=duration)
         sc = asm.scenario

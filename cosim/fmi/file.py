@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING, Any
 import fmpy
 from fmpy.model_description import ModelDescription
 
-from . import errors
+from cosim import errors
 
 if TYPE_CHECKING:
-    from .units import Unit
+    from cosim.fmi.units import Unit
 
 __all__ = [
     "FmuInfo",
@@ -66,7 +66,7 @@ class PortMap:
     unit into ours (for example ``scale: 0.017453292519943295`` for a vendor output in degrees).
 
     ``explicit`` says that ``scale`` or ``offset`` were written by hand (they then win over the
-    units); ``unit`` is the unit of our side when set-up knows it (see :mod:`cosim.units`), and
+    units); ``unit`` is the unit of our side when set-up knows it (see :mod:`cosim.fmi.units`), and
     ``note`` the line the set-up log gives this port.
     """
 
@@ -426,7 +426,7 @@ def format_info(info: FmuInfo) -> str:
     if md.defaultExperiment is not None:
         de = md.defaultExperiment
         lines.append(f"  experiment   start={de.startTime} stop={de.stopTime} step={de.stepSize}")
-    from .units import describe_unit, unit_table, variable_unit
+    from cosim.fmi.units import describe_unit, unit_table, variable_unit
 
     table = unit_table(md)
     if table:

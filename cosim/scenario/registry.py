@@ -6,8 +6,8 @@ import importlib
 from collections.abc import Callable, Mapping
 from typing import Any, Protocol
 
-from . import errors, plugins
-from .blocks import Block
+from cosim import errors, plugins
+from cosim.blocks import Block
 
 __all__ = [
     "ControllerFactory",

@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from . import errors, plugins
-from .blocks import Block, PythonBlock
+from cosim import errors, plugins
+from cosim.blocks import Block, PythonBlock
 
 __all__ = ["SecondDerivative", "Gain", "register_block_type", "make_block", "block_types", "ENTRY_POINT_GROUP"]
 

@@ -12,7 +12,7 @@ from pathlib import Path, PurePosixPath
 from typing import Any
 from urllib.parse import unquote, urlparse
 
-from . import errors
+from cosim import errors
 
 __all__ = [
     "NS",

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .master import Result
+from cosim.master import Result
 
 __all__ = ["Outcome", "Runner", "compared_files", "evaluate", "statistic"]
 

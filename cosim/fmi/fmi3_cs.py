@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from . import errors
-from .fmu_adapter import TYPES, FmuAdapter, VarType, log_message, recent_log
+from cosim import errors
+from cosim.fmi.adapter import TYPES, FmuAdapter, VarType, log_message, recent_log
 
 __all__ = ["Fmi3CsAdapter"]
 
@@ -99,7 +99,7 @@ class Fmi3CsAdapter(FmuAdapter):
             self.step_failed(st, t, h)
 
     def native_step(self) -> Any:
-        """``fmi3DoStep`` for :mod:`cosim.fmu_group`, which calls it as :meth:`do_step` does
+        """``fmi3DoStep`` for :mod:`cosim.fmi.group`, which calls it as :meth:`do_step` does
         (``native_flags`` are where it writes the flags)."""
         return self._c_step
 

@@ -52,11 +52,11 @@ from typing import Any
 
 import numpy as np
 
-from . import errors
-from .fmi2_cs import Fmi2CsAdapter, _callbacks
-from .fmi3_cs import Fmi3CsAdapter
-from .fmu_adapter import FmuAdapter, log_message, recent_log
-from .fmu_file import FmuInfo, variable_shape
+from cosim import errors
+from cosim.fmi.adapter import FmuAdapter, log_message, recent_log
+from cosim.fmi.file import FmuInfo, variable_shape
+from cosim.fmi.fmi2_cs import Fmi2CsAdapter, _callbacks
+from cosim.fmi.fmi3_cs import Fmi3CsAdapter
 
 __all__ = ["Cvode", "Fmi2MeAdapter", "Fmi3MeAdapter", "MeAdapter", "RetryStep", "SolverOptions", "solver_options"]
 
@@ -367,7 +367,7 @@ def _close(a: float, b: float) -> bool:
 class MeAdapter(FmuAdapter):
     """One Model Exchange instance and its solver (the FMI 2.0 and 3.0 subclasses differ in calls only).
 
-    Follows the adapter contract of :mod:`cosim.fmu_adapter`; see the module docstring for what a
+    Follows the adapter contract of :mod:`cosim.fmi.adapter`; see the module docstring for what a
     step does. Setting values once the run is under way (tunable parameters from events, discrete
     inputs that changed) happens in Event Mode, followed by the event iteration and a solver restart.
 

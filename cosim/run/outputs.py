@@ -14,7 +14,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from . import errors
+from cosim import errors
 
 __all__ = [
     "RUN_FILES",

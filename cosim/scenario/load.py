@@ -12,8 +12,8 @@ from typing import Any
 import jsonschema
 import yaml
 
-from . import errors
-from .scenario_schema import scenario_schema
+from cosim import errors
+from cosim.scenario.schema import scenario_schema
 
 __all__ = [
     "Scenario",
@@ -185,7 +185,7 @@ def validate_document(
 ) -> list[str]:
     """All schema problems of ``data``, each as ``file:line: key 'a.b': what was expected``.
 
-    ``schema`` is the scenario schema (:func:`~cosim.scenario_schema.scenario_schema`, with the
+    ``schema`` is the scenario schema (:func:`~cosim.scenario.schema.scenario_schema`, with the
     application's sections) unless given (sweep files use their own).
     """
     if not isinstance(data, dict):
@@ -296,7 +296,7 @@ def parse_scenario(text: str, path: str | Path | None = None) -> Scenario:
     if len(text) > MAX_SCENARIO_BYTES:
         raise errors.ScenarioError(
             f"{fname}: {len(text)} characters, above the limit of {MAX_SCENARIO_BYTES} "
-            "for a scenario (cosim.scenario.MAX_SCENARIO_BYTES)"
+            "for a scenario (cosim.scenario.load.MAX_SCENARIO_BYTES)"
         )
     loader = _Loader(text)
     try:
@@ -304,7 +304,7 @@ def parse_scenario(text: str, path: str | Path | None = None) -> Scenario:
         if node is not None and _expanded_size(node, fname) > MAX_YAML_NODES:
             raise errors.ScenarioError(
                 f"{fname}: the document expands to more than {MAX_YAML_NODES} YAML nodes with its aliases "
-                "expanded (cosim.scenario.MAX_YAML_NODES): an alias bomb, or far more than a scenario needs"
+                "expanded (cosim.scenario.load.MAX_YAML_NODES): an alias bomb, or far more than a scenario needs"
             )
         data = loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as exc:
@@ -353,7 +353,7 @@ def read_text_file(path: Path, kind: str) -> str:
         if size > MAX_SCENARIO_BYTES:
             raise errors.ScenarioError(
                 f"{path}: {size} bytes, above the limit of {MAX_SCENARIO_BYTES} bytes "
-                f"for a {kind} file (cosim.scenario.MAX_SCENARIO_BYTES)"
+                f"for a {kind} file (cosim.scenario.load.MAX_SCENARIO_BYTES)"
             )
         with path.open("rb") as fh:
             raw = fh.read(MAX_SCENARIO_BYTES + 1)

@@ -1,4 +1,4 @@
-"""SSP systems run: what :func:`cosim.ssp.load_ssp` read, mapped onto blocks, connections and a master."""
+"""SSP systems run: what :func:`cosim.ssp.read.load_ssp` read, mapped onto blocks, connections and a master."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from . import errors
-from .blocks import FunctionBlock
-from .fmu_block import FmuBlock
-from .fmu_file import inspect_fmu
-from .ssp import KIND_CAUSALITY, TYPES, SspSystem, Unit, fmu_units, load_ssp, unit_conversion
-from .system import System
+from cosim import errors
+from cosim.blocks import FunctionBlock
+from cosim.fmi.block import FmuBlock
+from cosim.fmi.file import inspect_fmu
+from cosim.ssp.read import KIND_CAUSALITY, TYPES, SspSystem, Unit, fmu_units, load_ssp, unit_conversion
+from cosim.system import System
 
 __all__ = ["build_system", "assemble_ssp"]
 
@@ -35,11 +35,11 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     Parameters
     ----------
     ssp : SspSystem
-        From :func:`cosim.ssp.load_ssp`.
+        From :func:`cosim.ssp.read.load_ssp`.
     step : float
         Communication step (s) of the components without an OSP ``StepSizeHint``.
 
-    Each component becomes an :class:`~cosim.fmu_block.FmuBlock` of the same name (step: its OSP
+    Each component becomes an :class:`~cosim.fmi.block.FmuBlock` of the same name (step: its OSP
     ``StepSizeHint``, else ``step``), its bound parameters set before initialization (converted
     to the FMU's unit when the value names another), each component-to-component connection a
     connection of the system. A connection between connectors of different units, or with a
@@ -149,7 +149,7 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
             scale, offset = 1.0 / c.factor, -(c.offset or 0.0) / c.factor
             notes.append(f"{c}: LinearTransformation factor {c.factor!r}, offset {c.offset!r}")
         # an identity map too when the SSP suppresses a conversion between different units: an
-        # explicit mapping keeps the master's own unit conversion (cosim.units) off that input
+        # explicit mapping keeps the master's own unit conversion (cosim.fmi.units) off that input
         suppressed = bool(c.suppress_unit_conversion and su and du and su != du)
         if (scale, offset) != (1.0, 0.0) or suppressed:
             if c.end_connector in mappings[c.end_element]:
@@ -228,7 +228,7 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
 def assemble_ssp(
     path: str | Path, step: float | None = None, duration: float | None = None, log_rate: float = 100.0
 ) -> Any:
-    """A ready :class:`~cosim.assemble.Assembly` for the system of an ``.ssp`` or ``.ssd``.
+    """A ready :class:`~cosim.scenario.assemble.Assembly` for the system of an ``.ssp`` or ``.ssd``.
 
     Parameters
     ----------
@@ -248,9 +248,9 @@ def assemble_ssp(
         The file cannot be read or mapped (see :func:`load_ssp`, :func:`build_system`), or it
         gives no duration and none was passed.
     """
-    from .assemble import Assembly
-    from .master import Master
-    from .scenario import Scenario
+    from cosim.master import Master
+    from cosim.scenario.assemble import Assembly
+    from cosim.scenario.load import Scenario
 
     ssp = load_ssp(path)
     h = float(step if step is not None else (ssp.base_step or 1e-3))

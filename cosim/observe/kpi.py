@@ -11,13 +11,13 @@ from typing import IO, Any
 
 import numpy as np
 
-from . import plugins
-from .blocks import parse_port_ref
-from .errors import ConnectionError as _ConnectionError
-from .master import Master, Result
-from .outputs import json_safe as _clean  # the one JSON rule: a non-finite number is None
-from .system import resolve_ports
-from .taps import Tap
+from cosim import plugins
+from cosim.blocks import parse_port_ref
+from cosim.errors import ConnectionError as _ConnectionError
+from cosim.master import Master, Result
+from cosim.observe.taps import Tap
+from cosim.run.outputs import json_safe as _clean  # the one JSON rule: a non-finite number is None
+from cosim.system import resolve_ports
 
 __all__ = [
     "overshoot",
@@ -353,7 +353,7 @@ def compute_kpis(result: Result) -> dict[str, Any]:
     Non-finite numbers become ``null`` so the JSON is strict; the same record gives the same dict.
 
     When the run was watched by a :class:`FullRateRecorder` (``result.full_rate``, also rebuilt
-    from a log by :func:`~cosim.mcaplog.result_from_log`), the sets that declare their signals
+    from a log by :func:`~cosim.observe.mcaplog.result_from_log`), the sets that declare their signals
     get them at every macro step and the generic statistics are the streamed ones: the KPIs do
     not depend on the logging rate. Otherwise every set gets the logged record.
     """
@@ -515,7 +515,7 @@ class FullRate:
 
 
 class FullRateRecorder:
-    """Watches a master through a :class:`~cosim.taps.Tap` for the KPIs: the signals the KPI sets
+    """Watches a master through a :class:`~cosim.observe.taps.Tap` for the KPIs: the signals the KPI sets
     declare go, chunk by chunk, to a spill file (``spill_dir``, default the system's temporary
     folder; an anonymous file, removed when closed or when the process ends) and to ``sinks``;
     with no set applying, every output's statistics are streamed (:class:`RunningStatistics`).

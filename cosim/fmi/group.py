@@ -1,10 +1,10 @@
-"""The master's compiled inner loop for runs of FMI 2.0 and 3.0 Co-Simulation blocks (cosim/native/fmu_group.c).
+"""The master's compiled inner loop for runs of FMI 2.0 and 3.0 Co-Simulation blocks (cosim/fmi/native/fmu_group.c).
 
 A run of consecutive FMU blocks in the master's order whose calls are plain batched Float64
 ``get``/``set`` and ``doStep`` (no unit conversion, no other type) is read and stepped by one
 C call per phase instead of several Python and ctypes calls per block; the C calls the same
 function pointers, with the same buffers, in the same order, so the numbers are the same bit
-for bit. The library is one of the engine's native helpers (:mod:`cosim.native`: compiled on
+for bit. The library is one of the engine's native helpers (:mod:`cosim.fmi.native`: compiled on
 first use into ``$SLUNGLOAD_BUILD_DIR/native``, or the per-user cache folder's ``native``,
 keyed by the source's hash); without a C compiler, or with ``SLUNGLOAD_NATIVE_LOOP=0``, the master calls every block
 from Python.
@@ -126,7 +126,7 @@ def native_enabled() -> bool:
 
 
 def library() -> Any:
-    """The loaded helper library (:func:`cosim.native.load_helper`, compiled on first use); None
+    """The loaded helper library (:func:`cosim.fmi.native.load_helper`, compiled on first use); None
     when it cannot be built (a ``RuntimeWarning`` then says why, once per process).
 
     Examples
@@ -139,7 +139,7 @@ def library() -> Any:
     if _TRIED:
         return _LIB
     _TRIED = True
-    from .native import load_helper
+    from cosim.fmi.native import load_helper
 
     lib = load_helper("fmu_group", without="every FMU block is called from Python")
     if lib is not None:
@@ -174,7 +174,7 @@ class FmuGroup:
     lib : ctypes library
         :func:`library`.
     members : list of (index, slot dict)
-        The master's block index and :meth:`~cosim.fmu_block.FmuBlock.native_slot` of each member,
+        The master's block index and :meth:`~cosim.fmi.block.FmuBlock.native_slot` of each member,
         or, for a native block (:meth:`~cosim.blocks.Block.native_block`), ``{"native": (step,
         ctx), "phase": 1 or 2, "u": its input buffer, "y": its outputs}`` (phase 1: called by
         :attr:`read`, 2: by :attr:`exchange`).
@@ -315,12 +315,12 @@ class StepRun:
         Return after each step that recorded a row (the master's listeners are then due).
     taps : list
         Objects with ``buf`` (float64, ``(chunk, len(indices))``, C-contiguous), ``t`` (float64,
-        ``(chunk,)``, C-contiguous) and the fill count ``n`` (:mod:`cosim.taps`, checked by the
+        ``(chunk,)``, C-contiguous) and the fill count ``n`` (:mod:`cosim.observe.taps`, checked by the
         caller): row ``n`` takes the signals and the time at every step. A tap whose ``buf`` or
         ``t`` is another array at the next call (a flush took fresh ones) is re-read
-        (:func:`cosim.taps.replaced` checks the new arrays).
+        (:func:`cosim.observe.taps.replaced` checks the new arrays).
     indices : list of ndarray
-        Each tap's slots in the signals, each in ``0 .. signals.size - 1`` (:func:`cosim.taps.check`).
+        Each tap's slots in the signals, each in ``0 .. signals.size - 1`` (:func:`cosim.observe.taps.check`).
     """
 
     def __init__(
@@ -389,7 +389,7 @@ class StepRun:
 
     def _renew(self, c: _Tap, tap: Any) -> None:
         """Point the C at the fresh arrays a flush left in ``tap``."""
-        from .taps import replaced
+        from cosim.observe.taps import replaced
 
         j = self.taps.index(tap)
         replaced(j, tap, self._first[j])
