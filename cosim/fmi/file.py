@@ -438,7 +438,7 @@ def format_info(info: FmuInfo) -> str:
             ]
             extra = f"; display: {', '.join(shown)}" if shown else ""
             lines.append(f"    {name:<12} SI = {describe_unit(defined)}{extra}")
-    lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} {'start':<12} SI")
+    lines.append(f"  {'name':<28} {'causality':<18} {'type':<8} {'unit':<10} {'start':<12} {'SI':<16} description")
     for v in md.modelVariables:
         u = variable_unit(v, table)
         unit = u.name if u is not None else ""
@@ -447,7 +447,8 @@ def format_info(info: FmuInfo) -> str:
         start = v.start if v.start is not None else ""
         dims = getattr(v, "dimensions", None)
         name = v.name + (f"[{','.join(str(n) for n in variable_shape(v))}]" if dims else "")
-        lines.append(f"  {name:<28} {v.causality:<18} {v.type:<8} {unit:<10} {start!s:<12} {si}".rstrip())
+        text = f"{si:<16} {v.description}" if v.description else si
+        lines.append(f"  {name:<28} {v.causality:<18} {v.type:<8} {unit:<10} {start!s:<12} {text}".rstrip())
     refused = refused_variables(info)
     if refused:
         lines.append("  not carried as ports (a system that needs them is refused):")

@@ -12,8 +12,17 @@ __all__ = ["main"]
 
 
 def _cmd_run(args) -> int:
+    from cosim.sweep import is_sweep_file
+
     if args.scenario is None:
         args.scenario = str(plugins.default_scenario())
+    elif is_sweep_file(args.scenario):
+        print(
+            f"error: {args.scenario} is a sweep file (it has a base, grid, random or bisect key), not a scenario: "
+            f"run it with 'slungload sweep {args.scenario} --out DIR'",
+            file=sys.stderr,
+        )
+        return 2
     return _run_scenario(args)
 
 
@@ -218,6 +227,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="slungload", description=("Co-simulation of a cable-suspended multirotor platform carrying a slung load.")
     )
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True)
     for add_command in plugins.load("slungload.commands").values():  # the application's subcommands
         add_command(sub)
@@ -294,6 +304,20 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _version() -> str:
+    """``slungload X.Y.Z (fmpy A.B.C, Python D.E.F)``: the installed distribution of this command."""
+    import platform
+    from importlib import metadata
+
+    def of(dist: str) -> str:
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            return "not installed"
+
+    return f"%(prog)s {of('slungload')} (fmpy {of('fmpy')}, Python {platform.python_version()})"
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -301,6 +325,10 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:  # Ctrl-C while starting up (imports, FMU build, set-up)
         print("\ninterrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (``slungload inspect X.fmu | head``): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the interpreter's final flush must not fail again
+        return 141
 
 
 if __name__ == "__main__":
