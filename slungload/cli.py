@@ -29,6 +29,15 @@ def _cmd_report(args) -> int:
     from cosim.run.outputs import check_out_dir
     from slungload.report import write_report
 
+    folder = Path(args.scenarios)
+    if not folder.is_dir() or not any(folder.glob("*.yaml")):
+        print(
+            f"error: --scenarios {args.scenarios}: {'no scenario files in' if folder.is_dir() else 'no folder'} "
+            f"{folder.resolve()}; the studies are the checkout's scenarios/ folder: give its path "
+            "(slungload report --scenarios PATH/scenarios)",
+            file=sys.stderr,
+        )
+        return 2
     try:
         check_out_dir(args.out)
     except errors.CosimError as exc:
@@ -92,14 +101,17 @@ def _cmd_export_controller(args) -> int:
 
 def add_build(sub) -> None:
     """``slungload build``: build every FMU of the project."""
-    b = sub.add_parser("build", help="build every FMU into build/fmus/")
-    b.add_argument("--build-dir", help="build folder (default: $SLUNGLOAD_BUILD_DIR or ./build)")
+    b = sub.add_parser("build", help="build every FMU into the build cache's fmus/ folder (it prints each FMU's path)")
+    b.add_argument(
+        "--build-dir",
+        help="build folder (default: $SLUNGLOAD_BUILD_DIR, else the per-user cache ~/.cache/slungload/VERSION-KEY/)",
+    )
     b.add_argument("--force", action="store_true", help="rebuild even when unchanged")
     b.add_argument(
         "--fmi",
         choices=("2", "3", "all"),
         default="2",
-        help="FMI version: 2 (default; build/fmus/NAME.fmu), 3 (build/fmus/fmi3/NAME.fmu) "
+        help="FMI version: 2 (default; BUILD/fmus/NAME.fmu), 3 (BUILD/fmus/fmi3/NAME.fmu) "
         "or all (both, the model compiled once)",
     )
     b.set_defaults(func=_cmd_build)

@@ -394,3 +394,18 @@ def test_a_response_time_of_zero_is_a_time():
     )
     text = "\n".join(_a_response_time([st], _Context({"t0": st})))
     assert "`t0` -0.50 / -0.25 s" in text, text
+
+
+@pytest.mark.parametrize("make", ["missing", "empty"])
+def test_report_without_the_studies_folder_is_a_clear_error(tmp_path, monkeypatch, capsys, make):
+    """Run from outside the checkout, ``slungload report`` finds no ``scenarios/``: it says so, naming
+    the folder it looked in and how to give it, and writes nothing (it used to write an empty table)."""
+    from cosim.run import cli
+
+    if make == "empty":
+        (tmp_path / "scenarios").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["report", "--out", "rep"]) == 2
+    err = capsys.readouterr().err
+    assert str(tmp_path / "scenarios") in err and "--scenarios PATH/scenarios" in err
+    assert not (tmp_path / "rep").exists()
