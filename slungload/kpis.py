@@ -13,7 +13,7 @@ import numpy as np
 from cosim.observe.kpi import envelope_rate, equilibrium, overshoot, peak_abs, response_time, worst_class
 from fmus.plant.contract import N_Q
 
-__all__ = ["PLANT_CONTRACT", "plant_kpis", "plant_signals"]
+__all__ = ["PLANT_CONTRACT", "plant_kpis", "plant_signals", "cable_angles_deg", "headline"]
 
 
 #: The outputs by which a system is recognized as holding our plant (its contract, docs/contracts.md).
@@ -21,7 +21,7 @@ PLANT_CONTRACT = ("plant.q", N_Q)
 
 
 #: What :func:`plant_kpis` reads, at every macro step (``cosim.observe.kpi.FullRate``).
-_SIGNALS = ("plant.q", "actuator.E_metric", "actuator.F_motor", "actuator.saturated")
+_SIGNALS = ("plant.q", "plant.p_platform", "actuator.E_metric", "actuator.F_motor", "actuator.saturated")
 
 
 def plant_signals(names: list[str]) -> list[str] | None:
@@ -30,7 +30,7 @@ def plant_signals(names: list[str]) -> list[str] | None:
     Examples
     --------
     >>> plant_signals([f"plant.q[{i}]" for i in range(1, 8)] + ["actuator.E_metric", "other.x"])
-    ['plant.q', 'actuator.E_metric', 'actuator.F_motor', 'actuator.saturated']
+    ['plant.q', 'plant.p_platform', 'actuator.E_metric', 'actuator.F_motor', 'actuator.saturated']
     >>> plant_signals(["other.x"]) is None
     True
     """
@@ -38,6 +38,97 @@ def plant_signals(names: list[str]) -> list[str] | None:
     if not all(f"{name}[{i}]" in names for i in range(1, n + 1)):
         return None
     return list(_SIGNALS)
+
+
+def _down(rx: np.ndarray, ry: np.ndarray) -> np.ndarray:
+    """``Rx(rx) Ry(ry) (0, 0, -1)`` for arrays of angles: ``(n, 3)``."""
+    return np.stack([-np.sin(ry), np.sin(rx) * np.cos(ry), -np.cos(rx) * np.cos(ry)], axis=-1)
+
+
+def cable_angles_deg(q: np.ndarray) -> dict[str, np.ndarray]:
+    """Each cable's angle from the vertical, in degrees, for joint angles ``q`` of shape ``(n, 7)``.
+
+    ``hook``: cable 1 (suspension point to hook, ``R1 (0,0,-1)``); ``platform``: cable 2 (hook to
+    platform, ``R1 Rx(q4) Ry(q5) (0,0,-1)``); ``load``: cable 3 (platform to load, ``R2 Rx(q6) Ry(q7)
+    (0,0,-1)``), frames as in ``fmus/plant/model.py``. The yaw ``q3`` turns no cable off the vertical.
+
+    Examples
+    --------
+    >>> q = np.zeros((1, 7)); q[0, 0] = np.radians(10.0); q[0, 3] = np.radians(-10.0)
+    >>> {k: round(float(v[0]), 9) for k, v in cable_angles_deg(q).items()}
+    {'hook': 10.0, 'platform': 0.0, 'load': 0.0}
+    """
+    q = np.atleast_2d(q)
+    n = q.shape[0]
+    c1, s1, c2, s2, c3, s3 = (
+        np.cos(q[:, 0]),
+        np.sin(q[:, 0]),
+        np.cos(q[:, 1]),
+        np.sin(q[:, 1]),
+        np.cos(q[:, 2]),
+        np.sin(q[:, 2]),
+    )
+    r1 = np.empty((n, 3, 3))  # Rx(q1) Ry(q2) Rz(q3)
+    r1[:, 0] = np.stack([c2 * c3, -c2 * s3, s2], axis=-1)
+    r1[:, 1] = np.stack([c1 * s3 + s1 * s2 * c3, c1 * c3 - s1 * s2 * s3, -s1 * c2], axis=-1)
+    r1[:, 2] = np.stack([s1 * s3 - c1 * s2 * c3, s1 * c3 + c1 * s2 * s3, c1 * c2], axis=-1)
+    d1 = -r1[:, :, 2]
+    d2 = np.einsum("nij,nj->ni", r1, _down(q[:, 3], q[:, 4]))
+    c4, s4, c5, s5 = np.cos(q[:, 3]), np.sin(q[:, 3]), np.cos(q[:, 4]), np.sin(q[:, 4])
+    r45 = np.empty((n, 3, 3))  # Rx(q4) Ry(q5)
+    r45[:, 0] = np.stack([c5, np.zeros(n), s5], axis=-1)
+    r45[:, 1] = np.stack([s4 * s5, c4, -s4 * c5], axis=-1)
+    r45[:, 2] = np.stack([-c4 * s5, s4, c4 * c5], axis=-1)
+    r2 = np.einsum("nij,njk->nik", r1, r45)
+    d3 = np.einsum("nij,nj->ni", r2, _down(q[:, 5], q[:, 6]))
+    # atan2 of the horizontal over the vertical part: exact near the vertical (arccos is not)
+    return {
+        k: np.degrees(np.arctan2(np.hypot(d[:, 0], d[:, 1]), -d[:, 2]))
+        for k, d in (("hook", d1), ("platform", d2), ("load", d3))
+    }
+
+
+def headline(k: dict[str, Any], status: str, simulated_s: float) -> str:
+    """One line a person reads first: stability, response, peak sway, motor force, saturation, energy.
+
+    Examples
+    --------
+    >>> k = {"stability": "stable", "stability_fit": {"rate_1_s": -0.34}, "response_time_s": {"q1": 11.0, "q2": None},
+    ...      "peak_sway_deg": {"hook": 2.3, "load": 3.4}, "max_motor_force_N": 20.0, "saturated_fraction": 0.0026}
+    >>> for part in headline(k, "ok", 20.0).split("; "):
+    ...     print(part)
+    stable (decay 0.34 1/s)
+    settled within 1 % by 11 s but q2 not by 20 s
+    largest sway hook 2.3 deg, load 3.4 deg
+    max motor force 20 N, saturated 0.26 % of steps
+    """
+    parts = []
+    rate = (k.get("stability_fit") or {}).get("rate_1_s")
+    klass = k.get("stability")
+    if rate is not None:
+        parts.append(f"{klass} ({'decay' if rate < 0 else 'growth'} {abs(rate):.2g} 1/s)")
+    else:
+        parts.append(f"{klass}" + (f" (run {status})" if status != "ok" else ""))
+    times = k.get("response_time_s") or {}
+    done = [v for v in times.values() if v is not None]
+    late = [j for j, v in times.items() if v is None]
+    if done or late:
+        said = f"settled within 1 % by {max(done):.3g} s" if done else "no joint settled within 1 %"
+        if late:
+            said += f" but {', '.join(late)} not by {simulated_s:.3g} s"
+        parts.append(said)
+    sway = k.get("peak_sway_deg")
+    if sway:
+        parts.append("largest sway " + ", ".join(f"{n} {v:.3g} deg" for n, v in sway.items()))
+    if k.get("max_motor_force_N") is not None:
+        sat = k.get("saturated_fraction")
+        parts.append(
+            f"max motor force {k['max_motor_force_N']:.3g} N"
+            + (f", saturated {100 * sat:.2g} % of steps" if sat is not None else "")
+        )
+    if k.get("energy_metric") is not None:
+        parts.append(f"energy metric (eq 34) {k['energy_metric']:.4g}")
+    return "; ".join(parts)
 
 
 def plant_kpis(result: Any) -> dict[str, Any] | None:
@@ -109,11 +200,17 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
         "stderr_1_s": rated[joint].stderr if joint else None,
         "joints": {k: f.as_dict() for k, f in fits.items()},
     }
+    angles = cable_angles_deg(q) if t.size else {}
+    out["peak_sway_deg"] = {n: float(np.max(a)) for n, a in angles.items() if np.all(np.isfinite(a))} or None
+    if "plant.p_platform" in result and t.size:
+        xy = np.asarray(result["plant.p_platform"])[:, :2]
+        out["peak_platform_offset_m"] = float(np.max(np.hypot(xy[:, 0], xy[:, 1])))
     out["energy_metric"] = float(np.ravel(result["actuator.E_metric"])[-1]) if "actuator.E_metric" in result else None
     out["max_motor_force_N"] = peak_abs(result["actuator.F_motor"]) if "actuator.F_motor" in result else None
     out["saturated_fraction"] = (
         float(np.mean(result["actuator.saturated"] > 0.5)) if "actuator.saturated" in result else None
     )
+    out["headline"] = headline(out, result.status, float(t[-1]) if t.size else 0.0)
     return out
 
 

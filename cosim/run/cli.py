@@ -91,6 +91,8 @@ def _run_scenario(args) -> int:
         f"{outcome.kpis.get('status')}: {t.simulated_s:g} s simulated in {t.wall_s:.3g} s "
         f"({t.us_per_macro_step:.1f} us per macro step); files in {args.out}"
     )
+    if isinstance(outcome.kpis.get("headline"), str):  # a KPI set's one-line summary
+        print(f"  {outcome.kpis['headline']}")
     term = outcome.result.terminated
     if term is not None:
         print(f"  block '{term['block']}' requested termination at t = {term['time']:.9g} s ({term['detail']})")
