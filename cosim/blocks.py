@@ -148,6 +148,27 @@ class Block:
     def advance(self, t: float, h: float) -> None:
         """Step from ``t`` to ``t + h`` with the inputs in ``u``."""
 
+    def advance_all(self, t: float, h: float) -> None:
+        """:meth:`advance` with every input in ``u`` taken anew, the feedthrough ones included
+        (a coupling scheme, :mod:`cosim.coupling`, changes inputs between exchange and advance);
+        the default is :meth:`advance`, for blocks that read ``u`` only when they compute."""
+        self.advance(t, h)
+
+    # -- saving and restoring the state (the coupling scheme iterate) ------------------------
+    def can_save_state(self) -> bool:
+        """Whether :meth:`save_state` and :meth:`restore_state` work: by default, when a subclass
+        overrides both (a Python block whose state lives in the object says how to copy it)."""
+        cls = type(self)
+        return cls.save_state is not Block.save_state and cls.restore_state is not Block.restore_state
+
+    def save_state(self, t: float) -> None:
+        """Keep the block's state at ``t`` (one slot: a later call overwrites it)."""
+        raise errors.ConnectionError(f"block '{self.name}': cannot save its state")
+
+    def restore_state(self, t: float) -> None:
+        """Go back to the state the last :meth:`save_state` kept (the master then steps again from ``t``)."""
+        raise errors.ConnectionError(f"block '{self.name}': cannot restore its state")
+
     # -- changes during a run ---------------------------------------------------------------
     def set_parameter(self, name: str, value: float) -> None:
         """Change a parameter during the run (events); the default refuses."""

@@ -1,4 +1,7 @@
-"""The multi-rate master: fixed base step, Gauss-Seidel along the signal flow, zero-order hold, events."""
+"""The multi-rate master: fixed base step, Gauss-Seidel along the signal flow, zero-order hold, events.
+
+Other coupling schemes (extrapolated inputs, iterated steps with rollback) run in :mod:`cosim.coupling`.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +15,7 @@ import numpy as np
 
 from cosim import errors
 from cosim.blocks import Block, parse_port_ref
+from cosim.coupling import Coupling, check_coupling, run_coupled
 from cosim.fmi import ports
 from cosim.fmi.group import native_enabled
 from cosim.observe.taps import Tap, check, feeder, fits_c, overflow
@@ -87,6 +91,9 @@ class Result:
     failed_blocks: list[dict[str, object]] = field(default_factory=list)
     #: The KPIs' input at every macro step (:class:`cosim.observe.kpi.FullRate`), when the run had one.
     full_rate: Any = None
+    #: The coupling scheme's figures (:func:`cosim.coupling.run_coupled`: ``scheme``, and for
+    #: ``iterate`` the ``iterations``, ``mean_iterations``, ``most_iterations``); None for ``gauss_seidel``.
+    coupling: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         self._index = {n: i for i, n in enumerate(self.names)}
@@ -143,6 +150,11 @@ class Master:
     observers : iterable of str
         Blocks that only watch (none of their outputs may drive an input): one that fails is
         dropped and the run goes on.
+    coupling : Coupling, optional
+        The coupling scheme (:mod:`cosim.coupling`); default ``gauss_seidel``, the steps above.
+        ``extrapolate`` and ``iterate`` change what step 5 gives a block and run in Python calls
+        per block (no compiled runs); ``iterate`` is refused here, naming the block, when a block
+        cannot save its state.
 
     Examples
     --------
@@ -162,6 +174,7 @@ class Master:
         log_every: int = 1,
         check_finite: bool = True,
         observers: Iterable[str] = (),
+        coupling: Coupling | None = None,
     ) -> None:
         if not (step > 0 and math.isfinite(step)):
             raise errors.ConnectionError(f"base step must be > 0, got {step}")
@@ -192,6 +205,10 @@ class Master:
         self.native_steps = True
         #: Macro steps the last run made in multi-step C calls.
         self.native_steps_done = 0
+        #: The coupling scheme (:mod:`cosim.coupling`).
+        self.coupling = coupling if coupling is not None else Coupling()
+        #: Power bonds the KPIs measure (:func:`cosim.observe.bonds.attach_bonds`); none by default.
+        self.bonds: list[Any] = []
         self._layout()
 
     # -- set-up -----------------------------------------------------------------------------
@@ -272,6 +289,7 @@ class Master:
             b.bind(u, self.signals[lo:hi])
             self._gather[name] = self._gather_calls(name, b, u, src_slot)
         self._event_plan = self._plan_events(problems)
+        problems.extend(check_coupling(self))
         if problems:
             raise errors.ConnectionError("invalid system set-up", problems)
 
@@ -380,7 +398,11 @@ class Master:
             for b in blocks:
                 b.setup(self.t0)
             timing.setup_s = _time.perf_counter() - t_setup
-            self._loop(blocks, n_steps, record, timing, progress)
+            if self.coupling.scheme == "gauss_seidel":
+                self._loop(blocks, n_steps, record, timing, progress)
+            else:
+                self.native_groups, self.native_steps_done = [], 0
+                result.coupling = run_coupled(self, blocks, n_steps, record, timing, progress)
             flushed = True  # each tap once, a failing flush the run's failure
             self._flush_taps()
         except BaseException as exc:

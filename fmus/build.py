@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import glob
 import hashlib
 import importlib
 import os
@@ -35,6 +36,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+
+from fmus.contract import OSP_MODEL_DESCRIPTION
 
 __all__ = [
     "BuildError",
@@ -141,6 +144,8 @@ FMUS = (
         o3_sources=("ekf.c", "est_models.c", "estimator.c"),
     ),
     FmuSpec("controller", "fmus.controller.contract", _CONTROLLER_SOURCES),
+    # a crane vendor's stand-in: a slewing boom with a compliant tip, a bond-graph port p
+    FmuSpec("crane_boom", "fmus.crane.contract", ("crane/crane.c",)),
 )
 
 
@@ -402,6 +407,9 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
     names = [s.name for s in sources] + ["model_variables.c", "model_variables.h"]
     c_names = [n for n in names if n.endswith(".c")]
     var_h, var_c = contract.c_header(), contract.c_source()
+    # the OSP-IS description of the contract's ports: inside the FMU, and beside it for libcosim
+    osp = contract.osp_model_description()
+    osp_beside = out.parent / contract.osp_file_name()
     if fmi == 2:
         xml = contract.model_description(source_files=c_names)
         extra = {}
@@ -414,6 +422,7 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
                 var_h,
                 var_c,
                 *(p.read_bytes() for p in sources + headers),
+                *([osp] if osp else []),
             ]
         )
     else:
@@ -433,12 +442,19 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
                 var_h,
                 var_c,
                 *(p.read_bytes() for p in sources + headers),
+                *([osp] if osp else []),
             ]
         )
     stamp_file = out.with_suffix(".stamp")
 
     def fresh() -> bool:
-        return not force and out.exists() and stamp_file.exists() and stamp_file.read_text() == stamp
+        return (
+            not force
+            and out.exists()
+            and stamp_file.exists()
+            and stamp_file.read_text() == stamp
+            and (osp is None or osp_beside.exists())
+        )
 
     if fresh():
         return out
@@ -447,6 +463,7 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
         if fresh():  # another process built it while this one waited
             return out
         _clean(out.parent.glob(f"{out.stem}.*.part"))  # a crashed build's (no one else writes them now)
+        _clean(out.parent.glob(f"{glob.escape(osp_beside.name)}.*.part"))
         objects_lock = (build_dir or default_build_dir()) / "obj" / f"{spec.name}.lock"
         # the FMI 2.0 and 3.0 builds share the objects: each holds them from their check to its link
         with _locked(objects_lock, f"the model objects of {spec.name}"), _saying(what):
@@ -464,6 +481,9 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
                 for name, text in extra.items():
                     (src / name).write_text(text)
                 (root / "modelDescription.xml").write_text(xml)
+                if osp:
+                    (root / OSP_MODEL_DESCRIPTION).parent.mkdir(parents=True)
+                    (root / OSP_MODEL_DESCRIPTION).write_text(osp)
                 bindir = root / "binaries" / _platform_dir(fmi)
                 bindir.mkdir(parents=True)
                 api = {n: api_dir / (n[:-2] + ".o") for n in c_names if _API_FILE.match(n)}
@@ -485,6 +505,10 @@ def _build(spec: FmuSpec, fmi: int, build_dir: Path | None, force: bool, fresh_o
                             info.external_attr = 0o644 << 16
                             zf.writestr(info, path.read_bytes())
                 partial.replace(out)
+                if osp:
+                    partial_osp = osp_beside.with_name(f"{osp_beside.name}.{os.getpid()}.part")
+                    partial_osp.write_text(osp)
+                    partial_osp.replace(osp_beside)
         partial_stamp = stamp_file.with_suffix(f".{os.getpid()}.part")
         partial_stamp.write_text(stamp)
         partial_stamp.replace(stamp_file)

@@ -13,10 +13,11 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from xml.sax.saxutils import quoteattr
 
-__all__ = ["Var", "Internal", "Contract", "UNITS", "c_identifier"]
+__all__ = ["Var", "Internal", "Contract", "OspGroup", "OSP_PORTS", "OSP_MODEL_DESCRIPTION", "UNITS", "c_identifier"]
 
 #: SI unit definitions used by our contracts: name -> base-unit exponents.
 UNITS = {
@@ -33,12 +34,16 @@ UNITS = {
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
     "J": {"kg": 1, "m": 2, "s": -2},
     "1/s": {"s": -1},
+    "N/m": {"kg": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
 }
 
 _TYPES = {"Real": ("double", 0), "Integer": ("int", 1), "Boolean": ("int", 2)}
 #: FMI 3.0 type of each contract type (the C storage, ``_TYPES``, is the same).
 _FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 _CAUSALITY = ("parameter", "input", "output", "local")
+#: FMI structured naming without the indices: C identifiers joined by dots (``p.e``).
+_STRUCTURED_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,11 @@ class Var:
     variability: str | None = None  # default from causality
 
     def __post_init__(self):
+        if not _STRUCTURED_NAME.fullmatch(self.name):
+            raise ValueError(
+                f"{self.name!r}: a variable name is C identifiers joined by dots (FMI structured naming:"
+                " 'F_max', 'p.e'), its indices come from size"
+            )
         if self.type not in _TYPES:
             raise ValueError(f"{self.name}: type must be one of {list(_TYPES)}")
         if self.causality not in _CAUSALITY:
@@ -75,6 +85,18 @@ class Var:
         dims = self.size if isinstance(self.size, tuple) else ((self.size,) if self.size else ())
         if any(not isinstance(d, int) or d < 1 for d in dims) or self.size == ():
             raise ValueError(f"{self.name}: size must be 0, a positive int or a tuple of them, not {self.size!r}")
+
+    @property
+    def c_name(self) -> str:
+        """The field of ``ModelData`` that holds this variable: the name, its dots as underscores
+        (FMI structured names such as a bond-graph port's ``p.e`` are not C identifiers).
+
+        Examples
+        --------
+        >>> Var("p.e", "Real", "input", "port effort", size=3).c_name
+        'p_e'
+        """
+        return self.name.replace(".", "_")
 
     @property
     def shape(self) -> tuple:
@@ -121,8 +143,8 @@ class Var:
     def c_element(self, i: int) -> str:
         """The C lvalue of element ``i`` (flat row-major index) of this field of ModelData."""
         if not self.shape:
-            return self.name
-        return self.name + "".join(f"[{k - 1}]" for k in self.indices()[i])
+            return self.c_name
+        return self.c_name + "".join(f"[{k - 1}]" for k in self.indices()[i])
 
     def element_description(self, i: int) -> str:
         if not self.shape:
@@ -143,6 +165,54 @@ class Internal:
     ctype: str = "double"
     size: int = 0
     description: str = ""
+
+
+#: The OSP-IS port kinds we declare: kind -> ((effort group, its unit), (flow group, its unit)).
+OSP_PORTS = {
+    "LinearMechanicalPort": (("Force", "N"), ("LinearVelocity", "m/s")),
+    "AngularMechanicalPort": (("Torque", "N.m"), ("AngularVelocity", "rad/s")),
+}
+#: Where an FMU of ours carries its OSP model description (FMI's ``extra/`` folder, named by the
+#: OSP's reverse domain).  libcosim reads it *beside* the FMU, as ``<modelName>_OspModelDescription.xml``
+#: (:meth:`Contract.osp_file_name`): the build writes that copy too.
+OSP_MODEL_DESCRIPTION = "extra/com.opensimulationplatform/OspModelDescription.xml"
+_OSP_NAMESPACE = "https://open-simulation-platform.com/OspModelDescription/1.0.0"
+
+
+@dataclass(frozen=True)
+class OspGroup:
+    """A power port of an FMU as an OSP-IS variable group: an effort and a flow vector.
+
+    ``effort`` and ``flow`` name two Real variables of the contract (vectors of the same size, at
+    most 3, or scalars) with opposite causalities, one input and one output: a
+    ``LinearMechanicalPort`` pairs a ``Force`` (unit N) with a ``LinearVelocity`` (m/s), an
+    ``AngularMechanicalPort`` a ``Torque`` (N.m) with an ``AngularVelocity`` (rad/s).  Their
+    product is the power through the port; the OSP's tools connect two such ports as one.
+
+    Examples
+    --------
+    >>> OspGroup("tip", effort="p.e", flow="p.f").subgroups()
+    (('Force', 'tip_force', 'p.e', 'N'), ('LinearVelocity', 'tip_linear_velocity', 'p.f', 'm/s'))
+    """
+
+    name: str
+    effort: str
+    flow: str
+    kind: str = "LinearMechanicalPort"
+
+    def subgroups(self) -> tuple:
+        """``(element, group name, variable, unit)`` of the effort and of the flow group."""
+        if self.kind not in OSP_PORTS:
+            raise ValueError(f"OSP group {self.name!r}: kind {self.kind!r} is not one of {sorted(OSP_PORTS)}")
+        return tuple(
+            (element, f"{self.name}_{_snake(element)}", var, unit)
+            for (element, unit), var in zip(OSP_PORTS[self.kind], (self.effort, self.flow))
+        )
+
+
+def _snake(name: str) -> str:
+    """``LinearVelocity`` -> ``linear_velocity``."""
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
 
 
 @dataclass(frozen=True)
@@ -171,6 +241,69 @@ class Contract:
         ("logAll", "Everything"),
     )
     extra: dict = field(default_factory=dict)
+    #: the FMU's power ports as OSP-IS variable groups (:class:`OspGroup`): the build writes them
+    #: into an ``OspModelDescription.xml`` (:meth:`osp_model_description`); empty: none is written.
+    osp: tuple = ()
+
+    def __post_init__(self):
+        problems = []
+        seen: dict[str, str] = {}
+        for name in [v.c_name for v in self.variables] + [i.name for i in self.internals]:
+            if name in seen:
+                problems.append(f"two fields of ModelData are named {name!r} (a dot in a name becomes '_')")
+            seen[name] = name
+        problems += self._osp_problems()
+        if problems:
+            raise ValueError(f"contract {self.model_identifier}: " + "; ".join(problems))
+
+    def _osp_problems(self) -> list[str]:
+        """What is wrong with the OSP groups (every problem, each naming the group and variable)."""
+        problems, names = [], set()
+        by_name = {v.name: v for v in self.variables}
+        for group in self.osp:
+            try:
+                subgroups = group.subgroups()
+            except ValueError as exc:
+                problems.append(str(exc))
+                subgroups = ()
+            for gname in (group.name, *(s[1] for s in subgroups)):
+                if gname in names:
+                    problems.append(f"OSP group name {gname!r} is used twice")
+                names.add(gname)
+            found = []
+            for element, _, ref, unit in subgroups:
+                var = by_name.get(ref)
+                if var is None:
+                    problems.append(f"OSP group {group.name!r}: {element} variable {ref!r} is not in the contract")
+                    continue
+                if var.type != "Real" or var.causality not in ("input", "output"):
+                    problems.append(
+                        f"OSP group {group.name!r}: {element} variable {ref!r} must be a Real input or output,"
+                        f" not a {var.type} {var.causality}"
+                    )
+                if var.unit != unit:
+                    problems.append(
+                        f"OSP group {group.name!r}: {element} variable {ref!r} has unit {var.unit!r}, {unit!r} expected"
+                    )
+                if not 1 <= var.count <= 3 or len(var.shape) > 1:
+                    problems.append(
+                        f"OSP group {group.name!r}: {element} variable {ref!r} must be a scalar or a vector"
+                        f" of at most 3, not of shape {var.shape}"
+                    )
+                found.append(var)
+            if len(found) == 2:
+                effort, flow = found
+                if effort.count != flow.count:
+                    problems.append(
+                        f"OSP group {group.name!r}: {effort.name!r} has {effort.count} elements,"
+                        f" {flow.name!r} {flow.count}"
+                    )
+                if {effort.causality, flow.causality} != {"input", "output"}:
+                    problems.append(
+                        f"OSP group {group.name!r}: {effort.name!r} and {flow.name!r} must be one input and"
+                        f" one output, not {effort.causality} and {flow.causality}"
+                    )
+        return problems
 
     def scalars(self):
         """(value reference, Var, element index, scalar name) for every scalar, in VR order."""
@@ -349,6 +482,54 @@ class Contract:
         ]
         return "\n".join(lines) + "\n"
 
+    # ------------------------------------------------------------------ OSP
+    def osp_file_name(self) -> str:
+        """The name libcosim looks for beside the FMU: ``<modelName>_OspModelDescription.xml``.
+
+        Examples
+        --------
+        >>> Contract("m", "slungload.m", "", ()).osp_file_name()
+        'slungload.m_OspModelDescription.xml'
+        """
+        return f"{self.model_name}_OspModelDescription.xml"
+
+    def osp_model_description(self) -> str | None:
+        """The OSP-IS ``OspModelDescription.xml`` of the contract's :attr:`osp` groups (schema
+        version 1.0.0; each scalar with its unit, the units defined as in modelDescription.xml),
+        or ``None`` when the contract declares none.
+
+        Examples
+        --------
+        >>> c = Contract("m", "m", "", (Var("F", "Real", "input", "force", 0.0, "N"),
+        ...     Var("v", "Real", "output", "velocity", unit="m/s")), osp=(OspGroup("port", "F", "v"),))
+        >>> print(c.osp_model_description().splitlines()[7])
+            <LinearMechanicalPort name="port">
+        """
+        if not self.osp:
+            return None
+        by_name = {v.name: v for v in self.variables}
+        units = sorted({unit for g in self.osp for *_, unit in g.subgroups()})
+        lines = [
+            '<?xml version="1.0" encoding="UTF-8"?>',
+            f'<OspModelDescription xmlns="{_OSP_NAMESPACE}" version="1.0">',
+            *_unit_definitions(units),
+            "  <VariableGroups>",
+        ]
+        # the schema orders the group elements by kind (a sequence), so they are written so
+        for kind in OSP_PORTS:
+            for group in (g for g in self.osp if g.kind == kind):
+                lines.append(f"    <{kind} name={quoteattr(group.name)}>")
+                for element, gname, ref, unit in group.subgroups():
+                    lines.append(f"      <{element} name={quoteattr(gname)}>")
+                    lines += [
+                        f"        <Variable ref={quoteattr(n)} unit={quoteattr(unit)}/>"
+                        for n in by_name[ref].scalar_names()
+                    ]
+                    lines.append(f"      </{element}>")
+                lines.append(f"    </{kind}>")
+        lines += ["  </VariableGroups>", "</OspModelDescription>"]
+        return "\n".join(lines) + "\n"
+
     # ------------------------------------------------------------------ C
     def c_header(self) -> str:
         """``model_variables.h``: ModelData struct, VR enum, variable table, token."""
@@ -377,7 +558,7 @@ class Contract:
         for var in self.variables:
             ctype = _TYPES[var.type][0]
             dim = "".join(f"[{d}]" for d in var.shape)
-            out.append(f"    {ctype} {var.name}{dim}; /* {var.causality}: {var.description} */")
+            out.append(f"    {ctype} {var.c_name}{dim}; /* {var.causality}: {var.description} */")
         for it in self.internals:
             dim = f"[{it.size}]" if it.size else ""
             out.append(f"    {it.ctype} {it.name}{dim}; /* internal: {it.description} */")
@@ -415,7 +596,7 @@ class Contract:
             tunable = 1 if var.var_variability == "tunable" else 0
             out.append(
                 f'    {{"{name}", {vr}, {kind}, {caus}, {tunable}, '
-                f"offsetof(ModelData, {var.name}) + {elem}, {lo}, {hi}, "
+                f"offsetof(ModelData, {var.c_name}) + {elem}, {lo}, {hi}, "
                 f"{1 if var.positive else 0}}},"
             )
         out += ["};", "", "void model_variables_defaults(ModelData *m)", "{"]
@@ -435,10 +616,10 @@ def c_identifier(name: str) -> str:
 
     Examples
     --------
-    >>> c_identifier("A[2,3]"), c_identifier("q[1]"), c_identifier("F_max")
-    ('A_2_3', 'q_1', 'F_max')
+    >>> c_identifier("A[2,3]"), c_identifier("q[1]"), c_identifier("F_max"), c_identifier("p.e[1]")
+    ('A_2_3', 'q_1', 'F_max', 'p_e_1')
     """
-    return name.replace("[", "_").replace(",", "_").replace("]", "")
+    return name.replace(".", "_").replace("[", "_").replace(",", "_").replace("]", "")
 
 
 def _flatten(values, shape, name):

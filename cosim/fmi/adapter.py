@@ -32,6 +32,10 @@ Contract (every method raises :class:`~cosim.errors.FmuError` during set-up and
   :class:`~cosim.errors.TerminationRequested` when the FMU asks to end the simulation (then only
   getters and :meth:`FmuAdapter.close` follow), :class:`~cosim.errors.StepError` on a failure.
 - :meth:`FmuAdapter.close`: terminate (when initialized) and free; never raises.
+- :meth:`FmuAdapter.get_state` / :meth:`FmuAdapter.set_state` / :meth:`FmuAdapter.free_state`: the
+  FMU state (``fmi2GetFMUstate`` ..., FMI 3.0 ``fmi3GetFMUState`` ...) for the coupling scheme
+  ``iterate`` (:mod:`cosim.coupling`), which rolls a macro step back; an adapter names its three C
+  functions in :attr:`FmuAdapter.state_calls` (None: it cannot).
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from __future__ import annotations
 import collections
 import os
 from collections.abc import Callable, Sequence
+from ctypes import byref, c_int, c_void_p
 from ctypes import c_uint as _c_uint
 from dataclasses import dataclass
 from typing import Any
@@ -122,6 +127,8 @@ class FmuAdapter:
 
     #: Type table of this FMI version (a subclass may override entries, e.g. FMI 3.0 Boolean).
     types: dict[str, VarType] = TYPES
+    #: The C functions that get, set and free an FMU state, or None when the adapter cannot.
+    state_calls: tuple[str, str, str] | None = None
 
     def __init__(self, info: FmuInfo, name: str, unzip_dir: str) -> None:
         self.info = info
@@ -208,6 +215,35 @@ class FmuAdapter:
         fn, args = self.typed_call(True, typ, vr, len(vrs), buf)
         self.check(fn(*args), f"get {typ}", None)
         return buf.astype(np.float64)
+
+    # -- FMU state (the coupling scheme iterate) -------------------------------------------------
+    def get_state(self, state: Any, t: float) -> Any:
+        """Copy the instance's state into ``state`` (a handle an earlier call returned, which the
+        FMU overwrites, or None for a new one) and return the handle."""
+        assert self.state_calls is not None
+        name = self.state_calls[0]
+        handle = state if state is not None else c_void_p()
+        fn = getattr(self.fmu.dll, name)
+        fn.restype = c_int
+        self.check(fn(self.comp, byref(handle)), name, t)
+        return handle
+
+    def set_state(self, state: Any, t: float) -> None:
+        """Put the instance back into the state ``state`` (a handle of :meth:`get_state`)."""
+        assert self.state_calls is not None
+        name = self.state_calls[1]
+        fn = getattr(self.fmu.dll, name)
+        fn.restype = c_int
+        self.check(fn(self.comp, state), name, t)
+
+    def free_state(self, state: Any) -> None:
+        """Free a handle of :meth:`get_state` (before the instance is freed); never raises."""
+        if self.state_calls is None or self.fmu is None or state is None:
+            return
+        try:
+            getattr(self.fmu.dll, self.state_calls[2])(self.comp, byref(state))
+        except Exception:  # noqa: BLE001, S110 - teardown: the instance is freed next anyway
+            pass
 
     def check(self, status: int, what: str, t: float | None) -> None:
         """Raise when ``status`` is above Warning: FmuError before the run (``t`` None), else StepError."""

@@ -449,6 +449,8 @@ class FmuBlock(Block):
         self._adapter = None
         self._calls_ready = False
         if adapter is not None:
+            adapter.free_state(getattr(self, "_saved_state", None))
+            self._saved_state = None
             adapter.close()
         if getattr(self, "_holds_once", False):
             with _LIVE_LOCK:
@@ -514,6 +516,32 @@ class FmuBlock(Block):
         if self._set_other:
             self._write_typed(t)
         self._step(t, h)
+
+    def advance_all(self, t: float, h: float) -> None:
+        """:meth:`advance` with the feedthrough inputs set again too (:mod:`cosim.coupling`)."""
+        nif = self._n[0]
+        if nif and self._set_ft is not None and self._adv[1] == nif:  # advance sets only the others
+            self._to_vendor(0, nif)
+            s = self._set_ft
+            st = s[0](*s[1])
+            if st > _OK_STATUS:
+                self._check(st, "set", t)
+        self.advance(t, h)
+
+    # -- FMU state (the coupling scheme iterate, cosim.coupling) ---------------------------------
+    def can_save_state(self) -> bool:
+        """Whether the FMU declares ``canGetAndSetFMUstate`` for the interface in use (and its adapter
+        can call it)."""
+        iface = getattr(self.info.description, self._iface, None)
+        return bool(getattr(iface, "canGetAndSetFMUstate", False)) and self._adapter_cls.state_calls is not None
+
+    def save_state(self, t: float) -> None:
+        assert self._adapter is not None
+        self._saved_state = self._adapter.get_state(getattr(self, "_saved_state", None), t)
+
+    def restore_state(self, t: float) -> None:
+        assert self._adapter is not None
+        self._adapter.set_state(self._saved_state, t)
 
     def step_calls(self) -> tuple[Any, Any, Any]:
         """:meth:`read_state_outputs` and :meth:`advance` as closures over the bound C calls when

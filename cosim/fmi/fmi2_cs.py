@@ -73,6 +73,8 @@ class Fmi2CsAdapter(FmuAdapter):
     with ``fmi2GetBooleanStatus(fmi2Terminated)`` true is a termination request.
     """
 
+    state_calls = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate")
+
     def instantiate(self) -> None:
         from fmpy.fmi2 import FMU2Slave
 

@@ -677,6 +677,30 @@ class MeAdapter(FmuAdapter):
             self._call("setTime", t_end, self._c_set_time, t_end)
         self._read_z(t_end, self._z)
 
+    # -- FMU state: the FMU's, the adapter's own variables, a solver restart ----------------
+    def get_state(self, state: Any, t: float) -> Any:
+        """The FMU state (:meth:`FmuAdapter.get_state`) with what this adapter keeps of its own
+        (time, next event, event indicators, the inputs last seen, event counts)."""
+        self.flush_discrete()
+        handle = super().get_state(None if state is None else state[0], t)
+        own = (self.time, self.next_event, self.terminated, self._z.copy(), self._in_last.copy(), dict(self.n_events))
+        return handle, own
+
+    def set_state(self, state: Any, t: float) -> None:
+        """Back to ``state``; the solver restarts there (its history is of the step undone)."""
+        handle, own = state
+        super().set_state(handle, t)
+        self.time, self.next_event, self.terminated, z, in_last, n_events = own
+        self._z[:] = z
+        self._in_last[:] = in_last
+        self.n_events = dict(n_events)
+        self._get_x(t)
+        assert self.solver is not None
+        self.solver.reinit(self.time, self._x[: self.nx])
+
+    def free_state(self, state: Any) -> None:
+        super().free_state(None if state is None else state[0])
+
     # -- discrete inputs: one Event Mode for all that changed -------------------------------
     def flush_discrete(self) -> None:
         """Apply the discrete inputs set since the last event (those whose values changed) in one
@@ -857,6 +881,7 @@ class Fmi2MeAdapter(MeAdapter):
     _c_new_discrete: Any
 
     _typed_call = Fmi2CsAdapter.typed_call  # the same typed C calls as Co-Simulation
+    state_calls = Fmi2CsAdapter.state_calls
 
     def instantiate(self) -> None:
         from fmpy.fmi2 import FMU2Model
@@ -934,6 +959,7 @@ class Fmi3MeAdapter(MeAdapter):
 
     types = Fmi3CsAdapter.types
     _typed_call = Fmi3CsAdapter.typed_call
+    state_calls = Fmi3CsAdapter.state_calls
 
     def instantiate(self) -> None:
         from fmpy.fmi3 import FMU3Model

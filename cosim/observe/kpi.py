@@ -15,6 +15,7 @@ from cosim import plugins
 from cosim.blocks import parse_port_ref
 from cosim.errors import ConnectionError as _ConnectionError
 from cosim.master import Master, Result
+from cosim.observe.bonds import Bond, BondMeter, bond_kpis, bonds_of
 from cosim.observe.taps import Tap
 from cosim.run.outputs import json_safe as _clean  # the one JSON rule: a non-finite number is None
 from cosim.system import resolve_ports
@@ -355,7 +356,8 @@ def compute_kpis(result: Result) -> dict[str, Any]:
     When the run was watched by a :class:`FullRateRecorder` (``result.full_rate``, also rebuilt
     from a log by :func:`~cosim.observe.mcaplog.result_from_log`), the sets that declare their signals
     get them at every macro step and the generic statistics are the streamed ones: the KPIs do
-    not depend on the logging rate. Otherwise every set gets the logged record.
+    not depend on the logging rate. Otherwise every set gets the logged record. The power bonds
+    the recorder measured (:mod:`cosim.observe.bonds`) are under ``bonds`` (:func:`~cosim.observe.bonds.bond_kpis`).
     """
     out: dict[str, Any] = {"status": result.status, "error": result.error}
     if result.terminated is not None:
@@ -379,6 +381,9 @@ def compute_kpis(result: Result) -> dict[str, Any]:
     if not applied:
         stats = full.statistics if full is not None and full.statistics is not None else None
         out["signals"] = _clean(stats if stats is not None else signal_statistics(result, result.outputs))
+    bonds = bond_kpis(full.record) if full is not None else {}
+    if bonds:
+        out["bonds"] = _clean(bonds)
     return out
 
 
@@ -524,6 +529,12 @@ class FullRateRecorder:
     ``sinks`` are called ``sink(t, rows, statistics_state_or_None)`` after each chunk (the MCAP
     log keeps both, so a log recomputes the same KPIs).
 
+    With power bonds (``bonds``, default those attached to the master,
+    :func:`~cosim.observe.bonds.attach_bonds`), their columns (:class:`~cosim.observe.bonds.BondMeter`)
+    follow the declared signals in :attr:`names`, the rows and the spill; when the generic
+    statistics are streamed, :attr:`names` and the rows are the bond columns alone (the statistics
+    name their own signals).
+
     Examples
     --------
     >>> from cosim.blocks import FunctionBlock
@@ -542,26 +553,42 @@ class FullRateRecorder:
         spill_dir: str | None = None,
         sinks: Iterable[Callable[[np.ndarray, np.ndarray, dict[str, Any] | None], None]] = (),
         chunk: int | None = None,
+        bonds: Sequence[Bond] | None = None,
     ) -> None:
-        self.names, generic = kpi_signals(master.names, master.outputs)
+        signals, generic = kpi_signals(master.names, master.outputs)
         slot = {n: i for i, n in enumerate(master.names)}
+        found = bonds_of(master) if bonds is None else list(bonds)
+        self.meter = BondMeter(found, master.h, master.t0) if found else None
+        extra = self.meter.names if self.meter is not None else []
         self.sinks = list(sinks)
-        self.stats = RunningStatistics(self.names) if generic else None
-        self._spill: IO[bytes] | None = None if generic else tempfile.TemporaryFile(dir=spill_dir)
+        self.stats = RunningStatistics(signals) if generic else None
+        #: The columns of the rows handed to the sinks and kept in the spill.
+        self.names = extra if generic and extra else [*signals, *extra]
+        self._n_signals = len(signals)
+        self._spills = not generic or self.meter is not None
+        self._spill: IO[bytes] | None = tempfile.TemporaryFile(dir=spill_dir) if self._spills else None
         # closed (so removed) with this object whatever ends the run; close() does it at once
         self._close = weakref.finalize(self, self._spill.close) if self._spill is not None else None
         self.rows = 0
         self._done: FullRate | None = None
         kw = {} if chunk is None else {"chunk": chunk}
-        self.tap = Tap([slot[n] for n in self.names], self._take, **kw)
+        indices = [slot[n] for n in signals]
+        if self.meter is not None:
+            indices.extend(int(i) for i in self.meter.slots)
+        self.tap = Tap(indices, self._take, **kw)
         master.taps.append(self.tap)
 
     def _take(self, t: np.ndarray, rows: np.ndarray) -> None:
         state = None
+        if self.meter is not None:
+            own, cols = rows[:, : self._n_signals], self.meter.update(t, rows[:, self._n_signals :])
+            rows = cols if self.stats is not None else np.concatenate((own, cols), axis=1)
+        else:
+            own = rows
         if self.stats is not None:
-            self.stats.update(rows)
+            self.stats.update(own)
             state = self.stats.state() if self.sinks else None
-        elif self._spill is not None:
+        if self._spill is not None:
             self._spill.write(np.column_stack((t, rows)).astype("<f8", copy=False).tobytes())
         self.rows += t.size
         for sink in self.sinks:
@@ -574,21 +601,24 @@ class FullRateRecorder:
         rows handed on afterwards are not kept."""
         if self._done is not None:
             return self._done
-        if self.stats is not None:
+        if not self._spills:
+            assert self.stats is not None
             empty = Result(self.names, np.empty(0), np.empty((0, len(self.names))))
             self._done = FullRate(self.names, empty, self.stats.as_dict())
             return self._done
-        assert self._spill is not None
+        spill = self._spill
+        assert spill is not None
         width = len(self.names) + 1
         try:
-            self._spill.flush()
+            spill.flush()
             if self.rows:
-                data = np.asarray(np.memmap(self._spill, dtype="<f8", mode="r", shape=(self.rows, width)))
+                data = np.asarray(np.memmap(spill, dtype="<f8", mode="r", shape=(self.rows, width)))
             else:
                 data = np.empty((0, width))
         finally:
             self.close()
-        self._done = FullRate(self.names, Result(self.names, data[:, 0], data[:, 1:]), None)
+        stats = self.stats.as_dict() if self.stats is not None else None
+        self._done = FullRate(self.names, Result(self.names, data[:, 0], data[:, 1:]), stats)
         return self._done
 
     def close(self) -> None:

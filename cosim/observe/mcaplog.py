@@ -310,8 +310,9 @@ class McapLogger:
     def full_rate_sink(self, names: list[str]) -> Any:
         """A sink for :class:`cosim.observe.kpi.FullRateRecorder`: each chunk of the KPIs' signals at every
         macro step goes to :data:`FULL_RATE_TOPIC` (binary rows, names in the channel's metadata),
-        the streamed statistics to :data:`STATISTICS_TOPIC`; so a log, recovered or not, gives back
-        the KPIs of its run (:func:`result_from_log`)."""
+        the streamed statistics to :data:`STATISTICS_TOPIC` (and the rows too when they are not the
+        statistics' own signals: the bond columns, :mod:`cosim.observe.bonds`); so a log, recovered or
+        not, gives back the KPIs of its run (:func:`result_from_log`)."""
         cid = self._w.register_channel(FULL_RATE_TOPIC, "cosim.f64rows", 0, {"names": json.dumps(names)})
         sid = None
 
@@ -321,10 +322,10 @@ class McapLogger:
                 return
             last = float(t[-1])
             ns = self._ns(last)
-            if statistics is None:
+            if statistics is None or (rows.shape[1] and statistics.get("names") != names):
                 data = np.column_stack((t, rows)).astype("<f8", copy=False).tobytes()
                 self._w.add_message(cid, ns, data, ns)
-            else:
+            if statistics is not None:
                 if sid is None:
                     schema = self._w.register_schema("cosim.statistics_state", "jsonschema", b'{"type": "object"}')
                     sid = self._w.register_channel(STATISTICS_TOPIC, "json", schema)
@@ -719,8 +720,9 @@ def result_from_log(path: str | Path) -> tuple[dict[str, str], Any]:
         }
         names_s = list(statistics["names"])
         result.full_rate = FullRate(names_s, Result(names_s, np.empty(0), np.empty((0, len(names_s)))), stats)
-    elif full_names is not None:
+    if full_names is not None and (statistics is None or full_names != list(statistics["names"])):
         data = np.concatenate(full_chunks) if full_chunks else np.empty((0, len(full_names) + 1))
         data = np.array(data, dtype=float)  # one block, in the layout of the run's own spill
-        result.full_rate = FullRate(full_names, Result(full_names, data[:, 0], data[:, 1:]))
+        stats_of = result.full_rate.statistics if result.full_rate is not None else None  # beside the bond rows
+        result.full_rate = FullRate(full_names, Result(full_names, data[:, 0], data[:, 1:]), stats_of)
     return meta, result

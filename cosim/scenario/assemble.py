@@ -12,10 +12,12 @@ import numpy as np
 
 from cosim import errors, plugins
 from cosim.blocks import Block, FunctionBlock, parse_port_ref
+from cosim.coupling import coupling_options
 from cosim.fmi import ports, units
 from cosim.fmi.block import FmuBlock
 from cosim.fmi.file import PortMap, Requirement, inspect_fmu, parse_mapping
 from cosim.master import Event, Master
+from cosim.observe.bonds import BOND_KPIS, attach_bonds, bonds_of, plan_bonds
 from cosim.scenario.load import Scenario
 from cosim.scenario.registry import is_code_reference, make_controller
 from cosim.scenario.signals import make_block
@@ -290,11 +292,22 @@ def assemble(
             f"{sc.where('logging', 'rate')}: {log_rate:g} Hz records only the first and the last "
             f"instant of a {duration:g} s run; give at least {2.0 / duration:g} Hz"
         )
+    coupling = None
+    try:
+        coupling = coupling_options(sim.get("coupling"), where=sc.where("simulation", "coupling"))
+    except errors.ScenarioError as exc:
+        problems.extend(exc.problems)
     if problems:
         raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
     try:
         master = Master(
-            system, h, t0=t0, events=events, log_every=log_every, observers=defaults.observer_blocks(system)
+            system,
+            h,
+            t0=t0,
+            events=events,
+            log_every=log_every,
+            observers=defaults.observer_blocks(system),
+            coupling=coupling,
         )
     except errors.CosimError as exc:
         raise errors.ScenarioError(f"{sc.where('system')}: {exc.message}", exc.problems) from exc
@@ -308,6 +321,9 @@ def assemble(
             f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.scenario.assemble.MAX_RECORD_BYTES): shorten "
             "simulation.duration or lower logging.rate"
         )
+    bonds, bad = plan_bonds(master, sc.data.get("bonds") or {}, lambda *keys: sc.where("bonds", *keys))
+    problems.extend(bad)
+    attach_bonds(master, bonds)
     _check_expectations(sc, master, t_end, problems)
     if problems:
         raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
@@ -442,6 +458,8 @@ def _check_expectations(sc: Scenario, master: Master, t_end: float, problems: li
             kpis = {"run_id": "", **compute_kpis(probe)}
         except Exception:  # noqa: BLE001 - a KPI set that cannot take a zero record: KPI names unchecked
             kpis = None
+    if kpis is not None and bonds_of(master):  # the run's recorder measures them (cosim.observe.bonds)
+        kpis["bonds"] = {b.name: dict.fromkeys(BOND_KPIS, 0.0) for b in bonds_of(master)}
     for i, e in enumerate(exps):
         if "signal" in e and master.log_every == 0:
             problems.append(

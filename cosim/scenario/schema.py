@@ -100,6 +100,27 @@ _EXPECT = object_schema(
     anyOf=[{"required": [k]} for k in ("lt", "le", "gt", "ge", "eq")],
 )
 
+#: One side of a power bond (``bonds:``, :mod:`cosim.observe.bonds`): a block's effort and flow ports.
+_BOND_SIDE = object_schema({"effort": _PORT, "flow": _PORT}, ("effort", "flow"))
+
+# the coupling scheme (cosim.coupling: which keys apply to which scheme is checked there)
+_COUPLING = {
+    "oneOf": [
+        {"enum": ["gauss_seidel", "extrapolate", "iterate"]},
+        object_schema(
+            {
+                "scheme": {"enum": ["gauss_seidel", "extrapolate", "iterate"]},
+                "order": {"enum": [1, 2]},
+                "tolerance": _POS,
+                "max_iterations": {"type": "integer", "minimum": 1},
+                "inputs": {"enum": ["trapezoid", "end"]},
+            },
+            ("scheme",),
+        ),
+    ],
+    "description": "the coupling scheme (docs/coupling.md); default gauss_seidel",
+}
+
 SCENARIO_SCHEMA: dict[str, Any] = object_schema(
     {
         "name": {"type": "string", "minLength": 1},
@@ -114,7 +135,7 @@ SCENARIO_SCHEMA: dict[str, Any] = object_schema(
             "items": {"type": "string"},
             "description": "Python distributions the scenario needs (an optional extra)",
         },
-        "simulation": object_schema({"duration": _POS, "step": _POS, "t0": _NUM}, ("duration",)),
+        "simulation": object_schema({"duration": _POS, "step": _POS, "t0": _NUM, "coupling": _COUPLING}, ("duration",)),
         "system": object_schema(
             {
                 "feedback": {"enum": ["true_state", "estimator"]},
@@ -175,6 +196,11 @@ SCENARIO_SCHEMA: dict[str, Any] = object_schema(
             }
         ),
         "expect": {"type": "array", "items": _EXPECT},
+        "bonds": {
+            "type": "object",
+            "description": "power bonds: the energy each side put in and the coupling's residual (kpis.json bonds)",
+            "additionalProperties": object_schema({"a": _BOND_SIDE, "b": _BOND_SIDE}, ("a", "b")),
+        },
     },
     ("name", "simulation"),
 )

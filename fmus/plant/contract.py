@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fmus.contract import Contract, Internal, Var
+from fmus.contract import Contract, Internal, OspGroup, Var
 
 __all__ = ["CONTRACT", "N_Q", "WRENCH", "WIND_INPUTS", "PARAMETER_DEFAULTS"]
 
@@ -112,13 +112,42 @@ CONTRACT = Contract(
         Var("q_start", "Real", "parameter", "Initial joint angles", _Q_START, "rad", size=N_Q),
         Var("qd_start", "Real", "parameter", "Initial joint rates", _Q_START, "rad/s", size=N_Q),
         Var("n_substeps", "Integer", "parameter", "RK4 substeps per communication step", 1, min=1, max=100000),
+        Var(
+            "suspension_input",
+            "Integer",
+            "parameter",
+            "How the suspension point's motion comes in: 0 = acceleration a_suspension (held over a step); "
+            "1 = velocity v_suspension: over a step [t, t+h] the acceleration (v_suspension - v_s(t))/h, "
+            "so that the suspension point's velocity v_s reaches v_suspension at t+h (first order in h)",
+            0,
+            min=0,
+            max=1,
+        ),
         # inputs
         Var("F_x", "Real", "input", "Platform thrust force along body x", 0.0, "N"),
         Var("F_y", "Real", "input", "Platform thrust force along body y", 0.0, "N"),
         Var("tau_z", "Real", "input", "Platform torque about body z", 0.0, "N.m"),
         Var("F_wind_platform", "Real", "input", "External force on the platform, world axes", 0.0, "N", size=3),
         Var("F_wind_load", "Real", "input", "External force on the load, world axes", 0.0, "N", size=3),
-        Var("a_suspension", "Real", "input", "Acceleration of the suspension point, world axes", 0.0, "m/s2", size=3),
+        Var(
+            "a_suspension",
+            "Real",
+            "input",
+            "Acceleration of the suspension point, world axes (used when suspension_input = 0)",
+            0.0,
+            "m/s2",
+            size=3,
+        ),
+        Var(
+            "v_suspension",
+            "Real",
+            "input",
+            "Velocity of the suspension point, world axes (used when suspension_input = 1; its value at "
+            "initialization is the start velocity)",
+            0.0,
+            "m/s",
+            size=3,
+        ),
         # outputs
         Var("q", "Real", "output", "Joint angles", unit="rad", size=N_Q),
         Var("qd", "Real", "output", "Joint rates", unit="rad/s", size=N_Q),
@@ -156,6 +185,15 @@ CONTRACT = Contract(
         ),
         Var("imu_load_gyro", "Real", "output", "Load IMU angular rate, load axes", unit="rad/s", size=3),
         Var("E_total", "Real", "output", "Total mechanical energy (suspension-point frame)", unit="J"),
+        Var(
+            "F_suspension",
+            "Real",
+            "output",
+            "Force the cable exerts on the suspension point (on the crane), world axes: Newton-Euler of the "
+            "whole hanging system at the end of the step; (0, 0, -m_total g) at rest",
+            unit="N",
+            size=3,
+        ),
     ),
     internals=(
         Internal("x", size=14, description="integration state [q, qd]"),
@@ -168,7 +206,17 @@ CONTRACT = Contract(
         ),
         Internal("terms_key", size=29, description="the x, pvec and g_eff the terms are of"),
         Internal("terms_valid", ctype="int", description="1 when terms holds a factored M"),
+        Internal(
+            "a_s",
+            size=3,
+            description="suspension-point acceleration of the last step (derived when suspension_input = 1)",
+        ),
+        Internal(
+            "v_s", size=3, description="suspension-point velocity at the end of the last step (suspension_input = 1)"
+        ),
     ),
+    # the suspension point as a power port (OSP-IS): the crane's side takes F_suspension, gives v_suspension
+    osp=(OspGroup("suspension", effort="F_suspension", flow="v_suspension"),),
 )
 
 #: The physical parameters' start values (the paper's Section V.A), by FMU parameter name; the
@@ -176,5 +224,6 @@ CONTRACT = Contract(
 PARAMETER_DEFAULTS = {
     v.name: v.start
     for v in CONTRACT.variables
-    if getattr(v, "causality", None) == "parameter" and v.name not in ("q_start", "qd_start", "n_substeps")
+    if getattr(v, "causality", None) == "parameter"
+    and v.name not in ("q_start", "qd_start", "n_substeps", "suspension_input")
 }

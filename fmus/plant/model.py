@@ -16,6 +16,12 @@ Conventions (documented in the README as well):
   ``u = [F_x, F_y, tau_z]`` in the platform body frame and ``J`` mapping ``qd`` to the
   platform's body-frame ``[v_x, v_y, omega_z]``.  A suspension-point acceleration
   ``a_suspension`` enters as the effective gravity ``g_eff = (0, 0, -g) - a_suspension``.
+* The mechanical port: the force the cable exerts on the suspension point (on the crane), world
+  axes, from Newton's second law of the whole hanging system,
+  ``F_suspension = sum_i m_i (g_eff - rdd_i) + R2 [F_x, F_y, 0] + F_wind_platform + F_wind_load``
+  over every body's centre of mass (rods at their midpoints), ``rdd_i = Jv_i qdd + dJv_i/dt qd``
+  relative to the suspension point; ``tau_z`` adds no net force.  At rest it is
+  ``(0, 0, -m_total g)``.
 
 The equations of motion ``M(q) qdd + h(q, qd) = tau`` with ``h = C(q, qd) qd + g(q)`` are
 assembled by projecting each body's Newton-Euler equations on its partial velocities
@@ -84,6 +90,9 @@ class PlantSymbols:
     p: tuple
     g_eff: tuple
     g: sp.Symbol
+    u: tuple  # the wrench [F_x, F_y, tau_z], platform body axes
+    F_wind_platform: tuple  # world axes
+    F_wind_load: tuple  # world axes
 
     @classmethod
     def make(cls) -> "PlantSymbols":
@@ -95,7 +104,10 @@ class PlantSymbols:
             positive=True,
         )
         g_eff = sp.symbols("g_eff_x g_eff_y g_eff_z", real=True)
-        return cls(q, qd, qdd, p, g_eff, sp.Symbol("g", positive=True))
+        u = sp.symbols("F_x F_y tau_z", real=True)
+        fwp = sp.symbols("F_wind_platform_x F_wind_platform_y F_wind_platform_z", real=True)
+        fwl = sp.symbols("F_wind_load_x F_wind_load_y F_wind_load_z", real=True)
+        return cls(q, qd, qdd, p, g_eff, sp.Symbol("g", positive=True), u, fwp, fwl)
 
 
 @dataclass(frozen=True)
@@ -130,6 +142,8 @@ class PlantExpressions:
     imu_load_acc: sp.Matrix  # load specific force in load axes, needs qdd
     imu_load_acc_frames: sp.Matrix  # the same with the load's velocity products through the frames
     energy: sp.Matrix  # [kinetic, potential, total], potential with (0, 0, -g)
+    F_suspension: sp.Matrix  # force of the cable on the suspension point, world axes, needs qdd
+    momentum: sp.Matrix  # linear momentum relative to the suspension point, world axes
     K_rest: sp.Matrix  # 7x7 stiffness dg/dq at q = 0 with gravity (0, 0, -g)
     M_rest: sp.Matrix  # 7x7 mass matrix at q = 0
 
@@ -209,8 +223,12 @@ def derive() -> PlantExpressions:
     h_frames = sp.zeros(N_Q, 1)
     kinetic = sp.Integer(0)
     potential = sp.Integer(0)
+    mJ = sp.zeros(3, N_Q)  # sum m Jv: qd -> the linear momentum relative to the suspension point
+    m_bias = sp.zeros(3, 1)  # sum m dJv/dt qd
     for b in bodies:
         Jv = _jac(b.position, q)
+        mJ += b.mass * Jv
+        m_bias += b.mass * b.bias
         v = Jv * qdv
         a_bias = _jac(v, q) * qdv  # dJv/dt qd
         M += b.mass * Jv.T * Jv
@@ -240,6 +258,9 @@ def derive() -> PlantExpressions:
     yaw = sp.atan2(R2[1, 0], R2[0, 0])
 
     qddv = sp.Matrix(s.qdd)
+    m_total = sum((b.mass for b in bodies), sp.Integer(0))
+    thrust = R2 * sp.Matrix([s.u[0], s.u[1], 0])
+    F_susp = m_total * g_eff - (mJ * qddv + m_bias) + thrust + sp.Matrix(s.F_wind_platform) + sp.Matrix(s.F_wind_load)
     a_load = Jl * qddv + _jac(Jl * qdv, q) * qdv
     imu_acc = R3.T * (a_load - g_eff)
     imu_acc_frames = R3.T * (Jl * qddv + bodies[-1].bias - g_eff)
@@ -270,6 +291,8 @@ def derive() -> PlantExpressions:
         imu_load_acc=imu_acc,
         imu_load_acc_frames=imu_acc_frames,
         energy=sp.Matrix([kinetic, potential, kinetic + potential]),
+        F_suspension=F_susp,
+        momentum=mJ * qdv,
         K_rest=K_rest,
         M_rest=M_rest,
     )
@@ -287,6 +310,7 @@ def generated_functions(ex: PlantExpressions):
     qd = ("qd", list(s.qd))
     p = ("p", list(s.p))
     ge = ("g_eff", list(s.g_eff))
+    forces = [("u", list(s.u)), ("F_wind_platform", list(s.F_wind_platform)), ("F_wind_load", list(s.F_wind_load))]
     flat = lambda m: list(m)  # noqa: E731  (sympy Matrix iterates row-major)
     return [
         (
@@ -332,6 +356,19 @@ def generated_functions(ex: PlantExpressions):
             "kinetic, potential, total mechanical energy (gravity (0, 0, -g))",
             [q, qd, p, ("gravity", [s.g])],
             [("E", flat(ex.energy))],
+        ),
+        (
+            "suspension_force",
+            "force of the cable on the suspension point, world axes (3), from q, qd, qdd, g_eff and the "
+            "forces on the platform and the load (the plant FMU's F_suspension)",
+            [q, qd, ("qdd", list(s.qdd)), p, ge, *forces],
+            [("F_suspension", flat(ex.F_suspension))],
+        ),
+        (
+            "momentum",
+            "linear momentum of the hanging system relative to the suspension point, world axes (3)",
+            [q, qd, p],
+            [("P", flat(ex.momentum))],
         ),
         (
             "step_outputs",

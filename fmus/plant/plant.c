@@ -24,11 +24,43 @@ static void pack_parameters(ModelData *m)
     p[11] = m->m_load;
 }
 
+/* The suspension point's motion (suspension_input):
+ *   0: its acceleration a_suspension comes in, held over the step (a_s is a copy of it);
+ *   1: its velocity v_suspension comes in. The model keeps the suspension point's velocity v_s
+ *      as state; over a step [t, t + h] the acceleration is a_s = (v_suspension - v_s(t)) / h,
+ *      constant, so that v_s(t + h) = v_suspension: the velocity the importer gives is reached at
+ *      the end of the step (v_s is set to it, not integrated: no drift). v_s starts at
+ *      v_suspension's value at initialization, a_s at 0.
+ * Either way a_s is the acceleration of the step just taken (in initialization mode: of the
+ * start), and the outputs (F_suspension, imu_load_acc) are of it. */
+static void set_suspension_start(ModelData *m)
+{
+    int i;
+    for (i = 0; i < 3; i++) {
+        if (m->suspension_input == 1) {
+            m->v_s[i] = m->v_suspension[i];
+            m->a_s[i] = 0.0;
+        } else {
+            m->v_s[i] = 0.0;
+            m->a_s[i] = m->a_suspension[i];
+        }
+    }
+}
+
+static void set_suspension_step(ModelData *m, double h)
+{
+    int i;
+    for (i = 0; i < 3; i++) {
+        m->a_s[i] = m->suspension_input == 1 ? (m->v_suspension[i] - m->v_s[i]) / h
+                                             : m->a_suspension[i];
+    }
+}
+
 static void effective_gravity(const ModelData *m, double g_eff[3])
 {
-    g_eff[0] = -m->a_suspension[0];
-    g_eff[1] = -m->a_suspension[1];
-    g_eff[2] = -m->g - m->a_suspension[2];
+    g_eff[0] = -m->a_s[0];
+    g_eff[1] = -m->a_s[1];
+    g_eff[2] = -m->g - m->a_s[2];
 }
 
 /* The terms at the state m->x (start of a step or end of the last one), from the cache when it
@@ -99,6 +131,7 @@ static int rhs(void *ctx, double t, const double *x, double *dxdt)
 static void compute_outputs(ModelData *m)
 {
     double g_eff[3];
+    const double u[3] = {m->F_x, m->F_y, m->tau_z};
     const double *q = m->x, *qd = m->x + NQ;
     pack_parameters(m);
     memcpy(m->q, q, sizeof m->q);
@@ -107,12 +140,16 @@ static void compute_outputs(ModelData *m)
     plant_model_step_outputs(q, qd, m->qdd, m->pvec, g_eff, &m->g, m->p_platform,
                              m->euler_platform, m->v_platform_body, m->imu_load_gyro,
                              m->imu_load_acc, &m->E_total);
+    /* apart from step_outputs, whose numbers stay those of the model before the port */
+    plant_model_suspension_force(q, qd, m->qdd, m->pvec, g_eff, u, m->F_wind_platform,
+                                 m->F_wind_load, m->F_suspension);
 }
 
 void model_outputs(ModelData *m)
 {
     /* Initialization mode: the outputs are those of the start state. */
     pack_parameters(m);
+    set_suspension_start(m);
     memcpy(m->x, m->q_start, NQ * sizeof(double));
     memcpy(m->x + NQ, m->qd_start, NQ * sizeof(double));
     if (end_accelerations(m, m->qdd) != 0) {
@@ -133,6 +170,7 @@ ModelStatus model_check(const ModelData *m, const ModelLogger *logger)
 ModelStatus model_initialize(ModelData *m, const ModelLogger *logger)
 {
     pack_parameters(m);
+    set_suspension_start(m);
     memcpy(m->x, m->q_start, NQ * sizeof(double));
     memcpy(m->x + NQ, m->qd_start, NQ * sizeof(double));
     if (end_accelerations(m, m->qdd) != 0) {
@@ -152,6 +190,7 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
     pack_parameters(m);
     ctx.m = m;
     ctx.first = 1;
+    set_suspension_step(m, h);
     effective_gravity(m, ctx.g_eff);
     rc = solver_rk4(rhs, &ctx, 2 * NQ, m->x, t, h, m->n_substeps);
     if (rc == 0) rc = end_accelerations(m, m->qdd);
@@ -169,6 +208,7 @@ ModelStatus model_step(ModelData *m, double t, double h, const ModelLogger *logg
             return MODEL_ERROR;
         }
     }
+    if (m->suspension_input == 1) memcpy(m->v_s, m->v_suspension, sizeof m->v_s);
     compute_outputs(m);
     return MODEL_OK;
 }

@@ -262,6 +262,68 @@ class PlantTwin:
         """Total mechanical energy (kinetic + potential with gravity (0, 0, -g))."""
         return float(self._b.call("energy", q, qd, self.p, [self.g])[0][2])
 
+    @property
+    def m_total(self) -> float:
+        """Mass of the whole hanging system: cables, hook, platform and load."""
+        pr = self.params
+        return float(pr.m_cable1 + pr.m_cable2 + pr.m_cable3 + pr.m_hook + pr.m_platform + pr.m_load)
+
+    def suspension_force(
+        self, q, qd, qdd, u=_ZERO3, F_wind_platform=_ZERO3, F_wind_load=_ZERO3, a_suspension=_ZERO3
+    ) -> np.ndarray:
+        """Force the cable exerts on the suspension point (on the crane), world axes.
+
+        Newton's second law of the whole hanging system: ``sum_i m_i (g_eff - rdd_i) + R2 [F_x, F_y, 0]
+        + F_wind_platform + F_wind_load``, ``rdd_i`` each centre of mass's acceleration relative to the
+        suspension point at ``qdd``.  The plant FMU's output ``F_suspension``.
+
+        Parameters
+        ----------
+        q, qd, qdd : array_like, shape (7,)
+            Joint angles, rates and accelerations (``qdd`` from :meth:`forward_dynamics` with the
+            same inputs, for the force of the actual motion).
+        u, F_wind_platform, F_wind_load, a_suspension : array_like, shape (3,), optional
+            The inputs as in :meth:`forward_dynamics`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            The force [N]; at rest ``(0, 0, -m_total g)``.
+
+        Examples
+        --------
+        >>> tw = PlantTwin(backend="python")
+        >>> z = [0.0] * 7
+        >>> bool(abs(tw.suspension_force(z, z, z)[2] + tw.m_total * tw.g) < 1e-12)
+        True
+        """
+        ge = self.g_eff(a_suspension)
+        return self._b.call("suspension_force", q, qd, qdd, self.p, ge, u, F_wind_platform, F_wind_load)[0]
+
+    def momentum(self, q, qd) -> np.ndarray:
+        """Linear momentum of the hanging system relative to the suspension point, world axes."""
+        return self._b.call("momentum", q, qd, self.p)[0]
+
+    def inertial_energy(self, q, qd, v_suspension=_ZERO3, z_suspension: float = 0.0) -> float:
+        """Mechanical energy in the inertial (world) frame of a suspension point moving at ``v_suspension``.
+
+        Every body's velocity is its velocity relative to the suspension point plus ``v_suspension``,
+        and its height that relative to the suspension point plus ``z_suspension``:
+        ``E = E_total + v_s . P + m_total |v_s|^2 / 2 + m_total g z_s`` (``P``: :meth:`momentum`).
+
+        Examples
+        --------
+        >>> tw = PlantTwin(backend="python")
+        >>> z = [0.0] * 7
+        >>> round(tw.inertial_energy(z, z, (1.0, 0.0, 0.0)) - tw.energy(z, z), 12) == round(tw.m_total / 2, 12)
+        True
+        """
+        v = np.asarray(v_suspension, dtype=float)
+        m = self.m_total
+        return float(
+            self.energy(q, qd) + v @ self.momentum(q, qd) + 0.5 * m * (v @ v) + m * self.g * float(z_suspension)
+        )
+
     def linearize(self, q0=None, eps: float = 1e-6):
         """Linearize the unforced dynamics at rest at ``q0``: x = [q, qd], dx = A x + B u.
 

@@ -759,3 +759,31 @@ def test_fmi3_array_connection_into_a_mapped_array_composes(feedthrough_in):
     r = m.run(n_steps=2)
     assert r["v.float64_vector_output[1]"].tolist() == [90.0, 90.0, 90.0]
     assert r["v.float64_vector_output[3]"].tolist() == [3.0, 3.0, 3.0]
+
+
+# -- a velocity wired into an acceleration (issue 23) -----------------------------------------------------
+ACCELERATION = TEMPERATURES + '\n    <Unit name="m/s2"><BaseUnit m="1" s="-2"/></Unit>'
+
+
+@pytest.mark.parametrize("fmi3", [False, True], ids=["fmi2", "fmi3"])
+def test_a_velocity_into_an_acceleration_is_refused_naming_both_ports_and_units(tiny_lib, tiny3_lib, tmp_path, fmi3):
+    """Both units declared and of different dimensions (m/s into m/s2): refused at set-up, every
+    such wire listed, each naming both ports, both units and their SI bases (a derivative block
+    between them is the fix: cosim.scenario.signals.Derivative)."""
+    paths = []
+    for tag, units_of in (("a", {"y": "m/s", "x[1]": "m/s"}), ("b", {"v": "m/s2", "u[1]": "m/s2"})):
+        path = tmp_path / f"{tag}.fmu"
+        with zipfile.ZipFile(path, "w") as zf:
+            zf.writestr("modelDescription.xml", _tiny_md(units_of, ACCELERATION, fmi3))
+            if fmi3:
+                zf.write(tiny3_lib, f"binaries/{fmpy.platform_tuple}/tiny3.so")
+            else:
+                zf.write(tiny_lib, f"binaries/{fmpy.platform}/tiny.so")
+        paths.append(path)
+    a, b = FmuBlock("a", paths[0], 0.01), FmuBlock("b", paths[1], 0.01)
+    with pytest.raises(errors.ConnectionError) as exc:
+        Master(System([a, b], [("a.y", "b.v"), ("a.x[1]", "b.u[1]")]), 0.01)
+    assert exc.value.problems == [
+        "a.y [m/s] -> b.v [m/s2]: 'm/s' (m.s-1) and 'm/s2' (m.s-2) are incompatible units",
+        "a.x[1] [m/s] -> b.u[1] [m/s2]: 'm/s' (m.s-1) and 'm/s2' (m.s-2) are incompatible units",
+    ]

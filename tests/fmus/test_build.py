@@ -9,6 +9,7 @@ import zipfile
 import pytest
 
 from fmus import build
+from fmus.contract import OSP_MODEL_DESCRIPTION
 
 
 @pytest.mark.parametrize("spec", build.FMUS, ids=lambda s: s.name)
@@ -81,6 +82,30 @@ def test_linked_objects_equal_one_compile_of_the_shipped_sources(name, fmi, fmus
     build._compile(sorted(sources), [src, build._fmi_headers()], again, name)
     binary = next((tmp_path / "binaries").rglob("*.so"))
     assert again.read_bytes() == binary.read_bytes()
+
+
+@pytest.mark.parametrize("spec", build.FMUS, ids=lambda s: s.name)
+def test_osp_description_is_inside_and_beside_the_fmu(spec, fmus, fmus3):
+    """An FMU whose contract declares OSP groups carries their description in extra/ and has a
+    copy beside it named as libcosim looks for it; an FMU without carries none."""
+    contract = spec.contract()
+    for path in (fmus[spec.name], fmus3[spec.name]):
+        names = zipfile.ZipFile(path).namelist()
+        beside = path.parent / contract.osp_file_name()
+        if contract.osp:
+            assert zipfile.ZipFile(path).read(OSP_MODEL_DESCRIPTION).decode() == contract.osp_model_description()
+            assert beside.read_text() == contract.osp_model_description()
+        else:
+            assert not any(n.startswith("extra/") for n in names) and not beside.exists()
+    assert any(s.contract().osp for s in build.FMUS)
+
+
+def test_a_lost_osp_copy_is_rebuilt(tmp_path):
+    spec = next(s for s in build.FMUS if s.contract().osp)
+    path = build.build_fmu(spec, tmp_path)
+    beside = path.parent / spec.contract().osp_file_name()
+    beside.unlink()
+    assert build.build_fmu(spec, tmp_path) == path and beside.read_text() == spec.contract().osp_model_description()
 
 
 def test_fmi_version_is_checked(tmp_path):

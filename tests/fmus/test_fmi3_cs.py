@@ -75,6 +75,7 @@ DRIVE = {
         {"integral": True, "K_is[1,1]": 100.0, "K_is[2,2]": 100.0, "K_is[3,3]": 10.0},
         {"q[1]": 0, "q[2]": 1, "q[6]": 2, "qd[1]": 3, "u[1]": 4, "saturated": 5},
     ),
+    "crane_boom": ({"F_static[3]": -60.0, "n_substeps": 2}, {"p.e[1]": 0, "p.e[3]": 1, "slew_rate": 2}),
 }
 
 
@@ -275,11 +276,11 @@ def test_call_order(plant3, stage, call, message):
         ("step", lambda i: i.fmu.setFloat64([i.vr["L1"]], [-1.0]), "L1 = -1 must be greater than 0"),
         ("init", lambda i: i.fmu.setFloat64([i.vr["m_hook"]], [-0.5]), "m_hook = -0.5 is outside [0, inf]"),
         ("init", lambda i: i.fmu.setInt32([i.vr["n_substeps"]], [0]), "n_substeps = 0 is outside [1, 100000]"),
-        ("init", lambda i: i.fmu.setFloat64([i.vr["time"]], [1.0]), "time (vr 77) is the independent variable"),
+        ("init", lambda i: i.fmu.setFloat64([i.vr["time"]], [1.0]), "time (vr 84) is the independent variable"),
         ("init", lambda i: i.fmu.getInt32([i.vr["L1"]]), "variable L1 (vr 0) is Float64, not Int32"),
         ("init", lambda i: i.fmu.getFloat64([i.vr["n_substeps"]]), "variable n_substeps (vr 34) is Int32, not Float64"),
         ("init", lambda i: i.fmu.getUInt64([0]), "variable L1 (vr 0) is Float64, not UInt64"),
-        ("init", lambda i: i.fmu.getFloat64([1000]), "unknown value reference 1000 (the FMU has 0..77)"),
+        ("init", lambda i: i.fmu.getFloat64([1000]), "unknown value reference 1000 (the FMU has 0..84)"),
         ("init", lambda i: i.fmu.getFloat64([0], nValues=2), "2 values for 1 value references"),
         ("init", lambda i: i.fmu.setDebugLogging(True, ["logNothing"]), "unknown log category 'logNothing'"),
     ],

@@ -352,6 +352,81 @@ class PinocchioPlant:
         finally:
             self.model.gravity.linear = self._g_vec
 
+    def external_forces(
+        self, q: Any, u: Any = _ZERO3, F_wind_platform: Any = _ZERO3, F_wind_load: Any = _ZERO3
+    ) -> list[pin.Force]:
+        """The wrench and the wind as Pinocchio's external forces, one per joint (joint-local axes).
+
+        Parameters
+        ----------
+        q : array_like, shape (7,)
+            Joint configuration [rad].
+        u : array_like, shape (3,), optional
+            Platform wrench ``[F_x, F_y, tau_z]`` in platform body axes, at the platform COM.
+        F_wind_platform, F_wind_load : array_like, shape (3,), optional
+            World-axes forces at the platform COM and at the load point [N].
+
+        Returns
+        -------
+        list of pinocchio.Force
+            ``model.njoints`` spatial forces about each joint's origin in its axes: on joint 5 (R2
+            axes, origin at the hook) the thrust, ``tau_z`` and the platform's wind at
+            ``(0, 0, -L2)``; on joint 7 (R3 axes, origin at the platform COM) the load's wind at
+            ``(0, 0, -L3)``.
+        """
+        q = self._q(q)
+        pin.forwardKinematics(self.model, self.data, q)
+        u = _vec(u, 0.0)
+        fext = [pin.Force.Zero() for _ in range(self.model.njoints)]
+        for joint, length, force, torque in (
+            (5, self.params["L2"], np.array([u[0], u[1], 0.0]), np.array([0.0, 0.0, u[2]])),
+            (7, self.params["L3"], np.zeros(3), np.zeros(3)),
+        ):
+            wind = _vec(F_wind_platform if joint == 5 else F_wind_load, 0.0)
+            f_local = force + self.data.oMi[joint].rotation.T @ wind
+            at = np.array([0.0, 0.0, -length])
+            fext[joint] = pin.Force(f_local, np.cross(at, f_local) + torque)
+        return fext
+
+    def suspension_force(
+        self,
+        q: Any,
+        qd: Any,
+        u: Any = _ZERO3,
+        F_wind_platform: Any = _ZERO3,
+        F_wind_load: Any = _ZERO3,
+        a_suspension: Any = _ZERO3,
+    ) -> np.ndarray:
+        """Force the cable exerts on the suspension point, world axes: RNEA's reaction at joint 1.
+
+        ``qdd`` comes from the articulated-body algorithm (:meth:`forward_dynamics`); the
+        recursive Newton-Euler algorithm at ``(q, qd, qdd)`` with gravity ``g_eff`` and the
+        external forces of :meth:`external_forces` then gives the spatial force ``f_1`` the
+        support transmits to the chain through joint 1 (in joint 1's axes); the force on the
+        support is ``-R(q1) f_1.linear``.
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (7,)
+            Joint configuration [rad] and velocity [rad/s].
+        u, F_wind_platform, F_wind_load, a_suspension : array_like, shape (3,), optional
+            Inputs as in :meth:`forward_dynamics`.
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            The force [N]; ``(0, 0, -m_total g)`` at rest.
+        """
+        q, qd = self._q(q), self._q(qd)
+        qdd = self.forward_dynamics(q, qd, u, F_wind_platform, F_wind_load, a_suspension)
+        fext = self.external_forces(q, u, F_wind_platform, F_wind_load)
+        self._set_gravity(a_suspension)
+        try:
+            pin.rnea(self.model, self.data, q, qd, qdd, fext)
+        finally:
+            self.model.gravity.linear = self._g_vec
+        return -(self.data.oMi[1].rotation @ self.data.f[1].linear)
+
     # ------------------------------------------------------------ kinematics
     def platform_position(self, q: Any) -> np.ndarray:
         """Platform COM position in world axes relative to the suspension point [m]."""

@@ -459,3 +459,55 @@ def test_static_wind_equilibrium(any_plant, axis, where):
     if where == "platform" and axis == "x":
         qdd0 = any_plant.forward_dynamics(np.zeros(7), np.zeros(7), u=(-force, 0.0, 0.0), F_wind_platform=force * f_vec)
         np.testing.assert_allclose(qdd0, 0.0, atol=1e-12)
+
+
+def hand_suspension_force(q, qd, qdd, p, g_eff, u, f_platform, f_load) -> np.ndarray:
+    """Newton's second law of the hand kinematics: ``sum m (g_eff - c'') + R2 [F_x, F_y, 0] + winds``.
+
+    Each centre of mass's acceleration ``c'' = Jc qdd + d2c[qd, qd]`` by central differences of the hand
+    positions: the first along ``qdd`` (a step of 1e-5 rad), the second along ``qd`` (steps of 4e-4 and
+    2e-4 rad, Richardson-extrapolated: fourth order).
+    """
+    q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
+
+    def coms(x):
+        return [b[1] for b in bodies(x, p)]
+
+    e1 = 1e-5 / np.abs(qdd).max()
+    e2 = 4e-4 / np.abs(qd).max()
+    c0 = coms(q)
+    c1p, c1m = coms(q + e1 * qdd), coms(q - e1 * qdd)
+
+    def second(e):
+        return [(a - 2.0 * b + c) / e**2 for a, b, c in zip(coms(q + e * qd), c0, coms(q - e * qd))]
+
+    d2 = [(4.0 * half - full) / 3.0 for half, full in zip(second(e2 / 2), second(e2))]
+    force = np.asarray(f_platform, float) + np.asarray(f_load, float)
+    force = force + bodies(q, p)[3][2] @ np.array([u[0], u[1], 0.0])  # the thrust, platform axes R2
+    for k, (mass, *_) in enumerate(bodies(q, p)):
+        acc = (c1p[k] - c1m[k]) / (2 * e1) + d2[k]
+        force = force + mass * (g_eff - acc)
+    return force
+
+
+@pytest.mark.parametrize("k", range(5))
+def test_suspension_force_is_newtons_law_of_the_hand_kinematics(any_plant, k):
+    """RNEA's reaction at the suspension joint (``suspension_force``) equals the hand-derived Newton-Euler
+    of the whole chain at the same ``qdd`` (ABA's), thrust, torque, wind and a moving suspension point
+    included: relative error <= 2e-7 (the differences' truncation and rounding; measured 5.5e-8)."""
+    rng = np.random.default_rng(SEED + 100 + k)
+    q, qd = random_state(rng)
+    u, fp, fl, a = rng.normal(0.0, 4.0, 3), rng.normal(0.0, 2.0, 3), rng.normal(0.0, 1.0, 3), rng.normal(0.0, 1.5, 3)
+    got = any_plant.suspension_force(q, qd, u, fp, fl, a)
+    qdd = any_plant.forward_dynamics(q, qd, u, fp, fl, a)
+    g_eff = np.array([0.0, 0.0, -any_plant.params["g"]]) - a
+    want = hand_suspension_force(q, qd, qdd, any_plant.params, g_eff, u, fp, fl)
+    assert np.linalg.norm(got - want) <= 2e-7 * np.linalg.norm(want), (got, want)
+
+
+def test_suspension_force_at_rest_is_the_weight(any_plant):
+    p = any_plant.params
+    m_total = sum(p[k] for k in ("m_cable1", "m_cable2", "m_cable3", "m_hook", "m_platform", "m_load"))
+    np.testing.assert_allclose(
+        any_plant.suspension_force(np.zeros(7), np.zeros(7)), [0.0, 0.0, -m_total * p["g"]], rtol=1e-14, atol=1e-13
+    )

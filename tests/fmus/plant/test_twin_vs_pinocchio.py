@@ -102,3 +102,5 @@ def test_twin_matches_pinocchio(pair, k):
     assert_close("forward_dynamics", twin.forward_dynamics(q, qd, *inputs), ref.forward_dynamics(q, qd, *inputs))
     assert_close("forward_dynamics(no inputs)", twin.forward_dynamics(q, qd), ref.forward_dynamics(q, qd))
     assert_close("energy", twin.energy(q, qd), ref.energy(q, qd))
+    qdd = twin.forward_dynamics(q, qd, *inputs)
+    assert_close("suspension_force", twin.suspension_force(q, qd, qdd, *inputs), ref.suspension_force(q, qd, *inputs))
