@@ -88,6 +88,18 @@ def cable_angles_deg(q: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
+def _peak_sway(q: np.ndarray, chunk: int = 512) -> dict[str, float] | None:
+    """Each cable's largest angle from the vertical over ``q``'s rows, taken ``chunk`` rows at a time
+    (the rotation temporaries stay small however long the run); ``None`` when an angle is not finite."""
+    peak = {"hook": 0.0, "platform": 0.0, "load": 0.0}
+    for i in range(0, q.shape[0], chunk):
+        for name, a in cable_angles_deg(q[i : i + chunk]).items():
+            if not np.all(np.isfinite(a)):
+                return None
+            peak[name] = max(peak[name], float(np.max(a)))
+    return peak
+
+
 def headline(k: dict[str, Any], status: str, simulated_s: float) -> str:
     """One line a person reads first: stability, response, peak sway, motor force, saturation, energy.
 
@@ -200,8 +212,7 @@ def plant_kpis(result: Any) -> dict[str, Any] | None:
         "stderr_1_s": rated[joint].stderr if joint else None,
         "joints": {k: f.as_dict() for k, f in fits.items()},
     }
-    angles = cable_angles_deg(q) if t.size else {}
-    out["peak_sway_deg"] = {n: float(np.max(a)) for n, a in angles.items() if np.all(np.isfinite(a))} or None
+    out["peak_sway_deg"] = _peak_sway(q) if t.size else None
     if "plant.p_platform" in result and t.size:
         xy = np.asarray(result["plant.p_platform"])[:, :2]
         out["peak_platform_offset_m"] = float(np.max(np.hypot(xy[:, 0], xy[:, 1])))

@@ -226,10 +226,11 @@ def test_a_1e9_s_run_without_a_record_holds_little_memory_and_gets_the_kpis(tmp_
     peak_1, _ = _traced_peak(tmp_path, "one", 1.0)
     peak, outcome = _traced_peak(tmp_path, "long", 2.5)
     assert outcome.result.status == "error" and outcome.result.time.size == 0
-    # measured 1.6 MB and 1.7 MB; what grows is only the end-of-run KPI arrays of the steps done
-    # (1500 more steps x 15 signals x 8 bytes = 0.18 MB per copy; 3 copies allowed)
+    # measured 1.7 MB and 2.3 MB; what grows is only the end-of-run KPI arrays of the steps done
+    # (1500 more steps x 18 signals (q, p_platform, E_metric, F_motor, saturated) x 8 bytes = 0.22 MB
+    # per copy; 3 copies allowed; the cable angles are taken in chunks and add no copy)
     assert peak < 4e6, peak
-    assert peak - peak_1 < 3 * 1500 * 15 * 8, (peak, peak_1)
+    assert peak - peak_1 < 3 * 1500 * 18 * 8, (peak, peak_1)
     # the same run logged at every step (10 s asked, stopped at 2.5 s too): today's functions on it
     rec = _stopped_run(tmp_path, "short", 2.5, 1000, 10.0).result
     assert rec.time.size == 2500  # steps 0 .. 2.499 s

@@ -428,7 +428,9 @@ def test_incompatible_mapping_units_are_an_error_naming_both(vendor_fmu, tmp_pat
         "our port 'plant.F_x' is in N and the FMU's 'F_x' in deg: 'deg' (rad) and 'N' (kg.m.s-2) are incompatible"
         in text
     )
-    assert len(exc.value.problems) == 7  # q_start, q, euler_platform; F_x, F_y, F_wind_platform, F_wind_load
+    # q_start, q, euler_platform; F_x, F_y, F_wind_platform, F_wind_load, F_suspension
+    assert len(exc.value.problems) == 8
+    assert any("'plant.F_suspension[*]' is in N" in p for p in exc.value.problems)
     assert not (tmp_path / "out").exists()  # refused before the run
 
 
@@ -529,10 +531,10 @@ def test_inspect_shows_units_and_their_si_conversion(vendor_fmu, tiny_with_units
     cli.main(["inspect", str(vendor_fmu())])
     out = capsys.readouterr().out
     rows = {line.split()[0]: line for line in out.splitlines() if line.startswith("  ") and len(line.split()) > 3}
-    assert rows["q[1]"].split()[3:] == ["deg", "0.017453292519943295*x", "rad"]
-    assert rows["F_x"].split()[3:] == ["kN", "0.0", "1000*x", "kg.m.s-2"]
-    assert rows["L1"].split()[3:] == ["mm", "750.0", "0.001*x", "m"]
-    assert rows["m_load"].split()[3:] == ["kg", "1.4", "x", "kg"]
+    assert rows["q[1]"].split()[3:6] == ["deg", "0.017453292519943295*x", "rad"]
+    assert rows["F_x"].split()[3:7] == ["kN", "0.0", "1000*x", "kg.m.s-2"]
+    assert rows["L1"].split()[3:7] == ["mm", "750.0", "0.001*x", "m"]
+    assert rows["m_load"].split()[3:7] == ["kg", "1.4", "x", "kg"]
     assert "    deg          SI = 0.017453292519943295*x rad; display: arcmin = 60.0*x" in out
     cli.main(["inspect", str(tiny_with_units({"y": "degC"}, fmi3=True))])
     out = capsys.readouterr().out

@@ -1,0 +1,30 @@
+# Two-way coupling with a vendor crane: our platform hangs from the tip of the crane stand-in FMU
+# (project:crane_boom, a slewing boom whose tip is compliant, exported as a bond-graph tool would:
+# force in p.e, velocity out p.f) through a power bond. The plant takes the tip's velocity
+# (suspension_input 1) and returns the force its cable puts on the tip (F_suspension); the crane
+# feels the hanging mass (static deflection m_total g / k_tip = 5.9 mm) and the swing.
+# The boom slews at 0.05 rad/s from 0.5 s (1 m/s at the 20 m tip); the composite controller
+# stabilizes the platform and load from scenario 2's start. Choices the paper does not give:
+# the crane's k_tip 1e4 N/m, c_tip 50 N.s/m, m_tip 25 kg (3.2 Hz, damping ratio 0.05).
+name: crane_two_way
+description: Platform and load hanging from a vendor crane's compliant tip through a power bond; the boom slews.
+simulation: {duration: 6.0, step: 0.001}
+initial_state:
+  q: [0.15, 0.2, 0.1, 0.0, 0.0, -0.1, -0.15]
+parameters:
+  plant.suspension_input: 1
+system:
+  blocks:
+    crane: {fmu: project:crane_boom, step: 0.001}
+  connections:
+    - {from: crane.p.f, to: plant.v_suspension}
+    - {from: plant.F_suspension, to: crane.p.e}
+bonds:
+  tip:
+    a: {effort: plant.F_suspension, flow: plant.v_suspension}
+    b: {effort: crane.p.e, flow: crane.p.f}
+controller: {name: composite, step: 0.001, gains: {preset: sim-fl}}
+events:
+  - at: 0.5
+    set: {crane.slew_rate: 0.05}
+logging: {rate: 100}
