@@ -29,6 +29,11 @@ def _cmd_report(args) -> int:
     from cosim.run.outputs import check_out_dir
     from slungload.report import write_report
 
+    try:
+        check_out_dir(args.out)
+    except errors.CosimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     folder = Path(args.scenarios)
     if not folder.is_dir() or not any(folder.glob("*.yaml")):
         print(
@@ -37,11 +42,6 @@ def _cmd_report(args) -> int:
             "(slungload report --scenarios PATH/scenarios)",
             file=sys.stderr,
         )
-        return 2
-    try:
-        check_out_dir(args.out)
-    except errors.CosimError as exc:
-        print(f"error: {exc}", file=sys.stderr)
         return 2
     try:
         path = write_report(
