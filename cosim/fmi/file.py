@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import stat
 import zipfile
 from collections.abc import Iterable, Mapping
@@ -176,6 +177,9 @@ def inspect_fmu(path: str | Path) -> FmuInfo:
     except Exception as exc:  # fmpy raises plain Exception and lxml errors for bad XML
         raise errors.FmuError(f"{path}: modelDescription.xml unreadable: {exc}") from exc
     _relative_quantities(path, md)
+    bad = _identifier_problems(md)
+    if bad:
+        raise errors.FmuError(f"{path}: not a usable FMU", bad)
     platforms = sorted(
         {
             n.split("/")[1]
@@ -185,6 +189,37 @@ def inspect_fmu(path: str | Path) -> FmuInfo:
     )
     has_sources = any(n.startswith("sources/") and n.endswith(".c") for n in names)
     return FmuInfo(path=path, description=md, platforms=platforms, has_sources=has_sources, names=names)
+
+
+#: A model identifier names the binary ``binaries/<platform>/<modelIdentifier>.so`` inside the FMU
+#: (FMI: a C identifier); anything that could be read as a path is refused.
+_PLAIN_IDENTIFIER = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*\Z")
+
+
+def _identifier_problems(md: ModelDescription) -> list[str]:
+    """Each interface whose ``modelIdentifier`` is not a plain file name (a path such as
+    ``../../x/evil`` or ``/abs/lib`` would load a shared library from outside the archive).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> bad = _identifier_problems(NS(coSimulation=NS(modelIdentifier="../../x/evil"), modelExchange=None))
+    >>> bad[0].split(":")[0]
+    "coSimulation modelIdentifier '../../x/evil' is not a plain name"
+    """
+    out = []
+    for iface in ("coSimulation", "modelExchange"):
+        desc = getattr(md, iface, None)
+        if desc is None:
+            continue
+        mid = desc.modelIdentifier or ""
+        if not _PLAIN_IDENTIFIER.match(mid) or ".." in mid:
+            out.append(
+                f"{iface} modelIdentifier {mid!r} is not a plain name: FMI makes it a C identifier naming the "
+                "binary binaries/<platform>/<modelIdentifier> inside the FMU, and a path would load a library "
+                "from outside it"
+            )
+    return out
 
 
 def _relative_quantities(path: Path, md: ModelDescription) -> None:

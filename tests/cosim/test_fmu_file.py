@@ -129,3 +129,27 @@ def test_extract_and_format(tiny_fmu, tmp_path):
     text = format_info(info)
     for fragment in ("tiny", "u[1]", "input", "canBeInstantiatedOnlyOncePerProcess=False", fmpy.platform):
         assert fragment in text
+
+
+@pytest.mark.parametrize("identifier", ["../../x/evil", "/tmp/evil", "sub/evil", "..", "a\\\\b", ""])
+def test_a_model_identifier_that_is_a_path_is_refused(tiny_lib, tmp_path, identifier):
+    """``modelIdentifier`` names the binary inside the FMU; a path (relative, absolute, empty) would
+    make the loader open a library outside the archive: refused before anything is extracted or
+    loaded, naming the interface and the value."""
+    import fmpy
+
+    from tests.cosim.conftest import tiny_model_description
+
+    xml = tiny_model_description().replace('modelIdentifier="tiny"', f'modelIdentifier="{identifier}"')
+    assert f'modelIdentifier="{identifier}"' in xml
+    path = tmp_path / "evil.fmu"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", xml)
+        zf.write(tiny_lib, f"binaries/{fmpy.platform}/tiny.so")
+    with pytest.raises(errors.FmuError) as exc:
+        inspect_fmu(path)
+    assert f"coSimulation modelIdentifier {identifier!r} is not a plain name" in str(exc.value)
+
+
+def test_plain_model_identifiers_still_load(make_fmu):
+    assert inspect_fmu(make_fmu()).description.coSimulation.modelIdentifier == "tiny"
