@@ -10,11 +10,11 @@ Only the composite and superposition laws are exported; OSC and LQR are refused.
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 from cosim import errors
+from cosim.run.outputs import write_atomic
 
 __all__ = ["ExportedController", "EXPORTABLE_LAWS", "export_controller"]
 
@@ -113,7 +113,7 @@ def export_controller(scenario, out, fmi: int = 2, build_dir: Path | None = None
         raise errors.FmuError(f"building the controller FMU failed: {exc}") from exc
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(built, out)
+    write_atomic(out, Path(built).read_bytes())  # a symlink at ``out`` is replaced, never followed
     problems = validate_fmu(str(out))
     if problems:
         raise errors.FmuError(f"{out}: the exported FMU does not validate", problems=list(problems))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import io
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,6 +11,7 @@ from typing import Any
 
 from cosim import errors
 from cosim.fmi.block import FmuBlock
+from cosim.run.outputs import write_atomic
 from cosim.scenario.load import Scenario, load_scenario
 from cosim.ssp.read import BASE_UNITS, NS, parse_xml, validate_xml
 
@@ -304,10 +306,13 @@ def export_ssp(
     if problems:  # a bug of this module, never of the scenario
         raise errors.CosimError("the SSD written does not follow the SSP 1.0 schema", problems)
     result.path.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(result.path, "w", zipfile.ZIP_DEFLATED) as zf:
+    archive = io.BytesIO()
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in [("SystemStructure.ssd", ssd), *sorted(files.items())]:
             zi = zipfile.ZipInfo(name, _ZIP_TIME)
             zi.compress_type = zipfile.ZIP_DEFLATED
             zi.external_attr = 0o644 << 16
             zf.writestr(zi, data)
+    # atomically, a symlink at the output path replaced, never followed (cosim.run.outputs.write_atomic)
+    write_atomic(result.path, archive.getvalue())
     return result

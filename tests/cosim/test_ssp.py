@@ -592,3 +592,15 @@ def test_export_runs_in_fmpys_ssp_master_bit_for_bit(tmp_path):
     q_ours = np.column_stack([ours.result[f"plant.q[{i}]"] for i in range(1, 8)])[1:]
     assert q_theirs.shape == q_ours.shape == (1000, 7)
     np.testing.assert_array_equal(q_theirs, q_ours)
+
+
+def test_export_replaces_a_symlink_at_the_output_path_and_leaves_its_target(tmp_path):
+    """``export-ssp`` into a path that is a planted symlink writes a file of its own there (atomically,
+    the link replaced) and never writes through the link into its target."""
+    target = tmp_path / "precious.txt"
+    target.write_text("keep me")
+    out = tmp_path / "default.ssp"
+    out.symlink_to(target)
+    assert cli.main(["export-ssp", str(out)]) == 0
+    assert target.read_text() == "keep me"
+    assert not out.is_symlink() and zipfile.is_zipfile(out)

@@ -200,3 +200,13 @@ def test_all_fmu_loop_runs_in_libcosim_like_in_our_master(tmp_path):
     # libcosim passes each step as t_(k+1) - t_k in doubles (its time is integer nanoseconds), so
     # h differs from 0.001 in the last bits at some steps; the trajectories agree to rounding
     assert np.max(np.abs(theirs - q)) <= 1e-12
+
+
+def test_export_replaces_a_symlink_at_the_output_path_and_leaves_its_target(tmp_path):
+    target = tmp_path / "precious.txt"
+    target.write_text("keep me")
+    out = tmp_path / "c.fmu"
+    out.symlink_to(target)
+    done = export_controller(_scenario(tmp_path, SATURATING, "sat"), out)
+    assert target.read_text() == "keep me"
+    assert not done.path.is_symlink() and validate_fmu(str(done.path)) == []
