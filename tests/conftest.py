@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -18,6 +20,34 @@ def pytest_configure(config):
             "the installed slungload metadata declares no entry points of the application "
             "(group 'slungload.kpis'): reinstall it (pip install -e .)"
         )
+
+
+@contextlib.contextmanager
+def registries_restored() -> Iterator[None]:
+    """The engine's in-process registries (controllers, KPI sets, signal block types) as they were
+    on entry, whatever the body registered or replaced: a name a test registers is gone after it.
+
+    Registrations a test module makes at import (``register_block_type("stop_at", ...)``) happen
+    at collection, before any test, and so are kept.
+    """
+    from cosim.observe import kpi
+    from cosim.scenario import registry, signals
+
+    tables: list[dict] = [registry._REGISTRY, kpi._KPIS, signals._TYPES]
+    saved = [dict(t) for t in tables]
+    try:
+        yield
+    finally:
+        for table, before in zip(tables, saved, strict=True):
+            table.clear()
+            table.update(before)
+
+
+@pytest.fixture(autouse=True)
+def _restore_registries() -> Iterator[None]:
+    """Every test leaves the engine's registries as it found them (:func:`registries_restored`)."""
+    with registries_restored():
+        yield
 
 
 @pytest.fixture(scope="session", autouse=True)

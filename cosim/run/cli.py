@@ -84,8 +84,7 @@ def _run_scenario(args) -> int:
         return 128 + getattr(exc, "signum", 2)
     if sys.stderr.isatty():
         sys.stderr.write("\n")
-    for line in outcome.setup_log:
-        print(f"  set-up: {line}")
+    _print_setup(outcome.setup_log, getattr(args, "verbose", False))
     t = outcome.result.timing
     print(
         f"{outcome.kpis.get('status')}: {t.simulated_s:g} s simulated in {t.wall_s:.3g} s "
@@ -101,6 +100,19 @@ def _run_scenario(args) -> int:
     for o in outcome.expectations:
         print(("  ok    " if o.passed else "  FAIL  ") + o.text)
     return 0 if outcome.ok else 1
+
+
+def _print_setup(lines: list[str], verbose: bool) -> None:
+    """The set-up log's conversions; with ``verbose`` also the ports where one end declares no unit
+    (otherwise their number and how to see them)."""
+    from cosim.fmi.ports import is_conversion
+
+    quiet = [line for line in lines if not is_conversion(line)]
+    for line in lines:
+        if verbose or is_conversion(line):
+            print(f"  set-up: {line}")
+    if quiet and not verbose:
+        print(f"  set-up: {len(quiet)} more note(s) on ports where one end declares no unit (shown by --verbose)")
 
 
 def _cmd_export_ssp(args) -> int:
@@ -197,14 +209,19 @@ def _cmd_recover(args) -> int:
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    extra = (f"; removed {len(rec.removed)} temporary file(s) of the killed run" if rec.removed else "") + (
+        "; plots.png written" if rec.plots else ""
+    )
     if not rec.rebuilt:
-        print(f"{args.dir}: complete (run {rec.run_id}, status {rec.status}); nothing to recover")
+        print(f"{args.dir}: complete (run {rec.run_id}, status {rec.status}){extra or '; nothing to recover'}")
         return 0
     last = f"{rec.last_t:g} s" if rec.last_t is not None else "nothing"
+    wall = f" ({rec.wall_s:.3g} s of wall time by the files' times)" if rec.wall_s is not None else ""
     print(
         f"{args.dir}: run {rec.run_id}: rebuilt {', '.join(rec.rebuilt)}; status {rec.status}; "
-        f"{rec.messages} records, the last at {last}"
+        f"{rec.messages} records, the last at {last}{wall}"
         + (f"; dropped {rec.dropped}, torn by the kill" if rec.dropped else "")
+        + extra
     )
     return 0
 
@@ -256,6 +273,22 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--duration", type=float, help="SSP systems only: the run's length in s (default: the SSD's DefaultExperiment)"
     )
+    r.add_argument(
+        "--verbose",
+        action="store_true",
+        help="print every set-up note, also those on ports where one end declares no unit (no conversion)",
+    )
+    r.add_argument(
+        "--timeout",
+        type=float,
+        help="stop the run after this many seconds of wall time (a recorded error: status error, files complete)",
+    )
+    r.add_argument(
+        "--no-supervise",
+        action="store_true",
+        help="run in this process, not in a supervised child (a binary that calls exit() or crashes then ends "
+        "the command unrecorded)",
+    )
     r.set_defaults(func=_cmd_run)
     x = sub.add_parser(
         "export-ssp",
@@ -299,6 +332,7 @@ def _parser() -> argparse.ArgumentParser:
     sw.set_defaults(func=_cmd_sweep)
     v = sub.add_parser("validate", help="check scenario and sweep files; list every problem, exit 1 on any")
     v.add_argument("scenarios", nargs="+", help="scenario or sweep YAML files (a sweep: every generated case)")
+    v.add_argument("--no-supervise", action="store_true", help="validate in this process, not in a supervised child")
     v.set_defaults(func=_cmd_validate)
     i = sub.add_parser("inspect", help="show an FMU's variables, causalities, units, platforms, capabilities")
     i.add_argument("fmu", help="FMU file")
@@ -321,16 +355,34 @@ def _version() -> str:
 
 
 def main(argv=None) -> int:
+    """The command, in this process (the Python API's and the tests' way in; see :func:`entry`)."""
+    from cosim.run.supervise import mark_done
+
     args = _parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
     except KeyboardInterrupt:  # Ctrl-C while starting up (imports, FMU build, set-up)
         print("\ninterrupted", file=sys.stderr)
-        return 130
+        code = 130
     except BrokenPipeError:  # the reader went away (``slungload inspect X.fmu | head``): stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # the interpreter's final flush must not fail again
-        return 141
+        code = 141
+    mark_done(code)  # a supervised child's last act (cosim.run.supervise)
+    return code
+
+
+def entry(argv=None) -> int:
+    """The ``slungload`` console script: ``run`` and ``validate`` in a supervised child process
+    (:mod:`cosim.run.supervise`: a vendor binary that exits, crashes or hangs ends the run as a
+    recorded error), every other command as :func:`main`."""
+    from cosim.run.supervise import supervise
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = _parser().parse_args(argv)
+    if args.command in ("run", "validate") and not getattr(args, "no_supervise", False):
+        return supervise(argv, getattr(args, "out", None), getattr(args, "timeout", None))
+    return main(argv)
 
 
 if __name__ == "__main__":

@@ -130,6 +130,35 @@ def _compile(source: str, out: Path) -> Path:
 
 
 @pytest.fixture(scope="session")
+def hostile_lib(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny model whose doStep exits, crashes or hangs on request (tinyfmu/hostile.c)."""
+    if shutil.which("gcc") is None or shutil.which("objcopy") is None:
+        pytest.skip("gcc and objcopy (binutils) are needed to build the hostile test FMU")
+    out = tmp_path_factory.mktemp("hostilelib")
+    inc = Path(fmpy.__file__).parent / "c-code"
+    flags = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC", f"-I{inc}"]
+    steps = [
+        ["gcc", *flags, "-c", str(HERE / "tinyfmu" / "tiny.c"), "-o", str(out / "t.o")],
+        ["objcopy", "--redefine-sym", "fmi2DoStep=tiny_fmi2DoStep", str(out / "t.o")],
+        [
+            "gcc",
+            *flags,
+            "-shared",
+            str(HERE / "tinyfmu" / "hostile.c"),
+            str(out / "t.o"),
+            "-o",
+            str(out / "tiny.so"),
+            "-lm",
+        ],
+    ]
+    for cmd in steps:
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling the hostile FMU failed:\n{proc.stderr}")
+    return out / "tiny.so"
+
+
+@pytest.fixture(scope="session")
 def tiny_lib(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny model (FMI 2.0) compiled once for this platform."""
     return _compile("tiny.c", tmp_path_factory.mktemp("tinylib") / "tiny.so")

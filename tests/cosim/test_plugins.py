@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
+import tomllib
+from importlib import metadata
 from pathlib import Path
 
 import pytest
@@ -24,18 +27,47 @@ def no_application(monkeypatch):
     plugins.load_one.cache_clear()
 
 
+def _group(role: str) -> str:
+    """The engine's entry-point group for ``role`` (``controllers``, ``kpis``, ...), by its last part."""
+    (group,) = [g for g in plugins.GROUPS if g.rpartition(".")[2] == role]
+    return group
+
+
+def _declared(role: str) -> list[str]:
+    """The names the installed application declares under the group of ``role`` (its metadata)."""
+    return sorted({ep.name for ep in metadata.distribution("slungload").entry_points if ep.group == _group(role)})
+
+
+def test_the_installed_entry_points_are_those_pyproject_declares():
+    """An installation older than pyproject.toml (``pip install -e .`` not rerun) is named here."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    table = {**project.get("entry-points", {}), "console_scripts": project.get("scripts", {})}
+    declared = {(group, name, value) for group, entries in table.items() for name, value in entries.items()}
+    installed = {(ep.group, ep.name, ep.value) for ep in metadata.distribution("slungload").entry_points}
+    assert installed == declared, "the installed entry points differ from pyproject.toml: pip install -e ."
+    assert set(project.get("entry-points", {})) <= set(plugins.GROUPS), "a group the engine does not read"
+
+
 def test_a_fresh_process_finds_the_built_ins_without_any_set_up_call():
+    """In a new interpreter, every name the application declares is found, and none of them was
+    registered in-process (by a hidden call at import): the registries hold the engine's own only."""
     code = (
-        "from cosim.scenario.registry import controller_names; from cosim.observe.kpi import kpi_names; "
-        "from cosim.scenario.signals import block_types; from cosim import plugins; "
-        "print(controller_names(), kpi_names(), block_types(), plugins.default_system().__name__, "
-        "sorted(plugins.load('slungload.commands')))"
+        "import json; from cosim import plugins; from cosim.observe import kpi; "
+        "from cosim.scenario import registry, signals; "
+        "print(json.dumps({'controllers': registry.controller_names(), 'kpis': kpi.kpi_names(), "
+        "'blocks': signals.block_types(), 'system': plugins.default_system().__name__, "
+        f"'commands': sorted(plugins.load({_group('commands')!r})), "
+        "'registered': sorted([*registry._REGISTRY, *kpi._KPIS, *signals._TYPES])}))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
-    assert out.stdout.strip() == (
-        "['composite', 'lqr', 'none', 'osc', 'superposition'] ['slungload'] "
-        "['gain', 'second_derivative', 'shuttle'] slungload.defaults ['analyze', 'build', 'export-controller', 'report']"
-    )
+    found = json.loads(out.stdout)
+    engine_own = set(found["registered"])
+    declared_names = {name for role in ("controllers", "kpis", "blocks") for name in _declared(role)}
+    assert engine_own.isdisjoint(declared_names), "an application built-in registered by a call"
+    assert found["controllers"] == _declared("controllers") and found["kpis"] == _declared("kpis")
+    assert found["blocks"] == sorted(engine_own | set(_declared("blocks")))
+    (system,) = [ep for ep in metadata.distribution("slungload").entry_points if ep.group == _group("system")]
+    assert found["system"] == system.module and found["commands"] == _declared("commands")
 
 
 def test_a_vendor_system_runs_on_the_engine_alone(no_application, tmp_path, tiny_fmu):
@@ -69,17 +101,16 @@ def test_without_the_application_its_scenario_keys_are_clear_errors(no_applicati
 
 
 def test_a_broken_entry_point_names_itself(monkeypatch):
-    from importlib import metadata
-
-    ep = metadata.EntryPoint("broken", "no_such_module_xyz:thing", "slungload.kpis")
-    monkeypatch.setattr(plugins, "entry_points", lambda group: {"broken": ep} if group == "slungload.kpis" else {})
+    group = _group("kpis")
+    ep = metadata.EntryPoint("broken", "no_such_module_xyz:thing", group)
+    monkeypatch.setattr(plugins, "entry_points", lambda g: {"broken": ep} if g == group else {})
     plugins.load_one.cache_clear()
     try:
         with pytest.raises(
             errors.CosimError,
-            match="entry point 'broken' of group 'slungload.kpis' "
+            match=f"entry point 'broken' of group '{re.escape(group)}' "
             r"\(no_such_module_xyz:thing\) cannot be loaded",
         ):
-            plugins.load("slungload.kpis")
+            plugins.load(group)
     finally:
         plugins.load_one.cache_clear()

@@ -1,4 +1,4 @@
-"""Tests of cosim.scenario.registry: how controllers plug in by name."""
+"""Tests of cosim.scenario.registry: how controllers plug in by name, and that no test leaves a name behind."""
 
 from __future__ import annotations
 
@@ -6,7 +6,10 @@ import pytest
 
 from cosim import errors
 from cosim.blocks import FunctionBlock
+from cosim.observe.kpi import kpi_names, register_kpis
 from cosim.scenario.registry import controller_names, make_controller, register_controller
+from cosim.scenario.signals import Gain, block_types, make_block, register_block_type
+from tests.conftest import registries_restored
 
 
 def pd_factory(name, step, gains, nominal):
@@ -39,3 +42,18 @@ def test_refusals_are_scenario_errors(name, gains, fragment):
     register_controller("test-not-a-block", lambda n, s, g, m: object())
     with pytest.raises(errors.ScenarioError, match=fragment):
         make_controller(name, step=0.001, gains=gains)
+
+
+def test_the_registries_are_restored_after_a_test():
+    """What the autouse fixture of tests/conftest.py does around every test: new names are gone,
+    a replaced built-in is back, and what was there before stays."""
+    before = (controller_names(), kpi_names(), block_types())
+    builtin = "gain"
+    with registries_restored():
+        register_controller("test-leak", pd_factory)
+        register_kpis("test-leak", lambda result: {})
+        register_block_type("test-leak", lambda name, step, options: pd_factory(name, step, {"kp": 1}, {}))
+        register_block_type(builtin, lambda name, step, options: pd_factory(name, step, {"kp": 1}, {}))
+        assert all("test-leak" in names for names in (controller_names(), kpi_names(), block_types()))
+    assert (controller_names(), kpi_names(), block_types()) == before
+    assert isinstance(make_block(builtin, "g", 0.01, {"gain": 2.0}), Gain)
