@@ -195,6 +195,15 @@ class FmuAdapter:
     def _model_identifier(self) -> str:
         return self.info.description.coSimulation.modelIdentifier
 
+    def default_tolerance(self) -> float | None:
+        """The FMU's ``DefaultExperiment`` ``tolerance``, given to ``fmi2SetupExperiment`` /
+        ``fmi3EnterInitializationMode`` as fmpy's ``simulate_fmu`` does (an FMU with an internal
+        variable-step solver integrates to it); None when the FMU states none."""
+        de = self.info.description.defaultExperiment
+        if de is None or de.tolerance in (None, ""):
+            return None
+        return float(de.tolerance)
+
     def set_values(self, typ: str, vrs: Sequence[int], values: Sequence[float]) -> None:
         """Set variables of type ``typ`` (values as floats; integers rounded half to even)."""
         vt = self.types[typ]

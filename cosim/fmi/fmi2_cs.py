@@ -67,8 +67,9 @@ def _callbacks() -> Any:
 class Fmi2CsAdapter(FmuAdapter):
     """An FMI 2.0 Co-Simulation slave.
 
-    Sequence: ``fmi2Instantiate`` -> ``fmi2SetupExperiment(t0)`` -> parameters and start values
-    -> ``fmi2EnterInitializationMode`` -> ``fmi2ExitInitializationMode`` -> ``fmi2DoStep``...
+    Sequence: ``fmi2Instantiate`` -> ``fmi2SetupExperiment(t0, the DefaultExperiment's tolerance)``
+    -> parameters and start values -> ``fmi2EnterInitializationMode`` -> ``fmi2ExitInitializationMode``
+    -> ``fmi2DoStep``...
     -> ``fmi2Terminate`` -> ``fmi2FreeInstance``. A ``fmi2DoStep`` that returns ``fmi2Discard``
     with ``fmi2GetBooleanStatus(fmi2Terminated)`` true is a termination request.
     """
@@ -96,7 +97,7 @@ class Fmi2CsAdapter(FmuAdapter):
 
     def initialize(self, t0: float, before_init: Callable[[], None]) -> None:
         fmu = self.fmu
-        fmu.setupExperiment(startTime=t0)
+        fmu.setupExperiment(tolerance=self.default_tolerance(), startTime=t0)
         before_init()
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()

@@ -78,7 +78,7 @@ class Fmi3CsAdapter(FmuAdapter):
     def initialize(self, t0: float, before_init: Callable[[], None]) -> None:
         fmu = self.fmu
         before_init()
-        fmu.enterInitializationMode(startTime=t0)
+        fmu.enterInitializationMode(tolerance=self.default_tolerance(), startTime=t0)
         fmu.exitInitializationMode()
         self.initialized = True
 

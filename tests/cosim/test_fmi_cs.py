@@ -249,3 +249,33 @@ def test_inspect_lists_arrays_and_the_variables_that_are_not_ports(strict_fmus, 
         assert any(
             line.strip().startswith(f"{name}: ") and "not carried as ports" in line for line in text.splitlines()
         ), name
+
+
+@pytest.mark.parametrize(("experiment", "want"), [('<DefaultExperiment tolerance="1e-07"/>', 1e-7), ("", None)])
+def test_the_default_experiments_tolerance_reaches_setup_experiment(tiny_lib, tmp_path, monkeypatch, experiment, want):
+    """As fmpy.simulate_fmu does: an FMU with an internal variable-step solver integrates to the
+    tolerance its DefaultExperiment states (four Dymola FMUs differed from fmpy by 2.3e4 without it)."""
+    import zipfile
+
+    from fmpy.fmi2 import FMU2Slave
+
+    from cosim.fmi.block import FmuBlock
+    from tests.cosim.conftest import tiny_model_description
+
+    xml = tiny_model_description().replace("  <ModelVariables>", f"  {experiment}\n  <ModelVariables>")
+    path = tmp_path / "tol.fmu"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", xml)
+        zf.write(tiny_lib, f"binaries/{fmpy.platform}/tiny.so")
+    seen = []
+    real = FMU2Slave.setupExperiment
+
+    def spy(self, tolerance=None, startTime=0.0, stopTime=None):
+        seen.append(tolerance)
+        return real(self, tolerance=tolerance, startTime=startTime, stopTime=stopTime)
+
+    monkeypatch.setattr(FMU2Slave, "setupExperiment", spy)
+    block = FmuBlock("b", path, 0.01)
+    block.setup(0.0)
+    block.close()
+    assert seen == [want]
