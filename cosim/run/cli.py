@@ -134,6 +134,8 @@ def _cmd_export_ssp(args) -> int:
     print(f"{done.path}: components {', '.join(f'{n} ({r})' for n, r in done.components.items())}")
     if done.outside:
         print(f"  not FMUs, left outside: {', '.join(done.outside)}")
+    for line in done.left_out:
+        print(f"  left out: {line}")
     if done.inputs or done.outputs:
         print(
             f"  system inputs: {', '.join(done.inputs) or 'none'}; system outputs: {', '.join(done.outputs) or 'none'}"

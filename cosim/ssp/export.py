@@ -29,6 +29,8 @@ class SspExport:
     inputs: list[str] = field(default_factory=list)  # system input connectors
     outputs: list[str] = field(default_factory=list)  # system output connectors
     outside: list[str] = field(default_factory=list)  # blocks that are not FMUs
+    #: What the scenario does that SSP 1.0 cannot say (its events), one line each.
+    left_out: list[str] = field(default_factory=list)
 
 
 def _xml_attr(v: str) -> str:
@@ -107,6 +109,15 @@ def _ssv(name: str, block: FmuBlock, defs: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _left_out(sc: Scenario) -> list[str]:
+    """The scenario's events, which an SSP 1.0 system has no element for (one line each)."""
+    out = []
+    for i, ev in enumerate(sc.data.get("events", []) or []):
+        sets = ", ".join(f"{k} = {v}" for k, v in (ev.get("set") or {}).items())
+        out.append(f"events[{i}] at {ev['at']:g} s: {sets or 'nothing set'} (SSP 1.0 has no events)")
+    return out
+
+
 def export_ssp(
     scenario: str | Path | Scenario, out: str | Path, build_dir: Path | None = None, system_connectors: bool = True
 ) -> SspExport:
@@ -133,6 +144,9 @@ def export_ssp(
     outside end, and a connection from or to it. The base step and each component's step are
     written as the OSP annotations libcosim reads (``FixedStepAlgorithm``, ``StepSizeHint``).
 
+    The scenario's events have no SSP 1.0 element: they are listed in the result's ``left_out`` (and
+    by ``slungload export-ssp``), and the exported system runs without them.
+
     ``system_connectors=False`` leaves the system connectors and their connections out (the
     component inputs they would drive are then unconnected): libcosim's SSP loader requires both
     ends of every connection to be components and refuses the standard form ("No such node
@@ -150,7 +164,7 @@ def export_ssp(
     system = asm.system
     wires = system.wires()
     fmus = {n: b for n, b in system.blocks.items() if isinstance(b, FmuBlock)}
-    result = SspExport(Path(out), outside=[n for n in system.blocks if n not in fmus])
+    result = SspExport(Path(out), outside=[n for n in system.blocks if n not in fmus], left_out=_left_out(sc))
     files: dict[str, bytes] = {}
     by_hash: dict[str, str] = {}
     for name, b in fmus.items():

@@ -121,8 +121,8 @@ def _q(result, n=7):
     return np.column_stack([result[f"plant.q[{i}]"] for i in range(1, n + 1)])
 
 
-def _by_hand(fmus, transform):
-    """200 steps of the SSP test system built by hand: u[2] -> ``transform`` (a gain block) -> F_y."""
+def _by_hand(fmus, transform, source="actuator.u[2]"):
+    """200 steps of the SSP test system built by hand: ``source`` -> ``transform`` (a gain block) -> F_y."""
     ref = System()
     ref.add(FmuBlock("plant", fmus["plant"], 1e-3, parameters={"L1": 0.6, "q_start[1]": 0.2, "q_start[2]": -0.1}))
     ref.add(FmuBlock("actuator", fmus["actuator_planar6"], 1e-3, parameters={"mode": 1.0}))
@@ -131,7 +131,7 @@ def _by_hand(fmus, transform):
     ref.connect("cmd.u[2]", "actuator.u_cmd[2]")
     ref.add(FunctionBlock("lt", 1e-3, {"x": 1}, {"y": 1}, lambda t, u: {"y": transform(u["x"])}))
     ref.connect("actuator.u[1]", "plant.F_x")
-    ref.connect("actuator.u[2]", "lt.x")
+    ref.connect(source, "lt.x")
     ref.connect("lt.y", "plant.F_y")
     return Master(ref, 1e-3, log_every=10).run(n_steps=200)
 
@@ -167,14 +167,17 @@ def test_small_ssp_maps_components_parameters_units_and_transformations(tmp_path
 
 def test_linear_transformation_applies_after_the_unit_conversion(tmp_path, fmus):
     """SSP 1.0 (SystemStructureCommon, LinearTransformation): units convert first, then
-    ``end = factor * start_in_end_unit + offset``. u[2] in kN (our actuator declares no unit)
-    drives F_y in N: -1.5 kN is -1500 N, and 0.002 * -1500 + 0.5 = -2.5 N (the other order would
-    give 1000 * (0.002 * -1.5 + 0.5) = 497 N)."""
+    ``end = factor * start_in_end_unit + offset``. The actuator's ``omega_motor[1]`` (eq 9's command,
+    declared without a unit) is taken in kN by its connector and drives F_y in N: x kN is 1000 x N,
+    then 0.002 * 1000 x + 0.5 (the other order would give 1000 * (0.002 x + 0.5))."""
     act = ACTUATOR.replace(
-        '<ssd:Connector name="u[2]" kind="output"><ssc:Real/>',
-        '<ssd:Connector name="u[2]" kind="output"><ssc:Real unit="kN"/>',
+        '<ssd:Connector name="u[2]" kind="output"><ssc:Real/></ssd:Connector>',
+        '<ssd:Connector name="u[2]" kind="output"><ssc:Real/></ssd:Connector>\n'
+        '          <ssd:Connector name="omega_motor[1]" kind="output"><ssc:Real unit="kN"/></ssd:Connector>',
     )
-    conns = CONNECT.replace('factor="2" offset="0.5"', 'factor="0.002" offset="0.5"')
+    conns = CONNECT.replace('startConnector="u[2]"', 'startConnector="omega_motor[1]"').replace(
+        'factor="2" offset="0.5"', 'factor="0.002" offset="0.5"'
+    )
     kn = CM.replace(
         "</ssd:Units>", '<ssc:Unit name="kN"><ssc:BaseUnit kg="1" m="1" s="-2" factor="1000"/></ssc:Unit></ssd:Units>'
     )
@@ -186,12 +189,26 @@ def test_linear_transformation_applies_after_the_unit_conversion(tmp_path, fmus)
     assert any("converted from 'kN' to 'N', then LinearTransformation factor 0.002, offset 0.5" in n for n in asm.notes)
     got = asm.master.run(n_steps=asm.n_steps)
 
-    want = _by_hand(fmus, lambda x: 0.002 * (1000.0 * x) + 0.5)
-    assert abs(want["lt.y"][-1] - -2.5) < 1e-9
-    np.testing.assert_array_equal(got["actuator.u"], want["actuator.u"])
-    # the same force: (-1.5 + 0.00025) / 0.0005 and 0.002 * -1500 + 0.5 are both -2.5 exactly
+    want = _by_hand(fmus, lambda x: 0.002 * (1000.0 * x) + 0.5, source="actuator.omega_motor[1]")
+    x = want["actuator.omega_motor[1]"][-1]
+    assert abs(want["lt.y"][-1] - (2.0 * x + 0.5)) < 1e-9 * abs(x)
+    np.testing.assert_array_equal(got["actuator.omega_motor[1]"], want["actuator.omega_motor[1]"])
     np.testing.assert_array_equal(_q(got), _q(want))
-    assert np.ptp(_q(got)[:, 0]) > 1e-3
+    assert np.ptp(_q(got)[:, 1]) > 1e-3
+
+
+def test_a_connector_unit_that_differs_from_its_fmus_is_refused(tmp_path, fmus):
+    """The actuator declares N for u[2]: a connector saying kN for it is refused, naming both."""
+    act = ACTUATOR.replace(
+        '<ssd:Connector name="u[2]" kind="output"><ssc:Real/>',
+        '<ssd:Connector name="u[2]" kind="output"><ssc:Real unit="kN"/>',
+    )
+    kn = CM.replace(
+        "</ssd:Units>", '<ssc:Unit name="kN"><ssc:BaseUnit kg="1" m="1" s="-2" factor="1000"/></ssc:Unit></ssd:Units>'
+    )
+    with pytest.raises(errors.ScenarioError) as exc:
+        assemble_ssp(_folder(tmp_path, fmus, _ssd(PLANT + "\n" + act, CONNECT, kn)) / "SystemStructure.ssd")
+    assert "component 'actuator' connector 'u[2]': unit 'kN' but the FMU declares 'N' for it" in str(exc.value)
 
 
 def test_plain_ssd_reads_its_fmus_beside_it(tmp_path, fmus):
@@ -604,3 +621,12 @@ def test_export_replaces_a_symlink_at_the_output_path_and_leaves_its_target(tmp_
     assert cli.main(["export-ssp", str(out)]) == 0
     assert target.read_text() == "keep me"
     assert not out.is_symlink() and zipfile.is_zipfile(out)
+
+
+def test_export_says_which_events_it_leaves_out(tmp_path, capsys):
+    """fig12's motor failure at 2 s has no SSP 1.0 element: the export says so instead of dropping it."""
+    out = tmp_path / "fig12.ssp"
+    scenario = Path(__file__).resolve().parents[2] / "scenarios" / "fig12_motor_failure.yaml"
+    assert cli.main(["export-ssp", str(scenario), str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "left out: events[0] at 2 s: actuator.motor_ok[2] = 0" in printed and "(SSP 1.0 has no events)" in printed
