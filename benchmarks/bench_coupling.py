@@ -7,11 +7,18 @@ master runs each scheme of :mod:`cosim.coupling`; OSP libcosim (libcosimpy, when
 the same Co-Simulation FMUs with its fixed-step algorithm and with ECCO (a power bond on
 ``m1.v1`` / ``m2.F``; its step varies, so its row shows its initial step and the steps it took).
 The cost is wall time per macro step (one process, this machine).
+
+``--energy`` prints the energy residual of the coupling declared as a power bond (m2 delivers
+``F . v1``, m1 receives it) per scheme, against the energy exchanged; ``--crane`` the same for the
+bond ``tip`` of scenarios/crane_two_way.yaml (20 s; every block at the step, 1 and 2 ms) under
+gauss_seidel, extrapolate on the bond's inputs only (order 1 and 2) and iterate on them, with the
+cost per macro step.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 import time
@@ -91,12 +98,91 @@ def libcosim(paths: dict[str, Path], h: float, ecco: bool) -> tuple[float, float
     return err, 1e6 * wall / n, f"{n} steps" if ecco else ""
 
 
+BOND = {"coupling": {"a": {"effort": "m2.F", "flow": "m2.v1"}, "b": {"effort": "m1.F", "flow": "m1.v1"}}}
+CRANE = {
+    "gauss_seidel": None,
+    "extrapolate 1, bonds": {"scheme": "extrapolate", "order": 1, "connections": "bonds"},
+    "extrapolate 2, bonds": {"scheme": "extrapolate", "order": 2, "connections": "bonds"},
+    "iterate, bonds": {"scheme": "iterate", "connections": "bonds"},
+}
+
+
+def energy(paths: dict[str, Path], h: float, coupling: Coupling) -> tuple[float, float, float]:
+    """The bond's residual (J), exchanged energy (J) and us per macro step of the dual mass over 10 s."""
+    from cosim.observe.bonds import attach_bonds, plan_bonds
+    from cosim.observe.kpi import FullRateRecorder, compute_kpis
+
+    b1, b2 = FmuBlock("m1", paths["mass1"], h), FmuBlock("m2", paths["mass2"], h)
+    m = Master(System([b1, b2], [("m1.x1", "m2.x1"), ("m1.v1", "m2.v1"), ("m2.F", "m1.F")]), h, coupling=coupling)
+    bonds, _ = plan_bonds(m, BOND)
+    attach_bonds(m, bonds)
+    rec = FullRateRecorder(m)
+    r = m.run(duration=T)
+    k = compute_kpis(rec.finish(r))["bonds"]["coupling"]
+    return k["residual_J"], k["exchanged_J"], r.timing.us_per_macro_step
+
+
+def crane(h: float, coupling: dict | None) -> str:
+    """One row of scenarios/crane_two_way.yaml at the step ``h`` under ``coupling``."""
+    from cosim import errors
+    from cosim.run.runner import run_scenario
+    from cosim.scenario.load import load_scenario
+
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "crane_two_way.yaml")
+    sc.data["simulation"]["step"] = sc.data["controller"]["step"] = h
+    blocks = sc.data["system"]["blocks"]
+    blocks["crane"]["step"] = h
+    for name, fmu in {"plant": "plant", "actuator": "actuator_planar6", "estimator": "estimator"}.items():
+        blocks[name] = {"fmu": f"project:{fmu}", "step": h}
+    if coupling is not None:
+        sc.data["simulation"]["coupling"] = coupling
+    with tempfile.TemporaryDirectory() as out:
+        try:
+            run_scenario(sc, out)
+        except errors.CosimError as exc:
+            return f"failed: {str(exc).splitlines()[0][:90]}"
+        k = json.loads((Path(out) / "kpis.json").read_text())
+        t = json.loads((Path(out) / "timing.json").read_text())
+    b = k["bonds"]["tip"]
+    return (
+        f"{b['residual_J']:10.3e} {b['exchanged_J']:8.3f} {b['residual_relative']:10.3e} "
+        f"{t['us_per_macro_step']:8.1f}  stable {k['stable']}"
+    )
+
+
+def main_energy(steps: list[float]) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = build_dualmass(Path(tmp))
+        print(f"dual-mass oscillator, the coupling as a bond (m2.F/m2.v1 -> m1.F/m1.v1), {T:g} s")
+        print(f"{'scheme':24s} {'step':>8s} {'residual J':>10s} {'exchanged':>9s} {'relative':>10s} {'us/step':>8s}")
+        for name, c in SCHEMES.items():
+            for j, h in enumerate(steps):
+                res, ex, us = energy(paths, h, c)
+                print(f"{name if j == 0 else '':24s} {h:8.0e} {res:10.3e} {ex:9.4f} {res / ex:10.3e} {us:8.1f}")
+
+
+def main_crane(steps: list[float]) -> None:
+    print("scenarios/crane_two_way.yaml, 20 s, the bond tip")
+    print(f"{'scheme':24s} {'step':>8s} {'residual J':>10s} {'exchanged':>8s} {'relative':>10s} {'us/step':>8s}")
+    for name, c in CRANE.items():
+        for j, h in enumerate(steps):
+            print(f"{name if j == 0 else '':24s} {h:8.0e} {crane(h, c)}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=float, nargs="+", default=[1e-2, 1e-3, 1e-4])
     ap.add_argument("--interface", choices=["co_simulation", "model_exchange"], default="co_simulation")
     ap.add_argument("--no-libcosim", action="store_true")
+    ap.add_argument("--energy", action="store_true", help="the bond's energy residual per scheme")
+    ap.add_argument("--crane", action="store_true", help="the residual of crane_two_way.yaml per scheme (1, 2 ms)")
     args = ap.parse_args()
+    if args.energy:
+        main_energy(args.steps)
+        return
+    if args.crane:
+        main_crane([1e-3, 2e-3])
+        return
     with tempfile.TemporaryDirectory() as tmp:
         paths = build_dualmass(Path(tmp))
         runs: dict[str, list[tuple[float, float, str]]] = {}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import re
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -17,6 +18,8 @@ __all__ = [
     "expand_ports",
     "parse_port_ref",
     "split_index",
+    "copy_attributes",
+    "restore_attributes",
 ]
 
 _INDEXED = re.compile(r"^(?P<base>[^\[\]]+)\[(?P<index>\d+)\]$")
@@ -105,6 +108,10 @@ class Block:
     feedthrough: dict[str, frozenset[str]]
     #: Whether the block is an FMU (for the step counts in timing.json).
     is_fmu: bool = False
+    #: The names of the attributes that hold the state of a block written in Python, for a rollback
+    #: (:meth:`save_state`; the coupling scheme iterate): ``None`` (the default) when not declared,
+    #: ``()`` for a block without state.
+    state_attributes: tuple[str, ...] | None = None
 
     def __init__(self, name: str, step_size: float) -> None:
         if not name or "." in name:
@@ -156,18 +163,53 @@ class Block:
 
     # -- saving and restoring the state (the coupling scheme iterate) ------------------------
     def can_save_state(self) -> bool:
-        """Whether :meth:`save_state` and :meth:`restore_state` work: by default, when a subclass
-        overrides both (a Python block whose state lives in the object says how to copy it)."""
+        """Whether :meth:`save_state` and :meth:`restore_state` work: when the block declares
+        :attr:`state_attributes`, or a subclass overrides both (it says how to copy its state)."""
         cls = type(self)
-        return cls.save_state is not Block.save_state and cls.restore_state is not Block.restore_state
+        overrides = cls.save_state is not Block.save_state and cls.restore_state is not Block.restore_state
+        return overrides or self.state_attributes is not None
 
     def save_state(self, t: float) -> None:
-        """Keep the block's state at ``t`` (one slot: a later call overwrites it)."""
-        raise errors.ConnectionError(f"block '{self.name}': cannot save its state")
+        """Keep the block's state at ``t`` (one slot: a later call overwrites it).
+
+        The default copies the attributes named in :attr:`state_attributes` (:func:`copy_attributes`:
+        numpy arrays copied, anything else deep-copied); a block without them cannot be rolled back.
+
+        Examples
+        --------
+        >>> class Sum(PythonBlock):
+        ...     input_ports, output_ports = {"x": 1}, {"s": 1}
+        ...     state_attributes = ("total",)
+        ...     def __init__(self, name, step_size):
+        ...         super().__init__(name, step_size)
+        ...         self.total = np.zeros(1)
+        ...     def step(self, t, inputs):
+        ...         self.total += inputs["x"]
+        ...         return {"s": float(self.total[0])}
+        >>> b = Sum("sum", 0.1)
+        >>> b.step(0.0, {"x": 2.0})["s"], b.can_save_state()
+        (2.0, True)
+        >>> b.save_state(0.1)
+        >>> b.step(0.1, {"x": 5.0})["s"]
+        7.0
+        >>> b.restore_state(0.1)
+        >>> b.step(0.1, {"x": 1.0})["s"]
+        3.0
+        """
+        if self.state_attributes is None:
+            raise errors.ConnectionError(
+                f"block '{self.name}': cannot save its state (it declares no state_attributes)"
+            )
+        self._saved_state = copy_attributes(self, self.state_attributes)
 
     def restore_state(self, t: float) -> None:
-        """Go back to the state the last :meth:`save_state` kept (the master then steps again from ``t``)."""
-        raise errors.ConnectionError(f"block '{self.name}': cannot restore its state")
+        """Go back to the state the last :meth:`save_state` kept (the master then steps again from ``t``;
+        the same state may be restored again). The default writes back :attr:`state_attributes`
+        (:func:`restore_attributes`: a numpy array in place, so views of it and pointers into it stay valid)."""
+        saved = getattr(self, "_saved_state", None)
+        if self.state_attributes is None or saved is None:
+            raise errors.ConnectionError(f"block '{self.name}': cannot restore its state (none saved)")
+        restore_attributes(self, saved)
 
     # -- changes during a run ---------------------------------------------------------------
     def set_parameter(self, name: str, value: float) -> None:
@@ -396,6 +438,68 @@ class FunctionBlock(PythonBlock):
 
     def step(self, t: float, inputs: Mapping[str, Any]) -> Mapping[str, Any]:
         return self._fn(t, inputs)
+
+
+def copy_attributes(obj: Any, names: Sequence[str] | None = None) -> dict[str, Any]:
+    """A copy of the attributes ``names`` of ``obj`` (default: every numpy array and every plain
+    value in ``vars(obj)``: numbers, strings, None, and tuples, lists and dicts of them) for
+    :func:`restore_attributes`: numpy arrays are copied, anything else deep-copied.
+
+    Examples
+    --------
+    >>> class Law:
+    ...     def __init__(self):
+    ...         self.z, self.last, self.gain, self.fn = np.zeros(2), None, 3.0, print
+    >>> sorted(copy_attributes(Law()))
+    ['gain', 'last', 'z']
+    """
+    if names is None:
+        names = [k for k, v in vars(obj).items() if isinstance(v, np.ndarray) or _plain(v)]
+    return {n: _copy(getattr(obj, n)) for n in names}
+
+
+def restore_attributes(obj: Any, saved: Mapping[str, Any]) -> None:
+    """Write back the attributes :func:`copy_attributes` kept: into a numpy array of the same shape and
+    type in place (views of it, and C code holding its address, see the restored values; a read-only
+    one is left alone when it holds the saved values), anything else as a fresh deep copy (``saved``
+    stays usable for another restore).
+
+    Examples
+    --------
+    >>> class Law:
+    ...     def __init__(self):
+    ...         self.z, self.last = np.zeros(2), None
+    >>> law = Law()
+    >>> view, saved = law.z[1:], copy_attributes(law)
+    >>> law.z += 4.0; law.last = (1.0, 2.0)
+    >>> restore_attributes(law, saved)
+    >>> view.tolist(), law.last
+    ([0.0], None)
+    """
+    for name, value in saved.items():
+        now = getattr(obj, name, None)
+        if isinstance(value, np.ndarray) and isinstance(now, np.ndarray) and now.shape == value.shape:
+            if now.flags.writeable and now.dtype == value.dtype:
+                now[...] = value
+                continue
+            if np.array_equal(now, value):
+                continue
+        setattr(obj, name, _copy(value))
+
+
+def _copy(value: Any) -> Any:
+    return value.copy() if isinstance(value, np.ndarray) else copy.deepcopy(value)
+
+
+def _plain(value: Any) -> bool:
+    """Whether ``value`` is plain data (a number, string, None, or a tuple, list or dict of them)."""
+    if value is None or isinstance(value, (bool, int, float, complex, str, bytes, np.generic)):
+        return True
+    if isinstance(value, (tuple, list)):
+        return all(_plain(v) or isinstance(v, np.ndarray) for v in value)
+    if isinstance(value, dict):
+        return all(_plain(k) and (_plain(v) or isinstance(v, np.ndarray)) for k, v in value.items())
+    return False
 
 
 def _slices(spec: Mapping[str, int]) -> dict[str, tuple[slice, int]]:

@@ -21,6 +21,14 @@ compiled runs of :mod:`cosim.fmi.group`), and change only what a block is given 
   the linear extrapolation of the last two. Every block that is not an observer must be able to
   save its state, and all must have the base step; observers step once per macro step.
 
+``connections`` says which connected inputs a scheme applies to: ``all`` (the default, so a
+scenario that names a scheme keeps what it had), ``bonds`` (the inputs that carry a declared power
+bond's effort or flow, :mod:`cosim.observe.bonds`: the physical ports), or a list of ``block.port``
+inputs (a whole array port for its elements). Every other input is held at its value at the start
+of the step, as ``gauss_seidel`` holds it: a sampled controller's command stays a sampled command.
+Under ``iterate`` every block is still rolled back and stepped again, but only the chosen inputs
+are iterated and checked against the tolerance.
+
 Events apply at the first communication point at or after their time, as in the default scheme;
 ordering and algebraic-loop checks are the system's (:meth:`~cosim.system.System.order`).
 """
@@ -37,6 +45,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cosim import errors
+from cosim.blocks import parse_port_ref
+from cosim.system import resolve_ports
 
 if TYPE_CHECKING:
     from cosim.blocks import Block
@@ -44,14 +54,26 @@ if TYPE_CHECKING:
 # the master (cosim.master.Master), its record and timing are typed Any here: the master imports this module
 Master = Any
 
-__all__ = ["Coupling", "SCHEMES", "coupling_options", "check_coupling", "run_coupled", "extrapolation_weights"]
+__all__ = [
+    "Coupling",
+    "SCHEMES",
+    "CONNECTIONS",
+    "coupling_options",
+    "check_coupling",
+    "coupled_inputs",
+    "hold_rule",
+    "run_coupled",
+    "extrapolation_weights",
+]
 
 #: The coupling schemes, the default first.
 SCHEMES = ("gauss_seidel", "extrapolate", "iterate")
+#: The named sets of connections a scheme may apply to (or a list of ``block.port`` inputs), the default first.
+CONNECTIONS = ("all", "bonds")
 _KEYS = {
     "gauss_seidel": ("scheme",),
-    "extrapolate": ("scheme", "order"),
-    "iterate": ("scheme", "tolerance", "max_iterations", "inputs"),
+    "extrapolate": ("scheme", "order", "connections"),
+    "iterate": ("scheme", "tolerance", "max_iterations", "inputs", "connections"),
 }
 _INPUTS = ("trapezoid", "end")
 
@@ -72,6 +94,9 @@ class Coupling:
         ``iterate``: iterations of a step before it fails.
     inputs : str
         ``iterate``: ``trapezoid`` (the mean of the start and end values) or ``end``.
+    connections : str or tuple of str
+        ``extrapolate``, ``iterate``: the connected inputs the scheme applies to, ``all``,
+        ``bonds`` or ``block.port`` references (the others are held, as ``gauss_seidel`` does).
     """
 
     scheme: str = "gauss_seidel"
@@ -79,6 +104,7 @@ class Coupling:
     tolerance: float = 1e-10
     max_iterations: int = 20
     inputs: str = "trapezoid"
+    connections: str | tuple[str, ...] = "all"
 
 
 def coupling_options(raw: Mapping[str, Any] | str | None, where: str = "simulation.coupling") -> Coupling:
@@ -88,7 +114,9 @@ def coupling_options(raw: Mapping[str, Any] | str | None, where: str = "simulati
     Examples
     --------
     >>> coupling_options({"scheme": "extrapolate", "order": 2})
-    Coupling(scheme='extrapolate', order=2, tolerance=1e-10, max_iterations=20, inputs='trapezoid')
+    Coupling(scheme='extrapolate', order=2, tolerance=1e-10, max_iterations=20, inputs='trapezoid', connections='all')
+    >>> coupling_options({"scheme": "extrapolate", "connections": ["plant.v_suspension"]}).connections
+    ('plant.v_suspension',)
     >>> coupling_options("iterate").scheme
     'iterate'
     >>> coupling_options({"scheme": "extrapolate", "order": 3})
@@ -122,9 +150,20 @@ def coupling_options(raw: Mapping[str, Any] | str | None, where: str = "simulati
     inputs = data.get("inputs", "trapezoid")
     if inputs not in _INPUTS:
         problems.append(f"{where}.inputs: {inputs!r} is not one of {', '.join(_INPUTS)}")
+    conns = data.get("connections", "all")
+    if isinstance(conns, str):
+        if conns not in CONNECTIONS:
+            problems.append(
+                f"{where}.connections: {conns!r} is not one of {', '.join(CONNECTIONS)} "
+                "(or a list of 'block.port' inputs)"
+            )
+    elif isinstance(conns, (list, tuple)) and all(isinstance(c, str) for c in conns):
+        conns = tuple(conns)
+    else:
+        problems.append(f"{where}.connections: expected all, bonds or a list of 'block.port' inputs, got {conns!r}")
     if problems:
         raise errors.ScenarioError("invalid coupling options", problems)
-    return Coupling(scheme, int(order), float(tol), int(n), str(inputs))
+    return Coupling(scheme, int(order), float(tol), int(n), str(inputs), conns)
 
 
 def extrapolation_weights(n_points: int) -> np.ndarray:
@@ -141,11 +180,101 @@ def extrapolation_weights(n_points: int) -> np.ndarray:
     return {1: np.array([1.0]), 2: np.array([1.5, -0.5]), 3: np.array([23.0, -16.0, 5.0]) / 12.0}[n_points]
 
 
+def hold_rule(coupling: Coupling) -> str:
+    """How a block holds an input the scheme applies to over its step (what the bond meter,
+    :mod:`cosim.observe.bonds`, integrates): ``zoh`` (its value at the start), ``extrapolate1``,
+    ``extrapolate2`` (the mean of the polynomial through its last 2 or 3 values), ``trapezoid``
+    (the mean of its start and end values) or ``end``.
+
+    Examples
+    --------
+    >>> hold_rule(Coupling()), hold_rule(Coupling("extrapolate", 2)), hold_rule(Coupling("iterate"))
+    ('zoh', 'extrapolate2', 'trapezoid')
+    """
+    if coupling.scheme == "extrapolate":
+        return f"extrapolate{coupling.order}"
+    if coupling.scheme == "iterate":
+        return coupling.inputs
+    return "zoh"
+
+
+def coupled_inputs(master: Master, bonds: Any = None) -> tuple[set[str], list[str]]:
+    """The connected inputs (scalar ``block.port`` names) the master's scheme applies to
+    (``simulation.coupling.connections``; none under ``gauss_seidel``), and the problems of the
+    selection. ``bonds`` (default: the master's, :func:`cosim.observe.bonds.attach_bonds`) are
+    what ``bonds`` selects: the inputs among their efforts and flows.
+
+    Examples
+    --------
+    >>> from cosim.blocks import FunctionBlock
+    >>> from cosim.master import Master
+    >>> from cosim.system import System
+    >>> a = FunctionBlock("a", 0.1, {"x": 2}, {"y": 1}, lambda t, u: {"y": 0.0}, direct_feedthrough=False)
+    >>> b = FunctionBlock("b", 0.1, {"y": 1}, {"x": 2}, lambda t, u: {"x": [0.0, 0.0]})
+    >>> m = Master(System([a, b], [("a.y", "b.y"), ("b.x", "a.x")]), 0.1, coupling=Coupling("extrapolate"))
+    >>> sorted(coupled_inputs(m)[0])
+    ['a.x[1]', 'a.x[2]', 'b.y']
+    >>> m.coupling = Coupling("extrapolate", connections=("a.x", "b.z"))
+    >>> chosen, problems = coupled_inputs(m)
+    >>> sorted(chosen), problems
+    (['a.x[1]', 'a.x[2]'], ["simulation.coupling.connections: block 'b' has no input 'z'"])
+    """
+    c = master.coupling
+    where = "simulation.coupling.connections"
+    connected = {
+        f"{name}.{port}"
+        for name, b in master.system.blocks.items()
+        for port in b.inputs
+        if f"{name}.{port}" not in master.const_slot
+    }
+    if c.scheme == "gauss_seidel":
+        return set(), []
+    if c.connections == "all":
+        return connected, []
+    problems: list[str] = []
+    chosen: set[str] = set()
+    if c.connections == "bonds":
+        found = list(master.bonds if bonds is None else bonds)
+        if not found:
+            return chosen, [f"{where}: 'bonds', but no power bond is declared (bonds:, cosim.observe.bonds)"]
+        for bond in found:
+            for side in (bond.a, bond.b):
+                for held, ports in ((side.effort_held, side.effort), (side.flow_held, side.flow)):
+                    if held:
+                        chosen.update(f"{side.block}.{p}" for p in ports if f"{side.block}.{p}" in connected)
+        return chosen, problems
+    for ref in c.connections:
+        try:
+            bname, port = parse_port_ref(ref)
+        except errors.ConnectionError as exc:
+            problems.append(f"{where}: {exc}")
+            continue
+        block = master.system.blocks.get(bname)
+        if block is None:
+            problems.append(f"{where}: no block '{bname}' (blocks: {', '.join(sorted(master.system.blocks))})")
+            continue
+        ins = resolve_ports(list(block.inputs), port)
+        if ins is None:
+            problems.append(f"{where}: block '{bname}' has no input '{port}'")
+            continue
+        loose = [p for p in ins if f"{bname}.{p}" not in connected]
+        if loose:
+            problems.append(
+                f"{where}: '{ref}' is not driven by a connection ({', '.join(loose)}): "
+                "a scheme applies to connected inputs"
+            )
+        chosen.update(f"{bname}.{p}" for p in ins if f"{bname}.{p}" in connected)
+    return chosen, problems
+
+
 def check_coupling(master: Master) -> list[str]:
-    """The problems of the master's scheme with its system, found at set-up: for ``iterate``, the
-    blocks that cannot save their state and those not at the base step."""
+    """The problems of the master's scheme with its system, found at set-up: the inputs named in
+    ``connections`` that are not connected inputs, and for ``iterate``, the blocks that cannot
+    save their state and those not at the base step."""
     c = master.coupling
     problems: list[str] = []
+    if isinstance(c.connections, tuple):
+        problems.extend(coupled_inputs(master)[1])
     if c.scheme != "iterate":
         return problems
     for name, b in master.system.blocks.items():
@@ -155,7 +284,8 @@ def check_coupling(master: Master) -> list[str]:
             what = (
                 "its FMU does not declare canGetAndSetFMUstate"
                 if b.is_fmu
-                else "it does not override save_state and restore_state (cosim.blocks.Block)"
+                else "it declares no state_attributes and does not override save_state and restore_state "
+                "(cosim.blocks.Block)"
             )
             problems.append(
                 f"block '{name}': the coupling scheme iterate rolls every step back, but {what}; "
@@ -172,7 +302,7 @@ def check_coupling(master: Master) -> list[str]:
 class _Loop:
     """One run of a coupling scheme over the master's blocks, buffers and events."""
 
-    def __init__(self, master: Master, blocks: list[Block]) -> None:
+    def __init__(self, master: Master, blocks: list[Block], coupled: set[str]) -> None:
         self.m = master
         self.blocks = blocks
         self.sig = master.signals
@@ -185,12 +315,12 @@ class _Loop:
         self.observer = [b.name in master.observers for b in blocks]
         self.alive = list(range(len(blocks)))
         self.outs = [self.sig[master.out_range[b.name][0] : master.out_range[b.name][1]] for b in blocks]
-        # per block: positions in u of the connected inputs and the signal slots that drive them
+        # per block: positions in u of the connected inputs the scheme applies to and the signal slots that drive them
         self.conn: list[np.ndarray] = []
         self.conn_slots: list[np.ndarray] = []
         for b in blocks:
             slots = master.in_slots[b.name]
-            pos = [p for p, port in enumerate(b.inputs) if f"{b.name}.{port}" not in master.const_slot]
+            pos = [p for p, port in enumerate(b.inputs) if f"{b.name}.{port}" in coupled]
             self.conn.append(np.asarray(pos, dtype=np.intp))
             self.conn_slots.append(slots[pos] if pos else np.zeros(0, dtype=np.intp))
         self.plan = master._event_plan
@@ -272,7 +402,10 @@ def run_coupled(
     from cosim.observe.taps import feeder
 
     c = master.coupling
-    lp = _Loop(master, blocks)
+    coupled, problems = coupled_inputs(master)
+    if problems:
+        raise errors.ConnectionError("invalid coupling options", problems)
+    lp = _Loop(master, blocks, coupled)
     sig, h, t0 = master.signals, master.h, master.t0
     taps = master.taps
     feed = feeder(taps, sig, master._tap_idx, [(tap.buf, tap.t) for tap in taps])
@@ -337,7 +470,7 @@ def run_coupled(
     timing.block_steps = n_block_steps
     timing.fmu_steps = sum(-(-last // r) for b, r in zip(blocks, lp.ratios) if b.is_fmu)
     timing.simulated_s = last * h
-    figures: dict[str, Any] = {"scheme": c.scheme}
+    figures: dict[str, Any] = {"scheme": c.scheme, "coupled_inputs": len(coupled)}
     if c.scheme == "extrapolate":
         figures["order"] = c.order
     if c.scheme == "iterate":

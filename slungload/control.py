@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from cosim import errors
-from cosim.blocks import Block, PythonBlock
+from cosim.blocks import Block, PythonBlock, copy_attributes, restore_attributes
 
 __all__ = ["DEFAULT_PRESETS", "LawBlock", "make_law_block", "composite", "superposition", "osc", "lqr"]
 
@@ -78,6 +78,19 @@ class LawBlock(PythonBlock):
             reset()
         self._started = False
         self._configure()
+
+    # -- rollback (the coupling scheme iterate, cosim.coupling) ---------------------------------
+    def save_state(self, t: float) -> None:
+        """Keep the law's state at ``t``: its numpy arrays (the integrator, the last command awaiting
+        its anti-windup, the C step's buffers) and its plain values (:func:`cosim.blocks.copy_attributes`),
+        and whether the block has stepped. A law keeping state in another object is not covered."""
+        self._saved = (self._started, copy_attributes(self.law))
+
+    def restore_state(self, t: float) -> None:
+        """Go back to the state of the last :meth:`save_state`, the arrays in place (the C step's
+        context points into them): the next step is bit for bit the step not rolled back."""
+        self._started = self._saved[0]
+        restore_attributes(self.law, self._saved[1])
 
     def native_block(self) -> tuple[int, int] | None:
         """The C step function's address and its context's (fmus/plant/law_block.h), or None for a

@@ -450,7 +450,7 @@ class FmuBlock(Block):
         self._calls_ready = False
         if adapter is not None:
             adapter.free_state(getattr(self, "_saved_state", None))
-            self._saved_state = None
+            self._saved_state: Any = None
             adapter.close()
         if getattr(self, "_holds_once", False):
             with _LIVE_LOCK:

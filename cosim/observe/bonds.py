@@ -9,18 +9,28 @@ between its communication points; the energy of a step is the trapezoid of the p
 ``H/2 (e(t_j) f(t_j) + e(t_j+H-) f(t_j+H-))`` (exact when one of the pair is held). So
 ``residual = E_b - E_a`` is the energy the coupling itself created (negative: dissipated), and
 ``exchanged`` (half the sum of each side's ``int |P| dt``) is the scale it is read against.
+
+Under a coupling scheme that changes what a block is given over its step (:mod:`cosim.coupling`:
+``extrapolate``, ``iterate``, on the inputs its ``connections`` choose) the held value of such an
+input of an FMU is the one it stepped with (:attr:`BondSide.effort_hold`, ``flow_hold``:
+:func:`cosim.coupling.hold_rule`), recomputed from the values at the block's communication points:
+the extrapolating polynomial's mean over the step, or the mean of the start and end values
+(``iterate``: the end values converged to the scheme's tolerance, so to that tolerance). A
+block without :meth:`~cosim.blocks.Block.advance` (a Python block) computes at its
+communication points from the values there: held at the start, whatever the scheme.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from cosim import errors
-from cosim.blocks import parse_port_ref
+from cosim.blocks import Block, parse_port_ref
+from cosim.coupling import coupled_inputs, extrapolation_weights, hold_rule
 from cosim.system import resolve_ports
 
 __all__ = [
@@ -47,8 +57,10 @@ _COLUMNS = ("P_a", "P_b", "E_a", "E_b", "exchanged")
 @dataclass(frozen=True)
 class BondSide:
     """One side of a bond: a block's effort and flow ports (scalar names, equal in number), their
-    slots in the master's signals, whether each is an input of the block (held over its steps)
-    and the block's step as a multiple of the base step."""
+    slots in the master's signals, whether each is an input of the block (held over its steps),
+    the block's step as a multiple of the base step, and how a held port is held over a step
+    (:func:`cosim.coupling.hold_rule`: ``zoh``, the default, ``extrapolate1``, ``extrapolate2``,
+    ``trapezoid`` or ``end``; :func:`plan_bonds` sets it from the master's coupling scheme)."""
 
     block: str
     effort: tuple[str, ...]
@@ -58,6 +70,8 @@ class BondSide:
     effort_held: bool
     flow_held: bool
     ratio: int = 1
+    effort_hold: str = "zoh"
+    flow_hold: str = "zoh"
 
 
 @dataclass(frozen=True)
@@ -161,7 +175,29 @@ def plan_bonds(
                 )
                 continue
             bonds.append(Bond(str(name), got["a"], got["b"]))
-    return bonds, problems
+    if master.coupling.connections == "bonds" or not spec:
+        problems.extend(coupled_inputs(master, bonds)[1])  # 'bonds' with none declared
+    coupled = coupled_inputs(master, bonds)[0] if bonds else set()
+    rule = hold_rule(master.coupling)
+    planned = []
+    for bond in bonds:
+        held_as: list[BondSide] = []
+        for key, side in (("a", bond.a), ("b", bond.b)):
+            holds: dict[str, str] = {}
+            # a block without advance (a Python block) takes its inputs at its communication points only
+            sees = type(master.system.blocks[side.block]).advance is not Block.advance
+            for what, held, ports in (("effort", side.effort_held, side.effort), ("flow", side.flow_held, side.flow)):
+                on = [f"{side.block}.{p}" in coupled for p in ports] if held else [False]
+                if any(on) and not all(on):
+                    problems.append(
+                        f"{wh(bond.name, key, what)}: the coupling scheme applies to some of its elements only "
+                        f"({', '.join(p for p, o in zip(ports, on) if o)}): list all of them or none in "
+                        "simulation.coupling.connections"
+                    )
+                holds[f"{what}_hold"] = rule if all(on) and sees else "zoh"
+            held_as.append(replace(side, effort_hold=holds["effort_hold"], flow_hold=holds["flow_hold"]))
+        planned.append(Bond(bond.name, held_as[0], held_as[1]))
+    return planned, problems
 
 
 def attach_bonds(master: Any, bonds: Sequence[Bond]) -> None:
@@ -181,12 +217,45 @@ class _SideMeter:
     def __init__(self, side: BondSide, h: float, lo: int) -> None:
         self.side = side
         m = len(side.effort)
+        self.m = m
         self.e = slice(lo, lo + m)
         self.f = slice(lo + m, lo + 2 * m)
         self.H = side.ratio * h
+        # the held ports a scheme changes: (columns in (e, f), the rule)
+        self.rules = [
+            (sl, rule)
+            for sl, held, rule in (
+                (slice(0, m), side.effort_held, side.effort_hold),
+                (slice(m, 2 * m), side.flow_held, side.flow_hold),
+            )
+            if held and rule != "zoh"
+        ]
+        self.back = np.zeros((0, 2 * m))  # up to 2 (e, f) at the step starts before prev (extrapolation)
         self.prev: np.ndarray | None = None  # (e, f) at the last step start seen
+        self.n_starts = 0  # step starts seen (the extrapolation's history grows with them)
         self.energy = 0.0
         self.exchanged = 0.0
+
+    def _held(self, seq: np.ndarray, first: int) -> np.ndarray:
+        """(e, f) as the block held them over each step ``seq[s] -> seq[s + 1]``, ``s >= first``."""
+        x0 = seq[first:-1].copy()
+        n = x0.shape[0]
+        for sl, rule in self.rules:
+            if rule in ("trapezoid", "end"):
+                end = seq[first + 1 :, sl]
+                x0[:, sl] = 0.5 * (x0[:, sl] + end) if rule == "trapezoid" else end
+                continue
+            order = int(rule[-1])
+            # step start s is the block's (g + 1)-th, g = its global index: it has min(g + 1, order + 1) points
+            g = self.n_starts - seq.shape[0] + np.arange(first, first + n)
+            for points in range(1, order + 2):
+                rows = np.flatnonzero(np.minimum(g + 1, order + 1) == points)
+                if rows.size == 0:
+                    continue
+                w = extrapolation_weights(points)
+                s = rows + first
+                x0[rows, sl] = sum(w[i] * seq[s - i, sl] for i in range(points))
+        return x0
 
     def update(self, k: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Power at each row; energy and ``int |P|`` so far at each row (held at the last step start)."""
@@ -196,17 +265,26 @@ class _SideMeter:
         ef = np.concatenate((e[due], f[due]), axis=1)
         if self.prev is not None:
             ef = np.concatenate((self.prev[None, :], ef))
-        m = e.shape[1]
+        m = self.m
         de = np.zeros(0)
         dw = np.zeros(0)
+        self.n_starts += due.size
         if ef.shape[0] >= 2:
-            e0, f0, e1, f1 = ef[:-1, :m], ef[:-1, m:], ef[1:, :m], ef[1:, m:]
+            e1, f1 = ef[1:, :m], ef[1:, m:]
+            if self.rules:
+                seq = np.concatenate((self.back, ef))
+                held = self._held(seq, self.back.shape[0])
+            else:
+                held = ef[:-1]
+            e0, f0 = held[:, :m], held[:, m:]
             p_plus = np.einsum("ij,ij->i", e0, f0)
             p_minus = np.einsum(
                 "ij,ij->i", e0 if self.side.effort_held else e1, f0 if self.side.flow_held else f1
-            )  # what the block saw just before its next step: a held input is still the old value
+            )  # what the block saw just before its next step: a held input is still the value it stepped with
             de = 0.5 * self.H * (p_plus + p_minus)
             dw = 0.5 * self.H * (np.abs(p_plus) + np.abs(p_minus))
+        if self.rules and ef.shape[0]:
+            self.back = np.concatenate((self.back, ef[:-1]))[-2:]
         # the totals at each element of ef (a carried step start holds the carried totals)
         totals_e = np.concatenate(([self.energy], self.energy + np.cumsum(de)))
         totals_w = np.concatenate(([self.exchanged], self.exchanged + np.cumsum(dw)))

@@ -218,3 +218,35 @@ def test_a_bad_bond_in_a_scenario_names_file_and_key(tmp_path):
 def test_bond_kpis_of_a_record_without_bonds_are_empty():
     m = Master(System([_source(H)]), H)
     assert bond_kpis(m.run(n_steps=2)) == {}
+
+
+def test_the_meter_holds_an_extrapolated_input_as_the_fmu_did(tmp_path):
+    """Under extrapolate (order 2) an FMU holds its input at the mean of the polynomial through its
+    last 3 values (1 and 2 at the first steps): side b's energy is the hand computation with that
+    held value (rel 1e-12), and not the one with the value at the step's start."""
+    from cosim.coupling import Coupling, extrapolation_weights
+    from cosim.fmi.block import FmuBlock
+
+    from .dualmass.fmus import build_dualmass
+
+    try:
+        paths = build_dualmass(tmp_path)
+    except RuntimeError as exc:
+        pytest.skip(str(exc))
+    h = 0.01
+    b1, b2 = FmuBlock("m1", paths["mass1"], h), FmuBlock("m2", paths["mass2"], h)
+    s = System([b1, b2], [("m1.x1", "m2.x1"), ("m1.v1", "m2.v1"), ("m2.F", "m1.F")])
+    m = Master(s, h, coupling=Coupling("extrapolate", 2))
+    spec = {"p": {"a": {"effort": "m2.F", "flow": "m2.v1"}, "b": {"effort": "m1.F", "flow": "m1.v1"}}}
+    bonds, problems = plan_bonds(m, spec)
+    assert problems == []
+    attach_bonds(m, bonds)
+    rec = FullRateRecorder(m, chunk=7)  # the history carried across chunks
+    r = m.run(n_steps=300)
+    k = compute_kpis(rec.finish(r))["bonds"]["p"]
+    f, v = r["m2.F"], r["m1.v1"]
+    held = np.array([extrapolation_weights(min(j + 1, 3)) @ f[j::-1][: min(j + 1, 3)] for j in range(f.size - 1)])
+    e_b = float(np.sum(h * held * (v[:-1] + v[1:]) / 2))
+    assert k["energy_b_J"] == pytest.approx(e_b, rel=1e-12)
+    zoh = float(np.sum(h * f[:-1] * (v[:-1] + v[1:]) / 2))
+    assert abs(zoh - e_b) > 1e-3 * abs(e_b)

@@ -193,3 +193,105 @@ def test_coupling_options_list_every_problem():
     with pytest.raises(errors.ScenarioError, match="'jacobi' is not one of"):
         coupling_options("jacobi")
     assert coupling_options(None) == Coupling()
+
+
+# the coupling as a power bond: m2 delivers F . v1 (its force output, mass 1's velocity input), m1 receives it
+BOND = {"coupling": {"a": {"effort": "m2.F", "flow": "m2.v1"}, "b": {"effort": "m1.F", "flow": "m1.v1"}}}
+
+
+@pytest.mark.parametrize("scheme", ["extrapolate", "iterate"])
+def test_inputs_the_scheme_does_not_apply_to_are_held_as_today(dualmass, scheme):
+    """With no connection chosen, extrapolate and iterate give today's numbers bit for bit (every
+    input held at its value at the start of the step, as gauss_seidel holds it)."""
+    today = Master(system(dualmass, 1e-3), 1e-3).run(duration=1.0)
+    r = Master(system(dualmass, 1e-3), 1e-3, coupling=Coupling(scheme, connections=())).run(duration=1.0)
+    assert np.array_equal(today.values, r.values)
+    assert r.coupling is not None and r.coupling["coupled_inputs"] == 0
+
+
+def test_connections_bonds_chooses_the_bond_inputs(dualmass):
+    """``connections: bonds`` extrapolates the bond's inputs (m1.F, m2.v1) and holds m2.x1: the error
+    at 1 ms is then first order again, 6.752e-4 (measured; all connections: 9.335e-7), since the
+    position m2 takes is not a port of the bond."""
+    from cosim.coupling import coupled_inputs
+    from cosim.observe.bonds import attach_bonds, plan_bonds
+
+    m = Master(system(dualmass, 1e-3), 1e-3, coupling=Coupling("extrapolate", 2, connections="bonds"))
+    bonds, problems = plan_bonds(m, BOND)
+    assert problems == []
+    attach_bonds(m, bonds)
+    assert coupled_inputs(m) == ({"m1.F", "m2.v1"}, [])
+    r = m.run(duration=10.0)
+    assert float(np.max(np.abs(r["m1.x1"] - exact(r.time)[:, 0]))) == pytest.approx(6.752e-4, rel=0.01)
+    assert r.coupling is not None and r.coupling["coupled_inputs"] == 2
+
+
+def test_connections_problems(dualmass):
+    """A listed input that is not a connected input is refused at set-up, every one named; ``bonds``
+    without a bond is refused by plan_bonds (so by validate) and by the run."""
+    c = Coupling("extrapolate", connections=("m1.F", "m1.G", "m3.x", "m1.m"))
+    with pytest.raises(errors.ConnectionError) as info:
+        Master(system(dualmass, 1e-3), 1e-3, coupling=c)
+    problems = info.value.problems
+    assert "simulation.coupling.connections: block 'm1' has no input 'G'" in problems
+    assert any("no block 'm3'" in p for p in problems)
+    assert any("'m1.m' is not driven by a connection" in p or "no input 'm'" in p for p in problems)
+    from cosim.observe.bonds import plan_bonds
+
+    m = Master(system(dualmass, 1e-3), 1e-3, coupling=Coupling("iterate", connections="bonds"))
+    assert plan_bonds(m, {})[1] == [
+        "simulation.coupling.connections: 'bonds', but no power bond is declared (bonds:, cosim.observe.bonds)"
+    ]
+    with pytest.raises(errors.ConnectionError, match="no power bond is declared"):
+        m.run(duration=0.01)
+    with pytest.raises(errors.ScenarioError, match="connections: 'some' is not one of all, bonds"):
+        coupling_options({"scheme": "extrapolate", "connections": "some"})
+    with pytest.raises(errors.ScenarioError, match="'connections' does not apply to the scheme gauss_seidel"):
+        coupling_options({"scheme": "gauss_seidel", "connections": "bonds"})
+
+
+# scheme -> residual / exchanged of the bond at 10 ms and 1 ms (measured), the rule the meter holds m1.F with
+RESIDUALS = {
+    "gauss_seidel": (Coupling(), (7.350e-2, 7.303e-3), "zoh"),
+    "extrapolate-1": (Coupling("extrapolate", 1), (1.231e-4, 1.490e-7), "extrapolate1"),
+    "extrapolate-2": (Coupling("extrapolate", 2), (1.483e-4, 3.107e-6), "extrapolate2"),
+    "iterate-end": (Coupling("iterate", inputs="end"), (-7.225e-2, -7.290e-3), "end"),
+}
+
+
+@pytest.mark.parametrize("case", list(RESIDUALS))
+def test_bond_residual_per_scheme(dualmass, case):
+    """The energy the coupling creates, against what the bond exchanged (3.17 J over 10 s), within
+    1 % of the measured figures: first order for gauss_seidel (+) and iterate end (-: it
+    dissipates), about 1e-4 at 10 ms for extrapolate. The meter integrates the input as the FMU
+    held it (the rule), not the value at the step's start."""
+    from cosim.observe.bonds import attach_bonds, plan_bonds
+    from cosim.observe.kpi import FullRateRecorder, compute_kpis
+
+    coupling, figures, rule = RESIDUALS[case]
+    got = []
+    for h in (1e-2, 1e-3):
+        m = Master(system(dualmass, h), h, coupling=coupling)
+        bonds, _ = plan_bonds(m, BOND)
+        assert bonds[0].b.effort_hold == bonds[0].a.flow_hold == rule
+        attach_bonds(m, bonds)
+        rec = FullRateRecorder(m)
+        k = compute_kpis(rec.finish(m.run(duration=10.0)))["bonds"]["coupling"]
+        assert k["exchanged_J"] == pytest.approx(3.17, abs=0.12)
+        got.append(k["residual_relative"])
+    assert got == pytest.approx(list(figures), rel=0.01)
+
+
+def test_iterate_trapezoid_bond_residual_is_round_off(dualmass):
+    """iterate trapezoid: both sides hold the mean of the start and end values (converged to 1e-10),
+    and the meter takes the outputs linear over the step, so the measured residual is round-off
+    (measured 2.2e-16 J at 10 ms): the scheme is energy-conserving to the meter's own accuracy."""
+    from cosim.observe.bonds import attach_bonds, plan_bonds
+    from cosim.observe.kpi import FullRateRecorder, compute_kpis
+
+    m = Master(system(dualmass, 1e-2), 1e-2, coupling=Coupling("iterate"))
+    bonds, _ = plan_bonds(m, BOND)
+    attach_bonds(m, bonds)
+    rec = FullRateRecorder(m)
+    k = compute_kpis(rec.finish(m.run(duration=10.0)))["bonds"]["coupling"]
+    assert abs(k["residual_J"]) < 1e-12 and k["exchanged_J"] > 3.0
