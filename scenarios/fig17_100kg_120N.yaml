@@ -18,7 +18,7 @@ initial_state:
 controller: {name: composite, step: 0.001, gains: {preset: sim-fl}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stability, eq: unstable, note: "ours, against the paper's Fig 17: linearly unstable at rest in our model (107 rad/s mode)"}
+  - {kpi: stability, eq: diverged, note: "ours, against the paper's Fig 17: linearly unstable at rest in our model (107 rad/s mode); the yaw spins past pi at 15.3 s"}
   - {signal: 'actuator.saturated', stat: max, after: 5.0, before: 10.0, lt: 0.5, note: "ours: unsaturated while the oscillation grows (not a saturation effect)"}
   - {signal: 'plant.q', stat: abs_max, after: 5.0, before: 10.0, lt: 0.05, note: "ours: still small then"}
   - {signal: 'plant.q[3]', stat: abs_max, gt: 1.0, note: "ours: the yaw spins once the motors saturate"}

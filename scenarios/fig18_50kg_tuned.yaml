@@ -17,7 +17,7 @@ initial_state:
 controller: {name: superposition, step: 0.001, gains: {preset: tuned-50kg}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stability, eq: unstable, note: "ours, against the paper's Fig 18: the yaw D gain 651 is unstable at a 1 kHz controller"}
+  - {kpi: stability, eq: diverged, note: "ours, against the paper's Fig 18: the yaw D gain 651 is unstable at a 1 kHz controller (the yaw spins past pi at 2.1 s)"}
   - {kpi: saturated_fraction, ge: 0.99, note: "ours: saturated almost throughout"}
   - {signal: 'plant.q[3]', stat: abs_max, gt: 10.0, note: "ours: the yaw spins"}
 paper:

@@ -21,7 +21,7 @@ initial_state:
 controller: {name: composite, step: 0.002, gains: {preset: indoor}, nominal: {m_load: 1.4}}
 logging: {rate: 50}
 expect:
-  - {kpi: stability, eq: unstable, note: "ours, against the paper's Fig 20a: the VI.A gains are unstable in our model (+5.27 1/s at rest)"}
+  - {kpi: stability, eq: diverged, note: "ours, against the paper's Fig 20a: the VI.A gains are unstable in our model (+5.27 1/s at rest); the load cable q6 passes pi at 3.7 s"}
   - {signal: 'plant.q[6]', stat: abs_max, gt: 3.2, note: "ours: the load goes over the top"}
   - {kpi: saturated_fraction, ge: 0.9, note: "ours: the 9 N motors saturate most of the time"}
 paper:

@@ -30,6 +30,10 @@ __all__ = [
     "kpi_names",
     "EnvelopeFit",
     "envelope_rate",
+    "Growth",
+    "growth",
+    "finite_rows",
+    "CLASSES",
     "equilibrium",
     "signal_statistics",
     "worst_class",
@@ -162,7 +166,8 @@ class EnvelopeFit:
     ``stable``, ``marginal``, ``unstable`` or ``undecided`` and ``basis`` says how it was told:
     ``fit`` (a rate told apart from zero), ``settled``, ``rate near zero``, ``floor`` (an
     incoherent envelope after a tenfold decay), ``incoherent``, ``no fit``, ``at rest`` or
-    ``non-finite`` (see :func:`envelope_rate`).
+    ``non-finite`` (see :func:`envelope_rate`); ``reason`` says in words why a record is
+    ``undecided`` (empty otherwise).
     """
 
     klass: str
@@ -174,9 +179,10 @@ class EnvelopeFit:
     window: tuple[float, float]
     equilibrium: float
     basis: str = "fit"
+    reason: str = ""
 
     def as_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "class": self.klass,
             "rate_1_s": self.rate,
             "stderr_1_s": self.stderr,
@@ -187,15 +193,112 @@ class EnvelopeFit:
             "equilibrium": self.equilibrium,
             "basis": self.basis,
         }
+        if self.reason:
+            out["reason"] = self.reason
+        return out
 
 
-#: Worst first: the class of a system is the worst class of its signals.
-_CLASS_ORDER = ("unstable", "marginal", "undecided", "stable")
+#: The stability classes, worst first: the class of a system is the worst class of its signals.
+#: ``diverged`` (grew far beyond its start or failed after growing: :func:`growth`) is told by the
+#: application that knows what "far" is; :func:`envelope_rate` tells the other four.
+CLASSES = ("diverged", "unstable", "marginal", "undecided", "stable")
 
 
 def worst_class(classes: list[str]) -> str:
-    """The worst of ``classes`` (``unstable`` > ``marginal`` > ``undecided`` > ``stable``); ``stable`` when empty."""
-    return min(classes, key=_CLASS_ORDER.index, default="stable")
+    """The worst of ``classes`` (``diverged`` > ``unstable`` > ``marginal`` > ``undecided`` > ``stable``);
+    ``stable`` when empty.
+
+    Examples
+    --------
+    >>> worst_class(["stable", "diverged", "unstable"])
+    'diverged'
+    """
+    return min(classes, key=CLASSES.index, default="stable")
+
+
+def finite_rows(x: np.ndarray) -> int:
+    """How many leading rows of ``x`` (``(n,)`` or ``(n, m)``) are finite: what a run simulated
+    before a value turned NaN or infinite.
+
+    Examples
+    --------
+    >>> finite_rows(np.array([[1.0, 2.0], [3.0, np.inf], [4.0, 5.0]]))
+    1
+    """
+    ok = np.isfinite(np.asarray(x, dtype=float))
+    if ok.ndim > 1:
+        ok = ok.all(axis=tuple(range(1, ok.ndim)))
+    bad = np.flatnonzero(~ok)
+    return int(bad[0]) if bad.size else int(ok.size)
+
+
+@dataclass(frozen=True)
+class Growth:
+    """How far, how fast and when a record grew beyond its start (:func:`growth`).
+
+    ``start`` is the largest ``|x|`` of the first row, ``peak`` the largest ``|x|`` of the record
+    (``column`` holds it, at ``t_peak``), ``factor = peak / start`` (``inf`` from rest);
+    ``t_passed`` is the first time any ``|x|`` passed ``threshold`` (``None``: it never did) and
+    ``passed_column`` the column that did; ``rate`` (1/s) is the mean e-folding rate of the largest
+    ``|x|`` from the last time it was at its start level to that time (``nan`` when it never passed
+    or started at rest).
+    """
+
+    start: float
+    peak: float
+    column: int
+    t_peak: float
+    factor: float
+    threshold: float
+    t_passed: float | None
+    passed_column: int | None
+    rate: float
+
+    @property
+    def passed(self) -> bool:
+        """Whether the record passed the threshold."""
+        return self.t_passed is not None
+
+
+def growth(t: np.ndarray, x: np.ndarray, threshold: float) -> Growth:
+    """Measure how far a record ``x`` (``(n, m)``: a column per signal, finite rows) grew beyond its
+    start, when it passed ``threshold`` and how fast it got there.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 10.0, 1001)
+    >>> g = growth(t, np.column_stack([0.1 * np.exp(0.5 * t), 0.05 * np.ones_like(t)]), np.pi)
+    >>> g.passed, round(g.t_passed, 2), round(g.rate, 3), g.passed_column, round(g.factor, 1)
+    (True, 6.9, 0.5, 0, 148.4)
+    """
+    t = np.asarray(t, dtype=float)
+    a = np.abs(np.atleast_2d(np.asarray(x, dtype=float).T).T)
+    nan = float("nan")
+    if a.shape[0] == 0:
+        return Growth(nan, nan, 0, nan, nan, float(threshold), None, None, nan)
+    top = a.max(axis=1)
+    start = float(top[0])
+    k = int(np.argmax(top))
+    peak = float(top[k])
+    factor = peak / start if start > 0 else (float("inf") if peak > 0 else 1.0)
+    over = np.flatnonzero(top > threshold)
+    if not over.size:
+        return Growth(start, peak, int(np.argmax(a[k])), float(t[k]), factor, float(threshold), None, None, nan)
+    i = int(over[0])
+    low = np.flatnonzero(top[:i] <= start)
+    j = int(low[-1]) if low.size else 0
+    rate = float(np.log(top[i] / start) / (t[i] - t[j])) if start > 0 and t[i] > t[j] else nan
+    return Growth(
+        start,
+        peak,
+        int(np.argmax(a[k])),
+        float(t[k]),
+        factor,
+        float(threshold),
+        float(t[i]),
+        int(np.argmax(a[i])),
+        rate,
+    )
 
 
 def envelope_rate(
@@ -229,8 +332,9 @@ def envelope_rate(
     for the run); and, when the envelope is incoherent (a noise floor, beats), ``stable`` if the
     error shrank to ``floor`` of its largest value, else ``marginal``. ``undecided`` if no rate
     could be fitted (too few half-waves and no exponential approach) and the record has not
-    settled. A record that never leaves its equilibrium is ``stable``; a non-finite one
-    ``undecided``.
+    settled, with the ``reason`` in words (the half-waves shown against the four needed, the
+    duration the record's own half-period asks for). A record that never leaves its equilibrium is
+    ``stable``; a non-finite one ``undecided``.
 
     Examples
     --------
@@ -247,7 +351,8 @@ def envelope_rate(
     x = np.asarray(x, dtype=float)
     nan = float("nan")
     if x.size < 3 or not np.all(np.isfinite(x)):
-        return EnvelopeFit("undecided", nan, nan, 0, False, False, (nan, nan), nan, "non-finite")
+        why = "too few samples to classify" if x.size < 3 else "the record holds non-finite values"
+        return EnvelopeFit("undecided", nan, nan, 0, False, False, (nan, nan), nan, "non-finite", why)
     c = equilibrium(x) if eq is None else float(eq)
     e = x - c
     mag = np.abs(e)
@@ -272,6 +377,7 @@ def envelope_rate(
         keep = aw > 10.0 * tail_amp
         tt, yy = tw[keep], aw[keep]
     window = (float(tw[0]), float(tw[-1])) if tw.size else (t_start, t_start)
+    why = "" if settled else _too_short(t, e, len(peaks), start)
     if tt.size < 3:
         return EnvelopeFit(
             "stable" if settled else "undecided",
@@ -283,6 +389,7 @@ def envelope_rate(
             window,
             c,
             "settled" if settled else "no fit",
+            why,
         )
     ly = np.log(yy)
     tm = tt - tt.mean()
@@ -305,6 +412,7 @@ def envelope_rate(
             window,
             c,
             "settled" if settled else "no fit",
+            why,
         )
     if abs(rate) > z * stderr and abs(rate) * span >= min_change and r2 >= 0.5:
         klass, basis = ("unstable" if rate > 0 else "stable"), "fit"
@@ -317,6 +425,22 @@ def envelope_rate(
     else:
         klass, basis = "marginal", "incoherent"
     return EnvelopeFit(klass, rate, stderr, int(tt.size), oscillating, settled, window, c, basis)
+
+
+def _too_short(t: np.ndarray, e: np.ndarray, half_waves: int, start: float) -> str:
+    """Why a record that did not settle gave no fit: the half-waves it showed against the four the
+    fit needs, and the duration its own half-period asks for (when the whole record shows one)."""
+    span = float(t[-1] - t[0])
+    after = float(t[0] + start * span)
+    said = (
+        f"{span:.3g} s is too short to classify: after {after:.3g} s the error shows {half_waves} complete "
+        f"half-wave{'s' if half_waves != 1 else ''} of the 4 the fit needs and no exponential approach"
+    )
+    lobes = _lobes(e)
+    if lobes:
+        half = float(np.mean([t[b] - t[a] for a, b in lobes]))
+        said += f"; its half-period is about {half:.2g} s, so about {5.0 * half / (1.0 - start):.2g} s would do"
+    return said
 
 
 def signal_statistics(result: Result, names: list[str] | None = None) -> dict[str, dict[str, float]]:

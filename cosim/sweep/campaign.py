@@ -376,7 +376,8 @@ def _bisect(
 
     def stable(c: Case) -> bool:
         rec = done[c.id]
-        df = pd.DataFrame({"status": [rec["status"]], "stable": [rec.get("kpis", {}).get("stable")]})
+        k = rec.get("kpis") or {}
+        df = pd.DataFrame({"status": [rec["status"]], "stability": [k.get("stability")], "stable": [k.get("stable")]})
         return bool(stability(df).iloc[0] == "stable")
 
     ends = [(make(g, lo[g]), make(g, hi[g])) for g in range(len(points))]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -100,22 +99,33 @@ def _dtype(values: list[Any]) -> str:
 
 
 def stability(df: pd.DataFrame) -> pd.Series:
-    """Each run's class: ``failed`` (it did not complete), else its ``stable`` KPI as a class.
+    """Each run's class, by the names of ``kpis.json`` (:data:`cosim.observe.kpi.CLASSES`:
+    ``diverged``, ``unstable``, ``marginal``, ``undecided``, ``stable``).
 
-    A boolean ``stable`` gives ``stable`` / ``unstable``; a string (a classification) is the
-    class itself; a run without the KPI is ``unknown``.
+    The run's ``stability`` KPI when it has one (a run that failed keeps the class its KPIs gave
+    it: ``diverged`` when it grew before failing); else its ``stable`` KPI (``True``: ``stable``,
+    ``False``: ``unstable``, a string: the class itself); ``undecided`` for a run without either
+    (it crashed or could not be set up, or its system has no stability KPI).
+
+    Examples
+    --------
+    >>> df = pd.DataFrame({"status": ["ok", "error", "crashed"], "stability": ["stable", "diverged", None]})
+    >>> list(stability(df))
+    ['stable', 'diverged', 'undecided']
     """
     out = []
-    has = "stable" in df.columns
-    for status, st in zip(df["status"], df["stable"] if has else [None] * len(df)):
-        if status != "ok":
-            out.append("failed")
-        elif st is None or st is pd.NA or (isinstance(st, float) and math.isnan(st)):
-            out.append("unknown")
+    none = [None] * len(df)
+    st_col = df["stability"] if "stability" in df.columns else none
+    b_col = df["stable"] if "stable" in df.columns else none
+    for klass, st in zip(st_col, b_col):
+        if isinstance(klass, str) and klass:
+            out.append(klass)
         elif isinstance(st, (bool, np.bool_)):
             out.append("stable" if st else "unstable")
+        elif isinstance(st, str) and st:
+            out.append(st)
         else:
-            out.append(str(st))
+            out.append("undecided")
     return pd.Series(out, index=df.index, name="class")
 
 
@@ -175,7 +185,8 @@ def write_summary(
     lines += ["| status | runs |", "|---|---|"]
     lines += [f"| {s} | {c} |" for s, c in sorted(df["status"].value_counts().items())]
     lines += ["", "| class | runs |", "|---|---|"]
-    lines += [f"| {s} | {c} |" for s, c in sorted(cls.value_counts().items())]
+    counts = cls.value_counts()
+    lines += [f"| {s} | {int(counts[s])} |" for s in sorted(counts.index, key=_class_rank)]
     frac = (cls == "stable").sum() / n if n else float("nan")
     lines += ["", f"Stable fraction: **{frac:.3f}** ({int((cls == 'stable').sum())} of {n} runs).", ""]
     ex = df["expect_ok"].dropna() if "expect_ok" in df.columns else pd.Series([], dtype=object)
@@ -218,6 +229,12 @@ def write_summary(
             v = df[c].dropna().astype(float)
             lines.append(f"| {c} | {v.min():.6g} | {v.median():.6g} | {v.max():.6g} | {len(v)} |")
         lines.append("")
+    if "stability_reason" in df.columns:
+        why = df.loc[cls == "undecided", "stability_reason"].dropna()
+        if len(why):
+            lines += ["Why undecided (first 5 distinct):", ""]
+            lines += [f"- {r}" for r in list(dict.fromkeys(str(r) for r in why))[:5]]
+            lines.append("")
     bad = df[df["status"] != "ok"]
     if len(bad):
         lines += ["Failed runs (first 10):", ""]
@@ -230,7 +247,20 @@ def write_summary(
     return path
 
 
-_STYLE = {"stable": ("o", "tab:green"), "unstable": ("x", "tab:red"), "failed": ("s", "black")}
+def _class_rank(c: str) -> tuple[int, str]:
+    from cosim.observe.kpi import CLASSES
+
+    return (CLASSES.index(c) if c in CLASSES else len(CLASSES), c)
+
+
+#: Marker and colour of each class in the plots (the names of ``kpis.json``).
+_STYLE = {
+    "stable": ("o", "tab:green"),
+    "marginal": ("^", "tab:orange"),
+    "undecided": ("s", "tab:gray"),
+    "unstable": ("x", "tab:red"),
+    "diverged": ("X", "black"),
+}
 
 
 def write_plots(
@@ -258,7 +288,7 @@ def write_plots(
         for c in sorted(set(cls)):
             sel = cls == c
             marker, col = _STYLE.get(c, ("^", "tab:orange"))
-            if color in df.columns and c != "failed":
+            if color in df.columns and c != "diverged":
                 sc = ax.scatter(
                     df.loc[sel, m["x"]],
                     df.loc[sel, m["y"]],

@@ -14,6 +14,8 @@ from cosim.observe.kpi import (
     compute_kpis,
     envelope_rate,
     equilibrium,
+    finite_rows,
+    growth,
     response_time,
     signal_statistics,
     worst_class,
@@ -110,7 +112,43 @@ def test_equilibrium_of_a_swing_and_of_an_approach():
 def test_worst_class():
     assert worst_class(["stable", "marginal", "undecided"]) == "marginal"
     assert worst_class(["stable", "unstable", "marginal"]) == "unstable"
+    assert worst_class(["unstable", "diverged", "stable"]) == "diverged"
     assert worst_class([]) == "stable"
+
+
+def test_a_record_too_short_to_classify_says_why():
+    """As the smoke sweep's old 2 s runs: a -0.34 1/s swing of 2.7 rad/s has no complete half-wave after 1 s."""
+    t = np.linspace(0.0, 2.0, 2001)
+    f = envelope_rate(t, _swing(-0.34, t, a=0.2))
+    assert f.klass == "undecided" and f.basis == "no fit"
+    assert f.reason.startswith("2 s is too short to classify: after 1 s the error shows 0 complete half-waves of the 4")
+    # its half-period (pi / 2.7 = 1.16 s), measured about the short record's own (biased)
+    # equilibrium: 1.7 s, so "about 17 s would do" (12 s do for the smoke sweep's default system)
+    half = float(f.reason.split("half-period is about ")[1].split(" s")[0])
+    assert 0.8 < half < 2.0 and "would do" in f.reason
+    assert f.as_dict()["reason"] == f.reason
+    assert "reason" not in envelope_rate(T50, _swing(-0.3)).as_dict()  # told: nothing to explain
+
+
+def test_growth_measures_how_far_how_fast_and_when():
+    t = np.linspace(0.0, 10.0, 10001)
+    x = np.column_stack([0.05 * np.cos(3.0 * t), 0.2 * np.exp(0.8 * t) * np.abs(np.cos(t)) ** 0.0])
+    g = growth(t, x, np.pi)
+    assert g.passed and g.passed_column == 1 and g.column == 1
+    assert g.start == 0.2 and g.peak == pytest.approx(0.2 * math.exp(8.0), rel=1e-12)
+    assert g.t_passed == pytest.approx(math.log(np.pi / 0.2) / 0.8, abs=1e-3)  # 3.44 s, to the sample
+    assert g.rate == pytest.approx(0.8, rel=1e-3)  # e-folding from the start level to the threshold
+    assert g.factor == pytest.approx(math.exp(8.0), rel=1e-12)
+    calm = growth(t, x[:, :1], np.pi)
+    assert not calm.passed and calm.factor == 1.0 and math.isnan(calm.rate)
+
+
+def test_finite_rows_is_what_was_simulated_before_a_nan():
+    x = np.ones((5, 3))
+    assert finite_rows(x) == 5
+    x[3, 1] = np.nan
+    assert finite_rows(x) == 3
+    assert finite_rows(np.array([np.inf, 1.0])) == 0
 
 
 def test_response_time_about_a_nonzero_equilibrium():
@@ -173,6 +211,22 @@ def test_stability_agrees_with_the_closed_loop_eigenvalues(m_load, duration, rat
     assert fit["rate_1_s"] == pytest.approx(expected, rel=0.01)
     assert fit["stderr_1_s"] < 0.01 * abs(expected)
     assert json.loads((tmp_path / "out" / "kpis.json").read_text())["stability"] == klass
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("m_load", [75.0, 77.0, 77.5, 78.0, 80.0])
+def test_the_load_boundary_rate_is_the_sampled_loops_slowest_pole(m_load, tmp_path, plant_fmu):
+    """The Fig 15 boundary runs (CA-FL, no actuator limits, 1 % of scenario 2, 20 s at 1 kHz): the
+    run-level rate against ``ln|z| / dt`` of the sampled loop's slowest pole (-0.01784, -0.002202,
+    +0.001708, +0.005618, +0.02126 1/s). Measured: within 0.03, 0.19, 2.0, 0.05 and 0.04 %; 77.5 kg
+    grows by 1.7 % over the fitted 10 s, so it is the least precise. The class follows the pole."""
+    expected = _sampled_slowest_rate(m_load)
+    sc = tmp_path / "s.yaml"
+    sc.write_text(SCENARIO.format(tag=int(m_load), duration=20.0, m_load=m_load, rate=50))
+    k = run_scenario(sc, tmp_path / "out").kpis
+    assert k["stability"] == ("stable" if expected < 0 else "unstable")
+    assert k["stability_fit"]["joint"] in ("q4", "q5")  # the platform swing: its pole, not a harmonic
+    assert k["stability_fit"]["rate_1_s"] == pytest.approx(expected, rel=0.03)
 
 
 def test_a_system_without_our_plant_gets_generic_statistics(tmp_path, tiny_fmu):

@@ -1,6 +1,9 @@
-"""The crane KPIs' cable angles against the plant model's own kinematics, and the run's headline."""
+"""The crane KPIs' cable angles against the plant model's own kinematics, the run's headline, and the
+stability class of runs that go wrong (diverged, failed, too short) or show a harmonic."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
@@ -41,3 +44,107 @@ def test_a_headline_of_an_unsettled_unstable_run_says_so():
     assert line.startswith("unstable (growth 0.52 1/s); no joint settled within 1 % but q1, q2 not by 20 s")
     assert "largest sway hook 61 deg, platform 12 deg, load 88 deg" in line and "saturated 90 % of steps" in line
     assert "energy" not in line
+
+
+# -- the stability class of runs that go wrong ---------------------------------------------------
+
+
+def _record(t, q, status="ok"):
+    from cosim.master import Result
+
+    names = [f"plant.q[{i}]" for i in range(1, 8)]
+    return Result(names, t, q, status=status, error=None if status == "ok" else "mass matrix not positive definite")
+
+
+def _swings(t, rates, omegas, amps):
+    return np.column_stack([a * np.exp(r * t) * np.cos(w * t + 0.3) for r, w, a in zip(rates, omegas, amps)])
+
+
+def test_the_run_rate_is_the_dominant_modes_not_its_harmonics():
+    """The yaw q3 driven by the square of the swing grows at twice the swing's rate: it is the
+    largest and most precise rate, but the run's rate is the swing's (q4, q5: +0.05 1/s)."""
+    from slungload.kpis import plant_kpis
+
+    t = np.linspace(0.0, 20.0, 20001)
+    q = _swings(t, [-0.3, -0.3, 0.10, 0.05, 0.05, -0.4, -0.4], [2.7, 2.7, 5.4, 2.7, 2.7, 3.1, 3.1], [0.01] * 7)
+    k = plant_kpis(_record(t, q))
+    assert k["stability"] == "unstable" and k["stability_fit"]["joints"]["q3"]["rate_1_s"] == pytest.approx(
+        0.1, rel=0.01
+    )
+    assert k["stability_fit"]["joint"] in ("q4", "q5")
+    assert k["stability_fit"]["rate_1_s"] == pytest.approx(0.05, rel=0.01)
+
+
+def test_a_run_that_blew_up_and_failed_is_diverged_with_its_growth_measured():
+    """As the region-of-attraction runs that failed: the yaw passes pi, everything then grows to
+    1e37 and the plant fails (the last row NaN). The KPIs are those of the rows simulated; no peak is 0."""
+    from slungload.kpis import plant_kpis
+
+    t = np.linspace(0.0, 10.0, 10001)
+    q = np.tile(0.25 * np.cos(2.0 * t)[:, None], (1, 7))
+    q[:, 2] = 0.25 * np.exp(0.9 * t)  # passes pi at ln(pi / 0.25) / 0.9 = 2.81 s
+    q[-2000:, 2] = np.geomspace(q[-2001, 2], 4.5e37, 2000)  # then blows up over the last 2 s
+    last = float(q[-2, 2])  # 4.3e37 rad: the last row simulated
+    q[-1] = np.nan
+    k = plant_kpis(_record(t, q, status="error"))
+    assert k["stability"] == "diverged" and k["stable"] is False
+    d = k["divergence"]
+    assert d["joint"] == "q3" and d["tumbled"] and d["failed"] and d["status"] == "error"
+    assert d["t_threshold_s"] == pytest.approx(math.log(math.pi / 0.25) / 0.9, abs=1e-3)
+    assert d["growth_rate_1_s"] == pytest.approx(0.9, rel=1e-3)
+    assert d["peak_rad"] == last and d["t_end_s"] == t[-2]
+    assert k["peak_rad"]["q3"] == k["max_abs_rad"]["q3"] == d["peak_rad"]  # never 0 for what grew
+    assert k["equilibrium_rad"]["q3"] is None and k["response_time_s"]["q3"] is None
+    assert k["stability_reason"].startswith("q3 passed 3.14 rad at 2.81 s (tumbled)")
+    assert k["headline"].startswith("diverged (q3 past 3.14 rad at 2.81 s, growth 0.9 1/s; run error at 9.999 s)")
+
+
+def test_a_run_that_failed_without_growing_is_undecided_and_says_so():
+    from slungload.kpis import plant_kpis
+
+    t = np.linspace(0.0, 3.0, 3001)
+    k = plant_kpis(_record(t, _swings(t, [-0.3] * 7, [2.7] * 7, [0.2] * 7), status="error"))
+    assert k["stability"] == "undecided" and k["stable"] is None and k["divergence"] is None
+    assert k["stability_reason"].startswith("the run ended (error) at 3 s before its motion could be classified")
+
+
+def test_a_short_run_is_undecided_with_the_reason():
+    from slungload.kpis import plant_kpis
+
+    t = np.linspace(0.0, 2.0, 2001)
+    k = plant_kpis(_record(t, _swings(t, [-0.34] * 7, [2.7] * 7, [0.2] * 7)))
+    assert k["stability"] == "undecided"
+    assert k["stability_reason"].startswith("q1: 2 s is too short to classify")
+
+
+#: The five random starts of issue 18, seed 20250, with the paper's CA-FL gains and 20 N motors, 20 s:
+#: (ended in error, first time a joint passed pi in s) as read from their trajectories: the yaw q3
+#: spins past pi between 5.1 and 14.1 s in all five; two then blow up (6e9, 8e31 rad) until the plant
+#: fails at 8.94 and 14.96 s. The others tumble on (5.45-38.8 rad at 20 s).
+SEED_20250 = [(False, 5.069), (True, 5.673), (False, 14.065), (True, 5.214), (False, 5.319)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("i", range(5))
+def test_the_random_starts_of_seed_20250_are_diverged(i, tmp_path, build_dir):
+    from cosim.errors import CosimError
+    from cosim.run.runner import run_scenario
+
+    q0 = np.random.default_rng(20250).uniform(-0.3, 0.3, (5, 7))[i]
+    sc = tmp_path / "s.yaml"
+    sc.write_text(
+        "name: roa_20250\nsimulation: {duration: 20.0, step: 0.001}\nlogging: {rate: 50}\n"
+        f"initial_state: {{q: [{', '.join(repr(float(x)) for x in q0)}]}}\n"
+        "controller: {name: composite, step: 0.001, gains: {preset: sim-fl}}\n"
+    )
+    failed, t_pi = SEED_20250[i]
+    try:
+        k = run_scenario(sc, tmp_path / "out").kpis
+    except CosimError as exc:
+        k = exc.outcome.kpis  # type: ignore[attr-defined]
+    assert (k["status"] != "ok") is failed
+    assert k["stability"] == "diverged" and k["stable"] is False
+    d = k["divergence"]
+    assert d["tumbled"] and d["joint"] == "q3" and d["t_threshold_s"] == pytest.approx(t_pi, abs=2e-3)
+    assert d["failed"] is failed and d["peak_rad"] > math.pi
+    assert all(v > 0.0 for v in k["peak_rad"].values())

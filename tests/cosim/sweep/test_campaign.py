@@ -111,7 +111,8 @@ def test_a_crashing_worker_is_a_failed_run_and_the_campaign_goes_on(write_sweep,
     # energy metric, which every completed run has, tells them apart)
     assert df["energy_metric"].isna().tolist() == [False, True, False, True, False]
     summary = (tmp_path / "out" / "summary.md").read_text()
-    assert "| crashed | 2 |" in summary and "| failed | 2 |" in summary
+    # one set of class names: 0.5 s is too short to classify, a crashed run has no KPIs
+    assert "| crashed | 2 |" in summary and "| undecided | 5 |" in summary and "too short" in summary
 
 
 def test_a_case_listed_twice_runs_once_and_fills_both_rows(write_sweep, tmp_path):
@@ -288,10 +289,14 @@ def test_smoke_sweep(tmp_path, build_dir):
     df = run_sweep(ROOT / "scenarios" / "sweeps" / "smoke.yaml", tmp_path / "out", workers=2)
     csv = pd.read_csv(tmp_path / "out" / "results.csv")
     assert len(csv) == 6
-    assert list(csv.columns[:4]) == ["case", "plant.m_load", "seed", "status"]
-    assert {"stable", "energy_metric"} <= set(csv.columns)
-    assert list(zip(csv["plant.m_load"], csv["seed"])) == [(1.4, 1), (1.4, 2), (14, 1), (14, 2), (40, 1), (40, 2)]
+    assert list(csv.columns[:4]) == ["case", "plant.m_load", "F_max", "status"]
+    assert {"stable", "stability", "energy_metric"} <= set(csv.columns)
+    pairs = [(1.4, 20.0), (1.4, 60.0), (14, 20.0), (14, 60.0), (40, 20.0), (40, 60.0)]
+    assert list(zip(csv["plant.m_load"], csv["F_max"])) == pairs
     assert set(df["status"]) == {"ok"}
+    # 12 s classify every run; the motor limit changes the result at 40 kg (measured, as the file says)
+    assert list(csv["stability"]) == ["stable", "stable", "stable", "stable", "unstable", "stable"]
+    assert "Stable fraction: **0.833** (5 of 6 runs)" in (tmp_path / "out" / "summary.md").read_text()
 
 
 @pytest.mark.slow
