@@ -12,7 +12,7 @@ group                  each entry
 ``slungload.blocks``   a signal block factory ``fn(name, step, options) -> Block`` (:mod:`cosim.scenario.signals`)
 ``slungload.system``   ``default``: the default system (:class:`DefaultSystem`)
 ``slungload.channels`` ``fn(assembly) -> [channel]``: derived MCAP channels (a 3-D scene)
-``slungload.plots``    ``run``: ``fn(result, fh, title, metadata=...)`` for ``slungload run --plots``
+``slungload.plots``    ``run``: ``fn(result, fh, title, metadata=..., scenario=..., kpis=...)`` writes plots.png
 ``slungload.limits``   ``linear``: a sweep's stability limit by linear analysis (:mod:`cosim.sweep`)
 ``slungload.commands`` ``fn(subparsers)``: adds the application's subcommands to ``slungload``
 =====================  ================================================================

@@ -56,6 +56,18 @@ class Var:
     naming, 1-based) and the C field ``double name[3][6]``.  Start values of an array are one
     value for every element, a flat sequence in row-major order, or a nested sequence of the
     array's shape.
+
+    ``unit`` is one unit name for every element, or a tuple of one per element (row-major, ``None``
+    for an element without one): a wrench ``[F_x F_y tau_z]`` is ``("N", "N", "N.m")``. Both our
+    FMI 2.0 and FMI 3.0 descriptions declare every element as a scalar variable of its own
+    (:meth:`Contract.model_description_fmi3`), so each carries its own unit attribute; an FMI 3.0
+    array variable could carry only one.
+
+    Examples
+    --------
+    >>> w = Var("u", "Real", "output", "wrench [F_x F_y tau_z]", unit=("N", "N", "N.m"), size=3)
+    >>> [w.element_unit(i) for i in range(w.count)]
+    ['N', 'N', 'N.m']
     """
 
     name: str
@@ -63,7 +75,7 @@ class Var:
     causality: str  # "parameter", "input", "output", "local"
     description: str
     start: object = None  # scalar, or a sequence for arrays
-    unit: str | None = None
+    unit: str | tuple[str | None, ...] | None = None
     size: int | tuple = 0  # 0: scalar; n: vector; (rows, cols, ...): row-major array
     min: float | None = None
     max: float | None = None
@@ -80,11 +92,14 @@ class Var:
             raise ValueError(f"{self.name}: type must be one of {list(_TYPES)}")
         if self.causality not in _CAUSALITY:
             raise ValueError(f"{self.name}: causality must be one of {_CAUSALITY}")
-        if self.unit is not None and self.unit not in UNITS:
-            raise ValueError(f"{self.name}: unit {self.unit!r} not in UNITS")
         dims = self.size if isinstance(self.size, tuple) else ((self.size,) if self.size else ())
         if any(not isinstance(d, int) or d < 1 for d in dims) or self.size == ():
             raise ValueError(f"{self.name}: size must be 0, a positive int or a tuple of them, not {self.size!r}")
+        if isinstance(self.unit, tuple) and len(self.unit) != self.count:
+            raise ValueError(f"{self.name}: {self.count} units expected (one per element), got {len(self.unit)}")
+        for u in self.unit if isinstance(self.unit, tuple) else (self.unit,):
+            if u is not None and u not in UNITS:
+                raise ValueError(f"{self.name}: unit {u!r} not in UNITS")
 
     @property
     def c_name(self) -> str:
@@ -133,6 +148,14 @@ class Var:
                 raise ValueError(f"{self.name}: {n} start values expected, got {len(values)}")
             return values
         return [self.start] * n
+
+    def element_unit(self, i: int) -> str | None:
+        """The unit of element ``i`` (flat row-major index), or None."""
+        return self.unit[i] if isinstance(self.unit, tuple) else self.unit
+
+    def units(self) -> set[str]:
+        """The unit names this variable's elements use."""
+        return {u for i in range(self.count) if (u := self.element_unit(i))}
 
     def scalar_names(self):
         """FMI names of the elements: ``x``, ``x[2]`` or ``A[1,2]`` (1-based, row-major)."""
@@ -281,7 +304,7 @@ class Contract:
                         f"OSP group {group.name!r}: {element} variable {ref!r} must be a Real input or output,"
                         f" not a {var.type} {var.causality}"
                     )
-                if var.unit != unit:
+                if {var.element_unit(i) for i in range(var.count)} != {unit}:
                     problems.append(
                         f"OSP group {group.name!r}: {element} variable {ref!r} has unit {var.unit!r}, {unit!r} expected"
                     )
@@ -343,7 +366,7 @@ class Contract:
     # ------------------------------------------------------------------ XML
     def model_description(self, source_files=()) -> str:
         """The FMI 2.0 Co-Simulation ``modelDescription.xml``."""
-        units = sorted({v.unit for v in self.variables if v.unit})
+        units = sorted(set().union(*(v.units() for v in self.variables)))
         lines = [
             '<?xml version="1.0" encoding="UTF-8"?>',
             "<fmiModelDescription",
@@ -421,7 +444,7 @@ class Contract:
         """
         if any(v.name == "time" for v in self.variables):
             raise ValueError(f"{self.model_identifier}: 'time' is FMI 3.0's independent variable")
-        units = sorted({v.unit for v in self.variables if v.unit} | {"s"})
+        units = sorted(set().union({"s"}, *(v.units() for v in self.variables)))
         lines = [
             '<?xml version="1.0" encoding="UTF-8"?>',
             "<fmiModelDescription",
@@ -684,8 +707,9 @@ def _scalar_attributes(vr: int, var: Var, i: int, name: str) -> tuple[list[str],
     type_attrs = []
     if start is not None and var.causality != "output":
         type_attrs.append(f'start="{_fmt(start, var.type)}"')
-    if var.type == "Real" and var.unit:
-        type_attrs.append(f'unit="{var.unit}"')
+    unit = var.element_unit(i)
+    if var.type == "Real" and unit:
+        type_attrs.append(f'unit="{unit}"')
     if var.min is not None:
         type_attrs.append(f'min="{_fmt(var.min, var.type)}"')
     if var.max is not None:

@@ -28,6 +28,11 @@ events:
   - at: 0.5
     set: {crane.slew_rate: 0.01}
 logging: {rate: 100}
+# plots.png: the sway panels (our plant), then these
+plots:
+  "the crane's tip deflection (static sag 5.9 mm)": [crane.tip_deflection]
+  "the bond's force on the crane tip, plant.F_suspension (-m_total g = -59.2 N at rest)": [plant.F_suspension]
+  "motor forces": [actuator.F_motor]
 expect:
   - {kpi: stable, eq: true, note: "ours: the controller stabilizes platform and load on the moving, compliant tip (measured: decay 0.34 1/s, settled by 13.1 s)"}
   - {signal: 'crane.tip_deflection[3]', stat: mean, after: 15.0, lt: -0.0059, note: "ours: the tip sags m_total g / k_tip = 59.154 N / 1e4 N/m = 5.915 mm under the hanging system (measured -5.9154 mm)"}

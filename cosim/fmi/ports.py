@@ -3,6 +3,10 @@
 Conversions (:mod:`cosim.fmi.units`) are planned once at set-up and folded into the scale and offset
 of each FMU port's :class:`~cosim.fmi.file.PortMap`, so a run where nothing converts costs exactly
 what it did before.
+
+The set-up log says what was converted, and also where one end of a port declares no unit and
+nothing is converted (:func:`is_conversion` tells the two apart: ``slungload run`` prints the first
+and, with ``--verbose``, the second).
 """
 
 from __future__ import annotations
@@ -16,7 +20,10 @@ from cosim import errors
 from cosim.fmi.file import PortMap, element_names, variable_shape
 from cosim.fmi.units import Unit, format_number, linear_map, unit_table, variable_unit
 
-__all__ = ["plan_mapping", "port_unit", "convert_connections", "group_lines"]
+__all__ = ["plan_mapping", "port_unit", "convert_connections", "group_lines", "is_conversion", "NO_CONVERSION"]
+
+#: How a set-up note ends when one end of the port has no unit and no value is converted.
+NO_CONVERSION = "no conversion"
 
 
 _INDEX = re.compile(r"\[\d+(?:,\d+)*\]")
@@ -38,6 +45,20 @@ def group_lines(lines: Iterable[str]) -> list[str]:
 
 def _label(u: Unit | None) -> str:
     return u.name if u is not None else "no unit"
+
+
+def is_conversion(line: str) -> bool:
+    """Whether a line of the set-up log (:func:`convert_connections`) tells of values converted or
+    scaled as the scenario wrote, rather than of a port whose one end declares no unit.
+
+    Examples
+    --------
+    >>> is_conversion("a.T -> b.T: degC -> K, factor 1, offset 273.15")
+    True
+    >>> is_conversion("a.u[*] -> b.F: no unit -> N, no conversion (3 wires)")
+    False
+    """
+    return NO_CONVERSION not in line.rpartition(":")[2].split(" (")[0]
 
 
 def plan_mapping(
@@ -121,7 +142,7 @@ def plan_mapping(
         if vendor is None:
             note = (
                 f"{src} -> {dst}: '{pm.variable}' has no unit, ours is "
-                f"{target.name if target else ours_say}: no conversion{count}"
+                f"{target.name if target else ours_say}: {NO_CONVERSION}{count}"
             )
             plan[port] = replace(pm, note=note)
             continue
@@ -269,5 +290,5 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
         if key[0] == "conv":
             log.append(f"{ends}: {key[5]} -> {key[6]}, factor {format_number(key[7])}, offset {format_number(key[8])}")
         else:
-            log.append(f"{ends}: {key[5]} -> {key[6]}, no conversion")
+            log.append(f"{ends}: {key[5]} -> {key[6]}, {NO_CONVERSION}")
     return log

@@ -3,13 +3,22 @@
 Both FMUs are built from the one C source ``actuator.c``; they differ only in these tables:
 the number of motors N, the wrench rows W of the allocation matrix, which of those rows the
 3-D command ``u_cmd = [F_x, F_y, tau_z]`` drives, and the default matrix and weights.
+
+Every wrench port declares its unit element by element (``u_cmd``, ``u``: N, N, N.m; ``u_held``
+``[F_z tau_x tau_y]``: N, N.m, N.m), each element being a scalar variable of its own in both the
+FMI 2.0 and the FMI 3.0 description. ``omega_motor`` and ``E_metric`` declare none: eq 9's motor
+command is the paper's "normalized speed signal", given without a unit.
 """
 
 from __future__ import annotations
 
 from fmus.contract import Contract, Internal, Var
 
-__all__ = ["PLANAR6", "OMNI8", "A_PLANAR6", "A_OMNI8", "POLY_PAPER", "actuator_contract"]
+__all__ = ["PLANAR6", "OMNI8", "A_PLANAR6", "A_OMNI8", "POLY_PAPER", "WRENCH_UNITS", "actuator_contract"]
+
+#: The unit of each wrench row: [F_x F_y F_z tau_x tau_y tau_z].
+WRENCH_UNITS = {"F_x": "N", "F_y": "N", "F_z": "N", "tau_x": "N.m", "tau_y": "N.m", "tau_z": "N.m"}
+_ROWS = {3: ("F_x", "F_y", "tau_z"), 6: ("F_x", "F_y", "F_z", "tau_x", "tau_y", "tau_z")}
 
 #: Eq 8: rows [F_x, F_y, tau_z], one column per motor.
 A_PLANAR6 = (
@@ -59,6 +68,8 @@ def actuator_contract(kind: str, A, cmd_rows, w_held=None) -> Contract:
     """
     n_wrench, n_motor = len(A), len(A[0])
     held = [k for k in range(n_wrench) if k not in cmd_rows]
+    cmd_units = tuple(WRENCH_UNITS[_ROWS[n_wrench][k]] for k in cmd_rows)
+    held_units = tuple(WRENCH_UNITS[_ROWS[n_wrench][k]] for k in held)
     rows = "[F_x F_y tau_z]" if n_wrench == 3 else "[F_x F_y F_z tau_x tau_y tau_z]"
     params = [
         Var(
@@ -137,7 +148,7 @@ def actuator_contract(kind: str, A, cmd_rows, w_held=None) -> Contract:
         ),
     ]
     outputs = [
-        Var("u", "Real", "output", "Realized wrench [F_x F_y tau_z] = rows of A F_motor", size=3),
+        Var("u", "Real", "output", "Realized wrench [F_x F_y tau_z] = rows of A F_motor", unit=cmd_units, size=3),
     ]
     if held:
         outputs.append(
@@ -146,6 +157,7 @@ def actuator_contract(kind: str, A, cmd_rows, w_held=None) -> Contract:
                 "Real",
                 "output",
                 "Parasitic wrench [F_z tau_x tau_y] = held rows of A F_motor",
+                unit=held_units,
                 size=len(held),
             )
         )
@@ -190,7 +202,7 @@ def actuator_contract(kind: str, A, cmd_rows, w_held=None) -> Contract:
         ),
         variables=(
             *params,
-            Var("u_cmd", "Real", "input", "Commanded wrench [F_x F_y tau_z], platform axes", 0.0, size=3),
+            Var("u_cmd", "Real", "input", "Commanded wrench [F_x F_y tau_z], platform axes", 0.0, cmd_units, size=3),
             Var("motor_ok", "Boolean", "input", "Motor working (true) or failed (false)", True, size=n_motor),
             *outputs,
             # last, so that the value references of the variables above stay as they were

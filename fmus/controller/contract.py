@@ -189,7 +189,9 @@ def controller_contract(
             *params,
             Var("q", "Real", "input", "Measured joint angles", 0.0, "rad", size=7),
             Var("qd", "Real", "input", "Measured joint rates", 0.0, "rad/s", size=7),
-            Var("u", "Real", "input", "Wrench the actuators realized over the last step", 0.0, size=3),
+            Var(
+                "u", "Real", "input", "Wrench the actuators realized over the last step", 0.0, ("N", "N", "N.m"), size=3
+            ),
             # Real, not Boolean: a master sets Real feedthrough inputs before it reads the
             # outputs (ours sets other types only before doStep); > 0.5 counts as true
             Var(

@@ -523,7 +523,7 @@ def test_no_unit_is_no_conversion_and_the_other_side_is_noted(tiny_with_units, f
 def test_our_default_system_converts_nothing(tmp_path):
     outcome = run_scenario(_scenario(tmp_path, None), tmp_path / "out")
     assert not any("factor" in line for line in outcome.setup_log)
-    assert "actuator.u[1] -> plant.F_x: no unit -> N, no conversion" in outcome.setup_log
+    assert outcome.setup_log == []  # and notes nothing: the actuator's u[1..3] declare N, N, N.m
 
 
 # -- acceptance 5: inspect ----------------------------------------------------------------------
