@@ -10,6 +10,7 @@ Declared to the engine's command line (:mod:`cosim.run.cli`) under the entry-poi
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 __all__ = ["add_build", "add_report", "add_analyze", "add_export_controller"]
@@ -45,7 +46,10 @@ def _cmd_report(args) -> int:
         return 2
     try:
         path = write_report(
-            args.scenarios, args.out, args.only, progress=lambda name: print(f"running {name}", file=sys.stderr)
+            args.scenarios,
+            args.out,
+            args.only,
+            progress=lambda name: print(f"running {name}", file=sys.stderr, flush=True),
         )
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -60,10 +64,21 @@ def _cmd_analyze(args) -> int:
     from cosim import errors
     from slungload.analysis.report import analyze, write_analysis
 
+    steps = ["linearization, modes, margins"] + (["the FMU cross-check"] if not args.no_fmu_check else [])
+    steps += ["the parameter sweeps (--no-sweeps skips them)"] if not args.no_sweeps else []
+    print(f"analyzing {args.scenario or 'the default scenario'}: {', '.join(steps)} ...", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # they are collected in the report's "warnings"
             analysis = analyze(args.scenario, sweeps=not args.no_sweeps, fmu_check=not args.no_fmu_check)
+            print(
+                f"analyzed in {time.perf_counter() - t0:.1f} s; writing {args.out}"
+                + ("" if args.no_plots else " (analysis.json and the plots)")
+                + " ...",
+                file=sys.stderr,
+                flush=True,
+            )
             files = write_analysis(analysis, args.out, plots=not args.no_plots)
     except errors.CosimError as exc:
         print(f"error: {exc}", file=sys.stderr)

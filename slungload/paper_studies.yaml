@@ -31,8 +31,9 @@ figures:
       - {label: "peak q7 (rad)", kpi: peak_rad.q7, format: ".3f"}
       - {label: "energy metric", kpi: energy_metric, format: ".0f"}
       - {label: "energy vs planar", show: energy_vs_planar, format: "+.1%", paper_format: "+.2%"}
+    analyses: [paper_consistency]
     notes:
-      - "**Omnidirectional platform.** The held F_z, tau_x, tau_y are weighted (x100) rather than hard constraints; the 8 motors share the same 20 N limit. The paper does not give the omni platform's allocation or rotor tilt."
+      - "**Omnidirectional platform.** The allocation is the paper's A_o (eq 35: SAM's, scaled down to our platform), as the actuator FMU `actuator_omni8` uses it; the held F_z, tau_x, tau_y are weighted (x100) rather than hard constraints (the paper keeps the planar 3-D wrench, Section V.D, without saying how the other three are held); the 8 motors share the same 20 N limit."
   - {figure: Fig 7, title: "the non-zero equilibrium of V.C"}
   - {figure: Fig 9, title: "constant wind on the platform"}
   - {figure: Fig 11, title: "wind ramp with a 5 kg load, without and with integral action"}

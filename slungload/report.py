@@ -28,7 +28,7 @@ from cosim.scenario.load import Scenario, load_scenario
 
 from .paper import MANIFEST, Figure, Manifest, load_manifest, paper_problems
 
-__all__ = ["Study", "load_studies", "run_studies", "render_report", "write_report", "ANALYSES"]
+__all__ = ["Study", "load_studies", "run_studies", "render_report", "write_report", "sampled_load_limit", "ANALYSES"]
 
 #: Motor model of eq 9: the fitted polynomial rises only up to this thrust (N).
 F_PEAK_EQ9 = 12.96
@@ -439,9 +439,10 @@ def _a_initial_command(rows: list[Study], ctx: _Context) -> list[str]:
     if len(beyond) == len(limits):
         return [
             f"- **The command at t = 0 is beyond the motors.** {text}. The actuators therefore saturate at "
-            "the start (the `saturated` column), although the paper says the forces stay below 20 N: its "
-            "Simulink model must have limited the command in a way it does not describe, or reported the "
-            "motors after the first instants."
+            "the start (the `saturated` column), although the paper says the forces stay below 20 N. The "
+            "paper does not say how; our guess, which nothing in the paper confirms, is that its Simulink "
+            "model limited the command in a way it does not describe, or reported the motors after the "
+            "first instants."
         ]
     if beyond:
         return [
@@ -463,8 +464,9 @@ def _a_response_time(rows: list[Study], ctx: _Context) -> list[str]:
     return [
         "- **Response time (definition).** The paper's \"within 1 % of its final equilibrium "
         "state\" is empty for an equilibrium at zero. We use a band of 1 % of the joint's "
-        "largest excursion about the run's own equilibrium, logged at 50 Hz, the same for "
-        "every run, not tuned to match. Ours minus the paper's, q6 / q7: "
+        "largest excursion about the run's own equilibrium, computed from every macro step of the "
+        "run (not from the logged record, whatever its rate; docs/kpis.md), the same for every run, "
+        "not tuned to match. Ours minus the paper's, q6 / q7: "
         + "; ".join(f"`{n}` {d[0]:+.2f} / {d[1]:+.2f} s" for n, d in diffs.items())
         + "."
     ]
@@ -496,6 +498,43 @@ def _a_energy(rows: list[Study], ctx: _Context) -> list[str]:
         + "; ".join(parts)
         + ": how the paper limited the start changes the metric directly."
     ]
+
+
+#: Relative difference between a ratio the paper's text states (``paper.values``) and the one its
+#: own tables give beyond which :func:`_a_paper_consistency` says they disagree (the tables round
+#: to 4 digits: their ratio is good to about 0.03 %).
+PAPER_RATIO_TOLERANCE = 0.005
+
+
+def _a_paper_consistency(rows: list[Study], ctx: _Context) -> list[str]:
+    """Each ratio the paper states (``paper.values[name]`` of a ``show`` with ``relative_to``)
+    against the one its own tables give (``paper.kpis`` of both studies at the same ``kpi``)."""
+    agree, disagree = [], []
+    for st in rows:
+        for name, spec in (st.paper.get("show") or {}).items():
+            said = (st.paper.get("values") or {}).get(name)
+            other = ctx.by.get(spec.get("relative_to", ""))
+            if said is None or other is None or "kpi" not in spec:
+                continue
+            a, b = _get(st.paper.get("kpis") or {}, spec["kpi"]), _get(other.paper.get("kpis") or {}, spec["kpi"])
+            if a is None or not b:
+                continue
+            table = a / b - 1.0
+            text = (
+                f"`{st.name}` {spec['kpi']}: the text's {said:+.2%}, the tables' {_f(a, 'g')} / {_f(b, 'g')} "
+                f"({other.name}) = {table:+.1%}"
+            )
+            (agree if abs(table - said) <= PAPER_RATIO_TOLERANCE * max(1.0, abs(said)) else disagree).append(text)
+    out = []
+    if disagree:
+        out.append(
+            "- **The paper's own numbers disagree.** "
+            + "; ".join(disagree)
+            + ". The paper does not say which is right; the table above quotes the text's ratio."
+        )
+    if agree:
+        out.append("- **The paper's ratio matches its tables:** " + "; ".join(agree) + ".")
+    return out
 
 
 def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
@@ -563,7 +602,7 @@ def _fl_gap(rows: list[Study], ctx: _Context) -> list[str]:
     if initial:
         out.append(
             f"  With the band at 1 % of the initial value instead of the largest excursion: "
-            f"{min(initial):.1f}-{max(initial):.1f} s."
+            f"{min(initial):.1f}-{max(initial):.1f} s (from the logged record)."
         )
     pr = _rel_range(
         [
@@ -666,6 +705,7 @@ ANALYSES: dict[str, Callable[[list[Study], _Context], list[str]]] = {
     "fl_gap": _fl_gap,
     "peak": _a_peak,
     "energy": _a_energy,
+    "paper_consistency": _a_paper_consistency,
 }
 
 
@@ -734,6 +774,35 @@ def _hook_modes() -> list[str]:
     return out
 
 
+def sampled_load_limit(controller: dict[str, Any], continuous: dict[str, Any], step: float) -> float | None:
+    """The largest stable plant load of the rest loop sampled at ``step`` (what the runs execute:
+    the plant in zero-order hold, :func:`~slungload.analysis.closed_loop.rest_loop`), bisected
+    to 1e-5 within 10 % of the continuous loop's limit ``continuous`` (``largest_stable`` of the
+    analysis' ``m_load_by_law``). ``None`` when the continuous loop has no limit or the sampled
+    one is not within 10 % of it.
+
+    Examples
+    --------
+    >>> round(sampled_load_limit({"name": "composite", "gains": {"preset": "sim-fl"}}, {"limit": 77.45}, 1e-3), 2)
+    77.28
+    """
+    from .analysis.closed_loop import rest_loop
+    from .analysis.report import controller_from_config, default_scenario_path, plant_params
+    from .analysis.sweeps import largest_stable
+
+    if continuous.get("limit") is None or continuous.get("stable_to_end"):
+        return None
+    ctrl = controller_from_config(controller, step)
+    params = plant_params(load_scenario(default_scenario_path()).data)
+
+    def growth(m: float) -> float:  # ln|z| / step: the sampled loop's equivalent of max Re (1/s)
+        return math.log(rest_loop({**params, "m_load": m}, ctrl, step).max_z) / step
+
+    lim = continuous["limit"]
+    found = largest_stable(growth, [0.9 * lim, 1.1 * lim], rtol=1e-5)
+    return found["limit"] if found["bracket"] is not None else None
+
+
 def _analysis_section(a: dict[str, Any] | None) -> list[str]:
     """The linear analysis of the default scenario (``slungload analyze``), summarized."""
     if not a:
@@ -795,18 +864,26 @@ def _analysis_section(a: dict[str, Any] | None) -> list[str]:
         )
         + "."
     )
-    by_law = {law: v["largest_stable"] for law, v in (a["sweeps"].get("m_load_by_law") or {}).items()}
+    sweeps = a["sweeps"].get("m_load_by_law") or {}
+    by_law = {law: v["largest_stable"] for law, v in sweeps.items()}
     if by_law:
+        step = float((a["closed_loop"].get("dominant_sampled") or {}).get("sample_time_s") or 1e-3)
+        sampled = {law: sampled_load_limit(v["controller"], v["largest_stable"], step) for law, v in sweeps.items()}
+
+        def limit(law: str, v: dict[str, Any]) -> str:
+            if not v.get("crossing_mode"):
+                return f"{law} > {v['limit']:.0f} kg"
+            at = sampled[law]
+            return (
+                f"{law} {v['limit']:.2f} kg for the continuous loop"
+                + (f", {at:.2f} kg for the loop sampled at {1 / step:g} Hz (the loop the runs execute)" if at else "")
+                + f" (the {v['crossing_mode']['class']} mode crosses at {v['crossing_mode']['omega_rad_s']:.0f} rad/s)"
+            )
+
         out.append(
             "- **Fig 15 sweep** (plant load raised, the controller's model kept at 1.4 kg): "
             "largest stable load "
-            + ", ".join(
-                f"{law} {v['limit']:.1f} kg (the {v['crossing_mode']['class']} mode crosses at "
-                f"{v['crossing_mode']['omega_rad_s']:.0f} rad/s)"
-                if v.get("crossing_mode")
-                else f"{law} > {v['limit']:.0f} kg"
-                for law, v in by_law.items()
-            )
+            + "; ".join(limit(law, v) for law, v in by_law.items())
             + "; the paper sees comparable responses up to 40 kg and high-frequency "
             "oscillations beyond."
         )
@@ -927,6 +1004,8 @@ def write_report(
     if analysis:
         from .analysis import analyze, write_analysis
 
+        if progress:
+            progress("the linear analysis of the default system (modes, margins, sweeps)")
         write_analysis(analyze(None), out / "analysis")
         linear = json.loads((out / "analysis" / "analysis.json").read_text())
     summary = {s.name: {"passed": s.passed, "error": s.error, "kpis": s.kpis} for s in studies}

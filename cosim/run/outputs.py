@@ -288,6 +288,23 @@ class RunFolder:
                     f"output folder '{self.path}': cannot remove the earlier '{name}': {_reason(exc)}"
                 ) from exc
 
+    def remove_temporaries(self) -> list[str]:
+        """Remove the temporary files a killed run left (``.tmp-*``, never followed); their names.
+
+        Only for a folder whose lock this process holds: no run is writing them then.
+        """
+        names = sorted(p.name for p in self.path.iterdir() if p.name.startswith(_TMP_PREFIX))
+        for name in names:
+            try:
+                os.unlink(self.path / name)
+            except FileNotFoundError:
+                pass
+            except OSError as exc:
+                raise errors.OutputError(
+                    f"output folder '{self.path}': cannot remove '{name}': {_reason(exc)}"
+                ) from exc
+        return names
+
     def create(self, name: str) -> IO[bytes]:
         """A new file ``name`` opened for writing (``O_EXCL | O_NOFOLLOW``: never an existing file or link)."""
         try:

@@ -7,6 +7,7 @@ import os
 import resource
 import shutil
 import signal
+import sys
 import tempfile
 import time
 from collections import deque
@@ -150,6 +151,7 @@ def _signal_name(code: int | None) -> str:
 
 
 def _worker_main(conn: Any, state: Any, build_dir: str | None) -> None:
+    state[2] = 1.0  # started: the start method's bootstrap (re-importing the main script) is over
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the campaign, not each worker
     prepare_worker(build_dir)
     while True:
@@ -159,10 +161,23 @@ def _worker_main(conn: Any, state: Any, build_dir: str | None) -> None:
         conn.send(run_case(task, state))
 
 
+def _start_failure(code: int | None, method: str) -> str:
+    """Why a worker died before it started: most often a main script that starts the sweep at import."""
+    main = getattr(sys.modules.get("__main__"), "__file__", None)
+    if main is None:
+        return f"a sweep worker process died before it started ({_signal_name(code)}); its stderr says why"
+    return (
+        f"a sweep worker process died before it started ({_signal_name(code)}): each worker re-imports "
+        f"the main script {main} (the '{method}' start method), "
+        "and a script that calls run_sweep(...) at its top level starts the sweep again in the worker; "
+        'put the call under `if __name__ == "__main__":` (see docs/running.md)'
+    )
+
+
 class _Worker:
     def __init__(self, ctx: Any, build_dir: str | None) -> None:
         self.conn, child = ctx.Pipe()
-        self.state = ctx.Array("d", 2, lock=False)
+        self.state = ctx.Array("d", 3, lock=False)  # step, steps (run_case's progress), started
         self.proc = ctx.Process(target=_worker_main, args=(child, self.state, build_dir), daemon=True)
         self.proc.start()
         child.close()
@@ -221,6 +236,8 @@ class LocalPool:
                         on_result(task, rec)
                         continue
                     w.proc.join(timeout=5.0)
+                    if not w.state[2]:
+                        raise errors.CosimError(_start_failure(w.proc.exitcode, self._ctx.get_start_method()))
                     k, n = w.state[0], w.state[1]
                     where = f" at step {int(k)} of {int(n)} ({100 * k / n:.0f} %)" if n else " before its first step"
                     detail = f"the worker process died ({_signal_name(w.proc.exitcode)}){where}"

@@ -42,7 +42,8 @@ def test_report_puts_our_numbers_beside_the_papers(tmp_path, studies, fmus):
 def test_report_includes_the_linear_analysis(tmp_path, studies, fmus):
     report = write_report(studies, tmp_path / "rep", only="table2").read_text()
     assert "## Linear analysis of the default system" in report
-    assert "largest stable load composite" in report
+    # both boundaries (the continuous loop's, and the 1 kHz sampled loop's the runs execute)
+    assert "largest stable load composite 77.45 kg for the continuous loop, 77.28 kg for the loop sampled" in report
 
 
 def test_the_fl_gap_is_stated_with_computed_numbers():
@@ -409,3 +410,66 @@ def test_report_without_the_studies_folder_is_a_clear_error(tmp_path, monkeypatc
     err = capsys.readouterr().err
     assert str(tmp_path / "scenarios") in err and "--scenarios PATH/scenarios" in err
     assert not (tmp_path / "rep").exists()
+
+
+def _paper_study(name: str):
+    """The study ``name`` of scenarios/ with the paper's own KPIs as ours (no run)."""
+    from cosim.scenario.load import load_scenario
+    from slungload.report import Study
+
+    sc = load_scenario(SCENARIOS / f"{name}.yaml")
+    kpis = dict(sc.data["paper"].get("kpis") or {})
+    return Study(sc, RunOutcome(Result(["plant.q[6]"], np.empty(0), np.empty((0, 1))), kpis))
+
+
+def test_the_papers_own_tables_are_checked_against_its_text():
+    """Before: the report quoted the text's +17.19 % (S1 omni energy) with no word that the paper's
+    own Tables II and III give 35630 / 21870 - 1 = +62.9 %; S2's +151.8 % matches its tables."""
+    from slungload.report import _a_paper_consistency, _Context
+
+    by = {n: _paper_study(n) for n in ("table2_s1_ca", "table2_s2_ca", "table3_s1_omni", "table3_s2_omni")}
+    text = "\n".join(_a_paper_consistency([by["table3_s1_omni"], by["table3_s2_omni"]], _Context(by)))
+    assert (
+        "**The paper's own numbers disagree.** `table3_s1_omni` energy_metric: the text's +17.19%, the tables' " in text
+    )
+    assert "35630 / 21870 (table2_s1_ca) = +62.9%" in text  # 35630 / 21870 = 1.6292
+    assert "**The paper's ratio matches its tables:** `table3_s2_omni` energy_metric: the text's +151.80%" in text
+    assert "79470 / 31560 (table2_s2_ca) = +151.8%" in text  # 79470 / 31560 = 2.5181
+
+
+def test_the_table_iii_note_names_the_allocation_of_eq_35():
+    from slungload.paper import MANIFEST, load_manifest
+    from slungload.report import ANALYSES
+
+    (fig,) = [f for f in load_manifest(MANIFEST, tuple(ANALYSES)).figures if f.figure == "Table III"]
+    note = " ".join(fig.notes)
+    assert "A_o (eq 35" in note and "does not give the omni platform's allocation" not in note
+    assert "paper_consistency" in fig.analyses
+
+
+def test_what_the_report_guesses_it_calls_a_guess_and_the_kpis_rate_is_every_step():
+    from slungload.report import _a_initial_command, _a_response_time, _Context
+
+    sc = parse_scenario(
+        _STUDY.format(name="weak") + "parameters: {actuator.F_max: 1.0}\npaper:\n"
+        "  figure: Table II\n  source: T2\n  kpis: {response_time_s: {q6: 0.5, q7: 1.25}}\n",
+        "weak.yaml",
+    )
+    from slungload.report import Study
+
+    r = Result(["controller.F_x", "controller.F_y"], np.array([0.0, 0.001]), np.array([[3.0, 4.0], [3.0, 4.0]]))
+    st = Study(sc, RunOutcome(r, {"response_time_s": {"q6": 1.0, "q7": 1.0}}))
+    command = "\n".join(_a_initial_command([st], _Context({"weak": st})))
+    assert "our guess, which nothing in the paper confirms" in command and "must have" not in command
+    response = "\n".join(_a_response_time([st], _Context({"weak": st})))
+    assert "computed from every macro step" in response and "50 Hz" not in response
+
+
+def test_the_sampled_loops_load_limit_is_below_the_continuous_ones():
+    """The runs execute the loop sampled at 1 kHz: it loses stability at 77.28 kg, the continuous
+    loop at 77.45 kg (both bisected to 1e-5 relative: 77.2815 and 77.4530 kg measured)."""
+    from slungload.report import sampled_load_limit
+
+    ca = {"name": "composite", "step": 0.001, "gains": {"preset": "sim-fl"}}
+    assert sampled_load_limit(ca, {"limit": 77.453, "stable_to_end": False}, 1e-3) == pytest.approx(77.2815, abs=2e-3)
+    assert sampled_load_limit(ca, {"limit": None, "stable_to_end": False}, 1e-3) is None
