@@ -14,7 +14,7 @@ from cosim.fmi.file import inspect_fmu
 from cosim.ssp.read import KIND_CAUSALITY, TYPES, SspSystem, Unit, fmu_units, load_ssp, unit_conversion
 from cosim.system import System
 
-__all__ = ["build_system", "assemble_ssp"]
+__all__ = ["build_system", "assemble_ssp", "is_system_file"]
 
 
 def _var_unit(v: Any) -> str | None:
@@ -225,10 +225,19 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     return system, notes
 
 
+def is_system_file(path: str | Path) -> bool:
+    """Whether ``path`` is a system file that :func:`assemble_ssp` reads: an ``.ssp``, an ``.ssd`` or an
+    OSP system structure (:func:`cosim.ssp.osp.is_osp_file`)."""
+    from cosim.ssp.osp import is_osp_file
+
+    return Path(path).suffix.lower() in (".ssp", ".ssd") or is_osp_file(path)
+
+
 def assemble_ssp(
     path: str | Path, step: float | None = None, duration: float | None = None, log_rate: float = 100.0
 ) -> Any:
-    """A ready :class:`~cosim.scenario.assemble.Assembly` for the system of an ``.ssp`` or ``.ssd``.
+    """A ready :class:`~cosim.scenario.assemble.Assembly` for the system of an ``.ssp``, an ``.ssd`` or an
+    ``OspSystemStructure.xml`` (:mod:`cosim.ssp.osp`).
 
     Parameters
     ----------
@@ -249,10 +258,12 @@ def assemble_ssp(
         gives no duration and none was passed.
     """
     from cosim.master import Master
+    from cosim.observe.bonds import attach_bonds, plan_bonds
     from cosim.scenario.assemble import Assembly
     from cosim.scenario.load import Scenario
+    from cosim.ssp.osp import OspSystem, is_osp_file, load_osp
 
-    ssp = load_ssp(path)
+    ssp = load_osp(path) if is_osp_file(path) else load_ssp(path)
     h = float(step if step is not None else (ssp.base_step or 1e-3))
     if duration is None:
         if ssp.stop_time is None:
@@ -265,6 +276,8 @@ def assemble_ssp(
     if n_steps <= 0 or abs(n_steps * h - duration) > 1e-9 * max(duration, h):
         raise errors.ScenarioError(f"{ssp.ssd}: duration {duration!r} s is not a positive multiple of the step {h!r} s")
     system, notes = build_system(ssp, h)
+    if isinstance(ssp, OspSystem):
+        notes = ssp.notes + notes
     data = {
         "name": ssp.name or Path(path).stem,
         "description": f"SSP system '{ssp.name}' from {path}",
@@ -276,4 +289,10 @@ def assemble_ssp(
         master = Master(system, h, t0=ssp.start_time, log_every=max(1, round(1.0 / (log_rate * h))))
     except errors.CosimError as exc:
         raise errors.ScenarioError(f"{ssp.ssd}: {exc.message}", exc.problems) from exc
+    if isinstance(ssp, OspSystem) and ssp.bonds:  # power ports joined by group, or powerBond pairs
+        bonds, bad = plan_bonds(master, ssp.bonds, lambda *keys: f"{ssp.ssd}: bond {keys[0]}")
+        if bad:
+            raise errors.ScenarioError(f"{ssp.ssd}: the power bonds cannot be measured", bad)
+        attach_bonds(master, bonds)
+        notes.append(f"power bonds measured (kpis.json bonds): {', '.join(b.name for b in bonds)}")
     return Assembly(sc, system, master, n_steps, h, notes=notes, keep=ssp)
