@@ -257,7 +257,11 @@ def _parser() -> argparse.ArgumentParser:
         help="run a scenario (without one: the built-in default, scenario 2 "
         "of the paper with the composite controller)",
     )
-    r.add_argument("scenario", nargs="?", help="scenario YAML file, or an SSP system (.ssp or .ssd)")
+    r.add_argument(
+        "scenario",
+        nargs="?",
+        help="scenario YAML file, an SSP system (.ssp or .ssd) or an OSP system structure (OspSystemStructure.xml)",
+    )
     r.add_argument("--out", default="out", help="output folder (default: out)")
     r.add_argument("--no-plots", action="store_true", help="do not write plots.png (an earlier one is removed)")
     r.add_argument(

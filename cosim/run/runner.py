@@ -9,6 +9,7 @@ import platform
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -22,7 +23,7 @@ from cosim import errors, plugins
 from cosim.master import Result
 from cosim.observe.kpi import FullRateRecorder, compute_kpis
 from cosim.observe.mcaplog import McapLogger, read_status, recover_mcap, result_from_log
-from cosim.run.outputs import PARTIAL_MCAP, RunFolder, check_out_dir, new_run_id
+from cosim.run.outputs import LOCK_NAME, PARTIAL_MCAP, RunFolder, check_out_dir, new_run_id
 from cosim.scenario.assemble import Assembly, assemble
 from cosim.scenario.expect import Outcome, evaluate
 from cosim.scenario.load import Scenario, load_scenario
@@ -66,15 +67,15 @@ def validate_scenarios(
     or instantiationToken the binary does not accept, an instantiation that returns NULL, or a
     value the FMU refuses (``plant.m_load: -1``) is found here rather than at ``t = 0`` of a run.
 
-    SSP systems (``.ssp``, ``.ssd``) are read and mapped as ``run`` would.
+    SSP systems (``.ssp``, ``.ssd``) and OSP system structures are read and mapped as ``run`` would.
     """
     found: dict[str, list[str]] = {}
     for p in paths:
         file_notes: list[str] = []
         try:
-            if Path(p).suffix.lower() in (".ssp", ".ssd"):
-                from cosim.ssp.system import assemble_ssp
+            from cosim.ssp.system import assemble_ssp, is_system_file
 
+            if is_system_file(p):
                 asm = assemble_ssp(p)
             else:
                 asm = assemble(load_scenario(p), build_dir, notes=file_notes)
@@ -97,8 +98,14 @@ def validate_scenarios(
     return found
 
 
-def _compared_run(path: Path, build_dir: Path | None) -> tuple[Result, dict[str, Any]]:
-    """Run the scenario an expectation compares with (``compare:``): record and KPIs, no files."""
+def _compared_run(path: Path, build_dir: Path | None, notes: list[str]) -> tuple[Result, dict[str, Any]]:
+    """Run the scenario an expectation compares with (``compare:``): record and KPIs, no files.
+
+    Not silent: the second run is announced on stderr as it starts and noted in ``notes`` with its
+    wall time (the run's outcome lists it).
+    """
+    print(f"compare: running {path} too (an expectation compares with it) ...", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
     asm = assemble(load_scenario(path), build_dir)
     recorder = FullRateRecorder(asm.master)
     try:
@@ -106,6 +113,10 @@ def _compared_run(path: Path, build_dir: Path | None) -> tuple[Result, dict[str,
         return result, compute_kpis(recorder.finish(result))
     finally:
         recorder.close()
+        notes.append(
+            f"expect: ran {path} as well for a compare: expectation "
+            f"({time.perf_counter() - t0:.1f} s; no files written)"
+        )
 
 
 def _channels(asm: Assembly) -> list[Any]:
@@ -265,9 +276,9 @@ def run_scenario(
     """
     check_out_dir(out_dir)
     asm: Assembly
-    if not isinstance(scenario, Scenario) and Path(scenario).suffix.lower() in (".ssp", ".ssd"):
-        from cosim.ssp.system import assemble_ssp
+    from cosim.ssp.system import assemble_ssp, is_system_file
 
+    if not isinstance(scenario, Scenario) and is_system_file(scenario):
         asm = assemble_ssp(scenario, step=step, duration=duration)
         sc = asm.scenario
     else:
@@ -356,7 +367,7 @@ def _run_into(
             result,
             kpis,
             folder=sc.folder,
-            runner=lambda p: _compared_run(p, build_dir),
+            runner=lambda p: _compared_run(p, build_dir, asm.notes),
         )
         if failure is None
         else []
@@ -368,7 +379,12 @@ def _run_into(
         fh, tmp = folder.temp("plots.png")
         with fh:
             png = plot_run(
-                result, fh, f"{sc.name}: {sc.data.get('description', '')}", metadata={"run_id": folder.run_id}
+                result,
+                fh,
+                f"{sc.name}: {sc.data.get('description', '')}",
+                metadata={"run_id": folder.run_id},
+                scenario=sc.data,
+                kpis=kpis,
             )
         if png is not None:
             files["plots"] = folder.commit(tmp, "plots.png")
@@ -421,6 +437,30 @@ class Recovery:
     last_t: float | None
     messages: int
     dropped: str | None = None
+    #: The temporary files the killed run left (``.tmp-*``), removed.
+    removed: list[str] = field(default_factory=list)
+    #: Wall time from the run's start (its lock taken) to the log's last write (file times); None: unknown.
+    wall_s: float | None = None
+    #: ``plots.png`` written from the recovered log (the log was rebuilt, or the kill came while plotting).
+    plots: bool = False
+
+
+def _wall_from_files(out: Path) -> tuple[str, float] | None:
+    """``(run id, seconds)`` from the lock's write (the run's start) to the log's last write.
+
+    Read before recovery takes the lock: the lock file then still names the killed run
+    (``pid N, run id ID``) and its time is when that run started. ``None`` when either is gone.
+    """
+    lock, log = out / LOCK_NAME, out / PARTIAL_MCAP
+    if not log.exists():
+        log = out / "run.mcap"
+    try:
+        text = lock.read_text(encoding="utf-8", errors="replace")
+        start, end = lock.stat().st_mtime, log.stat().st_mtime
+    except OSError:
+        return None
+    run_id = text.rpartition("run id ")[2].strip()
+    return (run_id, max(0.0, end - start)) if run_id else None
 
 
 def recover_run(out_dir: str | Path) -> Recovery:
@@ -437,16 +477,18 @@ def recover_run(out_dir: str | Path) -> Recovery:
     OutputError
         No log to recover, or a run still holds the folder.
     """
+    wall = _wall_from_files(Path(out_dir))
     folder = RunFolder(out_dir, "recover")
     folder.open(remove_stale=False)
     try:
-        return _recover_in(folder)
+        return _recover_in(folder, wall)
     finally:
         folder.close()
 
 
-def _recover_in(folder: RunFolder) -> Recovery:
+def _recover_in(folder: RunFolder, wall: tuple[str, float] | None = None) -> Recovery:
     out = folder.path
+    removed = folder.remove_temporaries()  # nothing writes them now: this process holds the lock
     partial, final = out / PARTIAL_MCAP, out / "run.mcap"
     rebuilt: list[str] = []
     dropped = None
@@ -495,13 +537,60 @@ def _recover_in(folder: RunFolder) -> Recovery:
             result.timing.simulated_s = done
             known = math.isfinite(step) and step > 0
             result.timing.macro_steps = round(done / step) if known else 0
+            wall_s = wall[1] if wall is not None and wall[0] == run_id else None
+            result.timing.wall_s = wall_s if wall_s is not None else math.nan  # never 0: null when unknown
             data = _timing(
-                result, meta.get("name", ""), None, run_id, recovered=True, base_step_s=step if known else None
+                result,
+                meta.get("name", ""),
+                None,
+                run_id,
+                recovered=True,
+                base_step_s=step if known else None,
+                wall_s_from="file times: the run's lock taken (its start, set-up included) to the log's last write",
             )
         folder.write_json(name, data)
         rebuilt.append(name)
     n = int(result.time.size)
-    return Recovery(run_id, rebuilt, result.status, last, n, dropped)
+    plots = False
+    if rebuilt[:1] == ["run.mcap"] or any(name.endswith("-plots.png") for name in removed):
+        plots = _recover_plots(folder, result, meta, kpis)
+    wall_s = wall[1] if wall is not None and wall[0] == run_id else None
+    return Recovery(run_id, rebuilt, result.status, last, n, dropped, removed, wall_s, plots)
+
+
+def _recover_plots(folder: RunFolder, result: Result, meta: dict[str, str], kpis: dict[str, Any]) -> bool:
+    """Write ``plots.png`` from the recovered log, as the run would have (its scenario read again
+    when its file is still there); whether one was written."""
+    plot_run = plugins.load_one("slungload.plots", "run")
+    if plot_run is None or result.time.size == 0:
+        return False
+    data: dict[str, Any] = {}
+    src = Path(meta.get("file") or "")
+    if meta.get("file") and src.is_file():
+        try:
+            data = load_scenario(src).data
+        except errors.CosimError:
+            data = {}
+    fh, tmp = folder.temp("plots.png")
+    try:
+        with fh:
+            png = plot_run(
+                result,
+                fh,
+                f"{meta.get('name', '')}: {data.get('description', '')} (recovered)",
+                metadata={"run_id": folder.run_id},
+                scenario=data,
+                kpis=kpis,
+            )
+    except Exception as exc:  # noqa: BLE001 - a plot that fails leaves the recovered files as they are
+        tmp.unlink(missing_ok=True)
+        print(f"recover: no plots.png ({type(exc).__name__}: {exc})", file=sys.stderr)
+        return False
+    if png is None:
+        tmp.unlink(missing_ok=True)
+        return False
+    folder.commit(tmp, "plots.png")
+    return True
 
 
 def _last_time(log: Path, result: Result) -> float | None:

@@ -70,7 +70,7 @@ class Ending:
         >>> Ending(0, False).reason()
         "the run's process ended with exit status 0 before the run finished (a block's binary called exit())"
         >>> Ending(-9, False, "timeout after 2 s").reason()
-        "the run was stopped: timeout after 2 s (killed with SIGKILL)"
+        'the run was stopped: timeout after 2 s (killed with SIGKILL)'
         """
         if self.done:
             return None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -107,7 +108,9 @@ def assemble(
     if missing:
         raise errors.ScenarioError(
             f"{sc.where('requires')}: scenario '{sc.name}' needs packages that are not installed: "
-            f"{', '.join(missing)} (pip install {' '.join(missing)})"
+            f"{', '.join(missing)} (pip install {' '.join(missing)}"
+            + "".join(f", or the extra that has them all: pip install '{x}'" for x in extras_providing(missing)[:1])
+            + ")"
         )
     sim = sc.data["simulation"]
     h = float(sim.get("step", 1e-3))
@@ -504,6 +507,33 @@ def missing_requirements(names: list[str]) -> list[str]:
         except metadata.PackageNotFoundError:
             out.append(n)
     return out
+
+
+def _dist_key(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def extras_providing(names: list[str]) -> list[str]:
+    """``dist[extra]`` of each installed distribution whose optional extra requires every one of ``names``
+    (read from the distributions' metadata; an application names its extras, the engine does not).
+
+    Examples
+    --------
+    >>> extras_providing([])
+    []
+    """
+    if not names:
+        return []
+    want = {_dist_key(n) for n in names}
+    found = []
+    for dist in metadata.distributions():
+        by_extra: dict[str, set[str]] = {}
+        for req in dist.requires or ():
+            m = re.match(r"\s*([A-Za-z0-9][A-Za-z0-9._-]*).*;.*extra\s*==\s*[\"']([^\"']+)[\"']", req)
+            if m:
+                by_extra.setdefault(m[2], set()).add(_dist_key(m[1]))
+        found += [f"{dist.metadata['Name']}[{x}]" for x, reqs in sorted(by_extra.items()) if want <= reqs]
+    return sorted(set(found))
 
 
 def resolve_fmu_path(spec: str, folder: Path, build_dir: Path | None = None) -> Path:

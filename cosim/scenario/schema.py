@@ -114,6 +114,10 @@ _COUPLING = {
                 "tolerance": _POS,
                 "max_iterations": {"type": "integer", "minimum": 1},
                 "inputs": {"enum": ["trapezoid", "end"]},
+                "connections": {
+                    "oneOf": [{"enum": ["all", "bonds"]}, {"type": "array", "items": {"type": "string"}}],
+                    "description": "the connected inputs the scheme applies to (default all; the others are held)",
+                },
             },
             ("scheme",),
         ),
@@ -196,6 +200,18 @@ SCENARIO_SCHEMA: dict[str, Any] = object_schema(
             }
         ),
         "expect": {"type": "array", "items": _EXPECT},
+        "plots": {
+            "description": "what plots.png shows: signals (block.port, an array whole or one element), one "
+            "panel per block, or a mapping of panel title to its signals",
+            "oneOf": [
+                {"type": "array", "items": _PORT, "minItems": 1},
+                {
+                    "type": "object",
+                    "minProperties": 1,
+                    "additionalProperties": {"type": "array", "items": _PORT, "minItems": 1},
+                },
+            ],
+        },
         "bonds": {
             "type": "object",
             "description": "power bonds: the energy each side put in and the coupling's residual (kpis.json bonds)",
