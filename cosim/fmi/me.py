@@ -435,6 +435,9 @@ class MeAdapter(FmuAdapter):
         self._nominals_changed = False
 
     # -- per version ------------------------------------------------------------------------
+    def _model_identifier(self) -> str:
+        return self.info.description.modelExchange.modelIdentifier
+
     def _bind(self) -> None:
         """Resolve the C functions of this version into the attributes used below."""
         raise NotImplementedError
@@ -887,15 +890,7 @@ class Fmi2MeAdapter(MeAdapter):
         from fmpy.fmi2 import FMU2Model
 
         md = self.info.description
-        try:
-            fmu = FMU2Model(
-                guid=md.guid,
-                unzipDirectory=self.unzip_dir,
-                modelIdentifier=md.modelExchange.modelIdentifier,
-                instanceName=self.name,
-            )
-        except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
+        fmu = self.load(FMU2Model)  # the working directory restored whatever fmpy does
         try:
             fmu.instantiate(callbacks=_callbacks())
         except Exception as exc:  # fmpy: "Failed to instantiate FMU" when fmi2Instantiate returns NULL
@@ -965,15 +960,7 @@ class Fmi3MeAdapter(MeAdapter):
         from fmpy.fmi3 import FMU3Model
 
         md = self.info.description
-        try:
-            fmu = FMU3Model(
-                guid=md.guid,
-                unzipDirectory=self.unzip_dir,
-                modelIdentifier=md.modelExchange.modelIdentifier,
-                instanceName=self.name,
-            )
-        except Exception as exc:  # fmpy raises OSError / plain Exception for a binary that will not load
-            raise errors.FmuError(f"{self.info.path}: block '{self.name}': the binary does not load: {exc}") from exc
+        fmu = self.load(FMU3Model)  # the working directory restored whatever fmpy does
         name = self.name.encode()
         try:
             fmu.instantiate(logMessage=lambda env, status, cat, msg: log_message(name, status, cat, msg))
