@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from .base import Controller, GainError
 from .lqr import LqrController
 from .osc import OperationalSpaceController
+from .saturation import SaturationAwareController
 from .timescale import CompositeController, SuperpositionController
 
 __all__ = ["Preset", "PRESETS", "LAWS", "TABLE_I", "preset_gains", "build_controller", "make_law"]
@@ -32,6 +33,7 @@ LAWS = {
     "superposition": SuperpositionController,
     "osc": OperationalSpaceController,
     "lqr": LqrController,
+    "saturation_aware": SaturationAwareController,
 }
 
 
@@ -144,6 +146,13 @@ PRESETS: dict[str, Preset] = {
         "effort input weight; from Table I's initial states the wrench stays within 90 % "
         "of what the 20 N motors realize",
     ),
+    "saturation-aware": Preset(
+        "saturation_aware",
+        options={"envelope": tuple(TABLE_I.values())},
+        gains={"alpha": 0.8, "rho": 1e4, "margin": 0.9, "wrench_margin": 0.98},
+        source="beyond the paper: the lqr preset's gain, its fast, medium-fast and slow terms admitted "
+        "in that order into 98 % of the wrenches the motors realize (controllers/saturation.py)",
+    ),
 }
 
 # Options of each law a preset may carry over (the rest apply to its main law only).
@@ -152,6 +161,7 @@ _OPTIONS = {
     "superposition": {"slow", "reference", "anti_windup", "tracking_time"},
     "osc": {"reference"},
     "lqr": {"envelope", "allocation", "f_max", "reference"},
+    "saturation_aware": {"envelope", "allocation", "f_max", "reference", "priority"},
 }
 
 

@@ -5,7 +5,7 @@ it, and :mod:`controllers` knows nothing of cosim.  A scenario names a law and, 
 a gain preset plus overrides and options::
 
     controller:
-      name: composite            # composite | superposition | osc | lqr
+      name: composite            # composite | superposition | osc | lqr | saturation_aware
       step: 0.001
       gains: {preset: sim-pd, K_pm: [3000, 3000], slow: pd}
       nominal: {m_load: 1.4}     # the controller's nominal model (FMU parameter names)
@@ -26,10 +26,25 @@ import numpy as np
 from cosim import errors
 from cosim.blocks import Block, PythonBlock, copy_attributes, restore_attributes
 
-__all__ = ["DEFAULT_PRESETS", "LawBlock", "make_law_block", "composite", "superposition", "osc", "lqr"]
+__all__ = [
+    "DEFAULT_PRESETS",
+    "LawBlock",
+    "make_law_block",
+    "composite",
+    "superposition",
+    "osc",
+    "lqr",
+    "saturation_aware",
+]
 
 #: The preset a law uses when the scenario names none.
-DEFAULT_PRESETS = {"composite": "sim-fl", "superposition": "sim-fl", "osc": "crane-osc", "lqr": "lqr"}
+DEFAULT_PRESETS = {
+    "composite": "sim-fl",
+    "superposition": "sim-fl",
+    "osc": "crane-osc",
+    "lqr": "lqr",
+    "saturation_aware": "saturation-aware",
+}
 
 
 class LawBlock(PythonBlock):
@@ -159,8 +174,9 @@ def _law_factory(law: str) -> Any:
     return factory
 
 
-# The factories the entry points of the group ``slungload.controllers`` name (pyproject.toml).
+# The factories the entry points of the group ``cosim.controllers`` name (pyproject.toml).
 composite = _law_factory("composite")
 superposition = _law_factory("superposition")
 osc = _law_factory("osc")
 lqr = _law_factory("lqr")
+saturation_aware = _law_factory("saturation_aware")

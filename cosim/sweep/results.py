@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -10,7 +11,23 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["flatten", "results_table", "stability", "write_plots", "write_summary", "write_tables"]
+__all__ = [
+    "Z95",
+    "flatten",
+    "plot_shares",
+    "results_table",
+    "share_table",
+    "stability",
+    "wilson",
+    "write_plots",
+    "write_summary",
+    "write_tables",
+]
+
+#: The standard normal's 97.5 % quantile (``scipy.stats.norm.ppf(0.975)``): two-sided 95 % intervals.
+Z95 = 1.959963984540054
+#: A table by several axes at once is written when it has at most this many rows.
+SHARE_ROWS_MAX = 200
 
 #: Columns of every results table besides the axes and the KPIs.
 FIXED = ("case", "status", "expect_ok", "expect_failed", "error", "wall_s", "log", "id", "run_id")
@@ -129,6 +146,149 @@ def stability(df: pd.DataFrame) -> pd.Series:
     return pd.Series(out, index=df.index, name="class")
 
 
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a share ``k / n`` (two-sided 95 % with the default ``z``).
+
+    Exact arithmetic of Wilson (1927): ``(p + z^2/2n +- z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n)``,
+    ``p = k / n``; unlike the normal approximation ``p +- z sqrt(p(1-p)/n)`` it stays in [0, 1] and
+    is not empty at ``k = 0`` or ``k = n`` (there the bound is ``n / (n + z^2)``). ``(nan, nan)``
+    for ``n = 0``.
+
+    Examples
+    --------
+    Newcombe (1998, Statistics in Medicine 17, 857-872, Table II, method 3) gives 0.2553 to 0.3662
+    for 81 of 263 and 0 to 0.1611 for 0 of 20:
+
+    >>> [round(x, 4) for x in wilson(81, 263)]
+    [0.2553, 0.3662]
+    >>> [round(x, 4) for x in wilson(0, 20)]
+    [0.0, 0.1611]
+    >>> round(wilson(20, 20)[0], 4)    # 20 of 20 bound the share above 0.84 only
+    0.8389
+    """
+    if not 0 <= k <= n:
+        raise ValueError(f"wilson: need 0 <= k <= n, got k={k}, n={n}")
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    z2 = z * z
+    d = 1.0 + z2 / n
+    c = (p + z2 / (2 * n)) / d
+    h = z / d * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n))
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+def _hashable(values: pd.Series) -> bool:
+    return all(not isinstance(v, (list, dict, np.ndarray)) for v in values.dropna())
+
+
+def _sort_key(x: Any) -> tuple[str, Any]:
+    return (str(type(x)), x)
+
+
+def share_table(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    """The stable share and its Wilson 95 % interval for each combination of the ``by`` columns.
+
+    Columns: ``by``, ``runs``, ``stable``, ``share``, ``low``, ``high``, then the count of each
+    other class (:func:`stability`) that occurs, in the order of :data:`cosim.observe.kpi.CLASSES`.
+    Rows in sorted order of the ``by`` values.
+
+    Examples
+    --------
+    >>> df = pd.DataFrame({"law": ["a", "a", "a", "b"], "stability": ["stable", "stable", "diverged", "stable"]})
+    >>> share_table(df, ["law"]).round(3).to_dict("records")[0]
+    {'law': 'a', 'runs': 3, 'stable': 2, 'share': 0.667, 'low': 0.208, 'high': 0.939, 'diverged': 1}
+    """
+    cls = stability(df)
+    others = sorted((c for c in set(cls) if c != "stable"), key=_class_rank)
+    rows = []
+    keys = df[by].astype(object).where(df[by].notna(), None)
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i, key in enumerate(keys.itertuples(index=False, name=None)):
+        groups.setdefault(key, []).append(i)
+    for key in sorted(groups, key=lambda t: tuple(_sort_key(x) for x in t)):
+        sel = cls.iloc[groups[key]]
+        n, k = len(sel), int((sel == "stable").sum())
+        lo, hi = wilson(k, n)
+        row = dict(zip(by, key))
+        row.update(runs=n, stable=k, share=k / n, low=lo, high=hi)
+        row.update({c: int((sel == c).sum()) for c in others})
+        rows.append(row)
+    return pd.DataFrame(rows, columns=[*by, "runs", "stable", "share", "low", "high", *others])
+
+
+def _share_lines(t: pd.DataFrame, by: list[str]) -> list[str]:
+    others = [c for c in t.columns if c not in (*by, "runs", "stable", "share", "low", "high")]
+    head = [*by, "runs", "stable", "share", "95 % interval", *others]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in t.to_dict("records"):
+        cells = [str(r[c]) for c in by] + [str(r["runs"]), str(r["stable"]), f"{r['share']:.3f}"]
+        cells.append(f"[{r['low']:.3f}, {r['high']:.3f}]")
+        cells += [str(r[c]) for c in others]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _small_axes(df: pd.DataFrame, axis_columns: list[str]) -> list[str]:
+    """The axes with 2 to 12 distinct (hashable) values: those a share is tabulated by."""
+    out = []
+    for c in axis_columns:
+        if c in df.columns and _hashable(df[c]) and 1 < df[c].dropna().nunique() <= 12:
+            out.append(c)
+    return out
+
+
+def plot_shares(df: pd.DataFrame, x: str, path: Path, group: list[str] | None = None, panel: str | None = None) -> Path:
+    """The stable share against ``x`` with Wilson 95 % error bars, a line per ``group``, a panel per ``panel``.
+
+    ``x`` values are placed in sorted order, evenly (a string axis works); ``group`` columns are
+    combined into one label (``a / b``).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> df = pd.DataFrame({"r": [0.1, 0.1, 0.2, 0.2], "law": ["a", "b", "a", "b"],
+    ...                    "stability": ["stable", "stable", "stable", "diverged"]})
+    >>> plot_shares(df, "r", Path(tempfile.mkdtemp()) / "s.png", group=["law"]).name
+    's.png'
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    group = list(group or [])
+    panels = sorted(df[panel].dropna().unique(), key=_sort_key) if panel else [None]
+    xs = sorted(df[x].dropna().unique(), key=_sort_key)
+    pos = {v: i for i, v in enumerate(xs)}
+    fig, axs = plt.subplots(1, len(panels), figsize=(3.6 * len(panels) + 1.0, 3.4), squeeze=False, sharey=True)
+    for ax, pv in zip(axs.flat, panels):
+        sub = df if panel is None else df[df[panel] == pv]
+        t = share_table(sub, [*group, x])
+        keys = [()] if not group else sorted(set(t[group].itertuples(index=False, name=None)), key=str)
+        for j, key in enumerate(keys):
+            sel = np.ones(len(t), dtype=bool)
+            for c, v in zip(group, key):
+                sel &= (t[c] == v).to_numpy()
+            tt = t[sel]
+            px = np.array([pos[v] for v in tt[x]], dtype=float) + 0.06 * (j - (len(keys) - 1) / 2)
+            err = np.vstack([tt["share"] - tt["low"], tt["high"] - tt["share"]])
+            label = " / ".join(str(v) for v in key) if key else None
+            ax.errorbar(px, tt["share"], yerr=err, marker="o", ms=4, capsize=2, label=label)
+        ax.set_xticks(range(len(xs)), [str(v) for v in xs], rotation=45 if len(xs) > 6 else 0)
+        ax.set_xlabel(x)
+        ax.set_ylim(-0.03, 1.03)
+        if panel is not None:
+            ax.set_title(f"{panel} = {pv}", fontsize=9)
+    axs.flat[0].set_ylabel("stable share (Wilson 95 %)")
+    if group:
+        axs.flat[-1].legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def _atomic(path: Path, write: Any) -> None:
     tmp = path.with_name(path.name + ".part")
     write(tmp)
@@ -174,7 +334,9 @@ def write_summary(
     total: int | None = None,
     note: str = "",
 ) -> Path:
-    """``summary.md``: counts by status and class, the stable fraction, per-axis shares, KPI ranges."""
+    """``summary.md``: counts by status and class, the stable fraction, the stable share with its
+    Wilson 95 % interval (:func:`wilson`) by every axis of at most 12 values and by all of them
+    together (:func:`share_table`), KPI ranges."""
     cls = stability(df)
     n = len(df)
     lines = [f"# Sweep `{name}`", ""]
@@ -187,22 +349,22 @@ def write_summary(
     lines += ["", "| class | runs |", "|---|---|"]
     counts = cls.value_counts()
     lines += [f"| {s} | {int(counts[s])} |" for s in sorted(counts.index, key=_class_rank)]
-    frac = (cls == "stable").sum() / n if n else float("nan")
-    lines += ["", f"Stable fraction: **{frac:.3f}** ({int((cls == 'stable').sum())} of {n} runs).", ""]
+    k = int((cls == "stable").sum())
+    frac = k / n if n else float("nan")
+    lo, hi = wilson(k, n)
+    lines += ["", f"Stable fraction: **{frac:.3f}** ({k} of {n} runs), Wilson 95 % interval [{lo:.3f}, {hi:.3f}].", ""]
     ex = df["expect_ok"].dropna() if "expect_ok" in df.columns else pd.Series([], dtype=object)
     if len(ex):
         lines += [f"Every `expect:` of the scenario held in {int(ex.astype(bool).sum())} of {len(ex)} runs.", ""]
-    for c in axis_columns:
-        if c not in df.columns:
-            continue
-        vals = df[c]
-        distinct = vals.dropna().unique()
-        if 1 < len(distinct) <= 12:
-            lines += [f"Stable share by `{c}`:", "", f"| {c} | runs | stable |", "|---|---|---|"]
-            for v in sorted(distinct, key=lambda x: (str(type(x)), x)):
-                sel = vals == v
-                lines.append(f"| {v} | {int(sel.sum())} | {int((cls[sel] == 'stable').sum())} |")
-            lines.append("")
+    small = _small_axes(df, axis_columns)
+    for c in small:
+        lines += [f"Stable share by `{c}` (Wilson 95 % interval):", ""]
+        lines += [*_share_lines(share_table(df, [c]), [c]), ""]
+    if len(small) > 1:
+        t = share_table(df, small)
+        if len(t) <= SHARE_ROWS_MAX:
+            lines += [f"Stable share by {', '.join(f'`{c}`' for c in small)} (Wilson 95 % interval):", ""]
+            lines += [*_share_lines(t, small), ""]
     for b in bisections or []:
         at = ", ".join(f"`{k}` = {v}" for k, v in b["at"].items())
         lines.append(
@@ -266,7 +428,9 @@ _STYLE = {
 def write_plots(
     df: pd.DataFrame, axis_columns: list[str], out: Path, spec: Mapping[str, Any] | None = None, random: bool = False
 ) -> list[Path]:
-    """The stability map over two axes, KPI histograms (random campaigns), each KPI against each axis."""
+    """The stability map over two axes, the stable share with its interval (:func:`plot_shares`: against
+    the last axis of at most 12 values, a panel per the one before when there are three or more, a
+    line per the others), KPI histograms (random campaigns), each KPI against each axis."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -308,6 +472,11 @@ def write_plots(
         files.append(out / "stability_map.png")
         fig.savefig(files[-1], dpi=100)
         plt.close(fig)
+    small = _small_axes(df, axis_columns)
+    if small:
+        panel = small[-2] if len(small) >= 3 else None
+        group = [c for c in small[:-1] if c != panel]
+        files.append(plot_shares(df, small[-1], out / "stable_share.png", group=group, panel=panel))
     if random and kpis:
         files.append(
             _panels(plt, kpis, out / "kpi_histograms.png", lambda ax, k: ax.hist(df[k].dropna().astype(float), bins=20))
