@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
 import re
 import stat
 import zipfile
+import zlib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
@@ -14,6 +16,7 @@ import fmpy
 from fmpy.model_description import ModelDescription
 
 from cosim import errors
+from cosim.limits import limit
 
 if TYPE_CHECKING:
     from cosim.fmi.units import Unit
@@ -32,7 +35,39 @@ __all__ = [
     "element_names",
     "port_variables",
     "refused_variables",
+    "check_archive_size",
+    "extract_archive",
+    "MAX_ARCHIVE_BYTES",
+    "MAX_ARCHIVE_RATIO",
+    "RATIO_FLOOR_BYTES",
+    "MAX_ARCHIVE_ENTRIES",
+    "MAX_DESCRIPTION_BYTES",
+    "MAX_VARIABLES",
+    "MAX_ARRAY_ELEMENTS",
+    "MAX_ELEMENTS",
 ]
+
+# What an FMU (or an .ssp) may cost, each raised by ``SLUNGLOAD_<NAME>`` in the environment
+# (:func:`cosim.limits.limit`). Every refusal names its limit; docs/running.md lists them.
+#: Largest total an archive may extract to (bytes), from the zip's declared sizes before
+#: extracting and counted while extracting: our FMUs are under 1 MB, large vendor ones some 100 MB.
+MAX_ARCHIVE_BYTES = 2 * 1024**3
+#: Largest ratio of extracted to compressed bytes once an archive extracts more than
+#: ``RATIO_FLOOR_BYTES``: binaries compress 2-4x and XML 10-30x, a zip bomb 1000x.
+MAX_ARCHIVE_RATIO = 100
+#: Below this many extracted bytes the ratio is not checked (a small archive is harmless).
+RATIO_FLOOR_BYTES = 64 * 1024**2
+#: Most entries an archive may hold (each one a file written; an FMU with sources has hundreds).
+MAX_ARCHIVE_ENTRIES = 50_000
+#: Largest ``modelDescription.xml`` read (bytes): 200 000 variables take about 25 MB.
+MAX_DESCRIPTION_BYTES = 256 * 1024**2
+#: Most variables a model may declare: counted while streaming the XML, before fmpy builds its
+#: objects (10^6 variables cost fmpy about 14 s and 3 GB).
+MAX_VARIABLES = 200_000
+#: Most elements of one FMI 3.0 array variable (the product of its dimensions): each is a port.
+MAX_ARRAY_ELEMENTS = 1_000_000
+#: Most elements of all of a model's variables, arrays expanded.
+MAX_ELEMENTS = 2_000_000
 
 _LIB_SUFFIXES = (".so", ".dll", ".dylib")
 _NUMERIC = {
@@ -172,12 +207,16 @@ def inspect_fmu(path: str | Path) -> FmuInfo:
         problems.append("no modelDescription.xml at the top of the archive")
     if problems:
         raise errors.FmuError(f"{path}: not a usable FMU", problems)
+    check_archive_size(infos, str(path))
+    relative = _scan_description(path)
     try:
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain Exception and lxml errors for bad XML
         raise errors.FmuError(f"{path}: modelDescription.xml unreadable: {exc}") from exc
-    _relative_quantities(path, md)
-    bad = _identifier_problems(md)
+    for v in md.modelVariables:
+        if v.name in relative:
+            v.relativeQuantity = True
+    bad = _identifier_problems(md) + _size_problems(md)
     if bad:
         raise errors.FmuError(f"{path}: not a usable FMU", bad)
     platforms = sorted(
@@ -222,26 +261,200 @@ def _identifier_problems(md: ModelDescription) -> list[str]:
     return out
 
 
-def _relative_quantities(path: Path, md: ModelDescription) -> None:
-    """Set ``relativeQuantity`` on the variables that declare it (fmpy 0.3 does not read it)."""
-    import xml.etree.ElementTree as ET
+class _TooMany(Exception):
+    """Raised from inside the XML scan to stop it at the first variable past the limit."""
 
-    with zipfile.ZipFile(path) as zf:
-        root = ET.fromstring(zf.read("modelDescription.xml"))
-    relative = set()
-    variables = root.find("ModelVariables")
-    for var in variables if variables is not None else ():
-        # FMI 2.0: <ScalarVariable name><Real relativeQuantity/>; FMI 3.0: <Float64 name relativeQuantity/>
-        typed = (
-            next((c for c in var if c.tag in ("Real", "Float32", "Float64")), None)
-            if var.tag == "ScalarVariable"
-            else var
-        )
-        if typed is not None and typed.get("relativeQuantity") in ("true", "1"):
-            relative.add(var.get("name"))
+
+def _scan_description(path: Path) -> set[str]:
+    """Stream ``modelDescription.xml`` once (constant memory): refuse it past
+    ``MAX_DESCRIPTION_BYTES`` or ``MAX_VARIABLES`` before fmpy builds a tree of it, and return
+    the names of the variables that declare ``relativeQuantity`` (fmpy 0.3 does not read it).
+    """
+    import xml.parsers.expat
+
+    max_bytes = int(limit("MAX_DESCRIPTION_BYTES", MAX_DESCRIPTION_BYTES))
+    max_vars = int(limit("MAX_VARIABLES", MAX_VARIABLES))
+    relative: set[str] = set()
+    depth = 0
+    in_vars = False
+    count = 0
+    current: str | None = None
+
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        nonlocal depth, in_vars, count, current
+        depth += 1
+        if depth == 2:
+            in_vars = tag == "ModelVariables"
+        elif depth == 3 and in_vars:
+            count += 1
+            if count > max_vars:
+                raise _TooMany
+            current = attrs.get("name")
+            # FMI 3.0: <Float64 name relativeQuantity/>; FMI 2.0: <ScalarVariable name><Real relativeQuantity/>
+            if attrs.get("relativeQuantity") in ("true", "1") and current is not None:
+                relative.add(current)
+        elif depth == 4 and in_vars and tag in ("Real", "Float32", "Float64"):
+            if attrs.get("relativeQuantity") in ("true", "1") and current is not None:
+                relative.add(current)
+
+    def end(tag: str) -> None:
+        nonlocal depth
+        depth -= 1
+
+    parser = xml.parsers.expat.ParserCreate()
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    read = 0
+    where = f"{path}: modelDescription.xml"
+    try:
+        with zipfile.ZipFile(path) as zf, zf.open("modelDescription.xml") as f:
+            while chunk := f.read(1 << 20):
+                read += len(chunk)
+                if read > max_bytes:
+                    raise errors.FmuError(
+                        f"{where} is larger than {max_bytes} bytes, the limit "
+                        "cosim.fmi.file.MAX_DESCRIPTION_BYTES (raise it with SLUNGLOAD_MAX_DESCRIPTION_BYTES)"
+                    )
+                parser.Parse(chunk, False)
+            parser.Parse(b"", True)
+    except _TooMany:
+        raise errors.FmuError(
+            f"{where} declares more than {max_vars} variables, the limit cosim.fmi.file.MAX_VARIABLES "
+            "(raise it with SLUNGLOAD_MAX_VARIABLES)"
+        ) from None
+    except xml.parsers.expat.ExpatError as exc:
+        raise errors.FmuError(f"{where} unreadable: {exc}") from exc
+    except (zipfile.BadZipFile, OSError, EOFError, RuntimeError) as exc:
+        raise errors.FmuError(f"{where} cannot be read from the archive: {exc}") from exc
+    return relative
+
+
+def _size_problems(md: ModelDescription) -> list[str]:
+    """Each FMI 3.0 array past ``MAX_ARRAY_ELEMENTS``, and the model's elements past ``MAX_ELEMENTS``."""
+    problems = []
+    total = 0
     for v in md.modelVariables:
-        if v.name in relative:
-            v.relativeQuantity = True
+        if getattr(v, "dimensions", None):
+            try:
+                total += math.prod(variable_shape(v))
+            except errors.FmuError as exc:
+                problems.append(exc.message)
+        else:
+            total += 1
+    max_total = int(limit("MAX_ELEMENTS", MAX_ELEMENTS))
+    if total > max_total:
+        problems.append(
+            f"the variables have {total} elements with their arrays expanded, more than {max_total}, the limit "
+            "cosim.fmi.file.MAX_ELEMENTS (raise it with SLUNGLOAD_MAX_ELEMENTS)"
+        )
+    return problems
+
+
+def check_archive_size(
+    infos: Iterable[zipfile.ZipInfo], where: str, error: type[errors.CosimError] = errors.FmuError
+) -> None:
+    """Refuse an archive whose entries would cost too much to extract, from its declared sizes.
+
+    The zip's central directory says how many entries and bytes an archive holds; this checks them
+    against ``MAX_ARCHIVE_ENTRIES``, ``MAX_ARCHIVE_BYTES`` and (past ``RATIO_FLOOR_BYTES``)
+    ``MAX_ARCHIVE_RATIO`` before anything is written. :func:`extract_archive` holds the archive to
+    the same sizes while writing, in case a header lies.
+
+    Parameters
+    ----------
+    infos : iterable of zipfile.ZipInfo
+        The archive's entries (``ZipFile.infolist()``).
+    where : str
+        The archive's name for the message (its path).
+    error : type
+        The :class:`~cosim.errors.CosimError` subclass to raise (``ScenarioError`` for an ``.ssp``).
+
+    Raises
+    ------
+    FmuError
+        (or ``error``) naming the archive, the size found and the limit.
+
+    Examples
+    --------
+    >>> zi = zipfile.ZipInfo("resources/zeros.bin")
+    >>> zi.file_size, zi.compress_size = 4 * 1024**3, 4 * 1024**2
+    >>> try:
+    ...     check_archive_size([zi], "bomb.fmu")
+    ... except errors.FmuError as exc:
+    ...     print(exc.message)
+    ...     print([p.split(", the limit ")[1].split()[0] for p in exc.problems])
+    bomb.fmu: the archive would extract too much
+    ['cosim.fmi.file.MAX_ARCHIVE_BYTES', 'cosim.fmi.file.MAX_ARCHIVE_RATIO']
+    """
+    infos = list(infos)
+    total = sum(zi.file_size for zi in infos)
+    packed = sum(zi.compress_size for zi in infos)
+    max_entries = int(limit("MAX_ARCHIVE_ENTRIES", MAX_ARCHIVE_ENTRIES))
+    max_bytes = int(limit("MAX_ARCHIVE_BYTES", MAX_ARCHIVE_BYTES))
+    max_ratio = limit("MAX_ARCHIVE_RATIO", MAX_ARCHIVE_RATIO)
+    floor = int(limit("RATIO_FLOOR_BYTES", RATIO_FLOOR_BYTES))
+    problems = []
+    if len(infos) > max_entries:
+        problems.append(
+            f"it holds {len(infos)} entries, more than {max_entries}, the limit cosim.fmi.file.MAX_ARCHIVE_ENTRIES "
+            "(raise it with SLUNGLOAD_MAX_ARCHIVE_ENTRIES)"
+        )
+    if total > max_bytes:
+        problems.append(
+            f"it declares {total} bytes uncompressed, more than {max_bytes}, the limit "
+            "cosim.fmi.file.MAX_ARCHIVE_BYTES (raise it with SLUNGLOAD_MAX_ARCHIVE_BYTES)"
+        )
+    if total > floor and total > max_ratio * max(packed, 1):
+        problems.append(
+            f"it would extract {total / max(packed, 1):.0f} times its compressed size, more than {max_ratio:g}, "
+            "the limit cosim.fmi.file.MAX_ARCHIVE_RATIO (raise it with SLUNGLOAD_MAX_ARCHIVE_RATIO)"
+        )
+    if problems:
+        raise error(f"{where}: the archive would extract too much", problems)
+
+
+def extract_archive(
+    zf: zipfile.ZipFile, dest: str | Path, where: str, error: type[errors.CosimError] = errors.FmuError
+) -> None:
+    """Extract ``zf`` into the folder ``dest``, counting the bytes written against the sizes
+    :func:`check_archive_size` accepted (a member that inflates past its declared size, or a
+    damaged one, stops the extraction with a clear error instead of filling the disk).
+
+    The entries must have been checked for zip-slip and links first (as :func:`inspect_fmu` does);
+    each target is still resolved and kept inside ``dest``.
+
+    Raises
+    ------
+    FmuError
+        (or ``error``) naming the archive, the entry and the limit or the damage.
+    """
+    infos = zf.infolist()
+    check_archive_size(infos, where, error)
+    budget = min(sum(zi.file_size for zi in infos), int(limit("MAX_ARCHIVE_BYTES", MAX_ARCHIVE_BYTES)))
+    root = Path(dest).resolve()
+    written = 0
+    for zi in infos:
+        target = (root / zi.filename).resolve()
+        if root != target and root not in target.parents:
+            raise error(f"{where}: archive entry '{zi.filename}' leaves the folder")
+        if zi.is_dir():
+            target.mkdir(parents=True, exist_ok=True)
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            with zf.open(zi) as src, open(target, "wb") as out:
+                while chunk := src.read(1 << 20):
+                    written += len(chunk)
+                    if written > budget:
+                        raise error(
+                            f"{where}: archive entry '{zi.filename}' inflates past the {budget} bytes the archive "
+                            "declares (or the limit cosim.fmi.file.MAX_ARCHIVE_BYTES): a damaged or forged archive"
+                        )
+                    out.write(chunk)
+        except (zipfile.BadZipFile, zlib.error, EOFError, RuntimeError, NotImplementedError, ValueError) as exc:
+            raise error(f"{where}: archive entry '{zi.filename}' cannot be extracted: {exc}") from exc
+        except OSError as exc:
+            raise error(f"{where}: archive entry '{zi.filename}' cannot be written to {target}: {exc}") from exc
 
 
 def parse_mapping(raw: Mapping[str, Any] | None, where: str = "mapping") -> dict[str, PortMap]:
@@ -361,12 +574,22 @@ def variable_shape(v: Any) -> tuple[int, ...]:
     """
     shape = []
     for d in getattr(v, "dimensions", None) or ():
-        if d.start is not None:
-            shape.append(int(d.start))
-        elif d.variable is not None and d.variable.start is not None:
-            shape.append(int(d.variable.start))
-        else:
+        size = d.start if d.start is not None else getattr(d.variable, "start", None)
+        if size is None:
             raise errors.FmuError(f"variable '{v.name}': a dimension has no size")
+        try:
+            n = int(size)
+        except (TypeError, ValueError):
+            n = -1
+        if n < 0 or str(size).strip() != str(n):
+            raise errors.FmuError(f"variable '{v.name}': dimension size {size!r} is not a whole number >= 0")
+        shape.append(n)
+    most = int(limit("MAX_ARRAY_ELEMENTS", MAX_ARRAY_ELEMENTS))
+    if math.prod(shape) > most:
+        raise errors.FmuError(
+            f"variable '{v.name}': dimensions {'x'.join(map(str, shape))} make {math.prod(shape)} elements, more "
+            f"than {most}, the limit cosim.fmi.file.MAX_ARRAY_ELEMENTS (raise it with SLUNGLOAD_MAX_ARRAY_ELEMENTS)"
+        )
     return tuple(shape)
 
 
@@ -428,12 +651,7 @@ def extract_fmu(info: FmuInfo, dest: str | Path) -> Path:
         problems = _zip_problems(zf.infolist())
         if problems:
             raise errors.FmuError(f"{info.path}: not a usable FMU", problems)
-        root = dest.resolve()
-        for zi in zf.infolist():
-            target = (root / zi.filename).resolve()
-            if root != target and root not in target.parents:
-                raise errors.FmuError(f"{info.path}: archive entry '{zi.filename}' leaves the folder")
-        zf.extractall(root)
+        extract_archive(zf, dest, str(info.path))
     return dest
 
 
