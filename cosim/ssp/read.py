@@ -1,8 +1,8 @@
-"""SSP files read: a ``.ssp`` archive or a ``.ssd`` (with its ``.ssv`` files) parsed, validated and checked."""
+"""SSP files read: a ``.ssp`` or ``.ssd`` (with its ``.ssv``, ``.ssm``) parsed, checked, its systems flattened."""
 
 from __future__ import annotations
 
-import functools
+import os
 import shutil
 import tempfile
 import weakref
@@ -13,6 +13,16 @@ from typing import Any
 from urllib.parse import unquote, urlparse
 
 from cosim import errors
+from cosim.fmi.file import check_archive_size, extract_archive
+from cosim.ssp.params import (
+    Value,
+    apply_mapping,
+    read_enumerations,
+    read_mapping,
+    read_parameter_set,
+    resolve_enumerations,
+)
+from cosim.ssp.xml import NS, local_name, parse_xml, qname, validate_xml
 
 __all__ = [
     "NS",
@@ -25,25 +35,19 @@ __all__ = [
     "load_ssp",
     "unit_conversion",
     "fmu_units",
+    "component_interface",
     "KIND_CAUSALITY",
     "TYPES",
+    "SUBSYSTEM_SEPARATOR",
     "parse_xml",
     "validate_xml",
 ]
 
-#: The SSP 1.0 namespaces (SSP 2.0 keeps them) and the OSP annotations libcosim reads.
-NS = {
-    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-    "ssm": "http://ssp-standard.org/SSP1/SystemStructureParameterMapping",
-    "ssb": "http://ssp-standard.org/SSP1/SystemStructureSignalDictionary",
-    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
-}
 #: The SI base units of ``ssc:BaseUnit`` (and FMI's ``BaseUnit``), in order.
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 _FMU_TYPE = "application/x-fmu-sharedlibrary"
 _PSET_TYPE = "application/x-ssp-parameter-set"
+_PMAP_TYPE = "application/x-ssp-parameter-mapping"
 _OSP_TYPE = "com.opensimulationplatform"
 KIND_CAUSALITY = {
     "input": "input",
@@ -51,7 +55,8 @@ KIND_CAUSALITY = {
     "parameter": "parameter",
     "calculatedParameter": "calculatedParameter",
 }
-#: Connector types (SSP 1.0's Real and Integer, SSP 2.0's Float64, Int32, Int64) -> FMU variable types.
+#: Connector types (SSP 1.0's Real, Integer, Boolean and Enumeration, SSP 2.0's Float64, Int32, Int64) -> FMU
+#: variable types. An Enumeration travels as its integer value, as FMI's Enumerations do.
 TYPES = {
     "Real": ("Real", "Float64"),
     "Float64": ("Real", "Float64"),
@@ -59,10 +64,10 @@ TYPES = {
     "Int32": ("Integer", "Int32"),
     "Int64": ("Int64",),
     "Boolean": ("Boolean",),
+    "Enumeration": ("Enumeration",),
 }
 _OTHERTYPES = (
     "String",
-    "Enumeration",
     "Binary",
     "Float32",
     "Int8",
@@ -73,72 +78,16 @@ _OTHERTYPES = (
     "UInt64",
     "Clock",
 )
+#: Joins the names of a nested system and its element into one block name (``sub__comp``): a block
+#: name cannot hold SSP's ``.`` (``block.port`` splits at the first dot), and ``__`` rarely occurs in
+#: the names tools give their components; a clash with another name is reported.
+SUBSYSTEM_SEPARATOR = "__"
+#: ``implementation`` of a component -> the ``interface`` of :class:`~cosim.fmi.block.FmuBlock`.
+_INTERFACES = {"ModelExchange": "model_exchange", "CoSimulation": "co_simulation", "any": None}
 
 
-def _q(prefix: str, tag: str) -> str:
-    return f"{{{NS[prefix]}}}{tag}"
-
-
-def _local(el: Any) -> str:
-    tag = el.tag if isinstance(el.tag, str) else ""
-    ns, _, name = tag[1:].partition("}") if tag.startswith("{") else ("", "", tag)
-    prefix = next((p for p, u in NS.items() if u == ns), ns)
-    return f"{prefix}:{name}" if prefix else name
-
-
-# -- XML ------------------------------------------------------------------------------------
-def parse_xml(data: bytes, where: str) -> Any:
-    """Parse ``data`` with lxml, entities and network access off (no XML bombs, no fetches).
-
-    Raises
-    ------
-    ScenarioError
-        The text is not well-formed XML; the message names ``where`` and the line.
-    """
-    from lxml import etree
-
-    parser = etree.XMLParser(
-        resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False, remove_comments=True
-    )
-    try:
-        return etree.fromstring(data, parser)
-    except etree.XMLSyntaxError as exc:
-        raise errors.ScenarioError(f"{where}: not well-formed XML: {exc}") from exc
-
-
-@functools.lru_cache(maxsize=None)
-def _schema(name: str) -> Any:
-    import fmpy
-    from lxml import etree
-
-    return etree.XMLSchema(etree.parse(str(Path(fmpy.__file__).parent / "ssp" / "schema" / name)))
-
-
-def validate_xml(root: Any, schema: str, where: str) -> list[str]:
-    """Problems found by validating ``root`` against fmpy's copy of the SSP 1.0 ``schema``.
-
-    ``schema`` is ``"ssd"`` or ``"ssv"``; files of SSP 2.0 (``version="2.x"``) are not checked
-    against a schema (no SSP 2.0 XSD ships with a Python package) but by this module's own checks.
-
-    Examples
-    --------
-    >>> ns = 'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
-    >>> xml = f'<ssv:ParameterSet {ns} version="1.0" name="p"><ssv:Parameters/></ssv:ParameterSet>'
-    >>> ok = parse_xml(xml.encode(), "p.ssv")
-    >>> validate_xml(ok, "ssv", "p.ssv")
-    []
-    >>> bad = parse_xml(f'<ssv:ParameterSet {ns} version="1.0"><ssv:Parameters/></ssv:ParameterSet>'.encode(), "p.ssv")
-    >>> validate_xml(bad, "ssv", "p.ssv")
-    ["p.ssv:1: does not follow the SSP 1.0 schema (SystemStructureParameterValues.xsd): ...is required but missing."]
-    """
-    version = root.get("version", "")
-    if not version.startswith("1."):
-        return []
-    name = {"ssd": "SystemStructureDescription.xsd", "ssv": "SystemStructureParameterValues.xsd"}[schema]
-    validator = _schema(name)
-    if validator.validate(root):
-        return []
-    return [f"{where}:{e.line}: does not follow the SSP 1.0 schema ({name}): {e.message}" for e in validator.error_log]
+_q = qname
+_local = local_name
 
 
 # -- units ------------------------------------------------------------------------------------
@@ -220,7 +169,8 @@ class SspConnector:
 
 @dataclass
 class SspComponent:
-    """A component: an FMU with its connectors and the parameter values bound to it."""
+    """A component: an FMU with its connectors and the parameter values bound to it (a component of a nested
+    system is named ``sub__comp``, :data:`SUBSYSTEM_SEPARATOR`)."""
 
     name: str
     fmu: Path
@@ -228,6 +178,7 @@ class SspComponent:
     parameters: dict[str, tuple[Any, str | None, str]] = field(default_factory=dict)
     step: float | None = None
     line: int = 0
+    implementation: str = "any"  # SSP's choice of interface: any, CoSimulation or ModelExchange
 
 
 @dataclass
@@ -265,21 +216,60 @@ class SspSystem:
     stop_time: float | None = None
     base_step: float | None = None
     folder: str | None = None  # where an .ssp was extracted (removed when this object goes)
+    notes: list[str] = field(default_factory=list)  # what the reader mapped how (bound system connectors)
 
     def where(self, line: int = 0) -> str:
         return f"{self.ssd}:{line}" if line else self.ssd
 
 
-# -- reading ---------------------------------------------------------------------------------
-class _Reader:
-    """One SSD (and the SSV files it names), problems collected as it goes."""
+def component_interface(comp: SspComponent) -> str | None:
+    """The ``interface`` of :class:`~cosim.fmi.block.FmuBlock` a component's ``implementation`` asks for
+    (None: ``any``, the FMU's own choice, Co-Simulation when it has both).
 
-    def __init__(self, label: str, read: Any, resolve: Any) -> None:
+    Examples
+    --------
+    >>> component_interface(SspComponent("a", Path("a.fmu"), implementation="ModelExchange"))
+    'model_exchange'
+    >>> component_interface(SspComponent("a", Path("a.fmu"))) is None
+    True
+    """
+    return _INTERFACES.get(comp.implementation)
+
+
+# -- reading ---------------------------------------------------------------------------------
+@dataclass
+class _Sys:
+    """One ``ssd:System`` as written: its connectors, elements, connections and bindings (local names)."""
+
+    name: str
+    path: tuple[str, ...]  # the names of the systems above it and its own; () for the top system
+    line: int
+    connectors: dict[str, SspConnector] = field(default_factory=dict)
+    components: dict[str, SspComponent] = field(default_factory=dict)
+    systems: dict[str, _Sys] = field(default_factory=dict)
+    connections: list[SspConnection] = field(default_factory=list)
+    bindings: dict[str, Value] = field(default_factory=dict)
+
+    def label(self) -> str:
+        return f"system '{'.'.join(self.path)}'" if self.path else "the system"
+
+
+# a node of the connection graph: (owner path, connector name, True for a system's own connector)
+_Node = tuple[tuple[str, ...], str, bool]
+
+
+class _Reader:
+    """One SSD (and the SSV and SSM files it names), problems collected as it goes."""
+
+    def __init__(self, label: str, read: Any, resolve: Any, in_archive: bool) -> None:
         self.label = label  # "x.ssp!SystemStructure.ssd" or "x.ssd"
         self.read = read  # relative path -> bytes (or None when missing)
         self.resolve = resolve  # relative path -> Path of an FMU on disk (or None)
+        self.in_archive = in_archive
         self.problems: list[str] = []
         self.units: dict[str, Unit] = {}
+        self.enums: dict[str, dict[str, int]] = {}
+        self.notes: list[str] = []
 
     def at(self, el: Any, what: str = "") -> str:
         return f"{self.label}:{el.sourceline}: {what}" if what else f"{self.label}:{el.sourceline}"
@@ -298,11 +288,23 @@ class _Reader:
             return default
 
     def units_of(self, parent: Any) -> None:
-        units = parent.find(_q("ssc", "Units")) if parent is not None else None
-        units = units if units is not None else (parent.find(_q("ssd", "Units")) if parent is not None else None)
-        for el in units if units is not None else []:
-            if _local(el) == "ssc:Unit":
-                self.units[el.get("name")] = _unit_from_xml(el)
+        for child in parent if parent is not None else []:
+            if _local(child).endswith(":Units"):
+                for el in child:
+                    if _local(el) == "ssc:Unit":
+                        self.units[el.get("name")] = _unit_from_xml(el)
+
+    def source(self, el: Any, src: str, what: str) -> str | None:
+        """``src`` as a relative path (``../`` allowed beside an ``.ssd``), else None with the problem noted."""
+        rel = _relative(src, parent_ok=not self.in_archive)
+        if rel is not None:
+            return rel
+        if self.in_archive and _relative(src, parent_ok=True) is not None:
+            why = "inside an .ssp archive a source must stay inside the archive (no '..')"
+        else:
+            why = "expected a relative path (inside the .ssp, or relative to the .ssd's folder)"
+        self.problems.append(self.at(el, f"{what}: source '{src}': {why}"))
+        return None
 
     def connector(self, el: Any) -> SspConnector:
         kind = el.get("kind", "")
@@ -317,8 +319,6 @@ class _Reader:
                         child, f"connector '{el.get('name')}': type {n[4:]} is not supported ({', '.join(TYPES)} are)"
                     )
                 )
-            elif n == "ssc:Annotations" or n.endswith("Geometry") or n == "ssd:Annotations":
-                continue
         if kind not in KIND_CAUSALITY:
             self.problems.append(
                 self.at(
@@ -329,44 +329,65 @@ class _Reader:
             )
         return SspConnector(el.get("name", ""), kind, typ, unit, el.sourceline)
 
-    def parameter_set(self, pset: Any, where: str) -> dict[str, tuple[Any, str | None, str]]:
-        out: dict[str, tuple[Any, str | None, str]] = {}
-        self.units_of(pset)
-        params = pset.find(_q("ssv", "Parameters"))
-        for p in params if params is not None else []:
-            if _local(p) != "ssv:Parameter":
-                continue
-            name = p.get("name", "")
-            here = f"{where}:{p.sourceline}: parameter '{name}'"
-            value_el = next((c for c in p if _local(c).startswith("ssv:") and _local(c) != "ssv:Annotations"), None)
-            kind = _local(value_el)[4:] if value_el is not None else ""
-            # a missing value attribute reads as '' (not a number, an integer or a boolean)
-            text: str = value_el.get("value", "") if value_el is not None else ""
-            unit = value_el.get("unit") if value_el is not None else None
-            if kind in ("Real", "Float64"):
-                try:
-                    out[name] = (float(text), unit, here)
-                except (TypeError, ValueError):
-                    self.problems.append(f"{here}: value '{text}' is not a number")
-            elif kind in ("Integer", "Int32", "Int64"):
-                try:
-                    out[name] = (int(text), None, here)
-                except (TypeError, ValueError):
-                    self.problems.append(f"{here}: value '{text}' is not an integer")
-            elif kind == "Boolean":
-                if text not in ("true", "false", "1", "0"):
-                    self.problems.append(f"{here}: value '{text}' is not a boolean")
-                else:
-                    out[name] = (text in ("true", "1"), None, here)
-            else:
-                self.problems.append(
-                    f"{here}: type {kind or '(none)'} is not supported "
-                    "(Real, Float64, Integer, Int32, Int64 and Boolean are)"
-                )
+    def connectors(self, parent: Any, owner: str) -> dict[str, SspConnector]:
+        out: dict[str, SspConnector] = {}
+        conns = parent.find(_q("ssd", "Connectors"))
+        for c in conns if conns is not None else []:
+            if _local(c) == "ssd:Connector":
+                con = self.connector(c)
+                if con.name in out:
+                    self.problems.append(self.at(c, f"{owner}: connector '{con.name}' declared twice"))
+                out[con.name] = con
         return out
 
-    def bindings(self, parent: Any, owner: str) -> dict[str, tuple[Any, str | None, str]]:
-        out: dict[str, tuple[Any, str | None, str]] = {}
+    def xml_file(self, el: Any, src: str, owner: str, schema: str, root_tag: str) -> tuple[Any, str] | None:
+        """The root of the file ``src`` (an ``.ssv`` or ``.ssm``) and its label, validated; None (problem noted)."""
+        rel = self.source(el, src, owner)
+        if rel is None:
+            return None
+        data = self.read(rel)
+        where = f"{self.label} -> {src}"
+        if data is None:
+            self.problems.append(self.at(el, f"{owner}: file '{src}' not found"))
+            return None
+        root = parse_xml(data, where)
+        self.problems.extend(validate_xml(root, schema, where))
+        if _local(root) != root_tag:
+            self.problems.append(f"{where}: root element <{_local(root)}>, expected <{root_tag}>")
+            return None
+        return root, where
+
+    def mapping(self, pb: Any, owner: str) -> dict[str, Any] | None:
+        """The ``ssd:ParameterMapping`` of a binding by source name ({} for none); None when it is refused."""
+        pm = pb.find(_q("ssd", "ParameterMapping"))
+        if pm is None:
+            return {}
+        if pm.get("type", _PMAP_TYPE) != _PMAP_TYPE:
+            self.unsupported(pm, f"{owner}: parameter mapping of type '{pm.get('type')}' (only {_PMAP_TYPE})")
+            return None
+        if pm.get("sourceBase", "SSD") != "SSD":
+            self.unsupported(pm, f"{owner}: sourceBase='component' (mapping files inside an FMU)")
+            return None
+        src, inline = pm.get("source"), pm.find(_q("ssm", "ParameterMapping"))
+        if (src is None) == (inline is None):
+            self.problems.append(
+                self.at(
+                    pm, f"{owner}: a ParameterMapping needs either a source (.ssm) or an inline <ssm:ParameterMapping>"
+                )
+            )
+            return None
+        if src is not None:
+            got = self.xml_file(pm, src, owner, "ssm", "ssm:ParameterMapping")
+            if got is None:
+                return None
+            root, where = got
+        else:
+            root, where = inline, self.label
+            self.problems.extend(validate_xml(inline, "ssm", where))
+        return read_mapping(root, where, self.problems)
+
+    def bindings(self, parent: Any, owner: str) -> dict[str, Value]:
+        out: dict[str, Value] = {}
         pbs = parent.find(_q("ssd", "ParameterBindings"))
         for pb in pbs if pbs is not None else []:
             if _local(pb) != "ssd:ParameterBinding":
@@ -377,8 +398,8 @@ class _Reader:
             if pb.get("sourceBase", "SSD") != "SSD":
                 self.unsupported(pb, "sourceBase='component' (parameter files inside an FMU)")
                 continue
-            if pb.find(_q("ssd", "ParameterMapping")) is not None:
-                self.unsupported(pb, f"{owner}: ParameterMapping (bind the FMU's own names instead)")
+            mapping = self.mapping(pb, owner)
+            if mapping is None:
                 continue
             prefix = pb.get("prefix", "")
             src = pb.get("source")
@@ -389,17 +410,10 @@ class _Reader:
                 )
                 continue
             if src is not None:
-                data = self.read(src)
-                where = f"{self.label} -> {src}"
-                if data is None:
-                    self.problems.append(self.at(pb, f"{owner}: parameter file '{src}' not found"))
+                got = self.xml_file(pb, src, owner, "ssv", "ssv:ParameterSet")
+                if got is None:
                     continue
-                root = parse_xml(data, where)
-                self.problems.extend(validate_xml(root, "ssv", where))
-                if _local(root) != "ssv:ParameterSet":
-                    self.problems.append(f"{where}: root element <{_local(root)}>, expected <ssv:ParameterSet>")
-                    continue
-                pset, pwhere = root, where
+                pset, pwhere = got
             elif inline is not None:
                 pset = inline.find(_q("ssv", "ParameterSet"))
                 if pset is None:
@@ -411,10 +425,17 @@ class _Reader:
                     self.at(pb, f"{owner}: a ParameterBinding with neither source nor ParameterValues")
                 )
                 continue
-            for name, v in self.parameter_set(pset, pwhere).items():
-                if prefix and not name.startswith(prefix):
-                    continue
-                out[name[len(prefix) :]] = v  # later bindings override earlier ones
+            self.units_of(pset)
+            values = read_parameter_set(pset, pwhere, self.problems)
+            mapped = set(mapping)
+            values = apply_mapping(values, mapping, self.problems)
+            resolve_enumerations(values, {**self.enums, **read_enumerations(pset)}, self.problems)
+            targets = {mapping[s].target for s in mapped}
+            for name, v in values.items():
+                if name in targets:  # a mapping entry names the target itself: no prefix
+                    out[name] = v
+                elif not prefix or name.startswith(prefix):
+                    out[name[len(prefix) :]] = v  # later bindings override earlier ones
         return out
 
     def component(self, el: Any) -> SspComponent | None:
@@ -424,28 +445,13 @@ class _Reader:
             self.unsupported(el, f"component '{name}' of type '{typ}' (only FMUs, {_FMU_TYPE})")
             return None
         impl = el.get("implementation", "any")
-        if impl == "ModelExchange":
-            self.unsupported(el, f"component '{name}': implementation='ModelExchange'")
         src = el.get("source", "")
-        fmu = self.resolve(src)
-        if _relative(src) is None:
-            self.problems.append(
-                self.at(
-                    el,
-                    f"component '{name}': source '{src}': expected a relative path "
-                    "(inside the .ssp, or beside the .ssd)",
-                )
-            )
-        elif fmu is None:
+        rel = self.source(el, src, f"component '{name}'")
+        fmu = self.resolve(rel) if rel is not None else None
+        if rel is not None and fmu is None:
             self.problems.append(self.at(el, f"component '{name}': FMU '{src}' not found"))
-        comp = SspComponent(name, fmu or Path(src), line=el.sourceline)
-        conns = el.find(_q("ssd", "Connectors"))
-        for c in conns if conns is not None else []:
-            if _local(c) == "ssd:Connector":
-                con = self.connector(c)
-                if con.name in comp.connectors:
-                    self.problems.append(self.at(c, f"component '{name}': connector '{con.name}' declared twice"))
-                comp.connectors[con.name] = con
+        comp = SspComponent(name, fmu or Path(src), line=el.sourceline, implementation=impl)
+        comp.connectors = self.connectors(el, f"component '{name}'")
         comp.parameters = self.bindings(el, f"component '{name}'")
         comp.step = self.osp_step(el)
         return comp
@@ -483,19 +489,254 @@ class _Reader:
                 self.unsupported(child, f"connection {c}: {n[4:]}")
         return c
 
+    def system(self, el: Any, path: tuple[str, ...]) -> _Sys:
+        """One ``ssd:System`` and, recursively, the systems it holds."""
+        s = _Sys(el.get("name", ""), path, el.sourceline)
+        s.connectors = self.connectors(el, s.label())
+        elements = el.find(_q("ssd", "Elements"))
+        for e in elements if elements is not None else []:
+            n = _local(e)
+            if n not in ("ssd:Component", "ssd:System"):
+                if n == "ssd:SignalDictionaryReference":
+                    self.unsupported(e, f"signal dictionary reference '{e.get('name')}'")
+                continue
+            name = e.get("name", "")
+            if not name or "." in name or SUBSYSTEM_SEPARATOR in name:
+                what = "component" if n == "ssd:Component" else "system"
+                self.problems.append(
+                    self.at(
+                        e,
+                        f"{what} name '{name}': expected a non-empty name without '.' or '{SUBSYSTEM_SEPARATOR}' "
+                        "(it becomes the block name in 'block.port')",
+                    )
+                )
+            if name in s.components or name in s.systems:
+                self.problems.append(self.at(e, f"element '{name}' declared twice in {s.label()}"))
+            if n == "ssd:Component":
+                comp = self.component(e)
+                if comp is not None:
+                    s.components[name] = comp
+            else:
+                s.systems[name] = self.system(e, (*path, name))
+        if el.find(_q("ssd", "SignalDictionaries")) is not None:
+            self.unsupported(el.find(_q("ssd", "SignalDictionaries")), "signal dictionaries")
+        s.bindings = self.bindings(el, s.label())
+        cons = el.find(_q("ssd", "Connections"))
+        for c in cons if cons is not None else []:
+            if _local(c) == "ssd:Connection":
+                s.connections.append(self.connection(c))
+        return s
 
-def _safe_member(name: str) -> bool:
+
+def _flat(path: tuple[str, ...]) -> str:
+    return SUBSYSTEM_SEPARATOR.join(path)
+
+
+def _compose(a: tuple[float, float] | None, f: float | None, o: float | None) -> tuple[float, float] | None:
+    """The transformation ``a`` followed by one hop's ``factor``/``offset`` (None: the identity)."""
+    if f is None:
+        return a
+    fa, oa = a if a is not None else (1.0, 0.0)
+    return f * fa, f * oa + (o or 0.0)
+
+
+class _Flattener:
+    """The connection graph of a system hierarchy, walked into component-to-component connections."""
+
+    def __init__(self, rd: _Reader, top: _Sys) -> None:
+        self.rd = rd
+        self.top = top
+        self.components: dict[str, SspComponent] = {}
+        self.kinds: dict[_Node, SspConnector] = {}
+        self.edges: dict[_Node, list[tuple[_Node, SspConnection]]] = {}
+        self.assign: list[tuple[int, int, str, str, Value]] = []  # (depth, order, component, variable, value)
+        self.bound: list[tuple[int, int, _Node, Value]] = []  # values bound on system connectors
+        self.order = 0
+
+    def where(self, line: int) -> str:
+        return f"{self.rd.label}:{line}"
+
+    def walk(self, s: _Sys) -> None:
+        for name, comp in s.components.items():
+            full = _flat((*s.path, name))
+            if full in self.components:
+                self.rd.problems.append(
+                    f"{self.where(comp.line)}: component '{'.'.join((*s.path, name))}' becomes block '{full}', "
+                    "which another component already is"
+                )
+            comp.name = full
+            self.components[full] = comp
+            for cname, con in comp.connectors.items():
+                self.kinds[((*s.path, name), cname, False)] = con
+            for var, v in comp.parameters.items():
+                self.assign.append((len(s.path) + 1, self.next(), full, var, v))
+        for cname, con in s.connectors.items():
+            self.kinds[(s.path, cname, True)] = con
+        for sub in s.systems.values():
+            self.walk(sub)
+        for name, v in s.bindings.items():
+            self.bind(s, s, name, v)
+        for c in s.connections:
+            a = self.node(s, c, c.start_element, c.start_connector, "start")
+            b = self.node(s, c, c.end_element, c.end_connector, "end")
+            if a is not None and b is not None:
+                self.edges.setdefault(a, []).append((b, c))
+
+    def next(self) -> int:
+        self.order += 1
+        return self.order
+
+    def bind(self, owner: _Sys, s: _Sys, name: str, v: Value) -> None:
+        """A value of ``owner``'s binding named ``name`` (hierarchical below ``s``) on what it names."""
+        if name in s.connectors:
+            self.bound.append((len(owner.path), self.next(), (s.path, name, True), v))
+            return
+        head, dot, rest = name.partition(".")
+        if dot and head in s.components:
+            self.assign.append((len(owner.path), self.next(), _flat((*s.path, head)), rest, v))
+        elif dot and head in s.systems:
+            self.bind(owner, s.systems[head], rest, v)
+        else:
+            self.rd.problems.append(
+                f"{v[2]}: a parameter of {owner.label()} must name one of its connectors "
+                f"({', '.join(owner.connectors) or 'none'}) or 'element.variable' of its elements "
+                f"({', '.join([*owner.components, *owner.systems]) or 'none'})"
+            )
+
+    def node(self, s: _Sys, c: SspConnection, elem: str | None, con: str, end: str) -> _Node | None:
+        here = f"{self.where(c.line)}: connection {c}"
+        if elem is None:
+            if con not in s.connectors:
+                self.rd.problems.append(
+                    f"{here}: {s.label()} has no connector '{con}' "
+                    f"(system connectors: {', '.join(s.connectors) or 'none'})"
+                )
+                return None
+            return (s.path, con, True)
+        if elem in s.components:
+            if con not in s.components[elem].connectors:
+                self.rd.problems.append(
+                    f"{here}: component '{elem}' declares no connector '{con}' "
+                    "(every connected connector must be declared under its <ssd:Connectors>)"
+                )
+                return None
+            return ((*s.path, elem), con, False)
+        if elem in s.systems:
+            sub = s.systems[elem]
+            if con not in sub.connectors:
+                self.rd.problems.append(
+                    f"{here}: {sub.label()} has no connector '{con}' "
+                    f"(its connectors: {', '.join(sub.connectors) or 'none'})"
+                )
+                return None
+            return ((*s.path, elem), con, True)
+        systems = f" (systems: {', '.join(s.systems)})" if s.systems else ""
+        self.rd.problems.append(
+            f"{here}: {end}Element '{elem}' is no component of {s.label()} "
+            f"(components: {', '.join(s.components) or 'none'}){systems}"
+        )
+        return None
+
+    def reach(self, start: _Node) -> list[tuple[_Node, tuple[float, float] | None, bool, int]]:
+        """The component connectors (and top-system connectors) ``start`` drives through the systems'
+        connectors, each with the composed transformation, whether a hop suppressed unit conversion,
+        and the line of the last hop."""
+        out = []
+        con0 = self.kinds.get(start)
+        stack: list[tuple[_Node, tuple[float, float] | None, bool, str | None, bool, frozenset[_Node]]] = [
+            (start, None, False, con0.unit if con0 else None, False, frozenset([start]))
+        ]
+        while stack:
+            node, tr, sup, unit, transformed, seen = stack.pop()
+            for nxt, c in self.edges.get(node, []):
+                if nxt in seen:
+                    self.rd.problems.append(f"{self.where(c.line)}: connection {c}: closes a loop of system connectors")
+                    continue
+                nunit = self.kinds[nxt].unit
+                if transformed and unit and nunit and nunit != unit:
+                    self.rd.problems.append(
+                        f"{self.where(c.line)}: connection {c}: a LinearTransformation before a change of unit "
+                        f"('{unit}' to '{nunit}') along system connectors is not supported "
+                        "(give the system connectors the unit of the connection's end)"
+                    )
+                ntr = _compose(tr, c.factor, c.offset)
+                nsup = sup or c.suppress_unit_conversion
+                if nxt[2] and nxt[0]:  # a nested system's connector: go on through it
+                    stack.append((nxt, ntr, nsup, nunit or unit, transformed or c.factor is not None, seen | {nxt}))
+                else:
+                    out.append((nxt, ntr, nsup, c.line))
+        return out
+
+    def connections(self) -> list[SspConnection]:
+        """Every path from a component's (or the top system's) connector to a component's or the top
+        system's connector, as one connection; values bound on system connectors become parameters."""
+        out: list[SspConnection] = []
+        bound_nodes = {node for _, _, node, _ in self.bound}
+        for start in list(self.edges):
+            owner, con, is_sys = start
+            if is_sys and owner:
+                continue  # a nested system's connector: reached through the paths that drive it
+            if is_sys and (start in bound_nodes or self.kinds[start].kind == "parameter"):
+                continue  # the top system's bound or parameter connector: its value is applied below
+            for (eo, econ, esys), tr, sup, line in self.reach(start):
+                if esys and is_sys:
+                    continue  # top connector to top connector: nothing to run
+                c = SspConnection(
+                    None if is_sys else _flat(owner),
+                    con,
+                    None if esys else _flat(eo),
+                    econ,
+                    tr[0] if tr else None,
+                    tr[1] if tr else None,
+                    sup,
+                    line,
+                )
+                out.append(c)
+        for depth, order, node, (value, unit, here) in self.bound:
+            for (eo, econ, esys), tr, _sup, _line in self.reach(node):
+                if esys:
+                    continue
+                x = value
+                if tr is not None:
+                    if isinstance(value, bool) or not isinstance(value, (int, float)):
+                        self.rd.problems.append(f"{here}: a LinearTransformation on the way applies to Real values")
+                        continue
+                    x = tr[0] * float(value) + tr[1]
+                target = f"{_flat(eo)}.{econ}"
+                self.assign.append(
+                    (
+                        depth,
+                        order,
+                        _flat(eo),
+                        econ,
+                        (x, unit, f"{here} (through {'.'.join(node[0]) or '(system)'}.{node[1]})"),
+                    )
+                )
+                if not node[0]:
+                    self.rd.notes.append(f"(system).{node[1]} = {value!r}: bound, applied to {target}")
+        return out
+
+    def parameters(self) -> None:
+        """Each component's parameters from every level: a higher level wins, then a later binding (SSP 1.0)."""
+        for comp in self.components.values():
+            comp.parameters = {}
+        for _depth, _order, comp_name, var, v in sorted(self.assign, key=lambda a: (-a[0], a[1])):
+            self.components[comp_name].parameters[var] = v
+
+
+def _safe_member(name: str, parent_ok: bool = False) -> bool:
     p = PurePosixPath(name.replace("\\", "/"))
-    return not (p.is_absolute() or ".." in p.parts or (len(name) > 1 and name[1] == ":"))
+    return not (p.is_absolute() or (".." in p.parts and not parent_ok) or (len(name) > 1 and name[1] == ":"))
 
 
-def _relative(source: str) -> str | None:
-    """An SSD ``source`` URI as a relative POSIX path; None for absolute or foreign URIs."""
+def _relative(source: str, parent_ok: bool = False) -> str | None:
+    """An SSD ``source`` URI as a relative POSIX path (``../`` in it only if ``parent_ok``); None for
+    absolute or foreign URIs."""
     u = urlparse(source)
     if u.scheme not in ("", "file") or u.netloc:
         return None
     path = unquote(u.path)
-    return path if _safe_member(path) else None
+    return path if path and _safe_member(path, parent_ok) else None
 
 
 def load_ssp(path: str | Path) -> SspSystem:
@@ -506,15 +747,24 @@ def load_ssp(path: str | Path) -> SspSystem:
     path : str or Path
         The ``.ssp`` archive, or an ``.ssd`` whose files are named relative to its folder.
 
-    The SSD (and each SSV it names) is validated against the SSP 1.0 XSD shipped with fmpy, then
-    checked here; every problem is listed at once. An ``.ssp`` is extracted into a temporary
-    folder that lives as long as the returned object.
+    The SSD (and each SSV and SSM it names) is validated against the SSP 1.0 XSD shipped with fmpy,
+    then checked here; every problem is listed at once. Nested systems are flattened: a component
+    ``c`` of system ``s`` is the component ``s__c`` (:data:`SUBSYSTEM_SEPARATOR`), and each path of
+    connections through the systems' connectors is one connection, its transformations composed.
+    An ``.ssp`` is extracted into a temporary folder that lives as long as the returned object.
 
     Raises
     ------
     ScenarioError
         The file is missing or malformed, or uses an SSP feature that is not supported; each
         problem names the file, the line, the element and what was expected.
+
+    Examples
+    --------
+    >>> load_ssp("nowhere.ssd")
+    Traceback (most recent call last):
+    ...
+    cosim.errors.ScenarioError: nowhere.ssd: no such file
     """
     path = Path(path)
     if not path.is_file():
@@ -535,8 +785,13 @@ def load_ssp(path: str | Path) -> SspSystem:
                     f"{path}: no SystemStructure.ssd at the archive's root "
                     f"(it has: {', '.join(sorted(names)) or 'nothing'})"
                 )
+            check_archive_size(zf.infolist(), str(path), errors.ScenarioError)  # before a byte is written
             tmp = tempfile.mkdtemp(prefix="cosim-ssp-")
-            zf.extractall(tmp)
+            try:
+                extract_archive(zf, tmp, str(path), errors.ScenarioError)  # and held to it while writing
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise
         base = Path(tmp)
         label = f"{path}!SystemStructure.ssd"
         ssd_path = base / "SystemStructure.ssd"
@@ -547,18 +802,16 @@ def load_ssp(path: str | Path) -> SspSystem:
     else:
         raise errors.ScenarioError(f"{path}: expected an .ssp archive or an .ssd file")
 
-    def read(rel: str) -> bytes | None:
-        r = _relative(rel)
-        f = base / r if r is not None else None
-        return f.read_bytes() if f is not None and f.is_file() else None
+    def file(rel: str) -> Path | None:
+        f = Path(os.path.normpath(base / rel))
+        return f if f.is_file() else None
 
-    def resolve(rel: str) -> Path | None:
-        r = _relative(rel)
-        f = base / r if r is not None else None
-        return f if f is not None and f.is_file() else None
+    def read(rel: str) -> bytes | None:
+        f = file(rel)
+        return f.read_bytes() if f is not None else None
 
     try:
-        ssp = _read(path, label, ssd_path, read, resolve)
+        ssp = _read(path, label, ssd_path, read, file, tmp is not None)
     except BaseException:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -569,8 +822,8 @@ def load_ssp(path: str | Path) -> SspSystem:
     return ssp
 
 
-def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> SspSystem:
-    rd = _Reader(label, read, resolve)
+def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any, in_archive: bool) -> SspSystem:
+    rd = _Reader(label, read, resolve, in_archive)
     root = parse_xml(ssd_path.read_bytes(), label)
     problems = validate_xml(root, "ssd", label)
     if _local(root) != "ssd:SystemStructureDescription":
@@ -579,55 +832,15 @@ def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> Ss
     if version.split(".")[0] not in ("1", "2"):
         problems.append(f"{label}:{root.sourceline}: version '{version}': expected SSP 1.x or 2.x")
     rd.units_of(root)
+    rd.enums = read_enumerations(root)
     system = root.find(_q("ssd", "System"))
     if system is None:
         raise errors.ScenarioError(f"{label}: no <ssd:System>", problems)
-    comps: dict[str, SspComponent] = {}
-    elements = system.find(_q("ssd", "Elements"))
-    for el in elements if elements is not None else []:
-        n = _local(el)
-        if n == "ssd:Component":
-            comp = rd.component(el)
-            if comp is None:
-                continue
-            if comp.name in comps:
-                rd.problems.append(rd.at(el, f"component '{comp.name}' declared twice"))
-            if not comp.name or "." in comp.name:
-                rd.problems.append(
-                    rd.at(
-                        el,
-                        f"component name '{comp.name}': expected a non-empty name without '.' "
-                        "(it becomes the block name in 'block.port')",
-                    )
-                )
-            comps[comp.name] = comp
-        elif n == "ssd:System":
-            rd.unsupported(el, f"nested system '{el.get('name')}'")
-        elif n == "ssd:SignalDictionaryReference":
-            rd.unsupported(el, f"signal dictionary reference '{el.get('name')}'")
-    if system.find(_q("ssd", "SignalDictionaries")) is not None:
-        rd.unsupported(system.find(_q("ssd", "SignalDictionaries")), "signal dictionaries")
-    sys_connectors: dict[str, SspConnector] = {}
-    conns_el = system.find(_q("ssd", "Connectors"))
-    for c in conns_el if conns_el is not None else []:
-        if _local(c) == "ssd:Connector":
-            con = rd.connector(c)
-            sys_connectors[con.name] = con
-    # system-level bindings: names "component.variable" (SSP's dotted names into the elements)
-    for name, value in rd.bindings(system, f"system '{system.get('name')}'").items():
-        elem, dot, var = name.partition(".")
-        if dot and elem in comps:
-            comps[elem].parameters[var] = value
-        else:
-            rd.problems.append(
-                f"{value[2]}: a system-level parameter must be named 'component.variable' "
-                f"of a component ({', '.join(comps) or 'none'})"
-            )
-    connections = []
-    cons = system.find(_q("ssd", "Connections"))
-    for c in cons if cons is not None else []:
-        if _local(c) == "ssd:Connection":
-            connections.append(rd.connection(c))
+    top = rd.system(system, ())
+    flat = _Flattener(rd, top)
+    flat.walk(top)
+    connections = flat.connections()
+    flat.parameters()
     start, stop, base_step = 0.0, None, None
     de = root.find(_q("ssd", "DefaultExperiment"))
     if de is not None:
@@ -643,7 +856,18 @@ def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> Ss
             if alg is not None:
                 base_step = rd.float_attr(alg, "baseStepSize")
     ssp = SspSystem(
-        path, label, root.get("name", ""), version, comps, connections, sys_connectors, rd.units, start, stop, base_step
+        path,
+        label,
+        root.get("name", ""),
+        version,
+        flat.components,
+        connections,
+        top.connectors,
+        rd.units,
+        start,
+        stop,
+        base_step,
+        notes=rd.notes,
     )
     problems.extend(rd.problems)
     problems.extend(_check_connections(ssp))
@@ -653,31 +877,18 @@ def _read(path: Path, label: str, ssd_path: Path, read: Any, resolve: Any) -> Ss
 
 
 def _check_connections(ssp: SspSystem) -> list[str]:
+    """The kinds of the flattened connections' component ends (their existence was checked per system)."""
     problems = []
     for c in ssp.connections:
         here = f"{ssp.where(c.line)}: connection {c}"
-        for elem, con, end in ((c.start_element, c.start_connector, "start"), (c.end_element, c.end_connector, "end")):
-            if elem is None:
-                if con not in ssp.connectors:
-                    problems.append(
-                        f"{here}: the system has no connector '{con}' "
-                        f"(system connectors: {', '.join(ssp.connectors) or 'none'})"
-                    )
+        for elem, con in ((c.start_element, c.start_connector), (c.end_element, c.end_connector)):
+            comp = ssp.components.get(elem) if elem is not None else None
+            if comp is None or con not in comp.connectors:
                 continue
-            comp = ssp.components.get(elem)
-            if comp is None:
-                problems.append(
-                    f"{here}: {end}Element '{elem}' is no component of the system "
-                    f"(components: {', '.join(ssp.components) or 'none'})"
-                )
-            elif con not in comp.connectors:
-                problems.append(
-                    f"{here}: component '{elem}' declares no connector '{con}' "
-                    "(every connected connector must be declared under its <ssd:Connectors>)"
-                )
-            elif comp.connectors[con].kind not in ("input", "output"):
+            if comp.connectors[con].kind not in ("input", "output"):
                 problems.append(
                     f"{here}: connector '{elem}.{con}' is a {comp.connectors[con].kind}; "
-                    "only inputs and outputs can be connected (bind parameters with ParameterBindings)"
+                    "only inputs and outputs can be connected (bind parameters with ParameterBindings, "
+                    "or connect a system's parameter connector to them)"
                 )
     return problems
