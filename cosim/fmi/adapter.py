@@ -36,6 +36,10 @@ Contract (every method raises :class:`~cosim.errors.FmuError` during set-up and
   FMU state (``fmi2GetFMUstate`` ..., FMI 3.0 ``fmi3GetFMUState`` ...) for the coupling scheme
   ``iterate`` (:mod:`cosim.coupling`), which rolls a macro step back; an adapter names its three C
   functions in :attr:`FmuAdapter.state_calls` (None: it cannot).
+- :meth:`FmuAdapter.reset`: terminate (when initialized) and reset the instance to its state just
+  after instantiation (``fmi2Reset``, ``fmi3Reset``), so a new run can reuse it
+  (:mod:`cosim.fmi.reuse`); an adapter names the C function in :attr:`FmuAdapter.reset_call`
+  (None: it cannot, and each run gets a fresh instance).
 """
 
 from __future__ import annotations
@@ -129,6 +133,8 @@ class FmuAdapter:
     types: dict[str, VarType] = TYPES
     #: The C functions that get, set and free an FMU state, or None when the adapter cannot.
     state_calls: tuple[str, str, str] | None = None
+    #: The C function that resets an instance to as instantiated (``fmi2Reset``), or None when the adapter cannot.
+    reset_call: str | None = None
 
     def __init__(self, info: FmuInfo, name: str, unzip_dir: str) -> None:
         self.info = info
@@ -253,6 +259,25 @@ class FmuAdapter:
             getattr(self.fmu.dll, self.state_calls[2])(self.comp, byref(state))
         except Exception:  # noqa: BLE001, S110 - teardown: the instance is freed next anyway
             pass
+
+    # -- reuse between runs (cosim.fmi.reuse) ----------------------------------------------------
+    def reset(self) -> None:
+        """Terminate (when initialized) and reset the instance (:attr:`reset_call`): afterwards it
+        is as just instantiated, ready for :meth:`initialize`.
+
+        Raises
+        ------
+        FmuError
+            The adapter cannot reset, or the FMU refused ``terminate`` or the reset.
+        """
+        if self.reset_call is None or self.fmu is None:
+            raise errors.FmuError(f"{self.info.path}: block '{self.name}': this instance cannot be reset")
+        if self.initialized:
+            self.fmu.terminate()
+            self.initialized = False
+        fn = getattr(self.fmu.dll, self.reset_call)
+        fn.restype = c_int
+        self.check(fn(self.comp), self.reset_call, None)
 
     def check(self, status: int, what: str, t: float | None) -> None:
         """Raise when ``status`` is above Warning: FmuError before the run (``t`` None), else StepError."""

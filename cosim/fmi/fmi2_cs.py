@@ -75,6 +75,7 @@ class Fmi2CsAdapter(FmuAdapter):
     """
 
     state_calls = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate")
+    reset_call = "fmi2Reset"
 
     def instantiate(self) -> None:
         from fmpy.fmi2 import FMU2Slave

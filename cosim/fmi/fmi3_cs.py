@@ -48,6 +48,7 @@ class Fmi3CsAdapter(FmuAdapter):
 
     types = _FMI3_TYPES
     state_calls = ("fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState")
+    reset_call = "fmi3Reset"
 
     def instantiate(self) -> None:
         from fmpy.fmi3 import FMU3Slave

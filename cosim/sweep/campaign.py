@@ -200,6 +200,8 @@ def run_sweep(
     plots: bool = True,
     build_dir: Path | None = None,
     allow_code: bool = False,
+    reuse: bool | str = True,
+    case_timeout: float | None = None,
 ) -> pd.DataFrame:
     """Run every case of ``sweep`` and write the results into ``out_dir``; return the table.
 
@@ -220,6 +222,17 @@ def run_sweep(
     allow_code : bool
         Let the cases import Python code their scenario names (``controller.name:
         module:factory``), as ``slungload sweep --allow-code``; off by default.
+    reuse : bool or "all"
+        Keep each worker's FMU instances for the whole campaign and reset them between cases
+        (``fmi2Reset`` / ``fmi3Reset``; a fresh instance for an FMU that cannot reset and after a
+        case that did not end ``ok``; only our own FMUs' resets are trusted, ``"all"`` trusts every
+        FMU's: a vendor's faulty reset would change the numbers silently), and write no file for a
+        case whose log is not kept (a case that fails while ``keep_logs: failed`` runs again with
+        its files). The results are the same
+        bit for bit; ``False`` runs each case as ``slungload run`` does (fresh instances, files).
+    case_timeout : float, optional
+        Seconds one case may run on a local worker (default: the sweep's ``case_timeout_s``, else
+        none); a case past it is recorded as ``timeout`` and its worker replaced.
 
     Raises
     ------
@@ -250,6 +263,7 @@ def run_sweep(
     cases = sw.cases() if sw.bisect is None else []
     state: dict[str, Any] = {"pool": None, "records": {}, "bisections": []}
     n_workers = int(workers) if workers else default_workers()
+    timeout = case_timeout if case_timeout is not None else sw.case_timeout_s
     if build_dir is None and scheduler is None and os.environ.get("SLUNGLOAD_BUILD_DIR"):
         # workers on this machine use this process's build folder (not the forkserver's at its
         # start); remote workers use their own $SLUNGLOAD_BUILD_DIR
@@ -259,7 +273,7 @@ def run_sweep(
         if state["pool"] is None:
             bd = str(build_dir) if build_dir else None
             n = n_workers if sw.bisect is not None else min(n_workers, n_tasks)
-            state["pool"] = DaskPool(scheduler, n, bd) if (scheduler or dask) else LocalPool(n, bd)
+            state["pool"] = DaskPool(scheduler, n, bd) if (scheduler or dask) else LocalPool(n, bd, timeout=timeout)
         return state["pool"]
 
     ids = {c.id for c in cases}
@@ -294,6 +308,7 @@ def run_sweep(
             "keep_logs": sw.keep_logs,
             "build_dir": str(build_dir) if build_dir else None,
             "allow_code": bool(allow_code),
+            "reuse": "all" if reuse == "all" else bool(reuse),
         }
 
     def run_cases(batch: list[Case]) -> None:
@@ -407,11 +422,11 @@ def _bisect(
         if b.get("linear"):
             from cosim import plugins
 
-            linear_limit = plugins.load_one("slungload.limits", "linear")
+            linear_limit = plugins.load_one("cosim.limits", "linear")
             if linear_limit is None:
                 linear = {
                     "unavailable": "no installed application declares a linear analysis "
-                    "(entry point 'linear' of group 'slungload.limits')"
+                    "(entry point 'linear' of group 'cosim.limits')"
                 }
             else:
                 linear = linear_limit(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import multiprocessing as mp
 import os
 import resource
@@ -11,7 +12,8 @@ import sys
 import tempfile
 import time
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
@@ -53,8 +55,42 @@ def prepare_worker(build_dir: str | None = None) -> None:
 
 
 def _flat_files(folder: Path) -> dict[str, bytes]:
-    # the run's own files; not the output folder's lock (``.slungload.lock``)
+    # the run's own files; not the output folder's lock (``.cosim.lock``)
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file() and not p.name.startswith(".")}
+
+
+def _lean_ok(task: dict[str, Any], sc: Any) -> bool:
+    """Whether the case may run without files: reuse is on, the sweep keeps not every log and no
+    expectation compares with another scenario (which the full run does)."""
+    exp = sc.data.get("expect") or []
+    return bool(task.get("reuse")) and task.get("keep_logs", "failed") != "all" and not any("compare" in e for e in exp)
+
+
+def _run_lean(task: dict[str, Any], sc: Any, progress: Any) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:
+    """Run the case as :func:`~cosim.run.runner.run_scenario` does, without its files: the KPIs from
+    the same full-rate record, the expectations; None when the run failed or ended other than ``ok``
+    while its log is to be kept (the full run then runs it again: runs are deterministic)."""
+    from cosim.observe.kpi import FullRateRecorder, compute_kpis
+    from cosim.run.outputs import new_run_id
+    from cosim.scenario.assemble import assemble
+    from cosim.scenario.expect import evaluate
+
+    asm = assemble(
+        sc, Path(task["build_dir"]) if task.get("build_dir") else None, allow_code=bool(task.get("allow_code"))
+    )
+    recorder = FullRateRecorder(asm.master)
+    try:
+        try:
+            result = asm.master.run(n_steps=asm.n_steps, progress=progress)
+        except Exception:  # noqa: BLE001 - the full run records the failure, with its partial KPIs
+            return None
+        kpis = {"run_id": new_run_id(), **compute_kpis(recorder.finish(result))}
+    finally:
+        recorder.close()
+    if kpis.get("status", "ok") != "ok" and task.get("keep_logs", "failed") == "failed":
+        return None
+    outcomes = evaluate(sc.data.get("expect", []) or [], result, kpis, folder=sc.folder)
+    return kpis, [{"passed": bool(o.passed), "text": o.text} for o in outcomes]
 
 
 def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
@@ -65,9 +101,14 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
     (each of the scenario's expectations: passed, text), ``wall_s``,
     and ``files`` (name -> bytes of run.mcap, kpis.json, timing.json) when the sweep keeps
     this run's logs. ``state`` (a shared array) receives the run's progress for crash reports.
+
+    With ``task["reuse"]`` the process keeps its FMU instances between cases and resets them
+    (:class:`~cosim.fmi.reuse.InstancePool`; freed after a case that did not end ``ok``), and a
+    case whose log is not kept runs without writing any file (its record is the same: the KPIs
+    come from the same full-rate record as ``kpis.json``'s).
     """
     prepare_worker(task.get("build_dir"))
-    from cosim.run.runner import run_scenario
+    from cosim.fmi.reuse import InstancePool, reusing
     from cosim.scenario.load import Scenario
 
     sc = Scenario(data=task["scenario"], path=Path(task["path"]) if task.get("path") else None)
@@ -78,38 +119,31 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
             state[0], state[1] = k, n
 
         state[0], state[1] = 0.0, 0.0
-    tmp = Path(tempfile.mkdtemp(prefix="slungload-case-"))
+    trust = ("",) if task.get("reuse") == "all" else None  # "all": every FMU's reset is trusted
+    pool = _PREPARED.setdefault("pool", InstancePool(trust))
     t0 = time.perf_counter()
     kpis: dict[str, Any] = {}
     expect: list[dict[str, Any]] = []
-    try:
+    files: dict[str, bytes] = {}
+    keep = task.get("keep_logs", "failed")
+    with reusing(pool) if task.get("reuse") else _no_pool():
         try:
-            outcome = run_scenario(
-                sc,
-                tmp,
-                progress=progress,
-                build_dir=Path(task["build_dir"]) if task.get("build_dir") else None,
-                allow_code=bool(task.get("allow_code")),
-            )
-            kpis = outcome.kpis
-            status, error = str(kpis.get("status", "ok")), kpis.get("error")
-            expect = [{"passed": bool(o.passed), "text": o.text} for o in outcome.expectations]
+            lean = _run_lean(task, sc, progress) if _lean_ok(task, sc) else None
+            if lean is not None:
+                kpis, expect = lean
+                status, error = str(kpis.get("status", "ok")), kpis.get("error")
+            else:
+                pool.clear()  # the run again from fresh instances, as without reuse
+                kpis, expect, status, error, files = _run_full(task, sc, progress, keep)
         except errors.ScenarioError as exc:
             status, error = "invalid", str(exc)
-        except errors.CosimError as exc:
-            got = getattr(exc, "outcome", None)
-            kpis = dict(got.kpis) if got is not None else {}
-            status = str(kpis.get("status") or "error")
-            if status == "ok":
-                status = "error"
-            error = str(exc)
+        except errors.CosimError as exc:  # the lean run's set-up refused something the full run also would
+            status, error = "error", str(exc)
         except Exception as exc:  # noqa: BLE001 - a block's own bug: recorded, the campaign goes on
             status, error = "error", f"{type(exc).__name__}: {exc}"
-        wall = time.perf_counter() - t0
-        keep = task.get("keep_logs", "failed")
-        files = _flat_files(tmp) if keep == "all" or (keep == "failed" and status != "ok") else {}
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if status != "ok":
+            pool.clear()  # a failed instance is never reused
+    wall = time.perf_counter() - t0
     return {
         "id": task["id"],
         "index": task["index"],
@@ -124,6 +158,50 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
         "pid": os.getpid(),
         "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
+
+
+@contextmanager
+def _no_pool() -> Iterator[None]:
+    yield None
+
+
+def _run_full(
+    task: dict[str, Any], sc: Any, progress: Any, keep: str
+) -> tuple[dict[str, Any], list[dict[str, Any]], str, Any, dict[str, bytes]]:
+    """The case through :func:`~cosim.run.runner.run_scenario` into a temporary folder:
+    ``(kpis, expect, status, error, files kept)``."""
+    from cosim.run.runner import run_scenario
+
+    tmp = Path(tempfile.mkdtemp(prefix="slungload-case-"))
+    kpis: dict[str, Any] = {}
+    expect: list[dict[str, Any]] = []
+    try:
+        try:
+            outcome = run_scenario(
+                sc,
+                tmp,
+                progress=progress,
+                build_dir=Path(task["build_dir"]) if task.get("build_dir") else None,
+                allow_code=bool(task.get("allow_code")),
+            )
+            kpis = outcome.kpis
+            status, error = str(kpis.get("status", "ok")), kpis.get("error")
+            expect = [{"passed": bool(o.passed), "text": o.text} for o in outcome.expectations]
+        except errors.ScenarioError:
+            raise
+        except errors.CosimError as exc:
+            got = getattr(exc, "outcome", None)
+            kpis = dict(got.kpis) if got is not None else {}
+            status = str(kpis.get("status") or "error")
+            if status == "ok":
+                status = "error"
+            error = str(exc)
+        except Exception as exc:  # noqa: BLE001 - a block's own bug: recorded, the campaign goes on
+            status, error = "error", f"{type(exc).__name__}: {exc}"
+        files = _flat_files(tmp) if keep == "all" or (keep == "failed" and status != "ok") else {}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return kpis, expect, status, error, files
 
 
 def crash_record(task: dict[str, Any], detail: str, wall_s: float) -> dict[str, Any]:
@@ -153,11 +231,17 @@ def _signal_name(code: int | None) -> str:
 def _worker_main(conn: Any, state: Any, build_dir: str | None) -> None:
     state[2] = 1.0  # started: the start method's bootstrap (re-importing the main script) is over
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the campaign, not each worker
+    from cosim import plugins
+
+    # this process only, for the whole campaign: no package is installed while it runs, and each
+    # look-up scans every installed distribution (about 10 ms a run)
+    plugins.entry_points = functools.cache(plugins.entry_points)
     prepare_worker(build_dir)
     while True:
         task = conn.recv()
         if task is None:
             return
+        state[3], state[4] = float(task["seq"]), time.monotonic()
         conn.send(run_case(task, state))
 
 
@@ -177,19 +261,29 @@ def _start_failure(code: int | None, method: str) -> str:
 class _Worker:
     def __init__(self, ctx: Any, build_dir: str | None) -> None:
         self.conn, child = ctx.Pipe()
-        self.state = ctx.Array("d", 3, lock=False)  # step, steps (run_case's progress), started
+        # step, steps (run_case's progress), started, the running task's seq, when it started (monotonic)
+        self.state = ctx.Array("d", 5, lock=False)
+        self.state[3] = -1.0
         self.proc = ctx.Process(target=_worker_main, args=(child, self.state, build_dir), daemon=True)
         self.proc.start()
         child.close()
-        self.task: dict[str, Any] | None = None
-        self.started = 0.0
+        self.tasks: deque[dict[str, Any]] = deque()  # sent, not yet answered: the first one runs
+        self.started = time.perf_counter()
+
+    @property
+    def task(self) -> dict[str, Any] | None:
+        return self.tasks[0] if self.tasks else None
 
 
 class LocalPool:
-    """Worker processes on this machine, each running one case at a time.
+    """Worker processes on this machine that live for the whole campaign.
 
-    A worker that dies (a segfaulting FMU, ``os._exit``) is replaced; the case it held is
-    recorded as ``crashed`` with the signal or exit code and how far the run had got.
+    Each worker imports the engine and finds our FMUs once, and holds ``depth`` cases at a time
+    (the next one waits in its pipe while it runs one, so it never waits for this process). A
+    worker that dies (a segfaulting FMU, ``os._exit``) is replaced; the case it was running is
+    recorded as ``crashed`` with the signal or exit code and how far the run had got, and the
+    cases queued behind it go to the next worker. A case that runs longer than ``timeout`` seconds
+    is recorded as ``timeout`` and its worker killed and replaced.
 
     Parameters
     ----------
@@ -197,58 +291,103 @@ class LocalPool:
         Number of worker processes.
     build_dir : str, optional
         Where the workers build or find our FMUs (default: ``$SLUNGLOAD_BUILD_DIR`` or ``build``).
+    timeout : float, optional
+        Seconds one case may run (wall time, set-up included); None: no limit.
+    depth : int
+        Cases sent to a worker ahead of its answers (1: one at a time).
     """
 
     kind = "local processes"
 
-    def __init__(self, workers: int, build_dir: str | None = None) -> None:
+    def __init__(
+        self, workers: int, build_dir: str | None = None, timeout: float | None = None, depth: int = 2
+    ) -> None:
         method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
         self._ctx = mp.get_context(method)
         if method == "forkserver":
             self._ctx.set_forkserver_preload(["cosim.sweep.execute", "cosim.run.runner"])
         self._build_dir = build_dir
         self.workers = max(1, int(workers))
+        self.timeout = float(timeout) if timeout else None
+        self.depth = max(1, int(depth))
+        self._seq = 0
         self._pool: list[_Worker] = [_Worker(self._ctx, build_dir) for _ in range(self.workers)]
 
     def run(self, tasks: Iterable[dict[str, Any]], on_result: OnResult) -> None:
         """Run every task; ``on_result`` is called in this process as each one finishes."""
         pending = deque(tasks)
-        while pending or any(w.task is not None for w in self._pool):
+        while pending or any(w.tasks for w in self._pool):
             for w in self._pool:
-                if w.task is None and pending:
-                    w.task, w.started = pending.popleft(), time.perf_counter()
-                    w.conn.send(w.task)
-            busy = [w for w in self._pool if w.task is not None]
-            ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=1.0))
+                while len(w.tasks) < self.depth and pending:
+                    task = dict(pending.popleft(), seq=self._seq)
+                    self._seq += 1
+                    if not w.tasks:
+                        w.started = time.perf_counter()
+                    w.tasks.append(task)
+                    w.conn.send(task)
+            busy = [w for w in self._pool if w.tasks]
+            ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=self._wait_s(busy)))
             for i, w in enumerate(list(self._pool)):
-                if w.task is None:
+                if not w.tasks:
                     continue
-                if w.conn in ready or w.proc.sentinel in ready:
-                    rec = None
+                while w.tasks and w.conn in ready:  # every answer that arrived, in order
                     try:
-                        if w.conn.poll():
-                            rec = w.conn.recv()
+                        rec = w.conn.recv() if w.conn.poll() else None
                     except (EOFError, OSError):
                         rec = None
-                    task = w.task
-                    if rec is not None:
-                        w.task = None
-                        on_result(task, rec)
-                        continue
-                    w.proc.join(timeout=5.0)
-                    if not w.state[2]:
-                        raise errors.CosimError(_start_failure(w.proc.exitcode, self._ctx.get_start_method()))
-                    k, n = w.state[0], w.state[1]
-                    where = f" at step {int(k)} of {int(n)} ({100 * k / n:.0f} %)" if n else " before its first step"
-                    detail = f"the worker process died ({_signal_name(w.proc.exitcode)}){where}"
-                    self._pool[i] = _Worker(self._ctx, self._build_dir)
-                    on_result(task, crash_record(task, detail, time.perf_counter() - w.started))
+                    if rec is None:
+                        break
+                    task = w.tasks.popleft()
+                    w.started = time.perf_counter()
+                    on_result(_public(task), rec)
+                if not w.tasks:
+                    continue
+                if w.proc.sentinel in ready or not w.proc.is_alive():
+                    self._replace(i, w, pending, on_result, timed_out=False)
+                elif self.timeout is not None and self._running_s(w) > self.timeout:
+                    self._replace(i, w, pending, on_result, timed_out=True)
+
+    def _running_s(self, w: _Worker) -> float:
+        """How long the worker's current case has run (0 while it has not started one of its cases)."""
+        if w.state[3] != float(w.tasks[0]["seq"]):
+            return 0.0
+        return time.monotonic() - w.state[4]
+
+    def _wait_s(self, busy: list[_Worker]) -> float:
+        if self.timeout is None:
+            return 1.0
+        left = [self.timeout - self._running_s(w) for w in busy]
+        return max(0.01, min([1.0, *left]))
+
+    def _replace(
+        self, i: int, w: _Worker, pending: deque[dict[str, Any]], on_result: OnResult, timed_out: bool
+    ) -> None:
+        """Record the case ``w`` was running (crashed or timed out), give its queue back, start a new worker."""
+        running = w.state[3] == float(w.tasks[0]["seq"])
+        k, n = w.state[0], w.state[1]
+        where = f" at step {int(k)} of {int(n)} ({100 * k / n:.0f} %)" if n and running else " before its first step"
+        if timed_out:
+            w.proc.kill()
+        w.proc.join(timeout=5.0)
+        if not timed_out and not w.state[2]:
+            raise errors.CosimError(_start_failure(w.proc.exitcode, self._ctx.get_start_method()))
+        task = w.tasks.popleft()
+        pending.extendleft(reversed([_public(t) for t in w.tasks]))  # not started: the next worker runs them
+        w.conn.close()
+        self._pool[i] = _Worker(self._ctx, self._build_dir)
+        wall = time.perf_counter() - w.started
+        if timed_out:
+            detail = f"the run took longer than the case timeout of {self.timeout:g} s{where}; its worker was killed"
+            on_result(_public(task), dict(crash_record(task, detail, wall), status="timeout"))
+        else:
+            detail = f"the worker process died ({_signal_name(w.proc.exitcode)}){where}"
+            on_result(_public(task), crash_record(task, detail, wall))
 
     def close(self) -> None:
         """Stop every worker (a run in flight is abandoned, not recorded)."""
         for w in self._pool:
             if w.proc.is_alive():
-                if w.task is None:
+                if not w.tasks:
                     try:
                         w.conn.send(None)
                     except (BrokenPipeError, OSError):
@@ -262,6 +401,11 @@ class LocalPool:
                 w.proc.join()
             w.conn.close()
         self._pool = []
+
+
+def _public(task: dict[str, Any]) -> dict[str, Any]:
+    """The task as the sweep made it (without the pool's sequence number)."""
+    return {k: v for k, v in task.items() if k != "seq"}
 
 
 class DaskPool:

@@ -117,6 +117,11 @@ SWEEP_SCHEMA: dict[str, Any] = object_schema(
             description="the largest value of 'key' in [low, high] whose run is stable, to 'tol'",
         ),
         "keep_logs": {"enum": ["failed", "all", "none"]},
+        "case_timeout_s": {
+            "type": "number",
+            "exclusiveMinimum": 0,
+            "description": "seconds one case may run on a local worker; past it: status timeout, the worker replaced",
+        },
         "plots": object_schema(
             {
                 "map": object_schema(

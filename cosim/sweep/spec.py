@@ -16,12 +16,15 @@ import numpy as np
 import yaml
 
 from cosim import errors
+from cosim.limits import limit
 from cosim.scenario.load import Scenario, _line_map, load_scenario, read_text_file, validate_document
 from cosim.scenario.schema import scenario_schema
 
 from .schema import SWEEP_SCHEMA
 
 __all__ = [
+    "MAX_SWEEP_CASES",
+    "MAX_SWEEP_DRAWS",
     "Axis",
     "Case",
     "Sweep",
@@ -37,6 +40,12 @@ __all__ = [
 #: Top-level keys that mark a YAML file as a sweep file rather than a scenario.
 SWEEP_KEYS = ("base", "grid", "random", "bisect")
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+#: Most cases a sweep may generate (grid points x random samples), checked from the axes'
+#: declared lengths before any value is made: generating and validating a case costs about 0.6 ms
+#: (10^4 cases: 6 s, 140 MB) and running it a second or more (raise with ``SLUNGLOAD_MAX_SWEEP_CASES``).
+MAX_SWEEP_CASES = 100_000
+#: Most numbers the random axes may draw (samples x each axis's ``size``, summed): 80 MB of draws.
+MAX_SWEEP_DRAWS = 10_000_000
 
 
 def key_path(key: str) -> tuple[Any, ...]:
@@ -248,6 +257,12 @@ class Sweep:
         return str(self.data.get("keep_logs", "failed"))
 
     @property
+    def case_timeout_s(self) -> float | None:
+        """Seconds one case may run on a local worker (``case_timeout_s``), or None."""
+        v = self.data.get("case_timeout_s")
+        return None if v is None else float(v)
+
+    @property
     def bisect(self) -> dict[str, Any] | None:
         return self.data.get("bisect")
 
@@ -387,7 +402,9 @@ def parse_sweep(text: str, path: str | Path | None = None) -> Sweep:
         lines=lines,
         base=_base(str(data.get("base", "default")), folder, f"{fname}:{lines.get(('base',), 1)}"),
     )
-    problems = _build_axes(sw)
+    problems = _size_problems(sw)
+    if not problems:
+        problems = _build_axes(sw)
     if not problems:
         problems = _check_cases(sw)
     if problems:
@@ -411,6 +428,65 @@ def _dotted(path: tuple[Any, ...]) -> str:
     for p in path:
         out += f"[{p}]" if isinstance(p, int) else (("." if out else "") + str(p))
     return out
+
+
+def _axis_length(spec: Mapping[str, Any]) -> int:
+    """How many values a grid axis will give, from its spec alone (nothing is generated).
+
+    Examples
+    --------
+    >>> _axis_length({"key": "x", "range": {"start": 1, "stop": 10**12}})
+    1000000000000
+    >>> _axis_length({"key": "x", "linspace": {"start": 0, "stop": 1, "num": 3}})
+    3
+    """
+    if "values" in spec:
+        return len(spec["values"])
+    if "range" in spec:
+        s = spec["range"]
+        return max(0, (int(s["stop"]) - int(s["start"])) // int(s.get("step", 1)) + 1)
+    return int(spec["linspace" if "linspace" in spec else "logspace"]["num"])
+
+
+def _size_problems(sw: Sweep) -> list[str]:
+    """The grid's points, the random samples and draws against ``MAX_SWEEP_CASES`` and
+    ``MAX_SWEEP_DRAWS`` (from the declared lengths, before anything is generated), and axes
+    without values."""
+    problems: list[str] = []
+    d = sw.data
+    points = 1
+    longest: list[str] = []
+    for i, dim in enumerate(d.get("grid") or []):
+        specs = [(s, ("grid", i, "zip", j)) for j, s in enumerate(dim["zip"])] if "zip" in dim else [(dim, ("grid", i))]
+        n = 0
+        for spec, w in specs:
+            k = _axis_length(spec)
+            if k == 0:
+                problems.append(f"{sw.where(*w)}: key '{_dotted(w)}': the range gives no values (stop < start)")
+            n = max(n, k)
+        points *= n
+        longest.append(f"{specs[0][0]['key']}: {n}")
+    most = int(limit("MAX_SWEEP_CASES", MAX_SWEEP_CASES))
+    r = d.get("random")
+    samples = int(r["samples"]) if r is not None else 1
+    cases = points * samples
+    if cases > most:
+        at: tuple[Any, ...] = ("random", "samples") if r is not None and samples > most else ("grid",)
+        parts = [*longest, *([f"random.samples: {samples}"] if r is not None else [])]
+        problems.append(
+            f"{sw.where(*at)}: key '{_dotted(at)}': the sweep would make {cases} cases ({' x '.join(parts)}), "
+            f"more than {most}, the limit cosim.sweep.spec.MAX_SWEEP_CASES (raise it with SLUNGLOAD_MAX_SWEEP_CASES)"
+        )
+    if r is not None:
+        draws = samples * sum(int(a.get("size", 1)) for a in r["axes"])
+        most_draws = int(limit("MAX_SWEEP_DRAWS", MAX_SWEEP_DRAWS))
+        if draws > most_draws:
+            problems.append(
+                f"{sw.where('random')}: key 'random': the random axes would draw {draws} numbers (samples x size), "
+                f"more than {most_draws}, the limit cosim.sweep.spec.MAX_SWEEP_DRAWS "
+                "(raise it with SLUNGLOAD_MAX_SWEEP_DRAWS)"
+            )
+    return problems
 
 
 def _build_axes(sw: Sweep) -> list[str]:

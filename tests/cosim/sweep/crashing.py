@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -15,10 +16,10 @@ __all__ = ["factory"]
 
 def factory(name: str, step: float, gains: Mapping[str, Any], nominal: Mapping[str, Any]) -> FunctionBlock:
     """No wrench; at ``gains.at`` seconds ``crash: segfault`` reads address 0, ``crash: exit`` calls ``os._exit(3)``,
-    ``crash: raise`` raises (a run that fails, its process intact)."""
+    ``crash: raise`` raises (a run that fails, its process intact), ``crash: hang`` sleeps for an hour."""
     crash = str(gains.get("crash", "none"))
-    if crash not in ("none", "segfault", "exit", "raise"):
-        raise ValueError(f"crash: expected none, segfault, exit or raise, got {crash!r}")
+    if crash not in ("none", "segfault", "exit", "raise", "hang"):
+        raise ValueError(f"crash: expected none, segfault, exit, raise or hang, got {crash!r}")
     at = float(gains.get("at", 0.05))
 
     def law(t: float, u: Any) -> dict[str, Any]:
@@ -28,6 +29,8 @@ def factory(name: str, step: float, gains: Mapping[str, Any], nominal: Mapping[s
             os._exit(3)
         if t >= at and crash == "raise":
             raise RuntimeError(f"asked to fail at t = {t:g}")
+        if t >= at and crash == "hang":
+            time.sleep(3600.0)
         return {}
 
     return FunctionBlock(name, step, {}, {w: 1 for w in WRENCH}, law)
