@@ -9,6 +9,7 @@ __all__ = [
     "CosimError",
     "FmuError",
     "ScenarioError",
+    "WiringError",
     "ConnectionError",
     "AlgebraicLoopError",
     "NumericalError",
@@ -58,15 +59,20 @@ class ScenarioError(CosimError, builtins.ValueError):
     """A scenario file is malformed or refers to something that does not exist."""
 
 
-class ConnectionError(CosimError, builtins.ValueError):  # noqa: A001 - cosim's, not the OS one
-    """A connection refers to a missing port, mismatched sizes, or an input driven twice.
+class WiringError(CosimError, builtins.ValueError):
+    """A system cannot be put together as asked: a connection to a missing port, mismatched sizes,
+    an input driven twice, a block name taken or unknown, a step that is not a multiple of the
+    base step, a parameter a block does not have.
 
-    Not to be confused with the built-in :class:`ConnectionError` (an :class:`OSError`); refer to
-    it as ``cosim.errors.ConnectionError``.
+    Named ``ConnectionError`` in 0.1.0, which shadowed the built-in one (an :class:`OSError`).
     """
 
 
-class AlgebraicLoopError(ConnectionError):
+#: 0.1.0's name of :class:`WiringError` (the same class), kept for one release: use ``WiringError``.
+ConnectionError = WiringError  # noqa: A001 - deprecated alias, not the built-in
+
+
+class AlgebraicLoopError(WiringError):
     """The direct-feedthrough graph has a cycle; the message names the ports on it."""
 
 

@@ -7,15 +7,19 @@ here, so nothing needs a set-up call before a run:
 =====================  ================================================================
 group                  each entry
 =====================  ================================================================
-``slungload.controllers``  a controller factory (:class:`cosim.scenario.registry.ControllerFactory`)
-``slungload.kpis``     a KPI set ``fn(result) -> dict | None`` (:mod:`cosim.observe.kpi`)
-``slungload.blocks``   a signal block factory ``fn(name, step, options) -> Block`` (:mod:`cosim.scenario.signals`)
-``slungload.system``   ``default``: the default system (:class:`DefaultSystem`)
-``slungload.channels`` ``fn(assembly) -> [channel]``: derived MCAP channels (a 3-D scene)
-``slungload.plots``    ``run``: ``fn(result, fh, title, metadata=..., scenario=..., kpis=...)`` writes plots.png
-``slungload.limits``   ``linear``: a sweep's stability limit by linear analysis (:mod:`cosim.sweep`)
-``slungload.commands`` ``fn(subparsers)``: adds the application's subcommands to ``slungload``
+``cosim.controllers``  a controller factory (:class:`cosim.scenario.registry.ControllerFactory`)
+``cosim.kpis``         a KPI set ``fn(result) -> dict | None`` (:mod:`cosim.observe.kpi`)
+``cosim.blocks``       a signal block factory ``fn(name, step, options) -> Block`` (:mod:`cosim.scenario.signals`)
+``cosim.system``       ``default``: the default system (:class:`DefaultSystem`)
+``cosim.channels``     ``fn(assembly) -> [channel]``: derived MCAP channels (a 3-D scene)
+``cosim.plots``        ``run``: ``fn(result, fh, title, metadata=..., scenario=..., kpis=...)`` writes plots.png
+``cosim.limits``       ``linear``: a sweep's stability limit by linear analysis (:mod:`cosim.sweep`)
+``cosim.commands``     ``fn(subparsers)``: adds the application's subcommands to the command line
 =====================  ================================================================
+
+The groups were named ``slungload.*`` in 0.1.0: entries declared under an old name are still
+found, and an old name asked for reads the new group, for one release (:data:`OLD_GROUPS`); an
+entry under the new name wins.
 
 A name registered in-process (``register_controller``, ``register_kpis``,
 ``register_block_type``) wins over an entry point of the same name.
@@ -24,7 +28,7 @@ A name registered in-process (``register_controller``, ``register_kpis``,
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Protocol
@@ -33,6 +37,7 @@ from cosim import errors
 
 __all__ = [
     "GROUPS",
+    "OLD_GROUPS",
     "entry_points",
     "load",
     "load_one",
@@ -44,22 +49,34 @@ __all__ = [
 
 #: The entry-point groups the engine reads (see the module docstring).
 GROUPS = (
-    "slungload.controllers",
-    "slungload.kpis",
-    "slungload.blocks",
-    "slungload.system",
-    "slungload.channels",
-    "slungload.plots",
-    "slungload.limits",
-    "slungload.commands",
+    "cosim.controllers",
+    "cosim.kpis",
+    "cosim.blocks",
+    "cosim.system",
+    "cosim.channels",
+    "cosim.plots",
+    "cosim.limits",
+    "cosim.commands",
 )
+#: ``{group: its name in 0.1.0}``, still read (after the new name) until the next release.
+OLD_GROUPS = {g: "slungload." + g.partition(".")[2] for g in GROUPS}
+_NEW_GROUPS = {old: new for new, old in OLD_GROUPS.items()}
 
 
 def entry_points(group: str) -> dict[str, metadata.EntryPoint]:
-    """The entry points of ``group`` by name (the first installed distribution's wins)."""
+    """The entry points of ``group`` by name: the first installed distribution's wins, and one
+    declared under the group's old name (:data:`OLD_GROUPS`) only where the new name has none.
+
+    Examples
+    --------
+    >>> entry_points("slungload.system") == entry_points("cosim.system")  # an old name reads the new group
+    True
+    """
+    group = _NEW_GROUPS.get(group, group)
     out: dict[str, metadata.EntryPoint] = {}
-    for ep in metadata.entry_points(group=group):
-        out.setdefault(ep.name, ep)
+    for name in (group, OLD_GROUPS.get(group)):
+        for ep in metadata.entry_points(group=name) if name else ():
+            out.setdefault(ep.name, ep)
     return out
 
 
@@ -108,6 +125,10 @@ class DefaultSystem(Protocol):
     #: Optional: top-level scenario sections the application owns, ``{key: JSON schema}``
     #: (:func:`cosim.scenario.schema.scenario_schema` adds them to the core keys).
     SCENARIO_SECTIONS: Mapping[str, Mapping[str, Any]]
+    #: Optional: the values of the engine's open scenario keys (:data:`cosim.scenario.schema.OPEN_KEYS`:
+    #: ``system.feedback``, ``disturbances.kind``), ``{key: [value, ...]}``; a key not given takes
+    #: any string.
+    SCENARIO_ENUMS: Mapping[str, Sequence[str]]
 
     #: ``project_fmu(name, build_dir=None) -> Path``: the path of FMU ``name`` (``project:NAME``
     #: in a scenario), built if needed. An attribute rather than a method: a sweep worker pins it
@@ -118,8 +139,9 @@ class DefaultSystem(Protocol):
         """The default blocks this installation can provide."""
         ...
 
-    def wire_default(self, system: Any, feedback: str = "true_state") -> None:
-        """Connect the blocks of ``system`` by port names (``system.feedback``)."""
+    def wire_default(self, system: Any, feedback: str | None = None) -> None:
+        """Connect the blocks of ``system`` by port names; ``feedback`` is the scenario's
+        ``system.feedback`` (``None``: not given, the default system's own choice)."""
         ...
 
     def observer_blocks(self, system: Any) -> list[str]:
@@ -130,7 +152,7 @@ class DefaultSystem(Protocol):
 def _no_project_fmu(name: str, build_dir: Path | None = None) -> Path:
     raise errors.FmuError(
         f"'project:{name}': no installed application provides project FMUs "
-        "(entry point 'default' of group 'slungload.system')"
+        "(entry point 'default' of group 'cosim.system')"
     )
 
 
@@ -143,6 +165,7 @@ class NoDefaultSystem:
     INITIAL_STATE: Mapping[str, str] = {}
     DEFAULT_SCENARIO: Path | None = None
     SCENARIO_SECTIONS: Mapping[str, Mapping[str, Any]] = {}
+    SCENARIO_ENUMS: Mapping[str, Sequence[str]] = {}
 
     def __init__(self) -> None:
         self.project_fmu: Callable[..., Path] = _no_project_fmu
@@ -152,8 +175,8 @@ class NoDefaultSystem:
         return []
 
     @staticmethod
-    def wire_default(system: Any, feedback: str = "true_state") -> None:
-        if feedback != "true_state":
+    def wire_default(system: Any, feedback: str | None = None) -> None:
+        if feedback is not None:
             raise errors.ScenarioError(f"feedback '{feedback}' needs a default system, and none is installed")
 
     @staticmethod
@@ -162,9 +185,9 @@ class NoDefaultSystem:
 
 
 def default_system() -> DefaultSystem:
-    """The application's default system (entry point ``default`` of ``slungload.system``), or
+    """The application's default system (entry point ``default`` of ``cosim.system``), or
     :class:`NoDefaultSystem`."""
-    found = load_one("slungload.system", "default")
+    found = load_one("cosim.system", "default")
     return found if found is not None else NoDefaultSystem()
 
 
@@ -180,6 +203,6 @@ def default_scenario() -> Path:
     if path is None:
         raise errors.ScenarioError(
             "no default scenario: no installed application declares one "
-            "(entry point 'default' of group 'slungload.system'); give a scenario file"
+            "(entry point 'default' of group 'cosim.system'); give a scenario file"
         )
     return Path(path)

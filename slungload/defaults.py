@@ -1,8 +1,8 @@
 """The default system of slungload: our FMUs (built on demand) wired by the names of the FMU contract.
 
-The engine finds this module as the entry point ``default`` of the group ``slungload.system``
+The engine finds this module as the entry point ``default`` of the group ``cosim.system``
 (:class:`cosim.plugins.DefaultSystem`); the controller ``none`` is declared under
-``slungload.controllers``.
+``cosim.controllers``.
 """
 
 from __future__ import annotations
@@ -29,13 +29,16 @@ __all__ = [
     "wire_default",
     "INITIAL_STATE",
     "SCENARIO_SECTIONS",
+    "SCENARIO_ENUMS",
     "zero_controller",
     "observer_blocks",
 ]
 
 #: The scenario ``slungload run`` runs when given none (scenario 2 of the paper, composite law).
 DEFAULT_SCENARIO = Path(__file__).with_name("default_scenario.yaml")
-#: Communication step of each of our FMUs in the default system (seconds).
+#: Communication step of each of our FMUs in the default system (seconds), kept when it is a
+#: whole multiple of ``simulation.step``; else the block follows ``simulation.step``
+#: (:func:`cosim.scenario.assemble.block_step`).
 DEFAULT_STEPS = {"plant": 1e-3, "actuator": 1e-3, "estimator": 1e-3}
 #: Which of our FMUs each default block is (a scenario swaps a block's FMU to change it,
 #: e.g. ``actuator`` to the omnidirectional ``actuator_omni8``).
@@ -51,6 +54,9 @@ _FEEDBACK = {
     "true_state": {"q": "plant.q", "qd": "plant.qd"},
     "estimator": {"q": "estimator.q_hat", "qd": "estimator.qd_hat"},
 }
+#: Our words for the engine's open scenario keys: the controller's feedback (the first is the
+#: default) and a disturbance's ``kind`` (a label: the wind on a body, or any signal on a port).
+SCENARIO_ENUMS = {"system.feedback": list(_FEEDBACK), "disturbances.kind": ["wind", "signal"]}
 
 
 def project_fmu(name: str, build_dir: Path | None = None) -> Path:
@@ -106,13 +112,15 @@ def _link(system: System, src: str, dst: str) -> None:
         system.connect(src, dst)
 
 
-def wire_default(system: System, feedback: str = "true_state") -> None:
+def wire_default(system: System, feedback: str | None = None) -> None:
     """Connect plant, actuator, estimator and controller by the names of the contract.
 
     Only connections whose two ends exist are made, so any subset of the default blocks works.
     The controller's ``q``/``qd`` come from the plant (``true_state``) or the estimator; its other
-    inputs come from a same-named output of the plant, actuator or estimator.
+    inputs come from a same-named output of the plant, actuator or estimator. ``feedback`` not
+    given (``None``) is ``true_state``.
     """
+    feedback = "true_state" if feedback is None else feedback
     if feedback not in _FEEDBACK:
         raise errors.ScenarioError(f"feedback must be one of {', '.join(_FEEDBACK)}, got '{feedback}'")
     has_act = "actuator" in system.blocks

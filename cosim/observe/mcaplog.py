@@ -128,7 +128,7 @@ class McapLogger:
     metadata : mapping of str to str, optional
         Stored as an MCAP metadata record ``scenario``.
     extra : iterable, optional
-        Derived channels (such as :class:`~slungload.scene.SceneChannel`): objects with ``topic``,
+        Derived channels (an application's 3-D scene, group ``cosim.channels``): objects with ``topic``,
         ``schema_name``, ``schema`` (a JSON schema dict) and ``message(t, signals) -> bytes``.
     stream : binary file, optional
         Write here instead of opening ``path`` (the caller created it; :meth:`close` closes it).
@@ -171,7 +171,7 @@ class McapLogger:
         self.before_flush: list[Any] = []
         self._synced = time.monotonic()
         self._w = Writer(self._fh)
-        self._w.start(profile="", library="slungload cosim")
+        self._w.start(profile="", library="cosim")
         if metadata:
             self._w.add_metadata("scenario", {str(k): str(v) for k, v in metadata.items()})
         keep = set(blocks) if blocks is not None else None
@@ -565,7 +565,7 @@ def recover_mcap(src: str | Path, dst: IO[bytes], status: Mapping[str, Any] | No
     info = Recovered()
     size = os.path.getsize(src)
     w = Writer(dst)
-    w.start(profile="", library="slungload cosim (recovered)")
+    w.start(profile="", library="cosim (recovered)")
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}
     read_schemas: dict[int, Schema] = {}

@@ -20,6 +20,8 @@ __all__ = [
     "RUN_FILES",
     "PARTIAL_MCAP",
     "LOCK_NAME",
+    "OLD_LOCK_NAME",
+    "lock_file",
     "RunFolder",
     "check_out_dir",
     "new_run_id",
@@ -36,7 +38,10 @@ RUN_FILES = ("run.mcap", "kpis.json", "timing.json", "plots.png")
 #: rebuilds ``run.mcap`` from it after a run that could not finalize, e.g. SIGKILL).
 PARTIAL_MCAP = "run.mcap.partial"
 #: The lock file (``fcntl.flock``): one run at a time per folder.
-LOCK_NAME = ".slungload.lock"
+LOCK_NAME = ".cosim.lock"
+#: The lock file's name in 0.1.0: read by :func:`lock_file` and removed with an earlier run's
+#: files, for one release.
+OLD_LOCK_NAME = ".slungload.lock"
 _TMP_PREFIX = ".tmp-"
 
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
@@ -195,6 +200,26 @@ def check_out_dir(path: str | Path) -> Path:
         probe = probe.parent
 
 
+def lock_file(out: str | Path) -> Path:
+    """The lock file of output folder ``out``: :data:`LOCK_NAME`, or 0.1.0's :data:`OLD_LOCK_NAME`
+    when only that one is there (a folder a run of 0.1.0 wrote; its recovery reads when it began).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> out = Path(tempfile.mkdtemp())
+    >>> lock_file(out).name
+    '.cosim.lock'
+    >>> _ = (out / OLD_LOCK_NAME).write_text("pid 1, run id old\\n")
+    >>> lock_file(out).name
+    '.slungload.lock'
+    >>> import shutil; shutil.rmtree(out)
+    """
+    out = Path(out)
+    old = out / OLD_LOCK_NAME
+    return old if old.exists() and not (out / LOCK_NAME).exists() else out / LOCK_NAME
+
+
 def _read_only(path: Path) -> bool:
     try:
         return bool(os.statvfs(path).f_flag & os.ST_RDONLY)
@@ -276,7 +301,7 @@ class RunFolder:
     # -- files ------------------------------------------------------------------------------
     def remove_stale(self) -> None:
         """Remove the files of an earlier run (links are removed themselves, never followed)."""
-        names = list(RUN_FILES) + [PARTIAL_MCAP]
+        names = list(RUN_FILES) + [PARTIAL_MCAP, OLD_LOCK_NAME]
         names += [p.name for p in self.path.iterdir() if p.name.startswith(_TMP_PREFIX)]
         for name in names:
             try:

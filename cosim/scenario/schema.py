@@ -3,20 +3,32 @@
 The engine owns the core keys (:data:`SCENARIO_SCHEMA`); an application owns further top-level
 sections by declaring their schemas on its default system (``SCENARIO_SECTIONS``, :mod:`cosim.plugins`),
 and :func:`scenario_schema` is the core with them (slungload declares ``paper:``, the report's).
+The values of a few string keys are the application's words, not the engine's (:data:`OPEN_KEYS`:
+how its default system wires the feedback, what a disturbance is called); it names them in
+``SCENARIO_ENUMS``, and the engine takes any string where it names none.
 """
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 from cosim import errors
 
-__all__ = ["SCENARIO_SCHEMA", "object_schema", "scenario_schema"]
+__all__ = ["OPEN_KEYS", "SCENARIO_SCHEMA", "object_schema", "scenario_schema"]
 
 _NUM = {"type": "number"}
 _POS = {"type": "number", "exclusiveMinimum": 0}
 _VEC = {"oneOf": [_NUM, {"type": "array", "items": _NUM, "minItems": 1}]}
 _PORT = {"type": "string", "pattern": r"^[^.\s]+\.\S+$"}
+_WORD = {"type": "string", "minLength": 1}
+
+#: The string keys whose values the application names (``SCENARIO_ENUMS`` of its default system,
+#: :mod:`cosim.plugins`): ``{key: its path in the schema (properties, and items of arrays)}``.
+OPEN_KEYS: dict[str, tuple[str, ...]] = {
+    "system.feedback": ("system", "feedback"),  # given to the default system's wire_default
+    "disturbances.kind": ("disturbances", "kind"),  # a label only (plots, the log)
+}
 
 
 def object_schema(properties: dict[str, Any], required: tuple[str, ...] = (), **extra: Any) -> dict[str, Any]:
@@ -142,7 +154,7 @@ SCENARIO_SCHEMA: dict[str, Any] = object_schema(
         "simulation": object_schema({"duration": _POS, "step": _POS, "t0": _NUM, "coupling": _COUPLING}, ("duration",)),
         "system": object_schema(
             {
-                "feedback": {"enum": ["true_state", "estimator"]},
+                "feedback": {**_WORD, "description": "how the default system feeds the controller"},
                 "blocks": {"type": "object", "additionalProperties": _BLOCK},
                 "remove": {"type": "array", "items": {"type": "string"}},
                 "connections": {
@@ -167,7 +179,7 @@ SCENARIO_SCHEMA: dict[str, Any] = object_schema(
             "type": "array",
             "items": object_schema(
                 {
-                    "kind": {"enum": ["wind", "signal"]},
+                    "kind": {**_WORD, "description": "what the disturbance is (a label)"},
                     "body": {"type": "string", "minLength": 1},  # the default system's DISTURBANCE_PORTS
                     "port": _PORT,
                     "profile": {"enum": ["constant", "step", "ramp"]},
@@ -222,26 +234,52 @@ SCENARIO_SCHEMA: dict[str, Any] = object_schema(
 )
 
 
+def _key_schema(schema: dict[str, Any], path: tuple[str, ...]) -> dict[str, Any]:
+    """The schema of the key at ``path`` (through ``properties`` and array ``items``)."""
+    for part in path:
+        if schema.get("type") == "array":
+            schema = schema["items"]
+        schema = schema["properties"][part]
+    return schema
+
+
+def _with_enums(schema: dict[str, Any], enums: dict[str, Any]) -> dict[str, Any]:
+    """A copy of ``schema`` with ``{open key: values}`` as the enums of those keys."""
+    out: dict[str, Any] = copy.deepcopy(schema)
+    for key, values in enums.items():
+        target = _key_schema(out, OPEN_KEYS[key])
+        target.pop("minLength", None)
+        target["enum"] = list(values)
+    return out
+
+
 def scenario_schema() -> dict[str, Any]:
-    """The scenario schema: :data:`SCENARIO_SCHEMA` with the sections the installed application owns.
+    """The scenario schema: :data:`SCENARIO_SCHEMA` with the sections and words the installed application owns.
 
     Each entry ``{key: schema}`` of the default system's ``SCENARIO_SECTIONS`` (:mod:`cosim.plugins`)
-    becomes a top-level key, validated like the core ones (file, line and key in every problem).
+    becomes a top-level key, validated like the core ones (file, line and key in every problem), and
+    each entry ``{open key: [value, ...]}`` of its ``SCENARIO_ENUMS`` the values that key accepts
+    (:data:`OPEN_KEYS`).
 
     Raises
     ------
     CosimError
-        A section's key is a core key, or its schema is not a mapping.
+        A section's key is a core key, or its schema is not a mapping; an enum's key is not one of
+        :data:`OPEN_KEYS`, or its values are not a non-empty list of strings.
 
     Examples
     --------
     >>> schema = scenario_schema()          # the core, and whatever sections the application adds
     >>> set(SCENARIO_SCHEMA["properties"]) <= set(schema["properties"]), schema["required"]
     (True, ['name', 'simulation'])
+    >>> sorted(OPEN_KEYS)                   # the keys whose values the application may name
+    ['disturbances.kind', 'system.feedback']
     """
     from cosim.plugins import default_system
 
-    sections = getattr(default_system(), "SCENARIO_SECTIONS", None) or {}
+    system = default_system()
+    sections = getattr(system, "SCENARIO_SECTIONS", None) or {}
+    enums = dict(getattr(system, "SCENARIO_ENUMS", None) or {})
     core = SCENARIO_SCHEMA["properties"]
     problems = [f"section '{k}': a core scenario key of the engine" for k in sections if k in core]
     problems += [
@@ -249,8 +287,22 @@ def scenario_schema() -> dict[str, Any]:
         for k, v in sections.items()
         if not isinstance(v, dict)
     ]
+    problems += [
+        f"SCENARIO_ENUMS '{k}': not a key whose values the application names (those are: {', '.join(OPEN_KEYS)})"
+        for k in enums
+        if k not in OPEN_KEYS
+    ]
+    problems += [
+        f"SCENARIO_ENUMS '{k}': its values must be a non-empty list of strings, got {v!r}"
+        for k, v in enums.items()
+        if not isinstance(v, list | tuple) or not v or not all(isinstance(x, str) for x in v)
+    ]
     if problems:
-        raise errors.CosimError("the default system's SCENARIO_SECTIONS cannot extend the scenario schema", problems)
-    if not sections:
+        raise errors.CosimError(
+            "the default system's SCENARIO_SECTIONS and SCENARIO_ENUMS cannot extend the scenario schema", problems
+        )
+    if not sections and not enums:
         return SCENARIO_SCHEMA
-    return {**SCENARIO_SCHEMA, "properties": {**core, **sections}}
+    out = _with_enums(SCENARIO_SCHEMA, enums) if enums else dict(SCENARIO_SCHEMA)
+    out["properties"] = {**out["properties"], **sections}
+    return out

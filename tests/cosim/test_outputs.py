@@ -10,7 +10,7 @@ import pytest
 
 from cosim.master import Result
 from cosim.observe.kpi import compute_kpis
-from cosim.run.outputs import RunFolder, canonical_json, json_line, json_safe, write_json
+from cosim.run.outputs import LOCK_NAME, OLD_LOCK_NAME, RunFolder, canonical_json, json_line, json_safe, write_json
 from cosim.sweep.journal import Journal
 
 NON_FINITE = [float("nan"), math.inf, -math.inf, np.float64("nan"), np.float32("inf"), np.float64("-inf")]
@@ -119,3 +119,15 @@ def test_kpis_of_a_run_that_recorded_nothing_hold_null_statistics(tmp_path):
     with RunFolder(tmp_path / "out", "r1") as folder:
         text = folder.write_json("kpis.json", kpis).read_text()
     assert _strict(text)["signals"]["src.y"]["rms"] is None
+
+
+def test_a_folder_of_0_1_0_loses_its_old_lock_to_a_new_run(tmp_path):
+    """A run takes ``.cosim.lock`` and removes the ``.slungload.lock`` a run of 0.1.0 left, with
+    that run's other files."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / OLD_LOCK_NAME).write_text("pid 1, run id old\n")
+    (out / "kpis.json").write_text("{}")
+    with RunFolder(out, "r1"):
+        assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]
+        assert (out / LOCK_NAME).read_text().endswith("run id r1\n")

@@ -114,3 +114,21 @@ def test_a_broken_entry_point_names_itself(monkeypatch):
             plugins.load(group)
     finally:
         plugins.load_one.cache_clear()
+
+
+def test_an_entry_point_under_a_groups_old_name_is_found_and_the_new_name_wins(monkeypatch):
+    """0.1.0's ``slungload.*`` groups are still read for one release: an entry declared only there is
+    found, one declared under both names is the new group's, and asking by the old name reads both."""
+
+    def ep(name: str, value: str, group: str) -> metadata.EntryPoint:
+        return metadata.EntryPoint(name, value, group)
+
+    declared = {
+        "cosim.kpis": [ep("both", "new.module:fn", "cosim.kpis")],
+        "slungload.kpis": [ep("both", "old.module:fn", "slungload.kpis"), ep("old", "old.module:g", "slungload.kpis")],
+    }
+    monkeypatch.setattr(plugins.metadata, "entry_points", lambda group: declared.get(group, []))
+    found = {n: e.value for n, e in plugins.entry_points("cosim.kpis").items()}
+    assert found == {"both": "new.module:fn", "old": "old.module:g"}
+    assert {n: e.value for n, e in plugins.entry_points("slungload.kpis").items()} == found
+    assert plugins.OLD_GROUPS["cosim.kpis"] == "slungload.kpis" and set(plugins.OLD_GROUPS) == set(plugins.GROUPS)

@@ -93,3 +93,12 @@ def test_unwritable_build_folder_is_an_fmu_error_naming_it(tmp_path, monkeypatch
     monkeypatch.setenv("SLUNGLOAD_BUILD_DIR", str(blocked))
     with pytest.raises(errors.FmuError, match=re.escape(f"the build folder {blocked / 'fmus'} is not writable")):
         project_fmu("plant")
+
+
+def test_our_application_declares_its_words():
+    """slungload's default system names the feedbacks its wiring knows and the disturbance labels."""
+    from cosim.scenario.schema import OPEN_KEYS, _key_schema, scenario_schema
+
+    schema = scenario_schema()
+    assert _key_schema(schema, OPEN_KEYS["system.feedback"])["enum"] == ["true_state", "estimator"]
+    assert _key_schema(schema, OPEN_KEYS["disturbances.kind"])["enum"] == ["wind", "signal"]
