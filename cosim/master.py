@@ -21,7 +21,10 @@ from cosim.fmi.group import native_enabled
 from cosim.observe.taps import Tap, check, feeder, fits_c, overflow
 from cosim.system import System, Wire, resolve_ports
 
-__all__ = ["Master", "Event", "Result", "Timing", "SIGNAL_EVERY"]
+__all__ = ["Master", "Event", "Result", "Timing", "SIGNAL_EVERY", "DEFAULT_STEP"]
+
+#: The base step (s) of a run whose scenario or SSP names none (``simulation.step``).
+DEFAULT_STEP = 1e-3
 
 #: Most macro steps of one multi-step C call: between two, Python runs, so a signal handler (Ctrl-C,
 #: SIGTERM) acts within this many steps (a few ms); the return costs about 1 ns per step.
@@ -110,7 +113,7 @@ class Result:
     def __contains__(self, name: object) -> bool:
         try:
             self[str(name)]
-        except (KeyError, errors.ConnectionError):
+        except (KeyError, errors.WiringError):
             return False
         return True
 
@@ -177,7 +180,7 @@ class Master:
         coupling: Coupling | None = None,
     ) -> None:
         if not (step > 0 and math.isfinite(step)):
-            raise errors.ConnectionError(f"base step must be > 0, got {step}")
+            raise errors.WiringError(f"base step must be > 0, got {step}")
         self.system = system
         self.h = float(step)
         self.t0 = float(t0)
@@ -228,7 +231,7 @@ class Master:
         try:
             #: The set-up log: unit conversions of mappings and connections (cosim.fmi.units).
             self.setup_log: list[str] = ports.convert_connections(sysm, wires)
-        except errors.ConnectionError as exc:
+        except errors.WiringError as exc:
             self.setup_log = []
             problems.extend(exc.problems)
         driven: dict[str, set[str]] = {n: set() for n in sysm.blocks}
@@ -291,7 +294,7 @@ class Master:
         self._event_plan = self._plan_events(problems)
         problems.extend(check_coupling(self))
         if problems:
-            raise errors.ConnectionError("invalid system set-up", problems)
+            raise errors.WiringError("invalid system set-up", problems)
 
     def _gather_calls(
         self, name: str, b: Block, u: np.ndarray, src_slot: dict[tuple[str, str], int]
@@ -317,7 +320,7 @@ class Master:
             k = max(0, math.ceil((ev.time - self.t0) / self.h - 1e-9))
             try:
                 bname, port = parse_port_ref(ev.target)
-            except errors.ConnectionError as exc:
+            except errors.WiringError as exc:
                 problems.append(f"event at t={ev.time}: {exc}")
                 continue
             block = self.system.blocks.get(bname)
@@ -379,10 +382,10 @@ class Master:
         """
         if n_steps is None:
             if duration is None:
-                raise errors.ConnectionError("give duration or n_steps")
+                raise errors.WiringError("give duration or n_steps")
             n_steps = round(duration / self.h)
             if abs(n_steps * self.h - duration) > 1e-9 * max(duration, self.h):
-                raise errors.ConnectionError(f"duration {duration!r} s is not a multiple of the step {self.h!r} s")
+                raise errors.WiringError(f"duration {duration!r} s is not a multiple of the step {self.h!r} s")
         self._tap_idx = check(self.taps, len(self.signals))
         record = _Record(len(self.names), n_steps, self.log_every)
         timing = Timing()
@@ -963,7 +966,7 @@ def _param_setter(block: Block, name: str, value: float, t: float) -> Callable[[
     def apply() -> None:
         try:
             block.set_parameter(name, value)
-        except errors.ConnectionError:  # no such parameter, or not tunable: already named
+        except errors.WiringError:  # no such parameter, or not tunable: already named
             raise
         except Exception as exc:  # noqa: BLE001 - an FMU's refusal (our StepError, fmpy's FMICallException) named
             log = "" if isinstance(exc, errors.CosimError) else getattr(block, "_recent_log", lambda: "")()

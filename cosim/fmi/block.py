@@ -35,6 +35,7 @@ from cosim.fmi.file import (
     refused_variables,
     variable_shape,
 )
+from cosim.fmi.reuse import active_pool
 
 __all__ = ["FmuBlock", "ADAPTERS", "INTERFACES"]
 
@@ -134,8 +135,8 @@ class FmuBlock(Block):
     ----------
     name : str
         Block name.
-    path : str or Path
-        The ``.fmu`` file.
+    path : str, Path or FmuInfo
+        The ``.fmu`` file, or its description already read (:func:`~cosim.fmi.file.inspect_fmu`).
     step_size : float
         Communication step in seconds.
     mapping : mapping, optional
@@ -166,7 +167,7 @@ class FmuBlock(Block):
     def __init__(
         self,
         name: str,
-        path: str | Path,
+        path: str | Path | FmuInfo,
         step_size: float,
         mapping: Mapping[str, Any] | None = None,
         parameters: Mapping[str, float] | None = None,
@@ -177,7 +178,7 @@ class FmuBlock(Block):
         solver: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(name, step_size)
-        self.info: FmuInfo = inspect_fmu(path)
+        self.info: FmuInfo = path if isinstance(path, FmuInfo) else inspect_fmu(path)
         self.mapping: dict[str, PortMap] = parse_mapping(mapping, where=f"block '{name}' mapping")
         self.parameters = dict(parameters or {})
         reqs = dict(requirements or {})
@@ -215,6 +216,7 @@ class FmuBlock(Block):
         self._adapter: FmuAdapter | None = None
         self._tmp: str | None = None
         self._holds_once = False
+        self._pooled: tuple[Any, Any, str] | None = None  # (pool, key, folder) of a reusable instance
         self._declare_ports(md, feedthrough, ours_of)
         sv = self.start_values()
         self.bind(np.array([sv[n] for n in self.inputs]), np.zeros(len(self.outputs)))
@@ -403,12 +405,25 @@ class FmuBlock(Block):
                 _LIVE_ONCE[token] = self.name
                 self._holds_once = True
         self._token = token
+        clear_log(self.name)
+        pool = active_pool() if self._adapter_cls.reset_call is not None else None
+        if pool is not None and not pool.admits(self.info):
+            pool = None  # a reset the pool does not trust: a fresh instance
+        if pool is not None:  # reuse an instance of an earlier run of this process, reset (cosim.fmi.reuse)
+            key = pool.key(self.info.path, self._iface, self.name, self._adapter_cls, self._adapter_kwargs)
+            got = pool.take(key)
+            if got is not None:
+                self._adapter, folder = got
+                self._pooled = (pool, key, folder)
+                return self._adapter
         self._tmp = tempfile.mkdtemp(prefix=f"cosim-{self.name}-")
         extract_fmu(self.info, self._tmp)
-        clear_log(self.name)
         adapter = self._adapter_cls(self.info, self.name, self._tmp, **self._adapter_kwargs)
         self._adapter = adapter
         adapter.instantiate()
+        if pool is not None:
+            pool.stats["fresh"] += 1
+            self._pooled, self._tmp = (pool, key, self._tmp), None
         return adapter
 
     def probe(self, t0: float = 0.0) -> None:
@@ -448,10 +463,15 @@ class FmuBlock(Block):
         adapter = getattr(self, "_adapter", None)
         self._adapter = None
         self._calls_ready = False
+        pooled = getattr(self, "_pooled", None)
+        self._pooled = None
         if adapter is not None:
             adapter.free_state(getattr(self, "_saved_state", None))
             self._saved_state: Any = None
-            adapter.close()
+            if pooled is not None:  # reset and kept for the next run (freed when the reset fails)
+                pooled[0].give(pooled[1], adapter, pooled[2])
+            else:
+                adapter.close()
         if getattr(self, "_holds_once", False):
             with _LIVE_LOCK:
                 _LIVE_ONCE.pop(self._token, None)
@@ -725,9 +745,9 @@ class FmuBlock(Block):
     def set_parameter(self, name: str, value: float) -> None:
         v = self._vars.get(name)
         if v is None or v.causality != "parameter":
-            raise errors.ConnectionError(f"block '{self.name}': no parameter '{name}'")
+            raise errors.WiringError(f"block '{self.name}': no parameter '{name}'")
         if v.variability != "tunable":
-            raise errors.ConnectionError(
+            raise errors.WiringError(
                 f"block '{self.name}': parameter '{name}' is {v.variability}, only tunable ones change during a run"
             )
         self._set_by_name({name: value})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -13,18 +14,28 @@ import numpy as np
 
 from cosim import errors, plugins
 from cosim.blocks import Block, FunctionBlock, parse_port_ref
-from cosim.coupling import coupling_options
+from cosim.coupling import Coupling, coupling_options
 from cosim.fmi import ports, units
 from cosim.fmi.block import FmuBlock
-from cosim.fmi.file import PortMap, Requirement, inspect_fmu, parse_mapping
-from cosim.master import Event, Master
+from cosim.fmi.file import FmuInfo, PortMap, Requirement, inspect_fmu, parse_mapping, port_variables
+from cosim.master import DEFAULT_STEP, Event, Master
 from cosim.observe.bonds import BOND_KPIS, attach_bonds, bonds_of, plan_bonds
 from cosim.scenario.load import Scenario
 from cosim.scenario.registry import is_code_reference, make_controller
 from cosim.scenario.signals import make_block
-from cosim.system import System, resolve_ports
+from cosim.system import System, Wire, resolve_ports
 
-__all__ = ["Assembly", "assemble", "profile_function", "resolve_fmu_path", "missing_requirements", "MAX_RECORD_BYTES"]
+__all__ = [
+    "Assembly",
+    "assemble",
+    "block_step",
+    "profile_function",
+    "resolve_fmu_path",
+    "resolve_parameters",
+    "scenario_parameters",
+    "missing_requirements",
+    "MAX_RECORD_BYTES",
+]
 
 #: Largest in-memory record of a run (records x signals x 8 bytes); a longer run lowers logging.rate.
 MAX_RECORD_BYTES = 1 << 30
@@ -73,19 +84,24 @@ def profile_function(
     raise errors.ScenarioError(f"unknown profile '{profile}'")
 
 
-def _vector(v: Any) -> np.ndarray:
-    return np.atleast_1d(np.asarray(v, dtype=float))
+#: A parameter's value and the scenario keys that gave it (``("parameters", "plant.m_load")``).
+Given = tuple[Any, tuple[Any, ...]]
+#: Records per simulated second when ``logging.rate`` is not given (at most one per base step).
+_DEFAULT_LOG_RATE = 100.0
 
 
-def _expand_values(block: Block | None, port: str, value: Any, names: list[str]) -> dict[str, float] | str:
-    """``{scalar name: value}`` for a (possibly whole-array) parameter; a message when it fails."""
-    vals = _vector(value)
-    scalars = resolve_ports(names, port)
-    if scalars is None:
-        return f"no such parameter '{port}'"
-    if vals.size != len(scalars):
-        return f"'{port}' has {len(scalars)} elements, got {vals.size} values"
-    return dict(zip(scalars, map(float, vals)))
+@dataclass(frozen=True)
+class _Clock:
+    """The run's time grid: ``t = t0 + k*step`` for ``k = 0 .. n_steps``."""
+
+    step: float
+    t0: float
+    duration: float
+    n_steps: int
+
+    @property
+    def t_end(self) -> float:
+        return self.t0 + self.duration
 
 
 def assemble(
@@ -96,14 +112,57 @@ def assemble(
     ``allow_code`` lets ``controller.name: module:factory`` import that module. With ``notes``
     (validation), such a controller is left out and a note says so, instead of a problem.
 
+    The recipe: the run's clock, the parameters per block, the default blocks, the controller,
+    the default wiring, the scenario's own blocks, its connections, disturbances and events, the
+    logging rate, the coupling; then the master, the record's size, the bonds and the
+    expectations. Each step returns what it found wrong, where it found it.
+
     Raises
     ------
     ScenarioError
         Missing files, unknown blocks, ports, parameters or controllers, bad FMUs, bad wiring.
     """
     sc = scenario
-    defaults = plugins.default_system()
-    problems: list[str] = []
+    _require_packages(sc)
+    clock, problems = _clock(sc)
+    params = scenario_parameters(sc.data)
+    problems += _initial_state_problems(sc)
+    system, files = System(), _FmuFiles()
+    placed, found = _add_default_blocks(sc, system, params, clock.step, build_dir, files)
+    problems += found
+    problems += _add_controller(sc, system, clock.step, allow_code, notes)
+    used, found = _default_wiring(sc, system)
+    problems += found
+    placed, found = _add_own_blocks(sc, system, params, placed, used, clock.step, build_dir, files)
+    problems += found
+    problems += _unplaced_parameters(sc, system, params, placed)
+    _apply_seed(sc, system)
+    _connect(sc, system)
+    problems += _compare_files(sc)
+    problems += _add_disturbances(sc, system, clock.step)
+    events = _events(sc)
+    problems += _check_times(sc, clock.t_end)
+    problems += _check_event_types(sc, system)
+    log_every, found = _log_every(sc, clock)
+    problems += found
+    coupling, found = _coupling(sc)
+    problems += found
+    _raise_if(sc, problems)
+    master = _master(sc, system, clock, events, log_every, coupling)
+    problems += _record_size(sc, master, clock)
+    problems += _add_bonds(sc, master)
+    problems += _check_expectations(sc, master, clock.t_end)
+    _raise_if(sc, problems)
+    return Assembly(sc, system, master, clock.n_steps, clock.step)
+
+
+def _raise_if(sc: Scenario, problems: list[str]) -> None:
+    if problems:
+        raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
+
+
+def _require_packages(sc: Scenario) -> None:
+    """Refuse a scenario whose ``requires:`` names packages that are not installed."""
     missing = missing_requirements(sc.data.get("requires", []))
     if missing:
         raise errors.ScenarioError(
@@ -112,225 +171,424 @@ def assemble(
             + "".join(f", or the extra that has them all: pip install '{x}'" for x in extras_providing(missing)[:1])
             + ")"
         )
+
+
+def _clock(sc: Scenario) -> tuple[_Clock, list[str]]:
+    """The base step (``simulation.step``, else :data:`cosim.master.DEFAULT_STEP`), start and length."""
     sim = sc.data["simulation"]
-    h = float(sim.get("step", 1e-3))
-    t0 = float(sim.get("t0", 0.0))
+    h = float(sim.get("step", DEFAULT_STEP))
     duration = float(sim["duration"])
-    sys_cfg = sc.data.get("system", {}) or {}
-    remove = set(sys_cfg.get("remove", []))
-    custom = sys_cfg.get("blocks", {}) or {}
+    n_steps = round(duration / h)
+    problems = []
+    if abs(n_steps * h - duration) > 1e-9 * duration:
+        problems.append(f"{sc.where('simulation', 'duration')}: {duration} s is not a multiple of the step {h} s")
+    return _Clock(h, float(sim.get("t0", 0.0)), duration, n_steps), problems
 
-    # parameters, grouped per block (initial_state goes where the default system says: INITIAL_STATE)
-    params: dict[str, dict[str, Any]] = {}
-    for ref, value in (sc.data.get("parameters") or {}).items():
+
+def _own_blocks(sc: Scenario) -> dict[str, Any]:
+    return (sc.data.get("system") or {}).get("blocks") or {}
+
+
+def scenario_parameters(data: Mapping[str, Any]) -> dict[str, dict[str, Given]]:
+    """The parameters a scenario gives each block, ``{block: {parameter: (value, keys)}}``.
+
+    In the order a block takes them (a later one wins): a swapped FMU's own
+    ``system.blocks.<b>.parameters``, then ``parameters: {<b>.<p>: ...}``, then ``initial_state``
+    (to the parameters the default system names, ``INITIAL_STATE``; other keys are left to
+    :func:`assemble` to report). ``keys`` locate the value in the scenario. The run (each block
+    resolves its own against its FMU's variables) and the analysis read parameters here.
+
+    Examples
+    --------
+    >>> scenario_parameters({"parameters": {"plant.m_load": 14.0}})
+    {'plant': {'m_load': (14.0, ('parameters', 'plant.m_load'))}}
+    """
+    out: dict[str, dict[str, Given]] = {}
+    for name, cfg in ((data.get("system") or {}).get("blocks") or {}).items():
+        if "fmu" in cfg:
+            for p, v in (cfg.get("parameters") or {}).items():
+                out.setdefault(name, {})[p] = (v, ("system", "blocks", name, "parameters", p))
+    for ref, value in (data.get("parameters") or {}).items():
         b, p = parse_port_ref(ref)
-        params.setdefault(b, {})[p] = (value, ("parameters", ref))
-    for key, value in (sc.data.get("initial_state") or {}).items():
-        if key not in defaults.INITIAL_STATE:
-            problems.append(
-                f"{sc.where('initial_state', key)}: the default system takes no 'initial_state.{key}' "
-                f"(it takes: {', '.join(defaults.INITIAL_STATE) or 'nothing'})"
-            )
-            continue
-        b, p = parse_port_ref(defaults.INITIAL_STATE[key])
-        params.setdefault(b, {})[p] = (value, ("initial_state", key))
+        out.setdefault(b, {})[p] = (value, ("parameters", ref))
+    initial = plugins.default_system().INITIAL_STATE
+    for key, value in (data.get("initial_state") or {}).items():
+        if key in initial:
+            b, p = parse_port_ref(initial[key])
+            out.setdefault(b, {})[p] = (value, ("initial_state", key))
+    return out
 
-    system = System()
-    defaults_present: dict[str, FmuBlock] = {}
-    #: each default block's parameter problems, reported where the parameters of blocks are
-    default_problems: dict[str, list[str]] = {}
+
+def _initial_state_problems(sc: Scenario) -> list[str]:
+    initial = plugins.default_system().INITIAL_STATE
+    return [
+        f"{sc.where('initial_state', key)}: the default system takes no 'initial_state.{key}' "
+        f"(it takes: {', '.join(initial) or 'nothing'})"
+        for key in (sc.data.get("initial_state") or {})
+        if key not in initial
+    ]
+
+
+class _FmuFiles:
+    """Each FMU file's description, parsed once per assembly (the blocks are built on it)."""
+
+    def __init__(self) -> None:
+        self._infos: dict[Path, FmuInfo] = {}
+
+    def info(self, path: Path) -> FmuInfo:
+        key = Path(path).resolve()
+        if key not in self._infos:
+            self._infos[key] = inspect_fmu(path)
+        return self._infos[key]
+
+
+def block_step(defaults: Any, name: str, h: float) -> float:
+    """The step of default block ``name`` at base step ``h``: its own (``DEFAULT_STEPS``) when that
+    is a whole multiple of ``h``, else ``h`` (the block follows ``simulation.step``).
+
+    Examples
+    --------
+    >>> class D:
+    ...     DEFAULT_STEPS = {"plant": 1e-3}
+    >>> block_step(D, "plant", 5e-4), block_step(D, "plant", 2e-3), block_step(D, "new", 2e-3)
+    (0.001, 0.002, 0.002)
+    """
+    own = defaults.DEFAULT_STEPS.get(name)
+    if own is None:
+        return h
+    r = round(own / h)
+    return float(own) if r >= 1 and abs(r * h - own) <= 1e-9 * max(own, h) else h
+
+
+def _add_default_blocks(
+    sc: Scenario,
+    system: System,
+    params: Mapping[str, Mapping[str, Given]],
+    h: float,
+    build_dir: Path | None,
+    files: _FmuFiles,
+) -> tuple[set[str], list[str]]:
+    """The default system's blocks the scenario keeps, with their parameters (a block the scenario
+    swaps is built bare: its replacement takes them). Returns the blocks that took theirs."""
+    defaults = plugins.default_system()
+    sys_cfg = sc.data.get("system") or {}
+    remove, own_blocks = list(sys_cfg.get("remove") or []), _own_blocks(sc)
+    placed: set[str] = set()
+    problems: list[str] = []
     for name in defaults.default_block_names():
         if name in remove:
             continue
-        own = params.get(name, {}) if name not in custom else {}  # a swapped block takes its own
+        pset = params.get(name, {}) if name not in own_blocks else {}
         try:
-            path = defaults.project_fmu(defaults.DEFAULT_FMUS[name], build_dir)
-            values, problems_of = _default_parameters(sc, name, path, own)
-            block = FmuBlock(name, path, defaults.DEFAULT_STEPS[name], parameters=values)
+            info = files.info(defaults.project_fmu(defaults.DEFAULT_FMUS[name], build_dir))
+            values, found = resolve_parameters(sc, name, pset, info)
+            block = FmuBlock(name, info, block_step(defaults, name, h), parameters=values)
         except errors.CosimError as exc:
             problems.append(f"{sc.where('system')}: default block '{name}': {exc}")
             continue
-        default_problems[name] = problems_of(block)
-        defaults_present[name] = block
+        problems += found
+        placed.add(name)
         system.add(block)
     known = set(defaults.default_block_names())
-    for name in remove:
-        if name not in known and name not in custom:
-            problems.append(f"{sc.where('system', 'remove')}: no default block '{name}' to remove")
+    problems += [
+        f"{sc.where('system', 'remove')}: no default block '{name}' to remove"
+        for name in remove
+        if name not in known and name not in own_blocks
+    ]
+    return placed, problems
 
-    ctrl_cfg = sc.data.get("controller")
-    if ctrl_cfg is not None and notes is not None and not allow_code and is_code_reference(ctrl_cfg["name"]):
+
+def resolve_parameters(
+    sc: Scenario, name: str, pset: Mapping[str, Given], info: FmuInfo, mapping: Mapping[str, PortMap] | None = None
+) -> tuple[dict[str, float], list[str]]:
+    """Block ``name``'s scalar parameter values, resolved against its FMU's parameters, and the
+    problems found (an unknown name, a wrong size, a value its type cannot take), each naming the
+    scenario key that gave it. One path for a default block and a swapped one: names are the
+    block's (``mapping`` renames vendor variables), a whole array expands to its elements."""
+    ours_of = {pm.variable: ours for ours, pm in (mapping or {}).items()}
+    try:
+        variables = port_variables(info)
+    except errors.FmuError as exc:
+        return {}, [f"{sc.where('system', 'blocks', name)}: {exc.message}"]
+    types = {ours_of.get(n, n): str(v.type) for n, (v, _) in variables.items() if v.causality == "parameter"}
+    values: dict[str, float] = {}
+    problems: list[str] = []
+    for p, (value, keys) in pset.items():
+        where = f"{sc.where(*keys)}: block '{name}'"
+        got = _expand_values(p, value, list(types))
+        if isinstance(got, str):
+            problems.append(f"{where}: {got}")
+            continue
+        bad = _type_problems(types.get, got)
+        problems += [f"{where}: {m}" for m in bad]
+        if not bad:
+            values.update(got)
+    return values, problems
+
+
+def _vector(v: Any) -> np.ndarray:
+    return np.atleast_1d(np.asarray(v, dtype=float))
+
+
+def _expand_values(port: str, value: Any, names: list[str]) -> dict[str, float] | str:
+    """``{scalar name: value}`` for a (possibly whole-array) parameter; a message when it fails."""
+    vals = _vector(value)
+    scalars = resolve_ports(names, port)
+    if scalars is None:
+        close = difflib.get_close_matches(port, names, n=3)
+        return f"no such parameter '{port}'" + (f" (close: {', '.join(close)})" if close else "")
+    if vals.size != len(scalars):
+        return f"'{port}' has {len(scalars)} elements, got {vals.size} values"
+    return dict(zip(scalars, map(float, vals)))
+
+
+def _type_problems(type_of: Callable[[str], str | None], values: Mapping[str, float]) -> list[str]:
+    """Values an FMU's Boolean or Integer variables cannot take (0.5 for a Boolean, 2.5 for an Integer)."""
+    out = []
+    for name, v in values.items():
+        typ = type_of(name)
+        if typ == "Boolean" and v not in (0.0, 1.0):
+            out.append(f"'{name}' is a Boolean: give true/false (or 1/0), got {v!r}")
+        elif typ in _INTEGER_TYPES and v != round(v):
+            out.append(f"'{name}' is an {typ}: got {v!r}, not a whole number")
+    return out
+
+
+def _block_types(block: Block) -> Callable[[str], str | None]:
+    type_of = getattr(block, "variable_type", None)
+    return type_of if type_of is not None else lambda name: None
+
+
+def _add_controller(sc: Scenario, system: System, h: float, allow_code: bool, notes: list[str] | None) -> list[str]:
+    """The scenario's ``controller``, from the controller registry (code only with ``allow_code``;
+    in validation, with ``notes``, code is left out with a note)."""
+    cfg = sc.data.get("controller")
+    if cfg is None:
+        return []
+    if notes is not None and not allow_code and is_code_reference(cfg["name"]):
         notes.append(
-            f"{sc.where('controller', 'name')}: controller '{ctrl_cfg['name']}' is code to import: "
+            f"{sc.where('controller', 'name')}: controller '{cfg['name']}' is code to import: "
             "not imported, not checked (validate never imports code; run needs --allow-code)"
         )
-        ctrl_cfg = None
-    if ctrl_cfg is not None:
-        try:
-            system.add(
-                make_controller(
-                    ctrl_cfg["name"],
-                    float(ctrl_cfg.get("step", h)),
-                    ctrl_cfg.get("gains"),
-                    ctrl_cfg.get("nominal"),
-                    allow_code=allow_code,
-                )
-            )
-        except errors.CosimError as exc:
-            problems.append(f"{sc.where('controller', 'name')}: {exc}")
-
-    # provisional wiring of the default blocks tells which ports a swapped FMU must offer
+        return []
     try:
-        defaults.wire_default(system, sys_cfg.get("feedback", "true_state"))
+        step = float(cfg.get("step", h))
+        system.add(make_controller(cfg["name"], step, cfg.get("gains"), cfg.get("nominal"), allow_code=allow_code))
+    except errors.CosimError as exc:
+        return [f"{sc.where('controller', 'name')}: {exc}"]
+    return []
+
+
+def _default_wiring(sc: Scenario, system: System) -> tuple[list[Wire], list[str]]:
+    """The default wiring of the blocks so far, which tells the ports a swapped FMU must offer."""
+    problems = []
+    try:
+        plugins.default_system().wire_default(system, (sc.data.get("system") or {}).get("feedback"))
     except errors.CosimError as exc:
         problems.append(f"{sc.where('system', 'feedback')}: {exc}")
     try:
-        used = system.wires()
-    except errors.ConnectionError as exc:
-        used = []
-        problems.extend(f"{sc.where('system')}: {p}" for p in exc.problems)
+        return system.wires(), problems
+    except errors.WiringError as exc:
+        return [], [*problems, *(f"{sc.where('system')}: {p}" for p in exc.problems)]
 
-    for name, cfg in custom.items():
+
+def _add_own_blocks(
+    sc: Scenario,
+    system: System,
+    params: Mapping[str, Mapping[str, Given]],
+    placed: set[str],
+    used: list[Wire],
+    h: float,
+    build_dir: Path | None,
+    files: _FmuFiles,
+) -> tuple[set[str], list[str]]:
+    """The scenario's ``system.blocks`` (new, or replacing a default block). Returns the blocks
+    that took their parameters: ``placed`` without those a Python block replaced, with the FMUs."""
+    placed = set(placed)
+    problems: list[str] = []
+    for name, cfg in _own_blocks(sc).items():
         if "python" in cfg:
-            try:
-                pblock = make_block(cfg["python"], name, float(cfg.get("step", h)), cfg.get("options"))
-            except errors.CosimError as exc:
-                problems.append(f"{sc.where('system', 'blocks', name, 'python')}: {exc}")
-                continue
-            (system.replace if name in system.blocks else system.add)(pblock)
-            continue
-        try:
-            fmu = resolve_fmu_path(cfg["fmu"], sc.folder, build_dir)
-        except errors.CosimError as exc:
-            problems.append(f"{sc.where('system', 'blocks', name, 'fmu')}: {exc}")
-            continue
-        reqs: dict[str, Requirement] = {}
-        for w in used:
-            if w.src_block == name:
-                reqs[w.src_port] = Requirement("output")
-            if w.dst_block == name:
-                reqs[w.dst_port] = Requirement("input")
-        block_params, bad = _block_parameters(sc, name, cfg, params.pop(name, {}), fmu)
-        problems.extend(bad)
-        step = float(cfg.get("step", defaults.DEFAULT_STEPS.get(name, h)))
-        try:
-            mapping = _unit_mapping(name, fmu, cfg.get("mapping"), system.blocks.get(name))
-        except errors.CosimError as exc:
-            where = sc.where("system", "blocks", name, "mapping" if cfg.get("mapping") else "fmu")
-            problems.extend(f"{where}: {p}" for p in (exc.problems or [exc.message]))
-            continue
-        try:
-            block = FmuBlock(
-                name,
-                fmu,
-                step,
-                mapping=mapping,
-                parameters=block_params,
-                requirements=reqs,
-                feedthrough=cfg.get("feedthrough"),
-                allow_execution_tool=bool(cfg.get("allow_execution_tool", False)),
-                interface=cfg.get("interface"),
-                solver=cfg.get("solver"),
-            )
-        except errors.CosimError as exc:
-            where = sc.where("system", "blocks", name, "fmu")
-            problems.append(f"{where}: {exc.message}")
-            problems.extend(f"{where}: {p}" for p in exc.problems)
-            continue
-        problems.extend(
-            f"{sc.where('system', 'blocks', name, 'parameters')}: block '{name}': {m}"
-            for m in _type_problems(block, block_params)
-        )
-        if name in system.blocks:
-            system.replace(block)
+            placed.discard(name)
+            problems += _add_python_block(sc, system, name, cfg, h)
         else:
-            system.add(block)
+            placed.add(name)
+            problems += _add_fmu_block(sc, system, name, cfg, params.get(name, {}), used, h, build_dir, files)
+    return placed, problems
 
-    # parameters of the default blocks (set when each was built): their problems, or the blocks
-    # that take no parameters
+
+def _add_python_block(sc: Scenario, system: System, name: str, cfg: Mapping[str, Any], h: float) -> list[str]:
+    try:
+        block = make_block(cfg["python"], name, float(cfg.get("step", h)), cfg.get("options"))
+    except errors.CosimError as exc:
+        return [f"{sc.where('system', 'blocks', name, 'python')}: {exc}"]
+    (system.replace if name in system.blocks else system.add)(block)
+    return []
+
+
+def _add_fmu_block(
+    sc: Scenario,
+    system: System,
+    name: str,
+    cfg: Mapping[str, Any],
+    pset: Mapping[str, Given],
+    used: list[Wire],
+    h: float,
+    build_dir: Path | None,
+    files: _FmuFiles,
+) -> list[str]:
+    """An FMU block of the scenario: its file, its unit mapping, its parameters, the ports the
+    default wiring needs of it."""
+    here = ("system", "blocks", name)
+    try:
+        info = files.info(resolve_fmu_path(cfg["fmu"], sc.folder, build_dir))
+    except errors.CosimError as exc:
+        where = sc.where(*here, "fmu")
+        return [f"{where}: {exc.message}", *(f"{where}: {p}" for p in exc.problems)]
+    replaced = system.blocks.get(name)
+    try:
+        mapping = _unit_mapping(name, info, cfg.get("mapping"), getattr(replaced, "info", None))
+    except errors.CosimError as exc:
+        where = sc.where(*here, "mapping" if cfg.get("mapping") else "fmu")
+        return [f"{where}: {p}" for p in (exc.problems or [exc.message])]
+    values, problems = resolve_parameters(sc, name, pset, info, mapping)
+    reqs = {w.src_port: Requirement("output") for w in used if w.src_block == name}
+    reqs.update({w.dst_port: Requirement("input") for w in used if w.dst_block == name})
+    try:
+        block = FmuBlock(
+            name,
+            info,
+            float(cfg.get("step", block_step(plugins.default_system(), name, h))),
+            mapping=mapping,
+            parameters=values,
+            requirements=reqs,
+            feedthrough=cfg.get("feedthrough"),
+            allow_execution_tool=bool(cfg.get("allow_execution_tool", False)),
+            interface=cfg.get("interface"),
+            solver=cfg.get("solver"),
+        )
+    except errors.CosimError as exc:
+        where = sc.where(*here, "fmu")
+        return [*problems, f"{where}: {exc.message}", *(f"{where}: {p}" for p in exc.problems)]
+    (system.replace if replaced is not None else system.add)(block)
+    return problems
+
+
+def _unit_mapping(
+    name: str, vendor: FmuInfo, raw: Mapping[str, Any] | None, replaced: FmuInfo | None
+) -> dict[str, PortMap]:
+    """The scenario's mapping of a vendor FMU with the unit conversions to our ports folded in.
+
+    Our ports' units are those of the FMU the block replaces (our contract); a new block has no
+    ports of ours to convert to (its connections convert at set-up, :func:`ports.convert_connections`).
+    """
+    mapping = parse_mapping(raw, where=f"block '{name}' mapping")
+    ours = units.variable_units(replaced.description) if replaced is not None else {}
+    plan, problems = ports.plan_mapping(vendor, mapping, ours, name)
+    if problems:
+        raise errors.ScenarioError(f"block '{name}': units do not convert", problems)
+    return plan
+
+
+def _unplaced_parameters(
+    sc: Scenario, system: System, params: Mapping[str, Mapping[str, Given]], placed: set[str]
+) -> list[str]:
+    """Parameters of blocks that take none: a block that is not an FMU, or no block of that name."""
+    out = []
     for name, pset in params.items():
-        old = defaults_present.get(name)
-        if old is None or system.blocks.get(name) is not old:
-            kind = (
-                "not an FMU block (controller settings go under controller.gains)"
-                if name in system.blocks
-                else "no such block"
-            )
-            for _, where in pset.values():
-                problems.append(f"{sc.where(*where)}: block '{name}': {kind}")
+        if name in placed:
             continue
-        problems.extend(default_problems[name])
+        kind = (
+            "not an FMU block (controller settings go under controller.gains)"
+            if name in system.blocks
+            else "no such block"
+        )
+        out += [f"{sc.where(*keys)}: block '{name}': {kind}" for _, keys in pset.values()]
+    return out
 
-    _apply_seed(sc, system)
-    for c in sys_cfg.get("connections", []) or []:
+
+def _connect(sc: Scenario, system: System) -> None:
+    """The scenario's ``system.connections``, each replacing what drove its input."""
+    for c in (sc.data.get("system") or {}).get("connections") or []:
         system.disconnect_input(c["to"])
         system.connect(c["from"], c["to"])
-    for i, exp in enumerate(sc.data.get("expect", []) or []):
-        if "compare" in exp and not (sc.folder / exp["compare"]).is_file():
-            problems.append(
-                f"{sc.where('expect', i, 'compare')}: no scenario file '{exp['compare']}' (relative to {sc.folder})"
-            )
-    _add_disturbances(sc, system, h, problems)
-    events = _events(sc, problems)
-    t_end = t0 + duration
-    _check_times(sc, t0, t_end, problems)
-    _check_event_types(sc, system, problems)
-    log_rate = float((sc.data.get("logging") or {}).get("rate", 100.0))
-    log_off = log_rate == 0.0  # no record: nothing kept in memory or logged per block (KPIs unaffected)
-    log_every = max(1, round(1.0 / (log_rate * h))) if not log_off else 0
-    n_steps = round(duration / h)
-    if abs(n_steps * h - duration) > 1e-9 * duration:
-        problems.append(f"{sc.where('simulation', 'duration')}: {duration} s is not a multiple of the step {h} s")
-    rate_given = "rate" in (sc.data.get("logging") or {})
-    if not rate_given:
-        log_rate = min(log_rate, 1.0 / h)  # the default 100 Hz, at most one record per base step
-        log_every = max(1, round(1.0 / (log_rate * h)))
-    if rate_given and log_rate > (1.0 + 1e-9) / h:
-        problems.append(
-            f"{sc.where('logging', 'rate')}: {log_rate:g} Hz is above the base rate {1.0 / h:g} Hz "
+
+
+def _compare_files(sc: Scenario) -> list[str]:
+    return [
+        f"{sc.where('expect', i, 'compare')}: no scenario file '{exp['compare']}' (relative to {sc.folder})"
+        for i, exp in enumerate(sc.data.get("expect", []) or [])
+        if "compare" in exp and not (sc.folder / exp["compare"]).is_file()
+    ]
+
+
+def _log_every(sc: Scenario, clock: _Clock) -> tuple[int, list[str]]:
+    """Base steps between two records (0: no record), from ``logging.rate``."""
+    logging = sc.data.get("logging") or {}
+    h = clock.step
+    if "rate" not in logging:  # the default rate, at most one record per base step
+        return max(1, round(1.0 / (min(_DEFAULT_LOG_RATE, 1.0 / h) * h))), []
+    rate = float(logging["rate"])
+    if rate == 0.0:  # no record: nothing kept in memory or logged per block (KPIs unaffected)
+        return 0, []
+    every = max(1, round(1.0 / (rate * h)))
+    where = sc.where("logging", "rate")
+    if rate > (1.0 + 1e-9) / h:
+        return every, [
+            f"{where}: {rate:g} Hz is above the base rate {1.0 / h:g} Hz "
             f"(1 / simulation.step): the record holds at most one instant per step"
-        )
-    elif not log_off and n_steps > 1 and log_every >= n_steps and "rate" in (sc.data.get("logging") or {}):
-        problems.append(
-            f"{sc.where('logging', 'rate')}: {log_rate:g} Hz records only the first and the last "
-            f"instant of a {duration:g} s run; give at least {2.0 / duration:g} Hz"
-        )
-    coupling = None
+        ]
+    if clock.n_steps > 1 and every >= clock.n_steps:
+        return every, [
+            f"{where}: {rate:g} Hz records only the first and the last "
+            f"instant of a {clock.duration:g} s run; give at least {2.0 / clock.duration:g} Hz"
+        ]
+    return every, []
+
+
+def _coupling(sc: Scenario) -> tuple[Coupling | None, list[str]]:
     try:
-        coupling = coupling_options(sim.get("coupling"), where=sc.where("simulation", "coupling"))
+        sim = sc.data["simulation"]
+        return coupling_options(sim.get("coupling"), where=sc.where("simulation", "coupling")), []
     except errors.ScenarioError as exc:
-        problems.extend(exc.problems)
-    if problems:
-        raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
+        return None, list(exc.problems)
+
+
+def _master(
+    sc: Scenario, system: System, clock: _Clock, events: list[Event], log_every: int, coupling: Coupling | None
+) -> Master:
     try:
-        master = Master(
+        return Master(
             system,
-            h,
-            t0=t0,
+            clock.step,
+            t0=clock.t0,
             events=events,
             log_every=log_every,
-            observers=defaults.observer_blocks(system),
+            observers=plugins.default_system().observer_blocks(system),
             coupling=coupling,
         )
     except errors.CosimError as exc:
         raise errors.ScenarioError(f"{sc.where('system')}: {exc.message}", exc.problems) from exc
-    n_rec = n_steps // log_every + 2 if log_every else 0
+
+
+def _record_size(sc: Scenario, master: Master, clock: _Clock) -> list[str]:
+    """The in-memory record must stay below :data:`MAX_RECORD_BYTES`."""
+    n_rec = clock.n_steps // master.log_every + 2 if master.log_every else 0
     size = n_rec * len(master.names) * 8
-    if size > MAX_RECORD_BYTES:
-        problems.append(
-            f"{sc.where('simulation', 'duration')}: the record of this run would take "
-            f"{size / 2**30:.3g} GiB "
-            f"({n_rec} instants x {len(master.names)} signals x 8 bytes), above the limit of "
-            f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.scenario.assemble.MAX_RECORD_BYTES): shorten "
-            "simulation.duration or lower logging.rate"
-        )
-    bonds, bad = plan_bonds(master, sc.data.get("bonds") or {}, lambda *keys: sc.where("bonds", *keys))
-    problems.extend(bad)
+    if size <= MAX_RECORD_BYTES:
+        return []
+    return [
+        f"{sc.where('simulation', 'duration')}: the record of this run would take "
+        f"{size / 2**30:.3g} GiB "
+        f"({n_rec} instants x {len(master.names)} signals x 8 bytes), above the limit of "
+        f"{MAX_RECORD_BYTES / 2**30:g} GiB (cosim.scenario.assemble.MAX_RECORD_BYTES): shorten "
+        "simulation.duration or lower logging.rate"
+    ]
+
+
+def _add_bonds(sc: Scenario, master: Master) -> list[str]:
+    bonds, problems = plan_bonds(master, sc.data.get("bonds") or {}, lambda *keys: sc.where("bonds", *keys))
     attach_bonds(master, bonds)
-    _check_expectations(sc, master, t_end, problems)
-    if problems:
-        raise errors.ScenarioError(f"{sc.where()}: scenario '{sc.name}' cannot be set up", problems)
-    return Assembly(sc, system, master, n_steps, h)
+    return list(problems)
 
 
 def _apply_seed(sc: Scenario, system: System) -> None:
@@ -346,86 +604,27 @@ def _apply_seed(sc: Scenario, system: System) -> None:
             block.parameters["seed"] = float(seed)
 
 
-def _default_parameters(
-    sc: Scenario,
-    name: str,
-    path: Path,
-    pset: Mapping[str, Any],
-) -> tuple[dict[str, float], Callable[[Block], list[str]]]:
-    """A default block's scalar parameter values from the scenario, and a function that lists
-    their problems once the block exists (unknown names, sizes, types), in the scenario's order."""
-    if not pset:
-        return {}, lambda block: []
-    names = [v.name for v in inspect_fmu(path).description.modelVariables if v.causality == "parameter"]
-    values: dict[str, float] = {}
-    found: list[tuple[Any, dict[str, float] | str]] = []
-    for p, (value, where) in pset.items():
-        got = _expand_values(None, p, value, names)
-        found.append((where, got))
-        if not isinstance(got, str):
-            values.update(got)
-
-    def problems(block: Block) -> list[str]:
-        out = []
-        for where, got in found:
-            if isinstance(got, str):
-                out.append(f"{sc.where(*where)}: block '{name}': {got}")
-            else:
-                out.extend(f"{sc.where(*where)}: block '{name}': {m}" for m in _type_problems(block, got))
-        return out
-
-    return values, problems
-
-
-def _unit_mapping(name: str, fmu: Path, raw: Mapping[str, Any] | None, replaced: Block | None) -> dict[str, PortMap]:
-    """The scenario's mapping of a vendor FMU with the unit conversions to our ports folded in.
-
-    Our ports' units are those of the FMU the block replaces (our contract); a new block has no
-    ports of ours to convert to (its connections convert at set-up, :func:`ports.convert_connections`).
-    """
-    mapping = parse_mapping(raw, where=f"block '{name}' mapping")
-    info = getattr(replaced, "info", None)
-    try:
-        vendor = inspect_fmu(fmu)
-    except errors.FmuError:  # the block itself reports what is wrong with the file
-        return mapping
-    ours = units.variable_units(info.description) if info is not None else {}
-    plan, problems = ports.plan_mapping(vendor, mapping, ours, name)
-    if problems:
-        raise errors.ScenarioError(f"block '{name}': units do not convert", problems)
-    return plan
-
-
-def _type_problems(block: Block, values: Mapping[str, float]) -> list[str]:
-    """Values an FMU's Boolean or Integer variables cannot take (0.5 for a Boolean, 2.5 for an Integer)."""
-    typ_of = getattr(block, "variable_type", None)
-    out = []
-    for name, v in values.items():
-        typ = typ_of(name) if typ_of is not None else None
-        if typ == "Boolean" and v not in (0.0, 1.0):
-            out.append(f"'{name}' is a Boolean: give true/false (or 1/0), got {v!r}")
-        elif typ in _INTEGER_TYPES and v != round(v):
-            out.append(f"'{name}' is an {typ}: got {v!r}, not a whole number")
-    return out
-
-
-def _check_times(sc: Scenario, t0: float, t_end: float, problems: list[str]) -> None:
+def _check_times(sc: Scenario, t_end: float) -> list[str]:
     """Events and disturbances must act within the run ``[t0, t0 + duration]``."""
+    out = []
     for i, ev in enumerate(sc.data.get("events", []) or []):
         if float(ev["at"]) > t_end + 1e-9:
-            problems.append(
+            out.append(
                 f"{sc.where('events', i, 'at')}: event at {ev['at']:g} s is after the end of the run "
                 f"({t_end:g} s = t0 + duration): it would never apply"
             )
     for i, d in enumerate(sc.data.get("disturbances", []) or []):
         if d["profile"] != "constant" and float(d.get("start", 0.0)) > t_end + 1e-9:
-            problems.append(
+            out.append(
                 f"{sc.where('disturbances', i, 'start')}: disturbance starts at {d['start']:g} s, after "
                 f"the end of the run ({t_end:g} s = t0 + duration): it would never act"
             )
+    return out
 
 
-def _check_event_types(sc: Scenario, system: System, problems: list[str]) -> None:
+def _check_event_types(sc: Scenario, system: System) -> list[str]:
+    """Values an event sets that the variable's type cannot take (a Boolean set to 0.5)."""
+    out = []
     for i, ev in enumerate(sc.data.get("events", []) or []):
         for target, value in ev["set"].items():
             try:
@@ -440,20 +639,21 @@ def _check_event_types(sc: Scenario, system: System, problems: list[str]) -> Non
             if vals.size not in (1, len(scalars)):
                 continue
             vals = np.broadcast_to(vals, (len(scalars),))
-            problems.extend(
+            out += [
                 f"{sc.where('events', i, 'set', target)}: block '{bname}': {m}"
-                for m in _type_problems(block, dict(zip(scalars, map(float, vals))))
-            )
+                for m in _type_problems(_block_types(block), dict(zip(scalars, map(float, vals))))
+            ]
+    return out
 
 
-def _check_expectations(sc: Scenario, master: Master, t_end: float, problems: list[str]) -> None:
+def _check_expectations(sc: Scenario, master: Master, t_end: float) -> list[str]:
     """Every ``expect:`` names a recorded signal and a KPI the registered KPI sets compute."""
     from cosim.master import Result
     from cosim.observe.kpi import compute_kpis, kpi_names
 
     exps = sc.data.get("expect", []) or []
     if not exps:
-        return
+        return []
     probe = Result(master.names, np.array([master.t0, t_end]), np.zeros((2, len(master.names))))
     kpis: dict[str, Any] | None = None
     if kpi_names():
@@ -463,6 +663,7 @@ def _check_expectations(sc: Scenario, master: Master, t_end: float, problems: li
             kpis = None
     if kpis is not None and bonds_of(master):  # the run's recorder measures them (cosim.observe.bonds)
         kpis["bonds"] = {b.name: dict.fromkeys(BOND_KPIS, 0.0) for b in bonds_of(master)}
+    problems = []
     for i, e in enumerate(exps):
         if "signal" in e and master.log_every == 0:
             problems.append(
@@ -483,6 +684,63 @@ def _check_expectations(sc: Scenario, master: Master, t_end: float, problems: li
                     f"{sc.where('expect', i, 'kpi')}: no KPI '{e['kpi']}' (kpis.json has: "
                     f"{', '.join(sorted(_kpi_paths(kpis)))})"
                 )
+    return problems
+
+
+def _add_disturbances(sc: Scenario, system: System, h: float) -> list[str]:
+    """One source block per disturbed input, the sum of its profiles, replacing what drove it."""
+    per_port: dict[str, list[Callable[[float], np.ndarray]]] = {}
+    sizes: dict[str, int] = {}
+    aliases = plugins.default_system().DISTURBANCE_PORTS
+    problems = []
+    for i, d in enumerate(sc.data.get("disturbances", []) or []):
+        where = sc.where("disturbances", i)
+        port = d.get("port") or aliases.get(d["body"])
+        if port is None:
+            problems.append(
+                f"{where}: the default system names no body '{d['body']}' "
+                f"(known: {', '.join(aliases) or 'none'}); give 'port: block.input'"
+            )
+            continue
+        bname, pname = parse_port_ref(port)
+        block = system.blocks.get(bname)
+        scalars = resolve_ports(block.inputs, pname) if block is not None else None
+        if scalars is None:
+            problems.append(f"{where}: no input '{port}' to disturb")
+            continue
+        value = _vector(d["value"])
+        if value.size != len(scalars):
+            problems.append(f"{where}: '{port}' has {len(scalars)} elements, value has {value.size}")
+            continue
+        per_port.setdefault(port, []).append(
+            profile_function(d["profile"], value, float(d.get("start", 0.0)), d.get("duration"))
+        )
+        sizes[port] = len(scalars)
+    for port, fns in per_port.items():
+        bname, pname = parse_port_ref(port)
+        src = f"disturbance_{bname}_{pname}"
+        system.add(FunctionBlock(src, h, {}, {"value": sizes[port]}, _Sum(fns)))
+        system.disconnect_input(port)
+        system.connect(f"{src}.value", port)
+    return problems
+
+
+class _Sum:
+    """A disturbance source's step: the sum of its profiles at ``t``."""
+
+    def __init__(self, fns: list[Callable[[float], np.ndarray]]) -> None:
+        self.fns = fns
+
+    def __call__(self, t: float, u: Any) -> dict[str, Any]:
+        return {"value": sum(f(t) for f in self.fns)}
+
+
+def _events(sc: Scenario) -> list[Event]:
+    return [
+        Event(float(ev["at"]), target, value)
+        for ev in sc.data.get("events", []) or []
+        for target, value in ev["set"].items()
+    ]
 
 
 _MISSING = object()
@@ -559,66 +817,3 @@ def resolve_fmu_path(spec: str, folder: Path, build_dir: Path | None = None) -> 
         return path
     p = Path(spec)
     return p if p.is_absolute() else folder / p
-
-
-def _block_parameters(
-    sc: Scenario, name: str, cfg: Mapping[str, Any], extra: Mapping[str, Any], fmu: Path
-) -> tuple[dict[str, float], list[str]]:
-    values: dict[str, float] = {}
-    bad: list[str] = []
-    raw = {p: (v, ("system", "blocks", name, "parameters", p)) for p, v in (cfg.get("parameters") or {}).items()}
-    raw.update(extra)
-    for p, (v, _) in raw.items():
-        vec = _vector(v)
-        if vec.size == 1:
-            values[p] = float(vec[0])
-        else:
-            values.update({f"{p}[{i}]": float(x) for i, x in enumerate(vec, start=1)})
-    return values, bad
-
-
-def _add_disturbances(sc: Scenario, system: System, h: float, problems: list[str]) -> None:
-    per_port: dict[str, list[Callable[[float], np.ndarray]]] = {}
-    sizes: dict[str, int] = {}
-    aliases = plugins.default_system().DISTURBANCE_PORTS
-    for i, d in enumerate(sc.data.get("disturbances", []) or []):
-        where = sc.where("disturbances", i)
-        port = d.get("port") or aliases.get(d["body"])
-        if port is None:
-            problems.append(
-                f"{where}: the default system names no body '{d['body']}' "
-                f"(known: {', '.join(aliases) or 'none'}); give 'port: block.input'"
-            )
-            continue
-        bname, pname = parse_port_ref(port)
-        block = system.blocks.get(bname)
-        scalars = resolve_ports(block.inputs, pname) if block is not None else None
-        if scalars is None:
-            problems.append(f"{where}: no input '{port}' to disturb")
-            continue
-        value = _vector(d["value"])
-        if value.size != len(scalars):
-            problems.append(f"{where}: '{port}' has {len(scalars)} elements, value has {value.size}")
-            continue
-        per_port.setdefault(port, []).append(
-            profile_function(d["profile"], value, float(d.get("start", 0.0)), d.get("duration"))
-        )
-        sizes[port] = len(scalars)
-    for port, fns in per_port.items():
-        bname, pname = parse_port_ref(port)
-        src = f"disturbance_{bname}_{pname}"
-
-        def total(t: float, u: Any, fns: list[Callable[[float], np.ndarray]] = fns) -> dict[str, Any]:
-            return {"value": sum(f(t) for f in fns)}
-
-        system.add(FunctionBlock(src, h, {}, {"value": sizes[port]}, total))
-        system.disconnect_input(port)
-        system.connect(f"{src}.value", port)
-
-
-def _events(sc: Scenario, problems: list[str]) -> list[Event]:
-    events = []
-    for ev in sc.data.get("events", []) or []:
-        for target, value in ev["set"].items():
-            events.append(Event(float(ev["at"]), target, value))
-    return events

@@ -29,7 +29,8 @@ class SspExport:
     inputs: list[str] = field(default_factory=list)  # system input connectors
     outputs: list[str] = field(default_factory=list)  # system output connectors
     outside: list[str] = field(default_factory=list)  # blocks that are not FMUs
-    #: What the scenario does that SSP 1.0 cannot say (its events), one line each.
+    #: What the scenario does that SSP 1.0 cannot say (its events, a wire between variables of
+    #: two types), one line each.
     left_out: list[str] = field(default_factory=list)
 
 
@@ -54,6 +55,13 @@ def _type_el(v: Any) -> str:
     if v.type == "Boolean":
         return "<ssc:Boolean/>"
     raise errors.ScenarioError(f"variable '{v.name}': type {v.type} cannot be a connector here")
+
+
+def _ssp_type(v: Any) -> str:
+    """The SSP connector type of an FMI variable: ``Real``, ``Integer`` or ``Boolean``."""
+    if v.type in ("Real", "Float64", "Float32"):
+        return "Real"
+    return "Integer" if v.type.startswith(("Int", "UInt")) or v.type == "Enumeration" else str(v.type)
 
 
 def _unit_of(v: Any) -> str | None:
@@ -144,8 +152,10 @@ def export_ssp(
     outside end, and a connection from or to it. The base step and each component's step are
     written as the OSP annotations libcosim reads (``FixedStepAlgorithm``, ``StepSizeHint``).
 
-    The scenario's events have no SSP 1.0 element: they are listed in the result's ``left_out`` (and
-    by ``slungload export-ssp``), and the exported system runs without them.
+    The scenario's events have no SSP 1.0 element, and a wire between variables of two types (a
+    Boolean output to a Real input, which our master converts) no SSP meaning: they are listed in
+    the result's ``left_out`` (and by ``slungload export-ssp``), and the exported system runs
+    without them.
 
     ``system_connectors=False`` leaves the system connectors and their connections out (the
     component inputs they would drive are then unconnected): libcosim's SSP loader requires both
@@ -197,6 +207,13 @@ def export_ssp(
         if s_fmu and d_fmu:
             sv, spm = vendor(fmus[w.src_block], w.src_port)
             dv, dpm = vendor(fmus[w.dst_block], w.dst_port)
+            st = _ssp_type(fmus[w.src_block].info.variables[sv])
+            dt = _ssp_type(fmus[w.dst_block].info.variables[dv])
+            if st != dt:  # SSP connects connectors of one type (libcosim refuses the execution)
+                result.left_out.append(
+                    f"wire {w}: a {st} to a {dt} has no SSP connection; left out (the input keeps its start value)"
+                )
+                continue
             s1, o1 = (spm.scale, spm.offset) if spm else (1.0, 0.0)
             s2, o2 = (dpm.scale, dpm.offset) if dpm else (1.0, 0.0)
             attrs = _attrs(startElement=w.src_block, startConnector=sv, endElement=w.dst_block, endConnector=dv)

@@ -11,7 +11,17 @@ from cosim import errors
 from cosim.blocks import FunctionBlock
 from cosim.fmi.block import FmuBlock
 from cosim.fmi.file import inspect_fmu
-from cosim.ssp.read import KIND_CAUSALITY, TYPES, SspSystem, Unit, fmu_units, load_ssp, unit_conversion
+from cosim.master import DEFAULT_STEP
+from cosim.ssp.read import (
+    KIND_CAUSALITY,
+    TYPES,
+    SspSystem,
+    Unit,
+    component_interface,
+    fmu_units,
+    load_ssp,
+    unit_conversion,
+)
 from cosim.system import System
 
 __all__ = ["build_system", "assemble_ssp", "is_system_file"]
@@ -205,7 +215,14 @@ def build_system(ssp: SspSystem, step: float) -> tuple[System, list[str]]:
     for name, comp in ssp.components.items():
         try:
             system.add(
-                FmuBlock(name, comp.fmu, comp.step or step, mapping=mappings[name] or None, parameters=params[name])
+                FmuBlock(
+                    name,
+                    comp.fmu,
+                    comp.step or step,
+                    mapping=mappings[name] or None,
+                    parameters=params[name],
+                    interface=component_interface(comp),  # the SSD's implementation= (None: the FMU's choice)
+                )
             )
         except errors.CosimError as exc:
             problems.append(f"{ssp.where(comp.line)}: component '{name}': {exc.message}")
@@ -264,7 +281,7 @@ def assemble_ssp(
     from cosim.ssp.osp import OspSystem, is_osp_file, load_osp
 
     ssp = load_osp(path) if is_osp_file(path) else load_ssp(path)
-    h = float(step if step is not None else (ssp.base_step or 1e-3))
+    h = float(step if step is not None else (ssp.base_step or DEFAULT_STEP))
     if duration is None:
         if ssp.stop_time is None:
             raise errors.ScenarioError(
@@ -276,8 +293,7 @@ def assemble_ssp(
     if n_steps <= 0 or abs(n_steps * h - duration) > 1e-9 * max(duration, h):
         raise errors.ScenarioError(f"{ssp.ssd}: duration {duration!r} s is not a positive multiple of the step {h!r} s")
     system, notes = build_system(ssp, h)
-    if isinstance(ssp, OspSystem):
-        notes = ssp.notes + notes
+    notes = ssp.notes + notes
     data = {
         "name": ssp.name or Path(path).stem,
         "description": f"SSP system '{ssp.name}' from {path}",

@@ -77,13 +77,20 @@ GRIDS = {
 
 
 def plant_params(scenario_data: Mapping) -> dict[str, float]:
-    """The plant's parameters a scenario sets (``parameters: {plant.m_load: 14}``), FMU names."""
-    out = {}
-    for key, val in (scenario_data.get("parameters") or {}).items():
-        block, _, name = key.partition(".")
-        if block == "plant":
-            out[name] = val
-    return out
+    """The plant's parameters a scenario sets, FMU names, as the run's assembly gives them to the
+    plant block (:func:`cosim.scenario.assemble.scenario_parameters`): ``parameters: {plant.m_load:
+    14}`` and the block's own ``system.blocks.plant.parameters`` (``parameters:`` wins); the start
+    state (``initial_state``) is not a parameter of the analysis.
+
+    Examples
+    --------
+    >>> plant_params({"parameters": {"plant.m_load": 14.0, "actuator.k": 1.0}})
+    {'m_load': 14.0}
+    """
+    from cosim.scenario.assemble import scenario_parameters
+
+    given = scenario_parameters(scenario_data).get("plant", {})
+    return {name: value for name, (value, keys) in given.items() if keys[0] != "initial_state"}
 
 
 def constant_disturbances(scenario_data: Mapping) -> dict[str, np.ndarray]:

@@ -150,3 +150,84 @@ def test_the_scenario_seed_seeds_every_fmu_block_with_a_seed_parameter(tmp_path)
     }
     assert runs["seed 5"].values.tobytes() == runs["by hand 5"].values.tobytes()
     assert not np.array_equal(runs["seed 5"]["estimator.q_hat[1]"], runs["seed 2"]["estimator.q_hat[1]"])
+
+
+def test_default_blocks_follow_a_coarser_base_step(tmp_path):
+    """``simulation.step: 0.002``: the default blocks (1 ms each) cannot keep their step (not a
+    whole multiple of 2 ms) and take the base step; a finer base step keeps theirs (multi-rate)."""
+    p = tmp_path / "coarse.yaml"
+    p.write_text("name: coarse\nsimulation: {duration: 0.02, step: 0.002}\ncontroller: {name: none}\n")
+    asm = assemble(parse_scenario(p.read_text(), p))
+    assert {n: b.step_size for n, b in asm.system.blocks.items() if n != "controller"} == {
+        "plant": 0.002,
+        "actuator": 0.002,
+        "estimator": 0.002,
+    }
+    r = asm.master.run(n_steps=asm.n_steps)
+    assert r.time[-1] == pytest.approx(0.02, abs=1e-12) and np.isfinite(r.values).all()
+    fine = _asm_text("name: fine\nsimulation: {duration: 0.01, step: 0.0005}\n", tmp_path)
+    assert fine.system.blocks["plant"].step_size == 1e-3 and fine.master.ratio["plant"] == 2
+
+
+def _asm_text(text, tmp_path):
+    p = tmp_path / "x.yaml"
+    p.write_text(text)
+    return assemble(parse_scenario(p.read_text(), p))
+
+
+SWAPPED = "system:\n  blocks:\n    plant: {fmu: 'project:plant', parameters: %s}\n"
+
+
+def test_a_swapped_block_resolves_its_parameters_as_a_default_block_does(tmp_path):
+    """One parameter path: a whole array expands to its elements, a scalar is checked against the
+    FMU's parameters, and ``parameters:`` reaches the swapped block too (it wins)."""
+    asm = _asm(SWAPPED % "{m_load: 3.0, I_platform: [0.1, 0.2, 0.3]}" + "parameters: {plant.m_load: 4.0}\n", tmp_path)
+    plant = asm.system.blocks["plant"]
+    assert plant.parameters == {"m_load": 4.0, "I_platform[1]": 0.1, "I_platform[2]": 0.2, "I_platform[3]": 0.3}
+
+
+@pytest.mark.parametrize(
+    "given, key, message",
+    [
+        ("{m_lod: 3.0}", "system.blocks.plant.parameters.m_lod", "no such parameter 'm_lod' (close: m_load"),
+        ("{I_platform: [1, 2]}", "system.blocks.plant.parameters.I_platform", "'I_platform' has 3 elements, got 2"),
+    ],
+)
+def test_a_swapped_blocks_parameter_problem_names_its_key(tmp_path, given, key, message):
+    with pytest.raises(errors.ScenarioError) as info:
+        _asm(SWAPPED % given, tmp_path)
+    (problem,) = [p for p in info.value.problems if message in p]
+    assert f"key '{key}': block 'plant': " in problem, problem
+
+
+def test_each_model_description_is_parsed_once(tmp_path, monkeypatch):
+    """Each file read once per assembly: the default system (plant, actuator, estimator), and the
+    plant swapped for its own file (the bare default block, the swapped block's mapping, its
+    parameters' check and the block share one read)."""
+    import fmpy
+
+    read = fmpy.read_model_description
+    calls: list[str] = []
+
+    def counting(filename, *args, **kwargs):
+        calls.append(str(filename))
+        return read(filename, *args, **kwargs)
+
+    monkeypatch.setattr(fmpy, "read_model_description", counting)
+    _asm("parameters: {plant.m_load: 5.0}\n", tmp_path)
+    assert sorted(set(calls)) == sorted(calls) and len(calls) == 3  # plant, actuator, estimator
+    calls.clear()
+    _asm(SWAPPED % "{m_load: 3.0}", tmp_path)
+    assert sorted(set(calls)) == sorted(calls) and len(calls) == 3, calls
+
+
+def test_the_analysis_takes_the_plant_parameters_the_run_gives(tmp_path):
+    """``system.blocks.plant.parameters`` counts for the analysis as for the run."""
+    from slungload.analysis.report import plant_params
+
+    p = tmp_path / "s.yaml"
+    p.write_text(BASE + SWAPPED % "{m_load: 3.0, m_hook: 1.5}" + "parameters: {plant.m_load: 4.0}\n")
+    sc = parse_scenario(p.read_text(), p)
+    given = plant_params(sc.data)
+    assert given == {"m_load": 4.0, "m_hook": 1.5}
+    assert {k: assemble(sc).system.blocks["plant"].parameters[k] for k in given} == given
