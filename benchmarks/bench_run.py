@@ -38,7 +38,7 @@ t_start = time.perf_counter()
 import cosim.run.cli, cosim.run.runner, cosim.master, cosim.observe.mcaplog
 from cosim import plugins
 from slungload.defaults import DEFAULT_SCENARIO
-for group in ("slungload.kpis", "slungload.channels", "slungload.system", "slungload.controllers"):
+for group in ("cosim.kpis", "cosim.channels", "cosim.system", "cosim.controllers"):
     plugins.load(group)
 t_imports = time.perf_counter()
 from cosim.scenario.load import load_scenario
@@ -50,7 +50,7 @@ real_kpis, real_load_one = cosim.run.runner.compute_kpis, cosim.run.runner.plugi
 def kpis(*a, **k):
     t = time.perf_counter(); out = real_kpis(*a, **k); parts["kpis"] += time.perf_counter() - t; return out
 def load_one(group, *a, **k):   # the plot function: its import (matplotlib) and its call
-    if group != "slungload.plots":
+    if group != "cosim.plots":
         return real_load_one(group, *a, **k)
     t = time.perf_counter(); fn = real_load_one(group, *a, **k); parts["plots"] += time.perf_counter() - t
     def timed(*a, **k):

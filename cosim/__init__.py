@@ -46,6 +46,7 @@ _EXPORTS = {
     "CosimError": "errors",
     "FmuError": "errors",
     "ScenarioError": "errors",
+    "WiringError": "errors",
     "ConnectionError": "errors",
     "AlgebraicLoopError": "errors",
     "NumericalError": "errors",

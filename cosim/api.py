@@ -52,7 +52,7 @@ def interconnect(
 
     Raises
     ------
-    ConnectionError
+    WiringError
         Ambiguous names, or (when the wires are checked) unknown ports and size mismatches.
 
     Examples
@@ -87,7 +87,7 @@ def interconnect(
                 elif found and found[0][1] == size:
                     system.connect(f"{found[0][0]}.{base}", f"{name}.{base}")
         if problems:
-            raise errors.ConnectionError("ambiguous connections by name", problems)
+            raise errors.WiringError("ambiguous connections by name", problems)
     system.wires()  # every port and size checked now, all problems at once
     return system
 
@@ -122,7 +122,7 @@ def simulate(
         for src, dst in connections:
             system.connect(src, dst)
     if not system.blocks:
-        raise errors.ConnectionError("the system has no blocks")
+        raise errors.WiringError("the system has no blocks")
     h = float(step) if step is not None else min(float(b.step_size) for b in system.blocks.values())
     evs = [e if isinstance(e, Event) else Event(float(e[0]), str(e[1]), e[2]) for e in events]
     master = Master(system, h, t0=t0, events=evs, log_every=log_every, observers=observers)

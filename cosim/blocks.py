@@ -61,7 +61,7 @@ def expand_ports(spec: Mapping[str, int] | Sequence[str]) -> list[str]:
     for base, size in spec.items():
         size = int(size)
         if size < 1:
-            raise errors.ConnectionError(f"port '{base}': size must be >= 1, got {size}")
+            raise errors.WiringError(f"port '{base}': size must be >= 1, got {size}")
         names.extend([base] if size == 1 else [f"{base}[{i}]" for i in range(1, size + 1)])
     return names
 
@@ -76,7 +76,7 @@ def parse_port_ref(ref: str) -> tuple[str, str]:
     """
     block, sep, port = ref.partition(".")
     if not sep or not block or not port:
-        raise errors.ConnectionError(f"'{ref}': expected 'block.port' (for example 'plant.q[1]')")
+        raise errors.WiringError(f"'{ref}': expected 'block.port' (for example 'plant.q[1]')")
     return block, port
 
 
@@ -115,9 +115,9 @@ class Block:
 
     def __init__(self, name: str, step_size: float) -> None:
         if not name or "." in name:
-            raise errors.ConnectionError(f"block name '{name}': must be non-empty and without '.'")
+            raise errors.WiringError(f"block name '{name}': must be non-empty and without '.'")
         if not (step_size > 0.0 and np.isfinite(step_size)):
-            raise errors.ConnectionError(f"block '{name}': step size must be > 0, got {step_size}")
+            raise errors.WiringError(f"block '{name}': step size must be > 0, got {step_size}")
         self.name = name
         self.step_size = float(step_size)
         self.inputs = []
@@ -197,9 +197,7 @@ class Block:
         3.0
         """
         if self.state_attributes is None:
-            raise errors.ConnectionError(
-                f"block '{self.name}': cannot save its state (it declares no state_attributes)"
-            )
+            raise errors.WiringError(f"block '{self.name}': cannot save its state (it declares no state_attributes)")
         self._saved_state = copy_attributes(self, self.state_attributes)
 
     def restore_state(self, t: float) -> None:
@@ -208,13 +206,13 @@ class Block:
         (:func:`restore_attributes`: a numpy array in place, so views of it and pointers into it stay valid)."""
         saved = getattr(self, "_saved_state", None)
         if self.state_attributes is None or saved is None:
-            raise errors.ConnectionError(f"block '{self.name}': cannot restore its state (none saved)")
+            raise errors.WiringError(f"block '{self.name}': cannot restore its state (none saved)")
         restore_attributes(self, saved)
 
     # -- changes during a run ---------------------------------------------------------------
     def set_parameter(self, name: str, value: float) -> None:
         """Change a parameter during the run (events); the default refuses."""
-        raise errors.ConnectionError(f"block '{self.name}': has no tunable parameter '{name}'")
+        raise errors.WiringError(f"block '{self.name}': has no tunable parameter '{name}'")
 
     def parameter_names(self) -> list[str]:
         """Return the names :meth:`set_parameter` accepts."""

@@ -246,7 +246,7 @@ def coupled_inputs(master: Master, bonds: Any = None) -> tuple[set[str], list[st
     for ref in c.connections:
         try:
             bname, port = parse_port_ref(ref)
-        except errors.ConnectionError as exc:
+        except errors.WiringError as exc:
             problems.append(f"{where}: {exc}")
             continue
         block = master.system.blocks.get(bname)
@@ -404,7 +404,7 @@ def run_coupled(
     c = master.coupling
     coupled, problems = coupled_inputs(master)
     if problems:
-        raise errors.ConnectionError("invalid coupling options", problems)
+        raise errors.WiringError("invalid coupling options", problems)
     lp = _Loop(master, blocks, coupled)
     sig, h, t0 = master.signals, master.h, master.t0
     taps = master.taps

@@ -80,21 +80,21 @@ class System:
     def add(self, block: Block) -> Block:
         """Add ``block``; its name must be new."""
         if block.name in self.blocks:
-            raise errors.ConnectionError(f"block '{block.name}' already exists")
+            raise errors.WiringError(f"block '{block.name}' already exists")
         self.blocks[block.name] = block
         return block
 
     def replace(self, block: Block) -> Block:
         """Put ``block`` in place of the block of the same name, keeping its connections."""
         if block.name not in self.blocks:
-            raise errors.ConnectionError(f"no block '{block.name}' to replace (blocks: {', '.join(self.blocks)})")
+            raise errors.WiringError(f"no block '{block.name}' to replace (blocks: {', '.join(self.blocks)})")
         self.blocks[block.name] = block
         return block
 
     def remove(self, name: str) -> None:
         """Remove block ``name`` and every connection touching it."""
         if name not in self.blocks:
-            raise errors.ConnectionError(f"no block '{name}' to remove (blocks: {', '.join(self.blocks)})")
+            raise errors.WiringError(f"no block '{name}' to remove (blocks: {', '.join(self.blocks)})")
         del self.blocks[name]
         self.connections = [
             (s, d) for s, d in self.connections if s.partition(".")[0] != name and d.partition(".")[0] != name
@@ -123,7 +123,7 @@ class System:
 
         Raises
         ------
-        ConnectionError
+        WiringError
             Unknown blocks or ports, size mismatches, inputs driven twice.
         """
         problems: list[str] = []
@@ -146,7 +146,7 @@ class System:
                 driven[key] = f"{sb}.{s}"
                 wires.append(Wire(sb, s, db, d))
         if problems:
-            raise errors.ConnectionError("invalid connections", problems)
+            raise errors.WiringError("invalid connections", problems)
         return wires
 
     def _ports(self, ref: str, kind: str, problems: list[str]) -> list[str] | None:

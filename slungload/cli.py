@@ -4,7 +4,7 @@
 linear analysis of our plant, ``export-controller`` a scenario's law as a controller FMU.
 
 Declared to the engine's command line (:mod:`cosim.run.cli`) under the entry-point group
-``slungload.commands``: each ``add_*`` function adds one subcommand to the parser.
+``cosim.commands``: each ``add_*`` function adds one subcommand to the parser.
 """
 
 from __future__ import annotations

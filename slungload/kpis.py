@@ -1,6 +1,6 @@
 """The crane KPIs: a run of a system that holds our plant (``plant.q[1..7]``), joint by joint.
 
-Declared to the engine as the KPI set ``slungload`` (entry-point group ``slungload.kpis``); a
+Declared to the engine as the KPI set ``slungload`` (entry-point group ``cosim.kpis``); a
 system without our plant gets none of them (:func:`plant_kpis` returns ``None``).
 """
 

@@ -221,7 +221,7 @@ class SceneChannel:
 def scene_channels(asm: Any) -> list[SceneChannel]:
     """The 3-D scene channel of a run whose system has our plant (lengths from its parameters).
 
-    Declared to the engine under the entry-point group ``slungload.channels`` (``scene``).
+    Declared to the engine under the entry-point group ``cosim.channels`` (``scene``).
     """
     plant = asm.system.blocks.get("plant")
     info = getattr(plant, "info", None)

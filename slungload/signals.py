@@ -1,6 +1,6 @@
 """The crane operator's motion as a signal block: ``Shuttle`` (``python: shuttle`` in a scenario).
 
-Declared to the engine under the entry-point group ``slungload.blocks`` (pyproject.toml).
+Declared to the engine under the entry-point group ``cosim.blocks`` (pyproject.toml).
 """
 
 from __future__ import annotations

@@ -15,10 +15,10 @@ def pytest_configure(config):
     installation older than them (``pip install -e .`` before they were declared) is named."""
     from importlib import metadata
 
-    if not any(ep.name == "slungload" for ep in metadata.entry_points(group="slungload.kpis")):
+    if not any(ep.name == "slungload" for ep in metadata.entry_points(group="cosim.kpis")):
         raise pytest.UsageError(
             "the installed slungload metadata declares no entry points of the application "
-            "(group 'slungload.kpis'): reinstall it (pip install -e .)"
+            "(group 'cosim.kpis'): reinstall it (pip install -e .)"
         )
 
 

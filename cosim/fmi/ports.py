@@ -240,7 +240,7 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
 
     Raises
     ------
-    ConnectionError
+    WiringError
         Connections between incompatible units (every one found, naming both ports and units).
     """
     log: list[str] = []
@@ -279,7 +279,7 @@ def convert_connections(system: Any, wires: Iterable[Any]) -> list[str]:
         key = ("conv", w.src_block, _base(w.src_port), w.dst_block, _base(w.dst_port), su.name, du.name, fac, off)
         groups.setdefault(key, []).append(w)
     if problems:
-        raise errors.ConnectionError("connections between incompatible units", problems)
+        raise errors.WiringError("connections between incompatible units", problems)
     for key, ws in groups.items():
         first = ws[0]
         ends = (

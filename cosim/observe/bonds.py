@@ -92,7 +92,7 @@ def _side(
     for what, ref in (("effort", ref_e), ("flow", ref_f)):
         try:
             bname, port = parse_port_ref(ref)
-        except errors.ConnectionError as exc:
+        except errors.WiringError as exc:
             problems.append(f"{where(key, what)}: {exc}")
             continue
         block = master.system.blocks.get(bname)

@@ -13,7 +13,7 @@ import numpy as np
 
 from cosim import plugins
 from cosim.blocks import parse_port_ref
-from cosim.errors import ConnectionError as _ConnectionError
+from cosim.errors import WiringError
 from cosim.master import Master, Result
 from cosim.observe.bonds import Bond, BondMeter, bond_kpis, bonds_of
 from cosim.observe.taps import Tap
@@ -55,12 +55,12 @@ _KPIS: dict[str, KpiFunction] = {}
 
 def register_kpis(name: str, fn: KpiFunction) -> None:
     """Register (or replace) the KPI set ``name`` in this process (it wins over an entry point of
-    that name; installed packages declare theirs under the entry-point group ``slungload.kpis``)."""
+    that name; installed packages declare theirs under the entry-point group ``cosim.kpis``)."""
     _KPIS[name] = fn
 
 
 def _kpi_sets() -> dict[str, KpiFunction]:
-    sets = {**plugins.load("slungload.kpis"), **_KPIS}
+    sets = {**plugins.load("cosim.kpis"), **_KPIS}
     return {n: sets[n] for n in sorted(sets)}
 
 
@@ -528,7 +528,7 @@ def expand_signals(names: Sequence[str], refs: Iterable[str]) -> list[str]:
         else:
             try:
                 block, port = parse_port_ref(ref)
-            except _ConnectionError:
+            except WiringError:
                 continue
             ports = [n.partition(".")[2] for n in names if n.partition(".")[0] == block]
             found = [f"{block}.{p}" for p in resolve_ports(ports, port) or ()]

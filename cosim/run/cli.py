@@ -244,13 +244,23 @@ def _cmd_inspect(args) -> int:
     return 1 if problems else 0
 
 
+def _installed_as() -> tuple[str, str]:
+    """``(command, description)``: the console script that runs this command line and the summary
+    of the distribution that installs it (the application's words, not the engine's)."""
+    from importlib import metadata
+
+    for ep in metadata.entry_points(group="console_scripts"):
+        if ep.value == "cosim.run.cli:entry" and ep.dist is not None:
+            return ep.name, ep.dist.metadata["Summary"] or ""
+    return "cosim", "Co-simulation of FMUs and Python blocks, from scenario files."
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="slungload", description=("Co-simulation of a cable-suspended multirotor platform carrying a slung load.")
-    )
+    prog, description = _installed_as()
+    parser = argparse.ArgumentParser(prog=prog, description=description)
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True)
-    for add_command in plugins.load("slungload.commands").values():  # the application's subcommands
+    for add_command in plugins.load("cosim.commands").values():  # the application's subcommands
         add_command(sub)
     r = sub.add_parser(
         "run",

@@ -23,7 +23,7 @@ from cosim import errors, plugins
 from cosim.master import Result
 from cosim.observe.kpi import FullRateRecorder, compute_kpis
 from cosim.observe.mcaplog import McapLogger, read_status, recover_mcap, result_from_log
-from cosim.run.outputs import LOCK_NAME, PARTIAL_MCAP, RunFolder, check_out_dir, new_run_id
+from cosim.run.outputs import PARTIAL_MCAP, RunFolder, check_out_dir, lock_file, new_run_id
 from cosim.scenario.assemble import Assembly, assemble
 from cosim.scenario.expect import Outcome, evaluate
 from cosim.scenario.load import Scenario, load_scenario
@@ -120,9 +120,9 @@ def _compared_run(path: Path, build_dir: Path | None, notes: list[str]) -> tuple
 
 
 def _channels(asm: Assembly) -> list[Any]:
-    """The derived log channels the application declares (entry-point group ``slungload.channels``)."""
+    """The derived log channels the application declares (entry-point group ``cosim.channels``)."""
     out: list[Any] = []
-    for make in plugins.load("slungload.channels").values():
+    for make in plugins.load("cosim.channels").values():
         out.extend(make(asm))
     return out
 
@@ -374,7 +374,7 @@ def _run_into(
     )
     folder.write_json("kpis.json", kpis)
     folder.write_json("timing.json", _timing(result, sc.name, asm, folder.run_id, terminated=result.terminated))
-    plot_run = plugins.load_one("slungload.plots", "run") if plots else None
+    plot_run = plugins.load_one("cosim.plots", "run") if plots else None
     if plot_run is not None:
         fh, tmp = folder.temp("plots.png")
         with fh:
@@ -451,7 +451,7 @@ def _wall_from_files(out: Path) -> tuple[str, float] | None:
     Read before recovery takes the lock: the lock file then still names the killed run
     (``pid N, run id ID``) and its time is when that run started. ``None`` when either is gone.
     """
-    lock, log = out / LOCK_NAME, out / PARTIAL_MCAP
+    lock, log = lock_file(out), out / PARTIAL_MCAP
     if not log.exists():
         log = out / "run.mcap"
     try:
@@ -561,7 +561,7 @@ def _recover_in(folder: RunFolder, wall: tuple[str, float] | None = None) -> Rec
 def _recover_plots(folder: RunFolder, result: Result, meta: dict[str, str], kpis: dict[str, Any]) -> bool:
     """Write ``plots.png`` from the recovered log, as the run would have (its scenario read again
     when its file is still there); whether one was written."""
-    plot_run = plugins.load_one("slungload.plots", "run")
+    plot_run = plugins.load_one("cosim.plots", "run")
     if plot_run is None or result.time.size == 0:
         return False
     data: dict[str, Any] = {}

@@ -20,7 +20,7 @@ __all__ = [
 ]
 
 #: Installed packages may declare controllers under this entry-point group (``name = "pkg.mod:factory"``).
-ENTRY_POINT_GROUP = "slungload.controllers"
+ENTRY_POINT_GROUP = "cosim.controllers"
 
 
 class ControllerFactory(Protocol):

@@ -25,7 +25,7 @@ __all__ = [
 BlockFactory = Callable[[str, float, Mapping[str, Any]], Block]
 _TYPES: dict[str, BlockFactory] = {}
 #: Installed packages declare signal blocks under this entry-point group (``name = "pkg.mod:factory"``).
-ENTRY_POINT_GROUP = "slungload.blocks"
+ENTRY_POINT_GROUP = "cosim.blocks"
 
 
 def register_block_type(name: str, factory: BlockFactory) -> None:

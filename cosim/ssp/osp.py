@@ -54,7 +54,6 @@ class OspSystem(SspSystem):
     (``{name: {a: {effort, flow}, b: {effort, flow}}}``, the ``bonds:`` form of a scenario)."""
 
     bonds: dict[str, dict[str, dict[str, str]]] = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)
 
 
 def is_osp_file(path: str | Path) -> bool:

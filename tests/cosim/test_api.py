@@ -36,7 +36,7 @@ def test_every_root_name_resolves_to_its_module():
 
 def test_a_name_two_blocks_output_is_ambiguous_until_connected_explicitly():
     blocks = [_src("a", value=1.0), _src("b", value=2.0), _sink("c")]
-    with pytest.raises(errors.ConnectionError) as exc:
+    with pytest.raises(errors.WiringError) as exc:
         interconnect(blocks)
     assert exc.value.problems == ["input 'c.u' matches the outputs of 'a', 'b': connect it explicitly"]
     r = simulate(

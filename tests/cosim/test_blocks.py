@@ -29,13 +29,13 @@ def test_split_index(name, parts):
 
 
 def test_zero_size_port_is_refused():
-    with pytest.raises(errors.ConnectionError, match="size must be >= 1"):
+    with pytest.raises(errors.WiringError, match="size must be >= 1"):
         expand_ports({"q": 0})
 
 
 @pytest.mark.parametrize("step", [0.0, -1.0, float("nan")])
 def test_bad_step(step):
-    with pytest.raises(errors.ConnectionError, match="step size"):
+    with pytest.raises(errors.WiringError, match="step size"):
         FunctionBlock("b", step, {}, {"y": 1}, lambda t, u: {})
 
 

@@ -111,7 +111,7 @@ def test_iterate_figures_and_determinism(dualmass):
 
 
 def test_iterate_refuses_a_block_without_state(dualmass):
-    with pytest.raises(errors.ConnectionError) as info:
+    with pytest.raises(errors.WiringError) as info:
         Master(system(dualmass, 1e-3, nostate="-nostate"), 1e-3, coupling=Coupling("iterate"))
     assert "block 'm1'" in str(info.value) and "canGetAndSetFMUstate" in str(info.value)
 
@@ -153,7 +153,7 @@ def test_iterate_python_blocks(dualmass):
     s = system(dualmass, 1e-2)
     s.add(FunctionBlock("probe", 1e-2, {"x": 1}, {"y": 1}, lambda t, u: {"y": u["x"]}))
     s.connect("m1.x1", "probe.x")
-    with pytest.raises(errors.ConnectionError, match="block 'probe'.*save_state"):
+    with pytest.raises(errors.WiringError, match="block 'probe'.*save_state"):
         Master(s, 1e-2, coupling=Coupling("iterate"))
     s = system(dualmass, 1e-2)
     s.add(Counter("count", 1e-2))
@@ -230,7 +230,7 @@ def test_connections_problems(dualmass):
     """A listed input that is not a connected input is refused at set-up, every one named; ``bonds``
     without a bond is refused by plan_bonds (so by validate) and by the run."""
     c = Coupling("extrapolate", connections=("m1.F", "m1.G", "m3.x", "m1.m"))
-    with pytest.raises(errors.ConnectionError) as info:
+    with pytest.raises(errors.WiringError) as info:
         Master(system(dualmass, 1e-3), 1e-3, coupling=c)
     problems = info.value.problems
     assert "simulation.coupling.connections: block 'm1' has no input 'G'" in problems
@@ -242,7 +242,7 @@ def test_connections_problems(dualmass):
     assert plan_bonds(m, {})[1] == [
         "simulation.coupling.connections: 'bonds', but no power bond is declared (bonds:, cosim.observe.bonds)"
     ]
-    with pytest.raises(errors.ConnectionError, match="no power bond is declared"):
+    with pytest.raises(errors.WiringError, match="no power bond is declared"):
         m.run(duration=0.01)
     with pytest.raises(errors.ScenarioError, match="connections: 'some' is not one of all, bonds"):
         coupling_options({"scheme": "extrapolate", "connections": "some"})

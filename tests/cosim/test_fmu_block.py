@@ -100,7 +100,7 @@ def test_event_sets_tunable_parameter(any_tiny):
 
 def test_event_on_fixed_parameter_is_refused(tiny_fmu):
     s = _system(tiny_fmu)
-    with pytest.raises(errors.ConnectionError, match="x0"):
+    with pytest.raises(errors.WiringError, match="x0"):
         Master(s, 0.01, events=[Event(0.5, "tiny.x0", 3.0)])
 
 

@@ -465,7 +465,7 @@ def test_tunable_parameter_set_in_event_mode(me_fmu) -> None:
         block.exchange(0.0)
         assert float(block.y[block.outputs.index("y")]) == pytest.approx(5.0)
         block.advance(0.0, H)
-        with pytest.raises(errors.ConnectionError, match="'level' is fixed"):
+        with pytest.raises(errors.WiringError, match="'level' is fixed"):
             block.set_parameter("level", 1.0)
     finally:
         block.close()

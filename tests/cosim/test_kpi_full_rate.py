@@ -151,7 +151,7 @@ def test_the_log_recomputes_the_full_rate_kpis(crane_runs):
 def test_the_spill_leaves_nothing_behind(crane_runs):
     """The spill is an anonymous file in the output folder: nothing of it is left there."""
     for _, out in crane_runs.values():
-        assert sorted(p.name for p in out.iterdir()) == [".slungload.lock", "kpis.json", "run.mcap", "timing.json"]
+        assert sorted(p.name for p in out.iterdir()) == [".cosim.lock", "kpis.json", "run.mcap", "timing.json"]
 
 
 def test_generic_statistics_do_not_depend_on_the_logging_rate(tmp_path, tiny_fmu):

@@ -56,7 +56,7 @@ def test_zero_order_hold_between_a_blocks_steps(ratio):
 
 def test_step_not_a_multiple_is_refused():
     s = System([FunctionBlock("b", 0.015, {}, {"s": 1}, lambda t, u: {"s": 0.0})])
-    with pytest.raises(errors.ConnectionError, match="not an integer multiple"):
+    with pytest.raises(errors.WiringError, match="not an integer multiple"):
         Master(s, 0.01)
 
 
@@ -72,7 +72,7 @@ def test_events_set_unconnected_inputs_and_validate():
     sink = FunctionBlock("sink", 0.01, {"a": 2}, {"b": 2}, lambda t, u: {"b": u["a"]})
     r = Master(System([sink]), 0.01, events=[Event(0.05, "sink.a[2]", 4.0)]).run(n_steps=10)
     np.testing.assert_array_equal(r["sink.b[2]"], [0, 0, 0, 0, 0, 4, 4, 4, 4, 4, 4])
-    with pytest.raises(errors.ConnectionError) as info:
+    with pytest.raises(errors.WiringError) as info:
         Master(
             System([FunctionBlock("sink", 0.01, {"a": 2}, {"b": 2}, lambda t, u: {})]),
             0.01,
@@ -206,7 +206,7 @@ def test_an_observer_that_drives_an_input_is_refused():
     plant = Plant("plant", 0.01)
     ctrl = FunctionBlock("ctrl", 0.01, {"x": 1}, {"u": 1}, lambda t, u: {"u": 0.0})
     s = System([plant, ctrl], [("plant.x", "ctrl.x"), ("ctrl.u", "plant.u")])
-    with pytest.raises(errors.ConnectionError) as info:
+    with pytest.raises(errors.WiringError) as info:
         Master(s, 0.01, observers=["ctrl", "nosuch"])
     assert info.value.problems == [
         "observer 'ctrl': its outputs drive inputs, so it is in the loop",
@@ -216,7 +216,7 @@ def test_an_observer_that_drives_an_input_is_refused():
 
 def test_event_with_a_non_finite_value_is_refused_at_set_up():
     sink = FunctionBlock("sink", 0.01, {"a": 1}, {"b": 1}, lambda t, u: {"b": u["a"]})
-    with pytest.raises(errors.ConnectionError) as info:
+    with pytest.raises(errors.WiringError) as info:
         Master(System([sink]), 0.01, events=[Event(0.02, "sink.a", float("nan"))])
     assert info.value.problems == ["event at t=0.02: 'sink.a' is set to a non-finite value nan"]
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import errors
+from cosim import errors, plugins
 from cosim.blocks import FunctionBlock
 from cosim.observe.kpi import FullRateRecorder
 from cosim.observe.mcaplog import STATUS_TOPIC, McapLogger, read_mcap, result_from_log
@@ -19,7 +19,6 @@ from cosim.run.runner import recover_run, run_scenario, validate_scenarios
 from cosim.scenario.assemble import missing_requirements
 from cosim.scenario.load import load_scenario
 from cosim.scenario.registry import register_controller
-from slungload import defaults
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
@@ -55,7 +54,7 @@ def test_run_writes_files_and_a_readable_log(tmp_path):
     np.testing.assert_allclose([m["q"][5] for m in log["/plant"]], outcome.result["plant.q[6]"])
     timing = json.loads((tmp_path / "timing.json").read_text())
     assert timing["macro_steps"] == 2000 and timing["us_per_macro_step"] > 0
-    n_fmus = len(defaults.default_block_names())  # our FMUs in the default system
+    n_fmus = len(plugins.default_system().default_block_names())  # our FMUs in the default system
     assert timing["fmu_steps"] == 2000 * n_fmus
     # + the controller at 2 ms and the wind disturbance source at 1 ms
     assert timing["block_steps"] == 2000 * n_fmus + 1000 + 2000
@@ -170,15 +169,6 @@ def test_cli_run_and_inspect(tmp_path, capsys, tiny_fmu):
     assert "u[1]" in capsys.readouterr().out
 
 
-def test_cli_build_picks_the_fmi_versions(capsys, fmus, fmus3, build_dir):
-    from fmus.build import FMUS
-
-    assert cli.main(["build", "--fmi", "all", "--build-dir", str(build_dir)]) == 0
-    assert capsys.readouterr().out.split() == [str(p) for s in FMUS for p in (fmus[s.name], fmus3[s.name])]
-    assert cli.main(["build", "--fmi", "3", "--build-dir", str(build_dir)]) == 0
-    assert capsys.readouterr().out.split() == [str(fmus3[s.name]) for s in FMUS]
-
-
 def test_cli_user_error_has_no_traceback(tmp_path, capsys):
     bad = _write(tmp_path, "name: x\nsimulation: {duration: 1}\ncontroller: {name: nobody}\n")
     assert cli.main(["run", str(bad), "--out", str(tmp_path / "o")]) == 2
@@ -205,7 +195,7 @@ def test_vendor_crane_fmu_moves_the_suspension_point(tmp_path):
     outcome = run_scenario(SCENARIOS / "crane_slew.yaml", tmp_path)
     assert outcome.ok, [o.text for o in outcome.expectations]
     # our FMUs at 1 kHz, the crane at 100 Hz
-    assert outcome.result.timing.fmu_steps == 1500 * len(defaults.default_block_names()) + 150
+    assert outcome.result.timing.fmu_steps == 1500 * len(plugins.default_system().default_block_names()) + 150
 
 
 @pytest.mark.skipif(not _have("py-crane"), reason="optional extra: pip install py-crane")

@@ -250,7 +250,7 @@ def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus
     assert f"{ssp}!SystemStructure.ssd" in text
     assert "component 'ghost': FMU 'resources/ghost.fmu' not found" in text
     assert "component 'far': source '/etc/far.fmu': expected a relative path" in text
-    assert "<ssd:System>: nested system 'inner' is not supported" in text
+    assert "(systems: inner)" in text  # a nested system is an element (tests/cosim/test_ssp_read.py)
     assert "component name 'a.b': expected a non-empty name without '.'" in text
     assert "startElement 'crane' is no component of the system (components: plant, actuator, ghost, far, a.b)" in text
     assert "component 'actuator' declares no connector 'u[3]'" in text
@@ -312,7 +312,7 @@ def test_unsupported_features_are_listed_not_ignored(tmp_path, fmus):
     with pytest.raises(errors.ScenarioError) as ei:
         load_ssp(folder / "SystemStructure.ssd")
     text = "\n".join(ei.value.problems)
-    assert "ParameterMapping (bind the FMU's own names instead) is not supported" in text
+    assert "a ParameterMapping needs either a source (.ssm) or an inline <ssm:ParameterMapping>" in text
     assert "BooleanMappingTransformation is not supported" in text
     assert "signal dictionaries is not supported" in text
 
@@ -630,3 +630,22 @@ def test_export_says_which_events_it_leaves_out(tmp_path, capsys):
     assert cli.main(["export-ssp", str(scenario), str(out)]) == 0
     printed = capsys.readouterr().out
     assert "left out: events[0] at 2 s: actuator.motor_ok[2] = 0" in printed and "(SSP 1.0 has no events)" in printed
+
+
+def test_controller_fmu_export_opens_in_libcosim(tmp_path):
+    """The actuator's Boolean ``saturated`` wired to the controller FMU's Real ``saturated`` has no
+    SSP connection (libcosim refused the execution): the wire is left out and listed, the
+    controller then infers saturation from u (its documented fallback), and libcosim steps it."""
+    pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    done = export_ssp(Path(__file__).resolve().parents[2] / "scenarios" / "controller_fmu.yaml", tmp_path / "c.ssp")
+    assert [x for x in done.left_out if "saturated" in x] == [
+        "wire actuator.saturated -> controller.saturated: a Boolean to a Real has no SSP connection; "
+        "left out (the input keeps its start value)"
+    ]
+    assert not any(c.end_connector == "saturated" for c in load_ssp(done.path).connections)
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_ssp_file(str(done.path))
+    assert all(ex.step() for _ in range(10))

@@ -35,7 +35,7 @@ def test_every_problem_is_listed():
     s.connect("b.o", "a.q[1]")  # q is an output of a
     s.connect("a.q[1]", "b.s")
     s.connect("a.q[2]", "b.s")  # driven twice
-    with pytest.raises(errors.ConnectionError) as info:
+    with pytest.raises(errors.WiringError) as info:
         s.wires()
     p = info.value.problems
     assert len(p) == 5, p
@@ -78,11 +78,11 @@ def test_remove_and_replace_keep_wiring_consistent():
     assert len(s.wires()) == 1
     s.remove("a")
     assert s.connections == [] and list(s.blocks) == ["b"]
-    with pytest.raises(errors.ConnectionError, match="no block 'zz'"):
+    with pytest.raises(errors.WiringError, match="no block 'zz'"):
         s.remove("zz")
 
 
 @pytest.mark.parametrize("ref", ["plant", ".q", "plant.", ""])
 def test_bad_port_reference(ref):
-    with pytest.raises(errors.ConnectionError, match="block.port"):
+    with pytest.raises(errors.WiringError, match="block.port"):
         System().connect(ref, "a.b")

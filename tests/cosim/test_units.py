@@ -437,7 +437,7 @@ def test_incompatible_mapping_units_are_an_error_naming_both(vendor_fmu, tmp_pat
 def test_incompatible_connection_units_are_an_error_naming_both(tiny_with_units):
     a = FmuBlock("a", tiny_with_units({"y": "m", "x[1]": "degC"}), 0.01)
     b = FmuBlock("b", tiny_with_units({"v": "s", "u[1]": "km/h"}), 0.01)
-    with pytest.raises(errors.ConnectionError) as exc:
+    with pytest.raises(errors.WiringError) as exc:
         Master(System([a, b], [("a.y", "b.v"), ("a.x[1]", "b.u[1]")]), 0.01)
     assert exc.value.problems == [
         "a.y [m] -> b.v [s]: 'm' (m) and 's' (s) are incompatible units",
@@ -495,7 +495,7 @@ def test_relative_and_absolute_quantities_with_an_offset_are_refused(tiny_with_u
     no conversion is right; it is an error naming both ports and units, not a silent 20 -> 20."""
     a = FmuBlock("a", tiny_with_units({"y": "degC", "x[1]": "K"}, fmi3=fmi3, relative=("x[1]",)), 0.01)
     b = FmuBlock("b", tiny_with_units({"v": "K", "u[1]": "degC", "u[2]": "K"}, fmi3=fmi3, relative=("v",)), 0.01)
-    with pytest.raises(errors.ConnectionError) as exc:
+    with pytest.raises(errors.WiringError) as exc:
         Master(System([a, b], [("a.y", "b.v"), ("a.x[1]", "b.u[1]"), ("a.x[2]", "b.u[2]")]), 0.01)
     assert exc.value.problems == [
         (
@@ -675,7 +675,7 @@ def test_fmi3_array_connections_convert_element_by_element(feedthrough_in):
 def test_fmi3_array_connections_between_incompatible_units_are_an_error(feedthrough_in):
     a = FmuBlock("a", feedthrough_in({"float64_vector_output": "deg"}), 0.1)
     b = FmuBlock("b", feedthrough_in({"float64_vector_input": "m"}), 0.1)
-    with pytest.raises(errors.ConnectionError) as exc:
+    with pytest.raises(errors.WiringError) as exc:
         Master(System([a, b], [(f"a.float64_vector_output{i}", f"b.float64_vector_input{i}") for i in VEC[:2]]), 0.1)
     assert exc.value.problems == [
         f"a.float64_vector_output{i} [deg] -> b.float64_vector_input{i} [m]: 'deg' (rad) and 'm' (m) are incompatible units"
@@ -783,7 +783,7 @@ def test_a_velocity_into_an_acceleration_is_refused_naming_both_ports_and_units(
                 zf.write(tiny_lib, f"binaries/{fmpy.platform}/tiny.so")
         paths.append(path)
     a, b = FmuBlock("a", paths[0], 0.01), FmuBlock("b", paths[1], 0.01)
-    with pytest.raises(errors.ConnectionError) as exc:
+    with pytest.raises(errors.WiringError) as exc:
         Master(System([a, b], [("a.y", "b.v"), ("a.x[1]", "b.u[1]")]), 0.01)
     assert exc.value.problems == [
         "a.y [m/s] -> b.v [m/s2]: 'm/s' (m.s-1) and 'm/s2' (m.s-2) are incompatible units",

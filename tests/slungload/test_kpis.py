@@ -1,14 +1,21 @@
 """The crane KPIs' cable angles against the plant model's own kinematics, the run's headline, and the
-stability class of runs that go wrong (diverged, failed, too short) or show a harmonic."""
+stability class of runs that go wrong (diverged, failed, too short) or show a harmonic, and the
+stability of closed loops whose answer the eigenvalues give."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 
+from controllers import build_controller
+from cosim.master import Result
+from cosim.observe.kpi import compute_kpis
+from cosim.run.runner import run_scenario
 from fmus.plant.twin import PlantTwin
+from slungload.analysis.closed_loop import rest_loop
 from slungload.kpis import cable_angles_deg, headline
 
 
@@ -148,3 +155,77 @@ def test_the_random_starts_of_seed_20250_are_diverged(i, tmp_path, build_dir):
     assert d["tumbled"] and d["joint"] == "q3" and d["t_threshold_s"] == pytest.approx(t_pi, abs=2e-3)
     assert d["failed"] is failed and d["peak_rad"] > math.pi
     assert all(v > 0.0 for v in k["peak_rad"].values())
+
+
+# -- the crane KPIs on closed loops whose answer the eigenvalues give -------------------------
+
+SCENARIO = """name: eig_{tag}
+simulation: {{duration: {duration}, step: 0.001}}
+parameters: {{plant.m_load: {m_load}}}
+system: {{remove: [actuator, estimator]}}
+initial_state: {{q: [0.0015, 0.002, 0.001, 0.0, 0.0, -0.001, -0.0015]}}
+controller: {{name: composite, step: 0.001, gains: {{preset: sim-fl}}}}
+logging: {{rate: {rate}}}
+"""
+
+
+def _sampled_slowest_rate(m_load: float) -> float:
+    """ln|z| / dt of the slowest pole of the sampled closed loop at rest (CA-FL, 1 kHz)."""
+    return math.log(rest_loop({"m_load": m_load}, build_controller("sim-fl"), 1e-3).max_z) / 1e-3
+
+
+@pytest.mark.parametrize(
+    "m_load, duration, rate, klass",
+    [
+        pytest.param(1.4, 20.0, 50, "stable", id="1.4kg-stable"),
+        pytest.param(100.0, 10.0, 500, "unstable", id="100kg-unstable", marks=pytest.mark.slow),
+        # just past the Fig 15 boundary (77.45 kg continuous, a little lower at 1 kHz): +0.0056 1/s
+        pytest.param(78.0, 20.0, 500, "unstable", id="78kg-unstable", marks=pytest.mark.slow),
+    ],
+)
+def test_stability_agrees_with_the_closed_loop_eigenvalues(m_load, duration, rate, klass, tmp_path, plant_fmu):
+    expected = _sampled_slowest_rate(m_load)
+    assert (expected < 0) == (klass == "stable")  # -0.3367 1/s at 1.4 kg, +0.1776 1/s at 100 kg
+    sc = tmp_path / "s.yaml"
+    sc.write_text(SCENARIO.format(tag=int(m_load), duration=duration, m_load=m_load, rate=rate))
+    k = run_scenario(sc, tmp_path / "out").kpis
+    assert k["stability"] == klass and k["stable"] is (klass == "stable")
+    fit = k["stability_fit"]
+    assert fit["rate_1_s"] == pytest.approx(expected, rel=0.01)
+    assert fit["stderr_1_s"] < 0.01 * abs(expected)
+    assert json.loads((tmp_path / "out" / "kpis.json").read_text())["stability"] == klass
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("m_load", [75.0, 77.0, 77.5, 78.0, 80.0])
+def test_the_load_boundary_rate_is_the_sampled_loops_slowest_pole(m_load, tmp_path, plant_fmu):
+    """The Fig 15 boundary runs (CA-FL, no actuator limits, 1 % of scenario 2, 20 s at 1 kHz): the
+    run-level rate against ``ln|z| / dt`` of the sampled loop's slowest pole (-0.01784, -0.002202,
+    +0.001708, +0.005618, +0.02126 1/s). Measured: within 0.03, 0.19, 2.0, 0.05 and 0.04 %; 77.5 kg
+    grows by 1.7 % over the fitted 10 s, so it is the least precise. The class follows the pole."""
+    expected = _sampled_slowest_rate(m_load)
+    sc = tmp_path / "s.yaml"
+    sc.write_text(SCENARIO.format(tag=int(m_load), duration=20.0, m_load=m_load, rate=50))
+    k = run_scenario(sc, tmp_path / "out").kpis
+    assert k["stability"] == ("stable" if expected < 0 else "unstable")
+    assert k["stability_fit"]["joint"] in ("q4", "q5")  # the platform swing: its pole, not a harmonic
+    assert k["stability_fit"]["rate_1_s"] == pytest.approx(expected, rel=0.03)
+
+
+def test_crane_kpis_apply_with_our_plant():
+    r = Result(
+        [f"plant.q[{i}]" for i in range(1, 8)],
+        _T50,
+        np.column_stack([_decaying_swing(-0.3)] * 7),
+        outputs=[f"plant.q[{i}]" for i in range(1, 8)],
+    )
+    k = compute_kpis(r)
+    assert "signals" not in k and k["stability"] == "stable"
+    assert k["stability_fit"]["rate_1_s"] == pytest.approx(-0.3, rel=0.01)
+
+
+_T50 = np.linspace(0.0, 20.0, 1001)  # 20 s at 50 Hz, as the studies log
+
+
+def _decaying_swing(rate, t=_T50, omega=2.7, a=0.1):
+    return a * np.exp(rate * t) * np.cos(omega * t + 0.3)

@@ -153,19 +153,6 @@ def _libcosim_q(ssp: Path, n_steps: int, wind: dict) -> np.ndarray:
     return np.array(rows)
 
 
-def _without_connection(ssp: Path, line: str) -> Path:
-    """``ssp`` with the SSD connection ``line`` removed (in place)."""
-    with zipfile.ZipFile(ssp) as zf:
-        items = {n: zf.read(n) for n in zf.namelist()}
-    ssd = items["SystemStructure.ssd"].decode()
-    assert line in ssd
-    items["SystemStructure.ssd"] = ssd.replace(line, "").encode()
-    with zipfile.ZipFile(ssp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for n, data in items.items():
-            zf.writestr(n, data)
-    return ssp
-
-
 @pytest.mark.slow
 def test_all_fmu_loop_runs_in_libcosim_like_in_our_master(tmp_path):
     """Plant + actuator + controller FMUs in OSP libcosim and in our master.
@@ -186,11 +173,10 @@ def test_all_fmu_loop_runs_in_libcosim_like_in_our_master(tmp_path):
     ours = run_scenario(scen, tmp_path / "o")
     ssp = export_ssp(scen, tmp_path / "all_fmu.ssp")
     assert set(ssp.components) == {"plant", "actuator", "controller"}
-    _without_connection(
-        ssp.path,
-        '<ssd:Connection startElement="actuator" startConnector="saturated" '
-        'endElement="controller" endConnector="saturated"/>',
-    )
+    # the Boolean flag to the controller's Real input has no SSP connection: the export leaves it out
+    with zipfile.ZipFile(ssp.path) as zf:
+        assert 'startConnector="saturated"' not in zf.read("SystemStructure.ssd").decode()
+    assert any("actuator.saturated -> controller.saturated" in line for line in ssp.left_out)
     theirs = _libcosim_q(ssp.path, 3000, {"F_wind_platform[1]": 45.0, "F_wind_load[2]": -6.0})
     q = np.column_stack([ours.result[f"plant.q[{i}]"] for i in range(1, 8)])[1:]
     assert q.shape == theirs.shape == (3000, 7)
