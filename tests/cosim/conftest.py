@@ -257,7 +257,7 @@ def strict_fmus(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     """Print the figures of the bad-input catalogue and of the kill test when they ran."""
-    for name in ("tests.cosim.test_catalogue", "tests.cosim.test_kill"):
+    for name in ("tests.cosim.run.test_catalogue", "tests.cosim.run.test_kill"):
         mod = sys.modules.get(name)
         for line in mod.summary_lines() if mod is not None else []:
             terminalreporter.write_line(line)

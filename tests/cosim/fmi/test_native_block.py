@@ -20,10 +20,9 @@ from cosim.blocks import PythonBlock
 from cosim.fmi.block import FmuBlock
 from cosim.master import Event, Master
 from cosim.system import System
+from tests.cosim.conftest import tiny3_model_description
 
-from .conftest import tiny3_model_description
-
-HERE = Path(__file__).parent
+HERE = Path(__file__).parent.parent
 H = 0.01
 N = 60
 PATHS = ("python", "per-step", "multi-step")

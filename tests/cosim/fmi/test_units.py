@@ -30,10 +30,9 @@ from cosim.observe.mcaplog import LOG_TOPIC, read_mcap
 from cosim.run import cli
 from cosim.run.runner import run_scenario
 from cosim.system import System
+from tests.cosim.conftest import TINY_VARIABLES
 
-from .conftest import TINY_VARIABLES
-
-HERE = Path(__file__).parent
+HERE = Path(__file__).parent.parent
 RAD = (0, 0, 0, 0, 0, 0, 0, 1)
 PI_180 = math.pi / 180
 

@@ -13,7 +13,7 @@ from tests.conftest import registries_restored
 
 
 def pd_factory(name, step, gains, nominal):
-    """A module-level factory, reachable as 'tests.cosim.test_registry:pd_factory'."""
+    """A module-level factory, reachable as 'tests.cosim.scenario.test_registry:pd_factory'."""
     kp = float(gains["kp"])
     return FunctionBlock(name, step, {"q": 7}, {"F_x": 1}, lambda t, u: {"F_x": -kp * u["q"][0]})
 
@@ -25,7 +25,7 @@ def test_registered_factory_gets_gains_and_step():
 
 
 def test_module_path_form():
-    b = make_controller("tests.cosim.test_registry:pd_factory", step=0.001, gains={"kp": 1.0}, allow_code=True)
+    b = make_controller("tests.cosim.scenario.test_registry:pd_factory", step=0.001, gains={"kp": 1.0}, allow_code=True)
     assert b.outputs == ["F_x"]
 
 

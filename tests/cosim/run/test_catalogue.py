@@ -24,7 +24,7 @@ from cosim.run.outputs import LOCK_NAME, RunFolder
 from cosim.scenario.registry import register_controller
 from slungload import defaults
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 BASE = "name: t\nsimulation: {duration: 0.1, step: 0.001}\ncontroller: {name: none}\n"
 ERROR, RECORDED, WARNING, OK = (
     "clear error before the run",
@@ -186,7 +186,7 @@ def _code_validate(tmp):
 def _code_allowed(tmp):
     text = (
         "name: t\nsimulation: {duration: 0.1, step: 0.001}\n"
-        "controller: {name: 'tests.cosim.test_registry:pd_factory', gains: {kp: 1.0}}\n"
+        "controller: {name: 'tests.cosim.scenario.test_registry:pd_factory', gains: {kp: 1.0}}\n"
     )
     return ["run", str(_sc(tmp, text)), "--out", str(tmp / "out"), "--no-plots", "--allow-code"]
 
@@ -325,7 +325,7 @@ NEW_CASES = [
     ),
 ]
 
-# the clear errors that were already clear (tests/cosim/test_scenario.py, test_assemble.py, test_run.py), kept
+# the clear errors that were already clear (tests/cosim/scenario/test_load.py, test_assemble.py, test_run.py), kept
 KEPT_CASES = [
     Case(
         "unknown-key",

@@ -29,7 +29,7 @@ from cosim.observe.mcaplog import read_mcap, read_status, result_from_log
 from cosim.run import cli
 from cosim.run.outputs import PARTIAL_MCAP
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 TRIALS = 20  # per signal, as issue 11 asks (20 SIGTERM, 20 SIGKILL)
 DURATION = 60.0
 PROBE_EVERY = 0.05  # simulated seconds between two lines of the probe

@@ -18,8 +18,7 @@ from cosim.observe.mcaplog import STATUS_TOPIC, read_mcap
 from cosim.run import cli
 from cosim.run.runner import validate_scenarios
 from cosim.system import System
-
-from .strict_fmus import CASES, RESOURCE_Y
+from tests.cosim.strict_fmus import CASES, RESOURCE_Y
 
 VERSIONS = (2, 3)
 

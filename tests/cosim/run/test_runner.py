@@ -20,7 +20,7 @@ from cosim.scenario.assemble import missing_requirements
 from cosim.scenario.load import load_scenario
 from cosim.scenario.registry import register_controller
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 
 
 def _write(tmp_path, text, name="s.yaml"):
@@ -244,7 +244,7 @@ def test_sigint_during_a_cli_run_leaves_readable_files(tmp_path):
 
     sc = _write(tmp_path, "name: long\nsimulation: {duration: 600.0, step: 0.001}\ncontroller: {name: none}\n")
     out = tmp_path / "out"
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[3]))
     proc = subprocess.Popen(
         [sys.executable, "-m", "cosim.run.cli", "run", str(sc), "--out", str(out)],
         stdout=subprocess.PIPE,

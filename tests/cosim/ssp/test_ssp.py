@@ -250,7 +250,7 @@ def test_every_problem_is_named_with_file_element_and_expectation(tmp_path, fmus
     assert f"{ssp}!SystemStructure.ssd" in text
     assert "component 'ghost': FMU 'resources/ghost.fmu' not found" in text
     assert "component 'far': source '/etc/far.fmu': expected a relative path" in text
-    assert "(systems: inner)" in text  # a nested system is an element (tests/cosim/test_ssp_read.py)
+    assert "(systems: inner)" in text  # a nested system is an element (tests/cosim/ssp/test_read.py)
     assert "component name 'a.b': expected a non-empty name without '.'" in text
     assert "startElement 'crane' is no component of the system (components: plant, actuator, ghost, far, a.b)" in text
     assert "component 'actuator' declares no connector 'u[3]'" in text
@@ -579,7 +579,7 @@ logging: {rate: 100}
 def test_default_export_without_system_connectors_loads_in_libcosim(tmp_path):
     pytest.importorskip("libcosimpy", reason="libcosimpy (OSP libcosim) is not installed: pip install libcosimpy")
     done = export_ssp(
-        Path(__file__).resolve().parents[2] / "slungload" / "default_scenario.yaml",
+        Path(__file__).resolve().parents[3] / "slungload" / "default_scenario.yaml",
         tmp_path / "default.ssp",
         system_connectors=False,
     )
@@ -626,7 +626,7 @@ def test_export_replaces_a_symlink_at_the_output_path_and_leaves_its_target(tmp_
 def test_export_says_which_events_it_leaves_out(tmp_path, capsys):
     """fig12's motor failure at 2 s has no SSP 1.0 element: the export says so instead of dropping it."""
     out = tmp_path / "fig12.ssp"
-    scenario = Path(__file__).resolve().parents[2] / "scenarios" / "fig12_motor_failure.yaml"
+    scenario = Path(__file__).resolve().parents[3] / "scenarios" / "fig12_motor_failure.yaml"
     assert cli.main(["export-ssp", str(scenario), str(out)]) == 0
     printed = capsys.readouterr().out
     assert "left out: events[0] at 2 s: actuator.motor_ok[2] = 0" in printed and "(SSP 1.0 has no events)" in printed
@@ -640,7 +640,7 @@ def test_controller_fmu_export_opens_in_libcosim(tmp_path):
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
-    done = export_ssp(Path(__file__).resolve().parents[2] / "scenarios" / "controller_fmu.yaml", tmp_path / "c.ssp")
+    done = export_ssp(Path(__file__).resolve().parents[3] / "scenarios" / "controller_fmu.yaml", tmp_path / "c.ssp")
     assert [x for x in done.left_out if "saturated" in x] == [
         "wire actuator.saturated -> controller.saturated: a Boolean to a Real has no SSP connection; "
         "left out (the input keeps its start value)"

@@ -226,8 +226,7 @@ def test_the_meter_holds_an_extrapolated_input_as_the_fmu_did(tmp_path):
     held value (rel 1e-12), and not the one with the value at the step's start."""
     from cosim.coupling import Coupling, extrapolation_weights
     from cosim.fmi.block import FmuBlock
-
-    from .dualmass.fmus import build_dualmass
+    from tests.cosim.dualmass.fmus import build_dualmass
 
     try:
         paths = build_dualmass(tmp_path)
