@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 from collections.abc import Iterator
@@ -13,9 +14,11 @@ __all__ = ["InstancePool", "active_pool", "reusing", "own_generators"]
 _ACTIVE: list[InstancePool] = []
 
 
+@functools.cache
 def own_generators() -> tuple[str, ...]:
     """The ``generationTool`` prefixes of the FMUs the distribution shipping this engine builds (its
-    name: their resets are checked bit for bit against fresh instances in its tests).
+    name: their resets are checked bit for bit against fresh instances in its tests); the
+    distribution is the one whose console script is this engine's command (looked up once).
 
     Examples
     --------
@@ -24,7 +27,12 @@ def own_generators() -> tuple[str, ...]:
     """
     from importlib import metadata
 
-    return tuple(dict.fromkeys(metadata.packages_distributions().get("cosim", ())))
+    names = [
+        ep.dist.name
+        for ep in metadata.entry_points(group="console_scripts")
+        if ep.value.startswith("cosim.") and ep.dist is not None
+    ]
+    return tuple(dict.fromkeys(names))
 
 
 class InstancePool:

@@ -120,7 +120,7 @@ def run_case(task: dict[str, Any], state: Any = None) -> dict[str, Any]:
 
         state[0], state[1] = 0.0, 0.0
     trust = ("",) if task.get("reuse") == "all" else None  # "all": every FMU's reset is trusted
-    pool = _PREPARED.setdefault("pool", InstancePool(trust))
+    pool = _PREPARED.get("pool") or _PREPARED.setdefault("pool", InstancePool(trust))  # one per worker
     t0 = time.perf_counter()
     kpis: dict[str, Any] = {}
     expect: list[dict[str, Any]] = []
