@@ -177,7 +177,7 @@ class _Progress:
         self.failed += int(failed)
         if self.bar is not None:
             self.bar.update(1)
-            self.bar.set_postfix(failed=self.failed)
+            self.bar.set_postfix(failed=self.failed, refresh=False)  # drawn at the bar's own interval
 
     def close(self) -> None:
         if self.bar is not None:
