@@ -200,15 +200,18 @@ def _source_location() -> str:
 
 def cache_key() -> str:
     """The name of this installation's cache folder: the package version and a hash of the
-    compiler's identity (``gcc --version``, its target), :data:`CFLAGS` and, for an editable
-    install (or a checkout on ``sys.path``), the checkout's folder (``0.1.0-3f9a0c2b1d4e``).
+    compiler's identity (``gcc --version``, its target) and, for an editable install (or a
+    checkout on ``sys.path``), the checkout's folder (``0.1.0-3f9a0c2b1d4e``); the engine's native
+    helpers compute the same name, so one install has one folder.
 
     A new version, another compiler or another checkout gets a folder of its own (two checkouts
     of one version never write over each other's FMUs); within one, every FMU is still rebuilt
     when a stamp of its inputs (the compiler's identity included) changes.
     """
     where = _source_location()
-    return f"{_package_version()}-{_stamp([_compiler_identity(), *CFLAGS, *([where] if where else [])])[:12]}"
+    # the recipe the engine's native helpers use too (cosim/fmi/native: one folder per install); the
+    # flags are in every product's own stamp, not in the folder's name
+    return f"{_package_version()}-{_stamp([_compiler_identity(), *([where] if where else [])])[:12]}"
 
 
 @contextlib.contextmanager

@@ -199,3 +199,12 @@ def test_a_crashed_builds_litter_is_removed_under_the_lock(fmus, build_dir):
     assert build.build_fmu(SPEC, build_dir) == out
     assert not any(p.exists() for p in litter) and not work.exists()
     assert stamp.read_text() != "stale"
+
+
+def test_one_install_has_one_cache_folder():
+    """The engine's native helpers and our FMUs name their per-user folder by one recipe (the
+    version, the compiler's identity and, for a checkout, its folder): one install, one folder
+    (they were two, with the flags of each in the name)."""
+    from cosim.fmi import native
+
+    assert native._compiler_key(native._compiler() or "cc") == build.cache_key()

@@ -27,20 +27,42 @@ _FLAGS = ("-std=c99", "-O2", "-shared", "-fPIC", "-Wall", "-Wextra", "-Werror")
 
 
 @functools.lru_cache(maxsize=None)
+def _identity(cc: str) -> str:
+    """``cc --version`` and ``cc -dumpmachine``: what the compiler is, and for which target."""
+    try:
+        return "\n".join(
+            subprocess.run([cc, arg], capture_output=True, text=True, check=False).stdout
+            for arg in ("--version", "-dumpmachine")
+        )
+    except OSError:  # no compiler: a folder of its own, where only helpers built elsewhere could be
+        return ""
+
+
+def _checkout() -> str:
+    """The checkout the engine runs from when it is not the installed distribution's own files (an
+    editable install, or a checkout on ``sys.path``); ``""`` for an installed copy."""
+    root_of_sources = _HERE.parents[2]
+    try:
+        root = Path(str(metadata.distribution("slungload").locate_file(""))).resolve()
+    except metadata.PackageNotFoundError:
+        return str(root_of_sources)
+    return "" if _HERE.is_relative_to(root) else str(root_of_sources)
+
+
+@functools.lru_cache(maxsize=None)
 def _compiler_key(cc: str) -> str:
-    """The installed version and a hash of ``cc --version``, ``cc -dumpmachine`` and the flags."""
+    """The install's cache folder name: the version and a hash of the compiler's identity and, for a
+    checkout, its folder -- the recipe of the FMU build's ``cache_key`` (one folder per install;
+    the flags are in each helper's file name)."""
     try:
         version = metadata.version("slungload")
     except metadata.PackageNotFoundError:
         version = "0+unknown"
-    try:
-        ident = [
-            subprocess.run([cc, arg], capture_output=True, text=True, check=False).stdout
-            for arg in ("--version", "-dumpmachine")
-        ]
-    except OSError:  # no compiler: a folder of its own, where only helpers built elsewhere could be
-        ident = []
-    return f"{version}-{hashlib.sha256(chr(0).join([*ident, *_FLAGS]).encode()).hexdigest()[:12]}"
+    digest = hashlib.sha256()
+    for part in [_identity(cc), *([_checkout()] if _checkout() else [])]:
+        digest.update(part.encode())
+        digest.update(b"\0")
+    return f"{version}-{digest.hexdigest()[:12]}"
 
 
 def cache_dir(cc: str | None = None) -> Path:
@@ -82,8 +104,11 @@ def load_helper(name: str, without: str = "FMI 2.0 log messages are passed unfor
         if name in _LOADED:
             return _LOADED[name]
         src = _HERE / f"{name}.c"
-        digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
         cc = _compiler()
+        # the source, the flags and the compiler: a change of any builds a helper of its own
+        digest = hashlib.sha256(chr(0).join([src.read_text(), *_FLAGS, _identity(cc or "cc")]).encode()).hexdigest()[
+            :16
+        ]
         out = cache_dir(cc) / f"{name}-{digest}.so"
         if not out.exists() and not _compile(name, src, out, cc, without):
             return None
