@@ -303,6 +303,10 @@ class RunFolder:
         """Remove the files of an earlier run (links are removed themselves, never followed)."""
         names = list(RUN_FILES) + [PARTIAL_MCAP, OLD_LOCK_NAME]
         names += [p.name for p in self.path.iterdir() if p.name.startswith(_TMP_PREFIX)]
+        self._unlink(names, "the earlier ")
+
+    def _unlink(self, names: list[str], what: str = "") -> None:
+        """Remove each of ``names`` in the folder (a link itself, never followed; a missing one is fine)."""
         for name in names:
             try:
                 os.unlink(self.path / name)
@@ -310,7 +314,7 @@ class RunFolder:
                 pass
             except OSError as exc:
                 raise errors.OutputError(
-                    f"output folder '{self.path}': cannot remove the earlier '{name}': {_reason(exc)}"
+                    f"output folder '{self.path}': cannot remove {what}'{name}': {_reason(exc)}"
                 ) from exc
 
     def remove_temporaries(self) -> list[str]:
@@ -319,15 +323,7 @@ class RunFolder:
         Only for a folder whose lock this process holds: no run is writing them then.
         """
         names = sorted(p.name for p in self.path.iterdir() if p.name.startswith(_TMP_PREFIX))
-        for name in names:
-            try:
-                os.unlink(self.path / name)
-            except FileNotFoundError:
-                pass
-            except OSError as exc:
-                raise errors.OutputError(
-                    f"output folder '{self.path}': cannot remove '{name}': {_reason(exc)}"
-                ) from exc
+        self._unlink(names)
         return names
 
     def create(self, name: str) -> IO[bytes]:
